@@ -1,0 +1,40 @@
+# Lagrange Lab: one way to run each thing. Every target creates .venv on first use.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+HOST ?= 127.0.0.1
+PORT ?= 8000
+
+.PHONY: serve test test-fast bench install chromium clean
+
+$(STAMP): pyproject.toml
+	test -d $(VENV) || $(PY) -m venv $(VENV)
+	$(BIN)/pip install --upgrade pip >/dev/null
+	$(BIN)/pip install -e '.[test]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+## serve: set up and start the app on http://127.0.0.1:8000
+serve: $(STAMP)
+	$(BIN)/lagrangelab serve --host $(HOST) --port $(PORT)
+
+## chromium: Debian's chromium for the browser tests (needs root/apt)
+chromium:
+	@command -v chromium >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq chromium)
+
+## test: set up and run the whole test suite (browser tests included)
+test: $(STAMP) chromium
+	$(BIN)/python -m pytest -q
+
+## test-fast: the suite without the slow and browser tests
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow and not browser"
+
+bench: $(STAMP)
+	$(BIN)/pip install 'pin>=2.7' >/dev/null 2>&1 || true
+	$(BIN)/python bench/derive.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .hypothesis

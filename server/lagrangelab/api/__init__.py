@@ -1,0 +1,1 @@
+"""The thin HTTP layer: FastAPI routes over the core and the service caches."""

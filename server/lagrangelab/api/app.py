@@ -1,0 +1,31 @@
+"""The FastAPI application: routers, error handlers, static files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fastapi import FastAPI
+
+from .. import __version__
+from .errors import install_error_handlers
+from .routes import check, derive, evaluate, models
+
+WEB_DIR = Path(__file__).resolve().parents[3] / "web"
+
+
+def create_app() -> FastAPI:
+    """Build the app (one process serves the API, the pages and the 3D scenes)."""
+    app = FastAPI(
+        title="Lagrange Lab",
+        version=__version__,
+        summary="Robot dynamics by the Euler-Lagrange method: derivations, simulation, lessons.",
+    )
+    install_error_handlers(app)
+
+    @app.get("/api/health", tags=["health"])
+    def read_health() -> dict:
+        return {"status": "ok", "version": __version__}
+
+    for module in (models, derive, evaluate, check):
+        app.include_router(module.router)
+    return app

@@ -1,0 +1,77 @@
+"""One error shape for every 4xx: ``{"detail": {"error", "message", "where"}}``.
+
+The core's :class:`ModelError` maps to 404 (``unknown_model``, ``unknown_lesson``) or 422;
+FastAPI's own validation errors are reshaped to the same form. Anything unexpected while
+handling a request is logged and answered as a 422 naming the request, never a 500.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from ..mechanics.errors import ModelError
+
+log = logging.getLogger("lagrangelab")
+
+NOT_FOUND = {"unknown_model", "unknown_lesson"}
+
+
+def error_response(err: ModelError) -> JSONResponse:
+    status = 404 if err.code in NOT_FOUND else 422
+    return JSONResponse(status_code=status, content={"detail": err.as_dict()})
+
+
+def _loc(loc: tuple | list) -> str:
+    parts = [p for p in loc if p not in ("body", "query", "path")]
+    out = ""
+    for p in parts:
+        if isinstance(p, int):
+            out += f"[{p}]"
+        else:
+            out += ("." if out else "") + str(p)
+    return out
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    @app.exception_handler(ModelError)
+    async def _model_error(_: Request, exc: ModelError) -> JSONResponse:
+        return error_response(exc)
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation_error(_: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = exc.errors()
+        first = errors[0] if errors else {"loc": (), "msg": "Invalid request."}
+        where = _loc(first.get("loc", ()))
+        msg = str(first.get("msg", "Invalid request."))
+        kind = first.get("type", "")
+        code = "bad_shape"
+        if kind in ("json_invalid", "json_type"):
+            code = "parse_error"
+            msg = "The request body is not valid JSON."
+        if kind == "missing":
+            msg = f"'{where or 'body'}' is required."
+        elif where and not msg.endswith("."):
+            msg = f"{where}: {msg}."
+        return JSONResponse(status_code=422, content={"detail": {"error": code, "message": msg, "where": where}})
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        if isinstance(exc.detail, dict) and "error" in exc.detail:
+            return JSONResponse(status_code=exc.status_code, content={"detail": exc.detail})
+        code = "unknown_model" if exc.status_code == 404 else "bad_shape"
+        message = "Not found." if exc.status_code == 404 else str(exc.detail)
+        return JSONResponse(status_code=exc.status_code, content={"detail": {"error": code, "message": message, "where": ""}}, headers=getattr(exc, "headers", None))
+
+    @app.exception_handler(Exception)
+    async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+        log.exception("unexpected error on %s %s", request.method, request.url.path)
+        code = "too_large" if isinstance(exc, (RecursionError, MemoryError, OverflowError)) else "bad_shape"
+        return JSONResponse(
+            status_code=422,
+            content={"detail": {"error": code, "message": f"The request could not be processed ({type(exc).__name__}); check the model and the values sent.", "where": ""}},
+        )

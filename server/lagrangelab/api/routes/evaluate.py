@@ -1,0 +1,51 @@
+"""POST /api/evaluate: M, C, g and the energies as numbers at a state."""
+
+from __future__ import annotations
+
+import numpy as np
+from fastapi import APIRouter
+
+from ...mechanics.errors import ModelError
+from ...service import service
+from ..schemas import EvaluateRequest
+
+router = APIRouter(prefix="/api", tags=["evaluate"])
+
+
+def _vector(values: list[float] | None, n: int, name: str) -> np.ndarray:
+    if values is None or len(values) != n:
+        raise ModelError("bad_shape", f"'{name}' must have {n} numbers (one per coordinate).", name)
+    arr = np.asarray(values, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        raise ModelError("bad_shape", f"'{name}' must hold finite numbers.", name)
+    return arr
+
+
+@router.post("/evaluate")
+def create_evaluation(body: EvaluateRequest) -> dict:
+    """Evaluate the derived quantities; with ``qddot`` also τ (inverse), with ``tau`` also q̈ (forward)."""
+    num = service.numeric(body.model, body.params)
+    n = num.n
+    q = _vector(body.q, n, "q")
+    qd = _vector(body.qdot, n, "qdot")
+    n_in = len(num.derivation.model.inputs)
+    u = np.zeros(n_in) if body.inputs is None else _vector(body.inputs, n_in, "inputs")
+    out = {
+        "M": num.mass_matrix(q).tolist(),
+        "C": num.coriolis_matrix(q, qd).tolist(),
+        "g": num.gravity(q).tolist(),
+        "kinetic_energy": num.kinetic_energy(q, qd),
+        "potential_energy": num.potential_energy(q),
+    }
+    if body.qddot is not None:
+        qdd = _vector(body.qddot, n, "qddot")
+        out["tau"] = num.inverse(q, qd, qdd, body.t, u).tolist()
+    if body.tau is not None:
+        tau = _vector(body.tau, n, "tau")
+        if num.input_direct:
+            u = tau
+        M = num.mass_matrix(q)
+        if np.linalg.cond(M) > 1e12:
+            raise ModelError("singular_mass_matrix", "The mass matrix is singular at this configuration.", "q")
+        out["qddot"] = np.linalg.solve(M, tau - num.bias(q, qd, body.t, u)).tolist()
+    return out

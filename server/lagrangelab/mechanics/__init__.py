@@ -1,0 +1,15 @@
+"""The symbolic core of Lagrange Lab: models, derivations, checks and numerics.
+
+Imports sympy and numpy only (never the web layer or the 3D scene).
+"""
+
+from .builtin import builtin_data, builtin_ids, load_builtin, planar_arm
+from .derivation import Derivation, Step, derive_equations, STEP_IDS
+from .errors import ModelError
+from .expressions import parse_expression
+from .model import Model, load_model, model_key
+
+__all__ = [
+    "Derivation", "Model", "ModelError", "Step", "STEP_IDS", "builtin_data", "builtin_ids",
+    "derive_equations", "load_builtin", "load_model", "model_key", "parse_expression", "planar_arm",
+]

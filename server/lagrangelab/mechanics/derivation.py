@@ -1,0 +1,646 @@
+"""The step-by-step Euler-Lagrange derivation of a model.
+
+:func:`derive_equations` runs the textbook pipeline, each stage a step a student can read:
+
+kinematics r_i(q) → Jacobians and virtual displacements δr_i = J_i δq → generalized forces
+τ = Σ J_iᵀ F_i + Σ (∂ω_i/∂q̇)ᵀ T_i → D'Alembert Σ (F_i − d/dt(m_i v_i))·δr_i = 0 → kinetic energy
+K = Σ ½ m_i v_iᵀ v_i + ½ ω_bᵀ I_b ω_b → potential V = −Σ m_i g·r_i + V_extra → L = K − V → the
+three parts of τ_k = d/dt ∂L/∂q̇_k − ∂L/∂q_k (+ ∂D/∂q̇_k) → M(q) (as ∂²K/∂q̇_i∂q̇_j and as
+Σ J_iᵀ m_i J_i + W_iᵀ I_i W_i) → Christoffel symbols c_ijk = ½(∂M_kj/∂q_i + ∂M_ki/∂q_j −
+∂M_ij/∂q_k) → C_kj = Σ_i c_ijk q̇_i → g = ∂V/∂q → M q̈ + C q̇ + g = τ → Ṁ − 2C skew → Y Θ = τ.
+
+Every result is simplified with :func:`~.simplify.textbook` and every claimed identity (the two
+mass matrices agree, the canonical form equals the Euler-Lagrange equations, ...) is checked,
+not assumed.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import sympy as sp
+
+from .errors import ModelError
+from .expressions import latex_name, to_sympy_string
+from .kinematics import angular_velocity_body, body_rate_matrix, jacobian, time_derivative
+from .model import Model
+from .properties import is_symmetric, positive_definite, skew_symmetric
+from .regressor import base_parameters, regressor
+from .simplify import is_zero, numerically_zero, textbook, textbook_matrix
+
+__all__ = ["Derivation", "Step", "derive_equations", "STEP_IDS"]
+
+STEP_IDS = (
+    "kinematics", "virtual_displacements", "generalized_forces", "dalembert", "kinetic_energy",
+    "potential_energy", "lagrangian", "partial_qdot", "time_derivative", "partial_q",
+    "euler_lagrange", "mass_matrix", "christoffel", "coriolis", "gravity", "canonical_form",
+    "skew_symmetry", "regressor",
+)
+
+
+@dataclass
+class Equation:
+    """One displayed equation ``lhs = rhs``; ``rhs`` is an expression or a matrix."""
+
+    lhs: str
+    lhs_latex: str
+    rhs: Any
+    note: str = ""
+
+
+@dataclass
+class Step:
+    id: str
+    title: str
+    text: str
+    equations: list[Equation] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+@dataclass
+class Derivation:
+    """All results of :func:`derive_equations` as sympy objects, with the steps."""
+
+    model: Model
+    jacobians: list[sp.Matrix] = field(default_factory=list)
+    body_rates: list[sp.Matrix | None] = field(default_factory=list)
+    omega_body: list[sp.Matrix | None] = field(default_factory=list)
+    kinetic_energy: sp.Expr = sp.Integer(0)
+    potential_energy: sp.Expr = sp.Integer(0)
+    lagrangian: sp.Expr = sp.Integer(0)
+    dissipation: sp.Expr = sp.Integer(0)
+    partial_qdot: list[sp.Expr] = field(default_factory=list)
+    time_derivative: list[sp.Expr] = field(default_factory=list)
+    partial_q: list[sp.Expr] = field(default_factory=list)
+    mass_matrix: sp.Matrix = field(default_factory=lambda: sp.zeros(0, 0))
+    christoffel: list = field(default_factory=list)
+    coriolis_matrix: sp.Matrix = field(default_factory=lambda: sp.zeros(0, 0))
+    gravity_vector: sp.Matrix = field(default_factory=lambda: sp.zeros(0, 1))
+    damping_vector: sp.Matrix = field(default_factory=lambda: sp.zeros(0, 1))
+    external_forces: sp.Matrix = field(default_factory=lambda: sp.zeros(0, 1))
+    constraint_matrix: sp.Matrix | None = None
+    multipliers: list[sp.Symbol] = field(default_factory=list)
+    inputs_direct: bool = True
+    equations: list[sp.Expr] = field(default_factory=list)
+    equations_rhs: list[sp.Expr] = field(default_factory=list)
+    properties: dict[str, Any] = field(default_factory=dict)
+    regressor_Y: sp.Matrix | None = None
+    regressor_theta: sp.Matrix | None = None
+    base_Y: sp.Matrix | None = None
+    base_theta: sp.Matrix | None = None
+    steps: list[Step] = field(default_factory=list)
+    extras: dict[str, Any] = field(default_factory=dict)
+    seconds: float = 0.0
+
+    @property
+    def input_vector(self) -> sp.Matrix:
+        """τ acting directly on the coordinates (zeros when the inputs enter through forces)."""
+        n = self.model.n
+        if self.inputs_direct:
+            return sp.Matrix(self.model.inputs[:n])
+        return sp.zeros(n, 1)
+
+    @property
+    def bias_vector(self) -> sp.Matrix:
+        """h(q, q̇, t, u) = C q̇ + g + ∂D/∂q̇ − Q_ext, so that M q̈ + h = τ."""
+        qd = sp.Matrix(self.model.qd)
+        return self.coriolis_matrix * qd + self.gravity_vector + self.damping_vector - self.external_forces
+
+    def step(self, step_id: str) -> Step:
+        for s in self.steps:
+            if s.id == step_id:
+                return s
+        raise KeyError(step_id)
+
+
+def _delta(sym: sp.Symbol) -> sp.Symbol:
+    return sp.Symbol(f"delta_{sym}", real=True)
+
+
+def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None) -> Derivation:
+    """Derive the equations of motion of ``model`` step by step.
+
+    The k-th entry of ``equations`` is the expression that equals the k-th input:
+
+    .. math:: \\tau_k = \\frac{d}{dt}\\frac{\\partial L}{\\partial \\dot q_k}
+              - \\frac{\\partial L}{\\partial q_k} + \\frac{\\partial D}{\\partial \\dot q_k} - Q_k
+
+    with Q the generalized force of the model's ``forces`` and ``torques`` (when those involve
+    the inputs, the right-hand side is 0 instead and the inputs enter through Q).
+
+    ``on_step`` is called with each completed :class:`Step` (for progress streaming).
+
+    >>> from lagrangelab.mechanics.builtin import load_builtin
+    >>> d = derive_equations(load_builtin("pendulum"))
+    >>> d.equations[0]
+    g*l*m*sin(theta) + l**2*m*theta_ddot
+    """
+    start = time.perf_counter()
+    d = Derivation(model=model)
+    m = model
+    q, qd, qdd, n = m.q, m.qd, m.qdd, m.n
+    names = m.latex_names
+    masses = sorted(m.mass_symbols, key=str)
+    collect_by = masses
+
+    def tb(e: sp.Expr) -> sp.Expr:
+        return textbook(e, collect_by)
+
+    def emit(step: Step, t0: float) -> None:
+        step.seconds = time.perf_counter() - t0
+        d.steps.append(step)
+        if on_step is not None:
+            on_step(step)
+
+    def L(e: Any) -> str:
+        return sp.latex(e, symbol_names=names)
+
+    qvec, qdvec, qddvec = sp.Matrix(q), sp.Matrix(qd), sp.Matrix(qdd)
+    dq = sp.Matrix([_delta(s) for s in q])
+    dnames = dict(names) | {_delta(s): rf"\delta {latex_name(str(s))}" for s in q}
+
+    # ---- kinematics -------------------------------------------------------------------------
+    t0 = time.perf_counter()
+    text = (
+        f"The configuration is q = ({', '.join(map(str, q))}). Forward kinematics gives the "
+        "position of each centre of mass in the inertial frame as a function of q alone"
+    )
+    eqs = []
+    for b in m.bodies:
+        eqs.append(Equation(f"r_{b.name}", rf"r_{{\mathrm{{{b.name}}}}}", b.com))
+        if b.planar:
+            eqs.append(Equation(f"theta_{b.name}", rf"\theta_{{\mathrm{{{b.name}}}}}", b.angle, "angle about z"))
+        elif b.rotation is not None:
+            eqs.append(Equation(f"R_{b.name}", rf"R_{{\mathrm{{{b.name}}}}}", b.rotation))
+    if m.bodies:
+        text += ", and the orientation of each body as an angle about z or a rotation matrix R(q)."
+    else:
+        text += "; this model gives its kinetic energy directly, so there are no bodies to place."
+    emit(Step("kinematics", "Configuration and forward kinematics", text, eqs), t0)
+
+    # ---- virtual displacements --------------------------------------------------------------
+    t0 = time.perf_counter()
+    eqs = []
+    for b in m.bodies:
+        J = jacobian(b.com, q)
+        d.jacobians.append(J)
+        eqs.append(Equation(f"J_{b.name}", rf"J_{{\mathrm{{{b.name}}}}}", J))
+        eqs.append(Equation(f"delta_r_{b.name}", rf"\delta r_{{\mathrm{{{b.name}}}}}", (J * dq).applyfunc(sp.expand), "δr = J δq"))
+    emit(
+        Step(
+            "virtual_displacements",
+            "Virtual displacements",
+            "A virtual displacement is a small change δq of the coordinates, imagined at a frozen "
+            "instant. Every point moves consistently with the mechanism: δr_i = J_i(q) δq with "
+            "J_i = ∂r_i/∂q. The δq_k are independent even though the δr_i are not.",
+            eqs,
+        ),
+        t0,
+    )
+
+    # ---- angular velocities (needed by forces and energy) ----------------------------------
+    for b in m.bodies:
+        if b.planar:
+            W = sp.Matrix([[0] * n, [0] * n, [sp.diff(b.angle, qi) for qi in q]])
+            omega = W * qdvec
+        elif b.rotation is not None:
+            omega = angular_velocity_body(b.rotation, q, qd)
+            W = body_rate_matrix(omega, qd)
+        else:
+            omega = W = None
+        d.omega_body.append(omega)
+        d.body_rates.append(W)
+
+    # ---- generalized forces -----------------------------------------------------------------
+    t0 = time.perf_counter()
+    eqs = []
+    V = sp.Integer(0)
+    if m.gravity is not None:
+        for b in m.bodies:
+            V += -b.mass * (m.gravity.T * b.com)[0, 0]
+    V = V + m.potential
+    V = tb(V)
+    Qg = sp.zeros(n, 1)
+    if m.gravity is not None:
+        for b, J in zip(m.bodies, d.jacobians):
+            Qg += J.T * (b.mass * m.gravity)
+        Qg = Qg.applyfunc(tb)
+        eqs.append(Equation("Q_gravity", r"\tau_{\mathrm{gravity}} = \sum_i J_i^\top m_i \mathbf{g}", Qg))
+    minus_dV = sp.Matrix([-sp.diff(m.potential, qi) for qi in q]) if m.potential != 0 else sp.zeros(n, 1)
+    grav_check = all(is_zero(Qg[k] - sp.diff(V - m.potential, q[k]) * -1) for k in range(n))
+    Q = sp.zeros(n, 1)
+    for f in m.forces:
+        Jp = jacobian(f.point, q)
+        Q += Jp.T * f.force
+    for tq in m.torques:
+        b = next(b for b in m.bodies if b.name == tq.body)
+        idx = m.bodies.index(b)
+        omega_s = (b.rotation * d.omega_body[idx]) if b.rotation is not None else sp.zeros(3, 1)
+        omega_s = omega_s.applyfunc(textbook)
+        Q += omega_s.jacobian(qd).T * tq.torque
+    Q = Q.applyfunc(tb)
+    input_syms = set(m.inputs)
+    d.inputs_direct = not (Q.free_symbols & input_syms)
+    if d.inputs_direct and len(m.inputs) != n:
+        raise ModelError(
+            "bad_shape",
+            f"The model has {n} coordinates but {len(m.inputs)} inputs; inputs act directly on the "
+            "coordinates unless forces or torques use them.",
+            "model.inputs",
+        )
+    d.external_forces = Q
+    if m.forces or m.torques:
+        eqs.append(Equation("Q_applied", r"Q = \sum_p J_p^\top F_p + \sum_i \left(\frac{\partial \omega_i}{\partial \dot q}\right)^\top T_i", Q))
+    if d.inputs_direct:
+        eqs.append(Equation("tau", r"\tau", sp.Matrix(m.inputs), "inputs act directly on the coordinates"))
+    text = (
+        "The virtual work of the applied forces is δW = Σ F_iᵀ δr_i = (Σ J_iᵀ F_i)ᵀ δq, so the "
+        "generalized force on coordinate k is τ_k = Σ_i (J_iᵀ F_i)_k, with torques entering "
+        "through (∂ω_i/∂q̇)ᵀ T_i. A generalized force need not be in newtons; τ_k δq_k is always "
+        "energy."
+    )
+    if m.gravity is not None:
+        text += (
+            " Gravity does work too: its generalized force equals −∂V/∂q"
+            + (" (checked for this model)." if grav_check else " (the check FAILED).")
+        )
+    d.extras["gravity_generalized_force"] = Qg
+    d.extras["gravity_matches_potential"] = grav_check
+    emit(Step("generalized_forces", "Virtual work and generalized forces", text, eqs), t0)
+
+    # ---- kinetic energy (needed by D'Alembert's comparison) ---------------------------------
+    t_ke = time.perf_counter()
+    ke_eqs = []
+    M_jac = sp.zeros(n, n)
+    if m.kinetic_energy is not None:
+        K = tb(m.kinetic_energy)
+        ke_eqs.append(Equation("K", "K", K, "given by the model"))
+    else:
+        K_terms = []
+        for b, J, W in zip(m.bodies, d.jacobians, d.body_rates):
+            v = J * qdvec
+            Kt = sp.Rational(1, 2) * b.mass * (v.T * v)[0, 0]
+            Mi = b.mass * (J.T * J)
+            Kr = sp.Integer(0)
+            if W is not None and b.inertia is not None:
+                w = W * qdvec
+                Kr = sp.Rational(1, 2) * (w.T * b.inertia * w)[0, 0]
+                Mi += W.T * b.inertia * W
+            M_jac += Mi
+            Kb = tb(Kt + Kr)
+            K_terms.append(Kb)
+            ke_eqs.append(Equation(f"K_{b.name}", rf"K_{{\mathrm{{{b.name}}}}}", Kb))
+        K = tb(sum(K_terms, sp.Integer(0)))
+        ke_eqs.append(Equation("K", "K", K))
+    d.kinetic_energy = K
+    t_ke = time.perf_counter() - t_ke
+
+    # Mass matrix, both ways
+    t_mm = time.perf_counter()
+    M_hess = sp.hessian(K, qd)
+    M = textbook_matrix(M_hess, collect_by)
+    if m.kinetic_energy is None:
+        M_jac = textbook_matrix(M_jac, collect_by)
+        mm_agree = all(is_zero(M[i, j] - M_jac[i, j]) for i in range(n) for j in range(i, n))
+    else:
+        M_jac, mm_agree = None, None
+    if any(qdi in M.free_symbols for qdi in qd) or any(qdi in M.free_symbols for qdi in qdd):
+        raise ModelError(
+            "bad_shape",
+            "The kinetic energy must be quadratic in the rates (½ q̇ᵀ M(q) q̇).",
+            "model.kinetic_energy",
+        )
+    if not is_zero(K - (qdvec.T * M * qdvec)[0, 0] / 2):
+        raise ModelError(
+            "bad_shape",
+            "The kinetic energy must be a quadratic form ½ q̇ᵀ M(q) q̇ of the rates (no linear or "
+            "constant terms in the rates).",
+            "model.kinetic_energy",
+        )
+    d.mass_matrix = M
+    t_mm = time.perf_counter() - t_mm
+
+    # Christoffel symbols, Coriolis matrix, gravity
+    t_ch = time.perf_counter()
+    dM = [M.diff(qi) for qi in q]
+    c = [[[tb(sp.Rational(1, 2) * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j])) for k in range(n)] for j in range(n)] for i in range(n)]
+    d.christoffel = c
+    t_ch = time.perf_counter() - t_ch
+    t_co = time.perf_counter()
+    C = sp.Matrix(n, n, lambda k, j: tb(sum((c[i][j][k] * qd[i] for i in range(n)), sp.Integer(0))))
+    d.coriolis_matrix = C
+    t_co = time.perf_counter() - t_co
+    t_g = time.perf_counter()
+    gvec = sp.Matrix([tb(sp.diff(V, qi)) for qi in q])
+    d.gravity_vector = gvec
+    d.potential_energy = V
+    D = tb(m.dissipation) if m.dissipation != 0 else sp.Integer(0)
+    d.dissipation = D
+    d.damping_vector = sp.Matrix([tb(sp.diff(D, qdi)) for qdi in qd])
+    t_g = time.perf_counter() - t_g
+
+    # ---- constraints (Lagrange multipliers) --------------------------------------------------
+    A = None
+    if m.constraints:
+        rows = []
+        for cons in m.constraints:
+            if cons.kind == "holonomic":
+                rows.append(sp.Matrix([[sp.diff(cons.expr, qi) for qi in q]]))
+            else:
+                rows.append(cons.row)
+        A = sp.Matrix.vstack(*rows).applyfunc(textbook)
+        d.constraint_matrix = A
+        d.multipliers = [m.symbols[cons.name] for cons in m.constraints]
+    constraint_force = (A.T * sp.Matrix(d.multipliers)) if A is not None else sp.zeros(n, 1)
+
+    # ---- D'Alembert -------------------------------------------------------------------------
+    t0 = time.perf_counter()
+    eqs = []
+    canonical_inertial = (M * qddvec + C * qdvec).applyfunc(sp.expand)
+    if m.kinetic_energy is None:
+        inertial = sp.zeros(n, 1)
+        for b, J, W, w in zip(m.bodies, d.jacobians, d.body_rates, d.omega_body):
+            a = time_derivative(J * qdvec, q, qd, qdd)
+            inertial += J.T * (b.mass * a)
+            if W is not None and b.inertia is not None:
+                wdot = time_derivative(w, q, qd, qdd)
+                Ib = b.inertia
+                euler = Ib * wdot + w.cross(Ib * w)
+                inertial += W.T * euler
+        # Two independent routes to the same generalized inertia force, compared by the
+        # random-point identity test (30 digits): expanding the raw accelerations is the
+        # costliest thing in the whole derivation and proves nothing more.
+        dal_ok = all(numerically_zero(inertial[k] - canonical_inertial[k], trials=4) for k in range(n))
+        balance = sp.Matrix([tb(canonical_inertial[k]) for k in range(n)])
+        eqs.append(
+            Equation(
+                "dalembert",
+                r"\sum_i \left(F_i - \frac{d}{dt}(m_i v_i)\right)^{\top} \delta r_i + \sum_i \left(T_i - \frac{d}{dt}(I_i\omega_i)\right)^{\top}\delta\theta_i",
+                sp.Integer(0),
+            )
+        )
+        for k in range(n):
+            rhs_k = Qg[k] + Q[k] + (m.inputs[k] if d.inputs_direct else 0)
+            eqs.append(
+                Equation(
+                    f"inertia_{k + 1}",
+                    rf"\sum_i m_i a_i^\top \frac{{\partial r_i}}{{\partial {latex_name(str(q[k]))}}} + \dots",
+                    balance[k],
+                    f"equals the applied generalized force on {q[k]}: {to_sympy_string(rhs_k)}",
+                )
+            )
+        text = (
+            "D'Alembert adds the inertia force −d/dt(m_i v_i) of every mass to the applied forces; "
+            "the total virtual work of these effective forces is zero for every admissible δq. The "
+            "δr_i are not independent, but the δq_k are, so the sum splits into one balance per "
+            "coordinate: the generalized inertia force Σ_i m_i a_iᵀ ∂r_i/∂q_k (plus the rotational "
+            "part) equals the generalized applied force on q_k. Computed here directly from the "
+            "accelerations, it equals M q̈ + C q̇ from the energy route"
+            + (" (checked at random configurations)." if dal_ok else " (the check FAILED).")
+        )
+    else:
+        dal_ok = None
+        text = (
+            "D'Alembert's principle says the virtual work of applied plus inertia forces vanishes for "
+            "every admissible δq. This model gives its kinetic energy directly, so the per-body "
+            "inertia forces are not available; the energy route below gives the same balance."
+        )
+    d.extras["dalembert_matches"] = dal_ok
+    emit(Step("dalembert", "D'Alembert's principle", text, eqs), t0)
+
+    # ---- energies, Lagrangian -----------------------------------------------------------------
+    emit(
+        Step(
+            "kinetic_energy",
+            "Kinetic energy",
+            "Each body contributes the translation of its centre of mass, ½ m_i v_iᵀ v_i with "
+            "v_i = J_i q̇, and its rotation about the centre of mass, ½ ω_bᵀ I_b ω_b with the "
+            "body-frame angular velocity from S(ω_b) = Rᵀ Ṙ.",
+            ke_eqs,
+            t_ke,
+        ),
+        time.perf_counter() - t_ke,
+    )
+    t0 = time.perf_counter()
+    v_eqs = [Equation("V", "V", V)]
+    emit(
+        Step(
+            "potential_energy",
+            "Potential energy",
+            "Gravity contributes V = −Σ m_i g·r_i (g the gravitational acceleration vector), plus any "
+            "extra potential of the model such as springs. Only differences of V matter.",
+            v_eqs,
+        ),
+        t0,
+    )
+    t0 = time.perf_counter()
+    Lag = tb(K - V)
+    d.lagrangian = Lag
+    emit(Step("lagrangian", "The Lagrangian", "L = K − V, a function of q and q̇.", [Equation("L", "L", Lag)]), t0)
+
+    # ---- the three parts of the Euler-Lagrange equation ---------------------------------------
+    t0 = time.perf_counter()
+    pqd = [tb(sp.diff(Lag, qdi)) for qdi in qd]
+    d.partial_qdot = pqd
+    emit(
+        Step(
+            "partial_qdot",
+            "∂L/∂q̇: generalized momenta",
+            "Differentiate L with respect to each rate, holding q fixed. Since K = ½ q̇ᵀ M q̇, this is M q̇.",
+            [Equation(f"dL_d{qd[k]}", rf"\frac{{\partial L}}{{\partial {latex_name(str(qd[k]))}}}", pqd[k]) for k in range(n)],
+        ),
+        t0,
+    )
+    t0 = time.perf_counter()
+    tdv = [tb(time_derivative(p, q, qd, qdd)) for p in pqd]
+    d.time_derivative = tdv
+    emit(
+        Step(
+            "time_derivative",
+            "d/dt ∂L/∂q̇",
+            "Take the total time derivative along the motion: every q_i and q̇_i depends on t, so "
+            "d/dt f = Σ ∂f/∂q_i q̇_i + Σ ∂f/∂q̇_i q̈_i. This is M q̈ + Ṁ q̇.",
+            [Equation(f"ddt_dL_d{qd[k]}", rf"\frac{{d}}{{dt}}\frac{{\partial L}}{{\partial {latex_name(str(qd[k]))}}}", tdv[k]) for k in range(n)],
+        ),
+        t0,
+    )
+    t0 = time.perf_counter()
+    pq = [tb(sp.diff(Lag, qi)) for qi in q]
+    d.partial_q = pq
+    emit(
+        Step(
+            "partial_q",
+            "∂L/∂q",
+            "Differentiate L with respect to each coordinate, holding the rates fixed: the velocity "
+            "dependence of M(q) gives ½ q̇ᵀ (∂M/∂q_k) q̇, and the potential gives −∂V/∂q_k.",
+            [Equation(f"dL_d{q[k]}", rf"\frac{{\partial L}}{{\partial {latex_name(str(q[k]))}}}", pq[k]) for k in range(n)],
+        ),
+        t0,
+    )
+
+    t0 = time.perf_counter()
+    el = [tb(tdv[k] - pq[k] + d.damping_vector[k] - Q[k] - constraint_force[k]) for k in range(n)]
+    d.equations = el
+    d.equations_rhs = list(m.inputs[:n]) if d.inputs_direct else [sp.Integer(0)] * n
+    eqs = []
+    for k in range(n):
+        lhs = str(m.inputs[k]) if d.inputs_direct else "0"
+        lhs_tex = latex_name(lhs) if d.inputs_direct else "0"
+        eqs.append(Equation(lhs, lhs_tex, el[k]))
+    text = (
+        "The Euler-Lagrange equation τ_k = d/dt ∂L/∂q̇_k − ∂L/∂q_k collects the three parts; "
+        "constraint forces do no virtual work, so they never appear."
+    )
+    if D != 0:
+        text += " The Rayleigh dissipation function D adds ∂D/∂q̇_k (friction, damping)."
+    if m.forces or m.torques:
+        text += " The applied forces enter as their generalized force Q_k on the right."
+    if A is not None:
+        text += (
+            " The constraints A(q) q̇ = 0 add Aᵀλ: the multipliers λ are the constraint forces, "
+            "which do no work on any admissible motion."
+        )
+    emit(Step("euler_lagrange", "The Euler-Lagrange equations", text, eqs), t0)
+
+    # ---- mass matrix ---------------------------------------------------------------------------
+    eqs = [Equation("M", "M(q)", M, "M_ij = ∂²K/∂q̇_i∂q̇_j")]
+    if M_jac is not None:
+        eqs.append(Equation("M_jacobian", r"\sum_i J_i^\top m_i J_i + W_i^\top I_i W_i", M_jac))
+    text = (
+        "K is a quadratic form in the rates, K = ½ q̇ᵀ M(q) q̇, so M_ij = ∂²K/∂q̇_i∂q̇_j. The same "
+        "matrix comes from the Jacobians: M = Σ J_iᵀ m_i J_i + W_iᵀ I_i W_i"
+    )
+    if M_jac is not None:
+        text += " — both constructions agree here." if mm_agree else " — the two constructions DISAGREE."
+    else:
+        text += "; this model gives K directly, so only the Hessian construction applies."
+    d.extras["mass_matrix_constructions_agree"] = mm_agree
+    d.extras["mass_matrix_jacobian"] = M_jac
+    emit(Step("mass_matrix", "The mass matrix M(q)", text, eqs, t_mm), time.perf_counter() - t_mm)
+
+    t0 = time.perf_counter()
+    eqs = []
+    for i in range(n):
+        for j in range(i, n):
+            for k in range(n):
+                if c[i][j][k] != 0:
+                    eqs.append(Equation(f"c_{i + 1}{j + 1}{k + 1}", f"c_{{{i + 1}{j + 1}{k + 1}}}", c[i][j][k], "= c_{jik}" if i != j else ""))
+    text = (
+        "Christoffel symbols of the first kind, c_ijk = ½(∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k), "
+        "symmetric in i and j. "
+        + (f"{len(eqs)} of them (with i ≤ j) are non-zero for this model." if eqs else "All are zero: M is constant.")
+    )
+    emit(Step("christoffel", "Christoffel symbols", text, eqs, t_ch), time.perf_counter() - t_ch)
+    emit(
+        Step(
+            "coriolis",
+            "Coriolis and centrifugal matrix",
+            "C_kj = Σ_i c_ijk q̇_i. Terms in q̇_i² are centrifugal, terms in q̇_i q̇_j (i ≠ j) Coriolis. "
+            "Other matrices give the same C q̇; this choice is the one that makes Ṁ − 2C skew-symmetric.",
+            [Equation("C", r"C(q, \dot q)", C), Equation("Cqdot", r"C\dot q", (C * qdvec).applyfunc(tb))],
+            t_co,
+        ),
+        time.perf_counter() - t_co,
+    )
+    emit(
+        Step(
+            "gravity",
+            "Gravity vector",
+            "g(q) = ∂V/∂q: the generalized force the potential needs to be held against.",
+            [Equation("g", "g(q)", gvec)],
+            t_g,
+        ),
+        time.perf_counter() - t_g,
+    )
+
+    # ---- canonical form -------------------------------------------------------------------------
+    t0 = time.perf_counter()
+    canonical = M * qddvec + C * qdvec + gvec + d.damping_vector - Q - constraint_force
+    canon_ok = all(is_zero(canonical[k] - el[k]) for k in range(n))
+    eqs = [Equation("canonical", r"M(q)\ddot q + C(q,\dot q)\dot q + g(q)", canonical.applyfunc(tb))]
+    extra = []
+    if D != 0:
+        extra.append("∂D/∂q̇")
+    if m.forces or m.torques:
+        extra.append("−Q")
+    if A is not None:
+        extra.append("−Aᵀλ")
+    text = (
+        "Writing d/dt(M q̇) − ∂K/∂q with the Christoffel symbols gives the canonical form "
+        "M q̈ + C q̇ + g = τ"
+        + (f" (with {', '.join(extra)})" if extra else "")
+        + (". It reproduces the Euler-Lagrange equations term by term (checked)." if canon_ok else ". It does NOT reproduce the equations (check failed).")
+    )
+    emit(Step("canonical_form", "The canonical form", text, eqs), t0)
+
+    # ---- skew symmetry ---------------------------------------------------------------------------
+    t0 = time.perf_counter()
+    Mdot = sp.Matrix(n, n, lambda i, j: time_derivative(M[i, j], q, qd))
+    N = (Mdot - 2 * C).applyfunc(tb)
+    skew_ok = skew_symmetric(N)
+    emit(
+        Step(
+            "skew_symmetry",
+            "Ṁ − 2C is skew-symmetric",
+            "With C from the Christoffel symbols, N = Ṁ − 2C has N_kj = Σ_i (∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇_i, "
+            "so N_jk = −N_kj and q̇ᵀ N q̇ = 0 for every q̇: the forces C q̇ do no net work. "
+            + ("Checked for this model: N + Nᵀ = 0." if skew_ok else "For this model the check FAILED."),
+            [Equation("N", r"\dot M - 2C", N)],
+        ),
+        t0,
+    )
+
+    # ---- properties -------------------------------------------------------------------------------
+    const_rows = []
+    if m.kinetic_energy is None:
+        for b, J, W in zip(m.bodies, d.jacobians, d.body_rates):
+            for r in range(3):
+                row = J[r, :]
+                if any(e != 0 for e in row) and not (row.free_symbols & set(q)):
+                    const_rows.append(row)
+            if W is not None and b.inertia is not None and b.planar:
+                izz = b.inertia[2, 2]
+                if float(izz.evalf(subs=m.parameters)) > 0:
+                    row = W[2, :]
+                    if any(e != 0 for e in row) and not (row.free_symbols & set(q)):
+                        const_rows.append(row)
+    pd = positive_definite(M, q, m.parameters, const_rows, psd_by_construction=m.kinetic_energy is None)
+    d.properties = {
+        "mass_matrix_symmetric": is_symmetric(M),
+        "mass_matrix_positive_definite": pd,
+        "mdot_minus_2c_skew_symmetric": skew_ok,
+    }
+
+    # ---- regressor -------------------------------------------------------------------------------
+    t0 = time.perf_counter()
+    params = list(m.parameters)
+    Y, theta = regressor(el, params)
+    d.regressor_Y, d.regressor_theta = Y, theta
+    reproduces = all(is_zero((Y * theta)[k] - el[k]) for k in range(n)) if theta.shape[0] else all(e == 0 for e in el)
+    leftover = Y.free_symbols & m.mass_symbols
+    Yb, thb = base_parameters(Y, theta)
+    d.base_Y, d.base_theta = Yb, thb
+    d.properties["regressor"] = {"Y": Y, "theta": theta}
+    d.properties["regressor_reproduces_equations"] = bool(reproduces and not leftover)
+    d.properties["base_regressor"] = {"Y": Yb, "theta": thb}
+    emit(
+        Step(
+            "regressor",
+            "Linearity in the parameters",
+            "Every term of the equations is a product of parameters (masses, inertias, lengths, g) and a "
+            f"function of q, q̇, q̈, so τ = Y(q, q̇, q̈) Θ. Here Θ has {theta.shape[0]} products of parameters; "
+            f"columns of Y that are proportional merge into {thb.shape[0]} grouped parameters. "
+            + ("Y Θ reproduces the equations (checked)." if reproduces else "Y Θ does NOT reproduce the equations."),
+            [Equation("theta", r"\Theta", theta), Equation("Y", r"Y(q,\dot q,\ddot q)", Y), Equation("theta_base", r"\Theta_{\mathrm{base}}", thb)],
+        ),
+        t0,
+    )
+    d.extras["canonical_matches"] = canon_ok
+    # keep the steps in the contract's order (kinetic energy was computed early)
+    order = {sid: i for i, sid in enumerate(STEP_IDS)}
+    d.steps.sort(key=lambda s: order.get(s.id, len(order)))
+    d.seconds = time.perf_counter() - start
+    return d

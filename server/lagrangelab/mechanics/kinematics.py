@@ -1,0 +1,86 @@
+"""Kinematics of the centres of mass: Jacobians, virtual displacements, angular velocity.
+
+For a body with centre of mass r_i(q) (inertial frame):
+
+.. math::
+
+    v_i = J_i(q)\\,\\dot q, \\qquad J_i = \\partial r_i / \\partial q, \\qquad
+    \\delta r_i = J_i\\,\\delta q
+
+and with body-to-inertial rotation R(q), the body-frame angular velocity follows from
+
+.. math::
+
+    S(\\omega_b) = R^\\top \\dot R, \\qquad \\omega_b = W(q)\\,\\dot q .
+
+For a planar body R = R_z(θ(q)), so ω_b = (0, 0, θ̇) and W = [0; 0; ∂θ/∂q].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import sympy as sp
+
+from .simplify import trig_expand
+
+__all__ = ["jacobian", "time_derivative", "skew", "vee", "angular_velocity_body", "body_rate_matrix"]
+
+
+def jacobian(vec: sp.Matrix, q: Sequence[sp.Symbol]) -> sp.Matrix:
+    """J = ∂vec/∂q, one column per coordinate."""
+    return sp.Matrix(vec).jacobian(list(q))
+
+
+def time_derivative(
+    expr: sp.Expr | sp.Matrix,
+    q: Sequence[sp.Symbol],
+    qd: Sequence[sp.Symbol],
+    qdd: Sequence[sp.Symbol] = (),
+    t: sp.Symbol | None = None,
+) -> sp.Expr | sp.Matrix:
+    """d/dt of an expression of (q, q̇, t) by the chain rule, with plain symbols:
+
+    .. math:: \\frac{d f}{dt} = \\sum_i \\frac{\\partial f}{\\partial q_i}\\dot q_i
+              + \\sum_i \\frac{\\partial f}{\\partial \\dot q_i}\\ddot q_i + \\frac{\\partial f}{\\partial t}
+
+    >>> x, xd, xdd = sp.symbols("x x_dot x_ddot")
+    >>> time_derivative(x**2 * xd, [x], [xd], [xdd])
+    x**2*x_ddot + 2*x*x_dot**2
+    """
+    out = sum((sp.diff(expr, qi) * qdi for qi, qdi in zip(q, qd)), sp.zeros(*expr.shape) if isinstance(expr, sp.MatrixBase) else sp.Integer(0))
+    for qdi, qddi in zip(qd, qdd):
+        out += sp.diff(expr, qdi) * qddi
+    if t is not None:
+        out += sp.diff(expr, t)
+    return out
+
+
+def skew(w: Sequence[sp.Expr]) -> sp.Matrix:
+    """S(ω), the matrix with S(ω) r = ω × r."""
+    wx, wy, wz = w
+    return sp.Matrix([[0, -wz, wy], [wz, 0, -wx], [-wy, wx, 0]])
+
+
+def vee(S: sp.Matrix) -> sp.Matrix:
+    """The vector ω of a skew-symmetric S(ω) (averaging the two copies of each entry)."""
+    return sp.Matrix([(S[2, 1] - S[1, 2]) / 2, (S[0, 2] - S[2, 0]) / 2, (S[1, 0] - S[0, 1]) / 2])
+
+
+def _simplify_rate(e: sp.Expr) -> sp.Expr:
+    e = trig_expand(e)
+    if e.has(sp.sin, sp.cos) and sp.count_ops(e) < 300:
+        e = sp.trigsimp(e)
+    return e
+
+
+def angular_velocity_body(R: sp.Matrix, q: Sequence[sp.Symbol], qd: Sequence[sp.Symbol]) -> sp.Matrix:
+    """ω_b from S(ω_b) = Rᵀ Ṙ (simplified; linear in q̇)."""
+    Rdot = time_derivative(R, q, qd)
+    S = R.T * Rdot
+    return vee(S).applyfunc(_simplify_rate)
+
+
+def body_rate_matrix(omega_b: sp.Matrix, qd: Sequence[sp.Symbol]) -> sp.Matrix:
+    """W(q) = ∂ω_b/∂q̇, so that ω_b = W q̇."""
+    return omega_b.jacobian(list(qd))
