@@ -52,6 +52,10 @@ class ModelService:
         self._guard = threading.Lock()
         #: hooks that post-process a derivation of a given model name (e.g. the mobile robot)
         self.extensions: dict[str, Callable[[Derivation], None]] = {}
+        #: model name -> function(request: dict) -> response dict, for models whose
+        #: simulation takes its own inputs (the mobile robot's nu0/pose0)
+        self.simulators: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {}
+        self._models = _LRU(cache_size)
 
     # ---- models ------------------------------------------------------------------------------
     def model_data(self, spec: Any, where: str = "model") -> dict[str, Any]:
@@ -63,9 +67,17 @@ class ModelService:
         raise ModelError("bad_shape", "'model' must be a built-in model id or a model object.", where)
 
     def load(self, spec: Any) -> tuple[str, Model]:
+        """(content key, validated model) for a built-in id or a model dict (cached)."""
+        raw_key = ("id:" + spec) if isinstance(spec, str) else model_key(spec) if isinstance(spec, dict) else None
+        if raw_key is not None:
+            hit = self._models.get_item(raw_key)
+            if hit is not None:
+                return hit
         data = self.model_data(spec)
         model = load_model(data)
-        return model_key(model.data), model
+        out = (model_key(model.data), model)
+        self._models.put(raw_key, out)
+        return out
 
     def list_models(self) -> list[dict[str, Any]]:
         out = []
