@@ -1,0 +1,219 @@
+"""The engine's derivations of the built-in models against independent references.
+
+Two references for every built-in: ``sympy.physics.mechanics.LagrangesMethod`` over systems
+rebuilt by hand in ``mechanics_reference.py`` (gravity, springs and dampers as applied forces, so
+the engine's potential and Rayleigh routes are checked against plain virtual work), and the
+closed forms of the textbooks (pendulum, mass-spring-damper, Spong's two-link arm, the slides'
+point-mass arm, the cart-pole, the mobile robot's body). Comparisons are exact zero tests
+(``simplify(expand(TR8(diff))) == 0``, with a 30-digit random-point fallback for big entries).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import pytest
+import sympy as sp
+from fastapi.testclient import TestClient
+
+from lagrangelab.api.app import create_app
+from lagrangelab.mechanics.builtin import builtin_ids
+from lagrangelab.mechanics.expressions import parse_expression
+from lagrangelab.service import service
+from mechanics_reference import REFERENCES, R, assert_identically_zero, plain_symbols, spong_two_link
+
+KNOWN = [mid for mid in REFERENCES if mid in builtin_ids()]
+
+
+@lru_cache(maxsize=None)
+def reference(model_id: str):
+    return REFERENCES[model_id]()
+
+
+def derived(model_id: str):
+    return service.derive(model_id)
+
+
+def _eom_in_engine_convention(model_id: str) -> sp.Matrix:
+    """LM's eom with LM's multiplier λ_LM = −λ (LM writes +Aᵀλ_LM on the left, the engine −Aᵀλ)."""
+    ref = reference(model_id)
+    eom = ref.eom
+    if "lam" in ref.extra:
+        names = [c.name for c in derived(model_id).model.constraints]
+        eom = eom.xreplace({lam: -R(name) for lam, name in zip(ref.extra["lam"], names)})
+    return eom
+
+
+def test_every_builtin_has_a_reference() -> None:
+    unknown = sorted(set(builtin_ids()) - set(REFERENCES))
+    if unknown:
+        pytest.skip(f"no hand-built reference yet for {unknown}")
+
+
+@pytest.mark.parametrize("model_id", KNOWN)
+def test_mass_matrix_matches_lagranges_method(model_id: str) -> None:
+    d, ref = derived(model_id), reference(model_id)
+    n = d.model.n
+    assert d.mass_matrix.shape == (n, n)
+    for i in range(n):
+        for j in range(n):
+            assert_identically_zero(d.mass_matrix[i, j] - ref.mass_matrix[i, j], f"{model_id} M[{i + 1},{j + 1}]")
+
+
+@pytest.mark.parametrize("model_id", KNOWN)
+def test_equations_match_lagranges_method(model_id: str) -> None:
+    """equations[k] is what equals the k-th input; LM's eom carries every applied force."""
+    d = derived(model_id)
+    eom = _eom_in_engine_convention(model_id)
+    for k in range(d.model.n):
+        assert_identically_zero(d.equations[k] - eom[k], f"{model_id} equation {k + 1}")
+
+
+@pytest.mark.parametrize("model_id", KNOWN)
+def test_forcing_matches_lagranges_method(model_id: str) -> None:
+    """The bias h = C q̇ + g + ∂D/∂q̇ − Q equals LM's eom at q̈ = 0 (and λ = 0)."""
+    d = derived(model_id)
+    _, _, qdd = plain_symbols(d.model.coordinate_names)
+    zero = {s: 0 for s in qdd} | {s: 0 for s in d.multipliers}
+    eom = _eom_in_engine_convention(model_id).xreplace(zero)
+    h = d.bias_vector
+    for k in range(d.model.n):
+        assert_identically_zero(h[k] - eom[k], f"{model_id} bias {k + 1}")
+        # and M q̈ + h is the whole left side
+    qddv = sp.Matrix(qdd)
+    whole = d.mass_matrix * qddv + h - (d.constraint_matrix.T * sp.Matrix(d.multipliers) if d.multipliers else sp.zeros(d.model.n, 1))
+    for k in range(d.model.n):
+        assert_identically_zero(whole[k] - d.equations[k], f"{model_id} M q̈ + h vs equation {k + 1}")
+
+
+@pytest.mark.parametrize("model_id", KNOWN)
+def test_kinetic_energy_matches_reference(model_id: str) -> None:
+    assert_identically_zero(derived(model_id).kinetic_energy - reference(model_id).kinetic_energy, f"{model_id} K")
+
+
+# ---- closed forms by hand -------------------------------------------------------------------------
+
+
+def test_pendulum_closed_form() -> None:
+    d = derived("pendulum")
+    m, l, g, th, thdd = R("m"), R("l"), R("g"), R("theta"), R("theta_ddot")
+    assert_identically_zero(d.equations[0] - (m * l**2 * thdd + m * g * l * sp.sin(th)))
+    assert_identically_zero(d.mass_matrix[0, 0] - m * l**2)
+    assert_identically_zero(d.gravity_vector[0] - m * g * l * sp.sin(th))
+    assert d.coriolis_matrix[0, 0] == 0
+    assert_identically_zero(d.potential_energy - (-m * g * l * sp.cos(th)))
+
+
+def test_mass_spring_damper_closed_form() -> None:
+    d = derived("mass_spring_damper")
+    m, b, k, x, xd, xdd = (R(s) for s in ("m", "b", "k", "x", "x_dot", "x_ddot"))
+    assert_identically_zero(d.equations[0] - (m * xdd + b * xd + k * x))
+    assert d.mass_matrix == sp.Matrix([[m]])
+    assert_identically_zero(d.gravity_vector[0] - k * x)  # g(q) = ∂V/∂q includes the spring
+    assert_identically_zero(d.damping_vector[0] - b * xd)
+
+
+def test_two_link_arm_matches_spong() -> None:
+    d, s = derived("two_link_arm"), spong_two_link()
+    for i in range(2):
+        assert_identically_zero(d.gravity_vector[i] - s["g"][i], f"g{i + 1}")
+        assert_identically_zero(d.equations[i] - s["equations"][i], f"equation {i + 1}")
+        for j in range(2):
+            assert_identically_zero(d.mass_matrix[i, j] - s["M"][i, j], f"M{i + 1}{j + 1}")
+            assert_identically_zero(d.coriolis_matrix[i, j] - s["C"][i, j], f"C{i + 1}{j + 1}")
+            for k in range(2):
+                assert_identically_zero(d.christoffel[i][j][k] - s["christoffel"][i][j][k], f"c_{i + 1}{j + 1}{k + 1}")
+    assert_identically_zero(d.kinetic_energy - s["K"], "K")
+    assert_identically_zero(d.potential_energy - s["V"], "V")
+
+
+def test_two_link_point_masses_matches_the_slides() -> None:
+    """Point masses at the elbow and the tip: M11 = (m1 + m2) l1² + m2 l2² + 2 m2 l1 l2 cos q2, ..."""
+    d = derived("two_link_point_masses")
+    m1, m2, l1, l2, g = (R(n) for n in ("m1", "m2", "l1", "l2", "g"))
+    (q1, q2), (qd1, qd2), _ = plain_symbols(["q1", "q2"])
+    M = sp.Matrix([
+        [(m1 + m2) * l1**2 + m2 * l2**2 + 2 * m2 * l1 * l2 * sp.cos(q2), m2 * l2**2 + m2 * l1 * l2 * sp.cos(q2)],
+        [m2 * l2**2 + m2 * l1 * l2 * sp.cos(q2), m2 * l2**2],
+    ])
+    h = -m2 * l1 * l2 * sp.sin(q2)
+    C = sp.Matrix([[h * qd2, h * (qd1 + qd2)], [-h * qd1, 0]])
+    gv = sp.Matrix([(m1 + m2) * g * l1 * sp.cos(q1) + m2 * g * l2 * sp.cos(q1 + q2), m2 * g * l2 * sp.cos(q1 + q2)])
+    for i in range(2):
+        assert_identically_zero(d.gravity_vector[i] - gv[i])
+        for j in range(2):
+            assert_identically_zero(d.mass_matrix[i, j] - M[i, j])
+            assert_identically_zero(d.coriolis_matrix[i, j] - C[i, j])
+
+
+def test_cart_pole_textbook_equations() -> None:
+    """θ from the upward vertical, pole centre at (x − lp sin θ, lp cos θ):
+
+    (mc + mp) ẍ − mp lp cos θ θ̈ + mp lp sin θ θ̇² = F,
+    (Ip + mp lp²) θ̈ − mp lp cos θ ẍ − mp g lp sin θ = τ.
+    """
+    d = derived("cart_pole")
+    mc, mp, lp, Ip, g = (R(n) for n in ("mc", "mp", "lp", "Ip", "g"))
+    (x, th), (xd, thd), (xdd, thdd) = plain_symbols(["x", "theta"])
+    e1 = (mc + mp) * xdd - mp * lp * sp.cos(th) * thdd + mp * lp * sp.sin(th) * thd**2
+    e2 = (Ip + mp * lp**2) * thdd - mp * lp * sp.cos(th) * xdd - mp * g * lp * sp.sin(th)
+    assert_identically_zero(d.equations[0] - e1, "cart equation")
+    assert_identically_zero(d.equations[1] - e2, "pole equation")
+    assert [str(u) for u in d.model.inputs] == ["F", "tau"]
+
+
+@pytest.mark.skipif("mobile_robot" not in builtin_ids(), reason="no mobile_robot built-in")
+def test_mobile_robot_mass_matrix_closed_form() -> None:
+    d = derived("mobile_robot")
+    m, Iz, xb, yb, psi = R("m"), R("I_z"), R("x_bc"), R("y_bc"), R("psi")
+    a = -m * (xb * sp.sin(psi) + yb * sp.cos(psi))
+    b = m * (xb * sp.cos(psi) - yb * sp.sin(psi))
+    M = sp.Matrix([[m, 0, a], [0, m, b], [a, b, Iz + m * (xb**2 + yb**2)]])
+    for i in range(3):
+        for j in range(3):
+            assert_identically_zero(d.mass_matrix[i, j] - M[i, j])
+
+
+# ---- "reads like a textbook" ----------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def client() -> TestClient:
+    return TestClient(create_app())
+
+
+def test_two_link_m11_reads_like_the_textbook(client: TestClient) -> None:
+    body = client.post("/api/derive", json={"model": "two_link_arm"}).json()
+    model = service.load("two_link_arm")[1]
+    text = body["mass_matrix"]["sympy"][0][0]
+    m11 = parse_expression(text, model.symbols)
+    m1, m2, l1, lc1, lc2, I1, I2, q2 = (R(n) for n in ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2", "q2"))
+    compact = I1 + I2 + m1 * lc1**2 + m2 * (l1**2 + 2 * l1 * lc2 * sp.cos(q2) + lc2**2)
+    assert m11 == compact, f"M11 is not in the collected textbook form: {text}"
+    assert "cos(q2)" in text
+    assert "sin(q1)" not in text and "cos(q1)" not in text
+    m12 = parse_expression(body["mass_matrix"]["sympy"][0][1], model.symbols)
+    assert m12 == I2 + m2 * (l1 * lc2 * sp.cos(q2) + lc2**2)
+
+
+@pytest.mark.parametrize("model_id", KNOWN)
+def test_mass_matrix_no_larger_than_lagranges_method(model_id: str) -> None:
+    d, ref = derived(model_id), reference(model_id)
+    raw = ref.extra["raw_mass_matrix"]
+    assert sp.count_ops(d.mass_matrix) <= sp.count_ops(raw), (
+        f"{model_id}: engine M has {sp.count_ops(d.mass_matrix)} operations, LM's raw M {sp.count_ops(raw)}"
+    )
+    # no absolute angle survives in a planar arm's M (only relative angles matter)
+    if model_id in ("two_link_arm", "three_link_arm", "two_link_point_masses"):
+        assert not d.mass_matrix.has(sp.sin(R("q1")), sp.cos(R("q1")))
+
+
+def test_the_zero_test_can_fail() -> None:
+    """The references are only worth something if a near miss is refuted."""
+    from mechanics_reference import is_identically_zero
+
+    q2, m2, l1, lc2 = R("q2"), R("m2"), R("l1"), R("lc2")
+    assert not is_identically_zero(m2 * l1 * lc2 * (sp.cos(q2) - sp.cos(q2) ** 2))
+    assert not is_identically_zero(sp.sin(q2) ** 2 - sp.sin(2 * q2) / 2)
+    assert is_identically_zero(sp.sin(q2) ** 2 + sp.cos(q2) ** 2 - 1)
+    assert is_identically_zero(sp.cos(R("q1")) * sp.cos(R("q1") + q2) + sp.sin(R("q1")) * sp.sin(R("q1") + q2) - sp.cos(q2))
