@@ -1,0 +1,703 @@
+"""The wheeled mobile robot in its own body frame (lecture 11), derived, never typed in.
+
+A planar rigid body: reference point B at (X, Y) with heading ψ; the centre of mass C sits at
+r_BC = (x_bc, y_bc) in the body frame; m is the mass, I_z the yaw inertia about C. The body-frame
+velocities of B are ν = (u, v, r):
+
+.. math::
+
+    \\dot X = u\\cos\\psi - v\\sin\\psi, \\qquad \\dot Y = u\\sin\\psi + v\\cos\\psi, \\qquad
+    \\dot\\psi = r .
+
+The forces the wheels exert are naturally body-frame quantities τ = (F_x, F_y, M_z) (at B, body
+axes; M_z about B). This module derives, from the model's bodies alone,
+
+.. math::
+
+    F_x &= m(\\dot u - v r - x_{bc} r^2 - y_{bc}\\dot r) \\\\
+    F_y &= m(\\dot v + u r - y_{bc} r^2 + x_{bc}\\dot r) \\\\
+    M_z &= I_z\\dot r + m\\big(x_{bc}(\\dot v + u r) - y_{bc}(\\dot u - v r)\\big)
+           + m\\dot r(x_{bc}^2 + y_{bc}^2)
+
+by three independent routes, each checked against the others:
+
+1. Lagrange in (X, Y, ψ) (the generic engine's equations), with the body-frame wrench mapped to
+   generalized forces by virtual work, then ν and ν̇ substituted and the map solved for τ;
+2. the quasi-velocity (Kirchhoff / Euler-Poincaré) form from L(u, v, r):
+   F = d/dt ∂L/∂v_B + ω × ∂L/∂v_B, M = d/dt ∂L/∂ω + ω × ∂L/∂ω + v_B × ∂L/∂v_B;
+3. Newton-Euler: a_C = ν̇_B + ω × v_B + ω̇ × r_BC + ω × (ω × r_BC), F = m a_C,
+   M_B = I_C ω̇ + r_BC × m a_C.
+
+It also gives the "naive" d/dt ∂L/∂ν (= M_RB ν̇) with the terms it misses, the matrix form
+M_RB ν̇ + C_RB(ν) ν = τ with C_RB = −C_RBᵀ, and, for the differential drive (no side slip of B),
+the multiplier λ and the reduced equations in (u, r).
+
+:func:`extend_mobile` and :func:`extend_differential_drive` add these as steps and JSON blocks to
+a :class:`~.derivation.Derivation` (registered as service extensions).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import sympy as sp
+
+from .derivation import Derivation, Equation, Step
+from .errors import ModelError
+from .expressions import latex_name, to_sympy_string
+from .kinematics import time_derivative
+from .model import Model
+from .serialize import equation_json, expr_json
+from .simplify import is_zero, textbook
+
+__all__ = [
+    "BodySymbol",
+    "BodyFrameSymbols",
+    "PlanarBody",
+    "BodyFrameResult",
+    "ReducedResult",
+    "body_frame_symbols",
+    "planar_body",
+    "derive_body_frame",
+    "derive_reduced",
+    "extend_mobile",
+    "extend_differential_drive",
+]
+
+
+class BodySymbol(sp.Symbol):
+    """A real symbol of the body-frame description (``u``, ``v_dot``, ``F_x``...).
+
+    It prints in textbook LaTeX (``u_dot`` → ``\\dot{u}``) wherever it appears, so the steps read
+    well although these names are not symbols of the model.
+    """
+
+    def __new__(cls, name: str, **assumptions: Any) -> "BodySymbol":
+        assumptions.setdefault("real", True)
+        return super().__new__(cls, name, **assumptions)  # type: ignore[return-value]
+
+    def _latex(self, printer: Any) -> str:
+        return latex_name(self.name)
+
+
+@dataclass(frozen=True)
+class BodyFrameSymbols:
+    """ν = (u, v, r), ν̇ and the body-frame wrench τ = (F_x, F_y, M_z)."""
+
+    u: sp.Symbol
+    v: sp.Symbol
+    r: sp.Symbol
+    u_dot: sp.Symbol
+    v_dot: sp.Symbol
+    r_dot: sp.Symbol
+    F_x: sp.Symbol
+    F_y: sp.Symbol
+    M_z: sp.Symbol
+
+    @property
+    def nu(self) -> list[sp.Symbol]:
+        return [self.u, self.v, self.r]
+
+    @property
+    def nu_dot(self) -> list[sp.Symbol]:
+        return [self.u_dot, self.v_dot, self.r_dot]
+
+    @property
+    def wrench(self) -> list[sp.Symbol]:
+        return [self.F_x, self.F_y, self.M_z]
+
+    def by_name(self) -> dict[str, sp.Symbol]:
+        return {str(s): s for s in self.nu + self.nu_dot + self.wrench}
+
+
+def body_frame_symbols() -> BodyFrameSymbols:
+    """The symbols u, v, r, u_dot, v_dot, r_dot, F_x, F_y, M_z (real)."""
+    names = ("u", "v", "r", "u_dot", "v_dot", "r_dot", "F_x", "F_y", "M_z")
+    return BodyFrameSymbols(*(BodySymbol(n) for n in names))
+
+
+@dataclass
+class PlanarBody:
+    """The one rigid body of a mobile-robot model, read off the model's data.
+
+    ``r_bc`` are the body-frame coordinates of C relative to B (found as Rᵀ(r_C − r_B), so a
+    model only has to give the inertial centre of mass), ``inertia`` is I_z about C.
+    """
+
+    X: sp.Symbol
+    Y: sp.Symbol
+    psi: sp.Symbol
+    mass: sp.Expr
+    inertia: sp.Expr
+    r_bc: sp.Matrix  # 3×1, body frame, z = 0
+    rotation: sp.Matrix  # R_z(psi), body to inertial
+
+
+def _simple(e: sp.Expr) -> sp.Expr:
+    """Exact simplification for these small trigonometric polynomials."""
+    out = textbook(e)
+    if out.has(sp.sin, sp.cos):
+        candidate = sp.trigsimp(out)
+        if sp.count_ops(candidate) <= sp.count_ops(out):
+            out = candidate
+    return out
+
+
+def planar_body(model: Model) -> PlanarBody:
+    """Check that ``model`` is a mobile robot (q = (X, Y, ψ), one planar body with heading ψ and a
+    centre of mass fixed in the body) and read off m, I_z and r_BC.
+
+    Raises ``bad_shape`` when it is not.
+    """
+    where = "model"
+    if model.n != 3 or len(model.bodies) != 1:
+        raise ModelError("bad_shape", "A mobile robot has coordinates (X, Y, psi) and one body.", where)
+    X, Y, psi = model.q
+    body = model.bodies[0]
+    if not body.planar or sp.expand(body.angle - psi) != 0 or body.inertia is None:
+        raise ModelError(
+            "bad_shape", "The mobile robot's body needs rotation_z equal to its heading and an inertia.",
+            f"{where}.bodies[0]",
+        )
+    R = body.rotation
+    offset = R.T * (body.com - sp.Matrix([X, Y, 0]))
+    r_bc = offset.applyfunc(_simple)
+    if r_bc.free_symbols & set(model.q) or r_bc[2] != 0:
+        raise ModelError(
+            "bad_shape",
+            "The centre of mass must be fixed in the body: com = (X, Y) + R(psi) (x_bc, y_bc).",
+            f"{where}.bodies[0].com",
+        )
+    return PlanarBody(X, Y, psi, body.mass, body.inertia[2, 2], r_bc, R)
+
+
+def _cross(a: sp.Matrix, b: sp.Matrix) -> sp.Matrix:
+    return sp.Matrix(a).cross(sp.Matrix(b))
+
+
+@dataclass
+class BodyFrameResult:
+    """Every body-frame result, as sympy objects (τ = (F_x, F_y, M_z) in each list)."""
+
+    symbols: BodyFrameSymbols
+    body: PlanarBody
+    pose_rates: sp.Matrix  # (Ẋ, Ẏ, ψ̇) in ν
+    pose_accelerations: sp.Matrix  # (Ẍ, Ÿ, ψ̈) in ν, ν̇
+    wrench_map: sp.Matrix  # Q = wrench_map · τ (generalized forces of a body-frame wrench)
+    lagrangian: sp.Expr  # L(u, v, r)
+    lagrange: list[sp.Expr]  # route 1: Lagrange in (X, Y, ψ), rotated back
+    quasi_velocity: list[sp.Expr]  # route 2: Kirchhoff / Euler-Poincaré
+    newton_euler: list[sp.Expr]  # route 3
+    acceleration_C: sp.Matrix  # a_C, body frame
+    naive: list[sp.Expr]  # d/dt ∂L/∂ν alone
+    missing: list[sp.Expr]  # true − naive
+    lecture_patch: list[sp.Expr] | None  # the lecture's ẋ_bc ⇒ ẋ_C substitution applied to the naive form
+    mass_matrix: sp.Matrix  # M_RB
+    coriolis_matrix: sp.Matrix  # C_RB(ν)
+    checks: dict[str, bool | None] = field(default_factory=dict)
+
+    @property
+    def equations(self) -> list[sp.Expr]:
+        """The body-frame equations (route 1, the one the lecture follows)."""
+        return self.lagrange
+
+
+def _same(a: list[sp.Expr], b: list[sp.Expr]) -> bool:
+    return all(is_zero(x - y) for x, y in zip(a, b))
+
+
+def derive_body_frame(d: Derivation) -> BodyFrameResult:
+    """Derive the mobile robot's body-frame equations from the generic derivation ``d``.
+
+    Route 1 (Lagrange in X, Y, ψ): the engine gives E_k = d/dt ∂L/∂q̇_k − ∂L/∂q_k. A body-frame
+    wrench τ = (F_x, F_y, M_z) at B does virtual work (J_Bᵀ R(ψ) [F_x, F_y, 0] + Wᵀ [0, 0, M_z])·δq,
+    so E = A(ψ) τ with A the Jacobian of that map. Substituting q̇ = q̇(ν), q̈ = d/dt q̇(ν) and solving
+    τ = A⁻¹ E gives F_x, F_y, M_z in ν, ν̇; ψ must drop out (frame invariance, checked).
+    """
+    m = d.model
+    s = body_frame_symbols()
+    body = planar_body(m)
+    X, Y, psi = m.q
+    u, v, r = s.nu
+    nu, nu_dot = sp.Matrix(s.nu), sp.Matrix(s.nu_dot)
+
+    # kinematics: inertial velocity of B = R(ψ) (u, v), ψ̇ = r; accelerations by the chain rule
+    lin = body.rotation[:2, :2] * sp.Matrix([u, v])
+    pose_rates = sp.Matrix([lin[0], lin[1], r])
+    state, state_rates = [psi, u, v, r], [r, s.u_dot, s.v_dot, s.r_dot]
+    pose_acc = time_derivative(pose_rates, state, state_rates).applyfunc(sp.expand)
+    sub = dict(zip(m.qd, pose_rates)) | dict(zip(m.qdd, pose_acc))
+
+    # the generalized force of a body-frame wrench at B (virtual work)
+    J_B = sp.Matrix([X, Y, 0]).jacobian(m.q)
+    omega = sp.Matrix([0, 0, time_derivative(m.bodies[0].angle, m.q, m.qd)])
+    W = omega.jacobian(m.qd)
+    Q_wrench = J_B.T * (body.rotation * sp.Matrix([s.F_x, s.F_y, 0])) + W.T * sp.Matrix([0, 0, s.M_z])
+    A = Q_wrench.jacobian(s.wrench).applyfunc(_simple)
+    det = _simple(A.det())
+    E = sp.Matrix([d.time_derivative[k] - d.partial_q[k] for k in range(3)]).xreplace(sub)
+    tau = (A.adjugate() * E / det).applyfunc(_simple)
+    lagrange = [textbook(e, [body.mass]) for e in tau]
+    frame_invariant = not any(e.has(psi) for e in lagrange)
+
+    # L(u, v, r): the kinetic energy with q̇ = q̇(ν) (no potential on flat ground)
+    L_nu = textbook(d.lagrangian.xreplace(sub), [body.mass])
+
+    def ddt(e: Any) -> Any:
+        return time_derivative(e, s.nu, s.nu_dot)
+
+    # route 2: Kirchhoff / Euler-Poincaré on the plane
+    p = sp.Matrix([sp.diff(L_nu, u), sp.diff(L_nu, v), 0])
+    pi = sp.Matrix([0, 0, sp.diff(L_nu, r)])
+    w_vec, vB = sp.Matrix([0, 0, r]), sp.Matrix([u, v, 0])
+    F_q = ddt(p) + _cross(w_vec, p)
+    M_q = ddt(pi) + _cross(w_vec, pi) + _cross(vB, p)
+    quasi = [textbook(e, [body.mass]) for e in (F_q[0], F_q[1], M_q[2])]
+    naive = [textbook(e, [body.mass]) for e in (ddt(p)[0], ddt(p)[1], ddt(pi)[2])]
+    missing = [textbook(t - n, [body.mass]) for t, n in zip(lagrange, naive)]
+
+    # the lecture's patch: differentiate ∂L/∂ν as if x_bc, y_bc moved, then put ẋ_bc ⇒ ẋ_C
+    patch = None
+    rx, ry = body.r_bc[0], body.r_bc[1]
+    if isinstance(rx, sp.Symbol) and isinstance(ry, sp.Symbol):
+        rxd, ryd = sp.Dummy("x_bc_dot"), sp.Dummy("y_bc_dot")
+        vC = vB + _cross(w_vec, body.r_bc)
+        grads = [sp.diff(L_nu, x) for x in s.nu]
+        patched = [time_derivative(g, s.nu + [rx, ry], s.nu_dot + [rxd, ryd]) for g in grads]
+        patch = [textbook(e.xreplace({rxd: vC[0], ryd: vC[1]}), [body.mass]) for e in patched]
+
+    # route 3: Newton-Euler about B
+    r_bc = body.r_bc
+    w_dot = sp.Matrix([0, 0, s.r_dot])
+    a_C = (sp.Matrix([s.u_dot, s.v_dot, 0]) + _cross(w_vec, vB) + _cross(w_dot, r_bc)
+           + _cross(w_vec, _cross(w_vec, r_bc))).applyfunc(sp.expand)
+    I_C = sp.diag(0, 0, body.inertia)
+    F_ne = body.mass * a_C
+    M_ne = I_C * w_dot + _cross(w_vec, I_C * w_vec) + _cross(r_bc, F_ne)
+    newton = [textbook(e, [body.mass]) for e in (F_ne[0], F_ne[1], M_ne[2])]
+
+    # matrix form: M_RB = ∂²L/∂ν², C_RB(ν) from the linear momentum p = ∂L/∂v_B
+    M_RB = sp.hessian(L_nu, s.nu).applyfunc(lambda e: textbook(e, [body.mass]))
+    px, py = p[0], p[1]
+    C_RB = sp.Matrix([[0, 0, -py], [0, 0, px], [py, -px, 0]]).applyfunc(lambda e: textbook(e, [body.mass]))
+    matrix = list(M_RB * nu_dot + C_RB * nu)
+
+    checks: dict[str, bool | None] = {
+        "frame_invariant": frame_invariant,
+        "wrench_map_orthogonal": is_zero(det - 1),
+        "quasi_velocity_agrees": _same(quasi, lagrange),
+        "newton_euler_agrees": _same(newton, lagrange),
+        "naive_plus_missing": _same([a + b for a, b in zip(naive, missing)], lagrange),
+        "naive_is_mass_matrix_times_nu_dot": _same(naive, list(M_RB * nu_dot)),
+        "mass_matrix_constant": not (M_RB.free_symbols & set(s.nu + s.nu_dot + list(m.q))),
+        "mass_matrix_symmetric": all(is_zero(M_RB[i, j] - M_RB[j, i]) for i in range(3) for j in range(3)),
+        "coriolis_skew_symmetric": all(is_zero(C_RB[i, j] + C_RB[j, i]) for i in range(3) for j in range(3)),
+        "matrix_form_agrees": _same(matrix, lagrange),
+        "lecture_patch_agrees": _same(patch, lagrange) if patch is not None else None,
+    }
+    return BodyFrameResult(
+        symbols=s, body=body, pose_rates=pose_rates, pose_accelerations=pose_acc, wrench_map=A,
+        lagrangian=L_nu, lagrange=lagrange, quasi_velocity=quasi, newton_euler=newton,
+        acceleration_C=a_C, naive=naive, missing=missing, lecture_patch=patch,
+        mass_matrix=M_RB, coriolis_matrix=C_RB, checks=checks,
+    )
+
+
+# ---- the differential drive: no side slip of B ------------------------------------------------
+
+
+@dataclass
+class ReducedResult:
+    """The constrained (no side slip) robot in η = (u, r): τ_red = M_red η̇ + h_red(η).
+
+    ``applied`` is the body-frame wrench of the wheels and the tyre force, (F_x, F_y, M_z) in the
+    inputs and λ; ``lateral_force`` is λ solved from the F_y equation with v = v̇ = 0;
+    ``inertial`` are the F_x and M_z equations with v = v̇ = 0, equal to ``driving``.
+    """
+
+    multiplier: sp.Symbol
+    constraint_body: sp.Expr  # A(q) q̇(ν), simplified (it is v)
+    null_space: sp.Matrix  # S(q): q̇ = S η
+    applied: list[sp.Expr]
+    lateral_force: sp.Expr
+    inertial: list[sp.Expr]
+    driving: list[sp.Expr]
+    projected: list[sp.Expr]  # Sᵀ(E − Q − Aᵀλ) at q̇ = S η: route 2, residuals
+    mass_matrix: sp.Matrix  # M_red (constant)
+    bias: sp.Matrix  # h_red(η)
+    checks: dict[str, bool | None] = field(default_factory=dict)
+
+
+def derive_reduced(d: Derivation, bf: BodyFrameResult) -> ReducedResult:
+    """The mobile robot with one Pfaffian constraint that forbids side slip of B.
+
+    The engine's equations read E(q, q̇, q̈) = Q + Aᵀλ (A = [−sin ψ, cos ψ, 0], so Aᵀλ is a force
+    λ along the body y axis at B). Mapping Q + Aᵀλ back to a body-frame wrench gives the applied
+    (F_x, F_y, M_z); in ν the constraint reads v = 0. Route 1 sets v = v̇ = 0 in the body-frame
+    equations: the F_y equation gives λ = m(u r + x_bc ṙ − y_bc r²), the F_x and M_z equations are
+    the motion. Route 2 projects onto the admissible motions q̇ = S(q) η, η = (u, r):
+    Sᵀ(E − Q − Aᵀλ) = 0, where λ drops out because A S = 0.
+    """
+    m = d.model
+    s, body = bf.symbols, bf.body
+    if d.constraint_matrix is None or len(d.multipliers) != 1:
+        raise ModelError("bad_shape", "The differential drive needs exactly one Pfaffian constraint.", "model.constraints")
+    lam = d.multipliers[0]
+    A = d.constraint_matrix
+    constraint_body = _simple((A * bf.pose_rates)[0])
+    sol = sp.solve(constraint_body, s.v)
+    if sol != [0]:
+        raise ModelError("bad_shape", "The constraint must forbid sideways motion of B (v = 0).", "model.constraints")
+    no_slip = {s.v: 0, s.v_dot: 0}
+
+    # the applied body-frame wrench: wheels (Q) and tyre (Aᵀλ), mapped back through A_w⁻¹
+    Aw = bf.wrench_map
+    Q_tot = d.external_forces + A.T * sp.Matrix([lam])
+    applied = list((Aw.adjugate() * Q_tot / _simple(Aw.det())).applyfunc(_simple))
+    applied_invariant = not any(e.has(body.psi) for e in applied)
+
+    # route 1: v = v̇ = 0 in the body-frame equations
+    true = [e.xreplace(no_slip) for e in bf.equations]
+    lam_sol = sp.solve(true[1] - applied[1], lam)
+    if len(lam_sol) != 1:
+        raise ModelError("bad_shape", "The lateral equation does not determine the multiplier.", "model.constraints")
+    lateral = textbook(lam_sol[0], [body.mass])
+    inertial = [textbook(true[0], [body.mass]), textbook(true[2], [body.mass])]
+    driving = [applied[0], applied[2]]
+
+    # route 2: project the constrained Lagrange equations onto q̇ = S η
+    eta, eta_dot = [s.u, s.r], [s.u_dot, s.r_dot]
+    rates = bf.pose_rates.xreplace(no_slip)
+    S = rates.jacobian(eta)
+    acc = time_derivative(rates, [body.psi, s.u, s.r], [s.r, s.u_dot, s.r_dot])
+    sub = dict(zip(m.qd, rates)) | dict(zip(m.qdd, acc))
+    residual = sp.Matrix(d.equations).xreplace(sub)
+    projected = [textbook(e, [body.mass]) for e in (S.T * residual)]
+
+    M_red = sp.Matrix([[sp.diff(e, a) for a in eta_dot] for e in inertial]).applyfunc(lambda e: textbook(e, [body.mass]))
+    bias = sp.Matrix([textbook(e.xreplace({s.u_dot: 0, s.r_dot: 0}), [body.mass]) for e in inertial])
+    checks: dict[str, bool | None] = {
+        "constraint_is_no_side_slip": True,
+        "applied_frame_invariant": applied_invariant,
+        "null_space_annihilates_constraint": all(is_zero(e) for e in (A * S)),
+        "projection_free_of_multiplier": not any(e.has(lam) for e in projected),
+        "projection_agrees": _same(projected, [a - b for a, b in zip(inertial, driving)]),
+        "multiplier_is_lateral_force": is_zero(applied[1] - lam),
+        "reduced_mass_matrix_constant": not (M_red.free_symbols & set(s.nu + s.nu_dot + list(m.q))),
+        "reduced_form_agrees": _same(list(M_red * sp.Matrix(eta_dot) + bias), inertial),
+    }
+    return ReducedResult(
+        multiplier=lam, constraint_body=constraint_body, null_space=S, applied=applied,
+        lateral_force=lateral, inertial=inertial, driving=driving, projected=projected,
+        mass_matrix=M_red, bias=bias, checks=checks,
+    )
+
+
+# ---- steps and JSON ---------------------------------------------------------------------------
+
+_TERM_NAMES = {
+    "acceleration": "the acceleration of B along the body axis",
+    "coriolis": "Coriolis (a body-frame velocity carried round by the yaw rate)",
+    "centripetal": "centripetal (radial, C swinging about B)",
+    "tangential": "tangential (the yaw acceleration acting on the arm B→C)",
+}
+
+
+def _classify(term: sp.Expr, s: BodyFrameSymbols) -> str:
+    """Name one term of F_x or F_y the way the lecture does."""
+    offset_free = term.free_symbols - {s.u, s.v, s.r, s.u_dot, s.v_dot, s.r_dot}
+    if term.has(s.r_dot):
+        return "tangential"
+    if term.has(s.u_dot) or term.has(s.v_dot):
+        return "acceleration"
+    if sp.degree(term, s.r) == 2:
+        return "centripetal"
+    _ = offset_free
+    return "coriolis"
+
+
+def _names(d: Derivation, s: BodyFrameSymbols) -> dict:
+    return d.model.latex_names | {sym: latex_name(str(sym)) for sym in s.by_name().values()}
+
+
+def _tex(e: Any, names: dict) -> str:
+    return sp.latex(e, symbol_names=names)
+
+
+def _term_text(bf: BodyFrameResult, names: dict) -> str:
+    s, mass = bf.symbols, bf.body.mass
+    lines = []
+    for label, eq in (("F_x", bf.equations[0]), ("F_y", bf.equations[1])):
+        parts = []
+        for term in sp.Add.make_args(sp.expand(eq)):
+            kind = _classify(term / mass, s)
+            parts.append(f"${_tex(term, names)}$ — {_TERM_NAMES[kind]}")
+        lines.append(f"- ${latex_name(label)}$: " + "; ".join(parts) + ".")
+    return "\n".join(lines)
+
+
+def _eq(lhs: str, rhs: Any, note: str = "", lhs_latex: str | None = None) -> Equation:
+    return Equation(lhs, lhs_latex if lhs_latex is not None else latex_name(lhs), rhs, note)
+
+
+def _yes(flag: bool | None, what: str) -> str:
+    return f"{what} (checked)." if flag else f"{what} — the check FAILED."
+
+
+def _wrench_equations(values: list[sp.Expr], note: str = "") -> list[Equation]:
+    return [_eq(n, e, note) for n, e in zip(("F_x", "F_y", "M_z"), values)]
+
+
+def _body_frame_steps(d: Derivation, bf: BodyFrameResult) -> list[Step]:
+    s, c = bf.symbols, bf.checks
+    names = _names(d, s)
+    X, Y, psi = d.model.q
+    kin = [
+        _eq(f"{q}_dot", e, "", rf"\dot{{{latex_name(str(q))}}}") for q, e in zip((X, Y, psi), bf.pose_rates)
+    ] + [
+        _eq(f"{q}_ddot", e, "", rf"\ddot{{{latex_name(str(q))}}}") for q, e in zip((X, Y, psi), bf.pose_accelerations)
+    ]
+    steps = [
+        Step(
+            "body_frame",
+            "Equations in the body frame (u, v, r)",
+            "The wheels push along the robot's own axes, so the natural unknowns are the velocities of B "
+            "measured in the body frame: surge u, sway v and yaw rate r. They fix the pose rates through "
+            "the heading, (Ẋ, Ẏ) = R(ψ)(u, v) and ψ̇ = r; differentiating once more (ψ̇ = r inside R) gives "
+            "Ẍ, Ÿ, ψ̈. A body-frame force (F_x, F_y) at B and a moment M_z do virtual work "
+            "(F_x, F_y)·Rᵀ(δX, δY) + M_z δψ, so the generalized forces of the equations in (X, Y, ψ) are "
+            "Q = A(ψ)(F_x, F_y, M_z) with A below. Substituting the rates into those equations and solving "
+            "for the body-frame wrench gives the three equations the lecture derives; "
+            + _yes(c["frame_invariant"], "the heading ψ drops out of every one of them, as it must for a robot on flat ground"),
+            kin
+            + [_eq("A", bf.wrench_map, "Q = A(ψ) (F_x, F_y, M_z)"), _eq("L", bf.lagrangian, "L(u, v, r): no potential energy on flat ground")]
+            + _wrench_equations(bf.equations),
+        ),
+        Step(
+            "quasi_velocity",
+            "The same equations straight from L(u, v, r)",
+            "u, v, r are not time derivatives of any coordinates (there is no angle whose rate is v): they "
+            "are quasi-velocities, and the Euler-Lagrange equation does not apply to them as if they were q̇. "
+            "The form that does (Kirchhoff's, the planar case of the Euler-Poincaré or Boltzmann-Hamel "
+            "equations) adds the rotation of the frame in which the momenta are resolved: with "
+            "p = ∂L/∂(u, v) and π = ∂L/∂r, F = ṗ + ω × p and M_z = π̇ + (v_B × p)_z, ω = (0, 0, r). "
+            + _yes(c["quasi_velocity_agrees"], "It reproduces the equations obtained in (X, Y, ψ) term by term"),
+            [_eq("p_x", sp.diff(bf.lagrangian, s.u), "∂L/∂u"), _eq("p_y", sp.diff(bf.lagrangian, s.v), "∂L/∂v"),
+             _eq("pi_z", sp.diff(bf.lagrangian, s.r), "∂L/∂r", r"\pi_{z}")]
+            + _wrench_equations(bf.quasi_velocity),
+        ),
+        Step(
+            "naive_lagrange",
+            "What d/dt ∂L/∂ν alone misses",
+            "Treating u, v, r as if they were ordinary rates and writing F_x = d/dt ∂L/∂u (and likewise for "
+            "F_y, M_z) gives only M_RB ν̇ "
+            + ("(checked)" if c["naive_is_mass_matrix_times_nu_dot"] else "(check FAILED)")
+            + ": every velocity-product term is lost. The lost terms are listed below; adding them back gives "
+            + _yes(c["naive_plus_missing"], "the true equations")
+            + " They come from the body frame itself turning at the rate r: momentum resolved along axes that "
+            "rotate changes even when it is constant in the inertial frame, by ω × p. That is why −m v r and "
+            "+m u r survive even with the centre of mass at B (x_bc = y_bc = 0). The lecture recovers them "
+            "by letting x_bc, y_bc carry rates in the chain rule and then replacing ẋ_bc, ẏ_bc by the body-frame "
+            "velocity of C, (u − y_bc r, v + x_bc r); "
+            + (
+                _yes(c["lecture_patch_agrees"], "done with the chain rule on m r(x_bc² + y_bc²), that device lands on exactly the missing terms")
+                if c["lecture_patch_agrees"] is not None else "that device needs symbolic offsets, which this model does not have."
+            )
+            + " It is bookkeeping; the reason is the rotating frame.",
+            [_eq(f"naive_{n}", e, "d/dt ∂L/∂ν alone", rf"\left.{latex_name(n)}\right|_{{\mathrm{{naive}}}}") for n, e in zip(("F_x", "F_y", "M_z"), bf.naive)]
+            + [_eq(f"missing_{n}", e, "true − naive", rf"\Delta {latex_name(n)}") for n, e in zip(("F_x", "F_y", "M_z"), bf.missing)],
+        ),
+        Step(
+            "newton_euler",
+            "Newton-Euler: force and moment balance",
+            "The second route of the lecture balances forces and moments instead of energy. The centre of "
+            "mass C sits at r_BC on the body, so its acceleration resolved in the body frame is "
+            "a_C = ν̇_B + ω × v_B + ω̇ × r_BC + ω × (ω × r_BC). Newton gives (F_x, F_y) = m a_C; the moment about B "
+            "is M_z = I_z ṙ + (r_BC × m a_C)_z, the moment about C plus the moment of m a_C about B. "
+            + _yes(c["newton_euler_agrees"], "The three equations agree with the energy route"),
+            [_eq("a_Cx", bf.acceleration_C[0], "", r"a_{C,x}"), _eq("a_Cy", bf.acceleration_C[1], "", r"a_{C,y}")]
+            + _wrench_equations(bf.newton_euler),
+        ),
+        Step(
+            "matrix_form",
+            "Matrix-vector form M_RB ν̇ + C_RB(ν) ν = τ",
+            "The body-frame equations are linear in ν̇ with a constant rigid-body mass matrix "
+            "M_RB = ∂²L/∂ν² "
+            + ("(constant: checked)" if c["mass_matrix_constant"] else "(NOT constant)")
+            + ", and the velocity products collect into C_RB(ν) ν, built from the linear momentum "
+            "p = ∂L/∂(u, v): C_RB ν = (ω × p, (v_B × p)_z). Written with cross-product matrices this C_RB is "
+            + ("skew-symmetric, C_RB = −C_RBᵀ (checked), " if c["coriolis_skew_symmetric"] else "NOT skew-symmetric (check failed), ")
+            + "so νᵀ C_RB ν = 0: these forces never change the kinetic energy. "
+            + _yes(c["matrix_form_agrees"], "M_RB ν̇ + C_RB ν reproduces the three equations")
+            + " Naming each acceleration term as the lecture does:\n\n"
+            + _term_text(bf, names),
+            [_eq("M_RB", bf.mass_matrix, "constant", r"M_{RB}"), _eq("C_RB", bf.coriolis_matrix, "C_RB = −C_RBᵀ", r"C_{RB}(\nu)"),
+             _eq("C_RB_nu", (bf.coriolis_matrix * sp.Matrix(s.nu)).applyfunc(lambda e: textbook(e, [bf.body.mass])), "", r"C_{RB}(\nu)\,\nu")],
+        ),
+    ]
+    return steps
+
+
+def _equation_list(names_: tuple[str, ...], values: list[sp.Expr], names: dict) -> list[dict[str, Any]]:
+    return [equation_json(_eq(n, e), names) for n, e in zip(names_, values)]
+
+
+def body_frame_json(d: Derivation, bf: BodyFrameResult) -> dict[str, Any]:
+    """The contract's ``body_frame`` block (with a few added fields)."""
+    s = bf.symbols
+    names = _names(d, s)
+    wrench = ("F_x", "F_y", "M_z")
+    return {
+        "velocities": ["u", "v", "r"],
+        "accelerations": ["u_dot", "v_dot", "r_dot"],
+        "pose_rates": expr_json(bf.pose_rates, names, vector=True),
+        "lagrangian": expr_json(bf.lagrangian, names),
+        "r_bc": expr_json(bf.body.r_bc[:2, 0], names, vector=True),
+        "equations": _equation_list(wrench, bf.equations, names),
+        "mass_matrix": expr_json(bf.mass_matrix, names, vector=False),
+        "coriolis_matrix": expr_json(bf.coriolis_matrix, names, vector=False),
+        "naive_lagrange": {
+            "equations": _equation_list(wrench, bf.naive, names),
+            "missing_terms": _equation_list(wrench, bf.missing, names),
+            "lecture_patch_agrees": bf.checks["lecture_patch_agrees"],
+        },
+        "newton_euler": {
+            "equations": _equation_list(wrench, bf.newton_euler, names),
+            "agrees": bool(bf.checks["newton_euler_agrees"]),
+        },
+        "quasi_velocity": {
+            "equations": _equation_list(wrench, bf.quasi_velocity, names),
+            "agrees": bool(bf.checks["quasi_velocity_agrees"]),
+        },
+        "checks": dict(bf.checks),
+    }
+
+
+def _register(d: Derivation, bf: BodyFrameResult) -> None:
+    s = bf.symbols
+    d.extras["mobile_body_frame"] = bf
+    d.extras["json:body_frame"] = body_frame_json(d, bf)
+    targets = d.extras.setdefault("targets", {})
+    targets["body_frame_equation"] = list(bf.equations)
+    # for feedback that names the kind of symbol (check.py only recognises *_dot as rates)
+    d.extras["rate_symbols"] = list(s.nu)
+    d.extras["acceleration_symbols"] = list(s.nu_dot)
+    answers = d.extras.setdefault("answer_symbols", {})
+    for name, sym in s.by_name().items():
+        if name not in d.model.symbols:
+            answers[name] = sym
+
+
+def _fits(d: Derivation) -> BodyFrameResult | None:
+    try:
+        return derive_body_frame(d)
+    except ModelError:
+        return None
+
+
+def extend_mobile(d: Derivation) -> None:
+    """Add the body-frame steps (``body_frame``, ``quasi_velocity``, ``naive_lagrange``,
+    ``newton_euler``, ``matrix_form``), the ``body_frame`` JSON block and the
+    ``body_frame_equation:k`` check targets to a mobile robot's derivation.
+
+    A model that is not a mobile robot (wrong coordinates or bodies) is left as it is.
+    """
+    t0 = time.perf_counter()
+    bf = _fits(d)
+    if bf is None:
+        return
+    _register(d, bf)
+    steps = _body_frame_steps(d, bf)
+    per = (time.perf_counter() - t0) / len(steps)
+    for st in steps:
+        st.seconds = per
+        d.steps.append(st)
+
+
+def _reduced_steps(d: Derivation, bf: BodyFrameResult, red: ReducedResult) -> list[Step]:
+    s, c = bf.symbols, red.checks
+    lam = red.multiplier
+    A = d.constraint_matrix
+    force = (A.T * sp.Matrix([lam]))
+    return [
+        Step(
+            "constraint",
+            "No side slip: the constraint and its force",
+            "The tyres do not slide sideways, so the velocity of B across the body is zero: "
+            "A(q) q̇ = −sin ψ Ẋ + cos ψ Ẏ = 0. With the pose rates written in u, v, r this row is just "
+            f"{to_sympy_string(red.constraint_body)} = 0. The multiplier adds Aᵀλ to the generalized forces: a force "
+            "λ along the body's y axis, acting at B (no ψ component, so no moment about B). λ > 0 pushes the robot "
+            "towards its left. On every motion the constraint allows its power λ v is zero, so it does no work. "
+            "Mapping the wheel forces and Aᵀλ back to the body frame gives the applied wrench: the wheel torques "
+            "push along x and turn the robot, λ is the whole of F_y"
+            + (" (checked)." if c["multiplier_is_lateral_force"] and c["applied_frame_invariant"] else " (check FAILED)."),
+            [_eq("A", A, "Pfaffian constraint A(q) q̇ = 0"), _eq("A_nu", red.constraint_body, "A(q) q̇ in body-frame velocities", r"A\,\dot q"),
+             _eq("constraint_force", force, "Aᵀλ", r"A^\top\lambda")]
+            + _wrench_equations(red.applied, "applied: wheels and tyre"),
+        ),
+        Step(
+            "reduced_equations",
+            "Reduced equations in u and r",
+            "Setting v = v̇ = 0 in the body-frame equations leaves two equations of motion, in u and r, and "
+            "turns the F_y equation into the value of the multiplier: λ is exactly the sideways force the tyres "
+            "must supply to keep v = 0. A second route projects the constrained Lagrange equations onto the "
+            "motions the constraint allows, q̇ = S(q)(u, r): since A S = 0 the multiplier drops out of Sᵀ(…) "
+            + ("(checked)" if c["projection_free_of_multiplier"] and c["null_space_annihilates_constraint"] else "(check FAILED)")
+            + ", and "
+            + _yes(c["projection_agrees"], "the result is the same pair of equations")
+            + " The reduced mass matrix is constant"
+            + (" (checked)." if c["reduced_mass_matrix_constant"] else " (check FAILED)."),
+            [_eq("S", red.null_space, "q̇ = S(q) (u, r)")]
+            + [_eq(n, e, f"= {to_sympy_string(rhs)}") for n, e, rhs in zip(("F_x", "M_z"), red.inertial, red.driving)]
+            + [_eq(str(lam), red.lateral_force, "lateral tyre force (body +y, at B)"),
+               _eq("M_red", red.mass_matrix, "", r"M_{\mathrm{red}}"), _eq("h_red", red.bias, "", r"h_{\mathrm{red}}")],
+        ),
+    ]
+
+
+def reduced_json(d: Derivation, bf: BodyFrameResult, red: ReducedResult) -> dict[str, Any]:
+    names = _names(d, bf.symbols)
+    return {
+        "multipliers": [str(red.multiplier)],
+        "sign_convention": "lam is the lateral tyre force on the body at B along the body +y axis "
+        "(generalized constraint force A^T lam, A = [-sin(psi), cos(psi), 0]).",
+        "constraint_body_frame": expr_json(red.constraint_body, names),
+        "applied_wrench": _equation_list(("F_x", "F_y", "M_z"), red.applied, names),
+        "lateral_force": expr_json(red.lateral_force, names),
+        "velocities": ["u", "r"],
+        "equations": [
+            equation_json(_eq(n, e), names) | {"rhs": expr_json(rhs, names)}
+            for n, e, rhs in zip(("F_x", "M_z"), red.inertial, red.driving)
+        ],
+        "mass_matrix": expr_json(red.mass_matrix, names, vector=False),
+        "bias": expr_json(red.bias, names, vector=True),
+        "agrees": bool(red.checks["projection_agrees"]),
+        "checks": dict(red.checks),
+    }
+
+
+def extend_differential_drive(d: Derivation) -> None:
+    """:func:`extend_mobile` plus the ``constraint`` and ``reduced_equations`` steps, the
+    ``nonholonomic`` JSON block and the targets ``reduced_equation:k`` (k = 1: F_x, 2: M_z) and
+    ``lateral_force``.
+    """
+    t0 = time.perf_counter()
+    bf = _fits(d)
+    if bf is None or d.constraint_matrix is None:
+        return
+    try:
+        red = derive_reduced(d, bf)
+    except ModelError:
+        return
+    _register(d, bf)
+    d.extras["mobile_reduced"] = red
+    d.extras["json:nonholonomic"] = reduced_json(d, bf, red)
+    d.extras["targets"]["reduced_equation"] = list(red.inertial)
+    d.extras["targets"]["lateral_force"] = red.lateral_force
+    steps = _body_frame_steps(d, bf) + _reduced_steps(d, bf, red)
+    per = (time.perf_counter() - t0) / len(steps)
+    for st in steps:
+        st.seconds = per
+        d.steps.append(st)
