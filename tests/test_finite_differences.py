@@ -1,0 +1,207 @@
+"""The engine's M, C, g and equations against finite differences of energies computed here.
+
+K and V are built numerically in this file from each model's own kinematics (the model JSON's
+``com``, ``rotation_z``/``rotation`` strings, parsed by sympy's own parser and lambdified): centre
+velocities v_i = dr_i/dt by the complex step Im r_i(q + iε q̇)/ε, K = Σ ½ m_i |v_i|² + ½ ω_iᵀ I_i ω_i,
+V = −Σ m_i g·r_i + V_extra. Then, at the default parameters and random states,
+
+    M_ij      = ∂²K/∂q̇_i∂q̇_j                      (central differences in q̇),
+    g_k       = ∂V/∂q_k                            (central differences in q),
+    (C q̇ + g)_k = d/dt ∂K/∂q̇_k |_(q̈=0) − ∂K/∂q_k + ∂V/∂q_k,
+    τ_k       = d/dt ∂K/∂q̇_k − ∂K/∂q_k + ∂V/∂q_k + ∂D/∂q̇_k.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from lagrangelab.mechanics.builtin import builtin_data, builtin_ids
+from lagrangelab.service import service
+
+MODELS = builtin_ids()
+RNG_SEED = 12345
+STATES = 4
+
+
+@dataclass
+class Energies:
+    n: int
+    K: Callable[[np.ndarray, np.ndarray], float]
+    V: Callable[[np.ndarray], float]
+    D: Callable[[np.ndarray, np.ndarray], float]
+    has_applied_forces: bool
+
+
+def _energies(model_id: str) -> Energies:
+    data = builtin_data(model_id)
+    coords = data["coordinates"]
+    params = {name: float(v) for name, v in data["parameters"].items()}
+    syms = {name: sp.Symbol(name, real=True) for name in list(coords) + list(params)}
+    syms |= {f"{c}_dot": sp.Symbol(f"{c}_dot", real=True) for c in coords}
+    values = {syms[k]: v for k, v in params.items()}
+
+    def parse(text) -> sp.Expr:
+        return sp.parse_expr(str(text), local_dict=syms).xreplace(values)
+
+    q = [syms[c] for c in coords]
+    qd = [syms[f"{c}_dot"] for c in coords]
+    n = len(q)
+    grav = np.array([float(parse(e)) for e in data["gravity"]]) if data.get("gravity") else np.zeros(3)
+    bodies = []
+    for b in data.get("bodies", []):
+        mass = float(parse(b["mass"]))
+        r = sp.lambdify(q, sp.Matrix([parse(e) for e in b["com"]]), "numpy")
+        if "rotation_z" in b:
+            c, s = sp.cos(parse(b["rotation_z"])), sp.sin(parse(b["rotation_z"]))
+            rot = sp.lambdify(q, sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]]), "numpy")
+            inertia = np.diag([0.0, 0.0, float(parse(b.get("inertia", 0)))])
+        elif "rotation" in b:
+            rot = sp.lambdify(q, sp.Matrix([[parse(e) for e in row] for row in b["rotation"]]), "numpy")
+            inertia = np.array([[float(parse(e)) for e in row] for row in b.get("inertia", [[0] * 3] * 3)])
+        else:
+            rot, inertia = None, None
+        bodies.append((mass, r, rot, inertia))
+    extra_v = sp.lambdify(q, parse(data.get("potential", 0)), "numpy")
+    diss = sp.lambdify(q + qd, parse(data.get("dissipation", 0)), "numpy")
+    eps = 1e-30
+
+    def K(qv: np.ndarray, qdv: np.ndarray) -> float:
+        z = np.asarray(qv, dtype=complex) + 1j * eps * np.asarray(qdv, dtype=float)
+        total = 0.0
+        for mass, r, rot, inertia in bodies:
+            v = np.imag(np.asarray(r(*z), dtype=complex).reshape(3)) / eps
+            total += 0.5 * mass * float(v @ v)
+            if rot is not None:
+                Rz = np.asarray(rot(*z), dtype=complex).reshape(3, 3)
+                Rdot = np.imag(Rz) / eps
+                S = np.real(Rz).T @ Rdot  # S(ω_b) = Rᵀ Ṙ
+                w = np.array([S[2, 1], S[0, 2], S[1, 0]])
+                total += 0.5 * float(w @ inertia @ w)
+        return total
+
+    def V(qv: np.ndarray) -> float:
+        total = float(extra_v(*qv))
+        for mass, r, _, _ in bodies:
+            total -= mass * float(grav @ np.asarray(r(*qv), dtype=float).reshape(3))
+        return total
+
+    def D(qv: np.ndarray, qdv: np.ndarray) -> float:
+        return float(diss(*qv, *qdv))
+
+    return Energies(n, K, V, D, bool(data.get("forces") or data.get("torques") or data.get("constraints")))
+
+
+def _states(n: int):
+    rng = np.random.default_rng(RNG_SEED + n)
+    for _ in range(STATES):
+        yield rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n), rng.uniform(-3, 3, n)
+
+
+def _grad(f: Callable[[np.ndarray], float], x: np.ndarray, h: float) -> np.ndarray:
+    out = np.zeros(len(x))
+    for k in range(len(x)):
+        e = np.zeros(len(x))
+        e[k] = h
+        out[k] = (f(x + e) - f(x - e)) / (2 * h)
+    return out
+
+
+def _momenta(E: Energies, qv: np.ndarray, qdv: np.ndarray) -> np.ndarray:
+    """∂K/∂q̇: K is quadratic in q̇, so a central difference with a unit step is exact."""
+    return _grad(lambda v: E.K(qv, v), qdv, 1.0)
+
+
+def _hessian_qdot(E: Energies, qv: np.ndarray, qdv: np.ndarray) -> np.ndarray:
+    n, h = E.n, 0.5
+    out = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            ei, ej = np.eye(n)[i] * h, np.eye(n)[j] * h
+            out[i, j] = (
+                E.K(qv, qdv + ei + ej) - E.K(qv, qdv + ei - ej) - E.K(qv, qdv - ei + ej) + E.K(qv, qdv - ei - ej)
+            ) / (4 * h * h)
+    return out
+
+
+def _euler_lagrange(E: Energies, qv, qdv, qddv, h: float = 1e-5) -> np.ndarray:
+    """d/dt ∂K/∂q̇ − ∂K/∂q + ∂V/∂q + ∂D/∂q̇ along q(t) with the given q̇, q̈."""
+    along_q = (_momenta(E, qv + h * qdv, qdv) - _momenta(E, qv - h * qdv, qdv)) / (2 * h)
+    along_qd = (_momenta(E, qv, qdv + qddv) - _momenta(E, qv, qdv - qddv)) / 2.0  # linear in q̇
+    dKdq = _grad(lambda x: E.K(x, qdv), qv, h)
+    dVdq = _grad(E.V, qv, h)
+    dDdqd = _grad(lambda v: E.D(qv, v), qdv, 1.0)  # D quadratic in the rates
+    return along_q + along_qd - dKdq + dVdq + dDdqd
+
+
+def _close(a, b, what: str, rel: float = 1e-6) -> None:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    scale = 1.0 + float(np.max(np.abs(b)))
+    assert np.allclose(a, b, rtol=0, atol=rel * scale), f"{what}: engine {a.tolist()} vs finite differences {b.tolist()}"
+
+
+@pytest.fixture(scope="module", params=MODELS)
+def case(request):
+    model_id = request.param
+    return model_id, _energies(model_id), service.numeric(model_id)
+
+
+def test_kinetic_and_potential_energy(case) -> None:
+    model_id, E, num = case
+    for qv, qdv, _ in _states(E.n):
+        _close(num.kinetic_energy(qv, qdv), E.K(qv, qdv), f"{model_id} K")
+        # V is defined with no added constant, so it can be compared directly
+        _close(num.potential_energy(qv), E.V(qv), f"{model_id} V")
+
+
+def test_mass_matrix_is_hessian_of_kinetic_energy(case) -> None:
+    model_id, E, num = case
+    for qv, qdv, _ in _states(E.n):
+        _close(num.mass_matrix(qv), _hessian_qdot(E, qv, qdv), f"{model_id} M at q={qv.tolist()}")
+
+
+def test_gravity_is_gradient_of_potential(case) -> None:
+    model_id, E, num = case
+    for qv, _, _ in _states(E.n):
+        _close(num.gravity(qv), _grad(E.V, qv, 1e-6), f"{model_id} g at q={qv.tolist()}")
+
+
+def test_coriolis_plus_gravity_is_euler_lagrange_at_zero_acceleration(case) -> None:
+    model_id, E, num = case
+    for qv, qdv, _ in _states(E.n):
+        zero = np.zeros(E.n)
+        el = _euler_lagrange(E, qv, qdv, zero)
+        el -= _grad(lambda v: E.D(qv, v), qdv, 1.0)  # C q̇ + g holds no damping
+        engine = num.coriolis_matrix(qv, qdv) @ qdv + num.gravity(qv)
+        _close(engine, el, f"{model_id} C q̇ + g at q={qv.tolist()}, q̇={qdv.tolist()}")
+
+
+def test_equations_are_euler_lagrange(case) -> None:
+    model_id, E, num = case
+    if E.has_applied_forces:
+        pytest.skip("inputs enter through forces or constraints; the bias test covers the energy part")
+    d = num.derivation
+    m = d.model
+    args = list(m.q) + list(m.qd) + list(m.qdd)
+    sub = {k: sp.Float(v) for k, v in m.parameters.items()}
+    f = sp.lambdify(args, sp.Matrix(d.equations).xreplace(sub), "numpy")
+    for qv, qdv, qddv in _states(E.n):
+        engine = np.asarray(f(*qv, *qdv, *qddv), dtype=float).reshape(E.n)
+        _close(engine, _euler_lagrange(E, qv, qdv, qddv), f"{model_id} τ at q={qv.tolist()}")
+        # the API's inverse dynamics gives the same τ
+        _close(num.inverse(qv, qdv, qddv), engine, f"{model_id} inverse dynamics")
+
+
+def test_finite_differences_catch_a_wrong_mass_matrix() -> None:
+    """A perturbed M (M22 of the two-link arm with cos²q2 in it) is caught by the same check."""
+    E = _energies("two_link_arm")
+    num = service.numeric("two_link_arm")
+    qv, qdv = np.array([0.3, 1.1]), np.array([0.5, -0.7])
+    wrong = num.mass_matrix(qv).copy()
+    wrong[1, 1] *= np.cos(qv[1]) ** 2
+    with pytest.raises(AssertionError):
+        _close(wrong, _hessian_qdot(E, qv, qdv), "perturbed M")
