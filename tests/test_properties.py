@@ -1,0 +1,164 @@
+"""Properties that hold for every built-in, every state and every positive parameter set.
+
+Hypothesis draws the model, the state (q, q̇, q̈) and positive parameters; each property is
+checked numerically:
+
+* M(q) is symmetric positive definite (a Cholesky factorization exists);
+* N = Ṁ − 2C is skew-symmetric and q̇ᵀ N q̇ = 0, with Ṁ = dM/dt by central differences along q̇;
+* the regressor reproduces the equations, Y(q, q̇, q̈) Θ = τ;
+* ``POST /api/evaluate`` returns the numbers the symbolic expressions give when sympy evaluates
+  them (M, C, g, K, V and τ = M q̈ + C q̇ + g + ...).
+
+Energy conservation of free motion belongs to the simulation tests.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import pytest
+import sympy as sp
+from fastapi.testclient import TestClient
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from lagrangelab.api.app import create_app
+from lagrangelab.mechanics.builtin import builtin_ids
+from lagrangelab.service import service
+
+MODELS = builtin_ids()
+SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
+
+angles = st.floats(-np.pi, np.pi, allow_nan=False)
+rates = st.floats(-3.0, 3.0, allow_nan=False)
+positive = st.floats(0.1, 3.0, allow_nan=False)
+
+
+@lru_cache(maxsize=None)
+def compiled(model_id: str) -> dict:
+    """Lambdified M, C, Y, Θ and the equations with the parameters as arguments."""
+    d = service.derive(model_id)
+    m = d.model
+    params = list(m.parameters)
+    extra = sorted((set().union(*(e.free_symbols for e in d.equations)) - set(m.q) - set(m.qd) - set(m.qdd) - set(params)), key=str)
+    state = list(m.q) + list(m.qd)
+    full = state + list(m.qdd) + extra + params
+    Y, theta = d.properties["regressor"]["Y"], d.properties["regressor"]["theta"]
+    return {
+        "d": d,
+        "params": params,
+        "extra": extra,
+        "M": sp.lambdify(list(m.q) + params, d.mass_matrix, "numpy"),
+        "C": sp.lambdify(state + params, d.coriolis_matrix, "numpy"),
+        "Y": sp.lambdify(full, Y, "numpy"),
+        "theta": sp.lambdify(params, theta, "numpy"),
+        "eq": sp.lambdify(full, sp.Matrix(d.equations), "numpy"),
+    }
+
+
+@st.composite
+def cases(draw, models=tuple(MODELS)):
+    model_id = draw(st.sampled_from(models))
+    c = compiled(model_id)
+    n = c["d"].model.n
+    q = np.array(draw(st.lists(angles, min_size=n, max_size=n)))
+    qd = np.array(draw(st.lists(rates, min_size=n, max_size=n)))
+    qdd = np.array(draw(st.lists(rates, min_size=n, max_size=n)))
+    extra = np.array(draw(st.lists(rates, min_size=len(c["extra"]), max_size=len(c["extra"]))))
+    p = np.array(draw(st.lists(positive, min_size=len(c["params"]), max_size=len(c["params"]))))
+    return model_id, q, qd, qdd, extra, p
+
+
+def _mat(value, n: int) -> np.ndarray:
+    return np.asarray(value, dtype=float).reshape(n, n)
+
+
+@SETTINGS
+@given(cases())
+def test_mass_matrix_symmetric_positive_definite(case) -> None:
+    model_id, q, _, _, _, p = case
+    c = compiled(model_id)
+    n = len(q)
+    M = _mat(c["M"](*q, *p), n)
+    assert np.allclose(M, M.T, atol=1e-12), f"{model_id}: M not symmetric at q={q}"
+    np.linalg.cholesky(M)  # raises LinAlgError unless positive definite
+
+
+@SETTINGS
+@given(cases())
+def test_mdot_minus_2c_is_skew_symmetric(case) -> None:
+    model_id, q, qd, _, _, p = case
+    c = compiled(model_id)
+    n, h = len(q), 1e-6
+    Mdot = (_mat(c["M"](*(q + h * qd), *p), n) - _mat(c["M"](*(q - h * qd), *p), n)) / (2 * h)
+    N = Mdot - 2 * _mat(c["C"](*q, *qd, *p), n)
+    scale = 1.0 + np.abs(Mdot).max()
+    assert np.allclose(N + N.T, 0, atol=1e-6 * scale), f"{model_id}: N + Nᵀ = {(N + N.T).tolist()}"
+    assert abs(qd @ N @ qd) < 1e-6 * scale * (1 + qd @ qd)
+
+
+@SETTINGS
+@given(cases())
+def test_regressor_reproduces_equations(case) -> None:
+    model_id, q, qd, qdd, extra, p = case
+    c = compiled(model_id)
+    n = len(q)
+    args = (*q, *qd, *qdd, *extra, *p)
+    theta = np.asarray(c["theta"](*p), dtype=float).reshape(-1)
+    Y = np.asarray(c["Y"](*args), dtype=float).reshape(n, len(theta))
+    tau = np.asarray(c["eq"](*args), dtype=float).reshape(n)
+    assert np.allclose(Y @ theta, tau, atol=1e-9 * (1 + np.abs(tau).max())), f"{model_id}: YΘ {Y @ theta} vs τ {tau}"
+
+
+@pytest.mark.parametrize("model_id", MODELS)
+def test_regressor_shape_of_the_contract(model_id: str) -> None:
+    """Θ holds products of parameters only; Y is free of the masses and inertias."""
+    d = service.derive(model_id)
+    Y, theta = d.properties["regressor"]["Y"], d.properties["regressor"]["theta"]
+    assert theta.free_symbols <= set(d.model.parameters)
+    assert not (Y.free_symbols & d.model.mass_symbols), f"{model_id}: Y holds {Y.free_symbols & d.model.mass_symbols}"
+    assert Y.shape == (d.model.n, theta.shape[0])
+
+
+@pytest.fixture(scope="module")
+def client() -> TestClient:
+    return TestClient(create_app())
+
+
+def _evaluate_symbolically(d, values: dict) -> dict:
+    def num(e) -> float:
+        return float(sp.sympify(e).xreplace(values).evalf(20))
+
+    n = d.model.n
+    qdd = sp.Matrix(d.model.qdd)
+    tau = d.mass_matrix * qdd + d.bias_vector
+    return {
+        "M": [[num(d.mass_matrix[i, j]) for j in range(n)] for i in range(n)],
+        "C": [[num(d.coriolis_matrix[i, j]) for j in range(n)] for i in range(n)],
+        "g": [num(e) for e in d.gravity_vector],
+        "kinetic_energy": num(d.kinetic_energy),
+        "potential_energy": num(d.potential_energy),
+        "tau": [num(e) for e in tau],
+    }
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture], derandomize=True)
+@given(cases(models=tuple(mid for mid in MODELS if not service.derive(mid).multipliers)))
+def test_evaluate_endpoint_agrees_with_sympy(client: TestClient, case) -> None:
+    model_id, q, qd, qdd, _, p = case
+    d = compiled(model_id)["d"]
+    names = [str(s) for s in d.model.parameters]
+    params = dict(zip(names, p.tolist()))
+    body = {"model": model_id, "params": params, "q": q.tolist(), "qdot": qd.tolist(), "qddot": qdd.tolist()}
+    r = client.post("/api/evaluate", json=body)
+    assert r.status_code == 200, r.text
+    got = r.json()
+    values = {s: sp.Float(v, 20) for s, v in zip(d.model.parameters, p)}
+    values |= {s: sp.Float(v, 20) for s, v in zip(d.model.q, q)}
+    values |= {s: sp.Float(v, 20) for s, v in zip(d.model.qd, qd)}
+    values |= {s: sp.Float(v, 20) for s, v in zip(d.model.qdd, qdd)}
+    values |= {s: 0 for s in d.model.inputs}  # no inputs sent: u = 0
+    want = _evaluate_symbolically(d, values)
+    for key, value in want.items():
+        assert np.allclose(got[key], value, rtol=1e-9, atol=1e-9), f"{model_id} {key}: API {got[key]} vs sympy {value}"
