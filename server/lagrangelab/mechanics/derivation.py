@@ -120,6 +120,50 @@ def _delta(sym: sp.Symbol) -> sp.Symbol:
     return sp.Symbol(f"delta_{sym}", real=True)
 
 
+def _random_state(symbols: list[sp.Symbol], seed: int) -> dict[sp.Symbol, sp.Float]:
+    import random
+
+    rng = random.Random(seed)
+    return {s: sp.Float(rng.uniform(0.3, 1.7) * rng.choice([1, -1]), 30) for s in symbols}
+
+
+def _dalembert_check(m: Model, d: "Derivation", canonical_inertial: sp.Matrix, trials: int = 2) -> bool:
+    """Σ_i J_iᵀ m_i a_i + W_iᵀ(I_i ω̇_i + ω_i × I_i ω_i) equals M q̈ + C q̇, at random states.
+
+    The left side is D'Alembert's generalized inertia force computed from the accelerations
+    a_i = J_i q̈ + J̇_i q̇ (Newton-Euler per body); the right side comes from the energy route.
+    Evaluated numerically (30 digits) body by body, which avoids building the huge symbolic
+    product.
+    """
+    q, qd, qdd = m.q, m.qd, m.qdd
+    qdvec, qddvec = sp.Matrix(qd), sp.Matrix(qdd)
+    syms = sorted(set(q) | set(qd) | set(qdd) | set(m.parameters), key=str)
+    pieces = []
+    for b, J, W, w in zip(m.bodies, d.jacobians, d.body_rates, d.omega_body):
+        rot = None
+        if W is not None and b.inertia is not None:
+            rot = (W, w, time_derivative(w, q, qd, qdd))
+        pieces.append((b, J, time_derivative(J, q, qd), rot))
+    for trial in range(trials):
+        point = _random_state(syms, 100 + trial)
+        total = sp.zeros(m.n, 1)
+        qdn, qddn = qdvec.xreplace(point), qddvec.xreplace(point)
+        for b, J, Jdot, rot in pieces:
+            Jn = J.xreplace(point)
+            a = Jn * qddn + Jdot.xreplace(point) * qdn
+            total += Jn.T * (b.mass.xreplace(point) * a)
+            if rot is not None:
+                W, w, wdot = rot
+                Ib = b.inertia.xreplace(point)
+                wn = w.xreplace(point)
+                total += W.xreplace(point).T * (Ib * wdot.xreplace(point) + wn.cross(Ib * wn))
+        ref = canonical_inertial.xreplace(point)
+        scale = 1 + max(abs(sp.N(x)) for x in ref)
+        if any(abs(sp.N(total[k] - ref[k], 30)) > 1e-15 * scale for k in range(m.n)):
+            return False
+    return True
+
+
 def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None) -> Derivation:
     """Derive the equations of motion of ``model`` step by step.
 
@@ -274,52 +318,54 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     # ---- kinetic energy (needed by D'Alembert's comparison) ---------------------------------
     t_ke = time.perf_counter()
     ke_eqs = []
-    M_jac = sp.zeros(n, n)
+    mm_agree: bool | None = None
+    M_jac: sp.Matrix | None = None
     if m.kinetic_energy is not None:
         K = tb(m.kinetic_energy)
         ke_eqs.append(Equation("K", "K", K, "given by the model"))
+        t_ke = time.perf_counter() - t_ke
+        t_mm = time.perf_counter()
+        M = textbook_matrix(sp.hessian(K, qd), collect_by)
+        if (M.free_symbols & (set(qd) | set(qdd))) or not is_zero(K - (qdvec.T * M * qdvec)[0, 0] / 2):
+            raise ModelError(
+                "bad_shape",
+                "The kinetic energy must be a quadratic form ½ q̇ᵀ M(q) q̇ of the rates (no linear or "
+                "constant terms in the rates).",
+                "model.kinetic_energy",
+            )
     else:
+        # Per body: M_i = m_i J_iᵀ J_i + W_iᵀ I_i W_i, simplified once (product-to-sum does the
+        # real work here), and K_i = ½ q̇ᵀ M_i q̇.
         K_terms = []
+        M_jac = sp.zeros(n, n)
         for b, J, W in zip(m.bodies, d.jacobians, d.body_rates):
-            v = J * qdvec
-            Kt = sp.Rational(1, 2) * b.mass * (v.T * v)[0, 0]
             Mi = b.mass * (J.T * J)
-            Kr = sp.Integer(0)
             if W is not None and b.inertia is not None:
-                w = W * qdvec
-                Kr = sp.Rational(1, 2) * (w.T * b.inertia * w)[0, 0]
                 Mi += W.T * b.inertia * W
+            Mi = textbook_matrix(Mi, collect_by)
             M_jac += Mi
-            Kb = tb(Kt + Kr)
+            Kb = tb((qdvec.T * Mi * qdvec)[0, 0] / 2)
             K_terms.append(Kb)
             ke_eqs.append(Equation(f"K_{b.name}", rf"K_{{\mathrm{{{b.name}}}}}", Kb))
         K = tb(sum(K_terms, sp.Integer(0)))
         ke_eqs.append(Equation("K", "K", K))
-    d.kinetic_energy = K
-    t_ke = time.perf_counter() - t_ke
-
-    # Mass matrix, both ways
-    t_mm = time.perf_counter()
-    M_hess = sp.hessian(K, qd)
-    M = textbook_matrix(M_hess, collect_by)
-    if m.kinetic_energy is None:
+        # Independent check of K: ½ m v·v + ½ ω_bᵀ I_b ω_b from the raw velocities, at random states.
+        raw_K = sp.Integer(0)
+        for b, J, w in zip(m.bodies, d.jacobians, d.omega_body):
+            v = J * qdvec
+            raw_K += b.mass * (v.T * v)[0, 0] / 2
+            if w is not None and b.inertia is not None:
+                raw_K += (w.T * b.inertia * w)[0, 0] / 2
+        # ½ q̇ᵀ M q̇ agreeing with the true K at random (q, q̇) makes M its Hessian in q̇: a
+        # quadratic form is fixed by its values.
+        ke_ok = numerically_zero(raw_K - K, trials=3)
+        d.extras["kinetic_energy_matches_velocities"] = ke_ok
+        t_ke = time.perf_counter() - t_ke
+        t_mm = time.perf_counter()
         M_jac = textbook_matrix(M_jac, collect_by)
-        mm_agree = all(is_zero(M[i, j] - M_jac[i, j]) for i in range(n) for j in range(i, n))
-    else:
-        M_jac, mm_agree = None, None
-    if any(qdi in M.free_symbols for qdi in qd) or any(qdi in M.free_symbols for qdi in qdd):
-        raise ModelError(
-            "bad_shape",
-            "The kinetic energy must be quadratic in the rates (½ q̇ᵀ M(q) q̇).",
-            "model.kinetic_energy",
-        )
-    if not is_zero(K - (qdvec.T * M * qdvec)[0, 0] / 2):
-        raise ModelError(
-            "bad_shape",
-            "The kinetic energy must be a quadratic form ½ q̇ᵀ M(q) q̇ of the rates (no linear or "
-            "constant terms in the rates).",
-            "model.kinetic_energy",
-        )
+        M = M_jac
+        mm_agree = ke_ok
+    d.kinetic_energy = K
     d.mass_matrix = M
     t_mm = time.perf_counter() - t_mm
 
@@ -359,21 +405,9 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     # ---- D'Alembert -------------------------------------------------------------------------
     t0 = time.perf_counter()
     eqs = []
-    canonical_inertial = (M * qddvec + C * qdvec).applyfunc(sp.expand)
+    canonical_inertial = M * qddvec + C * qdvec
     if m.kinetic_energy is None:
-        inertial = sp.zeros(n, 1)
-        for b, J, W, w in zip(m.bodies, d.jacobians, d.body_rates, d.omega_body):
-            a = time_derivative(J * qdvec, q, qd, qdd)
-            inertial += J.T * (b.mass * a)
-            if W is not None and b.inertia is not None:
-                wdot = time_derivative(w, q, qd, qdd)
-                Ib = b.inertia
-                euler = Ib * wdot + w.cross(Ib * w)
-                inertial += W.T * euler
-        # Two independent routes to the same generalized inertia force, compared by the
-        # random-point identity test (30 digits): expanding the raw accelerations is the
-        # costliest thing in the whole derivation and proves nothing more.
-        dal_ok = all(numerically_zero(inertial[k] - canonical_inertial[k], trials=4) for k in range(n))
+        dal_ok = _dalembert_check(m, d, canonical_inertial)
         balance = sp.Matrix([tb(canonical_inertial[k]) for k in range(n)])
         eqs.append(
             Equation(
@@ -443,7 +477,10 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
 
     # ---- the three parts of the Euler-Lagrange equation ---------------------------------------
     t0 = time.perf_counter()
-    pqd = [tb(sp.diff(Lag, qdi)) for qdi in qd]
+    # With K = ½ q̇ᵀ M q̇ − V: ∂L/∂q̇ = M q̇, d/dt ∂L/∂q̇ = M q̈ + Ṁ q̇,
+    # ∂L/∂q_k = ½ q̇ᵀ (∂M/∂q_k) q̇ − ∂V/∂q_k (computed from M, exact and much cheaper than
+    # differentiating the expanded L).
+    pqd = [tb(sum((M[k, j] * qd[j] for j in range(n)), sp.Integer(0))) for k in range(n)]
     d.partial_qdot = pqd
     emit(
         Step(
@@ -455,7 +492,10 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         t0,
     )
     t0 = time.perf_counter()
-    tdv = [tb(time_derivative(p, q, qd, qdd)) for p in pqd]
+    tdv = [
+        tb(sum((M[k, j] * qdd[j] + sum((dM[i][k, j] * qd[i] for i in range(n)), sp.Integer(0)) * qd[j] for j in range(n)), sp.Integer(0)))
+        for k in range(n)
+    ]
     d.time_derivative = tdv
     emit(
         Step(
@@ -468,7 +508,10 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         t0,
     )
     t0 = time.perf_counter()
-    pq = [tb(sp.diff(Lag, qi)) for qi in q]
+    pq = [
+        tb((qdvec.T * dM[k] * qdvec)[0, 0] / 2 - sp.diff(V, q[k]))
+        for k in range(n)
+    ]
     d.partial_q = pq
     emit(
         Step(
@@ -619,7 +662,7 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     params = list(m.parameters)
     Y, theta = regressor(el, params)
     d.regressor_Y, d.regressor_theta = Y, theta
-    reproduces = all(is_zero((Y * theta)[k] - el[k]) for k in range(n)) if theta.shape[0] else all(e == 0 for e in el)
+    reproduces = all(sp.expand((Y * theta)[k] - el[k]) == 0 for k in range(n)) if theta.shape[0] else all(e == 0 for e in el)
     leftover = Y.free_symbols & m.mass_symbols
     Yb, thb = base_parameters(Y, theta)
     d.base_Y, d.base_theta = Yb, thb

@@ -100,7 +100,10 @@ def positive_definite(
             return True
     if n <= 4:
         minors_ok = True
-        for k in range(1, n + 1):
+        # A sum of positive semidefinite terms is positive definite iff it is non-singular, so
+        # then the determinant alone decides; otherwise Sylvester needs every leading minor.
+        orders = [n] if psd_by_construction else list(range(1, n + 1))
+        for k in orders:
             minor = M[:k, :k].det(method="berkowitz") if k > 1 else M[0, 0]
             if not _lower_bound_positive(minor, q, list(params)):
                 minors_ok = False

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 import sympy as sp
 
-from .simplify import is_zero, trig_expand
+from .simplify import trig_expand
 
 __all__ = ["regressor", "base_parameters"]
 
@@ -56,7 +56,6 @@ def regressor(equations: Sequence[sp.Expr], parameters: Sequence[sp.Symbol]) -> 
     order.sort(key=lambda m: (sp.default_sort_key(m)))
     theta = sp.Matrix(order) if order else sp.zeros(0, 1)
     Y = sp.Matrix([[columns[m][k] for m in order] for k in range(n)]) if order else sp.zeros(n, 0)
-    Y = Y.applyfunc(lambda e: sp.factor_terms(sp.collect(e, sorted(e.free_symbols, key=str))) if e != 0 else e)
     return Y, theta
 
 
@@ -64,29 +63,34 @@ def base_parameters(Y: sp.Matrix, theta: sp.Matrix) -> tuple[sp.Matrix, sp.Matri
     """Merge columns of Y that are constant multiples of an earlier column.
 
     If Y[:, j] = c · Y[:, i] for a number c, then Y_i θ_i + Y_j θ_j = Y_i (θ_i + c θ_j).
+    Candidates are found by numeric fingerprints (the column at two random states) and each
+    merge is confirmed exactly.
     """
+    import random
+
     n, p = Y.shape
+    syms = sorted(Y.free_symbols, key=str)
+    rng = random.Random(5)
+    points = [{s: sp.Float(rng.uniform(0.3, 1.7), 20) for s in syms} for _ in range(2)]
+    prints = []
+    for j in range(p):
+        col = Y[:, j]
+        prints.append([complex(sp.N(e.xreplace(pt))) for pt in points for e in col])
     keep: list[int] = []
     merged: list[sp.Expr] = []
     for j in range(p):
-        col = Y[:, j]
+        fj = prints[j]
         for idx, i in enumerate(keep):
-            ref = Y[:, i]
-            ratio = None
-            for a, b in zip(col, ref):
-                if b == 0 and a == 0:
-                    continue
-                if b == 0 or a == 0:
-                    ratio = None
+            fi = prints[i]
+            pivot = max(range(len(fi)), key=lambda k: abs(fi[k]))
+            if abs(fi[pivot]) < 1e-12:
+                continue
+            ratio = fj[pivot] / fi[pivot]
+            if all(abs(a - ratio * b) <= 1e-9 * (1 + abs(a)) for a, b in zip(fj, fi)):
+                exact = sp.nsimplify(ratio.real, rational=True, tolerance=1e-10)
+                if all(sp.expand(a - exact * b) == 0 for a, b in zip(Y[:, j], Y[:, i])):
+                    merged[idx] += exact * theta[j]
                     break
-                r = sp.cancel(a / b)
-                if not r.is_Number or (ratio is not None and r != ratio):
-                    ratio = None
-                    break
-                ratio = r
-            if ratio is not None and all(is_zero(a - ratio * b, allow_numeric=False) for a, b in zip(col, ref)):
-                merged[idx] += ratio * theta[j]
-                break
         else:
             keep.append(j)
             merged.append(theta[j])

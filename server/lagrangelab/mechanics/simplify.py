@@ -22,7 +22,7 @@ from collections.abc import Iterable, Sequence
 import sympy as sp
 from sympy.simplify.fu import TR8
 
-__all__ = ["textbook", "textbook_matrix", "is_zero", "trig_expand"]
+__all__ = ["textbook", "textbook_matrix", "is_zero", "trig_expand", "collect_linear", "numerically_zero"]
 
 
 def _has_multiple_angles(expr: sp.Expr) -> bool:
@@ -51,34 +51,121 @@ def _needs_product_to_sum(expr: sp.Expr) -> bool:
     return False
 
 
+def _reduce_pair(f1: sp.Expr, f2: sp.Expr) -> list[tuple[sp.Expr, sp.Expr]]:
+    """Product-to-sum for two sines/cosines: a list of (coefficient, function) pairs.
+
+    sin a sin b = ½cos(a−b) − ½cos(a+b), cos a cos b = ½cos(a−b) + ½cos(a+b),
+    sin a cos b = ½sin(a+b) + ½sin(a−b).
+    """
+    a, b = f1.args[0], f2.args[0]
+    half = sp.Rational(1, 2)
+    if isinstance(f1, sp.sin) and isinstance(f2, sp.sin):
+        return [(half, sp.cos(a - b)), (-half, sp.cos(a + b))]
+    if isinstance(f1, sp.cos) and isinstance(f2, sp.cos):
+        return [(half, sp.cos(a - b)), (half, sp.cos(a + b))]
+    if isinstance(f1, sp.cos):
+        a, b = b, a
+    return [(half, sp.sin(a + b)), (half, sp.sin(a - b))]
+
+
+def _product_to_sum_term(term: sp.Expr) -> sp.Expr:
+    coeff = []
+    trig: list[sp.Expr] = []
+    for factor in sp.Mul.make_args(term):
+        base, exp = factor.as_base_exp()
+        if isinstance(base, (sp.sin, sp.cos)) and exp.is_Integer and exp > 0:
+            trig.extend([base] * int(exp))
+        else:
+            coeff.append(factor)
+    if len(trig) < 2:
+        return term
+    # Reduce the product left to right; each partial result is a list of (c, f) with one
+    # function f (or 1), so the work stays linear in the number of factors.
+    partial: list[tuple[sp.Expr, sp.Expr]] = [(sp.Integer(1), trig[0])]
+    for f in trig[1:]:
+        nxt: list[tuple[sp.Expr, sp.Expr]] = []
+        for c, g in partial:
+            if g == 1 or g.is_Number:
+                nxt.append((c * g, f))
+                continue
+            for c2, h in _reduce_pair(g, f):
+                nxt.append((c * c2, h))
+        partial = nxt
+    rest = sp.Mul(*coeff)
+    return sp.Add(*[rest * c * f for c, f in partial])
+
+
+def product_to_sum(expr: sp.Expr) -> sp.Expr:
+    """Rewrite every product of sines and cosines in an expanded sum as a sum (exact).
+
+    The same result as ``expand(fu.TR8(expr))`` for polynomials in sin/cos, an order of
+    magnitude faster on the Jacobian products of a robot arm.
+    """
+    return sp.Add(*[_product_to_sum_term(t) for t in sp.Add.make_args(expr)])
+
+
+def expand_poly(expr: sp.Expr) -> sp.Expr:
+    """``expand`` restricted to products and integer powers of sums (the only hints that
+    matter for the polynomial expressions of rigid-body dynamics; the others cost time)."""
+    return sp.expand(expr, power_exp=False, power_base=False, log=False, basic=False)
+
+
 def trig_expand(expr: sp.Expr) -> sp.Expr:
     """Product-to-sum then expand: a canonical sum of terms, exact for trig polynomials."""
-    expr = sp.expand(expr)
+    expr = expand_poly(expr)
     if expr.has(sp.sin, sp.cos) and _needs_product_to_sum(expr):
-        expr = sp.expand(TR8(expr))
+        expr = product_to_sum(expr)
+        if _needs_product_to_sum(expr):  # e.g. products inside non-polynomial factors
+            expr = sp.expand(TR8(expr))
     return expr
+
+
+def collect_linear(expr: sp.Expr, symbols: Sequence[sp.Symbol]) -> sp.Expr:
+    """Group the terms of an expanded sum by the one symbol of ``symbols`` they are linear in.
+
+    A fast, exact special case of ``sympy.collect`` for rigid-body dynamics, where almost every
+    term carries exactly one mass or inertia to the first power:
+    ``m2*l1**2 + 2*m2*l1*lc2*cos(q2)`` → ``m2*(l1**2 + 2*l1*lc2*cos(q2))``. Terms with none
+    or several such symbols stay as they are. A group of a single term is left unfactored.
+    """
+    targets = set(symbols)
+    groups: dict[sp.Symbol, list[sp.Expr]] = {}
+    rest: list[sp.Expr] = []
+    for term in sp.Add.make_args(expr):
+        factors = sp.Mul.make_args(term)
+        hits = [f for f in factors if f in targets]
+        powered = [f for f in factors if f.is_Pow and f.base in targets]
+        if len(hits) == 1 and not powered:
+            sym = hits[0]
+            groups.setdefault(sym, []).append(term / sym)
+        else:
+            rest.append(term)
+    out = list(rest)
+    for sym, terms in groups.items():
+        if len(terms) == 1:
+            out.append(sym * terms[0])
+        else:
+            out.append(sym * sp.Add(*terms))
+    return sp.Add(*out)
 
 
 def textbook(expr: sp.Expr, collect_by: Sequence[sp.Symbol] = ()) -> sp.Expr:
     """Simplify ``expr`` to a compact, readable form (exactly equal to it).
 
-    Steps: ``expand(TR8(expand(e)))``; if a double angle is left, ``trigsimp`` (falling back to
-    the expanded form when that is not shorter); then ``collect`` by ``collect_by`` (masses).
+    Steps: ``expand(TR8(expand(e)))`` (product-to-sum only where a term multiplies sines and
+    cosines); if a double angle is left, ``trigsimp`` back to powers when that is shorter; then
+    the terms are grouped by the masses (:func:`collect_linear`).
     """
     expr = sp.sympify(expr)
-    if expr.is_Number:
+    if expr.is_Number or expr.is_Symbol:
         return expr
     out = trig_expand(expr)
     if out.has(sp.sin, sp.cos) and _has_multiple_angles(out) and sp.count_ops(out) < 400:
         candidate = sp.trigsimp(out)
         if sp.count_ops(candidate) <= sp.count_ops(out):
             out = candidate
-    if collect_by:
-        present = [s for s in collect_by if out.has(s)]
-        if present:
-            collected = sp.collect(out, present)
-            if sp.count_ops(collected) <= sp.count_ops(out):
-                out = collected
+    if collect_by and out.is_Add:
+        out = collect_linear(out, collect_by)
     return out
 
 
