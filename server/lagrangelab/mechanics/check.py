@@ -102,7 +102,10 @@ def _describe_symbols(expr: sp.Expr) -> str:
         bits.append("rates (" + ", ".join(rates) + ")")
     if trig:
         bits.append("the functions " + ", ".join(trig))
-    return " and ".join(bits) if bits else "only parameters and numbers"
+    if not bits:
+        params = [s for s in names if s not in rates and s not in accs]
+        return ("the parameters " + ", ".join(params)) if params else "only numbers"
+    return " and ".join(bits)
 
 
 def _terms(expr: sp.Expr) -> list[sp.Expr]:
@@ -147,13 +150,32 @@ def check_answer(d: Derivation, target: object, answer: object) -> CheckResult:
             f"Part of it is right, but you have {len(extra)} term(s) too many; they involve {what}.",
             "extra_terms",
         )
-    if missing and extra and len(missing) <= 3 and len(extra) <= 3 and len(want) > len(missing):
-        return CheckResult(
-            False,
-            f"Most terms match, but {len(missing)} term(s) differ (look at those with "
-            f"{_describe_symbols(sp.Add(*missing))}).",
-            "different",
-        )
+    if missing and extra:
+        flipped = [t for t in missing if -t in set(extra)]
+        if flipped and len(flipped) == len(missing) == len(extra):
+            what = _describe_symbols(sp.Add(*flipped))
+            return CheckResult(
+                False, f"Nearly: {len(flipped)} term(s) have the wrong sign (the one(s) with {what}).", "sign"
+            )
+        scaled = []
+        for t in missing:
+            for e in extra:
+                r = sp.cancel(e / t)
+                if r.is_Number and r != 1:
+                    scaled.append(t)
+                    break
+        if scaled and len(scaled) == len(missing) == len(extra):
+            what = _describe_symbols(sp.Add(*scaled))
+            return CheckResult(
+                False, f"Nearly: {len(scaled)} term(s) have a wrong numeric factor (the one(s) with {what}).", "factor"
+            )
+        if len(missing) <= 3 and len(extra) <= 3 and len(want) > len(missing):
+            return CheckResult(
+                False,
+                f"Most terms match, but {len(missing)} term(s) differ (look at those with "
+                f"{_describe_symbols(sp.Add(*missing))}).",
+                "different",
+            )
     for sym in sorted(expected.free_symbols - got.free_symbols, key=str):
         return CheckResult(False, f"Not quite: the answer should depend on {sym}.", "different")
     for sym in sorted(got.free_symbols - expected.free_symbols, key=str):

@@ -660,9 +660,13 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     # ---- regressor -------------------------------------------------------------------------------
     t0 = time.perf_counter()
     params = list(m.parameters)
-    Y, theta = regressor(el, params)
+    # The regressor covers the dynamics M q̈ + C q̇ + g (+ ∂D/∂q̇); applied forces and constraint
+    # forces stay on the right-hand side with τ.
+    forced = bool(m.forces or m.torques or A is not None)
+    dyn = [tb(tdv[k] - pq[k] + d.damping_vector[k]) for k in range(n)] if forced else el
+    Y, theta = regressor(dyn, params)
     d.regressor_Y, d.regressor_theta = Y, theta
-    reproduces = all(sp.expand((Y * theta)[k] - el[k]) == 0 for k in range(n)) if theta.shape[0] else all(e == 0 for e in el)
+    reproduces = all(sp.expand((Y * theta)[k] - dyn[k]) == 0 for k in range(n)) if theta.shape[0] else all(e == 0 for e in dyn)
     leftover = Y.free_symbols & m.mass_symbols
     Yb, thb = base_parameters(Y, theta)
     d.base_Y, d.base_theta = Yb, thb
@@ -676,7 +680,8 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
             "Every term of the equations is a product of parameters (masses, inertias, lengths, g) and a "
             f"function of q, q̇, q̈, so τ = Y(q, q̇, q̈) Θ. Here Θ has {theta.shape[0]} products of parameters; "
             f"columns of Y that are proportional merge into {thb.shape[0]} grouped parameters. "
-            + ("Y Θ reproduces the equations (checked)." if reproduces else "Y Θ does NOT reproduce the equations."),
+            + ("Y Θ reproduces the equations (checked)." if reproduces else "Y Θ does NOT reproduce the equations.")
+            + (" Here Y Θ stands for the left-hand side M q̈ + C q̇ + g; the applied and constraint forces stay with τ." if forced else ""),
             [Equation("theta", r"\Theta", theta), Equation("Y", r"Y(q,\dot q,\ddot q)", Y), Equation("theta_base", r"\Theta_{\mathrm{base}}", thb)],
         ),
         t0,
