@@ -4,16 +4,54 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+from dataclasses import fields
 
 
 def _serve(args: argparse.Namespace) -> int:
+    import logging
+
     import uvicorn
 
+    from .config import ENV_PREFIX, Settings, configure
+
+    overrides = {}
+    for f in fields(Settings):
+        value = getattr(args, f.name, None)
+        if value is not None:
+            overrides[f.name] = tuple(v for v in value.split(",") if v) if f.name == "cors_origins" else value
+    if args.warm_builtins is None and not os.environ.get(ENV_PREFIX + "WARM_BUILTINS"):
+        overrides["warm_builtins"] = True  # a served app warms its built-ins unless told not to
+    try:
+        settings = configure(Settings.from_env(), **overrides)
+    except ValueError as exc:
+        print(f"lagrangelab serve: {exc}", file=sys.stderr)
+        return 2
+    logging.basicConfig(level=settings.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     from .api.app import create_app
 
-    uvicorn.run(create_app(), host=args.host, port=args.port, log_level=args.log_level, root_path=args.root_path)
+    uvicorn.run(
+        create_app(), host=settings.host, port=settings.port, log_level=settings.log_level,
+        root_path=settings.root_path, access_log=not settings.log_requests,
+        proxy_headers=True, forwarded_allow_ips=args.forwarded_allow_ips, timeout_graceful_shutdown=10,
+    )
     return 0
+
+
+def _add_setting_flags(serve: argparse.ArgumentParser) -> None:
+    """One flag per :class:`~.config.Settings` field; unset flags fall back to LAGRANGELAB_*."""
+    from .config import ENV_PREFIX, Settings, env_name
+
+    for f in fields(Settings):
+        flag = "--" + f.name.removesuffix("_s").replace("_", "-")
+        help_text = f"{f.metadata.get('help', '')} (env {ENV_PREFIX}{env_name(f)}; default {f.default!r})"
+        kind = f.type if isinstance(f.type, str) else f.type.__name__
+        if kind == "bool":
+            serve.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None, help=help_text)
+        else:
+            conv = {"int": int, "float": float}.get(kind, str)
+            serve.add_argument(flag, dest=f.name, type=conv, default=None, help=help_text)
 
 
 def _derive(args: argparse.Namespace) -> int:
@@ -52,10 +90,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="lagrangelab", description="Lagrange Lab: robot dynamics by Euler-Lagrange.")
     sub = parser.add_subparsers(dest="command", required=True)
     serve = sub.add_parser("serve", help="serve the app (API, lessons, 3D scenes)")
-    serve.add_argument("--host", default="127.0.0.1")
-    serve.add_argument("--port", type=int, default=8000)
-    serve.add_argument("--root-path", default="", help="path prefix when behind a reverse proxy")
-    serve.add_argument("--log-level", default="info")
+    _add_setting_flags(serve)
+    serve.add_argument("--forwarded-allow-ips", default="127.0.0.1",
+                       help="proxies whose X-Forwarded-* headers are trusted (comma-separated)")
     serve.set_defaults(func=_serve)
     derive = sub.add_parser("derive", help="print the derivation of a built-in model or a model JSON file")
     derive.add_argument("model", help="built-in id (e.g. two_link_arm) or path to a model .json")

@@ -7,7 +7,10 @@ cached by model content and parameter values. No web imports here.
 
 from __future__ import annotations
 
+import logging
+import pickle
 import threading
+import time
 from collections import OrderedDict
 from typing import Any, Callable
 
@@ -16,9 +19,20 @@ import sympy as sp
 from .mechanics.builtin import builtin_data, builtin_ids
 from .mechanics.derivation import Derivation, Step, derive_equations
 from .mechanics.errors import ModelError
-from .mechanics.model import Model, load_model, model_key
+from .mechanics.model import DEFAULT_MODEL_LIMITS, Model, ModelLimits, load_model, model_key
 from .mechanics.numeric import NumericModel, compile_numeric
-from .mechanics.serialize import derivation_json
+from .mechanics.serialize import derivation_json, step_json
+from .workers import WorkerPool, derive_job
+
+log = logging.getLogger("lagrangelab")
+
+
+def _picklable(obj: Any) -> bool:
+    try:
+        pickle.dumps(obj)
+        return True
+    except Exception:  # noqa: BLE001 - lambdas, closures, bound methods of local objects
+        return False
 
 __all__ = ["ModelService", "service"]
 
@@ -56,6 +70,13 @@ class ModelService:
         #: simulation takes its own inputs (the mobile robot's nu0/pose0)
         self.simulators: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {}
         self._models = _LRU(cache_size)
+        self._failures = _LRU(cache_size)
+        #: seconds a model that hit the time or memory limit is refused without a new try
+        self.failure_ttl_s = 300.0
+        #: the worker pool derivations run in (None: in the calling thread); see use_pool
+        self.pool: WorkerPool | None = None
+        #: limits for posted models (see set_limits)
+        self.limits: ModelLimits = DEFAULT_MODEL_LIMITS
 
     # ---- models ------------------------------------------------------------------------------
     def model_data(self, spec: Any, where: str = "model") -> dict[str, Any]:
@@ -74,7 +95,7 @@ class ModelService:
             if hit is not None:
                 return hit
         data = self.model_data(spec)
-        model = load_model(data)
+        model = load_model(data) if isinstance(spec, str) else load_model(data, self.limits)
         out = (model_key(model.data), model)
         self._models.put(raw_key, out)
         return out
@@ -102,26 +123,91 @@ class ModelService:
         key, _ = self.load(spec)
         return self._derivations.get_item(key)
 
-    def derive(self, spec: Any, on_step: Callable[[Step], None] | None = None) -> Derivation:
+    def derive(
+        self,
+        spec: Any,
+        on_step: Callable[[Step], None] | None = None,
+        on_step_json: Callable[[dict[str, Any]], None] | None = None,
+    ) -> Derivation:
+        """The derivation of ``spec``, computed once per model content.
+
+        With a worker pool (:meth:`use_pool`, started by the app) the work runs in a worker
+        process under the pool's time and memory limits (``ModelError`` ``timeout`` or
+        ``too_large`` past them); without one it runs in the calling thread. ``on_step`` gets
+        each completed step, ``on_step_json`` its JSON form, as they complete (all at once
+        for a cached derivation). A model that exceeded a limit is refused again at once for
+        a few minutes instead of being derived again.
+        """
         key, model = self.load(spec)
         hit = self._derivations.get_item(key)
-        if hit is not None:
-            if on_step is not None:
-                for s in hit.steps:
-                    on_step(s)
-            return hit
-        with self._lock(key):
-            hit = self._derivations.get_item(key)
-            if hit is None:
-                hit = derive_equations(model, on_step=on_step)
-                ext = self.extensions.get(model.name)
-                if ext is not None:
-                    ext(hit)
-                self._derivations.put(key, hit)
-            elif on_step is not None:
-                for s in hit.steps:
-                    on_step(s)
+        if hit is None:
+            with self._lock(key):
+                hit = self._derivations.get_item(key)
+                if hit is None:
+                    self._refuse_recent_failure(key)
+                    try:
+                        limits = None if isinstance(spec, str) else self.limits
+                        return self._compute(key, model, limits, on_step, on_step_json)
+                    except ModelError as err:
+                        if err.code in ("timeout", "too_large") and not getattr(err, "transient", False):
+                            self._failures.put(key, (time.monotonic(), err))
+                        raise
+        self._replay(hit, on_step, on_step_json)
         return hit
+
+    def _replay(self, d: Derivation, on_step: Callable[[Step], None] | None,
+                on_step_json: Callable[[dict[str, Any]], None] | None) -> None:
+        if on_step is None and on_step_json is None:
+            return
+        names = d.model.latex_names
+        for s in d.steps:
+            if on_step is not None:
+                on_step(s)
+            if on_step_json is not None:
+                on_step_json(step_json(s, names))
+
+    def _refuse_recent_failure(self, key: str) -> None:
+        failed = self._failures.get_item(key)
+        if failed is not None:
+            when, err = failed
+            if time.monotonic() - when < self.failure_ttl_s:
+                raise ModelError(err.code, err.message + " (This model failed in the same way a moment ago.)", err.where)
+            self._failures.pop(key, None)
+
+    def _compute(self, key: str, model: Model, limits: ModelLimits | None, on_step: Callable[[Step], None] | None,
+                 on_step_json: Callable[[dict[str, Any]], None] | None) -> Derivation:
+        ext = self.extensions.get(model.name)
+        pool = self.pool
+        if pool is None:
+            names = model.latex_names
+
+            def both(step: Step) -> None:
+                if on_step is not None:
+                    on_step(step)
+                if on_step_json is not None:
+                    on_step_json(step_json(step, names))
+
+            d = derive_equations(model, on_step=both if (on_step or on_step_json) else None)
+            if ext is not None:
+                ext(d)
+            self._derivations.put(key, d)
+            return d
+        remote_ext = ext if ext is not None and _picklable(ext) else None
+        stream = tuple(n for n, cb in (("step", on_step), ("step_json", on_step_json)) if cb is not None)
+
+        def forward(kind: str, data: Any) -> None:
+            if kind == "step" and on_step is not None:
+                on_step(data)
+            elif kind == "step_json" and on_step_json is not None:
+                on_step_json(data)
+
+        d, js = pool.run(derive_job, (model.data, limits, remote_ext, stream), on_message=forward)
+        if ext is not None and remote_ext is None:
+            ext(d)  # a hook that cannot travel to the worker runs here
+            js = derivation_json(d)
+        self._derivations.put(key, d)
+        self._json.put(key, js)
+        return d
 
     def put_derivation(self, spec: Any, d: Derivation) -> None:
         """Store a derivation computed elsewhere (e.g. in a worker process)."""
@@ -132,9 +218,34 @@ class ModelService:
         key, _ = self.load(spec)
         hit = self._json.get_item(key)
         if hit is None:
-            hit = derivation_json(self.derive(spec))
-            self._json.put(key, hit)
+            d = self.derive(spec)
+            hit = self._json.get_item(key)  # filled by a worker
+            if hit is None:
+                hit = derivation_json(d)
+                self._json.put(key, hit)
         return hit
+
+    # ---- limits and workers -----------------------------------------------------------------------
+    def use_pool(self, pool: WorkerPool | None) -> None:
+        """Run derivations in ``pool`` from now on (None: in the calling thread)."""
+        self.pool = pool
+
+    def set_limits(self, limits: ModelLimits) -> None:
+        """Validate posted (custom) models against ``limits``; built-ins are always accepted."""
+        self.limits = limits
+        self._models.clear()
+
+    def warm(self, model_ids: list[str] | None = None) -> dict[str, float]:
+        """Derive the built-in models now (seconds each); failures are logged, not raised."""
+        out: dict[str, float] = {}
+        for mid in model_ids if model_ids is not None else builtin_ids():
+            t0 = time.perf_counter()
+            try:
+                self.derive_json(mid)
+                out[mid] = time.perf_counter() - t0
+            except Exception as exc:  # noqa: BLE001 - warming is best effort
+                log.warning("could not warm %s: %s", mid, exc)
+        return out
 
     # ---- numerics --------------------------------------------------------------------------------
     def numeric(self, spec: Any, params: dict[str, float] | None = None) -> NumericModel:

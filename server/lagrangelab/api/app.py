@@ -7,8 +7,10 @@ from pathlib import Path
 from fastapi import FastAPI
 
 from .. import __version__
+from . import security
 from .errors import install_error_handlers
 from .routes import check, derive, evaluate, models
+from .routes import simulate as simulate_routes
 
 WEB_DIR = Path(__file__).resolve().parents[3] / "web"
 
@@ -21,11 +23,13 @@ def create_app() -> FastAPI:
         summary="Robot dynamics by the Euler-Lagrange method: derivations, simulation, lessons.",
     )
     install_error_handlers(app)
+    security.install(app)  # limits, security headers, request log, worker pool (api/security.py)
 
     @app.get("/api/health", tags=["health"])
-    def read_health() -> dict:
+    async def read_health() -> dict:  # async: answers even when every worker thread is busy
         return {"status": "ok", "version": __version__}
 
     for module in (models, derive, evaluate, check):
         app.include_router(module.router)
+    app.include_router(simulate_routes.router)
     return app

@@ -1,16 +1,36 @@
-"""Server-sent events for a derivation: one ``step`` event per completed step, then ``done``."""
+"""Server-sent events for a derivation: one ``step`` event per completed step, then ``done``.
+
+The derivation itself runs where :meth:`ModelService.derive` runs it (a worker process with a
+time limit when the app has started its pool); the steps travel back over the worker's pipe as
+JSON and are relayed here as they arrive. A cached derivation replays its steps at once. Past
+the time limit the stream ends with an ``error`` event carrying the contract's error body
+(``timeout``), since the 200 status has already been sent.
+
+Events::
+
+    event: step   data: {"index": 1, "total": 18, "id": "kinematics", "title", "text", "equations"}
+    event: done   data: <the whole derivation, as POST /api/derive returns it>
+    event: error  data: {"detail": {"error", "message", "where"}}
+"""
 
 from __future__ import annotations
 
 import json
+import logging
 import queue
 import threading
 from collections.abc import Iterator
 from typing import Any
 
+from ..mechanics.derivation import STEP_IDS
 from ..mechanics.errors import ModelError
-from ..mechanics.serialize import step_json
 from ..service import service
+
+log = logging.getLogger("lagrangelab")
+
+#: How long the stream waits for the next event before it sends an SSE comment (keeps
+#: proxies from closing an idle connection); the derivation's own limit ends the stream.
+HEARTBEAT_S = 10.0
 
 
 def _event(name: str, data: Any) -> str:
@@ -18,28 +38,32 @@ def _event(name: str, data: Any) -> str:
 
 
 def stream_derivation(spec: Any) -> Iterator[str]:
-    """Run the derivation in a thread and yield its steps as they complete."""
-    _, model = service.load(spec)  # validation errors surface before the stream starts
-    names = model.latex_names
+    """Derive ``spec`` in the background and yield its steps as they complete."""
+    service.load(spec)  # validation errors surface as a 4xx before the stream starts
     events: queue.Queue = queue.Queue()
 
     def work() -> None:
         try:
-            service.derive(spec, on_step=lambda s: events.put(("step", step_json(s, names))))
+            service.derive(spec, on_step_json=lambda sj: events.put(("step", sj)))
             events.put(("done", service.derive_json(spec)))
         except ModelError as err:
             events.put(("error", {"detail": err.as_dict()}))
         except Exception as exc:  # noqa: BLE001 - reported to the client, never a 500
+            log.exception("streamed derivation failed")
             events.put(("error", {"detail": {"error": "bad_shape", "message": f"The derivation failed ({type(exc).__name__}).", "where": "model"}}))
 
-    threading.Thread(target=work, daemon=True).start()
-    total = 18
+    threading.Thread(target=work, daemon=True, name="lagrangelab-stream").start()
+    total = len(STEP_IDS)
     count = 0
     while True:
-        kind, data = events.get()
+        try:
+            kind, data = events.get(timeout=HEARTBEAT_S)
+        except queue.Empty:
+            yield ": still deriving\n\n"
+            continue
         if kind == "step":
             count += 1
-            data = {"index": count, "total": total, **data}
+            data = {"index": count, "total": max(total, count), **data}
         yield _event(kind, data)
         if kind in ("done", "error"):
             return

@@ -1,0 +1,294 @@
+"""What a class server needs around the routes: limits, headers, logs and the worker pool.
+
+:func:`install` adds, outermost first:
+
+* a request log, one line per request: ``GET /api/health 200 1.3 ms``;
+* security headers on every response: a Content-Security-Policy that allows only the app's
+  own origin (``default-src 'self'``, ``frame-ancestors 'self'``), a looser one for the 3D
+  scene's viser client under ``/scene/`` and ``/viser/`` (its single-file page decodes an
+  inline payload with WebAssembly and runs it as an inline module, and talks over a websocket),
+  one for the OpenAPI pages, plus ``X-Content-Type-Options: nosniff``, ``Referrer-Policy``
+  and ``X-Frame-Options``;
+* a guard against path traversal: a path with a ``..`` segment, a backslash, a NUL, or an
+  encoded ``/``, ``\\``, ``.`` or ``%`` (``..%2f``, ``%2e%2e``, ``%252e``) is a 404 before any
+  route or static-file handler sees it;
+* a limit on the request body (``max_body_bytes``; ``too_large``);
+* CORS, only when origins are configured (none by default);
+* the worker pool's lifecycle: started with the app, closed at shutdown (after uvicorn's
+  graceful shutdown has let running requests finish), built-ins warmed in the background.
+
+Every refusal uses the contract's error shape ``{"detail": {"error", "message", "where"}}``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import re
+import threading
+import time
+from collections.abc import AsyncIterator, Awaitable, Callable, MutableMapping
+from typing import Any
+
+from ..config import Settings, get_settings
+from ..service import service
+from ..workers import WorkerPool
+
+__all__ = ["install", "CSP_APP", "CSP_SCENE", "CSP_DOCS", "SCENE_PREFIXES"]
+
+log = logging.getLogger("lagrangelab.requests")
+
+Scope = MutableMapping[str, Any]
+Message = MutableMapping[str, Any]
+Receive = Callable[[], Awaitable[Message]]
+Send = Callable[[Message], Awaitable[None]]
+ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
+
+_COMMON = "base-uri 'self'; form-action 'self'; object-src 'none'; frame-ancestors 'self'"
+#: Lesson pages and the API: own origin only. Inline ``style`` attributes are allowed because
+#: KaTeX lays out formulas with them; scripts come only from the app's own files.
+CSP_APP = (
+    "default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; "
+    "img-src 'self' data: blob:; font-src 'self' data:; connect-src 'self' ws: wss:; "
+    f"worker-src 'self' blob:; frame-src 'self'; {_COMMON}"
+)
+#: The viser client page (one self-contained index.html).
+CSP_SCENE = (
+    "default-src 'self'; script-src 'self' 'unsafe-inline' 'unsafe-eval' 'wasm-unsafe-eval' blob:; "
+    "style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; font-src 'self' data:; "
+    "connect-src 'self' ws: wss: blob: data:; worker-src 'self' blob:; media-src 'self' blob: data:; "
+    f"{_COMMON}"
+)
+#: FastAPI's /docs and /redoc pages load Swagger UI / ReDoc from jsDelivr with an inline script.
+CSP_DOCS = (
+    "default-src 'self'; script-src 'self' 'unsafe-inline' https://cdn.jsdelivr.net; "
+    "style-src 'self' 'unsafe-inline' https://cdn.jsdelivr.net https://fonts.googleapis.com; "
+    "img-src 'self' data: https://fastapi.tiangolo.com https://cdn.redoc.ly; "
+    "font-src 'self' data: https://fonts.gstatic.com; worker-src 'self' blob:; "
+    f"connect-src 'self'; {_COMMON}"
+)
+SCENE_PREFIXES = ("/scene", "/viser")
+DOCS_PATHS = ("/docs", "/redoc", "/docs/oauth2-redirect")
+
+_BASE_HEADERS = [
+    (b"x-content-type-options", b"nosniff"),
+    (b"referrer-policy", b"same-origin"),
+    (b"x-frame-options", b"SAMEORIGIN"),
+    (b"cross-origin-opener-policy", b"same-origin"),
+    (b"permissions-policy", b"camera=(), microphone=(), geolocation=()"),
+]
+
+#: Encoded characters no route needs; percent-encoding them is how traversal hides.
+_ENCODED = re.compile(rb"%(2f|5c|2e|25|00)", re.IGNORECASE)
+
+
+def _error_body(code: str, message: str, where: str = "") -> bytes:
+    return json.dumps({"detail": {"error": code, "message": message, "where": where}}).encode()
+
+
+async def _send_json(send: Send, status: int, body: bytes, extra: list | None = None) -> None:
+    headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]
+    await send({"type": "http.response.start", "status": status, "headers": headers + (extra or [])})
+    await send({"type": "http.response.body", "body": body})
+
+
+def _local_path(scope: Scope) -> str:
+    path = scope.get("path", "") or "/"
+    root = scope.get("root_path", "") or ""
+    if root and path.startswith(root):
+        path = path[len(root):] or "/"
+    return path
+
+
+class RequestLog:
+    """Log ``METHOD path status ms`` for every HTTP request (and websocket upgrades)."""
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] not in ("http", "websocket"):
+            await self.app(scope, receive, send)
+            return
+        start = time.perf_counter()
+        status = {"code": 101 if scope["type"] == "websocket" else 500}
+
+        async def send_wrapper(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                status["code"] = message["status"]
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_wrapper)
+        finally:
+            ms = (time.perf_counter() - start) * 1000
+            method = scope.get("method", "WS")
+            log.info("%s %s %s %.1f ms", method, scope.get("path", ""), status["code"], ms)
+
+
+class SecurityHeaders:
+    """Add the CSP and the other headers to every HTTP response (unless a route set them)."""
+
+    def __init__(self, app: ASGIApp, scene_prefixes: tuple[str, ...] = SCENE_PREFIXES) -> None:
+        self.app = app
+        self.scene_prefixes = scene_prefixes
+
+    def policy(self, path: str) -> str:
+        if any(path == p or path.startswith(p + "/") for p in self.scene_prefixes):
+            return CSP_SCENE
+        if path in DOCS_PATHS:
+            return CSP_DOCS
+        return CSP_APP
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        csp = self.policy(_local_path(scope)).encode()
+
+        async def send_wrapper(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                headers = list(message.get("headers", []))
+                present = {k.lower() for k, _ in headers}
+                for k, v in [(b"content-security-policy", csp), *_BASE_HEADERS]:
+                    if k not in present:
+                        headers.append((k, v))
+                message["headers"] = headers
+            await send(message)
+
+        await self.app(scope, receive, send_wrapper)
+
+
+class PathGuard:
+    """Refuse traversal attempts before routing: ``..`` segments and suspicious encodings."""
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    @staticmethod
+    def suspicious(scope: Scope) -> bool:
+        raw = scope.get("raw_path") or scope.get("path", "").encode("utf-8", "surrogateescape")
+        raw = raw.split(b"?", 1)[0]
+        if _ENCODED.search(raw) or b"\\" in raw or b"\x00" in raw:
+            return True
+        path = scope.get("path", "")
+        segments = path.replace("\\", "/").split("/")
+        return "\x00" in path or any(s in ("..", ".") for s in segments)
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] in ("http", "websocket") and self.suspicious(scope):
+            if scope["type"] == "websocket":
+                await send({"type": "websocket.close", "code": 1008})
+                return
+            code = "unknown_lesson" if "lesson" in scope.get("path", "") else "unknown_model"
+            await _send_json(send, 404, _error_body(code, "There is no such page.", ""))
+            return
+        await self.app(scope, receive, send)
+
+
+class BodyLimit:
+    """Refuse request bodies larger than ``max_bytes`` (422 ``too_large``), read or announced."""
+
+    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
+        self.app = app
+        self.max_bytes = max_bytes
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        message = f"The request body is larger than this server accepts ({self.max_bytes} bytes)."
+        length = dict(scope.get("headers", [])).get(b"content-length")
+        if length is not None:
+            try:
+                too_big = int(length) > self.max_bytes
+            except ValueError:
+                too_big = True
+            if too_big:
+                await _send_json(send, 422, _error_body("too_large", message), [(b"connection", b"close")])
+                return
+            await self.app(scope, receive, send)
+            return
+        # No length announced (chunked): read up to the limit, then replay the body.
+        chunks: list[bytes] = []
+        size = 0
+        while True:
+            msg = await receive()
+            if msg["type"] != "http.request":
+                await self.app(scope, _replay([msg]), send)
+                return
+            chunk = msg.get("body", b"")
+            size += len(chunk)
+            if size > self.max_bytes:
+                await _send_json(send, 422, _error_body("too_large", message), [(b"connection", b"close")])
+                return
+            chunks.append(chunk)
+            if not msg.get("more_body", False):
+                break
+        await self.app(scope, _replay([{"type": "http.request", "body": b"".join(chunks), "more_body": False}], receive), send)
+
+
+def _replay(messages: list[Message], then: Receive | None = None) -> Receive:
+    pending = list(messages)
+
+    async def receive() -> Message:
+        if pending:
+            return pending.pop(0)
+        if then is not None:
+            return await then()
+        return {"type": "http.disconnect"}
+
+    return receive
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def _chain_lifespan(app: Any, settings: Settings) -> None:
+    """Start the worker pool with the app (after any lifespan already set) and stop it after."""
+    previous = app.router.lifespan_context
+
+    @contextlib.asynccontextmanager
+    async def lifespan(a: Any) -> AsyncIterator[Any]:
+        pool: WorkerPool | None = None
+        service.set_limits(settings.model_limits())
+        # sync routes run in this thread pool; requests waiting for a derivation must not use
+        # up every thread (FastAPI's default is 40)
+        import anyio.to_thread
+
+        limiter = anyio.to_thread.current_default_thread_limiter()
+        limiter.total_tokens = max(limiter.total_tokens, settings.max_queued + 48)
+        if settings.workers > 0:
+            pool = WorkerPool(settings.workers, settings.derive_timeout_s, settings.worker_memory_mb, settings.max_queued)
+            await asyncio.to_thread(pool.start)
+            service.use_pool(pool)
+            a.state.worker_pool = pool
+        if settings.warm_builtins:
+            threading.Thread(target=service.warm, daemon=True, name="lagrangelab-warm").start()
+        try:
+            async with previous(a) as state:
+                yield state
+        finally:
+            if pool is not None:
+                service.use_pool(None)
+                await asyncio.to_thread(pool.close)
+
+    app.router.lifespan_context = lifespan
+
+
+def install(app: Any, settings: Settings | None = None) -> None:
+    """Add the middlewares and the worker pool's lifecycle to ``app`` (see the module doc)."""
+    s = settings or get_settings()
+    if s.cors_origins:
+        from fastapi.middleware.cors import CORSMiddleware
+
+        app.add_middleware(CORSMiddleware, allow_origins=list(s.cors_origins), allow_methods=["GET", "POST"],
+                           allow_headers=["content-type"], max_age=600)
+    app.add_middleware(BodyLimit, max_bytes=s.max_body_bytes)
+    app.add_middleware(PathGuard)
+    app.add_middleware(SecurityHeaders)
+    if s.log_requests:
+        app.add_middleware(RequestLog)
+    _chain_lifespan(app, s)

@@ -1,0 +1,393 @@
+"""Worker processes for heavy symbolic work, with a time and a memory limit per job.
+
+A derivation of a student's model can take minutes or exhaust memory (a 9-link arm, or
+``(q1 + q2)**60`` in a centre of mass). It must not hold the server's GIL or threads, so it
+runs in a separate process:
+
+* each worker is a ``multiprocessing`` process (``forkserver`` context, so a replacement is a
+  fork of a process that has already imported sympy; ``spawn`` where there is no forkserver),
+  talking to the server over its own :func:`multiprocessing.Pipe`: the job goes in, progress
+  messages (``("step", ...)``) and the pickled result come out;
+* the worker sets ``RLIMIT_AS`` (address space) on itself, so an allocation past the limit
+  raises :class:`MemoryError` in the worker and the server answers ``too_large``;
+* the server side waits with :meth:`Connection.poll` (which releases the GIL) until the job's
+  deadline; past it the worker is killed (SIGKILL) and replaced, and the caller gets a
+  :class:`~.mechanics.errors.ModelError` ``timeout``.
+
+A pipe per worker, rather than one shared queue, is deliberate: killing a process while it
+writes to a shared ``multiprocessing.Queue`` can leave the queue's lock held forever, while a
+killed worker's pipe simply reads as closed.
+
+Jobs are module-level functions ``fn(send, *args)`` (pickled by reference); ``send(kind,
+data)`` forwards a progress message to the caller's ``on_message``. No web imports here.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+import os
+import pickle
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from .mechanics.errors import ModelError
+
+__all__ = ["WorkerPool", "derive_job", "PRELOAD"]
+
+log = logging.getLogger("lagrangelab.workers")
+
+#: Modules the forkserver imports once, so that every forked worker starts warm.
+PRELOAD = ["lagrangelab.workers", "lagrangelab.mechanics.derivation", "lagrangelab.mechanics.serialize"]
+
+#: Environment of the worker processes: one BLAS thread (less address space, no
+#: oversubscription of a small machine) and a fixed hash seed, so that every replica prints
+#: the same derivation in the same term order.
+WORKER_ENV = {"PYTHONHASHSEED": "0", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+_EXIT_OUT_OF_MEMORY = 3
+_OOM_PREFIX = "The derivation needs more memory"
+
+
+# ---------------------------------------------------------------------------------------------
+# inside a worker
+
+
+def _limit_memory(memory_mb: int) -> None:
+    if memory_mb <= 0:
+        return
+    try:
+        import resource
+
+        limit = int(memory_mb) * 1024 * 1024
+        soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+        if hard != resource.RLIM_INFINITY:
+            limit = min(limit, hard)
+        resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    except (ImportError, ValueError, OSError) as exc:  # pragma: no cover - non-POSIX
+        print(f"lagrangelab worker: no memory limit ({exc})", file=sys.stderr)
+
+
+def _worker_main(conn: Any, memory_mb: int) -> None:
+    """Serve jobs from ``conn`` until it closes or a ``None`` job arrives."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the server, which stops us
+    _limit_memory(memory_mb)
+    for name in PRELOAD:
+        __import__(name)
+
+    def send(kind: str, data: Any) -> None:
+        conn.send(("msg", kind, data))
+
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        try:
+            fn, args = job
+            result = fn(send, *args)
+            payload = pickle.dumps(("ok", result), protocol=pickle.HIGHEST_PROTOCOL)
+        except ModelError as err:
+            payload = pickle.dumps(("model_error", err.code, err.message, err.where))
+        except MemoryError:
+            _report_and_exit(conn, ("model_error", "too_large", _OOM_PREFIX + " than this server allows a model.", "model"))
+            return
+        except RecursionError:
+            payload = pickle.dumps(("model_error", "too_large", "The expressions are nested too deeply to process.", "model"))
+        except Exception as exc:  # noqa: BLE001 - reported to the caller as a 422
+            payload = pickle.dumps(("error", type(exc).__name__, str(exc)[:300]))
+        try:
+            conn.send_bytes(payload)
+        except MemoryError:
+            _report_and_exit(conn, ("model_error", "too_large", _OOM_PREFIX + " for its result than this server allows.", "model"))
+            return
+        except (OSError, EOFError):
+            return
+
+
+def _report_and_exit(conn: Any, message: tuple) -> None:
+    try:
+        conn.send_bytes(pickle.dumps(message))
+    except BaseException:  # noqa: BLE001 - out of memory: the exit code tells the server
+        pass
+    os._exit(_EXIT_OUT_OF_MEMORY)
+
+
+def derive_job(send: Callable[[str, Any], None], data: dict[str, Any], limits: Any, extension: Any,
+               stream: tuple[str, ...]) -> tuple[Any, dict[str, Any]]:
+    """Validate and derive a model in the worker: ``(Derivation, derivation JSON)``.
+
+    ``stream`` names the progress messages wanted: ``"step"`` sends each completed
+    :class:`~.mechanics.derivation.Step`, ``"step_json"`` its JSON form (for server-sent events).
+    ``extension`` (or None) post-processes the derivation as the service's hooks do.
+    """
+    from .mechanics.derivation import derive_equations
+    from .mechanics.model import DEFAULT_MODEL_LIMITS, load_model
+    from .mechanics.serialize import derivation_json, step_json
+
+    model = load_model(data, limits or DEFAULT_MODEL_LIMITS)
+    names = model.latex_names
+
+    def on_step(step: Any) -> None:
+        if "step" in stream:
+            send("step", step)
+        if "step_json" in stream:
+            send("step_json", step_json(step, names))
+
+    d = derive_equations(model, on_step=on_step if stream else None)
+    if extension is not None:
+        extension(d)
+    return d, derivation_json(d)
+
+
+# ---------------------------------------------------------------------------------------------
+# in the server
+
+
+@dataclass
+class _Worker:
+    proc: Any
+    conn: Any
+    jobs: int = 0
+
+
+class WorkerPool:
+    """A fixed number of worker processes; :meth:`run` executes one job with limits.
+
+    ``size`` workers are started lazily (on the first job, or by :meth:`start`). At most
+    ``max_queued`` callers wait for a free worker; more are refused at once (``timeout``,
+    "the server is busy"). Thread-safe; call :meth:`run` from a worker thread, never from the
+    event loop.
+    """
+
+    def __init__(self, size: int = 2, timeout_s: float = 30.0, memory_mb: int = 2048,
+                 max_queued: int = 32, method: str | None = None) -> None:
+        if size < 1:
+            raise ValueError("a worker pool needs at least one worker")
+        self.size = size
+        self.timeout_s = timeout_s
+        self.memory_mb = memory_mb
+        self.max_queued = max_queued
+        if method is None:
+            method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+        self.method = method
+        self._ctx = mp.get_context(method)
+        self._idle: list[_Worker] = []
+        self._all: list[_Worker] = []
+        self._cond = threading.Condition()
+        self._waiting = 0
+        self._started = False
+        self._closed = False
+        #: counters for /api/health-like diagnostics and the tests
+        self.stats = {"jobs": 0, "timeouts": 0, "out_of_memory": 0, "restarts": 0, "refused": 0}
+
+    # ---- lifecycle ----------------------------------------------------------------------------
+    def start(self) -> None:
+        """Start the workers (idempotent)."""
+        with self._cond:
+            if self._started or self._closed:
+                return
+            self._started = True
+        if self.method == "forkserver":
+            self._ctx.set_forkserver_preload(PRELOAD)
+        with _environment(WORKER_ENV):
+            if self.method == "forkserver":
+                from multiprocessing import forkserver
+
+                forkserver.ensure_running()
+            workers = [self._spawn() for _ in range(self.size)]
+        with self._cond:
+            self._all.extend(workers)
+            self._idle.extend(workers)
+            self._cond.notify_all()
+
+    def _spawn(self) -> _Worker:
+        parent, child = self._ctx.Pipe(duplex=True)
+        proc = self._ctx.Process(target=_worker_main, args=(child, self.memory_mb), daemon=True,
+                                 name="lagrangelab-worker")
+        with _environment(WORKER_ENV):
+            proc.start()
+        child.close()
+        return _Worker(proc, parent)
+
+    def close(self, timeout_s: float = 3.0) -> None:
+        """Stop every worker: idle ones are asked to exit, busy ones are killed."""
+        with self._cond:
+            self._closed = True
+            workers, self._all, self._idle = list(self._all), [], []
+            self._cond.notify_all()
+        for w in workers:
+            try:
+                w.conn.send(None)
+            except (OSError, ValueError):
+                pass
+        deadline = time.monotonic() + timeout_s
+        for w in workers:
+            w.proc.join(max(0.0, deadline - time.monotonic()))
+            if w.proc.is_alive():
+                w.proc.kill()
+                w.proc.join(1.0)
+            w.conn.close()
+
+    @property
+    def pids(self) -> list[int]:
+        with self._cond:
+            return [w.proc.pid for w in self._all]
+
+    # ---- running a job ------------------------------------------------------------------------
+    def run(self, fn: Callable[..., Any], args: tuple = (), *, timeout_s: float | None = None,
+            on_message: Callable[[str, Any], None] | None = None) -> Any:
+        """Run ``fn(send, *args)`` in a worker and return its result.
+
+        Raises the job's :class:`ModelError`; ``timeout`` past ``timeout_s`` (the worker is
+        killed and replaced) or when no worker frees up in that time; ``too_large`` when the
+        worker runs out of memory or dies; ``bad_shape`` for another exception in the job.
+        """
+        limit = self.timeout_s if timeout_s is None else timeout_s
+        self.start()
+        deadline = time.monotonic() + limit
+        worker = self._acquire(deadline, limit)
+        deadline = time.monotonic() + limit  # the job's own time starts now
+        healthy = False
+        try:
+            self.stats["jobs"] += 1
+            worker.jobs += 1
+            worker.conn.send((fn, args))
+            result, error, healthy = self._wait(worker, deadline, limit, on_message)
+        finally:
+            self._release(worker, healthy)
+        if error is not None:
+            raise error
+        return result
+
+    def _acquire(self, deadline: float, limit: float) -> _Worker:
+        with self._cond:
+            if self._closed:
+                raise _transient(ModelError("timeout", "The server is shutting down; try again shortly.", "model"))
+            if not self._idle and self._waiting >= self.max_queued:
+                self.stats["refused"] += 1
+                raise _transient(ModelError("timeout", "The server is busy deriving other models; try again in a minute.", "model"))
+            self._waiting += 1
+            try:
+                while not self._idle:
+                    remaining = deadline - time.monotonic()
+                    if remaining <= 0 or self._closed:
+                        self.stats["refused"] += 1
+                        raise _transient(ModelError(
+                            "timeout",
+                            f"The server was busy for {limit:g} s deriving other models; try again in a minute.",
+                            "model",
+                        ))
+                    self._cond.wait(remaining)
+                return self._idle.pop()
+            finally:
+                self._waiting -= 1
+
+    def _wait(self, worker: _Worker, deadline: float, limit: float,
+              on_message: Callable[[str, Any], None] | None) -> tuple[Any, ModelError | None, bool]:
+        """(result, error, worker still usable) once the job ends."""
+        conn = worker.conn
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                self.stats["timeouts"] += 1
+                err = ModelError(
+                    "timeout",
+                    f"The derivation took longer than {limit:g} s, this server's limit; try a smaller model.",
+                    "model",
+                )
+                return None, err, False
+            try:
+                ready = conn.poll(min(remaining, 0.25))
+                if not ready:
+                    if not worker.proc.is_alive():
+                        raise EOFError
+                    continue
+                message = pickle.loads(conn.recv_bytes())
+            except (EOFError, OSError):
+                worker.proc.join(1.0)
+                code = worker.proc.exitcode
+                self.stats["out_of_memory"] += 1
+                reason = "ran out of memory" if code in (_EXIT_OUT_OF_MEMORY, -signal.SIGKILL) else f"stopped (exit code {code})"
+                return None, ModelError("too_large", f"The derivation {reason}; try a smaller model.", "model"), False
+            kind = message[0]
+            if kind == "msg":
+                if on_message is not None:
+                    on_message(message[1], message[2])
+                continue
+            if kind == "ok":
+                return message[1], None, True
+            if kind == "model_error":
+                _, code, text, where = message
+                usable = not text.startswith(_OOM_PREFIX)
+                if not usable:
+                    self.stats["out_of_memory"] += 1
+                return None, ModelError(code, text, where), usable
+            _, name, text = message
+            log.warning("a job failed in worker %s: %s: %s", worker.proc.pid, name, text)
+            return None, ModelError("bad_shape", f"The model could not be derived ({name}).", "model"), True
+
+    def _release(self, worker: _Worker, healthy: bool) -> None:
+        if healthy and worker.proc.is_alive():
+            with self._cond:
+                if not self._closed:
+                    self._idle.append(worker)
+                    self._cond.notify()
+                    return
+        # a worker that timed out, ran out of memory or died is replaced
+        try:
+            worker.proc.kill()
+        except (OSError, ValueError, AttributeError):
+            pass
+        worker.proc.join(2.0)
+        worker.conn.close()
+        with self._cond:
+            if worker in self._all:
+                self._all.remove(worker)
+            if self._closed:
+                return
+        self.stats["restarts"] += 1
+        replacement = self._spawn()
+        with self._cond:
+            if self._closed:
+                replacement.proc.kill()
+                return
+            self._all.append(replacement)
+            self._idle.append(replacement)
+            self._cond.notify()
+
+
+def _transient(err: ModelError) -> ModelError:
+    """Mark an error that says nothing about the model (the server was busy)."""
+    err.transient = True  # type: ignore[attr-defined]
+    return err
+
+
+class _environment:
+    """Temporarily set environment variables (for the processes started inside)."""
+
+    _lock = threading.RLock()
+
+    def __init__(self, values: dict[str, str]) -> None:
+        self.values = values
+        self.saved: dict[str, str | None] = {}
+
+    def __enter__(self) -> None:
+        self._lock.acquire()
+        self.saved = {k: os.environ.get(k) for k in self.values}
+        os.environ.update(self.values)
+
+    def __exit__(self, *exc: object) -> None:
+        for k, v in self.saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        self._lock.release()
