@@ -6,25 +6,85 @@ C q̇ + g + ∂D/∂q̇ − Q and the energies into numpy functions. Forward dyn
 .. math:: M(q)\\,\\ddot q = \\tau - h(q, \\dot q, t, u)
 
 by a linear solve (never a symbolic inverse); inverse dynamics evaluates τ = M q̈ + h.
+
+Two evaluation paths exist:
+
+* the *straightforward* one (:meth:`NumericModel.accelerations`): lambdified M and h evaluated on
+  arrays of states, then a batched ``np.linalg.solve`` (with the KKT system of a constrained
+  model). It is the reference the fast path is tested against.
+* the *kernel* (:meth:`NumericModel.kernel`): Python source lines that compute q̈ from scalar
+  (or array) variables — the cse'd entries of M and h followed by an unrolled LDLᵀ solve
+  ``M = L D Lᵀ`` whose pivots ``D_j > 0`` double as the positive-definiteness check. The
+  integrators in :mod:`.integrators` paste these lines into one generated loop, so a whole
+  trajectory runs without per-step function calls or array allocations.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
 import sympy as sp
+from sympy.printing.numpy import NumPyPrinter
+from sympy.printing.pycode import PythonCodePrinter
 
 from .derivation import Derivation
 from .errors import ModelError
 
-__all__ = ["NumericModel", "compile_numeric"]
+__all__ = ["NumericModel", "compile_numeric", "Kernel", "code_lines", "PIVOT_TOLERANCE"]
+
+#: LDLᵀ pivots at or below this fraction of the diagonal entry count as singular.
+PIVOT_TOLERANCE = 1e-12
 
 
 def _lambdify(args: list, expr: Any) -> Callable:
     return sp.lambdify(args, expr, modules="numpy", cse=True)
+
+
+def _flat(values: Any, batch: int) -> np.ndarray:
+    """Stack the outputs of a flat lambdified list into shape (batch, len(values))."""
+    cols = [np.broadcast_to(np.asarray(v, dtype=float), (batch,)) for v in values]
+    return np.stack(cols, axis=-1) if cols else np.zeros((batch, 0))
+
+
+class _Printer:
+    """Prints sympy expressions as Python source for the ``math`` or ``numpy`` namespace."""
+
+    def __init__(self, backend: str) -> None:
+        if backend == "math":
+            self._p = PythonCodePrinter({"fully_qualified_modules": True})
+        elif backend == "numpy":
+            self._p = NumPyPrinter({"fully_qualified_modules": True})
+        else:  # pragma: no cover - programming error
+            raise AssertionError(backend)
+
+    def __call__(self, expr: Any) -> str:
+        return self._p.doprint(expr)
+
+
+def code_lines(
+    targets: list[str], exprs: list[sp.Expr], backend: str, prefix: str
+) -> list[str]:
+    """``target = <code>`` lines computing ``exprs`` with shared subexpressions ``<prefix>N``."""
+    printer = _Printer(backend)
+    reps, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(prefix))
+    lines = [f"{sym} = {printer(val)}" for sym, val in reps]
+    lines += [f"{tgt} = {printer(val)}" for tgt, val in zip(targets, reduced)]
+    return lines
+
+
+@dataclass
+class Kernel:
+    """Source lines computing accelerations ``_a0.._a{n-1}`` from stage variables.
+
+    Reads ``_sq{i}`` (coordinates), ``_sv{i}`` (rates), ``_t`` (time), ``_u{j}`` (input values)
+    and, when ``extra`` is set, ``_f{i}`` (an added generalized force). A non-positive pivot
+    raises ``_Singular(_t, pivot)``, which the generated caller must define.
+    """
+
+    lines: list[str]
+    uses_inputs: bool
 
 
 @dataclass
@@ -41,7 +101,15 @@ class NumericModel:
     _K: Callable
     _V: Callable
     input_direct: bool
+    _Mflat: Callable | None = None
+    _hflat: Callable | None = None
+    _A: Callable | None = None
+    _Adq: Callable | None = None
+    n_constraints: int = 0
+    _kernels: dict[tuple[str, bool], Kernel] = field(default_factory=dict)
+    _compiled: dict[Any, Any] = field(default_factory=dict)
 
+    # ---- single states (the evaluate route) -----------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(self._M(*q), dtype=float).reshape(self.n, self.n)
 
@@ -82,21 +150,153 @@ class NumericModel:
         """τ = M q̈ + h."""
         return self.mass_matrix(q) @ qdd + self.bias(q, qd, t, u)
 
+    # ---- arrays of states (shape (B, n)) ---------------------------------------------------
+    @property
+    def n_inputs(self) -> int:
+        return len(self.derivation.model.inputs)
+
+    def mass_matrices(self, Q: np.ndarray) -> np.ndarray:
+        """M(q) for each row of ``Q`` (B, n) → (B, n, n)."""
+        B, n = Q.shape
+        return _flat(self._Mflat(*Q.T), B).reshape(B, n, n)
+
+    def biases(self, T: np.ndarray, Q: np.ndarray, V: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """h(q, q̇, t, u) for each row → (B, n)."""
+        B = Q.shape[0]
+        return _flat(self._hflat(*Q.T, *V.T, np.broadcast_to(T, (B,)), *U.T), B)
+
+    def energies(self, Q: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(K, V) for each row: K = ½ q̇ᵀ M q̇ and the potential energy."""
+        B = Q.shape[0]
+        K = np.broadcast_to(np.asarray(self._K(*Q.T, *V.T), dtype=float), (B,))
+        P = np.broadcast_to(np.asarray(self._V(*Q.T), dtype=float), (B,))
+        return np.array(K), np.array(P)
+
+    def accelerations(
+        self,
+        T: np.ndarray | float,
+        Q: np.ndarray,
+        V: np.ndarray,
+        U: np.ndarray,
+        F: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """The straightforward forward dynamics on arrays: (q̈, λ) with shapes (B, n), (B, m).
+
+        Unconstrained: :math:`M\\ddot q = \\tau(u) + f - h`. With constraints A(q) q̇ = 0 (or
+        holonomic ones, A = ∂c/∂q) the KKT system
+
+        .. math:: \\begin{bmatrix} M & -A^\\top \\\\ A & 0 \\end{bmatrix}
+                  \\begin{bmatrix} \\ddot q \\\\ \\lambda \\end{bmatrix} =
+                  \\begin{bmatrix} \\tau + f - h \\\\ -\\dot A \\dot q \\end{bmatrix}
+
+        i.e. :math:`M\\ddot q + h = \\tau + A^\\top\\lambda` with :math:`A\\ddot q + \\dot A\\dot q = 0`.
+        Raises ``ModelError('singular_mass_matrix')`` when M is not positive definite (Cholesky).
+        """
+        B, n = Q.shape
+        M = self.mass_matrices(Q)
+        rhs = -self.biases(np.asarray(T, dtype=float), Q, V, U)
+        if self.input_direct:
+            rhs = rhs + U[:, :n]
+        if F is not None:
+            rhs = rhs + F
+        try:
+            np.linalg.cholesky(M)
+        except np.linalg.LinAlgError:
+            raise ModelError("singular_mass_matrix", "The mass matrix is singular (or not positive definite) at this configuration.", "q0") from None
+        if not self.n_constraints:
+            return np.linalg.solve(M, rhs[..., None])[..., 0], None
+        m = self.n_constraints
+        A = _flat(self._A(*Q.T), B).reshape(B, m, n)
+        b = -_flat(self._Adq(*Q.T, *V.T), B)
+        K = np.zeros((B, n + m, n + m))
+        K[:, :n, :n] = M
+        K[:, :n, n:] = -np.swapaxes(A, 1, 2)
+        K[:, n:, :n] = A
+        try:
+            sol = np.linalg.solve(K, np.concatenate([rhs, b], axis=1)[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            raise ModelError("singular_mass_matrix", "The constrained system is singular here: the constraint rows are dependent.", "model.constraints") from None
+        return sol[:, :n], sol[:, n:]
+
+    # ---- generated source -------------------------------------------------------------------
+    def kernel(self, backend: str = "math", extra: bool = False) -> Kernel:
+        """Source lines for q̈ = M⁻¹(τ + f − h) by an unrolled LDLᵀ factorisation.
+
+        .. math:: D_j = M_{jj} - \\sum_{k<j} L_{jk}^2 D_k,\\quad
+                  L_{ij} = \\Big(M_{ij} - \\sum_{k<j} L_{ik} L_{jk} D_k\\Big) / D_j
+
+        then forward substitution L y = r, scaling z = D⁻¹ y and back substitution Lᵀ a = z.
+        Unconstrained models only (constrained ones use :meth:`accelerations`).
+        """
+        key = (backend, extra)
+        hit = self._kernels.get(key)
+        if hit is not None:
+            return hit
+        d, m, n = self.derivation, self.derivation.model, self.n
+        sub: dict[Any, Any] = {k: sp.Float(v) for k, v in self.params.items()}
+        sub |= {s: sp.Symbol(f"_sq{i}", real=True) for i, s in enumerate(m.q)}
+        sub |= {s: sp.Symbol(f"_sv{i}", real=True) for i, s in enumerate(m.qd)}
+        sub |= {s: sp.Symbol(f"_u{j}", real=True) for j, s in enumerate(m.inputs)}
+        sub[m.t] = sp.Symbol("_t", real=True)
+        Mx = d.mass_matrix.xreplace(sub)
+        hx = d.bias_vector.xreplace(sub)
+        targets = [f"_M{i}_{j}" for i in range(n) for j in range(i + 1)] + [f"_h{i}" for i in range(n)]
+        exprs = [Mx[i, j] for i in range(n) for j in range(i + 1)] + [hx[i] for i in range(n)]
+        lines = code_lines(targets, exprs, backend, "_x")
+        uses_inputs = any("_u" in line for line in lines) or self.input_direct
+        for i in range(n):
+            r = f"_u{i} - _h{i}" if self.input_direct else f"-_h{i}"
+            lines.append(f"_r{i} = {r}" + (f" + _f{i}" if extra else ""))
+        check = (
+            "if not {d} > {tol}*_M{j}_{j}: raise _Singular(_t, {d})"
+            if backend == "math"
+            else "if not (({d}) > {tol}*_M{j}_{j}).all(): raise _Singular(_t, {d})"
+        )
+        for j in range(n):
+            terms = "".join(f" - _L{j}_{k}*_L{j}_{k}*_D{k}" for k in range(j))
+            lines.append(f"_D{j} = _M{j}_{j}{terms}")
+            lines.append(check.format(d=f"_D{j}", tol=PIVOT_TOLERANCE, j=j))
+            lines.append(f"_iD{j} = 1.0/_D{j}")
+            for i in range(j + 1, n):
+                terms = "".join(f" - _L{i}_{k}*_L{j}_{k}*_D{k}" for k in range(j))
+                lines.append(f"_L{i}_{j} = (_M{i}_{j}{terms})*_iD{j}")
+        for i in range(n):
+            terms = "".join(f" - _L{i}_{k}*_y{k}" for k in range(i))
+            lines.append(f"_y{i} = _r{i}{terms}")
+        for i in reversed(range(n)):
+            terms = "".join(f" - _L{k}_{i}*_a{k}" for k in range(i + 1, n))
+            lines.append(f"_a{i} = _y{i}*_iD{i}{terms}")
+        hit = Kernel(lines=lines, uses_inputs=uses_inputs)
+        self._kernels[key] = hit
+        return hit
+
 
 def compile_numeric(d: Derivation, params: dict[sp.Symbol, float]) -> NumericModel:
-    """Compile the derivation's functions with ``params`` substituted."""
+    """Compile the derivation's functions with ``params`` substituted.
+
+    A constrained model also gets A(q) (one row per constraint; ∂c/∂q for a holonomic c(q) = 0)
+    and the velocity product :math:`\\dot A \\dot q = \\partial (A\\dot q)/\\partial q\\;\\dot q`.
+    """
     m = d.model
     sub = {k: sp.Float(v) for k, v in params.items()}
     q, qd = list(m.q), list(m.qd)
     u = list(m.inputs)
-    if d.multipliers:
-        raise ModelError("bad_shape", "Models with constraints are simulated by the constrained solver.", "model.constraints")
+    n = m.n
     M = d.mass_matrix.xreplace(sub)
     h = d.bias_vector.xreplace(sub)
+    A = Adq = None
+    n_cons = 0
+    if d.multipliers and d.constraint_matrix is not None:
+        Asym = d.constraint_matrix.xreplace(sub)
+        n_cons = Asym.shape[0]
+        Aqd = Asym * sp.Matrix(qd)
+        Adq_sym = Aqd.jacobian(q) * sp.Matrix(qd)
+        A = _lambdify(q, list(Asym))
+        Adq = _lambdify(q + qd, list(Adq_sym))
     return NumericModel(
         derivation=d,
         params=params,
-        n=m.n,
+        n=n,
         _M=_lambdify(q, M),
         _h=_lambdify(q + qd + [m.t] + u, h),
         _C=_lambdify(q + qd, d.coriolis_matrix.xreplace(sub)),
@@ -104,12 +304,14 @@ def compile_numeric(d: Derivation, params: dict[sp.Symbol, float]) -> NumericMod
         _K=_lambdify(q + qd, d.kinetic_energy.xreplace(sub)),
         _V=_lambdify(q, d.potential_energy.xreplace(sub)),
         input_direct=d.inputs_direct,
+        _Mflat=_lambdify(q, list(M)),
+        _hflat=_lambdify(q + qd + [m.t] + u, list(h)),
+        _A=A,
+        _Adq=Adq,
+        n_constraints=n_cons,
     )
 
 
 def finite(values: Any) -> bool:
     arr = np.asarray(values, dtype=float)
     return bool(np.all(np.isfinite(arr)))
-
-
-_ = math

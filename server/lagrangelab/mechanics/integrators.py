@@ -1,0 +1,249 @@
+"""Time integrators for the second-order system q̈ = a(t, q, q̇).
+
+Four methods, the fixed-step ones taking exactly one step per ``dt`` (so samples fall on
+t_k = k·dt):
+
+* ``euler`` (explicit): :math:`q_{k+1} = q_k + h\\dot q_k,\\; \\dot q_{k+1} = \\dot q_k + h a(t_k, q_k, \\dot q_k)`;
+  first order, and its energy grows on an undamped oscillator.
+* ``semi_implicit_euler`` (symplectic Euler): rates first, then coordinates with the NEW rates,
+  :math:`\\dot q_{k+1} = \\dot q_k + h a(t_k, q_k, \\dot q_k),\\; q_{k+1} = q_k + h \\dot q_{k+1}`;
+  first order, energy error bounded (it conserves a nearby "shadow" energy).
+* ``rk4``: the classical Runge-Kutta method, :math:`y_{k+1} = y_k + \\tfrac h6(k_1 + 2k_2 + 2k_3 + k_4)`
+  with y = (q, q̇); fourth order.
+* ``dop853``: scipy's adaptive Dormand-Prince 8(5,3) (``solve_ivp(method="DOP853")``),
+  evaluated at the sample times through ``t_eval`` (dense output).
+
+Each fixed-step method exists twice, with the same formulas: as :func:`integrate_fixed`, which
+calls an acceleration function on numpy arrays every stage (the reference path, also used for
+constrained models), and as generated source (:func:`fused_source`) with the model's
+acceleration code pasted in, so one Python function runs the whole loop on local variables.
+The generated loop reads ``_keep[k]`` to decide which states to record.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+__all__ = [
+    "INTEGRATORS",
+    "FIXED_STEP",
+    "IntegrationFailure",
+    "integrate_fixed",
+    "integrate_dop853",
+    "fused_source",
+    "rhs_source",
+    "compile_source",
+]
+
+INTEGRATORS = ("euler", "semi_implicit_euler", "rk4", "dop853")
+FIXED_STEP = ("euler", "semi_implicit_euler", "rk4")
+
+Accel = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+
+
+class IntegrationFailure(Exception):
+    """The integration stopped: ``kind`` is ``diverged``, ``singular`` or ``timeout``, at time ``t``."""
+
+    def __init__(self, kind: str, t: float, detail: Any = "") -> None:
+        super().__init__(f"{kind} at t={t}")
+        self.kind = kind
+        self.t = float(t)
+        self.detail = detail
+
+
+class SingularPivot(Exception):
+    """Raised by generated code when an LDLᵀ pivot of M is not positive."""
+
+    def __init__(self, t: float, pivot: Any) -> None:
+        super().__init__(t)
+        self.t = t
+        self.pivot = pivot
+
+
+def _all_finite(*arrays: np.ndarray) -> bool:
+    return all(bool(np.all(np.isfinite(a))) for a in arrays)
+
+
+def integrate_fixed(
+    method: str,
+    accel: Accel,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    dt: float,
+    steps: int,
+    keep: Sequence[bool],
+    deadline: float = math.inf,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Fixed-step integration on arrays; returns the kept (q, q̇), each (S, *q0.shape).
+
+    ``accel(t, q, v)`` returns q̈ with the shape of ``q``; t_k = k·dt exactly.
+    """
+    q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
+    Qs, Vs = [q], [v]
+    h2, h6 = dt / 2, dt / 6
+    for k in range(steps):
+        t = k * dt
+        if not k & 1023 and time.perf_counter() > deadline:
+            raise IntegrationFailure("timeout", t)
+        if method == "euler":
+            a = accel(t, q, v)
+            q, v = q + dt * v, v + dt * a
+        elif method == "semi_implicit_euler":
+            v = v + dt * accel(t, q, v)
+            q = q + dt * v
+        elif method == "rk4":
+            k1q, k1v = v, accel(t, q, v)
+            k2q = v + h2 * k1v
+            k2v = accel(t + h2, q + h2 * k1q, k2q)
+            k3q = v + h2 * k2v
+            k3v = accel(t + h2, q + h2 * k2q, k3q)
+            k4q = v + dt * k3v
+            k4v = accel(t + dt, q + dt * k3q, k4q)
+            q = q + h6 * (k1q + 2 * (k2q + k3q) + k4q)
+            v = v + h6 * (k1v + 2 * (k2v + k3v) + k4v)
+        else:  # pragma: no cover - validated by the caller
+            raise AssertionError(method)
+        if not _all_finite(q, v):
+            raise IntegrationFailure("diverged", (k + 1) * dt)
+        if keep[k + 1]:
+            Qs.append(q)
+            Vs.append(v)
+    return np.stack(Qs), np.stack(Vs)
+
+
+def integrate_dop853(
+    rhs: Callable[[float, np.ndarray], Any],
+    y0: np.ndarray,
+    t_eval: np.ndarray,
+    rtol: float,
+    atol: float,
+) -> np.ndarray:
+    """Adaptive DOP853 from t = 0, sampled at ``t_eval``; returns the states, (len(t_eval), 2n)."""
+    with np.errstate(all="ignore"):
+        sol = solve_ivp(rhs, (0.0, float(t_eval[-1])), y0, method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol)
+    if sol.status != 0 or sol.y.shape[1] != len(t_eval):
+        t_fail = float(sol.t[-1]) if len(sol.t) else 0.0
+        raise IntegrationFailure("diverged", t_fail, sol.message)
+    Y = sol.y.T
+    if not np.all(np.isfinite(Y)):
+        bad = int(np.argmax(~np.all(np.isfinite(Y), axis=1)))
+        raise IntegrationFailure("diverged", float(t_eval[bad]))
+    return Y
+
+
+# ---- generated code ---------------------------------------------------------------------------
+
+def _stage(n: int, q: list[str], v: list[str]) -> list[str]:
+    return [f"_sq{i} = {q[i]}" for i in range(n)] + [f"_sv{i} = {v[i]}" for i in range(n)]
+
+
+def _step_lines(method: str, n: int, body: list[str]) -> list[str]:
+    """One step of ``method`` on locals ``_yq{i}``, ``_yv{i}`` at time ``_tk`` (body: q̈ code)."""
+    yq = [f"_yq{i}" for i in range(n)]
+    yv = [f"_yv{i}" for i in range(n)]
+    out: list[str] = ["_t = _tk"] + _stage(n, yq, yv) + body
+    if method == "euler":
+        out += [f"_yq{i} = _yq{i} + _dt*_yv{i}" for i in range(n)]
+        out += [f"_yv{i} = _yv{i} + _dt*_a{i}" for i in range(n)]
+    elif method == "semi_implicit_euler":
+        out += [f"_yv{i} = _yv{i} + _dt*_a{i}" for i in range(n)]
+        out += [f"_yq{i} = _yq{i} + _dt*_yv{i}" for i in range(n)]
+    elif method == "rk4":
+        out += [f"_k1v{i} = _a{i}" for i in range(n)]
+        # k1q = v; k2q = v + h/2 k1v, evaluated at q + h/2 k1q
+        out += ["_t = _tk + _h2"]
+        out += [f"_k2q{i} = _yv{i} + _h2*_k1v{i}" for i in range(n)]
+        out += _stage(n, [f"_yq{i} + _h2*_yv{i}" for i in range(n)], [f"_k2q{i}" for i in range(n)]) + body
+        out += [f"_k2v{i} = _a{i}" for i in range(n)]
+        out += [f"_k3q{i} = _yv{i} + _h2*_k2v{i}" for i in range(n)]
+        out += _stage(n, [f"_yq{i} + _h2*_k2q{i}" for i in range(n)], [f"_k3q{i}" for i in range(n)]) + body
+        out += [f"_k3v{i} = _a{i}" for i in range(n)]
+        out += ["_t = _tk + _dt"]
+        out += [f"_k4q{i} = _yv{i} + _dt*_k3v{i}" for i in range(n)]
+        out += _stage(n, [f"_yq{i} + _dt*_k3q{i}" for i in range(n)], [f"_k4q{i}" for i in range(n)]) + body
+        out += [f"_yq{i} = _yq{i} + _h6*(_yv{i} + 2*(_k2q{i} + _k3q{i}) + _k4q{i})" for i in range(n)]
+        out += [f"_yv{i} = _yv{i} + _h6*(_k1v{i} + 2*(_k2v{i} + _k3v{i}) + _a{i})" for i in range(n)]
+    else:  # pragma: no cover
+        raise AssertionError(method)
+    return out
+
+
+def fused_source(method: str, n: int, body: list[str], backend: str) -> str:
+    """Source of ``_run(_y0, _dt, _N, _keep, _rec, _deadline, _clock)``: the whole loop.
+
+    ``body`` computes ``_a{i}`` from ``_sq{i}``, ``_sv{i}``, ``_t``. Kept states are appended to
+    ``_rec`` as tuples ``(q..., q̇...)``. Failures leave as ``_Fail(kind, t, detail)``.
+    """
+    state = ", ".join([f"_yq{i}" for i in range(n)] + [f"_yv{i}" for i in range(n)])
+    check_sum = " + ".join([f"_yq{i}" for i in range(n)] + [f"_yv{i}" for i in range(n)])
+    bad = "_c - _c != 0.0" if backend == "math" else "(_c - _c != 0.0).any()"
+    step = _step_lines(method, n, body)
+    lines = [
+        "def _run(_y0, _dt, _N, _keep, _rec, _deadline, _clock):",
+        f"    {state}, = _y0",
+        "    _h2 = _dt/2",
+        "    _h6 = _dt/6",
+        "    _append = _rec.append",
+        "    _k = 0",
+        "    _t = 0.0",
+        "    try:",
+        "        for _k in range(_N):",
+        "            _tk = _k*_dt",
+        "            if not _k & 1023 and _clock() > _deadline:",
+        "                raise _Fail('timeout', _tk, '')",
+    ]
+    lines += ["            " + s for s in step]
+    lines += [
+        f"            _c = {check_sum}",
+        f"            if {bad}:",
+        "                raise _Fail('diverged', (_k + 1)*_dt, '')",
+        "            if _keep[_k + 1]:",
+        f"                _append(({state},))",
+        "    except _Singular as _e:",
+        "        raise _Fail('singular', _e.t, _e.pivot) from None",
+        "    except (ArithmeticError, ValueError) as _e:",
+        "        raise _Fail('diverged', _t, str(_e)) from None",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def rhs_source(n: int, body: list[str]) -> str:
+    """Source of ``_rhs(_t, _y)`` → [q̇..., q̈...] for scipy (math errors give NaN, so the
+    adaptive step is rejected rather than the run aborted)."""
+    unpack = ", ".join([f"_sq{i}" for i in range(n)] + [f"_sv{i}" for i in range(n)])
+    out = ", ".join([f"_sv{i}" for i in range(n)] + [f"_a{i}" for i in range(n)])
+    lines = [
+        "def _rhs(_t, _y):",
+        f"    {unpack}, = _y",
+        "    try:",
+    ]
+    lines += ["        " + s for s in body]
+    lines += [
+        "    except _Singular as _e:",
+        "        raise _Fail('singular', _e.t, _e.pivot) from None",
+        "    except (ArithmeticError, ValueError):",
+        f"        return [math.nan]*{2 * n}",
+        f"    return [{out}]",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def compile_source(source: str, name: str, extra_globals: dict[str, Any] | None = None) -> Callable:
+    """Compile generated source (built only from printed sympy expressions, never from request
+    text) and return the function ``name``."""
+    namespace: dict[str, Any] = {
+        "math": math,
+        "numpy": np,
+        "_Fail": IntegrationFailure,
+        "_Singular": SingularPivot,
+        "_clock": time.perf_counter,
+        "_deadline": math.inf,
+    }
+    namespace |= extra_globals or {}
+    exec(compile(source, f"<lagrangelab-generated {name}>", "exec"), namespace)  # noqa: S102
+    return namespace[name]

@@ -1,0 +1,466 @@
+"""Forward simulation and inverse dynamics of a compiled model.
+
+Forward dynamics integrates
+
+.. math:: M(q)\\,\\ddot q + h(q, \\dot q, t, u) = \\tau(u), \\qquad u = u(t, q, \\dot q)
+
+(with :math:`A^\\top\\lambda` added on the right and :math:`A\\ddot q + \\dot A\\dot q = 0` for a
+constrained model) from (q0, q̇0) and samples it at t_k = k·dt, k = 0..N, N = t_final/dt. The
+inputs are expression strings of t, the coordinates, the rates and the parameters, parsed by
+the safe parser. Inverse dynamics evaluates :math:`\\tau = M(q)\\ddot q + h(q, \\dot q, t)` along a
+prescribed trajectory q*(t) whose derivatives are taken symbolically.
+
+Unconstrained models run through generated code (see :mod:`.numeric` and :mod:`.integrators`):
+one Python function per (model, inputs, integrator) holds the whole fixed-step loop, the
+model's cse'd M and h and an unrolled LDLᵀ solve. Constrained models, and ``fast=False``, use
+the straightforward path: lambdified functions on arrays and ``np.linalg.solve``.
+
+>>> from lagrangelab.service import service
+>>> r = simulate(service.numeric("mass_spring_damper"), [1.0], [0.0], t_final=1.0, dt=0.5)
+>>> r["t"].tolist()
+[0.0, 0.5, 1.0]
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+import sympy as sp
+
+from .errors import ModelError
+from .expressions import parse_expression
+from .integrators import (
+    FIXED_STEP,
+    INTEGRATORS,
+    IntegrationFailure,
+    compile_source,
+    fused_source,
+    integrate_dop853,
+    integrate_fixed,
+    rhs_source,
+)
+from .numeric import NumericModel, code_lines
+
+__all__ = [
+    "SimulationLimits",
+    "DEFAULT_LIMITS",
+    "simulate",
+    "inverse_dynamics",
+    "time_steps",
+    "sample_indices",
+    "parse_inputs",
+    "to_json",
+    "to_csv",
+]
+
+DOP853_RTOL = 1e-10
+DOP853_ATOL = 1e-12
+
+
+@dataclass(frozen=True)
+class SimulationLimits:
+    """Bounds on one request (a server may lower them; the benchmarks raise them)."""
+
+    max_steps: int = 200_000  #: N = t_final/dt
+    max_batch: int = 1000  #: initial states in one request
+    max_state_steps: int = 2_000_000  #: batch × N
+    max_values: int = 5_000_000  #: numbers returned
+    max_seconds: float = 30.0  #: wall-clock budget of the integration
+
+
+DEFAULT_LIMITS = SimulationLimits()
+
+
+# ---- request checks ---------------------------------------------------------------------------
+
+def _positive(value: Any, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ModelError("bad_shape", f"'{name}' must be a positive, finite number of seconds.", name)
+    return float(value)
+
+
+def time_steps(t_final: float, dt: float, limits: SimulationLimits = DEFAULT_LIMITS) -> int:
+    """N = t_final/dt, which must be a whole number to 1e-9 relative (samples at t_k = k·dt)."""
+    t_final, dt = _positive(t_final, "t_final"), _positive(dt, "dt")
+    ratio = t_final / dt
+    if ratio > 1e12:
+        raise ModelError("too_large", f"t_final/dt = {ratio:.3g} steps; the limit is {limits.max_steps}.", "dt")
+    steps = int(round(ratio))
+    if steps < 1 or abs(ratio - steps) > 1e-9 * ratio:
+        raise ModelError(
+            "bad_shape",
+            f"t_final/dt = {ratio:.10g} is not a whole number of steps; choose a dt that divides t_final.",
+            "dt",
+        )
+    if steps > limits.max_steps:
+        raise ModelError("too_large", f"{steps} steps requested; the limit is {limits.max_steps} (use a larger dt or a shorter t_final).", "dt")
+    return steps
+
+
+def sample_indices(steps: int, samples: int | None = None) -> np.ndarray:
+    """Indices k of the returned samples: all of 0..N, or ``samples`` evenly spaced ones
+    including the first and the last."""
+    if samples is None or samples >= steps + 1:
+        return np.arange(steps + 1)
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 2:
+        raise ModelError("bad_shape", "'samples' must be a whole number of at least 2.", "samples")
+    return np.unique(np.floor(np.linspace(0, steps, samples) + 0.5).astype(np.int64))
+
+
+def _states(values: Any, n: int, name: str) -> tuple[np.ndarray, bool]:
+    """(B, n) array from one state (n numbers) or a list of states; and whether it was a batch."""
+    if isinstance(values, np.ndarray):
+        values = values.tolist()
+    if not isinstance(values, (list, tuple)) or not values:
+        raise ModelError("bad_shape", f"'{name}' must be a list of {n} numbers (or a list of such lists).", name)
+    batch = isinstance(values[0], (list, tuple))
+    rows = values if batch else [values]
+    for b, row in enumerate(rows):
+        at = f"{name}[{b}]" if batch else name
+        if not isinstance(row, (list, tuple)) or len(row) != n:
+            raise ModelError("bad_shape", f"'{at}' must have {n} number{'s' if n != 1 else ''}, one per coordinate.", at)
+        for i, x in enumerate(row):
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise ModelError("bad_shape", f"'{at}[{i}]' must be a finite number.", f"{at}[{i}]")
+    return np.array(rows, dtype=float).reshape(len(rows), n), batch
+
+
+def _initial_states(num: NumericModel, q0: Any, qdot0: Any, limits: SimulationLimits) -> tuple[np.ndarray, np.ndarray, bool]:
+    Q0, bq = _states(q0, num.n, "q0")
+    V0, bv = _states(qdot0, num.n, "qdot0")
+    if bq and bv and len(Q0) != len(V0):
+        raise ModelError("bad_shape", f"'q0' has {len(Q0)} initial states but 'qdot0' has {len(V0)}.", "qdot0")
+    B = max(len(Q0), len(V0))
+    if B > limits.max_batch:
+        raise ModelError("too_large", f"{B} initial states; the limit is {limits.max_batch}.", "q0")
+    return np.broadcast_to(Q0, (B, num.n)).copy(), np.broadcast_to(V0, (B, num.n)).copy(), bq or bv
+
+
+def _param_floats(num: NumericModel) -> dict[sp.Symbol, sp.Float]:
+    return {k: sp.Float(v) for k, v in num.params.items()}
+
+
+def parse_inputs(num: NumericModel, texts: Sequence[Any] | None, where: str = "inputs") -> list[sp.Expr]:
+    """The input expressions u_j(t, q, q̇) with the parameter values substituted (zeros when
+    ``texts`` is None); one per model input."""
+    m = num.derivation.model
+    k = len(m.inputs)
+    if texts is None:
+        return [sp.Integer(0)] * k
+    if not isinstance(texts, (list, tuple)) or len(texts) != k:
+        names = ", ".join(m.input_names) or "none"
+        raise ModelError("bad_shape", f"'{where}' must have {k} expression{'s' if k != 1 else ''}, one per input ({names}).", where)
+    symbols = {str(s): s for s in list(m.q) + list(m.qd) + list(m.parameters)} | {"t": m.t}
+    sub = _param_floats(num)
+    return [parse_expression(text, symbols, f"{where}[{j}]").xreplace(sub) for j, text in enumerate(texts)]
+
+
+# ---- the two evaluation paths -----------------------------------------------------------------
+
+def _vector_function(num: NumericModel, exprs: list[sp.Expr]) -> Any:
+    m = num.derivation.model
+    f = sp.lambdify(list(m.q) + list(m.qd) + [m.t], exprs, modules="numpy", cse=True)
+
+    def evaluate(T: Any, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+        B = Q.shape[0]
+        vals = f(*Q.T, *V.T, np.broadcast_to(np.asarray(T, dtype=float), (B,)))
+        cols = [np.broadcast_to(np.asarray(v, dtype=float), (B,)) for v in vals]
+        return np.stack(cols, axis=-1) if cols else np.zeros((B, 0))
+
+    return evaluate
+
+
+def _generic_accel(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None) -> Any:
+    inputs = _vector_function(num, u_exprs)
+    force = _vector_function(num, f_exprs) if f_exprs is not None else None
+
+    def accel(t: float, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+        U = inputs(t, Q, V)
+        F = force(t, Q, V) if force is not None else None
+        try:
+            return num.accelerations(t, Q, V, U, F)[0]
+        except ModelError:
+            raise IntegrationFailure("singular", t, 0.0) from None
+
+    return accel
+
+
+def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None, backend: str) -> list[str]:
+    """Source computing the inputs (``_u``), the added force (``_f``) and q̈ (``_a``) at a stage."""
+    m = num.derivation.model
+    sub: dict[Any, Any] = {s: sp.Symbol(f"_sq{i}", real=True) for i, s in enumerate(m.q)}
+    sub |= {s: sp.Symbol(f"_sv{i}", real=True) for i, s in enumerate(m.qd)}
+    sub[m.t] = sp.Symbol("_t", real=True)
+    lines = code_lines([f"_u{j}" for j in range(len(u_exprs))], [e.xreplace(sub) for e in u_exprs], backend, "_w")
+    if f_exprs is not None:
+        lines += code_lines([f"_f{i}" for i in range(num.n)], [e.xreplace(sub) for e in f_exprs], backend, "_z")
+    return lines + num.kernel(backend, extra=f_exprs is not None).lines
+
+
+def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None) -> Any:
+    key = (kind, method, backend, tuple(map(sp.srepr, u_exprs)), None if f_exprs is None else tuple(map(sp.srepr, f_exprs)))
+    hit = num._compiled.get(key)
+    if hit is None:
+        body = _stage_lines(num, u_exprs, f_exprs, backend)
+        if kind == "loop":
+            hit = compile_source(fused_source(method, num.n, body, backend), "_run")
+        else:
+            hit = compile_source(rhs_source(num.n, body), "_rhs")
+        if len(num._compiled) > 64:
+            num._compiled.clear()
+        num._compiled[key] = hit
+    return hit
+
+
+def _timed(rhs: Any, deadline: float) -> Any:
+    def wrapped(t: float, y: Any) -> Any:
+        if time.perf_counter() > deadline:
+            raise IntegrationFailure("timeout", t)
+        return rhs(t, y)
+
+    return wrapped
+
+
+def _integrate(
+    num: NumericModel,
+    method: str,
+    Q0: np.ndarray,
+    V0: np.ndarray,
+    dt: float,
+    steps: int,
+    idx: np.ndarray,
+    u_exprs: list[sp.Expr],
+    f_exprs: list[sp.Expr] | None,
+    rtol: float,
+    atol: float,
+    fast: bool,
+    deadline: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Kept states (B, S, n) twice: coordinates and rates."""
+    B, n = Q0.shape
+    keep = np.zeros(steps + 1, dtype=bool)
+    keep[idx] = True
+    use_fast = fast and not num.n_constraints
+    if method in FIXED_STEP and not use_fast:
+        accel = _generic_accel(num, u_exprs, f_exprs)
+        with np.errstate(all="ignore"):
+            Qs, Vs = integrate_fixed(method, accel, Q0, V0, dt, steps, keep.tolist(), deadline)
+        return np.swapaxes(Qs, 0, 1), np.swapaxes(Vs, 0, 1)
+    if method in FIXED_STEP:
+        backend = "math" if B == 1 else "numpy"
+        run = _compiled(num, "loop", method, backend, u_exprs, f_exprs)
+        y0 = [float(x) for x in np.concatenate([Q0[0], V0[0]])] if B == 1 else list(np.concatenate([Q0, V0], axis=1).T)
+        rec: list[tuple] = [tuple(y0)]
+        with np.errstate(all="ignore"):
+            run(y0, dt, steps, keep.tolist(), rec, deadline, time.perf_counter)
+        Y = np.array(rec, dtype=float)  # (S, 2n) or (S, 2n, B)
+        Y = Y[None] if B == 1 else np.moveaxis(Y, 2, 0)
+        return Y[:, :, :n], Y[:, :, n:]
+    # dop853: one adaptive run per initial state (each with its own step-size control)
+    if use_fast:
+        rhs = _compiled(num, "rhs", method, "math", u_exprs, f_exprs)
+    else:
+        accel = _generic_accel(num, u_exprs, f_exprs)
+
+        def rhs(t: float, y: np.ndarray) -> np.ndarray:
+            a = accel(t, y[None, :n], y[None, n:])[0]
+            return np.concatenate([y[n:], a])
+
+    t_eval = idx * dt
+    out = [integrate_dop853(_timed(rhs, deadline), np.concatenate([Q0[b], V0[b]]), t_eval, rtol, atol) for b in range(B)]
+    Y = np.stack(out)
+    return Y[:, :, :n], Y[:, :, n:]
+
+
+def _failure(exc: IntegrationFailure, limits: SimulationLimits) -> ModelError:
+    t = f"t = {exc.t:.6g} s"
+    if exc.kind == "timeout":
+        return ModelError("timeout", f"The simulation took longer than {limits.max_seconds:g} s of computing time (stopped at {t}); use fewer steps or a smaller batch.", "")
+    if exc.kind == "singular" and np.all(np.isfinite(np.asarray(exc.detail, dtype=float))):
+        return ModelError("singular_mass_matrix", f"The mass matrix is singular or not positive definite at {t}; check the masses and inertias or the configuration.", "")
+    return ModelError("diverged", f"The simulation diverged at {t}: the state became infinite or undefined; try a smaller dt or another integrator.", "")
+
+
+# ---- public entry points ----------------------------------------------------------------------
+
+def simulate(
+    num: NumericModel,
+    q0: Any,
+    qdot0: Any,
+    inputs: Sequence[Any] | None = None,
+    *,
+    t_final: float,
+    dt: float,
+    integrator: str = "rk4",
+    rtol: float | None = None,
+    atol: float | None = None,
+    samples: int | None = None,
+    limits: SimulationLimits = DEFAULT_LIMITS,
+    fast: bool = True,
+    generalized_force: list[sp.Expr] | None = None,
+) -> dict[str, np.ndarray]:
+    """Integrate :math:`M(q)\\ddot q = \\tau(u) + f - h(q, \\dot q, t, u)` from (q0, q̇0).
+
+    ``inputs``: expression strings u_j(t, q, q̇) (zeros by default), one per model input.
+    ``generalized_force``: sympy expressions f(t, q, q̇) added to τ (used by the round trip).
+    Returns numpy arrays ``t`` (S,), ``q`` and ``qdot`` (S, n), ``inputs`` (S, m), ``energy``
+    (S,) = K + V, and ``multipliers`` (S, c) for a constrained model; with a batch of initial
+    states every array gains a leading batch axis (``t`` included). Units are the model's
+    (seconds for t, dt and t_final).
+    """
+    if integrator not in INTEGRATORS:
+        raise ModelError("bad_shape", f"Unknown integrator '{integrator}'; use one of {', '.join(INTEGRATORS)}.", "integrator")
+    steps = time_steps(t_final, dt, limits)
+    dt = float(dt)
+    idx = sample_indices(steps, samples)
+    Q0, V0, batch = _initial_states(num, q0, qdot0, limits)
+    B, n = Q0.shape
+    if B * steps > limits.max_state_steps:
+        raise ModelError("too_large", f"{B} initial states × {steps} steps exceeds {limits.max_state_steps} state-steps; use fewer states or steps.", "q0")
+    width = 2 * n + 2 + num.n_inputs + num.n_constraints
+    if B * len(idx) * width > limits.max_values:
+        raise ModelError("too_large", f"The answer would hold {B * len(idx) * width} numbers (limit {limits.max_values}); ask for fewer 'samples'.", "samples")
+    u_exprs = parse_inputs(num, inputs)
+    rtol = DOP853_RTOL if rtol is None else float(rtol)
+    atol = DOP853_ATOL if atol is None else float(atol)
+    deadline = time.perf_counter() + limits.max_seconds
+    try:
+        Qs, Vs = _integrate(num, integrator, Q0, V0, dt, steps, idx, u_exprs, generalized_force, rtol, atol, fast, deadline)
+    except IntegrationFailure as exc:
+        raise _failure(exc, limits) from None
+    S = len(idx)
+    T = idx * dt
+    Qf, Vf = Qs.reshape(B * S, n), Vs.reshape(B * S, n)
+    Tf = np.tile(T, B)
+    with np.errstate(all="ignore"):
+        U = _vector_function(num, u_exprs)(Tf, Qf, Vf)
+        K, P = num.energies(Qf, Vf)
+    energy = K + P
+    if not (np.all(np.isfinite(U)) and np.all(np.isfinite(energy))):
+        bad = int(np.argmax(~(np.all(np.isfinite(U), axis=1) & np.isfinite(energy))))
+        raise ModelError("diverged", f"The inputs or the energy are not finite at t = {Tf[bad]:.6g} s.", "inputs")
+    out: dict[str, np.ndarray] = {
+        "t": np.tile(T, (B, 1)),
+        "q": Qs,
+        "qdot": Vs,
+        "inputs": U.reshape(B, S, -1),
+        "energy": energy.reshape(B, S),
+    }
+    if num.n_constraints:
+        F = _vector_function(num, generalized_force)(Tf, Qf, Vf) if generalized_force is not None else None
+        lam = num.accelerations(Tf, Qf, Vf, U, F)[1]
+        out["multipliers"] = lam.reshape(B, S, -1)
+    if not batch:
+        out = {k: v[0] for k, v in out.items()}
+    return out
+
+
+def inverse_dynamics(
+    num: NumericModel,
+    trajectory: Sequence[Any],
+    *,
+    t_final: float,
+    dt: float,
+    round_trip: bool = False,
+    integrator: str = "rk4",
+    samples: int | None = None,
+    limits: SimulationLimits = DEFAULT_LIMITS,
+) -> dict[str, Any]:
+    """τ(t) = M(q*) q̈* + C(q*, q̇*) q̇* + g(q*) + ∂D/∂q̇ − Q along q*(t), sampled at t_k = k·dt.
+
+    ``trajectory`` holds one expression of t (and the parameters) per coordinate; q̇* and q̈* are
+    its symbolic time derivatives. For a model whose inputs act through forces, ``tau`` is the
+    generalized force the trajectory needs.
+
+    ``round_trip`` replays τ(t) open loop: it integrates the forward dynamics with the exact
+    τ*(t) from q*(0), q̇*(0) and reports the largest |q − q*| over the samples. The replay
+    drifts, and that is expected: τ* is a feedforward signal with no feedback, so every
+    deviation — the integrator's truncation error (O(dt⁴) per unit time for rk4, the tolerance
+    for dop853) and floating-point rounding — stays in the state, and the forward dynamics
+    propagate it. Where the unforced motion is unstable (a link held above its pivot, the
+    chaotic double pendulum) nearby trajectories separate exponentially, so the error grows
+    with t_final even when each step is accurate. Only feedback (a controller acting on q − q*)
+    would pull the state back.
+    """
+    m = num.derivation.model
+    if num.n_constraints:
+        raise ModelError("bad_shape", "Inverse dynamics of a constrained model is not defined by τ alone (the multipliers are unknown).", "model.constraints")
+    if not isinstance(trajectory, (list, tuple)) or len(trajectory) != num.n:
+        raise ModelError("bad_shape", f"'trajectory' must have {num.n} expressions of t, one per coordinate ({', '.join(m.coordinate_names)}).", "trajectory")
+    steps = time_steps(t_final, dt, limits)
+    dt = float(dt)
+    idx = sample_indices(steps, samples)
+    t = m.t
+    symbols = {str(s): s for s in m.parameters} | {"t": t}
+    sub = _param_floats(num)
+    qs = [parse_expression(text, symbols, f"trajectory[{i}]").xreplace(sub) for i, text in enumerate(trajectory)]
+    vs = [sp.diff(e, t) for e in qs]
+    accs = [sp.diff(e, t) for e in vs]
+    T = idx * dt
+    f = sp.lambdify([t], qs + vs + accs, modules="numpy", cse=True)
+    with np.errstate(all="ignore"):
+        cols = [np.broadcast_to(np.asarray(c, dtype=float), T.shape) for c in f(T)]
+    n = num.n
+    Y = np.stack(cols, axis=-1)
+    if not np.all(np.isfinite(Y)):
+        row, col = np.argwhere(~np.isfinite(Y))[0]
+        raise ModelError("bad_shape", f"The trajectory or its derivatives are not finite at t = {T[row]:.6g} s.", f"trajectory[{col % n}]")
+    Q, V, A = Y[:, :n], Y[:, n:2 * n], Y[:, 2 * n:]
+    U0 = np.zeros((len(T), num.n_inputs))
+    with np.errstate(all="ignore"):
+        tau = np.einsum("bij,bj->bi", num.mass_matrices(Q), A) + num.biases(T, Q, V, U0)
+    if not np.all(np.isfinite(tau)):
+        raise ModelError("diverged", "The required torques are not finite along this trajectory.", "trajectory")
+    out: dict[str, Any] = {"t": T, "q": Q, "qdot": V, "qddot": A, "tau": tau}
+    if round_trip:
+        if integrator not in ("rk4", "dop853"):
+            raise ModelError("bad_shape", "The round trip replays τ with 'rk4' or 'dop853'.", "integrator")
+        traj = {qi: e for qi, e in zip(m.q, qs)} | {vi: e for vi, e in zip(m.qd, vs)} | {ui: sp.Integer(0) for ui in m.inputs}
+        traj |= sub
+        qdd = sp.Matrix(accs)
+        tau_sym = num.derivation.mass_matrix.xreplace(traj) * qdd + num.derivation.bias_vector.xreplace(traj)
+        sim = simulate(
+            num, Q[0].tolist(), V[0].tolist(), None, t_final=t_final, dt=dt, integrator=integrator,
+            samples=samples, limits=limits, generalized_force=list(tau_sym),
+        )
+        out["round_trip"] = {"q": sim["q"], "max_error": float(np.max(np.abs(sim["q"] - Q)))}
+    return out
+
+
+# ---- output forms --------------------------------------------------------------------------------
+
+def to_json(result: dict[str, Any]) -> dict[str, Any]:
+    """Arrays as nested lists (the API's JSON form)."""
+    out: dict[str, Any] = {}
+    for k, v in result.items():
+        out[k] = to_json(v) if isinstance(v, dict) else v.tolist() if isinstance(v, np.ndarray) else v
+    return out
+
+
+def to_csv(result: dict[str, np.ndarray], num: NumericModel) -> str:
+    """CSV text: columns t, the coordinates, the rates (``<q>_dot``), energy, the inputs and the
+    multipliers; a batch adds a leading ``batch`` column."""
+    m = num.derivation.model
+    header = ["t", *m.coordinate_names, *(str(s) for s in m.qd), "energy", *m.input_names]
+    if "multipliers" in result:
+        header += [str(s) for s in num.derivation.multipliers]
+    batch = result["t"].ndim == 2
+    parts = ["t", "q", "qdot", "energy", "inputs"] + (["multipliers"] if "multipliers" in result else [])
+
+    def rows(res: dict[str, np.ndarray]) -> np.ndarray:
+        cols = [res[p][:, None] if res[p].ndim == 1 else res[p] for p in parts]
+        return np.concatenate(cols, axis=1)
+
+    buf = io.StringIO()
+    buf.write(",".join((["batch"] if batch else []) + header) + "\n")
+    blocks = [rows({p: result[p][b] for p in parts}) for b in range(len(result["t"]))] if batch else [rows(result)]
+    for b, block in enumerate(blocks):
+        lead = f"{b}," if batch else ""
+        for row in block:
+            buf.write(lead + ",".join(repr(float(x)) for x in row) + "\n")
+    return buf.getvalue()
