@@ -11,7 +11,6 @@ from . import security
 from .errors import install_error_handlers
 from .routes import check, derive, evaluate, models
 from .routes import simulate as simulate_routes
-from .routes import simulate as simulate_routes
 
 WEB_DIR = Path(__file__).resolve().parents[3] / "web"
 
@@ -32,6 +31,5 @@ def create_app() -> FastAPI:
 
     for module in (models, derive, evaluate, check):
         app.include_router(module.router)
-    app.include_router(simulate_routes.router)
     app.include_router(simulate_routes.router)
     return app
