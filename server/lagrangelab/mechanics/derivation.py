@@ -27,9 +27,9 @@ from .errors import ModelError
 from .expressions import latex_name, to_sympy_string
 from .kinematics import angular_velocity_body, body_rate_matrix, jacobian, time_derivative
 from .model import Model
-from .properties import is_symmetric, positive_definite, skew_symmetric
+from .properties import is_symmetric, positive_definite
 from .regressor import base_parameters, regressor
-from .simplify import is_zero, numerically_zero, textbook, textbook_matrix
+from .simplify import display, is_zero, numerically_zero, scale, textbook, textbook_matrix, trig_expand
 
 __all__ = ["Derivation", "Step", "derive_equations", "STEP_IDS"]
 
@@ -369,23 +369,37 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     d.mass_matrix = M
     t_mm = time.perf_counter() - t_mm
 
-    # Christoffel symbols, Coriolis matrix, gravity
+    # Everything below works on expanded, product-to-sum'ed forms ("…x"): sums and
+    # derivatives of flat sums stay flat, so no further expand is needed; the readable forms
+    # (collected by the masses) are made once for display.
+    def disp(e: sp.Expr) -> sp.Expr:
+        return display(e, collect_by)
+
+    Mx = M.applyfunc(trig_expand)
     t_ch = time.perf_counter()
-    dM = [M.diff(qi) for qi in q]
-    c = [[[tb(sp.Rational(1, 2) * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j])) for k in range(n)] for j in range(n)] for i in range(n)]
+    dM = [Mx.diff(qi) for qi in q]
+    half = sp.Rational(1, 2)
+    cx = [[[sp.Add(*(scale(dM[i][k, j], half), scale(dM[j][k, i], half), scale(dM[k][i, j], -half))) for k in range(n)] for j in range(n)] for i in range(n)]
+    c = [[[disp(cx[i][j][k]) for k in range(n)] for j in range(n)] for i in range(n)]
     d.christoffel = c
     t_ch = time.perf_counter() - t_ch
     t_co = time.perf_counter()
-    C = sp.Matrix(n, n, lambda k, j: tb(sum((c[i][j][k] * qd[i] for i in range(n)), sp.Integer(0))))
+    Cx = sp.Matrix(n, n, lambda k, j: sp.Add(*[scale(cx[i][j][k], qd[i]) for i in range(n)]))
+    C = Cx.applyfunc(disp)
     d.coriolis_matrix = C
     t_co = time.perf_counter() - t_co
     t_g = time.perf_counter()
-    gvec = sp.Matrix([tb(sp.diff(V, qi)) for qi in q])
+    Vx = trig_expand(V)
+    gx = sp.Matrix([sp.diff(Vx, qi) for qi in q])
+    gvec = gx.applyfunc(disp)
     d.gravity_vector = gvec
     d.potential_energy = V
-    D = tb(m.dissipation) if m.dissipation != 0 else sp.Integer(0)
+    Dx = trig_expand(m.dissipation) if m.dissipation != 0 else sp.Integer(0)
+    D = disp(Dx)
     d.dissipation = D
-    d.damping_vector = sp.Matrix([tb(sp.diff(D, qdi)) for qdi in qd])
+    damp_x = sp.Matrix([sp.diff(Dx, qdi) for qdi in qd])
+    d.damping_vector = damp_x.applyfunc(disp)
+    Qx = Q.applyfunc(trig_expand)
     t_g = time.perf_counter() - t_g
 
     # ---- constraints (Lagrange multipliers) --------------------------------------------------
@@ -401,11 +415,12 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         d.constraint_matrix = A
         d.multipliers = [m.symbols[cons.name] for cons in m.constraints]
     constraint_force = (A.T * sp.Matrix(d.multipliers)) if A is not None else sp.zeros(n, 1)
+    cfx = constraint_force.applyfunc(trig_expand)
 
     # ---- D'Alembert -------------------------------------------------------------------------
     t0 = time.perf_counter()
     eqs = []
-    canonical_inertial = M * qddvec + C * qdvec
+    canonical_inertial = Mx * qddvec + Cx * qdvec
     if m.kinetic_energy is None:
         dal_ok = _dalembert_check(m, d, canonical_inertial)
         balance = sp.Matrix([tb(canonical_inertial[k]) for k in range(n)])
@@ -480,7 +495,8 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     # With K = ½ q̇ᵀ M q̇ − V: ∂L/∂q̇ = M q̇, d/dt ∂L/∂q̇ = M q̈ + Ṁ q̇,
     # ∂L/∂q_k = ½ q̇ᵀ (∂M/∂q_k) q̇ − ∂V/∂q_k (computed from M, exact and much cheaper than
     # differentiating the expanded L).
-    pqd = [tb(sum((M[k, j] * qd[j] for j in range(n)), sp.Integer(0))) for k in range(n)]
+    pqd_x = [sp.Add(*[scale(Mx[k, j], qd[j]) for j in range(n)]) for k in range(n)]
+    pqd = [disp(e) for e in pqd_x]
     d.partial_qdot = pqd
     emit(
         Step(
@@ -492,10 +508,11 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         t0,
     )
     t0 = time.perf_counter()
-    tdv = [
-        tb(sum((M[k, j] * qdd[j] + sum((dM[i][k, j] * qd[i] for i in range(n)), sp.Integer(0)) * qd[j] for j in range(n)), sp.Integer(0)))
+    tdv_x = [
+        sp.Add(*[scale(Mx[k, j], qdd[j]) for j in range(n)], *[scale(dM[i][k, j], qd[i] * qd[j]) for i in range(n) for j in range(n)])
         for k in range(n)
     ]
+    tdv = [disp(e) for e in tdv_x]
     d.time_derivative = tdv
     emit(
         Step(
@@ -508,10 +525,11 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         t0,
     )
     t0 = time.perf_counter()
-    pq = [
-        tb((qdvec.T * dM[k] * qdvec)[0, 0] / 2 - sp.diff(V, q[k]))
+    pq_x = [
+        sp.Add(*[scale(dM[k][i, j], half * qd[i] * qd[j]) for i in range(n) for j in range(n)], -gx[k])
         for k in range(n)
     ]
+    pq = [disp(e) for e in pq_x]
     d.partial_q = pq
     emit(
         Step(
@@ -525,7 +543,8 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     )
 
     t0 = time.perf_counter()
-    el = [tb(tdv[k] - pq[k] + d.damping_vector[k] - Q[k] - constraint_force[k]) for k in range(n)]
+    el_x = [sp.Add(tdv_x[k], -pq_x[k], damp_x[k], -Qx[k], -cfx[k]) for k in range(n)]
+    el = [disp(e) for e in el_x]
     d.equations = el
     d.equations_rhs = list(m.inputs[:n]) if d.inputs_direct else [sp.Integer(0)] * n
     eqs = []
@@ -601,9 +620,13 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
 
     # ---- canonical form -------------------------------------------------------------------------
     t0 = time.perf_counter()
-    canonical = M * qddvec + C * qdvec + gvec + d.damping_vector - Q - constraint_force
-    canon_ok = all(is_zero(canonical[k] - el[k]) for k in range(n))
-    eqs = [Equation("canonical", r"M(q)\ddot q + C(q,\dot q)\dot q + g(q)", canonical.applyfunc(tb))]
+    canonical_x = [
+        sp.Add(*[scale(Mx[k, j], qdd[j]) for j in range(n)], *[scale(Cx[k, j], qd[j]) for j in range(n)], gx[k], damp_x[k], -Qx[k], -cfx[k])
+        for k in range(n)
+    ]
+    canonical = sp.Matrix([disp(e) for e in canonical_x])
+    canon_ok = all(sp.Add(canonical_x[k], -el_x[k]) == 0 or is_zero(canonical_x[k] - el_x[k]) for k in range(n))
+    eqs = [Equation("canonical", r"M(q)\ddot q + C(q,\dot q)\dot q + g(q)", canonical)]
     extra = []
     if D != 0:
         extra.append("∂D/∂q̇")
@@ -621,9 +644,9 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
 
     # ---- skew symmetry ---------------------------------------------------------------------------
     t0 = time.perf_counter()
-    Mdot = sp.Matrix(n, n, lambda i, j: time_derivative(M[i, j], q, qd))
-    N = (Mdot - 2 * C).applyfunc(tb)
-    skew_ok = skew_symmetric(N)
+    Nx = sp.Matrix(n, n, lambda i, j: sp.Add(*[scale(dM[k][i, j], qd[k]) for k in range(n)], scale(Cx[i, j], -2)))
+    N = Nx.applyfunc(disp)
+    skew_ok = all(sp.Add(Nx[i, j], Nx[j, i]) == 0 or is_zero(Nx[i, j] + Nx[j, i]) for i in range(n) for j in range(i, n))
     emit(
         Step(
             "skew_symmetry",
@@ -663,7 +686,7 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     # The regressor covers the dynamics M q̈ + C q̇ + g (+ ∂D/∂q̇); applied forces and constraint
     # forces stay on the right-hand side with τ.
     forced = bool(m.forces or m.torques or A is not None)
-    dyn = [tb(tdv[k] - pq[k] + d.damping_vector[k]) for k in range(n)] if forced else el
+    dyn = [sp.Add(tdv_x[k], -pq_x[k], damp_x[k]) for k in range(n)] if forced else el_x
     Y, theta = regressor(dyn, params)
     d.regressor_Y, d.regressor_theta = Y, theta
     reproduces = all(sp.expand((Y * theta)[k] - dyn[k]) == 0 for k in range(n)) if theta.shape[0] else all(e == 0 for e in dyn)

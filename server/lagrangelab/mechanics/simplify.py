@@ -22,7 +22,7 @@ from collections.abc import Iterable, Sequence
 import sympy as sp
 from sympy.simplify.fu import TR8
 
-__all__ = ["textbook", "textbook_matrix", "is_zero", "trig_expand", "collect_linear", "numerically_zero"]
+__all__ = ["textbook", "textbook_matrix", "is_zero", "trig_expand", "collect_linear", "numerically_zero", "scale", "display", "product_to_sum", "expand_poly"]
 
 
 def _has_multiple_angles(expr: sp.Expr) -> bool:
@@ -160,6 +160,29 @@ def textbook(expr: sp.Expr, collect_by: Sequence[sp.Symbol] = ()) -> sp.Expr:
     if expr.is_Number or expr.is_Symbol:
         return expr
     out = trig_expand(expr)
+    if out.has(sp.sin, sp.cos) and _has_multiple_angles(out) and sp.count_ops(out) < 400:
+        candidate = sp.trigsimp(out)
+        if sp.count_ops(candidate) <= sp.count_ops(out):
+            out = candidate
+    if collect_by and out.is_Add:
+        out = collect_linear(out, collect_by)
+    return out
+
+
+def scale(expr: sp.Expr, factor: sp.Expr) -> sp.Expr:
+    """factor · expr distributed over the terms of an expanded sum (stays expanded, no ``expand``)."""
+    if expr == 0 or factor == 0:
+        return sp.Integer(0)
+    return sp.Add(*[t * factor for t in sp.Add.make_args(expr)])
+
+
+def display(expr: sp.Expr, collect_by: Sequence[sp.Symbol] = ()) -> sp.Expr:
+    """The readable form of an already expanded, product-to-sum'ed expression.
+
+    Double angles left by product-to-sum go back to powers when ``trigsimp`` makes the
+    expression shorter; then terms are grouped by the masses.
+    """
+    out = expr
     if out.has(sp.sin, sp.cos) and _has_multiple_angles(out) and sp.count_ops(out) < 400:
         candidate = sp.trigsimp(out)
         if sp.count_ops(candidate) <= sp.count_ops(out):
