@@ -7,6 +7,7 @@ from pathlib import Path
 from fastapi import FastAPI
 
 from .. import __version__
+from .. import mobile_service  # noqa: F401  (registers the mobile robots' extensions and simulators)
 from . import security
 from .errors import install_error_handlers
 from .routes import check, derive, evaluate, models

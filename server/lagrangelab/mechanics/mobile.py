@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import sympy as sp
+from sympy.simplify.fu import TR8
 
 from .derivation import Derivation, Equation, Step
 from .errors import ModelError
@@ -50,7 +51,7 @@ from .expressions import latex_name, to_sympy_string
 from .kinematics import time_derivative
 from .model import Model
 from .serialize import equation_json, expr_json
-from .simplify import is_zero, textbook
+from .simplify import is_zero
 
 __all__ = [
     "BodySymbol",
@@ -135,14 +136,29 @@ class PlanarBody:
     rotation: sp.Matrix  # R_z(psi), body to inertial
 
 
-def _simple(e: sp.Expr) -> sp.Expr:
-    """Exact simplification for these small trigonometric polynomials."""
-    out = textbook(e)
+def _tidy(e: Any, collect_by: list[sp.Expr] | None = None) -> sp.Expr:
+    """Exact simplification of these small trigonometric polynomials: expand, product-to-sum
+    (sympy's ``fu.TR8``), back to powers by ``trigsimp`` when that is shorter, then collect by
+    the mass. (Deliberately not :func:`~.simplify.textbook`, whose own product-to-sum mishandles
+    products of three or more sines and cosines, e.g. sin²ψ cos²ψ; see docs/mobile-robot.md.)
+    """
+    out = sp.expand(sp.sympify(e))
     if out.has(sp.sin, sp.cos):
-        candidate = sp.trigsimp(out)
-        if sp.count_ops(candidate) <= sp.count_ops(out):
-            out = candidate
+        out = sp.expand(TR8(out))
+        if out.has(sp.sin, sp.cos):
+            candidate = sp.trigsimp(out)
+            if sp.count_ops(candidate) <= sp.count_ops(out):
+                out = candidate
+    present = [c for c in (collect_by or []) if out.has(c)]
+    if present and out.is_Add:
+        collected = sp.collect(out, present)
+        if sp.count_ops(collected) <= sp.count_ops(out):
+            out = collected
     return out
+
+
+def _simple(e: sp.Expr) -> sp.Expr:
+    return _tidy(e)
 
 
 def planar_body(model: Model) -> PlanarBody:
@@ -239,11 +255,11 @@ def derive_body_frame(d: Derivation) -> BodyFrameResult:
     det = _simple(A.det())
     E = sp.Matrix([d.time_derivative[k] - d.partial_q[k] for k in range(3)]).xreplace(sub)
     tau = (A.adjugate() * E / det).applyfunc(_simple)
-    lagrange = [textbook(e, [body.mass]) for e in tau]
+    lagrange = [_tidy(e, [body.mass]) for e in tau]
     frame_invariant = not any(e.has(psi) for e in lagrange)
 
     # L(u, v, r): the kinetic energy with q̇ = q̇(ν) (no potential on flat ground)
-    L_nu = textbook(d.lagrangian.xreplace(sub), [body.mass])
+    L_nu = _tidy(d.lagrangian.xreplace(sub), [body.mass])
 
     def ddt(e: Any) -> Any:
         return time_derivative(e, s.nu, s.nu_dot)
@@ -254,9 +270,9 @@ def derive_body_frame(d: Derivation) -> BodyFrameResult:
     w_vec, vB = sp.Matrix([0, 0, r]), sp.Matrix([u, v, 0])
     F_q = ddt(p) + _cross(w_vec, p)
     M_q = ddt(pi) + _cross(w_vec, pi) + _cross(vB, p)
-    quasi = [textbook(e, [body.mass]) for e in (F_q[0], F_q[1], M_q[2])]
-    naive = [textbook(e, [body.mass]) for e in (ddt(p)[0], ddt(p)[1], ddt(pi)[2])]
-    missing = [textbook(t - n, [body.mass]) for t, n in zip(lagrange, naive)]
+    quasi = [_tidy(e, [body.mass]) for e in (F_q[0], F_q[1], M_q[2])]
+    naive = [_tidy(e, [body.mass]) for e in (ddt(p)[0], ddt(p)[1], ddt(pi)[2])]
+    missing = [_tidy(t - n, [body.mass]) for t, n in zip(lagrange, naive)]
 
     # the lecture's patch: differentiate ∂L/∂ν as if x_bc, y_bc moved, then put ẋ_bc ⇒ ẋ_C
     patch = None
@@ -266,7 +282,7 @@ def derive_body_frame(d: Derivation) -> BodyFrameResult:
         vC = vB + _cross(w_vec, body.r_bc)
         grads = [sp.diff(L_nu, x) for x in s.nu]
         patched = [time_derivative(g, s.nu + [rx, ry], s.nu_dot + [rxd, ryd]) for g in grads]
-        patch = [textbook(e.xreplace({rxd: vC[0], ryd: vC[1]}), [body.mass]) for e in patched]
+        patch = [_tidy(e.xreplace({rxd: vC[0], ryd: vC[1]}), [body.mass]) for e in patched]
 
     # route 3: Newton-Euler about B
     r_bc = body.r_bc
@@ -276,12 +292,12 @@ def derive_body_frame(d: Derivation) -> BodyFrameResult:
     I_C = sp.diag(0, 0, body.inertia)
     F_ne = body.mass * a_C
     M_ne = I_C * w_dot + _cross(w_vec, I_C * w_vec) + _cross(r_bc, F_ne)
-    newton = [textbook(e, [body.mass]) for e in (F_ne[0], F_ne[1], M_ne[2])]
+    newton = [_tidy(e, [body.mass]) for e in (F_ne[0], F_ne[1], M_ne[2])]
 
     # matrix form: M_RB = ∂²L/∂ν², C_RB(ν) from the linear momentum p = ∂L/∂v_B
-    M_RB = sp.hessian(L_nu, s.nu).applyfunc(lambda e: textbook(e, [body.mass]))
+    M_RB = sp.hessian(L_nu, s.nu).applyfunc(lambda e: _tidy(e, [body.mass]))
     px, py = p[0], p[1]
-    C_RB = sp.Matrix([[0, 0, -py], [0, 0, px], [py, -px, 0]]).applyfunc(lambda e: textbook(e, [body.mass]))
+    C_RB = sp.Matrix([[0, 0, -py], [0, 0, px], [py, -px, 0]]).applyfunc(lambda e: _tidy(e, [body.mass]))
     matrix = list(M_RB * nu_dot + C_RB * nu)
 
     checks: dict[str, bool | None] = {
@@ -363,8 +379,8 @@ def derive_reduced(d: Derivation, bf: BodyFrameResult) -> ReducedResult:
     lam_sol = sp.solve(true[1] - applied[1], lam)
     if len(lam_sol) != 1:
         raise ModelError("bad_shape", "The lateral equation does not determine the multiplier.", "model.constraints")
-    lateral = textbook(lam_sol[0], [body.mass])
-    inertial = [textbook(true[0], [body.mass]), textbook(true[2], [body.mass])]
+    lateral = _tidy(lam_sol[0], [body.mass])
+    inertial = [_tidy(true[0], [body.mass]), _tidy(true[2], [body.mass])]
     driving = [applied[0], applied[2]]
 
     # route 2: project the constrained Lagrange equations onto q̇ = S η
@@ -374,10 +390,10 @@ def derive_reduced(d: Derivation, bf: BodyFrameResult) -> ReducedResult:
     acc = time_derivative(rates, [body.psi, s.u, s.r], [s.r, s.u_dot, s.r_dot])
     sub = dict(zip(m.qd, rates)) | dict(zip(m.qdd, acc))
     residual = sp.Matrix(d.equations).xreplace(sub)
-    projected = [textbook(e, [body.mass]) for e in (S.T * residual)]
+    projected = [_tidy(e, [body.mass]) for e in (S.T * residual)]
 
-    M_red = sp.Matrix([[sp.diff(e, a) for a in eta_dot] for e in inertial]).applyfunc(lambda e: textbook(e, [body.mass]))
-    bias = sp.Matrix([textbook(e.xreplace({s.u_dot: 0, s.r_dot: 0}), [body.mass]) for e in inertial])
+    M_red = sp.Matrix([[sp.diff(e, a) for a in eta_dot] for e in inertial]).applyfunc(lambda e: _tidy(e, [body.mass]))
+    bias = sp.Matrix([_tidy(e.xreplace({s.u_dot: 0, s.r_dot: 0}), [body.mass]) for e in inertial])
     checks: dict[str, bool | None] = {
         "constraint_is_no_side_slip": True,
         "applied_frame_invariant": applied_invariant,
@@ -534,7 +550,7 @@ def _body_frame_steps(d: Derivation, bf: BodyFrameResult) -> list[Step]:
             + " Naming each acceleration term as the lecture does:\n\n"
             + _term_text(bf, names),
             [_eq("M_RB", bf.mass_matrix, "constant", r"M_{RB}"), _eq("C_RB", bf.coriolis_matrix, "C_RB = −C_RBᵀ", r"C_{RB}(\nu)"),
-             _eq("C_RB_nu", (bf.coriolis_matrix * sp.Matrix(s.nu)).applyfunc(lambda e: textbook(e, [bf.body.mass])), "", r"C_{RB}(\nu)\,\nu")],
+             _eq("C_RB_nu", (bf.coriolis_matrix * sp.Matrix(s.nu)).applyfunc(lambda e: _tidy(e, [bf.body.mass])), "", r"C_{RB}(\nu)\,\nu")],
         ),
     ]
     return steps
