@@ -53,7 +53,15 @@ def compiled(model_id: str) -> dict:
         "C": sp.lambdify(state + params, d.coriolis_matrix, "numpy"),
         "Y": sp.lambdify(full, Y, "numpy"),
         "theta": sp.lambdify(params, theta, "numpy"),
-        "eq": sp.lambdify(full, sp.Matrix(d.equations), "numpy"),
+        # The regressor covers the dynamics M q̈ + C q̇ + g + ∂D/∂q̇; with applied or constraint
+        # forces those stay with τ on the right-hand side.
+        "eq": sp.lambdify(
+            full,
+            sp.Matrix(d.equations) + d.external_forces + (d.constraint_matrix.T * sp.Matrix(d.multipliers) if d.multipliers else sp.zeros(m.n, 1))
+            if (m.forces or m.torques or m.constraints)
+            else sp.Matrix(d.equations),
+            "numpy",
+        ),
     }
 
 
