@@ -156,38 +156,51 @@ def _step_lines(method: str, n: int, body: list[str]) -> list[str]:
     elif method == "rk4":
         out += [f"_k1v{i} = _a{i}" for i in range(n)]
         # k1q = v; k2q = v + h/2 k1v, evaluated at q + h/2 k1q
-        out += ["_t = _tk + _h2"]
-        out += [f"_k2q{i} = _yv{i} + _h2*_k1v{i}" for i in range(n)]
-        out += _stage(n, [f"_yq{i} + _h2*_yv{i}" for i in range(n)], [f"_k2q{i}" for i in range(n)]) + body
+        out += ["_t = _tk + _dt2"]
+        out += [f"_k2q{i} = _yv{i} + _dt2*_k1v{i}" for i in range(n)]
+        out += _stage(n, [f"_yq{i} + _dt2*_yv{i}" for i in range(n)], [f"_k2q{i}" for i in range(n)]) + body
         out += [f"_k2v{i} = _a{i}" for i in range(n)]
-        out += [f"_k3q{i} = _yv{i} + _h2*_k2v{i}" for i in range(n)]
-        out += _stage(n, [f"_yq{i} + _h2*_k2q{i}" for i in range(n)], [f"_k3q{i}" for i in range(n)]) + body
+        out += [f"_k3q{i} = _yv{i} + _dt2*_k2v{i}" for i in range(n)]
+        out += _stage(n, [f"_yq{i} + _dt2*_k2q{i}" for i in range(n)], [f"_k3q{i}" for i in range(n)]) + body
         out += [f"_k3v{i} = _a{i}" for i in range(n)]
         out += ["_t = _tk + _dt"]
         out += [f"_k4q{i} = _yv{i} + _dt*_k3v{i}" for i in range(n)]
         out += _stage(n, [f"_yq{i} + _dt*_k3q{i}" for i in range(n)], [f"_k4q{i}" for i in range(n)]) + body
-        out += [f"_yq{i} = _yq{i} + _h6*(_yv{i} + 2*(_k2q{i} + _k3q{i}) + _k4q{i})" for i in range(n)]
-        out += [f"_yv{i} = _yv{i} + _h6*(_k1v{i} + 2*(_k2v{i} + _k3v{i}) + _a{i})" for i in range(n)]
+        out += [f"_yq{i} = _yq{i} + _dt6*(_yv{i} + 2*(_k2q{i} + _k3q{i}) + _k4q{i})" for i in range(n)]
+        out += [f"_yv{i} = _yv{i} + _dt6*(_k1v{i} + 2*(_k2v{i} + _k3v{i}) + _a{i})" for i in range(n)]
     else:  # pragma: no cover
         raise AssertionError(method)
     return out
 
 
+_LOOP_NAMES = {"_state0", "_dt", "_N", "_keep", "_rec", "_deadline", "_clock", "_dt2", "_dt6", "_append", "_k", "_t", "_tk", "_c", "_e"}
+
+
+def _check_names(body: list[str], n: int) -> None:
+    """The stage code must not assign a name the loop itself uses."""
+    loop = _LOOP_NAMES | {f"{p}{i}" for p in ("_yq", "_yv", "_k1v", "_k2q", "_k2v", "_k3q", "_k3v", "_k4q") for i in range(n)}
+    assigned = {line.split("=", 1)[0].strip() for line in body if "=" in line and not line.startswith("if ")}
+    clash = assigned & loop
+    if clash:  # pragma: no cover - a code-generation bug, never user input
+        raise AssertionError(f"generated names clash with the loop's: {sorted(clash)}")
+
+
 def fused_source(method: str, n: int, body: list[str], backend: str) -> str:
-    """Source of ``_run(_y0, _dt, _N, _keep, _rec, _deadline, _clock)``: the whole loop.
+    """Source of ``_run(_state0, _dt, _N, _keep, _rec, _deadline, _clock)``: the whole loop.
 
     ``body`` computes ``_a{i}`` from ``_sq{i}``, ``_sv{i}``, ``_t``. Kept states are appended to
     ``_rec`` as tuples ``(q..., q̇...)``. Failures leave as ``_Fail(kind, t, detail)``.
     """
+    _check_names(body, n)
     state = ", ".join([f"_yq{i}" for i in range(n)] + [f"_yv{i}" for i in range(n)])
     check_sum = " + ".join([f"_yq{i}" for i in range(n)] + [f"_yv{i}" for i in range(n)])
-    bad = "_c - _c != 0.0" if backend == "math" else "(_c - _c != 0.0).any()"
+    bad = "_c - _c != 0.0" if backend == "math" else "numpy.any(_c - _c != 0.0)"
     step = _step_lines(method, n, body)
     lines = [
-        "def _run(_y0, _dt, _N, _keep, _rec, _deadline, _clock):",
-        f"    {state}, = _y0",
-        "    _h2 = _dt/2",
-        "    _h6 = _dt/6",
+        "def _run(_state0, _dt, _N, _keep, _rec, _deadline, _clock):",
+        f"    {state}, = _state0",
+        "    _dt2 = _dt/2",
+        "    _dt6 = _dt/6",
         "    _append = _rec.append",
         "    _k = 0",
         "    _t = 0.0",

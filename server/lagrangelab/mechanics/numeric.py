@@ -32,7 +32,7 @@ from sympy.printing.pycode import PythonCodePrinter
 from .derivation import Derivation
 from .errors import ModelError
 
-__all__ = ["NumericModel", "compile_numeric", "Kernel", "code_lines", "PIVOT_TOLERANCE"]
+__all__ = ["NumericModel", "compile_numeric", "constraint_terms", "Kernel", "code_lines", "PIVOT_TOLERANCE"]
 
 #: LDLᵀ pivots at or below this fraction of the diagonal entry count as singular.
 PIVOT_TOLERANCE = 1e-12
@@ -226,7 +226,14 @@ class NumericModel:
                   L_{ij} = \\Big(M_{ij} - \\sum_{k<j} L_{ik} L_{jk} D_k\\Big) / D_j
 
         then forward substitution L y = r, scaling z = D⁻¹ y and back substitution Lᵀ a = z.
-        Unconstrained models only (constrained ones use :meth:`accelerations`).
+
+        With constraints (M q̈ + h = τ + Aᵀλ, A q̈ + Ȧ q̇ = 0) the KKT system is solved by its
+        Schur complement, reusing the factorisation of M:
+
+        .. math:: y = M^{-1} r,\\; X = M^{-1} A^\\top,\\; (A X)\\,\\lambda = -\\dot A\\dot q - A y,
+                  \\; \\ddot q = y + X\\lambda
+
+        where A X = A M⁻¹ Aᵀ is factorised by LDLᵀ too (a non-positive pivot: dependent rows).
         """
         key = (backend, extra)
         hit = self._kernels.get(key)
@@ -242,33 +249,74 @@ class NumericModel:
         hx = d.bias_vector.xreplace(sub)
         targets = [f"_M{i}_{j}" for i in range(n) for j in range(i + 1)] + [f"_h{i}" for i in range(n)]
         exprs = [Mx[i, j] for i in range(n) for j in range(i + 1)] + [hx[i] for i in range(n)]
+        c = self.n_constraints
+        if c:
+            A, Adq = constraint_terms(d)
+            Ax, Adqx = A.xreplace(sub), Adq.xreplace(sub)
+            targets += [f"_A{k}_{i}" for k in range(c) for i in range(n)] + [f"_b{k}" for k in range(c)]
+            exprs += [Ax[k, i] for k in range(c) for i in range(n)] + [Adqx[k] for k in range(c)]
         lines = code_lines(targets, exprs, backend, "_x")
         uses_inputs = any("_u" in line for line in lines) or self.input_direct
         for i in range(n):
             r = f"_u{i} - _h{i}" if self.input_direct else f"-_h{i}"
             lines.append(f"_r{i} = {r}" + (f" + _f{i}" if extra else ""))
-        check = (
-            "if not {d} > {tol}*_M{j}_{j}: raise _Singular(_t, {d})"
-            if backend == "math"
-            else "if not (({d}) > {tol}*_M{j}_{j}).all(): raise _Singular(_t, {d})"
-        )
-        for j in range(n):
-            terms = "".join(f" - _L{j}_{k}*_L{j}_{k}*_D{k}" for k in range(j))
-            lines.append(f"_D{j} = _M{j}_{j}{terms}")
-            lines.append(check.format(d=f"_D{j}", tol=PIVOT_TOLERANCE, j=j))
-            lines.append(f"_iD{j} = 1.0/_D{j}")
-            for i in range(j + 1, n):
-                terms = "".join(f" - _L{i}_{k}*_L{j}_{k}*_D{k}" for k in range(j))
-                lines.append(f"_L{i}_{j} = (_M{i}_{j}{terms})*_iD{j}")
-        for i in range(n):
-            terms = "".join(f" - _L{i}_{k}*_y{k}" for k in range(i))
-            lines.append(f"_y{i} = _r{i}{terms}")
-        for i in reversed(range(n)):
-            terms = "".join(f" - _L{k}_{i}*_a{k}" for k in range(i + 1, n))
-            lines.append(f"_a{i} = _y{i}*_iD{i}{terms}")
+        lines += _ldl_lines(n, "_M", "_L", "_D", backend)
+        if not c:
+            lines += _ldl_solve_lines(n, "_L", "_D", [f"_r{i}" for i in range(n)], [f"_a{i}" for i in range(n)], "_y")
+        else:
+            lines += _ldl_solve_lines(n, "_L", "_D", [f"_r{i}" for i in range(n)], [f"_p{i}" for i in range(n)], "_y")
+            for k in range(c):
+                lines += _ldl_solve_lines(n, "_L", "_D", [f"_A{k}_{i}" for i in range(n)], [f"_X{k}_{i}" for i in range(n)], f"_Y{k}_")
+            for k in range(c):
+                for j in range(k + 1):
+                    lines.append(f"_S{k}_{j} = " + " + ".join(f"_A{k}_{i}*_X{j}_{i}" for i in range(n)))
+                lines.append(f"_e{k} = -_b{k} - (" + " + ".join(f"_A{k}_{i}*_p{i}" for i in range(n)) + ")")
+            lines += _ldl_lines(c, "_S", "_P", "_E", backend)
+            lines += _ldl_solve_lines(c, "_P", "_E", [f"_e{k}" for k in range(c)], [f"_lam{k}" for k in range(c)], "_zs")
+            for i in range(n):
+                lines.append(f"_a{i} = _p{i}" + "".join(f" + _X{k}_{i}*_lam{k}" for k in range(c)))
         hit = Kernel(lines=lines, uses_inputs=uses_inputs)
         self._kernels[key] = hit
         return hit
+
+
+def _ldl_lines(n: int, M: str, L: str, D: str, backend: str) -> list[str]:
+    """Unrolled M = L D Lᵀ of the symmetric n×n matrix held in ``{M}{i}_{j}`` (i ≥ j); each pivot
+    must exceed PIVOT_TOLERANCE × its diagonal entry, else ``_Singular`` is raised."""
+    check = (
+        "if not {d} > {tol}*{m}: raise _Singular(_t, {d})"
+        if backend == "math"
+        else "if not numpy.all({d} > {tol}*{m}): raise _Singular(_t, {d})"
+    )
+    lines = []
+    for j in range(n):
+        terms = "".join(f" - {L}{j}_{k}*{L}{j}_{k}*{D}{k}" for k in range(j))
+        lines.append(f"{D}{j} = {M}{j}_{j}{terms}")
+        lines.append(check.format(d=f"{D}{j}", tol=PIVOT_TOLERANCE, m=f"{M}{j}_{j}"))
+        lines.append(f"_i{D}{j} = 1.0/{D}{j}")
+        for i in range(j + 1, n):
+            terms = "".join(f" - {L}{i}_{k}*{L}{j}_{k}*{D}{k}" for k in range(j))
+            lines.append(f"{L}{i}_{j} = ({M}{i}_{j}{terms})*_i{D}{j}")
+    return lines
+
+
+def _ldl_solve_lines(n: int, L: str, D: str, rhs: list[str], out: list[str], tmp: str) -> list[str]:
+    """x = (L D Lᵀ)⁻¹ rhs: L y = rhs, then Lᵀ x = D⁻¹ y."""
+    lines = []
+    for i in range(n):
+        terms = "".join(f" - {L}{i}_{k}*{tmp}{k}" for k in range(i))
+        lines.append(f"{tmp}{i} = {rhs[i]}{terms}")
+    for i in reversed(range(n)):
+        terms = "".join(f" - {L}{k}_{i}*{out[k]}" for k in range(i + 1, n))
+        lines.append(f"{out[i]} = {tmp}{i}*_i{D}{i}{terms}")
+    return lines
+
+
+def constraint_terms(d: Derivation) -> tuple[sp.Matrix, sp.Matrix]:
+    """A(q) and :math:`\\dot A \\dot q = \\partial (A\\dot q)/\\partial q\\;\\dot q` (symbolic)."""
+    qd = sp.Matrix(d.model.qd)
+    A = d.constraint_matrix
+    return A, (A * qd).jacobian(d.model.q) * qd
 
 
 def compile_numeric(d: Derivation, params: dict[sp.Symbol, float]) -> NumericModel:
@@ -287,12 +335,10 @@ def compile_numeric(d: Derivation, params: dict[sp.Symbol, float]) -> NumericMod
     A = Adq = None
     n_cons = 0
     if d.multipliers and d.constraint_matrix is not None:
-        Asym = d.constraint_matrix.xreplace(sub)
+        Asym, Adq_sym = constraint_terms(d)
         n_cons = Asym.shape[0]
-        Aqd = Asym * sp.Matrix(qd)
-        Adq_sym = Aqd.jacobian(q) * sp.Matrix(qd)
-        A = _lambdify(q, list(Asym))
-        Adq = _lambdify(q + qd, list(Adq_sym))
+        A = _lambdify(q, list(Asym.xreplace(sub)))
+        Adq = _lambdify(q + qd, list(Adq_sym.xreplace(sub)))
     return NumericModel(
         derivation=d,
         params=params,

@@ -10,10 +10,11 @@ inputs are expression strings of t, the coordinates, the rates and the parameter
 the safe parser. Inverse dynamics evaluates :math:`\\tau = M(q)\\ddot q + h(q, \\dot q, t)` along a
 prescribed trajectory q*(t) whose derivatives are taken symbolically.
 
-Unconstrained models run through generated code (see :mod:`.numeric` and :mod:`.integrators`):
+By default the models run through generated code (see :mod:`.numeric` and :mod:`.integrators`):
 one Python function per (model, inputs, integrator) holds the whole fixed-step loop, the
-model's cse'd M and h and an unrolled LDLᵀ solve. Constrained models, and ``fast=False``, use
-the straightforward path: lambdified functions on arrays and ``np.linalg.solve``.
+model's cse'd M, h (and A, Ȧq̇) and an unrolled LDLᵀ solve. ``fast=False`` uses the
+straightforward path instead: lambdified functions on arrays and ``np.linalg.solve`` of the
+(KKT) system every stage; the tests hold the two to 1e-9.
 
 >>> from lagrangelab.service import service
 >>> r = simulate(service.numeric("mass_spring_damper"), [1.0], [0.0], t_final=1.0, dt=0.5)
@@ -245,7 +246,7 @@ def _integrate(
     B, n = Q0.shape
     keep = np.zeros(steps + 1, dtype=bool)
     keep[idx] = True
-    use_fast = fast and not num.n_constraints
+    use_fast = fast
     if method in FIXED_STEP and not use_fast:
         accel = _generic_accel(num, u_exprs, f_exprs)
         with np.errstate(all="ignore"):
@@ -282,7 +283,7 @@ def _failure(exc: IntegrationFailure, limits: SimulationLimits) -> ModelError:
     if exc.kind == "timeout":
         return ModelError("timeout", f"The simulation took longer than {limits.max_seconds:g} s of computing time (stopped at {t}); use fewer steps or a smaller batch.", "")
     if exc.kind == "singular" and np.all(np.isfinite(np.asarray(exc.detail, dtype=float))):
-        return ModelError("singular_mass_matrix", f"The mass matrix is singular or not positive definite at {t}; check the masses and inertias or the configuration.", "")
+        return ModelError("singular_mass_matrix", f"The mass matrix is singular or not positive definite at {t} (or the constraints are dependent there); check the masses and inertias or the configuration.", "")
     return ModelError("diverged", f"The simulation diverged at {t}: the state became infinite or undefined; try a smaller dt or another integrator.", "")
 
 
