@@ -1,0 +1,47 @@
+"""The symbolic core imports sympy, numpy and scipy only: never the web layer or the 3D scene.
+
+Every module of ``lagrangelab.mechanics`` is imported in a fresh interpreter in which
+``fastapi``, ``starlette``, ``uvicorn``, ``viser`` (and ``pydantic``, ``httpx``) cannot be imported.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BLOCKED = ("fastapi", "starlette", "uvicorn", "viser", "pydantic", "httpx", "websockets")
+
+SCRIPT = textwrap.dedent(
+    """
+    import importlib, pkgutil, sys
+    blocked = {blocked!r}
+    for name in blocked:
+        sys.modules[name] = None  # "import fastapi" now raises ImportError
+    import lagrangelab.mechanics as core
+    names = sorted(m.name for m in pkgutil.walk_packages(core.__path__, core.__name__ + "."))
+    for name in names:
+        importlib.import_module(name)
+    from lagrangelab.mechanics import derive_equations, load_builtin
+    d = derive_equations(load_builtin("pendulum"))
+    assert len(d.steps) == 18, len(d.steps)
+    leaked = sorted(m for m in sys.modules if m.split(".")[0] in blocked and sys.modules[m] is not None)
+    assert not leaked, leaked
+    print("imported", len(names), "modules:", " ".join(names))
+    """
+)
+
+
+def test_core_imports_without_web_or_scene() -> None:
+    r = subprocess.run([sys.executable, "-c", SCRIPT.format(blocked=BLOCKED)], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert "lagrangelab.mechanics.derivation" in r.stdout and "lagrangelab.mechanics.numeric" in r.stdout
+
+
+def test_blocking_works() -> None:
+    """The same block makes the web layer fail to import, so the test above can fail."""
+    code = f"import sys\nfor n in {BLOCKED!r}: sys.modules[n] = None\nimport lagrangelab.api.app\n"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert r.returncode != 0 and "halted; None in sys.modules" in r.stderr
