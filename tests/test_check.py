@@ -186,11 +186,6 @@ def test_unknown_model_is_404(client: TestClient) -> None:
     assert r.status_code == 404 and r.json()["detail"]["error"] == "unknown_model"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="engine bug: simplify.is_zero falls back to a random-point test with an absolute tolerance "
-    "of 1e-18, so an answer off by a tiny non-zero term (a constant 10**-20, q2/10**25) is 'Correct'",
-)
 @pytest.mark.parametrize("answer", ["I2 + m2*lc2**2 + 10**-20", "I2 + m2*lc2**2 + q2/10**25", "I2 + m2*lc2**2*(1 + 10**-19)"])
 def test_tiny_differences_are_not_identities(client: TestClient, answer: str) -> None:
     assert check(client, "mass_matrix:2,2", answer)["correct"] is False

@@ -89,7 +89,9 @@ def _product_to_sum_term(term: sp.Expr) -> sp.Expr:
                 nxt.append((c * g, f))
                 continue
             for c2, h in _reduce_pair(g, f):
-                nxt.append((c * c2, h))
+                # sin(−x) evaluates to −sin(x): keep the sign in the coefficient
+                k, h = h.as_coeff_Mul()
+                nxt.append((c * c2 * k, h))
         partial = nxt
     rest = sp.Mul(*coeff)
     return sp.Add(*[rest * c * f for c, f in partial])
@@ -212,26 +214,34 @@ def _random_point(symbols: Iterable[sp.Symbol], rng: random.Random) -> dict[sp.S
     point = {}
     for s in symbols:
         value = rng.uniform(0.3, 1.7) * rng.choice([1, 1, -1]) if not s.is_positive else rng.uniform(0.3, 1.7)
-        point[s] = sp.Float(value, 30)
+        point[s] = sp.Float(value, 40)
     return point
 
 
-def numerically_zero(expr: sp.Expr, trials: int = 6, seed: int = 7, tol: float = 1e-18) -> bool:
-    """True when ``expr`` evaluates to zero (30 digits) at ``trials`` random points."""
+def numerically_zero(expr: sp.Expr, trials: int = 6, seed: int = 7, rel_tol: float = 1e-24) -> bool:
+    """True when ``expr`` vanishes at ``trials`` random points, to 40 significant digits.
+
+    The test is relative to the size of the terms: a sum that cancels to 1e-24 of the
+    magnitude of its terms is taken as zero, so an expression that is merely tiny (a stray
+    ``10**-20``) is not.
+    """
     rng = random.Random(seed)
     syms = sorted(expr.free_symbols, key=str)
+    terms = sp.Add.make_args(expr)
     for _ in range(trials):
         point = _random_point(syms, rng)
         try:
-            value = sp.N(expr.xreplace(point), 30)
+            values = [sp.N(t.xreplace(point), 40) for t in terms]
         except (TypeError, ValueError, ZeroDivisionError):
             return False
-        if value.has(sp.zoo, sp.nan, sp.oo):
+        if any(v.has(sp.zoo, sp.nan, sp.oo) for v in values):
             return False
         try:
-            if abs(complex(value)) > tol:
-                return False
+            total = abs(complex(sp.Add(*values)))
+            scale = sum(abs(complex(v)) for v in values)
         except TypeError:
+            return False
+        if total > rel_tol * max(scale, 1e-300):
             return False
     return True
 
