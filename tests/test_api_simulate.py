@@ -1,0 +1,156 @@
+"""POST /api/simulate and POST /api/inverse-dynamics over HTTP (the contract's shapes and errors)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from lagrangelab.api.app import create_app
+from lagrangelab.service import service
+
+
+@pytest.fixture(scope="module")
+def client() -> TestClient:
+    return TestClient(create_app())
+
+
+BASE = {"model": "pendulum", "q0": [1.0], "qdot0": [0.0], "t_final": 1.0, "dt": 0.01}
+
+
+def _error(r, status: int = 422) -> dict:
+    assert r.status_code == status, r.text
+    detail = r.json()["detail"]
+    assert set(detail) == {"error", "message", "where"}
+    assert detail["message"]
+    return detail
+
+
+def test_simulate_json(client):
+    r = client.post("/api/simulate", json=BASE | {"inputs": ["-0.5*theta_dot"], "integrator": "dop853"})
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert set(body) == {"t", "q", "qdot", "inputs", "energy"}
+    assert len(body["t"]) == 101 and body["t"][-1] == pytest.approx(1.0)
+    assert np.array(body["q"]).shape == (101, 1) and np.array(body["inputs"]).shape == (101, 1)
+    assert body["inputs"][10][0] == pytest.approx(-0.5 * body["qdot"][10][0])
+    # damped: the energy decreases
+    assert body["energy"][-1] < body["energy"][0]
+
+
+def test_simulate_samples_and_params(client):
+    r = client.post("/api/simulate", json=BASE | {"samples": 5, "params": {"l": 2.0}})
+    body = r.json()
+    assert body["t"] == [0.0, 0.25, 0.5, 0.75, 1.0]
+    # V = -m g l cos(theta) with l = 2
+    assert body["energy"][0] == pytest.approx(-9.81 * 2.0 * math.cos(1.0))
+
+
+def test_simulate_batch(client):
+    r = client.post("/api/simulate", json=BASE | {"q0": [[1.0], [0.5]], "qdot0": [[0.0], [0.1]], "samples": 3})
+    body = r.json()
+    assert np.array(body["q"]).shape == (2, 3, 1) and np.array(body["t"]).shape == (2, 3)
+    single = client.post("/api/simulate", json=BASE | {"q0": [0.5], "qdot0": [0.1], "samples": 3}).json()
+    assert body["q"][1] == single["q"]
+
+
+def test_simulate_constrained_returns_multipliers(client):
+    model = {
+        "name": "cartesian_pendulum", "title": "Cartesian pendulum", "coordinates": ["x", "y"],
+        "parameters": {"m": 1.0, "l": 1.0, "g": 9.81},
+        "bodies": [{"name": "bob", "mass": "m", "com": ["x", "y", "0"]}],
+        "gravity": ["0", "-g", "0"], "constraints": [{"holonomic": "x**2 + y**2 - l**2"}],
+    }
+    r = client.post("/api/simulate", json={"model": model, "q0": [0.0, -1.0], "qdot0": [0.0, 0.0], "t_final": 0.1, "dt": 0.01})
+    body = r.json()
+    assert r.status_code == 200, r.text
+    # hanging at rest: tension m g, 2 λ l = -T
+    assert np.allclose(np.array(body["multipliers"])[:, 0], -9.81 / 2)
+
+
+def test_simulate_csv_download(client):
+    r = client.post("/api/simulate", json=BASE | {"format": "csv", "samples": 3})
+    assert r.status_code == 200
+    assert r.headers["content-type"].startswith("text/csv")
+    assert r.headers["content-disposition"] == 'attachment; filename="pendulum_simulation.csv"'
+    lines = r.text.strip().splitlines()
+    assert lines[0] == "t,theta,theta_dot,energy,tau" and len(lines) == 4
+    assert float(lines[3].split(",")[0]) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("change, code, where", [
+    ({"dt": 0.3}, "bad_shape", "dt"),
+    ({"dt": -0.1}, "bad_shape", "dt"),
+    ({"t_final": 0}, "bad_shape", "t_final"),
+    ({"t_final": 1000.0, "dt": 0.001}, "too_large", "dt"),
+    ({"integrator": "rk45"}, "bad_shape", "integrator"),
+    ({"inputs": ["1", "2"]}, "bad_shape", "inputs"),
+    ({"inputs": ["open('x')"]}, "parse_error", "inputs[0]"),
+    ({"inputs": ["theta_ddot"]}, "unknown_symbol", "inputs[0]"),
+    ({"q0": [1.0, 2.0]}, "bad_shape", "q0"),
+    ({"samples": 1}, "bad_shape", "samples"),
+    ({"params": {"m": -1}}, "bad_parameter", "params.m"),
+    ({"colour": "red"}, "bad_shape", "colour"),
+    ({"inputs": ["1/(1 - t)"], "t_final": 2.0, "dt": 0.25}, "diverged", ""),
+])
+def test_simulate_errors(client, change, code, where):
+    body = BASE | change
+    detail = _error(client.post("/api/simulate", json=body))
+    assert detail["error"] == code and detail["where"] == where
+    if code == "diverged":
+        assert "t = 1 s" in detail["message"]
+
+
+def test_simulate_missing_field_and_bad_json(client):
+    body = dict(BASE)
+    del body["q0"]
+    assert _error(client.post("/api/simulate", json=body))["where"] == "q0"
+    bad = client.post("/api/simulate", content=b"{not json", headers={"content-type": "application/json"})
+    assert _error(bad)["error"] == "parse_error"
+    assert _error(client.post("/api/simulate", json=BASE | {"model": "no_such_model"}), 404)["error"] == "unknown_model"
+
+
+def test_simulate_singular_mass_matrix(client):
+    model = {"name": "singular", "title": "M = x^2", "coordinates": ["x"], "parameters": {"k": 1.0},
+             "kinetic_energy": "x**2*x_dot**2/2", "potential": "k*x**2/2"}
+    detail = _error(client.post("/api/simulate", json={"model": model, "q0": [0.0], "qdot0": [1.0], "t_final": 1.0, "dt": 0.1}))
+    assert detail["error"] == "singular_mass_matrix"
+
+
+def test_registered_simulator_is_called_first(client):
+    seen = {}
+
+    def fake(request: dict) -> dict:
+        seen.update(request)
+        return {"pose": [[0.0, 0.0, 0.0]], "nu": [[1.0, 0.0, 0.0]]}
+
+    service.simulators["fake_robot"] = fake
+    try:
+        r = client.post("/api/simulate", json={"model": "fake_robot", "nu0": [1, 0, 0], "pose0": [0, 0, 0], "t_final": 1, "dt": 0.5})
+    finally:
+        del service.simulators["fake_robot"]
+    assert r.status_code == 200 and r.json()["nu"] == [[1.0, 0.0, 0.0]]
+    assert seen["nu0"] == [1, 0, 0]
+
+
+def test_inverse_dynamics_and_round_trip(client):
+    body = {"model": "two_link_arm", "trajectory": ["sin(t)", "0.5*t"], "t_final": 1.0, "dt": 0.001,
+            "round_trip": True, "samples": 5}
+    r = client.post("/api/inverse-dynamics", json=body)
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert set(out) == {"t", "q", "qdot", "qddot", "tau", "round_trip"}
+    assert out["t"] == [0.0, 0.25, 0.5, 0.75, 1.0]
+    assert out["qddot"][0] == pytest.approx([0.0, 0.0])
+    # at t = 0 the arm is horizontal at rest: tau = g(q) = ((m1 lc1 + m2 l1) g + m2 lc2 g, m2 lc2 g)
+    assert out["tau"][0] == pytest.approx([(0.5 + 1.0) * 9.81 + 0.5 * 9.81, 0.5 * 9.81])
+    assert out["round_trip"]["max_error"] < 1e-6
+
+
+def test_inverse_dynamics_errors(client):
+    base = {"model": "two_link_arm", "trajectory": ["sin(t)", "t"], "t_final": 1.0, "dt": 0.1}
+    assert _error(client.post("/api/inverse-dynamics", json=base | {"trajectory": ["t"]}))["where"] == "trajectory"
+    assert _error(client.post("/api/inverse-dynamics", json=base | {"trajectory": ["q1", "t"]}))["error"] == "unknown_symbol"
+    assert _error(client.post("/api/inverse-dynamics", json=base | {"integrator": "euler"}))["where"] == "integrator"
