@@ -1,0 +1,7 @@
+lessons:
+  - what-dynamics-adds
+  - configuration-space
+  - virtual-displacements
+  - generalized-forces
+  - constraint-forces
+  - dalembert

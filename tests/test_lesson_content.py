@@ -1,0 +1,164 @@
+"""Content checks for the course in ``lessons/``.
+
+Every lesson listed in ``lessons/index.yaml`` must load, state its goals, carry at least one live
+derivation and one exercise; every exercise's intended ``answer`` must be accepted by
+``check_answer`` (and its negation rejected with feedback that names the sign), and every
+``derive`` block must name a step that the model's derivation really has (and equations that the
+step really shows). The lesson files are parsed here independently of the app's loader, so a
+loader bug cannot hide a content bug; when the loader exists it is run on the files too.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+from functools import lru_cache
+from pathlib import Path
+
+import pytest
+import yaml
+
+from lagrangelab.mechanics.check import check_answer
+from lagrangelab.service import service
+
+LESSONS = Path(__file__).resolve().parents[1] / "lessons"
+DIRECTIVES = {"derive", "exercise", "plot", "scene", "note"}
+FENCE = re.compile(r"^```([A-Za-z_]+)[ \t]*\n(.*?)^```[ \t]*$", re.M | re.S)
+
+
+def _index() -> list[str]:
+    return yaml.safe_load((LESSONS / "index.yaml").read_text(encoding="utf-8"))["lessons"]
+
+
+def _file_for(slug: str) -> Path:
+    matches = [p for p in LESSONS.glob("*.md") if re.fullmatch(r"\d+-" + re.escape(slug) + r"\.md", p.name)]
+    assert len(matches) == 1, f"exactly one lessons/NN-{slug}.md expected, found {matches}"
+    return matches[0]
+
+
+@lru_cache(maxsize=None)
+def _lesson(slug: str) -> tuple[dict, list[tuple[str, dict, int]]]:
+    text = _file_for(slug).read_text(encoding="utf-8")
+    assert text.startswith("---\n"), f"{slug}: no front matter"
+    head, body = text[4:].split("\n---\n", 1)
+    meta = yaml.safe_load(head)
+    offset = head.count("\n") + 3
+    blocks = []
+    for m in FENCE.finditer(body):
+        name = m.group(1)
+        if name not in DIRECTIVES:
+            continue
+        line = offset + body[: m.start()].count("\n")
+        blocks.append((name, yaml.safe_load(m.group(2)), line))
+    return meta, blocks
+
+
+@lru_cache(maxsize=None)
+def _steps(model: str) -> dict[str, list[str]]:
+    return {s["id"]: [e["lhs"] for e in s["equations"]] for s in service.derive_json(model)["steps"]}
+
+
+SLUGS = _index()
+
+
+def test_index_lists_every_lesson_file_once() -> None:
+    files = sorted(p.name for p in LESSONS.glob("*.md"))
+    assert len(SLUGS) == len(set(SLUGS)) >= 13
+    assert len(files) == len(SLUGS), f"files {files} vs index {SLUGS}"
+    numbers = [int(_file_for(s).name.split("-")[0]) for s in SLUGS]
+    assert numbers == sorted(numbers), "file numbers must follow the index order"
+
+
+@pytest.mark.parametrize("slug", SLUGS)
+def test_front_matter(slug: str) -> None:
+    meta, _ = _lesson(slug)
+    assert meta["slug"] == slug
+    assert meta["title"] and meta["summary"]
+    assert isinstance(meta["goals"], list) and len(meta["goals"]) >= 2
+    known = {m["id"] for m in service.list_models()}
+    assert meta.get("models") and set(meta["models"]) <= known, f"{slug}: unknown model in {meta.get('models')}"
+
+
+@pytest.mark.parametrize("slug", SLUGS)
+def test_has_live_derivation_and_exercise(slug: str) -> None:
+    _, blocks = _lesson(slug)
+    kinds = [b[0] for b in blocks]
+    assert "derive" in kinds, f"{slug}: no derive block"
+    assert "exercise" in kinds, f"{slug}: no exercise block"
+
+
+@pytest.mark.parametrize("slug", SLUGS)
+def test_derive_blocks_name_real_steps(slug: str) -> None:
+    _, blocks = _lesson(slug)
+    for name, body, line in blocks:
+        if name != "derive":
+            continue
+        where = f"{slug}:{line}"
+        assert set(body) <= {"model", "step", "equations", "reveal"}, f"{where}: unknown key"
+        steps = _steps(body["model"])
+        assert body["step"] in steps, f"{where}: step {body['step']!r} not in {list(steps)}"
+        for lhs in body.get("equations", []):
+            assert lhs in steps[body["step"]], f"{where}: {lhs!r} not shown by step {body['step']!r}"
+
+
+def _exercises() -> list[tuple[str, dict, int]]:
+    return [(slug, body, line) for slug in SLUGS for name, body, line in _lesson(slug)[1] if name == "exercise"]
+
+
+EXERCISES = _exercises()
+
+
+def test_exercise_ids_are_unique() -> None:
+    ids = [body["id"] for _, body, _ in EXERCISES]
+    assert len(ids) == len(set(ids)), ids
+
+
+@pytest.mark.parametrize("slug,body,line", EXERCISES, ids=[b["id"] for _, b, _ in EXERCISES])
+def test_exercise_answer_is_accepted(slug: str, body: dict, line: int) -> None:
+    assert {"model", "target", "prompt", "answer", "id"} <= set(body), f"{slug}:{line}: missing keys"
+    d = service.derive(body["model"])
+    result = check_answer(d, body["target"], str(body["answer"]))
+    assert result.correct, f"{slug}:{line} {body['id']}: intended answer rejected: {result.feedback}"
+    for name in body.get("symbols", []):
+        assert re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name), name
+
+
+@pytest.mark.parametrize("slug,body,line", EXERCISES, ids=[b["id"] for _, b, _ in EXERCISES])
+def test_exercise_typical_mistakes_get_feedback(slug: str, body: dict, line: int) -> None:
+    d = service.derive(body["model"])
+    flipped = check_answer(d, body["target"], f"-({body['answer']})")
+    assert not flipped.correct and flipped.kind == "sign", flipped
+    doubled = check_answer(d, body["target"], f"2*({body['answer']})")
+    assert not doubled.correct and doubled.kind == "factor", doubled
+
+
+@pytest.mark.parametrize("slug", SLUGS)
+def test_blocks_are_well_formed(slug: str) -> None:
+    _, blocks = _lesson(slug)
+    for name, body, line in blocks:
+        where = f"{slug}:{line}"
+        assert isinstance(body, dict), f"{where}: block body must be a YAML mapping"
+        if name in {"plot", "scene", "derive", "exercise"}:
+            service.load(body["model"])  # raises for an unknown model
+        if name == "plot":
+            assert body["kind"] in {"simulate", "energy", "evaluate"}, where
+            params = service.model_data(body["model"])["parameters"]
+            assert set(body.get("params", [])) <= set(params), f"{where}: unknown slider parameter"
+        if name == "note":
+            assert body["title"] and body["text"], where
+
+
+def test_app_loader_accepts_every_lesson() -> None:
+    """The app's loader reads every file without a problem, and never serves an answer."""
+    from lagrangelab.lessons import load_lessons
+
+    library = load_lessons(LESSONS)
+    library.check_steps(lambda m: list(_steps(m)))
+    problems = [f"{e.file}:{e.line}: {e.message}" for e in library.errors]
+    assert not problems, "\n".join(problems)
+    assert [les.slug for les in library.ordered()] == SLUGS
+    for lesson in library.ordered():
+        served = lesson.to_json()
+        for block in served["blocks"]:
+            assert "answer" not in block, f"{lesson.slug}: exercise {block['id']} would show its answer"
+        assert "answer:" not in served["html"]
