@@ -21,7 +21,15 @@ from sympy.simplify.fu import TR8
 
 __all__ = [
     "R", "plain_symbols", "to_plain", "is_identically_zero", "assert_identically_zero",
-    "Reference", "REFERENCES", "planar_reference", "spong_two_link",
+    "Reference", "REFERENCES", "planar_reference", "spong_two_link", "STEP_IDS",
+]
+
+#: The contract's step ids, in order (written out here, not taken from the engine).
+STEP_IDS = [
+    "kinematics", "virtual_displacements", "generalized_forces", "dalembert", "kinetic_energy",
+    "potential_energy", "lagrangian", "partial_qdot", "time_derivative", "partial_q",
+    "euler_lagrange", "mass_matrix", "christoffel", "coriolis", "gravity", "canonical_form",
+    "skew_symmetry", "regressor",
 ]
 
 

@@ -10,16 +10,10 @@ from pathlib import Path
 import pytest
 import sympy as sp
 
-from mechanics_reference import R, assert_identically_zero, spong_two_link
+from mechanics_reference import STEP_IDS, R, assert_identically_zero, spong_two_link
 
 ROOT = Path(__file__).resolve().parents[1]
 EXE = ROOT / ".venv" / "bin" / "lagrangelab"
-STEP_IDS = [
-    "kinematics", "virtual_displacements", "generalized_forces", "dalembert", "kinetic_energy",
-    "potential_energy", "lagrangian", "partial_qdot", "time_derivative", "partial_q",
-    "euler_lagrange", "mass_matrix", "christoffel", "coriolis", "gravity", "canonical_form",
-    "skew_symmetry", "regressor",
-]
 
 pytestmark = pytest.mark.skipif(not EXE.exists(), reason="the lagrangelab entry point is not installed in .venv")
 

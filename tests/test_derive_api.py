@@ -20,14 +20,8 @@ from lagrangelab.api.app import create_app
 from lagrangelab.mechanics.builtin import builtin_ids
 from lagrangelab.mechanics.expressions import parse_expression
 from lagrangelab.service import service
-from mechanics_reference import R, assert_identically_zero, plain_symbols, spong_two_link, to_plain
+from mechanics_reference import STEP_IDS, R, assert_identically_zero, plain_symbols, spong_two_link, to_plain
 
-STEP_IDS = [
-    "kinematics", "virtual_displacements", "generalized_forces", "dalembert", "kinetic_energy",
-    "potential_energy", "lagrangian", "partial_qdot", "time_derivative", "partial_q",
-    "euler_lagrange", "mass_matrix", "christoffel", "coriolis", "gravity", "canonical_form",
-    "skew_symmetry", "regressor",
-]
 MODELS = builtin_ids()
 
 
@@ -105,7 +99,10 @@ def test_derivation_has_the_contracts_fields(client: TestClient, model_id: str) 
 @pytest.mark.parametrize("model_id", MODELS)
 def test_steps_in_the_contracts_order(client: TestClient, model_id: str) -> None:
     steps = derive(client, model_id)["steps"]
-    assert [s["id"] for s in steps] == STEP_IDS
+    ids = [s["id"] for s in steps]
+    # a model may add steps of its own (the mobile robot's body frame); the contract's come in order
+    assert [i for i in ids if i in STEP_IDS] == STEP_IDS, ids
+    assert len(set(ids)) == len(ids), ids
     for s in steps:
         assert isinstance(s["title"], str) and s["title"], s["id"]
         assert isinstance(s["text"], str) and s["text"], s["id"]
@@ -137,6 +134,8 @@ def test_sympy_strings_reparse_to_the_same_expressions(client: TestClient, model
             for k in range(n):
                 assert parse_expression(c[i][j][k], syms) == d.christoffel[i][j][k]
     for step in body["steps"]:
+        if step["id"] not in STEP_IDS:
+            continue  # a model's own steps may use its own symbols (the mobile robot's u, v, r)
         for eq in step["equations"]:
             flat = eq["sympy"] if isinstance(eq["sympy"], list) else [eq["sympy"]]
             flat = [e for row in flat for e in (row if isinstance(row, list) else [row])]
