@@ -26,8 +26,18 @@ def error_response(err: ModelError) -> JSONResponse:
     return JSONResponse(status_code=status, content={"detail": err.as_dict()})
 
 
+_UNION_TAGS = ("str", "int", "float", "bool", "list", "dict", "function-after", "function-plain", "tagged-union")
+
+
 def _loc(loc: tuple | list) -> str:
-    parts = [p for p in loc if p not in ("body", "query", "path")]
+    """A request-body path like ``model.bodies[1].com[0]`` from pydantic's error location
+    (dropping the ``body`` prefix and pydantic's union-member tags such as ``str`` or
+    ``dict[str,any]``)."""
+    parts = [
+        p for p in loc
+        if p not in ("body", "query", "path")
+        and not (isinstance(p, str) and (p in _UNION_TAGS or p.startswith(("dict[", "list[", "function-"))))
+    ]
     out = ""
     for p in parts:
         if isinstance(p, int):
@@ -52,6 +62,7 @@ def install_error_handlers(app: FastAPI) -> None:
         code = "bad_shape"
         if kind in ("json_invalid", "json_type"):
             code = "parse_error"
+            where = ""
             msg = "The request body is not valid JSON."
         if kind == "missing":
             msg = f"'{where or 'body'}' is required."

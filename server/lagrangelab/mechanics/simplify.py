@@ -161,14 +161,7 @@ def textbook(expr: sp.Expr, collect_by: Sequence[sp.Symbol] = ()) -> sp.Expr:
     expr = sp.sympify(expr)
     if expr.is_Number or expr.is_Symbol:
         return expr
-    out = trig_expand(expr)
-    if out.has(sp.sin, sp.cos) and _has_multiple_angles(out) and sp.count_ops(out) < 400:
-        candidate = sp.trigsimp(out)
-        if sp.count_ops(candidate) <= sp.count_ops(out):
-            out = candidate
-    if collect_by and out.is_Add:
-        out = collect_linear(out, collect_by)
-    return out
+    return display(trig_expand(expr), collect_by)
 
 
 def scale(expr: sp.Expr, factor: sp.Expr) -> sp.Expr:
@@ -178,19 +171,33 @@ def scale(expr: sp.Expr, factor: sp.Expr) -> sp.Expr:
     return sp.Add(*[t * factor for t in sp.Add.make_args(expr)])
 
 
+def _simplify_angles(expr: sp.Expr) -> sp.Expr:
+    """trigsimp when a double angle is present and it makes ``expr`` shorter."""
+    if expr.has(sp.sin, sp.cos) and _has_multiple_angles(expr) and sp.count_ops(expr) < 400:
+        candidate = sp.trigsimp(expr)
+        if sp.count_ops(candidate) < sp.count_ops(expr):
+            return candidate
+    return expr
+
+
 def display(expr: sp.Expr, collect_by: Sequence[sp.Symbol] = ()) -> sp.Expr:
     """The readable form of an already expanded, product-to-sum'ed expression.
 
-    Double angles left by product-to-sum go back to powers when ``trigsimp`` makes the
-    expression shorter; then terms are grouped by the masses.
+    Terms are grouped by the masses; inside each group, double angles left by product-to-sum go
+    back to powers when ``trigsimp`` makes the group shorter (``m*l**2*(1/2 − cos(2θ)/2)`` →
+    ``m*l**2*sin(θ)**2``).
     """
-    out = expr
-    if out.has(sp.sin, sp.cos) and _has_multiple_angles(out) and sp.count_ops(out) < 400:
-        candidate = sp.trigsimp(out)
-        if sp.count_ops(candidate) <= sp.count_ops(out):
-            out = candidate
+    out = _simplify_angles(expr)
     if collect_by and out.is_Add:
         out = collect_linear(out, collect_by)
+        if out.is_Add and _has_multiple_angles(out):
+            parts = []
+            for term in sp.Add.make_args(out):
+                coeff, rest = term.as_independent(sp.sin, sp.cos, as_Add=False)
+                if rest.is_Add:
+                    rest = _simplify_angles(rest)
+                parts.append(coeff * rest)
+            out = sp.Add(*parts)
     return out
 
 
