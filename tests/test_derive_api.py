@@ -473,14 +473,12 @@ def test_missing_model_field(client: TestClient) -> None:
     assert d["error"] == "bad_shape" and d["where"] == "model"
 
 
-@pytest.mark.xfail(strict=True, reason="API bug: a non-string, non-object 'model' reports where='model.str' (pydantic's union tag) instead of 'model'")
 def test_model_of_wrong_type_names_the_field(client: TestClient) -> None:
     r = client.post("/api/derive", json={"model": 3})
     assert r.status_code == 422
     assert _detail(r)["where"] == "model"
 
 
-@pytest.mark.xfail(strict=True, reason="API bug: invalid JSON reports where='[1]' (a character offset) instead of '' (the whole request)")
 def test_invalid_json_is_parse_error_of_the_whole_request(client: TestClient) -> None:
     r = client.post("/api/derive", content=b"{not json", headers={"content-type": "application/json"})
     assert r.status_code == 422
