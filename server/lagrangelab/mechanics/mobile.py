@@ -145,7 +145,7 @@ def _tidy(e: Any, collect_by: list[sp.Expr] | None = None) -> sp.Expr:
     out = sp.expand(sp.sympify(e))
     if out.has(sp.sin, sp.cos):
         out = sp.expand(TR8(out))
-        if out.has(sp.sin, sp.cos):
+        if any(_multiple_angle(f.args[0]) for f in out.atoms(sp.sin, sp.cos)):
             candidate = sp.trigsimp(out)
             if sp.count_ops(candidate) <= sp.count_ops(out):
                 out = candidate
@@ -155,6 +155,10 @@ def _tidy(e: Any, collect_by: list[sp.Expr] | None = None) -> sp.Expr:
         if sp.count_ops(collected) <= sp.count_ops(out):
             out = collected
     return out
+
+
+def _multiple_angle(arg: sp.Expr) -> bool:
+    return any(abs(t.as_coeff_Mul()[0]) != 1 for t in sp.Add.make_args(sp.expand(arg)))
 
 
 def _simple(e: sp.Expr) -> sp.Expr:
