@@ -255,7 +255,10 @@ class NumericModel:
             Ax, Adqx = A.xreplace(sub), Adq.xreplace(sub)
             targets += [f"_A{k}_{i}" for k in range(c) for i in range(n)] + [f"_b{k}" for k in range(c)]
             exprs += [Ax[k, i] for k in range(c) for i in range(n)] + [Adqx[k] for k in range(c)]
-        lines = code_lines(targets, exprs, backend, "_x")
+        lines: list[str] = []
+        if backend == "numpy":
+            exprs, lines = _trig_of_sums([sp.sympify(e) for e in exprs], [sub[s] for s in m.q])
+        lines += code_lines(targets, exprs, backend, "_x")
         uses_inputs = any("_u" in line for line in lines) or self.input_direct
         for i in range(n):
             r = f"_u{i} - _h{i}" if self.input_direct else f"-_h{i}"
@@ -278,6 +281,54 @@ class NumericModel:
         hit = Kernel(lines=lines, uses_inputs=uses_inputs)
         self._kernels[key] = hit
         return hit
+
+
+def _trig_of_sums(exprs: list[sp.Expr], qs: list[sp.Symbol]) -> tuple[list[sp.Expr], list[str]]:
+    """Replace sin/cos of sums of coordinates by the angle-sum recurrences (array backend).
+
+    .. math:: \\cos(S + q_k) = \\cos S\\cos q_k - \\sin S \\sin q_k,\\quad
+              \\sin(S + q_k) = \\sin S\\cos q_k + \\cos S \\sin q_k
+
+    so only the 2n functions of the single coordinates are evaluated (a numpy ``sin`` on a
+    batch costs about ten multiplications).
+    """
+    index = {q: i for i, q in enumerate(qs)}
+    wanted: set[tuple[int, ...]] = set()
+    for e in exprs:
+        for atom in e.atoms(sp.sin, sp.cos):
+            terms = sp.Add.make_args(atom.args[0])
+            if all(t in index for t in terms) and len(set(terms)) == len(terms):
+                wanted.add(tuple(sorted(index[t] for t in terms)))
+    if not wanted:
+        return exprs, []
+    lines: list[str] = []
+    done: set[tuple[int, ...]] = set()
+
+    def name(subset: tuple[int, ...]) -> str:
+        return "_".join(map(str, subset))
+
+    def ensure(subset: tuple[int, ...]) -> None:
+        if subset in done:
+            return
+        if len(subset) == 1:
+            i = subset[0]
+            lines.extend([f"_tc{i} = numpy.cos(_sq{i})", f"_ts{i} = numpy.sin(_sq{i})"])
+        else:
+            head, last = subset[:-1], subset[-1:]
+            ensure(head)
+            ensure(last)
+            a, b = name(head), name(last)
+            lines.append(f"_tc{name(subset)} = _tc{a}*_tc{b} - _ts{a}*_ts{b}")
+            lines.append(f"_ts{name(subset)} = _ts{a}*_tc{b} + _tc{a}*_ts{b}")
+        done.add(subset)
+
+    rep: dict[sp.Expr, sp.Symbol] = {}
+    for subset in sorted(wanted, key=len):
+        ensure(subset)
+        arg = sp.Add(*[qs[i] for i in subset])
+        rep[sp.cos(arg)] = sp.Symbol(f"_tc{name(subset)}", real=True)
+        rep[sp.sin(arg)] = sp.Symbol(f"_ts{name(subset)}", real=True)
+    return [e.xreplace(rep) for e in exprs], lines
 
 
 def _ldl_lines(n: int, M: str, L: str, D: str, backend: str) -> list[str]:
