@@ -12,6 +12,7 @@ from . import security
 from .errors import install_error_handlers
 from .routes import check, derive, evaluate, models
 from .routes import simulate as simulate_routes
+from .routes import scene as scene_routes
 
 WEB_DIR = Path(__file__).resolve().parents[3] / "web"
 
@@ -22,6 +23,7 @@ def create_app() -> FastAPI:
         title="Lagrange Lab",
         version=__version__,
         summary="Robot dynamics by the Euler-Lagrange method: derivations, simulation, lessons.",
+        lifespan=scene_routes.lifespan,  # stops the 3D scenes' viser server (routes/scene.py)
     )
     install_error_handlers(app)
     security.install(app)  # limits, security headers, request log, worker pool (api/security.py)
@@ -33,4 +35,5 @@ def create_app() -> FastAPI:
     for module in (models, derive, evaluate, check):
         app.include_router(module.router)
     app.include_router(simulate_routes.router)
+    app.include_router(scene_routes.router)
     return app

@@ -1,0 +1,184 @@
+"""Numeric kinematics of a model for drawing: where each body is, how it is turned, how it moves.
+
+From the derivation (never redone by hand) this compiles, with the parameters as arguments so a
+slider does not force a recompilation:
+
+- r_i(q), the centre of mass of body i in the inertial frame (the model's ``com``);
+- R_i(q), its body-to-inertial rotation, R_z(θ_i) for a planar body;
+- J_i(q) = ∂r_i/∂q (the derivation's ``jacobians``), so that a virtual displacement is
+  δr_i = J_i(q) δq;
+- the points of a drawing skeleton (joints, link ends) for the built-in models, written as
+  model-format expressions and parsed by the project's safe parser.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from ..mechanics.derivation import Derivation
+from ..mechanics.expressions import parse_expression
+
+__all__ = ["Skeleton", "SKELETONS", "Kinematics"]
+
+
+@dataclass(frozen=True)
+class Skeleton:
+    """How to draw a model beyond its bodies.
+
+    ``points``: named points as 3 expression strings of q and the parameters; ``links``: pairs of
+    point names joined by a cylinder; ``joints``: points drawn as revolute joints (axis z);
+    ``boxes``: bodies drawn as boxes instead of spheres; ``spring``: (anchor point, body) drawn
+    as a zig-zag; ``rail``: a fixed guide line between two fixed points.
+    """
+
+    points: dict[str, tuple[str, str, str]] = field(default_factory=dict)
+    links: tuple[tuple[str, str], ...] = ()
+    joints: tuple[str, ...] = ()
+    boxes: tuple[str, ...] = ()
+    spring: tuple[str, str] | None = None
+    rail: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+
+
+_O = ("0", "0", "0")
+_J2 = ("l1*cos(q1)", "l1*sin(q1)", "0")
+_J3 = ("l1*cos(q1) + l2*cos(q1 + q2)", "l1*sin(q1) + l2*sin(q1 + q2)", "0")
+
+#: drawing skeletons of the built-in models (a model without one gets spheres, frames and
+#: lines between consecutive bodies)
+SKELETONS: dict[str, Skeleton] = {
+    "pendulum": Skeleton(
+        points={"O": _O, "bob": ("l*sin(theta)", "-l*cos(theta)", "0")},
+        links=(("O", "bob"),), joints=("O",),
+    ),
+    "two_link_point_masses": Skeleton(
+        points={"O": _O, "A": _J2, "B": _J3},
+        links=(("O", "A"), ("A", "B")), joints=("O", "A"),
+    ),
+    "two_link_arm": Skeleton(
+        points={"O": _O, "J2": _J2,
+                "tip": ("l1*cos(q1) + 2*lc2*cos(q1 + q2)", "l1*sin(q1) + 2*lc2*sin(q1 + q2)", "0")},
+        links=(("O", "J2"), ("J2", "tip")), joints=("O", "J2"),
+    ),
+    "three_link_arm": Skeleton(
+        points={"O": _O, "J2": _J2, "J3": _J3,
+                "tip": ("l1*cos(q1) + l2*cos(q1 + q2) + 2*lc3*cos(q1 + q2 + q3)",
+                        "l1*sin(q1) + l2*sin(q1 + q2) + 2*lc3*sin(q1 + q2 + q3)", "0")},
+        links=(("O", "J2"), ("J2", "J3"), ("J3", "tip")), joints=("O", "J2", "J3"),
+    ),
+    "cart_pole": Skeleton(
+        points={"pivot": ("x", "0", "0"), "tip": ("x - 2*lp*sin(theta)", "2*lp*cos(theta)", "0")},
+        links=(("pivot", "tip"),), joints=("pivot",), boxes=("cart",),
+        rail=((-3.0, -0.12, 0.0), (3.0, -0.12, 0.0)),
+    ),
+    "mass_spring_damper": Skeleton(
+        points={"wall": ("-1.5", "0", "0")},
+        boxes=("mass",), spring=("wall", "mass"),
+        rail=((-1.5, -0.2, 0.0), (2.5, -0.2, 0.0)),
+    ),
+}
+
+
+def _rot_z(angle: sp.Expr) -> sp.Matrix:
+    c, s = sp.cos(angle), sp.sin(angle)
+    return sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+class Kinematics:
+    """Compiled r_i(q, p), R_i(q, p), J_i(q, p) and skeleton points of one derivation."""
+
+    def __init__(self, derivation: Derivation, skeleton: Skeleton | None = None) -> None:
+        m = derivation.model
+        self.model = m
+        self.skeleton = skeleton or Skeleton()
+        self.body_names = [b.name for b in m.bodies]
+        self.param_symbols = list(m.parameters)
+        self.param_names = [str(s) for s in self.param_symbols]
+        args = list(m.q) + self.param_symbols
+        nb = len(m.bodies)
+        coms = sp.Matrix.vstack(*[b.com.T for b in m.bodies]) if nb else sp.zeros(0, 3)
+        rots = []
+        for b in m.bodies:
+            if b.planar:
+                rots.append(_rot_z(b.angle))
+            elif b.rotation is not None:
+                rots.append(b.rotation)
+            else:
+                rots.append(None)
+        self.has_rotation = [r is not None for r in rots]
+        rot_stack = sp.Matrix.vstack(*[r for r in rots if r is not None]) if any(self.has_rotation) else None
+        jac_stack = sp.Matrix.vstack(*derivation.jacobians) if derivation.jacobians else None
+        self._com = sp.lambdify(args, coms, modules="numpy", cse=True)
+        self._rot = sp.lambdify(args, rot_stack, modules="numpy", cse=True) if rot_stack is not None else None
+        self._jac = sp.lambdify(args, jac_stack, modules="numpy", cse=True) if jac_stack is not None else None
+        self._mass = sp.lambdify(self.param_symbols, sp.Matrix([b.mass for b in m.bodies]), modules="numpy")
+        self._gravity = (
+            sp.lambdify(self.param_symbols, m.gravity, modules="numpy") if m.gravity is not None else None
+        )
+        names = list(self.skeleton.points)
+        self.point_names = names
+        if names:
+            pts = sp.Matrix([[parse_expression(e, m.symbols, f"skeleton.{k}") for e in self.skeleton.points[k]] for k in names])
+            self._points = sp.lambdify(args, pts, modules="numpy", cse=True)
+        else:
+            self._points = None
+        self.n = m.n
+
+    # ---- values -----------------------------------------------------------------------------
+    def param_vector(self, values: dict[str, float]) -> list[float]:
+        """Parameter values in the compiled argument order (defaults for names not given)."""
+        return [float(values.get(n, self.model.parameters[s])) for n, s in zip(self.param_names, self.param_symbols)]
+
+    def _call(self, fn: Any, q: np.ndarray, p: list[float]) -> np.ndarray:
+        return np.asarray(fn(*np.asarray(q, float), *p), dtype=float)
+
+    def centres(self, q: np.ndarray, p: list[float]) -> np.ndarray:
+        """r_i(q), one row per body, inertial frame (metres)."""
+        return self._call(self._com, q, p).reshape(len(self.body_names), 3)
+
+    def rotations(self, q: np.ndarray, p: list[float]) -> list[np.ndarray | None]:
+        """R_i(q) body-to-inertial per body (None for a point mass)."""
+        out: list[np.ndarray | None] = []
+        stack = self._call(self._rot, q, p).reshape(-1, 3, 3) if self._rot is not None else np.zeros((0, 3, 3))
+        k = 0
+        for has in self.has_rotation:
+            if has:
+                out.append(stack[k])
+                k += 1
+            else:
+                out.append(None)
+        return out
+
+    def jacobians(self, q: np.ndarray, p: list[float]) -> np.ndarray:
+        """J_i(q) = ∂r_i/∂q, shape (bodies, 3, n)."""
+        if self._jac is None:
+            return np.zeros((0, 3, self.n))
+        return self._call(self._jac, q, p).reshape(len(self.body_names), 3, self.n)
+
+    def masses(self, p: list[float]) -> np.ndarray:
+        return np.asarray(self._mass(*p), dtype=float).reshape(-1)
+
+    def gravity(self, p: list[float]) -> np.ndarray | None:
+        """The gravitational acceleration vector g (inertial frame, m/s²), or None."""
+        if self._gravity is None:
+            return None
+        return np.asarray(self._gravity(*p), dtype=float).reshape(3)
+
+    def points(self, q: np.ndarray, p: list[float]) -> dict[str, np.ndarray]:
+        """Skeleton points by name (inertial frame)."""
+        if self._points is None:
+            return {}
+        arr = self._call(self._points, q, p).reshape(len(self.point_names), 3)
+        return dict(zip(self.point_names, arr))
+
+    def virtual_work(self, q: np.ndarray, p: list[float], dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(δr_i, δW_i): δr_i = J_i(q) δq and the virtual work of gravity δW_i = m_i g·δr_i."""
+        J = self.jacobians(q, p)
+        dr = J @ np.asarray(dq, float)
+        g = self.gravity(p)
+        if g is None:
+            return dr, np.zeros(len(self.body_names))
+        return dr, self.masses(p) * (dr @ g)

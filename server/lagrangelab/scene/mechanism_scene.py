@@ -1,0 +1,270 @@
+"""The scene of an arm, a pendulum, a cart-pole, … and of any custom model.
+
+Every body is a sphere at its centre of mass r_i(q) with its frame R_i(q); a built-in model also
+has a skeleton (links as cylinders between joints, joints, a cart, a spring); a custom model gets
+lines between consecutive bodies. The gravity arrow shows g. The GUI has sliders for the
+parameters and the initial state, an energy plot (K, V, K + V) and the virtual-work panel: for a
+δq chosen with sliders it draws δr_i = J_i(q) δq at each centre of mass and the weights m_i g,
+and tabulates δW_i = m_i g·δr_i, whose sum equals −∂V/∂q·δq (gravity only).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any
+
+import numpy as np
+from viser import uplot
+
+from ..mechanics.errors import ModelError
+from .geometry import Kinematics, Skeleton
+from .motion import MechanismMotion
+from .session import SceneSession, arrow, slider_range, wxyz_of_matrix, wxyz_z_to
+
+__all__ = ["MechanismSession", "INITIAL_STATE"]
+
+#: initial q of the built-in models, chosen so that something moves at once
+INITIAL_STATE: dict[str, list[float]] = {
+    "pendulum": [1.0],
+    "two_link_point_masses": [0.6, 0.5],
+    "two_link_arm": [0.6, 0.5],
+    "three_link_arm": [0.6, 0.4, 0.3],
+    "cart_pole": [0.0, 0.25],
+    "mass_spring_damper": [1.0],
+}
+
+COLOURS = [(230, 90, 60), (60, 130, 230), (60, 180, 90), (200, 150, 40), (160, 80, 200), (40, 170, 170)]
+ANGLE_NAMES = ("q", "theta", "phi", "psi", "alpha", "beta", "gamma")
+
+_WEIGHT_SCALE = 0.04  # metres of arrow per newton
+
+
+def _is_angle(name: str) -> bool:
+    return name.startswith(ANGLE_NAMES)
+
+
+class MechanismSession(SceneSession):
+    """A model's bodies in motion under the derived dynamics, with its energy and virtual work."""
+
+    def __init__(self, target: Any, spec: Any, model_id: str, skeleton: Skeleton | None = None) -> None:
+        super().__init__(target, spec, model_id)
+        self.skeleton = skeleton
+        self.history: deque[tuple[float, float, float]] = deque(maxlen=300)
+
+    # ---- build ----------------------------------------------------------------------------------
+    def build(self) -> None:
+        self.motion = MechanismMotion(self.spec)
+        m = self.motion.model
+        try:
+            self.kin = Kinematics(self.motion.derivation, self.skeleton)
+        except ModelError:  # a custom model reusing a built-in name: no skeleton
+            self.kin = Kinematics(self.motion.derivation, None)
+        q0 = INITIAL_STATE.get(self.model_id) if self.skeleton is not None else None
+        if q0 is not None and len(q0) == m.n:
+            self.motion.reset(np.array(q0, float))
+        self._build_scene()
+        self._build_gui()
+
+    def _p(self) -> list[float]:
+        return self.kin.param_vector(self.motion.params)
+
+    def _build_scene(self) -> None:
+        m = self.motion.model
+        p = self._p()
+        g = self.kin.gravity(p)
+        up = -g / np.linalg.norm(g) if g is not None and np.linalg.norm(g) > 0 else np.array([0.0, 1.0, 0.0])
+        self.up = up
+        # extent of the drawing at the initial state
+        pts = [c for c in self.kin.centres(self.motion.q, p)] + list(self.kin.points(self.motion.q, p).values())
+        reach = max([float(np.linalg.norm(x)) for x in pts] + [0.5])
+        centre = np.zeros(3)
+        if self.model_id in ("cart_pole", "mass_spring_damper"):
+            centre = np.array([0.3, 0.3 * up[1], 0.0])
+            reach = max(reach, 1.8)
+        self.reach = reach
+        planar = all(b.planar or b.rotation is None for b in m.bodies)
+        s = self.scene
+        if planar:  # the plane of motion faces the camera, seen slightly from above and aside
+            aim = centre + np.array([0.45 * reach, 0.0, 0.0])  # the GUI panel covers the right third
+            self.setup_view(up, aim + np.array([0.5, 0.35, 2.4]) * reach, aim)
+            s.add_grid(self.n("/grid"), width=4 * reach + 2, height=4 * reach + 2, plane="xy", position=(0.0, 0.0, -0.3),
+                       cell_size=0.25, section_size=1.0)
+        else:
+            self.setup_view(up, centre + np.array([2.0, -2.0, 1.6]) * reach, centre)
+            s.add_grid(self.n("/grid"), width=4 * reach + 2, height=4 * reach + 2, plane="xy", cell_size=0.25)
+        # gravity arrow, off to the side
+        if g is not None:
+            base = np.array([-1.15 * reach, 0.9 * reach, 0.0])
+            self.g_arrow = s.add_arrows(self.n("/gravity"), arrow(base, 0.5 * g / np.linalg.norm(g)), (90, 90, 90),
+                                        shaft_radius=0.015, head_radius=0.04, head_length=0.08)
+            s.add_label(self.n("/gravity/label"), "g", position=tuple(base + np.array([0.06, -0.2, 0.0])))
+        radius = 0.02 + 0.012 * reach
+        sk = self.kin.skeleton
+        self.links = [s.add_cylinder(self.n(f"/links/{a}-{b}"), radius=radius, height=1.0, color=(150, 155, 165))
+                      for a, b in sk.links]
+        self.link_lengths = [1.0] * len(sk.links)
+        self.joints = [s.add_cylinder(self.n(f"/joints/{j}"), radius=1.8 * radius, height=5 * radius, color=(50, 50, 60))
+                       for j in sk.joints]
+        if sk.rail is not None:
+            s.add_line_segments(self.n("/rail"), np.array([sk.rail], np.float32), (110, 110, 110), thickness=0.02)
+        self.spring = None
+        if sk.spring is not None:
+            self.spring = s.add_line_segments(self.n("/spring"), np.zeros((1, 2, 3), np.float32), (80, 80, 80), thickness=0.02)
+            wall = np.array([float(v) for v in sk.points[sk.spring[0]]])
+            s.add_box(self.n("/wall"), color=(120, 120, 120), dimensions=(0.05, 0.6, 0.4), position=tuple(wall))
+        masses = self.kin.masses(p)
+        self.bodies = []
+        for i, b in enumerate(m.bodies):
+            colour = COLOURS[i % len(COLOURS)]
+            if b.name in sk.boxes:
+                node = s.add_box(self.n(f"/bodies/{b.name}"), color=colour, dimensions=(0.4, 0.25, 0.25), opacity=0.85)
+            else:
+                r = 0.04 + 0.04 * float(np.cbrt(max(masses[i], 1e-6)))
+                node = s.add_icosphere(self.n(f"/bodies/{b.name}"), radius=r, color=colour)
+            s.add_label(self.n(f"/bodies/{b.name}/label"), f"C{i + 1} {b.name}", position=(0.0, 0.1, 0.1))
+            frame = s.add_frame(self.n(f"/frames/{b.name}"), axes_length=0.15 + 0.05 * reach, axes_radius=0.008,
+                                visible=b.planar or b.rotation is not None)
+            self.bodies.append((node, frame))
+        self.chain = None
+        if not sk.links and self.skeleton is None and len(m.bodies) > 1:
+            self.chain = s.add_line_segments(self.n("/chain"), np.zeros((len(m.bodies) - 1, 2, 3), np.float32),
+                                             (120, 120, 130), thickness=0.015)
+        self.dr_arrows = s.add_arrows(self.n("/virtual/dr"), np.zeros((len(m.bodies), 2, 3), np.float32), (240, 40, 200),
+                                      shaft_radius=0.012, head_radius=0.035, head_length=0.07, visible=False)
+        self.w_arrows = s.add_arrows(self.n("/virtual/weights"), np.zeros((len(m.bodies), 2, 3), np.float32), (90, 90, 90),
+                                     shaft_radius=0.01, head_radius=0.03, head_length=0.06, visible=False)
+
+    def _build_gui(self) -> None:
+        m = self.motion.model
+        gui = self.gui
+        gui.configure_theme(control_width="large", show_share_button=False)
+        gui.add_markdown(f"### {m.title}\n{m.summary}")
+        self.add_play_controls()
+        self.time_md = gui.add_markdown("t = 0.00 s")
+        with gui.add_folder("Parameters", expand_by_default=False):
+            self.param_sliders = {}
+            for name, value in self.motion.params.items():
+                lo, hi, step = slider_range(name, value)
+                self.param_sliders[name] = gui.add_slider(name, min=lo, max=hi, step=step, initial_value=value)
+        with gui.add_folder("Initial state", expand_by_default=False):
+            self.q0_sliders, self.qd0_sliders = [], []
+            for k, name in enumerate(m.coordinate_names):
+                lo, hi = (-3.14, 3.14) if _is_angle(name) else (-2.0, 2.0)
+                self.q0_sliders.append(gui.add_slider(f"{name}(0)", min=lo, max=hi, step=0.01,
+                                                      initial_value=float(np.clip(self.motion.q0[k], lo, hi))))
+            for k, name in enumerate(m.coordinate_names):
+                self.qd0_sliders.append(gui.add_slider(f"{name}_dot(0)", min=-5.0, max=5.0, step=0.01, initial_value=0.0))
+        with gui.add_folder("Virtual work", expand_by_default=True):
+            gui.add_markdown("Pick a virtual displacement δq: each centre of mass moves by δr_i = J_i δq (magenta); "
+                             "the weights m_i g (grey) do the work m_i g·δr_i.")
+            self.dq_sliders = [gui.add_slider(f"δ{name}", min=-0.5, max=0.5, step=0.01, initial_value=0.0)
+                               for name in m.coordinate_names]
+            self.show_weights = gui.add_checkbox("Show weights m_i g", initial_value=True)
+            self.vw_md = gui.add_markdown("")
+        self.energy_plot = gui.add_uplot(
+            data=(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1)),
+            series=(uplot.Series(label="t (s)"), uplot.Series(label="K", stroke="#d9534f", width=2),
+                    uplot.Series(label="V", stroke="#337ab7", width=2), uplot.Series(label="K+V", stroke="#222", width=2)),
+            scales={"x": uplot.Scale(time=False)}, title="Energy (J)", aspect=1.6,
+        )
+
+    # ---- loop -----------------------------------------------------------------------------------
+    def sync_controls(self) -> None:
+        values = {k: float(s.value) for k, s in self.param_sliders.items()}
+        if values != self.motion.params and values != getattr(self, "_rejected", None):
+            try:
+                self.motion.set_params(values)
+                self._rejected = None
+                self.status.content = ""
+            except ModelError as exc:
+                self._rejected = values
+                self.status.content = f"**Parameters not applied:** {exc.message}"
+        q0 = np.array([s.value for s in self.q0_sliders], float)
+        qd0 = np.array([s.value for s in self.qd0_sliders], float)
+        if not (np.allclose(q0, self.motion.q0) and np.allclose(qd0, self.motion.qd0)):
+            self.motion.reset(q0, qd0)
+            self.history.clear()
+
+    def reset(self) -> None:
+        self.motion.reset()
+        self.history.clear()
+        self.playing = True
+        self.status.content = ""
+
+    def advance(self, h: float) -> None:
+        self.motion.step(h)
+
+    def draw(self, slow: bool) -> None:
+        mo = self.motion
+        p = self._p()
+        coms = self.kin.centres(mo.q, p)
+        rots = self.kin.rotations(mo.q, p)
+        for (node, frame), c, R in zip(self.bodies, coms, rots):
+            node.position = tuple(c)
+            frame.position = tuple(c)
+            if R is not None:
+                wxyz = wxyz_of_matrix(R)
+                frame.wxyz = wxyz
+                node.wxyz = wxyz
+        pts = self.kin.points(mo.q, p)
+        for k, ((a, b), cyl) in enumerate(zip(self.kin.skeleton.links, self.links)):
+            d = pts[b] - pts[a]
+            length = float(np.linalg.norm(d))
+            cyl.position = tuple(0.5 * (pts[a] + pts[b]))
+            cyl.wxyz = wxyz_z_to(d)
+            if abs(length - self.link_lengths[k]) > 1e-6:
+                cyl.height = max(length, 1e-3)
+                self.link_lengths[k] = length
+        for name, j in zip(self.kin.skeleton.joints, self.joints):
+            j.position = tuple(pts[name])
+        if self.spring is not None:
+            anchor = pts[self.kin.skeleton.spring[0]]
+            body = coms[self.kin.body_names.index(self.kin.skeleton.spring[1])] - np.array([0.2, 0.0, 0.0])
+            self.spring.points = _zigzag(anchor, body)
+        if self.chain is not None:
+            self.chain.points = np.stack([coms[:-1], coms[1:]], axis=1).astype(np.float32)
+        K, V = mo.energies()
+        self.history.append((mo.t, K, V))
+        self._draw_virtual_work(coms, p, slow)
+        if slow:
+            h = np.array(self.history)
+            self.energy_plot.data = (h[:, 0], h[:, 1], h[:, 2], h[:, 1] + h[:, 2])
+            self.time_md.content = f"t = {mo.t:.2f} s · K = {K:.3f} J · V = {V:.3f} J · K+V = {K + V:.4f} J"
+
+    def _draw_virtual_work(self, coms: np.ndarray, p: list[float], slow: bool) -> None:
+        mo = self.motion
+        dq = np.array([s.value for s in self.dq_sliders], float)
+        g = self.kin.gravity(p)
+        weights_on = bool(self.show_weights.value) and g is not None
+        if weights_on:
+            W = self.kin.masses(p)[:, None] * g[None, :] * _WEIGHT_SCALE
+            self.w_arrows.points = np.stack([coms, coms + W], axis=1).astype(np.float32)
+        self.w_arrows.visible = weights_on
+        active = bool(np.any(dq != 0.0))
+        dr, dW = self.kin.virtual_work(mo.q, p, dq)
+        if active:
+            self.dr_arrows.points = np.stack([coms, coms + dr], axis=1).astype(np.float32)
+        self.dr_arrows.visible = active
+        if not slow:
+            return
+        if not active:
+            self.vw_md.content = "*Move a δq slider to see the virtual displacements.*"
+            return
+        rows = ["| body | δr_i (x, y, z) | m_i g·δr_i |", "|---|---|---|"]
+        for name, r, w in zip(self.kin.body_names, dr, dW):
+            rows.append(f"| {name} | ({r[0]:+.3f}, {r[1]:+.3f}, {r[2]:+.3f}) | {w:+.4f} J |")
+        rows.append(f"| **Σ** | | **{dW.sum():+.4f} J** |")
+        if mo.model.potential == 0:
+            rows.append(f"| −∂V/∂q·δq | | {-(mo.gravity_gradient() @ dq):+.4f} J |")
+        self.vw_md.content = "\n".join(rows)
+
+
+def _zigzag(a: np.ndarray, b: np.ndarray, turns: int = 10, width: float = 0.08) -> np.ndarray:
+    """Segments of a zig-zag spring from a to b (in the plane of a, b and +y)."""
+    n = 2 * turns + 2
+    s = np.linspace(0.0, 1.0, n)
+    pts = a[None, :] + s[:, None] * (b - a)[None, :]
+    offs = np.zeros(n)
+    offs[1:-1] = width * np.where(np.arange(1, n - 1) % 2 == 0, 1.0, -1.0)
+    pts[:, 1] += offs
+    return np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
