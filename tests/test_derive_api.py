@@ -484,3 +484,54 @@ def test_invalid_json_is_parse_error_of_the_whole_request(client: TestClient) ->
     assert r.status_code == 422
     d = _detail(r)
     assert d["error"] == "parse_error" and d["where"] == ""
+
+
+# ---- more of the model format ------------------------------------------------------------------------------
+
+
+def test_positive_definite_false_when_it_fails(client: TestClient) -> None:
+    indefinite = {"coordinates": ["x", "y"], "parameters": {"m": 1.0}, "kinetic_energy": "m*x_dot**2/2 - m*y_dot**2/2"}
+    assert derive(client, indefinite)["properties"]["mass_matrix_positive_definite"] is False
+    # the second coordinate moves nothing: M = diag(m, 0) is only semidefinite
+    idle = {"coordinates": ["x", "th"], "parameters": {"m": 1.0}, "bodies": [{"mass": "m", "com": ["x", "0", "0"]}]}
+    assert derive(client, idle)["properties"]["mass_matrix_positive_definite"] is False
+
+
+def test_holonomic_constraint_adds_a_multiplier(client: TestClient) -> None:
+    """A point mass held on the circle x² + y² = l²: m ẍ − 2λx = 0, m ÿ + m g − 2λy = 0 (A = ∂h/∂q)."""
+    model = {"name": "mass_on_circle", "coordinates": ["x", "y"], "parameters": {"m": 1.0, "l": 1.0, "g": 9.81},
+             "bodies": [{"name": "p", "mass": "m", "com": ["x", "y", "0"]}], "gravity": ["0", "-g", "0"],
+             "constraints": [{"holonomic": "x**2 + y**2 - l**2", "name": "lam"}]}
+    body = derive(client, model)
+    m, g, lam = R("m"), R("g"), R("lam")
+    (x, y), _, (xdd, ydd) = plain_symbols(["x", "y"])
+    eqs = parsed(body, "equations")
+    assert_identically_zero(eqs[0] - (m * xdd - 2 * lam * x))
+    assert_identically_zero(eqs[1] - (m * ydd + m * g - 2 * lam * y))
+    assert body["constraints"]["multipliers"] == ["lam"]
+    assert body["constraints"]["A"]["sympy"] == [["2*x", "2*y"]]
+
+
+def test_streamed_derivation_sends_every_step_then_the_whole(client: TestClient) -> None:
+    model = {"name": "stream_test", "coordinates": ["x"], "parameters": {"m": 1.0, "k": 2.0},
+             "bodies": [{"name": "mass", "mass": "m", "com": ["x", "0", "0"]}], "potential": "k*x**2/2"}
+    r = client.post("/api/derive?stream=true", json={"model": model})
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/event-stream")
+    import json as _json
+
+    events = [blk for blk in r.text.split("\n\n") if blk.strip()]
+    kinds = [blk.split("\n")[0].removeprefix("event: ") for blk in events]
+    assert kinds[-1] == "done" and set(kinds[:-1]) == {"step"}
+    data = [_json.loads(blk.split("data: ", 1)[1]) for blk in events]
+    assert [d["id"] for d in data[:-1]] == STEP_IDS
+    assert _math(data[-1]) == _math(derive(client, model))
+
+
+@pytest.mark.xfail(strict=True, reason="engine gap: a Python keyword ('lambda') is accepted as a parameter name, "
+                   "then every expression using it fails with 'The expression is not valid syntax: invalid syntax.'")
+def test_keyword_names_are_refused_where_declared(client: TestClient) -> None:
+    model = {"coordinates": ["x"], "parameters": {"m": 1.0, "lambda": 1.0},
+             "bodies": [{"mass": "m", "com": ["lambda*x", "0", "0"]}]}
+    r = client.post("/api/derive", json={"model": model})
+    assert r.status_code == 422
+    assert _detail(r)["where"] == "model.parameters.lambda"

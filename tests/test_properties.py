@@ -170,3 +170,25 @@ def test_evaluate_endpoint_agrees_with_sympy(client: TestClient, case) -> None:
     want = _evaluate_symbolically(d, values)
     for key, value in want.items():
         assert np.allclose(got[key], value, rtol=1e-9, atol=1e-9), f"{model_id} {key}: API {got[key]} vs sympy {value}"
+
+
+@pytest.mark.parametrize("model_id", [mid for mid in MODELS if not service.derive(mid).multipliers])
+def test_evaluate_forward_and_inverse_dynamics_round_trip(client: TestClient, model_id: str) -> None:
+    """With ``tau`` the API solves M q̈ = τ − h; sending that q̈ back gives τ again, and sympy agrees."""
+    d = service.derive(model_id)
+    n = d.model.n
+    rng = np.random.default_rng(7)
+    q, qd, tau = rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n), rng.uniform(-3, 3, n)
+    common = {"model": model_id, "q": q.tolist(), "qdot": qd.tolist()}
+    if not d.inputs_direct:
+        pytest.skip("inputs enter through forces")
+    fwd = client.post("/api/evaluate", json=common | {"tau": tau.tolist()})
+    assert fwd.status_code == 200, fwd.text
+    qdd = np.array(fwd.json()["qddot"])
+    inv = client.post("/api/evaluate", json=common | {"qddot": qdd.tolist()}).json()
+    assert np.allclose(inv["tau"], tau, atol=1e-9)
+    values = {s: sp.Float(v, 20) for s, v in d.model.parameters.items()}
+    values |= dict(zip(d.model.q, q)) | dict(zip(d.model.qd, qd)) | dict(zip(d.model.qdd, qdd))
+    values |= {s: sp.Float(v, 20) for s, v in zip(d.model.inputs, tau)}
+    residual = [float(e.xreplace(values)) for e in d.equations]
+    assert np.allclose(residual, tau, atol=1e-8), f"{model_id}: equations at the API's q̈ give {residual}, τ = {tau}"

@@ -217,3 +217,17 @@ def test_the_zero_test_can_fail() -> None:
     assert not is_identically_zero(sp.sin(q2) ** 2 - sp.sin(2 * q2) / 2)
     assert is_identically_zero(sp.sin(q2) ** 2 + sp.cos(q2) ** 2 - 1)
     assert is_identically_zero(sp.cos(R("q1")) * sp.cos(R("q1") + q2) + sp.sin(R("q1")) * sp.sin(R("q1") + q2) - sp.cos(q2))
+
+
+@pytest.mark.slow
+def test_planar_arm_generator_matches_lagranges_method() -> None:
+    """``planar_arm(4)`` (the benchmark family) against the hand-built 4-link arm."""
+    from lagrangelab.mechanics.builtin import planar_arm
+    from mechanics_reference import _arm
+
+    d = service.derive(planar_arm(4))
+    ref = _arm(4)
+    for i in range(4):
+        assert_identically_zero(d.equations[i] - ref.eom[i], f"equation {i + 1}")
+        for j in range(i, 4):
+            assert_identically_zero(d.mass_matrix[i, j] - ref.mass_matrix[i, j], f"M{i + 1}{j + 1}")
