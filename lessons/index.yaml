@@ -5,3 +5,7 @@ lessons:
   - generalized-forces
   - constraint-forces
   - dalembert
+  - euler-lagrange
+  - rigid-body-kinetic-energy
+  - mass-matrix
+  - christoffel-coriolis
