@@ -38,8 +38,13 @@ def _event(name: str, data: Any) -> str:
 
 
 def stream_derivation(spec: Any) -> Iterator[str]:
-    """Derive ``spec`` in the background and yield its steps as they complete."""
-    service.load(spec)  # validation errors surface as a 4xx before the stream starts
+    """Validate ``spec`` now (a bad model is a 4xx before any byte is sent), then return an
+    iterator that derives it in the background and yields its steps as they complete."""
+    service.load(spec)
+    return _events(spec)
+
+
+def _events(spec: Any) -> Iterator[str]:
     events: queue.Queue = queue.Queue()
 
     def work() -> None:

@@ -6,8 +6,11 @@ whitelist before a sympy object is built from it by hand; the text never reaches
 ``sympify`` or ``parse_expr``. Allowed: numbers, names the caller declares, ``+ - * / **``,
 unary minus and plus, parentheses, ``pi``, ``E`` and calls of :data:`FUNCTIONS`.
 
-Limits keep hostile input cheap to refuse: the length of the text, the nesting depth, the number
-of nodes and the size of exponents (``9**9**9**9`` is refused before sympy sees it).
+Limits keep hostile input cheap to refuse: the length of the text, plain ASCII only (no
+look-alike letters such as the fullwidth ``ｓｉｎ``, which Python would silently read as ``sin``),
+the nesting depth, the number of nodes, the size of exponents and of every number a power
+would produce (``9**9**9**9`` and ``((10**6)**8)**8...`` are refused before sympy computes
+anything). A result that is not a finite real expression (``tan(pi/2)``, ``sqrt(-1)``) is refused.
 
 >>> import sympy as sp
 >>> x = sp.Symbol("x", real=True)
@@ -79,11 +82,14 @@ class ExpressionLimits:
     max_nodes: int = 600
     max_exponent: int = 64
     max_integer_digits: int = 30
+    #: most decimal digits of a number produced by a power of numbers (``7**64`` has 55)
+    max_power_digits: int = 200
 
 
 DEFAULT_LIMITS = ExpressionLimits()
 
 _BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+_CHAINS = {ast.Add: (ast.Add, ast.Sub), ast.Sub: (ast.Add, ast.Sub), ast.Mult: (ast.Mult, ast.Div), ast.Div: (ast.Mult, ast.Div)}
 
 
 def _describe(node: ast.AST, text: str) -> str:
@@ -127,6 +133,7 @@ def parse_expression(
         raise ModelError("parse_error", "The expression is empty.", where)
     if "\x00" in text:
         raise ModelError("parse_error", "The expression contains a NUL character.", where)
+    _require_ascii(text, where)
     try:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
@@ -135,9 +142,35 @@ def parse_expression(
             "parse_error", f"The expression is not valid syntax{col}: {exc.msg}.", where
         ) from None
     except (ValueError, RecursionError, MemoryError):
-        raise ModelError("too_large", "The expression is nested too deeply.", where) from None
+        raise ModelError("too_large", "The expression is too large or nested too deeply to read.", where) from None
+    count = sum(isinstance(n, ast.expr) for n in ast.walk(tree.body))  # iterative, unlike the builder
+    if count > limits.max_nodes:
+        raise ModelError("too_large", f"The expression has more than {limits.max_nodes} parts.", where)
     builder = _Builder(text.strip(), symbols, where, limits)
-    return builder.build(tree.body, 0)
+    try:
+        result = builder.build(tree.body, 0)
+    except RecursionError:
+        raise ModelError("too_large", "The expression is nested too deeply.", where) from None
+    _require_finite_real(result, text.strip(), where)
+    return result
+
+
+def _require_ascii(text: str, where: str) -> None:
+    for i, ch in enumerate(text):
+        if ord(ch) > 126 or (ord(ch) < 32 and ch not in " \t\n\r"):
+            raise ModelError(
+                "parse_error",
+                f"The character {ch!r} (U+{ord(ch):04X}) at column {i + 1} is not allowed; "
+                "expressions use plain ASCII letters, digits and + - * / ** ( ).",
+                where,
+            )
+
+
+def _require_finite_real(expr: sp.Expr, text: str, where: str) -> None:
+    if expr.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
+        raise ModelError("parse_error", f"'{text[:80]}' is infinite or undefined; use a finite expression.", where)
+    if expr.has(sp.I):
+        raise ModelError("parse_error", f"'{text[:80]}' is not a real number; use a real expression.", where)
 
 
 class _Builder:
@@ -192,9 +225,8 @@ class _Builder:
             kind = f"the operator {type(node.op).__name__}"
         if isinstance(node, ast.UnaryOp):
             kind = f"the operator {type(node.op).__name__}"
-        reason = f" ({kind} are not allowed)" if kind and not kind.startswith("the") else (
-            f" ({kind} is not allowed)" if kind else ""
-        )
+        plural = kind is not None and not kind.startswith("the") and kind != "attribute access"
+        reason = f" ({kind} are not allowed)" if plural else (f" ({kind} is not allowed)" if kind else "")
         raise self.fail("parse_error", f"'{token}' is not allowed in an expression{reason}.")
 
     def number(self, node: ast.Constant) -> sp.Expr:
@@ -209,13 +241,18 @@ class _Builder:
             if len(str(abs(value))) > self.limits.max_integer_digits:
                 raise self.fail("too_large", "An integer in the expression has too many digits.")
             return sp.Integer(value)
-        if value != value or value in (float("inf"), float("-inf")):
-            raise self.fail("parse_error", "Numbers must be finite.")
         segment = ast.get_source_segment(self.text, node) or repr(value)
+        if value != value or value in (float("inf"), float("-inf")):
+            raise self.fail("too_large", f"The number '{segment[:40]}' is too large (it is not finite).")
+        digits = self.limits.max_integer_digits
+        exponent = segment.lower().replace("_", "").partition("e")[2]
         try:
-            return sp.Rational(segment.replace("_", ""))
+            if exponent and abs(int(exponent)) > digits:
+                raise ValueError
+            number = sp.Rational(segment.replace("_", ""))
         except (TypeError, ValueError):
-            return sp.Rational(repr(value))
+            raise self.fail("too_large", f"The number '{segment[:40]}' is too large or too small; write it with at most {digits} digits.") from None
+        return number
 
     def name(self, node: ast.Name) -> sp.Expr:
         ident = node.id
@@ -228,7 +265,10 @@ class _Builder:
         raise self.fail("unknown_symbol", f"Unknown symbol '{ident}'.")
 
     def binop(self, node: ast.BinOp, depth: int) -> sp.Expr:
-        left = self.build(node.left, depth + 1)
+        # a + b + c + ... parses as ((a + b) + c) + ...: a long sum is not deep nesting
+        chain = _CHAINS.get(type(node.op))
+        same = chain is not None and isinstance(node.left, ast.BinOp) and type(node.left.op) in chain
+        left = self.build(node.left, depth if same else depth + 1)
         right = self.build(node.right, depth + 1)
         op = type(node.op)
         if op is ast.Add:
@@ -251,10 +291,12 @@ class _Builder:
                 )
         elif not right.free_symbols and right.has(sp.pi, sp.E):
             pass
-        if left.is_Number and right.is_Number and abs(left) > 10**6 and abs(right) > 8:
-            raise self.fail(
-                "too_large", f"The power '{_describe(node, self.text)}' is too large to compute."
-            )
+        if left.is_Rational and right.is_Rational and left not in (0, 1, -1):
+            digits = max(len(str(abs(left.p))), len(str(left.q))) * abs(right)
+            if digits > self.limits.max_power_digits:
+                raise self.fail(
+                    "too_large", f"The power '{_describe(node, self.text)}' is too large to compute."
+                )
         if left == 0 and right.is_Number and right < 0:
             raise self.fail("parse_error", f"Division by zero in '{_describe(node, self.text)}'.")
         return sp.Pow(left, right)

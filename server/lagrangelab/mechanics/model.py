@@ -348,7 +348,7 @@ def load_model(data: Any, limits: ModelLimits = DEFAULT_MODEL_LIMITS, where: str
                 _require(has_r, "bad_shape", "A 3×3 inertia goes with a 3×3 'rotation'.", f"{at}.inertia")
                 inertia = matrix3(iv, f"{at}.inertia", {str(s): s for s in parameters})
                 _require(
-                    sp.simplify(inertia - inertia.T) == sp.zeros(3, 3),
+                    _symmetric(inertia, parameters),
                     "bad_parameter",
                     "The inertia tensor must be symmetric.",
                     f"{at}.inertia",
@@ -433,6 +433,28 @@ def load_model(data: Any, limits: ModelLimits = DEFAULT_MODEL_LIMITS, where: str
     )
     check_physical(model, parameters, f"{where}.parameters")
     return model
+
+
+def _symmetric(tensor: sp.Matrix, parameters: dict[sp.Symbol, float]) -> bool:
+    """I = Iᵀ: entry by entry, structurally or else numerically at the defaults and at two
+    random positive parameter points (no symbolic simplification: a hostile tensor of large
+    powers would stall ``simplify`` or ``expand`` for seconds)."""
+    pairs = [(tensor[i, j], tensor[j, i]) for i in range(3) for j in range(i + 1, 3)]
+    pending = [(a, b) for a, b in pairs if a != b]
+    if not pending:
+        return True
+    rng = np.random.default_rng(0)
+    syms = list(parameters)
+    points = [dict(parameters)] + [dict(zip(syms, rng.uniform(0.5, 2.0, len(syms)))) for _ in range(2)]
+    for a, b in pending:
+        for point in points:
+            try:
+                va, vb = complex(a.evalf(15, subs=point)), complex(b.evalf(15, subs=point))
+            except (TypeError, ValueError, OverflowError):
+                return False
+            if not abs(va - vb) <= 1e-9 * max(1.0, abs(va), abs(vb)):
+                return False
+    return True
 
 
 def check_physical(model: Model, values: dict[sp.Symbol, float], where: str) -> None:
