@@ -427,14 +427,12 @@ _TERM_NAMES = {
 
 def _classify(term: sp.Expr, s: BodyFrameSymbols) -> str:
     """Name one term of F_x or F_y the way the lecture does."""
-    offset_free = term.free_symbols - {s.u, s.v, s.r, s.u_dot, s.v_dot, s.r_dot}
     if term.has(s.r_dot):
         return "tangential"
     if term.has(s.u_dot) or term.has(s.v_dot):
         return "acceleration"
     if sp.degree(term, s.r) == 2:
         return "centripetal"
-    _ = offset_free
     return "coriolis"
 
 
