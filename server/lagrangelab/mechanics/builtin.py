@@ -24,6 +24,8 @@ ORDER = (
     "two_link_arm",
     "three_link_arm",
     "cart_pole",
+    "mobile_robot",
+    "differential_drive",
 )
 
 _EXTRA: dict[str, Any] = {}

@@ -90,10 +90,10 @@ def resolve_target(d: Derivation, target: object) -> sp.Expr:
     raise ModelError("bad_shape", f"Unknown target '{target}'; use one of {known}.", "target")
 
 
-def _describe_symbols(expr: sp.Expr) -> str:
+def _describe(expr: sp.Expr, extra_rates: set[str] = frozenset(), extra_accs: set[str] = frozenset()) -> str:
     names = sorted(str(s) for s in expr.free_symbols)
-    rates = [s for s in names if s.endswith("_dot") and not s.endswith("_ddot")]
-    accs = [s for s in names if s.endswith("_ddot")]
+    accs = [s for s in names if s.endswith("_ddot") or s in extra_accs]
+    rates = [s for s in names if (s.endswith("_dot") and s not in accs) or s in extra_rates]
     trig = sorted({type(f).__name__ for f in expr.atoms(sp.Function)})
     bits = []
     if accs:
@@ -132,6 +132,12 @@ def check_answer(d: Derivation, target: object, answer: object) -> CheckResult:
             False, f"Close: your answer is {sp.nsimplify(ratio)} times the right one; check a constant factor (a ½ or a 2?).",
             "factor",
         )
+    rate_names = {str(s) for s in d.extras.get("rate_symbols", ())}
+    acc_names = {str(s) for s in d.extras.get("acceleration_symbols", ())}
+
+    def _describe_symbols(e: sp.Expr) -> str:  # noqa: F811 - the model's own rates
+        return _describe(e, rate_names, acc_names)
+
     want, have = _terms(expected), _terms(got)
     have_set = set(have)
     missing = [t for t in want if t not in have_set]

@@ -432,7 +432,7 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
             )
         )
         for k in range(n):
-            rhs_k = Qg[k] + Q[k] + (m.inputs[k] if d.inputs_direct else 0)
+            rhs_k = Qg[k] + Q[k] + (m.inputs[k] if d.inputs_direct else 0) + constraint_force[k]
             eqs.append(
                 Equation(
                     f"inertia_{k + 1}",
@@ -552,18 +552,21 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         lhs = str(m.inputs[k]) if d.inputs_direct else "0"
         lhs_tex = latex_name(lhs) if d.inputs_direct else "0"
         eqs.append(Equation(lhs, lhs_tex, el[k]))
-    text = (
-        "The Euler-Lagrange equation τ_k = d/dt ∂L/∂q̇_k − ∂L/∂q_k collects the three parts; "
-        "constraint forces do no virtual work, so they never appear."
-    )
+    text = "The Euler-Lagrange equation τ_k = d/dt ∂L/∂q̇_k − ∂L/∂q_k collects the three parts."
+    if A is None:
+        text += (
+            " The constraints built into the choice of q (rigid links, joints) do no virtual work, "
+            "so their forces never appear."
+        )
     if D != 0:
         text += " The Rayleigh dissipation function D adds ∂D/∂q̇_k (friction, damping)."
     if m.forces or m.torques:
         text += " The applied forces enter as their generalized force Q_k on the right."
     if A is not None:
         text += (
-            " The constraints A(q) q̇ = 0 add Aᵀλ: the multipliers λ are the constraint forces, "
-            "which do no work on any admissible motion."
+            " The coordinates here are not independent: the constraints A(q) q̇ = 0 restrict the "
+            "admissible δq, so their forces appear as Aᵀλ, with one multiplier λ per constraint. "
+            "They do no work on any admissible motion, since A δq = 0."
         )
     emit(Step("euler_lagrange", "The Euler-Lagrange equations", text, eqs), t0)
 
