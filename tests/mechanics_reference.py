@@ -104,6 +104,7 @@ class Reference:
     eom: sp.Matrix
     kinetic_energy: sp.Expr
     extra: dict = field(default_factory=dict)
+    potential_energy: sp.Expr = sp.Integer(0)  # −Σ m_i g·r_i (+ springs, added by the builder)
 
 
 def planar_reference(
@@ -121,6 +122,7 @@ def planar_reference(
     O = me.Point("O")
     O.set_vel(N, 0)
     parts, forcelist, points = [], [], {}
+    V = sp.Integer(0)
     for b in bodies(dyn):
         P = O.locatenew(b["name"], b["com"][0] * N.x + b["com"][1] * N.y + b["com"][2] * N.z)
         P.set_vel(N, P.pos_from(O).dt(N))
@@ -134,6 +136,7 @@ def planar_reference(
         parts.append(body)
         if gravity is not None:
             forcelist.append((P, b["mass"] * (gravity[0] * N.x + gravity[1] * N.y + gravity[2] * N.z)))
+            V -= b["mass"] * sum((gk * rk for gk, rk in zip(gravity, b["com"])), sp.Integer(0))
     if forces is not None:
         forcelist += forces(dyn, N, {"O": O, **points})
     L = me.Lagrangian(N, *parts)
@@ -149,6 +152,8 @@ def planar_reference(
         extra["lam"] = list(LM.lam_vec)
     names = list(coordinates)
     out = Reference(names, to_plain(LM.mass_matrix, qs, names), to_plain(eom, qs, names), to_plain(K, qs, names), extra)
+    out.potential_energy = to_plain(V, qs, names)
+    out.extra["lagrangian_dyn"] = K - V  # in dynamicsymbols, for d/dt
     if nonhol is not None:
         out.extra["lam"] = [to_plain(lam, qs, names) for lam in extra["lam"]]
     _ = t
@@ -166,7 +171,10 @@ def _mass_spring_damper() -> Reference:
         x = dyn["x"]
         return [(pts["mass"], (-k * x - b * x.diff(t)) * N.x)]
 
-    return planar_reference(["x"], lambda d: [{"name": "mass", "mass": m, "com": (d["x"], 0, 0)}], forces=forces)
+    ref = planar_reference(["x"], lambda d: [{"name": "mass", "mass": m, "com": (d["x"], 0, 0)}], forces=forces)
+    ref.potential_energy += k * R("x") ** 2 / 2
+    ref.extra["lagrangian_dyn"] -= k * ref.extra["dyn"]["x"] ** 2 / 2
+    return ref
 
 
 def _pendulum() -> Reference:

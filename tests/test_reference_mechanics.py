@@ -23,6 +23,8 @@ from lagrangelab.service import service
 from mechanics_reference import REFERENCES, R, assert_identically_zero, plain_symbols, spong_two_link
 
 KNOWN = [mid for mid in REFERENCES if mid in builtin_ids()]
+#: the same, with the costly three-link arm marked slow (for the entry-by-entry comparisons)
+KNOWN_SLOW_3 = [pytest.param(mid, marks=pytest.mark.slow) if mid == "three_link_arm" else mid for mid in KNOWN]
 
 
 @lru_cache(maxsize=None)
@@ -231,3 +233,40 @@ def test_planar_arm_generator_matches_lagranges_method() -> None:
         assert_identically_zero(d.equations[i] - ref.eom[i], f"equation {i + 1}")
         for j in range(i, 4):
             assert_identically_zero(d.mass_matrix[i, j] - ref.mass_matrix[i, j], f"M{i + 1}{j + 1}")
+
+
+@pytest.mark.parametrize("model_id", KNOWN_SLOW_3)
+def test_coriolis_matrix_from_christoffel_symbols_of_the_reference(model_id: str) -> None:
+    """C_kj = Σ_i ½(∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇_i from LM's M, entry by entry,
+    and the engine's symbols are symmetric in their first two indices."""
+    d, ref = derived(model_id), reference(model_id)
+    n = d.model.n
+    q, qd, _ = plain_symbols(d.model.coordinate_names)
+    M = ref.mass_matrix
+    for k in range(n):
+        for j in range(n):
+            c = [(M[k, j].diff(q[i]) + M[k, i].diff(q[j]) - M[i, j].diff(q[k])) / 2 for i in range(n)]
+            assert_identically_zero(d.coriolis_matrix[k, j] - sum(ci * qd[i] for i, ci in enumerate(c)), f"{model_id} C[{k + 1},{j + 1}]")
+            for i in range(n):
+                assert_identically_zero(d.christoffel[i][j][k] - c[i], f"{model_id} c_{i + 1}{j + 1}{k + 1}")
+
+
+@pytest.mark.parametrize("model_id", KNOWN_SLOW_3)
+def test_lagrangian_parts_match_the_reference(model_id: str) -> None:
+    """V, L, ∂L/∂q̇, d/dt ∂L/∂q̇ and ∂L/∂q (the check targets) from the reference's K − V."""
+    from sympy.physics.mechanics import dynamicsymbols
+
+    from mechanics_reference import to_plain
+
+    d, ref = derived(model_id), reference(model_id)
+    names = d.model.coordinate_names
+    dyn = [ref.extra["dyn"][c] for c in names]
+    Ld = ref.extra["lagrangian_dyn"]
+    t = dynamicsymbols._t
+    assert_identically_zero(d.potential_energy - ref.potential_energy, f"{model_id} V")
+    assert_identically_zero(d.lagrangian - to_plain(Ld, dyn, names), f"{model_id} L")
+    for k, qk in enumerate(dyn):
+        p = Ld.diff(qk.diff(t))
+        assert_identically_zero(d.partial_qdot[k] - to_plain(p, dyn, names), f"{model_id} dL/dq{k + 1}_dot")
+        assert_identically_zero(d.time_derivative[k] - to_plain(p.diff(t), dyn, names), f"{model_id} d/dt dL/dq{k + 1}_dot")
+        assert_identically_zero(d.partial_q[k] - to_plain(Ld.diff(qk), dyn, names), f"{model_id} dL/dq{k + 1}")
