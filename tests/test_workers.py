@@ -1,0 +1,253 @@
+"""Heavy work never blocks: the worker pool's limits, and the server staying responsive.
+
+The pool is exercised directly (a time limit kills and replaces the worker; a memory limit
+turns an allocation into ``too_large``; a job's own ModelError leaves the worker alive), then
+through a real uvicorn server: while a 9-link arm is being derived as a custom model,
+``/api/health`` and a cached derivation answer in milliseconds, and the 9-link request ends in a
+422 ``timeout``. Server-sent events stream steps from the worker as they complete.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import statistics
+import threading
+import time
+
+import httpx
+import pytest
+import uvicorn
+
+from lagrangelab import config
+from lagrangelab.mechanics.builtin import builtin_data, planar_arm
+from lagrangelab.mechanics.derivation import STEP_IDS
+from lagrangelab.mechanics.errors import ModelError
+from lagrangelab.mechanics.model import DEFAULT_MODEL_LIMITS
+from lagrangelab.service import service
+from lagrangelab.workers import WorkerPool, derive_job
+
+# ---- jobs (module level: the worker imports them by name) ----------------------------------------
+
+
+def sleep_job(send, seconds: float) -> str:
+    send("note", "sleeping")
+    time.sleep(seconds)
+    return "woke"
+
+
+def allocate_job(send, megabytes: int) -> int:
+    block = bytearray(megabytes * 1024 * 1024)
+    return len(block)
+
+
+def failing_job(send) -> None:
+    raise ModelError("bad_shape", "This job always fails.", "model.x")
+
+
+def crash_job(send) -> None:
+    import os
+
+    os._exit(7)
+
+
+@pytest.fixture(scope="module")
+def pool():
+    p = WorkerPool(size=1, timeout_s=2.0, memory_mb=1024)
+    p.start()
+    yield p
+    p.close()
+
+
+def test_time_limit_kills_and_replaces_the_worker(pool):
+    before = pool.pids
+    t0 = time.perf_counter()
+    with pytest.raises(ModelError) as err:
+        pool.run(sleep_job, (30,), timeout_s=1.0)
+    assert err.value.code == "timeout"
+    assert 0.9 < time.perf_counter() - t0 < 5.0
+    assert pool.pids != before and len(pool.pids) == 1
+    assert pool.run(sleep_job, (0,)) == "woke"  # the replacement works
+
+
+def test_memory_limit_is_too_large_and_the_worker_is_replaced(pool):
+    before = pool.pids
+    with pytest.raises(ModelError) as err:
+        pool.run(allocate_job, (4000,))
+    assert err.value.code == "too_large"
+    assert pool.pids != before
+    assert pool.run(allocate_job, (10,)) == 10 * 1024 * 1024
+
+
+def test_job_errors_come_back_and_the_worker_stays(pool):
+    before = pool.pids
+    with pytest.raises(ModelError) as err:
+        pool.run(failing_job)
+    assert (err.value.code, err.value.where) == ("bad_shape", "model.x")
+    assert pool.pids == before
+
+
+def test_a_crashing_worker_is_replaced(pool):
+    with pytest.raises(ModelError) as err:
+        pool.run(crash_job)
+    assert err.value.code == "too_large"
+    assert pool.run(sleep_job, (0,)) == "woke"
+
+
+def test_progress_messages_arrive_before_the_result(pool):
+    got: list[tuple[str, object]] = []
+    d, js = pool.run(derive_job, (builtin_data("pendulum"), DEFAULT_MODEL_LIMITS, None, ("step_json",)),
+                     on_message=lambda kind, data: got.append((kind, data)))
+    assert [data["id"] for _, data in got] == [s.id for s in d.steps]
+    assert set(data["id"] for _, data in got) <= set(STEP_IDS)
+    # independent check of the result: the pendulum's equation is m l² θ̈ + m g l sin θ
+    import sympy as sp
+
+    m, l, g, th, thdd = sp.symbols("m l g theta theta_ddot", real=True)
+    assert sp.simplify(d.equations[0] - (m * l**2 * thdd + m * g * l * sp.sin(th))) == 0
+    assert js["coordinates"] == ["theta"]
+
+
+def test_a_full_queue_is_refused_at_once():
+    p = WorkerPool(size=1, timeout_s=5.0, memory_mb=0, max_queued=0)
+    try:
+        busy = threading.Thread(target=lambda: p.run(sleep_job, (1.5,)))
+        busy.start()
+        time.sleep(0.5)
+        t0 = time.perf_counter()
+        with pytest.raises(ModelError) as err:
+            p.run(sleep_job, (0,))
+        assert err.value.code == "timeout" and "busy" in err.value.message
+        assert time.perf_counter() - t0 < 0.5
+        busy.join()
+    finally:
+        p.close()
+
+
+# ---- through a real server -------------------------------------------------------------------------
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server():
+    saved = config.get_settings()
+    config.configure(config.Settings(workers=2, derive_timeout_s=5.0, worker_memory_mb=2048, log_requests=False))
+    from lagrangelab.api.app import create_app
+
+    port = _free_port()
+    srv = uvicorn.Server(uvicorn.Config(create_app(), host="127.0.0.1", port=port, log_level="warning"))
+    th = threading.Thread(target=srv.run, daemon=True)
+    th.start()
+    deadline = time.time() + 20
+    while not srv.started and time.time() < deadline:
+        time.sleep(0.05)
+    assert srv.started
+    try:
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        srv.should_exit = True
+        th.join(timeout=15)
+        config.configure(saved)
+        service.set_limits(DEFAULT_MODEL_LIMITS)
+        assert service.pool is None  # the lifespan took the pool down
+
+
+def test_server_stays_responsive_while_a_nine_link_arm_is_derived(server):
+    with httpx.Client(base_url=server, timeout=30) as c:
+        assert c.post("/api/derive", json={"model": "two_link_arm"}).status_code == 200  # now cached
+        heavy = planar_arm(9)
+        heavy["name"] = "student_nine_link"
+        result: dict = {}
+
+        def derive_heavy() -> None:
+            t0 = time.perf_counter()
+            with httpx.Client(base_url=server, timeout=60) as h:
+                r = h.post("/api/derive", json={"model": heavy})
+            result.update(status=r.status_code, body=r.json(), seconds=time.perf_counter() - t0)
+
+        worker = threading.Thread(target=derive_heavy)
+        worker.start()
+        time.sleep(1.0)  # the derivation is under way in a worker process
+        health, cached = [], []
+        while worker.is_alive() and len(health) < 40:
+            t0 = time.perf_counter()
+            assert c.get("/api/health").status_code == 200
+            health.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            assert c.post("/api/derive", json={"model": "two_link_arm"}).status_code == 200
+            cached.append(time.perf_counter() - t0)
+            time.sleep(0.05)
+        assert worker.is_alive(), "the 9-link arm finished too soon to test anything"
+        worker.join()
+        assert len(health) >= 20
+        print(f"\nduring the 9-link derivation: health median {statistics.median(health) * 1e3:.1f} ms, "
+              f"max {max(health) * 1e3:.1f} ms; cached derive median {statistics.median(cached) * 1e3:.1f} ms, "
+              f"max {max(cached) * 1e3:.1f} ms ({len(health)} samples); slowest health {sorted(health)[-4:]}")
+        assert statistics.median(health) < 0.05 and max(health) < 1.0, health  # max: the box is shared
+        assert statistics.median(cached) < 0.1 and max(cached) < 1.5, cached
+        assert result["status"] == 422 and result["body"]["detail"]["error"] == "timeout", result
+        assert 4.5 < result["seconds"] < 12
+        # asked again, the same model is refused at once instead of occupying a worker again
+        t0 = time.perf_counter()
+        again = c.post("/api/derive", json={"model": heavy})
+        assert again.status_code == 422 and again.json()["detail"]["error"] == "timeout"
+        assert time.perf_counter() - t0 < 0.5
+
+
+def _sse(text: str) -> list[tuple[str, dict]]:
+    events = []
+    for block in text.strip().split("\n\n"):
+        lines = [ln for ln in block.splitlines() if not ln.startswith(":")]
+        if not lines:
+            continue
+        name = lines[0].removeprefix("event: ")
+        events.append((name, json.loads(lines[1].removeprefix("data: "))))
+    return events
+
+
+def test_stream_of_a_custom_model_reports_each_step_from_the_worker(server):
+    model = builtin_data("two_link_arm")
+    model["name"] = "streamed_arm"
+    model["parameters"]["m2"] = 2.5  # new content: not cached
+    arrivals: list[float] = []
+    chunks: list[str] = []
+    t0 = time.perf_counter()
+    with httpx.Client(base_url=server, timeout=60) as c:
+        with c.stream("POST", "/api/derive", params={"stream": "true"}, json={"model": model}) as r:
+            assert r.status_code == 200
+            assert r.headers["content-type"].startswith("text/event-stream")
+            for chunk in r.iter_text():
+                chunks.append(chunk)
+                arrivals.append(time.perf_counter() - t0)
+    events = _sse("".join(chunks))
+    names = [n for n, _ in events]
+    assert names[-1] == "done" and names.count("step") >= 15
+    steps = [d for n, d in events if n == "step"]
+    assert [s["index"] for s in steps] == list(range(1, len(steps) + 1))
+    assert [s["id"] for s in steps] == [i for i in STEP_IDS if i in {s["id"] for s in steps}]
+    done = events[-1][1]
+    assert done["parameters"]["m2"] == 2.5 and len(done["steps"]) == len(steps)
+    # the JSON route now answers from the cache with the same derivation
+    with httpx.Client(base_url=server, timeout=10) as c:
+        assert c.post("/api/derive", json={"model": model}).json()["mass_matrix"] == done["mass_matrix"]
+
+
+def test_stream_past_the_time_limit_ends_with_a_timeout_event(server):
+    heavy = planar_arm(8)
+    heavy["name"] = "streamed_eight_link"
+    with httpx.Client(base_url=server, timeout=60) as c:
+        r = c.post("/api/derive", params={"stream": "true"}, json={"model": heavy})
+    events = _sse(r.text)
+    assert events[0][0] == "step"  # the first steps did arrive before the limit
+    assert events[-1][0] == "error" and events[-1][1]["detail"]["error"] == "timeout"
+
+
+def test_invalid_model_is_a_4xx_before_the_stream_starts(server):
+    with httpx.Client(base_url=server, timeout=10) as c:
+        r = c.post("/api/derive", params={"stream": "true"}, json={"model": {"coordinates": ["q1"], "bodies": "x"}})
+    assert r.status_code == 422 and r.json()["detail"]["where"] == "model.bodies"
