@@ -344,7 +344,7 @@ def simulate(
     energy = K + P
     if not (np.all(np.isfinite(U)) and np.all(np.isfinite(energy))):
         bad = int(np.argmax(~(np.all(np.isfinite(U), axis=1) & np.isfinite(energy))))
-        raise ModelError("diverged", f"The inputs or the energy are not finite at t = {Tf[bad]:.6g} s.", "inputs")
+        raise ModelError("diverged", f"The inputs or the energy are not finite at t = {Tf[bad]:.6g} s (the state is too large or an input is undefined there).", "")
     out: dict[str, np.ndarray] = {
         "t": np.tile(T, (B, 1)),
         "q": Qs,
