@@ -1,3 +1,4 @@
+# The course order: one slug per lesson (lessons/NN-<slug>.md).
 lessons:
   - what-dynamics-adds
   - configuration-space
@@ -9,3 +10,6 @@ lessons:
   - rigid-body-kinetic-energy
   - mass-matrix
   - christoffel-coriolis
+  - canonical-form
+  - mobile-robot
+  - mobile-robot-matrix-form

@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+import lagrangelab.mobile_service  # noqa: F401  (registers the mobile robots' body-frame steps and targets)
 from lagrangelab.mechanics.check import check_answer
 from lagrangelab.service import service
 
