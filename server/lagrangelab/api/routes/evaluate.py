@@ -45,7 +45,13 @@ def create_evaluation(body: EvaluateRequest) -> dict:
         if num.input_direct:
             u = tau
         M = num.mass_matrix(q)
-        if np.linalg.cond(M) > 1e12:
+        if not np.all(np.isfinite(M)) or np.linalg.cond(M) > 1e12:
             raise ModelError("singular_mass_matrix", "The mass matrix is singular at this configuration.", "q")
-        out["qddot"] = np.linalg.solve(M, tau - num.bias(q, qd, body.t, u)).tolist()
+        if num.derivation.multipliers:
+            # M q̈ + h = τ + Aᵀλ with A q̈ + Ȧ q̇ = 0: the KKT system gives q̈ and λ together.
+            qdd, lam = num.accelerations(np.array([body.t]), q[None, :], qd[None, :], u[None, :])
+            out["qddot"] = qdd[0].tolist()
+            out["multipliers"] = lam[0].tolist() if lam is not None else []
+        else:
+            out["qddot"] = np.linalg.solve(M, num.generalized_input(u) - num.bias(q, qd, body.t, u)).tolist()
     return out
