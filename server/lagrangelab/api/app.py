@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
 
 from .. import __version__
 from .. import mobile_service  # noqa: F401  (registers the mobile robots' extensions and simulators)
@@ -13,6 +14,9 @@ from .errors import install_error_handlers
 from .routes import check, derive, evaluate, models
 from .routes import simulate as simulate_routes
 from .routes import scene as scene_routes
+from .routes import export as export_routes
+from .routes import lessons as lesson_routes
+from .routes import pages as page_routes
 
 WEB_DIR = Path(__file__).resolve().parents[3] / "web"
 
@@ -36,4 +40,8 @@ def create_app() -> FastAPI:
         app.include_router(module.router)
     app.include_router(simulate_routes.router)
     app.include_router(scene_routes.router)
+    for module in (lesson_routes, export_routes, page_routes):
+        app.include_router(module.router)
+    app.mount("/static", StaticFiles(directory=WEB_DIR), name="static")
+    lesson_routes.store.library()  # read the lessons now: their problems are logged at start-up
     return app

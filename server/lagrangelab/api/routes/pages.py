@@ -1,0 +1,136 @@
+"""The HTML pages: the course (``/``), a lesson (``/lessons/{slug}``) and the workbench.
+
+Templates are plain HTML files in ``web/`` with ``{{name}}`` placeholders, filled by string
+substitution (values HTML-escaped unless the name ends in ``_html``). The lesson's text is
+rendered into the page on the server, so it reads (and prints) without JavaScript; the live
+blocks are built in the browser by ``web/js/lesson.js`` from the JSON embedded in the page.
+Static files (``/static/…``) are mounted by ``app.py`` from ``web/``.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import re
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from fastapi import APIRouter, Request
+from fastapi.responses import HTMLResponse
+
+from ...mechanics.errors import ModelError
+from . import lessons as lesson_routes
+
+WEB_DIR = Path(__file__).resolve().parents[4] / "web"
+
+router = APIRouter(include_in_schema=False)
+
+_PLACEHOLDER = re.compile(r"\{\{\s*([a-z_]+)\s*\}\}")
+
+
+@lru_cache(maxsize=None)
+def _template(name: str, mtime_ns: int) -> str:
+    return (WEB_DIR / name).read_text(encoding="utf-8")
+
+
+def render_page(name: str, **values: Any) -> str:
+    """Fill ``web/<name>``: ``{{x}}`` gets ``values['x']`` escaped, ``{{x_html}}`` it as is."""
+    path = WEB_DIR / name
+    text = _template(name, path.stat().st_mtime_ns)
+    if name != "header.html" and "{{header_html}}" in text:
+        values.setdefault("header_html", render_page("header.html", root=values.get("root", ""),
+                                                     **{f"nav_{values.get('nav', '')}": "page"}))
+
+    def fill(match: re.Match) -> str:
+        key = match.group(1)
+        value = values.get(key, "")
+        return str(value) if key.endswith("_html") else html.escape(str(value))
+
+    return _PLACEHOLDER.sub(fill, text)
+
+
+def _json_for_script(data: Any) -> str:
+    """JSON safe inside ``<script type="application/json">`` (no ``</script>`` can close it)."""
+    return json.dumps(data).replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+
+
+def _root(request: Request) -> str:
+    return (request.scope.get("root_path") or "").rstrip("/")
+
+
+def _course_html(root: str) -> str:
+    items = []
+    for les in lesson_routes.store.library().ordered():
+        exercises = [b["id"] for b in les.blocks if b["kind"] == "exercise"]
+        items.append(
+            f'<li class="lesson-item" data-slug="{html.escape(les.slug)}" '
+            f'data-exercises="{html.escape(json.dumps(exercises))}">'
+            f'<a class="lesson-link" href="{root}/lessons/{html.escape(les.slug)}">'
+            f'<span class="lesson-number">{les.order}</span>'
+            f'<span class="lesson-title">{html.escape(les.title)}</span></a>'
+            f'<p class="lesson-summary">{html.escape(les.summary)}</p>'
+            f'<p class="lesson-progress" aria-live="polite">{len(exercises)} exercise'
+            f'{"" if len(exercises) == 1 else "s"}</p></li>'
+        )
+    return "\n".join(items) or '<li class="empty">No lessons yet: add Markdown files to lessons/.</li>'
+
+
+def _problems_html() -> str:
+    errors = lesson_routes.store.library().errors
+    if not errors:
+        return ""
+    rows = "".join(
+        f"<li><code>{html.escape(e.file)}:{e.line}</code> {html.escape(e.message)}</li>" for e in errors
+    )
+    return (f'<details class="problems"><summary>{len(errors)} problem{"s" if len(errors) != 1 else ""} '
+            f'in the lesson files (for the instructor)</summary><ul>{rows}</ul></details>')
+
+
+def _not_found(root: str, slug: str) -> HTMLResponse:
+    body = render_page("page.html", root=root, title="Lesson not found", content_html=(
+        f'<h1>Lesson not found</h1><p>There is no lesson “{html.escape(slug[:80])}”. '
+        f'<a href="{root}/">Back to the course</a>.</p>'))
+    return HTMLResponse(body, status_code=404)
+
+
+@router.get("/", response_class=HTMLResponse)
+def read_course(request: Request) -> HTMLResponse:
+    """The course: every lesson in order, with the student's progress (from localStorage)."""
+    root = _root(request)
+    return HTMLResponse(render_page("index.html", root=root, nav="course", lessons_html=_course_html(root),
+                                    problems_html=_problems_html()))
+
+
+@router.get("/lessons/{slug:path}", response_class=HTMLResponse)
+def read_lesson_page(slug: str, request: Request) -> HTMLResponse:
+    """One lesson page: the text rendered on the server, the live blocks built in the browser."""
+    root = _root(request)
+    library = lesson_routes.store.library()
+    try:
+        lesson = library.get(slug)
+    except ModelError:
+        return _not_found(root, slug)
+    ordered = library.ordered()
+    i = ordered.index(lesson)
+    prev_html = (f'<a rel="prev" href="{root}/lessons/{ordered[i - 1].slug}">← {html.escape(ordered[i - 1].title)}</a>'
+                 if i > 0 else f'<a href="{root}/">← The course</a>')
+    next_html = (f'<a rel="next" href="{root}/lessons/{ordered[i + 1].slug}">{html.escape(ordered[i + 1].title)} →</a>'
+                 if i + 1 < len(ordered) else f'<a href="{root}/workbench">The workbench →</a>')
+    data = lesson.to_json()
+    goals = "".join(f"<li>{g}</li>" for g in data["goals_html"])
+    problems = "".join(f"<li><code>{html.escape(e.file)}:{e.line}</code> {html.escape(e.message)}</li>"
+                       for e in lesson.errors)
+    return HTMLResponse(render_page(
+        "lesson.html", root=root, nav="course", title=lesson.title, summary=lesson.summary, order=lesson.order,
+        total=len(ordered), goals_html=goals, body_html=lesson.html, prev_html=prev_html,
+        next_html=next_html, data_html=_json_for_script({"slug": lesson.slug, "blocks": data["blocks"]}),
+        problems_html=(f'<details class="problems" open><summary>Problems in {html.escape(lesson.file)}</summary>'
+                       f"<ul>{problems}</ul></details>") if problems else "",
+    ))
+
+
+@router.get("/workbench", response_class=HTMLResponse)
+def read_workbench(request: Request) -> HTMLResponse:
+    """The workbench: define a model, derive it step by step, simulate it, export it."""
+    return HTMLResponse(render_page("workbench.html", root=_root(request), nav="workbench"))

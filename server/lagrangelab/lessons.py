@@ -1,0 +1,806 @@
+"""The lessons: Markdown files with YAML front matter and live blocks, ordered by an index file.
+
+``lessons/index.yaml`` lists the slugs in course order; each ``lessons/*.md`` starts with front
+matter (``slug``, ``title``, ``summary``, ``models``, ``goals``) and holds Markdown with ``$…$``
+and ``$$…$$`` math and fenced *directives* (``derive``, ``exercise``, ``plot``, ``scene``,
+``note``) whose bodies are YAML. See ``docs/lessons-format.md``.
+
+Reading a folder never raises for a problem in a lesson: every problem becomes a
+:class:`LessonError` with the file and the line, collected in :attr:`LessonLibrary.errors`
+(and on the lesson concerned), so an instructor sees all of them at once. The math is kept as
+TeX for KaTeX in the browser (``<span class="math inline">``, ``<div class="math display">``)
+and each directive becomes a placeholder ``<div class="live" data-kind=… data-id=…>`` plus an
+entry of :attr:`Lesson.blocks`.
+
+No web imports here: the API, the pages and ``python -m lagrangelab.lessons`` share this module.
+"""
+
+from __future__ import annotations
+
+import difflib
+import html
+import logging
+import os
+import re
+import sys
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import yaml
+from markdown_it import MarkdownIt
+from markdown_it.rules_block import StateBlock
+from markdown_it.rules_inline import StateInline
+
+from .mechanics.builtin import builtin_data, builtin_ids
+from .mechanics.check import TARGETS
+from .mechanics.derivation import STEP_IDS
+from .mechanics.errors import ModelError
+
+__all__ = [
+    "LessonError", "Lesson", "LessonLibrary", "LessonStore", "load_lessons", "render_markdown",
+    "DEFAULT_FOLDER", "DIRECTIVES", "SLUG_RE",
+]
+
+log = logging.getLogger("lagrangelab.lessons")
+
+#: The repository's ``lessons/`` folder (next to ``server/``); ``LAGRANGELAB_LESSONS`` overrides it.
+DEFAULT_FOLDER = Path(__file__).resolve().parents[2] / "lessons"
+
+SLUG_RE = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*$")
+_ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:-]{0,79}$")
+
+#: Fence info strings that are ordinary code, shown as code (anything else must be a directive).
+CODE_LANGUAGES = frozenset({
+    "", "text", "plain", "python", "py", "pycon", "json", "yaml", "yml", "bash", "sh", "shell",
+    "console", "tex", "latex", "javascript", "js", "html", "css", "toml", "ini", "c", "cpp",
+    "matlab", "octave", "julia", "math",
+})
+
+INTEGRATORS = ("euler", "semi_implicit_euler", "rk4", "dop853")
+PLOT_KINDS = ("simulate", "energy", "evaluate")
+#: Directive keys read for checking the content but never sent to the browser.
+SECRET_KEYS = {"answer"}
+FRONT_MATTER_KEYS = {"slug", "title", "summary", "models", "goals"}
+
+
+class LessonError(Exception):
+    """A problem in a lesson file: ``file`` (relative path), 1-based ``line``, ``message``."""
+
+    def __init__(self, file: str, line: int, message: str) -> None:
+        super().__init__(f"{file}:{line}: {message}")
+        self.file = file
+        self.line = line
+        self.message = message
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"file": self.file, "line": self.line, "message": self.message}
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, LessonError) and self.as_dict() == other.as_dict()
+
+    def __hash__(self) -> int:
+        return hash((self.file, self.line, self.message))
+
+
+# ---- Markdown with protected math ------------------------------------------------------------
+
+def _math_inline(state: StateInline, silent: bool) -> bool:
+    """``$…$`` (inline) and ``$$…$$`` (display inside a paragraph); ``\\$`` stays a dollar.
+
+    A single ``$`` opens only when followed by a non-space and closes only when preceded by a
+    non-space and not followed by a digit, so "costs $5 and $6" stays text; it never runs into
+    a code span (a backtick ends the search).
+    """
+    src, pos = state.src, state.pos
+    if src[pos] != "$":
+        return False
+    if src.startswith("$$", pos):
+        end = src.find("$$", pos + 2)
+        if end < 0 or end == pos + 2:
+            return False
+        if not silent:
+            tok = state.push("math_inline_display", "span", 0)
+            tok.content = src[pos + 2:end]
+            tok.markup = "$$"
+        state.pos = end + 2
+        return True
+    if pos + 1 >= state.posMax or src[pos + 1].isspace():
+        return False
+    end = pos + 1
+    tick = src.find("`", pos, state.posMax)  # inline math never runs into a code span
+    limit = state.posMax if tick < 0 else tick
+    while True:
+        end = src.find("$", end)
+        if end < 0 or end >= limit:
+            return False
+        if src[end - 1] == "\\":
+            end += 1
+            continue
+        if src[end - 1].isspace() or (end + 1 < len(src) and src[end + 1].isdigit()):
+            end += 1
+            continue
+        break
+    if not silent:
+        tok = state.push("math_inline", "span", 0)
+        tok.content = src[pos + 1:end]
+        tok.markup = "$"
+    state.pos = end + 1
+    return True
+
+
+def _math_block(state: StateBlock, start: int, end: int, silent: bool) -> bool:
+    """A display block: a line starting with ``$$`` up to the line ending with ``$$``."""
+    if state.is_code_block(start):
+        return False
+    begin = state.bMarks[start] + state.tShift[start]
+    line = state.src[begin:state.eMarks[start]]
+    if not line.startswith("$$"):
+        return False
+    rest = line[2:]
+    if "$$" in rest:  # one-line block, only when nothing follows the closing $$
+        inner, _, tail = rest.partition("$$")
+        if tail.strip() or not inner.strip():
+            return False
+        if silent:
+            return True
+        content, last = inner, start
+    else:
+        parts = [rest] if rest.strip() else []
+        last = start + 1
+        found = False
+        while last < end:
+            text = state.src[state.bMarks[last] + state.tShift[last]:state.eMarks[last]]
+            if text.rstrip().endswith("$$"):
+                parts.append(text.rstrip()[:-2])
+                found = True
+                break
+            parts.append(text)
+            last += 1
+        if not found:
+            return False
+        if silent:
+            return True
+        content = "\n".join(p for p in parts)
+    tok = state.push("math_block", "div", 0)
+    tok.content = content.strip()
+    tok.markup = "$$"
+    tok.map = [start, last + 1]
+    tok.block = True
+    state.line = last + 1
+    return True
+
+
+def _render_math(_renderer: Any, tokens: list, idx: int, *_: Any) -> str:
+    tok = tokens[idx]
+    tex = html.escape(tok.content.strip(), quote=False)
+    if tok.type == "math_block":
+        return f'<div class="math display">{tex}</div>\n'
+    if tok.type == "math_inline_display":
+        return f'<span class="math display">{tex}</span>'
+    return f'<span class="math inline">{tex}</span>'
+
+
+def _markdown() -> MarkdownIt:
+    md = MarkdownIt("commonmark", {"html": False, "typographer": False})
+    md.enable(["table", "strikethrough"])
+    md.inline.ruler.before("escape", "math_inline", _math_inline)
+    md.block.ruler.before("fence", "math_block", _math_block,
+                          {"alt": ["paragraph", "reference", "blockquote", "list"]})
+    for name in ("math_inline", "math_inline_display", "math_block"):
+        md.add_render_rule(name, _render_math)
+    default_fence = md.renderer.rules["fence"]
+
+    def fence(_renderer: Any, tokens: list, idx: int, options: Any, env: Any) -> str:
+        tok = tokens[idx]
+        live = tok.meta.get("live")
+        if live is not None:
+            kind = html.escape(live["kind"])
+            bid = html.escape(live["id"])
+            return (f'<div class="live" data-kind="{kind}" data-id="{bid}">'
+                    f'<noscript>This interactive block needs JavaScript.</noscript></div>\n')
+        return default_fence(tokens, idx, options, env)
+
+    md.add_render_rule("fence", fence)
+    return md
+
+
+_MD = _markdown()
+_MD_LOCK = threading.RLock()
+
+
+def render_markdown(text: str) -> str:
+    """Markdown → HTML with ``$…$``/``$$…$$`` kept as TeX in math elements (for KaTeX)."""
+    with _MD_LOCK:
+        return _MD.render(text or "")
+
+
+def _render_inline(text: str) -> str:
+    """Markdown of one paragraph without the ``<p>`` wrapper (for prompts and hints)."""
+    out = render_markdown(text).strip()
+    if out.startswith("<p>") and out.endswith("</p>") and out.count("<p>") == 1:
+        out = out[3:-4]
+    return out
+
+
+# ---- data classes ------------------------------------------------------------------------------
+
+@dataclass
+class Lesson:
+    """One lesson, ready to serve; ``blocks`` are the live blocks in page order."""
+
+    slug: str
+    title: str
+    summary: str
+    order: int
+    goals: list[str]
+    models: list[str]
+    html: str
+    blocks: list[dict[str, Any]]
+    file: str
+    errors: list[LessonError] = field(default_factory=list)
+
+    def summary_json(self) -> dict[str, Any]:
+        """The ``GET /api/lessons`` entry (contract fields plus exercises and errors)."""
+        return {
+            "slug": self.slug, "title": self.title, "summary": self.summary, "order": self.order,
+            "exercises": [b["id"] for b in self.blocks if b["kind"] == "exercise"],
+            "errors": [e.as_dict() for e in self.errors],
+        }
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``GET /api/lessons/{slug}`` answer."""
+        return {
+            "slug": self.slug, "title": self.title, "summary": self.summary, "order": self.order,
+            "goals": self.goals, "goals_html": [_render_inline(g) for g in self.goals],
+            "models": self.models, "html": self.html, "blocks": self.blocks,
+            "errors": [e.as_dict() for e in self.errors],
+        }
+
+
+# ---- reading one file -------------------------------------------------------------------------
+
+def _yaml_line(err: yaml.YAMLError, first_line: int) -> int:
+    mark = getattr(err, "problem_mark", None) or getattr(err, "context_mark", None)
+    return first_line + (mark.line if mark is not None else 0)
+
+
+def _yaml_message(err: yaml.YAMLError) -> str:
+    problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+    context = getattr(err, "context", None)
+    return f"{context}, {problem}" if context else str(problem)
+
+
+def _suggest(word: str, choices: Iterable[str]) -> str:
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+class _Reader:
+    """Reads one lesson file; every problem is appended to ``errors`` (never raised)."""
+
+    def __init__(self, path: Path, rel: str, models: set[str]) -> None:
+        self.path, self.rel, self.models = path, rel, models
+        self.errors: list[LessonError] = []
+        self.deferred: list[dict[str, Any]] = []
+
+    def error(self, line: int, message: str) -> None:
+        self.errors.append(LessonError(self.rel, line, message))
+
+    # -- front matter
+    def split(self, text: str) -> tuple[dict[str, Any] | None, str, int]:
+        """(front matter, body, number of lines before the body)."""
+        lines = text.split("\n")
+        if not lines or lines[0].strip() != "---":
+            self.error(1, "The file must start with front matter: a line '---', YAML keys "
+                          "(slug, title, summary, models, goals), and a closing '---'.")
+            return None, text, 0
+        for i in range(1, len(lines)):
+            if lines[i].strip() in ("---", "..."):
+                break
+        else:
+            self.error(1, "The front matter opened on line 1 is never closed with '---'.")
+            return None, "", len(lines)
+        try:
+            meta = yaml.safe_load("\n".join(lines[1:i])) or {}
+        except yaml.YAMLError as err:
+            self.error(_yaml_line(err, 2), f"Front matter is not valid YAML: {_yaml_message(err)}.")
+            return None, "\n".join(lines[i + 1:]), i + 1
+        if not isinstance(meta, dict):
+            self.error(2, "Front matter must be YAML keys (slug, title, summary, models, goals).")
+            return None, "\n".join(lines[i + 1:]), i + 1
+        meta["_lines"] = {k: self._key_line(lines[1:i], k) + 1 for k in meta}
+        return meta, "\n".join(lines[i + 1:]), i + 1
+
+    @staticmethod
+    def _key_line(lines: list[str], key: object) -> int:
+        for j, text in enumerate(lines):
+            if re.match(rf"^{re.escape(str(key))}\s*:", text):
+                return j + 1
+        return 1
+
+    def check_meta(self, meta: dict[str, Any]) -> dict[str, Any]:
+        lines = meta.pop("_lines")
+        for key in meta:
+            if key not in FRONT_MATTER_KEYS:
+                self.error(lines[key], f"Unknown front-matter key '{key}'{_suggest(str(key), FRONT_MATTER_KEYS)}.")
+        stem = re.sub(r"^\d+[-_]", "", self.path.stem)
+        out: dict[str, Any] = {}
+        slug = meta.get("slug", stem)
+        if not isinstance(slug, str) or not SLUG_RE.match(slug):
+            self.error(lines.get("slug", 1), f"'slug' must be lowercase words joined by '-' (got {slug!r}).")
+            slug = stem if SLUG_RE.match(stem) else None
+        out["slug"] = slug
+        for key in ("title", "summary"):
+            value = meta.get(key)
+            if not isinstance(value, str) or not value.strip():
+                self.error(lines.get(key, 1), f"Front matter needs a '{key}' (a line of text).")
+                value = (slug or stem) if key == "title" else ""
+            out[key] = value.strip()
+        goals = meta.get("goals", [])
+        if not isinstance(goals, list) or not all(isinstance(g, str) for g in goals):
+            self.error(lines.get("goals", 1), "'goals' must be a list of sentences.")
+            goals = []
+        out["goals"] = goals
+        models = meta.get("models", [])
+        if isinstance(models, str):
+            models = [models]
+        if not isinstance(models, list) or not all(isinstance(m, str) for m in models):
+            self.error(lines.get("models", 1), "'models' must be a list of built-in model ids.")
+            models = []
+        for m in models:
+            self.check_model(lines.get("models", 1), m)
+        out["models"] = models
+        return out
+
+    def check_model(self, line: int, model: object) -> bool:
+        if not isinstance(model, str) or model not in self.models:
+            self.error(line, f"Unknown model {model!r}{_suggest(str(model), self.models)}; "
+                             f"built-in models: {', '.join(sorted(self.models))}.")
+            return False
+        return True
+
+    # -- directives
+    def directive(self, name: str, body: str, line: int, slug: str, counter: dict[str, int]) -> dict[str, Any]:
+        """Parse one fenced directive (``line``: the fence's line) into a live block."""
+        counter[name] = counter.get(name, 0) + 1
+        block: dict[str, Any] = {"id": f"{name}-{counter[name]}", "kind": name, "line": line}
+        try:
+            data = yaml.safe_load(body) if body.strip() else {}
+        except yaml.YAMLError as err:
+            msg = f"The '{name}' block is not valid YAML: {_yaml_message(err)}."
+            self.error(_yaml_line(err, line + 1), msg)
+            block["error"] = msg
+            return block
+        if not isinstance(data, dict):
+            msg = f"The body of a '{name}' block must be YAML keys, e.g. 'model: pendulum'."
+            self.error(line + 1, msg)
+            block["error"] = msg
+            return block
+        before = len(self.errors)
+        getattr(self, f"_check_{name}")(data, line, block)
+        spec = DIRECTIVES[name]
+        for key in data:
+            if key not in spec:
+                self.error(line + 1 + _body_line(body, key),
+                           f"Unknown key '{key}' in a '{name}' block{_suggest(str(key), spec)}; "
+                           f"it takes {', '.join(sorted(spec))}.")
+        for key, value in data.items():
+            if key in spec and key not in SECRET_KEYS:
+                block.setdefault(key, value)
+        if len(self.errors) > before:
+            block["error"] = "; ".join(e.message for e in self.errors[before:])
+        return block
+
+    def _need(self, data: dict[str, Any], key: str, line: int, kind: str, types: tuple = (str,)) -> Any:
+        value = data.get(key)
+        if value is None or not isinstance(value, types) or (isinstance(value, str) and not value.strip()):
+            self.error(line, f"A '{kind}' block needs '{key}'.")
+            return None
+        return value
+
+    def _model_of(self, data: dict[str, Any], line: int, kind: str) -> str | None:
+        model = self._need(data, "model", line, kind)
+        if model is not None and self.check_model(line, model):
+            return model
+        return None
+
+    def _check_derive(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
+        model = self._model_of(data, line, "derive")
+        step = self._need(data, "step", line, "derive")
+        eqs = data.get("equations")
+        if eqs is not None and (not isinstance(eqs, list) or not all(isinstance(e, str) for e in eqs)):
+            self.error(line, "'equations' must be a list of left-hand-side names, e.g. [M_11, M_12].")
+            eqs = None
+        if step is not None and model is not None and (step not in STEP_IDS or eqs):
+            # A model may add steps of its own (the mobile robot), and the equations a step shows
+            # depend on the model: both are checked against the real derivation by
+            # LessonLibrary.check_steps, never silently accepted.
+            block["step_checked"] = False
+            self.deferred.append({"file": self.rel, "line": line, "model": model, "step": step,
+                                  "equations": eqs or [], "block": block})
+        if "reveal" in data and not isinstance(data["reveal"], bool):
+            self.error(line, "'reveal' must be true or false.")
+
+    def _check_exercise(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
+        model = self._model_of(data, line, "exercise")
+        target = self._need(data, "target", line, "exercise")
+        prompt = self._need(data, "prompt", line, "exercise")
+        if target is not None:
+            self._check_target(target, model, line)
+        if prompt is not None:
+            block["prompt_html"] = render_markdown(prompt)
+        if isinstance(data.get("hint"), str):
+            block["hint_html"] = render_markdown(data["hint"])
+        symbols = data.get("symbols")
+        if symbols is not None and (not isinstance(symbols, list) or not all(isinstance(s, str) for s in symbols)):
+            self.error(line, "'symbols' must be a list of names, e.g. [m, l, theta, theta_dot].")
+        eid = data.get("id")
+        if eid is not None:
+            if not isinstance(eid, str) or not _ID_RE.match(eid):
+                self.error(line, f"'id' must be a short name of letters, digits, '-', '_' (got {eid!r}).")
+            else:
+                block["id"] = eid
+        else:
+            block["id"] = f"{target}@{model}" if target and model else block["id"]
+
+    def _check_target(self, target: str, model: str | None, line: int) -> None:
+        arity = {t.partition(":")[0]: (t.partition(":")[2].count(",") + 1 if ":" in t else 0) for t in TARGETS}
+        name, _, spec = str(target).partition(":")
+        if name not in arity:
+            self.error(line, f"Unknown target '{name}'{_suggest(name, arity)}; targets: {', '.join(TARGETS)}.")
+            return
+        parts = [p.strip() for p in spec.split(",")] if spec else []
+        if len(parts) != arity[name] or not all(p.isdigit() for p in parts):
+            example = next(t for t in TARGETS if t.startswith(name))
+            self.error(line, f"Target '{target}' must look like '{example}' with 1-based indices.")
+            return
+        n = 3 if name == "body_frame_equation" else None
+        if n is None and model is not None:
+            n = len(builtin_data(model).get("coordinates", []))
+        if n and any(not 1 <= int(p) <= n for p in parts):
+            self.error(line, f"Index out of range in target '{target}': the model has {n} coordinates.")
+
+    def _check_plot(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
+        model = self._model_of(data, line, "plot")
+        kind = data.get("kind", "simulate")
+        if kind not in PLOT_KINDS:
+            self.error(line, f"'kind' must be one of {', '.join(PLOT_KINDS)} (got {kind!r}).")
+        block["plot_kind"] = kind
+        info = builtin_data(model) if model else {}
+        defaults = info.get("parameters", {})
+        n = len(info.get("coordinates", []))
+        sliders = []
+        params = data.get("params", [])
+        items = params.items() if isinstance(params, dict) else ((p, None) for p in params) if isinstance(params, list) else None
+        if items is None:
+            self.error(line, "'params' must be a list of parameter names (or name: [min, max]).")
+            items = []
+        for name, rng in items:
+            if model and name not in defaults:
+                self.error(line, f"Unknown parameter '{name}' of {model}{_suggest(str(name), defaults)}; "
+                                 f"it has {', '.join(defaults)}.")
+                continue
+            value = float(defaults.get(name, 1.0))
+            if rng is None:
+                lo, hi = (0.2 * value, 3.0 * value) if value > 0 else (-5.0, 5.0)
+            elif (isinstance(rng, list) and len(rng) == 2 and all(isinstance(x, (int, float)) for x in rng)
+                  and rng[0] < rng[1]):
+                lo, hi = float(rng[0]), float(rng[1])
+            else:
+                self.error(line, f"The range of '{name}' must be [min, max] with min < max.")
+                continue
+            sliders.append({"name": name, "min": lo, "max": hi, "value": min(max(value, lo), hi)})
+        block["sliders"] = sliders
+        for key in ("q0", "qdot0"):
+            vec = data.get(key)
+            if vec is not None and (not isinstance(vec, list) or (n and len(vec) != n)
+                                    or not all(isinstance(x, (int, float)) for x in vec)):
+                self.error(line, f"'{key}' must be a list of {n or 'N'} numbers (one per coordinate).")
+        for key in ("t_final", "dt"):
+            value = data.get(key)
+            if value is not None and (not isinstance(value, (int, float)) or value <= 0):
+                self.error(line, f"'{key}' must be a positive number of seconds.")
+        if data.get("integrator") is not None and data["integrator"] not in INTEGRATORS:
+            self.error(line, f"'integrator' must be one of {', '.join(INTEGRATORS)}.")
+        if kind == "evaluate":
+            sweep = data.get("sweep")
+            coords = info.get("coordinates", [])
+            if model and sweep not in coords:
+                self.error(line, f"An 'evaluate' plot needs 'sweep': the coordinate to vary ({', '.join(coords)}).")
+            rng = data.get("range", [-3.14159, 3.14159])
+            if not (isinstance(rng, list) and len(rng) == 2 and all(isinstance(x, (int, float)) for x in rng)):
+                self.error(line, "'range' must be [min, max].")
+            points = data.get("points", 41)
+            if not isinstance(points, int) or not 2 <= points <= 201:
+                self.error(line, "'points' must be a whole number from 2 to 201.")
+        series = data.get("series")
+        if series is not None and (not isinstance(series, list) or not all(isinstance(s, str) for s in series)):
+            self.error(line, "'series' must be a list of names, e.g. [q1, q2] or [M_11, g_1].")
+
+    def _check_scene(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
+        self._model_of(data, line, "scene")
+        height = data.get("height")
+        if height is not None and (not isinstance(height, int) or not 150 <= height <= 1200):
+            self.error(line, "'height' must be a whole number of pixels from 150 to 1200.")
+
+    def _check_note(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
+        text = self._need(data, "text", line, "note")
+        if "title" in data and not isinstance(data["title"], str):
+            self.error(line, "'title' must be a line of text.")
+        if text is not None:
+            block["text_html"] = render_markdown(text)
+
+    # -- the whole file
+    def read(self, order: int) -> Lesson | None:
+        try:
+            text = self.path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as err:
+            self.error(1, f"Cannot read the file ({err}).")
+            return None
+        meta, body, offset = self.split(text.replace("\r\n", "\n"))
+        if meta is None:
+            return None
+        info = self.check_meta(meta)
+        if info["slug"] is None:
+            return None
+        blocks: list[dict[str, Any]] = []
+        counter: dict[str, int] = {}
+        with _MD_LOCK:
+            tokens = _MD.parse(body, {})
+            if (len(tokens) >= 3 and tokens[0].type == "heading_open" and tokens[0].tag == "h1"
+                    and tokens[1].content.strip().lower() == info["title"].lower()):
+                tokens = tokens[3:]  # the page shows the title already
+            for tok in tokens:
+                if tok.type != "fence":
+                    continue
+                name = tok.info.strip().split()[0] if tok.info.strip() else ""
+                line = offset + (tok.map[0] if tok.map else 0) + 1
+                if name in DIRECTIVES:
+                    block = self.directive(name, tok.content, line, info["slug"], counter)
+                    blocks.append(block)
+                    tok.meta["live"] = block
+                elif name.lower() not in CODE_LANGUAGES:
+                    msg = (f"Unknown directive '{name}'{_suggest(name, DIRECTIVES)}; directives: "
+                           f"{', '.join(DIRECTIVES)} (or a code language such as python).")
+                    self.error(line, msg)
+                    counter["error"] = counter.get("error", 0) + 1
+                    block = {"id": f"error-{counter['error']}", "kind": "error", "line": line, "error": msg}
+                    blocks.append(block)
+                    tok.meta["live"] = block
+            page = _MD.renderer.render(tokens, _MD.options, {})
+        seen: set[str] = set()
+        for b in blocks:
+            if b["id"] in seen:
+                self.error(b["line"], f"Two blocks share the id '{b['id']}'; give each exercise its own 'id'.")
+                b["id"] = f"{b['id']}~{b['line']}"
+            seen.add(b["id"])
+        return Lesson(slug=info["slug"], title=info["title"], summary=info["summary"], order=order,
+                      goals=info["goals"], models=info["models"], html=page, blocks=blocks,
+                      file=self.rel, errors=list(self.errors))
+
+
+def _body_line(body: str, key: object) -> int:
+    for j, text in enumerate(body.split("\n")):
+        if re.match(rf"^{re.escape(str(key))}\s*:", text):
+            return j
+    return 0
+
+
+#: directive → the keys its YAML body may have.
+DIRECTIVES: dict[str, set[str]] = {
+    "derive": {"model", "step", "equations", "reveal", "title"},
+    "exercise": {"model", "target", "prompt", "hint", "symbols", "id", "answer"},
+    "plot": {"model", "kind", "params", "q0", "qdot0", "inputs", "t_final", "dt", "integrator",
+             "series", "title", "sweep", "range", "points", "nu0", "pose0", "samples"},
+    "scene": {"model", "height"},
+    "note": {"title", "text"},
+}
+
+
+# ---- the folder ----------------------------------------------------------------------------------
+
+@dataclass
+class LessonLibrary:
+    """All lessons of a folder in course order, and every problem found reading them."""
+
+    folder: Path
+    lessons: dict[str, Lesson]
+    errors: list[LessonError]
+    deferred: list[dict[str, Any]] = field(default_factory=list)
+
+    def ordered(self) -> list[Lesson]:
+        return sorted(self.lessons.values(), key=lambda les: les.order)
+
+    def get(self, slug: str) -> Lesson:
+        """The lesson ``slug`` (``ModelError('unknown_lesson')`` if there is none)."""
+        if not isinstance(slug, str) or not SLUG_RE.match(slug) or slug not in self.lessons:
+            raise ModelError("unknown_lesson", f"There is no lesson '{str(slug)[:80]}'.", "slug")
+        return self.lessons[slug]
+
+    def check_steps(self, steps_of: Callable[[str], Any], slug: str | None = None) -> list[LessonError]:
+        """Check derive blocks against the model's actual derivation.
+
+        ``steps_of(model)`` returns the step ids of the model's derivation, or a mapping step id
+        → the left-hand sides it shows (then the blocks' ``equations`` are checked too); only
+        blocks with a non-standard step id or an ``equations`` list are checked. New problems are
+        added to :attr:`errors`, to the lesson and to the block (``block["error"]``).
+        """
+        found = []
+        for item in list(self.deferred):
+            lesson = next((les for les in self.lessons.values() if les.file == item["file"]), None)
+            if slug is not None and (lesson is None or lesson.slug != slug):
+                continue
+            self.deferred.remove(item)
+            block = item["block"]
+            try:
+                steps = steps_of(item["model"])
+            except ModelError as err:
+                msg = f"Cannot derive {item['model']} to check step '{item['step']}': {err.message}"
+            else:
+                block["step_checked"] = True
+                shown = steps.get(item["step"]) if isinstance(steps, dict) else None
+                missing = [e for e in item["equations"] if shown is not None and e not in shown]
+                if item["step"] in steps and not missing:
+                    continue
+                if missing:
+                    msg = (f"Step '{item['step']}' of {item['model']} shows no equation "
+                           f"{', '.join(repr(e) for e in missing)}; it shows {', '.join(shown) or 'none'}.")
+                else:
+                    msg = (f"Unknown step '{item['step']}' for {item['model']}"
+                           f"{_suggest(item['step'], steps)}; its derivation has: {', '.join(steps)}.")
+            err_ = LessonError(item["file"], item["line"], msg)
+            block["error"] = msg
+            found.append(err_)
+            self.errors.append(err_)
+            if lesson is not None:
+                lesson.errors.append(err_)
+            log.error("%s", err_)
+        return found
+
+
+def _read_index(folder: Path, rel: Callable[[Path], str], errors: list[LessonError]) -> list[tuple[str, int]]:
+    path = folder / "index.yaml"
+    if not path.exists():
+        errors.append(LessonError(rel(path), 1, "There is no index.yaml: it must list the lesson slugs in order."))
+        return []
+    text = path.read_text(encoding="utf-8")
+    try:
+        data = yaml.safe_load(text) or {}
+    except yaml.YAMLError as err:
+        errors.append(LessonError(rel(path), _yaml_line(err, 1), f"index.yaml is not valid YAML: {_yaml_message(err)}."))
+        return []
+    items = data.get("lessons") if isinstance(data, dict) else None
+    if not isinstance(items, list):
+        errors.append(LessonError(rel(path), 1, "index.yaml must have a key 'lessons:' with a list of slugs."))
+        return []
+    lines = text.split("\n")
+    out = []
+    for item in items:
+        line = next((j + 1 for j, t in enumerate(lines) if re.match(rf"^\s*-\s*{re.escape(str(item))}\s*(#.*)?$", t)), 1)
+        if not isinstance(item, str) or not SLUG_RE.match(item):
+            errors.append(LessonError(rel(path), line, f"{item!r} is not a lesson slug (lowercase words joined by '-')."))
+            continue
+        out.append((item, line))
+    return out
+
+
+def load_lessons(folder: str | Path | None = None, models: Iterable[str] | None = None) -> LessonLibrary:
+    """Read ``folder`` (default :data:`DEFAULT_FOLDER` or ``$LAGRANGELAB_LESSONS``).
+
+    ``models``: the known model ids (default :func:`builtin_ids` at call time).
+    """
+    folder = Path(folder or os.environ.get("LAGRANGELAB_LESSONS") or DEFAULT_FOLDER).resolve()
+    known = set(models if models is not None else builtin_ids())
+    base = folder.parent
+
+    def rel(p: Path) -> str:
+        try:
+            return str(p.resolve().relative_to(base))
+        except ValueError:
+            return str(p)
+
+    errors: list[LessonError] = []
+    if not folder.is_dir():
+        errors.append(LessonError(str(folder), 0, "The lessons folder does not exist."))
+        return LessonLibrary(folder, {}, errors)
+    index = _read_index(folder, rel, errors)
+    order = {slug: i + 1 for i, (slug, _) in enumerate(index)}
+    lessons: dict[str, Lesson] = {}
+    deferred: list[dict[str, Any]] = []
+    for path in sorted(folder.glob("*.md")):
+        if path.name.lower() == "readme.md":
+            continue
+        reader = _Reader(path, rel(path), known)
+        lesson = reader.read(0)
+        errors.extend(reader.errors)
+        if lesson is None:
+            continue
+        if lesson.slug in lessons:
+            err = LessonError(lesson.file, 1, f"Slug '{lesson.slug}' is also used by {lessons[lesson.slug].file}.")
+            errors.append(err)
+            continue
+        if lesson.slug not in order:
+            errors.append(LessonError(lesson.file, 1, f"Lesson '{lesson.slug}' is not listed in index.yaml, so it is not served; add it there."))
+            continue
+        lesson.order = order[lesson.slug]
+        lessons[lesson.slug] = lesson
+        deferred.extend(reader.deferred)
+    for slug, line in index:
+        if slug not in lessons:
+            errors.append(LessonError(rel(folder / "index.yaml"), line,
+                                      f"index.yaml lists '{slug}' but no lesson with that slug could be read."))
+    if len({s for s, _ in index}) != len(index):
+        dup = [s for s, _ in index if [x for x, _ in index].count(s) > 1]
+        errors.append(LessonError(rel(folder / "index.yaml"), 1, f"index.yaml lists {dup[0]!r} more than once."))
+    return LessonLibrary(folder, lessons, errors, deferred)
+
+
+class LessonStore:
+    """A library that reloads itself when a file of its folder changes (no restart needed)."""
+
+    def __init__(self, folder: str | Path | None = None, models: Callable[[], Iterable[str]] = builtin_ids) -> None:
+        self.folder = Path(folder or os.environ.get("LAGRANGELAB_LESSONS") or DEFAULT_FOLDER).resolve()
+        self.models = models
+        self._lock = threading.Lock()
+        self._library: LessonLibrary | None = None
+        self._signature: tuple = ()
+
+    def _stat(self) -> tuple:
+        try:
+            entries = sorted(self.folder.iterdir())
+        except OSError:
+            return ()
+        out = []
+        for p in entries:
+            if p.suffix in (".md", ".yaml"):
+                try:
+                    st = p.stat()
+                except OSError:
+                    continue
+                out.append((p.name, st.st_mtime_ns, st.st_size))
+        return tuple(out)
+
+    def library(self) -> LessonLibrary:
+        """The current library (re-read when a lesson file or the index changed)."""
+        signature = self._stat()
+        with self._lock:
+            if self._library is None or signature != self._signature:
+                self._library = load_lessons(self.folder, self.models())
+                self._signature = signature
+                for err in self._library.errors:
+                    log.error("lesson problem: %s", err)
+                log.info("loaded %d lessons from %s (%d problems)", len(self._library.lessons),
+                         self.folder, len(self._library.errors))
+            return self._library
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m lagrangelab.lessons [FOLDER] [--derive]``: list every problem, exit 1 if any.
+
+    With ``--derive`` the non-standard step ids are checked against the real derivations.
+    """
+    args = list(sys.argv[1:] if argv is None else argv)
+    derive = "--derive" in args
+    args = [a for a in args if a != "--derive"]
+    if derive:
+        from .service import service
+
+        lib = load_lessons(args[0] if args else None)
+        lib.check_steps(lambda m: {s["id"]: [e["lhs"] for e in s["equations"]]
+                                   for s in service.derive_json(m)["steps"]})
+    else:
+        lib = load_lessons(args[0] if args else None)
+    for les in lib.ordered():
+        blocks = ", ".join(f"{b['kind']}" for b in les.blocks)
+        print(f"{les.order:2d}. {les.slug}: {les.title} [{blocks}]")
+    for err in lib.errors:
+        print(f"{err.file}:{err.line}: {err.message}", file=sys.stderr)
+    if lib.deferred:
+        print(f"({len(lib.deferred)} model-specific step ids not checked; run with --derive)", file=sys.stderr)
+    return 1 if lib.errors else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,358 @@
+// The live blocks of a lesson page: derive, exercise, plot, scene, note (see docs/lessons-format.md).
+
+import { api, derivation, describe, url } from "./api.js";
+import { escapeHTML, renderMath, richText, texHTML } from "./math.js";
+import { Chart, debounce, evaluateValue, formatNumber, linspace, simulationSeries } from "./plot.js";
+import * as progress from "./progress.js";
+
+let uid = 0;
+const nextId = (prefix) => `${prefix}-${++uid}`;
+
+function el(tag, attrs = {}, html = "") {
+  const node = document.createElement(tag);
+  for (const [key, value] of Object.entries(attrs)) {
+    if (value === false || value == null) continue;
+    if (key === "class") node.className = value;
+    else if (key === "text") node.textContent = value;
+    else node.setAttribute(key, value === true ? "" : value);
+  }
+  if (html) node.innerHTML = html;
+  return node;
+}
+
+function status(node, message, kind = "info") {
+  node.textContent = message;
+  node.dataset.kind = kind;
+  node.hidden = !message;
+}
+
+function kicker(text) {
+  return el("p", { class: "kicker", text });
+}
+
+/** HTML of one derivation step: title, text and its equations (all, or the `only` lhs names). */
+export function equationItems(step, only) {
+  const eqs = only && only.length ? step.equations.filter((e) => only.includes(e.lhs)) : step.equations;
+  return eqs.map((eq) => {
+    const li = el("li", { class: "equation", "data-lhs": eq.lhs });
+    li.innerHTML = texHTML(eq.latex, true) + (eq.note ? `<div class="equation-note">${richText(eq.note)}</div>` : "");
+    return li;
+  });
+}
+
+export function stepSection(step, { only, heading = "h3" } = {}) {
+  const section = el("section", { class: "step", "data-step": step.id });
+  section.append(el(heading, { class: "step-title", text: step.title }));
+  section.append(el("div", { class: "step-text" }, richText(step.text)));
+  const list = el("ol", { class: "equations" });
+  list.append(...equationItems(step, only));
+  section.append(list);
+  return section;
+}
+
+// ---- derive ---------------------------------------------------------------------------------
+
+function buildDerive(node, block) {
+  node.append(kicker(`Live derivation · ${block.model}`));
+  const title = el("h3", { class: "step-title", text: block.title || "Deriving…" });
+  const text = el("div", { class: "step-text" });
+  const list = el("ol", { class: "equations", "aria-live": "polite" });
+  const controls = el("div", { class: "controls" });
+  const note = el("p", { class: "status", role: "status" });
+  node.append(title, text, list, controls, note);
+  status(note, "Deriving the equations…");
+  derivation(block.model)
+    .then((d) => {
+      const step = d.steps.find((s) => s.id === block.step);
+      if (!step) {
+        const ids = d.steps.map((s) => s.id).join(", ");
+        throw new Error(`This lesson asks for step '${block.step}', which the derivation of ${block.model} does not have (it has: ${ids}).`);
+      }
+      if (!block.title) title.textContent = step.title;
+      text.innerHTML = richText(step.text);
+      const items = equationItems(step, block.equations);
+      if (block.equations && items.length < block.equations.length) {
+        const missing = block.equations.filter((lhs) => !items.some((li) => li.dataset.lhs === lhs));
+        status(note, `Not shown by this step: ${missing.join(", ")}.`, "error");
+      } else {
+        status(note, "");
+      }
+      list.append(...items);
+      if (block.reveal && items.length > 1) {
+        items.forEach((li, i) => (li.hidden = i > 0));
+        let shown = 1;
+        const next = el("button", { type: "button", class: "button", text: `Next equation (1 of ${items.length})` });
+        const all = el("button", { type: "button", class: "button secondary", text: "Show all" });
+        const update = () => {
+          items.forEach((li, i) => (li.hidden = i >= shown));
+          next.textContent = `Next equation (${shown} of ${items.length})`;
+          next.disabled = all.disabled = shown >= items.length;
+        };
+        next.addEventListener("click", () => {
+          shown += 1;
+          update();
+          items[shown - 1].setAttribute("tabindex", "-1");
+          items[shown - 1].focus({ preventScroll: false });
+        });
+        all.addEventListener("click", () => {
+          shown = items.length;
+          update();
+        });
+        controls.append(next, all);
+        node.classList.add("revealing");
+      }
+    })
+    .catch((err) => status(note, describe(err), "error"));
+}
+
+// ---- exercise -------------------------------------------------------------------------------
+
+function buildExercise(node, block, slug) {
+  const inputId = nextId("answer");
+  const feedbackId = nextId("feedback");
+  const head = el("div", { class: "block-head" });
+  head.append(kicker("Exercise"));
+  const badge = el("span", { class: "badge", text: "Solved", hidden: true });
+  head.append(badge);
+  node.append(head);
+  node.append(el("div", { class: "prompt" }, block.prompt_html || ""));
+  const form = el("form", { class: "answer-form", novalidate: true });
+  form.append(el("label", { for: inputId, text: "Your answer" }));
+  const row = el("div", { class: "answer-row" });
+  const input = el("input", {
+    id: inputId,
+    type: "text",
+    class: "answer",
+    autocomplete: "off",
+    autocapitalize: "off",
+    spellcheck: "false",
+    "aria-describedby": feedbackId,
+    placeholder: "an expression, e.g. m*l**2*theta_dot**2/2",
+  });
+  const button = el("button", { type: "submit", class: "button", text: "Check" });
+  row.append(input, button);
+  form.append(row);
+  node.append(form);
+  if (block.symbols && block.symbols.length) {
+    const names = block.symbols.map((s) => `<code>${escapeHTML(s)}</code>`).join(" ");
+    node.append(
+      el("p", { class: "symbols" }, `Symbols you may use: ${names}. Write products with <code>*</code>, powers with <code>**</code>; functions such as <code>sin</code>, <code>cos</code>, <code>sqrt</code>.`),
+    );
+  }
+  if (block.hint_html) {
+    const details = el("details", { class: "hint" });
+    details.append(el("summary", { text: "Hint" }), el("div", {}, block.hint_html));
+    node.append(details);
+  }
+  const feedback = el("div", { id: feedbackId, class: "feedback", role: "status", "aria-live": "polite" });
+  node.append(feedback);
+  const markSolved = () => {
+    node.classList.add("solved");
+    badge.hidden = false;
+  };
+  const saved = progress.solved(slug, block.id);
+  if (saved) {
+    markSolved();
+    if (saved.answer) input.value = saved.answer;
+    feedback.dataset.kind = "correct";
+    feedback.textContent = "You solved this one already.";
+  }
+  form.addEventListener("submit", async (event) => {
+    event.preventDefault();
+    const answer = input.value.trim();
+    if (!answer) {
+      feedback.dataset.kind = "error";
+      feedback.textContent = "Type an expression first.";
+      input.focus();
+      return;
+    }
+    button.disabled = true;
+    feedback.dataset.kind = "info";
+    feedback.textContent = "Checking…";
+    try {
+      const result = await api("/api/check", { model: block.model, target: block.target, answer });
+      feedback.dataset.kind = result.correct ? "correct" : "wrong";
+      feedback.textContent = result.feedback || (result.correct ? "Correct." : "Not yet.");
+      input.setAttribute("aria-invalid", result.correct ? "false" : "true");
+      if (result.correct) {
+        progress.markSolved(slug, block.id, answer);
+        markSolved();
+        document.dispatchEvent(new CustomEvent("lagrangelab:progress"));
+      }
+    } catch (err) {
+      feedback.dataset.kind = "error";
+      feedback.textContent = describe(err);
+    } finally {
+      button.disabled = false;
+    }
+  });
+}
+
+// ---- plot -----------------------------------------------------------------------------------
+
+const models = new Map();
+function modelInfo(id) {
+  if (!models.has(id)) models.set(id, api(`/api/models/${encodeURIComponent(id)}`));
+  return models.get(id);
+}
+
+function buildPlot(node, block) {
+  const kind = block.plot_kind || "simulate";
+  const label = { simulate: "Simulation", energy: "Energy", evaluate: "Evaluation" }[kind] || "Plot";
+  node.append(kicker(`${label} · ${block.model}`));
+  if (block.title) node.append(el("h3", { class: "step-title", text: block.title }));
+  const sliders = el("div", { class: "sliders" });
+  const values = {};
+  const inputs = [];
+  for (const s of block.sliders || []) {
+    const id = nextId("slider");
+    const wrap = el("div", { class: "slider" });
+    const input = el("input", { id, type: "range", min: s.min, max: s.max, step: (s.max - s.min) / 100, value: s.value });
+    const out = el("output", { for: id, text: formatNumber(s.value) });
+    wrap.append(el("label", { for: id, text: s.name }), input, out);
+    sliders.append(wrap);
+    values[s.name] = s.value;
+    input.addEventListener("input", () => {
+      values[s.name] = Number(input.value);
+      out.textContent = formatNumber(input.value);
+      rerun();
+    });
+    inputs.push(input);
+  }
+  if (inputs.length) node.append(sliders);
+  const chartBox = el("div", { class: "chart", role: "img", "aria-label": `${label} of ${block.model}` });
+  const note = el("p", { class: "status", role: "status" });
+  node.append(chartBox, note);
+  const chart = new Chart(chartBox, {
+    xLabel: kind === "evaluate" ? block.sweep || "q" : "t (s)",
+    yLabel: kind === "energy" ? "energy" : "",
+  });
+  let controller = null;
+  let runs = 0;
+
+  async function run() {
+    if (controller) controller.abort();
+    controller = new AbortController();
+    const signal = controller.signal;
+    const run = ++runs;
+    status(note, "Computing…");
+    node.setAttribute("aria-busy", "true");
+    try {
+      const info = await modelInfo(block.model);
+      const n = info.coordinates.length;
+      const q0 = block.q0 || Array(n).fill(0);
+      const qdot0 = block.qdot0 || Array(n).fill(0);
+      let x;
+      let series;
+      if (kind === "evaluate") {
+        const k = Math.max(0, info.coordinates.indexOf(block.sweep));
+        const [a, b] = block.range || [-Math.PI, Math.PI];
+        x = linspace(a, b, block.points || 41);
+        const answers = await Promise.all(
+          x.map((v) => {
+            const q = q0.slice();
+            q[k] = v;
+            return api("/api/evaluate", { model: block.model, params: values, q, qdot: qdot0 }, { signal });
+          }),
+        );
+        const names = block.series || ["M_11"];
+        series = names.map((name) => ({ name, values: answers.map((r) => evaluateValue(r, name)) }));
+      } else {
+        const request = {
+          model: block.model,
+          params: values,
+          t_final: block.t_final || 5,
+          dt: block.dt || 0.01,
+          integrator: block.integrator || "rk4",
+          samples: 600,
+        };
+        if (block.nu0 || block.pose0) {
+          request.nu0 = block.nu0 || [0, 0, 0];
+          request.pose0 = block.pose0 || [0, 0, 0];
+        } else {
+          request.q0 = q0;
+          request.qdot0 = qdot0;
+        }
+        if (block.inputs) request.inputs = block.inputs;
+        const result = await api("/api/simulate", request, { signal });
+        const named = simulationSeries(result, info.coordinates);
+        const wanted = block.series || (kind === "energy" ? ["energy"] : result.pose ? ["X", "Y", "psi"] : info.coordinates);
+        const unknown = wanted.filter((name) => !(name in named));
+        if (unknown.length) throw new Error(`No series ${unknown.join(", ")}; there are ${Object.keys(named).join(", ")}.`);
+        x = result.t;
+        series = wanted.map((name) => ({ name, values: named[name] }));
+      }
+      if (run !== runs) return;
+      chart.update(x, series);
+      node.dataset.updated = String(run);
+      status(note, "");
+    } catch (err) {
+      if (err && err.name === "AbortError") return;
+      const simulateMissing = err && err.status === 404 && kind !== "evaluate";
+      status(note, simulateMissing ? "Simulation is not available on this server yet (POST /api/simulate answered 404)." : describe(err), "error");
+    } finally {
+      if (run === runs) node.removeAttribute("aria-busy");
+    }
+  }
+  const rerun = debounce(run, 250);
+  run();
+}
+
+// ---- scene and note ---------------------------------------------------------------------------
+
+let sceneList = null;
+function scenes() {
+  if (!sceneList) sceneList = api("/api/scenes").catch(() => []);
+  return sceneList;
+}
+
+function buildScene(node, block) {
+  node.append(kicker(`3D scene · ${block.model}`));
+  const box = el("div", { class: "scene-box" });
+  box.style.height = `${block.height || 420}px`;
+  node.append(box);
+  scenes().then((list) => {
+    const entry = Array.isArray(list) ? list.find((s) => s.id === block.model) : null;
+    if (!entry) {
+      box.append(el("p", { class: "placeholder", text: `The 3D scene of ${block.model} is not available on this server.` }));
+      return;
+    }
+    const frame = el("iframe", {
+      src: url(entry.url || `/scene/${encodeURIComponent(block.model)}/`),
+      title: `3D scene of ${block.model}`,
+      loading: "lazy",
+    });
+    box.append(frame);
+  });
+}
+
+function buildNote(node, block) {
+  const aside = el("aside", { class: "note" });
+  if (block.title) aside.append(el("h3", { class: "note-title", text: block.title }));
+  aside.append(el("div", { class: "note-text" }, block.text_html || ""));
+  node.append(aside);
+}
+
+function buildError(node, block) {
+  node.append(
+    el("p", { class: "live-error", role: "note" }, `<strong>Problem in this lesson</strong> (line ${block.line}): ${escapeHTML(block.error)}`),
+  );
+}
+
+const BUILDERS = { derive: buildDerive, exercise: buildExercise, plot: buildPlot, scene: buildScene, note: buildNote };
+
+/** Build the block described by `block` into the placeholder `node`. */
+export function buildBlock(node, block, slug) {
+  node.classList.add("live-block", `live-${block.kind}`);
+  node.replaceChildren();
+  if (block.error || !BUILDERS[block.kind]) {
+    buildError(node, block.error ? block : { ...block, error: `Unknown block kind '${block.kind}'.` });
+    if (!block.model || !BUILDERS[block.kind]) return;
+  }
+  try {
+    BUILDERS[block.kind](node, block, slug);
+  } catch (err) {
+    buildError(node, { ...block, error: describe(err) });
+  }
+  renderMath(node);
+}

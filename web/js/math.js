@@ -1,0 +1,55 @@
+// KaTeX rendering (window.katex, loaded from /static/vendor/katex/) and a tiny renderer for
+// the engine's step texts: paragraphs, **bold**, `code` and $…$ / $$…$$ math.
+
+const katex = () => window.katex;
+
+const OPTIONS = { throwOnError: false, strict: "ignore", trust: false, output: "htmlAndMathml" };
+
+/** Render every .math.inline / .math.display element under `root` (their text is the TeX). */
+export function renderMath(root) {
+  if (!katex()) return;
+  for (const el of root.querySelectorAll(".math.inline, .math.display")) {
+    if (el.dataset.rendered) continue;
+    const tex = el.textContent;
+    el.dataset.tex = tex;
+    katex().render(tex, el, { ...OPTIONS, displayMode: el.classList.contains("display") });
+    el.dataset.rendered = "1";
+  }
+}
+
+/** HTML of one formula. */
+export function texHTML(tex, display = true) {
+  if (!katex()) return `<code>${escapeHTML(tex)}</code>`;
+  return katex().renderToString(tex, { ...OPTIONS, displayMode: display });
+}
+
+export function escapeHTML(text) {
+  return String(text)
+    .replace(/&/g, "&amp;")
+    .replace(/</g, "&lt;")
+    .replace(/>/g, "&gt;")
+    .replace(/"/g, "&quot;");
+}
+
+function inline(text) {
+  const parts = String(text).split(/(\$\$[^$]+\$\$|\$[^$\n]+\$|`[^`]+`)/);
+  return parts
+    .map((part, i) => {
+      if (i % 2 === 0) {
+        return escapeHTML(part).replace(/\*\*([^*]+)\*\*/g, "<strong>$1</strong>").replace(/\*([^*\s][^*]*)\*/g, "<em>$1</em>");
+      }
+      if (part.startsWith("$$")) return texHTML(part.slice(2, -2), true);
+      if (part.startsWith("$")) return texHTML(part.slice(1, -1), false);
+      return `<code>${escapeHTML(part.slice(1, -1))}</code>`;
+    })
+    .join("");
+}
+
+/** Light Markdown (paragraphs, bold, code, math) as HTML; everything else is escaped. */
+export function richText(text) {
+  return String(text || "")
+    .split(/\n\s*\n/)
+    .filter((p) => p.trim())
+    .map((p) => `<p>${inline(p.trim())}</p>`)
+    .join("");
+}

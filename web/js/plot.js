@@ -1,0 +1,121 @@
+// Charts (uPlot, window.uPlot) of simulations and of evaluated quantities.
+
+const COLORS = ["#1d4e89", "#c0392b", "#2e7d32", "#8e44ad", "#d35400", "#00838f", "#6d4c41", "#37474f"];
+
+/** A chart that can be fed new data; it follows the width of its container. */
+export class Chart {
+  constructor(container, { xLabel = "t (s)", yLabel = "", height = 260 } = {}) {
+    this.container = container;
+    this.xLabel = xLabel;
+    this.yLabel = yLabel;
+    this.height = height;
+    this.plot = null;
+    this.names = null;
+    if (window.ResizeObserver) {
+      this.observer = new ResizeObserver(() => this.resize());
+      this.observer.observe(container);
+    }
+  }
+
+  width() {
+    return Math.max(240, Math.floor(this.container.clientWidth || 600));
+  }
+
+  resize() {
+    if (this.plot) this.plot.setSize({ width: this.width(), height: this.height });
+  }
+
+  /** x: numbers; series: [{name, values}] (same length as x). */
+  update(x, series) {
+    const names = series.map((s) => s.name);
+    const data = [x, ...series.map((s) => s.values)];
+    if (this.plot && this.names && this.names.join() === names.join()) {
+      this.plot.setData(data);
+      return;
+    }
+    if (this.plot) this.plot.destroy();
+    this.names = names;
+    const opts = {
+      width: this.width(),
+      height: this.height,
+      scales: { x: { time: false } },
+      legend: { live: true },
+      cursor: { drag: { x: false, y: false } },
+      axes: [
+        { label: this.xLabel, stroke: "#3d4852", grid: { stroke: "#e6e3dc" } },
+        { label: this.yLabel, stroke: "#3d4852", grid: { stroke: "#e6e3dc" }, size: 60 },
+      ],
+      series: [
+        { label: this.xLabel, value: (u, v) => (v == null ? "—" : v.toFixed(3)) },
+        ...names.map((name, i) => ({
+          label: name,
+          stroke: COLORS[i % COLORS.length],
+          width: 2,
+          value: (u, v) => (v == null ? "—" : Number(v).toPrecision(4)),
+        })),
+      ],
+    };
+    this.plot = new window.uPlot(opts, data, this.container);
+  }
+
+  destroy() {
+    if (this.observer) this.observer.disconnect();
+    if (this.plot) this.plot.destroy();
+    this.plot = null;
+  }
+}
+
+function column(rows, k) {
+  return rows.map((row) => (Array.isArray(row) ? row[k] : row));
+}
+
+/** Named time series of a POST /api/simulate answer. */
+export function simulationSeries(result, coordinates) {
+  const out = {};
+  coordinates.forEach((name, k) => {
+    if (result.q) out[name] = column(result.q, k);
+    if (result.qdot) out[`${name}_dot`] = column(result.qdot, k);
+  });
+  if (result.energy) out.energy = result.energy;
+  for (const [key, names] of [
+    ["pose", ["X", "Y", "psi"]],
+    ["nu", ["u", "v", "r"]],
+  ]) {
+    if (result[key]) names.forEach((name, k) => (out[name] = column(result[key], k)));
+  }
+  return out;
+}
+
+/** The value named `name` (M_12, C_21, g_1, kinetic_energy, potential_energy) of an evaluate answer. */
+export function evaluateValue(result, name) {
+  const m = /^([MC])_?(\d)(\d)$/.exec(name) || /^([MC])_?(\d+),(\d+)$/.exec(name);
+  if (m) return result[m[1]][Number(m[2]) - 1][Number(m[3]) - 1];
+  const g = /^g_?(\d+)$/.exec(name);
+  if (g) return result.g[Number(g[1]) - 1];
+  if (name === "T" || name === "kinetic_energy") return result.kinetic_energy;
+  if (name === "V" || name === "potential_energy") return result.potential_energy;
+  throw new Error(`Unknown series '${name}': use M_ij, C_ij, g_k, kinetic_energy or potential_energy.`);
+}
+
+/** Evenly spaced samples from a to b (points of them). */
+export function linspace(a, b, points) {
+  const n = Math.max(2, points | 0);
+  return Array.from({ length: n }, (_, i) => a + ((b - a) * i) / (n - 1));
+}
+
+/** A debounced version of fn (waits `ms` after the last call). */
+export function debounce(fn, ms = 250) {
+  let timer = null;
+  return (...args) => {
+    clearTimeout(timer);
+    timer = setTimeout(() => fn(...args), ms);
+  };
+}
+
+/** Number formatting for slider readouts. */
+export function formatNumber(value) {
+  const v = Number(value);
+  if (v === 0) return "0";
+  const a = Math.abs(v);
+  return a >= 100 || a < 0.01 ? v.toPrecision(3) : String(Number(v.toPrecision(3)));
+}

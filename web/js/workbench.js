@@ -1,0 +1,421 @@
+// The workbench: a model form and its JSON kept in sync; derive, simulate and export it.
+
+import { api, ApiError, derivation, describe } from "./api.js";
+import { escapeHTML } from "./math.js";
+import { stepSection } from "./blocks.js";
+import { Chart, simulationSeries } from "./plot.js";
+
+const STORE = "lagrangelab:workbench";
+const $ = (id) => document.getElementById(id);
+const form = $("model-form");
+const jsonBox = $("json");
+const FORM_FIELDS = new Set(["name", "title", "summary", "coordinates", "parameters", "bodies", "gravity", "potential", "dissipation"]);
+
+let model = null;
+
+// ---- state <-> storage and JSON -----------------------------------------------------------------
+
+function save() {
+  try {
+    localStorage.setItem(STORE, JSON.stringify(model));
+  } catch (_) {
+    /* not remembered */
+  }
+}
+
+function writeJSON() {
+  jsonBox.value = JSON.stringify(model, null, 2);
+  jsonBox.removeAttribute("aria-invalid");
+  message($("json-message"), "");
+}
+
+function changed({ rebuild = false } = {}) {
+  if (rebuild) renderForm();
+  writeJSON();
+  save();
+  clearInvalid();
+}
+
+function message(node, text, kind = "info") {
+  node.textContent = text;
+  node.dataset.kind = kind;
+}
+
+// ---- the form -----------------------------------------------------------------------------------
+
+function field({ label, path, value, placeholder = "", cls = "mono" }) {
+  const id = `f-${path.replace(/[^A-Za-z0-9]/g, "-")}`;
+  const wrap = document.createElement("div");
+  wrap.className = "field";
+  wrap.innerHTML = `<label for="${id}">${escapeHTML(label)}</label>`;
+  const input = document.createElement("input");
+  Object.assign(input, { id, type: "text", value: value ?? "", placeholder, spellcheck: false, autocomplete: "off" });
+  input.className = cls;
+  input.dataset.path = path;
+  wrap.append(input);
+  return [wrap, input];
+}
+
+function renderParameters() {
+  const box = $("parameters");
+  box.replaceChildren();
+  const entries = Object.entries(model.parameters || {});
+  entries.forEach(([name, value], i) => {
+    const row = document.createElement("div");
+    row.className = "param-row";
+    const [nameField, nameInput] = field({ label: `Parameter ${i + 1}`, path: `parameters.${name}`, value: name });
+    const [valueField, valueInput] = field({ label: "Default value", path: `parameters.${name}:value`, value: String(value) });
+    valueInput.inputMode = "decimal";
+    const remove = document.createElement("button");
+    Object.assign(remove, { type: "button", className: "secondary small", textContent: "Remove" });
+    remove.setAttribute("aria-label", `Remove parameter ${name}`);
+    row.append(nameField, valueField, remove);
+    box.append(row);
+    const rebuild = () => {
+      const out = {};
+      for (const r of box.querySelectorAll(".param-row")) {
+        const [n, v] = r.querySelectorAll("input");
+        if (n.value.trim()) out[n.value.trim()] = Number(v.value);
+      }
+      model.parameters = out;
+      changed();
+    };
+    nameInput.addEventListener("change", rebuild);
+    valueInput.addEventListener("input", () => {
+      model.parameters[name] = Number(valueInput.value);
+      changed();
+    });
+    remove.addEventListener("click", () => {
+      delete model.parameters[name];
+      changed({ rebuild: true });
+    });
+  });
+}
+
+function renderBodies() {
+  const box = $("bodies");
+  box.replaceChildren();
+  (model.bodies || []).forEach((body, i) => {
+    const card = document.createElement("fieldset");
+    card.className = "body-card";
+    card.innerHTML = `<legend>Body ${i + 1}</legend>`;
+    const remove = document.createElement("button");
+    Object.assign(remove, { type: "button", className: "secondary small remove", textContent: "Remove" });
+    remove.setAttribute("aria-label", `Remove body ${i + 1}`);
+    remove.addEventListener("click", () => {
+      model.bodies.splice(i, 1);
+      changed({ rebuild: true });
+    });
+    card.append(remove);
+    const row1 = document.createElement("div");
+    row1.className = "row";
+    const inputs = {};
+    for (const [key, label] of [["name", "Name"], ["mass", "Mass"]]) {
+      const [wrap, input] = field({ label, path: `bodies[${i}].${key}`, value: body[key] });
+      inputs[key] = input;
+      row1.append(wrap);
+    }
+    const row2 = document.createElement("div");
+    row2.className = "row com";
+    const com = Array.isArray(body.com) ? body.com : ["0", "0", "0"];
+    ["x", "y", "z"].forEach((axis, k) => {
+      const [wrap, input] = field({ label: `Centre of mass ${axis}`, path: `bodies[${i}].com[${k}]`, value: com[k] });
+      input.addEventListener("input", () => {
+        body.com = Array.isArray(body.com) ? body.com : ["0", "0", "0"];
+        body.com[k] = input.value;
+        changed();
+      });
+      row2.append(wrap);
+    });
+    card.append(row1, row2);
+    if (Array.isArray(body.rotation) || Array.isArray(body.inertia)) {
+      const p = document.createElement("p");
+      p.className = "help muted";
+      p.textContent = "This body has a 3×3 rotation or inertia: edit those in the JSON.";
+      card.append(p);
+    } else {
+      const row3 = document.createElement("div");
+      row3.className = "row";
+      for (const [key, label] of [["rotation_z", "Angle about z"], ["inertia", "Inertia about the centre of mass"]]) {
+        const [wrap, input] = field({ label, path: `bodies[${i}].${key}`, value: body[key], placeholder: "empty: point mass" });
+        inputs[key] = input;
+        row3.append(wrap);
+      }
+      card.append(row3);
+    }
+    for (const [key, input] of Object.entries(inputs)) {
+      input.addEventListener("input", () => {
+        if (input.value.trim() === "" && key !== "name" && key !== "mass") delete body[key];
+        else body[key] = input.value;
+        changed();
+      });
+    }
+    box.append(card);
+  });
+}
+
+function renderForm() {
+  $("name").value = model.name || "";
+  $("title").value = model.title || "";
+  $("coordinates").value = (model.coordinates || []).join(", ");
+  const gravity = Array.isArray(model.gravity) ? model.gravity : ["", "", ""];
+  [0, 1, 2].forEach((k) => ($(`gravity-${k}`).value = gravity[k] ?? ""));
+  $("potential").value = model.potential || "";
+  $("dissipation").value = model.dissipation || "";
+  renderParameters();
+  renderBodies();
+  const extra = Object.keys(model).filter((k) => !FORM_FIELDS.has(k));
+  $("extra-fields").hidden = !extra.length;
+  $("extra-fields").textContent = extra.length ? `Also in this model (edit in the JSON): ${extra.join(", ")}.` : "";
+  const n = (model.coordinates || []).length;
+  const fit = (id, fill) => {
+    const values = $(id).value.split(",").filter((s) => s.trim());
+    if (values.length !== n) $(id).value = Array(n).fill(fill).join(", ");
+  };
+  fit("q0", "0.5");
+  fit("qdot0", "0");
+}
+
+function bindStaticFields() {
+  $("name").addEventListener("input", () => {
+    model.name = $("name").value.trim();
+    changed();
+  });
+  $("title").addEventListener("input", () => {
+    model.title = $("title").value;
+    changed();
+  });
+  $("coordinates").addEventListener("change", () => {
+    model.coordinates = $("coordinates").value.split(",").map((s) => s.trim()).filter(Boolean);
+    changed({ rebuild: true });
+  });
+  [0, 1, 2].forEach((k) =>
+    $(`gravity-${k}`).addEventListener("input", () => {
+      const values = [0, 1, 2].map((j) => $(`gravity-${j}`).value.trim());
+      if (values.every((v) => !v)) delete model.gravity;
+      else model.gravity = values.map((v) => v || "0");
+      changed();
+    }),
+  );
+  for (const key of ["potential", "dissipation"]) {
+    $(key).addEventListener("input", () => {
+      const v = $(key).value.trim();
+      if (v) model[key] = v;
+      else delete model[key];
+      changed();
+    });
+  }
+  $("add-parameter").addEventListener("click", () => {
+    model.parameters = model.parameters || {};
+    let k = 1;
+    while (`p${k}` in model.parameters) k += 1;
+    model.parameters[`p${k}`] = 1.0;
+    changed({ rebuild: true });
+    $("parameters").querySelector(".param-row:last-child input").focus();
+  });
+  $("add-body").addEventListener("click", () => {
+    model.bodies = model.bodies || [];
+    model.bodies.push({ name: `body${model.bodies.length + 1}`, mass: "m", com: ["0", "0", "0"] });
+    changed({ rebuild: true });
+    $("bodies").querySelector(".body-card:last-child input").focus();
+  });
+  let timer = null;
+  jsonBox.addEventListener("input", () => {
+    clearTimeout(timer);
+    timer = setTimeout(() => {
+      try {
+        const parsed = JSON.parse(jsonBox.value);
+        if (!parsed || typeof parsed !== "object" || Array.isArray(parsed)) throw new Error("The JSON must be an object: {\"coordinates\": [...], ...}.");
+        model = parsed;
+        jsonBox.removeAttribute("aria-invalid");
+        message($("json-message"), "The form follows the JSON.", "ok");
+        renderForm();
+        save();
+      } catch (err) {
+        jsonBox.setAttribute("aria-invalid", "true");
+        message($("json-message"), `Not valid JSON yet: ${err.message}`, "error");
+      }
+    }, 350);
+  });
+  form.addEventListener("submit", (e) => e.preventDefault());
+}
+
+// ---- presets ------------------------------------------------------------------------------------
+
+async function loadPreset(id) {
+  model = await api(`/api/models/${encodeURIComponent(id)}`);
+  changed({ rebuild: true });
+}
+
+async function initPresets() {
+  const select = $("preset");
+  try {
+    const list = await api("/api/models");
+    for (const m of list) {
+      const option = document.createElement("option");
+      option.value = m.id;
+      option.textContent = m.title || m.id;
+      select.append(option);
+    }
+  } catch (err) {
+    message($("run-message"), describe(err), "error");
+  }
+  select.addEventListener("change", () => {
+    if (select.value) loadPreset(select.value).catch((err) => message($("run-message"), describe(err), "error"));
+  });
+}
+
+// ---- errors pointing at a field ------------------------------------------------------------------
+
+function clearInvalid() {
+  for (const node of document.querySelectorAll('[aria-invalid="true"]')) {
+    if (node !== jsonBox) node.removeAttribute("aria-invalid");
+  }
+}
+
+function showError(err) {
+  message($("run-message"), describe(err), "error");
+  if (!(err instanceof ApiError) || !err.where) return;
+  const path = err.where.replace(/^model\.?/, "");
+  const inputs = [...form.querySelectorAll("[data-path]")];
+  const target =
+    inputs.find((i) => i.dataset.path === path) ||
+    inputs.find((i) => path.startsWith(i.dataset.path + ".") || path.startsWith(i.dataset.path + "[")) ||
+    inputs.find((i) => i.dataset.path.startsWith(path));
+  if (target) {
+    target.setAttribute("aria-invalid", "true");
+    target.focus();
+  }
+}
+
+// ---- actions ------------------------------------------------------------------------------------
+
+function numbers(id, label) {
+  const values = $(id).value.split(",").map((s) => s.trim()).filter(Boolean).map(Number);
+  if (values.some((v) => !Number.isFinite(v))) throw new Error(`${label}: numbers separated by commas.`);
+  return values;
+}
+
+async function busy(button, work) {
+  const buttons = document.querySelectorAll(".actions button");
+  buttons.forEach((b) => (b.disabled = true));
+  let failed = false;
+  try {
+    await work();
+  } catch (err) {
+    failed = true;
+    showError(err);
+  } finally {
+    buttons.forEach((b) => (b.disabled = false));
+    // keep the focus on the field an error points at; else give it back to the button
+    if (!failed || !document.activeElement || document.activeElement === document.body) button.focus();
+  }
+}
+
+function propertyList(props) {
+  const ul = document.createElement("ul");
+  ul.className = "properties";
+  const items = [
+    ["M symmetric", props.mass_matrix_symmetric],
+    ["M positive definite", props.mass_matrix_positive_definite],
+    ["Ṁ − 2C skew-symmetric", props.mdot_minus_2c_skew_symmetric],
+    ["regressor reproduces the equations", props.regressor_reproduces_equations],
+  ];
+  for (const [label, value] of items) {
+    if (value === undefined || value === null) continue;
+    const li = document.createElement("li");
+    li.dataset.ok = String(value === true);
+    li.textContent = `${label}: ${value === true ? "yes" : value === false ? "no" : value}`;
+    ul.append(li);
+  }
+  return ul;
+}
+
+async function derive() {
+  message($("run-message"), "Deriving… (a large model can take a few seconds)", "info");
+  const start = performance.now();
+  const d = await derivation(JSON.parse(JSON.stringify(model)));
+  const box = $("derivation");
+  box.replaceChildren();
+  const h = document.createElement("h3");
+  h.textContent = `Derivation of ${d.title || d.model || "the model"}`;
+  box.append(h, propertyList(d.properties || {}));
+  for (const step of d.steps) box.append(stepSection(step, { heading: "h4" }));
+  message($("run-message"), `Derived in ${((performance.now() - start) / 1000).toFixed(1)} s: ${d.steps.length} steps.`, "ok");
+}
+
+let charts = null;
+async function simulate() {
+  const n = (model.coordinates || []).length;
+  const q0 = numbers("q0", "Initial q");
+  const qdot0 = numbers("qdot0", "Initial q̇");
+  if (q0.length !== n || qdot0.length !== n) throw new Error(`Give ${n} initial values for q and for q̇ (one per coordinate).`);
+  const request = {
+    model,
+    q0,
+    qdot0,
+    t_final: Number($("t-final").value),
+    dt: Number($("dt").value),
+    integrator: $("integrator").value,
+    samples: 800,
+  };
+  const inputs = $("inputs").value.split(";").map((s) => s.trim()).filter(Boolean);
+  if (inputs.length) request.inputs = inputs;
+  message($("run-message"), "Simulating…", "info");
+  let result;
+  try {
+    result = await api("/api/simulate", request);
+  } catch (err) {
+    if (err.status === 404 && err.code === "not_found") throw new Error("Simulation is not available on this server yet (POST /api/simulate answered 404).");
+    throw err;
+  }
+  $("simulation").hidden = false;
+  charts = charts || { q: new Chart($("chart-q")), energy: new Chart($("chart-energy"), { yLabel: "energy" }) };
+  const named = simulationSeries(result, model.coordinates);
+  charts.q.update(result.t, model.coordinates.map((name) => ({ name, values: named[name] })));
+  if (named.energy) charts.energy.update(result.t, [{ name: "energy", values: named.energy }]);
+  const e = named.energy || [];
+  const drift = e.length ? Math.max(...e.map((v) => Math.abs(v - e[0]))) : NaN;
+  message($("run-message"), `Simulated ${result.t.length} samples${Number.isFinite(drift) ? `; largest energy change ${drift.toExponential(2)}` : ""}.`, "ok");
+}
+
+async function download(path, fallbackName) {
+  const response = await api(path, { model }, { raw: true });
+  const blob = await response.blob();
+  const disposition = response.headers.get("Content-Disposition") || "";
+  const name = (/filename="([^"]+)"/.exec(disposition) || [])[1] || fallbackName;
+  const link = document.createElement("a");
+  link.href = URL.createObjectURL(blob);
+  link.download = name;
+  document.body.append(link);
+  link.click();
+  link.remove();
+  setTimeout(() => URL.revokeObjectURL(link.href), 1000);
+  message($("run-message"), `Downloaded ${name}.`, "ok");
+}
+
+// ---- start --------------------------------------------------------------------------------------
+
+async function start() {
+  bindStaticFields();
+  const actions = {
+    derive: derive,
+    simulate: simulate,
+    "export-latex": () => download("/api/export/latex", "model.tex"),
+    "export-python": () => download("/api/export/python", "model_dynamics.py"),
+  };
+  for (const [id, work] of Object.entries(actions)) {
+    $(id).addEventListener("click", () => busy($(id), work));
+  }
+  initPresets();
+  try {
+    model = JSON.parse(localStorage.getItem(STORE) || "null");
+  } catch (_) {
+    model = null;
+  }
+  if (model && typeof model === "object") changed({ rebuild: true });
+  else await loadPreset("pendulum").catch((err) => message($("run-message"), describe(err), "error"));
+  document.documentElement.dataset.ready = "1";
+}
+
+start();
