@@ -27,7 +27,7 @@ __all__ = ["CheckResult", "resolve_target", "check_answer", "TARGETS"]
 TARGETS = (
     "kinetic_energy", "potential_energy", "lagrangian", "partial_qdot:k", "time_derivative:k",
     "partial_q:k", "equation:k", "mass_matrix:i,j", "christoffel:i,j,k", "coriolis_matrix:i,j",
-    "gravity:k", "body_frame_equation:k",
+    "gravity:k", "body_frame_equation:k", "reduced_equation:k", "lateral_force",
 )
 
 

@@ -654,7 +654,7 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         Step(
             "skew_symmetry",
             "Ṁ − 2C is skew-symmetric",
-            "With C from the Christoffel symbols, N = Ṁ − 2C has N_kj = Σ_i (∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇_i, "
+            "With C from the Christoffel symbols, N = Ṁ − 2C has N_kj = Σ_i (∂M_ij/∂q_k − ∂M_ki/∂q_j) q̇_i, "
             "so N_jk = −N_kj and q̇ᵀ N q̇ = 0 for every q̇: the forces C q̇ do no net work. "
             + ("Checked for this model: N + Nᵀ = 0." if skew_ok else "For this model the check FAILED."),
             [Equation("N", r"\dot M - 2C", N)],

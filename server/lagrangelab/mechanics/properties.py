@@ -2,7 +2,7 @@
 
 * M(q) symmetric, and positive definite for every q and positive parameters;
 * N = Ṁ − 2C skew-symmetric, Nᵀ = −N (so q̇ᵀ N q̇ = 0): with the Christoffel choice of C,
-  N_kj = Σ_i (∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇_i.
+  N_kj = Σ_i (∂M_ij/∂q_k − ∂M_ki/∂q_j) q̇_i.
 """
 
 from __future__ import annotations
