@@ -7,6 +7,7 @@ cached by model content and parameter values. No web imports here.
 
 from __future__ import annotations
 
+import json
 import logging
 import pickle
 import threading
@@ -71,6 +72,7 @@ class ModelService:
         self.simulators: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {}
         self._models = _LRU(cache_size)
         self._failures = _LRU(cache_size)
+        self._bytes = _LRU(cache_size)
         #: seconds a model that hit the time or memory limit is refused without a new try
         self.failure_ttl_s = 300.0
         #: the worker pool derivations run in (None: in the calling thread); see use_pool
@@ -213,6 +215,8 @@ class ModelService:
         """Store a derivation computed elsewhere (e.g. in a worker process)."""
         key, _ = self.load(spec)
         self._derivations.put(key, d)
+        self._json.pop(key, None)
+        self._bytes.pop(key, None)
 
     def derive_json(self, spec: Any) -> dict[str, Any]:
         key, _ = self.load(spec)
@@ -223,6 +227,15 @@ class ModelService:
             if hit is None:
                 hit = derivation_json(d)
                 self._json.put(key, hit)
+        return hit
+
+    def derive_json_bytes(self, spec: Any) -> bytes:
+        """:meth:`derive_json` as UTF-8 JSON text, cached (what ``POST /api/derive`` sends)."""
+        key, _ = self.load(spec)
+        hit = self._bytes.get_item(key)
+        if hit is None:
+            hit = json.dumps(self.derive_json(spec), separators=(",", ":"), allow_nan=False).encode()
+            self._bytes.put(key, hit)
         return hit
 
     # ---- limits and workers -----------------------------------------------------------------------

@@ -21,6 +21,7 @@ anything). A result that is not a finite real expression (``tan(pi/2)``, ``sqrt(
 from __future__ import annotations
 
 import ast
+import keyword
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -63,7 +64,7 @@ _ARITY = {name: 1 for name in FUNCTIONS} | {"atan2": 2}
 CONSTANTS: dict[str, sp.Expr] = {"pi": sp.pi, "E": sp.E}
 
 #: Names a model may not give to a coordinate, parameter or input.
-RESERVED_NAMES = frozenset(FUNCTIONS) | frozenset(CONSTANTS) | {"t"}
+RESERVED_NAMES = frozenset(FUNCTIONS) | frozenset(CONSTANTS) | {"t"} | frozenset(keyword.kwlist)
 
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from fastapi import APIRouter, Query
-from fastapi.responses import StreamingResponse
+from fastapi.responses import Response, StreamingResponse
 
 from ...service import service
 from ..schemas import DeriveRequest
@@ -19,7 +19,8 @@ def create_derivation(body: DeriveRequest, stream: bool = Query(False, descripti
     """Derive the model's equations of motion, step by step (cached by model content)."""
     if stream:
         return StreamingResponse(stream_derivation(body.model), media_type="text/event-stream")
-    return service.derive_json(body.model)
+    # the cached JSON text: a hot path when a class opens the same lesson at once
+    return Response(service.derive_json_bytes(body.model), media_type="application/json")
 
 
 _ = json

@@ -1,0 +1,223 @@
+"""Fifty students on one server: latency per endpoint under concurrent load.
+
+Starts ``lagrangelab serve`` itself (127.0.0.1, a free port, a subprocess), waits until the
+built-ins are warm, then runs ``--clients`` concurrent clients (asyncio + httpx). Each client
+repeats, ``--rounds`` times or until ``--seconds`` have passed: load the course page ``/`` and a
+lesson page ``/lessons/<slug>`` (``/api/models`` if the pages are missing), derive a built-in
+model (cached), evaluate it at a random state and run a 2 s simulation (skipped with a note if
+``/api/simulate`` is missing). Prints errors, p50/p99/max per endpoint, and the server's RSS
+(the server process plus its derivation workers).
+
+    .venv/bin/python bench/load.py                 # 50 clients, 5 rounds, at most 120 s
+    .venv/bin/python bench/load.py --clients 10 --rounds 2
+
+Targets: 0 errors; p99 < 0.5 s for pages, cached derive and evaluate; < 3 s for the simulation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import random
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import httpx
+
+try:
+    import psutil
+except ImportError:  # pragma: no cover
+    psutil = None
+
+TARGETS_S = {"page /": 0.5, "page /lessons": 0.5, "api /models": 0.5, "derive (cached)": 0.5, "evaluate": 0.5, "simulate 2 s": 3.0}
+MODEL = "two_link_arm"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_server(port: int, log_path: Path, extra: list[str]) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "lagrangelab.cli", "serve", "--host", "127.0.0.1", "--port", str(port), *extra]
+    log = open(log_path, "w")  # noqa: SIM115 - closed with the process
+    return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=os.environ | {"PYTHONUNBUFFERED": "1"})
+
+
+def cpu_s(proc: subprocess.Popen) -> float:
+    """CPU seconds (user + system) used so far by the server process itself."""
+    if psutil is None:
+        return float("nan")
+    t = psutil.Process(proc.pid).cpu_times()
+    return t.user + t.system
+
+
+def rss_mb(proc: subprocess.Popen) -> tuple[float, float]:
+    """(server process, server + workers) resident memory in MB."""
+    if psutil is None:
+        return float("nan"), float("nan")
+    p = psutil.Process(proc.pid)
+    own = p.memory_info().rss
+    total = own + sum(c.memory_info().rss for c in p.children(recursive=True) if c.is_running())
+    return own / 2**20, total / 2**20
+
+
+async def wait_ready(base: str, timeout_s: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    async with httpx.AsyncClient(base_url=base, timeout=5) as c:
+        while time.monotonic() < deadline:
+            try:
+                if (await c.get("/api/health")).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                pass
+            await asyncio.sleep(0.2)
+    raise SystemExit("the server did not start; see its log")
+
+
+class Recorder:
+    def __init__(self) -> None:
+        self.times: dict[str, list[float]] = defaultdict(list)
+        self.errors: list[str] = []
+
+    async def call(self, name: str, coro, ok=(200,)) -> httpx.Response | None:
+        t0 = time.perf_counter()
+        try:
+            resp = await coro
+        except httpx.HTTPError as exc:
+            self.errors.append(f"{name}: {type(exc).__name__} {exc}")
+            return None
+        self.times[name].append(time.perf_counter() - t0)
+        if resp.status_code not in ok:
+            self.errors.append(f"{name}: HTTP {resp.status_code} {resp.text[:160]}")
+        return resp
+
+
+async def student(i: int, base: str, plan: dict, rec: Recorder, rounds: int, stop_at: float) -> None:
+    rng = random.Random(i)
+    async with httpx.AsyncClient(base_url=base, timeout=30) as c:
+        for _ in range(rounds):
+            if time.monotonic() > stop_at:
+                return
+            if plan["pages"]:
+                await rec.call("page /", c.get("/"))
+                await rec.call("page /lessons", c.get(f"/lessons/{rng.choice(plan['slugs'])}"))
+            else:
+                await rec.call("api /models", c.get("/api/models"))
+            await rec.call("derive (cached)", c.post("/api/derive", json={"model": MODEL}))
+            q = [rng.uniform(-3, 3) for _ in range(2)]
+            qd = [rng.uniform(-2, 2) for _ in range(2)]
+            await rec.call("evaluate", c.post("/api/evaluate", json={"model": MODEL, "q": q, "qdot": qd, "tau": [0.0, 0.0]}))
+            if plan["simulate"]:
+                await rec.call("simulate 2 s", c.post("/api/simulate", json={
+                    "model": MODEL, "q0": q, "qdot0": qd, "t_final": 2.0, "dt": 0.001, "integrator": "rk4", "samples": 201}))
+
+
+async def probe(base: str) -> dict:
+    plan = {"pages": True, "slugs": [], "simulate": True, "notes": []}
+    async with httpx.AsyncClient(base_url=base, timeout=60) as c:
+        lessons = await c.get("/api/lessons")
+        if lessons.status_code == 200 and lessons.json():
+            plan["slugs"] = [lesson["slug"] for lesson in lessons.json()]
+        page = await c.get("/")
+        if page.status_code != 200 or not plan["slugs"] or (await c.get(f"/lessons/{plan['slugs'][0]}")).status_code != 200:
+            plan["pages"] = False
+            plan["notes"].append("lesson pages missing: loading /api/models instead")
+        # warm: the built-in derivation and its compiled numerics
+        await c.post("/api/derive", json={"model": MODEL})
+        await c.post("/api/evaluate", json={"model": MODEL, "q": [0, 0], "qdot": [0, 0]})
+        sim = await c.post("/api/simulate", json={"model": MODEL, "q0": [0, 0], "qdot0": [0, 0], "t_final": 0.1, "dt": 0.01})
+        if sim.status_code == 404:
+            plan["simulate"] = False
+            plan["notes"].append("/api/simulate missing (404): simulation skipped")
+    return plan
+
+
+def pct(values: list[float], p: float) -> float:
+    if not values:
+        return float("nan")
+    ordered = sorted(values)
+    k = min(len(ordered) - 1, max(0, round(p / 100 * (len(ordered) - 1))))
+    return ordered[k]
+
+
+async def run(args: argparse.Namespace) -> int:
+    port = free_port()
+    base = f"http://127.0.0.1:{port}"
+    log_path = Path(tempfile.gettempdir()) / f"lagrangelab-load-{port}.log"
+    proc = start_server(port, log_path, args.server_args)
+    try:
+        await wait_ready(base)
+        plan = await probe(base)
+        if args.no_simulate:
+            plan["simulate"] = False
+            plan["notes"].append("simulation left out (--no-simulate)")
+        rss_idle = rss_mb(proc)
+        rec = Recorder()
+        peak = [rss_idle[1]]
+        stop_at = time.monotonic() + args.seconds
+
+        async def sample_rss() -> None:
+            while True:
+                peak.append(rss_mb(proc)[1])
+                await asyncio.sleep(0.5)
+
+        sampler = asyncio.create_task(sample_rss())
+        cpu0 = cpu_s(proc)
+        load0 = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        await asyncio.gather(*(student(i, base, plan, rec, args.rounds, stop_at) for i in range(args.clients)))
+        wall = time.perf_counter() - t0
+        cpu = cpu_s(proc) - cpu0
+        sampler.cancel()
+        rss_end = rss_mb(proc)
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+    total = sum(len(v) for v in rec.times.values())
+    print(f"{args.clients} clients x {args.rounds} rounds: {total} requests in {wall:.1f} s ({total / wall:.0f} req/s), server log {log_path}")
+    print(f"server CPU {cpu:.1f} s in {wall:.1f} s wall ({cpu / wall:.0%} of one core; "
+          f"{cpu / max(total, 1) * 1e3:.1f} ms per request); machine load average at start {load0:.1f} on {os.cpu_count()} cores")
+    for note in plan["notes"]:
+        print("note:", note)
+    print(f"{'endpoint':<18} {'n':>5} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'target':>8}  ok")
+    failed = bool(rec.errors)
+    for name, values in rec.times.items():
+        p50, p99, mx = pct(values, 50) * 1e3, pct(values, 99) * 1e3, max(values) * 1e3
+        target = TARGETS_S.get(name, float("inf"))
+        ok = p99 < target * 1e3
+        failed |= not ok
+        print(f"{name:<18} {len(values):>5} {p50:>8.1f} {p99:>8.1f} {mx:>8.1f} {target * 1e3:>8.0f}  {'yes' if ok else 'NO'}")
+    print(f"errors: {len(rec.errors)}")
+    for e in rec.errors[:20]:
+        print("  ", e)
+    print(f"server RSS: idle {rss_idle[0]:.0f} MB (with workers {rss_idle[1]:.0f} MB); after {rss_end[0]:.0f} MB "
+          f"(with workers {rss_end[1]:.0f} MB); peak with workers {max(peak):.0f} MB")
+    print(f"median of all requests: {statistics.median([v for vs in rec.times.values() for v in vs]) * 1e3:.1f} ms")
+    return 1 if failed else 0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--clients", type=int, default=50)
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--seconds", type=float, default=120.0, help="stop starting new rounds after this long")
+    parser.add_argument("--no-simulate", action="store_true", help="leave the simulation out (to see its share)")
+    parser.add_argument("server_args", nargs="*", help="extra flags for `lagrangelab serve` (after --)")
+    return asyncio.run(run(parser.parse_args()))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
