@@ -275,3 +275,7 @@ class ModelService:
 service = ModelService()
 
 _ = sp
+
+# The mobile robots register their derivation extensions and simulators on import; doing it
+# here makes every user of the service (API, CLI, worker processes, the 3D scene) see them.
+from . import mobile_service as _mobile_service  # noqa: E402,F401
