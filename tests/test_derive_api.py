@@ -261,8 +261,6 @@ def test_rotation_matrix_body_matches_lagranges_method(client: TestClient) -> No
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="engine readability: 3D entries keep double angles, e.g. M11 = "
-                   "A*(1/2 - cos(2*theta)/2) + C*(1/2 + cos(2*theta)/2) + ... instead of A*sin(theta)**2 + ...")
 def test_rotation_matrix_body_reads_like_a_textbook(client: TestClient) -> None:
     body = derive(client, SPHERICAL)
     assert "2*theta" not in body["mass_matrix"]["sympy"][0][0]
@@ -527,8 +525,6 @@ def test_streamed_derivation_sends_every_step_then_the_whole(client: TestClient)
     assert _math(data[-1]) == _math(derive(client, model))
 
 
-@pytest.mark.xfail(strict=True, reason="engine gap: a Python keyword ('lambda') is accepted as a parameter name, "
-                   "then every expression using it fails with 'The expression is not valid syntax: invalid syntax.'")
 def test_keyword_names_are_refused_where_declared(client: TestClient) -> None:
     model = {"coordinates": ["x"], "parameters": {"m": 1.0, "lambda": 1.0},
              "bodies": [{"mass": "m", "com": ["lambda*x", "0", "0"]}]}

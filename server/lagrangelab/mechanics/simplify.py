@@ -171,34 +171,80 @@ def scale(expr: sp.Expr, factor: sp.Expr) -> sp.Expr:
     return sp.Add(*[t * factor for t in sp.Add.make_args(expr)])
 
 
+def _half_angle(arg: sp.Expr) -> sp.Expr | None:
+    """a when ``arg`` is 2a (every term's coefficient even), else None."""
+    terms = sp.Add.make_args(sp.expand(arg))
+    out = []
+    for term in terms:
+        coeff, rest = term.as_coeff_Mul()
+        if not (coeff.is_Integer and coeff % 2 == 0):
+            return None
+        out.append(coeff / 2 * rest)
+    return sp.Add(*out)
+
+
 def _simplify_angles(expr: sp.Expr) -> sp.Expr:
-    """trigsimp when a double angle is present and it makes ``expr`` shorter."""
-    if expr.has(sp.sin, sp.cos) and _has_multiple_angles(expr) and sp.count_ops(expr) < 400:
-        candidate = sp.trigsimp(expr)
-        if sp.count_ops(candidate) < sp.count_ops(expr):
-            return candidate
-    return expr
+    """Turn double angles back into powers when that is shorter.
+
+    Tries cos 2a → 1 − 2 sin²a and cos 2a → 2 cos²a − 1 (with sin 2a → 2 sin a cos a in both),
+    expands, and keeps the shortest of the three forms: a cheap, exact stand-in for ``trigsimp``
+    on the outputs of product-to-sum.
+    """
+    if not expr.has(sp.sin, sp.cos):
+        return expr
+    to_sin, to_cos = {}, {}
+    for f in expr.atoms(sp.sin, sp.cos):
+        a = _half_angle(f.args[0])
+        if a is None:
+            continue
+        if isinstance(f, sp.sin):
+            to_sin[f] = to_cos[f] = 2 * sp.sin(a) * sp.cos(a)
+        else:
+            to_sin[f] = 1 - 2 * sp.sin(a) ** 2
+            to_cos[f] = 2 * sp.cos(a) ** 2 - 1
+    if not to_sin:
+        return expr
+    best, best_ops = expr, sp.count_ops(expr)
+    for sub in (to_sin, to_cos):
+        candidate = expand_poly(expr.xreplace(sub))
+        ops = sp.count_ops(candidate)
+        if ops < best_ops:
+            best, best_ops = candidate, ops
+    return best
 
 
 def display(expr: sp.Expr, collect_by: Sequence[sp.Symbol] = ()) -> sp.Expr:
     """The readable form of an already expanded, product-to-sum'ed expression.
 
-    Terms are grouped by the masses; inside each group, double angles left by product-to-sum go
-    back to powers when ``trigsimp`` makes the group shorter (``m*l**2*(1/2 − cos(2θ)/2)`` →
-    ``m*l**2*sin(θ)**2``).
+    Terms are grouped by the masses (and inertias); inside each group, double angles left by
+    product-to-sum go back to powers when that is shorter (``m*l**2*(1/2 − cos(2θ)/2)`` →
+    ``m*l**2*sin(θ)**2``, ``C*(1/2 + cos(2θ)/2)`` → ``C*cos(θ)**2``).
     """
-    out = _simplify_angles(expr)
-    if collect_by and out.is_Add:
-        out = collect_linear(out, collect_by)
-        if out.is_Add and _has_multiple_angles(out):
-            parts = []
-            for term in sp.Add.make_args(out):
-                coeff, rest = term.as_independent(sp.sin, sp.cos, as_Add=False)
-                if rest.is_Add:
-                    rest = _simplify_angles(rest)
-                parts.append(coeff * rest)
-            out = sp.Add(*parts)
-    return out
+    if not (collect_by and expr.is_Add):
+        return _simplify_angles(expr)
+    out = collect_linear(expr, collect_by)
+    if not _has_multiple_angles(out):
+        return out
+    parts, loose = [], []
+    for term in sp.Add.make_args(out):
+        coeff, rest = term.as_independent(sp.sin, sp.cos, as_Add=False)
+        if rest.is_Add:
+            parts.append(coeff * _simplify_angles(rest))
+        else:
+            loose.append(term)
+    if loose:
+        rest = _simplify_angles(sp.Add(*loose))
+        # Keep one angle convention in the whole entry: once the groups read in powers of
+        # sin a, cos a, a lone sin 2a reads as 2 sin a cos a.
+        done = sp.Add(*parts)
+        powered = {b.args[0] for b in done.atoms(sp.Pow) if isinstance(b.base, (sp.sin, sp.cos)) for b in [b.base]}
+        sub = {}
+        for f in rest.atoms(sp.sin):
+            a = _half_angle(f.args[0])
+            if a is not None and a in powered:
+                sub[f] = 2 * sp.sin(a) * sp.cos(a)
+        parts.append(expand_poly(rest.xreplace(sub)) if sub else rest)
+    return sp.Add(*parts)
 
 
 def textbook_matrix(mat: sp.Matrix, collect_by: Sequence[sp.Symbol] = ()) -> sp.Matrix:
