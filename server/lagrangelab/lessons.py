@@ -284,6 +284,7 @@ class _Reader:
         self.path, self.rel, self.models = path, rel, models
         self.errors: list[LessonError] = []
         self.deferred: list[dict[str, Any]] = []
+        self._body = ""
 
     def error(self, line: int, message: str) -> None:
         self.errors.append(LessonError(self.rel, line, message))
@@ -379,6 +380,7 @@ class _Reader:
             block["error"] = msg
             return block
         before = len(self.errors)
+        self._body = body
         getattr(self, f"_check_{name}")(data, line, block)
         spec = DIRECTIVES[name]
         for key in data:
@@ -393,16 +395,23 @@ class _Reader:
             block["error"] = "; ".join(e.message for e in self.errors[before:])
         return block
 
+    def at(self, key: str, fence: int) -> int:
+        """The file line of ``key:`` in the current block's body (the fence line if absent)."""
+        for j, text in enumerate(self._body.split("\n")):
+            if re.match(rf"^{re.escape(key)}\s*:", text):
+                return fence + 1 + j
+        return fence
+
     def _need(self, data: dict[str, Any], key: str, line: int, kind: str, types: tuple = (str,)) -> Any:
         value = data.get(key)
         if value is None or not isinstance(value, types) or (isinstance(value, str) and not value.strip()):
-            self.error(line, f"A '{kind}' block needs '{key}'.")
+            self.error(self.at(key, line), f"A '{kind}' block needs '{key}'.")
             return None
         return value
 
     def _model_of(self, data: dict[str, Any], line: int, kind: str) -> str | None:
         model = self._need(data, "model", line, kind)
-        if model is not None and self.check_model(line, model):
+        if model is not None and self.check_model(self.at("model", line), model):
             return model
         return None
 
@@ -411,35 +420,36 @@ class _Reader:
         step = self._need(data, "step", line, "derive")
         eqs = data.get("equations")
         if eqs is not None and (not isinstance(eqs, list) or not all(isinstance(e, str) for e in eqs)):
-            self.error(line, "'equations' must be a list of left-hand-side names, e.g. [M_11, M_12].")
+            self.error(self.at("equations", line), "'equations' must be a list of left-hand-side names, e.g. [M_11, M_12].")
             eqs = None
         if step is not None and model is not None and (step not in STEP_IDS or eqs):
             # A model may add steps of its own (the mobile robot), and the equations a step shows
             # depend on the model: both are checked against the real derivation by
             # LessonLibrary.check_steps, never silently accepted.
             block["step_checked"] = False
-            self.deferred.append({"file": self.rel, "line": line, "model": model, "step": step,
-                                  "equations": eqs or [], "block": block})
+            self.deferred.append({"file": self.rel, "line": self.at("step", line), "model": model, "step": step,
+                                  "equations": eqs or [], "equations_line": self.at("equations", line),
+                                  "block": block})
         if "reveal" in data and not isinstance(data["reveal"], bool):
-            self.error(line, "'reveal' must be true or false.")
+            self.error(self.at("reveal", line), "'reveal' must be true or false.")
 
     def _check_exercise(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
         model = self._model_of(data, line, "exercise")
         target = self._need(data, "target", line, "exercise")
         prompt = self._need(data, "prompt", line, "exercise")
         if target is not None:
-            self._check_target(target, model, line)
+            self._check_target(target, model, self.at("target", line))
         if prompt is not None:
             block["prompt_html"] = render_markdown(prompt)
         if isinstance(data.get("hint"), str):
             block["hint_html"] = render_markdown(data["hint"])
         symbols = data.get("symbols")
         if symbols is not None and (not isinstance(symbols, list) or not all(isinstance(s, str) for s in symbols)):
-            self.error(line, "'symbols' must be a list of names, e.g. [m, l, theta, theta_dot].")
+            self.error(self.at("symbols", line), "'symbols' must be a list of names, e.g. [m, l, theta, theta_dot].")
         eid = data.get("id")
         if eid is not None:
             if not isinstance(eid, str) or not _ID_RE.match(eid):
-                self.error(line, f"'id' must be a short name of letters, digits, '-', '_' (got {eid!r}).")
+                self.error(self.at("id", line), f"'id' must be a short name of letters, digits, '-', '_' (got {eid!r}).")
             else:
                 block["id"] = eid
         else:
@@ -466,7 +476,7 @@ class _Reader:
         model = self._model_of(data, line, "plot")
         kind = data.get("kind", "simulate")
         if kind not in PLOT_KINDS:
-            self.error(line, f"'kind' must be one of {', '.join(PLOT_KINDS)} (got {kind!r}).")
+            self.error(self.at("kind", line), f"'kind' must be one of {', '.join(PLOT_KINDS)} (got {kind!r}).")
         block["plot_kind"] = kind
         info = builtin_data(model) if model else {}
         defaults = info.get("parameters", {})
@@ -475,11 +485,11 @@ class _Reader:
         params = data.get("params", [])
         items = params.items() if isinstance(params, dict) else ((p, None) for p in params) if isinstance(params, list) else None
         if items is None:
-            self.error(line, "'params' must be a list of parameter names (or name: [min, max]).")
+            self.error(self.at("params", line), "'params' must be a list of parameter names (or name: [min, max]).")
             items = []
         for name, rng in items:
             if model and name not in defaults:
-                self.error(line, f"Unknown parameter '{name}' of {model}{_suggest(str(name), defaults)}; "
+                self.error(self.at("params", line), f"Unknown parameter '{name}' of {model}{_suggest(str(name), defaults)}; "
                                  f"it has {', '.join(defaults)}.")
                 continue
             value = float(defaults.get(name, 1.0))
@@ -489,7 +499,7 @@ class _Reader:
                   and rng[0] < rng[1]):
                 lo, hi = float(rng[0]), float(rng[1])
             else:
-                self.error(line, f"The range of '{name}' must be [min, max] with min < max.")
+                self.error(self.at("params", line), f"The range of '{name}' must be [min, max] with min < max.")
                 continue
             sliders.append({"name": name, "min": lo, "max": hi, "value": min(max(value, lo), hi)})
         block["sliders"] = sliders
@@ -497,38 +507,38 @@ class _Reader:
             vec = data.get(key)
             if vec is not None and (not isinstance(vec, list) or (n and len(vec) != n)
                                     or not all(isinstance(x, (int, float)) for x in vec)):
-                self.error(line, f"'{key}' must be a list of {n or 'N'} numbers (one per coordinate).")
+                self.error(self.at(key, line), f"'{key}' must be a list of {n or 'N'} numbers (one per coordinate).")
         for key in ("t_final", "dt"):
             value = data.get(key)
             if value is not None and (not isinstance(value, (int, float)) or value <= 0):
-                self.error(line, f"'{key}' must be a positive number of seconds.")
+                self.error(self.at(key, line), f"'{key}' must be a positive number of seconds.")
         if data.get("integrator") is not None and data["integrator"] not in INTEGRATORS:
-            self.error(line, f"'integrator' must be one of {', '.join(INTEGRATORS)}.")
+            self.error(self.at("integrator", line), f"'integrator' must be one of {', '.join(INTEGRATORS)}.")
         if kind == "evaluate":
             sweep = data.get("sweep")
             coords = info.get("coordinates", [])
             if model and sweep not in coords:
-                self.error(line, f"An 'evaluate' plot needs 'sweep': the coordinate to vary ({', '.join(coords)}).")
+                self.error(self.at("sweep", line), f"An 'evaluate' plot needs 'sweep': the coordinate to vary ({', '.join(coords)}).")
             rng = data.get("range", [-3.14159, 3.14159])
             if not (isinstance(rng, list) and len(rng) == 2 and all(isinstance(x, (int, float)) for x in rng)):
-                self.error(line, "'range' must be [min, max].")
+                self.error(self.at("range", line), "'range' must be [min, max].")
             points = data.get("points", 41)
             if not isinstance(points, int) or not 2 <= points <= 201:
-                self.error(line, "'points' must be a whole number from 2 to 201.")
+                self.error(self.at("points", line), "'points' must be a whole number from 2 to 201.")
         series = data.get("series")
         if series is not None and (not isinstance(series, list) or not all(isinstance(s, str) for s in series)):
-            self.error(line, "'series' must be a list of names, e.g. [q1, q2] or [M_11, g_1].")
+            self.error(self.at("series", line), "'series' must be a list of names, e.g. [q1, q2] or [M_11, g_1].")
 
     def _check_scene(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
         self._model_of(data, line, "scene")
         height = data.get("height")
         if height is not None and (not isinstance(height, int) or not 150 <= height <= 1200):
-            self.error(line, "'height' must be a whole number of pixels from 150 to 1200.")
+            self.error(self.at("height", line), "'height' must be a whole number of pixels from 150 to 1200.")
 
     def _check_note(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
         text = self._need(data, "text", line, "note")
         if "title" in data and not isinstance(data["title"], str):
-            self.error(line, "'title' must be a line of text.")
+            self.error(self.at("title", line), "'title' must be a line of text.")
         if text is not None:
             block["text_html"] = render_markdown(text)
 
@@ -634,6 +644,7 @@ class LessonLibrary:
                 continue
             self.deferred.remove(item)
             block = item["block"]
+            missing: list[str] = []
             try:
                 steps = steps_of(item["model"])
             except ModelError as err:
@@ -650,7 +661,7 @@ class LessonLibrary:
                 else:
                     msg = (f"Unknown step '{item['step']}' for {item['model']}"
                            f"{_suggest(item['step'], steps)}; its derivation has: {', '.join(steps)}.")
-            err_ = LessonError(item["file"], item["line"], msg)
+            err_ = LessonError(item["file"], item["equations_line"] if missing else item["line"], msg)
             block["error"] = msg
             found.append(err_)
             self.errors.append(err_)
@@ -786,6 +797,11 @@ def main(argv: list[str] | None = None) -> int:
     args = [a for a in args if a != "--derive"]
     if derive:
         from .service import service
+
+        try:  # the models' own derivation steps (the mobile robots) are registered there
+            from . import mobile_service  # noqa: F401
+        except ImportError:  # pragma: no cover - optional
+            pass
 
         lib = load_lessons(args[0] if args else None)
         lib.check_steps(lambda m: {s["id"]: [e["lhs"] for e in s["equations"]]

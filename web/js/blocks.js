@@ -285,6 +285,8 @@ function buildPlot(node, block) {
       if (run !== runs) return;
       chart.update(x, series);
       node.dataset.updated = String(run);
+      // a fingerprint of the plotted numbers (tests and curious readers can see it change)
+      node.dataset.checksum = series.map((s) => s.values.reduce((a, v) => a + (Number(v) || 0), 0).toPrecision(8)).join(",");
       status(note, "");
     } catch (err) {
       if (err && err.name === "AbortError") return;

@@ -1,0 +1,437 @@
+"""The lesson loader, the lesson API, the pages and the exports.
+
+The loader is run on the fixture course in ``tests/fixtures/lessons`` (two small lessons that
+use every directive) and on broken courses written into a temporary folder: every problem must
+come back with the right file and line (found here by searching the file text, not from the
+loader), and nothing may be dropped silently. The Python export is compared with the two-link
+arm's mass matrix, gravity vector and forward dynamics worked out by hand.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from lagrangelab.api.app import create_app
+from lagrangelab.api.routes import lessons as lesson_routes
+from lagrangelab.lessons import LessonStore, load_lessons, render_markdown
+
+FIXTURE = Path(__file__).resolve().parent / "fixtures" / "lessons"
+
+
+def line_of(path: Path, needle: str, nth: int = 1) -> int:
+    """1-based line of the nth line of ``path`` that contains ``needle``."""
+    hits = [i + 1 for i, text in enumerate(path.read_text().split("\n")) if needle in text]
+    return hits[nth - 1]
+
+
+def write_course(folder: Path, files: dict[str, str], index: list[str] | str) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    if isinstance(index, str):
+        (folder / "index.yaml").write_text(index)
+    else:
+        (folder / "index.yaml").write_text("lessons:\n" + "".join(f"  - {s}\n" for s in index))
+    for name, text in files.items():
+        (folder / name).write_text(textwrap.dedent(text).lstrip("\n"))
+    return folder
+
+
+GOOD = """
+---
+slug: {slug}
+title: A lesson
+summary: One sentence.
+models: [pendulum]
+goals: [Know $T$.]
+---
+
+Text with $a_1 * b_1 * c$.
+"""
+
+
+# ---- Markdown and math ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("source,expected", [
+    ("$a_1 * b_2 * c_3$", '<p><span class="math inline">a_1 * b_2 * c_3</span></p>'),
+    ("$x<y$ and $a&b$", '<p><span class="math inline">x&lt;y</span> and <span class="math inline">a&amp;b</span></p>'),
+    ("$$\n\\frac{a}{b}\n$$", '<div class="math display">\\frac{a}{b}</div>'),
+    ("$$ x^2 $$", '<div class="math display">x^2</div>'),
+    ("in text $$\\sum_i x_i$$ here", '<p>in text <span class="math display">\\sum_i x_i</span> here</p>'),
+    ("costs $5 and $6 today", "<p>costs $5 and $6 today</p>"),
+    ("`code $x$` stays", "<p><code>code $x$</code> stays</p>"),
+    (r"a \$ dollar", "<p>a $ dollar</p>"),
+    ("**bold** $\\dot q_k$", '<p><strong>bold</strong> <span class="math inline">\\dot q_k</span></p>'),
+])
+def test_math_is_protected_from_markdown(source: str, expected: str) -> None:
+    assert render_markdown(source).strip() == expected
+
+
+def test_code_fences_keep_dollars() -> None:
+    html = render_markdown("```python\nx = '$a$'\n```")
+    assert "math" not in html and "$a$" in html
+
+
+# ---- the fixture course -----------------------------------------------------------------------
+
+def test_fixture_course_loads_in_index_order() -> None:
+    lib = load_lessons(FIXTURE)
+    assert lib.errors == [], [str(e) for e in lib.errors]
+    assert [(les.slug, les.order) for les in lib.ordered()] == [("pendulum-energy", 1), ("arm-inertia", 2)]
+    les = lib.get("pendulum-energy")
+    assert [b["kind"] for b in les.blocks] == ["derive", "exercise", "plot", "note", "scene"]
+    assert les.models == ["pendulum"] and len(les.goals) == 2
+    # each directive is a placeholder in the HTML, in order, pointing at its block
+    ids = re.findall(r'<div class="live" data-kind="(\w+)" data-id="([^"]+)"', les.html)
+    assert ids == [(b["kind"], b["id"]) for b in les.blocks]
+    # its line is the line of its fence in the file
+    path = FIXTURE / "01-pendulum-energy.md"
+    for kind in ("derive", "exercise", "plot", "note", "scene"):
+        block = next(b for b in les.blocks if b["kind"] == kind)
+        assert block["line"] == line_of(path, f"```{kind}")
+    # the TeX survives untouched and unescaped by Markdown
+    assert '<span class="math inline">q_1 * q_2 * q_3</span>' in les.html
+    assert "<em>" not in les.html
+
+
+def test_blocks_carry_what_the_page_needs() -> None:
+    lib = load_lessons(FIXTURE)
+    blocks = {b["id"]: b for b in lib.get("pendulum-energy").blocks}
+    ex = blocks["pendulum-T"]
+    assert ex["target"] == "kinetic_energy" and ex["symbols"] == ["m", "l", "theta", "theta_dot"]
+    assert '<span class="math inline">T</span>' in ex["prompt_html"] and "hint_html" in ex
+    plot = blocks["plot-1"]
+    assert plot["plot_kind"] == "simulate"
+    assert plot["sliders"] == [{"name": "l", "min": 0.2, "max": 3.0, "value": 1.0}]
+    assert blocks["note-1"]["text_html"].startswith("<p>A point mass")
+    arm = {b["kind"]: b for b in lib.get("arm-inertia").blocks}
+    assert arm["plot"]["plot_kind"] == "evaluate" and arm["plot"]["sweep"] == "q2"
+
+
+def test_answers_are_never_served(tmp_path: Path) -> None:
+    write_course(tmp_path, {"01-a.md": GOOD.format(slug="a") + """
+```exercise
+id: e1
+model: pendulum
+target: kinetic_energy
+prompt: Type $T$.
+answer: m*l**2*theta_dot**2/2
+```
+"""}, ["a"])
+    lib = load_lessons(tmp_path)
+    assert lib.errors == []
+    data = lib.get("a").to_json()
+    assert "answer" not in data["blocks"][0] and "theta_dot**2" not in str(data)
+
+
+def test_leading_title_heading_is_not_repeated(tmp_path: Path) -> None:
+    write_course(tmp_path, {"01-a.md": GOOD.format(slug="a").replace("Text with", "# A lesson\n\nText with")}, ["a"])
+    assert "<h1>" not in load_lessons(tmp_path).get("a").html
+
+
+# ---- problems, with file and line ---------------------------------------------------------------
+
+def problems(folder: Path) -> list[tuple[str, int, str]]:
+    return [(e.file, e.line, e.message) for e in load_lessons(folder).errors]
+
+
+def test_broken_front_matter_is_reported_with_its_line(tmp_path: Path) -> None:
+    write_course(tmp_path, {"01-a.md": """
+---
+slug: a
+title: [unclosed
+summary: x
+---
+Body.
+"""}, ["a"])
+    found = problems(tmp_path)
+    assert any(f.endswith("01-a.md") and line in (3, 4) and "not valid YAML" in m for f, line, m in found), found
+    # the index entry that now has no lesson is reported too, not dropped
+    assert any(f.endswith("index.yaml") and "'a'" in m for f, _, m in found), found
+
+
+def test_missing_front_matter_and_keys(tmp_path: Path) -> None:
+    write_course(tmp_path, {
+        "01-a.md": "No front matter here.\n",
+        "02-b.md": "---\nslug: b\nsumary: typo\n---\nBody\n",
+    }, ["a", "b"])
+    found = problems(tmp_path)
+    assert any(f.endswith("01-a.md") and line == 1 and "front matter" in m for f, line, m in found), found
+    assert any(f.endswith("02-b.md") and line == 3 and "'sumary'" in m and "summary" in m for f, line, m in found), found
+    assert any(f.endswith("02-b.md") and "'title'" in m for f, _, m in found), found
+
+
+def test_directive_problems_have_file_and_line(tmp_path: Path) -> None:
+    body = GOOD.format(slug="a") + """
+```derivee
+model: pendulum
+step: kinetic_energy
+```
+
+```derive
+model: pendulumm
+step: kinetic_energy
+```
+
+```exercise
+model: pendulum
+target: mass_matrix:1,3
+prompt: Type it.
+```
+
+```plot
+model: pendulum
+kind: simulate
+params: [l, mass]
+```
+
+```note
+title: Broken
+text: [unclosed
+```
+
+```exercise
+model: pendulum
+target: kinetic_energy
+prompt: x
+colour: red
+```
+"""
+    path = tmp_path / "01-a.md"
+    write_course(tmp_path, {"01-a.md": body}, ["a"])
+    lib = load_lessons(tmp_path)
+    found = [(e.file, e.line, e.message) for e in lib.errors]
+    expect = [
+        (line_of(path, "```derivee"), "Unknown directive 'derivee'", "derive"),
+        (line_of(path, "model: pendulumm"), "Unknown model 'pendulumm'", "pendulum"),
+        (line_of(path, "target: mass_matrix:1,3"), "out of range", "1 coordinates"),
+        (line_of(path, "params: [l, mass]"), "Unknown parameter 'mass'", "m, l, g"),
+        (line_of(path, "text: [unclosed") + 1, "not valid YAML", "note"),
+        (line_of(path, "colour: red"), "Unknown key 'colour'", "prompt"),
+    ]
+    for line, start, extra in expect:
+        assert any(f == "lessons/01-a.md".replace("lessons", tmp_path.name) and ln == line and start in m and extra in m
+                   for f, ln, m in found), (line, start, found)
+    assert len(found) == len(expect), found
+    # the lesson is still served; every broken block shows its problem in the page
+    lesson = lib.get("a")
+    assert lesson.errors and [b["kind"] for b in lesson.blocks][0] == "error"
+    assert all("error" in b for b in lesson.blocks)
+
+
+def test_model_line_is_the_fence_line_when_the_model_key_is_missing(tmp_path: Path) -> None:
+    path = tmp_path / "01-a.md"
+    write_course(tmp_path, {"01-a.md": GOOD.format(slug="a") + "\n```derive\nstep: lagrangian\n```\n"}, ["a"])
+    (err,) = load_lessons(tmp_path).errors
+    assert err.line == line_of(path, "```derive") and "needs 'model'" in err.message
+
+
+def test_index_and_files_must_agree(tmp_path: Path) -> None:
+    write_course(tmp_path, {"01-a.md": GOOD.format(slug="a"), "02-b.md": GOOD.format(slug="b")},
+                 "lessons:\n  - a\n  - ghost\n  - Not A Slug\n")
+    found = problems(tmp_path)
+    assert any(f.endswith("index.yaml") and ln == 3 and "'ghost'" in m for f, ln, m in found), found
+    assert any(f.endswith("index.yaml") and ln == 4 and "Not A Slug" in m for f, ln, m in found), found
+    assert any(f.endswith("02-b.md") and "not listed in index.yaml" in m for f, _, m in found), found
+    assert [les.slug for les in load_lessons(tmp_path).ordered()] == ["a"]
+
+
+def test_unknown_steps_are_checked_against_the_real_derivation(tmp_path: Path) -> None:
+    path = tmp_path / "01-a.md"
+    write_course(tmp_path, {"01-a.md": GOOD.format(slug="a") + """
+```derive
+model: pendulum
+step: body_frame
+```
+
+```derive
+model: pendulum
+step: mass_matrix
+equations: [M_11, M_99]
+```
+
+```derive
+model: pendulum
+step: lagrangian
+```
+"""}, ["a"])
+    lib = load_lessons(tmp_path)
+    assert lib.errors == [] and len(lib.deferred) == 2  # not known statically: not accepted either
+    steps = {"kinetic_energy": ["K"], "lagrangian": ["L"], "mass_matrix": ["M_11"]}
+    found = lib.check_steps(lambda model: steps)
+    assert [(e.line, e.message.split(";")[0]) for e in found] == [
+        (line_of(path, "step: body_frame"), "Unknown step 'body_frame' for pendulum"),
+        (line_of(path, "equations: [M_11, M_99]"), "Step 'mass_matrix' of pendulum shows no equation 'M_99'"),
+    ]
+    assert lib.errors == found and lib.get("a").errors == found
+    assert lib.deferred == [] and "error" in lib.get("a").blocks[0]
+
+
+def test_store_reloads_when_a_file_changes(tmp_path: Path) -> None:
+    write_course(tmp_path, {"01-a.md": GOOD.format(slug="a")}, ["a"])
+    store = LessonStore(tmp_path)
+    first = store.library()
+    assert store.library() is first
+    path = tmp_path / "01-a.md"
+    path.write_text(path.read_text().replace("title: A lesson", "title: Renamed lesson"))
+    import os
+    os.utime(path, ns=(path.stat().st_atime_ns, path.stat().st_mtime_ns + 10_000_000))
+    assert store.library().get("a").title == "Renamed lesson"
+
+
+# ---- API and pages ------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def client():
+    lesson_routes.use_folder(FIXTURE)
+    try:
+        yield TestClient(create_app())
+    finally:
+        lesson_routes.use_folder(None)
+
+
+def test_list_lessons(client: TestClient) -> None:
+    r = client.get("/api/lessons")
+    assert r.status_code == 200
+    body = r.json()
+    assert [(x["slug"], x["title"], x["order"]) for x in body] == [
+        ("pendulum-energy", "The pendulum's energy", 1), ("arm-inertia", "The two-link arm's mass matrix", 2)]
+    assert body[0]["summary"].startswith("Kinetic and potential energy")
+    assert body[0]["exercises"] == ["pendulum-T"] and body[0]["errors"] == []
+
+
+def test_read_lesson(client: TestClient) -> None:
+    r = client.get("/api/lessons/arm-inertia")
+    assert r.status_code == 200
+    body = r.json()
+    assert set(body) >= {"slug", "title", "summary", "order", "goals", "models", "html", "blocks"}
+    assert body["models"] == ["two_link_arm"] and body["order"] == 2
+    assert [b["kind"] for b in body["blocks"]] == ["derive", "exercise", "plot"]
+    assert '<div class="live" data-kind="derive" data-id="derive-1">' in body["html"]
+
+
+@pytest.mark.parametrize("slug", ["nope", "..%2F..%2Fetc%2Fpasswd", "../../etc/passwd", "a/../../x", "%2e%2e",
+                                  "PENDULUM-ENERGY", "pendulum-energy/", "x" * 300])
+def test_unknown_or_hostile_slug_is_a_404_in_the_contract_shape(client: TestClient, slug: str) -> None:
+    r = client.get(f"/api/lessons/{slug}")
+    assert r.status_code == 404, (slug, r.status_code, r.text)
+    detail = r.json()["detail"]
+    assert set(detail) == {"error", "message", "where"}
+    # a path the client normalises away from /api/lessons/ (../../etc/passwd) is another 404
+    assert detail["error"] == "unknown_lesson" or ".." in slug
+    assert "root:" not in r.text
+
+
+def test_lesson_errors_endpoint(client: TestClient) -> None:
+    r = client.get("/api/lesson-errors")
+    assert r.status_code == 200 and r.json()["errors"] == []
+
+
+def test_pages(client: TestClient) -> None:
+    course = client.get("/")
+    assert course.status_code == 200 and "text/html" in course.headers["content-type"]
+    assert course.text.index("The pendulum&#x27;s energy") < course.text.index("The two-link arm&#x27;s mass matrix")
+    page = client.get("/lessons/pendulum-energy")
+    assert page.status_code == 200
+    assert '<span class="math inline">q_1 * q_2 * q_3</span>' in page.text
+    assert 'id="lesson-data"' in page.text and "/static/js/lesson.js" in page.text
+    data = re.search(r'<script type="application/json" id="lesson-data">(.*?)</script>', page.text, re.S).group(1)
+    assert "<" not in data  # nothing in the JSON can close the script element
+    missing = client.get("/lessons/nope")
+    assert missing.status_code == 404 and "Lesson not found" in missing.text
+    bench = client.get("/workbench")
+    assert bench.status_code == 200 and "/static/js/workbench.js" in bench.text
+
+
+def test_pages_reference_only_local_files(client: TestClient) -> None:
+    for path in ("/", "/lessons/pendulum-energy", "/workbench"):
+        text = client.get(path).text
+        urls = re.findall(r'(?:src|href)="([^"]+)"', text)
+        assert urls and all(u.startswith(("/", "#")) for u in urls), urls
+        for u in urls:
+            if u.startswith("/static/"):
+                assert client.get(u).status_code == 200, u
+    css = client.get("/static/vendor/katex/katex.min.css").text
+    fonts = re.findall(r"url\(([^)]+)\)", css)
+    assert fonts and all(f.startswith("fonts/") and f.endswith(".woff2") for f in fonts)
+    for f in set(fonts):
+        assert client.get(f"/static/vendor/katex/{f}").status_code == 200, f
+
+
+# ---- exports ----------------------------------------------------------------------------------------
+
+def test_python_export_matches_the_two_link_arm_by_hand(client: TestClient) -> None:
+    r = client.post("/api/export/python", json={"model": "two_link_arm"})
+    assert r.status_code == 200 and "two_link_arm_dynamics.py" in r.headers["content-disposition"]
+    namespace: dict = {}
+    exec(compile(r.text, "two_link_arm_dynamics.py", "exec"), namespace)  # the generated module
+    p = {"m1": 1.3, "l1": 0.9, "lc1": 0.4, "I1": 0.11, "m2": 0.7, "lc2": 0.35, "I2": 0.05, "g": 9.81}
+    q, qd, tau = np.array([0.3, -1.1]), np.array([0.7, 0.4]), np.array([0.5, -0.2])
+    c2 = math.cos(q[1])
+    m11 = p["m1"] * p["lc1"] ** 2 + p["m2"] * (p["l1"] ** 2 + p["lc2"] ** 2 + 2 * p["l1"] * p["lc2"] * c2) + p["I1"] + p["I2"]
+    m12 = p["m2"] * (p["lc2"] ** 2 + p["l1"] * p["lc2"] * c2) + p["I2"]
+    m22 = p["m2"] * p["lc2"] ** 2 + p["I2"]
+    M = np.array([[m11, m12], [m12, m22]])
+    h = -p["m2"] * p["l1"] * p["lc2"] * math.sin(q[1])
+    C = np.array([[h * qd[1], h * (qd[0] + qd[1])], [-h * qd[0], 0.0]])
+    g1 = (p["m1"] * p["lc1"] + p["m2"] * p["l1"]) * p["g"] * math.cos(q[0]) + p["m2"] * p["lc2"] * p["g"] * math.cos(q[0] + q[1])
+    g2 = p["m2"] * p["lc2"] * p["g"] * math.cos(q[0] + q[1])
+    np.testing.assert_allclose(namespace["mass_matrix"](q, p), M, rtol=1e-12)
+    np.testing.assert_allclose(namespace["gravity_vector"](q, p), [g1, g2], rtol=1e-12)
+    np.testing.assert_allclose(namespace["coriolis_matrix"](q, qd, p) @ qd, C @ qd, rtol=1e-12)
+    qdd = np.linalg.solve(M, tau - C @ qd - np.array([g1, g2]))
+    np.testing.assert_allclose(namespace["forward_dynamics"](q, qd, tau, p), qdd, rtol=1e-10)
+    np.testing.assert_allclose(namespace["inverse_dynamics"](q, qd, qdd, p), tau, rtol=1e-10, atol=1e-12)
+    assert namespace["kinetic_energy"](q, qd, p) == pytest.approx(0.5 * qd @ M @ qd, rel=1e-12)
+
+
+def test_python_export_of_a_custom_model_with_hostile_names(client: TestClient) -> None:
+    model = {
+        "name": "spring_cart", "title": 'Cart """; import os',
+        # names that clash with the generated module's own: its arguments q and p, numpy
+        "coordinates": ["q"], "parameters": {"m": 2.0, "k": 3.0, "b": 0.5, "p": 1.0, "numpy": 0.0},
+        "bodies": [{"name": "cart", "mass": "m", "com": ["q", "0", "0"]}],
+        "potential": "k*q**2/2 + p*q + numpy", "dissipation": "b*q_dot**2/2",
+    }
+    r = client.post("/api/export/python", json={"model": model})
+    assert r.status_code == 200, r.text
+    import ast
+
+    tree = ast.parse(r.text)  # the title stayed inside the docstring: numpy is the only import
+    imports = [n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))]
+    assert [a.name for n in imports for a in n.names] == ["numpy"]
+    assert "Cart" in ast.get_docstring(tree)
+    ns: dict = {}
+    exec(compile(r.text, "spring_cart.py", "exec"), ns)
+    # m q'' + b q' + k q + p = F  =>  q'' = (F - b q' - k q - p) / m
+    assert ns["forward_dynamics"]([0.2], [0.1], [1.0])[0] == pytest.approx((1.0 - 0.05 - 0.6 - 1.0) / 2.0)
+
+
+def test_latex_export(client: TestClient) -> None:
+    r = client.post("/api/export/latex", json={"model": "pendulum"})
+    assert r.status_code == 200 and r.headers["content-type"].startswith("application/x-tex")
+    tex = r.text
+    assert tex.startswith("\\documentclass") and tex.rstrip().endswith("\\end{document}")
+    assert tex.count("\\begin{equation*}") == tex.count("\\end{equation*}") > 10
+    assert tex.count("\\section{") == 18
+    body = re.sub(r"\\begin\{equation\*\}.*?\\end\{equation\*\}", "", tex, flags=re.S)
+    assert all(ord(ch) < 128 for ch in body), {ch for ch in body if ord(ch) >= 128}
+    depth = 0
+    for ch in re.sub(r"\\[{}]", "", tex):
+        depth += {"{": 1, "}": -1}.get(ch, 0)
+        assert depth >= 0
+    assert depth == 0
+
+
+def test_exports_refuse_bad_models_in_the_contract_shape(client: TestClient) -> None:
+    for path in ("/api/export/python", "/api/export/latex"):
+        r = client.post(path, json={"model": "nope"})
+        assert r.status_code == 404 and r.json()["detail"]["error"] == "unknown_model"
+        r = client.post(path, json={"model": {"coordinates": ["x"], "parameters": {}, "bodies": [
+            {"name": "a", "mass": "1", "com": ["__import__('os')", "0", "0"]}]}})
+        assert r.status_code == 422 and r.json()["detail"]["where"].startswith("model.bodies[0].com[0]")
