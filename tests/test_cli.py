@@ -88,8 +88,6 @@ def test_bad_model_file_names_the_entry(tmp_path: Path) -> None:
     assert "Traceback" not in r.stderr
 
 
-@pytest.mark.xfail(strict=True, reason="CLI bug: a missing or malformed model file ends in a Python traceback "
-                   "(FileNotFoundError / JSONDecodeError are not caught in cli._derive)")
 @pytest.mark.parametrize("content", [None, "{not json"])
 def test_unreadable_model_file_fails_clearly(tmp_path: Path, content: str | None) -> None:
     path = tmp_path / "model.json"

@@ -60,8 +60,15 @@ def _derive(args: argparse.Namespace) -> int:
 
     spec: object = args.model
     if args.model.endswith(".json"):
-        with open(args.model, encoding="utf-8") as fh:
-            spec = json.load(fh)
+        try:
+            with open(args.model, encoding="utf-8") as fh:
+                spec = json.load(fh)
+        except OSError as exc:
+            print(f"error: cannot read {args.model}: {exc.strerror}", file=sys.stderr)
+            return 2
+        except json.JSONDecodeError as exc:
+            print(f"error: {args.model} is not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})", file=sys.stderr)
+            return 2
     try:
         if args.json:
             print(json.dumps(service.derive_json(spec), indent=2))
@@ -81,9 +88,16 @@ def _derive(args: argparse.Namespace) -> int:
             if args.latex:
                 print("   ", eq["latex"])
             else:
-                print("   ", eq["lhs"], "=", eq["sympy"])
+                print("   ", eq["lhs"], "=", _plain(eq["sympy"]))
         print()
     return 0
+
+
+def _plain(value: object) -> str:
+    """A vector or matrix of sympy strings as ``[a, b]`` / ``[[a, b], [c, d]]`` without quotes."""
+    if isinstance(value, list):
+        return "[" + ", ".join(_plain(v) for v in value) + "]"
+    return str(value)
 
 
 def main(argv: list[str] | None = None) -> int:
