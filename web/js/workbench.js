@@ -80,12 +80,14 @@ function renderParameters() {
       model.parameters = out;
       changed();
     };
-    nameInput.addEventListener("change", rebuild);
-    valueInput.addEventListener("input", () => {
-      model.parameters[name] = Number(valueInput.value);
-      changed();
+    nameInput.addEventListener("change", () => {
+      nameInput.dataset.path = `parameters.${nameInput.value.trim()}`;
+      valueInput.dataset.path = `parameters.${nameInput.value.trim()}:value`;
+      rebuild();
     });
+    valueInput.addEventListener("input", rebuild);
     remove.addEventListener("click", () => {
+      delete model.parameters[nameInput.value.trim()];
       delete model.parameters[name];
       changed({ rebuild: true });
     });

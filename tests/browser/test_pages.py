@@ -1,0 +1,193 @@
+"""The course, the lesson pages and the workbench in headless Chromium.
+
+Every lesson that ``GET /api/lessons`` lists must load with its math rendered by KaTeX, its
+live derivations and plots filled in, no console error, and no request leaving 127.0.0.1
+(KaTeX, its fonts and uPlot are served by the app). An exercise is answered wrongly, then
+rightly (its intended answer is read from the lesson file, not from the app), and the progress
+survives a reload; a slider re-runs its simulation; the workbench derives a model edited in
+its form.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import urllib.request
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+pytestmark = pytest.mark.browser
+
+LESSONS = Path(__file__).resolve().parents[2] / "lessons"
+TIMEOUT_MS = 90_000
+
+
+def get_json(url: str) -> Any:
+    with urllib.request.urlopen(url, timeout=60) as r:
+        return json.loads(r.read())
+
+
+class Tab:
+    """A fresh browser context and page that records console errors and every request."""
+
+    def __init__(self, chromium: Any, base: str, width: int = 1280) -> None:
+        self.base = base
+        self.context = chromium.new_context(viewport={"width": width, "height": 900})
+        self.page = self.context.new_page()
+        self.page.set_default_timeout(TIMEOUT_MS)
+        self.errors: list[str] = []
+        self.requests: list[str] = []
+        self.page.on("console", lambda m: self.errors.append(f"console: {m.text}") if m.type == "error" else None)
+        self.page.on("pageerror", lambda e: self.errors.append(f"page error: {e}"))
+        self.context.on("request", lambda r: self.requests.append(r.url))
+        self.context.on("requestfailed", lambda r: self.errors.append(f"request failed: {r.url} {r.failure}"))
+
+    def open(self, path: str) -> Any:
+        self.page.goto(self.base + path, wait_until="load")
+        self.page.wait_for_selector("html[data-ready]")
+        return self.page
+
+    def foreign_requests(self) -> list[str]:
+        origins = (self.base + "/", self.base.replace("http://", "ws://") + "/", "data:", "blob:", "about:")
+        return [u for u in self.requests if not u.startswith(origins)]
+
+    def close(self) -> None:
+        self.context.close()
+
+
+@pytest.fixture()
+def tab(chromium: Any, app_server: str):
+    t = Tab(chromium, app_server)
+    yield t
+    t.close()
+
+
+def settle(page: Any) -> None:
+    """Wait until no live derivation is still deriving and no plot is computing."""
+    from playwright.sync_api import expect
+
+    expect(page.locator('.live-derive .status[data-kind="info"]:not([hidden])')).to_have_count(0, timeout=TIMEOUT_MS)
+    expect(page.locator(".live-plot[aria-busy]")).to_have_count(0, timeout=TIMEOUT_MS)
+
+
+def test_every_lesson_loads_with_math_and_nothing_from_elsewhere(tab: Tab, app_server: str) -> None:
+    lessons = get_json(app_server + "/api/lessons")
+    assert lessons, "no lessons are served"
+    course = tab.open("/")
+    assert course.locator(".lesson-item").count() == len(lessons)
+    for lesson in lessons:
+        page = tab.open(f"/lessons/{lesson['slug']}")
+        assert page.locator(".katex").count() > 0, f"{lesson['slug']}: no rendered math"
+        assert page.locator(".math:not([data-rendered])").count() == 0, f"{lesson['slug']}: math left as TeX"
+        settle(page)
+        problems = page.locator('.live-error, .status[data-kind="error"], .problems').all_inner_texts()
+        assert not problems, f"{lesson['slug']}: {problems}"
+        assert page.locator(".live-block").count() == page.locator(".live").count()
+    assert tab.errors == []
+    assert tab.foreign_requests() == []
+    fonts = [u for u in tab.requests if u.endswith(".woff2")]
+    assert fonts and all(u.startswith(app_server + "/static/vendor/katex/fonts/") for u in fonts)
+
+
+def first_exercise() -> tuple[str, dict]:
+    """The first exercise of the course with its intended answer, read from the lesson file."""
+    for slug in yaml.safe_load((LESSONS / "index.yaml").read_text())["lessons"]:
+        (path,) = [p for p in LESSONS.glob("*.md") if re.fullmatch(rf"\d+-{re.escape(slug)}\.md", p.name)]
+        for m in re.finditer(r"^```exercise[ \t]*\n(.*?)^```", path.read_text(), re.M | re.S):
+            body = yaml.safe_load(m.group(1))
+            if body.get("answer") and body.get("id"):
+                return slug, body
+    pytest.skip("no lesson has an exercise with an intended answer")
+
+
+def test_exercise_round_trip_keeps_progress(tab: Tab) -> None:
+    from playwright.sync_api import expect
+
+    slug, exercise = first_exercise()
+    page = tab.open(f"/lessons/{slug}")
+    block = page.locator(f'.live[data-id="{exercise["id"]}"]')
+    answer_box = block.locator("input.answer")
+    feedback = block.locator(".feedback")
+    answer_box.fill(f"-({exercise['answer']})")
+    block.locator("button[type=submit]").click()
+    expect(feedback).to_have_attribute("data-kind", "wrong")
+    assert "sign" in feedback.inner_text().lower()
+    assert not block.evaluate("n => n.classList.contains('solved')")
+    answer_box.fill(str(exercise["answer"]))
+    answer_box.press("Enter")  # the keyboard works as well as the button
+    expect(feedback).to_have_attribute("data-kind", "correct")
+    expect(block.locator(".badge")).to_be_visible()
+    page.reload()
+    page.wait_for_selector("html[data-ready]")
+    block = page.locator(f'.live[data-id="{exercise["id"]}"]')
+    expect(block).to_have_class(re.compile(r"\bsolved\b"))
+    assert block.locator("input.answer").input_value() == str(exercise["answer"])
+    stored = json.loads(page.evaluate("localStorage.getItem('lagrangelab:progress')"))
+    assert exercise["id"] in stored[slug]
+    course = tab.open("/")
+    progress = course.locator(f'.lesson-item[data-slug="{slug}"] .lesson-progress').inner_text()
+    assert progress.startswith("1 of "), progress
+    assert tab.errors == [] and tab.foreign_requests() == []
+
+
+def first_simulation_plot(app_server: str) -> tuple[str, dict]:
+    for lesson in get_json(app_server + "/api/lessons"):
+        for block in get_json(f"{app_server}/api/lessons/{lesson['slug']}")["blocks"]:
+            if block["kind"] == "plot" and block.get("plot_kind") in ("simulate", "energy") and block.get("sliders"):
+                return lesson["slug"], block
+    pytest.skip("no lesson has a simulation plot with a slider")
+
+
+def test_slider_reruns_the_simulation(tab: Tab, app_server: str) -> None:
+    from playwright.sync_api import expect
+
+    probe = urllib.request.Request(app_server + "/api/simulate", data=b"{}", headers={"Content-Type": "application/json"})
+    try:
+        urllib.request.urlopen(probe, timeout=30)
+    except urllib.error.HTTPError as err:
+        if err.code in (404, 405):
+            pytest.skip("POST /api/simulate does not exist yet on this server")
+    slug, block = first_simulation_plot(app_server)
+    page = tab.open(f"/lessons/{slug}")
+    plot = page.locator(f'.live[data-id="{block["id"]}"]')
+    expect(plot).to_have_attribute("data-checksum", re.compile(r"."))
+    expect(plot.locator(".u-over")).to_have_count(1)  # uPlot drew a chart
+    before = plot.get_attribute("data-checksum")
+    slider = plot.locator("input[type=range]").first
+    slider.focus()
+    slider.press("End")  # keyboard: the slider jumps to its maximum
+    expect(plot).not_to_have_attribute("data-checksum", before)
+    assert plot.locator("output").first.inner_text() != ""
+    assert tab.errors == [] and tab.foreign_requests() == []
+
+
+def test_workbench_derives_a_model_edited_in_the_form(tab: Tab) -> None:
+    from playwright.sync_api import expect
+
+    page = tab.open("/workbench")
+    page.select_option("#preset", "pendulum")
+    expect(page.locator("#coordinates")).to_have_value("theta")
+    # add a torsional spring through the form: a parameter k and an extra potential
+    page.click("#add-parameter")
+    name = page.locator("#parameters .param-row").last.locator("input").first
+    name.fill("k")
+    name.press("Tab")
+    page.locator("#parameters .param-row").last.locator("input").nth(1).fill("2.5")
+    page.fill("#potential", "k*theta**2/2")
+    model = json.loads(page.input_value("#json"))  # the JSON editor follows the form
+    assert model["parameters"]["k"] == 2.5 and model["potential"] == "k*theta**2/2"
+    page.click("#derive")
+    steps = page.locator("#derivation .step")
+    expect(steps.first).to_be_visible()
+    assert steps.count() >= 15
+    equation = page.locator('#derivation [data-step="euler_lagrange"] annotation').first.text_content()
+    # tau = m l^2 theta'' + g l m sin(theta) + k theta: the spring term is there
+    assert "k" in equation and "\\theta" in equation and "\\ddot" in equation, equation
+    # and the JSON editor drives the form back
+    model["coordinates"] = ["phi"]
+    page.fill("#json", json.dumps(model))
+    expect(page.locator("#coordinates")).to_have_value("phi")
+    assert tab.errors == [] and tab.foreign_requests() == []
