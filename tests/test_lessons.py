@@ -435,3 +435,29 @@ def test_exports_refuse_bad_models_in_the_contract_shape(client: TestClient) -> 
         r = client.post(path, json={"model": {"coordinates": ["x"], "parameters": {}, "bodies": [
             {"name": "a", "mass": "1", "com": ["__import__('os')", "0", "0"]}]}})
         assert r.status_code == 422 and r.json()["detail"]["where"].startswith("model.bodies[0].com[0]")
+
+
+def test_problems_are_shown_on_the_pages(tmp_path: Path) -> None:
+    path = tmp_path / "01-a.md"
+    write_course(tmp_path, {"01-a.md": GOOD.format(slug="a") + "\n```plott\nmodel: pendulum\n```\n"}, ["a", "b"])
+    previous = lesson_routes.store
+    lesson_routes.use_folder(tmp_path)
+    try:
+        client = TestClient(create_app())
+        course = client.get("/").text
+        assert "2 problems in the lesson files" in course
+        assert f"01-a.md:{line_of(path, '```plott')}</code> Unknown directive &#x27;plott&#x27;" in course
+        page = client.get("/lessons/a").text
+        assert 'data-kind="error"' in page and "Problems in" in page
+        listed = client.get("/api/lessons").json()
+        assert listed[0]["errors"][0]["line"] == line_of(path, "```plott")
+        assert len(client.get("/api/lesson-errors").json()["errors"]) == 2
+    finally:
+        lesson_routes.store = previous
+
+
+def test_pages_follow_the_root_path(client: TestClient) -> None:
+    proxied = TestClient(client.app, root_path="/dynamics")
+    text = proxied.get("/lessons/pendulum-energy").text
+    assert '<meta name="lagrangelab-root" content="/dynamics">' in text
+    assert 'src="/dynamics/static/js/lesson.js"' in text and 'href="/static/' not in text

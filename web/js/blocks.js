@@ -30,12 +30,17 @@ function kicker(text) {
   return el("p", { class: "kicker", text });
 }
 
+/** An equation's note: TeX when it looks like TeX (c_{jik}, \dot q) and has no $, else light Markdown. */
+function noteHTML(note) {
+  return !note.includes("$") && /\\[a-zA-Z]+|[_^]\{/.test(note) ? texHTML(note, false) : richText(note);
+}
+
 /** HTML of one derivation step: title, text and its equations (all, or the `only` lhs names). */
 export function equationItems(step, only) {
   const eqs = only && only.length ? step.equations.filter((e) => only.includes(e.lhs)) : step.equations;
   return eqs.map((eq) => {
     const li = el("li", { class: "equation", "data-lhs": eq.lhs });
-    li.innerHTML = texHTML(eq.latex, true) + (eq.note ? `<div class="equation-note">${richText(eq.note)}</div>` : "");
+    li.innerHTML = texHTML(eq.latex, true) + (eq.note ? `<div class="equation-note">${noteHTML(eq.note)}</div>` : "");
     return li;
   });
 }
@@ -90,9 +95,11 @@ function buildDerive(node, block) {
         };
         next.addEventListener("click", () => {
           shown += 1;
-          update();
-          items[shown - 1].setAttribute("tabindex", "-1");
-          items[shown - 1].focus({ preventScroll: false });
+          update(); // the list is aria-live: the new equation is announced; focus stays on the button
+          if (shown >= items.length) {
+            items[shown - 1].setAttribute("tabindex", "-1");
+            items[shown - 1].focus();
+          }
         });
         all.addEventListener("click", () => {
           shown = items.length;
@@ -127,7 +134,7 @@ function buildExercise(node, block, slug) {
     autocapitalize: "off",
     spellcheck: "false",
     "aria-describedby": feedbackId,
-    placeholder: "an expression, e.g. m*l**2*theta_dot**2/2",
+    placeholder: block.symbols && block.symbols.length ? `an expression in ${block.symbols.slice(0, 5).join(", ")}` : "an expression, e.g. m*l**2*theta_dot**2/2",
   });
   const button = el("button", { type: "submit", class: "button", text: "Check" });
   row.append(input, button);

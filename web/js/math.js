@@ -14,7 +14,21 @@ export function renderMath(root) {
     el.dataset.tex = tex;
     katex().render(tex, el, { ...OPTIONS, displayMode: el.classList.contains("display") });
     el.dataset.rendered = "1";
+    keepPunctuation(el);
   }
+}
+
+/** Keep "$x$." together: move punctuation that follows inline math into a no-wrap span. */
+function keepPunctuation(el) {
+  const next = el.nextSibling;
+  if (!el.classList.contains("inline") || !next || next.nodeType !== Node.TEXT_NODE) return;
+  const m = /^[.,;:!?)\]]+/.exec(next.textContent);
+  if (!m) return;
+  next.textContent = next.textContent.slice(m[0].length);
+  const wrap = document.createElement("span");
+  wrap.className = "nowrap";
+  el.replaceWith(wrap);
+  wrap.append(el, document.createTextNode(m[0]));
 }
 
 /** HTML of one formula. */

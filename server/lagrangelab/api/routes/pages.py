@@ -34,12 +34,37 @@ def _template(name: str, mtime_ns: int) -> str:
     return (WEB_DIR / name).read_text(encoding="utf-8")
 
 
+#: page template → its module script in web/js/ and whether it needs KaTeX and uPlot.
+PAGES: dict[str, tuple[str | None, bool]] = {
+    "index.html": ("course.js", False),
+    "lesson.html": ("lesson.js", True),
+    "workbench.html": ("workbench.js", True),
+    "page.html": (None, False),
+}
+DESCRIPTION = "Robot dynamics by the Euler-Lagrange method, with live derivations, exercises and simulations."
+
+
 def render_page(name: str, **values: Any) -> str:
-    """Fill ``web/<name>``: ``{{x}}`` gets ``values['x']`` escaped, ``{{x_html}}`` it as is."""
+    """Fill ``web/<name>``: ``{{x}}`` gets ``values['x']`` escaped, ``{{x_html}}`` it as is.
+
+    A page of :data:`PAGES` gets the shared ``head.html`` (with its script and, when needed,
+    ``vendor.html``) and ``header.html`` (``nav`` names the current section).
+    """
     path = WEB_DIR / name
     text = _template(name, path.stat().st_mtime_ns)
-    if name != "header.html" and "{{header_html}}" in text:
-        values.setdefault("header_html", render_page("header.html", root=values.get("root", ""),
+    root = values.get("root", "")
+    if name in PAGES:
+        script, vendor = PAGES[name]
+        title = values.get("title")
+        values.setdefault("head_html", render_page(
+            "head.html", root=root,
+            title=f"{title} · Lagrange Lab" if title else "Lagrange Lab · Robot dynamics by the Euler–Lagrange method",
+            description=values.get("summary") or DESCRIPTION,
+            vendor_html=render_page("vendor.html", root=root) if vendor else "",
+            script_html=(f'<script type="module" src="{html.escape(root)}/static/js/{script}"></script>'
+                         if script else ""),
+        ))
+        values.setdefault("header_html", render_page("header.html", root=root,
                                                      **{f"nav_{values.get('nav', '')}": "page"}))
 
     def fill(match: re.Match) -> str:
@@ -133,4 +158,4 @@ def read_lesson_page(slug: str, request: Request) -> HTMLResponse:
 @router.get("/workbench", response_class=HTMLResponse)
 def read_workbench(request: Request) -> HTMLResponse:
     """The workbench: define a model, derive it step by step, simulate it, export it."""
-    return HTMLResponse(render_page("workbench.html", root=_root(request), nav="workbench"))
+    return HTMLResponse(render_page("workbench.html", root=_root(request), nav="workbench", title="Workbench"))
