@@ -35,7 +35,7 @@ class Tab:
 
     def __init__(self, chromium: Any, base: str, width: int = 1280) -> None:
         self.base = base
-        self.context = chromium.new_context(viewport={"width": width, "height": 900})
+        self.context = chromium.new_context(viewport={"width": width, "height": 900}, accept_downloads=True)
         self.page = self.context.new_page()
         self.page.set_default_timeout(TIMEOUT_MS)
         self.errors: list[str] = []
@@ -186,6 +186,16 @@ def test_workbench_derives_a_model_edited_in_the_form(tab: Tab) -> None:
     equation = page.locator('#derivation [data-step="euler_lagrange"] annotation').first.text_content()
     # tau = m l^2 theta'' + g l m sin(theta) + k theta: the spring term is there
     assert "k" in equation and "\\theta" in equation and "\\ddot" in equation, equation
+    # the exports download as files generated from this model
+    with page.expect_download() as download:
+        page.click("#export-python")
+    assert download.value.suggested_filename == "pendulum_dynamics.py"
+    source = Path(download.value.path()).read_text()
+    assert "def mass_matrix(q, params=None):" in source and "'k': 2.5" in source
+    with page.expect_download() as download:
+        page.click("#export-latex")
+    assert download.value.suggested_filename == "pendulum.tex"
+    assert "\\begin{document}" in Path(download.value.path()).read_text()
     # and the JSON editor drives the form back
     model["coordinates"] = ["phi"]
     page.fill("#json", json.dumps(model))
