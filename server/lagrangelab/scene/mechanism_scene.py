@@ -86,7 +86,7 @@ class MechanismSession(SceneSession):
         s = self.scene
         if planar:  # the plane of motion faces the camera, seen slightly from above and aside
             aim = centre + np.array([0.45 * reach, 0.0, 0.0])  # the GUI panel covers the right third
-            self.setup_view(up, aim + np.array([0.5, 0.35, 2.4]) * reach, aim)
+            self.setup_view(up, aim + np.array([0.35, 0.3, 1.5]) * reach, aim)
             s.add_grid(self.n("/grid"), width=4 * reach + 2, height=4 * reach + 2, plane="xy", position=(0.0, 0.0, -0.3),
                        cell_size=0.25, section_size=1.0)
         else:

@@ -27,8 +27,11 @@ from .session import SceneSession, arc_segments, arrow, slider_range
 __all__ = ["MobileRobotSession", "DifferentialDriveSession"]
 
 _SPEED_SCALE = 0.6  # metres of arrow per m/s
-_FORCE_SCALE = 0.04  # metres of arrow per newton
+_FORCE_SCALE = 0.08  # metres of arrow per newton
 _LAMBDA_SCALE = 1.0  # metres of arrow per newton of lateral tyre force
+#: camera: looks at B + aim (right of B: the GUI panel covers the right third), from aim + offset
+_CAMERA_AIM = np.array([0.75, -0.05, 0.0])
+_CAMERA_OFFSET = np.array([-1.6, -2.1, 1.9])
 
 
 def _body_size(model_data: dict[str, Any]) -> tuple[float, float, float]:
@@ -59,27 +62,32 @@ class _PlanarRobotSession(SceneSession):
         L, W, H = _body_size(self.motion.model.data)
         self.size = (L, W, H)
         self.top = H + 0.02
-        self.setup_view((0.0, 0.0, 1.0), np.array([-0.6, -2.4, 2.4]), np.array([0.9, 0.9, 0.0]))
+        self.setup_view((0.0, 0.0, 1.0), _CAMERA_AIM + _CAMERA_OFFSET, _CAMERA_AIM)
+        self._last_b = np.zeros(3)
+        self.follow = None
         s.add_grid(self.n("/floor"), width=20.0, height=20.0, plane="xy", cell_size=0.5, section_size=2.0)
         self.robot = s.add_frame(self.n("/robot"), show_axes=False)
         s.add_box(self.n("/robot/body"), color=(120, 160, 210), dimensions=(L, W, H), position=(0.0, 0.0, H / 2), opacity=0.55)
-        s.add_frame(self.n("/robot/B"), axes_length=0.45, axes_radius=0.012, position=(0.0, 0.0, self.top))
+        s.add_frame(self.n("/robot/B"), show_axes=False, position=(0.0, 0.0, self.top))
+        axes = np.array([[[0, 0, 0], [0.45, 0, 0]], [[0, 0, 0], [0, 0.45, 0]]], np.float32)
+        axis_colours = np.array([[[220, 30, 30]] * 2, [[30, 170, 30]] * 2], np.uint8)
+        s.add_line_segments(self.n("/robot/B/axes"), axes, axis_colours, thickness=0.015)  # x_b, y_b
         s.add_label(self.n("/robot/B/label"), "B", position=(-0.06, -0.06, 0.02))
-        s.add_label(self.n("/robot/B/xb"), "x_b", position=(0.5, 0.0, 0.0))
-        s.add_label(self.n("/robot/B/yb"), "y_b", position=(0.0, 0.5, 0.0))
+        s.add_label(self.n("/robot/B/xb"), "x_b", position=(0.5, 0.0, 0.0), font_screen_scale=0.8)
+        s.add_label(self.n("/robot/B/yb"), "y_b", position=(0.0, 0.5, 0.0), font_screen_scale=0.8)
         self.c_node = s.add_icosphere(self.n("/robot/C"), radius=0.05, color=(240, 170, 20))
         s.add_label(self.n("/robot/C/label"), "C", position=(0.05, 0.05, 0.06))
         self.offset = s.add_arrows(self.n("/robot/r_BC"), arrow(np.zeros(3), np.array([0.2, 0.1, 0.0])), (240, 170, 20),
                                    shaft_radius=0.008, head_radius=0.025, head_length=0.05)
-        self.offset_label = s.add_label(self.n("/robot/r_BC/label"), "", position=(0.0, 0.0, 0.0))
+        self.offset_label = s.add_label(self.n("/robot/r_BC/label"), "", position=(0.0, 0.0, 0.0), font_screen_scale=0.8)
         self.u_arrow = s.add_arrows(self.n("/robot/u"), arrow(np.zeros(3), np.array([0.1, 0, 0])), (220, 40, 40),
                                     shaft_radius=0.018, head_radius=0.045, head_length=0.09)
         self.v_arrow = s.add_arrows(self.n("/robot/v"), arrow(np.zeros(3), np.array([0, 0.1, 0])), (40, 160, 40),
                                     shaft_radius=0.018, head_radius=0.045, head_length=0.09)
-        self.u_label = s.add_label(self.n("/robot/u/label"), "u")
-        self.v_label = s.add_label(self.n("/robot/v/label"), "v")
-        self.r_arc = s.add_line_segments(self.n("/robot/r"), arc_segments(np.zeros(3), 0.3, 0.1, self.top), (40, 80, 220), thickness=0.02)
-        self.r_label = s.add_label(self.n("/robot/r/label"), "r", position=(0.3, 0.0, self.top))
+        self.u_label = s.add_label(self.n("/robot/u/label"), "u", font_screen_scale=0.8)
+        self.v_label = s.add_label(self.n("/robot/v/label"), "v", font_screen_scale=0.8)
+        self.r_arc = s.add_line_segments(self.n("/robot/r"), arc_segments(np.zeros(3), 0.3, 0.1, self.top), (40, 80, 220), thickness=0.03)
+        self.r_label = s.add_label(self.n("/robot/r/label"), "r", position=(0.3, 0.0, self.top), font_screen_scale=0.8)
         self.trail_b_node = s.add_line_segments(self.n("/trail_B"), np.zeros((1, 2, 3), np.float32), (60, 60, 60), thickness=0.015)
         self.trail_c_node = s.add_line_segments(self.n("/trail_C"), np.zeros((1, 2, 3), np.float32), (240, 170, 20), thickness=0.015)
         self._place_c()
@@ -91,9 +99,29 @@ class _PlanarRobotSession(SceneSession):
         self.offset_label.position = (0.5 * xb, 0.5 * yb - 0.06, self.top + 0.03)
         self.offset_label.text = "r_BC"
 
+    def _add_follow(self) -> None:
+        self.follow = self.gui.add_checkbox("Camera follows the robot", initial_value=True,
+                                            hint="Uncheck to orbit and zoom freely.")
+
+    def _follow_camera(self, b: np.ndarray) -> None:
+        """Keep this tab's camera at a fixed offset from B (while "follows" is checked).
+
+        Absolute, not incremental: the camera the client reports back lags behind what was
+        sent, so adding displacements to it would leave the robot behind.
+        """
+        cam = getattr(self.target, "camera", None)
+        moved = float(np.linalg.norm(b - self._last_b)) > 1e-6
+        self._last_b = b
+        if cam is None or self.follow is None or not self.follow.value or not moved:
+            return
+        look_at = b + _CAMERA_AIM
+        cam.position = tuple(look_at + _CAMERA_OFFSET)
+        cam.look_at = tuple(look_at)
+
     def _draw_common(self, slow: bool) -> np.ndarray:
         mo = self.motion
         X, Y, psi = mo.q
+        self._follow_camera(np.array([X, Y, 0.0]))
         self.robot.position = (X, Y, 0.0)
         self.robot.wxyz = vtf.SO3.from_z_radians(psi).wxyz
         u, v, r = MobileRobotMotion.nu_of(mo.q, mo.qd)
@@ -102,8 +130,8 @@ class _PlanarRobotSession(SceneSession):
         self.v_arrow.points = arrow(top, np.array([0.0, _SPEED_SCALE * v, 0.0]))
         self.u_label.position = (_SPEED_SCALE * u + 0.05, 0.04, self.top + 0.05)
         self.v_label.position = (0.04, _SPEED_SCALE * v + 0.05, self.top + 0.05)
-        self.r_arc.points = arc_segments(np.zeros(3), 0.3, float(np.clip(0.8 * r, -6.0, 6.0)), self.top + 0.01)
-        a = float(np.clip(0.8 * r, -6.0, 6.0))
+        self.r_arc.points = arc_segments(np.zeros(3), 0.3, float(np.clip(1.5 * r, -6.0, 6.0)), self.top + 0.01)
+        a = float(np.clip(1.5 * r, -6.0, 6.0))
         self.r_label.position = (0.34 * np.cos(a), 0.34 * np.sin(a), self.top + 0.03)
         c = np.array([X + np.cos(psi) * mo.params.get("x_bc", 0.0) - np.sin(psi) * mo.params.get("y_bc", 0.0),
                       Y + np.sin(psi) * mo.params.get("x_bc", 0.0) + np.cos(psi) * mo.params.get("y_bc", 0.0), 0.02])
@@ -178,15 +206,16 @@ class MobileRobotSession(_PlanarRobotSession):
                                      shaft_radius=0.012, head_radius=0.035, head_length=0.07)
         self.fy_arrow = s.add_arrows(self.n("/robot/F_y"), arrow(top, np.array([0, 0.1, 0])), (0, 150, 150),
                                      shaft_radius=0.012, head_radius=0.035, head_length=0.07)
-        self.fx_label = s.add_label(self.n("/robot/F_x/label"), "F_x")
-        self.fy_label = s.add_label(self.n("/robot/F_y/label"), "F_y")
-        self.mz_arc = s.add_line_segments(self.n("/robot/M_z"), arc_segments(np.zeros(3), 0.42, 0.1, self.top), (150, 0, 150), thickness=0.015)
-        self.mz_label = s.add_label(self.n("/robot/M_z/label"), "M_z", position=(0.0, 0.45, self.top))
+        self.fx_label = s.add_label(self.n("/robot/F_x/label"), "F_x", font_screen_scale=0.8)
+        self.fy_label = s.add_label(self.n("/robot/F_y/label"), "F_y", font_screen_scale=0.8)
+        self.mz_arc = s.add_line_segments(self.n("/robot/M_z"), arc_segments(np.zeros(3), 0.42, 0.1, self.top), (150, 0, 150), thickness=0.03)
+        self.mz_label = s.add_label(self.n("/robot/M_z/label"), "M_z", position=(0.0, 0.45, self.top), font_screen_scale=0.8)
         gui = self.gui
         gui.configure_theme(control_width="large", show_share_button=False)
         gui.add_markdown(f"### {self.motion.model.title}\nMove the centre of mass C off the axis and watch "
                          "the same inputs give a different motion.")
         self.add_play_controls()
+        self._add_follow()
         self.time_md = gui.add_markdown("")
         with gui.add_folder("Centre of mass and inertia"):
             self.param_sliders = self._param_sliders(("x_bc", "y_bc", "m", "I_z"))
@@ -217,7 +246,7 @@ class MobileRobotSession(_PlanarRobotSession):
         self.fy_arrow.points = arrow(top, np.array([0.0, _FORCE_SCALE * applied[1], 0.0]))
         self.fx_label.position = (_FORCE_SCALE * applied[0] + 0.05, -0.06, self.top + 0.05)
         self.fy_label.position = (-0.08, _FORCE_SCALE * applied[1] + 0.05, self.top + 0.05)
-        mz = float(np.clip(0.5 * applied[2], -6.0, 6.0))
+        mz = float(np.clip(1.2 * applied[2], -6.0, 6.0))
         self.mz_arc.points = arc_segments(np.zeros(3), 0.42, mz, self.top + 0.01)
         self.mz_label.position = (0.46 * np.cos(mz), 0.46 * np.sin(mz), self.top + 0.04)
         if slow:
@@ -269,7 +298,7 @@ class DifferentialDriveSession(_PlanarRobotSession):
                            position=(0.0, y, max(rho, 0.03)), wxyz=vtf.SO3.from_x_radians(np.pi / 2).wxyz)
         self.lam_arrow = s.add_arrows(self.n("/robot/lambda"), arrow(np.zeros(3), np.array([0, 0.1, 0])), (200, 60, 0),
                                       shaft_radius=0.015, head_radius=0.04, head_length=0.08)
-        self.lam_label = s.add_label(self.n("/robot/lambda/label"), "λ")
+        self.lam_label = s.add_label(self.n("/robot/lambda/label"), "λ", font_screen_scale=0.8)
         gui = self.gui
         gui.configure_theme(control_width="large", show_share_button=False)
         gui.add_markdown(f"### {self.motion.model.title}\nThe tyres forbid sideways motion of B; the orange "
@@ -278,6 +307,7 @@ class DifferentialDriveSession(_PlanarRobotSession):
             gui.add_markdown(f"**Simulation not available:** {self.sim_error} The robot is drawn at rest.")
             self.playing = False
         self.add_play_controls()
+        self._add_follow()
         self.time_md = gui.add_markdown("")
         with gui.add_folder("Centre of mass and inertia"):
             self.param_sliders = self._param_sliders(tuple(k for k in ("x_bc", "y_bc", "m", "I_z") if k in self.motion.params))

@@ -1,0 +1,132 @@
+"""The 3D scenes in headless Chromium, through the app's own port (relay to viser).
+
+One uvicorn server for the module (the test needs the app object to read the sessions), the
+shared headless Chromium of ``conftest.py``, at most two tabs. Each built-in scene must
+draw a non-blank WebGL canvas; two tabs of the same scene keep separate state; closing a tab
+stops its session thread.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
+
+import uvicorn
+from PIL import Image
+
+from lagrangelab.api.app import create_app
+from lagrangelab.mechanics.builtin import builtin_ids
+from lagrangelab.service import service
+
+
+@pytest.fixture(scope="module")
+def app_url():
+    t0 = time.perf_counter()
+    for mid in builtin_ids():  # derive before the clock starts (cached by content)
+        service.derive(mid)
+    print(f"derivations {time.perf_counter() - t0:.1f} s")
+    app = create_app()
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))
+    th = threading.Thread(target=server.run, daemon=True, name="scene-test-server")
+    th.start()
+    deadline = time.time() + 30
+    while not server.started and time.time() < deadline:
+        time.sleep(0.05)
+    assert server.started
+    port = server.servers[0].sockets[0].getsockname()[1]  # port 0: the OS picked a free one
+    yield app, f"http://127.0.0.1:{port}"
+    server.should_exit = True
+    th.join(timeout=15)
+    assert not th.is_alive()
+
+
+def _hub(app):
+    return app.state.scene_host.hub
+
+
+def _wait(cond, timeout_s: float = 30.0) -> bool:
+    deadline = time.time() + timeout_s
+    while time.time() < deadline:
+        if cond():
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def _canvas_stats(page, name: str) -> tuple[float, int]:
+    """(grey-level standard deviation, number of strongly coloured pixels) of the 3D canvas.
+
+    The background and the grid are grey; the bodies, links' centres of mass and arrows are
+    coloured, so coloured pixels mean the model itself was drawn.
+    """
+    png = page.locator("canvas").first.screenshot(timeout=30_000)
+    if os.environ.get("SCENE_SHOTS"):  # a folder to keep the canvases in, for a human to look at
+        Path(os.environ["SCENE_SHOTS"], f"{name}.png").write_bytes(png)
+    rgb = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
+    rgb[-90:, :90] = 255.0  # the coloured orientation gizmo in the lower-left corner
+    saturation = rgb.max(axis=2) - rgb.min(axis=2)
+    return float(rgb.mean(axis=2).std()), int((saturation > 50).sum())
+
+
+def test_every_builtin_scene_draws_through_the_app_port(app_url, chromium):
+    app, url = app_url
+    page = chromium.new_page(viewport={"width": 480, "height": 320})  # SwiftShader cost ∝ pixels
+    try:
+        for mid in builtin_ids():
+            page.goto(f"{url}/scene/{mid}")  # redirected to /scene/<id>/
+            assert page.url.endswith(f"/scene/{mid}/")
+            page.get_by_text("Connected").wait_for(timeout=30_000)
+            assert _wait(lambda: any(s.model_id == mid and s.ready.is_set() for s in _hub(app).sessions.values()))
+            session = next(s for s in _hub(app).sessions.values() if s.model_id == mid)
+            assert session.error is None
+            # hide the GUI panel and labels: only the WebGL canvas is left to judge
+            page.add_style_tag(content="body * {visibility: hidden !important} canvas {visibility: visible !important}")
+            page.wait_for_timeout(500)
+            t0 = time.perf_counter()
+            std, coloured = _canvas_stats(page, mid)
+            print(f"{mid}: canvas std {std:.1f}, {coloured} coloured px, screenshot {time.perf_counter() - t0:.1f} s")
+            assert std > 3.0, f"{mid}: blank canvas"
+            assert coloured > 30, f"{mid}: the model is not drawn"
+    finally:
+        page.close()
+
+
+def test_two_tabs_are_independent_and_closing_one_stops_its_thread(app_url, chromium):
+    app, url = app_url
+    hub = _hub(app)
+    _wait(lambda: not hub.sessions, 10)
+    a = chromium.new_page(viewport={"width": 560, "height": 360})
+    a.goto(f"{url}/scene/two_link_arm/")
+    assert _wait(lambda: len(hub.sessions) == 1 and next(iter(hub.sessions.values())).ready.is_set())
+    id_a = next(iter(hub.sessions))
+    b = chromium.new_page(viewport={"width": 560, "height": 360})
+    b.goto(f"{url}/scene/two_link_arm/")
+    assert _wait(lambda: len(hub.sessions) == 2 and all(s.ready.is_set() for s in hub.sessions.values()))
+    id_b = next(k for k in hub.sessions if k != id_a)
+    sa, sb = hub.sessions[id_a], hub.sessions[id_b]
+    assert sa.thread is not sb.thread and sa.motion is not sb.motion
+
+    slider = a.get_by_role("slider").first  # δq1 in the open "Virtual work" folder
+    slider.focus()
+    slider.press("End")
+    assert _wait(lambda: sa.dq_sliders[0].value == pytest.approx(0.5), 10)
+    assert sb.dq_sliders[0].value == 0.0
+    a.get_by_role("button", name="Pause").click()
+    assert _wait(lambda: not sa.playing, 10)
+    assert sb.playing
+    t_b = sb.motion.t
+    assert _wait(lambda: sb.motion.t > t_b + 0.2, 10)  # B still runs
+
+    a.close()
+    assert _wait(lambda: id_a not in hub.sessions and not sa.alive, 15)
+    assert sb.alive and id_b in hub.sessions
+    b.close()
+    assert _wait(lambda: not sb.alive, 15)
