@@ -22,6 +22,7 @@ export function renderMath(root) {
 function keepPunctuation(el) {
   const next = el.nextSibling;
   if (!el.classList.contains("inline") || !next || next.nodeType !== Node.TEXT_NODE) return;
+  if ((el.dataset.tex || "").length > 30) return; // a long formula must stay free to break inside
   const m = /^[.,;:!?)\]]+/.exec(next.textContent);
   if (!m) return;
   next.textContent = next.textContent.slice(m[0].length);
