@@ -216,3 +216,38 @@ def test_post_a_custom_scene(client):
     assert body["id"] in [s["id"] for s in client.get("/api/scenes").json()]
     bad = client.post("/api/scenes", json={"model": {"name": "x", "coordinates": ["q"], "bodies": "no"}})
     assert bad.status_code == 422 and "error" in bad.json()["detail"]
+
+
+def test_idle_scenes_run_no_thread(client):
+    import threading
+
+    assert client.get("/scene/mobile_robot/").status_code == 200
+    assert not [t for t in threading.enumerate() if t.name.startswith("scene:")]
+    assert client.app.state.scene_host.hub.sessions == {}
+
+
+def test_every_example_is_a_documented_main_for_a_builtin():
+    import importlib.util
+    from pathlib import Path
+
+    folder = Path(__file__).resolve().parents[1] / "examples"
+    scripts = sorted(folder.glob("[0-9][0-9]_*_scene.py"))
+    shown = set()
+    for path in scripts:
+        spec = importlib.util.spec_from_file_location(path.stem, path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        assert module.main.__doc__ and len(module.main.__doc__) > 80, path.name
+        shown.add(path.stem[3:-len("_scene")])
+    assert shown == set(builtin_ids())
+
+
+def test_run_scene_starts_and_stops_a_plain_viser_server():
+    import threading
+
+    from lagrangelab.scene.standalone import run_scene
+
+    before = threading.active_count()
+    run_scene("pendulum", port=0, seconds=0.3)
+    time.sleep(0.2)
+    assert threading.active_count() <= before + 1

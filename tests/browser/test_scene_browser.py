@@ -46,6 +46,7 @@ def app_url():
     server.should_exit = True
     th.join(timeout=15)
     assert not th.is_alive()
+    assert app.state.scene_host.server is None  # the lifespan stopped the viser server
 
 
 def _hub(app):
