@@ -136,7 +136,8 @@ def _free_port() -> int:
 @pytest.fixture(scope="module")
 def server():
     saved = config.get_settings()
-    config.configure(config.Settings(workers=2, derive_timeout_s=5.0, worker_memory_mb=2048, log_requests=False))
+    config.configure(config.Settings(workers=2, derive_timeout_s=5.0, check_timeout_s=3.0, worker_memory_mb=2048,
+                                     log_requests=False))
     from lagrangelab.api.app import create_app
 
     port = _free_port()
@@ -251,3 +252,20 @@ def test_invalid_model_is_a_4xx_before_the_stream_starts(server):
     with httpx.Client(base_url=server, timeout=10) as c:
         r = c.post("/api/derive", params={"stream": "true"}, json={"model": {"coordinates": ["q1"], "bodies": "x"}})
     assert r.status_code == 422 and r.json()["detail"]["where"] == "model.bodies"
+
+
+def test_an_answer_that_would_expand_for_minutes_is_a_timeout(server):
+    """``(q1 + ... + g)**64`` minus M11 expands to ~10^11 terms; in-process it never returned."""
+    hostile = "(q1 + q2 + m1 + m2 + l1 + lc1 + lc2 + I1 + I2 + g)**64"
+    with httpx.Client(base_url=server, timeout=60) as c:
+        right = "I1 + I2 + lc1**2*m1 + m2*(l1**2 + 2*l1*lc2*cos(q2) + lc2**2)"
+        ok = c.post("/api/check", json={"model": "two_link_arm", "target": "mass_matrix:1,1", "answer": right})
+        assert ok.status_code == 200 and ok.json()["correct"] is True
+        t0 = time.perf_counter()
+        r = c.post("/api/check", json={"model": "two_link_arm", "target": "mass_matrix:1,1", "answer": hostile})
+        assert r.status_code == 422, r.text
+        assert r.json()["detail"] == {"error": "timeout", "where": "answer", "message": r.json()["detail"]["message"]}
+        assert 2.5 < time.perf_counter() - t0 < 8
+        assert c.get("/api/health").status_code == 200
+        wrong = c.post("/api/check", json={"model": "two_link_arm", "target": "mass_matrix:1,1", "answer": "-(" + right + ")"})
+        assert wrong.status_code == 200 and wrong.json()["kind"] == "sign"

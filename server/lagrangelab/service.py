@@ -18,12 +18,13 @@ from typing import Any, Callable
 import sympy as sp
 
 from .mechanics.builtin import builtin_data, builtin_ids
+from .mechanics.check import CheckResult, check_answer
 from .mechanics.derivation import Derivation, Step, derive_equations
 from .mechanics.errors import ModelError
 from .mechanics.model import DEFAULT_MODEL_LIMITS, Model, ModelLimits, load_model, model_key
 from .mechanics.numeric import NumericModel, compile_numeric
 from .mechanics.serialize import derivation_json, step_json
-from .workers import WorkerPool, derive_job
+from .workers import WorkerPool, check_job, derive_job
 
 log = logging.getLogger("lagrangelab")
 
@@ -73,6 +74,9 @@ class ModelService:
         self._models = _LRU(cache_size)
         self._failures = _LRU(cache_size)
         self._bytes = _LRU(cache_size)
+        self._pickles = _LRU(32)
+        #: seconds a worker may spend checking one answer
+        self.check_timeout_s = 10.0
         #: seconds a model that hit the time or memory limit is refused without a new try
         self.failure_ttl_s = 300.0
         #: the worker pool derivations run in (None: in the calling thread); see use_pool
@@ -237,6 +241,36 @@ class ModelService:
             hit = json.dumps(self.derive_json(spec), separators=(",", ":"), allow_nan=False).encode()
             self._bytes.put(key, hit)
         return hit
+
+    # ---- checking answers ---------------------------------------------------------------------------
+    def check_answer(self, spec: Any, target: Any, answer: Any) -> CheckResult:
+        """Check a student's ``answer`` for ``target`` of the derivation of ``spec``.
+
+        With a pool this runs in a worker under :attr:`check_timeout_s` (an answer whose
+        comparison would expand for minutes is a 422 ``timeout``); the worker keeps the
+        derivation, so it travels once per worker and model.
+        """
+        d = self.derive(spec)
+        if self.pool is None:
+            return check_answer(d, target, answer)
+        key = model_key(d.model.data)
+        message = (f"Checking this answer took longer than {self.check_timeout_s:g} s; "
+                   "write it in a simpler (factored) form.")
+        try:
+            try:
+                return self.pool.run(check_job, (key, None, target, answer), timeout_s=self.check_timeout_s)
+            except ModelError as err:
+                if getattr(err, "exception_name", "") != "KeyError":
+                    raise  # (a KeyError: this worker has not seen the derivation yet)
+            blob = self._pickles.get_item(key)
+            if blob is None:
+                blob = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
+                self._pickles.put(key, blob)
+            return self.pool.run(check_job, (key, blob, target, answer), timeout_s=self.check_timeout_s)
+        except ModelError as err:
+            if err.code == "timeout" and not getattr(err, "transient", False):
+                raise ModelError("timeout", message, "answer") from None
+            raise
 
     # ---- limits and workers -----------------------------------------------------------------------
     def use_pool(self, pool: WorkerPool | None) -> None:

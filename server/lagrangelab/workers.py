@@ -38,12 +38,13 @@ from typing import Any
 
 from .mechanics.errors import ModelError
 
-__all__ = ["WorkerPool", "derive_job", "PRELOAD"]
+__all__ = ["WorkerPool", "derive_job", "check_job", "PRELOAD"]
 
 log = logging.getLogger("lagrangelab.workers")
 
 #: Modules the forkserver imports once, so that every forked worker starts warm.
-PRELOAD = ["lagrangelab.workers", "lagrangelab.mechanics.derivation", "lagrangelab.mechanics.serialize"]
+PRELOAD = ["lagrangelab.workers", "lagrangelab.mechanics.derivation", "lagrangelab.mechanics.serialize",
+           "lagrangelab.mechanics.check"]
 
 #: Environment of the worker processes: one BLAS thread (less address space, no
 #: oversubscription of a small machine) and a fixed hash seed, so that every replica prints
@@ -145,6 +146,33 @@ def derive_job(send: Callable[[str, Any], None], data: dict[str, Any], limits: A
     if extension is not None:
         extension(d)
     return d, derivation_json(d)
+
+
+#: derivations a worker has been sent for checking answers, by model key (most recent last)
+_CHECK_CACHE: dict[str, Any] = {}
+_CHECK_CACHE_SIZE = 32
+
+
+def check_job(send: Callable[[str, Any], None], key: str, derivation: bytes | None, target: Any,
+              answer: Any) -> Any:
+    """Check a student's answer against a derivation in the worker (``CheckResult``).
+
+    Comparing an answer such as ``(q1 + q2 + m1 + ...)**64`` with the derived expression can
+    expand for minutes; here the pool's time limit ends it. ``derivation`` is the pickled
+    derivation, or None when this worker should already hold ``key`` (then ``KeyError`` asks
+    the caller to send it).
+    """
+    from .mechanics.check import check_answer
+
+    d = _CHECK_CACHE.pop(key, None)
+    if d is None:
+        if derivation is None:
+            raise KeyError(key)
+        d = pickle.loads(derivation)
+    _CHECK_CACHE[key] = d
+    while len(_CHECK_CACHE) > _CHECK_CACHE_SIZE:
+        _CHECK_CACHE.pop(next(iter(_CHECK_CACHE)))
+    return check_answer(d, target, answer)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -331,8 +359,11 @@ class WorkerPool:
                     self.stats["out_of_memory"] += 1
                 return None, ModelError(code, text, where), usable
             _, name, text = message
-            log.warning("a job failed in worker %s: %s: %s", worker.proc.pid, name, text)
-            return None, ModelError("bad_shape", f"The model could not be derived ({name}).", "model"), True
+            if name != "KeyError":
+                log.warning("a job failed in worker %s: %s: %s", worker.proc.pid, name, text)
+            err = ModelError("bad_shape", f"The request could not be processed ({name}).", "model")
+            err.exception_name = name  # type: ignore[attr-defined]
+            return None, err, True
 
     def _release(self, worker: _Worker, healthy: bool) -> None:
         if healthy and worker.proc.is_alive():

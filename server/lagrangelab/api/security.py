@@ -254,6 +254,7 @@ def _chain_lifespan(app: Any, settings: Settings) -> None:
     async def lifespan(a: Any) -> AsyncIterator[Any]:
         pool: WorkerPool | None = None
         service.set_limits(settings.model_limits())
+        service.check_timeout_s = settings.check_timeout_s
         # sync routes run in this thread pool; requests waiting for a derivation must not use
         # up every thread (FastAPI's default is 40)
         import anyio.to_thread

@@ -2,7 +2,6 @@
 
 from fastapi import APIRouter
 
-from ...mechanics.check import check_answer
 from ...service import service
 from ..schemas import CheckRequest
 
@@ -12,5 +11,5 @@ router = APIRouter(prefix="/api", tags=["check"])
 @router.post("/check")
 def create_check(body: CheckRequest) -> dict:
     """Check ``answer`` against ``target``; the feedback names the kind of difference."""
-    result = check_answer(service.derive(body.model), body.target, body.answer)
+    result = service.check_answer(body.model, body.target, body.answer)  # in a worker, time-limited
     return {"correct": result.correct, "feedback": result.feedback, "kind": result.kind}
