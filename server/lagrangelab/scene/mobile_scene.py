@@ -28,7 +28,7 @@ __all__ = ["MobileRobotSession", "DifferentialDriveSession"]
 
 _SPEED_SCALE = 0.6  # metres of arrow per m/s
 _FORCE_SCALE = 0.08  # metres of arrow per newton
-_LAMBDA_SCALE = 1.0  # metres of arrow per newton of lateral tyre force
+_LAMBDA_SCALE = 0.3  # metres of arrow per newton of lateral tyre force
 #: camera: looks at B + aim (right of B: the GUI panel covers the right third), from aim + offset
 _CAMERA_AIM = np.array([0.75, -0.05, 0.0])
 _CAMERA_OFFSET = np.array([-1.6, -2.1, 1.9])

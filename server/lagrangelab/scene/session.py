@@ -63,8 +63,13 @@ def arrow(start: np.ndarray, vec: np.ndarray) -> np.ndarray:
     return np.array([[s, s + v]], dtype=np.float32)
 
 
-def arc_segments(centre: np.ndarray, radius: float, angle: float, z: float, n: int = 24) -> np.ndarray:
-    """Line segments (n, 2, 3) of an arc about z from angle 0 to ``angle`` (radians)."""
+def arc_segments(centre: np.ndarray, radius: float, angle: float, z: float) -> np.ndarray:
+    """Line segments (n, 2, 3) of an arc about z from angle 0 to ``angle`` (radians).
+
+    One segment per 0.1 rad (at least one): segments much shorter than the line is thick render
+    as spikes.
+    """
+    n = int(min(60, max(1, abs(angle) / 0.1)))
     a = np.linspace(0.0, angle, n + 1)
     pts = np.stack([centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a), np.full_like(a, z)], axis=1)
     return np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
