@@ -84,7 +84,8 @@ async def wait_ready(base: str, timeout_s: float = 60.0) -> None:
 
 
 class Recorder:
-    def __init__(self) -> None:
+    def __init__(self, think_s: float = 0.0) -> None:
+        self.think_s = think_s
         self.times: dict[str, list[float]] = defaultdict(list)
         self.errors: list[str] = []
 
@@ -98,27 +99,28 @@ class Recorder:
         self.times[name].append(time.perf_counter() - t0)
         if resp.status_code not in ok:
             self.errors.append(f"{name}: HTTP {resp.status_code} {resp.text[:160]}")
+        if self.think_s:
+            await asyncio.sleep(random.uniform(0.5, 1.5) * self.think_s)  # a student reading
         return resp
 
 
-async def student(i: int, base: str, plan: dict, rec: Recorder, rounds: int, stop_at: float) -> None:
+async def student(i: int, c: httpx.AsyncClient, plan: dict, rec: Recorder, rounds: int, stop_at: float) -> None:
     rng = random.Random(i)
-    async with httpx.AsyncClient(base_url=base, timeout=30) as c:
-        for _ in range(rounds):
-            if time.monotonic() > stop_at:
-                return
-            if plan["pages"]:
-                await rec.call("page /", c.get("/"))
-                await rec.call("page /lessons", c.get(f"/lessons/{rng.choice(plan['slugs'])}"))
-            else:
-                await rec.call("api /models", c.get("/api/models"))
-            await rec.call("derive (cached)", c.post("/api/derive", json={"model": MODEL}))
-            q = [rng.uniform(-3, 3) for _ in range(2)]
-            qd = [rng.uniform(-2, 2) for _ in range(2)]
-            await rec.call("evaluate", c.post("/api/evaluate", json={"model": MODEL, "q": q, "qdot": qd, "tau": [0.0, 0.0]}))
-            if plan["simulate"]:
-                await rec.call("simulate 2 s", c.post("/api/simulate", json={
-                    "model": MODEL, "q0": q, "qdot0": qd, "t_final": 2.0, "dt": 0.001, "integrator": "rk4", "samples": 201}))
+    for _ in range(rounds):
+        if time.monotonic() > stop_at:
+            return
+        if plan["pages"]:
+            await rec.call("page /", c.get("/"))
+            await rec.call("page /lessons", c.get(f"/lessons/{rng.choice(plan['slugs'])}"))
+        else:
+            await rec.call("api /models", c.get("/api/models"))
+        await rec.call("derive (cached)", c.post("/api/derive", json={"model": MODEL}))
+        q = [rng.uniform(-3, 3) for _ in range(2)]
+        qd = [rng.uniform(-2, 2) for _ in range(2)]
+        await rec.call("evaluate", c.post("/api/evaluate", json={"model": MODEL, "q": q, "qdot": qd, "tau": [0.0, 0.0]}))
+        if plan["simulate"]:
+            await rec.call("simulate 2 s", c.post("/api/simulate", json={
+                "model": MODEL, "q0": q, "qdot0": qd, "t_final": 2.0, "dt": 0.001, "integrator": "rk4", "samples": 201}))
 
 
 async def probe(base: str) -> dict:
@@ -161,7 +163,7 @@ async def run(args: argparse.Namespace) -> int:
             plan["simulate"] = False
             plan["notes"].append("simulation left out (--no-simulate)")
         rss_idle = rss_mb(proc)
-        rec = Recorder()
+        rec = Recorder(args.think)
         peak = [rss_idle[1]]
         stop_at = time.monotonic() + args.seconds
 
@@ -173,9 +175,14 @@ async def run(args: argparse.Namespace) -> int:
         sampler = asyncio.create_task(sample_rss())
         cpu0 = cpu_s(proc)
         load0 = os.getloadavg()[0]
+        # clients are made before the clock starts: making one costs ~0.1 s (its SSL context),
+        # which would otherwise be counted as the first requests' latency
+        clients = [httpx.AsyncClient(base_url=base, timeout=30) for _ in range(args.clients)]
         t0 = time.perf_counter()
-        await asyncio.gather(*(student(i, base, plan, rec, args.rounds, stop_at) for i in range(args.clients)))
+        await asyncio.gather(*(student(i, c, plan, rec, args.rounds, stop_at) for i, c in enumerate(clients)))
         wall = time.perf_counter() - t0
+        for c in clients:
+            await c.aclose()
         cpu = cpu_s(proc) - cpu0
         sampler.cancel()
         rss_end = rss_mb(proc)
@@ -187,7 +194,7 @@ async def run(args: argparse.Namespace) -> int:
             proc.kill()
 
     total = sum(len(v) for v in rec.times.values())
-    print(f"{args.clients} clients x {args.rounds} rounds: {total} requests in {wall:.1f} s ({total / wall:.0f} req/s), server log {log_path}")
+    print(f"{args.clients} clients x {args.rounds} rounds (think {args.think:g} s): {total} requests in {wall:.1f} s ({total / wall:.0f} req/s), server log {log_path}")
     print(f"server CPU {cpu:.1f} s in {wall:.1f} s wall ({cpu / wall:.0%} of one core; "
           f"{cpu / max(total, 1) * 1e3:.1f} ms per request); machine load average at start {load0:.1f} on {os.cpu_count()} cores")
     for note in plan["notes"]:
@@ -214,6 +221,8 @@ def main() -> int:
     parser.add_argument("--clients", type=int, default=50)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--seconds", type=float, default=120.0, help="stop starting new rounds after this long")
+    parser.add_argument("--think", type=float, default=0.0,
+                        help="mean pause after each request, s (0: every client fires back to back)")
     parser.add_argument("--no-simulate", action="store_true", help="leave the simulation out (to see its share)")
     parser.add_argument("server_args", nargs="*", help="extra flags for `lagrangelab serve` (after --)")
     return asyncio.run(run(parser.parse_args()))
