@@ -19,7 +19,6 @@ import sympy as sp
 from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
 from lagrangelab.api.app import create_app
 from lagrangelab.config import Settings
 from lagrangelab.mechanics.builtin import builtin_data

@@ -20,7 +20,6 @@ import time
 import httpx
 import psutil
 import pytest
-
 from lagrangelab.mechanics.builtin import builtin_data
 
 
@@ -117,7 +116,7 @@ def test_sigterm_stops_the_server_and_its_workers(replicas):
         # uvicorn re-raises the signal after its graceful shutdown, so -SIGTERM is a clean exit
         assert proc.returncode in (0, -signal.SIGTERM), out[-2000:]
         assert "Application shutdown complete" in out
-        gone, alive = psutil.wait_procs(children, timeout=10)
+        _, alive = psutil.wait_procs(children, timeout=10)
         assert not alive, [c.pid for c in alive]
     # the one with request logging on wrote one line per request
     assert "POST /dynamics/api/derive 200" in out  # uvicorn puts the root path in front

@@ -12,7 +12,6 @@ import time
 import pytest
 import uvicorn
 from fastapi.testclient import TestClient
-
 from lagrangelab import config
 from lagrangelab.api import security
 from lagrangelab.api.app import create_app
@@ -229,7 +228,7 @@ def test_no_csp_violations_on_a_lesson_page_and_a_scene(live, client):
             for path, ready in ((f"/lessons/{slug}", "main"), ("/scene/two_link_arm/", "canvas")):
                 page = browser.new_page()
                 violations: list[str] = []
-                page.on("console", lambda m: violations.append(m.text) if "Content Security Policy" in m.text else None)
+                page.on("console", lambda m, v=violations: v.append(m.text) if "Content Security Policy" in m.text else None)
                 page.add_init_script("document.addEventListener('securitypolicyviolation', e => "
                                      "console.error('Content Security Policy violation: ' + e.violatedDirective + ' ' + e.blockedURI))")
                 page.goto(f"http://127.0.0.1:{live}{path}")

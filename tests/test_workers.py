@@ -18,7 +18,6 @@ import time
 import httpx
 import pytest
 import uvicorn
-
 from lagrangelab import config
 from lagrangelab.mechanics.builtin import builtin_data, planar_arm
 from lagrangelab.mechanics.derivation import STEP_IDS
@@ -99,7 +98,7 @@ def test_progress_messages_arrive_before_the_result(pool):
     d, js = pool.run(derive_job, (builtin_data("pendulum"), DEFAULT_MODEL_LIMITS, None, ("step_json",)),
                      on_message=lambda kind, data: got.append((kind, data)))
     assert [data["id"] for _, data in got] == [s.id for s in d.steps]
-    assert set(data["id"] for _, data in got) <= set(STEP_IDS)
+    assert {data["id"] for _, data in got} <= set(STEP_IDS)
     # independent check of the result: the pendulum's equation is m l² θ̈ + m g l sin θ
     import sympy as sp
 

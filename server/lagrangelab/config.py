@@ -21,7 +21,7 @@ from typing import Any
 from .mechanics.expressions import ExpressionLimits
 from .mechanics.model import ModelLimits
 
-__all__ = ["Settings", "get_settings", "configure", "ENV_PREFIX"]
+__all__ = ["ENV_PREFIX", "Settings", "configure", "get_settings"]
 
 ENV_PREFIX = "LAGRANGELAB_"
 
@@ -51,7 +51,7 @@ class Settings:
 
     # ---- construction ---------------------------------------------------------------------
     @classmethod
-    def from_env(cls, environ: Mapping[str, str] | None = None, **overrides: Any) -> "Settings":
+    def from_env(cls, environ: Mapping[str, str] | None = None, **overrides: Any) -> Settings:
         """Defaults, then ``LAGRANGELAB_*`` variables, then ``overrides`` (those not None)."""
         env = os.environ if environ is None else environ
         values: dict[str, Any] = {}
@@ -62,7 +62,7 @@ class Settings:
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**values).validated()
 
-    def validated(self) -> "Settings":
+    def validated(self) -> Settings:
         problems = []
         if not 0 <= self.port <= 65535:
             problems.append("port must be 0..65535")

@@ -38,7 +38,7 @@ from typing import Any
 
 from .mechanics.errors import ModelError
 
-__all__ = ["WorkerPool", "derive_job", "check_job", "PRELOAD"]
+__all__ = ["PRELOAD", "WorkerPool", "check_job", "derive_job"]
 
 log = logging.getLogger("lagrangelab.workers")
 
@@ -66,7 +66,7 @@ def _limit_memory(memory_mb: int) -> None:
         import resource
 
         limit = int(memory_mb) * 1024 * 1024
-        soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+        _, hard = resource.getrlimit(resource.RLIMIT_AS)
         if hard != resource.RLIM_INFINITY:
             limit = min(limit, hard)
         resource.setrlimit(resource.RLIMIT_AS, (limit, hard))

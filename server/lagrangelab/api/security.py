@@ -36,7 +36,7 @@ from ..config import Settings, get_settings
 from ..service import service
 from ..workers import WorkerPool
 
-__all__ = ["install", "CSP_APP", "CSP_SCENE", "CSP_DOCS", "SCENE_PREFIXES"]
+__all__ = ["CSP_APP", "CSP_DOCS", "CSP_SCENE", "SCENE_PREFIXES", "install"]
 
 log = logging.getLogger("lagrangelab.requests")
 

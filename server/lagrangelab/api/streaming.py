@@ -53,7 +53,7 @@ def _events(spec: Any) -> Iterator[str]:
             events.put(("done", service.derive_json(spec)))
         except ModelError as err:
             events.put(("error", {"detail": err.as_dict()}))
-        except Exception as exc:  # noqa: BLE001 - reported to the client, never a 500
+        except Exception as exc:
             log.exception("streamed derivation failed")
             events.put(("error", {"detail": {"error": "bad_shape", "message": f"The derivation failed ({type(exc).__name__}).", "where": "model"}}))
 
