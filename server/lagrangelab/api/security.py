@@ -273,7 +273,8 @@ def _chain_lifespan(app: Any, settings: Settings) -> None:
                 yield state
         finally:
             if pool is not None:
-                service.use_pool(None)
+                if service.pool is pool:  # (another app in this process may have its own)
+                    service.use_pool(None)
                 await asyncio.to_thread(pool.close)
 
     app.router.lifespan_context = lifespan
