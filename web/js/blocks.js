@@ -326,12 +326,13 @@ function buildScene(node, block) {
       box.append(el("p", { class: "placeholder", text: `The 3D scene of ${block.model} is not available on this server.` }));
       return;
     }
-    const frame = el("iframe", {
-      src: url(entry.url || `/scene/${encodeURIComponent(block.model)}/`),
-      title: `3D scene of ${block.model}`,
-      loading: "lazy",
-    });
+    const href = url(entry.url || `/scene/${encodeURIComponent(block.model)}/`);
+    const frame = el("iframe", { src: href, title: `3D scene of ${block.model}`, loading: "lazy" });
     box.append(frame);
+    const open = el("a", { href, target: "_blank", rel: "noopener", class: "scene-open", text: "Open the 3D scene in its own tab (more room for the controls)" });
+    const line = el("p", { class: "scene-link" });
+    line.append(open);
+    node.append(line);
   });
 }
 
