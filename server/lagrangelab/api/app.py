@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fastapi import FastAPI
+from fastapi import FastAPI, Request
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
 from .. import __version__
@@ -28,6 +30,8 @@ def create_app() -> FastAPI:
         version=__version__,
         summary="Robot dynamics by the Euler-Lagrange method: derivations, simulation, lessons.",
         lifespan=scene_routes.lifespan,  # stops the 3D scenes' viser server (routes/scene.py)
+        docs_url=None,  # served below from the vendored Swagger UI: no CDN
+        redoc_url=None,
     )
     install_error_handlers(app)
     security.install(app)  # limits, security headers, request log, worker pool (api/security.py)
@@ -43,5 +47,18 @@ def create_app() -> FastAPI:
     for module in (lesson_routes, export_routes, page_routes):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=WEB_DIR), name="static")
+
+    @app.get("/docs", include_in_schema=False)
+    async def read_docs(request: Request) -> HTMLResponse:
+        """The OpenAPI documentation, with Swagger UI served by the app itself (offline)."""
+        root = request.scope.get("root_path", "")
+        return get_swagger_ui_html(
+            openapi_url=f"{root}{app.openapi_url}",
+            title="Lagrange Lab API",
+            swagger_js_url=f"{root}/static/vendor/swagger-ui/swagger-ui-bundle.js",
+            swagger_css_url=f"{root}/static/vendor/swagger-ui/swagger-ui.css",
+            swagger_favicon_url=f"{root}/static/favicon.svg",
+        )
+
     lesson_routes.store.library()  # read the lessons now: their problems are logged at start-up
     return app

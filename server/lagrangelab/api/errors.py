@@ -71,12 +71,27 @@ def install_error_handlers(app: FastAPI) -> None:
         return JSONResponse(status_code=422, content={"detail": {"error": code, "message": msg, "where": where}})
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+    async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
         if isinstance(exc.detail, dict) and "error" in exc.detail:
             return JSONResponse(status_code=exc.status_code, content={"detail": exc.detail})
-        code = "unknown_model" if exc.status_code == 404 else "bad_shape"
-        message = "Not found." if exc.status_code == 404 else str(exc.detail)
-        return JSONResponse(status_code=exc.status_code, content={"detail": {"error": code, "message": message, "where": ""}}, headers=getattr(exc, "headers", None))
+        headers = getattr(exc, "headers", None)
+        if exc.status_code == 400:
+            # FastAPI's "There was an error parsing the body" (e.g. JSON nested too deeply)
+            return JSONResponse(
+                status_code=422,
+                content={"detail": {"error": "parse_error", "message": "The request body could not be parsed as JSON.", "where": ""}},
+            )
+        if exc.status_code == 404:
+            path = request.url.path
+            lesson = path.startswith(("/lessons", "/api/lessons", "/static"))
+            code = "unknown_lesson" if lesson else "unknown_model"
+            message = f"There is nothing at {path}." if not path.startswith("/api/models") else "No such model."
+            return JSONResponse(status_code=404, content={"detail": {"error": code, "message": message, "where": ""}}, headers=headers)
+        return JSONResponse(
+            status_code=exc.status_code,
+            content={"detail": {"error": "bad_shape", "message": str(exc.detail), "where": ""}},
+            headers=headers,
+        )
 
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, exc: Exception) -> JSONResponse:

@@ -61,12 +61,12 @@ CSP_SCENE = (
     "connect-src 'self' ws: wss: blob: data:; worker-src 'self' blob:; media-src 'self' blob: data:; "
     f"{_COMMON}"
 )
-#: FastAPI's /docs and /redoc pages load Swagger UI / ReDoc from jsDelivr with an inline script.
+#: /docs serves the vendored Swagger UI (web/vendor/swagger-ui) with FastAPI's one inline
+#: start-up script; nothing is loaded from elsewhere.
 CSP_DOCS = (
-    "default-src 'self'; script-src 'self' 'unsafe-inline' https://cdn.jsdelivr.net; "
-    "style-src 'self' 'unsafe-inline' https://cdn.jsdelivr.net https://fonts.googleapis.com; "
-    "img-src 'self' data: https://fastapi.tiangolo.com https://cdn.redoc.ly; "
-    "font-src 'self' data: https://fonts.gstatic.com; worker-src 'self' blob:; "
+    "default-src 'self'; script-src 'self' 'unsafe-inline'; "
+    "style-src 'self' 'unsafe-inline'; img-src 'self' data:; "
+    "font-src 'self' data:; worker-src 'self' blob:; "
     f"connect-src 'self'; {_COMMON}"
 )
 SCENE_PREFIXES = ("/scene", "/viser")
