@@ -10,7 +10,6 @@ loader bug cannot hide a content bug; when the loader exists it is run on the fi
 
 from __future__ import annotations
 
-import importlib
 import re
 from functools import lru_cache
 from pathlib import Path

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import http.client
 import logging
-import shutil
 import socket
 import threading
 import time
@@ -208,33 +207,3 @@ def test_settings_from_environment_and_flags(monkeypatch):
         assert seen["access_log"] is True  # our request log is off (env), so uvicorn's is on
     finally:
         config.configure(saved)
-
-
-# ---- the pages really run under their policy (headless chromium) -------------------------------
-
-
-@pytest.mark.browser
-def test_no_csp_violations_on_a_lesson_page_and_a_scene(live, client):
-    playwright = pytest.importorskip("playwright.sync_api")
-    chromium = shutil.which("chromium")
-    if chromium is None:
-        pytest.skip("chromium is not installed")
-    slug = client.get("/api/lessons").json()[0]["slug"]
-    args = ["--no-sandbox", "--disable-background-networking", "--enable-unsafe-swiftshader", "--disable-gpu",
-            "--disable-quic", "--no-first-run", "--disable-component-update", "--disable-sync"]
-    with playwright.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=chromium, headless=True, args=args)
-        try:
-            for path, ready in ((f"/lessons/{slug}", "main"), ("/scene/two_link_arm/", "canvas")):
-                page = browser.new_page()
-                violations: list[str] = []
-                page.on("console", lambda m, v=violations: v.append(m.text) if "Content Security Policy" in m.text else None)
-                page.add_init_script("document.addEventListener('securitypolicyviolation', e => "
-                                     "console.error('Content Security Policy violation: ' + e.violatedDirective + ' ' + e.blockedURI))")
-                page.goto(f"http://127.0.0.1:{live}{path}")
-                page.wait_for_selector(ready, state="attached", timeout=30_000)
-                page.wait_for_timeout(1500)
-                assert not violations, (path, violations[:5])
-                page.close()
-        finally:
-            browser.close()

@@ -186,7 +186,6 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     d = Derivation(model=model)
     m = model
     q, qd, qdd, n = m.q, m.qd, m.qdd, m.n
-    names = m.latex_names
     masses = sorted(m.mass_symbols, key=str)
     collect_by = masses
 
@@ -199,12 +198,8 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         if on_step is not None:
             on_step(step)
 
-    def L(e: Any) -> str:
-        return sp.latex(e, symbol_names=names)
-
-    qvec, qdvec, qddvec = sp.Matrix(q), sp.Matrix(qd), sp.Matrix(qdd)
+    qdvec, qddvec = sp.Matrix(qd), sp.Matrix(qdd)
     dq = sp.Matrix([_delta(s) for s in q])
-    dnames = dict(names) | {_delta(s): rf"\delta {latex_name(str(s))}" for s in q}
 
     # ---- kinematics -------------------------------------------------------------------------
     t0 = time.perf_counter()
@@ -273,7 +268,6 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
             Qg += J.T * (b.mass * m.gravity)
         Qg = Qg.applyfunc(tb)
         eqs.append(Equation("Q_gravity", r"\tau_{\mathrm{gravity}} = \sum_i J_i^\top m_i \mathbf{g}", Qg))
-    minus_dV = sp.Matrix([-sp.diff(m.potential, qi) for qi in q]) if m.potential != 0 else sp.zeros(n, 1)
     grav_check = all(is_zero(Qg[k] - sp.diff(V - m.potential, q[k]) * -1) for k in range(n))
     Q = sp.zeros(n, 1)
     for f in m.forces:

@@ -635,7 +635,7 @@ def extend_mobile(d: Derivation) -> None:
 
 
 def _reduced_steps(d: Derivation, bf: BodyFrameResult, red: ReducedResult) -> list[Step]:
-    s, c = bf.symbols, red.checks
+    c = red.checks
     lam = red.multiplier
     A = d.constraint_matrix
     force = (A.T * sp.Matrix([lam]))

@@ -136,7 +136,10 @@ class Model:
     @property
     def latex_names(self) -> dict[sp.Symbol, str]:
         """LaTeX for every symbol of the model, for ``sympy.latex(symbol_names=...)``."""
-        return {sym: latex_name(name) for name, sym in self.symbols.items()}
+        out = {sym: latex_name(name) for name, sym in self.symbols.items()}
+        # the virtual displacements δq_k of the derivation's steps
+        out.update({sp.Symbol(f"delta_{c}", real=True): rf"\delta {latex_name(c)}" for c in self.coordinate_names})
+        return out
 
     @property
     def mass_symbols(self) -> set[sp.Symbol]:
