@@ -331,7 +331,7 @@ def test_batch_samples_and_csv(client):
         ({"params": {"m": -1}}, "bad_parameter", "params.m"),
         ({"params": {"I_z": 0}}, "singular_mass_matrix", "params"),
         ({"inputs": ["exp(exp(100*t))", "0", "0"]}, "diverged", ""),
-        ({"t_final": 1e6, "dt": 0.001}, "too_large", "t_final"),
+        ({"t_final": 1e6, "dt": 0.001}, "too_large", "dt"),
         ({"wobble": 1}, "bad_shape", "wobble"),
         ({"t_final": -1}, "bad_shape", "t_final"),
     ],

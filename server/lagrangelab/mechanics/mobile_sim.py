@@ -33,6 +33,7 @@ from .derivation import Derivation
 from .errors import ModelError
 from .expressions import parse_expression
 from .mobile import BodyFrameResult, ReducedResult, derive_body_frame, derive_reduced
+from .simulation import sample_indices, time_steps
 
 __all__ = ["MobileSystem", "compile_mobile", "simulate_mobile", "to_csv", "INTEGRATORS", "MAX_STEPS"]
 
@@ -223,18 +224,6 @@ def _dop853(sys_: MobileSystem, y0: list[float], t_eval: np.ndarray, rtol: float
     return sol.y.T
 
 
-def _steps(t_final: float, dt: float) -> int:
-    if t_final <= 0:
-        raise _fail("'t_final' must be positive.", "t_final")
-    if dt <= 0:
-        raise _fail("'dt' must be positive.", "dt")
-    ratio = t_final / dt
-    steps = round(ratio)
-    if steps < 1 or abs(steps - ratio) > 1e-9 * max(1.0, ratio):
-        raise _fail(f"t_final/dt must be a whole number (it is {ratio:g}).", "dt")
-    return steps
-
-
 def _initial_states(request: dict[str, Any], d: Derivation, constrained: bool) -> list[list[float]]:
     """(pose, velocities) rows from ``pose0``/``nu0`` (or ``q0``/``qdot0``)."""
     nu_sizes = (2, 3) if constrained else (3,)
@@ -274,16 +263,6 @@ def _initial_states(request: dict[str, Any], d: Derivation, constrained: bool) -
     return rows
 
 
-def _sample_indices(steps: int, samples: Any) -> np.ndarray:
-    if samples is None:
-        return np.arange(steps + 1)
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 2:
-        raise _fail("'samples' must be a whole number of at least 2.", "samples")
-    if samples >= steps + 1:
-        return np.arange(steps + 1)
-    return np.unique(np.round(np.linspace(0, steps, samples)).astype(int))
-
-
 def simulate_mobile(d: Derivation, request: dict[str, Any]) -> dict[str, Any]:
     """Simulate a mobile robot; ``request`` holds the contract's simulate fields.
 
@@ -303,7 +282,7 @@ def simulate_mobile(d: Derivation, request: dict[str, Any]) -> dict[str, Any]:
     constrained = d.constraint_matrix is not None
     t_final = _number(request.get("t_final"), "t_final")
     dt = _number(request.get("dt"), "dt")
-    steps = _steps(t_final, dt)
+    steps = time_steps(t_final, dt)
     method = request.get("integrator", "rk4")
     if method not in INTEGRATORS:
         raise _fail(f"Unknown integrator {method!r}; use one of {', '.join(INTEGRATORS)}.", "integrator")
@@ -320,7 +299,7 @@ def simulate_mobile(d: Derivation, request: dict[str, Any]) -> dict[str, Any]:
         raise _fail(
             f"The request asks for {len(states) * steps} integration steps; the limit is {MAX_STEPS}.", "t_final", "too_large"
         )
-    keep = _sample_indices(steps, request.get("samples"))
+    keep = sample_indices(steps, request.get("samples"))
     sys_ = compile_mobile(d, params, request.get("inputs"))
     t_all = np.arange(steps + 1) * dt
     t_keep = t_all[keep]

@@ -106,10 +106,12 @@ def time_steps(t_final: float, dt: float, limits: SimulationLimits = DEFAULT_LIM
 def sample_indices(steps: int, samples: int | None = None) -> np.ndarray:
     """Indices k of the returned samples: all of 0..N, or ``samples`` evenly spaced ones
     including the first and the last."""
-    if samples is None or samples >= steps + 1:
+    if samples is None:
         return np.arange(steps + 1)
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 2:
         raise ModelError("bad_shape", "'samples' must be a whole number of at least 2.", "samples")
+    if samples >= steps + 1:
+        return np.arange(steps + 1)
     return np.unique(np.floor(np.linspace(0, steps, samples) + 0.5).astype(np.int64))
 
 
