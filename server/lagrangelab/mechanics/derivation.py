@@ -24,7 +24,7 @@ from typing import Any
 import sympy as sp
 
 from .errors import ModelError
-from .expressions import latex_name, to_sympy_string
+from .expressions import latex_name
 from .kinematics import angular_velocity_body, body_rate_matrix, jacobian, time_derivative
 from .model import Model
 from .properties import is_symmetric, positive_definite
@@ -211,7 +211,7 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     for b in m.bodies:
         eqs.append(Equation(f"r_{b.name}", rf"r_{{\mathrm{{{b.name}}}}}", b.com))
         if b.planar:
-            eqs.append(Equation(f"theta_{b.name}", rf"\theta_{{\mathrm{{{b.name}}}}}", b.angle, "angle about z"))
+            eqs.append(Equation(f"theta_{b.name}", rf"\theta_{{\mathrm{{{b.name}}}}}", b.angle, "the angle about $z$"))
         elif b.rotation is not None:
             eqs.append(Equation(f"R_{b.name}", rf"R_{{\mathrm{{{b.name}}}}}", b.rotation))
     if m.bodies:
@@ -227,14 +227,15 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         J = jacobian(b.com, q)
         d.jacobians.append(J)
         eqs.append(Equation(f"J_{b.name}", rf"J_{{\mathrm{{{b.name}}}}}", J))
-        eqs.append(Equation(f"delta_r_{b.name}", rf"\delta r_{{\mathrm{{{b.name}}}}}", (J * dq).applyfunc(sp.expand), "δr = J δq"))
+        eqs.append(Equation(f"delta_r_{b.name}", rf"\delta r_{{\mathrm{{{b.name}}}}}", (J * dq).applyfunc(sp.expand), r"$\delta r = J\,\delta q$"))
     emit(
         Step(
             "virtual_displacements",
             "Virtual displacements",
-            "A virtual displacement is a small change δq of the coordinates, imagined at a frozen "
-            "instant. Every point moves consistently with the mechanism: δr_i = J_i(q) δq with "
-            "J_i = ∂r_i/∂q. The δq_k are independent even though the δr_i are not.",
+            r"A virtual displacement is a small change $\delta q$ of the coordinates, imagined at a "
+            r"frozen instant. Every point moves consistently with the mechanism: "
+            r"$\delta r_i = J_i(q)\,\delta q$ with $J_i = \partial r_i/\partial q$. The $\delta q_k$ "
+            r"are independent even though the $\delta r_i$ are not.",
             eqs,
         ),
         t0,
@@ -293,16 +294,17 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     if m.forces or m.torques:
         eqs.append(Equation("Q_applied", r"Q = \sum_p J_p^\top F_p + \sum_i \left(\frac{\partial \omega_i}{\partial \dot q}\right)^\top T_i", Q))
     if d.inputs_direct:
-        eqs.append(Equation("tau", r"\tau", sp.Matrix(m.inputs), "inputs act directly on the coordinates"))
+        eqs.append(Equation("tau", r"\tau", sp.Matrix(m.inputs), "the inputs act directly on the coordinates"))
     text = (
-        "The virtual work of the applied forces is δW = Σ F_iᵀ δr_i = (Σ J_iᵀ F_i)ᵀ δq, so the "
-        "generalized force on coordinate k is τ_k = Σ_i (J_iᵀ F_i)_k, with torques entering "
-        "through (∂ω_i/∂q̇)ᵀ T_i. A generalized force need not be in newtons; τ_k δq_k is always "
-        "energy."
+        r"The virtual work of the applied forces is $\delta W = \sum_i F_i^\top \delta r_i = "
+        r"\left(\sum_i J_i^\top F_i\right)^\top \delta q$, so the generalized force on coordinate "
+        r"$k$ is $\tau_k = \sum_i (J_i^\top F_i)_k$, with torques entering through "
+        r"$(\partial\omega_i/\partial\dot q)^\top T_i$. A generalized force need not be in "
+        r"newtons; $\tau_k\,\delta q_k$ is always energy."
     )
     if m.gravity is not None:
         text += (
-            " Gravity does work too: its generalized force equals −∂V/∂q"
+            r" Gravity does work too: its generalized force equals $-\partial V/\partial q$"
             + (" (checked for this model)." if grav_check else " (the check FAILED).")
         )
     d.extras["gravity_generalized_force"] = Qg
@@ -432,24 +434,26 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
                     f"inertia_{k + 1}",
                     rf"\sum_i m_i a_i^\top \frac{{\partial r_i}}{{\partial {latex_name(str(q[k]))}}} + \dots",
                     balance[k],
-                    f"equals the applied generalized force on {q[k]}: {to_sympy_string(rhs_k)}",
+                    f"equals the applied generalized force on ${latex_name(str(q[k]))}$: "
+                    f"${sp.latex(rhs_k, symbol_names=m.latex_names)}$",
                 )
             )
         text = (
-            "D'Alembert adds the inertia force −d/dt(m_i v_i) of every mass to the applied forces; "
-            "the total virtual work of these effective forces is zero for every admissible δq. The "
-            "δr_i are not independent, but the δq_k are, so the sum splits into one balance per "
-            "coordinate: the generalized inertia force Σ_i m_i a_iᵀ ∂r_i/∂q_k (plus the rotational "
-            "part) equals the generalized applied force on q_k. Computed here directly from the "
-            "accelerations, it equals M q̈ + C q̇ from the energy route"
+            r"D'Alembert adds the inertia force $-\frac{d}{dt}(m_i v_i)$ of every mass to the applied "
+            r"forces; the total virtual work of these effective forces is zero for every admissible "
+            r"$\delta q$. The $\delta r_i$ are not independent, but the $\delta q_k$ are, so the sum "
+            r"splits into one balance per coordinate: the generalized inertia force "
+            r"$\sum_i m_i a_i^\top \partial r_i/\partial q_k$ (plus the rotational part) equals the "
+            r"generalized applied force on $q_k$. Computed here directly from the accelerations, it "
+            r"equals $M\ddot q + C\dot q$ from the energy route"
             + (" (checked at random configurations)." if dal_ok else " (the check FAILED).")
         )
     else:
         dal_ok = None
         text = (
-            "D'Alembert's principle says the virtual work of applied plus inertia forces vanishes for "
-            "every admissible δq. This model gives its kinetic energy directly, so the per-body "
-            "inertia forces are not available; the energy route below gives the same balance."
+            r"D'Alembert's principle says the virtual work of applied plus inertia forces vanishes for "
+            r"every admissible $\delta q$. This model gives its kinetic energy directly, so the "
+            r"per-body inertia forces are not available; the energy route below gives the same balance."
         )
     d.extras["dalembert_matches"] = dal_ok
     emit(Step("dalembert", "D'Alembert's principle", text, eqs), t0)
@@ -459,9 +463,10 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         Step(
             "kinetic_energy",
             "Kinetic energy",
-            "Each body contributes the translation of its centre of mass, ½ m_i v_iᵀ v_i with "
-            "v_i = J_i q̇, and its rotation about the centre of mass, ½ ω_bᵀ I_b ω_b with the "
-            "body-frame angular velocity from S(ω_b) = Rᵀ Ṙ.",
+            r"Each body contributes the translation of its centre of mass, "
+            r"$\tfrac12 m_i v_i^\top v_i$ with $v_i = J_i\dot q$, and its rotation about the centre of "
+            r"mass, $\tfrac12 \omega_b^\top I_b\,\omega_b$, with the body-frame angular velocity from "
+            r"$S(\omega_b) = R^\top \dot R$.",
             ke_eqs,
             t_ke,
         ),
@@ -473,8 +478,9 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         Step(
             "potential_energy",
             "Potential energy",
-            "Gravity contributes V = −Σ m_i g·r_i (g the gravitational acceleration vector), plus any "
-            "extra potential of the model such as springs. Only differences of V matter.",
+            r"Gravity contributes $V = -\sum_i m_i\,\mathbf g^\top r_i$ ($\mathbf g$ the gravitational "
+            r"acceleration vector), plus any extra potential of the model such as springs. Only "
+            r"differences of $V$ matter.",
             v_eqs,
         ),
         t0,
@@ -482,7 +488,7 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     t0 = time.perf_counter()
     Lag = tb(K - V)
     d.lagrangian = Lag
-    emit(Step("lagrangian", "The Lagrangian", "L = K − V, a function of q and q̇.", [Equation("L", "L", Lag)]), t0)
+    emit(Step("lagrangian", "The Lagrangian", r"$L = K - V$, a function of $q$ and $\dot q$.", [Equation("L", "L", Lag)]), t0)
 
     # ---- the three parts of the Euler-Lagrange equation ---------------------------------------
     t0 = time.perf_counter()
@@ -496,7 +502,8 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         Step(
             "partial_qdot",
             "∂L/∂q̇: generalized momenta",
-            "Differentiate L with respect to each rate, holding q fixed. Since K = ½ q̇ᵀ M q̇, this is M q̇.",
+            r"Differentiate $L$ with respect to each rate, holding $q$ fixed. Since "
+            r"$K = \tfrac12\dot q^\top M\dot q$, this is $M\dot q$.",
             [Equation(f"dL_d{qd[k]}", rf"\frac{{\partial L}}{{\partial {latex_name(str(qd[k]))}}}", pqd[k]) for k in range(n)],
         ),
         t0,
@@ -512,8 +519,9 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         Step(
             "time_derivative",
             "d/dt ∂L/∂q̇",
-            "Take the total time derivative along the motion: every q_i and q̇_i depends on t, so "
-            "d/dt f = Σ ∂f/∂q_i q̇_i + Σ ∂f/∂q̇_i q̈_i. This is M q̈ + Ṁ q̇.",
+            r"Take the total time derivative along the motion: every $q_i$ and $\dot q_i$ depends on "
+            r"$t$, so $\frac{df}{dt} = \sum_i \frac{\partial f}{\partial q_i}\dot q_i + "
+            r"\sum_i \frac{\partial f}{\partial \dot q_i}\ddot q_i$. This is $M\ddot q + \dot M\dot q$.",
             [Equation(f"ddt_dL_d{qd[k]}", rf"\frac{{d}}{{dt}}\frac{{\partial L}}{{\partial {latex_name(str(qd[k]))}}}", tdv[k]) for k in range(n)],
         ),
         t0,
@@ -530,7 +538,8 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
             "partial_q",
             "∂L/∂q",
             "Differentiate L with respect to each coordinate, holding the rates fixed: the velocity "
-            "dependence of M(q) gives ½ q̇ᵀ (∂M/∂q_k) q̇, and the potential gives −∂V/∂q_k.",
+            r"dependence of $M(q)$ gives $\tfrac12\dot q^\top (\partial M/\partial q_k)\,\dot q$, and the "
+            r"potential gives $-\partial V/\partial q_k$.",
             [Equation(f"dL_d{q[k]}", rf"\frac{{\partial L}}{{\partial {latex_name(str(q[k]))}}}", pq[k]) for k in range(n)],
         ),
         t0,
@@ -546,31 +555,35 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         lhs = str(m.inputs[k]) if d.inputs_direct else "0"
         lhs_tex = latex_name(lhs) if d.inputs_direct else "0"
         eqs.append(Equation(lhs, lhs_tex, el[k]))
-    text = "The Euler-Lagrange equation τ_k = d/dt ∂L/∂q̇_k − ∂L/∂q_k collects the three parts."
+    text = (
+        r"The Euler-Lagrange equation $\tau_k = \frac{d}{dt}\frac{\partial L}{\partial \dot q_k} - "
+        r"\frac{\partial L}{\partial q_k}$ collects the three parts."
+    )
     if A is None:
         text += (
             " The constraints built into the choice of q (rigid links, joints) do no virtual work, "
             "so their forces never appear."
         )
     if D != 0:
-        text += " The Rayleigh dissipation function D adds ∂D/∂q̇_k (friction, damping)."
+        text += r" The Rayleigh dissipation function $D$ adds $\partial D/\partial \dot q_k$ (friction, damping)."
     if m.forces or m.torques:
-        text += " The applied forces enter as their generalized force Q_k on the right."
+        text += r" The applied forces enter as their generalized force $Q_k$ on the right."
     if A is not None:
         text += (
-            " The coordinates here are not independent: the constraints A(q) q̇ = 0 restrict the "
-            "admissible δq, so their forces appear as Aᵀλ, with one multiplier λ per constraint. "
-            "They do no work on any admissible motion, since A δq = 0."
+            r" The coordinates here are not independent: the constraints $A(q)\dot q = 0$ restrict the "
+            r"admissible $\delta q$, so their forces appear as $A^\top\lambda$, with one multiplier "
+            r"$\lambda$ per constraint. They do no work on any admissible motion, since $A\,\delta q = 0$."
         )
     emit(Step("euler_lagrange", "The Euler-Lagrange equations", text, eqs), t0)
 
     # ---- mass matrix ---------------------------------------------------------------------------
-    eqs = [Equation("M", "M(q)", M, "M_ij = ∂²K/∂q̇_i∂q̇_j")]
+    eqs = [Equation("M", "M(q)", M, r"$M_{ij} = \partial^2 K/\partial\dot q_i\partial\dot q_j$")]
     if M_jac is not None:
         eqs.append(Equation("M_jacobian", r"\sum_i J_i^\top m_i J_i + W_i^\top I_i W_i", M_jac))
     text = (
-        "K is a quadratic form in the rates, K = ½ q̇ᵀ M(q) q̇, so M_ij = ∂²K/∂q̇_i∂q̇_j. The same "
-        "matrix comes from the Jacobians: M = Σ J_iᵀ m_i J_i + W_iᵀ I_i W_i"
+        r"$K$ is a quadratic form in the rates, $K = \tfrac12\dot q^\top M(q)\,\dot q$, so "
+        r"$M_{ij} = \partial^2 K/\partial\dot q_i\partial\dot q_j$. The same matrix comes from the "
+        r"Jacobians: $M = \sum_i J_i^\top m_i J_i + W_i^\top I_i W_i$"
     )
     if M_jac is not None:
         text += " — both constructions agree here." if mm_agree else " — the two constructions DISAGREE."
@@ -586,9 +599,10 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         for j in range(i, n):
             for k in range(n):
                 if c[i][j][k] != 0:
-                    eqs.append(Equation(f"c_{i + 1}{j + 1}{k + 1}", f"c_{{{i + 1}{j + 1}{k + 1}}}", c[i][j][k], "= c_{jik}" if i != j else ""))
+                    eqs.append(Equation(f"c_{i + 1}{j + 1}{k + 1}", f"c_{{{i + 1}{j + 1}{k + 1}}}", c[i][j][k], f"$= c_{{{j + 1}{i + 1}{k + 1}}}$" if i != j else ""))
     text = (
-        "Christoffel symbols of the first kind, c_ijk = ½(∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k), "
+        r"Christoffel symbols of the first kind, $c_{ijk} = \tfrac12\left(\frac{\partial M_{kj}}{\partial q_i} "
+        r"+ \frac{\partial M_{ki}}{\partial q_j} - \frac{\partial M_{ij}}{\partial q_k}\right)$, "
         "symmetric in i and j. "
         + (f"{len(eqs)} of them (with i ≤ j) are non-zero for this model." if eqs else "All are zero: M is constant.")
     )
@@ -597,8 +611,9 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         Step(
             "coriolis",
             "Coriolis and centrifugal matrix",
-            "C_kj = Σ_i c_ijk q̇_i. Terms in q̇_i² are centrifugal, terms in q̇_i q̇_j (i ≠ j) Coriolis. "
-            "Other matrices give the same C q̇; this choice is the one that makes Ṁ − 2C skew-symmetric.",
+            r"$C_{kj} = \sum_i c_{ijk}\,\dot q_i$. Terms in $\dot q_i^2$ are centrifugal, terms in "
+            r"$\dot q_i\dot q_j$ ($i \ne j$) Coriolis. Other matrices give the same $C\dot q$; this "
+            r"choice is the one that makes $\dot M - 2C$ skew-symmetric.",
             [Equation("C", r"C(q, \dot q)", C), Equation("Cqdot", r"C\dot q", (C * qdvec).applyfunc(tb))],
             t_co,
         ),
@@ -608,7 +623,7 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         Step(
             "gravity",
             "Gravity vector",
-            "g(q) = ∂V/∂q: the generalized force the potential needs to be held against.",
+            r"$g(q) = \partial V/\partial q$: the generalized force the potential needs to be held against.",
             [Equation("g", "g(q)", gvec)],
             t_g,
         ),
@@ -626,14 +641,14 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     eqs = [Equation("canonical", r"M(q)\ddot q + C(q,\dot q)\dot q + g(q)", canonical)]
     extra = []
     if D != 0:
-        extra.append("∂D/∂q̇")
+        extra.append(r"$\partial D/\partial\dot q$")
     if m.forces or m.torques:
-        extra.append("−Q")
+        extra.append(r"$-Q$")
     if A is not None:
-        extra.append("−Aᵀλ")
+        extra.append(r"$-A^\top\lambda$")
     text = (
-        "Writing d/dt(M q̇) − ∂K/∂q with the Christoffel symbols gives the canonical form "
-        "M q̈ + C q̇ + g = τ"
+        r"Writing $\frac{d}{dt}(M\dot q) - \partial K/\partial q$ with the Christoffel symbols gives "
+        r"the canonical form $M\ddot q + C\dot q + g = \tau$"
         + (f" (with {', '.join(extra)})" if extra else "")
         + (". It reproduces the Euler-Lagrange equations term by term (checked)." if canon_ok else ". It does NOT reproduce the equations (check failed).")
     )
@@ -648,9 +663,10 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         Step(
             "skew_symmetry",
             "Ṁ − 2C is skew-symmetric",
-            "With C from the Christoffel symbols, N = Ṁ − 2C has N_kj = Σ_i (∂M_ij/∂q_k − ∂M_ki/∂q_j) q̇_i, "
-            "so N_jk = −N_kj and q̇ᵀ N q̇ = 0 for every q̇: the forces C q̇ do no net work. "
-            + ("Checked for this model: N + Nᵀ = 0." if skew_ok else "For this model the check FAILED."),
+            r"With $C$ from the Christoffel symbols, $N = \dot M - 2C$ has "
+            r"$N_{kj} = \sum_i \left(\frac{\partial M_{ij}}{\partial q_k} - \frac{\partial M_{ki}}{\partial q_j}\right)\dot q_i$, "
+            r"so $N_{jk} = -N_{kj}$ and $\dot q^\top N\dot q = 0$ for every $\dot q$: the forces $C\dot q$ do no net work. "
+            + (r"Checked for this model: $N + N^\top = 0$." if skew_ok else "For this model the check FAILED."),
             [Equation("N", r"\dot M - 2C", N)],
         ),
         t0,
@@ -698,10 +714,10 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
             "regressor",
             "Linearity in the parameters",
             "Every term of the equations is a product of parameters (masses, inertias, lengths, g) and a "
-            f"function of q, q̇, q̈, so τ = Y(q, q̇, q̈) Θ. Here Θ has {theta.shape[0]} products of parameters; "
+            rf"function of $q, \dot q, \ddot q$, so $\tau = Y(q, \dot q, \ddot q)\,\Theta$. Here $\Theta$ has {theta.shape[0]} products of parameters; "
             f"columns of Y that are proportional merge into {thb.shape[0]} grouped parameters. "
-            + ("Y Θ reproduces the equations (checked)." if reproduces else "Y Θ does NOT reproduce the equations.")
-            + (" Here Y Θ stands for the left-hand side M q̈ + C q̇ + g; the applied and constraint forces stay with τ." if forced else ""),
+            + (r"$Y\Theta$ reproduces the equations (checked)." if reproduces else r"$Y\Theta$ does NOT reproduce the equations.")
+            + (r" Here $Y\Theta$ stands for the left-hand side $M\ddot q + C\dot q + g$; the applied and constraint forces stay with $\tau$." if forced else ""),
             [Equation("theta", r"\Theta", theta), Equation("Y", r"Y(q,\dot q,\ddot q)", Y), Equation("theta_base", r"\Theta_{\mathrm{base}}", thb)],
         ),
         t0,
