@@ -156,8 +156,14 @@ class Model:
         return json.loads(json.dumps(self.data))
 
     def defaults(self, overrides: dict[str, float] | None = None, where: str = "params") -> dict[sp.Symbol, float]:
-        """Parameter values: the defaults with ``overrides`` by name, validated."""
+        """Parameter values: the defaults with ``overrides`` by name, validated.
+
+        The defaults alone were checked when the model was loaded, so only overrides are
+        checked again (masses positive, inertias positive semidefinite).
+        """
         values = dict(self.parameters)
+        if not overrides:
+            return values
         for name, value in (overrides or {}).items():
             sym = self.symbols.get(name)
             if sym is None or sym not in self.parameters:
@@ -169,7 +175,7 @@ class Model:
                     "bad_parameter", f"Parameter '{name}' must be a finite number.", f"{where}.{name}"
                 )
             values[sym] = float(value)
-        check_physical(self, values, where if overrides else "model.parameters")
+        check_physical(self, values, where)
         return values
 
 
