@@ -183,7 +183,8 @@ def test_workbench_derives_a_model_edited_in_the_form(tab: Tab) -> None:
     steps = page.locator("#derivation .step")
     expect(steps.first).to_be_visible()
     assert steps.count() >= 15
-    equation = page.locator('#derivation [data-step="euler_lagrange"] annotation').first.text_content()
+    # the step's equations (its text carries math too): the equation list's first entry
+    equation = page.locator('#derivation [data-step="euler_lagrange"] li.equation annotation').first.text_content()
     # tau = m l^2 theta'' + g l m sin(theta) + k theta: the spring term is there
     assert "k" in equation and "\\theta" in equation and "\\ddot" in equation, equation
     # the exports download as files generated from this model

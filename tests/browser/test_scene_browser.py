@@ -93,6 +93,11 @@ def test_every_builtin_scene_draws_through_the_app_port(app_url, chromium):
             page.wait_for_timeout(500)
             t0 = time.perf_counter()
             std, coloured = _canvas_stats(page, mid)
+            for _ in range(4):  # on a loaded machine the first frames can come late: wait for them
+                if std > 3.0 and coloured > 30:
+                    break
+                page.wait_for_timeout(2000)
+                std, coloured = _canvas_stats(page, mid)
             print(f"{mid}: canvas std {std:.1f}, {coloured} coloured px, screenshot {time.perf_counter() - t0:.1f} s")
             assert std > 3.0, f"{mid}: blank canvas"
             assert coloured > 30, f"{mid}: the model is not drawn"
