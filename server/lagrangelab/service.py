@@ -107,6 +107,33 @@ class ModelService:
         self._models.put(raw_key, out)
         return out
 
+    def _loaded(self, spec: Any) -> tuple[str, Model] | None:
+        """The cached (key, model) of ``spec`` if it was loaded before; never parses anything."""
+        if isinstance(spec, str):
+            return self._models.get_item("id:" + spec)
+        if isinstance(spec, dict):
+            return self._models.get_item(model_key(spec))
+        return None
+
+    def cached_json_bytes(self, spec: Any) -> bytes | None:
+        """The derivation JSON of ``spec`` when it is already cached, else None (no work done):
+        lets the event loop answer the hot path without a thread hop."""
+        hit = self._loaded(spec)
+        return None if hit is None else self._bytes.get_item(hit[0])
+
+    def cached_numeric(self, spec: Any, params: dict[str, float] | None = None) -> NumericModel | None:
+        """The compiled numerics of ``spec`` at default parameters when already cached, else None."""
+        if params:
+            return None
+        hit = self._loaded(spec)
+        if hit is None:
+            return None
+        d = self._derivations.get_item(hit[0])
+        if d is None:
+            return None
+        key = model_key(d.model.data) + repr(sorted((str(k), v) for k, v in d.model.parameters.items()))
+        return self._numeric.get_item(key)
+
     def list_models(self) -> list[dict[str, Any]]:
         out = []
         for mid in builtin_ids():

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import json
-
 from fastapi import APIRouter, Query
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response, StreamingResponse
 
 from ...service import service
@@ -14,13 +13,20 @@ from ..streaming import stream_derivation
 router = APIRouter(prefix="/api", tags=["derive"])
 
 
+def _stream(spec: object) -> StreamingResponse:
+    return StreamingResponse(stream_derivation(spec), media_type="text/event-stream")
+
+
 @router.post("/derive")
-def create_derivation(body: DeriveRequest, stream: bool = Query(False, description="Answer as server-sent events, one per step.")):
-    """Derive the model's equations of motion, step by step (cached by model content)."""
+async def create_derivation(body: DeriveRequest, stream: bool = Query(False, description="Answer as server-sent events, one per step.")):
+    """Derive the model's equations of motion, step by step (cached by model content).
+
+    A cached derivation is answered on the event loop (a dictionary lookup: the hot path when a
+    class opens the same lesson at once); anything else runs in a worker thread.
+    """
     if stream:
-        return StreamingResponse(stream_derivation(body.model), media_type="text/event-stream")
-    # the cached JSON text: a hot path when a class opens the same lesson at once
-    return Response(service.derive_json_bytes(body.model), media_type="application/json")
-
-
-_ = json
+        return await run_in_threadpool(_stream, body.model)
+    hit = service.cached_json_bytes(body.model)
+    if hit is None:
+        hit = await run_in_threadpool(service.derive_json_bytes, body.model)
+    return Response(hit, media_type="application/json")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from fastapi import APIRouter
+from fastapi.concurrency import run_in_threadpool
 
 from ...mechanics.errors import ModelError
 from ...service import service
@@ -22,9 +23,20 @@ def _vector(values: list[float] | None, n: int, name: str) -> np.ndarray:
 
 
 @router.post("/evaluate")
-def create_evaluation(body: EvaluateRequest) -> dict:
-    """Evaluate the derived quantities; with ``qddot`` also τ (inverse), with ``tau`` also q̈ (forward)."""
-    num = service.numeric(body.model, body.params)
+async def create_evaluation(body: EvaluateRequest) -> dict:
+    """Evaluate the derived quantities; with ``qddot`` also τ (inverse), with ``tau`` also q̈ (forward).
+
+    With the model's numerics already compiled the evaluation (tens of µs) runs on the event
+    loop; deriving or compiling first happens in a worker thread.
+    """
+    num = service.cached_numeric(body.model, body.params)
+    if num is None:
+        num = await run_in_threadpool(service.numeric, body.model, body.params)
+    return evaluate(num, body)
+
+
+def evaluate(num, body: EvaluateRequest) -> dict:
+    """The numbers of an evaluate request from compiled numerics."""
     n = num.n
     q = _vector(body.q, n, "q")
     qd = _vector(body.qdot, n, "qdot")

@@ -119,23 +119,50 @@ def _not_found(root: str, slug: str) -> HTMLResponse:
     return HTMLResponse(body, status_code=404)
 
 
+#: rendered pages by (page, root path, slug), valid for one lesson library (re-read on change)
+_rendered: dict[tuple[str, str, str], str] = {}
+_rendered_for: list[int] = [0]
+
+
+def _cached_page(kind: str, root: str, slug: str, render: Any) -> str:
+    """``render()`` once per lesson library and root path: pages are the same for every student
+    (progress lives in the browser), so a class opening a lesson at once costs one rendering."""
+    library = lesson_routes.store.library()
+    if _rendered_for[0] != id(library):
+        _rendered.clear()
+        _rendered_for[0] = id(library)
+    key = (kind, root, slug)
+    page = _rendered.get(key)
+    if page is None:
+        if len(_rendered) > 256:
+            _rendered.clear()
+        page = _rendered[key] = render()
+    return page
+
+
 @router.get("/", response_class=HTMLResponse)
-def read_course(request: Request) -> HTMLResponse:
+async def read_course(request: Request) -> HTMLResponse:
     """The course: every lesson in order, with the student's progress (from localStorage)."""
     root = _root(request)
-    return HTMLResponse(render_page("index.html", root=root, nav="course", lessons_html=_course_html(root),
-                                    problems_html=_problems_html()))
+    return HTMLResponse(_cached_page("course", root, "", lambda: render_page(
+        "index.html", root=root, nav="course", lessons_html=_course_html(root), problems_html=_problems_html())))
 
 
 @router.get("/lessons/{slug:path}", response_class=HTMLResponse)
-def read_lesson_page(slug: str, request: Request) -> HTMLResponse:
+async def read_lesson_page(slug: str, request: Request) -> HTMLResponse:
     """One lesson page: the text rendered on the server, the live blocks built in the browser."""
     root = _root(request)
     library = lesson_routes.store.library()
     try:
-        lesson = library.get(slug)
+        library.get(slug)
     except ModelError:
         return _not_found(root, slug)
+    return HTMLResponse(_cached_page("lesson", root, slug, lambda: _lesson_html(root, slug)))
+
+
+def _lesson_html(root: str, slug: str) -> str:
+    library = lesson_routes.store.library()
+    lesson = library.get(slug)
     ordered = library.ordered()
     i = ordered.index(lesson)
     prev_html = (f'<a rel="prev" href="{root}/lessons/{ordered[i - 1].slug}">← {html.escape(ordered[i - 1].title)}</a>'
@@ -146,13 +173,13 @@ def read_lesson_page(slug: str, request: Request) -> HTMLResponse:
     goals = "".join(f"<li>{g}</li>" for g in data["goals_html"])
     problems = "".join(f"<li><code>{html.escape(e.file)}:{e.line}</code> {html.escape(e.message)}</li>"
                        for e in lesson.errors)
-    return HTMLResponse(render_page(
+    return render_page(
         "lesson.html", root=root, nav="course", title=lesson.title, summary=lesson.summary, order=lesson.order,
         total=len(ordered), goals_html=goals, body_html=lesson.html, prev_html=prev_html,
         next_html=next_html, data_html=_json_for_script({"slug": lesson.slug, "blocks": data["blocks"]}),
         problems_html=(f'<details class="problems" open><summary>Problems in {html.escape(lesson.file)}</summary>'
                        f"<ul>{problems}</ul></details>") if problems else "",
-    ))
+    )
 
 
 @router.get("/workbench", response_class=HTMLResponse)
