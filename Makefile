@@ -32,9 +32,12 @@ test: $(STAMP) chromium
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow and not browser"
 
+## bench: the benchmarks (ratios against baselines run in the same process)
 bench: $(STAMP)
 	$(BIN)/pip install 'pin>=2.7' >/dev/null 2>&1 || true
 	$(BIN)/python bench/derive.py
+	$(BIN)/python bench/simulate.py
+	$(BIN)/python bench/load.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis
