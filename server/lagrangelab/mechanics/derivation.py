@@ -29,7 +29,7 @@ from .kinematics import angular_velocity_body, body_rate_matrix, jacobian, time_
 from .model import Model
 from .properties import is_symmetric, positive_definite
 from .regressor import base_parameters, regressor
-from .simplify import display, is_zero, numerically_zero, scale, textbook, textbook_matrix, trig_expand
+from .simplify import display, factor_groups, is_zero, numerically_zero, scale, textbook, textbook_matrix, trig_expand
 
 __all__ = ["Derivation", "Step", "derive_equations", "STEP_IDS"]
 
@@ -381,7 +381,8 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     t_ch = time.perf_counter() - t_ch
     t_co = time.perf_counter()
     Cx = sp.Matrix(n, n, lambda k, j: sp.Add(*[scale(cx[i][j][k], qd[i]) for i in range(n)]))
-    C = Cx.applyfunc(disp)
+    params_set = set(m.parameters)
+    C = Cx.applyfunc(lambda e: factor_groups(disp(e), params_set))
     d.coriolis_matrix = C
     t_co = time.perf_counter() - t_co
     t_g = time.perf_counter()

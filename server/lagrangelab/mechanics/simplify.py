@@ -247,6 +247,24 @@ def display(expr: sp.Expr, collect_by: Sequence[sp.Symbol] = ()) -> sp.Expr:
     return sp.Add(*parts)
 
 
+def factor_groups(expr: sp.Expr, keep: set[sp.Symbol]) -> sp.Expr:
+    """Pull a common factor out of each mass group when it involves the state.
+
+    ``m2*(-l1*lc2*q1_dot*sin(q2) - l1*lc2*q2_dot*sin(q2))`` → ``-l1*lc2*m2*(q1_dot + q2_dot)*sin(q2)``
+    (the textbook Coriolis entry). A factor made of parameters only (``keep``) is left inside,
+    so mass-matrix-like sums such as ``m2*(l1*lc2*cos(q2) + lc2**2)`` stay as they are.
+    """
+    parts = []
+    for term in sp.Add.make_args(expr):
+        coeff, rest = term.as_independent(*[s for s in term.free_symbols if s not in keep], as_Add=False)
+        if rest.is_Add:
+            content, primitive = sp.factor_terms(rest).as_independent(sp.Add, as_Add=False)
+            if content.free_symbols - keep:
+                term = coeff * content * primitive
+        parts.append(term)
+    return sp.Add(*parts)
+
+
 def textbook_matrix(mat: sp.Matrix, collect_by: Sequence[sp.Symbol] = ()) -> sp.Matrix:
     """:func:`textbook` applied entrywise (a symmetric matrix is simplified once per pair)."""
     rows, cols = mat.shape
