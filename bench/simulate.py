@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from lagrangelab.mechanics.builtin import builtin_data, planar_arm
-from lagrangelab.mechanics.simulation import SimulationLimits, simulate
+from lagrangelab.mechanics.simulation import BATCH_JIT_MIN, SimulationLimits, simulate
 from lagrangelab.service import service
 
 try:
@@ -118,15 +118,18 @@ def bench_model(label: str, data: dict[str, Any], q0: list[float], t_final: floa
     Q0 = np.array(q0) + 0.05 * rng.standard_normal((batch, n))
     V0 = 0.05 * rng.standard_normal((batch, n))
     bsteps = int(round(batch_horizon / dt))
-    simulate(num, Q0[:2].tolist(), V0[:2].tolist(), t_final=dt, dt=dt, limits=LIMITS)  # compile the array loop
-    t_batch, res = best_of(1, lambda: simulate(num, Q0.tolist(), V0.tolist(), t_final=batch_horizon, dt=dt, limits=LIMITS))
+    simulate(num, Q0[:2].tolist(), V0[:2].tolist(), t_final=dt, dt=dt, limits=LIMITS)  # compile the numpy loop
+    t0 = time.perf_counter()  # the first large batch also compiles the numba loop (once per model)
+    simulate(num, Q0[:BATCH_JIT_MIN].tolist(), V0[:BATCH_JIT_MIN].tolist(), t_final=dt, dt=dt, limits=LIMITS)
+    t_jit = time.perf_counter() - t0
+    t_batch, res = best_of(3, lambda: simulate(num, Q0.tolist(), V0.tolist(), t_final=batch_horizon, dt=dt, limits=LIMITS))
     t0 = time.perf_counter()
     singles = [simulate(num, Q0[b].tolist(), V0[b].tolist(), t_final=batch_horizon, dt=dt, limits=LIMITS)["q"] for b in range(batch)]
     t_single = time.perf_counter() - t0
     diff = np.max(np.abs(res["q"] - np.stack(singles)))
     print(f"batch of {batch} x {bsteps} steps: {t_batch:.3f} s ({1e6 * t_batch / (batch * bsteps):.2f} µs per state-step) "
           f"vs {batch} single runs {t_single:.3f} s -> batch {t_single / t_batch:.1f}x faster; "
-          f"max |batch - single| = {diff:.2e}")
+          f"max |batch - single| = {diff:.2e}; the batch loop's one-time numba compile: {t_jit:.2f} s")
 
 
 def main() -> None:

@@ -23,6 +23,7 @@ The generated loop reads ``_keep[k]`` to decide which states to record.
 from __future__ import annotations
 
 import math
+import re
 import time
 from typing import Any, Callable, Sequence
 
@@ -223,6 +224,56 @@ def fused_source(method: str, n: int, body: list[str], backend: str) -> str:
         "        raise _Fail('diverged', _t, str(_e)) from None",
     ]
     return "\n".join(lines) + "\n"
+
+
+def batch_source(method: str, n: int, body: list[str]) -> str:
+    """Source of ``_run_batch(_Y0, _dt, _N, _keepk, _out, _status, _tfail)`` for numba.
+
+    The same scalar step as :func:`fused_source` (``math`` backend body), looped over the rows
+    of ``_Y0`` (B, 2n): kept states (at the sorted step indices ``_keepk``) go to ``_out``
+    (B, S, 2n). Instead of raising, a non-positive pivot sets ``_status[b] = 2`` and a
+    non-finite state ``_status[b] = 1``, with the time in ``_tfail[b]``: compiled code
+    reports, the caller raises.
+    """
+    _check_names(body, n)
+    names = [f"_yq{i}" for i in range(n)] + [f"_yv{i}" for i in range(n)]
+    check_sum = " + ".join(names)
+    step = [re.sub(r"raise _Singular\([^)]*\)", "_bad = 2", line) for line in _step_lines(method, n, body)]
+    store = [f"_out[_b, _s, {j}] = {name}" for j, name in enumerate(names)]
+    lines = [
+        "def _run_batch(_Y0, _dt, _N, _keepk, _out, _status, _tfail):",
+        "    _S = _keepk.shape[0]",
+        "    _dt2 = _dt/2",
+        "    _dt6 = _dt/6",
+        "    for _b in range(_Y0.shape[0]):",
+    ]
+    lines += [f"        {name} = _Y0[_b, {j}]" for j, name in enumerate(names)]
+    lines += ["        _s = 0", "        if _S > 0 and _keepk[0] == 0:"]
+    lines += ["            " + x for x in store] + ["            _s = 1"]
+    lines += ["        for _k in range(_N):", "            _tk = _k*_dt", "            _bad = 0"]
+    lines += ["            " + x for x in step]
+    lines += [
+        f"            _c = {check_sum}",
+        "            if _bad != 0 or _c - _c != 0.0:",
+        "                _status[_b] = 2 if _bad != 0 else 1",
+        "                _tfail[_b] = _tk",
+        "                break",
+        "            if _s < _S and _keepk[_s] == _k + 1:",
+    ]
+    lines += ["                " + x for x in store] + ["                _s += 1"]
+    return "\n".join(lines) + "\n"
+
+
+def jit(func: Callable) -> Callable | None:
+    """numba's ``njit`` of a generated function, or None when numba is missing or refuses it."""
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a dependency, but the fallback must work
+        return None
+    try:
+        return numba.njit(cache=False, error_model="numpy")(func)
+    except Exception:  # noqa: BLE001 - any refusal means: use the numpy path
+        return None
 
 
 def rhs_source(n: int, body: list[str]) -> str:

@@ -39,8 +39,10 @@ from .integrators import (
     FIXED_STEP,
     INTEGRATORS,
     IntegrationFailure,
+    batch_source,
     compile_source,
     fused_source,
+    jit,
     integrate_dop853,
     integrate_fixed,
     rhs_source,
@@ -212,6 +214,12 @@ def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: 
         body = _stage_lines(num, u_exprs, f_exprs, backend)
         if kind == "loop":
             hit = compile_source(fused_source(method, num.n, body, backend), "_run")
+        elif kind == "batch":
+            source = batch_source(method, num.n, body)
+            # numba's compile time grows with the code (about 1 s at n = 2, 2 s at n = 4, 9 s at
+            # n = 6) and is not under the request's time limit: only small loops are compiled.
+            small = source.count("\n") <= BATCH_JIT_MAX_LINES
+            hit = (jit(compile_source(source, "_run_batch")) if small else None) or False
         else:
             hit = compile_source(rhs_source(num.n, body), "_rhs")
         if len(num._compiled) > 64:
@@ -227,6 +235,46 @@ def _timed(rhs: Any, deadline: float) -> Any:
         return rhs(t, y)
 
     return wrapped
+
+
+#: batches at least this large run as one numba-compiled loop over the states (smaller ones,
+#: and everything when numba cannot compile the model, use the numpy-vectorized loop)
+BATCH_JIT_MIN = 32
+#: the largest generated batch loop handed to numba (n ≤ 4 arms fit; larger models use numpy)
+BATCH_JIT_MAX_LINES = 800
+
+
+def _integrate_batch_jit(
+    num: NumericModel, method: str, Q0: np.ndarray, V0: np.ndarray, dt: float, steps: int,
+    idx: np.ndarray, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The fixed-step loop of :func:`fused_source`, compiled by numba and run state by state.
+
+    Returns None when numba is unavailable or refuses the generated code (the caller then uses
+    the numpy path). The work is bounded by the request limits (batch × steps), so the compiled
+    loop needs no clock.
+    """
+    run = _compiled(num, "batch", method, "math", u_exprs, f_exprs)
+    if not run:
+        return None
+    B, n = Q0.shape
+    Y0 = np.ascontiguousarray(np.concatenate([Q0, V0], axis=1), dtype=np.float64)
+    keepk = np.asarray(idx, dtype=np.int64)
+    out = np.empty((B, keepk.size, 2 * n))
+    status = np.zeros(B, dtype=np.int64)
+    tfail = np.zeros(B)
+    try:
+        run(Y0, float(dt), int(steps), keepk, out, status, tfail)
+    except Exception:  # noqa: BLE001 - a typing failure shows at the first call: fall back
+        key = [k for k, v in num._compiled.items() if v is run]
+        for k in key:
+            num._compiled[k] = False
+        return None
+    bad = np.flatnonzero(status)
+    if bad.size:
+        b = bad[np.argmin(tfail[bad])]
+        raise IntegrationFailure("singular" if status[b] == 2 else "diverged", tfail[b], 0.0)
+    return out[:, :, :n], out[:, :, n:]
 
 
 def _integrate(
@@ -254,6 +302,10 @@ def _integrate(
         with np.errstate(all="ignore"):
             Qs, Vs = integrate_fixed(method, accel, Q0, V0, dt, steps, keep.tolist(), deadline)
         return np.swapaxes(Qs, 0, 1), np.swapaxes(Vs, 0, 1)
+    if method in FIXED_STEP and B >= BATCH_JIT_MIN:
+        out = _integrate_batch_jit(num, method, Q0, V0, dt, steps, idx, u_exprs, f_exprs)
+        if out is not None:
+            return out
     if method in FIXED_STEP:
         backend = "math" if B == 1 else "numpy"
         run = _compiled(num, "loop", method, backend, u_exprs, f_exprs)
