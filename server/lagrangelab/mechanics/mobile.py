@@ -481,13 +481,15 @@ def _body_frame_steps(d: Derivation, bf: BodyFrameResult) -> list[Step]:
         Step(
             "body_frame",
             "Equations in the body frame (u, v, r)",
-            "The wheels push along the robot's own axes, so the natural unknowns are the velocities of B "
-            "measured in the body frame: surge u, sway v and yaw rate r. They fix the pose rates through "
-            "the heading, (Ẋ, Ẏ) = R(ψ)(u, v) and ψ̇ = r; differentiating once more (ψ̇ = r inside R) gives "
-            "Ẍ, Ÿ, ψ̈. A body-frame force (F_x, F_y) at B and a moment M_z do virtual work "
-            "(F_x, F_y)·Rᵀ(δX, δY) + M_z δψ, so the generalized forces of the equations in (X, Y, ψ) are "
-            "Q = A(ψ)(F_x, F_y, M_z) with A below. Substituting the rates into those equations and solving "
-            "for the body-frame wrench gives the three equations the lecture derives; "
+            r"The wheels push along the robot's own axes, so the natural unknowns are the velocities of B "
+            r"measured in the body frame: surge $u$, sway $v$ and yaw rate $r$. They fix the pose rates "
+            r"through the heading, $(\dot X, \dot Y) = R(\psi)(u, v)$ and $\dot\psi = r$; differentiating "
+            r"once more ($\dot\psi = r$ inside $R$) gives $\ddot X, \ddot Y, \ddot\psi$. A body-frame force "
+            r"$(F_x, F_y)$ at B and a moment $M_z$ do virtual work "
+            r"$(F_x, F_y)\cdot R^\top(\delta X, \delta Y) + M_z\,\delta\psi$, so the generalized forces of "
+            r"the equations in $(X, Y, \psi)$ are $Q = A(\psi)(F_x, F_y, M_z)$ with $A$ below. Substituting "
+            r"the rates into those equations and solving for the body-frame wrench gives the three "
+            r"equations the lecture derives; "
             + _yes(c["frame_invariant"], "the heading ψ drops out of every one of them, as it must for a robot on flat ground"),
             kin
             + [_eq("A", bf.wrench_map, "Q = A(ψ) (F_x, F_y, M_z)"), _eq("L", bf.lagrangian, "L(u, v, r): no potential energy on flat ground")]
@@ -496,11 +498,12 @@ def _body_frame_steps(d: Derivation, bf: BodyFrameResult) -> list[Step]:
         Step(
             "quasi_velocity",
             "The same equations straight from L(u, v, r)",
-            "u, v, r are not time derivatives of any coordinates (there is no angle whose rate is v): they "
-            "are quasi-velocities, and the Euler-Lagrange equation does not apply to them as if they were q̇. "
-            "The form that does (Kirchhoff's, the planar case of the Euler-Poincaré or Boltzmann-Hamel "
-            "equations) adds the rotation of the frame in which the momenta are resolved: with "
-            "p = ∂L/∂(u, v) and π = ∂L/∂r, F = ṗ + ω × p and M_z = π̇ + (v_B × p)_z, ω = (0, 0, r). "
+            r"$u, v, r$ are not time derivatives of any coordinates (there is no angle whose rate is $v$): "
+            r"they are quasi-velocities, and the Euler-Lagrange equation does not apply to them as if they "
+            r"were $\dot q$. The form that does (Kirchhoff's, the planar case of the Euler-Poincaré or "
+            r"Boltzmann-Hamel equations) adds the rotation of the frame in which the momenta are resolved: "
+            r"with $p = \partial L/\partial(u, v)$ and $\pi = \partial L/\partial r$, "
+            r"$F = \dot p + \omega\times p$ and $M_z = \dot\pi + (v_B\times p)_z$, $\omega = (0, 0, r)$. "
             + _yes(c["quasi_velocity_agrees"], "It reproduces the equations obtained in (X, Y, ψ) term by term"),
             [_eq("p_x", sp.diff(bf.lagrangian, s.u), "∂L/∂u"), _eq("p_y", sp.diff(bf.lagrangian, s.v), "∂L/∂v"),
              _eq("pi_z", sp.diff(bf.lagrangian, s.r), "∂L/∂r", r"\pi_{z}")]
@@ -509,18 +512,20 @@ def _body_frame_steps(d: Derivation, bf: BodyFrameResult) -> list[Step]:
         Step(
             "naive_lagrange",
             "What d/dt ∂L/∂ν alone misses",
-            "Treating u, v, r as if they were ordinary rates and writing F_x = d/dt ∂L/∂u (and likewise for "
-            "F_y, M_z) gives only M_RB ν̇ "
+            r"Treating $u, v, r$ as if they were ordinary rates and writing "
+            r"$F_x = \frac{d}{dt}\frac{\partial L}{\partial u}$ (and likewise for $F_y$, $M_z$) gives only "
+            r"$M_{RB}\dot\nu$ "
             + ("(checked)" if c["naive_is_mass_matrix_times_nu_dot"] else "(check FAILED)")
             + ": every velocity-product term is lost. The lost terms are listed below; adding them back gives "
             + _yes(c["naive_plus_missing"], "the true equations")
-            + " They come from the body frame itself turning at the rate r: momentum resolved along axes that "
-            "rotate changes even when it is constant in the inertial frame, by ω × p. That is why −m v r and "
-            "+m u r survive even with the centre of mass at B (x_bc = y_bc = 0). The lecture recovers them "
-            "by letting x_bc, y_bc carry rates in the chain rule and then replacing ẋ_bc, ẏ_bc by the body-frame "
-            "velocity of C, (u − y_bc r, v + x_bc r); "
+            + r" They come from the body frame itself turning at the rate $r$: momentum resolved along axes "
+            r"that rotate changes even when it is constant in the inertial frame, by $\omega\times p$. That "
+            r"is why $-m v r$ and $+m u r$ survive even with the centre of mass at B ($x_{bc} = y_{bc} = 0$). "
+            r"The lecture recovers them by letting $x_{bc}, y_{bc}$ carry rates in the chain rule and then "
+            r"replacing $\dot x_{bc}, \dot y_{bc}$ by the body-frame velocity of C, "
+            r"$(u - y_{bc} r,\; v + x_{bc} r)$; "
             + (
-                _yes(c["lecture_patch_agrees"], "done with the chain rule on m r(x_bc² + y_bc²), that device lands on exactly the missing terms")
+                _yes(c["lecture_patch_agrees"], r"done with the chain rule on $m r (x_{bc}^2 + y_{bc}^2)$, that device lands on exactly the missing terms")
                 if c["lecture_patch_agrees"] is not None else "that device needs symbolic offsets, which this model does not have."
             )
             + " It is bookkeeping; the reason is the rotating frame.",
@@ -530,10 +535,11 @@ def _body_frame_steps(d: Derivation, bf: BodyFrameResult) -> list[Step]:
         Step(
             "newton_euler",
             "Newton-Euler: force and moment balance",
-            "The second route of the lecture balances forces and moments instead of energy. The centre of "
-            "mass C sits at r_BC on the body, so its acceleration resolved in the body frame is "
-            "a_C = ν̇_B + ω × v_B + ω̇ × r_BC + ω × (ω × r_BC). Newton gives (F_x, F_y) = m a_C; the moment about B "
-            "is M_z = I_z ṙ + (r_BC × m a_C)_z, the moment about C plus the moment of m a_C about B. "
+            r"The second route of the lecture balances forces and moments instead of energy. The centre of "
+            r"mass C sits at $r_{BC}$ on the body, so its acceleration resolved in the body frame is "
+            r"$a_C = \dot\nu_B + \omega\times v_B + \dot\omega\times r_{BC} + \omega\times(\omega\times r_{BC})$. "
+            r"Newton gives $(F_x, F_y) = m\,a_C$; the moment about B is "
+            r"$M_z = I_z\dot r + (r_{BC}\times m\,a_C)_z$, the moment about C plus the moment of $m\,a_C$ about B. "
             + _yes(c["newton_euler_agrees"], "The three equations agree with the energy route"),
             [_eq("a_Cx", bf.acceleration_C[0], "", r"a_{C,x}"), _eq("a_Cy", bf.acceleration_C[1], "", r"a_{C,y}")]
             + _wrench_equations(bf.newton_euler),
@@ -541,14 +547,15 @@ def _body_frame_steps(d: Derivation, bf: BodyFrameResult) -> list[Step]:
         Step(
             "matrix_form",
             "Matrix-vector form M_RB ν̇ + C_RB(ν) ν = τ",
-            "The body-frame equations are linear in ν̇ with a constant rigid-body mass matrix "
-            "M_RB = ∂²L/∂ν² "
+            r"The body-frame equations are linear in $\dot\nu$ with a constant rigid-body mass matrix "
+            r"$M_{RB} = \partial^2 L/\partial\nu^2$ "
             + ("(constant: checked)" if c["mass_matrix_constant"] else "(NOT constant)")
-            + ", and the velocity products collect into C_RB(ν) ν, built from the linear momentum "
-            "p = ∂L/∂(u, v): C_RB ν = (ω × p, (v_B × p)_z). Written with cross-product matrices this C_RB is "
-            + ("skew-symmetric, C_RB = −C_RBᵀ (checked), " if c["coriolis_skew_symmetric"] else "NOT skew-symmetric (check failed), ")
-            + "so νᵀ C_RB ν = 0: these forces never change the kinetic energy. "
-            + _yes(c["matrix_form_agrees"], "M_RB ν̇ + C_RB ν reproduces the three equations")
+            + r", and the velocity products collect into $C_{RB}(\nu)\,\nu$, built from the linear momentum "
+            r"$p = \partial L/\partial(u, v)$: $C_{RB}\nu = (\omega\times p,\; (v_B\times p)_z)$. Written with "
+            r"cross-product matrices this $C_{RB}$ is "
+            + (r"skew-symmetric, $C_{RB} = -C_{RB}^\top$ (checked), " if c["coriolis_skew_symmetric"] else "NOT skew-symmetric (check failed), ")
+            + r"so $\nu^\top C_{RB}\nu = 0$: these forces never change the kinetic energy. "
+            + _yes(c["matrix_form_agrees"], r"$M_{RB}\dot\nu + C_{RB}\nu$ reproduces the three equations")
             + " Naming each acceleration term as the lecture does:\n\n"
             + _term_text(bf, names),
             [_eq("M_RB", bf.mass_matrix, "constant", r"M_{RB}"), _eq("C_RB", bf.coriolis_matrix, "C_RB = −C_RBᵀ", r"C_{RB}(\nu)"),
