@@ -16,8 +16,6 @@ from collections import OrderedDict
 from collections.abc import Callable
 from typing import Any
 
-import sympy as sp
-
 from .mechanics.builtin import builtin_data, builtin_ids
 from .mechanics.check import CheckResult, check_answer
 from .mechanics.derivation import Derivation, Step, derive_equations
@@ -336,7 +334,6 @@ class ModelService:
 
 service = ModelService()
 
-_ = sp
 
 # The mobile robots register their derivation extensions and simulators on import; doing it
 # here makes every user of the service (API, CLI, worker processes, the 3D scene) see them.

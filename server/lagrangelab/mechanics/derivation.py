@@ -27,7 +27,7 @@ from .errors import ModelError
 from .expressions import latex_name
 from .kinematics import angular_velocity_body, body_rate_matrix, jacobian, time_derivative
 from .model import Model
-from .properties import is_symmetric, positive_definite
+from .properties import is_symmetric, positive_definite, skew_symmetric
 from .regressor import base_parameters, regressor
 from .simplify import display, factor_groups, is_zero, numerically_zero, scale, textbook, textbook_matrix, trig_expand
 
@@ -330,20 +330,25 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
                 "model.kinetic_energy",
             )
     else:
-        # Per body: M_i = m_i J_iᵀ J_i + W_iᵀ I_i W_i, simplified once (product-to-sum does the
-        # real work here), and K_i = ½ q̇ᵀ M_i q̇.
+        # Per body: M_i = m_i J_iᵀ J_i + W_iᵀ I_i W_i, product-to-sum'ed once (the real work of
+        # the simplification), and K_i = ½ q̇ᵀ M_i q̇; sums of these expanded forms stay
+        # expanded, so M and K only need their readable forms made.
         K_terms = []
-        M_jac = sp.zeros(n, n)
+        Mx = sp.zeros(n, n)
         for b, J, W in zip(m.bodies, d.jacobians, d.body_rates):
             Mi = b.mass * (J.T * J)
             if W is not None and b.inertia is not None:
                 Mi += W.T * b.inertia * W
-            Mi = textbook_matrix(Mi, collect_by)
-            M_jac += Mi
-            Kb = tb((qdvec.T * Mi * qdvec)[0, 0] / 2)
-            K_terms.append(Kb)
+            Mi_x = sp.zeros(n, n)
+            for i in range(n):
+                for j in range(i, n):
+                    Mi_x[i, j] = Mi_x[j, i] = trig_expand(Mi[i, j])
+            Mx += Mi_x
+            Kb_x = sp.Add(*[scale(Mi_x[i, j], qd[i] * qd[j] / 2) for i in range(n) for j in range(n)])
+            Kb = display(Kb_x, collect_by)
+            K_terms.append(Kb_x)
             ke_eqs.append(Equation(f"K_{b.name}", rf"K_{{\mathrm{{{b.name}}}}}", Kb))
-        K = tb(sum(K_terms, sp.Integer(0)))
+        K = display(sp.Add(*K_terms), collect_by)
         ke_eqs.append(Equation("K", "K", K))
         # Independent check of K: ½ m v·v + ½ ω_bᵀ I_b ω_b from the raw velocities, at random states.
         raw_K = sp.Integer(0)
@@ -358,8 +363,7 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
         d.extras["kinetic_energy_matches_velocities"] = ke_ok
         t_ke = time.perf_counter() - t_ke
         t_mm = time.perf_counter()
-        M_jac = textbook_matrix(M_jac, collect_by)
-        M = M_jac
+        M_jac = M = Mx.applyfunc(lambda e: display(e, collect_by))
         mm_agree = ke_ok
     d.kinetic_energy = K
     d.mass_matrix = M
@@ -371,7 +375,8 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     def disp(e: sp.Expr) -> sp.Expr:
         return display(e, collect_by)
 
-    Mx = M.applyfunc(trig_expand)
+    if m.kinetic_energy is not None:
+        Mx = M.applyfunc(trig_expand)
     t_ch = time.perf_counter()
     dM = [Mx.diff(qi) for qi in q]
     half = sp.Rational(1, 2)
@@ -659,7 +664,7 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     t0 = time.perf_counter()
     Nx = sp.Matrix(n, n, lambda i, j: sp.Add(*[scale(dM[k][i, j], qd[k]) for k in range(n)], scale(Cx[i, j], -2)))
     N = Nx.applyfunc(disp)
-    skew_ok = all(sp.Add(Nx[i, j], Nx[j, i]) == 0 or is_zero(Nx[i, j] + Nx[j, i]) for i in range(n) for j in range(i, n))
+    skew_ok = skew_symmetric(Nx)
     emit(
         Step(
             "skew_symmetry",

@@ -32,6 +32,7 @@ from scipy.integrate import solve_ivp
 from .derivation import Derivation
 from .errors import ModelError
 from .expressions import parse_expression
+from .model import model_key
 from .mobile import BodyFrameResult, ReducedResult, derive_body_frame, derive_reduced
 from .simulation import sample_indices, time_steps
 
@@ -94,6 +95,27 @@ def _vector(value: Any, sizes: tuple[int, ...], where: str) -> list[list[float]]
     if len(value) not in sizes:
         raise _fail(f"Expected {' or '.join(map(str, sizes))} numbers, got {len(value)}.", where)
     return [[_number(v, f"{where}[{i}]") for i, v in enumerate(value)]]
+
+
+#: compiled systems by (model content, parameter values, input texts): a class running the same
+#: lesson plot compiles each once, like the general simulator's per-model code cache
+_COMPILED: dict[tuple, MobileSystem] = {}
+_COMPILED_MAX = 128
+
+
+def compiled_mobile(d: Derivation, params: dict[sp.Symbol, float], inputs: list[Any] | None) -> MobileSystem:
+    """:func:`compile_mobile`, cached when the inputs are plain expression strings."""
+    texts = None if inputs is None else tuple(inputs) if isinstance(inputs, list) and all(isinstance(x, str) for x in inputs) else False
+    if texts is False:
+        return compile_mobile(d, params, inputs)
+    key = (model_key(d.model.data), tuple(sorted((str(k), float(v)) for k, v in params.items())), texts)
+    hit = _COMPILED.get(key)
+    if hit is None:
+        hit = compile_mobile(d, params, inputs)
+        if len(_COMPILED) >= _COMPILED_MAX:
+            _COMPILED.clear()
+        _COMPILED[key] = hit
+    return hit
 
 
 def compile_mobile(
@@ -300,7 +322,7 @@ def simulate_mobile(d: Derivation, request: dict[str, Any]) -> dict[str, Any]:
             f"The request asks for {len(states) * steps} integration steps; the limit is {MAX_STEPS}.", "t_final", "too_large"
         )
     keep = sample_indices(steps, request.get("samples"))
-    sys_ = compile_mobile(d, params, request.get("inputs"))
+    sys_ = compiled_mobile(d, params, request.get("inputs"))
     t_all = np.arange(steps + 1) * dt
     t_keep = t_all[keep]
     deadline = time.perf_counter() + TIME_LIMIT_S

@@ -407,8 +407,3 @@ def compile_numeric(d: Derivation, params: dict[sp.Symbol, float]) -> NumericMod
         _Adq=Adq,
         n_constraints=n_cons,
     )
-
-
-def finite(values: Any) -> bool:
-    arr = np.asarray(values, dtype=float)
-    return bool(np.all(np.isfinite(arr)))

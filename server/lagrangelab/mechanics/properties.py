@@ -26,9 +26,13 @@ def is_symmetric(M: sp.Matrix) -> bool:
 
 
 def skew_symmetric(N: sp.Matrix) -> bool:
-    """N + Nᵀ = 0, entry by entry (diagonal included)."""
+    """N + Nᵀ = 0, entry by entry (diagonal included).
+
+    Entries that are expanded sums cancel structurally (``Add`` combines like terms), which
+    decides most cases at once; :func:`is_zero` settles the rest.
+    """
     n = N.shape[0]
-    return all(is_zero(N[i, j] + N[j, i]) for i in range(n) for j in range(i, n))
+    return all(sp.Add(N[i, j], N[j, i]) == 0 or is_zero(N[i, j] + N[j, i]) for i in range(n) for j in range(i, n))
 
 
 def _positive_symbols(expr: sp.Expr, params: Sequence[sp.Symbol]) -> tuple[sp.Expr, dict]:

@@ -12,7 +12,7 @@ from typing import Any
 import sympy as sp
 
 from .derivation import Derivation, Equation, Step
-from .expressions import latex_name, to_sympy_string
+from .expressions import to_sympy_string
 
 __all__ = ["expr_json", "equation_json", "step_json", "derivation_json"]
 
@@ -126,6 +126,3 @@ def derivation_json(d: Derivation) -> dict[str, Any]:
             out[key[5:]] = value
     return out
 
-
-def latex_of(name: str) -> str:
-    return latex_name(name)

@@ -21,8 +21,9 @@ import sympy as sp
 
 from ..mechanics.derivation import Derivation
 from ..mechanics.expressions import parse_expression
+from ..mechanics.model import model_key
 
-__all__ = ["Skeleton", "SKELETONS", "Kinematics"]
+__all__ = ["Skeleton", "SKELETONS", "Kinematics", "kinematics_for"]
 
 
 @dataclass(frozen=True)
@@ -82,11 +83,6 @@ SKELETONS: dict[str, Skeleton] = {
 }
 
 
-def _rot_z(angle: sp.Expr) -> sp.Matrix:
-    c, s = sp.cos(angle), sp.sin(angle)
-    return sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-
-
 class Kinematics:
     """Compiled r_i(q, p), R_i(q, p), J_i(q, p) and skeleton points of one derivation."""
 
@@ -100,14 +96,7 @@ class Kinematics:
         args = list(m.q) + self.param_symbols
         nb = len(m.bodies)
         coms = sp.Matrix.vstack(*[b.com.T for b in m.bodies]) if nb else sp.zeros(0, 3)
-        rots = []
-        for b in m.bodies:
-            if b.planar:
-                rots.append(_rot_z(b.angle))
-            elif b.rotation is not None:
-                rots.append(b.rotation)
-            else:
-                rots.append(None)
+        rots = [b.rotation for b in m.bodies]  # R_z(angle) for planar bodies (model.py)
         self.has_rotation = [r is not None for r in rots]
         rot_stack = sp.Matrix.vstack(*[r for r in rots if r is not None]) if any(self.has_rotation) else None
         jac_stack = sp.Matrix.vstack(*derivation.jacobians) if derivation.jacobians else None
@@ -182,3 +171,19 @@ class Kinematics:
         if g is None:
             return dr, np.zeros(len(self.body_names))
         return dr, self.masses(p) * (dr @ g)
+
+
+_KINEMATICS: dict[tuple[str, int], Kinematics] = {}
+
+
+def kinematics_for(derivation: Derivation, skeleton: Skeleton | None = None) -> Kinematics:
+    """The compiled :class:`Kinematics` of a derivation, built once and shared by every tab (it
+    holds no per-session state; parameters are arguments of its functions)."""
+    key = (model_key(derivation.model.data), id(skeleton))
+    hit = _KINEMATICS.get(key)
+    if hit is None:
+        hit = Kinematics(derivation, skeleton)
+        if len(_KINEMATICS) >= 64:
+            _KINEMATICS.clear()
+        _KINEMATICS[key] = hit
+    return hit

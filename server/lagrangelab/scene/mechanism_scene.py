@@ -17,7 +17,7 @@ import numpy as np
 from viser import uplot
 
 from ..mechanics.errors import ModelError
-from .geometry import Kinematics, Skeleton
+from .geometry import Skeleton, kinematics_for
 from .motion import MechanismMotion
 from .session import SceneSession, arrow, slider_range, wxyz_of_matrix, wxyz_z_to
 
@@ -56,9 +56,9 @@ class MechanismSession(SceneSession):
         self.motion = MechanismMotion(self.spec)
         m = self.motion.model
         try:
-            self.kin = Kinematics(self.motion.derivation, self.skeleton)
+            self.kin = kinematics_for(self.motion.derivation, self.skeleton)
         except ModelError:  # a custom model reusing a built-in name: no skeleton
-            self.kin = Kinematics(self.motion.derivation, None)
+            self.kin = kinematics_for(self.motion.derivation, None)
         q0 = INITIAL_STATE.get(self.model_id) if self.skeleton is not None else None
         if q0 is not None and len(q0) == m.n:
             self.motion.reset(np.array(q0, float))
