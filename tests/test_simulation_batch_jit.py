@@ -1,7 +1,7 @@
 """Large batches run as one numba-compiled loop; it must give exactly what single runs give.
 
 Batches of at least ``BATCH_JIT_MIN`` states of a small model are integrated by the same
-generated step code compiled with numba (see ``integrators.batch_source``). Checked here
+generated step code compiled with numba (``integrators.stage_source`` called by ``batch_source``). Checked here
 against single runs (the fused scalar loop) and against the numpy-vectorized batch path, for
 every fixed-step integrator, with inputs; and failures found inside the compiled loop surface
 as the contract's errors.
@@ -51,3 +51,31 @@ def test_divergence_inside_the_compiled_loop_is_reported_with_its_time() -> None
         simulation.simulate(num, Q0, V0, t_final=2.0, dt=0.001, integrator="rk4")
     assert err.value.code == "diverged"
     assert "t = " in err.value.message
+
+
+def test_singular_pivot_inside_the_compiled_stage_is_reported_with_its_time() -> None:
+    # M = x²: one state starts at x = 0, where the pivot is zero
+    singular = {"name": "singular", "title": "M = x^2", "coordinates": ["x"], "parameters": {"k": 1.0},
+                "kinetic_energy": "x**2*x_dot**2/2", "potential": "k*x**2/2"}
+    num = service.numeric(singular)
+    Q0 = [[1.0 + 0.01 * b] for b in range(B - 1)] + [[0.0]]
+    with pytest.raises(ModelError) as err:
+        simulation.simulate(num, Q0, [[1.0]] * B, t_final=0.5, dt=0.01, integrator="rk4")
+    assert [k for k, v in num._compiled.items() if k[0] == "batch" and v], "the numba loop was not used"
+    assert err.value.code == "singular_mass_matrix"
+    assert "t = 0 s" in err.value.message
+
+
+@pytest.mark.slow
+def test_six_link_batch_is_compiled_and_equals_single_runs() -> None:
+    # the stage is compiled once and called per RK4 stage, so larger models fit the bound too
+    from lagrangelab.mechanics.builtin import planar_arm
+
+    num = service.numeric(planar_arm(6))
+    Q0, V0 = _states(6, seed=3)
+    kw = dict(t_final=0.05, dt=0.001, integrator="rk4", samples=11)
+    batch = simulation.simulate(num, Q0, V0, **kw)
+    assert [k for k, v in num._compiled.items() if k[0] == "batch" and v], "the numba loop was not used at n = 6"
+    for b in (0, B - 1):
+        single = simulation.simulate(num, Q0[b], V0[b], **kw)
+        assert np.allclose(batch["q"][b], single["q"], rtol=0, atol=1e-12)

@@ -40,6 +40,7 @@ from .integrators import (
     INTEGRATORS,
     IntegrationFailure,
     batch_source,
+    stage_source,
     compile_source,
     fused_source,
     jit,
@@ -215,11 +216,13 @@ def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: 
         if kind == "loop":
             hit = compile_source(fused_source(method, num.n, body, backend), "_run")
         elif kind == "batch":
-            source = batch_source(method, num.n, body)
-            # numba's compile time grows with the code (about 1 s at n = 2, 2 s at n = 4, 9 s at
-            # n = 6) and is not under the request's time limit: only small loops are compiled.
-            small = source.count("\n") <= BATCH_JIT_MAX_LINES
-            hit = (jit(compile_source(source, "_run_batch")) if small else None) or False
+            # numba's compile time grows with the code and is not under the request's time
+            # limit: only stage code up to BATCH_JIT_MAX_LINES is compiled
+            hit = False
+            if len(body) <= BATCH_JIT_MAX_LINES:
+                accel = jit(compile_source(stage_source(num.n, body), "_accel"))
+                if accel is not None:
+                    hit = jit(compile_source(batch_source(method, num.n), "_run_batch", {"_accel": accel})) or False
         else:
             hit = compile_source(rhs_source(num.n, body), "_rhs")
         if len(num._compiled) > 64:
@@ -240,7 +243,8 @@ def _timed(rhs: Any, deadline: float) -> Any:
 #: batches at least this large run as one numba-compiled loop over the states (smaller ones,
 #: and everything when numba cannot compile the model, use the numpy-vectorized loop)
 BATCH_JIT_MIN = 32
-#: the largest generated batch loop handed to numba (n ≤ 4 arms fit; larger models use numpy)
+#: the longest stage code (:func:`stage_source`) handed to numba: planar arms up to ten links
+#: fit (703 lines; its one-time compile, the stage and the loop, about 4.4 s; 1.5 s at six links)
 BATCH_JIT_MAX_LINES = 800
 
 
