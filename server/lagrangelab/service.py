@@ -22,7 +22,7 @@ from .mechanics.derivation import Derivation, Step, derive_equations
 from .mechanics.errors import ModelError
 from .mechanics.model import DEFAULT_MODEL_LIMITS, Model, ModelLimits, load_model, model_key
 from .mechanics.numeric import NumericModel, compile_numeric
-from .mechanics.serialize import derivation_json, step_json
+from .mechanics.serialize import Printers, derivation_json, step_json
 from .workers import WorkerPool, check_job, derive_job
 
 log = logging.getLogger("lagrangelab")
@@ -191,12 +191,12 @@ class ModelService:
                 on_step_json: Callable[[dict[str, Any]], None] | None) -> None:
         if on_step is None and on_step_json is None:
             return
-        names = d.model.latex_names
+        printers = Printers(d.model.latex_names)
         for s in d.steps:
             if on_step is not None:
                 on_step(s)
             if on_step_json is not None:
-                on_step_json(step_json(s, names))
+                on_step_json(step_json(s, printers))
 
     def _refuse_recent_failure(self, key: str) -> None:
         failed = self._failures.get_item(key)
@@ -211,13 +211,13 @@ class ModelService:
         ext = self.extensions.get(model.name)
         pool = self.pool
         if pool is None:
-            names = model.latex_names
+            printers = Printers(model.latex_names)
 
             def both(step: Step) -> None:
                 if on_step is not None:
                     on_step(step)
                 if on_step_json is not None:
-                    on_step_json(step_json(step, names))
+                    on_step_json(step_json(step, printers))
 
             d = derive_equations(model, on_step=both if (on_step or on_step_json) else None)
             if ext is not None:

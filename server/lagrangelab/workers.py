@@ -131,21 +131,21 @@ def derive_job(send: Callable[[str, Any], None], data: dict[str, Any], limits: A
     """
     from .mechanics.derivation import derive_equations
     from .mechanics.model import DEFAULT_MODEL_LIMITS, load_model
-    from .mechanics.serialize import derivation_json, step_json
+    from .mechanics.serialize import Printers, derivation_json, step_json
 
     model = load_model(data, limits or DEFAULT_MODEL_LIMITS)
-    names = model.latex_names
+    printers = Printers(model.latex_names)  # what the streamed steps print, the JSON reuses
 
     def on_step(step: Any) -> None:
         if "step" in stream:
             send("step", step)
         if "step_json" in stream:
-            send("step_json", step_json(step, names))
+            send("step_json", step_json(step, printers))
 
     d = derive_equations(model, on_step=on_step if stream else None)
     if extension is not None:
         extension(d)
-    return d, derivation_json(d)
+    return d, derivation_json(d, printers)
 
 
 #: derivations a worker has been sent for checking answers, by model key (most recent last)

@@ -10,34 +10,83 @@ from __future__ import annotations
 from typing import Any
 
 import sympy as sp
+from sympy.printing.latex import LatexPrinter
+from sympy.printing.str import StrPrinter
 
 from .derivation import Derivation, Equation, Step
-from .expressions import to_sympy_string
 
-__all__ = ["expr_json", "equation_json", "step_json", "derivation_json"]
-
-
-def _latex(value: Any, names: dict) -> str:
-    return sp.latex(value, symbol_names=names)
+__all__ = ["Printers", "expr_json", "equation_json", "step_json", "derivation_json"]
 
 
-def expr_json(value: Any, names: dict, vector: bool | None = None) -> dict[str, Any]:
-    """``{"latex", "sympy"}`` of an expression, vector or matrix."""
+class _Memo:
+    """A printer that remembers what it printed: a derivation shows the same subexpressions
+    (entries of M inside C, the canonical form, the regressor; the Lagrangian inside its
+    partials) again and again, and printing a large sum is slow (sympy orders its terms)."""
+
+    def _print(self, expr: Any, **kwargs: Any) -> str:
+        if kwargs or not isinstance(expr, sp.Basic) or expr.is_Atom:
+            return super()._print(expr, **kwargs)  # type: ignore[misc]
+        memo = self.__dict__.setdefault("_memo", {})
+        hit = memo.get(expr)
+        if hit is None:
+            hit = memo[expr] = super()._print(expr)  # type: ignore[misc]
+        return hit
+
+
+class _MemoLatex(_Memo, LatexPrinter):
+    pass
+
+
+class _MemoStr(_Memo, StrPrinter):
+    pass
+
+
+class Printers:
+    """LaTeX (with the model's symbol names) and sympy-syntax printing, memoised for one derivation.
+
+    The sympy syntax is :func:`.expressions.to_sympy_string`'s (``sstr`` with ``order="none"``),
+    which round-trips the parser.
+    """
+
+    def __init__(self, names: dict) -> None:
+        self.names = names
+        self._latex = _MemoLatex({"symbol_names": names})
+        self._str = _MemoStr({"order": "none"})
+
+    def latex(self, value: Any) -> str:
+        return self._latex.doprint(value)
+
+    def sympy(self, value: Any) -> str:
+        return self._str.doprint(value)
+
+
+def _printers(names: dict | Printers) -> Printers:
+    return names if isinstance(names, Printers) else Printers(names)
+
+
+def _latex(value: Any, names: dict | Printers) -> str:
+    return _printers(names).latex(value)
+
+
+def expr_json(value: Any, names: dict | Printers, vector: bool | None = None) -> dict[str, Any]:
+    """``{"latex", "sympy"}`` of an expression, vector or matrix (``names``: the model's LaTeX
+    names, or the :class:`Printers` of the derivation being serialised)."""
+    pr = _printers(names)
     if isinstance(value, sp.MatrixBase):
         rows, cols = value.shape
         if vector is None:
             vector = cols == 1
         if vector and cols == 1:
-            return {"latex": _latex(value, names), "sympy": [to_sympy_string(e) for e in value]}
+            return {"latex": pr.latex(value), "sympy": [pr.sympy(e) for e in value]}
         return {
-            "latex": _latex(value, names),
-            "sympy": [[to_sympy_string(value[i, j]) for j in range(cols)] for i in range(rows)],
+            "latex": pr.latex(value),
+            "sympy": [[pr.sympy(value[i, j]) for j in range(cols)] for i in range(rows)],
         }
     value = sp.sympify(value)
-    return {"latex": _latex(value, names), "sympy": to_sympy_string(value)}
+    return {"latex": pr.latex(value), "sympy": pr.sympy(value)}
 
 
-def equation_json(eq: Equation, names: dict) -> dict[str, Any]:
+def equation_json(eq: Equation, names: dict | Printers) -> dict[str, Any]:
     body = expr_json(eq.rhs, names)
     out = {
         "lhs": eq.lhs,
@@ -50,7 +99,8 @@ def equation_json(eq: Equation, names: dict) -> dict[str, Any]:
     return out
 
 
-def step_json(step: Step, names: dict) -> dict[str, Any]:
+def step_json(step: Step, names: dict | Printers) -> dict[str, Any]:
+    names = _printers(names)
     return {
         "id": step.id,
         "title": step.title,
@@ -60,10 +110,12 @@ def step_json(step: Step, names: dict) -> dict[str, Any]:
     }
 
 
-def derivation_json(d: Derivation) -> dict[str, Any]:
-    """The whole derivation in the contract's form."""
+def derivation_json(d: Derivation, printers: Printers | None = None) -> dict[str, Any]:
+    """The whole derivation in the contract's form (``printers``: those its steps were
+    streamed with, so what they printed is not printed again)."""
     m = d.model
-    names = m.latex_names
+    names = printers or Printers(m.latex_names)
+    sstr = names.sympy
     n = m.n
     props = d.properties
     reg = props.get("regressor", {})
@@ -76,18 +128,18 @@ def derivation_json(d: Derivation) -> dict[str, Any]:
         "accelerations": [str(s) for s in m.qdd],
         "parameters": {str(k): v for k, v in m.parameters.items()},
         "inputs": m.input_names,
-        "latex_names": {str(k): v for k, v in names.items()},
+        "latex_names": {str(k): v for k, v in names.names.items()},
         "kinetic_energy": expr_json(d.kinetic_energy, names),
         "potential_energy": expr_json(d.potential_energy, names),
         "lagrangian": expr_json(d.lagrangian, names),
         "dissipation": expr_json(d.dissipation, names),
         "equations": [expr_json(e, names) for e in d.equations],
-        "equations_rhs": [to_sympy_string(e) for e in d.equations_rhs],
+        "equations_rhs": [sstr(e) for e in d.equations_rhs],
         "mass_matrix": expr_json(d.mass_matrix, names, vector=False),
         "coriolis_matrix": expr_json(d.coriolis_matrix, names, vector=False),
         "gravity_vector": expr_json(d.gravity_vector, names, vector=True),
         "christoffel": {
-            "sympy": [[[to_sympy_string(d.christoffel[i][j][k]) for k in range(n)] for j in range(n)] for i in range(n)],
+            "sympy": [[[sstr(d.christoffel[i][j][k]) for k in range(n)] for j in range(n)] for i in range(n)],
             "latex": [
                 {"ijk": [i + 1, j + 1, k + 1], "latex": f"c_{{{i + 1}{j + 1}{k + 1}}} = " + _latex(d.christoffel[i][j][k], names)}
                 for i in range(n) for j in range(n) for k in range(n) if d.christoffel[i][j][k] != 0
