@@ -95,6 +95,11 @@ class Derivation:
     extras: dict[str, Any] = field(default_factory=dict)
     seconds: float = 0.0
 
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle the results only: caches attached later (the compiled numeric core of
+        :func:`.numeric.numeric_core`) stay in the process that built them."""
+        return {k: v for k, v in self.__dict__.items() if not k.startswith("_")}
+
     @property
     def input_vector(self) -> sp.Matrix:
         """τ acting directly on the coordinates (zeros when the inputs enter through forces)."""

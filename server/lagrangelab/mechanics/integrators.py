@@ -139,6 +139,11 @@ def integrate_dop853(
 
 # ---- generated code ---------------------------------------------------------------------------
 
+def _unpack_params(n_params: int) -> list[str]:
+    """The parameters ``_pp{k}`` as locals, from the argument ``_P``."""
+    return [f"_pp{k} = _P[{k}]" for k in range(n_params)]
+
+
 def _stage(n: int, q: list[str], v: list[str]) -> list[str]:
     return [f"_sq{i} = {q[i]}" for i in range(n)] + [f"_sv{i} = {v[i]}" for i in range(n)]
 
@@ -174,7 +179,7 @@ def _step_lines(method: str, n: int, body: list[str]) -> list[str]:
     return out
 
 
-_LOOP_NAMES = {"_state0", "_dt", "_N", "_keep", "_rec", "_deadline", "_clock", "_dt2", "_dt6", "_append", "_k", "_t", "_tk", "_c", "_e"}
+_LOOP_NAMES = {"_state0", "_dt", "_N", "_keep", "_rec", "_deadline", "_clock", "_dt2", "_dt6", "_append", "_k", "_t", "_tk", "_c", "_e", "_P"}
 
 
 def _check_names(body: list[str], n: int) -> None:
@@ -186,20 +191,23 @@ def _check_names(body: list[str], n: int) -> None:
         raise AssertionError(f"generated names clash with the loop's: {sorted(clash)}")
 
 
-def fused_source(method: str, n: int, body: list[str], backend: str) -> str:
-    """Source of ``_run(_state0, _dt, _N, _keep, _rec, _deadline, _clock)``: the whole loop.
+def fused_source(method: str, n: int, body: list[str], backend: str, pre: Sequence[str] = (), n_params: int = 0) -> str:
+    """Source of ``_run(_state0, _dt, _N, _keep, _rec, _deadline, _clock, _P)``: the whole loop.
 
-    ``body`` computes ``_a{i}`` from ``_sq{i}``, ``_sv{i}``, ``_t``. Kept states are appended to
-    ``_rec`` as tuples ``(q..., q̇...)``. Failures leave as ``_Fail(kind, t, detail)``.
+    ``body`` computes ``_a{i}`` from ``_sq{i}``, ``_sv{i}``, ``_t`` and the parameters
+    ``_pp{k}`` (unpacked from ``_P``); ``pre`` (constants of the parameters) runs once, before
+    the loop. Kept states are appended to ``_rec`` as tuples ``(q..., q̇...)``. Failures leave
+    as ``_Fail(kind, t, detail)``.
     """
-    _check_names(body, n)
+    _check_names(list(pre) + body, n)
     state = ", ".join([f"_yq{i}" for i in range(n)] + [f"_yv{i}" for i in range(n)])
     check_sum = " + ".join([f"_yq{i}" for i in range(n)] + [f"_yv{i}" for i in range(n)])
     bad = "_c - _c != 0.0" if backend == "math" else "numpy.any(_c - _c != 0.0)"
     step = _step_lines(method, n, body)
     lines = [
-        "def _run(_state0, _dt, _N, _keep, _rec, _deadline, _clock):",
+        "def _run(_state0, _dt, _N, _keep, _rec, _deadline, _clock, _P):",
         f"    {state}, = _state0",
+        *["    " + x for x in _unpack_params(n_params) + list(pre)],
         "    _dt2 = _dt/2",
         "    _dt6 = _dt/6",
         "    _append = _rec.append",
@@ -226,25 +234,33 @@ def fused_source(method: str, n: int, body: list[str], backend: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def stage_source(n: int, body: list[str]) -> str:
-    """Source of ``_accel(_t, _sq0.., _sv0..)`` → ``(_a0, …, _a{n-1}, bad)`` for numba.
+def _constant_names(pre: Sequence[str], n_params: int) -> list[str]:
+    """The parameters, then the constants ``pre`` assigns: the layout of the array ``_C``."""
+    return [f"_pp{k}" for k in range(n_params)] + [line.split("=", 1)[0].strip() for line in pre]
+
+
+def stage_source(n: int, body: list[str], pre: Sequence[str] = (), n_params: int = 0) -> str:
+    """Source of ``_accel(_t, _sq0.., _sv0.., _C)`` → ``(_a0, …, _a{n-1}, bad)`` for numba.
 
     The acceleration code of one stage as its own function, so that a batch loop calls it once
     per stage instead of pasting it four times (RK4): numba's compile time grows faster than
     the code, and one copy compiles in about a quarter of the time (1.9 s instead of 6.4 s for
     a six-link arm) while running within 12 % as fast. A non-positive pivot of the LDLᵀ solve
     returns zeros with ``bad = 2`` instead of raising: compiled code reports, the caller raises.
+    ``_C`` holds the parameters and the constants of ``pre`` (:func:`_constant_names`),
+    computed once per batch by the loop of :func:`batch_source`.
     """
-    args = ", ".join(["_t"] + [f"_sq{i}" for i in range(n)] + [f"_sv{i}" for i in range(n)])
+    args = ", ".join(["_t"] + [f"_sq{i}" for i in range(n)] + [f"_sv{i}" for i in range(n)] + ["_C"])
     failed = "return (" + ", ".join(["0.0"] * n) + ", 2)"
     lines = [f"def _accel({args}):"]
+    lines += [f"    {name} = _C[{j}]" for j, name in enumerate(_constant_names(pre, n_params))]
     lines += ["    " + re.sub(r"raise _Singular\([^)]*\)", failed, line) for line in body]
     lines.append("    return (" + ", ".join(f"_a{i}" for i in range(n)) + ", 0)")
     return "\n".join(lines) + "\n"
 
 
-def batch_source(method: str, n: int) -> str:
-    """Source of ``_run_batch(_Y0, _dt, _N, _keepk, _out, _status, _tfail)`` for numba.
+def batch_source(method: str, n: int, pre: Sequence[str] = (), n_params: int = 0) -> str:
+    """Source of ``_run_batch(_Y0, _dt, _N, _keepk, _out, _status, _tfail, _P)`` for numba.
 
     The step of :func:`fused_source`, its stages calling ``_accel`` (:func:`stage_source`,
     compiled separately and given as a global), looped over the rows of ``_Y0`` (B, 2n): kept
@@ -252,8 +268,9 @@ def batch_source(method: str, n: int) -> str:
     raising, a non-positive pivot sets ``_status[b] = 2`` and a non-finite state
     ``_status[b] = 1``, with the time in ``_tfail[b]``.
     """
+    consts = _constant_names(pre, n_params)
     call = ", ".join(f"_a{i}" for i in range(n)) + ", _sb = _accel(" + ", ".join(
-        ["_t"] + [f"_sq{i}" for i in range(n)] + [f"_sv{i}" for i in range(n)]) + ")"
+        ["_t"] + [f"_sq{i}" for i in range(n)] + [f"_sv{i}" for i in range(n)] + ["_C"]) + ")"
     body = [call, "_bad = _bad | _sb"]
     _check_names(body, n)
     names = [f"_yq{i}" for i in range(n)] + [f"_yv{i}" for i in range(n)]
@@ -261,7 +278,10 @@ def batch_source(method: str, n: int) -> str:
     step = _step_lines(method, n, body)
     store = [f"_out[_b, _s, {j}] = {name}" for j, name in enumerate(names)]
     lines = [
-        "def _run_batch(_Y0, _dt, _N, _keepk, _out, _status, _tfail):",
+        "def _run_batch(_Y0, _dt, _N, _keepk, _out, _status, _tfail, _P):",
+        *["    " + x for x in _unpack_params(n_params) + list(pre)],
+        f"    _C = numpy.empty({len(consts)})",
+        *[f"    _C[{j}] = {name}" for j, name in enumerate(consts)],
         "    _S = _keepk.shape[0]",
         "    _dt2 = _dt/2",
         "    _dt6 = _dt/6",
@@ -296,16 +316,17 @@ def jit(func: Callable) -> Callable | None:
         return None
 
 
-def rhs_source(n: int, body: list[str]) -> str:
-    """Source of ``_rhs(_t, _y)`` → [q̇..., q̈...] for scipy (math errors give NaN, so the
+def rhs_source(n: int, body: list[str], pre: Sequence[str] = (), n_params: int = 0) -> str:
+    """Source of ``_rhs(_t, _y, _P)`` → [q̇..., q̈...] for scipy (math errors give NaN, so the
     adaptive step is rejected rather than the run aborted)."""
     unpack = ", ".join([f"_sq{i}" for i in range(n)] + [f"_sv{i}" for i in range(n)])
     out = ", ".join([f"_sv{i}" for i in range(n)] + [f"_a{i}" for i in range(n)])
     lines = [
-        "def _rhs(_t, _y):",
+        "def _rhs(_t, _y, _P):",
         f"    {unpack}, = _y",
         "    try:",
     ]
+    lines += ["        " + x for x in _unpack_params(n_params) + list(pre)]
     lines += ["        " + s for s in body]
     lines += [
         "    except _Singular as _e:",

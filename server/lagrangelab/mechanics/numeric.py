@@ -1,7 +1,10 @@
-"""Numeric functions of a derivation, compiled once per model and parameter set.
+"""Numeric functions of a derivation, compiled once per model; parameter values are arguments.
 
-``lambdify`` with common-subexpression elimination turns the symbolic M(q), h(q, q̇, t, u) =
-C q̇ + g + ∂D/∂q̇ − Q and the energies into numpy functions. Forward dynamics solves
+``lambdify`` with common-subexpression elimination turns the symbolic M(q, p), h(q, q̇, t, u, p) =
+C q̇ + g + ∂D/∂q̇ − Q and the energies into numpy functions of the state and the parameter
+vector p (:class:`NumericCore`, one per derivation). A :class:`NumericModel` binds one set of
+parameter values to it, which costs nothing: moving a mass slider recompiles nothing.
+Forward dynamics solves
 
 .. math:: M(q)\\,\\ddot q = \\tau - h(q, \\dot q, t, u)
 
@@ -16,11 +19,15 @@ Two evaluation paths exist:
   (or array) variables — the cse'd entries of M and h followed by an unrolled LDLᵀ solve
   ``M = L D Lᵀ`` whose pivots ``D_j > 0`` double as the positive-definiteness check. The
   integrators in :mod:`.integrators` paste these lines into one generated loop, so a whole
-  trajectory runs without per-step function calls or array allocations.
+  trajectory runs without per-step function calls or array allocations. The parameters are
+  the loop's locals ``_pp{k}``; every product and sum of parameters alone (``2*l1*lc2*m2``,
+  ``I1 + I2 + m1*lc1**2``) is folded into one constant ``_kc{j}`` computed once before the
+  loop (:attr:`Kernel.pre`), so a step does the arithmetic of numbers-substituted code.
 """
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -32,7 +39,8 @@ from sympy.printing.pycode import PythonCodePrinter
 from .derivation import Derivation
 from .errors import ModelError
 
-__all__ = ["NumericModel", "compile_numeric", "constraint_terms", "Kernel", "code_lines", "PIVOT_TOLERANCE"]
+__all__ = ["NumericCore", "NumericModel", "numeric_core", "compile_numeric", "constraint_terms", "Kernel",
+           "code_lines", "fold_constants", "PIVOT_TOLERANCE"]
 
 #: LDLᵀ pivots at or below this fraction of the diagonal entry count as singular.
 PIVOT_TOLERANCE = 1e-12
@@ -80,34 +88,158 @@ class Kernel:
 
     Reads ``_sq{i}`` (coordinates), ``_sv{i}`` (rates), ``_t`` (time), ``_u{j}`` (input values)
     and, when ``extra`` is set, ``_f{i}`` (an added generalized force). A non-positive pivot
-    raises ``_Singular(_t, pivot)``, which the generated caller must define.
+    raises ``_Singular(_t, pivot)``, which the generated caller must define. ``pre`` reads
+    only the parameters ``_pp{k}`` (the caller unpacks them from ``_P``) and computes the
+    constants the lines use: it runs once per trajectory, before the loop.
     """
 
     lines: list[str]
     uses_inputs: bool
+    pre: list[str] = field(default_factory=list)
 
 
-@dataclass
-class NumericModel:
-    """Compiled numeric functions of one model at fixed parameter values."""
+def _bind(f: Callable | None, values: tuple[float, ...]) -> Callable | None:
+    """``f(*state, *values)`` as a function of the state alone."""
+    if f is None:
+        return None
+    return lambda *state: f(*state, *values)
+
+
+@dataclass(eq=False)
+class NumericCore:
+    """The numeric functions of one derivation, with the parameter values as trailing arguments.
+
+    Built once per derivation (:func:`numeric_core`); the generated-code kernels and the
+    loops compiled from them (``compiled``) are cached here too, so they serve every parameter
+    set of the model.
+    """
 
     derivation: Derivation
-    params: dict[sp.Symbol, float]
     n: int
-    _M: Callable
-    _h: Callable
-    _C: Callable
-    _g: Callable
-    _K: Callable
-    _V: Callable
+    params: list[sp.Symbol]
+    M: Callable
+    h: Callable
+    C: Callable
+    g: Callable
+    K: Callable
+    V: Callable
+    Mflat: Callable
+    hflat: Callable
     input_direct: bool
-    _Mflat: Callable | None = None
-    _hflat: Callable | None = None
-    _A: Callable | None = None
-    _Adq: Callable | None = None
+    A: Callable | None = None
+    Adq: Callable | None = None
     n_constraints: int = 0
     _kernels: dict[tuple[str, bool], Kernel] = field(default_factory=dict)
-    _compiled: dict[Any, Any] = field(default_factory=dict)
+    compiled: dict[Any, Any] = field(default_factory=dict)
+
+    # ---- generated source -------------------------------------------------------------------
+    def kernel(self, backend: str = "math", extra: bool = False) -> Kernel:
+        """Source lines for q̈ = M⁻¹(τ + f − h) by an unrolled LDLᵀ factorisation.
+
+        .. math:: D_j = M_{jj} - \\sum_{k<j} L_{jk}^2 D_k,\\quad
+                  L_{ij} = \\Big(M_{ij} - \\sum_{k<j} L_{ik} L_{jk} D_k\\Big) / D_j
+
+        then forward substitution L y = r, scaling z = D⁻¹ y and back substitution Lᵀ a = z.
+
+        With constraints (M q̈ + h = τ + Aᵀλ, A q̈ + Ȧ q̇ = 0) the KKT system is solved by its
+        Schur complement, reusing the factorisation of M:
+
+        .. math:: y = M^{-1} r,\\; X = M^{-1} A^\\top,\\; (A X)\\,\\lambda = -\\dot A\\dot q - A y,
+                  \\; \\ddot q = y + X\\lambda
+
+        where A X = A M⁻¹ Aᵀ is factorised by LDLᵀ too (a non-positive pivot: dependent rows).
+        """
+        key = (backend, extra)
+        hit = self._kernels.get(key)
+        if hit is not None:
+            return hit
+        d, m, n = self.derivation, self.derivation.model, self.n
+        sub: dict[Any, Any] = {p: sp.Symbol(f"_pp{k}", real=True) for k, p in enumerate(self.params)}
+        sub |= {s: sp.Symbol(f"_sq{i}", real=True) for i, s in enumerate(m.q)}
+        sub |= {s: sp.Symbol(f"_sv{i}", real=True) for i, s in enumerate(m.qd)}
+        sub |= {s: sp.Symbol(f"_u{j}", real=True) for j, s in enumerate(m.inputs)}
+        sub[m.t] = sp.Symbol("_t", real=True)
+        Mx = d.mass_matrix.xreplace(sub)
+        hx = d.bias_vector.xreplace(sub)
+        targets = [f"_M{i}_{j}" for i in range(n) for j in range(i + 1)] + [f"_h{i}" for i in range(n)]
+        exprs = [Mx[i, j] for i in range(n) for j in range(i + 1)] + [hx[i] for i in range(n)]
+        c = self.n_constraints
+        if c:
+            A, Adq = constraint_terms(d)
+            Ax, Adqx = A.xreplace(sub), Adq.xreplace(sub)
+            targets += [f"_A{k}_{i}" for k in range(c) for i in range(n)] + [f"_b{k}" for k in range(c)]
+            exprs += [Ax[k, i] for k in range(c) for i in range(n)] + [Adqx[k] for k in range(c)]
+        exprs, consts = fold_constants([sp.sympify(e) for e in exprs], {sub[p] for p in self.params}, "_kc")
+        pre = [f"{sym} = {_Printer(backend)(val)}" for sym, val in consts]
+        lines: list[str] = []
+        if backend == "numpy":
+            exprs, lines = _trig_of_sums(exprs, [sub[s] for s in m.q])
+        lines += code_lines(targets, exprs, backend, "_x")
+        uses_inputs = any("_u" in line for line in lines) or self.input_direct
+        for i in range(n):
+            r = f"_u{i} - _h{i}" if self.input_direct else f"-_h{i}"
+            lines.append(f"_r{i} = {r}" + (f" + _f{i}" if extra else ""))
+        lines += _ldl_lines(n, "_M", "_L", "_D", backend)
+        if not c:
+            lines += _ldl_solve_lines(n, "_L", "_D", [f"_r{i}" for i in range(n)], [f"_a{i}" for i in range(n)], "_y")
+        else:
+            lines += _ldl_solve_lines(n, "_L", "_D", [f"_r{i}" for i in range(n)], [f"_p{i}" for i in range(n)], "_y")
+            for k in range(c):
+                lines += _ldl_solve_lines(n, "_L", "_D", [f"_A{k}_{i}" for i in range(n)], [f"_X{k}_{i}" for i in range(n)], f"_Y{k}_")
+            for k in range(c):
+                for j in range(k + 1):
+                    lines.append(f"_S{k}_{j} = " + " + ".join(f"_A{k}_{i}*_X{j}_{i}" for i in range(n)))
+                lines.append(f"_e{k} = -_b{k} - (" + " + ".join(f"_A{k}_{i}*_p{i}" for i in range(n)) + ")")
+            lines += _ldl_lines(c, "_S", "_P", "_E", backend)
+            lines += _ldl_solve_lines(c, "_P", "_E", [f"_e{k}" for k in range(c)], [f"_lam{k}" for k in range(c)], "_zs")
+            for i in range(n):
+                lines.append(f"_a{i} = _p{i}" + "".join(f" + _X{k}_{i}*_lam{k}" for k in range(c)))
+        hit = Kernel(lines=lines, uses_inputs=uses_inputs, pre=pre)
+        self._kernels[key] = hit
+        return hit
+
+
+
+@dataclass(eq=False)
+class NumericModel:
+    """The numeric functions of one model at fixed parameter values (a view of its core)."""
+
+    core: NumericCore
+    params: dict[sp.Symbol, float]
+    pvals: tuple[float, ...] = field(init=False)
+
+    def __post_init__(self) -> None:
+        c = self.core
+        self.pvals = tuple(float(self.params[p]) for p in c.params)
+        v = self.pvals
+        self._M, self._h, self._C, self._g = _bind(c.M, v), _bind(c.h, v), _bind(c.C, v), _bind(c.g, v)
+        self._K, self._V, self._Mflat, self._hflat = _bind(c.K, v), _bind(c.V, v), _bind(c.Mflat, v), _bind(c.hflat, v)
+        self._A, self._Adq = _bind(c.A, v), _bind(c.Adq, v)
+
+    @property
+    def derivation(self) -> Derivation:
+        return self.core.derivation
+
+    @property
+    def n(self) -> int:
+        return self.core.n
+
+    @property
+    def input_direct(self) -> bool:
+        return self.core.input_direct
+
+    @property
+    def n_constraints(self) -> int:
+        return self.core.n_constraints
+
+    @property
+    def _compiled(self) -> dict[Any, Any]:
+        """Generated loops, shared by every parameter set of the model (they take ``_P``)."""
+        return self.core.compiled
+
+    def kernel(self, backend: str = "math", extra: bool = False) -> Kernel:
+        """The core's kernel (:meth:`NumericCore.kernel`); its code reads the parameters ``_pp{k}``."""
+        return self.core.kernel(backend, extra)
 
     # ---- single states (the evaluate route) -----------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -218,71 +350,6 @@ class NumericModel:
             raise ModelError("singular_mass_matrix", "The constrained system is singular here: the constraint rows are dependent.", "model.constraints") from None
         return sol[:, :n], sol[:, n:]
 
-    # ---- generated source -------------------------------------------------------------------
-    def kernel(self, backend: str = "math", extra: bool = False) -> Kernel:
-        """Source lines for q̈ = M⁻¹(τ + f − h) by an unrolled LDLᵀ factorisation.
-
-        .. math:: D_j = M_{jj} - \\sum_{k<j} L_{jk}^2 D_k,\\quad
-                  L_{ij} = \\Big(M_{ij} - \\sum_{k<j} L_{ik} L_{jk} D_k\\Big) / D_j
-
-        then forward substitution L y = r, scaling z = D⁻¹ y and back substitution Lᵀ a = z.
-
-        With constraints (M q̈ + h = τ + Aᵀλ, A q̈ + Ȧ q̇ = 0) the KKT system is solved by its
-        Schur complement, reusing the factorisation of M:
-
-        .. math:: y = M^{-1} r,\\; X = M^{-1} A^\\top,\\; (A X)\\,\\lambda = -\\dot A\\dot q - A y,
-                  \\; \\ddot q = y + X\\lambda
-
-        where A X = A M⁻¹ Aᵀ is factorised by LDLᵀ too (a non-positive pivot: dependent rows).
-        """
-        key = (backend, extra)
-        hit = self._kernels.get(key)
-        if hit is not None:
-            return hit
-        d, m, n = self.derivation, self.derivation.model, self.n
-        sub: dict[Any, Any] = {k: sp.Float(v) for k, v in self.params.items()}
-        sub |= {s: sp.Symbol(f"_sq{i}", real=True) for i, s in enumerate(m.q)}
-        sub |= {s: sp.Symbol(f"_sv{i}", real=True) for i, s in enumerate(m.qd)}
-        sub |= {s: sp.Symbol(f"_u{j}", real=True) for j, s in enumerate(m.inputs)}
-        sub[m.t] = sp.Symbol("_t", real=True)
-        Mx = d.mass_matrix.xreplace(sub)
-        hx = d.bias_vector.xreplace(sub)
-        targets = [f"_M{i}_{j}" for i in range(n) for j in range(i + 1)] + [f"_h{i}" for i in range(n)]
-        exprs = [Mx[i, j] for i in range(n) for j in range(i + 1)] + [hx[i] for i in range(n)]
-        c = self.n_constraints
-        if c:
-            A, Adq = constraint_terms(d)
-            Ax, Adqx = A.xreplace(sub), Adq.xreplace(sub)
-            targets += [f"_A{k}_{i}" for k in range(c) for i in range(n)] + [f"_b{k}" for k in range(c)]
-            exprs += [Ax[k, i] for k in range(c) for i in range(n)] + [Adqx[k] for k in range(c)]
-        lines: list[str] = []
-        if backend == "numpy":
-            exprs, lines = _trig_of_sums([sp.sympify(e) for e in exprs], [sub[s] for s in m.q])
-        lines += code_lines(targets, exprs, backend, "_x")
-        uses_inputs = any("_u" in line for line in lines) or self.input_direct
-        for i in range(n):
-            r = f"_u{i} - _h{i}" if self.input_direct else f"-_h{i}"
-            lines.append(f"_r{i} = {r}" + (f" + _f{i}" if extra else ""))
-        lines += _ldl_lines(n, "_M", "_L", "_D", backend)
-        if not c:
-            lines += _ldl_solve_lines(n, "_L", "_D", [f"_r{i}" for i in range(n)], [f"_a{i}" for i in range(n)], "_y")
-        else:
-            lines += _ldl_solve_lines(n, "_L", "_D", [f"_r{i}" for i in range(n)], [f"_p{i}" for i in range(n)], "_y")
-            for k in range(c):
-                lines += _ldl_solve_lines(n, "_L", "_D", [f"_A{k}_{i}" for i in range(n)], [f"_X{k}_{i}" for i in range(n)], f"_Y{k}_")
-            for k in range(c):
-                for j in range(k + 1):
-                    lines.append(f"_S{k}_{j} = " + " + ".join(f"_A{k}_{i}*_X{j}_{i}" for i in range(n)))
-                lines.append(f"_e{k} = -_b{k} - (" + " + ".join(f"_A{k}_{i}*_p{i}" for i in range(n)) + ")")
-            lines += _ldl_lines(c, "_S", "_P", "_E", backend)
-            lines += _ldl_solve_lines(c, "_P", "_E", [f"_e{k}" for k in range(c)], [f"_lam{k}" for k in range(c)], "_zs")
-            for i in range(n):
-                lines.append(f"_a{i} = _p{i}" + "".join(f" + _X{k}_{i}*_lam{k}" for k in range(c)))
-        hit = Kernel(lines=lines, uses_inputs=uses_inputs)
-        self._kernels[key] = hit
-        return hit
-
-
 def _trig_of_sums(exprs: list[sp.Expr], qs: list[sp.Symbol]) -> tuple[list[sp.Expr], list[str]]:
     """Replace sin/cos of sums of coordinates by the angle-sum recurrences (array backend).
 
@@ -370,40 +437,117 @@ def constraint_terms(d: Derivation) -> tuple[sp.Matrix, sp.Matrix]:
     return A, (A * qd).jacobian(d.model.q) * qd
 
 
+def numeric_core(d: Derivation) -> NumericCore:
+    """The :class:`NumericCore` of ``d``, built on first use and kept on the derivation (its
+    pickled form leaves it out; see ``Derivation.__getstate__``)."""
+    hit = d.__dict__.get("_numeric_core")
+    if hit is None:
+        hit = d.__dict__["_numeric_core"] = _build_core(d)
+    return hit
+
+
 def compile_numeric(d: Derivation, params: dict[sp.Symbol, float]) -> NumericModel:
-    """Compile the derivation's functions with ``params`` substituted.
+    """The numeric model of ``d`` at the parameter values ``params`` (every parameter of the
+    model; :meth:`.model.Model.defaults` gives them). Only the first call per derivation
+    compiles anything."""
+    return NumericModel(core=numeric_core(d), params=params)
+
+
+def _build_core(d: Derivation) -> NumericCore:
+    """Lambdify M, h, C, g, K, V (and A, Ȧq̇ of a constrained model) with the parameters as
+    trailing arguments.
 
     A constrained model also gets A(q) (one row per constraint; ∂c/∂q for a holonomic c(q) = 0)
     and the velocity product :math:`\\dot A \\dot q = \\partial (A\\dot q)/\\partial q\\;\\dot q`.
     """
     m = d.model
-    sub = {k: sp.Float(v) for k, v in params.items()}
+    P = list(m.parameters)
     q, qd = list(m.q), list(m.qd)
     u = list(m.inputs)
-    n = m.n
-    M = d.mass_matrix.xreplace(sub)
-    h = d.bias_vector.xreplace(sub)
+    M, h = d.mass_matrix, d.bias_vector
     A = Adq = None
     n_cons = 0
     if d.multipliers and d.constraint_matrix is not None:
         Asym, Adq_sym = constraint_terms(d)
         n_cons = Asym.shape[0]
-        A = _lambdify(q, list(Asym.xreplace(sub)))
-        Adq = _lambdify(q + qd, list(Adq_sym.xreplace(sub)))
-    return NumericModel(
+        A = _lambdify(q + P, list(Asym))
+        Adq = _lambdify(q + qd + P, list(Adq_sym))
+    return NumericCore(
         derivation=d,
-        params=params,
-        n=n,
-        _M=_lambdify(q, M),
-        _h=_lambdify(q + qd + [m.t] + u, h),
-        _C=_lambdify(q + qd, d.coriolis_matrix.xreplace(sub)),
-        _g=_lambdify(q, d.gravity_vector.xreplace(sub)),
-        _K=_lambdify(q + qd, d.kinetic_energy.xreplace(sub)),
-        _V=_lambdify(q, d.potential_energy.xreplace(sub)),
+        n=m.n,
+        params=P,
+        M=_lambdify(q + P, M),
+        h=_lambdify(q + qd + [m.t] + u + P, h),
+        C=_lambdify(q + qd + P, d.coriolis_matrix),
+        g=_lambdify(q + P, d.gravity_vector),
+        K=_lambdify(q + qd + P, d.kinetic_energy),
+        V=_lambdify(q + P, d.potential_energy),
+        Mflat=_lambdify(q + P, list(M)),
+        hflat=_lambdify(q + qd + [m.t] + u + P, list(h)),
         input_direct=d.inputs_direct,
-        _Mflat=_lambdify(q, list(M)),
-        _hflat=_lambdify(q + qd + [m.t] + u, list(h)),
-        _A=A,
-        _Adq=Adq,
+        A=A,
+        Adq=Adq,
         n_constraints=n_cons,
     )
+
+
+def fold_constants(exprs: list[sp.Expr], params: set[sp.Symbol], prefix: str) -> tuple[list[sp.Expr], list[tuple[sp.Symbol, sp.Expr]]]:
+    """Replace every product or sum of parameters alone by a constant symbol ``<prefix>j``.
+
+    What substituting numbers for the parameters folds by itself, done with the parameters
+    kept: a product's parameter factors become one constant (``2*l1*lc2*m2*cos(q2)`` →
+    ``_kc0*cos(q2)``), a constant times a sum is distributed over it, and the terms of a sum
+    that differ only in their constants are gathered (``m2*l1*lc2*cos(q2) + m3*l1*l2*cos(q2)``
+    → one constant times ``cos(q2)``; ``I1 + I2 + lc1**2*m1`` → one constant). Any other
+    structure (the factored Coriolis terms q̇_j·(…)) is kept. The constants are computed once
+    per parameter set instead of at every step. Returns the new expressions and the (symbol,
+    expression) pairs, in order.
+    """
+    table: dict[sp.Expr, sp.Symbol] = {}
+    pairs: list[tuple[sp.Symbol, sp.Expr]] = []
+    memo: dict[sp.Expr, list[tuple[sp.Expr, sp.Expr]]] = {}
+
+    def constant(e: sp.Expr) -> sp.Expr:
+        if e.is_Number or e in params or (e.is_Mul and len(e.args) == 2 and e.args[0] == -1 and e.args[1] in params):
+            return e
+        hit = table.get(e)
+        if hit is None:
+            hit = table[e] = sp.Symbol(f"{prefix}{len(table)}", real=True)
+            pairs.append((hit, e))
+        return hit
+
+    def only_params(e: sp.Expr) -> bool:
+        return e.free_symbols <= params
+
+    def terms(e: sp.Expr) -> list[tuple[sp.Expr, sp.Expr]]:
+        """e = Σ c·r with c of the parameters alone, gathered by r."""
+        hit = memo.get(e)
+        if hit is not None:
+            return hit
+        if only_params(e):
+            out = [(e, sp.Integer(1))]
+        elif e.is_Add:
+            gathered: dict[sp.Expr, list[sp.Expr]] = {}
+            for a in e.args:
+                for c, r in terms(a):
+                    gathered.setdefault(r, []).append(c)
+            out = [(sp.Add(*cs), r) for r, cs in gathered.items()]
+        elif e.is_Mul:
+            const = [a for a in e.args if only_params(a)]
+            other = [a for a in e.args if not only_params(a)]
+            c = sp.Mul(*const)
+            if len(other) == 1 and other[0].is_Add:  # a number times a sum distributes
+                out = [(c * ci, r) for ci, r in terms(other[0])]
+            else:
+                out = [(c, sp.Mul(*[fold(o) for o in other]))]
+        elif e.is_Atom:
+            out = [(sp.Integer(1), e)]
+        else:
+            out = [(sp.Integer(1), e.func(*[fold(a) for a in e.args]))]
+        memo[e] = out
+        return out
+
+    def fold(e: sp.Expr) -> sp.Expr:
+        return sp.Add(*[constant(c) * r for c, r in terms(e) if c != 0])
+
+    return [fold(e) for e in exprs], pairs

@@ -196,8 +196,9 @@ def _generic_accel(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.E
     return accel
 
 
-def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None, backend: str) -> list[str]:
-    """Source computing the inputs (``_u``), the added force (``_f``) and q̈ (``_a``) at a stage."""
+def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None, backend: str) -> tuple[list[str], list[str]]:
+    """Source computing the inputs (``_u``), the added force (``_f``) and q̈ (``_a``) at a stage,
+    after the constants of the parameters (the first list: run once per trajectory)."""
     m = num.derivation.model
     sub: dict[Any, Any] = {s: sp.Symbol(f"_sq{i}", real=True) for i, s in enumerate(m.q)}
     sub |= {s: sp.Symbol(f"_sv{i}", real=True) for i, s in enumerate(m.qd)}
@@ -205,26 +206,28 @@ def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.Exp
     lines = code_lines([f"_u{j}" for j in range(len(u_exprs))], [e.xreplace(sub) for e in u_exprs], backend, "_w")
     if f_exprs is not None:
         lines += code_lines([f"_f{i}" for i in range(num.n)], [e.xreplace(sub) for e in f_exprs], backend, "_z")
-    return lines + num.kernel(backend, extra=f_exprs is not None).lines
+    kernel = num.kernel(backend, extra=f_exprs is not None)
+    return kernel.pre, lines + kernel.lines
 
 
 def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None) -> Any:
     key = (kind, method, backend, tuple(map(sp.srepr, u_exprs)), None if f_exprs is None else tuple(map(sp.srepr, f_exprs)))
     hit = num._compiled.get(key)
     if hit is None:
-        body = _stage_lines(num, u_exprs, f_exprs, backend)
+        pre, body = _stage_lines(num, u_exprs, f_exprs, backend)
+        k = len(num.pvals)
         if kind == "loop":
-            hit = compile_source(fused_source(method, num.n, body, backend), "_run")
+            hit = compile_source(fused_source(method, num.n, body, backend, pre, k), "_run")
         elif kind == "batch":
             # numba's compile time grows with the code and is not under the request's time
             # limit: only stage code up to BATCH_JIT_MAX_LINES is compiled
             hit = False
-            if len(body) <= BATCH_JIT_MAX_LINES:
-                accel = jit(compile_source(stage_source(num.n, body), "_accel"))
+            if len(pre) + len(body) <= BATCH_JIT_MAX_LINES:
+                accel = jit(compile_source(stage_source(num.n, body, pre, k), "_accel"))
                 if accel is not None:
-                    hit = jit(compile_source(batch_source(method, num.n), "_run_batch", {"_accel": accel})) or False
+                    hit = jit(compile_source(batch_source(method, num.n, pre, k), "_run_batch", {"_accel": accel})) or False
         else:
-            hit = compile_source(rhs_source(num.n, body), "_rhs")
+            hit = compile_source(rhs_source(num.n, body, pre, k), "_rhs")
         if len(num._compiled) > 64:
             num._compiled.clear()
         num._compiled[key] = hit
@@ -268,7 +271,7 @@ def _integrate_batch_jit(
     status = np.zeros(B, dtype=np.int64)
     tfail = np.zeros(B)
     try:
-        run(Y0, float(dt), int(steps), keepk, out, status, tfail)
+        run(Y0, float(dt), int(steps), keepk, out, status, tfail, np.array(num.pvals, dtype=np.float64))
     except Exception:  # noqa: BLE001 - a typing failure shows at the first call: fall back
         key = [k for k, v in num._compiled.items() if v is run]
         for k in key:
@@ -316,13 +319,17 @@ def _integrate(
         y0 = [float(x) for x in np.concatenate([Q0[0], V0[0]])] if B == 1 else list(np.concatenate([Q0, V0], axis=1).T)
         rec: list[tuple] = [tuple(y0)]
         with np.errstate(all="ignore"):
-            run(y0, dt, steps, keep.tolist(), rec, deadline, time.perf_counter)
+            run(y0, dt, steps, keep.tolist(), rec, deadline, time.perf_counter, num.pvals)
         Y = np.array(rec, dtype=float)  # (S, 2n) or (S, 2n, B)
         Y = Y[None] if B == 1 else np.moveaxis(Y, 2, 0)
         return Y[:, :, :n], Y[:, :, n:]
     # dop853: one adaptive run per initial state (each with its own step-size control)
     if use_fast:
-        rhs = _compiled(num, "rhs", method, "math", u_exprs, f_exprs)
+        rhs_p = _compiled(num, "rhs", method, "math", u_exprs, f_exprs)
+        pvals = num.pvals
+
+        def rhs(t: float, y: Any) -> Any:
+            return rhs_p(t, y, pvals)
     else:
         accel = _generic_accel(num, u_exprs, f_exprs)
 

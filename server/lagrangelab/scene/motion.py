@@ -67,7 +67,8 @@ class MechanismMotion:
         return bool(self.derivation.multipliers)
 
     def set_params(self, values: dict[str, float]) -> None:
-        """Compile the dynamics at new parameter values (ModelError bad_parameter if unphysical)."""
+        """Take new parameter values (ModelError bad_parameter if unphysical); the compiled
+        dynamics are the model's, shared by every parameter set."""
         merged = {str(k): float(v) for k, v in self.model.parameters.items()}
         merged.update({k: float(v) for k, v in values.items()})
         numeric = self.service.numeric(self.spec, merged)

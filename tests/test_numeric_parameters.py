@@ -1,0 +1,84 @@
+"""Parameter values are arguments of the compiled code, not constants baked into it.
+
+One derivation compiles once (``numeric_core``); every parameter set reuses its functions and
+generated loops. Checked against models whose *defaults* carry the same values (a separate
+derivation and compile, so an independent reference), and the constant folding against the
+expressions it came from.
+"""
+
+from __future__ import annotations
+
+import copy
+import pickle
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from lagrangelab.mechanics.builtin import builtin_data
+from lagrangelab.mechanics.numeric import fold_constants, numeric_core
+from lagrangelab.mechanics.simulation import simulate
+from lagrangelab.service import service
+
+NEW = {"m1": 2.5, "l1": 0.7, "lc2": 0.3, "I2": 0.05, "g": 3.7}
+
+
+def _with_defaults(model_id: str, values: dict[str, float]) -> dict:
+    data = copy.deepcopy(builtin_data(model_id))
+    data["name"] = model_id + "_moved"
+    data["parameters"].update(values)
+    return data
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "semi_implicit_euler", "dop853"])
+def test_new_parameter_values_match_a_model_with_those_defaults(integrator: str) -> None:
+    base = service.numeric("two_link_arm")
+    moved = service.numeric("two_link_arm", NEW)
+    assert moved.core is base.core and moved._compiled is base._compiled  # nothing recompiled
+    reference = service.numeric(_with_defaults("two_link_arm", NEW))
+    assert reference.core is not base.core
+    kw = dict(t_final=1.0, dt=0.002, integrator=integrator, samples=26)
+    inputs = ["-3*(q1 - 0.2) - q1_dot", "sin(2*t)"]
+    a = simulate(moved, [0.4, -0.3], [0.1, 0.0], inputs, **kw)
+    b = simulate(reference, [0.4, -0.3], [0.1, 0.0], inputs, **kw)
+    assert np.allclose(a["q"], b["q"], rtol=0, atol=1e-11)
+    assert np.allclose(a["energy"], b["energy"], rtol=1e-11, atol=1e-11)
+    base_run = simulate(base, [0.4, -0.3], [0.1, 0.0], inputs, **kw)  # the shared loop, defaults again
+    assert np.max(np.abs(base_run["q"] - a["q"])) > 1e-3
+
+
+def test_batches_and_evaluations_take_the_new_values() -> None:
+    moved = service.numeric("cart_pole", {"mp": 0.9, "lp": 0.8})
+    reference = service.numeric(_with_defaults("cart_pole", {"mp": 0.9, "lp": 0.8}))
+    rng = np.random.default_rng(4)
+    Q0, V0 = (0.3 * rng.standard_normal((40, 2))).tolist(), (0.2 * rng.standard_normal((40, 2))).tolist()
+    a = simulate(moved, Q0, V0, t_final=0.3, dt=0.001, samples=7)  # a large batch: the numba loop
+    b = simulate(reference, Q0, V0, t_final=0.3, dt=0.001, samples=7)
+    assert np.allclose(a["q"], b["q"], rtol=0, atol=1e-11)
+    q, qd = np.array([0.3, -0.7]), np.array([0.5, 1.1])
+    assert np.allclose(moved.mass_matrix(q), reference.mass_matrix(q), rtol=1e-13)
+    assert np.allclose(moved.bias(q, qd), reference.bias(q, qd), rtol=1e-13)
+    assert np.isclose(moved.kinetic_energy(q, qd), reference.kinetic_energy(q, qd), rtol=1e-13)
+
+
+def test_fold_constants_folds_parameter_products_and_sums() -> None:
+    m1, m2, l1, lc1, lc2, I1, q2 = sp.symbols("m1 m2 l1 lc1 lc2 I1 q2")
+    params = {m1, m2, l1, lc1, lc2, I1}
+    e1 = 2 * l1 * lc2 * m2 * sp.cos(q2)
+    e2 = I1 + lc1**2 * m1 + m2 * l1**2 + 2 * l1 * lc2 * m2 * sp.cos(q2) + sp.sin(q2)
+    out, pairs = fold_constants([e1, e2], params, "_kc")
+    assert out[0] == sp.Symbol("_kc0", real=True) * sp.cos(q2)
+    back = {s: v for s, v in pairs}
+    for new, old in zip(out, [e1, e2]):
+        assert sp.expand(new.xreplace(back) - old) == 0
+    terms = sp.Add.make_args(out[1])
+    assert sum(1 for t in terms if t.free_symbols <= {s for s, _ in pairs}) == 1  # I1 + lc1²m1 + m2l1² is one constant
+
+
+def test_a_derivation_pickles_without_its_compiled_core() -> None:
+    d = service.derive("pendulum")
+    numeric_core(d)
+    assert "_numeric_core" in d.__dict__
+    clone = pickle.loads(pickle.dumps(d))
+    assert "_numeric_core" not in clone.__dict__
+    assert clone.mass_matrix == d.mass_matrix
