@@ -14,6 +14,7 @@ import re
 from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -141,7 +142,7 @@ def test_blocks_are_well_formed(slug: str) -> None:
         if name in {"plot", "scene", "derive", "exercise"}:
             service.load(body["model"])  # raises for an unknown model
         if name == "plot":
-            assert body["kind"] in {"simulate", "energy", "evaluate"}, where
+            assert body.get("kind", "simulate") in {"simulate", "energy", "evaluate", "phase"}, where
             params = service.model_data(body["model"])["parameters"]
             assert set(body.get("params", [])) <= set(params), f"{where}: unknown slider parameter"
         if name == "note":
@@ -162,3 +163,26 @@ def test_app_loader_accepts_every_lesson() -> None:
         for block in served["blocks"]:
             assert "answer" not in block, f"{lesson.slug}: exercise {block['id']} would show its answer"
         assert "answer:" not in served["html"]
+
+
+def _plots(kinds: set[str]) -> list[tuple[str, dict, int]]:
+    return [(slug, body, line) for slug in SLUGS for name, body, line in _lesson(slug)[1]
+            if name == "plot" and body.get("kind", "simulate") in kinds]
+
+
+@pytest.mark.parametrize("slug,body,line", _plots({"phase"}), ids=lambda v: str(v) if isinstance(v, (str, int)) else "")
+def test_phase_plots_simulate_and_show_what_their_text_says(slug: str, body: dict, line: int) -> None:
+    """A phase plot is one batch request; explicit Euler's orbits must open outward (energy
+    grows along every curve), the other integrators' must close (energy kept)."""
+    from lagrangelab.mechanics.simulation import simulate
+
+    num = service.numeric(body["model"])
+    result = simulate(num, body["q0"], body.get("qdot0", [0.0] * num.n), t_final=body.get("t_final", 5),
+                      dt=body.get("dt", 0.01), integrator=body.get("integrator", "rk4"), samples=400)
+    assert result["q"].shape[0] == len(body["q0"]), f"{slug}:{line}: one curve per initial state"
+    E = result["energy"]
+    drift = np.abs(E[:, -1] - E[:, 0]) / np.max(np.abs(E[:, 0]))  # relative to the energy scale
+    if body.get("integrator") == "euler":
+        assert np.all(E[:, -1] > E[:, 0]), f"{slug}:{line}: explicit Euler should pump energy into every orbit"
+    else:
+        assert np.all(drift < 1e-3), f"{slug}:{line}: the orbits should close (energy kept)"

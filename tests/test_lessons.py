@@ -461,3 +461,45 @@ def test_pages_follow_the_root_path(client: TestClient) -> None:
     text = proxied.get("/lessons/pendulum-energy").text
     assert '<meta name="lagrangelab-root" content="/dynamics">' in text
     assert 'src="/dynamics/static/js/lesson.js"' in text and 'href="/static/' not in text
+
+
+def test_phase_plot_blocks_are_checked(tmp_path: Path) -> None:
+    body = GOOD.format(slug="a") + """
+```plot
+model: two_link_arm
+kind: phase
+q0: [[0.1, 0.2], [0.3]]
+```
+
+```plot
+model: two_link_arm
+kind: phase
+coordinate: q3
+q0: [[0.1, 0.2]]
+```
+
+```plot
+model: pendulum
+kind: phase
+q0: [0.5]
+```
+
+```plot
+model: two_link_arm
+kind: phase
+q0: [[0.1, 0.2], [0.3, 0.4]]
+qdot0: [0.0, 0.0]
+coordinate: q2
+```
+"""
+    path = tmp_path / "01-a.md"
+    write_course(tmp_path, {"01-a.md": body}, ["a"])
+    lib = load_lessons(tmp_path)
+    found = [(e.line, e.message) for e in lib.errors]
+    assert (line_of(path, "q0: [[0.1, 0.2], [0.3]]"), "'q0' of a phase plot must be a list of initial states (each a list of 2 numbers; at most 32), or one state.") in found
+    assert any(ln == line_of(path, "coordinate: q3") and "'coordinate' must be one of q1, q2" in m for ln, m in found)
+    assert any(ln == line_of(path, "q0: [0.5]") and "needs 'q0': a list of initial states" in m for ln, m in found)
+    assert len(found) == 3, found
+    good = lib.get("a").blocks[-1]
+    assert "error" not in good and good["plot_kind"] == "phase" and good["coordinate"] == "q2"
+    assert good["q0"] == [[0.1, 0.2], [0.3, 0.4]]

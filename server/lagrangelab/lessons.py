@@ -59,7 +59,7 @@ CODE_LANGUAGES = frozenset({
 })
 
 INTEGRATORS = ("euler", "semi_implicit_euler", "rk4", "dop853")
-PLOT_KINDS = ("simulate", "energy", "evaluate")
+PLOT_KINDS = ("simulate", "energy", "evaluate", "phase")
 #: Directive keys read for checking the content but never sent to the browser.
 SECRET_KEYS = {"answer"}
 FRONT_MATTER_KEYS = {"slug", "title", "summary", "models", "goals"}
@@ -503,11 +503,30 @@ class _Reader:
                 continue
             sliders.append({"name": name, "min": lo, "max": hi, "value": min(max(value, lo), hi)})
         block["sliders"] = sliders
+        def state(vec: Any) -> bool:
+            return isinstance(vec, list) and (not n or len(vec) == n) and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) for x in vec)
+
         for key in ("q0", "qdot0"):
             vec = data.get(key)
-            if vec is not None and (not isinstance(vec, list) or (n and len(vec) != n)
-                                    or not all(isinstance(x, (int, float)) for x in vec)):
+            if vec is None:
+                continue
+            if kind == "phase":
+                # a list of initial states (one curve each), or one state shared by all
+                if not (state(vec) or (isinstance(vec, list) and 1 <= len(vec) <= 32 and all(state(v) for v in vec))):
+                    self.error(self.at(key, line), f"'{key}' of a phase plot must be a list of initial states "
+                                                   f"(each a list of {n or 'N'} numbers; at most 32), or one state.")
+            elif not state(vec):
                 self.error(self.at(key, line), f"'{key}' must be a list of {n or 'N'} numbers (one per coordinate).")
+        if kind == "phase":
+            coords = info.get("coordinates", [])
+            coordinate = data.get("coordinate", coords[0] if coords else None)
+            if model and coordinate not in coords:
+                self.error(self.at("coordinate", line), f"'coordinate' must be one of {', '.join(coords)} (got {coordinate!r}).")
+            block["coordinate"] = coordinate  # the axes are labelled before the model is fetched
+            if not isinstance(data.get("q0"), list) or not data["q0"] or not isinstance(data["q0"][0], list):
+                self.error(self.at("q0", line),
+                           "A phase plot needs 'q0': a list of initial states, one curve each.")
         for key in ("t_final", "dt"):
             value = data.get(key)
             if value is not None and (not isinstance(value, (int, float)) or value <= 0):
@@ -603,7 +622,7 @@ DIRECTIVES: dict[str, set[str]] = {
     "derive": {"model", "step", "equations", "reveal", "title"},
     "exercise": {"model", "target", "prompt", "hint", "symbols", "id", "answer"},
     "plot": {"model", "kind", "params", "q0", "qdot0", "inputs", "t_final", "dt", "integrator",
-             "series", "title", "sweep", "range", "points", "nu0", "pose0", "samples"},
+             "series", "title", "sweep", "range", "points", "nu0", "pose0", "samples", "coordinate"},
     "scene": {"model", "height"},
     "note": {"title", "text"},
 }

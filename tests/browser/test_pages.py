@@ -164,6 +164,31 @@ def test_slider_reruns_the_simulation(tab: Tab, app_server: str) -> None:
     assert tab.errors == [] and tab.foreign_requests() == []
 
 
+def test_phase_portraits_draw_one_curve_per_initial_state(tab: Tab, app_server: str) -> None:
+    from playwright.sync_api import expect
+
+    phase = [(lesson["slug"], block) for lesson in get_json(app_server + "/api/lessons")
+             for block in get_json(f"{app_server}/api/lessons/{lesson['slug']}")["blocks"]
+             if block["kind"] == "plot" and block.get("plot_kind") == "phase"]
+    assert phase, "no lesson has a phase portrait"
+    slug = phase[0][0]
+    page = tab.open(f"/lessons/{slug}")
+    sums = []
+    for _, block in [p for p in phase if p[0] == slug]:
+        plot = page.locator(f'.live[data-id="{block["id"]}"]')
+        expect(plot).to_have_attribute("data-curves", str(len(block["q0"])))
+        expect(plot.locator(".u-over")).to_have_count(1)
+        sums.append(plot.get_attribute("data-checksum"))
+    assert len(set(sums)) == len(sums), "different integrators must draw different curves"
+    plot = page.locator(f'.live[data-id="{phase[0][1]["id"]}"]')
+    before = plot.get_attribute("data-checksum")
+    slider = plot.locator("input[type=range]").first
+    slider.focus()
+    slider.press("Home")
+    expect(plot).not_to_have_attribute("data-checksum", before)
+    assert tab.errors == [] and tab.foreign_requests() == []
+
+
 def test_workbench_derives_a_model_edited_in_the_form(tab: Tab) -> None:
     from playwright.sync_api import expect
 

@@ -2,7 +2,7 @@
 
 import { api, derivation, describe, url } from "./api.js";
 import { escapeHTML, renderMath, richText, texHTML } from "./math.js";
-import { Chart, debounce, evaluateValue, formatNumber, linspace, simulationSeries } from "./plot.js";
+import { Chart, PhaseChart, debounce, evaluateValue, formatNumber, linspace, simulationSeries } from "./plot.js";
 import * as progress from "./progress.js";
 
 let uid = 0;
@@ -205,7 +205,7 @@ function modelInfo(id) {
 
 function buildPlot(node, block) {
   const kind = block.plot_kind || "simulate";
-  const label = { simulate: "Simulation", energy: "Energy", evaluate: "Evaluation" }[kind] || "Plot";
+  const label = { simulate: "Simulation", energy: "Energy", evaluate: "Evaluation", phase: "Phase portrait" }[kind] || "Plot";
   node.append(kicker(`${label} · ${block.model}`));
   if (block.title) node.append(el("h3", { class: "step-title", text: block.title }));
   const sliders = el("div", { class: "sliders" });
@@ -230,10 +230,13 @@ function buildPlot(node, block) {
   const chartBox = el("div", { class: "chart", role: "img", "aria-label": `${label} of ${block.model}` });
   const note = el("p", { class: "status", role: "status" });
   node.append(chartBox, note);
-  const chart = new Chart(chartBox, {
-    xLabel: kind === "evaluate" ? block.sweep || "q" : "t (s)",
-    yLabel: kind === "energy" ? "energy" : "",
-  });
+  const chart =
+    kind === "phase"
+      ? new PhaseChart(chartBox, { xLabel: block.coordinate || "q", yLabel: `${block.coordinate || "q"}_dot` })
+      : new Chart(chartBox, {
+          xLabel: kind === "evaluate" ? block.sweep || "q" : "t (s)",
+          yLabel: kind === "energy" ? "energy" : "",
+        });
   let controller = null;
   let runs = 0;
 
@@ -264,6 +267,34 @@ function buildPlot(node, block) {
         );
         const names = block.series || ["M_11"];
         series = names.map((name) => ({ name, values: answers.map((r) => evaluateValue(r, name)) }));
+      } else if (kind === "phase") {
+        // one batch request: every initial state of q0 (qdot0: one state for all, or one each)
+        const k = Math.max(0, info.coordinates.indexOf(block.coordinate || info.coordinates[0]));
+        const name = info.coordinates[k];
+        const states = Array.isArray(q0[0]) ? q0 : [q0];
+        const request = {
+          model: block.model,
+          params: values,
+          q0: states,
+          qdot0,
+          t_final: block.t_final || 5,
+          dt: block.dt || 0.01,
+          integrator: block.integrator || "rk4",
+          samples: 400,
+        };
+        const result = await api("/api/simulate", request, { signal });
+        const curves = result.q.map((traj, b) => ({
+          name: `${name}(0) = ${formatNumber(states[b][k])}`,
+          x: column(traj, k),
+          y: column(result.qdot[b], k),
+        }));
+        if (run !== runs) return;
+        chart.update(curves);
+        node.dataset.updated = String(run);
+        node.dataset.curves = String(curves.length);
+        node.dataset.checksum = curves.map((c) => c.y.reduce((a, v) => a + (Number(v) || 0), 0).toPrecision(8)).join(",");
+        status(note, "");
+        return;
       } else {
         const request = {
           model: block.model,
@@ -305,6 +336,10 @@ function buildPlot(node, block) {
   }
   const rerun = debounce(run, 250);
   run();
+}
+
+function column(rows, k) {
+  return rows.map((row) => row[k]);
 }
 
 // ---- scene and note ---------------------------------------------------------------------------

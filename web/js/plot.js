@@ -65,6 +65,74 @@ export class Chart {
   }
 }
 
+/** Curves in a plane (uPlot's mode 2: each series has its own x values), e.g. phase portraits. */
+export class PhaseChart {
+  constructor(container, { xLabel = "q", yLabel = "q_dot", height = 320 } = {}) {
+    this.container = container;
+    this.xLabel = xLabel;
+    this.yLabel = yLabel;
+    this.height = height;
+    this.plot = null;
+    this.names = null;
+    if (window.ResizeObserver) {
+      this.observer = new ResizeObserver(() => this.resize());
+      this.observer.observe(container);
+    }
+  }
+
+  width() {
+    return Math.max(240, Math.floor(this.container.clientWidth || 600));
+  }
+
+  resize() {
+    if (this.plot) this.plot.setSize({ width: this.width(), height: this.height });
+  }
+
+  /** curves: [{name, x, y}] (each x and y of the same length). */
+  update(curves) {
+    const names = curves.map((c) => c.name);
+    const data = [null, ...curves.map((c) => [c.x, c.y])];
+    if (this.plot && this.names && this.names.join() === names.join()) {
+      this.plot.setData(data);
+      return;
+    }
+    if (this.plot) this.plot.destroy();
+    this.names = names;
+    const opts = {
+      mode: 2,
+      width: this.width(),
+      height: this.height,
+      scales: { x: { time: false, auto: true }, y: { auto: true } },
+      legend: { live: false },
+      cursor: { show: false },
+      axes: [
+        { label: this.xLabel, stroke: "#3d4852", grid: { stroke: "#e6e3dc" } },
+        { label: this.yLabel, stroke: "#3d4852", grid: { stroke: "#e6e3dc" }, size: 60 },
+      ],
+      series: [
+        {},
+        ...names.map((name, i) => ({
+          label: name,
+          stroke: COLORS[i % COLORS.length],
+          width: 1.5,
+          points: { show: false },
+          facets: [
+            { scale: "x", auto: true },
+            { scale: "y", auto: true },
+          ],
+        })),
+      ],
+    };
+    this.plot = new window.uPlot(opts, data, this.container);
+  }
+
+  destroy() {
+    if (this.observer) this.observer.disconnect();
+    if (this.plot) this.plot.destroy();
+    this.plot = null;
+  }
+}
+
 function column(rows, k) {
   return rows.map((row) => (Array.isArray(row) ? row[k] : row));
 }
