@@ -40,7 +40,7 @@ from .derivation import Derivation
 from .errors import ModelError
 
 __all__ = ["NumericCore", "NumericModel", "numeric_core", "compile_numeric", "constraint_terms", "Kernel",
-           "code_lines", "fold_constants", "PIVOT_TOLERANCE"]
+           "code_lines", "constraint_functions", "fold_constants", "PIVOT_TOLERANCE"]
 
 #: LDLᵀ pivots at or below this fraction of the diagonal entry count as singular.
 PIVOT_TOLERANCE = 1e-12
@@ -129,11 +129,13 @@ class NumericCore:
     A: Callable | None = None
     Adq: Callable | None = None
     n_constraints: int = 0
-    _kernels: dict[tuple[str, bool], Kernel] = field(default_factory=dict)
+    #: the constraint functions h(q) of the holonomic rows (zeros for the Pfaffian ones)
+    H: Callable | None = None
+    _kernels: dict[tuple[str, bool, bool], Kernel] = field(default_factory=dict)
     compiled: dict[Any, Any] = field(default_factory=dict)
 
     # ---- generated source -------------------------------------------------------------------
-    def kernel(self, backend: str = "math", extra: bool = False) -> Kernel:
+    def kernel(self, backend: str = "math", extra: bool = False, stabilized: bool = False) -> Kernel:
         """Source lines for q̈ = M⁻¹(τ + f − h) by an unrolled LDLᵀ factorisation.
 
         .. math:: D_j = M_{jj} - \\sum_{k<j} L_{jk}^2 D_k,\\quad
@@ -148,8 +150,11 @@ class NumericCore:
                   \\; \\ddot q = y + X\\lambda
 
         where A X = A M⁻¹ Aᵀ is factorised by LDLᵀ too (a non-positive pivot: dependent rows).
+        ``stabilized`` adds Baumgarte's terms to the constraint rows (see
+        :meth:`NumericModel.accelerations`), with 2ω and ω² read from ``_pp{p}``, ``_pp{p+1}``
+        after the p parameters.
         """
-        key = (backend, extra)
+        key = (backend, extra, stabilized)
         hit = self._kernels.get(key)
         if hit is not None:
             return hit
@@ -169,6 +174,10 @@ class NumericCore:
             Ax, Adqx = A.xreplace(sub), Adq.xreplace(sub)
             targets += [f"_A{k}_{i}" for k in range(c) for i in range(n)] + [f"_b{k}" for k in range(c)]
             exprs += [Ax[k, i] for k in range(c) for i in range(n)] + [Adqx[k] for k in range(c)]
+            if stabilized:
+                Hx = constraint_functions(d).xreplace(sub)
+                targets += [f"_hc{k}" for k in range(c)]
+                exprs += [Hx[k] for k in range(c)]
         exprs, consts = fold_constants([sp.sympify(e) for e in exprs], {sub[p] for p in self.params}, "_kc")
         pre = [f"{sym} = {_Printer(backend)(val)}" for sym, val in consts]
         lines: list[str] = []
@@ -189,7 +198,11 @@ class NumericCore:
             for k in range(c):
                 for j in range(k + 1):
                     lines.append(f"_S{k}_{j} = " + " + ".join(f"_A{k}_{i}*_X{j}_{i}" for i in range(n)))
-                lines.append(f"_e{k} = -_b{k} - (" + " + ".join(f"_A{k}_{i}*_p{i}" for i in range(n)) + ")")
+                stab = ""
+                if stabilized:
+                    w2, ww = f"_pp{len(self.params)}", f"_pp{len(self.params) + 1}"
+                    stab = f" - {w2}*(" + " + ".join(f"_A{k}_{i}*_sv{i}" for i in range(n)) + f") - {ww}*_hc{k}"
+                lines.append(f"_e{k} = -_b{k}{stab} - (" + " + ".join(f"_A{k}_{i}*_p{i}" for i in range(n)) + ")")
             lines += _ldl_lines(c, "_S", "_P", "_E", backend)
             lines += _ldl_solve_lines(c, "_P", "_E", [f"_e{k}" for k in range(c)], [f"_lam{k}" for k in range(c)], "_zs")
             for i in range(n):
@@ -214,7 +227,7 @@ class NumericModel:
         v = self.pvals
         self._M, self._h, self._C, self._g = _bind(c.M, v), _bind(c.h, v), _bind(c.C, v), _bind(c.g, v)
         self._K, self._V, self._Mflat, self._hflat = _bind(c.K, v), _bind(c.V, v), _bind(c.Mflat, v), _bind(c.hflat, v)
-        self._A, self._Adq = _bind(c.A, v), _bind(c.Adq, v)
+        self._A, self._Adq, self._H = _bind(c.A, v), _bind(c.Adq, v), _bind(c.H, v)
 
     @property
     def derivation(self) -> Derivation:
@@ -237,9 +250,24 @@ class NumericModel:
         """Generated loops, shared by every parameter set of the model (they take ``_P``)."""
         return self.core.compiled
 
-    def kernel(self, backend: str = "math", extra: bool = False) -> Kernel:
+    def kernel(self, backend: str = "math", extra: bool = False, stabilized: bool = False) -> Kernel:
         """The core's kernel (:meth:`NumericCore.kernel`); its code reads the parameters ``_pp{k}``."""
-        return self.core.kernel(backend, extra)
+        return self.core.kernel(backend, extra, stabilized)
+
+    def constraint_residuals(self, Q: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """How far states (rows of Q, V) are from satisfying the constraints: (B, c) twice.
+
+        The first holds each constraint as the model states it, h_k(q) for a holonomic row and
+        a_k(q)·q̇ for a Pfaffian one; the second A(q) q̇ for every row (for a holonomic one the
+        rate ḣ_k). Both are zero along an exact motion.
+        """
+        B, n = Q.shape
+        m = self.n_constraints
+        A = _flat(self._A(*Q.T), B).reshape(B, m, n)
+        rate = np.einsum("bkn,bn->bk", A, V)
+        H = _flat(self._H(*Q.T), B)
+        holonomic = np.array([c.kind == "holonomic" for c in self.derivation.model.constraints])
+        return np.where(holonomic, H, rate), rate
 
     # ---- single states (the evaluate route) -----------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -311,6 +339,7 @@ class NumericModel:
         V: np.ndarray,
         U: np.ndarray,
         F: np.ndarray | None = None,
+        stabilization: float = 0.0,
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """The straightforward forward dynamics on arrays: (q̈, λ) with shapes (B, n), (B, m).
 
@@ -322,6 +351,10 @@ class NumericModel:
                   \\begin{bmatrix} \\tau + f - h \\\\ -\\dot A \\dot q \\end{bmatrix}
 
         i.e. :math:`M\\ddot q + h = \\tau + A^\\top\\lambda` with :math:`A\\ddot q + \\dot A\\dot q = 0`.
+        With ``stabilization`` ω > 0 (Baumgarte) the constraint rows become
+        :math:`A\\ddot q + \\dot A\\dot q + 2\\omega A\\dot q + \\omega^2 h(q) = 0` (h = 0 for a Pfaffian
+        row): a drift e = h(q) then obeys ë + 2ω ė + ω² e = 0 and decays, critically damped,
+        instead of growing with the integrator's error; exact motions are unchanged.
         Raises ``ModelError('singular_mass_matrix')`` when M is not positive definite (Cholesky).
         """
         B, n = Q.shape
@@ -340,6 +373,9 @@ class NumericModel:
         m = self.n_constraints
         A = _flat(self._A(*Q.T), B).reshape(B, m, n)
         b = -_flat(self._Adq(*Q.T, *V.T), B)
+        if stabilization:
+            w = float(stabilization)
+            b = b - 2 * w * np.einsum("bkn,bn->bk", A, V) - w * w * _flat(self._H(*Q.T), B)
         K = np.zeros((B, n + m, n + m))
         K[:, :n, :n] = M
         K[:, :n, n:] = -np.swapaxes(A, 1, 2)
@@ -437,6 +473,12 @@ def constraint_terms(d: Derivation) -> tuple[sp.Matrix, sp.Matrix]:
     return A, (A * qd).jacobian(d.model.q) * qd
 
 
+def constraint_functions(d: Derivation) -> sp.Matrix:
+    """h(q) per constraint row: the holonomic constraint's function, 0 for a Pfaffian row
+    (which has no position-level form)."""
+    return sp.Matrix([c.expr if c.kind == "holonomic" else sp.Integer(0) for c in d.model.constraints])
+
+
 def numeric_core(d: Derivation) -> NumericCore:
     """The :class:`NumericCore` of ``d``, built on first use and kept on the derivation (its
     pickled form leaves it out; see ``Derivation.__getstate__``)."""
@@ -465,13 +507,14 @@ def _build_core(d: Derivation) -> NumericCore:
     q, qd = list(m.q), list(m.qd)
     u = list(m.inputs)
     M, h = d.mass_matrix, d.bias_vector
-    A = Adq = None
+    A = Adq = H = None
     n_cons = 0
     if d.multipliers and d.constraint_matrix is not None:
         Asym, Adq_sym = constraint_terms(d)
         n_cons = Asym.shape[0]
         A = _lambdify(q + P, list(Asym))
         Adq = _lambdify(q + qd + P, list(Adq_sym))
+        H = _lambdify(q + P, list(constraint_functions(d)))
     return NumericCore(
         derivation=d,
         n=m.n,
@@ -488,6 +531,7 @@ def _build_core(d: Derivation) -> NumericCore:
         A=A,
         Adq=Adq,
         n_constraints=n_cons,
+        H=H,
     )
 
 

@@ -181,7 +181,7 @@ def _vector_function(num: NumericModel, exprs: list[sp.Expr]) -> Any:
     return evaluate
 
 
-def _generic_accel(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None) -> Any:
+def _generic_accel(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None, stab: float = 0.0) -> Any:
     inputs = _vector_function(num, u_exprs)
     force = _vector_function(num, f_exprs) if f_exprs is not None else None
 
@@ -189,14 +189,15 @@ def _generic_accel(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.E
         U = inputs(t, Q, V)
         F = force(t, Q, V) if force is not None else None
         try:
-            return num.accelerations(t, Q, V, U, F)[0]
+            return num.accelerations(t, Q, V, U, F, stab)[0]
         except ModelError:
             raise IntegrationFailure("singular", t, 0.0) from None
 
     return accel
 
 
-def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None, backend: str) -> tuple[list[str], list[str]]:
+def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None, backend: str,
+                 stab: bool = False) -> tuple[list[str], list[str]]:
     """Source computing the inputs (``_u``), the added force (``_f``) and q̈ (``_a``) at a stage,
     after the constants of the parameters (the first list: run once per trajectory)."""
     m = num.derivation.model
@@ -206,16 +207,23 @@ def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.Exp
     lines = code_lines([f"_u{j}" for j in range(len(u_exprs))], [e.xreplace(sub) for e in u_exprs], backend, "_w")
     if f_exprs is not None:
         lines += code_lines([f"_f{i}" for i in range(num.n)], [e.xreplace(sub) for e in f_exprs], backend, "_z")
-    kernel = num.kernel(backend, extra=f_exprs is not None)
+    kernel = num.kernel(backend, extra=f_exprs is not None, stabilized=stab)
     return kernel.pre, lines + kernel.lines
 
 
-def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None) -> Any:
-    key = (kind, method, backend, tuple(map(sp.srepr, u_exprs)), None if f_exprs is None else tuple(map(sp.srepr, f_exprs)))
+def _runtime(num: NumericModel, stab: float) -> tuple[float, ...]:
+    """The values the generated code reads as ``_P``: the parameters, then 2ω and ω² when the
+    constraints are stabilised."""
+    return num.pvals + ((2.0 * stab, stab * stab) if stab else ())
+
+
+def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None,
+              stab: bool = False) -> Any:
+    key = (kind, method, backend, tuple(map(sp.srepr, u_exprs)), None if f_exprs is None else tuple(map(sp.srepr, f_exprs)), stab)
     hit = num._compiled.get(key)
     if hit is None:
-        pre, body = _stage_lines(num, u_exprs, f_exprs, backend)
-        k = len(num.pvals)
+        pre, body = _stage_lines(num, u_exprs, f_exprs, backend, stab)
+        k = len(num.pvals) + (2 if stab else 0)
         if kind == "loop":
             hit = compile_source(fused_source(method, num.n, body, backend, pre, k), "_run")
         elif kind == "batch":
@@ -253,7 +261,7 @@ BATCH_JIT_MAX_LINES = 800
 
 def _integrate_batch_jit(
     num: NumericModel, method: str, Q0: np.ndarray, V0: np.ndarray, dt: float, steps: int,
-    idx: np.ndarray, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None,
+    idx: np.ndarray, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None, stab: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """The fixed-step loop of :func:`fused_source`, compiled by numba and run state by state.
 
@@ -261,7 +269,7 @@ def _integrate_batch_jit(
     the numpy path). The work is bounded by the request limits (batch × steps), so the compiled
     loop needs no clock.
     """
-    run = _compiled(num, "batch", method, "math", u_exprs, f_exprs)
+    run = _compiled(num, "batch", method, "math", u_exprs, f_exprs, bool(stab))
     if not run:
         return None
     B, n = Q0.shape
@@ -271,7 +279,7 @@ def _integrate_batch_jit(
     status = np.zeros(B, dtype=np.int64)
     tfail = np.zeros(B)
     try:
-        run(Y0, float(dt), int(steps), keepk, out, status, tfail, np.array(num.pvals, dtype=np.float64))
+        run(Y0, float(dt), int(steps), keepk, out, status, tfail, np.array(_runtime(num, stab), dtype=np.float64))
     except Exception:  # noqa: BLE001 - a typing failure shows at the first call: fall back
         key = [k for k, v in num._compiled.items() if v is run]
         for k in key:
@@ -298,6 +306,7 @@ def _integrate(
     atol: float,
     fast: bool,
     deadline: float,
+    stab: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Kept states (B, S, n) twice: coordinates and rates."""
     B, n = Q0.shape
@@ -305,33 +314,33 @@ def _integrate(
     keep[idx] = True
     use_fast = fast
     if method in FIXED_STEP and not use_fast:
-        accel = _generic_accel(num, u_exprs, f_exprs)
+        accel = _generic_accel(num, u_exprs, f_exprs, stab)
         with np.errstate(all="ignore"):
             Qs, Vs = integrate_fixed(method, accel, Q0, V0, dt, steps, keep.tolist(), deadline)
         return np.swapaxes(Qs, 0, 1), np.swapaxes(Vs, 0, 1)
     if method in FIXED_STEP and B >= BATCH_JIT_MIN:
-        out = _integrate_batch_jit(num, method, Q0, V0, dt, steps, idx, u_exprs, f_exprs)
+        out = _integrate_batch_jit(num, method, Q0, V0, dt, steps, idx, u_exprs, f_exprs, stab)
         if out is not None:
             return out
     if method in FIXED_STEP:
         backend = "math" if B == 1 else "numpy"
-        run = _compiled(num, "loop", method, backend, u_exprs, f_exprs)
+        run = _compiled(num, "loop", method, backend, u_exprs, f_exprs, bool(stab))
         y0 = [float(x) for x in np.concatenate([Q0[0], V0[0]])] if B == 1 else list(np.concatenate([Q0, V0], axis=1).T)
         rec: list[tuple] = [tuple(y0)]
         with np.errstate(all="ignore"):
-            run(y0, dt, steps, keep.tolist(), rec, deadline, time.perf_counter, num.pvals)
+            run(y0, dt, steps, keep.tolist(), rec, deadline, time.perf_counter, _runtime(num, stab))
         Y = np.array(rec, dtype=float)  # (S, 2n) or (S, 2n, B)
         Y = Y[None] if B == 1 else np.moveaxis(Y, 2, 0)
         return Y[:, :, :n], Y[:, :, n:]
     # dop853: one adaptive run per initial state (each with its own step-size control)
     if use_fast:
-        rhs_p = _compiled(num, "rhs", method, "math", u_exprs, f_exprs)
-        pvals = num.pvals
+        rhs_p = _compiled(num, "rhs", method, "math", u_exprs, f_exprs, bool(stab))
+        pvals = _runtime(num, stab)
 
         def rhs(t: float, y: Any) -> Any:
             return rhs_p(t, y, pvals)
     else:
-        accel = _generic_accel(num, u_exprs, f_exprs)
+        accel = _generic_accel(num, u_exprs, f_exprs, stab)
 
         def rhs(t: float, y: np.ndarray) -> np.ndarray:
             a = accel(t, y[None, :n], y[None, n:])[0]
@@ -354,6 +363,20 @@ def _failure(exc: IntegrationFailure, limits: SimulationLimits) -> ModelError:
 
 # ---- public entry points ----------------------------------------------------------------------
 
+#: the largest Baumgarte ω accepted (1/s); an explicit integrator needs ω·dt well below 1
+MAX_STABILIZATION = 1e4
+
+
+def _stabilization(num: NumericModel, value: Any) -> float:
+    if value is None or value == 0:
+        return 0.0
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= MAX_STABILIZATION:
+        raise ModelError("bad_shape", f"'stabilization' must be a number from 0 to {MAX_STABILIZATION:g} (Baumgarte's ω in 1/s).", "stabilization")
+    if not num.n_constraints:
+        raise ModelError("bad_shape", "'stabilization' applies to models with constraints; this one has none.", "stabilization")
+    return float(value)
+
+
 def simulate(
     num: NumericModel,
     q0: Any,
@@ -369,11 +392,16 @@ def simulate(
     limits: SimulationLimits = DEFAULT_LIMITS,
     fast: bool = True,
     generalized_force: list[sp.Expr] | None = None,
+    stabilization: float = 0.0,
 ) -> dict[str, np.ndarray]:
     """Integrate :math:`M(q)\\ddot q = \\tau(u) + f - h(q, \\dot q, t, u)` from (q0, q̇0).
 
     ``inputs``: expression strings u_j(t, q, q̇) (zeros by default), one per model input.
     ``generalized_force``: sympy expressions f(t, q, q̇) added to τ (used by the round trip).
+    ``stabilization``: Baumgarte's ω (1/s) for a constrained model, 0 for none (see
+    :meth:`.numeric.NumericModel.accelerations`). A constrained model's answer also holds
+    ``constraint_residual`` (S, c), each constraint as stated (h(q), or a(q)·q̇ for a Pfaffian
+    row), and ``constraint_rate_residual`` (S, c) = A(q) q̇: how far the motion has drifted.
     Returns numpy arrays ``t`` (S,), ``q`` and ``qdot`` (S, n), ``inputs`` (S, m), ``energy``
     (S,) = K + V, and ``multipliers`` (S, c) for a constrained model; with a batch of initial
     states every array gains a leading batch axis (``t`` included). Units are the model's
@@ -381,6 +409,7 @@ def simulate(
     """
     if integrator not in INTEGRATORS:
         raise ModelError("bad_shape", f"Unknown integrator '{integrator}'; use one of {', '.join(INTEGRATORS)}.", "integrator")
+    stab = _stabilization(num, stabilization)
     steps = time_steps(t_final, dt, limits)
     dt = float(dt)
     idx = sample_indices(steps, samples)
@@ -388,7 +417,7 @@ def simulate(
     B, n = Q0.shape
     if B * steps > limits.max_state_steps:
         raise ModelError("too_large", f"{B} initial states × {steps} steps exceeds {limits.max_state_steps} state-steps; use fewer states or steps.", "q0")
-    width = 2 * n + 2 + num.n_inputs + num.n_constraints
+    width = 2 * n + 2 + num.n_inputs + 3 * num.n_constraints
     if B * len(idx) * width > limits.max_values:
         raise ModelError("too_large", f"The answer would hold {B * len(idx) * width} numbers (limit {limits.max_values}); ask for fewer 'samples'.", "samples")
     u_exprs = parse_inputs(num, inputs)
@@ -396,7 +425,7 @@ def simulate(
     atol = DOP853_ATOL if atol is None else float(atol)
     deadline = time.perf_counter() + limits.max_seconds
     try:
-        Qs, Vs = _integrate(num, integrator, Q0, V0, dt, steps, idx, u_exprs, generalized_force, rtol, atol, fast, deadline)
+        Qs, Vs = _integrate(num, integrator, Q0, V0, dt, steps, idx, u_exprs, generalized_force, rtol, atol, fast, deadline, stab)
     except IntegrationFailure as exc:
         raise _failure(exc, limits) from None
     S = len(idx)
@@ -419,8 +448,11 @@ def simulate(
     }
     if num.n_constraints:
         F = _vector_function(num, generalized_force)(Tf, Qf, Vf) if generalized_force is not None else None
-        lam = num.accelerations(Tf, Qf, Vf, U, F)[1]
+        lam = num.accelerations(Tf, Qf, Vf, U, F, stab)[1]
         out["multipliers"] = lam.reshape(B, S, -1)
+        residual, rate = num.constraint_residuals(Qf, Vf)
+        out["constraint_residual"] = residual.reshape(B, S, -1)
+        out["constraint_rate_residual"] = rate.reshape(B, S, -1)
     if not batch:
         out = {k: v[0] for k, v in out.items()}
     return out
@@ -509,14 +541,18 @@ def to_json(result: dict[str, Any]) -> dict[str, Any]:
 
 
 def to_csv(result: dict[str, np.ndarray], num: NumericModel) -> str:
-    """CSV text: columns t, the coordinates, the rates (``<q>_dot``), energy, the inputs and the
-    multipliers; a batch adds a leading ``batch`` column."""
+    """CSV text: columns t, the coordinates, the rates (``<q>_dot``), energy, the inputs and,
+    for a constrained model, the multipliers and the residuals of each constraint
+    (``residual_k``, ``rate_residual_k``); a batch adds a leading ``batch`` column."""
     m = num.derivation.model
     header = ["t", *m.coordinate_names, *(str(s) for s in m.qd), "energy", *m.input_names]
+    parts = ["t", "q", "qdot", "energy", "inputs"]
     if "multipliers" in result:
+        c = num.n_constraints
         header += [str(s) for s in num.derivation.multipliers]
+        header += [f"residual_{k + 1}" for k in range(c)] + [f"rate_residual_{k + 1}" for k in range(c)]
+        parts += ["multipliers", "constraint_residual", "constraint_rate_residual"]
     batch = result["t"].ndim == 2
-    parts = ["t", "q", "qdot", "energy", "inputs"] + (["multipliers"] if "multipliers" in result else [])
 
     def rows(res: dict[str, np.ndarray]) -> np.ndarray:
         cols = [res[p][:, None] if res[p].ndim == 1 else res[p] for p in parts]

@@ -45,6 +45,9 @@ class SimulateRequest(BaseModel):
     atol: Annotated[float, Field(gt=0, le=1.0)] | None = Field(default=None, description="dop853 only (default 1e-12).")
     samples: Annotated[int, Field(ge=2, le=200_001)] | None = Field(default=None, description="The most points to return, evenly spaced (first and last included).")
     format: Literal["json", "csv"] = "json"
+    stabilization: Annotated[float, Field(ge=0, le=1e4, allow_inf_nan=False)] | None = Field(
+        default=None, description="Constrained models: Baumgarte's ω in 1/s (drift decays like a critically damped "
+                                  "oscillator of that rate; keep ω·dt well below 1). Default none.")
 
 
 class InverseDynamicsRequest(BaseModel):
@@ -82,6 +85,7 @@ def _run_simulation(payload: Any) -> Any:
     result = simulate(
         num, body.q0, body.qdot0, body.inputs, t_final=body.t_final, dt=body.dt,
         integrator=body.integrator, rtol=body.rtol, atol=body.atol, samples=body.samples,
+        stabilization=body.stabilization or 0.0,
     )
     if body.format == "csv":
         name = re.sub(r"[^A-Za-z0-9_-]", "_", num.derivation.model.name or "model")[:64]
