@@ -113,6 +113,7 @@ def planar_reference(
     gravity: tuple | None = None,
     forces: Callable[[dict, me.ReferenceFrame, dict], list] | None = None,
     nonhol: Callable[[dict], list] | None = None,
+    hol: Callable[[dict], list] | None = None,
 ) -> Reference:
     """LagrangesMethod for bodies given as dicts ``{name, mass, com: (x, y, z), angle?, izz?}``
     in dynamicsymbols; gravity (a vector in N components) enters as a force m·g at each centre."""
@@ -144,17 +145,19 @@ def planar_reference(
     kwargs = {}
     if nonhol is not None:
         kwargs["nonhol_coneqs"] = nonhol(dyn)
+    if hol is not None:
+        kwargs["hol_coneqs"] = hol(dyn)
     LM = me.LagrangesMethod(L, qs, forcelist=forcelist or None, frame=N, **kwargs)
     eom = LM.form_lagranges_equations()
     K = sum((p.kinetic_energy(N) for p in parts), sp.Integer(0))
     extra = {"raw_mass_matrix": LM.mass_matrix, "dyn": dyn}
-    if nonhol is not None:
+    if nonhol is not None or hol is not None:
         extra["lam"] = list(LM.lam_vec)
     names = list(coordinates)
     out = Reference(names, to_plain(LM.mass_matrix, qs, names), to_plain(eom, qs, names), to_plain(K, qs, names), extra)
     out.potential_energy = to_plain(V, qs, names)
     out.extra["lagrangian_dyn"] = K - V  # in dynamicsymbols, for d/dt
-    if nonhol is not None:
+    if nonhol is not None or hol is not None:
         out.extra["lam"] = [to_plain(lam, qs, names) for lam in extra["lam"]]
     _ = t
     return out
@@ -183,6 +186,17 @@ def _pendulum() -> Reference:
         ["theta"],
         lambda d: [{"name": "bob", "mass": m, "com": (l * sp.sin(d["theta"]), -l * sp.cos(d["theta"]), 0)}],
         gravity=(0, -g, 0),
+    )
+
+
+def _pendulum_xy() -> Reference:
+    """The bob as a free particle at (x, y); LagrangesMethod's own holonomic constraint."""
+    m, l, g = R("m"), R("l"), R("g")
+    return planar_reference(
+        ["x", "y"],
+        lambda d: [{"name": "bob", "mass": m, "com": (d["x"], d["y"], 0)}],
+        gravity=(0, -g, 0),
+        hol=lambda d: [d["x"] ** 2 + d["y"] ** 2 - l**2],
     )
 
 
@@ -273,6 +287,7 @@ REFERENCES: dict[str, Callable[[], Reference]] = {
     "two_link_arm": lambda: _arm(2),
     "three_link_arm": lambda: _arm(3),
     "cart_pole": _cart_pole,
+    "pendulum_xy": _pendulum_xy,
     "mobile_robot": _mobile_robot,
     "differential_drive": _differential_drive,
 }

@@ -24,6 +24,7 @@ ORDER = (
     "two_link_arm",
     "three_link_arm",
     "cart_pole",
+    "pendulum_xy",
     "mobile_robot",
     "differential_drive",
 )

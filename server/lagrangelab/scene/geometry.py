@@ -55,6 +55,10 @@ SKELETONS: dict[str, Skeleton] = {
         points={"O": _O, "bob": ("l*sin(theta)", "-l*cos(theta)", "0")},
         links=(("O", "bob"),), joints=("O",),
     ),
+    "pendulum_xy": Skeleton(  # the rod is the constraint x² + y² = l², drawn from O to the bob
+        points={"O": _O, "bob": ("x", "y", "0")},
+        links=(("O", "bob"),), joints=("O",),
+    ),
     "two_link_point_masses": Skeleton(
         points={"O": _O, "A": _J2, "B": _J3},
         links=(("O", "A"), ("A", "B")), joints=("O", "A"),

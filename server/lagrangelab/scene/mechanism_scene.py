@@ -26,6 +26,7 @@ __all__ = ["MechanismSession", "INITIAL_STATE"]
 #: initial q of the built-in models, chosen so that something moves at once
 INITIAL_STATE: dict[str, list[float]] = {
     "pendulum": [1.0],
+    "pendulum_xy": [0.8414709848078965, -0.5403023058681398],  # θ = 1 rad on the circle of l = 1
     "two_link_point_masses": [0.6, 0.5],
     "two_link_arm": [0.6, 0.5],
     "three_link_arm": [0.6, 0.4, 0.3],

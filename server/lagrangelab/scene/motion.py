@@ -35,6 +35,9 @@ from ..mechanics.errors import ModelError
 from ..service import ModelService, service as default_service
 from .dynamics import PHYSICS_DT_S, rk4_step
 
+#: Baumgarte's ω (1/s) of the scenes' holonomic constraints; ω·dt = 0.04 at the physics step
+SCENE_STABILIZATION = 10.0
+
 __all__ = ["MechanismMotion", "MobileRobotMotion", "DifferentialDriveMotion", "Term", "is_mobile_robot"]
 
 
@@ -66,6 +69,13 @@ class MechanismMotion:
     def constrained(self) -> bool:
         return bool(self.derivation.multipliers)
 
+    @property
+    def stabilization(self) -> float:
+        """Baumgarte's ω for models with holonomic constraints (0 otherwise): a start off the
+        constraint (a slider moved x(0), or l) is pulled onto it within about 1/ω seconds
+        instead of keeping its error forever."""
+        return SCENE_STABILIZATION if any(c.kind == "holonomic" for c in self.model.constraints) else 0.0
+
     def set_params(self, values: dict[str, float]) -> None:
         """Take new parameter values (ModelError bad_parameter if unphysical); the compiled
         dynamics are the model's, shared by every parameter set."""
@@ -94,7 +104,8 @@ class MechanismMotion:
 
     def _accel_with(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray, t: float) -> np.ndarray:
         if self.constrained:
-            qdd, lam = self.numeric.accelerations(t, q[None, :], qd[None, :], np.asarray(u, float)[None, :])
+            qdd, lam = self.numeric.accelerations(t, q[None, :], qd[None, :], np.asarray(u, float)[None, :],
+                                                  stabilization=self.stabilization)
             self.multipliers = np.asarray(lam[0], float)
             return np.asarray(qdd[0], float)
         return self.numeric.forward(q, qd, u, t)
