@@ -531,6 +531,11 @@ class _Reader:
             value = data.get(key)
             if value is not None and (not isinstance(value, (int, float)) or value <= 0):
                 self.error(self.at(key, line), f"'{key}' must be a positive number of seconds.")
+        stab = data.get("stabilization")
+        if stab is not None and (isinstance(stab, bool) or not isinstance(stab, (int, float)) or not 0 <= stab <= 1e4):
+            self.error(self.at("stabilization", line), "'stabilization' must be a number from 0 to 10000 (Baumgarte's ω in 1/s).")
+        elif stab and model and not info.get("constraints"):
+            self.error(self.at("stabilization", line), f"'stabilization' applies to models with constraints; {model} has none.")
         if data.get("integrator") is not None and data["integrator"] not in INTEGRATORS:
             self.error(self.at("integrator", line), f"'integrator' must be one of {', '.join(INTEGRATORS)}.")
         if kind == "evaluate":
@@ -622,7 +627,8 @@ DIRECTIVES: dict[str, set[str]] = {
     "derive": {"model", "step", "equations", "reveal", "title"},
     "exercise": {"model", "target", "prompt", "hint", "symbols", "id", "answer"},
     "plot": {"model", "kind", "params", "q0", "qdot0", "inputs", "t_final", "dt", "integrator",
-             "series", "title", "sweep", "range", "points", "nu0", "pose0", "samples", "coordinate"},
+             "series", "title", "sweep", "range", "points", "nu0", "pose0", "samples", "coordinate",
+             "stabilization"},
     "scene": {"model", "height"},
     "note": {"title", "text"},
 }

@@ -312,8 +312,9 @@ function buildPlot(node, block) {
           request.qdot0 = qdot0;
         }
         if (block.inputs) request.inputs = block.inputs;
+        if (block.stabilization) request.stabilization = block.stabilization;
         const result = await api("/api/simulate", request, { signal });
-        const named = simulationSeries(result, info.coordinates);
+        const named = simulationSeries(result, info.coordinates, (info.constraints || []).map((c) => c.name));
         const wanted = block.series || (kind === "energy" ? ["energy"] : result.pose ? ["X", "Y", "psi"] : info.coordinates);
         const unknown = wanted.filter((name) => !(name in named));
         if (unknown.length) throw new Error(`No series ${unknown.join(", ")}; there are ${Object.keys(named).join(", ")}.`);

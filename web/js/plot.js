@@ -137,14 +137,23 @@ function column(rows, k) {
   return rows.map((row) => (Array.isArray(row) ? row[k] : row));
 }
 
-/** Named time series of a POST /api/simulate answer. */
-export function simulationSeries(result, coordinates) {
+/** Named time series of a POST /api/simulate answer (multipliers: the constraints' names). */
+export function simulationSeries(result, coordinates, multipliers = []) {
   const out = {};
   coordinates.forEach((name, k) => {
     if (result.q) out[name] = column(result.q, k);
     if (result.qdot) out[`${name}_dot`] = column(result.qdot, k);
   });
   if (result.energy) out.energy = result.energy;
+  if (result.multipliers && result.multipliers.length) {
+    result.multipliers[0].forEach((_, k) => (out[multipliers[k] || `lam${k + 1}`] = column(result.multipliers, k)));
+  }
+  for (const [key, prefix] of [
+    ["constraint_residual", "residual_"],
+    ["constraint_rate_residual", "rate_residual_"],
+  ]) {
+    if (result[key] && result[key].length) result[key][0].forEach((_, k) => (out[`${prefix}${k + 1}`] = column(result[key], k)));
+  }
   for (const [key, names] of [
     ["pose", ["X", "Y", "psi"]],
     ["nu", ["u", "v", "r"]],
