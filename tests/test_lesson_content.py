@@ -186,3 +186,19 @@ def test_phase_plots_simulate_and_show_what_their_text_says(slug: str, body: dic
         assert np.all(E[:, -1] > E[:, 0]), f"{slug}:{line}: explicit Euler should pump energy into every orbit"
     else:
         assert np.all(drift < 1e-3), f"{slug}:{line}: the orbits should close (energy kept)"
+
+
+@pytest.mark.parametrize("slug,body,line", [p for p in _plots({"simulate"}) if "residual_1" in p[1].get("series", [])],
+                         ids=lambda v: str(v) if isinstance(v, (str, int)) else "")
+def test_drift_plots_show_what_their_text_says(slug: str, body: dict, line: int) -> None:
+    """A plot of a constraint's drift: large without Baumgarte's terms, small with them."""
+    from lagrangelab.mechanics.simulation import simulate
+
+    num = service.numeric(body["model"])
+    result = simulate(num, body["q0"], body["qdot0"], t_final=body["t_final"], dt=body["dt"],
+                      integrator=body["integrator"], stabilization=body.get("stabilization", 0.0))
+    drift = np.max(np.abs(result["constraint_residual"][:, 0]))
+    if body.get("stabilization"):
+        assert drift < 5e-3, f"{slug}:{line}: the stabilised run should stay on the constraint"
+    else:
+        assert drift > 5e-2, f"{slug}:{line}: the uncorrected run should drift visibly"
