@@ -148,6 +148,17 @@ def test_other_models(client: TestClient) -> None:
     _ = (m, l)
 
 
+def test_feedback_names_coordinates_and_multipliers_as_such(client: TestClient) -> None:
+    """The x equation of the Cartesian pendulum is m ẍ − 2λx: flipping the rod term is a sign
+    error on a term with the coordinate x and the multiplier λ (not "parameters")."""
+    assert check(client, "equation:1", "m*x_ddot - 2*lam*x", "pendulum_xy")["correct"] is True
+    out = check(client, "equation:1", "m*x_ddot + 2*lam*x", "pendulum_xy")
+    assert out["kind"] == "sign" and "the coordinate x and the multiplier lam" in out["feedback"]
+    assert "2*lam*x" not in out["feedback"]
+    out = check(client, "equation:2", "m*y_ddot - 2*lam*y", "pendulum_xy")  # gravity m*g missing
+    assert out["kind"] == "missing_terms" and "the parameters g, m" in out["feedback"]
+
+
 def test_custom_model(client: TestClient) -> None:
     model = {"name": "spring_pendulum", "coordinates": ["theta"], "parameters": {"m": 1.0, "l": 1.0, "g": 9.81, "k": 2.0},
              "bodies": [{"name": "bob", "mass": "m", "com": ["l*sin(theta)", "-l*cos(theta)", "0"]}],

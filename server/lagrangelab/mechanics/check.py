@@ -90,7 +90,11 @@ def resolve_target(d: Derivation, target: object) -> sp.Expr:
     raise ModelError("bad_shape", f"Unknown target '{target}'; use one of {known}.", "target")
 
 
-def _describe(expr: sp.Expr, extra_rates: set[str] = frozenset(), extra_accs: set[str] = frozenset()) -> str:
+def _describe(expr: sp.Expr, extra_rates: set[str] = frozenset(), extra_accs: set[str] = frozenset(),
+              kinds: dict[str, str] | None = None) -> str:
+    """What the terms ``expr`` involve, in words (never the terms themselves): their
+    accelerations, rates and functions, or else their symbols by kind (``kinds`` maps a name to
+    ``coordinates``, ``multipliers`` or ``parameters``)."""
     names = sorted(str(s) for s in expr.free_symbols)
     accs = [s for s in names if s.endswith("_ddot") or s in extra_accs]
     rates = [s for s in names if (s.endswith("_dot") and s not in accs) or s in extra_rates]
@@ -103,8 +107,15 @@ def _describe(expr: sp.Expr, extra_rates: set[str] = frozenset(), extra_accs: se
     if trig:
         bits.append("the functions " + ", ".join(trig))
     if not bits:
-        params = [s for s in names if s not in rates and s not in accs]
-        return ("the parameters " + ", ".join(params)) if params else "only numbers"
+        rest = [s for s in names if s not in rates and s not in accs]
+        if not rest:
+            return "only numbers"
+        groups: dict[str, list[str]] = {}
+        for name in rest:
+            groups.setdefault((kinds or {}).get(name, "parameters"), []).append(name)
+        order = ("coordinates", "multipliers", "parameters", "symbols")
+        return " and ".join(f"the {kind if len(groups[kind]) > 1 else kind[:-1]} " + ", ".join(groups[kind])
+                            for kind in order if kind in groups)
     return " and ".join(bits)
 
 
@@ -135,8 +146,11 @@ def check_answer(d: Derivation, target: object, answer: object) -> CheckResult:
     rate_names = {str(s) for s in d.extras.get("rate_symbols", ())}
     acc_names = {str(s) for s in d.extras.get("acceleration_symbols", ())}
 
+    kinds = {str(s): "coordinates" for s in d.model.q} | {str(s): "multipliers" for s in d.multipliers}
+    kinds |= {str(s): "symbols" for s in d.model.inputs}
+
     def _describe_symbols(e: sp.Expr) -> str:  # noqa: F811 - the model's own rates
-        return _describe(e, rate_names, acc_names)
+        return _describe(e, rate_names, acc_names, kinds)
 
     want, have = _terms(expected), _terms(got)
     have_set = set(have)
