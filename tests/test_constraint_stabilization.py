@@ -107,3 +107,21 @@ def test_api_takes_stabilization_and_returns_the_residuals() -> None:
         assert bad.status_code == 422 and "stabilization" in bad.text
         none = client.post("/api/simulate", json=body | {"model": "pendulum", "q0": [1], "qdot0": [0]})
         assert none.status_code == 422 and none.json()["detail"]["where"] == "stabilization"
+
+
+def test_a_start_off_the_constraint_is_refused_unless_stabilised() -> None:
+    num = service.numeric(PENDULUM_XY)
+    with pytest.raises(ModelError) as err:
+        simulate(num, [0.5, 0.5], [0.0, 0.0], t_final=1.0, dt=0.01)
+    assert err.value.code == "bad_shape" and err.value.where == "q0"
+    assert "off the constraint lam" in err.value.message and "h(q0) = -0.5" in err.value.message
+    with pytest.raises(ModelError) as err:
+        simulate(num, START, [1.0, 0.0], t_final=1.0, dt=0.01)  # not tangent to the circle
+    assert err.value.where == "qdot0" and "A(q0)·q̇0" in err.value.message
+    with pytest.raises(ModelError) as err:
+        simulate(num, [START, [0.5, 0.5]], [0.0, 0.0], t_final=1.0, dt=0.01)
+    assert "initial state[1]" in err.value.message
+    # with Baumgarte's terms the same start is pulled onto the circle: h decays like (1 + ωt)e^(−ωt)
+    pulled = simulate(num, [0.5, 0.5], [0.0, 0.0], t_final=2.0, dt=1e-3, stabilization=10.0, samples=21)
+    h = pulled["constraint_residual"][:, 0]
+    assert h[0] == pytest.approx(-0.5) and abs(h[-1]) < 1e-3

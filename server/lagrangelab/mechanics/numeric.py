@@ -254,6 +254,11 @@ class NumericModel:
         """The core's kernel (:meth:`NumericCore.kernel`); its code reads the parameters ``_pp{k}``."""
         return self.core.kernel(backend, extra, stabilized)
 
+    def constraint_matrices(self, Q: np.ndarray) -> np.ndarray:
+        """A(q) for each row of ``Q`` (B, n) → (B, c, n)."""
+        B, n = Q.shape
+        return _flat(self._A(*Q.T), B).reshape(B, self.n_constraints, n)
+
     def constraint_residuals(self, Q: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """How far states (rows of Q, V) are from satisfying the constraints: (B, c) twice.
 
@@ -261,9 +266,8 @@ class NumericModel:
         a_k(q)·q̇ for a Pfaffian one; the second A(q) q̇ for every row (for a holonomic one the
         rate ḣ_k). Both are zero along an exact motion.
         """
-        B, n = Q.shape
-        m = self.n_constraints
-        A = _flat(self._A(*Q.T), B).reshape(B, m, n)
+        A = self.constraint_matrices(Q)
+        B = Q.shape[0]
         rate = np.einsum("bkn,bn->bk", A, V)
         H = _flat(self._H(*Q.T), B)
         holonomic = np.array([c.kind == "holonomic" for c in self.derivation.model.constraints])

@@ -367,6 +367,30 @@ def _failure(exc: IntegrationFailure, limits: SimulationLimits) -> ModelError:
 MAX_STABILIZATION = 1e4
 
 
+#: how far an initial state may be from the constraints (|h(q0)|, and |A q̇0| relative to |A||q̇0|)
+CONSTRAINT_TOLERANCE = 1e-6
+
+
+def _check_initial_constraints(num: NumericModel, Q0: np.ndarray, V0: np.ndarray, batch: bool) -> None:
+    """A constrained motion must start on the constraints: the solver keeps ḧ = 0, so a start
+    with h(q0) ≠ 0 (or A q̇0 ≠ 0) would keep that error for ever and follow another system."""
+    with np.errstate(all="ignore"):
+        residual, rate = num.constraint_residuals(Q0, V0)
+        scale = 1.0 + np.linalg.norm(num.constraint_matrices(Q0), axis=(1, 2)) * np.linalg.norm(V0, axis=1)
+    B = Q0.shape[0]
+    names = [c.name or f"constraint {k + 1}" for k, c in enumerate(num.derivation.model.constraints)]
+    holonomic = [c.kind == "holonomic" for c in num.derivation.model.constraints]
+    for b in range(B):
+        for k in range(num.n_constraints):
+            at = f"[{b}]" if batch else ""
+            if holonomic[k] and not abs(residual[b, k]) <= CONSTRAINT_TOLERANCE:
+                raise ModelError("bad_shape", f"The initial state{at} is off the constraint {names[k]}: h(q0) = {residual[b, k]:.3g}, "
+                                              f"not 0. Start on it, or set 'stabilization' to pull the motion onto it.", "q0")
+            if not abs(rate[b, k]) <= CONSTRAINT_TOLERANCE * scale[b]:
+                raise ModelError("bad_shape", f"The initial rates{at} violate the constraint {names[k]}: A(q0)·q̇0 = {rate[b, k]:.3g}, "
+                                              f"not 0. Choose q̇0 along the constraint, or set 'stabilization'.", "qdot0")
+
+
 def _stabilization(num: NumericModel, value: Any) -> float:
     if value is None or value == 0:
         return 0.0
@@ -420,6 +444,8 @@ def simulate(
     width = 2 * n + 2 + num.n_inputs + 3 * num.n_constraints
     if B * len(idx) * width > limits.max_values:
         raise ModelError("too_large", f"The answer would hold {B * len(idx) * width} numbers (limit {limits.max_values}); ask for fewer 'samples'.", "samples")
+    if num.n_constraints and not stab:
+        _check_initial_constraints(num, Q0, V0, batch)
     u_exprs = parse_inputs(num, inputs)
     rtol = DOP853_RTOL if rtol is None else float(rtol)
     atol = DOP853_ATOL if atol is None else float(atol)
