@@ -227,3 +227,38 @@ def test_workbench_derives_a_model_edited_in_the_form(tab: Tab) -> None:
     page.fill("#json", json.dumps(model))
     expect(page.locator("#coordinates")).to_have_value("phi")
     assert tab.errors == [] and tab.foreign_requests() == []
+
+
+def test_workbench_simulates_a_constrained_model_with_its_multiplier_and_drift(tab: Tab) -> None:
+    from playwright.sync_api import expect
+
+    page = tab.open("/workbench")
+    page.select_option("#preset", "pendulum_xy")
+    expect(page.locator("#coordinates")).to_have_value("x, y")
+    expect(page.locator("#stabilization-field")).to_be_visible()
+    # the default start (0.5, 0.5) is off the circle: refused with the constraint's name
+    page.click("#simulate")
+    expect(page.locator("#run-message")).to_contain_text("off the constraint lam")
+    # on the circle it runs; the workbench shows λ(t), the drift and a phase portrait
+    page.fill("#q0", "0.8414709848, -0.5403023059")
+    page.select_option("#integrator", "euler")
+    page.fill("#t-final", "5")
+    page.fill("#dt", "0.005")
+    page.click("#simulate")
+    expect(page.locator("#run-message")).to_contain_text("largest constraint drift")
+    loose = float(page.locator("#run-message").inner_text().split("largest constraint drift ")[1].rstrip("."))
+    expect(page.locator("#constraint-charts")).to_be_visible()
+    expect(page.locator("#chart-phase .u-over")).to_have_count(1)
+    expect(page.locator("#chart-lambda .u-over")).to_have_count(1)
+    page.fill("#stabilization", "20")
+    page.click("#simulate")
+    expect(page.locator("#run-message")).not_to_contain_text(f"{loose:.2e}")
+    expect(page.locator("#run-message")).to_contain_text("largest constraint drift")
+    tight = float(page.locator("#run-message").inner_text().split("largest constraint drift ")[1].rstrip("."))
+    assert loose > 0.05 and tight < loose / 10, (loose, tight)
+    # an unconstrained model hides the field
+    page.select_option("#preset", "pendulum")
+    expect(page.locator("#stabilization-field")).to_be_hidden()
+    # the one refused request (the start off the circle) is the only console message
+    assert len(tab.errors) == 1 and "422" in tab.errors[0], tab.errors
+    assert tab.foreign_requests() == []

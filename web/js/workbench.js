@@ -3,7 +3,7 @@
 import { api, ApiError, derivation, describe } from "./api.js";
 import { escapeHTML } from "./math.js";
 import { stepSection } from "./blocks.js";
-import { Chart, simulationSeries } from "./plot.js";
+import { Chart, PhaseChart, simulationSeries } from "./plot.js";
 
 const STORE = "lagrangelab:workbench";
 const $ = (id) => document.getElementById(id);
@@ -176,6 +176,12 @@ function renderForm() {
   };
   fit("q0", "0.5");
   fit("qdot0", "0");
+  $("stabilization-field").hidden = !constraintNames().length;
+}
+
+/** The names of the model's constraints (its multipliers), in order. */
+function constraintNames() {
+  return (model.constraints || []).map((c, k) => (c && c.name) || `lam${k + 1}`);
 }
 
 function bindStaticFields() {
@@ -363,6 +369,9 @@ async function simulate() {
   };
   const inputs = $("inputs").value.split(";").map((s) => s.trim()).filter(Boolean);
   if (inputs.length) request.inputs = inputs;
+  const constraints = constraintNames();
+  const omega = Number($("stabilization").value);
+  if (constraints.length && omega > 0) request.stabilization = omega;
   message($("run-message"), "Simulating…", "info");
   let result;
   try {
@@ -372,13 +381,30 @@ async function simulate() {
     throw err;
   }
   $("simulation").hidden = false;
-  charts = charts || { q: new Chart($("chart-q")), energy: new Chart($("chart-energy"), { yLabel: "energy" }) };
-  const named = simulationSeries(result, model.coordinates);
+  charts = charts || {
+    q: new Chart($("chart-q")),
+    energy: new Chart($("chart-energy"), { yLabel: "energy" }),
+    phase: new PhaseChart($("chart-phase"), { xLabel: "q", yLabel: "q_dot", height: 300 }),
+    lambda: new Chart($("chart-lambda"), { yLabel: "λ" }),
+    residual: new Chart($("chart-residual"), { yLabel: "h(q)" }),
+  };
+  const named = simulationSeries(result, model.coordinates, constraints);
   charts.q.update(result.t, model.coordinates.map((name) => ({ name, values: named[name] })));
   if (named.energy) charts.energy.update(result.t, [{ name: "energy", values: named.energy }]);
+  charts.phase.update(model.coordinates.map((name) => ({ name, x: named[name], y: named[`${name}_dot`] })));
+  let note = "";
+  const hasConstraints = Boolean(result.multipliers && constraints.length);
+  $("constraint-charts").hidden = !hasConstraints;
+  if (hasConstraints) {
+    charts.lambda.update(result.t, constraints.map((name) => ({ name, values: named[name] })));
+    const residuals = constraints.map((name, k) => ({ name: `residual_${k + 1} (${name})`, values: named[`residual_${k + 1}`] }));
+    charts.residual.update(result.t, residuals);
+    const worst = Math.max(...residuals.flatMap((r) => r.values.map((v) => Math.abs(v))));
+    note = `; largest constraint drift ${worst.toExponential(2)}`;
+  }
   const e = named.energy || [];
   const drift = e.length ? Math.max(...e.map((v) => Math.abs(v - e[0]))) : NaN;
-  message($("run-message"), `Simulated ${result.t.length} samples${Number.isFinite(drift) ? `; largest energy change ${drift.toExponential(2)}` : ""}.`, "ok");
+  message($("run-message"), `Simulated ${result.t.length} samples${Number.isFinite(drift) ? `; largest energy change ${drift.toExponential(2)}` : ""}${note}.`, "ok");
 }
 
 async function download(path, fallbackName) {
