@@ -82,3 +82,33 @@ def test_a_derivation_pickles_without_its_compiled_core() -> None:
     clone = pickle.loads(pickle.dumps(d))
     assert "_numeric_core" not in clone.__dict__
     assert clone.mass_matrix == d.mass_matrix
+
+
+ODD = {
+    "name": "odd_parameters", "title": "parameters in odd places", "coordinates": ["q1", "q2"],
+    "parameters": {"m": 1.3, "l": 0.8, "alpha": 0.4, "k": 2.0, "g": 9.81, "c": 0.7},
+    "bodies": [
+        {"name": "a", "mass": "m", "com": ["l*cos(q1 + alpha)", "l*sin(q1 + alpha)", "0"]},
+        {"name": "b", "mass": "m/(1 + c**2)", "com": ["l*cos(q1) + c*l*cos(q1 + q2)/sqrt(k)", "l*sin(q1) + (l/k)*sin(q1 + q2)", "0"]},
+    ],
+    "gravity": ["0", "-g", "0"],
+    "potential": "k*(q2 - alpha)**2/2 + exp(-c)*q1**2",
+    "dissipation": "c*q1_dot**2/2 + (c/k)*q2_dot**2/2",
+}
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "semi_implicit_euler"])
+def test_parameters_inside_functions_powers_and_quotients(integrator: str) -> None:
+    """The generated code (constants folded) against the straightforward lambdified path, at
+    parameter values other than the defaults, single and batched."""
+    num = service.numeric(ODD, {"alpha": -0.3, "c": 1.9, "k": 5.5, "l": 1.1})
+    kw = dict(t_final=0.5, dt=0.001, integrator=integrator, samples=11)
+    inputs = ["0.5*sin(3*t)", "-q2_dot"]
+    fast = simulate(num, [0.3, -0.2], [0.5, 0.1], inputs, **kw)
+    plain = simulate(num, [0.3, -0.2], [0.5, 0.1], inputs, fast=False, **kw)
+    assert np.allclose(fast["q"], plain["q"], rtol=0, atol=1e-10)
+    rng = np.random.default_rng(9)
+    Q0, V0 = (0.5 * rng.standard_normal((40, 2))).tolist(), (0.5 * rng.standard_normal((40, 2))).tolist()
+    batch = simulate(num, Q0, V0, inputs, **kw)
+    plain_batch = simulate(num, Q0, V0, inputs, fast=False, **kw)
+    assert np.allclose(batch["q"], plain_batch["q"], rtol=0, atol=1e-10)
