@@ -57,6 +57,19 @@ def test_pendulum_period_matches_small_angle_theory():
     assert period == pytest.approx(2 * np.pi * np.sqrt(1.0 / 9.81), rel=2e-3)
 
 
+def test_a_constrained_scene_pulls_the_bob_onto_a_new_rod_length():
+    """pendulum_xy on the circle of l = 1; the l slider moves to 1.3: Baumgarte's terms bring
+    x² + y² to 1.69 within about a second, while λ keeps the (new) tension's sign."""
+    m = MechanismMotion("pendulum_xy")
+    m.reset(np.array([np.sin(1.0), -np.cos(1.0)]))
+    m.set_params({"l": 1.3})
+    assert np.hypot(*m.q) == pytest.approx(1.0)
+    for _ in range(500):  # 2 s at 4 ms
+        m.step()
+    assert np.hypot(*m.q) == pytest.approx(1.3, abs=1e-3)
+    assert m.multipliers[0] < 0  # the rod pulls the bob towards the pivot
+
+
 def test_mobile_inputs_are_turned_into_the_inertial_frame():
     m = MobileRobotMotion()
     q = np.array([0.3, -0.2, 0.7])
