@@ -12,7 +12,6 @@ from __future__ import annotations
 import copy
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -21,12 +20,7 @@ import httpx
 import psutil
 import pytest
 from lagrangelab.mechanics.builtin import builtin_data
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from live_server import free_port
 
 
 def _start(args: list[str], env: dict[str, str]) -> subprocess.Popen:
@@ -50,7 +44,7 @@ def _wait(base: str, proc: subprocess.Popen, timeout_s: float = 40) -> None:
 
 @pytest.fixture(scope="module")
 def replicas():
-    port_a, port_b = _free_port(), _free_port()
+    port_a, port_b = free_port(), free_port()
     a = _start(["--host", "127.0.0.1", "--port", str(port_a), "--workers", "1", "--no-warm-builtins"], {})
     b = _start([], {"LAGRANGELAB_HOST": "127.0.0.1", "LAGRANGELAB_PORT": str(port_b), "LAGRANGELAB_WORKERS": "1",
                     "LAGRANGELAB_WARM_BUILTINS": "0", "LAGRANGELAB_ROOT_PATH": "/dynamics",

@@ -4,18 +4,15 @@ from __future__ import annotations
 
 import http.client
 import logging
-import socket
-import threading
-import time
 
 import pytest
-import uvicorn
 from fastapi.testclient import TestClient
 from lagrangelab import config
 from lagrangelab.api import security
 from lagrangelab.api.app import create_app
 from lagrangelab.cli import main as cli_main
 from lagrangelab.config import Settings
+from live_server import serve
 
 
 @pytest.fixture(scope="module")
@@ -90,24 +87,10 @@ def test_cors_is_opt_in_per_origin():
 # ---- path traversal, with raw paths (httpx would normalise ``..`` away) ------------------------
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def live():
-    port = _free_port()
-    srv = uvicorn.Server(uvicorn.Config(create_app(), host="127.0.0.1", port=port, log_level="warning"))
-    th = threading.Thread(target=srv.run, daemon=True)
-    th.start()
-    deadline = time.time() + 20
-    while not srv.started and time.time() < deadline:
-        time.sleep(0.05)
-    yield port
-    srv.should_exit = True
-    th.join(timeout=15)
+    with serve(create_app()) as port:
+        yield port
 
 
 def _raw_get(port: int, path: str) -> tuple[int, str]:

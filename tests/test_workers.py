@@ -10,14 +10,12 @@ through a real uvicorn server: while a 9-link arm is being derived as a custom m
 from __future__ import annotations
 
 import json
-import socket
 import statistics
 import threading
 import time
 
 import httpx
 import pytest
-import uvicorn
 from lagrangelab import config
 from lagrangelab.mechanics.builtin import builtin_data, planar_arm
 from lagrangelab.mechanics.derivation import STEP_IDS
@@ -25,6 +23,7 @@ from lagrangelab.mechanics.errors import ModelError
 from lagrangelab.mechanics.model import DEFAULT_MODEL_LIMITS
 from lagrangelab.service import service
 from lagrangelab.workers import WorkerPool, derive_job
+from live_server import serve
 
 # ---- jobs (module level: the worker imports them by name) ----------------------------------------
 
@@ -126,12 +125,6 @@ def test_a_full_queue_is_refused_at_once():
 # ---- through a real server -------------------------------------------------------------------------
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def server():
     saved = config.get_settings()
@@ -139,19 +132,10 @@ def server():
                                      log_requests=False))
     from lagrangelab.api.app import create_app
 
-    port = _free_port()
-    srv = uvicorn.Server(uvicorn.Config(create_app(), host="127.0.0.1", port=port, log_level="warning"))
-    th = threading.Thread(target=srv.run, daemon=True)
-    th.start()
-    deadline = time.time() + 20
-    while not srv.started and time.time() < deadline:
-        time.sleep(0.05)
-    assert srv.started
     try:
-        yield f"http://127.0.0.1:{port}"
+        with serve(create_app()) as port:
+            yield f"http://127.0.0.1:{port}"
     finally:
-        srv.should_exit = True
-        th.join(timeout=15)
         config.configure(saved)
         service.set_limits(DEFAULT_MODEL_LIMITS)
         assert service.pool is None  # the lifespan took the pool down
