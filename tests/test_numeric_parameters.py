@@ -112,3 +112,20 @@ def test_parameters_inside_functions_powers_and_quotients(integrator: str) -> No
     batch = simulate(num, Q0, V0, inputs, **kw)
     plain_batch = simulate(num, Q0, V0, inputs, fast=False, **kw)
     assert np.allclose(batch["q"], plain_batch["q"], rtol=0, atol=1e-10)
+
+
+def test_inputs_that_name_parameters_reuse_the_compiled_loops() -> None:
+    """A gravity-compensating input m*g*l*sin(theta) at two parameter sets: one compiled loop,
+    and each run uses its own values (against the closed form: the pendulum then stays put)."""
+    inputs = ["m*g*l*sin(theta)"]
+    a = service.numeric("pendulum", {"m": 2.0, "l": 0.7})
+    b = service.numeric("pendulum", {"m": 0.5, "l": 1.9})
+    before = len(a._compiled)
+    for num in (a, b):
+        r = simulate(num, [0.9], [0.0], inputs, t_final=1.0, dt=0.001, samples=5)
+        assert np.allclose(r["q"][:, 0], 0.9, atol=1e-12)  # compensated exactly: no motion
+        p = {str(k): v for k, v in num.params.items()}
+        assert np.allclose(r["inputs"][:, 0], p["m"] * p["g"] * p["l"] * np.sin(0.9), rtol=1e-12)
+    assert len(a._compiled) - before == 1  # one loop for both parameter sets
+    half = simulate(b, [0.9], [0.0], ["0.5*m*g*l*sin(theta)"], t_final=0.5, dt=0.001, samples=3)
+    assert half["q"][-1, 0] < 0.9  # half the compensation: it falls

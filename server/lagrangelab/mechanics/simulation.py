@@ -152,8 +152,9 @@ def _param_floats(num: NumericModel) -> dict[sp.Symbol, sp.Float]:
 
 
 def parse_inputs(num: NumericModel, texts: Sequence[Any] | None, where: str = "inputs") -> list[sp.Expr]:
-    """The input expressions u_j(t, q, q̇) with the parameter values substituted (zeros when
-    ``texts`` is None); one per model input."""
+    """The input expressions u_j(t, q, q̇, p), one per model input (zeros when ``texts`` is
+    None). The parameters stay symbols: like the model's, they are arguments of the compiled
+    code, so the same inputs at new parameter values reuse it."""
     m = num.derivation.model
     k = len(m.inputs)
     if texts is None:
@@ -162,19 +163,20 @@ def parse_inputs(num: NumericModel, texts: Sequence[Any] | None, where: str = "i
         names = ", ".join(m.input_names) or "none"
         raise ModelError("bad_shape", f"'{where}' must have {k} expression{'s' if k != 1 else ''}, one per input ({names}).", where)
     symbols = {str(s): s for s in list(m.q) + list(m.qd) + list(m.parameters)} | {"t": m.t}
-    sub = _param_floats(num)
-    return [parse_expression(text, symbols, f"{where}[{j}]").xreplace(sub) for j, text in enumerate(texts)]
+    return [parse_expression(text, symbols, f"{where}[{j}]") for j, text in enumerate(texts)]
 
 
 # ---- the two evaluation paths -----------------------------------------------------------------
 
 def _vector_function(num: NumericModel, exprs: list[sp.Expr]) -> Any:
+    """exprs(t, q, q̇, p) on arrays of states, at the model's parameter values."""
     m = num.derivation.model
-    f = sp.lambdify(list(m.q) + list(m.qd) + [m.t], exprs, modules="numpy", cse=True)
+    f = sp.lambdify(list(m.q) + list(m.qd) + [m.t] + num.core.params, exprs, modules="numpy", cse=True)
+    pvals = num.pvals
 
     def evaluate(T: Any, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
         B = Q.shape[0]
-        vals = f(*Q.T, *V.T, np.broadcast_to(np.asarray(T, dtype=float), (B,)))
+        vals = f(*Q.T, *V.T, np.broadcast_to(np.asarray(T, dtype=float), (B,)), *pvals)
         cols = [np.broadcast_to(np.asarray(v, dtype=float), (B,)) for v in vals]
         return np.stack(cols, axis=-1) if cols else np.zeros((B, 0))
 
@@ -204,6 +206,7 @@ def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.Exp
     sub: dict[Any, Any] = {s: sp.Symbol(f"_sq{i}", real=True) for i, s in enumerate(m.q)}
     sub |= {s: sp.Symbol(f"_sv{i}", real=True) for i, s in enumerate(m.qd)}
     sub[m.t] = sp.Symbol("_t", real=True)
+    sub |= {p: sp.Symbol(f"_pp{k}", real=True) for k, p in enumerate(num.core.params)}
     lines = code_lines([f"_u{j}" for j in range(len(u_exprs))], [e.xreplace(sub) for e in u_exprs], backend, "_w")
     if f_exprs is not None:
         lines += code_lines([f"_f{i}" for i in range(num.n)], [e.xreplace(sub) for e in f_exprs], backend, "_z")
