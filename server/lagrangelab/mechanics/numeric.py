@@ -50,6 +50,22 @@ def _lambdify(args: list, expr: Any) -> Callable:
     return sp.lambdify(args, expr, modules="numpy", cse=True)
 
 
+class _Lazy:
+    """A lambdified function built on its first call: a simulation needs K and V but not C,
+    the evaluate route not the flat forms, so each pays only for what it uses."""
+
+    __slots__ = ("_args", "_expr", "_f")
+
+    def __init__(self, args: list, expr: Any) -> None:
+        self._args, self._expr, self._f = args, expr, None
+
+    def __call__(self, *values: Any) -> Any:
+        f = self._f
+        if f is None:  # two threads may both build it; either result is the same function
+            f = self._f = _lambdify(self._args, self._expr)
+        return f(*values)
+
+
 def _flat(values: Any, batch: int) -> np.ndarray:
     """Stack the outputs of a flat lambdified list into shape (batch, len(values))."""
     cols = [np.broadcast_to(np.asarray(v, dtype=float), (batch,)) for v in values]
@@ -500,8 +516,8 @@ def compile_numeric(d: Derivation, params: dict[sp.Symbol, float]) -> NumericMod
 
 
 def _build_core(d: Derivation) -> NumericCore:
-    """Lambdify M, h, C, g, K, V (and A, Ȧq̇ of a constrained model) with the parameters as
-    trailing arguments.
+    """M, h, C, g, K, V (and A, Ȧq̇, h(q) of a constrained model) as functions with the
+    parameters as trailing arguments, each lambdified on its first use.
 
     A constrained model also gets A(q) (one row per constraint; ∂c/∂q for a holonomic c(q) = 0)
     and the velocity product :math:`\\dot A \\dot q = \\partial (A\\dot q)/\\partial q\\;\\dot q`.
@@ -516,21 +532,21 @@ def _build_core(d: Derivation) -> NumericCore:
     if d.multipliers and d.constraint_matrix is not None:
         Asym, Adq_sym = constraint_terms(d)
         n_cons = Asym.shape[0]
-        A = _lambdify(q + P, list(Asym))
-        Adq = _lambdify(q + qd + P, list(Adq_sym))
-        H = _lambdify(q + P, list(constraint_functions(d)))
+        A = _Lazy(q + P, list(Asym))
+        Adq = _Lazy(q + qd + P, list(Adq_sym))
+        H = _Lazy(q + P, list(constraint_functions(d)))
     return NumericCore(
         derivation=d,
         n=m.n,
         params=P,
-        M=_lambdify(q + P, M),
-        h=_lambdify(q + qd + [m.t] + u + P, h),
-        C=_lambdify(q + qd + P, d.coriolis_matrix),
-        g=_lambdify(q + P, d.gravity_vector),
-        K=_lambdify(q + qd + P, d.kinetic_energy),
-        V=_lambdify(q + P, d.potential_energy),
-        Mflat=_lambdify(q + P, list(M)),
-        hflat=_lambdify(q + qd + [m.t] + u + P, list(h)),
+        M=_Lazy(q + P, M),
+        h=_Lazy(q + qd + [m.t] + u + P, h),
+        C=_Lazy(q + qd + P, d.coriolis_matrix),
+        g=_Lazy(q + P, d.gravity_vector),
+        K=_Lazy(q + qd + P, d.kinetic_energy),
+        V=_Lazy(q + P, d.potential_energy),
+        Mflat=_Lazy(q + P, list(M)),
+        hflat=_Lazy(q + qd + [m.t] + u + P, list(h)),
         input_direct=d.inputs_direct,
         A=A,
         Adq=Adq,
