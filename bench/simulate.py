@@ -8,8 +8,9 @@ For the planar two-link arm and a six-link arm (``planar_arm(6)``), 10 s at dt =
   every stage (what the notes measured at 0.74 s for n = 2);
 * pinocchio: ``pin.aba`` inside the same RK4 formulas in a Python loop (the anchor).
 
-Then 1000 initial conditions as one batch against 1000 single runs (shorter horizon). Prints
-times, ratios and the largest difference between the trajectories (must be below 1e-9).
+Then 1000 initial conditions as one batch against 1000 single runs (shorter horizon), and
+simulations at new parameter values against repeats (a lesson slider). Prints times, ratios and
+the largest difference between the trajectories (must be below 1e-9).
 
 Run: ``.venv/bin/python bench/simulate.py`` (``--quick`` for the two-link arm only; needs the
 ``bench`` extra, ``pip install pin``, for the comparison).
@@ -132,6 +133,31 @@ def bench_model(label: str, data: dict[str, Any], q0: list[float], t_final: floa
           f"max |batch - single| = {diff:.2e}; the batch loop's one-time numba compile: {t_jit:.2f} s")
 
 
+def bench_new_parameters(model_id: str, q0: list[float], sets: int = 5) -> None:
+    """A slider moving: 2 s simulations at new parameter values against repeats at one set.
+
+    The parameters are arguments of the compiled code, so new values should cost what a repeat
+    costs (before, each new set was compiled on its own: 140 ms against 25 ms at n = 3)."""
+    n = len(q0)
+    name = next(iter(builtin_data(model_id)["parameters"]))
+    base = float(builtin_data(model_id)["parameters"][name])
+
+    def run(value: float) -> None:
+        simulate(service.numeric(model_id, {name: value}), q0, [0.0] * n, t_final=2.0, dt=1e-3, limits=LIMITS)
+
+    run(base)  # compile once
+    t0 = time.perf_counter()
+    for k in range(sets):
+        run(base * (1.0 + 0.01 * (k + 1)))
+    t_new = (time.perf_counter() - t0) / sets
+    t0 = time.perf_counter()
+    for _ in range(sets):
+        run(base)
+    t_same = (time.perf_counter() - t0) / sets
+    print(f"\n== {model_id}: 2 s RK4 at new values of {name}: {1e3 * t_new:.1f} ms each, repeats {1e3 * t_same:.1f} ms "
+          f"-> new/repeat {t_new / t_same:.2f}")
+
+
 def main() -> None:
     """Run the benchmark and print the figures."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -143,6 +169,8 @@ def main() -> None:
     args = ap.parse_args()
     print("pinocchio", pin.__version__ if pin is not None else "NOT INSTALLED")
     bench_model("two_link_arm", builtin_data("two_link_arm"), [-1.2, 0.4], args.t_final, args.batch_horizon, args.batch, args.repeats)
+    bench_new_parameters("two_link_arm", [-1.2, 0.4])
+    bench_new_parameters("three_link_arm", [-1.2, 0.4, 0.2])
     if not args.quick:
         q0 = [-1.2, 0.2, -0.1, 0.15, 0.1, -0.1]
         bench_model("planar_arm(6)", planar_arm(6), q0, args.t_final, args.batch_horizon, args.batch, args.repeats)
