@@ -1,6 +1,7 @@
 """Simulation speed: Lagrange Lab's generated RK4 loop against pinocchio's ABA in a Python RK4 loop.
 
-For the planar two-link arm and a six-link arm (``planar_arm(6)``), 10 s at dt = 1 ms with RK4:
+For the planar two-link arm, a three-link and a six-link arm (``planar_arm(3)``, ``planar_arm(6)``),
+10 s at dt = 1 ms with RK4:
 
 * ours, fast path: :func:`lagrangelab.mechanics.simulation.simulate` (one generated function
   holds the loop, the cse'd M and h and an unrolled LDLᵀ solve);
@@ -172,6 +173,8 @@ def main() -> None:
     bench_new_parameters("two_link_arm", [-1.2, 0.4])
     bench_new_parameters("three_link_arm", [-1.2, 0.4, 0.2])
     if not args.quick:
+        # n = 3: the upper end of the "at least as fast as pinocchio" target
+        bench_model("planar_arm(3)", planar_arm(3), [-1.2, 0.2, -0.1], args.t_final, args.batch_horizon, args.batch, args.repeats)
         q0 = [-1.2, 0.2, -0.1, 0.15, 0.1, -0.1]
         bench_model("planar_arm(6)", planar_arm(6), q0, args.t_final, args.batch_horizon, args.batch, args.repeats)
 
