@@ -129,3 +129,16 @@ def test_inputs_that_name_parameters_reuse_the_compiled_loops() -> None:
     assert len(a._compiled) - before == 1  # one loop for both parameter sets
     half = simulate(b, [0.9], [0.0], ["0.5*m*g*l*sin(theta)"], t_final=0.5, dt=0.001, samples=3)
     assert half["q"][-1, 0] < 0.9  # half the compensation: it falls
+
+
+def test_equal_constants_share_one_symbol_whatever_their_form() -> None:
+    a, b, c, x, y, z = sp.symbols("a b c x y z")
+    params = {a, b, c}
+    exprs = [c * (a + b) * sp.cos(x), a * c * sp.sin(y) + b * c * sp.sin(y), -(a * c + b * c) * sp.cos(z)]
+    out, pairs = fold_constants(exprs, params, "_kc")
+    assert len(pairs) == 1  # c*(a + b), a*c + b*c and its negative are one value
+    k = pairs[0][0]
+    assert out == [k * sp.cos(x), k * sp.sin(y), -k * sp.cos(z)]
+    back = dict(pairs)
+    for new, old in zip(out, exprs):
+        assert sp.expand(new.xreplace(back) - old) == 0

@@ -574,10 +574,17 @@ def fold_constants(exprs: list[sp.Expr], params: set[sp.Symbol], prefix: str) ->
     def constant(e: sp.Expr) -> sp.Expr:
         if e.is_Number or e in params or (e.is_Mul and len(e.args) == 2 and e.args[0] == -1 and e.args[1] in params):
             return e
-        hit = table.get(e)
-        if hit is None:
-            hit = table[e] = sp.Symbol(f"{prefix}{len(table)}", real=True)
-            pairs.append((hit, e))
+        # one symbol per value, as numbers would be: keyed by the expanded form, and a constant
+        # that is minus a known one reuses it (cse then shares the terms it multiplies)
+        key = sp.expand(e)
+        hit = table.get(key)
+        if hit is not None:
+            return hit
+        neg = table.get(-key)
+        if neg is not None:
+            return -neg
+        hit = table[key] = sp.Symbol(f"{prefix}{len(table)}", real=True)
+        pairs.append((hit, e))
         return hit
 
     def only_params(e: sp.Expr) -> bool:
