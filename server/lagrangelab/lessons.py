@@ -821,12 +821,7 @@ def main(argv: list[str] | None = None) -> int:
     derive = "--derive" in args
     args = [a for a in args if a != "--derive"]
     if derive:
-        from .service import service
-
-        try:  # the models' own derivation steps (the mobile robots) are registered there
-            from . import mobile_service  # noqa: F401
-        except ImportError:  # pragma: no cover - optional
-            pass
+        from .service import service  # (importing it registers the mobile robots' own steps)
 
         lib = load_lessons(args[0] if args else None)
         lib.check_steps(lambda m: {s["id"]: [e["lhs"] for e in s["equations"]]

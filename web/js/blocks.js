@@ -2,7 +2,7 @@
 
 import { api, derivation, describe, url } from "./api.js";
 import { escapeHTML, renderMath, richText, texHTML } from "./math.js";
-import { Chart, PhaseChart, debounce, evaluateValue, formatNumber, linspace, simulationSeries } from "./plot.js";
+import { Chart, PhaseChart, column, debounce, evaluateValue, formatNumber, linspace, multiplierNames, simulationSeries } from "./plot.js";
 import * as progress from "./progress.js";
 
 let uid = 0;
@@ -314,7 +314,7 @@ function buildPlot(node, block) {
         if (block.inputs) request.inputs = block.inputs;
         if (block.stabilization) request.stabilization = block.stabilization;
         const result = await api("/api/simulate", request, { signal });
-        const named = simulationSeries(result, info.coordinates, (info.constraints || []).map((c) => c.name));
+        const named = simulationSeries(result, info.coordinates, multiplierNames(info));
         const wanted = block.series || (kind === "energy" ? ["energy"] : result.pose ? ["X", "Y", "psi"] : info.coordinates);
         const unknown = wanted.filter((name) => !(name in named));
         if (unknown.length) throw new Error(`No series ${unknown.join(", ")}; there are ${Object.keys(named).join(", ")}.`);
@@ -337,10 +337,6 @@ function buildPlot(node, block) {
   }
   const rerun = debounce(run, 250);
   run();
-}
-
-function column(rows, k) {
-  return rows.map((row) => row[k]);
 }
 
 // ---- scene and note ---------------------------------------------------------------------------

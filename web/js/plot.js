@@ -2,9 +2,9 @@
 
 const COLORS = ["#1d4e89", "#c0392b", "#2e7d32", "#8e44ad", "#d35400", "#00838f", "#6d4c41", "#37474f"];
 
-/** A chart that can be fed new data; it follows the width of its container. */
-export class Chart {
-  constructor(container, { xLabel = "t (s)", yLabel = "", height = 260 } = {}) {
+/** A uPlot chart in a container: follows the container's width, rebuilt when its series change. */
+class BaseChart {
+  constructor(container, { xLabel, yLabel, height }) {
     this.container = container;
     this.xLabel = xLabel;
     this.yLabel = yLabel;
@@ -25,37 +25,22 @@ export class Chart {
     if (this.plot) this.plot.setSize({ width: this.width(), height: this.height });
   }
 
-  /** x: numbers; series: [{name, values}] (same length as x). */
-  update(x, series) {
-    const names = series.map((s) => s.name);
-    const data = [x, ...series.map((s) => s.values)];
+  axes() {
+    return [
+      { label: this.xLabel, stroke: "#3d4852", grid: { stroke: "#e6e3dc" } },
+      { label: this.yLabel, stroke: "#3d4852", grid: { stroke: "#e6e3dc" }, size: 60 },
+    ];
+  }
+
+  /** New data for the same series names, or a new chart from options(names) for others. */
+  draw(names, data, options) {
     if (this.plot && this.names && this.names.join() === names.join()) {
       this.plot.setData(data);
       return;
     }
     if (this.plot) this.plot.destroy();
     this.names = names;
-    const opts = {
-      width: this.width(),
-      height: this.height,
-      scales: { x: { time: false } },
-      legend: { live: true },
-      cursor: { drag: { x: false, y: false } },
-      axes: [
-        { label: this.xLabel, stroke: "#3d4852", grid: { stroke: "#e6e3dc" } },
-        { label: this.yLabel, stroke: "#3d4852", grid: { stroke: "#e6e3dc" }, size: 60 },
-      ],
-      series: [
-        { label: this.xLabel, value: (u, v) => (v == null ? "—" : v.toFixed(3)) },
-        ...names.map((name, i) => ({
-          label: name,
-          stroke: COLORS[i % COLORS.length],
-          width: 2,
-          value: (u, v) => (v == null ? "—" : Number(v).toPrecision(4)),
-        })),
-      ],
-    };
-    this.plot = new window.uPlot(opts, data, this.container);
+    this.plot = new window.uPlot({ width: this.width(), height: this.height, ...options() }, data, this.container);
   }
 
   destroy() {
@@ -65,50 +50,48 @@ export class Chart {
   }
 }
 
+/** Series against a shared x (time, or a swept coordinate). */
+export class Chart extends BaseChart {
+  constructor(container, { xLabel = "t (s)", yLabel = "", height = 260 } = {}) {
+    super(container, { xLabel, yLabel, height });
+  }
+
+  /** x: numbers; series: [{name, values}] (same length as x). */
+  update(x, series) {
+    const names = series.map((s) => s.name);
+    this.draw(names, [x, ...series.map((s) => s.values)], () => ({
+      scales: { x: { time: false } },
+      legend: { live: true },
+      cursor: { drag: { x: false, y: false } },
+      axes: this.axes(),
+      series: [
+        { label: this.xLabel, value: (u, v) => (v == null ? "—" : v.toFixed(3)) },
+        ...names.map((name, i) => ({
+          label: name,
+          stroke: COLORS[i % COLORS.length],
+          width: 2,
+          value: (u, v) => (v == null ? "—" : Number(v).toPrecision(4)),
+        })),
+      ],
+    }));
+  }
+}
+
 /** Curves in a plane (uPlot's mode 2: each series has its own x values), e.g. phase portraits. */
-export class PhaseChart {
+export class PhaseChart extends BaseChart {
   constructor(container, { xLabel = "q", yLabel = "q_dot", height = 320 } = {}) {
-    this.container = container;
-    this.xLabel = xLabel;
-    this.yLabel = yLabel;
-    this.height = height;
-    this.plot = null;
-    this.names = null;
-    if (window.ResizeObserver) {
-      this.observer = new ResizeObserver(() => this.resize());
-      this.observer.observe(container);
-    }
-  }
-
-  width() {
-    return Math.max(240, Math.floor(this.container.clientWidth || 600));
-  }
-
-  resize() {
-    if (this.plot) this.plot.setSize({ width: this.width(), height: this.height });
+    super(container, { xLabel, yLabel, height });
   }
 
   /** curves: [{name, x, y}] (each x and y of the same length). */
   update(curves) {
     const names = curves.map((c) => c.name);
-    const data = [null, ...curves.map((c) => [c.x, c.y])];
-    if (this.plot && this.names && this.names.join() === names.join()) {
-      this.plot.setData(data);
-      return;
-    }
-    if (this.plot) this.plot.destroy();
-    this.names = names;
-    const opts = {
+    this.draw(names, [null, ...curves.map((c) => [c.x, c.y])], () => ({
       mode: 2,
-      width: this.width(),
-      height: this.height,
       scales: { x: { time: false, auto: true }, y: { auto: true } },
       legend: { live: false },
       cursor: { show: false },
-      axes: [
-        { label: this.xLabel, stroke: "#3d4852", grid: { stroke: "#e6e3dc" } },
-        { label: this.yLabel, stroke: "#3d4852", grid: { stroke: "#e6e3dc" }, size: 60 },
-      ],
+      axes: this.axes(),
       series: [
         {},
         ...names.map((name, i) => ({
@@ -122,19 +105,18 @@ export class PhaseChart {
           ],
         })),
       ],
-    };
-    this.plot = new window.uPlot(opts, data, this.container);
-  }
-
-  destroy() {
-    if (this.observer) this.observer.disconnect();
-    if (this.plot) this.plot.destroy();
-    this.plot = null;
+    }));
   }
 }
 
-function column(rows, k) {
+/** Column k of rows (a row that is a number stands for itself). */
+export function column(rows, k) {
   return rows.map((row) => (Array.isArray(row) ? row[k] : row));
+}
+
+/** The names of a model's multipliers, one per constraint (as the simulation returns them). */
+export function multiplierNames(model) {
+  return ((model && model.constraints) || []).map((c, k) => (c && c.name) || `lam${k + 1}`);
 }
 
 /** Named time series of a POST /api/simulate answer (multipliers: the constraints' names). */

@@ -3,7 +3,7 @@
 import { api, ApiError, derivation, describe } from "./api.js";
 import { escapeHTML } from "./math.js";
 import { stepSection } from "./blocks.js";
-import { Chart, PhaseChart, simulationSeries } from "./plot.js";
+import { Chart, PhaseChart, multiplierNames, simulationSeries } from "./plot.js";
 
 const STORE = "lagrangelab:workbench";
 const $ = (id) => document.getElementById(id);
@@ -176,12 +176,7 @@ function renderForm() {
   };
   fit("q0", "0.5");
   fit("qdot0", "0");
-  $("stabilization-field").hidden = !constraintNames().length;
-}
-
-/** The names of the model's constraints (its multipliers), in order. */
-function constraintNames() {
-  return (model.constraints || []).map((c, k) => (c && c.name) || `lam${k + 1}`);
+  $("stabilization-field").hidden = !multiplierNames(model).length;
 }
 
 function bindStaticFields() {
@@ -369,7 +364,7 @@ async function simulate() {
   };
   const inputs = $("inputs").value.split(";").map((s) => s.trim()).filter(Boolean);
   if (inputs.length) request.inputs = inputs;
-  const constraints = constraintNames();
+  const constraints = multiplierNames(model);
   const omega = Number($("stabilization").value);
   if (constraints.length && omega > 0) request.stabilization = omega;
   message($("run-message"), "Simulating…", "info");

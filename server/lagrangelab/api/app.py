@@ -10,7 +10,6 @@ from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
 from .. import __version__
-from .. import mobile_service  # noqa: F401  (registers the mobile robots' extensions and simulators)
 from . import security
 from .errors import install_error_handlers
 from .routes import check, derive, evaluate, models

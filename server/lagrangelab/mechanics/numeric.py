@@ -27,7 +27,6 @@ Two evaluation paths exist:
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -110,7 +109,6 @@ class Kernel:
     """
 
     lines: list[str]
-    uses_inputs: bool
     pre: list[str] = field(default_factory=list)
 
 
@@ -149,6 +147,20 @@ class NumericCore:
     H: Callable | None = None
     _kernels: dict[tuple[str, bool, bool], Kernel] = field(default_factory=dict)
     compiled: dict[Any, Any] = field(default_factory=dict)
+    _vectors: dict[tuple[str, ...], Callable] = field(default_factory=dict)
+
+    def vector_function(self, exprs: list[sp.Expr]) -> Callable:
+        """``exprs`` of (q, q̇, t, p) lambdified once per expression list (a request's inputs
+        are usually the same as the last one's), called with the parameters last."""
+        key = tuple(map(sp.srepr, exprs))
+        hit = self._vectors.get(key)
+        if hit is None:
+            m = self.derivation.model
+            hit = _lambdify(list(m.q) + list(m.qd) + [m.t] + self.params, exprs)
+            if len(self._vectors) > 64:
+                self._vectors.clear()
+            self._vectors[key] = hit
+        return hit
 
     # ---- generated source -------------------------------------------------------------------
     def kernel(self, backend: str = "math", extra: bool = False, stabilized: bool = False) -> Kernel:
@@ -200,7 +212,6 @@ class NumericCore:
         if backend == "numpy":
             exprs, lines = _trig_of_sums(exprs, [sub[s] for s in m.q])
         lines += code_lines(targets, exprs, backend, "_x")
-        uses_inputs = any("_u" in line for line in lines) or self.input_direct
         for i in range(n):
             r = f"_u{i} - _h{i}" if self.input_direct else f"-_h{i}"
             lines.append(f"_r{i} = {r}" + (f" + _f{i}" if extra else ""))
@@ -223,7 +234,7 @@ class NumericCore:
             lines += _ldl_solve_lines(c, "_P", "_E", [f"_e{k}" for k in range(c)], [f"_lam{k}" for k in range(c)], "_zs")
             for i in range(n):
                 lines.append(f"_a{i} = _p{i}" + "".join(f" + _X{k}_{i}*_lam{k}" for k in range(c)))
-        hit = Kernel(lines=lines, uses_inputs=uses_inputs, pre=pre)
+        hit = Kernel(lines=lines, pre=pre)
         self._kernels[key] = hit
         return hit
 

@@ -170,8 +170,7 @@ def parse_inputs(num: NumericModel, texts: Sequence[Any] | None, where: str = "i
 
 def _vector_function(num: NumericModel, exprs: list[sp.Expr]) -> Any:
     """exprs(t, q, q̇, p) on arrays of states, at the model's parameter values."""
-    m = num.derivation.model
-    f = sp.lambdify(list(m.q) + list(m.qd) + [m.t] + num.core.params, exprs, modules="numpy", cse=True)
+    f = num.core.vector_function(exprs)
     pvals = num.pvals
 
     def evaluate(T: Any, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
