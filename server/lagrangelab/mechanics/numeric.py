@@ -58,6 +58,10 @@ class _Lazy:
     def __init__(self, args: list, expr: Any) -> None:
         self._args, self._expr, self._f = args, expr, None
 
+    @property
+    def built(self) -> bool:
+        return self._f is not None
+
     def __call__(self, *values: Any) -> Any:
         f = self._f
         if f is None:  # two threads may both build it; either result is the same function
@@ -148,6 +152,11 @@ class NumericCore:
     _kernels: dict[tuple[str, bool, bool], Kernel] = field(default_factory=dict)
     compiled: dict[Any, Any] = field(default_factory=dict)
     _vectors: dict[tuple[str, ...], Callable] = field(default_factory=dict)
+
+    def built(self, *names: str) -> bool:
+        """Whether the functions ``names`` (``"M"``, ``"C"``, …) are lambdified already, so that
+        calling them does no sympy work (the event loop may then call them)."""
+        return all(getattr(getattr(self, name), "built", True) for name in names)
 
     def vector_function(self, exprs: list[sp.Expr]) -> Callable:
         """``exprs`` of (q, q̇, t, p) lambdified once per expression list (a request's inputs

@@ -27,12 +27,24 @@ async def create_evaluation(body: EvaluateRequest) -> dict:
     """Evaluate the derived quantities; with ``qddot`` also τ (inverse), with ``tau`` also q̈ (forward).
 
     With the model's numerics already compiled the evaluation (tens of µs) runs on the event
-    loop; deriving or compiling first happens in a worker thread.
+    loop; deriving or compiling first (the functions are lambdified on first use) happens in a
+    worker thread.
     """
     num = service.cached_numeric(body.model, body.params)
-    if num is None:
-        num = await run_in_threadpool(service.numeric, body.model, body.params)
-    return evaluate(num, body)
+    if num is not None and num.core.built(*_needed(num, body)):
+        return evaluate(num, body)
+    return await run_in_threadpool(lambda: evaluate(service.numeric(body.model, body.params), body))
+
+
+def _needed(num, body: EvaluateRequest) -> list[str]:
+    """The compiled functions :func:`evaluate` will call for this request."""
+    names = ["M", "C", "g", "K", "V"]
+    constrained = bool(num.derivation.multipliers)
+    if body.qddot is not None or (body.tau is not None and not constrained):
+        names.append("h")  # τ = M q̈ + h, or q̈ = M⁻¹(τ − h)
+    if body.tau is not None and constrained:
+        names += ["Mflat", "hflat", "A", "Adq"]  # the KKT solve
+    return names
 
 
 def evaluate(num, body: EvaluateRequest) -> dict:
