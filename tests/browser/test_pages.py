@@ -194,6 +194,8 @@ def test_workbench_derives_a_model_edited_in_the_form(tab: Tab) -> None:
 
     page = tab.open("/workbench")
     page.select_option("#preset", "pendulum")
+    # the page starts on the pendulum too: wait for the preset's own load, which replaces the form
+    expect(page.locator("#model-form")).not_to_have_attribute("aria-busy", "true")
     expect(page.locator("#coordinates")).to_have_value("theta")
     # add a torsional spring through the form: a parameter k and an extra potential
     page.click("#add-parameter")

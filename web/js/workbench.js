@@ -245,9 +245,21 @@ function bindStaticFields() {
 
 // ---- presets ------------------------------------------------------------------------------------
 
+// The form is busy while a preset loads (edits made meanwhile would be replaced), and only the
+// last preset asked for is shown when several requests overlap.
+let presetRequest = 0;
+
 async function loadPreset(id) {
-  model = await api(`/api/models/${encodeURIComponent(id)}`);
-  changed({ rebuild: true });
+  const ticket = ++presetRequest;
+  form.setAttribute("aria-busy", "true");
+  try {
+    const loaded = await api(`/api/models/${encodeURIComponent(id)}`);
+    if (ticket !== presetRequest) return;
+    model = loaded;
+    changed({ rebuild: true });
+  } finally {
+    if (ticket === presetRequest) form.removeAttribute("aria-busy");
+  }
 }
 
 async function initPresets() {
