@@ -27,6 +27,7 @@ Two evaluation paths exist:
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -53,10 +54,11 @@ class _Lazy:
     """A lambdified function built on its first call: a simulation needs K and V but not C,
     the evaluate route not the flat forms, so each pays only for what it uses."""
 
-    __slots__ = ("_args", "_expr", "_f")
+    __slots__ = ("_args", "_expr", "_f", "_lock")
 
     def __init__(self, args: list, expr: Any) -> None:
         self._args, self._expr, self._f = args, expr, None
+        self._lock = threading.Lock()
 
     @property
     def built(self) -> bool:
@@ -64,8 +66,11 @@ class _Lazy:
 
     def __call__(self, *values: Any) -> Any:
         f = self._f
-        if f is None:  # two threads may both build it; either result is the same function
-            f = self._f = _lambdify(self._args, self._expr)
+        if f is None:
+            with self._lock:  # one thread builds it; the others wait for that one
+                f = self._f
+                if f is None:
+                    f = self._f = _lambdify(self._args, self._expr)
         return f(*values)
 
 
@@ -152,6 +157,32 @@ class NumericCore:
     _kernels: dict[tuple[str, bool, bool], Kernel] = field(default_factory=dict)
     compiled: dict[Any, Any] = field(default_factory=dict)
     _vectors: dict[tuple[str, ...], Callable] = field(default_factory=dict)
+    _guard: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    _building: dict[Any, threading.Lock] = field(default_factory=dict, repr=False)
+
+    def once(self, cache: dict[Any, Any], key: Any, build: Callable[[], Any], limit: int = 64) -> Any:
+        """``cache[key]``, built by ``build()`` if missing, and by one thread only.
+
+        Fifty students opening the same new model at once ask for the same kernel and loop;
+        without this each request thread would run the same cse and compile, and all of them
+        would wait for the sum. The others wait for the one build (a different key does not
+        wait). A cache past ``limit`` entries is emptied first.
+        """
+        hit = cache.get(key)
+        if hit is not None:
+            return hit
+        with self._guard:
+            lock = self._building.setdefault((id(cache), key), threading.Lock())
+        with lock:
+            hit = cache.get(key)
+            if hit is None:
+                hit = build()
+                if len(cache) >= limit:
+                    cache.clear()
+                cache[key] = hit
+        with self._guard:
+            self._building.pop((id(cache), key), None)
+        return hit
 
     def built(self, *names: str) -> bool:
         """Whether the functions ``names`` (``"M"``, ``"C"``, …) are lambdified already, so that
@@ -161,15 +192,9 @@ class NumericCore:
     def vector_function(self, exprs: list[sp.Expr]) -> Callable:
         """``exprs`` of (q, q̇, t, p) lambdified once per expression list (a request's inputs
         are usually the same as the last one's), called with the parameters last."""
-        key = tuple(map(sp.srepr, exprs))
-        hit = self._vectors.get(key)
-        if hit is None:
-            m = self.derivation.model
-            hit = _lambdify(list(m.q) + list(m.qd) + [m.t] + self.params, exprs)
-            if len(self._vectors) > 64:
-                self._vectors.clear()
-            self._vectors[key] = hit
-        return hit
+        m = self.derivation.model
+        return self.once(self._vectors, tuple(map(sp.srepr, exprs)),
+                         lambda: _lambdify(list(m.q) + list(m.qd) + [m.t] + self.params, exprs))
 
     # ---- generated source -------------------------------------------------------------------
     def kernel(self, backend: str = "math", extra: bool = False, stabilized: bool = False) -> Kernel:
@@ -191,10 +216,9 @@ class NumericCore:
         :meth:`NumericModel.accelerations`), with 2ω and ω² read from ``_pp{p}``, ``_pp{p+1}``
         after the p parameters.
         """
-        key = (backend, extra, stabilized)
-        hit = self._kernels.get(key)
-        if hit is not None:
-            return hit
+        return self.once(self._kernels, (backend, extra, stabilized), lambda: self._kernel(backend, extra, stabilized))
+
+    def _kernel(self, backend: str, extra: bool, stabilized: bool) -> Kernel:
         d, m, n = self.derivation, self.derivation.model, self.n
         sub: dict[Any, Any] = {p: sp.Symbol(f"_pp{k}", real=True) for k, p in enumerate(self.params)}
         sub |= {s: sp.Symbol(f"_sq{i}", real=True) for i, s in enumerate(m.q)}
@@ -243,9 +267,7 @@ class NumericCore:
             lines += _ldl_solve_lines(c, "_P", "_E", [f"_e{k}" for k in range(c)], [f"_lam{k}" for k in range(c)], "_zs")
             for i in range(n):
                 lines.append(f"_a{i} = _p{i}" + "".join(f" + _X{k}_{i}*_lam{k}" for k in range(c)))
-        hit = Kernel(lines=lines, pre=pre)
-        self._kernels[key] = hit
-        return hit
+        return Kernel(lines=lines, pre=pre)
 
 
 
@@ -524,8 +546,14 @@ def numeric_core(d: Derivation) -> NumericCore:
     pickled form leaves it out; see ``Derivation.__getstate__``)."""
     hit = d.__dict__.get("_numeric_core")
     if hit is None:
-        hit = d.__dict__["_numeric_core"] = _build_core(d)
+        with _CORE_GUARD:  # one core per derivation, even when two requests ask at once
+            hit = d.__dict__.get("_numeric_core")
+            if hit is None:
+                hit = d.__dict__["_numeric_core"] = _build_core(d)
     return hit
+
+
+_CORE_GUARD = threading.Lock()
 
 
 def compile_numeric(d: Derivation, params: dict[sp.Symbol, float]) -> NumericModel:

@@ -222,8 +222,8 @@ def _runtime(num: NumericModel, stab: float) -> tuple[float, ...]:
 def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None,
               stab: bool = False) -> Any:
     key = (kind, method, backend, tuple(map(sp.srepr, u_exprs)), None if f_exprs is None else tuple(map(sp.srepr, f_exprs)), stab)
-    hit = num._compiled.get(key)
-    if hit is None:
+
+    def build() -> Any:
         pre, body = _stage_lines(num, u_exprs, f_exprs, backend, stab)
         k = len(num.pvals) + (2 if stab else 0)
         if kind == "loop":
@@ -238,10 +238,9 @@ def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: 
                     hit = jit(compile_source(batch_source(method, num.n, pre, k), "_run_batch", {"_accel": accel})) or False
         else:
             hit = compile_source(rhs_source(num.n, body, pre, k), "_rhs")
-        if len(num._compiled) > 64:
-            num._compiled.clear()
-        num._compiled[key] = hit
-    return hit
+        return hit
+
+    return num.core.once(num._compiled, key, build)
 
 
 def _timed(rhs: Any, deadline: float) -> Any:
