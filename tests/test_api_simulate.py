@@ -154,3 +154,26 @@ def test_inverse_dynamics_errors(client):
     assert _error(client.post("/api/inverse-dynamics", json=base | {"trajectory": ["t"]}))["where"] == "trajectory"
     assert _error(client.post("/api/inverse-dynamics", json=base | {"trajectory": ["q1", "t"]}))["error"] == "unknown_symbol"
     assert _error(client.post("/api/inverse-dynamics", json=base | {"integrator": "euler"}))["where"] == "integrator"
+
+
+def test_inverse_dynamics_into_a_heavier_plant_with_and_without_feedback(client):
+    body = {"model": "pendulum", "trajectory": ["0.8*sin(2*t)"], "t_final": 5.0, "dt": 0.005,
+            "round_trip": True, "samples": 11, "plant_params": {"m": 1.5}}
+    open_loop = client.post("/api/inverse-dynamics", json=body)
+    assert open_loop.status_code == 200, open_loop.text
+    rt = open_loop.json()["round_trip"]
+    assert set(rt) == {"q", "qdot", "tau", "max_error"}
+    assert rt["tau"] == open_loop.json()["tau"]
+    closed = client.post("/api/inverse-dynamics", json=body | {"feedback": [60, 12]}).json()["round_trip"]
+    assert rt["max_error"] > 0.1 and closed["max_error"] < rt["max_error"] / 5
+    # the torque is computed with 'params' (here the nominal m = 1), not with the plant's values
+    assert open_loop.json()["tau"] == client.post("/api/inverse-dynamics", json=body | {"plant_params": {"m": 3}}).json()["tau"]
+
+
+def test_inverse_dynamics_plant_and_feedback_errors(client):
+    base = {"model": "pendulum", "trajectory": ["sin(t)"], "t_final": 1.0, "dt": 0.1, "round_trip": True}
+    assert _error(client.post("/api/inverse-dynamics", json=base | {"plant_params": {"mass": 2}}))["where"] == "plant_params.mass"
+    assert _error(client.post("/api/inverse-dynamics", json=base | {"feedback": [1]}))["where"] == "feedback"
+    assert _error(client.post("/api/inverse-dynamics", json=base | {"feedback": [-1, 0]}))["where"] == "feedback[0]"
+    err = _error(client.post("/api/inverse-dynamics", json=base | {"round_trip": False, "feedback": [1, 1]}))
+    assert err["where"] == "feedback" and "round_trip" in err["message"]

@@ -256,6 +256,62 @@ def test_round_trip_replays_trajectory(integrator, tol):
     assert rt["max_error"] < tol
 
 
+# The pendulum's feed-forward written by hand: tau* = m l^2 theta''* + m g l sin(theta*) with the
+# nominal m = l = 1, g = 9.81, for theta*(t) = 0.8 sin(2t) (theta*'' = -3.2 sin(2t)).
+PENDULUM_TAU = "-3.2*sin(2*t) + 9.81*sin(0.8*sin(2*t))"
+PENDULUM_TARGET, PENDULUM_RATE = "0.8*sin(2*t)", "1.6*cos(2*t)"
+
+
+def test_round_trip_into_another_plant_equals_simulating_that_plant_with_the_hand_torque():
+    nominal, heavier = service.numeric("pendulum"), service.numeric("pendulum", {"m": 1.5})
+    r = inverse_dynamics(nominal, [PENDULUM_TARGET], t_final=5.0, dt=0.005, round_trip=True, samples=101, plant=heavier)
+    reference = simulate(heavier, [0.0], [1.6], [PENDULUM_TAU], t_final=5.0, dt=0.005, integrator="rk4", samples=101)
+    rt = r["round_trip"]
+    assert np.max(np.abs(rt["q"] - reference["q"])) < 1e-9
+    assert np.max(np.abs(rt["qdot"] - reference["qdot"])) < 1e-9
+    np.testing.assert_array_equal(rt["tau"], r["tau"])  # open loop: the feed-forward itself is applied
+    assert rt["max_error"] > 0.1  # 50 % more mass than the model: the open-loop replay misses badly
+    # the plant at the model's own values is the plain round trip
+    same = inverse_dynamics(nominal, [PENDULUM_TARGET], t_final=5.0, dt=0.005, round_trip=True, samples=101,
+                            plant=service.numeric("pendulum", {"m": 1.0}))
+    plain = inverse_dynamics(nominal, [PENDULUM_TARGET], t_final=5.0, dt=0.005, round_trip=True, samples=101)
+    np.testing.assert_array_equal(same["round_trip"]["q"], plain["round_trip"]["q"])
+
+
+def test_feedback_is_the_pd_law_added_to_the_feed_forward_and_pulls_the_replay_back():
+    nominal, heavier = service.numeric("pendulum"), service.numeric("pendulum", {"m": 1.5})
+    kp, kd = 60.0, 12.0
+    r = inverse_dynamics(nominal, [PENDULUM_TARGET], t_final=5.0, dt=0.005, round_trip=True, samples=101,
+                         plant=heavier, feedback=(kp, kd))
+    law = f"{PENDULUM_TAU} + {kp}*({PENDULUM_TARGET} - theta) + {kd}*({PENDULUM_RATE} - theta_dot)"
+    reference = simulate(heavier, [0.0], [1.6], [law], t_final=5.0, dt=0.005, integrator="rk4", samples=101)
+    rt = r["round_trip"]
+    assert np.max(np.abs(rt["q"] - reference["q"])) < 1e-9
+    np.testing.assert_allclose(rt["tau"], reference["inputs"], rtol=1e-9, atol=1e-9)  # the torque actually applied
+    open_loop = inverse_dynamics(nominal, [PENDULUM_TARGET], t_final=5.0, dt=0.005, round_trip=True, samples=101, plant=heavier)
+    assert rt["max_error"] < open_loop["round_trip"]["max_error"] / 5
+    # with the exact model the feedback has nothing to correct: the replay stays on q*
+    exact = inverse_dynamics(nominal, [PENDULUM_TARGET], t_final=5.0, dt=0.005, round_trip=True, feedback=(kp, kd))
+    assert exact["round_trip"]["max_error"] < 1e-6
+
+
+def _refusal(fn, *args, **kw) -> tuple[str, str]:
+    with pytest.raises(ModelError) as err:
+        fn(*args, **kw)
+    return err.value.code, err.value.where
+
+
+def test_plant_and_feedback_errors():
+    num = service.numeric("pendulum")
+    kw = dict(t_final=1.0, dt=0.01)
+    assert _refusal(inverse_dynamics, num, [PENDULUM_TARGET], feedback=(1.0, 2.0), **kw) == ("bad_shape", "feedback")
+    assert _refusal(inverse_dynamics, num, [PENDULUM_TARGET], plant=num, **kw) == ("bad_shape", "plant_params")
+    for bad in ((1.0,), (-1.0, 2.0), (math.inf, 0.0), (True, 1.0)):
+        assert _refusal(inverse_dynamics, num, [PENDULUM_TARGET], round_trip=True, feedback=bad, **kw) == ("bad_shape", "feedback")
+    other = service.numeric("two_link_arm")
+    assert _refusal(inverse_dynamics, num, [PENDULUM_TARGET], round_trip=True, plant=other, **kw) == ("bad_shape", "plant_params")
+
+
 # ---- samples, CSV, errors -----------------------------------------------------------------------
 
 def test_samples_are_evenly_spaced_and_match_the_full_run():

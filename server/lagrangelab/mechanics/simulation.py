@@ -495,6 +495,8 @@ def inverse_dynamics(
     integrator: str = "rk4",
     samples: int | None = None,
     limits: SimulationLimits = DEFAULT_LIMITS,
+    plant: NumericModel | None = None,
+    feedback: tuple[float, float] | None = None,
 ) -> dict[str, Any]:
     """τ(t) = M(q*) q̈* + C(q*, q̇*) q̇* + g(q*) + ∂D/∂q̇ − Q along q*(t), sampled at t_k = k·dt.
 
@@ -511,6 +513,17 @@ def inverse_dynamics(
     chaotic double pendulum) nearby trajectories separate exponentially, so the error grows
     with t_final even when each step is accurate. Only feedback (a controller acting on q − q*)
     would pull the state back.
+
+    Two options make the round trip the classroom experiment on feed-forward control:
+
+    * ``plant``: the robot the torques are sent to, the same model at other parameter values
+      (a heavier payload, a longer link). τ* stays computed with ``num``'s values, so the
+      replay shows what a model error does to open-loop control.
+    * ``feedback`` = (k_p, k_d): a PD law on the tracking error added to the feed-forward,
+
+      .. math:: \\tau = \\tau^*(t) + k_p\\,(q^*(t) - q) + k_d\\,(\\dot q^*(t) - \\dot q),
+
+      the same gains on every coordinate. ``round_trip.tau`` is then the torque actually applied.
     """
     m = num.derivation.model
     if num.n_constraints:
@@ -542,19 +555,38 @@ def inverse_dynamics(
     if not np.all(np.isfinite(tau)):
         raise ModelError("diverged", "The required torques are not finite along this trajectory.", "trajectory")
     out: dict[str, Any] = {"t": T, "q": Q, "qdot": V, "qddot": A, "tau": tau}
+    if (plant is not None or feedback is not None) and not round_trip:
+        raise ModelError("bad_shape", "'plant_params' and 'feedback' change the round trip; set 'round_trip': true.",
+                         "plant_params" if plant is not None else "feedback")
     if round_trip:
         if integrator not in ("rk4", "dop853"):
             raise ModelError("bad_shape", "The round trip replays τ with 'rk4' or 'dop853'.", "integrator")
+        if plant is not None and plant.core is not num.core:
+            raise ModelError("bad_shape", "The plant must be the same model (other parameter values only).", "plant_params")
         traj = {qi: e for qi, e in zip(m.q, qs)} | {vi: e for vi, e in zip(m.qd, vs)} | {ui: sp.Integer(0) for ui in m.inputs}
         traj |= sub
         qdd = sp.Matrix(accs)
         tau_sym = num.derivation.mass_matrix.xreplace(traj) * qdd + num.derivation.bias_vector.xreplace(traj)
+        force = list(tau_sym)
+        if feedback is not None:
+            kp, kd = _gains(feedback)
+            force = [f + kp * (qs[i] - m.q[i]) + kd * (vs[i] - m.qd[i]) for i, f in enumerate(force)]
         sim = simulate(
-            num, Q[0].tolist(), V[0].tolist(), None, t_final=t_final, dt=dt, integrator=integrator,
-            samples=samples, limits=limits, generalized_force=list(tau_sym),
+            plant or num, Q[0].tolist(), V[0].tolist(), None, t_final=t_final, dt=dt, integrator=integrator,
+            samples=samples, limits=limits, generalized_force=force,
         )
-        out["round_trip"] = {"q": sim["q"], "max_error": float(np.max(np.abs(sim["q"] - Q)))}
+        applied = tau if feedback is None else tau + kp * (Q - sim["q"]) + kd * (V - sim["qdot"])
+        out["round_trip"] = {"q": sim["q"], "qdot": sim["qdot"], "tau": applied,
+                             "max_error": float(np.max(np.abs(sim["q"] - Q)))}
     return out
+
+
+def _gains(feedback: Any) -> tuple[float, float]:
+    """(k_p, k_d) of the round trip's PD feedback: two finite numbers ≥ 0."""
+    if not isinstance(feedback, (list, tuple)) or len(feedback) != 2 or not all(
+            isinstance(k, (int, float)) and not isinstance(k, bool) and math.isfinite(k) and 0 <= k <= 1e6 for k in feedback):
+        raise ModelError("bad_shape", "'feedback' must be two gains [k_p, k_d], finite numbers from 0 to 1e6.", "feedback")
+    return float(feedback[0]), float(feedback[1])
 
 
 # ---- output forms --------------------------------------------------------------------------------

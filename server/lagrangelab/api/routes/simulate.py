@@ -62,6 +62,12 @@ class InverseDynamicsRequest(BaseModel):
     round_trip: bool = Field(default=False, description="Also replay the computed τ open loop and report the drift.")
     integrator: Literal["rk4", "dop853"] = Field(default="rk4", description="Integrator of the round trip.")
     samples: Annotated[int, Field(ge=2, le=200_001)] | None = None
+    plant_params: dict[str, Number] | None = Field(
+        default=None, description="Round trip only: parameter overrides of the robot the torques are sent to (τ keeps "
+                                  "'params'), e.g. a heavier payload: what a model error does to feed-forward control.")
+    feedback: Annotated[list[Annotated[float, Field(ge=0, le=1e6, allow_inf_nan=False)]], Field(min_length=2, max_length=2)] | None = Field(
+        default=None, description="Round trip only: PD gains [k_p, k_d] added to the feed-forward, "
+                                  "τ = τ* + k_p (q* − q) + k_d (q̇* − q̇), on every coordinate.")
 
 
 def _model_name(spec: Any) -> str | None:
@@ -112,8 +118,16 @@ async def create_simulation(request: Request) -> Any:
 def create_inverse_dynamics(body: InverseDynamicsRequest) -> dict:
     """τ = M(q) q̈ + h(q, q̇, t) along a trajectory q*(t) given as expressions of t."""
     num = service.numeric(body.model, body.params)
+    plant = None
+    if body.plant_params is not None:
+        try:
+            plant = service.numeric(body.model, {**(body.params or {}), **body.plant_params})
+        except ModelError as err:
+            err.where = "plant_params" + err.where.removeprefix("params") if err.where.startswith("params") else err.where
+            raise
     result = inverse_dynamics(
         num, body.trajectory, t_final=body.t_final, dt=body.dt, round_trip=body.round_trip,
-        integrator=body.integrator, samples=body.samples,
+        integrator=body.integrator, samples=body.samples, plant=plant,
+        feedback=tuple(body.feedback) if body.feedback is not None else None,
     )
     return to_json(result)
