@@ -142,7 +142,7 @@ def test_blocks_are_well_formed(slug: str) -> None:
         if name in {"plot", "scene", "derive", "exercise"}:
             service.load(body["model"])  # raises for an unknown model
         if name == "plot":
-            assert body.get("kind", "simulate") in {"simulate", "energy", "evaluate", "phase"}, where
+            assert body.get("kind", "simulate") in {"simulate", "energy", "evaluate", "phase", "inverse"}, where
             params = service.model_data(body["model"])["parameters"]
             assert set(body.get("params", [])) <= set(params), f"{where}: unknown slider parameter"
         if name == "note":
@@ -202,3 +202,29 @@ def test_drift_plots_show_what_their_text_says(slug: str, body: dict, line: int)
         assert drift < 5e-3, f"{slug}:{line}: the stabilised run should stay on the constraint"
     else:
         assert drift > 5e-2, f"{slug}:{line}: the uncorrected run should drift visibly"
+
+
+@pytest.mark.parametrize("slug,body,line", _plots({"inverse"}), ids=lambda v: str(v) if isinstance(v, (str, int)) else "")
+def test_inverse_plots_show_what_their_text_says(slug: str, body: dict, line: int) -> None:
+    """Feed-forward sent to a robot equal to the model tracks; to the heaviest robot of the
+    slider it misses, and the largest feedback gains of the sliders shrink the miss (the text
+    says from tenths of a radian to hundredths: at least five times)."""
+    from lagrangelab.mechanics.simulation import inverse_dynamics
+
+    model = service.numeric(body["model"])
+    kw = {"t_final": body.get("t_final", 5), "dt": body.get("dt", 0.01), "round_trip": True,
+          "integrator": body.get("integrator", "rk4")}
+    exact = inverse_dynamics(model, body["trajectory"], **kw)["round_trip"]["max_error"]
+    assert exact < 1e-4, f"{slug}:{line}: the robot equal to the model should follow the target"
+    params = body.get("params", {})
+    defaults = service.model_data(body["model"])["parameters"]
+    # the slider's top end: its range, or the loader's default range, 3x the model's value
+    worst = {name: params[name][1] if isinstance(params, dict) else 3.0 * defaults[name] for name in params}
+    plant = service.numeric(body["model"], worst)
+    open_loop = inverse_dynamics(model, body["trajectory"], plant=plant, **kw)["round_trip"]["max_error"]
+    assert open_loop > 0.1, f"{slug}:{line}: the mismatched robot should miss the target visibly"
+    if body.get("feedback"):
+        gains = body["feedback"] if isinstance(body["feedback"], dict) else {"kp": [0, 100], "kd": [0, 20]}
+        closed = inverse_dynamics(model, body["trajectory"], plant=plant,
+                                  feedback=(gains["kp"][1], gains["kd"][1]), **kw)["round_trip"]["max_error"]
+        assert closed < open_loop / 5 and closed < 0.1, f"{slug}:{line}: feedback should shrink the miss to hundredths"

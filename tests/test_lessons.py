@@ -503,3 +503,54 @@ coordinate: q2
     good = lib.get("a").blocks[-1]
     assert "error" not in good and good["plot_kind"] == "phase" and good["coordinate"] == "q2"
     assert good["q0"] == [[0.1, 0.2], [0.3, 0.4]]
+
+
+def test_inverse_plot_blocks_are_checked(tmp_path: Path) -> None:
+    body = GOOD.format(slug="a") + """
+```plot
+model: two_link_arm
+kind: inverse
+trajectory: ["sin(t)"]
+```
+
+```plot
+model: pendulum
+kind: inverse
+trajectory: ["sin(w*t)"]
+```
+
+```plot
+model: pendulum
+kind: inverse
+trajectory: ["sin(t)"]
+feedback: {kp: [5, 1]}
+```
+
+```plot
+model: pendulum_xy
+kind: inverse
+trajectory: ["sin(t)", "cos(t)"]
+```
+
+```plot
+model: pendulum
+kind: inverse
+trajectory: ["0.5*sin(2*t)*l"]
+params: {m: [0.5, 2]}
+feedback: {kd: [0, 30]}
+```
+"""
+    path = tmp_path / "01-a.md"
+    write_course(tmp_path, {"01-a.md": body}, ["a"])
+    lib = load_lessons(tmp_path)
+    found = [(e.line, e.message) for e in lib.errors]
+    assert any(ln == line_of(path, 'trajectory: ["sin(t)"]') and "needs 'trajectory': 2 expressions of t" in m for ln, m in found)
+    assert any(ln == line_of(path, 'trajectory: ["sin(w*t)"]') and "trajectory[0]" in m and "w" in m for ln, m in found)
+    assert any(ln == line_of(path, "feedback: {kp: [5, 1]}") and "'feedback' must be true or" in m for ln, m in found)
+    assert any("needs a model without constraints" in m for _, m in found)
+    assert len(found) == 4, found
+    good = lib.get("a").blocks[-1]
+    assert "error" not in good and good["plot_kind"] == "inverse"
+    assert good["sliders"] == [{"name": "m", "min": 0.5, "max": 2.0, "value": 1.0}]
+    assert good["gains"] == [{"name": "kp", "min": 0.0, "max": 100.0, "value": 0.0},
+                             {"name": "kd", "min": 0.0, "max": 30.0, "value": 0.0}]

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
+import sympy as sp
 import yaml
 from markdown_it import MarkdownIt
 from markdown_it.rules_block import StateBlock
@@ -37,6 +38,7 @@ from .mechanics.builtin import builtin_data, builtin_ids
 from .mechanics.check import TARGETS
 from .mechanics.derivation import STEP_IDS
 from .mechanics.errors import ModelError
+from .mechanics.expressions import parse_expression
 
 __all__ = [
     "LessonError", "Lesson", "LessonLibrary", "LessonStore", "load_lessons", "render_markdown",
@@ -59,7 +61,7 @@ CODE_LANGUAGES = frozenset({
 })
 
 INTEGRATORS = ("euler", "semi_implicit_euler", "rk4", "dop853")
-PLOT_KINDS = ("simulate", "energy", "evaluate", "phase")
+PLOT_KINDS = ("simulate", "energy", "evaluate", "phase", "inverse")
 #: Directive keys read for checking the content but never sent to the browser.
 SECRET_KEYS = {"answer"}
 FRONT_MATTER_KEYS = {"slug", "title", "summary", "models", "goals"}
@@ -549,9 +551,47 @@ class _Reader:
             points = data.get("points", 41)
             if not isinstance(points, int) or not 2 <= points <= 201:
                 self.error(self.at("points", line), "'points' must be a whole number from 2 to 201.")
+        if kind == "inverse":
+            self._check_inverse(data, line, block, model, info)
         series = data.get("series")
         if series is not None and (not isinstance(series, list) or not all(isinstance(s, str) for s in series)):
             self.error(self.at("series", line), "'series' must be a list of names, e.g. [q1, q2] or [M_11, g_1].")
+
+    def _check_inverse(self, data: dict[str, Any], line: int, block: dict[str, Any], model: str | None,
+                       info: dict[str, Any]) -> None:
+        """``kind: inverse``: feed-forward torques along ``trajectory`` (expressions of t and the
+        parameters, one per coordinate), replayed on a plant whose parameters are the sliders;
+        ``feedback: true`` (or ``{kp: [min, max], kd: [min, max]}``) adds PD gain sliders from 0."""
+        coords = info.get("coordinates", [])
+        traj = data.get("trajectory")
+        if not isinstance(traj, list) or (coords and len(traj) != len(coords)):
+            self.error(self.at("trajectory", line), f"An 'inverse' plot needs 'trajectory': {len(coords) or 'N'} "
+                                                    f"expressions of t, one per coordinate ({', '.join(coords)}).")
+        elif model:
+            symbols = {"t": sp.Symbol("t", real=True)} | {name: sp.Symbol(name, real=True) for name in info.get("parameters", {})}
+            for i, text in enumerate(traj):
+                try:
+                    parse_expression(text, symbols, f"trajectory[{i}]")
+                except ModelError as err:
+                    self.error(self.at("trajectory", line), f"trajectory[{i}]: {err.message}")
+        if info.get("constraints"):
+            self.error(self.at("kind", line), f"An 'inverse' plot needs a model without constraints; {model} has some.")
+        if data.get("integrator") not in (None, "rk4", "dop853"):
+            self.error(self.at("integrator", line), "The replay of an 'inverse' plot uses 'rk4' or 'dop853'.")
+        fb = data.get("feedback")
+        if fb is None or fb is False:
+            return
+        ranges = {"kp": [0.0, 100.0], "kd": [0.0, 20.0]}
+        if isinstance(fb, dict) and set(fb) <= set(ranges) and all(
+                isinstance(r, list) and len(r) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in r)
+                and 0 <= r[0] < r[1] for r in fb.values()):
+            ranges |= {k: [float(x) for x in r] for k, r in fb.items()}
+        elif fb is not True:
+            self.error(self.at("feedback", line), "'feedback' must be true or {kp: [min, max], kd: [min, max]} with 0 ≤ min < max.")
+            return
+        if any(name in info.get("parameters", {}) for name in ranges):
+            self.error(self.at("feedback", line), f"{model} has a parameter named kp or kd; the gain sliders would hide it.")
+        block["gains"] = [{"name": name, "min": lo, "max": hi, "value": lo} for name, (lo, hi) in ranges.items()]
 
     def _check_scene(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
         self._model_of(data, line, "scene")
@@ -628,7 +668,7 @@ DIRECTIVES: dict[str, set[str]] = {
     "exercise": {"model", "target", "prompt", "hint", "symbols", "id", "answer"},
     "plot": {"model", "kind", "params", "q0", "qdot0", "inputs", "t_final", "dt", "integrator",
              "series", "title", "sweep", "range", "points", "nu0", "pose0", "samples", "coordinate",
-             "stabilization"},
+             "stabilization", "trajectory", "feedback"},
     "scene": {"model", "height"},
     "note": {"title", "text"},
 }

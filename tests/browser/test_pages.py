@@ -189,6 +189,41 @@ def test_phase_portraits_draw_one_curve_per_initial_state(tab: Tab, app_server: 
     assert tab.errors == [] and tab.foreign_requests() == []
 
 
+def test_inverse_dynamics_plot_misses_with_a_heavier_robot_and_feedback_pulls_it_back(tab: Tab, app_server: str) -> None:
+    from playwright.sync_api import expect
+
+    found = [(lesson["slug"], block) for lesson in get_json(app_server + "/api/lessons")
+             for block in get_json(f"{app_server}/api/lessons/{lesson['slug']}")["blocks"]
+             if block["kind"] == "plot" and block.get("plot_kind") == "inverse" and block.get("gains")]
+    assert found, "no lesson has an inverse-dynamics plot with feedback gains"
+    slug, block = found[0]
+    page = tab.open(f"/lessons/{slug}")
+    plot = page.locator(f'.live[data-id="{block["id"]}"]')
+    expect(plot.locator(".u-over")).to_have_count(2)  # the motion and the torques
+    expect(plot).to_have_attribute("data-max-error", re.compile(r"."))
+    assert float(plot.get_attribute("data-max-error")) < 1e-4  # the robot is the model: it tracks
+    sliders = plot.locator("input[type=range]")
+    assert sliders.count() == len(block["sliders"]) + 2
+
+    def error_after_end(k: int) -> float:
+        """Slider k to its maximum (keyboard); the largest tracking error of the new run."""
+        before = plot.get_attribute("data-updated")
+        sliders.nth(k).focus()
+        sliders.nth(k).press("End")
+        expect(plot).not_to_have_attribute("data-updated", before)
+        expect(plot).not_to_have_attribute("aria-busy", "true")
+        return float(plot.get_attribute("data-max-error"))
+
+    heavy = error_after_end(0)  # the robot's parameter (its mass) to the maximum
+    assert heavy > 0.1, heavy
+    n = len(block["sliders"])
+    error_after_end(n)  # kp
+    closed = error_after_end(n + 1)  # kd
+    assert closed < heavy / 5, (heavy, closed)
+    assert "tracking error" in plot.locator(".status").inner_text()
+    assert tab.errors == [] and tab.foreign_requests() == []
+
+
 def test_workbench_derives_a_model_edited_in_the_form(tab: Tab) -> None:
     from playwright.sync_api import expect
 

@@ -205,31 +205,41 @@ function modelInfo(id) {
 
 function buildPlot(node, block) {
   const kind = block.plot_kind || "simulate";
-  const label = { simulate: "Simulation", energy: "Energy", evaluate: "Evaluation", phase: "Phase portrait" }[kind] || "Plot";
+  const label = { simulate: "Simulation", energy: "Energy", evaluate: "Evaluation", phase: "Phase portrait", inverse: "Inverse dynamics" }[kind] || "Plot";
   node.append(kicker(`${label} · ${block.model}`));
   if (block.title) node.append(el("h3", { class: "step-title", text: block.title }));
   const sliders = el("div", { class: "sliders" });
-  const values = {};
+  const values = {}; // parameter values (of the plant, for an inverse plot)
+  const gains = {}; // an inverse plot's feedback gains kp, kd
   const inputs = [];
-  for (const s of block.sliders || []) {
+  const slider = (s, into, text) => {
     const id = nextId("slider");
     const wrap = el("div", { class: "slider" });
     const input = el("input", { id, type: "range", min: s.min, max: s.max, step: (s.max - s.min) / 100, value: s.value });
     const out = el("output", { for: id, text: formatNumber(s.value) });
-    wrap.append(el("label", { for: id, text: s.name }), input, out);
+    wrap.append(el("label", { for: id, text }), input, out);
     sliders.append(wrap);
-    values[s.name] = s.value;
+    into[s.name] = s.value;
     input.addEventListener("input", () => {
-      values[s.name] = Number(input.value);
+      into[s.name] = Number(input.value);
       out.textContent = formatNumber(input.value);
       rerun();
     });
     inputs.push(input);
-  }
+  };
+  for (const s of block.sliders || []) slider(s, values, kind === "inverse" ? `${s.name} (robot)` : s.name);
+  for (const s of block.gains || []) slider(s, gains, `${s.name} (gain)`);
   if (inputs.length) node.append(sliders);
   const chartBox = el("div", { class: "chart", role: "img", "aria-label": `${label} of ${block.model}` });
   const note = el("p", { class: "status", role: "status" });
-  node.append(chartBox, note);
+  node.append(chartBox);
+  let torqueChart = null;
+  if (kind === "inverse") {
+    const torqueBox = el("div", { class: "chart", role: "img", "aria-label": `Torques sent to ${block.model}` });
+    node.append(torqueBox);
+    torqueChart = new Chart(torqueBox, { yLabel: "τ sent", height: 230 });
+  }
+  node.append(note);
   const chart =
     kind === "phase"
       ? new PhaseChart(chartBox, { xLabel: block.coordinate || "q", yLabel: `${block.coordinate || "q"}_dot` })
@@ -267,6 +277,38 @@ function buildPlot(node, block) {
         );
         const names = block.series || ["M_11"];
         series = names.map((name) => ({ name, values: answers.map((r) => evaluateValue(r, name)) }));
+      } else if (kind === "inverse") {
+        // feed-forward torques along the trajectory (the model's own parameter values), sent
+        // to a robot whose parameters are the sliders, with the PD gains of the sliders on top
+        const request = {
+          model: block.model,
+          trajectory: block.trajectory,
+          t_final: block.t_final || 5,
+          dt: block.dt || 0.01,
+          integrator: block.integrator || "rk4",
+          samples: 600,
+          round_trip: true,
+          plant_params: values,
+        };
+        if (block.gains) request.feedback = [gains.kp || 0, gains.kd || 0];
+        const result = await api("/api/inverse-dynamics", request, { signal });
+        if (run !== runs) return;
+        x = result.t;
+        const rt = result.round_trip;
+        series = info.coordinates.flatMap((c, k) => [
+          { name: `${c}* (wanted)`, values: column(result.q, k), dash: true, color: k },
+          { name: `${c} (robot)`, values: column(rt.q, k), color: k },
+        ]);
+        torqueChart.update(x, info.coordinates.flatMap((c, k) => [
+          ...(block.gains ? [{ name: `τ* ${c} (feed-forward)`, values: column(result.tau, k), dash: true, color: k }] : []),
+          { name: `τ ${c} (sent)`, values: column(rt.tau, k), color: k },
+        ]));
+        node.dataset.maxError = String(rt.max_error);
+        chart.update(x, series);
+        node.dataset.updated = String(run);
+        node.dataset.checksum = series.map((s) => s.values.reduce((a, v) => a + (Number(v) || 0), 0).toPrecision(8)).join(",");
+        status(note, `Largest tracking error |q − q*|: ${formatNumber(rt.max_error)}.`);
+        return;
       } else if (kind === "phase") {
         // one batch request: every initial state of q0 (qdot0: one state for all, or one each)
         const k = Math.max(0, info.coordinates.indexOf(block.coordinate || info.coordinates[0]));

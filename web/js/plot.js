@@ -56,9 +56,10 @@ export class Chart extends BaseChart {
     super(container, { xLabel, yLabel, height });
   }
 
-  /** x: numbers; series: [{name, values}] (same length as x). */
+  /** x: numbers; series: [{name, values, dash?, color?}] (same length as x); a dashed series
+   * (a target, a reference) may share the colour index of the solid one it is compared with. */
   update(x, series) {
-    const names = series.map((s) => s.name);
+    const names = series.map((s) => s.name + (s.dash ? "~" : ""));
     this.draw(names, [x, ...series.map((s) => s.values)], () => ({
       scales: { x: { time: false } },
       legend: { live: true },
@@ -66,10 +67,11 @@ export class Chart extends BaseChart {
       axes: this.axes(),
       series: [
         { label: this.xLabel, value: (u, v) => (v == null ? "—" : v.toFixed(3)) },
-        ...names.map((name, i) => ({
-          label: name,
-          stroke: COLORS[i % COLORS.length],
-          width: 2,
+        ...series.map((s, i) => ({
+          label: s.name,
+          stroke: COLORS[(s.color ?? i) % COLORS.length],
+          width: s.dash ? 1.5 : 2,
+          ...(s.dash ? { dash: [6, 4] } : {}),
           value: (u, v) => (v == null ? "—" : Number(v).toPrecision(4)),
         })),
       ],
