@@ -266,6 +266,41 @@ def test_workbench_derives_a_model_edited_in_the_form(tab: Tab) -> None:
     assert tab.errors == [] and tab.foreign_requests() == []
 
 
+def test_workbench_inverse_dynamics_replays_on_a_heavier_robot_with_feedback(tab: Tab) -> None:
+    from playwright.sync_api import expect
+
+    page = tab.open("/workbench")
+    page.select_option("#preset", "pendulum")
+    expect(page.locator("#model-form")).not_to_have_attribute("aria-busy", "true")
+    page.click("#inverse")  # no trajectory yet: the field is pointed at
+    expect(page.locator("#run-message")).to_contain_text("Give the desired motion as 1 expression of t (theta)")
+    expect(page.locator("#trajectory")).to_have_attribute("aria-invalid", "true")
+    page.fill("#trajectory", "0.8*sin(2*t)")
+    page.fill("#plant-params", "mass = 2")  # not a parameter: the server names it, the field is marked
+    page.click("#inverse")
+    expect(page.locator("#run-message")).to_contain_text("'mass' is not a parameter")
+    expect(page.locator("#plant-params")).to_have_attribute("aria-invalid", "true")
+
+    def tracking_error() -> float:
+        expect(page.locator("#run-message")).to_contain_text("largest tracking error")
+        return float(page.locator("#run-message").inner_text().split("= ")[-1].rstrip("."))
+
+    page.fill("#plant-params", "m = 2")
+    page.click("#inverse")
+    open_loop = tracking_error()
+    expect(page.locator("#chart-tracking .u-over")).to_have_count(1)
+    expect(page.locator("#chart-tau .u-over")).to_have_count(1)
+    page.fill("#gains", "60, 12")
+    page.click("#inverse")
+    expect(page.locator("#run-message")).not_to_contain_text(f"{open_loop:.2e}")
+    closed = tracking_error()
+    assert open_loop > 0.1 and closed < open_loop / 5, (open_loop, closed)
+    assert page.locator("#chart-tau .u-legend").inner_text().count("feed-forward") == 1
+    # the refused request (the unknown parameter) is the only console message
+    assert len(tab.errors) == 1 and "422" in tab.errors[0], tab.errors
+    assert tab.foreign_requests() == []
+
+
 def test_workbench_simulates_a_constrained_model_with_its_multiplier_and_drift(tab: Tab) -> None:
     from playwright.sync_api import expect
 

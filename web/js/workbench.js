@@ -3,7 +3,7 @@
 import { api, ApiError, derivation, describe } from "./api.js";
 import { escapeHTML } from "./math.js";
 import { stepSection } from "./blocks.js";
-import { Chart, PhaseChart, multiplierNames, simulationSeries } from "./plot.js";
+import { Chart, PhaseChart, column, multiplierNames, simulationSeries } from "./plot.js";
 
 const STORE = "lagrangelab:workbench";
 const $ = (id) => document.getElementById(id);
@@ -292,7 +292,7 @@ function showError(err) {
   message($("run-message"), describe(err), "error");
   if (!(err instanceof ApiError) || !err.where) return;
   const path = err.where.replace(/^model\.?/, "");
-  const inputs = [...form.querySelectorAll("[data-path]")];
+  const inputs = [...document.querySelectorAll("[data-path]")]; // the model form and the run fields
   const target =
     inputs.find((i) => i.dataset.path === path) ||
     inputs.find((i) => path.startsWith(i.dataset.path + ".") || path.startsWith(i.dataset.path + "[")) ||
@@ -314,6 +314,7 @@ function numbers(id, label) {
 async function busy(button, work) {
   const buttons = document.querySelectorAll(".actions button");
   buttons.forEach((b) => (b.disabled = true));
+  clearInvalid();
   let failed = false;
   try {
     await work();
@@ -414,6 +415,61 @@ async function simulate() {
   message($("run-message"), `Simulated ${result.t.length} samples${Number.isFinite(drift) ? `; largest energy change ${drift.toExponential(2)}` : ""}${note}.`, "ok");
 }
 
+/** "m = 1.5, l = 0.9" → {m: 1.5, l: 0.9} (empty: null). */
+function assignments(id, label) {
+  const text = $(id).value.trim();
+  if (!text) return null;
+  const out = {};
+  for (const part of text.split(",").map((s) => s.trim()).filter(Boolean)) {
+    const m = /^([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(\S+)$/.exec(part);
+    if (!m || !Number.isFinite(Number(m[2]))) throw new Error(`${label}: name = number, separated by commas (got "${part}").`);
+    out[m[1]] = Number(m[2]);
+  }
+  return out;
+}
+
+let inverseCharts = null;
+async function inverse() {
+  const n = (model.coordinates || []).length;
+  const trajectory = $("trajectory").value.split(";").map((s) => s.trim()).filter(Boolean);
+  $("inverse-options").open = true;
+  if (trajectory.length !== n) {
+    $("trajectory").setAttribute("aria-invalid", "true");
+    $("trajectory").focus();
+    throw new Error(`Give the desired motion as ${n} expression${n === 1 ? "" : "s"} of t (${model.coordinates.join(", ")}), separated by semicolons.`);
+  }
+  const request = {
+    model,
+    trajectory,
+    t_final: Number($("t-final").value),
+    dt: Number($("dt").value),
+    integrator: $("integrator").value === "dop853" ? "dop853" : "rk4",
+    samples: 800,
+    round_trip: true,
+  };
+  const plant = assignments("plant-params", "Robot's parameters");
+  if (plant) request.plant_params = plant;
+  if ($("gains").value.trim()) {
+    const gains = numbers("gains", "Feedback gains");
+    if (gains.length !== 2) throw new Error("Feedback gains: two numbers, k_p and k_d.");
+    request.feedback = gains;
+  }
+  message($("run-message"), "Computing the torques and replaying them…", "info");
+  const result = await api("/api/inverse-dynamics", request);
+  $("inverse-results").hidden = false;
+  inverseCharts = inverseCharts || { q: new Chart($("chart-tracking")), tau: new Chart($("chart-tau"), { yLabel: "τ" }) };
+  const rt = result.round_trip;
+  inverseCharts.q.update(result.t, model.coordinates.flatMap((c, k) => [
+    { name: `${c}*`, values: column(result.q, k), dash: true, color: k },
+    { name: `${c} (replay)`, values: column(rt.q, k), color: k },
+  ]));
+  inverseCharts.tau.update(result.t, model.coordinates.flatMap((c, k) => [
+    ...(request.feedback ? [{ name: `τ* ${c} (feed-forward)`, values: column(result.tau, k), dash: true, color: k }] : []),
+    { name: `τ ${c}${request.feedback ? " (sent)" : ""}`, values: column(rt.tau, k), color: k },
+  ]));
+  message($("run-message"), `Inverse dynamics: ${result.t.length} samples; largest tracking error of the replay |q − q*| = ${rt.max_error.toExponential(2)}.`, "ok");
+}
+
 async function download(path, fallbackName) {
   const response = await api(path, { model }, { raw: true });
   const blob = await response.blob();
@@ -436,6 +492,7 @@ async function start() {
   const actions = {
     derive: derive,
     simulate: simulate,
+    inverse: inverse,
     "export-latex": () => download("/api/export/latex", "model.tex"),
     "export-python": () => download("/api/export/python", "model_dynamics.py"),
   };
