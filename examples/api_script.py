@@ -94,6 +94,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                                              "t_final": 2.0, "dt": 0.001, "round_trip": True, "samples": 5})
     out["round_trip_error"] = inv["round_trip"]["max_error"]
     print(f"tau(t = 2 s) = {inv['tau'][-1]}; open-loop replay departs by {out['round_trip_error']:.1e} rad")
+    # the same torques sent to an arm whose second link carries 50 % more mass, open loop and
+    # with PD feedback on the tracking error added to them
+    heavy = {"model": "two_link_arm", "trajectory": ["0.5*sin(t)", "0.3*(1 - cos(2*t))"], "t_final": 2.0,
+             "dt": 0.001, "round_trip": True, "samples": 5, "plant_params": {"m2": 1.5}}
+    out["heavy_open"] = api.call("/api/inverse-dynamics", heavy)["round_trip"]["max_error"]
+    out["heavy_pd"] = api.call("/api/inverse-dynamics", heavy | {"feedback": [100, 20]})["round_trip"]["max_error"]
+    print(f"heavier link: the replay departs by {out['heavy_open']:.2f} rad open loop, "
+          f"{out['heavy_pd']:.3f} rad with k_p = 100, k_d = 20")
 
     # 6. a constrained model: the rod force from the multiplier
     pendulum = {"model": "pendulum_xy", "q0": [0.8414709848, -0.5403023059], "qdot0": [0.0, 0.0],

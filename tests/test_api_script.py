@@ -28,6 +28,7 @@ def test_the_api_script_runs_and_its_figures_are_right(url: str, tmp_path: Path,
     assert out["tau_error"] < 1e-9
     assert out["batch_shape"] == [6, 201, 2] and out["energy_drift"] < 1e-6
     assert out["round_trip_error"] < 1e-6
+    assert out["heavy_open"] > 0.05 and out["heavy_pd"] < out["heavy_open"] / 5
     assert out["refused"] == "bad_shape"
     assert out["drift_loose"] > 10 * out["drift_tight"]
     assert out["csv_header"].startswith("t,q1,q2,q1_dot,q2_dot,energy")
