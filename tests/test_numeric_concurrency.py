@@ -1,4 +1,4 @@
-"""Concurrent first requests of one model build its numeric code once.
+"""Concurrent first requests of one model build its numeric code once; the caches it fills.
 
 A class opens the same new model at once: every request thread asks for the same numeric
 core, kernel (cse of M and h), input functions and generated loop. Each of them must be built
@@ -96,3 +96,19 @@ def test_a_slow_build_does_not_hold_up_a_different_key() -> None:
     t.join(10)
     assert cache == {"a": "slow", "b": "quick"}
     assert core.once(cache, "a", lambda: "rebuilt") == "slow"  # built once, then served
+
+
+def test_a_full_cache_drops_its_oldest_entry_and_batch_loops_live_apart() -> None:
+    d = derive_equations(load_builtin("pendulum"))
+    core = numeric.numeric_core(d)
+    cache: dict = {}
+    for k in range(5):
+        core.once(cache, k, lambda k=k: f"loop{k}", limit=3)
+    assert list(cache) == [2, 3, 4]  # the newest three, not an emptied cache
+    # a stream of new inputs compiles cheap loops; the numba batch loop is kept elsewhere
+    num = compile_numeric(d, d.model.defaults({}))
+    sentinel = object()
+    core.compiled_batch["a batch loop"] = sentinel
+    for k in range(3):
+        simulate(num, [0.1], [0.0], [f"{k + 1}*sin(t)"], t_final=0.02, dt=0.01)
+    assert len(core.compiled) == 3 and core.compiled_batch == {"a batch loop": sentinel}

@@ -31,7 +31,7 @@ def test_jit_batch_equals_single_runs_and_the_numpy_batch(method: str, monkeypat
     inputs = ["-5*(q1 - 0.3) - q1_dot + sin(t)", "-2*q2 - 0.5*q2_dot"]
     kw = dict(t_final=0.3, dt=0.001, integrator=method, samples=31)
     batch = simulation.simulate(num, Q0, V0, inputs, **kw)
-    jitted = [k for k, v in num._compiled.items() if k[0] == "batch" and k[1] == method and v]
+    jitted = [k for k, v in num.core.compiled_batch.items() if k[0] == "batch" and k[1] == method and v]
     assert jitted, "the numba loop was not used for a large batch of a small model"
     for b in (0, 17, B - 1):
         single = simulation.simulate(num, Q0[b], V0[b], inputs, **kw)
@@ -61,7 +61,7 @@ def test_singular_pivot_inside_the_compiled_stage_is_reported_with_its_time() ->
     Q0 = [[1.0 + 0.01 * b] for b in range(B - 1)] + [[0.0]]
     with pytest.raises(ModelError) as err:
         simulation.simulate(num, Q0, [[1.0]] * B, t_final=0.5, dt=0.01, integrator="rk4")
-    assert [k for k, v in num._compiled.items() if k[0] == "batch" and v], "the numba loop was not used"
+    assert [k for k, v in num.core.compiled_batch.items() if k[0] == "batch" and v], "the numba loop was not used"
     assert err.value.code == "singular_mass_matrix"
     assert "t = 0 s" in err.value.message
 
@@ -75,7 +75,7 @@ def test_six_link_batch_is_compiled_and_equals_single_runs() -> None:
     Q0, V0 = _states(6, seed=3)
     kw = dict(t_final=0.05, dt=0.001, integrator="rk4", samples=11)
     batch = simulation.simulate(num, Q0, V0, **kw)
-    assert [k for k, v in num._compiled.items() if k[0] == "batch" and v], "the numba loop was not used at n = 6"
+    assert [k for k, v in num.core.compiled_batch.items() if k[0] == "batch" and v], "the numba loop was not used at n = 6"
     for b in (0, B - 1):
         single = simulation.simulate(num, Q0[b], V0[b], **kw)
         assert np.allclose(batch["q"][b], single["q"], rtol=0, atol=1e-12)

@@ -156,6 +156,9 @@ class NumericCore:
     H: Callable | None = None
     _kernels: dict[tuple[str, bool, bool], Kernel] = field(default_factory=dict)
     compiled: dict[Any, Any] = field(default_factory=dict)
+    #: the numba batch loops, apart: each costs seconds to compile, so the cheap loops that a
+    #: stream of new inputs or gains fills ``compiled`` with never push one out
+    compiled_batch: dict[Any, Any] = field(default_factory=dict)
     _vectors: dict[tuple[str, ...], Callable] = field(default_factory=dict)
     _guard: threading.Lock = field(default_factory=threading.Lock, repr=False)
     _building: dict[Any, threading.Lock] = field(default_factory=dict, repr=False)
@@ -166,7 +169,7 @@ class NumericCore:
         Fifty students opening the same new model at once ask for the same kernel and loop;
         without this each request thread would run the same cse and compile, and all of them
         would wait for the sum. The others wait for the one build (a different key does not
-        wait). A cache past ``limit`` entries is emptied first.
+        wait). A full cache (``limit`` entries) drops its oldest entry first.
         """
         hit = cache.get(key)
         if hit is not None:
@@ -177,8 +180,8 @@ class NumericCore:
             hit = cache.get(key)
             if hit is None:
                 hit = build()
-                if len(cache) >= limit:
-                    cache.clear()
+                while len(cache) >= limit:
+                    cache.pop(next(iter(cache)), None)
                 cache[key] = hit
         with self._guard:
             self._building.pop((id(cache), key), None)

@@ -240,7 +240,7 @@ def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: 
             hit = compile_source(rhs_source(num.n, body, pre, k), "_rhs")
         return hit
 
-    return num.core.once(num._compiled, key, build)
+    return num.core.once(num.core.compiled_batch if kind == "batch" else num._compiled, key, build)
 
 
 def _timed(rhs: Any, deadline: float) -> Any:
@@ -282,9 +282,9 @@ def _integrate_batch_jit(
     try:
         run(Y0, float(dt), int(steps), keepk, out, status, tfail, np.array(_runtime(num, stab), dtype=np.float64))
     except Exception:  # noqa: BLE001 - a typing failure shows at the first call: fall back
-        key = [k for k, v in num._compiled.items() if v is run]
-        for k in key:
-            num._compiled[k] = False
+        batch_loops = num.core.compiled_batch
+        for k in [k for k, v in batch_loops.items() if v is run]:
+            batch_loops[k] = False
         return None
     bad = np.flatnonzero(status)
     if bad.size:
