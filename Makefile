@@ -38,6 +38,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/derive.py
 	$(BIN)/python bench/simulate.py
 	$(BIN)/python bench/load.py
+	$(BIN)/python bench/cold_start.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis
