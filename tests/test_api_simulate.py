@@ -177,3 +177,20 @@ def test_inverse_dynamics_plant_and_feedback_errors(client):
     assert _error(client.post("/api/inverse-dynamics", json=base | {"feedback": [-1, 0]}))["where"] == "feedback[0]"
     err = _error(client.post("/api/inverse-dynamics", json=base | {"round_trip": False, "feedback": [1, 1]}))
     assert err["where"] == "feedback" and "round_trip" in err["message"]
+
+
+def test_inverse_dynamics_as_csv(client):
+    body = {"model": "two_link_arm", "trajectory": ["sin(t)", "0.5*t"], "t_final": 1.0, "dt": 0.01, "samples": 5}
+    as_json = client.post("/api/inverse-dynamics", json=body | {"round_trip": True, "feedback": [10, 2]}).json()
+    r = client.post("/api/inverse-dynamics", json=body | {"round_trip": True, "feedback": [10, 2], "format": "csv"})
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
+    assert r.headers["content-disposition"] == 'attachment; filename="two_link_arm_inverse_dynamics.csv"'
+    lines = r.text.strip().split("\n")
+    assert lines[0] == ("t,q1,q2,q1_dot,q2_dot,q1_ddot,q2_ddot,tau_q1,tau_q2,"
+                        "q1_replay,q2_replay,q1_dot_replay,q2_dot_replay,tau_q1_applied,tau_q2_applied")
+    assert len(lines) == 6
+    row = [float(x) for x in lines[3].split(",")]
+    assert row[0] == as_json["t"][2] and row[7:9] == as_json["tau"][2]
+    assert row[9:11] == as_json["round_trip"]["q"][2] and row[13:15] == as_json["round_trip"]["tau"][2]
+    plain = client.post("/api/inverse-dynamics", json=body | {"format": "csv"}).text.split("\n")[0]
+    assert plain == "t,q1,q2,q1_dot,q2_dot,q1_ddot,q2_ddot,tau_q1,tau_q2"

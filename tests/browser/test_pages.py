@@ -296,6 +296,14 @@ def test_workbench_inverse_dynamics_replays_on_a_heavier_robot_with_feedback(tab
     closed = tracking_error()
     assert open_loop > 0.1 and closed < open_loop / 5, (open_loop, closed)
     assert page.locator("#chart-tau .u-legend").inner_text().count("feed-forward") == 1
+    # the run's samples as CSV, for students who plot elsewhere
+    expect(page.locator("#export-csv")).to_have_text("Download CSV (inverse dynamics)")
+    with page.expect_download() as download:
+        page.click("#export-csv")
+    assert download.value.suggested_filename == "pendulum_inverse_dynamics.csv"
+    rows = Path(download.value.path()).read_text().strip().split("\n")
+    assert rows[0] == "t,theta,theta_dot,theta_ddot,tau_theta,theta_replay,theta_dot_replay,tau_theta_applied"
+    assert len(rows) == 502  # 5 s at 10 ms, both ends
     # the refused request (the unknown parameter) is the only console message
     assert len(tab.errors) == 1 and "422" in tab.errors[0], tab.errors
     assert tab.foreign_requests() == []
@@ -328,6 +336,11 @@ def test_workbench_simulates_a_constrained_model_with_its_multiplier_and_drift(t
     expect(page.locator("#run-message")).to_contain_text("largest constraint drift")
     tight = float(page.locator("#run-message").inner_text().split("largest constraint drift ")[1].rstrip("."))
     assert loose > 0.05 and tight < loose / 10, (loose, tight)
+    with page.expect_download() as download:
+        page.click("#export-csv")  # "Download CSV (simulation)": the stabilised run just shown
+    assert download.value.suggested_filename == "pendulum_xy_simulation.csv"
+    header = Path(download.value.path()).read_text().split("\n")[0]
+    assert header.startswith("t,x,y,x_dot,y_dot,energy") and "lam" in header and "residual_1" in header
     # an unconstrained model hides the field
     page.select_option("#preset", "pendulum")
     expect(page.locator("#stabilization-field")).to_be_hidden()

@@ -381,6 +381,7 @@ async function simulate() {
   const omega = Number($("stabilization").value);
   if (constraints.length && omega > 0) request.stabilization = omega;
   message($("run-message"), "Simulating…", "info");
+  forget();
   let result;
   try {
     result = await api("/api/simulate", request);
@@ -412,6 +413,7 @@ async function simulate() {
   }
   const e = named.energy || [];
   const drift = e.length ? Math.max(...e.map((v) => Math.abs(v - e[0]))) : NaN;
+  remember("/api/simulate", request, "simulation");
   message($("run-message"), `Simulated ${result.t.length} samples${Number.isFinite(drift) ? `; largest energy change ${drift.toExponential(2)}` : ""}${note}.`, "ok");
 }
 
@@ -426,6 +428,24 @@ function assignments(id, label) {
     out[m[1]] = Number(m[2]);
   }
   return out;
+}
+
+// the last run that succeeded, for "Download CSV" (the same request with format csv)
+let lastRun = null;
+function remember(path, request, what) {
+  lastRun = { path, request: JSON.parse(JSON.stringify(request)), what };
+  $("export-csv").hidden = false;
+  $("export-csv").textContent = `Download CSV (${what})`;
+}
+
+function forget() {
+  lastRun = null;
+  $("export-csv").hidden = true;
+}
+
+async function downloadCSV() {
+  if (!lastRun) throw new Error("Run a simulation or inverse dynamics first: the CSV holds its samples.");
+  await download(lastRun.path, "run.csv", { ...lastRun.request, format: "csv" });
 }
 
 let inverseCharts = null;
@@ -455,7 +475,9 @@ async function inverse() {
     request.feedback = gains;
   }
   message($("run-message"), "Computing the torques and replaying them…", "info");
+  forget();
   const result = await api("/api/inverse-dynamics", request);
+  remember("/api/inverse-dynamics", request, "inverse dynamics");
   $("inverse-results").hidden = false;
   inverseCharts = inverseCharts || { q: new Chart($("chart-tracking")), tau: new Chart($("chart-tau"), { yLabel: "τ" }) };
   const rt = result.round_trip;
@@ -470,8 +492,8 @@ async function inverse() {
   message($("run-message"), `Inverse dynamics: ${result.t.length} samples; largest tracking error of the replay |q − q*| = ${rt.max_error.toExponential(2)}.`, "ok");
 }
 
-async function download(path, fallbackName) {
-  const response = await api(path, { model }, { raw: true });
+async function download(path, fallbackName, body = { model }) {
+  const response = await api(path, body, { raw: true });
   const blob = await response.blob();
   const disposition = response.headers.get("Content-Disposition") || "";
   const name = (/filename="([^"]+)"/.exec(disposition) || [])[1] || fallbackName;
@@ -495,6 +517,7 @@ async function start() {
     inverse: inverse,
     "export-latex": () => download("/api/export/latex", "model.tex"),
     "export-python": () => download("/api/export/python", "model_dynamics.py"),
+    "export-csv": downloadCSV,
   };
   for (const [id, work] of Object.entries(actions)) {
     $(id).addEventListener("click", () => busy($(id), work));

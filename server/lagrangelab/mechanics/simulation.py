@@ -599,6 +599,21 @@ def to_json(result: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def inverse_dynamics_csv(result: dict[str, Any], num: NumericModel) -> str:
+    """CSV text of :func:`inverse_dynamics`: t, the wanted motion (``<q>``, ``<q>_dot``,
+    ``<q>_ddot``), the torque ``tau_<q>``, and with a round trip the replay (``<q>_replay``,
+    ``<q>_dot_replay``) and the torque it applied (``tau_<q>_applied``)."""
+    names = num.derivation.model.coordinate_names
+    header = ["t", *names, *(f"{c}_dot" for c in names), *(f"{c}_ddot" for c in names), *(f"tau_{c}" for c in names)]
+    cols = [result["t"][:, None], result["q"], result["qdot"], result["qddot"], result["tau"]]
+    rt = result.get("round_trip")
+    if rt is not None:
+        header += [*(f"{c}_replay" for c in names), *(f"{c}_dot_replay" for c in names), *(f"tau_{c}_applied" for c in names)]
+        cols += [rt["q"], rt["qdot"], rt["tau"]]
+    table = np.concatenate(cols, axis=1)
+    return ",".join(header) + "\n" + "".join(",".join(repr(float(x)) for x in row) + "\n" for row in table)
+
+
 def to_csv(result: dict[str, np.ndarray], num: NumericModel) -> str:
     """CSV text: columns t, the coordinates, the rates (``<q>_dot``), energy, the inputs and,
     for a constrained model, the multipliers and the residuals of each constraint

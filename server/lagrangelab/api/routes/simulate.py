@@ -17,7 +17,7 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ...mechanics.errors import ModelError
-from ...mechanics.simulation import inverse_dynamics, simulate, to_csv, to_json
+from ...mechanics.simulation import inverse_dynamics, inverse_dynamics_csv, simulate, to_csv, to_json
 from ...service import service
 from ..schemas import ModelSpec
 
@@ -68,6 +68,7 @@ class InverseDynamicsRequest(BaseModel):
     feedback: Annotated[list[Annotated[float, Field(ge=0, le=1e6, allow_inf_nan=False)]], Field(min_length=2, max_length=2)] | None = Field(
         default=None, description="Round trip only: PD gains [k_p, k_d] added to the feed-forward, "
                                   "τ = τ* + k_p (q* − q) + k_d (q̇* − q̇), on every coordinate.")
+    format: Literal["json", "csv"] = "json"
 
 
 def _model_name(spec: Any) -> str | None:
@@ -94,10 +95,14 @@ def _run_simulation(payload: Any) -> Any:
         stabilization=body.stabilization or 0.0,
     )
     if body.format == "csv":
-        name = re.sub(r"[^A-Za-z0-9_-]", "_", num.derivation.model.name or "model")[:64]
-        headers = {"Content-Disposition": f'attachment; filename="{name}_simulation.csv"'}
-        return Response(to_csv(result, num), media_type="text/csv", headers=headers)
+        return _csv_download(to_csv(result, num), num, "simulation")
     return to_json(result)
+
+
+def _csv_download(text: str, num: Any, what: str) -> Response:
+    name = re.sub(r"[^A-Za-z0-9_-]", "_", num.derivation.model.name or "model")[:64]
+    headers = {"Content-Disposition": f'attachment; filename="{name}_{what}.csv"'}
+    return Response(text, media_type="text/csv", headers=headers)
 
 
 @router.post(
@@ -114,8 +119,11 @@ async def create_simulation(request: Request) -> Any:
     return await run_in_threadpool(_run_simulation, payload)
 
 
-@router.post("/inverse-dynamics")
-def create_inverse_dynamics(body: InverseDynamicsRequest) -> dict:
+@router.post(
+    "/inverse-dynamics",
+    responses={200: {"content": {"text/csv": {}}, "description": "JSON arrays, or CSV when format is 'csv'."}},
+)
+def create_inverse_dynamics(body: InverseDynamicsRequest) -> Any:
     """τ = M(q) q̈ + h(q, q̇, t) along a trajectory q*(t) given as expressions of t."""
     num = service.numeric(body.model, body.params)
     plant = None
@@ -130,4 +138,6 @@ def create_inverse_dynamics(body: InverseDynamicsRequest) -> dict:
         integrator=body.integrator, samples=body.samples, plant=plant,
         feedback=tuple(body.feedback) if body.feedback is not None else None,
     )
+    if body.format == "csv":
+        return _csv_download(inverse_dynamics_csv(result, num), num, "inverse_dynamics")
     return to_json(result)
