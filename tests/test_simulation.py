@@ -295,6 +295,22 @@ def test_feedback_is_the_pd_law_added_to_the_feed_forward_and_pulls_the_replay_b
     assert exact["round_trip"]["max_error"] < 1e-6
 
 
+def test_new_gains_and_plants_recompile_nothing():
+    """The gains are run-time values of the generated loop and τ*(t) is kept per trajectory:
+    moving a gain or the robot's mass on a slider reuses the compiled code."""
+    nominal = service.numeric("pendulum")
+    kw = dict(t_final=1.0, dt=0.01, round_trip=True, samples=11)
+    inverse_dynamics(nominal, ["0.3*sin(3*t)"], feedback=(1.0, 1.0), **kw)
+    loops, feed_forward = dict(nominal._compiled), dict(nominal.core.feed_forward)
+    runs = [inverse_dynamics(nominal, ["0.3*sin(3*t)"], plant=service.numeric("pendulum", {"m": m}), feedback=(kp, kd), **kw)
+            for m, kp, kd in [(1.2, 5.0, 1.0), (0.8, 40.0, 7.0), (1.0, 0.0, 0.0)]]
+    assert nominal._compiled == loops and nominal.core.feed_forward == feed_forward
+    # and each run used its own values: zero gains and the model's mass replay the plain round trip
+    plain = inverse_dynamics(nominal, ["0.3*sin(3*t)"], **kw)
+    np.testing.assert_allclose(runs[2]["round_trip"]["q"], plain["round_trip"]["q"], rtol=0, atol=1e-12)
+    assert len({float(r["round_trip"]["max_error"]) for r in runs}) == 3
+
+
 def _refusal(fn, *args, **kw) -> tuple[str, str]:
     with pytest.raises(ModelError) as err:
         fn(*args, **kw)

@@ -160,6 +160,8 @@ class NumericCore:
     #: stream of new inputs or gains fills ``compiled`` with never push one out
     compiled_batch: dict[Any, Any] = field(default_factory=dict)
     _vectors: dict[tuple[str, ...], Callable] = field(default_factory=dict)
+    #: the inverse-dynamics round trip's τ*(t) expressions, by trajectory and model values
+    feed_forward: dict[Any, tuple] = field(default_factory=dict)
     _guard: threading.Lock = field(default_factory=threading.Lock, repr=False)
     _building: dict[Any, threading.Lock] = field(default_factory=dict, repr=False)
 

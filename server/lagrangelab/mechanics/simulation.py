@@ -151,6 +151,37 @@ def _param_floats(num: NumericModel) -> dict[sp.Symbol, sp.Float]:
     return {k: sp.Float(v) for k, v in num.params.items()}
 
 
+@dataclass(frozen=True)
+class GeneralizedForce:
+    """A generalized force f(t, q, q̇) added to τ in :func:`simulate`.
+
+    ``exprs`` (one per coordinate) may use the model's parameters and the extra ``symbols``,
+    whose ``values`` the generated code reads at run time like the parameters: a new value
+    (a feedback gain moved on a slider) recompiles nothing. ``key``, when given, stands for the
+    expressions in the compiled-code cache: the caller vouches that equal keys mean equal
+    ``exprs``, and printing large expressions for the key is no longer needed.
+    """
+
+    exprs: tuple[sp.Expr, ...]
+    key: Any = None
+    symbols: tuple[sp.Symbol, ...] = ()
+    values: tuple[float, ...] = ()
+
+    def cache_key(self) -> Any:
+        return (self.key if self.key is not None else tuple(map(sp.srepr, self.exprs)), tuple(map(str, self.symbols)))
+
+    def bound(self) -> list[sp.Expr]:
+        """The expressions with the extra symbols replaced by their values."""
+        sub = {s: sp.Float(v) for s, v in zip(self.symbols, self.values)}
+        return [e.xreplace(sub) for e in self.exprs] if sub else list(self.exprs)
+
+
+def _as_force(value: Any) -> GeneralizedForce | None:
+    if value is None or isinstance(value, GeneralizedForce):
+        return value
+    return GeneralizedForce(tuple(sp.sympify(e) for e in value))
+
+
 def parse_inputs(num: NumericModel, texts: Sequence[Any] | None, where: str = "inputs") -> list[sp.Expr]:
     """The input expressions u_j(t, q, q̇, p), one per model input (zeros when ``texts`` is
     None). The parameters stay symbols: like the model's, they are arguments of the compiled
@@ -182,9 +213,9 @@ def _vector_function(num: NumericModel, exprs: list[sp.Expr]) -> Any:
     return evaluate
 
 
-def _generic_accel(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None, stab: float = 0.0) -> Any:
+def _generic_accel(num: NumericModel, u_exprs: list[sp.Expr], f: GeneralizedForce | None, stab: float = 0.0) -> Any:
     inputs = _vector_function(num, u_exprs)
-    force = _vector_function(num, f_exprs) if f_exprs is not None else None
+    force = _vector_function(num, f.bound()) if f is not None else None
 
     def accel(t: float, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
         U = inputs(t, Q, V)
@@ -197,7 +228,7 @@ def _generic_accel(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.E
     return accel
 
 
-def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None, backend: str,
+def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f: GeneralizedForce | None, backend: str,
                  stab: bool = False) -> tuple[list[str], list[str]]:
     """Source computing the inputs (``_u``), the added force (``_f``) and q̈ (``_a``) at a stage,
     after the constants of the parameters (the first list: run once per trajectory)."""
@@ -207,25 +238,27 @@ def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f_exprs: list[sp.Exp
     sub[m.t] = sp.Symbol("_t", real=True)
     sub |= {p: sp.Symbol(f"_pp{k}", real=True) for k, p in enumerate(num.core.params)}
     lines = code_lines([f"_u{j}" for j in range(len(u_exprs))], [e.xreplace(sub) for e in u_exprs], backend, "_w")
-    if f_exprs is not None:
-        lines += code_lines([f"_f{i}" for i in range(num.n)], [e.xreplace(sub) for e in f_exprs], backend, "_z")
-    kernel = num.kernel(backend, extra=f_exprs is not None, stabilized=stab)
+    if f is not None:
+        first = len(num.core.params) + (2 if stab else 0)  # after the parameters and Baumgarte's terms
+        sub |= {s: sp.Symbol(f"_pp{first + j}", real=True) for j, s in enumerate(f.symbols)}
+        lines += code_lines([f"_f{i}" for i in range(num.n)], [e.xreplace(sub) for e in f.exprs], backend, "_z")
+    kernel = num.kernel(backend, extra=f is not None, stabilized=stab)
     return kernel.pre, lines + kernel.lines
 
 
-def _runtime(num: NumericModel, stab: float) -> tuple[float, ...]:
+def _runtime(num: NumericModel, stab: float, f: GeneralizedForce | None = None) -> tuple[float, ...]:
     """The values the generated code reads as ``_P``: the parameters, then 2ω and ω² when the
-    constraints are stabilised."""
-    return num.pvals + ((2.0 * stab, stab * stab) if stab else ())
+    constraints are stabilised, then the added force's own values."""
+    return num.pvals + ((2.0 * stab, stab * stab) if stab else ()) + (tuple(map(float, f.values)) if f is not None else ())
 
 
-def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None,
+def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: list[sp.Expr], f: GeneralizedForce | None,
               stab: bool = False) -> Any:
-    key = (kind, method, backend, tuple(map(sp.srepr, u_exprs)), None if f_exprs is None else tuple(map(sp.srepr, f_exprs)), stab)
+    key = (kind, method, backend, tuple(map(sp.srepr, u_exprs)), None if f is None else f.cache_key(), stab)
 
     def build() -> Any:
-        pre, body = _stage_lines(num, u_exprs, f_exprs, backend, stab)
-        k = len(num.pvals) + (2 if stab else 0)
+        pre, body = _stage_lines(num, u_exprs, f, backend, stab)
+        k = len(num.pvals) + (2 if stab else 0) + (len(f.symbols) if f is not None else 0)
         if kind == "loop":
             hit = compile_source(fused_source(method, num.n, body, backend, pre, k), "_run")
         elif kind == "batch":
@@ -262,7 +295,7 @@ BATCH_JIT_MAX_LINES = 800
 
 def _integrate_batch_jit(
     num: NumericModel, method: str, Q0: np.ndarray, V0: np.ndarray, dt: float, steps: int,
-    idx: np.ndarray, u_exprs: list[sp.Expr], f_exprs: list[sp.Expr] | None, stab: float = 0.0,
+    idx: np.ndarray, u_exprs: list[sp.Expr], f: GeneralizedForce | None, stab: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """The fixed-step loop of :func:`fused_source`, compiled by numba and run state by state.
 
@@ -270,7 +303,7 @@ def _integrate_batch_jit(
     the numpy path). The work is bounded by the request limits (batch × steps), so the compiled
     loop needs no clock.
     """
-    run = _compiled(num, "batch", method, "math", u_exprs, f_exprs, bool(stab))
+    run = _compiled(num, "batch", method, "math", u_exprs, f, bool(stab))
     if not run:
         return None
     B, n = Q0.shape
@@ -280,7 +313,7 @@ def _integrate_batch_jit(
     status = np.zeros(B, dtype=np.int64)
     tfail = np.zeros(B)
     try:
-        run(Y0, float(dt), int(steps), keepk, out, status, tfail, np.array(_runtime(num, stab), dtype=np.float64))
+        run(Y0, float(dt), int(steps), keepk, out, status, tfail, np.array(_runtime(num, stab, f), dtype=np.float64))
     except Exception:  # noqa: BLE001 - a typing failure shows at the first call: fall back
         batch_loops = num.core.compiled_batch
         for k in [k for k, v in batch_loops.items() if v is run]:
@@ -302,7 +335,7 @@ def _integrate(
     steps: int,
     idx: np.ndarray,
     u_exprs: list[sp.Expr],
-    f_exprs: list[sp.Expr] | None,
+    f: GeneralizedForce | None,
     rtol: float,
     atol: float,
     fast: bool,
@@ -315,33 +348,33 @@ def _integrate(
     keep[idx] = True
     use_fast = fast
     if method in FIXED_STEP and not use_fast:
-        accel = _generic_accel(num, u_exprs, f_exprs, stab)
+        accel = _generic_accel(num, u_exprs, f, stab)
         with np.errstate(all="ignore"):
             Qs, Vs = integrate_fixed(method, accel, Q0, V0, dt, steps, keep.tolist(), deadline)
         return np.swapaxes(Qs, 0, 1), np.swapaxes(Vs, 0, 1)
     if method in FIXED_STEP and B >= BATCH_JIT_MIN:
-        out = _integrate_batch_jit(num, method, Q0, V0, dt, steps, idx, u_exprs, f_exprs, stab)
+        out = _integrate_batch_jit(num, method, Q0, V0, dt, steps, idx, u_exprs, f, stab)
         if out is not None:
             return out
     if method in FIXED_STEP:
         backend = "math" if B == 1 else "numpy"
-        run = _compiled(num, "loop", method, backend, u_exprs, f_exprs, bool(stab))
+        run = _compiled(num, "loop", method, backend, u_exprs, f, bool(stab))
         y0 = [float(x) for x in np.concatenate([Q0[0], V0[0]])] if B == 1 else list(np.concatenate([Q0, V0], axis=1).T)
         rec: list[tuple] = [tuple(y0)]
         with np.errstate(all="ignore"):
-            run(y0, dt, steps, keep.tolist(), rec, deadline, time.perf_counter, _runtime(num, stab))
+            run(y0, dt, steps, keep.tolist(), rec, deadline, time.perf_counter, _runtime(num, stab, f))
         Y = np.array(rec, dtype=float)  # (S, 2n) or (S, 2n, B)
         Y = Y[None] if B == 1 else np.moveaxis(Y, 2, 0)
         return Y[:, :, :n], Y[:, :, n:]
     # dop853: one adaptive run per initial state (each with its own step-size control)
     if use_fast:
-        rhs_p = _compiled(num, "rhs", method, "math", u_exprs, f_exprs, bool(stab))
-        pvals = _runtime(num, stab)
+        rhs_p = _compiled(num, "rhs", method, "math", u_exprs, f, bool(stab))
+        pvals = _runtime(num, stab, f)
 
         def rhs(t: float, y: Any) -> Any:
             return rhs_p(t, y, pvals)
     else:
-        accel = _generic_accel(num, u_exprs, f_exprs, stab)
+        accel = _generic_accel(num, u_exprs, f, stab)
 
         def rhs(t: float, y: np.ndarray) -> np.ndarray:
             a = accel(t, y[None, :n], y[None, n:])[0]
@@ -416,13 +449,14 @@ def simulate(
     samples: int | None = None,
     limits: SimulationLimits = DEFAULT_LIMITS,
     fast: bool = True,
-    generalized_force: list[sp.Expr] | None = None,
+    generalized_force: list[sp.Expr] | GeneralizedForce | None = None,
     stabilization: float = 0.0,
 ) -> dict[str, np.ndarray]:
     """Integrate :math:`M(q)\\ddot q = \\tau(u) + f - h(q, \\dot q, t, u)` from (q0, q̇0).
 
     ``inputs``: expression strings u_j(t, q, q̇) (zeros by default), one per model input.
-    ``generalized_force``: sympy expressions f(t, q, q̇) added to τ (used by the round trip).
+    ``generalized_force``: sympy expressions f(t, q, q̇) added to τ, or a :class:`GeneralizedForce`
+    (the round trip's feed-forward and feedback).
     ``stabilization``: Baumgarte's ω (1/s) for a constrained model, 0 for none (see
     :meth:`.numeric.NumericModel.accelerations`). A constrained model's answer also holds
     ``constraint_residual`` (S, c), each constraint as stated (h(q), or a(q)·q̇ for a Pfaffian
@@ -448,11 +482,12 @@ def simulate(
     if num.n_constraints and not stab:
         _check_initial_constraints(num, Q0, V0, batch)
     u_exprs = parse_inputs(num, inputs)
+    force = _as_force(generalized_force)
     rtol = DOP853_RTOL if rtol is None else float(rtol)
     atol = DOP853_ATOL if atol is None else float(atol)
     deadline = time.perf_counter() + limits.max_seconds
     try:
-        Qs, Vs = _integrate(num, integrator, Q0, V0, dt, steps, idx, u_exprs, generalized_force, rtol, atol, fast, deadline, stab)
+        Qs, Vs = _integrate(num, integrator, Q0, V0, dt, steps, idx, u_exprs, force, rtol, atol, fast, deadline, stab)
     except IntegrationFailure as exc:
         raise _failure(exc, limits) from None
     S = len(idx)
@@ -474,7 +509,7 @@ def simulate(
         "energy": energy.reshape(B, S),
     }
     if num.n_constraints:
-        F = _vector_function(num, generalized_force)(Tf, Qf, Vf) if generalized_force is not None else None
+        F = _vector_function(num, force.bound())(Tf, Qf, Vf) if force is not None else None
         lam = num.accelerations(Tf, Qf, Vf, U, F, stab)[1]
         out["multipliers"] = lam.reshape(B, S, -1)
         residual, rate = num.constraint_residuals(Qf, Vf)
@@ -563,14 +598,24 @@ def inverse_dynamics(
             raise ModelError("bad_shape", "The round trip replays τ with 'rk4' or 'dop853'.", "integrator")
         if plant is not None and plant.core is not num.core:
             raise ModelError("bad_shape", "The plant must be the same model (other parameter values only).", "plant_params")
-        traj = {qi: e for qi, e in zip(m.q, qs)} | {vi: e for vi, e in zip(m.qd, vs)} | {ui: sp.Integer(0) for ui in m.inputs}
-        traj |= sub
-        qdd = sp.Matrix(accs)
-        tau_sym = num.derivation.mass_matrix.xreplace(traj) * qdd + num.derivation.bias_vector.xreplace(traj)
-        force = list(tau_sym)
-        if feedback is not None:
+        # τ*(t) as an expression of t, built once per trajectory and model values (the
+        # trajectory's expressions already hold those values); the gains are run-time values
+        # of the generated code, so neither a new plant nor new gains recompile anything
+        wanted = ("round_trip", tuple(map(sp.srepr, qs)), num.pvals)
+
+        def feed_forward() -> tuple[sp.Expr, ...]:
+            traj = {qi: e for qi, e in zip(m.q, qs)} | {vi: e for vi, e in zip(m.qd, vs)} | {ui: sp.Integer(0) for ui in m.inputs}
+            traj |= sub
+            tau_sym = num.derivation.mass_matrix.xreplace(traj) * sp.Matrix(accs) + num.derivation.bias_vector.xreplace(traj)
+            return tuple(tau_sym)
+
+        tau_t = num.core.once(num.core.feed_forward, wanted, feed_forward, limit=16)
+        if feedback is None:
+            force = GeneralizedForce(tau_t, key=wanted)
+        else:
             kp, kd = _gains(feedback)
-            force = [f + kp * (qs[i] - m.q[i]) + kd * (vs[i] - m.qd[i]) for i, f in enumerate(force)]
+            exprs = tuple(f + _KP * (qs[i] - m.q[i]) + _KD * (vs[i] - m.qd[i]) for i, f in enumerate(tau_t))
+            force = GeneralizedForce(exprs, key=(wanted, "pd"), symbols=(_KP, _KD), values=(kp, kd))
         sim = simulate(
             plant or num, Q[0].tolist(), V[0].tolist(), None, t_final=t_final, dt=dt, integrator=integrator,
             samples=samples, limits=limits, generalized_force=force,
@@ -579,6 +624,10 @@ def inverse_dynamics(
         out["round_trip"] = {"q": sim["q"], "qdot": sim["qdot"], "tau": applied,
                              "max_error": float(np.max(np.abs(sim["q"] - Q)))}
     return out
+
+
+#: the round trip's feedback gains inside the generated code (run-time values, like parameters)
+_KP, _KD = sp.Symbol("_kp", real=True), sp.Symbol("_kd", real=True)
 
 
 def _gains(feedback: Any) -> tuple[float, float]:
