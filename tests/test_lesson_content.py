@@ -217,6 +217,9 @@ def test_inverse_plots_show_what_their_text_says(slug: str, body: dict, line: in
     exact = inverse_dynamics(model, body["trajectory"], **kw)["round_trip"]["max_error"]
     assert exact < 1e-4, f"{slug}:{line}: the robot equal to the model should follow the target"
     params = body.get("params", {})
+    if body.get("vary") == "model":
+        _steady_turn_claims(slug, line, body)
+        return
     defaults = service.model_data(body["model"])["parameters"]
     # the slider's top end: its range, or the loader's default range, 3x the model's value
     worst = {name: params[name][1] if isinstance(params, dict) else 3.0 * defaults[name] for name in params}
@@ -228,3 +231,19 @@ def test_inverse_plots_show_what_their_text_says(slug: str, body: dict, line: in
         closed = inverse_dynamics(model, body["trajectory"], plant=plant,
                                   feedback=(gains["kp"][1], gains["kd"][1]), **kw)["round_trip"]["max_error"]
         assert closed < open_loop / 5 and closed < 0.1, f"{slug}:{line}: feedback should shrink the miss to hundredths"
+
+
+def _steady_turn_claims(slug: str, line: int, body: dict) -> None:
+    """The mobile robot's steady-turn plot: constant wrench, F_x = -m x_bc r^2,
+    M_z = m x_bc u r, F_y = m (u r - y_bc r^2), at the ends of both sliders (u = 1, r = 0.5)."""
+    from lagrangelab.mechanics.simulation import inverse_dynamics
+
+    defaults = service.model_data(body["model"])["parameters"]
+    m, u, r = defaults["m"], 1.0, 0.5
+    for xb in body["params"]["x_bc"]:
+        for yb in body["params"]["y_bc"]:
+            num = service.numeric(body["model"], {"x_bc": xb, "y_bc": yb})
+            out = inverse_dynamics(num, body["trajectory"], t_final=body["t_final"], dt=body["dt"], samples=9)
+            service.inverse_views[body["model"]](num, out)
+            expected = [-m * xb * r**2, m * (u * r - yb * r**2), m * xb * u * r]
+            assert np.allclose(out["wrench"], [expected] * 9, atol=1e-9), f"{slug}:{line}: {out['wrench'][0]} != {expected}"

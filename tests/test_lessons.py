@@ -535,6 +535,13 @@ trajectory: ["sin(t)", "cos(t)"]
 ```plot
 model: pendulum
 kind: inverse
+trajectory: ["0.2*t"]
+vary: both
+```
+
+```plot
+model: pendulum
+kind: inverse
 trajectory: ["0.5*sin(2*t)*l"]
 params: {m: [0.5, 2]}
 feedback: {kd: [0, 30]}
@@ -548,7 +555,8 @@ feedback: {kd: [0, 30]}
     assert any(ln == line_of(path, 'trajectory: ["sin(w*t)"]') and "trajectory[0]" in m and "w" in m for ln, m in found)
     assert any(ln == line_of(path, "feedback: {kp: [5, 1]}") and "'feedback' must be true or" in m for ln, m in found)
     assert any("needs a model without constraints" in m for _, m in found)
-    assert len(found) == 4, found
+    assert any(ln == line_of(path, "vary: both") and "'vary' must be 'robot'" in m for ln, m in found)
+    assert len(found) == 5, found
     good = lib.get("a").blocks[-1]
     assert "error" not in good and good["plot_kind"] == "inverse"
     assert good["sliders"] == [{"name": "m", "min": 0.5, "max": 2.0, "value": 1.0}]

@@ -578,6 +578,9 @@ class _Reader:
             self.error(self.at("kind", line), f"An 'inverse' plot needs a model without constraints; {model} has some.")
         if data.get("integrator") not in (None, "rk4", "dop853"):
             self.error(self.at("integrator", line), "The replay of an 'inverse' plot uses 'rk4' or 'dop853'.")
+        if data.get("vary", "robot") not in ("robot", "model"):
+            self.error(self.at("vary", line), "'vary' must be 'robot' (the sliders change the robot the torques are "
+                                              "sent to) or 'model' (they change the model that computes them, and the robot).")
         fb = data.get("feedback")
         if fb is None or fb is False:
             return
@@ -668,7 +671,7 @@ DIRECTIVES: dict[str, set[str]] = {
     "exercise": {"model", "target", "prompt", "hint", "symbols", "id", "answer"},
     "plot": {"model", "kind", "params", "q0", "qdot0", "inputs", "t_final", "dt", "integrator",
              "series", "title", "sweep", "range", "points", "nu0", "pose0", "samples", "coordinate",
-             "stabilization", "trajectory", "feedback"},
+             "stabilization", "trajectory", "feedback", "vary"},
     "scene": {"model", "height"},
     "note": {"title", "text"},
 }

@@ -6,7 +6,9 @@ Importing this module registers, on :data:`~.service.service`,
   ``extensions["differential_drive"]`` = :func:`~.mechanics.mobile.extend_differential_drive`
   (the body-frame steps and JSON blocks, applied after the generic derivation);
 * ``simulators["mobile_robot"]`` and ``simulators["differential_drive"]`` =
-  :func:`simulate_request` (``nu0``/``pose0`` in place of ``q0``/``qdot0``).
+  :func:`simulate_request` (``nu0``/``pose0`` in place of ``q0``/``qdot0``);
+* ``inverse_views["mobile_robot"]`` = :func:`inverse_view` (the body-frame ν and wrench of an
+  inverse-dynamics answer).
 
 ``api/app.py`` imports it once. No web imports at module level (the CSV answer builds its
 response lazily).
@@ -19,10 +21,10 @@ from typing import Any
 
 from .mechanics.errors import ModelError
 from .mechanics.mobile import extend_differential_drive, extend_mobile
-from .mechanics.mobile_sim import simulate_mobile, to_csv
+from .mechanics.mobile_sim import body_frame_view, simulate_mobile, to_csv
 from .service import ModelService, service
 
-__all__ = ["register", "simulate_request"]
+__all__ = ["inverse_view", "register", "simulate_request"]
 
 
 def simulate_request(request: Any, svc: ModelService | None = None) -> Any:
@@ -46,6 +48,20 @@ def simulate_request(request: Any, svc: ModelService | None = None) -> Any:
     return result
 
 
+def inverse_view(num: Any, result: dict[str, Any]) -> None:
+    """Add ``nu`` and ``wrench`` (F_x, F_y, M_z in the body frame) to an inverse-dynamics answer of
+    the mobile robot, and to its round trip (the wrench applied, the replay's ν)."""
+    d = num.derivation
+    view = body_frame_view(d, num.params, result["q"], result["qdot"], result["tau"])
+    if view is None:
+        return
+    result.update(view)
+    rt = result.get("round_trip")
+    if rt is not None:
+        replay = body_frame_view(d, num.params, rt["q"], rt["qdot"], rt["tau"])
+        rt["nu"], rt["wrench"] = replay["nu"], replay["wrench"]
+
+
 def register(svc: ModelService | None = None) -> None:
     """Register the extensions and simulators on ``svc`` (the shared service by default)."""
     svc = svc or service
@@ -53,6 +69,7 @@ def register(svc: ModelService | None = None) -> None:
     svc.extensions["differential_drive"] = extend_differential_drive
     svc.simulators["mobile_robot"] = simulate_request
     svc.simulators["differential_drive"] = simulate_request
+    svc.inverse_views["mobile_robot"] = inverse_view
 
 
 register()

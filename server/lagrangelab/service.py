@@ -70,6 +70,9 @@ class ModelService:
         #: model name -> function(request: dict) -> response dict, for models whose
         #: simulation takes its own inputs (the mobile robot's nu0/pose0)
         self.simulators: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {}
+        #: model name -> function(numeric model, inverse-dynamics answer) that adds to the
+        #: answer (the mobile robot's body-frame wrench)
+        self.inverse_views: dict[str, Callable[[Any, dict[str, Any]], None]] = {}
         self._models = _LRU(cache_size)
         self._failures = _LRU(cache_size)
         self._bytes = _LRU(cache_size)

@@ -227,7 +227,8 @@ function buildPlot(node, block) {
     });
     inputs.push(input);
   };
-  for (const s of block.sliders || []) slider(s, values, kind === "inverse" ? `${s.name} (robot)` : s.name);
+  const robotSliders = kind === "inverse" && block.vary !== "model";
+  for (const s of block.sliders || []) slider(s, values, robotSliders ? `${s.name} (robot)` : s.name);
   for (const s of block.gains || []) slider(s, gains, `${s.name} (gain)`);
   if (inputs.length) node.append(sliders);
   const chartBox = el("div", { class: "chart", role: "img", "aria-label": `${label} of ${block.model}` });
@@ -288,20 +289,29 @@ function buildPlot(node, block) {
           integrator: block.integrator || "rk4",
           samples: 600,
           round_trip: true,
-          plant_params: values,
         };
+        if (robotSliders) request.plant_params = values;
+        else request.params = values;
         if (block.gains) request.feedback = [gains.kp || 0, gains.kd || 0];
         const result = await api("/api/inverse-dynamics", request, { signal });
         if (run !== runs) return;
         x = result.t;
         const rt = result.round_trip;
-        series = info.coordinates.flatMap((c, k) => [
-          { name: `${c}* (wanted)`, values: column(result.q, k), dash: true, color: k },
-          { name: `${c} (robot)`, values: column(rt.q, k), color: k },
+        // the mobile robot's answer also holds the body frame's (u, v, r) and wrench at B
+        const body = Boolean(result.wrench);
+        const motion = body ? ["u", "v", "r"] : info.coordinates;
+        const forces = body ? ["F_x", "F_y", "M_z"] : info.coordinates.map((c) => `τ ${c}`);
+        const starred = (name) => (body ? `${name}*` : name.replace("τ ", "τ* "));
+        const [wanted, replayed] = body ? [result.nu, rt.nu] : [result.q, rt.q];
+        const [ff, sent] = body ? [result.wrench, rt.wrench] : [result.tau, rt.tau];
+        series = motion.flatMap((c, k) => [
+          { name: `${c}* (wanted)`, values: column(wanted, k), dash: true, color: k },
+          { name: `${c} (robot)`, values: column(replayed, k), color: k },
         ]);
-        torqueChart.update(x, info.coordinates.flatMap((c, k) => [
-          ...(block.gains ? [{ name: `τ* ${c} (feed-forward)`, values: column(result.tau, k), dash: true, color: k }] : []),
-          { name: `τ ${c} (sent)`, values: column(rt.tau, k), color: k },
+        torqueChart.yLabel = body ? "force (N), moment (N·m)" : robotSliders || block.gains ? "τ sent" : "τ";
+        torqueChart.update(x, forces.flatMap((c, k) => [
+          ...(block.gains ? [{ name: `${starred(c)} (feed-forward)`, values: column(ff, k), dash: true, color: k }] : []),
+          { name: block.gains || robotSliders ? `${c} (sent)` : c, values: column(sent, k), color: k },
         ]));
         node.dataset.maxError = String(rt.max_error);
         chart.update(x, series);

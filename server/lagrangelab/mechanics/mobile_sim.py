@@ -388,3 +388,32 @@ def to_csv(result: dict[str, Any], d: Derivation) -> str:
         lead = f"{b}," if batch else ""
         lines += [lead + ",".join(repr(float(x)) for x in row) for row in rows]
     return "\n".join(lines) + "\n"
+
+
+# ---- inverse dynamics in the body frame ---------------------------------------------------------
+
+def body_frame_view(d: Derivation, params: dict[sp.Symbol, float], q: np.ndarray, qdot: np.ndarray,
+                    tau: np.ndarray) -> dict[str, np.ndarray] | None:
+    """The mobile robot's inverse dynamics seen from the body: ν = (u, v, r) and the wrench
+    (F_x, F_y, M_z) at B, from samples of the pose q = (X, Y, ψ), its rates and the
+    generalized forces τ = (F_X, F_Y, M_z) that :func:`.simulation.inverse_dynamics` computed.
+
+    Both come from the derivation's own maps: q̇ = P(ψ) ν (``pose_rates``) and
+    τ = A(ψ) (F_x, F_y, M_z) (``wrench_map``, from the virtual work of a body-frame wrench),
+    solved sample by sample. None when ``d`` has no body frame (not a free mobile robot).
+    """
+    bf: BodyFrameResult | None = d.extras.get("mobile_body_frame")
+    if bf is None or d.constraint_matrix is not None:
+        return None
+    sub = {k: sp.Float(v) for k, v in params.items()}
+    P = bf.pose_rates.jacobian(sp.Matrix(bf.symbols.nu)).xreplace(sub)
+    A = bf.wrench_map.xreplace(sub)
+    entries = sp.lambdify(list(d.model.q), list(P) + list(A), modules="numpy")
+    S = len(q)
+    with np.errstate(all="ignore"):
+        flat = np.stack([np.broadcast_to(np.asarray(v, dtype=float), (S,)) for v in entries(*np.asarray(q).T)], axis=1)
+    Ps, As = flat[:, :9].reshape(S, 3, 3), flat[:, 9:].reshape(S, 3, 3)
+    nu = np.linalg.solve(Ps, np.asarray(qdot)[..., None])[..., 0]
+    wrench = np.linalg.solve(As, np.asarray(tau)[..., None])[..., 0]
+    return {"nu": nu, "wrench": wrench}
+

@@ -650,11 +650,15 @@ def to_json(result: dict[str, Any]) -> dict[str, Any]:
 
 def inverse_dynamics_csv(result: dict[str, Any], num: NumericModel) -> str:
     """CSV text of :func:`inverse_dynamics`: t, the wanted motion (``<q>``, ``<q>_dot``,
-    ``<q>_ddot``), the torque ``tau_<q>``, and with a round trip the replay (``<q>_replay``,
-    ``<q>_dot_replay``) and the torque it applied (``tau_<q>_applied``)."""
+    ``<q>_ddot``), the torque ``tau_<q>``, the mobile robot's ``u, v, r, F_x, F_y, M_z``, and with
+    a round trip the replay (``<q>_replay``, ``<q>_dot_replay``) and the torque it applied
+    (``tau_<q>_applied``)."""
     names = num.derivation.model.coordinate_names
     header = ["t", *names, *(f"{c}_dot" for c in names), *(f"{c}_ddot" for c in names), *(f"tau_{c}" for c in names)]
     cols = [result["t"][:, None], result["q"], result["qdot"], result["qddot"], result["tau"]]
+    if "wrench" in result:  # the mobile robot's body-frame view (mobile_service.inverse_view)
+        header += ["u", "v", "r", "F_x", "F_y", "M_z"]
+        cols += [result["nu"], result["wrench"]]
     rt = result.get("round_trip")
     if rt is not None:
         header += [*(f"{c}_replay" for c in names), *(f"{c}_dot_replay" for c in names), *(f"tau_{c}_applied" for c in names)]

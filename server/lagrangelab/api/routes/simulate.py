@@ -138,6 +138,9 @@ def create_inverse_dynamics(body: InverseDynamicsRequest) -> Any:
         integrator=body.integrator, samples=body.samples, plant=plant,
         feedback=tuple(body.feedback) if body.feedback is not None else None,
     )
+    view = service.inverse_views.get(num.derivation.model.name or "")
+    if view is not None:
+        view(num, result)
     if body.format == "csv":
         return _csv_download(inverse_dynamics_csv(result, num), num, "inverse_dynamics")
     return to_json(result)
