@@ -33,6 +33,7 @@ def test_jit_batch_equals_single_runs_and_the_numpy_batch(method: str, monkeypat
     batch = simulation.simulate(num, Q0, V0, inputs, **kw)
     jitted = [k for k, v in num.core.compiled_batch.items() if k[0] == "batch" and k[1] == method and v]
     assert jitted, "the numba loop was not used for a large batch of a small model"
+    assert num.core.compiled_batch[jitted[0]].energies  # K and V come from the loop too (checked below)
     for b in (0, 17, B - 1):
         single = simulation.simulate(num, Q0[b], V0[b], inputs, **kw)
         assert np.allclose(batch["q"][b], single["q"], rtol=0, atol=1e-12)
@@ -75,7 +76,10 @@ def test_six_link_batch_is_compiled_and_equals_single_runs() -> None:
     Q0, V0 = _states(6, seed=3)
     kw = dict(t_final=0.05, dt=0.001, integrator="rk4", samples=11)
     batch = simulation.simulate(num, Q0, V0, **kw)
-    assert [k for k, v in num.core.compiled_batch.items() if k[0] == "batch" and v], "the numba loop was not used at n = 6"
+    loops = [v for k, v in num.core.compiled_batch.items() if k[0] == "batch" and v]
+    assert loops, "the numba loop was not used at n = 6"
+    assert not loops[0].energies  # a six-link K is too long to compile into the loop: numpy pass
+    np.testing.assert_allclose(batch["energy"][0], simulation.simulate(num, Q0[0], V0[0], **kw)["energy"], rtol=1e-12)
     for b in (0, B - 1):
         single = simulation.simulate(num, Q0[b], V0[b], **kw)
         assert np.allclose(batch["q"][b], single["q"], rtol=0, atol=1e-12)

@@ -259,14 +259,17 @@ def stage_source(n: int, body: list[str], pre: Sequence[str] = (), n_params: int
     return "\n".join(lines) + "\n"
 
 
-def batch_source(method: str, n: int, pre: Sequence[str] = (), n_params: int = 0) -> str:
+def batch_source(method: str, n: int, pre: Sequence[str] = (), n_params: int = 0, energy: Sequence[str] = ()) -> str:
     """Source of ``_run_batch(_Y0, _dt, _N, _keepk, _out, _status, _tfail, _P)`` for numba.
 
     The step of :func:`fused_source`, its stages calling ``_accel`` (:func:`stage_source`,
     compiled separately and given as a global), looped over the rows of ``_Y0`` (B, 2n): kept
     states (at the sorted step indices ``_keepk``) go to ``_out`` (B, S, 2n). Instead of
     raising, a non-positive pivot sets ``_status[b] = 2`` and a non-finite state
-    ``_status[b] = 1``, with the time in ``_tfail[b]``.
+    ``_status[b] = 1``, with the time in ``_tfail[b]``. ``energy``: lines computing ``_Ek``
+    and ``_Ep`` (K and V) from ``_yq{i}``, ``_yv{i}`` and the parameters; with them each kept
+    sample also stores K and V (``_out`` is then (B, S, 2n + 2)), so the energies of a large
+    batch cost no second pass over its samples.
     """
     consts = _constant_names(pre, n_params)
     call = ", ".join(f"_a{i}" for i in range(n)) + ", _sb = _accel(" + ", ".join(
@@ -277,6 +280,8 @@ def batch_source(method: str, n: int, pre: Sequence[str] = (), n_params: int = 0
     check_sum = " + ".join(names)
     step = _step_lines(method, n, body)
     store = [f"_out[_b, _s, {j}] = {name}" for j, name in enumerate(names)]
+    if energy:
+        store += list(energy) + [f"_out[_b, _s, {2 * n}] = _Ek", f"_out[_b, _s, {2 * n + 1}] = _Ep"]
     lines = [
         "def _run_batch(_Y0, _dt, _N, _keepk, _out, _status, _tfail, _P):",
         *["    " + x for x in _unpack_params(n_params) + list(pre)],

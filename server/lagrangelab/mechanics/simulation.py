@@ -268,12 +268,36 @@ def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: 
             if len(pre) + len(body) <= BATCH_JIT_MAX_LINES:
                 accel = jit(compile_source(stage_source(num.n, body, pre, k), "_accel"))
                 if accel is not None:
-                    hit = jit(compile_source(batch_source(method, num.n, pre, k), "_run_batch", {"_accel": accel})) or False
+                    energy = _energy_lines(num)
+                    if len(energy) > BATCH_ENERGY_MAX_LINES:
+                        energy = []  # a long K lengthens the loop's compile more than the numpy pass costs
+                    run = jit(compile_source(batch_source(method, num.n, pre, k, energy), "_run_batch", {"_accel": accel}))
+                    hit = _BatchLoop(run, bool(energy)) if run is not None else False
         else:
             hit = compile_source(rhs_source(num.n, body, pre, k), "_rhs")
         return hit
 
     return num.core.once(num.core.compiled_batch if kind == "batch" else num._compiled, key, build)
+
+
+@dataclass(frozen=True)
+class _BatchLoop:
+    """A numba-compiled :func:`.integrators.batch_source` loop; ``energies``: it also stores
+    K and V at each kept sample."""
+
+    run: Any
+    energies: bool
+
+
+def _energy_lines(num: NumericModel) -> list[str]:
+    """``_Ek = K``, ``_Ep = V`` of the state ``_yq{i}``, ``_yv{i}`` (the batch loop's names) and the
+    parameters ``_pp{k}``, for :func:`.integrators.batch_source`."""
+    d, m = num.derivation, num.derivation.model
+    sub: dict[Any, Any] = {s: sp.Symbol(f"_yq{i}", real=True) for i, s in enumerate(m.q)}
+    sub |= {s: sp.Symbol(f"_yv{i}", real=True) for i, s in enumerate(m.qd)}
+    sub |= {p: sp.Symbol(f"_pp{k}", real=True) for k, p in enumerate(num.core.params)}
+    exprs = [sp.sympify(d.kinetic_energy).xreplace(sub), sp.sympify(d.potential_energy).xreplace(sub)]
+    return code_lines(["_Ek", "_Ep"], exprs, "math", "_en")
 
 
 def _timed(rhs: Any, deadline: float) -> Any:
@@ -288,6 +312,10 @@ def _timed(rhs: Any, deadline: float) -> Any:
 #: batches at least this large run as one numba-compiled loop over the states (smaller ones,
 #: and everything when numba cannot compile the model, use the numpy-vectorized loop)
 BATCH_JIT_MIN = 32
+#: the numba batch loop also computes K and V at each kept sample when their code is at most
+#: this long (two links: 9 lines, three: 26, four: 54); a six-link arm's 132 lines made the loop's
+#: compile 2.6x longer (3 s to 7.8 s), so larger models keep the numpy pass over the samples
+BATCH_ENERGY_MAX_LINES = 60
 #: the longest stage code (:func:`stage_source`) handed to numba: planar arms up to ten links
 #: fit (703 lines; its one-time compile, the stage and the loop, about 4.4 s; 1.5 s at six links)
 BATCH_JIT_MAX_LINES = 800
@@ -296,34 +324,35 @@ BATCH_JIT_MAX_LINES = 800
 def _integrate_batch_jit(
     num: NumericModel, method: str, Q0: np.ndarray, V0: np.ndarray, dt: float, steps: int,
     idx: np.ndarray, u_exprs: list[sp.Expr], f: GeneralizedForce | None, stab: float = 0.0,
-) -> tuple[np.ndarray, np.ndarray] | None:
-    """The fixed-step loop of :func:`fused_source`, compiled by numba and run state by state.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The fixed-step loop of :func:`fused_source`, compiled by numba and run state by state;
+    the kept states and, per sample, (K, V).
 
     Returns None when numba is unavailable or refuses the generated code (the caller then uses
     the numpy path). The work is bounded by the request limits (batch × steps), so the compiled
     loop needs no clock.
     """
-    run = _compiled(num, "batch", method, "math", u_exprs, f, bool(stab))
-    if not run:
+    loop = _compiled(num, "batch", method, "math", u_exprs, f, bool(stab))
+    if not loop:
         return None
     B, n = Q0.shape
     Y0 = np.ascontiguousarray(np.concatenate([Q0, V0], axis=1), dtype=np.float64)
     keepk = np.asarray(idx, dtype=np.int64)
-    out = np.empty((B, keepk.size, 2 * n))
+    out = np.empty((B, keepk.size, 2 * n + 2))  # the states, then K and V (if the loop has them)
     status = np.zeros(B, dtype=np.int64)
     tfail = np.zeros(B)
     try:
-        run(Y0, float(dt), int(steps), keepk, out, status, tfail, np.array(_runtime(num, stab, f), dtype=np.float64))
+        loop.run(Y0, float(dt), int(steps), keepk, out, status, tfail, np.array(_runtime(num, stab, f), dtype=np.float64))
     except Exception:  # noqa: BLE001 - a typing failure shows at the first call: fall back
         batch_loops = num.core.compiled_batch
-        for k in [k for k, v in batch_loops.items() if v is run]:
+        for k in [k for k, v in batch_loops.items() if v is loop]:
             batch_loops[k] = False
         return None
     bad = np.flatnonzero(status)
     if bad.size:
         b = bad[np.argmin(tfail[bad])]
         raise IntegrationFailure("singular" if status[b] == 2 else "diverged", tfail[b], 0.0)
-    return out[:, :, :n], out[:, :, n:]
+    return out[:, :, :n], out[:, :, n:2 * n], out[:, :, 2 * n:] if loop.energies else None
 
 
 def _integrate(
@@ -341,8 +370,9 @@ def _integrate(
     fast: bool,
     deadline: float,
     stab: float = 0.0,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Kept states (B, S, n) twice: coordinates and rates."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Kept states (B, S, n) twice, coordinates and rates, and (B, S, 2) = (K, V) when the
+    loop computed the energies itself (the numba batch loop; otherwise None)."""
     B, n = Q0.shape
     keep = np.zeros(steps + 1, dtype=bool)
     keep[idx] = True
@@ -351,7 +381,7 @@ def _integrate(
         accel = _generic_accel(num, u_exprs, f, stab)
         with np.errstate(all="ignore"):
             Qs, Vs = integrate_fixed(method, accel, Q0, V0, dt, steps, keep.tolist(), deadline)
-        return np.swapaxes(Qs, 0, 1), np.swapaxes(Vs, 0, 1)
+        return np.swapaxes(Qs, 0, 1), np.swapaxes(Vs, 0, 1), None
     if method in FIXED_STEP and B >= BATCH_JIT_MIN:
         out = _integrate_batch_jit(num, method, Q0, V0, dt, steps, idx, u_exprs, f, stab)
         if out is not None:
@@ -365,7 +395,7 @@ def _integrate(
             run(y0, dt, steps, keep.tolist(), rec, deadline, time.perf_counter, _runtime(num, stab, f))
         Y = np.array(rec, dtype=float)  # (S, 2n) or (S, 2n, B)
         Y = Y[None] if B == 1 else np.moveaxis(Y, 2, 0)
-        return Y[:, :, :n], Y[:, :, n:]
+        return Y[:, :, :n], Y[:, :, n:], None
     # dop853: one adaptive run per initial state (each with its own step-size control)
     if use_fast:
         rhs_p = _compiled(num, "rhs", method, "math", u_exprs, f, bool(stab))
@@ -383,7 +413,7 @@ def _integrate(
     t_eval = idx * dt
     out = [integrate_dop853(_timed(rhs, deadline), np.concatenate([Q0[b], V0[b]]), t_eval, rtol, atol) for b in range(B)]
     Y = np.stack(out)
-    return Y[:, :, :n], Y[:, :, n:]
+    return Y[:, :, :n], Y[:, :, n:], None
 
 
 def _failure(exc: IntegrationFailure, limits: SimulationLimits) -> ModelError:
@@ -487,7 +517,7 @@ def simulate(
     atol = DOP853_ATOL if atol is None else float(atol)
     deadline = time.perf_counter() + limits.max_seconds
     try:
-        Qs, Vs = _integrate(num, integrator, Q0, V0, dt, steps, idx, u_exprs, force, rtol, atol, fast, deadline, stab)
+        Qs, Vs, KV = _integrate(num, integrator, Q0, V0, dt, steps, idx, u_exprs, force, rtol, atol, fast, deadline, stab)
     except IntegrationFailure as exc:
         raise _failure(exc, limits) from None
     S = len(idx)
@@ -496,7 +526,7 @@ def simulate(
     Tf = np.tile(T, B)
     with np.errstate(all="ignore"):
         U = _vector_function(num, u_exprs)(Tf, Qf, Vf)
-        K, P = num.energies(Qf, Vf)
+        K, P = num.energies(Qf, Vf) if KV is None else (KV[:, :, 0].reshape(-1), KV[:, :, 1].reshape(-1))
     energy = K + P
     if not (np.all(np.isfinite(U)) and np.all(np.isfinite(energy))):
         bad = int(np.argmax(~(np.all(np.isfinite(U), axis=1) & np.isfinite(energy))))
