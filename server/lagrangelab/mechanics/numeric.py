@@ -202,7 +202,7 @@ class NumericCore:
                          lambda: _lambdify(list(m.q) + list(m.qd) + [m.t] + self.params, exprs))
 
     # ---- generated source -------------------------------------------------------------------
-    def kernel(self, backend: str = "math", extra: bool = False, stabilized: bool = False) -> Kernel:
+    def kernel(self, backend: str = "math", extra: bool = False, stabilized: bool = False, sums: bool | None = None) -> Kernel:
         """Source lines for q̈ = M⁻¹(τ + f − h) by an unrolled LDLᵀ factorisation.
 
         .. math:: D_j = M_{jj} - \\sum_{k<j} L_{jk}^2 D_k,\\quad
@@ -221,9 +221,10 @@ class NumericCore:
         :meth:`NumericModel.accelerations`), with 2ω and ω² read from ``_pp{p}``, ``_pp{p+1}``
         after the p parameters.
         """
-        return self.once(self._kernels, (backend, extra, stabilized), lambda: self._kernel(backend, extra, stabilized))
+        sums = backend == "numpy" if sums is None else sums
+        return self.once(self._kernels, (backend, extra, stabilized, sums), lambda: self._kernel(backend, extra, stabilized, sums))
 
-    def _kernel(self, backend: str, extra: bool, stabilized: bool) -> Kernel:
+    def _kernel(self, backend: str, extra: bool, stabilized: bool, sums: bool) -> Kernel:
         d, m, n = self.derivation, self.derivation.model, self.n
         sub: dict[Any, Any] = {p: sp.Symbol(f"_pp{k}", real=True) for k, p in enumerate(self.params)}
         sub |= {s: sp.Symbol(f"_sq{i}", real=True) for i, s in enumerate(m.q)}
@@ -247,8 +248,8 @@ class NumericCore:
         exprs, consts = fold_constants([sp.sympify(e) for e in exprs], {sub[p] for p in self.params}, "_kc")
         pre = [f"{sym} = {_Printer(backend)(val)}" for sym, val in consts]
         lines: list[str] = []
-        if backend == "numpy":
-            exprs, lines = _trig_of_sums(exprs, [sub[s] for s in m.q])
+        if sums:
+            exprs, lines = _trig_of_sums(exprs, [sub[s] for s in m.q], backend)
         lines += code_lines(targets, exprs, backend, "_x")
         for i in range(n):
             r = f"_u{i} - _h{i}" if self.input_direct else f"-_h{i}"
@@ -313,9 +314,9 @@ class NumericModel:
         """Generated loops, shared by every parameter set of the model (they take ``_P``)."""
         return self.core.compiled
 
-    def kernel(self, backend: str = "math", extra: bool = False, stabilized: bool = False) -> Kernel:
+    def kernel(self, backend: str = "math", extra: bool = False, stabilized: bool = False, sums: bool | None = None) -> Kernel:
         """The core's kernel (:meth:`NumericCore.kernel`); its code reads the parameters ``_pp{k}``."""
-        return self.core.kernel(backend, extra, stabilized)
+        return self.core.kernel(backend, extra, stabilized, sums)
 
     def constraint_matrices(self, Q: np.ndarray) -> np.ndarray:
         """A(q) for each row of ``Q`` (B, n) → (B, c, n)."""
@@ -453,8 +454,9 @@ class NumericModel:
             raise ModelError("singular_mass_matrix", "The constrained system is singular here: the constraint rows are dependent.", "model.constraints") from None
         return sol[:, :n], sol[:, n:]
 
-def _trig_of_sums(exprs: list[sp.Expr], qs: list[sp.Symbol]) -> tuple[list[sp.Expr], list[str]]:
-    """Replace sin/cos of sums of coordinates by the angle-sum recurrences (array backend).
+def _trig_of_sums(exprs: list[sp.Expr], qs: list[sp.Symbol], module: str = "numpy") -> tuple[list[sp.Expr], list[str]]:
+    """Replace sin/cos of sums of coordinates by the angle-sum recurrences (the array backend,
+    and the numba batch loop, where sin and cos dominate a stage).
 
     .. math:: \\cos(S + q_k) = \\cos S\\cos q_k - \\sin S \\sin q_k,\\quad
               \\sin(S + q_k) = \\sin S\\cos q_k + \\cos S \\sin q_k
@@ -482,7 +484,7 @@ def _trig_of_sums(exprs: list[sp.Expr], qs: list[sp.Symbol]) -> tuple[list[sp.Ex
             return
         if len(subset) == 1:
             i = subset[0]
-            lines.extend([f"_tc{i} = numpy.cos(_sq{i})", f"_ts{i} = numpy.sin(_sq{i})"])
+            lines.extend([f"_tc{i} = {module}.cos(_sq{i})", f"_ts{i} = {module}.sin(_sq{i})"])
         else:
             head, last = subset[:-1], subset[-1:]
             ensure(head)

@@ -229,7 +229,7 @@ def _generic_accel(num: NumericModel, u_exprs: list[sp.Expr], f: GeneralizedForc
 
 
 def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f: GeneralizedForce | None, backend: str,
-                 stab: bool = False) -> tuple[list[str], list[str]]:
+                 stab: bool = False, sums: bool | None = None) -> tuple[list[str], list[str]]:
     """Source computing the inputs (``_u``), the added force (``_f``) and q̈ (``_a``) at a stage,
     after the constants of the parameters (the first list: run once per trajectory)."""
     m = num.derivation.model
@@ -242,7 +242,7 @@ def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f: GeneralizedForce 
         first = len(num.core.params) + (2 if stab else 0)  # after the parameters and Baumgarte's terms
         sub |= {s: sp.Symbol(f"_pp{first + j}", real=True) for j, s in enumerate(f.symbols)}
         lines += code_lines([f"_f{i}" for i in range(num.n)], [e.xreplace(sub) for e in f.exprs], backend, "_z")
-    kernel = num.kernel(backend, extra=f is not None, stabilized=stab)
+    kernel = num.kernel(backend, extra=f is not None, stabilized=stab, sums=sums)
     return kernel.pre, lines + kernel.lines
 
 
@@ -257,7 +257,11 @@ def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: 
     key = (kind, method, backend, tuple(map(sp.srepr, u_exprs)), None if f is None else f.cache_key(), stab)
 
     def build() -> Any:
-        pre, body = _stage_lines(num, u_exprs, f, backend, stab)
+        # the numba batch stage of a small model evaluates sin and cos of single coordinates
+        # only, by the angle-sum recurrences (two and three links: 12 % faster; at six links the
+        # longer code compiled 40 % slower and ran no faster)
+        sums = True if kind == "batch" and num.n <= BATCH_SUMS_MAX_N else None
+        pre, body = _stage_lines(num, u_exprs, f, backend, stab, sums=sums)
         k = len(num.pvals) + (2 if stab else 0) + (len(f.symbols) if f is not None else 0)
         if kind == "loop":
             hit = compile_source(fused_source(method, num.n, body, backend, pre, k), "_run")
@@ -312,6 +316,8 @@ def _timed(rhs: Any, deadline: float) -> Any:
 #: batches at least this large run as one numba-compiled loop over the states (smaller ones,
 #: and everything when numba cannot compile the model, use the numpy-vectorized loop)
 BATCH_JIT_MIN = 32
+#: the numba batch stage uses the angle-sum recurrences for models of at most this many coordinates
+BATCH_SUMS_MAX_N = 4
 #: the numba batch loop also computes K and V at each kept sample when their code is at most
 #: this long (two links: 9 lines, three: 26, four: 54); a six-link arm's 132 lines made the loop's
 #: compile 2.6x longer (3 s to 7.8 s), so larger models keep the numpy pass over the samples
