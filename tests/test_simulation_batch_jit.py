@@ -78,7 +78,8 @@ def test_six_link_batch_is_compiled_and_equals_single_runs() -> None:
     batch = simulation.simulate(num, Q0, V0, **kw)
     loops = [v for k, v in num.core.compiled_batch.items() if k[0] == "batch" and v]
     assert loops, "the numba loop was not used at n = 6"
-    assert not loops[0].energies  # a six-link K is too long to compile into the loop: numpy pass
+    assert loops[0].energies  # K and V from the loop, through a function of their own (long K)
+    assert num.core.compiled_batch[("energy",)]
     np.testing.assert_allclose(batch["energy"][0], simulation.simulate(num, Q0[0], V0[0], **kw)["energy"], rtol=1e-12)
     for b in (0, B - 1):
         single = simulation.simulate(num, Q0[b], V0[b], **kw)

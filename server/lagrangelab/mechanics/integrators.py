@@ -37,6 +37,7 @@ __all__ = [
     "integrate_fixed",
     "integrate_dop853",
     "fused_source",
+    "energy_source",
     "rhs_source",
     "compile_source",
 ]
@@ -306,6 +307,17 @@ def batch_source(method: str, n: int, pre: Sequence[str] = (), n_params: int = 0
         "            if _s < _S and _keepk[_s] == _k + 1:",
     ]
     lines += ["                " + x for x in store] + ["                _s += 1"]
+    return "\n".join(lines) + "\n"
+
+
+def energy_source(n: int, energy: Sequence[str], n_params: int = 0) -> str:
+    """Source of ``_kv(_yq0, …, _yv0, …, _P)`` → (K, V): the lines ``energy`` (computing ``_Ek``
+    and ``_Ep`` from the state and the parameters) as a function of their own, which the batch
+    loop calls at each kept sample when pasting a long K into the loop would lengthen its
+    compile."""
+    args = ", ".join([f"_yq{i}" for i in range(n)] + [f"_yv{i}" for i in range(n)] + ["_P"])
+    lines = [f"def _kv({args}):", *["    " + x for x in _unpack_params(n_params)], *["    " + x for x in energy],
+             "    return (_Ek, _Ep)"]
     return "\n".join(lines) + "\n"
 
 

@@ -42,6 +42,7 @@ from .integrators import (
     batch_source,
     stage_source,
     compile_source,
+    energy_source,
     fused_source,
     jit,
     integrate_dop853,
@@ -273,9 +274,18 @@ def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: 
                 accel = jit(compile_source(stage_source(num.n, body, pre, k), "_accel"))
                 if accel is not None:
                     energy = _energy_lines(num)
+                    names = {"_accel": accel}
                     if len(energy) > BATCH_ENERGY_MAX_LINES:
-                        energy = []  # a long K lengthens the loop's compile more than the numpy pass costs
-                    run = jit(compile_source(batch_source(method, num.n, pre, k, energy), "_run_batch", {"_accel": accel}))
+                        # a long K pasted into the loop would lengthen its compile: a function apart,
+                        # compiled once per model (1.5 s at six links; the numpy pass it replaces
+                        # cost 0.2 s per batch of 1000 × 200 steps)
+                        lines = energy
+                        kv = num.core.once(num.core.compiled_batch, ("energy",),
+                                           lambda: jit(compile_source(energy_source(num.n, lines, len(num.pvals)), "_kv")) or False)
+                        state = ", ".join([f"_yq{i}" for i in range(num.n)] + [f"_yv{i}" for i in range(num.n)])
+                        energy = [f"_Ek, _Ep = _kv({state}, _P)"] if kv else []
+                        names["_kv"] = kv
+                    run = jit(compile_source(batch_source(method, num.n, pre, k, energy), "_run_batch", names))
                     hit = _BatchLoop(run, bool(energy)) if run is not None else False
         else:
             hit = compile_source(rhs_source(num.n, body, pre, k), "_rhs")
@@ -318,9 +328,10 @@ def _timed(rhs: Any, deadline: float) -> Any:
 BATCH_JIT_MIN = 32
 #: the numba batch stage uses the angle-sum recurrences for models of at most this many coordinates
 BATCH_SUMS_MAX_N = 4
-#: the numba batch loop also computes K and V at each kept sample when their code is at most
-#: this long (two links: 9 lines, three: 26, four: 54); a six-link arm's 132 lines made the loop's
-#: compile 2.6x longer (3 s to 7.8 s), so larger models keep the numpy pass over the samples
+#: the numba batch loop computes K and V at each kept sample: their code pasted into the loop
+#: when it is at most this long (two links: 9 lines, three: 26, four: 54), else as a function of
+#: its own that the loop calls (a six-link arm's 132 lines pasted in made the loop's compile 2.6x
+#: longer, 3 s to 7.8 s; apart they add 1.5 s once per model)
 BATCH_ENERGY_MAX_LINES = 60
 #: the longest stage code (:func:`stage_source`) handed to numba: planar arms up to ten links
 #: fit (703 lines; its one-time compile, the stage and the loop, about 4.4 s; 1.5 s at six links)
