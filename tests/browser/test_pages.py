@@ -309,6 +309,23 @@ def test_workbench_inverse_dynamics_replays_on_a_heavier_robot_with_feedback(tab
     assert tab.foreign_requests() == []
 
 
+def test_workbench_inverse_dynamics_of_the_mobile_robot_shows_the_body_frame_wrench(tab: Tab) -> None:
+    from playwright.sync_api import expect
+
+    page = tab.open("/workbench")
+    page.select_option("#preset", "mobile_robot")
+    expect(page.locator("#model-form")).not_to_have_attribute("aria-busy", "true")
+    expect(page.locator("#coordinates")).to_have_value("X, Y, psi")
+    page.locator("#inverse-options summary").click()
+    page.fill("#trajectory", "2*sin(0.5*t); 2*(1 - cos(0.5*t)); 0.5*t")  # a steady turn
+    page.click("#inverse")
+    expect(page.locator("#run-message")).to_contain_text("largest tracking error")
+    expect(page.locator("#tau-title")).to_have_text("Wrench at B, body frame")
+    legend = page.locator("#chart-tau .u-legend").inner_text()
+    assert all(name in legend for name in ("F_x", "F_y", "M_z")), legend
+    assert tab.errors == [] and tab.foreign_requests() == []
+
+
 def test_workbench_simulates_a_constrained_model_with_its_multiplier_and_drift(tab: Tab) -> None:
     from playwright.sync_api import expect
 

@@ -485,9 +485,15 @@ async function inverse() {
     { name: `${c}*`, values: column(result.q, k), dash: true, color: k },
     { name: `${c} (replay)`, values: column(rt.q, k), color: k },
   ]));
-  inverseCharts.tau.update(result.t, model.coordinates.flatMap((c, k) => [
-    ...(request.feedback ? [{ name: `τ* ${c} (feed-forward)`, values: column(result.tau, k), dash: true, color: k }] : []),
-    { name: `τ ${c}${request.feedback ? " (sent)" : ""}`, values: column(rt.tau, k), color: k },
+  // the mobile robot's answer also gives the wrench at B in the body frame (F_x, F_y, M_z)
+  const body = Boolean(result.wrench);
+  const forces = body ? ["F_x", "F_y", "M_z"] : model.coordinates.map((c) => `τ ${c}`);
+  const [ff, sent] = body ? [result.wrench, rt.wrench] : [result.tau, rt.tau];
+  $("tau-title").textContent = body ? "Wrench at B, body frame" : "Torques";
+  inverseCharts.tau.yLabel = body ? "force (N), moment (N·m)" : "τ";
+  inverseCharts.tau.update(result.t, forces.flatMap((c, k) => [
+    ...(request.feedback ? [{ name: `${body ? `${c}*` : c.replace("τ ", "τ* ")} (feed-forward)`, values: column(ff, k), dash: true, color: k }] : []),
+    { name: `${c}${request.feedback ? " (sent)" : ""}`, values: column(sent, k), color: k },
   ]));
   message($("run-message"), `Inverse dynamics: ${result.t.length} samples; largest tracking error of the replay |q − q*| = ${rt.max_error.toExponential(2)}.`, "ok");
 }
