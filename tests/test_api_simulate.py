@@ -194,3 +194,17 @@ def test_inverse_dynamics_as_csv(client):
     assert row[9:11] == as_json["round_trip"]["q"][2] and row[13:15] == as_json["round_trip"]["tau"][2]
     plain = client.post("/api/inverse-dynamics", json=body | {"format": "csv"}).text.split("\n")[0]
     assert plain == "t,q1,q2,q1_dot,q2_dot,q1_ddot,q2_ddot,tau_q1,tau_q2"
+
+
+def test_the_documented_examples_run(client):
+    """The request examples shown on /docs are valid requests that answer 200."""
+    schema = client.get("/openapi.json").json()
+    for path in ("/api/simulate", "/api/inverse-dynamics"):
+        body = schema["paths"][path]["post"]["requestBody"]["content"]["application/json"]["schema"]
+        if "$ref" in body:
+            body = schema["components"]["schemas"][body["$ref"].rsplit("/", 1)[-1]]
+        examples = body["examples"]
+        assert examples, path
+        for example in examples:
+            r = client.post(path, json=example)
+            assert r.status_code == 200, (path, r.text)

@@ -32,7 +32,10 @@ Seconds = Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)]
 class SimulateRequest(BaseModel):
     """Body of ``POST /api/simulate`` (see the contract)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{
+        "model": "two_link_arm", "q0": [0.5, 0.0], "qdot0": [0.0, 0.0],
+        "inputs": ["-20*(q1 - 1) - 4*q1_dot", "0"], "t_final": 2.0, "dt": 0.001, "integrator": "rk4", "samples": 5,
+    }]})
     model: ModelSpec = Field(description="A built-in model id or a model in the model format.")
     params: dict[str, Number] | None = Field(default=None, description="Overrides of parameter defaults, by name.")
     q0: State = Field(description="Initial coordinates, or a list of them for a batch.")
@@ -53,7 +56,10 @@ class SimulateRequest(BaseModel):
 class InverseDynamicsRequest(BaseModel):
     """Body of ``POST /api/inverse-dynamics``."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{
+        "model": "pendulum", "trajectory": ["0.8*sin(2*t)"], "t_final": 6.0, "dt": 0.005, "samples": 7,
+        "round_trip": True, "plant_params": {"m": 1.5}, "feedback": [100, 20],
+    }]})
     model: ModelSpec
     params: dict[str, Number] | None = None
     trajectory: list[Expression] = Field(max_length=64, description="q*(t): one expression of t per coordinate.")
