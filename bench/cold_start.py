@@ -22,10 +22,8 @@ Target: concurrent / lone < 2 (each client waits for one build, not for all of t
 from __future__ import annotations
 
 import argparse
+import asyncio
 import concurrent.futures
-import os
-import socket
-import subprocess
 import sys
 import tempfile
 import threading
@@ -37,11 +35,7 @@ import httpx
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "server"))
 from lagrangelab.mechanics.builtin import planar_arm  # noqa: E402
 
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from load import free_port, start_server, wait_ready  # noqa: E402  (bench/load.py: the same server set-up)
 
 
 def simulate_body(model: dict, n: int) -> dict:
@@ -65,22 +59,14 @@ def main() -> int:
     port = free_port()
     base = f"http://127.0.0.1:{port}"
     log = Path(tempfile.gettempdir()) / "lagrangelab-cold-start.log"
-    with open(log, "w") as out:
-        server = subprocess.Popen([sys.executable, "-m", "lagrangelab.cli", "serve", "--host", "127.0.0.1", "--port", str(port)],
-                                  stdout=out, stderr=subprocess.STDOUT, env=os.environ | {"PYTHONUNBUFFERED": "1"})
+    server = start_server(port, log, [])
     try:
+        try:
+            asyncio.run(wait_ready(base, 120.0))
+        except SystemExit:  # wait_ready's way of saying it did not come up
+            print(f"the server did not start; see {log}")
+            return 1
         with httpx.Client() as client:
-            deadline = time.time() + 120
-            while True:
-                try:
-                    if client.get(base + "/api/health", timeout=2).status_code == 200:
-                        break
-                except httpx.HTTPError:
-                    pass
-                if time.time() > deadline or server.poll() is not None:
-                    print(f"the server did not start; see {log}")
-                    return 1
-                time.sleep(0.2)
             models = {}
             for tag in ("a", "b"):
                 model = planar_arm(n)

@@ -312,9 +312,9 @@ def test_new_gains_and_plants_recompile_nothing():
 
 
 def _refusal(fn, *args, **kw) -> tuple[str, str]:
-    with pytest.raises(ModelError) as err:
-        fn(*args, **kw)
-    return err.value.code, err.value.where
+    """(code, where) of the ModelError ``fn`` raises."""
+    err = _raised(fn, *args, **kw)
+    return err.code, err.where
 
 
 def test_plant_and_feedback_errors():
@@ -349,10 +349,16 @@ def test_csv_columns_and_values():
     assert row[0] == r["t"][4] and row[1:3] == r["q"][4].tolist() and row[5] == r["energy"][4]
 
 
-def _code(fn, *args, **kw) -> tuple[str, str]:
+def _raised(fn, *args, **kw) -> ModelError:
     with pytest.raises(ModelError) as err:
         fn(*args, **kw)
-    return err.value.code, err.value.message
+    return err.value
+
+
+def _code(fn, *args, **kw) -> tuple[str, str]:
+    """(code, message) of the ModelError ``fn`` raises."""
+    err = _raised(fn, *args, **kw)
+    return err.code, err.message
 
 
 def test_error_cases():

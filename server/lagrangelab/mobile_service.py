@@ -51,14 +51,13 @@ def simulate_request(request: Any, svc: ModelService | None = None) -> Any:
 def inverse_view(num: Any, result: dict[str, Any]) -> None:
     """Add ``nu`` and ``wrench`` (F_x, F_y, M_z in the body frame) to an inverse-dynamics answer of
     the mobile robot, and to its round trip (the wrench applied, the replay's ν)."""
-    d = num.derivation
-    view = body_frame_view(d, num.params, result["q"], result["qdot"], result["tau"])
+    view = body_frame_view(num, result["q"], result["qdot"], result["tau"])
     if view is None:
         return
     result.update(view)
     rt = result.get("round_trip")
     if rt is not None:
-        replay = body_frame_view(d, num.params, rt["q"], rt["qdot"], rt["tau"])
+        replay = body_frame_view(num, rt["q"], rt["qdot"], rt["tau"])
         rt["nu"], rt["wrench"] = replay["nu"], replay["wrench"]
 
 

@@ -2,7 +2,7 @@
 
 import { api, derivation, describe, url } from "./api.js";
 import { escapeHTML, renderMath, richText, texHTML } from "./math.js";
-import { Chart, PhaseChart, column, debounce, evaluateValue, formatNumber, linspace, multiplierNames, simulationSeries } from "./plot.js";
+import { Chart, PhaseChart, column, debounce, evaluateValue, formatNumber, inverseSeries, linspace, multiplierNames, simulationSeries } from "./plot.js";
 import * as progress from "./progress.js";
 
 let uid = 0;
@@ -296,28 +296,15 @@ function buildPlot(node, block) {
         const result = await api("/api/inverse-dynamics", request, { signal });
         if (run !== runs) return;
         x = result.t;
-        const rt = result.round_trip;
-        // the mobile robot's answer also holds the body frame's (u, v, r) and wrench at B
-        const body = Boolean(result.wrench);
-        const motion = body ? ["u", "v", "r"] : info.coordinates;
-        const forces = body ? ["F_x", "F_y", "M_z"] : info.coordinates.map((c) => `τ ${c}`);
-        const starred = (name) => (body ? `${name}*` : name.replace("τ ", "τ* "));
-        const [wanted, replayed] = body ? [result.nu, rt.nu] : [result.q, rt.q];
-        const [ff, sent] = body ? [result.wrench, rt.wrench] : [result.tau, rt.tau];
-        series = motion.flatMap((c, k) => [
-          { name: `${c}* (wanted)`, values: column(wanted, k), dash: true, color: k },
-          { name: `${c} (robot)`, values: column(replayed, k), color: k },
-        ]);
-        torqueChart.yLabel = body ? "force (N), moment (N·m)" : robotSliders || block.gains ? "τ sent" : "τ";
-        torqueChart.update(x, forces.flatMap((c, k) => [
-          ...(block.gains ? [{ name: `${starred(c)} (feed-forward)`, values: column(ff, k), dash: true, color: k }] : []),
-          { name: block.gains || robotSliders ? `${c} (sent)` : c, values: column(sent, k), color: k },
-        ]));
-        node.dataset.maxError = String(rt.max_error);
+        const view = inverseSeries(result, info.coordinates, { feedback: Boolean(block.gains), sent: Boolean(block.gains) || robotSliders });
+        series = view.motion;
+        torqueChart.yLabel = view.forceLabel;
+        torqueChart.update(x, view.forces);
+        node.dataset.maxError = String(result.round_trip.max_error);
         chart.update(x, series);
         node.dataset.updated = String(run);
         node.dataset.checksum = series.map((s) => s.values.reduce((a, v) => a + (Number(v) || 0), 0).toPrecision(8)).join(",");
-        status(note, `Largest tracking error |q − q*|: ${formatNumber(rt.max_error)}.`);
+        status(note, `Largest tracking error |q − q*|: ${formatNumber(result.round_trip.max_error)}.`);
         return;
       } else if (kind === "phase") {
         // one batch request: every initial state of q0 (qdot0: one state for all, or one each)

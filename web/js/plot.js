@@ -116,6 +116,32 @@ export function column(rows, k) {
   return rows.map((row) => (Array.isArray(row) ? row[k] : row));
 }
 
+/** Series of a POST /api/inverse-dynamics answer with a round trip: the wanted motion (dashed)
+ * against the replayed one, and the torques sent, with the feed-forward dashed beside them when
+ * `feedback` was added (`sent`: label them as sent to a robot). The mobile robot's answer is
+ * shown in its body frame: u, v, r and the wrench F_x, F_y, M_z at B. */
+export function inverseSeries(result, coordinates, { feedback = false, sent = feedback } = {}) {
+  const rt = result.round_trip;
+  const body = Boolean(result.wrench);
+  const motion = body ? ["u", "v", "r"] : coordinates;
+  const forces = body ? ["F_x", "F_y", "M_z"] : coordinates.map((c) => `τ ${c}`);
+  const starred = (name) => (body ? `${name}*` : name.replace("τ ", "τ* "));
+  const [wanted, replayed] = body ? [result.nu, rt.nu] : [result.q, rt.q];
+  const [ff, applied] = body ? [result.wrench, rt.wrench] : [result.tau, rt.tau];
+  return {
+    body,
+    forceLabel: body ? "force (N), moment (N·m)" : sent ? "τ sent" : "τ",
+    motion: motion.flatMap((c, k) => [
+      { name: `${c}* (wanted)`, values: column(wanted, k), dash: true, color: k },
+      { name: `${c} (robot)`, values: column(replayed, k), color: k },
+    ]),
+    forces: forces.flatMap((c, k) => [
+      ...(feedback ? [{ name: `${starred(c)} (feed-forward)`, values: column(ff, k), dash: true, color: k }] : []),
+      { name: sent ? `${c} (sent)` : c, values: column(applied, k), color: k },
+    ]),
+  };
+}
+
 /** The names of a model's multipliers, one per constraint (as the simulation returns them). */
 export function multiplierNames(model) {
   return ((model && model.constraints) || []).map((c, k) => (c && c.name) || `lam${k + 1}`);

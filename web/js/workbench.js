@@ -3,7 +3,7 @@
 import { api, ApiError, derivation, describe } from "./api.js";
 import { escapeHTML } from "./math.js";
 import { stepSection } from "./blocks.js";
-import { Chart, PhaseChart, column, multiplierNames, simulationSeries } from "./plot.js";
+import { Chart, PhaseChart, inverseSeries, multiplierNames, simulationSeries } from "./plot.js";
 
 const STORE = "lagrangelab:workbench";
 const $ = (id) => document.getElementById(id);
@@ -480,22 +480,12 @@ async function inverse() {
   remember("/api/inverse-dynamics", request, "inverse dynamics");
   $("inverse-results").hidden = false;
   inverseCharts = inverseCharts || { q: new Chart($("chart-tracking")), tau: new Chart($("chart-tau"), { yLabel: "τ" }) };
-  const rt = result.round_trip;
-  inverseCharts.q.update(result.t, model.coordinates.flatMap((c, k) => [
-    { name: `${c}*`, values: column(result.q, k), dash: true, color: k },
-    { name: `${c} (replay)`, values: column(rt.q, k), color: k },
-  ]));
-  // the mobile robot's answer also gives the wrench at B in the body frame (F_x, F_y, M_z)
-  const body = Boolean(result.wrench);
-  const forces = body ? ["F_x", "F_y", "M_z"] : model.coordinates.map((c) => `τ ${c}`);
-  const [ff, sent] = body ? [result.wrench, rt.wrench] : [result.tau, rt.tau];
-  $("tau-title").textContent = body ? "Wrench at B, body frame" : "Torques";
-  inverseCharts.tau.yLabel = body ? "force (N), moment (N·m)" : "τ";
-  inverseCharts.tau.update(result.t, forces.flatMap((c, k) => [
-    ...(request.feedback ? [{ name: `${body ? `${c}*` : c.replace("τ ", "τ* ")} (feed-forward)`, values: column(ff, k), dash: true, color: k }] : []),
-    { name: `${c}${request.feedback ? " (sent)" : ""}`, values: column(sent, k), color: k },
-  ]));
-  message($("run-message"), `Inverse dynamics: ${result.t.length} samples; largest tracking error of the replay |q − q*| = ${rt.max_error.toExponential(2)}.`, "ok");
+  const view = inverseSeries(result, model.coordinates, { feedback: Boolean(request.feedback), sent: Boolean(request.feedback || plant) });
+  inverseCharts.q.update(result.t, view.motion);
+  $("tau-title").textContent = view.body ? "Wrench at B, body frame" : "Torques";
+  inverseCharts.tau.yLabel = view.forceLabel;
+  inverseCharts.tau.update(result.t, view.forces);
+  message($("run-message"), `Inverse dynamics: ${result.t.length} samples; largest tracking error of the replay |q − q*| = ${result.round_trip.max_error.toExponential(2)}.`, "ok");
 }
 
 async function download(path, fallbackName, body = { model }) {

@@ -392,28 +392,38 @@ def to_csv(result: dict[str, Any], d: Derivation) -> str:
 
 # ---- inverse dynamics in the body frame ---------------------------------------------------------
 
-def body_frame_view(d: Derivation, params: dict[sp.Symbol, float], q: np.ndarray, qdot: np.ndarray,
-                    tau: np.ndarray) -> dict[str, np.ndarray] | None:
+def _body_frame_maps(d: Derivation, bf: BodyFrameResult) -> list[sp.Expr]:
+    """The entries of P(ψ) (q̇ = P ν) and A(ψ) (τ = A · wrench), parameters kept as symbols;
+    built once per derivation and kept on it (pickles leave ``_`` attributes out)."""
+    hit = d.__dict__.get("_body_frame_maps")
+    if hit is None:
+        P = bf.pose_rates.jacobian(sp.Matrix(bf.symbols.nu))
+        hit = d.__dict__["_body_frame_maps"] = list(P) + list(bf.wrench_map)
+    return hit
+
+
+def body_frame_view(num: Any, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray) -> dict[str, np.ndarray] | None:
     """The mobile robot's inverse dynamics seen from the body: ν = (u, v, r) and the wrench
     (F_x, F_y, M_z) at B, from samples of the pose q = (X, Y, ψ), its rates and the
-    generalized forces τ = (F_X, F_Y, M_z) that :func:`.simulation.inverse_dynamics` computed.
+    generalized forces τ = (F_X, F_Y, M_z) that :func:`.simulation.inverse_dynamics` computed
+    for the numeric model ``num``.
 
     Both come from the derivation's own maps: q̇ = P(ψ) ν (``pose_rates``) and
     τ = A(ψ) (F_x, F_y, M_z) (``wrench_map``, from the virtual work of a body-frame wrench),
-    solved sample by sample. None when ``d`` has no body frame (not a free mobile robot).
+    lambdified once per model (``NumericCore.vector_function``) and solved sample by sample.
+    None when the model has no body frame (not a free mobile robot).
     """
+    d = num.derivation
     bf: BodyFrameResult | None = d.extras.get("mobile_body_frame")
     if bf is None or d.constraint_matrix is not None:
         return None
-    sub = {k: sp.Float(v) for k, v in params.items()}
-    P = bf.pose_rates.jacobian(sp.Matrix(bf.symbols.nu)).xreplace(sub)
-    A = bf.wrench_map.xreplace(sub)
-    entries = sp.lambdify(list(d.model.q), list(P) + list(A), modules="numpy")
-    S = len(q)
+    entries = num.core.vector_function(_body_frame_maps(d, bf))
+    Q, V = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
+    S = len(Q)
     with np.errstate(all="ignore"):
-        flat = np.stack([np.broadcast_to(np.asarray(v, dtype=float), (S,)) for v in entries(*np.asarray(q).T)], axis=1)
+        flat = np.stack([np.broadcast_to(np.asarray(v, dtype=float), (S,))
+                         for v in entries(*Q.T, *V.T, np.zeros(S), *num.pvals)], axis=1)
     Ps, As = flat[:, :9].reshape(S, 3, 3), flat[:, 9:].reshape(S, 3, 3)
-    nu = np.linalg.solve(Ps, np.asarray(qdot)[..., None])[..., 0]
-    wrench = np.linalg.solve(As, np.asarray(tau)[..., None])[..., 0]
+    nu = np.linalg.solve(Ps, V[..., None])[..., 0]
+    wrench = np.linalg.solve(As, np.asarray(tau, dtype=float)[..., None])[..., 0]
     return {"nu": nu, "wrench": wrench}
-

@@ -189,6 +189,16 @@ class NumericCore:
             self._building.pop((id(cache), key), None)
         return hit
 
+    def code_symbols(self, q: str = "_sq", v: str = "_sv") -> dict[sp.Symbol, sp.Symbol]:
+        """The names generated code uses: coordinates ``<q>{i}``, rates ``<v>{i}``, time ``_t``
+        and parameters ``_pp{k}`` (read from ``_P``)."""
+        m = self.derivation.model
+        sub = {s: sp.Symbol(f"{q}{i}", real=True) for i, s in enumerate(m.q)}
+        sub |= {s: sp.Symbol(f"{v}{i}", real=True) for i, s in enumerate(m.qd)}
+        sub[m.t] = sp.Symbol("_t", real=True)
+        sub |= {p: sp.Symbol(f"_pp{k}", real=True) for k, p in enumerate(self.params)}
+        return sub
+
     def built(self, *names: str) -> bool:
         """Whether the functions ``names`` (``"M"``, ``"C"``, …) are lambdified already, so that
         calling them does no sympy work (the event loop may then call them)."""
@@ -226,11 +236,8 @@ class NumericCore:
 
     def _kernel(self, backend: str, extra: bool, stabilized: bool, sums: bool) -> Kernel:
         d, m, n = self.derivation, self.derivation.model, self.n
-        sub: dict[Any, Any] = {p: sp.Symbol(f"_pp{k}", real=True) for k, p in enumerate(self.params)}
-        sub |= {s: sp.Symbol(f"_sq{i}", real=True) for i, s in enumerate(m.q)}
-        sub |= {s: sp.Symbol(f"_sv{i}", real=True) for i, s in enumerate(m.qd)}
+        sub: dict[Any, Any] = self.code_symbols()
         sub |= {s: sp.Symbol(f"_u{j}", real=True) for j, s in enumerate(m.inputs)}
-        sub[m.t] = sp.Symbol("_t", real=True)
         Mx = d.mass_matrix.xreplace(sub)
         hx = d.bias_vector.xreplace(sub)
         targets = [f"_M{i}_{j}" for i in range(n) for j in range(i + 1)] + [f"_h{i}" for i in range(n)]

@@ -233,11 +233,7 @@ def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f: GeneralizedForce 
                  stab: bool = False, sums: bool | None = None) -> tuple[list[str], list[str]]:
     """Source computing the inputs (``_u``), the added force (``_f``) and q̈ (``_a``) at a stage,
     after the constants of the parameters (the first list: run once per trajectory)."""
-    m = num.derivation.model
-    sub: dict[Any, Any] = {s: sp.Symbol(f"_sq{i}", real=True) for i, s in enumerate(m.q)}
-    sub |= {s: sp.Symbol(f"_sv{i}", real=True) for i, s in enumerate(m.qd)}
-    sub[m.t] = sp.Symbol("_t", real=True)
-    sub |= {p: sp.Symbol(f"_pp{k}", real=True) for k, p in enumerate(num.core.params)}
+    sub: dict[Any, Any] = num.core.code_symbols()
     lines = code_lines([f"_u{j}" for j in range(len(u_exprs))], [e.xreplace(sub) for e in u_exprs], backend, "_w")
     if f is not None:
         first = len(num.core.params) + (2 if stab else 0)  # after the parameters and Baumgarte's terms
@@ -306,10 +302,8 @@ class _BatchLoop:
 def _energy_lines(num: NumericModel) -> list[str]:
     """``_Ek = K``, ``_Ep = V`` of the state ``_yq{i}``, ``_yv{i}`` (the batch loop's names) and the
     parameters ``_pp{k}``, for :func:`.integrators.batch_source`."""
-    d, m = num.derivation, num.derivation.model
-    sub: dict[Any, Any] = {s: sp.Symbol(f"_yq{i}", real=True) for i, s in enumerate(m.q)}
-    sub |= {s: sp.Symbol(f"_yv{i}", real=True) for i, s in enumerate(m.qd)}
-    sub |= {p: sp.Symbol(f"_pp{k}", real=True) for k, p in enumerate(num.core.params)}
+    d = num.derivation
+    sub = num.core.code_symbols("_yq", "_yv")
     exprs = [sp.sympify(d.kinetic_energy).xreplace(sub), sp.sympify(d.potential_energy).xreplace(sub)]
     return code_lines(["_Ek", "_Ep"], exprs, "math", "_en")
 
