@@ -119,22 +119,6 @@ def test_simulate_singular_mass_matrix(client):
     assert detail["error"] == "singular_mass_matrix"
 
 
-def test_registered_simulator_is_called_first(client):
-    seen = {}
-
-    def fake(request: dict) -> dict:
-        seen.update(request)
-        return {"pose": [[0.0, 0.0, 0.0]], "nu": [[1.0, 0.0, 0.0]]}
-
-    service.simulators["fake_robot"] = fake
-    try:
-        r = client.post("/api/simulate", json={"model": "fake_robot", "nu0": [1, 0, 0], "pose0": [0, 0, 0], "t_final": 1, "dt": 0.5})
-    finally:
-        del service.simulators["fake_robot"]
-    assert r.status_code == 200 and r.json()["nu"] == [[1.0, 0.0, 0.0]]
-    assert seen["nu0"] == [1, 0, 0]
-
-
 def test_inverse_dynamics_and_round_trip(client):
     body = {"model": "two_link_arm", "trajectory": ["sin(t)", "0.5*t"], "t_final": 1.0, "dt": 0.001,
             "round_trip": True, "samples": 5}

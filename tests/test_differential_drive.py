@@ -4,7 +4,7 @@ Sign convention under test: ``lam`` is the lateral tyre force on the body, appli
 body's +y axis. The engine's equations carry −Aᵀλ with A = [−sin ψ, cos ψ, 0], i.e.
 M q̈ + C q̇ = Q + Aᵀλ, and Aᵀλ = λ (−sin ψ, cos ψ, 0) is exactly that force.
 
-References, none using :mod:`lagrangelab.mechanics.mobile`: the reduced equations typed from the
+References, none using the engine's speeds or :mod:`lagrangelab.mechanics.planar_body`: the reduced equations typed from the
 task; ``KanesMethod`` with u, r independent and v dependent (v = 0); and an scipy DOP853
 integration of Newton-Euler about C in the inertial frame, with λ solved together with the
 accelerations from the differentiated constraint.
@@ -21,12 +21,10 @@ from fastapi.testclient import TestClient
 from scipy.integrate import solve_ivp
 from sympy.physics import mechanics as me
 
-import lagrangelab.mobile_service  # noqa: F401  (registers the extension before any derivation)
 from lagrangelab.api.app import create_app
 from lagrangelab.mechanics.builtin import load_builtin
 from lagrangelab.mechanics.derivation import derive_equations
 from lagrangelab.mechanics.expressions import parse_expression
-from lagrangelab.mechanics.mobile import extend_differential_drive
 from mechanics_reference import R, assert_identically_zero
 
 m, Iz, xb, yb, b, rho = (R(n) for n in ("m", "I_z", "x_bc", "y_bc", "b", "rho"))
@@ -46,14 +44,12 @@ def plain(e):
 
 @pytest.fixture(scope="module")
 def derivation():
-    d = derive_equations(load_builtin("differential_drive"))
-    extend_differential_drive(d)
-    return d
+    return derive_equations(load_builtin("differential_drive"))
 
 
 @pytest.fixture(scope="module")
 def red(derivation):
-    return derivation.extras["mobile_reduced"]
+    return derivation.body_frame.reduced
 
 
 @pytest.fixture(scope="module")

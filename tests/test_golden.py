@@ -56,6 +56,14 @@ def _compare(old: Any, new: Any, where: str, problems: list[str]) -> None:
                 problems.append(f"{where}.{k}: missing")
                 continue
             _compare(v, new[k], f"{where}.{k}", problems)
+    elif isinstance(old, list) and where.endswith(".steps"):
+        # steps are matched by id: every old step is still there; new ones may be added
+        ids = {st.get("id"): st for st in new} if isinstance(new, list) else {}
+        for st in old:
+            if st["id"] not in ids:
+                problems.append(f"{where}: step {st['id']} missing")
+            else:
+                _compare(st, ids[st["id"]], f"{where}.{st['id']}", problems)
     elif isinstance(old, list):
         if not isinstance(new, list) or len(new) != len(old):
             problems.append(f"{where}: length {len(old)} -> {len(new) if isinstance(new, list) else type(new).__name__}")

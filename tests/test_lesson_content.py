@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 import yaml
 
-import lagrangelab.mobile_service  # noqa: F401  (registers the mobile robots' body-frame steps and targets)
 from lagrangelab.mechanics.check import check_answer
 from lagrangelab.service import service
 
@@ -244,6 +243,5 @@ def _steady_turn_claims(slug: str, line: int, body: dict) -> None:
         for yb in body["params"]["y_bc"]:
             num = service.numeric(body["model"], {"x_bc": xb, "y_bc": yb})
             out = inverse_dynamics(num, body["trajectory"], t_final=body["t_final"], dt=body["dt"], samples=9)
-            service.inverse_views[body["model"]](num, out)
             expected = [-m * xb * r**2, m * (u * r - yb * r**2), m * xb * u * r]
             assert np.allclose(out["wrench"], [expected] * 9, atol=1e-9), f"{slug}:{line}: {out['wrench'][0]} != {expected}"

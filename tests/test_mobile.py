@@ -1,6 +1,6 @@
 """The mobile robot in its body frame (lecture 11), against independent references.
 
-References, none of which use :mod:`lagrangelab.mechanics.mobile`:
+References, none of which use the engine's speeds or :mod:`lagrangelab.mechanics.planar_body`:
 
 * the lecture's three equations, typed in here;
 * ``sympy.physics.mechanics.KanesMethod`` with u, v, r as generalized speeds;
@@ -22,12 +22,11 @@ from fastapi.testclient import TestClient
 from scipy.integrate import solve_ivp
 from sympy.physics import mechanics as me
 
-import lagrangelab.mobile_service  # noqa: F401  (registers the extension before any derivation)
 from lagrangelab.api.app import create_app
 from lagrangelab.mechanics.builtin import load_builtin
 from lagrangelab.mechanics.derivation import derive_equations
 from lagrangelab.mechanics.expressions import parse_expression
-from lagrangelab.mechanics.mobile import derive_body_frame, extend_mobile
+from lagrangelab.mechanics.planar_body import derive_body_frame
 from mechanics_reference import R, assert_identically_zero
 
 m, Iz, xb, yb = R("m"), R("I_z"), R("x_bc"), R("y_bc")
@@ -52,14 +51,12 @@ def plain(e):
 
 @pytest.fixture(scope="module")
 def derivation():
-    d = derive_equations(load_builtin("mobile_robot"))
-    extend_mobile(d)
-    return d
+    return derive_equations(load_builtin("mobile_robot"))
 
 
 @pytest.fixture(scope="module")
 def bf(derivation):
-    return derivation.extras["mobile_body_frame"]
+    return derivation.body_frame.result
 
 
 @pytest.fixture(scope="module")
@@ -168,8 +165,8 @@ def test_newton_finite_differences(bf):
 
 
 def test_offset_free_model_and_non_mobile_model_are_handled():
-    """C at B (no offset parameters) still gets the rotating-frame terms; a model named
-    mobile_robot that is not one is left alone by the extension."""
+    """C at B (no offset parameters) still gets the rotating-frame terms; a model without
+    speeds gets no body-frame commentary."""
     from lagrangelab.mechanics.builtin import builtin_data
     from lagrangelab.mechanics.model import load_model
 
@@ -181,8 +178,7 @@ def test_offset_free_model_and_non_mobile_model_are_handled():
     assert_identically_zero(plain(bf0.equations[0]) - m * (ud - v * r), "F_x at B")
     assert bf0.checks["lecture_patch_agrees"] is None
     pend = derive_equations(load_builtin("pendulum"))
-    extend_mobile(pend)
-    assert "json:body_frame" not in pend.extras
+    assert pend.body_frame is None and pend.speeds is None
 
 
 # ---- API ----------------------------------------------------------------------------------------
@@ -307,7 +303,8 @@ def test_energy_conserved_and_power_balance(client):
 def test_batch_samples_and_csv(client):
     req = {"model": "mobile_robot", "nu0": [[1, 0, 0], [0, 0, 1]], "pose0": [0, 0, 0], "t_final": 1.0, "dt": 0.01, "samples": 11}
     out = client.post("/api/simulate", json=req).json()
-    assert np.array(out["pose"]).shape == (2, 11, 3) and len(out["t"]) == 11
+    # a batch gains a leading axis on every array, t included, as for every model (the contract)
+    assert np.array(out["pose"]).shape == (2, 11, 3) and np.array(out["t"]).shape == (2, 11)
     assert out["pose"][0][-1] == pytest.approx([1.0, 0.0, 0.0])  # straight ahead at 1 m/s
     single = client.post("/api/simulate", json=req | {"nu0": [0, 0, 1]}).json()
     assert np.array(single["pose"]).shape == (11, 3)

@@ -14,7 +14,6 @@ import pytest
 import sympy as sp
 from fastapi.testclient import TestClient
 
-import lagrangelab.mobile_service  # noqa: F401  (registers the body-frame view)
 from lagrangelab.api.app import create_app
 from lagrangelab.mechanics.simulation import inverse_dynamics
 from lagrangelab.service import service
@@ -41,7 +40,6 @@ def _by_hand(times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def test_body_frame_wrench_is_newton_euler_about_b() -> None:
     num = service.numeric("mobile_robot", PARAMS)
     result = inverse_dynamics(num, TRAJECTORY, t_final=6.0, dt=0.01, samples=61)
-    service.inverse_views["mobile_robot"](num, result)
     nu, wrench = _by_hand(result["t"])
     np.testing.assert_allclose(result["nu"], nu, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(result["wrench"], wrench, rtol=1e-10, atol=1e-10)

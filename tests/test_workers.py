@@ -94,7 +94,7 @@ def test_a_crashing_worker_is_replaced(pool):
 
 def test_progress_messages_arrive_before_the_result(pool):
     got: list[tuple[str, object]] = []
-    d, js = pool.run(derive_job, (builtin_data("pendulum"), DEFAULT_MODEL_LIMITS, None, ("step_json",)),
+    d, js = pool.run(derive_job, (builtin_data("pendulum"), DEFAULT_MODEL_LIMITS, ("step_json",)),
                      on_message=lambda kind, data: got.append((kind, data)))
     assert [data["id"] for _, data in got] == [s.id for s in d.steps]
     assert {data["id"] for _, data in got} <= set(STEP_IDS)

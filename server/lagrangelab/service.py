@@ -28,13 +28,6 @@ from .workers import WorkerPool, check_job, derive_job
 log = logging.getLogger("lagrangelab")
 
 
-def _picklable(obj: Any) -> bool:
-    try:
-        pickle.dumps(obj)
-        return True
-    except Exception:  # noqa: BLE001 - lambdas, closures, bound methods of local objects
-        return False
-
 __all__ = ["ModelService", "service"]
 
 
@@ -65,14 +58,6 @@ class ModelService:
         self._numeric = _LRU(cache_size * 2)
         self._locks: dict[str, threading.Lock] = {}
         self._guard = threading.Lock()
-        #: hooks that post-process a derivation of a given model name (e.g. the mobile robot)
-        self.extensions: dict[str, Callable[[Derivation], None]] = {}
-        #: model name -> function(request: dict) -> response dict, for models whose
-        #: simulation takes its own inputs (the mobile robot's nu0/pose0)
-        self.simulators: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {}
-        #: model name -> function(numeric model, inverse-dynamics answer) that adds to the
-        #: answer (the mobile robot's body-frame wrench)
-        self.inverse_views: dict[str, Callable[[Any, dict[str, Any]], None]] = {}
         self._models = _LRU(cache_size)
         self._failures = _LRU(cache_size)
         self._bytes = _LRU(cache_size)
@@ -211,7 +196,6 @@ class ModelService:
 
     def _compute(self, key: str, model: Model, limits: ModelLimits | None, on_step: Callable[[Step], None] | None,
                  on_step_json: Callable[[dict[str, Any]], None] | None) -> Derivation:
-        ext = self.extensions.get(model.name)
         pool = self.pool
         if pool is None:
             printers = Printers(model.latex_names)
@@ -223,11 +207,8 @@ class ModelService:
                     on_step_json(step_json(step, printers))
 
             d = derive_equations(model, on_step=both if (on_step or on_step_json) else None)
-            if ext is not None:
-                ext(d)
             self._derivations.put(key, d)
             return d
-        remote_ext = ext if ext is not None and _picklable(ext) else None
         stream = tuple(n for n, cb in (("step", on_step), ("step_json", on_step_json)) if cb is not None)
 
         def forward(kind: str, data: Any) -> None:
@@ -236,10 +217,7 @@ class ModelService:
             elif kind == "step_json" and on_step_json is not None:
                 on_step_json(data)
 
-        d, js = pool.run(derive_job, (model.data, limits, remote_ext, stream), on_message=forward)
-        if ext is not None and remote_ext is None:
-            ext(d)  # a hook that cannot travel to the worker runs here
-            js = derivation_json(d)
+        d, js = pool.run(derive_job, (model.data, limits, stream), on_message=forward)
         self._derivations.put(key, d)
         self._json.put(key, js)
         return d
@@ -324,20 +302,18 @@ class ModelService:
         return out
 
     # ---- numerics --------------------------------------------------------------------------------
-    def numeric(self, spec: Any, params: dict[str, float] | None = None) -> NumericModel:
+    def numeric(self, spec: Any, params: dict[str, float] | None = None, speeds: bool = False) -> NumericModel:
+        """The numeric model of ``spec`` at ``params`` (in its speed form when ``speeds``)."""
         d = self.derive(spec)
+        if speeds and d.speeds is None:
+            raise ModelError("bad_shape", "This model declares no speeds.", "model.speeds")
         values = d.model.defaults(params)
-        key = model_key(d.model.data) + repr(sorted((str(k), v) for k, v in values.items()))
+        key = model_key(d.model.data) + repr(sorted((str(k), v) for k, v in values.items())) + ("|speeds" if speeds else "")
         hit = self._numeric.get_item(key)
         if hit is None:
-            hit = compile_numeric(d, values)
+            hit = compile_numeric(d, values, speeds)
             self._numeric.put(key, hit)
         return hit
 
 
 service = ModelService()
-
-
-# The mobile robots register their derivation extensions and simulators on import; doing it
-# here makes every user of the service (API, CLI, worker processes, the 3D scene) see them.
-from . import mobile_service as _mobile_service  # noqa: E402,F401

@@ -121,13 +121,14 @@ def _report_and_exit(conn: Any, message: tuple) -> None:
     os._exit(_EXIT_OUT_OF_MEMORY)
 
 
-def derive_job(send: Callable[[str, Any], None], data: dict[str, Any], limits: Any, extension: Any,
+def derive_job(send: Callable[[str, Any], None], data: dict[str, Any], limits: Any,
                stream: tuple[str, ...]) -> tuple[Any, dict[str, Any]]:
     """Validate and derive a model in the worker: ``(Derivation, derivation JSON)``.
 
     ``stream`` names the progress messages wanted: ``"step"`` sends each completed
     :class:`~.mechanics.derivation.Step`, ``"step_json"`` its JSON form (for server-sent events).
-    ``extension`` (or None) post-processes the derivation as the service's hooks do.
+    Everything a model's structure calls for (its speeds, a floating planar body's commentary)
+    is part of the derivation itself, so nothing needs to travel with the job.
     """
     from .mechanics.derivation import derive_equations
     from .mechanics.model import DEFAULT_MODEL_LIMITS, load_model
@@ -143,8 +144,6 @@ def derive_job(send: Callable[[str, Any], None], data: dict[str, Any], limits: A
             send("step_json", step_json(step, printers))
 
     d = derive_equations(model, on_step=on_step if stream else None)
-    if extension is not None:
-        extension(d)
     return d, derivation_json(d, printers)
 
 

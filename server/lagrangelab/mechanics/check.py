@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from typing import Any
+
 import sympy as sp
 
 from .derivation import Derivation
@@ -27,7 +29,7 @@ __all__ = ["CheckResult", "resolve_target", "check_answer", "TARGETS"]
 TARGETS = (
     "kinetic_energy", "potential_energy", "lagrangian", "partial_qdot:k", "time_derivative:k",
     "partial_q:k", "equation:k", "mass_matrix:i,j", "christoffel:i,j,k", "coriolis_matrix:i,j",
-    "gravity:k", "body_frame_equation:k", "reduced_equation:k", "lateral_force",
+    "gravity:k", "speed_equation:k", "body_frame_equation:k", "reduced_equation:k", "lateral_force",
 )
 
 
@@ -52,13 +54,25 @@ def _indices(spec: str, count: int, n: int, target: str) -> list[int]:
     return [i - 1 for i in idx]
 
 
+def extra_targets(d: Derivation) -> dict[str, Any]:
+    """Targets a model has by its structure: ``speed_equation:k`` for a model with speeds, the
+    floating planar body's ``body_frame_equation:k`` (and with no side slip
+    ``reduced_equation:k``, ``lateral_force``)."""
+    out: dict[str, Any] = {}
+    if d.speeds is not None:
+        out["speed_equation"] = list(d.speeds.equations)
+    if d.body_frame is not None:
+        out |= d.body_frame.targets()
+    return out
+
+
 def resolve_target(d: Derivation, target: object) -> sp.Expr:
     """The derived expression a target names (raises ``bad_shape`` for an unknown target)."""
     if not isinstance(target, str) or not target:
         raise ModelError("bad_shape", "'target' must be a string such as 'mass_matrix:1,1'.", "target")
     name, _, spec = target.partition(":")
     n = d.model.n
-    extra = d.extras.get("targets", {})
+    extra = extra_targets(d)
     if name in extra:
         values = extra[name]
         if not isinstance(values, (list, tuple)):
@@ -126,7 +140,7 @@ def _terms(expr: sp.Expr) -> list[sp.Expr]:
 def check_answer(d: Derivation, target: object, answer: object) -> CheckResult:
     """Compare ``answer`` (an expression string) with the derived ``target``."""
     expected = resolve_target(d, target)
-    symbols = dict(d.model.symbols) | {"t": d.model.t} | d.extras.get("answer_symbols", {})
+    symbols = dict(d.model.symbols) | {"t": d.model.t}
     got = parse_expression(answer, symbols, "answer")
     diff = got - expected
     if is_zero(diff):
@@ -143,8 +157,9 @@ def check_answer(d: Derivation, target: object, answer: object) -> CheckResult:
             False, f"Close: your answer is {sp.nsimplify(ratio)} times the right one; check a constant factor (a ½ or a 2?).",
             "factor",
         )
-    rate_names = {str(s) for s in d.extras.get("rate_symbols", ())}
-    acc_names = {str(s) for s in d.extras.get("acceleration_symbols", ())}
+    speeds = d.model.speeds
+    rate_names = {str(s) for s in speeds.nu} if speeds is not None else set()
+    acc_names = {str(s) for s in speeds.nu_dot} if speeds is not None else set()
 
     kinds = {str(s): "coordinates" for s in d.model.q} | {str(s): "multipliers" for s in d.multipliers}
     kinds |= {str(s): "symbols" for s in d.model.inputs}

@@ -94,6 +94,10 @@ class Derivation:
     steps: list[Step] = field(default_factory=list)
     extras: dict[str, Any] = field(default_factory=dict)
     seconds: float = 0.0
+    #: the equations in the model's speeds (:mod:`.speeds`), when it declares them
+    speeds: Any = None
+    #: the floating planar body's commentary (:mod:`.planar_body`), when the structure fits
+    body_frame: Any = None
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickle the results only: caches attached later (the compiled numeric core of
@@ -737,5 +741,18 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     # keep the steps in the contract's order (kinetic energy was computed early)
     order = {sid: i for i, sid in enumerate(STEP_IDS)}
     d.steps.sort(key=lambda s: order.get(s.id, len(order)))
+    if m.speeds is not None:
+        from .planar_body import extend_planar_body
+        from .speeds import derive_speeds, speed_steps
+
+        t0 = time.perf_counter()
+        d.speeds = derive_speeds(d)
+        steps = speed_steps(d)
+        for st in steps:
+            emit(st, t0)
+            t0 = time.perf_counter()
+        for st in extend_planar_body(d):
+            emit(st, t0)
+            t0 = time.perf_counter()
     d.seconds = time.perf_counter() - start
     return d

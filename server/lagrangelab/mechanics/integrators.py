@@ -80,11 +80,15 @@ def integrate_fixed(
     steps: int,
     keep: Sequence[bool],
     deadline: float = math.inf,
+    rates: Accel | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Fixed-step integration on arrays; returns the kept (q, q̇), each (S, *q0.shape).
+    """Fixed-step integration on arrays; returns the kept (q, v), each (S, *q0.shape).
 
-    ``accel(t, q, v)`` returns q̈ with the shape of ``q``; t_k = k·dt exactly.
+    ``accel(t, q, v)`` returns v̇ with the shape of ``q``; t_k = k·dt exactly. ``rates(t, q, v)``
+    gives q̇ = P(q) v for a state in speeds (default q̇ = v).
     """
+    if rates is not None:
+        return _integrate_speeds(method, accel, rates, q0, v0, dt, steps, keep, deadline)
     q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
     Qs, Vs = [q], [v]
     h2, h6 = dt / 2, dt / 6
@@ -106,6 +110,42 @@ def integrate_fixed(
             k3v = accel(t + h2, q + h2 * k2q, k3q)
             k4q = v + dt * k3v
             k4v = accel(t + dt, q + dt * k3q, k4q)
+            q = q + h6 * (k1q + 2 * (k2q + k3q) + k4q)
+            v = v + h6 * (k1v + 2 * (k2v + k3v) + k4v)
+        else:  # pragma: no cover - validated by the caller
+            raise AssertionError(method)
+        if not _all_finite(q, v):
+            raise IntegrationFailure("diverged", (k + 1) * dt)
+        if keep[k + 1]:
+            Qs.append(q)
+            Vs.append(v)
+    return np.stack(Qs), np.stack(Vs)
+
+
+def _integrate_speeds(method: str, accel: Accel, rates: Accel, q0: np.ndarray, v0: np.ndarray, dt: float,
+                      steps: int, keep: Sequence[bool], deadline: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`integrate_fixed` for the state (q, ν), q̇ = P(q) ν (the formulas of
+    :func:`_speed_step_lines`)."""
+    q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
+    Qs, Vs = [q], [v]
+    h2, h6 = dt / 2, dt / 6
+    for k in range(steps):
+        t = k * dt
+        if not k & 1023 and time.perf_counter() > deadline:
+            raise IntegrationFailure("timeout", t)
+        if method == "euler":
+            q, v = q + dt * rates(t, q, v), v + dt * accel(t, q, v)
+        elif method == "semi_implicit_euler":
+            v = v + dt * accel(t, q, v)
+            q = q + dt * rates(t, q, v)
+        elif method == "rk4":
+            k1q, k1v = rates(t, q, v), accel(t, q, v)
+            q2, v2 = q + h2 * k1q, v + h2 * k1v
+            k2q, k2v = rates(t + h2, q2, v2), accel(t + h2, q2, v2)
+            q3, v3 = q + h2 * k2q, v + h2 * k2v
+            k3q, k3v = rates(t + h2, q3, v3), accel(t + h2, q3, v3)
+            q4, v4 = q + dt * k3q, v + dt * k3v
+            k4q, k4v = rates(t + dt, q4, v4), accel(t + dt, q4, v4)
             q = q + h6 * (k1q + 2 * (k2q + k3q) + k4q)
             v = v + h6 * (k1v + 2 * (k2v + k3v) + k4v)
         else:  # pragma: no cover - validated by the caller
@@ -146,11 +186,16 @@ def _unpack_params(n_params: int) -> list[str]:
 
 
 def _stage(n: int, q: list[str], v: list[str]) -> list[str]:
-    return [f"_sq{i} = {q[i]}" for i in range(n)] + [f"_sv{i} = {v[i]}" for i in range(n)]
+    return [f"_sq{i} = {x}" for i, x in enumerate(q)] + [f"_sv{i} = {x}" for i, x in enumerate(v)]
 
 
-def _step_lines(method: str, n: int, body: list[str]) -> list[str]:
-    """One step of ``method`` on locals ``_yq{i}``, ``_yv{i}`` at time ``_tk`` (body: q̈ code)."""
+def _step_lines(method: str, n: int, body: list[str], rates: Sequence[str] | None = None, nv: int | None = None) -> list[str]:
+    """One step of ``method`` on locals ``_yq{i}``, ``_yv{i}`` at time ``_tk`` (body: v̇ code).
+
+    ``rates``: lines computing the coordinate rates ``_qd{i}`` = (P(q) v)_i at a stage, for a
+    state in speeds; None when v = q̇ (then the rates are the velocities themselves)."""
+    if rates is not None:
+        return _speed_step_lines(method, n, body, list(rates), n if nv is None else nv)
     yq = [f"_yq{i}" for i in range(n)]
     yv = [f"_yv{i}" for i in range(n)]
     out: list[str] = ["_t = _tk"] + _stage(n, yq, yv) + body
@@ -180,31 +225,62 @@ def _step_lines(method: str, n: int, body: list[str]) -> list[str]:
     return out
 
 
+def _speed_step_lines(method: str, n: int, body: list[str], rates: list[str], nv: int) -> list[str]:
+    """:func:`_step_lines` for the state (q, ν) with q̇ = P(q) ν: the same formulas with the
+    coordinates moved by the stage's ``_qd{i}`` instead of its velocities. Semi-implicit Euler
+    updates ν first, then q with P(q_k) ν_{k+1}. ν may have fewer entries (``nv``) than q:
+    Kane's independent speeds of a constrained model."""
+    yq = [f"_yq{i}" for i in range(n)]
+    yv = [f"_yv{i}" for i in range(nv)]
+    R, Rv = range(n), range(nv)
+    out: list[str] = ["_t = _tk"] + _stage(n, yq, yv) + body
+    if method == "euler":
+        out += rates
+        out += [f"_yq{i} = _yq{i} + _dt*_qd{i}" for i in R] + [f"_yv{i} = _yv{i} + _dt*_a{i}" for i in Rv]
+    elif method == "semi_implicit_euler":
+        out += [f"_yv{i} = _yv{i} + _dt*_a{i}" for i in Rv]
+        out += _stage(n, yq, yv) + rates + [f"_yq{i} = _yq{i} + _dt*_qd{i}" for i in R]
+    elif method == "rk4":
+        out += rates + [f"_k1q{i} = _qd{i}" for i in R] + [f"_k1v{i} = _a{i}" for i in Rv]
+        for k, (h, prev) in enumerate((("_dt2", "_k1"), ("_dt2", "_k2"), ("_dt", "_k3")), start=2):
+            out += [f"_t = _tk + {h}"]
+            out += _stage(n, [f"_yq{i} + {h}*{prev}q{i}" for i in R], [f"_yv{i} + {h}*{prev}v{i}" for i in Rv]) + body + rates
+            out += [f"_k{k}q{i} = _qd{i}" for i in R] + [f"_k{k}v{i} = _a{i}" for i in Rv]
+        out += [f"_yq{i} = _yq{i} + _dt6*(_k1q{i} + 2*(_k2q{i} + _k3q{i}) + _k4q{i})" for i in R]
+        out += [f"_yv{i} = _yv{i} + _dt6*(_k1v{i} + 2*(_k2v{i} + _k3v{i}) + _k4v{i})" for i in Rv]
+    else:  # pragma: no cover
+        raise AssertionError(method)
+    return out
+
+
 _LOOP_NAMES = {"_state0", "_dt", "_N", "_keep", "_rec", "_deadline", "_clock", "_dt2", "_dt6", "_append", "_k", "_t", "_tk", "_c", "_e", "_P"}
 
 
 def _check_names(body: list[str], n: int) -> None:
     """The stage code must not assign a name the loop itself uses."""
-    loop = _LOOP_NAMES | {f"{p}{i}" for p in ("_yq", "_yv", "_k1v", "_k2q", "_k2v", "_k3q", "_k3v", "_k4q") for i in range(n)}
+    loop = _LOOP_NAMES | {f"{p}{i}" for p in ("_yq", "_yv", "_k1q", "_k1v", "_k2q", "_k2v", "_k3q", "_k3v", "_k4q", "_k4v")
+                          for i in range(n)}
     assigned = {line.split("=", 1)[0].strip() for line in body if "=" in line and not line.startswith("if ")}
     clash = assigned & loop
     if clash:  # pragma: no cover - a code-generation bug, never user input
         raise AssertionError(f"generated names clash with the loop's: {sorted(clash)}")
 
 
-def fused_source(method: str, n: int, body: list[str], backend: str, pre: Sequence[str] = (), n_params: int = 0) -> str:
+def fused_source(method: str, n: int, body: list[str], backend: str, pre: Sequence[str] = (), n_params: int = 0,
+                 rates: Sequence[str] | None = None, nv: int | None = None) -> str:
     """Source of ``_run(_state0, _dt, _N, _keep, _rec, _deadline, _clock, _P)``: the whole loop.
 
     ``body`` computes ``_a{i}`` from ``_sq{i}``, ``_sv{i}``, ``_t`` and the parameters
     ``_pp{k}`` (unpacked from ``_P``); ``pre`` (constants of the parameters) runs once, before
-    the loop. Kept states are appended to ``_rec`` as tuples ``(q..., q̇...)``. Failures leave
-    as ``_Fail(kind, t, detail)``.
+    the loop. Kept states are appended to ``_rec`` as tuples ``(q..., v...)``. Failures leave
+    as ``_Fail(kind, t, detail)``. ``rates``: see :func:`_step_lines`.
     """
-    _check_names(list(pre) + body, n)
-    state = ", ".join([f"_yq{i}" for i in range(n)] + [f"_yv{i}" for i in range(n)])
-    check_sum = " + ".join([f"_yq{i}" for i in range(n)] + [f"_yv{i}" for i in range(n)])
+    nv = n if nv is None else nv
+    _check_names(list(pre) + body + list(rates or ()), max(n, nv))
+    state = ", ".join([f"_yq{i}" for i in range(n)] + [f"_yv{i}" for i in range(nv)])
+    check_sum = " + ".join([f"_yq{i}" for i in range(n)] + [f"_yv{i}" for i in range(nv)])
     bad = "_c - _c != 0.0" if backend == "math" else "numpy.any(_c - _c != 0.0)"
-    step = _step_lines(method, n, body)
+    step = _step_lines(method, n, body, rates, nv)
     lines = [
         "def _run(_state0, _dt, _N, _keep, _rec, _deadline, _clock, _P):",
         f"    {state}, = _state0",
@@ -333,11 +409,16 @@ def jit(func: Callable) -> Callable | None:
         return None
 
 
-def rhs_source(n: int, body: list[str], pre: Sequence[str] = (), n_params: int = 0) -> str:
-    """Source of ``_rhs(_t, _y, _P)`` → [q̇..., q̈...] for scipy (math errors give NaN, so the
-    adaptive step is rejected rather than the run aborted)."""
-    unpack = ", ".join([f"_sq{i}" for i in range(n)] + [f"_sv{i}" for i in range(n)])
-    out = ", ".join([f"_sv{i}" for i in range(n)] + [f"_a{i}" for i in range(n)])
+def rhs_source(n: int, body: list[str], pre: Sequence[str] = (), n_params: int = 0,
+               rates: Sequence[str] | None = None, nv: int | None = None) -> str:
+    """Source of ``_rhs(_t, _y, _P)`` → [q̇..., v̇...] for scipy (math errors give NaN, so the
+    adaptive step is rejected rather than the run aborted); q̇ = v, or the ``rates`` lines'
+    ``_qd{i}`` for a state in speeds."""
+    nv = n if nv is None else nv
+    unpack = ", ".join([f"_sq{i}" for i in range(n)] + [f"_sv{i}" for i in range(nv)])
+    qd = "_sv" if rates is None else "_qd"
+    body = body + list(rates or ())
+    out = ", ".join([f"{qd}{i}" for i in range(n)] + [f"_a{i}" for i in range(nv)])
     lines = [
         "def _rhs(_t, _y, _P):",
         f"    {unpack}, = _y",
@@ -349,7 +430,7 @@ def rhs_source(n: int, body: list[str], pre: Sequence[str] = (), n_params: int =
         "    except _Singular as _e:",
         "        raise _Fail('singular', _e.t, _e.pivot) from None",
         "    except (ArithmeticError, ValueError):",
-        f"        return [math.nan]*{2 * n}",
+        f"        return [math.nan]*{n + nv}",
         f"    return [{out}]",
     ]
     return "\n".join(lines) + "\n"

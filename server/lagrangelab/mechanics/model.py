@@ -25,7 +25,7 @@ import sympy as sp
 from .errors import ModelError
 from .expressions import RESERVED_NAMES, ExpressionLimits, is_valid_name, latex_name, parse_expression
 
-__all__ = ["Body", "Force", "Torque", "Constraint", "Model", "ModelLimits", "load_model", "model_key"]
+__all__ = ["Body", "Force", "Torque", "Constraint", "Speeds", "Model", "ModelLimits", "load_model", "model_key"]
 
 
 @dataclass(frozen=True)
@@ -94,6 +94,22 @@ class Constraint:
 
 
 @dataclass
+class Speeds:
+    """Generalized speeds ν with q̇ = P(q) ν, and the generalized forces w dual to them.
+
+    ``map`` is P(q) (n×n, invertible where the model is used). The forces w have the virtual
+    power wᵀ ν = τᵀ q̇, so w = Pᵀ τ. A name in ``inputs`` may be one of the model's own inputs
+    only when it is the same force: column k of P is then the unit vector of that input's
+    coordinate (the mobile robot's M_z, about the heading ψ, in both lists).
+    """
+
+    nu: list[sp.Symbol]
+    nu_dot: list[sp.Symbol]
+    map: sp.Matrix
+    inputs: list[sp.Symbol]
+
+
+@dataclass
 class Model:
     """A validated symbolic model (see :func:`load_model`)."""
 
@@ -116,6 +132,7 @@ class Model:
     constraints: list[Constraint]
     data: dict[str, Any]
     symbols: dict[str, sp.Symbol]
+    speeds: Speeds | None = None
 
     @property
     def n(self) -> int:
@@ -222,7 +239,7 @@ def load_model(data: Any, limits: ModelLimits = DEFAULT_MODEL_LIMITS, where: str
     known = {
         "name", "title", "summary", "coordinates", "parameters", "bodies", "gravity",
         "potential", "dissipation", "kinetic_energy", "inputs", "forces", "torques",
-        "constraints", "scene", "notes", "id",
+        "constraints", "speeds", "scene", "notes", "id",
     }
     for key in data:
         _require(key in known, "bad_shape", f"Unknown model field '{key}'.", f"{where}.{key}")
@@ -427,6 +444,7 @@ def load_model(data: Any, limits: ModelLimits = DEFAULT_MODEL_LIMITS, where: str
             raise ModelError("bad_shape", "A constraint needs 'holonomic' or 'pfaffian'.", at)
     for c in constraints:
         declare(c.name, f"{where}.constraints")
+    speeds = _speeds(data.get("speeds"), f"{where}.speeds", q, inputs, symbols, declare, lambda text, at: expr(text, at, geo))
 
     # Every parameter used should be declared (parse enforced); inputs must not shadow.
     normalised = json.loads(json.dumps(data))
@@ -438,10 +456,64 @@ def load_model(data: Any, limits: ModelLimits = DEFAULT_MODEL_LIMITS, where: str
         parameters=parameters, inputs=inputs, bodies=bodies, gravity=gravity,
         potential=potential, dissipation=dissipation, kinetic_energy=kinetic_energy,
         forces=forces, torques=torques, constraints=constraints, data=normalised,
-        symbols=symbols,
+        symbols=symbols, speeds=speeds,
     )
     check_physical(model, parameters, f"{where}.parameters")
     return model
+
+
+def _speeds(value: Any, where: str, q: list[sp.Symbol], inputs: list[sp.Symbol], symbols: dict[str, sp.Symbol],
+            declare: Any, expr: Any) -> Speeds | None:
+    """The model's ``speeds`` block (see :class:`Speeds`), validated: n names, an n×n map P(q)
+    of the coordinates and parameters that is invertible at the defaults, n input names."""
+    if value is None:
+        return None
+    n = len(q)
+    _require(isinstance(value, dict), "bad_shape", "'speeds' must be an object with 'names', 'map' and 'inputs'.", where)
+    for key in value:
+        _require(key in {"names", "map", "inputs"}, "bad_shape", f"Unknown speeds field '{key}'.", f"{where}.{key}")
+    names = _names(value, "names", f"{where}.names", n, True)
+    _require(len(names) == n, "bad_shape", f"'speeds.names' needs {n} names, one speed per coordinate.", f"{where}.names")
+    nu = [declare(nm, f"{where}.names[{i}]") for i, nm in enumerate(names)]
+    nu_dot = [declare(f"{nm}_dot", f"{where}.names[{i}]") for i, nm in enumerate(names)]
+    rows = value.get("map")
+    _require(isinstance(rows, list) and len(rows) == n and all(isinstance(r, list) and len(r) == n for r in rows),
+             "bad_shape", f"'speeds.map' must be P(q), {n} rows of {n} expressions (q̇ = P ν).", f"{where}.map")
+    P = sp.Matrix([[expr(e, f"{where}.map[{i}][{j}]") for j, e in enumerate(row)] for i, row in enumerate(rows)])
+    _require(_invertible(P, q, symbols), "bad_shape",
+             "The speeds' map P(q) must be invertible (q̇ = P ν has to give ν from q̇).", f"{where}.map")
+    own = {str(s): k for k, s in enumerate(inputs)}
+    w_names = _names(value, "inputs", f"{where}.inputs", n, False) or [f"w{k + 1}" for k in range(n)]
+    _require(len(w_names) == n, "bad_shape", f"'speeds.inputs' needs {n} names, one force per speed.", f"{where}.inputs")
+    w: list[sp.Symbol] = []
+    for k, nm in enumerate(w_names):
+        at = f"{where}.inputs[{k}]"
+        if nm in own:
+            j = own[nm]
+            unit = sp.Matrix([1 if i == j else 0 for i in range(n)])
+            _require(j < n and P[:, k] == unit, "bad_shape",
+                     f"'{nm}' is also an input of the coordinates, so it must be the same force: column {k + 1} of the "
+                     f"speeds' map must then be the unit vector of coordinate {j + 1}.", at)
+            w.append(inputs[j])
+        else:
+            w.append(declare(nm, at))
+    return Speeds(nu=nu, nu_dot=nu_dot, map=P, inputs=w)
+
+
+def _invertible(P: sp.Matrix, q: list[sp.Symbol], symbols: dict[str, sp.Symbol]) -> bool:
+    """det P ≠ 0 at two random points (coordinates and parameters), evaluated numerically: no
+    symbolic determinant of a hostile map."""
+    rng = np.random.default_rng(1)
+    syms = sorted(P.free_symbols, key=str)
+    for _ in range(2):
+        point = {s: float(rng.uniform(0.3, 1.3)) for s in syms}
+        try:
+            arr = np.array(P.evalf(15, subs=point).tolist(), dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            return False
+        if not np.all(np.isfinite(arr)) or abs(np.linalg.det(arr)) < 1e-9 * max(1.0, np.abs(arr).max()) ** len(q):
+            return False
+    return True
 
 
 def _symmetric(tensor: sp.Matrix, parameters: dict[sp.Symbol, float]) -> bool:

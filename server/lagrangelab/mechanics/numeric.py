@@ -38,6 +38,8 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from .derivation import Derivation
 from .errors import ModelError
+from .form import DynamicsForm, constraint_functions, constraint_terms, coordinate_form
+from .speeds import speeds_form
 
 __all__ = ["NumericCore", "NumericModel", "numeric_core", "compile_numeric", "constraint_terms", "Kernel",
            "code_lines", "constraint_functions", "fold_constants", "PIVOT_TOLERANCE"]
@@ -119,6 +121,9 @@ class Kernel:
 
     lines: list[str]
     pre: list[str] = field(default_factory=list)
+    #: lines computing the coordinate rates ``_qd{i}`` = (P(q) v)_i from ``_sq``, ``_sv``; None
+    #: when the velocities are the rates themselves (v = q̇)
+    rates: list[str] | None = None
 
 
 def _bind(f: Callable | None, values: tuple[float, ...]) -> Callable | None:
@@ -138,6 +143,7 @@ class NumericCore:
     """
 
     derivation: Derivation
+    form: DynamicsForm
     n: int
     params: list[sp.Symbol]
     M: Callable
@@ -192,10 +198,10 @@ class NumericCore:
     def code_symbols(self, q: str = "_sq", v: str = "_sv") -> dict[sp.Symbol, sp.Symbol]:
         """The names generated code uses: coordinates ``<q>{i}``, rates ``<v>{i}``, time ``_t``
         and parameters ``_pp{k}`` (read from ``_P``)."""
-        m = self.derivation.model
-        sub = {s: sp.Symbol(f"{q}{i}", real=True) for i, s in enumerate(m.q)}
-        sub |= {s: sp.Symbol(f"{v}{i}", real=True) for i, s in enumerate(m.qd)}
-        sub[m.t] = sp.Symbol("_t", real=True)
+        f = self.form
+        sub = {s: sp.Symbol(f"{q}{i}", real=True) for i, s in enumerate(f.q)}
+        sub |= {s: sp.Symbol(f"{v}{i}", real=True) for i, s in enumerate(f.v)}
+        sub[f.t] = sp.Symbol("_t", real=True)
         sub |= {p: sp.Symbol(f"_pp{k}", real=True) for k, p in enumerate(self.params)}
         return sub
 
@@ -205,11 +211,23 @@ class NumericCore:
         return all(getattr(getattr(self, name), "built", True) for name in names)
 
     def vector_function(self, exprs: list[sp.Expr]) -> Callable:
-        """``exprs`` of (q, q̇, t, p) lambdified once per expression list (a request's inputs
+        """``exprs`` of (q, v, t, p) lambdified once per expression list (a request's inputs
         are usually the same as the last one's), called with the parameters last."""
-        m = self.derivation.model
+        f = self.form
         return self.once(self._vectors, tuple(map(sp.srepr, exprs)),
-                         lambda: _lambdify(list(m.q) + list(m.qd) + [m.t] + self.params, exprs))
+                         lambda: _lambdify(list(f.q) + list(f.v) + [f.t] + self.params, exprs))
+
+    def vector_function_with(self, extra: list[sp.Symbol], exprs: list[sp.Expr]) -> Callable:
+        """``exprs`` of (q, v, t, extra, u) at this core's parameter values, on arrays (B, ·):
+        called as f(Q, V, T, X, U) → (B, len(exprs)); for the multipliers of a reduced form."""
+        f = self.form
+        args = list(f.q) + list(f.v) + [f.t] + list(extra) + list(f.inputs) + self.params
+        fn = self.once(self._vectors, ("with",) + tuple(map(sp.srepr, extra + exprs)), lambda: _lambdify(args, exprs))
+
+        def evaluate(Q: np.ndarray, V: np.ndarray, T: np.ndarray, X: np.ndarray, U: np.ndarray, pvals: tuple = ()) -> np.ndarray:
+            return _flat(fn(*Q.T, *V.T, T, *X.T, *U.T, *pvals), Q.shape[0])
+
+        return evaluate
 
     # ---- generated source -------------------------------------------------------------------
     def kernel(self, backend: str = "math", extra: bool = False, stabilized: bool = False, sums: bool | None = None) -> Kernel:
@@ -235,28 +253,27 @@ class NumericCore:
         return self.once(self._kernels, (backend, extra, stabilized, sums), lambda: self._kernel(backend, extra, stabilized, sums))
 
     def _kernel(self, backend: str, extra: bool, stabilized: bool, sums: bool) -> Kernel:
-        d, m, n = self.derivation, self.derivation.model, self.n
+        form, n, nq = self.form, len(self.form.v), self.n  # v̇ has n entries, q has nq
         sub: dict[Any, Any] = self.code_symbols()
-        sub |= {s: sp.Symbol(f"_u{j}", real=True) for j, s in enumerate(m.inputs)}
-        Mx = d.mass_matrix.xreplace(sub)
-        hx = d.bias_vector.xreplace(sub)
+        sub |= {s: sp.Symbol(f"_u{j}", real=True) for j, s in enumerate(form.inputs)}
+        Mx = form.mass_matrix.xreplace(sub)
+        hx = form.bias.xreplace(sub)
         targets = [f"_M{i}_{j}" for i in range(n) for j in range(i + 1)] + [f"_h{i}" for i in range(n)]
         exprs = [Mx[i, j] for i in range(n) for j in range(i + 1)] + [hx[i] for i in range(n)]
         c = self.n_constraints
         if c:
-            A, Adq = constraint_terms(d)
-            Ax, Adqx = A.xreplace(sub), Adq.xreplace(sub)
+            Ax, Adqx = form.constraint_matrix.xreplace(sub), form.constraint_bias.xreplace(sub)
             targets += [f"_A{k}_{i}" for k in range(c) for i in range(n)] + [f"_b{k}" for k in range(c)]
             exprs += [Ax[k, i] for k in range(c) for i in range(n)] + [Adqx[k] for k in range(c)]
             if stabilized:
-                Hx = constraint_functions(d).xreplace(sub)
+                Hx = form.constraint_functions.xreplace(sub)
                 targets += [f"_hc{k}" for k in range(c)]
                 exprs += [Hx[k] for k in range(c)]
         exprs, consts = fold_constants([sp.sympify(e) for e in exprs], {sub[p] for p in self.params}, "_kc")
         pre = [f"{sym} = {_Printer(backend)(val)}" for sym, val in consts]
         lines: list[str] = []
         if sums:
-            exprs, lines = _trig_of_sums(exprs, [sub[s] for s in m.q], backend)
+            exprs, lines = _trig_of_sums(exprs, [sub[s] for s in form.q], backend)
         lines += code_lines(targets, exprs, backend, "_x")
         for i in range(n):
             r = f"_u{i} - _h{i}" if self.input_direct else f"-_h{i}"
@@ -280,7 +297,10 @@ class NumericCore:
             lines += _ldl_solve_lines(c, "_P", "_E", [f"_e{k}" for k in range(c)], [f"_lam{k}" for k in range(c)], "_zs")
             for i in range(n):
                 lines.append(f"_a{i} = _p{i}" + "".join(f" + _X{k}_{i}*_lam{k}" for k in range(c)))
-        return Kernel(lines=lines, pre=pre)
+        rates = None
+        if form.rates is not None:
+            rates = code_lines([f"_qd{i}" for i in range(nq)], list(form.rates.xreplace(sub)), backend, "_xr")
+        return Kernel(lines=lines, pre=pre, rates=rates)
 
 
 
@@ -341,7 +361,7 @@ class NumericModel:
         B = Q.shape[0]
         rate = np.einsum("bkn,bn->bk", A, V)
         H = _flat(self._H(*Q.T), B)
-        holonomic = np.array([c.kind == "holonomic" for c in self.derivation.model.constraints])
+        holonomic = np.array(self.core.form.holonomic, dtype=bool)
         return np.where(holonomic, H, rate), rate
 
     # ---- single states (the evaluate route) -----------------------------------------------
@@ -356,7 +376,7 @@ class NumericModel:
 
     def bias(self, q: np.ndarray, qd: np.ndarray, t: float = 0.0, u: np.ndarray | None = None) -> np.ndarray:
         """h = C q̇ + g + ∂D/∂q̇ − Q(q, q̇, t, u)."""
-        u = np.zeros(len(self.derivation.model.inputs)) if u is None else u
+        u = np.zeros(self.n_inputs) if u is None else u
         return np.asarray(self._h(*q, *qd, t, *u), dtype=float).reshape(self.n)
 
     def kinetic_energy(self, q: np.ndarray, qd: np.ndarray) -> float:
@@ -388,11 +408,15 @@ class NumericModel:
     # ---- arrays of states (shape (B, n)) ---------------------------------------------------
     @property
     def n_inputs(self) -> int:
-        return len(self.derivation.model.inputs)
+        return len(self.core.form.inputs)
+
+    @property
+    def form(self) -> DynamicsForm:
+        return self.core.form
 
     def mass_matrices(self, Q: np.ndarray) -> np.ndarray:
         """M(q) for each row of ``Q`` (B, n) → (B, n, n)."""
-        B, n = Q.shape
+        B, n = Q.shape[0], len(self.core.form.v)
         return _flat(self._Mflat(*Q.T), B).reshape(B, n, n)
 
     def biases(self, T: np.ndarray, Q: np.ndarray, V: np.ndarray, U: np.ndarray) -> np.ndarray:
@@ -432,7 +456,7 @@ class NumericModel:
         instead of growing with the integrator's error; exact motions are unchanged.
         Raises ``ModelError('singular_mass_matrix')`` when M is not positive definite (Cholesky).
         """
-        B, n = Q.shape
+        B, n = V.shape
         M = self.mass_matrices(Q)
         rhs = -self.biases(np.asarray(T, dtype=float), Q, V, U)
         if self.input_direct:
@@ -542,77 +566,62 @@ def _ldl_solve_lines(n: int, L: str, D: str, rhs: list[str], out: list[str], tmp
     return lines
 
 
-def constraint_terms(d: Derivation) -> tuple[sp.Matrix, sp.Matrix]:
-    """A(q) and :math:`\\dot A \\dot q = \\partial (A\\dot q)/\\partial q\\;\\dot q` (symbolic)."""
-    qd = sp.Matrix(d.model.qd)
-    A = d.constraint_matrix
-    return A, (A * qd).jacobian(d.model.q) * qd
-
-
-def constraint_functions(d: Derivation) -> sp.Matrix:
-    """h(q) per constraint row: the holonomic constraint's function, 0 for a Pfaffian row
-    (which has no position-level form)."""
-    return sp.Matrix([c.expr if c.kind == "holonomic" else sp.Integer(0) for c in d.model.constraints])
-
-
-def numeric_core(d: Derivation) -> NumericCore:
-    """The :class:`NumericCore` of ``d``, built on first use and kept on the derivation (its
-    pickled form leaves it out; see ``Derivation.__getstate__``)."""
-    hit = d.__dict__.get("_numeric_core")
+def numeric_core(d: Derivation, speeds: bool = False) -> NumericCore:
+    """The :class:`NumericCore` of ``d`` (of its speed form when ``speeds``), built on first use
+    and kept on the derivation (its pickled form leaves it out; see ``Derivation.__getstate__``)."""
+    attr = "_numeric_core_speeds" if speeds else "_numeric_core"
+    hit = d.__dict__.get(attr)
     if hit is None:
         with _CORE_GUARD:  # one core per derivation, even when two requests ask at once
-            hit = d.__dict__.get("_numeric_core")
+            hit = d.__dict__.get(attr)
             if hit is None:
-                hit = d.__dict__["_numeric_core"] = _build_core(d)
+                form = speeds_form(d) if speeds else coordinate_form(d)
+                hit = d.__dict__[attr] = _build_core(d, form)
     return hit
 
 
 _CORE_GUARD = threading.Lock()
 
 
-def compile_numeric(d: Derivation, params: dict[sp.Symbol, float]) -> NumericModel:
+def compile_numeric(d: Derivation, params: dict[sp.Symbol, float], speeds: bool = False) -> NumericModel:
     """The numeric model of ``d`` at the parameter values ``params`` (every parameter of the
-    model; :meth:`.model.Model.defaults` gives them). Only the first call per derivation
-    compiles anything."""
-    return NumericModel(core=numeric_core(d), params=params)
+    model; :meth:`.model.Model.defaults` gives them), in its speeds when ``speeds``. Only the
+    first call per derivation and form compiles anything."""
+    return NumericModel(core=numeric_core(d, speeds), params=params)
 
 
-def _build_core(d: Derivation) -> NumericCore:
-    """M, h, C, g, K, V (and A, Ȧq̇, h(q) of a constrained model) as functions with the
-    parameters as trailing arguments, each lambdified on its first use.
-
-    A constrained model also gets A(q) (one row per constraint; ∂c/∂q for a holonomic c(q) = 0)
-    and the velocity product :math:`\\dot A \\dot q = \\partial (A\\dot q)/\\partial q\\;\\dot q`.
+def _build_core(d: Derivation, form: DynamicsForm) -> NumericCore:
+    """M, h, C, g, K, V (and A, Ȧv, h(q) of a constrained model) of ``form`` as functions with
+    the parameters as trailing arguments, each lambdified on its first use. C and g are the
+    coordinate form's (the evaluate route's); the rest is the form's own.
     """
-    m = d.model
-    P = list(m.parameters)
-    q, qd = list(m.q), list(m.qd)
-    u = list(m.inputs)
-    M, h = d.mass_matrix, d.bias_vector
+    P = list(form.params)
+    q, v = list(form.q), list(form.v)
+    u = list(form.inputs)
+    M, h = form.mass_matrix, form.bias
     A = Adq = H = None
-    n_cons = 0
-    if d.multipliers and d.constraint_matrix is not None:
-        Asym, Adq_sym = constraint_terms(d)
-        n_cons = Asym.shape[0]
-        A = _Lazy(q + P, list(Asym))
-        Adq = _Lazy(q + qd + P, list(Adq_sym))
-        H = _Lazy(q + P, list(constraint_functions(d)))
+    if form.constraint_matrix is not None:
+        A = _Lazy(q + P, list(form.constraint_matrix))
+        Adq = _Lazy(q + v + P, list(form.constraint_bias))
+        H = _Lazy(q + P, list(form.constraint_functions))
+    qd = list(d.model.qd)
     return NumericCore(
         derivation=d,
-        n=m.n,
+        form=form,
+        n=form.n,
         params=P,
         M=_Lazy(q + P, M),
-        h=_Lazy(q + qd + [m.t] + u + P, h),
+        h=_Lazy(q + v + [form.t] + u + P, h),
         C=_Lazy(q + qd + P, d.coriolis_matrix),
         g=_Lazy(q + P, d.gravity_vector),
-        K=_Lazy(q + qd + P, d.kinetic_energy),
-        V=_Lazy(q + P, d.potential_energy),
+        K=_Lazy(q + v + P, form.kinetic_energy),
+        V=_Lazy(q + P, form.potential_energy),
         Mflat=_Lazy(q + P, list(M)),
-        hflat=_Lazy(q + qd + [m.t] + u + P, list(h)),
-        input_direct=d.inputs_direct,
+        hflat=_Lazy(q + v + [form.t] + u + P, list(h)),
+        input_direct=form.input_direct,
         A=A,
         Adq=Adq,
-        n_constraints=n_cons,
+        n_constraints=form.n_constraints,
         H=H,
     )
 

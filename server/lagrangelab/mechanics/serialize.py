@@ -173,8 +173,16 @@ def derivation_json(d: Derivation, printers: Printers | None = None) -> dict[str
             "A": expr_json(d.constraint_matrix, names, vector=False),
             "multipliers": [str(s) for s in d.multipliers],
         }
-    for key, value in d.extras.items():
-        if key.startswith("json:"):
-            out[key[5:]] = value
+    if d.speeds is not None:
+        from .speeds import speeds_json
+
+        out["speeds"] = speeds_json(d, names)
+    if d.body_frame is not None:
+        from .planar_body import body_frame_json, reduced_json
+
+        bf = d.body_frame
+        out["body_frame"] = body_frame_json(d, bf.result)
+        if bf.reduced is not None:
+            out["nonholonomic"] = reduced_json(d, bf.result, bf.reduced)
     return out
 

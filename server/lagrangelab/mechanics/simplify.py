@@ -18,11 +18,12 @@ from __future__ import annotations
 
 import random
 from collections.abc import Iterable, Sequence
+from typing import Any
 
 import sympy as sp
 from sympy.simplify.fu import TR8
 
-__all__ = ["textbook", "textbook_matrix", "is_zero", "trig_expand", "collect_linear", "numerically_zero", "scale", "display", "product_to_sum", "expand_poly"]
+__all__ = ["textbook", "textbook_matrix", "is_zero", "trig_expand", "collect_linear", "numerically_zero", "scale", "display", "product_to_sum", "expand_poly", "tidy"]
 
 
 def _has_multiple_angles(expr: sp.Expr) -> bool:
@@ -342,3 +343,32 @@ def is_zero(expr: sp.Expr, allow_numeric: bool = True) -> bool:
         except (TypeError, ValueError, RecursionError):
             pass
     return allow_numeric and numerically_zero(expanded, trials=8, seed=11)
+
+
+def tidy(e: Any, collect_by: Sequence[sp.Expr] = ()) -> sp.Expr:
+    """Exact simplification of small trigonometric polynomials (the speed forms, the mobile
+    robot's body frame): expand, product-to-sum (sympy's ``fu.TR8``), back to powers by
+    ``trigsimp`` when multiple angles remain and that is shorter, then collect by
+    ``collect_by`` (the masses) when that is shorter.
+
+    >>> psi, m = sp.symbols("psi m")
+    >>> tidy(m*sp.cos(psi)**2 + m*sp.sin(psi)**2)
+    m
+    """
+    out = sp.expand(sp.sympify(e))
+    if out.has(sp.sin, sp.cos):
+        out = sp.expand(TR8(out))
+        if any(_multiple_angle(f.args[0]) for f in out.atoms(sp.sin, sp.cos)):
+            candidate = sp.trigsimp(out)
+            if sp.count_ops(candidate) <= sp.count_ops(out):
+                out = candidate
+    present = [c for c in collect_by if out.has(c)]
+    if present and out.is_Add:
+        collected = sp.collect(out, present)
+        if sp.count_ops(collected) <= sp.count_ops(out):
+            out = collected
+    return out
+
+
+def _multiple_angle(arg: sp.Expr) -> bool:
+    return any(abs(t.as_coeff_Mul()[0]) != 1 for t in sp.Add.make_args(sp.expand(arg)))

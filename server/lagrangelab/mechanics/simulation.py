@@ -59,6 +59,8 @@ __all__ = [
     "time_steps",
     "sample_indices",
     "parse_inputs",
+    "speed_state",
+    "speed_view",
     "to_json",
     "to_csv",
 ]
@@ -138,14 +140,115 @@ def _states(values: Any, n: int, name: str) -> tuple[np.ndarray, bool]:
 
 
 def _initial_states(num: NumericModel, q0: Any, qdot0: Any, limits: SimulationLimits) -> tuple[np.ndarray, np.ndarray, bool]:
+    vname = "qdot0" if num.form.rates is None else "nu0"
     Q0, bq = _states(q0, num.n, "q0")
-    V0, bv = _states(qdot0, num.n, "qdot0")
+    V0, bv = _states(qdot0, len(num.form.v), vname)
     if bq and bv and len(Q0) != len(V0):
-        raise ModelError("bad_shape", f"'q0' has {len(Q0)} initial states but 'qdot0' has {len(V0)}.", "qdot0")
+        raise ModelError("bad_shape", f"'q0' has {len(Q0)} initial states but '{vname}' has {len(V0)}.", vname)
     B = max(len(Q0), len(V0))
     if B > limits.max_batch:
         raise ModelError("too_large", f"{B} initial states; the limit is {limits.max_batch}.", "q0")
-    return np.broadcast_to(Q0, (B, num.n)).copy(), np.broadcast_to(V0, (B, num.n)).copy(), bq or bv
+    return np.broadcast_to(Q0, (B, num.n)).copy(), np.broadcast_to(V0, (B, V0.shape[1])).copy(), bq or bv
+
+
+def speed_state(num: NumericModel, q0: Any, nu0: Any = None, qdot0: Any = None) -> tuple[list, list]:
+    """Initial (q0, ν0) of a model in speeds (``num`` of its speed form), as lists (batches kept).
+
+    ``q0`` defaults to zeros. ``nu0`` gives all n speeds, or for a constrained model only the
+    independent ones η (ν0 = S(q0) η0, Kane's choice in :mod:`.speeds`); ``qdot0`` instead gives
+    the coordinate rates, and ν0 solves P(q0) ν0 = q̇0. Without either the speeds start at 0.
+    """
+    n = num.n
+    q0 = [0.0] * n if q0 is None else q0
+    Q0, qb = _states(q0, n, "q0")
+    if nu0 is not None and qdot0 is not None:
+        raise ModelError("bad_shape", "Give the initial speeds as 'nu0' or as 'qdot0', not both.", "qdot0")
+    speeds = num.derivation.speeds
+    red = speeds.reduced
+    k = n if red is None else len(red.independent)  # the state's velocities: ν, or Kane's η
+    where = "qdot0" if qdot0 is not None else "nu0"
+    if nu0 is None and qdot0 is None:
+        V0, vb = np.zeros((1, k)), False
+    elif red is not None and qdot0 is None and _width(nu0) == k:
+        V0, vb = _states(nu0, k, "nu0")
+    else:
+        if qdot0 is not None:
+            QD, vb = _states(qdot0, n, "qdot0")
+            Pm = _map_values(num, speeds.map, Q0, len(QD))
+            NU = _solve_rows(Pm, QD)
+        else:
+            NU, vb = _states(nu0, n, "nu0")
+        V0 = NU if red is None else _independent(num, red, Q0, NU, where)
+    rows = max(len(Q0), len(V0))
+    Q0, V0 = _broadcast(Q0, rows), _broadcast(V0, rows)
+    if qb or vb:
+        return Q0.tolist(), V0.tolist()
+    return Q0[0].tolist(), V0[0].tolist()
+
+
+def _map_values(num: NumericModel, exprs: sp.Matrix, Q: np.ndarray, count: int) -> np.ndarray:
+    """A matrix of expressions of q evaluated at the rows of Q (broadcast to ``count``)."""
+    rows = max(len(Q), count)
+    f = sp.lambdify(list(num.form.q) + list(num.form.params), list(exprs), modules="numpy")
+    Qb = _broadcast(Q, rows)
+    with np.errstate(all="ignore"):
+        vals = [np.broadcast_to(np.asarray(v, dtype=float), (rows,)) for v in f(*Qb.T, *num.pvals)]
+    return np.stack(vals, axis=-1).reshape(rows, *exprs.shape)
+
+
+def _independent(num: NumericModel, red: Any, Q0: np.ndarray, NU: np.ndarray, where: str) -> np.ndarray:
+    """η0 of full initial speeds ν0, which must satisfy the constraints B(q0) ν0 = 0."""
+    rows = max(len(Q0), len(NU))
+    Bm = _map_values(num, red.constraint, Q0, rows)
+    NU = _broadcast(NU, rows)
+    residual = np.einsum("bkn,bn->bk", Bm, NU)
+    names = [c.name for c in num.derivation.model.constraints]
+    for b in range(rows):
+        for j, value in enumerate(residual[b]):
+            if not abs(value) <= CONSTRAINT_TOLERANCE * (1.0 + np.abs(NU[b]).max()):
+                raise ModelError("bad_shape", f"The initial speeds violate the constraint {names[j]} (B ν = {value:.3g}, not 0); "
+                                              f"give speeds that satisfy it, or only the independent ones "
+                                              f"({', '.join(str(num.derivation.speeds.nu[i]) for i in red.independent)}).", where)
+    return NU[:, red.independent]
+
+
+def _width(value: Any) -> int:
+    first = value[0] if isinstance(value, (list, tuple)) and value and isinstance(value[0], (list, tuple)) else value
+    return len(first) if isinstance(first, (list, tuple)) else -1
+
+
+def _broadcast(rows: np.ndarray, count: int) -> np.ndarray:
+    if len(rows) not in (1, count):
+        raise ModelError("bad_shape", f"The initial coordinates and speeds hold different numbers of states ({len(rows)} and {count}).", "nu0")
+    return np.broadcast_to(rows, (count, rows.shape[1])).copy()
+
+
+def _pairs(Q: np.ndarray, V: np.ndarray, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(Q, V) broadcast to one row count, V padded to n columns (the evaluation only reads q)."""
+    rows = max(len(Q), len(V))
+    Q, V = _broadcast(Q, rows), _broadcast(V, rows)
+    if n is not None and V.shape[1] != n:
+        V = np.zeros((rows, n))
+    return Q, V
+
+
+def _solve_rows(P: np.ndarray, QD: np.ndarray) -> np.ndarray:
+    try:
+        return np.linalg.solve(P, _broadcast(QD, len(P))[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        raise ModelError("bad_shape", "The speeds' map P(q0) is singular here: no speeds give these rates.", "q0") from None
+
+
+def speed_view(num: NumericModel, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray) -> dict[str, np.ndarray]:
+    """The speeds of samples of a motion and the forces dual to them: ν solving P(q) ν = q̇ and
+    w = Pᵀ τ (for the mobile robot u, v, r and the body-frame wrench F_x, F_y, M_z at B), for
+    ``num`` of the coordinate form of a model with speeds."""
+    speeds = num.derivation.speeds
+    Q, V = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
+    n = num.n
+    with np.errstate(all="ignore"):
+        P = _vector_function(num, list(speeds.map))(0.0, Q, V).reshape(-1, n, n)
+    return {"nu": _solve_rows(P, V), "wrench": np.einsum("bji,bj->bi", P, np.asarray(tau, dtype=float))}
 
 
 def _param_floats(num: NumericModel) -> dict[sp.Symbol, sp.Float]:
@@ -187,14 +290,14 @@ def parse_inputs(num: NumericModel, texts: Sequence[Any] | None, where: str = "i
     """The input expressions u_j(t, q, q̇, p), one per model input (zeros when ``texts`` is
     None). The parameters stay symbols: like the model's, they are arguments of the compiled
     code, so the same inputs at new parameter values reuse it."""
-    m = num.derivation.model
-    k = len(m.inputs)
+    form = num.form
+    k = len(form.inputs)
     if texts is None:
         return [sp.Integer(0)] * k
     if not isinstance(texts, (list, tuple)) or len(texts) != k:
-        names = ", ".join(m.input_names) or "none"
+        names = ", ".join(map(str, form.inputs)) or "none"
         raise ModelError("bad_shape", f"'{where}' must have {k} expression{'s' if k != 1 else ''}, one per input ({names}).", where)
-    symbols = {str(s): s for s in list(m.q) + list(m.qd) + list(m.parameters)} | {"t": m.t}
+    symbols = {str(s): s for s in list(form.q) + list(form.v) + list(form.params)} | {"t": form.t}
     return [parse_expression(text, symbols, f"{where}[{j}]") for j, text in enumerate(texts)]
 
 
@@ -230,9 +333,10 @@ def _generic_accel(num: NumericModel, u_exprs: list[sp.Expr], f: GeneralizedForc
 
 
 def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f: GeneralizedForce | None, backend: str,
-                 stab: bool = False, sums: bool | None = None) -> tuple[list[str], list[str]]:
-    """Source computing the inputs (``_u``), the added force (``_f``) and q̈ (``_a``) at a stage,
-    after the constants of the parameters (the first list: run once per trajectory)."""
+                 stab: bool = False, sums: bool | None = None) -> tuple[list[str], list[str], list[str] | None]:
+    """Source computing the inputs (``_u``), the added force (``_f``) and v̇ (``_a``) at a stage,
+    after the constants of the parameters (the first list: run once per trajectory); the third
+    computes the coordinate rates ``_qd`` of a state in speeds (None when v = q̇)."""
     sub: dict[Any, Any] = num.core.code_symbols()
     lines = code_lines([f"_u{j}" for j in range(len(u_exprs))], [e.xreplace(sub) for e in u_exprs], backend, "_w")
     if f is not None:
@@ -240,7 +344,7 @@ def _stage_lines(num: NumericModel, u_exprs: list[sp.Expr], f: GeneralizedForce 
         sub |= {s: sp.Symbol(f"_pp{first + j}", real=True) for j, s in enumerate(f.symbols)}
         lines += code_lines([f"_f{i}" for i in range(num.n)], [e.xreplace(sub) for e in f.exprs], backend, "_z")
     kernel = num.kernel(backend, extra=f is not None, stabilized=stab, sums=sums)
-    return kernel.pre, lines + kernel.lines
+    return kernel.pre, lines + kernel.lines, kernel.rates
 
 
 def _runtime(num: NumericModel, stab: float, f: GeneralizedForce | None = None) -> tuple[float, ...]:
@@ -258,15 +362,16 @@ def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: 
         # only, by the angle-sum recurrences (two and three links: 12 % faster; at six links the
         # longer code compiled 40 % slower and ran no faster)
         sums = True if kind == "batch" and num.n <= BATCH_SUMS_MAX_N else None
-        pre, body = _stage_lines(num, u_exprs, f, backend, stab, sums=sums)
+        pre, body, rates = _stage_lines(num, u_exprs, f, backend, stab, sums=sums)
         k = len(num.pvals) + (2 if stab else 0) + (len(f.symbols) if f is not None else 0)
         if kind == "loop":
-            hit = compile_source(fused_source(method, num.n, body, backend, pre, k), "_run")
+            hit = compile_source(fused_source(method, num.n, body, backend, pre, k, rates, len(num.form.v)), "_run")
         elif kind == "batch":
             # numba's compile time grows with the code and is not under the request's time
-            # limit: only stage code up to BATCH_JIT_MAX_LINES is compiled
+            # limit: only stage code up to BATCH_JIT_MAX_LINES is compiled (and states in
+            # speeds run on the numpy loop)
             hit = False
-            if len(pre) + len(body) <= BATCH_JIT_MAX_LINES:
+            if rates is None and len(pre) + len(body) <= BATCH_JIT_MAX_LINES:
                 accel = jit(compile_source(stage_source(num.n, body, pre, k), "_accel"))
                 if accel is not None:
                     energy = _energy_lines(num)
@@ -284,7 +389,7 @@ def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: 
                     run = jit(compile_source(batch_source(method, num.n, pre, k, energy), "_run_batch", names))
                     hit = _BatchLoop(run, bool(energy)) if run is not None else False
         else:
-            hit = compile_source(rhs_source(num.n, body, pre, k), "_rhs")
+            hit = compile_source(rhs_source(num.n, body, pre, k, rates, len(num.form.v)), "_rhs")
         return hit
 
     return num.core.once(num.core.compiled_batch if kind == "batch" else num._compiled, key, build)
@@ -302,10 +407,16 @@ class _BatchLoop:
 def _energy_lines(num: NumericModel) -> list[str]:
     """``_Ek = K``, ``_Ep = V`` of the state ``_yq{i}``, ``_yv{i}`` (the batch loop's names) and the
     parameters ``_pp{k}``, for :func:`.integrators.batch_source`."""
-    d = num.derivation
+    form = num.form
     sub = num.core.code_symbols("_yq", "_yv")
-    exprs = [sp.sympify(d.kinetic_energy).xreplace(sub), sp.sympify(d.potential_energy).xreplace(sub)]
+    exprs = [sp.sympify(form.kinetic_energy).xreplace(sub), sp.sympify(form.potential_energy).xreplace(sub)]
     return code_lines(["_Ek", "_Ep"], exprs, "math", "_en")
+
+
+def _rates_function(num: NumericModel) -> Any:
+    """q̇ = P(q) v on arrays for a state in speeds; None when v = q̇."""
+    rates = num.form.rates
+    return None if rates is None else _vector_function(num, list(rates))
 
 
 def _timed(rhs: Any, deadline: float) -> Any:
@@ -388,10 +499,11 @@ def _integrate(
     keep = np.zeros(steps + 1, dtype=bool)
     keep[idx] = True
     use_fast = fast
+    rates = _rates_function(num)
     if method in FIXED_STEP and not use_fast:
         accel = _generic_accel(num, u_exprs, f, stab)
         with np.errstate(all="ignore"):
-            Qs, Vs = integrate_fixed(method, accel, Q0, V0, dt, steps, keep.tolist(), deadline)
+            Qs, Vs = integrate_fixed(method, accel, Q0, V0, dt, steps, keep.tolist(), deadline, rates)
         return np.swapaxes(Qs, 0, 1), np.swapaxes(Vs, 0, 1), None
     if method in FIXED_STEP and B >= BATCH_JIT_MIN:
         out = _integrate_batch_jit(num, method, Q0, V0, dt, steps, idx, u_exprs, f, stab)
@@ -419,7 +531,8 @@ def _integrate(
 
         def rhs(t: float, y: np.ndarray) -> np.ndarray:
             a = accel(t, y[None, :n], y[None, n:])[0]
-            return np.concatenate([y[n:], a])
+            qd = y[n:] if rates is None else rates(t, y[None, :n], y[None, n:])[0]
+            return np.concatenate([qd, a])
 
     t_eval = idx * dt
     out = [integrate_dop853(_timed(rhs, deadline), np.concatenate([Q0[b], V0[b]]), t_eval, rtol, atol) for b in range(B)]
@@ -463,7 +576,22 @@ def _check_initial_constraints(num: NumericModel, Q0: np.ndarray, V0: np.ndarray
                                               f"not 0. Start on it, or set 'stabilization' to pull the motion onto it.", "q0")
             if not abs(rate[b, k]) <= CONSTRAINT_TOLERANCE * scale[b]:
                 raise ModelError("bad_shape", f"The initial rates{at} violate the constraint {names[k]}: A(q0)·q̇0 = {rate[b, k]:.3g}, "
-                                              f"not 0. Choose q̇0 along the constraint, or set 'stabilization'.", "qdot0")
+                                              f"not 0. Choose q̇0 along the constraint, or set 'stabilization'.",
+                                 "qdot0" if num.form.rates is None else "nu0")
+
+
+def _check_constant_mass_matrix(num: NumericModel) -> None:
+    """A mass matrix that depends on no coordinate (the mobile robot's M_RB) and is singular at
+    these parameters is the parameters' fault (a zero inertia where the speeds need one): say so
+    before integrating. A configuration-dependent M is checked by the solver, step by step."""
+    form = num.form
+    if form.mass_matrix.free_symbols & set(form.q):
+        return
+    M = np.array(form.mass_matrix.xreplace({p: sp.Float(v) for p, v in zip(num.core.params, num.pvals)}).tolist(), dtype=float)
+    scale = max(1.0, float(np.abs(np.diag(M)).max())) if M.size else 1.0
+    if not (np.all(np.isfinite(M)) and np.linalg.eigvalsh(M).min() > 1e-12 * scale):
+        raise ModelError("singular_mass_matrix", "The mass matrix is constant and singular (or not positive definite) for these "
+                         "parameters: check the masses and inertias (is an inertia zero?).", "params")
 
 
 def _stabilization(num: NumericModel, value: Any) -> float:
@@ -522,6 +650,7 @@ def simulate(
         raise ModelError("too_large", f"The answer would hold {B * len(idx) * width} numbers (limit {limits.max_values}); ask for fewer 'samples'.", "samples")
     if num.n_constraints and not stab:
         _check_initial_constraints(num, Q0, V0, batch)
+    _check_constant_mass_matrix(num)
     u_exprs = parse_inputs(num, inputs)
     force = _as_force(generalized_force)
     rtol = DOP853_RTOL if rtol is None else float(rtol)
@@ -533,7 +662,7 @@ def simulate(
         raise _failure(exc, limits) from None
     S = len(idx)
     T = idx * dt
-    Qf, Vf = Qs.reshape(B * S, n), Vs.reshape(B * S, n)
+    Qf, Vf = Qs.reshape(B * S, n), Vs.reshape(B * S, -1)
     Tf = np.tile(T, B)
     with np.errstate(all="ignore"):
         U = _vector_function(num, u_exprs)(Tf, Qf, Vf)
@@ -556,6 +685,16 @@ def simulate(
         residual, rate = num.constraint_residuals(Qf, Vf)
         out["constraint_residual"] = residual.reshape(B, S, -1)
         out["constraint_rate_residual"] = rate.reshape(B, S, -1)
+    form = num.form
+    if form.rates is not None:  # a state in speeds: q̇ = P(q) v
+        with np.errstate(all="ignore"):
+            out["qdot"] = _rates_function(num)(Tf, Qf, Vf).reshape(B, S, n)
+            out["nu"] = Vs if form.speeds is None else _vector_function(num, list(form.speeds))(Tf, Qf, Vf).reshape(B, S, n)
+    if form.multipliers is not None:  # constraints removed by the choice of speeds: λ(q, v, v̇)
+        with np.errstate(all="ignore"):
+            Vdot = num.accelerations(Tf, Qf, Vf, U)[0]
+            lam = num.core.vector_function_with(list(form.v_dot), list(form.multipliers))(Qf, Vf, Tf, Vdot, U, num.pvals)
+        out["multipliers"] = lam.reshape(B, S, -1)
     if not batch:
         out = {k: v[0] for k, v in out.items()}
     return out
@@ -664,6 +803,10 @@ def inverse_dynamics(
         applied = tau if feedback is None else tau + kp * (Q - sim["q"]) + kd * (V - sim["qdot"])
         out["round_trip"] = {"q": sim["q"], "qdot": sim["qdot"], "tau": applied,
                              "max_error": float(np.max(np.abs(sim["q"] - Q)))}
+    if num.derivation.speeds is not None and not num.n_constraints:
+        out |= speed_view(num, Q, V, tau)
+        if round_trip:
+            out["round_trip"] |= speed_view(num, out["round_trip"]["q"], out["round_trip"]["qdot"], out["round_trip"]["tau"])
     return out
 
 
@@ -697,8 +840,9 @@ def inverse_dynamics_csv(result: dict[str, Any], num: NumericModel) -> str:
     names = num.derivation.model.coordinate_names
     header = ["t", *names, *(f"{c}_dot" for c in names), *(f"{c}_ddot" for c in names), *(f"tau_{c}" for c in names)]
     cols = [result["t"][:, None], result["q"], result["qdot"], result["qddot"], result["tau"]]
-    if "wrench" in result:  # the mobile robot's body-frame view (mobile_service.inverse_view)
-        header += ["u", "v", "r", "F_x", "F_y", "M_z"]
+    if "wrench" in result:  # a model with speeds: ν and the forces dual to them (speed_view)
+        speeds = num.derivation.speeds
+        header += [str(s) for s in speeds.nu] + [str(s) for s in speeds.inputs]
         cols += [result["nu"], result["wrench"]]
     rt = result.get("round_trip")
     if rt is not None:
@@ -713,8 +857,10 @@ def to_csv(result: dict[str, np.ndarray], num: NumericModel) -> str:
     for a constrained model, the multipliers and the residuals of each constraint
     (``residual_k``, ``rate_residual_k``); a batch adds a leading ``batch`` column."""
     m = num.derivation.model
-    header = ["t", *m.coordinate_names, *(str(s) for s in m.qd), "energy", *m.input_names]
-    parts = ["t", "q", "qdot", "energy", "inputs"]
+    speeds = ["nu"] if "nu" in result else []
+    header = ["t", *m.coordinate_names, *(str(s) for s in m.qd), *(num.form.velocity_names if speeds else []),
+              "energy", *map(str, num.form.inputs)]
+    parts = ["t", "q", "qdot", *speeds, "energy", "inputs"]
     if "multipliers" in result:
         c = num.n_constraints
         header += [str(s) for s in num.derivation.multipliers]

@@ -1,8 +1,8 @@
 """POST /api/simulate and POST /api/inverse-dynamics.
 
-``simulate`` hands a model registered in ``service.simulators`` (the mobile robot, the
-differential drive) to its own simulator before validating anything else, since those take
-other fields (``nu0``, ``pose0``); every other request is validated by :class:`SimulateRequest`.
+One path for every model: a model that declares speeds (the mobile robot, the differential
+drive, a user's hovercraft) is simulated in its speed form, state (q, ν), from ``q0``/``nu0``
+(or ``qdot0``); any other in (q, q̇). What a model is called changes nothing.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ...mechanics.errors import ModelError
-from ...mechanics.simulation import inverse_dynamics, inverse_dynamics_csv, simulate, to_csv, to_json
+from ...mechanics.simulation import inverse_dynamics, inverse_dynamics_csv, simulate, speed_state, to_csv, to_json
 from ...service import service
 from ..schemas import ModelSpec
 
@@ -38,8 +38,12 @@ class SimulateRequest(BaseModel):
     }]})
     model: ModelSpec = Field(description="A built-in model id or a model in the model format.")
     params: dict[str, Number] | None = Field(default=None, description="Overrides of parameter defaults, by name.")
-    q0: State = Field(description="Initial coordinates, or a list of them for a batch.")
-    qdot0: State = Field(description="Initial rates, or a list of them for a batch.")
+    q0: State | None = Field(default=None, description="Initial coordinates, or a list of them for a batch "
+                                                       "(required unless the model has speeds; then zeros by default).")
+    qdot0: State | None = Field(default=None, description="Initial rates, or a list of them for a batch.")
+    nu0: State | None = Field(default=None, description="Models with speeds: the initial speeds ν (or, with "
+                                                        "constraints, only the independent ones); default zeros.")
+    pose0: State | None = Field(default=None, description="The mobile robot's name for q0 (X, Y, psi).")
     inputs: list[Expression] | None = Field(default=None, max_length=12, description="One expression of t, q, rates per model input (default zeros).")
     t_final: Seconds = Field(description="Duration in seconds; t_final/dt must be a whole number.")
     dt: Seconds = Field(description="Step (and sample spacing) in seconds.")
@@ -77,32 +81,44 @@ class InverseDynamicsRequest(BaseModel):
     format: Literal["json", "csv"] = "json"
 
 
-def _model_name(spec: Any) -> str | None:
-    if isinstance(spec, str):
-        return spec
-    if isinstance(spec, dict) and isinstance(spec.get("name"), str):
-        return spec["name"]
-    return None
+def _start(body: SimulateRequest, speeds: bool, num: Any) -> tuple[Any, Any]:
+    """(q0, v0) of the request: (q0, ν0) for a model with speeds, else (q0, q̇0)."""
+    if body.pose0 is not None and body.q0 is not None:
+        raise ModelError("bad_shape", "Give the initial coordinates as 'q0' or as 'pose0', not both.", "pose0")
+    q0 = body.q0 if body.pose0 is None else body.pose0
+    if speeds:
+        return speed_state(num, q0, body.nu0, body.qdot0)
+    for name in ("nu0", "pose0"):
+        if getattr(body, name) is not None:
+            raise ModelError("bad_shape", f"'{name}' applies to models with speeds; this model has none (give q0 and qdot0).", name)
+    for name in ("q0", "qdot0"):
+        if getattr(body, name) is None:
+            raise ModelError("bad_shape", f"'{name}' is required.", name)
+    return body.q0, body.qdot0
 
 
 def _run_simulation(payload: Any) -> Any:
-    if isinstance(payload, dict):
-        custom = service.simulators.get(_model_name(payload.get("model")) or "")
-        if custom is not None:
-            return custom(payload)
     try:
         body = SimulateRequest.model_validate(payload)
     except ValidationError as exc:
         raise RequestValidationError([dict(e, loc=("body", *e["loc"])) for e in exc.errors()]) from None
-    num = service.numeric(body.model, body.params)
+    d = service.derive(body.model)
+    speeds = d.speeds is not None
+    num = service.numeric(body.model, body.params, speeds=speeds)
+    q0, v0 = _start(body, speeds, num)
     result = simulate(
-        num, body.q0, body.qdot0, body.inputs, t_final=body.t_final, dt=body.dt,
+        num, q0, v0, body.inputs, t_final=body.t_final, dt=body.dt,
         integrator=body.integrator, rtol=body.rtol, atol=body.atol, samples=body.samples,
         stabilization=body.stabilization or 0.0,
     )
+    if d.body_frame is not None:
+        result["pose"] = result["q"]
     if body.format == "csv":
         return _csv_download(to_csv(result, num), num, "simulation")
-    return to_json(result)
+    out = to_json(result)
+    if speeds:  # which inputs the expressions were (the speeds' forces or the model's own)
+        out |= {"integrator": body.integrator, "input_names": [str(u) for u in num.form.inputs]}
+    return out
 
 
 def _csv_download(text: str, num: Any, what: str) -> Response:
@@ -144,9 +160,6 @@ def create_inverse_dynamics(body: InverseDynamicsRequest) -> Any:
         integrator=body.integrator, samples=body.samples, plant=plant,
         feedback=tuple(body.feedback) if body.feedback is not None else None,
     )
-    view = service.inverse_views.get(num.derivation.model.name or "")
-    if view is not None:
-        view(num, result)
     if body.format == "csv":
         return _csv_download(inverse_dynamics_csv(result, num), num, "inverse_dynamics")
     return to_json(result)

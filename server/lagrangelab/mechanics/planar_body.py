@@ -1,4 +1,11 @@
-"""The wheeled mobile robot in its own body frame (lecture 11), derived, never typed in.
+"""Commentary for a floating planar rigid body in body-frame speeds (the lecture's mobile robot).
+
+The equations themselves come from the general speeds engine (:mod:`.speeds`). This module
+adds what the lecture says about them, for every model whose STRUCTURE is a floating planar
+body (never chosen by its name): q = (X, Y, ψ) of a reference point B and the heading, one
+planar body turning with ψ whose centre of mass is fixed in it, and speeds that are the
+body-frame velocities of B (q̇ = R(ψ) ν). A hovercraft, a boat or a robot with other symbol
+names gets the same steps.
 
 A planar rigid body: reference point B at (X, Y) with heading ψ; the centre of mass C sits at
 r_BC = (x_bc, y_bc) in the body frame; m is the mass, I_z the yaw inertia about C. The body-frame
@@ -32,18 +39,16 @@ It also gives the "naive" d/dt ∂L/∂ν (= M_RB ν̇) with the terms it misses
 M_RB ν̇ + C_RB(ν) ν = τ with C_RB = −C_RBᵀ, and, for the differential drive (no side slip of B),
 the multiplier λ and the reduced equations in (u, r).
 
-:func:`extend_mobile` and :func:`extend_differential_drive` add these as steps and JSON blocks to
-a :class:`~.derivation.Derivation` (registered as service extensions).
+:func:`extend_planar_body` adds these as steps and typed results to a
+:class:`~.derivation.Derivation`; the derivation calls it for every model with speeds.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import sympy as sp
-from sympy.simplify.fu import TR8
 
 from .derivation import Derivation, Equation, Step
 from .errors import ModelError
@@ -51,36 +56,21 @@ from .expressions import latex_name, to_sympy_string
 from .kinematics import time_derivative
 from .model import Model
 from .serialize import equation_json, expr_json
-from .simplify import is_zero
+from .simplify import is_zero, tidy
 
 __all__ = [
-    "BodySymbol",
     "BodyFrameSymbols",
     "PlanarBody",
     "BodyFrameResult",
     "ReducedResult",
-    "body_frame_symbols",
+    "BodyFrameCommentary",
     "planar_body",
     "derive_body_frame",
     "derive_reduced",
-    "extend_mobile",
-    "extend_differential_drive",
+    "extend_planar_body",
+    "body_frame_json",
+    "reduced_json",
 ]
-
-
-class BodySymbol(sp.Symbol):
-    """A real symbol of the body-frame description (``u``, ``v_dot``, ``F_x``...).
-
-    It prints in textbook LaTeX (``u_dot`` → ``\\dot{u}``) wherever it appears, so the steps read
-    well although these names are not symbols of the model.
-    """
-
-    def __new__(cls, name: str, **assumptions: Any) -> "BodySymbol":
-        assumptions.setdefault("real", True)
-        return super().__new__(cls, name, **assumptions)  # type: ignore[return-value]
-
-    def _latex(self, printer: Any) -> str:
-        return latex_name(self.name)
 
 
 @dataclass(frozen=True)
@@ -113,10 +103,10 @@ class BodyFrameSymbols:
         return {str(s): s for s in self.nu + self.nu_dot + self.wrench}
 
 
-def body_frame_symbols() -> BodyFrameSymbols:
-    """The symbols u, v, r, u_dot, v_dot, r_dot, F_x, F_y, M_z (real)."""
-    names = ("u", "v", "r", "u_dot", "v_dot", "r_dot", "F_x", "F_y", "M_z")
-    return BodyFrameSymbols(*(BodySymbol(n) for n in names))
+def body_frame_symbols(model: Model) -> BodyFrameSymbols:
+    """The model's own speeds (surge, sway, yaw rate), their rates and the forces dual to them."""
+    s = model.speeds
+    return BodyFrameSymbols(*s.nu, *s.nu_dot, *s.inputs)
 
 
 @dataclass
@@ -137,28 +127,7 @@ class PlanarBody:
 
 
 def _tidy(e: Any, collect_by: list[sp.Expr] | None = None) -> sp.Expr:
-    """Exact simplification of these small trigonometric polynomials: expand, product-to-sum
-    (sympy's ``fu.TR8``), back to powers by ``trigsimp`` when that is shorter, then collect by
-    the mass. (Deliberately not :func:`~.simplify.textbook`, whose own product-to-sum mishandles
-    products of three or more sines and cosines, e.g. sin²ψ cos²ψ; see docs/mobile-robot.md.)
-    """
-    out = sp.expand(sp.sympify(e))
-    if out.has(sp.sin, sp.cos):
-        out = sp.expand(TR8(out))
-        if any(_multiple_angle(f.args[0]) for f in out.atoms(sp.sin, sp.cos)):
-            candidate = sp.trigsimp(out)
-            if sp.count_ops(candidate) <= sp.count_ops(out):
-                out = candidate
-    present = [c for c in (collect_by or []) if out.has(c)]
-    if present and out.is_Add:
-        collected = sp.collect(out, present)
-        if sp.count_ops(collected) <= sp.count_ops(out):
-            out = collected
-    return out
-
-
-def _multiple_angle(arg: sp.Expr) -> bool:
-    return any(abs(t.as_coeff_Mul()[0]) != 1 for t in sp.Add.make_args(sp.expand(arg)))
+    return tidy(e, collect_by or [])
 
 
 def _simple(e: sp.Expr) -> sp.Expr:
@@ -172,7 +141,7 @@ def planar_body(model: Model) -> PlanarBody:
     Raises ``bad_shape`` when it is not.
     """
     where = "model"
-    if model.n != 3 or len(model.bodies) != 1:
+    if model.speeds is None or model.n != 3 or len(model.bodies) != 1:
         raise ModelError("bad_shape", "A mobile robot has coordinates (X, Y, psi) and one body.", where)
     X, Y, psi = model.q
     body = model.bodies[0]
@@ -190,6 +159,11 @@ def planar_body(model: Model) -> PlanarBody:
             "The centre of mass must be fixed in the body: com = (X, Y) + R(psi) (x_bc, y_bc).",
             f"{where}.bodies[0].com",
         )
+    s = model.speeds
+    u, v, r = s.nu
+    body_rates = sp.Matrix([R[0, 0] * u + R[0, 1] * v, R[1, 0] * u + R[1, 1] * v, r])
+    if any(_simple(e) != 0 for e in (s.map * sp.Matrix(s.nu) - body_rates)):
+        raise ModelError("bad_shape", "The speeds are not the body-frame velocities of B.", f"{where}.speeds.map")
     return PlanarBody(X, Y, psi, body.mass, body.inertia[2, 2], r_bc, R)
 
 
@@ -237,8 +211,8 @@ def derive_body_frame(d: Derivation) -> BodyFrameResult:
     τ = A⁻¹ E gives F_x, F_y, M_z in ν, ν̇; ψ must drop out (frame invariance, checked).
     """
     m = d.model
-    s = body_frame_symbols()
     body = planar_body(m)
+    s = body_frame_symbols(m)
     X, Y, psi = m.q
     u, v, r = s.nu
     nu, nu_dot = sp.Matrix(s.nu), sp.Matrix(s.nu_dot)
@@ -298,10 +272,12 @@ def derive_body_frame(d: Derivation) -> BodyFrameResult:
     M_ne = I_C * w_dot + _cross(w_vec, I_C * w_vec) + _cross(r_bc, F_ne)
     newton = [_tidy(e, [body.mass]) for e in (F_ne[0], F_ne[1], M_ne[2])]
 
-    # matrix form: M_RB = ∂²L/∂ν², C_RB(ν) from the linear momentum p = ∂L/∂v_B
-    M_RB = sp.hessian(L_nu, s.nu).applyfunc(lambda e: _tidy(e, [body.mass]))
+    # matrix form: M_RB and C_RB(ν) are the speeds engine's M_ν and C_ν; the lecture's C_RB built
+    # from the linear momentum p = ∂L/∂v_B is an independent check of the gyroscopic part
+    M_RB = d.speeds.mass_matrix
+    C_RB = d.speeds.coriolis_matrix
     px, py = p[0], p[1]
-    C_RB = sp.Matrix([[0, 0, -py], [0, 0, px], [py, -px, 0]]).applyfunc(lambda e: _tidy(e, [body.mass]))
+    C_momentum = sp.Matrix([[0, 0, -py], [0, 0, px], [py, -px, 0]])
     matrix = list(M_RB * nu_dot + C_RB * nu)
 
     checks: dict[str, bool | None] = {
@@ -315,6 +291,8 @@ def derive_body_frame(d: Derivation) -> BodyFrameResult:
         "mass_matrix_symmetric": all(is_zero(M_RB[i, j] - M_RB[j, i]) for i in range(3) for j in range(3)),
         "coriolis_skew_symmetric": all(is_zero(C_RB[i, j] + C_RB[j, i]) for i in range(3) for j in range(3)),
         "matrix_form_agrees": _same(matrix, lagrange),
+        "coriolis_is_momentum_form": _same(list(C_RB), list(C_momentum)),
+        "speeds_engine_agrees": _same(list(d.speeds.equations), lagrange),
         "lecture_patch_agrees": _same(patch, lagrange) if patch is not None else None,
     }
     return BodyFrameResult(
@@ -447,7 +425,7 @@ def _tex(e: Any, names: dict) -> str:
 def _term_text(bf: BodyFrameResult, names: dict) -> str:
     s, mass = bf.symbols, bf.body.mass
     lines = []
-    for label, eq in (("F_x", bf.equations[0]), ("F_y", bf.equations[1])):
+    for label, eq in ((_wrench(bf)[0], bf.equations[0]), (_wrench(bf)[1], bf.equations[1])):
         parts = []
         for term in sp.Add.make_args(sp.expand(eq)):
             kind = _classify(term / mass, s)
@@ -464,8 +442,13 @@ def _yes(flag: bool | None, what: str) -> str:
     return f"{what} (checked)." if flag else f"{what} — the check FAILED."
 
 
-def _wrench_equations(values: list[sp.Expr], note: str = "") -> list[Equation]:
-    return [_eq(n, e, note) for n, e in zip(("F_x", "F_y", "M_z"), values)]
+def _wrench(bf: BodyFrameResult) -> tuple[str, str, str]:
+    """The names of the forces dual to the speeds (the lecture's F_x, F_y, M_z)."""
+    return tuple(str(w) for w in bf.symbols.wrench)  # type: ignore[return-value]
+
+
+def _wrench_equations(bf: BodyFrameResult, values: list[sp.Expr], note: str = "") -> list[Equation]:
+    return [_eq(n, e, note) for n, e in zip(_wrench(bf), values)]
 
 
 def _body_frame_steps(d: Derivation, bf: BodyFrameResult) -> list[Step]:
@@ -493,7 +476,7 @@ def _body_frame_steps(d: Derivation, bf: BodyFrameResult) -> list[Step]:
             + _yes(c["frame_invariant"], "the heading ψ drops out of every one of them, as it must for a robot on flat ground"),
             kin
             + [_eq("A", bf.wrench_map, "Q = A(ψ) (F_x, F_y, M_z)"), _eq("L", bf.lagrangian, "L(u, v, r): no potential energy on flat ground")]
-            + _wrench_equations(bf.equations),
+            + _wrench_equations(bf, bf.equations),
         ),
         Step(
             "quasi_velocity",
@@ -507,7 +490,7 @@ def _body_frame_steps(d: Derivation, bf: BodyFrameResult) -> list[Step]:
             + _yes(c["quasi_velocity_agrees"], "It reproduces the equations obtained in (X, Y, ψ) term by term"),
             [_eq("p_x", sp.diff(bf.lagrangian, s.u), "∂L/∂u"), _eq("p_y", sp.diff(bf.lagrangian, s.v), "∂L/∂v"),
              _eq("pi_z", sp.diff(bf.lagrangian, s.r), "∂L/∂r", r"\pi_{z}")]
-            + _wrench_equations(bf.quasi_velocity),
+            + _wrench_equations(bf, bf.quasi_velocity),
         ),
         Step(
             "naive_lagrange",
@@ -529,8 +512,8 @@ def _body_frame_steps(d: Derivation, bf: BodyFrameResult) -> list[Step]:
                 if c["lecture_patch_agrees"] is not None else "that device needs symbolic offsets, which this model does not have."
             )
             + " It is bookkeeping; the reason is the rotating frame.",
-            [_eq(f"naive_{n}", e, "d/dt ∂L/∂ν alone", rf"\left.{latex_name(n)}\right|_{{\mathrm{{naive}}}}") for n, e in zip(("F_x", "F_y", "M_z"), bf.naive)]
-            + [_eq(f"missing_{n}", e, "true − naive", rf"\Delta {latex_name(n)}") for n, e in zip(("F_x", "F_y", "M_z"), bf.missing)],
+            [_eq(f"naive_{n}", e, "d/dt ∂L/∂ν alone", rf"\left.{latex_name(n)}\right|_{{\mathrm{{naive}}}}") for n, e in zip(_wrench(bf), bf.naive)]
+            + [_eq(f"missing_{n}", e, "true − naive", rf"\Delta {latex_name(n)}") for n, e in zip(_wrench(bf), bf.missing)],
         ),
         Step(
             "newton_euler",
@@ -542,7 +525,7 @@ def _body_frame_steps(d: Derivation, bf: BodyFrameResult) -> list[Step]:
             r"$M_z = I_z\dot r + (r_{BC}\times m\,a_C)_z$, the moment about C plus the moment of $m\,a_C$ about B. "
             + _yes(c["newton_euler_agrees"], "The three equations agree with the energy route"),
             [_eq("a_Cx", bf.acceleration_C[0], "", r"a_{C,x}"), _eq("a_Cy", bf.acceleration_C[1], "", r"a_{C,y}")]
-            + _wrench_equations(bf.newton_euler),
+            + _wrench_equations(bf, bf.newton_euler),
         ),
         Step(
             "matrix_form",
@@ -573,10 +556,10 @@ def body_frame_json(d: Derivation, bf: BodyFrameResult) -> dict[str, Any]:
     """The contract's ``body_frame`` block (with a few added fields)."""
     s = bf.symbols
     names = _names(d, s)
-    wrench = ("F_x", "F_y", "M_z")
+    wrench = _wrench(bf)
     return {
-        "velocities": ["u", "v", "r"],
-        "accelerations": ["u_dot", "v_dot", "r_dot"],
+        "velocities": [str(x) for x in s.nu],
+        "accelerations": [str(x) for x in s.nu_dot],
         "pose_rates": expr_json(bf.pose_rates, names, vector=True),
         "lagrangian": expr_json(bf.lagrangian, names),
         "r_bc": expr_json(bf.body.r_bc[:2, 0], names, vector=True),
@@ -600,45 +583,11 @@ def body_frame_json(d: Derivation, bf: BodyFrameResult) -> dict[str, Any]:
     }
 
 
-def _register(d: Derivation, bf: BodyFrameResult) -> None:
-    s = bf.symbols
-    d.extras["mobile_body_frame"] = bf
-    d.extras["json:body_frame"] = body_frame_json(d, bf)
-    targets = d.extras.setdefault("targets", {})
-    targets["body_frame_equation"] = list(bf.equations)
-    # for feedback that names the kind of symbol (check.py only recognises *_dot as rates)
-    d.extras["rate_symbols"] = list(s.nu)
-    d.extras["acceleration_symbols"] = list(s.nu_dot)
-    answers = d.extras.setdefault("answer_symbols", {})
-    for name, sym in s.by_name().items():
-        if name not in d.model.symbols:
-            answers[name] = sym
-
-
 def _fits(d: Derivation) -> BodyFrameResult | None:
     try:
         return derive_body_frame(d)
     except ModelError:
         return None
-
-
-def extend_mobile(d: Derivation) -> None:
-    """Add the body-frame steps (``body_frame``, ``quasi_velocity``, ``naive_lagrange``,
-    ``newton_euler``, ``matrix_form``), the ``body_frame`` JSON block and the
-    ``body_frame_equation:k`` check targets to a mobile robot's derivation.
-
-    A model that is not a mobile robot (wrong coordinates or bodies) is left as it is.
-    """
-    t0 = time.perf_counter()
-    bf = _fits(d)
-    if bf is None:
-        return
-    _register(d, bf)
-    steps = _body_frame_steps(d, bf)
-    per = (time.perf_counter() - t0) / len(steps)
-    for st in steps:
-        st.seconds = per
-        d.steps.append(st)
 
 
 def _reduced_steps(d: Derivation, bf: BodyFrameResult, red: ReducedResult) -> list[Step]:
@@ -660,7 +609,7 @@ def _reduced_steps(d: Derivation, bf: BodyFrameResult, red: ReducedResult) -> li
             + (" (checked)." if c["multiplier_is_lateral_force"] and c["applied_frame_invariant"] else " (check FAILED)."),
             [_eq("A", A, "Pfaffian constraint A(q) q̇ = 0"), _eq("A_nu", red.constraint_body, "A(q) q̇ in body-frame velocities", r"A\,\dot q"),
              _eq("constraint_force", force, "Aᵀλ", r"A^\top\lambda")]
-            + _wrench_equations(red.applied, "applied: wheels and tyre"),
+            + _wrench_equations(bf, red.applied, "applied: wheels and tyre"),
         ),
         Step(
             "reduced_equations",
@@ -675,7 +624,7 @@ def _reduced_steps(d: Derivation, bf: BodyFrameResult, red: ReducedResult) -> li
             + " The reduced mass matrix is constant"
             + (" (checked)." if c["reduced_mass_matrix_constant"] else " (check FAILED)."),
             [_eq("S", red.null_space, "q̇ = S(q) (u, r)")]
-            + [_eq(n, e, f"= {to_sympy_string(rhs)}") for n, e, rhs in zip(("F_x", "M_z"), red.inertial, red.driving)]
+            + [_eq(n, e, f"= {to_sympy_string(rhs)}") for n, e, rhs in zip(_wrench(bf)[::2], red.inertial, red.driving)]
             + [_eq(str(lam), red.lateral_force, "lateral tyre force (body +y, at B)"),
                _eq("M_red", red.mass_matrix, "", r"M_{\mathrm{red}}"), _eq("h_red", red.bias, "", r"h_{\mathrm{red}}")],
         ),
@@ -689,12 +638,12 @@ def reduced_json(d: Derivation, bf: BodyFrameResult, red: ReducedResult) -> dict
         "sign_convention": "lam is the lateral tyre force on the body at B along the body +y axis "
         "(generalized constraint force A^T lam, A = [-sin(psi), cos(psi), 0]).",
         "constraint_body_frame": expr_json(red.constraint_body, names),
-        "applied_wrench": _equation_list(("F_x", "F_y", "M_z"), red.applied, names),
+        "applied_wrench": _equation_list(_wrench(bf), red.applied, names),
         "lateral_force": expr_json(red.lateral_force, names),
         "velocities": ["u", "r"],
         "equations": [
             equation_json(_eq(n, e), names) | {"rhs": expr_json(rhs, names)}
-            for n, e, rhs in zip(("F_x", "M_z"), red.inertial, red.driving)
+            for n, e, rhs in zip(_wrench(bf)[::2], red.inertial, red.driving)
         ],
         "mass_matrix": expr_json(red.mass_matrix, names, vector=False),
         "bias": expr_json(red.bias, names, vector=True),
@@ -703,26 +652,40 @@ def reduced_json(d: Derivation, bf: BodyFrameResult, red: ReducedResult) -> dict
     }
 
 
-def extend_differential_drive(d: Derivation) -> None:
-    """:func:`extend_mobile` plus the ``constraint`` and ``reduced_equations`` steps, the
-    ``nonholonomic`` JSON block and the targets ``reduced_equation:k`` (k = 1: F_x, 2: M_z) and
-    ``lateral_force``.
+@dataclass
+class BodyFrameCommentary:
+    """What :func:`extend_planar_body` found: the body-frame routes and, with a no-side-slip
+    constraint, the reduced equations in (u, r)."""
+
+    result: BodyFrameResult
+    reduced: ReducedResult | None = None
+
+    def targets(self) -> dict[str, Any]:
+        """Check targets: ``body_frame_equation:k``, and ``reduced_equation:k``, ``lateral_force``."""
+        out: dict[str, Any] = {"body_frame_equation": list(self.result.equations)}
+        if self.reduced is not None:
+            out["reduced_equation"] = list(self.reduced.inertial)
+            out["lateral_force"] = self.reduced.lateral_force
+        return out
+
+
+def extend_planar_body(d: Derivation) -> list[Step]:
+    """The lecture's steps for a floating planar body in body-frame speeds (``body_frame``,
+    ``quasi_velocity``, ``naive_lagrange``, ``newton_euler``, ``matrix_form``; with one Pfaffian
+    constraint that forbids side slip also ``constraint`` and ``reduced_equations``), kept as
+    ``d.body_frame``. Any other model gets none: the choice is by structure alone.
     """
-    t0 = time.perf_counter()
     bf = _fits(d)
-    if bf is None or d.constraint_matrix is None:
-        return
-    try:
-        red = derive_reduced(d, bf)
-    except ModelError:
-        return
-    _register(d, bf)
-    d.extras["mobile_reduced"] = red
-    d.extras["json:nonholonomic"] = reduced_json(d, bf, red)
-    d.extras["targets"]["reduced_equation"] = list(red.inertial)
-    d.extras["targets"]["lateral_force"] = red.lateral_force
-    steps = _body_frame_steps(d, bf) + _reduced_steps(d, bf, red)
-    per = (time.perf_counter() - t0) / len(steps)
-    for st in steps:
-        st.seconds = per
-        d.steps.append(st)
+    if bf is None:
+        return []
+    red = None
+    if d.constraint_matrix is not None:
+        try:
+            red = derive_reduced(d, bf)
+        except ModelError:
+            red = None
+    d.body_frame = BodyFrameCommentary(bf, red)
+    steps = _body_frame_steps(d, bf)
+    if red is not None:
+        steps += _reduced_steps(d, bf, red)
+    return steps

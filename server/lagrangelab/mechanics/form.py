@@ -1,0 +1,89 @@
+"""The first-order form the numeric engine integrates, one shape for every model.
+
+.. math::
+
+    \\dot q = P(q)\\,v, \\qquad M(q)\\,\\dot v + h(q, v, t, u) = \\tau(u) + A(q)^\\top\\lambda,
+    \\qquad A(q)\\,\\dot v + \\dot A v = 0
+
+For a model in its coordinates v = q̇ and P = I (``rates`` is None); for a model with speeds
+(see :mod:`.speeds`) v = ν, P is the speeds' map and M, h, A are the speed forms M_ν, h_ν,
+B = A P. The simulator, the generated kernels and the energies read only this form, so a
+behaviour follows from the form's structure and never from what the model is called.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+__all__ = ["DynamicsForm", "coordinate_form", "constraint_terms", "constraint_functions"]
+
+
+@dataclass(eq=False)
+class DynamicsForm:
+    """M v̇ + h = τ(u) + Aᵀλ with q̇ = P(q) v; every field symbolic, the parameters kept."""
+
+    q: list[sp.Symbol]
+    v: list[sp.Symbol]  #: the velocity variables: q̇ or the speeds ν
+    t: sp.Symbol
+    params: list[sp.Symbol]
+    inputs: list[sp.Symbol]  #: what a simulation's input expressions give values to
+    input_direct: bool  #: τ = u (else the inputs act inside h, through forces)
+    mass_matrix: sp.Matrix
+    bias: sp.Matrix  #: h(q, v, t, u)
+    rates: sp.Matrix | None = None  #: q̇ = P(q) v; None when v = q̇
+    constraint_matrix: sp.Matrix | None = None  #: A(q), rows on v
+    constraint_bias: sp.Matrix | None = None  #: Ȧ v = ∂(A v)/∂q · q̇
+    constraint_functions: sp.Matrix | None = None  #: h(q) of the holonomic rows, 0 for the others
+    holonomic: tuple[bool, ...] | list[bool] = ()
+    kinetic_energy: sp.Expr = sp.Integer(0)
+    potential_energy: sp.Expr = sp.Integer(0)
+    #: all the model's speeds ν = S(q) v when v holds only the independent ones (Kane)
+    speeds: sp.Matrix | None = None
+    #: the multipliers λ(q, v, v̇, t, u) of constraints that the choice of v removed
+    multipliers: sp.Matrix | None = None
+    #: the symbols of v̇ that ``multipliers`` uses
+    v_dot: list[sp.Symbol] | None = None
+
+    @property
+    def n(self) -> int:
+        return len(self.q)
+
+    @property
+    def n_constraints(self) -> int:
+        return 0 if self.constraint_matrix is None else self.constraint_matrix.shape[0]
+
+    @property
+    def velocity_names(self) -> list[str]:
+        return [str(s) for s in self.v]
+
+
+def constraint_terms(d: object) -> tuple[sp.Matrix, sp.Matrix]:
+    """A(q) and :math:`\\dot A \\dot q = \\partial (A\\dot q)/\\partial q\\;\\dot q` (symbolic)."""
+    qd = sp.Matrix(d.model.qd)
+    A = d.constraint_matrix
+    return A, (A * qd).jacobian(d.model.q) * qd
+
+
+def constraint_functions(d: object) -> sp.Matrix:
+    """h(q) per constraint row: the holonomic constraint's function, 0 for a Pfaffian row
+    (which has no position-level form)."""
+    return sp.Matrix([c.expr if c.kind == "holonomic" else sp.Integer(0) for c in d.model.constraints])
+
+
+def coordinate_form(d: object) -> DynamicsForm:
+    """The form of a derivation ``d`` in its coordinates: v = q̇, M(q) q̈ + h = τ + Aᵀλ with
+    h = C q̇ + g + ∂D/∂q̇ − Q (``Derivation.bias_vector``)."""
+    m = d.model
+    A = Adq = H = None
+    if d.multipliers and d.constraint_matrix is not None:
+        A, Adq = constraint_terms(d)
+        H = constraint_functions(d)
+    return DynamicsForm(
+        q=list(m.q), v=list(m.qd), t=m.t, params=list(m.parameters), inputs=list(m.inputs),
+        input_direct=d.inputs_direct, mass_matrix=d.mass_matrix, bias=d.bias_vector,
+        constraint_matrix=A, constraint_bias=Adq, constraint_functions=H,
+        holonomic=[c.kind == "holonomic" for c in m.constraints],
+        kinetic_energy=d.kinetic_energy, potential_energy=d.potential_energy,
+    )
