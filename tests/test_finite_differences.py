@@ -180,10 +180,19 @@ def test_coriolis_plus_gravity_is_euler_lagrange_at_zero_acceleration(case) -> N
         _close(engine, el, f"{model_id} C q̇ + g at q={qv.tolist()}, q̇={qdv.tolist()}")
 
 
+#: the built-ins without applied or constraint forces, whose equations are the Euler-Lagrange
+#: expression alone (the others: the bias test above covers their energy part)
+UNFORCED = [mid for mid in MODELS
+            if not any(builtin_data(mid).get(key) for key in ("forces", "torques", "constraints"))]
+
+
+def test_most_builtins_are_unforced() -> None:
+    assert "two_link_arm" in UNFORCED, UNFORCED  # and so the list is not empty
+
+
+@pytest.mark.parametrize("case", UNFORCED, indirect=True)
 def test_equations_are_euler_lagrange(case) -> None:
     model_id, E, num = case
-    if E.has_applied_forces:
-        pytest.skip("inputs enter through forces or constraints; the bias test covers the energy part")
     d = num.derivation
     m = d.model
     args = list(m.q) + list(m.qd) + list(m.qdd)

@@ -24,7 +24,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from lagrangelab.api.app import create_app
-from lagrangelab.mechanics.builtin import builtin_ids
+from lagrangelab.mechanics.builtin import builtin_data, builtin_ids
 from lagrangelab.service import service
 
 MODELS = builtin_ids()
@@ -172,16 +172,25 @@ def test_evaluate_endpoint_agrees_with_sympy(client: TestClient, case) -> None:
         assert np.allclose(got[key], value, rtol=1e-9, atol=1e-9), f"{model_id} {key}: API {got[key]} vs sympy {value}"
 
 
-@pytest.mark.parametrize("model_id", [mid for mid in MODELS if not service.derive(mid).multipliers])
+#: the built-ins whose inputs are the generalized forces themselves: no constraints, and no
+#: ``forces``/``torques`` for the inputs to enter through (read from the model files)
+INPUTS_DIRECT = [mid for mid in MODELS
+                 if not any(builtin_data(mid).get(k) for k in ("constraints", "forces", "torques"))]
+
+
+def test_some_builtins_take_their_inputs_directly() -> None:
+    assert "two_link_arm" in INPUTS_DIRECT, INPUTS_DIRECT  # and so the list is not empty
+
+
+@pytest.mark.parametrize("model_id", INPUTS_DIRECT)
 def test_evaluate_forward_and_inverse_dynamics_round_trip(client: TestClient, model_id: str) -> None:
     """With ``tau`` the API solves M q̈ = τ − h; sending that q̈ back gives τ again, and sympy agrees."""
     d = service.derive(model_id)
+    assert d.inputs_direct, f"{model_id}: the inputs should act directly on the coordinates"
     n = d.model.n
     rng = np.random.default_rng(7)
     q, qd, tau = rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n), rng.uniform(-3, 3, n)
     common = {"model": model_id, "q": q.tolist(), "qdot": qd.tolist()}
-    if not d.inputs_direct:
-        pytest.skip("inputs enter through forces")
     fwd = client.post("/api/evaluate", json=common | {"tau": tau.tolist()})
     assert fwd.status_code == 200, fwd.text
     qdd = np.array(fwd.json()["qddot"])

@@ -48,8 +48,7 @@ def _eom_in_engine_convention(model_id: str) -> sp.Matrix:
 
 def test_every_builtin_has_a_reference() -> None:
     unknown = sorted(set(builtin_ids()) - set(REFERENCES))
-    if unknown:
-        pytest.skip(f"no hand-built reference yet for {unknown}")
+    assert not unknown, f"no hand-built reference in mechanics_reference.py for {unknown}"
 
 
 @pytest.mark.parametrize("model_id", KNOWN)
@@ -164,7 +163,6 @@ def test_cart_pole_textbook_equations() -> None:
     assert [str(u) for u in d.model.inputs] == ["F", "tau"]
 
 
-@pytest.mark.skipif("mobile_robot" not in builtin_ids(), reason="no mobile_robot built-in")
 def test_mobile_robot_mass_matrix_closed_form() -> None:
     d = derived("mobile_robot")
     m, Iz, xb, yb, psi = R("m"), R("I_z"), R("x_bc"), R("y_bc"), R("psi")

@@ -100,7 +100,7 @@ def first_exercise() -> tuple[str, dict]:
             body = yaml.safe_load(m.group(1))
             if body.get("answer") and body.get("id"):
                 return slug, body
-    pytest.skip("no lesson has an exercise with an intended answer")
+    pytest.fail("no lesson has an exercise with an intended answer (the course ships several)")
 
 
 def test_exercise_round_trip_keeps_progress(tab: Tab) -> None:
@@ -138,7 +138,7 @@ def first_simulation_plot(app_server: str) -> tuple[str, dict]:
         for block in get_json(f"{app_server}/api/lessons/{lesson['slug']}")["blocks"]:
             if block["kind"] == "plot" and block.get("plot_kind") in ("simulate", "energy") and block.get("sliders"):
                 return lesson["slug"], block
-    pytest.skip("no lesson has a simulation plot with a slider")
+    pytest.fail("no lesson has a simulation plot with a slider (the course ships several)")
 
 
 def test_slider_reruns_the_simulation(tab: Tab, app_server: str) -> None:
@@ -147,9 +147,8 @@ def test_slider_reruns_the_simulation(tab: Tab, app_server: str) -> None:
     probe = urllib.request.Request(app_server + "/api/simulate", data=b"{}", headers={"Content-Type": "application/json"})
     try:
         urllib.request.urlopen(probe, timeout=30)
-    except urllib.error.HTTPError as err:
-        if err.code in (404, 405):
-            pytest.skip("POST /api/simulate does not exist yet on this server")
+    except urllib.error.HTTPError as err:  # an empty body is refused, but the route must exist
+        assert err.code not in (404, 405), f"POST /api/simulate answered {err.code}"
     slug, block = first_simulation_plot(app_server)
     page = tab.open(f"/lessons/{slug}")
     plot = page.locator(f'.live[data-id="{block["id"]}"]')
