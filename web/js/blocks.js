@@ -368,8 +368,7 @@ function buildPlot(node, block) {
       status(note, "");
     } catch (err) {
       if (err && err.name === "AbortError") return;
-      const simulateMissing = err && err.status === 404 && kind !== "evaluate";
-      status(note, simulateMissing ? "Simulation is not available on this server yet (POST /api/simulate answered 404)." : describe(err), "error");
+      status(note, describe(err), "error");
     } finally {
       if (run === runs) node.removeAttribute("aria-busy");
     }

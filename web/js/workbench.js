@@ -382,13 +382,7 @@ async function simulate() {
   if (constraints.length && omega > 0) request.stabilization = omega;
   message($("run-message"), "Simulating…", "info");
   forget();
-  let result;
-  try {
-    result = await api("/api/simulate", request);
-  } catch (err) {
-    if (err.status === 404 && err.code === "not_found") throw new Error("Simulation is not available on this server yet (POST /api/simulate answered 404).");
-    throw err;
-  }
+  const result = await api("/api/simulate", request);
   $("simulation").hidden = false;
   charts = charts || {
     q: new Chart($("chart-q")),
