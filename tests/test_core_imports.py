@@ -1,4 +1,5 @@
-"""The symbolic core imports sympy, numpy and scipy only: never the web layer or the 3D scene.
+"""The symbolic core imports sympy, numpy, scipy and numba only (numba lazily, for the compiled
+batch loops): never the web layer or the 3D scene.
 
 Every module of ``lagrangelab.mechanics`` is imported in a fresh interpreter in which
 ``fastapi``, ``starlette``, ``uvicorn``, ``viser`` (and ``pydantic``, ``httpx``) cannot be imported.
