@@ -152,11 +152,7 @@ def test_numbers_stay_in_y_and_zero_equations_give_empty_matrices() -> None:
     assert theta0.shape == (0, 1) and Y0.shape == (1, 0)
 
 
-MODELS = [pytest.param(mid, marks=pytest.mark.slow) if mid == "three_link_arm" else mid
-          for mid in builtin_ids()]
-
-
-@pytest.mark.parametrize("model_id", MODELS)
+@pytest.mark.parametrize("model_id", builtin_ids())
 def test_base_parameters_are_minimal_by_numeric_rank(model_id: str) -> None:
     """The rank of Y stacked over random states is the number of identifiable parameter
     combinations; merging proportional columns must reach it, and Yb Θb must equal Y Θ."""
