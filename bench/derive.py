@@ -67,7 +67,7 @@ def ours(n: int) -> tuple[float, sp.Matrix, sp.Matrix]:
     t0 = time.perf_counter()
     d = derive_equations(model)
     seconds = time.perf_counter() - t0
-    assert d.extras["canonical_matches"] and d.properties["mdot_minus_2c_skew_symmetric"]
+    assert d.checks.canonical_matches and d.properties["mdot_minus_2c_skew_symmetric"]
     h = d.coriolis_matrix * sp.Matrix(model.qd) + d.gravity_vector
     return seconds, d.mass_matrix, h
 

@@ -1,0 +1,608 @@
+"""The Euler-Lagrange derivation, one function per step, each with the prose a student reads.
+
+The functions run in the order of :data:`COMPUTE_ORDER` (a step may need what a later-shown
+one computes: D'Alembert's check uses M and C) on a :class:`Work` that carries the expanded,
+product-to-sum'ed forms between them (``…x``: sums and derivatives of flat sums stay flat, so
+no further ``expand`` is needed; the readable forms, collected by the masses, are made once
+for display). :func:`.derivation.derive_equations` runs them and shows the steps in the
+contract's order.
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import sympy as sp
+
+from .errors import ModelError
+from .expressions import latex_name
+from .kinematics import angular_velocity_body, body_rate_matrix, jacobian, time_derivative
+from .model import Model
+from .properties import is_symmetric, positive_definite, skew_symmetric
+from .regressor import base_parameters, regressor
+from .simplify import display, factor_groups, is_zero, numerically_zero, scale, textbook, textbook_matrix, trig_expand
+
+__all__ = ["Work", "COMPUTE_ORDER"]
+
+
+@dataclass
+class Work:
+    """What the steps hand each other: the derivation being filled and the expanded forms."""
+
+    d: Any  # the Derivation
+    collect_by: list[sp.Symbol]
+    x: dict[str, Any] = field(default_factory=dict)  # expanded forms by name (Mx, dM, Cx, ...)
+
+    @property
+    def m(self) -> Model:
+        return self.d.model
+
+    def tb(self, e: sp.Expr) -> sp.Expr:
+        return textbook(e, self.collect_by)
+
+    def disp(self, e: sp.Expr) -> sp.Expr:
+        return display(e, self.collect_by)
+
+
+def _step(step_id: str, title: str, text: str, equations: list | None = None) -> Any:
+    from .derivation import Step
+
+    return Step(step_id, title, text, equations or [])
+
+
+def _eq(lhs: str, lhs_latex: str, rhs: Any, note: str = "") -> Any:
+    from .derivation import Equation
+
+    return Equation(lhs, lhs_latex, rhs, note)
+
+
+def _delta(sym: sp.Symbol) -> sp.Symbol:
+    return sp.Symbol(f"delta_{sym}", real=True)
+
+
+# ---- kinematics, virtual displacements, forces ------------------------------------------------
+
+def kinematics(w: Work) -> list:
+    """r_i(q) and R_i(q) (or the planar angle) of every body."""
+    m = w.m
+    eqs = []
+    for b in m.bodies:
+        eqs.append(_eq(f"r_{b.name}", rf"r_{{\mathrm{{{b.name}}}}}", b.com))
+        if b.planar:
+            eqs.append(_eq(f"theta_{b.name}", rf"\theta_{{\mathrm{{{b.name}}}}}", b.angle, "the angle about $z$"))
+        elif b.rotation is not None:
+            eqs.append(_eq(f"R_{b.name}", rf"R_{{\mathrm{{{b.name}}}}}", b.rotation))
+    text = (f"The configuration is q = ({', '.join(map(str, m.q))}). Forward kinematics gives the "
+            "position of each centre of mass in the inertial frame as a function of q alone")
+    if m.bodies:
+        text += ", and the orientation of each body as an angle about z or a rotation matrix R(q)."
+    else:
+        text += "; this model gives its kinetic energy directly, so there are no bodies to place."
+    return [_step("kinematics", "Configuration and forward kinematics", text, eqs)]
+
+
+def virtual_displacements(w: Work) -> list:
+    """J_i = ∂r_i/∂q and δr_i = J_i δq; also ω_i = W_i(q) q̇ for the later steps."""
+    m, d = w.m, w.d
+    dq = sp.Matrix([_delta(s) for s in m.q])
+    eqs = []
+    for b in m.bodies:
+        J = jacobian(b.com, m.q)
+        d.jacobians.append(J)
+        eqs.append(_eq(f"J_{b.name}", rf"J_{{\mathrm{{{b.name}}}}}", J))
+        eqs.append(_eq(f"delta_r_{b.name}", rf"\delta r_{{\mathrm{{{b.name}}}}}", (J * dq).applyfunc(sp.expand), r"$\delta r = J\,\delta q$"))
+    _angular_velocities(w)
+    return [_step(
+        "virtual_displacements", "Virtual displacements",
+        r"A virtual displacement is a small change $\delta q$ of the coordinates, imagined at a "
+        r"frozen instant. Every point moves consistently with the mechanism: "
+        r"$\delta r_i = J_i(q)\,\delta q$ with $J_i = \partial r_i/\partial q$. The $\delta q_k$ "
+        r"are independent even though the $\delta r_i$ are not.",
+        eqs,
+    )]
+
+
+def _angular_velocities(w: Work) -> None:
+    """ω_b = W(q) q̇ per body: from the planar angle, or S(ω_b) = Rᵀ Ṙ."""
+    m, d = w.m, w.d
+    qdvec = sp.Matrix(m.qd)
+    for b in m.bodies:
+        if b.planar:
+            W = sp.Matrix([[0] * m.n, [0] * m.n, [sp.diff(b.angle, qi) for qi in m.q]])
+            omega = W * qdvec
+        elif b.rotation is not None:
+            omega = angular_velocity_body(b.rotation, m.q, m.qd)
+            W = body_rate_matrix(omega, m.qd)
+        else:
+            omega = W = None
+        d.omega_body.append(omega)
+        d.body_rates.append(W)
+
+
+def generalized_forces(w: Work) -> list:
+    """τ = Σ J_iᵀ F_i + Σ (∂ω_i/∂q̇)ᵀ T_i; gravity's −∂V/∂q checked; V made here."""
+    m, d, n = w.m, w.d, w.m.n
+    V = sp.Integer(0)
+    if m.gravity is not None:
+        for b in m.bodies:
+            V += -b.mass * (m.gravity.T * b.com)[0, 0]
+    V = w.tb(V + m.potential)
+    w.x["V"] = V
+    eqs = []
+    Qg = sp.zeros(n, 1)
+    if m.gravity is not None:
+        for b, J in zip(m.bodies, d.jacobians):
+            Qg += J.T * (b.mass * m.gravity)
+        Qg = Qg.applyfunc(w.tb)
+        eqs.append(_eq("Q_gravity", r"\tau_{\mathrm{gravity}} = \sum_i J_i^\top m_i \mathbf{g}", Qg))
+    grav_check = all(is_zero(Qg[k] + sp.diff(V - m.potential, m.q[k])) for k in range(n))
+    Q = _applied_force(w).applyfunc(w.tb)
+    d.inputs_direct = not (Q.free_symbols & set(m.inputs))
+    if d.inputs_direct and len(m.inputs) != n:
+        raise ModelError(
+            "bad_shape",
+            f"The model has {n} coordinates but {len(m.inputs)} inputs; inputs act directly on the "
+            "coordinates unless forces or torques use them.",
+            "model.inputs",
+        )
+    d.external_forces = Q
+    w.x["Qg"] = Qg
+    if m.forces or m.torques:
+        eqs.append(_eq("Q_applied", r"Q = \sum_p J_p^\top F_p + \sum_i \left(\frac{\partial \omega_i}{\partial \dot q}\right)^\top T_i", Q))
+    if d.inputs_direct:
+        eqs.append(_eq("tau", r"\tau", sp.Matrix(m.inputs), "the inputs act directly on the coordinates"))
+    text = (
+        r"The virtual work of the applied forces is $\delta W = \sum_i F_i^\top \delta r_i = "
+        r"\left(\sum_i J_i^\top F_i\right)^\top \delta q$, so the generalized force on coordinate "
+        r"$k$ is $\tau_k = \sum_i (J_i^\top F_i)_k$, with torques entering through "
+        r"$(\partial\omega_i/\partial\dot q)^\top T_i$. A generalized force need not be in "
+        r"newtons; $\tau_k\,\delta q_k$ is always energy."
+    )
+    if m.gravity is not None:
+        text += (r" Gravity does work too: its generalized force equals $-\partial V/\partial q$"
+                 + (" (checked for this model)." if grav_check else " (the check FAILED)."))
+    d.gravity_generalized_force = Qg
+    d.checks.gravity_matches_potential = grav_check
+    return [_step("generalized_forces", "Virtual work and generalized forces", text, eqs)]
+
+
+def _applied_force(w: Work) -> sp.Matrix:
+    """Q = Σ_p J_pᵀ F_p + Σ_i (∂ω_i,s/∂q̇)ᵀ T_i (ω in the inertial frame)."""
+    m, d = w.m, w.d
+    Q = sp.zeros(m.n, 1)
+    for f in m.forces:
+        Q += jacobian(f.point, m.q).T * f.force
+    for tq in m.torques:
+        idx = next(i for i, b in enumerate(m.bodies) if b.name == tq.body)
+        b = m.bodies[idx]
+        omega_s = (b.rotation * d.omega_body[idx]) if b.rotation is not None else sp.zeros(3, 1)
+        Q += omega_s.applyfunc(textbook).jacobian(m.qd).T * tq.torque
+    return Q
+
+
+# ---- energy and the mass matrix ----------------------------------------------------------------
+
+def kinetic_energy(w: Work) -> list:
+    """K = Σ ½ m_i v_iᵀ v_i + ½ ω_bᵀ I_b ω_b per body (or K as given), and M(q)."""
+    m = w.m
+    eqs = _given_kinetic_energy(w) if m.kinetic_energy is not None else _body_kinetic_energy(w)
+    return [_step(
+        "kinetic_energy", "Kinetic energy",
+        r"Each body contributes the translation of its centre of mass, "
+        r"$\tfrac12 m_i v_i^\top v_i$ with $v_i = J_i\dot q$, and its rotation about the centre of "
+        r"mass, $\tfrac12 \omega_b^\top I_b\,\omega_b$, with the body-frame angular velocity from "
+        r"$S(\omega_b) = R^\top \dot R$.",
+        eqs,
+    )]
+
+
+def _given_kinetic_energy(w: Work) -> list:
+    m, d = w.m, w.d
+    qdvec = sp.Matrix(m.qd)
+    K = w.tb(m.kinetic_energy)
+    M = textbook_matrix(sp.hessian(K, m.qd), w.collect_by)
+    if (M.free_symbols & (set(m.qd) | set(m.qdd))) or not is_zero(K - (qdvec.T * M * qdvec)[0, 0] / 2):
+        raise ModelError(
+            "bad_shape",
+            "The kinetic energy must be a quadratic form ½ q̇ᵀ M(q) q̇ of the rates (no linear or "
+            "constant terms in the rates).",
+            "model.kinetic_energy",
+        )
+    d.kinetic_energy, d.mass_matrix = K, M
+    w.x["Mx"] = M.applyfunc(trig_expand)
+    return [_eq("K", "K", K, "given by the model")]
+
+
+def _body_kinetic_energy(w: Work) -> list:
+    """Per body M_i = m_i J_iᵀ J_i + W_iᵀ I_i W_i, product-to-sum'ed once (the real work of the
+    simplification), and K_i = ½ q̇ᵀ M_i q̇; checked against ½ m v·v + ½ ωᵀ I ω at random states
+    (a quadratic form is fixed by its values, so this also makes M its Hessian)."""
+    m, d, n = w.m, w.d, w.m.n
+    qd = m.qd
+    eqs, K_terms = [], []
+    Mx = sp.zeros(n, n)
+    for b, J, W in zip(m.bodies, d.jacobians, d.body_rates):
+        Mi = b.mass * (J.T * J)
+        if W is not None and b.inertia is not None:
+            Mi += W.T * b.inertia * W
+        Mi_x = sp.zeros(n, n)
+        for i in range(n):
+            for j in range(i, n):
+                Mi_x[i, j] = Mi_x[j, i] = trig_expand(Mi[i, j])
+        Mx += Mi_x
+        Kb_x = sp.Add(*[scale(Mi_x[i, j], qd[i] * qd[j] / 2) for i in range(n) for j in range(n)])
+        K_terms.append(Kb_x)
+        eqs.append(_eq(f"K_{b.name}", rf"K_{{\mathrm{{{b.name}}}}}", w.disp(Kb_x)))
+    K = w.disp(sp.Add(*K_terms))
+    eqs.append(_eq("K", "K", K))
+    qdvec = sp.Matrix(qd)
+    raw_K = sp.Integer(0)
+    for b, J, om in zip(m.bodies, d.jacobians, d.omega_body):
+        v = J * qdvec
+        raw_K += b.mass * (v.T * v)[0, 0] / 2
+        if om is not None and b.inertia is not None:
+            raw_K += (om.T * b.inertia * om)[0, 0] / 2
+    ke_ok = numerically_zero(raw_K - K, trials=3)
+    d.checks.kinetic_energy_matches_velocities = ke_ok
+    d.checks.mass_matrix_constructions_agree = ke_ok
+    d.kinetic_energy = K
+    d.mass_matrix = d.mass_matrix_jacobian = Mx.applyfunc(w.disp)
+    w.x["Mx"] = Mx
+    return eqs
+
+
+def mass_matrix(w: Work) -> list:
+    """M_ij = ∂²K/∂q̇_i∂q̇_j, and Σ J_iᵀ m_i J_i + W_iᵀ I_i W_i."""
+    d = w.d
+    eqs = [_eq("M", "M(q)", d.mass_matrix, r"$M_{ij} = \partial^2 K/\partial\dot q_i\partial\dot q_j$")]
+    if d.mass_matrix_jacobian is not None:
+        eqs.append(_eq("M_jacobian", r"\sum_i J_i^\top m_i J_i + W_i^\top I_i W_i", d.mass_matrix_jacobian))
+    text = (
+        r"$K$ is a quadratic form in the rates, $K = \tfrac12\dot q^\top M(q)\,\dot q$, so "
+        r"$M_{ij} = \partial^2 K/\partial\dot q_i\partial\dot q_j$. The same matrix comes from the "
+        r"Jacobians: $M = \sum_i J_i^\top m_i J_i + W_i^\top I_i W_i$"
+    )
+    if d.mass_matrix_jacobian is not None:
+        text += " — both constructions agree here." if d.checks.mass_matrix_constructions_agree else " — the two constructions DISAGREE."
+    else:
+        text += "; this model gives K directly, so only the Hessian construction applies."
+    return [_step("mass_matrix", "The mass matrix M(q)", text, eqs)]
+
+
+def christoffel(w: Work) -> list:
+    """c_ijk = ½(∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k)."""
+    m, d, n = w.m, w.d, w.m.n
+    Mx = w.x["Mx"]
+    dM = w.x["dM"] = [Mx.diff(qi) for qi in m.q]
+    half = sp.Rational(1, 2)
+    cx = w.x["cx"] = [[[sp.Add(scale(dM[i][k, j], half), scale(dM[j][k, i], half), scale(dM[k][i, j], -half))
+                        for k in range(n)] for j in range(n)] for i in range(n)]
+    c = d.christoffel = [[[w.disp(cx[i][j][k]) for k in range(n)] for j in range(n)] for i in range(n)]
+    eqs = [_eq(f"c_{i + 1}{j + 1}{k + 1}", f"c_{{{i + 1}{j + 1}{k + 1}}}", c[i][j][k], f"$= c_{{{j + 1}{i + 1}{k + 1}}}$" if i != j else "")
+           for i in range(n) for j in range(i, n) for k in range(n) if c[i][j][k] != 0]
+    text = (
+        r"Christoffel symbols of the first kind, $c_{ijk} = \tfrac12\left(\frac{\partial M_{kj}}{\partial q_i} "
+        r"+ \frac{\partial M_{ki}}{\partial q_j} - \frac{\partial M_{ij}}{\partial q_k}\right)$, "
+        "symmetric in i and j. "
+        + (f"{len(eqs)} of them (with i ≤ j) are non-zero for this model." if eqs else "All are zero: M is constant.")
+    )
+    return [_step("christoffel", "Christoffel symbols", text, eqs)]
+
+
+def coriolis(w: Work) -> list:
+    """C_kj = Σ_i c_ijk q̇_i (the choice that makes Ṁ − 2C skew-symmetric)."""
+    m, d, n = w.m, w.d, w.m.n
+    cx, qd = w.x["cx"], m.qd
+    Cx = w.x["Cx"] = sp.Matrix(n, n, lambda k, j: sp.Add(*[scale(cx[i][j][k], qd[i]) for i in range(n)]))
+    params = set(m.parameters)
+    C = d.coriolis_matrix = Cx.applyfunc(lambda e: factor_groups(w.disp(e), params))
+    return [_step(
+        "coriolis", "Coriolis and centrifugal matrix",
+        r"$C_{kj} = \sum_i c_{ijk}\,\dot q_i$. Terms in $\dot q_i^2$ are centrifugal, terms in "
+        r"$\dot q_i\dot q_j$ ($i \ne j$) Coriolis. Other matrices give the same $C\dot q$; this "
+        r"choice is the one that makes $\dot M - 2C$ skew-symmetric.",
+        [_eq("C", r"C(q, \dot q)", C), _eq("Cqdot", r"C\dot q", (C * sp.Matrix(qd)).applyfunc(w.tb))],
+    )]
+
+
+def gravity(w: Work) -> list:
+    """g(q) = ∂V/∂q; also the dissipation's ∂D/∂q̇ and the expanded Q for the later steps."""
+    m, d = w.m, w.d
+    gx = w.x["gx"] = sp.Matrix([sp.diff(trig_expand(w.x["V"]), qi) for qi in m.q])
+    d.gravity_vector = gx.applyfunc(w.disp)
+    d.potential_energy = w.x["V"]
+    Dx = trig_expand(m.dissipation) if m.dissipation != 0 else sp.Integer(0)
+    d.dissipation = w.disp(Dx)
+    damp_x = w.x["damp_x"] = sp.Matrix([sp.diff(Dx, qdi) for qdi in m.qd])
+    d.damping_vector = damp_x.applyfunc(w.disp)
+    w.x["Qx"] = d.external_forces.applyfunc(trig_expand)
+    _constraints(w)
+    return [_step(
+        "gravity", "Gravity vector",
+        r"$g(q) = \partial V/\partial q$: the generalized force the potential needs to be held against.",
+        [_eq("g", "g(q)", d.gravity_vector)],
+    )]
+
+
+def _constraints(w: Work) -> None:
+    """A(q): ∂h/∂q of each holonomic constraint or the Pfaffian row; one multiplier each."""
+    m, d = w.m, w.d
+    A = None
+    if m.constraints:
+        rows = [sp.Matrix([[sp.diff(c.expr, qi) for qi in m.q]]) if c.kind == "holonomic" else c.row for c in m.constraints]
+        A = d.constraint_matrix = sp.Matrix.vstack(*rows).applyfunc(textbook)
+        d.multipliers = [m.symbols[c.name] for c in m.constraints]
+    force = (A.T * sp.Matrix(d.multipliers)) if A is not None else sp.zeros(m.n, 1)
+    w.x["constraint_force"] = force
+    w.x["cfx"] = force.applyfunc(trig_expand)
+
+
+# ---- D'Alembert ----------------------------------------------------------------------------------
+
+def _random_state(symbols: list[sp.Symbol], seed: int) -> dict[sp.Symbol, sp.Float]:
+    rng = random.Random(seed)
+    return {s: sp.Float(rng.uniform(0.3, 1.7) * rng.choice([1, -1]), 30) for s in symbols}
+
+
+def dalembert_check(m: Model, d: Any, canonical_inertial: sp.Matrix, trials: int = 2) -> bool:
+    """Σ_i J_iᵀ m_i a_i + W_iᵀ(I_i ω̇_i + ω_i × I_i ω_i) equals M q̈ + C q̇, at random states.
+
+    The left side is D'Alembert's generalized inertia force computed from the accelerations
+    a_i = J_i q̈ + J̇_i q̇ (Newton-Euler per body); the right side comes from the energy route.
+    Evaluated numerically (30 digits) body by body, which avoids building the huge symbolic
+    product.
+    """
+    q, qd, qdd = m.q, m.qd, m.qdd
+    qdvec, qddvec = sp.Matrix(qd), sp.Matrix(qdd)
+    syms = sorted(set(q) | set(qd) | set(qdd) | set(m.parameters), key=str)
+    pieces = []
+    for b, J, W, om in zip(m.bodies, d.jacobians, d.body_rates, d.omega_body):
+        rot = (W, om, time_derivative(om, q, qd, qdd)) if W is not None and b.inertia is not None else None
+        pieces.append((b, J, time_derivative(J, q, qd), rot))
+    for trial in range(trials):
+        point = _random_state(syms, 100 + trial)
+        total = sp.zeros(m.n, 1)
+        qdn, qddn = qdvec.xreplace(point), qddvec.xreplace(point)
+        for b, J, Jdot, rot in pieces:
+            Jn = J.xreplace(point)
+            total += Jn.T * (b.mass.xreplace(point) * (Jn * qddn + Jdot.xreplace(point) * qdn))
+            if rot is not None:
+                W, om, omdot = rot
+                Ib, on = b.inertia.xreplace(point), om.xreplace(point)
+                total += W.xreplace(point).T * (Ib * omdot.xreplace(point) + on.cross(Ib * on))
+        ref = canonical_inertial.xreplace(point)
+        size = 1 + max(abs(sp.N(x)) for x in ref)
+        if any(abs(sp.N(total[k] - ref[k], 30)) > 1e-15 * size for k in range(m.n)):
+            return False
+    return True
+
+
+def dalembert(w: Work) -> list:
+    """Σ (F_i − d/dt(m_i v_i))·δr_i = 0 split per coordinate; checked against M q̈ + C q̇."""
+    m, d, n = w.m, w.d, w.m.n
+    if m.kinetic_energy is not None:
+        d.checks.dalembert_matches = None
+        return [_step(
+            "dalembert", "D'Alembert's principle",
+            r"D'Alembert's principle says the virtual work of applied plus inertia forces vanishes for "
+            r"every admissible $\delta q$. This model gives its kinetic energy directly, so the "
+            r"per-body inertia forces are not available; the energy route below gives the same balance.",
+        )]
+    canonical_inertial = w.x["Mx"] * sp.Matrix(m.qdd) + w.x["Cx"] * sp.Matrix(m.qd)
+    ok = d.checks.dalembert_matches = dalembert_check(m, d, canonical_inertial)
+    balance = sp.Matrix([w.tb(canonical_inertial[k]) for k in range(n)])
+    eqs = [_eq("dalembert", r"\sum_i \left(F_i - \frac{d}{dt}(m_i v_i)\right)^{\top} \delta r_i + \sum_i \left(T_i - \frac{d}{dt}(I_i\omega_i)\right)^{\top}\delta\theta_i", sp.Integer(0))]
+    for k in range(n):
+        rhs_k = w.x["Qg"][k] + d.external_forces[k] + (m.inputs[k] if d.inputs_direct else 0) + w.x["constraint_force"][k]
+        eqs.append(_eq(
+            f"inertia_{k + 1}", rf"\sum_i m_i a_i^\top \frac{{\partial r_i}}{{\partial {latex_name(str(m.q[k]))}}} + \dots", balance[k],
+            f"equals the applied generalized force on ${latex_name(str(m.q[k]))}$: ${sp.latex(rhs_k, symbol_names=m.latex_names)}$",
+        ))
+    text = (
+        r"D'Alembert adds the inertia force $-\frac{d}{dt}(m_i v_i)$ of every mass to the applied "
+        r"forces; the total virtual work of these effective forces is zero for every admissible "
+        r"$\delta q$. The $\delta r_i$ are not independent, but the $\delta q_k$ are, so the sum "
+        r"splits into one balance per coordinate: the generalized inertia force "
+        r"$\sum_i m_i a_i^\top \partial r_i/\partial q_k$ (plus the rotational part) equals the "
+        r"generalized applied force on $q_k$. Computed here directly from the accelerations, it "
+        r"equals $M\ddot q + C\dot q$ from the energy route"
+        + (" (checked at random configurations)." if ok else " (the check FAILED).")
+    )
+    return [_step("dalembert", "D'Alembert's principle", text, eqs)]
+
+
+# ---- the Lagrangian and the three parts ----------------------------------------------------------
+
+def potential_energy(w: Work) -> list:
+    return [_step(
+        "potential_energy", "Potential energy",
+        r"Gravity contributes $V = -\sum_i m_i\,\mathbf g^\top r_i$ ($\mathbf g$ the gravitational "
+        r"acceleration vector), plus any extra potential of the model such as springs. Only "
+        r"differences of $V$ matter.",
+        [_eq("V", "V", w.d.potential_energy)],
+    )]
+
+
+def lagrangian(w: Work) -> list:
+    d = w.d
+    d.lagrangian = w.tb(d.kinetic_energy - d.potential_energy)
+    return [_step("lagrangian", "The Lagrangian", r"$L = K - V$, a function of $q$ and $\dot q$.", [_eq("L", "L", d.lagrangian)])]
+
+
+def _rate_name(s: sp.Symbol, what: str) -> str:
+    return rf"\frac{{\partial L}}{{\partial {latex_name(str(s))}}}" if what == "partial" else \
+        rf"\frac{{d}}{{dt}}\frac{{\partial L}}{{\partial {latex_name(str(s))}}}"
+
+
+def partial_qdot(w: Work) -> list:
+    """∂L/∂q̇ = M q̇ (K = ½ q̇ᵀ M q̇)."""
+    m, d, n = w.m, w.d, w.m.n
+    Mx = w.x["Mx"]
+    d.partial_qdot = [w.disp(sp.Add(*[scale(Mx[k, j], m.qd[j]) for j in range(n)])) for k in range(n)]
+    return [_step(
+        "partial_qdot", "∂L/∂q̇: generalized momenta",
+        r"Differentiate $L$ with respect to each rate, holding $q$ fixed. Since "
+        r"$K = \tfrac12\dot q^\top M\dot q$, this is $M\dot q$.",
+        [_eq(f"dL_d{m.qd[k]}", _rate_name(m.qd[k], "partial"), d.partial_qdot[k]) for k in range(n)],
+    )]
+
+
+def time_derivative_step(w: Work) -> list:
+    """d/dt ∂L/∂q̇ = M q̈ + Ṁ q̇ along the motion."""
+    m, d, n = w.m, w.d, w.m.n
+    Mx, dM, qd, qdd = w.x["Mx"], w.x["dM"], m.qd, m.qdd
+    tdv_x = w.x["tdv_x"] = [
+        sp.Add(*[scale(Mx[k, j], qdd[j]) for j in range(n)], *[scale(dM[i][k, j], qd[i] * qd[j]) for i in range(n) for j in range(n)])
+        for k in range(n)
+    ]
+    d.time_derivative = [w.disp(e) for e in tdv_x]
+    return [_step(
+        "time_derivative", "d/dt ∂L/∂q̇",
+        r"Take the total time derivative along the motion: every $q_i$ and $\dot q_i$ depends on "
+        r"$t$, so $\frac{df}{dt} = \sum_i \frac{\partial f}{\partial q_i}\dot q_i + "
+        r"\sum_i \frac{\partial f}{\partial \dot q_i}\ddot q_i$. This is $M\ddot q + \dot M\dot q$.",
+        [_eq(f"ddt_dL_d{qd[k]}", _rate_name(qd[k], "ddt"), d.time_derivative[k]) for k in range(n)],
+    )]
+
+
+def partial_q(w: Work) -> list:
+    """∂L/∂q_k = ½ q̇ᵀ (∂M/∂q_k) q̇ − ∂V/∂q_k (from M: exact and cheaper than differentiating L)."""
+    m, d, n = w.m, w.d, w.m.n
+    dM, qd, half = w.x["dM"], m.qd, sp.Rational(1, 2)
+    pq_x = w.x["pq_x"] = [
+        sp.Add(*[scale(dM[k][i, j], half * qd[i] * qd[j]) for i in range(n) for j in range(n)], -w.x["gx"][k]) for k in range(n)
+    ]
+    d.partial_q = [w.disp(e) for e in pq_x]
+    return [_step(
+        "partial_q", "∂L/∂q",
+        "Differentiate L with respect to each coordinate, holding the rates fixed: the velocity "
+        r"dependence of $M(q)$ gives $\tfrac12\dot q^\top (\partial M/\partial q_k)\,\dot q$, and the "
+        r"potential gives $-\partial V/\partial q_k$.",
+        [_eq(f"dL_d{m.q[k]}", rf"\frac{{\partial L}}{{\partial {latex_name(str(m.q[k]))}}}", d.partial_q[k]) for k in range(n)],
+    )]
+
+
+def euler_lagrange(w: Work) -> list:
+    """τ_k = d/dt ∂L/∂q̇_k − ∂L/∂q_k + ∂D/∂q̇_k − Q_k − (Aᵀλ)_k."""
+    m, d, n, x = w.m, w.d, w.m.n, w.x
+    el_x = x["el_x"] = [sp.Add(x["tdv_x"][k], -x["pq_x"][k], x["damp_x"][k], -x["Qx"][k], -x["cfx"][k]) for k in range(n)]
+    d.equations = [w.disp(e) for e in el_x]
+    d.equations_rhs = list(m.inputs[:n]) if d.inputs_direct else [sp.Integer(0)] * n
+    eqs = [_eq(str(m.inputs[k]) if d.inputs_direct else "0", latex_name(str(m.inputs[k])) if d.inputs_direct else "0", d.equations[k])
+           for k in range(n)]
+    text = (r"The Euler-Lagrange equation $\tau_k = \frac{d}{dt}\frac{\partial L}{\partial \dot q_k} - "
+            r"\frac{\partial L}{\partial q_k}$ collects the three parts.")
+    if d.constraint_matrix is None:
+        text += (" The constraints built into the choice of q (rigid links, joints) do no virtual work, "
+                 "so their forces never appear.")
+    if d.dissipation != 0:
+        text += r" The Rayleigh dissipation function $D$ adds $\partial D/\partial \dot q_k$ (friction, damping)."
+    if m.forces or m.torques:
+        text += r" The applied forces enter as their generalized force $Q_k$ on the right."
+    if d.constraint_matrix is not None:
+        text += (r" The coordinates here are not independent: the constraints $A(q)\dot q = 0$ restrict the "
+                 r"admissible $\delta q$, so their forces appear as $A^\top\lambda$, with one multiplier "
+                 r"$\lambda$ per constraint. They do no work on any admissible motion, since $A\,\delta q = 0$.")
+    return [_step("euler_lagrange", "The Euler-Lagrange equations", text, eqs)]
+
+
+# ---- the canonical form and its properties -------------------------------------------------------
+
+def canonical_form(w: Work) -> list:
+    """M q̈ + C q̇ + g (+ ∂D/∂q̇ − Q − Aᵀλ) = τ, checked term by term against the equations."""
+    m, d, n, x = w.m, w.d, w.m.n, w.x
+    Mx, Cx, qd, qdd = x["Mx"], x["Cx"], m.qd, m.qdd
+    canonical_x = [
+        sp.Add(*[scale(Mx[k, j], qdd[j]) for j in range(n)], *[scale(Cx[k, j], qd[j]) for j in range(n)],
+               x["gx"][k], x["damp_x"][k], -x["Qx"][k], -x["cfx"][k])
+        for k in range(n)
+    ]
+    canonical = sp.Matrix([w.disp(e) for e in canonical_x])
+    el_x = x["el_x"]
+    ok = d.checks.canonical_matches = all(
+        sp.Add(canonical_x[k], -el_x[k]) == 0 or is_zero(canonical_x[k] - el_x[k]) for k in range(n))
+    extra = [t for t, on in ((r"$\partial D/\partial\dot q$", d.dissipation != 0), (r"$-Q$", bool(m.forces or m.torques)),
+                             (r"$-A^\top\lambda$", d.constraint_matrix is not None)) if on]
+    text = (
+        r"Writing $\frac{d}{dt}(M\dot q) - \partial K/\partial q$ with the Christoffel symbols gives "
+        r"the canonical form $M\ddot q + C\dot q + g = \tau$"
+        + (f" (with {', '.join(extra)})" if extra else "")
+        + (". It reproduces the Euler-Lagrange equations term by term (checked)." if ok else ". It does NOT reproduce the equations (check failed).")
+    )
+    return [_step("canonical_form", "The canonical form", text, [_eq("canonical", r"M(q)\ddot q + C(q,\dot q)\dot q + g(q)", canonical)])]
+
+
+def skew_symmetry(w: Work) -> list:
+    """N = Ṁ − 2C with N_kj = Σ_i (∂M_ij/∂q_k − ∂M_ki/∂q_j) q̇_i, so N = −Nᵀ."""
+    m, n = w.m, w.m.n
+    dM, Cx = w.x["dM"], w.x["Cx"]
+    Nx = sp.Matrix(n, n, lambda i, j: sp.Add(*[scale(dM[k][i, j], m.qd[k]) for k in range(n)], scale(Cx[i, j], -2)))
+    ok = w.x["skew_ok"] = skew_symmetric(Nx)
+    _properties(w)
+    return [_step(
+        "skew_symmetry", "Ṁ − 2C is skew-symmetric",
+        r"With $C$ from the Christoffel symbols, $N = \dot M - 2C$ has "
+        r"$N_{kj} = \sum_i \left(\frac{\partial M_{ij}}{\partial q_k} - \frac{\partial M_{ki}}{\partial q_j}\right)\dot q_i$, "
+        r"so $N_{jk} = -N_{kj}$ and $\dot q^\top N\dot q = 0$ for every $\dot q$: the forces $C\dot q$ do no net work. "
+        + (r"Checked for this model: $N + N^\top = 0$." if ok else "For this model the check FAILED."),
+        [_eq("N", r"\dot M - 2C", Nx.applyfunc(w.disp))],
+    )]
+
+
+def _constant_rows(w: Work) -> list[sp.Matrix]:
+    """Rows of the stacked Jacobians that do not depend on q (they help prove M > 0)."""
+    m, d = w.m, w.d
+    rows = []
+    if m.kinetic_energy is not None:
+        return rows
+    for b, J, W in zip(m.bodies, d.jacobians, d.body_rates):
+        candidates = [J[r, :] for r in range(3)]
+        if W is not None and b.inertia is not None and b.planar and float(b.inertia[2, 2].evalf(subs=m.parameters)) > 0:
+            candidates.append(W[2, :])
+        rows += [row for row in candidates if any(e != 0 for e in row) and not (row.free_symbols & set(m.q))]
+    return rows
+
+
+def _properties(w: Work) -> None:
+    m, d = w.m, w.d
+    pd = positive_definite(d.mass_matrix, m.q, m.parameters, _constant_rows(w), psd_by_construction=m.kinetic_energy is None)
+    d.properties = {
+        "mass_matrix_symmetric": is_symmetric(d.mass_matrix),
+        "mass_matrix_positive_definite": pd,
+        "mdot_minus_2c_skew_symmetric": w.x["skew_ok"],
+    }
+
+
+def regressor_step(w: Work) -> list:
+    """τ = Y(q, q̇, q̈) Θ: the dynamics M q̈ + C q̇ + g (+ ∂D/∂q̇) are linear in products of parameters."""
+    m, d, n, x = w.m, w.d, w.m.n, w.x
+    forced = bool(m.forces or m.torques or d.constraint_matrix is not None)
+    dyn = [sp.Add(x["tdv_x"][k], -x["pq_x"][k], x["damp_x"][k]) for k in range(n)] if forced else x["el_x"]
+    Y, theta = regressor(dyn, list(m.parameters))
+    d.regressor_Y, d.regressor_theta = Y, theta
+    reproduces = all(sp.expand((Y * theta)[k] - dyn[k]) == 0 for k in range(n)) if theta.shape[0] else all(e == 0 for e in dyn)
+    Yb, thb = base_parameters(Y, theta)
+    d.base_Y, d.base_theta = Yb, thb
+    d.properties["regressor"] = {"Y": Y, "theta": theta}
+    d.properties["regressor_reproduces_equations"] = bool(reproduces and not (Y.free_symbols & m.mass_symbols))
+    d.properties["base_regressor"] = {"Y": Yb, "theta": thb}
+    return [_step(
+        "regressor", "Linearity in the parameters",
+        "Every term of the equations is a product of parameters (masses, inertias, lengths, g) and a "
+        rf"function of $q, \dot q, \ddot q$, so $\tau = Y(q, \dot q, \ddot q)\,\Theta$. Here $\Theta$ has {theta.shape[0]} products of parameters; "
+        f"columns of Y that are proportional merge into {thb.shape[0]} grouped parameters. "
+        + (r"$Y\Theta$ reproduces the equations (checked)." if reproduces else r"$Y\Theta$ does NOT reproduce the equations.")
+        + (r" Here $Y\Theta$ stands for the left-hand side $M\ddot q + C\dot q + g$; the applied and constraint forces stay with $\tau$." if forced else ""),
+        [_eq("theta", r"\Theta", theta), _eq("Y", r"Y(q,\dot q,\ddot q)", Y), _eq("theta_base", r"\Theta_{\mathrm{base}}", thb)],
+    )]
+
+
+#: the step functions in the order they must run (each returns the steps it completes)
+COMPUTE_ORDER: tuple[Callable[[Work], list], ...] = (
+    kinematics, virtual_displacements, generalized_forces, kinetic_energy, mass_matrix, christoffel,
+    coriolis, gravity, dalembert, potential_energy, lagrangian, partial_qdot, time_derivative_step,
+    partial_q, euler_lagrange, canonical_form, skew_symmetry, regressor_step,
+)
