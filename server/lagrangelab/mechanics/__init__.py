@@ -1,6 +1,6 @@
 """The symbolic core of Lagrange Lab: models, derivations, checks and numerics.
 
-Imports sympy and numpy only (never the web layer or the 3D scene).
+Imports sympy, numpy, scipy and (lazily, for batch loops) numba; never the web layer or the 3D scene.
 """
 
 from .builtin import builtin_data, builtin_ids, load_builtin, planar_arm

@@ -13,10 +13,12 @@ t_k = k·dt):
 * ``dop853``: scipy's adaptive Dormand-Prince 8(5,3) (``solve_ivp(method="DOP853")``),
   evaluated at the sample times through ``t_eval`` (dense output).
 
-Each fixed-step method exists twice, with the same formulas: as :func:`integrate_fixed`, which
-calls an acceleration function on numpy arrays every stage (the reference path, also used for
-constrained models), and as generated source (:func:`fused_source`) with the model's
-acceleration code pasted in, so one Python function runs the whole loop on local variables.
+Each fixed-step method exists three times, with the same formulas: as :func:`integrate_fixed`,
+which calls an acceleration function on numpy arrays every stage (the reference path); as
+generated source (:func:`fused_source`) with the model's acceleration code pasted in, so one
+Python function runs the whole loop on local variables; and as a numba-compiled batch loop
+(:func:`stage_source`, :func:`batch_source`). The state is (q, v): v = q̇, or a model's speeds ν
+with q̇ = P(q) ν (then the coordinates move by the stage's ``_qd`` lines, :func:`_step_lines`).
 The generated loop reads ``_keep[k]`` to decide which states to record.
 """
 

@@ -9,8 +9,8 @@ to each other, which gives the familiar grouped parameters (``I1 + m1*lc1**2 + m
 >>> import sympy as sp
 >>> m, l, g, q, qdd = sp.symbols("m l g q q_ddot", real=True)
 >>> Y, theta = regressor([m*l**2*qdd + g*m*l*sp.sin(q)], [m, l, g])
->>> theta
-Matrix([[g*l*m], [l**2*m]])
+>>> list(theta)
+[l**2*m, g*l*m]
 """
 
 from __future__ import annotations

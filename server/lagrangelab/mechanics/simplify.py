@@ -2,10 +2,11 @@
 
 Blanket ``simplify``/``trigsimp`` take minutes on a 5-link arm. The expressions of rigid-body
 dynamics are polynomials in sines and cosines of sums of coordinates, for which product-to-sum
-(``fu.TR8``) followed by ``expand`` is exact and fast: ``cos q1 cos(q1+q2) + sin q1 sin(q1+q2)``
-becomes ``cos q2``. Squares turn into double angles on the way (``sin²q = (1 − cos 2q)/2``);
-entries that keep a double angle get a ``trigsimp`` back to powers (cheap, since they are small
-by then). Last, terms are collected by the masses so that the two-link arm reads
+(:func:`product_to_sum`, a hand-written pairwise rule about 10× faster than sympy's ``fu.TR8``,
+which remains the fallback) followed by ``expand`` is exact and fast:
+``cos q1 cos(q1+q2) + sin q1 sin(q1+q2)`` becomes ``cos q2``. Squares turn into double angles on
+the way (``sin²q = (1 − cos 2q)/2``); entries that keep a double angle are turned back to powers
+by direct substitution when that is shorter (``_simplify_angles``). Last, terms are collected by the masses so that the two-link arm reads
 ``I1 + I2 + m1*lc1**2 + m2*(l1**2 + 2*l1*lc2*cos(q2) + lc2**2)``.
 
 >>> import sympy as sp
@@ -23,7 +24,7 @@ from typing import Any
 import sympy as sp
 from sympy.simplify.fu import TR8
 
-__all__ = ["textbook", "textbook_matrix", "is_zero", "trig_expand", "collect_linear", "numerically_zero", "scale", "display", "product_to_sum", "expand_poly", "tidy"]
+__all__ = ["textbook", "textbook_matrix", "is_zero", "trig_expand", "collect_linear", "numerically_zero", "scale", "display", "product_to_sum", "expand_poly", "tidy", "factor_groups"]
 
 
 def _has_multiple_angles(expr: sp.Expr) -> bool:
@@ -155,9 +156,9 @@ def collect_linear(expr: sp.Expr, symbols: Sequence[sp.Symbol]) -> sp.Expr:
 def textbook(expr: sp.Expr, collect_by: Sequence[sp.Symbol] = ()) -> sp.Expr:
     """Simplify ``expr`` to a compact, readable form (exactly equal to it).
 
-    Steps: ``expand(TR8(expand(e)))`` (product-to-sum only where a term multiplies sines and
-    cosines); if a double angle is left, ``trigsimp`` back to powers when that is shorter; then
-    the terms are grouped by the masses (:func:`collect_linear`).
+    Steps: :func:`trig_expand` (product-to-sum only where a term multiplies sines and cosines,
+    then expand); then :func:`display`: double angles back to powers when that is shorter, and
+    the terms grouped by the masses (:func:`collect_linear`).
     """
     expr = sp.sympify(expr)
     if expr.is_Number or expr.is_Symbol:
@@ -322,7 +323,7 @@ def is_zero(expr: sp.Expr, allow_numeric: bool = True) -> bool:
     """Decide ``expr ≡ 0`` identically.
 
     Exact first (``expand``, product-to-sum, then ``simplify`` for small expressions); when the
-    symbolic tests cannot close it, a numeric identity test at random points to 30 digits (the
+    symbolic tests cannot close it, a numeric identity test at random points to 40 digits, relative to the size of the terms (the
     Schwartz-Zippel argument: a non-zero analytic expression vanishes at random points with
     probability zero). A definite non-zero at any random point is a definite no.
     """
