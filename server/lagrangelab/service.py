@@ -38,22 +38,51 @@ def _picklable(obj: Any) -> bool:
 __all__ = ["ModelService", "service"]
 
 
-class _LRU(OrderedDict):
-    def __init__(self, size: int) -> None:
-        super().__init__()
-        self.size = size
+class _LRU:
+    """A bounded mapping that forgets its least recently used entry, safe to share between threads.
 
-    def get_item(self, key: str) -> Any:
-        if key in self:
-            self.move_to_end(key)
-            return self[key]
-        return None
+    Request threads read and fill the service's caches at once; one lock makes each
+    :meth:`get` (which also marks the entry as recently used), :meth:`put` (which also evicts
+    past ``size``), :meth:`pop` and :meth:`clear` atomic.
+    """
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._data: OrderedDict[str, Any] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def __len__(self) -> int:
+        with self._lock:
+            return len(self._data)
+
+    def __contains__(self, key: object) -> bool:
+        with self._lock:
+            return key in self._data
+
+    def get(self, key: str) -> Any:
+        """The value of ``key`` (now the most recently used), or None."""
+        with self._lock:
+            if key not in self._data:
+                return None
+            self._data.move_to_end(key)
+            return self._data[key]
 
     def put(self, key: str, value: Any) -> None:
-        self[key] = value
-        self.move_to_end(key)
-        while len(self) > self.size:
-            self.popitem(last=False)
+        """Store ``value`` as the most recently used entry; drop the oldest past ``size``."""
+        with self._lock:
+            self._data[key] = value
+            self._data.move_to_end(key)
+            while len(self._data) > self.size:
+                self._data.popitem(last=False)
+
+    def pop(self, key: str, default: Any = None) -> Any:
+        """Remove ``key`` and return its value (``default`` when absent)."""
+        with self._lock:
+            return self._data.pop(key, default)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._data.clear()
 
 
 class ModelService:
@@ -99,7 +128,7 @@ class ModelService:
         """(content key, validated model) for a built-in id or a model dict (cached)."""
         raw_key = ("id:" + spec) if isinstance(spec, str) else model_key(spec) if isinstance(spec, dict) else None
         if raw_key is not None:
-            hit = self._models.get_item(raw_key)
+            hit = self._models.get(raw_key)
             if hit is not None:
                 return hit
         data = self.model_data(spec)
@@ -111,16 +140,16 @@ class ModelService:
     def _loaded(self, spec: Any) -> tuple[str, Model] | None:
         """The cached (key, model) of ``spec`` if it was loaded before; never parses anything."""
         if isinstance(spec, str):
-            return self._models.get_item("id:" + spec)
+            return self._models.get("id:" + spec)
         if isinstance(spec, dict):
-            return self._models.get_item(model_key(spec))
+            return self._models.get(model_key(spec))
         return None
 
     def cached_json_bytes(self, spec: Any) -> bytes | None:
         """The derivation JSON of ``spec`` when it is already cached, else None (no work done):
         lets the event loop answer the hot path without a thread hop."""
         hit = self._loaded(spec)
-        return None if hit is None else self._bytes.get_item(hit[0])
+        return None if hit is None else self._bytes.get(hit[0])
 
     def cached_numeric(self, spec: Any, params: dict[str, float] | None = None) -> NumericModel | None:
         """The compiled numerics of ``spec`` at default parameters when already cached, else None."""
@@ -129,11 +158,11 @@ class ModelService:
         hit = self._loaded(spec)
         if hit is None:
             return None
-        d = self._derivations.get_item(hit[0])
+        d = self._derivations.get(hit[0])
         if d is None:
             return None
         key = model_key(d.model.data) + repr(sorted((str(k), v) for k, v in d.model.parameters.items()))
-        return self._numeric.get_item(key)
+        return self._numeric.get(key)
 
     def list_models(self) -> list[dict[str, Any]]:
         out = []
@@ -156,7 +185,7 @@ class ModelService:
     def cached(self, spec: Any) -> Derivation | None:
         """The cached derivation of ``spec`` if there is one (no work otherwise)."""
         key, _ = self.load(spec)
-        return self._derivations.get_item(key)
+        return self._derivations.get(key)
 
     def derive(
         self,
@@ -174,10 +203,10 @@ class ModelService:
         a few minutes instead of being derived again.
         """
         key, model = self.load(spec)
-        hit = self._derivations.get_item(key)
+        hit = self._derivations.get(key)
         if hit is None:
             with self._lock(key):
-                hit = self._derivations.get_item(key)
+                hit = self._derivations.get(key)
                 if hit is None:
                     self._refuse_recent_failure(key)
                     try:
@@ -202,7 +231,7 @@ class ModelService:
                 on_step_json(step_json(s, printers))
 
     def _refuse_recent_failure(self, key: str) -> None:
-        failed = self._failures.get_item(key)
+        failed = self._failures.get(key)
         if failed is not None:
             when, err = failed
             if time.monotonic() - when < self.failure_ttl_s:
@@ -253,10 +282,10 @@ class ModelService:
 
     def derive_json(self, spec: Any) -> dict[str, Any]:
         key, _ = self.load(spec)
-        hit = self._json.get_item(key)
+        hit = self._json.get(key)
         if hit is None:
             d = self.derive(spec)
-            hit = self._json.get_item(key)  # filled by a worker
+            hit = self._json.get(key)  # filled by a worker
             if hit is None:
                 hit = derivation_json(d)
                 self._json.put(key, hit)
@@ -265,7 +294,7 @@ class ModelService:
     def derive_json_bytes(self, spec: Any) -> bytes:
         """:meth:`derive_json` as UTF-8 JSON text, cached (what ``POST /api/derive`` sends)."""
         key, _ = self.load(spec)
-        hit = self._bytes.get_item(key)
+        hit = self._bytes.get(key)
         if hit is None:
             hit = json.dumps(self.derive_json(spec), separators=(",", ":"), allow_nan=False).encode()
             self._bytes.put(key, hit)
@@ -291,7 +320,7 @@ class ModelService:
             except ModelError as err:
                 if getattr(err, "exception_name", "") != "KeyError":
                     raise  # (a KeyError: this worker has not seen the derivation yet)
-            blob = self._pickles.get_item(key)
+            blob = self._pickles.get(key)
             if blob is None:
                 blob = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
                 self._pickles.put(key, blob)
@@ -328,7 +357,7 @@ class ModelService:
         d = self.derive(spec)
         values = d.model.defaults(params)
         key = model_key(d.model.data) + repr(sorted((str(k), v) for k, v in values.items()))
-        hit = self._numeric.get_item(key)
+        hit = self._numeric.get(key)
         if hit is None:
             hit = compile_numeric(d, values)
             self._numeric.put(key, hit)
