@@ -27,7 +27,8 @@ import numpy as np
 
 from lagrangelab.mechanics.builtin import builtin_data, planar_arm
 from lagrangelab.mechanics.simulation import BATCH_JIT_MIN, SimulationLimits, simulate
-from lagrangelab.service import service
+from lagrangelab.composition import build_service
+from lagrangelab.service import ModelService
 
 try:
     import pinocchio as pin
@@ -88,7 +89,7 @@ def pinocchio_rk4(model: Any, q0: np.ndarray, v0: np.ndarray, dt: float, steps: 
     return out
 
 
-def bench_model(label: str, data: dict[str, Any], q0: list[float], t_final: float, batch_horizon: float, batch: int, repeats: int) -> None:
+def bench_model(service: ModelService, label: str, data: dict[str, Any], q0: list[float], t_final: float, batch_horizon: float, batch: int, repeats: int) -> None:
     n = len(data["coordinates"])
     t0 = time.perf_counter()
     num = service.numeric(data)
@@ -134,7 +135,7 @@ def bench_model(label: str, data: dict[str, Any], q0: list[float], t_final: floa
           f"max |batch - single| = {diff:.2e}; the batch loop's one-time numba compile: {t_jit:.2f} s")
 
 
-def bench_new_parameters(model_id: str, q0: list[float], sets: int = 5) -> None:
+def bench_new_parameters(service: ModelService, model_id: str, q0: list[float], sets: int = 5) -> None:
     """A slider moving: 2 s simulations at new parameter values against repeats at one set.
 
     The parameters are arguments of the compiled code, so new values should cost what a repeat
@@ -169,14 +170,15 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     print("pinocchio", pin.__version__ if pin is not None else "NOT INSTALLED")
-    bench_model("two_link_arm", builtin_data("two_link_arm"), [-1.2, 0.4], args.t_final, args.batch_horizon, args.batch, args.repeats)
-    bench_new_parameters("two_link_arm", [-1.2, 0.4])
-    bench_new_parameters("three_link_arm", [-1.2, 0.4, 0.2])
+    service = build_service()
+    bench_model(service, "two_link_arm", builtin_data("two_link_arm"), [-1.2, 0.4], args.t_final, args.batch_horizon, args.batch, args.repeats)
+    bench_new_parameters(service, "two_link_arm", [-1.2, 0.4])
+    bench_new_parameters(service, "three_link_arm", [-1.2, 0.4, 0.2])
     if not args.quick:
         # n = 3: the upper end of the "at least as fast as pinocchio" target
-        bench_model("planar_arm(3)", planar_arm(3), [-1.2, 0.2, -0.1], args.t_final, args.batch_horizon, args.batch, args.repeats)
+        bench_model(service, "planar_arm(3)", planar_arm(3), [-1.2, 0.2, -0.1], args.t_final, args.batch_horizon, args.batch, args.repeats)
         q0 = [-1.2, 0.2, -0.1, 0.15, 0.1, -0.1]
-        bench_model("planar_arm(6)", planar_arm(6), q0, args.t_final, args.batch_horizon, args.batch, args.repeats)
+        bench_model(service, "planar_arm(6)", planar_arm(6), q0, args.t_final, args.batch_horizon, args.batch, args.repeats)
 
 
 if __name__ == "__main__":

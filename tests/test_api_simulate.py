@@ -9,12 +9,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from lagrangelab.api.app import create_app
-from lagrangelab.service import service
-
-
-@pytest.fixture(scope="module")
-def client() -> TestClient:
-    return TestClient(create_app())
+from lagrangelab.composition import build_service
 
 
 BASE = {"model": "pendulum", "q0": [1.0], "qdot0": [0.0], "t_final": 1.0, "dt": 0.01}
@@ -119,18 +114,17 @@ def test_simulate_singular_mass_matrix(client):
     assert detail["error"] == "singular_mass_matrix"
 
 
-def test_registered_simulator_is_called_first(client):
+def test_registered_simulator_is_called_first():
     seen = {}
 
     def fake(request: dict) -> dict:
         seen.update(request)
         return {"pose": [[0.0, 0.0, 0.0]], "nu": [[1.0, 0.0, 0.0]]}
 
+    service = build_service()  # its own: the fake stays out of the shared service
     service.simulators["fake_robot"] = fake
-    try:
-        r = client.post("/api/simulate", json={"model": "fake_robot", "nu0": [1, 0, 0], "pose0": [0, 0, 0], "t_final": 1, "dt": 0.5})
-    finally:
-        del service.simulators["fake_robot"]
+    client = TestClient(create_app(service=service))
+    r = client.post("/api/simulate", json={"model": "fake_robot", "nu0": [1, 0, 0], "pose0": [0, 0, 0], "t_final": 1, "dt": 0.5})
     assert r.status_code == 200 and r.json()["nu"] == [[1.0, 0.0, 0.0]]
     assert seen["nu0"] == [1, 0, 0]
 

@@ -13,7 +13,6 @@ import pytest
 import sympy as sp
 from fastapi.testclient import TestClient
 
-from lagrangelab.api.app import create_app
 from mechanics_reference import R, plain_symbols, spong_two_link
 
 S = spong_two_link()
@@ -37,11 +36,6 @@ def _hand_targets() -> dict[str, sp.Expr]:
 
 TARGETS = _hand_targets()
 NONZERO = [t for t, e in TARGETS.items() if e != 0]
-
-
-@pytest.fixture(scope="module")
-def client() -> TestClient:
-    return TestClient(create_app())
 
 
 def check(client: TestClient, target: str, answer: str, model="two_link_arm") -> dict:

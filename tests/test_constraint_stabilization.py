@@ -19,7 +19,7 @@ from fastapi.testclient import TestClient
 from lagrangelab.api.app import create_app
 from lagrangelab.mechanics.errors import ModelError
 from lagrangelab.mechanics.simulation import simulate, to_csv
-from lagrangelab.service import service
+from lagrangelab.service import ModelService
 
 PENDULUM_XY = {
     "name": "pendulum_xy", "title": "Pendulum in x, y", "coordinates": ["x", "y"],
@@ -30,7 +30,7 @@ PENDULUM_XY = {
 START = [math.sin(1.0), -math.cos(1.0)]
 
 
-def test_residuals_are_the_constraint_and_its_rate() -> None:
+def test_residuals_are_the_constraint_and_its_rate(service: ModelService) -> None:
     r = simulate(service.numeric(PENDULUM_XY), START, [0.0, 0.0], t_final=5.0, dt=1e-3, integrator="euler", samples=51)
     (x, y), (xd, yd) = r["q"].T, r["qdot"].T
     assert np.allclose(r["constraint_residual"][:, 0], x**2 + y**2 - 1.0, rtol=0, atol=1e-14)
@@ -39,7 +39,7 @@ def test_residuals_are_the_constraint_and_its_rate() -> None:
 
 
 @pytest.mark.parametrize("integrator,bound", [("euler", 3e-3), ("semi_implicit_euler", 2e-3)])
-def test_stabilization_keeps_first_order_integrators_on_the_constraint(integrator: str, bound: float) -> None:
+def test_stabilization_keeps_first_order_integrators_on_the_constraint(integrator: str, bound: float, service: ModelService) -> None:
     num = service.numeric(PENDULUM_XY)
     kw = dict(t_final=20.0, dt=1e-3, integrator=integrator, samples=201)
     loose = simulate(num, START, [0.0, 0.0], **kw)
@@ -50,7 +50,7 @@ def test_stabilization_keeps_first_order_integrators_on_the_constraint(integrato
     assert np.allclose(slow["q"], tight["q"], rtol=0, atol=1e-9)
 
 
-def test_stabilization_leaves_the_exact_motion_alone() -> None:
+def test_stabilization_leaves_the_exact_motion_alone(service: ModelService) -> None:
     cart = simulate(service.numeric(PENDULUM_XY), START, [0.0, 0.0], t_final=2.0, dt=1e-3, samples=21, stabilization=5.0)
     ang = simulate(service.numeric("pendulum"), [1.0], [0.0], t_final=2.0, dt=1e-3, samples=21)
     th, thd = ang["q"][:, 0], ang["qdot"][:, 0]
@@ -59,7 +59,7 @@ def test_stabilization_leaves_the_exact_motion_alone() -> None:
     assert np.max(np.abs(cart["multipliers"][:, 0] + 9.81 * np.cos(th) / 2 + thd**2 / 2)) < 1e-6  # 2λl = −T
 
 
-def test_stabilized_batch_equals_single_runs_and_csv_has_the_residuals() -> None:
+def test_stabilized_batch_equals_single_runs_and_csv_has_the_residuals(service: ModelService) -> None:
     num = service.numeric(PENDULUM_XY)
     rng = np.random.default_rng(2)
     th = 1.0 + 0.2 * rng.standard_normal(40)
@@ -73,7 +73,7 @@ def test_stabilized_batch_equals_single_runs_and_csv_has_the_residuals() -> None
     assert header[-3:] == ["lam", "residual_1", "rate_residual_1"]
 
 
-def test_pfaffian_rows_report_their_velocity_residual() -> None:
+def test_pfaffian_rows_report_their_velocity_residual(service: ModelService) -> None:
     # a bead pushed along the line x = y by the Pfaffian constraint ẋ − ẏ = 0
     model = {"name": "bead", "title": "bead", "coordinates": ["x", "y"], "parameters": {"m": 1.0, "g": 9.81},
              "bodies": [{"name": "b", "mass": "m", "com": ["x", "y", "0"]}], "gravity": ["0", "-g", "0"],
@@ -85,7 +85,7 @@ def test_pfaffian_rows_report_their_velocity_residual() -> None:
     assert np.allclose(r["qdot"][-1], [0.3 - 9.81 / 2, 0.3 - 9.81 / 2], atol=1e-9)  # half of g along the line
 
 
-def test_bad_stabilization_is_a_clear_error() -> None:
+def test_bad_stabilization_is_a_clear_error(service: ModelService) -> None:
     with pytest.raises(ModelError) as err:
         simulate(service.numeric("pendulum"), [1.0], [0.0], t_final=1.0, dt=0.01, stabilization=5.0)
     assert err.value.code == "bad_shape" and err.value.where == "stabilization" and "no" in err.value.message
@@ -109,7 +109,7 @@ def test_api_takes_stabilization_and_returns_the_residuals() -> None:
         assert none.status_code == 422 and none.json()["detail"]["where"] == "stabilization"
 
 
-def test_a_start_off_the_constraint_is_refused_unless_stabilised() -> None:
+def test_a_start_off_the_constraint_is_refused_unless_stabilised(service: ModelService) -> None:
     num = service.numeric(PENDULUM_XY)
     with pytest.raises(ModelError) as err:
         simulate(num, [0.5, 0.5], [0.0, 0.0], t_final=1.0, dt=0.01)

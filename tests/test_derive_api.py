@@ -16,18 +16,12 @@ import sympy as sp
 from fastapi.testclient import TestClient
 from sympy.physics import mechanics as me
 
-from lagrangelab.api.app import create_app
-from lagrangelab.mechanics.builtin import builtin_ids
+from lagrangelab.mechanics.builtin import builtin_data, builtin_ids
 from lagrangelab.mechanics.expressions import parse_expression
-from lagrangelab.service import service
+from lagrangelab.service import ModelService
 from mechanics_reference import STEP_IDS, R, assert_identically_zero, plain_symbols, spong_two_link, to_plain
 
 MODELS = builtin_ids()
-
-
-@pytest.fixture(scope="module")
-def client() -> TestClient:
-    return TestClient(create_app())
 
 
 def derive(client: TestClient, model) -> dict:
@@ -116,7 +110,7 @@ def test_steps_in_the_contracts_order(client: TestClient, model_id: str) -> None
 
 
 @pytest.mark.parametrize("model_id", MODELS)
-def test_sympy_strings_reparse_to_the_same_expressions(client: TestClient, model_id: str) -> None:
+def test_sympy_strings_reparse_to_the_same_expressions(client: TestClient, model_id: str, service: ModelService) -> None:
     body = derive(client, model_id)
     d = service.derive(model_id)
     n = d.model.n
@@ -303,7 +297,7 @@ def test_tilted_rotor_with_a_torque(client: TestClient) -> None:
 
 
 def _two_link_with_tip_force() -> dict:
-    model = service.model_data("two_link_arm")
+    model = builtin_data("two_link_arm")
     model = copy.deepcopy(model)
     model["name"] = "two_link_tip_force"
     model["parameters"]["l2"] = 1.0
@@ -329,7 +323,7 @@ def test_tip_force_and_torque_map_to_jacobian_transpose(client: TestClient) -> N
 
 
 def _pendulum(**extra) -> dict:
-    model = copy.deepcopy(service.model_data("pendulum"))
+    model = copy.deepcopy(builtin_data("pendulum"))
     model["name"] = "pendulum_variant"
     for key, value in extra.items():
         if key == "parameters":

@@ -12,7 +12,6 @@ from fastapi.testclient import TestClient
 from lagrangelab.api.app import create_app
 from lagrangelab.api.routes import evaluate as route
 from lagrangelab.api.schemas import EvaluateRequest
-from lagrangelab.service import service
 
 
 def test_functions_are_built_before_the_fast_path_uses_them() -> None:
@@ -21,7 +20,7 @@ def test_functions_are_built_before_the_fast_path_uses_them() -> None:
         request = EvaluateRequest.model_validate(body)
         first = client.post("/api/evaluate", json=body)
         assert first.status_code == 200
-        num = service.cached_numeric("pendulum_xy")  # what the fast path will find
+        num = client.app.state.service.cached_numeric("pendulum_xy")  # what the fast path will find
         assert num is not None and num.core.built(*route._needed(num, request))  # built by the thread
         again = client.post("/api/evaluate", json=body).json()
         assert again == first.json()

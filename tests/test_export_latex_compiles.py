@@ -14,15 +14,9 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from lagrangelab.api.app import create_app
 from lagrangelab.mechanics import builtin_ids
 
 pytestmark = pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex is not installed")
-
-
-@pytest.fixture(scope="module")
-def client() -> TestClient:
-    return TestClient(create_app())
 
 
 @pytest.mark.parametrize("model_id", builtin_ids())

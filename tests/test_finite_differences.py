@@ -21,7 +21,7 @@ import pytest
 import sympy as sp
 
 from lagrangelab.mechanics.builtin import builtin_data, builtin_ids
-from lagrangelab.service import service
+from lagrangelab.service import ModelService
 
 MODELS = builtin_ids()
 RNG_SEED = 12345
@@ -145,7 +145,7 @@ def _close(a, b, what: str, rel: float = 1e-6) -> None:
 
 
 @pytest.fixture(scope="module", params=MODELS)
-def case(request):
+def case(request, service: ModelService):
     model_id = request.param
     return model_id, _energies(model_id), service.numeric(model_id)
 
@@ -196,7 +196,7 @@ def test_equations_are_euler_lagrange(case) -> None:
         _close(num.inverse(qv, qdv, qddv), engine, f"{model_id} inverse dynamics")
 
 
-def test_finite_differences_catch_a_wrong_mass_matrix() -> None:
+def test_finite_differences_catch_a_wrong_mass_matrix(service: ModelService) -> None:
     """A perturbed M (M22 of the two-link arm with cos²q2 in it) is caught by the same check."""
     E = _energies("two_link_arm")
     num = service.numeric("two_link_arm")

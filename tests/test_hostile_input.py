@@ -16,7 +16,6 @@ import time
 
 import pytest
 import sympy as sp
-from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from lagrangelab.api.app import create_app
@@ -27,12 +26,6 @@ from lagrangelab.mechanics.expressions import FUNCTIONS, ExpressionLimits, parse
 from lagrangelab.mechanics.model import load_model
 
 WHERE = "model.bodies[1].com[0]"
-
-
-@pytest.fixture(scope="module")
-def client() -> TestClient:
-    # no `with`: no lifespan, so no worker pool; nothing here may get as far as deriving
-    return TestClient(create_app())
 
 
 def arm_with(expr: object, where: str = "com0") -> dict:

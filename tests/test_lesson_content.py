@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 import yaml
 
-import lagrangelab.mobile_service  # noqa: F401  (registers the mobile robots' body-frame steps and targets)
 from lagrangelab.mechanics.check import check_answer
-from lagrangelab.service import service
+from lagrangelab.service import ModelService
+from shared import shared_service
 
 LESSONS = Path(__file__).resolve().parents[1] / "lessons"
 DIRECTIVES = {"derive", "exercise", "plot", "scene", "note"}
@@ -56,7 +56,7 @@ def _lesson(slug: str) -> tuple[dict, list[tuple[str, dict, int]]]:
 
 @lru_cache(maxsize=None)
 def _steps(model: str) -> dict[str, list[str]]:
-    return {s["id"]: [e["lhs"] for e in s["equations"]] for s in service.derive_json(model)["steps"]}
+    return {s["id"]: [e["lhs"] for e in s["equations"]] for s in shared_service().derive_json(model)["steps"]}
 
 
 SLUGS = _index()
@@ -71,7 +71,7 @@ def test_index_lists_every_lesson_file_once() -> None:
 
 
 @pytest.mark.parametrize("slug", SLUGS)
-def test_front_matter(slug: str) -> None:
+def test_front_matter(slug: str, service: ModelService) -> None:
     meta, _ = _lesson(slug)
     assert meta["slug"] == slug
     assert meta["title"] and meta["summary"]
@@ -115,7 +115,7 @@ def test_exercise_ids_are_unique() -> None:
 
 
 @pytest.mark.parametrize("slug,body,line", EXERCISES, ids=[b["id"] for _, b, _ in EXERCISES])
-def test_exercise_answer_is_accepted(slug: str, body: dict, line: int) -> None:
+def test_exercise_answer_is_accepted(slug: str, body: dict, line: int, service: ModelService) -> None:
     assert {"model", "target", "prompt", "answer", "id"} <= set(body), f"{slug}:{line}: missing keys"
     d = service.derive(body["model"])
     result = check_answer(d, body["target"], str(body["answer"]))
@@ -125,7 +125,7 @@ def test_exercise_answer_is_accepted(slug: str, body: dict, line: int) -> None:
 
 
 @pytest.mark.parametrize("slug,body,line", EXERCISES, ids=[b["id"] for _, b, _ in EXERCISES])
-def test_exercise_typical_mistakes_get_feedback(slug: str, body: dict, line: int) -> None:
+def test_exercise_typical_mistakes_get_feedback(slug: str, body: dict, line: int, service: ModelService) -> None:
     d = service.derive(body["model"])
     flipped = check_answer(d, body["target"], f"-({body['answer']})")
     assert not flipped.correct and flipped.kind == "sign", flipped
@@ -134,7 +134,7 @@ def test_exercise_typical_mistakes_get_feedback(slug: str, body: dict, line: int
 
 
 @pytest.mark.parametrize("slug", SLUGS)
-def test_blocks_are_well_formed(slug: str) -> None:
+def test_blocks_are_well_formed(slug: str, service: ModelService) -> None:
     _, blocks = _lesson(slug)
     for name, body, line in blocks:
         where = f"{slug}:{line}"
@@ -171,7 +171,7 @@ def _plots(kinds: set[str]) -> list[tuple[str, dict, int]]:
 
 
 @pytest.mark.parametrize("slug,body,line", _plots({"phase"}), ids=lambda v: str(v) if isinstance(v, (str, int)) else "")
-def test_phase_plots_simulate_and_show_what_their_text_says(slug: str, body: dict, line: int) -> None:
+def test_phase_plots_simulate_and_show_what_their_text_says(slug: str, body: dict, line: int, service: ModelService) -> None:
     """A phase plot is one batch request; explicit Euler's orbits must open outward (energy
     grows along every curve), the other integrators' must close (energy kept)."""
     from lagrangelab.mechanics.simulation import simulate
@@ -190,7 +190,7 @@ def test_phase_plots_simulate_and_show_what_their_text_says(slug: str, body: dic
 
 @pytest.mark.parametrize("slug,body,line", [p for p in _plots({"simulate"}) if "residual_1" in p[1].get("series", [])],
                          ids=lambda v: str(v) if isinstance(v, (str, int)) else "")
-def test_drift_plots_show_what_their_text_says(slug: str, body: dict, line: int) -> None:
+def test_drift_plots_show_what_their_text_says(slug: str, body: dict, line: int, service: ModelService) -> None:
     """A plot of a constraint's drift: large without Baumgarte's terms, small with them."""
     from lagrangelab.mechanics.simulation import simulate
 
@@ -205,7 +205,7 @@ def test_drift_plots_show_what_their_text_says(slug: str, body: dict, line: int)
 
 
 @pytest.mark.parametrize("slug,body,line", _plots({"inverse"}), ids=lambda v: str(v) if isinstance(v, (str, int)) else "")
-def test_inverse_plots_show_what_their_text_says(slug: str, body: dict, line: int) -> None:
+def test_inverse_plots_show_what_their_text_says(slug: str, body: dict, line: int, service: ModelService) -> None:
     """Feed-forward sent to a robot equal to the model tracks; to the heaviest robot of the
     slider it misses, and the largest feedback gains of the sliders shrink the miss (the text
     says from tenths of a radian to hundredths: at least five times)."""
@@ -238,6 +238,7 @@ def _steady_turn_claims(slug: str, line: int, body: dict) -> None:
     M_z = m x_bc u r, F_y = m (u r - y_bc r^2), at the ends of both sliders (u = 1, r = 0.5)."""
     from lagrangelab.mechanics.simulation import inverse_dynamics
 
+    service = shared_service()
     defaults = service.model_data(body["model"])["parameters"]
     m, u, r = defaults["m"], 1.0, 0.5
     for xb in body["params"]["x_bc"]:

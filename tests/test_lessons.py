@@ -16,11 +16,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
 from lagrangelab.api.app import create_app
-from lagrangelab.api.routes import lessons as lesson_routes
+from lagrangelab.config import Settings
 from lagrangelab.lessons import LessonStore, load_lessons, render_markdown
+from lagrangelab.service import ModelService
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "lessons"
 
@@ -287,12 +289,9 @@ def test_store_reloads_when_a_file_changes(tmp_path: Path) -> None:
 # ---- API and pages ------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def client():
-    lesson_routes.use_folder(FIXTURE)
-    try:
-        yield TestClient(create_app())
-    finally:
-        lesson_routes.use_folder(None)
+def app(service: ModelService) -> FastAPI:
+    """The app on the shared service, serving the fixture course (``tests/fixtures/lessons``)."""
+    return create_app(Settings(workers=0), service=service, lessons=LessonStore(FIXTURE))
 
 
 def test_list_lessons(client: TestClient) -> None:
@@ -440,20 +439,15 @@ def test_exports_refuse_bad_models_in_the_contract_shape(client: TestClient) -> 
 def test_problems_are_shown_on_the_pages(tmp_path: Path) -> None:
     path = tmp_path / "01-a.md"
     write_course(tmp_path, {"01-a.md": GOOD.format(slug="a") + "\n```plott\nmodel: pendulum\n```\n"}, ["a", "b"])
-    previous = lesson_routes.store
-    lesson_routes.use_folder(tmp_path)
-    try:
-        client = TestClient(create_app())
-        course = client.get("/").text
-        assert "2 problems in the lesson files" in course
-        assert f"01-a.md:{line_of(path, '```plott')}</code> Unknown directive &#x27;plott&#x27;" in course
-        page = client.get("/lessons/a").text
-        assert 'data-kind="error"' in page and "Problems in" in page
-        listed = client.get("/api/lessons").json()
-        assert listed[0]["errors"][0]["line"] == line_of(path, "```plott")
-        assert len(client.get("/api/lesson-errors").json()["errors"]) == 2
-    finally:
-        lesson_routes.store = previous
+    client = TestClient(create_app(lessons=LessonStore(tmp_path)))
+    course = client.get("/").text
+    assert "2 problems in the lesson files" in course
+    assert f"01-a.md:{line_of(path, '```plott')}</code> Unknown directive &#x27;plott&#x27;" in course
+    page = client.get("/lessons/a").text
+    assert 'data-kind="error"' in page and "Problems in" in page
+    listed = client.get("/api/lessons").json()
+    assert listed[0]["errors"][0]["line"] == line_of(path, "```plott")
+    assert len(client.get("/api/lesson-errors").json()["errors"]) == 2
 
 
 def test_pages_follow_the_root_path(client: TestClient) -> None:

@@ -14,10 +14,9 @@ import pytest
 import sympy as sp
 from fastapi.testclient import TestClient
 
-import lagrangelab.mobile_service  # noqa: F401  (registers the body-frame view)
 from lagrangelab.api.app import create_app
 from lagrangelab.mechanics.simulation import inverse_dynamics
-from lagrangelab.service import service
+from lagrangelab.service import ModelService
 
 PARAMS = {"m": 7.0, "I_z": 0.8, "x_bc": 0.3, "y_bc": -0.15}
 TRAJECTORY = ["0.5*t + 0.3*sin(t)", "0.4*(1 - cos(0.7*t))", "0.6*sin(0.9*t)"]  # speeding, swerving
@@ -38,7 +37,7 @@ def _by_hand(times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cols[:, :3], cols[:, 3:]
 
 
-def test_body_frame_wrench_is_newton_euler_about_b() -> None:
+def test_body_frame_wrench_is_newton_euler_about_b(service: ModelService) -> None:
     num = service.numeric("mobile_robot", PARAMS)
     result = inverse_dynamics(num, TRAJECTORY, t_final=6.0, dt=0.01, samples=61)
     service.inverse_views["mobile_robot"](num, result)

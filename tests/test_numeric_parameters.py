@@ -18,7 +18,7 @@ import sympy as sp
 from lagrangelab.mechanics.builtin import builtin_data
 from lagrangelab.mechanics.numeric import fold_constants, numeric_core
 from lagrangelab.mechanics.simulation import simulate
-from lagrangelab.service import service
+from lagrangelab.service import ModelService
 
 NEW = {"m1": 2.5, "l1": 0.7, "lc2": 0.3, "I2": 0.05, "g": 3.7}
 
@@ -31,7 +31,7 @@ def _with_defaults(model_id: str, values: dict[str, float]) -> dict:
 
 
 @pytest.mark.parametrize("integrator", ["rk4", "semi_implicit_euler", "dop853"])
-def test_new_parameter_values_match_a_model_with_those_defaults(integrator: str) -> None:
+def test_new_parameter_values_match_a_model_with_those_defaults(integrator: str, service: ModelService) -> None:
     base = service.numeric("two_link_arm")
     moved = service.numeric("two_link_arm", NEW)
     assert moved.core is base.core and moved._compiled is base._compiled  # nothing recompiled
@@ -47,7 +47,7 @@ def test_new_parameter_values_match_a_model_with_those_defaults(integrator: str)
     assert np.max(np.abs(base_run["q"] - a["q"])) > 1e-3
 
 
-def test_batches_and_evaluations_take_the_new_values() -> None:
+def test_batches_and_evaluations_take_the_new_values(service: ModelService) -> None:
     moved = service.numeric("cart_pole", {"mp": 0.9, "lp": 0.8})
     reference = service.numeric(_with_defaults("cart_pole", {"mp": 0.9, "lp": 0.8}))
     rng = np.random.default_rng(4)
@@ -75,7 +75,7 @@ def test_fold_constants_folds_parameter_products_and_sums() -> None:
     assert sum(1 for t in terms if t.free_symbols <= {s for s, _ in pairs}) == 1  # I1 + lc1²m1 + m2l1² is one constant
 
 
-def test_a_derivation_pickles_without_its_compiled_core() -> None:
+def test_a_derivation_pickles_without_its_compiled_core(service: ModelService) -> None:
     d = service.derive("pendulum")
     numeric_core(d)
     assert "_numeric_core" in d.__dict__
@@ -98,7 +98,7 @@ ODD = {
 
 
 @pytest.mark.parametrize("integrator", ["rk4", "semi_implicit_euler"])
-def test_parameters_inside_functions_powers_and_quotients(integrator: str) -> None:
+def test_parameters_inside_functions_powers_and_quotients(integrator: str, service: ModelService) -> None:
     """The generated code (constants folded) against the straightforward lambdified path, at
     parameter values other than the defaults, single and batched."""
     num = service.numeric(ODD, {"alpha": -0.3, "c": 1.9, "k": 5.5, "l": 1.1})
@@ -114,7 +114,7 @@ def test_parameters_inside_functions_powers_and_quotients(integrator: str) -> No
     assert np.allclose(batch["q"], plain_batch["q"], rtol=0, atol=1e-10)
 
 
-def test_inputs_that_name_parameters_reuse_the_compiled_loops() -> None:
+def test_inputs_that_name_parameters_reuse_the_compiled_loops(service: ModelService) -> None:
     """A gravity-compensating input m*g*l*sin(theta) at two parameter sets: one compiled loop,
     and each run uses its own values (against the closed form: the pendulum then stays put)."""
     inputs = ["m*g*l*sin(theta)"]

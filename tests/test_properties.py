@@ -23,9 +23,9 @@ from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from lagrangelab.api.app import create_app
 from lagrangelab.mechanics.builtin import builtin_ids
-from lagrangelab.service import service
+from lagrangelab.service import ModelService
+from shared import shared_service
 
 MODELS = builtin_ids()
 SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
@@ -38,7 +38,7 @@ positive = st.floats(0.1, 3.0, allow_nan=False)
 @lru_cache(maxsize=None)
 def compiled(model_id: str) -> dict:
     """Lambdified M, C, Y, Θ and the equations with the parameters as arguments."""
-    d = service.derive(model_id)
+    d = shared_service().derive(model_id)
     m = d.model
     params = list(m.parameters)
     extra = sorted((set().union(*(e.free_symbols for e in d.equations)) - set(m.q) - set(m.qd) - set(m.qdd) - set(params)), key=str)
@@ -120,18 +120,13 @@ def test_regressor_reproduces_equations(case) -> None:
 
 
 @pytest.mark.parametrize("model_id", MODELS)
-def test_regressor_shape_of_the_contract(model_id: str) -> None:
+def test_regressor_shape_of_the_contract(model_id: str, service: ModelService) -> None:
     """Θ holds products of parameters only; Y is free of the masses and inertias."""
     d = service.derive(model_id)
     Y, theta = d.properties["regressor"]["Y"], d.properties["regressor"]["theta"]
     assert theta.free_symbols <= set(d.model.parameters)
     assert not (Y.free_symbols & d.model.mass_symbols), f"{model_id}: Y holds {Y.free_symbols & d.model.mass_symbols}"
     assert Y.shape == (d.model.n, theta.shape[0])
-
-
-@pytest.fixture(scope="module")
-def client() -> TestClient:
-    return TestClient(create_app())
 
 
 def _evaluate_symbolically(d, values: dict) -> dict:
@@ -152,7 +147,7 @@ def _evaluate_symbolically(d, values: dict) -> dict:
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture], derandomize=True)
-@given(cases(models=tuple(mid for mid in MODELS if not service.derive(mid).multipliers)))
+@given(cases(models=tuple(mid for mid in MODELS if not shared_service().derive(mid).multipliers)))
 def test_evaluate_endpoint_agrees_with_sympy(client: TestClient, case) -> None:
     model_id, q, qd, qdd, _, p = case
     d = compiled(model_id)["d"]
@@ -172,8 +167,8 @@ def test_evaluate_endpoint_agrees_with_sympy(client: TestClient, case) -> None:
         assert np.allclose(got[key], value, rtol=1e-9, atol=1e-9), f"{model_id} {key}: API {got[key]} vs sympy {value}"
 
 
-@pytest.mark.parametrize("model_id", [mid for mid in MODELS if not service.derive(mid).multipliers])
-def test_evaluate_forward_and_inverse_dynamics_round_trip(client: TestClient, model_id: str) -> None:
+@pytest.mark.parametrize("model_id", [mid for mid in MODELS if not shared_service().derive(mid).multipliers])
+def test_evaluate_forward_and_inverse_dynamics_round_trip(client: TestClient, model_id: str, service: ModelService) -> None:
     """With ``tau`` the API solves M q̈ = τ − h; sending that q̈ back gives τ again, and sympy agrees."""
     d = service.derive(model_id)
     n = d.model.n

@@ -16,10 +16,10 @@ import pytest
 import sympy as sp
 from fastapi.testclient import TestClient
 
-from lagrangelab.api.app import create_app
 from lagrangelab.mechanics.builtin import builtin_ids
 from lagrangelab.mechanics.expressions import parse_expression
-from lagrangelab.service import service
+from lagrangelab.service import ModelService
+from shared import shared_service
 from mechanics_reference import REFERENCES, R, assert_identically_zero, plain_symbols, spong_two_link
 
 KNOWN = [mid for mid in REFERENCES if mid in builtin_ids()]
@@ -33,7 +33,7 @@ def reference(model_id: str):
 
 
 def derived(model_id: str):
-    return service.derive(model_id)
+    return shared_service().derive(model_id)
 
 
 def _eom_in_engine_convention(model_id: str) -> sp.Matrix:
@@ -179,12 +179,7 @@ def test_mobile_robot_mass_matrix_closed_form() -> None:
 # ---- "reads like a textbook" ----------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def client() -> TestClient:
-    return TestClient(create_app())
-
-
-def test_two_link_m11_reads_like_the_textbook(client: TestClient) -> None:
+def test_two_link_m11_reads_like_the_textbook(client: TestClient, service: ModelService) -> None:
     body = client.post("/api/derive", json={"model": "two_link_arm"}).json()
     model = service.load("two_link_arm")[1]
     text = body["mass_matrix"]["sympy"][0][0]
@@ -222,7 +217,7 @@ def test_the_zero_test_can_fail() -> None:
 
 
 @pytest.mark.slow
-def test_planar_arm_generator_matches_lagranges_method() -> None:
+def test_planar_arm_generator_matches_lagranges_method(service: ModelService) -> None:
     """``planar_arm(4)`` (the benchmark family) against the hand-built 4-link arm."""
     from lagrangelab.mechanics.builtin import planar_arm
     from mechanics_reference import _arm

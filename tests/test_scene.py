@@ -8,16 +8,15 @@ import time
 import numpy as np
 import pytest
 import sympy as sp
-from fastapi.testclient import TestClient
 
-from lagrangelab.api.app import create_app
 from lagrangelab.mechanics.builtin import builtin_ids
 from lagrangelab.mechanics.errors import ModelError
 from lagrangelab.scene.dynamics import rk4_step
 from lagrangelab.scene.geometry import SKELETONS, Kinematics
 from lagrangelab.scene.hub import SceneCatalog, create_session
 from lagrangelab.scene.motion import DifferentialDriveMotion, MechanismMotion, MobileRobotMotion
-from lagrangelab.service import service
+from lagrangelab.service import ModelService
+from shared import shared_service
 
 
 def test_rk4_step_is_fourth_order_on_the_harmonic_oscillator():
@@ -32,8 +31,8 @@ def test_rk4_step_is_fourth_order_on_the_harmonic_oscillator():
 
 
 @pytest.mark.parametrize("model_id", ["pendulum", "two_link_arm", "three_link_arm", "cart_pole"])
-def test_energy_stays_bounded_without_inputs(model_id):
-    m = MechanismMotion(model_id)
+def test_energy_stays_bounded_without_inputs(model_id, service: ModelService):
+    m = MechanismMotion(model_id, svc=service)
     m.reset(np.full(m.n, 0.6))
     K, V = m.energies()
     e0 = K + V
@@ -44,8 +43,8 @@ def test_energy_stays_bounded_without_inputs(model_id):
     assert abs(K + V - e0) < 1e-4 * scale
 
 
-def test_pendulum_period_matches_small_angle_theory():
-    m = MechanismMotion("pendulum", {"l": 1.0, "g": 9.81})
+def test_pendulum_period_matches_small_angle_theory(service: ModelService):
+    m = MechanismMotion("pendulum", {"l": 1.0, "g": 9.81}, svc=service)
     m.reset(np.array([0.05]))
     crossings, prev = [], m.q[0]
     while m.t < 5.0:
@@ -57,10 +56,10 @@ def test_pendulum_period_matches_small_angle_theory():
     assert period == pytest.approx(2 * np.pi * np.sqrt(1.0 / 9.81), rel=2e-3)
 
 
-def test_a_constrained_scene_pulls_the_bob_onto_a_new_rod_length():
+def test_a_constrained_scene_pulls_the_bob_onto_a_new_rod_length(service: ModelService):
     """pendulum_xy on the circle of l = 1; the l slider moves to 1.3: Baumgarte's terms bring
     x² + y² to 1.69 within about a second, while λ keeps the (new) tension's sign."""
-    m = MechanismMotion("pendulum_xy")
+    m = MechanismMotion("pendulum_xy", svc=service)
     m.reset(np.array([np.sin(1.0), -np.cos(1.0)]))
     m.set_params({"l": 1.3})
     assert np.hypot(*m.q) == pytest.approx(1.0)
@@ -70,8 +69,8 @@ def test_a_constrained_scene_pulls_the_bob_onto_a_new_rod_length():
     assert m.multipliers[0] < 0  # the rod pulls the bob towards the pivot
 
 
-def test_mobile_inputs_are_turned_into_the_inertial_frame():
-    m = MobileRobotMotion()
+def test_mobile_inputs_are_turned_into_the_inertial_frame(service: ModelService):
+    m = MobileRobotMotion(svc=service)
     q = np.array([0.3, -0.2, 0.7])
     body = np.array([2.0, -1.0, 0.4])
     u = m.generalized_input(q, body)
@@ -82,7 +81,7 @@ def test_mobile_inputs_are_turned_into_the_inertial_frame():
 
 
 def _run_mobile(params: dict[str, float]) -> MobileRobotMotion:
-    m = MobileRobotMotion(params=params)
+    m = MobileRobotMotion(params=params, svc=shared_service())
     m.body_input[:] = (6.0, 1.0, 1.2)
     m.drag, m.drag_r = 4.0, 1.5
     for _ in range(500):
@@ -101,7 +100,7 @@ def test_mobile_terms_sum_to_the_applied_body_frame_inputs():
         assert total == pytest.approx(applied[k], rel=1e-8, abs=1e-9)
 
 
-def test_mobile_terms_equal_the_derived_body_frame_equations():
+def test_mobile_terms_equal_the_derived_body_frame_equations(service: ModelService):
     bf = service.derive_json("mobile_robot").get("body_frame")
     if bf is None:
         pytest.skip("the derivation has no body_frame block")
@@ -128,9 +127,9 @@ def test_moving_the_centre_of_mass_changes_the_motion():
     assert np.linalg.norm(on_axis.q - off_axis.q) > 0.05
 
 
-def test_differential_drive_keeps_no_side_slip_and_reports_lambda():
+def test_differential_drive_keeps_no_side_slip_and_reports_lambda(service: ModelService):
     try:
-        m = DifferentialDriveMotion()
+        m = DifferentialDriveMotion(svc=service)
     except ModelError as exc:
         pytest.skip(exc.message)
     m.command[:] = (0.3, 0.1)
@@ -141,8 +140,8 @@ def test_differential_drive_keeps_no_side_slip_and_reports_lambda():
     assert abs(m.multipliers[0]) > 1e-3
 
 
-def test_virtual_work_of_gravity_sums_to_minus_grad_v():
-    m = MechanismMotion("two_link_arm")
+def test_virtual_work_of_gravity_sums_to_minus_grad_v(service: ModelService):
+    m = MechanismMotion("two_link_arm", svc=service)
     m.reset(np.array([0.4, -0.9]))
     kin = Kinematics(m.derivation, SKELETONS["two_link_arm"])
     p = kin.param_vector(m.params)
@@ -154,8 +153,8 @@ def test_virtual_work_of_gravity_sums_to_minus_grad_v():
     assert dr[0, :2] == pytest.approx(0.5 * dq[0] * np.array([-np.sin(q1), np.cos(q1)]))
 
 
-def test_skeleton_points_follow_the_links():
-    m = MechanismMotion("two_link_arm")
+def test_skeleton_points_follow_the_links(service: ModelService):
+    m = MechanismMotion("two_link_arm", svc=service)
     kin = Kinematics(m.derivation, SKELETONS["two_link_arm"])
     q = np.array([0.3, 0.5])
     pts = kin.points(q, kin.param_vector(m.params))
@@ -164,8 +163,8 @@ def test_skeleton_points_follow_the_links():
     assert np.allclose(0.5 * (pts["J2"] + pts["tip"]), coms[1])
 
 
-def test_catalog_ids_and_unknown_models():
-    cat = SceneCatalog()
+def test_catalog_ids_and_unknown_models(service: ModelService):
+    cat = SceneCatalog(service)
     data = service.model_data("pendulum") | {"name": "my_pendulum"}
     first, again = cat.add_custom(data), cat.add_custom(dict(data))
     assert first == again and first.startswith("custom-")
@@ -176,11 +175,11 @@ def test_catalog_ids_and_unknown_models():
     assert e.value.code == "unknown_model"
 
 
-def test_every_builtin_session_builds_steps_and_stops():
+def test_every_builtin_session_builds_steps_and_stops(service: ModelService):
     import viser
 
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    cat = SceneCatalog()
+    cat = SceneCatalog(service)
     try:
         ids = builtin_ids()
         custom = cat.add_custom(service.model_data("two_link_point_masses") | {"name": "custom_arm"})
@@ -197,12 +196,6 @@ def test_every_builtin_session_builds_steps_and_stops():
             assert not s.alive
     finally:
         server.stop()
-
-
-@pytest.fixture(scope="module")
-def client():
-    with TestClient(create_app()) as c:
-        yield c
 
 
 def test_scene_page_is_the_installed_viser_client(client):

@@ -15,11 +15,6 @@ from lagrangelab.config import Settings
 from live_server import serve
 
 
-@pytest.fixture(scope="module")
-def client() -> TestClient:
-    return TestClient(create_app())
-
-
 def _directives(csp: str) -> dict[str, list[str]]:
     out = {}
     for part in csp.split(";"):

@@ -12,11 +12,11 @@ import sympy as sp
 
 from lagrangelab.mechanics.expressions import to_sympy_string
 from lagrangelab.mechanics.serialize import Printers
-from lagrangelab.service import service
+from lagrangelab.service import ModelService
 
 
 @pytest.mark.parametrize("model_id", ["three_link_arm", "cart_pole", "differential_drive"])
-def test_memoised_printing_equals_sympy_printing(model_id: str) -> None:
+def test_memoised_printing_equals_sympy_printing(model_id: str, service: ModelService) -> None:
     d = service.derive(model_id)
     names = d.model.latex_names
     printers = Printers(names)  # one for the whole derivation, so later prints hit the memo

@@ -18,7 +18,8 @@ from sympy.physics import mechanics as me
 
 from lagrangelab.mechanics.errors import ModelError
 from lagrangelab.mechanics.simulation import SimulationLimits, inverse_dynamics, simulate, to_csv
-from lagrangelab.service import service
+from lagrangelab.service import ModelService
+from shared import shared_service
 
 CARTESIAN_PENDULUM = {
     "name": "cartesian_pendulum",
@@ -99,7 +100,7 @@ def _two_link_reference(q0: list[float], v0: list[float], taus: callable, t: np.
 # ---- trajectories -------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("integrator, tol", [("dop853", 1e-8), ("rk4", 1e-8)])
-def test_pendulum_matches_sympy_mechanics(integrator, tol):
+def test_pendulum_matches_sympy_mechanics(integrator, tol, service: ModelService):
     num = service.numeric("pendulum")
     r = simulate(num, [1.0], [0.0], ["-0.5*theta_dot + sin(2*t)"], t_final=3.0, dt=1e-3, integrator=integrator, samples=31)
     ref = _pendulum_reference(1.0, lambda t, th, thd: -sp.Rational(1, 2) * thd + sp.sin(2 * t), r["t"])
@@ -109,7 +110,7 @@ def test_pendulum_matches_sympy_mechanics(integrator, tol):
 
 
 @pytest.mark.parametrize("integrator, tol", [("dop853", 1e-8), ("rk4", 1e-8)])
-def test_two_link_arm_matches_sympy_mechanics(integrator, tol):
+def test_two_link_arm_matches_sympy_mechanics(integrator, tol, service: ModelService):
     num = service.numeric("two_link_arm")
     inputs = ["-20*(q1 - 1) - 4*q1_dot", "cos(t) - 2*q2_dot"]
     r = simulate(num, [0.2, -0.3], [0.5, 0.0], inputs, t_final=2.0, dt=1e-3, integrator=integrator, samples=21)
@@ -120,7 +121,7 @@ def test_two_link_arm_matches_sympy_mechanics(integrator, tol):
     assert np.max(np.abs(r["qdot"] - ref[:, 2:])) < 10 * tol
 
 
-def test_mass_spring_damper_closed_form():
+def test_mass_spring_damper_closed_form(service: ModelService):
     """m x'' + b x' + k x = F with F = 2: x = F/k + e^{-ζω t}(A cos ω_d t + B sin ω_d t)."""
     num = service.numeric("mass_spring_damper")
     m, b, k, F = 1.0, 0.4, 4.0, 2.0
@@ -141,7 +142,7 @@ def test_mass_spring_damper_closed_form():
 # ---- energy -------------------------------------------------------------------------------------
 
 def _pendulum_energy(integrator: str) -> np.ndarray:
-    num = service.numeric("pendulum")
+    num = shared_service().numeric("pendulum")
     r = simulate(num, [1.0], [0.0], t_final=5.0, dt=1e-3, integrator=integrator)
     return r["energy"]
 
@@ -180,7 +181,7 @@ def test_energy_explicit_euler_grows():
     (CARTESIAN_PENDULUM, [math.sin(1.0), -math.cos(1.0)], None),
 ])
 @pytest.mark.parametrize("integrator", ["euler", "semi_implicit_euler", "rk4", "dop853"])
-def test_generated_code_equals_straightforward_path(model, q0, inputs, integrator):
+def test_generated_code_equals_straightforward_path(model, q0, inputs, integrator, service: ModelService):
     num = service.numeric(model)
     v0 = [0.1] * len(q0) if not isinstance(model, dict) else [0.0, 0.0]
     kw = dict(t_final=0.5, dt=1e-3, integrator=integrator, samples=11)
@@ -190,7 +191,7 @@ def test_generated_code_equals_straightforward_path(model, q0, inputs, integrato
     assert np.max(np.abs(fast["qdot"] - plain["qdot"])) < 1e-9
 
 
-def test_batch_equals_single_runs():
+def test_batch_equals_single_runs(service: ModelService):
     num = service.numeric("two_link_arm")
     q0 = [[0.3, -0.2], [1.0, 0.5], [-1.2, 0.1]]
     v0 = [[0.0, 0.0], [0.2, -0.1], [0.0, 1.0]]
@@ -206,7 +207,7 @@ def test_batch_equals_single_runs():
 
 # ---- constraints --------------------------------------------------------------------------------
 
-def test_constrained_pendulum_matches_angle_pendulum_and_tension():
+def test_constrained_pendulum_matches_angle_pendulum_and_tension(service: ModelService):
     """x = l sin θ, y = −l cos θ; A = [2x, 2y], so Aᵀλ is radial and 2λl = −T with the rod
     tension T = m(g cos θ + l θ̇²)."""
     th0 = 1.0
@@ -236,7 +237,7 @@ def _two_link_by_hand(q, qd, qdd):
     return np.array([[M11, M12], [M12, M22]]) @ qdd + cq + gv
 
 
-def test_inverse_dynamics_against_hand_derived_equations():
+def test_inverse_dynamics_against_hand_derived_equations(service: ModelService):
     num = service.numeric("two_link_arm")
     r = inverse_dynamics(num, ["sin(t)", "0.5*t**2 - 1"], t_final=2.0, dt=0.01)
     t = r["t"]
@@ -247,7 +248,7 @@ def test_inverse_dynamics_against_hand_derived_equations():
 
 
 @pytest.mark.parametrize("integrator, tol", [("rk4", 1e-6), ("dop853", 1e-6)])
-def test_round_trip_replays_trajectory(integrator, tol):
+def test_round_trip_replays_trajectory(integrator, tol, service: ModelService):
     num = service.numeric("two_link_arm")
     r = inverse_dynamics(num, ["-1.5 + 0.3*sin(2*t)", "0.4*cos(t)"], t_final=1.0, dt=1e-3, round_trip=True, integrator=integrator, samples=11)
     rt = r["round_trip"]
@@ -262,7 +263,7 @@ PENDULUM_TAU = "-3.2*sin(2*t) + 9.81*sin(0.8*sin(2*t))"
 PENDULUM_TARGET, PENDULUM_RATE = "0.8*sin(2*t)", "1.6*cos(2*t)"
 
 
-def test_round_trip_into_another_plant_equals_simulating_that_plant_with_the_hand_torque():
+def test_round_trip_into_another_plant_equals_simulating_that_plant_with_the_hand_torque(service: ModelService):
     nominal, heavier = service.numeric("pendulum"), service.numeric("pendulum", {"m": 1.5})
     r = inverse_dynamics(nominal, [PENDULUM_TARGET], t_final=5.0, dt=0.005, round_trip=True, samples=101, plant=heavier)
     reference = simulate(heavier, [0.0], [1.6], [PENDULUM_TAU], t_final=5.0, dt=0.005, integrator="rk4", samples=101)
@@ -278,7 +279,7 @@ def test_round_trip_into_another_plant_equals_simulating_that_plant_with_the_han
     np.testing.assert_array_equal(same["round_trip"]["q"], plain["round_trip"]["q"])
 
 
-def test_feedback_is_the_pd_law_added_to_the_feed_forward_and_pulls_the_replay_back():
+def test_feedback_is_the_pd_law_added_to_the_feed_forward_and_pulls_the_replay_back(service: ModelService):
     nominal, heavier = service.numeric("pendulum"), service.numeric("pendulum", {"m": 1.5})
     kp, kd = 60.0, 12.0
     r = inverse_dynamics(nominal, [PENDULUM_TARGET], t_final=5.0, dt=0.005, round_trip=True, samples=101,
@@ -295,7 +296,7 @@ def test_feedback_is_the_pd_law_added_to_the_feed_forward_and_pulls_the_replay_b
     assert exact["round_trip"]["max_error"] < 1e-6
 
 
-def test_new_gains_and_plants_recompile_nothing():
+def test_new_gains_and_plants_recompile_nothing(service: ModelService):
     """The gains are run-time values of the generated loop and τ*(t) is kept per trajectory:
     moving a gain or the robot's mass on a slider reuses the compiled code."""
     nominal = service.numeric("pendulum")
@@ -317,7 +318,7 @@ def _refusal(fn, *args, **kw) -> tuple[str, str]:
     return err.code, err.where
 
 
-def test_plant_and_feedback_errors():
+def test_plant_and_feedback_errors(service: ModelService):
     num = service.numeric("pendulum")
     kw = dict(t_final=1.0, dt=0.01)
     assert _refusal(inverse_dynamics, num, [PENDULUM_TARGET], feedback=(1.0, 2.0), **kw) == ("bad_shape", "feedback")
@@ -330,7 +331,7 @@ def test_plant_and_feedback_errors():
 
 # ---- samples, CSV, errors -----------------------------------------------------------------------
 
-def test_samples_are_evenly_spaced_and_match_the_full_run():
+def test_samples_are_evenly_spaced_and_match_the_full_run(service: ModelService):
     num = service.numeric("pendulum")
     full = simulate(num, [0.5], [0.0], t_final=1.0, dt=0.01)
     part = simulate(num, [0.5], [0.0], t_final=1.0, dt=0.01, samples=5)
@@ -339,7 +340,7 @@ def test_samples_are_evenly_spaced_and_match_the_full_run():
     assert simulate(num, [0.5], [0.0], t_final=1.0, dt=0.01, samples=7)["t"].shape == (7,)
 
 
-def test_csv_columns_and_values():
+def test_csv_columns_and_values(service: ModelService):
     num = service.numeric("two_link_arm")
     r = simulate(num, [0.3, -0.2], [0.0, 0.0], t_final=0.1, dt=0.01)
     lines = to_csv(r, num).strip().splitlines()
@@ -361,7 +362,7 @@ def _code(fn, *args, **kw) -> tuple[str, str]:
     return err.code, err.message
 
 
-def test_error_cases():
+def test_error_cases(service: ModelService):
     num = service.numeric("pendulum")
     assert _code(simulate, num, [1.0], [0.0], t_final=1.0, dt=0.3)[0] == "bad_shape"
     assert _code(simulate, num, [1.0], [0.0], t_final=1.0, dt=0.0)[0] == "bad_shape"

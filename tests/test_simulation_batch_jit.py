@@ -14,7 +14,7 @@ import pytest
 
 from lagrangelab.mechanics import simulation
 from lagrangelab.mechanics.errors import ModelError
-from lagrangelab.service import service
+from lagrangelab.service import ModelService
 
 B = simulation.BATCH_JIT_MIN + 8
 
@@ -25,7 +25,7 @@ def _states(n: int, seed: int = 1) -> tuple[list, list]:
 
 
 @pytest.mark.parametrize("method", ["euler", "semi_implicit_euler", "rk4"])
-def test_jit_batch_equals_single_runs_and_the_numpy_batch(method: str, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_jit_batch_equals_single_runs_and_the_numpy_batch(method: str, monkeypatch: pytest.MonkeyPatch, service: ModelService) -> None:
     num = service.numeric("two_link_arm")
     Q0, V0 = _states(2)
     inputs = ["-5*(q1 - 0.3) - q1_dot + sin(t)", "-2*q2 - 0.5*q2_dot"]
@@ -44,7 +44,7 @@ def test_jit_batch_equals_single_runs_and_the_numpy_batch(method: str, monkeypat
     assert np.allclose(batch["q"], numpy_batch["q"], rtol=0, atol=1e-12)
 
 
-def test_divergence_inside_the_compiled_loop_is_reported_with_its_time() -> None:
+def test_divergence_inside_the_compiled_loop_is_reported_with_its_time(service: ModelService) -> None:
     # k < 0 makes the spring push away: x grows like exp(1000 t) and overflows
     num = service.numeric("mass_spring_damper", {"k": -1e6})
     Q0, V0 = _states(1)
@@ -54,7 +54,7 @@ def test_divergence_inside_the_compiled_loop_is_reported_with_its_time() -> None
     assert "t = " in err.value.message
 
 
-def test_singular_pivot_inside_the_compiled_stage_is_reported_with_its_time() -> None:
+def test_singular_pivot_inside_the_compiled_stage_is_reported_with_its_time(service: ModelService) -> None:
     # M = x²: one state starts at x = 0, where the pivot is zero
     singular = {"name": "singular", "title": "M = x^2", "coordinates": ["x"], "parameters": {"k": 1.0},
                 "kinetic_energy": "x**2*x_dot**2/2", "potential": "k*x**2/2"}
@@ -68,7 +68,7 @@ def test_singular_pivot_inside_the_compiled_stage_is_reported_with_its_time() ->
 
 
 @pytest.mark.slow
-def test_six_link_batch_is_compiled_and_equals_single_runs() -> None:
+def test_six_link_batch_is_compiled_and_equals_single_runs(service: ModelService) -> None:
     # the stage is compiled once and called per RK4 stage, so larger models fit the bound too
     from lagrangelab.mechanics.builtin import planar_arm
 

@@ -21,7 +21,6 @@ from lagrangelab.mechanics.builtin import builtin_data, planar_arm
 from lagrangelab.mechanics.derivation import STEP_IDS
 from lagrangelab.mechanics.errors import ModelError
 from lagrangelab.mechanics.model import DEFAULT_MODEL_LIMITS
-from lagrangelab.service import service
 from lagrangelab.workers import WorkerPool, derive_job
 from live_server import serve
 
@@ -127,18 +126,15 @@ def test_a_full_queue_is_refused_at_once():
 
 @pytest.fixture(scope="module")
 def server():
-    saved = config.get_settings()
-    config.configure(config.Settings(workers=2, derive_timeout_s=5.0, check_timeout_s=3.0, worker_memory_mb=2048,
-                                     log_requests=False))
     from lagrangelab.api.app import create_app
 
+    app = create_app(config.Settings(workers=2, derive_timeout_s=5.0, check_timeout_s=3.0, worker_memory_mb=2048,
+                                     log_requests=False))  # its own service: these limits stay with it
     try:
-        with serve(create_app()) as port:
+        with serve(app) as port:
             yield f"http://127.0.0.1:{port}"
     finally:
-        config.configure(saved)
-        service.set_limits(DEFAULT_MODEL_LIMITS)
-        assert service.pool is None  # the lifespan took the pool down
+        assert app.state.service.pool is None  # the lifespan took the pool down
 
 
 def test_server_stays_responsive_while_a_nine_link_arm_is_derived(server):

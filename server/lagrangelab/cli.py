@@ -10,6 +10,7 @@ from dataclasses import fields
 
 
 def _serve(args: argparse.Namespace) -> int:
+    """``lagrangelab serve``: settings from flags over ``LAGRANGELAB_*``, then the app under uvicorn."""
     import logging
 
     import uvicorn
@@ -32,7 +33,7 @@ def _serve(args: argparse.Namespace) -> int:
     from .api.app import create_app
 
     uvicorn.run(
-        create_app(), host=settings.host, port=settings.port, log_level=settings.log_level,
+        create_app(settings), host=settings.host, port=settings.port, log_level=settings.log_level,
         root_path=settings.root_path, access_log=not settings.log_requests,
         proxy_headers=True, forwarded_allow_ips=args.forwarded_allow_ips, timeout_graceful_shutdown=10,
     )
@@ -55,9 +56,12 @@ def _add_setting_flags(serve: argparse.ArgumentParser) -> None:
 
 
 def _derive(args: argparse.Namespace) -> int:
+    """``lagrangelab derive MODEL``: print the derivation of a built-in id or a model JSON file,
+    with a service from :func:`~.composition.build_service` (the app's factory)."""
+    from .composition import build_service
     from .mechanics.errors import ModelError
-    from .service import service
 
+    service = build_service()
     spec: object = args.model
     if args.model.endswith(".json"):
         try:

@@ -864,8 +864,9 @@ def main(argv: list[str] | None = None) -> int:
     derive = "--derive" in args
     args = [a for a in args if a != "--derive"]
     if derive:
-        from .service import service  # (importing it registers the mobile robots' own steps)
+        from .composition import build_service  # (it registers the mobile robots' own steps)
 
+        service = build_service()
         lib = load_lessons(args[0] if args else None)
         lib.check_steps(lambda m: {s["id"]: [e["lhs"] for e in s["equations"]]
                                    for s in service.derive_json(m)["steps"]})

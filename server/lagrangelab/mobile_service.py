@@ -1,38 +1,41 @@
-"""Wires the mobile robot into the shared service: derivation extensions and simulators.
+"""Wires the mobile robot into a service: derivation extensions and simulators.
 
-Importing this module registers, on :data:`~.service.service`,
+:func:`register` (called by :func:`~.composition.build_service`) sets, on the service it is given,
 
 * ``extensions["mobile_robot"]`` = :func:`~.mechanics.mobile.extend_mobile` and
   ``extensions["differential_drive"]`` = :func:`~.mechanics.mobile.extend_differential_drive`
   (the body-frame steps and JSON blocks, applied after the generic derivation);
 * ``simulators["mobile_robot"]`` and ``simulators["differential_drive"]`` =
-  :func:`simulate_request` (``nu0``/``pose0`` in place of ``q0``/``qdot0``);
+  :func:`simulate_request` bound to that service (``nu0``/``pose0`` in place of ``q0``/``qdot0``);
 * ``inverse_views["mobile_robot"]`` = :func:`inverse_view` (the body-frame ν and wrench of an
   inverse-dynamics answer).
 
-``api/app.py`` imports it once. No web imports at module level (the CSV answer builds its
-response lazily).
+Importing this module registers nothing. No web imports at module level (the CSV answer builds
+its response lazily); the service is imported for type hints only, so ``service.py`` and this
+module do not import each other.
 """
 
 from __future__ import annotations
 
+import functools
 import re
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .mechanics.errors import ModelError
 from .mechanics.mobile import extend_differential_drive, extend_mobile
 from .mechanics.mobile_sim import body_frame_view, simulate_mobile, to_csv
-from .service import ModelService, service
+
+if TYPE_CHECKING:
+    from .service import ModelService
 
 __all__ = ["inverse_view", "register", "simulate_request"]
 
 
-def simulate_request(request: Any, svc: ModelService | None = None) -> Any:
-    """``POST /api/simulate`` for the mobile robots: derive (cached), then simulate.
+def simulate_request(request: Any, svc: ModelService) -> Any:
+    """``POST /api/simulate`` for the mobile robots: derive with ``svc`` (cached), then simulate.
 
     Returns the response dict, or a CSV response when ``format`` is ``"csv"``.
     """
-    svc = svc or service
     if not isinstance(request, dict):
         raise ModelError("bad_shape", "The request must be a JSON object.", "")
     if "model" not in request:
@@ -61,14 +64,15 @@ def inverse_view(num: Any, result: dict[str, Any]) -> None:
         rt["nu"], rt["wrench"] = replay["nu"], replay["wrench"]
 
 
-def register(svc: ModelService | None = None) -> None:
-    """Register the extensions and simulators on ``svc`` (the shared service by default)."""
-    svc = svc or service
+def register(svc: ModelService) -> None:
+    """Register the extensions, simulators and inverse-dynamics view on ``svc``.
+
+    The simulators are :func:`simulate_request` bound to ``svc`` (a simulator takes the request
+    only), so they derive with the service they are registered on.
+    """
+    simulate = functools.partial(simulate_request, svc=svc)
     svc.extensions["mobile_robot"] = extend_mobile
     svc.extensions["differential_drive"] = extend_differential_drive
-    svc.simulators["mobile_robot"] = simulate_request
-    svc.simulators["differential_drive"] = simulate_request
+    svc.simulators["mobile_robot"] = simulate
+    svc.simulators["differential_drive"] = simulate
     svc.inverse_views["mobile_robot"] = inverse_view
-
-
-register()

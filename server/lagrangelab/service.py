@@ -3,6 +3,9 @@
 Derivations are cached by model content (a SHA-256 of the model JSON), so asking twice for
 the same model, built-in or custom, is a dictionary lookup; compiled numeric functions are
 cached by model content and parameter values. No web imports here.
+
+There is no shared instance: :func:`lagrangelab.composition.build_service` builds one (with the
+mobile robots' extensions registered) for the app, the CLI and the standalone 3D scenes.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from .mechanics.numeric import NumericModel, compile_numeric
 from .mechanics.serialize import Printers, derivation_json, step_json
 from .workers import WorkerPool, check_job, derive_job
 
+__all__ = ["ModelService"]
+
 log = logging.getLogger("lagrangelab")
 
 
@@ -34,8 +39,6 @@ def _picklable(obj: Any) -> bool:
         return True
     except Exception:  # noqa: BLE001 - lambdas, closures, bound methods of local objects
         return False
-
-__all__ = ["ModelService", "service"]
 
 
 class _LRU:
@@ -363,10 +366,3 @@ class ModelService:
             self._numeric.put(key, hit)
         return hit
 
-
-service = ModelService()
-
-
-# The mobile robots register their derivation extensions and simulators on import; doing it
-# here makes every user of the service (API, CLI, worker processes, the 3D scene) see them.
-from . import mobile_service as _mobile_service  # noqa: E402,F401

@@ -24,16 +24,15 @@ from PIL import Image
 
 from lagrangelab.api.app import create_app
 from lagrangelab.mechanics.builtin import builtin_ids
-from lagrangelab.service import service
 
 
 @pytest.fixture(scope="module")
 def app_url():
+    app = create_app()
     t0 = time.perf_counter()
     for mid in builtin_ids():  # derive before the clock starts (cached by content)
-        service.derive(mid)
+        app.state.service.derive(mid)
     print(f"derivations {time.perf_counter() - t0:.1f} s")
-    app = create_app()
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))
     th = threading.Thread(target=server.run, daemon=True, name="scene-test-server")
     th.start()

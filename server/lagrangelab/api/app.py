@@ -1,4 +1,16 @@
-"""The FastAPI application: routers, error handlers, static files."""
+"""The FastAPI application: its state, routers, error handlers and static files.
+
+:func:`create_app` is where the app's parts are built, once per app, and put on ``app.state``:
+
+* ``settings``: the :class:`~lagrangelab.config.Settings` it was made with;
+* ``service``: the :class:`~lagrangelab.service.ModelService`, from
+  :func:`~lagrangelab.composition.build_service`;
+* ``lessons``: the :class:`~lagrangelab.lessons.LessonStore`;
+* ``scene_host``: the 3D scenes' :class:`~lagrangelab.scene.hub.SceneHost`, on that service;
+* ``worker_pool``: set by the lifespan (``api/lifespan.py``) while the app runs.
+
+Routes reach them through the dependencies of ``api/deps.py``.
+"""
 
 from __future__ import annotations
 
@@ -10,30 +22,62 @@ from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
 from .. import __version__
+from ..composition import build_service
+from ..config import Settings, get_settings
+from ..lessons import LessonStore
+from ..scene.hub import SceneCatalog, SceneHost
+from ..service import ModelService
 from . import security
 from .errors import install_error_handlers
+from .lifespan import lifespan
 from .routes import check, derive, evaluate, models
-from .routes import simulate as simulate_routes
-from .routes import scene as scene_routes
 from .routes import export as export_routes
 from .routes import lessons as lesson_routes
 from .routes import pages as page_routes
+from .routes import scene as scene_routes
+from .routes import simulate as simulate_routes
 
 WEB_DIR = Path(__file__).resolve().parents[3] / "web"
 
 
-def create_app() -> FastAPI:
-    """Build the app (one process serves the API, the pages and the 3D scenes)."""
+def create_app(settings: Settings | None = None, *, service: ModelService | None = None,
+               lessons: LessonStore | None = None) -> FastAPI:
+    """Build the app (one process serves the API, the pages and the 3D scenes).
+
+    ``settings`` defaults to :func:`~lagrangelab.config.get_settings`; the service is built from
+    them unless one is given (tests share one between apps), the lessons are read from
+    ``lessons/`` (or ``$LAGRANGELAB_LESSONS``) unless a store is given.
+    """
+    s = settings if settings is not None else get_settings()
     app = FastAPI(
         title="Lagrange Lab",
         version=__version__,
         summary="Robot dynamics by the Euler-Lagrange method: derivations, simulation, lessons.",
-        lifespan=scene_routes.lifespan,  # stops the 3D scenes' viser server (routes/scene.py)
+        lifespan=lifespan,  # the worker pool and the 3D scenes' viser server (api/lifespan.py)
         docs_url=None,  # served below from the vendored Swagger UI: no CDN
         redoc_url=None,
     )
+    _build_state(app, s, service, lessons)
     install_error_handlers(app)
-    security.install(app)  # limits, security headers, request log, worker pool (api/security.py)
+    security.install(app, s)  # limits, security headers, request log (api/security.py)
+    _include_routes(app)
+    app.state.lessons.library()  # read the lessons now: their problems are logged at start-up
+    return app
+
+
+def _build_state(app: FastAPI, settings: Settings, service: ModelService | None,
+                 lessons: LessonStore | None) -> None:
+    """Put the app's settings, service, lesson store and scene host on ``app.state``."""
+    svc = service if service is not None else build_service(settings)
+    app.state.settings = settings
+    app.state.service = svc
+    app.state.lessons = lessons if lessons is not None else LessonStore()
+    app.state.scene_host = SceneHost(SceneCatalog(svc))
+    app.state.worker_pool = None
+
+
+def _include_routes(app: FastAPI) -> None:
+    """The health check, the routers, the static files and the offline ``/docs`` page."""
 
     @app.get("/api/health", tags=["health"])
     async def read_health() -> dict:  # async: answers even when every worker thread is busy
@@ -58,6 +102,3 @@ def create_app() -> FastAPI:
             swagger_css_url=f"{root}/static/vendor/swagger-ui/swagger-ui.css",
             swagger_favicon_url=f"{root}/static/favicon.svg",
         )
-
-    lesson_routes.store.library()  # read the lessons now: their problems are logged at start-up
-    return app

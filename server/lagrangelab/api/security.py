@@ -1,4 +1,4 @@
-"""What a class server needs around the routes: limits, headers, logs and the worker pool.
+"""What a class server needs around the routes: limits, headers and logs.
 
 :func:`install` adds, outermost first:
 
@@ -13,28 +13,23 @@
   encoded ``/``, ``\\``, ``.`` or ``%`` (``..%2f``, ``%2e%2e``, ``%252e``) is a 404 before any
   route or static-file handler sees it;
 * a limit on the request body (``max_body_bytes``; ``too_large``);
-* CORS, only when origins are configured (none by default);
-* the worker pool's lifecycle: started with the app, closed at shutdown (after uvicorn's
-  graceful shutdown has let running requests finish), built-ins warmed in the background.
+* CORS, only when origins are configured (none by default).
+
+(The worker pool starts and stops with the app's lifespan, ``api/lifespan.py``.)
 
 Every refusal uses the contract's error shape ``{"detail": {"error", "message", "where"}}``.
 """
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
 import json
 import logging
 import re
-import threading
 import time
-from collections.abc import AsyncIterator, Awaitable, Callable, MutableMapping
+from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any
 
 from ..config import Settings, get_settings
-from ..service import service
-from ..workers import WorkerPool
 
 __all__ = ["CSP_APP", "CSP_DOCS", "CSP_SCENE", "SCENE_PREFIXES", "install"]
 
@@ -243,45 +238,9 @@ def _replay(messages: list[Message], then: Receive | None = None) -> Receive:
     return receive
 
 
-# ---------------------------------------------------------------------------------------------
-
-
-def _chain_lifespan(app: Any, settings: Settings) -> None:
-    """Start the worker pool with the app (after any lifespan already set) and stop it after."""
-    previous = app.router.lifespan_context
-
-    @contextlib.asynccontextmanager
-    async def lifespan(a: Any) -> AsyncIterator[Any]:
-        pool: WorkerPool | None = None
-        service.set_limits(settings.model_limits())
-        service.check_timeout_s = settings.check_timeout_s
-        # sync routes run in this thread pool; requests waiting for a derivation must not use
-        # up every thread (FastAPI's default is 40)
-        import anyio.to_thread
-
-        limiter = anyio.to_thread.current_default_thread_limiter()
-        limiter.total_tokens = max(limiter.total_tokens, settings.max_queued + 48)
-        if settings.workers > 0:
-            pool = WorkerPool(settings.workers, settings.derive_timeout_s, settings.worker_memory_mb, settings.max_queued)
-            await asyncio.to_thread(pool.start)
-            service.use_pool(pool)
-            a.state.worker_pool = pool
-        if settings.warm_builtins:
-            threading.Thread(target=service.warm, daemon=True, name="lagrangelab-warm").start()
-        try:
-            async with previous(a) as state:
-                yield state
-        finally:
-            if pool is not None:
-                if service.pool is pool:  # (another app in this process may have its own)
-                    service.use_pool(None)
-                await asyncio.to_thread(pool.close)
-
-    app.router.lifespan_context = lifespan
-
-
 def install(app: Any, settings: Settings | None = None) -> None:
-    """Add the middlewares and the worker pool's lifecycle to ``app`` (see the module doc)."""
+    """Add the middlewares to ``app`` (see the module doc); ``settings`` defaults to
+    :func:`~lagrangelab.config.get_settings`."""
     s = settings or get_settings()
     if s.cors_origins:
         from fastapi.middleware.cors import CORSMiddleware
@@ -293,4 +252,3 @@ def install(app: Any, settings: Settings | None = None) -> None:
     app.add_middleware(SecurityHeaders)
     if s.log_requests:
         app.add_middleware(RequestLog)
-    _chain_lifespan(app, s)

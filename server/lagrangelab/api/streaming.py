@@ -24,7 +24,7 @@ from typing import Any
 
 from ..mechanics.derivation import STEP_IDS
 from ..mechanics.errors import ModelError
-from ..service import service
+from ..service import ModelService
 
 log = logging.getLogger("lagrangelab")
 
@@ -37,14 +37,15 @@ def _event(name: str, data: Any) -> str:
     return f"event: {name}\ndata: {json.dumps(data)}\n\n"
 
 
-def stream_derivation(spec: Any) -> Iterator[str]:
+def stream_derivation(service: ModelService, spec: Any) -> Iterator[str]:
     """Validate ``spec`` now (a bad model is a 4xx before any byte is sent), then return an
-    iterator that derives it in the background and yields its steps as they complete."""
+    iterator that derives it with ``service`` in the background and yields its steps as they
+    complete."""
     service.load(spec)
-    return _events(spec)
+    return _events(service, spec)
 
 
-def _events(spec: Any) -> Iterator[str]:
+def _events(service: ModelService, spec: Any) -> Iterator[str]:
     events: queue.Queue = queue.Queue()
 
     def work() -> None:

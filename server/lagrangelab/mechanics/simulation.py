@@ -16,8 +16,8 @@ model's cse'd M, h (and A, Ȧq̇) and an unrolled LDLᵀ solve. ``fast=False`` u
 straightforward path instead: lambdified functions on arrays and ``np.linalg.solve`` of the
 (KKT) system every stage; the tests hold the two to 1e-9.
 
->>> from lagrangelab.service import service
->>> r = simulate(service.numeric("mass_spring_damper"), [1.0], [0.0], t_final=1.0, dt=0.5)
+>>> from lagrangelab.composition import build_service
+>>> r = simulate(build_service().numeric("mass_spring_damper"), [1.0], [0.0], t_final=1.0, dt=0.5)
 >>> r["t"].tolist()
 [0.0, 0.5, 1.0]
 """

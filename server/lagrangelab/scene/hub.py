@@ -1,7 +1,8 @@
 """Which scene a tab shows, one session per tab, and the app's single viser server.
 
-- :class:`SceneCatalog`: scene ids. Every built-in model id is a scene; a posted model gets the
-  id ``custom-<first 16 hex of its content hash>`` (validated first, bounded LRU).
+- :class:`SceneCatalog`: scene ids, on the service that validates and derives their models.
+  Every built-in model id is a scene; a posted model gets the id ``custom-<first 16 hex of its
+  content hash>`` (validated first, bounded LRU).
 - :func:`create_session`: the session class for a model (mobile robot, differential drive, or
   the generic mechanism scene).
 - :class:`SceneHub`: on one viser server, builds a session when a tab connects and stops it when
@@ -9,7 +10,7 @@
   that path back from the tab's connection (viser 1.1.1 accepts a websocket on any path), so one
   server serves every model. With ``fixed_model`` every tab shows that model (the examples).
 - :class:`SceneHost`: the app's viser server, created on first use on 127.0.0.1 with an
-  ephemeral port and stopped with the app.
+  ephemeral port and stopped with the app (``create_app`` builds it with the app's service).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import viser
 
 from ..mechanics.builtin import builtin_ids
 from ..mechanics.errors import ModelError
-from ..service import ModelService, service as default_service
+from ..service import ModelService
 from .geometry import SKELETONS
 from .mechanism_scene import MechanismSession
 from .mobile_scene import DifferentialDriveSession, MobileRobotSession
@@ -41,8 +42,8 @@ SCENE_PREFIX = "/scene/"
 class SceneCatalog:
     """Scene ids: the built-in models and the custom models posted to the app."""
 
-    def __init__(self, svc: ModelService | None = None, max_custom: int = 64) -> None:
-        self.service = svc or default_service
+    def __init__(self, svc: ModelService, max_custom: int = 64) -> None:
+        self.service = svc
         self.max_custom = max_custom
         self._custom: OrderedDict[str, dict[str, Any]] = OrderedDict()
         self._lock = threading.Lock()
@@ -75,15 +76,16 @@ class SceneCatalog:
 
 
 def create_session(target: Any, catalog: SceneCatalog, scene_id: str) -> SceneSession:
-    """A new (not yet started) session of the right kind for ``scene_id``."""
+    """A new (not yet started) session of the right kind for ``scene_id``, on the catalog's service."""
     spec = catalog.spec(scene_id)
-    _, model = catalog.service.load(spec)
+    svc = catalog.service
+    _, model = svc.load(spec)
     if is_mobile_robot(model) and not model.constraints:
-        return MobileRobotSession(target, spec, scene_id)
+        return MobileRobotSession(target, spec, scene_id, svc=svc)
     if model.coordinate_names == ["X", "Y", "psi"] and model.constraints:
-        return DifferentialDriveSession(target, spec, scene_id)
+        return DifferentialDriveSession(target, spec, scene_id, svc=svc)
     skeleton = SKELETONS.get(scene_id) if isinstance(spec, str) else None
-    return MechanismSession(target, spec, scene_id, skeleton)
+    return MechanismSession(target, spec, scene_id, skeleton, svc=svc)
 
 
 def connection_path(server: viser.ViserServer, client_id: int) -> str | None:
@@ -151,8 +153,8 @@ class SceneHub:
 class SceneHost:
     """The app's one viser server (127.0.0.1, ephemeral port), created on first use."""
 
-    def __init__(self, catalog: SceneCatalog | None = None) -> None:
-        self.catalog = catalog or SceneCatalog()
+    def __init__(self, catalog: SceneCatalog) -> None:
+        self.catalog = catalog
         self.server: viser.ViserServer | None = None
         self.hub: SceneHub | None = None
         self._lock = threading.Lock()

@@ -17,6 +17,7 @@ import numpy as np
 from viser import uplot
 
 from ..mechanics.errors import ModelError
+from ..service import ModelService
 from .geometry import Skeleton, kinematics_for
 from .motion import MechanismMotion
 from .session import SceneSession, arrow, slider_range, wxyz_of_matrix, wxyz_z_to
@@ -47,14 +48,15 @@ def _is_angle(name: str) -> bool:
 class MechanismSession(SceneSession):
     """A model's bodies in motion under the derived dynamics, with its energy and virtual work."""
 
-    def __init__(self, target: Any, spec: Any, model_id: str, skeleton: Skeleton | None = None) -> None:
-        super().__init__(target, spec, model_id)
+    def __init__(self, target: Any, spec: Any, model_id: str, skeleton: Skeleton | None = None, *,
+                 svc: ModelService) -> None:
+        super().__init__(target, spec, model_id, svc=svc)
         self.skeleton = skeleton
         self.history: deque[tuple[float, float, float]] = deque(maxlen=300)
 
     # ---- build ----------------------------------------------------------------------------------
     def build(self) -> None:
-        self.motion = MechanismMotion(self.spec)
+        self.motion = MechanismMotion(self.spec, svc=self.service)
         m = self.motion.model
         try:
             self.kin = kinematics_for(self.motion.derivation, self.skeleton)

@@ -21,6 +21,7 @@ import viser.transforms as vtf
 from viser import uplot
 
 from ..mechanics.errors import ModelError
+from ..service import ModelService
 from .motion import DifferentialDriveMotion, MobileRobotMotion
 from .session import SceneSession, arc_segments, arrow, slider_range
 
@@ -51,8 +52,8 @@ class _PlanarRobotSession(SceneSession):
 
     motion: MobileRobotMotion | DifferentialDriveMotion
 
-    def __init__(self, target: Any, spec: Any, model_id: str) -> None:
-        super().__init__(target, spec, model_id)
+    def __init__(self, target: Any, spec: Any, model_id: str, *, svc: ModelService) -> None:
+        super().__init__(target, spec, model_id, svc=svc)
         self.trail_b: deque[np.ndarray] = deque(maxlen=400)
         self.trail_c: deque[np.ndarray] = deque(maxlen=400)
         self.nu_history: deque[tuple[float, float, float, float]] = deque(maxlen=300)
@@ -196,7 +197,7 @@ class MobileRobotSession(_PlanarRobotSession):
     """The mobile robot under body-frame inputs F_x, F_y, M_z (turned into F_X, F_Y, M_z)."""
 
     def build(self) -> None:
-        self.motion = MobileRobotMotion(self.spec)
+        self.motion = MobileRobotMotion(self.spec, svc=self.service)
         self.motion.body_input[:] = (8.0, 0.0, 1.5)
         self.motion.drag, self.motion.drag_r = 6.0, 2.0
         self._build_body()
@@ -281,10 +282,10 @@ class DifferentialDriveSession(_PlanarRobotSession):
     def build(self) -> None:
         self.sim_error: str | None = None
         try:
-            self.motion = DifferentialDriveMotion(self.spec)
+            self.motion = DifferentialDriveMotion(self.spec, svc=self.service)
         except ModelError as exc:
             self.sim_error = exc.message
-            self.motion = _StaticPose(self.spec)
+            self.motion = _StaticPose(self.spec, self.service)
         if self.sim_error is None:
             self.motion.command[:] = (0.3, 0.2)
             self.motion.motor_damping = 0.02
@@ -343,10 +344,8 @@ class DifferentialDriveSession(_PlanarRobotSession):
 class _StaticPose:
     """A robot at rest (when its constrained dynamics cannot be simulated here)."""
 
-    def __init__(self, spec: Any) -> None:
-        from ..service import service
-
-        _, self.model = service.load(spec)
+    def __init__(self, spec: Any, svc: ModelService) -> None:
+        _, self.model = svc.load(spec)
         self.params = {str(k): float(v) for k, v in self.model.parameters.items()}
         self.q = np.zeros(3)
         self.qd = np.zeros(3)

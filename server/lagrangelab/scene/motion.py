@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from ..mechanics.errors import ModelError
-from ..service import ModelService, service as default_service
+from ..service import ModelService
 from .dynamics import PHYSICS_DT_S, rk4_step
 
 #: Baumgarte's ω (1/s) of the scenes' holonomic constraints; ω·dt = 0.04 at the physics step
@@ -49,8 +49,8 @@ def _check_finite(q: np.ndarray, qd: np.ndarray) -> None:
 class MechanismMotion:
     """One unconstrained model in motion: (q, q̇, t) advanced by RK4 on the derived dynamics."""
 
-    def __init__(self, spec: Any, params: dict[str, float] | None = None, svc: ModelService | None = None) -> None:
-        self.service = svc or default_service
+    def __init__(self, spec: Any, params: dict[str, float] | None = None, *, svc: ModelService) -> None:
+        self.service = svc
         self.spec = spec
         self.derivation = self.service.derive(spec)
         self.model = self.derivation.model
@@ -145,8 +145,9 @@ class MobileRobotMotion(MechanismMotion):
     inputs so that constant inputs lead to a steady motion; set them to 0 for the bare model.
     """
 
-    def __init__(self, spec: Any = "mobile_robot", params: dict[str, float] | None = None, svc: ModelService | None = None) -> None:
-        super().__init__(spec, params, svc)
+    def __init__(self, spec: Any = "mobile_robot", params: dict[str, float] | None = None, *,
+                 svc: ModelService) -> None:
+        super().__init__(spec, params, svc=svc)
         if not is_mobile_robot(self.model):
             raise ModelError("bad_shape", "The mobile-robot scene needs coordinates X, Y, psi.", "model.coordinates")
         names = self.model.input_names
@@ -223,8 +224,9 @@ class DifferentialDriveMotion(MechanismMotion):
     constant commands give a steady motion.
     """
 
-    def __init__(self, spec: Any = "differential_drive", params: dict[str, float] | None = None, svc: ModelService | None = None) -> None:
-        super().__init__(spec, params, svc)
+    def __init__(self, spec: Any = "differential_drive", params: dict[str, float] | None = None, *,
+                 svc: ModelService) -> None:
+        super().__init__(spec, params, svc=svc)
         if self.model.coordinate_names != ["X", "Y", "psi"] or not self.constrained:
             raise ModelError("bad_shape", "The differential-drive scene needs X, Y, psi and a constraint.", "model")
         names = self.model.input_names

@@ -22,6 +22,7 @@ import viser
 import viser.transforms as vtf
 
 from ..mechanics.errors import ModelError
+from ..service import ModelService
 from .dynamics import PHYSICS_DT_S, RealTimeClock
 
 __all__ = ["SceneSession", "wxyz_of_matrix", "wxyz_z_to", "arrow", "arc_segments", "slider_range"]
@@ -96,8 +97,9 @@ class SceneSession:
     #: plots, tables and trails are re-sent every this many frames (big messages at a few Hz)
     slow_every = 8
 
-    def __init__(self, target: Any, spec: Any, model_id: str) -> None:
+    def __init__(self, target: Any, spec: Any, model_id: str, *, svc: ModelService) -> None:
         self.target = target
+        self.service = svc
         self.scene = target.scene
         self.gui = target.gui
         self.spec = spec

@@ -7,6 +7,7 @@ import time
 
 import viser
 
+from ..composition import build_service
 from .hub import SceneCatalog, SceneHub
 
 __all__ = ["run_scene"]
@@ -16,11 +17,12 @@ def run_scene(model_id: str, port: int = 8080, seconds: float | None = None) -> 
     """Serve ``model_id`` at http://127.0.0.1:<port>/ (each tab its own session) until Ctrl-C.
 
     ``seconds`` stops the server after that long (for smoke tests). viser moves to the next free
-    port if ``port`` is taken; the URL printed is the one to open.
+    port if ``port`` is taken; the URL printed is the one to open. The scene's service comes
+    from :func:`~lagrangelab.composition.build_service`, as the app's does.
     """
     server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
     server.gui.configure_theme(show_share_button=False)
-    hub = SceneHub(server, SceneCatalog(), fixed_model=model_id)
+    hub = SceneHub(server, SceneCatalog(build_service()), fixed_model=model_id)
     print(f"{model_id}: open http://127.0.0.1:{server.get_port()}/  (Ctrl-C to stop)")
     start = time.monotonic()
     try:

@@ -2,14 +2,14 @@
 
 from fastapi import APIRouter
 
-from ...service import service
+from ..deps import ServiceDep
 from ..schemas import CheckRequest
 
 router = APIRouter(prefix="/api", tags=["check"])
 
 
 @router.post("/check")
-def create_check(body: CheckRequest) -> dict:
+def create_check(body: CheckRequest, service: ServiceDep) -> dict:
     """Check ``answer`` against ``target``; the feedback names the kind of difference."""
     result = service.check_answer(body.model, body.target, body.answer)  # in a worker, time-limited
     return {"correct": result.correct, "feedback": result.feedback, "kind": result.kind}

@@ -6,26 +6,28 @@ from fastapi import APIRouter, Query
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response, StreamingResponse
 
-from ...service import service
+from ...service import ModelService
+from ..deps import ServiceDep
 from ..schemas import DeriveRequest
 from ..streaming import stream_derivation
 
 router = APIRouter(prefix="/api", tags=["derive"])
 
 
-def _stream(spec: object) -> StreamingResponse:
-    return StreamingResponse(stream_derivation(spec), media_type="text/event-stream")
+def _stream(service: ModelService, spec: object) -> StreamingResponse:
+    return StreamingResponse(stream_derivation(service, spec), media_type="text/event-stream")
 
 
 @router.post("/derive")
-async def create_derivation(body: DeriveRequest, stream: bool = Query(False, description="Answer as server-sent events, one per step.")):
+async def create_derivation(body: DeriveRequest, service: ServiceDep,
+                            stream: bool = Query(False, description="Answer as server-sent events, one per step.")):
     """Derive the model's equations of motion, step by step (cached by model content).
 
     A cached derivation is answered on the event loop (a dictionary lookup: the hot path when a
     class opens the same lesson at once); anything else runs in a worker thread.
     """
     if stream:
-        return await run_in_threadpool(_stream, body.model)
+        return await run_in_threadpool(_stream, service, body.model)
     hit = service.cached_json_bytes(body.model)
     if hit is None:
         hit = await run_in_threadpool(service.derive_json_bytes, body.model)

@@ -7,7 +7,7 @@ from fastapi import APIRouter
 from fastapi.concurrency import run_in_threadpool
 
 from ...mechanics.errors import ModelError
-from ...service import service
+from ..deps import ServiceDep
 from ..schemas import EvaluateRequest
 
 router = APIRouter(prefix="/api", tags=["evaluate"])
@@ -23,7 +23,7 @@ def _vector(values: list[float] | None, n: int, name: str) -> np.ndarray:
 
 
 @router.post("/evaluate")
-async def create_evaluation(body: EvaluateRequest) -> dict:
+async def create_evaluation(body: EvaluateRequest, service: ServiceDep) -> dict:
     """Evaluate the derived quantities; with ``qddot`` also τ (inverse), with ``tau`` also q̈ (forward).
 
     With the model's numerics already compiled the evaluation (tens of µs) runs on the event

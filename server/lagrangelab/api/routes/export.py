@@ -14,7 +14,7 @@ from fastapi import APIRouter
 from fastapi.responses import Response
 
 from ...export import latex_document, python_module
-from ...service import service
+from ..deps import ServiceDep
 from ..schemas import DeriveRequest
 
 router = APIRouter(prefix="/api/export", tags=["export"])
@@ -27,14 +27,14 @@ def _download(text: str, name: str, suffix: str, media_type: str) -> Response:
 
 
 @router.post("/latex", response_class=Response, responses={200: {"content": {"application/x-tex": {}}}})
-def create_latex_export(body: DeriveRequest) -> Response:
+def create_latex_export(body: DeriveRequest, service: ServiceDep) -> Response:
     """The step-by-step derivation as a LaTeX document (compiles with pdflatex)."""
     derivation = service.derive_json(body.model)
     return _download(latex_document(derivation), derivation.get("model", "model"), ".tex", "application/x-tex")
 
 
 @router.post("/python", response_class=Response, responses={200: {"content": {"text/x-python": {}}}})
-def create_python_export(body: DeriveRequest) -> Response:
+def create_python_export(body: DeriveRequest, service: ServiceDep) -> Response:
     """A numpy module with M(q), C(q, qd), g(q) and forward dynamics of the model."""
     d = service.derive(body.model)
     return _download(python_module(d), d.model.name, "_dynamics.py", "text/x-python")

@@ -19,8 +19,9 @@ from typing import Any
 from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse
 
+from ...lessons import LessonLibrary
 from ...mechanics.errors import ModelError
-from . import lessons as lesson_routes
+from ..deps import LessonsDep
 
 WEB_DIR = Path(__file__).resolve().parents[4] / "web"
 
@@ -84,9 +85,9 @@ def _root(request: Request) -> str:
     return (request.scope.get("root_path") or "").rstrip("/")
 
 
-def _course_html(root: str) -> str:
+def _course_html(library: LessonLibrary, root: str) -> str:
     items = []
-    for les in lesson_routes.store.library().ordered():
+    for les in library.ordered():
         exercises = [b["id"] for b in les.blocks if b["kind"] == "exercise"]
         items.append(
             f'<li class="lesson-item" data-slug="{html.escape(les.slug)}" '
@@ -101,8 +102,8 @@ def _course_html(root: str) -> str:
     return "\n".join(items) or '<li class="empty">No lessons yet: add Markdown files to lessons/.</li>'
 
 
-def _problems_html() -> str:
-    errors = lesson_routes.store.library().errors
+def _problems_html(library: LessonLibrary) -> str:
+    errors = library.errors
     if not errors:
         return ""
     rows = "".join(
@@ -119,18 +120,18 @@ def _not_found(root: str, slug: str) -> HTMLResponse:
     return HTMLResponse(body, status_code=404)
 
 
-#: rendered pages by (page, root path, slug), valid for one lesson library (re-read on change)
+#: rendered pages by (page, root path, slug), valid for one lesson library (re-read on change);
+#: the library itself is kept, not its id, so that a new library can never pass for the old one
 _rendered: dict[tuple[str, str, str], str] = {}
-_rendered_for: list[int] = [0]
+_rendered_for: list[LessonLibrary | None] = [None]
 
 
-def _cached_page(kind: str, root: str, slug: str, render: Any) -> str:
+def _cached_page(library: LessonLibrary, kind: str, root: str, slug: str, render: Any) -> str:
     """``render()`` once per lesson library and root path: pages are the same for every student
     (progress lives in the browser), so a class opening a lesson at once costs one rendering."""
-    library = lesson_routes.store.library()
-    if _rendered_for[0] != id(library):
+    if _rendered_for[0] is not library:
         _rendered.clear()
-        _rendered_for[0] = id(library)
+        _rendered_for[0] = library
     key = (kind, root, slug)
     page = _rendered.get(key)
     if page is None:
@@ -141,27 +142,28 @@ def _cached_page(kind: str, root: str, slug: str, render: Any) -> str:
 
 
 @router.get("/", response_class=HTMLResponse)
-async def read_course(request: Request) -> HTMLResponse:
+async def read_course(request: Request, lessons: LessonsDep) -> HTMLResponse:
     """The course: every lesson in order, with the student's progress (from localStorage)."""
     root = _root(request)
-    return HTMLResponse(_cached_page("course", root, "", lambda: render_page(
-        "index.html", root=root, nav="course", lessons_html=_course_html(root), problems_html=_problems_html())))
+    library = lessons.library()
+    return HTMLResponse(_cached_page(library, "course", root, "", lambda: render_page(
+        "index.html", root=root, nav="course", lessons_html=_course_html(library, root),
+        problems_html=_problems_html(library))))
 
 
 @router.get("/lessons/{slug:path}", response_class=HTMLResponse)
-async def read_lesson_page(slug: str, request: Request) -> HTMLResponse:
+async def read_lesson_page(slug: str, request: Request, lessons: LessonsDep) -> HTMLResponse:
     """One lesson page: the text rendered on the server, the live blocks built in the browser."""
     root = _root(request)
-    library = lesson_routes.store.library()
+    library = lessons.library()
     try:
         library.get(slug)
     except ModelError:
         return _not_found(root, slug)
-    return HTMLResponse(_cached_page("lesson", root, slug, lambda: _lesson_html(root, slug)))
+    return HTMLResponse(_cached_page(library, "lesson", root, slug, lambda: _lesson_html(library, root, slug)))
 
 
-def _lesson_html(root: str, slug: str) -> str:
-    library = lesson_routes.store.library()
+def _lesson_html(library: LessonLibrary, root: str, slug: str) -> str:
     lesson = library.get(slug)
     ordered = library.ordered()
     i = ordered.index(lesson)

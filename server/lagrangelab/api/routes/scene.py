@@ -8,7 +8,9 @@
 - ``POST /api/scenes`` ``{"model": {...}}``: a custom model's scene id and page URL.
 - ``GET /api/scenes``: the scene ids.
 
-:func:`lifespan` stops the viser server (created on first use) when the app shuts down.
+The routes use the app's :class:`~lagrangelab.scene.hub.SceneHost` (``app.state.scene_host``,
+built by ``create_app`` on the app's service); its viser server starts on first use and the
+app's lifespan (``api/lifespan.py``) stops it.
 """
 
 from __future__ import annotations
@@ -16,38 +18,20 @@ from __future__ import annotations
 import asyncio
 import contextlib
 from pathlib import Path
-from typing import Any, AsyncIterator
+from typing import Any
 
 import viser
 import websockets
-from fastapi import APIRouter, FastAPI, Request, WebSocket
+from fastapi import APIRouter, WebSocket
 from fastapi.responses import FileResponse, RedirectResponse
 from pydantic import BaseModel, Field
 
-from ...scene.hub import SCENE_PREFIX, SceneHost
+from ...scene.hub import SCENE_PREFIX
+from ..deps import SceneHostDep
 
 router = APIRouter(tags=["scene"])
 
 VISER_INDEX = Path(viser.__file__).parent / "client" / "build" / "index.html"
-
-
-def get_host(app: Any) -> SceneHost:
-    host = getattr(app.state, "scene_host", None)
-    if host is None:
-        host = app.state.scene_host = SceneHost()
-    return host
-
-
-@contextlib.asynccontextmanager
-async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-    """Stop the scene server (and every tab's thread) when the app stops."""
-    get_host(app)
-    try:
-        yield
-    finally:
-        host = getattr(app.state, "scene_host", None)
-        if host is not None:
-            await asyncio.to_thread(host.stop)
 
 
 class SceneRequest(BaseModel):
@@ -55,37 +39,35 @@ class SceneRequest(BaseModel):
 
 
 @router.get("/api/scenes")
-def read_scenes(request: Request) -> list[dict[str, str]]:
+def read_scenes(host: SceneHostDep) -> list[dict[str, str]]:
     """Every scene id with its page URL."""
-    return [{"id": i, "url": f"{SCENE_PREFIX}{i}/"} for i in get_host(request.app).catalog.ids()]
+    return [{"id": i, "url": f"{SCENE_PREFIX}{i}/"} for i in host.catalog.ids()]
 
 
 @router.post("/api/scenes")
-def create_scene(body: SceneRequest, request: Request) -> dict[str, str]:
+def create_scene(body: SceneRequest, host: SceneHostDep) -> dict[str, str]:
     """Register a custom model's scene: ``{"id": "custom-<hash>", "url": "/scene/custom-<hash>/"}``."""
-    scene_id = get_host(request.app).catalog.add_custom(body.model)
+    scene_id = host.catalog.add_custom(body.model)
     return {"id": scene_id, "url": f"{SCENE_PREFIX}{scene_id}/"}
 
 
 @router.get("/scene/{model_id}", include_in_schema=False)
-def redirect_scene(model_id: str, request: Request) -> RedirectResponse:
-    get_host(request.app).catalog.spec(model_id)
+def redirect_scene(model_id: str, host: SceneHostDep) -> RedirectResponse:
+    host.catalog.spec(model_id)
     return RedirectResponse(f"{SCENE_PREFIX}{model_id}/", status_code=307)
 
 
 @router.get("/scene/{model_id}/")
-def read_scene(model_id: str, request: Request) -> FileResponse:
+def read_scene(model_id: str, host: SceneHostDep) -> FileResponse:
     """The viser client for one model's scene (it connects back to ``/scene/{model_id}``)."""
-    host = get_host(request.app)
     host.catalog.spec(model_id)  # unknown → 404 in the contract's shape
     host.ensure()
     return FileResponse(VISER_INDEX, media_type="text/html")
 
 
 @router.websocket("/scene/{model_id}")
-async def relay_scene(ws: WebSocket, model_id: str) -> None:
+async def relay_scene(ws: WebSocket, model_id: str, host: SceneHostDep) -> None:
     """Relay the tab's websocket to the viser server, keeping the path (it names the model)."""
-    host = get_host(ws.app)
     try:
         host.catalog.spec(model_id)
     except Exception:

@@ -18,7 +18,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ...mechanics.errors import ModelError
 from ...mechanics.simulation import inverse_dynamics, inverse_dynamics_csv, simulate, to_csv, to_json
-from ...service import service
+from ...service import ModelService
+from ..deps import ServiceDep
 from ..schemas import ModelSpec
 
 router = APIRouter(prefix="/api", tags=["simulate"])
@@ -85,7 +86,7 @@ def _model_name(spec: Any) -> str | None:
     return None
 
 
-def _run_simulation(payload: Any) -> Any:
+def _run_simulation(service: ModelService, payload: Any) -> Any:
     if isinstance(payload, dict):
         custom = service.simulators.get(_model_name(payload.get("model")) or "")
         if custom is not None:
@@ -116,32 +117,25 @@ def _csv_download(text: str, num: Any, what: str) -> Response:
     openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": SimulateRequest.model_json_schema()}}}},
     responses={200: {"content": {"text/csv": {}}, "description": "JSON arrays, or CSV when format is 'csv'."}},
 )
-async def create_simulation(request: Request) -> Any:
+async def create_simulation(request: Request, service: ServiceDep) -> Any:
     """Integrate the forward dynamics from q0, q̇0 (one state or a batch); samples at t = k·dt."""
     try:
         payload = await request.json()
     except ValueError:
         raise ModelError("parse_error", "The request body is not valid JSON.", "") from None
-    return await run_in_threadpool(_run_simulation, payload)
+    return await run_in_threadpool(_run_simulation, service, payload)
 
 
 @router.post(
     "/inverse-dynamics",
     responses={200: {"content": {"text/csv": {}}, "description": "JSON arrays, or CSV when format is 'csv'."}},
 )
-def create_inverse_dynamics(body: InverseDynamicsRequest) -> Any:
+def create_inverse_dynamics(body: InverseDynamicsRequest, service: ServiceDep) -> Any:
     """τ = M(q) q̈ + h(q, q̇, t) along a trajectory q*(t) given as expressions of t."""
     num = service.numeric(body.model, body.params)
-    plant = None
-    if body.plant_params is not None:
-        try:
-            plant = service.numeric(body.model, {**(body.params or {}), **body.plant_params})
-        except ModelError as err:
-            err.where = "plant_params" + err.where.removeprefix("params") if err.where.startswith("params") else err.where
-            raise
     result = inverse_dynamics(
         num, body.trajectory, t_final=body.t_final, dt=body.dt, round_trip=body.round_trip,
-        integrator=body.integrator, samples=body.samples, plant=plant,
+        integrator=body.integrator, samples=body.samples, plant=_plant(service, body),
         feedback=tuple(body.feedback) if body.feedback is not None else None,
     )
     view = service.inverse_views.get(num.derivation.model.name or "")
@@ -150,3 +144,15 @@ def create_inverse_dynamics(body: InverseDynamicsRequest) -> Any:
     if body.format == "csv":
         return _csv_download(inverse_dynamics_csv(result, num), num, "inverse_dynamics")
     return to_json(result)
+
+
+def _plant(service: ModelService, body: InverseDynamicsRequest) -> Any:
+    """The numerics of the robot the round trip's torques are sent to (None: the model itself);
+    a bad override is reported under ``plant_params``."""
+    if body.plant_params is None:
+        return None
+    try:
+        return service.numeric(body.model, {**(body.params or {}), **body.plant_params})
+    except ModelError as err:
+        err.where = "plant_params" + err.where.removeprefix("params") if err.where.startswith("params") else err.where
+        raise

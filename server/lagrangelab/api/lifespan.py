@@ -1,0 +1,67 @@
+"""What the app starts with itself and stops at shutdown, all of it on ``app.state``.
+
+At start-up :func:`lifespan` widens the thread pool the sync routes run in, starts the worker
+pool (``settings.workers`` processes; none for 0) and hands it to ``app.state.service``, and
+warms the built-ins in the background when ``settings.warm_builtins`` is set. At shutdown, after
+uvicorn's graceful shutdown has let running requests finish, it stops the 3D scene host
+(``app.state.scene_host``: its viser server and every tab's thread), takes the pool back from
+the service and closes it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import threading
+from collections.abc import AsyncIterator
+
+import anyio.to_thread
+from fastapi import FastAPI
+
+from ..config import Settings
+from ..service import ModelService
+from ..workers import WorkerPool
+
+__all__ = ["lifespan"]
+
+
+@contextlib.asynccontextmanager
+async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+    """Start the worker pool (and the warming) with the app; stop the scenes and the pool after."""
+    settings: Settings = app.state.settings
+    service: ModelService = app.state.service
+    _widen_thread_pool(settings)
+    pool = app.state.worker_pool = await _start_pool(settings, service)
+    if settings.warm_builtins:
+        threading.Thread(target=service.warm, daemon=True, name="lagrangelab-warm").start()
+    try:
+        yield
+    finally:
+        await asyncio.to_thread(app.state.scene_host.stop)
+        await _stop_pool(service, pool)
+
+
+def _widen_thread_pool(settings: Settings) -> None:
+    """Sync routes run in anyio's thread pool (40 threads by default); requests waiting for a
+    derivation must not use up every thread, so it gets ``max_queued + 48``."""
+    limiter = anyio.to_thread.current_default_thread_limiter()
+    limiter.total_tokens = max(limiter.total_tokens, settings.max_queued + 48)
+
+
+async def _start_pool(settings: Settings, service: ModelService) -> WorkerPool | None:
+    """The started worker pool, now used by ``service``; None when ``settings.workers`` is 0."""
+    if settings.workers <= 0:
+        return None
+    pool = WorkerPool(settings.workers, settings.derive_timeout_s, settings.worker_memory_mb, settings.max_queued)
+    await asyncio.to_thread(pool.start)
+    service.use_pool(pool)
+    return pool
+
+
+async def _stop_pool(service: ModelService, pool: WorkerPool | None) -> None:
+    """Take ``pool`` back from ``service`` (unless it uses another one by now) and close it."""
+    if pool is None:
+        return
+    if service.pool is pool:
+        service.use_pool(None)
+    await asyncio.to_thread(pool.close)

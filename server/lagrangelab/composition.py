@@ -1,0 +1,32 @@
+"""The composition root: the one place a :class:`~.service.ModelService` is built and wired.
+
+:func:`build_service` makes a service with the settings' limits and registers the extensions
+explicitly (today the mobile robots', :func:`.mobile_service.register`). The app
+(``api/app.py: create_app``), the CLI (``lagrangelab derive``), ``python -m lagrangelab.lessons
+--derive`` and the standalone 3D scenes each call it; nothing else constructs the service, and
+no module holds one. No web imports here.
+"""
+
+from __future__ import annotations
+
+from . import mobile_service
+from .config import Settings, get_settings
+from .service import ModelService
+
+__all__ = ["build_service"]
+
+
+def build_service(settings: Settings | None = None) -> ModelService:
+    """A new service: posted models are held to ``settings.model_limits()``, one answer check to
+    ``settings.check_timeout_s``, and the mobile robots' extensions are registered.
+
+    ``settings`` defaults to the process-wide :func:`~.config.get_settings`. The worker pool is
+    not started here: the app's lifespan starts it (``api/lifespan.py``) and hands it to
+    :meth:`~.service.ModelService.use_pool`; without one, derivations run in the calling thread.
+    """
+    s = settings if settings is not None else get_settings()
+    svc = ModelService()
+    svc.set_limits(s.model_limits())
+    svc.check_timeout_s = s.check_timeout_s
+    mobile_service.register(svc)
+    return svc

@@ -1,0 +1,84 @@
+"""The composition root: one factory builds the service, each app holds its own, no module does.
+
+``build_service`` applies the settings' limits and registers the mobile robots' extensions on the
+service it builds; ``create_app`` builds one from its settings and the routes use that one (via
+``api/deps.py``); no module of the package keeps a service at import time, and ``service.py`` and
+``mobile_service.py`` do not import each other.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+import subprocess
+import sys
+from pathlib import Path
+
+import lagrangelab
+from fastapi.testclient import TestClient
+from lagrangelab.api.app import create_app
+from lagrangelab.api.deps import get_service
+from lagrangelab.composition import build_service
+from lagrangelab.config import Settings
+from lagrangelab.mechanics.builtin import builtin_data
+from lagrangelab.service import ModelService
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_no_module_holds_a_service() -> None:
+    names = sorted(m.name for m in pkgutil.walk_packages(lagrangelab.__path__, "lagrangelab."))
+    holders = []
+    for name in names:
+        module = importlib.import_module(name)
+        holders += [f"{name}.{k}" for k, v in vars(module).items() if isinstance(v, ModelService)]
+    assert "lagrangelab.api.app" in names and "lagrangelab.scene.hub" in names
+    assert holders == []
+
+
+def test_service_and_mobile_service_do_not_import_each_other() -> None:
+    code = ("import sys\n"
+            "import lagrangelab.mobile_service\n"
+            "assert 'lagrangelab.service' not in sys.modules\n"
+            "import lagrangelab.service\n"
+            "assert not hasattr(lagrangelab.service, 'service')\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+
+
+def test_the_factory_applies_the_settings_and_registers_the_mobile_robots() -> None:
+    svc = build_service(Settings(max_bodies=3, check_timeout_s=4.0))
+    assert svc.limits.max_bodies == 3 and svc.check_timeout_s == 4.0
+    assert set(svc.extensions) == {"mobile_robot", "differential_drive"}
+    assert set(svc.simulators) == {"mobile_robot", "differential_drive"}
+    assert set(svc.inverse_views) == {"mobile_robot"}
+    out = svc.simulators["mobile_robot"]({"model": "mobile_robot", "nu0": [1, 0, 0], "pose0": [0, 0, 0],
+                                          "t_final": 0.5, "dt": 0.25})
+    assert len(out["pose"]) == 3
+    assert svc.cached("mobile_robot") is not None  # the simulator derived on the service it is registered on
+    assert build_service().extensions is not svc.extensions
+
+
+def test_each_app_builds_its_own_service_from_its_settings() -> None:
+    strict = create_app(Settings(workers=0, max_bodies=1))
+    other = create_app(Settings(workers=0))
+    assert isinstance(strict.state.service, ModelService)
+    assert strict.state.service is not other.state.service
+    assert strict.state.scene_host.catalog.service is strict.state.service
+    arm = builtin_data("two_link_arm") | {"name": "two_bodies"}
+    r = TestClient(strict).post("/api/derive", json={"model": arm})
+    assert r.status_code == 422 and r.json()["detail"]["error"] == "too_large"
+    assert TestClient(other).get("/api/models/two_link_arm").status_code == 200
+
+
+def test_routes_take_the_service_from_the_dependency(service: ModelService) -> None:
+    seen = []
+    app = create_app(Settings(workers=0), service=build_service())
+
+    async def spy() -> ModelService:
+        seen.append(True)
+        return service
+
+    app.dependency_overrides[get_service] = spy
+    assert TestClient(app).get("/api/models").status_code == 200
+    assert seen == [True]
