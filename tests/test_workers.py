@@ -10,6 +10,7 @@ through a real uvicorn server: while a 9-link arm is being derived as a custom m
 from __future__ import annotations
 
 import json
+import pickle
 import statistics
 import threading
 import time
@@ -21,7 +22,9 @@ from lagrangelab.mechanics.builtin import builtin_data, planar_arm
 from lagrangelab.mechanics.derivation import STEP_IDS
 from lagrangelab.mechanics.errors import ModelError
 from lagrangelab.mechanics.model import DEFAULT_MODEL_LIMITS
-from lagrangelab.workers import WorkerPool, derive_job
+from lagrangelab.mechanics.model import model_key
+from lagrangelab.service import ModelService
+from lagrangelab.workers import WorkerContext, WorkerPool, check_job, derive_job
 from live_server import serve
 
 # ---- jobs (module level: the worker imports them by name) ----------------------------------------
@@ -119,6 +122,31 @@ def test_a_full_queue_is_refused_at_once():
         busy.join()
     finally:
         p.close()
+
+
+def test_a_worker_keeps_the_derivations_it_was_sent_for_checking(service: ModelService):
+    """The check cache is the worker's own (built by its loop), not a module's: a new worker
+    asks for the derivation again (KeyError), the same one answers from what it kept."""
+    sent: list[tuple] = []
+
+    class Pipe:
+        send = staticmethod(sent.append)
+
+    d = service.derive("pendulum")
+    key, blob = model_key(d.model.data), pickle.dumps(d)
+    target, right = "mass_matrix:1,1", "m*l**2"
+    worker = WorkerContext(Pipe())
+    with pytest.raises(KeyError):
+        check_job(worker, key, None, target, right)
+    assert check_job(worker, key, blob, target, right).correct
+    assert check_job(worker, key, None, target, right).correct  # kept
+    with pytest.raises(KeyError):
+        check_job(WorkerContext(Pipe()), key, None, target, right)
+    for i in range(40):
+        worker.keep(f"other{i}", d)
+    assert len(worker.derivations) == 32 and key not in worker.derivations
+    worker("note", 1)
+    assert sent == [("msg", "note", 1)]
 
 
 # ---- through a real server -------------------------------------------------------------------------

@@ -18,8 +18,10 @@ A pipe per worker, rather than one shared queue, is deliberate: killing a proces
 writes to a shared ``multiprocessing.Queue`` can leave the queue's lock held forever, while a
 killed worker's pipe simply reads as closed.
 
-Jobs are module-level functions ``fn(send, *args)`` (pickled by reference); ``send(kind,
-data)`` forwards a progress message to the caller's ``on_message``. No web imports here.
+Jobs are module-level functions ``fn(worker, *args)`` (pickled by reference). ``worker`` is the
+process's :class:`WorkerContext`: ``worker(kind, data)`` forwards a progress message to the caller's
+``on_message``, and it holds what the process keeps between jobs (the derivations sent for
+checking answers); the worker loop builds it, no module does. No web imports here.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from typing import Any
 
 from .mechanics.errors import ModelError
 
-__all__ = ["PRELOAD", "WorkerPool", "check_job", "derive_job"]
+__all__ = ["PRELOAD", "WorkerContext", "WorkerPool", "check_job", "derive_job"]
 
 log = logging.getLogger("lagrangelab.workers")
 
@@ -74,16 +76,38 @@ def _limit_memory(memory_mb: int) -> None:
         print(f"lagrangelab worker: no memory limit ({exc})", file=sys.stderr)
 
 
+#: derivations a worker keeps for checking answers (most recent last)
+_CHECK_CACHE_SIZE = 32
+
+
+class WorkerContext:
+    """What a job gets inside a worker process: call it to send a progress message; it keeps the
+    derivations sent for checking answers, by model key (the most recent last, at most
+    :data:`_CHECK_CACHE_SIZE`)."""
+
+    def __init__(self, conn: Any) -> None:
+        self._conn = conn
+        self.derivations: dict[str, Any] = {}
+
+    def __call__(self, kind: str, data: Any) -> None:
+        """Forward ``(kind, data)`` to the caller's ``on_message``."""
+        self._conn.send(("msg", kind, data))
+
+    def keep(self, key: str, derivation: Any) -> None:
+        """Remember ``derivation`` under ``key`` as the most recent; forget the oldest past the size."""
+        self.derivations.pop(key, None)
+        self.derivations[key] = derivation
+        while len(self.derivations) > _CHECK_CACHE_SIZE:
+            self.derivations.pop(next(iter(self.derivations)))
+
+
 def _worker_main(conn: Any, memory_mb: int) -> None:
     """Serve jobs from ``conn`` until it closes or a ``None`` job arrives."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the server, which stops us
     _limit_memory(memory_mb)
     for name in PRELOAD:
         __import__(name)
-
-    def send(kind: str, data: Any) -> None:
-        conn.send(("msg", kind, data))
-
+    worker = WorkerContext(conn)
     while True:
         try:
             job = conn.recv()
@@ -93,7 +117,7 @@ def _worker_main(conn: Any, memory_mb: int) -> None:
             return
         try:
             fn, args = job
-            result = fn(send, *args)
+            result = fn(worker, *args)
             payload = pickle.dumps(("ok", result), protocol=pickle.HIGHEST_PROTOCOL)
         except ModelError as err:
             payload = pickle.dumps(("model_error", err.code, err.message, err.where))
@@ -148,30 +172,22 @@ def derive_job(send: Callable[[str, Any], None], data: dict[str, Any], limits: A
     return d, derivation_json(d, printers)
 
 
-#: derivations a worker has been sent for checking answers, by model key (most recent last)
-_CHECK_CACHE: dict[str, Any] = {}
-_CHECK_CACHE_SIZE = 32
-
-
-def check_job(send: Callable[[str, Any], None], key: str, derivation: bytes | None, target: Any,
-              answer: Any) -> Any:
+def check_job(worker: WorkerContext, key: str, derivation: bytes | None, target: Any, answer: Any) -> Any:
     """Check a student's answer against a derivation in the worker (``CheckResult``).
 
     Comparing an answer such as ``(q1 + q2 + m1 + ...)**64`` with the derived expression can
     expand for minutes; here the pool's time limit ends it. ``derivation`` is the pickled
     derivation, or None when this worker should already hold ``key`` (then ``KeyError`` asks
-    the caller to send it).
+    the caller to send it); the worker keeps it (:meth:`WorkerContext.keep`).
     """
     from .mechanics.check import check_answer
 
-    d = _CHECK_CACHE.pop(key, None)
+    d = worker.derivations.get(key)
     if d is None:
         if derivation is None:
             raise KeyError(key)
         d = pickle.loads(derivation)
-    _CHECK_CACHE[key] = d
-    while len(_CHECK_CACHE) > _CHECK_CACHE_SIZE:
-        _CHECK_CACHE.pop(next(iter(_CHECK_CACHE)))
+    worker.keep(key, d)
     return check_answer(d, target, answer)
 
 
