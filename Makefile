@@ -24,12 +24,14 @@ serve: $(STAMP)
 chromium:
 	@command -v chromium >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq chromium)
 
-## test: set up and run the whole test suite (browser tests included)
+## test: set up, lint (ruff) and run the whole test suite (browser tests included)
 test: $(STAMP) chromium
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
-## test-fast: the suite without the slow and browser tests
+## test-fast: lint, then the suite without the slow and browser tests
 test-fast: $(STAMP)
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q -m "not slow and not browser"
 
 ## bench: the benchmarks (ratios against baselines run in the same process)

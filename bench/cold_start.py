@@ -33,9 +33,9 @@ from pathlib import Path
 import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "server"))
-from lagrangelab.mechanics.builtin import planar_arm  # noqa: E402
+from load import free_port, start_server, wait_ready  # bench/load.py: the same server set-up
 
-from load import free_port, start_server, wait_ready  # noqa: E402  (bench/load.py: the same server set-up)
+from lagrangelab.mechanics.builtin import planar_arm
 
 
 def simulate_body(model: dict, n: int) -> dict:

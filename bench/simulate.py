@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
+from lagrangelab.composition import build_service
 from lagrangelab.mechanics.builtin import builtin_data, planar_arm
 from lagrangelab.mechanics.simulation import BATCH_JIT_MIN, SimulationLimits, simulate
-from lagrangelab.composition import build_service
 from lagrangelab.service import ModelService
 
 try:
@@ -95,7 +95,7 @@ def bench_model(service: ModelService, label: str, data: dict[str, Any], q0: lis
     num = service.numeric(data)
     t_derive = time.perf_counter() - t0
     dt = 1e-3
-    steps = int(round(t_final / dt))
+    steps = round(t_final / dt)
     v0 = [0.0] * n
     t0 = time.perf_counter()
     simulate(num, q0, v0, t_final=dt, dt=dt, limits=LIMITS)  # generates and compiles the loop
@@ -120,7 +120,7 @@ def bench_model(service: ModelService, label: str, data: dict[str, Any], q0: lis
     rng = np.random.default_rng(0)
     Q0 = np.array(q0) + 0.05 * rng.standard_normal((batch, n))
     V0 = 0.05 * rng.standard_normal((batch, n))
-    bsteps = int(round(batch_horizon / dt))
+    bsteps = round(batch_horizon / dt)
     simulate(num, Q0[:2].tolist(), V0[:2].tolist(), t_final=dt, dt=dt, limits=LIMITS)  # compile the numpy loop
     t0 = time.perf_counter()  # the first large batch also compiles the numba loop (once per model)
     simulate(num, Q0[:BATCH_JIT_MIN].tolist(), V0[:BATCH_JIT_MIN].tolist(), t_final=dt, dt=dt, limits=LIMITS)

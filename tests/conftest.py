@@ -20,6 +20,7 @@ from collections.abc import Iterator
 import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
+
 from lagrangelab.api.app import create_app
 from lagrangelab.config import Settings
 from lagrangelab.service import ModelService

@@ -6,6 +6,7 @@ import importlib.util
 from pathlib import Path
 
 import pytest
+
 from lagrangelab.api.app import create_app
 from live_server import serve
 

@@ -11,7 +11,6 @@ from fastapi.testclient import TestClient
 from lagrangelab.api.app import create_app
 from lagrangelab.composition import build_service
 
-
 BASE = {"model": "pendulum", "q0": [1.0], "qdot0": [0.0], "t_final": 1.0, "dt": 0.01}
 
 

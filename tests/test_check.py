@@ -132,7 +132,7 @@ def test_other_models(client: TestClient) -> None:
     assert check(client, "equation:1", "m*l**2*theta_ddot + m*g*l*sin(theta)", "pendulum")["correct"] is True
     assert check(client, "equation:1", "m*x_ddot + b*x_dot + k*x", "mass_spring_damper")["correct"] is True
     assert check(client, "equation:1", "m*x_ddot + k*x", "mass_spring_damper")["correct"] is False
-    (x, th), (xd, thd), (xdd, thdd) = plain_symbols(["x", "theta"])
+    (_x, th), (_xd, thd), (xdd, thdd) = plain_symbols(["x", "theta"])
     mc, mp, lp, Ip = R("mc"), R("mp"), R("lp"), R("Ip")
     e1 = (mc + mp) * xdd - mp * lp * sp.cos(th) * thdd + mp * lp * sp.sin(th) * thd**2
     e2 = (Ip + mp * lp**2) * thdd - mp * lp * sp.cos(th) * xdd - mp * g * lp * sp.sin(th)

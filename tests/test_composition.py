@@ -14,8 +14,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-import lagrangelab
 from fastapi.testclient import TestClient
+
+import lagrangelab
 from lagrangelab.api.app import create_app
 from lagrangelab.api.deps import get_service
 from lagrangelab.composition import build_service

@@ -19,7 +19,14 @@ from sympy.physics import mechanics as me
 from lagrangelab.mechanics.builtin import builtin_data, builtin_ids
 from lagrangelab.mechanics.expressions import parse_expression
 from lagrangelab.service import ModelService
-from mechanics_reference import STEP_IDS, R, assert_identically_zero, plain_symbols, spong_two_link, to_plain
+from mechanics_reference import (
+    STEP_IDS,
+    R,
+    assert_identically_zero,
+    plain_symbols,
+    spong_two_link,
+    to_plain,
+)
 
 MODELS = builtin_ids()
 

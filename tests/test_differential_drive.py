@@ -132,7 +132,7 @@ def _newton_reference(nu0, pose0, torques, t):
         return a[0] * c[1] - a[1] * c[0]
 
     def solve(tt, s):
-        X, Y, psi, Xd, Yd, w = s
+        _X, _Y, psi, Xd, Yd, w = s
         cs, sn = math.cos(psi), math.sin(psi)
         e, n = (cs, sn), (-sn, cs)
         rc = (x * cs - y * sn, x * sn + y * cs)  # B → C, inertial

@@ -13,8 +13,8 @@ V = −Σ m_i g·r_i + V_extra. Then, at the default parameters and random state
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import pytest
@@ -175,7 +175,7 @@ def test_coriolis_plus_gravity_is_euler_lagrange_at_zero_acceleration(case) -> N
     for qv, qdv, _ in _states(E.n):
         zero = np.zeros(E.n)
         el = _euler_lagrange(E, qv, qdv, zero)
-        el -= _grad(lambda v: E.D(qv, v), qdv, 1.0)  # C q̇ + g holds no damping
+        el -= _grad(lambda v: E.D(qv, v), qdv, 1.0)  # noqa: B023 - called at once; C q̇ + g holds no damping
         engine = num.coriolis_matrix(qv, qdv) @ qdv + num.gravity(qv)
         _close(engine, el, f"{model_id} C q̇ + g at q={qv.tolist()}, q̇={qdv.tolist()}")
 

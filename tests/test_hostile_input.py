@@ -18,6 +18,7 @@ import pytest
 import sympy as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
 from lagrangelab.api.app import create_app
 from lagrangelab.config import Settings
 from lagrangelab.mechanics.builtin import builtin_data

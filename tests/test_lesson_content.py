@@ -11,7 +11,7 @@ loader bug cannot hide a content bug; when the loader exists it is run on the fi
 from __future__ import annotations
 
 import re
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +37,7 @@ def _file_for(slug: str) -> Path:
     return matches[0]
 
 
-@lru_cache(maxsize=None)
+@cache
 def _lesson(slug: str) -> tuple[dict, list[tuple[str, dict, int]]]:
     text = _file_for(slug).read_text(encoding="utf-8")
     assert text.startswith("---\n"), f"{slug}: no front matter"
@@ -54,7 +54,7 @@ def _lesson(slug: str) -> tuple[dict, list[tuple[str, dict, int]]]:
     return meta, blocks
 
 
-@lru_cache(maxsize=None)
+@cache
 def _steps(model: str) -> dict[str, list[str]]:
     return {s["id"]: [e["lhs"] for e in s["equations"]] for s in shared_service().derive_json(model)["steps"]}
 

@@ -222,7 +222,7 @@ colour: red
     assert len(found) == len(expect), found
     # the lesson is still served; every broken block shows its problem in the page
     lesson = lib.get("a")
-    assert lesson.errors and [b["kind"] for b in lesson.blocks][0] == "error"
+    assert lesson.errors and next(b["kind"] for b in lesson.blocks) == "error"
     assert all("error" in b for b in lesson.blocks)
 
 

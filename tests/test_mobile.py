@@ -159,7 +159,7 @@ def test_newton_finite_differences(bf):
         c, s = math.cos(Ps[j]), math.sin(Ps[j])
         a_body = (c * ax + s * ay, -s * ax + c * ay)
         t = grid[j]
-        dd = lambda g: (g(t + 1e-5) - g(t - 1e-5)) / 2e-5  # noqa: E731
+        dd = lambda g: (g(t + 1e-5) - g(t - 1e-5)) / 2e-5  # noqa: B023, E731 - called at once
         Fx, Fy, Mz = f(U(t), V(t), W(t), dd(U), dd(V), dd(W))
         assert Fx == pytest.approx(p["m"] * a_body[0], abs=1e-4)
         assert Fy == pytest.approx(p["m"] * a_body[1], abs=1e-4)
@@ -256,7 +256,7 @@ def _reference(nu0, pose0, inputs, t):
     M = np.array([[mm, 0, -mm * y], [0, mm, mm * x], [-mm * y, mm * x, I + mm * (x * x + y * y)]])
 
     def rhs(tt, s):
-        X, Y, psi, uu, vv, rr = s
+        _X, _Y, psi, uu, vv, rr = s
         h = np.array([mm * (-vv * rr - x * rr**2), mm * (uu * rr - y * rr**2), mm * (x * uu * rr + y * vv * rr)])
         acc = np.linalg.solve(M, np.array(inputs(tt)) - h)
         c, sn = math.cos(psi), math.sin(psi)

@@ -14,7 +14,7 @@ Energy conservation of free motion belongs to the simulation tests.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import pytest
@@ -35,7 +35,7 @@ rates = st.floats(-3.0, 3.0, allow_nan=False)
 positive = st.floats(0.1, 3.0, allow_nan=False)
 
 
-@lru_cache(maxsize=None)
+@cache
 def compiled(model_id: str) -> dict:
     """Lambdified M, C, Y, Θ and the equations with the parameters as arguments."""
     d = shared_service().derive(model_id)

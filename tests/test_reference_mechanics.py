@@ -10,7 +10,7 @@ point-mass arm, the cart-pole, the mobile robot's body). Comparisons are exact z
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import pytest
 import sympy as sp
@@ -19,15 +19,21 @@ from fastapi.testclient import TestClient
 from lagrangelab.mechanics.builtin import builtin_ids
 from lagrangelab.mechanics.expressions import parse_expression
 from lagrangelab.service import ModelService
+from mechanics_reference import (
+    REFERENCES,
+    R,
+    assert_identically_zero,
+    plain_symbols,
+    spong_two_link,
+)
 from shared import shared_service
-from mechanics_reference import REFERENCES, R, assert_identically_zero, plain_symbols, spong_two_link
 
 KNOWN = [mid for mid in REFERENCES if mid in builtin_ids()]
 #: the same, with the costly three-link arm marked slow (for the entry-by-entry comparisons)
 KNOWN_SLOW_3 = [pytest.param(mid, marks=pytest.mark.slow) if mid == "three_link_arm" else mid for mid in KNOWN]
 
 
-@lru_cache(maxsize=None)
+@cache
 def reference(model_id: str):
     return REFERENCES[model_id]()
 
@@ -156,7 +162,7 @@ def test_cart_pole_textbook_equations() -> None:
     """
     d = derived("cart_pole")
     mc, mp, lp, Ip, g = (R(n) for n in ("mc", "mp", "lp", "Ip", "g"))
-    (x, th), (xd, thd), (xdd, thdd) = plain_symbols(["x", "theta"])
+    (_x, th), (_xd, thd), (xdd, thdd) = plain_symbols(["x", "theta"])
     e1 = (mc + mp) * xdd - mp * lp * sp.cos(th) * thdd + mp * lp * sp.sin(th) * thd**2
     e2 = (Ip + mp * lp**2) * thdd - mp * lp * sp.cos(th) * xdd - mp * g * lp * sp.sin(th)
     assert_identically_zero(d.equations[0] - e1, "cart equation")

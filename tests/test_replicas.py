@@ -19,6 +19,7 @@ import time
 import httpx
 import psutil
 import pytest
+
 from lagrangelab.mechanics.builtin import builtin_data
 from live_server import free_port
 

@@ -23,7 +23,7 @@ def test_rk4_step_is_fourth_order_on_the_harmonic_oscillator():
     # q'' = -q from (1, 0): exact q = cos t; halving h divides the error by ~16
     def err(h: float) -> float:
         q, qd = np.array([1.0]), np.array([0.0])
-        for _ in range(int(round(1.0 / h))):
+        for _ in range(round(1.0 / h)):
             q, qd = rk4_step(lambda q, qd, t: -q, q, qd, 0.0, h)
         return abs(q[0] - np.cos(1.0))
 

@@ -7,6 +7,7 @@ import logging
 
 import pytest
 from fastapi.testclient import TestClient
+
 from lagrangelab import config
 from lagrangelab.api import security
 from lagrangelab.api.app import create_app

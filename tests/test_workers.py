@@ -17,12 +17,12 @@ import time
 
 import httpx
 import pytest
+
 from lagrangelab import config
 from lagrangelab.mechanics.builtin import builtin_data, planar_arm
 from lagrangelab.mechanics.derivation import STEP_IDS
 from lagrangelab.mechanics.errors import ModelError
-from lagrangelab.mechanics.model import DEFAULT_MODEL_LIMITS
-from lagrangelab.mechanics.model import model_key
+from lagrangelab.mechanics.model import DEFAULT_MODEL_LIMITS, model_key
 from lagrangelab.service import ModelService
 from lagrangelab.workers import WorkerContext, WorkerPool, check_job, derive_job
 from live_server import serve
@@ -225,13 +225,13 @@ def test_stream_of_a_custom_model_reports_each_step_from_the_worker(server):
     arrivals: list[float] = []
     chunks: list[str] = []
     t0 = time.perf_counter()
-    with httpx.Client(base_url=server, timeout=60) as c:
-        with c.stream("POST", "/api/derive", params={"stream": "true"}, json={"model": model}) as r:
-            assert r.status_code == 200
-            assert r.headers["content-type"].startswith("text/event-stream")
-            for chunk in r.iter_text():
-                chunks.append(chunk)
-                arrivals.append(time.perf_counter() - t0)
+    with (httpx.Client(base_url=server, timeout=60) as c,
+          c.stream("POST", "/api/derive", params={"stream": "true"}, json={"model": model}) as r):
+        assert r.status_code == 200
+        assert r.headers["content-type"].startswith("text/event-stream")
+        for chunk in r.iter_text():
+            chunks.append(chunk)
+            arrivals.append(time.perf_counter() - t0)
     events = _sse("".join(chunks))
     names = [n for n, _ in events]
     assert names[-1] == "done" and names.count("step") >= 15

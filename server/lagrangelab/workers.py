@@ -26,6 +26,7 @@ checking answers); the worker loop builds it, no module does. No web imports her
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing as mp
 import os
@@ -138,10 +139,8 @@ def _worker_main(conn: Any, memory_mb: int) -> None:
 
 
 def _report_and_exit(conn: Any, message: tuple) -> None:
-    try:
+    with contextlib.suppress(BaseException):  # out of memory: the exit code tells the server
         conn.send_bytes(pickle.dumps(message))
-    except BaseException:  # noqa: BLE001 - out of memory: the exit code tells the server
-        pass
     os._exit(_EXIT_OUT_OF_MEMORY)
 
 
@@ -268,10 +267,8 @@ class WorkerPool:
             workers, self._all, self._idle = list(self._all), [], []
             self._cond.notify_all()
         for w in workers:
-            try:
+            with contextlib.suppress(OSError, ValueError):
                 w.conn.send(None)
-            except (OSError, ValueError):
-                pass
         deadline = time.monotonic() + timeout_s
         for w in workers:
             w.proc.join(max(0.0, deadline - time.monotonic()))
@@ -389,10 +386,8 @@ class WorkerPool:
                     self._cond.notify()
                     return
         # a worker that timed out, ran out of memory or died is replaced
-        try:
+        with contextlib.suppress(OSError, ValueError, AttributeError):
             worker.proc.kill()
-        except (OSError, ValueError, AttributeError):
-            pass
         worker.proc.join(2.0)
         worker.conn.close()
         with self._cond:

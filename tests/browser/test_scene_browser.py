@@ -16,14 +16,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
-
 import uvicorn
 from PIL import Image
 
 from lagrangelab.api.app import create_app
 from lagrangelab.mechanics.builtin import builtin_ids
+
+pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +83,7 @@ def test_every_builtin_scene_draws_through_the_app_port(app_url, chromium):
             page.goto(f"{url}/scene/{mid}")  # redirected to /scene/<id>/
             assert page.url.endswith(f"/scene/{mid}/")
             page.get_by_text("Connected").wait_for(timeout=30_000)
-            assert _wait(lambda: any(s.model_id == mid and s.ready.is_set() for s in _hub(app).sessions.values()))
+            assert _wait(lambda: any(s.model_id == mid and s.ready.is_set() for s in _hub(app).sessions.values()))  # noqa: B023 - waited on at once
             session = next(s for s in _hub(app).sessions.values() if s.model_id == mid)
             assert session.error is None
             # hide the GUI panel and labels: only the WebGL canvas is left to judge

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Any, Union
+from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
-ModelSpec = Union[str, dict[str, Any]]
+ModelSpec = str | dict[str, Any]
 
 
 class DeriveRequest(BaseModel):

@@ -4,7 +4,7 @@ Imports sympy and numpy only (never the web layer or the 3D scene).
 """
 
 from .builtin import builtin_data, builtin_ids, load_builtin, planar_arm
-from .derivation import Derivation, Step, derive_equations, STEP_IDS
+from .derivation import STEP_IDS, Derivation, Step, derive_equations
 from .errors import ModelError
 from .expressions import parse_expression
 from .model import Model, load_model, model_key

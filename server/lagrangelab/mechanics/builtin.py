@@ -8,7 +8,7 @@ gravity along −y) used by the tests and benchmarks.
 from __future__ import annotations
 
 import json
-from functools import lru_cache
+from functools import cache
 from importlib import resources
 from typing import Any
 
@@ -37,7 +37,7 @@ def register_builtin(name: str, factory: Any) -> None:
     _EXTRA[name] = factory
 
 
-@lru_cache(maxsize=None)
+@cache
 def _json_models() -> dict[str, dict[str, Any]]:
     out = {}
     folder = resources.files(__package__) / "models"

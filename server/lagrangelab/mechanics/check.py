@@ -149,7 +149,7 @@ def check_answer(d: Derivation, target: object, answer: object) -> CheckResult:
     kinds = {str(s): "coordinates" for s in d.model.q} | {str(s): "multipliers" for s in d.multipliers}
     kinds |= {str(s): "symbols" for s in d.model.inputs}
 
-    def _describe_symbols(e: sp.Expr) -> str:  # noqa: F811 - the model's own rates
+    def _describe_symbols(e: sp.Expr) -> str:  # the model's own rates
         return _describe(e, rate_names, acc_names, kinds)
 
     want, have = _terms(expected), _terms(got)

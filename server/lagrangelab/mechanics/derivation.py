@@ -29,7 +29,16 @@ from .kinematics import angular_velocity_body, body_rate_matrix, jacobian, time_
 from .model import Model
 from .properties import is_symmetric, positive_definite, skew_symmetric
 from .regressor import base_parameters, regressor
-from .simplify import display, factor_groups, is_zero, numerically_zero, scale, textbook, textbook_matrix, trig_expand
+from .simplify import (
+    display,
+    factor_groups,
+    is_zero,
+    numerically_zero,
+    scale,
+    textbook,
+    textbook_matrix,
+    trig_expand,
+)
 
 __all__ = ["Derivation", "Step", "derive_equations", "STEP_IDS"]
 
@@ -132,7 +141,7 @@ def _random_state(symbols: list[sp.Symbol], seed: int) -> dict[sp.Symbol, sp.Flo
     return {s: sp.Float(rng.uniform(0.3, 1.7) * rng.choice([1, -1]), 30) for s in symbols}
 
 
-def _dalembert_check(m: Model, d: "Derivation", canonical_inertial: sp.Matrix, trials: int = 2) -> bool:
+def _dalembert_check(m: Model, d: Derivation, canonical_inertial: sp.Matrix, trials: int = 2) -> bool:
     """Σ_i J_iᵀ m_i a_i + W_iᵀ(I_i ω̇_i + ω_i × I_i ω_i) equals M q̈ + C q̇, at random states.
 
     The left side is D'Alembert's generalized inertia force computed from the accelerations

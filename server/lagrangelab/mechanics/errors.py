@@ -42,7 +42,7 @@ class ModelError(ValueError):
         self.message = message
         self.where = where
 
-    def at(self, prefix: str) -> "ModelError":
+    def at(self, prefix: str) -> ModelError:
         """Return the same error with ``prefix`` put in front of its location."""
         where = f"{prefix}.{self.where}" if self.where and not self.where.startswith("[") else (
             f"{prefix}{self.where}"

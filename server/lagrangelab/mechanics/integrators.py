@@ -25,7 +25,8 @@ from __future__ import annotations
 import math
 import re
 import time
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -367,5 +368,5 @@ def compile_source(source: str, name: str, extra_globals: dict[str, Any] | None 
         "_deadline": math.inf,
     }
     namespace |= extra_globals or {}
-    exec(compile(source, f"<lagrangelab-generated {name}>", "exec"), namespace)  # noqa: S102
+    exec(compile(source, f"<lagrangelab-generated {name}>", "exec"), namespace)
     return namespace[name]

@@ -75,7 +75,7 @@ class BodySymbol(sp.Symbol):
     well although these names are not symbols of the model.
     """
 
-    def __new__(cls, name: str, **assumptions: Any) -> "BodySymbol":
+    def __new__(cls, name: str, **assumptions: Any) -> BodySymbol:
         assumptions.setdefault("real", True)
         return super().__new__(cls, name, **assumptions)  # type: ignore[return-value]
 

@@ -22,8 +22,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -32,8 +33,8 @@ from scipy.integrate import solve_ivp
 from .derivation import Derivation
 from .errors import ModelError
 from .expressions import parse_expression
-from .model import model_key
 from .mobile import BodyFrameResult, ReducedResult, derive_body_frame, derive_reduced
+from .model import model_key
 from .simulation import sample_indices, time_steps
 
 __all__ = ["MobileSystem", "compile_mobile", "simulate_mobile", "to_csv", "INTEGRATORS", "MAX_STEPS"]
@@ -274,7 +275,7 @@ def _initial_states(request: dict[str, Any], d: Derivation, constrained: bool) -
     for i in range(count):
         p = pose0[i if len(pose0) > 1 else 0]
         v = nu0[i if len(nu0) > 1 else 0]
-        if constrained:
+        if constrained:  # noqa: SIM102 - left nested while this file is being rewritten
             if len(v) == 3:
                 if abs(v[1]) > 1e-12:
                     raise _fail(
@@ -384,7 +385,7 @@ def to_csv(result: dict[str, Any], d: Derivation) -> str:
     lines = [",".join((["batch"] if batch else []) + header)]
     count = len(result["pose"]) if batch else 1
     for b in range(count):
-        rows = block(lambda p: result[p][b]) if batch else block(lambda p: result[p])
+        rows = block(lambda p: result[p][b]) if batch else block(lambda p: result[p])  # noqa: B023 - called at once
         lead = f"{b}," if batch else ""
         lines += [lead + ",".join(repr(float(x)) for x in row) for row in rows]
     return "\n".join(lines) + "\n"

@@ -23,7 +23,13 @@ import numpy as np
 import sympy as sp
 
 from .errors import ModelError
-from .expressions import RESERVED_NAMES, ExpressionLimits, is_valid_name, latex_name, parse_expression
+from .expressions import (
+    RESERVED_NAMES,
+    ExpressionLimits,
+    is_valid_name,
+    latex_name,
+    parse_expression,
+)
 
 __all__ = ["Body", "Force", "Torque", "Constraint", "Model", "ModelLimits", "load_model", "model_key"]
 

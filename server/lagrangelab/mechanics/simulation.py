@@ -27,8 +27,9 @@ from __future__ import annotations
 import io
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -40,14 +41,14 @@ from .integrators import (
     INTEGRATORS,
     IntegrationFailure,
     batch_source,
-    stage_source,
     compile_source,
     energy_source,
     fused_source,
-    jit,
     integrate_dop853,
     integrate_fixed,
+    jit,
     rhs_source,
+    stage_source,
 )
 from .numeric import NumericModel, code_lines
 
@@ -95,7 +96,7 @@ def time_steps(t_final: float, dt: float, limits: SimulationLimits = DEFAULT_LIM
     ratio = t_final / dt
     if ratio > 1e12:
         raise ModelError("too_large", f"t_final/dt = {ratio:.3g} steps; the limit is {limits.max_steps}.", "dt")
-    steps = int(round(ratio))
+    steps = round(ratio)
     if steps < 1 or abs(ratio - steps) > 1e-9 * ratio:
         raise ModelError(
             "bad_shape",

@@ -13,7 +13,7 @@ with f(t, x) = (q̇, q̈(q, q̇, u, t)), a few milliseconds per step, inside eac
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

@@ -91,7 +91,7 @@ def create_session(target: Any, catalog: SceneCatalog, scene_id: str) -> SceneSe
 def connection_path(server: viser.ViserServer, client_id: int) -> str | None:
     """The websocket path a client connected on (viser 1.1.1 internals, pinned in pyproject)."""
     try:
-        conn = server._websock_server._live_connections[client_id]  # noqa: SLF001
+        conn = server._websock_server._live_connections[client_id]
         return str(conn.request.path)
     except (AttributeError, KeyError):
         return None

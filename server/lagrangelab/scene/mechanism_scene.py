@@ -155,7 +155,7 @@ class MechanismSession(SceneSession):
                 lo, hi = (-3.14, 3.14) if _is_angle(name) else (-2.0, 2.0)
                 self.q0_sliders.append(gui.add_slider(f"{name}(0)", min=lo, max=hi, step=0.01,
                                                       initial_value=float(np.clip(self.motion.q0[k], lo, hi))))
-            for k, name in enumerate(m.coordinate_names):
+            for name in m.coordinate_names:
                 self.qd0_sliders.append(gui.add_slider(f"{name}_dot(0)", min=-5.0, max=5.0, step=0.01, initial_value=0.0))
         with gui.add_folder("Virtual work", expand_by_default=True):
             gui.add_markdown("Pick a virtual displacement δq: each centre of mass moves by δr_i = J_i δq (magenta); "

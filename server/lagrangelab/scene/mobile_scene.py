@@ -291,7 +291,7 @@ class DifferentialDriveSession(_PlanarRobotSession):
             self.motion.motor_damping = 0.02
         self._build_body()
         s = self.scene
-        L, W, H = self.size
+        _L, W, _H = self.size
         b = float(self.motion.params.get("b", W / 2))
         rho = float(self.motion.params.get("rho", 0.05))
         for side, y in (("right", -b), ("left", b)):

@@ -114,7 +114,7 @@ class SceneSession:
         self.thread = threading.Thread(target=self._run, name=f"scene:{model_id}", daemon=True)
 
     # ---- lifecycle ------------------------------------------------------------------------------
-    def start(self) -> "SceneSession":
+    def start(self) -> SceneSession:
         self.thread.start()
         return self
 

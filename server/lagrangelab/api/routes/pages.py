@@ -12,7 +12,7 @@ from __future__ import annotations
 import html
 import json
 import re
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +30,7 @@ router = APIRouter(include_in_schema=False)
 _PLACEHOLDER = re.compile(r"\{\{\s*([a-z_]+)\s*\}\}")
 
 
-@lru_cache(maxsize=None)
+@cache
 def _template(name: str, mtime_ns: int) -> str:
     return (WEB_DIR / name).read_text(encoding="utf-8")
 

@@ -70,7 +70,7 @@ async def relay_scene(ws: WebSocket, model_id: str, host: SceneHostDep) -> None:
     """Relay the tab's websocket to the viser server, keeping the path (it names the model)."""
     try:
         host.catalog.spec(model_id)
-    except Exception:
+    except Exception:  # noqa: BLE001 - an unknown scene (or any failure to find it) closes the socket
         await ws.close(code=1008)
         return
     port = await asyncio.to_thread(lambda: host.port)

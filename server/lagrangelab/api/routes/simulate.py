@@ -8,7 +8,7 @@ other fields (``nu0``, ``pose0``); every other request is validated by :class:`S
 from __future__ import annotations
 
 import re
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
@@ -17,7 +17,13 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ...mechanics.errors import ModelError
-from ...mechanics.simulation import inverse_dynamics, inverse_dynamics_csv, simulate, to_csv, to_json
+from ...mechanics.simulation import (
+    inverse_dynamics,
+    inverse_dynamics_csv,
+    simulate,
+    to_csv,
+    to_json,
+)
 from ...service import ModelService
 from ..deps import ServiceDep
 from ..schemas import ModelSpec
@@ -25,8 +31,9 @@ from ..schemas import ModelSpec
 router = APIRouter(prefix="/api", tags=["simulate"])
 
 Number = Annotated[float, Field(allow_inf_nan=False)]
-State = Union[Annotated[list[Number], Field(max_length=64)], Annotated[list[Annotated[list[Number], Field(max_length=64)]], Field(max_length=1000)]]
-Expression = Union[Annotated[str, Field(max_length=4000)], Number]
+State = (Annotated[list[Number], Field(max_length=64)]
+         | Annotated[list[Annotated[list[Number], Field(max_length=64)]], Field(max_length=1000)])
+Expression = Annotated[str, Field(max_length=4000)] | Number
 Seconds = Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)]
 
 
