@@ -6,16 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
-
-from lagrangelab.api.app import create_app
-from lagrangelab.service import service
-
-
-@pytest.fixture(scope="module")
-def client() -> TestClient:
-    return TestClient(create_app())
-
 
 BASE = {"model": "pendulum", "q0": [1.0], "qdot0": [0.0], "t_final": 1.0, "dt": 0.01}
 

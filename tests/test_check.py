@@ -13,7 +13,6 @@ import pytest
 import sympy as sp
 from fastapi.testclient import TestClient
 
-from lagrangelab.api.app import create_app
 from mechanics_reference import R, plain_symbols, spong_two_link
 
 S = spong_two_link()
@@ -37,11 +36,6 @@ def _hand_targets() -> dict[str, sp.Expr]:
 
 TARGETS = _hand_targets()
 NONZERO = [t for t, e in TARGETS.items() if e != 0]
-
-
-@pytest.fixture(scope="module")
-def client() -> TestClient:
-    return TestClient(create_app())
 
 
 def check(client: TestClient, target: str, answer: str, model="two_link_arm") -> dict:
@@ -138,7 +132,7 @@ def test_other_models(client: TestClient) -> None:
     assert check(client, "equation:1", "m*l**2*theta_ddot + m*g*l*sin(theta)", "pendulum")["correct"] is True
     assert check(client, "equation:1", "m*x_ddot + b*x_dot + k*x", "mass_spring_damper")["correct"] is True
     assert check(client, "equation:1", "m*x_ddot + k*x", "mass_spring_damper")["correct"] is False
-    (x, th), (xd, thd), (xdd, thdd) = plain_symbols(["x", "theta"])
+    (_x, th), (_xd, thd), (xdd, thdd) = plain_symbols(["x", "theta"])
     mc, mp, lp, Ip = R("mc"), R("mp"), R("lp"), R("Ip")
     e1 = (mc + mp) * xdd - mp * lp * sp.cos(th) * thdd + mp * lp * sp.sin(th) * thd**2
     e2 = (Ip + mp * lp**2) * thdd - mp * lp * sp.cos(th) * xdd - mp * g * lp * sp.sin(th)

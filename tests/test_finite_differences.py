@@ -13,15 +13,15 @@ V = −Σ m_i g·r_i + V_extra. Then, at the default parameters and random state
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import pytest
 import sympy as sp
 
 from lagrangelab.mechanics.builtin import builtin_data, builtin_ids
-from lagrangelab.service import service
+from lagrangelab.service import ModelService
 
 MODELS = builtin_ids()
 RNG_SEED = 12345
@@ -145,7 +145,7 @@ def _close(a, b, what: str, rel: float = 1e-6) -> None:
 
 
 @pytest.fixture(scope="module", params=MODELS)
-def case(request):
+def case(request, service: ModelService):
     model_id = request.param
     return model_id, _energies(model_id), service.numeric(model_id)
 
@@ -175,7 +175,7 @@ def test_coriolis_plus_gravity_is_euler_lagrange_at_zero_acceleration(case) -> N
     for qv, qdv, _ in _states(E.n):
         zero = np.zeros(E.n)
         el = _euler_lagrange(E, qv, qdv, zero)
-        el -= _grad(lambda v: E.D(qv, v), qdv, 1.0)  # C q̇ + g holds no damping
+        el -= _grad(lambda v: E.D(qv, v), qdv, 1.0)  # noqa: B023 - called at once; C q̇ + g holds no damping
         engine = num.coriolis_matrix(qv, qdv) @ qdv + num.gravity(qv)
         _close(engine, el, f"{model_id} C q̇ + g at q={qv.tolist()}, q̇={qdv.tolist()}")
 
@@ -205,7 +205,7 @@ def test_equations_are_euler_lagrange(case) -> None:
         _close(num.inverse(qv, qdv, qddv), engine, f"{model_id} inverse dynamics")
 
 
-def test_finite_differences_catch_a_wrong_mass_matrix() -> None:
+def test_finite_differences_catch_a_wrong_mass_matrix(service: ModelService) -> None:
     """A perturbed M (M22 of the two-link arm with cos²q2 in it) is caught by the same check."""
     E = _energies("two_link_arm")
     num = service.numeric("two_link_arm")

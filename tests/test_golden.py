@@ -20,6 +20,7 @@ from typing import Any
 
 import pytest
 import sympy as sp
+
 from golden_requests import requests_for, strip
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
@@ -76,14 +77,14 @@ def _compare(old: Any, new: Any, where: str, problems: list[str]) -> None:
     elif isinstance(old, (int, float)):
         if not isinstance(new, (int, float)) or isinstance(new, bool) or not math.isclose(old, new, rel_tol=1e-8, abs_tol=1e-8):
             problems.append(f"{where}: {old!r} -> {new!r}")
-    elif isinstance(old, str):
-        if old != new and not (isinstance(new, str) and _same_expression(old, new)):
-            problems.append(f"{where}: {old!r} -> {new!r}")
+    elif isinstance(old, str) and old != new and not (isinstance(new, str) and _same_expression(old, new)):
+        problems.append(f"{where}: {old!r} -> {new!r}")
 
 
 @pytest.fixture(scope="module")
 def client():
     from fastapi.testclient import TestClient
+
     from lagrangelab.api.app import create_app
 
     with TestClient(create_app()) as c:

@@ -21,7 +21,7 @@ from lagrangelab.mechanics.integrators import (
     integrate_fixed,
 )
 from lagrangelab.mechanics.simulation import simulate
-from lagrangelab.service import service
+from shared import shared_service
 
 ORDER = {"euler": 1, "semi_implicit_euler": 1, "rk4": 4}
 #: a step for each method where the error is well above rounding and in the asymptotic range
@@ -34,7 +34,7 @@ def _oscillator(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def _oscillator_error(method: str, dt: float, t_final: float = 2.0) -> float:
-    steps = int(round(t_final / dt))
+    steps = round(t_final / dt)
     q0, v0 = np.array([1.0]), np.array([0.5])
     Q, _ = integrate_fixed(method, _oscillator, q0, v0, dt, steps, [True] * (steps + 1))
     t = np.arange(steps + 1) * dt
@@ -71,7 +71,7 @@ def _msd_exact(t: np.ndarray) -> np.ndarray:
 
 
 def _msd_error(method: str, dt: float, fast: bool = True, **kw) -> float:
-    num = service.numeric("mass_spring_damper", MSD)
+    num = shared_service().numeric("mass_spring_damper", MSD)
     r = simulate(num, [X0], [V0], [str(F)], t_final=2.0, dt=dt, integrator=method, fast=fast, **kw)
     assert np.array_equal(r["t"], np.arange(len(r["t"])) * dt)  # samples at t_k = k·dt exactly
     return float(np.max(np.abs(r["q"][:, 0] - _msd_exact(r["t"]))))
@@ -111,7 +111,7 @@ DT, T_LONG = 0.01, 100.0  # about 32 periods
 
 
 def _undamped(method: str) -> dict:
-    num = service.numeric("mass_spring_damper", UNDAMPED)
+    num = shared_service().numeric("mass_spring_damper", UNDAMPED)
     return simulate(num, [1.0], [0.0], t_final=T_LONG, dt=DT, integrator=method, samples=1001)
 
 
@@ -148,7 +148,7 @@ def test_semi_implicit_euler_energy_error_stays_bounded() -> None:
     ("pendulum", {"l": 0.7}, [2.5], ["-0.4*theta_dot + cos(t)"]),
 ])
 def test_generated_code_equals_the_numpy_path(model, params, q0, inputs, method) -> None:
-    num = service.numeric(model, params)
+    num = shared_service().numeric(model, params)
     kw = dict(t_final=1.0, dt=1e-3, integrator=method, samples=21)
     fast = simulate(num, q0, [0.3], inputs, **kw)
     kind = "rhs" if method == "dop853" else "loop"

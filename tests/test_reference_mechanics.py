@@ -10,30 +10,36 @@ point-mass arm, the cart-pole, the mobile robot's body). Comparisons are exact z
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import pytest
 import sympy as sp
 from fastapi.testclient import TestClient
 
-from lagrangelab.api.app import create_app
 from lagrangelab.mechanics.builtin import builtin_ids
 from lagrangelab.mechanics.expressions import parse_expression
-from lagrangelab.service import service
-from mechanics_reference import REFERENCES, R, assert_identically_zero, plain_symbols, spong_two_link
+from lagrangelab.service import ModelService
+from mechanics_reference import (
+    REFERENCES,
+    R,
+    assert_identically_zero,
+    plain_symbols,
+    spong_two_link,
+)
+from shared import shared_service
 
 KNOWN = [mid for mid in REFERENCES if mid in builtin_ids()]
 #: the same, with the costly three-link arm marked slow (for the entry-by-entry comparisons)
 KNOWN_SLOW_3 = [pytest.param(mid, marks=pytest.mark.slow) if mid == "three_link_arm" else mid for mid in KNOWN]
 
 
-@lru_cache(maxsize=None)
+@cache
 def reference(model_id: str):
     return REFERENCES[model_id]()
 
 
 def derived(model_id: str):
-    return service.derive(model_id)
+    return shared_service().derive(model_id)
 
 
 def _eom_in_engine_convention(model_id: str) -> sp.Matrix:
@@ -155,7 +161,7 @@ def test_cart_pole_textbook_equations() -> None:
     """
     d = derived("cart_pole")
     mc, mp, lp, Ip, g = (R(n) for n in ("mc", "mp", "lp", "Ip", "g"))
-    (x, th), (xd, thd), (xdd, thdd) = plain_symbols(["x", "theta"])
+    (_x, th), (_xd, thd), (xdd, thdd) = plain_symbols(["x", "theta"])
     e1 = (mc + mp) * xdd - mp * lp * sp.cos(th) * thdd + mp * lp * sp.sin(th) * thd**2
     e2 = (Ip + mp * lp**2) * thdd - mp * lp * sp.cos(th) * xdd - mp * g * lp * sp.sin(th)
     assert_identically_zero(d.equations[0] - e1, "cart equation")
@@ -177,12 +183,7 @@ def test_mobile_robot_mass_matrix_closed_form() -> None:
 # ---- "reads like a textbook" ----------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def client() -> TestClient:
-    return TestClient(create_app())
-
-
-def test_two_link_m11_reads_like_the_textbook(client: TestClient) -> None:
+def test_two_link_m11_reads_like_the_textbook(client: TestClient, service: ModelService) -> None:
     body = client.post("/api/derive", json={"model": "two_link_arm"}).json()
     model = service.load("two_link_arm")[1]
     text = body["mass_matrix"]["sympy"][0][0]
@@ -220,7 +221,7 @@ def test_the_zero_test_can_fail() -> None:
 
 
 @pytest.mark.slow
-def test_planar_arm_generator_matches_lagranges_method() -> None:
+def test_planar_arm_generator_matches_lagranges_method(service: ModelService) -> None:
     """``planar_arm(4)`` (the benchmark family) against the hand-built 4-link arm."""
     from lagrangelab.mechanics.builtin import planar_arm
     from mechanics_reference import _arm

@@ -9,7 +9,7 @@ of Y stacked over random states for the number of base parameters of every built
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import pytest
@@ -19,7 +19,7 @@ from sympy.simplify.fu import TR8
 
 from lagrangelab.mechanics.builtin import builtin_ids
 from lagrangelab.mechanics.regressor import base_parameters, regressor
-from lagrangelab.service import service
+from shared import shared_service
 
 
 def R(name: str) -> sp.Symbol:
@@ -36,7 +36,7 @@ def identically_zero(e: sp.Expr) -> bool:
     return sp.expand(TR8(sp.expand(e))) == 0
 
 
-@lru_cache(maxsize=None)
+@cache
 def two_link_equations() -> tuple[sp.Expr, sp.Expr]:
     """d/dt ∂L/∂q̇ − ∂L/∂q for the planar two-link arm (links about their centres of mass)."""
     t = me.dynamicsymbols._t
@@ -132,7 +132,7 @@ def test_base_parameters_of_the_two_link_arm_are_spongs() -> None:
 
 def test_the_derivation_reports_the_same_base_parameters() -> None:
     """The engine end to end (its own equations and parameter list) for the built-in arm."""
-    d = service.derive("two_link_arm")
+    d = shared_service().derive("two_link_arm")
     matches = _match(d.base_theta)
     assert len(d.base_theta) == 5 and sorted(k for k, _ in matches) == list(range(5))
 
@@ -156,7 +156,7 @@ def test_numbers_stay_in_y_and_zero_equations_give_empty_matrices() -> None:
 def test_base_parameters_are_minimal_by_numeric_rank(model_id: str) -> None:
     """The rank of Y stacked over random states is the number of identifiable parameter
     combinations; merging proportional columns must reach it, and Yb Θb must equal Y Θ."""
-    d = service.derive(model_id)
+    d = shared_service().derive(model_id)
     Y, theta, Yb, theta_b = d.regressor_Y, d.regressor_theta, d.base_Y, d.base_theta
     states = sorted(Y.free_symbols, key=str)
     params = sorted(theta.free_symbols | theta_b.free_symbols, key=str)

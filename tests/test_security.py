@@ -7,17 +7,13 @@ import logging
 
 import pytest
 from fastapi.testclient import TestClient
+
 from lagrangelab import config
 from lagrangelab.api import security
 from lagrangelab.api.app import create_app
 from lagrangelab.cli import main as cli_main
 from lagrangelab.config import Settings
 from live_server import serve
-
-
-@pytest.fixture(scope="module")
-def client() -> TestClient:
-    return TestClient(create_app())
 
 
 def _directives(csp: str) -> dict[str, list[str]]:

@@ -50,7 +50,6 @@ def _kane_arm():
     q1, q2 = me.dynamicsymbols("q1 q2")
     u1, u2 = me.dynamicsymbols("w1 w2")
     m1, m2, l1, lc1, lc2, I1, I2, g = sp.symbols("m1 m2 l1 lc1 lc2 I1 I2 g", real=True)
-    T1, T2 = sp.symbols("T1 T2", real=True)
     N = me.ReferenceFrame("N")
     A = N.orientnew("A", "Axis", [q1, N.z])
     B = N.orientnew("B", "Axis", [q1 + q2, N.z])
@@ -150,7 +149,7 @@ def test_hovercraft_simulation_against_typed_equations(client):
     M, J, c = 4.0, 0.3, 0.25
 
     def rhs(t, y):
-        x, yy, th, a, b, w = y
+        _x, _y, th, a, b, w = y
         Fa, Fb, Tw = 1.5 * np.cos(t), 0.4, 0.2 * np.sin(2 * t)
         # M(ȧ − b w − c w²) = Fa; M(ḃ + a w + c ẇ) = Fb; J ẇ + c M (ḃ + a w + c ẇ) = Tw
         wd = (Tw - c * Fb) / J

@@ -10,19 +10,21 @@ through a real uvicorn server: while a 9-link arm is being derived as a custom m
 from __future__ import annotations
 
 import json
+import pickle
 import statistics
 import threading
 import time
 
 import httpx
 import pytest
+
 from lagrangelab import config
 from lagrangelab.mechanics.builtin import builtin_data, planar_arm
 from lagrangelab.mechanics.derivation import STEP_IDS
 from lagrangelab.mechanics.errors import ModelError
-from lagrangelab.mechanics.model import DEFAULT_MODEL_LIMITS
-from lagrangelab.service import service
-from lagrangelab.workers import WorkerPool, derive_job
+from lagrangelab.mechanics.model import DEFAULT_MODEL_LIMITS, model_key
+from lagrangelab.service import ModelService
+from lagrangelab.workers import WorkerContext, WorkerPool, check_job, derive_job
 from live_server import serve
 
 # ---- jobs (module level: the worker imports them by name) ----------------------------------------
@@ -122,23 +124,45 @@ def test_a_full_queue_is_refused_at_once():
         p.close()
 
 
+def test_a_worker_keeps_the_derivations_it_was_sent_for_checking(service: ModelService):
+    """The check cache is the worker's own (built by its loop), not a module's: a new worker
+    asks for the derivation again (KeyError), the same one answers from what it kept."""
+    sent: list[tuple] = []
+
+    class Pipe:
+        send = staticmethod(sent.append)
+
+    d = service.derive("pendulum")
+    key, blob = model_key(d.model.data), pickle.dumps(d)
+    target, right = "mass_matrix:1,1", "m*l**2"
+    worker = WorkerContext(Pipe())
+    with pytest.raises(KeyError):
+        check_job(worker, key, None, target, right)
+    assert check_job(worker, key, blob, target, right).correct
+    assert check_job(worker, key, None, target, right).correct  # kept
+    with pytest.raises(KeyError):
+        check_job(WorkerContext(Pipe()), key, None, target, right)
+    for i in range(40):
+        worker.keep(f"other{i}", d)
+    assert len(worker.derivations) == 32 and key not in worker.derivations
+    worker("note", 1)
+    assert sent == [("msg", "note", 1)]
+
+
 # ---- through a real server -------------------------------------------------------------------------
 
 
 @pytest.fixture(scope="module")
 def server():
-    saved = config.get_settings()
-    config.configure(config.Settings(workers=2, derive_timeout_s=5.0, check_timeout_s=3.0, worker_memory_mb=2048,
-                                     log_requests=False))
     from lagrangelab.api.app import create_app
 
+    app = create_app(config.Settings(workers=2, derive_timeout_s=5.0, check_timeout_s=3.0, worker_memory_mb=2048,
+                                     log_requests=False))  # its own service: these limits stay with it
     try:
-        with serve(create_app()) as port:
+        with serve(app) as port:
             yield f"http://127.0.0.1:{port}"
     finally:
-        config.configure(saved)
-        service.set_limits(DEFAULT_MODEL_LIMITS)
-        assert service.pool is None  # the lifespan took the pool down
+        assert app.state.service.pool is None  # the lifespan took the pool down
 
 
 def test_server_stays_responsive_while_a_nine_link_arm_is_derived(server):
@@ -201,13 +225,13 @@ def test_stream_of_a_custom_model_reports_each_step_from_the_worker(server):
     arrivals: list[float] = []
     chunks: list[str] = []
     t0 = time.perf_counter()
-    with httpx.Client(base_url=server, timeout=60) as c:
-        with c.stream("POST", "/api/derive", params={"stream": "true"}, json={"model": model}) as r:
-            assert r.status_code == 200
-            assert r.headers["content-type"].startswith("text/event-stream")
-            for chunk in r.iter_text():
-                chunks.append(chunk)
-                arrivals.append(time.perf_counter() - t0)
+    with (httpx.Client(base_url=server, timeout=60) as c,
+          c.stream("POST", "/api/derive", params={"stream": "true"}, json={"model": model}) as r):
+        assert r.status_code == 200
+        assert r.headers["content-type"].startswith("text/event-stream")
+        for chunk in r.iter_text():
+            chunks.append(chunk)
+            arrivals.append(time.perf_counter() - t0)
     events = _sse("".join(chunks))
     names = [n for n, _ in events]
     assert names[-1] == "done" and names.count("step") >= 15

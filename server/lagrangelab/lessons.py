@@ -24,9 +24,10 @@ import os
 import re
 import sys
 import threading
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import sympy as sp
 import yaml
@@ -864,8 +865,9 @@ def main(argv: list[str] | None = None) -> int:
     derive = "--derive" in args
     args = [a for a in args if a != "--derive"]
     if derive:
-        from .service import service  # (importing it registers the mobile robots' own steps)
+        from .composition import build_service  # (it registers the mobile robots' own steps)
 
+        service = build_service()
         lib = load_lessons(args[0] if args else None)
         lib.check_steps(lambda m: {s["id"]: [e["lhs"] for e in s["equations"]]
                                    for s in service.derive_json(m)["steps"]})

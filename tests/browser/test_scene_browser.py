@@ -16,24 +16,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
-
 import uvicorn
 from PIL import Image
 
 from lagrangelab.api.app import create_app
 from lagrangelab.mechanics.builtin import builtin_ids
-from lagrangelab.service import service
+
+pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
 
 
 @pytest.fixture(scope="module")
 def app_url():
+    app = create_app()
     t0 = time.perf_counter()
     for mid in builtin_ids():  # derive before the clock starts (cached by content)
-        service.derive(mid)
+        app.state.service.derive(mid)
     print(f"derivations {time.perf_counter() - t0:.1f} s")
-    app = create_app()
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))
     th = threading.Thread(target=server.run, daemon=True, name="scene-test-server")
     th.start()
@@ -85,7 +83,7 @@ def test_every_builtin_scene_draws_through_the_app_port(app_url, chromium):
             page.goto(f"{url}/scene/{mid}")  # redirected to /scene/<id>/
             assert page.url.endswith(f"/scene/{mid}/")
             page.get_by_text("Connected").wait_for(timeout=30_000)
-            assert _wait(lambda: any(s.model_id == mid and s.ready.is_set() for s in _hub(app).sessions.values()))
+            assert _wait(lambda: any(s.model_id == mid and s.ready.is_set() for s in _hub(app).sessions.values()))  # noqa: B023 - waited on at once
             session = next(s for s in _hub(app).sessions.values() if s.model_id == mid)
             assert session.error is None
             # hide the GUI panel and labels: only the WebGL canvas is left to judge

@@ -16,8 +16,8 @@ model's cse'd M, h (and A, Ȧq̇) and an unrolled LDLᵀ solve. ``fast=False`` u
 straightforward path instead: lambdified functions on arrays and ``np.linalg.solve`` of the
 (KKT) system every stage; the tests hold the two to 1e-9.
 
->>> from lagrangelab.service import service
->>> r = simulate(service.numeric("mass_spring_damper"), [1.0], [0.0], t_final=1.0, dt=0.5)
+>>> from lagrangelab.composition import build_service
+>>> r = simulate(build_service().numeric("mass_spring_damper"), [1.0], [0.0], t_final=1.0, dt=0.5)
 >>> r["t"].tolist()
 [0.0, 0.5, 1.0]
 """
@@ -27,8 +27,9 @@ from __future__ import annotations
 import io
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -40,14 +41,14 @@ from .integrators import (
     INTEGRATORS,
     IntegrationFailure,
     batch_source,
-    stage_source,
     compile_source,
     energy_source,
     fused_source,
-    jit,
     integrate_dop853,
     integrate_fixed,
+    jit,
     rhs_source,
+    stage_source,
 )
 from .numeric import NumericModel, code_lines
 
@@ -97,7 +98,7 @@ def time_steps(t_final: float, dt: float, limits: SimulationLimits = DEFAULT_LIM
     ratio = t_final / dt
     if ratio > 1e12:
         raise ModelError("too_large", f"t_final/dt = {ratio:.3g} steps; the limit is {limits.max_steps}.", "dt")
-    steps = int(round(ratio))
+    steps = round(ratio)
     if steps < 1 or abs(ratio - steps) > 1e-9 * ratio:
         raise ModelError(
             "bad_shape",

@@ -23,7 +23,16 @@ from .kinematics import angular_velocity_body, body_rate_matrix, jacobian, time_
 from .model import Model
 from .properties import is_symmetric, positive_definite, skew_symmetric
 from .regressor import base_parameters, regressor
-from .simplify import display, factor_groups, is_zero, numerically_zero, scale, textbook, textbook_matrix, trig_expand
+from .simplify import (
+    display,
+    factor_groups,
+    is_zero,
+    numerically_zero,
+    scale,
+    textbook,
+    textbook_matrix,
+    trig_expand,
+)
 
 __all__ = ["Work", "COMPUTE_ORDER"]
 

@@ -17,6 +17,7 @@ import numpy as np
 from viser import uplot
 
 from ..mechanics.errors import ModelError
+from ..service import ModelService
 from .geometry import Skeleton, kinematics_for
 from .motion import MechanismMotion
 from .session import SceneSession, arrow, slider_range, wxyz_of_matrix, wxyz_z_to
@@ -47,14 +48,15 @@ def _is_angle(name: str) -> bool:
 class MechanismSession(SceneSession):
     """A model's bodies in motion under the derived dynamics, with its energy and virtual work."""
 
-    def __init__(self, target: Any, spec: Any, model_id: str, skeleton: Skeleton | None = None) -> None:
-        super().__init__(target, spec, model_id)
+    def __init__(self, target: Any, spec: Any, model_id: str, skeleton: Skeleton | None = None, *,
+                 svc: ModelService) -> None:
+        super().__init__(target, spec, model_id, svc=svc)
         self.skeleton = skeleton
         self.history: deque[tuple[float, float, float]] = deque(maxlen=300)
 
     # ---- build ----------------------------------------------------------------------------------
     def build(self) -> None:
-        self.motion = MechanismMotion(self.spec)
+        self.motion = MechanismMotion(self.spec, svc=self.service)
         m = self.motion.model
         try:
             self.kin = kinematics_for(self.motion.derivation, self.skeleton)
@@ -153,7 +155,7 @@ class MechanismSession(SceneSession):
                 lo, hi = (-3.14, 3.14) if _is_angle(name) else (-2.0, 2.0)
                 self.q0_sliders.append(gui.add_slider(f"{name}(0)", min=lo, max=hi, step=0.01,
                                                       initial_value=float(np.clip(self.motion.q0[k], lo, hi))))
-            for k, name in enumerate(m.coordinate_names):
+            for name in m.coordinate_names:
                 self.qd0_sliders.append(gui.add_slider(f"{name}_dot(0)", min=-5.0, max=5.0, step=0.01, initial_value=0.0))
         with gui.add_folder("Virtual work", expand_by_default=True):
             gui.add_markdown("Pick a virtual displacement δq: each centre of mass moves by δr_i = J_i δq (magenta); "

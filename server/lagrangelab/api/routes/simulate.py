@@ -8,7 +8,7 @@ drive, a user's hovercraft) is simulated in its speed form, state (q, ν), from 
 from __future__ import annotations
 
 import re
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
@@ -17,15 +17,24 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ...mechanics.errors import ModelError
-from ...mechanics.simulation import inverse_dynamics, inverse_dynamics_csv, simulate, speed_state, to_csv, to_json
-from ...service import service
+from ...mechanics.simulation import (
+    inverse_dynamics,
+    inverse_dynamics_csv,
+    simulate,
+    speed_state,
+    to_csv,
+    to_json,
+)
+from ...service import ModelService
+from ..deps import ServiceDep
 from ..schemas import ModelSpec
 
 router = APIRouter(prefix="/api", tags=["simulate"])
 
 Number = Annotated[float, Field(allow_inf_nan=False)]
-State = Union[Annotated[list[Number], Field(max_length=64)], Annotated[list[Annotated[list[Number], Field(max_length=64)]], Field(max_length=1000)]]
-Expression = Union[Annotated[str, Field(max_length=4000)], Number]
+State = (Annotated[list[Number], Field(max_length=64)]
+         | Annotated[list[Annotated[list[Number], Field(max_length=64)]], Field(max_length=1000)])
+Expression = Annotated[str, Field(max_length=4000)] | Number
 Seconds = Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)]
 
 
@@ -97,7 +106,7 @@ def _start(body: SimulateRequest, speeds: bool, num: Any) -> tuple[Any, Any]:
     return body.q0, body.qdot0
 
 
-def _run_simulation(payload: Any) -> Any:
+def _run_simulation(service: ModelService, payload: Any) -> Any:
     try:
         body = SimulateRequest.model_validate(payload)
     except ValidationError as exc:
@@ -132,34 +141,39 @@ def _csv_download(text: str, num: Any, what: str) -> Response:
     openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": SimulateRequest.model_json_schema()}}}},
     responses={200: {"content": {"text/csv": {}}, "description": "JSON arrays, or CSV when format is 'csv'."}},
 )
-async def create_simulation(request: Request) -> Any:
+async def create_simulation(request: Request, service: ServiceDep) -> Any:
     """Integrate the forward dynamics from q0, q̇0 (one state or a batch); samples at t = k·dt."""
     try:
         payload = await request.json()
     except ValueError:
         raise ModelError("parse_error", "The request body is not valid JSON.", "") from None
-    return await run_in_threadpool(_run_simulation, payload)
+    return await run_in_threadpool(_run_simulation, service, payload)
 
 
 @router.post(
     "/inverse-dynamics",
     responses={200: {"content": {"text/csv": {}}, "description": "JSON arrays, or CSV when format is 'csv'."}},
 )
-def create_inverse_dynamics(body: InverseDynamicsRequest) -> Any:
+def create_inverse_dynamics(body: InverseDynamicsRequest, service: ServiceDep) -> Any:
     """τ = M(q) q̈ + h(q, q̇, t) along a trajectory q*(t) given as expressions of t."""
     num = service.numeric(body.model, body.params)
-    plant = None
-    if body.plant_params is not None:
-        try:
-            plant = service.numeric(body.model, {**(body.params or {}), **body.plant_params})
-        except ModelError as err:
-            err.where = "plant_params" + err.where.removeprefix("params") if err.where.startswith("params") else err.where
-            raise
     result = inverse_dynamics(
         num, body.trajectory, t_final=body.t_final, dt=body.dt, round_trip=body.round_trip,
-        integrator=body.integrator, samples=body.samples, plant=plant,
+        integrator=body.integrator, samples=body.samples, plant=_plant(service, body),
         feedback=tuple(body.feedback) if body.feedback is not None else None,
     )
     if body.format == "csv":
         return _csv_download(inverse_dynamics_csv(result, num), num, "inverse_dynamics")
     return to_json(result)
+
+
+def _plant(service: ModelService, body: InverseDynamicsRequest) -> Any:
+    """The numerics of the robot the round trip's torques are sent to (None: the model itself);
+    a bad override is reported under ``plant_params``."""
+    if body.plant_params is None:
+        return None
+    try:
+        return service.numeric(body.model, {**(body.params or {}), **body.plant_params})
+    except ModelError as err:
+        err.where = "plant_params" + err.where.removeprefix("params") if err.where.startswith("params") else err.where
+        raise
