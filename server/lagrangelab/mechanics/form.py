@@ -14,10 +14,11 @@ behaviour follows from the form's structure and never from what the model is cal
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import sympy as sp
 
-__all__ = ["DynamicsForm", "coordinate_form", "constraint_terms", "constraint_functions"]
+__all__ = ["DynamicsForm", "coordinate_form", "speeds_form", "constraint_terms", "constraint_functions"]
 
 
 @dataclass(eq=False)
@@ -86,4 +87,38 @@ def coordinate_form(d: object) -> DynamicsForm:
         constraint_matrix=A, constraint_bias=Adq, constraint_functions=H,
         holonomic=[c.kind == "holonomic" for c in m.constraints],
         kinetic_energy=d.kinetic_energy, potential_energy=d.potential_energy,
+    )
+
+
+def speeds_form(d: Any) -> Any:
+    """The first-order form of ``d`` in its speeds, for the numeric engine (see
+    :class:`~.form.DynamicsForm`): state (q, ν), q̇ = P(q) ν and M_ν ν̇ = w − h_ν with
+    h_ν = C_ν ν + g_ν + damping − (applied − w). A constrained model runs in its independent
+    speeds η instead (Kane): q̇ = P S η, Sᵀ M_ν S η̇ = driving − bias, with λ evaluated from the
+    dependent rows, so the constraint holds exactly rather than to rounding."""
+    from .simplify import tidy
+
+    r = d.speeds
+    m = d.model
+    n = m.n
+    K = tidy(sp.expand((sp.Matrix(r.nu).T * r.mass_matrix * sp.Matrix(r.nu))[0, 0] / 2))
+    common = {"q": list(m.q), "t": m.t, "params": list(m.parameters), "potential_energy": d.potential_energy}
+    red = r.reduced
+    if red is not None:
+        eta = [r.nu[k] for k in red.independent]
+        eta_dot = [r.nu_dot[k] for k in red.independent]
+        nu_eta = red.null_space * sp.Matrix(eta)
+        inputs = list(r.inputs) if r.inputs_direct else list(m.inputs)
+        return DynamicsForm(
+            v=eta, inputs=inputs, input_direct=False, mass_matrix=red.mass_matrix,
+            bias=red.bias - sp.Matrix(red.driving), rates=(r.map * nu_eta).applyfunc(tidy),
+            kinetic_energy=tidy(K.xreplace(dict(zip(r.nu, nu_eta)))), speeds=nu_eta,
+            multipliers=sp.Matrix(red.multipliers), v_dot=eta_dot, **common,
+        )
+    w = sp.Matrix(r.inputs) if r.inputs_direct else sp.zeros(n, 1)
+    forced = r.applied - w
+    h = sp.Matrix(r.equations).xreplace({a: 0 for a in r.nu_dot}) - forced
+    return DynamicsForm(
+        v=list(r.nu), inputs=list(r.inputs) if r.inputs_direct else list(m.inputs), input_direct=r.inputs_direct,
+        mass_matrix=r.mass_matrix, bias=h, rates=r.rates, kinetic_energy=K, **common,
     )

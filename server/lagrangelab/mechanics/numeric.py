@@ -39,8 +39,7 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from .derivation import Derivation
 from .errors import ModelError
-from .form import DynamicsForm, constraint_functions, constraint_terms, coordinate_form
-from .speeds import speeds_form
+from .form import DynamicsForm, constraint_functions, constraint_terms, coordinate_form, speeds_form
 
 __all__ = ["NumericCore", "NumericModel", "numeric_core", "compile_numeric", "constraint_terms", "Kernel",
            "code_lines", "constraint_functions", "fold_constants", "PIVOT_TOLERANCE"]
