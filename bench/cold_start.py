@@ -35,7 +35,7 @@ import httpx
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "server"))
 from load import free_port, start_server, wait_ready  # bench/load.py: the same server set-up
 
-from lagrangelab.mechanics.builtin import planar_arm
+from lagrangelab.core.model.builtin import planar_arm
 
 
 def simulate_body(model: dict, n: int) -> dict:

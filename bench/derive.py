@@ -25,7 +25,7 @@ import sympy as sp
 from sympy.core.cache import clear_cache
 from sympy.physics import mechanics as me
 
-from lagrangelab.mechanics import derive_equations, load_model, planar_arm
+from lagrangelab.core import derive_equations, load_model, planar_arm
 
 
 def lagranges_method(n: int) -> tuple[float, sp.Matrix, sp.Matrix]:

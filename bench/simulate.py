@@ -3,7 +3,7 @@
 For the planar two-link arm, a three-link and a six-link arm (``planar_arm(3)``, ``planar_arm(6)``),
 10 s at dt = 1 ms with RK4:
 
-* ours, fast path: :func:`lagrangelab.mechanics.simulation.simulate` (one generated function
+* ours, fast path: :func:`lagrangelab.core.numeric.simulation.simulate` (one generated function
   holds the loop, the cse'd M and h and an unrolled LDLᵀ solve);
 * ours, straightforward path (``fast=False``): lambdified M, h on arrays + ``np.linalg.solve``
   every stage (what the notes measured at 0.74 s for n = 2);
@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from lagrangelab.composition import build_service
-from lagrangelab.mechanics.builtin import builtin_data, planar_arm
-from lagrangelab.mechanics.simulation import BATCH_JIT_MIN, SimulationLimits, simulate
-from lagrangelab.service import ModelService
+from lagrangelab.app.composition import build_service
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.model.builtin import builtin_data, planar_arm
+from lagrangelab.core.numeric.simulation import BATCH_JIT_MIN, SimulationLimits, simulate
 
 try:
     import pinocchio as pin

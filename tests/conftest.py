@@ -22,8 +22,8 @@ from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
 from lagrangelab.api.app import create_app
-from lagrangelab.config import Settings
-from lagrangelab.service import ModelService
+from lagrangelab.app.config import Settings
+from lagrangelab.app.service import ModelService
 from shared import shared_service
 
 

@@ -26,7 +26,7 @@ def _zeros(n: int) -> list[float]:
 
 def requests_for(mid: str) -> dict[str, tuple[str, Any]]:
     """name -> (path, JSON body or None for a GET) for the built-in ``mid``."""
-    from lagrangelab.mechanics.builtin import builtin_data
+    from lagrangelab.core.model.builtin import builtin_data
 
     data = builtin_data(mid)
     n = len(data["coordinates"])

@@ -19,10 +19,10 @@ from fastapi.testclient import TestClient
 import lagrangelab
 from lagrangelab.api.app import create_app
 from lagrangelab.api.deps import get_service
-from lagrangelab.composition import build_service
-from lagrangelab.config import Settings
-from lagrangelab.mechanics.builtin import builtin_data
-from lagrangelab.service import ModelService
+from lagrangelab.app.composition import build_service
+from lagrangelab.app.config import Settings
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.model.builtin import builtin_data
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -38,8 +38,8 @@ def test_no_module_holds_a_service() -> None:
 
 
 def test_importing_the_service_creates_none() -> None:
-    code = ("import lagrangelab.service\n"
-            "assert not hasattr(lagrangelab.service, 'service')\n")
+    code = ("import lagrangelab.app.service\n"
+            "assert not hasattr(lagrangelab.app.service, 'service')\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert r.returncode == 0, r.stderr
 

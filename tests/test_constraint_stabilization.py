@@ -17,9 +17,9 @@ import pytest
 from fastapi.testclient import TestClient
 
 from lagrangelab.api.app import create_app
-from lagrangelab.mechanics.errors import ModelError
-from lagrangelab.mechanics.simulation import simulate, to_csv
-from lagrangelab.service import ModelService
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.numeric.simulation import simulate, to_csv
 
 PENDULUM_XY = {
     "name": "pendulum_xy", "title": "Pendulum in x, y", "coordinates": ["x", "y"],

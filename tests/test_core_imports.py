@@ -1,7 +1,7 @@
 """The symbolic core imports sympy, numpy, scipy and numba only (numba lazily, for the compiled
 batch loops): never the web layer or the 3D scene.
 
-Every module of ``lagrangelab.mechanics`` is imported in a fresh interpreter in which
+Every module of ``lagrangelab.core`` is imported in a fresh interpreter in which
 ``fastapi``, ``starlette``, ``uvicorn``, ``viser`` (and ``pydantic``, ``httpx``) cannot be imported.
 """
 
@@ -21,11 +21,11 @@ SCRIPT = textwrap.dedent(
     blocked = {blocked!r}
     for name in blocked:
         sys.modules[name] = None  # "import fastapi" now raises ImportError
-    import lagrangelab.mechanics as core
+    import lagrangelab.core as core
     names = sorted(m.name for m in pkgutil.walk_packages(core.__path__, core.__name__ + "."))
     for name in names:
         importlib.import_module(name)
-    from lagrangelab.mechanics import derive_equations, load_builtin
+    from lagrangelab.core import derive_equations, load_builtin
     d = derive_equations(load_builtin("pendulum"))
     assert len(d.steps) == 18, len(d.steps)
     leaked = sorted(m for m in sys.modules if m.split(".")[0] in blocked and sys.modules[m] is not None)
@@ -38,7 +38,7 @@ SCRIPT = textwrap.dedent(
 def test_core_imports_without_web_or_scene() -> None:
     r = subprocess.run([sys.executable, "-c", SCRIPT.format(blocked=BLOCKED)], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert r.returncode == 0, r.stderr
-    assert "lagrangelab.mechanics.derivation" in r.stdout and "lagrangelab.mechanics.numeric" in r.stdout
+    assert "lagrangelab.core.symbolic.derivation" in r.stdout and "lagrangelab.core.numeric.compiled" in r.stdout
 
 
 def test_blocking_works() -> None:

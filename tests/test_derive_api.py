@@ -16,9 +16,9 @@ import sympy as sp
 from fastapi.testclient import TestClient
 from sympy.physics import mechanics as me
 
-from lagrangelab.mechanics.builtin import builtin_data, builtin_ids
-from lagrangelab.mechanics.expressions import parse_expression
-from lagrangelab.service import ModelService
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.model.builtin import builtin_data, builtin_ids
+from lagrangelab.core.model.expressions import parse_expression
 from mechanics_reference import (
     STEP_IDS,
     R,

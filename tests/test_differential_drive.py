@@ -4,7 +4,7 @@ Sign convention under test: ``lam`` is the lateral tyre force on the body, appli
 body's +y axis. The engine's equations carry −Aᵀλ with A = [−sin ψ, cos ψ, 0], i.e.
 M q̈ + C q̇ = Q + Aᵀλ, and Aᵀλ = λ (−sin ψ, cos ψ, 0) is exactly that force.
 
-References, none using the engine's speeds or :mod:`lagrangelab.mechanics.planar_body`: the reduced equations typed from the
+References, none using the engine's speeds or :mod:`lagrangelab.core.symbolic.planar_body`: the reduced equations typed from the
 task; ``KanesMethod`` with u, r independent and v dependent (v = 0); and an scipy DOP853
 integration of Newton-Euler about C in the inertial frame, with λ solved together with the
 accelerations from the differentiated constraint.
@@ -22,9 +22,9 @@ from scipy.integrate import solve_ivp
 from sympy.physics import mechanics as me
 
 from lagrangelab.api.app import create_app
-from lagrangelab.mechanics.builtin import load_builtin
-from lagrangelab.mechanics.derivation import derive_equations
-from lagrangelab.mechanics.expressions import parse_expression
+from lagrangelab.core.model.builtin import load_builtin
+from lagrangelab.core.model.expressions import parse_expression
+from lagrangelab.core.symbolic.derivation import derive_equations
 from mechanics_reference import R, assert_identically_zero
 
 m, Iz, xb, yb, b, rho = (R(n) for n in ("m", "I_z", "x_bc", "y_bc", "b", "rho"))

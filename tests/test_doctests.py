@@ -7,12 +7,13 @@ import importlib
 
 import pytest
 
-MODULES = ["derivation", "regressor", "simplify", "kinematics", "expressions", "simulation"]
+MODULES = ["symbolic.derivation", "symbolic.regressor", "symbolic.simplify", "symbolic.kinematics",
+           "model.expressions", "numeric.simulation"]
 
 
 @pytest.mark.parametrize("name", MODULES)
 def test_docstring_examples(name: str) -> None:
-    module = importlib.import_module(f"lagrangelab.mechanics.{name}")
+    module = importlib.import_module(f"lagrangelab.core.{name}")
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0, f"{name} has no examples"
     assert result.failed == 0

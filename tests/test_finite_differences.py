@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from lagrangelab.mechanics.builtin import builtin_data, builtin_ids
-from lagrangelab.service import ModelService
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.model.builtin import builtin_data, builtin_ids
 
 MODELS = builtin_ids()
 RNG_SEED = 12345

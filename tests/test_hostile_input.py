@@ -20,11 +20,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from lagrangelab.api.app import create_app
-from lagrangelab.config import Settings
-from lagrangelab.mechanics.builtin import builtin_data
-from lagrangelab.mechanics.errors import ERROR_CODES, ModelError
-from lagrangelab.mechanics.expressions import FUNCTIONS, ExpressionLimits, parse_expression
-from lagrangelab.mechanics.model import load_model
+from lagrangelab.app.config import Settings
+from lagrangelab.core.errors import ERROR_CODES, ModelError
+from lagrangelab.core.model.builtin import builtin_data
+from lagrangelab.core.model.expressions import FUNCTIONS, ExpressionLimits, parse_expression
+from lagrangelab.core.model.model import load_model
 
 WHERE = "model.bodies[1].com[0]"
 

@@ -1,4 +1,4 @@
-"""``mechanics/integrators.py`` and the ``simulate`` entry point against exact solutions.
+"""``core/numeric/integrators.py`` and the ``simulate`` entry point against exact solutions.
 
 References: the harmonic oscillator q = q0 cos ωt + (v0/ω) sin ωt and the under-damped
 mass-spring-damper x = F/k + e^{−ζω₀t}(A cos ω_d t + B sin ω_d t) (closed forms); the order of
@@ -15,12 +15,12 @@ import math
 import numpy as np
 import pytest
 
-from lagrangelab.mechanics.integrators import (
+from lagrangelab.core.numeric.integrators import (
     IntegrationFailure,
     integrate_dop853,
     integrate_fixed,
 )
-from lagrangelab.mechanics.simulation import simulate
+from lagrangelab.core.numeric.simulation import simulate
 from shared import shared_service
 
 ORDER = {"euler": 1, "semi_implicit_euler": 1, "rk4": 4}

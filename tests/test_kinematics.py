@@ -1,4 +1,4 @@
-"""``mechanics/kinematics.py``: Jacobians, time derivatives and the body angular velocity.
+"""``core/symbolic/kinematics.py``: Jacobians, time derivatives and the body angular velocity.
 
 References: the ZYX Euler-angle rate matrix W(q) written out by hand (ω_b = W q̇, singular at
 pitch ±90°), ``sympy.physics.mechanics`` (a frame oriented by body-fixed ZYX rotations, its
@@ -12,7 +12,7 @@ import pytest
 import sympy as sp
 from sympy.physics import mechanics as me
 
-from lagrangelab.mechanics.kinematics import (
+from lagrangelab.core.symbolic.kinematics import (
     angular_velocity_body,
     body_rate_matrix,
     jacobian,

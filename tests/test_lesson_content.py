@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 import yaml
 
-from lagrangelab.mechanics.check import check_answer
-from lagrangelab.service import ModelService
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.symbolic.check import check_answer
 from shared import shared_service
 
 LESSONS = Path(__file__).resolve().parents[1] / "lessons"
@@ -151,7 +151,7 @@ def test_blocks_are_well_formed(slug: str, service: ModelService) -> None:
 
 def test_app_loader_accepts_every_lesson() -> None:
     """The app's loader reads every file without a problem, and never serves an answer."""
-    from lagrangelab.lessons import load_lessons
+    from lagrangelab.lessons.loader import load_lessons
 
     library = load_lessons(LESSONS)
     library.check_steps(lambda m: list(_steps(m)))
@@ -174,7 +174,7 @@ def _plots(kinds: set[str]) -> list[tuple[str, dict, int]]:
 def test_phase_plots_simulate_and_show_what_their_text_says(slug: str, body: dict, line: int, service: ModelService) -> None:
     """A phase plot is one batch request; explicit Euler's orbits must open outward (energy
     grows along every curve), the other integrators' must close (energy kept)."""
-    from lagrangelab.mechanics.simulation import simulate
+    from lagrangelab.core.numeric.simulation import simulate
 
     num = service.numeric(body["model"])
     result = simulate(num, body["q0"], body.get("qdot0", [0.0] * num.n), t_final=body.get("t_final", 5),
@@ -192,7 +192,7 @@ def test_phase_plots_simulate_and_show_what_their_text_says(slug: str, body: dic
                          ids=lambda v: str(v) if isinstance(v, (str, int)) else "")
 def test_drift_plots_show_what_their_text_says(slug: str, body: dict, line: int, service: ModelService) -> None:
     """A plot of a constraint's drift: large without Baumgarte's terms, small with them."""
-    from lagrangelab.mechanics.simulation import simulate
+    from lagrangelab.core.numeric.simulation import simulate
 
     num = service.numeric(body["model"])
     result = simulate(num, body["q0"], body["qdot0"], t_final=body["t_final"], dt=body["dt"],
@@ -209,7 +209,7 @@ def test_inverse_plots_show_what_their_text_says(slug: str, body: dict, line: in
     """Feed-forward sent to a robot equal to the model tracks; to the heaviest robot of the
     slider it misses, and the largest feedback gains of the sliders shrink the miss (the text
     says from tenths of a radian to hundredths: at least five times)."""
-    from lagrangelab.mechanics.simulation import inverse_dynamics
+    from lagrangelab.core.numeric.simulation import inverse_dynamics
 
     model = service.numeric(body["model"])
     kw = {"t_final": body.get("t_final", 5), "dt": body.get("dt", 0.01), "round_trip": True,
@@ -236,7 +236,7 @@ def test_inverse_plots_show_what_their_text_says(slug: str, body: dict, line: in
 def _steady_turn_claims(slug: str, line: int, body: dict) -> None:
     """The mobile robot's steady-turn plot: constant wrench, F_x = -m x_bc r^2,
     M_z = m x_bc u r, F_y = m (u r - y_bc r^2), at the ends of both sliders (u = 1, r = 0.5)."""
-    from lagrangelab.mechanics.simulation import inverse_dynamics
+    from lagrangelab.core.numeric.simulation import inverse_dynamics
 
     service = shared_service()
     defaults = service.model_data(body["model"])["parameters"]

@@ -20,9 +20,9 @@ from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
 from lagrangelab.api.app import create_app
-from lagrangelab.config import Settings
-from lagrangelab.lessons import LessonStore, load_lessons, render_markdown
-from lagrangelab.service import ModelService
+from lagrangelab.app.config import Settings
+from lagrangelab.app.service import ModelService
+from lagrangelab.lessons.loader import LessonStore, load_lessons, render_markdown
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "lessons"
 

@@ -1,6 +1,6 @@
 """The mobile robot in its body frame (lecture 11), against independent references.
 
-References, none of which use the engine's speeds or :mod:`lagrangelab.mechanics.planar_body`:
+References, none of which use the engine's speeds or :mod:`lagrangelab.core.symbolic.planar_body`:
 
 * the lecture's three equations, typed in here;
 * ``sympy.physics.mechanics.KanesMethod`` with u, v, r as generalized speeds;
@@ -23,10 +23,10 @@ from scipy.integrate import solve_ivp
 from sympy.physics import mechanics as me
 
 from lagrangelab.api.app import create_app
-from lagrangelab.mechanics.builtin import load_builtin
-from lagrangelab.mechanics.derivation import derive_equations
-from lagrangelab.mechanics.expressions import parse_expression
-from lagrangelab.mechanics.planar_body import derive_body_frame
+from lagrangelab.core.model.builtin import load_builtin
+from lagrangelab.core.model.expressions import parse_expression
+from lagrangelab.core.symbolic.derivation import derive_equations
+from lagrangelab.core.symbolic.planar_body import derive_body_frame
 from mechanics_reference import R, assert_identically_zero
 
 m, Iz, xb, yb = R("m"), R("I_z"), R("x_bc"), R("y_bc")
@@ -167,8 +167,8 @@ def test_newton_finite_differences(bf):
 def test_offset_free_model_and_non_mobile_model_are_handled():
     """C at B (no offset parameters) still gets the rotating-frame terms; a model without
     speeds gets no body-frame commentary."""
-    from lagrangelab.mechanics.builtin import builtin_data
-    from lagrangelab.mechanics.model import load_model
+    from lagrangelab.core.model.builtin import builtin_data
+    from lagrangelab.core.model.model import load_model
 
     data = builtin_data("mobile_robot")
     data["parameters"] = {"m": 2.0, "I_z": 0.1}

@@ -15,8 +15,8 @@ import sympy as sp
 from fastapi.testclient import TestClient
 
 from lagrangelab.api.app import create_app
-from lagrangelab.mechanics.simulation import inverse_dynamics
-from lagrangelab.service import ModelService
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.numeric.simulation import inverse_dynamics
 
 PARAMS = {"m": 7.0, "I_z": 0.8, "x_bc": 0.3, "y_bc": -0.15}
 TRAJECTORY = ["0.5*t + 0.3*sin(t)", "0.4*(1 - cos(0.7*t))", "0.6*sin(0.9*t)"]  # speeding, swerving

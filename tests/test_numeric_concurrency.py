@@ -13,11 +13,12 @@ from collections import Counter
 
 import numpy as np
 
-from lagrangelab.mechanics import numeric, simulation
-from lagrangelab.mechanics.builtin import load_builtin
-from lagrangelab.mechanics.derivation import derive_equations
-from lagrangelab.mechanics.numeric import compile_numeric
-from lagrangelab.mechanics.simulation import simulate
+from lagrangelab.core.model.builtin import load_builtin
+from lagrangelab.core.numeric import compiled as numeric
+from lagrangelab.core.numeric import simulation
+from lagrangelab.core.numeric.compiled import compile_numeric
+from lagrangelab.core.numeric.simulation import simulate
+from lagrangelab.core.symbolic.derivation import derive_equations
 
 THREADS = 6
 

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from lagrangelab.mechanics.builtin import builtin_data
-from lagrangelab.mechanics.numeric import fold_constants, numeric_core
-from lagrangelab.mechanics.simulation import simulate
-from lagrangelab.service import ModelService
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.model.builtin import builtin_data
+from lagrangelab.core.numeric.compiled import fold_constants, numeric_core
+from lagrangelab.core.numeric.simulation import simulate
 
 NEW = {"m1": 2.5, "l1": 0.7, "lc2": 0.3, "I2": 0.05, "g": 3.7}
 

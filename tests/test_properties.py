@@ -23,8 +23,8 @@ from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from lagrangelab.mechanics.builtin import builtin_data, builtin_ids
-from lagrangelab.service import ModelService
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.model.builtin import builtin_data, builtin_ids
 from shared import shared_service
 
 MODELS = builtin_ids()

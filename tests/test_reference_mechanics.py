@@ -16,9 +16,9 @@ import pytest
 import sympy as sp
 from fastapi.testclient import TestClient
 
-from lagrangelab.mechanics.builtin import builtin_ids
-from lagrangelab.mechanics.expressions import parse_expression
-from lagrangelab.service import ModelService
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.model.builtin import builtin_ids
+from lagrangelab.core.model.expressions import parse_expression
 from mechanics_reference import (
     REFERENCES,
     R,
@@ -223,7 +223,7 @@ def test_the_zero_test_can_fail() -> None:
 @pytest.mark.slow
 def test_planar_arm_generator_matches_lagranges_method(service: ModelService) -> None:
     """``planar_arm(4)`` (the benchmark family) against the hand-built 4-link arm."""
-    from lagrangelab.mechanics.builtin import planar_arm
+    from lagrangelab.core.model.builtin import planar_arm
     from mechanics_reference import _arm
 
     d = service.derive(planar_arm(4))

@@ -1,4 +1,4 @@
-"""``mechanics/regressor.py``: τ = Y(q, q̇, q̈) Θ and the grouped base parameters.
+"""``core/symbolic/regressor.py``: τ = Y(q, q̇, q̈) Θ and the grouped base parameters.
 
 References: the two-link arm's equations derived here from its Lagrangian with plain sympy
 (``dynamicsymbols`` and ``diff``, no engine code), sympy's own ``fu.TR8`` + ``expand`` as the zero
@@ -17,8 +17,8 @@ import sympy as sp
 from sympy.physics import mechanics as me
 from sympy.simplify.fu import TR8
 
-from lagrangelab.mechanics.builtin import builtin_ids
-from lagrangelab.mechanics.regressor import base_parameters, regressor
+from lagrangelab.core.model.builtin import builtin_ids
+from lagrangelab.core.symbolic.regressor import base_parameters, regressor
 from shared import shared_service
 
 

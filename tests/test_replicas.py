@@ -20,7 +20,7 @@ import httpx
 import psutil
 import pytest
 
-from lagrangelab.mechanics.builtin import builtin_data
+from lagrangelab.core.model.builtin import builtin_data
 from live_server import free_port
 
 

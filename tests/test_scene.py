@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from lagrangelab.mechanics.builtin import builtin_ids
-from lagrangelab.mechanics.errors import ModelError
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.builtin import builtin_ids
 from lagrangelab.scene.dynamics import rk4_step
 from lagrangelab.scene.geometry import SKELETONS, Kinematics
 from lagrangelab.scene.hub import SceneCatalog, create_session
 from lagrangelab.scene.motion import DifferentialDriveMotion, MechanismMotion, MobileRobotMotion
-from lagrangelab.service import ModelService
 from shared import shared_service
 
 

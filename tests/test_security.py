@@ -8,11 +8,11 @@ import logging
 import pytest
 from fastapi.testclient import TestClient
 
-from lagrangelab import config
 from lagrangelab.api import security
 from lagrangelab.api.app import create_app
+from lagrangelab.app import config
+from lagrangelab.app.config import Settings
 from lagrangelab.cli import main as cli_main
-from lagrangelab.config import Settings
 from live_server import serve
 
 

@@ -10,9 +10,9 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 
-from lagrangelab.mechanics.expressions import to_sympy_string
-from lagrangelab.mechanics.serialize import Printers
-from lagrangelab.service import ModelService
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.model.expressions import to_sympy_string
+from lagrangelab.core.output.serialize import Printers
 
 
 @pytest.mark.parametrize("model_id", ["three_link_arm", "cart_pole", "differential_drive"])

@@ -1,4 +1,4 @@
-"""``mechanics/simplify.py``: exact rewrites to textbook form, and the zero tests.
+"""``core/symbolic/simplify.py``: exact rewrites to textbook form, and the zero tests.
 
 References, none of them the module itself: evaluation of input and output at random points to
 50 digits (mpmath through ``evalf``), ``sympy.simplify(a - b) == 0`` on the small cases, the
@@ -14,7 +14,7 @@ import pytest
 import sympy as sp
 from sympy.simplify.fu import TR8
 
-from lagrangelab.mechanics.simplify import (
+from lagrangelab.core.symbolic.simplify import (
     collect_linear,
     display,
     expand_poly,

@@ -16,9 +16,9 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 from sympy.physics import mechanics as me
 
-from lagrangelab.mechanics.errors import ModelError
-from lagrangelab.mechanics.simulation import SimulationLimits, inverse_dynamics, simulate, to_csv
-from lagrangelab.service import ModelService
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.numeric.simulation import SimulationLimits, inverse_dynamics, simulate, to_csv
 from shared import shared_service
 
 CARTESIAN_PENDULUM = {

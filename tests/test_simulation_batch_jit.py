@@ -12,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lagrangelab.mechanics import simulation
-from lagrangelab.mechanics.errors import ModelError
-from lagrangelab.service import ModelService
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.numeric import simulation
 
 B = simulation.BATCH_JIT_MIN + 8
 
@@ -70,7 +70,7 @@ def test_singular_pivot_inside_the_compiled_stage_is_reported_with_its_time(serv
 @pytest.mark.slow
 def test_six_link_batch_is_compiled_and_equals_single_runs(service: ModelService) -> None:
     # the stage is compiled once and called per RK4 stage, so larger models fit the bound too
-    from lagrangelab.mechanics.builtin import planar_arm
+    from lagrangelab.core.model.builtin import planar_arm
 
     num = service.numeric(planar_arm(6))
     Q0, V0 = _states(6, seed=3)

@@ -19,9 +19,9 @@ from scipy.integrate import solve_ivp
 from sympy.physics import mechanics as me
 
 from lagrangelab.api.app import create_app
-from lagrangelab.mechanics.builtin import builtin_data
-from lagrangelab.mechanics.derivation import derive_equations
-from lagrangelab.mechanics.model import load_model
+from lagrangelab.core.model.builtin import builtin_data
+from lagrangelab.core.model.model import load_model
+from lagrangelab.core.symbolic.derivation import derive_equations
 from mechanics_reference import R, assert_identically_zero
 
 

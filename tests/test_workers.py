@@ -18,13 +18,13 @@ import time
 import httpx
 import pytest
 
-from lagrangelab import config
-from lagrangelab.mechanics.builtin import builtin_data, planar_arm
-from lagrangelab.mechanics.derivation import STEP_IDS
-from lagrangelab.mechanics.errors import ModelError
-from lagrangelab.mechanics.model import DEFAULT_MODEL_LIMITS, model_key
-from lagrangelab.service import ModelService
-from lagrangelab.workers import WorkerContext, WorkerPool, check_job, derive_job
+from lagrangelab.app import config
+from lagrangelab.app.service import ModelService
+from lagrangelab.app.workers import WorkerContext, WorkerPool, check_job, derive_job
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.builtin import builtin_data, planar_arm
+from lagrangelab.core.model.model import DEFAULT_MODEL_LIMITS, model_key
+from lagrangelab.core.symbolic.derivation import STEP_IDS
 from live_server import serve
 
 # ---- jobs (module level: the worker imports them by name) ----------------------------------------

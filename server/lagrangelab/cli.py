@@ -15,7 +15,7 @@ def _serve(args: argparse.Namespace) -> int:
 
     import uvicorn
 
-    from .config import ENV_PREFIX, Settings, configure
+    from lagrangelab.app.config import ENV_PREFIX, Settings, configure
 
     overrides = {}
     for f in fields(Settings):
@@ -30,7 +30,7 @@ def _serve(args: argparse.Namespace) -> int:
         print(f"lagrangelab serve: {exc}", file=sys.stderr)
         return 2
     logging.basicConfig(level=settings.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    from .api.app import create_app
+    from lagrangelab.api.app import create_app
 
     uvicorn.run(
         create_app(settings), host=settings.host, port=settings.port, log_level=settings.log_level,
@@ -42,7 +42,7 @@ def _serve(args: argparse.Namespace) -> int:
 
 def _add_setting_flags(serve: argparse.ArgumentParser) -> None:
     """One flag per :class:`~.config.Settings` field; unset flags fall back to LAGRANGELAB_*."""
-    from .config import ENV_PREFIX, Settings, env_name
+    from lagrangelab.app.config import ENV_PREFIX, Settings, env_name
 
     for f in fields(Settings):
         flag = "--" + f.name.removesuffix("_s").replace("_", "-")
@@ -58,8 +58,8 @@ def _add_setting_flags(serve: argparse.ArgumentParser) -> None:
 def _derive(args: argparse.Namespace) -> int:
     """``lagrangelab derive MODEL``: print the derivation of a built-in id or a model JSON file,
     with a service from :func:`~.composition.build_service` (the app's factory)."""
-    from .composition import build_service
-    from .mechanics.errors import ModelError
+    from lagrangelab.app.composition import build_service
+    from lagrangelab.core.errors import ModelError
 
     service = build_service()
     spec: object = args.model
@@ -81,7 +81,7 @@ def _derive(args: argparse.Namespace) -> int:
     except ModelError as err:
         print(f"error ({err.code}) at {err.where or 'model'}: {err.message}", file=sys.stderr)
         return 2
-    from .mechanics.serialize import step_json
+    from lagrangelab.core.output.serialize import step_json
 
     names = d.model.latex_names
     for step in d.steps:

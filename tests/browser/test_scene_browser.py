@@ -20,7 +20,7 @@ import uvicorn
 from PIL import Image
 
 from lagrangelab.api.app import create_app
-from lagrangelab.mechanics.builtin import builtin_ids
+from lagrangelab.core.model.builtin import builtin_ids
 
 pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
 

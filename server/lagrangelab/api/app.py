@@ -2,10 +2,10 @@
 
 :func:`create_app` is where the app's parts are built, once per app, and put on ``app.state``:
 
-* ``settings``: the :class:`~lagrangelab.config.Settings` it was made with;
-* ``service``: the :class:`~lagrangelab.service.ModelService`, from
-  :func:`~lagrangelab.composition.build_service`;
-* ``lessons``: the :class:`~lagrangelab.lessons.LessonStore`;
+* ``settings``: the :class:`~lagrangelab.app.config.Settings` it was made with;
+* ``service``: the :class:`~lagrangelab.app.service.ModelService`, from
+  :func:`~lagrangelab.app.composition.build_service`;
+* ``lessons``: the :class:`~lagrangelab.lessons.loader.LessonStore`;
 * ``scene_host``: the 3D scenes' :class:`~lagrangelab.scene.hub.SceneHost`, on that service;
 * ``worker_pool``: set by the lifespan (``api/lifespan.py``) while the app runs.
 
@@ -21,21 +21,21 @@ from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
-from .. import __version__
-from ..composition import build_service
-from ..config import Settings, get_settings
-from ..lessons import LessonStore
-from ..scene.hub import SceneCatalog, SceneHost
-from ..service import ModelService
-from . import security
-from .errors import install_error_handlers
-from .lifespan import lifespan
-from .routes import check, derive, evaluate, models
-from .routes import export as export_routes
-from .routes import lessons as lesson_routes
-from .routes import pages as page_routes
-from .routes import scene as scene_routes
-from .routes import simulate as simulate_routes
+from lagrangelab import __version__
+from lagrangelab.api import security
+from lagrangelab.api.errors import install_error_handlers
+from lagrangelab.api.lifespan import lifespan
+from lagrangelab.api.routes import check, derive, evaluate, models
+from lagrangelab.api.routes import export as export_routes
+from lagrangelab.api.routes import lessons as lesson_routes
+from lagrangelab.api.routes import pages as page_routes
+from lagrangelab.api.routes import scene as scene_routes
+from lagrangelab.api.routes import simulate as simulate_routes
+from lagrangelab.app.composition import build_service
+from lagrangelab.app.config import Settings, get_settings
+from lagrangelab.app.service import ModelService
+from lagrangelab.lessons.loader import LessonStore
+from lagrangelab.scene.hub import SceneCatalog, SceneHost
 
 WEB_DIR = Path(__file__).resolve().parents[3] / "web"
 
@@ -44,7 +44,7 @@ def create_app(settings: Settings | None = None, *, service: ModelService | None
                lessons: LessonStore | None = None) -> FastAPI:
     """Build the app (one process serves the API, the pages and the 3D scenes).
 
-    ``settings`` defaults to :func:`~lagrangelab.config.get_settings`; the service is built from
+    ``settings`` defaults to :func:`~lagrangelab.app.config.get_settings`; the service is built from
     them unless one is given (tests share one between apps), the lessons are read from
     ``lessons/`` (or ``$LAGRANGELAB_LESSONS``) unless a store is given.
     """

@@ -18,15 +18,15 @@ from typing import Annotated
 from fastapi import Depends, Request
 from starlette.requests import HTTPConnection
 
-from ..lessons import LessonStore
-from ..scene.hub import SceneHost
-from ..service import ModelService
+from lagrangelab.app.service import ModelService
+from lagrangelab.lessons.loader import LessonStore
+from lagrangelab.scene.hub import SceneHost
 
 __all__ = ["LessonsDep", "SceneHostDep", "ServiceDep", "get_lessons", "get_scene_host", "get_service"]
 
 
 async def get_service(request: Request) -> ModelService:
-    """The app's :class:`~lagrangelab.service.ModelService` (``app.state.service``)."""
+    """The app's :class:`~lagrangelab.app.service.ModelService` (``app.state.service``)."""
     return request.app.state.service
 
 

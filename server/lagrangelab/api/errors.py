@@ -14,7 +14,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from ..mechanics.errors import ModelError
+from lagrangelab.core.errors import ModelError
 
 log = logging.getLogger("lagrangelab")
 

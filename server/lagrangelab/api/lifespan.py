@@ -18,9 +18,9 @@ from collections.abc import AsyncIterator
 import anyio.to_thread
 from fastapi import FastAPI
 
-from ..config import Settings
-from ..service import ModelService
-from ..workers import WorkerPool
+from lagrangelab.app.config import Settings
+from lagrangelab.app.service import ModelService
+from lagrangelab.app.workers import WorkerPool
 
 __all__ = ["lifespan"]
 

@@ -29,7 +29,7 @@ import time
 from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any
 
-from ..config import Settings, get_settings
+from lagrangelab.app.config import Settings, get_settings
 
 __all__ = ["CSP_APP", "CSP_DOCS", "CSP_SCENE", "SCENE_PREFIXES", "install"]
 
@@ -240,7 +240,7 @@ def _replay(messages: list[Message], then: Receive | None = None) -> Receive:
 
 def install(app: Any, settings: Settings | None = None) -> None:
     """Add the middlewares to ``app`` (see the module doc); ``settings`` defaults to
-    :func:`~lagrangelab.config.get_settings`."""
+    :func:`~lagrangelab.app.config.get_settings`."""
     s = settings or get_settings()
     if s.cors_origins:
         from fastapi.middleware.cors import CORSMiddleware

@@ -22,9 +22,9 @@ import threading
 from collections.abc import Iterator
 from typing import Any
 
-from ..mechanics.derivation import STEP_IDS
-from ..mechanics.errors import ModelError
-from ..service import ModelService
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.symbolic.derivation import STEP_IDS
 
 log = logging.getLogger("lagrangelab")
 

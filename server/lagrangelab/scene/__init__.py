@@ -4,8 +4,8 @@ The scene imports the core and the service, never the HTTP layer; the API's ``ro
 serves the viser client and relays its websocket through the app's own port.
 """
 
-from .hub import SCENE_PREFIX, SceneCatalog, SceneHost, SceneHub, create_session
-from .motion import DifferentialDriveMotion, MechanismMotion, MobileRobotMotion
+from lagrangelab.scene.hub import SCENE_PREFIX, SceneCatalog, SceneHost, SceneHub, create_session
+from lagrangelab.scene.motion import DifferentialDriveMotion, MechanismMotion, MobileRobotMotion
 
 __all__ = [
     "SCENE_PREFIX",

@@ -19,9 +19,9 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from ..mechanics.derivation import Derivation
-from ..mechanics.expressions import parse_expression
-from ..mechanics.model import model_key
+from lagrangelab.core.model.expressions import parse_expression
+from lagrangelab.core.model.model import model_key
+from lagrangelab.core.symbolic.derivation import Derivation
 
 __all__ = ["Skeleton", "SKELETONS", "Kinematics", "kinematics_for"]
 

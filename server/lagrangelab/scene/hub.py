@@ -22,14 +22,14 @@ from typing import Any
 
 import viser
 
-from ..mechanics.builtin import builtin_ids
-from ..mechanics.errors import ModelError
-from ..service import ModelService
-from .geometry import SKELETONS
-from .mechanism_scene import MechanismSession
-from .mobile_scene import DifferentialDriveSession, MobileRobotSession
-from .motion import is_mobile_robot
-from .session import SceneSession
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.builtin import builtin_ids
+from lagrangelab.scene.geometry import SKELETONS
+from lagrangelab.scene.mechanism_scene import MechanismSession
+from lagrangelab.scene.mobile_scene import DifferentialDriveSession, MobileRobotSession
+from lagrangelab.scene.motion import is_mobile_robot
+from lagrangelab.scene.session import SceneSession
 
 __all__ = ["SceneCatalog", "SceneHub", "SceneHost", "create_session", "SCENE_PREFIX"]
 

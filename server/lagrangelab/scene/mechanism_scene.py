@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 from viser import uplot
 
-from ..mechanics.errors import ModelError
-from ..service import ModelService
-from .geometry import Skeleton, kinematics_for
-from .motion import MechanismMotion
-from .session import SceneSession, arrow, slider_range, wxyz_of_matrix, wxyz_z_to
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.errors import ModelError
+from lagrangelab.scene.geometry import Skeleton, kinematics_for
+from lagrangelab.scene.motion import MechanismMotion
+from lagrangelab.scene.session import SceneSession, arrow, slider_range, wxyz_of_matrix, wxyz_z_to
 
 __all__ = ["MechanismSession", "INITIAL_STATE"]
 

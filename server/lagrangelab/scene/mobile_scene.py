@@ -20,10 +20,10 @@ import numpy as np
 import viser.transforms as vtf
 from viser import uplot
 
-from ..mechanics.errors import ModelError
-from ..service import ModelService
-from .motion import DifferentialDriveMotion, MobileRobotMotion
-from .session import SceneSession, arc_segments, arrow, slider_range
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.errors import ModelError
+from lagrangelab.scene.motion import DifferentialDriveMotion, MobileRobotMotion
+from lagrangelab.scene.session import SceneSession, arc_segments, arrow, slider_range
 
 __all__ = ["MobileRobotSession", "DifferentialDriveSession"]
 

@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from ..mechanics.errors import ModelError
-from ..service import ModelService
-from .dynamics import PHYSICS_DT_S, rk4_step
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.errors import ModelError
+from lagrangelab.scene.dynamics import PHYSICS_DT_S, rk4_step
 
 #: Baumgarte's ω (1/s) of the scenes' holonomic constraints; ω·dt = 0.04 at the physics step
 SCENE_STABILIZATION = 10.0

@@ -21,9 +21,9 @@ import numpy as np
 import viser
 import viser.transforms as vtf
 
-from ..mechanics.errors import ModelError
-from ..service import ModelService
-from .dynamics import PHYSICS_DT_S, RealTimeClock
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.errors import ModelError
+from lagrangelab.scene.dynamics import PHYSICS_DT_S, RealTimeClock
 
 __all__ = ["SceneSession", "wxyz_of_matrix", "wxyz_z_to", "arrow", "arc_segments", "slider_range"]
 

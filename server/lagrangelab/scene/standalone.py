@@ -7,8 +7,8 @@ import time
 
 import viser
 
-from ..composition import build_service
-from .hub import SceneCatalog, SceneHub
+from lagrangelab.app.composition import build_service
+from lagrangelab.scene.hub import SceneCatalog, SceneHub
 
 __all__ = ["run_scene"]
 
@@ -18,7 +18,7 @@ def run_scene(model_id: str, port: int = 8080, seconds: float | None = None) -> 
 
     ``seconds`` stops the server after that long (for smoke tests). viser moves to the next free
     port if ``port`` is taken; the URL printed is the one to open. The scene's service comes
-    from :func:`~lagrangelab.composition.build_service`, as the app's does.
+    from :func:`~lagrangelab.app.composition.build_service`, as the app's does.
     """
     server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
     server.gui.configure_theme(show_share_button=False)

@@ -2,8 +2,8 @@
 
 from fastapi import APIRouter
 
-from ..deps import ServiceDep
-from ..schemas import CheckRequest
+from lagrangelab.api.deps import ServiceDep
+from lagrangelab.api.schemas import CheckRequest
 
 router = APIRouter(prefix="/api", tags=["check"])
 

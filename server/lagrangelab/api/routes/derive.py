@@ -6,10 +6,10 @@ from fastapi import APIRouter, Query
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response, StreamingResponse
 
-from ...service import ModelService
-from ..deps import ServiceDep
-from ..schemas import DeriveRequest
-from ..streaming import stream_derivation
+from lagrangelab.api.deps import ServiceDep
+from lagrangelab.api.schemas import DeriveRequest
+from lagrangelab.api.streaming import stream_derivation
+from lagrangelab.app.service import ModelService
 
 router = APIRouter(prefix="/api", tags=["derive"])
 

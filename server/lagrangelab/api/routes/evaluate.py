@@ -6,9 +6,9 @@ import numpy as np
 from fastapi import APIRouter
 from fastapi.concurrency import run_in_threadpool
 
-from ...mechanics.errors import ModelError
-from ..deps import ServiceDep
-from ..schemas import EvaluateRequest
+from lagrangelab.api.deps import ServiceDep
+from lagrangelab.api.schemas import EvaluateRequest
+from lagrangelab.core.errors import ModelError
 
 router = APIRouter(prefix="/api", tags=["evaluate"])
 

@@ -13,9 +13,9 @@ import re
 from fastapi import APIRouter
 from fastapi.responses import Response
 
-from ...export import latex_document, python_module
-from ..deps import ServiceDep
-from ..schemas import DeriveRequest
+from lagrangelab.api.deps import ServiceDep
+from lagrangelab.api.schemas import DeriveRequest
+from lagrangelab.core.output.export import latex_document, python_module
 
 router = APIRouter(prefix="/api/export", tags=["export"])
 

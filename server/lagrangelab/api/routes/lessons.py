@@ -1,7 +1,7 @@
 """GET /api/lessons, GET /api/lessons/{slug} and GET /api/lesson-errors.
 
 The lessons are read from ``lessons/`` (or ``$LAGRANGELAB_LESSONS``) by the app's
-:class:`~lagrangelab.lessons.LessonStore` (``app.state.lessons``), and re-read when a file
+:class:`~lagrangelab.lessons.loader.LessonStore` (``app.state.lessons``), and re-read when a file
 changes, so an instructor edits Markdown and reloads the page. Slugs come only from the files
 read; a request's slug is never used as a path.
 """
@@ -13,8 +13,8 @@ from typing import Any
 
 from fastapi import APIRouter
 
-from ...service import ModelService
-from ..deps import LessonsDep, ServiceDep
+from lagrangelab.api.deps import LessonsDep, ServiceDep
+from lagrangelab.app.service import ModelService
 
 router = APIRouter(prefix="/api", tags=["lessons"])
 

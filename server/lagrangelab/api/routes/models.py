@@ -2,7 +2,7 @@
 
 from fastapi import APIRouter
 
-from ..deps import ServiceDep
+from lagrangelab.api.deps import ServiceDep
 
 router = APIRouter(prefix="/api", tags=["models"])
 

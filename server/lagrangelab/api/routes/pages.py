@@ -19,9 +19,9 @@ from typing import Any
 from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse
 
-from ...lessons import LessonLibrary
-from ...mechanics.errors import ModelError
-from ..deps import LessonsDep
+from lagrangelab.api.deps import LessonsDep
+from lagrangelab.core.errors import ModelError
+from lagrangelab.lessons.loader import LessonLibrary
 
 WEB_DIR = Path(__file__).resolve().parents[4] / "web"
 

@@ -26,8 +26,8 @@ from fastapi import APIRouter, WebSocket
 from fastapi.responses import FileResponse, RedirectResponse
 from pydantic import BaseModel, Field
 
-from ...scene.hub import SCENE_PREFIX
-from ..deps import SceneHostDep
+from lagrangelab.api.deps import SceneHostDep
+from lagrangelab.scene.hub import SCENE_PREFIX
 
 router = APIRouter(tags=["scene"])
 

@@ -16,8 +16,11 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from ...mechanics.errors import ModelError
-from ...mechanics.simulation import (
+from lagrangelab.api.deps import ServiceDep
+from lagrangelab.api.schemas import ModelSpec
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.numeric.simulation import (
     inverse_dynamics,
     inverse_dynamics_csv,
     simulate,
@@ -25,9 +28,6 @@ from ...mechanics.simulation import (
     to_csv,
     to_json,
 )
-from ...service import ModelService
-from ..deps import ServiceDep
-from ..schemas import ModelSpec
 
 router = APIRouter(prefix="/api", tags=["simulate"])
 

@@ -50,13 +50,12 @@ from typing import Any
 
 import sympy as sp
 
-from .derivation import Derivation, Equation, Step
-from .errors import ModelError
-from .expressions import latex_name, to_sympy_string
-from .kinematics import time_derivative
-from .model import Model
-from .serialize import equation_json, expr_json
-from .simplify import is_zero, tidy
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.expressions import latex_name, to_sympy_string
+from lagrangelab.core.model.model import Model
+from lagrangelab.core.symbolic.derivation import Derivation, Equation, Step
+from lagrangelab.core.symbolic.kinematics import time_derivative
+from lagrangelab.core.symbolic.simplify import is_zero, tidy
 
 __all__ = [
     "BodyFrameSymbols",
@@ -68,8 +67,6 @@ __all__ = [
     "derive_body_frame",
     "derive_reduced",
     "extend_planar_body",
-    "body_frame_json",
-    "reduced_json",
 ]
 
 
@@ -548,41 +545,6 @@ def _body_frame_steps(d: Derivation, bf: BodyFrameResult) -> list[Step]:
     return steps
 
 
-def _equation_list(names_: tuple[str, ...], values: list[sp.Expr], names: dict) -> list[dict[str, Any]]:
-    return [equation_json(_eq(n, e), names) for n, e in zip(names_, values)]
-
-
-def body_frame_json(d: Derivation, bf: BodyFrameResult) -> dict[str, Any]:
-    """The contract's ``body_frame`` block (with a few added fields)."""
-    s = bf.symbols
-    names = _names(d, s)
-    wrench = _wrench(bf)
-    return {
-        "velocities": [str(x) for x in s.nu],
-        "accelerations": [str(x) for x in s.nu_dot],
-        "pose_rates": expr_json(bf.pose_rates, names, vector=True),
-        "lagrangian": expr_json(bf.lagrangian, names),
-        "r_bc": expr_json(bf.body.r_bc[:2, 0], names, vector=True),
-        "equations": _equation_list(wrench, bf.equations, names),
-        "mass_matrix": expr_json(bf.mass_matrix, names, vector=False),
-        "coriolis_matrix": expr_json(bf.coriolis_matrix, names, vector=False),
-        "naive_lagrange": {
-            "equations": _equation_list(wrench, bf.naive, names),
-            "missing_terms": _equation_list(wrench, bf.missing, names),
-            "lecture_patch_agrees": bf.checks["lecture_patch_agrees"],
-        },
-        "newton_euler": {
-            "equations": _equation_list(wrench, bf.newton_euler, names),
-            "agrees": bool(bf.checks["newton_euler_agrees"]),
-        },
-        "quasi_velocity": {
-            "equations": _equation_list(wrench, bf.quasi_velocity, names),
-            "agrees": bool(bf.checks["quasi_velocity_agrees"]),
-        },
-        "checks": dict(bf.checks),
-    }
-
-
 def _fits(d: Derivation) -> BodyFrameResult | None:
     try:
         return derive_body_frame(d)
@@ -629,27 +591,6 @@ def _reduced_steps(d: Derivation, bf: BodyFrameResult, red: ReducedResult) -> li
                _eq("M_red", red.mass_matrix, "", r"M_{\mathrm{red}}"), _eq("h_red", red.bias, "", r"h_{\mathrm{red}}")],
         ),
     ]
-
-
-def reduced_json(d: Derivation, bf: BodyFrameResult, red: ReducedResult) -> dict[str, Any]:
-    names = _names(d, bf.symbols)
-    return {
-        "multipliers": [str(red.multiplier)],
-        "sign_convention": "lam is the lateral tyre force on the body at B along the body +y axis "
-        "(generalized constraint force A^T lam, A = [-sin(psi), cos(psi), 0]).",
-        "constraint_body_frame": expr_json(red.constraint_body, names),
-        "applied_wrench": _equation_list(_wrench(bf), red.applied, names),
-        "lateral_force": expr_json(red.lateral_force, names),
-        "velocities": ["u", "r"],
-        "equations": [
-            equation_json(_eq(n, e), names) | {"rhs": expr_json(rhs, names)}
-            for n, e, rhs in zip(_wrench(bf)[::2], red.inertial, red.driving)
-        ],
-        "mass_matrix": expr_json(red.mass_matrix, names, vector=False),
-        "bias": expr_json(red.bias, names, vector=True),
-        "agrees": bool(red.checks["projection_agrees"]),
-        "checks": dict(red.checks),
-    }
 
 
 @dataclass

@@ -18,10 +18,10 @@ from typing import Any
 
 import sympy as sp
 
-from .derivation import Derivation
-from .errors import ModelError
-from .expressions import parse_expression
-from .simplify import is_zero, trig_expand
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.expressions import parse_expression
+from lagrangelab.core.symbolic.derivation import Derivation
+from lagrangelab.core.symbolic.simplify import is_zero, trig_expand
 
 __all__ = ["CheckResult", "resolve_target", "check_answer", "TARGETS"]
 

@@ -4,7 +4,7 @@ Derivations are cached by model content (a SHA-256 of the model JSON), so asking
 the same model, built-in or custom, is a dictionary lookup; compiled numeric functions are
 cached by model content and parameter values. No web imports here.
 
-There is no shared instance: :func:`lagrangelab.composition.build_service` builds one for the
+There is no shared instance: :func:`lagrangelab.app.composition.build_service` builds one for the
 app, the CLI and the standalone 3D scenes.
 """
 
@@ -19,14 +19,20 @@ from collections import OrderedDict
 from collections.abc import Callable
 from typing import Any
 
-from .mechanics.builtin import builtin_data, builtin_ids
-from .mechanics.check import CheckResult, check_answer
-from .mechanics.derivation import Derivation, Step, derive_equations
-from .mechanics.errors import ModelError
-from .mechanics.model import DEFAULT_MODEL_LIMITS, Model, ModelLimits, load_model, model_key
-from .mechanics.numeric import NumericModel, compile_numeric
-from .mechanics.serialize import Printers, derivation_json, step_json
-from .workers import WorkerPool, check_job, derive_job
+from lagrangelab.app.workers import WorkerPool, check_job, derive_job
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.builtin import builtin_data, builtin_ids
+from lagrangelab.core.model.model import (
+    DEFAULT_MODEL_LIMITS,
+    Model,
+    ModelLimits,
+    load_model,
+    model_key,
+)
+from lagrangelab.core.numeric.compiled import NumericModel, compile_numeric
+from lagrangelab.core.output.serialize import Printers, derivation_json, step_json
+from lagrangelab.core.symbolic.check import CheckResult, check_answer
+from lagrangelab.core.symbolic.derivation import Derivation, Step, derive_equations
 
 __all__ = ["ModelService"]
 

@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from .errors import ModelError
-from .expressions import (
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.expressions import (
     RESERVED_NAMES,
     ExpressionLimits,
     is_valid_name,

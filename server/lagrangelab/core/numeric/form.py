@@ -96,7 +96,7 @@ def speeds_form(d: Any) -> Any:
     h_ν = C_ν ν + g_ν + damping − (applied − w). A constrained model runs in its independent
     speeds η instead (Kane): q̇ = P S η, Sᵀ M_ν S η̇ = driving − bias, with λ evaluated from the
     dependent rows, so the constraint holds exactly rather than to rounding."""
-    from .simplify import tidy
+    from lagrangelab.core.symbolic.simplify import tidy
 
     r = d.speeds
     m = d.model

@@ -35,12 +35,12 @@ from typing import Any
 
 import sympy as sp
 
-from .errors import ModelError
-from .kinematics import time_derivative
-from .model import Model
-from .simplify import is_zero, tidy
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.model import Model
+from lagrangelab.core.symbolic.kinematics import time_derivative
+from lagrangelab.core.symbolic.simplify import is_zero, tidy
 
-__all__ = ["SpeedsResult", "ReducedSpeeds", "derive_speeds", "speed_steps", "speeds_json"]
+__all__ = ["SpeedsResult", "ReducedSpeeds", "derive_speeds", "speed_steps"]
 
 
 @dataclass
@@ -256,8 +256,8 @@ def _reduce(d: Any, r: SpeedsResult, tb: Any) -> ReducedSpeeds:
 # ---- steps and JSON ---------------------------------------------------------------------------
 
 def _eq(lhs: str, rhs: Any, note: str = "", lhs_latex: str | None = None) -> Any:
-    from .derivation import Equation
-    from .expressions import latex_name
+    from lagrangelab.core.model.expressions import latex_name
+    from lagrangelab.core.symbolic.derivation import Equation
 
     return Equation(lhs, lhs_latex if lhs_latex is not None else latex_name(lhs), rhs, note)
 
@@ -268,8 +268,8 @@ def _flag(ok: bool, what: str) -> str:
 
 def speed_steps(d: Any) -> list[Any]:
     """The ``speeds`` step (and ``speeds_reduced`` for a constrained model) of a derivation."""
-    from .derivation import Step
-    from .expressions import latex_name
+    from lagrangelab.core.model.expressions import latex_name
+    from lagrangelab.core.symbolic.derivation import Step
 
     r: SpeedsResult = d.speeds
     m: Model = d.model
@@ -311,7 +311,7 @@ def speed_steps(d: Any) -> list[Any]:
 
 
 def _reduced_step(d: Any, r: SpeedsResult, red: ReducedSpeeds) -> Any:
-    from .derivation import Step
+    from lagrangelab.core.symbolic.derivation import Step
 
     ind = [str(r.nu[k]) for k in red.independent]
     dep = [str(r.nu[k]) for k in red.dependent]
@@ -332,39 +332,4 @@ def _reduced_step(d: Any, r: SpeedsResult, red: ReducedSpeeds) -> Any:
     return Step("speeds_reduced", "Constraints by the choice of speeds", text, eqs)
 
 
-def speeds_json(d: Any, printers: Any) -> dict[str, Any]:
-    """The contract's ``speeds`` block."""
-    from .serialize import equation_json, expr_json
-
-    r: SpeedsResult = d.speeds
-
-    def equations(values: list[sp.Expr], lhs: list[sp.Symbol]) -> list[dict[str, Any]]:
-        return [equation_json(_eq(str(w), e), printers) for w, e in zip(lhs, values)]
-
-    out: dict[str, Any] = {
-        "velocities": [str(x) for x in r.nu],
-        "accelerations": [str(x) for x in r.nu_dot],
-        "inputs": [str(x) for x in r.inputs],
-        "map": expr_json(r.map, printers, vector=False),
-        "rates": expr_json(r.rates, printers, vector=True),
-        "equations": equations(r.equations, r.inputs),
-        "applied": expr_json(r.applied, printers, vector=True),
-        "mass_matrix": expr_json(r.mass_matrix, printers, vector=False),
-        "coriolis_matrix": expr_json(r.coriolis_matrix, printers, vector=False),
-        "gravity_vector": expr_json(r.gravity_vector, printers, vector=True),
-        "naive_lagrange": {"equations": equations(r.naive, r.inputs), "missing_terms": equations(r.missing, r.inputs)},
-        "checks": dict(r.checks),
-    }
-    red = r.reduced
-    if red is not None:
-        ind = [r.inputs[k] for k in red.independent]
-        out["reduced"] = {
-            "independent": [str(r.nu[k]) for k in red.independent],
-            "dependent": [str(r.nu[k]) for k in red.dependent],
-            "null_space": expr_json(red.null_space, printers, vector=False),
-            "equations": [eq | {"rhs": expr_json(drv, printers)} for eq, drv in zip(equations(red.inertial, ind), red.driving)],
-            "multipliers": [equation_json(_eq(str(lam), e), printers) for lam, e in zip(d.multipliers, red.multipliers)],
-            "mass_matrix": expr_json(red.mass_matrix, printers, vector=False),
-            "checks": dict(red.checks),
-        }
-    return out
+#END

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 
 import sympy as sp
 
-from .simplify import trig_expand
+from lagrangelab.core.symbolic.simplify import trig_expand
 
 __all__ = ["jacobian", "time_derivative", "skew", "vee", "angular_velocity_body", "body_rate_matrix"]
 

@@ -12,8 +12,8 @@ from functools import cache
 from importlib import resources
 from typing import Any
 
-from .errors import ModelError
-from .model import Model, load_model
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.model import Model, load_model
 
 __all__ = ["builtin_ids", "builtin_data", "load_builtin", "planar_arm"]
 

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 import sympy as sp
 
-from .simplify import trig_expand
+from lagrangelab.core.symbolic.simplify import trig_expand
 
 __all__ = ["regressor", "base_parameters"]
 

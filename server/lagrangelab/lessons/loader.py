@@ -12,7 +12,7 @@ TeX for KaTeX in the browser (``<span class="math inline">``, ``<div class="math
 and each directive becomes a placeholder ``<div class="live" data-kind=… data-id=…>`` plus an
 entry of :attr:`Lesson.blocks`.
 
-No web imports here: the API, the pages and ``python -m lagrangelab.lessons`` share this module.
+No web imports here: the API, the pages and ``python -m lagrangelab.lessons.loader`` share this module.
 """
 
 from __future__ import annotations
@@ -35,21 +35,21 @@ from markdown_it import MarkdownIt
 from markdown_it.rules_block import StateBlock
 from markdown_it.rules_inline import StateInline
 
-from .mechanics.builtin import builtin_data, builtin_ids
-from .mechanics.check import TARGETS
-from .mechanics.derivation import STEP_IDS
-from .mechanics.errors import ModelError
-from .mechanics.expressions import parse_expression
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.builtin import builtin_data, builtin_ids
+from lagrangelab.core.model.expressions import parse_expression
+from lagrangelab.core.symbolic.check import TARGETS
+from lagrangelab.core.symbolic.derivation import STEP_IDS
 
 __all__ = [
     "LessonError", "Lesson", "LessonLibrary", "LessonStore", "load_lessons", "render_markdown",
     "DEFAULT_FOLDER", "DIRECTIVES", "SLUG_RE",
 ]
 
-log = logging.getLogger("lagrangelab.lessons")
+log = logging.getLogger("lagrangelab.lessons.loader")
 
 #: The repository's ``lessons/`` folder (next to ``server/``); ``LAGRANGELAB_LESSONS`` overrides it.
-DEFAULT_FOLDER = Path(__file__).resolve().parents[2] / "lessons"
+DEFAULT_FOLDER = Path(__file__).resolve().parents[3] / "lessons"
 
 SLUG_RE = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*$")
 _ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:-]{0,79}$")
@@ -857,7 +857,7 @@ class LessonStore:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m lagrangelab.lessons [FOLDER] [--derive]``: list every problem, exit 1 if any.
+    """``python -m lagrangelab.lessons.loader [FOLDER] [--derive]``: list every problem, exit 1 if any.
 
     With ``--derive`` the non-standard step ids are checked against the real derivations.
     """
@@ -865,7 +865,9 @@ def main(argv: list[str] | None = None) -> int:
     derive = "--derive" in args
     args = [a for a in args if a != "--derive"]
     if derive:
-        from .composition import build_service  # (it registers the mobile robots' own steps)
+        from lagrangelab.app.composition import (
+            build_service,  # (it registers the mobile robots' own steps)
+        )
 
         service = build_service()
         lib = load_lessons(args[0] if args else None)

@@ -25,7 +25,7 @@ from typing import Any
 
 import sympy as sp
 
-from .model import Model
+from lagrangelab.core.model.model import Model
 
 __all__ = ["Derivation", "DerivationChecks", "Equation", "Step", "derive_equations", "STEP_IDS"]
 
@@ -182,14 +182,14 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     ``on_step`` is called with each completed :class:`Step`, in the contract's order (for
     progress streaming).
 
-    >>> from lagrangelab.mechanics.builtin import load_builtin
+    >>> from lagrangelab.core.model.builtin import load_builtin
     >>> d = derive_equations(load_builtin("pendulum"))
     >>> d.equations[0]
     m*(g*l*sin(theta) + l**2*theta_ddot)
     """
-    from .planar_body import extend_planar_body
-    from .speeds import derive_speeds, speed_steps
-    from .steps import COMPUTE_ORDER, Work
+    from lagrangelab.core.symbolic.planar_body import extend_planar_body
+    from lagrangelab.core.symbolic.speeds import derive_speeds, speed_steps
+    from lagrangelab.core.symbolic.steps import COMPUTE_ORDER, Work
 
     start = time.perf_counter()
     d = Derivation(model=model)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from .errors import ModelError
+from lagrangelab.core.errors import ModelError
 
 __all__ = [
     "FUNCTIONS",

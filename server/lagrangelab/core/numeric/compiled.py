@@ -37,9 +37,15 @@ import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
-from .derivation import Derivation
-from .errors import ModelError
-from .form import DynamicsForm, constraint_functions, constraint_terms, coordinate_form, speeds_form
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.numeric.form import (
+    DynamicsForm,
+    constraint_functions,
+    constraint_terms,
+    coordinate_form,
+    speeds_form,
+)
+from lagrangelab.core.symbolic.derivation import Derivation
 
 __all__ = ["NumericCore", "NumericModel", "numeric_core", "compile_numeric", "constraint_terms", "Kernel",
            "code_lines", "constraint_functions", "fold_constants", "PIVOT_TOLERANCE"]

@@ -12,7 +12,7 @@ runs in a separate process:
   raises :class:`MemoryError` in the worker and the server answers ``too_large``;
 * the server side waits with :meth:`Connection.poll` (which releases the GIL) until the job's
   deadline; past it the worker is killed (SIGKILL) and replaced, and the caller gets a
-  :class:`~.mechanics.errors.ModelError` ``timeout``.
+  :class:`~lagrangelab.core.errors.ModelError` ``timeout``.
 
 A pipe per worker, rather than one shared queue, is deliberate: killing a process while it
 writes to a shared ``multiprocessing.Queue`` can leave the queue's lock held forever, while a
@@ -39,15 +39,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from .mechanics.errors import ModelError
+from lagrangelab.core.errors import ModelError
 
 __all__ = ["PRELOAD", "WorkerContext", "WorkerPool", "check_job", "derive_job"]
 
-log = logging.getLogger("lagrangelab.workers")
+log = logging.getLogger("lagrangelab.app.workers")
 
 #: Modules the forkserver imports once, so that every forked worker starts warm.
-PRELOAD = ["lagrangelab.workers", "lagrangelab.mechanics.derivation", "lagrangelab.mechanics.serialize",
-           "lagrangelab.mechanics.check"]
+PRELOAD = ["lagrangelab.app.workers", "lagrangelab.core.symbolic.derivation", "lagrangelab.core.output.serialize",
+           "lagrangelab.core.symbolic.check"]
 
 #: Environment of the worker processes: one BLAS thread (less address space, no
 #: oversubscription of a small machine) and a fixed hash seed, so that every replica prints
@@ -149,13 +149,13 @@ def derive_job(send: Callable[[str, Any], None], data: dict[str, Any], limits: A
     """Validate and derive a model in the worker: ``(Derivation, derivation JSON)``.
 
     ``stream`` names the progress messages wanted: ``"step"`` sends each completed
-    :class:`~.mechanics.derivation.Step`, ``"step_json"`` its JSON form (for server-sent events).
+    :class:`~lagrangelab.core.symbolic.derivation.Step`, ``"step_json"`` its JSON form (for server-sent events).
     Everything a model's structure calls for (its speeds, a floating planar body's commentary)
     is part of the derivation itself, so nothing needs to travel with the job.
     """
-    from .mechanics.derivation import derive_equations
-    from .mechanics.model import DEFAULT_MODEL_LIMITS, load_model
-    from .mechanics.serialize import Printers, derivation_json, step_json
+    from lagrangelab.core.model.model import DEFAULT_MODEL_LIMITS, load_model
+    from lagrangelab.core.output.serialize import Printers, derivation_json, step_json
+    from lagrangelab.core.symbolic.derivation import derive_equations
 
     model = load_model(data, limits or DEFAULT_MODEL_LIMITS)
     printers = Printers(model.latex_names)  # what the streamed steps print, the JSON reuses
@@ -178,7 +178,7 @@ def check_job(worker: WorkerContext, key: str, derivation: bytes | None, target:
     derivation, or None when this worker should already hold ``key`` (then ``KeyError`` asks
     the caller to send it); the worker keeps it (:meth:`WorkerContext.keep`).
     """
-    from .mechanics.check import check_answer
+    from lagrangelab.core.symbolic.check import check_answer
 
     d = worker.derivations.get(key)
     if d is None:

@@ -13,7 +13,7 @@ import sympy as sp
 from sympy.printing.latex import LatexPrinter
 from sympy.printing.str import StrPrinter
 
-from .derivation import Derivation, Equation, Step
+from lagrangelab.core.symbolic.derivation import Derivation, Equation, Step
 
 __all__ = ["Printers", "expr_json", "equation_json", "step_json", "derivation_json"]
 
@@ -174,11 +174,11 @@ def derivation_json(d: Derivation, printers: Printers | None = None) -> dict[str
             "multipliers": [str(s) for s in d.multipliers],
         }
     if d.speeds is not None:
-        from .speeds import speeds_json
+        from lagrangelab.core.output.speeds import speeds_json
 
         out["speeds"] = speeds_json(d, names)
     if d.body_frame is not None:
-        from .planar_body import body_frame_json, reduced_json
+        from lagrangelab.core.output.speeds import body_frame_json, reduced_json
 
         bf = d.body_frame
         out["body_frame"] = body_frame_json(d, bf.result)

@@ -2,16 +2,16 @@
 
 :func:`build_service` makes a service with the settings' limits. Nothing is registered on it:
 what a model's structure calls for (its speeds, a floating planar body's commentary) is part of
-the engine itself (``mechanics/speeds.py``, ``mechanics/planar_body.py``). The app
-(``api/app.py: create_app``), the CLI (``lagrangelab derive``), ``python -m lagrangelab.lessons
+the engine itself (``core/symbolic/speeds.py``, ``core/symbolic/planar_body.py``). The app
+(``api/app.py: create_app``), the CLI (``lagrangelab derive``), ``python -m lagrangelab.lessons.loader
 --derive`` and the standalone 3D scenes each call it; nothing else constructs the service, and
 no module holds one. No web imports here.
 """
 
 from __future__ import annotations
 
-from .config import Settings, get_settings
-from .service import ModelService
+from lagrangelab.app.config import Settings, get_settings
+from lagrangelab.app.service import ModelService
 
 __all__ = ["build_service"]
 

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 import sympy as sp
 
-from .simplify import is_zero, trig_expand
+from lagrangelab.core.symbolic.simplify import is_zero, trig_expand
 
 __all__ = ["is_symmetric", "positive_definite", "skew_symmetric"]
 

@@ -18,8 +18,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from .mechanics.expressions import ExpressionLimits
-from .mechanics.model import ModelLimits
+from lagrangelab.core.model.expressions import ExpressionLimits
+from lagrangelab.core.model.model import ModelLimits
 
 __all__ = ["ENV_PREFIX", "Settings", "configure", "get_settings"]
 

@@ -16,7 +16,7 @@ model's cse'd M, h (and A, Ȧq̇) and an unrolled LDLᵀ solve. ``fast=False`` u
 straightforward path instead: lambdified functions on arrays and ``np.linalg.solve`` of the
 (KKT) system every stage; the tests hold the two to 1e-9.
 
->>> from lagrangelab.composition import build_service
+>>> from lagrangelab.app.composition import build_service
 >>> r = simulate(build_service().numeric("mass_spring_damper"), [1.0], [0.0], t_final=1.0, dt=0.5)
 >>> r["t"].tolist()
 [0.0, 0.5, 1.0]
@@ -34,9 +34,10 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from .errors import ModelError
-from .expressions import parse_expression
-from .integrators import (
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.expressions import parse_expression
+from lagrangelab.core.numeric.compiled import NumericModel, code_lines
+from lagrangelab.core.numeric.integrators import (
     FIXED_STEP,
     INTEGRATORS,
     IntegrationFailure,
@@ -50,7 +51,6 @@ from .integrators import (
     rhs_source,
     stage_source,
 )
-from .numeric import NumericModel, code_lines
 
 __all__ = [
     "SimulationLimits",

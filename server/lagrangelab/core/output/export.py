@@ -1,7 +1,7 @@
 """A derivation written out for use elsewhere: a LaTeX document and a numpy Python module.
 
 :func:`latex_document` assembles the step-by-step derivation (the JSON of
-:func:`~.mechanics.serialize.derivation_json`) into a standalone ``.tex`` file;
+:func:`~lagrangelab.core.output.serialize.derivation_json`) into a standalone ``.tex`` file;
 :func:`python_module` prints the symbolic M(q), C(q, q̇), g(q) (and the damping term, the
 energies) with sympy's numpy printer into a module whose forward dynamics solves
 
@@ -22,9 +22,9 @@ from typing import Any
 import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 
-from . import __version__
-from .mechanics.derivation import Derivation
-from .mechanics.errors import ModelError
+from lagrangelab import __version__
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.symbolic.derivation import Derivation
 
 __all__ = ["latex_document", "python_module", "latex_text"]
 

@@ -17,13 +17,18 @@ from typing import Any
 
 import sympy as sp
 
-from .errors import ModelError
-from .expressions import latex_name
-from .kinematics import angular_velocity_body, body_rate_matrix, jacobian, time_derivative
-from .model import Model
-from .properties import is_symmetric, positive_definite, skew_symmetric
-from .regressor import base_parameters, regressor
-from .simplify import (
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.expressions import latex_name
+from lagrangelab.core.model.model import Model
+from lagrangelab.core.symbolic.kinematics import (
+    angular_velocity_body,
+    body_rate_matrix,
+    jacobian,
+    time_derivative,
+)
+from lagrangelab.core.symbolic.properties import is_symmetric, positive_definite, skew_symmetric
+from lagrangelab.core.symbolic.regressor import base_parameters, regressor
+from lagrangelab.core.symbolic.simplify import (
     display,
     factor_groups,
     is_zero,
@@ -57,13 +62,13 @@ class Work:
 
 
 def _step(step_id: str, title: str, text: str, equations: list | None = None) -> Any:
-    from .derivation import Step
+    from lagrangelab.core.symbolic.derivation import Step
 
     return Step(step_id, title, text, equations or [])
 
 
 def _eq(lhs: str, lhs_latex: str, rhs: Any, note: str = "") -> Any:
-    from .derivation import Equation
+    from lagrangelab.core.symbolic.derivation import Equation
 
     return Equation(lhs, lhs_latex, rhs, note)
 
