@@ -70,6 +70,7 @@ def test_a_constrained_scene_pulls_the_bob_onto_a_new_rod_length(service: ModelS
 
 
 def test_mobile_inputs_are_turned_into_the_inertial_frame(service: ModelService):
+    # w = P(q)^T tau for the forces of the speeds, so the body-frame forces are tau rotated back
     m = MobileRobotMotion(svc=service)
     q = np.array([0.3, -0.2, 0.7])
     body = np.array([2.0, -1.0, 0.4])
@@ -90,8 +91,8 @@ def _run_mobile(params: dict[str, float]) -> MobileRobotMotion:
 
 
 def test_mobile_terms_sum_to_the_applied_body_frame_inputs():
-    # integrated in (X, Y, psi) with inertial generalized forces; read back in the body frame,
-    # the acceleration terms of each equation must add up to the force actually applied
+    # integrated in its speeds (X, Y, psi, u, v, r); the derived equations' terms, evaluated at
+    # the state, must add up to the force actually applied
     m = _run_mobile({})
     applied = m.applied_body(m.nu())
     terms = m.terms()
@@ -101,9 +102,7 @@ def test_mobile_terms_sum_to_the_applied_body_frame_inputs():
 
 
 def test_mobile_terms_equal_the_derived_body_frame_equations(service: ModelService):
-    bf = service.derive_json("mobile_robot").get("body_frame")
-    if bf is None:
-        pytest.skip("the derivation has no body_frame block")
+    bf = service.derive_json("mobile_robot")["body_frame"]
     m = _run_mobile({"x_bc": 0.25, "y_bc": -0.1})
     names = bf["velocities"] + bf["accelerations"] + ["m", "I_z", "x_bc", "y_bc"]
     syms = {n: sp.Symbol(n, real=True) for n in names}
@@ -128,15 +127,13 @@ def test_moving_the_centre_of_mass_changes_the_motion():
 
 
 def test_differential_drive_keeps_no_side_slip_and_reports_lambda(service: ModelService):
-    try:
-        m = DifferentialDriveMotion(svc=service)
-    except ModelError as exc:
-        pytest.skip(exc.message)
+    m = DifferentialDriveMotion(svc=service)
     m.command[:] = (0.3, 0.1)
     for _ in range(500):
         m.step()
-    u, v, r = MobileRobotMotion.nu_of(m.q, m.qd)
-    assert abs(v) < 1e-6 and u > 0.05 and r > 0.05
+    u, v, r = m.nu()
+    assert v == 0.0 and u > 0.05 and r > 0.05  # Kane's independent speeds: no side slip, exactly
+    assert -np.sin(m.q[2]) * m.qd[0] + np.cos(m.q[2]) * m.qd[1] == pytest.approx(0.0, abs=1e-12)
     assert abs(m.multipliers[0]) > 1e-3
 
 
@@ -257,3 +254,15 @@ def test_run_scene_starts_and_stops_a_plain_viser_server():
     run_scene("pendulum", port=0, seconds=0.3)
     time.sleep(0.2)
     assert threading.active_count() <= before + 1
+
+
+def test_the_scene_follows_the_structure_not_the_name(service: ModelService):
+    from lagrangelab.core.model.builtin import builtin_data
+    from lagrangelab.scene.hub import session_kind
+    from lagrangelab.scene.mechanism_scene import MechanismSession
+    from lagrangelab.scene.mobile_scene import DifferentialDriveSession, MobileRobotSession
+
+    hover = builtin_data("mobile_robot") | {"name": "hovercraft"}
+    assert session_kind(service.derive(hover)) is MobileRobotSession
+    assert session_kind(service.derive(builtin_data("pendulum") | {"name": "mobile_robot"})) is MechanismSession
+    assert session_kind(service.derive("differential_drive")) is DifferentialDriveSession

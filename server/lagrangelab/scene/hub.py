@@ -28,7 +28,7 @@ from lagrangelab.core.model.builtin import builtin_ids
 from lagrangelab.scene.geometry import SKELETONS
 from lagrangelab.scene.mechanism_scene import MechanismSession
 from lagrangelab.scene.mobile_scene import DifferentialDriveSession, MobileRobotSession
-from lagrangelab.scene.motion import is_mobile_robot
+from lagrangelab.scene.motion import is_floating_planar_body
 from lagrangelab.scene.session import SceneSession
 
 __all__ = ["SceneCatalog", "SceneHub", "SceneHost", "create_session", "SCENE_PREFIX"]
@@ -79,13 +79,23 @@ def create_session(target: Any, catalog: SceneCatalog, scene_id: str) -> SceneSe
     """A new (not yet started) session of the right kind for ``scene_id``, on the catalog's service."""
     spec = catalog.spec(scene_id)
     svc = catalog.service
-    _, model = svc.load(spec)
-    if is_mobile_robot(model) and not model.constraints:
-        return MobileRobotSession(target, spec, scene_id, svc=svc)
-    if model.coordinate_names == ["X", "Y", "psi"] and model.constraints:
-        return DifferentialDriveSession(target, spec, scene_id, svc=svc)
-    skeleton = SKELETONS.get(scene_id) if isinstance(spec, str) else None
-    return MechanismSession(target, spec, scene_id, skeleton, svc=svc)
+    kind = session_kind(svc.derive(spec))
+    if kind is MechanismSession:
+        skeleton = SKELETONS.get(scene_id) if isinstance(spec, str) else None
+        return MechanismSession(target, spec, scene_id, skeleton, svc=svc)
+    return kind(target, spec, scene_id, svc=svc)
+
+
+def session_kind(d: Any) -> type[SceneSession]:
+    """The scene for a derivation, by its structure (never the model's name): a free floating
+    planar body gets the mobile-robot scene, one with no side slip the differential drive's,
+    anything else the mechanism scene."""
+    if is_floating_planar_body(d):
+        if d.constraint_matrix is None:
+            return MobileRobotSession
+        if d.body_frame.reduced is not None:
+            return DifferentialDriveSession
+    return MechanismSession
 
 
 def connection_path(server: viser.ViserServer, client_id: int) -> str | None:

@@ -125,7 +125,7 @@ class _PlanarRobotSession(SceneSession):
         self._follow_camera(np.array([X, Y, 0.0]))
         self.robot.position = (X, Y, 0.0)
         self.robot.wxyz = vtf.SO3.from_z_radians(psi).wxyz
-        u, v, r = MobileRobotMotion.nu_of(mo.q, mo.qd)
+        u, v, r = mo.nu()
         top = np.array([0.0, 0.0, self.top])
         self.u_arrow.points = arrow(top, np.array([_SPEED_SCALE * u, 0.0, 0.0]))
         self.v_arrow.points = arrow(top, np.array([0.0, _SPEED_SCALE * v, 0.0]))
@@ -259,7 +259,7 @@ class MobileRobotSession(_PlanarRobotSession):
         """Markdown: each acceleration term of F_x, F_y, M_z now, the largest in bold."""
         terms = self.motion.terms()
         cols = []
-        for eq in ("F_x", "F_y", "M_z"):
+        for eq in self.motion.equation_names:
             rows = [t for t in terms if t.equation == eq]
             big = max(rows, key=lambda t: abs(t.value))
             cells = []
@@ -336,7 +336,7 @@ class DifferentialDriveSession(_PlanarRobotSession):
         self.lam_arrow.points = arrow(top, np.array([0.0, _LAMBDA_SCALE * lam, 0.0]))
         self.lam_label.position = (0.05, _LAMBDA_SCALE * lam + 0.05, self.top + 0.05)
         if slow:
-            u, v, r = MobileRobotMotion.nu_of(self.motion.q, self.motion.qd)
+            u, v, r = self.motion.nu()
             self.time_md.content = (f"t = {self.motion.t:.2f} s · u = {u:+.2f} m/s · v = {v:+.3f} m/s · "
                                     f"r = {r:+.2f} rad/s · λ = {lam:+.3f} N")
 
@@ -351,6 +351,9 @@ class _StaticPose:
         self.qd = np.zeros(3)
         self.t = 0.0
         self.multipliers = np.zeros(0)
+
+    def nu(self) -> np.ndarray:
+        return np.zeros(3)
 
     def reset(self) -> None:
         pass

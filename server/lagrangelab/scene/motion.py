@@ -4,41 +4,34 @@
 of its derivation, q̈ = M(q)⁻¹(τ − h(q, q̇, t, u)) (``service.numeric(model, params).forward``),
 and reports the energies K(q, q̇), V(q).
 
-:class:`MobileRobotMotion` integrates the mobile robot in its inertial coordinates q = (X, Y, ψ)
-(pose of the reference point B) with the generalized forces obtained by turning the body-frame
-inputs into the inertial frame,
-
-.. math:: F_X + i F_Y = e^{i\\psi}(F_x + i F_y),
-
-and reads back the body-frame velocities of B,
-u + i v = e^{-iψ}(Ẋ + i Ẏ), r = ψ̇, and their rates u̇ = cos ψ Ẍ + sin ψ Ÿ + r v,
-v̇ = −sin ψ Ẍ + cos ψ Ÿ − r u, ṙ = ψ̈. With C at (x_bc, y_bc) in the body frame, m and I_z
-(about C), the body-frame equations are
-
-.. math::
-   F_x &= m(\\dot u - v r - x_{bc} r^2 - y_{bc}\\dot r) \\\\
-   F_y &= m(\\dot v + u r + x_{bc}\\dot r - y_{bc} r^2) \\\\
-   M_z &= (I_z + m(x_{bc}^2 + y_{bc}^2))\\dot r + m x_{bc}(\\dot v + u r) - m y_{bc}(\\dot u - v r)
-
-and :meth:`MobileRobotMotion.terms` gives the value of each of their terms at the current state.
+:class:`SpeedsMotion` integrates a model with speeds in its speed form, the state (q, ν) with
+q̇ = P(q) ν and M_ν ν̇ = w − h_ν (or Kane's independent speeds of a constrained model), exactly
+as ``POST /api/simulate`` does. :class:`MobileRobotMotion` drives a floating planar body by the
+forces dual to its speeds (the mobile robot's F_x, F_y, M_z) and shows each term of the derived
+speed equations at the current state (:meth:`~MobileRobotMotion.terms`: the terms are the
+engine's, never typed here); :class:`DifferentialDriveMotion` drives the no-side-slip robot by
+its wheel torques and reports λ. Which one a scene uses follows from the derivation's
+structure (:func:`is_floating_planar_body`), never from the model's name.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import sympy as sp
 
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.expressions import to_sympy_string
 from lagrangelab.scene.dynamics import PHYSICS_DT_S, rk4_step
 
 #: Baumgarte's ω (1/s) of the scenes' holonomic constraints; ω·dt = 0.04 at the physics step
 SCENE_STABILIZATION = 10.0
 
-__all__ = ["MechanismMotion", "MobileRobotMotion", "DifferentialDriveMotion", "Term", "is_mobile_robot"]
+__all__ = ["MechanismMotion", "SpeedsMotion", "MobileRobotMotion", "DifferentialDriveMotion", "Term",
+           "is_floating_planar_body"]
 
 
 def _check_finite(q: np.ndarray, qd: np.ndarray) -> None:
@@ -81,10 +74,7 @@ class MechanismMotion:
         dynamics are the model's, shared by every parameter set."""
         merged = {str(k): float(v) for k, v in self.model.parameters.items()}
         merged.update({k: float(v) for k, v in values.items()})
-        numeric = self.service.numeric(self.spec, merged)
-        if self.derivation.multipliers and not getattr(numeric, "n_constraints", 0):
-            raise ModelError("bad_shape", "This model has constraints and the constrained solver is not available.", "model.constraints")
-        self.numeric = numeric
+        self.numeric = self.service.numeric(self.spec, merged)
         self.params = merged
 
     def reset(self, q0: np.ndarray | None = None, qd0: np.ndarray | None = None) -> None:
@@ -124,123 +114,180 @@ class MechanismMotion:
         return self.numeric.gravity(self.q)
 
 
-def is_mobile_robot(model: Any) -> bool:
-    """The mobile-robot scene applies to a model named mobile_robot on (X, Y, psi)."""
-    return model.name == "mobile_robot" and model.coordinate_names == ["X", "Y", "psi"]
+def is_floating_planar_body(derivation: Any) -> bool:
+    """The mobile-robot scenes apply to a floating planar body in body-frame speeds (the
+    derivation's structure: :mod:`lagrangelab.core.symbolic.planar_body`), whatever its name."""
+    return derivation.body_frame is not None
 
 
 @dataclass
 class Term:
-    """One term of a body-frame equation: its label (sympy text) and its value now."""
+    """One term of a speed equation: the equation's name (the force it equals), the term as
+    sympy text, and its value now."""
 
-    equation: str  # "F_x", "F_y" or "M_z"
+    equation: str  # "F_x", "F_y" or "M_z" for the mobile robot
     label: str
     value: float
 
 
-class MobileRobotMotion(MechanismMotion):
-    """The mobile robot driven by body-frame inputs (F_x, F_y at B, M_z about B).
+class SpeedsMotion(MechanismMotion):
+    """A model with speeds in motion in its speed form: ``q`` and ``v`` (the speeds ν, or Kane's
+    independent speeds η of a constrained model), advanced by RK4 with q̇ = P(q) v.
+
+    ``qd`` (the coordinate rates) is kept up to date for the energies and the 3D drawing.
+    """
+
+    def __init__(self, spec: Any, params: dict[str, float] | None = None, *, svc: ModelService) -> None:
+        super().__init__(spec, params, svc=svc)
+        if self.derivation.speeds is None:
+            raise ModelError("bad_shape", "This scene needs a model with speeds.", "model.speeds")
+
+    def set_params(self, values: dict[str, float]) -> None:
+        super().set_params(values)
+        self.speed_numeric = self.service.numeric(self.spec, self.params, speeds=True)
+
+    def reset(self, q0: np.ndarray | None = None, qd0: np.ndarray | None = None) -> None:
+        super().reset(q0, qd0)
+        nv = len(self.speed_numeric.form.v)
+        self.v = np.zeros(nv)
+        self.qd = np.zeros(self.n)
+        self.multipliers = np.zeros(len(self.derivation.multipliers))
+
+    def forces(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """The input values of the speed form at this state (subclasses apply their commands)."""
+        return np.zeros(len(self.speed_numeric.form.inputs))
+
+    def _rates(self, q: np.ndarray, v: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        num = self.speed_numeric
+        Q, V = q[None, :], v[None, :]
+        vdot = num.accelerations(t, Q, V, self.forces(q, v, t)[None, :])[0][0]
+        return num.coordinate_rates(Q, V)[0], vdot
+
+    def step(self, h: float = PHYSICS_DT_S) -> None:
+        q, v, t = self.q, self.v, self.t
+        k1q, k1v = self._rates(q, v, t)
+        k2q, k2v = self._rates(q + h / 2 * k1q, v + h / 2 * k1v, t + h / 2)
+        k3q, k3v = self._rates(q + h / 2 * k2q, v + h / 2 * k2v, t + h / 2)
+        k4q, k4v = self._rates(q + h * k3q, v + h * k3v, t + h)
+        q = q + h / 6 * (k1q + 2 * (k2q + k3q) + k4q)
+        v = v + h / 6 * (k1v + 2 * (k2v + k3v) + k4v)
+        _check_finite(q, v)
+        self.q, self.v, self.t = q, v, self.t + h
+        self.qd = self.speed_numeric.coordinate_rates(q[None, :], v[None, :])[0]
+        self._update_multipliers()
+
+    def _update_multipliers(self) -> None:
+        num = self.speed_numeric
+        if num.form.multipliers is None:
+            return
+        Q, V = self.q[None, :], self.v[None, :]
+        U = self.forces(self.q, self.v, self.t)[None, :]
+        vdot = num.accelerations(self.t, Q, V, U)[0]
+        self.multipliers = np.asarray(num.removed_multipliers(np.array([self.t]), Q, V, vdot, U)[0], float)
+
+    def nu(self) -> np.ndarray:
+        """Every speed ν now."""
+        return self.speed_numeric.all_speeds(self.q[None, :], self.v[None, :])[0]
+
+    def nu_dot(self) -> np.ndarray:
+        """ν̇ now (of the state's speeds, mapped to all of them by S when Kane's are used)."""
+        vdot = self._rates(self.q, self.v, self.t)[1]
+        red = self.derivation.speeds.reduced
+        if red is None:
+            return vdot
+        out = np.zeros(self.n)
+        out[red.independent] = vdot  # the dependent speeds of a constant S stay zero (no side slip)
+        return out
+
+    def energies(self) -> tuple[float, float]:
+        K, V = self.speed_numeric.energies(self.q[None, :], self.v[None, :])
+        return float(K[0]), float(V[0])
+
+
+class MobileRobotMotion(SpeedsMotion):
+    """A floating planar body driven by the forces dual to its speeds (for the mobile robot
+    F_x, F_y at B and M_z about B, in the body frame).
 
     ``drag`` (N·s/m) and ``drag_r`` (N·m·s) add a linear resistance −d u, −d v, −d_r r to the
     inputs so that constant inputs lead to a steady motion; set them to 0 for the bare model.
     """
 
-    def __init__(self, spec: Any = "mobile_robot", params: dict[str, float] | None = None, *,
-                 svc: ModelService) -> None:
+    def __init__(self, spec: Any = "mobile_robot", params: dict[str, float] | None = None, *, svc: ModelService) -> None:
         super().__init__(spec, params, svc=svc)
-        if not is_mobile_robot(self.model):
-            raise ModelError("bad_shape", "The mobile-robot scene needs coordinates X, Y, psi.", "model.coordinates")
-        names = self.model.input_names
-        try:
-            self._order = [names.index("F_X"), names.index("F_Y"), names.index("M_z")]
-        except ValueError:
-            raise ModelError("bad_shape", "The mobile robot's inputs must be F_X, F_Y, M_z.", "model.inputs") from None
-        self.body_input = np.zeros(3)  # commanded F_x, F_y, M_z
+        d = self.derivation
+        if not is_floating_planar_body(d) or d.constraint_matrix is not None or not d.speeds.inputs_direct:
+            raise ModelError("bad_shape", "This scene needs a free floating planar body driven by the forces of its speeds.", "model")
+        self.body_input = np.zeros(3)  # commanded forces of the speeds (F_x, F_y, M_z)
         self.drag = 0.0
         self.drag_r = 0.0
-
-    # ---- frames -------------------------------------------------------------------------------
-    @staticmethod
-    def nu_of(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """(u, v, r): u + i v = e^{−iψ}(Ẋ + i Ẏ), r = ψ̇."""
-        c, s = math.cos(q[2]), math.sin(q[2])
-        return np.array([c * qd[0] + s * qd[1], -s * qd[0] + c * qd[1], qd[2]])
+        self.equation_names = [str(w) for w in d.speeds.inputs]
+        self._terms = self._term_functions()
+        self._com = self._centre_function()
 
     def applied_body(self, nu: np.ndarray) -> np.ndarray:
-        """F_x, F_y, M_z actually applied: the commanded values minus the drag."""
+        """The forces of the speeds actually applied: the commanded values minus the drag."""
         return self.body_input - np.array([self.drag * nu[0], self.drag * nu[1], self.drag_r * nu[2]])
 
+    def forces(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        return self.applied_body(v)
+
     def generalized_input(self, q: np.ndarray, body: np.ndarray) -> np.ndarray:
-        """(F_X, F_Y, M_z) in the model's input order from body-frame (F_x, F_y, M_z)."""
-        c, s = math.cos(q[2]), math.sin(q[2])
-        inertial = np.array([c * body[0] - s * body[1], s * body[0] + c * body[1], body[2]])
-        u = np.zeros(len(self.model.inputs))
-        u[self._order] = inertial
-        return u
+        """The model's own inputs τ (for the mobile robot F_X, F_Y, M_z) that the forces w of the
+        speeds amount to: w = P(q)ᵀ τ, so τ = P(q)⁻ᵀ w."""
+        P = np.asarray(self._map(*q, *self._pvals()), dtype=float).reshape(self.n, self.n)
+        return np.linalg.solve(P.T, np.asarray(body, dtype=float))
 
-    def accel(self, q: np.ndarray, qd: np.ndarray, t: float) -> np.ndarray:
-        body = self.applied_body(self.nu_of(q, qd))
-        return self._accel_with(q, qd, self.generalized_input(q, body), t)
+    def _term_functions(self) -> list[tuple[str, str, Any]]:
+        """(equation, term text, f(ν, ν̇, p)) for every term of the derived speed equations."""
+        d = self.derivation
+        s, m = d.speeds, d.model
+        args = list(s.nu) + list(s.nu_dot) + list(m.parameters)
+        out = []
+        for name, eq in zip(self.equation_names, s.equations):
+            for term in sp.Add.make_args(sp.expand(eq)):
+                out.append((name, to_sympy_string(term), sp.lambdify(args, term, modules="math")))
+        self._map = sp.lambdify(list(m.q) + list(m.parameters), list(s.map), modules="math")
+        return out
 
-    # ---- readings -----------------------------------------------------------------------------
-    def nu(self) -> np.ndarray:
-        return self.nu_of(self.q, self.qd)
+    def _centre_function(self) -> Any:
+        m = self.derivation.model
+        return sp.lambdify(list(m.q) + list(m.parameters), list(m.bodies[0].com), modules="math")
 
-    def nu_dot(self) -> np.ndarray:
-        """(u̇, v̇, ṙ) from q̈ of the forward dynamics."""
-        qdd = self.accel(self.q, self.qd, self.t)
-        u, v, r = self.nu()
-        c, s = math.cos(self.q[2]), math.sin(self.q[2])
-        return np.array([c * qdd[0] + s * qdd[1] + r * v, -s * qdd[0] + c * qdd[1] - r * u, qdd[2]])
+    def _pvals(self) -> list[float]:
+        return [self.params[str(p)] for p in self.model.parameters]
 
     def centre_of_mass(self) -> np.ndarray:
-        """C in the inertial frame: r_C = r_B + R(ψ)(x_bc, y_bc)."""
-        c, s = math.cos(self.q[2]), math.sin(self.q[2])
-        xb, yb = self.params["x_bc"], self.params["y_bc"]
-        return np.array([self.q[0] + c * xb - s * yb, self.q[1] + s * xb + c * yb, 0.0])
+        """C in the inertial frame, from the model's own centre of mass r_C(q)."""
+        return np.array(self._com(*self.q, *self._pvals()), dtype=float)
 
     def terms(self) -> list[Term]:
-        """Each term of the body-frame equations at the current state (N or N·m)."""
-        u, v, r = self.nu()
-        ud, vd, rd = self.nu_dot()
-        m, Iz, xb, yb = (self.params[k] for k in ("m", "I_z", "x_bc", "y_bc"))
-        rows = [
-            ("F_x", "m*u_dot", m * ud), ("F_x", "-m*v*r", -m * v * r),
-            ("F_x", "-m*x_bc*r**2", -m * xb * r * r), ("F_x", "-m*y_bc*r_dot", -m * yb * rd),
-            ("F_y", "m*v_dot", m * vd), ("F_y", "m*u*r", m * u * r),
-            ("F_y", "m*x_bc*r_dot", m * xb * rd), ("F_y", "-m*y_bc*r**2", -m * yb * r * r),
-            ("M_z", "I_z*r_dot", Iz * rd), ("M_z", "m*(x_bc**2 + y_bc**2)*r_dot", m * (xb * xb + yb * yb) * rd),
-            ("M_z", "m*x_bc*v_dot", m * xb * vd), ("M_z", "m*x_bc*u*r", m * xb * u * r),
-            ("M_z", "-m*y_bc*u_dot", -m * yb * ud), ("M_z", "m*y_bc*v*r", m * yb * v * r),
-        ]
-        return [Term(e, label, float(val)) for e, label, val in rows]
+        """Each term of the derived speed equations at the current state (N or N·m)."""
+        values = [*self.nu(), *self.nu_dot(), *self._pvals()]
+        return [Term(eq, label, float(f(*values))) for eq, label, f in self._terms]
 
 
-class DifferentialDriveMotion(MechanismMotion):
-    """The differential-drive robot: wheel torques τ_R, τ_L and the no-side-slip multiplier λ.
+class DifferentialDriveMotion(SpeedsMotion):
+    """A floating planar body on wheels with no side slip (Kane's independent speeds u, r) driven
+    by its wheel torques, with the lateral tyre force λ.
 
     ``motor_damping`` c (N·m·s/rad) is a viscous loss in each wheel motor, τ = τ_cmd − c ω with
     the wheel rates ω_R = (u + b r)/ρ, ω_L = (u − b r)/ρ (right wheel at body y = −b), so that
     constant commands give a steady motion.
     """
 
-    def __init__(self, spec: Any = "differential_drive", params: dict[str, float] | None = None, *,
-                 svc: ModelService) -> None:
+    def __init__(self, spec: Any = "differential_drive", params: dict[str, float] | None = None, *, svc: ModelService) -> None:
         super().__init__(spec, params, svc=svc)
-        if self.model.coordinate_names != ["X", "Y", "psi"] or not self.constrained:
-            raise ModelError("bad_shape", "The differential-drive scene needs X, Y, psi and a constraint.", "model")
-        names = self.model.input_names
-        self._order = [names.index("tau_R"), names.index("tau_L")] if {"tau_R", "tau_L"} <= set(names) else [0, 1]
+        d = self.derivation
+        if d.body_frame is None or d.body_frame.reduced is None or len(self.model.inputs) != 2:
+            raise ModelError("bad_shape", "This scene needs a floating planar body with no side slip and two wheel torques.", "model")
         self.command = np.zeros(2)
         self.motor_damping = 0.0
 
-    def wheel_rates(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        u, _, r = MobileRobotMotion.nu_of(q, qd)
+    def wheel_rates(self, nu: np.ndarray) -> np.ndarray:
+        u, _, r = nu
         b, rho = self.params.get("b", 0.25), self.params.get("rho", 0.05)
         return np.array([(u + b * r) / rho, (u - b * r) / rho])
 
-    def accel(self, q: np.ndarray, qd: np.ndarray, t: float) -> np.ndarray:
-        tau = self.command - self.motor_damping * self.wheel_rates(q, qd)
-        u = np.zeros(len(self.model.inputs))
-        u[self._order] = tau
-        return self._accel_with(q, qd, u, t)
+    def forces(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        nu = self.speed_numeric.all_speeds(q[None, :], v[None, :])[0]
+        return self.command - self.motor_damping * self.wheel_rates(nu)

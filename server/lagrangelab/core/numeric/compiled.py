@@ -430,6 +430,33 @@ class NumericModel:
         B = Q.shape[0]
         return _flat(self._hflat(*Q.T, *V.T, np.broadcast_to(T, (B,)), *U.T), B)
 
+    def coordinate_rates(self, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+        """q̇ = P(q) v for each row (B, n): the velocities themselves when v = q̇."""
+        form = self.core.form
+        if form.rates is None:
+            return np.asarray(V, dtype=float)
+        return self._state_function(list(form.rates), Q, V)
+
+    def all_speeds(self, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+        """Every speed ν for each row: S(q) η when the state holds only Kane's independent
+        speeds η, else the velocities themselves."""
+        form = self.core.form
+        if form.speeds is None:
+            return np.asarray(V, dtype=float)
+        return self._state_function(list(form.speeds), Q, V)
+
+    def removed_multipliers(self, T: np.ndarray, Q: np.ndarray, V: np.ndarray, Vdot: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """λ(q, v, v̇, t, u) of constraints that the choice of speeds removed, per row (B, c)."""
+        form = self.core.form
+        f = self.core.vector_function_with(list(form.v_dot), list(form.multipliers))
+        B = Q.shape[0]
+        return f(Q, V, np.broadcast_to(np.asarray(T, dtype=float), (B,)), Vdot, U, self.pvals)
+
+    def _state_function(self, exprs: list, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+        f = self.core.vector_function(exprs)
+        B = Q.shape[0]
+        return _flat(f(*Q.T, *V.T, np.zeros(B), *self.pvals), B)
+
     def energies(self, Q: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(K, V) for each row: K = ½ q̇ᵀ M q̇ and the potential energy."""
         B = Q.shape[0]

@@ -689,13 +689,12 @@ def simulate(
     form = num.form
     if form.rates is not None:  # a state in speeds: q̇ = P(q) v
         with np.errstate(all="ignore"):
-            out["qdot"] = _rates_function(num)(Tf, Qf, Vf).reshape(B, S, n)
-            out["nu"] = Vs if form.speeds is None else _vector_function(num, list(form.speeds))(Tf, Qf, Vf).reshape(B, S, n)
+            out["qdot"] = num.coordinate_rates(Qf, Vf).reshape(B, S, n)
+            out["nu"] = num.all_speeds(Qf, Vf).reshape(B, S, -1)
     if form.multipliers is not None:  # constraints removed by the choice of speeds: λ(q, v, v̇)
         with np.errstate(all="ignore"):
             Vdot = num.accelerations(Tf, Qf, Vf, U)[0]
-            lam = num.core.vector_function_with(list(form.v_dot), list(form.multipliers))(Qf, Vf, Tf, Vdot, U, num.pvals)
-        out["multipliers"] = lam.reshape(B, S, -1)
+            out["multipliers"] = num.removed_multipliers(Tf, Qf, Vf, Vdot, U).reshape(B, S, -1)
     if not batch:
         out = {k: v[0] for k, v in out.items()}
     return out
