@@ -77,10 +77,10 @@ def test_fold_constants_folds_parameter_products_and_sums() -> None:
 
 def test_a_derivation_pickles_without_its_compiled_core(service: ModelService) -> None:
     d = service.derive("pendulum")
-    numeric_core(d)
-    assert "_numeric_core" in d.__dict__
+    core = numeric_core(d)
+    assert d.compiled["coordinates"] is core
     clone = pickle.loads(pickle.dumps(d))
-    assert "_numeric_core" not in clone.__dict__
+    assert clone.compiled == {}
     assert clone.mass_matrix == d.mass_matrix
 
 

@@ -38,6 +38,7 @@ from markdown_it.rules_inline import StateInline
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.builtin import builtin_data, builtin_ids
 from lagrangelab.core.model.expressions import parse_expression
+from lagrangelab.core.numeric.integrators import INTEGRATORS, ROUND_TRIP
 from lagrangelab.core.symbolic.check import TARGETS
 from lagrangelab.core.symbolic.derivation import STEP_IDS
 
@@ -61,7 +62,6 @@ CODE_LANGUAGES = frozenset({
     "matlab", "octave", "julia", "math",
 })
 
-INTEGRATORS = ("euler", "semi_implicit_euler", "rk4", "dop853")
 PLOT_KINDS = ("simulate", "energy", "evaluate", "phase", "inverse")
 #: Directive keys read for checking the content but never sent to the browser.
 SECRET_KEYS = {"answer"}
@@ -577,7 +577,7 @@ class _Reader:
                     self.error(self.at("trajectory", line), f"trajectory[{i}]: {err.message}")
         if info.get("constraints"):
             self.error(self.at("kind", line), f"An 'inverse' plot needs a model without constraints; {model} has some.")
-        if data.get("integrator") not in (None, "rk4", "dop853"):
+        if data.get("integrator") not in (None, *ROUND_TRIP):
             self.error(self.at("integrator", line), "The replay of an 'inverse' plot uses 'rk4' or 'dop853'.")
         if data.get("vary", "robot") not in ("robot", "model"):
             self.error(self.at("vary", line), "'vary' must be 'robot' (the sliders change the robot the torques are "

@@ -20,6 +20,7 @@ from lagrangelab.api.deps import ServiceDep
 from lagrangelab.api.schemas import ModelSpec
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.errors import ModelError
+from lagrangelab.core.numeric.integrators import INTEGRATORS, ROUND_TRIP
 from lagrangelab.core.numeric.simulation import (
     inverse_dynamics,
     inverse_dynamics_csv,
@@ -56,7 +57,7 @@ class SimulateRequest(BaseModel):
     inputs: list[Expression] | None = Field(default=None, max_length=12, description="One expression of t, q, rates per model input (default zeros).")
     t_final: Seconds = Field(description="Duration in seconds; t_final/dt must be a whole number.")
     dt: Seconds = Field(description="Step (and sample spacing) in seconds.")
-    integrator: Literal["euler", "semi_implicit_euler", "rk4", "dop853"] = "rk4"
+    integrator: Literal[INTEGRATORS] = "rk4"  # type: ignore[valid-type]
     rtol: Annotated[float, Field(ge=1e-13, le=1.0)] | None = Field(default=None, description="dop853 only (default 1e-10).")
     atol: Annotated[float, Field(gt=0, le=1.0)] | None = Field(default=None, description="dop853 only (default 1e-12).")
     samples: Annotated[int, Field(ge=2, le=200_001)] | None = Field(default=None, description="The most points to return, evenly spaced (first and last included).")
@@ -79,7 +80,7 @@ class InverseDynamicsRequest(BaseModel):
     t_final: Seconds
     dt: Seconds
     round_trip: bool = Field(default=False, description="Also replay the computed τ open loop and report the drift.")
-    integrator: Literal["rk4", "dop853"] = Field(default="rk4", description="Integrator of the round trip.")
+    integrator: Literal[ROUND_TRIP] = Field(default="rk4", description="Integrator of the round trip.")  # type: ignore[valid-type]
     samples: Annotated[int, Field(ge=2, le=200_001)] | None = None
     plant_params: dict[str, Number] | None = Field(
         default=None, description="Round trip only: parameter overrides of the robot the torques are sent to (τ keeps "

@@ -601,15 +601,15 @@ def _ldl_solve_lines(n: int, L: str, D: str, rhs: list[str], out: list[str], tmp
 
 def numeric_core(d: Derivation, speeds: bool = False) -> NumericCore:
     """The :class:`NumericCore` of ``d`` (of its speed form when ``speeds``), built on first use
-    and kept on the derivation (its pickled form leaves it out; see ``Derivation.__getstate__``)."""
-    attr = "_numeric_core_speeds" if speeds else "_numeric_core"
-    hit = d.__dict__.get(attr)
+    and kept in ``d.compiled`` (its pickled form leaves it out; see ``Derivation.__getstate__``)."""
+    key = "speeds" if speeds else "coordinates"
+    hit = d.compiled.get(key)
     if hit is None:
         with _CORE_GUARD:  # one core per derivation, even when two requests ask at once
-            hit = d.__dict__.get(attr)
+            hit = d.compiled.get(key)
             if hit is None:
                 form = speeds_form(d) if speeds else coordinate_form(d)
-                hit = d.__dict__[attr] = _build_core(d, form)
+                hit = d.compiled[key] = _build_core(d, form)
     return hit
 
 

@@ -45,8 +45,11 @@ __all__ = [
     "compile_source",
 ]
 
+#: the one table of integrators: every list of them (the API's schemas, the lesson loader) reads these
 INTEGRATORS = ("euler", "semi_implicit_euler", "rk4", "dop853")
 FIXED_STEP = ("euler", "semi_implicit_euler", "rk4")
+#: the integrators of the inverse-dynamics round trip (accurate enough to show drift, not error)
+ROUND_TRIP = ("rk4", "dop853")
 
 Accel = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 

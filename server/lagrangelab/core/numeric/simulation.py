@@ -40,6 +40,7 @@ from lagrangelab.core.numeric.compiled import NumericModel, code_lines
 from lagrangelab.core.numeric.integrators import (
     FIXED_STEP,
     INTEGRATORS,
+    ROUND_TRIP,
     IntegrationFailure,
     batch_source,
     compile_source,
@@ -64,6 +65,7 @@ __all__ = [
     "speed_view",
     "to_json",
     "to_csv",
+    "csv_text",
 ]
 
 DOP853_RTOL = 1e-10
@@ -774,7 +776,7 @@ def inverse_dynamics(
         raise ModelError("bad_shape", "'plant_params' and 'feedback' change the round trip; set 'round_trip': true.",
                          "plant_params" if plant is not None else "feedback")
     if round_trip:
-        if integrator not in ("rk4", "dop853"):
+        if integrator not in ROUND_TRIP:
             raise ModelError("bad_shape", "The round trip replays τ with 'rk4' or 'dop853'.", "integrator")
         if plant is not None and plant.core is not num.core:
             raise ModelError("bad_shape", "The plant must be the same model (other parameter values only).", "plant_params")
@@ -849,7 +851,7 @@ def inverse_dynamics_csv(result: dict[str, Any], num: NumericModel) -> str:
         header += [*(f"{c}_replay" for c in names), *(f"{c}_dot_replay" for c in names), *(f"tau_{c}_applied" for c in names)]
         cols += [rt["q"], rt["qdot"], rt["tau"]]
     table = np.concatenate(cols, axis=1)
-    return ",".join(header) + "\n" + "".join(",".join(repr(float(x)) for x in row) + "\n" for row in table)
+    return csv_text(header, [table])
 
 
 def to_csv(result: dict[str, np.ndarray], num: NumericModel) -> str:
@@ -872,9 +874,16 @@ def to_csv(result: dict[str, np.ndarray], num: NumericModel) -> str:
         cols = [res[p][:, None] if res[p].ndim == 1 else res[p] for p in parts]
         return np.concatenate(cols, axis=1)
 
+    blocks = [rows({p: result[p][b] for p in parts}) for b in range(len(result["t"]))] if batch else [rows(result)]
+    return csv_text(header, blocks, batch)
+
+
+def csv_text(header: list[str], blocks: list[np.ndarray], batch: bool = False) -> str:
+    """The one CSV writer of the numeric answers: a header line, then every row of each block
+    (numbers as Python's shortest round-tripping repr); with ``batch`` a leading ``batch``
+    column holds the block's index."""
     buf = io.StringIO()
     buf.write(",".join((["batch"] if batch else []) + header) + "\n")
-    blocks = [rows({p: result[p][b] for p in parts}) for b in range(len(result["t"]))] if batch else [rows(result)]
     for b, block in enumerate(blocks):
         lead = f"{b}," if batch else ""
         for row in block:

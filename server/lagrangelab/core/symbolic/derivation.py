@@ -108,11 +108,13 @@ class Derivation:
     speeds: Any = None
     #: the floating planar body's commentary (:mod:`.planar_body`), when the structure fits
     body_frame: Any = None
+    #: the compiled numeric cores of this derivation, by form ("coordinates", "speeds"): built on
+    #: first use by :func:`lagrangelab.core.numeric.compiled.numeric_core`, never pickled
+    compiled: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def __getstate__(self) -> dict[str, Any]:
-        """Pickle the results only: caches attached later (the compiled numeric core of
-        :func:`.numeric.numeric_core`) stay in the process that built them."""
-        return {k: v for k, v in self.__dict__.items() if not k.startswith("_")}
+        """Pickle the results only: the compiled cores stay in the process that built them."""
+        return {k: (v if k != "compiled" else {}) for k, v in self.__dict__.items() if not k.startswith("_")}
 
     @property
     def input_vector(self) -> sp.Matrix:
