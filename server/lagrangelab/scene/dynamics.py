@@ -17,6 +17,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from lagrangelab.core.numeric.integrators import integrate_fixed
+
 __all__ = ["Accel", "rk4_step", "RealTimeClock", "PHYSICS_DT_S"]
 
 #: physics step of the scenes, seconds (a few ms, as the integrators' accuracy tests use)
@@ -26,28 +28,21 @@ PHYSICS_DT_S = 0.004
 Accel = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
 
 
-def _local_rk4_step(accel: Accel, q: np.ndarray, qd: np.ndarray, t: float, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """One RK4 step of q̈ = accel(q, q̇, t) from (q, q̇) at time t with step h (seconds)."""
-    a1 = accel(q, qd, t)
-    q2, qd2 = q + 0.5 * h * qd, qd + 0.5 * h * a1
-    a2 = accel(q2, qd2, t + 0.5 * h)
-    q3, qd3 = q + 0.5 * h * qd2, qd + 0.5 * h * a2
-    a3 = accel(q3, qd3, t + 0.5 * h)
-    q4, qd4 = q + h * qd3, qd + h * a3
-    a4 = accel(q4, qd4, t + h)
-    q_new = q + h / 6.0 * (qd + 2.0 * qd2 + 2.0 * qd3 + qd4)
-    qd_new = qd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    return q_new, qd_new
-
-
-def rk4_step(accel: Accel, q: np.ndarray, qd: np.ndarray, t: float, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Advance (q, q̇) by one classical RK4 step of length ``h`` seconds under q̈ = accel(q, q̇, t).
+def rk4_step(accel: Accel, q: np.ndarray, qd: np.ndarray, t: float, h: float,
+             rates: Accel | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Advance (q, v) by one classical RK4 step of length ``h`` seconds under v̇ = accel(q, v, t)
+    and q̇ = rates(q, v, t) (default q̇ = v): the engine's own fixed-step RK4
+    (:func:`lagrangelab.core.numeric.integrators.integrate_fixed`), one step at a time.
 
     >>> q, qd = rk4_step(lambda q, qd, t: -q, np.array([1.0]), np.array([0.0]), 0.0, 0.01)
     >>> round(float(q[0]), 8) == round(float(np.cos(0.01)), 8)
     True
     """
-    return _local_rk4_step(accel, np.asarray(q, float), np.asarray(qd, float), t, h)
+    Q, V = integrate_fixed(
+        "rk4", lambda tt, qq, vv: accel(qq, vv, tt), np.asarray(q, float), np.asarray(qd, float), h, 1,
+        (True, True), rates=None if rates is None else (lambda tt, qq, vv: rates(qq, vv, tt)),
+    )
+    return Q[-1], V[-1]
 
 
 class RealTimeClock:

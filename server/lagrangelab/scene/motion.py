@@ -157,20 +157,15 @@ class SpeedsMotion(MechanismMotion):
         """The input values of the speed form at this state (subclasses apply their commands)."""
         return np.zeros(len(self.speed_numeric.form.inputs))
 
-    def _rates(self, q: np.ndarray, v: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        num = self.speed_numeric
-        Q, V = q[None, :], v[None, :]
-        vdot = num.accelerations(t, Q, V, self.forces(q, v, t)[None, :])[0][0]
-        return num.coordinate_rates(Q, V)[0], vdot
+    def _vdot(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """v̇ of the speed form at this state, under the subclass's forces."""
+        return self.speed_numeric.accelerations(t, q[None, :], v[None, :], self.forces(q, v, t)[None, :])[0][0]
+
+    def _qdot(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        return self.speed_numeric.coordinate_rates(q[None, :], v[None, :])[0]
 
     def step(self, h: float = PHYSICS_DT_S) -> None:
-        q, v, t = self.q, self.v, self.t
-        k1q, k1v = self._rates(q, v, t)
-        k2q, k2v = self._rates(q + h / 2 * k1q, v + h / 2 * k1v, t + h / 2)
-        k3q, k3v = self._rates(q + h / 2 * k2q, v + h / 2 * k2v, t + h / 2)
-        k4q, k4v = self._rates(q + h * k3q, v + h * k3v, t + h)
-        q = q + h / 6 * (k1q + 2 * (k2q + k3q) + k4q)
-        v = v + h / 6 * (k1v + 2 * (k2v + k3v) + k4v)
+        q, v = rk4_step(self._vdot, self.q, self.v, self.t, h, rates=self._qdot)
         _check_finite(q, v)
         self.q, self.v, self.t = q, v, self.t + h
         self.qd = self.speed_numeric.coordinate_rates(q[None, :], v[None, :])[0]
@@ -191,7 +186,7 @@ class SpeedsMotion(MechanismMotion):
 
     def nu_dot(self) -> np.ndarray:
         """ν̇ now (of the state's speeds, mapped to all of them by S when Kane's are used)."""
-        vdot = self._rates(self.q, self.v, self.t)[1]
+        vdot = self._vdot(self.q, self.v, self.t)
         red = self.derivation.speeds.reduced
         if red is None:
             return vdot

@@ -93,45 +93,10 @@ def integrate_fixed(
     ``accel(t, q, v)`` returns v̇ with the shape of ``q``; t_k = k·dt exactly. ``rates(t, q, v)``
     gives q̇ = P(q) v for a state in speeds (default q̇ = v).
     """
-    if rates is not None:
-        return _integrate_speeds(method, accel, rates, q0, v0, dt, steps, keep, deadline)
-    q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
-    Qs, Vs = [q], [v]
-    h2, h6 = dt / 2, dt / 6
-    for k in range(steps):
-        t = k * dt
-        if not k & 1023 and time.perf_counter() > deadline:
-            raise IntegrationFailure("timeout", t)
-        if method == "euler":
-            a = accel(t, q, v)
-            q, v = q + dt * v, v + dt * a
-        elif method == "semi_implicit_euler":
-            v = v + dt * accel(t, q, v)
-            q = q + dt * v
-        elif method == "rk4":
-            k1q, k1v = v, accel(t, q, v)
-            k2q = v + h2 * k1v
-            k2v = accel(t + h2, q + h2 * k1q, k2q)
-            k3q = v + h2 * k2v
-            k3v = accel(t + h2, q + h2 * k2q, k3q)
-            k4q = v + dt * k3v
-            k4v = accel(t + dt, q + dt * k3q, k4q)
-            q = q + h6 * (k1q + 2 * (k2q + k3q) + k4q)
-            v = v + h6 * (k1v + 2 * (k2v + k3v) + k4v)
-        else:  # pragma: no cover - validated by the caller
-            raise AssertionError(method)
-        if not _all_finite(q, v):
-            raise IntegrationFailure("diverged", (k + 1) * dt)
-        if keep[k + 1]:
-            Qs.append(q)
-            Vs.append(v)
-    return np.stack(Qs), np.stack(Vs)
+    if rates is None:
+        def rates(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+            return v
 
-
-def _integrate_speeds(method: str, accel: Accel, rates: Accel, q0: np.ndarray, v0: np.ndarray, dt: float,
-                      steps: int, keep: Sequence[bool], deadline: float) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`integrate_fixed` for the state (q, ν), q̇ = P(q) ν (the formulas of
-    :func:`_speed_step_lines`)."""
     q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
     Qs, Vs = [q], [v]
     h2, h6 = dt / 2, dt / 6
