@@ -104,6 +104,28 @@ def _plain(value: object) -> str:
     return str(value)
 
 
+def _import_urdf(args: argparse.Namespace) -> int:
+    from lagrangelab.core.errors import ModelError
+    from lagrangelab.core.model.model import load_model
+    from lagrangelab.core.model.urdf import import_urdf
+
+    try:
+        with open(args.file, encoding="utf-8") as fh:
+            text = fh.read()
+        model, warnings = import_urdf(text, "numeric" if args.numeric else "symbolic")
+        load_model(model)
+    except OSError as exc:
+        print(f"lagrangelab: cannot read {args.file}: {exc.strerror}", file=sys.stderr)
+        return 2
+    except ModelError as err:
+        print(f"lagrangelab: {err.code} at {err.where or 'the file'}: {err.message}", file=sys.stderr)
+        return 1
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    print(json.dumps(model, indent=2))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="lagrangelab", description="Lagrange Lab: robot dynamics by Euler-Lagrange.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -118,6 +140,10 @@ def main(argv: list[str] | None = None) -> int:
     fmt.add_argument("--latex", action="store_true", help="print equations as LaTeX")
     fmt.add_argument("--json", action="store_true", help="print the whole derivation as JSON")
     derive.set_defaults(func=_derive)
+    urdf = sub.add_parser("import-urdf", help="print the tree model of a URDF file (warnings on stderr)")
+    urdf.add_argument("file", help="path to a .urdf file")
+    urdf.add_argument("--numeric", action="store_true", help="keep the file's numbers instead of named parameters")
+    urdf.set_defaults(func=_import_urdf)
     args = parser.parse_args(argv)
     return int(args.func(args))
 

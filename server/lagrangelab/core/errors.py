@@ -23,6 +23,8 @@ ERROR_CODES = (
     "timeout",
     "singular_mass_matrix",
     "diverged",
+    "bad_urdf",
+    "unsupported_joint",
 )
 
 

@@ -1,10 +1,35 @@
-"""GET /api/models and GET /api/models/{id}."""
+"""GET /api/models, GET /api/models/{id} and POST /api/models/import (URDF)."""
+
+from typing import Literal
 
 from fastapi import APIRouter
+from fastapi.concurrency import run_in_threadpool
+from pydantic import BaseModel, ConfigDict, Field
 
 from lagrangelab.api.deps import ServiceDep
+from lagrangelab.core.model.urdf import MAX_BYTES, import_urdf
 
 router = APIRouter(prefix="/api", tags=["models"])
+
+
+class ImportRequest(BaseModel):
+    """Body of ``POST /api/models/import``."""
+
+    model_config = ConfigDict(extra="forbid")
+    format: Literal["urdf"] = "urdf"
+    source: str = Field(max_length=MAX_BYTES, description="The robot description (URDF XML text).")
+    parameters: Literal["symbolic", "numeric"] = Field(
+        default="symbolic", description="'symbolic': each mass, inertia entry and joint offset a named parameter "
+                                        "(default the file's number); 'numeric': the file's numbers in the model.")
+
+
+@router.post("/models/import")
+async def create_import(body: ImportRequest, service: ServiceDep) -> dict:
+    """A robot description as a kinematic-tree model, ready for every other endpoint; the model is
+    validated (loaded) before it is returned, so what comes back derives."""
+    model, warnings = await run_in_threadpool(import_urdf, body.source, body.parameters)
+    await run_in_threadpool(service.load, model)
+    return {"model": model, "warnings": warnings}
 
 
 @router.get("/models")

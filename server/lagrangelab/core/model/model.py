@@ -66,6 +66,9 @@ class Body:
     inertia: sp.Matrix | None
     angle: sp.Expr | None = None
     source: dict[str, Any] = field(default_factory=dict)
+    #: the body-frame angular velocity ω_b(q, q̇) when the model knows it without
+    #: differentiating R (a kinematic tree: from its joint axes); None: from S(ω_b) = Rᵀ Ṙ
+    omega: sp.Matrix | None = None
 
     @property
     def planar(self) -> bool:
@@ -139,6 +142,9 @@ class Model:
     data: dict[str, Any]
     symbols: dict[str, sp.Symbol]
     speeds: Speeds | None = None
+    #: the kinematic tree (links parents first) and each link frame's pose, for a tree model
+    tree: list[Any] | None = None
+    transforms: dict[str, Any] | None = None
 
     @property
     def n(self) -> int:
@@ -245,7 +251,7 @@ def load_model(data: Any, limits: ModelLimits = DEFAULT_MODEL_LIMITS, where: str
     known = {
         "name", "title", "summary", "coordinates", "parameters", "bodies", "gravity",
         "potential", "dissipation", "kinetic_energy", "inputs", "forces", "torques",
-        "constraints", "speeds", "scene", "notes", "id",
+        "constraints", "speeds", "links", "scene", "notes", "id",
     }
     for key in data:
         _require(key in known, "bad_shape", f"Unknown model field '{key}'.", f"{where}.{key}")
@@ -393,6 +399,18 @@ def load_model(data: Any, limits: ModelLimits = DEFAULT_MODEL_LIMITS, where: str
             inertia = None
         bodies.append(Body(bname, mass, com, rotation, inertia, angle, source=b))
 
+    tree = transforms = None
+    if data.get("links") is not None:
+        _require(not bodies_data, "bad_shape", "Give the bodies as 'bodies' or as 'links' (a kinematic tree), not both.", f"{where}.links")
+        tree, transforms, tree_bodies = _tree_bodies(
+            data["links"], f"{where}.links", q, qd, limits,
+            vector=lambda v, at: vector(v, at, {str(s): s for s in parameters}),
+            matrix3=lambda v, at: matrix3(v, at, {str(s): s for s in parameters}),
+            scalar=lambda v, at: expr(v, at, {str(s): s for s in parameters}), parameters=parameters,
+        )
+        bodies.extend(tree_bodies)
+        body_names |= {b.name for b in tree_bodies}
+
     kin = data.get("kinetic_energy")
     kinetic_energy = None
     if kin is not None:
@@ -462,10 +480,34 @@ def load_model(data: Any, limits: ModelLimits = DEFAULT_MODEL_LIMITS, where: str
         parameters=parameters, inputs=inputs, bodies=bodies, gravity=gravity,
         potential=potential, dissipation=dissipation, kinetic_energy=kinetic_energy,
         forces=forces, torques=torques, constraints=constraints, data=normalised,
-        symbols=symbols, speeds=speeds,
+        symbols=symbols, speeds=speeds, tree=tree, transforms=transforms,
     )
     check_physical(model, parameters, f"{where}.parameters")
     return model
+
+
+def _tree_bodies(data: Any, where: str, q: list[sp.Symbol], qd: list[sp.Symbol], limits: ModelLimits,
+                 vector: Any, matrix3: Any, scalar: Any, parameters: dict[sp.Symbol, float]) -> tuple[list[Any], dict[str, Any], list[Body]]:
+    """The links of a tree model, their composed frames, and one body per link with a mass:
+    r = p + R c, orientation R R_rpy, ω_b = R_rpyᵀ ω_link (see :mod:`.tree`)."""
+    from lagrangelab.core.model.tree import compose, read_links, rpy_matrix
+
+    links = read_links(data, where, {str(s): s for s in q}, vector, matrix3, scalar, limits.max_bodies)
+    frames = compose(links, q, qd)
+    bodies = []
+    for lk in links:
+        if lk.mass is None:
+            continue
+        f = frames[lk.name]
+        Rc = rpy_matrix(lk.com_rpy)
+        com = (f.p + f.R * lk.com).applyfunc(sp.expand)
+        rotation = (f.R * Rc).applyfunc(sp.expand)
+        inertia = lk.inertia if lk.inertia is not None else sp.zeros(3, 3)
+        _require(_symmetric(inertia, parameters), "bad_parameter", "The inertia tensor must be symmetric.",
+                 f"{where}[{next(i for i, raw in enumerate(data) if raw.get('name') == lk.name)}].inertial.inertia")
+        omega = (Rc.T * f.omega_local).applyfunc(sp.expand)
+        bodies.append(Body(lk.name, lk.mass, com, rotation, inertia, None, source={"link": lk.name}, omega=omega))
+    return links, frames, bodies
 
 
 def _speeds(value: Any, where: str, q: list[sp.Symbol], inputs: list[sp.Symbol], symbols: dict[str, sp.Symbol],

@@ -54,10 +54,20 @@ class Printers:
         self._str = _MemoStr({"order": "none"})
 
     def latex(self, value: Any) -> str:
-        return self._latex.doprint(value)
+        return self._latex.doprint(_readable_numbers(value))
 
     def sympy(self, value: Any) -> str:
         return self._str.doprint(value)
+
+
+def _readable_numbers(value: Any) -> Any:
+    """For display only: exact fractions with long denominators (a URDF's decimals multiplied
+    out, 1600000000000000026666666666666667/10**35) as 6-digit decimals; the sympy text keeps
+    the exact value."""
+    if not isinstance(value, (sp.Basic, sp.MatrixBase)):
+        return value
+    long = {r: sp.Float(r, 6) for r in value.atoms(sp.Rational) if r.q > 10**4}
+    return value.xreplace(long) if long else value
 
 
 def _printers(names: dict | Printers) -> Printers:

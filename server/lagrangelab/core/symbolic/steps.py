@@ -83,6 +83,11 @@ def kinematics(w: Work) -> list:
     """r_i(q) and R_i(q) (or the planar angle) of every body."""
     m = w.m
     eqs = []
+    for lk in m.tree or []:
+        if lk.parent is not None:
+            T = m.transforms[lk.name].homogeneous
+            eqs.append(_eq(f"T_{lk.name}", rf"{{}}^{{0}}T_{{\mathrm{{{lk.name}}}}}", T,
+                           f"the frame of {lk.name}: T of {lk.parent}, then the joint origin, then the {lk.joint.type} joint"))
     for b in m.bodies:
         eqs.append(_eq(f"r_{b.name}", rf"r_{{\mathrm{{{b.name}}}}}", b.com))
         if b.planar:
@@ -91,7 +96,14 @@ def kinematics(w: Work) -> list:
             eqs.append(_eq(f"R_{b.name}", rf"R_{{\mathrm{{{b.name}}}}}", b.rotation))
     text = (f"The configuration is q = ({', '.join(map(str, m.q))}). Forward kinematics gives the "
             "position of each centre of mass in the inertial frame as a function of q alone")
-    if m.bodies:
+    if m.tree:
+        text = (f"The configuration is q = ({', '.join(map(str, m.q))}). The model is a kinematic tree: each link's "
+                "frame is its parent's frame moved by the joint's fixed origin (a translation xyz, then the "
+                r"rotation $R_z(\mathrm{yaw})R_y(\mathrm{pitch})R_x(\mathrm{roll})$) and then by the joint itself "
+                r"(a rotation $R_a(q_j)$ about its axis, or a slide along it). Composing the homogeneous transforms "
+                r"${}^0T_c = {}^0T_p\,T_{\mathrm{origin}}\,T_{\mathrm{joint}}(q_j)$ from the root gives each link's "
+                "pose, then each centre of mass r_i(q) and orientation R_i(q).")
+    elif m.bodies:
         text += ", and the orientation of each body as an angle about z or a rotation matrix R(q)."
     else:
         text += "; this model gives its kinetic energy directly, so there are no bodies to place."
@@ -127,6 +139,9 @@ def _angular_velocities(w: Work) -> None:
         if b.planar:
             W = sp.Matrix([[0] * m.n, [0] * m.n, [sp.diff(b.angle, qi) for qi in m.q]])
             omega = W * qdvec
+        elif b.omega is not None:  # a tree link: from the joint axes, no differentiation of R
+            omega = b.omega
+            W = body_rate_matrix(omega, m.qd)
         elif b.rotation is not None:
             omega = angular_velocity_body(b.rotation, m.q, m.qd)
             W = body_rate_matrix(omega, m.qd)

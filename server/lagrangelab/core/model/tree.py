@@ -1,0 +1,289 @@
+"""Kinematic trees: a model's bodies given as links and joints, with URDF's meaning.
+
+Each link but the root names its parent and the joint between them. The joint's ``origin`` is
+the child frame's pose in the parent frame at zero joint value (``xyz``, then ``rpy``: roll,
+pitch, yaw about the fixed axes x, y, z, so R = R_z(yaw) R_y(pitch) R_x(roll)), and the joint
+moves the child frame about (``revolute``) or along (``prismatic``) its unit ``axis``, given in
+the child frame. Composing from the root,
+
+.. math::
+
+    {}^0T_c = {}^0T_p\\; T(\\mathrm{xyz}, \\mathrm{rpy})\\; T_{\\mathrm{joint}}(q_j), \\qquad
+    T_{\\mathrm{revolute}} = \\begin{bmatrix} R_a(q_j) & 0 \\\\ 0 & 1\\end{bmatrix},\\;
+    T_{\\mathrm{prismatic}} = \\begin{bmatrix} I & a\\,q_j \\\\ 0 & 1\\end{bmatrix}
+
+with R_a(θ) = I + sin θ [a]ₓ + (1 − cos θ)[a]ₓ² (Rodrigues). A link's ``inertial`` places its
+centre of mass and the axes of its inertia tensor in the link frame, so the body's centre is
+r = p + R c and its orientation R R_rpy. Angular velocities need no differentiation of R:
+ω_c = ω_p + R_p R_rpy a q̇_j for a revolute joint (R_a(q) a = a), and the body frame's ω_b = Rᵀ ω,
+so W(q) = ∂ω_b/∂q̇ comes straight from the joint axes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import sympy as sp
+
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.expressions import is_valid_name
+
+__all__ = ["Joint", "Link", "Transform", "read_links", "compose", "rpy_matrix", "axis_rotation"]
+
+JOINT_TYPES = ("revolute", "prismatic", "fixed")
+
+
+@dataclass
+class Joint:
+    type: str
+    coordinate: sp.Symbol | None
+    axis: sp.Matrix  # unit, child frame
+    xyz: sp.Matrix
+    rpy: sp.Matrix
+
+
+@dataclass
+class Link:
+    """One link: its joint to the parent (None for the root) and its inertia (None: massless)."""
+
+    name: str
+    parent: str | None
+    joint: Joint | None
+    mass: sp.Expr | None = None
+    com: sp.Matrix = field(default_factory=lambda: sp.zeros(3, 1))  # link frame
+    com_rpy: sp.Matrix = field(default_factory=lambda: sp.zeros(3, 1))
+    inertia: sp.Matrix | None = None  # about the centre of mass, in the inertial frame's axes
+
+
+@dataclass
+class Transform:
+    """The pose of a link frame in the inertial frame, R(q) and p(q), and its angular velocity
+    ω(q, q̇) in the inertial frame."""
+
+    R: sp.Matrix
+    p: sp.Matrix
+    omega: sp.Matrix  #: in the inertial frame
+    omega_local: sp.Matrix = field(default_factory=lambda: sp.zeros(3, 1))  #: in the link frame
+
+    @property
+    def homogeneous(self) -> sp.Matrix:
+        T = sp.eye(4)
+        T[:3, :3] = self.R
+        T[:3, 3] = self.p
+        return T
+
+
+def _trig(f: Any, angle: sp.Expr) -> sp.Expr:
+    """cos or sin of an angle; of a plain number that is no multiple of π/2, its value as an exact
+    rational (to 1e-17): trigonometric functions of constants would otherwise be carried through
+    every product-to-sum of the derivation as if they were functions of the state."""
+    value = f(angle)
+    if angle.is_number and value.func is f:
+        return sp.Rational(sp.N(value, 20))
+    return value
+
+
+def rpy_matrix(rpy: sp.Matrix) -> sp.Matrix:
+    """R = R_z(yaw) R_y(pitch) R_x(roll): URDF's roll, pitch, yaw about the fixed axes."""
+    r, p, y = rpy
+    cr, sr, cp, s_p, cy, sy = (_trig(f, a) for a in (r, p, y) for f in (sp.cos, sp.sin))
+    Rx = sp.Matrix([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = sp.Matrix([[cp, 0, s_p], [0, 1, 0], [-s_p, 0, cp]])
+    Rz = sp.Matrix([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz * Ry * Rx
+
+
+def axis_rotation(a: sp.Matrix, theta: sp.Expr) -> sp.Matrix:
+    """Rodrigues: R_a(θ) = I + sin θ [a]ₓ + (1 − cos θ)[a]ₓ², for a unit axis a."""
+    K = sp.Matrix([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return (sp.eye(3) + sp.sin(theta) * K + (1 - sp.cos(theta)) * K * K).applyfunc(sp.expand)
+
+
+def _fail(message: str, where: str) -> ModelError:
+    return ModelError("bad_shape", message, where)
+
+
+def _origin(value: Any, where: str, vector: Callable[[Any, str], sp.Matrix]) -> tuple[sp.Matrix, sp.Matrix]:
+    if value is None:
+        return sp.zeros(3, 1), sp.zeros(3, 1)
+    if not isinstance(value, dict) or set(value) - {"xyz", "rpy"}:
+        raise _fail("An origin is {'xyz': [3 expressions], 'rpy': [3 expressions]}.", where)
+    xyz = vector(value["xyz"], f"{where}.xyz") if "xyz" in value else sp.zeros(3, 1)
+    rpy = vector(value["rpy"], f"{where}.rpy") if "rpy" in value else sp.zeros(3, 1)
+    return xyz, rpy
+
+
+def _unit(axis: sp.Matrix, where: str) -> sp.Matrix:
+    norm2 = sp.expand(sum(a * a for a in axis))
+    if norm2 == 0:
+        raise _fail("A joint axis must not be zero.", where)
+    if norm2 == 1:
+        return axis
+    if norm2.is_number:
+        root = sp.sqrt(norm2)
+        return axis / (root if root.is_Rational else sp.Rational(sp.N(root, 20)))
+    return axis / sp.sqrt(norm2)
+
+
+def read_links(
+    data: Any, where: str, coordinates: dict[str, sp.Symbol], vector: Callable[[Any, str], sp.Matrix],
+    matrix3: Callable[[Any, str], sp.Matrix], scalar: Callable[[Any, str], sp.Expr], max_links: int,
+) -> list[Link]:
+    """Validate the ``links`` of a model and return them parents first.
+
+    Every movable joint names one of the coordinates, each coordinate is moved by exactly one
+    joint, exactly one link has no parent (the root, fixed to the inertial frame), and every
+    parent exists and is reached without a loop.
+    """
+    if not isinstance(data, list) or not data:
+        raise _fail("'links' must be a list of links.", where)
+    if len(data) > max_links:
+        raise ModelError("too_large", f"The model has {len(data)} links; the limit is {max_links}.", where)
+    links: dict[str, Link] = {}
+    used: dict[str, str] = {}
+    for i, raw in enumerate(data):
+        at = f"{where}[{i}]"
+        if not isinstance(raw, dict):
+            raise _fail("A link must be an object.", at)
+        unknown = set(raw) - {"name", "parent", "joint", "inertial", "visual"}
+        if unknown:
+            raise _fail(f"Unknown link field '{sorted(unknown)[0]}'.", f"{at}.{sorted(unknown)[0]}")
+        name = raw.get("name")
+        if not isinstance(name, str) or not is_valid_name(name) or len(name) > 64:
+            raise _fail("A link needs a 'name' (a plain name: letters, digits, _).", f"{at}.name")
+        if name in links:
+            raise _fail(f"Two links are named '{name}'.", f"{at}.name")
+        parent = raw.get("parent")
+        joint = None
+        if parent is None:
+            if "joint" in raw:
+                raise _fail("The root link (no 'parent') has no joint.", f"{at}.joint")
+        else:
+            joint = _read_joint(raw.get("joint"), f"{at}.joint", coordinates, vector)
+            if joint.coordinate is not None:
+                c = str(joint.coordinate)
+                if c in used:
+                    raise _fail(f"Coordinate '{c}' is moved by two joints ('{used[c]}' and '{name}').", f"{at}.joint.coordinate")
+                used[c] = name
+        _check_visual(raw.get("visual"), f"{at}.visual")
+        link = Link(name, parent, joint)
+        if raw.get("inertial") is not None:
+            _read_inertial(link, raw["inertial"], f"{at}.inertial", vector, matrix3, scalar)
+        links[name] = link
+    roots = [lk for lk in links.values() if lk.parent is None]
+    if len(roots) != 1:
+        raise _fail(f"A tree has exactly one root link (without 'parent'); this one has {len(roots)}.", where)
+    missing = [c for c in coordinates if c not in used]
+    if missing:
+        raise _fail(f"Coordinate '{missing[0]}' is not moved by any joint.", f"{where}")
+    return _parents_first(links, roots[0].name, where, data)
+
+
+_VISUAL_KEYS = {"type", "origin", "size", "radius", "length", "filename"}
+
+
+def _check_visual(value: Any, where: str) -> None:
+    """Visual geometry is kept for the 3D scene only: boxes, cylinders, spheres, mesh names."""
+    if value is None:
+        return
+    if not isinstance(value, list) or len(value) > 16:
+        raise _fail("'visual' must be a list of at most 16 shapes.", where)
+    for k, v in enumerate(value):
+        at = f"{where}[{k}]"
+        if not isinstance(v, dict) or v.get("type") not in ("box", "cylinder", "sphere", "mesh") or set(v) - _VISUAL_KEYS:
+            raise _fail("A visual is {'type': box|cylinder|sphere|mesh, 'origin', 'size'|'radius'|'length'|'filename'}.", at)
+        numbers = [*v.get("size", []), v.get("radius", 0), v.get("length", 0)]
+        origin = v.get("origin", {})
+        if isinstance(origin, dict):
+            numbers += [*origin.get("xyz", []), *origin.get("rpy", [])]
+        if not all(isinstance(x, (int, float)) and not isinstance(x, bool) and abs(x) < 1e6 for x in numbers):
+            raise _fail("Visual sizes and origins are plain numbers.", at)
+        if not isinstance(v.get("filename", ""), str) or len(v.get("filename", "")) > 200:
+            raise _fail("A mesh filename is a short string (kept as a name, never opened).", at)
+
+
+def _read_joint(raw: Any, where: str, coordinates: dict[str, sp.Symbol], vector: Callable[[Any, str], sp.Matrix]) -> Joint:
+    if not isinstance(raw, dict):
+        raise _fail("A link with a parent needs a 'joint' (type, coordinate, axis, origin).", where)
+    unknown = set(raw) - {"type", "coordinate", "axis", "origin", "limit"}
+    if unknown:
+        raise _fail(f"Unknown joint field '{sorted(unknown)[0]}'.", f"{where}.{sorted(unknown)[0]}")
+    kind = raw.get("type")
+    if kind not in JOINT_TYPES:
+        raise ModelError("unsupported_joint" if isinstance(kind, str) else "bad_shape",
+                         f"Joint type {kind!r} is not supported; use one of {', '.join(JOINT_TYPES)}.", f"{where}.type")
+    xyz, rpy = _origin(raw.get("origin"), f"{where}.origin", vector)
+    limit = raw.get("limit")
+    if limit is not None and (not isinstance(limit, dict) or set(limit) - {"lower", "upper", "effort", "velocity"} or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in limit.values())):
+        raise _fail("A joint limit is {'lower', 'upper', 'effort', 'velocity'}: numbers.", f"{where}.limit")
+    if kind == "fixed":
+        if raw.get("coordinate") is not None:
+            raise _fail("A fixed joint has no coordinate.", f"{where}.coordinate")
+        return Joint(kind, None, sp.Matrix([1, 0, 0]), xyz, rpy)
+    name = raw.get("coordinate")
+    if name not in coordinates:
+        raise _fail(f"A {kind} joint needs 'coordinate', one of {', '.join(coordinates)}.", f"{where}.coordinate")
+    axis = _unit(vector(raw.get("axis", ["1", "0", "0"]), f"{where}.axis"), f"{where}.axis")
+    return Joint(kind, coordinates[name], axis, xyz, rpy)
+
+
+def _read_inertial(link: Link, raw: Any, where: str, vector: Callable[[Any, str], sp.Matrix],
+                   matrix3: Callable[[Any, str], sp.Matrix], scalar: Callable[[Any, str], sp.Expr]) -> None:
+    if not isinstance(raw, dict) or "mass" not in raw:
+        raise _fail("An inertial is {'mass', 'origin'?, 'inertia'?: 3×3}.", where)
+    unknown = set(raw) - {"mass", "origin", "inertia"}
+    if unknown:
+        raise _fail(f"Unknown inertial field '{sorted(unknown)[0]}'.", f"{where}.{sorted(unknown)[0]}")
+    link.mass = scalar(raw["mass"], f"{where}.mass")
+    link.com, link.com_rpy = _origin(raw.get("origin"), f"{where}.origin", vector)
+    link.inertia = matrix3(raw["inertia"], f"{where}.inertia") if raw.get("inertia") is not None else None
+
+
+def _parents_first(links: dict[str, Link], root: str, where: str, data: list) -> list[Link]:
+    children: dict[str, list[str]] = {}
+    for lk in links.values():
+        if lk.parent is not None:
+            if lk.parent not in links:
+                i = next(k for k, raw in enumerate(data) if raw.get("name") == lk.name)
+                raise _fail(f"Link '{lk.name}' names the parent '{lk.parent}', which is not a link.", f"{where}[{i}].parent")
+            children.setdefault(lk.parent, []).append(lk.name)
+    order, stack = [], [root]
+    while stack:
+        name = stack.pop()
+        order.append(links[name])
+        stack.extend(reversed(children.get(name, [])))
+    if len(order) != len(links):
+        stray = sorted(set(links) - {lk.name for lk in order})
+        raise ModelError("unsupported_joint", f"Links {', '.join(stray)} form a kinematic loop (not a tree).", where)
+    return order
+
+
+def compose(links: list[Link], q: list[sp.Symbol], qd: list[sp.Symbol]) -> dict[str, Transform]:
+    """The inertial-frame pose and angular velocity of every link frame (parents first)."""
+    rate = dict(zip(q, qd))
+    out: dict[str, Transform] = {}
+    for lk in links:
+        if lk.parent is None:
+            out[lk.name] = Transform(sp.eye(3), sp.zeros(3, 1), sp.zeros(3, 1))
+            continue
+        par, j = out[lk.parent], lk.joint
+        Rrpy = rpy_matrix(j.rpy)
+        R0 = (par.R * Rrpy).applyfunc(sp.expand)
+        p = (par.p + par.R * j.xyz).applyfunc(sp.expand)
+        omega, local = par.omega, Rrpy.T * par.omega_local
+        if j.type == "revolute":
+            Rj = axis_rotation(j.axis, j.coordinate)
+            R = (R0 * Rj).applyfunc(sp.expand)
+            omega = (omega + R0 * j.axis * rate[j.coordinate]).applyfunc(sp.expand)
+            local = Rj.T * local + j.axis * rate[j.coordinate]
+        elif j.type == "prismatic":
+            R = R0
+            p = (p + R0 * j.axis * j.coordinate).applyfunc(sp.expand)
+        else:
+            R = R0
+        out[lk.name] = Transform(R, p, omega, local.applyfunc(sp.expand))
+    return out

@@ -1,0 +1,399 @@
+"""URDF → a kinematic-tree model (the contract's ``links`` form), read defensively.
+
+The robot description is untrusted text. It is refused before parsing when it is larger than
+:data:`MAX_BYTES` or declares a DTD (``<!DOCTYPE``, ``<!ENTITY``: a billion-laughs file or an
+external entity naming a local file never reaches the parser), then parsed by lxml with entity
+resolution, DTD loading and network access off. Nothing a URDF names is opened: mesh file names
+are kept as names for the 3D scene.
+
+The conversion keeps URDF's meaning one to one: each ``<joint>`` becomes the ``joint`` of its child
+link (revolute and continuous → ``revolute``, prismatic, fixed), with its origin xyz/rpy and axis;
+each ``<inertial>`` the link's ``inertial``. Angles within 1e-4 of a multiple of π/2 and axis
+components within 1e-9 of 0 or ±1 become exact (real files say ``rpy="1.5708 0 0"``). Links
+joined by a fixed joint are merged into their parent (mass, centre of mass and inertia by the
+parallel-axis theorem), so a sensor frame adds no body. Coordinates are named after the joints.
+With ``parameters="symbolic"`` every mass, inertia entry and joint offset becomes a named
+parameter whose default is the file's number.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.expressions import RESERVED_NAMES
+
+__all__ = ["import_urdf", "MAX_BYTES", "MAX_JOINTS"]
+
+#: the largest URDF accepted, bytes
+MAX_BYTES = 1_000_000
+#: the most joints and links a URDF may have (the model limits apply after the conversion too)
+MAX_JOINTS = 64
+
+_JOINT_TYPES = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic", "fixed": "fixed"}
+
+
+def _bad(message: str, where: str, code: str = "bad_urdf") -> ModelError:
+    return ModelError(code, message, where)
+
+
+@dataclass
+class _Inertial:
+    mass: float
+    xyz: np.ndarray  # centre of mass in the link frame
+    R: np.ndarray  # the inertia's axes in the link frame
+    I: np.ndarray  # about the centre of mass, in those axes
+
+    def in_link_axes(self) -> np.ndarray:
+        return self.R @ self.I @ self.R.T
+
+
+@dataclass
+class _Link:
+    name: str
+    inertial: _Inertial | None
+    visuals: list[dict[str, Any]] = field(default_factory=list)
+    where: str = ""
+
+
+@dataclass
+class _Joint:
+    name: str
+    type: str
+    parent: str
+    child: str
+    xyz: np.ndarray
+    rpy: np.ndarray
+    axis: np.ndarray
+    limit: dict[str, float] | None
+    where: str
+
+
+# ---- parsing --------------------------------------------------------------------------------------
+
+def _parse(source: Any) -> Any:
+    from lxml import etree
+
+    if not isinstance(source, str):
+        raise _bad("'source' must be the URDF text.", "source")
+    if len(source.encode("utf-8", "replace")) > MAX_BYTES:
+        raise ModelError("too_large", f"The URDF is larger than {MAX_BYTES // 1000} kB.", "source")
+    if re.search(r"<!\s*(DOCTYPE|ENTITY)", source, re.IGNORECASE):
+        raise _bad("The URDF declares a DTD or entities; they are not allowed (remove the <!DOCTYPE ...> part).", "robot")
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, dtd_validation=False,
+                             huge_tree=False, remove_comments=True, remove_pis=True)
+    try:
+        root = etree.fromstring(source.encode("utf-8"), parser=parser)
+    except etree.XMLSyntaxError as exc:
+        raise _bad(f"The URDF is not well-formed XML: {exc.msg}.", "robot") from None
+    if root.tag != "robot":
+        raise _bad(f"The root element must be <robot>, not <{root.tag}>.", "robot")
+    return root
+
+
+def _floats(text: Any, count: int, where: str, default: list[float] | None = None) -> np.ndarray:
+    if text is None:
+        if default is None:
+            raise _bad("A required attribute is missing.", where)
+        return np.array(default, dtype=float)
+    try:
+        values = [float(v) for v in str(text).split()]
+    except ValueError:
+        raise _bad(f"Expected {count} numbers, got {str(text)[:40]!r}.", where) from None
+    if len(values) != count or not all(math.isfinite(v) for v in values):
+        raise _bad(f"Expected {count} finite numbers, got {str(text)[:40]!r}.", where)
+    return np.array(values, dtype=float)
+
+
+def _origin(el: Any, where: str) -> tuple[np.ndarray, np.ndarray]:
+    o = el.find("origin")
+    if o is None:
+        return np.zeros(3), np.zeros(3)
+    return _floats(o.get("xyz"), 3, f"{where}/origin/@xyz", [0, 0, 0]), _floats(o.get("rpy"), 3, f"{where}/origin/@rpy", [0, 0, 0])
+
+
+def _rpy(rpy: np.ndarray) -> np.ndarray:
+    r, p, y = rpy
+    Rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
+    Ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
+    Rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def _read_link(el: Any, where: str) -> _Link:
+    name = el.get("name")
+    if not name:
+        raise _bad("A <link> needs a name.", f"{where}/@name")
+    inertial = None
+    ine = el.find("inertial")
+    if ine is not None:
+        m = ine.find("mass")
+        if m is None:
+            raise _bad("An <inertial> needs a <mass>.", f"{where}/inertial")
+        mass = _floats(m.get("value"), 1, f"{where}/inertial/mass/@value")[0]
+        xyz, rpy = _origin(ine, f"{where}/inertial")
+        I = np.zeros((3, 3))
+        it = ine.find("inertia")
+        if it is not None:
+            v = {k: _floats(it.get(k), 1, f"{where}/inertial/inertia/@{k}", [0.0])[0] for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+            I = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]], [v["ixz"], v["iyz"], v["izz"]]])
+        inertial = _Inertial(mass, xyz, _rpy(rpy), I)
+    return _Link(name, inertial, _visuals(el, where), where)
+
+
+def _visuals(el: Any, where: str) -> list[dict[str, Any]]:
+    out = []
+    for k, vis in enumerate(el.findall("visual")[:16]):
+        geo = vis.find("geometry")
+        if geo is None or len(geo) == 0:
+            continue
+        g = geo[0]
+        xyz, rpy = _origin(vis, f"{where}/visual[{k + 1}]")
+        item: dict[str, Any] = {"origin": {"xyz": xyz.tolist(), "rpy": rpy.tolist()}}
+        at = f"{where}/visual[{k + 1}]/geometry/{g.tag}"
+        if g.tag == "box":
+            item |= {"type": "box", "size": _floats(g.get("size"), 3, f"{at}/@size").tolist()}
+        elif g.tag == "cylinder":
+            item |= {"type": "cylinder", "radius": _floats(g.get("radius"), 1, f"{at}/@radius")[0],
+                     "length": _floats(g.get("length"), 1, f"{at}/@length")[0]}
+        elif g.tag == "sphere":
+            item |= {"type": "sphere", "radius": _floats(g.get("radius"), 1, f"{at}/@radius")[0]}
+        elif g.tag == "mesh":
+            item |= {"type": "mesh", "filename": str(g.get("filename", ""))[:200]}  # a name only, never opened
+        else:
+            continue
+        out.append(item)
+    return out
+
+
+def _read_joint(el: Any, where: str) -> _Joint:
+    name, kind = el.get("name"), el.get("type")
+    if not name:
+        raise _bad("A <joint> needs a name.", f"{where}/@name")
+    if kind in ("floating", "planar"):
+        raise _bad(f"Joint '{name}' is {kind}; only revolute, continuous, prismatic and fixed joints are supported.",
+                   f"{where}/@type", "unsupported_joint")
+    if kind not in _JOINT_TYPES:
+        raise _bad(f"Joint '{name}' has an unknown type {kind!r}.", f"{where}/@type")
+    parent, child = el.find("parent"), el.find("child")
+    if parent is None or not parent.get("link") or child is None or not child.get("link"):
+        raise _bad(f"Joint '{name}' needs <parent link=...> and <child link=...>.", where)
+    xyz, rpy = _origin(el, where)
+    axis_el = el.find("axis")
+    axis = _floats(axis_el.get("xyz") if axis_el is not None else None, 3, f"{where}/axis/@xyz", [1, 0, 0])
+    if _JOINT_TYPES[kind] != "fixed" and not np.linalg.norm(axis) > 1e-12:
+        raise _bad(f"Joint '{name}' has a zero axis.", f"{where}/axis")
+    limit = None
+    lim = el.find("limit")
+    if lim is not None and kind != "continuous":
+        limit = {k: float(_floats(lim.get(k), 1, f"{where}/limit/@{k}")[0]) for k in ("lower", "upper", "effort", "velocity") if lim.get(k) is not None}
+    return _Joint(name, _JOINT_TYPES[kind], parent.get("link"), child.get("link"), xyz, rpy, axis / np.linalg.norm(axis) if np.linalg.norm(axis) else axis, limit, where)
+
+
+def _read(root: Any) -> tuple[dict[str, _Link], list[_Joint], str]:
+    link_els, joint_els = root.findall("link"), root.findall("joint")
+    if not link_els:
+        raise _bad("The URDF has no <link>.", "robot")
+    if len(joint_els) > MAX_JOINTS or len(link_els) > MAX_JOINTS + 1:
+        raise ModelError("too_large", f"The URDF has {len(joint_els)} joints and {len(link_els)} links; the limit is {MAX_JOINTS} joints.", "robot")
+    links: dict[str, _Link] = {}
+    for k, el in enumerate(link_els):
+        lk = _read_link(el, f"robot/link[{k + 1}]")
+        if lk.name in links:
+            raise _bad(f"Two links are named '{lk.name}'.", f"robot/link[{k + 1}]/@name")
+        links[lk.name] = lk
+    joints = [_read_joint(el, f"robot/joint[{k + 1}]") for k, el in enumerate(joint_els)]
+    children: dict[str, _Joint] = {}
+    for j in joints:
+        for end in (j.parent, j.child):
+            if end not in links:
+                raise _bad(f"Joint '{j.name}' names the link '{end}', which is not in the file.", j.where)
+        if j.child in children:
+            raise _bad(f"Link '{j.child}' has two parents (joints '{children[j.child].name}' and '{j.name}'): "
+                       "a kinematic loop, not a tree.", j.where, "unsupported_joint")
+        children[j.child] = j
+    roots = [name for name in links if name not in children]
+    if len(roots) != 1:
+        raise _bad(f"The links form {len(roots)} separate trees (or a loop); a robot has exactly one root link.",
+                   "robot", "unsupported_joint")
+    return links, joints, roots[0]
+
+
+# ---- conversion -----------------------------------------------------------------------------------
+
+def _merge_fixed(links: dict[str, _Link], joints: list[_Joint], warnings: list[str]) -> list[_Joint]:
+    """Fold every link hanging on a fixed joint into its parent: masses add, the centre of mass
+    is the mass-weighted mean, inertias move by the parallel-axis theorem,
+    I = Σ (R_i I_i R_iᵀ + m_i (|d_i|² E − d_i d_iᵀ)). The child's children hang from the parent
+    at the composed origin."""
+    by_child = {j.child: j for j in joints}
+    while True:
+        fixed = next((j for j in joints if j.type == "fixed"), None)
+        if fixed is None:
+            return joints
+        T = _pose(fixed.xyz, fixed.rpy)
+        parent, child = links[fixed.parent], links[fixed.child]
+        parent.inertial = _combine(parent.inertial, child.inertial, T)
+        parent.visuals += [_moved(v, T) for v in child.visuals]
+        for j in joints:
+            if j.parent == child.name:
+                Tj = T @ _pose(j.xyz, j.rpy)
+                j.parent, j.xyz, j.rpy = parent.name, Tj[:3, 3], _rpy_of(Tj[:3, :3])
+        joints = [j for j in joints if j is not fixed]
+        del links[child.name]
+        by_child.pop(child.name, None)
+        warnings.append(f"Link '{child.name}' is fixed to '{parent.name}' (joint '{fixed.name}'): merged into it.")
+
+
+def _pose(xyz: np.ndarray, rpy: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = _rpy(rpy), xyz
+    return T
+
+
+def _rpy_of(R: np.ndarray) -> np.ndarray:
+    """roll, pitch, yaw of R = R_z(y) R_y(p) R_x(r)."""
+    p = math.asin(max(-1.0, min(1.0, -R[2, 0])))
+    if abs(math.cos(p)) > 1e-9:
+        return np.array([math.atan2(R[2, 1], R[2, 2]), p, math.atan2(R[1, 0], R[0, 0])])
+    return np.array([math.atan2(-R[1, 2], R[1, 1]), p, 0.0])
+
+
+def _moved(visual: dict[str, Any], T: np.ndarray) -> dict[str, Any]:
+    Tv = T @ _pose(np.array(visual["origin"]["xyz"]), np.array(visual["origin"]["rpy"]))
+    return visual | {"origin": {"xyz": Tv[:3, 3].tolist(), "rpy": _rpy_of(Tv[:3, :3]).tolist()}}
+
+
+def _combine(a: _Inertial | None, b: _Inertial | None, T: np.ndarray) -> _Inertial | None:
+    parts = []
+    if a is not None:
+        parts.append((a.mass, a.xyz, a.in_link_axes()))
+    if b is not None:
+        R, p = T[:3, :3], T[:3, 3]
+        parts.append((b.mass, p + R @ b.xyz, R @ b.in_link_axes() @ R.T))
+    if not parts:
+        return None
+    mass = sum(m for m, _, _ in parts)
+    c = sum(m * x for m, x, _ in parts) / mass if mass > 0 else parts[0][1]
+    I = np.zeros((3, 3))
+    for m, x, Ii in parts:
+        d = x - c
+        I += Ii + m * (d @ d * np.eye(3) - np.outer(d, d))
+    return _Inertial(mass, c, np.eye(3), I)
+
+
+def _number(x: float, angle: bool = False) -> str:
+    """A number as expression text, snapped: angles near k·π/2 to exact multiples of pi/2,
+    values near 0 or ±1 to them."""
+    if angle:
+        k = round(x / (math.pi / 2))
+        if abs(x - k * math.pi / 2) < 1e-4:
+            return {0: "0", 1: "pi/2", -1: "-pi/2", 2: "pi", -2: "-pi"}.get(k, f"{k}*pi/2")
+    for exact in (0.0, 1.0, -1.0):
+        if abs(x - exact) < 1e-12:
+            return repr(exact).replace(".0", "")
+    return f"{float(x):.12g}"
+
+
+def _identifier(name: str, taken: set[str], prefix: str) -> str:
+    base = re.sub(r"[^A-Za-z0-9_]", "_", name).strip("_") or prefix
+    if not base[0].isalpha():
+        base = f"{prefix}_{base}"
+    base = base[:28].rstrip("_")
+    out, k = base, 2
+    while out in taken or out in RESERVED_NAMES or out.endswith("_dot") or out.endswith("_ddot"):
+        out, k = f"{base}_{k}", k + 1
+    taken.add(out)
+    return out
+
+
+class _Params:
+    """Numbers as they go into the model: literal (numeric mode) or named parameters."""
+
+    def __init__(self, symbolic: bool, taken: set[str]) -> None:
+        self.symbolic, self.taken = symbolic, taken
+        self.values: dict[str, float] = {}
+
+    def __call__(self, value: float, name: str, angle: bool = False) -> str:
+        text = _number(value, angle)
+        if not self.symbolic or text in ("0", "1", "-1") or angle:
+            return text
+        pname = _identifier(name, self.taken, "p")
+        self.values[pname] = float(value)
+        return pname
+
+
+def _inertial_json(lk: _Link, ident: str, P: _Params, warnings: list[str], moving: bool) -> dict[str, Any] | None:
+    ine = lk.inertial
+    if ine is None or ine.mass <= 0:
+        if moving:
+            warnings.append(f"Link '{lk.name}' has no {'inertial' if ine is None else 'mass'}: it adds nothing to M, "
+                            "which is singular if nothing else moves with that joint.")
+        return None
+    if not np.any(ine.I):
+        warnings.append(f"Link '{lk.name}' has a zero inertia tensor: it is treated as a point mass.")
+    I = ine.in_link_axes()
+    keys = ("xx", "xy", "xz", "yy", "yz", "zz")
+    idx = {"xx": (0, 0), "xy": (0, 1), "xz": (0, 2), "yy": (1, 1), "yz": (1, 2), "zz": (2, 2)}
+    entry = {k: P(I[idx[k]], f"I{k}_{ident}") for k in keys}
+    matrix = [[entry["xx"], entry["xy"], entry["xz"]], [entry["xy"], entry["yy"], entry["yz"]], [entry["xz"], entry["yz"], entry["zz"]]]
+    return {"mass": P(ine.mass, f"m_{ident}"),
+            "origin": {"xyz": [P(x, f"c{a}_{ident}") for x, a in zip(ine.xyz, "xyz")]},
+            "inertia": matrix}
+
+
+def import_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z") -> tuple[dict[str, Any], list[str]]:
+    """A tree model (the contract's ``links`` form) and warnings from URDF text.
+
+    Raises :class:`~lagrangelab.core.errors.ModelError`: ``bad_urdf`` (``where`` like
+    ``robot/joint[2]/axis``), ``unsupported_joint`` (floating, planar, a loop), ``too_large``.
+    """
+    if parameters not in ("symbolic", "numeric"):
+        raise ModelError("bad_shape", "'parameters' must be 'symbolic' or 'numeric'.", "parameters")
+    root = _parse(source)
+    links, joints, root_name = _read(root)
+    warnings: list[str] = []
+    joints = _merge_fixed(links, joints, warnings)
+    if not joints:
+        raise _bad("The URDF has no movable joint: there is nothing to derive.", "robot")
+    taken: set[str] = {"g", "t"}
+    coords = [_identifier(j.name, taken, "q") for j in joints]
+    P = _Params(parameters == "symbolic", taken)
+    names_taken: set[str] = set()
+    ident = {name: _identifier(name, names_taken, "link") for name in links}
+    by_child = {j.child: (j, c) for j, c in zip(joints, coords)}
+    out_links: list[dict[str, Any]] = [{"name": ident[root_name]}]
+    if links[root_name].visuals:
+        out_links[0]["visual"] = links[root_name].visuals
+    for name, lk in links.items():
+        if name == root_name:
+            continue
+        j, coord = by_child[name]
+        jid = coord
+        joint = {
+            "type": j.type, "coordinate": coord, "axis": [_number(a) for a in j.axis],
+            "origin": {"xyz": [P(x, f"{jid}_{a}") for x, a in zip(j.xyz, "xyz")], "rpy": [_number(a, angle=True) for a in j.rpy]},
+        }
+        if j.limit:
+            joint["limit"] = j.limit
+        item: dict[str, Any] = {"name": ident[name], "parent": ident[j.parent], "joint": joint}
+        inertial = _inertial_json(lk, ident[name], P, warnings, moving=True)
+        if inertial is not None:
+            item["inertial"] = inertial
+        if lk.visuals:
+            item["visual"] = lk.visuals
+        out_links.append(item)
+    robot = root.get("name") or "robot"
+    g = {"-z": ["0", "0", "-g"], "-y": ["0", "-g", "0"]}[gravity]
+    model = {
+        "name": _identifier(robot, set(), "robot"), "title": f"{robot} (from URDF)",
+        "summary": f"Imported from a URDF: {len(coords)} joints, {len(out_links)} links.",
+        "coordinates": coords, "parameters": P.values | {"g": 9.81},
+        "links": out_links, "gravity": g,
+    }
+    return model, warnings

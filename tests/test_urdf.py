@@ -1,0 +1,229 @@
+"""Kinematic trees and URDF import, against independent references.
+
+* pinocchio (``buildModelFromXML``, ``crba``, ``rnea``, ``aba``) on URDFs generated at random
+  (``urdf_random.py``: mixed joint axes, quarter-turn joint rpy, random inertial rpy, full
+  inertia tensors, a prismatic joint and a fixed one): M, the bias forces, inverse and forward
+  dynamics and a simulation, to 1e-9;
+* the same robot written as ``bodies`` with the composed positions and rotations derives to the
+  same equations;
+* hostile URDFs (entities, DTDs, huge and deep trees, floating joints, loops) are refused with
+  their error code and ``where``, and nothing a URDF names is opened.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.model import load_model
+from lagrangelab.core.model.urdf import import_urdf
+from lagrangelab.core.output.serialize import Printers
+from lagrangelab.core.symbolic.derivation import derive_equations
+from lagrangelab.core.symbolic.simplify import is_zero
+from shared import shared_service
+from urdf_random import random_chain
+
+pin = pytest.importorskip("pinocchio")
+
+ROBOTS = Path(__file__).resolve().parents[1] / "server" / "lagrangelab" / "core" / "model" / "robots"
+CASES = [(1, 2), (2, 3), (3, 3)]
+
+
+def _pinocchio(text: str):
+    model = pin.buildModelFromXML(text)
+    return model, model.createData()
+
+
+@pytest.fixture(scope="module", params=CASES, ids=[f"seed{s}-{n}dof" for s, n in CASES])
+def robot(request):
+    seed, n = request.param
+    text = random_chain(seed, n, aligned=True)
+    model, _ = import_urdf(text, "numeric")
+    return text, model, n
+
+
+def test_mass_matrix_and_bias_equal_pinocchio(robot):
+    text, model, n = robot
+    num = shared_service().numeric(model)
+    pm, data = _pinocchio(text)
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        q, v, a = rng.uniform(-1.5, 1.5, n), rng.uniform(-2, 2, n), rng.uniform(-2, 2, n)
+        Mp = pin.crba(pm, data, q)
+        Mp = np.triu(Mp) + np.triu(Mp, 1).T
+        np.testing.assert_allclose(num.mass_matrix(q), Mp, rtol=1e-9, atol=1e-10)
+        np.testing.assert_allclose(num.bias(q, v), pin.rnea(pm, data, q, v, np.zeros(n)), rtol=1e-9, atol=1e-10)
+        np.testing.assert_allclose(num.inverse(q, v, a), pin.rnea(pm, data, q, v, a), rtol=1e-9, atol=1e-10)
+        tau = rng.uniform(-3, 3, n)
+        np.testing.assert_allclose(num.forward(q, v, tau), pin.aba(pm, data, q, v, tau), rtol=1e-9, atol=1e-9)
+
+
+def test_simulation_equals_pinocchio_rk4(client, robot):
+    text, model, n = robot
+    q0, v0, dt, steps = [0.3] * n, [0.1] * n, 0.001, 200
+    r = client.post("/api/simulate", json={"model": model, "q0": q0, "qdot0": v0, "t_final": dt * steps, "dt": dt,
+                                           "integrator": "rk4", "samples": 2})
+    assert r.status_code == 200, r.text
+    pm, data = _pinocchio(text)
+    q, v = np.array(q0), np.array(v0)
+    zero = np.zeros(n)
+
+    def f(q, v):
+        return v, pin.aba(pm, data, q, v, zero)
+
+    for _ in range(steps):  # the same classical RK4, with pinocchio's forward dynamics
+        k1 = f(q, v)
+        k2 = f(q + dt / 2 * k1[0], v + dt / 2 * k1[1])
+        k3 = f(q + dt / 2 * k2[0], v + dt / 2 * k2[1])
+        k4 = f(q + dt * k3[0], v + dt * k3[1])
+        q, v = q + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]), v + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    np.testing.assert_allclose(r.json()["q"][-1], q, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(r.json()["qdot"][-1], v, rtol=1e-9, atol=1e-10)
+
+
+def test_evaluate_over_http_is_rnea(client, robot):
+    text, model, n = robot
+    q, v, a = [0.2 * (k + 1) for k in range(n)], [-0.3] * n, [0.5] * n
+    r = client.post("/api/evaluate", json={"model": model, "q": q, "qdot": v, "qddot": a})
+    assert r.status_code == 200, r.text
+    pm, data = _pinocchio(text)
+    np.testing.assert_allclose(r.json()["tau"], pin.rnea(pm, data, np.array(q), np.array(v), np.array(a)), rtol=1e-9, atol=1e-10)
+
+
+# ---- the tree and the bodies it stands for ------------------------------------------------------------
+
+def test_a_tree_derives_like_the_bodies_it_composes():
+    tree, _ = import_urdf((ROBOTS / "pan_tilt.urdf").read_text(), "symbolic")
+    m = load_model(tree)
+    p = Printers({}).sympy
+    bodies = [{"name": b.name, "mass": p(b.mass), "com": [p(e) for e in b.com],
+               "rotation": [[p(b.rotation[i, j]) for j in range(3)] for i in range(3)],
+               "inertia": [[p(b.inertia[i, j]) for j in range(3)] for i in range(3)]} for b in m.bodies]
+    flat = {k: v for k, v in tree.items() if k != "links"} | {"bodies": bodies, "name": "pan_tilt_bodies"}
+    d_tree, d_flat = derive_equations(m), derive_equations(load_model(flat))
+    for a, b in zip(d_tree.equations, d_flat.equations):
+        assert is_zero(a - b)
+    assert all(is_zero(x) for x in d_tree.mass_matrix - d_flat.mass_matrix)
+    ids = [e.lhs for e in d_tree.step("kinematics").equations]
+    assert ids[:2] == ["T_yaw_link", "T_pitch_link"]  # the homogeneous transforms come first
+
+
+def test_the_pan_tilt_head_by_hand():
+    """The head's tilt link (0.6 kg after the camera is merged, C 0.2167 m along its x axis) hangs
+    from the tilt axis: g_tilt = −m c g cos(tilt), M_tilt,tilt = I_yy + m c²."""
+    model, warnings = import_urdf((ROBOTS / "pan_tilt.urdf").read_text(), "numeric")
+    assert any("merged" in w for w in warnings)
+    d = derive_equations(load_model(model))
+    tilt = d.model.symbols["tilt"]
+    m, c = 0.6, (0.5 * 0.2 + 0.1 * 0.3) / 0.6  # the camera (0.1 kg at 0.3 m) merged into the pitch link
+    Iyy = 0.004 + 0.5 * (0.2 - c) ** 2 + 1e-4 + 0.1 * (0.3 - c) ** 2
+    assert float(d.gravity_vector[1].subs({tilt: 0.4, d.model.symbols["g"]: 9.81})) == pytest.approx(-m * c * 9.81 * np.cos(0.4), rel=1e-9)
+    assert float(d.mass_matrix[1, 1]) == pytest.approx(Iyy + m * c * c, rel=1e-9)
+
+
+# ---- the importer -----------------------------------------------------------------------------------
+
+def test_quarter_turns_snap_and_parameters_are_named():
+    model, _ = import_urdf((ROBOTS / "elbow_arm.urdf").read_text().replace(
+        '<origin xyz="0.4 0 0"/>', '<origin xyz="0.4 0 0" rpy="1.5708 0 -3.14159"/>'), "symbolic")
+    joints = {lk["name"]: lk.get("joint") for lk in model["links"]}
+    assert joints["forearm"]["origin"]["rpy"] == ["pi/2", "0", "-pi"]
+    assert model["coordinates"] == ["yaw", "shoulder", "elbow"]
+    assert model["parameters"]["m_upper_arm"] == 1.5 and model["parameters"]["elbow_x"] == 0.4
+    assert joints["upper_arm"]["limit"] == {"lower": -2.0, "upper": 2.0, "effort": 40.0, "velocity": 3.0}
+    shared_service().load(model)
+
+
+def test_links_without_inertia_are_reported_and_meshes_only_named():
+    text = """<robot name="r"><link name="a"/><link name="b"><visual><geometry><mesh filename="file:///etc/shadow"/></geometry></visual></link>
+      <link name="c"><inertial><mass value="1"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
+      <joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>
+      <joint name="j2" type="prismatic"><parent link="b"/><child link="c"/><axis xyz="1 0 0"/></joint></robot>"""
+    model, warnings = import_urdf(text, "numeric")
+    assert any("'b' has no inertial" in w for w in warnings) and any("'c' has a zero inertia" in w for w in warnings)
+    assert model["links"][1]["visual"][0] == {"origin": {"xyz": [0.0, 0.0, 0.0], "rpy": [0.0, 0.0, 0.0]},
+                                              "type": "mesh", "filename": "file:///etc/shadow"}
+
+
+LAUGHS = ('<?xml version="1.0"?><!DOCTYPE lolz [<!ENTITY lol "lol"><!ENTITY lol2 "&lol;&lol;&lol;&lol;&lol;&lol;&lol;">'
+          '<!ENTITY lol3 "&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;">]><robot name="&lol3;"><link name="a"/></robot>')
+EXTERNAL = '<?xml version="1.0"?><!DOCTYPE r [<!ENTITY x SYSTEM "file:///etc/passwd">]><robot name="x"><link name="&x;"/></robot>'
+
+
+def _chain(n: int) -> str:
+    links = "".join(f'<link name="l{k}"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'
+                    for k in range(n + 1))
+    joints = "".join(f'<joint name="j{k}" type="revolute"><parent link="l{k}"/><child link="l{k + 1}"/><axis xyz="0 0 1"/></joint>'
+                     for k in range(n))
+    return f"<robot name='c'>{links}{joints}</robot>"
+
+
+@pytest.mark.parametrize(
+    ("source", "code", "where"),
+    [
+        (LAUGHS, "bad_urdf", "robot"),
+        (EXTERNAL, "bad_urdf", "robot"),
+        (_chain(10_000), "too_large", ""),  # refused by the body limit before anything is parsed
+        (_chain(80), "too_large", "robot"),
+        ("<robot name='f'><link name='a'/><link name='b'/><joint name='j' type='floating'><parent link='a'/><child link='b'/></joint></robot>",
+         "unsupported_joint", "robot/joint[1]/@type"),
+        ("<robot name='l'><link name='a'/><link name='b'/><link name='c'/>"
+         "<joint name='j1' type='revolute'><parent link='a'/><child link='b'/></joint>"
+         "<joint name='j2' type='revolute'><parent link='c'/><child link='b'/></joint></robot>", "unsupported_joint", "robot/joint[2]"),
+        ("<robot name='x'><link name='a'>", "bad_urdf", "robot"),
+        ("<model/>", "bad_urdf", "robot"),
+        ("<robot name='x'><link name='a'/><link name='b'/><joint name='j' type='revolute'><parent link='a'/><child link='b'/>"
+         "<axis xyz='0 0 0'/></joint></robot>", "bad_urdf", "robot/joint[1]/axis"),
+        ("<robot name='x'><link name='a'/><joint name='j' type='revolute'><parent link='a'/><child link='zz'/></joint></robot>",
+         "bad_urdf", "robot/joint[1]"),
+        ("<robot name='x'><link name='a'/><link name='b'/><joint name='j' type='revolute'><parent link='a'/><child link='b'/>"
+         "<origin xyz='1 2'/></joint></robot>", "bad_urdf", "robot/joint[1]/origin/@xyz"),
+    ],
+    ids=["billion-laughs", "external-entity", "10k-joints", "deep-tree", "floating", "loop", "not-xml", "not-robot",
+         "zero-axis", "missing-link", "bad-origin"],
+)
+def test_hostile_urdfs_are_refused(client, source, code, where):
+    r = client.post("/api/models/import", json={"format": "urdf", "source": source})
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"]["error"] == code and r.json()["detail"]["where"] == where, r.json()
+    assert client.get("/api/health").status_code == 200
+
+
+def test_import_over_http_then_derive_and_simulate(client):
+    r = client.post("/api/models/import", json={"format": "urdf", "source": (ROBOTS / "elbow_arm.urdf").read_text(),
+                                                "parameters": "numeric"})
+    assert r.status_code == 200, r.text
+    model = r.json()["model"]
+    d = client.post("/api/derive", json={"model": model}).json()
+    assert d["steps"][0]["equations"][0]["lhs"] == "T_turret"
+    s = client.post("/api/simulate", json={"model": model, "q0": [0, 0.3, -0.5], "qdot0": [0.2, 0, 0], "t_final": 0.5,
+                                           "dt": 0.005, "samples": 3})
+    assert s.status_code == 200 and len(s.json()["q"]) == 3
+
+
+def test_cli_prints_the_model(tmp_path):
+    exe = Path(sys.executable).with_name("lagrangelab")
+    if not exe.exists():
+        pytest.skip("the lagrangelab entry point is not installed next to this interpreter")
+    out = subprocess.run([str(exe), "import-urdf", str(ROBOTS / "pan_tilt.urdf"), "--numeric"], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["coordinates"] == ["pan", "tilt"] and "merged" in out.stderr
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(EXTERNAL)
+    out = subprocess.run([str(exe), "import-urdf", str(bad)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 1 and "bad_urdf" in out.stderr
+
+
+def test_errors_are_model_errors():
+    with pytest.raises(ModelError) as err:
+        import_urdf("<robot/>", "numeric")
+    assert err.value.code == "bad_urdf"
+    assert sp.Symbol  # the module imports cleanly without the web layer (see test_layers)
