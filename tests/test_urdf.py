@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 import sympy as sp
 
@@ -29,8 +30,6 @@ from lagrangelab.core.symbolic.derivation import derive_equations
 from lagrangelab.core.symbolic.simplify import is_zero
 from shared import shared_service
 from urdf_random import random_chain
-
-pin = pytest.importorskip("pinocchio")
 
 ROBOTS = Path(__file__).resolve().parents[1] / "server" / "lagrangelab" / "core" / "model" / "robots"
 CASES = [(1, 2), (2, 3), (3, 3)]
@@ -227,3 +226,33 @@ def test_errors_are_model_errors():
         import_urdf("<robot/>", "numeric")
     assert err.value.code == "bad_urdf"
     assert sp.Symbol  # the module imports cleanly without the web layer (see test_layers)
+
+
+def test_the_reading_agrees_with_yourdfpy(tmp_path):
+    """yourdfpy, an independent URDF parser, reads the same joint origins, axes and inertials
+    (checked on a chain with arbitrary axes and rpy, without the fixed link that is merged)."""
+    import yourdfpy
+
+    from lagrangelab.core.model.tree import axis_rotation, rpy_matrix  # noqa: F401  (the engine's own)
+
+    text = random_chain(11, 3, fixed=False)
+    path = tmp_path / "r.urdf"
+    path.write_text(text)
+    ref = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False)
+    model, _ = import_urdf(text, "numeric")
+    ours = {lk["name"]: lk for lk in model["links"]}
+    for joint in ref.robot.joints:
+        lk = ours[joint.child]
+        R = np.array(rpy_matrix(sp.Matrix([sp.sympify(a) for a in lk["joint"]["origin"]["rpy"]])).evalf(), dtype=float)
+        xyz = np.array([float(sp.sympify(x)) for x in lk["joint"]["origin"]["xyz"]])
+        np.testing.assert_allclose(R, joint.origin[:3, :3], atol=1e-12)
+        np.testing.assert_allclose(xyz, joint.origin[:3, 3], atol=1e-12)
+        np.testing.assert_allclose([float(sp.sympify(a)) for a in lk["joint"]["axis"]], joint.axis / np.linalg.norm(joint.axis), atol=1e-12)
+    for link in ref.robot.links:
+        if link.inertial is None:
+            continue
+        ine = ours[link.name]["inertial"]
+        assert float(ine["mass"]) == pytest.approx(link.inertial.mass)
+        Rc = link.inertial.origin[:3, :3]
+        I_link = np.array([[float(x) for x in row] for row in ine["inertia"]])
+        np.testing.assert_allclose(I_link, Rc @ link.inertial.inertia @ Rc.T, atol=1e-9)
