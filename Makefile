@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: serve test test-fast bench install chromium clean
+.PHONY: serve test test-fast bench install chromium postgresql clean
 
 $(STAMP): pyproject.toml
 	test -d $(VENV) || $(PY) -m venv $(VENV)
@@ -24,8 +24,14 @@ serve: $(STAMP)
 chromium:
 	@command -v chromium >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq chromium)
 
-## test: set up, lint (ruff) and run the whole test suite (browser tests included)
-test: $(STAMP) chromium
+## postgresql: Debian's PostgreSQL server binaries for the class-database tests (needs root/apt);
+## the tests start a throw-away cluster of their own, never the system's
+postgresql:
+	@ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || command -v initdb >/dev/null 2>&1 || \
+		(apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql)
+
+## test: set up, lint (ruff) and run the whole test suite (browser and PostgreSQL tests included)
+test: $(STAMP) chromium postgresql
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 

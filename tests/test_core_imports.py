@@ -46,3 +46,21 @@ def test_blocking_works() -> None:
     code = f"import sys\nfor n in {BLOCKED!r}: sys.modules[n] = None\nimport lagrangelab.api.app\n"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert r.returncode != 0 and "halted; None in sys.modules" in r.stderr
+
+
+def test_the_class_layer_imports_without_web() -> None:
+    """``lagrangelab.classes`` (and the CLI's class commands on it) need no web framework."""
+    code = textwrap.dedent(f"""
+        import importlib, pkgutil, sys, tempfile
+        for n in {BLOCKED!r}: sys.modules[n] = None
+        import lagrangelab.classes as classes
+        names = sorted(m.name for m in pkgutil.walk_packages(classes.__path__, classes.__name__ + "."))
+        for name in names:
+            importlib.import_module(name)
+        from lagrangelab.cli import main
+        assert main(["db", "upgrade", "--data-dir", tempfile.mkdtemp()]) == 0
+        print(" ".join(names))
+    """)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert "lagrangelab.classes.service" in r.stdout and "lagrangelab.classes.sessions" in r.stdout

@@ -1,6 +1,9 @@
 """The tree tells the story: each layer imports only the layers below it.
 
-    core.model  <-  core.symbolic  <-  core.numeric, core.output  <-  app  <-  lessons, scene  <-  api, cli
+    core.model  <-  core.symbolic  <-  core.numeric, core.output  <-  app  <-  lessons, scene  <-  classes  <-  api, cli
+
+(``classes`` reads the lessons' exercises and checks answers with the app's service; it never
+imports ``api`` or ``scene``.)
 
 Every ``import`` of the package (at module level or inside a function) is read from the source
 with ``ast``; an import that goes the wrong way fails with the file and line.
@@ -24,6 +27,7 @@ ALLOWED = {
     "app": {"core", "app"},
     "lessons": {"core", "app", "lessons"},
     "scene": {"core", "app", "scene"},
+    "classes": {"core", "app", "lessons", "classes"},
 }
 
 
@@ -77,3 +81,4 @@ def test_relative_imports_are_not_used() -> None:
 def test_the_check_can_fail() -> None:
     assert not _allowed("core.symbolic", "core.numeric") and not _allowed("core.model", "app")
     assert not _allowed("app", "api") and _allowed("app", "core.numeric")
+    assert not _allowed("classes", "api") and not _allowed("classes", "scene") and not _allowed("app", "classes")

@@ -1,4 +1,6 @@
-"""The ``lagrangelab`` command: ``serve`` the app, ``derive`` a model in the terminal."""
+"""The ``lagrangelab`` command: ``serve`` the app, ``derive`` a model in the terminal, and run a
+class: ``instructor add``, ``class create``, ``db upgrade`` (each on the database of ``--data-dir``
+or ``--database-url``, the same flags and ``LAGRANGELAB_*`` variables as ``serve``)."""
 
 from __future__ import annotations
 
@@ -104,6 +106,153 @@ def _plain(value: object) -> str:
     return str(value)
 
 
+def _class_settings(args: argparse.Namespace):
+    """Settings from ``--data-dir`` / ``--database-url`` over ``LAGRANGELAB_*``."""
+    from lagrangelab.app.config import Settings
+
+    return Settings.from_env(data_dir=args.data_dir, database_url=args.database_url)
+
+
+def _open_database(args: argparse.Namespace):
+    """The class database of the flags, migrated; its location goes to standard error."""
+    from lagrangelab.classes.service import open_database
+
+    db = open_database(_class_settings(args))
+    db.ready()
+    print(f"database: {db.describe()}", file=sys.stderr)
+    return db
+
+
+def _class_command(run):
+    """Run ``run(args)`` and turn a refusal of the class layer into a message and exit code 1
+    (2 for settings the command cannot use)."""
+
+    def wrapped(args: argparse.Namespace) -> int:
+        from lagrangelab.classes.errors import ClassError
+
+        try:
+            return run(args)
+        except ClassError as err:
+            print(f"lagrangelab {args.command}: {err.message}", file=sys.stderr)
+            return 1
+        except ValueError as exc:
+            print(f"lagrangelab {args.command}: {exc}", file=sys.stderr)
+            return 2
+
+    return wrapped
+
+
+def _read_password(args: argparse.Namespace) -> str:
+    if not args.password_stdin:
+        raise ValueError("give the password on standard input with --password-stdin "
+                         "(e.g. `printf '%s' \"$PASSWORD\" | lagrangelab instructor add EMAIL --password-stdin`)")
+    line = sys.stdin.readline()
+    return line[:-1] if line.endswith("\n") else line
+
+
+@_class_command
+def _instructor_add(args: argparse.Namespace) -> int:
+    """``lagrangelab instructor add EMAIL --password-stdin``"""
+    from lagrangelab.classes.accounts import Accounts
+
+    password = _read_password(args)
+    instructor = Accounts(_open_database(args)).add(args.email, password)
+    print(f"instructor {instructor.email} added")
+    return 0
+
+
+@_class_command
+def _instructor_password(args: argparse.Namespace) -> int:
+    """``lagrangelab instructor set-password EMAIL --password-stdin`` (ends their sessions)."""
+    from lagrangelab.classes.accounts import Accounts
+    from lagrangelab.classes.sessions import INSTRUCTOR, end_sessions
+
+    password = _read_password(args)
+    db = _open_database(args)
+    instructor = Accounts(db).set_password(args.email, password)
+    end_sessions(db, INSTRUCTOR, str(instructor.id))
+    print(f"password of {instructor.email} changed; their sessions are closed")
+    return 0
+
+
+@_class_command
+def _class_create(args: argparse.Namespace) -> int:
+    """``lagrangelab class create TITLE --instructor EMAIL``: the join code is the last line."""
+    from lagrangelab.classes.accounts import Accounts
+    from lagrangelab.classes.errors import ClassError
+    from lagrangelab.classes.roster import Roster
+
+    db = _open_database(args)
+    instructor = Accounts(db).find(args.instructor)
+    if instructor is None:
+        raise ClassError("bad_credentials", f"There is no instructor {args.instructor}; add one with "
+                                            "`lagrangelab instructor add EMAIL --password-stdin`.")
+    classroom = Roster(db).create_class(instructor.id, args.title)
+    print(f"class {classroom.title!r} of {instructor.email}; students join with the code:")
+    print(classroom.code)
+    return 0
+
+
+@_class_command
+def _class_list(args: argparse.Namespace) -> int:
+    """``lagrangelab class list --instructor EMAIL``: code, students, title (one class a line)."""
+    from lagrangelab.classes.accounts import Accounts
+    from lagrangelab.classes.errors import ClassError
+    from lagrangelab.classes.roster import Roster
+
+    db = _open_database(args)
+    instructor = Accounts(db).find(args.instructor)
+    if instructor is None:
+        raise ClassError("bad_credentials", f"There is no instructor {args.instructor}.")
+    for classroom, students in Roster(db).classes_of(instructor.id):
+        print(f"{classroom.code}  {students:4d} students  {classroom.title}")
+    return 0
+
+
+@_class_command
+def _db_upgrade(args: argparse.Namespace) -> int:
+    """``lagrangelab db upgrade``: migrate the class database to the newest schema."""
+    from lagrangelab.classes.service import open_database
+
+    db = open_database(_class_settings(args))
+    revision = db.upgrade()
+    print(f"{db.describe()} is at revision {revision}")
+    return 0
+
+
+def _add_class_commands(sub: argparse._SubParsersAction) -> None:
+    from lagrangelab.app.config import DEFAULT_DATA_DIR
+
+    where = argparse.ArgumentParser(add_help=False)
+    where.add_argument("--data-dir", default=None,
+                       help=f"the data dir of the server (env LAGRANGELAB_DATA_DIR; default ./{DEFAULT_DATA_DIR})")
+    where.add_argument("--database-url", default=None,
+                       help="the server's database URL (env LAGRANGELAB_DATABASE_URL; default SQLite in the data dir)")
+    secret = argparse.ArgumentParser(add_help=False)
+    secret.add_argument("--password-stdin", action="store_true", help="read the password (at least 10 characters) from standard input")
+
+    instructor = sub.add_parser("instructor", help="instructor accounts").add_subparsers(dest="action", required=True)
+    add = instructor.add_parser("add", parents=[where, secret], help="add an instructor")
+    add.add_argument("email")
+    add.set_defaults(func=_instructor_add)
+    pw = instructor.add_parser("set-password", parents=[where, secret], help="give an instructor a new password")
+    pw.add_argument("email")
+    pw.set_defaults(func=_instructor_password)
+
+    klass = sub.add_parser("class", help="classes").add_subparsers(dest="action", required=True)
+    create = klass.add_parser("create", parents=[where], help="create a class; prints its join code last")
+    create.add_argument("title")
+    create.add_argument("--instructor", required=True, metavar="EMAIL", help="the instructor who runs it")
+    create.set_defaults(func=_class_create)
+    listing = klass.add_parser("list", parents=[where], help="an instructor's classes and their codes")
+    listing.add_argument("--instructor", required=True, metavar="EMAIL")
+    listing.set_defaults(func=_class_list)
+
+    db = sub.add_parser("db", help="the class database").add_subparsers(dest="action", required=True)
+    up = db.add_parser("upgrade", parents=[where], help="migrate the class database to the newest schema")
+    up.set_defaults(func=_db_upgrade)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="lagrangelab", description="Lagrange Lab: robot dynamics by Euler-Lagrange.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -118,6 +267,7 @@ def main(argv: list[str] | None = None) -> int:
     fmt.add_argument("--latex", action="store_true", help="print equations as LaTeX")
     fmt.add_argument("--json", action="store_true", help="print the whole derivation as JSON")
     derive.set_defaults(func=_derive)
+    _add_class_commands(sub)
     args = parser.parse_args(argv)
     return int(args.func(args))
 

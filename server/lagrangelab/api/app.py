@@ -7,6 +7,8 @@
   :func:`~lagrangelab.app.composition.build_service`;
 * ``lessons``: the :class:`~lagrangelab.lessons.loader.LessonStore`;
 * ``scene_host``: the 3D scenes' :class:`~lagrangelab.scene.hub.SceneHost`, on that service;
+* ``classes``: the :class:`~lagrangelab.classes.service.ClassService` (the class database, the
+  session secret, the service as checker, the lessons' exercises);
 * ``worker_pool``: set by the lifespan (``api/lifespan.py``) while the app runs.
 
 Routes reach them through the dependencies of ``api/deps.py``.
@@ -25,7 +27,8 @@ from lagrangelab import __version__
 from lagrangelab.api import security
 from lagrangelab.api.errors import install_error_handlers
 from lagrangelab.api.lifespan import lifespan
-from lagrangelab.api.routes import check, derive, evaluate, models
+from lagrangelab.api.routes import check, derive, evaluate, instructor, models
+from lagrangelab.api.routes import classes as class_routes
 from lagrangelab.api.routes import export as export_routes
 from lagrangelab.api.routes import lessons as lesson_routes
 from lagrangelab.api.routes import pages as page_routes
@@ -34,6 +37,7 @@ from lagrangelab.api.routes import simulate as simulate_routes
 from lagrangelab.app.composition import build_service
 from lagrangelab.app.config import Settings, get_settings
 from lagrangelab.app.service import ModelService
+from lagrangelab.classes.service import ClassService, build_class_service
 from lagrangelab.lessons.loader import LessonStore
 from lagrangelab.scene.hub import SceneCatalog, SceneHost
 
@@ -41,12 +45,14 @@ WEB_DIR = Path(__file__).resolve().parents[3] / "web"
 
 
 def create_app(settings: Settings | None = None, *, service: ModelService | None = None,
-               lessons: LessonStore | None = None) -> FastAPI:
+               lessons: LessonStore | None = None, classes: ClassService | None = None) -> FastAPI:
     """Build the app (one process serves the API, the pages and the 3D scenes).
 
     ``settings`` defaults to :func:`~lagrangelab.app.config.get_settings`; the service is built from
     them unless one is given (tests share one between apps), the lessons are read from
-    ``lessons/`` (or ``$LAGRANGELAB_LESSONS``) unless a store is given.
+    ``lessons/`` (or ``$LAGRANGELAB_LESSONS``) unless a store is given, and the class service
+    opens the settings' database (``--database-url`` or SQLite in ``--data-dir``; migrated by the
+    lifespan at start-up) unless one is given.
     """
     s = settings if settings is not None else get_settings()
     app = FastAPI(
@@ -57,7 +63,7 @@ def create_app(settings: Settings | None = None, *, service: ModelService | None
         docs_url=None,  # served below from the vendored Swagger UI: no CDN
         redoc_url=None,
     )
-    _build_state(app, s, service, lessons)
+    _build_state(app, s, service, lessons, classes)
     install_error_handlers(app)
     security.install(app, s)  # limits, security headers, request log (api/security.py)
     _include_routes(app)
@@ -66,13 +72,14 @@ def create_app(settings: Settings | None = None, *, service: ModelService | None
 
 
 def _build_state(app: FastAPI, settings: Settings, service: ModelService | None,
-                 lessons: LessonStore | None) -> None:
-    """Put the app's settings, service, lesson store and scene host on ``app.state``."""
+                 lessons: LessonStore | None, classes: ClassService | None) -> None:
+    """Put the app's settings, service, lesson store, scene host and class service on ``app.state``."""
     svc = service if service is not None else build_service(settings)
     app.state.settings = settings
     app.state.service = svc
     app.state.lessons = lessons if lessons is not None else LessonStore()
     app.state.scene_host = SceneHost(SceneCatalog(svc))
+    app.state.classes = classes if classes is not None else build_class_service(settings, svc, app.state.lessons)
     app.state.worker_pool = None
 
 
@@ -83,7 +90,7 @@ def _include_routes(app: FastAPI) -> None:
     async def read_health() -> dict:  # async: answers even when every worker thread is busy
         return {"status": "ok", "version": __version__}
 
-    for module in (models, derive, evaluate, check):
+    for module in (models, derive, evaluate, check, class_routes, instructor):
         app.include_router(module.router)
     app.include_router(simulate_routes.router)
     app.include_router(scene_routes.router)

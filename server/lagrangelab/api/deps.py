@@ -1,7 +1,7 @@
 """What a route needs from its app, as FastAPI dependencies read from ``app.state``.
 
-``create_app`` puts one service, one lesson store and one scene host on ``app.state``; a route
-names what it needs by an ``Annotated`` alias::
+``create_app`` puts one service, one lesson store, one scene host and one class service on
+``app.state``; a route names what it needs by an ``Annotated`` alias::
 
     @router.get("/models")
     def read_models(service: ServiceDep) -> list[dict]: ...
@@ -19,10 +19,12 @@ from fastapi import Depends, Request
 from starlette.requests import HTTPConnection
 
 from lagrangelab.app.service import ModelService
+from lagrangelab.classes.service import ClassService
 from lagrangelab.lessons.loader import LessonStore
 from lagrangelab.scene.hub import SceneHost
 
-__all__ = ["LessonsDep", "SceneHostDep", "ServiceDep", "get_lessons", "get_scene_host", "get_service"]
+__all__ = ["ClassesDep", "LessonsDep", "SceneHostDep", "ServiceDep", "get_classes", "get_lessons",
+           "get_scene_host", "get_service"]
 
 
 async def get_service(request: Request) -> ModelService:
@@ -41,6 +43,12 @@ async def get_scene_host(connection: HTTPConnection) -> SceneHost:
     return connection.app.state.scene_host
 
 
+async def get_classes(request: Request) -> ClassService:
+    """The app's class service (``app.state.classes``): students, instructors, attempts."""
+    return request.app.state.classes
+
+
 ServiceDep = Annotated[ModelService, Depends(get_service)]
 LessonsDep = Annotated[LessonStore, Depends(get_lessons)]
 SceneHostDep = Annotated[SceneHost, Depends(get_scene_host)]
+ClassesDep = Annotated[ClassService, Depends(get_classes)]

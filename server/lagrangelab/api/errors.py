@@ -1,6 +1,7 @@
 """One error shape for every 4xx: ``{"detail": {"error", "message", "where"}}``.
 
-The core's :class:`ModelError` maps to 404 (``unknown_model``, ``unknown_lesson``) or 422;
+The core's :class:`ModelError` maps to 404 (``unknown_model``, ``unknown_lesson``) or 422; the
+class layer's :class:`ClassError` carries its own status (401, 403, 404, 409, 422, 429, 503);
 FastAPI's own validation errors are reshaped to the same form. Anything unexpected while
 handling a request is logged and answered as a 422 naming the request, never a 500.
 """
@@ -14,6 +15,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from lagrangelab.classes.errors import ClassError
 from lagrangelab.core.errors import ModelError
 
 log = logging.getLogger("lagrangelab")
@@ -47,10 +49,18 @@ def _loc(loc: tuple | list) -> str:
     return out
 
 
+#: validators that raise ``PydanticCustomError(code, ...)`` with a contract code keep it
+_OWN_CODES = ("too_large", "bad_shape")
+
+
 def install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(ModelError)
     async def _model_error(_: Request, exc: ModelError) -> JSONResponse:
         return error_response(exc)
+
+    @app.exception_handler(ClassError)
+    async def _class_error(_: Request, exc: ClassError) -> JSONResponse:
+        return JSONResponse(status_code=exc.status, content={"detail": exc.as_dict()})
 
     @app.exception_handler(RequestValidationError)
     async def _validation_error(_: Request, exc: RequestValidationError) -> JSONResponse:
@@ -59,7 +69,7 @@ def install_error_handlers(app: FastAPI) -> None:
         where = _loc(first.get("loc", ()))
         msg = str(first.get("msg", "Invalid request."))
         kind = first.get("type", "")
-        code = "bad_shape"
+        code = kind if kind in _OWN_CODES else "bad_shape"
         if kind in ("json_invalid", "json_type"):
             code = "parse_error"
             where = ""

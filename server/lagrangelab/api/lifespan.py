@@ -1,11 +1,12 @@
 """What the app starts with itself and stops at shutdown, all of it on ``app.state``.
 
-At start-up :func:`lifespan` widens the thread pool the sync routes run in, starts the worker
+At start-up :func:`lifespan` migrates the class database (``app.state.classes``; a database it
+cannot reach stops the start), widens the thread pool the sync routes run in, starts the worker
 pool (``settings.workers`` processes; none for 0) and hands it to ``app.state.service``, and
 warms the built-ins in the background when ``settings.warm_builtins`` is set. At shutdown, after
 uvicorn's graceful shutdown has let running requests finish, it stops the 3D scene host
 (``app.state.scene_host``: its viser server and every tab's thread), takes the pool back from
-the service and closes it.
+the service and closes it, and closes the database's connections.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     """Start the worker pool (and the warming) with the app; stop the scenes and the pool after."""
     settings: Settings = app.state.settings
     service: ModelService = app.state.service
+    await asyncio.to_thread(app.state.classes.start)
     _widen_thread_pool(settings)
     pool = app.state.worker_pool = await _start_pool(settings, service)
     if settings.warm_builtins:
@@ -39,6 +41,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     finally:
         await asyncio.to_thread(app.state.scene_host.stop)
         await _stop_pool(service, pool)
+        await asyncio.to_thread(app.state.classes.close)
 
 
 def _widen_thread_pool(settings: Settings) -> None:

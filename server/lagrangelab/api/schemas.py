@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+from pydantic_core import PydanticCustomError
+
+from lagrangelab.classes.errors import ClassError
+from lagrangelab.classes.roster import MAX_ATTEMPTS_LIMIT, MAX_NAME, MAX_TITLE, clean_text
 
 ModelSpec = str | dict[str, Any]
 
@@ -28,6 +32,61 @@ class EvaluateRequest(BaseModel):
 
 class CheckRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    model: ModelSpec
-    target: str = Field(max_length=64, description="e.g. 'mass_matrix:1,1', 'equation:2', 'christoffel:1,2,1'.")
+    model: ModelSpec | None = Field(default=None, description="Required unless 'exercise' is given.")
+    target: str | None = Field(default=None, max_length=64, description="e.g. 'mass_matrix:1,1', 'equation:2', 'christoffel:1,2,1'; required unless 'exercise' is given.")
     answer: str = Field(max_length=4000, description="The answer as an expression string.")
+    exercise: str | None = Field(default=None, max_length=80, description="An exercise id of the course: the model and target are then the exercise's, and a joined student's attempt is recorded.")
+
+
+# ---- classes ------------------------------------------------------------------------------------
+
+def _text(field: str, limit: int) -> AfterValidator:
+    """The class layer's rule for a name or a title (``too_large``, ``bad_shape``) as a validator."""
+
+    def validate(value: str) -> str:
+        try:
+            return clean_text(value, field, limit)
+        except ClassError as err:
+            raise PydanticCustomError(err.code, err.message) from None
+
+    return AfterValidator(validate)
+
+
+StudentName = Annotated[str, _text("name", MAX_NAME)]
+ClassTitle = Annotated[str, _text("title", MAX_TITLE)]
+Count = Annotated[int, Field(strict=True, ge=0, le=MAX_ATTEMPTS_LIMIT)]
+
+
+class StoredAnswer(BaseModel):
+    """One entry of the browser's progress; anything but the answer (a "solved" flag) is ignored."""
+
+    model_config = ConfigDict(extra="ignore")
+    answer: str = Field(max_length=4000)
+
+
+class JoinRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    code: str = Field(max_length=64, description="The class's join code (any case; spaces and dashes ignored).")
+    name: StudentName = Field(description=f"The name the instructor sees, at most {MAX_NAME} characters.")
+    resume_key: str | None = Field(default=None, max_length=64, description="Given when joining: continues as that student.")
+    progress: dict[str, dict[str, StoredAnswer]] | None = Field(
+        default=None, max_length=200,
+        description="The browser's progress {lesson slug: {exercise id: {answer}}}: each answer is re-checked.")
+
+
+class LoginRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    email: str = Field(max_length=320)
+    password: str = Field(max_length=1024)
+
+
+class NewClassRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    title: ClassTitle
+
+
+class ClassSettingsRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    max_attempts: Annotated[int, Field(strict=True, ge=1, le=MAX_ATTEMPTS_LIMIT)] | None = Field(
+        default=None, description="Attempts allowed per exercise; null: no limit.")
+    hint_after: Count = Field(default=0, description="Hints are shown after this many attempts (0: at once).")

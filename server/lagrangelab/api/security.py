@@ -13,6 +13,10 @@
   encoded ``/``, ``\\``, ``.`` or ``%`` (``..%2f``, ``%2e%2e``, ``%252e``) is a 404 before any
   route or static-file handler sees it;
 * a limit on the request body (``max_body_bytes``; ``too_large``);
+* the CSRF rule of the class server (:class:`CsrfGuard`): a request that changes state and
+  carries a session cookie (or goes to ``/api/class/`` or ``/api/instructor/``) must be
+  ``application/json`` and, when it has an ``Origin`` header, come from the server's own
+  origin; otherwise 403 ``csrf``;
 * CORS, only when origins are configured (none by default).
 
 (The worker pool starts and stops with the app's lifespan, ``api/lifespan.py``.)
@@ -28,10 +32,11 @@ import re
 import time
 from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any
+from urllib.parse import urlsplit
 
 from lagrangelab.app.config import Settings, get_settings
 
-__all__ = ["CSP_APP", "CSP_DOCS", "CSP_SCENE", "SCENE_PREFIXES", "install"]
+__all__ = ["CSP_APP", "CSP_DOCS", "CSP_SCENE", "SCENE_PREFIXES", "CsrfGuard", "install"]
 
 log = logging.getLogger("lagrangelab.requests")
 
@@ -225,6 +230,63 @@ class BodyLimit:
         await self.app(scope, _replay([{"type": "http.request", "body": b"".join(chunks), "more_body": False}], receive), send)
 
 
+class CsrfGuard:
+    """Refuse a cross-site request that would act with a student's or an instructor's session.
+
+    A form or an ``<img>`` on another site can make the browser send the cookies, but not a
+    JSON body (that takes a CORS preflight, which the app never grants to another site), and a
+    browser names the page's origin in ``Origin`` on every cross-site POST. So a state-changing
+    request with a session cookie, or to the class endpoints (a sign-in planted by another site
+    is refused too), needs ``Content-Type: application/json`` and, if it has an ``Origin``, the
+    app's own (scheme, host and port of the request, as the proxy forwarded them).
+    """
+
+    METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
+    PREFIXES = ("/api/class/", "/api/instructor/")
+    COOKIE = re.compile(rb"(?:^|;)\s*lagrangelab_(?:student|instructor)=")
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    @staticmethod
+    def _origin(scheme: str, netloc: str) -> tuple[str, str, int]:
+        """(scheme, host, port) with the scheme's default port filled in."""
+        parts = urlsplit(f"{scheme.lower()}://{netloc}")
+        try:
+            port = parts.port
+        except ValueError:
+            return "", "", -1
+        return parts.scheme, parts.hostname or "", port or (443 if parts.scheme == "https" else 80)
+
+    def refuses(self, scope: Scope) -> str | None:
+        """Why ``scope`` is refused (None: it is not)."""
+        if scope["type"] != "http" or scope.get("method") not in self.METHODS:
+            return None
+        headers: dict[bytes, bytes] = {}
+        for k, v in scope.get("headers", []):
+            headers[k] = headers[k] + b";" + v if k == b"cookie" and k in headers else v
+        if not (self.COOKIE.search(headers.get(b"cookie", b"")) or _local_path(scope).startswith(self.PREFIXES)):
+            return None
+        media = headers.get(b"content-type", b"").split(b";")[0].strip().lower()
+        if media != b"application/json":
+            return "A request that acts for a signed-in user must send JSON (Content-Type: application/json)."
+        origin = headers.get(b"origin")
+        if origin is not None:
+            server = scope.get("server") or ("", None)
+            host = headers.get(b"host", b"").decode("latin-1") or f"{server[0]}:{server[1]}"
+            scheme_, _, rest = origin.decode("latin-1").partition("://")
+            if not rest or self._origin(scheme_, rest) != self._origin(scope.get("scheme", "http"), host):
+                return "This request came from another site; the class endpoints answer only this server's own pages."
+        return None
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        reason = self.refuses(scope)
+        if reason is not None:
+            await _send_json(send, 403, _error_body("csrf", reason))
+            return
+        await self.app(scope, receive, send)
+
+
 def _replay(messages: list[Message], then: Receive | None = None) -> Receive:
     pending = list(messages)
 
@@ -247,6 +309,7 @@ def install(app: Any, settings: Settings | None = None) -> None:
 
         app.add_middleware(CORSMiddleware, allow_origins=list(s.cors_origins), allow_methods=["GET", "POST"],
                            allow_headers=["content-type"], max_age=600)
+    app.add_middleware(CsrfGuard)
     app.add_middleware(BodyLimit, max_bytes=s.max_body_bytes)
     app.add_middleware(PathGuard)
     app.add_middleware(SecurityHeaders)

@@ -16,14 +16,18 @@ import dataclasses
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 from typing import Any
 
 from lagrangelab.core.model.expressions import ExpressionLimits
 from lagrangelab.core.model.model import ModelLimits
 
-__all__ = ["ENV_PREFIX", "Settings", "configure", "get_settings"]
+__all__ = ["DEFAULT_DATA_DIR", "ENV_PREFIX", "Settings", "configure", "get_settings"]
 
 ENV_PREFIX = "LAGRANGELAB_"
+#: The data dir when neither ``--data-dir`` nor ``LAGRANGELAB_DATA_DIR`` names one: relative to the
+#: working directory, so ``make serve`` and the CLI commands run from the repository share it.
+DEFAULT_DATA_DIR = ".lagrangelab-data"
 
 
 @dataclass(frozen=True)
@@ -48,6 +52,9 @@ class Settings:
     max_expression_length: int = field(default=ExpressionLimits.max_length, metadata={"help": "longest expression string, characters"})
     max_expression_nodes: int = field(default=ExpressionLimits.max_nodes, metadata={"help": "most operations in one expression"})
     cors_origins: tuple[str, ...] = field(default=(), metadata={"help": "origins allowed by CORS, comma-separated (none by default)"})
+    data_dir: str = field(default="", metadata={"help": f"folder of the class database (SQLite) and the generated secret key (default ./{DEFAULT_DATA_DIR})"})
+    database_url: str = field(default="", metadata={"help": "SQLAlchemy URL of the class database, e.g. postgresql+psycopg://user:pw@host/db (default: SQLite in the data dir)"})
+    secret_key: str = field(default="", repr=False, metadata={"help": "key that signs the session cookies (default: generated once into the data dir); replicas must share it"})
 
     # ---- construction ---------------------------------------------------------------------
     @classmethod
@@ -80,7 +87,13 @@ class Settings:
             raise ValueError("invalid settings: " + "; ".join(problems))
         return dataclasses.replace(self, root_path=self.root_path.rstrip("/"))
 
-    # ---- derived limits ---------------------------------------------------------------------
+    # ---- derived values ---------------------------------------------------------------------
+    def data_path(self) -> Path:
+        """The data dir: ``data_dir``, else ``$LAGRANGELAB_DATA_DIR`` (also for settings made in
+        code), else :data:`DEFAULT_DATA_DIR` in the working directory; absolute."""
+        chosen = self.data_dir or os.environ.get(ENV_PREFIX + "DATA_DIR") or DEFAULT_DATA_DIR
+        return Path(chosen).expanduser().resolve()
+
     def model_limits(self) -> ModelLimits:
         """The limits a posted model is validated against."""
         expr = dataclasses.replace(

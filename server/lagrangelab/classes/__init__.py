@@ -1,0 +1,19 @@
+"""The class layer: instructors, classes with join codes, students and their recorded answers.
+
+Between ``app`` (the service that checks answers) and ``api`` (the routes); no web imports here,
+so the CLI (``lagrangelab instructor add``, ``class create``, ``db upgrade``) uses it as the
+routes do. One concept a module:
+
+* ``schema.py``: the tables (SQLAlchemy 2 typed ORM); ``migrations/``: their Alembic history;
+* ``database.py``: the engine (SQLite in the data dir by default, PostgreSQL by URL), read and
+  write transactions, the migration at start-up;
+* ``accounts.py``: instructors, argon2 password hashes, the sign-in throttle (kept in the
+  database, so it holds across replicas);
+* ``sessions.py``: the secret key and the signed session cookies (a random token whose hash is
+  a row, so a sign-out or a new sign-in ends it on every replica);
+* ``roster.py``: classes, join codes, students, names;
+* ``exercises.py``: the course's exercises (id → model and target) read from the lessons;
+* ``progress.py``: attempts, a student's progress, the instructor's grid, the wrong answers;
+* ``grades.py``: the grade file (CSV that a gradebook imports);
+* ``service.py``: :class:`ClassService`, what the routes call, and :func:`build_class_service`.
+"""

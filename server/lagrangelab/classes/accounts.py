@@ -1,0 +1,135 @@
+"""Instructors: accounts made from the CLI, argon2 password hashes, and a sign-in throttle.
+
+Passwords are hashed with argon2id (``argon2-cffi``'s defaults, RFC 9106's low-memory profile);
+a hash made with older parameters is renewed at the next sign-in. A wrong e-mail costs the same
+hash as a wrong password and gets the same answer (``bad_credentials``), so neither the answer
+nor its timing tells which e-mails have accounts.
+
+The throttle counts sign-ins per address and per e-mail over the last minute in the database
+(``login_attempts``), so it holds across replicas on one PostgreSQL. Each attempt is stored and
+committed *before* the password is checked and deleted again when it succeeds: two replicas
+racing cannot both see "9 so far", so past :data:`MAX_FAILURES` failures a minute every further
+sign-in is 429 ``too_many_attempts`` (a refused one counts too, so hammering keeps it closed).
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+from datetime import timedelta
+
+from argon2 import PasswordHasher
+from argon2.exceptions import InvalidHashError, VerificationError
+from sqlalchemy import delete, func, select
+
+from lagrangelab.classes.database import Database
+from lagrangelab.classes.errors import ClassError
+from lagrangelab.classes.schema import Instructor, LoginAttempt, utcnow
+
+__all__ = ["MAX_FAILURES", "MIN_PASSWORD", "Accounts", "check_password", "normalize_email"]
+
+MIN_PASSWORD = 10
+MAX_PASSWORD = 1024
+MAX_EMAIL = 254
+MAX_FAILURES = 10
+WINDOW_S = 60
+_EMAIL_RE = re.compile(r"^[^@\s]+@[^@\s]+$")
+
+_hasher = PasswordHasher()
+
+
+@functools.cache
+def _dummy_hash() -> str:
+    """A hash to verify against when the e-mail is unknown (the same work as a real one)."""
+    return _hasher.hash("no account has this password")
+
+
+def normalize_email(email: str) -> str:
+    """``email`` stripped and in lower case; ``bad_shape`` unless it looks like one."""
+    value = email.strip().lower() if isinstance(email, str) else ""
+    if len(value) > MAX_EMAIL:
+        raise ClassError("too_large", f"An e-mail address has at most {MAX_EMAIL} characters.", "email")
+    if not _EMAIL_RE.match(value):
+        raise ClassError("bad_shape", "Give an e-mail address such as name@school.edu.", "email")
+    return value
+
+
+def check_password(password: str) -> str:
+    if not isinstance(password, str) or len(password) < MIN_PASSWORD:
+        raise ClassError("bad_shape", f"A password has at least {MIN_PASSWORD} characters.", "password")
+    if len(password) > MAX_PASSWORD:
+        raise ClassError("too_large", f"A password has at most {MAX_PASSWORD} characters.", "password")
+    return password
+
+
+class Accounts:
+    """The instructors of one database."""
+
+    def __init__(self, db: Database) -> None:
+        self.db = db
+
+    def add(self, email: str, password: str) -> Instructor:
+        """A new instructor; ``bad_shape`` if the e-mail has one already."""
+        email = normalize_email(email)
+        digest = _hasher.hash(check_password(password))
+        with self.db.write() as s:
+            if s.scalars(select(Instructor).where(Instructor.email == email)).first() is not None:
+                raise ClassError("bad_shape", f"There is an instructor {email} already.", "email")
+            instructor = Instructor(email=email, password_hash=digest)
+            s.add(instructor)
+        return instructor
+
+    def set_password(self, email: str, password: str) -> Instructor:
+        email = normalize_email(email)
+        digest = _hasher.hash(check_password(password))
+        with self.db.write() as s:
+            instructor = s.scalars(select(Instructor).where(Instructor.email == email)).first()
+            if instructor is None:
+                raise ClassError("bad_credentials", f"There is no instructor {email}.", "email")
+            instructor.password_hash = digest
+        return instructor
+
+    def find(self, email: str) -> Instructor | None:
+        email = normalize_email(email)
+        with self.db.read() as s:
+            return s.scalars(select(Instructor).where(Instructor.email == email)).first()
+
+    def get(self, instructor_id: int) -> Instructor | None:
+        with self.db.read() as s:
+            return s.get(Instructor, instructor_id)
+
+    def authenticate(self, email: str, password: str, address: str) -> Instructor:
+        """The instructor whose e-mail and password these are; ``too_many_attempts`` (429) past
+        the throttle, ``bad_credentials`` (401) otherwise."""
+        email = (email or "").strip().lower()[:MAX_EMAIL]
+        address = (address or "unknown")[:64]
+        now = utcnow()
+        with self.db.write() as s:
+            s.execute(delete(LoginAttempt).where(LoginAttempt.at < now - timedelta(hours=1)))
+            attempt = LoginAttempt(address=address, email=email, at=now)
+            s.add(attempt)
+        since = now - timedelta(seconds=WINDOW_S)
+        with self.db.read() as s:
+            by_address = s.scalar(select(func.count()).where(LoginAttempt.address == address, LoginAttempt.at >= since))
+            by_email = s.scalar(select(func.count()).where(LoginAttempt.email == email, LoginAttempt.at >= since))
+            instructor = s.scalars(select(Instructor).where(Instructor.email == email)).first()
+        if max(by_address or 0, by_email or 0) > MAX_FAILURES:
+            raise ClassError("too_many_attempts", "Too many failed sign-ins in the last minute; wait a minute and try again.")
+        if not self._verify(instructor, password):
+            raise ClassError("bad_credentials", "The e-mail or the password is wrong.")
+        with self.db.write() as s:
+            s.execute(delete(LoginAttempt).where(LoginAttempt.id == attempt.id))
+            if _hasher.check_needs_rehash(instructor.password_hash):
+                s.get(Instructor, instructor.id).password_hash = _hasher.hash(password)
+        return instructor
+
+    @staticmethod
+    def _verify(instructor: Instructor | None, password: str) -> bool:
+        password = password if isinstance(password, str) else ""
+        try:
+            _hasher.verify(instructor.password_hash if instructor else _dummy_hash(), password[:MAX_PASSWORD])
+        except (VerificationError, InvalidHashError):
+            return False
+        return instructor is not None
+
+

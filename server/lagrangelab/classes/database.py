@@ -1,0 +1,156 @@
+"""The class database: an SQLAlchemy engine, read and write transactions, the schema migration.
+
+The default is an embedded SQLite file, ``<data dir>/lagrangelab.sqlite3``; ``--database-url``
+(``LAGRANGELAB_DATABASE_URL``) names another, e.g. ``postgresql+psycopg://user:pw@host/db``.
+
+SQLite is opened for a server with many request threads:
+
+* ``journal_mode=WAL``: readers (the instructor's grid) never wait for the writer, nor it for them;
+* ``synchronous=FULL``: each commit is fsynced to the WAL before it returns. ``NORMAL`` would
+  already keep every acknowledged write through a ``kill -9`` of the server (the WAL is written
+  to the operating system at commit, and the file survives the process), but not through a power
+  cut or a kernel crash, where the last commits may still sit in the page cache. An attempt a
+  student saw as recorded must survive both; one fsync per answer is cheap at a class's rate
+  (``bench/load.py`` measures it);
+* a busy timeout (:data:`BUSY_TIMEOUT_S`), so concurrent writers wait for the lock instead of
+  failing, and write transactions that start with ``BEGIN IMMEDIATE``: they take the write lock
+  first, so a transaction that reads and then writes never fails half-way on a lock it cannot
+  upgrade (``SQLITE_BUSY_SNAPSHOT``, which no timeout waits out).
+
+PostgreSQL runs at its default ``READ COMMITTED``; the migration at start-up holds an advisory
+lock, so replicas starting together migrate once. Errors of the database itself (unreachable,
+locked past the timeout) become :class:`~.errors.ClassError` ``unavailable`` (503).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import Engine, create_engine, event, text
+from sqlalchemy.engine import URL, make_url
+from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import TimeoutError as PoolTimeout
+from sqlalchemy.orm import Session, sessionmaker
+
+from lagrangelab.app.config import Settings
+from lagrangelab.classes.errors import ClassError
+
+__all__ = ["BUSY_TIMEOUT_S", "MIGRATIONS", "SQLITE_FILE", "Database", "database_url"]
+
+log = logging.getLogger("lagrangelab.classes")
+
+SQLITE_FILE = "lagrangelab.sqlite3"
+BUSY_TIMEOUT_S = 20.0
+MIGRATIONS = Path(__file__).resolve().parent / "migrations"
+#: PostgreSQL advisory lock held while migrating (any constant; "LLAB" in ASCII)
+MIGRATION_LOCK = 0x4C4C4142
+
+
+def database_url(settings: Settings) -> str:
+    """``settings.database_url``, or the SQLite file in the data dir (created, mode 0700)."""
+    if settings.database_url:
+        return settings.database_url
+    folder = settings.data_path()
+    folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+    return URL.create("sqlite", database=str(folder / SQLITE_FILE)).render_as_string()
+
+
+class Database:
+    """One engine and its two kinds of transaction: :meth:`read` and :meth:`write`."""
+
+    def __init__(self, url: str) -> None:
+        self.url = make_url(url)
+        self.is_sqlite = self.url.get_backend_name() == "sqlite"
+        self.engine = _sqlite_engine(self.url) if self.is_sqlite else create_engine(
+            self.url, pool_pre_ping=True, pool_size=10, max_overflow=30, pool_timeout=BUSY_TIMEOUT_S)
+        writer: Engine = self.engine.execution_options(sqlite_begin="BEGIN IMMEDIATE") if self.is_sqlite else self.engine
+        self._reads = sessionmaker(self.engine, expire_on_commit=False)
+        self._writes = sessionmaker(writer, expire_on_commit=False)
+        self._ready = False
+        self._lock = threading.Lock()
+
+    def describe(self) -> str:
+        """The URL without its password (for logs and the CLI)."""
+        return self.url.render_as_string(hide_password=True)
+
+    # ---- transactions ----------------------------------------------------------------------
+    @contextlib.contextmanager
+    def read(self) -> Iterator[Session]:
+        """A transaction that only reads (never waits for a writer on SQLite)."""
+        self.ready()
+        with _unavailable_on_failure(), self._reads() as session, session.begin():
+            yield session
+
+    @contextlib.contextmanager
+    def write(self) -> Iterator[Session]:
+        """A transaction that writes, committed (durably) when the block ends without error."""
+        self.ready()
+        with _unavailable_on_failure(), self._writes() as session, session.begin():
+            yield session
+
+    # ---- schema ----------------------------------------------------------------------------
+    def ready(self) -> None:
+        """Migrate the schema to the newest revision once per process (the app's start-up does
+        it first; this covers an app used without its lifespan)."""
+        if self._ready:
+            return
+        with self._lock:
+            if not self._ready:
+                with _unavailable_on_failure():
+                    self.upgrade()
+                self._ready = True
+
+    def upgrade(self) -> str:
+        """Run the Alembic migrations up to ``head`` (idempotent); returns the revision."""
+        from alembic import command
+        from alembic.config import Config
+        from alembic.runtime.migration import MigrationContext
+
+        config = Config()
+        config.set_main_option("script_location", str(MIGRATIONS))
+        writer = self.engine.execution_options(sqlite_begin="BEGIN IMMEDIATE") if self.is_sqlite else self.engine
+        with writer.begin() as conn:  # one transaction: on SQLite the write lock, on PostgreSQL a lock
+            if not self.is_sqlite:
+                conn.execute(text("SELECT pg_advisory_xact_lock(:key)"), {"key": MIGRATION_LOCK})
+            config.attributes["connection"] = conn
+            command.upgrade(config, "head")
+            revision = MigrationContext.configure(conn).get_current_revision() or ""
+        log.info("class database %s at revision %s", self.describe(), revision)
+        return revision
+
+    def dispose(self) -> None:
+        self.engine.dispose()
+
+
+@contextlib.contextmanager
+def _unavailable_on_failure() -> Iterator[None]:
+    try:
+        yield
+    except (OperationalError, PoolTimeout) as exc:
+        log.error("class database error: %s", exc)
+        raise ClassError("unavailable", "The class database did not answer in time; try again in a moment.") from None
+
+
+def _sqlite_engine(url: URL) -> Engine:
+    engine = create_engine(url, connect_args={"timeout": BUSY_TIMEOUT_S, "check_same_thread": False},
+                           pool_size=8, max_overflow=40, pool_timeout=BUSY_TIMEOUT_S)
+
+    @event.listens_for(engine, "connect")
+    def _on_connect(dbapi_connection: Any, _record: Any) -> None:
+        dbapi_connection.isolation_level = None  # the driver starts no transactions: _on_begin does
+        cursor = dbapi_connection.cursor()
+        for pragma in ("journal_mode=WAL", "synchronous=FULL", f"busy_timeout={int(BUSY_TIMEOUT_S * 1000)}",
+                       "foreign_keys=ON"):
+            cursor.execute(f"PRAGMA {pragma}")
+        cursor.close()
+
+    @event.listens_for(engine, "begin")
+    def _on_begin(conn: Any) -> None:
+        conn.exec_driver_sql(conn.get_execution_options().get("sqlite_begin", "BEGIN"))
+
+    return engine

@@ -1,0 +1,140 @@
+"""Attempts and what they add up to: a student's progress, the instructor's grid, wrong answers.
+
+An attempt is written, and its transaction committed, before the check's result goes back to
+the student (:meth:`Progress.record`); on SQLite the commit is fsynced (``database.py``), so an
+answer shown as recorded survives a crash of the server or of the machine.
+
+The grid's change cursor (:meth:`Progress.cursor`) is made of counts that only grow (students,
+attempts) and the class's settings revision. A new attempt changes it whichever replica stored
+it and in whatever order concurrent transactions commit, which a "largest id seen" cursor would
+not guarantee on PostgreSQL (ids are drawn before commit). It is read before the grid in the
+same transaction, so the grid returned is never older than its cursor.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, defaultdict
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import case, func, select
+
+from lagrangelab.classes.database import Database
+from lagrangelab.classes.errors import ClassError
+from lagrangelab.classes.schema import Attempt, Classroom, Student, utcnow
+
+__all__ = ["MAX_WRONG_ANSWERS", "Progress", "iso", "normalize_answer"]
+
+MAX_WRONG_ANSWERS = 50
+
+
+def iso(when: datetime | None) -> str | None:
+    """A stored (naive UTC) time as ISO 8601 with ``Z``."""
+    return None if when is None else when.isoformat(timespec="seconds") + "Z"
+
+
+def normalize_answer(answer: str) -> str:
+    """The form in which equal wrong answers are grouped: without any whitespace."""
+    return "".join(answer.split())
+
+
+_SOLVED = func.sum(case((Attempt.correct, 1), else_=0))
+
+
+class Progress:
+    """The attempts of one database."""
+
+    def __init__(self, db: Database) -> None:
+        self.db = db
+
+    # ---- a student -------------------------------------------------------------------------
+    def attempts(self, student_id: str, exercise_id: str) -> int:
+        with self.db.read() as s:
+            return s.scalar(select(func.count()).select_from(Attempt)
+                            .where(Attempt.student_id == student_id, Attempt.exercise_id == exercise_id)) or 0
+
+    def record(self, student: Student, exercise_id: str, answer: str, correct: bool, kind: str, *,
+               limit: int | None = None, source: str = "answer") -> tuple[int, bool]:
+        """Store one checked answer (committed when this returns): (attempts at this exercise
+        now, solved now). Past ``limit`` attempts nothing is stored (``no_attempts_left``)."""
+        with self.db.write() as s:
+            # the student's row, locked on PostgreSQL: one student's concurrent answers count in turn
+            s.execute(select(Student.id).where(Student.id == student.id).with_for_update())
+            done, solved = s.execute(
+                select(func.count(), func.coalesce(_SOLVED, 0)).where(
+                    Attempt.student_id == student.id, Attempt.exercise_id == exercise_id)).one()
+            if limit is not None and done >= limit:
+                raise ClassError("no_attempts_left", f"You have used all {limit} attempts at this exercise.", "exercise")
+            s.add(Attempt(student_id=student.id, class_id=student.class_id, exercise_id=exercise_id,
+                          answer=answer, correct=correct, kind=kind, source=source, created_at=utcnow()))
+        return done + 1, bool(solved) or correct
+
+    def of_student(self, student_id: str) -> dict[str, dict[str, Any]]:
+        """``{exercise id: {"attempts", "solved", "solved_at"}}`` for every exercise tried."""
+        first_solved = func.min(case((Attempt.correct, Attempt.created_at), else_=None))
+        with self.db.read() as s:
+            rows = s.execute(select(Attempt.exercise_id, func.count(), first_solved)
+                             .where(Attempt.student_id == student_id).group_by(Attempt.exercise_id)).all()
+        return {eid: {"attempts": n, "solved": at is not None, "solved_at": iso(at)} for eid, n, at in rows}
+
+    # ---- a class ---------------------------------------------------------------------------
+    @staticmethod
+    def _cursor(s: Any, classroom: Classroom) -> str:
+        revision = s.scalar(select(Classroom.revision).where(Classroom.id == classroom.id)) or 0
+        students = s.scalar(select(func.count()).select_from(Student).where(Student.class_id == classroom.id)) or 0
+        attempts, last = s.execute(select(func.count(), func.coalesce(func.max(Attempt.id), 0))
+                                   .where(Attempt.class_id == classroom.id)).one()
+        return f"{revision}.{students}.{attempts}.{last}"
+
+    def cursor(self, classroom: Classroom) -> str:
+        """A string that changes whenever the class's grid or settings change."""
+        with self.db.read() as s:
+            return self._cursor(s, classroom)
+
+    def grid(self, classroom: Classroom, exercise_ids: list[str]) -> dict[str, Any]:
+        """The students × exercises grid (exercises of the course only), and its cursor."""
+        known = set(exercise_ids)
+        with self.db.read() as s:
+            cursor = self._cursor(s, classroom)  # first: the rows read below are at least this new
+            students = s.scalars(select(Student).where(Student.class_id == classroom.id)
+                                 .order_by(Student.created_at, Student.id)).all()
+            rows = s.execute(select(Attempt.student_id, Attempt.exercise_id, func.count(), _SOLVED)
+                             .where(Attempt.class_id == classroom.id)
+                             .group_by(Attempt.student_id, Attempt.exercise_id)).all()
+        cells: dict[str, dict[str, dict[str, Any]]] = defaultdict(dict)
+        for sid, eid, n, solved in rows:
+            if eid in known:
+                cells[sid][eid] = {"attempts": int(n), "solved": bool(solved)}
+        return {
+            "cursor": cursor,
+            "students": [{
+                "id": st.id, "name": st.name,
+                "solved": sum(c["solved"] for c in cells.get(st.id, {}).values()),
+                "attempts": sum(c["attempts"] for c in cells.get(st.id, {}).values()),
+                "last_seen": iso(st.last_seen),
+            } for st in students],
+            "cells": {st.id: cells.get(st.id, {}) for st in students},
+        }
+
+    def wrong_answers(self, classroom: Classroom, exercise_id: str) -> dict[str, Any]:
+        """One exercise in a class: attempts, students who solved it, and the wrong answers
+        grouped (whitespace ignored), most frequent first, with the kind of difference."""
+        with self.db.read() as s:
+            rows = s.execute(select(Attempt.student_id, Attempt.answer, Attempt.correct, Attempt.kind)
+                             .where(Attempt.class_id == classroom.id, Attempt.exercise_id == exercise_id)).all()
+        groups: dict[str, dict[str, Any]] = {}
+        for sid, answer, correct, kind in rows:
+            if correct:
+                continue
+            g = groups.setdefault(normalize_answer(answer), {"answer": answer, "count": 0, "kinds": Counter(), "who": set()})
+            g["count"] += 1
+            g["kinds"][kind] += 1
+            g["who"].add(sid)
+        ranked = sorted(groups.values(), key=lambda g: (-g["count"], g["answer"]))[:MAX_WRONG_ANSWERS]
+        return {
+            "attempts": len(rows),
+            "solved": len({sid for sid, _, correct, _ in rows if correct}),
+            "students": len({sid for sid, *_ in rows}),
+            "wrong_answers": [{"answer": g["answer"], "count": g["count"], "kind": g["kinds"].most_common(1)[0][0],
+                               "students": len(g["who"])} for g in ranked],
+        }
