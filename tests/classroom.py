@@ -12,7 +12,9 @@ from argon2 import PasswordHasher
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
+from lagrangelab.api.cookies import INSTRUCTOR_COOKIE
 from lagrangelab.classes.schema import Instructor
+from lagrangelab.classes.sessions import INSTRUCTOR
 
 PASSWORD = "correct horse battery staple"
 
@@ -64,11 +66,17 @@ def with_cookie(app: FastAPI, name: str, value: str) -> TestClient:
     return c
 
 
-def signed_in(app: FastAPI, email: str = "prof@example.edu") -> TestClient:
-    c = client(app)
-    r = c.post("/api/instructor/login", json={"email": email, "password": PASSWORD})
-    assert r.status_code == 200, r.text
-    return c
+def signed_in(app: FastAPI, email: str = "prof@example.edu", *, login: bool = False) -> TestClient:
+    """A client with the instructor's cookie: from ``POST /api/instructor/login`` with
+    ``login=True``, else issued directly (the same session, without spending a password hash)."""
+    if login:
+        c = client(app)
+        r = c.post("/api/instructor/login", json={"email": email, "password": PASSWORD})
+        assert r.status_code == 200, r.text
+        return c
+    classes = app.state.classes
+    instructor = classes.accounts.find(email)
+    return with_cookie(app, INSTRUCTOR_COOKIE, classes.sessions.open(INSTRUCTOR, str(instructor.id)))
 
 
 def joined(app: FastAPI, code: str, name: str) -> TestClient:

@@ -147,7 +147,7 @@ def test_browser_progress_is_rechecked_on_joining(class_app):
 
 def test_the_instructor_sees_the_class(class_app):
     code = new_class(class_app)
-    teacher = signed_in(class_app)
+    teacher = signed_in(class_app, login=True)
     assert teacher.get("/api/instructor/me").json() == {"instructor": {"email": "prof@example.edu"}}
     listed = teacher.get("/api/instructor/classes").json()
     assert [(c["code"], c["title"], c["students"]) for c in listed] == [(code, "Robot dynamics", 0)]

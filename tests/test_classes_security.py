@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import csv
 import io
+from datetime import timedelta
 
 import pytest
+from sqlalchemy import func, select
 
 from classroom import (
     PASSWORD,
@@ -26,6 +28,7 @@ from classroom import (
 from lagrangelab.api.cookies import INSTRUCTOR_COOKIE, STUDENT_COOKIE
 from lagrangelab.classes.accounts import MAX_FAILURES
 from lagrangelab.classes.errors import ClassError
+from lagrangelab.classes.schema import LoginAttempt, utcnow
 
 # ---- CSRF -------------------------------------------------------------------------------------
 
@@ -78,7 +81,7 @@ def test_a_new_session_on_every_sign_in_and_join(class_app):
     the signed-in session; it is closed when a new one is issued."""
     code = new_class(class_app)
     add_instructor(class_app, "other@example.edu")
-    attacker = signed_in(class_app, "other@example.edu")
+    attacker = signed_in(class_app, "other@example.edu", login=True)
     planted = attacker.cookies[INSTRUCTOR_COOKIE]
     r = with_cookie(class_app, INSTRUCTOR_COOKIE, planted).post(
         "/api/instructor/login", json={"email": "prof@example.edu", "password": PASSWORD})
@@ -169,22 +172,23 @@ def test_sign_in_is_throttled_per_email_and_per_address(class_app):
 
 
 def test_the_throttle_counts_each_email_over_addresses_and_each_address_over_emails(class_app):
+    """Failures of the last minute as the database holds them (from any replica): ten for one
+    e-mail from ten addresses (a botnet), ten from one address over ten e-mails."""
     add_instructor(class_app, "prof@example.edu")
+    add_instructor(class_app, "calm@example.edu")
     accounts = class_app.state.classes.accounts
-    for i in range(MAX_FAILURES):  # one e-mail from ten addresses (a botnet)
-        with pytest.raises(ClassError, match="wrong"):
-            accounts.authenticate("prof@example.edu", "guess", f"10.0.0.{i}")
-    with pytest.raises(ClassError) as refused:
-        accounts.authenticate("prof@example.edu", PASSWORD, "10.0.1.1")
-    assert refused.value.code == "too_many_attempts"
-    for i in range(MAX_FAILURES):  # one address trying ten e-mails
-        with pytest.raises(ClassError, match="wrong"):
-            accounts.authenticate(f"user{i}@example.edu", "guess", "10.9.9.9")
-    with pytest.raises(ClassError) as refused:
-        accounts.authenticate("someone@example.edu", "guess", "10.9.9.9")
-    assert refused.value.code == "too_many_attempts"
-    add_instructor(class_app, "calm@example.edu")  # others sign in as usual
-    assert accounts.authenticate("calm@example.edu", PASSWORD, "10.0.2.2").email == "calm@example.edu"
+    now = utcnow()
+    with class_app.state.classes.db.write() as s:
+        s.add_all([LoginAttempt(address=f"10.0.0.{i}", email="prof@example.edu", at=now) for i in range(MAX_FAILURES)])
+        s.add_all([LoginAttempt(address="10.9.9.9", email=f"user{i}@example.edu", at=now) for i in range(MAX_FAILURES)])
+        s.add(LoginAttempt(address="10.8.8.8", email="calm@example.edu", at=now - timedelta(seconds=61)))  # too old to count
+    for email, address in (("prof@example.edu", "10.0.1.1"), ("someone@example.edu", "10.9.9.9")):
+        with pytest.raises(ClassError) as refused:
+            accounts.authenticate(email, PASSWORD, address)
+        assert refused.value.code == "too_many_attempts"
+    assert accounts.authenticate("calm@example.edu", PASSWORD, "10.8.8.8").email == "calm@example.edu"
+    with class_app.state.classes.db.read() as s:  # the successful sign-in left no failure behind
+        assert s.scalar(select(func.count()).select_from(LoginAttempt).where(LoginAttempt.email == "calm@example.edu")) == 1
 
 
 @pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
