@@ -1,25 +1,36 @@
 """Fifty students on one server: latency per endpoint under concurrent load.
 
-Starts ``lagrangelab serve`` itself (127.0.0.1, a free port, a subprocess), waits until the
-built-ins are warm, then runs ``--clients`` concurrent clients (asyncio + httpx). Each client
-repeats, ``--rounds`` times or until ``--seconds`` have passed: load the course page ``/`` and a
-lesson page ``/lessons/<slug>`` (``/api/models`` if the pages are missing), derive a built-in
-model (cached), evaluate it at a random state and run a 2 s simulation (skipped with a note if
-``/api/simulate`` is missing). Prints errors, p50/p99/max per endpoint, and the server's RSS
-(the server process plus its derivation workers).
+Starts ``lagrangelab serve`` itself (127.0.0.1, a free port, a subprocess, a fresh data dir),
+waits until the built-ins are warm, then runs ``--clients`` concurrent clients (asyncio + httpx).
+Each client joins a class (made beforehand with ``lagrangelab instructor add`` and ``class
+create`` on the server's data dir) and repeats, ``--rounds`` times or until ``--seconds`` have
+passed: load the course page ``/`` and a lesson page ``/lessons/<slug>`` (``/api/models`` if the
+pages are missing), answer an exercise (``POST /api/check`` with ``exercise``, recorded: right or
+wrong in turn), read its own progress (``GET /api/me``), derive a built-in model (cached),
+evaluate it at a random state and run a 2 s simulation (skipped with a note if
+``/api/simulate`` is missing). Meanwhile an instructor polls the class's grid every
+``--poll`` seconds as the page would (``GET /api/instructor/classes/{code}?since=<cursor>``:
+the whole grid when it changed). At the end the grid must hold every attempt that was answered
+``"recorded": true``, student by student ("no write lost"). Prints errors, p50/p99/max per
+endpoint, and the server's RSS (the server process plus its derivation workers).
 
     .venv/bin/python bench/load.py                 # 50 clients, 5 rounds, at most 120 s
     .venv/bin/python bench/load.py --clients 10 --rounds 2
+    .venv/bin/python bench/load.py --no-class      # as before the class server: no joining
 
-Targets: 0 errors; p99 < 0.5 s for pages, cached derive and evaluate; < 3 s for the simulation.
+Targets: 0 errors and no write lost; p99 < 0.5 s for pages, cached derive, evaluate, the
+dashboard, a recorded answer and ``/api/me``; < 3 s for the simulation (none for the joins,
+which all come in the same instant).
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import os
 import random
+import shutil
 import socket
 import statistics
 import subprocess
@@ -36,14 +47,39 @@ try:
 except ImportError:  # pragma: no cover
     psutil = None
 
-TARGETS_S = {"page /": 0.5, "page /lessons": 0.5, "api /models": 0.5, "derive (cached)": 0.5, "evaluate": 0.5, "simulate 2 s": 3.0}
+TARGETS_S = {"page /": 0.5, "page /lessons": 0.5, "api /models": 0.5, "derive (cached)": 0.5, "evaluate": 0.5,
+             "simulate 2 s": 3.0, "check (recorded)": 0.5, "me": 0.5, "dashboard": 0.5}
+# (no target for "join": every client joins in the same instant, a burst no class makes)
 MODEL = "two_link_arm"
+PASSWORD = "load test password"
+#: exercise id -> (a right answer, a wrong one); students answer them in turn
+ANSWERS = {
+    "l01-pendulum-torque": ("m*l**2*theta_ddot + m*g*l*sin(theta)", "m*l**2*theta_ddot - m*g*l*sin(theta)"),
+    "l01-msd-equation": ("m*x_ddot + b*x_dot + k*x", "m*x_ddot + b*x_dot - k*x"),
+    "l03-pendulum-kinetic": ("m*l**2*theta_dot**2/2", "m*l**2*theta_dot**2"),
+    "l06-pendulum-holding": ("m*g*l*sin(theta)", "-m*g*l*sin(theta)"),
+    "l09-two-link-m11": ("I1 + I2 + m1*lc1**2 + m2*(l1**2 + lc2**2 + 2*l1*lc2*cos(q2))", "I1 + I2 + m1*lc1**2 + m2*(l1**2 + lc2**2)"),
+}
 
 
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def cli(*args: str, stdin: str = "") -> str:
+    """Run ``lagrangelab ARGS``; its standard output."""
+    r = subprocess.run([sys.executable, "-m", "lagrangelab.cli", *args], input=stdin, capture_output=True, text=True, timeout=120)
+    if r.returncode != 0:
+        raise SystemExit(f"lagrangelab {' '.join(args[:2])} failed: {r.stderr}")
+    return r.stdout
+
+
+def make_class(data_dir: str) -> str:
+    """An instructor and a class in the server's data dir, by the CLI; the join code."""
+    cli("instructor", "add", "load@example.edu", "--password-stdin", "--data-dir", data_dir, stdin=PASSWORD + "\n")
+    return cli("class", "create", "Load test", "--instructor", "load@example.edu", "--data-dir", data_dir).split()[-1]
 
 
 def start_server(port: int, log_path: Path, extra: list[str]) -> subprocess.Popen:
@@ -106,7 +142,11 @@ class Recorder:
 
 async def student(i: int, c: httpx.AsyncClient, plan: dict, rec: Recorder, rounds: int, stop_at: float) -> None:
     rng = random.Random(i)
-    for _ in range(rounds):
+    if plan["code"]:
+        r = await rec.call("join", c.post("/api/class/join", json={"code": plan["code"], "name": f"load student {i}"}))
+        plan["recorded"][i] = 0
+        plan["ids"][i] = r.json()["student"]["id"] if r is not None and r.status_code == 200 else None
+    for k in range(rounds):
         if time.monotonic() > stop_at:
             return
         if plan["pages"]:
@@ -114,6 +154,15 @@ async def student(i: int, c: httpx.AsyncClient, plan: dict, rec: Recorder, round
             await rec.call("page /lessons", c.get(f"/lessons/{rng.choice(plan['slugs'])}"))
         else:
             await rec.call("api /models", c.get("/api/models"))
+        if plan["code"]:
+            exercise = list(ANSWERS)[(i + k) % len(ANSWERS)]
+            answer = ANSWERS[exercise][(i + k) % 2]
+            r = await rec.call("check (recorded)", c.post("/api/check", json={"exercise": exercise, "answer": answer}))
+            if r is not None and r.status_code == 200 and r.json().get("recorded") is True:
+                plan["recorded"][i] += 1
+            elif r is not None and r.status_code == 200:
+                rec.errors.append(f"check (recorded): not recorded: {r.text[:160]}")
+            await rec.call("me", c.get("/api/me"))
         await rec.call("derive (cached)", c.post("/api/derive", json={"model": MODEL}))
         q = [rng.uniform(-3, 3) for _ in range(2)]
         qd = [rng.uniform(-2, 2) for _ in range(2)]
@@ -123,8 +172,37 @@ async def student(i: int, c: httpx.AsyncClient, plan: dict, rec: Recorder, round
                 "model": MODEL, "q0": q, "qdot0": qd, "t_final": 2.0, "dt": 0.001, "integrator": "rk4", "samples": 201}))
 
 
+async def instructor(base: str, plan: dict, rec: Recorder, period_s: float, done: asyncio.Event) -> None:
+    """Sign in, then poll the grid as the page would until the students are done."""
+    async with httpx.AsyncClient(base_url=base, timeout=30) as c:
+        r = await c.post("/api/instructor/login", json={"email": "load@example.edu", "password": PASSWORD})
+        if r.status_code != 200:
+            rec.errors.append(f"instructor login: HTTP {r.status_code} {r.text[:160]}")
+            return
+        cursor = None
+        while not done.is_set():
+            params = {"since": cursor} if cursor else {}
+            t0 = time.perf_counter()
+            r = await c.get(f"/api/instructor/classes/{plan['code']}", params=params)
+            rec.times["dashboard"].append(time.perf_counter() - t0)
+            if r.status_code != 200:
+                rec.errors.append(f"dashboard: HTTP {r.status_code} {r.text[:160]}")
+            else:
+                body = r.json()
+                cursor = body["cursor"]
+                plan["polls"][body["changed"]] += 1
+            with contextlib.suppress(TimeoutError):  # (the wait ends early when the students are done)
+                await asyncio.wait_for(done.wait(), timeout=period_s)
+        # every attempt answered "recorded" is in the grid, student by student
+        grid = (await c.get(f"/api/instructor/classes/{plan['code']}")).json()
+        stored = {s["id"]: s["attempts"] for s in grid["students"]}
+        plan["lost"] = sum(max(0, n - stored.get(plan["ids"].get(i), 0)) for i, n in plan["recorded"].items())
+        plan["stored"] = sum(stored.values())
+
+
 async def probe(base: str) -> dict:
-    plan = {"pages": True, "slugs": [], "simulate": True, "notes": []}
+    plan = {"pages": True, "slugs": [], "simulate": True, "notes": [], "code": "", "recorded": {}, "ids": {},
+            "polls": {True: 0, False: 0}, "lost": 0, "stored": 0}
     async with httpx.AsyncClient(base_url=base, timeout=60) as c:
         lessons = await c.get("/api/lessons")
         if lessons.status_code == 200 and lessons.json():
@@ -155,10 +233,13 @@ async def run(args: argparse.Namespace) -> int:
     port = free_port()
     base = f"http://127.0.0.1:{port}"
     log_path = Path(tempfile.gettempdir()) / f"lagrangelab-load-{port}.log"
-    proc = start_server(port, log_path, args.server_args)
+    data_dir = tempfile.mkdtemp(prefix="lagrangelab-load-data-")
+    code = "" if args.no_class else make_class(data_dir)
+    proc = start_server(port, log_path, ["--data-dir", data_dir, *args.server_args])
     try:
         await wait_ready(base)
         plan = await probe(base)
+        plan["code"] = code
         if args.no_simulate:
             plan["simulate"] = False
             plan["notes"].append("simulation left out (--no-simulate)")
@@ -179,8 +260,13 @@ async def run(args: argparse.Namespace) -> int:
         # which would otherwise be counted as the first requests' latency
         clients = [httpx.AsyncClient(base_url=base, timeout=30) for _ in range(args.clients)]
         t0 = time.perf_counter()
+        done = asyncio.Event()
+        watcher = asyncio.create_task(instructor(base, plan, rec, args.poll, done)) if code else None
         await asyncio.gather(*(student(i, c, plan, rec, args.rounds, stop_at) for i, c in enumerate(clients)))
         wall = time.perf_counter() - t0
+        done.set()
+        if watcher is not None:
+            await watcher
         for c in clients:
             await c.aclose()
         cpu = cpu_s(proc) - cpu0
@@ -192,6 +278,7 @@ async def run(args: argparse.Namespace) -> int:
             proc.wait(timeout=20)
         except subprocess.TimeoutExpired:
             proc.kill()
+        shutil.rmtree(data_dir, ignore_errors=True)
 
     total = sum(len(v) for v in rec.times.values())
     print(f"{args.clients} clients x {args.rounds} rounds (think {args.think:g} s): {total} requests in {wall:.1f} s ({total / wall:.0f} req/s), server log {log_path}")
@@ -207,6 +294,12 @@ async def run(args: argparse.Namespace) -> int:
         ok = p99 < target * 1e3
         failed |= not ok
         print(f"{name:<18} {len(values):>5} {p50:>8.1f} {p99:>8.1f} {mx:>8.1f} {target * 1e3:>8.0f}  {'yes' if ok else 'NO'}")
+    if code:
+        recorded = sum(plan["recorded"].values())
+        print(f"class {code}: {len(plan['recorded'])} students joined, {recorded} answers acknowledged as recorded, "
+              f"{plan['stored']} attempts in the grid at the end, lost: {plan['lost']}; "
+              f"dashboard polls: {plan['polls'][True]} with a new grid, {plan['polls'][False]} unchanged")
+        failed |= plan["lost"] > 0 or plan["stored"] < recorded
     print(f"errors: {len(rec.errors)}")
     for e in rec.errors[:20]:
         print("  ", e)
@@ -224,6 +317,8 @@ def main() -> int:
     parser.add_argument("--think", type=float, default=0.0,
                         help="mean pause after each request, s (0: every client fires back to back)")
     parser.add_argument("--no-simulate", action="store_true", help="leave the simulation out (to see its share)")
+    parser.add_argument("--no-class", action="store_true", help="students do not join a class nor answer exercises")
+    parser.add_argument("--poll", type=float, default=1.0, help="the instructor's grid is polled this often, s")
     parser.add_argument("server_args", nargs="*", help="extra flags for `lagrangelab serve` (after --)")
     return asyncio.run(run(parser.parse_args()))
 

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 
+import httpx
 import pytest
 
 from classroom import (
@@ -23,6 +25,10 @@ from classroom import (
     new_class,
     signed_in,
 )
+from lagrangelab.api.app import create_app
+from lagrangelab.api.cookies import INSTRUCTOR_COOKIE
+from lagrangelab.app.config import Settings
+from live_server import serve
 
 
 def test_a_student_joins_answers_and_sees_their_progress(class_app):
@@ -208,3 +214,27 @@ def test_secure_cookies_over_https(class_app):
     cookie = r.headers["set-cookie"]
     assert "Secure" in cookie and "HttpOnly" in cookie and "lagrangelab_instructor=" in cookie
     assert "Max-Age=43200" in cookie
+
+
+def test_the_grid_events_push_each_change(tmp_path, service, lessons):
+    """``GET .../events`` on a real server: the grid at once, then again when a student answers."""
+    app = create_app(Settings(workers=0, data_dir=str(tmp_path)), service=service, lessons=lessons)
+    code = new_class(app)
+    cookie = signed_in(app).cookies[INSTRUCTOR_COOKIE]
+    with serve(app) as port:
+        base = f"http://127.0.0.1:{port}"
+        with httpx.Client(base_url=base, timeout=20, cookies={INSTRUCTOR_COOKIE: cookie}) as teacher, \
+                teacher.stream("GET", f"/api/instructor/classes/{code}/events") as events:
+            assert events.headers["content-type"].startswith("text/event-stream")
+            lines = events.iter_lines()
+            grids = (json.loads(line[6:]) for line in lines if line.startswith("data: "))
+            first = next(grids)
+            assert first["students"] == [] and first["exercises"][0] == "l01-msd-equation"
+            with httpx.Client(base_url=base, timeout=20) as student:
+                student.post("/api/class/join", json={"code": code, "name": "Ada"})
+                student.post("/api/check", json={"exercise": "l01-msd-equation", "answer": RIGHT["l01-msd-equation"]})
+            update = next(grids)
+            while not any(update["cells"].values()):  # (the join may arrive as an event of its own)
+                update = next(grids)
+            assert update["cursor"] != first["cursor"]
+            assert list(update["cells"].values()) == [{"l01-msd-equation": {"attempts": 1, "solved": True}}]

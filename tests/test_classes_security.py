@@ -221,7 +221,7 @@ def test_names_with_markup_are_stored_as_given_and_harmless_in_the_csv(class_app
     assert all(len(row) == len(table[0]) for row in table)
 
 
-@pytest.mark.parametrize("name,status_code", [
+BAD_NAMES = [
     ("x" * 61, (422, "too_large")),
     ("x" * 100_000, (422, "too_large")),
     ("", (422, "bad_shape")),
@@ -230,12 +230,17 @@ def test_names_with_markup_are_stored_as_given_and_harmless_in_the_csv(class_app
     ("Ada\x00", (422, "bad_shape")),
     ("Ada\u202eecalevol", (422, "bad_shape")),
     (17, (422, "bad_shape")),
-])
-def test_bad_names_are_refused(class_app, name, status_code):
+]
+
+
+def test_bad_names_are_refused(class_app):
     code = new_class(class_app)
-    r = client(class_app).post("/api/class/join", json={"code": code, "name": name})
-    assert error(r) == status_code
-    assert r.json()["detail"]["where"] == "name"
+    c = client(class_app)
+    for name, expected in BAD_NAMES:
+        r = c.post("/api/class/join", json={"code": code, "name": name})
+        assert error(r) == expected, repr(name)[:40]
+        assert r.json()["detail"]["where"] == "name"
+    assert class_app.state.classes.roster.classes_of(1)[0][1] == 0  # nobody joined
 
 
 def test_a_long_name_up_to_the_limit_is_fine(class_app):
@@ -244,11 +249,11 @@ def test_a_long_name_up_to_the_limit_is_fine(class_app):
     assert client(class_app).post("/api/class/join", json={"code": code, "name": name}).json()["student"]["name"] == name
 
 
-@pytest.mark.parametrize("code", ["ZZZZZZZZ", "", "-", "../../etc", "x" * 64, "<script>"])
-def test_an_unknown_code_is_404(class_app, code):
+def test_an_unknown_code_is_404(class_app):
     new_class(class_app)
-    r = client(class_app).post("/api/class/join", json={"code": code, "name": "Ada"})
-    assert error(r) == (404, "unknown_class")
+    c = client(class_app)
+    for code in ("ZZZZZZZZ", "", "-", "../../etc", "x" * 64, "<script>"):
+        assert error(c.post("/api/class/join", json={"code": code, "name": "Ada"})) == (404, "unknown_class"), code
 
 
 def test_oversized_fields_elsewhere(class_app):

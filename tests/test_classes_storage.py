@@ -21,7 +21,7 @@ from alembic.runtime.migration import MigrationContext
 from fastapi.testclient import TestClient
 from sqlalchemy import func, inspect, select
 
-from classroom import PASSWORD, add_instructor, error
+from classroom import PASSWORD, add_instructor, client, error
 from lagrangelab.api.app import create_app
 from lagrangelab.app.config import DEFAULT_DATA_DIR, Settings
 from lagrangelab.classes.database import SQLITE_FILE, Database, database_url
@@ -172,3 +172,33 @@ def test_cli_flags_fall_back_to_the_environment(tmp_path):
 def test_an_instructor_added_in_code_can_sign_in(class_app):
     add_instructor(class_app, "x@example.edu")
     assert class_app.state.classes.accounts.authenticate("X@example.edu ", PASSWORD, "1.2.3.4").email == "x@example.edu"
+
+
+@pytest.mark.slow
+def test_db_copy_moves_a_class_from_sqlite_to_postgresql(tmp_path, postgres, service, lessons):
+    source_dir = tmp_path / "sqlite"
+    r = _cli("instructor", "add", "prof@example.edu", "--password-stdin", "--data-dir", str(source_dir), stdin=PASSWORD + "\n")
+    assert r.returncode == 0, r.stderr
+    code = _cli("class", "create", "Moving", "--instructor", "prof@example.edu", "--data-dir", str(source_dir)).stdout.split()[-1]
+    db = Database(database_url(Settings(data_dir=str(source_dir))))
+    roster, progress = Roster(db), Progress(db)
+    ada = roster.join(code, "Ada", None)[1]
+    for answer in ("1", "2", "3"):
+        progress.record(ada, "l01-pendulum-torque", answer, False, "different")
+    db.dispose()
+
+    url = postgres.new_database()
+    r = _cli("db", "copy", "--to", url, "--data-dir", str(source_dir))
+    assert r.returncode == 0, r.stderr
+    assert "1 instructors, 1 classes, 1 students, 3 attempts copied" in r.stdout
+    r = _cli("db", "copy", "--to", url, "--data-dir", str(source_dir))
+    assert r.returncode == 2 and "empty database" in r.stderr  # never into one that has data
+    app = create_app(Settings(workers=0, database_url=url, data_dir=str(tmp_path / "pg")), service=service, lessons=lessons)
+    with TestClient(app) as c:
+        assert c.post("/api/instructor/login", json={"email": "prof@example.edu", "password": PASSWORD}).status_code == 200
+        grid = c.get(f"/api/instructor/classes/{code}").json()
+        assert [(s["name"], s["attempts"]) for s in grid["students"]] == [("Ada", 3)]
+        bob = client(app)
+        assert bob.post("/api/class/join", json={"code": code, "name": "Bob"}).status_code == 200
+        assert bob.post("/api/check", json={"exercise": "l01-pendulum-torque", "answer": "4"}).json()["recorded"]  # new ids
+        assert c.post("/api/instructor/classes", json={"title": "After the move"}).status_code == 201

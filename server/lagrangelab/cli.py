@@ -220,6 +220,17 @@ def _db_upgrade(args: argparse.Namespace) -> int:
     return 0
 
 
+@_class_command
+def _db_copy(args: argparse.Namespace) -> int:
+    """``lagrangelab db copy --to URL``: the class database (of the usual flags) into another."""
+    from lagrangelab.classes.database import Database
+
+    target = Database(args.to)
+    counts = _open_database(args).copy_to(target)
+    print(", ".join(f"{n} {table}" for table, n in counts.items()) + f" copied to {target.describe()}")
+    return 0
+
+
 def _add_class_commands(sub: argparse._SubParsersAction) -> None:
     from lagrangelab.app.config import DEFAULT_DATA_DIR
 
@@ -251,6 +262,9 @@ def _add_class_commands(sub: argparse._SubParsersAction) -> None:
     db = sub.add_parser("db", help="the class database").add_subparsers(dest="action", required=True)
     up = db.add_parser("upgrade", parents=[where], help="migrate the class database to the newest schema")
     up.set_defaults(func=_db_upgrade)
+    copy = db.add_parser("copy", parents=[where], help="copy the class database into another, empty one (SQLite to PostgreSQL)")
+    copy.add_argument("--to", required=True, metavar="URL", help="e.g. postgresql+psycopg://user:pw@host/db")
+    copy.set_defaults(func=_db_copy)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -31,7 +31,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import Engine, create_engine, event, text
+from sqlalchemy import Engine, Integer, create_engine, event, func, select, text
 from sqlalchemy.engine import URL, make_url
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
@@ -125,6 +125,29 @@ class Database:
 
     def dispose(self) -> None:
         self.engine.dispose()
+
+    def copy_to(self, target: Database) -> dict[str, int]:
+        """Copy every instructor, class, student and attempt into ``target`` (migrated, empty):
+        how SQLite moves to PostgreSQL. Sessions and sign-in failures stay behind (everyone signs
+        in again); ids are kept, and PostgreSQL's id sequences are moved past them."""
+        from lagrangelab.classes.schema import Base
+
+        target.ready()
+        tables = [t for t in Base.metadata.sorted_tables if t.name not in ("sessions", "login_attempts")]
+        counts: dict[str, int] = {}
+        with self.engine.connect() as source, target.engine.begin() as sink:
+            for table in tables:
+                if sink.execute(select(func.count()).select_from(table)).scalar():
+                    raise ValueError(f"{target.describe()} has {table.name} already; copy into an empty database")
+            for table in tables:
+                rows = [dict(r._mapping) for r in source.execute(select(table))]
+                if rows:
+                    sink.execute(table.insert(), rows)
+                counts[table.name] = len(rows)
+                if not target.is_sqlite and "id" in table.c and isinstance(table.c.id.type, Integer):
+                    sink.execute(text(f"SELECT setval(pg_get_serial_sequence('{table.name}', 'id'), "
+                                      f"(SELECT COALESCE(MAX(id), 0) + 1 FROM {table.name}), false)"))
+        return counts
 
 
 @contextlib.contextmanager
