@@ -28,6 +28,7 @@ from classroom import (
 from lagrangelab.api.app import create_app
 from lagrangelab.api.cookies import INSTRUCTOR_COOKIE
 from lagrangelab.app.config import Settings
+from lagrangelab.lessons.loader import LessonStore
 from live_server import serve
 
 
@@ -238,3 +239,42 @@ def test_the_grid_events_push_each_change(tmp_path, service, lessons):
                 update = next(grids)
             assert update["cursor"] != first["cursor"]
             assert list(update["cells"].values()) == [{"l01-msd-equation": {"attempts": 1, "solved": True}}]
+
+
+LESSON = """---
+slug: only-lesson
+title: Only lesson
+summary: One exercise.
+models: [pendulum]
+goals: [Answer it.]
+---
+
+```exercise
+id: the-exercise
+model: pendulum
+target: {target}
+prompt: Type it.
+```
+"""
+
+
+def test_the_exercise_comes_from_the_apps_lesson_store(tmp_path, service):
+    """The grid, the CSV and the recorded check follow the lessons the app serves, re-read when
+    a lesson file changes (an instructor's edit), never what the request names."""
+    folder = tmp_path / "lessons"
+    folder.mkdir()
+    (folder / "index.yaml").write_text("lessons:\n  - only-lesson\n")
+    lesson = folder / "01-only.md"
+    lesson.write_text(LESSON.format(target="kinetic_energy"))
+    app = create_app(Settings(workers=0, data_dir=str(tmp_path / "data")), service=service, lessons=LessonStore(folder))
+    code = new_class(app)
+    c = joined(app, code, "Ada")
+    r = c.post("/api/check", json={"exercise": "the-exercise", "answer": RIGHT["l03-pendulum-kinetic"]})
+    assert r.json()["correct"] is True and r.json()["recorded"] is True
+    assert error(c.post("/api/check", json={"exercise": "l03-pendulum-kinetic", "answer": "0"})) == (404, "unknown_exercise")
+    lesson.write_text(LESSON.format(target="potential_energy") + "\n")  # the instructor changes the exercise
+    r = c.post("/api/check", json={"exercise": "the-exercise", "answer": RIGHT["l03-pendulum-kinetic"]})
+    assert r.json()["correct"] is False and r.json()["recorded"] is True
+    grid = signed_in(app).get(f"/api/instructor/classes/{code}").json()
+    assert grid["exercises"] == ["the-exercise"]
+    assert list(grid["cells"].values()) == [{"the-exercise": {"attempts": 2, "solved": True}}]

@@ -92,6 +92,9 @@ def test_the_data_dir_holds_the_database_and_a_private_secret_key(tmp_path):
     url = database_url(settings)
     assert url == f"sqlite:///{tmp_path / 'data' / SQLITE_FILE}"
     assert stat.S_IMODE((tmp_path / "data").stat().st_mode) == 0o700
+    Database(url).ready()
+    for name in (SQLITE_FILE, SQLITE_FILE + "-wal"):
+        assert stat.S_IMODE((tmp_path / "data" / name).stat().st_mode) == 0o600, name
     key = load_secret(settings)
     path = tmp_path / "data" / SECRET_FILE
     assert stat.S_IMODE(path.stat().st_mode) == 0o600 and len(key) >= 32

@@ -69,7 +69,7 @@ class JoinRequest(BaseModel):
     code: str = Field(max_length=64, description="The class's join code (any case; spaces and dashes ignored).")
     name: StudentName = Field(description=f"The name the instructor sees, at most {MAX_NAME} characters.")
     resume_key: str | None = Field(default=None, max_length=64, description="Given when joining: continues as that student.")
-    progress: dict[str, dict[str, StoredAnswer]] | None = Field(
+    progress: dict[str, Annotated[dict[str, StoredAnswer], Field(max_length=200)]] | None = Field(
         default=None, max_length=200,
         description="The browser's progress {lesson slug: {exercise id: {answer}}}: each answer is re-checked.")
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -52,12 +53,17 @@ MIGRATION_LOCK = 0x4C4C4142
 
 
 def database_url(settings: Settings) -> str:
-    """``settings.database_url``, or the SQLite file in the data dir (created, mode 0700)."""
+    """``settings.database_url``, or the SQLite file in the data dir (the folder made with mode
+    0700, the file with 0600: it holds password hashes; SQLite gives its ``-wal`` and ``-shm``
+    files the same mode)."""
     if settings.database_url:
         return settings.database_url
     folder = settings.data_path()
     folder.mkdir(parents=True, exist_ok=True, mode=0o700)
-    return URL.create("sqlite", database=str(folder / SQLITE_FILE)).render_as_string()
+    path = folder / SQLITE_FILE
+    if not path.exists():
+        os.close(os.open(path, os.O_WRONLY | os.O_CREAT, 0o600))  # an empty file is an empty database
+    return URL.create("sqlite", database=str(path)).render_as_string()
 
 
 class Database:

@@ -105,7 +105,9 @@ class Roster:
         """The instructor's own class ``code``; another instructor's is ``unknown_class`` too."""
         try:
             classroom = self.find_class(code)
-        except ClassError:
+        except ClassError as err:
+            if err.code != "unknown_class":
+                raise
             classroom = None
         if classroom is None or classroom.instructor_id != instructor_id:
             raise ClassError("unknown_class", "You have no class with this code.", "code")
