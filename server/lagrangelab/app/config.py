@@ -53,7 +53,7 @@ class Settings:
     max_expression_nodes: int = field(default=ExpressionLimits.max_nodes, metadata={"help": "most operations in one expression"})
     cors_origins: tuple[str, ...] = field(default=(), metadata={"help": "origins allowed by CORS, comma-separated (none by default)"})
     data_dir: str = field(default="", metadata={"help": f"folder of the class database (SQLite) and the generated secret key (default ./{DEFAULT_DATA_DIR})"})
-    database_url: str = field(default="", metadata={"help": "SQLAlchemy URL of the class database, e.g. postgresql+psycopg://user:pw@host/db (default: SQLite in the data dir)"})
+    database_url: str = field(default="", repr=False, metadata={"help": "SQLAlchemy URL of the class database, e.g. postgresql+psycopg://user:pw@host/db (default: SQLite in the data dir)"})
     secret_key: str = field(default="", repr=False, metadata={"help": "key that signs the session cookies (default: generated once into the data dir); replicas must share it"})
 
     # ---- construction ---------------------------------------------------------------------

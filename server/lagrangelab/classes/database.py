@@ -79,6 +79,7 @@ class Database:
         self._writes = sessionmaker(writer, expire_on_commit=False)
         self._ready = False
         self._lock = threading.Lock()
+        self._writer_turn = threading.Lock() if self.is_sqlite else contextlib.nullcontext()
 
     def describe(self) -> str:
         """The URL without its password (for logs and the CLI)."""
@@ -94,9 +95,13 @@ class Database:
 
     @contextlib.contextmanager
     def write(self) -> Iterator[Session]:
-        """A transaction that writes, committed (durably) when the block ends without error."""
+        """A transaction that writes, committed (durably) when the block ends without error.
+
+        On SQLite the writers of this process queue on a lock of their own first: a waiting
+        thread then starts the moment the previous one commits, where SQLite's busy handler
+        would poll with sleeps of up to 100 ms (other processes, the CLI, still meet that)."""
         self.ready()
-        with _unavailable_on_failure(), self._writes() as session, session.begin():
+        with self._writer_turn, _unavailable_on_failure(), self._writes() as session, session.begin():
             yield session
 
     # ---- schema ----------------------------------------------------------------------------

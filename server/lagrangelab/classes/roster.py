@@ -145,27 +145,36 @@ class Roster:
     # ---- students --------------------------------------------------------------------------
     def join(self, code: str, name: str, resume_key: str | None) -> tuple[Classroom, Student, str | None]:
         """(class, student, new resume key or None when resumed). A new name joins; a name in
-        the class already needs its resume key (``name_taken``, 409, otherwise)."""
-        classroom = self.find_class(code)
-        name = clean_text(name, "name", MAX_NAME)
-        key = name_key(name)
-        with self.db.read() as s:
-            existing = s.scalars(select(Student).where(Student.class_id == classroom.id, Student.name_key == key)).first()
-        if existing is not None:
-            return classroom, self._resume(existing, resume_key), None
+        the class already needs its resume key (``name_taken``, 409, otherwise). One write
+        transaction: the class, the name and the new student."""
+        key_code = normalize_code(code)
         new_key = _resume_key()
-        student = Student(id=secrets.token_hex(6), class_id=classroom.id, name=name, name_key=key,
-                          resume_hash=_digest(new_key))
         try:
             with self.db.write() as s:
-                s.add(student)
-        except IntegrityError:  # the same name joined a moment ago (perhaps on another replica)
-            with self.db.read() as s:
-                existing = s.scalars(select(Student).where(Student.class_id == classroom.id, Student.name_key == key)).first()
-            if existing is None:
-                raise
+                classroom = s.scalars(select(Classroom).where(Classroom.code == key_code)).first() if key_code else None
+                if classroom is None:
+                    raise ClassError("unknown_class", "There is no class with this code; check it with your instructor.", "code")
+                name = clean_text(name, "name", MAX_NAME)
+                existing = s.scalars(select(Student).where(Student.class_id == classroom.id,
+                                                           Student.name_key == name_key(name))).first()
+                if existing is None:
+                    student = Student(id=secrets.token_hex(6), class_id=classroom.id, name=name, name_key=name_key(name),
+                                      resume_hash=_digest(new_key))
+                    s.add(student)
+        except IntegrityError:  # the same name joined a moment ago on PostgreSQL (perhaps on another replica)
+            return self._rejoin(code, name, resume_key)
+        if existing is not None:
             return classroom, self._resume(existing, resume_key), None
         return classroom, student, new_key
+
+    def _rejoin(self, code: str, name: str, resume_key: str | None) -> tuple[Classroom, Student, None]:
+        classroom = self.find_class(code)
+        with self.db.read() as s:
+            existing = s.scalars(select(Student).where(Student.class_id == classroom.id,
+                                                       Student.name_key == name_key(name))).first()
+        if existing is None:
+            raise ClassError("unavailable", "Joining collided with another request; try again.")
+        return classroom, self._resume(existing, resume_key), None
 
     @staticmethod
     def _resume(student: Student, resume_key: str | None) -> Student:
