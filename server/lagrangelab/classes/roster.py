@@ -68,6 +68,10 @@ def _resume_key() -> str:
     return "-".join(_random(4) for _ in range(4))
 
 
+def _unknown_class() -> ClassError:
+    return ClassError("unknown_class", "There is no class with this code; check it with your instructor.", "code")
+
+
 def _digest(key: str) -> str:
     return hashlib.sha256(normalize_code(key).encode()).hexdigest()
 
@@ -98,7 +102,7 @@ class Roster:
         with self.db.read() as s:
             classroom = s.scalars(select(Classroom).where(Classroom.code == key)).first() if key else None
         if classroom is None:
-            raise ClassError("unknown_class", "There is no class with this code; check it with your instructor.", "code")
+            raise _unknown_class()
         return classroom
 
     def class_of(self, instructor_id: int, code: str) -> Classroom:
@@ -153,7 +157,7 @@ class Roster:
             with self.db.write() as s:
                 classroom = s.scalars(select(Classroom).where(Classroom.code == key_code)).first() if key_code else None
                 if classroom is None:
-                    raise ClassError("unknown_class", "There is no class with this code; check it with your instructor.", "code")
+                    raise _unknown_class()
                 name = clean_text(name, "name", MAX_NAME)
                 existing = s.scalars(select(Student).where(Student.class_id == classroom.id,
                                                            Student.name_key == name_key(name))).first()
