@@ -32,11 +32,12 @@ async function errorOf(response) {
   return new ApiError(response.status, response.status === 404 ? "not_found" : "server_error", message, "");
 }
 
-/** GET (no body) or POST (body) JSON; resolves to the parsed answer, rejects with ApiError. */
-export async function api(path, body, { signal, raw } = {}) {
+/** GET (no body) or POST (body; or `method`, e.g. PATCH) JSON; resolves to the parsed answer,
+ * rejects with ApiError. */
+export async function api(path, body, { signal, raw, method } = {}) {
   const init = { signal, headers: { Accept: raw ? "*/*" : "application/json" } };
   if (body !== undefined) {
-    init.method = "POST";
+    init.method = method || "POST";
     init.headers["Content-Type"] = "application/json";
     init.body = JSON.stringify(body);
   }

@@ -3,6 +3,7 @@
 import { api, derivation, describe, url } from "./api.js";
 import { escapeHTML, renderMath, richText, texHTML } from "./math.js";
 import { Chart, PhaseChart, column, debounce, evaluateValue, formatNumber, inverseSeries, linspace, multiplierNames, simulationSeries } from "./plot.js";
+import * as classroom from "./classroom.js";
 import * as progress from "./progress.js";
 
 let uid = 0;
@@ -146,13 +147,42 @@ function buildExercise(node, block, slug) {
       el("p", { class: "symbols" }, `Symbols you may use: ${names}. Write products with <code>*</code>, powers with <code>**</code>; functions such as <code>sin</code>, <code>cos</code>, <code>sqrt</code>.`),
     );
   }
+  let hint = null;
   if (block.hint_html) {
-    const details = el("details", { class: "hint" });
-    details.append(el("summary", { text: "Hint" }), el("div", {}, block.hint_html));
-    node.append(details);
+    hint = el("details", { class: "hint" });
+    hint.append(el("summary", { text: "Hint" }), el("div", {}, block.hint_html));
+    node.append(hint);
   }
   const feedback = el("div", { id: feedbackId, class: "feedback", role: "status", "aria-live": "polite" });
   node.append(feedback);
+  const record = el("p", { class: "recorded muted", hidden: true });
+  node.append(record);
+  const showRecord = (attempts, left, solved) => {
+    const parts = [`Recorded for your class · attempt ${attempts}`];
+    if (left != null) parts.push(`${left} attempt${left === 1 ? "" : "s"} left`);
+    record.textContent = parts.join(" · ");
+    record.hidden = false;
+    if (left === 0 && !solved) {
+      input.disabled = true;
+      button.disabled = true;
+    }
+  };
+  classroom.me().then((me) => {
+    if (!me) return;
+    node.dataset.class = me.class.code;
+    const mine = me.progress[block.id] || { attempts: 0, solved: false };
+    const hintAfter = me.class.hint_after || 0;
+    if (hint) hint.hidden = mine.attempts < hintAfter;
+    if (mine.solved) {
+      markSolved();
+      feedback.dataset.kind = "correct";
+      feedback.textContent = "You solved this one (recorded for your class).";
+    }
+    if (mine.attempts) {
+      const max = me.class.max_attempts;
+      showRecord(mine.attempts, max == null ? null : Math.max(0, max - mine.attempts), mine.solved);
+    }
+  });
   const markSolved = () => {
     node.classList.add("solved");
     badge.hidden = false;
@@ -177,7 +207,10 @@ function buildExercise(node, block, slug) {
     feedback.dataset.kind = "info";
     feedback.textContent = "Checking…";
     try {
-      const result = await api("/api/check", { model: block.model, target: block.target, answer });
+      const me = await classroom.me();
+      const result = await api("/api/check", me ? { exercise: block.id, answer } : { model: block.model, target: block.target, answer });
+      if (result.recorded) showRecord(result.attempts, result.attempts_left, result.solved || result.correct);
+      if (hint && result.hint_available !== undefined) hint.hidden = !result.hint_available;
       feedback.dataset.kind = result.correct ? "correct" : "wrong";
       feedback.textContent = result.feedback || (result.correct ? "Correct." : "Not yet.");
       input.setAttribute("aria-invalid", result.correct ? "false" : "true");
@@ -189,8 +222,9 @@ function buildExercise(node, block, slug) {
     } catch (err) {
       feedback.dataset.kind = "error";
       feedback.textContent = describe(err);
+      if (err.code === "no_attempts_left") input.disabled = true;
     } finally {
-      button.disabled = false;
+      button.disabled = input.disabled;
     }
   });
 }

@@ -1,4 +1,4 @@
-"""The HTML pages: the course (``/``), a lesson (``/lessons/{slug}``) and the workbench.
+"""The HTML pages: the course (``/``), a lesson (``/lessons/{slug}``), the workbench and ``/instructor``.
 
 Templates are plain HTML files in ``web/`` with ``{{name}}`` placeholders, filled by string
 substitution (values HTML-escaped unless the name ends in ``_html``). The lesson's text is
@@ -40,6 +40,7 @@ PAGES: dict[str, tuple[str | None, bool]] = {
     "index.html": ("course.js", False),
     "lesson.html": ("lesson.js", True),
     "workbench.html": ("workbench.js", True),
+    "instructor.html": ("instructor.js", False),
     "page.html": (None, False),
 }
 DESCRIPTION = "Robot dynamics by the Euler-Lagrange method, with live derivations, exercises and simulations."
@@ -188,3 +189,11 @@ def _lesson_html(library: LessonLibrary, root: str, slug: str) -> str:
 def read_workbench(request: Request) -> HTMLResponse:
     """The workbench: define a model, derive it step by step, simulate it, export it."""
     return HTMLResponse(render_page("workbench.html", root=_root(request), nav="workbench", title="Workbench"))
+
+
+@router.get("/instructor", response_class=HTMLResponse)
+def read_instructor_page(request: Request) -> HTMLResponse:
+    """The instructor's page: sign in, classes, the live grid, grades and wrong answers
+    (everything it shows comes from ``/api/instructor/…``; the page itself is the same for all)."""
+    return HTMLResponse(render_page("instructor.html", root=_root(request), nav="instructor", title="Instructor"),
+                        headers={"cache-control": "no-store"})
