@@ -31,11 +31,13 @@ pytestmark = pytest.mark.browser
 EMAIL = "prof@example.edu"
 
 
-def shot(page: Any, name: str) -> None:
+def shot(target: Any, name: str) -> None:
+    """A screenshot of a page (all of it) or of one element, when the folder is set."""
     folder = os.environ.get("LAGRANGELAB_SCREENSHOTS")
     if folder:
         Path(folder).mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(Path(folder) / f"{name}.png"), full_page=True)
+        path = str(Path(folder) / f"{name}.png")
+        target.screenshot(path=path, full_page=True) if hasattr(target, "goto") else target.screenshot(path=path)
 
 
 @pytest.fixture()
@@ -93,6 +95,7 @@ def test_a_student_joins_and_solves_and_the_instructor_sees_it_live(chromium: An
         block.locator("input.answer").press("Enter")
         expect(block.locator(".feedback")).to_have_attribute("data-kind", "correct")
         expect(block.locator(".recorded")).to_contain_text("attempt 2")
+        shot(block, "lesson-exercise-recorded")
 
         # the instructor's grid shows it, without a reload
         row = page.locator("#grid tbody tr[data-student]")

@@ -306,6 +306,8 @@ async function start() {
   }
 }
 
+const courseLink = $("course-url");
+courseLink.textContent = new URL(courseLink.getAttribute("href"), location.href).href;
 window.addEventListener("hashchange", route);
 start().finally(() => {
   document.documentElement.dataset.ready = "1";
