@@ -16,9 +16,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import sympy as sp
 import yaml
 
 from lagrangelab.app.service import ModelService
+from lagrangelab.core.numeric.simulation import simulate, speed_state
 from lagrangelab.core.symbolic.check import check_answer
 from shared import shared_service
 
@@ -247,3 +249,315 @@ def _steady_turn_claims(slug: str, line: int, body: dict) -> None:
             out = inverse_dynamics(num, body["trajectory"], t_final=body["t_final"], dt=body["dt"], samples=9)
             expected = [-m * xb * r**2, m * (u * r - yb * r**2), m * xb * u * r]
             assert np.allclose(out["wrench"], [expected] * 9, atol=1e-9), f"{slug}:{line}: {out['wrench'][0]} != {expected}"
+
+
+# ---- claims of the text, computed by the engine -------------------------------------------------
+#
+# Each test below holds one sentence of a lesson: a sign, a turn, a zero or a limit the text
+# states is computed here from the engine (the derivation, simulate, inverse dynamics), using the
+# lesson's own plot blocks where the text describes a plot, so that the text, the plot's defaults
+# and the numbers cannot drift apart.
+
+
+def _block(slug: str, directive: str, **match: object) -> dict:
+    """The one ``directive`` block of lesson ``slug`` whose keys equal ``match``."""
+    found = [body for name, body, _ in _lesson(slug)[1]
+             if name == directive and all(body.get(k) == v for k, v in match.items())]
+    assert len(found) == 1, f"{slug}: expected one {directive} block with {match}, found {len(found)}"
+    return found[0]
+
+
+def _text(slug: str) -> str:
+    return _file_for(slug).read_text(encoding="utf-8")
+
+
+def _says(slug: str, *phrases: str) -> None:
+    """The lesson still says each phrase (whitespace-insensitive), so a test and its sentence stay together."""
+    flat = " ".join(_text(slug).split())
+    for phrase in phrases:
+        assert " ".join(phrase.split()) in flat, f"{slug}: the text no longer says {phrase!r}"
+
+
+def _symbols(d, names: str) -> list[sp.Symbol]:
+    by_name = {str(s): s for s in d.model.q + d.model.qd + list(d.model.parameters)}
+    return [by_name[n] for n in names.split()]
+
+
+def _mdot(d) -> sp.Matrix:
+    M = d.mass_matrix
+    return sum((M.diff(q) * qd for q, qd in zip(d.model.q, d.model.qd)), sp.zeros(*M.shape))
+
+
+def _is_skew(A: sp.Matrix) -> bool:
+    return all(sp.simplify(sp.expand_trig(e)) == 0 for e in (A + A.T))
+
+
+def _ranges(block: dict) -> dict[str, list[float]]:
+    assert isinstance(block["params"], dict), "the text relies on explicit slider ranges"
+    return block["params"]
+
+
+def test_l01_damping_is_not_the_coriolis_term(service: ModelService) -> None:
+    """Lessons 1, 7, 11: b x' is not C q'; C q' never changes the energy, the damper does."""
+    _says("what-dynamics-adds", "it is *not* the robot's version of $b\\dot x$", "For the block, $M = m$ is constant and $C = 0$.")
+    msd = service.derive("mass_spring_damper")
+    x_dot, b = _symbols(msd, "x_dot b")
+    assert msd.coriolis_matrix.is_zero_matrix and msd.damping_vector == sp.Matrix([b * x_dot])
+    for model in ("two_link_arm", "three_link_arm", "cart_pole"):
+        d = service.derive(model)
+        qd = sp.Matrix(d.model.qd)
+        power = (qd.T * (_mdot(d) - 2 * d.coriolis_matrix) * qd)[0, 0]
+        assert sp.simplify(sp.expand_trig(sp.expand(power))) == 0, model
+        assert not sp.expand(d.coriolis_matrix * qd).is_zero_matrix, model  # C q' is there, and does no work
+    energy = _block("canonical-form", "plot", kind="energy")
+    arm = simulate(service.numeric("two_link_arm"), energy["q0"], energy["qdot0"], t_final=energy["t_final"],
+                   dt=energy["dt"], integrator=energy["integrator"])
+    assert np.ptp(arm["energy"]) < 1e-4 * np.max(np.abs(arm["energy"]))  # flat up to RK4's own error
+    damped = simulate(service.numeric("mass_spring_damper"), [1.0], [0.0], t_final=15, dt=0.01, integrator="rk4")
+    assert np.all(np.diff(damped["energy"]) <= 1e-12) and damped["energy"][-1] < 0.1 * damped["energy"][0]
+
+
+def test_l01_the_b_slider_reaches_critical_damping(service: ModelService) -> None:
+    """Lesson 1: b_crit = 2 sqrt(k m) = 4 at the defaults, inside the slider; no overshoot from there on."""
+    _says("what-dynamics-adds", "that threshold is $b = 4$ N·s/m; the $b$ slider goes up to 6")
+    plot = _block("what-dynamics-adds", "plot", model="mass_spring_damper")
+    p = service.model_data("mass_spring_damper")["parameters"]
+    b_crit = 2 * np.sqrt(p["k"] * p["m"])
+    assert b_crit == pytest.approx(4.0) and _ranges(plot)["b"][0] < p["b"] < b_crit < _ranges(plot)["b"][1] == 6.0
+
+    def lowest(b: float) -> float:
+        run = simulate(service.numeric("mass_spring_damper", {"b": b}), plot["q0"], plot["qdot0"],
+                       t_final=plot["t_final"], dt=plot["dt"], integrator=plot["integrator"])
+        return float(np.min(run["q"][:, 0]))
+
+    assert lowest(p["b"]) < -0.5  # the default overshoots
+    assert lowest(b_crit) > -1e-9 and lowest(_ranges(plot)["b"][1]) > -1e-9  # critical and beyond do not
+
+
+def test_l04_l07_small_rotations_in_space(service: ModelService) -> None:
+    """Lessons 4 and 7: S(dtheta) = dR R^T gives dtheta = J_w dq with J_w = dw/dq'; in space J_w is
+    no gradient (w = J_w q' cannot be integrated) and d/dt J_w != dw/dq; in the plane both hold."""
+    _says("generalized-forces", "$S(\\delta\\theta_i) = \\delta R_i\\,R_i^\\top$")
+    _says("euler-lagrange", "In space there is no such function")
+    d = service.derive(_BOX_ZYX)
+    q, qd = d.model.q, d.model.qd
+    R = d.model.bodies[0].rotation
+    omega = (R * d.omega_body[0]).applyfunc(sp.simplify)  # the inertial angular velocity
+    J = omega.jacobian(qd)
+    assert (omega - J * sp.Matrix(qd)).applyfunc(sp.expand).is_zero_matrix  # linear in the rates
+
+    def vee(S: sp.Matrix) -> sp.Matrix:
+        return sp.Matrix([S[2, 1], S[0, 2], S[1, 0]])
+
+    for k in range(3):
+        S = (R.diff(q[k]) * R.T).applyfunc(sp.simplify)  # δR Rᵀ for δq = e_k
+        assert (S + S.T).applyfunc(sp.simplify).is_zero_matrix
+        assert (vee(S) - J[:, k]).applyfunc(sp.simplify).is_zero_matrix
+    curl = [(J[:, k].diff(q[j]) - J[:, j].diff(q[k])).applyfunc(sp.simplify) for j in range(3) for k in range(j)]
+    assert any(not c.is_zero_matrix for c in curl), "J_w would be a gradient"
+    ddt = [sum((J[:, k].diff(qj) * qdj for qj, qdj in zip(q, qd)), sp.zeros(3, 1)) for k in range(3)]
+    assert any(not (ddt[k] - omega.diff(q[k])).applyfunc(sp.simplify).is_zero_matrix for k in range(3))
+    arm = service.derive("two_link_arm")
+    for body in arm.model.bodies:
+        w = sp.Matrix([sp.diff(body.angle, qk) * qdk for qk, qdk in zip(arm.model.q, arm.model.qd)]).T * sp.ones(2, 1)
+        Jw = w.jacobian(arm.model.qd)
+        assert Jw == sp.Matrix([[sp.diff(body.angle, qk) for qk in arm.model.q]])  # ∂θ/∂q
+
+
+#: A box turning about its centre in ZYX Euler angles, R = Rz(yaw) Ry(pitch) Rx(roll).
+_BOX_ZYX = {
+    "name": "box_zyx", "title": "A box turning about its centre (ZYX Euler angles)",
+    "coordinates": ["yaw", "pitch", "roll"],
+    "parameters": {"m": 1.0, "Ix": 0.1, "Iy": 0.2, "Iz": 0.3},
+    "bodies": [{"name": "box", "mass": "m", "com": ["0", "0", "0"], "rotation": [
+        ["cos(yaw)*cos(pitch)", "cos(yaw)*sin(pitch)*sin(roll) - sin(yaw)*cos(roll)", "cos(yaw)*sin(pitch)*cos(roll) + sin(yaw)*sin(roll)"],
+        ["sin(yaw)*cos(pitch)", "sin(yaw)*sin(pitch)*sin(roll) + cos(yaw)*cos(roll)", "sin(yaw)*sin(pitch)*cos(roll) - cos(yaw)*sin(roll)"],
+        ["-sin(pitch)", "cos(pitch)*sin(roll)", "cos(pitch)*cos(roll)"]],
+        "inertia": [["Ix", "0", "0"], ["0", "Iy", "0"], ["0", "0", "Iz"]]}],
+}
+
+
+def test_l05_the_tension_scales_with_m_but_g_also_changes_the_period(service: ModelService) -> None:
+    """Lesson 5: changing m scales lambda(t); changing g also makes the swing faster (period ~ 1/sqrt(g))."""
+    _says("constraint-forces", "Change $m$ and the whole curve scales by the same factor", "about 30 % sooner when $g$ is doubled")
+    plot = _block("constraint-forces", "plot", series=["lam"])
+    p = service.model_data("pendulum_xy")["parameters"]
+
+    def lam(params: dict) -> np.ndarray:
+        run = simulate(service.numeric("pendulum_xy", params), plot["q0"], plot["qdot0"], t_final=plot["t_final"],
+                       dt=plot["dt"], integrator=plot["integrator"])
+        return run["multipliers"][:, 0]
+
+    base = lam({})
+    np.testing.assert_allclose(lam({"m": 2 * p["m"]}), 2 * base, rtol=1e-9)
+    fast = lam({"g": 2 * p["g"]})
+
+    def first_peak(lam_t: np.ndarray) -> float:
+        """The time of the first peak of the tension (lambda most negative: the bob at the bottom)."""
+        i = next(i for i in range(1, len(lam_t) - 1) if lam_t[i] < lam_t[i - 1] and lam_t[i] <= lam_t[i + 1])
+        return i * plot["dt"]
+
+    first, sooner = first_peak(base), first_peak(fast)
+    assert sooner / first == pytest.approx(1 / np.sqrt(2), rel=0.02)
+    ratio = fast / base
+    assert np.ptp(ratio[np.abs(base) > 1e-3]) > 0.5  # not a scaled copy
+
+
+def test_l06_zero_virtual_work_is_equilibrium_only_at_rest(service: ModelService) -> None:
+    """Lesson 6: with the holding torques tau = g(q) the arm placed at rest stays at rest; moving, the
+    same zero applied generalized force does not keep its velocity (the links pull each other round)."""
+    _says("dalembert", "Zero applied virtual work alone is not equilibrium.")
+    d = service.derive("two_link_arm")
+    values = d.model.defaults(None)
+    holding = [str(e.subs(values)) for e in d.gravity_vector]  # τ = g(q): Q = τ + Q_gravity = 0 at every q
+    num = service.numeric("two_link_arm")
+    rest = simulate(num, [0.3, 0.9], [0.0, 0.0], holding, t_final=3, dt=0.002, integrator="rk4")
+    assert np.max(np.abs(rest["q"] - [0.3, 0.9])) < 1e-9
+    moving = simulate(num, [0.3, 0.9], [1.0, 0.0], holding, t_final=3, dt=0.002, integrator="rk4")
+    assert np.max(np.abs(moving["qdot"] - [1.0, 0.0])) > 0.3  # Q = 0 throughout, and yet q̈ ≠ 0
+
+
+def test_l08_the_cross_term_vanishes_about_a_fixed_point_not_about_a_moving_one(service: ModelService) -> None:
+    """Lesson 8: about a point fixed in the inertial frame K = 1/2 I_O w^2 (link 1 about its joint); about the
+    cart-pole's moving pivot the cross term -mp lp x' theta' cos(theta) remains."""
+    _says("rigid-body-kinetic-energy", "it vanishes again when P is fixed in the inertial frame", "it does not vanish")
+    arm = service.derive("two_link_arm")
+    m1, lc1, I1, m2, I2, q1d = _symbols(arm, "m1 lc1 I1 m2 I2 q1_dot")
+    assert sp.simplify(arm.kinetic_energy.subs({m2: 0, I2: 0}) - (I1 + m1 * lc1**2) * q1d**2 / 2) == 0
+    cp = service.derive("cart_pole")
+    mc, mp, lp, Ip, th, xd, thd = _symbols(cp, "mc mp lp Ip theta x_dot theta_dot")
+    about_pivot = (mc + mp) * xd**2 / 2 + (Ip + mp * lp**2) * thd**2 / 2
+    cross = sp.simplify(cp.kinetic_energy - about_pivot)
+    assert sp.simplify(cross + mp * lp * xd * thd * sp.cos(th)) == 0 and cross != 0
+
+
+def test_l09_m12_changes_sign_at_the_folded_elbow_where_lc2_l1_minus_lc2_is_i2_over_m2(service: ModelService) -> None:
+    """Lesson 9: M12(pi) = I2 - m2 lc2 (l1 - lc2), the smallest M12 over the sweep; negative at the
+    defaults; zero at lc2 (l1 - lc2) = I2/m2 (roots 0.09 and 0.91 m); each slider the text names makes it positive."""
+    _says("mass-matrix", "the folded arm already has a *negative* coupling", "below about $0.09$ m or above about $0.91$ m")
+    d = service.derive("two_link_arm")
+    q2, m2, lc2, l1, I2 = _symbols(d, "q2 m2 lc2 l1 I2")
+    M12 = d.mass_matrix[0, 1]
+    assert sp.simplify(M12.subs(q2, sp.pi) - (I2 - m2 * lc2 * (l1 - lc2))) == 0
+    plot = _block("mass-matrix", "plot", kind="evaluate")
+    rng, p = _ranges(plot), d.model.defaults(None)
+    f = sp.lambdify((q2, m2, lc2, l1, I2), M12.subs({k: v for k, v in p.items() if str(k) not in ("m2", "lc2", "l1", "I2")}))
+    base = dict(m2=p[m2], lc2=p[lc2], l1=p[l1], I2=p[I2])
+    sweep = np.linspace(*plot["range"], plot["points"])
+    assert f(np.pi, **base) < 0 and f(np.pi, **base) == pytest.approx(min(f(x, **base) for x in sweep))
+    roots = sorted(float(r) for r in sp.solve(sp.Symbol("x") * (1 - sp.Symbol("x")) - p[I2] / p[m2], sp.Symbol("x")))
+    assert roots == pytest.approx([0.0913, 0.9087], abs=5e-4)
+    for lc in roots:
+        assert f(np.pi, **(base | {"lc2": lc})) == pytest.approx(0, abs=1e-12)
+    for name, value in (("I2", 0.26), ("I2", rng["I2"][1]), ("lc2", rng["lc2"][0]), ("lc2", 0.95), ("l1", 0.45)):
+        assert rng[name][0] <= value <= rng[name][1], (name, value)
+        assert all(f(x, **(base | {name: value})) > 0 for x in sweep), (name, value)
+
+
+def test_l10_l11_christoffel_is_sufficient_for_skew_symmetry_not_necessary(service: ModelService) -> None:
+    """Lessons 10 and 11: the lesson's C' has the same C q' and no skew property; for three coordinates
+    C + S(q') has both, so the Christoffel matrix is not the only one; for two it is."""
+    _says("christoffel-coriolis", "The Christoffel choice is *sufficient* for the property, not necessary.")
+    arm = service.derive("two_link_arm")
+    q1d, q2d, m2, l1, lc2, q2 = _symbols(arm, "q1_dot q2_dot m2 l1 lc2 q2")
+    h = -m2 * l1 * lc2 * sp.sin(q2)  # the lesson's h = m2 l1 lc2 sin q2 with the engine's sign of C
+    C, qd = arm.coriolis_matrix, sp.Matrix([q1d, q2d])
+    C_alt = -h * sp.Matrix([[-2 * q2d, -q2d], [q1d, 0]])
+    assert (C * qd - C_alt * qd).applyfunc(sp.expand).is_zero_matrix
+    assert _is_skew(_mdot(arm) - 2 * C) and not _is_skew(_mdot(arm) - 2 * C_alt)
+    three = service.derive("three_link_arm")
+    a, b, c = three.model.qd
+    S = sp.Matrix([[0, -c, b], [c, 0, -a], [-b, a, 0]])
+    C3 = three.coriolis_matrix
+    assert (S * sp.Matrix(three.model.qd)).is_zero_matrix and not S.is_zero_matrix
+    assert _is_skew(_mdot(three) - 2 * C3) and _is_skew(_mdot(three) - 2 * (C3 + S))
+
+
+def test_l12_force_over_mass_is_the_inertial_acceleration_of_c_in_body_axes(service: ModelService) -> None:
+    """Lesson 12: F/m = R(psi)^T d^2/dt^2 (position of C), with the pose rates in u, v, r; C does not move in body axes."""
+    _says("mobile-robot", "are the components of C's **inertial** acceleration $a_C$ along the body axes")
+    d = service.derive("mobile_robot")
+    bf = d.body_frame.result
+    X, Y, psi = d.model.q
+    com = d.model.bodies[0].com[:2, 0]
+    state, rates = list(d.model.q) + list(d.model.qd), list(d.model.qd) + list(d.model.qdd)
+
+    def ddt(e: sp.Expr) -> sp.Expr:
+        return sum(sp.diff(e, s) * r for s, r in zip(state, rates))
+
+    acc = sp.Matrix([ddt(ddt(e)) for e in com])
+    sub = dict(zip(d.model.qd, bf.pose_rates)) | dict(zip(d.model.qdd, bf.pose_accelerations))
+    R = bf.body.rotation[:2, :2]
+    a_body = (R.T * acc.xreplace(sub)).applyfunc(lambda e: sp.simplify(sp.expand_trig(sp.expand(e))))
+    m = bf.body.mass
+    for k in range(2):
+        assert sp.simplify(a_body[k] - bf.equations[k] / m) == 0
+        assert sp.simplify(a_body[k] - bf.acceleration_C[k]) == 0
+    offset = (R.T * (com - sp.Matrix([X, Y]))).applyfunc(sp.simplify)  # C in body axes: constant
+    assert not offset.has(psi, X, Y) and offset.free_symbols <= set(d.model.parameters)
+
+
+def test_l12_l13_the_yaw_moment_counts_the_parallel_axis_term_once(service: ModelService) -> None:
+    """Lessons 12 and 13: M_z = I_z r' + (d x m a_C)_z exactly; adding m (x_bc^2 + y_bc^2) r' again is wrong."""
+    _says("mobile-robot", "Adding it a second time would count $m(x_{bc}^2 + y_{bc}^2)\\dot r$ twice.")
+    d = service.derive("mobile_robot")
+    a_x = "(u_dot - v*r - y_bc*r_dot - x_bc*r**2)"
+    a_y = "(v_dot + u*r + x_bc*r_dot - y_bc*r**2)"
+    newton = f"I_z*r_dot + m*(x_bc*{a_y} - y_bc*{a_x})"
+    assert check_answer(d, "body_frame_equation:3", newton).correct
+    twice = check_answer(d, "body_frame_equation:3", f"{newton} + m*(x_bc**2 + y_bc**2)*r_dot")
+    assert not twice.correct and twice.kind in ("factor", "extra_terms"), twice  # the r_dot terms doubled
+
+
+def _dd_run(service: ModelService, block: dict, params: dict | None = None) -> dict:
+    num = service.numeric("differential_drive", params, speeds=True)
+    q0, v0 = speed_state(num, block["pose0"], block["nu0"])
+    return simulate(num, q0, v0, block["inputs"], t_final=block["t_final"], dt=block["dt"], integrator=block["integrator"])
+
+
+def test_l13_equal_torques_turn_the_robot_when_y_bc_is_not_zero(service: ModelService) -> None:
+    """Lesson 13: from rest with equal torques r'(0) = y_bc F_x / (I_z + m x_bc^2) (0.22 rad/s^2 at the
+    defaults, a left turn); straight at y_bc = 0, a right turn for y_bc < 0; all inside the slider."""
+    _says("mobile-robot-matrix-form", "about $0.22$ rad/s² here", "equal torques drive the robot straight ahead")
+    plot = _block("mobile-robot-matrix-form", "plot", title="Equal wheel torques, from rest")
+    assert plot["inputs"][0] == plot["inputs"][1] and plot["nu0"] == [0.0, 0.0, 0.0]
+    p = service.model_data("differential_drive")["parameters"]
+    F_x = 2 * float(plot["inputs"][0]) / p["rho"]
+    rdot0 = p["y_bc"] * F_x / (p["I_z"] + p["m"] * p["x_bc"] ** 2)
+    assert rdot0 == pytest.approx(0.22, abs=0.005)
+    run = _dd_run(service, plot)
+    r = run["nu"][:, 2]
+    assert r[1] / plot["dt"] == pytest.approx(rdot0, rel=0.01)  # r(dt)/dt: the initial yaw acceleration
+    assert run["q"][-1, 2] > 0.5  # turned left
+    assert _ranges(plot)["y_bc"][0] < 0 < p["y_bc"] < _ranges(plot)["y_bc"][1]
+    straight = _dd_run(service, plot, {"y_bc": 0.0})
+    assert np.max(np.abs(straight["q"][:, 2])) < 1e-9 and np.max(np.abs(straight["q"][:, 1])) < 1e-9
+    right = _dd_run(service, plot, {"y_bc": -p["y_bc"]})
+    assert right["q"][-1, 2] == pytest.approx(-run["q"][-1, 2], rel=1e-6)
+
+
+def test_l13_lateral_force_is_m_a_cy_and_vanishes_in_a_steady_turn_at_y_bc_u_over_r(service: ModelService) -> None:
+    """Lesson 13: lambda = m a_C,y; in a steady turn m r (u - y_bc r), zero at y_bc = u/r (the default for the
+    plot's u = 0.1, r = 1); the plot's torques hold that turn whatever y_bc (F_x = -2 N, M_z = 0.2 N m)."""
+    _says("mobile-robot-matrix-form", "But it is *not* nonzero in every turn: it vanishes when $y_{bc} = u/r$.",
+          "$\\tau_R = -0.03$ and $\\tau_L = -0.07$ N·m")
+    d = service.derive("differential_drive")
+    red, bf = d.body_frame.reduced, d.body_frame.result
+    s = bf.symbols
+    assert sp.simplify(red.lateral_force - (bf.body.mass * bf.acceleration_C[1]).subs({s.v: 0, s.v_dot: 0})) == 0
+    tau_R, tau_L = d.model.inputs
+    b, rho = _symbols(d, "b rho")
+    assert [sp.simplify(e) for e in red.driving] == [sp.simplify((tau_R + tau_L) / rho), sp.simplify(b * (tau_R - tau_L) / rho)]
+    plot = _block("mobile-robot-matrix-form", "plot", title="A steady turn, u = 0.1 m/s and r = 1 rad/s")
+    p = service.model_data("differential_drive")["parameters"]
+    u, r = plot["nu0"][0], plot["nu0"][2]
+    tR, tL = (float(x) for x in plot["inputs"])
+    assert (tR + tL) / p["rho"] == pytest.approx(-p["m"] * p["x_bc"] * r**2)  # F_x = -2 N
+    assert p["b"] * (tR - tL) / p["rho"] == pytest.approx(p["m"] * p["x_bc"] * u * r)  # M_z = 0.2 N m
+    assert p["y_bc"] == pytest.approx(u / r)
+    lo, hi = _ranges(plot)["y_bc"]
+    for yb in (lo, 0.0, p["y_bc"], 0.2, hi):
+        run = _dd_run(service, plot, {"y_bc": yb})
+        assert np.max(np.abs(run["nu"][:, 0] - u)) < 1e-9 and np.max(np.abs(run["nu"][:, 2] - r)) < 1e-9
+        np.testing.assert_allclose(run["multipliers"][:, 0], p["m"] * r * (u - yb * r), atol=1e-9)
+    assert np.max(np.abs(_dd_run(service, plot)["multipliers"][:, 0])) < 1e-9
