@@ -25,7 +25,7 @@ from lagrangelab.core.symbolic.check import check_answer
 from shared import shared_service
 
 LESSONS = Path(__file__).resolve().parents[1] / "lessons"
-DIRECTIVES = {"derive", "exercise", "plot", "scene", "note"}
+DIRECTIVES = {"derive", "exercise", "plot", "scene", "note", "concept"}
 FENCE = re.compile(r"^```([A-Za-z_]+)[ \t]*\n(.*?)^```[ \t]*$", re.M | re.S)
 
 
@@ -111,9 +111,21 @@ def _exercises() -> list[tuple[str, dict, int]]:
 EXERCISES = _exercises()
 
 
-def test_exercise_ids_are_unique() -> None:
-    ids = [body["id"] for _, body, _ in EXERCISES]
-    assert len(ids) == len(set(ids)), ids
+def _concepts() -> list[tuple[str, dict, int]]:
+    return [(slug, body, line) for slug in SLUGS for name, body, line in _lesson(slug)[1] if name == "concept"]
+
+
+CONCEPTS = _concepts()
+
+
+def test_exercise_and_concept_ids_are_unique_across_the_course() -> None:
+    ids = [body["id"] for _, body, _ in EXERCISES + CONCEPTS]
+    assert len(ids) == len(set(ids)), sorted(i for i in ids if ids.count(i) > 1)
+
+
+@pytest.mark.parametrize("slug", SLUGS)
+def test_every_lesson_has_two_concept_checks(slug: str) -> None:
+    assert sum(1 for s, _, _ in CONCEPTS if s == slug) >= 2, f"{slug}: fewer than two concept checks"
 
 
 @pytest.mark.parametrize("slug,body,line", EXERCISES, ids=[b["id"] for _, b, _ in EXERCISES])
@@ -124,6 +136,14 @@ def test_exercise_answer_is_accepted(slug: str, body: dict, line: int, service: 
     assert result.correct, f"{slug}:{line} {body['id']}: intended answer rejected: {result.feedback}"
     for name in body.get("symbols", []):
         assert re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name), name
+
+
+@pytest.mark.parametrize("slug,body,line", EXERCISES, ids=[b["id"] for _, b, _ in EXERCISES])
+def test_exercise_has_a_worked_solution(slug: str, body: dict, line: int) -> None:
+    """A few lines of derivation, with math, revealed after the third wrong try."""
+    solution = body.get("solution")
+    assert isinstance(solution, str), f"{slug}:{line} {body['id']}: no 'solution'"
+    assert solution.count("\n") >= 2 and "$" in solution, f"{slug}:{line}: the solution is not a worked derivation"
 
 
 @pytest.mark.parametrize("slug,body,line", EXERCISES, ids=[b["id"] for _, b, _ in EXERCISES])
@@ -163,8 +183,24 @@ def test_app_loader_accepts_every_lesson() -> None:
     for lesson in library.ordered():
         served = lesson.to_json()
         for block in served["blocks"]:
-            assert "answer" not in block, f"{lesson.slug}: exercise {block['id']} would show its answer"
+            assert not {"answer", "solution", "choices", "explain_true", "explain_false"} & set(block), \
+                f"{lesson.slug}: block {block['id']} would show what the student must find"
         assert "answer:" not in served["html"]
+        blob = "\n".join(_strings(served))
+        for secret in lesson.secrets.values():  # no explanation and no worked solution is in the page
+            for html in secret.get("explanations_html", []) + [secret.get("solution_html", "")]:
+                assert not html or html not in blob, f"{lesson.slug}: a hidden text is served"
+
+
+def _strings(value: object) -> list[str]:
+    """Every string inside a JSON-like value (raw, not repr'd)."""
+    if isinstance(value, str):
+        return [value]
+    if isinstance(value, dict):
+        return [s for v in value.values() for s in _strings(v)]
+    if isinstance(value, list):
+        return [s for v in value for s in _strings(v)]
+    return []
 
 
 def _plots(kinds: set[str]) -> list[tuple[str, dict, int]]:
@@ -561,3 +597,332 @@ def test_l13_lateral_force_is_m_a_cy_and_vanishes_in_a_steady_turn_at_y_bc_u_ove
         assert np.max(np.abs(run["nu"][:, 0] - u)) < 1e-9 and np.max(np.abs(run["nu"][:, 2] - r)) < 1e-9
         np.testing.assert_allclose(run["multipliers"][:, 0], p["m"] * r * (u - yb * r), atol=1e-9)
     assert np.max(np.abs(_dd_run(service, plot)["multipliers"][:, 0])) < 1e-9
+
+
+# ---- concept checks: what a choice claims, computed ------------------------------------------------
+#
+# A choice may carry ``claim``, a short tag of what it asserts (a sign, a direction, a zero); the
+# function registered for the check's id computes that quantity with the engine, and the right
+# choice's claim must equal it while every other choice's differs. For a true/false check the
+# function computes whether the statement is true, which must equal its ``answer``.
+
+CLAIMS: dict[str, object] = {}
+
+
+def claim(concept_id: str):
+    def register(fn):
+        CLAIMS[concept_id] = fn
+        return fn
+    return register
+
+
+def _free_arm(service: ModelService, q0, qdot0, params=None, t_final=1.0, inputs=None) -> dict:
+    return simulate(service.numeric("two_link_arm", params), q0, qdot0, inputs, t_final=t_final, dt=0.001, integrator="rk4")
+
+
+@claim("l01-coriolis-energy")
+def _(service: ModelService) -> str:
+    run = _free_arm(service, [0.5, 1.0], [1.5, -2.0], {"g": 0.0}, t_final=4)  # only K, only C q̇ at work
+    return "conserves" if np.ptp(run["energy"]) < 1e-6 * run["energy"][0] else "dissipates"
+
+
+@claim("l01-feedforward-heavy")
+def _(service: ModelService) -> str:
+    from lagrangelab.core.numeric.simulation import inverse_dynamics
+
+    plot = _block("what-dynamics-adds", "plot", kind="inverse")
+    kw = {"t_final": plot["t_final"], "dt": plot["dt"], "round_trip": True}
+    out = inverse_dynamics(service.numeric("pendulum"), plot["trajectory"], plant=service.numeric("pendulum", {"m": 2.0}), **kw)
+    err = np.abs(np.asarray(out["round_trip"]["q"])[:, 0] - np.asarray(out["q"])[:, 0])
+    half = len(err) // 2
+    if out["round_trip"]["max_error"] < 1e-3:
+        return "tracks"
+    return "recovers" if np.max(err[half:]) < 0.1 * np.max(err[:half]) else "misses"
+
+
+@claim("l01-euler-energy")
+def _(service: ModelService) -> bool:
+    plot = _block("what-dynamics-adds", "plot", kind="energy", integrator="euler")
+    run = simulate(service.numeric("pendulum"), plot["q0"], plot["qdot0"], t_final=plot["t_final"], dt=plot["dt"], integrator="euler")
+    E = run["energy"]
+    first, last = np.ptp(E[: len(E) // 4]), np.ptp(E)
+    return bool(last < 2 * first)  # "the error does not grow": false when it keeps growing
+
+
+@claim("l02-cart-pole-dof")
+def _(service: ModelService) -> int:
+    return len(service.derive("cart_pole").model.q)
+
+
+@claim("l02-cart-pole-zero")
+def _(service: ModelService) -> str:
+    d = service.derive("cart_pole")
+    theta = d.model.q[1]
+    values = d.model.defaults(None)
+    height = d.model.bodies[1].com[1].subs(theta, 0).subs(values)
+    curvature = sp.diff(d.potential_energy, theta, 2).subs(theta, 0).subs(values)
+    assert (height > 0) == (curvature < 0)  # above the rail exactly when V has a maximum
+    return "up" if height > 0 else "down"
+
+
+@claim("l03-independent")
+def _(service: ModelService) -> str:
+    d = service.derive("two_link_point_masses")
+    J = sp.Matrix.vstack(*(Jb[:2, :] for Jb in d.jacobians))
+    rank = J.subs({d.model.q[0]: 0.4, d.model.q[1]: 1.1}).subs(d.model.defaults(None)).rank()
+    return "independent" if rank == 4 else "dependent"
+
+
+@claim("l03-perpendicular")
+def _(service: ModelService) -> bool:
+    d = service.derive("two_link_point_masses")
+    r_A = d.model.bodies[0].com
+    return all(sp.simplify(e) == 0 for e in (r_A.T * d.jacobians[0]))
+
+
+@claim("l04-elbow-reaction")
+def _(service: ModelService) -> sp.Expr:
+    data = dict(service.model_data("two_link_arm"))
+    data |= {"name": "arm_with_motors", "inputs": ["T_a", "T_b"],
+             "torques": [{"body": "link1", "torque": ["0", "0", "T_a - T_b"]}, {"body": "link2", "torque": ["0", "0", "T_b"]}]}
+    d = service.derive(data)
+    T_a = next(s for s in d.external_forces.free_symbols if str(s) == "T_a")
+    return sp.simplify(d.external_forces[0] - T_a)  # the elbow motor's share of Q_1
+
+
+@claim("l04-cart-pole-gravity-sign")
+def _(service: ModelService) -> bool:
+    d = service.derive("cart_pole")
+    value = d.gravity_generalized_force[1].subs(d.model.q[1], 0.3).subs(d.model.defaults(None))
+    return bool(value > 0)
+
+
+def _pendulum_xy_lam(service: ModelService) -> tuple[np.ndarray, dict]:
+    plot = _block("constraint-forces", "plot", series=["lam"])
+    run = simulate(service.numeric("pendulum_xy"), plot["q0"], plot["qdot0"], t_final=plot["t_final"], dt=plot["dt"], integrator=plot["integrator"])
+    return run["multipliers"][:, 0], service.model_data("pendulum_xy")["parameters"]
+
+
+@claim("l05-tension-sign")
+def _(service: ModelService) -> str:
+    lam, _ = _pendulum_xy_lam(service)
+    return "negative" if np.all(lam < 0) else "positive" if np.all(lam > 0) else "changes"
+
+
+@claim("l05-constraint-forces-small")
+def _(service: ModelService) -> bool:
+    lam, p = _pendulum_xy_lam(service)
+    tension = -2 * lam * np.sqrt(p["l"] ** 2)  # |∇h| λ = 2 l |λ|
+    return bool(np.max(tension) < p["m"] * p["g"])  # "small": below the weight
+
+
+@claim("l06-each-term")
+def _(service: ModelService) -> str:
+    d = service.derive("two_link_point_masses")
+    values = d.model.defaults(None)
+    q = {d.model.q[0]: 0.4, d.model.q[1]: 1.1}
+    M = d.mass_matrix.subs(q).subs(values)
+    qdd = M.LUsolve(-d.gravity_vector.subs(q).subs(values))  # released from rest, τ = 0
+    a_A = (d.jacobians[0].subs(q).subs(values) * qdd)[:2, 0]  # at rest a = J q̈
+    m1 = values[next(s for s in values if str(s) == "m1")]
+    g = values[next(s for s in values if str(s) == "g")]
+    residual = m1 * sp.Matrix([0, -g]) - m1 * a_A
+    return "zero" if residual.norm() < 1e-9 else "nonzero"
+
+
+@claim("l06-moving-with-zero-force")
+def _(service: ModelService) -> bool:
+    d = service.derive("two_link_arm")
+    holding = [str(e.subs(d.model.defaults(None))) for e in d.gravity_vector]
+    run = _free_arm(service, [0.3, 0.9], [1.0, 0.0], inputs=holding, t_final=3)
+    return bool(np.max(np.abs(run["qdot"] - [1.0, 0.0])) < 1e-6)
+
+
+@claim("l07-lagrangian-meaning")
+def _(service: ModelService) -> str:
+    shifted = dict(service.model_data("pendulum")) | {"name": "pendulum_shifted", "potential": "7*m*g*l"}
+    a, b = service.derive("pendulum"), service.derive(shifted)
+    same = all(sp.simplify(x - y) == 0 for x, y in zip(a.equations, b.equations))
+    changed = sp.simplify(a.lagrangian - b.lagrangian) != 0
+    return "generator" if same and changed else "drives"
+
+
+@claim("l07-cancellation")
+def _(service: ModelService) -> bool:
+    d = service.derive("cart_pole")
+    x_dot, theta_dot = d.model.qd
+    return bool(sp.expand(d.equations[1]).coeff(x_dot).coeff(theta_dot) != 0)
+
+
+@claim("l08-cross-term")
+def _(service: ModelService) -> str:
+    arm, cp = service.derive("two_link_arm"), service.derive("cart_pole")
+    m1, lc1, I1, m2, I2, q1d = _symbols(arm, "m1 lc1 I1 m2 I2 q1_dot")
+    fixed = sp.simplify(arm.kinetic_energy.subs({m2: 0, I2: 0}) - (I1 + m1 * lc1**2) * q1d**2 / 2) == 0
+    mc, mp, lp, Ip, xd, thd = _symbols(cp, "mc mp lp Ip x_dot theta_dot")
+    moving = sp.simplify(cp.kinetic_energy - (mc + mp) * xd**2 / 2 - (Ip + mp * lp**2) * thd**2 / 2) == 0
+    return "any" if moving else "cm-or-fixed" if fixed else "cm-only"
+
+
+@claim("l08-inertia-in-which-frame")
+def _(service: ModelService) -> bool:
+    body = service.derive(_BOX_ZYX).model.bodies[0]
+    I_s = (body.rotation * body.inertia * body.rotation.T).applyfunc(sp.simplify)
+    return not any(I_s.has(q) for q in service.derive(_BOX_ZYX).model.q)
+
+
+@claim("l08-s-is-skew")
+def _(service: ModelService) -> str:
+    d = service.derive(_BOX_ZYX)
+    R = d.model.bodies[0].rotation
+    Rdot = sum((R.diff(q) * qd for q, qd in zip(d.model.q, d.model.qd)), sp.zeros(3, 3))
+    S = Rdot * R.T
+    if (S + S.T).applyfunc(sp.simplify).is_zero_matrix:
+        return "skew"
+    return "symmetric" if (S - S.T).applyfunc(sp.simplify).is_zero_matrix else "rotation"
+
+
+def _arm_mass(service: ModelService, q2: float) -> np.ndarray:
+    d = service.derive("two_link_arm")
+    return np.array(d.mass_matrix.subs(d.model.q[1], q2).subs(d.model.defaults(None)).evalf(), dtype=float)
+
+
+@claim("l09-m12-folded")
+def _(service: ModelService) -> str:
+    m12 = _arm_mass(service, np.pi)[0, 1]
+    return "negative" if m12 < -1e-12 else "positive" if m12 > 1e-12 else "zero"
+
+
+@claim("l09-m11-largest")
+def _(service: ModelService) -> str:
+    sweep = np.linspace(-np.pi, np.pi, 61)
+    best = abs(sweep[int(np.argmax([_arm_mass(service, x)[0, 0] for x in sweep]))])
+    for name, angle in (("stretched", 0.0), ("right-angle", np.pi / 2), ("folded", np.pi)):
+        if abs(best - angle) < 1e-9:
+            return name
+    return f"q2 = {best}"
+
+
+@claim("l09-always-solvable")
+def _(service: ModelService) -> bool:
+    return bool(min(np.linalg.eigvalsh(_arm_mass(service, x)).min() for x in np.linspace(-np.pi, np.pi, 121)) > 0)
+
+
+@claim("l10-elbow-flung")
+def _(service: ModelService) -> str:
+    run = _free_arm(service, [0.0, np.pi / 2], [2.0, 0.0], {"g": 0.0}, t_final=0.05)
+    dq2 = run["q"][-1, 1] - np.pi / 2
+    return "opens" if dq2 < -1e-6 else "folds" if dq2 > 1e-6 else "stays"
+
+
+@claim("l10-c-unique")
+def _(service: ModelService) -> bool:
+    arm = service.derive("two_link_arm")
+    q1d, q2d, m2, l1, lc2, q2 = _symbols(arm, "q1_dot q2_dot m2 l1 lc2 q2")
+    C_alt = m2 * l1 * lc2 * sp.sin(q2) * sp.Matrix([[-2 * q2d, -q2d], [q1d, 0]])
+    qd = sp.Matrix([q1d, q2d])
+    assert (arm.coriolis_matrix * qd - C_alt * qd).applyfunc(sp.expand).is_zero_matrix
+    return bool((arm.coriolis_matrix - C_alt).applyfunc(sp.expand).is_zero_matrix)  # unique iff the two agree
+
+
+@claim("l11-energy-without-input")
+def _(service: ModelService) -> str:
+    plot = _block("canonical-form", "plot", kind="energy")
+    run = simulate(service.numeric("two_link_arm"), plot["q0"], plot["qdot0"], t_final=plot["t_final"], dt=plot["dt"], integrator=plot["integrator"])
+    E = run["energy"]
+    if np.ptp(E) < 1e-4 * np.max(np.abs(E)):
+        return "constant"
+    return "grows" if E[-1] > E[0] else "decays"
+
+
+@claim("l11-any-c-quadratic-form")
+def _(service: ModelService) -> bool:
+    arm = service.derive("two_link_arm")
+    q1d, q2d, m2, l1, lc2, q2 = _symbols(arm, "q1_dot q2_dot m2 l1 lc2 q2")
+    C_alt = m2 * l1 * lc2 * sp.sin(q2) * sp.Matrix([[-2 * q2d, -q2d], [q1d, 0]])
+    qd = sp.Matrix([q1d, q2d])
+    form = (qd.T * (_mdot(arm) - 2 * C_alt) * qd)[0, 0]
+    return sp.simplify(sp.expand(form)) == 0
+
+
+def _body_frame(service: ModelService, model: str = "mobile_robot"):
+    return service.derive(model).body_frame.result
+
+
+@claim("l12-transport-not-coriolis")
+def _(service: ModelService) -> bool:
+    bf = _body_frame(service)
+    s = bf.symbols
+    x_bc, y_bc = (next(p for p in service.derive("mobile_robot").model.parameters if str(p) == n) for n in ("x_bc", "y_bc"))
+    at_B = sp.expand(bf.equations[0].subs({x_bc: 0, y_bc: 0}))
+    assert at_B.coeff(s.v).coeff(s.r) != 0  # −m v r is there with C at B: no relative motion of C needed
+    d = service.derive("mobile_robot")
+    X, Y, _ = d.model.q
+    offset = bf.body.rotation[:2, :2].T * (d.model.bodies[0].com[:2, 0] - sp.Matrix([X, Y]))  # C in body axes
+    relative_velocity = sum((offset.diff(q) * qd for q, qd in zip(d.model.q, d.model.qd)), sp.zeros(2, 1))
+    return not relative_velocity.applyfunc(sp.simplify).is_zero_matrix  # "C moves relative to the body"
+
+
+@claim("l12-steady-turn-fx")
+def _(service: ModelService) -> str:
+    from lagrangelab.core.numeric.simulation import inverse_dynamics
+
+    plot = _block("mobile-robot", "plot", kind="inverse")
+    out = inverse_dynamics(service.numeric("mobile_robot", {"x_bc": 0.4}), plot["trajectory"], t_final=plot["t_final"], dt=plot["dt"], samples=5)
+    F_x = out["wrench"][:, 0]
+    return "backward" if np.all(F_x < -1e-9) else "forward" if np.all(F_x > 1e-9) else "zero"
+
+
+@claim("l12-naive-side-force")
+def _(service: ModelService) -> str:
+    d = service.derive("mobile_robot")
+    bf = d.body_frame.result
+    s = bf.symbols
+    centred = {p: 0 for p in d.model.parameters if str(p) in ("x_bc", "y_bc")}
+    circle = {s.v: 0, s.u_dot: 0, s.v_dot: 0, s.r_dot: 0} | centred
+    naive, true = sp.simplify(bf.naive[1].subs(circle)), sp.simplify(bf.equations[1].subs(circle))
+    assert sp.simplify(true - bf.body.mass * s.u * s.r) == 0
+    return "zero" if naive == 0 else "mur"
+
+
+@claim("l13-equal-torques-turn")
+def _(service: ModelService) -> str:
+    psi = _dd_run(service, _block("mobile-robot-matrix-form", "plot", title="Equal wheel torques, from rest"))["q"][:, 2]
+    return "left" if psi[-1] > 1e-6 else "right" if psi[-1] < -1e-6 else "straight"
+
+
+@claim("l13-lateral-force-never-zero")
+def _(service: ModelService) -> bool:
+    run = _dd_run(service, _block("mobile-robot-matrix-form", "plot", title="A steady turn, u = 0.1 m/s and r = 1 rad/s"))
+    turning = np.all(np.abs(run["nu"][:, 2]) > 0.5)
+    return not (turning and np.max(np.abs(run["multipliers"][:, 0])) < 1e-9)
+
+
+@claim("l13-crb-power")
+def _(service: ModelService) -> str:
+    bf = _body_frame(service)
+    nu = sp.Matrix(bf.symbols.nu)
+    return "conserves" if sp.simplify((nu.T * bf.coriolis_matrix * nu)[0, 0]) == 0 else "changes"
+
+
+def _claimed(body: dict) -> bool:
+    return body.get("kind") == "truefalse" or any(isinstance(c, dict) and "claim" in c for c in body.get("choices", []))
+
+
+@pytest.mark.parametrize("slug,body,line", [c for c in CONCEPTS if _claimed(c[1])], ids=lambda v: v["id"] if isinstance(v, dict) else "")
+def test_concept_checks_claim_what_the_engine_computes(slug: str, body: dict, line: int, service: ModelService) -> None:
+    where = f"{slug}:{line} {body['id']}"
+    assert body["id"] in CLAIMS, f"{where}: its choices claim something; register a function that computes it"
+    value = CLAIMS[body["id"]](service)
+    if body.get("kind") == "truefalse":
+        assert value == body["answer"], f"{where}: the statement is {value}, the lesson says {body['answer']}"
+        return
+    (right,) = [c for c in body["choices"] if c.get("correct")]
+    assert str(right["claim"]) == str(value), f"{where}: the engine finds {value!r}, the right choice claims {right['claim']!r}"
+    for other in body["choices"]:
+        if other is not right and "claim" in other:
+            assert str(other["claim"]) != str(value), f"{where}: a wrong choice claims the computed {value!r}"
+
+
+def test_every_claim_function_belongs_to_a_concept_check() -> None:
+    assert set(CLAIMS) <= {body["id"] for _, body, _ in CONCEPTS}

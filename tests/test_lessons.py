@@ -22,6 +22,7 @@ from fastapi.testclient import TestClient
 from lagrangelab.api.app import create_app
 from lagrangelab.app.config import Settings
 from lagrangelab.app.service import ModelService
+from lagrangelab.core.errors import ModelError
 from lagrangelab.lessons.loader import LessonStore, load_lessons, render_markdown
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "lessons"
@@ -310,7 +311,7 @@ def test_read_lesson(client: TestClient) -> None:
     body = r.json()
     assert set(body) >= {"slug", "title", "summary", "order", "goals", "models", "html", "blocks"}
     assert body["models"] == ["two_link_arm"] and body["order"] == 2
-    assert [b["kind"] for b in body["blocks"]] == ["derive", "exercise", "plot"]
+    assert [b["kind"] for b in body["blocks"]] == ["derive", "exercise", "plot", "concept", "concept"]
     assert '<div class="live" data-kind="derive" data-id="derive-1">' in body["html"]
 
 
@@ -556,3 +557,199 @@ feedback: {kd: [0, 30]}
     assert good["sliders"] == [{"name": "m", "min": 0.5, "max": 2.0, "value": 1.0}]
     assert good["gains"] == [{"name": "kp", "min": 0.0, "max": 100.0, "value": 0.0},
                              {"name": "kd", "min": 0.0, "max": 30.0, "value": 0.0}]
+
+
+
+# ---- concept checks and worked solutions ---------------------------------------------------------
+
+def test_concept_checks_are_served_without_their_answers() -> None:
+    lib = load_lessons(FIXTURE)
+    assert lib.errors == []
+    lesson = lib.get("arm-inertia")
+    blocks = {b["id"]: b for b in lesson.blocks}
+    choice, truefalse = blocks["arm-m11-folded"], blocks["arm-m22-constant"]
+    assert choice["kind"] == "concept" and choice["style"] == "choice" and truefalse["style"] == "truefalse"
+    assert choice["choices_html"] == ['Arm stretched out, <span class="math inline">q_2 = 0</span>.',
+                                      'Arm folded, <span class="math inline">q_2 = \\pi</span>.']
+    assert truefalse["choices_html"] == ["True", "False"]
+    assert '<span class="math inline">M_{11}</span>' in choice["prompt_html"]
+    served = str(lesson.to_json())
+    for hidden in ("farthest from the base", "closer to the base", "has no", "correct", "claim", "explain",
+                   "solution_html", "'solution'", "I2 + m2*lc2**2", "Only link 2 moves", "'answer'"):
+        assert hidden not in served, hidden
+    assert blocks["arm-M22"]["has_solution"] is True
+    assert lesson.secrets["arm-m11-folded"]["correct"] == 0 and lesson.secrets["arm-m22-constant"]["correct"] == 1
+    assert lesson.secrets["arm-m11-folded"]["claims"] == ["stretched", "folded"]
+    assert "farthest" in lesson.secrets["arm-m11-folded"]["explanations_html"][0]
+    assert lesson.secrets["arm-M22"]["solution_html"].startswith("<p>Only link 2 moves")
+    assert lib.concept("arm-m22-constant")[0] is lesson and lib.exercise("arm-M22")[1]["target"] == "mass_matrix:2,2"
+    summary = lesson.summary_json()
+    assert summary["concepts"] == ["arm-m11-folded", "arm-m22-constant"] and summary["exercises"] == ["arm-M22"]
+
+
+def test_concept_and_solution_problems_have_file_and_line(tmp_path: Path) -> None:
+    body = GOOD.format(slug="a") + """
+```concept
+prompt: No id here.
+choices:
+  - text: a
+    explain: x
+    correct: true
+  - text: b
+    explain: y
+```
+
+```concept
+id: c-none-correct
+prompt: Nothing is right.
+choices:
+  - text: a
+    explain: x
+  - text: b
+    explain: y
+```
+
+```concept
+id: c-two-correct
+prompt: Two are right.
+choices:
+  - text: a
+    explain: x
+    correct: true
+  - text: b
+    explain: y
+    correct: true
+```
+
+```concept
+id: c-bad-choice
+prompt: A choice with a typo and no explanation.
+choices:
+  - text: a
+    explain: x
+    correct: true
+  - text: b
+    explian: y
+```
+
+```concept
+id: c-tf
+kind: truefalse
+prompt: A true/false check with a string answer.
+answer: "yes"
+explain_true: x
+```
+
+```concept
+id: c-kind
+kind: essay
+prompt: Unknown kind.
+```
+
+```concept
+id: c-one
+prompt: Only one choice.
+choices:
+  - text: a
+    explain: x
+    correct: true
+```
+
+```exercise
+model: pendulum
+target: kinetic_energy
+prompt: A solution but no id.
+solution: The bob moves on a circle.
+```
+"""
+    path = tmp_path / "01-a.md"
+    write_course(tmp_path, {"01-a.md": body}, ["a"])
+    lib = load_lessons(tmp_path)
+    found = [(e.line, e.message) for e in lib.errors]
+    fences = [i + 1 for i, t in enumerate(path.read_text().split("\n")) if t == "```concept"]
+    expect = [
+        (fences[0], "A 'concept' block needs an 'id'"),
+        (line_of(path, "prompt: Nothing is right.") + 1, "No choice is marked 'correct: true'"),
+        (line_of(path, "  - text: b", 3), "Choices 1, 2 are all marked correct"),
+        (line_of(path, "  - text: b", 4), "Unknown key 'explian' in choice 2 (did you mean 'explain'?)"),
+        (line_of(path, "  - text: b", 4), "Choice 2 needs 'explain'"),
+        (line_of(path, 'answer: "yes"'), "A true/false concept check needs 'answer: true' or 'answer: false'"),
+        (fences[4], "A true/false concept check needs 'explain_false'"),
+        (line_of(path, "kind: essay"), "'kind' must be 'choice' or 'truefalse'"),
+        (line_of(path, "prompt: Only one choice.") + 1, "A 'concept' block needs 'choices': a list of at least two"),
+        (line_of(path, "solution: The bob moves on a circle."), "An exercise with a 'solution' needs an 'id'"),
+    ]
+    for line, start in expect:
+        assert any(ln == line and m.startswith(start) for ln, m in found), (line, start, found)
+    assert len(found) == len(expect), found
+    lesson = lib.get("a")
+    concepts = [b for b in lesson.blocks if b["kind"] == "concept"]
+    assert len(concepts) == 7 and all("error" in b for b in concepts)
+    with pytest.raises(ModelError) as err:  # a broken check is never answered
+        lib.concept("c-two-correct")
+    assert err.value.code == "unknown_lesson"
+
+
+def test_ids_are_unique_across_the_course(tmp_path: Path) -> None:
+    concept = """
+```concept
+id: same-id
+prompt: Is this unique?
+answer: true
+explain_true: x
+explain_false: y
+```
+"""
+    write_course(tmp_path, {"01-a.md": GOOD.format(slug="a") + concept,
+                            "02-b.md": GOOD.format(slug="b") + "\nSome text.\n" + concept}, ["a", "b"])
+    lib = load_lessons(tmp_path)
+    (err,) = lib.errors
+    first = line_of(tmp_path / "01-a.md", "```concept")
+    assert err.file.endswith("02-b.md") and err.line == line_of(tmp_path / "02-b.md", "```concept")
+    assert err.message.startswith(f"The id 'same-id' is also used by {tmp_path.name}/01-a.md:{first}")
+    assert lib.concept("same-id")[0].slug == "a"  # the first keeps it
+    assert lib.get("b").errors == [err] and "error" in lib.get("b").blocks[0]
+
+
+def test_concept_check_endpoint(client: TestClient) -> None:
+    right = client.post("/api/concept-check", json={"id": "arm-m11-folded", "choice": 0})
+    assert right.status_code == 200 and right.json() == {
+        "correct": True, "explanation": '<p>The mass of link 2 is then farthest from the base, '
+                                        '<span class="math inline">\\cos q_2 = 1</span>.</p>\n'}
+    wrong = client.post("/api/concept-check", json={"id": "arm-m11-folded", "choice": 1}).json()
+    assert wrong["correct"] is False and "smallest there" in wrong["explanation"]
+    tf = client.post("/api/concept-check", json={"id": "arm-m22-constant", "choice": 1}).json()
+    assert tf["correct"] is True and tf["explanation"].startswith("<p>Right;")
+    missing = client.post("/api/concept-check", json={"id": "nope", "choice": 0})
+    assert missing.status_code == 404 and missing.json()["detail"] == {
+        "error": "unknown_lesson", "message": "There is no concept check 'nope' in the course.", "where": "id"}
+    out_of_range = client.post("/api/concept-check", json={"id": "arm-m11-folded", "choice": 2})
+    assert out_of_range.status_code == 422 and out_of_range.json()["detail"]["where"] == "choice"
+    for bad in ({"id": "arm-m11-folded"}, {"id": "arm-m11-folded", "choice": -1},
+                {"id": "arm-m11-folded", "choice": 0, "correct": True}, {"id": "x" * 81, "choice": 0}):
+        r = client.post("/api/concept-check", json=bad)
+        assert r.status_code == 422 and set(r.json()["detail"]) == {"error", "message", "where"}, bad
+
+
+def test_check_sends_the_worked_solution_only_after_three_wrong_answers(client: TestClient) -> None:
+    def check(answer: str, attempt: int | None, **extra: str) -> dict:
+        body = {"model": "two_link_arm", "target": "mass_matrix:2,2", "answer": answer, "exercise": "arm-M22"} | extra
+        if attempt is not None:
+            body["attempt"] = attempt
+        r = client.post("/api/check", json=body)
+        assert r.status_code == 200, r.text
+        return r.json()
+
+    assert "solution" not in check("I2", 1) and "solution" not in check("I2", 2)
+    third = check("I2", 3)
+    assert third["correct"] is False and third["solution"].startswith("<p>Only link 2 moves")
+    assert "solution" not in check("I2 + m2*lc2**2", 1)  # right at once: nothing to reveal
+    assert "solution" not in check("I2 + m2*lc2**2", 3)  # right after two wrong answers
+    assert "solution" in check("I2 + m2*lc2**2", 4)  # right after three wrong answers
+    assert "solution" not in check("I2", None)  # no attempt count: a plain check
+    assert "solution" not in check("I2", 5, target="mass_matrix:1,1")  # another target than the exercise's
+    plain = check("I2", 9, exercise="no-such-exercise")
+    assert plain == {"correct": False, "feedback": plain["feedback"], "kind": plain["kind"]}
+    r = client.post("/api/check", json={"model": "two_link_arm", "target": "mass_matrix:2,2", "answer": "I2",
+                                        "exercise": "arm-M22", "attempt": 0})
+    assert r.status_code == 422 and r.json()["detail"]["where"].startswith("attempt")

@@ -363,3 +363,99 @@ def test_workbench_simulates_a_constrained_model_with_its_multiplier_and_drift(t
     # the one refused request (the start off the circle) is the only console message
     assert len(tab.errors) == 1 and "422" in tab.errors[0], tab.errors
     assert tab.foreign_requests() == []
+
+
+def lesson_blocks(kind: str) -> list[tuple[str, dict]]:
+    """Every ``kind`` block of the course as written in the lesson files (secrets included)."""
+    out = []
+    for slug in yaml.safe_load((LESSONS / "index.yaml").read_text())["lessons"]:
+        (path,) = [p for p in LESSONS.glob("*.md") if re.fullmatch(rf"\d+-{re.escape(slug)}\.md", p.name)]
+        for m in re.finditer(rf"^```{kind}[ \t]*\n(.*?)^```", path.read_text(), re.M | re.S):
+            out.append((slug, yaml.safe_load(m.group(1))))
+    return out
+
+
+def plain_words(markdown: str, count: int = 4) -> str:
+    """The first words of a Markdown text before any math, to find it in the rendered page."""
+    text = re.split(r"\$", markdown.strip())[0]
+    return " ".join(text.replace("*", "").split()[:count])
+
+
+def test_concept_check_explains_the_chosen_answer_and_keeps_it(tab: Tab) -> None:
+    from playwright.sync_api import expect
+
+    slug, concept = next((s, c) for s, c in lesson_blocks("concept") if c.get("choices") and len(c["choices"]) >= 3)
+    right = next(i for i, c in enumerate(concept["choices"]) if c.get("correct"))
+    wrong = next(i for i, c in enumerate(concept["choices"]) if not c.get("correct"))
+    page = tab.open(f"/lessons/{slug}")
+    data = page.locator("#lesson-data").text_content()
+    for choice in concept["choices"]:  # neither the right answer nor any explanation is in the page
+        assert plain_words(choice["explain"], 6) not in data and plain_words(choice["explain"], 6) not in page.content()
+    block = page.locator(f'.live[data-id="{concept["id"]}"]')
+    radios = block.locator("input[type=radio]")
+    expect(radios).to_have_count(len(concept["choices"]))
+    feedback = block.locator(".feedback")
+    block.locator("button[type=submit]").click()  # nothing picked yet: asked to pick
+    expect(feedback).to_have_attribute("data-kind", "error")
+    block.locator(".choice").nth(wrong).click()
+    block.locator("button[type=submit]").click()
+    expect(feedback).to_have_attribute("data-kind", "wrong")
+    expect(feedback).to_contain_text(plain_words(concept["choices"][wrong]["explain"]))
+    radios.nth(right).check()
+    radios.nth(right).press("Enter")  # the keyboard submits as well
+    expect(feedback).to_have_attribute("data-kind", "correct")
+    expect(feedback).to_contain_text(plain_words(concept["choices"][right]["explain"]))
+    expect(block).to_have_class(re.compile(r"\banswered-right\b"))
+    assert feedback.locator(".katex").count() > 0 and feedback.locator(".math:not([data-rendered])").count() == 0
+    page.reload()
+    page.wait_for_selector("html[data-ready]")
+    block = page.locator(f'.live[data-id="{concept["id"]}"]')
+    expect(block.locator("input[type=radio]").nth(right)).to_be_checked()
+    expect(block.locator(".feedback")).to_have_attribute("data-kind", "correct")
+    stored = json.loads(page.evaluate("localStorage.getItem('lagrangelab:concepts')"))
+    assert stored[slug][concept["id"]]["choice"] == right and stored[slug][concept["id"]]["correct"] is True
+    # a true/false check answers through the same endpoint
+    tf_slug, tf = next((s, c) for s, c in lesson_blocks("concept") if c.get("kind") == "truefalse")
+    page = tab.open(f"/lessons/{tf_slug}")
+    block = page.locator(f'.live[data-id="{tf["id"]}"]')
+    expect(block.locator(".choice")).to_have_text(["True", "False"])
+    block.locator(".choice").nth(0 if tf["answer"] else 1).click()
+    block.locator("button[type=submit]").click()
+    expect(block.locator(".feedback")).to_have_attribute("data-kind", "correct")
+    expect(block.locator(".feedback")).to_contain_text(plain_words(tf["explain_true" if tf["answer"] else "explain_false"]))
+    assert tab.errors == [] and tab.foreign_requests() == []
+
+
+def test_worked_solution_opens_after_the_third_wrong_try(tab: Tab) -> None:
+    from playwright.sync_api import expect
+
+    slug, exercise = next((s, e) for s, e in lesson_blocks("exercise") if e.get("solution"))
+    words = plain_words(exercise["solution"])
+    page = tab.open(f"/lessons/{slug}")
+    assert words not in page.content()  # not in the page before it is earned
+    block = page.locator(f'.live[data-id="{exercise["id"]}"]')
+    solution = block.locator(".solution")
+    tries = block.locator(".tries")
+    expect(tries).to_contain_text("after three wrong tries")
+    for n in (1, 2):
+        block.locator("input.answer").fill(f"{n}*({exercise['answer']}) + {n}")
+        block.locator("button[type=submit]").click()
+        expect(block.locator(".feedback")).to_have_attribute("data-kind", "wrong")
+        expect(tries).to_contain_text(f"{n} wrong")
+        expect(solution).to_be_hidden()
+    block.locator("input.answer").fill(f"-({exercise['answer']})")
+    block.locator("button[type=submit]").click()
+    expect(solution).to_be_visible()
+    expect(solution).to_have_attribute("open", "")
+    expect(solution.locator(".solution-text")).to_contain_text(words)
+    assert solution.locator(".katex").count() > 0  # the math is rendered
+    expect(tries).to_be_hidden()
+    page.reload()
+    page.wait_for_selector("html[data-ready]")
+    block = page.locator(f'.live[data-id="{exercise["id"]}"]')
+    expect(block.locator(".solution")).to_be_visible()  # kept, folded, after a reload
+    block.locator(".solution summary").click()
+    expect(block.locator(".solution-text")).to_contain_text(words)
+    stored = json.loads(page.evaluate("localStorage.getItem('lagrangelab:tries')"))
+    assert stored[slug][exercise["id"]]["wrong"] == 3
+    assert tab.errors == [] and tab.foreign_requests() == []

@@ -1,4 +1,4 @@
-// The live blocks of a lesson page: derive, exercise, plot, scene, note (see docs/lessons-format.md).
+// The live blocks of a lesson page: derive, exercise, plot, scene, note, concept (see docs/lessons-format.md).
 
 import { api, derivation, describe, url } from "./api.js";
 import { escapeHTML, renderMath, richText, texHTML } from "./math.js";
@@ -153,6 +153,35 @@ function buildExercise(node, block, slug) {
   }
   const feedback = el("div", { id: feedbackId, class: "feedback", role: "status", "aria-live": "polite" });
   node.append(feedback);
+  // the worked solution: the server sends it with the answer to the third wrong try (a study aid)
+  const triesNote = el("p", { class: "tries", hidden: !block.has_solution });
+  const solution = el("details", { class: "solution", hidden: true });
+  const solutionBody = el("div", { class: "solution-text" });
+  solution.append(el("summary", { text: "Worked solution" }), solutionBody);
+  node.append(triesNote, solution);
+  const showTries = () => {
+    const { wrong, solution: html } = progress.tries(slug, block.id);
+    if (html) {
+      triesNote.hidden = true;
+      return;
+    }
+    const left = Math.max(0, 3 - wrong);
+    triesNote.textContent = wrong
+      ? `${wrong} wrong ${wrong === 1 ? "try" : "tries"} so far; a worked solution opens after ${left} more.`
+      : "A worked solution opens after three wrong tries.";
+  };
+  const showSolution = (html, open) => {
+    solutionBody.innerHTML = html;
+    renderMath(solutionBody);
+    solution.hidden = false;
+    solution.open = open;
+    triesNote.hidden = true;
+  };
+  if (block.has_solution) {
+    const earlier = progress.tries(slug, block.id).solution;
+    if (earlier) showSolution(earlier, false);
+    else showTries();
+  }
   const markSolved = () => {
     node.classList.add("solved");
     badge.hidden = false;
@@ -177,15 +206,92 @@ function buildExercise(node, block, slug) {
     feedback.dataset.kind = "info";
     feedback.textContent = "Checking…";
     try {
-      const result = await api("/api/check", { model: block.model, target: block.target, answer });
+      const attempt = progress.tries(slug, block.id).wrong + 1;
+      const request = { model: block.model, target: block.target, answer, exercise: block.id, attempt };
+      const result = await api("/api/check", request);
       feedback.dataset.kind = result.correct ? "correct" : "wrong";
       feedback.textContent = result.feedback || (result.correct ? "Correct." : "Not yet.");
       input.setAttribute("aria-invalid", result.correct ? "false" : "true");
+      if (!result.correct) progress.recordWrong(slug, block.id);
+      if (result.solution) {
+        progress.saveSolution(slug, block.id, result.solution);
+        showSolution(result.solution, true);
+      } else if (block.has_solution) {
+        showTries();
+      }
       if (result.correct) {
         progress.markSolved(slug, block.id, answer);
         markSolved();
         document.dispatchEvent(new CustomEvent("lagrangelab:progress"));
       }
+    } catch (err) {
+      feedback.dataset.kind = "error";
+      feedback.textContent = describe(err);
+    } finally {
+      button.disabled = false;
+    }
+  });
+}
+
+// ---- concept check ---------------------------------------------------------------------------
+
+function buildConcept(node, block, slug) {
+  const head = el("div", { class: "block-head" });
+  head.append(kicker(block.style === "truefalse" ? "Concept check · true or false" : "Concept check"));
+  const badge = el("span", { class: "badge", text: "Answered", hidden: true });
+  head.append(badge);
+  node.append(head);
+  const promptId = nextId("concept");
+  const feedbackId = nextId("feedback");
+  node.append(el("div", { class: "prompt", id: promptId }, block.prompt_html || ""));
+  const form = el("form", { class: "concept-form", novalidate: true });
+  const group = el("fieldset", { class: "choices", "aria-labelledby": promptId, "aria-describedby": feedbackId });
+  const name = nextId("choice");
+  const radios = (block.choices_html || []).map((html, i) => {
+    const label = el("label", { class: "choice" });
+    const radio = el("input", { type: "radio", name, value: String(i) });
+    label.append(radio, el("span", { class: "choice-text" }, html));
+    group.append(label);
+    return radio;
+  });
+  const button = el("button", { type: "submit", class: "button", text: "Check" });
+  const row = el("div", { class: "controls" });
+  row.append(button);
+  form.append(group, row);
+  node.append(form);
+  const feedback = el("div", { id: feedbackId, class: "feedback concept-feedback", role: "status", "aria-live": "polite" });
+  node.append(feedback);
+  const show = (answer) => {
+    feedback.dataset.kind = answer.correct ? "correct" : "wrong";
+    feedback.innerHTML = `<p class="verdict">${answer.correct ? "Right." : "Not quite."}</p>${answer.explanation || ""}`;
+    renderMath(feedback);
+    radios.forEach((r, i) => r.closest(".choice").classList.toggle("picked", i === answer.choice));
+    node.classList.toggle("answered-right", Boolean(answer.correct));
+    badge.textContent = answer.correct ? "Answered" : "Tried";
+    badge.hidden = false;
+  };
+  const saved = progress.conceptAnswer(slug, block.id);
+  if (saved && radios[saved.choice]) {
+    radios[saved.choice].checked = true;
+    show(saved);
+  }
+  form.addEventListener("submit", async (event) => {
+    event.preventDefault();
+    const picked = radios.findIndex((r) => r.checked);
+    if (picked < 0) {
+      feedback.dataset.kind = "error";
+      feedback.textContent = "Pick one of the answers first.";
+      return;
+    }
+    button.disabled = true;
+    feedback.dataset.kind = "info";
+    feedback.textContent = "Checking…";
+    try {
+      const result = await api("/api/concept-check", { id: block.id, choice: picked });
+      const answer = { choice: picked, correct: result.correct, explanation: result.explanation };
+      progress.saveConceptAnswer(slug, block.id, picked, result.correct, result.explanation);
+      show(answer);
+      document.dispatchEvent(new CustomEvent("lagrangelab:concept", { detail: { id: block.id, choice: picked, correct: result.correct } }));
     } catch (err) {
       feedback.dataset.kind = "error";
       feedback.textContent = describe(err);
@@ -419,7 +525,7 @@ function buildError(node, block) {
   );
 }
 
-const BUILDERS = { derive: buildDerive, exercise: buildExercise, plot: buildPlot, scene: buildScene, note: buildNote };
+const BUILDERS = { derive: buildDerive, exercise: buildExercise, plot: buildPlot, scene: buildScene, note: buildNote, concept: buildConcept };
 
 /** Build the block described by `block` into the placeholder `node`. */
 export function buildBlock(node, block, slug) {

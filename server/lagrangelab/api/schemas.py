@@ -31,3 +31,15 @@ class CheckRequest(BaseModel):
     model: ModelSpec
     target: str = Field(max_length=64, description="e.g. 'mass_matrix:1,1', 'equation:2', 'christoffel:1,2,1'.")
     answer: str = Field(max_length=4000, description="The answer as an expression string.")
+    exercise: str | None = Field(default=None, max_length=80, description="The lesson exercise's id, to receive its "
+                                 "worked solution once `attempt` says this browser has sent three wrong answers.")
+    attempt: int | None = Field(default=None, ge=1, le=1_000_000, description="1 + the number of wrong answers this "
+                                "browser already sent for `exercise`. A study aid, not an exam guard: nothing stops a "
+                                "client from sending 3 at once.")
+
+
+class ConceptCheckRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    id: str = Field(max_length=80, description="The concept check's id (unique across the course).")
+    choice: int = Field(ge=0, le=64, description="The chosen option, 0-based in the order the lesson lists them "
+                        "(for a true/false check 0 is true, 1 is false).")

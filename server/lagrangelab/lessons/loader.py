@@ -3,7 +3,12 @@
 ``lessons/index.yaml`` lists the slugs in course order; each ``lessons/*.md`` starts with front
 matter (``slug``, ``title``, ``summary``, ``models``, ``goals``) and holds Markdown with ``$…$``
 and ``$$…$$`` math and fenced *directives* (``derive``, ``exercise``, ``plot``, ``scene``,
-``note``) whose bodies are YAML. See ``docs/lessons-format.md``.
+``note``, ``concept``) whose bodies are YAML. See ``docs/lessons-format.md``.
+
+What a student must earn stays on the server: an exercise's ``answer`` and ``solution`` and a
+concept check's correct choice and explanations are read into :attr:`Lesson.secrets` (by block
+id), never into the served blocks; :meth:`LessonLibrary.concept` and
+:meth:`LessonLibrary.exercise` look them up for the answer-checking endpoints.
 
 Reading a folder never raises for a problem in a lesson: every problem becomes a
 :class:`LessonError` with the file and the line, collected in :attr:`LessonLibrary.errors`
@@ -63,8 +68,11 @@ CODE_LANGUAGES = frozenset({
 })
 
 PLOT_KINDS = ("simulate", "energy", "evaluate", "phase", "inverse")
-#: Directive keys read for checking the content but never sent to the browser.
-SECRET_KEYS = {"answer"}
+#: Directive keys read for checking the content but never sent to the browser (an exercise's
+#: answer and worked solution, a concept check's choices with their correctness and explanations).
+SECRET_KEYS = {"answer", "solution", "choices", "explain_true", "explain_false"}
+CONCEPT_KINDS = ("choice", "truefalse")
+CHOICE_KEYS = {"text", "explain", "correct", "claim"}
 FRONT_MATTER_KEYS = {"slug", "title", "summary", "models", "goals"}
 
 
@@ -243,12 +251,19 @@ class Lesson:
     blocks: list[dict[str, Any]]
     file: str
     errors: list[LessonError] = field(default_factory=list)
+    #: block id → what is never served: an exercise's ``answer``, ``solution_html`` (and
+    #: ``model``, ``target``), a concept check's ``correct`` index, ``explanations_html``, ``claims``
+    secrets: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
+    #: the ids an author gave (exercise and concept ``id``) → the line of their block: unique
+    #: across the course, so that progress, answers and solutions can be keyed by them alone
+    stable_ids: dict[str, int] = field(default_factory=dict, repr=False)
 
     def summary_json(self) -> dict[str, Any]:
-        """The ``GET /api/lessons`` entry (contract fields plus exercises and errors)."""
+        """The ``GET /api/lessons`` entry (contract fields plus exercises, concept checks, errors)."""
         return {
             "slug": self.slug, "title": self.title, "summary": self.summary, "order": self.order,
             "exercises": [b["id"] for b in self.blocks if b["kind"] == "exercise"],
+            "concepts": [b["id"] for b in self.blocks if b["kind"] == "concept"],
             "errors": [e.as_dict() for e in self.errors],
         }
 
@@ -288,6 +303,7 @@ class _Reader:
         self.errors: list[LessonError] = []
         self.deferred: list[dict[str, Any]] = []
         self._body = ""
+        self._fence = 0
 
     def error(self, line: int, message: str) -> None:
         self.errors.append(LessonError(self.rel, line, message))
@@ -383,7 +399,7 @@ class _Reader:
             block["error"] = msg
             return block
         before = len(self.errors)
-        self._body = body
+        self._body, self._fence = body, line
         getattr(self, f"_check_{name}")(data, line, block)
         spec = DIRECTIVES[name]
         for key in data:
@@ -455,8 +471,116 @@ class _Reader:
                 self.error(self.at("id", line), f"'id' must be a short name of letters, digits, '-', '_' (got {eid!r}).")
             else:
                 block["id"] = eid
+                block["_stable"] = True
         else:
             block["id"] = f"{target}@{model}" if target and model else block["id"]
+        secret: dict[str, Any] = {"model": model, "target": target}
+        if "answer" in data:
+            secret["answer"] = data["answer"]
+        solution = data.get("solution")
+        if solution is not None:
+            if not isinstance(solution, str) or not solution.strip():
+                self.error(self.at("solution", line), "'solution' must be Markdown text: the worked solution, "
+                                                      "shown after the third wrong try.")
+            elif eid is None:
+                self.error(self.at("solution", line), "An exercise with a 'solution' needs an 'id' (the solution "
+                                                      "is looked up by it).")
+            else:
+                secret["solution_html"] = render_markdown(solution)
+                block["has_solution"] = True
+        block["_secret"] = secret
+
+    def _check_concept(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
+        """A concept check: a multiple-choice (``choices``) or true/false (``answer``) question with
+        an explanation per choice. The correct choice and the explanations stay on the server."""
+        cid = data.get("id")
+        if cid is None:
+            self.error(line, "A 'concept' block needs an 'id', unique across the course (answers are recorded by it).")
+        elif not isinstance(cid, str) or not _ID_RE.match(cid):
+            self.error(self.at("id", line), f"'id' must be a short name of letters, digits, '-', '_' (got {cid!r}).")
+        else:
+            block["id"] = cid
+            block["_stable"] = True
+        prompt = self._need(data, "prompt", line, "concept")
+        if prompt is not None:
+            block["prompt_html"] = render_markdown(prompt)
+        kind = data.get("kind", "truefalse" if "answer" in data and "choices" not in data else "choice")
+        if kind not in CONCEPT_KINDS:
+            self.error(self.at("kind", line), f"'kind' must be 'choice' or 'truefalse' (got {kind!r}).")
+            return
+        block["style"] = kind
+        texts: list[str] = []
+        explanations: list[str] = []
+        claims: list[Any] = []
+        correct: list[int] = []
+        if kind == "truefalse":
+            answer = data.get("answer")
+            if not isinstance(answer, bool):
+                self.error(self.at("answer", line), "A true/false concept check needs 'answer: true' or 'answer: false'.")
+            for which in ("explain_true", "explain_false"):
+                text = data.get(which)
+                if not isinstance(text, str) or not text.strip():
+                    self.error(self.at(which, line), f"A true/false concept check needs '{which}': the explanation "
+                                                     f"shown to a student who answers {which[8:]}.")
+            if "choices" in data:
+                self.error(self.at("choices", line), "A true/false concept check has 'answer', not 'choices'.")
+            texts = ["True", "False"]
+            explanations = [str(data.get("explain_true") or ""), str(data.get("explain_false") or "")]
+            claims = [True, False]
+            correct = [0 if answer is True else 1] if isinstance(answer, bool) else []
+        else:
+            for key in ("answer", "explain_true", "explain_false"):
+                if key in data:
+                    self.error(self.at(key, line), f"'{key}' belongs to a true/false check (kind: truefalse); "
+                                                   "a multiple-choice check marks its right choice with 'correct: true'.")
+            choices = data.get("choices")
+            at = self.at("choices", line)
+            if not isinstance(choices, list) or len(choices) < 2:
+                self.error(at, "A 'concept' block needs 'choices': a list of at least two choices, each with "
+                               "'text' and 'explain' (and 'correct: true' on the right one).")
+                choices = choices if isinstance(choices, list) else []
+            for i, choice in enumerate(choices):
+                where = self._item_line(at, i)
+                if not isinstance(choice, dict):
+                    self.error(where, f"Choice {i + 1} must be keys 'text', 'explain' (and 'correct: true' on the right one).")
+                    continue
+                for key in choice:
+                    if key not in CHOICE_KEYS:
+                        self.error(where, f"Unknown key '{key}' in choice {i + 1}{_suggest(str(key), CHOICE_KEYS)}; "
+                                          f"a choice takes {', '.join(sorted(CHOICE_KEYS))}.")
+                for key in ("text", "explain"):
+                    if not isinstance(choice.get(key), str) or not str(choice.get(key)).strip():
+                        self.error(where, f"Choice {i + 1} needs '{key}'" + (
+                            " (the explanation shown when a student picks it)." if key == "explain" else "."))
+                flag = choice.get("correct", False)
+                if not isinstance(flag, bool):
+                    self.error(where, f"'correct' of choice {i + 1} must be true or false.")
+                elif flag:
+                    correct.append(i)
+                texts.append(str(choice.get("text") or ""))
+                explanations.append(str(choice.get("explain") or ""))
+                claims.append(choice.get("claim"))
+            if choices and not correct:
+                self.error(at, "No choice is marked 'correct: true'; mark the right one.")
+            elif len(correct) > 1:
+                self.error(self._item_line(at, correct[1]),
+                           f"Choices {', '.join(str(i + 1) for i in correct)} are all marked correct; a concept "
+                           "check has exactly one right choice.")
+        block["choices_html"] = [_render_inline(t) for t in texts]
+        block["_secret"] = {"correct": correct[0] if len(correct) == 1 else None,
+                            "explanations_html": [render_markdown(e) for e in explanations], "claims": claims}
+
+    def _item_line(self, list_line: int, index: int) -> int:
+        """The file line of item ``index`` (0-based) of the YAML list that starts at ``list_line``."""
+        lines = self._body.split("\n")
+        start = list_line - self._fence - 1
+        seen = -1
+        for j in range(max(start, 0), len(lines)):
+            if re.match(r"^\s*-\s", lines[j]) or re.match(r"^\s*-$", lines[j]):
+                seen += 1
+                if seen == index:
+                    return self._fence + 1 + j
+        return list_line
 
     def _check_target(self, target: str, model: str | None, line: int) -> None:
         arity = {t.partition(":")[0]: (t.partition(":")[2].count(",") + 1 if ":" in t else 0) for t in TARGETS}
@@ -649,14 +773,23 @@ class _Reader:
                     tok.meta["live"] = block
             page = _MD.renderer.render(tokens, _MD.options, {})
         seen: set[str] = set()
+        secrets: dict[str, dict[str, Any]] = {}
+        stable: dict[str, int] = {}
         for b in blocks:
+            stable_id = b.pop("_stable", False)
             if b["id"] in seen:
-                self.error(b["line"], f"Two blocks share the id '{b['id']}'; give each exercise its own 'id'.")
+                self.error(b["line"], f"Two blocks share the id '{b['id']}'; give each exercise and concept check its own 'id'.")
                 b["id"] = f"{b['id']}~{b['line']}"
+                stable_id = False  # a renamed id is not stable: never looked up course-wide
             seen.add(b["id"])
+            if stable_id:
+                stable[b["id"]] = b["line"]
+            secret = b.pop("_secret", None)
+            if secret is not None:
+                secrets[b["id"]] = secret
         return Lesson(slug=info["slug"], title=info["title"], summary=info["summary"], order=order,
                       goals=info["goals"], models=info["models"], html=page, blocks=blocks,
-                      file=self.rel, errors=list(self.errors))
+                      file=self.rel, errors=list(self.errors), secrets=secrets, stable_ids=stable)
 
 
 def _body_line(body: str, key: object) -> int:
@@ -669,12 +802,13 @@ def _body_line(body: str, key: object) -> int:
 #: directive → the keys its YAML body may have.
 DIRECTIVES: dict[str, set[str]] = {
     "derive": {"model", "step", "equations", "reveal", "title"},
-    "exercise": {"model", "target", "prompt", "hint", "symbols", "id", "answer"},
+    "exercise": {"model", "target", "prompt", "hint", "symbols", "id", "answer", "solution"},
     "plot": {"model", "kind", "params", "q0", "qdot0", "inputs", "t_final", "dt", "integrator",
              "series", "title", "sweep", "range", "points", "nu0", "pose0", "samples", "coordinate",
              "stabilization", "trajectory", "feedback", "vary"},
     "scene": {"model", "height"},
     "note": {"title", "text"},
+    "concept": {"id", "kind", "prompt", "choices", "answer", "explain_true", "explain_false"},
 }
 
 
@@ -691,6 +825,24 @@ class LessonLibrary:
 
     def ordered(self) -> list[Lesson]:
         return sorted(self.lessons.values(), key=lambda les: les.order)
+
+    def _find(self, kind: str, block_id: str, what: str) -> tuple[Lesson, dict[str, Any], dict[str, Any]]:
+        if isinstance(block_id, str):
+            for lesson in self.lessons.values():
+                if block_id in lesson.stable_ids:
+                    block = next((b for b in lesson.blocks if b["id"] == block_id), None)
+                    if block is not None and block["kind"] == kind and "error" not in block:
+                        return lesson, block, lesson.secrets.get(block_id, {})
+        # the contract's 404 for lesson content that does not exist (no new error code)
+        raise ModelError("unknown_lesson", f"There is no {what} '{str(block_id)[:80]}' in the course.", "id")
+
+    def concept(self, concept_id: str) -> tuple[Lesson, dict[str, Any], dict[str, Any]]:
+        """(lesson, served block, secrets) of the concept check ``concept_id`` (``unknown_lesson`` if none)."""
+        return self._find("concept", concept_id, "concept check")
+
+    def exercise(self, exercise_id: str) -> tuple[Lesson, dict[str, Any], dict[str, Any]]:
+        """(lesson, served block, secrets) of the exercise with the given ``id`` (``unknown_lesson`` if none)."""
+        return self._find("exercise", exercise_id, "exercise")
 
     def get(self, slug: str) -> Lesson:
         """The lesson ``slug`` (``ModelError('unknown_lesson')`` if there is none)."""
@@ -766,6 +918,24 @@ def _read_index(folder: Path, rel: Callable[[Path], str], errors: list[LessonErr
     return out
 
 
+def _unique_ids(ordered: list[Lesson], errors: list[LessonError]) -> None:
+    """An author's ids are unique across the course: the later of two is reported and unserved."""
+    first: dict[str, tuple[Lesson, int]] = {}
+    for lesson in ordered:
+        for bid, line in list(lesson.stable_ids.items()):
+            if bid in first:
+                other, other_line = first[bid]
+                err = LessonError(lesson.file, line, f"The id '{bid}' is also used by {other.file}:{other_line}; "
+                                                     "exercise and concept-check ids must be unique across the course.")
+                errors.append(err)
+                lesson.errors.append(err)
+                del lesson.stable_ids[bid]
+                block = next(b for b in lesson.blocks if b["id"] == bid)
+                block["error"] = err.message
+            else:
+                first[bid] = (lesson, line)
+
+
 def load_lessons(folder: str | Path | None = None, models: Iterable[str] | None = None) -> LessonLibrary:
     """Read ``folder`` (default :data:`DEFAULT_FOLDER` or ``$LAGRANGELAB_LESSONS``).
 
@@ -807,6 +977,7 @@ def load_lessons(folder: str | Path | None = None, models: Iterable[str] | None 
         lesson.order = order[lesson.slug]
         lessons[lesson.slug] = lesson
         deferred.extend(reader.deferred)
+    _unique_ids(sorted(lessons.values(), key=lambda les: les.order), errors)
     for slug, line in index:
         if slug not in lessons:
             errors.append(LessonError(rel(folder / "index.yaml"), line,

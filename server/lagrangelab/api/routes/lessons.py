@@ -1,9 +1,13 @@
-"""GET /api/lessons, GET /api/lessons/{slug} and GET /api/lesson-errors.
+"""GET /api/lessons, GET /api/lessons/{slug}, GET /api/lesson-errors and POST /api/concept-check.
 
 The lessons are read from ``lessons/`` (or ``$LAGRANGELAB_LESSONS``) by the app's
 :class:`~lagrangelab.lessons.loader.LessonStore` (``app.state.lessons``), and re-read when a file
 changes, so an instructor edits Markdown and reloads the page. Slugs come only from the files
 read; a request's slug is never used as a path.
+
+A concept check's right choice and its explanations stay on the server (the lesson JSON has the
+choices' texts only); ``POST /api/concept-check`` answers one choice with ``{"correct",
+"explanation"}``, keyed by the check's course-wide ``id`` so that a class server can record it.
 """
 
 from __future__ import annotations
@@ -14,7 +18,9 @@ from typing import Any
 from fastapi import APIRouter
 
 from lagrangelab.api.deps import LessonsDep, ServiceDep
+from lagrangelab.api.schemas import ConceptCheckRequest
 from lagrangelab.app.service import ModelService
+from lagrangelab.core.errors import ModelError
 
 router = APIRouter(prefix="/api", tags=["lessons"])
 
@@ -45,3 +51,15 @@ def read_lesson(slug: str, lessons: LessonsDep, service: ServiceDep) -> dict[str
     lesson = library.get(slug)  # unknown_lesson (404) for anything that is not a served slug
     library.check_steps(functools.partial(steps_shown, service), slug)  # model-specific steps
     return lesson.to_json()
+
+
+@router.post("/concept-check")
+def create_concept_check(body: ConceptCheckRequest, lessons: LessonsDep) -> dict[str, Any]:
+    """Is ``choice`` the right answer of concept check ``id``? The explanation of that choice
+    (HTML, TeX left for KaTeX) comes back either way."""
+    _, _, secret = lessons.library().concept(body.id)  # unknown_lesson (404) for an unknown id
+    explanations = secret.get("explanations_html", [])
+    if not 0 <= body.choice < len(explanations):
+        raise ModelError("bad_shape", f"Concept check '{body.id}' has {len(explanations)} choices; "
+                                      f"'choice' is 0-based, from 0 to {len(explanations) - 1}.", "choice")
+    return {"correct": body.choice == secret.get("correct"), "explanation": explanations[body.choice]}
