@@ -1,5 +1,7 @@
-# The course order: one slug per lesson (lessons/NN-<slug>.md).
+# The course order: one slug per lesson (lessons/NN-<slug>.md); 'notation' is a reference page
+# (kind: reference), shown first and not numbered.
 lessons:
+  - notation
   - what-dynamics-adds
   - configuration-space
   - virtual-displacements

@@ -25,7 +25,7 @@ from lagrangelab.core.symbolic.check import check_answer
 from shared import shared_service
 
 LESSONS = Path(__file__).resolve().parents[1] / "lessons"
-DIRECTIVES = {"derive", "exercise", "plot", "scene", "note", "concept"}
+DIRECTIVES = {"derive", "exercise", "plot", "scene", "note", "concept", "figure"}
 FENCE = re.compile(r"^```([A-Za-z_]+)[ \t]*\n(.*?)^```[ \t]*$", re.M | re.S)
 
 
@@ -84,10 +84,37 @@ def test_front_matter(slug: str, service: ModelService) -> None:
 
 @pytest.mark.parametrize("slug", SLUGS)
 def test_has_live_derivation_and_exercise(slug: str) -> None:
-    _, blocks = _lesson(slug)
+    meta, blocks = _lesson(slug)
     kinds = [b[0] for b in blocks]
     assert "derive" in kinds, f"{slug}: no derive block"
-    assert "exercise" in kinds, f"{slug}: no exercise block"
+    if meta.get("kind", "lesson") == "lesson":  # a reference page (the notation) has no exercises
+        assert "exercise" in kinds, f"{slug}: no exercise block"
+
+
+def test_the_notation_page_comes_first_and_is_a_reference() -> None:
+    meta, blocks = _lesson(SLUGS[0])
+    assert SLUGS[0] == "notation" and meta["kind"] == "reference"
+    assert [les for les in SLUGS[1:] if _lesson(les)[0].get("kind", "lesson") != "lesson"] == []
+    figures = {body["src"] for name, body, _ in blocks if name == "figure"}
+    assert {"two-link-arm.svg", "pendulum.svg", "cart-pole.svg", "mobile-robot.svg", "differential-drive.svg"} <= figures
+
+
+def test_figures_exist_and_are_described() -> None:
+    """Every figure a lesson shows is an SVG of web/figures/ with a title, a description and alt text."""
+    from lagrangelab.lessons.loader import FIGURES_DIR
+
+    used = set()
+    for slug in SLUGS:
+        for name, body, line in _lesson(slug)[1]:
+            if name == "figure":
+                assert len(body["alt"]) > 40, f"{slug}:{line}: the alt text should say what the figure shows"
+                used.add(body["src"])
+    for path in FIGURES_DIR.glob("*.svg"):
+        text = path.read_text(encoding="utf-8")
+        assert "<title" in text and "<desc" in text and 'role="img"' in text, path.name
+        assert "http" not in text.replace('xmlns="http://www.w3.org/2000/svg"', ""), f"{path.name}: no external references"
+        assert "<script" not in text
+    assert used == {p.name for p in FIGURES_DIR.glob("*.svg")}, "a figure that no lesson shows, or one missing"
 
 
 @pytest.mark.parametrize("slug", SLUGS)
@@ -618,6 +645,23 @@ def claim(concept_id: str):
 
 def _free_arm(service: ModelService, q0, qdot0, params=None, t_final=1.0, inputs=None) -> dict:
     return simulate(service.numeric("two_link_arm", params), q0, qdot0, inputs, t_final=t_final, dt=0.001, integrator="rk4")
+
+
+@claim("notation-cart-pole-lean")
+def _(service: ModelService) -> str:
+    d = service.derive("cart_pole")
+    x, theta = d.model.q
+    pole = d.model.bodies[1].com
+    dx = (pole[0] - x).subs(theta, 0.2).subs(d.model.defaults(None))
+    height = pole[1].subs(theta, 0.2).subs(d.model.defaults(None))
+    return "below" if height < 0 else "minus-x" if dx < 0 else "plus-x"
+
+
+@claim("notation-q2-absolute")
+def _(service: ModelService) -> bool:
+    d = service.derive("two_link_arm")
+    _, q2 = d.model.q
+    return sp.simplify(d.model.bodies[1].angle - q2) == 0  # link 2's angle from x0 is q1 + q2
 
 
 @claim("l01-coriolis-energy")

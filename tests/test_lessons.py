@@ -753,3 +753,102 @@ def test_check_sends_the_worked_solution_only_after_three_wrong_answers(client: 
     r = client.post("/api/check", json={"model": "two_link_arm", "target": "mass_matrix:2,2", "answer": "I2",
                                         "exercise": "arm-M22", "attempt": 0})
     assert r.status_code == 422 and r.json()["detail"]["where"].startswith("attempt")
+
+
+# ---- reference pages, prerequisites and figures ----------------------------------------------------
+
+REFERENCE = """
+---
+slug: symbols
+title: Symbols
+kind: reference
+summary: What the letters mean.
+models: [pendulum]
+goals: [Look a symbol up.]
+---
+
+```figure
+src: pendulum.svg
+alt: A pendulum on a rod of length l at angle theta from the downward vertical.
+caption: >-
+  The pendulum, $\\theta$ from the downward vertical.
+width: 400
+```
+
+![The two-link arm with its angles and lengths](/static/figures/two-link-arm.svg)
+"""
+
+
+def test_reference_pages_are_served_unnumbered_and_linked_from_every_lesson(tmp_path: Path) -> None:
+    lesson = GOOD.format(slug="a").replace("goals: [Know $T$.]", "goals: [Know $T$.]\nprerequisites:\n  - The [symbols](symbols) page.")
+    write_course(tmp_path, {"00-symbols.md": REFERENCE, "01-a.md": lesson, "02-b.md": GOOD.format(slug="b")},
+                 ["symbols", "a", "b"])
+    lib = load_lessons(tmp_path)
+    assert lib.errors == [], lib.errors
+    assert [(les.slug, les.kind, les.order, les.position) for les in lib.ordered()] == [
+        ("symbols", "reference", 0, 1), ("a", "lesson", 1, 2), ("b", "lesson", 2, 3)]
+    assert [les.slug for les in lib.numbered()] == ["a", "b"] and [r.slug for r in lib.references()] == ["symbols"]
+    assert lib.get("a").prerequisites_html == ['The <a href="symbols">symbols</a> page.']
+    page = lib.get("symbols").html
+    assert ('<figure class="figure" id="figure-pendulum"><img src="/static/figures/pendulum.svg" alt="A pendulum on a '
+            'rod of length l at angle theta from the downward vertical." style="max-width: 400px" loading="lazy">'
+            '<figcaption>The pendulum, <span class="math inline">\\theta</span> from the downward vertical.'
+            '</figcaption></figure>') in page
+    assert '<img src="/static/figures/two-link-arm.svg" alt="The two-link arm with its angles and lengths"' in page
+    client = TestClient(create_app(lessons=LessonStore(tmp_path)), root_path="/dyn")
+    a = client.get("/lessons/a").text
+    assert '<p class="kicker">Lesson 1 of 2</p>' in a
+    assert '<p class="reference-links">Symbols, frames and conventions: <a href="/dyn/lessons/symbols">Symbols</a>.</p>' in a
+    assert "Before this lesson" in a and 'href="symbols"' in a
+    ref = client.get("/lessons/symbols").text
+    assert '<p class="kicker">Reference</p>' in ref and 'class="reference-links"' not in ref
+    assert 'src="/dyn/static/figures/pendulum.svg"' in ref and 'src="/static/' not in ref  # the root path is kept
+    course = client.get("/").text
+    assert 'data-kind="reference"' in course and 'aria-label="reference page">§</span>' in course
+    assert '<span class="lesson-number">1</span><span class="lesson-title">A lesson</span>' in course
+    svg = TestClient(client.app).get("/static/figures/pendulum.svg")
+    assert svg.status_code == 200 and svg.headers["content-type"].startswith("image/svg+xml")
+    listed = client.get("/api/lessons").json()
+    assert [(x["slug"], x["order"], x["kind"]) for x in listed] == [("symbols", 0, "reference"), ("a", 1, "lesson"), ("b", 2, "lesson")]
+
+
+def test_figure_and_image_problems_have_file_and_line(tmp_path: Path) -> None:
+    body = GOOD.format(slug="a").replace("goals: [Know $T$.]", "goals: [Know $T$.]\nkind: chapter\nprerequisites: none") + """
+```figure
+src: pendulm.svg
+alt: A pendulum.
+```
+
+```figure
+src: ../secret.svg
+alt: x
+```
+
+```figure
+src: pendulum.svg
+width: 5000
+```
+
+![](/static/figures/pendulum.svg)
+
+Text with ![a remote picture](https://example.org/picture.png) in it.
+
+![missing](/static/figures/nothing-here.svg)
+"""
+    path = tmp_path / "01-a.md"
+    write_course(tmp_path, {"01-a.md": body}, ["a"])
+    found = [(e.line, e.message) for e in load_lessons(tmp_path).errors]
+    expect = [
+        (line_of(path, "kind: chapter"), "'kind' must be 'lesson' or 'reference'"),
+        (line_of(path, "prerequisites: none"), "'prerequisites' must be a list of sentences"),
+        (line_of(path, "src: pendulm.svg"), "There is no figure 'pendulm.svg' in web/figures/ (did you mean 'pendulum.svg'?)"),
+        (line_of(path, "src: ../secret.svg"), "'src' must be the name of an .svg or .png file in web/figures/"),
+        (line_of(path, "width: 5000"), "'width' must be a whole number of pixels from 100 to 1200"),
+        (line_of(path, "width: 5000") - 2, "A 'figure' block needs 'alt'"),
+        (line_of(path, "![](/static/figures/pendulum.svg)"), "The image '/static/figures/pendulum.svg' needs alt text"),
+        (line_of(path, "![a remote picture]"), "The image 'https://example.org/picture.png' must be a figure the app serves"),
+        (line_of(path, "![missing]"), "There is no figure 'nothing-here.svg' in web/figures/"),
+    ]
+    for line, start in expect:
+        assert any(ln == line and m.startswith(start) for ln, m in found), (line, start, found)
+    assert len(found) == len(expect), found

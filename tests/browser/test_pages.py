@@ -86,6 +86,12 @@ def test_every_lesson_loads_with_math_and_nothing_from_elsewhere(tab: Tab, app_s
         problems = page.locator('.live-error, .status[data-kind="error"], .problems').all_inner_texts()
         assert not problems, f"{lesson['slug']}: {problems}"
         assert page.locator(".live-block").count() == page.locator(".live").count()
+        if lesson.get("kind", "lesson") == "lesson":  # every lesson links to the notation page
+            assert page.locator('.reference-links a[href$="/lessons/notation"]').count() == 1, lesson["slug"]
+        for img in page.locator("figure.figure img").all():  # each figure is drawn, with alt text
+            img.scroll_into_view_if_needed()
+            page.wait_for_function("i => i.complete && i.naturalWidth > 0", arg=img.element_handle())
+            assert len(img.get_attribute("alt")) > 40
     assert tab.errors == []
     assert tab.foreign_requests() == []
     fonts = [u for u in tab.requests if u.endswith(".woff2")]

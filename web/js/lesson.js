@@ -19,7 +19,7 @@ const meter = document.querySelector(".lesson-meter");
 function showProgress() {
   if (!meter) return;
   if (!exercises.length) {
-    meter.textContent = "No exercises in this lesson.";
+    meter.textContent = "No exercises on this page.";
     return;
   }
   const done = countSolved(data.slug, exercises);

@@ -3,7 +3,9 @@
 ``lessons/index.yaml`` lists the slugs in course order; each ``lessons/*.md`` starts with front
 matter (``slug``, ``title``, ``summary``, ``models``, ``goals``) and holds Markdown with ``$…$``
 and ``$$…$$`` math and fenced *directives* (``derive``, ``exercise``, ``plot``, ``scene``,
-``note``, ``concept``) whose bodies are YAML. See ``docs/lessons-format.md``.
+``note``, ``concept``, ``figure``) whose bodies are YAML. See ``docs/lessons-format.md``. A page
+with ``kind: reference`` in its front matter (the notation page) is served in the course but not
+numbered; ``prerequisites`` lists what a lesson builds on (Markdown, linked on the page).
 
 What a student must earn stays on the server: an exercise's ``answer`` and ``solution`` and a
 concept check's correct choice and explanations are read into :attr:`Lesson.secrets` (by block
@@ -73,7 +75,11 @@ PLOT_KINDS = ("simulate", "energy", "evaluate", "phase", "inverse")
 SECRET_KEYS = {"answer", "solution", "choices", "explain_true", "explain_false"}
 CONCEPT_KINDS = ("choice", "truefalse")
 CHOICE_KEYS = {"text", "explain", "correct", "claim"}
-FRONT_MATTER_KEYS = {"slug", "title", "summary", "models", "goals"}
+FRONT_MATTER_KEYS = {"slug", "title", "summary", "models", "goals", "kind", "prerequisites"}
+PAGE_KINDS = ("lesson", "reference")
+#: The figures the pages may show: SVG (or PNG) files in web/figures/, served at /static/figures/.
+FIGURES_DIR = Path(__file__).resolve().parents[3] / "web" / "figures"
+FIGURE_RE = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*\.(?:svg|png)$")
 
 
 class LessonError(Exception):
@@ -206,6 +212,8 @@ def _markdown() -> MarkdownIt:
     def fence(_renderer: Any, tokens: list, idx: int, options: Any, env: Any) -> str:
         tok = tokens[idx]
         live = tok.meta.get("live")
+        if live is not None and live.get("figure_html") and "error" not in live:
+            return live["figure_html"] + "\n"
         if live is not None:
             kind = html.escape(live["kind"])
             bid = html.escape(live["id"])
@@ -251,6 +259,12 @@ class Lesson:
     blocks: list[dict[str, Any]]
     file: str
     errors: list[LessonError] = field(default_factory=list)
+    #: "lesson" (numbered) or "reference" (served in the course, not numbered: the notation page)
+    kind: str = "lesson"
+    #: what the lesson builds on, as HTML items (Markdown in the front matter)
+    prerequisites_html: list[str] = field(default_factory=list)
+    #: the place in index.yaml (1-based); ``order`` is the lesson's number, 0 for a reference page
+    position: int = 0
     #: block id → what is never served: an exercise's ``answer``, ``solution_html`` (and
     #: ``model``, ``target``), a concept check's ``correct`` index, ``explanations_html``, ``claims``
     secrets: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
@@ -262,6 +276,7 @@ class Lesson:
         """The ``GET /api/lessons`` entry (contract fields plus exercises, concept checks, errors)."""
         return {
             "slug": self.slug, "title": self.title, "summary": self.summary, "order": self.order,
+            "kind": self.kind,
             "exercises": [b["id"] for b in self.blocks if b["kind"] == "exercise"],
             "concepts": [b["id"] for b in self.blocks if b["kind"] == "concept"],
             "errors": [e.as_dict() for e in self.errors],
@@ -271,6 +286,7 @@ class Lesson:
         """The ``GET /api/lessons/{slug}`` answer."""
         return {
             "slug": self.slug, "title": self.title, "summary": self.summary, "order": self.order,
+            "kind": self.kind, "prerequisites_html": self.prerequisites_html,
             "goals": self.goals, "goals_html": [_render_inline(g) for g in self.goals],
             "models": self.models, "html": self.html, "blocks": self.blocks,
             "errors": [e.as_dict() for e in self.errors],
@@ -372,6 +388,17 @@ class _Reader:
         for m in models:
             self.check_model(lines.get("models", 1), m)
         out["models"] = models
+        kind = meta.get("kind", "lesson")
+        if kind not in PAGE_KINDS:
+            self.error(lines.get("kind", 1), f"'kind' must be 'lesson' or 'reference' (got {kind!r}).")
+            kind = "lesson"
+        out["kind"] = kind
+        prereq = meta.get("prerequisites", [])
+        if not isinstance(prereq, list) or not all(isinstance(p, str) and p.strip() for p in prereq):
+            self.error(lines.get("prerequisites", 1), "'prerequisites' must be a list of sentences (Markdown; "
+                                                      "link a lesson as [its title](its-slug)).")
+            prereq = []
+        out["prerequisites"] = prereq
         return out
 
     def check_model(self, line: int, model: object) -> bool:
@@ -727,6 +754,51 @@ class _Reader:
         if height is not None and (not isinstance(height, int) or not 150 <= height <= 1200):
             self.error(self.at("height", line), "'height' must be a whole number of pixels from 150 to 1200.")
 
+    def _check_figure(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
+        """A figure from web/figures/, rendered into the page on the server (it reads offline and
+        without JavaScript): ``src`` (a file name), ``alt`` (required), ``caption``, ``width``."""
+        src = self._need(data, "src", line, "figure")
+        alt = self._need(data, "alt", line, "figure")
+        if src is not None:
+            if not FIGURE_RE.match(src):
+                self.error(self.at("src", line), f"'src' must be the name of an .svg or .png file in web/figures/ "
+                                                 f"(lowercase words joined by '-'), got {src!r}.")
+            elif not (FIGURES_DIR / src).is_file():
+                known = sorted(p.name for p in FIGURES_DIR.glob("*")) if FIGURES_DIR.is_dir() else []
+                self.error(self.at("src", line), f"There is no figure '{src}' in web/figures/{_suggest(src, known)}.")
+        width = data.get("width")
+        if width is not None and (isinstance(width, bool) or not isinstance(width, int) or not 100 <= width <= 1200):
+            self.error(self.at("width", line), "'width' must be a whole number of pixels from 100 to 1200.")
+        caption = data.get("caption")
+        if caption is not None and not isinstance(caption, str):
+            self.error(self.at("caption", line), "'caption' must be Markdown text.")
+        if src is not None and alt is not None:
+            style = f' style="max-width: {int(width)}px"' if isinstance(width, int) and not isinstance(width, bool) else ""
+            cap = f"<figcaption>{_render_inline(caption)}</figcaption>" if isinstance(caption, str) else ""
+            block["figure_html"] = (f'<figure class="figure" id="figure-{html.escape(src.rsplit(".", 1)[0])}">'
+                                    f'<img src="/static/figures/{html.escape(src)}" alt="{html.escape(alt.strip())}"'
+                                    f'{style} loading="lazy">{cap}</figure>')
+
+    def _check_images(self, tokens: list, offset: int) -> None:
+        """A Markdown image must have alt text and be a figure the app serves (the pages work offline)."""
+        for tok in tokens:
+            if tok.type != "inline" or not tok.children:
+                continue
+            line = offset + (tok.map[0] if tok.map else 0) + 1
+            for child in tok.children:
+                if child.type != "image":
+                    continue
+                src = str(child.attrs.get("src", ""))
+                alt = "".join(c.content for c in (child.children or []))
+                name = src.removeprefix("/static/figures/")
+                if not alt.strip():
+                    self.error(line, f"The image '{src}' needs alt text: ![what it shows]({src}).")
+                if not src.startswith("/static/figures/") or not FIGURE_RE.match(name):
+                    self.error(line, f"The image '{src}' must be a figure the app serves, '/static/figures/<name>.svg' "
+                                     "(a file in web/figures/), so that the page works offline.")
+                elif not (FIGURES_DIR / name).is_file():
+                    self.error(line, f"There is no figure '{name}' in web/figures/.")
+
     def _check_note(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
         text = self._need(data, "text", line, "note")
         if "title" in data and not isinstance(data["title"], str):
@@ -751,6 +823,7 @@ class _Reader:
         counter: dict[str, int] = {}
         with _MD_LOCK:
             tokens = _MD.parse(body, {})
+            self._check_images(tokens, offset)
             if (len(tokens) >= 3 and tokens[0].type == "heading_open" and tokens[0].tag == "h1"
                     and tokens[1].content.strip().lower() == info["title"].lower()):
                 tokens = tokens[3:]  # the page shows the title already
@@ -789,7 +862,8 @@ class _Reader:
                 secrets[b["id"]] = secret
         return Lesson(slug=info["slug"], title=info["title"], summary=info["summary"], order=order,
                       goals=info["goals"], models=info["models"], html=page, blocks=blocks,
-                      file=self.rel, errors=list(self.errors), secrets=secrets, stable_ids=stable)
+                      file=self.rel, errors=list(self.errors), secrets=secrets, stable_ids=stable,
+                      kind=info["kind"], prerequisites_html=[_render_inline(p) for p in info["prerequisites"]])
 
 
 def _body_line(body: str, key: object) -> int:
@@ -809,6 +883,7 @@ DIRECTIVES: dict[str, set[str]] = {
     "scene": {"model", "height"},
     "note": {"title", "text"},
     "concept": {"id", "kind", "prompt", "choices", "answer", "explain_true", "explain_false"},
+    "figure": {"src", "alt", "caption", "width"},
 }
 
 
@@ -824,7 +899,16 @@ class LessonLibrary:
     deferred: list[dict[str, Any]] = field(default_factory=list)
 
     def ordered(self) -> list[Lesson]:
-        return sorted(self.lessons.values(), key=lambda les: les.order)
+        """The pages in index order (reference pages among them)."""
+        return sorted(self.lessons.values(), key=lambda les: les.position)
+
+    def numbered(self) -> list[Lesson]:
+        """The lessons proper, in order (reference pages left out)."""
+        return [les for les in self.ordered() if les.kind == "lesson"]
+
+    def references(self) -> list[Lesson]:
+        """The reference pages (the notation page), linked from every lesson."""
+        return [les for les in self.ordered() if les.kind == "reference"]
 
     def _find(self, kind: str, block_id: str, what: str) -> tuple[Lesson, dict[str, Any], dict[str, Any]]:
         if isinstance(block_id, str):
@@ -974,10 +1058,15 @@ def load_lessons(folder: str | Path | None = None, models: Iterable[str] | None 
         if lesson.slug not in order:
             errors.append(LessonError(lesson.file, 1, f"Lesson '{lesson.slug}' is not listed in index.yaml, so it is not served; add it there."))
             continue
-        lesson.order = order[lesson.slug]
+        lesson.position = order[lesson.slug]
         lessons[lesson.slug] = lesson
         deferred.extend(reader.deferred)
-    _unique_ids(sorted(lessons.values(), key=lambda les: les.order), errors)
+    number = 0
+    for lesson in sorted(lessons.values(), key=lambda les: les.position):
+        if lesson.kind == "lesson":  # lessons are numbered 1, 2, ... in index order; reference pages 0
+            number += 1
+            lesson.order = number
+    _unique_ids(sorted(lessons.values(), key=lambda les: les.position), errors)
     for slug, line in index:
         if slug not in lessons:
             errors.append(LessonError(rel(folder / "index.yaml"), line,

@@ -89,15 +89,18 @@ def _course_html(library: LessonLibrary, root: str) -> str:
     items = []
     for les in library.ordered():
         exercises = [b["id"] for b in les.blocks if b["kind"] == "exercise"]
+        number = (f'<span class="lesson-number">{les.order}</span>' if les.kind == "lesson" else
+                  '<span class="lesson-number reference" aria-label="reference page">§</span>')
         items.append(
-            f'<li class="lesson-item" data-slug="{html.escape(les.slug)}" '
+            f'<li class="lesson-item" data-slug="{html.escape(les.slug)}" data-kind="{les.kind}" '
             f'data-exercises="{html.escape(json.dumps(exercises))}">'
             f'<a class="lesson-link" href="{root}/lessons/{html.escape(les.slug)}">'
-            f'<span class="lesson-number">{les.order}</span>'
+            f'{number}'
             f'<span class="lesson-title">{html.escape(les.title)}</span></a>'
             f'<p class="lesson-summary">{html.escape(les.summary)}</p>'
-            f'<p class="lesson-progress" aria-live="polite">{len(exercises)} exercise'
-            f'{"" if len(exercises) == 1 else "s"}</p></li>'
+            + (f'<p class="lesson-progress" aria-live="polite">{len(exercises)} exercise'
+               f'{"" if len(exercises) == 1 else "s"}</p></li>' if les.kind == "lesson" else
+               '<p class="lesson-progress">Reference page: symbols, frames, angles and indices</p></li>')
         )
     return "\n".join(items) or '<li class="empty">No lessons yet: add Markdown files to lessons/.</li>'
 
@@ -175,9 +178,22 @@ def _lesson_html(library: LessonLibrary, root: str, slug: str) -> str:
     goals = "".join(f"<li>{g}</li>" for g in data["goals_html"])
     problems = "".join(f"<li><code>{html.escape(e.file)}:{e.line}</code> {html.escape(e.message)}</li>"
                        for e in lesson.errors)
+    kicker = (f"Lesson {lesson.order} of {len(library.numbered())}" if lesson.kind == "lesson"
+              else "Reference")
+    references = [r for r in library.references() if r is not lesson]
+    reference_html = ("" if not references else
+                      '<p class="reference-links">Symbols, frames and conventions: ' + ", ".join(
+                          f'<a href="{root}/lessons/{html.escape(r.slug)}">{html.escape(r.title)}</a>'
+                          for r in references) + ".</p>")
+    prerequisites_html = ("" if not lesson.prerequisites_html else
+                          '<section class="prerequisites" aria-label="Before this lesson"><h2>Before this lesson</h2>'
+                          "<ul>" + "".join(f"<li>{p}</li>" for p in lesson.prerequisites_html) + "</ul></section>")
+    body = lesson.html.replace('src="/static/', f'src="{root}/static/').replace('href="/static/', f'href="{root}/static/')
     return render_page(
-        "lesson.html", root=root, nav="course", title=lesson.title, summary=lesson.summary, order=lesson.order,
-        total=len(ordered), goals_html=goals, body_html=lesson.html, prev_html=prev_html,
+        "lesson.html", root=root, nav="course", title=lesson.title, summary=lesson.summary, kicker=kicker,
+        goals_title="After this lesson you can" if lesson.kind == "lesson" else "On this page you can",
+        reference_html=reference_html, prerequisites_html=prerequisites_html,
+        goals_html=goals, body_html=body, prev_html=prev_html,
         next_html=next_html, data_html=_json_for_script({"slug": lesson.slug, "blocks": data["blocks"]}),
         problems_html=(f'<details class="problems" open><summary>Problems in {html.escape(lesson.file)}</summary>'
                        f"<ul>{problems}</ul></details>") if problems else "",
