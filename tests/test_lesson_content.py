@@ -91,6 +91,27 @@ def test_has_live_derivation_and_exercise(slug: str) -> None:
         assert "exercise" in kinds, f"{slug}: no exercise block"
 
 
+@pytest.mark.parametrize("slug", SLUGS[1:])
+def test_prerequisites_at_the_top_and_further_reading_at_the_end(slug: str) -> None:
+    meta, _ = _lesson(slug)
+    prerequisites = meta.get("prerequisites") or []
+    assert prerequisites, f"{slug}: no prerequisites"
+    for item in prerequisites:  # a link to a lesson names an earlier one
+        for target in re.findall(r"\]\(([a-z0-9-]+)\)", item):
+            assert target in SLUGS[: SLUGS.index(slug)], f"{slug}: prerequisite link to {target!r}"
+    text = _text(slug)
+    assert "\n## Further reading\n" in text, f"{slug}: no further reading"
+    reading = text.split("\n## Further reading\n", 1)[1]
+    assert reading.count("\n- ") >= 2 and "\n## " not in reading, f"{slug}: the reading list must come last, 2+ items"
+
+
+def test_the_misconception_notes_are_there() -> None:
+    notes = [body["title"] for slug in SLUGS for name, body, _ in _lesson(slug)[1] if name == "note"]
+    for title in ("Misconception — L = K − V is not an energy that drives the motion",
+                  "Misconception — C q̇ is not friction", "Misconception — a virtual displacement is an actual one"):
+        assert title in notes, title
+
+
 def test_the_notation_page_comes_first_and_is_a_reference() -> None:
     meta, blocks = _lesson(SLUGS[0])
     assert SLUGS[0] == "notation" and meta["kind"] == "reference"
