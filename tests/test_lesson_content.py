@@ -363,7 +363,7 @@ def _says(slug: str, *phrases: str) -> None:
 
 
 def _symbols(d, names: str) -> list[sp.Symbol]:
-    by_name = {str(s): s for s in d.model.q + d.model.qd + list(d.model.parameters)}
+    by_name = {str(s): s for s in list(d.model.q) + list(d.model.qd) + list(d.model.qdd) + list(d.model.parameters)}
     return [by_name[n] for n in names.split()]
 
 
@@ -591,6 +591,37 @@ def test_l12_l13_the_yaw_moment_counts_the_parallel_axis_term_once(service: Mode
     assert check_answer(d, "body_frame_equation:3", newton).correct
     twice = check_answer(d, "body_frame_equation:3", f"{newton} + m*(x_bc**2 + y_bc**2)*r_dot")
     assert not twice.correct and twice.kind in ("factor", "extra_terms"), twice  # the r_dot terms doubled
+
+
+def test_l11_the_hand_worked_two_link_derivation_is_the_engines(service: ModelService) -> None:
+    """Lesson 11, 'The whole derivation by hand, once': each of its six steps equals the engine's result."""
+    _says("canonical-form", "the content tests check every line above against the engine")
+    d = service.derive("two_link_arm")
+    q1, q2, q1d, q2d, q1dd, q2dd, m1, m2, l1, lc1, lc2, I1, I2, g = _symbols(
+        d, "q1 q2 q1_dot q2_dot q1_ddot q2_ddot m1 m2 l1 lc1 lc2 I1 I2 g")
+    alpha = I1 + I2 + m1 * lc1**2 + m2 * (l1**2 + lc2**2)
+    beta, delta = m2 * l1 * lc2, I2 + m2 * lc2**2
+    s2, c2, c1, c12 = sp.sin(q2), sp.cos(q2), sp.cos(q1), sp.cos(q1 + q2)
+
+    def same(a: sp.Expr, b: sp.Expr) -> bool:
+        return sp.simplify(sp.expand_trig(sp.expand(a - b))) == 0
+
+    v_c2 = l1**2 * q1d**2 + lc2**2 * (q1d + q2d) ** 2 + 2 * l1 * lc2 * c2 * q1d * (q1d + q2d)
+    assert same(d.kinetic_energy, (m1 * lc1**2 + I1) * q1d**2 / 2 + m2 * v_c2 / 2 + I2 * (q1d + q2d) ** 2 / 2)
+    M = sp.Matrix([[alpha + 2 * beta * c2, delta + beta * c2], [delta + beta * c2, delta]])
+    assert all(same(a, b) for a, b in zip(d.mass_matrix, M))
+    expected = {(1, 2, 1): -beta * s2, (2, 1, 1): -beta * s2, (2, 2, 1): -beta * s2, (1, 1, 2): beta * s2}
+    for i in (1, 2):
+        for j in (1, 2):
+            for k in (1, 2):
+                assert same(d.christoffel[i - 1][j - 1][k - 1], expected.get((i, j, k), 0)), (i, j, k)
+    C = beta * s2 * sp.Matrix([[-q2d, -(q1d + q2d)], [q1d, 0]])
+    assert all(same(a, b) for a, b in zip(d.coriolis_matrix, C))
+    gv = sp.Matrix([(m1 * lc1 + m2 * l1) * g * c1 + m2 * lc2 * g * c12, m2 * lc2 * g * c12])
+    assert all(same(a, b) for a, b in zip(d.gravity_vector, gv))
+    tau1 = (alpha + 2 * beta * c2) * q1dd + (delta + beta * c2) * q2dd - beta * s2 * (2 * q1d * q2d + q2d**2) + gv[0]
+    tau2 = (delta + beta * c2) * q1dd + delta * q2dd + beta * s2 * q1d**2 + gv[1]
+    assert same(d.equations[0], tau1) and same(d.equations[1], tau2)
 
 
 def _dd_run(service: ModelService, block: dict, params: dict | None = None) -> dict:
@@ -912,6 +943,26 @@ def _(service: ModelService) -> bool:
 
 def _body_frame(service: ModelService, model: str = "mobile_robot"):
     return service.derive(model).body_frame.result
+
+
+@claim("l11-underactuated-cart")
+def _(service: ModelService) -> str:
+    from lagrangelab.core.numeric.simulation import inverse_dynamics
+
+    out = inverse_dynamics(service.numeric("cart_pole"), ["0.5*sin(2*t)", "0"], t_final=3, dt=0.01, samples=31)
+    pivot = np.asarray(out["tau"])[:, 1]  # the generalized force on theta the motion needs
+    p = service.model_data("cart_pole")["parameters"]
+    np.testing.assert_allclose(pivot, -p["mp"] * p["lp"] * np.asarray(out["qddot"])[:, 0], atol=1e-9)
+    return "yes" if np.max(np.abs(pivot)) < 1e-9 else "no"
+
+
+@claim("l11-fully-actuated")
+def _(service: ModelService) -> bool:
+    from lagrangelab.core.numeric.simulation import inverse_dynamics
+
+    out = inverse_dynamics(service.numeric("two_link_arm"), ["0.8*sin(1.3*t)", "-0.5 + 0.9*cos(2.1*t)"], t_final=4,
+                           dt=0.005, round_trip=True)
+    return out["round_trip"]["max_error"] < 1e-4
 
 
 @claim("l12-transport-not-coriolis")
