@@ -15,3 +15,4 @@ lessons:
   - canonical-form
   - mobile-robot
   - mobile-robot-matrix-form
+  - acrobot

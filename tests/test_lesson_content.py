@@ -624,6 +624,29 @@ def test_l11_the_hand_worked_two_link_derivation_is_the_engines(service: ModelSe
     assert same(d.equations[0], tau1) and same(d.equations[1], tau2)
 
 
+def test_l14_the_elbow_alone_swings_the_acrobot_up_and_its_power_is_all_the_energy_gained(service: ModelService) -> None:
+    """Lesson 14: with tau = (0, 2 sin 4t) from hanging, q1 passes the horizontal within 10 s, E rises by more
+    than 25 J, and E(t) - E(0) is the elbow's work, the integral of q2' tau2; the inverse plot needs tau1 of several N m."""
+    from lagrangelab.core.numeric.simulation import inverse_dynamics
+
+    _says("acrobot", "the shoulder angle rises past the horizontal ($q_1 > 0$)", "The energy below rises by more than 25 J")
+    plot = _block("acrobot", "plot", title="The Acrobot, elbow torque 2 sin 4t, free shoulder")
+    energy = _block("acrobot", "plot", kind="energy")
+    assert energy["inputs"] == plot["inputs"] and energy["q0"] == plot["q0"] and plot["inputs"][0] == "0"
+    run = simulate(service.numeric("two_link_arm"), plot["q0"], plot["qdot0"], plot["inputs"], t_final=plot["t_final"],
+                   dt=plot["dt"], integrator=plot["integrator"])
+    assert np.max(run["q"][:, 0]) > 0
+    E, t = run["energy"], run["t"]
+    assert E[-1] - E[0] > 25 or np.max(E) - E[0] > 25
+    work = np.concatenate([[0.0], np.cumsum(np.diff(t) * 0.5 * (run["qdot"][1:, 1] * run["inputs"][1:, 1]
+                                                                + run["qdot"][:-1, 1] * run["inputs"][:-1, 1]))])
+    np.testing.assert_allclose(E - E[0], work, atol=5e-3 * np.max(np.abs(E - E[0])))
+    _says("acrobot", "is far from zero (several N·m)")
+    inverse = _block("acrobot", "plot", kind="inverse")
+    out = inverse_dynamics(service.numeric("two_link_arm"), inverse["trajectory"], t_final=inverse["t_final"], dt=inverse["dt"])
+    assert np.max(np.abs(np.asarray(out["tau"])[:, 0])) > 2.0
+
+
 def _dd_run(service: ModelService, block: dict, params: dict | None = None) -> dict:
     num = service.numeric("differential_drive", params, speeds=True)
     q0, v0 = speed_state(num, block["pose0"], block["nu0"])
@@ -963,6 +986,29 @@ def _(service: ModelService) -> bool:
     out = inverse_dynamics(service.numeric("two_link_arm"), ["0.8*sin(1.3*t)", "-0.5 + 0.9*cos(2.1*t)"], t_final=4,
                            dt=0.005, round_trip=True)
     return out["round_trip"]["max_error"] < 1e-4
+
+
+@claim("l14-shoulder-reaction")
+def _(service: ModelService) -> str:
+    run = _free_arm(service, [-np.pi / 2, 0.0], [0.0, 0.0], inputs=["0", "0.5"], t_final=0.05)
+    dq1 = run["q"][-1, 0] + np.pi / 2
+    return "ccw" if dq1 > 1e-7 else "cw" if dq1 < -1e-7 else "still"
+
+
+@claim("l14-energy-pump")
+def _(service: ModelService) -> bool:
+    plot = _block("acrobot", "plot", kind="energy")
+    run = _free_arm(service, plot["q0"], plot["qdot0"], inputs=plot["inputs"], t_final=plot["t_final"])
+    return bool(np.max(run["energy"]) - run["energy"][0] > 1.0)
+
+
+@claim("l14-feedforward-acrobot")
+def _(service: ModelService) -> bool:
+    from lagrangelab.core.numeric.simulation import inverse_dynamics
+
+    inverse = _block("acrobot", "plot", kind="inverse")
+    out = inverse_dynamics(service.numeric("two_link_arm"), inverse["trajectory"], t_final=inverse["t_final"], dt=inverse["dt"])
+    return bool(np.max(np.abs(np.asarray(out["tau"])[:, 0])) < 1e-9)  # possible with tau_2 alone iff tau_1 = 0
 
 
 @claim("l12-transport-not-coriolis")
