@@ -10,6 +10,7 @@ loader bug cannot hide a content bug; when the loader exists it is run on the fi
 
 from __future__ import annotations
 
+import json
 import re
 from functools import cache
 from pathlib import Path
@@ -56,9 +57,27 @@ def _lesson(slug: str) -> tuple[dict, list[tuple[str, dict, int]]]:
     return meta, blocks
 
 
+def _model_file(name: str) -> dict:
+    """A model the lessons keep beside them (lessons/models/), named by a block's ``model_file``."""
+    return json.loads((LESSONS / "models" / name).read_text(encoding="utf-8"))
+
+
+def _spec(body: dict):
+    """What a derive or exercise block derives: a built-in id, or the data of its model file."""
+    return _model_file(body["model_file"]) if "model_file" in body else body["model"]
+
+
 @cache
-def _steps(model: str) -> dict[str, list[str]]:
-    return {s["id"]: [e["lhs"] for e in s["equations"]] for s in shared_service().derive_json(model)["steps"]}
+def _steps_of(key: str) -> dict[str, list[str]]:
+    spec = _model_file(key[5:]) if key.startswith("file:") else key
+    return {s["id"]: [e["lhs"] for e in s["equations"]] for s in shared_service().derive_json(spec)["steps"]}
+
+
+def _steps(model) -> dict[str, list[str]]:
+    """The steps of a model (a built-in id, a ``file:<name>`` key or a model file's data) and what each shows."""
+    if isinstance(model, dict):
+        model = next(f"file:{p.name}" for p in (LESSONS / "models").glob("*.json") if _model_file(p.name) == model)
+    return _steps_of(model)
 
 
 SLUGS = _index()
@@ -145,8 +164,8 @@ def test_derive_blocks_name_real_steps(slug: str) -> None:
         if name != "derive":
             continue
         where = f"{slug}:{line}"
-        assert set(body) <= {"model", "step", "equations", "reveal"}, f"{where}: unknown key"
-        steps = _steps(body["model"])
+        assert set(body) <= {"model", "model_file", "step", "equations", "reveal"}, f"{where}: unknown key"
+        steps = _steps(_spec(body))
         assert body["step"] in steps, f"{where}: step {body['step']!r} not in {list(steps)}"
         for lhs in body.get("equations", []):
             assert lhs in steps[body["step"]], f"{where}: {lhs!r} not shown by step {body['step']!r}"
@@ -178,8 +197,8 @@ def test_every_lesson_has_two_concept_checks(slug: str) -> None:
 
 @pytest.mark.parametrize("slug,body,line", EXERCISES, ids=[b["id"] for _, b, _ in EXERCISES])
 def test_exercise_answer_is_accepted(slug: str, body: dict, line: int, service: ModelService) -> None:
-    assert {"model", "target", "prompt", "answer", "id"} <= set(body), f"{slug}:{line}: missing keys"
-    d = service.derive(body["model"])
+    assert {"target", "prompt", "answer", "id"} <= set(body) and ({"model", "model_file"} & set(body)), f"{slug}:{line}: missing keys"
+    d = service.derive(_spec(body))
     result = check_answer(d, body["target"], str(body["answer"]))
     assert result.correct, f"{slug}:{line} {body['id']}: intended answer rejected: {result.feedback}"
     for name in body.get("symbols", []):
@@ -196,7 +215,7 @@ def test_exercise_has_a_worked_solution(slug: str, body: dict, line: int) -> Non
 
 @pytest.mark.parametrize("slug,body,line", EXERCISES, ids=[b["id"] for _, b, _ in EXERCISES])
 def test_exercise_typical_mistakes_get_feedback(slug: str, body: dict, line: int, service: ModelService) -> None:
-    d = service.derive(body["model"])
+    d = service.derive(_spec(body))
     flipped = check_answer(d, body["target"], f"-({body['answer']})")
     assert not flipped.correct and flipped.kind == "sign", flipped
     doubled = check_answer(d, body["target"], f"2*({body['answer']})")
@@ -210,7 +229,7 @@ def test_blocks_are_well_formed(slug: str, service: ModelService) -> None:
         where = f"{slug}:{line}"
         assert isinstance(body, dict), f"{where}: block body must be a YAML mapping"
         if name in {"plot", "scene", "derive", "exercise"}:
-            service.load(body["model"])  # raises for an unknown model
+            service.load(_spec(body))  # raises for an unknown model
         if name == "plot":
             assert body.get("kind", "simulate") in {"simulate", "energy", "evaluate", "phase", "inverse"}, where
             params = service.model_data(body["model"])["parameters"]
@@ -448,17 +467,37 @@ def test_l04_l07_small_rotations_in_space(service: ModelService) -> None:
         assert Jw == sp.Matrix([[sp.diff(body.angle, qk) for qk in arm.model.q]])  # ∂θ/∂q
 
 
-#: A box turning about its centre in ZYX Euler angles, R = Rz(yaw) Ry(pitch) Rx(roll).
-_BOX_ZYX = {
-    "name": "box_zyx", "title": "A box turning about its centre (ZYX Euler angles)",
-    "coordinates": ["yaw", "pitch", "roll"],
-    "parameters": {"m": 1.0, "Ix": 0.1, "Iy": 0.2, "Iz": 0.3},
-    "bodies": [{"name": "box", "mass": "m", "com": ["0", "0", "0"], "rotation": [
-        ["cos(yaw)*cos(pitch)", "cos(yaw)*sin(pitch)*sin(roll) - sin(yaw)*cos(roll)", "cos(yaw)*sin(pitch)*cos(roll) + sin(yaw)*sin(roll)"],
-        ["sin(yaw)*cos(pitch)", "sin(yaw)*sin(pitch)*sin(roll) + cos(yaw)*cos(roll)", "sin(yaw)*sin(pitch)*cos(roll) - cos(yaw)*sin(roll)"],
-        ["-sin(pitch)", "cos(pitch)*sin(roll)", "cos(pitch)*cos(roll)"]],
-        "inertia": [["Ix", "0", "0"], ["0", "Iy", "0"], ["0", "0", "Iz"]]}],
-}
+#: A box turning about its centre in ZYX Euler angles, R = Rz(yaw) Ry(pitch) Rx(roll) (lesson 8's model file).
+_BOX_ZYX = _model_file("box-zyx.json")
+
+
+def test_l08_the_box_the_parallel_axis_tensor_and_gimbal_lock(service: ModelService) -> None:
+    """Lesson 8, in three dimensions: the box's I_b by integration (no products of inertia) is the model
+    file's; I_P = I_cm + m (d^T d 1 - d d^T) by integration about a corner; det W = -cos(pitch);
+    M = W^T I_b W with det M = cos^2(pitch) det(I_b), singular at pitch = +-90 degrees."""
+    _says("rigid-body-kinetic-energy", "Its determinant is $-\\cos\\theta$", "I_P = I_{cm} + m\\big(-S(d)^2\\big)")
+    x, y, z, a, b, c, m = sp.symbols("x y z a b c m", positive=True)
+
+    def tensor(cx, cy, cz):  # the inertia of the uniform box about the point (-cx, -cy, -cz) of its frame
+        X, Y, Z = x + cx, y + cy, z + cz
+        rho = m / (a * b * c)
+        entries = [[Y**2 + Z**2, -X * Y, -X * Z], [-X * Y, X**2 + Z**2, -Y * Z], [-X * Z, -Y * Z, X**2 + Y**2]]
+        return sp.Matrix(3, 3, lambda i, j: sp.simplify(sp.integrate(rho * entries[i][j], (x, -a / 2, a / 2), (y, -b / 2, b / 2), (z, -c / 2, c / 2))))
+
+    I_b = tensor(0, 0, 0)
+    assert I_b == sp.diag(m * (b**2 + c**2) / 12, m * (a**2 + c**2) / 12, m * (a**2 + b**2) / 12)
+    d = service.derive(_BOX_ZYX)
+    body = d.model.bodies[0]
+    names = {str(p): p for p in d.model.parameters}
+    assert (body.inertia - I_b.subs({m: names["m"], a: names["a"], b: names["b"], c: names["c"]})).applyfunc(sp.simplify).is_zero_matrix
+    dv = sp.Matrix([a / 2, b / 2, c / 2])  # the centre seen from a corner
+    assert (tensor(a / 2, b / 2, c / 2) - (I_b + m * ((dv.T * dv)[0, 0] * sp.eye(3) - dv * dv.T))).applyfunc(sp.simplify).is_zero_matrix
+    pitch = d.model.q[1]
+    W = d.body_rates[0]
+    assert sp.simplify(W.det() + sp.cos(pitch)) == 0
+    assert (d.mass_matrix - (W.T * body.inertia * W)).applyfunc(lambda e: sp.simplify(sp.expand_trig(e))).is_zero_matrix
+    assert sp.simplify(d.mass_matrix.det() - sp.cos(pitch) ** 2 * body.inertia.det()) == 0
+    assert sp.simplify(d.mass_matrix.det().subs(pitch, sp.pi / 2)) == 0
 
 
 def test_l05_the_tension_scales_with_m_but_g_also_changes_the_period(service: ModelService) -> None:
@@ -636,6 +675,9 @@ def test_l14_the_elbow_alone_swings_the_acrobot_up_and_its_power_is_all_the_ener
     run = simulate(service.numeric("two_link_arm"), plot["q0"], plot["qdot0"], plot["inputs"], t_final=plot["t_final"],
                    dt=plot["dt"], integrator=plot["integrator"])
     assert np.max(run["q"][:, 0]) > 0
+    _says("acrobot", "whirls round the elbow in full turns")
+    i5 = int(4.5 / plot["dt"])  # "from about five seconds on"
+    assert np.min(run["q"][:, 1]) < -2 * np.pi and np.max(np.abs(run["q"][:i5, 1])) < np.pi  # whirling, after 5 s
     E, t = run["energy"], run["t"]
     assert E[-1] - E[0] > 25 or np.max(E) - E[0] > 25
     work = np.concatenate([[0.0], np.cumsum(np.diff(t) * 0.5 * (run["qdot"][1:, 1] * run["inputs"][1:, 1]
@@ -904,6 +946,21 @@ def _(service: ModelService) -> str:
 def _arm_mass(service: ModelService, q2: float) -> np.ndarray:
     d = service.derive("two_link_arm")
     return np.array(d.mass_matrix.subs(d.model.q[1], q2).subs(d.model.defaults(None)).evalf(), dtype=float)
+
+
+@claim("l08-gimbal-lock")
+def _(service: ModelService) -> str:
+    d = service.derive(_BOX_ZYX)
+    M = d.mass_matrix.subs(d.model.defaults(None)).subs({d.model.q[0]: 0.3, d.model.q[1]: sp.pi / 2, d.model.q[2]: 0.7})
+    if any(abs(complex(e)) == float("inf") for e in M):
+        return "infinite"
+    return "singular" if abs(float(M.det())) < 1e-12 else "positive-definite"
+
+
+@claim("l08-box-products")
+def _(service: ModelService) -> bool:
+    body = service.derive(_BOX_ZYX).model.bodies[0]
+    return all(body.inertia[i, j] == 0 for i in range(3) for j in range(3) if i != j)
 
 
 @claim("l09-m12-folded")

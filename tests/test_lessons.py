@@ -9,6 +9,7 @@ arm's mass matrix, gravity vector and forward dynamics worked out by hand.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import textwrap
@@ -852,3 +853,89 @@ Text with ![a remote picture](https://example.org/picture.png) in it.
     for line, start in expect:
         assert any(ln == line and m.startswith(start) for ln, m in found), (line, start, found)
     assert len(found) == len(expect), found
+
+
+def test_derive_and_exercise_blocks_may_name_a_model_file_of_the_course(tmp_path: Path) -> None:
+    spring = {"name": "spring_cart", "title": "A cart on a spring", "coordinates": ["x"],
+              "parameters": {"m": 2.0, "k": 3.0},
+              "bodies": [{"name": "cart", "mass": "m", "com": ["x", "0", "0"]}], "potential": "k*x**2/2"}
+    (tmp_path / "models").mkdir(parents=True)
+    (tmp_path / "models" / "spring-cart.json").write_text(json.dumps(spring))
+    (tmp_path / "models" / "broken.json").write_text('{"name": "broken", "coordinates": ["x"], "parameters": {}, '
+                                                     '"bodies": [{"name": "a", "mass": "1", "com": ["y", "0", "0"]}]}')
+    (tmp_path / "models" / "not-json.json").write_text("{nope")
+    body = GOOD.format(slug="a") + """
+```derive
+model_file: spring-cart.json
+step: lagrangian
+```
+
+```exercise
+id: spring-V
+model_file: spring-cart.json
+target: potential_energy
+prompt: Type $V$.
+answer: k*x**2/2
+solution: |
+  The spring stores $\\tfrac12 k x^2$.
+  Nothing else has a potential.
+```
+
+```derive
+model_file: spring-kart.json
+step: lagrangian
+```
+
+```derive
+model_file: ../spring-cart.json
+step: lagrangian
+```
+
+```derive
+model_file: broken.json
+step: lagrangian
+```
+
+```derive
+model_file: not-json.json
+step: lagrangian
+```
+
+```derive
+model: pendulum
+model_file: spring-cart.json
+step: lagrangian
+```
+
+```exercise
+model_file: spring-cart.json
+target: mass_matrix:1,2
+prompt: Out of range.
+```
+"""
+    path = tmp_path / "01-a.md"
+    write_course(tmp_path, {"01-a.md": body}, ["a"])
+    lib = load_lessons(tmp_path)
+    found = [(e.line, e.message) for e in lib.errors]
+    expect = [
+        (line_of(path, "model_file: spring-kart.json"), "There is no model file 'spring-kart.json' in the lessons' models/ folder (did you mean 'spring-cart.json'?)"),
+        (line_of(path, "model_file: ../spring-cart.json"), "'model_file' must be the name of a .json file in models/"),
+        (line_of(path, "model_file: broken.json"), "The model file 'broken.json' is not a valid model: "),
+        (line_of(path, "model_file: not-json.json"), "The model file 'not-json.json' is not a valid model: "),
+        (line_of(path, "model_file: spring-cart.json", 3), "A 'derive' block names its model by 'model' or by 'model_file', not both."),
+        (line_of(path, "target: mass_matrix:1,2"), "Index out of range in target 'mass_matrix:1,2': the model has 1 coordinates."),
+    ]
+    for line, start in expect:
+        assert any(ln == line and m.startswith(start) for ln, m in found), (line, start, found)
+    assert len(found) == len(expect), found
+    assert "'y'" in next(m for ln, m in found if "broken.json" in m)  # the model's own problem is named
+    derive, exercise = lib.get("a").blocks[:2]
+    assert derive["model"] == spring and derive["model_name"] == "spring_cart" and "model_file" not in derive
+    assert exercise["model"] == spring and exercise["has_solution"] and "error" not in exercise
+    client = TestClient(create_app(Settings(workers=0), lessons=LessonStore(tmp_path)))
+    page = client.get("/lessons/a")
+    assert page.status_code == 200 and "spring_cart" in page.text
+    answers = [client.post("/api/check", json={"model": spring, "target": "potential_energy", "answer": "k*x**2",
+                                                "exercise": "spring-V", "attempt": n}).json() for n in (1, 2, 3)]
+    assert [("solution" in r, r["correct"]) for r in answers] == [(False, False), (False, False), (True, False)]
+    assert client.post("/api/check", json={"model": spring, "target": "potential_energy", "answer": "k*x**2/2"}).json()["correct"]

@@ -58,7 +58,7 @@ export function stepSection(step, { only, heading = "h3" } = {}) {
 // ---- derive ---------------------------------------------------------------------------------
 
 function buildDerive(node, block) {
-  node.append(kicker(`Live derivation · ${block.model}`));
+  node.append(kicker(`Live derivation · ${block.model_name || block.model}`));
   const title = el("h3", { class: "step-title", text: block.title || "Deriving…" });
   const text = el("div", { class: "step-text" });
   const list = el("ol", { class: "equations", "aria-live": "polite" });

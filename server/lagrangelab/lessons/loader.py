@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import difflib
 import html
+import json
 import logging
 import os
 import re
@@ -45,6 +46,7 @@ from markdown_it.rules_inline import StateInline
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.builtin import builtin_data, builtin_ids
 from lagrangelab.core.model.expressions import parse_expression
+from lagrangelab.core.model.model import load_model
 from lagrangelab.core.numeric.integrators import INTEGRATORS, ROUND_TRIP
 from lagrangelab.core.symbolic.check import TARGETS
 from lagrangelab.core.symbolic.derivation import STEP_IDS
@@ -80,6 +82,9 @@ PAGE_KINDS = ("lesson", "reference")
 #: The figures the pages may show: SVG (or PNG) files in web/figures/, served at /static/figures/.
 FIGURES_DIR = Path(__file__).resolve().parents[3] / "web" / "figures"
 FIGURE_RE = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*\.(?:svg|png)$")
+#: A model the course keeps beside its lessons (lessons/models/<name>.json), for a derive or an
+#: exercise block (``model_file``): the page posts the model itself, as the workbench does.
+MODEL_FILE_RE = re.compile(r"^[a-z0-9]+(?:[-_][a-z0-9]+)*\.json$")
 
 
 class LessonError(Exception):
@@ -316,6 +321,7 @@ class _Reader:
 
     def __init__(self, path: Path, rel: str, models: set[str]) -> None:
         self.path, self.rel, self.models = path, rel, models
+        self.model_files: dict[str, dict[str, Any]] = {}  # model_file name → the model's data
         self.errors: list[LessonError] = []
         self.deferred: list[dict[str, Any]] = []
         self._body = ""
@@ -435,7 +441,7 @@ class _Reader:
                            f"Unknown key '{key}' in a '{name}' block{_suggest(str(key), spec)}; "
                            f"it takes {', '.join(sorted(spec))}.")
         for key, value in data.items():
-            if key in spec and key not in SECRET_KEYS:
+            if key in spec and key not in SECRET_KEYS and key != "model_file":
                 block.setdefault(key, value)
         if len(self.errors) > before:
             block["error"] = "; ".join(e.message for e in self.errors[before:])
@@ -456,13 +462,48 @@ class _Reader:
         return value
 
     def _model_of(self, data: dict[str, Any], line: int, kind: str) -> str | None:
+        if kind in ("derive", "exercise") and "model_file" in data:
+            if "model" in data:
+                self.error(self.at("model_file", line), f"A '{kind}' block names its model by 'model' or by 'model_file', not both.")
+            return self._model_file(data["model_file"], self.at("model_file", line))
         model = self._need(data, "model", line, kind)
         if model is not None and self.check_model(self.at("model", line), model):
             return model
         return None
 
+    def _model_file(self, name: Any, line: int) -> str | None:
+        """A model of lessons/models/ (validated like a posted one); its data goes into the block."""
+        folder = self.path.parent / "models"
+        if not isinstance(name, str) or not MODEL_FILE_RE.match(name):
+            self.error(line, f"'model_file' must be the name of a .json file in {folder.name}/ next to the lessons, got {name!r}.")
+            return None
+        path = folder / name
+        if not path.is_file():
+            known = sorted(p.name for p in folder.glob("*.json")) if folder.is_dir() else []
+            self.error(line, f"There is no model file '{name}' in the lessons' models/ folder{_suggest(name, known)}.")
+            return None
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            load_model(data)
+        except (OSError, ValueError) as err:  # JSONDecodeError and ModelError are ValueErrors
+            where = f" (at {err.where})" if isinstance(err, ModelError) and err.where else ""
+            self.error(line, f"The model file '{name}' is not a valid model: {getattr(err, 'message', err)}{where}.")
+            return None
+        self.model_files[name] = data
+        return f"file:{name}"
+
+    def _use_model(self, model: str | None, block: dict[str, Any]) -> Any:
+        """The block's ``model`` for the page: a built-in id, or a model file's data (and its name)."""
+        if model is not None and model.startswith("file:"):
+            data = self.model_files[model[5:]]
+            block["model"] = data
+            block["model_name"] = str(data.get("name") or model[5:])
+            return data
+        return model
+
     def _check_derive(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
         model = self._model_of(data, line, "derive")
+        spec = self._use_model(model, block)
         step = self._need(data, "step", line, "derive")
         eqs = data.get("equations")
         if eqs is not None and (not isinstance(eqs, list) or not all(isinstance(e, str) for e in eqs)):
@@ -473,7 +514,7 @@ class _Reader:
             # depend on the model: both are checked against the real derivation by
             # LessonLibrary.check_steps, never silently accepted.
             block["step_checked"] = False
-            self.deferred.append({"file": self.rel, "line": self.at("step", line), "model": model, "step": step,
+            self.deferred.append({"file": self.rel, "line": self.at("step", line), "model": spec, "step": step,
                                   "equations": eqs or [], "equations_line": self.at("equations", line),
                                   "block": block})
         if "reveal" in data and not isinstance(data["reveal"], bool):
@@ -481,6 +522,7 @@ class _Reader:
 
     def _check_exercise(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
         model = self._model_of(data, line, "exercise")
+        spec = self._use_model(model, block)
         target = self._need(data, "target", line, "exercise")
         prompt = self._need(data, "prompt", line, "exercise")
         if target is not None:
@@ -500,8 +542,8 @@ class _Reader:
                 block["id"] = eid
                 block["_stable"] = True
         else:
-            block["id"] = f"{target}@{model}" if target and model else block["id"]
-        secret: dict[str, Any] = {"model": model, "target": target}
+            block["id"] = f"{target}@{block.get('model_name', model)}" if target and model else block["id"]
+        secret: dict[str, Any] = {"model": spec, "target": target}
         if "answer" in data:
             secret["answer"] = data["answer"]
         solution = data.get("solution")
@@ -622,7 +664,8 @@ class _Reader:
             return
         n = 3 if name == "body_frame_equation" else None
         if n is None and model is not None:
-            n = len(builtin_data(model).get("coordinates", []))
+            data = self.model_files[model[5:]] if model.startswith("file:") else builtin_data(model)
+            n = len(data.get("coordinates", []))
         if n and any(not 1 <= int(p) <= n for p in parts):
             self.error(line, f"Index out of range in target '{target}': the model has {n} coordinates.")
 
@@ -875,8 +918,8 @@ def _body_line(body: str, key: object) -> int:
 
 #: directive → the keys its YAML body may have.
 DIRECTIVES: dict[str, set[str]] = {
-    "derive": {"model", "step", "equations", "reveal", "title"},
-    "exercise": {"model", "target", "prompt", "hint", "symbols", "id", "answer", "solution"},
+    "derive": {"model", "model_file", "step", "equations", "reveal", "title"},
+    "exercise": {"model", "model_file", "target", "prompt", "hint", "symbols", "id", "answer", "solution"},
     "plot": {"model", "kind", "params", "q0", "qdot0", "inputs", "t_final", "dt", "integrator",
              "series", "title", "sweep", "range", "points", "nu0", "pose0", "samples", "coordinate",
              "stabilization", "trajectory", "feedback", "vary"},
@@ -953,7 +996,7 @@ class LessonLibrary:
             try:
                 steps = steps_of(item["model"])
             except ModelError as err:
-                msg = f"Cannot derive {item['model']} to check step '{item['step']}': {err.message}"
+                msg = f"Cannot derive {_name(item['model'])} to check step '{item['step']}': {err.message}"
             else:
                 block["step_checked"] = True
                 shown = steps.get(item["step"]) if isinstance(steps, dict) else None
@@ -961,10 +1004,10 @@ class LessonLibrary:
                 if item["step"] in steps and not missing:
                     continue
                 if missing:
-                    msg = (f"Step '{item['step']}' of {item['model']} shows no equation "
+                    msg = (f"Step '{item['step']}' of {_name(item['model'])} shows no equation "
                            f"{', '.join(repr(e) for e in missing)}; it shows {', '.join(shown) or 'none'}.")
                 else:
-                    msg = (f"Unknown step '{item['step']}' for {item['model']}"
+                    msg = (f"Unknown step '{item['step']}' for {_name(item['model'])}"
                            f"{_suggest(item['step'], steps)}; its derivation has: {', '.join(steps)}.")
             err_ = LessonError(item["file"], item["equations_line"] if missing else item["line"], msg)
             block["error"] = msg
@@ -974,6 +1017,10 @@ class LessonLibrary:
                 lesson.errors.append(err_)
             log.error("%s", err_)
         return found
+
+
+def _name(model: Any) -> str:
+    return str(model.get("name", "the model file")) if isinstance(model, dict) else str(model)
 
 
 def _read_index(folder: Path, rel: Callable[[Path], str], errors: list[LessonError]) -> list[tuple[str, int]]:
@@ -1090,11 +1137,13 @@ class LessonStore:
     def _stat(self) -> tuple:
         try:
             entries = sorted(self.folder.iterdir())
+            if (self.folder / "models").is_dir():  # the model files the lessons derive
+                entries += sorted((self.folder / "models").glob("*.json"))
         except OSError:
             return ()
         out = []
         for p in entries:
-            if p.suffix in (".md", ".yaml"):
+            if p.suffix in (".md", ".yaml", ".json"):
                 try:
                     st = p.stat()
                 except OSError:
