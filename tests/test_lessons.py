@@ -9,6 +9,7 @@ arm's mass matrix, gravity vector and forward dynamics worked out by hand.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import textwrap
@@ -22,6 +23,7 @@ from fastapi.testclient import TestClient
 from lagrangelab.api.app import create_app
 from lagrangelab.app.config import Settings
 from lagrangelab.app.service import ModelService
+from lagrangelab.core.errors import ModelError
 from lagrangelab.lessons.loader import LessonStore, load_lessons, render_markdown
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "lessons"
@@ -310,7 +312,7 @@ def test_read_lesson(client: TestClient) -> None:
     body = r.json()
     assert set(body) >= {"slug", "title", "summary", "order", "goals", "models", "html", "blocks"}
     assert body["models"] == ["two_link_arm"] and body["order"] == 2
-    assert [b["kind"] for b in body["blocks"]] == ["derive", "exercise", "plot"]
+    assert [b["kind"] for b in body["blocks"]] == ["derive", "exercise", "plot", "concept", "concept"]
     assert '<div class="live" data-kind="derive" data-id="derive-1">' in body["html"]
 
 
@@ -556,3 +558,389 @@ feedback: {kd: [0, 30]}
     assert good["sliders"] == [{"name": "m", "min": 0.5, "max": 2.0, "value": 1.0}]
     assert good["gains"] == [{"name": "kp", "min": 0.0, "max": 100.0, "value": 0.0},
                              {"name": "kd", "min": 0.0, "max": 30.0, "value": 0.0}]
+
+
+
+# ---- concept checks and worked solutions ---------------------------------------------------------
+
+def test_concept_checks_are_served_without_their_answers() -> None:
+    lib = load_lessons(FIXTURE)
+    assert lib.errors == []
+    lesson = lib.get("arm-inertia")
+    blocks = {b["id"]: b for b in lesson.blocks}
+    choice, truefalse = blocks["arm-m11-folded"], blocks["arm-m22-constant"]
+    assert choice["kind"] == "concept" and choice["style"] == "choice" and truefalse["style"] == "truefalse"
+    assert choice["choices_html"] == ['Arm stretched out, <span class="math inline">q_2 = 0</span>.',
+                                      'Arm folded, <span class="math inline">q_2 = \\pi</span>.']
+    assert truefalse["choices_html"] == ["True", "False"]
+    assert '<span class="math inline">M_{11}</span>' in choice["prompt_html"]
+    served = str(lesson.to_json())
+    for hidden in ("farthest from the base", "closer to the base", "has no", "correct", "claim", "explain",
+                   "solution_html", "'solution'", "I2 + m2*lc2**2", "Only link 2 moves", "'answer'"):
+        assert hidden not in served, hidden
+    assert blocks["arm-M22"]["has_solution"] is True
+    assert lesson.secrets["arm-m11-folded"]["correct"] == 0 and lesson.secrets["arm-m22-constant"]["correct"] == 1
+    assert lesson.secrets["arm-m11-folded"]["claims"] == ["stretched", "folded"]
+    assert "farthest" in lesson.secrets["arm-m11-folded"]["explanations_html"][0]
+    assert lesson.secrets["arm-M22"]["solution_html"].startswith("<p>Only link 2 moves")
+    assert lib.concept("arm-m22-constant")[0] is lesson and lib.exercise("arm-M22")[1]["target"] == "mass_matrix:2,2"
+    summary = lesson.summary_json()
+    assert summary["concepts"] == ["arm-m11-folded", "arm-m22-constant"] and summary["exercises"] == ["arm-M22"]
+
+
+def test_concept_and_solution_problems_have_file_and_line(tmp_path: Path) -> None:
+    body = GOOD.format(slug="a") + """
+```concept
+prompt: No id here.
+choices:
+  - text: a
+    explain: x
+    correct: true
+  - text: b
+    explain: y
+```
+
+```concept
+id: c-none-correct
+prompt: Nothing is right.
+choices:
+  - text: a
+    explain: x
+  - text: b
+    explain: y
+```
+
+```concept
+id: c-two-correct
+prompt: Two are right.
+choices:
+  - text: a
+    explain: x
+    correct: true
+  - text: b
+    explain: y
+    correct: true
+```
+
+```concept
+id: c-bad-choice
+prompt: A choice with a typo and no explanation.
+choices:
+  - text: a
+    explain: x
+    correct: true
+  - text: b
+    explian: y
+```
+
+```concept
+id: c-tf
+kind: truefalse
+prompt: A true/false check with a string answer.
+answer: "yes"
+explain_true: x
+```
+
+```concept
+id: c-kind
+kind: essay
+prompt: Unknown kind.
+```
+
+```concept
+id: c-one
+prompt: Only one choice.
+choices:
+  - text: a
+    explain: x
+    correct: true
+```
+
+```exercise
+model: pendulum
+target: kinetic_energy
+prompt: A solution but no id.
+solution: The bob moves on a circle.
+```
+"""
+    path = tmp_path / "01-a.md"
+    write_course(tmp_path, {"01-a.md": body}, ["a"])
+    lib = load_lessons(tmp_path)
+    found = [(e.line, e.message) for e in lib.errors]
+    fences = [i + 1 for i, t in enumerate(path.read_text().split("\n")) if t == "```concept"]
+    expect = [
+        (fences[0], "A 'concept' block needs an 'id'"),
+        (line_of(path, "prompt: Nothing is right.") + 1, "No choice is marked 'correct: true'"),
+        (line_of(path, "  - text: b", 3), "Choices 1, 2 are all marked correct"),
+        (line_of(path, "  - text: b", 4), "Unknown key 'explian' in choice 2 (did you mean 'explain'?)"),
+        (line_of(path, "  - text: b", 4), "Choice 2 needs 'explain'"),
+        (line_of(path, 'answer: "yes"'), "A true/false concept check needs 'answer: true' or 'answer: false'"),
+        (fences[4], "A true/false concept check needs 'explain_false'"),
+        (line_of(path, "kind: essay"), "'kind' must be 'choice' or 'truefalse'"),
+        (line_of(path, "prompt: Only one choice.") + 1, "A 'concept' block needs 'choices': a list of at least two"),
+        (line_of(path, "solution: The bob moves on a circle."), "An exercise with a 'solution' needs an 'id'"),
+    ]
+    for line, start in expect:
+        assert any(ln == line and m.startswith(start) for ln, m in found), (line, start, found)
+    assert len(found) == len(expect), found
+    lesson = lib.get("a")
+    concepts = [b for b in lesson.blocks if b["kind"] == "concept"]
+    assert len(concepts) == 7 and all("error" in b for b in concepts)
+    with pytest.raises(ModelError) as err:  # a broken check is never answered
+        lib.concept("c-two-correct")
+    assert err.value.code == "unknown_lesson"
+
+
+def test_ids_are_unique_across_the_course(tmp_path: Path) -> None:
+    concept = """
+```concept
+id: same-id
+prompt: Is this unique?
+answer: true
+explain_true: x
+explain_false: y
+```
+"""
+    write_course(tmp_path, {"01-a.md": GOOD.format(slug="a") + concept,
+                            "02-b.md": GOOD.format(slug="b") + "\nSome text.\n" + concept}, ["a", "b"])
+    lib = load_lessons(tmp_path)
+    (err,) = lib.errors
+    first = line_of(tmp_path / "01-a.md", "```concept")
+    assert err.file.endswith("02-b.md") and err.line == line_of(tmp_path / "02-b.md", "```concept")
+    assert err.message.startswith(f"The id 'same-id' is also used by {tmp_path.name}/01-a.md:{first}")
+    assert lib.concept("same-id")[0].slug == "a"  # the first keeps it
+    assert lib.get("b").errors == [err] and "error" in lib.get("b").blocks[0]
+
+
+def test_concept_check_endpoint(client: TestClient) -> None:
+    right = client.post("/api/concept-check", json={"id": "arm-m11-folded", "choice": 0})
+    assert right.status_code == 200 and right.json() == {
+        "correct": True, "explanation": '<p>The mass of link 2 is then farthest from the base, '
+                                        '<span class="math inline">\\cos q_2 = 1</span>.</p>\n'}
+    wrong = client.post("/api/concept-check", json={"id": "arm-m11-folded", "choice": 1}).json()
+    assert wrong["correct"] is False and "smallest there" in wrong["explanation"]
+    tf = client.post("/api/concept-check", json={"id": "arm-m22-constant", "choice": 1}).json()
+    assert tf["correct"] is True and tf["explanation"].startswith("<p>Right;")
+    missing = client.post("/api/concept-check", json={"id": "nope", "choice": 0})
+    assert missing.status_code == 404 and missing.json()["detail"] == {
+        "error": "unknown_lesson", "message": "There is no concept check 'nope' in the course.", "where": "id"}
+    out_of_range = client.post("/api/concept-check", json={"id": "arm-m11-folded", "choice": 2})
+    assert out_of_range.status_code == 422 and out_of_range.json()["detail"]["where"] == "choice"
+    for bad in ({"id": "arm-m11-folded"}, {"id": "arm-m11-folded", "choice": -1},
+                {"id": "arm-m11-folded", "choice": 0, "correct": True}, {"id": "x" * 81, "choice": 0}):
+        r = client.post("/api/concept-check", json=bad)
+        assert r.status_code == 422 and set(r.json()["detail"]) == {"error", "message", "where"}, bad
+
+
+def test_check_sends_the_worked_solution_only_after_three_wrong_answers(client: TestClient) -> None:
+    def check(answer: str, attempt: int | None, **extra: str) -> dict:
+        body = {"model": "two_link_arm", "target": "mass_matrix:2,2", "answer": answer, "exercise": "arm-M22"} | extra
+        if attempt is not None:
+            body["attempt"] = attempt
+        r = client.post("/api/check", json=body)
+        assert r.status_code == 200, r.text
+        return r.json()
+
+    assert "solution" not in check("I2", 1) and "solution" not in check("I2", 2)
+    third = check("I2", 3)
+    assert third["correct"] is False and third["solution"].startswith("<p>Only link 2 moves")
+    assert "solution" not in check("I2 + m2*lc2**2", 1)  # right at once: nothing to reveal
+    assert "solution" not in check("I2 + m2*lc2**2", 3)  # right after two wrong answers
+    assert "solution" in check("I2 + m2*lc2**2", 4)  # right after three wrong answers
+    assert "solution" not in check("I2", None)  # no attempt count: a plain check
+    # another target than the exercise's, or an exercise that is not in the course: refused (the
+    # contract's Classes section: the exercise decides the model and target)
+    r = client.post("/api/check", json={"model": "two_link_arm", "target": "mass_matrix:1,1", "answer": "I2",
+                                        "exercise": "arm-M22", "attempt": 5})
+    assert r.status_code == 422 and r.json()["detail"]["where"] == "target"
+    r = client.post("/api/check", json={"model": "two_link_arm", "target": "mass_matrix:2,2", "answer": "I2",
+                                        "exercise": "no-such-exercise", "attempt": 9})
+    assert r.status_code == 404 and r.json()["detail"]["error"] == "unknown_exercise"
+    r = client.post("/api/check", json={"model": "two_link_arm", "target": "mass_matrix:2,2", "answer": "I2",
+                                        "exercise": "arm-M22", "attempt": 0})
+    assert r.status_code == 422 and r.json()["detail"]["where"].startswith("attempt")
+
+
+# ---- reference pages, prerequisites and figures ----------------------------------------------------
+
+REFERENCE = """
+---
+slug: symbols
+title: Symbols
+kind: reference
+summary: What the letters mean.
+models: [pendulum]
+goals: [Look a symbol up.]
+---
+
+```figure
+src: pendulum.svg
+alt: A pendulum on a rod of length l at angle theta from the downward vertical.
+caption: >-
+  The pendulum, $\\theta$ from the downward vertical.
+width: 400
+```
+
+![The two-link arm with its angles and lengths](/static/figures/two-link-arm.svg)
+"""
+
+
+def test_reference_pages_are_served_unnumbered_and_linked_from_every_lesson(tmp_path: Path) -> None:
+    lesson = GOOD.format(slug="a").replace("goals: [Know $T$.]", "goals: [Know $T$.]\nprerequisites:\n  - The [symbols](symbols) page.")
+    write_course(tmp_path, {"00-symbols.md": REFERENCE, "01-a.md": lesson, "02-b.md": GOOD.format(slug="b")},
+                 ["symbols", "a", "b"])
+    lib = load_lessons(tmp_path)
+    assert lib.errors == [], lib.errors
+    assert [(les.slug, les.kind, les.order, les.position) for les in lib.ordered()] == [
+        ("symbols", "reference", 0, 1), ("a", "lesson", 1, 2), ("b", "lesson", 2, 3)]
+    assert [les.slug for les in lib.numbered()] == ["a", "b"] and [r.slug for r in lib.references()] == ["symbols"]
+    assert lib.get("a").prerequisites_html == ['The <a href="symbols">symbols</a> page.']
+    page = lib.get("symbols").html
+    assert ('<figure class="figure" id="figure-pendulum"><img src="/static/figures/pendulum.svg" alt="A pendulum on a '
+            'rod of length l at angle theta from the downward vertical." style="max-width: 400px" loading="lazy">'
+            '<figcaption>The pendulum, <span class="math inline">\\theta</span> from the downward vertical.'
+            '</figcaption></figure>') in page
+    assert '<img src="/static/figures/two-link-arm.svg" alt="The two-link arm with its angles and lengths"' in page
+    client = TestClient(create_app(lessons=LessonStore(tmp_path)), root_path="/dyn")
+    a = client.get("/lessons/a").text
+    assert '<p class="kicker">Lesson 1 of 2</p>' in a
+    assert '<p class="reference-links">Symbols, frames and conventions: <a href="/dyn/lessons/symbols">Symbols</a>.</p>' in a
+    assert "Before this lesson" in a and 'href="symbols"' in a
+    ref = client.get("/lessons/symbols").text
+    assert '<p class="kicker">Reference</p>' in ref and 'class="reference-links"' not in ref
+    assert 'src="/dyn/static/figures/pendulum.svg"' in ref and 'src="/static/' not in ref  # the root path is kept
+    course = client.get("/").text
+    assert 'data-kind="reference"' in course and 'aria-label="reference page">§</span>' in course
+    assert '<span class="lesson-number">1</span><span class="lesson-title">A lesson</span>' in course
+    svg = TestClient(client.app).get("/static/figures/pendulum.svg")
+    assert svg.status_code == 200 and svg.headers["content-type"].startswith("image/svg+xml")
+    listed = client.get("/api/lessons").json()
+    assert [(x["slug"], x["order"], x["kind"]) for x in listed] == [("symbols", 0, "reference"), ("a", 1, "lesson"), ("b", 2, "lesson")]
+
+
+def test_figure_and_image_problems_have_file_and_line(tmp_path: Path) -> None:
+    body = GOOD.format(slug="a").replace("goals: [Know $T$.]", "goals: [Know $T$.]\nkind: chapter\nprerequisites: none") + """
+```figure
+src: pendulm.svg
+alt: A pendulum.
+```
+
+```figure
+src: ../secret.svg
+alt: x
+```
+
+```figure
+src: pendulum.svg
+width: 5000
+```
+
+![](/static/figures/pendulum.svg)
+
+Text with ![a remote picture](https://example.org/picture.png) in it.
+
+![missing](/static/figures/nothing-here.svg)
+"""
+    path = tmp_path / "01-a.md"
+    write_course(tmp_path, {"01-a.md": body}, ["a"])
+    found = [(e.line, e.message) for e in load_lessons(tmp_path).errors]
+    expect = [
+        (line_of(path, "kind: chapter"), "'kind' must be 'lesson' or 'reference'"),
+        (line_of(path, "prerequisites: none"), "'prerequisites' must be a list of sentences"),
+        (line_of(path, "src: pendulm.svg"), "There is no figure 'pendulm.svg' in web/figures/ (did you mean 'pendulum.svg'?)"),
+        (line_of(path, "src: ../secret.svg"), "'src' must be the name of an .svg or .png file in web/figures/"),
+        (line_of(path, "width: 5000"), "'width' must be a whole number of pixels from 100 to 1200"),
+        (line_of(path, "width: 5000") - 2, "A 'figure' block needs 'alt'"),
+        (line_of(path, "![](/static/figures/pendulum.svg)"), "The image '/static/figures/pendulum.svg' needs alt text"),
+        (line_of(path, "![a remote picture]"), "The image 'https://example.org/picture.png' must be a figure the app serves"),
+        (line_of(path, "![missing]"), "There is no figure 'nothing-here.svg' in web/figures/"),
+    ]
+    for line, start in expect:
+        assert any(ln == line and m.startswith(start) for ln, m in found), (line, start, found)
+    assert len(found) == len(expect), found
+
+
+def test_derive_and_exercise_blocks_may_name_a_model_file_of_the_course(tmp_path: Path) -> None:
+    spring = {"name": "spring_cart", "title": "A cart on a spring", "coordinates": ["x"],
+              "parameters": {"m": 2.0, "k": 3.0},
+              "bodies": [{"name": "cart", "mass": "m", "com": ["x", "0", "0"]}], "potential": "k*x**2/2"}
+    (tmp_path / "models").mkdir(parents=True)
+    (tmp_path / "models" / "spring-cart.json").write_text(json.dumps(spring))
+    (tmp_path / "models" / "broken.json").write_text('{"name": "broken", "coordinates": ["x"], "parameters": {}, '
+                                                     '"bodies": [{"name": "a", "mass": "1", "com": ["y", "0", "0"]}]}')
+    (tmp_path / "models" / "not-json.json").write_text("{nope")
+    body = GOOD.format(slug="a") + """
+```derive
+model_file: spring-cart.json
+step: lagrangian
+```
+
+```exercise
+id: spring-V
+model_file: spring-cart.json
+target: potential_energy
+prompt: Type $V$.
+answer: k*x**2/2
+solution: |
+  The spring stores $\\tfrac12 k x^2$.
+  Nothing else has a potential.
+```
+
+```derive
+model_file: spring-kart.json
+step: lagrangian
+```
+
+```derive
+model_file: ../spring-cart.json
+step: lagrangian
+```
+
+```derive
+model_file: broken.json
+step: lagrangian
+```
+
+```derive
+model_file: not-json.json
+step: lagrangian
+```
+
+```derive
+model: pendulum
+model_file: spring-cart.json
+step: lagrangian
+```
+
+```exercise
+model_file: spring-cart.json
+target: mass_matrix:1,2
+prompt: Out of range.
+```
+"""
+    path = tmp_path / "01-a.md"
+    write_course(tmp_path, {"01-a.md": body}, ["a"])
+    lib = load_lessons(tmp_path)
+    found = [(e.line, e.message) for e in lib.errors]
+    expect = [
+        (line_of(path, "model_file: spring-kart.json"), "There is no model file 'spring-kart.json' in the lessons' models/ folder (did you mean 'spring-cart.json'?)"),
+        (line_of(path, "model_file: ../spring-cart.json"), "'model_file' must be the name of a .json file in models/"),
+        (line_of(path, "model_file: broken.json"), "The model file 'broken.json' is not a valid model: "),
+        (line_of(path, "model_file: not-json.json"), "The model file 'not-json.json' is not a valid model: "),
+        (line_of(path, "model_file: spring-cart.json", 3), "A 'derive' block names its model by 'model' or by 'model_file', not both."),
+        (line_of(path, "target: mass_matrix:1,2"), "Index out of range in target 'mass_matrix:1,2': the model has 1 coordinates."),
+    ]
+    for line, start in expect:
+        assert any(ln == line and m.startswith(start) for ln, m in found), (line, start, found)
+    assert len(found) == len(expect), found
+    assert "'y'" in next(m for ln, m in found if "broken.json" in m)  # the model's own problem is named
+    derive, exercise = lib.get("a").blocks[:2]
+    assert derive["model"] == spring and derive["model_name"] == "spring_cart" and "model_file" not in derive
+    assert exercise["model"] == spring and exercise["has_solution"] and "error" not in exercise
+    client = TestClient(create_app(Settings(workers=0), lessons=LessonStore(tmp_path)))
+    page = client.get("/lessons/a")
+    assert page.status_code == 200 and "spring_cart" in page.text
+    answers = [client.post("/api/check", json={"model": spring, "target": "potential_energy", "answer": "k*x**2",
+                                                "exercise": "spring-V", "attempt": n}).json() for n in (1, 2, 3)]
+    assert [("solution" in r, r["correct"]) for r in answers] == [(False, False), (False, False), (True, False)]
+    assert client.post("/api/check", json={"model": spring, "target": "potential_energy", "answer": "k*x**2/2"}).json()["correct"]

@@ -35,7 +35,10 @@ class CheckRequest(BaseModel):
     model: ModelSpec | None = Field(default=None, description="Required unless 'exercise' is given.")
     target: str | None = Field(default=None, max_length=64, description="e.g. 'mass_matrix:1,1', 'equation:2', 'christoffel:1,2,1'; required unless 'exercise' is given.")
     answer: str = Field(max_length=4000, description="The answer as an expression string.")
-    exercise: str | None = Field(default=None, max_length=80, description="An exercise id of the course: the model and target are then the exercise's, and a joined student's attempt is recorded.")
+    exercise: str | None = Field(default=None, max_length=80, description="An exercise id of the course: the model and target are then the exercise's, and a joined student's attempt is recorded; with three wrong answers the reply carries the exercise's worked solution.")
+    attempt: int | None = Field(default=None, ge=1, le=1_000_000, description="1 + the number of wrong answers this "
+                                "browser already sent for `exercise` (students who have not joined a class; a joined "
+                                "student's attempts are counted by the server). A study aid, not an exam guard.")
 
 
 # ---- classes ------------------------------------------------------------------------------------
@@ -90,3 +93,10 @@ class ClassSettingsRequest(BaseModel):
     max_attempts: Annotated[int, Field(strict=True, ge=1, le=MAX_ATTEMPTS_LIMIT)] | None = Field(
         default=None, description="Attempts allowed per exercise; null: no limit.")
     hint_after: Count = Field(default=0, description="Hints are shown after this many attempts (0: at once).")
+
+
+class ConceptCheckRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    id: str = Field(max_length=80, description="The concept check's id (unique across the course).")
+    choice: int = Field(ge=0, le=64, description="The chosen option, 0-based in the order the lesson lists them "
+                        "(for a true/false check 0 is true, 1 is false).")

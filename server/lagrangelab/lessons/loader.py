@@ -3,7 +3,14 @@
 ``lessons/index.yaml`` lists the slugs in course order; each ``lessons/*.md`` starts with front
 matter (``slug``, ``title``, ``summary``, ``models``, ``goals``) and holds Markdown with ``$…$``
 and ``$$…$$`` math and fenced *directives* (``derive``, ``exercise``, ``plot``, ``scene``,
-``note``) whose bodies are YAML. See ``docs/lessons-format.md``.
+``note``, ``concept``, ``figure``) whose bodies are YAML. See ``docs/lessons-format.md``. A page
+with ``kind: reference`` in its front matter (the notation page) is served in the course but not
+numbered; ``prerequisites`` lists what a lesson builds on (Markdown, linked on the page).
+
+What a student must earn stays on the server: an exercise's ``answer`` and ``solution`` and a
+concept check's correct choice and explanations are read into :attr:`Lesson.secrets` (by block
+id), never into the served blocks; :meth:`LessonLibrary.concept` and
+:meth:`LessonLibrary.exercise` look them up for the answer-checking endpoints.
 
 Reading a folder never raises for a problem in a lesson: every problem becomes a
 :class:`LessonError` with the file and the line, collected in :attr:`LessonLibrary.errors`
@@ -19,6 +26,7 @@ from __future__ import annotations
 
 import difflib
 import html
+import json
 import logging
 import os
 import re
@@ -38,6 +46,7 @@ from markdown_it.rules_inline import StateInline
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.builtin import builtin_data, builtin_ids
 from lagrangelab.core.model.expressions import parse_expression
+from lagrangelab.core.model.model import load_model
 from lagrangelab.core.numeric.integrators import INTEGRATORS, ROUND_TRIP
 from lagrangelab.core.symbolic.check import TARGETS
 from lagrangelab.core.symbolic.derivation import STEP_IDS
@@ -63,9 +72,19 @@ CODE_LANGUAGES = frozenset({
 })
 
 PLOT_KINDS = ("simulate", "energy", "evaluate", "phase", "inverse")
-#: Directive keys read for checking the content but never sent to the browser.
-SECRET_KEYS = {"answer"}
-FRONT_MATTER_KEYS = {"slug", "title", "summary", "models", "goals"}
+#: Directive keys read for checking the content but never sent to the browser (an exercise's
+#: answer and worked solution, a concept check's choices with their correctness and explanations).
+SECRET_KEYS = {"answer", "solution", "choices", "explain_true", "explain_false"}
+CONCEPT_KINDS = ("choice", "truefalse")
+CHOICE_KEYS = {"text", "explain", "correct", "claim"}
+FRONT_MATTER_KEYS = {"slug", "title", "summary", "models", "goals", "kind", "prerequisites"}
+PAGE_KINDS = ("lesson", "reference")
+#: The figures the pages may show: SVG (or PNG) files in web/figures/, served at /static/figures/.
+FIGURES_DIR = Path(__file__).resolve().parents[3] / "web" / "figures"
+FIGURE_RE = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*\.(?:svg|png)$")
+#: A model the course keeps beside its lessons (lessons/models/<name>.json), for a derive or an
+#: exercise block (``model_file``): the page posts the model itself, as the workbench does.
+MODEL_FILE_RE = re.compile(r"^[a-z0-9]+(?:[-_][a-z0-9]+)*\.json$")
 
 
 class LessonError(Exception):
@@ -198,6 +217,8 @@ def _markdown() -> MarkdownIt:
     def fence(_renderer: Any, tokens: list, idx: int, options: Any, env: Any) -> str:
         tok = tokens[idx]
         live = tok.meta.get("live")
+        if live is not None and live.get("figure_html") and "error" not in live:
+            return live["figure_html"] + "\n"
         if live is not None:
             kind = html.escape(live["kind"])
             bid = html.escape(live["id"])
@@ -243,12 +264,26 @@ class Lesson:
     blocks: list[dict[str, Any]]
     file: str
     errors: list[LessonError] = field(default_factory=list)
+    #: "lesson" (numbered) or "reference" (served in the course, not numbered: the notation page)
+    kind: str = "lesson"
+    #: what the lesson builds on, as HTML items (Markdown in the front matter)
+    prerequisites_html: list[str] = field(default_factory=list)
+    #: the place in index.yaml (1-based); ``order`` is the lesson's number, 0 for a reference page
+    position: int = 0
+    #: block id → what is never served: an exercise's ``answer``, ``solution_html`` (and
+    #: ``model``, ``target``), a concept check's ``correct`` index, ``explanations_html``, ``claims``
+    secrets: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
+    #: the ids an author gave (exercise and concept ``id``) → the line of their block: unique
+    #: across the course, so that progress, answers and solutions can be keyed by them alone
+    stable_ids: dict[str, int] = field(default_factory=dict, repr=False)
 
     def summary_json(self) -> dict[str, Any]:
-        """The ``GET /api/lessons`` entry (contract fields plus exercises and errors)."""
+        """The ``GET /api/lessons`` entry (contract fields plus exercises, concept checks, errors)."""
         return {
             "slug": self.slug, "title": self.title, "summary": self.summary, "order": self.order,
+            "kind": self.kind,
             "exercises": [b["id"] for b in self.blocks if b["kind"] == "exercise"],
+            "concepts": [b["id"] for b in self.blocks if b["kind"] == "concept"],
             "errors": [e.as_dict() for e in self.errors],
         }
 
@@ -256,6 +291,7 @@ class Lesson:
         """The ``GET /api/lessons/{slug}`` answer."""
         return {
             "slug": self.slug, "title": self.title, "summary": self.summary, "order": self.order,
+            "kind": self.kind, "prerequisites_html": self.prerequisites_html,
             "goals": self.goals, "goals_html": [_render_inline(g) for g in self.goals],
             "models": self.models, "html": self.html, "blocks": self.blocks,
             "errors": [e.as_dict() for e in self.errors],
@@ -285,9 +321,11 @@ class _Reader:
 
     def __init__(self, path: Path, rel: str, models: set[str]) -> None:
         self.path, self.rel, self.models = path, rel, models
+        self.model_files: dict[str, dict[str, Any]] = {}  # model_file name → the model's data
         self.errors: list[LessonError] = []
         self.deferred: list[dict[str, Any]] = []
         self._body = ""
+        self._fence = 0
 
     def error(self, line: int, message: str) -> None:
         self.errors.append(LessonError(self.rel, line, message))
@@ -356,6 +394,17 @@ class _Reader:
         for m in models:
             self.check_model(lines.get("models", 1), m)
         out["models"] = models
+        kind = meta.get("kind", "lesson")
+        if kind not in PAGE_KINDS:
+            self.error(lines.get("kind", 1), f"'kind' must be 'lesson' or 'reference' (got {kind!r}).")
+            kind = "lesson"
+        out["kind"] = kind
+        prereq = meta.get("prerequisites", [])
+        if not isinstance(prereq, list) or not all(isinstance(p, str) and p.strip() for p in prereq):
+            self.error(lines.get("prerequisites", 1), "'prerequisites' must be a list of sentences (Markdown; "
+                                                      "link a lesson as [its title](its-slug)).")
+            prereq = []
+        out["prerequisites"] = prereq
         return out
 
     def check_model(self, line: int, model: object) -> bool:
@@ -383,7 +432,7 @@ class _Reader:
             block["error"] = msg
             return block
         before = len(self.errors)
-        self._body = body
+        self._body, self._fence = body, line
         getattr(self, f"_check_{name}")(data, line, block)
         spec = DIRECTIVES[name]
         for key in data:
@@ -392,7 +441,7 @@ class _Reader:
                            f"Unknown key '{key}' in a '{name}' block{_suggest(str(key), spec)}; "
                            f"it takes {', '.join(sorted(spec))}.")
         for key, value in data.items():
-            if key in spec and key not in SECRET_KEYS:
+            if key in spec and key not in SECRET_KEYS and key != "model_file":
                 block.setdefault(key, value)
         if len(self.errors) > before:
             block["error"] = "; ".join(e.message for e in self.errors[before:])
@@ -413,13 +462,48 @@ class _Reader:
         return value
 
     def _model_of(self, data: dict[str, Any], line: int, kind: str) -> str | None:
+        if kind in ("derive", "exercise") and "model_file" in data:
+            if "model" in data:
+                self.error(self.at("model_file", line), f"A '{kind}' block names its model by 'model' or by 'model_file', not both.")
+            return self._model_file(data["model_file"], self.at("model_file", line))
         model = self._need(data, "model", line, kind)
         if model is not None and self.check_model(self.at("model", line), model):
             return model
         return None
 
+    def _model_file(self, name: Any, line: int) -> str | None:
+        """A model of lessons/models/ (validated like a posted one); its data goes into the block."""
+        folder = self.path.parent / "models"
+        if not isinstance(name, str) or not MODEL_FILE_RE.match(name):
+            self.error(line, f"'model_file' must be the name of a .json file in {folder.name}/ next to the lessons, got {name!r}.")
+            return None
+        path = folder / name
+        if not path.is_file():
+            known = sorted(p.name for p in folder.glob("*.json")) if folder.is_dir() else []
+            self.error(line, f"There is no model file '{name}' in the lessons' models/ folder{_suggest(name, known)}.")
+            return None
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            load_model(data)
+        except (OSError, ValueError) as err:  # JSONDecodeError and ModelError are ValueErrors
+            where = f" (at {err.where})" if isinstance(err, ModelError) and err.where else ""
+            self.error(line, f"The model file '{name}' is not a valid model: {getattr(err, 'message', err)}{where}.")
+            return None
+        self.model_files[name] = data
+        return f"file:{name}"
+
+    def _use_model(self, model: str | None, block: dict[str, Any]) -> Any:
+        """The block's ``model`` for the page: a built-in id, or a model file's data (and its name)."""
+        if model is not None and model.startswith("file:"):
+            data = self.model_files[model[5:]]
+            block["model"] = data
+            block["model_name"] = str(data.get("name") or model[5:])
+            return data
+        return model
+
     def _check_derive(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
         model = self._model_of(data, line, "derive")
+        spec = self._use_model(model, block)
         step = self._need(data, "step", line, "derive")
         eqs = data.get("equations")
         if eqs is not None and (not isinstance(eqs, list) or not all(isinstance(e, str) for e in eqs)):
@@ -430,7 +514,7 @@ class _Reader:
             # depend on the model: both are checked against the real derivation by
             # LessonLibrary.check_steps, never silently accepted.
             block["step_checked"] = False
-            self.deferred.append({"file": self.rel, "line": self.at("step", line), "model": model, "step": step,
+            self.deferred.append({"file": self.rel, "line": self.at("step", line), "model": spec, "step": step,
                                   "equations": eqs or [], "equations_line": self.at("equations", line),
                                   "block": block})
         if "reveal" in data and not isinstance(data["reveal"], bool):
@@ -438,6 +522,7 @@ class _Reader:
 
     def _check_exercise(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
         model = self._model_of(data, line, "exercise")
+        spec = self._use_model(model, block)
         target = self._need(data, "target", line, "exercise")
         prompt = self._need(data, "prompt", line, "exercise")
         if target is not None:
@@ -455,8 +540,116 @@ class _Reader:
                 self.error(self.at("id", line), f"'id' must be a short name of letters, digits, '-', '_' (got {eid!r}).")
             else:
                 block["id"] = eid
+                block["_stable"] = True
         else:
-            block["id"] = f"{target}@{model}" if target and model else block["id"]
+            block["id"] = f"{target}@{block.get('model_name', model)}" if target and model else block["id"]
+        secret: dict[str, Any] = {"model": spec, "target": target}
+        if "answer" in data:
+            secret["answer"] = data["answer"]
+        solution = data.get("solution")
+        if solution is not None:
+            if not isinstance(solution, str) or not solution.strip():
+                self.error(self.at("solution", line), "'solution' must be Markdown text: the worked solution, "
+                                                      "shown after the third wrong try.")
+            elif eid is None:
+                self.error(self.at("solution", line), "An exercise with a 'solution' needs an 'id' (the solution "
+                                                      "is looked up by it).")
+            else:
+                secret["solution_html"] = render_markdown(solution)
+                block["has_solution"] = True
+        block["_secret"] = secret
+
+    def _check_concept(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
+        """A concept check: a multiple-choice (``choices``) or true/false (``answer``) question with
+        an explanation per choice. The correct choice and the explanations stay on the server."""
+        cid = data.get("id")
+        if cid is None:
+            self.error(line, "A 'concept' block needs an 'id', unique across the course (answers are recorded by it).")
+        elif not isinstance(cid, str) or not _ID_RE.match(cid):
+            self.error(self.at("id", line), f"'id' must be a short name of letters, digits, '-', '_' (got {cid!r}).")
+        else:
+            block["id"] = cid
+            block["_stable"] = True
+        prompt = self._need(data, "prompt", line, "concept")
+        if prompt is not None:
+            block["prompt_html"] = render_markdown(prompt)
+        kind = data.get("kind", "truefalse" if "answer" in data and "choices" not in data else "choice")
+        if kind not in CONCEPT_KINDS:
+            self.error(self.at("kind", line), f"'kind' must be 'choice' or 'truefalse' (got {kind!r}).")
+            return
+        block["style"] = kind
+        texts: list[str] = []
+        explanations: list[str] = []
+        claims: list[Any] = []
+        correct: list[int] = []
+        if kind == "truefalse":
+            answer = data.get("answer")
+            if not isinstance(answer, bool):
+                self.error(self.at("answer", line), "A true/false concept check needs 'answer: true' or 'answer: false'.")
+            for which in ("explain_true", "explain_false"):
+                text = data.get(which)
+                if not isinstance(text, str) or not text.strip():
+                    self.error(self.at(which, line), f"A true/false concept check needs '{which}': the explanation "
+                                                     f"shown to a student who answers {which[8:]}.")
+            if "choices" in data:
+                self.error(self.at("choices", line), "A true/false concept check has 'answer', not 'choices'.")
+            texts = ["True", "False"]
+            explanations = [str(data.get("explain_true") or ""), str(data.get("explain_false") or "")]
+            claims = [True, False]
+            correct = [0 if answer is True else 1] if isinstance(answer, bool) else []
+        else:
+            for key in ("answer", "explain_true", "explain_false"):
+                if key in data:
+                    self.error(self.at(key, line), f"'{key}' belongs to a true/false check (kind: truefalse); "
+                                                   "a multiple-choice check marks its right choice with 'correct: true'.")
+            choices = data.get("choices")
+            at = self.at("choices", line)
+            if not isinstance(choices, list) or len(choices) < 2:
+                self.error(at, "A 'concept' block needs 'choices': a list of at least two choices, each with "
+                               "'text' and 'explain' (and 'correct: true' on the right one).")
+                choices = choices if isinstance(choices, list) else []
+            for i, choice in enumerate(choices):
+                where = self._item_line(at, i)
+                if not isinstance(choice, dict):
+                    self.error(where, f"Choice {i + 1} must be keys 'text', 'explain' (and 'correct: true' on the right one).")
+                    continue
+                for key in choice:
+                    if key not in CHOICE_KEYS:
+                        self.error(where, f"Unknown key '{key}' in choice {i + 1}{_suggest(str(key), CHOICE_KEYS)}; "
+                                          f"a choice takes {', '.join(sorted(CHOICE_KEYS))}.")
+                for key in ("text", "explain"):
+                    if not isinstance(choice.get(key), str) or not str(choice.get(key)).strip():
+                        self.error(where, f"Choice {i + 1} needs '{key}'" + (
+                            " (the explanation shown when a student picks it)." if key == "explain" else "."))
+                flag = choice.get("correct", False)
+                if not isinstance(flag, bool):
+                    self.error(where, f"'correct' of choice {i + 1} must be true or false.")
+                elif flag:
+                    correct.append(i)
+                texts.append(str(choice.get("text") or ""))
+                explanations.append(str(choice.get("explain") or ""))
+                claims.append(choice.get("claim"))
+            if choices and not correct:
+                self.error(at, "No choice is marked 'correct: true'; mark the right one.")
+            elif len(correct) > 1:
+                self.error(self._item_line(at, correct[1]),
+                           f"Choices {', '.join(str(i + 1) for i in correct)} are all marked correct; a concept "
+                           "check has exactly one right choice.")
+        block["choices_html"] = [_render_inline(t) for t in texts]
+        block["_secret"] = {"correct": correct[0] if len(correct) == 1 else None,
+                            "explanations_html": [render_markdown(e) for e in explanations], "claims": claims}
+
+    def _item_line(self, list_line: int, index: int) -> int:
+        """The file line of item ``index`` (0-based) of the YAML list that starts at ``list_line``."""
+        lines = self._body.split("\n")
+        start = list_line - self._fence - 1
+        seen = -1
+        for j in range(max(start, 0), len(lines)):
+            if re.match(r"^\s*-\s", lines[j]) or re.match(r"^\s*-$", lines[j]):
+                seen += 1
+                if seen == index:
+                    return self._fence + 1 + j
+        return list_line
 
     def _check_target(self, target: str, model: str | None, line: int) -> None:
         arity = {t.partition(":")[0]: (t.partition(":")[2].count(",") + 1 if ":" in t else 0) for t in TARGETS}
@@ -471,7 +664,8 @@ class _Reader:
             return
         n = 3 if name == "body_frame_equation" else None
         if n is None and model is not None:
-            n = len(builtin_data(model).get("coordinates", []))
+            data = self.model_files[model[5:]] if model.startswith("file:") else builtin_data(model)
+            n = len(data.get("coordinates", []))
         if n and any(not 1 <= int(p) <= n for p in parts):
             self.error(line, f"Index out of range in target '{target}': the model has {n} coordinates.")
 
@@ -603,6 +797,51 @@ class _Reader:
         if height is not None and (not isinstance(height, int) or not 150 <= height <= 1200):
             self.error(self.at("height", line), "'height' must be a whole number of pixels from 150 to 1200.")
 
+    def _check_figure(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
+        """A figure from web/figures/, rendered into the page on the server (it reads offline and
+        without JavaScript): ``src`` (a file name), ``alt`` (required), ``caption``, ``width``."""
+        src = self._need(data, "src", line, "figure")
+        alt = self._need(data, "alt", line, "figure")
+        if src is not None:
+            if not FIGURE_RE.match(src):
+                self.error(self.at("src", line), f"'src' must be the name of an .svg or .png file in web/figures/ "
+                                                 f"(lowercase words joined by '-'), got {src!r}.")
+            elif not (FIGURES_DIR / src).is_file():
+                known = sorted(p.name for p in FIGURES_DIR.glob("*")) if FIGURES_DIR.is_dir() else []
+                self.error(self.at("src", line), f"There is no figure '{src}' in web/figures/{_suggest(src, known)}.")
+        width = data.get("width")
+        if width is not None and (isinstance(width, bool) or not isinstance(width, int) or not 100 <= width <= 1200):
+            self.error(self.at("width", line), "'width' must be a whole number of pixels from 100 to 1200.")
+        caption = data.get("caption")
+        if caption is not None and not isinstance(caption, str):
+            self.error(self.at("caption", line), "'caption' must be Markdown text.")
+        if src is not None and alt is not None:
+            style = f' style="max-width: {int(width)}px"' if isinstance(width, int) and not isinstance(width, bool) else ""
+            cap = f"<figcaption>{_render_inline(caption)}</figcaption>" if isinstance(caption, str) else ""
+            block["figure_html"] = (f'<figure class="figure" id="figure-{html.escape(src.rsplit(".", 1)[0])}">'
+                                    f'<img src="/static/figures/{html.escape(src)}" alt="{html.escape(alt.strip())}"'
+                                    f'{style} loading="lazy">{cap}</figure>')
+
+    def _check_images(self, tokens: list, offset: int) -> None:
+        """A Markdown image must have alt text and be a figure the app serves (the pages work offline)."""
+        for tok in tokens:
+            if tok.type != "inline" or not tok.children:
+                continue
+            line = offset + (tok.map[0] if tok.map else 0) + 1
+            for child in tok.children:
+                if child.type != "image":
+                    continue
+                src = str(child.attrs.get("src", ""))
+                alt = "".join(c.content for c in (child.children or []))
+                name = src.removeprefix("/static/figures/")
+                if not alt.strip():
+                    self.error(line, f"The image '{src}' needs alt text: ![what it shows]({src}).")
+                if not src.startswith("/static/figures/") or not FIGURE_RE.match(name):
+                    self.error(line, f"The image '{src}' must be a figure the app serves, '/static/figures/<name>.svg' "
+                                     "(a file in web/figures/), so that the page works offline.")
+                elif not (FIGURES_DIR / name).is_file():
+                    self.error(line, f"There is no figure '{name}' in web/figures/.")
+
     def _check_note(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
         text = self._need(data, "text", line, "note")
         if "title" in data and not isinstance(data["title"], str):
@@ -627,6 +866,7 @@ class _Reader:
         counter: dict[str, int] = {}
         with _MD_LOCK:
             tokens = _MD.parse(body, {})
+            self._check_images(tokens, offset)
             if (len(tokens) >= 3 and tokens[0].type == "heading_open" and tokens[0].tag == "h1"
                     and tokens[1].content.strip().lower() == info["title"].lower()):
                 tokens = tokens[3:]  # the page shows the title already
@@ -649,14 +889,24 @@ class _Reader:
                     tok.meta["live"] = block
             page = _MD.renderer.render(tokens, _MD.options, {})
         seen: set[str] = set()
+        secrets: dict[str, dict[str, Any]] = {}
+        stable: dict[str, int] = {}
         for b in blocks:
+            stable_id = b.pop("_stable", False)
             if b["id"] in seen:
-                self.error(b["line"], f"Two blocks share the id '{b['id']}'; give each exercise its own 'id'.")
+                self.error(b["line"], f"Two blocks share the id '{b['id']}'; give each exercise and concept check its own 'id'.")
                 b["id"] = f"{b['id']}~{b['line']}"
+                stable_id = False  # a renamed id is not stable: never looked up course-wide
             seen.add(b["id"])
+            if stable_id:
+                stable[b["id"]] = b["line"]
+            secret = b.pop("_secret", None)
+            if secret is not None:
+                secrets[b["id"]] = secret
         return Lesson(slug=info["slug"], title=info["title"], summary=info["summary"], order=order,
                       goals=info["goals"], models=info["models"], html=page, blocks=blocks,
-                      file=self.rel, errors=list(self.errors))
+                      file=self.rel, errors=list(self.errors), secrets=secrets, stable_ids=stable,
+                      kind=info["kind"], prerequisites_html=[_render_inline(p) for p in info["prerequisites"]])
 
 
 def _body_line(body: str, key: object) -> int:
@@ -668,13 +918,15 @@ def _body_line(body: str, key: object) -> int:
 
 #: directive → the keys its YAML body may have.
 DIRECTIVES: dict[str, set[str]] = {
-    "derive": {"model", "step", "equations", "reveal", "title"},
-    "exercise": {"model", "target", "prompt", "hint", "symbols", "id", "answer"},
+    "derive": {"model", "model_file", "step", "equations", "reveal", "title"},
+    "exercise": {"model", "model_file", "target", "prompt", "hint", "symbols", "id", "answer", "solution"},
     "plot": {"model", "kind", "params", "q0", "qdot0", "inputs", "t_final", "dt", "integrator",
              "series", "title", "sweep", "range", "points", "nu0", "pose0", "samples", "coordinate",
              "stabilization", "trajectory", "feedback", "vary"},
     "scene": {"model", "height"},
     "note": {"title", "text"},
+    "concept": {"id", "kind", "prompt", "choices", "answer", "explain_true", "explain_false"},
+    "figure": {"src", "alt", "caption", "width"},
 }
 
 
@@ -690,7 +942,34 @@ class LessonLibrary:
     deferred: list[dict[str, Any]] = field(default_factory=list)
 
     def ordered(self) -> list[Lesson]:
-        return sorted(self.lessons.values(), key=lambda les: les.order)
+        """The pages in index order (reference pages among them)."""
+        return sorted(self.lessons.values(), key=lambda les: les.position)
+
+    def numbered(self) -> list[Lesson]:
+        """The lessons proper, in order (reference pages left out)."""
+        return [les for les in self.ordered() if les.kind == "lesson"]
+
+    def references(self) -> list[Lesson]:
+        """The reference pages (the notation page), linked from every lesson."""
+        return [les for les in self.ordered() if les.kind == "reference"]
+
+    def _find(self, kind: str, block_id: str, what: str) -> tuple[Lesson, dict[str, Any], dict[str, Any]]:
+        if isinstance(block_id, str):
+            for lesson in self.lessons.values():
+                if block_id in lesson.stable_ids:
+                    block = next((b for b in lesson.blocks if b["id"] == block_id), None)
+                    if block is not None and block["kind"] == kind and "error" not in block:
+                        return lesson, block, lesson.secrets.get(block_id, {})
+        # the contract's 404 for lesson content that does not exist (no new error code)
+        raise ModelError("unknown_lesson", f"There is no {what} '{str(block_id)[:80]}' in the course.", "id")
+
+    def concept(self, concept_id: str) -> tuple[Lesson, dict[str, Any], dict[str, Any]]:
+        """(lesson, served block, secrets) of the concept check ``concept_id`` (``unknown_lesson`` if none)."""
+        return self._find("concept", concept_id, "concept check")
+
+    def exercise(self, exercise_id: str) -> tuple[Lesson, dict[str, Any], dict[str, Any]]:
+        """(lesson, served block, secrets) of the exercise with the given ``id`` (``unknown_lesson`` if none)."""
+        return self._find("exercise", exercise_id, "exercise")
 
     def get(self, slug: str) -> Lesson:
         """The lesson ``slug`` (``ModelError('unknown_lesson')`` if there is none)."""
@@ -717,7 +996,7 @@ class LessonLibrary:
             try:
                 steps = steps_of(item["model"])
             except ModelError as err:
-                msg = f"Cannot derive {item['model']} to check step '{item['step']}': {err.message}"
+                msg = f"Cannot derive {_name(item['model'])} to check step '{item['step']}': {err.message}"
             else:
                 block["step_checked"] = True
                 shown = steps.get(item["step"]) if isinstance(steps, dict) else None
@@ -725,10 +1004,10 @@ class LessonLibrary:
                 if item["step"] in steps and not missing:
                     continue
                 if missing:
-                    msg = (f"Step '{item['step']}' of {item['model']} shows no equation "
+                    msg = (f"Step '{item['step']}' of {_name(item['model'])} shows no equation "
                            f"{', '.join(repr(e) for e in missing)}; it shows {', '.join(shown) or 'none'}.")
                 else:
-                    msg = (f"Unknown step '{item['step']}' for {item['model']}"
+                    msg = (f"Unknown step '{item['step']}' for {_name(item['model'])}"
                            f"{_suggest(item['step'], steps)}; its derivation has: {', '.join(steps)}.")
             err_ = LessonError(item["file"], item["equations_line"] if missing else item["line"], msg)
             block["error"] = msg
@@ -738,6 +1017,10 @@ class LessonLibrary:
                 lesson.errors.append(err_)
             log.error("%s", err_)
         return found
+
+
+def _name(model: Any) -> str:
+    return str(model.get("name", "the model file")) if isinstance(model, dict) else str(model)
 
 
 def _read_index(folder: Path, rel: Callable[[Path], str], errors: list[LessonError]) -> list[tuple[str, int]]:
@@ -764,6 +1047,24 @@ def _read_index(folder: Path, rel: Callable[[Path], str], errors: list[LessonErr
             continue
         out.append((item, line))
     return out
+
+
+def _unique_ids(ordered: list[Lesson], errors: list[LessonError]) -> None:
+    """An author's ids are unique across the course: the later of two is reported and unserved."""
+    first: dict[str, tuple[Lesson, int]] = {}
+    for lesson in ordered:
+        for bid, line in list(lesson.stable_ids.items()):
+            if bid in first:
+                other, other_line = first[bid]
+                err = LessonError(lesson.file, line, f"The id '{bid}' is also used by {other.file}:{other_line}; "
+                                                     "exercise and concept-check ids must be unique across the course.")
+                errors.append(err)
+                lesson.errors.append(err)
+                del lesson.stable_ids[bid]
+                block = next(b for b in lesson.blocks if b["id"] == bid)
+                block["error"] = err.message
+            else:
+                first[bid] = (lesson, line)
 
 
 def load_lessons(folder: str | Path | None = None, models: Iterable[str] | None = None) -> LessonLibrary:
@@ -804,9 +1105,15 @@ def load_lessons(folder: str | Path | None = None, models: Iterable[str] | None 
         if lesson.slug not in order:
             errors.append(LessonError(lesson.file, 1, f"Lesson '{lesson.slug}' is not listed in index.yaml, so it is not served; add it there."))
             continue
-        lesson.order = order[lesson.slug]
+        lesson.position = order[lesson.slug]
         lessons[lesson.slug] = lesson
         deferred.extend(reader.deferred)
+    number = 0
+    for lesson in sorted(lessons.values(), key=lambda les: les.position):
+        if lesson.kind == "lesson":  # lessons are numbered 1, 2, ... in index order; reference pages 0
+            number += 1
+            lesson.order = number
+    _unique_ids(sorted(lessons.values(), key=lambda les: les.position), errors)
     for slug, line in index:
         if slug not in lessons:
             errors.append(LessonError(rel(folder / "index.yaml"), line,
@@ -830,11 +1137,13 @@ class LessonStore:
     def _stat(self) -> tuple:
         try:
             entries = sorted(self.folder.iterdir())
+            if (self.folder / "models").is_dir():  # the model files the lessons derive
+                entries += sorted((self.folder / "models").glob("*.json"))
         except OSError:
             return ()
         out = []
         for p in entries:
-            if p.suffix in (".md", ".yaml"):
+            if p.suffix in (".md", ".yaml", ".json"):
                 try:
                     st = p.stat()
                 except OSError:
