@@ -12,6 +12,7 @@ import functools
 import logging
 import threading
 from dataclasses import dataclass
+from typing import Any
 
 from lagrangelab.classes.errors import ClassError
 from lagrangelab.lessons.loader import LessonLibrary, LessonStore
@@ -25,7 +26,7 @@ log = logging.getLogger("lagrangelab.classes")
 class Exercise:
     id: str
     slug: str
-    model: str
+    model: Any  #: a built-in model id, or the model of a lesson's model file
     target: str
 
 
@@ -57,7 +58,8 @@ class Catalog:
             for block in lesson.blocks:
                 if block.get("kind") != "exercise" or not block.get("model") or not block.get("target"):
                     continue
-                exercise = Exercise(block["id"], lesson.slug, str(block["model"]), str(block["target"]))
+                model = block["model"] if isinstance(block["model"], dict) else str(block["model"])  # an id or a model file's model
+                exercise = Exercise(block["id"], lesson.slug, model, str(block["target"]))
                 if exercise.id in seen:
                     log.error("exercise id %r is used in %s and %s; answers go to the first", exercise.id,
                               seen[exercise.id].slug, lesson.slug)

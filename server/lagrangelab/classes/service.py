@@ -131,6 +131,18 @@ class ClassService:
     def leave(self, cookie: str | None) -> None:
         self.sessions.close(STUDENT, cookie)
 
+    def _same(self, field: str, given: Any, own: Any) -> bool:
+        """The request's model or target is the exercise's: equal, or (a model) the same content
+        once loaded (a posted copy of the lesson's model file, its defaults filled in)."""
+        if given == own:
+            return True
+        if field != "model":
+            return False
+        try:
+            return self.checker.load(given)[0] == self.checker.load(own)[0]
+        except Exception:  # noqa: BLE001 - a model that does not load is simply not the exercise's
+            return False
+
     def check(self, cookie: str | None, answer: str, exercise_id: str | None = None,
               model: Any = None, target: str | None = None) -> dict[str, Any]:
         """``POST /api/check``. With ``exercise_id`` the model and target are the exercise's
@@ -144,7 +156,7 @@ class ClassService:
             return {"correct": result.correct, "feedback": result.feedback, "kind": result.kind, "recorded": False}
         exercise = self.exercises.current().get(exercise_id)
         for field, given, own in (("model", model, exercise.model), ("target", target, exercise.target)):
-            if given is not None and given != own:
+            if given is not None and not self._same(field, given, own):
                 raise ClassError("bad_shape", f"Exercise '{exercise.id}' is about {field} '{own}'; leave "
                                               f"'{field}' out or send that one.", field)
         found = self._student(cookie)
