@@ -164,7 +164,10 @@ def test_the_instructor_sees_the_class(class_app):
 
     empty = teacher.get(f"/api/instructor/classes/{code}").json()
     lessons = client(class_app).get("/api/lessons").json()
-    assert empty["exercises"] == [e for lesson in lessons for e in lesson["exercises"]]  # course order
+    # course order: every exercise and concept check (issue 14), in the order of each lesson's blocks
+    blocks = [b for lesson in lessons for b in client(class_app).get(f"/api/lessons/{lesson['slug']}").json()["blocks"]]
+    assert empty["exercises"] == [b["id"] for b in blocks if b["kind"] in ("exercise", "concept") and b.get("id")
+                                  and (b["kind"] == "concept" or b.get("target"))]
     assert empty["students"] == [] and empty["cells"] == {} and empty["changed"] is True
     cursor = empty["cursor"]
     assert teacher.get(f"/api/instructor/classes/{code}", params={"since": cursor}).json() == {"changed": False, "cursor": cursor}
@@ -230,7 +233,7 @@ def test_the_grid_events_push_each_change(tmp_path, service, lessons):
             lines = events.iter_lines()
             grids = (json.loads(line[6:]) for line in lines if line.startswith("data: "))
             first = next(grids)
-            assert first["students"] == [] and first["exercises"][0] == "l01-msd-equation"
+            assert first["students"] == [] and "l01-msd-equation" in first["exercises"]
             with httpx.Client(base_url=base, timeout=20) as student:
                 student.post("/api/class/join", json={"code": code, "name": "Ada"})
                 student.post("/api/check", json={"exercise": "l01-msd-equation", "answer": RIGHT["l01-msd-equation"]})
@@ -278,3 +281,25 @@ def test_the_exercise_comes_from_the_apps_lesson_store(tmp_path, service):
     grid = signed_in(app).get(f"/api/instructor/classes/{code}").json()
     assert grid["exercises"] == ["the-exercise"]
     assert list(grid["cells"].values()) == [{"the-exercise": {"attempts": 2, "solved": True}}]
+
+
+def test_concept_checks_are_recorded_like_exercises(class_app):
+    """Issue 14: a joined student's concept-check answers count in the grid and the CSV."""
+    code = new_class(class_app)
+    c = joined(class_app, code, "Emmy")
+    concept = next(le["concepts"][0] for le in c.get("/api/lessons").json() if le.get("concepts"))
+    first = c.post("/api/concept-check", json={"id": concept, "choice": 0}).json()
+    assert first["recorded"] is True and first["attempts"] == 1
+    right = 0
+    while not first["correct"]:
+        right += 1
+        first = c.post("/api/concept-check", json={"id": concept, "choice": right}).json()
+    assert c.get("/api/me").json()["progress"][concept]["solved"] is True
+    grid = signed_in(class_app).get(f"/api/instructor/classes/{code}").json()
+    assert concept in grid["exercises"]
+    sid = grid["students"][0]["id"]
+    assert grid["cells"][sid][concept] == {"attempts": right + 1, "solved": True}
+    # without a class the answer is checked, not recorded
+    plain = client(class_app).post("/api/concept-check", json={"id": concept, "choice": right}).json()
+    assert plain["correct"] is True and "recorded" not in plain
+    assert error(c.post("/api/check", json={"exercise": concept, "answer": "1"})) == (422, "bad_shape")

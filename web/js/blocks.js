@@ -326,6 +326,12 @@ function buildConcept(node, block, slug) {
       const answer = { choice: picked, correct: result.correct, explanation: result.explanation };
       progress.saveConceptAnswer(slug, block.id, picked, result.correct, result.explanation);
       show(answer);
+      if (result.recorded) {
+        // a joined student: the answer counts for the class like an exercise's
+        const note = node.querySelector(".recorded") || node.appendChild(el("p", { class: "recorded muted" }));
+        const left = result.attempts_left == null ? "" : ` · ${result.attempts_left} left`;
+        note.textContent = `Recorded for your class · attempt ${result.attempts}${left}`;
+      }
       document.dispatchEvent(new CustomEvent("lagrangelab:concept", { detail: { id: block.id, choice: picked, correct: result.correct } }));
     } catch (err) {
       feedback.dataset.kind = "error";

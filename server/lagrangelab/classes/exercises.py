@@ -26,8 +26,9 @@ log = logging.getLogger("lagrangelab.classes")
 class Exercise:
     id: str
     slug: str
-    model: Any  #: a built-in model id, or the model of a lesson's model file
-    target: str
+    model: Any  #: a built-in model id, or the model of a lesson's model file (None: a concept check)
+    target: str | None
+    kind: str = "exercise"  #: "exercise" (a typed answer) or "concept" (a chosen option)
 
 
 @dataclass(frozen=True)
@@ -56,10 +57,13 @@ class Catalog:
         seen: dict[str, Exercise] = {}
         for lesson in library.ordered():
             for block in lesson.blocks:
-                if block.get("kind") != "exercise" or not block.get("model") or not block.get("target"):
+                if block.get("kind") == "concept" and block.get("id"):
+                    exercise = Exercise(block["id"], lesson.slug, None, None, "concept")
+                elif block.get("kind") != "exercise" or not block.get("model") or not block.get("target"):
                     continue
-                model = block["model"] if isinstance(block["model"], dict) else str(block["model"])  # an id or a model file's model
-                exercise = Exercise(block["id"], lesson.slug, model, str(block["target"]))
+                else:
+                    model = block["model"] if isinstance(block["model"], dict) else str(block["model"])  # an id or a model file's model
+                    exercise = Exercise(block["id"], lesson.slug, model, str(block["target"]))
                 if exercise.id in seen:
                     log.error("exercise id %r is used in %s and %s; answers go to the first", exercise.id,
                               seen[exercise.id].slug, lesson.slug)

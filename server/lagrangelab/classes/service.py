@@ -155,6 +155,8 @@ class ClassService:
             result = self.checker.check_answer(model, target, answer)
             return {"correct": result.correct, "feedback": result.feedback, "kind": result.kind, "recorded": False}
         exercise = self.exercises.current().get(exercise_id)
+        if exercise.kind == "concept":
+            raise ClassError("bad_shape", f"'{exercise.id}' is a concept check: answer it with POST /api/concept-check.", "exercise")
         for field, given, own in (("model", model, exercise.model), ("target", target, exercise.target)):
             if given is not None and not self._same(field, given, own):
                 raise ClassError("bad_shape", f"Exercise '{exercise.id}' is about {field} '{own}'; leave "
@@ -173,6 +175,23 @@ class ClassService:
         return out | {"recorded": True, "attempts": attempts, "solved": solved,
                       "attempts_left": None if limit is None else max(0, limit - attempts),
                       "hint_available": attempts >= classroom.hint_after}
+
+    def record_choice(self, cookie: str | None, concept_id: str, choice: int, correct: bool) -> dict[str, Any]:
+        """A joined student's answer to a concept check, stored before it is returned (like an
+        exercise's: it counts in the grid, the CSV and the wrong answers); nothing for anyone else."""
+        found = self._student(cookie)
+        if found is None:
+            return {}
+        student, classroom = found
+        concept = self.exercises.current().get(concept_id)
+        limit = classroom.max_attempts
+        if limit is not None and self.progress.attempts(student.id, concept.id) >= limit:
+            raise ClassError("no_attempts_left", f"You have used all {limit} attempts at this question.", "id")
+        attempts, solved = self.progress.record(student, concept.id, f"choice {choice + 1}", correct,
+                                                "correct" if correct else "different", limit=limit)
+        self.roster.touch(student)
+        return {"recorded": True, "attempts": attempts, "solved": solved,
+                "attempts_left": None if limit is None else max(0, limit - attempts)}
 
     # ---- instructors -----------------------------------------------------------------------
     def login(self, email: str, password: str, address: str, cookie: str | None = None) -> tuple[dict[str, Any], str]:
