@@ -394,8 +394,9 @@ def derive_reduced(d: Derivation, bf: BodyFrameResult) -> ReducedResult:
 
 _TERM_NAMES = {
     "acceleration": "the acceleration of B along the body axis",
-    "coriolis": "Coriolis (a body-frame velocity carried round by the yaw rate)",
-    "centripetal": "centripetal (radial, C swinging about B)",
+    "coriolis": "Coriolis-centripetal, the transport term ω × v_B: B's own velocity carried round by the turning "
+                "axes (C has no velocity relative to the body, so there is no 2ω × v_rel term)",
+    "centripetal": "Coriolis-centripetal, the centripetal part ω × (ω × r_BC): C swinging about B",
     "tangential": "tangential (the yaw acceleration acting on the arm B→C)",
 }
 

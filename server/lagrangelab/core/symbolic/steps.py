@@ -166,7 +166,7 @@ def generalized_forces(w: Work) -> list:
         for b, J in zip(m.bodies, d.jacobians):
             Qg += J.T * (b.mass * m.gravity)
         Qg = Qg.applyfunc(w.tb)
-        eqs.append(_eq("Q_gravity", r"\tau_{\mathrm{gravity}} = \sum_i J_i^\top m_i \mathbf{g}", Qg))
+        eqs.append(_eq("Q_gravity", r"Q_{\mathrm{gravity}} = \sum_i J_i^\top m_i \mathbf{g}", Qg))
     grav_check = all(is_zero(Qg[k] + sp.diff(V - m.potential, m.q[k])) for k in range(n))
     Q = _applied_force(w).applyfunc(w.tb)
     d.inputs_direct = not (Q.free_symbols & set(m.inputs))
@@ -186,9 +186,9 @@ def generalized_forces(w: Work) -> list:
     text = (
         r"The virtual work of the applied forces is $\delta W = \sum_i F_i^\top \delta r_i = "
         r"\left(\sum_i J_i^\top F_i\right)^\top \delta q$, so the generalized force on coordinate "
-        r"$k$ is $\tau_k = \sum_i (J_i^\top F_i)_k$, with torques entering through "
-        r"$(\partial\omega_i/\partial\dot q)^\top T_i$. A generalized force need not be in "
-        r"newtons; $\tau_k\,\delta q_k$ is always energy."
+        r"$k$ is $Q_k = \sum_i (J_i^\top F_i)_k$, with torques entering through "
+        r"$(\partial\omega_i/\partial\dot q)^\top T_i$; the inputs $\tau$ are the part of it that "
+        r"actuators supply. A generalized force need not be in newtons; $Q_k\,\delta q_k$ is always energy."
     )
     if m.gravity is not None:
         text += (r" Gravity does work too: its generalized force equals $-\partial V/\partial q$"
