@@ -465,3 +465,30 @@ def test_worked_solution_opens_after_the_third_wrong_try(tab: Tab) -> None:
     stored = json.loads(page.evaluate("localStorage.getItem('lagrangelab:tries')"))
     assert stored[slug][exercise["id"]]["wrong"] == 3
     assert tab.errors == [] and tab.foreign_requests() == []
+
+
+def test_workbench_imports_a_urdf_and_derives_it(tab: Tab) -> None:
+    """Issue 13: a URDF pasted into the workbench becomes a tree model; its derivation starts with
+    the links' homogeneous transforms; a hostile file is refused with the error's place."""
+    from pathlib import Path
+
+    from playwright.sync_api import expect
+
+    page = tab.open("/workbench")
+    expect(page.locator("#model-form")).not_to_have_attribute("aria-busy", "true")
+    urdf = (Path(__file__).resolve().parents[2] / "server/lagrangelab/core/model/robots/pan_tilt.urdf").read_text()
+    page.fill("#urdf", '<?xml version="1.0"?><!DOCTYPE r [<!ENTITY x SYSTEM "file:///etc/passwd">]><robot name="&x;"/>')
+    page.click("#import-urdf")
+    expect(page.locator("#urdf-message")).to_contain_text("DTD", timeout=TIMEOUT_MS)
+    page.fill("#urdf", urdf)
+    page.select_option("#urdf-parameters", "numeric")
+    page.click("#import-urdf")
+    expect(page.locator("#urdf-message")).to_contain_text("Imported 2 joints (pan, tilt)", timeout=TIMEOUT_MS)
+    expect(page.locator("#urdf-message")).to_contain_text("merged")
+    model = json.loads(page.input_value("#json"))
+    assert model["coordinates"] == ["pan", "tilt"] and "links" in model
+    page.click("#derive")
+    kinematics = page.locator('#derivation [data-step="kinematics"]')
+    expect(kinematics).to_contain_text("kinematic tree", timeout=TIMEOUT_MS)
+    # the only console line is the browser's note of the refused (422) hostile import
+    assert not [e for e in tab.errors if "status of 422" not in e], tab.errors

@@ -243,6 +243,28 @@ function bindStaticFields() {
   form.addEventListener("submit", (e) => e.preventDefault());
 }
 
+// ---- URDF import ---------------------------------------------------------------------------------
+
+async function importURDF() {
+  const file = $("urdf-file").files[0];
+  const source = file ? await file.text() : $("urdf").value;
+  if (!source.trim()) {
+    message($("urdf-message"), "Paste a URDF or choose a file first.", "error");
+    return;
+  }
+  message($("urdf-message"), "Importing…", "info");
+  try {
+    const out = await api("/api/models/import", { format: "urdf", source, parameters: $("urdf-parameters").value });
+    model = out.model;
+    changed({ rebuild: true });
+    const notes = out.warnings.length ? ` Warnings: ${out.warnings.join(" ")}` : "";
+    message($("urdf-message"), `Imported ${model.coordinates.length} joints (${model.coordinates.join(", ")}).${notes}`, "ok");
+  } catch (err) {
+    const where = err instanceof ApiError && err.where ? ` (at ${err.where})` : "";
+    message($("urdf-message"), `${describe(err)}${where}`, "error");
+  }
+}
+
 // ---- presets ------------------------------------------------------------------------------------
 
 // The form is busy while a preset loads (edits made meanwhile would be replaced), and only the
@@ -508,6 +530,7 @@ async function start() {
     "export-latex": () => download("/api/export/latex", "model.tex"),
     "export-python": () => download("/api/export/python", "model_dynamics.py"),
     "export-csv": downloadCSV,
+    "import-urdf": importURDF,
   };
   for (const [id, work] of Object.entries(actions)) {
     $(id).addEventListener("click", () => busy($(id), work));

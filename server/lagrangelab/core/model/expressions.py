@@ -381,7 +381,7 @@ def latex_name(name: str) -> str:
         return _greek(name)
     if len(name) > 1 and name[0].isupper() and name[1:].islower() and len(name) <= 3:
         return name
-    if len(name) >= 4 and name.isalpha():  # a word (a joint's name from a URDF): upright, not a subscript
+    if len(name) >= 3 and name.isalpha():  # a word (a joint's name from a URDF): upright, not a subscript
         return rf"\mathrm{{{name}}}"
     if len(name) > 1:
         return f"{name[0]}_{{{name[1:]}}}"

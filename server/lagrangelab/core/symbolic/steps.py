@@ -73,6 +73,11 @@ def _eq(lhs: str, lhs_latex: str, rhs: Any, note: str = "") -> Any:
     return Equation(lhs, lhs_latex, rhs, note)
 
 
+def _tex_name(name: str) -> str:
+    """A body's or link's name inside \\mathrm{}: underscores escaped (upper_arm, not upper_{a}rm)."""
+    return name.replace("_", r"\_")
+
+
 def _delta(sym: sp.Symbol) -> sp.Symbol:
     return sp.Symbol(f"delta_{sym}", real=True)
 
@@ -86,14 +91,14 @@ def kinematics(w: Work) -> list:
     for lk in m.tree or []:
         if lk.parent is not None:
             T = m.transforms[lk.name].homogeneous
-            eqs.append(_eq(f"T_{lk.name}", rf"{{}}^{{0}}T_{{\mathrm{{{lk.name}}}}}", T,
+            eqs.append(_eq(f"T_{lk.name}", rf"{{}}^{{0}}T_{{\mathrm{{{_tex_name(lk.name)}}}}}", T,
                            f"the frame of {lk.name}: T of {lk.parent}, then the joint origin, then the {lk.joint.type} joint"))
     for b in m.bodies:
-        eqs.append(_eq(f"r_{b.name}", rf"r_{{\mathrm{{{b.name}}}}}", b.com))
+        eqs.append(_eq(f"r_{b.name}", rf"r_{{\mathrm{{{_tex_name(b.name)}}}}}", b.com))
         if b.planar:
             eqs.append(_eq(f"theta_{b.name}", rf"\theta_{{\mathrm{{{b.name}}}}}", b.angle, "the angle about $z$"))
         elif b.rotation is not None:
-            eqs.append(_eq(f"R_{b.name}", rf"R_{{\mathrm{{{b.name}}}}}", b.rotation))
+            eqs.append(_eq(f"R_{b.name}", rf"R_{{\mathrm{{{_tex_name(b.name)}}}}}", b.rotation))
     text = (f"The configuration is q = ({', '.join(map(str, m.q))}). Forward kinematics gives the "
             "position of each centre of mass in the inertial frame as a function of q alone")
     if m.tree:
