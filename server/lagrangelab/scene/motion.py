@@ -217,7 +217,6 @@ class MobileRobotMotion(SpeedsMotion):
         self.drag_r = 0.0
         self.equation_names = [str(w) for w in d.speeds.inputs]
         self._terms = self._term_functions()
-        self._com = self._centre_function()
 
     def applied_body(self, nu: np.ndarray) -> np.ndarray:
         """The forces of the speeds actually applied: the commanded values minus the drag."""
@@ -229,36 +228,33 @@ class MobileRobotMotion(SpeedsMotion):
     def generalized_input(self, q: np.ndarray, body: np.ndarray) -> np.ndarray:
         """The model's own inputs τ (for the mobile robot F_X, F_Y, M_z) that the forces w of the
         speeds amount to: w = P(q)ᵀ τ, so τ = P(q)⁻ᵀ w."""
-        P = np.asarray(self._map(*q, *self._pvals()), dtype=float).reshape(self.n, self.n)
+        num = self.speed_numeric
+        P = num.state_values(list(self.derivation.speeds.map), np.asarray(q, float)[None, :],
+                                np.zeros((1, len(num.form.v))))[0].reshape(self.n, self.n)
         return np.linalg.solve(P.T, np.asarray(body, dtype=float))
 
-    def _term_functions(self) -> list[tuple[str, str, Any]]:
-        """(equation, term text, f(ν, ν̇, p)) for every term of the derived speed equations."""
+    def _term_functions(self) -> list[tuple[str, str, sp.Expr]]:
+        """(equation, term text, term) for every term of the derived speed equations."""
         d = self.derivation
-        s, m = d.speeds, d.model
-        args = list(s.nu) + list(s.nu_dot) + list(m.parameters)
-        out = []
-        for name, eq in zip(self.equation_names, s.equations):
-            for term in sp.Add.make_args(sp.expand(eq)):
-                out.append((name, to_sympy_string(term), sp.lambdify(args, term, modules="math")))
-        self._map = sp.lambdify(list(m.q) + list(m.parameters), list(s.map), modules="math")
-        return out
+        return [(name, to_sympy_string(term), term)
+                for name, eq in zip(self.equation_names, d.speeds.equations) for term in sp.Add.make_args(sp.expand(eq))]
 
-    def _centre_function(self) -> Any:
-        m = self.derivation.model
-        return sp.lambdify(list(m.q) + list(m.parameters), list(m.bodies[0].com), modules="math")
-
-    def _pvals(self) -> list[float]:
-        return [self.params[str(p)] for p in self.model.parameters]
+    def _of_q(self, exprs: list[sp.Expr]) -> np.ndarray:
+        """Expressions of q at the current q, lambdified once per model (the numeric core's cache)."""
+        num = self.speed_numeric
+        return num.state_values(exprs, self.q[None, :], np.zeros((1, len(num.form.v))))[0]
 
     def centre_of_mass(self) -> np.ndarray:
         """C in the inertial frame, from the model's own centre of mass r_C(q)."""
-        return np.array(self._com(*self.q, *self._pvals()), dtype=float)
+        return self._of_q(list(self.model.bodies[0].com))
 
     def terms(self) -> list[Term]:
         """Each term of the derived speed equations at the current state (N or N·m)."""
-        values = [*self.nu(), *self.nu_dot(), *self._pvals()]
-        return [Term(eq, label, float(f(*values))) for eq, label, f in self._terms]
+        num = self.speed_numeric
+        f = num.core.vector_function_with(list(self.derivation.speeds.nu_dot), [t for _, _, t in self._terms])
+        U = self.forces(self.q, self.v, self.t)[None, :]
+        values = f(self.q[None, :], self.v[None, :], np.array([self.t]), self.nu_dot()[None, :], U, num.pvals)[0]
+        return [Term(eq, label, float(x)) for (eq, label, _), x in zip(self._terms, values)]
 
 
 class DifferentialDriveMotion(SpeedsMotion):

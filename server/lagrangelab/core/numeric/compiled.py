@@ -435,7 +435,7 @@ class NumericModel:
         form = self.core.form
         if form.rates is None:
             return np.asarray(V, dtype=float)
-        return self._state_function(list(form.rates), Q, V)
+        return self.state_values(list(form.rates), Q, V)
 
     def all_speeds(self, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
         """Every speed ν for each row: S(q) η when the state holds only Kane's independent
@@ -443,7 +443,7 @@ class NumericModel:
         form = self.core.form
         if form.speeds is None:
             return np.asarray(V, dtype=float)
-        return self._state_function(list(form.speeds), Q, V)
+        return self.state_values(list(form.speeds), Q, V)
 
     def removed_multipliers(self, T: np.ndarray, Q: np.ndarray, V: np.ndarray, Vdot: np.ndarray, U: np.ndarray) -> np.ndarray:
         """λ(q, v, v̇, t, u) of constraints that the choice of speeds removed, per row (B, c)."""
@@ -452,7 +452,9 @@ class NumericModel:
         B = Q.shape[0]
         return f(Q, V, np.broadcast_to(np.asarray(T, dtype=float), (B,)), Vdot, U, self.pvals)
 
-    def _state_function(self, exprs: list, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+    def state_values(self, exprs: list, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+        """``exprs`` of (q, v) at the rows of Q, V (B, len(exprs)), at t = 0: lambdified once per
+        expression list on the core, so a request or a scene tab compiles nothing."""
         f = self.core.vector_function(exprs)
         B = Q.shape[0]
         return _flat(f(*Q.T, *V.T, np.zeros(B), *self.pvals), B)

@@ -192,11 +192,10 @@ def speed_state(num: NumericModel, q0: Any, nu0: Any = None, qdot0: Any = None) 
 def _map_values(num: NumericModel, exprs: sp.Matrix, Q: np.ndarray, count: int) -> np.ndarray:
     """A matrix of expressions of q evaluated at the rows of Q (broadcast to ``count``)."""
     rows = max(len(Q), count)
-    f = sp.lambdify(list(num.form.q) + list(num.form.params), list(exprs), modules="numpy")
     Qb = _broadcast(Q, rows)
-    with np.errstate(all="ignore"):
-        vals = [np.broadcast_to(np.asarray(v, dtype=float), (rows,)) for v in f(*Qb.T, *num.pvals)]
-    return np.stack(vals, axis=-1).reshape(rows, *exprs.shape)
+    with np.errstate(all="ignore"):  # lambdified once per model (the core's cache), not per request
+        vals = num.state_values(list(exprs), Qb, np.zeros((rows, len(num.form.v))))
+    return vals.reshape(rows, *exprs.shape)
 
 
 def _independent(num: NumericModel, red: Any, Q0: np.ndarray, NU: np.ndarray, where: str) -> np.ndarray:
@@ -224,15 +223,6 @@ def _broadcast(rows: np.ndarray, count: int) -> np.ndarray:
     if len(rows) not in (1, count):
         raise ModelError("bad_shape", f"The initial coordinates and speeds hold different numbers of states ({len(rows)} and {count}).", "nu0")
     return np.broadcast_to(rows, (count, rows.shape[1])).copy()
-
-
-def _pairs(Q: np.ndarray, V: np.ndarray, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(Q, V) broadcast to one row count, V padded to n columns (the evaluation only reads q)."""
-    rows = max(len(Q), len(V))
-    Q, V = _broadcast(Q, rows), _broadcast(V, rows)
-    if n is not None and V.shape[1] != n:
-        V = np.zeros((rows, n))
-    return Q, V
 
 
 def _solve_rows(P: np.ndarray, QD: np.ndarray) -> np.ndarray:
