@@ -76,20 +76,35 @@ class Transform:
         return T
 
 
-def _trig(f: Any, angle: sp.Expr) -> sp.Expr:
-    """cos or sin of an angle; of a plain number that is no multiple of π/2, its value as an exact
-    rational (to 1e-17): trigonometric functions of constants would otherwise be carried through
-    every product-to-sum of the derivation as if they were functions of the state."""
-    value = f(angle)
-    if angle.is_number and value.func is f:
-        return sp.Rational(sp.N(value, 20))
-    return value
+#: constant angles and axes become rationals whose denominators stay below this (errors ~1e-18)
+RATIONAL_DENOMINATOR = 10**9
+
+
+def _near_rational(x: float) -> sp.Rational:
+    return sp.Rational(x).limit_denominator(RATIONAL_DENOMINATOR)
+
+
+def _cos_sin(angle: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+    """cos and sin of an angle. Of a plain number that is no exact value (a multiple of π/2,
+    π/4, ...), an exact rational pair on the unit circle: with t ≈ tan(a/2) rational,
+    c = (1 − t²)/(1 + t²), s = 2t/(1 + t²), so c² + s² = 1 holds exactly and the composed
+    rotations are exactly orthogonal (a rational approximation of cos and sin apart would leave
+    residues of c² + s² − 1 that no simplification removes). Trigonometric functions of
+    constants would otherwise be carried through every product-to-sum as if they were
+    functions of the state."""
+    c, s = sp.cos(angle), sp.sin(angle)
+    if not angle.is_number or not (c.has(sp.cos, sp.sin) or s.has(sp.cos, sp.sin)):
+        return c, s
+    a, sign = float(angle), 1
+    if abs(math.cos(a / 2)) < 0.5:  # |a| near π: t would be large; a ∓ π turns cos and sin by −1
+        a, sign = a - math.copysign(math.pi, a), -1
+    t = _near_rational(math.tan(a / 2))
+    return sign * (1 - t**2) / (1 + t**2), sign * 2 * t / (1 + t**2)
 
 
 def rpy_matrix(rpy: sp.Matrix) -> sp.Matrix:
     """R = R_z(yaw) R_y(pitch) R_x(roll): URDF's roll, pitch, yaw about the fixed axes."""
-    r, p, y = rpy
-    cr, sr, cp, s_p, cy, sy = (_trig(f, a) for a in (r, p, y) for f in (sp.cos, sp.sin))
+    (cr, sr), (cp, s_p), (cy, sy) = (_cos_sin(a) for a in rpy)
     Rx = sp.Matrix([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
     Ry = sp.Matrix([[cp, 0, s_p], [0, 1, 0], [-s_p, 0, cp]])
     Rz = sp.Matrix([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
@@ -117,15 +132,25 @@ def _origin(value: Any, where: str, vector: Callable[[Any, str], sp.Matrix]) -> 
 
 
 def _unit(axis: sp.Matrix, where: str) -> sp.Matrix:
+    """The axis scaled to unit length. A numeric axis whose length is irrational (0.57735 ...)
+    becomes an exactly unit rational vector near it, by the inverse stereographic projection
+    a = (2u, 2v, 1 − u² − v²)/(1 + u² + v²) of rational (u, v): then [a]ₓ² = a aᵀ − I holds
+    exactly and the joint rotations stay exactly orthogonal."""
     norm2 = sp.expand(sum(a * a for a in axis))
     if norm2 == 0:
         raise _fail("A joint axis must not be zero.", where)
     if norm2 == 1:
         return axis
-    if norm2.is_number:
-        root = sp.sqrt(norm2)
-        return axis / (root if root.is_Rational else sp.Rational(sp.N(root, 20)))
-    return axis / sp.sqrt(norm2)
+    if not norm2.is_number:
+        return axis / sp.sqrt(norm2)
+    root = sp.sqrt(norm2)
+    if root.is_Rational:
+        return axis / root
+    x, y, z = (float(a) / float(root) for a in axis)
+    flip = -1 if z < 0 else 1  # project from the pole opposite the axis (no division by ~0)
+    u, v = _near_rational(x / (1 + flip * z)), _near_rational(y / (1 + flip * z))
+    d = 1 + u**2 + v**2
+    return sp.Matrix([2 * u / d, 2 * v / d, flip * (1 - u**2 - v**2) / d])
 
 
 def read_links(

@@ -158,6 +158,7 @@ def derivation_json(d: Derivation, printers: Printers | None = None) -> dict[str
         "properties": {
             "mass_matrix_symmetric": props.get("mass_matrix_symmetric"),
             "mass_matrix_positive_definite": props.get("mass_matrix_positive_definite"),
+            "mass_matrix_positive_definite_evidence": props.get("mass_matrix_positive_definite_evidence"),
             "mdot_minus_2c_skew_symmetric": props.get("mdot_minus_2c_skew_symmetric"),
             "regressor": {
                 "Y": expr_json(reg["Y"], names, vector=False),

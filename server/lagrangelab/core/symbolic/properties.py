@@ -10,13 +10,15 @@ from __future__ import annotations
 import itertools
 import random
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import sympy as sp
 
 from lagrangelab.core.symbolic.simplify import is_zero, trig_expand
 
-__all__ = ["is_symmetric", "positive_definite", "skew_symmetric"]
+__all__ = ["is_symmetric", "positive_definite", "skew_symmetric", "Definiteness", "tree_positive_definite"]
 
 
 def is_symmetric(M: sp.Matrix) -> bool:
@@ -82,49 +84,136 @@ def _lower_bound_positive(expr: sp.Expr, q: Sequence[sp.Symbol], params: Sequenc
     return all(t.as_coeff_Mul()[0] > 0 for t in sp.Add.make_args(bound))
 
 
+#: Sylvester's criterion is tried only on mass matrices with at most this many terms in all
+#: (a 4 × 4 determinant of larger entries took minutes: the proof must stay bounded)
+SYLVESTER_MAX_TERMS = 160
+#: random configurations of the numeric check, beside the 3^k grid of 0, π/2, π
+CHECK_CONFIGURATIONS = 64
+
+
+@dataclass(frozen=True)
+class Definiteness:
+    """What is known of M(q) > 0 and how: ``status`` "proved" (for every q and positive
+    parameters, by ``method``), "checked" (positive at ``configurations`` configurations at the
+    default parameters, not proved), "refuted" (a configuration where it fails), "unknown"."""
+
+    status: str
+    method: str
+    configurations: int = 0
+
+    @property
+    def value(self) -> bool | str:
+        """The contract's ``mass_matrix_positive_definite``: true only when proved."""
+        return {"proved": True, "refuted": False}.get(self.status, "unknown")
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"status": self.status, "method": self.method, "configurations": self.configurations}
+
+
+def _size(M: sp.Matrix) -> int:
+    return sum(len(sp.Add.make_args(e)) for e in M)
+
+
 def positive_definite(
     M: sp.Matrix,
     q: Sequence[sp.Symbol],
     params: dict[sp.Symbol, float],
     constant_rows: Sequence[sp.Matrix] = (),
     psd_by_construction: bool = False,
-) -> bool | str:
+    structure: str | None = None,
+    terms: int | None = None,
+) -> Definiteness:
     """Is M(q) positive definite for every q and positive parameters?
 
-    ``True`` when proved: either M is a sum AᵀDA of positive semidefinite terms
-    (``psd_by_construction``) whose constant rows (free of q, with positive weights) span
-    ℝⁿ, or every leading principal minor has a positive lower bound (Sylvester's criterion).
-    ``False`` when a random configuration at the default parameters gives a non-positive
-    eigenvalue; ``"unknown"`` when neither holds.
+    Proved when M is a sum AᵀDA of positive semidefinite terms (``psd_by_construction``) whose
+    constant rows (free of q, with positive weights) span ℝⁿ, or by the model's structure
+    (``structure``: the reason, e.g. :func:`tree_positive_definite`), or when every leading
+    principal minor has a positive lower bound (Sylvester's criterion; only for small M, so the
+    proof stays bounded: ``terms``, the number of terms of M's expanded entries). Otherwise M is evaluated at random configurations at the default
+    parameters: a non-positive eigenvalue refutes the claim, else it is "checked", not proved.
     """
     n = M.shape[0]
     if constant_rows and psd_by_construction:
         rows = sp.Matrix.vstack(*constant_rows)
         if rows.rank() == n:
-            return True
-    if n <= 4:
-        minors_ok = True
+            return Definiteness("proved", "M is a sum of terms AᵀDA ≥ 0 whose constant rows span every direction")
+    if structure:
+        return Definiteness("proved", structure)
+    if n <= 4 and (terms if terms is not None else _size(M)) <= SYLVESTER_MAX_TERMS:
         # A sum of positive semidefinite terms is positive definite iff it is non-singular, so
         # then the determinant alone decides; otherwise Sylvester needs every leading minor.
         orders = [n] if psd_by_construction else list(range(1, n + 1))
-        for k in orders:
-            minor = M[:k, :k].det(method="berkowitz") if k > 1 else M[0, 0]
-            if not _lower_bound_positive(minor, q, list(params)):
-                minors_ok = False
-                break
-        if minors_ok:
-            return True
-    # Numeric refutation at random configurations with the default parameters.
-    f = sp.lambdify(list(q), M.subs(params), "numpy")
+        if all(_lower_bound_positive(M[:k, :k].det(method="berkowitz") if k > 1 else M[0, 0], q, list(params)) for k in orders):
+            return Definiteness("proved", "every leading principal minor has a positive lower bound (Sylvester)")
+    return _checked(M, q, params)
+
+
+def _checked(M: sp.Matrix, q: Sequence[sp.Symbol], params: dict[sp.Symbol, float]) -> Definiteness:
+    """Numeric test at random configurations and on the grid of 0, π/2, π (default parameters)."""
+    f = sp.lambdify(list(q), M.xreplace({k: sp.Float(v) for k, v in params.items()}), "numpy")
     rng = random.Random(3)
-    for _ in range(64):
-        point = [rng.uniform(-np.pi, np.pi) for _ in q]
+    points = [[rng.uniform(-np.pi, np.pi) for _ in q] for _ in range(CHECK_CONFIGURATIONS)]
+    points += [list(p) + [0.0] * (len(q) - len(p)) for p in itertools.product([0.0, np.pi / 2, np.pi], repeat=min(len(q), 3))]
+    for point in points:
         val = np.array(f(*point), dtype=float)
         if np.linalg.eigvalsh(0.5 * (val + val.T)).min() <= 1e-12:
-            return False
-    for point in itertools.product([0.0, np.pi / 2, np.pi], repeat=min(len(q), 3)):
-        full = list(point) + [0.0] * (len(q) - len(point))
-        val = np.array(f(*full), dtype=float)
-        if np.linalg.eigvalsh(0.5 * (val + val.T)).min() <= 1e-12:
-            return False
-    return "unknown"
+            return Definiteness("refuted", f"M has an eigenvalue ≤ 0 at q = ({', '.join(f'{x:.3g}' for x in point)})", 1)
+    return Definiteness("checked", "no proof found; positive at every configuration tried, at the default parameters", len(points))
+
+
+def _positive_for_positive_params(e: sp.Expr) -> bool:
+    """e > 0 for all positive parameters: a positive number, or a sum/product of positive parts."""
+    e = sp.sympify(e)
+    if e.is_number:
+        return bool(e > 0)
+    if e.is_Symbol:
+        return True  # parameters are positive (the contract's premise)
+    if e.is_Add or e.is_Mul:
+        return all(_positive_for_positive_params(a) for a in e.args)
+    if e.is_Pow:
+        return _positive_for_positive_params(e.base)
+    return False
+
+
+def _inertia_positive_definite(I: sp.Matrix | None, params: dict[sp.Symbol, float]) -> str | None:
+    """"" when I > 0 for all positive parameters (numbers, or a diagonal of positive terms),
+    "assumed" when I has products of inertia as parameters and is positive definite at the
+    defaults (as every physical inertia tensor of a body with volume), None otherwise."""
+    if I is None:
+        return None
+    if not I.free_symbols:
+        return "" if np.linalg.eigvalsh(np.array(I.evalf(), dtype=float)).min() > 0 else None
+    off = [I[i, j] for i in range(3) for j in range(3) if i != j]
+    if all(o == 0 for o in off) and all(_positive_for_positive_params(I[i, i]) for i in range(3)):
+        return ""
+    values = np.array(I.xreplace({k: sp.Float(v) for k, v in params.items()}).evalf(), dtype=float)
+    return "assumed" if not np.isnan(values).any() and np.linalg.eigvalsh(values).min() > 0 else None
+
+
+def tree_positive_definite(links: Sequence[Any], params: dict[sp.Symbol, float]) -> str | None:
+    """The structural proof of M(q) > 0 for a kinematic tree, or None when it does not apply.
+
+    K = ½ q̇ᵀ M q̇ = 0 forces q̇ = 0, joint by joint from the root: once the rates of a joint's
+    ancestors vanish, its child moves with that joint alone, ω = a q̇_j (revolute) or
+    v = a q̇_j (prismatic), and ½ ωᵀ I ω or ½ m v·v > 0 unless q̇_j = 0. So it suffices that
+    every revolute joint's child has a positive definite inertia tensor and every prismatic
+    joint's child a positive mass, at every q.
+    """
+    assumed = False
+    for lk in links:
+        j = lk.joint
+        if j is None or j.type == "fixed":
+            continue
+        if lk.mass is None or not _positive_for_positive_params(lk.mass):
+            return None
+        if j.type == "revolute":
+            pd = _inertia_positive_definite(lk.inertia, params)
+            if pd is None:
+                return None
+            assumed = assumed or pd == "assumed"
+    text = ("the tree's structure: K = 0 forces every joint rate to vanish, root first, since each revolute "
+            "joint's child has a positive definite inertia tensor and each prismatic joint's child a mass")
+    if assumed:
+        text += (" (inertia tensors with products of inertia as parameters are taken positive definite, as they are "
+                 "at the default values and for every solid body)")
+    return text

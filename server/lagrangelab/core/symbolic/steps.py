@@ -26,7 +26,12 @@ from lagrangelab.core.symbolic.kinematics import (
     jacobian,
     time_derivative,
 )
-from lagrangelab.core.symbolic.properties import is_symmetric, positive_definite, skew_symmetric
+from lagrangelab.core.symbolic.properties import (
+    is_symmetric,
+    positive_definite,
+    skew_symmetric,
+    tree_positive_definite,
+)
 from lagrangelab.core.symbolic.regressor import base_parameters, regressor
 from lagrangelab.core.symbolic.simplify import (
     display,
@@ -602,10 +607,14 @@ def _constant_rows(w: Work) -> list[sp.Matrix]:
 
 def _properties(w: Work) -> None:
     m, d = w.m, w.d
-    pd = positive_definite(d.mass_matrix, m.q, m.parameters, _constant_rows(w), psd_by_construction=m.kinetic_energy is None)
+    structure = tree_positive_definite(m.tree, m.parameters) if m.tree and m.kinetic_energy is None else None
+    terms = sum(len(sp.Add.make_args(e)) for e in w.x["Mx"])
+    pd = positive_definite(d.mass_matrix, m.q, m.parameters, _constant_rows(w), psd_by_construction=m.kinetic_energy is None,
+                           structure=structure, terms=terms)
     d.properties = {
         "mass_matrix_symmetric": is_symmetric(d.mass_matrix),
-        "mass_matrix_positive_definite": pd,
+        "mass_matrix_positive_definite": pd.value,
+        "mass_matrix_positive_definite_evidence": pd.as_dict(),
         "mdot_minus_2c_skew_symmetric": w.x["skew_ok"],
     }
 
