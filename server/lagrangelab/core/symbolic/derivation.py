@@ -26,6 +26,7 @@ from typing import Any
 import sympy as sp
 
 from lagrangelab.core.model.model import Model
+from lagrangelab.core.symbolic.simplify import polynomial_basis, trig_basis
 
 __all__ = ["Derivation", "DerivationChecks", "Equation", "Step", "derive_equations", "STEP_IDS"]
 
@@ -104,6 +105,8 @@ class Derivation:
     gravity_generalized_force: sp.Matrix | None = None
     mass_matrix_jacobian: sp.Matrix | None = None
     seconds: float = 0.0
+    #: "fourier" or "polynomial": the basis its trigonometric polynomials are written in
+    trig_basis: str = "fourier"
     #: the equations in the model's speeds (:mod:`.speeds`), when it declares them
     speeds: Any = None
     #: the floating planar body's commentary (:mod:`.planar_body`), when the structure fits
@@ -195,16 +198,25 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
 
     start = time.perf_counter()
     d = Derivation(model=model)
+    d.trig_basis = basis_of(model)
     work = Work(d, sorted(model.mass_symbols, key=str))
     out = _InOrder(d, on_step)
-    for fn in COMPUTE_ORDER:
-        _run(fn, work, out)
-    if model.speeds is not None:
-        def speeds(dd: Derivation) -> list[Step]:
-            dd.speeds = derive_speeds(dd)
-            return speed_steps(dd)
+    with trig_basis(d.trig_basis):
+        for fn in COMPUTE_ORDER:
+            _run(fn, work, out)
+        if model.speeds is not None:
+            def speeds(dd: Derivation) -> list[Step]:
+                dd.speeds = derive_speeds(dd)
+                return speed_steps(dd)
 
-        _run(speeds, d, out)
-        _run(extend_planar_body, d, out)
+            _run(speeds, d, out)
+            _run(extend_planar_body, d, out)
     d.seconds = time.perf_counter() - start
     return d
+
+
+def basis_of(model: Model) -> str:
+    """The trigonometric basis a model is derived in (:func:`.simplify.trig_basis`), by the
+    structure of its kinematics: "polynomial" for many single joint angles, else "fourier"."""
+    exprs = [e for b in model.bodies for e in [*b.com, *(b.rotation if b.rotation is not None else [])]]
+    return "polynomial" if polynomial_basis(exprs) else "fourier"

@@ -17,14 +17,18 @@ l**2
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import random
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
 import sympy as sp
 from sympy.simplify.fu import TR8
 
-__all__ = ["textbook", "textbook_matrix", "is_zero", "trig_expand", "collect_linear", "numerically_zero", "scale", "display", "product_to_sum", "expand_poly", "tidy", "factor_groups"]
+from lagrangelab.core.symbolic.trig_ring import polynomial_form
+
+__all__ = ["trig_basis", "polynomial_basis", "textbook", "textbook_matrix", "is_zero", "trig_expand", "collect_linear", "numerically_zero", "scale", "display", "product_to_sum", "expand_poly", "tidy", "factor_groups"]
 
 
 def _has_multiple_angles(expr: sp.Expr) -> bool:
@@ -114,8 +118,47 @@ def expand_poly(expr: sp.Expr) -> sp.Expr:
     return sp.expand(expr, power_exp=False, power_base=False, log=False, basic=False)
 
 
+#: the canonical basis of the trigonometric polynomials in this context: "fourier" (product to
+#: sum, cos(q1 + q2): the textbook form of planar chains) or "polynomial" (sin q_i, cos q_i as
+#: ring generators, :mod:`.trig_ring`: spatial arms, where product-to-sum is exponential)
+_BASIS: contextvars.ContextVar[str] = contextvars.ContextVar("trig_basis", default="fourier")
+
+
+@contextlib.contextmanager
+def trig_basis(basis: str) -> Iterator[None]:
+    """Use ``basis`` ("fourier" or "polynomial") for :func:`trig_expand` inside the block."""
+    token = _BASIS.set(basis)
+    try:
+        yield
+    finally:
+        _BASIS.reset(token)
+
+
+#: from this many joint angles on, a model whose sines and cosines are all of single angles is
+#: derived in the polynomial basis (at four, product-to-sum still took 2 s for a spatial arm and
+#: gives the readable cos(q2 + q3); at five, 70 s)
+POLYNOMIAL_BASIS_MIN_ANGLES = 5
+
+
+def polynomial_basis(exprs: Iterable[sp.Expr]) -> bool:
+    """True when every sine and cosine in ``exprs`` is of a single symbol and there are at least
+    :data:`POLYNOMIAL_BASIS_MIN_ANGLES` such angles (the structure of a spatial arm's kinematics)."""
+    angles: set[sp.Symbol] = set()
+    for e in exprs:
+        for f in sp.sympify(e).atoms(sp.sin, sp.cos):
+            if not f.args[0].is_Symbol:
+                return False
+            angles.add(f.args[0])
+    return len(angles) >= POLYNOMIAL_BASIS_MIN_ANGLES
+
+
 def trig_expand(expr: sp.Expr) -> sp.Expr:
-    """Product-to-sum then expand: a canonical sum of terms, exact for trig polynomials."""
+    """A canonical sum of terms, exact for trig polynomials: product-to-sum then expand (the
+    Fourier basis), or the reduced polynomial in sin q_i, cos q_i (see :func:`trig_basis`)."""
+    if _BASIS.get() == "polynomial":
+        out = polynomial_form(sp.sympify(expr))
+        if out is not None:
+            return out
     expr = expand_poly(expr)
     if expr.has(sp.sin, sp.cos) and _needs_product_to_sum(expr):
         expr = product_to_sum(expr)

@@ -1,0 +1,83 @@
+"""The polynomial basis of trigonometric polynomials: sin q_i, cos q_i as ring generators.
+
+The expressions of a spatial arm are polynomials in s_i = sin q_i and c_i = cos q_i of the single
+joint angles. Product-to-sum (the Fourier basis cos(Σ k_i q_i), :func:`.simplify.product_to_sum`)
+turns a product of k such factors into up to 2^(k−1) terms before like terms meet, and the
+entries of a six-joint arm multiply ten: there, the canonical form is the polynomial itself,
+computed in a sparse polynomial ring over ℚ (dictionaries of exponent vectors, far faster than
+expanding expression trees) and reduced by s_i² = 1 − c_i², so that each s_i appears at most to
+the first power. Two trigonometric polynomials are equal iff their reduced forms are.
+
+>>> import sympy as sp
+>>> q1, q2, l = sp.symbols("q1 q2 l", real=True)
+>>> polynomial_form(l**2*sp.sin(q1)**2 + l**2*sp.cos(q1)**2 + sp.sin(q2)**3)
+-sin(q2)*cos(q2)**2 + sin(q2) + l**2
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import sympy as sp
+from sympy.polys.domains import QQ
+from sympy.polys.polyerrors import CoercionFailed
+from sympy.polys.rings import PolyRing, ring
+
+__all__ = ["polynomial_form", "single_angles"]
+
+
+def single_angles(expr: sp.Expr) -> list[sp.Symbol] | None:
+    """The angles of the sines and cosines in ``expr`` when each is a single symbol, else None."""
+    args = {f.args[0] for f in expr.atoms(sp.sin, sp.cos)}
+    if not all(a.is_Symbol for a in args):
+        return None
+    return sorted(args, key=str)
+
+
+@lru_cache(maxsize=64)
+def _ring(names: tuple[str, ...]) -> tuple[PolyRing, tuple]:
+    R, *gens = ring(",".join(names), QQ)
+    return R, tuple(gens)
+
+
+def _reduce(p, sines: list, cosines: list):
+    """s^e → s^(e mod 2) (1 − c²)^(e // 2) for every generator pair (s, c)."""
+    R = p.ring
+    index = {R.gens.index(s): R.gens.index(c) for s, c in zip(sines, cosines)}
+    if not any(mon[i] >= 2 for mon in p.keys() for i in index):
+        return p
+    out = R.zero
+    for mon, coeff in p.terms():
+        exps = list(mon)
+        factor = R.one
+        for i, j in index.items():
+            if exps[i] >= 2:
+                k, exps[i] = divmod(exps[i], 2)
+                factor *= (1 - R.gens[j] ** 2) ** k
+        out += R({tuple(exps): coeff}) * factor
+    return out
+
+
+def polynomial_form(expr: sp.Expr) -> sp.Expr | None:
+    """The reduced polynomial of a trigonometric polynomial in single angles (exact), or None
+    when ``expr`` is not one (an angle sum, a function of the state inside a sine, a division by
+    a symbol)."""
+    angles = single_angles(expr)
+    if angles is None:
+        return None
+    sines = [sp.Dummy(f"s_{a}") for a in angles]
+    cosines = [sp.Dummy(f"c_{a}") for a in angles]
+    swap = {sp.sin(a): s for a, s in zip(angles, sines)} | {sp.cos(a): c for a, c in zip(angles, cosines)}
+    poly_expr = expr.xreplace(swap)
+    others = sorted(poly_expr.free_symbols - set(sines) - set(cosines), key=str)
+    gens = [*sines, *cosines, *others]
+    names = tuple(f"x{k}" for k in range(len(gens)))
+    R, rgens = _ring(names)
+    try:
+        p = R.from_expr(poly_expr.xreplace(dict(zip(gens, sp.symbols(names)))))
+    except (ValueError, CoercionFailed):
+        return None
+    n = len(angles)
+    p = _reduce(p, list(rgens[:n]), list(rgens[n:2 * n]))
+    back = dict(zip(sp.symbols(names), [*(sp.sin(a) for a in angles), *(sp.cos(a) for a in angles), *others]))
+    return p.as_expr().xreplace(back)
