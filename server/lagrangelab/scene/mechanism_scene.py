@@ -144,11 +144,7 @@ class MechanismSession(SceneSession):
         gui.add_markdown(f"### {m.title}\n{m.summary}")
         self.add_play_controls()
         self.time_md = gui.add_markdown("t = 0.00 s")
-        with gui.add_folder("Parameters", expand_by_default=False):
-            self.param_sliders = {}
-            for name, value in self.motion.params.items():
-                lo, hi, step = slider_range(name, value)
-                self.param_sliders[name] = gui.add_slider(name, min=lo, max=hi, step=step, initial_value=value)
+        self._add_parameter_sliders()
         with gui.add_folder("Initial state", expand_by_default=False):
             self.q0_sliders, self.qd0_sliders = [], []
             for k, name in enumerate(m.coordinate_names):
@@ -164,7 +160,19 @@ class MechanismSession(SceneSession):
                                for name in m.coordinate_names]
             self.show_weights = gui.add_checkbox("Show weights m_i g", initial_value=True)
             self.vw_md = gui.add_markdown("")
-        self.energy_plot = gui.add_uplot(
+        self._add_energy_plot()
+
+    def _add_parameter_sliders(self) -> None:
+        """A folder of one slider per model parameter (applied by :meth:`_sync_parameters`)."""
+        with self.gui.add_folder("Parameters", expand_by_default=False):
+            self.param_sliders = {}
+            for name, value in self.motion.params.items():
+                lo, hi, step = slider_range(name, value)
+                self.param_sliders[name] = self.gui.add_slider(name, min=lo, max=hi, step=step, initial_value=value)
+
+    def _add_energy_plot(self) -> None:
+        """The uPlot of K, V and K + V against t (filled by :meth:`_update_energy`)."""
+        self.energy_plot = self.gui.add_uplot(
             data=(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1)),
             series=(uplot.Series(label="t (s)"), uplot.Series(label="K", stroke="#d9534f", width=2),
                     uplot.Series(label="V", stroke="#337ab7", width=2), uplot.Series(label="K+V", stroke="#222", width=2)),
@@ -172,16 +180,34 @@ class MechanismSession(SceneSession):
         )
 
     # ---- loop -----------------------------------------------------------------------------------
-    def sync_controls(self) -> None:
+    def _sync_parameters(self) -> bool:
+        """Apply moved parameter sliders (an unphysical set is refused with the engine's
+        message); True when new values were taken."""
         values = {k: float(s.value) for k, s in self.param_sliders.items()}
-        if values != self.motion.params and values != getattr(self, "_rejected", None):
-            try:
-                self.motion.set_params(values)
-                self._rejected = None
-                self.status.content = ""
-            except ModelError as exc:
-                self._rejected = values
-                self.status.content = f"**Parameters not applied:** {exc.message}"
+        if values == self.motion.params or values == getattr(self, "_rejected", None):
+            return False
+        try:
+            self.motion.set_params(values)
+        except ModelError as exc:
+            self._rejected = values
+            self.status.content = f"**Parameters not applied:** {exc.message}"
+            return False
+        self._rejected = None
+        self.status.content = ""
+        return True
+
+    def _update_energy(self, slow: bool) -> None:
+        """Record (t, K, V) of this frame; on slow frames redraw the plot and the time line."""
+        mo = self.motion
+        K, V = mo.energies()
+        self.history.append((mo.t, K, V))
+        if slow:
+            h = np.array(self.history)
+            self.energy_plot.data = (h[:, 0], h[:, 1], h[:, 2], h[:, 1] + h[:, 2])
+            self.time_md.content = f"t = {mo.t:.2f} s · K = {K:.3f} J · V = {V:.3f} J · K+V = {K + V:.4f} J"
+
+    def sync_controls(self) -> None:
+        self._sync_parameters()
         q0 = np.array([s.value for s in self.q0_sliders], float)
         qd0 = np.array([s.value for s in self.qd0_sliders], float)
         if not (np.allclose(q0, self.motion.q0) and np.allclose(qd0, self.motion.qd0)):
@@ -226,13 +252,8 @@ class MechanismSession(SceneSession):
             self.spring.points = _zigzag(anchor, body)
         if self.chain is not None:
             self.chain.points = np.stack([coms[:-1], coms[1:]], axis=1).astype(np.float32)
-        K, V = mo.energies()
-        self.history.append((mo.t, K, V))
+        self._update_energy(slow)
         self._draw_virtual_work(coms, p, slow)
-        if slow:
-            h = np.array(self.history)
-            self.energy_plot.data = (h[:, 0], h[:, 1], h[:, 2], h[:, 1] + h[:, 2])
-            self.time_md.content = f"t = {mo.t:.2f} s · K = {K:.3f} J · V = {V:.3f} J · K+V = {K + V:.4f} J"
 
     def _draw_virtual_work(self, coms: np.ndarray, p: list[float], slow: bool) -> None:
         mo = self.motion

@@ -140,6 +140,7 @@ class SceneSession:
             self.error = f"{type(exc).__name__}: {exc}"
             self.status.content = f"**This scene failed to build** ({type(exc).__name__})."
             return
+        self.status.content = ""  # the equations are derived: "Deriving…" would stay forever
         self.ready.set()
         clock = RealTimeClock(PHYSICS_DT_S)
         period = 1.0 / self.frame_hz
