@@ -3,8 +3,8 @@
 - :class:`SceneCatalog`: scene ids, on the service that validates and derives their models.
   Every built-in model id is a scene; a posted model gets the id ``custom-<first 16 hex of its
   content hash>`` (validated first, bounded LRU).
-- :func:`create_session`: the session class for a model (mobile robot, differential drive, or
-  the generic mechanism scene).
+- :func:`create_session`: the session class for a model (mobile robot, differential drive, a
+  kinematic tree's robot, or the generic mechanism scene), by the derivation's structure.
 - :class:`SceneHub`: on one viser server, builds a session when a tab connects and stops it when
   the tab closes. The app's relay connects to viser on the path ``/scene/<id>``; the hub reads
   that path back from the tab's connection (viser 1.1.1 accepts a websocket on any path), so one
@@ -30,6 +30,7 @@ from lagrangelab.scene.mechanism_scene import MechanismSession
 from lagrangelab.scene.mobile_scene import DifferentialDriveSession, MobileRobotSession
 from lagrangelab.scene.motion import is_floating_planar_body
 from lagrangelab.scene.session import SceneSession
+from lagrangelab.scene.tree_scene import TreeSession
 
 __all__ = ["SceneCatalog", "SceneHub", "SceneHost", "create_session", "SCENE_PREFIX"]
 
@@ -88,13 +89,16 @@ def create_session(target: Any, catalog: SceneCatalog, scene_id: str) -> SceneSe
 
 def session_kind(d: Any) -> type[SceneSession]:
     """The scene for a derivation, by its structure (never the model's name): a free floating
-    planar body gets the mobile-robot scene, one with no side slip the differential drive's,
-    anything else the mechanism scene."""
+    planar body gets the mobile-robot scene, one with no side slip the differential drive's, a
+    kinematic tree (the model has ``links``) the robot scene of its links' geometry, anything
+    else the mechanism scene."""
     if is_floating_planar_body(d):
         if d.constraint_matrix is None:
             return MobileRobotSession
         if d.body_frame.reduced is not None:
             return DifferentialDriveSession
+    if d.model.tree:
+        return TreeSession
     return MechanismSession
 
 
