@@ -305,11 +305,15 @@ def spatial_arms(quick: bool) -> list[tuple[str, str, str]]:
     return arms
 
 
-def bench_spatial(arms: list[tuple[str, str, str]], repeat: int, max_seconds: float) -> None:
+def bench_spatial(arms: list[tuple[str, str, str]], repeat: int, max_seconds: float) -> set[tuple[str, str]]:
+    """Print the table; return the (label, parameters) whose derivation (ours) timed out."""
     print("\n== spatial arms from URDF: ours = import + all steps; Kane = parse + build + kanes_equations")
     print(f"{'arm':<32} {'dof':>3} {'params':<8} {'ours s':>8} {'Kane s':>8} {'ours/Kane':>9}  Kane agrees (M, h)")
+    timeouts = set()
     for label, text, parameters in arms:
         o = timed(job_ours_urdf, (text, parameters), repeat, max_seconds)
+        if o is None:
+            timeouts.add((label, parameters))
         k = timed(job_kane_urdf, (text, parameters), repeat, max_seconds)
         agree = "-"
         if o and k:
@@ -318,6 +322,7 @@ def bench_spatial(arms: list[tuple[str, str, str]], repeat: int, max_seconds: fl
         dof = len(import_urdf(text, parameters="numeric")[0]["coordinates"])
         runs = "" if o is None else f" ({o['runs']} run{'s' if o['runs'] > 1 else ''}, basis {o['basis']})"
         print(f"{label:<32} {dof:>3} {parameters:<8} {_s(o):>8} {_s(k):>8} {_ratio(o, k):>9}  {agree}{runs}", flush=True)
+    return timeouts
 
 
 # ---- over HTTP --------------------------------------------------------------------------------
@@ -365,14 +370,22 @@ def http_cold(text: str, parameters: str, max_seconds: float) -> tuple[float, fl
         r = client.post("/api/derive", json={"model": r.json()["model"]})
         t_derive = time.perf_counter() - t0
         if r.status_code != 200:
-            return f"{r.status_code} {r.json().get('error', {}).get('code', r.text[:80])} after {t_derive:.1f} s"
+            try:
+                error = r.json()["detail"]["error"]
+            except (ValueError, KeyError, TypeError):
+                error = r.text[:80]
+            return f"{r.status_code} {error} after {t_derive:.1f} s"
         return t_import, t_derive
 
 
-def bench_http(arms: list[tuple[str, str, str]], repeat: int, max_seconds: float) -> None:
+def bench_http(arms: list[tuple[str, str, str]], repeat: int, max_seconds: float, skip: set[tuple[str, str]]) -> None:
+    """Print the table; the arms in ``skip`` (timed out in process) are not sent."""
     print(f"\n== over HTTP, cold (a new server each time; its derivation limit set to {max_seconds:g} s)")
     print(f"{'arm':<32} {'params':<8} {'import s':>8} {'derive s':>8} {'total s':>8}  under 30 s")
     for label, text, parameters in arms:
+        if (label, parameters) in skip:
+            print(f"{label:<32} {parameters:<8} not sent: the derivation timed out in process (> {max_seconds:g} s)")
+            continue
         runs = []
         for _ in range(repeat):
             out = http_cold(text, parameters, max_seconds)
@@ -421,10 +434,9 @@ def main() -> None:
     if not args.no_planar:
         bench_planar(args.max_n, args.repeat, args.max_seconds)
     arms = spatial_arms(args.quick)
-    if not args.no_spatial:
-        bench_spatial(arms, args.repeat, args.max_seconds)
+    timeouts = set() if args.no_spatial else bench_spatial(arms, args.repeat, args.max_seconds)
     if not args.no_http:
-        bench_http([a for a in arms if a[0].startswith("random_chain")], args.repeat, args.max_seconds)
+        bench_http([a for a in arms if a[0].startswith("random_chain")], args.repeat, args.max_seconds, timeouts)
         print(f"\ncached POST /api/derive (two_link_arm, loopback HTTP): {http_cached() * 1000:.2f} ms median")
 
 
