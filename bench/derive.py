@@ -45,6 +45,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import mpmath
 import numpy as np
 import sympy as sp
 from sympy.core.cache import clear_cache
@@ -157,9 +158,12 @@ def _at(M: sp.Matrix, h: sp.Matrix, q: list, qd: list, values: dict[str, float],
     Mx, hx = M.xreplace(rep), h.xreplace(rep)
     numbers = {s: sp.Float(values[s.name]) for s in (Mx.free_symbols | hx.free_symbols) - set(x) - set(v)}
     assert len(numbers) <= len(free)
-    fM = sp.lambdify([x], Mx.xreplace(numbers), cse=True)
-    fh = sp.lambdify([x, v], hx.xreplace(numbers), cse=True)
-    return [(np.array(fM(qv), dtype=float), np.array(fh(qv, uv), dtype=float).ravel()) for qv, uv in points]
+    # mpmath at 50 digits: exact rotations leave integers of hundreds of digits in the coefficients
+    fM = sp.lambdify([x], Mx.xreplace(numbers), modules="mpmath", cse=True)
+    fh = sp.lambdify([x, v], hx.xreplace(numbers), modules="mpmath", cse=True)
+    with mpmath.workdps(50):
+        return [(np.array(sp.Matrix(fM(qv)).tolist(), dtype=float), np.array(sp.Matrix(fh(qv, uv)).tolist(), dtype=float).ravel())
+                for qv, uv in points]
 
 
 def _disagreement(a: list[tuple[np.ndarray, np.ndarray]], b: list[tuple[np.ndarray, np.ndarray]], sign: float) -> tuple[float, float]:
@@ -246,6 +250,9 @@ def isolated(job: Any, args: tuple, timeout_s: float) -> dict[str, Any] | None:
         try:
             return result.get(timeout_s)
         except mp.TimeoutError:
+            return None
+        except Exception as exc:  # noqa: BLE001 - a failed case must not stop the others
+            print(f"  {job.__name__}: {type(exc).__name__}: {str(exc)[:200]}", flush=True)
             return None
 
 
