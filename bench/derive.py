@@ -158,12 +158,33 @@ def _at(M: sp.Matrix, h: sp.Matrix, q: list, qd: list, values: dict[str, float],
     Mx, hx = M.xreplace(rep), h.xreplace(rep)
     numbers = {s: sp.Float(values[s.name]) for s in (Mx.free_symbols | hx.free_symbols) - set(x) - set(v)}
     assert len(numbers) <= len(free)
-    # mpmath at 50 digits: exact rotations leave integers of hundreds of digits in the coefficients
+    # mpmath at 600 digits: exact rotations leave integers of hundreds of digits in the
+    # coefficients (too large for a float, and they may cancel)
     fM = sp.lambdify([x], Mx.xreplace(numbers), modules="mpmath", cse=True)
     fh = sp.lambdify([x, v], hx.xreplace(numbers), modules="mpmath", cse=True)
-    with mpmath.workdps(50):
-        return [(np.array(sp.Matrix(fM(qv)).tolist(), dtype=float), np.array(sp.Matrix(fh(qv, uv)).tolist(), dtype=float).ravel())
-                for qv, uv in points]
+    out = []
+    with mpmath.workdps(600):
+        for qv, uv in points:
+            qm, um = [mpmath.mpf(a) for a in qv], [mpmath.mpf(a) for a in uv]
+            out.append((np.array(sp.Matrix(fM(qm)).tolist(), dtype=float), np.array(sp.Matrix(fh(qm, um)).tolist(), dtype=float).ravel()))
+    return out
+
+
+def _checked(M: sp.Matrix, h: sp.Matrix, q: list, qd: list, values: dict[str, float], n: int) -> dict[str, Any]:
+    """``{"at": M and h at the bench's points}``, or the reason they could not be evaluated."""
+    try:
+        return {"at": _at(M, h, q, qd, values, _points(n))}
+    except (OverflowError, ValueError, TypeError) as exc:
+        return {"at": None, "check_error": f"{type(exc).__name__}: {str(exc)[:120]}"}
+
+
+def _agreement(a: dict[str, Any] | None, b: dict[str, Any] | None) -> str:
+    if a is None or b is None:
+        return "-"
+    if a.get("at") is None or b.get("at") is None:
+        return "not checked: " + (a.get("check_error") or b.get("check_error", "?"))
+    dm, dh = _disagreement(a["at"], b["at"], -1.0)
+    return f"{dm:.0e}, {dh:.0e} {'OK' if max(dm, dh) < TOLERANCE else 'DIFFERENT'}"
 
 
 def _disagreement(a: list[tuple[np.ndarray, np.ndarray]], b: list[tuple[np.ndarray, np.ndarray]], sign: float) -> tuple[float, float]:
@@ -230,8 +251,7 @@ def job_ours_urdf(text: str, parameters: str) -> dict[str, Any]:
     seconds, model, d = ours_urdf(text, parameters)
     h = d.coriolis_matrix * sp.Matrix(model.qd) + d.gravity_vector
     values = {s.name: v for s, v in model.parameters.items()}
-    return {"seconds": seconds, "basis": getattr(d, "trig_basis", "?"),
-            "at": _at(d.mass_matrix, h, model.q, model.qd, values, _points(model.n))}
+    return {"seconds": seconds, "basis": getattr(d, "trig_basis", "?")} | _checked(d.mass_matrix, h, model.q, model.qd, values, model.n)
 
 
 def job_kane_urdf(text: str, parameters: str) -> dict[str, Any]:
@@ -239,7 +259,7 @@ def job_kane_urdf(text: str, parameters: str) -> dict[str, Any]:
     clear_cache()
     K = kanes_method_urdf(text, parameters)
     values = {s.name: v for s, v in K.defaults.items()} | {"g": 9.81}
-    return {"seconds": K.seconds, "at": _at(K.mass_matrix, K.forcing, K.q, K.u, values, _points(len(K.q)))}
+    return {"seconds": K.seconds} | _checked(K.mass_matrix, K.forcing, K.q, K.u, values, len(K.q))
 
 
 def isolated(job: Any, args: tuple, timeout_s: float) -> dict[str, Any] | None:
@@ -322,10 +342,7 @@ def bench_spatial(arms: list[tuple[str, str, str]], repeat: int, max_seconds: fl
         if o is None:
             timeouts.add((label, parameters))
         k = timed(job_kane_urdf, (text, parameters), repeat, max_seconds)
-        agree = "-"
-        if o and k:
-            dm, dh = _disagreement(o["at"], k["at"], -1.0)
-            agree = f"{dm:.0e}, {dh:.0e} {'OK' if max(dm, dh) < TOLERANCE else 'DIFFERENT'}"
+        agree = _agreement(o, k)
         dof = len(import_urdf(text, parameters="numeric")[0]["coordinates"])
         runs = "" if o is None else f" ({o['runs']} run{'s' if o['runs'] > 1 else ''}, basis {o['basis']})"
         print(f"{label:<32} {dof:>3} {parameters:<8} {_s(o):>8} {_s(k):>8} {_ratio(o, k):>9}  {agree}{runs}", flush=True)
