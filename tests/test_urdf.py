@@ -32,8 +32,9 @@ from shared import shared_service
 from urdf_random import random_chain
 
 ROBOTS = Path(__file__).resolve().parents[1] / "server" / "lagrangelab" / "core" / "model" / "robots"
-#: (seed, joints, aligned): axes along ±x/±y/±z with quarter-turn rpy, and arbitrary axes and rpy
-CASES = [(1, 2, True), (2, 3, True), (3, 3, True), (4, 3, False), (5, 4, False)]
+#: (seed, joints, aligned, prismatic joint): axes along ±x/±y/±z with quarter-turn rpy, and arbitrary
+#: axes and rpy; five revolute joints are derived in the polynomial basis
+CASES = [(1, 2, True, 1), (2, 3, True, 1), (3, 3, True, 1), (4, 3, False, 1), (5, 4, False, 1), (6, 5, True, None)]
 
 
 def _pinocchio(text: str):
@@ -41,10 +42,10 @@ def _pinocchio(text: str):
     return model, model.createData()
 
 
-@pytest.fixture(scope="module", params=CASES, ids=[f"seed{s}-{n}dof-{'aligned' if a else 'any'}" for s, n, a in CASES])
+@pytest.fixture(scope="module", params=CASES, ids=[f"seed{s}-{n}dof-{'aligned' if a else 'any'}" for s, n, a, _ in CASES])
 def robot(request):
-    seed, n, aligned = request.param
-    text = random_chain(seed, n, aligned=aligned)
+    seed, n, aligned, prismatic = request.param
+    text = random_chain(seed, n, aligned=aligned, prismatic=prismatic)
     model, _ = import_urdf(text, "numeric")
     return text, model, n
 
@@ -262,7 +263,7 @@ def test_the_reading_agrees_with_yourdfpy(tmp_path):
 def test_constant_rotations_and_axes_are_exact():
     """A URDF's rpy of 0.3 rad and an axis (1, 1, 1)/√3 become rationals with c² + s² = 1 and
     |a| = 1 exactly (so R Rᵀ = I exactly and nothing is left over that no simplification
-    removes), within 1e-15 of the floats."""
+    removes), within 1e-11 of the floats (far below a URDF's own precision)."""
     import math
 
     import sympy as sp
@@ -272,11 +273,11 @@ def test_constant_rotations_and_axes_are_exact():
     for angle in (sp.Rational(3, 10), -sp.Rational(11144, 10000), sp.Rational(314159, 100000), -sp.Rational(31415, 10000)):
         c, s = _cos_sin(angle)
         assert c.is_Rational and s.is_Rational and c**2 + s**2 == 1
-        assert abs(float(c) - math.cos(float(angle))) < 1e-15 and abs(float(s) - math.sin(float(angle))) < 1e-15
+        assert abs(float(c) - math.cos(float(angle))) < 1e-11 and abs(float(s) - math.sin(float(angle))) < 1e-11
     R = rpy_matrix(sp.Matrix([sp.Rational(3, 10), -sp.Rational(7, 5), sp.Rational(2, 3)]))
     assert R * R.T == sp.eye(3)
     for axis in ([1, 1, 1], [0.2, -0.5, -0.84], [-1e-3, 0, -1]):
         a = _unit(sp.Matrix([sp.Rational(x) for x in axis]), "axis")
         assert (a.T * a)[0, 0] == 1
-        assert np.allclose(np.array(a, dtype=float).ravel(), np.array(axis) / np.linalg.norm(axis), atol=1e-15)
+        assert np.allclose(np.array(a, dtype=float).ravel(), np.array(axis) / np.linalg.norm(axis), atol=1e-11)
     assert _cos_sin(sp.pi / 2) == (0, 1) and _cos_sin(sp.Symbol("q")) == (sp.cos(sp.Symbol("q")), sp.sin(sp.Symbol("q")))

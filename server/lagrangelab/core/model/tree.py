@@ -76,8 +76,8 @@ class Transform:
         return T
 
 
-#: constant angles and axes become rationals whose denominators stay below this (errors ~1e-18)
-RATIONAL_DENOMINATOR = 10**9
+#: constant angles and axes become rationals whose denominators stay below this (errors about 1e-12: a best rational approximation p/q is within 1/q² of the number; a URDF gives four to six digits)
+RATIONAL_DENOMINATOR = 10**6
 
 
 def _near_rational(x: float) -> sp.Rational:

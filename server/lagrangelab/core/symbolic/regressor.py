@@ -41,7 +41,7 @@ def _split(term: sp.Expr, params: set[sp.Symbol]) -> tuple[sp.Expr, sp.Expr]:
 def regressor(equations: Sequence[sp.Expr], parameters: Sequence[sp.Symbol]) -> tuple[sp.Matrix, sp.Matrix]:
     """Y and Θ with Y·Θ equal to ``equations`` (identically)."""
     params = set(parameters)
-    columns: dict[sp.Expr, list[sp.Expr]] = {}
+    columns: dict[sp.Expr, list[list[sp.Expr]]] = {}
     order: list[sp.Expr] = []
     n = len(equations)
     for k, eq in enumerate(equations):
@@ -50,12 +50,12 @@ def regressor(equations: Sequence[sp.Expr], parameters: Sequence[sp.Symbol]) -> 
                 continue
             mono, rest = _split(term, params)
             if mono not in columns:
-                columns[mono] = [sp.Integer(0)] * n
+                columns[mono] = [[] for _ in range(n)]
                 order.append(mono)
-            columns[mono][k] += rest
+            columns[mono][k].append(rest)  # summed once below: += on a growing Add is quadratic
     order.sort(key=lambda m: (sp.default_sort_key(m)))
     theta = sp.Matrix(order) if order else sp.zeros(0, 1)
-    Y = sp.Matrix([[columns[m][k] for m in order] for k in range(n)]) if order else sp.zeros(n, 0)
+    Y = sp.Matrix([[sp.Add(*columns[m][k]) for m in order] for k in range(n)]) if order else sp.zeros(n, 0)
     return Y, theta
 
 

@@ -43,6 +43,7 @@ from lagrangelab.core.symbolic.simplify import (
     textbook_matrix,
     trig_expand,
 )
+from lagrangelab.core.symbolic.trig_ring import TrigRing
 
 __all__ = ["Work", "COMPUTE_ORDER"]
 
@@ -263,14 +264,24 @@ def _body_kinetic_energy(w: Work) -> list:
     qd = m.qd
     eqs, K_terms = [], []
     Mx = sp.zeros(n, n)
+    ring = _ring_of(w) if d.trig_basis == "polynomial" else None
+    Mr = [[ring.R.zero] * n for _ in range(n)] if ring else None
     for b, J, W in zip(m.bodies, d.jacobians, d.body_rates):
-        Mi = b.mass * (J.T * J)
-        if W is not None and b.inertia is not None:
-            Mi += W.T * b.inertia * W
+        rotating = W is not None and b.inertia is not None
         Mi_x = sp.zeros(n, n)
-        for i in range(n):
-            for j in range(i, n):
-                Mi_x[i, j] = Mi_x[j, i] = trig_expand(Mi[i, j])
+        if ring is not None:  # the products in the ring: M_i = m JᵀJ + WᵀIW, reduced once
+            Mi_r = _ring_body_mass_matrix(ring, b, J, W if rotating else None)
+            for i in range(n):
+                for j in range(i, n):
+                    Mr[i][j] = Mr[j][i] = Mr[i][j] + Mi_r[i][j]
+                    Mi_x[i, j] = Mi_x[j, i] = ring.back(Mi_r[i][j])
+        else:
+            Mi = b.mass * (J.T * J)
+            if rotating:
+                Mi += W.T * b.inertia * W
+            for i in range(n):
+                for j in range(i, n):
+                    Mi_x[i, j] = Mi_x[j, i] = trig_expand(Mi[i, j])
         Mx += Mi_x
         Kb_x = sp.Add(*[scale(Mi_x[i, j], qd[i] * qd[j] / 2) for i in range(n) for j in range(n)])
         K_terms.append(Kb_x)
@@ -290,7 +301,37 @@ def _body_kinetic_energy(w: Work) -> list:
     d.kinetic_energy = K
     d.mass_matrix = d.mass_matrix_jacobian = Mx.applyfunc(w.disp)
     w.x["Mx"] = Mx
+    if ring is not None:
+        w.x["ring"], w.x["Mr"] = ring, Mr
     return eqs
+
+
+def _ring_of(w: Work) -> TrigRing | None:
+    """The polynomial ring of the derivation's Jacobians, rates and inertias (polynomial basis)."""
+    m, d = w.m, w.d
+    exprs = [e for J in d.jacobians for e in J] + [e for W in d.body_rates if W is not None for e in W]
+    exprs += [e for b in m.bodies for e in [b.mass, *(b.inertia if b.inertia is not None else [])]]
+    return TrigRing.build(exprs, [*m.qd, *m.qdd])
+
+
+def _ring_body_mass_matrix(ring: TrigRing, b: Any, J: sp.Matrix, W: sp.Matrix | None) -> list[list[Any]]:
+    """M_i = m_i J_iᵀ J_i + W_iᵀ I_i W_i in the ring (upper triangle filled, reduced)."""
+    n = J.shape[1]
+    Jr = [[ring.to(J[r, c]) for c in range(n)] for r in range(3)]
+    mass = ring.to(b.mass)
+    IW = None
+    if W is not None:
+        Wr = [[ring.to(W[r, c]) for c in range(n)] for r in range(3)]
+        Ir = [[ring.to(b.inertia[r, c]) for c in range(3)] for r in range(3)]
+        IW = [[sum((Ir[a][k] * Wr[k][j] for k in range(3)), ring.R.zero) for j in range(n)] for a in range(3)]
+    out = [[ring.R.zero] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i, n):
+            e = mass * sum((Jr[r][i] * Jr[r][j] for r in range(3)), ring.R.zero)
+            if IW is not None:
+                e += sum((Wr[a][i] * IW[a][j] for a in range(3)), ring.R.zero)
+            out[i][j] = ring.reduce(e)
+    return out
 
 
 def mass_matrix(w: Work) -> list:
@@ -314,11 +355,25 @@ def mass_matrix(w: Work) -> list:
 def christoffel(w: Work) -> list:
     """c_ijk = ½(∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k)."""
     m, d, n = w.m, w.d, w.m.n
-    Mx = w.x["Mx"]
-    dM = w.x["dM"] = [Mx.diff(qi) for qi in m.q]
+    Mx, ring = w.x["Mx"], w.x.get("ring")
     half = sp.Rational(1, 2)
-    cx = w.x["cx"] = [[[sp.Add(scale(dM[i][k, j], half), scale(dM[j][k, i], half), scale(dM[k][i, j], -half))
-                        for k in range(n)] for j in range(n)] for i in range(n)]
+    if ring is not None:  # ∂M/∂q_i and the symbols in the ring (derivatives stay reduced)
+        Mr = w.x["Mr"]
+        dMr = [[[ring.diff(Mr[k][j], qi) if j >= k else None for j in range(n)] for k in range(n)] for qi in m.q]
+        for D in dMr:
+            for k in range(n):
+                for j in range(k):
+                    D[k][j] = D[j][k]
+        cr = w.x["cr"] = [[[(dMr[i][k][j] + dMr[j][k][i] - dMr[k][i][j]) * half for k in range(n)] for j in range(n)] for i in range(n)]
+        dM = w.x["dM"] = [sp.Matrix([[ring.back(e) for e in row] for row in D]) for D in dMr]
+        cx = w.x["cx"] = [[[ring.back(cr[i][j][k]) if j >= i else None for k in range(n)] for j in range(n)] for i in range(n)]
+        for i in range(n):
+            for j in range(i):
+                cx[i][j] = cx[j][i]
+    else:
+        dM = w.x["dM"] = [Mx.diff(qi) for qi in m.q]
+        cx = w.x["cx"] = [[[sp.Add(scale(dM[i][k, j], half), scale(dM[j][k, i], half), scale(dM[k][i, j], -half))
+                            for k in range(n)] for j in range(n)] for i in range(n)]
     c = d.christoffel = [[[w.disp(cx[i][j][k]) for k in range(n)] for j in range(n)] for i in range(n)]
     eqs = [_eq(f"c_{i + 1}{j + 1}{k + 1}", f"c_{{{i + 1}{j + 1}{k + 1}}}", c[i][j][k], f"$= c_{{{j + 1}{i + 1}{k + 1}}}$" if i != j else "")
            for i in range(n) for j in range(i, n) for k in range(n) if c[i][j][k] != 0]

@@ -44,7 +44,7 @@ def _reduce(p, sines: list, cosines: list):
     """s^e → s^(e mod 2) (1 − c²)^(e // 2) for every generator pair (s, c)."""
     R = p.ring
     index = {R.gens.index(s): R.gens.index(c) for s, c in zip(sines, cosines)}
-    if not any(mon[i] >= 2 for mon in p.keys() for i in index):
+    if not any(mon[i] >= 2 for mon in p for i in index):
         return p
     out = R.zero
     for mon, coeff in p.terms():
@@ -81,3 +81,61 @@ def polynomial_form(expr: sp.Expr) -> sp.Expr | None:
     p = _reduce(p, list(rgens[:n]), list(rgens[n:2 * n]))
     back = dict(zip(sp.symbols(names), [*(sp.sin(a) for a in angles), *(sp.cos(a) for a in angles), *others]))
     return p.as_expr().xreplace(back)
+
+
+class TrigRing:
+    """One ring for many expressions (a derivation's Jacobians, inertias, M): convert once,
+    multiply, differentiate and reduce there, and come back for display.
+
+    Generators: s_i, c_i of each single angle of ``exprs``, then every other symbol of ``exprs``
+    and of ``extra`` (the rates, which the later steps multiply in). Returns None from
+    :meth:`build` when an expression is not a polynomial in them.
+    """
+
+    def __init__(self, angles: list[sp.Symbol], others: list[sp.Symbol]) -> None:
+        self.angles, self.others = angles, others
+        n = len(angles)
+        names = tuple(f"x{k}" for k in range(2 * n + len(others)))
+        self.R, gens = _ring(names)
+        self.sines, self.cosines = list(gens[:n]), list(gens[n:2 * n])
+        self._placeholders = sp.symbols(names)
+        self._to = dict(zip([*(sp.sin(a) for a in angles), *(sp.cos(a) for a in angles), *others], self._placeholders))
+        self._back = dict(zip(self._placeholders, [*(sp.sin(a) for a in angles), *(sp.cos(a) for a in angles), *others]))
+        self._gen_of = {s: g for s, g in zip(others, gens[2 * n:])}
+
+    @classmethod
+    def build(cls, exprs: list[sp.Expr], extra: list[sp.Symbol] = ()) -> TrigRing | None:
+        angles: set[sp.Symbol] = set()
+        symbols: set[sp.Symbol] = set(extra)
+        for e in exprs:
+            e = sp.sympify(e)
+            found = single_angles(e)
+            if found is None:
+                return None
+            angles |= set(found)
+            symbols |= e.free_symbols
+        ordered = sorted(angles, key=str)
+        return cls(ordered, sorted(symbols - angles, key=str) + ordered)  # angles may appear bare too
+
+    def to(self, expr: sp.Expr):
+        """The reduced polynomial of ``expr`` (ValueError/CoercionFailed when it is none)."""
+        return _reduce(self.R.from_expr(sp.sympify(expr).xreplace(self._to)), self.sines, self.cosines)
+
+    def reduce(self, p):
+        return _reduce(p, self.sines, self.cosines)
+
+    def diff(self, p, q: sp.Symbol):
+        """∂p/∂q: for an angle, c ∂p/∂s − s ∂p/∂c (plus a bare q's own derivative), reduced;
+        for any other symbol (a prismatic joint's q), the plain partial derivative."""
+        out = p.diff(self._gen_of[q]) if q in self._gen_of else self.R.zero
+        if q in self.angles:
+            k = self.angles.index(q)
+            s, c = self.sines[k], self.cosines[k]
+            out += c * p.diff(s) - s * p.diff(c)
+        return self.reduce(out)
+
+    def gen(self, symbol: sp.Symbol):
+        return self._gen_of[symbol]
+
+    def back(self, p) -> sp.Expr:
+        return p.as_expr().xreplace(self._back)
