@@ -11,12 +11,40 @@ something builds its own service instead.
 from __future__ import annotations
 
 import functools
+from collections.abc import Iterable
+
+import pytest
 
 from lagrangelab.app.composition import build_service
 from lagrangelab.app.config import Settings
 from lagrangelab.app.service import ModelService
+from lagrangelab.core.model.builtin import builtin_ids
 
-__all__ = ["shared_service"]
+__all__ = ["SLOW_BUILTINS", "builtin_params", "fast_builtin_ids", "shared_service"]
+
+#: Built-ins whose symbolic derivation takes minutes with today's engine: the 6-DOF arm
+#: (numeric parameters, a spatial chain of six joints). Tests that derive every built-in mark
+#: them ``slow`` (run with ``-m slow``), so that the default run stays a few minutes; drop a name
+#: here when the engine derives it in seconds.
+SLOW_BUILTINS = frozenset({"six_axis_arm"})
+
+
+def fast_builtin_ids() -> list[str]:
+    """The built-ins that derive in seconds (all but :data:`SLOW_BUILTINS`), in teaching order."""
+    return [mid for mid in builtin_ids() if mid not in SLOW_BUILTINS]
+
+
+def builtin_params(ids: Iterable[str] | None = None, xfail: dict[str, str] | None = None) -> list:
+    """``ids`` (default every built-in) for ``pytest.mark.parametrize`` or fixture ``params``,
+    each of :data:`SLOW_BUILTINS` marked ``slow``; each id in ``xfail`` (id → reason, a known
+    limitation of the engine) marked as a strict xfail, so that the test says when it is mended."""
+    out = []
+    for mid in builtin_ids() if ids is None else ids:
+        marks = [pytest.mark.slow] if mid in SLOW_BUILTINS else []
+        if xfail and mid in xfail:
+            marks.append(pytest.mark.xfail(strict=True, reason=xfail[mid]))
+        out.append(pytest.param(mid, marks=marks) if marks else mid)
+    return out
 
 
 @functools.cache

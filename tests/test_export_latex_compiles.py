@@ -14,12 +14,12 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from lagrangelab.core import builtin_ids
+from shared import builtin_params
 
 pytestmark = pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex is not installed")
 
 
-@pytest.mark.parametrize("model_id", builtin_ids())
+@pytest.mark.parametrize("model_id", builtin_params())  # the 6-DOF arm marked slow (shared.SLOW_BUILTINS)
 def test_latex_export_compiles(client: TestClient, model_id: str, tmp_path: Path) -> None:
     r = client.post("/api/export/latex", json={"model": model_id})
     assert r.status_code == 200

@@ -1,8 +1,9 @@
 """The engine's M, C, g and equations against finite differences of energies computed here.
 
 K and V are built numerically in this file from each model's own kinematics (the model JSON's
-``com``, ``rotation_z``/``rotation`` strings, parsed by sympy's own parser and lambdified): centre
-velocities v_i = dr_i/dt by the complex step Im r_i(q + iε q̇)/ε, K = Σ ½ m_i |v_i|² + ½ ω_iᵀ I_i ω_i,
+``com``, ``rotation_z``/``rotation`` strings, parsed by sympy's own parser and lambdified; for a
+kinematic tree, ``links``, the transforms composed here in numpy, ⁰T_c = ⁰T_p T(xyz, rpy)
+T_joint(q), with Rodrigues' rotation about the joint axis): centre velocities v_i = dr_i/dt by the complex step Im r_i(q + iε q̇)/ε, K = Σ ½ m_i |v_i|² + ½ ω_iᵀ I_i ω_i,
 V = −Σ m_i g·r_i + V_extra. Then, at the default parameters and random states,
 
     M_ij      = ∂²K/∂q̇_i∂q̇_j                      (central differences in q̇),
@@ -22,8 +23,10 @@ import sympy as sp
 
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.model.builtin import builtin_data, builtin_ids
+from shared import builtin_params
 
-MODELS = builtin_ids()
+#: every built-in, the 6-DOF arm (minutes to derive today) marked slow: see shared.SLOW_BUILTINS
+MODELS = builtin_params()
 RNG_SEED = 12345
 STATES = 4
 
@@ -66,6 +69,8 @@ def _energies(model_id: str) -> Energies:
         else:
             rot, inertia = None, None
         bodies.append((mass, r, rot, inertia))
+    if data.get("links"):
+        bodies += _tree_bodies(data["links"], coords, parse)
     extra_v = sp.lambdify(q, parse(data.get("potential", 0)), "numpy")
     diss = sp.lambdify(q + qd, parse(data.get("dissipation", 0)), "numpy")
     eps = 1e-30
@@ -94,6 +99,61 @@ def _energies(model_id: str) -> Energies:
         return float(diss(*qv, *qdv))
 
     return Energies(n, K, V, D, bool(data.get("forces") or data.get("torques") or data.get("constraints")))
+
+
+def _rpy(r, p, y) -> np.ndarray:
+    """R_z(y) R_y(p) R_x(r), URDF's fixed-axis roll, pitch, yaw."""
+    Rx = np.array([[1, 0, 0], [0, np.cos(r), -np.sin(r)], [0, np.sin(r), np.cos(r)]])
+    Ry = np.array([[np.cos(p), 0, np.sin(p)], [0, 1, 0], [-np.sin(p), 0, np.cos(p)]])
+    Rz = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def _tree_bodies(links: list, coords: list[str], parse) -> list:
+    """(mass, r(q), R(q), I) of every link with an inertial, from the tree's links in numpy
+    (complex q allowed, for the complex step): parents first, ⁰T_c = ⁰T_p T(xyz, rpy) T_joint."""
+    def floats(values) -> np.ndarray:
+        return np.array([float(parse(v)) for v in values])
+
+    def frames(*q):
+        out = {}
+        for lk in links:
+            if "parent" not in lk:
+                kind = np.result_type(*q, float)  # complex along the complex step, else float
+                out[lk["name"]] = (np.eye(3, dtype=kind), np.zeros(3, dtype=kind))
+                continue
+            Rp, pp = out[lk["parent"]]
+            j = lk["joint"]
+            origin = j.get("origin", {})
+            R0 = Rp @ _rpy(*floats(origin.get("rpy", [0, 0, 0])))
+            p = pp + Rp @ floats(origin.get("xyz", [0, 0, 0]))
+            if j["type"] == "fixed":
+                out[lk["name"]] = (R0, p)
+                continue
+            a = floats(j.get("axis", [1, 0, 0]))
+            a = a / np.linalg.norm(a)
+            x = q[coords.index(j["coordinate"])]
+            if j["type"] == "revolute":
+                K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+                out[lk["name"]] = (R0 @ (np.eye(3) + np.sin(x) * K + (1 - np.cos(x)) * K @ K), p)
+            else:
+                out[lk["name"]] = (R0, p + R0 @ a * x)
+        return out
+
+    bodies = []
+    for lk in links:
+        ine = lk.get("inertial")
+        if not ine:
+            continue
+        origin = ine.get("origin", {})
+        c, Rc = floats(origin.get("xyz", [0, 0, 0])), _rpy(*floats(origin.get("rpy", [0, 0, 0])))
+        inertia = np.array([[float(parse(e)) for e in row] for row in ine.get("inertia", [[0] * 3] * 3)])
+        name = lk["name"]
+        bodies.append((float(parse(ine["mass"])),
+                       lambda *q, name=name, c=c: (lambda R, p: p + R @ c)(*frames(*q)[name]),
+                       lambda *q, name=name, Rc=Rc: frames(*q)[name][0] @ Rc,
+                       inertia))
+    return bodies
 
 
 def _states(n: int):
@@ -182,12 +242,12 @@ def test_coriolis_plus_gravity_is_euler_lagrange_at_zero_acceleration(case) -> N
 
 #: the built-ins without applied or constraint forces, whose equations are the Euler-Lagrange
 #: expression alone (the others: the bias test above covers their energy part)
-UNFORCED = [mid for mid in MODELS
-            if not any(builtin_data(mid).get(key) for key in ("forces", "torques", "constraints"))]
+UNFORCED = builtin_params(mid for mid in builtin_ids()
+                          if not any(builtin_data(mid).get(key) for key in ("forces", "torques", "constraints")))
 
 
 def test_most_builtins_are_unforced() -> None:
-    assert "two_link_arm" in UNFORCED, UNFORCED  # and so the list is not empty
+    assert "two_link_arm" in UNFORCED and "elbow_arm" in UNFORCED, UNFORCED  # and so the list is not empty
 
 
 @pytest.mark.parametrize("case", UNFORCED, indirect=True)

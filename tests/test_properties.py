@@ -25,9 +25,11 @@ from hypothesis import strategies as st
 
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.model.builtin import builtin_data, builtin_ids
-from shared import shared_service
+from shared import SLOW_BUILTINS, builtin_params, fast_builtin_ids, shared_service
 
-MODELS = builtin_ids()
+#: hypothesis draws from the built-ins that derive in seconds; the slow ones (the 6-DOF arm,
+#: shared.SLOW_BUILTINS) get the same checks at seeded random states in a test marked slow
+MODELS = fast_builtin_ids()
 SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
 
 angles = st.floats(-np.pi, np.pi, allow_nan=False)
@@ -85,6 +87,36 @@ def _mat(value, n: int) -> np.ndarray:
 @SETTINGS
 @given(cases())
 def test_mass_matrix_symmetric_positive_definite(case) -> None:
+    _check_mass_matrix(case)
+
+
+@SETTINGS
+@given(cases())
+def test_mdot_minus_2c_is_skew_symmetric(case) -> None:
+    _check_skew_symmetry(case)
+
+
+@SETTINGS
+@given(cases())
+def test_regressor_reproduces_equations(case) -> None:
+    _check_regressor(case)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model_id", sorted(SLOW_BUILTINS))
+def test_properties_of_the_slow_builtins(model_id: str) -> None:
+    """The three properties above for the built-ins hypothesis leaves out, at seeded states."""
+    c = compiled(model_id)
+    n, rng = c["d"].model.n, np.random.default_rng(3)
+    for _ in range(10):
+        case = (model_id, rng.uniform(-np.pi, np.pi, n), rng.uniform(-3, 3, n), rng.uniform(-3, 3, n),
+                rng.uniform(-3, 3, len(c["extra"])), rng.uniform(0.1, 3.0, len(c["params"])))
+        _check_mass_matrix(case)
+        _check_skew_symmetry(case)
+        _check_regressor(case)
+
+
+def _check_mass_matrix(case) -> None:
     model_id, q, _, _, _, p = case
     c = compiled(model_id)
     n = len(q)
@@ -93,9 +125,7 @@ def test_mass_matrix_symmetric_positive_definite(case) -> None:
     np.linalg.cholesky(M)  # raises LinAlgError unless positive definite
 
 
-@SETTINGS
-@given(cases())
-def test_mdot_minus_2c_is_skew_symmetric(case) -> None:
+def _check_skew_symmetry(case) -> None:
     model_id, q, qd, _, _, p = case
     c = compiled(model_id)
     n, h = len(q), 1e-6
@@ -106,9 +136,7 @@ def test_mdot_minus_2c_is_skew_symmetric(case) -> None:
     assert abs(qd @ N @ qd) < 1e-6 * scale * (1 + qd @ qd)
 
 
-@SETTINGS
-@given(cases())
-def test_regressor_reproduces_equations(case) -> None:
+def _check_regressor(case) -> None:
     model_id, q, qd, qdd, extra, p = case
     c = compiled(model_id)
     n = len(q)
@@ -119,7 +147,7 @@ def test_regressor_reproduces_equations(case) -> None:
     assert np.allclose(Y @ theta, tau, atol=1e-9 * (1 + np.abs(tau).max())), f"{model_id}: YΘ {Y @ theta} vs τ {tau}"
 
 
-@pytest.mark.parametrize("model_id", MODELS)
+@pytest.mark.parametrize("model_id", builtin_params())
 def test_regressor_shape_of_the_contract(model_id: str, service: ModelService) -> None:
     """Θ holds products of parameters only; Y is free of the masses and inertias."""
     d = service.derive(model_id)
@@ -147,7 +175,7 @@ def _evaluate_symbolically(d, values: dict) -> dict:
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture], derandomize=True)
-@given(cases(models=tuple(mid for mid in MODELS if not shared_service().derive(mid).multipliers)))
+@given(cases(models=tuple(mid for mid in MODELS if not builtin_data(mid).get("constraints"))))  # no multipliers
 def test_evaluate_endpoint_agrees_with_sympy(client: TestClient, case) -> None:
     model_id, q, qd, qdd, _, p = case
     d = compiled(model_id)["d"]
@@ -169,12 +197,12 @@ def test_evaluate_endpoint_agrees_with_sympy(client: TestClient, case) -> None:
 
 #: the built-ins whose inputs are the generalized forces themselves: no constraints, and no
 #: ``forces``/``torques`` for the inputs to enter through (read from the model files)
-INPUTS_DIRECT = [mid for mid in MODELS
-                 if not any(builtin_data(mid).get(k) for k in ("constraints", "forces", "torques"))]
+INPUTS_DIRECT = builtin_params(mid for mid in builtin_ids()
+                               if not any(builtin_data(mid).get(k) for k in ("constraints", "forces", "torques")))
 
 
 def test_some_builtins_take_their_inputs_directly() -> None:
-    assert "two_link_arm" in INPUTS_DIRECT, INPUTS_DIRECT  # and so the list is not empty
+    assert "two_link_arm" in INPUTS_DIRECT and "double_pendulum" in INPUTS_DIRECT, INPUTS_DIRECT  # and so the list is not empty
 
 
 @pytest.mark.parametrize("model_id", INPUTS_DIRECT)

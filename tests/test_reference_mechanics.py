@@ -6,18 +6,26 @@ the engine's potential and Rayleigh routes are checked against plain virtual wor
 closed forms of the textbooks (pendulum, mass-spring-damper, Spong's two-link arm, the slides'
 point-mass arm, the cart-pole, the mobile robot's body). Comparisons are exact zero tests
 (``simplify(expand(TR8(diff))) == 0``, with a 30-digit random-point fallback for big entries).
+
+The built-in robots read from URDF files (``robots/index.json``) have pinocchio as their
+reference instead: ``pin.buildModelFromXML`` of the same file, with the gravity the index
+declares; ``crba`` against M, ``rnea`` against the bias, g and inverse dynamics, ``aba`` against
+forward dynamics, and pinocchio's kinetic and potential energy, at random states to 1e-9. The
+double pendulum also against its closed form by hand.
 """
 
 from __future__ import annotations
 
 from functools import cache
+from importlib import resources
 
+import numpy as np
 import pytest
 import sympy as sp
 from fastapi.testclient import TestClient
 
 from lagrangelab.app.service import ModelService
-from lagrangelab.core.model.builtin import builtin_ids
+from lagrangelab.core.model.builtin import builtin_data, builtin_ids, builtin_robots
 from lagrangelab.core.model.expressions import parse_expression
 from mechanics_reference import (
     REFERENCES,
@@ -26,7 +34,7 @@ from mechanics_reference import (
     plain_symbols,
     spong_two_link,
 )
-from shared import shared_service
+from shared import builtin_params, shared_service
 
 KNOWN = [mid for mid in REFERENCES if mid in builtin_ids()]
 #: the same, with the costly three-link arm marked slow (for the entry-by-entry comparisons)
@@ -52,9 +60,13 @@ def _eom_in_engine_convention(model_id: str) -> sp.Matrix:
     return eom
 
 
+#: the built-ins read from URDF files, checked against pinocchio on the same file
+URDF_BUILTINS = list(builtin_robots())
+
+
 def test_every_builtin_has_a_reference() -> None:
-    unknown = sorted(set(builtin_ids()) - set(REFERENCES))
-    assert not unknown, f"no hand-built reference in mechanics_reference.py for {unknown}"
+    unknown = sorted(set(builtin_ids()) - set(REFERENCES) - set(URDF_BUILTINS))
+    assert not unknown, f"no hand-built reference in mechanics_reference.py (nor a URDF for pinocchio) for {unknown}"
 
 
 @pytest.mark.parametrize("model_id", KNOWN)
@@ -269,3 +281,93 @@ def test_lagrangian_parts_match_the_reference(model_id: str) -> None:
         assert_identically_zero(d.partial_qdot[k] - to_plain(p, dyn, names), f"{model_id} dL/dq{k + 1}_dot")
         assert_identically_zero(d.time_derivative[k] - to_plain(p.diff(t), dyn, names), f"{model_id} d/dt dL/dq{k + 1}_dot")
         assert_identically_zero(d.partial_q[k] - to_plain(Ld.diff(qk), dyn, names), f"{model_id} dL/dq{k + 1}")
+
+
+# ---- the URDF robots against pinocchio -------------------------------------------------------------
+
+GRAVITY_AXES = {"-z": np.array([0.0, 0.0, -1.0]), "-y": np.array([0.0, -1.0, 0.0])}
+
+
+def _pinocchio(model_id: str):
+    """pinocchio's model of the robot's own URDF file, with the gravity its index entry declares,
+    and the map from the engine's q to pinocchio's configuration (a continuous joint is
+    (cos q, sin q) there)."""
+    import pinocchio as pin
+
+    entry = builtin_robots()[model_id]
+    text = (resources.files("lagrangelab.core.model") / "robots" / entry["file"]).read_text()
+    pm = pin.buildModelFromXML(text)
+    pm.gravity.linear = GRAVITY_AXES[entry["gravity"]] * builtin_data(model_id)["parameters"]["g"]
+    joints = list(pm.joints)[1:]
+    assert [pm.names[k + 1] for k in range(len(joints))] == builtin_data(model_id)["coordinates"]
+    assert all(j.nv == 1 for j in joints)
+
+    def config(q: np.ndarray) -> np.ndarray:
+        return np.concatenate([[np.cos(x), np.sin(x)] if j.nq == 2 else [x] for j, x in zip(joints, q)])
+
+    return pin, pm, pm.createData(), config
+
+
+@pytest.mark.parametrize("model_id", builtin_params(URDF_BUILTINS))
+def test_urdf_builtin_matches_pinocchio(model_id: str) -> None:
+    pin, pm, data, config = _pinocchio(model_id)
+    num = shared_service().numeric(model_id)
+    n = pm.nv
+    rng = np.random.default_rng(2024)
+    for _ in range(5):
+        q, v, a, tau = (rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n), rng.uniform(-3, 3, n),
+                        rng.uniform(-5, 5, n))
+        qp, zero = config(q), np.zeros(n)
+        Mp = pin.crba(pm, data, qp)
+        Mp = np.triu(Mp) + np.triu(Mp, 1).T
+        np.testing.assert_allclose(num.mass_matrix(q), Mp, rtol=1e-9, atol=1e-10, err_msg=f"{model_id} M")
+        np.testing.assert_allclose(num.gravity(q), pin.rnea(pm, data, qp, zero, zero), rtol=1e-9, atol=1e-10,
+                                   err_msg=f"{model_id} g")
+        np.testing.assert_allclose(num.bias(q, v), pin.rnea(pm, data, qp, v, zero), rtol=1e-9, atol=1e-10,
+                                   err_msg=f"{model_id} C q̇ + g")
+        np.testing.assert_allclose(num.inverse(q, v, a), pin.rnea(pm, data, qp, v, a), rtol=1e-9, atol=1e-10,
+                                   err_msg=f"{model_id} inverse dynamics")
+        np.testing.assert_allclose(num.forward(q, v, tau), pin.aba(pm, data, qp, v, tau), rtol=1e-9, atol=1e-9,
+                                   err_msg=f"{model_id} forward dynamics")
+        assert num.kinetic_energy(q, v) == pytest.approx(pin.computeKineticEnergy(pm, data, qp, v), rel=1e-9, abs=1e-12)
+        assert num.potential_energy(q) == pytest.approx(pin.computePotentialEnergy(pm, data, qp), rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("model_id", builtin_params(URDF_BUILTINS))
+def test_urdf_builtin_inverse_dynamics_endpoint_is_rnea(client: TestClient, model_id: str) -> None:
+    """``POST /api/inverse-dynamics`` by id (the route a lesson uses) gives pinocchio's τ."""
+    pin, pm, data, config = _pinocchio(model_id)
+    n = pm.nv
+    traj = [f"{0.3 * (k + 1)}*sin({1 + 0.5 * k}*t)" for k in range(n)]
+    r = client.post("/api/inverse-dynamics", json={"model": model_id, "trajectory": traj, "t_final": 0.5, "dt": 0.25})
+    assert r.status_code == 200, r.text
+    body = r.json()
+    for q, v, a, tau in zip(body["q"], body["qdot"], body["qddot"], body["tau"]):
+        np.testing.assert_allclose(tau, pin.rnea(pm, data, config(np.array(q)), np.array(v), np.array(a)), rtol=1e-9, atol=1e-9)
+
+
+def test_double_pendulum_closed_form() -> None:
+    """Link i turns about y by the absolute angle q1 (+ q2); its mass m_i sits at c_i along the
+    link's z axis (negative: hanging), the elbow at d = q2_z along link 1's z axis. With the
+    positions (c sin θ, 0, c cos θ),
+
+        M11 = I1 + I2 + m1 c1² + m2 (d² + c2² + 2 d c2 cos q2),
+        M12 = I2 + m2 (c2² + d c2 cos q2),   M22 = I2 + m2 c2²,
+        g1 = −(m1 c1 + m2 d) g sin q1 − m2 c2 g sin(q1 + q2),   g2 = −m2 c2 g sin(q1 + q2),
+
+    I_i the inertia about the y axis through the centre (V = Σ m_i g z_i)."""
+    d = derived("double_pendulum")
+    m1, m2, c1, c2, l1, I1, I2, g = (R(n) for n in ("m_link1", "m_link2", "cz_link1", "cz_link2", "q2_z", "Iyy_link1",
+                                                    "Iyy_link2", "g"))
+    q1, q2 = R("q1"), R("q2")
+    M = sp.Matrix([
+        [I1 + I2 + m1 * c1**2 + m2 * (l1**2 + c2**2 + 2 * l1 * c2 * sp.cos(q2)), I2 + m2 * (c2**2 + l1 * c2 * sp.cos(q2))],
+        [I2 + m2 * (c2**2 + l1 * c2 * sp.cos(q2)), I2 + m2 * c2**2],
+    ])
+    gv = sp.Matrix([-(m1 * c1 + m2 * l1) * g * sp.sin(q1) - m2 * c2 * g * sp.sin(q1 + q2), -m2 * c2 * g * sp.sin(q1 + q2)])
+    for i in range(2):
+        assert_identically_zero(d.gravity_vector[i] - gv[i], f"g{i + 1}")
+        for j in range(2):
+            assert_identically_zero(d.mass_matrix[i, j] - M[i, j], f"M{i + 1}{j + 1}")
+    V = m1 * g * c1 * sp.cos(q1) + m2 * g * (l1 * sp.cos(q1) + c2 * sp.cos(q1 + q2))
+    assert_identically_zero(d.potential_energy - V, "V")

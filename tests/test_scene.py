@@ -16,7 +16,7 @@ from lagrangelab.scene.dynamics import rk4_step
 from lagrangelab.scene.geometry import SKELETONS, Kinematics
 from lagrangelab.scene.hub import SceneCatalog, create_session
 from lagrangelab.scene.motion import DifferentialDriveMotion, MechanismMotion, MobileRobotMotion
-from shared import shared_service
+from shared import SLOW_BUILTINS, fast_builtin_ids, shared_service
 
 
 def test_rk4_step_is_fourth_order_on_the_harmonic_oscillator():
@@ -173,14 +173,26 @@ def test_catalog_ids_and_unknown_models(service: ModelService):
 
 
 def test_every_builtin_session_builds_steps_and_stops(service: ModelService):
+    _sessions_build_step_and_stop(service, fast_builtin_ids(), custom=True)
+
+
+@pytest.mark.slow
+def test_the_slow_builtins_sessions_build_step_and_stop(service: ModelService):
+    """The built-ins that take minutes to derive today (shared.SLOW_BUILTINS), derived first."""
+    for mid in SLOW_BUILTINS:
+        service.derive(mid)
+    _sessions_build_step_and_stop(service, sorted(SLOW_BUILTINS))
+
+
+def _sessions_build_step_and_stop(service: ModelService, ids: list[str], custom: bool = False):
     import viser
 
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     cat = SceneCatalog(service)
     try:
-        ids = builtin_ids()
-        custom = cat.add_custom(service.model_data("two_link_point_masses") | {"name": "custom_arm"})
-        sessions = [create_session(server, cat, i) for i in ids + [custom]]
+        if custom:
+            ids = ids + [cat.add_custom(service.model_data("two_link_point_masses") | {"name": "custom_arm"})]
+        sessions = [create_session(server, cat, i) for i in ids]
         for s in sessions:
             s.start()
             assert s.ready.wait(60), (s.model_id, s.error)

@@ -276,3 +276,22 @@ def test_an_answer_that_would_expand_for_minutes_is_a_timeout(server):
         assert c.get("/api/health").status_code == 200
         wrong = c.post("/api/check", json={"model": "two_link_arm", "target": "mass_matrix:1,1", "answer": "-(" + right + ")"})
         assert wrong.status_code == 200 and wrong.json()["kind"] == "sign"
+
+
+def test_a_builtin_is_derived_under_its_own_time_limit() -> None:
+    """Built-ins (trusted files, the 6-DOF arm about a minute) get ``builtin_derive_timeout_s``;
+    a posted model, even with a built-in's content renamed, the pool's ``derive_timeout_s``."""
+    from lagrangelab.app.composition import build_service
+
+    seen: list[float | None] = []
+
+    class RecordingPool:
+        def run(self, fn, args=(), *, timeout_s=None, on_message=None):
+            seen.append(timeout_s)
+            return fn(lambda kind, data: None, *args)
+
+    svc = build_service(config.Settings(builtin_derive_timeout_s=123.0))
+    svc.use_pool(RecordingPool())
+    svc.derive("pendulum")
+    svc.derive(builtin_data("pendulum") | {"name": "my_pendulum"})
+    assert seen == [123.0, None]

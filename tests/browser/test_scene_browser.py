@@ -20,7 +20,7 @@ import uvicorn
 from PIL import Image
 
 from lagrangelab.api.app import create_app
-from lagrangelab.core.model.builtin import builtin_ids
+from shared import fast_builtin_ids
 
 pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
 
@@ -29,7 +29,8 @@ pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .
 def app_url():
     app = create_app()
     t0 = time.perf_counter()
-    for mid in builtin_ids():  # derive before the clock starts (cached by content)
+    for mid in fast_builtin_ids():  # derive before the clock starts (cached by content); the 6-DOF arm,
+        # minutes to derive today (shared.SLOW_BUILTINS), is left to tests/test_scene.py's slow test
         app.state.service.derive(mid)
     print(f"derivations {time.perf_counter() - t0:.1f} s")
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))
@@ -79,7 +80,7 @@ def test_every_builtin_scene_draws_through_the_app_port(app_url, chromium):
     app, url = app_url
     page = chromium.new_page(viewport={"width": 480, "height": 320})  # SwiftShader cost ∝ pixels
     try:
-        for mid in builtin_ids():
+        for mid in fast_builtin_ids():
             page.goto(f"{url}/scene/{mid}")  # redirected to /scene/<id>/
             assert page.url.endswith(f"/scene/{mid}/")
             page.get_by_text("Connected").wait_for(timeout=30_000)

@@ -18,7 +18,8 @@ __all__ = ["build_service"]
 
 def build_service(settings: Settings | None = None) -> ModelService:
     """A new service: posted models are held to ``settings.model_limits()``, one answer check to
-    ``settings.check_timeout_s``.
+    ``settings.check_timeout_s``, a built-in's derivation in a worker to
+    ``settings.builtin_derive_timeout_s`` (a posted model's to the pool's ``derive_timeout_s``).
 
     ``settings`` defaults to the process-wide :func:`~.config.get_settings`. The worker pool is
     not started here: the app's lifespan starts it (``api/lifespan.py``) and hands it to
@@ -28,4 +29,5 @@ def build_service(settings: Settings | None = None) -> ModelService:
     svc = ModelService()
     svc.set_limits(s.model_limits())
     svc.check_timeout_s = s.check_timeout_s
+    svc.builtin_timeout_s = s.builtin_derive_timeout_s
     return svc

@@ -41,6 +41,7 @@ class Settings:
     log_requests: bool = field(default=True, metadata={"help": "log one line per request (method, path, status, ms)"})
     workers: int = field(default=2, metadata={"help": "derivation worker processes (0: derive in the server process, no limits)"})
     derive_timeout_s: float = field(default=30.0, metadata={"help": "time limit of one custom derivation, seconds", "env": "DERIVE_TIMEOUT"})
+    builtin_derive_timeout_s: float = field(default=600.0, metadata={"help": "time limit of one built-in model's derivation, seconds (the 6-DOF arm takes about a minute)", "env": "BUILTIN_DERIVE_TIMEOUT"})
     check_timeout_s: float = field(default=10.0, metadata={"help": "time limit of checking one answer, seconds", "env": "CHECK_TIMEOUT"})
     worker_memory_mb: int = field(default=2048, metadata={"help": "address-space limit of a worker process, MB (0: none)"})
     max_queued: int = field(default=32, metadata={"help": "derivations waiting for a worker before new ones are refused"})
@@ -75,7 +76,7 @@ class Settings:
             problems.append("port must be 0..65535")
         if self.workers < 0:
             problems.append("workers must be >= 0")
-        if not (self.derive_timeout_s > 0 and self.check_timeout_s > 0):
+        if not (self.derive_timeout_s > 0 and self.builtin_derive_timeout_s > 0 and self.check_timeout_s > 0):
             problems.append("timeouts must be > 0 s")
         for name in ("max_bodies", "max_coordinates", "max_parameters", "max_expression_length",
                      "max_expression_nodes", "max_body_bytes"):

@@ -102,6 +102,9 @@ class ModelService:
         self._pickles = _LRU(32)
         #: seconds a worker may spend checking one answer
         self.check_timeout_s = 10.0
+        #: seconds a worker may spend deriving a built-in (trusted files; None: the pool's limit,
+        #: which is meant for posted models)
+        self.builtin_timeout_s: float | None = None
         #: seconds a model that hit the time or memory limit is refused without a new try
         self.failure_ttl_s = 300.0
         #: the worker pool derivations run in (None: in the calling thread); see use_pool
@@ -255,7 +258,8 @@ class ModelService:
             elif kind == "step_json" and on_step_json is not None:
                 on_step_json(data)
 
-        d, js = pool.run(derive_job, (model.data, limits, stream), on_message=forward)
+        timeout_s = self.builtin_timeout_s if limits is None else None  # limits None: a built-in
+        d, js = pool.run(derive_job, (model.data, limits, stream), timeout_s=timeout_s, on_message=forward)
         self._derivations.put(key, d)
         self._json.put(key, js)
         return d

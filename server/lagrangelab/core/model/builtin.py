@@ -1,8 +1,17 @@
-"""The built-in models: model-format JSON files, plus generators of standard families.
+"""The built-in models: model-format JSON files, URDF robots, and generators of standard families.
 
 Built-ins go through the same :func:`~.model.load_model` as a user's model, so they exercise
-the custom path. ``planar_arm(n)`` builds the n-link planar arm (relative joint angles,
-gravity along −y) used by the tests and benchmarks.
+the custom path. Two folders hold them as data:
+
+* ``models/*.json``: models in the model format;
+* ``robots/*.urdf``, listed in ``robots/index.json``: robot descriptions that become tree models
+  through the same :func:`~.urdf.import_urdf` as ``POST /api/models/import``. The index declares,
+  per file, the model id, how its numbers are imported (``"parameters": "symbolic"`` or
+  ``"numeric"``), the direction of gravity and the title and summary. Each file is imported once
+  per process, on first use.
+
+``planar_arm(n)`` builds the n-link planar arm (relative joint angles, gravity along −y) used by
+the tests and benchmarks.
 """
 
 from __future__ import annotations
@@ -14,8 +23,9 @@ from typing import Any
 
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.model import Model, load_model
+from lagrangelab.core.model.urdf import import_urdf
 
-__all__ = ["builtin_ids", "builtin_data", "load_builtin", "planar_arm"]
+__all__ = ["builtin_ids", "builtin_data", "builtin_robots", "load_builtin", "planar_arm"]
 
 ORDER = (
     "mass_spring_damper",
@@ -48,17 +58,45 @@ def _json_models() -> dict[str, dict[str, Any]]:
     return out
 
 
+_ROBOT_KEYS = {"id", "file", "parameters", "gravity", "title", "summary"}
+
+
+@cache
+def builtin_robots() -> dict[str, dict[str, Any]]:
+    """The entries of ``robots/index.json`` by model id (file, parameters, gravity, title, summary)."""
+    index = json.loads((resources.files(__package__) / "robots" / "index.json").read_text())
+    out = {}
+    for k, entry in enumerate(index["robots"]):
+        if set(entry) != _ROBOT_KEYS:
+            raise ValueError(f"robots/index.json entry {k} must have exactly the keys {sorted(_ROBOT_KEYS)}")
+        out[entry["id"]] = entry
+    return out
+
+
+@cache
+def _urdf_model(model_id: str) -> dict[str, Any]:
+    """The tree model of a built-in robot: its URDF imported as its index entry declares (once)."""
+    entry = builtin_robots()[model_id]
+    source = (resources.files(__package__) / "robots" / entry["file"]).read_text()
+    model, _warnings = import_urdf(source, entry["parameters"], entry["gravity"])
+    return model | {"name": model_id, "title": entry["title"], "summary": entry["summary"]}
+
+
 def builtin_ids() -> list[str]:
-    """Ids of all built-in models, in teaching order."""
-    names = list(_json_models()) + list(_EXTRA)
-    ranked = [n for n in ORDER if n in names] + sorted(n for n in names if n not in ORDER)
-    return ranked
+    """Ids of all built-in models, in teaching order (the JSON models, then the robots in the
+    index's order, then any registered extras)."""
+    robots = list(builtin_robots())
+    names = list(_json_models()) + robots + list(_EXTRA)
+    first = [n for n in ORDER if n in names] + [n for n in robots if n not in ORDER]
+    return first + sorted(n for n in names if n not in first)
 
 
 def builtin_data(model_id: str) -> dict[str, Any]:
     """The model-format JSON of a built-in (a fresh copy)."""
     if model_id in _EXTRA:
         return json.loads(json.dumps(_EXTRA[model_id]()))
+    if model_id in builtin_robots():
+        return json.loads(json.dumps(_urdf_model(model_id)))
     models = _json_models()
     if model_id not in models:
         raise ModelError("unknown_model", f"There is no built-in model '{model_id}'.", "model")

@@ -321,7 +321,7 @@ class _Params:
 
     def __call__(self, value: float, name: str, angle: bool = False) -> str:
         text = _number(value, angle)
-        if not self.symbolic or text in ("0", "1", "-1") or angle:
+        if not self.symbolic or text == "0" or angle:  # a 1 kg mass or a 1 m offset is a parameter too
             return text
         pname = _identifier(name, self.taken, "p")
         self.values[pname] = float(value)
