@@ -18,7 +18,7 @@ from sympy.physics import mechanics as me
 
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.model.builtin import builtin_data
-from lagrangelab.core.model.expressions import parse_expression
+from lagrangelab.core.model.expressions import ExpressionLimits, parse_expression
 from mechanics_reference import (
     STEP_IDS,
     R,
@@ -45,17 +45,22 @@ def symbols_of(body: dict) -> dict[str, sp.Symbol]:
     return {n: R(n) for n in names} | {"t": R("t")}
 
 
+#: returned expressions are reparsed without the size limits of posted input (the 6-DOF arm's
+#: kinetic energy is longer than a posted expression may be)
+OUTPUT = ExpressionLimits(max_length=10**7, max_depth=400, max_nodes=10**7)
+
+
 def parsed(body: dict, key: str):
     """A returned expression, vector or matrix, parsed back with the project's parser."""
     syms = symbols_of(body)
     value = body[key]["sympy"] if isinstance(body[key], dict) else body[key]
     if isinstance(value, str):
-        return parse_expression(value, syms)
+        return parse_expression(value, syms, limits=OUTPUT)
     if value and isinstance(value[0], list):
-        return sp.Matrix([[parse_expression(e, syms) for e in row] for row in value])
+        return sp.Matrix([[parse_expression(e, syms, limits=OUTPUT) for e in row] for row in value])
     if key == "equations":
-        return [parse_expression(e["sympy"], syms) for e in value]
-    return sp.Matrix([parse_expression(e, syms) for e in value])
+        return [parse_expression(e["sympy"], syms, limits=OUTPUT) for e in value]
+    return sp.Matrix([parse_expression(e, syms, limits=OUTPUT) for e in value])
 
 
 # ---- the contract's shape --------------------------------------------------------------------------
@@ -141,7 +146,7 @@ def test_sympy_strings_reparse_to_the_same_expressions(client: TestClient, model
     for i in range(n):
         for j in range(n):
             for k in range(n):
-                assert parse_expression(c[i][j][k], syms) == d.christoffel[i][j][k]
+                assert parse_expression(c[i][j][k], syms, limits=OUTPUT) == d.christoffel[i][j][k]
     for step in body["steps"]:
         if step["id"] not in STEP_IDS:
             continue  # a model's own steps may use its own symbols (the mobile robot's u, v, r)
@@ -149,7 +154,8 @@ def test_sympy_strings_reparse_to_the_same_expressions(client: TestClient, model
             flat = eq["sympy"] if isinstance(eq["sympy"], list) else [eq["sympy"]]
             flat = [e for row in flat for e in (row if isinstance(row, list) else [row])]
             for e in flat:
-                parse_expression(e, syms | {f"delta_{q}": R(f"delta_{q}") for q in body["coordinates"]}, f"steps.{step['id']}")
+                parse_expression(e, syms | {f"delta_{q}": R(f"delta_{q}") for q in body["coordinates"]}, f"steps.{step['id']}",
+                                 OUTPUT)
 
 
 @pytest.mark.parametrize("model_id", MODELS)
