@@ -168,19 +168,14 @@ def test_properties_hold_for_the_builtins(client: TestClient, model_id: str) -> 
     assert all(v is not False for v in body.get("checks", {}).values()), body.get("checks")
 
 
-#: Built-ins whose M is positive definite (pinocchio's crba in test_reference_mechanics.py and the
-#: Cholesky factorizations of test_properties.py show it at random states) but which the engine's
-#: prover (core/symbolic/properties.py: Sylvester's minors, each bounded below term by term)
-#: cannot prove, so it answers "unknown": a spatial chain's M11 holds Ixx sin²q + Izz cos²q, whose
-#: cos 2q coefficient has either sign. Strict xfails: a prover that learns them makes these pass,
-#: and then the name goes from here.
-UNPROVED_POSITIVE_DEFINITE = dict.fromkeys(
-    ("pan_tilt", "elbow_arm", "six_axis_arm"), "the prover's term-wise bound cannot prove this spatial M positive definite")
-
-
-@pytest.mark.parametrize("model_id", builtin_params(xfail=UNPROVED_POSITIVE_DEFINITE))
+@pytest.mark.parametrize("model_id", builtin_params())
 def test_mass_matrix_positive_definite_is_proved(client: TestClient, model_id: str) -> None:
-    assert derive(client, model_id)["properties"]["mass_matrix_positive_definite"] is True
+    """Every built-in's M is proved positive definite, and the evidence says how (the URDF robots by
+    the tree's structure: Sylvester's term-wise bound cannot do it for a spatial chain, whose M11
+    holds Ixx sin²q + Izz cos²q)."""
+    props = derive(client, model_id)["properties"]
+    assert props["mass_matrix_positive_definite"] is True
+    assert props["mass_matrix_positive_definite_evidence"]["status"] == "proved"
 
 
 @pytest.mark.parametrize("model_id", MODELS)
