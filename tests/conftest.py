@@ -9,6 +9,9 @@
 * ``client`` (module): a ``TestClient`` of ``app`` inside its lifespan, which stops the 3D
   scenes' viser server when the module is done.
 
+The compiled simulation loops: ``LAGRANGELAB_JIT_CACHE_DIR`` is set to a temporary folder for
+the session (unless set already), so numba's disk cache of the tests never lands in the user's.
+
 The class server's database:
 
 * ``LAGRANGELAB_DATA_DIR`` is set to a temporary folder for the session (unless set already), so
@@ -40,6 +43,13 @@ from lagrangelab.app.service import ModelService
 from lagrangelab.lessons.loader import LessonStore
 from postgres import Cluster, find_binaries
 from shared import shared_service
+
+if not os.environ.get("LAGRANGELAB_JIT_CACHE_DIR"):  # the compiled loops of the session, never ~/.cache
+    _JIT_DIR = tempfile.mkdtemp(prefix="lagrangelab-test-jit-")
+    os.environ["LAGRANGELAB_JIT_CACHE_DIR"] = _JIT_DIR
+    import atexit
+
+    atexit.register(shutil.rmtree, _JIT_DIR, True)
 
 if not os.environ.get("LAGRANGELAB_DATA_DIR"):
     _DATA_DIR = tempfile.mkdtemp(prefix="lagrangelab-test-data-")

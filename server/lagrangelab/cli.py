@@ -26,6 +26,8 @@ def _serve(args: argparse.Namespace) -> int:
             overrides[f.name] = tuple(v for v in value.split(",") if v) if f.name == "cors_origins" else value
     if args.warm_builtins is None and not os.environ.get(ENV_PREFIX + "WARM_BUILTINS"):
         overrides["warm_builtins"] = True  # a served app warms its built-ins unless told not to
+    if args.jit_background is None and not os.environ.get(ENV_PREFIX + "JIT_BACKGROUND"):
+        overrides["jit_background"] = True  # and compiles long runs' loops beside them
     try:
         settings = configure(Settings.from_env(), **overrides)
     except ValueError as exc:

@@ -12,13 +12,15 @@ from __future__ import annotations
 
 from lagrangelab.app.config import Settings, get_settings
 from lagrangelab.app.service import ModelService
+from lagrangelab.core.numeric.native import NativeCache
 
 __all__ = ["build_service"]
 
 
 def build_service(settings: Settings | None = None) -> ModelService:
     """A new service: posted models are held to ``settings.model_limits()``, one answer check to
-    ``settings.check_timeout_s``.
+    ``settings.check_timeout_s``; its numba-compiled simulation loops are kept in
+    ``settings.jit_cache_path()`` (and compiled in a background process if ``jit_background``).
 
     ``settings`` defaults to the process-wide :func:`~.config.get_settings`. The worker pool is
     not started here: the app's lifespan starts it (``api/lifespan.py``) and hands it to
@@ -28,4 +30,5 @@ def build_service(settings: Settings | None = None) -> ModelService:
     svc = ModelService()
     svc.set_limits(s.model_limits())
     svc.check_timeout_s = s.check_timeout_s
+    svc.native = NativeCache(s.jit_cache_path(), background=s.jit_background)
     return svc

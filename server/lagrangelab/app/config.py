@@ -21,6 +21,7 @@ from typing import Any
 
 from lagrangelab.core.model.expressions import ExpressionLimits
 from lagrangelab.core.model.model import ModelLimits
+from lagrangelab.core.numeric.native import default_cache_dir
 
 __all__ = ["DEFAULT_DATA_DIR", "ENV_PREFIX", "Settings", "configure", "get_settings"]
 
@@ -54,6 +55,8 @@ class Settings:
     cors_origins: tuple[str, ...] = field(default=(), metadata={"help": "origins allowed by CORS, comma-separated (none by default)"})
     data_dir: str = field(default="", metadata={"help": f"folder of the class database (SQLite) and the generated secret key (default ./{DEFAULT_DATA_DIR})"})
     database_url: str = field(default="", repr=False, metadata={"help": "SQLAlchemy URL of the class database, e.g. postgresql+psycopg://user:pw@host/db (default: SQLite in the data dir)"})
+    jit_cache_dir: str = field(default="", metadata={"help": "folder of the numba-compiled simulation loops, so a restarted server loads them instead of compiling (default $XDG_CACHE_HOME/lagrangelab/numba or ~/.cache/lagrangelab/numba; 'off' for none)"})
+    jit_background: bool = field(default=False, metadata={"help": "compile the numba loop of a long simulation in a background process while the request runs the Python loop (on by default for `serve`)"})
     secret_key: str = field(default="", repr=False, metadata={"help": "key that signs the session cookies (default: generated once into the data dir); replicas must share it"})
 
     # ---- construction ---------------------------------------------------------------------
@@ -93,6 +96,14 @@ class Settings:
         code), else :data:`DEFAULT_DATA_DIR` in the working directory; absolute."""
         chosen = self.data_dir or os.environ.get(ENV_PREFIX + "DATA_DIR") or DEFAULT_DATA_DIR
         return Path(chosen).expanduser().resolve()
+
+    def jit_cache_path(self) -> Path | None:
+        """The compiled-loop cache: ``jit_cache_dir``, else ``$LAGRANGELAB_JIT_CACHE_DIR`` (also
+        for settings made in code), else the user's cache folder; None when it is ``off``."""
+        chosen = self.jit_cache_dir or os.environ.get(ENV_PREFIX + "JIT_CACHE_DIR") or ""
+        if chosen.strip().lower() in ("off", "none", "0"):
+            return None
+        return Path(chosen).expanduser().resolve() if chosen else default_cache_dir()
 
     def model_limits(self) -> ModelLimits:
         """The limits a posted model is validated against."""

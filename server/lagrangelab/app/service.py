@@ -30,6 +30,7 @@ from lagrangelab.core.model.model import (
     model_key,
 )
 from lagrangelab.core.numeric.compiled import NumericModel, compile_numeric
+from lagrangelab.core.numeric.native import NativeCache, warm_numba
 from lagrangelab.core.output.serialize import Printers, derivation_json, step_json
 from lagrangelab.core.symbolic.check import CheckResult, check_answer
 from lagrangelab.core.symbolic.derivation import Derivation, Step, derive_equations
@@ -108,6 +109,8 @@ class ModelService:
         self.pool: WorkerPool | None = None
         #: limits for posted models (see set_limits)
         self.limits: ModelLimits = DEFAULT_MODEL_LIMITS
+        #: where the numba-compiled simulation loops are kept (build_service sets the settings')
+        self.native = NativeCache(None)
 
     # ---- models ------------------------------------------------------------------------------
     def model_data(self, spec: Any, where: str = "model") -> dict[str, Any]:
@@ -328,8 +331,12 @@ class ModelService:
         self._models.clear()
 
     def warm(self, model_ids: list[str] | None = None) -> dict[str, float]:
-        """Derive the built-in models now (seconds each); failures are logged, not raised."""
+        """Derive the built-in models now (seconds each); failures are logged, not raised. With a
+        compiled-loop cache, numba's first use (about 0.5 s) is done first, so that the first
+        long simulation loads its compiled loop instead of running the Python one."""
         out: dict[str, float] = {}
+        if self.native.directory is not None:
+            out["numba"] = warm_numba()
         for mid in model_ids if model_ids is not None else builtin_ids():
             t0 = time.perf_counter()
             try:
@@ -349,7 +356,7 @@ class ModelService:
         key = model_key(d.model.data) + repr(sorted((str(k), v) for k, v in values.items())) + ("|speeds" if speeds else "")
         hit = self._numeric.get(key)
         if hit is None:
-            hit = compile_numeric(d, values, speeds)
+            hit = compile_numeric(d, values, speeds, native=self.native)
             self._numeric.put(key, hit)
         return hit
 

@@ -171,6 +171,9 @@ class NumericCore:
     #: the numba batch loops, apart: each costs seconds to compile, so the cheap loops that a
     #: stream of new inputs or gains fills ``compiled`` with never push one out
     compiled_batch: dict[Any, Any] = field(default_factory=dict)
+    #: printed source for numba (:mod:`.native`'s modules, the energy code) and facts of the form
+    #: that a simulation reads: apart from ``compiled``, whose loops they would push out
+    sources: dict[Any, Any] = field(default_factory=dict)
     _vectors: dict[tuple[str, ...], Callable] = field(default_factory=dict)
     #: the inverse-dynamics round trip's τ*(t) expressions, by trajectory and model values
     feed_forward: dict[Any, tuple] = field(default_factory=dict)
@@ -316,6 +319,8 @@ class NumericModel:
 
     core: NumericCore
     params: dict[sp.Symbol, float]
+    #: where its numba-compiled loops are kept (a :class:`.native.NativeCache`; None: in memory)
+    native: Any = None
     pvals: tuple[float, ...] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -618,11 +623,12 @@ def numeric_core(d: Derivation, speeds: bool = False) -> NumericCore:
 _CORE_GUARD = threading.Lock()
 
 
-def compile_numeric(d: Derivation, params: dict[sp.Symbol, float], speeds: bool = False) -> NumericModel:
+def compile_numeric(d: Derivation, params: dict[sp.Symbol, float], speeds: bool = False, native: Any = None) -> NumericModel:
     """The numeric model of ``d`` at the parameter values ``params`` (every parameter of the
     model; :meth:`.model.Model.defaults` gives them), in its speeds when ``speeds``. Only the
-    first call per derivation and form compiles anything."""
-    return NumericModel(core=numeric_core(d, speeds), params=params)
+    first call per derivation and form compiles anything. ``native``: the
+    :class:`.native.NativeCache` its numba loops are kept in (None: in memory only)."""
+    return NumericModel(core=numeric_core(d, speeds), params=params, native=native)
 
 
 def _build_core(d: Derivation, form: DynamicsForm) -> NumericCore:

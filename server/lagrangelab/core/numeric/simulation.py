@@ -42,16 +42,13 @@ from lagrangelab.core.numeric.integrators import (
     INTEGRATORS,
     ROUND_TRIP,
     IntegrationFailure,
-    batch_source,
     compile_source,
-    energy_source,
     fused_source,
     integrate_dop853,
     integrate_fixed,
-    jit,
     rhs_source,
-    stage_source,
 )
+from lagrangelab.core.numeric.native import LoopSource, NativeCache, loop_source, numba_loaded
 
 __all__ = [
     "SimulationLimits",
@@ -348,44 +345,141 @@ def _runtime(num: NumericModel, stab: float, f: GeneralizedForce | None = None) 
 
 def _compiled(num: NumericModel, kind: str, method: str, backend: str, u_exprs: list[sp.Expr], f: GeneralizedForce | None,
               stab: bool = False) -> Any:
+    """The generated Python loop (``kind="loop"``) or scipy right-hand side (``"rhs"``), cached on
+    the core by method, inputs, added force and stabilisation."""
     key = (kind, method, backend, tuple(map(sp.srepr, u_exprs)), None if f is None else f.cache_key(), stab)
 
     def build() -> Any:
-        # the numba batch stage of a small model evaluates sin and cos of single coordinates
-        # only, by the angle-sum recurrences (two and three links: 12 % faster; at six links the
-        # longer code compiled 40 % slower and ran no faster)
-        sums = True if kind == "batch" and num.n <= BATCH_SUMS_MAX_N else None
-        pre, body, rates = _stage_lines(num, u_exprs, f, backend, stab, sums=sums)
+        pre, body, rates = _stage_lines(num, u_exprs, f, backend, stab)
         k = len(num.pvals) + (2 if stab else 0) + (len(f.symbols) if f is not None else 0)
         if kind == "loop":
-            hit = compile_source(fused_source(method, num.n, body, backend, pre, k, rates, len(num.form.v)), "_run")
-        elif kind == "batch":
-            # numba's compile time grows with the code and is not under the request's time
-            # limit: only stage code up to BATCH_JIT_MAX_LINES is compiled (and states in
-            # speeds run on the numpy loop)
-            hit = False
-            if rates is None and len(pre) + len(body) <= BATCH_JIT_MAX_LINES:
-                accel = jit(compile_source(stage_source(num.n, body, pre, k), "_accel"))
-                if accel is not None:
-                    energy = _energy_lines(num)
-                    names = {"_accel": accel}
-                    if len(energy) > BATCH_ENERGY_MAX_LINES:
-                        # a long K pasted into the loop would lengthen its compile: a function apart,
-                        # compiled once per model (1.5 s at six links; the numpy pass it replaces
-                        # cost 0.2 s per batch of 1000 × 200 steps)
-                        lines = energy
-                        kv = num.core.once(num.core.compiled_batch, ("energy",),
-                                           lambda: jit(compile_source(energy_source(num.n, lines, len(num.pvals)), "_kv")) or False)
-                        state = ", ".join([f"_yq{i}" for i in range(num.n)] + [f"_yv{i}" for i in range(num.n)])
-                        energy = [f"_Ek, _Ep = _kv({state}, _P)"] if kv else []
-                        names["_kv"] = kv
-                    run = jit(compile_source(batch_source(method, num.n, pre, k, energy), "_run_batch", names))
-                    hit = _BatchLoop(run, bool(energy)) if run is not None else False
-        else:
-            hit = compile_source(rhs_source(num.n, body, pre, k, rates, len(num.form.v)), "_rhs")
-        return hit
+            return compile_source(fused_source(method, num.n, body, backend, pre, k, rates, len(num.form.v)), "_run")
+        return compile_source(rhs_source(num.n, body, pre, k, rates, len(num.form.v)), "_rhs")
 
-    return num.core.once(num.core.compiled_batch if kind == "batch" else num._compiled, key, build)
+    return num.core.once(num._compiled, key, build)
+
+
+def _native_key(method: str, u_exprs: list[sp.Expr], f: GeneralizedForce | None, stab: bool) -> tuple:
+    return ("batch", method, "math", tuple(map(sp.srepr, u_exprs)), None if f is None else f.cache_key(), stab)
+
+
+def _loop_source(num: NumericModel, method: str, u_exprs: list[sp.Expr], f: GeneralizedForce | None,
+                 stab: bool) -> LoopSource | None:
+    """The numba loop's module text (:func:`.native.loop_source`), printed once per key; None
+    for a state in speeds and for stage code longer than BATCH_JIT_MAX_LINES (numba's compile
+    time grows with the code and cannot be interrupted)."""
+
+    def build() -> Any:
+        if num.form.rates is not None:
+            return False
+        sums = True if num.n <= BATCH_SUMS_MAX_N else None
+        pre, body, _ = _stage_lines(num, u_exprs, f, "math", stab, sums=sums)
+        if len(pre) + len(body) > BATCH_JIT_MAX_LINES:
+            return False
+        k = len(num.pvals) + (2 if stab else 0) + (len(f.symbols) if f is not None else 0)
+        energy = num.core.once(num.core.sources, ("energy-lines",), lambda: _energy_lines(num))  # (a cse of K: once per model)
+        # a long K pasted into the loop would lengthen its compile: then a function apart (a
+        # six-link arm's 132 lines pasted in made the compile 2.6x longer)
+        return loop_source(method, num.n, body, pre, k, energy, len(energy) > BATCH_ENERGY_MAX_LINES)
+
+    return num.core.once(num.core.sources, _native_key(method, u_exprs, f, stab), build) or None
+
+
+#: where a model without a service's cache keeps its compiled loops: in memory, no background
+_IN_MEMORY = NativeCache(None)
+
+
+def _native_cache(num: NumericModel) -> NativeCache:
+    return num.native if num.native is not None else _IN_MEMORY
+
+
+def _native_loop(num: NumericModel, method: str, u_exprs: list[sp.Expr], f: GeneralizedForce | None, stab: bool,
+                 compile_now: bool) -> _BatchLoop | None:
+    """The numba loop of this key: from memory, else from the disk cache, else (``compile_now``)
+    compiled in this process; None when it is not there (or numba refuses the model)."""
+    cache = num.core.compiled_batch
+    key = _native_key(method, u_exprs, f, stab)
+    hit = cache.get(key)
+    if hit is not None:
+        return hit or None
+    src = _loop_source(num, method, u_exprs, f, stab)
+    if src is None:
+        cache[key] = False
+        return None
+    native = _native_cache(num)
+
+    def build() -> Any:
+        module = native.build(src) if compile_now else native.load(src)
+        if module is None:
+            return False if compile_now else None  # (None: not ready yet, try again next time)
+        kv = getattr(module, "_kv", None)
+        if kv is not None:  # the model's K and V as a compiled function apart (a long K)
+            cache.setdefault(("energy",), kv)
+        return _BatchLoop(module._run_batch, src.energies)
+
+    return num.core.once(cache, key, build) or None
+
+
+#: a single run's Python loop costs about this much per step and line of stage code (two links:
+#: 3.5 µs a step for 34 lines, six links 35 µs for 313; measured on the 2-core box)
+PYTHON_STEP_S_PER_LINE = 1.1e-7
+#: numba's compile of a loop module: a fixed part and a part per line of stage code (two links
+#: 0.7 s, six links 3.0 s in a process that has used numba before), plus numba's first use in a
+#: process (LLVM's set-up, about 0.5 s), which a load from the disk cache pays too
+COMPILE_S = 0.6
+COMPILE_S_PER_LINE = 7.5e-3
+NUMBA_FIRST_USE_S = 0.5
+#: single runs (and batches smaller than BATCH_JIT_MIN) may run the numba loop (False: always the
+#: generated Python loop; the benchmark compares the two)
+SINGLE_RUN_JIT = True
+#: a run whose Python loop would take less than this uses a numba loop only when it is in memory
+#: already; longer ones may load one from the disk cache, compile one, or start a background
+#: compile (when the service allows it) that the next such run loads
+BACKGROUND_MIN_S = 0.02
+#: the estimated seconds this process spent in Python loops that a numba loop could have run
+_python_spent = [0.0]
+
+
+def _single_run_loop(num: NumericModel, method: str, steps: int, u_exprs: list[sp.Expr], f: GeneralizedForce | None,
+                     stab: bool, deadline: float) -> _BatchLoop | None:
+    """The numba loop for a run too small for the batch rule, when it pays; else None (the
+    Python loop).
+
+    * Compiled already, in memory: always. On disk: loaded (tens of ms) unless numba has not
+      been used in this process yet and its set-up would cost more than this run's Python loop,
+      and earlier runs have not yet spent that much in Python loops (rent until it pays to buy).
+    * Otherwise compiled now when the Python loop would take longer than the compile and the
+      compile fits the time limit (it cannot be interrupted).
+    * Otherwise the Python loop, while a background process compiles the loop for the next
+      runs, when the service allows it.
+
+    A run whose Python loop would take less than BACKGROUND_MIN_S only takes a loop that is in
+    memory already (printing the module would cost it more than it gains).
+    """
+    hit = num.core.compiled_batch.get(_native_key(method, u_exprs, f, stab))
+    if hit is not None:
+        return hit or None
+    if num.form.rates is not None:  # (a state in speeds: no numba loop)
+        return None
+    kernel = num.kernel("math", extra=f is not None, stabilized=stab)  # the Python loop's, built now or before
+    python_s = steps * (len(kernel.pre) + len(kernel.lines)) * PYTHON_STEP_S_PER_LINE
+    if python_s < BACKGROUND_MIN_S:  # a short run: not worth printing the numba module for
+        return None
+    src = _loop_source(num, method, u_exprs, f, stab)
+    if src is None:
+        return None
+    native = _native_cache(num)
+    first_use = 0.0 if numba_loaded() else NUMBA_FIRST_USE_S
+    if native.ready(src) and (python_s >= first_use or _python_spent[0] >= first_use):
+        loop = _native_loop(num, method, u_exprs, f, stab, compile_now=False)
+        if loop is not None:
+            return loop
+    compile_s = COMPILE_S + COMPILE_S_PER_LINE * src.lines + first_use
+    if python_s > compile_s and time.perf_counter() + 2 * compile_s < deadline:
+        return _native_loop(num, method, u_exprs, f, stab, compile_now=True)
+    native.start_background(src)
+    _python_spent[0] += python_s
+    return None
 
 
 @dataclass(frozen=True)
@@ -421,11 +515,17 @@ def _timed(rhs: Any, deadline: float) -> Any:
     return wrapped
 
 
+
 #: batches at least this large run as one numba-compiled loop over the states (smaller ones,
 #: and everything when numba cannot compile the model, use the numpy-vectorized loop)
 BATCH_JIT_MIN = 32
-#: the numba batch stage uses the angle-sum recurrences for models of at most this many coordinates
-BATCH_SUMS_MAX_N = 4
+#: the numba stage uses the angle-sum recurrences for models of at most this many coordinates.
+#: They made a two- or three-link batch 12 % faster (at six links the longer code compiled 40 %
+#: slower and ran no faster), but they are a second kernel, with its own cse, and a single run
+#: prints the module when it first falls back to the Python loop: that cse doubled a cold
+#: three-link request (0.1 to 0.7 s on the busy box). So none: the numba module is printed from
+#: the Python loop's kernel, cached already.
+BATCH_SUMS_MAX_N = 0
 #: the numba batch loop computes K and V at each kept sample: their code pasted into the loop
 #: when it is at most this long (two links: 9 lines, three: 26, four: 54), else as a function of
 #: its own that the loop calls (a six-link arm's 132 lines pasted in made the loop's compile 2.6x
@@ -439,15 +539,17 @@ BATCH_JIT_MAX_LINES = 800
 def _integrate_batch_jit(
     num: NumericModel, method: str, Q0: np.ndarray, V0: np.ndarray, dt: float, steps: int,
     idx: np.ndarray, u_exprs: list[sp.Expr], f: GeneralizedForce | None, stab: float = 0.0,
+    compiled: _BatchLoop | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The fixed-step loop of :func:`fused_source`, compiled by numba and run state by state;
-    the kept states and, per sample, (K, V).
+    the kept states and, per sample, (K, V). ``compiled``: the loop, when the caller has it
+    (else it is loaded or compiled now).
 
     Returns None when numba is unavailable or refuses the generated code (the caller then uses
     the numpy path). The work is bounded by the request limits (batch × steps), so the compiled
     loop needs no clock.
     """
-    loop = _compiled(num, "batch", method, "math", u_exprs, f, bool(stab))
+    loop = _native_loop(num, method, u_exprs, f, bool(stab), compile_now=True) if compiled is None else compiled
     if not loop:
         return None
     B, n = Q0.shape
@@ -500,6 +602,11 @@ def _integrate(
         return np.swapaxes(Qs, 0, 1), np.swapaxes(Vs, 0, 1), None
     if method in FIXED_STEP and B >= BATCH_JIT_MIN:
         out = _integrate_batch_jit(num, method, Q0, V0, dt, steps, idx, u_exprs, f, stab)
+        if out is not None:
+            return out
+    elif method in FIXED_STEP and SINGLE_RUN_JIT:  # a single run (or a small batch): the numba loop when it pays
+        loop = _single_run_loop(num, method, steps, u_exprs, f, bool(stab), deadline)
+        out = None if loop is None else _integrate_batch_jit(num, method, Q0, V0, dt, steps, idx, u_exprs, f, stab, loop)
         if out is not None:
             return out
     if method in FIXED_STEP:
@@ -578,7 +685,8 @@ def _check_constant_mass_matrix(num: NumericModel) -> None:
     these parameters is the parameters' fault (a zero inertia where the speeds need one): say so
     before integrating. A configuration-dependent M is checked by the solver, step by step."""
     form = num.form
-    if form.mass_matrix.free_symbols & set(form.q):
+    # (whether M depends on q is a fact of the model: looked up once, not per request)
+    if num.core.once(num.core.sources, ("mass-matrix-varies",), lambda: bool(form.mass_matrix.free_symbols & set(form.q))):
         return
     M = np.array(form.mass_matrix.xreplace({p: sp.Float(v) for p, v in zip(num.core.params, num.pvals)}).tolist(), dtype=float)
     scale = max(1.0, float(np.abs(np.diag(M)).max())) if M.size else 1.0

@@ -1,0 +1,174 @@
+"""Single runs through the numba loop, and the disk cache that keeps it across restarts.
+
+A single run (or a batch smaller than ``BATCH_JIT_MIN``) takes the numba-compiled loop of
+``integrators.batch_source`` when it is ready or pays for itself (``simulation._single_run_loop``);
+it must give what the generated Python loop gives, to 1e-12, for a planar and a spatial arm. The
+compiled module lives in the service's cache folder (``native.NativeCache``): a second process
+loads it from numba's cache there instead of compiling; a background process can compile it
+while a run takes the Python loop; and when numba refuses the code, the Python loop runs.
+No timing is asserted.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lagrangelab.app.composition import build_service
+from lagrangelab.app.config import Settings
+from lagrangelab.app.service import ModelService
+from lagrangelab.core.model.urdf import import_urdf
+from lagrangelab.core.numeric import native, simulation
+from lagrangelab.core.numeric.native import LoopSource, NativeCache
+
+ROBOTS = Path(__file__).resolve().parents[1] / "server" / "lagrangelab" / "core" / "model" / "robots"
+
+
+def _service(folder: Path | None, background: bool = False) -> ModelService:
+    return build_service(Settings(jit_cache_dir=str(folder) if folder is not None else "off", jit_background=background))
+
+
+def _key(num, inputs: list[str] | None = None, method: str = "rk4") -> tuple:
+    return simulation._native_key(method, simulation.parse_inputs(num, inputs), None, False)
+
+
+def _python_run(num, *args, **kw) -> dict:
+    old = simulation.SINGLE_RUN_JIT
+    simulation.SINGLE_RUN_JIT = False
+    try:
+        return simulation.simulate(num, *args, **kw)
+    finally:
+        simulation.SINGLE_RUN_JIT = old
+
+
+def _same(a: dict, b: dict) -> None:
+    for name in ("q", "qdot", "inputs"):
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a["energy"], b["energy"], rtol=1e-12, atol=1e-12)
+
+
+ELBOW = import_urdf((ROBOTS / "elbow_arm.urdf").read_text(), "numeric")[0]
+
+
+@pytest.mark.parametrize(("model", "q0", "inputs", "method"), [
+    ("two_link_arm", [-1.2, 0.4], ["-5*(q1 - 0.3) - q1_dot + sin(t)", "-2*q2 - 0.5*q2_dot"], "rk4"),
+    ("two_link_arm", [-1.2, 0.4], ["cos(2*t)", "0"], "semi_implicit_euler"),
+    (ELBOW, [0.3, -0.4, 0.8], None, "rk4"),
+], ids=["two-link-rk4", "two-link-semi-implicit", "elbow-arm-rk4"])
+def test_the_compiled_single_run_equals_the_python_loop(model, q0, inputs, method, tmp_path: Path) -> None:
+    num = _service(tmp_path).numeric(model)
+    n = len(q0)
+    u = simulation.parse_inputs(num, inputs)
+    assert simulation._native_loop(num, method, u, None, False, compile_now=True), "numba refused the loop"
+    kw = dict(t_final=1.0, dt=0.001, integrator=method, samples=101)
+    compiled = simulation.simulate(num, q0, [0.2] * n, inputs, **kw)
+    assert num.core.compiled_batch[_key(num, inputs, method)], "the compiled loop was not used"
+    _same(compiled, _python_run(num, q0, [0.2] * n, inputs, **kw))
+
+
+def test_the_loop_is_kept_in_the_cache_folder_and_a_new_process_loads_it(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(simulation, "BACKGROUND_MIN_S", 0.0)  # the short runs below count as long
+    num = _service(tmp_path).numeric("two_link_arm")
+    inputs = ["0.25*sin(5*t)", "0"]  # an input of its own: a module no other test compiled
+    u = simulation.parse_inputs(num, inputs)
+    src = simulation._loop_source(num, "rk4", u, None, False)
+    assert simulation._native_loop(num, "rk4", u, None, False, compile_now=True)
+    path = tmp_path / f"{src.name}.py"
+    assert path.read_text() == src.text and (tmp_path / f"{src.name}.ready").exists()
+    assert list((tmp_path / "__pycache__").glob(f"{src.name}._run_batch-*.nbi"))
+    assert oct(tmp_path.stat().st_mode & 0o777) == oct(tmp_path.stat().st_mode & 0o755)  # ours, not world-writable
+    # another service on the same folder (a restarted server) finds it ready, compiles nothing
+    other = _service(tmp_path).numeric("two_link_arm")
+    assert other.native.ready(src)
+    run = simulation.simulate(other, [0.1, 0.2], [0.0, 0.0], inputs, t_final=0.5, dt=0.001)
+    assert other.core.compiled_batch[_key(other, inputs)]
+    _same(run, _python_run(other, [0.1, 0.2], [0.0, 0.0], inputs, t_final=0.5, dt=0.001))
+    # a fresh process loads the module from numba's cache beside it
+    code = ("import importlib.util, sys; name, path = sys.argv[1:3]; spec = importlib.util.spec_from_file_location(name, path); "
+            "m = importlib.util.module_from_spec(spec); sys.modules[name] = m; spec.loader.exec_module(m); "
+            "print(sum(m._run_batch.stats.cache_hits.values()), sum(m._run_batch.stats.cache_misses.values()))")
+    out = subprocess.run([sys.executable, "-c", code, src.name, str(path)], capture_output=True, text=True, check=True, timeout=120)
+    assert out.stdout.split() == ["1", "0"], out.stdout + out.stderr
+
+
+@pytest.mark.slow  # the child imports numba and compiles: 4 s on a quiet box, 10 s on a busy one
+def test_a_long_run_compiles_in_the_background_and_the_next_run_loads_it(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    service = _service(tmp_path, background=True)
+    num = service.numeric("two_link_arm")
+    inputs = ["0.5*cos(3*t)", "-q2"]
+    monkeypatch.setattr(simulation, "BACKGROUND_MIN_S", 0.0)  # this short run counts as long
+    first = simulation.simulate(num, [0.3, 0.1], [0.0, 0.0], inputs, t_final=0.5, dt=0.001)
+    assert not num.core.compiled_batch.get(_key(num, inputs)), "the first run must not wait for a compile"
+    assert service.native.running(), "no background compile was started"
+    assert service.native.wait(timeout_s=300)
+    native.warm_numba()
+    second = simulation.simulate(num, [0.3, 0.1], [0.0, 0.0], inputs, t_final=0.5, dt=0.001)
+    assert num.core.compiled_batch[_key(num, inputs)], "the next run did not load the compiled loop"
+    _same(first, second)
+
+
+def test_a_compile_is_done_in_the_request_only_when_it_pays_and_fits_the_time_limit(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    num = _service(tmp_path).numeric("two_link_arm")
+    inputs = ["0.1*t", "0"]
+    monkeypatch.setattr(simulation, "PYTHON_STEP_S_PER_LINE", 1.0)  # the Python loop would take ages
+    short = simulation.SimulationLimits(max_seconds=0.5)  # but the compile does not fit this limit
+    simulation.simulate(num, [0.3, 0.1], [0.0, 0.0], inputs, t_final=0.2, dt=0.001, limits=short)
+    assert not num.core.compiled_batch.get(_key(num, inputs))
+    ref = _python_run(num, [0.3, 0.1], [0.0, 0.0], inputs, t_final=0.2, dt=0.001)
+    run = simulation.simulate(num, [0.3, 0.1], [0.0, 0.0], inputs, t_final=0.2, dt=0.001)  # 30 s: it fits
+    assert num.core.compiled_batch[_key(num, inputs)]
+    _same(run, ref)
+
+
+@pytest.mark.parametrize("folder", [True, False], ids=["disk-cache", "in-memory"])
+def test_a_loop_numba_refuses_falls_back_to_the_python_loop(folder: bool, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    made = simulation.loop_source
+
+    def refused(*args, **kw) -> LoopSource:  # the real module plus a line numba cannot type
+        src = made(*args, **kw)
+        text = src.text + "\n\n@numba.njit(cache=True)\ndef _refused(x):\n    return x.no_such_attribute\n\n\n_refused(1.0)\n"
+        return LoopSource(text, src.name + ("d" if folder else "m") + "refused", src.lines, src.energies)
+
+    monkeypatch.setattr(simulation, "loop_source", refused)
+    num = _service(tmp_path if folder else None).numeric("two_link_arm")
+    inputs = ["0.2", "0.1"]
+    u = simulation.parse_inputs(num, inputs)
+    assert simulation._native_loop(num, "rk4", u, None, False, compile_now=True) is None
+    assert num.core.compiled_batch[_key(num, inputs)] is False  # remembered: not tried again
+    monkeypatch.setattr(simulation, "PYTHON_STEP_S_PER_LINE", 1.0)
+    single = simulation.simulate(num, [0.3, 0.1], [0.0, 0.0], inputs, t_final=0.2, dt=0.001)
+    _same(single, _python_run(num, [0.3, 0.1], [0.0, 0.0], inputs, t_final=0.2, dt=0.001))
+    B = simulation.BATCH_JIT_MIN
+    batch = simulation.simulate(num, [[0.3, 0.1]] * B, [[0.0, 0.0]] * B, inputs, t_final=0.2, dt=0.001)  # the numpy loop
+    np.testing.assert_allclose(batch["q"][B - 1], single["q"], rtol=0, atol=1e-12)
+
+
+def test_a_refusal_in_the_background_process_is_remembered(tmp_path: Path) -> None:
+    cache = NativeCache(tmp_path, background=True)
+    src = LoopSource("import numba\n\n@numba.njit('float64(float64)', cache=True)\ndef _run_batch(x):\n    return x.nope\n",
+                     "lagrangelab_loop_test_refused", 1, False)
+    assert cache.start_background(src)
+    assert cache.wait(timeout_s=300)
+    assert cache.refused(src) and not cache.ready(src)
+    assert "nope" in (tmp_path / f"{src.name}.failed").read_text()
+    assert not cache.start_background(src) and cache.build(src) is None
+
+
+def test_the_cache_folder_setting(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    assert Settings(jit_cache_dir="off").jit_cache_path() is None
+    assert Settings(jit_cache_dir=str(tmp_path)).jit_cache_path() == tmp_path.resolve()
+    monkeypatch.delenv("LAGRANGELAB_JIT_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert Settings().jit_cache_path() == tmp_path / "xdg" / "lagrangelab" / "numba"
+    assert Settings.from_env({"LAGRANGELAB_JIT_BACKGROUND": "1"}).jit_background
+    assert not Settings().jit_background  # on by default for `serve` only
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    os.chmod(shared, 0o777)  # others could plant code in it: not used
+    assert NativeCache(shared).directory is None
+    assert NativeCache(tmp_path / "private", background=True).directory == (tmp_path / "private").resolve()
