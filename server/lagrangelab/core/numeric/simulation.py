@@ -12,9 +12,11 @@ prescribed trajectory q*(t) whose derivatives are taken symbolically.
 
 By default the models run through generated code (see :mod:`.numeric` and :mod:`.integrators`):
 one Python function per (model, inputs, integrator) holds the whole fixed-step loop, the
-model's cse'd M, h (and A, Ȧq̇) and an unrolled LDLᵀ solve. ``fast=False`` uses the
-straightforward path instead: lambdified functions on arrays and ``np.linalg.solve`` of the
-(KKT) system every stage; the tests hold the two to 1e-9.
+model's cse'd M, h (and A, Ȧq̇) and an unrolled LDLᵀ solve. The same step code compiled by
+numba (:mod:`.native`) runs large batches, and single runs once it is compiled (in memory or in
+the service's cache folder) or worth compiling (:func:`_single_run_loop`); the two agree to
+rounding. ``fast=False`` uses the straightforward path instead: lambdified functions on arrays
+and ``np.linalg.solve`` of the (KKT) system every stage; the tests hold the two to 1e-9.
 
 >>> from lagrangelab.app.composition import build_service
 >>> r = simulate(build_service().numeric("mass_spring_damper"), [1.0], [0.0], t_final=1.0, dt=0.5)
@@ -394,9 +396,10 @@ def _native_cache(num: NumericModel) -> NativeCache:
 
 
 def _native_loop(num: NumericModel, method: str, u_exprs: list[sp.Expr], f: GeneralizedForce | None, stab: bool,
-                 compile_now: bool) -> _BatchLoop | None:
-    """The numba loop of this key: from memory, else from the disk cache, else (``compile_now``)
-    compiled in this process; None when it is not there (or numba refuses the model)."""
+                 compile_now: bool, deadline: float = math.inf) -> _BatchLoop | None:
+    """The numba loop of this key: from memory, else from the disk cache, else (``compile_now``,
+    and the estimated compile fits twice before ``deadline``: it cannot be interrupted) compiled
+    in this process; None when it is not there (or numba refuses the model)."""
     cache = num.core.compiled_batch
     key = _native_key(method, u_exprs, f, stab)
     hit = cache.get(key)
@@ -407,6 +410,8 @@ def _native_loop(num: NumericModel, method: str, u_exprs: list[sp.Expr], f: Gene
         cache[key] = False
         return None
     native = _native_cache(num)
+    if compile_now and not native.ready(src) and time.perf_counter() + 2 * _compile_estimate(src) > deadline:
+        return None
 
     def build() -> Any:
         module = native.build(src) if compile_now else native.load(src)
@@ -438,6 +443,11 @@ SINGLE_RUN_JIT = True
 BACKGROUND_MIN_S = 0.02
 #: the estimated seconds this process spent in Python loops that a numba loop could have run
 _python_spent = [0.0]
+
+
+def _compile_estimate(src: LoopSource) -> float:
+    """Seconds numba is expected to take compiling ``src`` here (with its first use)."""
+    return COMPILE_S + COMPILE_S_PER_LINE * src.lines + (0.0 if numba_loaded() else NUMBA_FIRST_USE_S)
 
 
 def _single_run_loop(num: NumericModel, method: str, steps: int, u_exprs: list[sp.Expr], f: GeneralizedForce | None,
@@ -474,9 +484,8 @@ def _single_run_loop(num: NumericModel, method: str, steps: int, u_exprs: list[s
         loop = _native_loop(num, method, u_exprs, f, stab, compile_now=False)
         if loop is not None:
             return loop
-    compile_s = COMPILE_S + COMPILE_S_PER_LINE * src.lines + first_use
-    if python_s > compile_s and time.perf_counter() + 2 * compile_s < deadline:
-        return _native_loop(num, method, u_exprs, f, stab, compile_now=True)
+    if python_s > _compile_estimate(src):
+        return _native_loop(num, method, u_exprs, f, stab, compile_now=True, deadline=deadline)
     native.start_background(src)
     _python_spent[0] += python_s
     return None
@@ -520,11 +529,12 @@ def _timed(rhs: Any, deadline: float) -> Any:
 #: and everything when numba cannot compile the model, use the numpy-vectorized loop)
 BATCH_JIT_MIN = 32
 #: the numba stage uses the angle-sum recurrences for models of at most this many coordinates.
-#: They made a two- or three-link batch 12 % faster (at six links the longer code compiled 40 %
-#: slower and ran no faster), but they are a second kernel, with its own cse, and a single run
-#: prints the module when it first falls back to the Python loop: that cse doubled a cold
-#: three-link request (0.1 to 0.7 s on the busy box). So none: the numba module is printed from
-#: the Python loop's kernel, cached already.
+#: They are a second kernel, with its own cse, and a single run prints the numba module when it
+#: first falls back to the Python loop: that cse made a cold three-link request up to twice as
+#: long on the busy box. So none: the module is printed from the Python loop's kernel, cached
+#: already. Measured in one process, 1000 states x 200 RK4 steps: two links 0.056 s with or
+#: without them, three links 0.100 s with, 0.122 s without (at six links they compiled 40 %
+#: slower and ran no faster).
 BATCH_SUMS_MAX_N = 0
 #: the numba batch loop computes K and V at each kept sample: their code pasted into the loop
 #: when it is at most this long (two links: 9 lines, three: 26, four: 54), else as a function of
@@ -539,17 +549,17 @@ BATCH_JIT_MAX_LINES = 800
 def _integrate_batch_jit(
     num: NumericModel, method: str, Q0: np.ndarray, V0: np.ndarray, dt: float, steps: int,
     idx: np.ndarray, u_exprs: list[sp.Expr], f: GeneralizedForce | None, stab: float = 0.0,
-    compiled: _BatchLoop | None = None,
+    compiled: _BatchLoop | None = None, deadline: float = math.inf,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The fixed-step loop of :func:`fused_source`, compiled by numba and run state by state;
     the kept states and, per sample, (K, V). ``compiled``: the loop, when the caller has it
-    (else it is loaded or compiled now).
+    (else it is loaded, or compiled now if that fits before ``deadline``).
 
     Returns None when numba is unavailable or refuses the generated code (the caller then uses
     the numpy path). The work is bounded by the request limits (batch × steps), so the compiled
     loop needs no clock.
     """
-    loop = _native_loop(num, method, u_exprs, f, bool(stab), compile_now=True) if compiled is None else compiled
+    loop = _native_loop(num, method, u_exprs, f, bool(stab), True, deadline) if compiled is None else compiled
     if not loop:
         return None
     B, n = Q0.shape
@@ -601,7 +611,7 @@ def _integrate(
             Qs, Vs = integrate_fixed(method, accel, Q0, V0, dt, steps, keep.tolist(), deadline, rates)
         return np.swapaxes(Qs, 0, 1), np.swapaxes(Vs, 0, 1), None
     if method in FIXED_STEP and B >= BATCH_JIT_MIN:
-        out = _integrate_batch_jit(num, method, Q0, V0, dt, steps, idx, u_exprs, f, stab)
+        out = _integrate_batch_jit(num, method, Q0, V0, dt, steps, idx, u_exprs, f, stab, deadline=deadline)
         if out is not None:
             return out
     elif method in FIXED_STEP and SINGLE_RUN_JIT:  # a single run (or a small batch): the numba loop when it pays
