@@ -17,7 +17,8 @@ Each fixed-step method exists three times, with the same formulas: as :func:`int
 which calls an acceleration function on numpy arrays every stage (the reference path); as
 generated source (:func:`fused_source`) with the model's acceleration code pasted in, so one
 Python function runs the whole loop on local variables; and as a numba-compiled batch loop
-(:func:`stage_source`, :func:`batch_source`). The state is (q, v): v = q̇, or a model's speeds ν
+(:func:`stage_source`, :func:`batch_source`; compiled and kept on disk by :mod:`.native`), which
+also runs single runs once compiled. The state is (q, v): v = q̇, or a model's speeds ν
 with q̇ = P(q) ν (then the coordinates move by the stage's ``_qd`` lines, :func:`_step_lines`).
 The generated loop reads ``_keep[k]`` to decide which states to record.
 """
@@ -366,18 +367,6 @@ def energy_source(n: int, energy: Sequence[str], n_params: int = 0) -> str:
     lines = [f"def _kv({args}):", *["    " + x for x in _unpack_params(n_params)], *["    " + x for x in energy],
              "    return (_Ek, _Ep)"]
     return "\n".join(lines) + "\n"
-
-
-def jit(func: Callable) -> Callable | None:
-    """numba's ``njit`` of a generated function, or None when numba is missing or refuses it."""
-    try:
-        import numba
-    except ImportError:  # pragma: no cover - numba is a dependency, but the fallback must work
-        return None
-    try:
-        return numba.njit(cache=False, error_model="numpy")(func)
-    except Exception:  # noqa: BLE001 - any refusal means: use the numpy path
-        return None
 
 
 def rhs_source(n: int, body: list[str], pre: Sequence[str] = (), n_params: int = 0,
