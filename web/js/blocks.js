@@ -2,6 +2,7 @@
 
 import { api, derivation, describe, url } from "./api.js";
 import { escapeHTML, renderMath, richText, texHTML } from "./math.js";
+import { equationNode, roundedTools } from "./entries.js";
 import { Chart, PhaseChart, column, debounce, evaluateValue, formatNumber, inverseSeries, linspace, multiplierNames, simulationSeries } from "./plot.js";
 import * as classroom from "./classroom.js";
 import * as progress from "./progress.js";
@@ -41,7 +42,10 @@ export function equationItems(step, only) {
   const eqs = only && only.length ? step.equations.filter((e) => only.includes(e.lhs)) : step.equations;
   return eqs.map((eq) => {
     const li = el("li", { class: "equation", "data-lhs": eq.lhs });
-    li.innerHTML = texHTML(eq.latex, true) + (eq.note ? `<div class="equation-note">${noteHTML(eq.note)}</div>` : "");
+    if (eq.big) li.append(equationNode(eq)); // collapsed by its summary, opened on demand
+    else li.innerHTML = texHTML(eq.latex, true);
+    if (eq.rounded && !eq.big) li.append(roundedTools(eq)); // the exact fractions one click away
+    if (eq.note) li.append(el("div", { class: "equation-note" }, noteHTML(eq.note)));
     return li;
   });
 }

@@ -217,7 +217,7 @@ class ModelService:
                 on_step_json: Callable[[dict[str, Any]], None] | None) -> None:
         if on_step is None and on_step_json is None:
             return
-        printers = Printers(d.model.latex_names)
+        printers = Printers.for_model(d.model)
         for s in d.steps:
             if on_step is not None:
                 on_step(s)
@@ -236,7 +236,7 @@ class ModelService:
                  on_step_json: Callable[[dict[str, Any]], None] | None) -> Derivation:
         pool = self.pool
         if pool is None:
-            printers = Printers(model.latex_names)
+            printers = Printers.for_model(model)
 
             def both(step: Step) -> None:
                 if on_step is not None:

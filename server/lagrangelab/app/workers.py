@@ -158,7 +158,7 @@ def derive_job(send: Callable[[str, Any], None], data: dict[str, Any], limits: A
     from lagrangelab.core.symbolic.derivation import derive_equations
 
     model = load_model(data, limits or DEFAULT_MODEL_LIMITS)
-    printers = Printers(model.latex_names)  # what the streamed steps print, the JSON reuses
+    printers = Printers.for_model(model)  # what the streamed steps print, the JSON reuses
 
     def on_step(step: Any) -> None:
         if "step" in stream:
