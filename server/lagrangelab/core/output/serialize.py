@@ -370,6 +370,7 @@ def derivation_json(d: Derivation, printers: Printers | None = None) -> dict[str
         },
         "steps": [step_json(s, names) for s in d.steps],
         "seconds": round(d.seconds, 4),
+        "trig_basis": d.trig_basis,
         "display": {"big_latex_chars": BIG_LATEX_CHARS, "summary_latex_chars": SUMMARY_LATEX_CHARS,
                     "rounded_digits": ROUNDED_DIGITS},
     }

@@ -136,7 +136,7 @@ def positive_definite(
     if constant_rows and psd_by_construction:
         rows = sp.Matrix.vstack(*constant_rows)
         if rows.rank() == n:
-            return Definiteness("proved", "M is a sum of terms AᵀDA ≥ 0 whose constant rows span every direction")
+            return Definiteness("proved", "construction: M is a sum of terms AᵀDA ≥ 0 whose constant rows span every direction")
     if structure:
         return Definiteness("proved", structure)
     if n <= 4 and (terms if terms is not None else _size(M)) <= SYLVESTER_MAX_TERMS:
@@ -144,7 +144,7 @@ def positive_definite(
         # then the determinant alone decides; otherwise Sylvester needs every leading minor.
         orders = [n] if psd_by_construction else list(range(1, n + 1))
         if all(_lower_bound_positive(M[:k, :k].det(method="berkowitz") if k > 1 else M[0, 0], q, list(params)) for k in orders):
-            return Definiteness("proved", "every leading principal minor has a positive lower bound (Sylvester)")
+            return Definiteness("proved", "Sylvester's criterion: every leading principal minor has a positive lower bound")
     return _checked(M, q, params)
 
 

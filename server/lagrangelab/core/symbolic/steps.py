@@ -641,7 +641,8 @@ def skew_symmetry(w: Work) -> list:
         r"With $C$ from the Christoffel symbols, $N = \dot M - 2C$ has "
         r"$N_{kj} = \sum_i \left(\frac{\partial M_{ij}}{\partial q_k} - \frac{\partial M_{ki}}{\partial q_j}\right)\dot q_i$, "
         r"so $N_{jk} = -N_{kj}$ and $\dot q^\top N\dot q = 0$ for every $\dot q$: the forces $C\dot q$ do no net work. "
-        + (r"Checked for this model: $N + N^\top = 0$." if ok else "For this model the check FAILED."),
+        + (r"Checked for this model: $N + N^\top = 0$." if ok else "For this model the check FAILED.")
+        + " " + _definiteness_sentence(w.d.properties["mass_matrix_positive_definite_evidence"]),
         [_eq("N", r"\dot M - 2C", Nx.applyfunc(w.disp))],
     )]
 
@@ -658,6 +659,19 @@ def _constant_rows(w: Work) -> list[sp.Matrix]:
             candidates.append(W[2, :])
         rows += [row for row in candidates if any(e != 0 for e in row) and not (row.free_symbols & set(m.q))]
     return rows
+
+
+def _definiteness_sentence(evidence: dict[str, Any]) -> str:
+    """What is known of M(q) > 0, said as it is: proved (and how), checked at N configurations, refuted."""
+    status, method = evidence["status"], evidence["method"]
+    if status == "proved":
+        return f"M(q) is positive definite for every q, proved by {method}."
+    if status == "checked":
+        return (f"M(q) was positive definite at all {evidence['configurations']} configurations tried at the "
+                "default parameters; no proof for every q was found in the time allowed.")
+    if status == "refuted":
+        return f"M(q) is NOT positive definite: {method}."
+    return "Whether M(q) is positive definite is unknown."
 
 
 def _properties(w: Work) -> None:
