@@ -22,10 +22,11 @@ from lagrangelab.core.model.builtin import builtin_ids
 
 __all__ = ["SLOW_BUILTINS", "builtin_params", "fast_builtin_ids", "shared_service"]
 
-#: Built-ins whose symbolic derivation takes minutes with today's engine: the 6-DOF arm
-#: (numeric parameters, a spatial chain of six joints). Tests that derive every built-in mark
-#: them ``slow`` (run with ``-m slow``), so that the default run stays a few minutes; drop a name
-#: here when the engine derives it in seconds.
+#: Built-ins too big for the default run's every-built-in tests: the 6-DOF arm (numeric
+#: parameters, a spatial chain of six joints). It derives in about 4 s now, but the tests that
+#: take every built-in through independent references (finite differences of lambdified K and
+#: V, reparsing every printed string) spend three minutes on its 4.7 MB of equations. They mark
+#: it ``slow`` (run with ``-m slow``), so that the default run stays a few minutes.
 SLOW_BUILTINS = frozenset({"six_axis_arm"})
 
 

@@ -29,7 +29,7 @@ from mechanics_reference import (
 )
 from shared import builtin_params
 
-#: every built-in, the 6-DOF arm (minutes to derive today) marked slow: see shared.SLOW_BUILTINS
+#: every built-in, the 6-DOF arm (too big for the default run) marked slow: see shared.SLOW_BUILTINS
 MODELS = builtin_params()
 
 

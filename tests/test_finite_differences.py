@@ -25,7 +25,7 @@ from lagrangelab.app.service import ModelService
 from lagrangelab.core.model.builtin import builtin_data, builtin_ids
 from shared import builtin_params
 
-#: every built-in, the 6-DOF arm (minutes to derive today) marked slow: see shared.SLOW_BUILTINS
+#: every built-in, the 6-DOF arm (too big for the default run) marked slow: see shared.SLOW_BUILTINS
 MODELS = builtin_params()
 RNG_SEED = 12345
 STATES = 4

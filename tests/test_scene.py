@@ -178,7 +178,7 @@ def test_every_builtin_session_builds_steps_and_stops(service: ModelService):
 
 @pytest.mark.slow
 def test_the_slow_builtins_sessions_build_step_and_stop(service: ModelService):
-    """The built-ins that take minutes to derive today (shared.SLOW_BUILTINS), derived first."""
+    """The built-ins kept out of the default run (shared.SLOW_BUILTINS), derived first."""
     for mid in SLOW_BUILTINS:
         service.derive(mid)
     _sessions_build_step_and_stop(service, sorted(SLOW_BUILTINS))

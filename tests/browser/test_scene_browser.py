@@ -30,7 +30,7 @@ def app_url():
     app = create_app()
     t0 = time.perf_counter()
     for mid in fast_builtin_ids():  # derive before the clock starts (cached by content); the 6-DOF arm,
-        # minutes to derive today (shared.SLOW_BUILTINS), is left to tests/test_scene.py's slow test
+        # kept out of the default run (shared.SLOW_BUILTINS), is left to tests/test_scene.py's slow test
         app.state.service.derive(mid)
     print(f"derivations {time.perf_counter() - t0:.1f} s")
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))
