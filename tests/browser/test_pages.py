@@ -490,5 +490,14 @@ def test_workbench_imports_a_urdf_and_derives_it(tab: Tab) -> None:
     page.click("#derive")
     kinematics = page.locator('#derivation [data-step="kinematics"]')
     expect(kinematics).to_contain_text("kinematic tree", timeout=TIMEOUT_MS)
+    page.fill("#q0", "0.3, -0.2")
+    page.fill("#qdot0", "0, 0")
+    page.click("#simulate")
+    expect(page.locator("#simulation")).to_be_visible(timeout=TIMEOUT_MS)
+    page.click("#scene")  # and the 3D robot: the scene of this very model
+    link = page.locator("#scene-link")
+    expect(link).to_have_attribute("href", re.compile(r"/scene/custom-[0-9a-f]{16}/$"), timeout=TIMEOUT_MS)
     # the only console line is the browser's note of the refused (422) hostile import
     assert not [e for e in tab.errors if "status of 422" not in e], tab.errors
+    page.goto(tab.base + link.get_attribute("href"), wait_until="load")  # the viser client page
+    expect(page.locator("canvas").first).to_be_visible(timeout=TIMEOUT_MS)

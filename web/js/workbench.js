@@ -1,6 +1,6 @@
 // The workbench: a model form and its JSON kept in sync; derive, simulate and export it.
 
-import { api, ApiError, derivation, describe } from "./api.js";
+import { api, ApiError, derivation, describe, url } from "./api.js";
 import { escapeHTML } from "./math.js";
 import { stepSection } from "./blocks.js";
 import { Chart, PhaseChart, inverseSeries, multiplierNames, simulationSeries } from "./plot.js";
@@ -504,6 +504,20 @@ async function inverse() {
   message($("run-message"), `Inverse dynamics: ${result.t.length} samples; largest tracking error of the replay |q − q*| = ${result.round_trip.max_error.toExponential(2)}.`, "ok");
 }
 
+async function openScene() {
+  // the scene server validates and derives the model; the page opens in a tab of its own
+  const scene = await api("/api/scenes", { model: JSON.parse(JSON.stringify(model)) });
+  const box = $("run-message");
+  const link = document.createElement("a");
+  link.href = url(scene.url);
+  link.target = "_blank";
+  link.rel = "noopener";
+  link.id = "scene-link";
+  link.textContent = "open the 3D scene";
+  box.replaceChildren("The 3D scene of this model is ready: ", link, " (a new tab; joint sliders and motion from the simulation).");
+  box.dataset.kind = "ok";
+}
+
 async function download(path, fallbackName, body = { model }) {
   const response = await api(path, body, { raw: true });
   const blob = await response.blob();
@@ -527,6 +541,7 @@ async function start() {
     derive: derive,
     simulate: simulate,
     inverse: inverse,
+    scene: openScene,
     "export-latex": () => download("/api/export/latex", "model.tex"),
     "export-python": () => download("/api/export/python", "model_dynamics.py"),
     "export-csv": downloadCSV,
