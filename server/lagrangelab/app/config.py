@@ -21,6 +21,7 @@ from typing import Any
 
 from lagrangelab.core.model.expressions import ExpressionLimits
 from lagrangelab.core.model.model import ModelLimits
+from lagrangelab.core.numeric.native import default_cache_dir
 
 __all__ = ["DEFAULT_DATA_DIR", "ENV_PREFIX", "Settings", "configure", "get_settings"]
 
@@ -41,6 +42,7 @@ class Settings:
     log_requests: bool = field(default=True, metadata={"help": "log one line per request (method, path, status, ms)"})
     workers: int = field(default=2, metadata={"help": "derivation worker processes (0: derive in the server process, no limits)"})
     derive_timeout_s: float = field(default=30.0, metadata={"help": "time limit of one custom derivation, seconds", "env": "DERIVE_TIMEOUT"})
+    builtin_derive_timeout_s: float = field(default=600.0, metadata={"help": "time limit of one built-in model's derivation, seconds (the 6-DOF arm takes about a minute)", "env": "BUILTIN_DERIVE_TIMEOUT"})
     check_timeout_s: float = field(default=10.0, metadata={"help": "time limit of checking one answer, seconds", "env": "CHECK_TIMEOUT"})
     worker_memory_mb: int = field(default=2048, metadata={"help": "address-space limit of a worker process, MB (0: none)"})
     max_queued: int = field(default=32, metadata={"help": "derivations waiting for a worker before new ones are refused"})
@@ -54,6 +56,8 @@ class Settings:
     cors_origins: tuple[str, ...] = field(default=(), metadata={"help": "origins allowed by CORS, comma-separated (none by default)"})
     data_dir: str = field(default="", metadata={"help": f"folder of the class database (SQLite) and the generated secret key (default ./{DEFAULT_DATA_DIR})"})
     database_url: str = field(default="", repr=False, metadata={"help": "SQLAlchemy URL of the class database, e.g. postgresql+psycopg://user:pw@host/db (default: SQLite in the data dir)"})
+    jit_cache_dir: str = field(default="", metadata={"help": "folder of the numba-compiled simulation loops, so a restarted server loads them instead of compiling (default $XDG_CACHE_HOME/lagrangelab/numba or ~/.cache/lagrangelab/numba; 'off' for none)"})
+    jit_background: bool = field(default=False, metadata={"help": "compile the numba loop of a long simulation in a background process while the request runs the Python loop (on by default for `serve`)"})
     secret_key: str = field(default="", repr=False, metadata={"help": "key that signs the session cookies (default: generated once into the data dir); replicas must share it"})
 
     # ---- construction ---------------------------------------------------------------------
@@ -75,7 +79,7 @@ class Settings:
             problems.append("port must be 0..65535")
         if self.workers < 0:
             problems.append("workers must be >= 0")
-        if not (self.derive_timeout_s > 0 and self.check_timeout_s > 0):
+        if not (self.derive_timeout_s > 0 and self.builtin_derive_timeout_s > 0 and self.check_timeout_s > 0):
             problems.append("timeouts must be > 0 s")
         for name in ("max_bodies", "max_coordinates", "max_parameters", "max_expression_length",
                      "max_expression_nodes", "max_body_bytes"):
@@ -93,6 +97,14 @@ class Settings:
         code), else :data:`DEFAULT_DATA_DIR` in the working directory; absolute."""
         chosen = self.data_dir or os.environ.get(ENV_PREFIX + "DATA_DIR") or DEFAULT_DATA_DIR
         return Path(chosen).expanduser().resolve()
+
+    def jit_cache_path(self) -> Path | None:
+        """The compiled-loop cache: ``jit_cache_dir``, else ``$LAGRANGELAB_JIT_CACHE_DIR`` (also
+        for settings made in code), else the user's cache folder; None when it is ``off``."""
+        chosen = self.jit_cache_dir or os.environ.get(ENV_PREFIX + "JIT_CACHE_DIR") or ""
+        if chosen.strip().lower() in ("off", "none", "0"):
+            return None
+        return Path(chosen).expanduser().resolve() if chosen else default_cache_dir()
 
     def model_limits(self) -> ModelLimits:
         """The limits a posted model is validated against."""

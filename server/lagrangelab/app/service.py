@@ -30,6 +30,7 @@ from lagrangelab.core.model.model import (
     model_key,
 )
 from lagrangelab.core.numeric.compiled import NumericModel, compile_numeric
+from lagrangelab.core.numeric.native import NativeCache, warm_numba
 from lagrangelab.core.output.serialize import Printers, derivation_json, step_json
 from lagrangelab.core.symbolic.check import CheckResult, check_answer
 from lagrangelab.core.symbolic.derivation import Derivation, Step, derive_equations
@@ -102,12 +103,17 @@ class ModelService:
         self._pickles = _LRU(32)
         #: seconds a worker may spend checking one answer
         self.check_timeout_s = 10.0
+        #: seconds a worker may spend deriving a built-in (trusted files; None: the pool's limit,
+        #: which is meant for posted models)
+        self.builtin_timeout_s: float | None = None
         #: seconds a model that hit the time or memory limit is refused without a new try
         self.failure_ttl_s = 300.0
         #: the worker pool derivations run in (None: in the calling thread); see use_pool
         self.pool: WorkerPool | None = None
         #: limits for posted models (see set_limits)
         self.limits: ModelLimits = DEFAULT_MODEL_LIMITS
+        #: where the numba-compiled simulation loops are kept (build_service sets the settings')
+        self.native = NativeCache(None)
 
     # ---- models ------------------------------------------------------------------------------
     def model_data(self, spec: Any, where: str = "model") -> dict[str, Any]:
@@ -217,7 +223,7 @@ class ModelService:
                 on_step_json: Callable[[dict[str, Any]], None] | None) -> None:
         if on_step is None and on_step_json is None:
             return
-        printers = Printers(d.model.latex_names)
+        printers = Printers.for_model(d.model)
         for s in d.steps:
             if on_step is not None:
                 on_step(s)
@@ -236,7 +242,7 @@ class ModelService:
                  on_step_json: Callable[[dict[str, Any]], None] | None) -> Derivation:
         pool = self.pool
         if pool is None:
-            printers = Printers(model.latex_names)
+            printers = Printers.for_model(model)
 
             def both(step: Step) -> None:
                 if on_step is not None:
@@ -255,7 +261,8 @@ class ModelService:
             elif kind == "step_json" and on_step_json is not None:
                 on_step_json(data)
 
-        d, js = pool.run(derive_job, (model.data, limits, stream), on_message=forward)
+        timeout_s = self.builtin_timeout_s if limits is None else None  # limits None: a built-in
+        d, js = pool.run(derive_job, (model.data, limits, stream), timeout_s=timeout_s, on_message=forward)
         self._derivations.put(key, d)
         self._json.put(key, js)
         return d
@@ -328,8 +335,12 @@ class ModelService:
         self._models.clear()
 
     def warm(self, model_ids: list[str] | None = None) -> dict[str, float]:
-        """Derive the built-in models now (seconds each); failures are logged, not raised."""
+        """Derive the built-in models now (seconds each); failures are logged, not raised. With a
+        compiled-loop cache, numba's first use (about 0.5 s) is done first, so that the first
+        long simulation loads its compiled loop instead of running the Python one."""
         out: dict[str, float] = {}
+        if self.native.directory is not None:
+            out["numba"] = warm_numba()
         for mid in model_ids if model_ids is not None else builtin_ids():
             t0 = time.perf_counter()
             try:
@@ -349,7 +360,7 @@ class ModelService:
         key = model_key(d.model.data) + repr(sorted((str(k), v) for k, v in values.items())) + ("|speeds" if speeds else "")
         hit = self._numeric.get(key)
         if hit is None:
-            hit = compile_numeric(d, values, speeds)
+            hit = compile_numeric(d, values, speeds, native=self.native)
             self._numeric.put(key, hit)
         return hit
 
