@@ -324,6 +324,8 @@ def spatial_arms(quick: bool) -> list[tuple[str, str, str]]:
     arms = [("elbow_arm.urdf", (ROBOTS / "elbow_arm.urdf").read_text(), "numeric"),
             ("elbow_arm.urdf", (ROBOTS / "elbow_arm.urdf").read_text(), "symbolic"),
             ("pan_tilt.urdf", (ROBOTS / "pan_tilt.urdf").read_text(), "symbolic")]
+    if not quick:  # the 6-DOF industrial-style built-in (axis-aligned joints, as most real arms)
+        arms.append(("six_axis_arm.urdf", (ROBOTS / "six_axis_arm.urdf").read_text(), "numeric"))
     for n, parameters in ((4, "symbolic"), (6, "numeric")):
         if n == 6 and quick:
             continue
@@ -450,6 +452,7 @@ def main() -> None:
     parser.add_argument("--no-planar", action="store_true")
     parser.add_argument("--no-spatial", action="store_true")
     parser.add_argument("--no-http", action="store_true")
+    parser.add_argument("--arms", default="", help="only the spatial arms whose label contains this")
     args = parser.parse_args()
     import subprocess
 
@@ -457,10 +460,10 @@ def main() -> None:
     print(f"commit {commit or '?'}, sympy {sp.__version__}, {mp.cpu_count()} cores; --max-seconds {args.max_seconds:g}")
     if not args.no_planar:
         bench_planar(args.max_n, args.repeat, args.max_seconds)
-    arms = spatial_arms(args.quick)
+    arms = [a for a in spatial_arms(args.quick) if args.arms in a[0]]
     timeouts = set() if args.no_spatial else bench_spatial(arms, args.repeat, args.max_seconds)
     if not args.no_http:
-        bench_http([a for a in arms if a[0].startswith("random_chain")], args.repeat, args.max_seconds, timeouts)
+        bench_http([a for a in arms if a[0].startswith(("random_chain", "six_axis"))], args.repeat, args.max_seconds, timeouts)
         print(f"\ncached POST /api/derive (two_link_arm, loopback HTTP): {http_cached() * 1000:.2f} ms median")
 
 
