@@ -25,6 +25,7 @@ from lagrangelab.core.errors import ERROR_CODES, ModelError
 from lagrangelab.core.model.builtin import builtin_data
 from lagrangelab.core.model.expressions import FUNCTIONS, ExpressionLimits, parse_expression
 from lagrangelab.core.model.model import load_model
+from urdf_hostile import HOSTILE_IDS, HOSTILE_URDFS
 
 WHERE = "model.bodies[1].com[0]"
 
@@ -146,6 +147,17 @@ def test_hostile_answer_to_check_is_a_4xx(client, expr, code, fragment):
         return
     detail = assert_error_shape(resp)
     assert detail["error"] in ("parse_error", "too_large", "unknown_symbol", "bad_shape")
+
+
+@pytest.mark.parametrize(("source", "code", "where"), HOSTILE_URDFS, ids=HOSTILE_IDS)
+def test_hostile_urdf_is_a_4xx_and_the_server_lives_on(client, source, code, where):
+    """Issue 13: a URDF is input too. Each hostile file is refused with its code and place (no file
+    or URL it names is opened: an entity is refused before parsing), and the server answers next."""
+    r = client.post("/api/models/import", json={"format": "urdf", "source": source})
+    detail = assert_error_shape(r)
+    assert (detail["error"], detail["where"]) == (code, where)
+    assert "passwd" not in r.text and "lol" * 50 not in r.text
+    assert client.post("/api/derive", json={"model": "pendulum"}).status_code == 200
 
 
 def test_million_character_string_is_refused_quickly(client):
