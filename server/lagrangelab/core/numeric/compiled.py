@@ -54,8 +54,34 @@ __all__ = ["NumericCore", "NumericModel", "numeric_core", "compile_numeric", "co
 PIVOT_TOLERANCE = 1e-12
 
 
+#: terms per parenthesised group when a sum is printed as code
+SUM_CHUNK = 200
+
+
+class _ChunkedSums:
+    """Print a long sum as (t1 + … + t200) + (t201 + …) + …: Python parses ``a + b + c …`` as a
+    left-nested tree whose depth is the number of terms, and refuses to compile past a few
+    thousand (a six-joint arm's expanded M entries reach that); grouped, the depth is about
+    n/200 + 200."""
+
+    def _print_Add(self, expr: Any, order: Any = None) -> str:
+        terms = list(expr.args)
+        if len(terms) <= SUM_CHUNK:
+            return super()._print_Add(expr, order)
+        groups = [sp.Add(*terms[k:k + SUM_CHUNK]) for k in range(0, len(terms), SUM_CHUNK)]
+        return " + ".join(f"({super(_ChunkedSums, self)._print_Add(g, order) if g.is_Add else self._print(g)})" for g in groups)
+
+
+class _ChunkedPython(_ChunkedSums, PythonCodePrinter):
+    pass
+
+
+class _ChunkedNumPy(_ChunkedSums, NumPyPrinter):
+    pass
+
+
 def _lambdify(args: list, expr: Any) -> Callable:
-    return sp.lambdify(args, expr, modules="numpy", cse=True)
+    return sp.lambdify(args, expr, modules="numpy", cse=True, printer=_ChunkedNumPy({"fully_qualified_modules": True}))
 
 
 class _Lazy:
@@ -93,9 +119,9 @@ class _Printer:
 
     def __init__(self, backend: str) -> None:
         if backend == "math":
-            self._p = PythonCodePrinter({"fully_qualified_modules": True})
+            self._p = _ChunkedPython({"fully_qualified_modules": True})
         elif backend == "numpy":
-            self._p = NumPyPrinter({"fully_qualified_modules": True})
+            self._p = _ChunkedNumPy({"fully_qualified_modules": True})
         else:  # pragma: no cover - programming error
             raise AssertionError(backend)
 
