@@ -10,11 +10,8 @@ something builds its own service instead.
 
 from __future__ import annotations
 
-import contextlib
 import functools
-import threading
-import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 
 import pytest
 
@@ -55,25 +52,3 @@ def builtin_params(ids: Iterable[str] | None = None, xfail: dict[str, str] | Non
 def shared_service() -> ModelService:
     """The session's shared service (built on the first call)."""
     return build_service(Settings())
-
-
-@contextlib.contextmanager
-def serving(app: object, name: str) -> Iterator[str]:
-    """Serve ``app`` under uvicorn in a thread on a free port of 127.0.0.1; yields its base URL and
-    stops it on leaving (waits for the outcome — started, or the thread gone — never a fixed time)."""
-    import uvicorn
-
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True, name=name)
-    thread.start()
-    deadline = time.monotonic() + 60
-    while not server.started:
-        if time.monotonic() > deadline or not thread.is_alive():
-            pytest.fail("the app server did not start")
-        time.sleep(0.05)
-    port = server.servers[0].sockets[0].getsockname()[1]  # port 0: the OS picked a free one
-    try:
-        yield f"http://127.0.0.1:{port}"
-    finally:
-        server.should_exit = True
-        thread.join(timeout=30)

@@ -7,23 +7,42 @@ The server is the real app (``create_app()``) under uvicorn in a thread, on a fr
 from __future__ import annotations
 
 import shutil
+import socket
+import threading
+import time
 from collections.abc import Iterator
 
 import pytest
-
-from shared import serving
 
 ARGS = ["--no-sandbox", "--disable-background-networking", "--enable-unsafe-swiftshader", "--disable-gpu",
         "--disable-quic", "--no-first-run", "--disable-component-update", "--disable-sync"]
 
 
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 @pytest.fixture(scope="session")
 def app_server() -> Iterator[str]:
     """Base URL of the running app (stopped at the end of the session)."""
+    import uvicorn
+
     from lagrangelab.api.app import create_app
 
-    with serving(create_app(), "browser-test-server") as url:
-        yield url
+    port = _free_port()
+    server = uvicorn.Server(uvicorn.Config(create_app(), host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True, name="browser-test-server")
+    thread.start()
+    deadline = time.monotonic() + 60
+    while not server.started:
+        if time.monotonic() > deadline or not thread.is_alive():
+            pytest.fail("the app server did not start")
+        time.sleep(0.05)
+    yield f"http://127.0.0.1:{port}"
+    server.should_exit = True
+    thread.join(timeout=30)
 
 
 @pytest.fixture(scope="session")

@@ -10,15 +10,17 @@ from __future__ import annotations
 
 import io
 import os
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+import uvicorn
 from PIL import Image
 
 from lagrangelab.api.app import create_app
-from shared import fast_builtin_ids, serving
+from shared import fast_builtin_ids
 
 pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
 
@@ -31,8 +33,18 @@ def app_url():
         # kept out of the default run (shared.SLOW_BUILTINS), is left to tests/test_scene.py's slow test
         app.state.service.derive(mid)
     print(f"derivations {time.perf_counter() - t0:.1f} s")
-    with serving(app, "scene-test-server") as url:
-        yield app, url
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))
+    th = threading.Thread(target=server.run, daemon=True, name="scene-test-server")
+    th.start()
+    deadline = time.time() + 30
+    while not server.started and time.time() < deadline:
+        time.sleep(0.05)
+    assert server.started
+    port = server.servers[0].sockets[0].getsockname()[1]  # port 0: the OS picked a free one
+    yield app, f"http://127.0.0.1:{port}"
+    server.should_exit = True
+    th.join(timeout=15)
+    assert not th.is_alive()
     assert app.state.scene_host.server is None  # the lifespan stopped the viser server
 
 

@@ -11,17 +11,18 @@ from __future__ import annotations
 import io
 import math
 import os
+import threading
 import time
 from pathlib import Path
 
 import httpx
 import numpy as np
 import pytest
+import uvicorn
 from PIL import Image
 
 from lagrangelab.api.app import create_app
 from lagrangelab.scene.tree_scene import TreeSession
-from shared import serving
 
 pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
 
@@ -32,8 +33,18 @@ HIDE_GUI = "body * {visibility: hidden !important} canvas {visibility: visible !
 @pytest.fixture(scope="module")
 def app_url():
     app = create_app()
-    with serving(app, "tree-scene-test-server") as url:
-        yield app, url
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))
+    th = threading.Thread(target=server.run, daemon=True, name="tree-scene-test-server")
+    th.start()
+    deadline = time.time() + 30
+    while not server.started and time.time() < deadline:
+        time.sleep(0.05)
+    assert server.started
+    port = server.servers[0].sockets[0].getsockname()[1]
+    yield app, f"http://127.0.0.1:{port}"
+    server.should_exit = True
+    th.join(timeout=15)
+    assert not th.is_alive()
 
 
 def _wait(cond, timeout_s: float = 30.0) -> bool:
