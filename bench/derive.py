@@ -70,45 +70,10 @@ OVERHEAD_S = 120.0
 
 # ---- the planar arm ---------------------------------------------------------------------------
 
-def lagranges_method(n: int) -> tuple[float, sp.Matrix, sp.Matrix]:
-    """LagrangesMethod for the same arm: build, form the equations, read M and forcing."""
-    t0 = time.perf_counter()
-    q = me.dynamicsymbols(f"q1:{n + 1}")
-    m = sp.symbols(f"m1:{n + 1}")
-    l = sp.symbols(f"l1:{n + 1}")
-    lc = sp.symbols(f"lc1:{n + 1}")
-    inertia = sp.symbols(f"I1:{n + 1}")
-    g = sp.Symbol("g")
-    N = me.ReferenceFrame("N")
-    O = me.Point("O")
-    O.set_vel(N, 0)
-    frames, bodies, loads = [], [], []
-    prev_frame, joint = N, O
-    for i in range(n):
-        A = prev_frame.orientnew(f"A{i}", "Axis", [q[i], prev_frame.z])
-        A.set_ang_vel(N, sum((qj.diff() for qj in q[: i + 1]), 0) * N.z)
-        G = joint.locatenew(f"G{i}", lc[i] * A.x)
-        G.v2pt_theory(joint, N, A)
-        body = me.RigidBody(f"B{i}", G, A, m[i], (me.inertia(A, 0, 0, inertia[i]), G))
-        bodies.append(body)
-        loads.append((G, -m[i] * g * N.y))
-        nxt = joint.locatenew(f"P{i}", l[i] * A.x)
-        nxt.v2pt_theory(joint, N, A)
-        frames.append(A)
-        prev_frame, joint = A, nxt
-    L = me.Lagrangian(N, *bodies)
-    LM = me.LagrangesMethod(L, q, forcelist=loads, frame=N)
-    LM.form_lagranges_equations()
-    M = LM.mass_matrix
-    F = LM.forcing
-    return time.perf_counter() - t0, M, F
-
-
-def kanes_method(n: int) -> tuple[float, sp.Matrix, sp.Matrix, list, list]:
-    """KanesMethod for the same arm, u_i = q̇_i: build, form the equations, read M and forcing."""
-    t0 = time.perf_counter()
-    q = me.dynamicsymbols(f"q1:{n + 1}")
-    u = me.dynamicsymbols(f"u1:{n + 1}")
+def _planar_chain(n: int, q: list, rates: list) -> tuple[Any, list, list]:
+    """The arm in sympy.physics.mechanics: frame N, the rigid bodies (link i turning by q_i about
+    z relative to link i − 1, its centre at lc_i along its x axis, ω_i = Σ_{j≤i} rates_j ẑ) and the
+    weights −m_i g ŷ."""
     m = sp.symbols(f"m1:{n + 1}")
     l = sp.symbols(f"l1:{n + 1}")
     lc = sp.symbols(f"lc1:{n + 1}")
@@ -121,7 +86,7 @@ def kanes_method(n: int) -> tuple[float, sp.Matrix, sp.Matrix, list, list]:
     prev_frame, joint = N, O
     for i in range(n):
         A = prev_frame.orientnew(f"A{i}", "Axis", [q[i], prev_frame.z])
-        A.set_ang_vel(N, sum(u[: i + 1], 0) * N.z)
+        A.set_ang_vel(N, sum(rates[: i + 1], 0) * N.z)
         G = joint.locatenew(f"G{i}", lc[i] * A.x)
         G.v2pt_theory(joint, N, A)
         bodies.append(me.RigidBody(f"B{i}", G, A, m[i], (me.inertia(A, 0, 0, inertia[i]), G)))
@@ -129,11 +94,28 @@ def kanes_method(n: int) -> tuple[float, sp.Matrix, sp.Matrix, list, list]:
         nxt = joint.locatenew(f"P{i}", l[i] * A.x)
         nxt.v2pt_theory(joint, N, A)
         prev_frame, joint = A, nxt
+    return N, bodies, loads
+
+
+def lagranges_method(n: int) -> tuple[float, sp.Matrix, sp.Matrix]:
+    """LagrangesMethod for the same arm: build, form the equations, read M and forcing."""
+    t0 = time.perf_counter()
+    q = me.dynamicsymbols(f"q1:{n + 1}")
+    N, bodies, loads = _planar_chain(n, q, [qi.diff() for qi in q])
+    LM = me.LagrangesMethod(me.Lagrangian(N, *bodies), q, forcelist=loads, frame=N)
+    LM.form_lagranges_equations()
+    return time.perf_counter() - t0, LM.mass_matrix, LM.forcing
+
+
+def kanes_method(n: int) -> tuple[float, sp.Matrix, sp.Matrix, list, list]:
+    """KanesMethod for the same arm, u_i = q̇_i: build, form the equations, read M and forcing."""
+    t0 = time.perf_counter()
+    q = me.dynamicsymbols(f"q1:{n + 1}")
+    u = me.dynamicsymbols(f"u1:{n + 1}")
+    N, bodies, loads = _planar_chain(n, q, u)
     KM = me.KanesMethod(N, q_ind=q, u_ind=u, kd_eqs=[qi.diff() - ui for qi, ui in zip(q, u)])
     KM.kanes_equations(bodies, loads)
-    M = KM.mass_matrix
-    F = KM.forcing
-    return time.perf_counter() - t0, M, F, q, u
+    return time.perf_counter() - t0, KM.mass_matrix, KM.forcing, q, u
 
 
 def ours(n: int) -> tuple[float, Any, sp.Matrix, sp.Matrix]:

@@ -121,6 +121,13 @@ def _fail(message: str, where: str) -> ModelError:
     return ModelError("bad_shape", message, where)
 
 
+def _known_fields(raw: dict, allowed: set[str], kind: str, where: str) -> None:
+    """Refuse the first field (alphabetically) that a ``kind`` object does not have, at its place."""
+    unknown = sorted(set(raw) - allowed)
+    if unknown:
+        raise _fail(f"Unknown {kind} field '{unknown[0]}'.", f"{where}.{unknown[0]}")
+
+
 def _origin(value: Any, where: str, vector: Callable[[Any, str], sp.Matrix]) -> tuple[sp.Matrix, sp.Matrix]:
     if value is None:
         return sp.zeros(3, 1), sp.zeros(3, 1)
@@ -173,9 +180,7 @@ def read_links(
         at = f"{where}[{i}]"
         if not isinstance(raw, dict):
             raise _fail("A link must be an object.", at)
-        unknown = set(raw) - {"name", "parent", "joint", "inertial", "visual"}
-        if unknown:
-            raise _fail(f"Unknown link field '{sorted(unknown)[0]}'.", f"{at}.{sorted(unknown)[0]}")
+        _known_fields(raw, {"name", "parent", "joint", "inertial", "visual"}, "link", at)
         name = raw.get("name")
         if not isinstance(name, str) or not is_valid_name(name) or len(name) > 64:
             raise _fail("A link needs a 'name' (a plain name: letters, digits, _).", f"{at}.name")
@@ -233,9 +238,7 @@ def _check_visual(value: Any, where: str) -> None:
 def _read_joint(raw: Any, where: str, coordinates: dict[str, sp.Symbol], vector: Callable[[Any, str], sp.Matrix]) -> Joint:
     if not isinstance(raw, dict):
         raise _fail("A link with a parent needs a 'joint' (type, coordinate, axis, origin).", where)
-    unknown = set(raw) - {"type", "coordinate", "axis", "origin", "limit"}
-    if unknown:
-        raise _fail(f"Unknown joint field '{sorted(unknown)[0]}'.", f"{where}.{sorted(unknown)[0]}")
+    _known_fields(raw, {"type", "coordinate", "axis", "origin", "limit"}, "joint", where)
     kind = raw.get("type")
     if kind not in JOINT_TYPES:
         raise ModelError("unsupported_joint" if isinstance(kind, str) else "bad_shape",
@@ -260,9 +263,7 @@ def _read_inertial(link: Link, raw: Any, where: str, vector: Callable[[Any, str]
                    matrix3: Callable[[Any, str], sp.Matrix], scalar: Callable[[Any, str], sp.Expr]) -> None:
     if not isinstance(raw, dict) or "mass" not in raw:
         raise _fail("An inertial is {'mass', 'origin'?, 'inertia'?: 3×3}.", where)
-    unknown = set(raw) - {"mass", "origin", "inertia"}
-    if unknown:
-        raise _fail(f"Unknown inertial field '{sorted(unknown)[0]}'.", f"{where}.{sorted(unknown)[0]}")
+    _known_fields(raw, {"mass", "origin", "inertia"}, "inertial", where)
     link.mass = scalar(raw["mass"], f"{where}.mass")
     link.com, link.com_rpy = _origin(raw.get("origin"), f"{where}.origin", vector)
     link.inertia = matrix3(raw["inertia"], f"{where}.inertia") if raw.get("inertia") is not None else None

@@ -62,25 +62,13 @@ def polynomial_form(expr: sp.Expr) -> sp.Expr | None:
     """The reduced polynomial of a trigonometric polynomial in single angles (exact), or None
     when ``expr`` is not one (an angle sum, a function of the state inside a sine, a division by
     a symbol)."""
-    angles = single_angles(expr)
-    if angles is None:
+    ring = TrigRing.build([expr])
+    if ring is None:
         return None
-    sines = [sp.Dummy(f"s_{a}") for a in angles]
-    cosines = [sp.Dummy(f"c_{a}") for a in angles]
-    swap = {sp.sin(a): s for a, s in zip(angles, sines)} | {sp.cos(a): c for a, c in zip(angles, cosines)}
-    poly_expr = expr.xreplace(swap)
-    others = sorted(poly_expr.free_symbols - set(sines) - set(cosines), key=str)
-    gens = [*sines, *cosines, *others]
-    names = tuple(f"x{k}" for k in range(len(gens)))
-    R, rgens = _ring(names)
     try:
-        p = R.from_expr(poly_expr.xreplace(dict(zip(gens, sp.symbols(names)))))
+        return ring.back(ring.to(expr))
     except (ValueError, CoercionFailed):
         return None
-    n = len(angles)
-    p = _reduce(p, list(rgens[:n]), list(rgens[n:2 * n]))
-    back = dict(zip(sp.symbols(names), [*(sp.sin(a) for a in angles), *(sp.cos(a) for a in angles), *others]))
-    return p.as_expr().xreplace(back)
 
 
 class TrigRing:
