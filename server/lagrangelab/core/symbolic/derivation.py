@@ -107,6 +107,9 @@ class Derivation:
     seconds: float = 0.0
     #: "fourier" or "polynomial": the basis its trigonometric polynomials are written in
     trig_basis: str = "fourier"
+    #: what the steps computed in (:mod:`.algebra`): "fourier ring", "polynomial ring" or
+    #: "expression trees"
+    algebra: str = "expression trees"
     #: the equations in the model's speeds (:mod:`.speeds`), when it declares them
     speeds: Any = None
     #: the floating planar body's commentary (:mod:`.planar_body`), when the structure fits
@@ -192,14 +195,33 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     >>> d.equations[0]
     m*(g*l*sin(theta) + l**2*theta_ddot)
     """
+    from lagrangelab.core.symbolic.fourier_ring import NotInRing
+
+    start = time.perf_counter()
+    emitted: set[str] = set()
+
+    def once(st: Step) -> None:  # a step already streamed is not streamed again by the retry
+        if st.id not in emitted:
+            emitted.add(st.id)
+            if on_step is not None:
+                on_step(st)
+
+    try:
+        d = _derive(model, once, rings=True)
+    except NotInRing:  # a later expression left the ring: start again on expression trees
+        d = _derive(model, once, rings=False)
+    d.seconds = time.perf_counter() - start
+    return d
+
+
+def _derive(model: Model, on_step: Callable[[Step], None] | None, rings: bool) -> Derivation:
     from lagrangelab.core.symbolic.planar_body import extend_planar_body
     from lagrangelab.core.symbolic.speeds import derive_speeds, speed_steps
     from lagrangelab.core.symbolic.steps import COMPUTE_ORDER, Work
 
-    start = time.perf_counter()
     d = Derivation(model=model)
     d.trig_basis = basis_of(model)
-    work = Work(d, sorted(model.mass_symbols, key=str))
+    work = Work(d, sorted(model.mass_symbols, key=str), rings=rings)
     out = _InOrder(d, on_step)
     with trig_basis(d.trig_basis):
         for fn in COMPUTE_ORDER:
@@ -211,7 +233,6 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
 
             _run(speeds, d, out)
             _run(extend_planar_body, d, out)
-    d.seconds = time.perf_counter() - start
     return d
 
 

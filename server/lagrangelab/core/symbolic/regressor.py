@@ -15,7 +15,7 @@ to each other, which gives the familiar grouped parameters (``I1 + m1*lc1**2 + m
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import sympy as sp
 
@@ -59,23 +59,21 @@ def regressor(equations: Sequence[sp.Expr], parameters: Sequence[sp.Symbol]) -> 
     return Y, theta
 
 
-def base_parameters(Y: sp.Matrix, theta: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
+def base_parameters(Y: sp.Matrix, theta: sp.Matrix, prints: Sequence[Sequence[complex]] | None = None,
+                    proportional: Callable[[int, int, sp.Rational], bool] | None = None) -> tuple[sp.Matrix, sp.Matrix]:
     """Merge columns of Y that are constant multiples of an earlier column.
 
     If Y[:, j] = c · Y[:, i] for a number c, then Y_i θ_i + Y_j θ_j = Y_i (θ_i + c θ_j).
-    Candidates are found by numeric fingerprints (the column at two random states) and each
-    merge is confirmed exactly.
+    Candidates are found by numeric fingerprints (``prints``: each column's entries at two random
+    states; computed here when not given) and each merge is confirmed exactly (``proportional(j,
+    i, c)``: Y[:, j] = c Y[:, i]; by ``expand`` when not given).
     """
-    import random
-
     n, p = Y.shape
-    syms = sorted(Y.free_symbols, key=str)
-    rng = random.Random(5)
-    points = [{s: sp.Float(rng.uniform(0.3, 1.7), 20) for s in syms} for _ in range(2)]
-    prints = []
-    for j in range(p):
-        col = Y[:, j]
-        prints.append([complex(sp.N(e.xreplace(pt))) for pt in points for e in col])
+    if prints is None:
+        prints = _fingerprints(Y)
+    if proportional is None:
+        def proportional(j: int, i: int, c: sp.Rational) -> bool:
+            return all(sp.expand(a - c * b) == 0 for a, b in zip(Y[:, j], Y[:, i]))
     keep: list[int] = []
     merged: list[sp.Expr] = []
     for j in range(p):
@@ -88,7 +86,7 @@ def base_parameters(Y: sp.Matrix, theta: sp.Matrix) -> tuple[sp.Matrix, sp.Matri
             ratio = fj[pivot] / fi[pivot]
             if all(abs(a - ratio * b) <= 1e-9 * (1 + abs(a)) for a, b in zip(fj, fi)):
                 exact = sp.nsimplify(ratio.real, rational=True, tolerance=1e-10)
-                if all(sp.expand(a - exact * b) == 0 for a, b in zip(Y[:, j], Y[:, i])):
+                if proportional(j, i, exact):
                     merged[idx] += exact * theta[j]
                     break
         else:
@@ -96,3 +94,13 @@ def base_parameters(Y: sp.Matrix, theta: sp.Matrix) -> tuple[sp.Matrix, sp.Matri
             merged.append(theta[j])
     Yb = Y[:, keep] if keep else sp.zeros(n, 0)
     return Yb, sp.Matrix([sp.factor_terms(m) for m in merged]) if merged else sp.zeros(0, 1)
+
+
+def _fingerprints(Y: sp.Matrix) -> list[list[complex]]:
+    """Each column's entries at two random states (the same states for every column)."""
+    import random
+
+    syms = sorted(Y.free_symbols, key=str)
+    rng = random.Random(5)
+    points = [{s: sp.Float(rng.uniform(0.3, 1.7), 20) for s in syms} for _ in range(2)]
+    return [[complex(sp.N(e.xreplace(pt))) for pt in points for e in Y[:, j]] for j in range(Y.shape[1])]

@@ -20,6 +20,7 @@ import sympy as sp
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.expressions import latex_name
 from lagrangelab.core.model.model import Model
+from lagrangelab.core.symbolic.algebra import ExprAlgebra, algebra_for
 from lagrangelab.core.symbolic.kinematics import (
     angular_velocity_body,
     body_rate_matrix,
@@ -29,21 +30,15 @@ from lagrangelab.core.symbolic.kinematics import (
 from lagrangelab.core.symbolic.properties import (
     is_symmetric,
     positive_definite,
-    skew_symmetric,
     tree_positive_definite,
 )
-from lagrangelab.core.symbolic.regressor import base_parameters, regressor
 from lagrangelab.core.symbolic.simplify import (
     display,
-    factor_groups,
     is_zero,
     numerically_zero,
-    scale,
     textbook,
     textbook_matrix,
-    trig_expand,
 )
-from lagrangelab.core.symbolic.trig_ring import TrigRing
 
 __all__ = ["Work", "COMPUTE_ORDER"]
 
@@ -54,7 +49,11 @@ class Work:
 
     d: Any  # the Derivation
     collect_by: list[sp.Symbol]
-    x: dict[str, Any] = field(default_factory=dict)  # expanded forms by name (Mx, dM, Cx, ...)
+    x: dict[str, Any] = field(default_factory=dict)  # the algebra's elements by name (Mx, dM, Cx, ...)
+    alg: ExprAlgebra = field(default_factory=ExprAlgebra)
+    #: False: compute on expression trees even where a ring would do (the fallback of a model
+    #: whose later expressions leave the ring)
+    rings: bool = True
 
     @property
     def m(self) -> Model:
@@ -65,6 +64,22 @@ class Work:
 
     def disp(self, e: sp.Expr) -> sp.Expr:
         return display(e, self.collect_by)
+
+    def show(self, x: Any) -> sp.Expr:
+        """The display form of an element of the algebra."""
+        return self.alg.display(x, self.collect_by)
+
+    def sum(self, terms: Any) -> Any:
+        return self.alg.sum(terms)
+
+    def scale(self, x: Any, factor: sp.Expr) -> Any:
+        return self.alg.scale(x, factor)
+
+    def td(self, x: Any) -> Any:
+        """dx/dt = Σ_i ∂x/∂q_i q̇_i + ∂x/∂q̇_i q̈_i along the motion."""
+        A, m = self.alg, self.m
+        return A.sum([*(A.scale(A.diff(x, qi), qdi) for qi, qdi in zip(m.q, m.qd)),
+                      *(A.scale(A.diff(x, qdi), qddi) for qdi, qddi in zip(m.qd, m.qdd))])
 
 
 def _step(step_id: str, title: str, text: str, equations: list | None = None) -> Any:
@@ -132,6 +147,8 @@ def virtual_displacements(w: Work) -> list:
         eqs.append(_eq(f"J_{b.name}", rf"J_{{\mathrm{{{b.name}}}}}", J))
         eqs.append(_eq(f"delta_r_{b.name}", rf"\delta r_{{\mathrm{{{b.name}}}}}", (J * dq).applyfunc(sp.expand), r"$\delta r = J\,\delta q$"))
     _angular_velocities(w)
+    w.alg = _algebra(w)
+    d.algebra = w.alg.name
     return [_step(
         "virtual_displacements", "Virtual displacements",
         r"A virtual displacement is a small change $\delta q$ of the coordinates, imagined at a "
@@ -162,24 +179,46 @@ def _angular_velocities(w: Work) -> None:
         d.body_rates.append(W)
 
 
+def _algebra(w: Work) -> ExprAlgebra:
+    """The ring of every expression the steps will combine (:func:`.algebra.algebra_for`)."""
+    m, d = w.m, w.d
+    exprs = [e for J in d.jacobians for e in J] + [e for W in d.body_rates if W is not None for e in W]
+    exprs += [e for om in d.omega_body if om is not None for e in om]
+    for b in m.bodies:
+        exprs += [b.mass, *b.com, *(b.inertia if b.inertia is not None else []), *(b.rotation if b.rotation is not None else [])]
+    exprs += [*(m.gravity if m.gravity is not None else []), m.potential, m.dissipation]
+    exprs += [e for f in m.forces for e in [*f.point, *f.force]] + [e for tq in m.torques for e in tq.torque]
+    exprs += [e for c in m.constraints for e in ([c.expr] if c.kind == "holonomic" else list(c.row))]
+    if m.kinetic_energy is not None:
+        exprs.append(m.kinetic_energy)
+    if not w.rings:
+        return ExprAlgebra()
+    extra = [*m.parameters, *m.inputs, *(m.symbols[c.name] for c in m.constraints), *m.qd, *m.qdd]
+    return algebra_for(exprs, [*m.q, *m.qd, *m.qdd, m.t], extra, d.trig_basis)
+
+
 def generalized_forces(w: Work) -> list:
     """τ = Σ J_iᵀ F_i + Σ (∂ω_i/∂q̇)ᵀ T_i; gravity's −∂V/∂q checked; V made here."""
-    m, d, n = w.m, w.d, w.m.n
+    m, d, n, A = w.m, w.d, w.m.n, w.alg
     V = sp.Integer(0)
     if m.gravity is not None:
         for b in m.bodies:
             V += -b.mass * (m.gravity.T * b.com)[0, 0]
-    V = w.tb(V + m.potential)
-    w.x["V"] = V
+    Vx = w.x["V"] = A.to(V + m.potential)
     eqs = []
     Qg = sp.zeros(n, 1)
     if m.gravity is not None:
         for b, J in zip(m.bodies, d.jacobians):
             Qg += J.T * (b.mass * m.gravity)
-        Qg = Qg.applyfunc(w.tb)
+    Qgx = w.x["Qg"] = [A.to(e) for e in Qg]
+    if m.gravity is not None:
+        Qg = sp.Matrix([w.show(e) for e in Qgx])
         eqs.append(_eq("Q_gravity", r"Q_{\mathrm{gravity}} = \sum_i J_i^\top m_i \mathbf{g}", Qg))
-    grav_check = all(is_zero(Qg[k] + sp.diff(V - m.potential, m.q[k])) for k in range(n))
-    Q = _applied_force(w).applyfunc(w.tb)
+    V_gravity = Vx - A.to(m.potential)
+    grav_check = all(A.is_zero(Qgx[k] + A.diff(V_gravity, m.q[k])) for k in range(n))
+    Q_raw = _applied_force(w)
+    w.x["Qx"] = [A.to(e) for e in Q_raw]
+    Q = sp.Matrix([w.show(e) for e in w.x["Qx"]])
     d.inputs_direct = not (Q.free_symbols & set(m.inputs))
     if d.inputs_direct and len(m.inputs) != n:
         raise ModelError(
@@ -189,7 +228,6 @@ def generalized_forces(w: Work) -> list:
             "model.inputs",
         )
     d.external_forces = Q
-    w.x["Qg"] = Qg
     if m.forces or m.torques:
         eqs.append(_eq("Q_applied", r"Q = \sum_p J_p^\top F_p + \sum_i \left(\frac{\partial \omega_i}{\partial \dot q}\right)^\top T_i", Q))
     if d.inputs_direct:
@@ -240,7 +278,7 @@ def kinetic_energy(w: Work) -> list:
 
 
 def _given_kinetic_energy(w: Work) -> list:
-    m, d = w.m, w.d
+    m, d, A = w.m, w.d, w.alg
     qdvec = sp.Matrix(m.qd)
     K = w.tb(m.kinetic_energy)
     M = textbook_matrix(sp.hessian(K, m.qd), w.collect_by)
@@ -252,41 +290,31 @@ def _given_kinetic_energy(w: Work) -> list:
             "model.kinetic_energy",
         )
     d.kinetic_energy, d.mass_matrix = K, M
-    w.x["Mx"] = M.applyfunc(trig_expand)
+    w.x["K"] = A.to(K)
+    w.x["Mx"] = [[A.to(M[i, j]) for j in range(m.n)] for i in range(m.n)]
     return [_eq("K", "K", K, "given by the model")]
 
 
 def _body_kinetic_energy(w: Work) -> list:
-    """Per body M_i = m_i J_iᵀ J_i + W_iᵀ I_i W_i, product-to-sum'ed once (the real work of the
-    simplification), and K_i = ½ q̇ᵀ M_i q̇; checked against ½ m v·v + ½ ωᵀ I ω at random states
-    (a quadratic form is fixed by its values, so this also makes M its Hessian)."""
-    m, d, n = w.m, w.d, w.m.n
+    """Per body M_i = m_i J_iᵀ J_i + W_iᵀ I_i W_i, in the algebra (the products are the real work
+    of the simplification), and K_i = ½ q̇ᵀ M_i q̇; checked against ½ m v·v + ½ ωᵀ I ω (a quadratic
+    form is fixed by its values, so this also makes M its Hessian): identically in a ring, at
+    random states on expression trees."""
+    m, d, n, A = w.m, w.d, w.m.n, w.alg
     qd = m.qd
     eqs, K_terms = [], []
-    Mx = sp.zeros(n, n)
-    ring = _ring_of(w) if d.trig_basis == "polynomial" else None
-    Mr = [[ring.R.zero] * n for _ in range(n)] if ring else None
+    Mx = [[A.zero] * n for _ in range(n)]
     for b, J, W in zip(m.bodies, d.jacobians, d.body_rates):
-        rotating = W is not None and b.inertia is not None
-        Mi_x = sp.zeros(n, n)
-        if ring is not None:  # the products in the ring: M_i = m JᵀJ + WᵀIW, reduced once
-            Mi_r = _ring_body_mass_matrix(ring, b, J, W if rotating else None)
-            for i in range(n):
-                for j in range(i, n):
-                    Mr[i][j] = Mr[j][i] = Mr[i][j] + Mi_r[i][j]
-                    Mi_x[i, j] = Mi_x[j, i] = ring.back(Mi_r[i][j])
-        else:
-            Mi = b.mass * (J.T * J)
-            if rotating:
-                Mi += W.T * b.inertia * W
-            for i in range(n):
-                for j in range(i, n):
-                    Mi_x[i, j] = Mi_x[j, i] = trig_expand(Mi[i, j])
-        Mx += Mi_x
-        Kb_x = sp.Add(*[scale(Mi_x[i, j], qd[i] * qd[j] / 2) for i in range(n) for j in range(n)])
-        K_terms.append(Kb_x)
-        eqs.append(_eq(f"K_{b.name}", rf"K_{{\mathrm{{{b.name}}}}}", w.disp(Kb_x)))
-    K = w.disp(sp.Add(*K_terms))
+        Mi = _body_mass_matrix(A, b, J, W if W is not None and b.inertia is not None else None)
+        for i in range(n):
+            for j in range(i, n):
+                Mx[i][j] = Mx[i][j] + Mi[i][j]
+                Mx[j][i] = Mx[i][j]
+        Kb = A.sum([A.scale(Mi[i][j], qd[i] * qd[j] * (1 if i == j else 2) / 2) for i in range(n) for j in range(i, n)])
+        K_terms.append(Kb)
+        eqs.append(_eq(f"K_{b.name}", rf"K_{{\mathrm{{{b.name}}}}}", w.show(Kb)))
+    Kx = w.x["K"] = A.sum(K_terms)
+    K = w.show(Kx)
     eqs.append(_eq("K", "K", K))
     qdvec = sp.Matrix(qd)
     raw_K = sp.Integer(0)
@@ -295,42 +323,32 @@ def _body_kinetic_energy(w: Work) -> list:
         raw_K += b.mass * (v.T * v)[0, 0] / 2
         if om is not None and b.inertia is not None:
             raw_K += (om.T * b.inertia * om)[0, 0] / 2
-    ke_ok = numerically_zero(raw_K - K, trials=3)
+    ke_ok = A.equal(A.to(raw_K), Kx) if A.exact else numerically_zero(raw_K - K, trials=3)
     d.checks.kinetic_energy_matches_velocities = ke_ok
     d.checks.mass_matrix_constructions_agree = ke_ok
     d.kinetic_energy = K
-    d.mass_matrix = d.mass_matrix_jacobian = Mx.applyfunc(w.disp)
+    d.mass_matrix = d.mass_matrix_jacobian = sp.Matrix([[w.show(e) for e in row] for row in Mx])
     w.x["Mx"] = Mx
-    if ring is not None:
-        w.x["ring"], w.x["Mr"] = ring, Mr
     return eqs
 
 
-def _ring_of(w: Work) -> TrigRing | None:
-    """The polynomial ring of the derivation's Jacobians, rates and inertias (polynomial basis)."""
-    m, d = w.m, w.d
-    exprs = [e for J in d.jacobians for e in J] + [e for W in d.body_rates if W is not None for e in W]
-    exprs += [e for b in m.bodies for e in [b.mass, *(b.inertia if b.inertia is not None else [])]]
-    return TrigRing.build(exprs, [*m.qd, *m.qdd])
-
-
-def _ring_body_mass_matrix(ring: TrigRing, b: Any, J: sp.Matrix, W: sp.Matrix | None) -> list[list[Any]]:
-    """M_i = m_i J_iᵀ J_i + W_iᵀ I_i W_i in the ring (upper triangle filled, reduced)."""
+def _body_mass_matrix(A: ExprAlgebra, b: Any, J: sp.Matrix, W: sp.Matrix | None) -> list[list[Any]]:
+    """M_i = m_i J_iᵀ J_i + W_iᵀ I_i W_i in the algebra (upper triangle computed, mirrored)."""
     n = J.shape[1]
-    Jr = [[ring.to(J[r, c]) for c in range(n)] for r in range(3)]
-    mass = ring.to(b.mass)
+    Jr = [[A.to(J[r, c]) for c in range(n)] for r in range(3)]
+    mass = A.to(b.mass)
     IW = None
     if W is not None:
-        Wr = [[ring.to(W[r, c]) for c in range(n)] for r in range(3)]
-        Ir = [[ring.to(b.inertia[r, c]) for c in range(3)] for r in range(3)]
-        IW = [[sum((Ir[a][k] * Wr[k][j] for k in range(3)), ring.R.zero) for j in range(n)] for a in range(3)]
-    out = [[ring.R.zero] * n for _ in range(n)]
+        Wr = [[A.to(W[r, c]) for c in range(n)] for r in range(3)]
+        Ir = [[A.to(b.inertia[r, c]) for c in range(3)] for r in range(3)]
+        IW = [[A.sum(A.mul(Ir[a][k], Wr[k][j]) for k in range(3) if Ir[a][k] and Wr[k][j]) for j in range(n)] for a in range(3)]
+    out = [[A.zero] * n for _ in range(n)]
     for i in range(n):
         for j in range(i, n):
-            e = mass * sum((Jr[r][i] * Jr[r][j] for r in range(3)), ring.R.zero)
+            e = A.mul(mass, A.sum(A.mul(Jr[r][i], Jr[r][j]) for r in range(3) if Jr[r][i] and Jr[r][j]))
             if IW is not None:
-                e += sum((Wr[a][i] * IW[a][j] for a in range(3)), ring.R.zero)
-            out[i][j] = ring.reduce(e)
+                e = e + A.sum(A.mul(Wr[a][i], IW[a][j]) for a in range(3) if Wr[a][i] and IW[a][j])
+            out[i][j] = out[j][i] = e
     return out
 
 
@@ -354,27 +372,23 @@ def mass_matrix(w: Work) -> list:
 
 def christoffel(w: Work) -> list:
     """c_ijk = ½(∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k)."""
-    m, d, n = w.m, w.d, w.m.n
-    Mx, ring = w.x["Mx"], w.x.get("ring")
+    m, d, n, A = w.m, w.d, w.m.n, w.alg
+    Mx = w.x["Mx"]
     half = sp.Rational(1, 2)
-    if ring is not None:  # ∂M/∂q_i and the symbols in the ring (derivatives stay reduced)
-        Mr = w.x["Mr"]
-        dMr = [[[ring.diff(Mr[k][j], qi) if j >= k else None for j in range(n)] for k in range(n)] for qi in m.q]
-        for D in dMr:
+    dM = w.x["dM"] = []
+    for qi in m.q:  # ∂M/∂q_i, symmetric like M
+        D = [[A.zero] * n for _ in range(n)]
+        for k in range(n):
+            for j in range(k, n):
+                D[k][j] = D[j][k] = A.diff(Mx[k][j], qi)
+        dM.append(D)
+    cx = w.x["cx"] = [[[A.zero] * n for _ in range(n)] for _ in range(n)]
+    for i in range(n):
+        for j in range(i, n):
             for k in range(n):
-                for j in range(k):
-                    D[k][j] = D[j][k]
-        cr = w.x["cr"] = [[[(dMr[i][k][j] + dMr[j][k][i] - dMr[k][i][j]) * half for k in range(n)] for j in range(n)] for i in range(n)]
-        dM = w.x["dM"] = [sp.Matrix([[ring.back(e) for e in row] for row in D]) for D in dMr]
-        cx = w.x["cx"] = [[[ring.back(cr[i][j][k]) if j >= i else None for k in range(n)] for j in range(n)] for i in range(n)]
-        for i in range(n):
-            for j in range(i):
-                cx[i][j] = cx[j][i]
-    else:
-        dM = w.x["dM"] = [Mx.diff(qi) for qi in m.q]
-        cx = w.x["cx"] = [[[sp.Add(scale(dM[i][k, j], half), scale(dM[j][k, i], half), scale(dM[k][i, j], -half))
-                            for k in range(n)] for j in range(n)] for i in range(n)]
-    c = d.christoffel = [[[w.disp(cx[i][j][k]) for k in range(n)] for j in range(n)] for i in range(n)]
+                cx[i][j][k] = cx[j][i][k] = A.scale(dM[i][k][j] + dM[j][k][i] - dM[k][i][j], half)
+    shown = [[[w.show(cx[i][j][k]) if j >= i else None for k in range(n)] for j in range(n)] for i in range(n)]
+    c = d.christoffel = [[[shown[min(i, j)][max(i, j)][k] for k in range(n)] for j in range(n)] for i in range(n)]
     eqs = [_eq(f"c_{i + 1}{j + 1}{k + 1}", f"c_{{{i + 1}{j + 1}{k + 1}}}", c[i][j][k], f"$= c_{{{j + 1}{i + 1}{k + 1}}}$" if i != j else "")
            for i in range(n) for j in range(i, n) for k in range(n) if c[i][j][k] != 0]
     text = (
@@ -388,31 +402,31 @@ def christoffel(w: Work) -> list:
 
 def coriolis(w: Work) -> list:
     """C_kj = Σ_i c_ijk q̇_i (the choice that makes Ṁ − 2C skew-symmetric)."""
-    m, d, n = w.m, w.d, w.m.n
+    m, d, n, A = w.m, w.d, w.m.n, w.alg
     cx, qd = w.x["cx"], m.qd
-    Cx = w.x["Cx"] = sp.Matrix(n, n, lambda k, j: sp.Add(*[scale(cx[i][j][k], qd[i]) for i in range(n)]))
+    Cx = w.x["Cx"] = [[A.sum(A.scale(cx[i][j][k], qd[i]) for i in range(n)) for j in range(n)] for k in range(n)]
     params = set(m.parameters)
-    C = d.coriolis_matrix = Cx.applyfunc(lambda e: factor_groups(w.disp(e), params))
+    C = d.coriolis_matrix = sp.Matrix([[A.factored(e, w.collect_by, params) for e in row] for row in Cx])
+    Cqd = sp.Matrix([w.show(A.sum(A.scale(Cx[k][j], qd[j]) for j in range(n))) for k in range(n)])
     return [_step(
         "coriolis", "Coriolis and centrifugal matrix",
         r"$C_{kj} = \sum_i c_{ijk}\,\dot q_i$. Terms in $\dot q_i^2$ are centrifugal, terms in "
         r"$\dot q_i\dot q_j$ ($i \ne j$) Coriolis. Other matrices give the same $C\dot q$; this "
         r"choice is the one that makes $\dot M - 2C$ skew-symmetric.",
-        [_eq("C", r"C(q, \dot q)", C), _eq("Cqdot", r"C\dot q", (C * sp.Matrix(qd)).applyfunc(w.tb))],
+        [_eq("C", r"C(q, \dot q)", C), _eq("Cqdot", r"C\dot q", Cqd)],
     )]
 
 
 def gravity(w: Work) -> list:
-    """g(q) = ∂V/∂q; also the dissipation's ∂D/∂q̇ and the expanded Q for the later steps."""
-    m, d = w.m, w.d
-    gx = w.x["gx"] = sp.Matrix([sp.diff(trig_expand(w.x["V"]), qi) for qi in m.q])
-    d.gravity_vector = gx.applyfunc(w.disp)
-    d.potential_energy = w.x["V"]
-    Dx = trig_expand(m.dissipation) if m.dissipation != 0 else sp.Integer(0)
-    d.dissipation = w.disp(Dx)
-    damp_x = w.x["damp_x"] = sp.Matrix([sp.diff(Dx, qdi) for qdi in m.qd])
-    d.damping_vector = damp_x.applyfunc(w.disp)
-    w.x["Qx"] = d.external_forces.applyfunc(trig_expand)
+    """g(q) = ∂V/∂q; also the dissipation's ∂D/∂q̇ and the constraint forces for the later steps."""
+    m, d, A = w.m, w.d, w.alg
+    gx = w.x["gx"] = [A.diff(w.x["V"], qi) for qi in m.q]
+    d.gravity_vector = sp.Matrix([w.show(e) for e in gx])
+    d.potential_energy = w.show(w.x["V"])
+    Dx = A.to(m.dissipation)
+    d.dissipation = w.show(Dx)
+    damp_x = w.x["damp_x"] = [A.diff(Dx, qdi) for qdi in m.qd]
+    d.damping_vector = sp.Matrix([w.show(e) for e in damp_x])
     _constraints(w)
     return [_step(
         "gravity", "Gravity vector",
@@ -431,7 +445,7 @@ def _constraints(w: Work) -> None:
         d.multipliers = [m.symbols[c.name] for c in m.constraints]
     force = (A.T * sp.Matrix(d.multipliers)) if A is not None else sp.zeros(m.n, 1)
     w.x["constraint_force"] = force
-    w.x["cfx"] = force.applyfunc(trig_expand)
+    w.x["cfx"] = [w.alg.to(e) for e in force]
 
 
 # ---- D'Alembert ----------------------------------------------------------------------------------
@@ -474,6 +488,32 @@ def dalembert_check(m: Model, d: Any, canonical_inertial: sp.Matrix, trials: int
     return True
 
 
+def _dalembert_exact(w: Work, canonical_inertial: list[Any]) -> bool:
+    """Σ_i J_iᵀ m_i a_i + W_iᵀ(I_i ω̇_i + ω_i × I_i ω_i) = M q̈ + C q̇, identically in the ring.
+
+    a_i = d/dt (J_i q̇) and ω̇_i are the time derivatives along the motion (Newton-Euler per body).
+    """
+    m, d, n, A = w.m, w.d, w.m.n, w.alg
+    total = [A.zero] * n
+    for b, J, W, om in zip(m.bodies, d.jacobians, d.body_rates, d.omega_body):
+        Jr = [[A.to(J[r, c]) for c in range(n)] for r in range(3)]
+        ma = [A.mul(A.to(b.mass), w.td(A.sum(A.scale(Jr[r][c], m.qd[c]) for c in range(n)))) for r in range(3)]
+        parts = [(Jr, ma)]
+        if W is not None and b.inertia is not None:
+            Wr = [[A.to(W[r, c]) for c in range(n)] for r in range(3)]
+            Ir = [[A.to(b.inertia[r, c]) for c in range(3)] for r in range(3)]
+            omr = [A.to(e) for e in om]
+            Iom = [A.sum(A.mul(Ir[a][k], omr[k]) for k in range(3)) for a in range(3)]
+            Iomd = [A.sum(A.mul(Ir[a][k], w.td(omr[k])) for k in range(3)) for a in range(3)]
+            gyro = [A.mul(omr[1], Iom[2]) - A.mul(omr[2], Iom[1]), A.mul(omr[2], Iom[0]) - A.mul(omr[0], Iom[2]),
+                    A.mul(omr[0], Iom[1]) - A.mul(omr[1], Iom[0])]
+            parts.append((Wr, [Iomd[a] + gyro[a] for a in range(3)]))
+        for rows, force in parts:
+            for k in range(n):
+                total[k] = total[k] + A.sum(A.mul(rows[r][k], force[r]) for r in range(3) if rows[r][k] and force[r])
+    return all(A.equal(total[k], canonical_inertial[k]) for k in range(n))
+
+
 def dalembert(w: Work) -> list:
     """Σ (F_i − d/dt(m_i v_i))·δr_i = 0 split per coordinate; checked against M q̈ + C q̇."""
     m, d, n = w.m, w.d, w.m.n
@@ -485,12 +525,17 @@ def dalembert(w: Work) -> list:
             r"every admissible $\delta q$. This model gives its kinetic energy directly, so the "
             r"per-body inertia forces are not available; the energy route below gives the same balance.",
         )]
-    canonical_inertial = w.x["Mx"] * sp.Matrix(m.qdd) + w.x["Cx"] * sp.Matrix(m.qd)
-    ok = d.checks.dalembert_matches = dalembert_check(m, d, canonical_inertial)
-    balance = sp.Matrix([w.tb(canonical_inertial[k]) for k in range(n)])
+    A, Mx, Cx = w.alg, w.x["Mx"], w.x["Cx"]
+    ci = [A.sum([*(A.scale(Mx[k][j], m.qdd[j]) for j in range(n)), *(A.scale(Cx[k][j], m.qd[j]) for j in range(n))]) for k in range(n)]
+    if A.exact:
+        ok = _dalembert_exact(w, ci)
+    else:
+        ok = dalembert_check(m, d, sp.Matrix([A.back(e) for e in ci]))
+    d.checks.dalembert_matches = ok
+    balance = sp.Matrix([w.show(e) for e in ci])
     eqs = [_eq("dalembert", r"\sum_i \left(F_i - \frac{d}{dt}(m_i v_i)\right)^{\top} \delta r_i + \sum_i \left(T_i - \frac{d}{dt}(I_i\omega_i)\right)^{\top}\delta\theta_i", sp.Integer(0))]
     for k in range(n):
-        rhs_k = w.x["Qg"][k] + d.external_forces[k] + (m.inputs[k] if d.inputs_direct else 0) + w.x["constraint_force"][k]
+        rhs_k = d.gravity_generalized_force[k] + d.external_forces[k] + (m.inputs[k] if d.inputs_direct else 0) + w.x["constraint_force"][k]
         eqs.append(_eq(
             f"inertia_{k + 1}", rf"\sum_i m_i a_i^\top \frac{{\partial r_i}}{{\partial {latex_name(str(m.q[k]))}}} + \dots", balance[k],
             f"equals the applied generalized force on ${latex_name(str(m.q[k]))}$: ${sp.latex(rhs_k, symbol_names=m.latex_names)}$",
@@ -503,7 +548,7 @@ def dalembert(w: Work) -> list:
         r"$\sum_i m_i a_i^\top \partial r_i/\partial q_k$ (plus the rotational part) equals the "
         r"generalized applied force on $q_k$. Computed here directly from the accelerations, it "
         r"equals $M\ddot q + C\dot q$ from the energy route"
-        + (" (checked at random configurations)." if ok else " (the check FAILED).")
+        + ((" (checked: identical, term by term)." if A.exact else " (checked at random configurations).") if ok else " (the check FAILED).")
     )
     return [_step("dalembert", "D'Alembert's principle", text, eqs)]
 
@@ -522,7 +567,7 @@ def potential_energy(w: Work) -> list:
 
 def lagrangian(w: Work) -> list:
     d = w.d
-    d.lagrangian = w.tb(d.kinetic_energy - d.potential_energy)
+    d.lagrangian = w.show(w.x["K"] - w.x["V"])
     return [_step("lagrangian", "The Lagrangian", r"$L = K - V$, a function of $q$ and $\dot q$.", [_eq("L", "L", d.lagrangian)])]
 
 
@@ -535,7 +580,7 @@ def partial_qdot(w: Work) -> list:
     """∂L/∂q̇ = M q̇ (K = ½ q̇ᵀ M q̇)."""
     m, d, n = w.m, w.d, w.m.n
     Mx = w.x["Mx"]
-    d.partial_qdot = [w.disp(sp.Add(*[scale(Mx[k, j], m.qd[j]) for j in range(n)])) for k in range(n)]
+    d.partial_qdot = [w.show(w.sum(w.scale(Mx[k][j], m.qd[j]) for j in range(n))) for k in range(n)]
     return [_step(
         "partial_qdot", "∂L/∂q̇: generalized momenta",
         r"Differentiate $L$ with respect to each rate, holding $q$ fixed. Since "
@@ -549,10 +594,10 @@ def time_derivative_step(w: Work) -> list:
     m, d, n = w.m, w.d, w.m.n
     Mx, dM, qd, qdd = w.x["Mx"], w.x["dM"], m.qd, m.qdd
     tdv_x = w.x["tdv_x"] = [
-        sp.Add(*[scale(Mx[k, j], qdd[j]) for j in range(n)], *[scale(dM[i][k, j], qd[i] * qd[j]) for i in range(n) for j in range(n)])
+        w.sum([*(w.scale(Mx[k][j], qdd[j]) for j in range(n)), *(w.scale(dM[i][k][j], qd[i] * qd[j]) for i in range(n) for j in range(n))])
         for k in range(n)
     ]
-    d.time_derivative = [w.disp(e) for e in tdv_x]
+    d.time_derivative = [w.show(e) for e in tdv_x]
     return [_step(
         "time_derivative", "d/dt ∂L/∂q̇",
         r"Take the total time derivative along the motion: every $q_i$ and $\dot q_i$ depends on "
@@ -567,9 +612,10 @@ def partial_q(w: Work) -> list:
     m, d, n = w.m, w.d, w.m.n
     dM, qd, half = w.x["dM"], m.qd, sp.Rational(1, 2)
     pq_x = w.x["pq_x"] = [
-        sp.Add(*[scale(dM[k][i, j], half * qd[i] * qd[j]) for i in range(n) for j in range(n)], -w.x["gx"][k]) for k in range(n)
+        w.sum(w.scale(dM[k][i][j], half * qd[i] * qd[j] * (1 if i == j else 2)) for i in range(n) for j in range(i, n)) - w.x["gx"][k]
+        for k in range(n)
     ]
-    d.partial_q = [w.disp(e) for e in pq_x]
+    d.partial_q = [w.show(e) for e in pq_x]
     return [_step(
         "partial_q", "∂L/∂q",
         "Differentiate L with respect to each coordinate, holding the rates fixed: the velocity "
@@ -582,8 +628,8 @@ def partial_q(w: Work) -> list:
 def euler_lagrange(w: Work) -> list:
     """τ_k = d/dt ∂L/∂q̇_k − ∂L/∂q_k + ∂D/∂q̇_k − Q_k − (Aᵀλ)_k."""
     m, d, n, x = w.m, w.d, w.m.n, w.x
-    el_x = x["el_x"] = [sp.Add(x["tdv_x"][k], -x["pq_x"][k], x["damp_x"][k], -x["Qx"][k], -x["cfx"][k]) for k in range(n)]
-    d.equations = [w.disp(e) for e in el_x]
+    el_x = x["el_x"] = [x["tdv_x"][k] - x["pq_x"][k] + x["damp_x"][k] - x["Qx"][k] - x["cfx"][k] for k in range(n)]
+    d.equations = [w.show(e) for e in el_x]
     d.equations_rhs = list(m.inputs[:n]) if d.inputs_direct else [sp.Integer(0)] * n
     eqs = [_eq(str(m.inputs[k]) if d.inputs_direct else "0", latex_name(str(m.inputs[k])) if d.inputs_direct else "0", d.equations[k])
            for k in range(n)]
@@ -610,14 +656,13 @@ def canonical_form(w: Work) -> list:
     m, d, n, x = w.m, w.d, w.m.n, w.x
     Mx, Cx, qd, qdd = x["Mx"], x["Cx"], m.qd, m.qdd
     canonical_x = [
-        sp.Add(*[scale(Mx[k, j], qdd[j]) for j in range(n)], *[scale(Cx[k, j], qd[j]) for j in range(n)],
-               x["gx"][k], x["damp_x"][k], -x["Qx"][k], -x["cfx"][k])
+        w.sum([*(w.scale(Mx[k][j], qdd[j]) for j in range(n)), *(w.scale(Cx[k][j], qd[j]) for j in range(n))])
+        + x["gx"][k] + x["damp_x"][k] - x["Qx"][k] - x["cfx"][k]
         for k in range(n)
     ]
-    canonical = sp.Matrix([w.disp(e) for e in canonical_x])
+    canonical = sp.Matrix([w.show(e) for e in canonical_x])
     el_x = x["el_x"]
-    ok = d.checks.canonical_matches = all(
-        sp.Add(canonical_x[k], -el_x[k]) == 0 or is_zero(canonical_x[k] - el_x[k]) for k in range(n))
+    ok = d.checks.canonical_matches = all(w.alg.equal(canonical_x[k], el_x[k]) for k in range(n))
     extra = [t for t, on in ((r"$\partial D/\partial\dot q$", d.dissipation != 0), (r"$-Q$", bool(m.forces or m.torques)),
                              (r"$-A^\top\lambda$", d.constraint_matrix is not None)) if on]
     text = (
@@ -631,10 +676,10 @@ def canonical_form(w: Work) -> list:
 
 def skew_symmetry(w: Work) -> list:
     """N = Ṁ − 2C with N_kj = Σ_i (∂M_ij/∂q_k − ∂M_ki/∂q_j) q̇_i, so N = −Nᵀ."""
-    m, n = w.m, w.m.n
+    m, n, A = w.m, w.m.n, w.alg
     dM, Cx = w.x["dM"], w.x["Cx"]
-    Nx = sp.Matrix(n, n, lambda i, j: sp.Add(*[scale(dM[k][i, j], m.qd[k]) for k in range(n)], scale(Cx[i, j], -2)))
-    ok = w.x["skew_ok"] = skew_symmetric(Nx)
+    Nx = [[w.sum(w.scale(dM[k][i][j], m.qd[k]) for k in range(n)) - w.scale(Cx[i][j], 2) for j in range(n)] for i in range(n)]
+    ok = w.x["skew_ok"] = all(A.is_zero(Nx[i][j] + Nx[j][i]) for i in range(n) for j in range(i, n))
     _properties(w)
     return [_step(
         "skew_symmetry", "Ṁ − 2C is skew-symmetric",
@@ -643,7 +688,7 @@ def skew_symmetry(w: Work) -> list:
         r"so $N_{jk} = -N_{kj}$ and $\dot q^\top N\dot q = 0$ for every $\dot q$: the forces $C\dot q$ do no net work. "
         + (r"Checked for this model: $N + N^\top = 0$." if ok else "For this model the check FAILED.")
         + " " + _definiteness_sentence(w.d.properties["mass_matrix_positive_definite_evidence"]),
-        [_eq("N", r"\dot M - 2C", Nx.applyfunc(w.disp))],
+        [_eq("N", r"\dot M - 2C", sp.Matrix([[w.show(e) for e in row] for row in Nx]))],
     )]
 
 
@@ -677,7 +722,7 @@ def _definiteness_sentence(evidence: dict[str, Any]) -> str:
 def _properties(w: Work) -> None:
     m, d = w.m, w.d
     structure = tree_positive_definite(m.tree, m.parameters) if m.tree and m.kinetic_energy is None else None
-    terms = sum(len(sp.Add.make_args(e)) for e in w.x["Mx"])
+    terms = sum(w.alg.nterms(e) for row in w.x["Mx"] for e in row)
     pd = positive_definite(d.mass_matrix, m.q, m.parameters, _constant_rows(w), psd_by_construction=m.kinetic_energy is None,
                            structure=structure, terms=terms)
     d.properties = {
@@ -692,11 +737,17 @@ def regressor_step(w: Work) -> list:
     """τ = Y(q, q̇, q̈) Θ: the dynamics M q̈ + C q̇ + g (+ ∂D/∂q̇) are linear in products of parameters."""
     m, d, n, x = w.m, w.d, w.m.n, w.x
     forced = bool(m.forces or m.torques or d.constraint_matrix is not None)
-    dyn = [sp.Add(x["tdv_x"][k], -x["pq_x"][k], x["damp_x"][k]) for k in range(n)] if forced else x["el_x"]
-    Y, theta = regressor(dyn, list(m.parameters))
+    A = w.alg
+    dyn = [x["tdv_x"][k] - x["pq_x"][k] + x["damp_x"][k] for k in range(n)] if forced else x["el_x"]
+    Y, theta = A.regressor(dyn, list(m.parameters))
     d.regressor_Y, d.regressor_theta = Y, theta
-    reproduces = all(sp.expand((Y * theta)[k] - dyn[k]) == 0 for k in range(n)) if theta.shape[0] else all(e == 0 for e in dyn)
-    Yb, thb = base_parameters(Y, theta)
+    if not theta.shape[0]:
+        reproduces = all(A.is_zero(e) for e in dyn)
+    elif A.exact:
+        reproduces = all(A.equal(A.to((Y * theta)[k]), dyn[k]) for k in range(n))
+    else:
+        reproduces = all(sp.expand((Y * theta)[k] - dyn[k]) == 0 for k in range(n))
+    Yb, thb = A.base_parameters(Y, theta)
     d.base_Y, d.base_theta = Yb, thb
     d.properties["regressor"] = {"Y": Y, "theta": theta}
     d.properties["regressor_reproduces_equations"] = bool(reproduces and not (Y.free_symbols & m.mass_symbols))

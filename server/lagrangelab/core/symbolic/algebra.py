@@ -1,0 +1,224 @@
+"""The algebra the derivation computes in: expanded trigonometric polynomials, three ways.
+
+The steps of :mod:`.steps` multiply Jacobians, differentiate M(q), sum Christoffel symbols and
+compare two constructions of the same equations. They do it through one small interface, so that
+the same step code runs on
+
+* :class:`RingAlgebra` over a :class:`~.fourier_ring.FourierRing` (the Fourier basis,
+  cos(k·q) and sin(k·q) times monomials: planar chains and small arms) or a
+  :class:`~.trig_ring.TrigRing` (the polynomial basis in sin q_i, cos q_i: spatial arms), where an
+  element is canonical, so a product is exact and an identity check is ``a == b``;
+* :class:`ExprAlgebra`, sympy expression trees (``trig_expand`` after each product): every model
+  whose expressions are not polynomials of that kind (a sine of q/2, a division by a coordinate,
+  a float), where zero tests fall back to :func:`.simplify.is_zero`.
+
+:func:`algebra_for` picks by the structure of the model's expressions. Display forms (collected by
+the masses, double angles read back as powers) are made by :meth:`display` from either.
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import sympy as sp
+from sympy.polys.polyerrors import CoercionFailed
+
+from lagrangelab.core.symbolic.fourier_ring import FourierRing
+from lagrangelab.core.symbolic.regressor import base_parameters
+from lagrangelab.core.symbolic.regressor import regressor as expr_regressor
+from lagrangelab.core.symbolic.simplify import display, factor_groups, is_zero, scale, trig_expand
+from lagrangelab.core.symbolic.trig_ring import TrigRing
+
+__all__ = ["ExprAlgebra", "RingAlgebra", "algebra_for"]
+
+
+class ExprAlgebra:
+    """Expanded sympy sums (``trig_expand`` keeps them canonical in the Fourier basis)."""
+
+    exact = False
+    name = "expression trees"
+    zero = sp.Integer(0)
+
+    def to(self, e: Any) -> sp.Expr:
+        return trig_expand(sp.sympify(e))
+
+    def back(self, x: sp.Expr) -> sp.Expr:
+        return x
+
+    def gen(self, s: sp.Symbol) -> sp.Expr:
+        return s
+
+    def sum(self, xs: Iterable[sp.Expr]) -> sp.Expr:
+        return sp.Add(*xs)
+
+    def mul(self, a: sp.Expr, b: sp.Expr) -> sp.Expr:
+        return trig_expand(a * b)
+
+    def scale(self, x: sp.Expr, factor: sp.Expr) -> sp.Expr:
+        """factor · x for a monomial factor (a rate, a number), distributed over the terms."""
+        return scale(x, factor)
+
+    def diff(self, x: sp.Expr, s: sp.Symbol) -> sp.Expr:
+        return sp.diff(x, s)
+
+    def is_zero(self, x: sp.Expr) -> bool:
+        return x == 0 or is_zero(x)
+
+    def equal(self, a: sp.Expr, b: sp.Expr) -> bool:
+        return sp.Add(a, -b) == 0 or is_zero(a - b)
+
+    def nterms(self, x: sp.Expr) -> int:
+        return len(sp.Add.make_args(x)) if x != 0 else 0
+
+    def display(self, x: sp.Expr, collect_by: Sequence[sp.Symbol]) -> sp.Expr:
+        return display(x, collect_by)
+
+    def factored(self, x: sp.Expr, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol]) -> sp.Expr:
+        """The display form with each mass group's common state factor pulled out."""
+        return factor_groups(self.display(x, collect_by), keep)
+
+    def regressor(self, xs: Sequence[sp.Expr], params: Sequence[sp.Symbol]) -> tuple[sp.Matrix, sp.Matrix]:
+        return expr_regressor([self.back(x) for x in xs], params)
+
+    def base_parameters(self, Y: sp.Matrix, theta: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
+        return base_parameters(Y, theta)
+
+
+class RingAlgebra(ExprAlgebra):
+    """Canonical ring elements (:class:`FourierRing` or :class:`TrigRing`); sympy only for display."""
+
+    exact = True
+
+    def __init__(self, ring: FourierRing | TrigRing) -> None:
+        self.ring = ring
+        self.fourier = isinstance(ring, FourierRing)
+        self.name = "fourier ring" if self.fourier else "polynomial ring"
+        gens = ring.gens if self.fourier else ring.others
+        #: generators that are not symbols (sqrt(2), cos(alpha)): identities among them are not the ring's
+        self.atoms = any(not g.is_Symbol for g in gens)
+        self.zero = ring.zero if self.fourier else ring.R.zero
+
+    def to(self, e: Any) -> Any:
+        return self.ring.to(e)
+
+    def back(self, x: Any) -> sp.Expr:
+        return self.ring.back(x)
+
+    def gen(self, s: sp.Symbol) -> Any:
+        return self.ring.gen(s)
+
+    def sum(self, xs: Iterable[Any]) -> Any:
+        out = self.zero
+        for x in xs:
+            out = out + x
+        return out
+
+    def mul(self, a: Any, b: Any) -> Any:
+        return self.ring.mul(a, b) if self.fourier else self.ring.reduce(a * b)
+
+    def scale(self, x: Any, factor: sp.Expr) -> Any:
+        factor = sp.sympify(factor)
+        if factor.is_Rational:
+            return x * factor if self.fourier else x * self.ring.R.domain.convert(factor)
+        return self.mul(x, self.to(factor))
+
+    def diff(self, x: Any, s: sp.Symbol) -> Any:
+        if self.fourier:
+            return self.ring.diff(x, s)
+        return self.ring.diff(x, s) if (s in self.ring.angles or s in self.ring._gen_of) else self.zero
+
+    def is_zero(self, x: Any) -> bool:
+        """Exact; when the ring has atoms such as sqrt(2) (whose relations, sqrt(2)² = 2, it does
+        not know), a non-zero element is confirmed on expression trees."""
+        return not x or (self.atoms and is_zero(self.back(x)))
+
+    def equal(self, a: Any, b: Any) -> bool:
+        return a == b or (self.atoms and is_zero(self.back(a - b)))
+
+    def nterms(self, x: Any) -> int:
+        return len(x)
+
+    def display(self, x: Any, collect_by: Sequence[sp.Symbol]) -> sp.Expr:
+        """Collected by the masses straight from the terms (what :func:`.simplify.collect_linear`
+        gives); entries with double angles, and the polynomial basis, go through
+        :func:`.simplify.display`."""
+        if not self.fourier or self.ring.multiple_angles(x) or not collect_by:
+            return display(self.back(x), collect_by)
+        groups = self.ring.split(x, collect_by)
+        parts = []
+        for mu, rest in groups.items():
+            mass = self.ring.monomial(mu)
+            single = mass.is_Symbol or mass == 1
+            if mass == 1 or not single:
+                parts += self.ring.term_exprs(rest) if mass == 1 else [mass * t for t in self.ring.term_exprs(rest)]
+            else:
+                inner = self.ring.term_exprs(rest)
+                parts.append(mass * (inner[0] if len(inner) == 1 else sp.Add(*inner)))
+        return sp.Add(*parts)
+
+    def factored(self, x: Any, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol]) -> sp.Expr:
+        """:func:`.simplify.factor_groups` of the display form, read from the terms: each mass
+        group's common factor (number, monomial, one sine or cosine) pulled out when it involves
+        the state, ``-l1*lc2*m2*(q1_dot + q2_dot)*sin(q2)``."""
+        if not self.fourier or self.ring.multiple_angles(x) or not collect_by:
+            return factor_groups(self.display(x, collect_by), keep)
+        R, parts = self.ring, []
+        for mu, rest in R.split(x, collect_by).items():
+            mass = R.monomial(mu)
+            if mass.is_Symbol:
+                parts.append(mass * R.common_factor(rest, keep))
+            else:
+                parts += [mass * t for t in R.term_exprs(rest)]
+        return sp.Add(*parts)
+
+    def regressor(self, xs: Sequence[Any], params: Sequence[sp.Symbol]) -> tuple[sp.Matrix, sp.Matrix]:
+        """Y Θ = xs with Θ the distinct monomials of the parameters (:func:`.regressor.regressor`),
+        read from the terms."""
+        if not self.fourier:
+            return super().regressor(xs, params)
+        n = len(xs)
+        columns: dict[int, list[Any]] = {}
+        for k, x in enumerate(xs):
+            for mu, rest in self.ring.split(x, params).items():
+                columns.setdefault(mu, [self.zero] * n)[k] = rest
+        order = sorted(columns, key=lambda mu: sp.default_sort_key(self.ring.monomial(mu)))
+        if not order:
+            return sp.zeros(n, 0), sp.zeros(0, 1)
+        theta = sp.Matrix([self.ring.monomial(mu) for mu in order])
+        Y = sp.Matrix([[self.back(columns[mu][k]) for mu in order] for k in range(n)])
+        self._columns = (theta, [columns[mu] for mu in order])
+        return Y, theta
+
+    def base_parameters(self, Y: sp.Matrix, theta: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
+        """:func:`.regressor.base_parameters` with the fingerprints evaluated on the ring's terms
+        and each merge confirmed exactly in the ring."""
+        if not self.fourier or getattr(self, "_columns", (None,))[0] != theta:
+            return super().base_parameters(Y, theta)
+        cols = self._columns[1]
+        rng = random.Random(5)
+        points = [{g: rng.uniform(0.3, 1.7) for g in [*self.ring.gens, *self.ring.angles]} for _ in range(2)]
+        prints = [[complex(self.ring.evaluate(e, pt)) for pt in points for e in col] for col in cols]
+
+        def proportional(j: int, i: int, c: sp.Rational) -> bool:
+            return all(a == b * c for a, b in zip(cols[j], cols[i]))
+
+        return base_parameters(Y, theta, prints, proportional)
+
+
+def algebra_for(exprs: Iterable[sp.Expr], state: Sequence[sp.Symbol], extra: Sequence[sp.Symbol], basis: str) -> ExprAlgebra:
+    """The ring algebra of ``basis`` when every expression is in it, else expression trees."""
+    exprs = list(exprs)
+    if basis == "polynomial":
+        ring = TrigRing.build(exprs, list(extra) + list(state))
+        if ring is not None:
+            try:
+                for e in exprs:
+                    ring.to(e)
+                return RingAlgebra(ring)
+            except (ValueError, CoercionFailed):
+                pass
+        return ExprAlgebra()
+    fr = FourierRing.build(exprs, state, extra)
+    return RingAlgebra(fr) if fr is not None else ExprAlgebra()
