@@ -123,13 +123,7 @@ def test_steps_in_the_contracts_order(client: TestClient, model_id: str) -> None
         assert by_id[sid]["equations"], f"step {sid} shows no equation"
 
 
-#: The elbow arm's C holds sin(2*(elbow + shoulder)) with the product not distributed, a tree
-#: that parsing its printed string does not rebuild (sympy distributes 2*(a + b)): the same
-#: expression, not the same tree. The derivation (core/symbolic) should hand out canonical trees.
-NOT_CANONICAL = {"elbow_arm": "C holds an undistributed 2*(elbow + shoulder) inside sin(...)"}
-
-
-@pytest.mark.parametrize("model_id", builtin_params(xfail=NOT_CANONICAL))
+@pytest.mark.parametrize("model_id", builtin_params())
 def test_sympy_strings_reparse_to_the_same_expressions(client: TestClient, model_id: str, service: ModelService) -> None:
     body = derive(client, model_id)
     d = service.derive(model_id)

@@ -16,6 +16,7 @@ from sympy.simplify.fu import TR8
 
 from lagrangelab.core.symbolic.simplify import (
     collect_linear,
+    common_factor,
     display,
     expand_poly,
     factor_groups,
@@ -235,3 +236,19 @@ def test_positive_symbols_are_sampled_positive() -> None:
     p = sp.Symbol("p", positive=True)
     assert is_zero(sp.sqrt(p**2) - p)
     assert numerically_zero(sp.sqrt(p**2) - p)
+
+
+@pytest.mark.parametrize("expr, content", [
+    (2 * x**2 * sp.sin(q1) + 4 * x * sp.sin(q1) ** 2, 2 * x * sp.sin(q1)),
+    (-2 * x * sp.sin(q1) / 3 - 4 * y * sp.sin(q1), -2 * sp.sin(q1)),
+    (3 * x**2 * y / 2 + 9 * x * y**2 / 4, sp.Rational(3, 4) * x * y),
+    (x * sp.sin(2 * q1 + 2 * q2) + y * sp.sin(2 * q1 + 2 * q2), sp.sin(2 * q1 + 2 * q2)),
+])
+def test_common_factor_is_factor_terms_at_the_top_of_a_sum(expr, content) -> None:
+    """The content of a flat sum as ``factor_terms`` finds it, but a function's argument is left
+    as it is (``sin(2*q1 + 2*q2)``, not ``sin(2*(q1 + q2))``, which reparses as another tree)."""
+    c, primitive = common_factor(expr)
+    assert c == content and sp.expand(c * primitive - expr) == 0
+    if not c.has(sp.sin):
+        assert sp.factor_terms(expr).as_independent(sp.Add, as_Add=False)[0] == c
+    assert not any(a.is_Mul for f in (c * primitive).atoms(sp.sin) for a in f.args)

@@ -33,11 +33,16 @@ from lagrangelab.core.symbolic.trig_ring import TrigRing
 
 __all__ = ["ExprAlgebra", "RingAlgebra", "algebra_for"]
 
+#: entries up to this many terms have their double angles read back as powers where shorter
+#: (:func:`.simplify.display`); the largest such entry of a built-in model has 37 terms
+ENTRY_ANGLE_FORMS_MAX_TERMS = 200
+
 
 class ExprAlgebra:
     """Expanded sympy sums (``trig_expand`` keeps them canonical in the Fourier basis)."""
 
     exact = False
+    fourier = False
     name = "expression trees"
     zero = sp.Integer(0)
 
@@ -140,11 +145,17 @@ class RingAlgebra(ExprAlgebra):
     def nterms(self, x: Any) -> int:
         return len(x)
 
+    def _on_trees(self, x: Any, collect_by: Sequence[sp.Symbol]) -> bool:
+        """Whether the display form is made by :func:`.simplify.display` on the tree: in the
+        polynomial basis, and for an entry with double angles to read back as powers (an entry
+        of more than ENTRY_ANGLE_FORMS_MAX_TERMS terms stays in the Fourier basis)."""
+        return (not self.fourier or not collect_by
+                or (self.ring.multiple_angles(x) and len(x) <= ENTRY_ANGLE_FORMS_MAX_TERMS))
+
     def display(self, x: Any, collect_by: Sequence[sp.Symbol]) -> sp.Expr:
         """Collected by the masses straight from the terms (what :func:`.simplify.collect_linear`
-        gives); entries with double angles, and the polynomial basis, go through
-        :func:`.simplify.display`."""
-        if not self.fourier or self.ring.multiple_angles(x) or not collect_by:
+        gives), or :func:`.simplify.display` (:meth:`_on_trees`)."""
+        if self._on_trees(x, collect_by):
             return display(self.back(x), collect_by)
         groups = self.ring.split(x, collect_by)
         parts = []
@@ -162,7 +173,7 @@ class RingAlgebra(ExprAlgebra):
         """:func:`.simplify.factor_groups` of the display form, read from the terms: each mass
         group's common factor (number, monomial, one sine or cosine) pulled out when it involves
         the state, ``-l1*lc2*m2*(q1_dot + q2_dot)*sin(q2)``."""
-        if not self.fourier or self.ring.multiple_angles(x) or not collect_by:
+        if self._on_trees(x, collect_by):
             return factor_groups(self.display(x, collect_by), keep)
         R, parts = self.ring, []
         for mu, rest in R.split(x, collect_by).items():
@@ -173,36 +184,53 @@ class RingAlgebra(ExprAlgebra):
                 parts += [mass * t for t in R.term_exprs(rest)]
         return sp.Add(*parts)
 
+    def split(self, x: Any, gens: Sequence[sp.Symbol]) -> dict[sp.Expr, Any]:
+        """x = Σ_μ μ · x_μ with μ the monomials (sympy) in ``gens`` and x_μ free of them."""
+        if self.fourier:
+            return {self.ring.monomial(mu): part for mu, part in self.ring.split(x, gens).items()}
+        return self.ring.split(x, gens)
+
+    def evaluate(self, x: Any, point: dict[sp.Expr, float]) -> tuple[float, float]:
+        """(value, Σ |term|) at floats for every generator and angle."""
+        return self.ring.evaluate(x, point)
+
+    def random_point(self, seed: int) -> dict[sp.Expr, float]:
+        rng = random.Random(seed)
+        gens = self.ring.gens if self.fourier else self.ring.others
+        return {g: rng.uniform(0.3, 1.7) for g in [*gens, *self.ring.angles]}
+
     def regressor(self, xs: Sequence[Any], params: Sequence[sp.Symbol]) -> tuple[sp.Matrix, sp.Matrix]:
         """Y Θ = xs with Θ the distinct monomials of the parameters (:func:`.regressor.regressor`),
         read from the terms."""
-        if not self.fourier:
-            return super().regressor(xs, params)
         n = len(xs)
-        columns: dict[int, list[Any]] = {}
+        columns: dict[sp.Expr, list[Any]] = {}
         for k, x in enumerate(xs):
-            for mu, rest in self.ring.split(x, params).items():
+            for mu, rest in self.split(x, params).items():
                 columns.setdefault(mu, [self.zero] * n)[k] = rest
-        order = sorted(columns, key=lambda mu: sp.default_sort_key(self.ring.monomial(mu)))
+        order = sorted(columns, key=sp.default_sort_key)
         if not order:
             return sp.zeros(n, 0), sp.zeros(0, 1)
-        theta = sp.Matrix([self.ring.monomial(mu) for mu in order])
+        theta = sp.Matrix(order)
         Y = sp.Matrix([[self.back(columns[mu][k]) for mu in order] for k in range(n)])
         self._columns = (theta, [columns[mu] for mu in order])
         return Y, theta
 
+    def regressor_reproduces(self, theta: sp.Matrix, xs: Sequence[Any]) -> bool:
+        """Σ_c Θ_c Y_ck = x_k identically, with Y's columns as the ring elements it was printed from."""
+        cols = self._columns[1]
+        return all(self.sum(self.scale(col[k], mu) for mu, col in zip(theta, cols)) == x for k, x in enumerate(xs))
+
     def base_parameters(self, Y: sp.Matrix, theta: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
         """:func:`.regressor.base_parameters` with the fingerprints evaluated on the ring's terms
         and each merge confirmed exactly in the ring."""
-        if not self.fourier or getattr(self, "_columns", (None,))[0] != theta:
+        if getattr(self, "_columns", (None,))[0] != theta:
             return super().base_parameters(Y, theta)
         cols = self._columns[1]
-        rng = random.Random(5)
-        points = [{g: rng.uniform(0.3, 1.7) for g in [*self.ring.gens, *self.ring.angles]} for _ in range(2)]
-        prints = [[complex(self.ring.evaluate(e, pt)) for pt in points for e in col] for col in cols]
+        points = [self.random_point(5), self.random_point(6)]
+        prints = [[complex(self.evaluate(e, pt)[0]) for pt in points for e in col] for col in cols]
 
         def proportional(j: int, i: int, c: sp.Rational) -> bool:
-            return all(a == b * c for a, b in zip(cols[j], cols[i]))
+            return all(a == self.scale(b, c) for a, b in zip(cols[j], cols[i]))
 
         return base_parameters(Y, theta, prints, proportional)
 

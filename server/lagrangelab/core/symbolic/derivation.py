@@ -9,9 +9,12 @@ three parts of τ_k = d/dt ∂L/∂q̇_k − ∂L/∂q_k (+ ∂D/∂q̇_k) → M
 Σ J_iᵀ m_i J_i + W_iᵀ I_i W_i) → Christoffel symbols c_ijk = ½(∂M_kj/∂q_i + ∂M_ki/∂q_j −
 ∂M_ij/∂q_k) → C_kj = Σ_i c_ijk q̇_i → g = ∂V/∂q → M q̈ + C q̇ + g = τ → Ṁ − 2C skew → Y Θ = τ.
 
-Every result is simplified with :func:`~.simplify.textbook` and every claimed identity (the two
-mass matrices agree, the canonical form equals the Euler-Lagrange equations, ...) is checked,
-not assumed. The steps themselves, one function each with its prose, are in :mod:`.steps`; a
+The steps compute in one algebra (:mod:`.algebra`): a ring of canonical trigonometric
+polynomials (the Fourier basis, or the polynomial basis of spatial arms) when the model's
+expressions allow, else sympy trees; its display forms are the textbook ones of
+:mod:`.simplify`. Every claimed identity (the two mass matrices agree, the canonical form equals
+the Euler-Lagrange equations, ...) is checked, not assumed: identically in a ring, by
+:func:`~.simplify.is_zero` on trees. The steps themselves, one function each with its prose, are in :mod:`.steps`; a
 model with speeds adds the steps of :mod:`.speeds` (and a floating planar body those of
 :mod:`.planar_body`), chosen by the model's structure.
 """

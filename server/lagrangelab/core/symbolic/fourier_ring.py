@@ -35,6 +35,8 @@ from typing import Any
 import sympy as sp
 from sympy.polys.domains import QQ
 
+from lagrangelab.core.symbolic.simplify import rational_content
+
 __all__ = ["FourierRing", "FourierPoly", "NotInRing"]
 
 #: bits per exponent in a packed monomial, and the bias that lets exponents be negative (1/l)
@@ -387,10 +389,8 @@ class FourierRing:
         state = trig is not None or any(e and g not in keep for g, e in zip(self.gens, low))
         if not state:
             return self.back(a)
-        sign = -1 if all(c < 0 for _, _, c in terms) else 1
-        num = math.gcd(*(int(c.numerator) for _, _, c in terms))
-        den = math.gcd(*(int(c.denominator) for _, _, c in terms))
-        content = QQ(sign * num, den)
+        number = rational_content([sp.Rational(int(c.numerator), int(c.denominator)) for _, _, c in terms])
+        content = QQ(int(number.p), int(number.q))
         g = self.one_mono + sum(e << (_BITS * i) for i, e in enumerate(low) if e)
         unit = (self.zero_freq, 0)
         prim = FourierPoly(self, {})
@@ -399,21 +399,22 @@ class FourierRing:
         outside = sp.Mul(sp.Rational(int(content.numerator), int(content.denominator)), self.monomial(g), self.trig(trig) if trig else 1)
         return outside * self.back(prim)
 
-    def evaluate(self, a: FourierPoly, point: dict[sp.Expr, float]) -> float:
-        """The value of ``a`` with each generator and angle set to a float of ``point``."""
+    def evaluate(self, a: FourierPoly, point: dict[sp.Expr, float]) -> tuple[float, float]:
+        """(value, Σ |term|) of ``a`` with each generator and angle set to a float of ``point``."""
         vals = [point[g] for g in self.gens]
         qs = [point[q] for q in self.angles]
-        total = 0.0
+        value = size = 0.0
         for (f, kind), p in a.terms.items():
             phase = sum(k * x for k, x in zip(f, qs))
             t = math.cos(phase) if kind == 0 else math.sin(phase)
             for m, c in p.items():
-                v = float(c)
+                v = float(c) * t
                 for g, e in zip(vals, self.exponents(m)):
                     if e:
                         v *= g ** e
-                total += v * t
-        return total
+                value += v
+                size += abs(v)
+        return value, size
 
     def multiple_angles(self, a: FourierPoly) -> bool:
         """True when some cos/sin(k·q) of ``a`` has a |k_j| ≥ 2 (a double angle to read back as powers)."""

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import math
 import random
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
@@ -28,7 +29,7 @@ from sympy.simplify.fu import TR8
 
 from lagrangelab.core.symbolic.trig_ring import polynomial_form
 
-__all__ = ["trig_basis", "polynomial_basis", "textbook", "textbook_matrix", "is_zero", "trig_expand", "collect_linear", "numerically_zero", "scale", "display", "product_to_sum", "expand_poly", "tidy", "factor_groups"]
+__all__ = ["trig_basis", "polynomial_basis", "textbook", "textbook_matrix", "is_zero", "trig_expand", "collect_linear", "numerically_zero", "scale", "display", "product_to_sum", "expand_poly", "tidy", "factor_groups", "common_factor", "rational_content"]
 
 
 def _has_multiple_angles(expr: sp.Expr) -> bool:
@@ -228,14 +229,21 @@ def _half_angle(arg: sp.Expr) -> sp.Expr | None:
     return sp.Add(*out)
 
 
+#: the largest sum whose double angles :func:`_simplify_angles` tries to read back as powers
+#: (every built-in model's groups have at most 16 terms)
+ANGLE_FORMS_MAX_TERMS = 40
+
+
 def _simplify_angles(expr: sp.Expr) -> sp.Expr:
     """Turn double angles back into powers when that is shorter.
 
     Tries cos 2a → 1 − 2 sin²a and cos 2a → 2 cos²a − 1 (with sin 2a → 2 sin a cos a in both),
     expands, and keeps the shortest of the three forms: a cheap, exact stand-in for ``trigsimp``
-    on the outputs of product-to-sum.
+    on the outputs of product-to-sum. A sum of more than :data:`ANGLE_FORMS_MAX_TERMS` terms is
+    left in the Fourier basis: the comparison costs seconds there, and no one reads such a sum
+    term by term (the pages show it collapsed, with its size).
     """
-    if not expr.has(sp.sin, sp.cos):
+    if not expr.has(sp.sin, sp.cos) or len(sp.Add.make_args(expr)) > ANGLE_FORMS_MAX_TERMS:
         return expr
     to_sin, to_cos = {}, {}
     for f in expr.atoms(sp.sin, sp.cos):
@@ -303,11 +311,53 @@ def factor_groups(expr: sp.Expr, keep: set[sp.Symbol]) -> sp.Expr:
     for term in sp.Add.make_args(expr):
         coeff, rest = term.as_independent(*[s for s in term.free_symbols if s not in keep], as_Add=False)
         if rest.is_Add:
-            content, primitive = sp.factor_terms(rest).as_independent(sp.Add, as_Add=False)
+            content, primitive = common_factor(rest)
             if content.free_symbols - keep:
                 term = coeff * content * primitive
         parts.append(term)
     return sp.Add(*parts)
+
+
+def common_factor(expr: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+    """``expr`` = content · primitive for a flat sum: the content is the terms' common number
+    (:func:`rational_content`) times every factor all terms share, to its lowest power.
+
+    What ``factor_terms`` does at the top of a sum (``2*x**2*sin(s) + 4*x*sin(s)**2`` →
+    ``2*x*sin(s)``, ``x + 2*sin(s)``), without rewriting the arguments of functions (no
+    ``sin(2*(a + b))``, which would not read back as the same tree).
+    """
+    terms = sp.Add.make_args(expr)
+    coeffs, powers = [], []
+    for t in terms:
+        c, rest = t.as_coeff_Mul()
+        coeffs.append(c)
+        exps: dict[sp.Expr, int] = {}
+        for f in sp.Mul.make_args(rest):
+            b, e = f.as_base_exp()
+            if not (e.is_Integer and e > 0):
+                b, e = f, sp.Integer(1)
+            exps[b] = exps.get(b, 0) + int(e)
+        powers.append(exps)
+    shared = set(powers[0]).intersection(*powers[1:]) if powers else set()
+    low = {b: min(p[b] for p in powers) for b in shared if b != 1}
+    number = rational_content(coeffs)
+    content = number * sp.Mul(*[b ** e for b, e in low.items()])
+    primitive = sp.Add(*[(c / number) * sp.Mul(*[b ** (e - low.get(b, 0)) for b, e in p.items()]) for c, p in zip(coeffs, powers)])
+    return content, primitive
+
+
+def rational_content(coeffs: Sequence[sp.Rational]) -> sp.Rational:
+    """The number factored out of a sum with these coefficients, as ``factor_terms`` does:
+    gcd of numerators over lcm of denominators, negative when every coefficient is; the
+    denominator is left inside when that leaves some term an integer coefficient
+    (``-2*(x/3 + 2*y)``, but ``(x + 2*y)/3``)."""
+    nums = [abs(int(c.p)) for c in coeffs]
+    dens = [int(c.q) for c in coeffs]
+    g, lcm = math.gcd(*nums), math.lcm(*dens)
+    sign = -1 if all(c < 0 for c in coeffs) else 1
+    if lcm > 1 and any((c * lcm / g).is_Integer and (c / g).is_Integer for c in coeffs):
+        return sp.Integer(sign * g)
+    return sp.Rational(sign * g, lcm)
 
 
 def textbook_matrix(mat: sp.Matrix, collect_by: Sequence[sp.Symbol] = ()) -> sp.Matrix:

@@ -1,10 +1,10 @@
 """The Euler-Lagrange derivation, one function per step, each with the prose a student reads.
 
 The functions run in the order of :data:`COMPUTE_ORDER` (a step may need what a later-shown
-one computes: D'Alembert's check uses M and C) on a :class:`Work` that carries the expanded,
-product-to-sum'ed forms between them (``…x``: sums and derivatives of flat sums stay flat, so
-no further ``expand`` is needed; the readable forms, collected by the masses, are made once
-for display). :func:`.derivation.derive_equations` runs them and shows the steps in the
+one computes: D'Alembert's check uses M and C) on a :class:`Work` that carries the elements of
+the derivation's algebra between them (``…x``: ring elements, or expanded product-to-sum'ed
+sympy sums, see :mod:`.algebra`); the readable forms, collected by the masses, are made once
+for display. :func:`.derivation.derive_equations` runs them and shows the steps in the
 contract's order.
 """
 
@@ -15,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import sympy as sp
 
 from lagrangelab.core.errors import ModelError
@@ -514,6 +515,52 @@ def _dalembert_exact(w: Work, canonical_inertial: list[Any]) -> bool:
     return all(A.equal(total[k], canonical_inertial[k]) for k in range(n))
 
 
+#: up to this many terms in M(q), D'Alembert's balance is checked identically in the Fourier
+#: ring (0.03 s for the planar six-link arm, M of 721 terms); a bigger M, or the polynomial basis
+#: (1.2 s for the six-axis arm's 188 terms: the products J_iᵀ m_i a_i cost as much as M), is
+#: checked at random states
+DALEMBERT_EXACT_MAX_TERMS = 2000
+
+
+def _dalembert_numeric(w: Work, canonical_inertial: list[Any], trials: int = 2) -> bool:
+    """The balance of :func:`_dalembert_exact` at random states, in floats (no symbolic products)."""
+    return all(_dalembert_at(w, canonical_inertial, w.alg.random_point(200 + trial)) for trial in range(trials))
+
+
+def _dalembert_at(w: Work, canonical_inertial: list[Any], pt: dict[sp.Expr, float]) -> bool:
+    """J_i, W_i, ω_i and their partial derivatives evaluated from the ring at ``pt``;
+    a_i = J_i q̈ + Σ_j (∂J_i/∂q_j q̇_j) q̇ and ω̇_i = Σ_j ∂ω_i/∂q_j q̇_j + ∂ω_i/∂q̇_j q̈_j combined
+    numerically; equal to M q̈ + C q̇ to 1e-9 of the terms' magnitude."""
+    m, d, n, A = w.m, w.d, w.m.n, w.alg
+
+    def val(x: Any) -> float:
+        return A.evaluate(x, pt)[0]
+
+    def rates(x: Any, syms: list) -> np.ndarray:
+        return np.array([val(A.diff(x, s)) for s in syms])
+
+    qd, qdd = np.array([pt[s] for s in m.qd]), np.array([pt[s] for s in m.qdd])
+    total, size = np.zeros(n), np.zeros(n)
+    for b, J, W, om in zip(m.bodies, d.jacobians, d.body_rates, d.omega_body):
+        Jr = [[A.to(J[r, c]) for c in range(n)] for r in range(3)]
+        Jn = np.array([[val(e) for e in row] for row in Jr])
+        Jdot = np.array([[rates(e, m.q) @ qd for e in row] for row in Jr])
+        force = val(A.to(b.mass)) * (Jn @ qdd + Jdot @ qd)
+        total += Jn.T @ force
+        size += np.abs(Jn.T) @ np.abs(force)
+        if W is not None and b.inertia is not None:
+            Wn = np.array([[val(A.to(e)) for e in W.row(r)] for r in range(3)])
+            In = np.array([[val(A.to(e)) for e in b.inertia.row(r)] for r in range(3)])
+            omr = [A.to(e) for e in om]
+            on = np.array([val(e) for e in omr])
+            ond = np.array([rates(e, m.q) @ qd + rates(e, m.qd) @ qdd for e in omr])
+            torque = In @ ond + np.cross(on, In @ on)
+            total += Wn.T @ torque
+            size += np.abs(Wn.T) @ np.abs(torque)
+    ref = [A.evaluate(e, pt) for e in canonical_inertial]
+    return all(abs(total[k] - v) <= 1e-9 * (size[k] + s + 1e-300) for k, (v, s) in enumerate(ref))
+
+
 def dalembert(w: Work) -> list:
     """Σ (F_i − d/dt(m_i v_i))·δr_i = 0 split per coordinate; checked against M q̈ + C q̇."""
     m, d, n = w.m, w.d, w.m.n
@@ -527,8 +574,11 @@ def dalembert(w: Work) -> list:
         )]
     A, Mx, Cx = w.alg, w.x["Mx"], w.x["Cx"]
     ci = [A.sum([*(A.scale(Mx[k][j], m.qdd[j]) for j in range(n)), *(A.scale(Cx[k][j], m.qd[j]) for j in range(n))]) for k in range(n)]
-    if A.exact:
+    exact = A.exact and A.fourier and sum(A.nterms(e) for row in Mx for e in row) <= DALEMBERT_EXACT_MAX_TERMS
+    if exact:
         ok = _dalembert_exact(w, ci)
+    elif A.exact:
+        ok = _dalembert_numeric(w, ci)
     else:
         ok = dalembert_check(m, d, sp.Matrix([A.back(e) for e in ci]))
     d.checks.dalembert_matches = ok
@@ -548,7 +598,7 @@ def dalembert(w: Work) -> list:
         r"$\sum_i m_i a_i^\top \partial r_i/\partial q_k$ (plus the rotational part) equals the "
         r"generalized applied force on $q_k$. Computed here directly from the accelerations, it "
         r"equals $M\ddot q + C\dot q$ from the energy route"
-        + ((" (checked: identical, term by term)." if A.exact else " (checked at random configurations).") if ok else " (the check FAILED).")
+        + ((" (checked: identical, term by term)." if exact else " (checked at random configurations).") if ok else " (the check FAILED).")
     )
     return [_step("dalembert", "D'Alembert's principle", text, eqs)]
 
@@ -744,7 +794,7 @@ def regressor_step(w: Work) -> list:
     if not theta.shape[0]:
         reproduces = all(A.is_zero(e) for e in dyn)
     elif A.exact:
-        reproduces = all(A.equal(A.to((Y * theta)[k]), dyn[k]) for k in range(n))
+        reproduces = A.regressor_reproduces(theta, dyn)
     else:
         reproduces = all(sp.expand((Y * theta)[k] - dyn[k]) == 0 for k in range(n))
     Yb, thb = A.base_parameters(Y, theta)

@@ -16,7 +16,9 @@ the first power. Two trigonometric polynomials are equal iff their reduced forms
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
+from typing import Any
 
 import sympy as sp
 from sympy.polys.domains import QQ
@@ -127,3 +129,34 @@ class TrigRing:
 
     def back(self, p) -> sp.Expr:
         return p.as_expr().xreplace(self._back)
+
+    def split(self, p, gens) -> dict[sp.Expr, Any]:
+        """p = Σ_μ μ · p_μ with μ the monomials (sympy) in ``gens`` and p_μ free of them."""
+        idx = [i for i, g in enumerate(self._gens_in_order()) if g in set(gens)]
+        parts: dict[tuple, dict] = {}
+        for mon, coeff in p.terms():
+            mu = tuple(mon[i] for i in idx)
+            rest = list(mon)
+            for i in idx:
+                rest[i] = 0
+            parts.setdefault(mu, {})[tuple(rest)] = coeff
+        names = [self._gens_in_order()[i] for i in idx]
+        return {sp.Mul(*[g ** e for g, e in zip(names, mu) if e]): self.R(terms) for mu, terms in parts.items()}
+
+    def evaluate(self, p, point: dict) -> tuple[float, float]:
+        """(value, Σ |term|) of p at floats for the angles and the other symbols."""
+        vals = [math.sin(point[a]) for a in self.angles] + [math.cos(point[a]) for a in self.angles]
+        vals += [point[g] for g in self.others]
+        value = size = 0.0
+        for mon, coeff in p.terms():
+            v = float(coeff)
+            for x, e in zip(vals, mon):
+                if e:
+                    v *= x ** e
+            value += v
+            size += abs(v)
+        return value, size
+
+    def _gens_in_order(self) -> list[sp.Expr]:
+        """The sympy meaning of each generator: sin a_i, cos a_i, then the other symbols."""
+        return [*(sp.sin(a) for a in self.angles), *(sp.cos(a) for a in self.angles), *self.others]
