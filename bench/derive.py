@@ -156,7 +156,7 @@ def _checked(M: sp.Matrix, h: sp.Matrix, q: list, qd: list, values: dict[str, fl
     """``{"at": M and h at the bench's points}``, or the reason they could not be evaluated."""
     try:
         return {"at": _at(M, h, q, qd, values, _points(n))}
-    except (OverflowError, ValueError, TypeError) as exc:
+    except (OverflowError, ValueError, TypeError, RecursionError) as exc:  # RecursionError: lambdify's compile of a huge sum
         return {"at": None, "check_error": f"{type(exc).__name__}: {str(exc)[:120]}"}
 
 

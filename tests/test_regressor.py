@@ -151,16 +151,12 @@ def test_numbers_stay_in_y_and_zero_equations_give_empty_matrices() -> None:
     assert theta0.shape == (0, 1) and Y0.shape == (1, 0)
 
 
-#: Spatial chains have linear dependencies between the columns of Y that are not proportional
-#: columns (for a pitch link, I_xx and I_zz enter only through sin² and cos², so Y's rank is
-#: lower than the columns merged); the merging of core/symbolic/regressor.py does not find them.
-NOT_MINIMAL = dict.fromkeys(("pan_tilt", "elbow_arm"), "merging proportional columns misses a spatial chain's dependencies")
-
-
-@pytest.mark.parametrize("model_id", builtin_params(xfail=NOT_MINIMAL))  # the 6-DOF arm marked slow (shared.SLOW_BUILTINS)
+@pytest.mark.parametrize("model_id", builtin_params())  # the 6-DOF arm marked slow (shared.SLOW_BUILTINS)
 def test_base_parameters_are_minimal_by_numeric_rank(model_id: str) -> None:
     """The rank of Y stacked over random states is the number of identifiable parameter
-    combinations; merging proportional columns must reach it, and Yb Θb must equal Y Θ."""
+    combinations; the merges must reach it (spatial chains too, where a pitching link's I_xx and
+    I_zz enter only through sin² and cos²: combinations of several columns, not proportional
+    ones), and Yb Θb must equal Y Θ."""
     d = shared_service().derive(model_id)
     Y, theta, Yb, theta_b = d.regressor_Y, d.regressor_theta, d.base_Y, d.base_theta
     states = sorted(Y.free_symbols, key=str)

@@ -22,6 +22,7 @@ import random
 from collections.abc import Iterable, Sequence
 from typing import Any
 
+import numpy as np
 import sympy as sp
 from sympy.polys.polyerrors import CoercionFailed
 
@@ -221,18 +222,19 @@ class RingAlgebra(ExprAlgebra):
         return all(self.sum(self.scale(col[k], mu) for mu, col in zip(theta, cols)) == x for k, x in enumerate(xs))
 
     def base_parameters(self, Y: sp.Matrix, theta: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
-        """:func:`.regressor.base_parameters` with the fingerprints evaluated on the ring's terms
-        and each merge confirmed exactly in the ring."""
+        """:func:`.regressor.base_parameters` with the samples evaluated on the ring's terms and
+        each merge confirmed exactly in the ring."""
         if getattr(self, "_columns", (None,))[0] != theta:
             return super().base_parameters(Y, theta)
         cols = self._columns[1]
-        points = [self.random_point(5), self.random_point(6)]
-        prints = [[complex(self.evaluate(e, pt)[0]) for pt in points for e in col] for col in cols]
+        n = len(cols[0]) if cols else 1
+        points = [self.random_point(5 + k) for k in range(2 * (len(cols) // max(n, 1)) + 4)]
+        samples = np.array([[self.evaluate(e, pt)[0] for pt in points for e in col] for col in cols])
 
-        def proportional(j: int, i: int, c: sp.Rational) -> bool:
-            return all(a == self.scale(b, c) for a, b in zip(cols[j], cols[i]))
+        def combination(j: int, coeffs: dict[int, sp.Rational]) -> bool:
+            return all(a == self.sum(self.scale(cols[i][k], c) for i, c in coeffs.items()) for k, a in enumerate(cols[j]))
 
-        return base_parameters(Y, theta, prints, proportional)
+        return base_parameters(Y, theta, samples, combination)
 
 
 def algebra_for(exprs: Iterable[sp.Expr], state: Sequence[sp.Symbol], extra: Sequence[sp.Symbol], basis: str) -> ExprAlgebra:

@@ -3,8 +3,9 @@
 Every term of the expanded equations is a product of a parameter monomial (masses, inertias,
 lengths, g) and a function of the state. Θ collects the distinct monomials, and Y the state
 functions that multiply them, so Y is free of every parameter that can be factored out (the masses
-and inertias always can). :func:`base_parameters` then merges columns of Y that are proportional
-to each other, which gives the familiar grouped parameters (``I1 + m1*lc1**2 + m2*l1**2``).
+and inertias always can). :func:`base_parameters` then merges the columns of Y that are
+combinations of others, which gives the familiar grouped parameters (``I1 + m1*lc1**2 + m2*l1**2``),
+as many as Y's rank.
 
 >>> import sympy as sp
 >>> m, l, g, q, qdd = sp.symbols("m l g q q_ddot", real=True)
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
+import numpy as np
 import sympy as sp
 
 from lagrangelab.core.symbolic.simplify import trig_expand
@@ -59,48 +61,65 @@ def regressor(equations: Sequence[sp.Expr], parameters: Sequence[sp.Symbol]) -> 
     return Y, theta
 
 
-def base_parameters(Y: sp.Matrix, theta: sp.Matrix, prints: Sequence[Sequence[complex]] | None = None,
-                    proportional: Callable[[int, int, sp.Rational], bool] | None = None) -> tuple[sp.Matrix, sp.Matrix]:
-    """Merge columns of Y that are constant multiples of an earlier column.
+def base_parameters(Y: sp.Matrix, theta: sp.Matrix, samples: np.ndarray | None = None,
+                    combination: Callable[[int, dict[int, sp.Rational]], bool] | None = None) -> tuple[sp.Matrix, sp.Matrix]:
+    """The base parameters: a column of Y that is a combination of earlier kept columns is merged.
 
-    If Y[:, j] = c · Y[:, i] for a number c, then Y_i θ_i + Y_j θ_j = Y_i (θ_i + c θ_j).
-    Candidates are found by numeric fingerprints (``prints``: each column's entries at two random
-    states; computed here when not given) and each merge is confirmed exactly (``proportional(j,
-    i, c)``: Y[:, j] = c Y[:, i]; by ``expand`` when not given).
+    If Y_j = Σ_i c_i Y_i (numbers c_i), then Σ_i Y_i θ_i + Y_j θ_j = Σ_i Y_i (θ_i + c_i θ_j), so
+    Θ_b has one entry per independent column: the identifiable combinations of the parameters
+    (``I1 + m1*lc1**2 + m2*l1**2``; for a pitching link, I_xx and I_zz, which enter only through
+    sin² and cos², merge with the masses' terms). Dependencies are found numerically
+    (``samples[j]``: column j at random states, the same states for every column; computed here
+    when not given), the coefficients made rational and each merge confirmed exactly
+    (``combination(j, {i: c_i})``: Y_j = Σ c_i Y_i; by ``expand`` when not given). A dependency
+    whose coefficients are not confirmed leaves its column kept: Θ_b then is not minimal, never wrong.
     """
     n, p = Y.shape
-    if prints is None:
-        prints = _fingerprints(Y)
-    if proportional is None:
-        def proportional(j: int, i: int, c: sp.Rational) -> bool:
-            return all(sp.expand(a - c * b) == 0 for a, b in zip(Y[:, j], Y[:, i]))
+    if samples is None:
+        samples = _samples(Y)
+    if combination is None:
+        def combination(j: int, coeffs: dict[int, sp.Rational]) -> bool:
+            return all(sp.expand(Y[k, j] - sum((c * Y[k, i] for i, c in coeffs.items()), sp.Integer(0))) == 0 for k in range(n))
     keep: list[int] = []
     merged: list[sp.Expr] = []
     for j in range(p):
-        fj = prints[j]
-        for idx, i in enumerate(keep):
-            fi = prints[i]
-            pivot = max(range(len(fi)), key=lambda k: abs(fi[k]))
-            if abs(fi[pivot]) < 1e-12:
-                continue
-            ratio = fj[pivot] / fi[pivot]
-            if all(abs(a - ratio * b) <= 1e-9 * (1 + abs(a)) for a, b in zip(fj, fi)):
-                exact = sp.nsimplify(ratio.real, rational=True, tolerance=1e-10)
-                if proportional(j, i, exact):
-                    merged[idx] += exact * theta[j]
-                    break
-        else:
-            keep.append(j)
-            merged.append(theta[j])
+        coeffs = _dependency(samples, keep, j)
+        if coeffs is not None and combination(j, coeffs):
+            for i, c in coeffs.items():
+                merged[keep.index(i)] += c * theta[j]
+            continue
+        keep.append(j)
+        merged.append(theta[j])
     Yb = Y[:, keep] if keep else sp.zeros(n, 0)
     return Yb, sp.Matrix([sp.factor_terms(m) for m in merged]) if merged else sp.zeros(0, 1)
 
 
-def _fingerprints(Y: sp.Matrix) -> list[list[complex]]:
-    """Each column's entries at two random states (the same states for every column)."""
-    import random
+def _dependency(samples: np.ndarray, keep: list[int], j: int) -> dict[int, sp.Rational] | None:
+    """{i: c_i} with column j = Σ c_i · column i over the kept columns (least squares on the
+    samples, residual below 1e-9 of the column), the c_i as simple rationals; None if independent."""
+    w = samples[j]
+    scale = np.abs(w).max()
+    if scale == 0:
+        return {}
+    if not keep:
+        return None
+    A = samples[keep].T
+    c, *_ = np.linalg.lstsq(A, w, rcond=None)
+    if np.abs(A @ c - w).max() > 1e-9 * scale:
+        return None
+    out = {}
+    for i, ci in zip(keep, c):
+        if abs(ci) > 1e-9:
+            out[i] = sp.nsimplify(float(ci), rational=True, tolerance=1e-9 * max(1.0, abs(ci)))
+    return out
 
+
+def _samples(Y: sp.Matrix, points: int | None = None) -> np.ndarray:
+    """Y's columns at random states (row j: column j's entries at every state, in order)."""
+    n, p = Y.shape
     syms = sorted(Y.free_symbols, key=str)
-    rng = random.Random(5)
-    points = [{s: sp.Float(rng.uniform(0.3, 1.7), 20) for s in syms} for _ in range(2)]
-    return [[complex(sp.N(e.xreplace(pt))) for pt in points for e in Y[:, j]] for j in range(Y.shape[1])]
+    points = points or 2 * (p // max(n, 1)) + 4
+    f = sp.lambdify(syms, Y, "numpy")
+    rng = np.random.default_rng(5)
+    vals = [np.asarray(f(*rng.uniform(0.3, 1.7, len(syms))), dtype=float).reshape(n, p) for _ in range(points)]
+    return np.concatenate(vals, axis=0).T

@@ -806,7 +806,7 @@ def regressor_step(w: Work) -> list:
         "regressor", "Linearity in the parameters",
         "Every term of the equations is a product of parameters (masses, inertias, lengths, g) and a "
         rf"function of $q, \dot q, \ddot q$, so $\tau = Y(q, \dot q, \ddot q)\,\Theta$. Here $\Theta$ has {theta.shape[0]} products of parameters; "
-        f"columns of Y that are proportional merge into {thb.shape[0]} grouped parameters. "
+        f"columns of Y that are combinations of other columns merge into {thb.shape[0]} grouped parameters, as many as Y has independent columns. "
         + (r"$Y\Theta$ reproduces the equations (checked)." if reproduces else r"$Y\Theta$ does NOT reproduce the equations.")
         + (r" Here $Y\Theta$ stands for the left-hand side $M\ddot q + C\dot q + g$; the applied and constraint forces stay with $\tau$." if forced else ""),
         [_eq("theta", r"\Theta", theta), _eq("Y", r"Y(q,\dot q,\ddot q)", Y), _eq("theta_base", r"\Theta_{\mathrm{base}}", thb)],
