@@ -228,8 +228,8 @@ class RingAlgebra(ExprAlgebra):
             return super().base_parameters(Y, theta)
         cols = self._columns[1]
         n = len(cols[0]) if cols else 1
-        points = [self.random_point(5 + k) for k in range(2 * (len(cols) // max(n, 1)) + 4)]
-        samples = np.array([[self.evaluate(e, pt)[0] for pt in points for e in col] for col in cols])
+        values = self.ring.sampler([self.random_point(5 + k) for k in range(2 * (len(cols) // max(n, 1)) + 4)])
+        samples = np.array([np.concatenate([values(e) for e in col]) for col in cols])
 
         def combination(j: int, coeffs: dict[int, sp.Rational]) -> bool:
             return all(a == self.sum(self.scale(cols[i][k], c) for i, c in coeffs.items()) for k, a in enumerate(cols[j]))

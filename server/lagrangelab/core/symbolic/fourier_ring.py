@@ -32,6 +32,7 @@ import math
 from collections.abc import Iterable, Sequence
 from typing import Any
 
+import numpy as np
 import sympy as sp
 from sympy.polys.domains import QQ
 
@@ -415,6 +416,37 @@ class FourierRing:
                 value += v
                 size += abs(v)
         return value, size
+
+    def sampler(self, points: Sequence[dict[sp.Expr, float]]) -> Any:
+        """A function giving an element's values at all ``points`` at once (a numpy vector), its
+        monomials' and sines' values computed once and shared by every element."""
+        G = np.array([[pt[g] for g in self.gens] for pt in points]).reshape(len(points), len(self.gens))
+        Q = np.array([[pt[q] for q in self.angles] for pt in points]).reshape(len(points), len(self.angles))
+        monos: dict[int, np.ndarray] = {}
+        trigs: dict[tuple, np.ndarray] = {}
+
+        def mono(m: int) -> np.ndarray:
+            v = monos.get(m)
+            if v is None:
+                v = np.ones(len(points))
+                for i, e in enumerate(self.exponents(m)):
+                    if e:
+                        v = v * G[:, i] ** e
+                monos[m] = v
+            return v
+
+        def values(a: FourierPoly) -> np.ndarray:
+            out = np.zeros(len(points))
+            for key, p in a.terms.items():
+                t = trigs.get(key)
+                if t is None:
+                    phase = Q @ np.array(key[0], dtype=float)
+                    t = trigs[key] = np.cos(phase) if key[1] == 0 else np.sin(phase)
+                poly = sum((float(c) * mono(m) for m, c in p.items()), np.zeros(len(points)))
+                out += poly * t
+            return out
+
+        return values
 
     def multiple_angles(self, a: FourierPoly) -> bool:
         """True when some cos/sin(k·q) of ``a`` has a |k_j| ≥ 2 (a double angle to read back as powers)."""

@@ -94,9 +94,16 @@ def base_parameters(Y: sp.Matrix, theta: sp.Matrix, samples: np.ndarray | None =
     return Yb, sp.Matrix([sp.factor_terms(m) for m in merged]) if merged else sp.zeros(0, 1)
 
 
+#: up to this many columns of Y, a column is tested against every combination of the kept ones
+#: (least squares); beyond (a chain with full symbolic inertias: hundreds of columns, whose
+#: combinations have coefficients no float recovers), only against multiples of one kept column
+COMBINATIONS_MAX_COLUMNS = 60
+
+
 def _dependency(samples: np.ndarray, keep: list[int], j: int) -> dict[int, sp.Rational] | None:
     """{i: c_i} with column j = Σ c_i · column i over the kept columns (least squares on the
-    samples, residual below 1e-9 of the column), the c_i as simple rationals; None if independent."""
+    samples, residual below 1e-9 of the column; a single column i beyond
+    :data:`COMBINATIONS_MAX_COLUMNS`), the c_i as simple rationals; None if independent."""
     w = samples[j]
     scale = np.abs(w).max()
     if scale == 0:
@@ -104,9 +111,20 @@ def _dependency(samples: np.ndarray, keep: list[int], j: int) -> dict[int, sp.Ra
     if not keep:
         return None
     A = samples[keep].T
-    c, *_ = np.linalg.lstsq(A, w, rcond=None)
-    if np.abs(A @ c - w).max() > 1e-9 * scale:
-        return None
+    if samples.shape[0] > COMBINATIONS_MAX_COLUMNS:
+        pivot = int(np.argmax(np.abs(w)))
+        usable = np.abs(A[pivot]) > 1e-12 * np.abs(A).max(axis=0)
+        ratios = np.where(usable, w[pivot] / np.where(usable, A[pivot], 1.0), 0.0)
+        residual = np.abs(A * ratios - w[:, None]).max(axis=0)
+        hits = np.flatnonzero(usable & (residual <= 1e-9 * scale))
+        if not len(hits):
+            return None
+        c = np.zeros(len(keep))
+        c[hits[0]] = ratios[hits[0]]
+    else:
+        c, *_ = np.linalg.lstsq(A, w, rcond=None)
+        if np.abs(A @ c - w).max() > 1e-9 * scale:
+            return None
     out = {}
     for i, ci in zip(keep, c):
         if abs(ci) > 1e-9:

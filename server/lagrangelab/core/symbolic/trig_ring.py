@@ -20,6 +20,7 @@ import math
 from functools import lru_cache
 from typing import Any
 
+import numpy as np
 import sympy as sp
 from sympy.polys.domains import QQ
 from sympy.polys.polyerrors import CoercionFailed
@@ -156,6 +157,29 @@ class TrigRing:
             value += v
             size += abs(v)
         return value, size
+
+    def sampler(self, points: list[dict]) -> Any:
+        """A function giving a polynomial's values at all ``points`` at once (a numpy vector),
+        each monomial's values computed once and shared by every polynomial."""
+        cols = [[math.sin(pt[a]) for a in self.angles] + [math.cos(pt[a]) for a in self.angles]
+                + [pt[g] for g in self.others] for pt in points]
+        V = np.array(cols).reshape(len(points), -1)
+        monos: dict[tuple, np.ndarray] = {}
+
+        def values(p) -> np.ndarray:
+            out = np.zeros(len(points))
+            for mon, coeff in p.terms():
+                v = monos.get(mon)
+                if v is None:
+                    v = np.ones(len(points))
+                    for i, e in enumerate(mon):
+                        if e:
+                            v = v * V[:, i] ** e
+                    monos[mon] = v
+                out += float(coeff) * v
+            return out
+
+        return values
 
     def _gens_in_order(self) -> list[sp.Expr]:
         """The sympy meaning of each generator: sin a_i, cos a_i, then the other symbols."""
