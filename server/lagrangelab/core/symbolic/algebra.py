@@ -88,8 +88,8 @@ class ExprAlgebra:
     def regressor(self, xs: Sequence[sp.Expr], params: Sequence[sp.Symbol]) -> tuple[sp.Matrix, sp.Matrix]:
         return expr_regressor([self.back(x) for x in xs], params)
 
-    def base_parameters(self, Y: sp.Matrix, theta: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
-        return base_parameters(Y, theta)
+    def base_parameters(self, Y: sp.Matrix, theta: sp.Matrix, report: dict | None = None) -> tuple[sp.Matrix, sp.Matrix]:
+        return base_parameters(Y, theta, report=report)
 
 
 class RingAlgebra(ExprAlgebra):
@@ -221,11 +221,11 @@ class RingAlgebra(ExprAlgebra):
         cols = self._columns[1]
         return all(self.sum(self.scale(col[k], mu) for mu, col in zip(theta, cols)) == x for k, x in enumerate(xs))
 
-    def base_parameters(self, Y: sp.Matrix, theta: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
+    def base_parameters(self, Y: sp.Matrix, theta: sp.Matrix, report: dict | None = None) -> tuple[sp.Matrix, sp.Matrix]:
         """:func:`.regressor.base_parameters` with the samples evaluated on the ring's terms and
         each merge confirmed exactly in the ring."""
         if getattr(self, "_columns", (None,))[0] != theta:
-            return super().base_parameters(Y, theta)
+            return super().base_parameters(Y, theta, report)
         cols = self._columns[1]
         n = len(cols[0]) if cols else 1
         values = self.ring.sampler([self.random_point(5 + k) for k in range(2 * (len(cols) // max(n, 1)) + 4)])
@@ -234,7 +234,7 @@ class RingAlgebra(ExprAlgebra):
         def combination(j: int, coeffs: dict[int, sp.Rational]) -> bool:
             return all(a == self.sum(self.scale(cols[i][k], c) for i, c in coeffs.items()) for k, a in enumerate(cols[j]))
 
-        return base_parameters(Y, theta, samples, combination)
+        return base_parameters(Y, theta, samples, combination, report)
 
 
 def algebra_for(exprs: Iterable[sp.Expr], state: Sequence[sp.Symbol], extra: Sequence[sp.Symbol], basis: str) -> ExprAlgebra:

@@ -62,7 +62,8 @@ def regressor(equations: Sequence[sp.Expr], parameters: Sequence[sp.Symbol]) -> 
 
 
 def base_parameters(Y: sp.Matrix, theta: sp.Matrix, samples: np.ndarray | None = None,
-                    combination: Callable[[int, dict[int, sp.Rational]], bool] | None = None) -> tuple[sp.Matrix, sp.Matrix]:
+                    combination: Callable[[int, dict[int, sp.Rational]], bool] | None = None,
+                    report: dict | None = None) -> tuple[sp.Matrix, sp.Matrix]:
     """The base parameters: a column of Y that is a combination of earlier kept columns is merged.
 
     If Y_j = Σ_i c_i Y_i (numbers c_i), then Σ_i Y_i θ_i + Y_j θ_j = Σ_i Y_i (θ_i + c_i θ_j), so
@@ -73,6 +74,7 @@ def base_parameters(Y: sp.Matrix, theta: sp.Matrix, samples: np.ndarray | None =
     when not given), the coefficients made rational and each merge confirmed exactly
     (``combination(j, {i: c_i})``: Y_j = Σ c_i Y_i; by ``expand`` when not given). A dependency
     whose coefficients are not confirmed leaves its column kept: Θ_b then is not minimal, never wrong.
+    ``report``, when given, gets ``rank``: Y's rank at the sampled states (= len(Θ_b) when minimal).
     """
     n, p = Y.shape
     if samples is None:
@@ -90,6 +92,9 @@ def base_parameters(Y: sp.Matrix, theta: sp.Matrix, samples: np.ndarray | None =
             continue
         keep.append(j)
         merged.append(theta[j])
+    if report is not None:
+        peaks = np.abs(samples).max(axis=1, keepdims=True)
+        report["rank"] = int(np.linalg.matrix_rank((samples / np.where(peaks > 0, peaks, 1.0)).T)) if p else 0
     Yb = Y[:, keep] if keep else sp.zeros(n, 0)
     return Yb, sp.Matrix([sp.factor_terms(m) for m in merged]) if merged else sp.zeros(0, 1)
 

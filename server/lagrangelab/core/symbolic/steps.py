@@ -797,7 +797,11 @@ def regressor_step(w: Work) -> list:
         reproduces = A.regressor_reproduces(theta, dyn)
     else:
         reproduces = all(sp.expand((Y * theta)[k] - dyn[k]) == 0 for k in range(n))
-    Yb, thb = A.base_parameters(Y, theta)
+    report: dict[str, int] = {}
+    Yb, thb = A.base_parameters(Y, theta, report)
+    rank = report.get("rank", thb.shape[0])
+    minimal = ("as many as Y has independent columns (its rank at random states). " if rank == thb.shape[0] else
+               f"Y's rank at random states is {rank}, so {thb.shape[0] - rank} more combinations exist whose exact coefficients were not found. ")
     d.base_Y, d.base_theta = Yb, thb
     d.properties["regressor"] = {"Y": Y, "theta": theta}
     d.properties["regressor_reproduces_equations"] = bool(reproduces and not (Y.free_symbols & m.mass_symbols))
@@ -806,7 +810,7 @@ def regressor_step(w: Work) -> list:
         "regressor", "Linearity in the parameters",
         "Every term of the equations is a product of parameters (masses, inertias, lengths, g) and a "
         rf"function of $q, \dot q, \ddot q$, so $\tau = Y(q, \dot q, \ddot q)\,\Theta$. Here $\Theta$ has {theta.shape[0]} products of parameters; "
-        f"columns of Y that are combinations of other columns merge into {thb.shape[0]} grouped parameters, as many as Y has independent columns. "
+        f"columns of Y that are combinations of other columns merge into {thb.shape[0]} grouped parameters, " + minimal
         + (r"$Y\Theta$ reproduces the equations (checked)." if reproduces else r"$Y\Theta$ does NOT reproduce the equations.")
         + (r" Here $Y\Theta$ stands for the left-hand side $M\ddot q + C\dot q + g$; the applied and constraint forces stay with $\tau$." if forced else ""),
         [_eq("theta", r"\Theta", theta), _eq("Y", r"Y(q,\dot q,\ddot q)", Y), _eq("theta_base", r"\Theta_{\mathrm{base}}", thb)],
