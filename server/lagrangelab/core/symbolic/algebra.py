@@ -116,6 +116,8 @@ class RingAlgebra(ExprAlgebra):
         return self.ring.gen(s)
 
     def sum(self, xs: Iterable[Any]) -> Any:
+        if self.fourier:
+            return self.ring.sum(xs)
         out = self.zero
         for x in xs:
             out = out + x
@@ -131,9 +133,7 @@ class RingAlgebra(ExprAlgebra):
         return self.mul(x, self.to(factor))
 
     def diff(self, x: Any, s: sp.Symbol) -> Any:
-        if self.fourier:
-            return self.ring.diff(x, s)
-        return self.ring.diff(x, s) if (s in self.ring.angles or s in self.ring._gen_of) else self.zero
+        return self.ring.diff(x, s)
 
     def is_zero(self, x: Any) -> bool:
         """Exact; when the ring has atoms such as sqrt(2) (whose relations, sqrt(2)² = 2, it does

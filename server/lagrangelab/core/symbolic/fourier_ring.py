@@ -289,6 +289,14 @@ class FourierRing:
                         _accumulate(out, (fd, 1), prod, (_HALF if ka == 1 else -_HALF) * sd)
         return FourierPoly(self, {key: p for key, p in out.items() if p})
 
+    def sum(self, xs: Iterable[FourierPoly]) -> FourierPoly:
+        """Σ xs, accumulated in one dictionary (a chain of ``+`` would copy the growing sum)."""
+        out: dict = {}
+        for x in xs:
+            for key, p in x.terms.items():
+                _accumulate(out, key, p, 1)
+        return FourierPoly(self, {key: p for key, p in out.items() if p})
+
     def power(self, a: FourierPoly, k: int) -> FourierPoly:
         out = self.one
         for _ in range(k):

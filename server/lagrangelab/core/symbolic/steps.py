@@ -305,8 +305,8 @@ def _body_kinetic_energy(w: Work) -> list:
     qd = m.qd
     eqs, K_terms = [], []
     Mx = [[A.zero] * n for _ in range(n)]
-    for b, J, W in zip(m.bodies, d.jacobians, d.body_rates):
-        Mi = _body_mass_matrix(A, b, J, W if W is not None and b.inertia is not None else None)
+    for idx, b in enumerate(m.bodies):
+        Mi = _body_mass_matrix(A, _body_elements(w, idx), n)
         for i in range(n):
             for j in range(i, n):
                 Mx[i][j] = Mx[i][j] + Mi[i][j]
@@ -333,15 +333,39 @@ def _body_kinetic_energy(w: Work) -> list:
     return eqs
 
 
-def _body_mass_matrix(A: ExprAlgebra, b: Any, J: sp.Matrix, W: sp.Matrix | None) -> list[list[Any]]:
+@dataclass
+class _BodyElements:
+    """A body's mass, J (3×n), and when it rotates with an inertia W (3×n), I (3×3) and ω (3)
+    as elements of the derivation's algebra."""
+
+    mass: Any
+    J: list[list[Any]]
+    W: list[list[Any]] | None = None
+    I: list[list[Any]] | None = None
+    omega: list[Any] | None = None
+
+
+def _body_elements(w: Work, i: int) -> _BodyElements:
+    """Body i in the algebra, converted once per derivation (the mass matrix and D'Alembert's
+    check both use it)."""
+    cache = w.x.setdefault("bodies", {})
+    if i not in cache:
+        A, n, b = w.alg, w.m.n, w.m.bodies[i]
+        J, W, om = w.d.jacobians[i], w.d.body_rates[i], w.d.omega_body[i]
+        e = _BodyElements(A.to(b.mass), [[A.to(J[r, c]) for c in range(n)] for r in range(3)])
+        if W is not None and b.inertia is not None:
+            e.W = [[A.to(W[r, c]) for c in range(n)] for r in range(3)]
+            e.I = [[A.to(b.inertia[r, c]) for c in range(3)] for r in range(3)]
+            e.omega = [A.to(x) for x in om] if om is not None else None
+        cache[i] = e
+    return cache[i]
+
+
+def _body_mass_matrix(A: ExprAlgebra, e: _BodyElements, n: int) -> list[list[Any]]:
     """M_i = m_i J_iᵀ J_i + W_iᵀ I_i W_i in the algebra (upper triangle computed, mirrored)."""
-    n = J.shape[1]
-    Jr = [[A.to(J[r, c]) for c in range(n)] for r in range(3)]
-    mass = A.to(b.mass)
+    Jr, mass, Wr, Ir = e.J, e.mass, e.W, e.I
     IW = None
-    if W is not None:
-        Wr = [[A.to(W[r, c]) for c in range(n)] for r in range(3)]
-        Ir = [[A.to(b.inertia[r, c]) for c in range(3)] for r in range(3)]
+    if Wr is not None:
         IW = [[A.sum(A.mul(Ir[a][k], Wr[k][j]) for k in range(3) if Ir[a][k] and Wr[k][j]) for j in range(n)] for a in range(3)]
     out = [[A.zero] * n for _ in range(n)]
     for i in range(n):
@@ -494,16 +518,15 @@ def _dalembert_exact(w: Work, canonical_inertial: list[Any]) -> bool:
 
     a_i = d/dt (J_i q̇) and ω̇_i are the time derivatives along the motion (Newton-Euler per body).
     """
-    m, d, n, A = w.m, w.d, w.m.n, w.alg
+    m, n, A = w.m, w.m.n, w.alg
     total = [A.zero] * n
-    for b, J, W, om in zip(m.bodies, d.jacobians, d.body_rates, d.omega_body):
-        Jr = [[A.to(J[r, c]) for c in range(n)] for r in range(3)]
-        ma = [A.mul(A.to(b.mass), w.td(A.sum(A.scale(Jr[r][c], m.qd[c]) for c in range(n)))) for r in range(3)]
+    for idx in range(len(m.bodies)):
+        e = _body_elements(w, idx)
+        Jr = e.J
+        ma = [A.mul(e.mass, w.td(A.sum(A.scale(Jr[r][c], m.qd[c]) for c in range(n)))) for r in range(3)]
         parts = [(Jr, ma)]
-        if W is not None and b.inertia is not None:
-            Wr = [[A.to(W[r, c]) for c in range(n)] for r in range(3)]
-            Ir = [[A.to(b.inertia[r, c]) for c in range(3)] for r in range(3)]
-            omr = [A.to(e) for e in om]
+        if e.W is not None and e.omega is not None:
+            Wr, Ir, omr = e.W, e.I, e.omega
             Iom = [A.sum(A.mul(Ir[a][k], omr[k]) for k in range(3)) for a in range(3)]
             Iomd = [A.sum(A.mul(Ir[a][k], w.td(omr[k])) for k in range(3)) for a in range(3)]
             gyro = [A.mul(omr[1], Iom[2]) - A.mul(omr[2], Iom[1]), A.mul(omr[2], Iom[0]) - A.mul(omr[0], Iom[2]),
@@ -531,7 +554,7 @@ def _dalembert_at(w: Work, canonical_inertial: list[Any], pt: dict[sp.Expr, floa
     """J_i, W_i, ω_i and their partial derivatives evaluated from the ring at ``pt``;
     a_i = J_i q̈ + Σ_j (∂J_i/∂q_j q̇_j) q̇ and ω̇_i = Σ_j ∂ω_i/∂q_j q̇_j + ∂ω_i/∂q̇_j q̈_j combined
     numerically; equal to M q̈ + C q̇ to 1e-9 of the terms' magnitude."""
-    m, d, n, A = w.m, w.d, w.m.n, w.alg
+    m, n, A = w.m, w.m.n, w.alg
 
     def val(x: Any) -> float:
         return A.evaluate(x, pt)[0]
@@ -541,19 +564,18 @@ def _dalembert_at(w: Work, canonical_inertial: list[Any], pt: dict[sp.Expr, floa
 
     qd, qdd = np.array([pt[s] for s in m.qd]), np.array([pt[s] for s in m.qdd])
     total, size = np.zeros(n), np.zeros(n)
-    for b, J, W, om in zip(m.bodies, d.jacobians, d.body_rates, d.omega_body):
-        Jr = [[A.to(J[r, c]) for c in range(n)] for r in range(3)]
-        Jn = np.array([[val(e) for e in row] for row in Jr])
-        Jdot = np.array([[rates(e, m.q) @ qd for e in row] for row in Jr])
-        force = val(A.to(b.mass)) * (Jn @ qdd + Jdot @ qd)
+    for idx in range(len(m.bodies)):
+        body = _body_elements(w, idx)
+        Jn = np.array([[val(e) for e in row] for row in body.J])
+        Jdot = np.array([[rates(e, m.q) @ qd for e in row] for row in body.J])
+        force = val(body.mass) * (Jn @ qdd + Jdot @ qd)
         total += Jn.T @ force
         size += np.abs(Jn.T) @ np.abs(force)
-        if W is not None and b.inertia is not None:
-            Wn = np.array([[val(A.to(e)) for e in W.row(r)] for r in range(3)])
-            In = np.array([[val(A.to(e)) for e in b.inertia.row(r)] for r in range(3)])
-            omr = [A.to(e) for e in om]
-            on = np.array([val(e) for e in omr])
-            ond = np.array([rates(e, m.q) @ qd + rates(e, m.qd) @ qdd for e in omr])
+        if body.W is not None and body.omega is not None:
+            Wn = np.array([[val(e) for e in row] for row in body.W])
+            In = np.array([[val(e) for e in row] for row in body.I])
+            on = np.array([val(e) for e in body.omega])
+            ond = np.array([rates(e, m.q) @ qd + rates(e, m.qd) @ qdd for e in body.omega])
             torque = In @ ond + np.cross(on, In @ on)
             total += Wn.T @ torque
             size += np.abs(Wn.T) @ np.abs(torque)

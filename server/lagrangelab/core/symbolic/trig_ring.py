@@ -118,7 +118,7 @@ class TrigRing:
     def diff(self, p, q: sp.Symbol):
         """∂p/∂q: for an angle, c ∂p/∂s − s ∂p/∂c (plus a bare q's own derivative), reduced;
         for any other symbol (a prismatic joint's q), the plain partial derivative."""
-        out = p.diff(self._gen_of[q]) if q in self._gen_of else self.R.zero
+        out = p.diff(self._gen_of[q]) if q in self._gen_of else self.R.zero  # a symbol not in the ring: 0
         if q in self.angles:
             k = self.angles.index(q)
             s, c = self.sines[k], self.cosines[k]
