@@ -158,16 +158,13 @@ class RingAlgebra(ExprAlgebra):
         gives), or :func:`.simplify.display` (:meth:`_on_trees`)."""
         if self._on_trees(x, collect_by):
             return display(self.back(x), collect_by)
-        groups = self.ring.split(x, collect_by)
-        parts = []
-        for mu, rest in groups.items():
-            mass = self.ring.monomial(mu)
-            single = mass.is_Symbol or mass == 1
-            if mass == 1 or not single:
-                parts += self.ring.term_exprs(rest) if mass == 1 else [mass * t for t in self.ring.term_exprs(rest)]
-            else:
-                inner = self.ring.term_exprs(rest)
-                parts.append(mass * (inner[0] if len(inner) == 1 else sp.Add(*inner)))
+        R, parts = self.ring, []
+        for mu, rest in R.split(x, collect_by).items():
+            mass = R.monomial(mu)
+            if mass.is_Symbol:  # one mass to the first power: its group, m*(...)
+                parts.append(mass * R.back(rest))
+            else:  # no mass (1), or a product or power of masses: the terms as they are
+                parts += [mass * t for t in R.term_exprs(rest)]
         return sp.Add(*parts)
 
     def factored(self, x: Any, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol]) -> sp.Expr:
