@@ -49,7 +49,7 @@ def test_the_factory_applies_the_settings_and_registers_nothing_by_name() -> Non
     assert svc.limits.max_bodies == 3 and svc.check_timeout_s == 4.0
     assert not any(hasattr(svc, name) for name in ("extensions", "simulators", "inverse_views"))
     d = svc.derive("mobile_robot")  # its speeds and body frame come from the engine, by structure
-    assert d.speeds is not None and d.body_frame is not None
+    assert d.extensions.get("speeds") is not None and d.extensions.get("planar_body") is not None
     assert svc.cached("mobile_robot") is d
 
 

@@ -49,7 +49,7 @@ def derivation():
 
 @pytest.fixture(scope="module")
 def red(derivation):
-    return derivation.body_frame.reduced
+    return derivation.extensions["planar_body"].reduced
 
 
 @pytest.fixture(scope="module")

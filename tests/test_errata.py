@@ -231,7 +231,7 @@ def test_l04_the_engine_writes_q_k_and_l12_the_engine_says_coriolis_centripetal(
 
 def test_l13_wheel_forces_act_at_points_on_the_axle_line_along_x_b(service: ModelService) -> None:
     d = service.derive("differential_drive")
-    red = d.body_frame.reduced
+    red = d.extensions["planar_body"].reduced
     b, rho = _symbol(d, "b"), _symbol(d, "rho")
     tau_R, tau_L = d.model.inputs
     # forces τ/ρ along x_b at (0, ∓b) from B: their sum along x_b and their moment about B
@@ -246,7 +246,7 @@ def test_l13_wheel_forces_act_at_points_on_the_axle_line_along_x_b(service: Mode
 
 def _turn_jacobian(service: ModelService, y_bc: float) -> np.ndarray:
     d = service.derive("differential_drive")
-    red = d.body_frame.reduced
+    red = d.extensions["planar_body"].reduced
     names = {str(s): s for s in red.mass_matrix.free_symbols | red.bias.free_symbols | sp.Matrix(red.driving).free_symbols}
     params = service.model_data("differential_drive")["parameters"]
     values = {names[k]: v for k, v in params.items() if k in names} | {names["y_bc"]: y_bc}
@@ -317,7 +317,7 @@ def test_notation_names_the_letters_the_engine_reuses(service: ModelService) -> 
           "the API and the contract call that wrench $w$")
     assert "b" in service.model_data("mass_spring_damper")["parameters"] and "b" in service.model_data("differential_drive")["parameters"]
     _says("notation", "| $b$ | the damper's coefficient", "the half-track of the differential drive")
-    red = service.derive("differential_drive").body_frame.reduced
+    red = service.derive("differential_drive").extensions["planar_body"].reduced
     m, I_z, x_bc, y_bc = (next(s for s in red.mass_matrix.free_symbols if str(s) == n) for n in ("m", "I_z", "x_bc", "y_bc"))
     assert sp.simplify(red.mass_matrix[1, 1] - (I_z + m * (x_bc**2 + y_bc**2))) == 0  # yaw inertia about B
     _says("notation", "which is $I_z + m(x_{bc}^2 + y_{bc}^2)$ in this course's letters", "| $C$ | the Coriolis matrix")
@@ -421,7 +421,7 @@ def test_the_acrobot_has_its_own_hanging_figure() -> None:
 
 
 def test_l13_says_fossens_i_z_is_about_the_origin(service: ModelService) -> None:
-    red = service.derive("differential_drive").body_frame.reduced
+    red = service.derive("differential_drive").extensions["planar_body"].reduced
     names = {str(s): s for s in red.mass_matrix.free_symbols}
     yaw_about_b = red.mass_matrix[1, 1]
     assert sp.simplify(yaw_about_b - (names["I_z"] + names["m"] * (names["x_bc"] ** 2 + names["y_bc"] ** 2))) == 0

@@ -40,7 +40,7 @@ def test_the_results_of_the_extensions_that_apply(model_id: str, applied: list[s
     assert [e.name for e in extensions.EXTENSIONS if e.applies(model)] == applied
     d = derive_equations(model)
     assert list(d.extensions) == applied
-    assert d.speeds is d.extensions.get("speeds") and d.body_frame is d.extensions.get("planar_body")
+    assert not hasattr(d, "speeds") and not hasattr(d, "body_frame")  # asked of the registry, never of the record
     out = derivation_json(d)
     assert ("speeds" in out) == ("speeds" in applied) and ("body_frame" in out) == ("planar_body" in applied)
 

@@ -608,7 +608,7 @@ def test_l12_force_over_mass_is_the_inertial_acceleration_of_c_in_body_axes(serv
     """Lesson 12: F/m = R(psi)^T d^2/dt^2 (position of C), with the pose rates in u, v, r; C does not move in body axes."""
     _says("mobile-robot", "are the components of C's **inertial** acceleration $a_C$ along the body axes")
     d = service.derive("mobile_robot")
-    bf = d.body_frame.result
+    bf = d.extensions["planar_body"].result
     X, Y, psi = d.model.q
     com = d.model.bodies[0].com[:2, 0]
     state, rates = list(d.model.q) + list(d.model.qd), list(d.model.qd) + list(d.model.qdd)
@@ -730,7 +730,7 @@ def test_l13_lateral_force_is_m_a_cy_and_vanishes_in_a_steady_turn_at_y_bc_u_ove
     _says("mobile-robot-matrix-form", "But it is *not* nonzero in every turn: it vanishes when $y_{bc} = u/r$.",
           "$\\tau_R = -0.03$ and $\\tau_L = -0.07$ N·m")
     d = service.derive("differential_drive")
-    red, bf = d.body_frame.reduced, d.body_frame.result
+    red, bf = d.extensions["planar_body"].reduced, d.extensions["planar_body"].result
     s = bf.symbols
     assert sp.simplify(red.lateral_force - (bf.body.mass * bf.acceleration_C[1]).subs({s.v: 0, s.v_dot: 0})) == 0
     tau_R, tau_L = d.model.inputs
@@ -1030,7 +1030,7 @@ def _(service: ModelService) -> bool:
 
 
 def _body_frame(service: ModelService, model: str = "mobile_robot"):
-    return service.derive(model).body_frame.result
+    return service.derive(model).extensions["planar_body"].result
 
 
 @claim("l11-underactuated-cart")
@@ -1103,7 +1103,7 @@ def _(service: ModelService) -> str:
 @claim("l12-naive-side-force")
 def _(service: ModelService) -> str:
     d = service.derive("mobile_robot")
-    bf = d.body_frame.result
+    bf = d.extensions["planar_body"].result
     s = bf.symbols
     centred = {p: 0 for p in d.model.parameters if str(p) in ("x_bc", "y_bc")}
     circle = {s.v: 0, s.u_dot: 0, s.v_dot: 0, s.r_dot: 0} | centred

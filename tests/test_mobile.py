@@ -56,7 +56,7 @@ def derivation():
 
 @pytest.fixture(scope="module")
 def bf(derivation):
-    return derivation.body_frame.result
+    return derivation.extensions["planar_body"].result
 
 
 @pytest.fixture(scope="module")
@@ -178,7 +178,7 @@ def test_offset_free_model_and_non_mobile_model_are_handled():
     assert_identically_zero(plain(bf0.equations[0]) - m * (ud - v * r), "F_x at B")
     assert bf0.checks["lecture_patch_agrees"] is None
     pend = derive_equations(load_builtin("pendulum"))
-    assert pend.body_frame is None and pend.speeds is None
+    assert pend.extensions.get("planar_body") is None and pend.extensions.get("speeds") is None
 
 
 # ---- API ----------------------------------------------------------------------------------------

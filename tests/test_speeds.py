@@ -80,7 +80,7 @@ def _kane_arm():
 
 def test_arm_in_absolute_rates_equals_kanes_method():
     d = derive_equations(load_model(_arm_in_absolute_rates()))
-    s = d.speeds
+    s = d.extensions["speeds"]
     assert all(s.checks.values()), s.checks
     M_ref, F_ref, (tau1, tau2) = _kane_arm()
     M = s.mass_matrix.applyfunc(plain)
@@ -120,13 +120,13 @@ def _hover_by_hand():
 
 def test_hovercraft_gets_body_frame_equations_by_structure():
     d = derive_equations(load_model(HOVER))
-    assert d.speeds is not None and d.body_frame is not None
+    assert d.extensions.get("speeds") is not None and d.extensions.get("planar_body") is not None
     for k, ref in enumerate(_hover_by_hand()):
-        assert_identically_zero(plain(d.speeds.equations[k]) - ref, f"speed equation {k + 1}")
-        assert_identically_zero(plain(d.body_frame.result.equations[k]) - ref, f"body-frame equation {k + 1}")
+        assert_identically_zero(plain(d.extensions["speeds"].equations[k]) - ref, f"speed equation {k + 1}")
+        assert_identically_zero(plain(d.extensions["planar_body"].result.equations[k]) - ref, f"body-frame equation {k + 1}")
     ids = [st.id for st in d.steps]
     assert {"speeds", "speeds_naive", "body_frame", "newton_euler", "matrix_form"} <= set(ids)
-    assert all(d.speeds.checks.values()) and all(v is not False for v in d.body_frame.result.checks.values())
+    assert all(d.extensions["speeds"].checks.values()) and all(v is not False for v in d.extensions["planar_body"].result.checks.values())
 
 
 def test_hovercraft_over_http(client):

@@ -34,6 +34,7 @@ from lagrangelab.core.numeric.native import NativeCache, warm_numba
 from lagrangelab.core.output.serialize import Printers, derivation_json, step_json
 from lagrangelab.core.symbolic.check import CheckResult, check_answer
 from lagrangelab.core.symbolic.derivation import Derivation, Step, derive_equations
+from lagrangelab.core.symbolic.extensions import COORDINATES, simulator_forms
 
 __all__ = ["ModelService"]
 
@@ -345,16 +346,19 @@ class ModelService:
         return out
 
     # ---- numerics --------------------------------------------------------------------------------
-    def numeric(self, spec: Any, params: dict[str, float] | None = None, speeds: bool = False) -> NumericModel:
-        """The numeric model of ``spec`` at ``params`` (in its speed form when ``speeds``)."""
+    def numeric(self, spec: Any, params: dict[str, float] | None = None, speeds: bool = False, *,
+                form: str | None = None) -> NumericModel:
+        """The numeric model of ``spec`` at ``params`` in the form called ``form`` (one of
+        ``extensions.simulator_forms(d)``; default its coordinates, ``speeds`` for its speeds)."""
         d = self.derive(spec)
-        if speeds and d.speeds is None:
-            raise ModelError("bad_shape", "This model declares no speeds.", "model.speeds")
+        form = form or ("speeds" if speeds else COORDINATES)
+        if form not in simulator_forms(d):
+            raise ModelError("bad_shape", f"This model declares no {form}.", f"model.{form}")
         values = d.model.defaults(params)
-        key = model_key(d.model.data) + repr(sorted((str(k), v) for k, v in values.items())) + ("|speeds" if speeds else "")
+        key = model_key(d.model.data) + repr(sorted((str(k), v) for k, v in values.items())) + ("" if form == COORDINATES else f"|{form}")
         hit = self._numeric.get(key)
         if hit is None:
-            hit = compile_numeric(d, values, speeds, native=self.native)
+            hit = compile_numeric(d, values, form, native=self.native)
             self._numeric.put(key, hit)
         return hit
 

@@ -3,8 +3,10 @@
 - :class:`SceneCatalog`: scene ids, on the service that validates and derives their models.
   Every built-in model id is a scene; a posted model gets the id ``custom-<first 16 hex of its
   content hash>`` (validated first, bounded LRU).
-- :func:`create_session`: the session class for a model (mobile robot, differential drive, a
-  kinematic tree's robot, or the generic mechanism scene), by the derivation's structure.
+- :func:`create_session`: the session class for a model, by the derivation's structure: the
+  scene kind its extensions name (``extensions.scene_kind``) looked up in
+  :data:`SCENE_SESSIONS` (a free floating planar body, one with no side slip), else a
+  kinematic tree's robot, else the mechanism scene.
 - :class:`SceneHub`: on one viser server, builds a session when a tab connects and stops it when
   the tab closes. The app's relay connects to viser on the path ``/scene/<id>``; the hub reads
   that path back from the tab's connection (viser 1.1.1 accepts a websocket on any path), so one
@@ -25,19 +27,25 @@ import viser
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.builtin import builtin_ids
+from lagrangelab.core.symbolic.extensions import PlanarBodyExtension, scene_kind
 from lagrangelab.scene.geometry import skeleton_of
 from lagrangelab.scene.mechanism_scene import MechanismSession
 from lagrangelab.scene.mobile_scene import DifferentialDriveSession, MobileRobotSession
-from lagrangelab.scene.motion import is_floating_planar_body
 from lagrangelab.scene.session import SceneSession
 from lagrangelab.scene.tree_scene import TreeSession
 
-__all__ = ["SceneCatalog", "SceneHub", "SceneHost", "create_session", "SCENE_PREFIX"]
+__all__ = ["SceneCatalog", "SceneHub", "SceneHost", "create_session", "session_kind", "SCENE_SESSIONS", "SCENE_PREFIX"]
 
 log = logging.getLogger("lagrangelab.scene")
 
 #: URL prefix of the scene pages and of the websocket paths the relay opens on viser
 SCENE_PREFIX = "/scene/"
+
+#: scene kind (what an extension's ``scene_kind`` names) -> the session that draws it
+SCENE_SESSIONS: dict[str, type[SceneSession]] = {
+    PlanarBodyExtension.FREE: MobileRobotSession,
+    PlanarBodyExtension.NO_SIDE_SLIP: DifferentialDriveSession,
+}
 
 
 class SceneCatalog:
@@ -88,15 +96,14 @@ def create_session(target: Any, catalog: SceneCatalog, scene_id: str) -> SceneSe
 
 
 def session_kind(d: Any) -> type[SceneSession]:
-    """The scene for a derivation, by its structure (never the model's name): a free floating
-    planar body gets the mobile-robot scene, one with no side slip the differential drive's, a
-    kinematic tree (the model has ``links``) the robot scene of its links' geometry, anything
-    else the mechanism scene."""
-    if is_floating_planar_body(d):
-        if d.constraint_matrix is None:
-            return MobileRobotSession
-        if d.body_frame.reduced is not None:
-            return DifferentialDriveSession
+    """The scene for a derivation, by its structure (never the model's name): the session of
+    the scene kind its extensions name (:data:`SCENE_SESSIONS`: a free floating planar body
+    gets the mobile-robot scene, one with no side slip the differential drive's), else for a
+    kinematic tree (the model has ``links``) the robot scene of its links' geometry, else the
+    mechanism scene."""
+    kind = scene_kind(d)
+    if kind is not None and kind in SCENE_SESSIONS:
+        return SCENE_SESSIONS[kind]
     if d.model.tree:
         return TreeSession
     return MechanismSession

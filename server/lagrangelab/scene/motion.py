@@ -11,7 +11,9 @@ forces dual to its speeds (the mobile robot's F_x, F_y, M_z) and shows each term
 speed equations at the current state (:meth:`~MobileRobotMotion.terms`: the terms are the
 engine's, never typed here); :class:`DifferentialDriveMotion` drives the no-side-slip robot by
 its wheel torques and reports λ. Which one a scene uses follows from the derivation's
-structure (:func:`is_floating_planar_body`), never from the model's name.
+structure (the scene kind its extensions name, :func:`lagrangelab.core.symbolic.extensions.scene_kind`),
+never from the model's name; these classes are the scene's adapters of the speeds and
+planar-body extensions and read their results (``extensions.result_of``).
 """
 
 from __future__ import annotations
@@ -25,6 +27,10 @@ import sympy as sp
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.expressions import to_sympy_string
+from lagrangelab.core.numeric.compiled import NumericModel
+from lagrangelab.core.symbolic.extensions import PlanarBodyExtension, SpeedsExtension, result_of
+from lagrangelab.core.symbolic.planar_body import BodyFrameCommentary
+from lagrangelab.core.symbolic.speeds import SpeedsResult
 from lagrangelab.scene.dynamics import PHYSICS_DT_S, rk4_step
 from lagrangelab.scene.planar_geometry import wheels_of
 
@@ -50,7 +56,7 @@ class MechanismMotion:
         self.model = self.derivation.model
         self.n = self.model.n
         self.params: dict[str, float] = {}
-        self.numeric = None
+        self.numeric: NumericModel
         self.set_params(params or {})
         self.q0 = np.zeros(self.n)
         self.qd0 = np.zeros(self.n)
@@ -118,7 +124,7 @@ class MechanismMotion:
 def is_floating_planar_body(derivation: Any) -> bool:
     """The mobile-robot scenes apply to a floating planar body in body-frame speeds (the
     derivation's structure: :mod:`lagrangelab.core.symbolic.planar_body`), whatever its name."""
-    return derivation.body_frame is not None
+    return result_of(derivation, PlanarBodyExtension.name) is not None
 
 
 @dataclass
@@ -138,10 +144,15 @@ class SpeedsMotion(MechanismMotion):
     ``qd`` (the coordinate rates) is kept up to date for the energies and the 3D drawing.
     """
 
+    speed_numeric: NumericModel
+
     def __init__(self, spec: Any, params: dict[str, float] | None = None, *, svc: ModelService) -> None:
         super().__init__(spec, params, svc=svc)
-        if self.derivation.speeds is None:
+        speeds: SpeedsResult | None = result_of(self.derivation, SpeedsExtension.name)
+        if speeds is None:
             raise ModelError("bad_shape", "This scene needs a model with speeds.", "model.speeds")
+        #: the equations in the model's speeds (the speeds extension's result)
+        self.speed_equations: SpeedsResult = speeds
 
     def set_params(self, values: dict[str, float]) -> None:
         super().set_params(values)
@@ -188,7 +199,7 @@ class SpeedsMotion(MechanismMotion):
     def nu_dot(self) -> np.ndarray:
         """ν̇ now (of the state's speeds, mapped to all of them by S when Kane's are used)."""
         vdot = self._vdot(self.q, self.v, self.t)
-        red = self.derivation.speeds.reduced
+        red = self.speed_equations.reduced
         if red is None:
             return vdot
         out = np.zeros(self.n)
@@ -211,12 +222,12 @@ class MobileRobotMotion(SpeedsMotion):
     def __init__(self, spec: Any = "mobile_robot", params: dict[str, float] | None = None, *, svc: ModelService) -> None:
         super().__init__(spec, params, svc=svc)
         d = self.derivation
-        if not is_floating_planar_body(d) or d.constraint_matrix is not None or not d.speeds.inputs_direct:
+        if not is_floating_planar_body(d) or d.constraint_matrix is not None or not self.speed_equations.inputs_direct:
             raise ModelError("bad_shape", "This scene needs a free floating planar body driven by the forces of its speeds.", "model")
         self.body_input = np.zeros(3)  # commanded forces of the speeds (F_x, F_y, M_z)
         self.drag = 0.0
         self.drag_r = 0.0
-        self.equation_names = [str(w) for w in d.speeds.inputs]
+        self.equation_names = [str(w) for w in self.speed_equations.inputs]
         self._terms = self._term_functions()
 
     def applied_body(self, nu: np.ndarray) -> np.ndarray:
@@ -230,20 +241,19 @@ class MobileRobotMotion(SpeedsMotion):
         """The model's own inputs τ (for the mobile robot F_X, F_Y, M_z) that the forces w of the
         speeds amount to: w = P(q)ᵀ τ, so τ = P(q)⁻ᵀ w."""
         num = self.speed_numeric
-        P = num.state_values(list(self.derivation.speeds.map), np.asarray(q, float)[None, :],
+        P = num.state_values(list(self.speed_equations.map), np.asarray(q, float)[None, :],
                                 np.zeros((1, len(num.form.v))))[0].reshape(self.n, self.n)
         return np.linalg.solve(P.T, np.asarray(body, dtype=float))
 
     def _term_functions(self) -> list[tuple[str, str, sp.Expr]]:
         """(equation, term text, term) for every term of the derived speed equations."""
-        d = self.derivation
         return [(name, to_sympy_string(term), term)
-                for name, eq in zip(self.equation_names, d.speeds.equations) for term in sp.Add.make_args(sp.expand(eq))]
+                for name, eq in zip(self.equation_names, self.speed_equations.equations) for term in sp.Add.make_args(sp.expand(eq))]
 
     def terms(self) -> list[Term]:
         """Each term of the derived speed equations at the current state (N or N·m)."""
         num = self.speed_numeric
-        f = num.core.vector_function_with(list(self.derivation.speeds.nu_dot), [t for _, _, t in self._terms])
+        f = num.core.vector_function_with(list(self.speed_equations.nu_dot), [t for _, _, t in self._terms])
         U = self.forces(self.q, self.v, self.t)[None, :]
         values = f(self.q[None, :], self.v[None, :], np.array([self.t]), self.nu_dot()[None, :], U, num.pvals)[0]
         return [Term(eq, label, float(x)) for (eq, label, _), x in zip(self._terms, values)]
@@ -260,8 +270,8 @@ class DifferentialDriveMotion(SpeedsMotion):
 
     def __init__(self, spec: Any = "differential_drive", params: dict[str, float] | None = None, *, svc: ModelService) -> None:
         super().__init__(spec, params, svc=svc)
-        d = self.derivation
-        if d.body_frame is None or d.body_frame.reduced is None or len(self.model.inputs) != 2:
+        bf: BodyFrameCommentary | None = result_of(self.derivation, PlanarBodyExtension.name)
+        if bf is None or bf.reduced is None or len(self.model.inputs) != 2:
             raise ModelError("bad_shape", "This scene needs a floating planar body with no side slip and two wheel torques.", "model")
         self.command = np.zeros(2)
         self.motor_damping = 0.0

@@ -1,7 +1,7 @@
 """What the mobile-robot scenes draw of a floating planar body, from the model's own structure.
 
 - :class:`BodyOffset`: the body-frame offset r_BC of the centre of mass C from the reference
-  point B, as the planar-body extension found it (``derivation.body_frame.result.body.r_bc``, i.e.
+  point B, as the planar-body extension found it (its result's ``result.body.r_bc``, i.e.
   Rᵀ(r_C − r_B) of the model's own centre of mass), compiled in the parameters; which
   parameters move C and which set the mass and the inertia follow from the free symbols of
   those expressions, never from their names.
@@ -17,7 +17,10 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.expressions import parse_expression
+from lagrangelab.core.symbolic.extensions import PlanarBodyExtension, result_of
+from lagrangelab.core.symbolic.planar_body import BodyFrameCommentary
 from lagrangelab.scene.geometry import scene_field
 
 __all__ = ["BodyOffset", "Wheels", "wheels_of"]
@@ -46,7 +49,10 @@ class BodyOffset:
     """r_BC(p) of a derivation's floating planar body (body frame, metres)."""
 
     def __init__(self, derivation: Any) -> None:
-        body = derivation.body_frame.result.body
+        bf: BodyFrameCommentary | None = result_of(derivation, PlanarBodyExtension.name)
+        if bf is None:
+            raise ModelError("bad_shape", "This scene needs a floating planar body in body-frame speeds.", "model.speeds")
+        body = bf.result.body
         model = derivation.model
         self._at = _compiled(model, [body.r_bc[0], body.r_bc[1]])
         #: parameters that move C in the body (their sliders get a ± range around B)

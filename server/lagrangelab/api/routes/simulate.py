@@ -1,8 +1,11 @@
 """POST /api/simulate and POST /api/inverse-dynamics.
 
-One path for every model: a model that declares speeds (the mobile robot, the differential
+One path for every model: the extension registry says which form a model runs in
+(``extensions.simulator_form``): a model that declares speeds (the mobile robot, the differential
 drive, a user's hovercraft) is simulated in its speed form, state (q, ν), from ``q0``/``nu0``
-(or ``qdot0``); any other in (q, q̇). What a model is called changes nothing.
+(or ``qdot0``, read by that form's start reader, ``extension_adapters.STARTS``); any other in
+(q, q̇). The result gains the aliases the extensions name (a planar body's ``pose``). What a
+model is called changes nothing.
 """
 
 from __future__ import annotations
@@ -21,15 +24,16 @@ from lagrangelab.api.schemas import ModelSpec
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.numeric.controller import simulate_controlled
+from lagrangelab.core.numeric.extension_adapters import start_reader
 from lagrangelab.core.numeric.integrators import INTEGRATORS, ROUND_TRIP
 from lagrangelab.core.numeric.simulation import (
     inverse_dynamics,
     inverse_dynamics_csv,
     simulate,
-    speed_state,
     to_csv,
     to_json,
 )
+from lagrangelab.core.symbolic.extensions import COORDINATES, output_aliases, simulator_form
 
 router = APIRouter(prefix="/api", tags=["simulate"])
 
@@ -99,13 +103,15 @@ class InverseDynamicsRequest(BaseModel):
     format: Literal["json", "csv"] = "json"
 
 
-def _start(body: SimulateRequest, speeds: bool, num: Any) -> tuple[Any, Any]:
-    """(q0, v0) of the request: (q0, ν0) for a model with speeds, else (q0, q̇0)."""
+def _start(body: SimulateRequest, form: str, num: Any) -> tuple[Any, Any]:
+    """(q0, v0) of the request in ``form``: read by that form's start reader ((q0, ν0) for a
+    model in speeds), else (q0, q̇0) as given."""
     if body.pose0 is not None and body.q0 is not None:
         raise ModelError("bad_shape", "Give the initial coordinates as 'q0' or as 'pose0', not both.", "pose0")
     q0 = body.q0 if body.pose0 is None else body.pose0
-    if speeds:
-        return speed_state(num, q0, body.nu0, body.qdot0)
+    reader = start_reader(form)
+    if reader is not None:
+        return reader(num, q0, body.nu0, body.qdot0)
     for name in ("nu0", "pose0"):
         if getattr(body, name) is not None:
             raise ModelError("bad_shape", f"'{name}' applies to models with speeds; this model has none (give q0 and qdot0).", name)
@@ -121,9 +127,9 @@ def _run_simulation(service: ModelService, payload: Any) -> Any:
     except ValidationError as exc:
         raise RequestValidationError([dict(e, loc=("body", *e["loc"])) for e in exc.errors()]) from None
     d = service.derive(body.model)
-    speeds = d.speeds is not None
-    num = service.numeric(body.model, body.params, speeds=speeds)
-    q0, v0 = _start(body, speeds, num)
+    form = simulator_form(d)
+    num = service.numeric(body.model, body.params, form=form)
+    q0, v0 = _start(body, form, num)
     options = {"t_final": body.t_final, "dt": body.dt, "integrator": body.integrator, "rtol": body.rtol,
                "atol": body.atol, "samples": body.samples, "stabilization": body.stabilization or 0.0}
     if body.controller is not None:
@@ -132,12 +138,12 @@ def _run_simulation(service: ModelService, payload: Any) -> Any:
         raise ModelError("bad_shape", "'controller_params' needs a 'controller'.", "controller_params")
     else:
         result = simulate(num, q0, v0, body.inputs, **options)
-    if d.body_frame is not None:
-        result["pose"] = result["q"]
+    for alias, key in output_aliases(d).items():
+        result[alias] = result[key]
     if body.format == "csv":
         return _csv_download(to_csv(result, num), num, "simulation")
     out = to_json(result)
-    if speeds:  # which inputs the expressions were (the speeds' forces or the model's own)
+    if form != COORDINATES:  # which inputs the expressions were (the speeds' forces or the model's own)
         out |= {"integrator": body.integrator, "input_names": [str(u) for u in num.form.inputs]}
     return out
 

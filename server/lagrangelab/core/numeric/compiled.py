@@ -40,8 +40,7 @@ from lagrangelab.core.numeric.form import (
     DynamicsForm,
     constraint_functions,
     constraint_terms,
-    coordinate_form,
-    speeds_form,
+    form_of,
 )
 from lagrangelab.core.numeric.printing import (
     PIVOT_TOLERANCE,
@@ -54,6 +53,7 @@ from lagrangelab.core.numeric.printing import (
     trig_of_sums,
 )
 from lagrangelab.core.symbolic.derivation import Derivation
+from lagrangelab.core.symbolic.extensions import COORDINATES
 
 __all__ = ["NumericCore", "NumericModel", "numeric_core", "compile_numeric", "constraint_terms", "Kernel",
            "code_lines", "constraint_functions", "fold_constants", "PIVOT_TOLERANCE"]
@@ -503,29 +503,29 @@ class NumericModel:
             raise ModelError("singular_mass_matrix", "The constrained system is singular here: the constraint rows are dependent.", "model.constraints") from None
         return sol[:, :n], sol[:, n:]
 
-def numeric_core(d: Derivation, speeds: bool = False) -> NumericCore:
-    """The :class:`NumericCore` of ``d`` (of its speed form when ``speeds``), built on first use
-    and kept in ``d.compiled`` (its pickled form leaves it out; see ``Derivation.__getstate__``)."""
-    key = "speeds" if speeds else "coordinates"
+def numeric_core(d: Derivation, form: str = COORDINATES) -> NumericCore:
+    """The :class:`NumericCore` of ``d`` in the form called ``form`` (``.form.FORMS``: its
+    coordinates, or the form an extension names, e.g. its speeds), built on first use and kept
+    in ``d.compiled`` (its pickled form leaves it out; see ``Derivation.__getstate__``)."""
+    key = form
     hit = d.compiled.get(key)
     if hit is None:
         with _CORE_GUARD:  # one core per derivation, even when two requests ask at once
             hit = d.compiled.get(key)
             if hit is None:
-                form = speeds_form(d) if speeds else coordinate_form(d)
-                hit = d.compiled[key] = _build_core(d, form)
+                hit = d.compiled[key] = _build_core(d, form_of(d, form))
     return hit
 
 
 _CORE_GUARD = threading.Lock()
 
 
-def compile_numeric(d: Derivation, params: dict[sp.Symbol, float], speeds: bool = False, native: Any = None) -> NumericModel:
+def compile_numeric(d: Derivation, params: dict[sp.Symbol, float], form: str = COORDINATES, native: Any = None) -> NumericModel:
     """The numeric model of ``d`` at the parameter values ``params`` (every parameter of the
-    model; :meth:`.model.Model.defaults` gives them), in its speeds when ``speeds``. Only the
+    model; :meth:`.model.Model.defaults` gives them), in the form called ``form``. Only the
     first call per derivation and form compiles anything. ``native``: the
     :class:`.native.NativeCache` its numba loops are kept in (None: in memory only)."""
-    return NumericModel(core=numeric_core(d, speeds), params=params, native=native)
+    return NumericModel(core=numeric_core(d, form), params=params, native=native)
 
 
 def _build_core(d: Derivation, form: DynamicsForm) -> NumericCore:

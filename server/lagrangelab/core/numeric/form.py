@@ -9,16 +9,32 @@ For a model in its coordinates v = q̇ and P = I (``rates`` is None); for a mode
 (see :mod:`.speeds`) v = ν, P is the speeds' map and M, h, A are the speed forms M_ν, h_ν,
 B = A P. The simulator, the generated kernels and the energies read only this form, so a
 behaviour follows from the form's structure and never from what the model is called.
+
+:data:`FORMS` maps the name of a form (``"coordinates"``, and the ``simulator_form`` an
+extension of :mod:`lagrangelab.core.symbolic.extensions` names) to its builder, so the numeric
+engine asks the registry which form a derivation runs in and never tests it for speeds.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import sympy as sp
 
-__all__ = ["DynamicsForm", "coordinate_form", "speeds_form", "constraint_terms", "constraint_functions"]
+from lagrangelab.core.errors import ModelError
+from lagrangelab.core.symbolic.extensions import (
+    COORDINATES,
+    SpeedsExtension,
+    result_of,
+    simulator_forms,
+)
+from lagrangelab.core.symbolic.records import Derivation
+from lagrangelab.core.symbolic.simplify import tidy
+from lagrangelab.core.symbolic.speeds import SpeedsResult
+
+__all__ = ["DynamicsForm", "coordinate_form", "speeds_form", "constraint_terms", "constraint_functions", "FORMS",
+           "form_of"]
 
 
 @dataclass(eq=False)
@@ -60,20 +76,22 @@ class DynamicsForm:
         return [str(s) for s in self.v]
 
 
-def constraint_terms(d: object) -> tuple[sp.Matrix, sp.Matrix]:
+def constraint_terms(d: Derivation) -> tuple[sp.Matrix, sp.Matrix]:
     """A(q) and :math:`\\dot A \\dot q = \\partial (A\\dot q)/\\partial q\\;\\dot q` (symbolic)."""
     qd = sp.Matrix(d.model.qd)
     A = d.constraint_matrix
+    if A is None:
+        raise ModelError("bad_shape", "This model has no constraints.", "model.constraints")
     return A, (A * qd).jacobian(d.model.q) * qd
 
 
-def constraint_functions(d: object) -> sp.Matrix:
+def constraint_functions(d: Derivation) -> sp.Matrix:
     """h(q) per constraint row: the holonomic constraint's function, 0 for a Pfaffian row
     (which has no position-level form)."""
     return sp.Matrix([c.expr if c.kind == "holonomic" else sp.Integer(0) for c in d.model.constraints])
 
 
-def coordinate_form(d: object) -> DynamicsForm:
+def coordinate_form(d: Derivation) -> DynamicsForm:
     """The form of a derivation ``d`` in its coordinates: v = q̇, M(q) q̈ + h = τ + Aᵀλ with
     h = C q̇ + g + ∂D/∂q̇ − Q (``Derivation.bias_vector``)."""
     m = d.model
@@ -90,15 +108,15 @@ def coordinate_form(d: object) -> DynamicsForm:
     )
 
 
-def speeds_form(d: Any) -> Any:
+def speeds_form(d: Derivation) -> DynamicsForm:
     """The first-order form of ``d`` in its speeds, for the numeric engine (see
     :class:`~.form.DynamicsForm`): state (q, ν), q̇ = P(q) ν and M_ν ν̇ = w − h_ν with
     h_ν = C_ν ν + g_ν + damping − (applied − w). A constrained model runs in its independent
     speeds η instead (Kane): q̇ = P S η, Sᵀ M_ν S η̇ = driving − bias, with λ evaluated from the
     dependent rows, so the constraint holds exactly rather than to rounding."""
-    from lagrangelab.core.symbolic.simplify import tidy
-
-    r = d.speeds
+    r: SpeedsResult | None = result_of(d, SpeedsExtension.name)
+    if r is None:
+        raise ModelError("bad_shape", "This model declares no speeds.", "model.speeds")
     m = d.model
     n = m.n
     K = tidy(sp.expand((sp.Matrix(r.nu).T * r.mass_matrix * sp.Matrix(r.nu))[0, 0] / 2))
@@ -122,3 +140,18 @@ def speeds_form(d: Any) -> Any:
         v=list(r.nu), inputs=list(r.inputs) if r.inputs_direct else list(m.inputs), input_direct=r.inputs_direct,
         mass_matrix=r.mass_matrix, bias=h, rates=r.rates, kinetic_energy=K, **common,
     )
+
+
+#: form name -> the builder of that form of a derivation
+FORMS: dict[str, Callable[[Derivation], DynamicsForm]] = {
+    COORDINATES: coordinate_form,
+    SpeedsExtension.simulator_form: speeds_form,
+}
+
+
+def form_of(d: Derivation, name: str) -> DynamicsForm:
+    """The form called ``name`` of ``d`` (a ModelError when ``d`` has no such form)."""
+    if name not in simulator_forms(d) or name not in FORMS:
+        raise ModelError("bad_shape", f"This model declares no {name} (its forms: {', '.join(simulator_forms(d))}).",
+                         f"model.{name}")
+    return FORMS[name](d)

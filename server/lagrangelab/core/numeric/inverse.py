@@ -16,6 +16,7 @@ import sympy as sp
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.expressions import parse_expression
 from lagrangelab.core.numeric.compiled import NumericModel
+from lagrangelab.core.numeric.extension_adapters import sample_views
 from lagrangelab.core.numeric.forward import simulate
 from lagrangelab.core.numeric.integrators import ROUND_TRIP
 from lagrangelab.core.numeric.requests import (
@@ -26,7 +27,6 @@ from lagrangelab.core.numeric.requests import (
     time_steps,
 )
 from lagrangelab.core.numeric.rhs import GeneralizedForce
-from lagrangelab.core.numeric.speed_states import speed_view
 
 __all__ = ["inverse_dynamics"]
 
@@ -95,11 +95,10 @@ def inverse_dynamics(
     if round_trip:
         out["round_trip"] = _round_trip(num, (qs, vs, accs), (Q, V, tau), t_final=t_final, dt=float(dt), integrator=integrator,
                                         samples=samples, limits=limits, plant=plant, feedback=feedback)
-    if num.derivation.speeds is not None and not num.n_constraints:
-        out |= speed_view(num, Q, V, tau)
-        if round_trip:
-            rt = out["round_trip"]
-            rt |= speed_view(num, rt["q"], rt["qdot"], rt["tau"])
+    out |= sample_views(num, Q, V, tau)  # what the extensions add (a model in speeds: ν, w)
+    if round_trip:
+        rt = out["round_trip"]
+        rt |= sample_views(num, rt["q"], rt["qdot"], rt["tau"])
     return out
 
 

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from lagrangelab.core.numeric.compiled import NumericModel
+from lagrangelab.core.symbolic.extensions import output_columns
 
 __all__ = ["to_json", "to_csv", "inverse_dynamics_csv", "csv_text"]
 
@@ -28,10 +29,10 @@ def inverse_dynamics_csv(result: dict[str, Any], num: NumericModel) -> str:
     names = num.derivation.model.coordinate_names
     header = ["t", *names, *(f"{c}_dot" for c in names), *(f"{c}_ddot" for c in names), *(f"tau_{c}" for c in names)]
     cols = [result["t"][:, None], result["q"], result["qdot"], result["qddot"], result["tau"]]
-    if "wrench" in result:  # a model with speeds: ν and the forces dual to them (speed_view)
-        speeds = num.derivation.speeds
-        header += [str(s) for s in speeds.nu] + [str(s) for s in speeds.inputs]
-        cols += [result["nu"], result["wrench"]]
+    for key, names in output_columns(num.derivation).items():  # what the extensions added (speeds: ν, w)
+        if key in result:
+            header += names
+            cols += [result[key]]
     rt = result.get("round_trip")
     if rt is not None:
         header += [*(f"{c}_replay" for c in names), *(f"{c}_dot_replay" for c in names), *(f"tau_{c}_applied" for c in names)]
@@ -46,10 +47,11 @@ def to_csv(result: dict[str, np.ndarray], num: NumericModel) -> str:
     (``residual_k``, ``rate_residual_k``; a model in speeds whose speeds remove its constraints
     has the multipliers only); a batch adds a leading ``batch`` column."""
     m = num.derivation.model
-    speeds = ["nu"] if "nu" in result else []
-    nu_names = [str(s) for s in num.derivation.speeds.nu] if speeds else []  # all speeds ν, as ``nu`` holds them
-    header = ["t", *m.coordinate_names, *(str(s) for s in m.qd), *nu_names, "energy", *map(str, num.form.inputs)]
-    parts = ["t", "q", "qdot", *speeds, "energy", "inputs"]
+    columns = output_columns(num.derivation)
+    added = [k for k in columns if k in result]  # the arrays the extensions add (a model in speeds: all speeds ν)
+    header = ["t", *m.coordinate_names, *(str(s) for s in m.qd), *(c for k in added for c in columns[k]), "energy",
+              *map(str, num.form.inputs)]
+    parts = ["t", "q", "qdot", *added, "energy", "inputs"]
     if "multipliers" in result:  # (constraints the speeds removed have multipliers and no residuals)
         header += [str(s) for s in num.derivation.multipliers]
         parts += ["multipliers"]

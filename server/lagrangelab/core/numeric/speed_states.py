@@ -1,5 +1,10 @@
 """A model in speeds (the mobile robot, the differential drive): its initial state (q0, ν0) and
-the speeds and dual forces of a sampled motion, with q̇ = P(q) ν and w = Pᵀ τ."""
+the speeds and dual forces of a sampled motion, with q̇ = P(q) ν and w = Pᵀ τ.
+
+The numeric adapter of the speeds extension (:class:`~lagrangelab.core.symbolic.extensions.SpeedsExtension`):
+it reads that extension's result (:func:`speeds_of`), and :mod:`.extension_adapters` registers
+its functions under the extension's names.
+"""
 
 from __future__ import annotations
 
@@ -13,8 +18,18 @@ from lagrangelab.core.numeric.compiled import NumericModel
 from lagrangelab.core.numeric.requests import read_states
 from lagrangelab.core.numeric.rhs import vector_function
 from lagrangelab.core.numeric.starts import CONSTRAINT_TOLERANCE
+from lagrangelab.core.symbolic.extensions import SpeedsExtension, result_of
+from lagrangelab.core.symbolic.speeds import SpeedsResult
 
-__all__ = ["speed_state", "speed_view"]
+__all__ = ["speed_state", "speed_view", "speeds_of"]
+
+
+def speeds_of(num: NumericModel) -> SpeedsResult:
+    """The equations in the speeds of ``num``'s model (a ModelError when it declares none)."""
+    r: SpeedsResult | None = result_of(num.derivation, SpeedsExtension.name)
+    if r is None:
+        raise ModelError("bad_shape", "This model declares no speeds.", "model.speeds")
+    return r
 
 
 def speed_state(num: NumericModel, q0: Any, nu0: Any = None, qdot0: Any = None) -> tuple[list, list]:
@@ -38,7 +53,7 @@ def speed_state(num: NumericModel, q0: Any, nu0: Any = None, qdot0: Any = None) 
 
 def _initial_speeds(num: NumericModel, Q0: np.ndarray, nu0: Any, qdot0: Any) -> tuple[np.ndarray, bool]:
     """The state's velocities ν0 (or Kane's η0) from ``nu0`` or ``qdot0``; zeros without either."""
-    n, speeds = num.n, num.derivation.speeds
+    n, speeds = num.n, speeds_of(num)
     red = speeds.reduced
     k = n if red is None else len(red.independent)  # the state's velocities: ν, or Kane's η
     if nu0 is None and qdot0 is None:
@@ -74,7 +89,7 @@ def _independent(num: NumericModel, red: Any, Q0: np.ndarray, NU: np.ndarray, wh
             if not abs(value) <= CONSTRAINT_TOLERANCE * (1.0 + np.abs(NU[b]).max()):
                 raise ModelError("bad_shape", f"The initial speeds violate the constraint {names[j]} (B ν = {value:.3g}, not 0); "
                                               f"give speeds that satisfy it, or only the independent ones "
-                                              f"({', '.join(str(num.derivation.speeds.nu[i]) for i in red.independent)}).", where)
+                                              f"({', '.join(str(speeds_of(num).nu[i]) for i in red.independent)}).", where)
     return NU[:, red.independent]
 
 
@@ -99,8 +114,11 @@ def _solve_rows(P: np.ndarray, QD: np.ndarray) -> np.ndarray:
 def speed_view(num: NumericModel, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray) -> dict[str, np.ndarray]:
     """The speeds of samples of a motion and the forces dual to them: ν solving P(q) ν = q̇ and
     w = Pᵀ τ (for the mobile robot u, v, r and the body-frame wrench F_x, F_y, M_z at B), for
-    ``num`` of the coordinate form of a model with speeds."""
-    speeds = num.derivation.speeds
+    ``num`` of the coordinate form of a model with speeds; nothing when it has constraints
+    (their speeds are Kane's, and the samples' ν would not be independent)."""
+    if num.n_constraints:
+        return {}
+    speeds = speeds_of(num)
     Q, V = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
     n = num.n
     with np.errstate(all="ignore"):

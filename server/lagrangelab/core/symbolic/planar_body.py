@@ -276,8 +276,9 @@ def derive_body_frame(d: Derivation) -> BodyFrameResult:
 
     # matrix form: M_RB and C_RB(ν) are the speeds engine's M_ν and C_ν; the lecture's C_RB built
     # from the linear momentum p = ∂L/∂v_B is an independent check of the gyroscopic part
-    M_RB = d.speeds.mass_matrix
-    C_RB = d.speeds.coriolis_matrix
+    speeds = d.extensions["speeds"]
+    M_RB = speeds.mass_matrix
+    C_RB = speeds.coriolis_matrix
     px, py = p[0], p[1]
     C_momentum = sp.Matrix([[0, 0, -py], [0, 0, px], [py, -px, 0]])
     matrix = list(M_RB * nu_dot + C_RB * nu)
@@ -294,7 +295,7 @@ def derive_body_frame(d: Derivation) -> BodyFrameResult:
         "coriolis_skew_symmetric": all(is_zero(C_RB[i, j] + C_RB[j, i]) for i in range(3) for j in range(3)),
         "matrix_form_agrees": _same(matrix, lagrange),
         "coriolis_is_momentum_form": _same(list(C_RB), list(C_momentum)),
-        "speeds_engine_agrees": _same(list(d.speeds.equations), lagrange),
+        "speeds_engine_agrees": _same(list(speeds.equations), lagrange),
         "lecture_patch_agrees": _same(patch, lagrange) if patch is not None else None,
     }
     return BodyFrameResult(

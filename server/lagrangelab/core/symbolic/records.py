@@ -112,16 +112,6 @@ class Derivation:
         return {k: (v if k != "compiled" else {}) for k, v in self.__dict__.items() if not k.startswith("_")}
 
     @property
-    def speeds(self) -> Any:
-        """The equations in the model's speeds (:mod:`.speeds`), or None."""
-        return self.extensions.get("speeds")
-
-    @property
-    def body_frame(self) -> Any:
-        """The floating planar body's commentary (:mod:`.planar_body`), or None."""
-        return self.extensions.get("planar_body")
-
-    @property
     def bias_vector(self) -> sp.Matrix:
         """h(q, q̇, t, u) = C q̇ + g + ∂D/∂q̇ − Q_ext, so that M q̈ + h = τ."""
         qd = sp.Matrix(self.model.qd)

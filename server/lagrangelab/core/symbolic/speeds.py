@@ -266,7 +266,7 @@ def _flag(ok: bool, what: str) -> str:
 
 def speed_steps(d: Derivation) -> list[Step]:
     """The ``speeds`` step (and ``speeds_reduced`` for a constrained model) of a derivation."""
-    r: SpeedsResult = d.speeds
+    r: SpeedsResult = d.extensions["speeds"]
     m: Model = d.model
     c = r.checks
     names = [str(x) for x in r.nu]
