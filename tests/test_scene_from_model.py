@@ -130,11 +130,17 @@ def test_renamed_planar_body_sessions_place_c_and_name_their_sliders_alike(servi
         server.stop()
 
 
-def test_a_model_without_a_scene_field_gets_the_generic_drawing(service: ModelService):
+def test_a_model_without_a_scene_field_gets_the_skeleton_of_its_bodies(service: ModelService):
+    """Joints and links inferred from the bodies (``skeleton_inference``; more in test_skeleton_inference.py)."""
     data = builtin_data("two_link_point_masses")
+    given = skeleton_of(service.derive(data).model)
     del data["scene"]
     d = service.derive(data)
-    assert skeleton_of(d.model) is None and initial_state(d.model) is None
+    sk = skeleton_of(d.model)
+    assert initial_state(d.model) is None and sk is not None and len(sk.links) == len(d.model.bodies)
+    q = np.array([0.4, -1.1])
+    ours, theirs = kinematics_for(d, sk).points(q, _params(d.model)), kinematics_for(d, given).points(q, _params(d.model))
+    assert np.allclose(ours[sk.joints[0]], theirs["O"]) and np.allclose(ours[sk.joints[1]], theirs["A"])
 
 
 @pytest.mark.parametrize("scene, where", [

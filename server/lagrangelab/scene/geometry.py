@@ -9,7 +9,9 @@ slider does not force a recompilation:
   δr_i = J_i(q) δq;
 - the points of a drawing skeleton (joints, link ends) from the model's ``scene`` field
   (:mod:`lagrangelab.core.model.scene_field`): named points written as model-format
-  expressions, parsed by the project's safe parser, and the bodies' centres r_i(q) by name.
+  expressions, parsed by the project's safe parser, and the bodies' centres r_i(q) by name;
+  a model whose ``scene`` field draws nothing gets the skeleton its bodies or links imply
+  (:mod:`.skeleton_inference`).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from lagrangelab.core.model.expressions import parse_expression
 from lagrangelab.core.model.model import Model
 from lagrangelab.core.model.scene_field import SceneField, read_scene
 from lagrangelab.core.symbolic.derivation import Derivation
+from lagrangelab.scene.skeleton_inference import infer_skeleton
 
 __all__ = ["Skeleton", "Kinematics", "kinematics_for", "skeleton_of", "initial_state", "scene_field"]
 
@@ -33,14 +36,15 @@ __all__ = ["Skeleton", "Kinematics", "kinematics_for", "skeleton_of", "initial_s
 class Skeleton:
     """How to draw a model beyond its bodies.
 
-    ``points``: named points as 3 expression strings of q and the parameters; ``links``: pairs of
+    ``points``: named points as 3 expressions of q and the parameters (model-format strings
+    from a ``scene`` field, sympy expressions when inferred from the model); ``links``: pairs of
     point or body names joined by a cylinder (a body name stands for its centre of mass r_i(q));
     ``joints``: points (or bodies) drawn as revolute joints (axis z);
     ``boxes``: bodies drawn as boxes instead of spheres; ``spring``: (anchor point, body) drawn
     as a zig-zag; ``rail``: a fixed guide line between two fixed points.
     """
 
-    points: dict[str, tuple[str, str, str]] = field(default_factory=dict)
+    points: dict[str, tuple[Any, Any, Any]] = field(default_factory=dict)
     links: tuple[tuple[str, str], ...] = ()
     joints: tuple[str, ...] = ()
     boxes: tuple[str, ...] = ()
@@ -55,10 +59,15 @@ def scene_field(model: Model) -> SceneField | None:
 
 
 def skeleton_of(model: Model) -> Skeleton | None:
-    """The drawing skeleton the model's ``scene`` field asks for (None: the generic drawing)."""
+    """The drawing skeleton the model's ``scene`` field asks for; without one (or one that draws
+    nothing) the skeleton inferred from its bodies or links (None: the generic drawing)."""
     f = scene_field(model)
     if f is None or not (f.points or f.links or f.joints or f.boxes or f.spring or f.rail):
-        return None
+        found = infer_skeleton(model)
+        if found is None:
+            return None
+        return Skeleton(points=found.points, links=tuple(found.links), joints=tuple(found.joints),
+                        boxes=tuple(found.boxes))
     return Skeleton(points=dict(f.points), links=f.links, joints=f.joints, boxes=f.boxes, spring=f.spring,
                     rail=f.rail)
 
@@ -108,7 +117,8 @@ class Kinematics:
     def _point_rows(self, m: Any) -> dict[str, Any]:
         """The skeleton's named points, then each body its links and joints name (its r_i(q))."""
         sk = self.skeleton
-        rows: dict[str, Any] = {k: [parse_expression(e, m.symbols, f"scene.points.{k}") for e in xyz]
+        rows: dict[str, Any] = {k: [parse_expression(e, m.symbols, f"scene.points.{k}") if isinstance(e, str) else e
+                                    for e in xyz]
                                 for k, xyz in sk.points.items()}
         coms = {b.name: list(b.com) for b in m.bodies}
         for name in [e for pair in sk.links for e in pair] + list(sk.joints):
