@@ -113,7 +113,8 @@ def connection_path(server: viser.ViserServer, client_id: int) -> str | None:
     """The websocket path a client connected on (viser 1.1.1 internals, pinned in pyproject)."""
     try:
         conn = server._websock_server._live_connections[client_id]
-        return str(conn.request.path)
+        request = conn.request
+        return None if request is None else str(request.path)
     except (AttributeError, KeyError):
         return None
 

@@ -16,7 +16,9 @@ a parameter slider recompiles nothing. One call per frame costs one vectorised f
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -67,9 +69,9 @@ class LinkPoses:
         self._index = {str(s): k for k, s in enumerate(m.q)}
         self._limits = _limits(m.data.get("links") or [])
 
-    def _call(self, f: object, q: np.ndarray, pvals: tuple[float, ...]) -> np.ndarray:
-        q = np.asarray(q, dtype=float).reshape(self.n)
-        return np.asarray(f(*q, *np.zeros(self._nv), 0.0, *pvals), dtype=float).reshape(-1)  # type: ignore[operator]
+    def _call(self, f: Callable[..., Any], q: np.ndarray, pvals: tuple[float, ...]) -> np.ndarray:
+        q = np.asarray(q, dtype=np.float64).reshape(self.n)
+        return np.asarray(f(*q, *np.zeros(self._nv), 0.0, *pvals), dtype=np.float64).reshape(-1)
 
     def evaluate(self, q: np.ndarray, pvals: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
         """(⁰T_i (links, 4, 4), r_i (bodies, 3)) at q for the parameter values ``pvals`` (the

@@ -51,6 +51,8 @@ class MechanismSession(SceneSession):
                  svc: ModelService) -> None:
         super().__init__(target, spec, model_id, svc=svc)
         self.skeleton = skeleton
+        #: the last parameter values the engine refused (not offered again until they change)
+        self._rejected: dict[str, float] | None = None
         self.history: deque[tuple[float, float, float]] = deque(maxlen=300)
 
     # ---- build ----------------------------------------------------------------------------------
@@ -185,7 +187,7 @@ class MechanismSession(SceneSession):
         """Apply moved parameter sliders (an unphysical set is refused with the engine's
         message); True when new values were taken."""
         values = {k: float(s.value) for k, s in self.param_sliders.items()}
-        if values == self.motion.params or values == getattr(self, "_rejected", None):
+        if values == self.motion.params or values == self._rejected:
             return False
         try:
             self.motion.set_params(values)
@@ -247,9 +249,10 @@ class MechanismSession(SceneSession):
                 self.link_lengths[k] = length
         for name, j in zip(self.kin.skeleton.joints, self.joints):
             j.position = tuple(pts[name])
-        if self.spring is not None:
-            anchor = pts[self.kin.skeleton.spring[0]]
-            body = coms[self.kin.body_names.index(self.kin.skeleton.spring[1])] - np.array([0.2, 0.0, 0.0])
+        spring = self.kin.skeleton.spring
+        if self.spring is not None and spring is not None:
+            anchor = pts[spring[0]]
+            body = coms[self.kin.body_names.index(spring[1])] - np.array([0.2, 0.0, 0.0])
             self.spring.points = _zigzag(anchor, body)
         if self.chain is not None:
             self.chain.points = np.stack([coms[:-1], coms[1:]], axis=1).astype(np.float32)
@@ -261,7 +264,7 @@ class MechanismSession(SceneSession):
         dq = np.array([s.value for s in self.dq_sliders], float)
         g = self.kin.gravity(p)
         weights_on = bool(self.show_weights.value) and g is not None
-        if weights_on:
+        if weights_on and g is not None:
             W = self.kin.masses(p)[:, None] * g[None, :] * _WEIGHT_SCALE
             self.w_arrows.points = np.stack([coms, coms + W], axis=1).astype(np.float32)
         self.w_arrows.visible = weights_on

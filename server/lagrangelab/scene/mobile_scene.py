@@ -51,7 +51,8 @@ def _fmt_term(label: str) -> str:
 class _PlanarRobotSession(SceneSession):
     """Shared drawing of a planar robot body with B, C, the body frame, velocities and trails."""
 
-    motion: MobileRobotMotion | DifferentialDriveMotion
+    motion: MobileRobotMotion | DifferentialDriveMotion | _StaticPose
+    param_sliders: dict[str, Any]
 
     def __init__(self, target: Any, spec: Any, model_id: str, *, svc: ModelService) -> None:
         super().__init__(target, spec, model_id, svc=svc)
@@ -200,6 +201,8 @@ class _PlanarRobotSession(SceneSession):
 class MobileRobotSession(_PlanarRobotSession):
     """The mobile robot under body-frame inputs F_x, F_y, M_z (turned into F_X, F_Y, M_z)."""
 
+    motion: MobileRobotMotion
+
     def build(self) -> None:
         self.motion = MobileRobotMotion(self.spec, svc=self.service)
         self.motion.body_input[:] = (8.0, 0.0, 1.5)
@@ -290,7 +293,7 @@ class DifferentialDriveSession(_PlanarRobotSession):
         except ModelError as exc:
             self.sim_error = exc.message
             self.motion = _StaticPose(self.spec, self.service)
-        if self.sim_error is None:
+        if isinstance(self.motion, DifferentialDriveMotion):
             self.motion.command[:] = (0.3, 0.2)
             self.motion.motor_damping = 0.02
         self._build_body()
@@ -322,7 +325,7 @@ class DifferentialDriveSession(_PlanarRobotSession):
         self._add_nu_plot()
 
     def sync_controls(self) -> None:
-        if self.sim_error is not None:
+        if not isinstance(self.motion, DifferentialDriveMotion):
             return
         self._sync_params()
         self.motion.command[:] = [float(s.value) for s in self.tau_sliders]
@@ -357,6 +360,9 @@ class _StaticPose:
 
     def nu(self) -> np.ndarray:
         return np.zeros(3)
+
+    def step(self, h: float) -> None:
+        """At rest: nothing moves."""
 
     def reset(self) -> None:
         pass

@@ -101,9 +101,10 @@ class MechanismMotion:
 
     def _accel_with(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray, t: float) -> np.ndarray:
         if self.constrained:
-            qdd, lam = self.numeric.accelerations(t, q[None, :], qd[None, :], np.asarray(u, float)[None, :],
+            qdd, lam = self.numeric.accelerations(t, q[None, :], qd[None, :], np.asarray(u, np.float64)[None, :],
                                                   stabilization=self.stabilization)
-            self.multipliers = np.asarray(lam[0], float)
+            if lam is not None:
+                self.multipliers = np.asarray(lam[0], np.float64)
             return np.asarray(qdd[0], float)
         return self.numeric.forward(q, qd, u, t)
 

@@ -107,6 +107,8 @@ class BodyFrameSymbols:
 def body_frame_symbols(model: Model) -> BodyFrameSymbols:
     """The model's own speeds (surge, sway, yaw rate), their rates and the forces dual to them."""
     s = model.speeds
+    if s is None:
+        raise ModelError("bad_shape", "A floating planar body needs the body-frame speeds.", "model.speeds")
     return BodyFrameSymbols(*s.nu, *s.nu_dot, *s.inputs)
 
 
@@ -147,12 +149,12 @@ def planar_body(model: Model) -> PlanarBody:
         raise ModelError("bad_shape", "A mobile robot has coordinates (X, Y, psi) and one body.", where)
     X, Y, psi = model.q
     body = model.bodies[0]
-    if not body.planar or sp.expand(body.angle - psi) != 0 or body.inertia is None:
+    R = body.rotation
+    if not body.planar or sp.expand(body.angle - psi) != 0 or body.inertia is None or R is None:
         raise ModelError(
             "bad_shape", "The mobile robot's body needs rotation_z equal to its heading and an inertia.",
             f"{where}.bodies[0]",
         )
-    R = body.rotation
     offset = R.T * (body.com - sp.Matrix([X, Y, 0]))
     r_bc = offset.applyfunc(_simple)
     if r_bc.free_symbols & set(model.q) or r_bc[2] != 0:
@@ -162,6 +164,8 @@ def planar_body(model: Model) -> PlanarBody:
             f"{where}.bodies[0].com",
         )
     s = model.speeds
+    if s is None:
+        raise ModelError("bad_shape", "A floating planar body needs the body-frame speeds.", f"{where}.speeds")
     u, v, r = s.nu
     body_rates = sp.Matrix([R[0, 0] * u + R[0, 1] * v, R[1, 0] * u + R[1, 1] * v, r])
     if any(_simple(e) != 0 for e in (s.map * sp.Matrix(s.nu) - body_rates)):

@@ -173,6 +173,7 @@ def _reduced_steps(d: Derivation, bf: BodyFrameResult, red: ReducedResult) -> li
     c = red.checks
     lam = red.multiplier
     A = d.constraint_matrix
+    assert A is not None, "a reduced result comes from a constraint"
     force = (A.T * sp.Matrix([lam]))
     return [
         Step(
