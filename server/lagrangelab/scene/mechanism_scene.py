@@ -2,8 +2,9 @@
 
 Every body is a sphere at its centre of mass r_i(q) with its frame R_i(q); a model with a
 ``scene`` field also has the skeleton it asks for (links as cylinders between points or bodies,
-joints, a cart, a spring) and starts from its ``initial`` state; a model without one gets lines
-between consecutive bodies. The gravity arrow shows g. The GUI has sliders for the
+joints, a cart, a spring) and starts from its ``initial`` state; a model without one gets the
+skeleton its bodies imply (:mod:`.skeleton_inference`), and lines between consecutive bodies
+only when none is found. The gravity arrow shows g. The GUI has sliders for the
 parameters and the initial state, an energy plot (K, V, K + V) and the virtual-work panel: for a
 δq chosen with sliders it draws δr_i = J_i(q) δq at each centre of mass and the weights m_i g,
 and tabulates δW_i = m_i g·δr_i, whose sum equals −∂V/∂q·δq (gravity only).
