@@ -11,7 +11,8 @@ import sympy as sp
 from lagrangelab.core import load_model
 from lagrangelab.core.model.urdf import import_urdf
 from lagrangelab.core.symbolic.derivation import Derivation, basis_of
-from lagrangelab.core.symbolic.steps import COMPUTE_ORDER, Work, _dalembert_numeric, dalembert
+from lagrangelab.core.symbolic.steps import COMPUTE_ORDER, Work
+from lagrangelab.core.symbolic.steps_dalembert import _dalembert_numeric, dalembert
 from urdf_random import random_chain
 
 
@@ -31,7 +32,7 @@ def test_dalembert_at_random_states_in_the_polynomial_ring():
     w = _work_until_dalembert()
     A, m, n = w.alg, w.m, w.m.n
     assert A.name == "polynomial ring"
-    ci = [A.sum([*(A.scale(w.x["Mx"][k][j], m.qdd[j]) for j in range(n)), *(A.scale(w.x["Cx"][k][j], m.qd[j]) for j in range(n))])
+    ci = [A.sum([*(A.scale(w.x.Mx[k][j], m.qdd[j]) for j in range(n)), *(A.scale(w.x.Cx[k][j], m.qd[j]) for j in range(n))])
           for k in range(n)]
     assert _dalembert_numeric(w, ci)
     wrong = list(ci)

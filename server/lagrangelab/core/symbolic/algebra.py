@@ -18,6 +18,7 @@ the masses, double angles read back as powers) are made by :meth:`display` from 
 
 from __future__ import annotations
 
+import math
 import random
 from collections.abc import Iterable, Sequence
 from typing import Any
@@ -29,23 +30,34 @@ from sympy.polys.polyerrors import CoercionFailed
 from lagrangelab.core.symbolic.fourier_ring import FourierRing
 from lagrangelab.core.symbolic.regressor import base_parameters
 from lagrangelab.core.symbolic.regressor import regressor as expr_regressor
-from lagrangelab.core.symbolic.simplify import display, factor_groups, is_zero, scale, trig_expand
+from lagrangelab.core.symbolic.rings import Ring
+from lagrangelab.core.symbolic.simplify import (
+    display,
+    factor_groups,
+    is_zero,
+    numerically_zero,
+    scale,
+    trig_expand,
+)
 from lagrangelab.core.symbolic.trig_ring import TrigRing
 
-__all__ = ["ExprAlgebra", "RingAlgebra", "algebra_for"]
-
-#: entries up to this many terms have their double angles read back as powers where shorter
-#: (:func:`.simplify.display`); the largest such entry of a built-in model has 37 terms
-ENTRY_ANGLE_FORMS_MAX_TERMS = 200
-
+__all__ = ["ExprAlgebra", "RingAlgebra", "algebra_for", "tree_algebra"]
 
 class ExprAlgebra:
     """Expanded sympy sums (``trig_expand`` keeps them canonical in the Fourier basis)."""
 
-    exact = False
-    fourier = False
     name = "expression trees"
     zero = sp.Integer(0)
+    #: products of many elements are costly (expanded trees): no identity beyond M's is checked exactly
+    exact_products = False
+    #: whether the derivation's identities beyond M's are checked by evaluating elements at float
+    #: points (:meth:`evaluate`, a pass over the terms of a ring element); on trees they are checked
+    #: from the sympy matrices at 30 digits instead (complex-safe, no per-term float conversion)
+    evaluates = False
+
+    def __init__(self, symbols: Iterable[sp.Symbol] = ()) -> None:
+        #: every symbol the elements may contain (what :meth:`random_point` sets)
+        self.symbols = sorted(set(symbols), key=str)
 
     def to(self, e: Any) -> sp.Expr:
         return trig_expand(sp.sympify(e))
@@ -75,8 +87,23 @@ class ExprAlgebra:
     def equal(self, a: sp.Expr, b: sp.Expr) -> bool:
         return sp.Add(a, -b) == 0 or is_zero(a - b)
 
+    def agrees(self, raw: sp.Expr, x: sp.Expr, shown: sp.Expr) -> bool:
+        """``raw`` (a tree built another way) equals x, whose display form is ``shown``: at
+        random states, since expanding ``raw`` is what the algebra avoids."""
+        return numerically_zero(raw - shown, trials=3)
+
     def nterms(self, x: sp.Expr) -> int:
         return len(sp.Add.make_args(x)) if x != 0 else 0
+
+    def evaluate(self, x: sp.Expr, point: dict[sp.Expr, float]) -> tuple[float, float]:
+        """(value, Σ |term|) with the symbols set to the floats of ``point``."""
+        values = [float(t.xreplace(point)) for t in sp.Add.make_args(sp.sympify(x))]
+        return math.fsum(values), math.fsum(abs(v) for v in values)
+
+    def random_point(self, seed: int) -> dict[sp.Expr, float]:
+        """Floats in [0.3, 1.7] for every symbol."""
+        rng = random.Random(seed)
+        return {s: rng.uniform(0.3, 1.7) for s in self.symbols}
 
     def display(self, x: sp.Expr, collect_by: Sequence[sp.Symbol]) -> sp.Expr:
         return display(x, collect_by)
@@ -88,23 +115,27 @@ class ExprAlgebra:
     def regressor(self, xs: Sequence[sp.Expr], params: Sequence[sp.Symbol]) -> tuple[sp.Matrix, sp.Matrix]:
         return expr_regressor([self.back(x) for x in xs], params)
 
+    def regressor_reproduces(self, Y: sp.Matrix, theta: sp.Matrix, xs: Sequence[sp.Expr]) -> bool:
+        """Y Θ = xs, expanded."""
+        return all(sp.expand((Y * theta)[k] - x) == 0 for k, x in enumerate(xs))
+
     def base_parameters(self, Y: sp.Matrix, theta: sp.Matrix, report: dict | None = None) -> tuple[sp.Matrix, sp.Matrix]:
         return base_parameters(Y, theta, report=report)
 
 
 class RingAlgebra(ExprAlgebra):
-    """Canonical ring elements (:class:`FourierRing` or :class:`TrigRing`); sympy only for display."""
+    """Canonical ring elements of a :class:`.rings.Ring` (:class:`FourierRing` or
+    :class:`TrigRing`), every operation delegated to the ring; sympy only for display."""
 
-    exact = True
+    evaluates = True
 
-    def __init__(self, ring: FourierRing | TrigRing) -> None:
+    def __init__(self, ring: Ring) -> None:
         self.ring = ring
-        self.fourier = isinstance(ring, FourierRing)
-        self.name = "fourier ring" if self.fourier else "polynomial ring"
-        gens = ring.gens if self.fourier else ring.others
+        self.name = ring.name
+        self.exact_products = ring.exact_products
         #: generators that are not symbols (sqrt(2), cos(alpha)): identities among them are not the ring's
-        self.atoms = any(not g.is_Symbol for g in gens)
-        self.zero = ring.zero if self.fourier else ring.R.zero
+        self.atoms = any(not g.is_Symbol for g in ring.coefficient_generators)
+        self.zero = ring.zero
 
     def to(self, e: Any) -> Any:
         return self.ring.to(e)
@@ -116,20 +147,15 @@ class RingAlgebra(ExprAlgebra):
         return self.ring.gen(s)
 
     def sum(self, xs: Iterable[Any]) -> Any:
-        if self.fourier:
-            return self.ring.sum(xs)
-        out = self.zero
-        for x in xs:
-            out = out + x
-        return out
+        return self.ring.sum(xs)
 
     def mul(self, a: Any, b: Any) -> Any:
-        return self.ring.mul(a, b) if self.fourier else self.ring.reduce(a * b)
+        return self.ring.mul(a, b)
 
     def scale(self, x: Any, factor: sp.Expr) -> Any:
         factor = sp.sympify(factor)
         if factor.is_Rational:
-            return x * factor if self.fourier else x * self.ring.R.domain.convert(factor)
+            return self.ring.scale(x, factor)
         return self.mul(x, self.to(factor))
 
     def diff(self, x: Any, s: sp.Symbol) -> Any:
@@ -143,59 +169,37 @@ class RingAlgebra(ExprAlgebra):
     def equal(self, a: Any, b: Any) -> bool:
         return a == b or (self.atoms and is_zero(self.back(a - b)))
 
+    def agrees(self, raw: sp.Expr, x: Any, shown: sp.Expr) -> bool:
+        """``raw`` converted into the ring equals x."""
+        return self.equal(self.to(raw), x)
+
     def nterms(self, x: Any) -> int:
         return len(x)
 
-    def _on_trees(self, x: Any, collect_by: Sequence[sp.Symbol]) -> bool:
-        """Whether the display form is made by :func:`.simplify.display` on the tree: in the
-        polynomial basis, and for an entry with double angles to read back as powers (an entry
-        of more than ENTRY_ANGLE_FORMS_MAX_TERMS terms stays in the Fourier basis)."""
-        return (not self.fourier or not collect_by
-                or (self.ring.multiple_angles(x) and len(x) <= ENTRY_ANGLE_FORMS_MAX_TERMS))
-
     def display(self, x: Any, collect_by: Sequence[sp.Symbol]) -> sp.Expr:
-        """Collected by the masses straight from the terms (what :func:`.simplify.collect_linear`
-        gives), or :func:`.simplify.display` (:meth:`_on_trees`)."""
-        if self._on_trees(x, collect_by):
-            return display(self.back(x), collect_by)
-        R, parts = self.ring, []
-        for mu, rest in R.split(x, collect_by).items():
-            mass = R.monomial(mu)
-            if mass.is_Symbol:  # one mass to the first power: its group, m*(...)
-                parts.append(mass * R.back(rest))
-            else:  # no mass (1), or a product or power of masses: the terms as they are
-                parts += [mass * t for t in R.term_exprs(rest)]
-        return sp.Add(*parts)
+        """Collected by the masses: read from the terms where the ring can
+        (:meth:`.rings.Ring.display_terms`), else :func:`.simplify.display` of the tree."""
+        out = self.ring.display_terms(x, collect_by)
+        return display(self.back(x), collect_by) if out is None else out
 
     def factored(self, x: Any, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol]) -> sp.Expr:
-        """:func:`.simplify.factor_groups` of the display form, read from the terms: each mass
-        group's common factor (number, monomial, one sine or cosine) pulled out when it involves
-        the state, ``-l1*lc2*m2*(q1_dot + q2_dot)*sin(q2)``."""
-        if self._on_trees(x, collect_by):
-            return factor_groups(self.display(x, collect_by), keep)
-        R, parts = self.ring, []
-        for mu, rest in R.split(x, collect_by).items():
-            mass = R.monomial(mu)
-            if mass.is_Symbol:
-                parts.append(mass * R.common_factor(rest, keep))
-            else:
-                parts += [mass * t for t in R.term_exprs(rest)]
-        return sp.Add(*parts)
+        """The display form with each mass group's common state factor pulled out, read from the
+        terms where the ring can (:meth:`.rings.Ring.factored_terms`)."""
+        out = self.ring.factored_terms(x, collect_by, keep)
+        return factor_groups(self.display(x, collect_by), keep) if out is None else out
 
     def split(self, x: Any, gens: Sequence[sp.Symbol]) -> dict[sp.Expr, Any]:
         """x = Σ_μ μ · x_μ with μ the monomials (sympy) in ``gens`` and x_μ free of them."""
-        if self.fourier:
-            return {self.ring.monomial(mu): part for mu, part in self.ring.split(x, gens).items()}
-        return self.ring.split(x, gens)
+        return self.ring.parts(x, gens)
 
     def evaluate(self, x: Any, point: dict[sp.Expr, float]) -> tuple[float, float]:
-        """(value, Σ |term|) at floats for every generator and angle."""
+        """(value, Σ |term|) at floats for every generator and angle (:meth:`.rings.Ring.evaluate`)."""
         return self.ring.evaluate(x, point)
 
     def random_point(self, seed: int) -> dict[sp.Expr, float]:
+        """Floats in [0.3, 1.7] for every generator and angle."""
         rng = random.Random(seed)
-        gens = self.ring.gens if self.fourier else self.ring.others
-        return {g: rng.uniform(0.3, 1.7) for g in [*gens, *self.ring.angles]}
+        return {g: rng.uniform(0.3, 1.7) for g in [*self.ring.coefficient_generators, *self.ring.angles]}
 
     def regressor(self, xs: Sequence[Any], params: Sequence[sp.Symbol]) -> tuple[sp.Matrix, sp.Matrix]:
         """Y Θ = xs with Θ the distinct monomials of the parameters (:func:`.regressor.regressor`),
@@ -213,7 +217,7 @@ class RingAlgebra(ExprAlgebra):
         self._columns = (theta, [columns[mu] for mu in order])
         return Y, theta
 
-    def regressor_reproduces(self, theta: sp.Matrix, xs: Sequence[Any]) -> bool:
+    def regressor_reproduces(self, Y: sp.Matrix, theta: sp.Matrix, xs: Sequence[Any]) -> bool:
         """Σ_c Θ_c Y_ck = x_k identically, with Y's columns as the ring elements it was printed from."""
         cols = self._columns[1]
         return all(self.sum(self.scale(col[k], mu) for mu, col in zip(theta, cols)) == x for k, x in enumerate(xs))
@@ -234,6 +238,14 @@ class RingAlgebra(ExprAlgebra):
         return base_parameters(Y, theta, samples, combination, report)
 
 
+def tree_algebra(exprs: Iterable[sp.Expr], state: Sequence[sp.Symbol], extra: Sequence[sp.Symbol]) -> ExprAlgebra:
+    """Expression trees over the symbols of ``exprs``, ``state`` and ``extra``."""
+    symbols = set(state) | set(extra)
+    for e in exprs:
+        symbols |= sp.sympify(e).free_symbols
+    return ExprAlgebra(symbols)
+
+
 def algebra_for(exprs: Iterable[sp.Expr], state: Sequence[sp.Symbol], extra: Sequence[sp.Symbol], basis: str) -> ExprAlgebra:
     """The ring algebra of ``basis`` when every expression is in it, else expression trees."""
     exprs = list(exprs)
@@ -246,6 +258,6 @@ def algebra_for(exprs: Iterable[sp.Expr], state: Sequence[sp.Symbol], extra: Seq
                 return RingAlgebra(ring)
             except (ValueError, CoercionFailed):
                 pass
-        return ExprAlgebra()
+        return tree_algebra(exprs, state, extra)
     fr = FourierRing.build(exprs, state, extra)
-    return RingAlgebra(fr) if fr is not None else ExprAlgebra()
+    return RingAlgebra(fr) if fr is not None else tree_algebra(exprs, state, extra)

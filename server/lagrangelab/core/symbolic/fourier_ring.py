@@ -29,7 +29,7 @@ cos(q2)
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -45,6 +45,10 @@ _BITS = 16
 _BIAS = 1 << 14
 _MASK = (1 << _BITS) - 1
 _HALF = QQ(1, 2)
+
+#: entries up to this many terms have their double angles read back as powers where shorter
+#: (:func:`.simplify.display`); the largest such entry of a built-in model has 37 terms
+ENTRY_ANGLE_FORMS_MAX_TERMS = 200
 
 
 class NotInRing(ValueError):
@@ -140,8 +144,13 @@ class FourierRing:
 
     :meth:`build` returns None when some expression is not a polynomial in them with rational
     coefficients (a sine of q/2, a division by a coordinate, a float): the caller then works on
-    expression trees instead.
+    expression trees instead. Implements :class:`.rings.Ring`.
     """
+
+    name = "fourier ring"
+    #: products of many elements stay small in this basis (D'Alembert's balance of the planar
+    #: six-link arm, M of 721 terms, is checked identically in 0.03 s)
+    exact_products = True
 
     def __init__(self, angles: Sequence[sp.Symbol], gens: Sequence[sp.Expr]) -> None:
         self.angles, self.gens = list(angles), list(gens)
@@ -459,6 +468,52 @@ class FourierRing:
     def multiple_angles(self, a: FourierPoly) -> bool:
         """True when some cos/sin(k·q) of ``a`` has a |k_j| ≥ 2 (a double angle to read back as powers)."""
         return any(abs(k) >= 2 for f, _ in a.terms for k in f)
+
+    # ---- the rest of :class:`.rings.Ring` ---------------------------------------------------
+
+    @property
+    def coefficient_generators(self) -> list[sp.Expr]:
+        """The generators: parameters, rates, bare coordinates and state-free atoms."""
+        return self.gens
+
+    def scale(self, a: FourierPoly, r: sp.Rational) -> FourierPoly:
+        """r · a for a rational r."""
+        return a * r
+
+    def parts(self, a: FourierPoly, gens: Sequence[sp.Expr]) -> dict[sp.Expr, FourierPoly]:
+        """:meth:`split` with the monomials as sympy expressions."""
+        return {self.monomial(mu): part for mu, part in self.split(a, gens).items()}
+
+    def _on_trees(self, a: FourierPoly, collect_by: Sequence[sp.Symbol]) -> bool:
+        """Whether the display form is made on the expression tree: with nothing to collect by,
+        and for an entry with double angles to read back as powers (an entry of more than
+        ENTRY_ANGLE_FORMS_MAX_TERMS terms stays in the Fourier basis)."""
+        return not collect_by or (self.multiple_angles(a) and len(a) <= ENTRY_ANGLE_FORMS_MAX_TERMS)
+
+    def _by_masses(self, a: FourierPoly, collect_by: Sequence[sp.Symbol], group: Callable[[FourierPoly], sp.Expr]) -> sp.Expr:
+        """Σ over the monomials μ of the masses: μ · group(a_μ) for one mass to the first power,
+        else μ times each term of a_μ as it is."""
+        parts: list[sp.Expr] = []
+        for mu, rest in self.split(a, collect_by).items():
+            mass = self.monomial(mu)
+            if mass.is_Symbol:
+                parts.append(mass * group(rest))
+            else:
+                parts += [mass * t for t in self.term_exprs(rest)]
+        return sp.Add(*parts)
+
+    def display_terms(self, a: FourierPoly, collect_by: Sequence[sp.Symbol]) -> sp.Expr | None:
+        """Collected by the masses straight from the terms (what :func:`.simplify.collect_linear`
+        gives), or None where the tree makes it (:meth:`_on_trees`)."""
+        return None if self._on_trees(a, collect_by) else self._by_masses(a, collect_by, self.back)
+
+    def factored_terms(self, a: FourierPoly, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol]) -> sp.Expr | None:
+        """:func:`.simplify.factor_groups` of the display form, read from the terms: each mass
+        group's common factor (number, monomial, one sine or cosine) pulled out when it involves
+        the state, ``-l1*lc2*m2*(q1_dot + q2_dot)*sin(q2)``; None where the tree makes it."""
+        if self._on_trees(a, collect_by):
+            return None
+        return self._by_masses(a, collect_by, lambda rest: self.common_factor(rest, keep))
 
 
 def _canonical(f: tuple[int, ...]) -> tuple[tuple[int, ...], int]:

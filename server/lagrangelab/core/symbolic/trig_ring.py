@@ -17,6 +17,7 @@ the first power. Two trigonometric polynomials are equal iff their reduced forms
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from functools import lru_cache
 from typing import Any
 
@@ -80,8 +81,13 @@ class TrigRing:
 
     Generators: s_i, c_i of each single angle of ``exprs``, then every other symbol of ``exprs``
     and of ``extra`` (the rates, which the later steps multiply in). Returns None from
-    :meth:`build` when an expression is not a polynomial in them.
+    :meth:`build` when an expression is not a polynomial in them. Implements :class:`.rings.Ring`.
     """
+
+    name = "polynomial ring"
+    #: the products J_iᵀ m_i a_i cost as much as M here (1.2 s for the six-axis arm): identities
+    #: beyond M's are checked at random states
+    exact_products = False
 
     def __init__(self, angles: list[sp.Symbol], others: list[sp.Symbol]) -> None:
         self.angles, self.others = angles, others
@@ -93,9 +99,15 @@ class TrigRing:
         self._to = dict(zip([*(sp.sin(a) for a in angles), *(sp.cos(a) for a in angles), *others], self._placeholders))
         self._back = dict(zip(self._placeholders, [*(sp.sin(a) for a in angles), *(sp.cos(a) for a in angles), *others]))
         self._gen_of = {s: g for s, g in zip(others, gens[2 * n:])}
+        self.zero = self.R.zero
+
+    @property
+    def coefficient_generators(self) -> list[sp.Symbol]:
+        """The generators other than the sines and cosines: every other symbol."""
+        return self.others
 
     @classmethod
-    def build(cls, exprs: list[sp.Expr], extra: list[sp.Symbol] = ()) -> TrigRing | None:
+    def build(cls, exprs: list[sp.Expr], extra: Sequence[sp.Symbol] = ()) -> TrigRing | None:
         angles: set[sp.Symbol] = set()
         symbols: set[sp.Symbol] = set(extra)
         for e in exprs:
@@ -128,10 +140,24 @@ class TrigRing:
     def gen(self, symbol: sp.Symbol):
         return self._gen_of[symbol]
 
+    def sum(self, xs: Iterable[Any]):
+        out = self.zero
+        for x in xs:
+            out = out + x
+        return out
+
+    def mul(self, a, b):
+        """a · b, reduced."""
+        return self.reduce(a * b)
+
+    def scale(self, p, r: sp.Rational):
+        """r · p for a rational r."""
+        return p * self.R.domain.convert(r)
+
     def back(self, p) -> sp.Expr:
         return p.as_expr().xreplace(self._back)
 
-    def split(self, p, gens) -> dict[sp.Expr, Any]:
+    def parts(self, p, gens: Sequence[sp.Expr]) -> dict[sp.Expr, Any]:
         """p = Σ_μ μ · p_μ with μ the monomials (sympy) in ``gens`` and p_μ free of them."""
         idx = [i for i, g in enumerate(self._gens_in_order()) if g in set(gens)]
         parts: dict[tuple, dict] = {}
@@ -180,6 +206,14 @@ class TrigRing:
             return out
 
         return values
+
+    def display_terms(self, p, collect_by: Sequence[sp.Symbol]) -> None:
+        """None: the display form is always made on the expression tree."""
+        return None
+
+    def factored_terms(self, p, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol]) -> None:
+        """None: the factored form is always made on the expression tree."""
+        return None
 
     def _gens_in_order(self) -> list[sp.Expr]:
         """The sympy meaning of each generator: sin a_i, cos a_i, then the other symbols."""

@@ -1,0 +1,116 @@
+"""What the steps of the derivation share: the :class:`Work` they run on, with its typed
+:class:`Elements` (the algebra's elements each step hands on), and the helpers that make a
+step's records."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import sympy as sp
+
+from lagrangelab.core.model.model import Model
+from lagrangelab.core.symbolic.algebra import ExprAlgebra
+from lagrangelab.core.symbolic.records import Derivation, Equation, Step
+from lagrangelab.core.symbolic.simplify import (
+    display,
+    textbook,
+)
+
+#: an element of the derivation's algebra (a ring element, or an expanded sympy sum)
+El = Any
+
+
+@dataclass(slots=True)
+class BodyElements:
+    """A body's mass, J (3×n), and when it rotates with an inertia W (3×n), I (3×3) and ω (3)
+    as elements of the derivation's algebra."""
+
+    mass: El
+    J: list[list[El]]
+    W: list[list[El]] | None = None
+    I: list[list[El]] | None = None
+    omega: list[El] | None = None
+
+
+@dataclass(slots=True)
+class Elements:
+    """The algebra's elements the steps hand each other, by name (a misspelt name is an
+    AttributeError, not a silently new key). Each is filled by the step named in its comment."""
+
+    V: El = None  #: V = V_gravity + V_extra (generalized_forces)
+    Qg: list[El] = field(default_factory=list)  #: Σ J_iᵀ m_i g (generalized_forces)
+    Qx: list[El] = field(default_factory=list)  #: the applied generalized force Q (generalized_forces)
+    K: El = None  #: the kinetic energy (kinetic_energy)
+    Mx: list[list[El]] = field(default_factory=list)  #: M(q) (kinetic_energy)
+    bodies: dict[int, BodyElements] = field(default_factory=dict)  #: each body converted once
+    dM: list[list[list[El]]] = field(default_factory=list)  #: dM[i] = ∂M/∂q_i (christoffel)
+    cx: list[list[list[El]]] = field(default_factory=list)  #: c_ijk (christoffel)
+    Cx: list[list[El]] = field(default_factory=list)  #: C(q, q̇) (coriolis)
+    gx: list[El] = field(default_factory=list)  #: g(q) = ∂V/∂q (gravity)
+    damp_x: list[El] = field(default_factory=list)  #: ∂D/∂q̇ (gravity)
+    constraint_force: sp.Matrix = field(default_factory=lambda: sp.zeros(0, 1))  #: Aᵀλ as sympy (gravity)
+    cfx: list[El] = field(default_factory=list)  #: Aᵀλ in the algebra (gravity)
+    tdv_x: list[El] = field(default_factory=list)  #: d/dt ∂L/∂q̇ (time_derivative)
+    pq_x: list[El] = field(default_factory=list)  #: ∂L/∂q (partial_q)
+    el_x: list[El] = field(default_factory=list)  #: the Euler-Lagrange left-hand sides (euler_lagrange)
+    skew_ok: bool = False  #: N + Nᵀ = 0 (skew_symmetry)
+
+
+@dataclass
+class Work:
+    """What the steps hand each other: the derivation being filled and the expanded forms."""
+
+    d: Derivation
+    collect_by: list[sp.Symbol]
+    x: Elements = field(default_factory=Elements)  #: the algebra's elements by name (Mx, dM, Cx, ...)
+    alg: ExprAlgebra = field(default_factory=ExprAlgebra)
+    #: False: compute on expression trees even where a ring would do (the fallback of a model
+    #: whose later expressions leave the ring)
+    rings: bool = True
+
+    @property
+    def m(self) -> Model:
+        return self.d.model
+
+    def tb(self, e: sp.Expr) -> sp.Expr:
+        return textbook(e, self.collect_by)
+
+    def disp(self, e: sp.Expr) -> sp.Expr:
+        return display(e, self.collect_by)
+
+    def show(self, x: Any) -> sp.Expr:
+        """The display form of an element of the algebra."""
+        return self.alg.display(x, self.collect_by)
+
+    def sum(self, terms: Any) -> Any:
+        return self.alg.sum(terms)
+
+    def scale(self, x: Any, factor: sp.Expr) -> Any:
+        return self.alg.scale(x, factor)
+
+    def td(self, x: Any) -> Any:
+        """dx/dt = Σ_i ∂x/∂q_i q̇_i + ∂x/∂q̇_i q̈_i along the motion."""
+        A, m = self.alg, self.m
+        return A.sum([*(A.scale(A.diff(x, qi), qdi) for qi, qdi in zip(m.q, m.qd)),
+                      *(A.scale(A.diff(x, qdi), qddi) for qdi, qddi in zip(m.qd, m.qdd))])
+
+
+def new_step(step_id: str, title: str, text: str, equations: list | None = None) -> Step:
+    """A step's record (no equations: an empty list)."""
+    return Step(step_id, title, text, equations or [])
+
+
+def eq(lhs: str, lhs_latex: str, rhs: Any, note: str = "") -> Equation:
+    """An equation's record, ``lhs = rhs``."""
+    return Equation(lhs, lhs_latex, rhs, note)
+
+
+def tex_name(name: str) -> str:
+    """A body's or link's name inside \\mathrm{}: underscores escaped (upper_arm, not upper_{a}rm)."""
+    return name.replace("_", r"\_")
+
+
+def delta(sym: sp.Symbol) -> sp.Symbol:
+    """δq for a coordinate q (the virtual displacement's symbol)."""
+    return sp.Symbol(f"delta_{sym}", real=True)
