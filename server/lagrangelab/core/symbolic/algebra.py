@@ -7,13 +7,24 @@ the same step code runs on
 * :class:`RingAlgebra` over a :class:`~.fourier_ring.FourierRing` (the Fourier basis,
   cos(k·q) and sin(k·q) times monomials: planar chains and small arms) or a
   :class:`~.trig_ring.TrigRing` (the polynomial basis in sin q_i, cos q_i: spatial arms), where an
-  element is canonical, so a product is exact and an identity check is ``a == b``;
+  element is canonical, so a product is exact and an identity check is ``a == b``; both rings
+  implement :class:`.rings.Ring` and RingAlgebra delegates to it without asking which it holds;
 * :class:`ExprAlgebra`, sympy expression trees (``trig_expand`` after each product): every model
   whose expressions are not polynomials of that kind (a sine of q/2, a division by a coordinate,
   a float), where zero tests fall back to :func:`.simplify.is_zero`.
 
 :func:`algebra_for` picks by the structure of the model's expressions. Display forms (collected by
 the masses, double angles read back as powers) are made by :meth:`display` from either.
+
+The steps never ask which algebra they have. Where the algebras differ in what a check costs,
+they say so as capabilities: ``exact_products`` (long products are cheap, so D'Alembert's
+balance is checked identically), ``evaluates`` (identities are sampled from the elements'
+terms at float points), :meth:`ExprAlgebra.agrees` (a tree built another way equals an element:
+exactly in a ring, at random states on trees) and :meth:`ExprAlgebra.regressor_reproduces`.
+
+The rerun on trees when a ring meets an expression it cannot hold midway
+(:class:`~.fourier_ring.NotInRing`, :func:`.derivation.derive_equations`) stays: converting the
+elements already computed into trees is no cheaper than starting again.
 """
 
 from __future__ import annotations
