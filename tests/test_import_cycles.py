@@ -71,7 +71,7 @@ def test_the_package_has_no_import_cycle() -> None:
 def test_function_level_imports_are_counted() -> None:
     """The derivation's records and extensions import nothing that imports them back."""
     graph = import_graph()
-    assert "lagrangelab.core.symbolic.records" in graph["lagrangelab.core.symbolic.steps"]
+    assert "lagrangelab.core.symbolic.records" in graph["lagrangelab.core.symbolic.steps_work"]
     assert "lagrangelab.core.symbolic.derivation" not in graph["lagrangelab.core.symbolic.speeds"]
     assert "lagrangelab.core.output.serialize" not in graph["lagrangelab.core.output.speeds"]
 
