@@ -30,15 +30,19 @@ postgresql:
 	@ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || command -v initdb >/dev/null 2>&1 || \
 		(apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql)
 
-## test: set up, lint (ruff) and run the whole test suite (browser and PostgreSQL tests included)
+## test: set up, lint (ruff), then the default run (browser and PostgreSQL tests included), then
+## the slow numeric references (marker `reference`); both run, and it fails if either fails
 test: $(STAMP) chromium postgresql
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q
+	status=0; \
+	$(BIN)/python -m pytest -q -m "not reference" || status=1; \
+	$(BIN)/python -m pytest -q -m reference || status=1; \
+	exit $$status
 
-## test-fast: lint, then the suite without the slow and browser tests
+## test-fast: lint, then the suite without the slow, browser and reference tests
 test-fast: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q -m "not slow and not browser"
+	$(BIN)/python -m pytest -q -m "not slow and not browser and not reference"
 
 ## bench: the benchmarks (ratios against baselines run in the same process)
 bench: $(STAMP)

@@ -25,8 +25,10 @@ __all__ = ["SLOW_BUILTINS", "builtin_params", "fast_builtin_ids", "shared_servic
 #: Built-ins too big for the default run's every-built-in tests: the 6-DOF arm (numeric
 #: parameters, a spatial chain of six joints). It derives in about 4 s now, but the tests that
 #: take every built-in through independent references (finite differences of lambdified K and
-#: V, reparsing every printed string) spend three minutes on its 4.7 MB of equations. They mark
-#: it ``slow`` (run with ``-m slow``), so that the default run stays a few minutes.
+#: V, reparsing every printed string, pinocchio) spend minutes on its 4.7 MB of equations. They
+#: mark it ``slow`` and ``reference``: out of the default run, in ``pytest -m reference`` (which
+#: ``make test`` runs after it). The default run still derives it and builds its scene
+#: (test_scene.py's slow-built-ins test).
 SLOW_BUILTINS = frozenset({"six_axis_arm"})
 
 
@@ -37,11 +39,11 @@ def fast_builtin_ids() -> list[str]:
 
 def builtin_params(ids: Iterable[str] | None = None, xfail: dict[str, str] | None = None) -> list:
     """``ids`` (default every built-in) for ``pytest.mark.parametrize`` or fixture ``params``,
-    each of :data:`SLOW_BUILTINS` marked ``slow``; each id in ``xfail`` (id → reason, a known
+    each of :data:`SLOW_BUILTINS` marked ``slow`` and ``reference``; each id in ``xfail`` (id → reason, a known
     limitation of the engine) marked as a strict xfail, so that the test says when it is mended."""
     out = []
     for mid in builtin_ids() if ids is None else ids:
-        marks = [pytest.mark.slow] if mid in SLOW_BUILTINS else []
+        marks = [pytest.mark.slow, pytest.mark.reference] if mid in SLOW_BUILTINS else []
         if xfail and mid in xfail:
             marks.append(pytest.mark.xfail(strict=True, reason=xfail[mid]))
         out.append(pytest.param(mid, marks=marks) if marks else mid)

@@ -1,11 +1,13 @@
 """The derivation's checks in the polynomial ring (a spatial chain): D'Alembert's balance at
 random states (and that it can fail), the regressor read from the ring's terms reproducing the
-equations, against sympy evaluating the printed Y and Θ."""
+equations, against sympy evaluating the printed Y and Θ. The chain is derived once for the module
+(up to D'Alembert's step, which is idempotent: it sets its check and returns its step)."""
 
 from __future__ import annotations
 
 import random
 
+import pytest
 import sympy as sp
 
 from lagrangelab.core import load_model
@@ -27,8 +29,14 @@ def _work_until_dalembert() -> Work:
     return w
 
 
-def test_dalembert_at_random_states_in_the_polynomial_ring():
-    w = _work_until_dalembert()
+@pytest.fixture(scope="module")
+def work() -> Work:
+    """The module's chain, derived up to D'Alembert's step (the regressor test finishes it)."""
+    return _work_until_dalembert()
+
+
+def test_dalembert_at_random_states_in_the_polynomial_ring(work: Work):
+    w = work
     A, m, n = w.alg, w.m, w.m.n
     assert A.name == "polynomial ring"
     ci = [A.sum([*(A.scale(w.x["Mx"][k][j], m.qdd[j]) for j in range(n)), *(A.scale(w.x["Cx"][k][j], m.qd[j]) for j in range(n))])
@@ -41,9 +49,9 @@ def test_dalembert_at_random_states_in_the_polynomial_ring():
     assert w.d.checks.dalembert_matches and "random configurations" in text
 
 
-def test_ring_regressor_reproduces_the_printed_equations():
+def test_ring_regressor_reproduces_the_printed_equations(work: Work):
     """Y Θ (sympy, as printed) equals the equations (sympy, as printed) at random states."""
-    w = _work_until_dalembert()
+    w = work
     for fn in COMPUTE_ORDER[COMPUTE_ORDER.index(dalembert):]:
         fn(w)
     d, m = w.d, w.m

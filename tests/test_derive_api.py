@@ -267,6 +267,7 @@ def _spherical_reference():
 
 
 @pytest.mark.slow
+@pytest.mark.reference
 def test_rotation_matrix_body_matches_lagranges_method(client: TestClient) -> None:
     body = derive(client, SPHERICAL)
     M_ref, eom_ref = _spherical_reference()

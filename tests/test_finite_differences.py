@@ -10,12 +10,17 @@ V = −Σ m_i g·r_i + V_extra. Then, at the default parameters and random state
     g_k       = ∂V/∂q_k                            (central differences in q),
     (C q̇ + g)_k = d/dt ∂K/∂q̇_k |_(q̈=0) − ∂K/∂q_k + ∂V/∂q_k,
     τ_k       = d/dt ∂K/∂q̇_k − ∂K/∂q_k + ∂V/∂q_k + ∂D/∂q̇_k.
+
+The default run checks each built-in at the first state of its seeded sequence; the reference
+set (``pytest -m reference``, in ``make test``) at the next three, and the 6-DOF arm at all four.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pytest
@@ -25,10 +30,31 @@ from lagrangelab.app.service import ModelService
 from lagrangelab.core.model.builtin import builtin_data, builtin_ids
 from shared import builtin_params
 
-#: every built-in, the 6-DOF arm (too big for the default run) marked slow: see shared.SLOW_BUILTINS
-MODELS = builtin_params()
 RNG_SEED = 12345
 STATES = 4
+#: the states of a built-in that the default run checks; the rest are the reference set's
+DEFAULT_STATES = 1
+
+
+def _with_states(params: list) -> list:
+    """Each of ``params`` (from :func:`shared.builtin_params`) as (model id, which states): a
+    default case at the first state and a ``reference`` case at the others; a built-in marked
+    ``reference`` already (the 6-DOF arm, shared.SLOW_BUILTINS) at all of them."""
+    out = []
+    for p in params:
+        mid, marks = (p.values[0], list(p.marks)) if hasattr(p, "values") else (p, [])
+        if any(m.name == "reference" for m in marks):
+            out.append(pytest.param((mid, range(STATES)), marks=marks, id=mid))
+            continue
+        out.append(pytest.param((mid, range(DEFAULT_STATES)), marks=marks, id=mid))
+        out.append(pytest.param((mid, range(DEFAULT_STATES, STATES)), marks=[*marks, pytest.mark.reference],
+                                id=f"{mid}-more-states"))
+    return out
+
+
+#: every built-in, the 6-DOF arm (too big for the default run) marked slow and reference: see
+#: shared.SLOW_BUILTINS
+MODELS = _with_states(builtin_params())
 
 
 @dataclass
@@ -40,6 +66,7 @@ class Energies:
     has_applied_forces: bool
 
 
+@functools.cache
 def _energies(model_id: str) -> Energies:
     data = builtin_data(model_id)
     coords = data["coordinates"]
@@ -115,6 +142,15 @@ def _tree_bodies(links: list, coords: list[str], parse) -> list:
     def floats(values) -> np.ndarray:
         return np.array([float(parse(v)) for v in values])
 
+    last: dict[str, Any] = {}
+
+    def frames_at(*q):
+        """:func:`frames` at ``q``, kept for the last ``q``: every link's r and R at one state
+        (K and V ask for each link in turn) come from one pass down the tree."""
+        if last.get("q") != q:
+            last["q"], last["frames"] = q, frames(*q)
+        return last["frames"]
+
     def frames(*q):
         out = {}
         for lk in links:
@@ -150,16 +186,19 @@ def _tree_bodies(links: list, coords: list[str], parse) -> list:
         inertia = np.array([[float(parse(e)) for e in row] for row in ine.get("inertia", [[0] * 3] * 3)])
         name = lk["name"]
         bodies.append((float(parse(ine["mass"])),
-                       lambda *q, name=name, c=c: (lambda R, p: p + R @ c)(*frames(*q)[name]),
-                       lambda *q, name=name, Rc=Rc: frames(*q)[name][0] @ Rc,
+                       lambda *q, name=name, c=c: (lambda R, p: p + R @ c)(*frames_at(*q)[name]),
+                       lambda *q, name=name, Rc=Rc: frames_at(*q)[name][0] @ Rc,
                        inertia))
     return bodies
 
 
-def _states(n: int):
+def _states(n: int, which: range = range(STATES)):
+    """The states ``which`` of the seeded sequence of (q, q̇, q̈) for ``n`` coordinates."""
     rng = np.random.default_rng(RNG_SEED + n)
-    for _ in range(STATES):
-        yield rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n), rng.uniform(-3, 3, n)
+    for k in range(max(which) + 1):
+        state = rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n), rng.uniform(-3, 3, n)
+        if k in which:
+            yield state
 
 
 def _grad(f: Callable[[np.ndarray], float], x: np.ndarray, h: float) -> np.ndarray:
@@ -206,33 +245,34 @@ def _close(a, b, what: str, rel: float = 1e-6) -> None:
 
 @pytest.fixture(scope="module", params=MODELS)
 def case(request, service: ModelService):
-    model_id = request.param
-    return model_id, _energies(model_id), service.numeric(model_id)
+    """(model id, its energies here, the engine's numeric model, the states to check at)."""
+    model_id, which = request.param
+    return model_id, _energies(model_id), service.numeric(model_id), which
 
 
 def test_kinetic_and_potential_energy(case) -> None:
-    model_id, E, num = case
-    for qv, qdv, _ in _states(E.n):
+    model_id, E, num, which = case
+    for qv, qdv, _ in _states(E.n, which):
         _close(num.kinetic_energy(qv, qdv), E.K(qv, qdv), f"{model_id} K")
         # V is defined with no added constant, so it can be compared directly
         _close(num.potential_energy(qv), E.V(qv), f"{model_id} V")
 
 
 def test_mass_matrix_is_hessian_of_kinetic_energy(case) -> None:
-    model_id, E, num = case
-    for qv, qdv, _ in _states(E.n):
+    model_id, E, num, which = case
+    for qv, qdv, _ in _states(E.n, which):
         _close(num.mass_matrix(qv), _hessian_qdot(E, qv, qdv), f"{model_id} M at q={qv.tolist()}")
 
 
 def test_gravity_is_gradient_of_potential(case) -> None:
-    model_id, E, num = case
-    for qv, _, _ in _states(E.n):
+    model_id, E, num, which = case
+    for qv, _, _ in _states(E.n, which):
         _close(num.gravity(qv), _grad(E.V, qv, 1e-6), f"{model_id} g at q={qv.tolist()}")
 
 
 def test_coriolis_plus_gravity_is_euler_lagrange_at_zero_acceleration(case) -> None:
-    model_id, E, num = case
-    for qv, qdv, _ in _states(E.n):
+    model_id, E, num, which = case
+    for qv, qdv, _ in _states(E.n, which):
         zero = np.zeros(E.n)
         el = _euler_lagrange(E, qv, qdv, zero)
         el -= _grad(lambda v: E.D(qv, v), qdv, 1.0)  # noqa: B023 - called at once; C q̇ + g holds no damping
@@ -242,23 +282,24 @@ def test_coriolis_plus_gravity_is_euler_lagrange_at_zero_acceleration(case) -> N
 
 #: the built-ins without applied or constraint forces, whose equations are the Euler-Lagrange
 #: expression alone (the others: the bias test above covers their energy part)
-UNFORCED = builtin_params(mid for mid in builtin_ids()
-                          if not any(builtin_data(mid).get(key) for key in ("forces", "torques", "constraints")))
+UNFORCED = _with_states(builtin_params(
+    mid for mid in builtin_ids() if not any(builtin_data(mid).get(key) for key in ("forces", "torques", "constraints"))))
 
 
 def test_most_builtins_are_unforced() -> None:
-    assert "two_link_arm" in UNFORCED and "elbow_arm" in UNFORCED, UNFORCED  # and so the list is not empty
+    ids = {p.values[0][0] for p in UNFORCED}
+    assert "two_link_arm" in ids and "elbow_arm" in ids, ids  # and so the list is not empty
 
 
 @pytest.mark.parametrize("case", UNFORCED, indirect=True)
 def test_equations_are_euler_lagrange(case) -> None:
-    model_id, E, num = case
+    model_id, E, num, which = case
     d = num.derivation
     m = d.model
     args = list(m.q) + list(m.qd) + list(m.qdd)
     sub = {k: sp.Float(v) for k, v in m.parameters.items()}
     f = sp.lambdify(args, sp.Matrix(d.equations).xreplace(sub), "numpy")
-    for qv, qdv, qddv in _states(E.n):
+    for qv, qdv, qddv in _states(E.n, which):
         engine = np.asarray(f(*qv, *qdv, *qddv), dtype=float).reshape(E.n)
         _close(engine, _euler_lagrange(E, qv, qdv, qddv), f"{model_id} τ at q={qv.tolist()}")
         # the API's inverse dynamics gives the same τ

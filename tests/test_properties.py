@@ -103,6 +103,7 @@ def test_regressor_reproduces_equations(case) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.reference
 @pytest.mark.parametrize("model_id", sorted(SLOW_BUILTINS))
 def test_properties_of_the_slow_builtins(model_id: str) -> None:
     """The three properties above for the built-ins hypothesis leaves out, at seeded states."""

@@ -37,8 +37,10 @@ from mechanics_reference import (
 from shared import builtin_params, shared_service
 
 KNOWN = [mid for mid in REFERENCES if mid in builtin_ids()]
-#: the same, with the costly three-link arm marked slow (for the entry-by-entry comparisons)
-KNOWN_SLOW_3 = [pytest.param(mid, marks=pytest.mark.slow) if mid == "three_link_arm" else mid for mid in KNOWN]
+#: the same, with the costly three-link arm marked slow and a reference (for the entry-by-entry
+#: comparisons; `pytest -m reference` runs it)
+KNOWN_SLOW_3 = [pytest.param(mid, marks=[pytest.mark.slow, pytest.mark.reference]) if mid == "three_link_arm" else mid
+                for mid in KNOWN]
 
 
 @cache
@@ -233,6 +235,7 @@ def test_the_zero_test_can_fail() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.reference
 def test_planar_arm_generator_matches_lagranges_method(service: ModelService) -> None:
     """``planar_arm(4)`` (the benchmark family) against the hand-built 4-link arm."""
     from lagrangelab.core.model.builtin import planar_arm

@@ -36,6 +36,8 @@ ROBOTS = Path(__file__).resolve().parents[1] / "server" / "lagrangelab" / "core"
 #: (seed, joints, aligned, prismatic joint): axes along ±x/±y/±z with quarter-turn rpy, and arbitrary
 #: axes and rpy; five revolute joints are derived in the polynomial basis
 CASES = [(1, 2, True, 1), (2, 3, True, 1), (3, 3, True, 1), (4, 3, False, 1), (5, 4, False, 1), (6, 5, True, None)]
+#: the five-joint chain, a big arm against pinocchio, is in the reference set (`pytest -m reference`)
+REFERENCE_CASES = {(6, 5, True, None)}
 
 
 def _pinocchio(text: str):
@@ -43,7 +45,8 @@ def _pinocchio(text: str):
     return model, model.createData()
 
 
-@pytest.fixture(scope="module", params=CASES, ids=[f"seed{s}-{n}dof-{'aligned' if a else 'any'}" for s, n, a, _ in CASES])
+@pytest.fixture(scope="module", params=[pytest.param(c, marks=[pytest.mark.reference] if c in REFERENCE_CASES else [],
+                                                     id=f"seed{c[0]}-{c[1]}dof-{'aligned' if c[2] else 'any'}") for c in CASES])
 def robot(request):
     seed, n, aligned, prismatic = request.param
     text = random_chain(seed, n, aligned=aligned, prismatic=prismatic)

@@ -30,7 +30,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 import sympy as sp
@@ -69,7 +69,8 @@ class _Lazy:
     __slots__ = ("_args", "_expr", "_f", "_lock")
 
     def __init__(self, args: list, expr: Any) -> None:
-        self._args, self._expr, self._f = args, expr, None
+        self._args, self._expr = args, expr
+        self._f: Callable | None = None
         self._lock = threading.Lock()
 
     @property
@@ -110,6 +111,12 @@ class Kernel:
     rates: list[str] | None = None
 
 
+@overload
+def _bind(f: Callable, values: tuple[float, ...]) -> Callable: ...
+@overload
+def _bind(f: None, values: tuple[float, ...]) -> None: ...
+@overload
+def _bind(f: Callable | None, values: tuple[float, ...]) -> Callable | None: ...
 def _bind(f: Callable | None, values: tuple[float, ...]) -> Callable | None:
     """``f(*state, *values)`` as a function of the state alone."""
     if f is None:
@@ -249,10 +256,12 @@ class NumericCore:
         exprs = [Mx[i, j] for i in range(n) for j in range(i + 1)] + [hx[i] for i in range(n)]
         c = self.n_constraints
         if c:
+            assert form.constraint_matrix is not None and form.constraint_bias is not None
             Ax, Adqx = form.constraint_matrix.xreplace(sub), form.constraint_bias.xreplace(sub)
             targets += [f"_A{k}_{i}" for k in range(c) for i in range(n)] + [f"_b{k}" for k in range(c)]
             exprs += [Ax[k, i] for k in range(c) for i in range(n)] + [Adqx[k] for k in range(c)]
             if stabilized:
+                assert form.constraint_functions is not None
                 Hx = form.constraint_functions.xreplace(sub)
                 targets += [f"_hc{k}" for k in range(c)]
                 exprs += [Hx[k] for k in range(c)]
@@ -337,6 +346,7 @@ class NumericModel:
     def constraint_matrices(self, Q: np.ndarray) -> np.ndarray:
         """A(q) for each row of ``Q`` (B, n) → (B, c, n)."""
         B, n = Q.shape
+        assert self._A is not None, "a constrained model's"
         return _flat(self._A(*Q.T), B).reshape(B, self.n_constraints, n)
 
     def constraint_residuals(self, Q: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -349,6 +359,7 @@ class NumericModel:
         A = self.constraint_matrices(Q)
         B = Q.shape[0]
         rate = np.einsum("bkn,bn->bk", A, V)
+        assert self._H is not None, "a constrained model's"
         H = _flat(self._H(*Q.T), B)
         holonomic = np.array(self.core.form.holonomic, dtype=bool)
         return np.where(holonomic, H, rate), rate
@@ -431,6 +442,7 @@ class NumericModel:
     def removed_multipliers(self, T: np.ndarray, Q: np.ndarray, V: np.ndarray, Vdot: np.ndarray, U: np.ndarray) -> np.ndarray:
         """λ(q, v, v̇, t, u) of constraints that the choice of speeds removed, per row (B, c)."""
         form = self.core.form
+        assert form.v_dot is not None and form.multipliers is not None, "a form with removed constraints"
         f = self.core.vector_function_with(list(form.v_dot), list(form.multipliers))
         B = Q.shape[0]
         return f(Q, V, np.broadcast_to(np.asarray(T, dtype=float), (B,)), Vdot, U, self.pvals)
@@ -488,6 +500,7 @@ class NumericModel:
         if not self.n_constraints:
             return np.linalg.solve(M, rhs[..., None])[..., 0], None
         m = self.n_constraints
+        assert self._A is not None and self._Adq is not None and self._H is not None, "a constrained model's"
         A = _flat(self._A(*Q.T), B).reshape(B, m, n)
         b = -_flat(self._Adq(*Q.T, *V.T), B)
         if stabilization:
@@ -539,6 +552,7 @@ def _build_core(d: Derivation, form: DynamicsForm) -> NumericCore:
     M, h = form.mass_matrix, form.bias
     A = Adq = H = None
     if form.constraint_matrix is not None:
+        assert form.constraint_bias is not None and form.constraint_functions is not None
         A = _Lazy(q + P, list(form.constraint_matrix))
         Adq = _Lazy(q + v + P, list(form.constraint_bias))
         H = _Lazy(q + P, list(form.constraint_functions))

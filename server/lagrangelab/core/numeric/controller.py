@@ -19,6 +19,7 @@ symbols of :class:`.rhs.GeneralizedForce`): new gains recompile nothing.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -137,6 +138,8 @@ def plan_controller(num: NumericModel, spec: Any, controller_pvals: tuple[float,
     pvals = num.pvals if controller_pvals is None else tuple(controller_pvals)
     csub = _controller_symbols(num)
     ref = _reference(num, spec.get("reference"), required=kind != "expression")
+    symbols: Sequence[sp.Symbol]
+    values: Sequence[float]
     if kind == "expression":
         exprs, symbols, values = _expression_law(num, spec.get("tau"), ref, csub), (), ()
     else:
@@ -191,7 +194,7 @@ def _expression_law(num: NumericModel, texts: Any, ref: Any, csub: dict) -> list
         names = ", ".join(map(str, form.q))
         raise ModelError("bad_shape", f"'controller.tau' must have {num.n} expressions, one generalized force per coordinate ({names}).", "controller.tau")
     symbols = {str(s): s for s in list(form.q) + list(form.v)} | {"t": form.t} | {str(p): c for p, c in csub.items()}
-    extra = {}
+    extra: dict[str, sp.Expr] = {}
     if ref is not None:
         for i, q in enumerate(form.q):
             extra |= {f"{q}_ref": ref[0][i], f"{q}_ref_dot": ref[1][i], f"{q}_ref_ddot": ref[2][i]}

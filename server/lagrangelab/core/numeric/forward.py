@@ -127,6 +127,7 @@ def _constraint_columns(run: Run, Tf: np.ndarray, Qf: np.ndarray, Vf: np.ndarray
     num, force = run.num, run.force
     F = vector_function(num, force.bound())(Tf, Qf, Vf) if force is not None else None
     lam = num.accelerations(Tf, Qf, Vf, U, F, run.stab)[1]
+    assert lam is not None, "a constrained model has multipliers"
     residual, rate = num.constraint_residuals(Qf, Vf)
     return {"multipliers": lam.reshape(B, S, -1), "constraint_residual": residual.reshape(B, S, -1),
             "constraint_rate_residual": rate.reshape(B, S, -1)}

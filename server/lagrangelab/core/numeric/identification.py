@@ -89,15 +89,16 @@ def identification_regressor(d: Derivation, friction: Friction = Friction()) -> 
     """The regressor of ``d`` for identification, built once per derivation and ``friction``
     (kept in ``d.compiled``, which pickling leaves out)."""
     key = ("identification", friction)
-    hit = d.compiled.get(key)
+    cache: dict[Any, Any] = d.compiled  # keyed by (name, friction) here, not by str alone
+    hit = cache.get(key)
     if hit is None:
         with _GUARD:  # one lock per derivation and key: a slow build does not hold up other models
             lock = _BUILDING.setdefault((id(d), key), threading.Lock())
         try:
             with lock:
-                hit = d.compiled.get(key)
+                hit = cache.get(key)
                 if hit is None:
-                    hit = d.compiled[key] = _build(d, friction)
+                    hit = cache[key] = _build(d, friction)
         finally:
             with _GUARD:
                 _BUILDING.pop((id(d), key), None)
@@ -109,10 +110,10 @@ def _build(d: Derivation, friction: Friction) -> IdentificationRegressor:
     if d.constraint_matrix is not None:
         raise ModelError("bad_shape", "Identification needs an unconstrained model: with constraints τ alone does not "
                                       "determine the motion (the multipliers are unknown).", "model.constraints")
-    if d.base_Y is None or not d.properties.get("regressor_reproduces_equations"):
+    Y, theta = d.base_Y, d.base_theta
+    if Y is None or theta is None or not d.properties.get("regressor_reproduces_equations"):
         raise ModelError("not_identifiable", "This model's equations could not be written as Y·Θ with Y free of the "
                                              "masses, so there is no regressor to identify with.", "model")
-    Y, theta = d.base_Y, d.base_theta
     n = len(m.q)
     extra_cols: list[sp.Matrix] = []
     extra_syms: list[sp.Symbol] = []

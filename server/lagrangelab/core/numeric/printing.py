@@ -10,7 +10,7 @@ double as the positive-definiteness check.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
@@ -27,8 +27,13 @@ PIVOT_TOLERANCE = 1e-12
 #: terms per parenthesised group when a sum is printed as code
 SUM_CHUNK = 200
 
+if TYPE_CHECKING:  # the mixin's base, for the type checker: the printers it is mixed into
+    from sympy.printing.pycode import PythonCodePrinter as _CodePrinter
+else:
+    _CodePrinter = object
 
-class ChunkedSums:
+
+class ChunkedSums(_CodePrinter):
     """Print a long sum as (t1 + … + t200) + (t201 + …) + …: Python parses ``a + b + c …`` as a
     left-nested tree whose depth is the number of terms, and refuses to compile past a few
     thousand (a six-joint arm's expanded M entries reach that); grouped, the depth is about
