@@ -20,14 +20,17 @@ import uvicorn
 from PIL import Image
 
 from lagrangelab.api.app import create_app
-from shared import fast_builtin_ids
+from lagrangelab.app.config import Settings
+from shared import fast_builtin_ids, shared_service
 
 pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
 
 
 @pytest.fixture(scope="module")
 def app_url():
-    app = create_app()
+    # the session's shared service (each built-in derived once per session, here or by the other
+    # tests), without a worker pool: the scenes derive nothing of their own
+    app = create_app(Settings(workers=0), service=shared_service())
     t0 = time.perf_counter()
     for mid in fast_builtin_ids():  # derive before the clock starts (cached by content); the 6-DOF arm,
         # kept out of the default run (shared.SLOW_BUILTINS), is left to tests/test_scene.py's slow test
