@@ -5,67 +5,10 @@
 // gave them, the class's settings, join code, archive, co-instructors and deadlines, and the
 // grade files (plain, Canvas, Moodle). Names and titles are set only as text, never as HTML.
 
+
 import { api, describe, url } from "./api.js";
-
-const $ = (id) => document.getElementById(id);
-const sections = { signin: $("signin"), classes: $("classes"), view: $("class-view") };
-const note = $("status");
-let stream = null;
-let pollTimer = null;
-let current = null; // {code, grid, student}
-
-function say(message, kind = "info") {
-  note.textContent = message;
-  note.dataset.kind = kind;
-  note.hidden = !message;
-}
-
-function show(name) {
-  for (const [key, node] of Object.entries(sections)) node.hidden = key !== name;
-  $("account").hidden = name === "signin";
-}
-
-function stopLive() {
-  if (stream) stream.close();
-  stream = null;
-  clearTimeout(pollTimer);
-  pollTimer = null;
-}
-
-function el(tag, attrs = {}, text) {
-  const node = document.createElement(tag);
-  for (const [key, value] of Object.entries(attrs)) {
-    if (value == null || value === false) continue;
-    if (key === "class") node.className = value;
-    else node.setAttribute(key, value === true ? "" : value);
-  }
-  if (text != null) node.textContent = text;
-  return node;
-}
-
-const plural = (n, word) => `${n} ${word}${n === 1 ? "" : "s"}`;
-const when = (iso) => (iso ? new Date(iso).toLocaleString() : "—");
-const classPath = (suffix = "") => `/api/instructor/classes/${encodeURIComponent(current.code)}${suffix}`;
-
-function failed(err) {
-  if (err && (err.code === "not_signed_in" || err.status === 401)) {
-    stopLive();
-    show("signin");
-    say("Please sign in.", "info");
-    return;
-  }
-  say(describe(err), "error");
-}
-
-/** Run an action of the page: its errors go to the status line. */
-async function act(fn) {
-  try {
-    return await fn();
-  } catch (err) {
-    failed(err);
-    return undefined;
-  }
-}
+import { $, act, classPath, el, failed, page, plural, say, show, stopLive, when } from "./instructor_common.js";
+import { initSettings, loadAssignments, loadInstructors, renderClassFacts, setGradeLinks } from "./instructor_settings.js";
 
 // ---- sign in and out ------------------------------------------------------------------------
 
@@ -94,7 +37,7 @@ $("signout").addEventListener("click", async () => {
   } catch (_) {
     /* signed out anyway */
   }
-  current = null;
+  page.current = null;
   history.replaceState(null, "", location.pathname);
   show("signin");
   say("Signed out.");
@@ -215,27 +158,9 @@ function studentRow(student, grid, cols) {
   return row;
 }
 
-function renderClassFacts(klass) {
-  $("class-view-title").textContent = klass.title;
-  $("join-code").textContent = klass.code;
-  const facts = [plural(klass.students, "student"), klass.join_open ? "joining open" : "joining closed"];
-  if (klass.archived) facts.push("archived");
-  $("class-state").textContent = facts.join(" · ");
-  $("archive").textContent = klass.archived ? "Unarchive class" : "Archive class";
-  const settings = $("settings-form");
-  if (document.activeElement == null || !settings.contains(document.activeElement)) {
-    settings.elements.max_attempts.value = klass.max_attempts == null ? "" : klass.max_attempts;
-    settings.elements.hint_after.value = klass.hint_after == null ? 0 : klass.hint_after;
-    settings.elements.solution_after.value = klass.solution_after == null ? "" : klass.solution_after;
-    settings.elements.student_id_rule.value = klass.student_id_rule || "";
-    settings.elements.join_open.checked = klass.join_open !== false;
-  }
-  setGradeLinks(klass.code);
-}
-
 function renderGrid(grid) {
-  current.grid = grid;
-  if (current.code !== grid.class.code) current.code = grid.class.code;
+  page.current.grid = grid;
+  if (page.current.code !== grid.class.code) page.current.code = grid.class.code;
   renderClassFacts(grid.class);
   const cols = columns(grid);
   const table = $("grid");
@@ -257,15 +182,15 @@ async function refresh(update) {
 }
 
 function poll(code, cursor) {
-  pollTimer = setTimeout(async () => {
-    if (!current || current.code !== code) return;
+  page.pollTimer = setTimeout(async () => {
+    if (!page.current || page.current.code !== code) return;
     try {
       const update = await api(`/api/instructor/classes/${encodeURIComponent(code)}?since=${encodeURIComponent(cursor)}`);
       if (update.changed) await refresh(update);
       poll(code, update.cursor);
     } catch (err) {
       failed(err);
-      if (err.status !== 401 && current && current.code === code) poll(code, cursor);
+      if (err.status !== 401 && page.current && page.current.code === code) poll(code, cursor);
     }
   }, 3000);
 }
@@ -276,36 +201,29 @@ function live(code) {
     poll(code, "");
     return;
   }
-  stream = new EventSource(url(`/api/instructor/classes/${encodeURIComponent(code)}/events`));
-  stream.addEventListener("grid", (event) => {
-    if (current && current.code === code) refresh(JSON.parse(event.data)).catch(failed);
+  page.stream = new EventSource(url(`/api/instructor/classes/${encodeURIComponent(code)}/events`));
+  page.stream.addEventListener("grid", (event) => {
+    if (page.current && page.current.code === code) refresh(JSON.parse(event.data)).catch(failed);
   });
-  stream.addEventListener("error", (event) => {
+  page.stream.addEventListener("error", (event) => {
     if (event.data) { // the server's own "error" event: the session ended or the class is gone
       stopLive();
       const detail = JSON.parse(event.data).detail || {};
       failed({ status: detail.error === "not_signed_in" ? 401 : 400, code: detail.error, message: detail.message });
       return;
     }
-    if (stream && stream.readyState === EventSource.CLOSED) { // refused: fall back to polling
+    if (page.stream && page.stream.readyState === EventSource.CLOSED) { // refused: fall back to polling
       stopLive();
       $("live").textContent = "Live updates by polling";
-      poll(code, current && current.grid ? current.grid.cursor : "");
+      poll(code, page.current && page.current.grid ? page.current.grid.cursor : "");
     } else {
       $("live").textContent = "Reconnecting…";
     }
   });
 }
 
-function setGradeLinks(code) {
-  const base = `/api/instructor/classes/${encodeURIComponent(code)}/grades.csv`;
-  $("grades-link").href = url(base);
-  $("grades-canvas").href = url(`${base}?format=canvas`);
-  $("grades-moodle").href = url(`${base}?format=moodle`);
-}
-
 async function openClass(code) {
-  current = { code, grid: null, student: null };
+  page.current = { code, grid: null, student: null };
   show("view");
   $("exercise-detail").hidden = true;
   $("student-detail").hidden = true;
@@ -317,7 +235,7 @@ async function openClass(code) {
   });
 }
 
-$("show-removed").addEventListener("change", () => act(() => refresh(current.grid)));
+$("show-removed").addEventListener("change", () => act(() => refresh(page.current.grid)));
 
 // ---- an item's wrong answers ------------------------------------------------------------------
 
@@ -356,9 +274,9 @@ function fillMergeChoices() {
   const select = $("merge-form").elements.into;
   const chosen = select.value;
   select.replaceChildren(el("option", { value: "" }, "choose the original"));
-  if (!current || !current.grid) return;
-  for (const s of current.grid.students) {
-    if (s.id !== current.student && !s.removed) select.append(el("option", { value: s.id }, s.name));
+  if (!page.current || !page.current.grid) return;
+  for (const s of page.current.grid.students) {
+    if (s.id !== page.current.student && !s.removed) select.append(el("option", { value: s.id }, s.name));
   }
   select.value = chosen;
 }
@@ -366,7 +284,7 @@ function fillMergeChoices() {
 async function openStudent(id) {
   await act(async () => {
     const detail = await api(classPath(`/students/${encodeURIComponent(id)}`));
-    current.student = id;
+    page.current.student = id;
     const st = detail.student;
     $("student-detail").hidden = false;
     $("student-title").textContent = `${st.name}${st.removed ? " (removed)" : ""}`;
@@ -406,7 +324,7 @@ async function openStudent(id) {
   });
 }
 
-const studentPath = (suffix = "") => classPath(`/students/${encodeURIComponent(current.student)}${suffix}`);
+const studentPath = (suffix = "") => classPath(`/students/${encodeURIComponent(page.current.student)}${suffix}`);
 
 $("rename-form").addEventListener("submit", async (event) => {
   event.preventDefault();
@@ -415,7 +333,7 @@ $("rename-form").addEventListener("submit", async (event) => {
   await act(async () => {
     await api(studentPath(), { name: form.elements.name.value, student_number: number || null }, { method: "PATCH" });
     say("Student saved.");
-    await openStudent(current.student);
+    await openStudent(page.current.student);
   });
 });
 
@@ -430,7 +348,7 @@ $("remove-student").addEventListener("click", () => act(async () => {
   if (!window.confirm("Remove this student from the class? Their attempts are kept.")) return;
   await api(studentPath(), {}, { method: "DELETE" });
   say("Student removed.");
-  await openStudent(current.student);
+  await openStudent(page.current.student);
 }));
 
 $("merge-form").addEventListener("submit", async (event) => {
@@ -447,132 +365,6 @@ $("merge-form").addEventListener("submit", async (event) => {
   });
 });
 
-// ---- the class's settings, code, co-instructors, deadlines --------------------------------------
-
-function wholeOrNull(text, low) {
-  if (text === "") return null;
-  const n = Number(text);
-  return Number.isInteger(n) && n >= low ? n : NaN;
-}
-
-$("settings-form").addEventListener("submit", async (event) => {
-  event.preventDefault();
-  const form = event.currentTarget;
-  const body = {
-    max_attempts: wholeOrNull(form.elements.max_attempts.value.trim(), 1),
-    hint_after: wholeOrNull(form.elements.hint_after.value.trim(), 0) ?? 0,
-    solution_after: wholeOrNull(form.elements.solution_after.value.trim(), 0),
-    student_id_rule: form.elements.student_id_rule.value || null,
-    join_open: form.elements.join_open.checked,
-  };
-  if ([body.max_attempts, body.hint_after, body.solution_after].some((v) => Number.isNaN(v))) {
-    say("Attempts: a whole number from 1 (or empty for no limit); hints and solutions: a whole number from 0.", "error");
-    return;
-  }
-  await act(async () => {
-    renderClassFacts(await api(classPath(), body, { method: "PATCH" }));
-    say("Settings saved.");
-  });
-});
-
-$("archive").addEventListener("click", () => act(async () => {
-  const archived = !(current.grid && current.grid.class.archived);
-  const klass = await api(classPath(), { archived }, { method: "PATCH" });
-  current.grid.class = { ...current.grid.class, ...klass };
-  renderClassFacts(current.grid.class);
-  say(archived ? "Class archived." : "Class taken out of the archive.");
-}));
-
-$("rotate-code").addEventListener("click", () => act(async () => {
-  if (!window.confirm("Make a new join code? The old one stops working at once.")) return;
-  const { code } = await api(classPath("/code"), {});
-  current.code = code;
-  history.replaceState(null, "", `#class=${encodeURIComponent(code)}`);
-  say(`New join code: ${code}.`);
-  await openClass(code);
-}));
-
-async function loadInstructors() {
-  const people = await api(classPath("/instructors"));
-  const list = $("co-list");
-  list.replaceChildren();
-  for (const p of people) {
-    const li = el("li", {}, `${p.email} (${p.role})`);
-    if (p.role === "co-instructor") {
-      const remove = el("button", { type: "button", class: "button secondary small" }, `Remove ${p.email}`);
-      remove.addEventListener("click", () => act(async () => {
-        await api(classPath(`/instructors/${encodeURIComponent(p.email)}`), {}, { method: "DELETE" });
-        await loadInstructors();
-      }));
-      li.append(" ", remove);
-    }
-    list.append(li);
-  }
-}
-
-$("co-form").addEventListener("submit", async (event) => {
-  event.preventDefault();
-  const form = event.currentTarget;
-  await act(async () => {
-    await api(classPath("/instructors"), { email: form.elements.email.value.trim() });
-    form.elements.email.value = "";
-    say("Co-instructor added.");
-    await loadInstructors();
-  });
-});
-
-let lessonTitles = null;
-
-async function loadLessons() {
-  if (!lessonTitles) lessonTitles = await api("/api/lessons");
-  const select = $("assignment-form").elements.slug;
-  if (!select.options.length) {
-    for (const lesson of lessonTitles) select.append(el("option", { value: lesson.slug }, lesson.title));
-  }
-  const zone = $("assignment-form").elements.time_zone;
-  if (!zone.value) zone.value = Intl.DateTimeFormat().resolvedOptions().timeZone || "UTC";
-  const zones = $("zones");
-  if (!zones.options.length && Intl.supportedValuesOf) {
-    for (const z of Intl.supportedValuesOf("timeZone")) zones.append(el("option", { value: z }));
-  }
-}
-
-async function loadAssignments() {
-  await loadLessons();
-  const rows = await api(classPath("/assignments"));
-  const body = el("tbody");
-  if (!rows.length) {
-    const row = el("tr");
-    row.append(el("td", { colspan: "4", class: "muted" }, "No deadline yet."));
-    body.append(row);
-  }
-  for (const a of rows) {
-    const row = el("tr");
-    const cell = el("td");
-    const remove = el("button", { type: "button", class: "button secondary small" }, `Remove deadline of ${a.title}`);
-    remove.addEventListener("click", () => act(async () => {
-      await api(classPath(`/assignments/${encodeURIComponent(a.slug)}`), {}, { method: "DELETE" });
-      await loadAssignments();
-    }));
-    cell.append(remove);
-    row.append(el("td", {}, a.title), el("td", {}, a.due.replace("T", " ")), el("td", {}, a.time_zone), cell);
-    body.append(row);
-  }
-  $("assignment-table").tBodies[0].replaceWith(body);
-}
-
-$("assignment-form").addEventListener("submit", async (event) => {
-  event.preventDefault();
-  const form = event.currentTarget;
-  const slug = form.elements.slug.value;
-  await act(async () => {
-    await api(classPath(`/assignments/${encodeURIComponent(slug)}`),
-      { due: form.elements.due.value, time_zone: form.elements.time_zone.value.trim() }, { method: "PUT" });
-    say("Deadline set.");
-    await loadAssignments();
-  });
-});
-
 // ---- start --------------------------------------------------------------------------------------
 
 function route() {
@@ -581,7 +373,7 @@ function route() {
   if (m) {
     openClass(decodeURIComponent(m[1]));
   } else {
-    current = null;
+    page.current = null;
     show("classes");
     listClasses().catch(failed);
   }
@@ -603,6 +395,7 @@ async function start() {
 
 const courseLink = $("course-url");
 courseLink.textContent = new URL(courseLink.getAttribute("href"), location.href).href;
+initSettings(openClass);
 window.addEventListener("hashchange", route);
 start().finally(() => {
   document.documentElement.dataset.ready = "1";
