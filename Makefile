@@ -30,9 +30,11 @@ postgresql:
 	@ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || command -v initdb >/dev/null 2>&1 || \
 		(apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql)
 
-## test: set up, lint (ruff) and run the whole test suite (browser and PostgreSQL tests included)
+## test: set up, lint (ruff), type-check (mypy) and run the whole test suite (browser and PostgreSQL
+## tests included)
 test: $(STAMP) chromium postgresql
 	$(BIN)/ruff check .
+	$(BIN)/python -m mypy server/lagrangelab
 	$(BIN)/python -m pytest -q
 
 ## test-fast: lint, then the suite without the slow and browser tests
