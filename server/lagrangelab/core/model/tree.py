@@ -297,6 +297,7 @@ def compose(links: list[Link], q: list[sp.Symbol], qd: list[sp.Symbol]) -> dict[
             out[lk.name] = Transform(sp.eye(3), sp.zeros(3, 1), sp.zeros(3, 1))
             continue
         par, j = out[lk.parent], lk.joint
+        assert j is not None, f"link '{lk.name}' has a parent and no joint"  # read_links gives every child a joint
         Rrpy = rpy_matrix(j.rpy)
         R0 = (par.R * Rrpy).applyfunc(sp.expand)
         p = (par.p + par.R * j.xyz).applyfunc(sp.expand)

@@ -279,7 +279,7 @@ def _combine(a: _Inertial | None, b: _Inertial | None, T: np.ndarray) -> _Inerti
     if not parts:
         return None
     mass = sum(m for m, _, _ in parts)
-    c = sum(m * x for m, x, _ in parts) / mass if mass > 0 else parts[0][1]
+    c: np.ndarray = np.asarray(sum(m * x for m, x, _ in parts) / mass) if mass > 0 else parts[0][1]
     I = np.zeros((3, 3))
     for m, x, Ii in parts:
         d = x - c
