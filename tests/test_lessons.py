@@ -146,6 +146,22 @@ def problems(folder: Path) -> list[tuple[str, int, str]]:
     return [(e.file, e.line, e.message) for e in load_lessons(folder).errors]
 
 
+def test_a_plot_whose_params_are_not_names_is_a_problem_not_a_crash(tmp_path: Path) -> None:
+    """``params: [[0, 1]]`` (a list where a name belongs) is reported on its line; reading goes on."""
+    write_course(tmp_path, {"01-a.md": GOOD.format(slug="a") + """
+```plot
+model: pendulum
+params: [[0, 1], l]
+```
+"""}, ["a"])
+    path = tmp_path / "01-a.md"
+    lib = load_lessons(tmp_path)
+    assert [(e.line, e.message) for e in lib.errors] == [
+        (line_of(path, "params: [[0, 1], l]"), "'params' must name parameters of the model, got [0, 1].")]
+    block = next(b for b in lib.get("a").blocks if b["kind"] == "plot")
+    assert "error" in block and [s["name"] for s in block["sliders"]] == ["l"]
+
+
 def test_broken_front_matter_is_reported_with_its_line(tmp_path: Path) -> None:
     write_course(tmp_path, {"01-a.md": """
 ---

@@ -9,6 +9,7 @@ import json
 import os
 import sys
 from dataclasses import fields
+from typing import Any
 
 
 def _serve(args: argparse.Namespace) -> int:
@@ -19,7 +20,7 @@ def _serve(args: argparse.Namespace) -> int:
 
     from lagrangelab.app.config import ENV_PREFIX, Settings
 
-    overrides = {}
+    overrides: dict[str, Any] = {}
     for f in fields(Settings):
         value = getattr(args, f.name, None)
         if value is not None:

@@ -9,6 +9,8 @@ handling a request is logged and answered as a 422 naming the request, never a 5
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -31,7 +33,7 @@ def error_response(err: ModelError) -> JSONResponse:
 _UNION_TAGS = ("str", "int", "float", "bool", "list", "dict", "function-after", "function-plain", "tagged-union")
 
 
-def _loc(loc: tuple | list) -> str:
+def _loc(loc: Sequence[Any]) -> str:
     """A request-body path like ``model.bodies[1].com[0]`` from pydantic's error location
     (dropping the ``body`` prefix and pydantic's union-member tags such as ``str`` or
     ``dict[str,any]``)."""

@@ -253,7 +253,7 @@ class WorkerPool:
 
     def _spawn(self) -> _Worker:
         parent, child = self._ctx.Pipe(duplex=True)
-        proc = self._ctx.Process(target=_worker_main, args=(child, self.memory_mb), daemon=True,
+        proc = self._ctx.Process(target=_worker_main, args=(child, self.memory_mb), daemon=True,  # type: ignore[attr-defined]  # typeshed: get_context(str) -> BaseContext
                                  name="lagrangelab-worker")
         with _environment(WORKER_ENV):
             proc.start()

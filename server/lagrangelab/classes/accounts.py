@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import functools
 import re
+from typing import TypeGuard
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
@@ -114,11 +115,13 @@ class Accounts:
         throttle.forget(attempt)
         if _hasher.check_needs_rehash(instructor.password_hash):
             with self.db.write() as s:
-                s.get(Instructor, instructor.id).password_hash = _hasher.hash(password)
+                row = s.get(Instructor, instructor.id)
+                if row is not None:
+                    row.password_hash = _hasher.hash(password)
         return instructor
 
     @staticmethod
-    def _verify(instructor: Instructor | None, password: str) -> bool:
+    def _verify(instructor: Instructor | None, password: str) -> TypeGuard[Instructor]:
         password = password if isinstance(password, str) else ""
         try:
             _hasher.verify(instructor.password_hash if instructor else _dummy_hash(), password[:MAX_PASSWORD])

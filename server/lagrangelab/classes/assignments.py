@@ -14,10 +14,10 @@ datetime.datetime(2027, 1, 15, 22, 59)
 from __future__ import annotations
 
 from datetime import UTC, datetime
-from typing import Any
+from typing import Any, cast
 from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
-from sqlalchemy import delete, select, update
+from sqlalchemy import CursorResult, delete, select, update
 
 from lagrangelab.classes.database import Database
 from lagrangelab.classes.errors import ClassError
@@ -86,7 +86,8 @@ class Assignments:
     def unassign(self, classroom: Classroom, slug: str) -> bool:
         """Drop the assignment of ``slug`` (False if there was none)."""
         with self.db.write() as s:
-            gone = s.execute(delete(Assignment).where(Assignment.class_id == classroom.id, Assignment.slug == slug)).rowcount
+            gone = cast("CursorResult[Any]", s.execute(delete(Assignment).where(
+                Assignment.class_id == classroom.id, Assignment.slug == slug))).rowcount
             s.execute(update(Classroom).where(Classroom.id == classroom.id).values(revision=Classroom.revision + 1))
         return bool(gone)
 

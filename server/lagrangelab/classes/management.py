@@ -10,9 +10,9 @@ removed. Students of another class are ``unknown_student``, as ids that do not e
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
-from sqlalchemy import delete, select, update
+from sqlalchemy import CursorResult, delete, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -169,7 +169,7 @@ class Management:
             co = s.scalars(select(Instructor.email).join(ClassInstructor, ClassInstructor.instructor_id == Instructor.id)
                            .where(ClassInstructor.class_id == classroom.id)
                            .order_by(ClassInstructor.created_at, ClassInstructor.id)).all()
-        return [{"email": owner, "role": "owner"}, *({"email": e, "role": "co-instructor"} for e in co)]
+        return [{"email": owner or "", "role": "owner"}, *({"email": e, "role": "co-instructor"} for e in co)]
 
     def add_instructor(self, classroom: Classroom, email: str) -> list[dict[str, str]]:
         """Give an existing instructor account the same rights on this class (404
@@ -195,9 +195,9 @@ class Management:
             instructor = s.scalars(select(Instructor).where(Instructor.email == address)).first()
             if instructor is not None and instructor.id == classroom.instructor_id:
                 raise ClassError("bad_shape", "The class's owner cannot be removed from it.", "email")
-            gone = s.execute(delete(ClassInstructor).where(
+            gone = cast("CursorResult[Any]", s.execute(delete(ClassInstructor).where(
                 ClassInstructor.class_id == classroom.id,
-                ClassInstructor.instructor_id == (instructor.id if instructor else -1))).rowcount
+                ClassInstructor.instructor_id == (instructor.id if instructor else -1)))).rowcount
             if not gone:
                 raise ClassError("unknown_instructor", f"{address[:254]} is not a co-instructor of this class.", "email")
         return self.instructors(classroom)

@@ -230,6 +230,8 @@ class Roster:
         _check_settings(changes)
         with self.db.write() as s:
             row = s.get(Classroom, classroom.id)
+            if row is None:  # deleted since class_of found it
+                raise _unknown_class()
             for key in ("max_attempts", "hint_after", "solution_after", "join_open", "student_id_rule"):
                 if key in changes:
                     setattr(row, key, changes[key])
@@ -275,6 +277,7 @@ class Roster:
         if break_in:
             throttle.add("join", address, key_code[:64])
             raise _unknown_class()
+        assert classroom is not None  # found: no break-in
         if existing is not None:
             return classroom, self._resume(existing, resume_key, address), None
         return classroom, student, new_key

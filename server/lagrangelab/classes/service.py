@@ -206,7 +206,7 @@ class ClassService:
                 if value is None:
                     raise ClassError("bad_shape", f"'{field}' is required (or give 'exercise').", field)
             own = self.exercises.current().find(model, target, lambda g, o: self._same("model", g, o)) if found else None
-            if own is None:
+            if own is None or found is None:
                 result = self.checker.check_answer(model, target, answer)
                 return {"correct": result.correct, "feedback": result.feedback, "kind": result.kind,
                         "read_as": result.read_as, "recorded": False}

@@ -54,7 +54,7 @@ class Pair:
         return int(self.derive["line"]) < int(self.exercise["line"])
 
 
-def shown_expressions(derivation: Any, step: str, equations: Iterable[str] | None = None) -> list[sp.Expr]:
+def shown_expressions(derivation: Any, step: str | None, equations: Iterable[str] | None = None) -> list[sp.Expr]:
     """Every expression that derive step ``step`` displays (matrix entries one by one), keeping
     only the equations whose left-hand side is in ``equations`` when it is given."""
     keep = set(equations) if equations else None

@@ -101,7 +101,7 @@ class LessonLibrary:
                     continue
                 if missing:
                     msg = (f"Step '{item['step']}' of {_name(item['model'])} shows no equation "
-                           f"{', '.join(repr(e) for e in missing)}; it shows {', '.join(shown) or 'none'}.")
+                           f"{', '.join(repr(e) for e in missing)}; it shows {', '.join(shown or []) or 'none'}.")
                 else:
                     msg = (f"Unknown step '{item['step']}' for {_name(item['model'])}"
                            f"{suggest(item['step'], steps)}; its derivation has: {', '.join(steps)}.")
@@ -127,7 +127,7 @@ class LessonLibrary:
                     continue
                 lesson.gated = True
                 problems = gate_problems(lesson.blocks, lesson.secrets, lesson.stable_ids, derivation_of,
-                                         lambda b, les=lesson: les.gate_lines.get(b["id"], b["line"]))
+                                         _gate_line_of(lesson))
                 for block, (line, message) in problems:
                     err = LessonError(lesson.file, line, message)
                     block["error"] = message
@@ -137,6 +137,13 @@ class LessonLibrary:
                     lesson.errors.append(err)
                     log.error("%s", err)
         return found
+
+
+def _gate_line_of(lesson: Lesson) -> Callable[[dict[str, Any]], int]:
+    """The file line of a derive block's ``gate`` key in ``lesson`` (its fence line without one)."""
+    def line(block: dict[str, Any]) -> int:
+        return lesson.gate_lines.get(block["id"], block["line"])
+    return line
 
 
 def _name(model: Any) -> str:

@@ -6,9 +6,10 @@ from __future__ import annotations
 
 import html
 import threading
-from typing import Any
+from typing import Any, cast
 
 from markdown_it import MarkdownIt
+from markdown_it.renderer import RendererHTML
 from markdown_it.rules_block import StateBlock
 from markdown_it.rules_inline import StateInline
 
@@ -117,7 +118,7 @@ def _markdown() -> MarkdownIt:
                           {"alt": ["paragraph", "reference", "blockquote", "list"]})
     for name in ("math_inline", "math_inline_display", "math_block"):
         md.add_render_rule(name, _render_math)
-    default_fence = md.renderer.rules["fence"]
+    default_fence = cast(RendererHTML, md.renderer).rules["fence"]
 
     def fence(_renderer: Any, tokens: list, idx: int, options: Any, env: Any) -> str:
         tok = tokens[idx]

@@ -41,66 +41,76 @@ class PageBlocks(BlockReader):
             self.error(self.at("kind", line), f"'kind' must be 'choice' or 'truefalse' (got {kind!r}).")
             return
         block["style"] = kind
+        if kind == "truefalse":
+            texts, explanations, claims, correct = self._true_false(data, line)
+        else:
+            texts, explanations, claims, correct = self._choices(data, line)
+        block["choices_html"] = [render_inline(t) for t in texts]
+        block["_secret"] = {"correct": correct[0] if len(correct) == 1 else None,
+                            "explanations_html": [render_markdown(e) for e in explanations], "claims": claims}
+
+    def _true_false(self, data: dict[str, Any], line: int) -> tuple[list[str], list[str], list[Any], list[int]]:
+        """(texts, explanations, claims, correct indices) of a true/false check (``answer``)."""
+        answer = data.get("answer")
+        if not isinstance(answer, bool):
+            self.error(self.at("answer", line), "A true/false concept check needs 'answer: true' or 'answer: false'.")
+        for which in ("explain_true", "explain_false"):
+            text = data.get(which)
+            if not isinstance(text, str) or not text.strip():
+                self.error(self.at(which, line), f"A true/false concept check needs '{which}': the explanation "
+                                                 f"shown to a student who answers {which[8:]}.")
+        if "choices" in data:
+            self.error(self.at("choices", line), "A true/false concept check has 'answer', not 'choices'.")
+        texts = ["True", "False"]
+        explanations = [str(data.get("explain_true") or ""), str(data.get("explain_false") or "")]
+        claims = [True, False]
+        correct = [0 if answer is True else 1] if isinstance(answer, bool) else []
+        return texts, explanations, claims, correct
+
+    def _choices(self, data: dict[str, Any], line: int) -> tuple[list[str], list[str], list[Any], list[int]]:
+        """(texts, explanations, claims, correct indices) of a multiple-choice check (``choices``)."""
         texts: list[str] = []
         explanations: list[str] = []
         claims: list[Any] = []
         correct: list[int] = []
-        if kind == "truefalse":
-            answer = data.get("answer")
-            if not isinstance(answer, bool):
-                self.error(self.at("answer", line), "A true/false concept check needs 'answer: true' or 'answer: false'.")
-            for which in ("explain_true", "explain_false"):
-                text = data.get(which)
-                if not isinstance(text, str) or not text.strip():
-                    self.error(self.at(which, line), f"A true/false concept check needs '{which}': the explanation "
-                                                     f"shown to a student who answers {which[8:]}.")
-            if "choices" in data:
-                self.error(self.at("choices", line), "A true/false concept check has 'answer', not 'choices'.")
-            texts = ["True", "False"]
-            explanations = [str(data.get("explain_true") or ""), str(data.get("explain_false") or "")]
-            claims = [True, False]
-            correct = [0 if answer is True else 1] if isinstance(answer, bool) else []
-        else:
-            for key in ("answer", "explain_true", "explain_false"):
-                if key in data:
-                    self.error(self.at(key, line), f"'{key}' belongs to a true/false check (kind: truefalse); "
-                                                   "a multiple-choice check marks its right choice with 'correct: true'.")
-            choices = data.get("choices")
-            at = self.at("choices", line)
-            if not isinstance(choices, list) or len(choices) < 2:
-                self.error(at, "A 'concept' block needs 'choices': a list of at least two choices, each with "
-                               "'text' and 'explain' (and 'correct: true' on the right one).")
-                choices = choices if isinstance(choices, list) else []
-            for i, choice in enumerate(choices):
-                where = self._item_line(at, i)
-                if not isinstance(choice, dict):
-                    self.error(where, f"Choice {i + 1} must be keys 'text', 'explain' (and 'correct: true' on the right one).")
-                    continue
-                for key in choice:
-                    if key not in CHOICE_KEYS:
-                        self.error(where, f"Unknown key '{key}' in choice {i + 1}{suggest(str(key), CHOICE_KEYS)}; "
-                                          f"a choice takes {', '.join(sorted(CHOICE_KEYS))}.")
-                for key in ("text", "explain"):
-                    if not isinstance(choice.get(key), str) or not str(choice.get(key)).strip():
-                        self.error(where, f"Choice {i + 1} needs '{key}'" + (
-                            " (the explanation shown when a student picks it)." if key == "explain" else "."))
-                flag = choice.get("correct", False)
-                if not isinstance(flag, bool):
-                    self.error(where, f"'correct' of choice {i + 1} must be true or false.")
-                elif flag:
-                    correct.append(i)
-                texts.append(str(choice.get("text") or ""))
-                explanations.append(str(choice.get("explain") or ""))
-                claims.append(choice.get("claim"))
-            if choices and not correct:
-                self.error(at, "No choice is marked 'correct: true'; mark the right one.")
-            elif len(correct) > 1:
-                self.error(self._item_line(at, correct[1]),
-                           f"Choices {', '.join(str(i + 1) for i in correct)} are all marked correct; a concept "
-                           "check has exactly one right choice.")
-        block["choices_html"] = [render_inline(t) for t in texts]
-        block["_secret"] = {"correct": correct[0] if len(correct) == 1 else None,
-                            "explanations_html": [render_markdown(e) for e in explanations], "claims": claims}
+        for key in ("answer", "explain_true", "explain_false"):
+            if key in data:
+                self.error(self.at(key, line), f"'{key}' belongs to a true/false check (kind: truefalse); "
+                                               "a multiple-choice check marks its right choice with 'correct: true'.")
+        choices = data.get("choices")
+        at = self.at("choices", line)
+        if not isinstance(choices, list) or len(choices) < 2:
+            self.error(at, "A 'concept' block needs 'choices': a list of at least two choices, each with "
+                           "'text' and 'explain' (and 'correct: true' on the right one).")
+            choices = choices if isinstance(choices, list) else []
+        for i, choice in enumerate(choices):
+            where = self._item_line(at, i)
+            if not isinstance(choice, dict):
+                self.error(where, f"Choice {i + 1} must be keys 'text', 'explain' (and 'correct: true' on the right one).")
+                continue
+            for key in choice:
+                if key not in CHOICE_KEYS:
+                    self.error(where, f"Unknown key '{key}' in choice {i + 1}{suggest(str(key), CHOICE_KEYS)}; "
+                                      f"a choice takes {', '.join(sorted(CHOICE_KEYS))}.")
+            for key in ("text", "explain"):
+                if not isinstance(choice.get(key), str) or not str(choice.get(key)).strip():
+                    self.error(where, f"Choice {i + 1} needs '{key}'" + (
+                        " (the explanation shown when a student picks it)." if key == "explain" else "."))
+            flag = choice.get("correct", False)
+            if not isinstance(flag, bool):
+                self.error(where, f"'correct' of choice {i + 1} must be true or false.")
+            elif flag:
+                correct.append(i)
+            texts.append(str(choice.get("text") or ""))
+            explanations.append(str(choice.get("explain") or ""))
+            claims.append(choice.get("claim"))
+        if choices and not correct:
+            self.error(at, "No choice is marked 'correct: true'; mark the right one.")
+        elif len(correct) > 1:
+            self.error(self._item_line(at, correct[1]),
+                       f"Choices {', '.join(str(i + 1) for i in correct)} are all marked correct; a concept "
+                       "check has exactly one right choice.")
+        return texts, explanations, claims, correct
 
     def _check_scene(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
         self._model_of(data, line, "scene")

@@ -3,6 +3,7 @@ span and integrator, a sweep (``evaluate``), and an ``inverse`` plot's trajector
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
 import sympy as sp
@@ -25,15 +26,32 @@ class PlotBlocks(BlockReader):
             self.error(self.at("kind", line), f"'kind' must be one of {', '.join(PLOT_KINDS)} (got {kind!r}).")
         block["plot_kind"] = kind
         info = builtin_data(model) if model else {}
+        block["sliders"] = self._plot_sliders(data, line, model, info)
+        self._plot_states(data, line, block, model, info, kind)
+        self._plot_timing(data, line, model, info)
+        if kind == "evaluate":
+            self._plot_sweep(data, line, model, info)
+        if kind == "inverse":
+            self._check_inverse(data, line, block, model, info)
+        series = data.get("series")
+        if series is not None and (not isinstance(series, list) or not all(isinstance(s, str) for s in series)):
+            self.error(self.at("series", line), "'series' must be a list of names, e.g. [q1, q2] or [M_11, g_1].")
+
+    def _plot_sliders(self, data: dict[str, Any], line: int, model: str | None,
+                      info: dict[str, Any]) -> list[dict[str, Any]]:
+        """The parameter sliders (``params``: names, or name: [min, max]), each from the model's
+        default (the default range: 0.2 to 3 times it)."""
         defaults = info.get("parameters", {})
-        n = len(info.get("coordinates", []))
         sliders = []
         params = data.get("params", [])
-        items = params.items() if isinstance(params, dict) else ((p, None) for p in params) if isinstance(params, list) else None
+        items: Iterable[tuple[Any, Any]] | None = params.items() if isinstance(params, dict) else ((p, None) for p in params) if isinstance(params, list) else None
         if items is None:
             self.error(self.at("params", line), "'params' must be a list of parameter names (or name: [min, max]).")
             items = []
         for name, rng in items:
+            if not isinstance(name, str):
+                self.error(self.at("params", line), f"'params' must name parameters of the model, got {name!r}.")
+                continue
             if model and name not in defaults:
                 self.error(self.at("params", line), f"Unknown parameter '{name}' of {model}{suggest(str(name), defaults)}; "
                                  f"it has {', '.join(defaults)}.")
@@ -48,7 +66,14 @@ class PlotBlocks(BlockReader):
                 self.error(self.at("params", line), f"The range of '{name}' must be [min, max] with min < max.")
                 continue
             sliders.append({"name": name, "min": lo, "max": hi, "value": min(max(value, lo), hi)})
-        block["sliders"] = sliders
+        return sliders
+
+    def _plot_states(self, data: dict[str, Any], line: int, block: dict[str, Any], model: str | None,
+                     info: dict[str, Any], kind: Any) -> None:
+        """The initial states ``q0``, ``qdot0`` (a phase plot: one per curve) and a phase plot's
+        ``coordinate``."""
+        n = len(info.get("coordinates", []))
+
         def state(vec: Any) -> bool:
             return isinstance(vec, list) and (not n or len(vec) == n) and all(
                 isinstance(x, (int, float)) and not isinstance(x, bool) for x in vec)
@@ -73,9 +98,12 @@ class PlotBlocks(BlockReader):
             if not isinstance(data.get("q0"), list) or not data["q0"] or not isinstance(data["q0"][0], list):
                 self.error(self.at("q0", line),
                            "A phase plot needs 'q0': a list of initial states, one curve each.")
+
+    def _plot_timing(self, data: dict[str, Any], line: int, model: str | None, info: dict[str, Any]) -> None:
+        """``t_final``, ``dt``, ``stabilization`` (for a model with constraints) and ``integrator``."""
         for key in ("t_final", "dt"):
-            value = data.get(key)
-            if value is not None and (not isinstance(value, (int, float)) or value <= 0):
+            seconds = data.get(key)
+            if seconds is not None and (not isinstance(seconds, (int, float)) or seconds <= 0):
                 self.error(self.at(key, line), f"'{key}' must be a positive number of seconds.")
         stab = data.get("stabilization")
         if stab is not None and (isinstance(stab, bool) or not isinstance(stab, (int, float)) or not 0 <= stab <= 1e4):
@@ -84,22 +112,19 @@ class PlotBlocks(BlockReader):
             self.error(self.at("stabilization", line), f"'stabilization' applies to models with constraints; {model} has none.")
         if data.get("integrator") is not None and data["integrator"] not in INTEGRATORS:
             self.error(self.at("integrator", line), f"'integrator' must be one of {', '.join(INTEGRATORS)}.")
-        if kind == "evaluate":
-            sweep = data.get("sweep")
-            coords = info.get("coordinates", [])
-            if model and sweep not in coords:
-                self.error(self.at("sweep", line), f"An 'evaluate' plot needs 'sweep': the coordinate to vary ({', '.join(coords)}).")
-            rng = data.get("range", [-3.14159, 3.14159])
-            if not (isinstance(rng, list) and len(rng) == 2 and all(isinstance(x, (int, float)) for x in rng)):
-                self.error(self.at("range", line), "'range' must be [min, max].")
-            points = data.get("points", 41)
-            if not isinstance(points, int) or not 2 <= points <= 201:
-                self.error(self.at("points", line), "'points' must be a whole number from 2 to 201.")
-        if kind == "inverse":
-            self._check_inverse(data, line, block, model, info)
-        series = data.get("series")
-        if series is not None and (not isinstance(series, list) or not all(isinstance(s, str) for s in series)):
-            self.error(self.at("series", line), "'series' must be a list of names, e.g. [q1, q2] or [M_11, g_1].")
+
+    def _plot_sweep(self, data: dict[str, Any], line: int, model: str | None, info: dict[str, Any]) -> None:
+        """An ``evaluate`` plot's ``sweep`` coordinate, its ``range`` and number of ``points``."""
+        sweep = data.get("sweep")
+        coords = info.get("coordinates", [])
+        if model and sweep not in coords:
+            self.error(self.at("sweep", line), f"An 'evaluate' plot needs 'sweep': the coordinate to vary ({', '.join(coords)}).")
+        rng = data.get("range", [-3.14159, 3.14159])
+        if not (isinstance(rng, list) and len(rng) == 2 and all(isinstance(x, (int, float)) for x in rng)):
+            self.error(self.at("range", line), "'range' must be [min, max].")
+        points = data.get("points", 41)
+        if not isinstance(points, int) or not 2 <= points <= 201:
+            self.error(self.at("points", line), "'points' must be a whole number from 2 to 201.")
 
     def _check_inverse(self, data: dict[str, Any], line: int, block: dict[str, Any], model: str | None,
                        info: dict[str, Any]) -> None:

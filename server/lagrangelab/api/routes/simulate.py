@@ -184,7 +184,7 @@ def create_inverse_dynamics(body: InverseDynamicsRequest, service: ServiceDep) -
     result = inverse_dynamics(
         num, body.trajectory, t_final=body.t_final, dt=body.dt, round_trip=body.round_trip,
         integrator=body.integrator, samples=body.samples, plant=_plant(service, body),
-        feedback=tuple(body.feedback) if body.feedback is not None else None,
+        feedback=(body.feedback[0], body.feedback[1]) if body.feedback is not None else None,
     )
     if body.format == "csv":
         return _csv_download(inverse_dynamics_csv(result, num), num, "inverse_dynamics")

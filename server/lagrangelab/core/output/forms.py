@@ -245,7 +245,7 @@ def _matrix_size_json(pr: Printers, value: sp.MatrixBase, latex: str, flat: list
     }
     out: dict[str, Any] = {"shape": [rows, cols], "size": size, "big": big, "rounded": pr.shown(value)[1]}
     if big:
-        entries = []
+        entries: list[dict[str, Any]] = []
         for e, text in zip(value, flat):
             entry_latex = pr.latex(e)
             entries.append({"latex": entry_latex} | _size_json(pr, e, entry_latex, text))
