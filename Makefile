@@ -30,10 +30,11 @@ postgresql:
 	@ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || command -v initdb >/dev/null 2>&1 || \
 		(apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql)
 
-## test: set up, lint (ruff), then the default run (browser and PostgreSQL tests included), then
-## the slow numeric references (marker `reference`); both run, and it fails if either fails
+## test: set up, lint (ruff), type-check (mypy), then the default run (browser and PostgreSQL tests
+## included), then the slow numeric references (marker `reference`); both run, and it fails if either fails
 test: $(STAMP) chromium postgresql
 	$(BIN)/ruff check .
+	$(BIN)/python -m mypy server/lagrangelab
 	status=0; \
 	$(BIN)/python -m pytest -q -m "not reference" || status=1; \
 	$(BIN)/python -m pytest -q -m reference || status=1; \

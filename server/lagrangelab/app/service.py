@@ -132,9 +132,10 @@ class ModelService:
             hit = self._models.get(raw_key)
             if hit is not None:
                 return hit
-        data = self.model_data(spec)
+        data = self.model_data(spec)  # refuses anything but an id or a dict: raw_key is set below
         model = load_model(data) if isinstance(spec, str) else load_model(data, self.limits)
         out = (model_key(model.data), model)
+        assert raw_key is not None
         self._models.put(raw_key, out)
         return out
 

@@ -13,6 +13,7 @@ model adds (the mobile robot's ``body_frame_equation:k``).
 
 from __future__ import annotations
 
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from typing import Any
 
@@ -103,7 +104,7 @@ def resolve_target(d: Derivation, target: object) -> sp.Expr:
     raise ModelError("bad_shape", f"Unknown target '{target}'; use one of {known}.", "target")
 
 
-def _describe(expr: sp.Expr, extra_rates: set[str] = frozenset(), extra_accs: set[str] = frozenset(),
+def _describe(expr: sp.Expr, extra_rates: AbstractSet[str] = frozenset(), extra_accs: AbstractSet[str] = frozenset(),
               kinds: dict[str, str] | None = None) -> str:
     """What the terms ``expr`` involve, in words (never the terms themselves): their
     accelerations, rates and functions, or else their symbols by kind (``kinds`` maps a name to
