@@ -72,7 +72,7 @@ class PlanarBodyExtension:
     """The lecture's commentary on a floating planar body in body-frame speeds (:mod:`.planar_body`, its steps in :mod:`.planar_body_steps`)."""
 
     name = "planar_body"
-    target_names = ("body_frame_equation:k", "reduced_equation:k", "lateral_force")
+    target_names = ("body_frame_equation:k", "body_frame_momentum:k", "reduced_equation:k", "lateral_force")
 
     def applies(self, model: Model) -> bool:
         if model.speeds is None:

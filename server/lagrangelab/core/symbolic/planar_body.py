@@ -423,8 +423,11 @@ class BodyFrameCommentary:
     reduced: ReducedResult | None = None
 
     def targets(self) -> dict[str, Any]:
-        """Check targets: ``body_frame_equation:k``, and ``reduced_equation:k``, ``lateral_force``."""
-        out: dict[str, Any] = {"body_frame_equation": list(self.result.equations)}
+        """Check targets: ``body_frame_equation:k``, ``body_frame_momentum:k`` (∂L/∂u, ∂L/∂v, ∂L/∂r of
+        L(u, v, r)), and ``reduced_equation:k``, ``lateral_force``."""
+        bf = self.result
+        momenta = [tidy_body(sp.diff(bf.lagrangian, x), [bf.body.mass]) for x in bf.symbols.nu]
+        out: dict[str, Any] = {"body_frame_equation": list(bf.equations), "body_frame_momentum": momenta}
         if self.reduced is not None:
             out["reduced_equation"] = list(self.reduced.inertial)
             out["lateral_force"] = self.reduced.lateral_force
