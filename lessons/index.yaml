@@ -17,3 +17,4 @@ lessons:
   - mobile-robot-matrix-form
   - acrobot
   - checking-a-derivation
+  - beyond-two-links
