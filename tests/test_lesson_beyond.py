@@ -238,6 +238,7 @@ def test_elbow_arm_yaw_decouples_only_while_the_masses_stay_in_the_pitch_plane(s
     M = d.mass_matrix
     assert M[0, 1] == 0 and M[0, 2] == 0 and not _zero(M[1, 2])
     assert M[1, 2].has(sp.cos(d.model.q[2]))
+    assert M[0, 0].has(d.model.q[1]) and M[0, 0].has(d.model.q[2])  # the yaw inertia changes with the reach
     data = copy.deepcopy(builtin_data("elbow_arm"))
     forearm = next(link for link in data["links"] if link["name"] == "forearm")
     forearm["inertial"]["origin"]["xyz"][1] = "0.05"  # the forearm's centre off the pitch plane

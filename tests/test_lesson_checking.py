@@ -234,3 +234,16 @@ def test_the_served_lesson_gates_what_the_exercises_ask(client) -> None:
     assert gates[("body_frame", ("F_x", "F_y"))] is None
     notes = [b for b in lesson["blocks"] if b.get("kind") == "note"]
     assert notes and all("2mr" not in str(n.get("text", "")) for n in notes)  # the gated note's text stays on the server
+
+
+def test_the_momentum_target_for_every_planar_body_and_its_errors(service: ModelService) -> None:
+    from lagrangelab.core.errors import ModelError
+
+    d = service.derive("differential_drive")
+    bf = d.body_frame.result
+    for k, speed in enumerate(bf.symbols.nu, start=1):
+        assert _zero(resolve_target(d, f"body_frame_momentum:{k}") - sp.diff(bf.lagrangian, speed))
+    with pytest.raises(ModelError, match=r"out of range 1\.\.3"):
+        resolve_target(d, "body_frame_momentum:4")
+    with pytest.raises(ModelError, match="Unknown target"):
+        resolve_target(service.derive("pendulum"), "body_frame_momentum:1")
