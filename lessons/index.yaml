@@ -16,3 +16,5 @@ lessons:
   - mobile-robot
   - mobile-robot-matrix-form
   - acrobot
+  - checking-a-derivation
+  - beyond-two-links
