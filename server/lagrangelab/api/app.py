@@ -32,6 +32,7 @@ from lagrangelab.api.routes import classes as class_routes
 from lagrangelab.api.routes import export as export_routes
 from lagrangelab.api.routes import identify as identify_routes
 from lagrangelab.api.routes import lessons as lesson_routes
+from lagrangelab.api.routes import newton_euler as newton_euler_routes
 from lagrangelab.api.routes import pages as page_routes
 from lagrangelab.api.routes import reveal as reveal_routes
 from lagrangelab.api.routes import scene as scene_routes
@@ -100,6 +101,7 @@ def _include_routes(app: FastAPI) -> None:
         app.include_router(module.router)
     app.include_router(simulate_routes.router)
     app.include_router(identify_routes.router)
+    app.include_router(newton_euler_routes.router)
     app.include_router(scene_routes.router)
     for module in (lesson_routes, reveal_routes, export_routes, page_routes):
         app.include_router(module.router)
