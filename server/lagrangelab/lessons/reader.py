@@ -14,6 +14,7 @@ from lagrangelab.lessons.markdown import MD, MD_LOCK, render_inline
 from lagrangelab.lessons.page_blocks import PageBlocks
 from lagrangelab.lessons.plot_blocks import PlotBlocks
 from lagrangelab.lessons.records import Lesson
+from lagrangelab.lessons.recursion_blocks import RecursionBlocks
 from lagrangelab.lessons.spec import (
     CODE_LANGUAGES,
     DIRECTIVES,
@@ -28,7 +29,7 @@ from lagrangelab.lessons.spec import (
 )
 
 
-class LessonReader(ExerciseBlocks, PlotBlocks, PageBlocks):
+class LessonReader(ExerciseBlocks, PlotBlocks, PageBlocks, RecursionBlocks):
     """Reads one lesson file; every problem is appended to ``errors`` (never raised)."""
 
     # -- front matter

@@ -49,6 +49,7 @@ DIRECTIVES: dict[str, set[str]] = {
     "note": {"title", "text", "gate"},
     "concept": {"id", "kind", "prompt", "choices", "answer", "explain_true", "explain_false"},
     "figure": {"src", "alt", "caption", "width"},
+    "recursion": {"model", "steps", "title"},  # lessons/recursion_blocks.py
 }
 
 
