@@ -134,3 +134,44 @@ def test_a_revolute_torque_is_the_axis_component_of_n(elbow) -> None:
     axis = forearm.link.joint.axis
     assert sp.expand((axis.T * forearm.n)[0] - forearm.tau) == 0
     assert sp.expand((axis.T * forearm.f)[0] - forearm.tau) != 0
+
+
+# ---- lesson 08: Euler's equations for the torque-free box ------------------------------------
+
+L08 = (LESSONS / "08-rigid-body-kinetic-energy.md").read_text(encoding="utf-8")
+
+
+def _torque_free(w0: list[float]):
+    """ω_b(t) of the box of lessons/models/box-zyx.json by I ω̇ + ω × (I ω) = 0, with K and |L|."""
+    import numpy as np
+    from scipy.integrate import solve_ivp
+
+    model = _model_file("box-zyx.json")
+    inertia = np.array(model.bodies[0].inertia.subs(model.parameters).tolist(), dtype=float)
+    run = solve_ivp(lambda t, w: np.linalg.solve(inertia, -np.cross(w, inertia @ w)), (0, 10), w0,
+                    rtol=1e-11, atol=1e-12, max_step=0.01)
+    W = run.y
+    K = 0.5 * np.einsum("it,ij,jt->t", W, inertia, W)
+    L = np.linalg.norm(inertia @ W, axis=0)
+    return inertia, run.t, W, np.ptp(K) / K[0], np.ptp(L) / L[0]
+
+
+def test_l08_the_box_flips_about_its_middle_axis_with_k_and_l_constant() -> None:
+    inertia, t, W, dk, dl = _torque_free([0.05, 5, 0.05])
+    assert [round(x, 3) for x in inertia.diagonal()] == [0.033, 0.067, 0.087] and r"\mathrm{diag}(0.033, 0.067, 0.087)" in L08
+    assert inertia[0, 0] < inertia[1, 1] < inertia[2, 2]  # y is the middle axis
+    first = t[W[1] < 0][0]
+    assert 2.5 < first <= 3.0 + 0.05 and "within about 3 s" in L08
+    assert W[1].min() < -4.9 and W[1].max() > 4.9 and round(W[0].max(), 1) == 4.3
+    assert dk < 1e-10 and dl < 1e-10 and "one part in $10^{10}$" in L08
+
+
+@pytest.mark.parametrize("w0", [[0.05, 0.05, 5], [5, 0.05, 0.05]])
+def test_l08_about_the_largest_or_smallest_axis_the_spin_stays(w0: list[float]) -> None:
+    import numpy as np
+
+    _, _, W, dk, dl = _torque_free(w0)
+    axis = int(np.argmax(w0))
+    others = [k for k in range(3) if k != axis]
+    assert np.abs(W[others]).max() < 0.1 and dk < 1e-10 and dl < 1e-10
+    assert not np.allclose(W[others], W[others][:, :1])  # ω_b is not constant, even here
