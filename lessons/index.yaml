@@ -18,3 +18,6 @@ lessons:
   - acrobot
   - checking-a-derivation
   - beyond-two-links
+  - newton-euler
+  - control
+  - identification

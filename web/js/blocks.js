@@ -7,6 +7,7 @@ import { buildPlot } from "./plot_block.js";
 import { el, kicker, nextId, status } from "./dom.js";
 import * as classroom from "./classroom.js";
 import * as progress from "./progress.js";
+import { buildRecursion } from "./recursion_block.js";
 
 /** An equation's note: TeX when it looks like TeX (c_{jik}, \dot q) and has no $, else light Markdown. */
 function noteHTML(note) {
@@ -535,7 +536,7 @@ function buildError(node, block) {
   );
 }
 
-const BUILDERS = { derive: buildDerive, exercise: buildExercise, plot: buildPlot, scene: buildScene, note: buildNote, concept: buildConcept };
+const BUILDERS = { derive: buildDerive, exercise: buildExercise, plot: buildPlot, scene: buildScene, note: buildNote, concept: buildConcept, recursion: buildRecursion };
 
 /** Build the block described by `block` into the placeholder `node`. */
 export function buildBlock(node, block, slug) {
