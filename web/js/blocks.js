@@ -3,6 +3,7 @@
 import { api, derivation, describe, url } from "./api.js";
 import { escapeHTML, renderMath, richText, texHTML } from "./math.js";
 import { equationNode, roundedTools } from "./entries.js";
+import { buildControlPlot } from "./control_plot.js";
 import { Chart, PhaseChart, column, debounce, evaluateValue, formatNumber, inverseSeries, linspace, multiplierNames, simulationSeries } from "./plot.js";
 import * as classroom from "./classroom.js";
 import * as progress from "./progress.js";
@@ -513,6 +514,7 @@ function modelInfo(id) {
 
 function buildPlot(node, block) {
   const kind = block.plot_kind || "simulate";
+  if (kind === "control") return buildControlPlot(node, block);
   const label = { simulate: "Simulation", energy: "Energy", evaluate: "Evaluation", phase: "Phase portrait", inverse: "Inverse dynamics" }[kind] || "Plot";
   node.append(kicker(`${label} · ${block.model}`));
   if (block.title) node.append(el("h3", { class: "step-title", text: block.title }));
@@ -660,6 +662,7 @@ function buildPlot(node, block) {
         }
         if (block.inputs) request.inputs = block.inputs;
         if (block.stabilization) request.stabilization = block.stabilization;
+        if (block.quantities) request.quantities = block.quantities;
         const result = await api("/api/simulate", request, { signal });
         const named = simulationSeries(result, info.coordinates, multiplierNames(info));
         const wanted = block.series || (kind === "energy" ? ["energy"] : result.pose ? ["X", "Y", "psi"] : info.coordinates);

@@ -155,6 +155,7 @@ export function simulationSeries(result, coordinates, multipliers = []) {
     if (result.qdot) out[`${name}_dot`] = column(result.qdot, k);
   });
   if (result.energy) out.energy = result.energy;
+  for (const [name, values] of Object.entries(result.quantities || {})) out[name] = values;
   if (result.multipliers && result.multipliers.length) {
     result.multipliers[0].forEach((_, k) => (out[multipliers[k] || `lam${k + 1}`] = column(result.multipliers, k)));
   }

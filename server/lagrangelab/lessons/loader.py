@@ -52,6 +52,7 @@ from lagrangelab.core.model.model import load_model
 from lagrangelab.core.numeric.integrators import INTEGRATORS, ROUND_TRIP
 from lagrangelab.core.symbolic.check import TARGETS
 from lagrangelab.core.symbolic.derivation import STEP_IDS
+from lagrangelab.lessons.control_plot import CONTROL_KEYS, check_control, check_quantities
 from lagrangelab.lessons.gating import gate_problems
 
 __all__ = [
@@ -75,7 +76,7 @@ CODE_LANGUAGES = frozenset({
     "matlab", "octave", "julia", "math",
 })
 
-PLOT_KINDS = ("simulate", "energy", "evaluate", "phase", "inverse")
+PLOT_KINDS = ("simulate", "energy", "evaluate", "phase", "inverse", "control")
 #: Directive keys read for checking the content but never sent to the browser (an exercise's
 #: answer and worked solution, a concept check's choices with their correctness and explanations).
 #: An exercise's hint is one of them: the class server sends it (``POST /api/hint``) after the
@@ -798,6 +799,9 @@ class _Reader:
                 self.error(self.at("points", line), "'points' must be a whole number from 2 to 201.")
         if kind == "inverse":
             self._check_inverse(data, line, block, model, info)
+        check_quantities(data, lambda key, msg: self.error(self.at(key, line), msg))
+        if kind == "control":
+            check_control(data, block, info, lambda key, msg: self.error(self.at(key, line), msg))
         series = data.get("series")
         if series is not None and (not isinstance(series, list) or not all(isinstance(s, str) for s in series)):
             self.error(self.at("series", line), "'series' must be a list of names, e.g. [q1, q2] or [M_11, g_1].")
@@ -997,7 +1001,7 @@ DIRECTIVES: dict[str, set[str]] = {
     "exercise": {"model", "model_file", "target", "prompt", "hint", "symbols", "id", "answer", "solution", "variant"},
     "plot": {"model", "kind", "params", "q0", "qdot0", "inputs", "t_final", "dt", "integrator",
              "series", "title", "sweep", "range", "points", "nu0", "pose0", "samples", "coordinate",
-             "stabilization", "trajectory", "feedback", "vary"},
+             "stabilization", "trajectory", "feedback", "vary"} | CONTROL_KEYS,
     "scene": {"model", "height"},
     "note": {"title", "text", "gate"},
     "concept": {"id", "kind", "prompt", "choices", "answer", "explain_true", "explain_false"},

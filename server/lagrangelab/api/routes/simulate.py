@@ -20,7 +20,6 @@ from lagrangelab.api.deps import ServiceDep
 from lagrangelab.api.schemas import ModelSpec
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.errors import ModelError
-from lagrangelab.core.numeric.controller import simulate_controlled
 from lagrangelab.core.numeric.integrators import INTEGRATORS, ROUND_TRIP
 from lagrangelab.core.numeric.simulation import (
     inverse_dynamics,
@@ -30,6 +29,8 @@ from lagrangelab.core.numeric.simulation import (
     to_csv,
     to_json,
 )
+from lagrangelab.core.numeric.state_names import evaluate_quantities
+from lagrangelab.core.numeric.switch import simulate_with_controller
 
 router = APIRouter(prefix="/api", tags=["simulate"])
 
@@ -69,10 +70,14 @@ class SimulateRequest(BaseModel):
     controller: dict[str, Any] | None = Field(
         default=None, description="Feedback: {\"kind\": \"pd_gravity\" | \"computed_torque\", \"kp\", \"kd\", \"reference\": "
                                   "{\"q\", \"qdot\"?, \"qddot\"?}}, {\"kind\": \"expression\", \"tau\": [...]} or "
-                                  "{\"kind\": \"lqr\", \"K\", \"x_eq\", \"u_eq\"?, \"actuated\"?} (see docs/simulation.md).")
+                                  "{\"kind\": \"lqr\", \"K\", \"x_eq\", \"u_eq\"?, \"actuated\"?} or "
+                                  "{\"kind\": \"switch\", \"first\", \"then\", \"when\"} (see docs/simulation.md).")
     controller_params: dict[str, Number] | None = Field(
         default=None, description="Parameter overrides of the controller's model on top of 'params' (a model error: "
                                   "the controller believes these values, the plant has 'params').")
+    quantities: dict[str, Expression] | None = Field(
+        default=None, description="Expressions of the state to evaluate at every sample, by name (q, rates, t, the "
+                                  "parameters, M_ij, Mdot_ij, C_ij, h_i, g_i, energy): answered under 'quantities'.")
 
 
 class InverseDynamicsRequest(BaseModel):
@@ -127,11 +132,13 @@ def _run_simulation(service: ModelService, payload: Any) -> Any:
     options = {"t_final": body.t_final, "dt": body.dt, "integrator": body.integrator, "rtol": body.rtol,
                "atol": body.atol, "samples": body.samples, "stabilization": body.stabilization or 0.0}
     if body.controller is not None:
-        result = simulate_controlled(num, body.controller, q0, v0, body.inputs, _controller_pvals(service, body), **options)
+        result = simulate_with_controller(num, body.controller, q0, v0, body.inputs, _controller_pvals(service, body), **options)
     elif body.controller_params is not None:
         raise ModelError("bad_shape", "'controller_params' needs a 'controller'.", "controller_params")
     else:
         result = simulate(num, q0, v0, body.inputs, **options)
+    if body.quantities is not None:
+        result["quantities"] = evaluate_quantities(num, body.quantities, result)
     if d.body_frame is not None:
         result["pose"] = result["q"]
     if body.format == "csv":

@@ -9,7 +9,8 @@ values, which may differ from the plant's: that is how a model error is simulate
 * ``pd_gravity``:       τ = K_p (q_d − q) − K_d q̇ + ĝ(q)
 * ``computed_torque``:  τ = M̂(q) (q̈_d + K_d ė + K_p e) + ĥ(q, q̇, t),  e = q_d − q
   (ĥ = Ĉ q̇ + ĝ + ∂D̂/∂q̇ − Q̂ with the inputs at zero)
-* ``expression``:       τ_i = an expression of q, q̇, t, the parameters and the reference
+* ``expression``:       τ_i = an expression of q, q̇, t, the parameters, the reference and the
+  controller model's M_ij, h_i, g_i, energy at the state (:mod:`.state_names`)
 * ``lqr``:              u = u_eq − K (x − x_eq), x = (q, q̇), on the actuated inputs
 
 The gains and the controller's parameters are run-time values of the generated code (the
@@ -30,6 +31,7 @@ from lagrangelab.core.model.expressions import parse_expression
 from lagrangelab.core.numeric.compiled import NumericModel
 from lagrangelab.core.numeric.forward import simulate
 from lagrangelab.core.numeric.rhs import GeneralizedForce, vector_function
+from lagrangelab.core.numeric.state_names import parse_state_expression
 
 __all__ = ["ControlPlan", "CONTROLLER_KINDS", "plan_controller", "controller_columns", "simulate_controlled",
            "read_matrix", "read_vector", "read_actuated"]
@@ -137,8 +139,10 @@ def plan_controller(num: NumericModel, spec: Any, controller_pvals: tuple[float,
     pvals = num.pvals if controller_pvals is None else tuple(controller_pvals)
     csub = _controller_symbols(num)
     ref = _reference(num, spec.get("reference"), required=kind != "expression")
+    symbols: list[sp.Symbol] = []
+    values: list[float] = []
     if kind == "expression":
-        exprs, symbols, values = _expression_law(num, spec.get("tau"), ref, csub), (), ()
+        exprs = _expression_law(num, spec.get("tau"), ref, csub)
     else:
         kp, kd = read_gains(spec.get("kp"), num.n, "controller.kp"), read_gains(spec.get("kd"), num.n, "controller.kd")
         KP = [sp.Symbol(f"_kp{i}", real=True) for i in range(num.n)]
@@ -186,18 +190,18 @@ def _computed_torque(num: NumericModel, ref: Any, KP: list, KD: list, csub: dict
 
 
 def _expression_law(num: NumericModel, texts: Any, ref: Any, csub: dict) -> list[sp.Expr]:
+    """τ_i from expressions of the state, the controller's parameters, the reference
+    (``<q>_ref``, ``<q>_ref_dot``, ``<q>_ref_ddot``) and the dynamics' names of the controller's
+    model (:mod:`.state_names`: M_ij, h_i, g_i, energy, ...)."""
     form = num.form
     if not isinstance(texts, (list, tuple)) or len(texts) != num.n:
         names = ", ".join(map(str, form.q))
         raise ModelError("bad_shape", f"'controller.tau' must have {num.n} expressions, one generalized force per coordinate ({names}).", "controller.tau")
-    symbols = {str(s): s for s in list(form.q) + list(form.v)} | {"t": form.t} | {str(p): c for p, c in csub.items()}
-    extra = {}
+    extra: dict[str, sp.Expr] = {}
     if ref is not None:
         for i, q in enumerate(form.q):
             extra |= {f"{q}_ref": ref[0][i], f"{q}_ref_dot": ref[1][i], f"{q}_ref_ddot": ref[2][i]}
-        symbols |= {k: sp.Symbol(k) for k in extra}
-    exprs = [parse_expression(x, symbols, f"controller.tau[{i}]") for i, x in enumerate(texts)]
-    return [e.xreplace({sp.Symbol(k): r for k, r in extra.items()}) for e in exprs]
+    return [parse_state_expression(num, x, f"controller.tau[{i}]", csub, extra) for i, x in enumerate(texts)]
 
 
 def _lqr_plan(num: NumericModel, spec: dict) -> ControlPlan:
