@@ -239,7 +239,7 @@ def test_blocks_are_well_formed(slug: str, service: ModelService) -> None:
         if name in {"plot", "scene", "derive", "exercise"}:
             service.load(_spec(body))  # raises for an unknown model
         if name == "plot":
-            assert body.get("kind", "simulate") in {"simulate", "energy", "evaluate", "phase", "inverse"}, where
+            assert body.get("kind", "simulate") in {"simulate", "energy", "evaluate", "phase", "inverse", "control"}, where
             params = service.model_data(body["model"])["parameters"]
             assert set(body.get("params", [])) <= set(params), f"{where}: unknown slider parameter"
         if name == "note":

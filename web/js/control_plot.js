@@ -31,9 +31,10 @@ export function fillController(value, values) {
 }
 
 function sliderGroup(title, list, into, onChange) {
-  const box = el("div", { class: "sliders" });
   if (!list.length) return null;
-  box.append(el("p", { class: "slider-group", text: title }));
+  const group = el("div", { class: "slider-group" });
+  const box = el("div", { class: "sliders" });
+  group.append(el("p", { class: "kicker", text: title }), box);
   for (const s of list) {
     const id = `control-slider-${++sliderCount}`;
     const wrap = el("div", { class: "slider" });
@@ -48,7 +49,7 @@ function sliderGroup(title, list, into, onChange) {
       onChange();
     });
   }
-  return box;
+  return group;
 }
 
 function chartBox(label) {
@@ -112,7 +113,13 @@ export function buildControlPlot(node, block) {
       if (r.reference) names.forEach((c, k) => qs.push({ name: `${c} wanted`, values: column(r.reference, k), dash: true, color: k }));
       charts.q.update(r.t, qs);
       boxes.e.hidden = !r.error;
-      if (r.error) charts.e.update(r.t, names.map((c, k) => ({ name: `error ${c}`, values: column(r.error, k), color: k })));
+      if (r.error) {
+        // tiny errors (exact computed torque) are drawn in a power of ten the axis can label
+        const peak = Math.max(...r.error.flat().map(Math.abs));
+        const p = peak > 0 && peak < 0.01 ? Math.floor(Math.log10(peak)) : 0;
+        const unit = p ? ` (×1e${p} rad)` : "";
+        charts.e.update(r.t, names.map((c, k) => ({ name: `error ${c}${unit}`, values: column(r.error, k).map((v) => v / 10 ** p), color: k })));
+      }
       const width = r.tau[0].length;
       const tauNames = width === names.length ? names.map((c) => `τ ${c}`) : info.inputs || [];
       charts.tau.update(r.t, tauNames.map((c, k) => ({ name: c, values: column(r.tau, k), color: k })));
