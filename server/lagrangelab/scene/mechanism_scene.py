@@ -2,8 +2,9 @@
 
 Every body is a sphere at its centre of mass r_i(q) with its frame R_i(q); a model with a
 ``scene`` field also has the skeleton it asks for (links as cylinders between points or bodies,
-joints, a cart, a spring) and starts from its ``initial`` state; a model without one gets lines
-between consecutive bodies. The gravity arrow shows g. The GUI has sliders for the
+joints, a cart, a spring) and starts from its ``initial`` state; a model without one gets the
+skeleton its bodies imply (:mod:`.skeleton_inference`), and lines between consecutive bodies
+only when none is found. The gravity arrow shows g. The GUI has sliders for the
 parameters and the initial state, an energy plot (K, V, K + V) and the virtual-work panel: for a
 δq chosen with sliders it draws δr_i = J_i(q) δq at each centre of mass and the weights m_i g,
 and tabulates δW_i = m_i g·δr_i, whose sum equals −∂V/∂q·δq (gravity only).
@@ -51,6 +52,8 @@ class MechanismSession(SceneSession):
                  svc: ModelService) -> None:
         super().__init__(target, spec, model_id, svc=svc)
         self.skeleton = skeleton
+        #: the last parameter values the engine refused (not offered again until they change)
+        self._rejected: dict[str, float] | None = None
         self.history: deque[tuple[float, float, float]] = deque(maxlen=300)
 
     # ---- build ----------------------------------------------------------------------------------
@@ -185,7 +188,7 @@ class MechanismSession(SceneSession):
         """Apply moved parameter sliders (an unphysical set is refused with the engine's
         message); True when new values were taken."""
         values = {k: float(s.value) for k, s in self.param_sliders.items()}
-        if values == self.motion.params or values == getattr(self, "_rejected", None):
+        if values == self.motion.params or values == self._rejected:
             return False
         try:
             self.motion.set_params(values)
@@ -247,9 +250,10 @@ class MechanismSession(SceneSession):
                 self.link_lengths[k] = length
         for name, j in zip(self.kin.skeleton.joints, self.joints):
             j.position = tuple(pts[name])
-        if self.spring is not None:
-            anchor = pts[self.kin.skeleton.spring[0]]
-            body = coms[self.kin.body_names.index(self.kin.skeleton.spring[1])] - np.array([0.2, 0.0, 0.0])
+        spring = self.kin.skeleton.spring
+        if self.spring is not None and spring is not None:
+            anchor = pts[spring[0]]
+            body = coms[self.kin.body_names.index(spring[1])] - np.array([0.2, 0.0, 0.0])
             self.spring.points = _zigzag(anchor, body)
         if self.chain is not None:
             self.chain.points = np.stack([coms[:-1], coms[1:]], axis=1).astype(np.float32)
@@ -261,7 +265,7 @@ class MechanismSession(SceneSession):
         dq = np.array([s.value for s in self.dq_sliders], float)
         g = self.kin.gravity(p)
         weights_on = bool(self.show_weights.value) and g is not None
-        if weights_on:
+        if weights_on and g is not None:
             W = self.kin.masses(p)[:, None] * g[None, :] * _WEIGHT_SCALE
             self.w_arrows.points = np.stack([coms, coms + W], axis=1).astype(np.float32)
         self.w_arrows.visible = weights_on
