@@ -2,6 +2,7 @@
 // evaluation swept over a coordinate, a phase portrait or an inverse-dynamics replay.
 
 import { api, describe } from "./api.js";
+import { buildControlPlot } from "./control_plot.js";
 import { Chart, PhaseChart, column, debounce, evaluateValue, formatNumber, inverseSeries, linspace, multiplierNames, simulationSeries } from "./plot.js";
 import { el, kicker, nextId, status } from "./dom.js";
 
@@ -13,6 +14,7 @@ function modelInfo(id) {
 
 export function buildPlot(node, block) {
   const kind = block.plot_kind || "simulate";
+  if (kind === "control") return buildControlPlot(node, block);
   const label = { simulate: "Simulation", energy: "Energy", evaluate: "Evaluation", phase: "Phase portrait", inverse: "Inverse dynamics" }[kind] || "Plot";
   node.append(kicker(`${label} · ${block.model}`));
   if (block.title) node.append(el("h3", { class: "step-title", text: block.title }));
@@ -160,6 +162,7 @@ export function buildPlot(node, block) {
         }
         if (block.inputs) request.inputs = block.inputs;
         if (block.stabilization) request.stabilization = block.stabilization;
+        if (block.quantities) request.quantities = block.quantities;
         const result = await api("/api/simulate", request, { signal });
         const named = simulationSeries(result, info.coordinates, multiplierNames(info));
         const wanted = block.series || (kind === "energy" ? ["energy"] : result.pose ? ["X", "Y", "psi"] : info.coordinates);

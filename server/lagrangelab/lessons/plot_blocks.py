@@ -12,6 +12,7 @@ from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.builtin import builtin_data
 from lagrangelab.core.model.expressions import parse_expression
 from lagrangelab.core.numeric.integrators import INTEGRATORS, ROUND_TRIP
+from lagrangelab.lessons.control_plot import check_control, check_quantities
 from lagrangelab.lessons.reader_base import BlockReader
 from lagrangelab.lessons.spec import PLOT_KINDS, suggest
 
@@ -33,6 +34,9 @@ class PlotBlocks(BlockReader):
             self._plot_sweep(data, line, model, info)
         if kind == "inverse":
             self._check_inverse(data, line, block, model, info)
+        check_quantities(data, lambda key, msg: self.error(self.at(key, line), msg))
+        if kind == "control":
+            check_control(data, block, info, lambda key, msg: self.error(self.at(key, line), msg))
         series = data.get("series")
         if series is not None and (not isinstance(series, list) or not all(isinstance(s, str) for s in series)):
             self.error(self.at("series", line), "'series' must be a list of names, e.g. [q1, q2] or [M_11, g_1].")

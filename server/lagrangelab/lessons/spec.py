@@ -10,6 +10,7 @@ from collections.abc import Iterable
 import yaml
 
 from lagrangelab.app.resources import web_dir
+from lagrangelab.lessons.control_plot import CONTROL_KEYS
 
 SLUG_RE = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*$")
 ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:-]{0,79}$")
@@ -21,7 +22,7 @@ CODE_LANGUAGES = frozenset({
     "matlab", "octave", "julia", "math",
 })
 
-PLOT_KINDS = ("simulate", "energy", "evaluate", "phase", "inverse")
+PLOT_KINDS = ("simulate", "energy", "evaluate", "phase", "inverse", "control")
 #: Directive keys read for checking the content but never sent to the browser (an exercise's
 #: answer and worked solution, a concept check's choices with their correctness and explanations).
 #: An exercise's hint is one of them: the class server sends it (``POST /api/hint``) after the
@@ -44,7 +45,7 @@ DIRECTIVES: dict[str, set[str]] = {
     "exercise": {"model", "model_file", "target", "prompt", "hint", "symbols", "id", "answer", "solution", "variant"},
     "plot": {"model", "kind", "params", "q0", "qdot0", "inputs", "t_final", "dt", "integrator",
              "series", "title", "sweep", "range", "points", "nu0", "pose0", "samples", "coordinate",
-             "stabilization", "trajectory", "feedback", "vary"},
+             "stabilization", "trajectory", "feedback", "vary"} | CONTROL_KEYS,
     "scene": {"model", "height"},
     "note": {"title", "text", "gate"},
     "concept": {"id", "kind", "prompt", "choices", "answer", "explain_true", "explain_false"},
