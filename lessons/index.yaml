@@ -16,3 +16,4 @@ lessons:
   - mobile-robot
   - mobile-robot-matrix-form
   - acrobot
+  - identification

@@ -6,6 +6,7 @@ import { equationNode, roundedTools } from "./entries.js";
 import { Chart, PhaseChart, column, debounce, evaluateValue, formatNumber, inverseSeries, linspace, multiplierNames, simulationSeries } from "./plot.js";
 import * as classroom from "./classroom.js";
 import * as progress from "./progress.js";
+import { buildIdentify } from "./identify_block.js";
 
 let uid = 0;
 const nextId = (prefix) => `${prefix}-${++uid}`;
@@ -742,7 +743,7 @@ function buildError(node, block) {
   );
 }
 
-const BUILDERS = { derive: buildDerive, exercise: buildExercise, plot: buildPlot, scene: buildScene, note: buildNote, concept: buildConcept };
+const BUILDERS = { derive: buildDerive, exercise: buildExercise, plot: buildPlot, scene: buildScene, note: buildNote, concept: buildConcept, identify: buildIdentify };
 
 /** Build the block described by `block` into the placeholder `node`. */
 export function buildBlock(node, block, slug) {

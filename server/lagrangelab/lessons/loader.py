@@ -53,6 +53,7 @@ from lagrangelab.core.numeric.integrators import INTEGRATORS, ROUND_TRIP
 from lagrangelab.core.symbolic.check import TARGETS
 from lagrangelab.core.symbolic.derivation import STEP_IDS
 from lagrangelab.lessons.gating import gate_problems
+from lagrangelab.lessons.identify_block import IDENTIFY_KEYS, check_identify
 
 __all__ = [
     "LessonError", "Lesson", "LessonLibrary", "LessonStore", "load_lessons", "render_markdown",
@@ -841,6 +842,10 @@ class _Reader:
             self.error(self.at("feedback", line), f"{model} has a parameter named kp or kd; the gain sliders would hide it.")
         block["gains"] = [{"name": name, "min": lo, "max": hi, "value": lo} for name, (lo, hi) in ranges.items()]
 
+    def _check_identify(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
+        """A live identification (:mod:`.identify_block`)."""
+        check_identify(data, block, self._model_of(data, line, "identify"), lambda key: self.at(key, line), self.error)
+
     def _check_scene(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
         self._model_of(data, line, "scene")
         height = data.get("height")
@@ -1002,6 +1007,7 @@ DIRECTIVES: dict[str, set[str]] = {
     "note": {"title", "text", "gate"},
     "concept": {"id", "kind", "prompt", "choices", "answer", "explain_true", "explain_false"},
     "figure": {"src", "alt", "caption", "width"},
+    "identify": IDENTIFY_KEYS,
 }
 
 

@@ -290,4 +290,5 @@ def identify(d: Derivation, values: dict[sp.Symbol, float], samples: Any, fricti
         "sigma": math.sqrt(sigma2),
         "rank": rank,
         "samples": N,
+        "tau_predicted": (W @ theta).reshape(N, reg.n).tolist(),  # Y Θ̂ at each sample, beside the measured τ
     }
