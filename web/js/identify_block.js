@@ -93,7 +93,9 @@ function resultTable(result, theta) {
   table.append(el("caption", {}, "Base parameters Θ_b: the simulated arm's true values, the estimate, its standard error"));
   const head = el("tr");
   for (const text of ["parameter", "true", "estimated", "± std", "|error| / std"]) head.append(el("th", { scope: "col" }, text));
-  table.append(el("thead")).append(head);
+  const thead = el("thead");
+  thead.append(head);
+  table.append(thead);
   const body = el("tbody");
   for (const name of result.columns) {
     const truth = trueValue(name, theta);
@@ -102,7 +104,7 @@ function resultTable(result, theta) {
     const row = el("tr", { "data-parameter": name });
     row.append(el("th", { scope: "row" }, readable(name)));
     const z = truth == null || !(std > 0) ? "—" : formatNumber(Math.abs(est - truth) / std);
-    for (const text of [truth == null ? "—" : formatNumber(truth), est.toPrecision(4), std.toPrecision(2), z]) row.append(el("td", {}, text));
+    for (const text of [truth == null ? "—" : Number(truth.toPrecision(4)).toString(), est.toPrecision(4), std.toPrecision(2), z]) row.append(el("td", {}, text));
     body.append(row);
   }
   table.append(body);
