@@ -183,7 +183,8 @@ def test_unmodelled_friction_shows_in_the_residual() -> None:
     assert block["arm"] == ["viscous", "coulomb", "rotor"] and block["fit"] == []
     coeffs = {e["name"]: e["values"] for e in block["effects"]}
     assert coeffs == {"viscous": [0.3, 0.15], "coulomb": [0.2, 0.1], "rotor": [0.04, 0.02]}
-    _, without = run(1)
+    data, without = run(1)
+    assert round(data["theta"]["I1 + l1**2*m2 + lc1**2*m1 + rotor_q1"], 3) == 1.373  # "reads 1.373, not 1.333"
     assert round(without["residual_rms"], 2) == 0.31 and round(without["residual_rms"] / 0.05) == 6
     data, full = run(1, fit=("viscous", "coulomb", "rotor"))
     assert round(full["residual_rms"], 3) == 0.049
@@ -191,9 +192,12 @@ def test_unmodelled_friction_shows_in_the_residual() -> None:
     assert "rotor_q1" not in full["columns"] and "rotor_q2" in full["columns"]
     assert max(_z(data, full).values()) < 2 and set(_z(data, full)) == set(full["columns"])
     assert round(full["condition_number"], 1) == 8.7
-    # the standard errors of the unmodelled fit are inflated by about the residual's factor
+    # "the standard errors … are inflated by the same factor" (same motion, same W: by σ̂'s ratio, about 6)
     _, clean = run(0)
-    assert without["std"]["l1*lc2*m2"] / clean["std"]["l1*lc2*m2"] == pytest.approx(6, rel=0.2)
+    factor = without["sigma"] / clean["sigma"]
+    assert round(factor) == 6
+    for k in clean["columns"]:
+        assert without["std"][k] / clean["std"][k] == pytest.approx(factor, rel=1e-9)
 
 
 def test_the_page_shows_the_predicted_torques() -> None:
@@ -268,5 +272,5 @@ def test_the_prose_quotes_these_numbers() -> None:
     """The numbers checked above are the ones written in the lesson."""
     text = _text()
     for quoted in ("about 4.6", "about 74", "25 to 32", "about 665", "2.2 ± 0.85", "0.049", "about 0.31 N·m",
-                   "six times", "about 8.7", "$5 + 2 + 2 + 1 = 10$", "501 samples, 1002", "0.25 kg·m²"):
+                   "six times", "about 8.7", "reads 1.373, not 1.333", "$5 + 2 + 2 + 1 = 10$", "501 samples, 1002", "0.25 kg·m²"):
         assert quoted in text, quoted

@@ -83,6 +83,9 @@ function switchGroup(legend, which, effects, on, onChange) {
     });
     const label = el("label", { for: id }, ` ${EFFECT_LABELS[effect.name] || effect.name}`);
     label.prepend(box);
+    label.style.whiteSpace = "nowrap"; // a switch and its words stay on one line
+    label.style.display = "inline-block";
+    label.style.marginRight = "1rem";
     group.append(label, document.createTextNode(" "));
   }
   return group;
