@@ -49,7 +49,7 @@ def _trajectory(block: dict[str, Any], values: dict[str, float]) -> list[str]:
 
 
 def run(index: int, arm: tuple[str, ...] | None = None, fit: tuple[str, ...] | None = None,
-        sigma: float | None = None, **sliders: float) -> tuple[dict[str, Any], dict[str, Any]]:
+        sigma: float | None = None, t_final: float | None = None, **sliders: float) -> tuple[dict[str, Any], dict[str, Any]]:
     """(excitation, identification) of the page's block ``index`` at its start values, changed by
     the arguments: what the page shows after the student moves those sliders and switches."""
     block = _blocks()[index]
@@ -58,7 +58,7 @@ def run(index: int, arm: tuple[str, ...] | None = None, fit: tuple[str, ...] | N
     fit = tuple(block["fit"]) if fit is None else fit
     coeffs = {e["name"]: e["values"] for e in block["effects"]}
     num = shared_service().numeric(block["model"], None)
-    data = excite(num, _trajectory(block, values), t_final=block["t_final"], dt=block["dt"],
+    data = excite(num, _trajectory(block, values), t_final=t_final or block["t_final"], dt=block["dt"],
                   noise=block["noise"]["value"] if sigma is None else sigma, seed=block["seed"],
                   viscous=coeffs["viscous"] if "viscous" in arm else None,
                   coulomb=coeffs["coulomb"] if "coulomb" in arm else None,
@@ -86,7 +86,11 @@ def test_nine_products_merge_into_five_base_parameters() -> None:
     assert list(d.base_Y[:, 0]) == [q1dd, 0]
     # the coupling l1 lc2 m2 is a base parameter by itself (concept l19-alone), I1 and m2 are not
     base = [str(t) for t in d.base_theta]
-    assert "l1*lc2*m2" in base and "I1" not in base and "m2" not in base
+    assert "l1*lc2*m2" in base and "I1" not in base and "m2" not in base and "m1 + m2" not in base
+    # its column alone holds cos q2 and sin q2
+    q2 = sp.Symbol("q2", real=True)
+    holds = [any(e.has(sp.cos(q2)) or e.has(sp.sin(q2)) for e in d.base_Y[:, j]) for j in range(5)]
+    assert holds == [False, False, False, False, True]
 
 
 def test_the_grouped_columns_are_the_same_column() -> None:
@@ -154,6 +158,40 @@ def test_the_condition_numbers_of_the_page_excitations() -> None:
         for out in (rich, small, slow):
             assert 0.002 <= out["std"][k] <= 0.0035
     assert round(slow["theta"][first], 1) == 2.2 and round(slow["std"][first], 2) == 0.85
+
+
+def test_small_motions_shrink_the_inertial_columns_only() -> None:
+    """The inertial columns "about twenty times smaller at A = 0.05 than at A = 1"; the gravity columns "stay of order one"."""
+    from lagrangelab.core.numeric.identification import identification_regressor
+    reg = identification_regressor(shared_service().derive("two_link_arm"))
+    rms = []
+    for sliders in ({}, {"A": 0.05}):
+        data, _ = run(0, **sliders)
+        arrays = [np.asarray(data["samples"][f], dtype=float) for f in ("q", "qdot", "qddot")]
+        rms.append(np.sqrt(np.mean(reg.evaluate(*arrays, []).reshape(-1, 5) ** 2, axis=0)))
+    ratio = rms[0] / rms[1]
+    assert all(18.5 < ratio[j] < 20.5 for j in (0, 1, 4))  # the inertial columns, "about twenty times"
+    assert all(0.5 < r[j] <= 1.0 for r in rms for j in (2, 3))  # cos q1, cos(q1 + q2)
+
+
+def test_more_samples_do_not_mend_a_poor_motion() -> None:
+    """Concept l19-poor-excitation: 4 times the samples halve every error and leave cond(W) alone."""
+    _, rich = run(0)
+    _, short = run(0, A=0.05)
+    _, long = run(0, A=0.05, t_final=80)
+    assert long["condition_number"] == pytest.approx(short["condition_number"], rel=0.01)
+    for k in short["columns"]:
+        assert long["std"][k] / short["std"][k] == pytest.approx(0.5, abs=0.05)
+    assert all(long["std"][k] > 10 * rich["std"][k] for k in INERTIAL)
+
+
+def test_a_joint_that_never_moves_is_refused_with_friction_columns() -> None:
+    d = shared_service().derive("two_link_arm")
+    num = shared_service().numeric("two_link_arm", None)
+    data = excite(num, ["sin(t) + 0.4*sin(2.3*t)", "0.3"], t_final=10, dt=0.05)
+    with pytest.raises(ModelError) as err:
+        identify(d, d.model.defaults(None), data["samples"], Friction(viscous=True))
+    assert err.value.code == "not_identifiable" and "viscous_q2" in err.value.message
 
 
 def test_the_residual_does_not_depend_on_the_excitation() -> None:
