@@ -8,6 +8,7 @@ import { el, kicker, nextId, status } from "./dom.js";
 import * as classroom from "./classroom.js";
 import * as progress from "./progress.js";
 import { buildRecursion } from "./recursion_block.js";
+import { buildIdentify } from "./identify_block.js";
 
 /** An equation's note: TeX when it looks like TeX (c_{jik}, \dot q) and has no $, else light Markdown. */
 function noteHTML(note) {
@@ -536,7 +537,7 @@ function buildError(node, block) {
   );
 }
 
-const BUILDERS = { derive: buildDerive, exercise: buildExercise, plot: buildPlot, scene: buildScene, note: buildNote, concept: buildConcept, recursion: buildRecursion };
+const BUILDERS = { derive: buildDerive, exercise: buildExercise, plot: buildPlot, scene: buildScene, note: buildNote, concept: buildConcept, recursion: buildRecursion, identify: buildIdentify };
 
 /** Build the block described by `block` into the placeholder `node`. */
 export function buildBlock(node, block, slug) {

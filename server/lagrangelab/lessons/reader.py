@@ -10,6 +10,7 @@ from typing import Any
 import yaml
 
 from lagrangelab.lessons.exercise_blocks import ExerciseBlocks
+from lagrangelab.lessons.identify_block import check_identify
 from lagrangelab.lessons.markdown import MD, MD_LOCK, render_inline
 from lagrangelab.lessons.page_blocks import PageBlocks
 from lagrangelab.lessons.plot_blocks import PlotBlocks
@@ -31,6 +32,10 @@ from lagrangelab.lessons.spec import (
 
 class LessonReader(ExerciseBlocks, PlotBlocks, PageBlocks, RecursionBlocks):
     """Reads one lesson file; every problem is appended to ``errors`` (never raised)."""
+
+    def _check_identify(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
+        """A live identification (:mod:`.identify_block`)."""
+        check_identify(data, block, self._model_of(data, line, "identify"), lambda key: self.at(key, line), self.error)
 
     # -- front matter
     def split(self, text: str) -> tuple[dict[str, Any] | None, str, int]:

@@ -11,6 +11,7 @@ import yaml
 
 from lagrangelab.app.resources import web_dir
 from lagrangelab.lessons.control_plot import CONTROL_KEYS
+from lagrangelab.lessons.identify_block import IDENTIFY_KEYS
 
 SLUG_RE = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*$")
 ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:-]{0,79}$")
@@ -51,6 +52,7 @@ DIRECTIVES: dict[str, set[str]] = {
     "concept": {"id", "kind", "prompt", "choices", "answer", "explain_true", "explain_false"},
     "figure": {"src", "alt", "caption", "width"},
     "recursion": {"model", "steps", "title"},  # lessons/recursion_blocks.py
+    "identify": IDENTIFY_KEYS,
 }
 
 
