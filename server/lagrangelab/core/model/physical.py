@@ -5,15 +5,24 @@ tensor symmetric, a map of generalized speeds invertible."""
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 import sympy as sp
 
 from lagrangelab.core.errors import ModelError
 
-if TYPE_CHECKING:
-    from lagrangelab.core.model.records import Model
+
+class PhysicalBody(Protocol):
+    """What the checks read of a body (:class:`~lagrangelab.core.model.records.Body`)."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def mass(self) -> sp.Expr: ...
+    @property
+    def inertia(self) -> sp.Matrix | None: ...
 
 __all__ = ["check_physical", "invertible", "symmetric"]
 
@@ -56,10 +65,10 @@ def symmetric(tensor: sp.Matrix, parameters: dict[sp.Symbol, float]) -> bool:
     return True
 
 
-def check_physical(model: Model, values: dict[sp.Symbol, float], where: str) -> None:
+def check_physical(bodies: Sequence[PhysicalBody], values: dict[sp.Symbol, float], where: str) -> None:
     """Masses must be positive and inertia tensors positive semidefinite at ``values``."""
     subs = {s: v for s, v in values.items()}
-    for i, body in enumerate(model.bodies):
+    for i, body in enumerate(bodies):
         try:
             m = float(body.mass.evalf(subs=subs))
         except (TypeError, ValueError):
