@@ -208,3 +208,11 @@ def test_computed_torque_tracks_for_random_gains(arm, seed):
     spec = {"kind": "computed_torque", "kp": kp, "kd": kd, "reference": {"q": ["0.8*sin(2*t)", "0.4 + 0.5*cos(3*t)"]}}
     r = simulate_controlled(arm, spec, [0.0, 0.9], [1.6, 0.0], t_final=5.0, dt=0.001, samples=51)
     assert np.abs(r["error"]).max() < 1e-6
+
+
+def test_http_unknown_kind_lists_every_kind(client):
+    """The refusal of an unknown kind names all five kinds a request may use, switch included."""
+    r = client.post("/api/simulate", json=ARM | {"controller": {"kind": "pid"}})
+    assert r.status_code == 422 and r.json()["detail"]["where"] == "controller.kind"
+    message = r.json()["detail"]["message"]
+    assert all(k in message for k in ("pd_gravity", "computed_torque", "expression", "lqr", "switch")), message

@@ -45,7 +45,8 @@ def to_csv(result: dict[str, np.ndarray], num: NumericModel) -> str:
     """CSV text: columns t, the coordinates, the rates (``<q>_dot``), energy, the inputs and,
     for a constrained model, the multipliers and the residuals of each constraint
     (``residual_k``, ``rate_residual_k``; a model in speeds whose speeds remove its constraints
-    has the multipliers only); a batch adds a leading ``batch`` column."""
+    has the multipliers only), a controller's ``tau_<q>`` (``<q>_ref``, ``<q>_error``), then the
+    request's ``quantities`` under their names; a batch adds a leading ``batch`` column."""
     m = num.derivation.model
     columns = output_columns(num.derivation)
     added = [k for k in columns if k in result]  # the arrays the extensions add (a model in speeds: all speeds ν)
@@ -66,6 +67,11 @@ def to_csv(result: dict[str, np.ndarray], num: NumericModel) -> str:
         if "reference" in result:
             header += [f"{c}_ref" for c in m.coordinate_names] + [f"{c}_error" for c in m.coordinate_names]
             parts += ["reference", "error"]
+    asked: Any = result.get("quantities")  # the request's quantities, one column each, under their names
+    quantities: dict[str, np.ndarray] = asked if isinstance(asked, dict) else {}
+    header += list(quantities)
+    result = dict(result) | {f"quantity:{k}": v for k, v in quantities.items()}
+    parts += [f"quantity:{k}" for k in quantities]
     batch = result["t"].ndim == 2
 
     def rows(res: dict[str, np.ndarray]) -> np.ndarray:

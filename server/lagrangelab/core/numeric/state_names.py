@@ -99,6 +99,9 @@ def evaluate_quantities(num: NumericModel, spec: Any, result: dict[str, np.ndarr
     lead = T.shape
     with np.errstate(all="ignore"):
         values = vector_function(num, exprs)(T.reshape(-1), Q.reshape(-1, num.n), V.reshape(-1, V.shape[-1]))
-    if not np.all(np.isfinite(values)):
-        raise ModelError("diverged", "A quantity is not finite along the motion (a division by zero?).", "quantities")
+    bad = np.flatnonzero(~np.all(np.isfinite(values), axis=0))
+    if len(bad):
+        name = names[int(bad[0])]
+        raise ModelError("diverged", f"The quantity '{name}' is not finite along the motion (a division by zero?).",
+                         f"quantities.{name}")
     return {name: values[:, k].reshape(lead) for k, name in enumerate(names)}

@@ -23,6 +23,7 @@ import sympy as sp
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.numeric.compiled import NumericModel
 from lagrangelab.core.numeric.controller import (
+    CONTROLLER_KINDS,
     ControlPlan,
     controller_columns,
     plan_controller,
@@ -159,6 +160,9 @@ def simulate_switched(num: NumericModel, spec: dict[str, Any], q0: Any, qdot0: A
 def simulate_with_controller(num: NumericModel, spec: Any, q0: Any, qdot0: Any, inputs: Any = None,
                              controller_pvals: tuple[float, ...] | None = None, **options: Any) -> dict[str, Any]:
     """A run under any controller of the request: a switch, or one of :mod:`.controller`."""
+    if isinstance(spec, dict) and spec.get("kind") not in (*CONTROLLER_KINDS, "switch"):
+        kinds = ", ".join((*CONTROLLER_KINDS, "switch"))
+        raise ModelError("bad_shape", f"'controller.kind' must be one of {kinds}.", "controller.kind")
     if isinstance(spec, dict) and spec.get("kind") == "switch":
         return simulate_switched(num, spec, q0, qdot0, inputs, controller_pvals, **options)
     return simulate_controlled(num, spec, q0, qdot0, inputs, controller_pvals, **options)
