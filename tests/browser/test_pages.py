@@ -66,11 +66,12 @@ def tab(chromium: Any, app_server: str):
 
 
 def settle(page: Any) -> None:
-    """Wait until no live derivation is still deriving and no plot is computing."""
+    """Wait until no live derivation is still deriving and no live block (a plot, a recursion, an
+    identification) is computing."""
     from playwright.sync_api import expect
 
     expect(page.locator('.live-derive .status[data-kind="info"]:not([hidden])')).to_have_count(0, timeout=TIMEOUT_MS)
-    expect(page.locator(".live-plot[aria-busy]")).to_have_count(0, timeout=TIMEOUT_MS)
+    expect(page.locator(".live[aria-busy]")).to_have_count(0, timeout=TIMEOUT_MS)
 
 
 def test_every_lesson_loads_with_math_and_nothing_from_elsewhere(tab: Tab, app_server: str) -> None:

@@ -28,6 +28,7 @@ export function buildRecursion(node, block) {
   if (block.title) node.append(el("h3", { class: "step-title" }, block.title));
   const status = el("p", { class: "status", role: "status" }, "Running the recursion…");
   node.append(status);
+  node.setAttribute("aria-busy", "true");
   api("/api/derive/newton-euler", { model: block.model })
     .then((answer) => {
       const wanted = block.steps && block.steps.length ? block.steps : answer.steps.map((s) => s.id);
@@ -41,5 +42,6 @@ export function buildRecursion(node, block) {
     .catch((err) => {
       status.textContent = describe(err);
       status.className = "live-error";
-    });
+    })
+    .finally(() => node.removeAttribute("aria-busy"));
 }
