@@ -7,7 +7,7 @@ from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field
 
 from lagrangelab.api.deps import ServiceDep
-from lagrangelab.core.model.urdf import MAX_BYTES, import_urdf
+from lagrangelab.core.model.urdf import MAX_BYTES, read_urdf
 
 router = APIRouter(prefix="/api", tags=["models"])
 
@@ -21,15 +21,18 @@ class ImportRequest(BaseModel):
     parameters: Literal["symbolic", "numeric"] = Field(
         default="symbolic", description="'symbolic': each mass, inertia entry and joint offset a named parameter "
                                         "(default the file's number); 'numeric': the file's numbers in the model.")
+    snap: bool = Field(default=True, description="Make angles within 1e-4 of a quarter turn exact multiples of pi/2 "
+                                                 "(each change listed in 'snapped'); false keeps the file's numbers as written.")
 
 
 @router.post("/models/import")
 async def create_import(body: ImportRequest, service: ServiceDep) -> dict:
     """A robot description as a kinematic-tree model, ready for every other endpoint; the model is
     validated (loaded) before it is returned, so what comes back derives."""
-    model, warnings = await run_in_threadpool(import_urdf, body.source, body.parameters)
-    await run_in_threadpool(service.load, model)
-    return {"model": model, "warnings": warnings}
+    out = await run_in_threadpool(read_urdf, body.source, body.parameters, "-z", body.snap)
+    await run_in_threadpool(service.load, out.model)
+    return {"model": out.model, "warnings": out.warnings, "snapped": out.snapped,
+            "dropped": [d.as_json() for d in out.dropped]}
 
 
 @router.get("/models")

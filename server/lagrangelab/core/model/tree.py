@@ -162,18 +162,20 @@ def _unit(axis: sp.Matrix, where: str) -> sp.Matrix:
 
 def read_links(
     data: Any, where: str, coordinates: dict[str, sp.Symbol], vector: Callable[[Any, str], sp.Matrix],
-    matrix3: Callable[[Any, str], sp.Matrix], scalar: Callable[[Any, str], sp.Expr], max_links: int,
+    matrix3: Callable[[Any, str], sp.Matrix], scalar: Callable[[Any, str], sp.Expr], max_joints: int,
 ) -> list[Link]:
     """Validate the ``links`` of a model and return them parents first.
 
     Every movable joint names one of the coordinates, each coordinate is moved by exactly one
     joint, exactly one link has no parent (the root, fixed to the inertial frame), and every
-    parent exists and is reached without a loop.
+    parent exists and is reached without a loop. The limit counts joints (the links below the
+    root): a robot of n joints has n + 1 links.
     """
     if not isinstance(data, list) or not data:
         raise _fail("'links' must be a list of links.", where)
-    if len(data) > max_links:
-        raise ModelError("too_large", f"The model has {len(data)} links; the limit is {max_links}.", where)
+    if len(data) - 1 > max_joints:
+        raise ModelError("too_large", f"The model has {len(data) - 1} joints ({len(data)} links with the root); "
+                                      f"the limit is {max_joints} joints.", where)
     links: dict[str, Link] = {}
     used: dict[str, str] = {}
     for i, raw in enumerate(data):

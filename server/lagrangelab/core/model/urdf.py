@@ -8,12 +8,19 @@ are kept as names for the 3D scene.
 
 The conversion keeps URDF's meaning one to one: each ``<joint>`` becomes the ``joint`` of its child
 link (revolute and continuous → ``revolute``, prismatic, fixed), with its origin xyz/rpy and axis;
-each ``<inertial>`` the link's ``inertial``. Angles within 1e-4 of a multiple of π/2 and axis
-components within 1e-9 of 0 or ±1 become exact (real files say ``rpy="1.5708 0 0"``). Links
-joined by a fixed joint are merged into their parent (mass, centre of mass and inertia by the
-parallel-axis theorem), so a sensor frame adds no body. Coordinates are named after the joints.
-With ``parameters="symbolic"`` every mass, inertia entry and joint offset becomes a named
-parameter whose default is the file's number.
+each ``<inertial>`` the link's ``inertial``. Angles within 1e-4 of a multiple of π/2 become
+exact (real files say ``rpy="1.5708 0 0"``), each such change larger than 1e-12 rad said in a
+warning and listed (:attr:`UrdfImport.snapped`); ``snap=False`` keeps the file's numbers as
+written. Links joined by a fixed joint are merged into their parent (mass, centre of mass and
+inertia by the parallel-axis theorem), so a sensor frame adds no body. Coordinates are named
+after the joints. With ``parameters="symbolic"`` every mass, inertia entry, joint offset and
+damping coefficient becomes a named parameter whose default is the file's number.
+
+A ``<mimic joint="a" multiplier="k" offset="c"/>`` becomes the holonomic constraint
+q − (k q_a + c) = 0 (a Lagrange multiplier keeps it), ``<dynamics damping="d">`` the Rayleigh
+dissipation D = ½ Σ d_j q̇_j² (the generalized force −d_j q̇_j); what is not read (collision
+geometry, transmissions, simulator tags, Coulomb friction) is listed in the warnings
+(:mod:`.urdf_audit`), and so is every link whose inertia is missing, zero or not a rigid body's.
 """
 
 from __future__ import annotations
@@ -27,13 +34,25 @@ import numpy as np
 
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.expressions import RESERVED_NAMES
+from lagrangelab.core.model.urdf_audit import (
+    XACRO_MESSAGE,
+    Dropped,
+    dropped_elements,
+    dropped_warnings,
+    inertia_warning,
+    is_xacro,
+)
 
-__all__ = ["import_urdf", "MAX_BYTES", "MAX_JOINTS"]
+__all__ = ["import_urdf", "read_urdf", "UrdfImport", "MAX_BYTES", "MAX_JOINTS", "SNAP_TOLERANCE"]
 
 #: the largest URDF accepted, bytes
 MAX_BYTES = 1_000_000
 #: the most joints and links a URDF may have (the model limits apply after the conversion too)
 MAX_JOINTS = 64
+
+#: angles this close to a multiple of π/2 (rad) are made exact; changes below SNAP_SILENT are not listed
+SNAP_TOLERANCE = 1e-4
+SNAP_SILENT = 1e-12
 
 _JOINT_TYPES = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic", "fixed": "fixed"}
 
@@ -72,6 +91,20 @@ class _Joint:
     axis: np.ndarray
     limit: dict[str, float] | None
     where: str
+    mimic: tuple[str, float, float] | None = None  # (joint, multiplier, offset)
+    damping: float = 0.0
+    friction: float = 0.0
+    via: list[str] = field(default_factory=list)  # fixed joints composed into this origin
+
+
+@dataclass
+class UrdfImport:
+    """The model, its warnings, the angles snapped to quarter turns and the elements not read."""
+
+    model: dict[str, Any]
+    warnings: list[str]
+    snapped: list[dict[str, Any]] = field(default_factory=list)
+    dropped: list[Dropped] = field(default_factory=list)
 
 
 # ---- parsing --------------------------------------------------------------------------------------
@@ -83,6 +116,8 @@ def _parse(source: Any) -> Any:
         raise _bad("'source' must be the URDF text.", "source")
     if len(source.encode("utf-8", "replace")) > MAX_BYTES:
         raise ModelError("too_large", f"The URDF is larger than {MAX_BYTES // 1000} kB.", "source")
+    if is_xacro(source):
+        raise _bad(XACRO_MESSAGE, "robot")
     if re.search(r"<!\s*(DOCTYPE|ENTITY)", source, re.IGNORECASE):
         raise _bad("The URDF declares a DTD or entities; they are not allowed (remove the <!DOCTYPE ...> part).", "robot")
     parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, dtd_validation=False,
@@ -192,7 +227,25 @@ def _read_joint(el: Any, where: str) -> _Joint:
     lim = el.find("limit")
     if lim is not None and kind != "continuous":
         limit = {k: float(_floats(lim.get(k), 1, f"{where}/limit/@{k}")[0]) for k in ("lower", "upper", "effort", "velocity") if lim.get(k) is not None}
-    return _Joint(name, _JOINT_TYPES[kind], parent.get("link"), child.get("link"), xyz, rpy, axis / np.linalg.norm(axis) if np.linalg.norm(axis) else axis, limit, where)
+    dyn = el.find("dynamics")
+    damping, friction = ((float(_floats(dyn.get(k), 1, f"{where}/dynamics/@{k}", [0.0])[0]) for k in ("damping", "friction"))
+                         if dyn is not None else (0.0, 0.0))
+    if damping < 0:
+        raise _bad(f"Joint '{name}' has a negative damping {damping:g}: it would add energy.", f"{where}/dynamics/@damping")
+    return _Joint(name, _JOINT_TYPES[kind], parent.get("link"), child.get("link"), xyz, rpy, axis / np.linalg.norm(axis) if np.linalg.norm(axis) else axis,
+                  limit, where, _mimic(el, name, where), damping, friction)
+
+
+def _mimic(el: Any, name: str, where: str) -> tuple[str, float, float] | None:
+    """``<mimic joint="a" multiplier="k" offset="c"/>``: q = k q_a + c."""
+    m = el.find("mimic")
+    if m is None:
+        return None
+    if not m.get("joint"):
+        raise _bad(f"The <mimic> of joint '{name}' needs joint=\"...\" (the joint it follows).", f"{where}/mimic/@joint")
+    k = float(_floats(m.get("multiplier"), 1, f"{where}/mimic/@multiplier", [1.0])[0])
+    c = float(_floats(m.get("offset"), 1, f"{where}/mimic/@offset", [0.0])[0])
+    return str(m.get("joint")), k, c
 
 
 def _read(root: Any) -> tuple[dict[str, _Link], list[_Joint], str]:
@@ -212,7 +265,9 @@ def _read(root: Any) -> tuple[dict[str, _Link], list[_Joint], str]:
     for j in joints:
         for end in (j.parent, j.child):
             if end not in links:
-                raise _bad(f"Joint '{j.name}' names the link '{end}', which is not in the file.", j.where)
+                hint = (f" A robot fixed to the world frame declares it as a link: add <link name=\"{end}\"/> (as urdfdom asks)."
+                        if end == j.parent and end == "world" else "")
+                raise _bad(f"Joint '{j.name}' names the link '{end}', which is not in the file.{hint}", j.where)
         if j.child in children:
             raise _bad(f"Link '{j.child}' has two parents (joints '{children[j.child].name}' and '{j.name}'): "
                        "a kinematic loop, not a tree.", j.where, "unsupported_joint")
@@ -244,6 +299,7 @@ def _merge_fixed(links: dict[str, _Link], joints: list[_Joint], warnings: list[s
             if j.parent == child.name:
                 Tj = T @ _pose(j.xyz, j.rpy)
                 j.parent, j.xyz, j.rpy = parent.name, Tj[:3, 3], _rpy_of(Tj[:3, :3])
+                j.via = [fixed.name, *j.via]
         joints = [j for j in joints if j is not fixed]
         del links[child.name]
         by_child.pop(child.name, None)
@@ -287,13 +343,24 @@ def _combine(a: _Inertial | None, b: _Inertial | None, T: np.ndarray) -> _Inerti
     return _Inertial(mass, c, np.eye(3), I)
 
 
-def _number(x: float, angle: bool = False) -> str:
-    """A number as expression text, snapped: angles near k·π/2 to exact multiples of pi/2,
-    values near 0 or ±1 to them."""
+def _quarter_turn(x: float) -> tuple[str, float] | None:
+    """The exact multiple of π/2 within :data:`SNAP_TOLERANCE` of ``x`` and the change, or None."""
+    k = round(x / (math.pi / 2))
+    if abs(x - k * math.pi / 2) < SNAP_TOLERANCE:
+        return {0: "0", 1: "pi/2", -1: "-pi/2", 2: "pi", -2: "-pi"}.get(k, f"{k}*pi/2"), k * math.pi / 2 - x
+    return None
+
+
+def _number(x: float, angle: bool = False, literal: bool = False) -> str:
+    """A number as expression text. Snapped: angles near k·π/2 to exact multiples of pi/2,
+    values within 1e-12 of 0 or ±1 to them, 12 digits. ``literal``: the shortest text that reads
+    back as the same double (a file's "1.5708" stays 1.5708)."""
+    if literal:
+        return next((str(int(e)) for e in (0.0, 1.0, -1.0) if x == e), repr(float(x)))
     if angle:
-        k = round(x / (math.pi / 2))
-        if abs(x - k * math.pi / 2) < 1e-4:
-            return {0: "0", 1: "pi/2", -1: "-pi/2", 2: "pi", -2: "-pi"}.get(k, f"{k}*pi/2")
+        snapped = _quarter_turn(x)
+        if snapped is not None:
+            return snapped[0]
     for exact in (0.0, 1.0, -1.0):
         if abs(x - exact) < 1e-12:
             return repr(exact).replace(".0", "")
@@ -315,12 +382,12 @@ def _identifier(name: str, taken: set[str], prefix: str) -> str:
 class _Params:
     """Numbers as they go into the model: literal (numeric mode) or named parameters."""
 
-    def __init__(self, symbolic: bool, taken: set[str]) -> None:
-        self.symbolic, self.taken = symbolic, taken
+    def __init__(self, symbolic: bool, taken: set[str], literal: bool = False) -> None:
+        self.symbolic, self.taken, self.literal = symbolic, taken, literal
         self.values: dict[str, float] = {}
 
     def __call__(self, value: float, name: str, angle: bool = False) -> str:
-        text = _number(value, angle)
+        text = _number(value, angle, self.literal)
         if not self.symbolic or text == "0" or angle:  # a 1 kg mass or a 1 m offset is a parameter too
             return text
         pname = _identifier(name, self.taken, "p")
@@ -328,15 +395,28 @@ class _Params:
         return pname
 
 
-def _inertial_json(lk: _Link, ident: str, P: _Params, warnings: list[str], moving: bool) -> dict[str, Any] | None:
+def _inertial_warnings(links: dict[str, _Link], joints: list[_Joint], root: str) -> list[str]:
+    """A warning for every link of the file whose inertia is missing, zero or no rigid body's,
+    saying what it changes (nothing for the root, which never moves)."""
+    by_child = {j.child: j for j in joints}
+    out = []
+    for name, lk in links.items():
+        j = by_child.get(name)
+        role = (" (the root link, which does not move: nothing changes)" if j is None
+                else f" (it is fixed to '{j.parent}' and merged into it)" if j.type == "fixed" else "")
+        ine = lk.inertial
+        warning = inertia_warning(name, None if ine is None else ine.mass, None if ine is None else ine.in_link_axes(), role)
+        if warning is not None:
+            out.append(warning)
+    return out
+
+
+def _inertial_json(lk: _Link, joint: str, ident: str, P: _Params, warnings: list[str]) -> dict[str, Any] | None:
     ine = lk.inertial
     if ine is None or ine.mass <= 0:
-        if moving:
-            warnings.append(f"Link '{lk.name}' has no {'inertial' if ine is None else 'mass'}: it adds nothing to M, "
-                            "which is singular if nothing else moves with that joint.")
+        warnings.append(f"Joint '{joint}' moves link '{lk.name}', which carries no mass (nor does anything fixed to it): "
+                        "it adds nothing to M, which is singular if nothing else moves with that joint.")
         return None
-    if not np.any(ine.I):
-        warnings.append(f"Link '{lk.name}' has a zero inertia tensor: it is treated as a point mass.")
     I = ine.in_link_axes()
     keys = ("xx", "xy", "xz", "yy", "yz", "zz")
     idx = {"xx": (0, 0), "xy": (0, 1), "xz": (0, 2), "yy": (1, 1), "yz": (1, 2), "zz": (2, 2)}
@@ -347,42 +427,107 @@ def _inertial_json(lk: _Link, ident: str, P: _Params, warnings: list[str], movin
             "inertia": matrix}
 
 
-def import_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z") -> tuple[dict[str, Any], list[str]]:
-    """A tree model (the contract's ``links`` form) and warnings from URDF text.
+def _rpy_text(j: _Joint, snap: bool, snapped: list[dict[str, Any]], warnings: list[str]) -> list[str]:
+    """The joint origin's roll, pitch, yaw as text: snapped to quarter turns (each change over
+    :data:`SNAP_SILENT` said and listed) or, without ``snap``, as the file wrote them."""
+    if not snap:
+        return [_number(a, angle=True, literal=True) for a in j.rpy]
+    out = []
+    for a, part in zip(j.rpy, ("roll", "pitch", "yaw")):
+        quarter = _quarter_turn(float(a))
+        out.append(_number(a, angle=True))
+        if quarter is None or abs(quarter[1]) <= SNAP_SILENT:
+            continue
+        via = f" (composed with the fixed joint{'s' if len(j.via) > 1 else ''} {', '.join(repr(v) for v in j.via)})" if j.via else ""
+        snapped.append({"joint": j.name, "where": f"{j.where}/origin/@rpy", "angle": part, "file": float(a),
+                        "model": quarter[0], "change": quarter[1]} | ({"via": list(j.via)} if j.via else {}))
+        warnings.append(f"Joint '{j.name}': the {part} {float(a):.12g} of its origin{via} was snapped to {quarter[0]}, "
+                        f"a change of {quarter[1]:.3g} rad (import with snap: false to keep the file's number).")
+    return out
+
+
+def _mimic_constraints(joints: list[_Joint], coords: list[str], all_joints: dict[str, _Joint], taken: set[str],
+                       warnings: list[str]) -> list[dict[str, Any]]:
+    """Each mimic joint's holonomic constraint q − (k q_a + c) = 0, named by its multiplier."""
+    coord_of = {j.name: c for j, c in zip(joints, coords)}
+    out = []
+    for j, coord in zip(joints, coords):
+        if j.mimic is None:
+            continue
+        target, k, c = j.mimic
+        at = f"{j.where}/mimic/@joint"
+        if target not in all_joints:
+            raise _bad(f"Joint '{j.name}' mimics '{target}', which is not a joint in the file.", at)
+        if target not in coord_of:
+            raise _bad(f"Joint '{j.name}' mimics '{target}', a fixed joint: it has no value to follow.", at)
+        lead = coord_of[target]
+        term = lead if k == 1 else f"{_number(k)}*{lead}"
+        rhs = term if c == 0 else f"{term} + {_number(c)}" if c > 0 else f"{term} - {_number(-c)}"
+        name = _identifier(f"lambda_{coord}", taken, "lam")
+        out.append({"holonomic": f"{coord} - ({rhs})", "name": name})
+        warnings.append(f"Joint '{j.name}' mimics '{target}': imported as the holonomic constraint {coord} = {rhs} "
+                        f"(its multiplier {name}); a simulation's q0 and qdot0 must satisfy it.")
+    return out
+
+
+def _dissipation(joints: list[_Joint], coords: list[str], P: _Params, warnings: list[str]) -> str | None:
+    """Rayleigh's D = ½ Σ d_j q̇_j² of the joints' damping (the generalized force −∂D/∂q̇_j = −d_j q̇_j)."""
+    terms = [f"{P(j.damping, f'd_{c}')}*{c}_dot**2/2" for j, c in zip(joints, coords) if j.damping > 0]
+    for j in joints:
+        if j.friction != 0:
+            warnings.append(f"Not imported: the Coulomb friction {j.friction:g} of joint '{j.name}' "
+                            f"({j.where}/dynamics/@friction): the model format has no dry friction (its damping is imported).")
+    return " + ".join(terms) if terms else None
+
+
+def _fixed_notes(joints: list[_Joint], warnings: list[str]) -> None:
+    """What a fixed joint carries that has no meaning once its link is merged."""
+    for j in joints:
+        if j.type == "fixed" and (j.mimic is not None or j.damping or j.friction):
+            warnings.append(f"Not imported: the <mimic> or <dynamics> of the fixed joint '{j.name}' (it does not move).")
+
+
+def read_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", snap: bool = True) -> UrdfImport:
+    """A tree model (the contract's ``links`` form), its warnings, the snapped angles and the
+    elements not read, from URDF text.
 
     Raises :class:`~lagrangelab.core.errors.ModelError`: ``bad_urdf`` (``where`` like
-    ``robot/joint[2]/axis``), ``unsupported_joint`` (floating, planar, a loop), ``too_large``.
+    ``robot/joint[2]/axis``; a xacro file, named as such), ``unsupported_joint`` (floating,
+    planar, a loop), ``too_large``.
     """
     if parameters not in ("symbolic", "numeric"):
         raise ModelError("bad_shape", "'parameters' must be 'symbolic' or 'numeric'.", "parameters")
     root = _parse(source)
     links, joints, root_name = _read(root)
-    warnings: list[str] = []
+    dropped = dropped_elements(root)
+    warnings = _inertial_warnings(links, joints, root_name)
+    _fixed_notes(joints, warnings)
+    all_joints = {j.name: j for j in joints}
     joints = _merge_fixed(links, joints, warnings)
     if not joints:
         raise _bad("The URDF has no movable joint: there is nothing to derive.", "robot")
     taken: set[str] = {"g", "t"}
     coords = [_identifier(j.name, taken, "q") for j in joints]
-    P = _Params(parameters == "symbolic", taken)
+    P = _Params(parameters == "symbolic", taken, literal=not snap)
     names_taken: set[str] = set()
     ident = {name: _identifier(name, names_taken, "link") for name in links}
     by_child = {j.child: (j, c) for j, c in zip(joints, coords)}
     out_links: list[dict[str, Any]] = [{"name": ident[root_name]}]
     if links[root_name].visuals:
         out_links[0]["visual"] = links[root_name].visuals
+    snapped: list[dict[str, Any]] = []
     for name, lk in links.items():
         if name == root_name:
             continue
         j, coord = by_child[name]
-        jid = coord
         joint = {
-            "type": j.type, "coordinate": coord, "axis": [_number(a) for a in j.axis],
-            "origin": {"xyz": [P(x, f"{jid}_{a}") for x, a in zip(j.xyz, "xyz")], "rpy": [_number(a, angle=True) for a in j.rpy]},
+            "type": j.type, "coordinate": coord, "axis": [_number(a, literal=not snap) for a in j.axis],
+            "origin": {"xyz": [P(x, f"{coord}_{a}") for x, a in zip(j.xyz, "xyz")], "rpy": _rpy_text(j, snap, snapped, warnings)},
         }
         if j.limit:
             joint["limit"] = j.limit
         item: dict[str, Any] = {"name": ident[name], "parent": ident[j.parent], "joint": joint}
-        inertial = _inertial_json(lk, ident[name], P, warnings, moving=True)
+        inertial = _inertial_json(lk, j.name, ident[name], P, warnings)
         if inertial is not None:
             item["inertial"] = inertial
         if lk.visuals:
@@ -393,7 +538,19 @@ def import_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z") 
     model = {
         "name": _identifier(robot, set(), "robot"), "title": f"{robot} (from URDF)",
         "summary": f"Imported from a URDF: {len(coords)} joints, {len(out_links)} links.",
-        "coordinates": coords, "parameters": P.values | {"g": 9.81},
-        "links": out_links, "gravity": g,
+        "coordinates": coords, "parameters": {}, "links": out_links, "gravity": g,
     }
-    return model, warnings
+    constraints = _mimic_constraints(joints, coords, all_joints, taken, warnings)
+    dissipation = _dissipation(joints, coords, P, warnings)
+    model["parameters"] = P.values | {"g": 9.81}
+    if constraints:
+        model["constraints"] = constraints
+    if dissipation is not None:
+        model["dissipation"] = dissipation
+    return UrdfImport(model, warnings + dropped_warnings(dropped), snapped, dropped)
+
+
+def import_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", snap: bool = True) -> tuple[dict[str, Any], list[str]]:
+    """The model and the warnings of :func:`read_urdf`."""
+    out = read_urdf(source, parameters, gravity, snap)
+    return out.model, out.warnings

@@ -7,12 +7,16 @@ the generated Python loop (one function per model, inputs and method, holding th
 An adaptive method (:class:`.integrators.Adaptive`) runs once per state with its own step-size
 control, on the generated right-hand side or the numpy one. The driver asks the method object
 which kind it is; it never tests a name.
+
+The time limit counts the integration only (:class:`Budget`): its clock starts when the loop
+does, after the loop's code has been generated and compiled (once per model, then cached), so
+a first run of a large model is not refused for the time its compilation took.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -43,17 +47,43 @@ from lagrangelab.core.numeric.rhs import (
     runtime_values,
 )
 
-__all__ = ["Run", "integrate", "failure_error"]
+__all__ = ["Run", "Budget", "integrate", "failure_error"]
 
 #: the kept coordinates and rates (B, S, n), and (B, S, 2) = (K, V) when the loop computed them
 Result = tuple[np.ndarray, np.ndarray, np.ndarray | None]
+
+
+@dataclass
+class Budget:
+    """The integration's time limit: ``seconds`` of computing from the moment the integration
+    starts (:meth:`start`). Generating and compiling the loop's code before it is not counted,
+    only measured (:meth:`preparation`) for the message; a compile in the request (numba's)
+    must fit the same limit on its own clock (:meth:`compile_deadline`)."""
+
+    seconds: float
+    created: float = field(default_factory=time.perf_counter)
+    started: float | None = None
+
+    def start(self) -> float:
+        """Start the integration's clock (once); its deadline."""
+        if self.started is None:
+            self.started = time.perf_counter()
+        return self.started + self.seconds
+
+    def compile_deadline(self) -> float:
+        """When a compile starting now must be done to fit the limit."""
+        return time.perf_counter() + self.seconds
+
+    def preparation(self) -> float:
+        """Seconds from the run's creation to the integration's start (or to now)."""
+        return (self.started if self.started is not None else time.perf_counter()) - self.created
 
 
 @dataclass(frozen=True)
 class Run:
     """One integration: the model, the initial states Q0, V0 (B, n), ``steps`` steps of ``dt``
     kept at the indices ``idx``, the inputs, the added force, Baumgarte's ω (``stab``), the
-    tolerances of an adaptive method, the wall-clock ``deadline`` and the path options."""
+    tolerances of an adaptive method, the integration's time ``budget`` and the path options."""
 
     num: NumericModel
     Q0: np.ndarray
@@ -66,7 +96,7 @@ class Run:
     stab: float
     rtol: float
     atol: float
-    deadline: float
+    budget: Budget
     fast: bool = True
     policy: LoopPolicy = DEFAULT_POLICY
 
@@ -96,7 +126,7 @@ def _numpy_loop(run: Run, method: FixedStep) -> Result:
     """The reference path: :func:`.integrators.integrate_fixed` on arrays of all states."""
     accel = generic_accel(run.num, run.u_exprs, run.force, run.stab)
     with np.errstate(all="ignore"):
-        Qs, Vs = integrate_fixed(method, accel, run.Q0, run.V0, run.dt, run.steps, run.keep(), run.deadline, rates_function(run.num))
+        Qs, Vs = integrate_fixed(method, accel, run.Q0, run.V0, run.dt, run.steps, run.keep(), run.budget.start(), rates_function(run.num))
     return np.swapaxes(Qs, 0, 1), np.swapaxes(Vs, 0, 1), None
 
 
@@ -105,13 +135,14 @@ def _numba_loop(run: Run, method: FixedStep) -> Result | None:
     smaller run when :func:`.loop_choice.single_run_loop` finds it pays; None: another path."""
     num, stab = run.num, bool(run.stab)
     if len(run.Q0) >= run.policy.batch_min:
-        loop = native_loop(num, method.name, run.u_exprs, run.force, stab, True, run.deadline, run.policy)
+        loop = native_loop(num, method.name, run.u_exprs, run.force, stab, True, run.budget.compile_deadline(), run.policy)
     elif run.policy.single_runs:
-        loop = single_run_loop(num, method.name, run.steps, run.u_exprs, run.force, stab, run.deadline, run.policy)
+        loop = single_run_loop(num, method.name, run.steps, run.u_exprs, run.force, stab, run.budget.compile_deadline(), run.policy)
     else:
         loop = None
     if loop is None:
         return None
+    run.budget.start()  # (the compiled loop has no clock: its work is bounded by the request limits)
     return run_batch_loop(num, loop, run.Q0, run.V0, run.dt, run.steps, run.idx, run.force, run.stab)
 
 
@@ -123,7 +154,7 @@ def _python_loop(run: Run, method: FixedStep) -> Result:
     y0 = [float(x) for x in np.concatenate([run.Q0[0], run.V0[0]])] if B == 1 else list(np.concatenate([run.Q0, run.V0], axis=1).T)
     rec: list[tuple] = [tuple(y0)]
     with np.errstate(all="ignore"):
-        loop(y0, run.dt, run.steps, run.keep(), rec, run.deadline, time.perf_counter, runtime_values(num, run.stab, run.force))
+        loop(y0, run.dt, run.steps, run.keep(), rec, run.budget.start(), time.perf_counter, runtime_values(num, run.stab, run.force))
     Y = np.array(rec, dtype=float)  # (S, 2n) or (S, 2n, B)
     Y = Y[None] if B == 1 else np.moveaxis(Y, 2, 0)
     return Y[:, :, :n], Y[:, :, n:], None
@@ -132,7 +163,7 @@ def _python_loop(run: Run, method: FixedStep) -> Result:
 def _adaptive(run: Run, method: Adaptive) -> Result:
     """One adaptive run per initial state (each with its own step-size control)."""
     n = run.Q0.shape[1]
-    rhs = _timed(_compiled_rhs(run, method) if run.fast else _numpy_rhs(run), run.deadline)
+    rhs = _timed(_compiled_rhs(run, method) if run.fast else _numpy_rhs(run), run.budget.start())
     t_eval = run.idx * run.dt
     out = [method.integrate(rhs, np.concatenate([q, v]), t_eval, run.rtol, run.atol) for q, v in zip(run.Q0, run.V0)]
     Y = np.stack(out)
@@ -173,11 +204,15 @@ def _timed(rhs: Any, deadline: float) -> Any:
     return wrapped
 
 
-def failure_error(exc: IntegrationFailure, limits: SimulationLimits) -> ModelError:
-    """The contract's error for a stopped integration: ``timeout``, ``singular_mass_matrix`` or ``diverged``."""
+def failure_error(exc: IntegrationFailure, limits: SimulationLimits, budget: Budget | None = None) -> ModelError:
+    """The contract's error for a stopped integration: ``timeout`` (saying that the integration
+    ran out, and how long the code's preparation took, not counted), ``singular_mass_matrix`` or
+    ``diverged``."""
     t = f"t = {exc.t:.6g} s"
     if exc.kind == "timeout":
-        return ModelError("timeout", f"The simulation took longer than {limits.max_seconds:g} s of computing time (stopped at {t}); use fewer steps or a smaller batch.", "")
+        prepared = f", not counting the {budget.preparation():.3g} s spent generating and compiling its code" if budget is not None else ""
+        return ModelError("timeout", f"The simulation's integration ran out of time: it took longer than {limits.max_seconds:g} s of "
+                                     f"computing time (stopped at {t}){prepared}; use fewer steps or a smaller batch.", "")
     if exc.kind == "singular" and np.all(np.isfinite(np.asarray(exc.detail, dtype=float))):
         return ModelError("singular_mass_matrix", f"The mass matrix is singular or not positive definite at {t} (or the constraints are dependent there); check the masses and inertias or the configuration.", "")
     return ModelError("diverged", f"The simulation diverged at {t}: the state became infinite or undefined; try a smaller dt or another integrator.", "")

@@ -10,7 +10,6 @@ multipliers and the constraint residuals.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -19,7 +18,7 @@ import sympy as sp
 
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.numeric.compiled import NumericModel
-from lagrangelab.core.numeric.driver import Run, failure_error, integrate
+from lagrangelab.core.numeric.driver import Budget, Run, failure_error, integrate
 from lagrangelab.core.numeric.integrators import IntegrationFailure, integrator_named
 from lagrangelab.core.numeric.loop_choice import DEFAULT_POLICY, LoopPolicy
 from lagrangelab.core.numeric.requests import (
@@ -84,11 +83,11 @@ def simulate(
     check_constant_mass_matrix(num)
     run = Run(num, Q0, V0, float(dt), steps, idx, parse_inputs(num, inputs), as_force(generalized_force), stab,
               DOP853_RTOL if rtol is None else float(rtol), DOP853_ATOL if atol is None else float(atol),
-              time.perf_counter() + limits.max_seconds, fast, policy)
+              Budget(limits.max_seconds), fast, policy)
     try:
         Qs, Vs, KV = integrate(run, method)
     except IntegrationFailure as exc:
-        raise failure_error(exc, limits) from None
+        raise failure_error(exc, limits, run.budget) from None
     out = _answer(run, Qs, Vs, KV)
     return {k: v[0] for k, v in out.items()} if not batch else out
 

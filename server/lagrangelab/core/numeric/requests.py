@@ -43,7 +43,7 @@ class SimulationLimits:
     max_batch: int = 1000  #: initial states in one request
     max_state_steps: int = 2_000_000  #: batch × N
     max_values: int = 5_000_000  #: numbers returned
-    max_seconds: float = 30.0  #: wall-clock budget of the integration
+    max_seconds: float = 30.0  #: wall-clock budget of the integration (its code's generation and compilation before it not counted)
 
 
 DEFAULT_LIMITS = SimulationLimits()
