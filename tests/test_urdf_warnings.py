@@ -74,6 +74,11 @@ def test_each_snapped_angle_is_named_with_its_change():
     assert len(said) == 3 and any("'pitch'" in w and "roll 1.5708" in w and "-3.67e-06 rad" in w for w in said)
     joints = {lk["name"]: lk.get("joint") for lk in out.model["links"]}
     assert joints["upper_arm"]["origin"]["rpy"] == ["pi/2", "0", "pi"]
+    composed = _two_links('<link name="arm"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>'
+                          '<link name="plate"/><joint name="mount" type="fixed"><parent link="base"/><child link="plate"/>'
+                          '<origin rpy="0 0 1.5708"/></joint>').replace('<parent link="base"/><child link="arm"/>', '<parent link="plate"/><child link="arm"/>')
+    (entry,) = read_urdf(composed, "numeric").snapped
+    assert (entry["joint"], entry["angle"], entry["model"], entry["via"]) == ("j", "yaw", "pi/2", ["mount"])
     exact = random_chain(3, 3, aligned=True)  # quarter turns written as doubles: a double's own π/2 changes nothing worth saying
     assert read_urdf(exact, "numeric").snapped == []
 
@@ -112,6 +117,7 @@ def test_snap_over_http(client):
     r = client.post("/api/models/import", json={"source": LITERAL, "parameters": "numeric", "snap": False})
     assert r.status_code == 200, r.text
     assert r.json()["snapped"] == [] and r.json()["model"]["links"][2]["joint"]["origin"]["rpy"][0] == "1.5708"
+    assert r.json()["dropped"] == []
     r = client.post("/api/models/import", json={"source": LITERAL, "parameters": "numeric"})
     first = r.json()["snapped"][0]
     assert (first["joint"], first["angle"], first["where"]) == ("pitch", "roll", "robot/joint[2]/origin/@rpy")
@@ -126,7 +132,7 @@ def _two_links(second: str) -> str:
 
 @pytest.mark.parametrize(("inertial", "said"), [
     ("", "Link 'arm' has no inertial"),
-    ('<inertial><mass value="0"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>', "'arm' has no mass (its mass is 0)"),
+    ('<inertial><mass value="0"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>', "'arm' has a mass of 0: it has no mass"),
     ('<inertial><mass value="1"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>', "'arm' has a zero inertia tensor"),
     ('<inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.3"/></inertial>',
      "break the triangle inequality I1 + I2 >= I3 (by 0.1, 0.33 of I3)"),
@@ -159,7 +165,8 @@ def test_what_is_not_read_is_listed():
                        "drake:rotor_inertia": (1, "robot/joint[1]/drake:rotor_inertia[1]"),
                        "transmission": (1, "robot/transmission[1]"), "gazebo": (1, "robot/gazebo[1]")}
     assert any(w.startswith("Not imported: <collision> (2 elements, the first at robot/link[2]/collision[1])") for w in out.warnings)
-    assert any("Coulomb friction 0.4 of joint 'j'" in w for w in out.warnings)
+    assert any("Coulomb friction of 1 joint (0.4 at 'j'; <dynamics friction> first at robot/joint[1]/dynamics/@friction)" in w
+               for w in out.warnings)
 
 
 # ---- mimic joints and damping -------------------------------------------------------------------
@@ -222,6 +229,10 @@ def test_a_xacro_file_is_named_as_such(client):
     r = client.post("/api/models/import", json={"source": xacro})
     assert r.status_code == 422 and r.json()["detail"]["error"] == "bad_urdf"
     assert "xacro file" in r.json()["detail"]["message"] and "xacro robot.urdf.xacro > robot.urdf" in r.json()["detail"]["message"]
+    with pytest.raises(ModelError, match="xacro file"):  # a substitution alone is xacro too
+        import_urdf(GRIPPER.replace('value="0.8"', 'value="${palm_mass}"'), "numeric")
+    expanded = GRIPPER.replace('<robot name="gripper">', '<robot name="gripper" xmlns:xacro="http://www.ros.org/wiki/xacro">')
+    assert import_urdf(expanded, "numeric")[0]["coordinates"] == ["wrist", "finger_left", "finger_right"]  # xacro's output keeps the namespace
 
 
 def test_world_as_a_parent_without_its_link_says_to_add_it():

@@ -402,8 +402,8 @@ def _inertial_warnings(links: dict[str, _Link], joints: list[_Joint], root: str)
     out = []
     for name, lk in links.items():
         j = by_child.get(name)
-        role = (" (the root link, which does not move: nothing changes)" if j is None
-                else f" (it is fixed to '{j.parent}' and merged into it)" if j.type == "fixed" else "")
+        role = ("; it is the root link, which does not move: nothing changes" if j is None
+                else f"; it is fixed to '{j.parent}' and merged into it" if j.type == "fixed" else "")
         ine = lk.inertial
         warning = inertia_warning(name, None if ine is None else ine.mass, None if ine is None else ine.in_link_axes(), role)
         if warning is not None:
@@ -464,7 +464,7 @@ def _mimic_constraints(joints: list[_Joint], coords: list[str], all_joints: dict
         term = lead if k == 1 else f"{_number(k)}*{lead}"
         rhs = term if c == 0 else f"{term} + {_number(c)}" if c > 0 else f"{term} - {_number(-c)}"
         name = _identifier(f"lambda_{coord}", taken, "lam")
-        out.append({"holonomic": f"{coord} - ({rhs})", "name": name})
+        out.append({"holonomic": f"{coord} - ({rhs})" if rhs != lead else f"{coord} - {lead}", "name": name})
         warnings.append(f"Joint '{j.name}' mimics '{target}': imported as the holonomic constraint {coord} = {rhs} "
                         f"(its multiplier {name}); a simulation's q0 and qdot0 must satisfy it.")
     return out
@@ -473,10 +473,12 @@ def _mimic_constraints(joints: list[_Joint], coords: list[str], all_joints: dict
 def _dissipation(joints: list[_Joint], coords: list[str], P: _Params, warnings: list[str]) -> str | None:
     """Rayleigh's D = ½ Σ d_j q̇_j² of the joints' damping (the generalized force −∂D/∂q̇_j = −d_j q̇_j)."""
     terms = [f"{P(j.damping, f'd_{c}')}*{c}_dot**2/2" for j, c in zip(joints, coords) if j.damping > 0]
-    for j in joints:
-        if j.friction != 0:
-            warnings.append(f"Not imported: the Coulomb friction {j.friction:g} of joint '{j.name}' "
-                            f"({j.where}/dynamics/@friction): the model format has no dry friction (its damping is imported).")
+    rubbing = [j for j in joints if j.friction != 0]
+    if rubbing:
+        listed = ", ".join(f"{j.friction:g} at '{j.name}'" for j in rubbing)
+        warnings.append(f"Not imported: the Coulomb friction of {len(rubbing)} joint{'s' if len(rubbing) > 1 else ''} ({listed}; "
+                        f"<dynamics friction> first at {rubbing[0].where}/dynamics/@friction): the model format has no dry "
+                        "friction (the damping is imported).")
     return " + ".join(terms) if terms else None
 
 

@@ -43,8 +43,10 @@ XACRO_MESSAGE = ("This is a xacro file (a template with <xacro:...> macros, prop
 
 
 def is_xacro(source: str) -> bool:
-    """Whether the text uses xacro: its namespace or one of its elements."""
-    return re.search(r"xmlns:xacro\s*=|<\s*xacro:", source) is not None
+    """Whether the text is a xacro template: a ``<xacro:...>`` element or a ``${...}`` or
+    ``$(arg ...)`` substitution. (The namespace declaration alone is no sign: a URDF expanded by
+    xacro often keeps ``xmlns:xacro`` on its ``<robot>``.)"""
+    return re.search(r"<\s*xacro:|\$\{[^}]*\}|\$\((arg|find|env|optenv|eval|dirname)\b", source) is not None
 
 
 @dataclass(frozen=True)
@@ -99,13 +101,13 @@ def dropped_warnings(dropped: list[Dropped]) -> list[str]:
 
 def inertia_warning(link: str, mass: float | None, inertia: np.ndarray | None, role: str) -> str | None:
     """A warning for a link of the file whose inertia is missing, zero or that no rigid body has
-    (a negative principal moment, or I₁ + I₂ < I₃); ``role`` is said after it (what it changes)."""
+    (a negative principal moment, or I₁ + I₂ < I₃); ``role`` (a clause from "; ") says what it changes."""
     if mass is None:
         return f"Link '{link}' has no inertial: it has no mass{role}."
     if mass < 0:
         return f"Link '{link}' has a negative mass ({mass:g}), which no body has{role}."
     if mass == 0:
-        return f"Link '{link}' has no mass (its mass is 0){role}."
+        return f"Link '{link}' has a mass of 0: it has no mass{role}."
     if inertia is None or not np.any(inertia):
         return f"Link '{link}' has a zero inertia tensor: it is treated as a point mass{role}."
     moments = np.sort(np.linalg.eigvalsh(inertia))
