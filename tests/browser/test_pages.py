@@ -501,3 +501,25 @@ def test_workbench_imports_a_urdf_and_derives_it(tab: Tab) -> None:
     assert not [e for e in tab.errors if "status of 422" not in e], tab.errors
     page.goto(tab.base + link.get_attribute("href"), wait_until="load")  # the viser client page
     expect(page.locator("canvas").first).to_be_visible(timeout=TIMEOUT_MS)
+
+
+def test_workbench_says_what_snapping_changed_and_can_keep_the_files_angles(tab: Tab) -> None:
+    """Issue 23: a rounded quarter turn is snapped and said; "keep angles as written" keeps it."""
+    from playwright.sync_api import expect
+
+    page = tab.open("/workbench")
+    expect(page.locator("#model-form")).not_to_have_attribute("aria-busy", "true")
+    page.fill("#urdf", '<robot name="r"><link name="a"/><link name="b"><inertial><mass value="1"/>'
+                       '<inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>'
+                       '<joint name="j" type="revolute"><parent link="a"/><child link="b"/><origin rpy="1.5708 0 0"/>'
+                       '<axis xyz="0 0 1"/></joint></robot>')
+    page.select_option("#urdf-parameters", "numeric")
+    page.click("#import-urdf")
+    expect(page.locator("#urdf-message")).to_contain_text("snapped to pi/2", timeout=TIMEOUT_MS)
+    assert json.loads(page.input_value("#json"))["links"][1]["joint"]["origin"]["rpy"][0] == "pi/2"
+    page.check("#urdf-literal")
+    page.click("#import-urdf")
+    expect(page.locator("#urdf-message")).not_to_contain_text("snapped", timeout=TIMEOUT_MS)
+    expect(page.locator("#urdf-message")).to_contain_text("Imported 1 joints")
+    assert json.loads(page.input_value("#json"))["links"][1]["joint"]["origin"]["rpy"][0] == "1.5708"
+    assert not tab.errors, tab.errors

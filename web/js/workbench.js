@@ -255,7 +255,8 @@ async function importURDF() {
   }
   message($("urdf-message"), "Importing…", "info");
   try {
-    const out = await api("/api/models/import", { format: "urdf", source, parameters: $("urdf-parameters").value });
+    const out = await api("/api/models/import", { format: "urdf", source, parameters: $("urdf-parameters").value,
+                                                     snap: !$("urdf-literal").checked });
     model = out.model;
     changed({ rebuild: true });
     const notes = out.warnings.length ? ` Warnings: ${out.warnings.join(" ")}` : "";
