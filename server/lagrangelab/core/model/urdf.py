@@ -299,7 +299,7 @@ def _merge_fixed(links: dict[str, _Link], joints: list[_Joint], warnings: list[s
             if j.parent == child.name:
                 Tj = T @ _pose(j.xyz, j.rpy)
                 j.parent, j.xyz, j.rpy = parent.name, Tj[:3, 3], _rpy_of(Tj[:3, :3])
-                j.via = [fixed.name, *j.via]
+                j.via = [*fixed.via, fixed.name, *j.via]
         joints = [j for j in joints if j is not fixed]
         del links[child.name]
         by_child.pop(child.name, None)
