@@ -11,7 +11,9 @@ something builds its own service instead.
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterable
+import threading
+from collections.abc import Callable, Iterable
+from typing import Any, TypeVar
 
 import pytest
 
@@ -20,7 +22,14 @@ from lagrangelab.app.config import Settings
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.model.builtin import builtin_ids
 
-__all__ = ["SLOW_BUILTINS", "builtin_params", "fast_builtin_ids", "shared_service"]
+__all__ = ["HANG_GUARD_S", "SLOW_BUILTINS", "builtin_params", "fast_builtin_ids", "hang_guarded", "shared_service"]
+
+T = TypeVar("T")
+
+#: seconds after which :func:`hang_guarded` calls a call hung: a guard that turns a hang into a
+#: failure, never a timing (what such a test asserts is the outcome; on a loaded machine the
+#: call may take many times its quiet duration and still pass)
+HANG_GUARD_S = 60.0
 
 #: Built-ins too big for the default run's every-built-in tests: the 6-DOF arm (numeric
 #: parameters, a spatial chain of six joints). It derives in about 4 s now, but the tests that
@@ -54,3 +63,25 @@ def builtin_params(ids: Iterable[str] | None = None, xfail: dict[str, str] | Non
 def shared_service() -> ModelService:
     """The session's shared service (built on the first call)."""
     return build_service(Settings())
+
+
+def hang_guarded(fn: Callable[..., T], *args: Any, guard_s: float = HANG_GUARD_S) -> T:
+    """``fn(*args)``'s result (or its exception, re-raised), run in a daemon thread so that a call
+    that never returns fails the test after ``guard_s`` seconds instead of stalling the run."""
+    out: list[Any] = []
+    errors: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            out.append(fn(*args))
+        except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
+            errors.append(exc)
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    worker.join(guard_s)
+    if worker.is_alive():
+        pytest.fail(f"{getattr(fn, '__name__', fn)!s} did not return within the {guard_s:g} s hang guard")
+    if errors:
+        raise errors[0]
+    return out[0]

@@ -9,7 +9,6 @@ kinetic energy given directly.
 from __future__ import annotations
 
 import copy
-import time
 
 import pytest
 import sympy as sp
@@ -220,13 +219,20 @@ def test_model_round_trip(client: TestClient) -> None:
     assert _math(fresh) == _math(builtin)
 
 
-def test_cached_derive_is_fast(client: TestClient) -> None:
+def test_a_second_derive_is_a_cache_hit(client: TestClient, service: ModelService) -> None:
+    """Asking again for the same content parses, derives and encodes nothing: the service's work
+    counters stand still and the same bytes come back (the hot path when a class opens a lesson)."""
     model = client.get("/api/models/cart_pole").json()
-    model["title"] = "Cart-pole (cache test)"
-    derive(client, model)
-    t0 = time.perf_counter()
-    derive(client, model)
-    assert time.perf_counter() - t0 < 0.05
+    model["title"] = "Cart-pole (cache test)"  # new content: the first request is a miss
+    before = dict(service.stats)
+    first = client.post("/api/derive", json={"model": model})
+    after_first = dict(service.stats)
+    assert first.status_code == 200
+    assert {k: after_first[k] - before[k] for k in before} == {
+        "derivations": 1, "json_documents": 1, "json_encodings": 1, "models_loaded": 1}
+    second = client.post("/api/derive", json={"model": copy.deepcopy(model)})
+    assert second.status_code == 200 and second.content == first.content
+    assert service.stats == after_first
 
 
 # ---- a body with a 3×3 rotation and a 3×3 inertia -------------------------------------------------------

@@ -3,8 +3,10 @@
 A corpus of known attacks goes through the real API inside a custom model (at
 ``model.bodies[1].com[0]``) and as an answer to ``/api/check``; each must be a 4xx in the
 contract's error shape whose message names the offending token. Hypothesis then throws random
-strings and random syntax trees at the parser (only ``ModelError``, and quickly), and random
-JSON at the model loader. schemathesis drives every endpoint from the app's own OpenAPI.
+strings and random syntax trees at the parser (only ``ModelError``, or a bounded expression), and
+random JSON at the model loader. Nothing here times a call: a refusal is proved by its error code
+and by the work not done (the service's counters, the sympy calls never made); a 60 s hang guard
+only turns a stall into a failure. schemathesis drives every endpoint from the app's own OpenAPI.
 """
 
 from __future__ import annotations
@@ -12,7 +14,6 @@ from __future__ import annotations
 import ast
 import copy
 import json
-import time
 
 import pytest
 import sympy as sp
@@ -25,6 +26,7 @@ from lagrangelab.core.errors import ERROR_CODES, ModelError
 from lagrangelab.core.model.builtin import builtin_data
 from lagrangelab.core.model.expressions import FUNCTIONS, ExpressionLimits, parse_expression
 from lagrangelab.core.model.model import load_model
+from shared import hang_guarded
 from urdf_hostile import HOSTILE_IDS, HOSTILE_URDFS
 
 WHERE = "model.bodies[1].com[0]"
@@ -123,10 +125,13 @@ CORPUS = [
 
 
 @pytest.mark.parametrize("expr,code,fragment", CORPUS, ids=[repr(c[0])[:40] for c in CORPUS])
-def test_hostile_expression_in_a_model_is_a_4xx_naming_the_token(client, expr, code, fragment):
-    t0 = time.perf_counter()
-    resp = client.post("/api/derive", json={"model": arm_with(expr)})
-    elapsed = time.perf_counter() - t0
+def test_hostile_expression_in_a_model_is_a_4xx_naming_the_token(client, service, expr, code, fragment):
+    """Refused without doing the work: the model never loads, nothing is derived (the service's
+    work counters stand still); an arithmetic bomb such as ``9**9**9**9`` is refused by its size
+    before sympy evaluates it, or the request would not come back (the hang guard)."""
+    before = dict(service.stats)
+    resp = hang_guarded(lambda: client.post("/api/derive", json={"model": arm_with(expr)}))
+    assert service.stats == before, "a refused model was loaded or derived"
     if len(str(expr)) > 500_000:  # the body limit (1 MB) or the length limit answers
         detail = assert_error_shape(resp)
         assert detail["error"] == "too_large"
@@ -135,7 +140,6 @@ def test_hostile_expression_in_a_model_is_a_4xx_naming_the_token(client, expr, c
     assert detail["error"] == code, detail
     assert detail["where"] == WHERE, detail
     assert fragment in detail["message"], detail["message"]
-    assert elapsed < 2.0, f"refusing {expr!r:.40} took {elapsed:.2f} s"
 
 
 @pytest.mark.parametrize("expr,code,fragment", [c for c in CORPUS if isinstance(c[0], str) and len(c[0]) < 3000 and c[1] != "bad_shape"][:40])
@@ -160,11 +164,13 @@ def test_hostile_urdf_is_a_4xx_and_the_server_lives_on(client, source, code, whe
     assert client.post("/api/derive", json={"model": "pendulum"}).status_code == 200
 
 
-def test_million_character_string_is_refused_quickly(client):
-    t0 = time.perf_counter()
-    resp = client.post("/api/check", json={"model": "pendulum", "target": "kinetic_energy", "answer": "x" * 1_000_000})
-    assert_error_shape(resp)
-    assert time.perf_counter() - t0 < 3.0
+def test_million_character_string_is_refused_before_any_work(client, service):
+    """The body limit answers: the model is not even read, nothing is derived or checked."""
+    before = dict(service.stats)
+    resp = hang_guarded(lambda: client.post(
+        "/api/check", json={"model": "pendulum", "target": "kinetic_energy", "answer": "x" * 1_000_000}))
+    assert assert_error_shape(resp)["error"] == "too_large"
+    assert service.stats == before
 
 
 def test_oversized_body_is_too_large(client):
@@ -249,21 +255,43 @@ def dataclass_replace(obj, **kw):
     return dataclasses.replace(obj, **kw)
 
 
-def test_hostile_symmetry_check_is_fast():
-    """An inertia of huge powers must not reach symbolic simplification (it took 9 s)."""
+def _has_power(expr: object, exponent: int) -> bool:
+    return isinstance(expr, sp.Basic) and any(isinstance(p, sp.Pow) and p.exp == exponent for p in sp.preorder_traversal(expr))
+
+
+def test_hostile_symmetry_check_never_simplifies(monkeypatch):
+    """An inertia of huge powers must not reach symbolic simplification (it took 9 s): with every
+    sympy simplifying and expanding entry point watched, none sees the hostile power."""
     big = "(I1 + m1 + m2 + l1 + lc1 + lc2)**60"
     body = _three_d_body([["I1", big, "0"], [big + " + 1", "I1", "0"], ["0", "0", "I1"]])
-    t0 = time.perf_counter()
+    seen: list[str] = []
+
+    def watch(owner, name):
+        original = getattr(owner, name)
+
+        def spy(*args, **kwargs):
+            if any(_has_power(a, 60) for a in args):
+                seen.append(name)
+                raise AssertionError(f"the hostile power reached sympy's {name}")  # fail now, not after the guard
+            return original(*args, **kwargs)
+        monkeypatch.setattr(owner, name, spy)
+
+    for owner, name in [(sp, "simplify"), (sp, "expand"), (sp, "factor"), (sp, "cancel"), (sp, "trigsimp"),
+                        (sp.Basic, "simplify"), (sp.Expr, "expand"), (sp.Expr, "factor"), (sp.Expr, "cancel")]:
+        watch(owner, name)
     with pytest.raises(ModelError) as err:
-        load_model(_model(bodies__0=body))
-    assert err.value.code == "bad_parameter"
-    assert time.perf_counter() - t0 < 1.5
+        hang_guarded(load_model, _model(bodies__0=body))
+    assert (err.value.code, err.value.where) == ("bad_parameter", "model.bodies[0].inertia")
+    assert seen == []
 
 
 # ---- property-based fuzzing of the parser ---------------------------------------------------------
 
 SYMS = {n: sp.Symbol(n, real=True) for n in ("q1", "q2", "q1_dot", "m", "l", "g", "t")}
 SMALL = ExpressionLimits(max_length=400, max_depth=12, max_nodes=80)
+#: most digits a number parsed under SMALL can have: each of at most max_nodes parts is a power
+#: of at most max_power_digits digits (a product of them adds digits; nothing multiplies them)
+DIGIT_BOUND = SMALL.max_nodes * SMALL.max_power_digits
 
 _leaf = st.one_of(
     st.sampled_from(["q1", "q2", "q1_dot", "m", "l", "g", "t", "pi", "E", "x", "eval", "__import__", "_", "None", "True"]),
@@ -291,23 +319,27 @@ def _compound(children):
 random_trees = st.recursive(_leaf, _compound, max_leaves=25)
 
 
-def _parse_quickly(text: object, limits: ExpressionLimits = SMALL) -> None:
-    t0 = time.perf_counter()
+def _parse_bounded(text: object, limits: ExpressionLimits = SMALL) -> None:
+    """Either a ``ModelError`` naming a known code and the place, or a finite real expression in
+    the declared symbols, made of no more numbers than the text has: the limits refuse a power
+    that would compute a huge number (the hang guard turns one that slipped through into a
+    failure, not a stall)."""
     try:
-        result = parse_expression(text, SYMS, "x", limits)
+        result = hang_guarded(parse_expression, text, SYMS, "x", limits)
     except ModelError as err:
         assert err.code in ERROR_CODES and err.where == "x"
     else:
         assert isinstance(result, sp.Basic)
         assert result.free_symbols <= set(SYMS.values())
         assert not result.has(sp.zoo, sp.nan, sp.oo, sp.I)
-    assert time.perf_counter() - t0 < 1.0, f"parsing {text!r:.80} took too long"
+        assert all(len(str(abs(n.p))) <= DIGIT_BOUND and len(str(n.q)) <= DIGIT_BOUND
+                   for n in result.atoms(sp.Rational)), f"{text!r:.80} built a huge number"
 
 
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(random_trees)
 def test_random_syntax_trees_only_raise_model_error(text):
-    _parse_quickly(text)
+    _parse_bounded(text)
 
 
 _alphabet = st.sampled_from(list("q12_dotmlgt+-*/()., eE0123456789%^&|<>=!'\"[]{}:;@#\\~`$?") + ["**", "sin(", "q1", "\x00", "\u00e9", "\uff53", "\u202e", "\U0001d42a"])
@@ -316,7 +348,7 @@ _alphabet = st.sampled_from(list("q12_dotmlgt+-*/()., eE0123456789%^&|<>=!'\"[]{
 @settings(max_examples=400, deadline=None)
 @given(st.one_of(st.text(max_size=200), st.lists(_alphabet, max_size=80).map("".join)))
 def test_random_strings_only_raise_model_error(text):
-    _parse_quickly(text)
+    _parse_bounded(text)
 
 
 def test_whitelisted_trees_parse_to_the_python_value():
@@ -339,12 +371,10 @@ _json = st.recursive(
 @settings(max_examples=300, deadline=None)
 @given(_json)
 def test_random_json_models_only_raise_model_error(data):
-    t0 = time.perf_counter()
     try:
-        load_model(data)
+        hang_guarded(load_model, data)
     except ModelError as err:
         assert err.code in ERROR_CODES
-    assert time.perf_counter() - t0 < 2.0
 
 
 @settings(max_examples=150, deadline=None)

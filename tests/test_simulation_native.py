@@ -113,10 +113,14 @@ def test_a_compile_is_done_in_the_request_only_when_it_pays_and_fits_the_time_li
     num = _service(tmp_path).numeric("two_link_arm")
     inputs = ["0.1*t", "0"]
     slow = replace(DEFAULT_POLICY, python_step_s_per_line=1.0)  # the Python loop would take ages
-    short = simulation.SimulationLimits(max_seconds=0.5)  # but the compile does not fit this limit
-    simulation.simulate(num, [0.3, 0.1], [0.0, 0.0], inputs, t_final=0.2, dt=0.001, limits=short, policy=slow)
+    ref = _python_run(num, [0.3, 0.1], [0.0, 0.0], inputs, t_final=0.2, dt=0.001)  # (builds the Python loop)
+    # the compile does not fit this limit. The limit is the whole request's wall-clock budget, so
+    # what the request would do before the loop is done first (the Python loop above, the numba
+    # module's text printed here): the ten steps left fit it many times over on a loaded machine
+    loop_choice.loop_source_for(num, "rk4", simulation.parse_inputs(num, inputs), None, False)
+    short = simulation.SimulationLimits(max_seconds=0.5)
+    simulation.simulate(num, [0.3, 0.1], [0.0, 0.0], inputs, t_final=0.01, dt=0.001, limits=short, policy=slow)
     assert not num.core.compiled_batch.get(_key(num, inputs))
-    ref = _python_run(num, [0.3, 0.1], [0.0, 0.0], inputs, t_final=0.2, dt=0.001)
     run = simulation.simulate(num, [0.3, 0.1], [0.0, 0.0], inputs, t_final=0.2, dt=0.001, policy=slow)  # 30 s: it fits
     assert num.core.compiled_batch[_key(num, inputs)]
     _same(run, ref)

@@ -99,16 +99,28 @@ def test_link_poses_equal_an_independent_forward_kinematics(mode: str, service: 
     assert axes == {"turret": (0.0, 0.0, 1.0), "upper_arm": (0.0, 1.0, 0.0), "forearm": (0.0, 1.0, 0.0)}
 
 
-def test_link_poses_are_cheap_per_frame(service: ModelService):
+def test_link_poses_are_cheap_per_frame(service: ModelService, monkeypatch):
+    """A frame is one call of the compiled function and no sympy at all (about 10 µs on a quiet
+    machine): with lambdify, subs, evalf and xreplace made to fail, 200 frames give the same
+    poses, each from exactly one call of the compiled function."""
     num = service.numeric(_elbow_arm())
     poses = LinkPoses(num)
     q = np.array([0.3, -0.4, 0.5])
-    poses.evaluate(q, num.pvals)
-    t0 = time.perf_counter()
+    first = poses.evaluate(q, num.pvals)
+
+    def forbidden(*_a, **_k):
+        raise AssertionError("a frame did symbolic work")
+
+    monkeypatch.setattr(sympy, "lambdify", forbidden)
+    for owner, name in ((sympy.Basic, "subs"), (sympy.Basic, "xreplace"), (sympy.Expr, "evalf")):
+        monkeypatch.setattr(owner, name, forbidden)
+    compiled, calls = poses._f, []
+    monkeypatch.setattr(poses, "_f", lambda *a: calls.append(1) or compiled(*a))
     for _ in range(200):
-        poses.evaluate(q, num.pvals)
-    per_call = (time.perf_counter() - t0) / 200
-    assert per_call < 1e-3, f"{per_call * 1e6:.0f} µs per frame"  # measured about 10 µs
+        T, coms = poses.evaluate(q, num.pvals)
+        np.testing.assert_array_equal(T, first[0])
+        np.testing.assert_array_equal(coms, first[1])
+    assert len(calls) == 200
 
 
 def _node_pose(handle) -> np.ndarray:

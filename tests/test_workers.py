@@ -2,13 +2,15 @@
 
 The pool is exercised directly (a time limit kills and replaces the worker; a memory limit
 turns an allocation into ``too_large``; a job's own ModelError leaves the worker alive), then
-through a real uvicorn server: while a 9-link arm is being derived as a custom model,
-``/api/health`` and a cached derivation answer, and the 9-link request ends in a 422 ``timeout``.
+through a real uvicorn server: while a 12-link arm is being derived as a custom model,
+``/api/health`` and a cached derivation answer, and the 12-link request ends in a 422 ``timeout``.
 Server-sent events stream steps from the worker as they complete.
 
 No assertion reads a clock: each test checks what happened (which error, which worker, which
 requests were answered while another was still pending). The pools' own limits are generous
-hang guards, except where the limit is what a test is about.
+hang guards, except where the limit is what a test is about; there the work on either side of it
+is far from it: the 12-link arm's D'Alembert step alone takes half a minute on a quiet machine (a
+minute loaded) against the server's 5 s, the two-link arm that must finish derives in 0.1 s.
 """
 
 from __future__ import annotations
@@ -207,15 +209,15 @@ def _wait_until(condition, what: str) -> None:
     raise AssertionError(f"never happened: {what}")
 
 
-def test_server_stays_responsive_while_a_nine_link_arm_is_derived(live_app, server):
-    """Health and a cached derivation are answered while the 9-link derivation is still pending
-    (a blocked server would answer them only after it); the 9-link request ends in ``timeout``,
+def test_server_stays_responsive_while_a_twelve_link_arm_is_derived(live_app, server):
+    """Health and a cached derivation are answered while the 12-link derivation is still pending
+    (a blocked server would answer them only after it); the 12-link request ends in ``timeout``,
     and asked again it is refused without occupying a worker."""
     pool = live_app.state.service.pool
     with httpx.Client(base_url=server, timeout=60) as c:
         assert c.post("/api/derive", json={"model": "two_link_arm"}).status_code == 200  # now cached
-        heavy = planar_arm(9)
-        heavy["name"] = "student_nine_link"
+        heavy = planar_arm(12)
+        heavy["name"] = "student_twelve_link"
         result: dict = {}
         jobs_before = pool.stats["jobs"]
 
@@ -226,7 +228,7 @@ def test_server_stays_responsive_while_a_nine_link_arm_is_derived(live_app, serv
 
         worker = threading.Thread(target=derive_heavy)
         worker.start()
-        _wait_until(lambda: pool.stats["jobs"] > jobs_before, "the 9-link derivation reached a worker")
+        _wait_until(lambda: pool.stats["jobs"] > jobs_before, "the 12-link derivation reached a worker")
         answered_while_pending = 0
         for _ in range(10):
             assert c.get("/api/health").status_code == 200
@@ -234,7 +236,7 @@ def test_server_stays_responsive_while_a_nine_link_arm_is_derived(live_app, serv
             if not worker.is_alive():
                 break
             answered_while_pending += 1
-        assert answered_while_pending >= 3, "health and the cached derivation waited for the 9-link arm"
+        assert answered_while_pending >= 3, "health and the cached derivation waited for the 12-link arm"
         assert pool.stats["jobs"] == jobs_before + 1  # the cached derivation needed no worker
         worker.join(120)
         assert result["status"] == 422 and result["body"]["detail"]["error"] == "timeout", result
@@ -281,8 +283,8 @@ def test_stream_of_a_custom_model_reports_each_step_from_the_worker(server):
 
 
 def test_stream_past_the_time_limit_ends_with_a_timeout_event(server):
-    heavy = planar_arm(8)
-    heavy["name"] = "streamed_eight_link"
+    heavy = planar_arm(12)  # an 8-link arm (12 s loaded, with its JSON) came close to the 5 s limit
+    heavy["name"] = "streamed_twelve_link"
     with httpx.Client(base_url=server, timeout=60) as c:
         r = c.post("/api/derive", params={"stream": "true"}, json={"model": heavy})
     events = _sse(r.text)

@@ -25,7 +25,9 @@ def test_no_csp_violations_on_a_lesson_page_and_a_scene(app_server: str, chromiu
             "console.error('Content Security Policy violation: ' + e.violatedDirective + ' ' + e.blockedURI))"
         )
         page.goto(f"{app_server}{path}")
-        page.wait_for_selector(ready, state="attached", timeout=30_000)
-        page.wait_for_timeout(1500)
+        page.wait_for_selector(ready, state="attached", timeout=60_000)
+        # a violation is reported when a blocked resource or script is tried: wait until the page
+        # has asked for everything it will (no request for 500 ms), not for a fixed time
+        page.wait_for_load_state("networkidle", timeout=60_000)
         page.close()
         assert not violations, (path, violations[:5])

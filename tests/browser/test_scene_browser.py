@@ -97,7 +97,6 @@ def test_every_builtin_scene_draws_through_the_app_port(app_url, chromium):
             assert session.error is None
             # hide the GUI panel and labels: only the WebGL canvas is left to judge
             page.add_style_tag(content="body * {visibility: hidden !important} canvas {visibility: visible !important}")
-            page.wait_for_timeout(500)
             t0 = time.perf_counter()
             std, coloured = _canvas_stats(page, mid)
             deadline = time.monotonic() + HANG_S  # on a loaded machine the first frames can come late

@@ -79,14 +79,14 @@ def _changed(a: np.ndarray, b: np.ndarray) -> int:
 
 
 def _frame_after(page, name: str, cond, previous: np.ndarray | None = None) -> np.ndarray:
-    """A canvas taken once ``cond()`` holds; with ``previous``, retried until it differs from it
-    (software WebGL may show a new state a frame or two late)."""
+    """A canvas taken once ``cond()`` holds; with ``previous``, taken again until it differs from
+    it (software WebGL may show a new state a frame or two late; a loaded machine, many more):
+    polled against a hang guard, the caller's assertion judges the last one."""
     assert _wait(cond), name
     rgb = _canvas(page, name)
-    for _ in range(4):
-        if previous is None or _changed(rgb, previous) > 150:
-            break
-        page.wait_for_timeout(1000)
+    deadline = time.monotonic() + 30.0
+    while previous is not None and _changed(rgb, previous) <= 150 and time.monotonic() < deadline:
+        page.wait_for_timeout(200)
         rgb = _canvas(page, name)
     return rgb
 

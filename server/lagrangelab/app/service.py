@@ -115,6 +115,14 @@ class ModelService:
         self.limits: ModelLimits = DEFAULT_MODEL_LIMITS
         #: where the numba-compiled simulation loops are kept (build_service sets the settings')
         self.native = NativeCache(None)
+        #: work done, not time taken: models parsed, derivations run (here or in a worker),
+        #: derivation JSON documents built here (a worker sends its own) and encoded; a cache
+        #: hit adds to none of them
+        self.stats = {"derivations": 0, "json_documents": 0, "json_encodings": 0, "models_loaded": 0}
+
+    def _count(self, what: str) -> None:
+        with self._guard:
+            self.stats[what] += 1
 
     # ---- models ------------------------------------------------------------------------------
     def model_data(self, spec: Any, where: str = "model") -> dict[str, Any]:
@@ -134,6 +142,7 @@ class ModelService:
                 return hit
         data = self.model_data(spec)  # refuses anything but an id or a dict: raw_key is set below
         model = load_model(data) if isinstance(spec, str) else load_model(data, self.limits)
+        self._count("models_loaded")
         out = (model_key(model.data), model)
         assert raw_key is not None
         self._models.put(raw_key, out)
@@ -242,6 +251,7 @@ class ModelService:
 
     def _compute(self, key: str, model: Model, limits: ModelLimits | None, on_step: Callable[[Step], None] | None,
                  on_step_json: Callable[[dict[str, Any]], None] | None) -> Derivation:
+        self._count("derivations")
         pool = self.pool
         if pool is None:
             printers = Printers.for_model(model)
@@ -277,6 +287,7 @@ class ModelService:
             hit = self._json.get(key)  # filled by a worker
             if hit is None:
                 hit = derivation_json(d)
+                self._count("json_documents")
                 self._json.put(key, hit)
         return hit
 
@@ -286,6 +297,7 @@ class ModelService:
         hit = self._bytes.get(key)
         if hit is None:
             hit = json.dumps(self.derive_json(spec), separators=(",", ":"), allow_nan=False).encode()
+            self._count("json_encodings")
             self._bytes.put(key, hit)
         return hit
 

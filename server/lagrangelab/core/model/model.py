@@ -88,5 +88,5 @@ def load_model(data: Any, limits: ModelLimits = DEFAULT_MODEL_LIMITS, where: str
         forces=forces, torques=torques, constraints=constraints, data=normalised,
         symbols=scope.symbols, speeds=speeds, tree=tree, transforms=transforms,
     )
-    check_physical(model, scope.parameters, f"{where}.parameters")
+    check_physical(model.bodies, scope.parameters, f"{where}.parameters")
     return model

@@ -5,17 +5,27 @@ tensor symmetric, a map of generalized speeds invertible."""
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Iterable
+from typing import Protocol
 
 import numpy as np
 import sympy as sp
 
 from lagrangelab.core.errors import ModelError
 
-if TYPE_CHECKING:
-    from lagrangelab.core.model.records import Model
+__all__ = ["PhysicalBody", "check_physical", "invertible", "symmetric"]
 
-__all__ = ["check_physical", "invertible", "symmetric"]
+
+class PhysicalBody(Protocol):
+    """What the physical checks read of a body (a :class:`.records.Body`; a protocol, so that
+    this module needs nothing of the records that call it)."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def mass(self) -> sp.Expr: ...
+    @property
+    def inertia(self) -> sp.Matrix | None: ...
 
 
 def invertible(P: sp.Matrix, q: list[sp.Symbol], symbols: dict[str, sp.Symbol]) -> bool:
@@ -56,10 +66,11 @@ def symmetric(tensor: sp.Matrix, parameters: dict[sp.Symbol, float]) -> bool:
     return True
 
 
-def check_physical(model: Model, values: dict[sp.Symbol, float], where: str) -> None:
-    """Masses must be positive and inertia tensors positive semidefinite at ``values``."""
+def check_physical(bodies: Iterable[PhysicalBody], values: dict[sp.Symbol, float], where: str) -> None:
+    """Masses of a model's ``bodies`` must be positive and inertia tensors positive semidefinite
+    at ``values``."""
     subs = {s: v for s, v in values.items()}
-    for i, body in enumerate(model.bodies):
+    for i, body in enumerate(bodies):
         try:
             m = float(body.mass.evalf(subs=subs))
         except (TypeError, ValueError):

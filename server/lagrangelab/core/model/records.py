@@ -187,5 +187,5 @@ class Model:
                     "bad_parameter", f"Parameter '{name}' must be a finite number.", f"{where}.{name}"
                 )
             values[sym] = float(value)
-        check_physical(self, values, where)
+        check_physical(self.bodies, values, where)
         return values
