@@ -71,7 +71,7 @@ def test_a_constrained_scene_pulls_the_bob_onto_a_new_rod_length(service: ModelS
 
 def test_mobile_inputs_are_turned_into_the_inertial_frame(service: ModelService):
     # w = P(q)^T tau for the forces of the speeds, so the body-frame forces are tau rotated back
-    m = MobileRobotMotion(svc=service)
+    m = MobileRobotMotion("mobile_robot", svc=service)
     q = np.array([0.3, -0.2, 0.7])
     body = np.array([2.0, -1.0, 0.4])
     u = m.generalized_input(q, body)
@@ -82,7 +82,7 @@ def test_mobile_inputs_are_turned_into_the_inertial_frame(service: ModelService)
 
 
 def _run_mobile(params: dict[str, float]) -> MobileRobotMotion:
-    m = MobileRobotMotion(params=params, svc=shared_service())
+    m = MobileRobotMotion("mobile_robot", params, svc=shared_service())
     m.body_input[:] = (6.0, 1.0, 1.2)
     m.drag, m.drag_r = 4.0, 1.5
     for _ in range(500):
@@ -127,7 +127,7 @@ def test_moving_the_centre_of_mass_changes_the_motion():
 
 
 def test_differential_drive_keeps_no_side_slip_and_reports_lambda(service: ModelService):
-    m = DifferentialDriveMotion(svc=service)
+    m = DifferentialDriveMotion("differential_drive", svc=service)
     m.command[:] = (0.3, 0.1)
     for _ in range(500):
         m.step()

@@ -1,16 +1,16 @@
 """Scenes are drawn from the model (its bodies and its ``scene`` field), never from its name.
 
-Each built-in model-format model is posted under another name with every parameter renamed
-(and its coordinates too) and must give the same scene: the same skeleton points, the same
-initial state, the same centre-of-mass offset and wheels of a planar body. The scene package
-names no built-in id and no parameter name in a lookup or a comparison.
+Each built-in is posted under another name with every parameter renamed (and its coordinates
+too) and must give the same scene: for a model-format model the same skeleton points, the same
+initial state, the same centre-of-mass offset and wheels of a planar body; for a robot (a
+kinematic tree from a URDF) the same link poses, shapes, joints, slider ranges and skeleton. That no code of the
+server (the scene package included) names a built-in id or a parameter name is
+tests/test_names_in_code.py's scan.
 """
 
 from __future__ import annotations
 
-import ast
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,9 +23,10 @@ from lagrangelab.core.model.model import load_model
 from lagrangelab.scene.geometry import initial_state, kinematics_for, skeleton_of
 from lagrangelab.scene.hub import SceneCatalog, create_session
 from lagrangelab.scene.planar_geometry import BodyOffset, wheels_of
+from lagrangelab.scene.tree_scene import TreeSession
+from shared import builtin_params
 
 JSON_BUILTINS = [m for m in builtin_ids() if m not in builtin_robots()]
-SCENE_DIR = Path(__file__).resolve().parents[1] / "server" / "lagrangelab" / "scene"
 
 
 def _renamed(model_id: str) -> tuple[dict, dict[str, str]]:
@@ -130,6 +131,42 @@ def test_renamed_planar_body_sessions_place_c_and_name_their_sliders_alike(servi
         server.stop()
 
 
+@pytest.mark.parametrize("model_id", builtin_params(list(builtin_robots())))
+def test_a_renamed_robot_gets_the_same_tree_scene(model_id, service: ModelService):
+    """A robot posted under another name, its parameters and joint coordinates renamed: the same
+    link poses, shapes, joints and ranges, the same inferred skeleton, at its start and at a
+    random pose; the parameter sliders carry the new names."""
+    data, names = _renamed(model_id)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    cat = SceneCatalog(service)
+    try:
+        pair = [create_session(server, cat, model_id), create_session(server, cat, cat.add_custom(data))]
+        for s in pair:
+            assert isinstance(s, TreeSession)
+            s.start()
+            assert s.ready.wait(120) and s.error is None, s.error
+            s.stop(timeout_s=60)
+    finally:
+        server.stop()
+    a, b = pair
+    assert np.array_equal(a.motion.q0, b.motion.q0)
+    assert a.tree_joints == b.tree_joints and a.ranges == b.ranges and a.reach == pytest.approx(b.reach)
+    assert {k: [(sh.kind, sh.stand_in) for sh in v] for k, v in a.shapes.items()} == \
+        {k: [(sh.kind, sh.stand_in) for sh in v] for k, v in b.shapes.items()}
+    for k, shapes in a.shapes.items():
+        for sa, sb in zip(shapes, b.shapes[k]):
+            assert np.allclose(sa.size, sb.size) and np.allclose(sa.origin, sb.origin), k
+    assert a.skeleton is not None and b.skeleton is not None  # (robots have no scene field: inferred)
+    assert (a.skeleton.links, a.skeleton.joints) == (b.skeleton.links, b.skeleton.joints) and a.skeleton.links
+    assert [names.get(k, k) for k in a.param_sliders] == list(b.param_sliders)
+    pa, pb = a.motion.numeric.pvals, b.motion.numeric.pvals
+    for q in (a.motion.q0, np.random.default_rng(7).uniform(-1.0, 1.0, a.motion.model.n)):
+        (Ta, ca), (Tb, cb) = a.link_poses.evaluate(q, pa), b.link_poses.evaluate(q, pb)
+        assert np.allclose(Ta, Tb) and np.allclose(ca, cb)
+        ka, kb = a.skeleton_points.evaluate(q, pa), b.skeleton_points.evaluate(q, pb)
+        assert list(ka) == list(kb) and all(np.allclose(ka[n], kb[n]) for n in ka)
+
+
 def test_a_model_without_a_scene_field_gets_the_skeleton_of_its_bodies(service: ModelService):
     """Joints and links inferred from the bodies (``skeleton_inference``; more in test_skeleton_inference.py)."""
     data = builtin_data("two_link_point_masses")
@@ -163,37 +200,3 @@ def test_a_bad_scene_field_is_a_model_error_naming_the_entry(scene, where):
     with pytest.raises(ModelError) as e:
         load_model(data)
     assert e.value.where == where
-
-
-def _lookup_literals(tree: ast.AST) -> set[str]:
-    """String constants used as keys: compared, looked up (``x[...]``, ``.get(...)``), or as
-    the keys of a dict literal."""
-    out: set[str] = set()
-
-    def strings(node: ast.AST) -> None:
-        for n in ast.walk(node):
-            if isinstance(n, ast.Constant) and isinstance(n.value, str):
-                out.add(n.value)
-
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Compare):
-            for part in [node.left, *node.comparators]:
-                strings(part)
-        elif isinstance(node, ast.Subscript):
-            strings(node.slice)
-        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "get" and node.args:
-            strings(node.args[0])
-        elif isinstance(node, ast.Dict):
-            for k in node.keys:
-                if k is not None:
-                    strings(k)
-    return out
-
-
-def test_the_scene_package_names_no_builtin_and_no_parameter():
-    forbidden = set(builtin_ids())
-    for mid in JSON_BUILTINS:
-        forbidden |= set(builtin_data(mid)["parameters"])
-    for path in sorted(SCENE_DIR.glob("*.py")):
-        found = _lookup_literals(ast.parse(path.read_text())) & forbidden
-        assert not found, (path.name, found)

@@ -3,13 +3,18 @@
 A planar two-link arm written here by hand and a two-link URDF written here get one segment per
 link, joints where an independent forward kinematics (numpy, from the numbers written here)
 puts them at a random q; a cart-pole without a scene gets its cart as a box and the pole's joint
-on the cart; a free point mass gets nothing (the generic drawing).
+on the cart; a free point mass gets nothing (the generic drawing). The URDF's robot scene (a
+:class:`~lagrangelab.scene.tree_scene.TreeSession`) draws that skeleton too, posed where the
+forward kinematics says.
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import viser
+import viser.transforms as vtf
 
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.model.builtin import builtin_data
@@ -17,6 +22,7 @@ from lagrangelab.core.model.urdf import import_urdf
 from lagrangelab.scene.geometry import kinematics_for, skeleton_of
 from lagrangelab.scene.hub import SceneCatalog, create_session
 from lagrangelab.scene.mechanism_scene import MechanismSession
+from lagrangelab.scene.tree_scene import TreeSession
 
 RNG = np.random.default_rng(20)
 
@@ -91,6 +97,52 @@ def test_a_urdf_without_a_scene_gets_a_segment_per_jointed_link_at_its_forward_k
     elbow = shoulder + _planar(0.5, q1)
     assert np.allclose(segments[0], [shoulder, elbow])
     assert np.allclose(segments[1], [elbow, elbow + _planar(0.2, q1 + q2)])
+
+
+def _wait(cond, guard_s: float = 60.0) -> bool:
+    """Whether ``cond()`` comes true before the hang guard (polled; never a timing)."""
+    deadline = time.monotonic() + guard_s
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_the_robot_scene_of_a_urdf_without_a_scene_draws_its_inferred_skeleton(service: ModelService):
+    """Posed by its joint sliders at a random q, the tree scene's skeleton dots sit at the joints
+    and each segment's cylinder spans shoulder → elbow and elbow → the second link's centre, as
+    the forward kinematics written here puts them."""
+    data, _ = import_urdf(URDF, "numeric")
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        cat = SceneCatalog(service)
+        s = create_session(server, cat, cat.add_custom(data))
+        assert isinstance(s, TreeSession)
+        s.start()
+        try:
+            assert s.ready.wait(60) and s.error is None, s.error
+            sk = skeleton_of(s.motion.model)
+            assert s.skeleton == sk and len(s.links) == 2 and len(s.skeleton_joints) == 2
+            q = RNG.uniform(-np.pi, np.pi, 2)
+            for slider, v in zip(s.joint_sliders, q):  # the motion pauses, the robot is posed at q
+                slider.value = float(v)
+            assert _wait(lambda: not s.playing and np.allclose(s.motion.q, q)
+                         and s._drawn == (s.motion.q.tobytes(), s.motion.numeric.pvals))
+            q1, q2 = s.motion.q
+            shoulder = np.array([0.0, 0.0, 0.1])
+            elbow = shoulder + _planar(0.5, q1)
+            centre = elbow + _planar(0.2, q1 + q2)
+            np.testing.assert_allclose([n.position for n in s.skeleton_joints], [shoulder, elbow], atol=1e-6)
+            for cyl, (a, b) in zip(s.links, [(shoulder, elbow), (elbow, centre)]):
+                np.testing.assert_allclose(cyl.position, 0.5 * (a + b), atol=1e-6)
+                assert abs(cyl.height - np.linalg.norm(b - a)) < 1e-6
+                axis = vtf.SO3(np.asarray(cyl.wxyz, float)).as_matrix()[:, 2]  # a cylinder's length is along its z
+                np.testing.assert_allclose(axis, (b - a) / np.linalg.norm(b - a), atol=1e-6)
+        finally:
+            s.stop()
+    finally:
+        server.stop()
 
 
 def test_a_cart_pole_without_a_scene_gets_a_box_and_the_pole_jointed_on_the_cart(service: ModelService):

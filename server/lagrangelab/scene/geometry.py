@@ -29,7 +29,7 @@ from lagrangelab.core.model.scene_field import SceneField, read_scene
 from lagrangelab.core.symbolic.derivation import Derivation
 from lagrangelab.scene.skeleton_inference import infer_skeleton
 
-__all__ = ["Skeleton", "Kinematics", "kinematics_for", "skeleton_of", "initial_state", "scene_field"]
+__all__ = ["Skeleton", "Kinematics", "kinematics_for", "skeleton_of", "skeleton_rows", "initial_state", "scene_field"]
 
 
 @dataclass(frozen=True)
@@ -70,6 +70,21 @@ def skeleton_of(model: Model) -> Skeleton | None:
                         boxes=tuple(found.boxes))
     return Skeleton(points=dict(f.points), links=f.links, joints=f.joints, boxes=f.boxes, spring=f.spring,
                     rail=f.rail)
+
+
+def skeleton_rows(skeleton: Skeleton, model: Model) -> dict[str, list[Any]]:
+    """The skeleton's named points as sympy expressions of (q, parameters), then each body its
+    links and joints name (its centre of mass r_i(q))."""
+    rows: dict[str, list[Any]] = {
+        k: [parse_expression(e, model.symbols, f"scene.points.{k}") if isinstance(e, str) else e for e in xyz]
+        for k, xyz in skeleton.points.items()}
+    coms = {b.name: list(b.com) for b in model.bodies}
+    for name in [e for pair in skeleton.links for e in pair] + list(skeleton.joints):
+        if name not in rows:
+            if name not in coms:
+                raise ModelError("bad_shape", f"The scene names {name!r}, neither a point nor a body.", "model.scene")
+            rows[name] = coms[name]
+    return rows
 
 
 def initial_state(model: Model) -> np.ndarray | None:
@@ -115,18 +130,7 @@ class Kinematics:
         self.n = m.n
 
     def _point_rows(self, m: Any) -> dict[str, Any]:
-        """The skeleton's named points, then each body its links and joints name (its r_i(q))."""
-        sk = self.skeleton
-        rows: dict[str, Any] = {k: [parse_expression(e, m.symbols, f"scene.points.{k}") if isinstance(e, str) else e
-                                    for e in xyz]
-                                for k, xyz in sk.points.items()}
-        coms = {b.name: list(b.com) for b in m.bodies}
-        for name in [e for pair in sk.links for e in pair] + list(sk.joints):
-            if name not in rows:
-                if name not in coms:
-                    raise ModelError("bad_shape", f"The scene names {name!r}, neither a point nor a body.", "model.scene")
-                rows[name] = coms[name]
-        return rows
+        return skeleton_rows(self.skeleton, m)
 
     # ---- values -----------------------------------------------------------------------------
     def param_vector(self, values: dict[str, float]) -> list[float]:

@@ -90,8 +90,8 @@ def create_session(target: Any, catalog: SceneCatalog, scene_id: str) -> SceneSe
     svc = catalog.service
     d = svc.derive(spec)
     kind = session_kind(d)
-    if kind is MechanismSession:
-        return MechanismSession(target, spec, scene_id, skeleton_of(d.model), svc=svc)
+    if issubclass(kind, MechanismSession):  # the mechanism and the tree scene draw the skeleton
+        return kind(target, spec, scene_id, skeleton_of(d.model), svc=svc)
     return kind(target, spec, scene_id, svc=svc)
 
 

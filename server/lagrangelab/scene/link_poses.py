@@ -26,7 +26,7 @@ import sympy as sp
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.numeric.compiled import NumericModel
 
-__all__ = ["LinkPoses", "TreeJoint"]
+__all__ = ["LinkPoses", "PointSet", "TreeJoint"]
 
 
 @dataclass(frozen=True)
@@ -120,6 +120,27 @@ class LinkPoses:
                 out.append(TreeJoint(lk.name, index, lk.joint.type, (float(a[0]), float(a[1]), float(a[2])),
                                      self._limits.get(lk.name)))
         return out
+
+
+class PointSet:
+    """Named points p_k(q) as numbers for drawing (a skeleton's joints and link ends: sympy
+    expressions of q and the parameters), compiled on the numeric core like the link poses:
+    lambdified once per model, one vectorised call per frame."""
+
+    def __init__(self, numeric: NumericModel, rows: dict[str, list[Any]]) -> None:
+        self.names = list(rows)
+        self.n = numeric.derivation.model.n
+        self._nv = len(numeric.core.form.v)
+        exprs = [sp.sympify(e) for name in self.names for e in rows[name]]
+        self._f = numeric.core.vector_function(exprs) if exprs else None
+
+    def evaluate(self, q: np.ndarray, pvals: tuple[float, ...]) -> dict[str, np.ndarray]:
+        """Each point at q for the parameter values ``pvals`` (``NumericModel.pvals``), metres."""
+        if self._f is None:
+            return {}
+        q = np.asarray(q, dtype=np.float64).reshape(self.n)
+        flat = np.asarray(self._f(*q, *np.zeros(self._nv), 0.0, *pvals), dtype=np.float64)
+        return dict(zip(self.names, flat.reshape(len(self.names), 3)))
 
 
 def _limits(links_data: list) -> dict[str, tuple[float, float]]:

@@ -104,9 +104,7 @@ class MechanismSession(SceneSession):
             s.add_label(self.n("/gravity/label"), "g", position=tuple(base + np.array([0.06, -0.2, 0.0])))
         radius = 0.02 + 0.012 * reach
         sk = self.kin.skeleton
-        self.links = [s.add_cylinder(self.n(f"/links/{a}-{b}"), radius=radius, height=1.0, color=(150, 155, 165))
-                      for a, b in sk.links]
-        self.link_lengths = [1.0] * len(sk.links)
+        self._add_links(sk, radius, "/links")
         self.joints = [s.add_cylinder(self.n(f"/joints/{j}"), radius=1.8 * radius, height=5 * radius, color=(50, 50, 60))
                        for j in sk.joints]
         if sk.rail is not None:
@@ -137,6 +135,23 @@ class MechanismSession(SceneSession):
                                       shaft_radius=0.012, head_radius=0.035, head_length=0.07, visible=False)
         self.w_arrows = s.add_arrows(self.n("/virtual/weights"), np.zeros((len(m.bodies), 2, 3), np.float32), (90, 90, 90),
                                      shaft_radius=0.01, head_radius=0.03, head_length=0.06, visible=False)
+
+    def _add_links(self, sk: Skeleton, radius: float, path: str, colour: tuple[int, int, int] = (150, 155, 165)) -> None:
+        """One cylinder per segment of the skeleton (posed by :meth:`_pose_links`)."""
+        self.links = [self.scene.add_cylinder(self.n(f"{path}/{a}-{b}"), radius=radius, height=1.0, color=colour)
+                      for a, b in sk.links]
+        self.link_lengths = [1.0] * len(sk.links)
+
+    def _pose_links(self, sk: Skeleton, pts: dict[str, np.ndarray]) -> None:
+        """Each segment's cylinder from point a to point b (its height follows |b − a|)."""
+        for k, ((a, b), cyl) in enumerate(zip(sk.links, self.links)):
+            d = pts[b] - pts[a]
+            length = float(np.linalg.norm(d))
+            cyl.position = tuple(0.5 * (pts[a] + pts[b]))
+            cyl.wxyz = wxyz_z_to(d)
+            if abs(length - self.link_lengths[k]) > 1e-6:
+                cyl.height = max(length, 1e-3)
+                self.link_lengths[k] = length
 
     def _build_gui(self) -> None:
         m = self.motion.model
@@ -240,14 +255,7 @@ class MechanismSession(SceneSession):
                 frame.wxyz = wxyz
                 node.wxyz = wxyz
         pts = self.kin.points(mo.q, p)
-        for k, ((a, b), cyl) in enumerate(zip(self.kin.skeleton.links, self.links)):
-            d = pts[b] - pts[a]
-            length = float(np.linalg.norm(d))
-            cyl.position = tuple(0.5 * (pts[a] + pts[b]))
-            cyl.wxyz = wxyz_z_to(d)
-            if abs(length - self.link_lengths[k]) > 1e-6:
-                cyl.height = max(length, 1e-3)
-                self.link_lengths[k] = length
+        self._pose_links(self.kin.skeleton, pts)
         for name, j in zip(self.kin.skeleton.joints, self.joints):
             j.position = tuple(pts[name])
         spring = self.kin.skeleton.spring

@@ -220,7 +220,7 @@ class MobileRobotMotion(SpeedsMotion):
     inputs so that constant inputs lead to a steady motion; set them to 0 for the bare model.
     """
 
-    def __init__(self, spec: Any = "mobile_robot", params: dict[str, float] | None = None, *, svc: ModelService) -> None:
+    def __init__(self, spec: Any, params: dict[str, float] | None = None, *, svc: ModelService) -> None:
         super().__init__(spec, params, svc=svc)
         d = self.derivation
         if not is_floating_planar_body(d) or d.constraint_matrix is not None or not self.speed_equations.inputs_direct:
@@ -269,7 +269,7 @@ class DifferentialDriveMotion(SpeedsMotion):
     from the model's ``scene.wheels``), so that constant commands give a steady motion.
     """
 
-    def __init__(self, spec: Any = "differential_drive", params: dict[str, float] | None = None, *, svc: ModelService) -> None:
+    def __init__(self, spec: Any, params: dict[str, float] | None = None, *, svc: ModelService) -> None:
         super().__init__(spec, params, svc=svc)
         bf: BodyFrameCommentary | None = result_of(self.derivation, PlanarBodyExtension.name)
         if bf is None or bf.reduced is None or len(self.model.inputs) != 2:

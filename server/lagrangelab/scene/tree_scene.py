@@ -9,7 +9,12 @@ Each link is a frame node posed every frame by the engine's
 shapes hang from it at their visual origins (:mod:`lagrangelab.scene.link_shapes`: boxes,
 cylinders and spheres; a stand-in box for a link without any, or with only a mesh). Each movable
 joint shows its axis as an arrow labelled with its coordinate; each body its centre of mass
-(a small sphere); each link its frame axes (off by default).
+(a small sphere); each link its frame axes (off by default). Over them the model's skeleton
+(:func:`~lagrangelab.scene.geometry.skeleton_of`: its ``scene`` field's, else the one its links
+imply, :mod:`lagrangelab.scene.skeleton_inference`: a segment per jointed link from its origin
+p_i(q) to its first child's origin or its centre of mass) is drawn as thin segments with a dot
+at each joint, its points compiled on the numeric core like the link poses
+(:class:`~lagrangelab.scene.link_poses.PointSet`).
 
 The motion is the derivation's own (:class:`~lagrangelab.scene.motion.MechanismMotion`:
 q̈ = M(q)⁻¹(τ − h), RK4 in real time). GUI: play / pause / reset, one slider per joint (its
@@ -25,7 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from lagrangelab.scene.link_poses import LinkPoses, TreeJoint
+from lagrangelab.scene.geometry import Skeleton, skeleton_of, skeleton_rows
+from lagrangelab.scene.link_poses import LinkPoses, PointSet, TreeJoint
 from lagrangelab.scene.link_shapes import Shape, link_shapes
 from lagrangelab.scene.mechanism_scene import MechanismSession
 from lagrangelab.scene.motion import MechanismMotion
@@ -66,11 +72,16 @@ class TreeSession(MechanismSession):
         self.motion = MechanismMotion(self.spec, svc=self.service)
         m = self.motion.model
         self.link_poses = LinkPoses(self.motion.numeric)
+        if self.skeleton is None:
+            self.skeleton = skeleton_of(m)
+        self.skeleton_points = PointSet(self.motion.numeric, skeleton_rows(self.skeleton, m) if self.skeleton else {})
         pv = self.motion.numeric.pvals
         self.tree_joints = self.link_poses.joints(pv)
         self.shapes = self._shapes(pv)
         T, coms = self.link_poses.evaluate(np.zeros(m.n), pv)
-        self.reach = _reach(T, coms, self.link_poses.link_names, self.shapes)
+        bones = list(self.skeleton_points.evaluate(np.zeros(m.n), pv).values())
+        self.reach = max([_reach(T, coms, self.link_poses.link_names, self.shapes)]
+                         + [float(np.linalg.norm(p)) for p in bones])
         self.ranges = [joint_range(j, self.reach) for j in self.tree_joints]
         q0 = np.zeros(m.n)
         for j, (lo, hi) in zip(self.tree_joints, self.ranges):
@@ -123,6 +134,7 @@ class TreeSession(MechanismSession):
             if name in self.centres:
                 self.com_markers[name] = s.add_icosphere(f"{path}/com", radius=0.012 + 0.01 * reach, color=(25, 25, 30),
                                                          position=tuple(self.centres[name]), subdivisions=2)
+        self._add_skeleton(reach)
         names = self.motion.model.coordinate_names
         length = 0.3 * reach  # long enough to come out of the link's own shapes
         for j in self.tree_joints:
@@ -132,6 +144,23 @@ class TreeSession(MechanismSession):
                                 shaft_radius=0.004 + 0.002 * reach, head_radius=0.012 + 0.004 * reach, head_length=0.03)
             label = s.add_label(f"{path}/label", names[j.index], position=tuple(1.1 * length * a), font_screen_scale=0.9)
             self.joint_marks += [mark, label]
+
+    def _add_skeleton(self, reach: float) -> None:
+        """The skeleton's segments (thin cylinders) and joints (dots), posed by :meth:`_pose_skeleton`."""
+        sk = self.skeleton or Skeleton()
+        bone = 0.004 + 0.004 * reach
+        self._add_links(sk, bone, "/skeleton", (60, 62, 70))
+        self.skeleton_joints = [self.scene.add_icosphere(self.n(f"/skeleton/joints/{j}"), radius=2.5 * bone,
+                                                         color=(40, 40, 48), subdivisions=2) for j in sk.joints]
+
+    def _pose_skeleton(self, q: np.ndarray, pvals: tuple[float, ...]) -> None:
+        sk = self.skeleton
+        if sk is None:
+            return
+        pts = self.skeleton_points.evaluate(q, pvals)
+        self._pose_links(sk, pts)
+        for name, node in zip(sk.joints, self.skeleton_joints):
+            node.position = tuple(pts[name])
 
     def _add_shape(self, path: str, sh: Shape, colour: tuple[int, int, int]) -> Any:
         s = self.scene
@@ -164,7 +193,8 @@ class TreeSession(MechanismSession):
             self.show_frames = gui.add_checkbox("Link frames ⁰T_i", initial_value=False)
             self.show_coms = gui.add_checkbox("Centres of mass", initial_value=True)
             self.show_joints = gui.add_checkbox("Joint axes", initial_value=True)
-        self._shown_toggles = (False, True, True)
+            self.show_skeleton = gui.add_checkbox("Skeleton", initial_value=True)
+        self._shown_toggles = (False, True, True, True)
         self._add_parameter_sliders()
         self._add_energy_plot()
 
@@ -181,7 +211,8 @@ class TreeSession(MechanismSession):
             self.motion.reset(q, np.zeros(len(q)))
             self.history.clear()
             self._shown = values
-        toggles = (bool(self.show_frames.value), bool(self.show_coms.value), bool(self.show_joints.value))
+        toggles = (bool(self.show_frames.value), bool(self.show_coms.value), bool(self.show_joints.value),
+                   bool(self.show_skeleton.value))
         if toggles != self._shown_toggles:
             for h in self.frame_axes:
                 h.visible = toggles[0]
@@ -189,6 +220,8 @@ class TreeSession(MechanismSession):
                 h.visible = toggles[1]
             for h in self.joint_marks:
                 h.visible = toggles[2]
+            for h in [*self.links, *self.skeleton_joints]:
+                h.visible = toggles[3]
             self._shown_toggles = toggles
 
     def _follow_parameters(self) -> None:
@@ -212,6 +245,7 @@ class TreeSession(MechanismSession):
             for node, Ti in zip(self.link_nodes, T):
                 node.position = tuple(Ti[:3, 3])
                 node.wxyz = tuple(wxyz_of_matrix(Ti[:3, :3]))
+            self._pose_skeleton(mo.q, pv)
             self._drawn = key
         self._follow_sliders(slow)
         self._update_energy(slow)

@@ -3,7 +3,7 @@
 Built-ins go through the same :func:`~.model.load_model` as a user's model, so they exercise
 the custom path. Two folders hold them as data:
 
-* ``models/*.json``: models in the model format;
+* ``models/*.json``: models in the model format, ``models/index.json`` their teaching order;
 * ``robots/*.urdf``, listed in ``robots/index.json``: robot descriptions that become tree models
   through the same :func:`~.urdf.import_urdf` as ``POST /api/models/import``. The index declares,
   per file, the model id, how its numbers are imported (``"parameters": "symbolic"`` or
@@ -27,24 +27,16 @@ from lagrangelab.core.model.urdf import import_urdf
 
 __all__ = ["builtin_ids", "builtin_data", "builtin_robots", "load_builtin", "planar_arm"]
 
-ORDER = (
-    "mass_spring_damper",
-    "pendulum",
-    "two_link_point_masses",
-    "two_link_arm",
-    "three_link_arm",
-    "cart_pole",
-    "pendulum_xy",
-    "mobile_robot",
-    "differential_drive",
-)
+#: the file of ``models/`` that lists the teaching order (every other ``*.json`` there is a model)
+_INDEX = "index.json"
+
 
 @cache
 def _json_models() -> dict[str, dict[str, Any]]:
     out = {}
     folder = resources.files(__package__) / "models"
     for entry in folder.iterdir():
-        if entry.name.endswith(".json"):
+        if entry.name.endswith(".json") and entry.name != _INDEX:
             data = json.loads(entry.read_text())
             out[data["name"]] = data
     return out
@@ -74,12 +66,19 @@ def _urdf_model(model_id: str) -> dict[str, Any]:
     return model | {"name": model_id, "title": entry["title"], "summary": entry["summary"]}
 
 
+@cache
+def _teaching_order() -> tuple[str, ...]:
+    """The model ids listed in ``models/index.json``, in teaching order."""
+    return tuple(json.loads((resources.files(__package__) / "models" / _INDEX).read_text())["order"])
+
+
 def builtin_ids() -> list[str]:
     """Ids of all built-in models, in teaching order (the JSON models, then the robots in the
     index's order)."""
+    order = _teaching_order()
     robots = list(builtin_robots())
     names = list(_json_models()) + robots
-    first = [n for n in ORDER if n in names] + [n for n in robots if n not in ORDER]
+    first = [n for n in order if n in names] + [n for n in robots if n not in order]
     return first + sorted(n for n in names if n not in first)
 
 
