@@ -188,8 +188,11 @@ def test_models_list(client: TestClient) -> None:
         assert mid in ids
     assert ids[:6] == ["mass_spring_damper", "pendulum", "two_link_point_masses", "two_link_arm", "three_link_arm", "cart_pole"]
     for m in items:
-        assert set(m) >= {"id", "title", "summary", "coordinates", "parameters"}
+        assert set(m) >= {"id", "title", "summary", "coordinates", "parameters", "workbench"}
         assert isinstance(m["coordinates"], list) and isinstance(m["parameters"], dict)
+    # the workbench opens with the one model core/model/models/index.json names (the page names none)
+    assert [m["id"] for m in items if m["workbench"] is True] == ["pendulum"]
+    assert all(m["workbench"] is False for m in items if m["id"] != "pendulum")
 
 
 MATH_FIELDS = ("kinetic_energy", "potential_energy", "lagrangian", "equations", "mass_matrix", "coriolis_matrix", "gravity_vector")

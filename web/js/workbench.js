@@ -285,10 +285,12 @@ async function loadPreset(id) {
   }
 }
 
+// The list of built-ins names the one to open with (its "workbench" flag): the page names none.
 async function initPresets() {
   const select = $("preset");
+  let list = [];
   try {
-    const list = await api("/api/models");
+    list = await api("/api/models");
     for (const m of list) {
       const option = document.createElement("option");
       option.value = m.id;
@@ -301,6 +303,8 @@ async function initPresets() {
   select.addEventListener("change", () => {
     if (select.value) loadPreset(select.value).catch((err) => message($("run-message"), describe(err), "error"));
   });
+  const start = list.find((m) => m.workbench) || list[0];
+  return start ? start.id : null;
 }
 
 // ---- errors pointing at a field ------------------------------------------------------------------
@@ -551,7 +555,7 @@ async function start() {
   for (const [id, work] of Object.entries(actions)) {
     $(id).addEventListener("click", () => busy($(id), work));
   }
-  initPresets();
+  const presets = initPresets();
   watchScrollables();
   try {
     model = JSON.parse(localStorage.getItem(STORE) || "null");
@@ -559,7 +563,10 @@ async function start() {
     model = null;
   }
   if (model && typeof model === "object") changed({ rebuild: true });
-  else await loadPreset("pendulum").catch((err) => message($("run-message"), describe(err), "error"));
+  else {
+    const start = await presets;
+    if (start) await loadPreset(start).catch((err) => message($("run-message"), describe(err), "error"));
+  }
   document.documentElement.dataset.ready = "1";
 }
 

@@ -21,7 +21,7 @@ from typing import Any
 
 from lagrangelab.app.workers import WorkerPool, check_job, derive_job
 from lagrangelab.core.errors import ModelError
-from lagrangelab.core.model.builtin import builtin_data, builtin_ids
+from lagrangelab.core.model.builtin import builtin_data, builtin_ids, workbench_model
 from lagrangelab.core.model.model import (
     DEFAULT_MODEL_LIMITS,
     Model,
@@ -176,7 +176,9 @@ class ModelService:
         return self._numeric.get(key)
 
     def list_models(self) -> list[dict[str, Any]]:
+        """The built-ins in teaching order; ``workbench`` marks the one the workbench opens with."""
         out = []
+        start = workbench_model()
         for mid in builtin_ids():
             data = builtin_data(mid)
             out.append({
@@ -185,6 +187,7 @@ class ModelService:
                 "summary": data.get("summary", ""),
                 "coordinates": data["coordinates"],
                 "parameters": data.get("parameters", {}),
+                "workbench": mid == start,
             })
         return out
 

@@ -34,7 +34,8 @@ async def create_import(body: ImportRequest, service: ServiceDep) -> dict:
 
 @router.get("/models")
 def read_models(service: ServiceDep) -> list[dict]:
-    """The built-in models: id, title, summary, coordinates and parameter defaults."""
+    """The built-in models: id, title, summary, coordinates, parameter defaults and whether the
+    workbench opens with it."""
     return service.list_models()
 
 

@@ -3,7 +3,8 @@
 Built-ins go through the same :func:`~.model.load_model` as a user's model, so they exercise
 the custom path. Two folders hold them as data:
 
-* ``models/*.json``: models in the model format, ``models/index.json`` their teaching order;
+* ``models/*.json``: models in the model format, ``models/index.json`` their teaching order and
+  the one the workbench opens with;
 * ``robots/*.urdf``, listed in ``robots/index.json``: robot descriptions that become tree models
   through the same :func:`~.urdf.import_urdf` as ``POST /api/models/import``. The index declares,
   per file, the model id, how its numbers are imported (``"parameters": "symbolic"`` or
@@ -25,7 +26,7 @@ from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.model import Model, load_model
 from lagrangelab.core.model.urdf import import_urdf
 
-__all__ = ["builtin_ids", "builtin_data", "builtin_robots", "load_builtin", "planar_arm"]
+__all__ = ["builtin_ids", "builtin_data", "builtin_robots", "load_builtin", "planar_arm", "workbench_model"]
 
 #: the file of ``models/`` that lists the teaching order (every other ``*.json`` there is a model)
 _INDEX = "index.json"
@@ -67,9 +68,19 @@ def _urdf_model(model_id: str) -> dict[str, Any]:
 
 
 @cache
+def _index() -> dict[str, Any]:
+    return json.loads((resources.files(__package__) / "models" / _INDEX).read_text())
+
+
 def _teaching_order() -> tuple[str, ...]:
     """The model ids listed in ``models/index.json``, in teaching order."""
-    return tuple(json.loads((resources.files(__package__) / "models" / _INDEX).read_text())["order"])
+    return tuple(_index()["order"])
+
+
+def workbench_model() -> str | None:
+    """The built-in the workbench opens with (``models/index.json``'s ``workbench``), if any."""
+    start = _index().get("workbench")
+    return start if start in builtin_ids() else None
 
 
 def builtin_ids() -> list[str]:
