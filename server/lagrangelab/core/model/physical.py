@@ -5,7 +5,7 @@ tensor symmetric, a map of generalized speeds invertible."""
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable
 from typing import Protocol
 
 import numpy as np
@@ -13,9 +13,12 @@ import sympy as sp
 
 from lagrangelab.core.errors import ModelError
 
+__all__ = ["PhysicalBody", "check_physical", "invertible", "symmetric"]
+
 
 class PhysicalBody(Protocol):
-    """What the checks read of a body (:class:`~lagrangelab.core.model.records.Body`)."""
+    """What the physical checks read of a body (a :class:`.records.Body`; a protocol, so that
+    this module needs nothing of the records that call it)."""
 
     @property
     def name(self) -> str: ...
@@ -23,8 +26,6 @@ class PhysicalBody(Protocol):
     def mass(self) -> sp.Expr: ...
     @property
     def inertia(self) -> sp.Matrix | None: ...
-
-__all__ = ["check_physical", "invertible", "symmetric"]
 
 
 def invertible(P: sp.Matrix, q: list[sp.Symbol], symbols: dict[str, sp.Symbol]) -> bool:
@@ -65,8 +66,9 @@ def symmetric(tensor: sp.Matrix, parameters: dict[sp.Symbol, float]) -> bool:
     return True
 
 
-def check_physical(bodies: Sequence[PhysicalBody], values: dict[sp.Symbol, float], where: str) -> None:
-    """Masses must be positive and inertia tensors positive semidefinite at ``values``."""
+def check_physical(bodies: Iterable[PhysicalBody], values: dict[sp.Symbol, float], where: str) -> None:
+    """Masses of a model's ``bodies`` must be positive and inertia tensors positive semidefinite
+    at ``values``."""
     subs = {s: v for s, v in values.items()}
     for i, body in enumerate(bodies):
         try:
