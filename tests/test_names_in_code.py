@@ -36,7 +36,7 @@ PARAMETERS = frozenset(p for mid in builtin_ids() for p in builtin_data(mid)["pa
 MODEL_WRITERS = {
     ("core/model/builtin.py", "planar_arm"): "generates the n-link planar arm family",
     ("core/symbolic/newton_euler_cost.py", "planar_chain"): "generates the n-link chain as a tree model",
-    ("core/model/urdf.py", "import_urdf"): "the importer names its model's gravity parameter g",
+    ("core/model/urdf.py", "read_urdf"): "the importer names its model's gravity parameter g",
 }
 #: module-level tables (file, name) → why their strings may equal a parameter name
 TABLES = {
