@@ -40,6 +40,38 @@ def test_pd_gravity_converges_from_random_starts(arm, kp, kd):
     assert np.allclose(r["tau"][:, -1], arm.gravity(np.array(q_d)), atol=1e-2)
 
 
+def _linear_rates(arm, kp, kd, q_d) -> tuple[float, float]:
+    """The slowest decay rate and the largest |λ| of the closed loop linearised at q_d,
+    ẍ = −M⁻¹(K_p e + K_d ė): they set how long a run must be and how small its step."""
+    Mi = np.linalg.inv(arm.mass_matrix(np.asarray(q_d)))
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-Mi @ np.diag(kp), -Mi @ np.diag(kd)]])
+    lam = np.linalg.eigvals(A)
+    return float(-lam.real.max()), float(np.abs(lam).max())
+
+
+@pytest.mark.parametrize("seed", [31, 32, 33, 34])
+def test_pd_gravity_converges_for_any_positive_gains(arm, seed):
+    """Issue 21: for positive gains drawn over two decades (K_p in [1, 300], K_d in [1, 30], each joint
+    its own) and random starts, V = ½ q̇ᵀMq̇ + ½ eᵀK_p e never grows and every start settles at q_d.
+    The run lasts 14 time constants of the slowest linear mode, whatever the gains make it."""
+    from lagrangelab.core.numeric.state_names import evaluate_quantities
+
+    rng = np.random.default_rng(seed)
+    kp, kd = np.exp(rng.uniform(0.0, np.log(300.0), 2)), np.exp(rng.uniform(0.0, np.log(30.0), 2))
+    q_d = rng.uniform(-1.5, 1.5, 2)
+    slow, fast = _linear_rates(arm, kp, kd, q_d)
+    assert slow > 0  # M > 0, K_p > 0, K_d > 0: the linearisation is stable for every draw
+    q0, v0 = rng.uniform(-np.pi, np.pi, (3, 2)), rng.uniform(-2, 2, (3, 2))
+    spec = {"kind": "pd_gravity", "kp": kp.tolist(), "kd": kd.tolist(), "reference": {"q": q_d.tolist()}}
+    r = simulate_controlled(arm, spec, q0.tolist(), v0.tolist(), t_final=float(np.ceil(14 / slow)),
+                            dt=min(0.005, 1.5 / fast), samples=201)
+    assert np.abs(r["error"][:, -1]).max() < 1e-3 and np.abs(r["qdot"][:, -1]).max() < 1e-3
+    for k in range(3):
+        run = {name: r[name][k] for name in ("t", "q", "qdot")}
+        V = evaluate_quantities(arm, {"K": "kinetic_energy"}, run)["K"] + 0.5 * (kp * r["error"][k] ** 2).sum(axis=1)
+        assert np.diff(V).max() < 1e-6 * V[0]
+
+
 def test_pd_without_gravity_compensation_misses(arm):
     """The same PD gains with the wrong gravity model (g = 0 in the controller) settle off target."""
     spec = {"kind": "pd_gravity", "kp": 40.0, "kd": 10.0, "reference": {"q": [0.7, -0.4]}}

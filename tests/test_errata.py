@@ -130,6 +130,21 @@ def test_coriolis_power_changes_sign_along_a_free_motion(service: ModelService) 
     assert np.ptp(run["energy"]) < 1e-4 * np.max(np.abs(run["energy"]))
 
 
+def test_l11_power_plot_draws_both_sides_and_they_change_sign(service: ModelService) -> None:
+    """The lesson-11 plot itself: its two quantities, evaluated by the engine along its own motion, are
+    the same curve (q̇ᵀC q̇ = ½ q̇ᵀṀ q̇) and take both signs, as its text says."""
+    from lagrangelab.core.numeric.state_names import evaluate_quantities
+
+    plot = _plot("canonical-form", "The power of the velocity terms against half the quadratic form of Ṁ, free swing")
+    num = service.numeric(plot["model"])
+    run = simulate(num, plot["q0"], plot["qdot0"], t_final=plot["t_final"], dt=plot["dt"], integrator=plot["integrator"])
+    out = evaluate_quantities(num, plot["quantities"], run)
+    a, b = (np.asarray(out[name]) for name in plot["series"])
+    np.testing.assert_allclose(a, b, atol=1e-9)
+    assert a.min() < -0.1 and a.max() > 0.1
+    _says("canonical-form", "The two curves lie on top of each other", "and they change sign")
+
+
 def test_no_lesson_or_step_text_says_c_qdot_does_no_work(service: ModelService) -> None:
     for path in sorted(LESSONS.glob("*.md")):
         found = NO_WORK.search(_flat(path.read_text(encoding="utf-8")))
