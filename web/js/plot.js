@@ -2,6 +2,32 @@
 
 const COLORS = ["#1d4e89", "#c0392b", "#2e7d32", "#8e44ad", "#d35400", "#00838f", "#6d4c41", "#37474f"];
 
+/** The decimals a tick step needs: the fewest d with step·10^d a whole number (0 to 12). */
+export function tickDecimals(step) {
+  for (let d = 0; d <= 12; d++) {
+    const scaled = Math.abs(step) * 10 ** d;
+    if (Math.abs(scaled - Math.round(scaled)) < 1e-6 * Math.max(1, scaled)) return d;
+  }
+  return 12;
+}
+
+/** uPlot's axis labels with as many decimals as the tick step needs, so that a narrow range
+ * (an energy constant to 1e-4 around 11.947) gets distinct labels (uPlot's default keeps three
+ * decimals and repeats them); far from 1 they switch to powers of ten. */
+export function tickLabels(u, splits, axisIdx, space, step) {
+  const d = tickDecimals(step);
+  const big = splits.reduce((m, v) => (v == null ? m : Math.max(m, Math.abs(v))), 0);
+  const scientific = big >= 1e6 || d > 6;
+  return splits.map((v) => (v == null ? "" : scientific ? Number(Number(v).toPrecision(4)).toExponential() : Number(v).toFixed(d)));
+}
+
+/** The width of the y axis' tick labels: 60 px, or more for long labels (7.5 px a character),
+ * so that the axis title never sits on them. */
+export function tickSpace(u, values) {
+  const longest = (values || []).reduce((m, v) => Math.max(m, String(v ?? "").length), 0);
+  return Math.max(60, Math.ceil(20 + 7.5 * longest));
+}
+
 /** A uPlot chart in a container: follows the container's width, rebuilt when its series change. */
 class BaseChart {
   constructor(container, { xLabel, yLabel, height }) {
@@ -27,8 +53,8 @@ class BaseChart {
 
   axes() {
     return [
-      { label: this.xLabel, stroke: "#3d4852", grid: { stroke: "#e6e3dc" } },
-      { label: this.yLabel, stroke: "#3d4852", grid: { stroke: "#e6e3dc" }, size: 60 },
+      { label: this.xLabel, stroke: "#3d4852", grid: { stroke: "#e6e3dc" }, values: tickLabels },
+      { label: this.yLabel, stroke: "#3d4852", grid: { stroke: "#e6e3dc" }, size: tickSpace, values: tickLabels },
     ];
   }
 
