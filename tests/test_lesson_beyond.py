@@ -251,3 +251,12 @@ def test_elbow_arm_yaw_decouples_only_while_the_masses_stay_in_the_pitch_plane(s
 def test_the_model_files_are_the_lessons(name: str) -> None:
     used = {b.get("model_file") for kind in ("derive", "exercise") for b in _blocks(kind)}
     assert name in used
+
+
+def test_the_four_bar_derivation_prints_its_angles_as_theta() -> None:
+    """The page's live step names the coordinates th1, th2, th3: the engine prints them θ₁, θ₂, θ₃
+    (as the lesson's text and figure write them), not t_{h1}, the rule for names like lc2."""
+    steps = {s["id"]: s for s in shared_service().derive_json(_model("four-bar.json"))["steps"]}
+    latex = " ".join(e["latex"] for e in steps["euler_lagrange"]["equations"])
+    assert r"\theta_{1}" in latex and r"\ddot{\theta}_{1}" in latex and r"\theta_{3}" in latex
+    assert "t_{h" not in latex

@@ -341,13 +341,17 @@ _GREEK = {
     "alpha", "beta", "gamma", "delta", "epsilon", "zeta", "eta", "theta", "iota", "kappa",
     "lambda", "lam", "mu", "nu", "xi", "pi", "rho", "sigma", "tau", "upsilon", "phi", "chi",
     "psi", "omega", "Gamma", "Delta", "Theta", "Lambda", "Xi", "Pi", "Sigma", "Phi", "Psi",
-    "Omega",
+    "Omega", "th",
 }
 
 
+#: Short names that stand for a Greek letter: ``lam1`` is λ₁, ``th1`` is θ₁ (not t_{h1}).
+_ALIASES = {"lam": r"\lambda", "th": r"\theta"}
+
+
 def _greek(base: str) -> str:
-    if base == "lam":
-        return r"\lambda"
+    if base in _ALIASES:
+        return _ALIASES[base]
     return "\\" + base if base in _GREEK else base
 
 
@@ -359,6 +363,8 @@ def latex_name(name: str) -> str:
 
     >>> latex_name("lc2"), latex_name("q1_ddot"), latex_name("psi_dot")
     ('l_{c2}', '\\ddot{q}_{1}', '\\dot{\\psi}')
+    >>> latex_name("th3_ddot"), latex_name("lam2")
+    ('\\ddot{\\theta}_{3}', '\\lambda_{2}')
     """
     for suffix, accent in (("_ddot", r"\ddot"), ("_dot", r"\dot")):
         if name.endswith(suffix) and len(name) > len(suffix):
