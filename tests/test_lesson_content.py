@@ -1153,3 +1153,19 @@ def test_concept_checks_claim_what_the_engine_computes(slug: str, body: dict, li
 
 def test_every_claim_function_belongs_to_a_concept_check() -> None:
     assert set(CLAIMS) <= {body["id"] for _, body, _ in CONCEPTS}
+
+
+def test_readme_counts_the_lessons_and_the_format_documents_every_block() -> None:
+    """README's lesson count is the index's, and docs/lessons-format.md shows every directive the
+    loader accepts as a fenced example (the recursion block was used by lesson 17 undocumented)."""
+    from lagrangelab.lessons.spec import DIRECTIVES
+
+    root = LESSONS.parent
+    lessons = [s for s in SLUGS if _lesson(s)[0].get("kind", "lesson") == "lesson"]
+    readme = " ".join((root / "README.md").read_text(encoding="utf-8").split())
+    assert f"the notation page and {len(lessons)} lessons in order" in readme
+    words = ["no", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten"]
+    assert f"13 lessons, then {words[len(lessons) - 13]} that use them" in readme
+    fmt = (root / "docs" / "lessons-format.md").read_text(encoding="utf-8")
+    for directive in DIRECTIVES:
+        assert f"```{directive}\n" in fmt, f"docs/lessons-format.md has no example of a '{directive}' block"
