@@ -1156,8 +1156,8 @@ def test_every_claim_function_belongs_to_a_concept_check() -> None:
 
 
 def test_readme_counts_the_lessons_and_the_format_documents_every_block() -> None:
-    """README's lesson count is the index's, and docs/lessons-format.md shows every directive the
-    loader accepts as a fenced example (the recursion block was used by lesson 17 undocumented)."""
+    """README's lesson count is the index's, and docs/lessons-format.md's table has a row for every
+    directive the loader accepts (the recursion block was used by lesson 17 undocumented)."""
     from lagrangelab.lessons.spec import DIRECTIVES
 
     root = LESSONS.parent
@@ -1168,4 +1168,4 @@ def test_readme_counts_the_lessons_and_the_format_documents_every_block() -> Non
     assert f"13 lessons, then {words[len(lessons) - 13]} that use them" in readme
     fmt = (root / "docs" / "lessons-format.md").read_text(encoding="utf-8")
     for directive in DIRECTIVES:
-        assert f"```{directive}\n" in fmt, f"docs/lessons-format.md has no example of a '{directive}' block"
+        assert f"\n| `{directive}` |" in fmt, f"docs/lessons-format.md's table has no row for the '{directive}' block"
