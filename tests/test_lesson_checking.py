@@ -49,7 +49,7 @@ class Lecture:
 
     def __init__(self, service: ModelService) -> None:
         self.d = service.derive("mobile_robot")
-        self.bf = self.d.body_frame.result
+        self.bf = self.d.extensions["planar_body"].result
         s = self.bf.symbols
         self.u, self.v, self.r = s.u, s.v, s.r
         self.ud, self.vd, self.rd = s.u_dot, s.v_dot, s.r_dot
@@ -240,7 +240,7 @@ def test_the_momentum_target_for_every_planar_body_and_its_errors(service: Model
     from lagrangelab.core.errors import ModelError
 
     d = service.derive("differential_drive")
-    bf = d.body_frame.result
+    bf = d.extensions["planar_body"].result
     for k, speed in enumerate(bf.symbols.nu, start=1):
         assert _zero(resolve_target(d, f"body_frame_momentum:{k}") - sp.diff(bf.lagrangian, speed))
     with pytest.raises(ModelError, match=r"out of range 1\.\.3"):

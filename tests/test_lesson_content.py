@@ -1132,6 +1132,68 @@ def _(service: ModelService) -> str:
     return "conserves" if sp.simplify((nu.T * bf.coriolis_matrix * nu)[0, 0]) == 0 else "changes"
 
 
+def _control(title_start: str) -> dict:
+    (found,) = [body for name, body, _ in _lesson("control")[1]
+                if name == "plot" and str(body.get("title", "")).startswith(title_start)]
+    return found
+
+
+def _gains_put_in(spec: object, gains: dict[str, float]) -> object:
+    """The control plot's controller with its "{name}" places filled, as web/js/control_plot.js does."""
+    if isinstance(spec, str):
+        whole = re.fullmatch(r"\{(\w+)\}", spec)
+        return gains[whole.group(1)] if whole else re.sub(r"\{(\w+)\}", lambda m: f"({gains[m.group(1)]})", spec)
+    if isinstance(spec, list):
+        return [_gains_put_in(v, gains) for v in spec]
+    if isinstance(spec, dict):
+        return {k: _gains_put_in(v, gains) for k, v in spec.items()}
+    return spec
+
+
+@claim("l18-pd-any-gains")
+def _(service: ModelService) -> bool:
+    """"Only when the gains are large enough": with the sliders' smallest gains the arm still settles."""
+    from lagrangelab.core.numeric.controller import simulate_controlled
+
+    block = _control("PD plus gravity compensation")
+    smallest = {k: float(v[0]) for k, v in block["gains"].items()}
+    run = simulate_controlled(service.numeric(block["model"]), _gains_put_in(block["controller"], smallest),
+                              block["q0"], block["qdot0"], t_final=400.0, dt=0.01, samples=41)
+    settles = np.abs(run["error"][-1]).max() < 1e-3 and np.abs(run["qdot"][-1]).max() < 1e-3
+    return not settles
+
+
+@claim("l18-ct-wrong-model")
+def _(service: ModelService) -> str:
+    """The computed-torque block with the controller believing m2 = 1.2 kg, started on the reference."""
+    from lagrangelab.core.numeric.controller import simulate_controlled
+
+    block = _control("Computed torque tracking")
+    gains = {k: float(v[2]) for k, v in block["gains"].items()}
+    believed = service.numeric(block["model"], {"m2": 1.2}).pvals
+    run = simulate_controlled(service.numeric(block["model"]), _gains_put_in(block["controller"], gains), block["q0"],
+                              block["qdot0"], controller_pvals=believed, t_final=block["t_final"], dt=block["dt"], samples=251)
+    err = np.abs(run["error"]).max(axis=1)
+    return "zero" if err.max() < 1e-6 else "grows" if err[0] < 1e-9 and 1e-3 < err.max() < 0.1 else "unstable"
+
+
+@claim("l18-lqr-alone")
+def _(service: ModelService) -> bool:
+    """The Acrobot block's LQR law switched on from the hanging start: does it end upright? (The
+    choices' ``claim: yes`` / ``no`` are YAML's booleans.)"""
+    from lagrangelab.core.errors import ModelError
+    from lagrangelab.core.numeric.controller import simulate_controlled
+
+    block = _control("The Acrobot, pumped up")
+    try:
+        run = simulate_controlled(service.numeric(block["model"]), block["controller"]["then"], block["q0"], block["qdot0"],
+                                  t_final=block["t_final"], dt=block["dt"], samples=201)
+    except ModelError:  # it diverges: certainly not held upright
+        return False
+    off = np.angle(np.exp(1j * (run["q"][-1] - np.array([np.pi / 2, 0.0]))))
+    return bool(np.abs(off).max() < 1e-3)
+
+
 def _claimed(body: dict) -> bool:
     return body.get("kind") == "truefalse" or any(isinstance(c, dict) and "claim" in c for c in body.get("choices", []))
 
