@@ -66,11 +66,11 @@ def tab(chromium: Any, app_server: str):
 
 
 def settle(page: Any) -> None:
-    """Wait until no live derivation is still deriving and no plot is computing."""
+    """Wait until no live derivation is still deriving and no plot, recursion or identification is computing."""
     from playwright.sync_api import expect
 
     expect(page.locator('.live-derive .status[data-kind="info"]:not([hidden])')).to_have_count(0, timeout=TIMEOUT_MS)
-    expect(page.locator(".live-plot[aria-busy]")).to_have_count(0, timeout=TIMEOUT_MS)
+    expect(page.locator(".live-block[aria-busy]")).to_have_count(0, timeout=TIMEOUT_MS)
 
 
 def test_every_lesson_loads_with_math_and_nothing_from_elsewhere(tab: Tab, app_server: str) -> None:

@@ -27,7 +27,9 @@ export function buildRecursion(node, block) {
   node.append(el("p", { class: "kicker" }, `Live Newton-Euler recursion · ${block.model}`));
   if (block.title) node.append(el("h3", { class: "step-title" }, block.title));
   const status = el("p", { class: "status", role: "status" }, "Running the recursion…");
+  status.dataset.kind = "info";
   node.append(status);
+  node.setAttribute("aria-busy", "true"); // as the plots and the identify block: a test (or a reader) can wait for it
   api("/api/derive/newton-euler", { model: block.model })
     .then((answer) => {
       const wanted = block.steps && block.steps.length ? block.steps : answer.steps.map((s) => s.id);
@@ -41,5 +43,6 @@ export function buildRecursion(node, block) {
     .catch((err) => {
       status.textContent = describe(err);
       status.className = "live-error";
-    });
+    })
+    .finally(() => node.removeAttribute("aria-busy"));
 }
