@@ -1231,3 +1231,13 @@ def test_readme_counts_the_lessons_and_the_format_documents_every_block() -> Non
     fmt = (root / "docs" / "lessons-format.md").read_text(encoding="utf-8")
     for directive in DIRECTIVES:
         assert f"\n| `{directive}` |" in fmt, f"docs/lessons-format.md's table has no row for the '{directive}' block"
+
+
+@pytest.mark.parametrize("slug", ["checking-a-derivation", "beyond-two-links", "newton-euler", "control", "identification"])
+def test_the_third_editions_lessons_have_a_figure_exercises_and_concept_checks(slug: str) -> None:
+    """Issue 21: the five new lessons each come with a figure, exercises and concept checks, in this
+    order at the end of the course (what their exercises may show is test_gating's business)."""
+    kinds = [name for name, _, _ in _lesson(slug)[1]]
+    assert "figure" in kinds and kinds.count("exercise") >= 3 and kinds.count("concept") >= 3, (slug, kinds)
+    new = ["checking-a-derivation", "beyond-two-links", "newton-euler", "control", "identification"]
+    assert SLUGS[SLUGS.index("acrobot") + 1:] == new
