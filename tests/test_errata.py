@@ -149,6 +149,10 @@ def test_no_lesson_or_step_text_says_c_qdot_does_no_work(service: ModelService) 
     for path in sorted(LESSONS.glob("*.md")):
         found = NO_WORK.search(_flat(path.read_text(encoding="utf-8")))
         assert found is None, f"{path.name}: {found.group(0)!r}"
+    for model in (m["id"] for m in service.list_models()):  # every step text of every built-in
+        for step in service.derive_json(model)["steps"]:
+            found = NO_WORK.search(_flat(step["text"]))
+            assert found is None, f"{model} {step['id']}: {found.group(0)!r}"
     for model in ("two_link_arm", "cart_pole", "pendulum"):
         (step,) = [s for s in service.derive_json(model)["steps"] if s["id"] == "skew_symmetry"]
         assert NO_WORK.search(step["text"]) is None, model
