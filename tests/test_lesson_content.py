@@ -1132,6 +1132,68 @@ def _(service: ModelService) -> str:
     return "conserves" if sp.simplify((nu.T * bf.coriolis_matrix * nu)[0, 0]) == 0 else "changes"
 
 
+def _control(title_start: str) -> dict:
+    (found,) = [body for name, body, _ in _lesson("control")[1]
+                if name == "plot" and str(body.get("title", "")).startswith(title_start)]
+    return found
+
+
+def _gains_put_in(spec: object, gains: dict[str, float]) -> object:
+    """The control plot's controller with its "{name}" places filled, as web/js/control_plot.js does."""
+    if isinstance(spec, str):
+        whole = re.fullmatch(r"\{(\w+)\}", spec)
+        return gains[whole.group(1)] if whole else re.sub(r"\{(\w+)\}", lambda m: f"({gains[m.group(1)]})", spec)
+    if isinstance(spec, list):
+        return [_gains_put_in(v, gains) for v in spec]
+    if isinstance(spec, dict):
+        return {k: _gains_put_in(v, gains) for k, v in spec.items()}
+    return spec
+
+
+@claim("l18-pd-any-gains")
+def _(service: ModelService) -> bool:
+    """"Only when the gains are large enough": with the sliders' smallest gains the arm still settles."""
+    from lagrangelab.core.numeric.controller import simulate_controlled
+
+    block = _control("PD plus gravity compensation")
+    smallest = {k: float(v[0]) for k, v in block["gains"].items()}
+    run = simulate_controlled(service.numeric(block["model"]), _gains_put_in(block["controller"], smallest),
+                              block["q0"], block["qdot0"], t_final=400.0, dt=0.01, samples=41)
+    settles = np.abs(run["error"][-1]).max() < 1e-3 and np.abs(run["qdot"][-1]).max() < 1e-3
+    return not settles
+
+
+@claim("l18-ct-wrong-model")
+def _(service: ModelService) -> str:
+    """The computed-torque block with the controller believing m2 = 1.2 kg, started on the reference."""
+    from lagrangelab.core.numeric.controller import simulate_controlled
+
+    block = _control("Computed torque tracking")
+    gains = {k: float(v[2]) for k, v in block["gains"].items()}
+    believed = service.numeric(block["model"], {"m2": 1.2}).pvals
+    run = simulate_controlled(service.numeric(block["model"]), _gains_put_in(block["controller"], gains), block["q0"],
+                              block["qdot0"], controller_pvals=believed, t_final=block["t_final"], dt=block["dt"], samples=251)
+    err = np.abs(run["error"]).max(axis=1)
+    return "zero" if err.max() < 1e-6 else "grows" if err[0] < 1e-9 and 1e-3 < err.max() < 0.1 else "unstable"
+
+
+@claim("l18-lqr-alone")
+def _(service: ModelService) -> bool:
+    """The Acrobot block's LQR law switched on from the hanging start: does it end upright? (The
+    choices' ``claim: yes`` / ``no`` are YAML's booleans.)"""
+    from lagrangelab.core.errors import ModelError
+    from lagrangelab.core.numeric.controller import simulate_controlled
+
+    block = _control("The Acrobot, pumped up")
+    try:
+        run = simulate_controlled(service.numeric(block["model"]), block["controller"]["then"], block["q0"], block["qdot0"],
+                                  t_final=block["t_final"], dt=block["dt"], samples=201)
+    except ModelError:  # it diverges: certainly not held upright
+        return False
+    off = np.angle(np.exp(1j * (run["q"][-1] - np.array([np.pi / 2, 0.0]))))
+    return bool(np.abs(off).max() < 1e-3)
+
+
 def _claimed(body: dict) -> bool:
     return body.get("kind") == "truefalse" or any(isinstance(c, dict) and "claim" in c for c in body.get("choices", []))
 
@@ -1153,3 +1215,29 @@ def test_concept_checks_claim_what_the_engine_computes(slug: str, body: dict, li
 
 def test_every_claim_function_belongs_to_a_concept_check() -> None:
     assert set(CLAIMS) <= {body["id"] for _, body, _ in CONCEPTS}
+
+
+def test_readme_counts_the_lessons_and_the_format_documents_every_block() -> None:
+    """README's lesson count is the index's, and docs/lessons-format.md's table has a row for every
+    directive the loader accepts (the recursion block was used by lesson 17 undocumented)."""
+    from lagrangelab.lessons.spec import DIRECTIVES
+
+    root = LESSONS.parent
+    lessons = [s for s in SLUGS if _lesson(s)[0].get("kind", "lesson") == "lesson"]
+    readme = " ".join((root / "README.md").read_text(encoding="utf-8").split())
+    assert f"the notation page and {len(lessons)} lessons in order" in readme
+    words = ["no", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten"]
+    assert f"13 lessons, then {words[len(lessons) - 13]} that use them" in readme
+    fmt = (root / "docs" / "lessons-format.md").read_text(encoding="utf-8")
+    for directive in DIRECTIVES:
+        assert f"\n| `{directive}` |" in fmt, f"docs/lessons-format.md's table has no row for the '{directive}' block"
+
+
+@pytest.mark.parametrize("slug", ["checking-a-derivation", "beyond-two-links", "newton-euler", "control", "identification"])
+def test_the_third_editions_lessons_have_a_figure_exercises_and_concept_checks(slug: str) -> None:
+    """Issue 21: the five new lessons each come with a figure, exercises and concept checks, in this
+    order at the end of the course (what their exercises may show is test_gating's business)."""
+    kinds = [name for name, _, _ in _lesson(slug)[1]]
+    assert "figure" in kinds and kinds.count("exercise") >= 3 and kinds.count("concept") >= 3, (slug, kinds)
+    new = ["checking-a-derivation", "beyond-two-links", "newton-euler", "control", "identification"]
+    assert SLUGS[SLUGS.index("acrobot") + 1:] == new
