@@ -27,7 +27,7 @@ from lagrangelab.app.service import ModelService
 from lagrangelab.app.workers import WorkerContext, WorkerPool, check_job, derive_job
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.builtin import builtin_data, planar_arm
-from lagrangelab.core.model.model import DEFAULT_MODEL_LIMITS, model_key
+from lagrangelab.core.model.model import DEFAULT_MODEL_LIMITS, load_model, model_key
 from lagrangelab.core.symbolic.derivation import STEP_IDS
 from live_server import serve
 
@@ -114,8 +114,12 @@ def test_a_crashing_worker_is_replaced(pool):
 
 def test_progress_messages_arrive_before_the_result(pool):
     got: list[tuple[str, object]] = []
-    d, js = pool.run(derive_job, (builtin_data("pendulum"), DEFAULT_MODEL_LIMITS, ("step_json",)),
-                     on_message=lambda kind, data: got.append((kind, data)))
+    model = load_model(builtin_data("pendulum"), DEFAULT_MODEL_LIMITS)  # the server validates it, once
+    text, blob, work = pool.run(derive_job, (model_key(model.data), pickle.dumps(model), ("step_json",)),
+                                on_message=lambda kind, data: got.append((kind, data)))
+    d, js = pickle.loads(blob), json.loads(text)
+    assert work == {"serialized": 1, "pickled": 1}
+    assert [s["id"] for s in js["steps"]] == [data["id"] for _, data in got]  # streamed as sent
     assert [data["id"] for _, data in got] == [s.id for s in d.steps]
     assert {data["id"] for _, data in got} <= set(STEP_IDS)
     # independent check of the result: the pendulum's equation is m l² θ̈ + m g l sin θ
@@ -323,7 +327,7 @@ def test_a_builtin_is_derived_under_its_own_time_limit() -> None:
     class RecordingPool:
         def run(self, fn, args=(), *, timeout_s=None, on_message=None):
             seen.append(timeout_s)
-            return fn(lambda kind, data: None, *args)
+            return fn(WorkerContext(None), *args)  # a worker's context, no pipe (nothing is streamed)
 
     svc = build_service(config.Settings(builtin_derive_timeout_s=123.0))
     svc.use_pool(RecordingPool())

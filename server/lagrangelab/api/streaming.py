@@ -2,7 +2,8 @@
 
 The derivation itself runs where :meth:`ModelService.derive` runs it (a worker process with a
 time limit when the app has started its pool); the steps travel back over the worker's pipe as
-JSON and are relayed here as they arrive. A cached derivation replays its steps at once. Past
+JSON and are relayed here as they arrive (the first as soon as the worker has it, long before the
+derivation is done). A cached derivation replays its steps, as cached, at once. Past
 the time limit the stream ends with an ``error`` event carrying the contract's error body
 (``timeout``), since the 200 status has already been sent.
 
@@ -50,7 +51,7 @@ def _events(service: ModelService, spec: Any) -> Iterator[str]:
 
     def work() -> None:
         try:
-            service.derive(spec, on_step_json=lambda sj: events.put(("step", sj)))
+            service.ensure(spec, on_step_json=lambda sj: events.put(("step", sj)))
             events.put(("done", service.derive_json(spec)))
         except ModelError as err:
             events.put(("error", {"detail": err.as_dict()}))

@@ -4,12 +4,20 @@ Derivations are cached by model content (a SHA-256 of the model JSON), so asking
 the same model, built-in or custom, is a dictionary lookup; compiled numeric functions are
 cached by model content and parameter values. No web imports here.
 
+Each piece of a derivation's work is done once: the server validates a posted model once
+(:meth:`ModelService.load`) and sends the worker the validated model, pickled; the worker prints
+the derivation JSON once and pickles the derivation once; the server keeps those bytes (the
+answer, its gzipped form, the pickle), unpickles the derivation only when something needs the
+object (a simulation, a scene) and sends the same pickle to a worker that checks answers.
+:attr:`ModelService.stats` counts each (``validated``, ``serialized``, ``pickled``, ``unpickled``).
+
 There is no shared instance: :func:`lagrangelab.app.composition.build_service` builds one for the
 app, the CLI and the standalone 3D scenes.
 """
 
 from __future__ import annotations
 
+import gzip
 import json
 import logging
 import pickle
@@ -31,7 +39,7 @@ from lagrangelab.core.model.model import (
 )
 from lagrangelab.core.numeric.compiled import NumericModel, compile_numeric
 from lagrangelab.core.numeric.native import NativeCache, warm_numba
-from lagrangelab.core.output.serialize import Printers, derivation_json, step_json
+from lagrangelab.core.output.serialize import Printers, derivation_json, derivation_text, step_json
 from lagrangelab.core.symbolic.check import CheckResult, check_answer
 from lagrangelab.core.symbolic.derivation import Derivation, Step, derive_equations
 from lagrangelab.core.symbolic.extensions import COORDINATES, simulator_forms
@@ -39,6 +47,9 @@ from lagrangelab.core.symbolic.extensions import COORDINATES, simulator_forms
 __all__ = ["ModelService"]
 
 log = logging.getLogger("lagrangelab")
+
+#: gzip level of the cached derivation answers (the app's GZipMiddleware uses the same)
+GZIP_LEVEL = 5
 
 
 
@@ -101,7 +112,10 @@ class ModelService:
         self._models = _LRU(cache_size)
         self._failures = _LRU(cache_size)
         self._bytes = _LRU(cache_size)
-        self._pickles = _LRU(32)
+        self._gzip = _LRU(cache_size)
+        self._blobs = _LRU(cache_size)
+        #: how often each piece of work was done (see the module's docstring)
+        self.stats = {"validated": 0, "serialized": 0, "pickled": 0, "unpickled": 0}
         #: seconds a worker may spend checking one answer
         self.check_timeout_s = 10.0
         #: seconds a worker may spend deriving a built-in (trusted files; None: the pool's limit,
@@ -134,6 +148,7 @@ class ModelService:
                 return hit
         data = self.model_data(spec)  # refuses anything but an id or a dict: raw_key is set below
         model = load_model(data) if isinstance(spec, str) else load_model(data, self.limits)
+        self._count("validated")
         out = (model_key(model.data), model)
         assert raw_key is not None
         self._models.put(raw_key, out)
@@ -160,10 +175,8 @@ class ModelService:
         hit = self._loaded(spec)
         if hit is None:
             return None
-        d = self._derivations.get(hit[0])
-        if d is None:
-            return None
-        key = model_key(d.model.data) + repr(sorted((str(k), v) for k, v in d.model.parameters.items()))
+        model = hit[1]
+        key = model_key(model.data) + repr(sorted((str(k), v) for k, v in model.parameters.items()))
         return self._numeric.get(key)
 
     def list_models(self) -> list[dict[str, Any]]:
@@ -184,10 +197,14 @@ class ModelService:
         with self._guard:
             return self._locks.setdefault(key, threading.Lock())
 
+    def _count(self, name: str, k: int = 1) -> None:
+        with self._guard:
+            self.stats[name] += k
+
     def cached(self, spec: Any) -> Derivation | None:
-        """The cached derivation of ``spec`` if there is one (no work otherwise)."""
+        """The cached derivation of ``spec`` if there is one (no derivation otherwise)."""
         key, _ = self.load(spec)
-        return self._derivations.get(key)
+        return self._derivation(key)
 
     def derive(
         self,
@@ -195,42 +212,69 @@ class ModelService:
         on_step: Callable[[Step], None] | None = None,
         on_step_json: Callable[[dict[str, Any]], None] | None = None,
     ) -> Derivation:
-        """The derivation of ``spec``, computed once per model content.
+        """The derivation of ``spec``, computed once per model content (see :meth:`ensure`)."""
+        key = self.ensure(spec, on_step, on_step_json)
+        d = self._derivation(key)
+        if d is None:  # evicted since (a full cache under load): derive it again
+            d = self._derivation(self.ensure(spec))
+        assert d is not None
+        return d
+
+    def ensure(
+        self,
+        spec: Any,
+        on_step: Callable[[Step], None] | None = None,
+        on_step_json: Callable[[dict[str, Any]], None] | None = None,
+    ) -> str:
+        """The content key of ``spec``, once its derivation is cached (derived now if it was not).
 
         With a worker pool (:meth:`use_pool`, started by the app) the work runs in a worker
         process under the pool's time and memory limits (``ModelError`` ``timeout`` or
         ``too_large`` past them); without one it runs in the calling thread. ``on_step`` gets
         each completed step, ``on_step_json`` its JSON form, as they complete (all at once
-        for a cached derivation). A model that exceeded a limit is refused again at once for
-        a few minutes instead of being derived again.
+        for a cached derivation, from its cached JSON: nothing is printed again). A model that
+        exceeded a limit is refused again at once for a few minutes instead of being derived again.
         """
         key, model = self.load(spec)
-        hit = self._derivations.get(key)
-        if hit is None:
+        if not self._has(key):
             with self._lock(key):
-                hit = self._derivations.get(key)
-                if hit is None:
+                if not self._has(key):
                     self._refuse_recent_failure(key)
                     try:
                         limits = None if isinstance(spec, str) else self.limits
-                        return self._compute(key, model, limits, on_step, on_step_json)
+                        self._compute(key, model, limits, on_step, on_step_json)
+                        return key
                     except ModelError as err:
                         if err.code in ("timeout", "too_large") and not getattr(err, "transient", False):
                             self._failures.put(key, (time.monotonic(), err))
                         raise
-        self._replay(hit, on_step, on_step_json)
-        return hit
+        self._replay(key, on_step, on_step_json)
+        return key
 
-    def _replay(self, d: Derivation, on_step: Callable[[Step], None] | None,
+    def _has(self, key: str) -> bool:
+        return key in self._derivations or key in self._blobs
+
+    def _derivation(self, key: str) -> Derivation | None:
+        """The derivation object of ``key``: unpickled from the worker's bytes the first time."""
+        d = self._derivations.get(key)
+        if d is None:
+            blob = self._blobs.get(key)
+            if blob is None:
+                return None
+            d = pickle.loads(blob)
+            self._count("unpickled")
+            self._derivations.put(key, d)
+        return d
+
+    def _replay(self, key: str, on_step: Callable[[Step], None] | None,
                 on_step_json: Callable[[dict[str, Any]], None] | None) -> None:
-        if on_step is None and on_step_json is None:
-            return
-        printers = Printers.for_model(d.model)
-        for s in d.steps:
-            if on_step is not None:
+        if on_step is not None:
+            d = self._derivation(key)
+            for s in d.steps if d is not None else []:
                 on_step(s)
-            if on_step_json is not None:
-                on_step_json(step_json(s, printers))
+        if on_step_json is not None:
+            for sj in self._json_of(key)["steps"]:
+                on_step_json(sj)
 
     def _refuse_recent_failure(self, key: str) -> None:
         failed = self._failures.get(key)
@@ -241,7 +285,7 @@ class ModelService:
             self._failures.pop(key, None)
 
     def _compute(self, key: str, model: Model, limits: ModelLimits | None, on_step: Callable[[Step], None] | None,
-                 on_step_json: Callable[[dict[str, Any]], None] | None) -> Derivation:
+                 on_step_json: Callable[[dict[str, Any]], None] | None) -> None:
         pool = self.pool
         if pool is None:
             printers = Printers.for_model(model)
@@ -253,8 +297,11 @@ class ModelService:
                     on_step_json(step_json(step, printers))
 
             d = derive_equations(model, on_step=both if (on_step or on_step_json) else None)
+            if on_step_json is not None:  # its steps are printed: the rest now, with the same printers
+                self._bytes.put(key, derivation_text(d, printers))
+                self._count("serialized")
             self._derivations.put(key, d)
-            return d
+            return
         stream = tuple(n for n, cb in (("step", on_step), ("step_json", on_step_json)) if cb is not None)
 
         def forward(kind: str, data: Any) -> None:
@@ -264,30 +311,73 @@ class ModelService:
                 on_step_json(data)
 
         timeout_s = self.builtin_timeout_s if limits is None else None  # limits None: a built-in
-        d, js = pool.run(derive_job, (model.data, limits, stream), timeout_s=timeout_s, on_message=forward)
-        self._derivations.put(key, d)
-        self._json.put(key, js)
-        return d
+        validated = pickle.dumps(model, protocol=pickle.HIGHEST_PROTOCOL)
+        text, blob, work = pool.run(derive_job, (key, validated, stream), timeout_s=timeout_s, on_message=forward)
+        for name, k in work.items():
+            self._count(name, k)
+        self._bytes.put(key, text)
+        self._blobs.put(key, blob)
 
-    def derive_json(self, spec: Any) -> dict[str, Any]:
-        key, _ = self.load(spec)
+    def _json_of(self, key: str, spec: Any = None) -> dict[str, Any]:
+        """The derivation JSON of ``key`` (``spec`` derives it when it is not cached)."""
         hit = self._json.get(key)
         if hit is None:
-            d = self.derive(spec)
-            hit = self._json.get(key)  # filled by a worker
-            if hit is None:
+            text = self._bytes.get(key)
+            if text is None and spec is not None:
+                self.ensure(spec)
+                text = self._bytes.get(key)
+            if text is not None:
+                hit = json.loads(text)
+            else:
+                d = self._derivation(key) if spec is None else self.derive(spec)
+                if d is None:
+                    raise KeyError(key)
                 hit = derivation_json(d)
-                self._json.put(key, hit)
+                self._count("serialized")
+            self._json.put(key, hit)
         return hit
+
+    def derive_json(self, spec: Any) -> dict[str, Any]:
+        """The derivation of ``spec`` in the contract's JSON form (cached)."""
+        key, _ = self.load(spec)
+        return self._json_of(key, spec)
 
     def derive_json_bytes(self, spec: Any) -> bytes:
         """:meth:`derive_json` as UTF-8 JSON text, cached (what ``POST /api/derive`` sends)."""
         key, _ = self.load(spec)
         hit = self._bytes.get(key)
         if hit is None:
-            hit = json.dumps(self.derive_json(spec), separators=(",", ":"), allow_nan=False).encode()
-            self._bytes.put(key, hit)
+            self.ensure(spec)
+            hit = self._bytes.get(key)  # a worker's
+            if hit is None:
+                hit = json.dumps(self._json_of(key, spec), separators=(",", ":"), allow_nan=False).encode()
+                self._bytes.put(key, hit)
         return hit
+
+    def derive_json_gzip(self, spec: Any) -> bytes:
+        """:meth:`derive_json_bytes` gzipped, compressed once and cached."""
+        key, _ = self.load(spec)
+        hit = self._gzip.get(key)
+        if hit is None:
+            hit = gzip.compress(self.derive_json_bytes(spec), compresslevel=GZIP_LEVEL, mtime=0)
+            self._gzip.put(key, hit)
+        return hit
+
+    def cached_json_gzip(self, spec: Any) -> bytes | None:
+        """The gzipped derivation JSON of ``spec`` when already cached, else None (no work done)."""
+        hit = self._loaded(spec)
+        return None if hit is None else self._gzip.get(hit[0])
+
+    def derivation_blob(self, spec: Any) -> bytes:
+        """The pickled derivation of ``spec`` (what a worker that needs the derivation is sent):
+        the worker's own bytes, or pickled here once for a derivation made without a pool."""
+        key = self.ensure(spec)
+        blob = self._blobs.get(key)
+        if blob is None:
+            blob = pickle.dumps(self.derive(spec), protocol=pickle.HIGHEST_PROTOCOL)
+            self._count("pickled")
+            self._blobs.put(key, blob)
+        return blob
 
     # ---- checking answers ---------------------------------------------------------------------------
     def check_answer(self, spec: Any, target: Any, answer: Any, values: dict[str, float] | None = None) -> CheckResult:
@@ -296,12 +386,12 @@ class ModelService:
 
         With a pool this runs in a worker under :attr:`check_timeout_s` (an answer whose
         comparison would expand for minutes is a 422 ``timeout``); the worker keeps the
-        derivation, so it travels once per worker and model.
+        derivation (the one that derived it already has it), so it travels at most once per
+        worker and model, as the bytes the deriving worker pickled.
         """
-        d = self.derive(spec)
         if self.pool is None:
-            return check_answer(d, target, answer, values)
-        key = model_key(d.model.data)
+            return check_answer(self.derive(spec), target, answer, values)
+        key = self.ensure(spec)
         message = (f"Checking this answer took longer than {self.check_timeout_s:g} s; "
                    "write it in a simpler (factored) form.")
         try:
@@ -310,10 +400,7 @@ class ModelService:
             except ModelError as err:
                 if getattr(err, "exception_name", "") != "KeyError":
                     raise  # (a KeyError: this worker has not seen the derivation yet)
-            blob = self._pickles.get(key)
-            if blob is None:
-                blob = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
-                self._pickles.put(key, blob)
+            blob = self.derivation_blob(spec)
             return self.pool.run(check_job, (key, blob, target, answer, values), timeout_s=self.check_timeout_s)
         except ModelError as err:
             if err.code == "timeout" and not getattr(err, "transient", False):
@@ -340,7 +427,7 @@ class ModelService:
         for mid in model_ids if model_ids is not None else builtin_ids():
             t0 = time.perf_counter()
             try:
-                self.derive_json(mid)
+                self.derive_json_bytes(mid)
                 out[mid] = time.perf_counter() - t0
             except Exception as exc:  # noqa: BLE001 - warming is best effort
                 log.warning("could not warm %s: %s", mid, exc)

@@ -12,7 +12,11 @@ runs in a separate process:
   raises :class:`MemoryError` in the worker and the server answers ``too_large``;
 * the server side waits with :meth:`Connection.poll` (which releases the GIL) until the job's
   deadline; past it the worker is killed (SIGKILL) and replaced, and the caller gets a
-  :class:`~lagrangelab.core.errors.ModelError` ``timeout``.
+  :class:`~lagrangelab.core.errors.ModelError` ``timeout``;
+* a worker says ``("ready",)`` once it has imported :data:`PRELOAD` (the last of which derives
+  and prints a one-joint model, so the first real derivation finds sympy's and the printers'
+  code paths warm); :meth:`WorkerPool.start` waits for it, so a started pool answers its first
+  job at once instead of making it wait for the imports.
 
 A pipe per worker, rather than one shared queue, is deliberate: killing a process while it
 writes to a shared ``multiprocessing.Queue`` can leave the queue's lock held forever, while a
@@ -47,7 +51,7 @@ log = logging.getLogger("lagrangelab.app.workers")
 
 #: Modules the forkserver imports once, so that every forked worker starts warm.
 PRELOAD = ["lagrangelab.app.workers", "lagrangelab.core.symbolic.derivation", "lagrangelab.core.output.serialize",
-           "lagrangelab.core.symbolic.check"]
+           "lagrangelab.core.symbolic.check", "lagrangelab.app.warmup"]
 
 #: Environment of the worker processes: one BLAS thread (less address space, no
 #: oversubscription of a small machine) and a fixed hash seed, so that every replica prints
@@ -55,6 +59,8 @@ PRELOAD = ["lagrangelab.app.workers", "lagrangelab.core.symbolic.derivation", "l
 WORKER_ENV = {"PYTHONHASHSEED": "0", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 _EXIT_OUT_OF_MEMORY = 3
+#: seconds :meth:`WorkerPool.start` waits for each worker's imports (a loaded machine)
+READY_TIMEOUT_S = 120.0
 _OOM_PREFIX = "The derivation needs more memory"
 
 
@@ -109,6 +115,10 @@ def _worker_main(conn: Any, memory_mb: int) -> None:
     for name in PRELOAD:
         __import__(name)
     worker = WorkerContext(conn)
+    try:
+        conn.send_bytes(pickle.dumps(("ready",)))
+    except (OSError, EOFError):
+        return
     while True:
         try:
             job = conn.recv()
@@ -144,30 +154,39 @@ def _report_and_exit(conn: Any, message: tuple) -> None:
     os._exit(_EXIT_OUT_OF_MEMORY)
 
 
-def derive_job(send: Callable[[str, Any], None], data: dict[str, Any], limits: Any,
-               stream: tuple[str, ...]) -> tuple[Any, dict[str, Any]]:
-    """Validate and derive a model in the worker: ``(Derivation, derivation JSON)``.
+def derive_job(worker: WorkerContext, key: str, model: bytes,
+               stream: tuple[str, ...]) -> tuple[bytes, bytes, dict[str, int]]:
+    """Derive a model in the worker: ``(answer, derivation, work)``.
+
+    ``model`` is the pickled :class:`~lagrangelab.core.model.model.Model` the server has
+    validated (it is not parsed or validated again here). ``answer`` is the derivation JSON as
+    ``POST /api/derive`` sends it (compact UTF-8 text, printed once, with the printers the
+    streamed steps used), ``derivation`` the pickled
+    :class:`~lagrangelab.core.symbolic.records.Derivation` (pickled once: the server keeps the
+    bytes, unpickles them only when it needs the object, and sends the same bytes to a worker
+    that checks answers); ``work`` counts what the job did (``serialized``, ``pickled``). The
+    worker keeps the derivation under ``key`` for checking answers (:meth:`WorkerContext.keep`).
 
     ``stream`` names the progress messages wanted: ``"step"`` sends each completed
     :class:`~lagrangelab.core.symbolic.derivation.Step`, ``"step_json"`` its JSON form (for server-sent events).
     Everything a model's structure calls for (its speeds, a floating planar body's commentary)
     is part of the derivation itself, so nothing needs to travel with the job.
     """
-    from lagrangelab.core.model.model import DEFAULT_MODEL_LIMITS, load_model
-    from lagrangelab.core.output.serialize import Printers, derivation_json, step_json
+    from lagrangelab.core.output.serialize import Printers, derivation_text, step_json
     from lagrangelab.core.symbolic.derivation import derive_equations
 
-    model = load_model(data, limits or DEFAULT_MODEL_LIMITS)
-    printers = Printers.for_model(model)  # what the streamed steps print, the JSON reuses
+    loaded = pickle.loads(model)
+    printers = Printers.for_model(loaded)  # what the streamed steps print, the JSON reuses
 
     def on_step(step: Any) -> None:
         if "step" in stream:
-            send("step", step)
+            worker("step", step)
         if "step_json" in stream:
-            send("step_json", step_json(step, printers))
+            worker("step_json", step_json(step, printers))
 
-    d = derive_equations(model, on_step=on_step if stream else None)
-    return d, derivation_json(d, printers)
+    d = derive_equations(loaded, on_step=on_step if stream else None)
+    worker.keep(key, d)
+    return derivation_text(d, printers), pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL), {"serialized": 1, "pickled": 1}
 
 
 def check_job(worker: WorkerContext, key: str, derivation: bytes | None, target: Any, answer: Any,
@@ -246,6 +265,8 @@ class WorkerPool:
 
                 forkserver.ensure_running()
             workers = [self._spawn() for _ in range(self.size)]
+        for w in workers:
+            _await_ready(w, READY_TIMEOUT_S)
         with self._cond:
             self._all.extend(workers)
             self._idle.extend(workers)
@@ -359,6 +380,8 @@ class WorkerPool:
                 reason = "ran out of memory" if code in (_EXIT_OUT_OF_MEMORY, -signal.SIGKILL) else f"stopped (exit code {code})"
                 return None, ModelError("too_large", f"The derivation {reason}; try a smaller model.", "model"), False
             kind = message[0]
+            if kind == "ready":  # a replacement worker that had not said so yet
+                continue
             if kind == "msg":
                 if on_message is not None:
                     on_message(message[1], message[2])
@@ -404,6 +427,16 @@ class WorkerPool:
             self._all.append(replacement)
             self._idle.append(replacement)
             self._cond.notify()
+
+
+def _await_ready(worker: _Worker, timeout_s: float) -> None:
+    """Wait until ``worker`` says it is ready (its imports done), at most ``timeout_s``; a worker
+    that does not (or died) is left to the job loop, which replaces a dead one."""
+    with contextlib.suppress(EOFError, OSError):
+        if worker.conn.poll(timeout_s):
+            message = pickle.loads(worker.conn.recv_bytes())
+            if message[0] != "ready":  # pragma: no cover - the loop's first message is always this
+                log.warning("worker %s said %r before it was ready", worker.proc.pid, message[0])
 
 
 def _transient(err: ModelError) -> ModelError:

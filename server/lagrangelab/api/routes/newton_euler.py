@@ -9,7 +9,6 @@ model content and parameter values.
 from __future__ import annotations
 
 import json
-import pickle
 import threading
 from collections import OrderedDict
 from typing import Any
@@ -48,13 +47,12 @@ def _compute(service: ModelService, spec: Any, params: dict[str, float] | None) 
         hit = _CACHE.get(cache_key)
     if hit is not None:
         return hit
-    d = service.derive(spec)
     if service.pool is None:
+        d = service.derive(spec)
         out = newton_euler_json(d, d.model.defaults(params))
     else:
         timeout = service.builtin_timeout_s if isinstance(spec, str) else None
-        out = service.pool.run(newton_euler_job, (pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL), params),
-                               timeout_s=timeout)
+        out = service.pool.run(newton_euler_job, (service.derivation_blob(spec), params), timeout_s=timeout)
     with _LOCK:
         _CACHE[cache_key] = out
         while len(_CACHE) > _CACHE_SIZE:

@@ -7,6 +7,7 @@ sections of the registered extensions (``speeds``, ``body_frame``, ``nonholonomi
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 from lagrangelab.core.output.forms import (
@@ -23,7 +24,8 @@ from lagrangelab.core.output.forms import (
 from lagrangelab.core.output.sections import extension_sections
 from lagrangelab.core.symbolic.records import Derivation
 
-__all__ = ["Printers", "expr_json", "equation_json", "step_json", "derivation_json", "BIG_LATEX_CHARS",
+__all__ = ["Printers", "expr_json", "equation_json", "step_json", "derivation_json", "derivation_text",
+           "BIG_LATEX_CHARS",
            "SUMMARY_LATEX_CHARS", "ROUNDED_DIGITS"]
 
 
@@ -97,3 +99,8 @@ def derivation_json(d: Derivation, printers: Printers | None = None) -> dict[str
     out |= extension_sections(d, names)
     return out
 
+
+
+def derivation_text(d: Derivation, printers: Printers | None = None) -> bytes:
+    """:func:`derivation_json` as the compact UTF-8 JSON text ``POST /api/derive`` sends."""
+    return json.dumps(derivation_json(d, printers), separators=(",", ":"), allow_nan=False).encode()

@@ -1,0 +1,160 @@
+"""Benchmark: a derivation over HTTP, cold, against the same derivation in process.
+
+For planar n-link arms (``planar_arm(n)``, n = 2..6, as ``bench/derive.py`` builds them) and the
+built-in URDF robots (``double_pendulum``, ``pan_tilt``, ``elbow_arm``, ``six_axis_arm``), in one run:
+
+* in process: ``derive_equations`` alone (a fresh ``spawn`` process, a warm-up on a one-joint
+  arm, sympy's cache cleared: ``bench/derive.py``'s protocol), and, in the same process after
+  it, what it costs to make the answer (``derivation_json`` and the JSON text);
+* cold ``POST /api/derive`` on a new server each time (uvicorn on 127.0.0.1, the app's default
+  worker pool, nothing derived before; the client accepts gzip): seconds, the answer's size raw
+  and as sent (gzipped), and the ratio to the in-process derivation;
+* cold ``POST /api/derive?stream=true`` (what the workbench uses), on another new server: when
+  the first step arrives, the last step, and the ``done`` event, each from the request's start;
+* the same ``POST /api/derive`` again, cached (median of 20).
+
+    PYTHONPATH=server .venv/bin/python bench/derive_http.py [--max-n 6] [--repeat 1] [--only six]
+
+Ratios are HTTP / in process: the issue's target is at most 1.2 for the cold POST and for the
+stream's last step, and the first step in under 0.5 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT / "server"), str(ROOT / "bench")]
+
+URDF_ROBOTS = ["double_pendulum", "pan_tilt", "elbow_arm", "six_axis_arm"]
+
+
+def _model(case: str) -> Any:
+    """What the request posts as ``model``: a built-in id, or a planar arm's data."""
+    from lagrangelab.core import planar_arm
+
+    return planar_arm(int(case[len("planar_"):])) if case.startswith("planar_") else case
+
+
+def _in_process(case: str, out: Any) -> None:
+    import sympy as sp
+    from sympy.core.cache import clear_cache
+
+    from lagrangelab.core import derive_equations, load_model, planar_arm
+    from lagrangelab.core.model.builtin import builtin_data
+    from lagrangelab.core.output.serialize import derivation_json
+
+    derive_equations(load_model(planar_arm(1)))
+    clear_cache()
+    spec = _model(case)
+    model = load_model(builtin_data(spec) if isinstance(spec, str) else spec)
+    t0 = time.perf_counter()
+    d = derive_equations(model)
+    derive_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    text = json.dumps(derivation_json(d), separators=(",", ":"), allow_nan=False).encode()
+    json_s = time.perf_counter() - t0
+    out.put({"derive_s": derive_s, "json_s": json_s, "bytes": len(text), "sympy": sp.__version__})
+
+
+def in_process(case: str) -> dict[str, float]:
+    ctx = mp.get_context("spawn")
+    out = ctx.Queue()
+    proc = ctx.Process(target=_in_process, args=(case, out))
+    proc.start()
+    result = out.get(timeout=900)
+    proc.join()
+    return result
+
+
+def cold_post(case: str) -> dict[str, float]:
+    import httpx
+    from derive import _Server  # bench/derive.py: the app on uvicorn in a thread, a fresh data dir
+
+    with _Server(300.0) as base, httpx.Client(base_url=base, timeout=900) as client:
+        t0 = time.perf_counter()
+        r = client.post("/api/derive", json={"model": _model(case)})
+        seconds = time.perf_counter() - t0
+        r.raise_for_status()
+        cached = []
+        for _ in range(20):
+            t1 = time.perf_counter()
+            client.post("/api/derive", json={"model": _model(case)}).raise_for_status()
+            cached.append(time.perf_counter() - t1)
+        return {"post_s": seconds, "raw": len(r.content), "sent": r.num_bytes_downloaded,
+                "gzip": r.headers.get("content-encoding") == "gzip", "cached_s": statistics.median(cached)}
+
+
+def cold_stream(case: str) -> dict[str, float]:
+    import httpx
+    from derive import _Server
+
+    with _Server(300.0) as base, httpx.Client(base_url=base, timeout=900) as client:
+        t0 = time.perf_counter()
+        first = last = done = None
+        steps = 0
+        with client.stream("POST", "/api/derive", params={"stream": "true"}, json={"model": _model(case)}) as r:
+            r.raise_for_status()
+            for line in r.iter_lines():
+                if line == "event: step":
+                    steps += 1
+                    last = time.perf_counter() - t0
+                    first = last if first is None else first
+                elif line == "event: done":
+                    done = time.perf_counter() - t0
+                elif line == "event: error":
+                    raise RuntimeError(f"{case}: the stream ended with an error")
+        return {"first_s": first, "last_s": last, "done_s": done, "steps": steps}
+
+
+def _median(runs: list[dict[str, Any]], key: str) -> float:
+    return statistics.median(r[key] for r in runs)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--max-n", type=int, default=6, help="largest planar arm")
+    parser.add_argument("--repeat", type=int, default=1, help="runs per case (medians are printed)")
+    parser.add_argument("--only", default="", help="only the cases whose name contains this")
+    args = parser.parse_args()
+    import subprocess
+
+    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
+                            text=True).stdout.strip()
+    load = os.getloadavg()
+    print(f"commit {commit or '?'}, {mp.cpu_count()} cores, load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
+    cases = [f"planar_{n}" for n in range(2, args.max_n + 1)] + URDF_ROBOTS
+    cases = [c for c in cases if args.only in c]
+    print(f"{'model':<16} {'derive s':>8} {'+json s':>8} {'POST s':>8} {'POST/d':>7} {'raw kB':>8} {'sent kB':>8} "
+          f"{'cached ms':>9} {'1st step s':>10} {'last s':>7} {'last/d':>7} {'done s':>7}")
+    ratios = []
+    for case in cases:
+        local = [in_process(case) for _ in range(args.repeat)]
+        post = [cold_post(case) for _ in range(args.repeat)]
+        stream = [cold_stream(case) for _ in range(args.repeat)]
+        d = _median(local, "derive_s")
+        p = _median(post, "post_s")
+        last = _median(stream, "last_s")
+        ratios.append((case, p / d, last / d))
+        print(f"{case:<16} {d:8.2f} {_median(local, 'json_s'):8.2f} {p:8.2f} {p / d:7.2f} "
+              f"{_median(post, 'raw') / 1000:8.0f} {_median(post, 'sent') / 1000:8.0f} "
+              f"{_median(post, 'cached_s') * 1000:9.1f} {_median(stream, 'first_s'):10.2f} {last:7.2f} "
+              f"{last / d:7.2f} {_median(stream, 'done_s'):7.2f}", flush=True)
+    worst = max(ratios, key=lambda r: r[1])
+    print(f"\nPOST / in process: median {statistics.median(r[1] for r in ratios):.2f}, worst {worst[1]:.2f} ({worst[0]}); "
+          f"stream's last step / in process: median {statistics.median(r[2] for r in ratios):.2f} "
+          f"(target: at most 1.2 each)")
+    load = os.getloadavg()
+    print(f"load average at the end {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
