@@ -11,9 +11,12 @@ built-in URDF robots (``double_pendulum``, ``pan_tilt``, ``elbow_arm``, ``six_ax
   and as sent (gzipped), and the ratio to the in-process derivation;
 * cold ``POST /api/derive?stream=true`` (what the workbench uses), on another new server: when
   the first step arrives, the last step, and the ``done`` event, each from the request's start;
-* the same ``POST /api/derive`` again, cached (median of 20).
+* the same ``POST /api/derive`` again, cached (median of 20);
+* the workbench (headless Chromium, the system's chromium) on another new server: the model put
+  in its JSON editor, "Derive" pressed; when the first step is on the page and when the last is
+  (the "Derived in" message), timed in the page from the click.
 
-    PYTHONPATH=server .venv/bin/python bench/derive_http.py [--max-n 6] [--repeat 1] [--only six]
+    PYTHONPATH=server .venv/bin/python bench/derive_http.py [--max-n 6] [--repeat 1] [--only six] [--no-browser]
 
 Ratios are HTTP / in process: the issue's target is at most 1.2 for the cold POST and for the
 stream's last step, and the first step in under 0.5 s.
@@ -22,9 +25,11 @@ stream's last step, and the first step in under 0.5 s.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import multiprocessing as mp
 import os
+import re
 import statistics
 import sys
 import time
@@ -115,6 +120,51 @@ def cold_stream(case: str) -> dict[str, float]:
         return {"first_s": first, "last_s": last, "done_s": done, "steps": steps}
 
 
+#: times the workbench's derive in the page: from the click to the first step and to "Derived in"
+_WORKBENCH_JS = """() => new Promise((resolve) => {
+  const box = document.getElementById("derivation"), msg = document.getElementById("run-message");
+  let first = null, t0 = 0;
+  const seen = () => {
+    if (first === null && box.querySelector(".step")) first = performance.now() - t0;
+    if (msg.dataset.kind === "ok" || msg.dataset.kind === "error") {
+      obs.disconnect();
+      resolve({first, last: performance.now() - t0, kind: msg.dataset.kind, text: msg.textContent});
+    }
+  };
+  const obs = new MutationObserver(seen);
+  obs.observe(box, {childList: true});
+  obs.observe(msg, {attributes: true, childList: true, characterData: true});
+  t0 = performance.now();
+  document.getElementById("derive").click();
+})"""
+
+
+def workbench(case: str, browser: Any) -> dict[str, float]:
+    import httpx
+    from derive import _Server
+
+    with _Server(300.0) as base:
+        spec = _model(case)
+        data = httpx.get(f"{base}/api/models/{spec}", timeout=60).json() if isinstance(spec, str) else spec
+        context = browser.new_context(viewport={"width": 1280, "height": 900})
+        try:
+            page = context.new_page()
+            page.set_default_timeout(600_000)
+            page.goto(f"{base}/workbench", wait_until="load")
+            page.wait_for_selector("html[data-ready]", state="attached")
+            from playwright.sync_api import expect
+
+            expect(page.locator("#model-form")).not_to_have_attribute("aria-busy", "true", timeout=120_000)
+            page.fill("#json", json.dumps(data))
+            expect(page.locator("#coordinates")).to_have_value(re.compile(re.escape(data["coordinates"][0])), timeout=60_000)
+            out = page.evaluate(_WORKBENCH_JS)
+        finally:
+            context.close()
+    if out["kind"] != "ok":
+        raise RuntimeError(f"{case}: the workbench said {out['text']}")
+    return {"wb_first_s": out["first"] / 1000, "wb_last_s": out["last"] / 1000}
+
+
 def _median(runs: list[dict[str, Any]], key: str) -> float:
     return statistics.median(r[key] for r in runs)
 
@@ -124,6 +174,7 @@ def main() -> None:
     parser.add_argument("--max-n", type=int, default=6, help="largest planar arm")
     parser.add_argument("--repeat", type=int, default=1, help="runs per case (medians are printed)")
     parser.add_argument("--only", default="", help="only the cases whose name contains this")
+    parser.add_argument("--no-browser", action="store_true", help="skip the workbench in Chromium")
     args = parser.parse_args()
     import subprocess
 
@@ -134,26 +185,45 @@ def main() -> None:
     cases = [f"planar_{n}" for n in range(2, args.max_n + 1)] + URDF_ROBOTS
     cases = [c for c in cases if args.only in c]
     print(f"{'model':<16} {'derive s':>8} {'+json s':>8} {'POST s':>8} {'POST/d':>7} {'raw kB':>8} {'sent kB':>8} "
-          f"{'cached ms':>9} {'1st step s':>10} {'last s':>7} {'last/d':>7} {'done s':>7}")
+          f"{'cached ms':>9} {'1st step s':>10} {'last s':>7} {'last/d':>7} {'done s':>7} {'wb 1st s':>8} {'wb last s':>9} "
+          f"{'wb/d':>6}")
     ratios = []
-    for case in cases:
-        local = [in_process(case) for _ in range(args.repeat)]
-        post = [cold_post(case) for _ in range(args.repeat)]
-        stream = [cold_stream(case) for _ in range(args.repeat)]
-        d = _median(local, "derive_s")
-        p = _median(post, "post_s")
-        last = _median(stream, "last_s")
-        ratios.append((case, p / d, last / d))
-        print(f"{case:<16} {d:8.2f} {_median(local, 'json_s'):8.2f} {p:8.2f} {p / d:7.2f} "
-              f"{_median(post, 'raw') / 1000:8.0f} {_median(post, 'sent') / 1000:8.0f} "
-              f"{_median(post, 'cached_s') * 1000:9.1f} {_median(stream, 'first_s'):10.2f} {last:7.2f} "
-              f"{last / d:7.2f} {_median(stream, 'done_s'):7.2f}", flush=True)
+    with contextlib.ExitStack() as stack:
+        browser = None if args.no_browser else _browser(stack)
+        for case in cases:
+            local = [in_process(case) for _ in range(args.repeat)]
+            post = [cold_post(case) for _ in range(args.repeat)]
+            stream = [cold_stream(case) for _ in range(args.repeat)]
+            bench = [workbench(case, browser) for _ in range(args.repeat)] if browser else []
+            d = _median(local, "derive_s")
+            p = _median(post, "post_s")
+            last = _median(stream, "last_s")
+            wb = (f"{_median(bench, 'wb_first_s'):8.2f} {_median(bench, 'wb_last_s'):9.2f} "
+                  f"{_median(bench, 'wb_last_s') / d:6.2f}") if bench else ""
+            ratios.append((case, p / d, last / d, _median(bench, "wb_last_s") / d if bench else None))
+            print(f"{case:<16} {d:8.2f} {_median(local, 'json_s'):8.2f} {p:8.2f} {p / d:7.2f} "
+                  f"{_median(post, 'raw') / 1000:8.0f} {_median(post, 'sent') / 1000:8.0f} "
+                  f"{_median(post, 'cached_s') * 1000:9.1f} {_median(stream, 'first_s'):10.2f} {last:7.2f} "
+                  f"{last / d:7.2f} {_median(stream, 'done_s'):7.2f} {wb}", flush=True)
     worst = max(ratios, key=lambda r: r[1])
     print(f"\nPOST / in process: median {statistics.median(r[1] for r in ratios):.2f}, worst {worst[1]:.2f} ({worst[0]}); "
-          f"stream's last step / in process: median {statistics.median(r[2] for r in ratios):.2f} "
-          f"(target: at most 1.2 each)")
+          f"stream's last step / in process: median {statistics.median(r[2] for r in ratios):.2f}"
+          + (f"; workbench's last step / in process: median {statistics.median(r[3] for r in ratios):.2f}"
+             if ratios and ratios[0][3] is not None else "") + " (target: at most 1.2 each)")
     load = os.getloadavg()
     print(f"load average at the end {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
+
+
+def _browser(stack: contextlib.ExitStack) -> Any:
+    import shutil
+
+    from playwright.sync_api import sync_playwright
+
+    p = stack.enter_context(sync_playwright())
+    browser = p.chromium.launch(executable_path=shutil.which("chromium"),
+                                args=["--no-sandbox", "--disable-background-networking", "--enable-unsafe-swiftshader"])
+    stack.callback(browser.close)
+    return browser
 
 
 if __name__ == "__main__":

@@ -249,7 +249,10 @@ def test_workbench_derives_a_model_edited_in_the_form(tab: Tab) -> None:
     page.click("#derive")
     steps = page.locator("#derivation .step")
     expect(steps.first).to_be_visible()
+    expect(page.locator("#run-message")).to_have_attribute("data-kind", "ok")  # every step has arrived
     assert steps.count() >= 15
+    # the steps were streamed: each shown as the server had it (issue 22)
+    assert any(u.startswith(tab.base + "/api/derive?stream=true") for u in tab.requests), tab.requests
     # the step's equations (its text carries math too): the equation list's first entry
     equation = page.locator('#derivation [data-step="euler_lagrange"] li.equation annotation').first.text_content()
     # tau = m l^2 theta'' + g l m sin(theta) + k theta: the spring term is there

@@ -65,6 +65,69 @@ export function derivation(model) {
   return derivations.get(key);
 }
 
+/** The derivation of a model streamed (POST /api/derive?stream=true): `onStep(step)` for each step
+ * as soon as the server has it, then resolves to the whole derivation (the "done" event: what
+ * derivation() answers, memoised with it); rejects with ApiError (an "error" event carries the
+ * contract's error body). A derivation this page already has is replayed at once. */
+export async function derivationSteps(model, onStep) {
+  const key = typeof model === "string" ? model : JSON.stringify(model);
+  if (derivations.has(key)) {
+    const d = await derivations.get(key);
+    for (const step of d.steps) onStep(step);
+    return d;
+  }
+  const promise = streamDerivation(model, onStep);
+  promise.catch(() => derivations.delete(key)); // a failure may be retried
+  derivations.set(key, promise);
+  return promise;
+}
+
+async function streamDerivation(model, onStep) {
+  let response;
+  try {
+    response = await fetch(url("/api/derive?stream=true"), {
+      method: "POST",
+      headers: { Accept: "text/event-stream", "Content-Type": "application/json" },
+      body: JSON.stringify({ model }),
+    });
+  } catch (_) {
+    throw new ApiError(0, "network", "The server cannot be reached; is it still running?", "");
+  }
+  if (!response.ok) throw await errorOf(response);
+  const reader = response.body.getReader();
+  const decoder = new TextDecoder();
+  let buffer = "";
+  for (;;) {
+    const { value, done } = await reader.read();
+    if (done) break;
+    buffer += decoder.decode(value, { stream: true });
+    let cut;
+    while ((cut = buffer.indexOf("\n\n")) >= 0) {
+      const event = parseEvent(buffer.slice(0, cut));
+      buffer = buffer.slice(cut + 2);
+      if (!event) continue; // a comment (the server's heartbeat)
+      if (event.name === "step") onStep(event.data);
+      else if (event.name === "done") return event.data;
+      else if (event.name === "error") {
+        const detail = (event.data && event.data.detail) || {};
+        throw new ApiError(422, detail.error || "server_error", detail.message || "The derivation failed.", detail.where);
+      }
+    }
+  }
+  throw new ApiError(0, "network", "The derivation's stream ended before it was done; try again.", "");
+}
+
+/** {name, data} of one server-sent event's text ("event: …" and "data: …" lines), or null. */
+function parseEvent(block) {
+  let name = "message";
+  const data = [];
+  for (const line of block.split("\n")) {
+    if (line.startsWith("event: ")) name = line.slice(7);
+    else if (line.startsWith("data: ")) data.push(line.slice(6));
+  }
+  return data.length ? { name, data: JSON.parse(data.join("\n")) } : null;
+}
+
 /** A human sentence for an error (ApiError or anything thrown). */
 export function describe(err) {
   if (err instanceof ApiError) {

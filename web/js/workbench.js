@@ -1,6 +1,6 @@
 // The workbench: a model form and its JSON kept in sync; derive, simulate and export it.
 
-import { api, ApiError, derivation, describe, url } from "./api.js";
+import { api, ApiError, derivationSteps, describe, url } from "./api.js";
 import { escapeHTML } from "./math.js";
 import { stepSection } from "./blocks.js";
 import { Chart, PhaseChart, inverseSeries, multiplierNames, simulationSeries } from "./plot.js";
@@ -370,16 +370,32 @@ function propertyList(props) {
   return ul;
 }
 
+// Each step is shown as soon as the server has it (the derivation streamed); the heading and the
+// properties once it is done. The previous derivation stays until the first new step arrives,
+// and comes back if this one fails.
 async function derive() {
   message($("run-message"), "Deriving… (a large model can take a few seconds)", "info");
   const start = performance.now();
-  const d = await derivation(JSON.parse(JSON.stringify(model)));
   const box = $("derivation");
-  box.replaceChildren();
+  const previous = [...box.childNodes];
   const h = document.createElement("h3");
+  h.textContent = `Derivation of ${model.title || model.name || "the model"}`;
+  let shown = 0;
+  let d;
+  try {
+    d = await derivationSteps(JSON.parse(JSON.stringify(model)), (step) => {
+      if (shown === 0) box.replaceChildren(h);
+      box.append(stepSection(step, { heading: "h4" }));
+      shown += 1;
+      if (step.total) message($("run-message"), `Deriving… ${shown} of ${step.total} steps`, "info");
+    });
+  } catch (err) {
+    box.replaceChildren(...previous);
+    throw err;
+  }
+  if (shown === 0) box.replaceChildren(h);
   h.textContent = `Derivation of ${d.title || d.model || "the model"}`;
-  box.append(h, propertyList(d.properties || {}));
-  for (const step of d.steps) box.append(stepSection(step, { heading: "h4" }));
+  h.after(propertyList(d.properties || {}));
   message($("run-message"), `Derived in ${((performance.now() - start) / 1000).toFixed(1)} s: ${d.steps.length} steps.`, "ok");
 }
 
