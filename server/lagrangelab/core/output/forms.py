@@ -22,6 +22,7 @@ import sympy as sp
 from sympy.printing.latex import LatexPrinter
 from sympy.printing.str import StrPrinter
 
+from lagrangelab.core.output.term_order import TermOrder
 from lagrangelab.core.symbolic.records import Equation, Step
 
 __all__ = ["Printers", "expr_json", "equation_json", "step_json", "symbol_roles", "christoffel_json", "BIG_LATEX_CHARS",
@@ -59,7 +60,35 @@ class _Memo:
 
 
 class _MemoLatex(_Memo, LatexPrinter):
-    pass
+    """LaTeX, memoised, with sympy's term order computed by :class:`.term_order.TermOrder`
+    (the same order, its repeated work done once)."""
+
+    def _terms(self) -> TermOrder:
+        return self.__dict__.setdefault("_term_order", TermOrder())
+
+    def _as_ordered_terms(self, expr: Any, order: Any = None) -> list:
+        if (order or self.order) is None and expr.is_Add:
+            terms = self._terms().ordered(expr)
+            if terms is not None:
+                return terms
+        return super()._as_ordered_terms(expr, order=order)
+
+    def _print_Add(self, expr: Any, order: Any = None) -> str:
+        """sympy's ``LatexPrinter._print_Add`` with the minus signs' work memoised."""
+        tex = ""
+        for i, term in enumerate(self._as_ordered_terms(expr, order=order)):
+            if i:
+                negated = self._terms().negated(term)
+                if negated is not None:
+                    tex += " - "
+                    term = negated
+                else:
+                    tex += " + "
+            term_tex = self._print(term)
+            if self._needs_add_brackets(term):
+                term_tex = r"\left(" + term_tex + r"\right)"
+            tex += term_tex
+        return tex
 
 
 class _MemoStr(_Memo, StrPrinter):
