@@ -231,8 +231,9 @@ def test_a_second_derive_is_a_cache_hit(client: TestClient, service: ModelServic
     first = client.post("/api/derive", json={"model": model})
     after_first = dict(service.stats)
     assert first.status_code == 200
-    assert {k: after_first[k] - before[k] for k in before} == {
-        "derivations": 1, "json_documents": 1, "json_encodings": 1, "models_loaded": 1}
+    done = {k: after_first[k] - before[k] for k in before}
+    # validated and derived once, its JSON made once (here or by a worker) and never pickled back
+    assert done["validated"] == done["derivations"] == 1 and done["serialized"] == 1 and done["unpickled"] == 0
     second = client.post("/api/derive", json={"model": copy.deepcopy(model)})
     assert second.status_code == 200 and second.content == first.content
     assert service.stats == after_first
