@@ -34,6 +34,23 @@ def test_katex_and_derive_answers_come_gzipped(client):
     assert "content-encoding" not in plain.headers
 
 
+def test_cached_derivations_and_pages_are_gzipped_once(client):
+    """Fifty students on one lesson: its page and its derivation are compressed once, not per
+    request (api/compression.py), and decode to the very bytes sent uncompressed."""
+    squeeze = client.app.state.gzip_once
+    plain = {"Accept-Encoding": "identity"}
+    for method, url, body in (("POST", "/api/derive", {"model": "two_link_arm"}), ("GET", "/lessons/acrobot", None),
+                              ("GET", "/", None)):
+        reference = client.request(method, url, json=body, headers=plain)
+        assert "content-encoding" not in reference.headers and reference.headers["vary"] == "Accept-Encoding", url
+        before = squeeze.compressions
+        for _ in range(5):
+            r = client.request(method, url, json=body, headers=GZIP)
+            assert r.headers["content-encoding"] == "gzip" and r.headers["vary"] == "Accept-Encoding", url
+            assert r.content == reference.content, url  # (httpx decodes the gzip)
+        assert squeeze.compressions - before <= 1, url
+
+
 def test_a_lesson_page_names_hashed_assets_cached_for_a_year(client):
     page = client.get("/lessons/acrobot").text
     urls = re.findall(r'(?:src|href)="(/static/[^"]+)"', page)

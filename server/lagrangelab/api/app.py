@@ -10,6 +10,8 @@
 * ``classes``: the :class:`~lagrangelab.classes.service.ClassService` (the class database, the
   session secret, the service as checker, the lessons' exercises);
 * ``pages``: the rendered course and lesson pages (:class:`~lagrangelab.api.routes.pages.RenderedPages`);
+* ``gzip_once``: the gzipped form of the bodies sent again and again (cached derivations, pages:
+  :class:`~lagrangelab.api.compression.GzipOnce`);
 * ``worker_pool``: set by the lifespan (``api/lifespan.py``) while the app runs.
 
 Routes reach them through the dependencies of ``api/deps.py``.
@@ -20,11 +22,11 @@ from __future__ import annotations
 from fastapi import FastAPI, Request
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse
-from starlette.middleware.gzip import GZipMiddleware
 
 from lagrangelab import __version__
 from lagrangelab.api import security
 from lagrangelab.api.assets import VersionedStatic
+from lagrangelab.api.compression import GzipOnce, QuickGzip
 from lagrangelab.api.errors import install_error_handlers
 from lagrangelab.api.lifespan import lifespan
 from lagrangelab.api.routes import check, derive, evaluate, instructor, lqr, models
@@ -68,9 +70,10 @@ def create_app(settings: Settings | None = None, *, service: ModelService | None
     _build_state(app, s, service, lessons, classes)
     install_error_handlers(app)
     security.install(app, s)  # limits, security headers, request log (api/security.py)
-    # outermost: compresses what a browser may take gzipped (katex.min.js 273 kB → 77 kB, derive
-    # answers); never an event stream (text/event-stream is in Starlette's excluded types)
-    app.add_middleware(GZipMiddleware, minimum_size=1024, compresslevel=5)
+    # outermost: compresses what a browser may take gzipped (katex.min.js 273 kB → 77 kB) at level
+    # 1; cached derivations and pages come gzipped once already (api/compression.py); never an
+    # event stream (text/event-stream is in Starlette's excluded types)
+    app.add_middleware(QuickGzip)
     _include_routes(app)
     app.state.lessons.library()  # read the lessons now: their problems are logged at start-up
     return app
@@ -87,6 +90,7 @@ def _build_state(app: FastAPI, settings: Settings, service: ModelService | None,
     app.state.scene_host = SceneHost(SceneCatalog(svc))
     app.state.classes = classes if classes is not None else build_class_service(settings, svc, app.state.lessons)
     app.state.pages = page_routes.RenderedPages()
+    app.state.gzip_once = GzipOnce()
     app.state.worker_pool = None
 
 

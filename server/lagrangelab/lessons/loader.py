@@ -179,21 +179,23 @@ class LessonStore:
         self._signature: tuple = ()
 
     def _stat(self) -> tuple:
-        try:
-            entries = sorted(self.folder.iterdir())
-            if (self.folder / "models").is_dir():  # the model files the lessons derive
-                entries += sorted((self.folder / "models").glob("*.json"))
-        except OSError:
-            return ()
-        out = []
-        for p in entries:
-            if p.suffix in (".md", ".yaml", ".json"):
-                try:
-                    st = p.stat()
-                except OSError:
-                    continue
-                out.append((p.name, st.st_mtime_ns, st.st_size))
-        return tuple(out)
+        """(name, mtime, size) of each lesson, index and model file: compared at every page
+        request, so read with ``os.scandir`` (a stat per file, no path objects)."""
+        out: list[tuple[str, int, int]] = []
+        for folder, suffixes in ((self.folder, (".md", ".yaml", ".json")), (self.folder / "models", (".json",))):
+            try:
+                with os.scandir(folder) as entries:
+                    for entry in entries:
+                        if entry.name.endswith(suffixes):
+                            try:
+                                st = entry.stat()
+                            except OSError:
+                                continue
+                            out.append((entry.path, st.st_mtime_ns, st.st_size))
+            except OSError:
+                if folder == self.folder:
+                    return ()
+        return tuple(sorted(out))
 
     def library(self) -> LessonLibrary:
         """The current library (re-read when a lesson file or the index changed)."""

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import Response, StreamingResponse
+from fastapi.responses import StreamingResponse
 
+from lagrangelab.api.compression import cached_response
 from lagrangelab.api.deps import ServiceDep
 from lagrangelab.api.schemas import DeriveRequest
 from lagrangelab.api.streaming import stream_derivation
@@ -19,16 +20,17 @@ def _stream(service: ModelService, spec: object) -> StreamingResponse:
 
 
 @router.post("/derive")
-async def create_derivation(body: DeriveRequest, service: ServiceDep,
+async def create_derivation(request: Request, body: DeriveRequest, service: ServiceDep,
                             stream: bool = Query(False, description="Answer as server-sent events, one per step.")):
     """Derive the model's equations of motion, step by step (cached by model content).
 
     A cached derivation is answered on the event loop (a dictionary lookup: the hot path when a
-    class opens the same lesson at once); anything else runs in a worker thread.
+    class opens the same lesson at once), gzipped once per derivation; anything else runs in a
+    worker thread.
     """
     if stream:
         return await run_in_threadpool(_stream, service, body.model)
     hit = service.cached_json_bytes(body.model)
     if hit is None:
         hit = await run_in_threadpool(service.derive_json_bytes, body.model)
-    return Response(hit, media_type="application/json")
+    return cached_response(request, hit, "application/json")

@@ -17,9 +17,10 @@ from functools import cache
 from typing import Any
 
 from fastapi import APIRouter, Request
-from fastapi.responses import HTMLResponse
+from fastapi.responses import HTMLResponse, Response
 
 from lagrangelab.api.assets import asset_version, versioned
+from lagrangelab.api.compression import cached_response
 from lagrangelab.api.deps import LessonsDep
 from lagrangelab.app.resources import web_dir
 from lagrangelab.core.errors import ModelError
@@ -27,6 +28,7 @@ from lagrangelab.lessons.loader import LessonLibrary
 
 router = APIRouter(include_in_schema=False)
 
+HTML = "text/html; charset=utf-8"
 _PLACEHOLDER = re.compile(r"\{\{\s*([a-z_]+)\s*\}\}")
 
 
@@ -163,11 +165,12 @@ class RenderedPages:
     def __init__(self, limit: int = 256) -> None:
         self.limit = limit
         self.library: LessonLibrary | None = None
-        self.pages: dict[tuple[str, str, str], str] = {}
+        self.pages: dict[tuple[str, str, str], bytes] = {}
 
-    def get(self, library: LessonLibrary, key: tuple[str, str, str], render: Any) -> str:
-        """``render()`` once per lesson library and key: pages are the same for every student
-        (progress lives in the browser), so a class opening a lesson at once costs one rendering."""
+    def get(self, library: LessonLibrary, key: tuple[str, str, str], render: Any) -> bytes:
+        """``render()`` once per lesson library and key, as UTF-8: pages are the same for every
+        student (progress lives in the browser), so a class opening a lesson at once costs one
+        rendering (and, sent by :func:`~lagrangelab.api.compression.cached_response`, one gzip)."""
         if self.library is not library:
             self.pages.clear()
             self.library = library
@@ -175,7 +178,7 @@ class RenderedPages:
         if page is None:
             if len(self.pages) >= self.limit:
                 self.pages.clear()
-            page = self.pages[key] = render()
+            page = self.pages[key] = render().encode()
         return page
 
 
@@ -184,17 +187,17 @@ def _rendered(request: Request) -> RenderedPages:
 
 
 @router.get("/", response_class=HTMLResponse)
-async def read_course(request: Request, lessons: LessonsDep) -> HTMLResponse:
+async def read_course(request: Request, lessons: LessonsDep) -> Response:
     """The course: every lesson in order, with the student's progress (from localStorage)."""
     root = _root(request)
     library = lessons.library()
-    return HTMLResponse(_rendered(request).get(library, ("course", root, ""), lambda: render_page(
+    return cached_response(request, _rendered(request).get(library, ("course", root, ""), lambda: render_page(
         "index.html", root=root, nav="course", lessons_html=_course_html(library, root),
-        problems_html=_problems_html(library))))
+        problems_html=_problems_html(library))), HTML)
 
 
 @router.get("/lessons/{slug:path}", response_class=HTMLResponse)
-async def read_lesson_page(slug: str, request: Request, lessons: LessonsDep) -> HTMLResponse:
+async def read_lesson_page(slug: str, request: Request, lessons: LessonsDep) -> Response:
     """One lesson page: the text rendered on the server, the live blocks built in the browser."""
     root = _root(request)
     library = lessons.library()
@@ -202,7 +205,8 @@ async def read_lesson_page(slug: str, request: Request, lessons: LessonsDep) -> 
         library.get(slug)
     except ModelError:
         return _not_found(root, slug)
-    return HTMLResponse(_rendered(request).get(library, ("lesson", root, slug), lambda: _lesson_html(library, root, slug)))
+    page = _rendered(request).get(library, ("lesson", root, slug), lambda: _lesson_html(library, root, slug))
+    return cached_response(request, page, HTML)
 
 
 def _lesson_html(library: LessonLibrary, root: str, slug: str) -> str:
