@@ -169,3 +169,48 @@ def test_the_cache_folder_setting(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     os.chmod(shared, 0o777)  # others could plant code in it: not used
     assert NativeCache(shared).directory is None
     assert NativeCache(tmp_path / "private", background=True).directory == (tmp_path / "private").resolve()
+
+
+def _short_policy(num, runs_to_add_up: float, **kw):
+    """A policy under which one run of 200 steps is short, and ``runs_to_add_up`` of them are not."""
+    kernel = num.kernel("math", extra=False, stabilized=False)
+    run_s = 200 * (len(kernel.pre) + len(kernel.lines)) * DEFAULT_POLICY.python_step_s_per_line
+    return replace(DEFAULT_POLICY, background_min_s=runs_to_add_up * run_s, **kw)
+
+
+def test_short_runs_of_one_loop_add_up_to_the_compiled_loop(tmp_path: Path) -> None:
+    """Fifty students running the same short simulation: the first runs take the Python loop;
+    once they together cost what loading the compiled loop does, it is loaded (here it is ready,
+    as after a restart) and gives what the Python loop gives."""
+    num = _service(tmp_path).numeric("two_link_arm")
+    inputs = ["0.3*sin(t)", "-0.1*q2_dot"]
+    assert loop_choice.native_loop(num, "rk4", simulation.parse_inputs(num, inputs), None, False, compile_now=True)
+    other = _service(tmp_path).numeric("two_link_arm")  # another service: ready in the folder, not on its core
+    native.warm_numba()
+    policy = _short_policy(other, 2.5)
+    kw = dict(t_final=0.2, dt=0.001, policy=policy)
+    runs = [simulation.simulate(other, [0.2, -0.1], [0.0, 0.3], inputs, **kw) for _ in range(2)]
+    assert not other.core.compiled_batch.get(_key(other, inputs)), "a short run loaded the loop at once"
+    runs.append(simulation.simulate(other, [0.2, -0.1], [0.0, 0.3], inputs, **kw))
+    assert other.core.compiled_batch[_key(other, inputs)], "the short runs never added up"
+    for run in runs:
+        _same(run, _python_run(other, [0.2, -0.1], [0.0, 0.3], inputs, t_final=0.2, dt=0.001))
+
+
+def test_short_runs_start_a_background_compile_once_they_cost_one(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Short runs never compile in the request; a background compile starts only when their
+    Python loops together have cost as much as the compile is estimated to."""
+    service = _service(tmp_path, background=True)
+    num = service.numeric("two_link_arm")
+    started: list[str] = []
+    monkeypatch.setattr(service.native, "start_background", lambda src: started.append(src.name) or True)
+    kernel = num.kernel("math", extra=False, stabilized=False)
+    lines = len(kernel.pre) + len(kernel.lines)
+    run_s = 200 * lines * DEFAULT_POLICY.python_step_s_per_line
+    # loading pays after 2 runs, a compile (estimated at 4.5 runs) only after 5
+    policy = replace(_short_policy(num, 1.5), compile_s=4.5 * run_s, compile_s_per_line=0.0, numba_first_use_s=0.0)
+    inputs = ["0.05*cos(7*t)", "0"]
+    for k in range(1, 7):
+        simulation.simulate(num, [0.1, 0.1], [0.0, 0.0], inputs, t_final=0.2, dt=0.001, policy=policy)
+        assert not num.core.compiled_batch.get(_key(num, inputs)), "a short run compiled in the request"
+        assert bool(started) == (k >= 5), (k, started)

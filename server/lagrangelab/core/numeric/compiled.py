@@ -159,6 +159,8 @@ class NumericCore:
     #: printed source for numba (:mod:`.native`'s modules, the energy code) and facts of the form
     #: that a simulation reads: apart from ``compiled``, whose loops they would push out
     sources: dict[Any, Any] = field(default_factory=dict)
+    #: seconds the short single runs of each numba loop key spent in Python loops (loop_choice)
+    short_run_seconds: dict[Any, float] = field(default_factory=dict)
     _vectors: dict[tuple[str, ...], Callable] = field(default_factory=dict)
     #: the inverse-dynamics round trip's τ*(t) expressions, by trajectory and model values
     feed_forward: dict[Any, tuple] = field(default_factory=dict)

@@ -7,7 +7,9 @@ length of the stage code: a Python loop costs about
 .. math:: t_{py} \\approx N \\cdot L \\cdot 1.1\\,\\mu s/10, \\qquad t_{compile} \\approx 0.6\\,s + 7.5\\,ms \\cdot L
 
 for N steps of L lines. Otherwise the Python loop runs, while (when the service allows it) a
-background process compiles the numba loop for the next runs. The loops are cached on the
+background process compiles the numba loop for the next runs. Short runs of one loop add up:
+once they have cost :attr:`LoopPolicy.background_min_s` they load its compiled loop when it is
+ready, and once they have cost a compile, it is compiled in the background. The loops are cached on the
 model's core by :func:`native_key`; their modules live in the model's :class:`.native.NativeCache`.
 """
 
@@ -178,6 +180,13 @@ def single_run_loop(num: NumericModel, method: str, steps: int, u_exprs: list[sp
       compile fits the time limit (it cannot be interrupted).
     * Otherwise the Python loop, while a background process compiles the loop for the next
       runs, when the service allows it.
+
+    A short run (its Python loop under :attr:`LoopPolicy.background_min_s`) takes the Python loop
+    until the short runs of the same loop key have together spent that long (a class running
+    the same two-second simulation fifty times: 4.5 ms of CPU each in Python, 0.1 ms compiled);
+    then it loads the compiled loop when it is ready (a restarted server: from the disk cache),
+    and once they have spent as long as a compile would take, a background process compiles
+    it. Rent until buying pays; never a compile in the request for a short run.
     """
     hit = num.core.compiled_batch.get(native_key(method, u_exprs, f, stab))
     if hit is not None:
@@ -185,22 +194,29 @@ def single_run_loop(num: NumericModel, method: str, steps: int, u_exprs: list[sp
     if num.form.rates is not None:  # (a state in speeds: no numba loop)
         return None
     kernel = num.kernel("math", extra=f is not None, stabilized=stab)  # the Python loop's, built now or before
-    python_s = steps * (len(kernel.pre) + len(kernel.lines)) * policy.python_step_s_per_line
-    if python_s < policy.background_min_s:  # a short run: not worth printing the numba module for
-        return None
+    run_s = steps * (len(kernel.pre) + len(kernel.lines)) * policy.python_step_s_per_line
+    spent = run_s  # what the Python loops of this key have cost: the rent a compiled loop saves
+    short = run_s < policy.background_min_s
+    if short:  # a short run: the Python loop until the short runs of this loop add up
+        key = native_key(method, u_exprs, f, stab)
+        spent = num.core.short_run_seconds[key] = num.core.short_run_seconds.get(key, 0.0) + run_s
+        if spent < policy.background_min_s:
+            return None
     src = loop_source_for(num, method, u_exprs, f, stab)
     if src is None:
         return None
     native = native_cache(num)
     first_use = 0.0 if numba_loaded() else policy.numba_first_use_s
-    if native.ready(src) and (python_s >= first_use or native.python_seconds >= first_use):
+    if native.ready(src) and (spent >= first_use or native.python_seconds >= first_use):
         loop = native_loop(num, method, u_exprs, f, stab, compile_now=False, policy=policy)
         if loop is not None:
             return loop
-    if python_s > policy.compile_estimate(src):
+    compile_s = policy.compile_estimate(src)
+    if not short and run_s > compile_s:
         return native_loop(num, method, u_exprs, f, stab, compile_now=True, deadline=deadline, policy=policy)
-    native.start_background(src)
-    native.python_seconds += python_s
+    if not short or spent > compile_s:  # (short runs: once together they have cost a compile)
+        native.start_background(src)
+    native.python_seconds += run_s
     return None
 
 
