@@ -1,7 +1,8 @@
 """Fifty students on one server: latency per endpoint under concurrent load.
 
 Starts ``lagrangelab serve`` itself (127.0.0.1, a free port, a subprocess, a fresh data dir),
-waits until the built-ins are warm, then runs ``--clients`` concurrent clients (asyncio + httpx).
+waits until its start-up warming is done (``"warm": true`` in ``/api/health``: every built-in and
+lesson model derived; ``--warm-timeout 0`` starts at once), then runs ``--clients`` concurrent clients (asyncio + httpx).
 Each client joins a class (made beforehand with ``lagrangelab instructor add`` and ``class
 create`` on the server's data dir) and repeats, ``--rounds`` times or until ``--seconds`` have
 passed: load the course page ``/`` and a lesson page ``/lessons/<slug>`` (``/api/models`` if the
@@ -106,17 +107,28 @@ def rss_mb(proc: subprocess.Popen) -> tuple[float, float]:
     return own / 2**20, total / 2**20
 
 
-async def wait_ready(base: str, timeout_s: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout_s
+async def wait_ready(base: str, timeout_s: float = 60.0, warm_timeout_s: float = 0.0) -> float:
+    """Wait until the server answers; with ``warm_timeout_s``, also until its start-up warming is
+    done (``"warm": true`` in ``/api/health``; a server without the field counts as warm), so that
+    the derivations of the warming do not share the cores with the load. The seconds waited."""
+    t0 = time.monotonic()
+    deadline = t0 + timeout_s
     async with httpx.AsyncClient(base_url=base, timeout=5) as c:
         while time.monotonic() < deadline:
             try:
-                if (await c.get("/api/health")).status_code == 200:
-                    return
+                r = await c.get("/api/health")
+                if r.status_code == 200:
+                    break
             except httpx.HTTPError:
                 pass
             await asyncio.sleep(0.2)
-    raise SystemExit("the server did not start; see its log")
+        else:
+            raise SystemExit("the server did not start; see its log")
+        warm_deadline = time.monotonic() + warm_timeout_s
+        while not r.json().get("warm", True) and time.monotonic() < warm_deadline:
+            await asyncio.sleep(0.5)
+            r = await c.get("/api/health")
+    return time.monotonic() - t0
 
 
 class Recorder:
@@ -237,7 +249,7 @@ async def run(args: argparse.Namespace) -> int:
     code = "" if args.no_class else make_class(data_dir)
     proc = start_server(port, log_path, ["--data-dir", data_dir, *args.server_args])
     try:
-        await wait_ready(base)
+        warm_s = await wait_ready(base, warm_timeout_s=args.warm_timeout)
         plan = await probe(base)
         plan["code"] = code
         if args.no_simulate:
@@ -282,6 +294,7 @@ async def run(args: argparse.Namespace) -> int:
 
     total = sum(len(v) for v in rec.times.values())
     print(f"{args.clients} clients x {args.rounds} rounds (think {args.think:g} s): {total} requests in {wall:.1f} s ({total / wall:.0f} req/s), server log {log_path}")
+    print(f"server ready and warm after {warm_s:.1f} s (the load starts then)")
     print(f"server CPU {cpu:.1f} s in {wall:.1f} s wall ({cpu / wall:.0%} of one core; "
           f"{cpu / max(total, 1) * 1e3:.1f} ms per request); machine load average at start {load0:.1f} on {os.cpu_count()} cores")
     for note in plan["notes"]:
@@ -318,6 +331,8 @@ def main() -> int:
                         help="mean pause after each request, s (0: every client fires back to back)")
     parser.add_argument("--no-simulate", action="store_true", help="leave the simulation out (to see its share)")
     parser.add_argument("--no-class", action="store_true", help="students do not join a class nor answer exercises")
+    parser.add_argument("--warm-timeout", type=float, default=600.0,
+                        help="wait at most this long for the server's start-up warming before the load (0: do not wait)")
     parser.add_argument("--poll", type=float, default=1.0, help="the instructor's grid is polled this often, s")
     parser.add_argument("server_args", nargs="*", help="extra flags for `lagrangelab serve` (after --)")
     return asyncio.run(run(parser.parse_args()))

@@ -96,3 +96,27 @@ def test_start_up_warms_every_lesson_model_including_model_files(lessons):
     assert "box_zyx" in names  # lesson 8's model file, not a built-in
     assert {"two_link_arm", "cart_pole", "mobile_robot"} <= set(names)
     assert len({json.dumps(m, sort_keys=True) for m in models}) == len(models)
+
+
+def test_health_says_when_the_start_up_warming_is_done(tmp_path, service, lessons, monkeypatch):
+    """``GET /api/health`` answers ``"warm": false`` while the start-up derives the lesson models
+    and true once it is done (bench/load.py starts its clock then)."""
+    import threading
+    import time
+
+    from fastapi.testclient import TestClient
+
+    from lagrangelab.api import lifespan
+
+    release = threading.Event()
+    monkeypatch.setattr(lifespan, "warm_all", lambda svc, store: release.wait(60))
+    app = create_app(Settings(workers=0, warm_builtins=True, data_dir=str(tmp_path)), service=service, lessons=lessons)
+    with TestClient(app) as client:
+        assert client.get("/api/health").json()["warm"] is False
+        release.set()
+        deadline = time.monotonic() + 60
+        while not client.get("/api/health").json()["warm"] and time.monotonic() < deadline:
+            release.wait(0.05)
+        assert client.get("/api/health").json() | {"version": None} == {"status": "ok", "version": None, "warm": True}
+    with TestClient(create_app(Settings(workers=0, data_dir=str(tmp_path / "b")), service=service, lessons=lessons)) as client:
+        assert client.get("/api/health").json()["warm"] is True  # no warming: warm at once

@@ -12,12 +12,15 @@
 * ``pages``: the rendered course and lesson pages (:class:`~lagrangelab.api.routes.pages.RenderedPages`);
 * ``gzip_once``: the gzipped form of the bodies sent again and again (cached derivations, pages:
   :class:`~lagrangelab.api.compression.GzipOnce`);
-* ``worker_pool``: set by the lifespan (``api/lifespan.py``) while the app runs.
+* ``worker_pool``: set by the lifespan (``api/lifespan.py``) while the app runs;
+* ``warmed``: an event the lifespan sets when the start-up warming is done (``GET /api/health``).
 
 Routes reach them through the dependencies of ``api/deps.py``.
 """
 
 from __future__ import annotations
+
+import threading
 
 from fastapi import FastAPI, Request
 from fastapi.openapi.docs import get_swagger_ui_html
@@ -92,14 +95,16 @@ def _build_state(app: FastAPI, settings: Settings, service: ModelService | None,
     app.state.pages = page_routes.RenderedPages()
     app.state.gzip_once = GzipOnce()
     app.state.worker_pool = None
+    app.state.warmed = threading.Event()  # set by the lifespan when the start-up warming is done
 
 
 def _include_routes(app: FastAPI) -> None:
     """The health check, the routers, the static files and the offline ``/docs`` page."""
 
     @app.get("/api/health", tags=["health"])
-    async def read_health() -> dict:  # async: answers even when every worker thread is busy
-        return {"status": "ok", "version": __version__}
+    async def read_health(request: Request) -> dict:  # async: answers even when every worker thread is busy
+        """Up; ``warm``: the start-up warming (every built-in and lesson model derived) is done."""
+        return {"status": "ok", "version": __version__, "warm": request.app.state.warmed.is_set()}
 
     for module in (models, derive, evaluate, check, class_routes, instructor, lqr):
         app.include_router(module.router)

@@ -6,7 +6,8 @@ pool (``settings.workers`` processes; none for 0) and hands it to ``app.state.se
 when ``settings.warm_builtins`` is set, derives in one background thread (readiness does not wait
 for it) the built-ins and then every model a lesson block derives (its ``model``: a built-in id or
 a model file's data, such as lesson 8's ``box-zyx.json``), so that the first visitor of a lesson
-gets cached derivations. At shutdown, after
+gets cached derivations (``app.state.warmed`` is set when it is done: ``GET /api/health`` answers
+``"warm": true``). At shutdown, after
 uvicorn's graceful shutdown has let running requests finish, it stops the 3D scene host
 (``app.state.scene_host``: its viser server and every tab's thread), takes the pool back from
 the service and closes it, and closes the database's connections.
@@ -47,8 +48,10 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     _widen_thread_pool(settings)
     pool = app.state.worker_pool = await _start_pool(settings, service)
     if settings.warm_builtins:
-        threading.Thread(target=warm_all, args=(service, app.state.lessons), daemon=True,
+        threading.Thread(target=_warm, args=(service, app.state.lessons, app.state.warmed), daemon=True,
                          name="lagrangelab-warm").start()
+    else:
+        app.state.warmed.set()
     try:
         yield
     finally:
@@ -93,6 +96,14 @@ def lesson_models(lessons: LessonStore) -> list[Any]:
             if block.get("kind") in _DERIVING_KINDS and model and not block.get("error"):
                 seen.setdefault(json.dumps(model, sort_keys=True), model)
     return list(seen.values())
+
+
+def _warm(service: ModelService, lessons: LessonStore, done: threading.Event) -> None:
+    """:func:`warm_all`, then ``done`` set (``GET /api/health`` says ``"warm": true``)."""
+    try:
+        warm_all(service, lessons)
+    finally:
+        done.set()
 
 
 def warm_all(service: ModelService, lessons: LessonStore) -> None:

@@ -96,6 +96,7 @@ class ModelService:
         self._derivations = _LRU(cache_size)
         self._json = _LRU(cache_size)
         self._numeric = _LRU(cache_size * 2)
+        self._numeric_keys = _LRU(cache_size * 8)
         self._locks: dict[str, threading.Lock] = {}
         self._guard = threading.Lock()
         self._models = _LRU(cache_size)
@@ -163,8 +164,7 @@ class ModelService:
         d = self._derivations.get(hit[0])
         if d is None:
             return None
-        key = model_key(d.model.data) + repr(sorted((str(k), v) for k, v in d.model.parameters.items()))
-        return self._numeric.get(key)
+        return self._numeric.get(self._numeric_key(hit[0], d, None, COORDINATES))
 
     def list_models(self) -> list[dict[str, Any]]:
         out = []
@@ -355,12 +355,25 @@ class ModelService:
         form = form or ("speeds" if speeds else COORDINATES)
         if form not in simulator_forms(d):
             raise ModelError("bad_shape", f"This model declares no {form}.", f"model.{form}")
-        values = d.model.defaults(params)
-        key = model_key(d.model.data) + repr(sorted((str(k), v) for k, v in values.items())) + ("" if form == COORDINATES else f"|{form}")
+        key = self._numeric_key(self.load(spec)[0], d, params, form)
         hit = self._numeric.get(key)
         if hit is None:
-            hit = compile_numeric(d, values, form, native=self.native)
+            hit = compile_numeric(d, d.model.defaults(params), form, native=self.native)
             self._numeric.put(key, hit)
         return hit
+
+    def _numeric_key(self, content_key: str, d: Derivation, params: dict[str, float] | None, form: str) -> str:
+        """The cache key of the numerics of ``d`` (content ``content_key``) at ``params`` in ``form``:
+        the parameter values in full (the defaults with the overrides, validated), so that an
+        override equal to its default finds the same numerics. Made once per (model, overrides,
+        form) and remembered: printing the parameters' names cost more than the rest of an
+        evaluate request (80 µs of its 300)."""
+        memo = f"{content_key}|{sorted(params.items()) if params else ''}|{form}"  # (no sympy printing)
+        key = self._numeric_keys.get(memo)
+        if key is None:
+            values = d.model.defaults(params)  # (refuses an unknown or unphysical override)
+            key = content_key + repr(sorted((str(k), v) for k, v in values.items())) + ("" if form == COORDINATES else f"|{form}")
+            self._numeric_keys.put(memo, key)
+        return key
 
 
