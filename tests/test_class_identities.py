@@ -116,3 +116,27 @@ def test_signing_in_and_out_open_and_close_the_session(class_app):
     cookie = c.cookies[STUDENT_COOKIE]
     assert c.post("/api/class/leave", json={}).json() == {"left": True}
     assert error(with_cookie(class_app, STUDENT_COOKIE, cookie).get("/api/me")) == (401, "not_joined")
+
+
+def test_a_request_without_a_class_cookie_opens_no_database_transaction(class_app):
+    """Most requests come from visitors: who asks is known without the class database (the
+    student dependency answers None on the event loop) and nothing they do reads or writes it."""
+    db = class_app.state.classes.db
+    visitor = with_cookie(class_app, "unrelated", "1")
+    slug = visitor.get("/api/lessons").json()[0]["slug"]
+    before = db.transactions
+    for method, url, body in (
+        ("GET", "/", None), ("GET", f"/lessons/{slug}", None),
+        ("POST", "/api/derive", {"model": "pendulum"}),
+        ("POST", "/api/evaluate", {"model": "pendulum", "q": [0.3], "qdot": [0.0]}),
+        ("POST", "/api/check", {"model": "pendulum", "target": "kinetic_energy", "answer": "m*l**2*theta_dot**2/2"}),
+        ("POST", "/api/check", {"exercise": EXERCISE, "answer": RIGHT[EXERCISE]}),
+        ("GET", "/api/me", None),
+    ):
+        r = visitor.request(method, url, json=body)
+        assert r.status_code in (200, 401), (url, r.text)
+    assert db.transactions == before
+    student = joined(class_app, new_class(class_app), "Ada")  # (the counter counts: a joined student's check is stored)
+    counted = db.transactions
+    assert student.post("/api/check", json={"exercise": EXERCISE, "answer": RIGHT[EXERCISE]}).json()["recorded"] is True
+    assert db.transactions > counted

@@ -8,9 +8,10 @@
 
 The functions are ``async`` so that FastAPI calls them on the event loop: a plain ``def``
 dependency would send every request through the thread pool first, the cached hot paths
-(``POST /api/derive`` of a cached model, ``POST /api/evaluate``) included. The two that read
-the class database, :func:`get_student` and :func:`get_instructor`, are plain ``def``: they run
-in the thread pool, as the class routes do.
+(``POST /api/derive`` of a cached model, ``POST /api/evaluate``) included. :func:`get_student`
+answers None on the event loop for a request without the student cookie and reads the class
+database in the thread pool only for one with it; :func:`get_instructor` is a plain ``def``
+(its routes need the cookie anyway): it runs in the thread pool, as the class routes do.
 
 Who asks: ``StudentDep`` is the joined student of the student cookie (a
 :class:`~lagrangelab.classes.identity.Joined`, or ``None`` for anyone else: a visitor, a bad or
@@ -24,6 +25,7 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import Depends, Request
+from fastapi.concurrency import run_in_threadpool
 from starlette.requests import HTTPConnection
 
 from lagrangelab.api.cookies import INSTRUCTOR_COOKIE, STUDENT_COOKIE
@@ -71,10 +73,15 @@ async def get_address(request: Request) -> str:
     return request.client.host if request.client else "unknown"
 
 
-def get_student(request: Request) -> Joined | None:
-    """The joined student of the request's student cookie, or None (never an error)."""
+async def get_student(request: Request) -> Joined | None:
+    """The joined student of the request's student cookie, or None (never an error). Without
+    the cookie (a visitor: most requests) that is known on the event loop, with no thread and
+    no database; with one, the session and the student are read in the thread pool."""
+    cookie = request.cookies.get(STUDENT_COOKIE)
+    if not cookie:
+        return None
     classes: ClassService = request.app.state.classes
-    return classes.joined(classes.sessions.subject(STUDENT, request.cookies.get(STUDENT_COOKIE)))
+    return await run_in_threadpool(lambda: classes.joined(classes.sessions.subject(STUDENT, cookie)))
 
 
 def get_instructor(request: Request) -> InstructorId:

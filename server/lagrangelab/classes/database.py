@@ -79,6 +79,8 @@ class Database:
         self._writes = sessionmaker(writer, expire_on_commit=False)
         self._ready = False
         self._lock = threading.Lock()
+        #: transactions opened (reads and writes): a request without a class cookie opens none
+        self.transactions = 0
         self._writer_turn = threading.Lock() if self.is_sqlite else contextlib.nullcontext()
 
     def describe(self) -> str:
@@ -90,6 +92,7 @@ class Database:
     def read(self) -> Iterator[Session]:
         """A transaction that only reads (never waits for a writer on SQLite)."""
         self.ready()
+        self.transactions += 1
         with _unavailable_on_failure(), self._reads() as session, session.begin():
             yield session
 
@@ -101,6 +104,7 @@ class Database:
         thread then starts the moment the previous one commits, where SQLite's busy handler
         would poll with sleeps of up to 100 ms (other processes, the CLI, still meet that)."""
         self.ready()
+        self.transactions += 1
         with self._writer_turn, _unavailable_on_failure(), self._writes() as session, session.begin():
             yield session
 
