@@ -272,10 +272,12 @@ async def run(args: argparse.Namespace) -> int:
         # which would otherwise be counted as the first requests' latency
         clients = [httpx.AsyncClient(base_url=base, timeout=30) for _ in range(args.clients)]
         t0 = time.perf_counter()
+        client_cpu0 = time.process_time()
         done = asyncio.Event()
         watcher = asyncio.create_task(instructor(base, plan, rec, args.poll, done)) if code else None
         await asyncio.gather(*(student(i, c, plan, rec, args.rounds, stop_at) for i, c in enumerate(clients)))
         wall = time.perf_counter() - t0
+        client_cpu = time.process_time() - client_cpu0
         done.set()
         if watcher is not None:
             await watcher
@@ -297,6 +299,8 @@ async def run(args: argparse.Namespace) -> int:
     print(f"server ready and warm after {warm_s:.1f} s (the load starts then)")
     print(f"server CPU {cpu:.1f} s in {wall:.1f} s wall ({cpu / wall:.0%} of one core; "
           f"{cpu / max(total, 1) * 1e3:.1f} ms per request); machine load average at start {load0:.1f} on {os.cpu_count()} cores")
+    print(f"this client's CPU {client_cpu:.1f} s ({client_cpu / wall:.0%} of one core; {client_cpu / max(total, 1) * 1e3:.1f} ms "
+          "per request): near 100 %, the clients and not the server set the pace")
     for note in plan["notes"]:
         print("note:", note)
     print(f"{'endpoint':<18} {'n':>5} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'target':>8}  ok")

@@ -214,3 +214,42 @@ def test_short_runs_start_a_background_compile_once_they_cost_one(tmp_path: Path
         simulation.simulate(num, [0.1, 0.1], [0.0, 0.0], inputs, t_final=0.2, dt=0.001, policy=policy)
         assert not num.core.compiled_batch.get(_key(num, inputs)), "a short run compiled in the request"
         assert bool(started) == (k >= 5), (k, started)
+
+
+def test_a_plain_run_with_its_loop_in_memory_is_answered_without_a_thread(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A class running the lesson's simulation: once its compiled loop is loaded, a plain run
+    (one state, no inputs, default parameters) is answered on the event loop, the same numbers
+    as through the worker thread; anything else still goes to a thread."""
+    from fastapi.testclient import TestClient
+
+    from lagrangelab.api.app import create_app
+    from lagrangelab.api.routes import simulate as route
+
+    hops: list[object] = []
+    real = route.run_in_threadpool
+
+    async def counted(fn, *args, **kw):
+        hops.append(fn)
+        return await real(fn, *args, **kw)
+
+    monkeypatch.setattr(route, "run_in_threadpool", counted)
+    app = create_app(Settings(workers=0, data_dir=str(tmp_path / "data"), jit_cache_dir=str(tmp_path / "jit")))
+    plain = {"model": "two_link_arm", "q0": [0.4, -0.2], "qdot0": [0.1, 0.0], "t_final": 1.0, "dt": 0.001, "samples": 11}
+    with TestClient(app) as client:
+        first = client.post("/api/simulate", json=plain)
+        assert first.status_code == 200 and len(hops) == 1  # nothing compiled yet: a thread
+        num = app.state.service.cached_numeric("two_link_arm")
+        assert loop_choice.native_loop(num, "rk4", simulation.parse_inputs(num, None), None, False, compile_now=True)
+        quick = client.post("/api/simulate", json=plain)
+        assert quick.status_code == 200 and len(hops) == 1, "the plain run went to a thread"
+        threaded = client.post("/api/simulate", json=plain | {"inputs": ["0", "0"]})  # inputs: a thread, the same loop
+        assert len(hops) == 2
+        for name in ("q", "qdot", "energy"):
+            np.testing.assert_allclose(quick.json()[name], threaded.json()[name], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(quick.json()[name], first.json()[name], rtol=0, atol=1e-12)
+        for other in ({"q0": [[0.4, -0.2]], "qdot0": [[0.1, 0.0]]}, {"params": {"m1": 2.0}}, {"integrator": "dop853"},
+                      {"dt": 0.3}):
+            client.post("/api/simulate", json=plain | other)
+        assert len(hops) == 6
+        bad = client.post("/api/simulate", json=plain | {"q0": [0.4]})  # a bad shape on the fast path: the same 422
+        assert bad.status_code == 422 and bad.json()["detail"]["where"] == "q0"

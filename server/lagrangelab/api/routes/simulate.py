@@ -26,9 +26,11 @@ from lagrangelab.core.errors import ModelError
 from lagrangelab.core.numeric.extension_adapters import start_reader
 from lagrangelab.core.numeric.integrators import INTEGRATORS, ROUND_TRIP
 from lagrangelab.core.numeric.simulation import (
+    compiled_loop_in_memory,
     inverse_dynamics,
     inverse_dynamics_csv,
     simulate,
+    time_steps,
     to_csv,
     to_json,
 )
@@ -184,7 +186,35 @@ async def create_simulation(request: Request, service: ServiceDep) -> Any:
         payload = await request.json()
     except ValueError:
         raise ModelError("parse_error", "The request body is not valid JSON.", "") from None
+    if _quick(service, payload):
+        return _run_simulation(service, payload)
     return await run_in_threadpool(_run_simulation, service, payload)
+
+
+#: the fields a request may have and still be answered on the event loop (:func:`_quick`)
+_QUICK_FIELDS = frozenset({"model", "q0", "qdot0", "t_final", "dt", "integrator", "samples", "format"})
+
+
+def _quick(service: ModelService, payload: Any) -> bool:
+    """Whether ``payload`` is a plain run (one state, no inputs, default parameters, JSON) of a
+    model in its coordinates whose numerics and compiled loop are in memory: then it is answered
+    on the event loop (well under a millisecond: a class running the lesson's simulation), since
+    on a busy server the hop to a worker thread and back cost several times the run itself."""
+    if not isinstance(payload, dict) or not payload.keys() <= _QUICK_FIELDS or payload.get("format", "json") != "json":
+        return False
+    q0, dt, t_final = payload.get("q0"), payload.get("dt"), payload.get("t_final")
+    if not isinstance(q0, list) or any(isinstance(x, list) for x in q0):
+        return False  # (a batch, or none)
+    if not isinstance(dt, (int, float)) or not isinstance(t_final, (int, float)) or isinstance(dt, bool) or isinstance(t_final, bool):
+        return False
+    num = service.cached_numeric(payload.get("model"))
+    if num is None or simulator_form(num.derivation) != COORDINATES:
+        return False
+    try:
+        steps = time_steps(t_final, dt)
+    except ModelError:
+        return False  # (the worker thread's run reports it)
+    return compiled_loop_in_memory(num, str(payload.get("integrator", "rk4")), steps)
 
 
 @router.post(

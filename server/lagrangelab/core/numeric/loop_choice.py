@@ -44,6 +44,8 @@ __all__ = [
     "native_loop",
     "single_run_loop",
     "run_batch_loop",
+    "compiled_loop_in_memory",
+    "QUICK_STEPS_TIMES_N",
 ]
 
 #: the numba stage uses the angle-sum recurrences for models of at most this many coordinates.
@@ -218,6 +220,22 @@ def single_run_loop(num: NumericModel, method: str, steps: int, u_exprs: list[sp
         native.start_background(src)
     native.python_seconds += run_s
     return None
+
+
+#: a single run of at most this many steps × coordinates in a compiled loop already in memory
+#: takes well under a millisecond (two links, 2000 RK4 steps: 0.1 ms): short enough to run
+#: where it is asked, without handing it to another thread (:func:`compiled_loop_in_memory`)
+QUICK_STEPS_TIMES_N = 20_000
+
+
+def compiled_loop_in_memory(num: NumericModel, method: str, steps: int) -> bool:
+    """Whether one state of ``num`` with no inputs, no added force and no stabilization runs
+    ``steps`` steps of fixed-step ``method`` in a numba loop already compiled and loaded here,
+    and is short (at most :data:`QUICK_STEPS_TIMES_N` steps × coordinates)."""
+    if steps * num.n > QUICK_STEPS_TIMES_N or num.form.rates is not None or num.n_constraints:
+        return False
+    zeros = [sp.Integer(0)] * len(num.form.inputs)
+    return bool(num.core.compiled_batch.get(native_key(method, zeros, None, False)))
 
 
 def run_batch_loop(num: NumericModel, loop: BatchLoop, Q0: np.ndarray, V0: np.ndarray, dt: float, steps: int,

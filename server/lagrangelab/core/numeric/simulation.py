@@ -39,7 +39,12 @@ from __future__ import annotations
 
 from lagrangelab.core.numeric.forward import DOP853_ATOL, DOP853_RTOL, simulate
 from lagrangelab.core.numeric.inverse import inverse_dynamics
-from lagrangelab.core.numeric.loop_choice import DEFAULT_POLICY, PYTHON_LOOP, LoopPolicy
+from lagrangelab.core.numeric.loop_choice import (
+    DEFAULT_POLICY,
+    PYTHON_LOOP,
+    LoopPolicy,
+    compiled_loop_in_memory,
+)
 from lagrangelab.core.numeric.output import csv_text, inverse_dynamics_csv, to_csv, to_json
 from lagrangelab.core.numeric.requests import (
     DEFAULT_LIMITS,
@@ -62,6 +67,7 @@ __all__ = [
     "DOP853_RTOL",
     "DOP853_ATOL",
     "simulate",
+    "compiled_loop_in_memory",
     "inverse_dynamics",
     "time_steps",
     "sample_indices",
