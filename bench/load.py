@@ -300,7 +300,7 @@ async def run(args: argparse.Namespace) -> int:
     print(f"server CPU {cpu:.1f} s in {wall:.1f} s wall ({cpu / wall:.0%} of one core; "
           f"{cpu / max(total, 1) * 1e3:.1f} ms per request); machine load average at start {load0:.1f} on {os.cpu_count()} cores")
     print(f"this client's CPU {client_cpu:.1f} s ({client_cpu / wall:.0%} of one core; {client_cpu / max(total, 1) * 1e3:.1f} ms "
-          "per request): near 100 %, the clients and not the server set the pace")
+          "per request; near 100 % would mean the clients, not the server, set the pace)")
     for note in plan["notes"]:
         print("note:", note)
     print(f"{'endpoint':<18} {'n':>5} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'target':>8}  ok")

@@ -49,3 +49,36 @@ def test_lru_forgets_the_least_recently_used_entry() -> None:
     assert cache.get("b") is None and cache.get("a") == 1 and cache.get("c") == 3
     cache.clear()
     assert len(cache) == 0
+
+
+def test_a_checked_answer_is_remembered_and_its_copy_is_the_callers(monkeypatch) -> None:
+    """The same answer to the same target is checked once (a class sends the same few answers);
+    another answer, target or variant is checked anew, and a refusal is never remembered."""
+    import pytest
+
+    from lagrangelab.app import service as service_module
+    from lagrangelab.app.composition import build_service
+    from lagrangelab.app.config import Settings
+    from lagrangelab.core.errors import ModelError
+
+    svc = build_service(Settings(workers=0))
+    calls: list[tuple] = []
+    real = service_module.check_answer
+
+    def counted(d, target, answer, values=None):
+        calls.append((target, answer, values))
+        return real(d, target, answer, values)
+
+    monkeypatch.setattr(service_module, "check_answer", counted)
+    right = "m*l**2*theta_dot**2/2"
+    first = svc.check_answer("pendulum", "kinetic_energy", right)
+    first.feedback = "changed by the caller"
+    again = svc.check_answer("pendulum", "kinetic_energy", right)
+    assert again.correct and again.feedback != "changed by the caller" and len(calls) == 1
+    assert not svc.check_answer("pendulum", "kinetic_energy", "m*l**2*theta_dot**2").correct
+    assert svc.check_answer("pendulum", "kinetic_energy", right, {"m": 2.0}) is not None
+    assert len(calls) == 3
+    for _ in range(2):
+        with pytest.raises(ModelError):
+            svc.check_answer("pendulum", "kinetic_energy", "m*(")
+    assert len(calls) == 5

@@ -10,6 +10,7 @@ app, the CLI and the standalone 3D scenes.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import pickle
@@ -97,6 +98,7 @@ class ModelService:
         self._json = _LRU(cache_size)
         self._numeric = _LRU(cache_size * 2)
         self._numeric_keys = _LRU(cache_size * 8)
+        self._checks = _LRU(4096)
         self._locks: dict[str, threading.Lock] = {}
         self._guard = threading.Lock()
         self._models = _LRU(cache_size)
@@ -297,8 +299,22 @@ class ModelService:
         With a pool this runs in a worker under :attr:`check_timeout_s` (an answer whose
         comparison would expand for minutes is a 422 ``timeout``); the worker keeps the
         derivation, so it travels once per worker and model.
+
+        Results are remembered by (model content, target, answer text, values): a class sends
+        the same right answer and the same few wrong ones again and again, and each took a
+        worker tens of milliseconds of sympy (fifty students answering at once queued behind two
+        workers for most of a second). A refusal (a parse error, a timeout) is not remembered.
         """
         d = self.derive(spec)
+        memo = json.dumps([self.load(spec)[0], target, answer, sorted(values.items()) if values else None], default=str)
+        hit = self._checks.get(memo)
+        if hit is None:
+            hit = self._check_in_worker(d, target, answer, values)
+            self._checks.put(memo, hit)
+        return dataclasses.replace(hit)  # (the caller's own copy)
+
+    def _check_in_worker(self, d: Derivation, target: Any, answer: Any, values: dict[str, float] | None) -> CheckResult:
+        """:meth:`check_answer` without the memo: in the pool when there is one."""
         if self.pool is None:
             return check_answer(d, target, answer, values)
         key = model_key(d.model.data)
