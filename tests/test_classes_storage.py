@@ -88,6 +88,54 @@ def test_many_threads_writing_at_once_all_succeed(tmp_path):
     db.dispose()
 
 
+def test_answers_arriving_together_share_one_commit_and_each_error_stays_its_own(tmp_path):
+    """Group commit (``Database.write_together``): answers waiting while another commit runs are
+    committed together, once; every one is stored and counted in turn (the same student's two
+    answers are attempts 1 and 2), and an answer refused (past the limit) is refused alone."""
+    import time
+
+    from lagrangelab.classes.errors import ClassError
+    from lagrangelab.classes.schema import Instructor
+
+    db = Database(f"sqlite:///{tmp_path / 'c.sqlite3'}")
+    db.ready()
+    roster, progress = Roster(db), Progress(db)
+    with db.write() as s:
+        teacher = Instructor(email="t@example.edu", password_hash="x")
+        s.add(teacher)
+    code = roster.create_class(teacher.id, "Load").code
+    students = [roster.join(code, f"student {i}", None)[1] for i in range(6)]
+    progress.record(students[5], "l01-pendulum-torque", "0", False, "different", limit=1)  # its one attempt
+    answers = [(st, None) for st in students[:5]] + [(students[0], None), (students[5], 1)]
+    results: dict[int, object] = {}
+
+    def answer(k: int) -> None:
+        student, limit = answers[k]
+        try:
+            results[k] = progress.record(student, "l01-pendulum-torque", str(k), False, "different", limit=limit)
+        except ClassError as exc:
+            results[k] = exc.code
+
+    before = db.transactions
+    with db._group_turn:  # a commit in progress: the answers queue behind it
+        threads = [threading.Thread(target=answer, args=(k,)) for k in range(len(answers))]
+        for t in threads:
+            t.start()
+        deadline = time.monotonic() + 60
+        while len(db._waiting) < len(answers) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert len(db._waiting) == len(answers)
+    for t in threads:
+        t.join()
+    assert db.transactions - before == 1  # one commit for all seven
+    assert results[6] == "no_attempts_left"
+    assert sorted(results[k] for k in (0, 5)) == [(1, False), (2, False)]  # the same student: counted in turn
+    assert all(results[k] == (1, False) for k in range(1, 5))
+    with db.read() as s:
+        assert s.scalar(select(func.count()).select_from(Attempt)) == 1 + 6
+    db.dispose()
+
+
 def test_the_data_dir_holds_the_database_and_a_private_secret_key(tmp_path):
     settings = Settings(data_dir=str(tmp_path / "data"))
     url = database_url(settings)

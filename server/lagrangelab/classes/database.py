@@ -10,7 +10,9 @@ SQLite is opened for a server with many request threads:
   already keep every acknowledged write through a ``kill -9`` of the server (the WAL is written
   to the operating system at commit, and the file survives the process), but not through a power
   cut or a kernel crash, where the last commits may still sit in the page cache. An attempt a
-  student saw as recorded must survive both; one fsync per answer is cheap at a class's rate
+  student saw as recorded must survive both. Answers arriving together share one commit
+  (:meth:`Database.write_together`, a group commit): one fsync for all of them, where one each,
+  in turn, kept the fiftieth student of a class answering at once waiting for most of a second
   (``bench/load.py`` measures it);
 * a busy timeout (:data:`BUSY_TIMEOUT_S`), so concurrent writers wait for the lock instead of
   failing, and write transactions that start with ``BEGIN IMMEDIATE``: they take the write lock
@@ -28,9 +30,9 @@ import contextlib
 import logging
 import os
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from sqlalchemy import Engine, Integer, create_engine, event, func, select, text
 from sqlalchemy.engine import URL, make_url
@@ -48,6 +50,7 @@ log = logging.getLogger("lagrangelab.classes")
 SQLITE_FILE = "lagrangelab.sqlite3"
 BUSY_TIMEOUT_S = 20.0
 MIGRATIONS = Path(__file__).resolve().parent / "migrations"
+T = TypeVar("T")
 #: PostgreSQL advisory lock held while migrating (any constant; "LLAB" in ASCII)
 MIGRATION_LOCK = 0x4C4C4142
 
@@ -82,6 +85,11 @@ class Database:
         #: transactions opened (reads and writes): a request without a class cookie opens none
         self.transactions = 0
         self._writer_turn = threading.Lock() if self.is_sqlite else contextlib.nullcontext()
+        #: work waiting for a shared commit (:meth:`write_together`), and whose turn it is to commit it
+        self._waiting: list[_Work] = []
+        self._waiting_lock = threading.Lock()
+        # on SQLite the writer lock itself (a shared commit is one more writer); else a lock of its own
+        self._group_turn = self._writer_turn if isinstance(self._writer_turn, type(self._lock)) else threading.Lock()
 
     def describe(self) -> str:
         """The URL without its password (for logs and the CLI)."""
@@ -107,6 +115,46 @@ class Database:
         self.transactions += 1
         with self._writer_turn, _unavailable_on_failure(), self._writes() as session, session.begin():
             yield session
+
+    def write_together(self, work: Callable[[Session], T]) -> T:
+        """``work(session)`` in a write transaction shared with the work other threads are waiting
+        to commit at that moment (a group commit): one commit, one fsync, for all of them, each in
+        a savepoint of its own, so that an error of one (rolled back to its savepoint) is only its
+        caller's. Returns ``work``'s result once the commit is durable, or raises its error (or
+        the commit's, for every one of them).
+
+        Fifty students answering at once queued one fsync each behind the writer lock (4-8 ms
+        each here: most of a second for the last); together they wait for a few."""
+        mine = _Work(work)
+        with self._waiting_lock:
+            self._waiting.append(mine)
+        with self._group_turn:
+            if not mine.done.is_set():  # (else a thread before us committed it with its own)
+                with self._waiting_lock:
+                    batch, self._waiting = self._waiting, []
+                self._commit_together(batch)
+        mine.done.wait()
+        if mine.error is not None:
+            raise mine.error
+        return mine.result
+
+    def _commit_together(self, batch: list[_Work]) -> None:
+        self.ready()
+        self.transactions += 1
+        try:
+            with _unavailable_on_failure(), self._writes() as session, session.begin():
+                for item in batch:
+                    try:
+                        with session.begin_nested():
+                            item.result = item.work(session)
+                    except Exception as exc:  # noqa: BLE001 - the caller's own error, raised in its thread
+                        item.error = exc
+        except Exception as exc:  # noqa: BLE001 - the commit failed: nothing of the batch is stored
+            for item in batch:
+                item.error, item.result = exc, None
+        finally:
+            for item in batch:
+                item.done.set()
 
     # ---- schema ----------------------------------------------------------------------------
     def ready(self) -> None:
@@ -163,6 +211,16 @@ class Database:
                     sink.execute(text(f"SELECT setval(pg_get_serial_sequence('{table.name}', 'id'), "
                                       f"(SELECT COALESCE(MAX(id), 0) + 1 FROM {table.name}), false)"))
         return counts
+
+
+class _Work:
+    """One thread's part of a shared commit: what to run, and what came of it."""
+
+    def __init__(self, work: Callable[[Session], Any]) -> None:
+        self.work = work
+        self.result: Any = None
+        self.error: BaseException | None = None
+        self.done = threading.Event()
 
 
 @contextlib.contextmanager

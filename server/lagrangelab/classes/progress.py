@@ -20,6 +20,7 @@ from datetime import datetime
 from typing import Any
 
 from sqlalchemy import case, func, select
+from sqlalchemy.orm import Session
 
 from lagrangelab.classes.database import Database
 from lagrangelab.classes.errors import ClassError
@@ -104,7 +105,8 @@ class Progress:
         the attempt is marked ``late`` when the lesson ``slug`` is assigned to the class with a
         due time already past."""
         now = utcnow()
-        with self.db.write() as s:
+
+        def store(s: Session) -> tuple[int, bool]:
             # the student's row, locked on PostgreSQL: one student's concurrent answers count in turn
             s.execute(select(Student.id).where(Student.id == student.id).with_for_update())
             done, solved = s.execute(
@@ -118,7 +120,10 @@ class Progress:
                           answer=answer, correct=correct, kind=kind, source=source, created_at=now,
                           read_as=read_as, variant=json.dumps(dict(variant), sort_keys=True) if variant else None,
                           late=due is not None and now > due))
-        return done + 1, bool(solved) or correct
+            s.flush()  # (a later answer of the same student in the same commit counts this one)
+            return done + 1, bool(solved) or correct
+
+        return self.db.write_together(store)  # one commit with the other answers arriving now
 
     def tally(self, student_id: str, exercise_id: str) -> tuple[int, int]:
         """(attempts, of which wrong) of ``student_id`` at ``exercise_id``."""
