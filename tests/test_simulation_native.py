@@ -219,7 +219,8 @@ def test_short_runs_start_a_background_compile_once_they_cost_one(tmp_path: Path
 def test_a_plain_run_with_its_loop_in_memory_is_answered_without_a_thread(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A class running the lesson's simulation: once its compiled loop is loaded, a plain run
     (one state, no inputs, default parameters) is answered on the event loop, the same numbers
-    as through the worker thread; anything else still goes to a thread."""
+    as through the worker thread; anything else still goes to a thread. (A model no other test
+    runs with zero inputs: the loaded loop stays in this process.)"""
     from fastapi.testclient import TestClient
 
     from lagrangelab.api.app import create_app
@@ -234,11 +235,11 @@ def test_a_plain_run_with_its_loop_in_memory_is_answered_without_a_thread(tmp_pa
 
     monkeypatch.setattr(route, "run_in_threadpool", counted)
     app = create_app(Settings(workers=0, data_dir=str(tmp_path / "data"), jit_cache_dir=str(tmp_path / "jit")))
-    plain = {"model": "two_link_arm", "q0": [0.4, -0.2], "qdot0": [0.1, 0.0], "t_final": 1.0, "dt": 0.001, "samples": 11}
+    plain = {"model": "two_link_point_masses", "q0": [0.4, -0.2], "qdot0": [0.1, 0.0], "t_final": 1.0, "dt": 0.001, "samples": 11}
     with TestClient(app) as client:
         first = client.post("/api/simulate", json=plain)
         assert first.status_code == 200 and len(hops) == 1  # nothing compiled yet: a thread
-        num = app.state.service.cached_numeric("two_link_arm")
+        num = app.state.service.cached_numeric("two_link_point_masses")
         assert loop_choice.native_loop(num, "rk4", simulation.parse_inputs(num, None), None, False, compile_now=True)
         quick = client.post("/api/simulate", json=plain)
         assert quick.status_code == 200 and len(hops) == 1, "the plain run went to a thread"
