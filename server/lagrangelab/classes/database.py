@@ -143,6 +143,9 @@ class Database:
         self.transactions += 1
         try:
             with _unavailable_on_failure(), self._writes() as session, session.begin():
+                if len(batch) == 1:  # alone: its error rolls the transaction back, no savepoint needed
+                    batch[0].result = batch[0].work(session)
+                    return
                 for item in batch:
                     try:
                         with session.begin_nested():

@@ -108,7 +108,9 @@ class Progress:
 
         def store(s: Session) -> tuple[int, bool]:
             # the student's row, locked on PostgreSQL: one student's concurrent answers count in turn
-            s.execute(select(Student.id).where(Student.id == student.id).with_for_update())
+            # (SQLite's writer lock already makes every write wait its turn)
+            if not self.db.is_sqlite:
+                s.execute(select(Student.id).where(Student.id == student.id).with_for_update())
             done, solved = s.execute(
                 select(func.count(), func.coalesce(_SOLVED, 0)).where(
                     Attempt.student_id == student.id, Attempt.exercise_id == exercise_id)).one()
