@@ -7,8 +7,9 @@ cached by model content and parameter values. No web imports here.
 Each piece of a derivation's work is done once: the server validates a posted model once
 (:meth:`ModelService.load`) and sends the worker the validated model, pickled; the worker prints
 the derivation JSON once and pickles the derivation once; the server keeps those bytes (the
-answer, its gzipped form, the pickle), unpickles the derivation only when something needs the
-object (a simulation, a scene) and sends the same pickle to a worker that checks answers.
+answer and the pickle; the API gzips a cached answer once, ``api/compression.py``), unpickles the
+derivation only when something needs the object (a simulation, a scene) and sends the same
+pickle to a worker that checks answers.
 :attr:`ModelService.stats` counts each (``validated``, ``derivations`` run here or in a worker,
 ``serialized``, ``encoded``, ``pickled``, ``unpickled``): work done, not time taken; a cache hit
 adds to none of them.
@@ -19,7 +20,7 @@ app, the CLI and the standalone 3D scenes.
 
 from __future__ import annotations
 
-import gzip
+import dataclasses
 import json
 import logging
 import pickle
@@ -49,9 +50,6 @@ from lagrangelab.core.symbolic.extensions import COORDINATES, simulator_forms
 __all__ = ["ModelService"]
 
 log = logging.getLogger("lagrangelab")
-
-#: gzip level of the cached derivation answers (the app's GZipMiddleware uses the same)
-GZIP_LEVEL = 5
 
 
 
@@ -109,12 +107,13 @@ class ModelService:
         self._derivations = _LRU(cache_size)
         self._json = _LRU(cache_size)
         self._numeric = _LRU(cache_size * 2)
+        self._numeric_keys = _LRU(cache_size * 8)
+        self._checks = _LRU(4096)
         self._locks: dict[str, threading.Lock] = {}
         self._guard = threading.Lock()
         self._models = _LRU(cache_size)
         self._failures = _LRU(cache_size)
         self._bytes = _LRU(cache_size)
-        self._gzip = _LRU(cache_size)
         self._blobs = _LRU(cache_size)
         #: how often each piece of work was done (see the module's docstring)
         self.stats = {"validated": 0, "derivations": 0, "serialized": 0, "encoded": 0, "pickled": 0, "unpickled": 0}
@@ -177,9 +176,7 @@ class ModelService:
         hit = self._loaded(spec)
         if hit is None:
             return None
-        model = hit[1]
-        key = model_key(model.data) + repr(sorted((str(k), v) for k, v in model.parameters.items()))
-        return self._numeric.get(key)
+        return self._numeric.get(self._numeric_key(hit[0], hit[1], None, COORDINATES))
 
     def list_models(self) -> list[dict[str, Any]]:
         """The built-ins in teaching order; ``workbench`` marks the one the workbench opens with."""
@@ -361,20 +358,6 @@ class ModelService:
                 self._bytes.put(key, hit)
         return hit
 
-    def derive_json_gzip(self, spec: Any) -> bytes:
-        """:meth:`derive_json_bytes` gzipped, compressed once and cached."""
-        key, _ = self.load(spec)
-        hit = self._gzip.get(key)
-        if hit is None:
-            hit = gzip.compress(self.derive_json_bytes(spec), compresslevel=GZIP_LEVEL, mtime=0)
-            self._gzip.put(key, hit)
-        return hit
-
-    def cached_json_gzip(self, spec: Any) -> bytes | None:
-        """The gzipped derivation JSON of ``spec`` when already cached, else None (no work done)."""
-        hit = self._loaded(spec)
-        return None if hit is None else self._gzip.get(hit[0])
-
     def derivation_blob(self, spec: Any) -> bytes:
         """The pickled derivation of ``spec`` (what a worker that needs the derivation is sent):
         the worker's own bytes, or pickled here once for a derivation made without a pool."""
@@ -395,7 +378,21 @@ class ModelService:
         comparison would expand for minutes is a 422 ``timeout``); the worker keeps the
         derivation (the one that derived it already has it), so it travels at most once per
         worker and model, as the bytes the deriving worker pickled.
+
+        Results are remembered by (model content, target, answer text, values): a class sends
+        the same right answer and the same few wrong ones again and again, and each took a
+        worker tens of milliseconds of sympy (fifty students answering at once queued behind two
+        workers for most of a second). A refusal (a parse error, a timeout) is not remembered.
         """
+        memo = json.dumps([self.load(spec)[0], target, answer, sorted(values.items()) if values else None], default=str)
+        hit = self._checks.get(memo)
+        if hit is None:
+            hit = self._check_in_worker(spec, target, answer, values)
+            self._checks.put(memo, hit)
+        return dataclasses.replace(hit)  # (the caller's own copy)
+
+    def _check_in_worker(self, spec: Any, target: Any, answer: Any, values: dict[str, float] | None) -> CheckResult:
+        """:meth:`check_answer` without the memo: in the pool when there is one."""
         if self.pool is None:
             return check_answer(self.derive(spec), target, answer, values)
         key = self.ensure(spec)
@@ -449,12 +446,25 @@ class ModelService:
         form = form or ("speeds" if speeds else COORDINATES)
         if form not in simulator_forms(d):
             raise ModelError("bad_shape", f"This model declares no {form}.", f"model.{form}")
-        values = d.model.defaults(params)
-        key = model_key(d.model.data) + repr(sorted((str(k), v) for k, v in values.items())) + ("" if form == COORDINATES else f"|{form}")
+        key = self._numeric_key(self.load(spec)[0], d.model, params, form)
         hit = self._numeric.get(key)
         if hit is None:
-            hit = compile_numeric(d, values, form, native=self.native)
+            hit = compile_numeric(d, d.model.defaults(params), form, native=self.native)
             self._numeric.put(key, hit)
         return hit
+
+    def _numeric_key(self, content_key: str, model: Model, params: dict[str, float] | None, form: str) -> str:
+        """The cache key of the numerics of ``d`` (content ``content_key``) at ``params`` in ``form``:
+        the parameter values in full (the defaults with the overrides, validated), so that an
+        override equal to its default finds the same numerics. Made once per (model, overrides,
+        form) and remembered: printing the parameters' names cost more than the rest of an
+        evaluate request (80 µs of its 300)."""
+        memo = f"{content_key}|{sorted(params.items()) if params else ''}|{form}"  # (no sympy printing)
+        key = self._numeric_keys.get(memo)
+        if key is None:
+            values = model.defaults(params)  # (refuses an unknown or unphysical override)
+            key = content_key + repr(sorted((str(k), v) for k, v in values.items())) + ("" if form == COORDINATES else f"|{form}")
+            self._numeric_keys.put(memo, key)
+        return key
 
 
