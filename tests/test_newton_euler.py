@@ -116,14 +116,13 @@ def test_endpoint_refuses_with_a_reason(client) -> None:
 
 
 def test_endpoint_work_runs_in_the_worker_pool() -> None:
-    from lagrangelab.api.routes.newton_euler import _compute
-
     pool = WorkerPool(size=1, timeout_s=300.0, memory_mb=2048)
     svc = ModelService()
     svc.use_pool(pool)
     try:
-        out = _compute(svc, "pan_tilt", {})
+        out = svc.newton_euler.answer("pan_tilt", {})
         assert pool.stats["jobs"] == 2  # the derivation, then the recursion
         assert out["agrees"] is True and len(out["tau"]) == 2
+        assert svc.newton_euler.answer("pan_tilt", {}) is out and pool.stats["jobs"] == 2  # cached
     finally:
         pool.close()

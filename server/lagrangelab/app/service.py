@@ -30,6 +30,7 @@ from collections import OrderedDict
 from collections.abc import Callable
 from typing import Any
 
+from lagrangelab.app.newton_euler import NewtonEulerAnswers
 from lagrangelab.app.workers import WorkerPool, check_job, derive_job
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.builtin import builtin_data, builtin_ids, workbench_model
@@ -109,6 +110,8 @@ class ModelService:
         self._numeric = _LRU(cache_size * 2)
         self._numeric_keys = _LRU(cache_size * 8)
         self._checks = _LRU(4096)
+        #: the Newton-Euler answers, cached like the derivations
+        self.newton_euler = NewtonEulerAnswers(self)
         self._locks: dict[str, threading.Lock] = {}
         self._guard = threading.Lock()
         self._models = _LRU(cache_size)
