@@ -146,6 +146,33 @@ def problems(folder: Path) -> list[tuple[str, int, str]]:
     return [(e.file, e.line, e.message) for e in load_lessons(folder).errors]
 
 
+def test_a_plots_labels_and_dashed_series_must_name_its_series(tmp_path: Path) -> None:
+    """``labels`` and ``dashed`` are served with the block; a name outside ``series`` is reported
+    on its line."""
+    write_course(tmp_path, {"01-a.md": GOOD.format(slug="a") + """
+```plot
+model: pendulum
+series: [theta]
+labels: {theta: "θ (rad)"}
+dashed: [theta]
+```
+
+```plot
+model: pendulum
+series: [theta]
+labels: {theta_dot: "rate"}
+dashed: [energy]
+```
+"""}, ["a"])
+    path = tmp_path / "01-a.md"
+    lib = load_lessons(tmp_path)
+    assert [(e.line, e.message) for e in lib.errors] == [
+        (line_of(path, 'labels: {theta_dot: "rate"}'), "'labels' names theta_dot, not in 'series'."),
+        (line_of(path, "dashed: [energy]"), "'dashed' names energy, not in 'series'.")]
+    good = next(b for b in lib.get("a").blocks if b["kind"] == "plot")
+    assert good["labels"] == {"theta": "θ (rad)"} and good["dashed"] == ["theta"] and "error" not in good
+
+
 def test_a_plot_whose_params_are_not_names_is_a_problem_not_a_crash(tmp_path: Path) -> None:
     """``params: [[0, 1]]`` (a list where a name belongs) is reported on its line; reading goes on."""
     write_course(tmp_path, {"01-a.md": GOOD.format(slug="a") + """

@@ -169,7 +169,9 @@ export function buildPlot(node, block) {
         const unknown = wanted.filter((name) => !(name in named));
         if (unknown.length) throw new Error(`No series ${unknown.join(", ")}; there are ${Object.keys(named).join(", ")}.`);
         x = result.t;
-        series = wanted.map((name) => ({ name, values: named[name] }));
+        const labels = block.labels || {};
+        const dashed = block.dashed || [];
+        series = wanted.map((name) => ({ name: labels[name] || name, values: named[name], dash: dashed.includes(name) }));
       }
       if (run !== runs) return;
       chart.update(x, series);

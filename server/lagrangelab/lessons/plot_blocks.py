@@ -40,6 +40,27 @@ class PlotBlocks(BlockReader):
         series = data.get("series")
         if series is not None and (not isinstance(series, list) or not all(isinstance(s, str) for s in series)):
             self.error(self.at("series", line), "'series' must be a list of names, e.g. [q1, q2] or [M_11, g_1].")
+        else:
+            self._plot_legend(data, line, series)
+
+    def _plot_legend(self, data: dict[str, Any], line: int, series: list[str] | None) -> None:
+        """``labels`` (series name: the text its legend shows) and ``dashed`` (series drawn dashed,
+        so that one lying on another stays visible), both of names in ``series``."""
+        labels, dashed = data.get("labels"), data.get("dashed")
+        named = set(series or [])
+        if labels is not None:
+            if not isinstance(labels, dict) or not all(isinstance(k, str) and isinstance(v, str) and v.strip()
+                                                       for k, v in labels.items()):
+                self.error(self.at("labels", line), "'labels' must map series names to the text their legend shows.")
+            elif set(labels) - named:
+                self.error(self.at("labels", line), f"'labels' names {', '.join(sorted(set(labels) - named))}, "
+                                                    "not in 'series'.")
+        if dashed is not None:
+            if not isinstance(dashed, list) or not all(isinstance(n, str) for n in dashed):
+                self.error(self.at("dashed", line), "'dashed' must be a list of series names.")
+            elif set(dashed) - named:
+                self.error(self.at("dashed", line), f"'dashed' names {', '.join(sorted(set(dashed) - named))}, "
+                                                    "not in 'series'.")
 
     def _plot_sliders(self, data: dict[str, Any], line: int, model: str | None,
                       info: dict[str, Any]) -> list[dict[str, Any]]:

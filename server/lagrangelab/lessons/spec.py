@@ -46,7 +46,7 @@ DIRECTIVES: dict[str, set[str]] = {
     "exercise": {"model", "model_file", "target", "prompt", "hint", "symbols", "id", "answer", "solution", "variant"},
     "plot": {"model", "kind", "params", "q0", "qdot0", "inputs", "t_final", "dt", "integrator",
              "series", "title", "sweep", "range", "points", "nu0", "pose0", "samples", "coordinate",
-             "stabilization", "trajectory", "feedback", "vary"} | CONTROL_KEYS,
+             "stabilization", "trajectory", "feedback", "vary", "labels", "dashed"} | CONTROL_KEYS,
     "scene": {"model", "height"},
     "note": {"title", "text", "gate"},
     "concept": {"id", "kind", "prompt", "choices", "answer", "explain_true", "explain_false"},
