@@ -194,3 +194,24 @@ def test_unknown_model_is_404(client: TestClient) -> None:
 @pytest.mark.parametrize("answer", ["I2 + m2*lc2**2 + 10**-20", "I2 + m2*lc2**2 + q2/10**25", "I2 + m2*lc2**2*(1 + 10**-19)"])
 def test_tiny_differences_are_not_identities(client: TestClient, answer: str) -> None:
     assert check(client, "mass_matrix:2,2", answer)["correct"] is False
+
+
+def test_an_answer_is_compared_in_the_basis_its_model_was_derived_in(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A derivation made in the polynomial basis (a spatial arm's) is checked in that basis, not
+    in the default one that applies outside a derivation."""
+    import dataclasses
+
+    from lagrangelab.core.model.builtin import load_builtin
+    from lagrangelab.core.symbolic import check, simplify
+    from lagrangelab.core.symbolic.derivation import derive_equations
+
+    d = derive_equations(load_builtin("pendulum"))
+    seen: list[str] = []
+    real = check.is_zero
+    monkeypatch.setattr(check, "is_zero", lambda e: seen.append(simplify._BASIS.get()) or real(e))
+    for basis in ("fourier", "polynomial"):
+        seen.clear()
+        d_in = dataclasses.replace(d, trig_basis=basis)
+        assert check.check_answer(d_in, "mass_matrix:1,1", "0").correct is False
+        assert seen and set(seen) == {basis}
+    assert simplify._BASIS.get() == "fourier"  # restored after the check

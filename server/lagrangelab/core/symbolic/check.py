@@ -23,7 +23,7 @@ from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.expressions import parse_expression
 from lagrangelab.core.symbolic.extensions import EXTENSIONS, extension_targets
 from lagrangelab.core.symbolic.records import Derivation
-from lagrangelab.core.symbolic.simplify import is_zero, trig_expand
+from lagrangelab.core.symbolic.simplify import is_zero, trig_basis, trig_expand
 
 __all__ = ["CheckResult", "resolve_target", "check_answer", "TARGETS", "BASE_TARGETS"]
 
@@ -153,6 +153,13 @@ def check_answer(d: Derivation, target: object, answer: object,
 
 
 def _compare(d: Derivation, expected: sp.Expr, got: sp.Expr) -> CheckResult:
+    """The verdict on ``got`` against ``expected``, compared in the trigonometric basis ``d`` was
+    derived in (:func:`.simplify.trig_basis`; outside a derivation the default would apply)."""
+    with trig_basis(d.trig_basis):
+        return _verdict(d, expected, got)
+
+
+def _verdict(d: Derivation, expected: sp.Expr, got: sp.Expr) -> CheckResult:
     diff = got - expected
     if is_zero(diff):
         return CheckResult(True, "Correct: your expression equals the derived one identically.", "correct")
