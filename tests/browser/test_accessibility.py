@@ -1,7 +1,7 @@
 """axe-core (bundled by ``axe-playwright-python``) on the pages a student and a visitor use.
 
 Every lesson, the course page and the workbench are checked once their live derivations and
-plots are in, at a phone's width: there most wide equations overflow their column and must
+plots are in and read through (scrolled from top to bottom, so every formula is typeset), at a phone's width: there most wide equations overflow their column and must
 scroll sideways by keyboard (each such box is focusable; at a desktop width they are a subset). No violation
 of impact "serious" or "critical" may remain. The instructor's pages are checked by the class
 tests, signed in with a class that has students.
@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
-from test_pages import Tab, get_json, settle
+from test_pages import Tab, get_json, read_through
 
 pytestmark = pytest.mark.browser
 
@@ -34,7 +34,7 @@ def test_no_serious_accessibility_violation_on_lessons(chromium: Any, app_server
         problems: dict[str, list[str]] = {}
         for path in ["/", "/workbench", *(f"/lessons/{lesson['slug']}" for lesson in get_json(app_server + "/api/lessons"))]:
             page = tab.open(path)
-            settle(page)
+            read_through(page)  # every formula typeset and every plot drawn, as for a reader
             page.evaluate("() => document.fonts.ready")  # the math's widths are final
             page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")  # the scroll boxes looked at
             if found := severe_violations(page):
@@ -50,7 +50,7 @@ def test_a_wide_equation_scrolls_by_keyboard(chromium: Any, app_server: str) -> 
     tab = Tab(chromium, app_server, width=390)
     try:
         page = tab.open("/lessons/canonical-form")
-        settle(page)
+        read_through(page)
         box = page.locator("[data-scrolls]").first
         box.wait_for()
         box.focus()

@@ -99,6 +99,7 @@ def test_a_gated_note_opens_after_an_attempt_with_its_text_from_the_server(chrom
         exercise.locator("button[type=submit]").click()
         expect(exercise.locator(".feedback")).to_have_attribute("data-kind", "wrong")
         expect(note).to_have_attribute("data-gate", "open")
+        note.scroll_into_view_if_needed()  # the reader goes to it: its math is typeset on the way
         expect(note.locator("table .katex").first).to_be_visible()
         assert "centripetal" in note.inner_text()
     finally:

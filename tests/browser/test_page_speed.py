@@ -5,8 +5,9 @@ lesson with live derivations is opened in a fresh browser context. ``web/js/less
 performance mark ``lagrangelab:typeset`` right after KaTeX has rendered the lesson text; every
 ``POST /api/derive`` of the page (the Resource Timing API) must have started before that mark,
 one per distinct model of the page's open derive blocks (a gated block is not fetched until its
-exercise is attempted), each live derivation must show its equations, and no response may
-carry more than 1 MB. The test fails on a page that typesets first and derives after.
+exercise is attempted), each live derivation must show its equations, every formula on the
+first screen must be typeset (the page typesets the rest as it is scrolled to), and no response
+may carry more than 1 MB. The test fails on a page that typesets first and derives after.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import urllib.request
 from typing import Any
 
 import pytest
-from test_pages import Tab, get_json, settle
+from test_pages import UNTYPESET_ON_SCREEN_JS, Tab, get_json, settle
 
 pytestmark = pytest.mark.browser
 
@@ -63,6 +64,7 @@ def test_derive_requests_start_before_typesetting_ends(chromium: Any, app_server
         try:
             page = tab.open(f"/lessons/{lesson['slug']}")
             settle(page)
+            untypeset = page.evaluate(UNTYPESET_ON_SCREEN_JS)  # ready: the first screen typeset
             timings = page.evaluate(TIMINGS_JS)
             shown = page.eval_on_selector_all(
                 '.live-derive:not([data-gate="closed"])', "ns => ns.map(n => n.querySelectorAll('ol.equations li').length)")
@@ -71,6 +73,7 @@ def test_derive_requests_start_before_typesetting_ends(chromium: Any, app_server
             tab.close()
         slug = lesson["slug"]
         assert tab.errors == [], (slug, tab.errors)
+        assert untypeset == 0, f"{slug}: {untypeset} formulas on the first screen left as TeX"
         assert timings["typeset"] is not None, f"{slug}: lesson.js set no typeset mark"
         assert len(timings["derive"]) == len(models), (slug, timings["derive"], list(models))
         late = [t for t in timings["derive"] if t >= timings["typeset"]]

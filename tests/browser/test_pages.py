@@ -74,6 +74,31 @@ def settle(page: Any) -> None:
     expect(page.locator(".live[aria-busy]")).to_have_count(0, timeout=TIMEOUT_MS)
 
 
+#: how many formulas on the screen are not typeset (web/js/typeset.js typesets what is on or near
+#: the screen, and the rest as the reader scrolls to it)
+UNTYPESET_ON_SCREEN_JS = """() => [...document.querySelectorAll('.tex-later, .math:not([data-rendered])')].filter((e) => {
+  const r = e.getBoundingClientRect();
+  return (r.width || r.height) && r.bottom > 0 && r.top < innerHeight;
+}).length"""
+
+
+def read_through(page: Any) -> None:
+    """Once its derivations are in, scroll the page from the top to the bottom a screen at a time,
+    as a reader does: each screen drawn and its math typeset before the next; then every live
+    block (the plots started on the way) settled."""
+    settle(page)
+    y = 0
+    while True:
+        page.evaluate("y => window.scrollTo(0, y)", y)
+        page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+        page.wait_for_function(f"() => ({UNTYPESET_ON_SCREEN_JS})() === 0")
+        height, screen = page.evaluate("() => [document.documentElement.scrollHeight, window.innerHeight]")
+        if y + screen >= height:
+            break
+        y += screen
+    settle(page)
+
+
 def test_every_lesson_loads_with_math_and_nothing_from_elsewhere(tab: Tab, app_server: str) -> None:
     lessons = get_json(app_server + "/api/lessons")
     assert lessons, "no lessons are served"
@@ -81,9 +106,9 @@ def test_every_lesson_loads_with_math_and_nothing_from_elsewhere(tab: Tab, app_s
     assert course.locator(".lesson-item").count() == len(lessons)
     for lesson in lessons:
         page = tab.open(f"/lessons/{lesson['slug']}")
+        read_through(page)
         assert page.locator(".katex").count() > 0, f"{lesson['slug']}: no rendered math"
-        assert page.locator(".math:not([data-rendered])").count() == 0, f"{lesson['slug']}: math left as TeX"
-        settle(page)
+        assert page.locator(".math:not([data-rendered]), .tex-later").count() == 0, f"{lesson['slug']}: math left as TeX"
         problems = page.locator('.live-error, .status[data-kind="error"], .problems').all_inner_texts()
         assert not problems, f"{lesson['slug']}: {problems}"
         assert page.locator(".live-block").count() == page.locator(".live").count()
@@ -159,6 +184,7 @@ def test_slider_reruns_the_simulation(tab: Tab, app_server: str) -> None:
     slug, block = first_simulation_plot(app_server)
     page = tab.open(f"/lessons/{slug}")
     plot = page.locator(f'.live[data-id="{block["id"]}"]')
+    plot.scroll_into_view_if_needed()  # its simulation runs when it comes near the screen
     expect(plot).to_have_attribute("data-checksum", re.compile(r"."))
     expect(plot.locator(".u-over")).to_have_count(1)  # uPlot drew a chart
     before = plot.get_attribute("data-checksum")
@@ -182,6 +208,7 @@ def test_phase_portraits_draw_one_curve_per_initial_state(tab: Tab, app_server: 
     sums = []
     for _, block in [p for p in phase if p[0] == slug]:
         plot = page.locator(f'.live[data-id="{block["id"]}"]')
+        plot.scroll_into_view_if_needed()  # its simulation runs when it comes near the screen
         expect(plot).to_have_attribute("data-curves", str(len(block["q0"])))
         expect(plot.locator(".u-over")).to_have_count(1)
         sums.append(plot.get_attribute("data-checksum"))
@@ -205,6 +232,7 @@ def test_inverse_dynamics_plot_misses_with_a_heavier_robot_and_feedback_pulls_it
     slug, block = found[0]
     page = tab.open(f"/lessons/{slug}")
     plot = page.locator(f'.live[data-id="{block["id"]}"]')
+    plot.scroll_into_view_if_needed()  # its simulation runs when it comes near the screen
     expect(plot.locator(".u-over")).to_have_count(2)  # the motion and the torques
     expect(plot).to_have_attribute("data-max-error", re.compile(r"."))
     assert float(plot.get_attribute("data-max-error")) < 1e-4  # the robot is the model: it tracks

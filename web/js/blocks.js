@@ -1,7 +1,8 @@
 // The live blocks of a lesson page: derive, exercise, plot, scene, note, concept (see docs/lessons-format.md).
 
 import { api, derivation, describe, url } from "./api.js";
-import { escapeHTML, renderMath, richText, texHTML } from "./math.js";
+import { escapeHTML, renderMath, richText, texHTML, texLater } from "./math.js";
+import { typeset, whenNear } from "./typeset.js";
 import { equationNode, roundedTools } from "./entries.js";
 import { buildPlot } from "./plot_block.js";
 import { el, kicker, nextId, status } from "./dom.js";
@@ -11,29 +12,30 @@ import { buildRecursion } from "./recursion_block.js";
 import { buildIdentify } from "./identify_block.js";
 
 /** An equation's note: TeX when it looks like TeX (c_{jik}, \dot q) and has no $, else light Markdown. */
-function noteHTML(note) {
-  return !note.includes("$") && /\\[a-zA-Z]+|[_^]\{/.test(note) ? texHTML(note, false) : richText(note);
+function noteHTML(note, tex) {
+  return !note.includes("$") && /\\[a-zA-Z]+|[_^]\{/.test(note) ? tex(note, false) : richText(note, tex);
 }
 
-/** HTML of one derivation step: title, text and its equations (all, or the `only` lhs names). */
-export function equationItems(step, only) {
+/** HTML of one derivation step: title, text and its equations (all, or the `only` lhs names);
+ *  its formulas are `tex(source, display)`: typeset now (texHTML, the default) or later (texLater). */
+export function equationItems(step, only, tex = texHTML) {
   const eqs = only && only.length ? step.equations.filter((e) => only.includes(e.lhs)) : step.equations;
   return eqs.map((eq) => {
     const li = el("li", { class: "equation", "data-lhs": eq.lhs });
-    if (eq.big) li.append(equationNode(eq)); // collapsed by its summary, opened on demand
-    else li.innerHTML = texHTML(eq.latex, true);
+    if (eq.big) li.append(equationNode(eq, tex)); // collapsed by its summary, opened on demand
+    else li.innerHTML = tex(eq.latex, true);
     if (eq.rounded && !eq.big) li.append(roundedTools(eq)); // the exact fractions one click away
-    if (eq.note) li.append(el("div", { class: "equation-note" }, noteHTML(eq.note)));
+    if (eq.note) li.append(el("div", { class: "equation-note" }, noteHTML(eq.note, tex)));
     return li;
   });
 }
 
-export function stepSection(step, { only, heading = "h3" } = {}) {
+export function stepSection(step, { only, heading = "h3", tex = texHTML } = {}) {
   const section = el("section", { class: "step", "data-step": step.id });
   section.append(el(heading, { class: "step-title", text: step.title }));
-  section.append(el("div", { class: "step-text" }, richText(step.text)));
+  section.append(el("div", { class: "step-text" }, richText(step.text, tex)));
   const list = el("ol", { class: "equations" });
-  list.append(...equationItems(step, only));
+  list.append(...equationItems(step, only, tex));
   section.append(list);
   return section;
 }
@@ -113,6 +115,7 @@ function buildGated(node, block, slug, { what, heading, open: build }) {
     node.replaceChildren();
     node.dataset.gate = "open";
     build();
+    typeset(node);
   };
   const onAttempt = (event) => {
     if (event.detail && event.detail.id === gate) open();
@@ -153,8 +156,8 @@ function openDerive(node, block) {
         throw new Error(`This lesson asks for step '${block.step}', which the derivation of ${block.model} does not have (it has: ${ids}).`);
       }
       if (!block.title) title.textContent = step.title;
-      text.innerHTML = richText(step.text);
-      const items = equationItems(step, block.equations);
+      text.innerHTML = richText(step.text, texLater); // typeset below when on or near the screen
+      const items = equationItems(step, block.equations, texLater);
       if (block.equations && items.length < block.equations.length) {
         const missing = block.equations.filter((lhs) => !items.some((li) => li.dataset.lhs === lhs));
         status(note, `Not shown by this step: ${missing.join(", ")}.`, "error");
@@ -187,6 +190,7 @@ function openDerive(node, block) {
         controls.append(next, all);
         node.classList.add("revealing");
       }
+      typeset(node); // in this task: a derivation on the screen never shows its TeX
     })
     .catch((err) => status(note, describe(err), "error"));
 }
@@ -203,7 +207,7 @@ function showNumbers(prompt, line, block, values, own) {
     if (text.parentElement.closest(".math")) continue;
     text.textContent = text.textContent.replace(/\{([A-Za-z][A-Za-z0-9_]*)\}/g, (m, name) => (name in values ? String(values[name]) : m));
   }
-  renderMath(prompt);
+  typeset(prompt);
   const list = Object.keys(block.variant).map((name) => `${name} = ${values[name]}`).join(", ");
   line.textContent = own ? `Your numbers: ${list}.` : `The numbers: ${list} (join a class to get your own).`;
 }
@@ -493,6 +497,10 @@ function buildScene(node, block) {
   const box = el("div", { class: "scene-box" });
   box.style.height = `${block.height || 420}px`;
   node.append(box);
+  whenNear(box, () => showScene(node, box, block)); // a scene's client is a big script: loaded when it is about to be seen
+}
+
+function showScene(node, box, block) {
   scenes().then((list) => {
     const entry = Array.isArray(list) ? list.find((s) => s.id === block.model) : null;
     if (!entry) {
@@ -525,7 +533,7 @@ function openNote(node, block, slug) {
   const path = `/api/lessons/${encodeURIComponent(slug)}/notes/${encodeURIComponent(block.id)}`;
   api(path).then((answer) => {
     text.innerHTML = answer.text_html;
-    renderMath(text);
+    typeset(text);
   }).catch((err) => {
     text.replaceChildren(el("p", { class: "live-error", text: describe(err) }));
   });
@@ -539,7 +547,8 @@ function buildError(node, block) {
 
 const BUILDERS = { derive: buildDerive, exercise: buildExercise, plot: buildPlot, scene: buildScene, note: buildNote, concept: buildConcept, recursion: buildRecursion, identify: buildIdentify };
 
-/** Build the block described by `block` into the placeholder `node`. */
+/** Build the block described by `block` into the placeholder `node`; its math is typeset by the
+ *  caller (lesson.js: typeset(), once for the page, after every block is built). */
 export function buildBlock(node, block, slug) {
   node.classList.add("live-block", `live-${block.kind}`);
   node.replaceChildren();
@@ -552,5 +561,4 @@ export function buildBlock(node, block, slug) {
   } catch (err) {
     buildError(node, { ...block, error: describe(err) });
   }
-  renderMath(node);
 }

@@ -5,6 +5,7 @@
 
 import { api, describe } from "./api.js";
 import { Chart, column, debounce, formatNumber } from "./plot.js";
+import { whenNear } from "./typeset.js";
 
 let sliderCount = 0;
 
@@ -143,5 +144,5 @@ export function buildControlPlot(node, block) {
       if (mine === runs) node.removeAttribute("aria-busy");
     }
   }
-  run();
+  whenNear(node, () => runs || run()); // the first simulation when the plot is about to be seen
 }

@@ -86,10 +86,10 @@ function renderOnce(node, tex) {
 }
 
 /** A big scalar: `lhs =` and a <details> whose summary is the size and structure. */
-function bigScalar(eq) {
+function bigScalar(eq, tex) {
   const box = el("div", "big-equation");
   const lhs = el("div", "big-lhs");
-  lhs.innerHTML = texHTML(`${eq.lhs_latex} =`, false);
+  lhs.innerHTML = tex(`${eq.lhs_latex} =`, false);
   const details = el("details", "big-entry");
   const summary = el("summary", "entry-summary");
   summary.append(el("span", "entry-size", sizeText(eq.size)));
@@ -125,12 +125,12 @@ function entryName(eq, i, j, vector) {
 }
 
 /** A big matrix or vector: a grid of its entries, the long ones collapsed cells that open below. */
-function bigMatrix(eq) {
+function bigMatrix(eq, tex) {
   const vector = !Array.isArray(eq.entries[0]);
   const rows = vector ? eq.entries.map((e) => [e]) : eq.entries;
   const box = el("div", "big-equation big-matrix");
   const lhs = el("div", "big-lhs");
-  lhs.innerHTML = texHTML(`${eq.lhs_latex} =`, false);
+  lhs.innerHTML = tex(`${eq.lhs_latex} =`, false);
   const table = el("table", "entry-grid");
   table.setAttribute("aria-label", `${eq.lhs}: ${eq.shape[0]}×${eq.shape[1]}; long entries are collapsed, open one to read it`);
   const opened = el("div", "opened-entries");
@@ -140,7 +140,7 @@ function bigMatrix(eq) {
     row.forEach((entry, j) => {
       const td = el("td", "entry-cell");
       if (!entry.summary) {
-        td.innerHTML = texHTML(entry.latex, false);
+        td.innerHTML = tex(entry.latex, false);
       } else {
         td.classList.add("collapsed");
         const button = el("button", "cell-button");
@@ -221,11 +221,13 @@ export function roundedTools(eq) {
   return tools;
 }
 
-/** The display of one derivation equation: big ones collapsed, others as one formula. */
-export function equationNode(eq) {
-  if (eq.big && eq.entries) return bigMatrix(eq);
-  if (eq.big && typeof eq.sympy === "string") return bigScalar(eq);
+/** The display of one derivation equation: big ones collapsed, others as one formula; its
+ *  formulas are `tex(source, display)`, typeset now (texHTML) or later (texLater). An entry
+ *  opened on request is typeset at once. */
+export function equationNode(eq, tex = texHTML) {
+  if (eq.big && eq.entries) return bigMatrix(eq, tex);
+  if (eq.big && typeof eq.sympy === "string") return bigScalar(eq, tex);
   const node = el("div", "equation-math");
-  node.innerHTML = texHTML(eq.latex, true);
+  node.innerHTML = tex(eq.latex, true);
   return node;
 }

@@ -7,6 +7,7 @@
 
 import { api, describe } from "./api.js";
 import { Chart, column, debounce, formatNumber } from "./plot.js";
+import { whenNear } from "./typeset.js";
 
 const EFFECT_LABELS = { viscous: "viscous friction", coulomb: "Coulomb friction", rotor: "rotor inertia" };
 
@@ -208,5 +209,5 @@ export function buildIdentify(node, block) {
       if (mine === runs) node.removeAttribute("aria-busy");
     }
   }
-  run();
+  whenNear(node, () => runs || run()); // the first identification when the block is about to be seen
 }

@@ -1,30 +1,30 @@
-// A lesson page: start the derive requests of its live derivations, render the math of the
-// server-rendered text, then build each live block.
+// A lesson page: start the derive requests of its live derivations, build each live block, then
+// typeset the math on and near the screen (the rest as it comes near: typeset.js).
 
 import { derivation } from "./api.js";
-import { renderMath } from "./math.js";
 import { buildBlock } from "./blocks.js";
 import { countSolved } from "./progress.js";
 import { watchScrollables } from "./scrollable.js";
+import { typeset, typesetForPrintAndLinks } from "./typeset.js";
 
 const data = JSON.parse(document.getElementById("lesson-data").textContent);
 const article = document.querySelector("article.lesson");
 const blocks = new Map(data.blocks.map((b) => [b.id, b]));
 const placed = [...article.querySelectorAll(".live[data-id]")].map((node) => [node, blocks.get(node.dataset.id)]);
 
-// The derivations travel while the text is typeset: api.js's derivation() memoises each model's
-// request, so the block built below gets this very promise. A gated block is not fetched (it
-// opens only after its exercise is attempted, then fetches itself).
+// The derivations travel while the page is built and typeset: api.js's derivation() memoises
+// each model's request, so the block built below gets this very promise. A gated block is not
+// fetched (it opens only after its exercise is attempted, then fetches itself).
 for (const [, block] of placed) {
   if (block && block.kind === "derive" && block.model && !block.gate && !block.error) derivation(block.model);
 }
-renderMath(article);
-performance.mark("lagrangelab:typeset"); // tests/browser/test_page_speed.py compares the requests to it
-watchScrollables(article);
-
 for (const [node, block] of placed) {
   if (block) buildBlock(node, block, data.slug);
 }
+typeset(article); // the first screen now, before it is drawn; each derivation typesets its own as it arrives
+performance.mark("lagrangelab:typeset"); // tests/browser/test_page_speed.py compares the requests to it
+typesetForPrintAndLinks();
+watchScrollables(article);
 
 const exercises = data.blocks.filter((b) => b.kind === "exercise").map((b) => b.id);
 const meter = document.querySelector(".lesson-meter");

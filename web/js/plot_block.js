@@ -5,6 +5,7 @@ import { api, describe } from "./api.js";
 import { buildControlPlot } from "./control_plot.js";
 import { Chart, PhaseChart, column, debounce, evaluateValue, formatNumber, inverseSeries, linspace, multiplierNames, simulationSeries } from "./plot.js";
 import { el, kicker, nextId, status } from "./dom.js";
+import { whenNear } from "./typeset.js";
 
 const models = new Map();
 function modelInfo(id) {
@@ -185,6 +186,6 @@ export function buildPlot(node, block) {
     }
   }
   const rerun = debounce(run, 250);
-  run();
+  whenNear(node, () => runs || run()); // the first simulation when the plot is about to be seen
 }
 

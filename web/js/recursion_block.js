@@ -2,7 +2,8 @@
 // POST /api/derive/newton-euler (see docs/lessons-format.md, "The recursion block").
 
 import { api, describe } from "./api.js";
-import { renderMath } from "./math.js";
+import { texLater } from "./math.js";
+import { typeset } from "./typeset.js";
 import { stepSection } from "./blocks.js";
 
 function el(tag, attrs = {}, text = "") {
@@ -35,9 +36,9 @@ export function buildRecursion(node, block) {
       const sections = wanted
         .map((id) => answer.steps.find((s) => s.id === id))
         .filter(Boolean)
-        .map((step) => stepSection(step, { heading: "h4" }));
+        .map((step) => stepSection(step, { heading: "h4", tex: texLater }));
       status.replaceWith(...sections, verdict(answer));
-      renderMath(node);
+      typeset(node); // what is on or near the screen now, the rest as it comes near
     })
     .catch((err) => {
       status.textContent = describe(err);

@@ -4,7 +4,8 @@
 // fits again (a wider window, a collapsed entry). Boxes are looked at again whenever the page
 // changes (a derivation arrives, math is typeset), a font finishes loading, or the window is resized.
 
-const SELECTOR = ".math.display, div.math, .equation, .entry-body, .solution-text, pre, .figure, .lesson-body table, .grid-scroll, .grid-wrap";
+/** The boxes that may scroll sideways (typeset.js watches the formulas inside them through them). */
+export const SELECTOR = ".math.display, div.math, .equation, .entry-body, .solution-text, pre, .figure, .lesson-body table, .grid-scroll, .grid-wrap";
 
 function overflows(el) {
   const style = getComputedStyle(el);
@@ -13,10 +14,13 @@ function overflows(el) {
     || (scrolls(style.overflowY) && el.scrollHeight > el.clientHeight + 1);
 }
 
-/** Make each scrolling box under ``root`` keyboard-focusable, and only those. */
+/** Make each scrolling box under ``root`` keyboard-focusable, and only those. Every box is
+ *  measured before any is changed: one layout, not one per box. */
 export function markScrollables(root = document) {
-  for (const el of root.querySelectorAll(SELECTOR)) {
-    const scrolls = overflows(el); // each box that scrolls, nested ones included (each scrolls apart)
+  const boxes = [...root.querySelectorAll(SELECTOR)];
+  const scrolling = boxes.map(overflows); // each box that scrolls, nested ones included (each scrolls apart)
+  boxes.forEach((el, i) => {
+    const scrolls = scrolling[i];
     if (scrolls && !el.hasAttribute("tabindex")) {
       el.tabIndex = 0;
       el.dataset.scrolls = "1";
@@ -24,25 +28,29 @@ export function markScrollables(root = document) {
       el.removeAttribute("tabindex");
       delete el.dataset.scrolls;
     }
-  }
+  });
 }
 
 /** Keep :func:`markScrollables` true for the page as it changes. */
 export function watchScrollables(root = document.body) {
   let pending = false;
+  let first = true;
   const later = () => {
     if (pending) return;
     pending = true;
     requestAnimationFrame(() => {
       pending = false;
       markScrollables(root);
+      if (first && document.fonts) {
+        // asked only now: document.fonts.ready brings the page's style up to date at once,
+        // which on a page just built is a whole layout of it before its first frame
+        first = false;
+        document.fonts.ready.then(later);
+      }
     });
   };
   new MutationObserver(later).observe(root, { childList: true, subtree: true, attributes: true, attributeFilter: ["hidden", "open", "class"] });
   window.addEventListener("resize", later);
-  if (document.fonts) {  // a web font arriving widens typeset math without changing the DOM
-    document.fonts.addEventListener("loadingdone", later);
-    document.fonts.ready.then(later);
-  }
+  if (document.fonts) document.fonts.addEventListener("loadingdone", later); // a web font arriving widens typeset math without changing the DOM
   later();
 }

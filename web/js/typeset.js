@@ -1,0 +1,118 @@
+// What a lesson page works on first: the math and the live parts on or near the screen.
+//
+// A formula is typeset (KaTeX, math.js) when it comes within AHEAD screens of the viewport;
+// until then it is its TeX as text, so find-in-page still finds it. A plot's simulation or a
+// 3D scene starts the same way (`whenNear`). Everything is typeset before printing and when a
+// link's #hash lands on the page, so a printout and a jump to a step show it all; the first
+// screen is typeset in the same task that fills it, so it never shows raw TeX.
+
+import { PENDING_MATH, typesetElement } from "./math.js";
+import { SELECTOR as SCROLL_BOXES } from "./scrollable.js";
+
+/** How far beyond the viewport, in screen heights, math is typeset and plots start. */
+const AHEAD = 1;
+
+let mathWatcher = null;
+let everything = false; // after printing or a #hash jump: typeset all that arrives, at once
+const nearWatcher = { observer: null, callbacks: new Map() };
+
+function isNear(rect) {
+  const margin = window.innerHeight * AHEAD;
+  if (!rect.width && !rect.height) return true; // not laid out (hidden, a closed <details>): typeset now, it cannot be watched
+  return rect.bottom >= -margin && rect.top <= window.innerHeight + margin;
+}
+
+/** Watch a formula through the box that may scroll it sideways (a wide table, a matrix's grid):
+ *  a formula scrolled out of its box's side never meets the screen, but its box does. */
+function watchMath(el) {
+  if (!mathWatcher) {
+    mathWatcher = new IntersectionObserver((entries) => {
+      for (const entry of entries) {
+        if (!entry.isIntersecting) continue;
+        mathWatcher.unobserve(entry.target);
+        if (entry.target.isConnected) pendingUnder(entry.target).forEach(typesetElement);
+      }
+    }, { rootMargin: `${AHEAD * 100}% 0px` });
+  }
+  mathWatcher.observe(el.closest(SCROLL_BOXES) || el);
+}
+
+function pendingUnder(root) {
+  const found = [...root.querySelectorAll(PENDING_MATH)];
+  if (root.matches && root.matches(PENDING_MATH)) found.unshift(root);
+  return found;
+}
+
+/** Typeset the formulas under `root` that are on or near the screen now; watch the others. All
+ *  positions are read before anything is typeset (one layout, not one per formula). */
+export function typeset(root) {
+  const pending = pendingUnder(root);
+  if (!pending.length) return;
+  if (everything || !("IntersectionObserver" in window)) {
+    pending.forEach(typesetElement);
+    return;
+  }
+  const near = pending.map((el) => isNear(el.getBoundingClientRect()));
+  pending.forEach((el, i) => (near[i] ? typesetElement(el) : watchMath(el)));
+}
+
+/** Typeset every formula of the page (before printing, and before jumping to a #hash). */
+export function typesetAll() {
+  everything = true;
+  if (mathWatcher) mathWatcher.disconnect();
+  for (const el of document.querySelectorAll(PENDING_MATH)) typesetElement(el);
+}
+
+/** Run `start` once, when `node` comes within AHEAD screens of the viewport (at once if it is). */
+export function whenNear(node, start) {
+  if (!("IntersectionObserver" in window)) {
+    start();
+    return;
+  }
+  if (!nearWatcher.observer) {
+    nearWatcher.observer = new IntersectionObserver((entries) => {
+      for (const entry of entries) {
+        if (!entry.isIntersecting) continue;
+        startNow(entry.target);
+      }
+    }, { rootMargin: `${AHEAD * 100}% 0px` });
+  }
+  nearWatcher.callbacks.set(node, start);
+  nearWatcher.observer.observe(node);
+}
+
+function startNow(node) {
+  const start = nearWatcher.callbacks.get(node);
+  nearWatcher.observer.unobserve(node);
+  nearWatcher.callbacks.delete(node);
+  if (start) start();
+}
+
+/** Start every plot and scene still waiting (before printing). */
+export function startAll() {
+  for (const node of [...nearWatcher.callbacks.keys()]) startNow(node);
+}
+
+/** The element a #hash names, if it is on this page. */
+function hashTarget() {
+  const id = decodeURIComponent(window.location.hash.slice(1));
+  return id ? document.getElementById(id) : null;
+}
+
+/** Typeset everything, then scroll to the #hash's target again: it stays where it was put. */
+function jumpToHash() {
+  const target = hashTarget();
+  if (!target) return;
+  typesetAll();
+  target.scrollIntoView();
+}
+
+/** Printing and #hash links: typeset everything first (call once, after the page is built). */
+export function typesetForPrintAndLinks() {
+  window.addEventListener("beforeprint", () => {
+    typesetAll();
+    startAll();
+  });
+  window.addEventListener("hashchange", jumpToHash);
+  jumpToHash();
+}
