@@ -5,14 +5,17 @@ subprocess, plus the bench-only routes ``/bench/static/{slug}`` and ``/bench/sta
 lesson derives is posted to ``/api/derive`` once. Then, for each lesson measured, ``--runs``
 times each in a fresh headless Chromium context (an empty cache, the system's chromium):
 
-* live: ``/lessons/{slug}``, ready when ``lesson.js`` has run (``html[data-ready]``) and no live
-  derivation still says it is deriving (derivations shown, formulas typeset; plots, which run
-  simulations, are not waited for);
+* live: ``/lessons/{slug}``, ready when ``lesson.js`` has run (``html[data-ready]``), no live
+  derivation still says it is deriving (every open derivation's answer arrived and shown) and
+  no formula on the first screen is left as TeX (the page typesets the rest, and starts its
+  plots' simulations, as they come near the screen: ``web/js/typeset.js``);
 * static: ``/bench/static/{slug}``, the same rendered page with the live blocks left empty and
   ``lesson.js`` (and the ``modulepreload`` links of its modules) replaced by a module that only typesets the text with the app's KaTeX
-  (``web/js/math.js``): the same text, CSS, KaTeX and fonts, served by the same app.
+  (``web/js/math.js``): the same text, CSS, KaTeX and fonts, served by the same app; ready
+  when that module has run and (the same test as live) no formula on the first screen is TeX.
 
-Ready times are ``performance.now()`` (from navigation start) when the condition first holds.
+Ready times are ``performance.now()`` (from navigation start) when the condition first holds
+(checked at each animation frame; the first-screen test lays the page out, on both pages).
 Prints, per lesson, the medians and their ratio live / static (target: at most 1.0). The lessons
 measured are the four heaviest by default: the most bytes to fetch and typeset (the page's HTML
 plus the derive answers of its open derivations).
@@ -45,17 +48,22 @@ ARGS = ["--no-sandbox", "--disable-background-networking", "--disable-gpu", "--d
 STATIC_JS = ('import { renderMath } from "./math.js";\n'
              'renderMath(document.querySelector("article.lesson"));\n'
              'document.documentElement.dataset.ready = "1";\n')
+FIRST_SCREEN_TYPESET = """(() => ![...document.querySelectorAll('.tex-later, .math:not([data-rendered])')].some((e) => {
+    const r = e.getBoundingClientRect();
+    return (r.width || r.height) && r.bottom > 0 && r.top < innerHeight;
+  }))()"""
 LIVE_READY = """() => {
   const ready = document.documentElement.dataset.ready &&
-    !document.querySelector('.live-derive .status[data-kind="info"]:not([hidden])');
+    !document.querySelector('.live-derive .status[data-kind="info"]:not([hidden])') && FIRST_SCREEN;
   if (ready && window.__readyAt === undefined) window.__readyAt = performance.now();
   return ready;
 }"""
 STATIC_READY = """() => {
-  const ready = Boolean(document.documentElement.dataset.ready);
+  const ready = Boolean(document.documentElement.dataset.ready) && FIRST_SCREEN;
   if (ready && window.__readyAt === undefined) window.__readyAt = performance.now();
   return ready;
-}"""
+}""".replace("FIRST_SCREEN", FIRST_SCREEN_TYPESET)
+LIVE_READY = LIVE_READY.replace("FIRST_SCREEN", FIRST_SCREEN_TYPESET)
 
 
 def serve(port: int) -> None:

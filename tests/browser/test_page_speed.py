@@ -64,7 +64,9 @@ def test_derive_requests_start_before_typesetting_ends(chromium: Any, app_server
         try:
             page = tab.open(f"/lessons/{lesson['slug']}")
             settle(page)
-            untypeset = page.evaluate(UNTYPESET_ON_SCREEN_JS)  # ready: the first screen typeset
+            # ready: the first screen typeset too (before the frame that draws a derivation's answer)
+            page.wait_for_function(f"() => ({UNTYPESET_ON_SCREEN_JS})() === 0")
+            untypeset = page.evaluate(UNTYPESET_ON_SCREEN_JS)
             timings = page.evaluate(TIMINGS_JS)
             shown = page.eval_on_selector_all(
                 '.live-derive:not([data-gate="closed"])', "ns => ns.map(n => n.querySelectorAll('ol.equations li').length)")

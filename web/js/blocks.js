@@ -2,7 +2,7 @@
 
 import { api, derivation, describe, url } from "./api.js";
 import { escapeHTML, renderMath, richText, texHTML, texLater } from "./math.js";
-import { typeset, whenNear } from "./typeset.js";
+import { typeset, typesetSoon, whenNear } from "./typeset.js";
 import { equationNode, roundedTools } from "./entries.js";
 import { buildPlot } from "./plot_block.js";
 import { el, kicker, nextId, status } from "./dom.js";
@@ -190,7 +190,7 @@ function openDerive(node, block) {
         controls.append(next, all);
         node.classList.add("revealing");
       }
-      typeset(node); // in this task: a derivation on the screen never shows its TeX
+      typesetSoon(node); // before the next frame: a derivation on the screen never shows its TeX
     })
     .catch((err) => status(note, describe(err), "error"));
 }

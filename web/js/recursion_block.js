@@ -3,7 +3,7 @@
 
 import { api, describe } from "./api.js";
 import { texLater } from "./math.js";
-import { typeset } from "./typeset.js";
+import { typesetSoon } from "./typeset.js";
 import { stepSection } from "./blocks.js";
 
 function el(tag, attrs = {}, text = "") {
@@ -38,7 +38,7 @@ export function buildRecursion(node, block) {
         .filter(Boolean)
         .map((step) => stepSection(step, { heading: "h4", tex: texLater }));
       status.replaceWith(...sections, verdict(answer));
-      typeset(node); // what is on or near the screen now, the rest as it comes near
+      typesetSoon(node); // what is on or near the screen before the next frame, the rest as it comes near
     })
     .catch((err) => {
       status.textContent = describe(err);

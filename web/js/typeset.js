@@ -3,8 +3,8 @@
 // A formula is typeset (KaTeX, math.js) when it comes within AHEAD screens of the viewport;
 // until then it is its TeX as text, so find-in-page still finds it. A plot's simulation or a
 // 3D scene starts the same way (`whenNear`). Everything is typeset before printing and when a
-// link's #hash lands on the page, so a printout and a jump to a step show it all; the first
-// screen is typeset in the same task that fills it, so it never shows raw TeX.
+// link's #hash lands on the page, so a printout and a jump to a step show it all; what is on
+// the screen is typeset before the frame that would first draw it, so it never shows raw TeX.
 
 import { PENDING_MATH, typesetElement } from "./math.js";
 import { SELECTOR as SCROLL_BOXES } from "./scrollable.js";
@@ -54,6 +54,23 @@ export function typeset(root) {
   }
   const near = pending.map((el) => isNear(el.getBoundingClientRect()));
   pending.forEach((el, i) => (near[i] ? typesetElement(el) : watchMath(el)));
+}
+
+const soon = new Set();
+
+/** typeset(root) before the next frame is drawn, together with every other root asked for
+ *  until then (derivations arriving one after another: one layout for all, not one each). */
+export function typesetSoon(root) {
+  if (!soon.size) {
+    requestAnimationFrame(() => {
+      const roots = [...soon].filter((r) => r.isConnected);
+      soon.clear();
+      const pending = roots.flatMap(pendingUnder);
+      const near = pending.map((el) => everything || isNear(el.getBoundingClientRect()));
+      pending.forEach((el, i) => (near[i] ? typesetElement(el) : watchMath(el)));
+    });
+  }
+  soon.add(root);
 }
 
 /** Typeset every formula of the page (before printing, and before jumping to a #hash). */
