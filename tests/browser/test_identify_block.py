@@ -42,6 +42,7 @@ def test_the_block_fills_its_table_and_a_poor_excitation_raises_the_condition_nu
     try:
         page = tab.open("/lessons/identification")
         block = page.locator(BLOCK).first
+        block.scroll_into_view_if_needed()  # it identifies when it comes near the screen
         _wait_update(page, block, None)
         rows = block.locator("table.identify-table tbody tr")
         assert rows.count() == 5
@@ -67,6 +68,7 @@ def test_switching_on_the_fit_columns_adds_rows_and_brings_the_residual_down(chr
     try:
         page = tab.open("/lessons/identification")
         block = page.locator(BLOCK).nth(1)
+        block.scroll_into_view_if_needed()  # it identifies when it comes near the screen
         _wait_update(page, block, None)
         unmodelled = float(block.get_attribute("data-residual"))
         for effect in ("viscous", "coulomb", "rotor"):
