@@ -45,20 +45,35 @@ def _ring(names: tuple[str, ...]) -> tuple[PolyRing, tuple]:
 
 
 def _reduce(p, sines: list, cosines: list):
-    """s^e → s^(e mod 2) (1 − c²)^(e // 2) for every generator pair (s, c)."""
+    """s^e → s^(e mod 2) (1 − c²)^(e // 2) for every generator pair (s, c), with
+    (1 − c²)^k = Σ_t C(k, t) (−1)^t c^(2t) expanded term by term into one dictionary (one pass
+    over the terms, no intermediate polynomials)."""
     R = p.ring
-    index = {R.gens.index(s): R.gens.index(c) for s, c in zip(sines, cosines)}
-    if not any(mon[i] >= 2 for mon in p for i in index):
+    index = [(R.gens.index(s), R.gens.index(c)) for s, c in zip(sines, cosines)]
+    if not any(mon[i] >= 2 for mon in p for i, _ in index):
         return p
-    out = R.zero
-    for mon, coeff in p.terms():
-        exps = list(mon)
-        factor = R.one
-        for i, j in index.items():
-            if exps[i] >= 2:
-                k, exps[i] = divmod(exps[i], 2)
-                factor *= (1 - R.gens[j] ** 2) ** k
-        out += R({tuple(exps): coeff}) * factor
+    out = R.zero.copy()
+    get = out.get
+    for mon, coeff in p.items():
+        items = [(mon, coeff)]
+        for i, j in index:
+            if mon[i] < 2:
+                continue
+            k, r = divmod(mon[i], 2)
+            expanded = []
+            for exps, c in items:
+                for t in range(k + 1):
+                    e = list(exps)
+                    e[i], e[j] = r, e[j] + 2 * t
+                    b = math.comb(k, t)
+                    expanded.append((tuple(e), c * b if t % 2 == 0 else -c * b))
+            items = expanded
+        for e, c in items:
+            v = get(e, 0) + c
+            if v:
+                out[e] = v
+            else:
+                out.pop(e, None)
     return out
 
 
@@ -100,6 +115,7 @@ class TrigRing:
         self._back = dict(zip(self._placeholders, [*(sp.sin(a) for a in angles), *(sp.cos(a) for a in angles), *others]))
         self._gen_of = {s: g for s, g in zip(others, gens[2 * n:])}
         self.zero = self.R.zero
+        self._meanings = self._gens_in_order()
 
     @property
     def coefficient_generators(self) -> list[sp.Symbol]:
@@ -141,9 +157,16 @@ class TrigRing:
         return self._gen_of[symbol]
 
     def sum(self, xs: Iterable[Any]):
-        out = self.zero
+        """Σ xs, accumulated in place in one dictionary (p + x would copy p for every x)."""
+        out = self.R.zero.copy()
+        get = out.get
         for x in xs:
-            out = out + x
+            for mon, c in (x if isinstance(x, dict) else self.R(x)).items():
+                v = get(mon, 0) + c
+                if v:
+                    out[mon] = v
+                else:
+                    out.pop(mon, None)
         return out
 
     def mul(self, a, b):
@@ -155,7 +178,16 @@ class TrigRing:
         return p * self.R.domain.convert(r)
 
     def back(self, p) -> sp.Expr:
-        return p.as_expr().xreplace(self._back)
+        """The expanded sympy sum of ``p``: Σ c · Π g^e built on the generators' sympy meanings
+        directly (the same canonical tree as ``p.as_expr().xreplace(...)``, without building the
+        placeholder tree and rebuilding every node of it)."""
+        gens, to_sympy = self._meanings, self.R.domain.to_sympy
+        terms = []
+        for mon, coeff in p.terms():
+            factors = [to_sympy(coeff)]
+            factors += [g if e == 1 else g ** e for g, e in zip(gens, mon) if e]
+            terms.append(sp.Mul(*factors))
+        return sp.Add(*terms)
 
     def parts(self, p, gens: Sequence[sp.Expr]) -> dict[sp.Expr, Any]:
         """p = Σ_μ μ · p_μ with μ the monomials (sympy) in ``gens`` and p_μ free of them."""

@@ -1,0 +1,85 @@
+"""Published-style URDF arms for the tests and benches: what the vendors' files look like (written
+here from scratch, no published file copied). Joint origins with four-digit lengths (0.3105),
+quarter turns rounded to four or five digits (``rpy="-3.1416 0 0"``, ``1.5708``, ``1.57079``),
+joint axes along ±z after those rounded turns, full inertia tensors with six or seven significant
+digits (off-diagonal terms included) and centres of mass off every axis, a fixed flange and tool
+at the tip — the features that make the derivation of such arms slow (non-round exact constants
+whose rational rotations grow to hundreds of digits)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: rounded quarter turns as published files write them
+_TURNS = ("0", "1.5708", "-1.5708", "3.1416", "-3.1416", "1.57079", "-1.570796")
+
+
+def _sig(x: float, digits: int) -> str:
+    return f"{float(f'{x:.{digits}g}'):.{digits}g}"
+
+
+def _inertia(rng: np.random.Generator) -> str:
+    """A physically valid tensor (principal moments meeting the triangle inequality, turned by a
+    random rotation, so off-diagonal terms appear) written to 6 or 7 significant digits."""
+    a, b = rng.uniform(0.002, 0.02, 2)
+    c = rng.uniform(abs(a - b) + 1e-4, a + b - 1e-4)
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    I = Q @ np.diag([a, b, c]) @ Q.T
+    d = int(rng.integers(6, 8))
+    return (f'<inertia ixx="{_sig(I[0, 0], d)}" ixy="{_sig(I[0, 1], d)}" ixz="{_sig(I[0, 2], d)}" '
+            f'iyy="{_sig(I[1, 1], d)}" iyz="{_sig(I[1, 2], d)}" izz="{_sig(I[2, 2], d)}"/>')
+
+
+def _rpy(rng: np.random.Generator) -> str:
+    """Roll and pitch among the rounded quarter turns (at most one non-zero, as arms are drawn),
+    yaw zero or a rounded quarter turn."""
+    r = ["0", "0", "0"]
+    r[int(rng.integers(2))] = _TURNS[int(rng.integers(len(_TURNS)))]
+    if rng.random() < 0.3:
+        r[2] = _TURNS[int(rng.integers(len(_TURNS)))]
+    return " ".join(r)
+
+
+def published_arm(seed: int = 0, n: int = 7, prismatic: int | None = None, tool: bool = True) -> str:
+    """A serial arm of ``n`` joints in the published style (revolute about ±z of each joint frame,
+    joint ``prismatic`` sliding), a fixed flange link and a tool link at the tip when ``tool``."""
+    rng = np.random.default_rng(seed)
+    lines = ['<?xml version="1.0"?>', f'<robot name="published_{seed}">',
+             '<link name="base_link"><inertial><origin xyz="-0.000648 -0.000166 0.084487"/>'
+             f'<mass value="1.697353"/>{_inertia(rng)}</inertial></link>']
+    parent = "base_link"
+    for k in range(n):
+        link = f"link_{k + 1}"
+        com = " ".join(f"{x:.6f}" for x in rng.uniform(-0.08, 0.08, 3))
+        lines.append(f'<link name="{link}"><inertial><origin xyz="{com}" rpy="0 0 0"/>'
+                     f'<mass value="{rng.uniform(0.4, 2.5):.6f}"/>{_inertia(rng)}</inertial></link>')
+        xyz = [0.0, 0.0, 0.0]
+        xyz[int(rng.integers(3))] = round(float(rng.uniform(-0.35, 0.35)), 4)
+        if rng.random() < 0.5:
+            xyz[int(rng.integers(3))] = round(float(rng.uniform(-0.02, 0.02)), 4)
+        kind = "prismatic" if k == prismatic else "revolute"
+        sign = "-1" if rng.random() < 0.3 else "1"
+        lines.append(f'<joint name="joint_{k + 1}" type="{kind}"><parent link="{parent}"/><child link="{link}"/>'
+                     f'<origin xyz="{" ".join(f"{x:g}" for x in xyz)}" rpy="{_rpy(rng) if k else "0 0 0"}"/>'
+                     f'<axis xyz="0 0 {sign}"/><limit lower="-2.9" upper="2.9" effort="39" velocity="1.39"/>'
+                     '<dynamics damping="0.1"/></joint>')
+        parent = link
+    if tool:
+        lines.append('<link name="flange"/>')
+        lines.append(f'<joint name="flange_joint" type="fixed"><parent link="{parent}"/><child link="flange"/>'
+                     '<origin xyz="0 0 0.107" rpy="0 0 -0.785398"/></joint>')
+        lines.append('<link name="tool"><inertial><origin xyz="0.0 0.0 0.0585" rpy="0 0 0"/>'
+                     f'<mass value="0.73"/>{_inertia(rng)}</inertial></link>')
+        lines.append('<joint name="tool_joint" type="fixed"><parent link="flange"/><child link="tool"/>'
+                     '<origin xyz="0 0 0" rpy="0 0 0"/></joint>')
+    lines.append("</robot>")
+    return "\n".join(lines)
+
+
+def written_back(text: str) -> str:
+    """``text`` with every rounded quarter turn written as the multiple of pi/2 the importer snaps
+    it to (full double precision): the file as the importer read it, for pinocchio."""
+    for t in sorted(set(_TURNS) - {"0"}, key=len, reverse=True):
+        exact = repr(round(float(t) / (np.pi / 2)) * (np.pi / 2))
+        text = text.replace(f'"{t} ', f'"{exact} ').replace(f' {t} ', f' {exact} ').replace(f' {t}"', f' {exact}"')
+    return text
