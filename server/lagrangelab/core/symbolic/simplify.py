@@ -307,15 +307,19 @@ def factor_groups(expr: sp.Expr, keep: set[sp.Symbol]) -> sp.Expr:
     (the textbook Coriolis entry). A factor made of parameters only (``keep``) is left inside,
     so mass-matrix-like sums such as ``m2*(l1*lc2*cos(q2) + lc2**2)`` stay as they are.
     """
-    parts = []
+    parts, changed = [], False
     for term in sp.Add.make_args(expr):
-        coeff, rest = term.as_independent(*[s for s in term.free_symbols if s not in keep], as_Add=False)
-        if rest.is_Add:
-            content, primitive = common_factor(rest)
-            if content.free_symbols - keep:
-                term = coeff * content * primitive
+        # only a product with a sum among its factors can be a group (rest an Add below): the
+        # terms of a flat expanded sum (a numeric model's entries, thousands of terms) are kept
+        # as they are without splitting each one
+        if term.is_Mul and any(a.is_Add for a in term.args):
+            coeff, rest = term.as_independent(*[s for s in term.free_symbols if s not in keep], as_Add=False)
+            if rest.is_Add:
+                content, primitive = common_factor(rest)
+                if content.free_symbols - keep:
+                    term, changed = coeff * content * primitive, True
         parts.append(term)
-    return sp.Add(*parts)
+    return sp.Add(*parts) if changed else expr
 
 
 def common_factor(expr: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
