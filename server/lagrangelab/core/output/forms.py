@@ -66,6 +66,39 @@ class _MemoStr(_Memo, StrPrinter):
     pass
 
 
+def _plain(e: sp.Basic) -> bool:
+    """A factor that holds no number to round: a symbol, a function of symbols, or a power of
+    one of those to an integer."""
+    if e.is_Pow:
+        return e.exp.is_Integer and _plain(e.base)
+    return e.is_Symbol or (isinstance(e, sp.Function) and all(a.is_Symbol for a in e.args))
+
+
+def _rounded(value: sp.Basic, sub: dict) -> sp.Basic:
+    """``value.xreplace(sub)`` (each long fraction its decimal) for display only. An expanded
+    sum of monomials c·Π f^e, as the entries of a numeric arm are (thousands of terms), has its
+    coefficients replaced term by term, each term and the sum assembled from their parts as they
+    stand (the coefficient stays a Mul's first argument; the LaTeX printer orders a sum's terms
+    itself): rebuilding the whole tree with every sum re-sorted and every product re-flattened
+    took seconds there. Anything else: ``xreplace``."""
+    if not value.is_Add:
+        return value.xreplace(sub)
+    terms = []
+    for t in value.args:
+        if t.is_Rational:
+            terms.append(sub.get(t, t))
+            continue
+        c, rest = t.as_coeff_Mul()
+        factors = rest.args if rest.is_Mul else (rest,)
+        if not all(_plain(f) for f in factors):
+            terms.append(t.xreplace(sub))
+        elif c in sub:
+            terms.append(sp.Mul._from_args((sub[c], *factors)))
+        else:
+            terms.append(t)
+    return sp.Add._from_args(terms)
+
+
 class _Scan:
     """What one pass over an expression tree finds (each shared subtree visited once): its
     symbols, the symbols in the arguments of each function, and the exact fractions too long
@@ -143,7 +176,7 @@ class Printers:
         hit = self._shown.get(value)
         if hit is None:
             long = self.scan(value).long
-            shown = value.xreplace({r: sp.Float(r, ROUNDED_DIGITS) for r in long}) if long else value
+            shown = _rounded(value, {r: sp.Float(r, ROUNDED_DIGITS) for r in long}) if long else value
             hit = self._shown[value] = (shown, bool(long))
         return hit
 
