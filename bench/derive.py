@@ -29,7 +29,15 @@ on a one-joint system and sympy's cache cleared, and is stopped after ``--max-se
 
     .venv/bin/python bench/derive.py [--max-n 6] [--repeat 3] [--max-seconds 300] [--quick] [--no-http]
 
-``--quick``: no 6-joint chain (neither in process nor over HTTP).
+``--quick``: no 6-joint chain (neither in process nor over HTTP) and no published arms.
+
+Published arms (``--published`` for this table alone): ``tests/urdf_published.published_arm``
+(6 and 7 joints in the style of vendors' files: four-digit lengths, quarter turns rounded to
+1.5708 and -3.1416, six- and seven-digit full inertia tensors, a flange and tool merged, one with
+a prismatic joint) and the arbitrary-axis ``random_chain(0, 6)``, numeric parameters: wall and
+CPU seconds in process (the load average printed), M(q) and h(q, q̇) against pinocchio on the
+file as the importer read it (the rounded turns written back as the multiples of pi/2 they were
+snapped to) at 5 random states, and the cold HTTP total (import + derive on a new server).
 """
 
 from __future__ import annotations
@@ -57,6 +65,7 @@ from kane_urdf import kanes_method_urdf  # noqa: E402  (bench/kane_urdf.py)
 
 from lagrangelab.core import derive_equations, load_model, planar_arm  # noqa: E402
 from lagrangelab.core.model.urdf import import_urdf  # noqa: E402
+from urdf_published import pinocchio_disagreement, published_arm, written_back  # noqa: E402
 from urdf_random import random_chain  # noqa: E402  (tests/urdf_random.py)
 
 ROBOTS = ROOT / "server" / "lagrangelab" / "core" / "model" / "robots"
@@ -333,6 +342,52 @@ def bench_spatial(arms: list[tuple[str, str, str]], repeat: int, max_seconds: fl
     return timeouts
 
 
+# ---- published arms: the style of vendors' files, against pinocchio -------------------------------
+
+def published_arms() -> list[tuple[str, str, str]]:
+    """(label, URDF text as imported, the text pinocchio reads) of the published-style arms
+    (``tests/urdf_published.py``) and the arbitrary-axis 6-joint chain; pinocchio reads the
+    rounded quarter turns written back as the multiples of pi/2 the importer snapped them to."""
+    arms = [(f"published_arm({seed}, {n}{', prismatic 3' if p is not None else ''})", published_arm(seed, n, prismatic=p))
+            for seed, n, p in ((0, 6, None), (0, 7, None), (2, 7, 2))]
+    out = [(label, text, written_back(text)) for label, text in arms]
+    chain = random_chain(0, 6)
+    return [*out, ("random_chain(0, 6), arbitrary axes", chain, chain)]
+
+
+def job_published(text: str, pin_text: str) -> dict[str, Any]:
+    """Wall and CPU seconds of import → load → derive (numeric parameters), and the agreement of
+    M(q) and h(q, q̇) with pinocchio on ``pin_text`` at 5 random states (relative)."""
+    ours_urdf(_WARM_URDF, "numeric")
+    clear_cache()
+    c0 = time.process_time()
+    seconds, _, d = ours_urdf(text, "numeric")
+    cpu = time.process_time() - c0
+    err_M, err_h = pinocchio_disagreement(pin_text, d)
+    return {"seconds": seconds, "cpu": cpu, "err_M": err_M, "err_h": err_h, "algebra": d.algebra}
+
+
+def bench_published(repeat: int, max_seconds: float, http: bool) -> None:
+    """The "published arms" table: in-process seconds (wall and CPU, the machine's load printed),
+    pinocchio's agreement, and over HTTP cold when ``http``."""
+    load = " ".join(Path("/proc/loadavg").read_text().split()[:3]) if Path("/proc/loadavg").exists() else "?"
+    print(f"\n== published arms (numeric parameters; load average {load}): import + load + all steps")
+    print(f"{'arm':<40} {'dof':>3} {'wall s':>8} {'cpu s':>8}  pinocchio (M, h) rel.  {'HTTP cold s':>11}")
+    for label, text, pin_text in published_arms():
+        o = timed(job_published, (text, pin_text), repeat, max_seconds)
+        dof = len(import_urdf(text, parameters="numeric")[0]["coordinates"])
+        if o is None:
+            print(f"{label:<40} {dof:>3} {'timeout':>8}", flush=True)
+            continue
+        ok = "OK" if max(o["err_M"], o["err_h"]) < TOLERANCE else "DIFFERENT"
+        cold = "-"
+        if http:
+            out = http_cold(text, "numeric", max_seconds)
+            cold = out if isinstance(out, str) else f"{sum(out):.1f}{'' if sum(out) < 30 else ' (over 30)'}"
+        print(f"{label:<40} {dof:>3} {o['seconds']:8.2f} {o['cpu']:8.2f}  {o['err_M']:.0e}, {o['err_h']:.0e} {ok:<9} {cold:>11}",
+              flush=True)
+
+
 # ---- over HTTP --------------------------------------------------------------------------------
 
 class _Server:
@@ -435,15 +490,21 @@ def main() -> None:
     parser.add_argument("--no-spatial", action="store_true")
     parser.add_argument("--no-http", action="store_true")
     parser.add_argument("--arms", default="", help="only the spatial arms whose label contains this")
+    parser.add_argument("--published", action="store_true", help="only the published arms table")
     args = parser.parse_args()
     import subprocess
 
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     print(f"commit {commit or '?'}, sympy {sp.__version__}, {mp.cpu_count()} cores; --max-seconds {args.max_seconds:g}")
+    if args.published:
+        bench_published(args.repeat, args.max_seconds, not args.no_http)
+        return
     if not args.no_planar:
         bench_planar(args.max_n, args.repeat, args.max_seconds)
     arms = [a for a in spatial_arms(args.quick) if args.arms in a[0]]
     timeouts = set() if args.no_spatial else bench_spatial(arms, args.repeat, args.max_seconds)
+    if not args.quick:
+        bench_published(args.repeat, args.max_seconds, not args.no_http)
     if not args.no_http:
         bench_http([a for a in arms if a[0].startswith(("random_chain", "six_axis"))], args.repeat, args.max_seconds, timeouts)
         print(f"\ncached POST /api/derive (two_link_arm, loopback HTTP): {http_cached() * 1000:.2f} ms median")

@@ -8,6 +8,9 @@ whose rational rotations grow to hundreds of digits)."""
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 import numpy as np
 
 #: rounded quarter turns as published files write them
@@ -83,3 +86,45 @@ def written_back(text: str) -> str:
         exact = repr(round(float(t) / (np.pi / 2)) * (np.pi / 2))
         text = text.replace(f'"{t} ', f'"{exact} ').replace(f' {t} ', f' {exact} ').replace(f' {t}"', f' {exact}"')
     return text
+
+
+def pinocchio_disagreement(text: str, d, points: int = 5, seed: int = 3) -> tuple[float, float]:
+    """The largest relative differences (to the largest entry) of M(q) and h(q, q̇) = C q̇ + g of
+    the derivation ``d`` from pinocchio's ``crba`` and ``rnea(q, q̇, 0)`` on ``text`` (read by
+    ``pin.buildModelFromXML``, gravity (0, 0, −9.81)) at ``points`` random states (h = C(q, q̇) q̇ + g
+    evaluated as written, each entry's terms summed by ``math.fsum``)."""
+    import pinocchio as pin
+    import sympy as sp
+
+    model = d.model
+    values = {s: float(v) for s, v in model.parameters.items()}
+    n, q_and_v = model.n, [model.q, model.qd]
+
+    def terms(e: sp.Expr, args: list) -> Any:
+        # an entry as the list of its terms, summed by fsum: one lambdified sum of thousands of
+        # terms nests too deep for Python's compiler
+        return sp.lambdify(args, list(sp.Add.make_args(e.xreplace(values))), "math")
+
+    fM = [[terms(d.mass_matrix[i, j], [model.q]) for j in range(n)] for i in range(n)]
+    fC = [[terms(d.coriolis_matrix[i, j], q_and_v) for j in range(n)] for i in range(n)]
+    fg = [terms(e, [model.q]) for e in d.gravity_vector]
+
+    def M_at(q):
+        return np.array([[math.fsum(f(q)) for f in row] for row in fM])
+
+    def h_at(q, v):
+        C = np.array([[math.fsum(f(q, v)) for f in row] for row in fC])
+        return C @ v + np.array([math.fsum(f(q)) for f in fg])
+
+    pm = pin.buildModelFromXML(text)
+    data = pm.createData()
+    rng = np.random.default_rng(seed)
+    err_M = err_h = 0.0
+    for _ in range(points):
+        q, v = rng.uniform(-2, 2, n), rng.uniform(-2, 2, n)
+        Mp = pin.crba(pm, data, q)
+        Mp = np.triu(Mp) + np.triu(Mp, 1).T
+        hp = pin.rnea(pm, data, q, v, np.zeros(n))
+        err_M = max(err_M, float(np.abs(M_at(q) - Mp).max() / np.abs(Mp).max()))
+        err_h = max(err_h, float(np.abs(h_at(q, v) - hp).max() / np.abs(hp).max()))
+    return err_M, err_h
