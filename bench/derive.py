@@ -367,13 +367,13 @@ def job_published(text: str, pin_text: str) -> dict[str, Any]:
     return {"seconds": seconds, "cpu": cpu, "err_M": err_M, "err_h": err_h, "algebra": d.algebra}
 
 
-def bench_published(repeat: int, max_seconds: float, http: bool) -> None:
+def bench_published(repeat: int, max_seconds: float, http: bool, only: str = "") -> None:
     """The "published arms" table: in-process seconds (wall and CPU, the machine's load printed),
     pinocchio's agreement, and over HTTP cold when ``http``."""
     load = " ".join(Path("/proc/loadavg").read_text().split()[:3]) if Path("/proc/loadavg").exists() else "?"
     print(f"\n== published arms (numeric parameters; load average {load}): import + load + all steps")
     print(f"{'arm':<40} {'dof':>3} {'wall s':>8} {'cpu s':>8}  pinocchio (M, h) rel.  {'HTTP cold s':>11}")
-    for label, text, pin_text in published_arms():
+    for label, text, pin_text in [a for a in published_arms() if only in a[0]]:
         o = timed(job_published, (text, pin_text), repeat, max_seconds)
         dof = len(import_urdf(text, parameters="numeric")[0]["coordinates"])
         if o is None:
@@ -490,14 +490,14 @@ def main() -> None:
     parser.add_argument("--no-spatial", action="store_true")
     parser.add_argument("--no-http", action="store_true")
     parser.add_argument("--arms", default="", help="only the spatial arms whose label contains this")
-    parser.add_argument("--published", action="store_true", help="only the published arms table")
+    parser.add_argument("--published", action="store_true", help="only the published arms table (--arms filters it too)")
     args = parser.parse_args()
     import subprocess
 
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     print(f"commit {commit or '?'}, sympy {sp.__version__}, {mp.cpu_count()} cores; --max-seconds {args.max_seconds:g}")
     if args.published:
-        bench_published(args.repeat, args.max_seconds, not args.no_http)
+        bench_published(args.repeat, args.max_seconds, not args.no_http, args.arms)
         return
     if not args.no_planar:
         bench_planar(args.max_n, args.repeat, args.max_seconds)
