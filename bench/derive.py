@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing as mp
+import os
 import socket
 import statistics
 import sys
@@ -61,6 +62,9 @@ from sympy.physics import mechanics as me
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / "server"), str(ROOT / "tests"), str(ROOT / "bench")]
+# the app's worker processes (forkserver) import lagrangelab by PYTHONPATH, not by this sys.path:
+# without it they run whatever checkout the venv's editable install points to
+os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT / "server"), str(ROOT / "tests"), *filter(None, [os.environ.get("PYTHONPATH")])])
 from kane_urdf import kanes_method_urdf  # noqa: E402  (bench/kane_urdf.py)
 
 from lagrangelab.core import derive_equations, load_model, planar_arm  # noqa: E402
