@@ -17,33 +17,15 @@ import yaml
 
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.numeric.simulation import inverse_dynamics, simulate, speed_state
-
-LESSONS = Path(__file__).resolve().parents[1] / "lessons"
-FENCE = re.compile(r"^```([A-Za-z_]+)[ \t]*\n(.*?)^```[ \t]*$", re.M | re.S)
-
-
-def _path(slug: str) -> Path:
-    (path,) = [p for p in LESSONS.glob("*.md") if re.fullmatch(r"\d+-" + re.escape(slug) + r"\.md", p.name)]
-    return path
-
-
-def _flat(text: str) -> str:
-    return " ".join(text.split())
+from lesson_text import FENCE, LESSONS
+from lesson_text import blocks as _blocks
+from lesson_text import flat as _flat
+from lesson_text import lesson_path as _path
+from lesson_text import says as _says
 
 
 def _text(slug: str) -> str:
     return _flat(_path(slug).read_text(encoding="utf-8"))
-
-
-def _says(slug: str, *phrases: str) -> None:
-    text = _text(slug)
-    for phrase in phrases:
-        assert _flat(phrase) in text, f"{slug}: the text does not say {phrase!r}"
-
-
-def _blocks(slug: str, directive: str) -> list[dict]:
-    body = _path(slug).read_text(encoding="utf-8")
-    return [yaml.safe_load(m.group(2)) for m in FENCE.finditer(body) if m.group(1) == directive]
 
 
 def _plot(slug: str, title: str) -> dict:

@@ -9,39 +9,30 @@ from __future__ import annotations
 
 import copy
 import json
-import re
 from functools import cache
-from pathlib import Path
 
 import numpy as np
 import pytest
 import sympy as sp
-import yaml
 from scipy.optimize import brentq
 
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.model.builtin import builtin_data
 from lagrangelab.core.numeric.simulation import simulate
 from lagrangelab.core.symbolic.check import check_answer
+from lesson_text import LESSONS, blocks, says
 from shared import shared_service
 
-ROOT = Path(__file__).resolve().parents[1] / "lessons"
-LESSON = ROOT / "16-beyond-two-links.md"
-FENCE = re.compile(r"^```([A-Za-z_]+)[ \t]*\n(.*?)^```[ \t]*$", re.M | re.S)
-
-
-def _flat(text: str) -> str:
-    return " ".join(text.split())
+ROOT = LESSONS
+SLUG = "beyond-two-links"
 
 
 def _says(*phrases: str) -> None:
-    text = _flat(LESSON.read_text(encoding="utf-8"))
-    for phrase in phrases:
-        assert _flat(phrase) in text, f"the lesson does not say {phrase!r}"
+    says(SLUG, *phrases)
 
 
 def _blocks(directive: str) -> list[dict]:
-    return [yaml.safe_load(m.group(2)) for m in FENCE.finditer(LESSON.read_text(encoding="utf-8")) if m.group(1) == directive]
+    return blocks(SLUG, directive)
 
 
 def _right(concept_id: str) -> str:

@@ -7,36 +7,24 @@ are the mobile robot's derivation. The lesson file is read directly, whitespace-
 
 from __future__ import annotations
 
-import re
-from pathlib import Path
-
 import numpy as np
 import pytest
 import sympy as sp
-import yaml
 
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.numeric.simulation import simulate, speed_state
 from lagrangelab.core.symbolic.check import check_answer, resolve_target
+from lesson_text import blocks, says
 
 SLUG = "checking-a-derivation"
-LESSON = Path(__file__).resolve().parents[1] / "lessons" / "15-checking-a-derivation.md"
-FENCE = re.compile(r"^```([A-Za-z_]+)[ \t]*\n(.*?)^```[ \t]*$", re.M | re.S)
-
-
-def _flat(text: str) -> str:
-    return " ".join(text.split())
 
 
 def _says(*phrases: str) -> None:
-    text = _flat(LESSON.read_text(encoding="utf-8"))
-    for phrase in phrases:
-        assert _flat(phrase) in text, f"the lesson does not say {phrase!r}"
+    says(SLUG, *phrases)
 
 
 def _blocks(directive: str) -> list[dict]:
-    body = LESSON.read_text(encoding="utf-8")
-    return [yaml.safe_load(m.group(2)) for m in FENCE.finditer(body) if m.group(1) == directive]
+    return blocks(SLUG, directive)
 
 
 def _by_id(directive: str, block_id: str) -> dict:

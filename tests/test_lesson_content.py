@@ -23,6 +23,7 @@ import yaml
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.numeric.simulation import simulate, speed_state
 from lagrangelab.core.symbolic.check import check_answer
+from lesson_text import says
 from shared import shared_service
 
 LESSONS = Path(__file__).resolve().parents[1] / "lessons"
@@ -382,11 +383,7 @@ def _text(slug: str) -> str:
     return _file_for(slug).read_text(encoding="utf-8")
 
 
-def _says(slug: str, *phrases: str) -> None:
-    """The lesson still says each phrase (whitespace-insensitive), so a test and its sentence stay together."""
-    flat = " ".join(_text(slug).split())
-    for phrase in phrases:
-        assert " ".join(phrase.split()) in flat, f"{slug}: the text no longer says {phrase!r}"
+_says = says
 
 
 def _symbols(d, names: str) -> list[sp.Symbol]:

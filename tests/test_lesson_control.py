@@ -10,29 +10,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 import sympy as sp
-import yaml
 
 from lagrangelab.core.numeric.lqr import lqr
+from lesson_text import blocks, says
 
 ROOT = Path(__file__).resolve().parents[1]
-LESSON = ROOT / "lessons" / "18-control.md"
+SLUG = "control"
 UPRIGHT = [np.pi / 2, 0.0]
 
 
-def _blocks(path: Path, directive: str) -> list[dict]:
-    return [yaml.safe_load(b) for b in re.findall(rf"```{directive}\n(.*?)```", path.read_text(encoding="utf-8"), re.S)]
-
-
-def _plot(title_start: str, path: Path = LESSON) -> dict:
-    found = [b for b in _blocks(path, "plot") if str(b.get("title", "")).startswith(title_start)]
+def _plot(title_start: str, slug: str = SLUG) -> dict:
+    found = [b for b in blocks(slug, "plot") if str(b.get("title", "")).startswith(title_start)]
     assert len(found) == 1, title_start
     return found[0]
 
 
-def _says(*phrases: str, path: Path = LESSON) -> None:
-    flat = " ".join(path.read_text(encoding="utf-8").split())
-    for p in phrases:
-        assert " ".join(p.split()) in flat, f"the lesson no longer says {p!r}"
+def _says(*phrases: str, slug: str = SLUG) -> None:
+    says(slug, *phrases)
 
 
 def _fill(value, gains: dict):
@@ -68,8 +62,7 @@ def _wrapped(x):
 # ---- lesson 11: q̇ᵀCq̇ = ½ q̇ᵀṀq̇ along a motion ---------------------------------------------------
 
 def test_lesson11_the_two_powers_coincide_and_change_sign(client):
-    path = ROOT / "lessons" / "11-canonical-form.md"
-    block = _plot("The power of the velocity terms", path)
+    block = _plot("The power of the velocity terms", "canonical-form")
     body = {k: block[k] for k in ("model", "q0", "qdot0", "t_final", "dt", "integrator", "quantities")} | {"samples": 600}
     r = client.post("/api/simulate", json=body)
     assert r.status_code == 200, r.text
@@ -79,7 +72,7 @@ def test_lesson11_the_two_powers_coincide_and_change_sign(client):
     # and it is the arm's own −m2 l1 lc2 sin q2 · q̇1 q̇2 (q̇1 + q̇2) (lesson 11's note)
     q, v = np.array(r.json()["q"]), np.array(r.json()["qdot"])
     assert np.allclose(qc, -1.0 * 1.0 * 0.5 * np.sin(q[:, 1]) * v[:, 0] * v[:, 1] * (v[:, 0] + v[:, 1]), atol=1e-9)
-    _says("two curves lie on top of each other", "they change sign", path=path)
+    _says("two curves lie on top of each other", "they change sign", slug="canonical-form")
 
 
 # ---- 1. PD plus gravity compensation --------------------------------------------------------------
@@ -198,7 +191,7 @@ def test_lqr_alone_from_hanging_does_not_get_there(client):
 # ---- the exercises ---------------------------------------------------------------------------------
 
 def _exercises() -> list[dict]:
-    return _blocks(LESSON, "exercise")
+    return blocks(SLUG, "exercise")
 
 
 @pytest.mark.parametrize("ex", _exercises(), ids=lambda e: e["id"])
