@@ -15,9 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -26,7 +24,7 @@ from pathlib import Path
 import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from load import free_port, start_server, wait_ready
+from load import free_port, start_server, stop_server, wait_ready
 
 SIMULATE = {"q0": [0.4, -0.3], "qdot0": [0.1, 0.0], "t_final": 2.0, "dt": 0.001, "integrator": "rk4", "samples": 201}
 INVERSE = {"trajectory": ["0.5*sin(2*t)", "0.3*cos(t)"], "t_final": 2.0, "dt": 0.001, "samples": 201}
@@ -112,12 +110,7 @@ def main() -> int:
         warm_s = asyncio.run(wait_ready(base, timeout_s=120, warm_timeout_s=600))
         http = over_http(base, args.model, args.repeat)
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        shutil.rmtree(data_dir, ignore_errors=True)
+        stop_server(proc, data_dir)
     local = in_process(args.model, args.repeat)
     print(f"{args.model}, {args.repeat} sequential requests each (server warm after {warm_s:.1f} s; log {log_path})")
     print(f"{'call':<22} {'HTTP p50 ms':>12} {'in process':>11} {'ratio':>6}  target")

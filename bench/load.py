@@ -89,6 +89,17 @@ def start_server(port: int, log_path: Path, extra: list[str]) -> subprocess.Pope
     return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=os.environ | {"PYTHONUNBUFFERED": "1"})
 
 
+def stop_server(proc: subprocess.Popen, data_dir: str) -> None:
+    """Stop a server :func:`start_server` started (killed if it has not ended in 20 s) and remove
+    its data dir."""
+    proc.terminate()
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+    shutil.rmtree(data_dir, ignore_errors=True)
+
+
 def cpu_s(proc: subprocess.Popen) -> float:
     """CPU seconds (user + system) used so far by the server process itself."""
     if psutil is None:
@@ -287,12 +298,7 @@ async def run(args: argparse.Namespace) -> int:
         sampler.cancel()
         rss_end = rss_mb(proc)
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        shutil.rmtree(data_dir, ignore_errors=True)
+        stop_server(proc, data_dir)
 
     total = sum(len(v) for v in rec.times.values())
     print(f"{args.clients} clients x {args.rounds} rounds (think {args.think:g} s): {total} requests in {wall:.1f} s ({total / wall:.0f} req/s), server log {log_path}")

@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import random
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -26,7 +25,7 @@ from pathlib import Path
 import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from load import MODEL, cpu_s, free_port, start_server, wait_ready
+from load import MODEL, cpu_s, free_port, start_server, stop_server, wait_ready
 
 
 def endpoints(slugs: list[str], rng: random.Random) -> dict:
@@ -84,12 +83,7 @@ def main() -> int:
         print(f"{args.clients} clients x {args.rounds} requests per endpoint (server warm after {warm_s:.1f} s)")
         asyncio.run(measure(base, proc, args.clients, args.rounds))
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        shutil.rmtree(data_dir, ignore_errors=True)
+        stop_server(proc, data_dir)
     return 0
 
 
