@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 import threading
 
-from lagrangelab.app.service import _LRU
+from lagrangelab.app.lru import LRU as _LRU
 
 
 def test_lru_operations_are_atomic_under_threads() -> None:

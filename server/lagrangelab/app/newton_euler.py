@@ -6,10 +6,9 @@ and cached by model content and parameter values. No web imports here."""
 from __future__ import annotations
 
 import json
-import threading
-from collections import OrderedDict
 from typing import Any, Protocol
 
+from lagrangelab.app.lru import LRU
 from lagrangelab.app.workers import WorkerPool
 from lagrangelab.core.model.records import Model
 from lagrangelab.core.output.newton_euler_json import newton_euler_job, newton_euler_json
@@ -36,9 +35,7 @@ class NewtonEulerAnswers:
 
     def __init__(self, service: _Service, size: int = 64) -> None:
         self.service = service
-        self.size = size
-        self._cache: OrderedDict[str, dict[str, Any]] = OrderedDict()
-        self._lock = threading.Lock()
+        self._cache = LRU(size)
 
     def answer(self, spec: Any, params: dict[str, float] | None) -> dict[str, Any]:
         """The JSON answer of ``POST /api/derive/newton-euler`` for ``spec`` at ``params``; a model
@@ -51,19 +48,14 @@ class NewtonEulerAnswers:
             raise err
         model.defaults(params)
         cache_key = key + json.dumps(params or {}, sort_keys=True)
-        with self._lock:
-            hit = self._cache.get(cache_key)
-            if hit is not None:
-                self._cache.move_to_end(cache_key)
-                return hit
+        hit = self._cache.get(cache_key)
+        if hit is not None:
+            return hit
         if service.pool is None:
             d = service.derive(spec)
             out = newton_euler_json(d, d.model.defaults(params))
         else:
             timeout = service.builtin_timeout_s if isinstance(spec, str) else None
             out = service.pool.run(newton_euler_job, (service.derivation_blob(spec), params), timeout_s=timeout)
-        with self._lock:
-            self._cache[cache_key] = out
-            while len(self._cache) > self.size:
-                self._cache.popitem(last=False)
+        self._cache.put(cache_key, out)
         return out

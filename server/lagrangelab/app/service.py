@@ -26,10 +26,10 @@ import logging
 import pickle
 import threading
 import time
-from collections import OrderedDict
 from collections.abc import Callable
 from typing import Any
 
+from lagrangelab.app.lru import LRU
 from lagrangelab.app.newton_euler import NewtonEulerAnswers
 from lagrangelab.app.workers import WorkerPool, check_job, derive_job
 from lagrangelab.core.errors import ModelError
@@ -54,70 +54,23 @@ log = logging.getLogger("lagrangelab")
 
 
 
-class _LRU:
-    """A bounded mapping that forgets its least recently used entry, safe to share between threads.
-
-    Request threads read and fill the service's caches at once; one lock makes each
-    :meth:`get` (which also marks the entry as recently used), :meth:`put` (which also evicts
-    past ``size``), :meth:`pop` and :meth:`clear` atomic.
-    """
-
-    def __init__(self, size: int) -> None:
-        self.size = size
-        self._data: OrderedDict[str, Any] = OrderedDict()
-        self._lock = threading.Lock()
-
-    def __len__(self) -> int:
-        with self._lock:
-            return len(self._data)
-
-    def __contains__(self, key: object) -> bool:
-        with self._lock:
-            return key in self._data
-
-    def get(self, key: str) -> Any:
-        """The value of ``key`` (now the most recently used), or None."""
-        with self._lock:
-            if key not in self._data:
-                return None
-            self._data.move_to_end(key)
-            return self._data[key]
-
-    def put(self, key: str, value: Any) -> None:
-        """Store ``value`` as the most recently used entry; drop the oldest past ``size``."""
-        with self._lock:
-            self._data[key] = value
-            self._data.move_to_end(key)
-            while len(self._data) > self.size:
-                self._data.popitem(last=False)
-
-    def pop(self, key: str, default: Any = None) -> Any:
-        """Remove ``key`` and return its value (``default`` when absent)."""
-        with self._lock:
-            return self._data.pop(key, default)
-
-    def clear(self) -> None:
-        with self._lock:
-            self._data.clear()
-
-
 class ModelService:
     """Resolves ``"<id>"`` or a model dict, derives it once, compiles numerics once."""
 
     def __init__(self, cache_size: int = 256) -> None:
-        self._derivations = _LRU(cache_size)
-        self._json = _LRU(cache_size)
-        self._numeric = _LRU(cache_size * 2)
-        self._numeric_keys = _LRU(cache_size * 8)
-        self._checks = _LRU(4096)
+        self._derivations = LRU(cache_size)
+        self._json = LRU(cache_size)
+        self._numeric = LRU(cache_size * 2)
+        self._numeric_keys = LRU(cache_size * 8)
+        self._checks = LRU(4096)
         #: the Newton-Euler answers, cached like the derivations
         self.newton_euler = NewtonEulerAnswers(self)
         self._locks: dict[str, threading.Lock] = {}
         self._guard = threading.Lock()
-        self._models = _LRU(cache_size)
-        self._failures = _LRU(cache_size)
-        self._bytes = _LRU(cache_size)
-        self._blobs = _LRU(cache_size)
+        self._models = LRU(cache_size)
+        self._failures = LRU(cache_size)
+        self._bytes = LRU(cache_size)
+        self._blobs = LRU(cache_size)
         #: how often each piece of work was done (see the module's docstring)
         self.stats = {"validated": 0, "derivations": 0, "serialized": 0, "encoded": 0, "pickled": 0, "unpickled": 0}
         #: seconds a worker may spend checking one answer

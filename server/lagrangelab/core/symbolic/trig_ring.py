@@ -44,6 +44,18 @@ def _ring(names: tuple[str, ...]) -> tuple[PolyRing, tuple]:
     return R, tuple(gens)
 
 
+def _accumulate(out, terms) -> None:
+    """Add the (monomial, coefficient) ``terms`` into the polynomial ``out`` in place (a zero sum
+    leaves no entry)."""
+    get = out.get
+    for mon, c in terms:
+        v = get(mon, 0) + c
+        if v:
+            out[mon] = v
+        else:
+            out.pop(mon, None)
+
+
 def _reduce(p, sines: list, cosines: list):
     """s^e → s^(e mod 2) (1 − c²)^(e // 2) for every generator pair (s, c), with
     (1 − c²)^k = Σ_t C(k, t) (−1)^t c^(2t) expanded term by term into one dictionary (one pass
@@ -53,7 +65,6 @@ def _reduce(p, sines: list, cosines: list):
     if not any(mon[i] >= 2 for mon in p for i, _ in index):
         return p
     out = R.zero.copy()
-    get = out.get
     for mon, coeff in p.items():
         items = [(mon, coeff)]
         for i, j in index:
@@ -68,12 +79,7 @@ def _reduce(p, sines: list, cosines: list):
                     b = math.comb(k, t)
                     expanded.append((tuple(e), c * b if t % 2 == 0 else -c * b))
             items = expanded
-        for e, c in items:
-            v = get(e, 0) + c
-            if v:
-                out[e] = v
-            else:
-                out.pop(e, None)
+        _accumulate(out, items)
     return out
 
 
@@ -159,14 +165,8 @@ class TrigRing:
     def sum(self, xs: Iterable[Any]):
         """Σ xs, accumulated in place in one dictionary (p + x would copy p for every x)."""
         out = self.R.zero.copy()
-        get = out.get
         for x in xs:
-            for mon, c in (x if isinstance(x, dict) else self.R(x)).items():
-                v = get(mon, 0) + c
-                if v:
-                    out[mon] = v
-                else:
-                    out.pop(mon, None)
+            _accumulate(out, (x if isinstance(x, dict) else self.R(x)).items())
         return out
 
     def mul(self, a, b):
