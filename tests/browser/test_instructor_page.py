@@ -115,6 +115,12 @@ def test_the_instructor_page_is_accessible_and_manages_the_class(chromium: Any, 
             response = teacher.context.request.get(base + page.locator(link).get_attribute("href"))
             assert response.ok and response.text().startswith(first), link
 
+        # archive the class and take it out again: the page follows what the server answers
+        page.click("#archive")
+        expect(page.locator("#archive")).to_have_text("Unarchive class")
+        page.click("#archive")
+        expect(page.locator("#archive")).to_have_text("Archive class")
+
         # a keyboard reaches the grid's column buttons and opens one with Enter
         button = page.locator('.exercise-button[data-exercise="l01-pendulum-torque"]')
         button.focus()

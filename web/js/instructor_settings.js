@@ -58,7 +58,7 @@ $("settings-form").addEventListener("submit", async (event) => {
 $("archive").addEventListener("click", () => act(async () => {
   const archived = !(page.current.grid && page.current.grid.class.archived);
   const klass = await api(classPath(), { archived }, { method: "PATCH" });
-  page.current.grid.class = { ...current.grid.class, ...klass };
+  page.current.grid.class = { ...page.current.grid.class, ...klass };
   renderClassFacts(page.current.grid.class);
   say(archived ? "Class archived." : "Class taken out of the archive.");
 }));
