@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import re
 from functools import cache
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,22 +22,17 @@ import yaml
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.numeric.simulation import simulate, speed_state
 from lagrangelab.core.symbolic.check import check_answer
-from lesson_text import says
+from lesson_text import FENCE, LESSONS, lesson_path, says
 from shared import shared_service
 
-LESSONS = Path(__file__).resolve().parents[1] / "lessons"
 DIRECTIVES = {"derive", "exercise", "plot", "scene", "note", "concept", "figure"}
-FENCE = re.compile(r"^```([A-Za-z_]+)[ \t]*\n(.*?)^```[ \t]*$", re.M | re.S)
 
 
 def _index() -> list[str]:
     return yaml.safe_load((LESSONS / "index.yaml").read_text(encoding="utf-8"))["lessons"]
 
 
-def _file_for(slug: str) -> Path:
-    matches = [p for p in LESSONS.glob("*.md") if re.fullmatch(r"\d+-" + re.escape(slug) + r"\.md", p.name)]
-    assert len(matches) == 1, f"exactly one lessons/NN-{slug}.md expected, found {matches}"
-    return matches[0]
+_file_for = lesson_path  # exactly one lessons/NN-<slug>.md
 
 
 @cache

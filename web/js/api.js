@@ -52,6 +52,17 @@ export async function api(path, body, { signal, raw, method } = {}) {
   return raw ? response : response.json();
 }
 
+const models = new Map();
+/** GET /api/models/{id}, once per page and model (a failure may be retried). */
+export function modelInfo(id) {
+  if (!models.has(id)) {
+    const promise = api(`/api/models/${encodeURIComponent(id)}`);
+    promise.catch(() => models.delete(id));
+    models.set(id, promise);
+  }
+  return models.get(id);
+}
+
 const derivations = new Map();
 
 /** The derivation of a model (an id or a model object), fetched once per page (memoised). */

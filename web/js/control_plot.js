@@ -3,7 +3,7 @@
 // parameters the controller's model believes (`controller_params`). Charts: q against the
 // reference (dashed), the error q_d − q, and the controller's τ.
 
-import { api, describe } from "./api.js";
+import { api, describe, modelInfo } from "./api.js";
 import { Chart, column, debounce, formatNumber } from "./plot.js";
 import { whenNear } from "./typeset.js";
 
@@ -93,7 +93,7 @@ export function buildControlPlot(node, block) {
     note.dataset.kind = "info";
     node.setAttribute("aria-busy", "true");
     try {
-      const info = await api(`/api/models/${encodeURIComponent(block.model)}`);
+      const info = await modelInfo(block.model);
       const names = info.coordinates;
       const request = {
         model: block.model,

@@ -1,17 +1,11 @@
 // The plot block of a lesson page: parameter sliders over a chart of a simulation, the energy, an
 // evaluation swept over a coordinate, a phase portrait or an inverse-dynamics replay.
 
-import { api, describe } from "./api.js";
+import { api, describe, modelInfo } from "./api.js";
 import { buildControlPlot } from "./control_plot.js";
 import { Chart, PhaseChart, column, debounce, evaluateValue, formatNumber, inverseSeries, linspace, multiplierNames, simulationSeries } from "./plot.js";
 import { el, kicker, nextId, status } from "./dom.js";
 import { whenNear } from "./typeset.js";
-
-const models = new Map();
-function modelInfo(id) {
-  if (!models.has(id)) models.set(id, api(`/api/models/${encodeURIComponent(id)}`));
-  return models.get(id);
-}
 
 export function buildPlot(node, block) {
   const kind = block.plot_kind || "simulate";

@@ -18,10 +18,7 @@ from lagrangelab.core.symbolic.newton_euler import refusal
 from lagrangelab.lessons.reader_base import BlockReader
 from lagrangelab.lessons.spec import suggest
 
-__all__ = ["RecursionBlocks", "RECURSION_KEYS", "recursion_step_ids"]
-
-#: the keys of a ``recursion`` block
-RECURSION_KEYS = {"model", "steps", "title"}
+__all__ = ["RecursionBlocks", "recursion_step_ids"]
 
 
 @functools.lru_cache(maxsize=32)
@@ -40,8 +37,8 @@ class RecursionBlocks(BlockReader):
     """``recursion`` blocks."""
 
     def _check_recursion(self, data: dict[str, Any], line: int, block: dict[str, Any]) -> None:
-        model = self._need(data, "model", line, "recursion")
-        if model is None or not self.check_model(self.at("model", line), model):
+        model = self._model_of(data, line, "recursion")
+        if model is None:
             return
         try:
             known = recursion_step_ids(model)

@@ -31,6 +31,7 @@ async def create_derivation(request: Request, body: DeriveRequest, service: Serv
     if stream:
         return await run_in_threadpool(_stream, service, body.model)
     hit = service.cached_json_bytes(body.model)
-    if hit is None:
+    if hit is None:  # derived (and its first gzip made: 0.1 s for a 4.7 MB answer) off the event loop
         hit = await run_in_threadpool(service.derive_json_bytes, body.model)
+        return await run_in_threadpool(cached_response, request, hit, "application/json")
     return cached_response(request, hit, "application/json")

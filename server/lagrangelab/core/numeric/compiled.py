@@ -162,6 +162,8 @@ class NumericCore:
     #: seconds the short single runs of each numba loop key spent in Python loops (loop_choice)
     short_run_seconds: dict[Any, float] = field(default_factory=dict)
     _vectors: dict[tuple[str, ...], Callable] = field(default_factory=dict)
+    #: the dynamics' names of state expressions (state_names.dynamics_names), by controller symbols
+    dynamics_names: dict[Any, Any] = field(default_factory=dict)
     #: the inverse-dynamics round trip's τ*(t) expressions, by trajectory and model values
     feed_forward: dict[Any, tuple] = field(default_factory=dict)
     _guard: threading.Lock = field(default_factory=threading.Lock, repr=False)

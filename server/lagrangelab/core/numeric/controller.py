@@ -110,7 +110,7 @@ def read_actuated(num: NumericModel, value: Any, where: str) -> list[int]:
 
 # ---- the controller's model -------------------------------------------------------------------
 
-def _controller_symbols(num: NumericModel) -> dict[sp.Symbol, sp.Symbol]:
+def controller_symbols(num: NumericModel) -> dict[sp.Symbol, sp.Symbol]:
     """The model's parameters → the controller's own parameter symbols ``_cp{k}``."""
     return {p: sp.Symbol(f"_cp{k}", real=True) for k, p in enumerate(num.core.params)}
 
@@ -137,7 +137,7 @@ def plan_controller(num: NumericModel, spec: Any, controller_pvals: tuple[float,
     if kind == "lqr":
         return _lqr_plan(num, spec)
     pvals = num.pvals if controller_pvals is None else tuple(controller_pvals)
-    csub = _controller_symbols(num)
+    csub = controller_symbols(num)
     ref = _reference(num, spec.get("reference"), required=kind != "expression")
     symbols: list[sp.Symbol] = []
     values: list[float] = []

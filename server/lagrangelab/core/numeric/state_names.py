@@ -39,7 +39,13 @@ def _pair(n: int, i: int, j: int) -> str:
 
 def dynamics_names(num: NumericModel, csub: dict[sp.Symbol, sp.Symbol] | None = None) -> dict[str, sp.Expr]:
     """Name → expression of (q, q̇, t, parameters) for the terms listed in the module docstring;
-    with ``csub`` the parameters are replaced by the controller's own symbols."""
+    with ``csub`` the parameters are replaced by the controller's own symbols. Built once per
+    numeric core and ``csub`` (n² derivatives for Ṁ: every expression of a request would redo them)."""
+    key = tuple(sorted((csub or {}).items(), key=str))
+    return num.core.once(num.core.dynamics_names, key, lambda: _dynamics_names(num, csub))
+
+
+def _dynamics_names(num: NumericModel, csub: dict[sp.Symbol, sp.Symbol] | None) -> dict[str, sp.Expr]:
     form, d, n = num.form, num.derivation, num.n
     q, v = list(form.q), list(form.v)
     M = form.mass_matrix

@@ -26,6 +26,7 @@ from lagrangelab.core.numeric.controller import (
     CONTROLLER_KINDS,
     ControlPlan,
     controller_columns,
+    controller_symbols,
     plan_controller,
     simulate_controlled,
 )
@@ -82,7 +83,7 @@ def plan_switch(num: NumericModel, spec: dict[str, Any], controller_pvals: tuple
         raise ModelError("bad_shape", "'controller.then' must act through the same channel as 'controller.first' "
                                       "(generalized forces or the model's inputs: their sizes differ here).", "controller.then")
     pvals = num.pvals if controller_pvals is None else tuple(controller_pvals)
-    csub = {p: sp.Symbol(f"_cp{k}", real=True) for k, p in enumerate(num.core.params)}
+    csub = controller_symbols(num)
     if spec.get("when") is None:
         raise ModelError("bad_shape", "'controller.when' is required: an expression of the state, positive where to switch.", "controller.when")
     when = parse_state_expression(num, spec["when"], "controller.when", csub)

@@ -64,7 +64,10 @@ class _MemoLatex(_Memo, LatexPrinter):
     (the same order, its repeated work done once)."""
 
     def _terms(self) -> TermOrder:
-        return self.__dict__.setdefault("_term_order", TermOrder())
+        order = self.__dict__.get("_term_order")
+        if order is None:
+            order = self.__dict__["_term_order"] = TermOrder()
+        return order
 
     def _as_ordered_terms(self, expr: Any, order: Any = None) -> list:
         if (order or self.order) is None and expr.is_Add:

@@ -258,15 +258,17 @@ def agreement(ne: NewtonEuler, d: Derivation, values: dict[sp.Symbol, float], st
     m = ne.model
     syms = [*m.q, *m.qd, *m.qdd]
     params = list(values)
-    residual = sp.lambdify([*syms, *params], [a - b for a, b in zip(ne.tau, el)], "math", cse=True)
-    torque = sp.lambdify([*syms, *params], el, "math", cse=True)
+    both = sp.lambdify([*syms, *params], [*ne.tau, *el], "math", cse=True)  # one compile for both routes
+    n = len(el)
     fixed = [float(values[p]) for p in params]
     rng = random.Random(seed)
     worst = 0.0
     for _ in range(states):
         x = [rng.uniform(-3.0, 3.0) for _ in syms] + fixed
-        size = max(1.0, *(abs(v) for v in torque(*x)))
-        worst = max(worst, *(abs(v) / size for v in residual(*x)))
+        out = both(*x)
+        tau_ne, tau_el = out[:n], out[n:]
+        size = max(1.0, *(abs(v) for v in tau_el))
+        worst = max(worst, *(abs(a - b) / size for a, b in zip(tau_ne, tau_el)))
     agrees = worst < 1e-9
     checked = f"numeric at {states} states"
     if agrees and symbolic and all(_symbolic_zero(a - b) for a, b in zip(ne.tau, el)):

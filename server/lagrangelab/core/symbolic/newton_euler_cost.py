@@ -9,8 +9,7 @@
   link k's expression carries every link beyond it and every pair of velocities.
 
 :func:`planar_chain` builds the planar n-link chains the course compares on (links of a kinematic
-tree: revolute joints about z, gravity along −y), and :func:`cost_table` measures both routes on
-them.
+tree: revolute joints about z, gravity along −y).
 """
 
 from __future__ import annotations
@@ -19,10 +18,10 @@ from typing import Any
 
 import sympy as sp
 
-from lagrangelab.core.model.model import Model, load_model
+from lagrangelab.core.model.model import Model
 from lagrangelab.core.symbolic.records import Derivation
 
-__all__ = ["Tape", "recursion_ops", "lagrange_ops", "planar_chain", "cost_table"]
+__all__ = ["Tape", "recursion_ops", "lagrange_ops", "planar_chain"]
 
 
 class Tape:
@@ -88,16 +87,3 @@ def planar_chain(n: int) -> dict[str, Any]:
     return {"name": f"planar_chain_{n}", "title": f"Planar {n}-link chain (tree)",
             "coordinates": [f"q{k}" for k in range(1, n + 1)], "parameters": params,
             "links": links, "gravity": ["0", "-g", "0"]}
-
-
-def cost_table(sizes: range | list[int] = range(2, 7)) -> list[dict[str, int]]:
-    """For each planar chain size n: the recursion's operations and the Euler-Lagrange
-    equations' size (each derived by the engine)."""
-    from lagrangelab.core.symbolic.derivation import derive_equations
-
-    rows = []
-    for n in sizes:
-        model = load_model(planar_chain(n))
-        rows.append({"n": n, "newton_euler_ops": recursion_ops(model),
-                     "lagrange_ops": lagrange_ops(derive_equations(model))})
-    return rows

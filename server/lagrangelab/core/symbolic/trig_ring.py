@@ -191,7 +191,8 @@ class TrigRing:
 
     def parts(self, p, gens: Sequence[sp.Expr]) -> dict[sp.Expr, Any]:
         """p = Σ_μ μ · p_μ with μ the monomials (sympy) in ``gens`` and p_μ free of them."""
-        idx = [i for i, g in enumerate(self._gens_in_order()) if g in set(gens)]
+        wanted = set(gens)
+        idx = [i for i, g in enumerate(self._meanings) if g in wanted]
         parts: dict[tuple, dict] = {}
         for mon, coeff in p.terms():
             mu = tuple(mon[i] for i in idx)
@@ -199,7 +200,7 @@ class TrigRing:
             for i in idx:
                 rest[i] = 0
             parts.setdefault(mu, {})[tuple(rest)] = coeff
-        names = [self._gens_in_order()[i] for i in idx]
+        names = [self._meanings[i] for i in idx]
         return {sp.Mul(*[g ** e for g, e in zip(names, mu) if e]): self.R(terms) for mu, terms in parts.items()}
 
     def evaluate(self, p, point: dict) -> tuple[float, float]:
