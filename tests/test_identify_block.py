@@ -93,3 +93,29 @@ def test_the_block_needs_a_trajectory_per_coordinate(tmp_path: Path) -> None:
     assert [(e.line, e.message) for e in library.errors] == [
         (line_of(path, 'trajectory: ["sin(t)"]'), "An 'identify' block needs 'trajectory': 2 expressions of t (and the "
                                                  "slider names), one per coordinate (q1, q2).")]
+
+
+def test_seconds_must_be_positive_numbers_in_every_block_that_runs(tmp_path: Path) -> None:
+    """``t_final`` and ``dt`` are read the same way by a plot and by an identification block:
+    ``true`` is not a number of seconds (YAML's booleans are Python ints), nor is ``0``."""
+    blocks = """
+```plot
+kind: simulate
+model: two_link_arm
+q0: [0.1, 0.2]
+qdot0: [0, 0]
+t_final: true
+dt: 0
+```
+
+```identify
+model: two_link_arm
+trajectory: ["sin(t)", "cos(t)"]
+t_final: true
+dt: -1
+```
+"""
+    library, path = _read(tmp_path, blocks)
+    bad = [(e.line, e.message) for e in library.errors if "positive number of seconds" in e.message]
+    assert sorted(line for line, _ in bad) == sorted([line_of(path, "t_final: true"), line_of(path, "dt: 0"),
+                                                      line_of(path, "t_final: true", 2), line_of(path, "dt: -1")])

@@ -22,6 +22,7 @@ import sympy as sp
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.builtin import builtin_data
 from lagrangelab.core.model.expressions import parse_expression
+from lagrangelab.lessons.numbers import bad_seconds, is_number
 
 __all__ = ["IDENTIFY_KEYS", "EFFECTS", "check_identify"]
 
@@ -36,10 +37,6 @@ MAX_SAMPLES = 2000
 Error = Callable[[int, str], None]
 
 
-def _number(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
-
-
 def _sliders(data: dict[str, Any], at: Callable[[str], int], error: Error, params: dict[str, Any]) -> list[dict[str, Any]]:
     """``sliders: {A: [min, max, value?], ...}`` → [{name, min, max, value}] (value default mid-range)."""
     raw = data.get("sliders", {})
@@ -52,7 +49,7 @@ def _sliders(data: dict[str, Any], at: Callable[[str], int], error: Error, param
             error(at("sliders"), f"The slider name {name!r} must be a short identifier other than t and the "
                                  f"model's parameters ({', '.join(params)}).")
             continue
-        if not (isinstance(rng, list) and len(rng) in (2, 3) and all(_number(x) for x in rng) and rng[0] < rng[1]
+        if not (isinstance(rng, list) and len(rng) in (2, 3) and all(is_number(x) for x in rng) and rng[0] < rng[1]
                 and (len(rng) == 2 or rng[0] <= rng[2] <= rng[1])):
             error(at("sliders"), f"The slider '{name}' must be [min, max] or [min, max, value] with min < max "
                                  "and the value between them.")
@@ -80,9 +77,9 @@ def _trajectory(data: dict[str, Any], at: Callable[[str], int], error: Error, co
 def _noise(data: dict[str, Any], at: Callable[[str], int], error: Error) -> dict[str, float]:
     """``noise: σ`` (a fixed value, slider 0..4σ) or ``[min, max, value]``."""
     raw = data.get("noise", [0.0, 0.5, 0.05])
-    if _number(raw) and raw >= 0:
+    if is_number(raw) and raw >= 0:
         return {"min": 0.0, "max": max(4.0 * float(raw), 0.1), "value": float(raw)}
-    if isinstance(raw, list) and len(raw) == 3 and all(_number(x) for x in raw) and 0 <= raw[0] <= raw[2] <= raw[1] and raw[0] < raw[1]:
+    if isinstance(raw, list) and len(raw) == 3 and all(is_number(x) for x in raw) and 0 <= raw[0] <= raw[2] <= raw[1] and raw[0] < raw[1]:
         return {"min": float(raw[0]), "max": float(raw[1]), "value": float(raw[2])}
     error(at("noise"), "'noise' must be σ ≥ 0 (N·m) or [min, max, value] with 0 ≤ min ≤ value ≤ max.")
     return {"min": 0.0, "max": 0.5, "value": 0.05}
@@ -99,7 +96,7 @@ def _coefficients(data: dict[str, Any], at: Callable[[str], int], error: Error, 
                                 ("rotor", data.get("rotor_inertia"), "rotor_inertia")):
         if values is None:
             continue
-        if not (isinstance(values, list) and len(values) == n and all(_number(x) and x >= 0 for x in values)):
+        if not (isinstance(values, list) and len(values) == n and all(is_number(x) and x >= 0 for x in values)):
             error(at(key), f"The {effect} coefficients must be {n} numbers ≥ 0, one per joint.")
             continue
         out[effect] = [float(x) for x in values]
@@ -119,15 +116,13 @@ def _switches(data: dict[str, Any], key: str, at: Callable[[str], int], error: E
 
 
 def _numbers(data: dict[str, Any], at: Callable[[str], int], error: Error) -> None:
-    for key in ("t_final", "dt"):
-        value = data.get(key)
-        if value is not None and (not _number(value) or value <= 0):
-            error(at(key), f"'{key}' must be a positive number of seconds.")
+    for key in bad_seconds(data):
+        error(at(key), f"'{key}' must be a positive number of seconds.")
     samples = data.get("samples")
     if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int) or not 2 <= samples <= MAX_SAMPLES):
         error(at("samples"), f"'samples' must be a whole number from 2 to {MAX_SAMPLES}.")
     t_final, dt = data.get("t_final", 20), data.get("dt", 0.04)
-    if samples is None and _number(t_final) and _number(dt) and dt > 0 and t_final / dt > MAX_SAMPLES:
+    if samples is None and is_number(t_final) and is_number(dt) and dt > 0 and t_final / dt > MAX_SAMPLES:
         error(at("dt"), f"t_final / dt gives more than {MAX_SAMPLES} samples; make dt larger or set 'samples'.")
     seed = data.get("seed")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32):

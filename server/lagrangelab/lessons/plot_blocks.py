@@ -13,6 +13,7 @@ from lagrangelab.core.model.builtin import builtin_data
 from lagrangelab.core.model.expressions import parse_expression
 from lagrangelab.core.numeric.integrators import INTEGRATORS, ROUND_TRIP
 from lagrangelab.lessons.control_plot import check_control, check_quantities
+from lagrangelab.lessons.numbers import bad_seconds
 from lagrangelab.lessons.reader_base import BlockReader
 from lagrangelab.lessons.spec import PLOT_KINDS, suggest
 
@@ -126,10 +127,8 @@ class PlotBlocks(BlockReader):
 
     def _plot_timing(self, data: dict[str, Any], line: int, model: str | None, info: dict[str, Any]) -> None:
         """``t_final``, ``dt``, ``stabilization`` (for a model with constraints) and ``integrator``."""
-        for key in ("t_final", "dt"):
-            seconds = data.get(key)
-            if seconds is not None and (not isinstance(seconds, (int, float)) or seconds <= 0):
-                self.error(self.at(key, line), f"'{key}' must be a positive number of seconds.")
+        for key in bad_seconds(data):
+            self.error(self.at(key, line), f"'{key}' must be a positive number of seconds.")
         stab = data.get("stabilization")
         if stab is not None and (isinstance(stab, bool) or not isinstance(stab, (int, float)) or not 0 <= stab <= 1e4):
             self.error(self.at("stabilization", line), "'stabilization' must be a number from 0 to 10000 (Baumgarte's ω in 1/s).")
