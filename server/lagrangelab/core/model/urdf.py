@@ -33,7 +33,6 @@ from typing import Any
 import numpy as np
 
 from lagrangelab.core.errors import ModelError
-from lagrangelab.core.model.expressions import RESERVED_NAMES
 from lagrangelab.core.model.urdf_audit import (
     XACRO_MESSAGE,
     Dropped,
@@ -41,6 +40,19 @@ from lagrangelab.core.model.urdf_audit import (
     dropped_warnings,
     inertia_warning,
     is_xacro,
+)
+from lagrangelab.core.model.urdf_parts import (
+    SNAP_SILENT,
+    SNAP_TOLERANCE,
+    Inertial,
+    Params,
+    combine,
+    identifier,
+    number,
+    pose,
+    quarter_turn,
+    rpy_matrix,
+    rpy_of,
 )
 
 __all__ = ["import_urdf", "read_urdf", "UrdfImport", "MAX_BYTES", "MAX_JOINTS", "SNAP_TOLERANCE"]
@@ -50,10 +62,6 @@ MAX_BYTES = 1_000_000
 #: the most joints and links a URDF may have (the model limits apply after the conversion too)
 MAX_JOINTS = 64
 
-#: angles this close to a multiple of π/2 (rad) are made exact; changes below SNAP_SILENT are not listed
-SNAP_TOLERANCE = 1e-4
-SNAP_SILENT = 1e-12
-
 _JOINT_TYPES = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic", "fixed": "fixed"}
 
 
@@ -62,20 +70,9 @@ def _bad(message: str, where: str, code: str = "bad_urdf") -> ModelError:
 
 
 @dataclass
-class _Inertial:
-    mass: float
-    xyz: np.ndarray  # centre of mass in the link frame
-    R: np.ndarray  # the inertia's axes in the link frame
-    I: np.ndarray  # about the centre of mass, in those axes
-
-    def in_link_axes(self) -> np.ndarray:
-        return self.R @ self.I @ self.R.T
-
-
-@dataclass
 class _Link:
     name: str
-    inertial: _Inertial | None
+    inertial: Inertial | None
     visuals: list[dict[str, Any]] = field(default_factory=list)
     where: str = ""
 
@@ -152,14 +149,6 @@ def _origin(el: Any, where: str) -> tuple[np.ndarray, np.ndarray]:
     return _floats(o.get("xyz"), 3, f"{where}/origin/@xyz", [0, 0, 0]), _floats(o.get("rpy"), 3, f"{where}/origin/@rpy", [0, 0, 0])
 
 
-def _rpy(rpy: np.ndarray) -> np.ndarray:
-    r, p, y = rpy
-    Rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
-    Ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
-    Rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
-    return Rz @ Ry @ Rx
-
-
 def _read_link(el: Any, where: str) -> _Link:
     name = el.get("name")
     if not name:
@@ -177,7 +166,7 @@ def _read_link(el: Any, where: str) -> _Link:
         if it is not None:
             v = {k: _floats(it.get(k), 1, f"{where}/inertial/inertia/@{k}", [0.0])[0] for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
             I = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]], [v["ixz"], v["iyz"], v["izz"]]])
-        inertial = _Inertial(mass, xyz, _rpy(rpy), I)
+        inertial = Inertial(mass, xyz, rpy_matrix(rpy), I)
     return _Link(name, inertial, _visuals(el, where), where)
 
 
@@ -291,14 +280,14 @@ def _merge_fixed(links: dict[str, _Link], joints: list[_Joint], warnings: list[s
         fixed = next((j for j in joints if j.type == "fixed"), None)
         if fixed is None:
             return joints
-        T = _pose(fixed.xyz, fixed.rpy)
+        T = pose(fixed.xyz, fixed.rpy)
         parent, child = links[fixed.parent], links[fixed.child]
-        parent.inertial = _combine(parent.inertial, child.inertial, T)
+        parent.inertial = combine(parent.inertial, child.inertial, T)
         parent.visuals += [_moved(v, T) for v in child.visuals]
         for j in joints:
             if j.parent == child.name:
-                Tj = T @ _pose(j.xyz, j.rpy)
-                j.parent, j.xyz, j.rpy = parent.name, Tj[:3, 3], _rpy_of(Tj[:3, :3])
+                Tj = T @ pose(j.xyz, j.rpy)
+                j.parent, j.xyz, j.rpy = parent.name, Tj[:3, 3], rpy_of(Tj[:3, :3])
                 j.via = [*fixed.via, fixed.name, *j.via]
         joints = [j for j in joints if j is not fixed]
         del links[child.name]
@@ -306,93 +295,9 @@ def _merge_fixed(links: dict[str, _Link], joints: list[_Joint], warnings: list[s
         warnings.append(f"Link '{child.name}' is fixed to '{parent.name}' (joint '{fixed.name}'): merged into it.")
 
 
-def _pose(xyz: np.ndarray, rpy: np.ndarray) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = _rpy(rpy), xyz
-    return T
-
-
-def _rpy_of(R: np.ndarray) -> np.ndarray:
-    """roll, pitch, yaw of R = R_z(y) R_y(p) R_x(r)."""
-    p = math.asin(max(-1.0, min(1.0, -R[2, 0])))
-    if abs(math.cos(p)) > 1e-9:
-        return np.array([math.atan2(R[2, 1], R[2, 2]), p, math.atan2(R[1, 0], R[0, 0])])
-    return np.array([math.atan2(-R[1, 2], R[1, 1]), p, 0.0])
-
-
 def _moved(visual: dict[str, Any], T: np.ndarray) -> dict[str, Any]:
-    Tv = T @ _pose(np.array(visual["origin"]["xyz"]), np.array(visual["origin"]["rpy"]))
-    return visual | {"origin": {"xyz": Tv[:3, 3].tolist(), "rpy": _rpy_of(Tv[:3, :3]).tolist()}}
-
-
-def _combine(a: _Inertial | None, b: _Inertial | None, T: np.ndarray) -> _Inertial | None:
-    parts = []
-    if a is not None:
-        parts.append((a.mass, a.xyz, a.in_link_axes()))
-    if b is not None:
-        R, p = T[:3, :3], T[:3, 3]
-        parts.append((b.mass, p + R @ b.xyz, R @ b.in_link_axes() @ R.T))
-    if not parts:
-        return None
-    mass = sum(m for m, _, _ in parts)
-    c: np.ndarray = np.asarray(sum(m * x for m, x, _ in parts) / mass) if mass > 0 else parts[0][1]
-    I = np.zeros((3, 3))
-    for m, x, Ii in parts:
-        d = x - c
-        I += Ii + m * (d @ d * np.eye(3) - np.outer(d, d))
-    return _Inertial(mass, c, np.eye(3), I)
-
-
-def _quarter_turn(x: float) -> tuple[str, float] | None:
-    """The exact multiple of π/2 within :data:`SNAP_TOLERANCE` of ``x`` and the change, or None."""
-    k = round(x / (math.pi / 2))
-    if abs(x - k * math.pi / 2) < SNAP_TOLERANCE:
-        return {0: "0", 1: "pi/2", -1: "-pi/2", 2: "pi", -2: "-pi"}.get(k, f"{k}*pi/2"), k * math.pi / 2 - x
-    return None
-
-
-def _number(x: float, angle: bool = False, literal: bool = False) -> str:
-    """A number as expression text. Snapped: angles near k·π/2 to exact multiples of pi/2,
-    values within 1e-12 of 0 or ±1 to them, 12 digits. ``literal``: the shortest text that reads
-    back as the same double (a file's "1.5708" stays 1.5708)."""
-    if literal:
-        return next((str(int(e)) for e in (0.0, 1.0, -1.0) if x == e), repr(float(x)))
-    if angle:
-        snapped = _quarter_turn(x)
-        if snapped is not None:
-            return snapped[0]
-    for exact in (0.0, 1.0, -1.0):
-        if abs(x - exact) < 1e-12:
-            return repr(exact).replace(".0", "")
-    return f"{float(x):.12g}"
-
-
-def _identifier(name: str, taken: set[str], prefix: str) -> str:
-    base = re.sub(r"[^A-Za-z0-9_]", "_", name).strip("_") or prefix
-    if not base[0].isalpha():
-        base = f"{prefix}_{base}"
-    base = base[:28].rstrip("_")
-    out, k = base, 2
-    while out in taken or out in RESERVED_NAMES or out.endswith("_dot") or out.endswith("_ddot"):
-        out, k = f"{base}_{k}", k + 1
-    taken.add(out)
-    return out
-
-
-class _Params:
-    """Numbers as they go into the model: literal (numeric mode) or named parameters."""
-
-    def __init__(self, symbolic: bool, taken: set[str], literal: bool = False) -> None:
-        self.symbolic, self.taken, self.literal = symbolic, taken, literal
-        self.values: dict[str, float] = {}
-
-    def __call__(self, value: float, name: str, angle: bool = False) -> str:
-        text = _number(value, angle, self.literal)
-        if not self.symbolic or text == "0" or angle:  # a 1 kg mass or a 1 m offset is a parameter too
-            return text
-        pname = _identifier(name, self.taken, "p")
-        self.values[pname] = float(value)
-        return pname
+    Tv = T @ pose(np.array(visual["origin"]["xyz"]), np.array(visual["origin"]["rpy"]))
+    return visual | {"origin": {"xyz": Tv[:3, 3].tolist(), "rpy": rpy_of(Tv[:3, :3]).tolist()}}
 
 
 def _inertial_warnings(links: dict[str, _Link], joints: list[_Joint], root: str) -> list[str]:
@@ -411,7 +316,7 @@ def _inertial_warnings(links: dict[str, _Link], joints: list[_Joint], root: str)
     return out
 
 
-def _inertial_json(lk: _Link, joint: str, ident: str, P: _Params, warnings: list[str]) -> dict[str, Any] | None:
+def _inertial_json(lk: _Link, joint: str, ident: str, P: Params, warnings: list[str]) -> dict[str, Any] | None:
     ine = lk.inertial
     if ine is None or ine.mass <= 0:
         warnings.append(f"Joint '{joint}' moves link '{lk.name}', which carries no mass (nor does anything fixed to it): "
@@ -431,11 +336,11 @@ def _rpy_text(j: _Joint, snap: bool, snapped: list[dict[str, Any]], warnings: li
     """The joint origin's roll, pitch, yaw as text: snapped to quarter turns (each change over
     :data:`SNAP_SILENT` said and listed) or, without ``snap``, as the file wrote them."""
     if not snap:
-        return [_number(a, angle=True, literal=True) for a in j.rpy]
+        return [number(a, angle=True, literal=True) for a in j.rpy]
     out = []
     for a, part in zip(j.rpy, ("roll", "pitch", "yaw")):
-        quarter = _quarter_turn(float(a))
-        out.append(_number(a, angle=True))
+        quarter = quarter_turn(float(a))
+        out.append(number(a, angle=True))
         if quarter is None or abs(quarter[1]) <= SNAP_SILENT:
             continue
         via = f" (composed with the fixed joint{'s' if len(j.via) > 1 else ''} {', '.join(repr(v) for v in j.via)})" if j.via else ""
@@ -461,16 +366,16 @@ def _mimic_constraints(joints: list[_Joint], coords: list[str], all_joints: dict
         if target not in coord_of:
             raise _bad(f"Joint '{j.name}' mimics '{target}', a fixed joint: it has no value to follow.", at)
         lead = coord_of[target]
-        term = lead if k == 1 else f"{_number(k)}*{lead}"
-        rhs = term if c == 0 else f"{term} + {_number(c)}" if c > 0 else f"{term} - {_number(-c)}"
-        name = _identifier(f"lambda_{coord}", taken, "lam")
+        term = lead if k == 1 else f"{number(k)}*{lead}"
+        rhs = term if c == 0 else f"{term} + {number(c)}" if c > 0 else f"{term} - {number(-c)}"
+        name = identifier(f"lambda_{coord}", taken, "lam")
         out.append({"holonomic": f"{coord} - ({rhs})" if rhs != lead else f"{coord} - {lead}", "name": name})
         warnings.append(f"Joint '{j.name}' mimics '{target}': imported as the holonomic constraint {coord} = {rhs} "
                         f"(its multiplier {name}); a simulation's q0 and qdot0 must satisfy it.")
     return out
 
 
-def _dissipation(joints: list[_Joint], coords: list[str], P: _Params, warnings: list[str]) -> str | None:
+def _dissipation(joints: list[_Joint], coords: list[str], P: Params, warnings: list[str]) -> str | None:
     """Rayleigh's D = ½ Σ d_j q̇_j² of the joints' damping (the generalized force −∂D/∂q̇_j = −d_j q̇_j)."""
     terms = [f"{P(j.damping, f'd_{c}')}*{c}_dot**2/2" for j, c in zip(joints, coords) if j.damping > 0]
     rubbing = [j for j in joints if j.friction != 0]
@@ -509,10 +414,10 @@ def read_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", sn
     if not joints:
         raise _bad("The URDF has no movable joint: there is nothing to derive.", "robot")
     taken: set[str] = {"g", "t"}
-    coords = [_identifier(j.name, taken, "q") for j in joints]
-    P = _Params(parameters == "symbolic", taken, literal=not snap)
+    coords = [identifier(j.name, taken, "q") for j in joints]
+    P = Params(parameters == "symbolic", taken, literal=not snap)
     names_taken: set[str] = set()
-    ident = {name: _identifier(name, names_taken, "link") for name in links}
+    ident = {name: identifier(name, names_taken, "link") for name in links}
     by_child = {j.child: (j, c) for j, c in zip(joints, coords)}
     out_links: list[dict[str, Any]] = [{"name": ident[root_name]}]
     if links[root_name].visuals:
@@ -523,7 +428,7 @@ def read_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", sn
             continue
         j, coord = by_child[name]
         joint = {
-            "type": j.type, "coordinate": coord, "axis": [_number(a, literal=not snap) for a in j.axis],
+            "type": j.type, "coordinate": coord, "axis": [number(a, literal=not snap) for a in j.axis],
             "origin": {"xyz": [P(x, f"{coord}_{a}") for x, a in zip(j.xyz, "xyz")], "rpy": _rpy_text(j, snap, snapped, warnings)},
         }
         if j.limit:
@@ -538,7 +443,7 @@ def read_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", sn
     robot = root.get("name") or "robot"
     g = {"-z": ["0", "0", "-g"], "-y": ["0", "-g", "0"]}[gravity]
     model = {
-        "name": _identifier(robot, set(), "robot"), "title": f"{robot} (from URDF)",
+        "name": identifier(robot, set(), "robot"), "title": f"{robot} (from URDF)",
         "summary": f"Imported from a URDF: {len(coords)} joints, {len(out_links)} links.",
         "coordinates": coords, "parameters": {}, "links": out_links, "gravity": g,
     }
