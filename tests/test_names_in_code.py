@@ -37,6 +37,7 @@ MODEL_WRITERS = {
     ("core/model/builtin.py", "planar_arm"): "generates the n-link planar arm family",
     ("core/symbolic/newton_euler_cost.py", "planar_chain"): "generates the n-link chain as a tree model",
     ("core/model/urdf.py", "read_urdf"): "the importer names its model's gravity parameter g",
+    ("core/model/urdf_planar.py", "import_planar"): "the planar-base importer names the merged body's parameters as the lecture does",
 }
 #: module-level tables (file, name) → why their strings may equal a parameter name
 TABLES = {

@@ -62,8 +62,10 @@ def _eom_in_engine_convention(model_id: str) -> sp.Matrix:
     return eom
 
 
-#: the built-ins read from URDF files, checked against pinocchio on the same file
+#: the built-ins read from URDF files; the trees among them are checked against pinocchio on the
+#: same file here, the planar bases (a wheeled robot as one floating planar body) in test_urdf_planar.py
 URDF_BUILTINS = list(builtin_robots())
+URDF_TREES = [mid for mid in URDF_BUILTINS if "links" in builtin_data(mid)]
 
 
 def test_every_builtin_has_a_reference() -> None:
@@ -311,7 +313,7 @@ def _pinocchio(model_id: str):
     return pin, pm, pm.createData(), config
 
 
-@pytest.mark.parametrize("model_id", builtin_params(URDF_BUILTINS))
+@pytest.mark.parametrize("model_id", builtin_params(URDF_TREES))
 def test_urdf_builtin_matches_pinocchio(model_id: str) -> None:
     pin, pm, data, config = _pinocchio(model_id)
     num = shared_service().numeric(model_id)
@@ -336,7 +338,7 @@ def test_urdf_builtin_matches_pinocchio(model_id: str) -> None:
         assert num.potential_energy(q) == pytest.approx(pin.computePotentialEnergy(pm, data, qp), rel=1e-9, abs=1e-12)
 
 
-@pytest.mark.parametrize("model_id", builtin_params(URDF_BUILTINS))
+@pytest.mark.parametrize("model_id", builtin_params(URDF_TREES))
 def test_urdf_builtin_inverse_dynamics_endpoint_is_rnea(client: TestClient, model_id: str) -> None:
     """``POST /api/inverse-dynamics`` by id (the route a lesson uses) gives pinocchio's τ."""
     pin, pm, data, config = _pinocchio(model_id)

@@ -26,7 +26,9 @@ from lagrangelab.scene.planar_geometry import BodyOffset, wheels_of
 from lagrangelab.scene.tree_scene import TreeSession
 from shared import builtin_params
 
-JSON_BUILTINS = [m for m in builtin_ids() if m not in builtin_robots()]
+#: the robots drawn as kinematic trees; a URDF robot on a planar base is a bodies model like the JSON ones
+TREE_ROBOTS = [m for m in builtin_robots() if "links" in builtin_data(m)]
+JSON_BUILTINS = [m for m in builtin_ids() if m not in TREE_ROBOTS]
 
 
 def _renamed(model_id: str) -> tuple[dict, dict[str, str]]:
@@ -131,7 +133,7 @@ def test_renamed_planar_body_sessions_place_c_and_name_their_sliders_alike(servi
         server.stop()
 
 
-@pytest.mark.parametrize("model_id", builtin_params(list(builtin_robots())))
+@pytest.mark.parametrize("model_id", builtin_params(TREE_ROBOTS))
 def test_a_renamed_robot_gets_the_same_tree_scene(model_id, service: ModelService):
     """A robot posted under another name, its parameters and joint coordinates renamed: the same
     link poses, shapes, joints and ranges, the same inferred skeleton, at its start and at a

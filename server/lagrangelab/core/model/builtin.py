@@ -8,8 +8,9 @@ the custom path. Two folders hold them as data:
 * ``robots/*.urdf``, listed in ``robots/index.json``: robot descriptions that become tree models
   through the same :func:`~.urdf.import_urdf` as ``POST /api/models/import``. The index declares,
   per file, the model id, how its numbers are imported (``"parameters": "symbolic"`` or
-  ``"numeric"``), the direction of gravity and the title and summary. Each file is imported once
-  per process, on first use.
+  ``"numeric"``), the direction of gravity and the title and summary (and, for a robot on a planar
+  base joint, ``"wheels"``: ``"free"`` or ``"no_slip"``). Each file is imported once per process,
+  on first use.
 
 ``planar_arm(n)`` builds the n-link planar arm (relative joint angles, gravity along −y) used by
 the tests and benchmarks.
@@ -44,6 +45,8 @@ def _json_models() -> dict[str, dict[str, Any]]:
 
 
 _ROBOT_KEYS = {"id", "file", "parameters", "gravity", "title", "summary"}
+#: keys an entry may add: ``wheels`` ("free" or "no_slip") for a robot on a planar base joint
+_ROBOT_OPTIONAL = {"wheels"}
 
 
 @cache
@@ -52,8 +55,9 @@ def builtin_robots() -> dict[str, dict[str, Any]]:
     index = json.loads((resources.files(__package__) / "robots" / "index.json").read_text())
     out = {}
     for k, entry in enumerate(index["robots"]):
-        if set(entry) != _ROBOT_KEYS:
-            raise ValueError(f"robots/index.json entry {k} must have exactly the keys {sorted(_ROBOT_KEYS)}")
+        if not _ROBOT_KEYS <= set(entry) <= _ROBOT_KEYS | _ROBOT_OPTIONAL:
+            raise ValueError(f"robots/index.json entry {k} must have the keys {sorted(_ROBOT_KEYS)} "
+                             f"(and optionally {sorted(_ROBOT_OPTIONAL)})")
         out[entry["id"]] = entry
     return out
 
@@ -63,7 +67,7 @@ def _urdf_model(model_id: str) -> dict[str, Any]:
     """The tree model of a built-in robot: its URDF imported as its index entry declares (once)."""
     entry = builtin_robots()[model_id]
     source = (resources.files(__package__) / "robots" / entry["file"]).read_text()
-    model, _warnings = import_urdf(source, entry["parameters"], entry["gravity"])
+    model, _warnings = import_urdf(source, entry["parameters"], entry["gravity"], wheels=entry.get("wheels"))
     return model | {"name": model_id, "title": entry["title"], "summary": entry["summary"]}
 
 

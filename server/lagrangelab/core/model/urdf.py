@@ -45,6 +45,8 @@ from lagrangelab.core.model.urdf_parts import (
     SNAP_SILENT,
     SNAP_TOLERANCE,
     Inertial,
+    Joint,
+    Link,
     Params,
     combine,
     identifier,
@@ -54,6 +56,7 @@ from lagrangelab.core.model.urdf_parts import (
     rpy_matrix,
     rpy_of,
 )
+from lagrangelab.core.model.urdf_planar import import_planar
 
 __all__ = ["import_urdf", "read_urdf", "UrdfImport", "MAX_BYTES", "MAX_JOINTS", "SNAP_TOLERANCE"]
 
@@ -62,36 +65,11 @@ MAX_BYTES = 1_000_000
 #: the most joints and links a URDF may have (the model limits apply after the conversion too)
 MAX_JOINTS = 64
 
-_JOINT_TYPES = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic", "fixed": "fixed"}
+_JOINT_TYPES = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic", "fixed": "fixed", "planar": "planar"}
 
 
 def _bad(message: str, where: str, code: str = "bad_urdf") -> ModelError:
     return ModelError(code, message, where)
-
-
-@dataclass
-class _Link:
-    name: str
-    inertial: Inertial | None
-    visuals: list[dict[str, Any]] = field(default_factory=list)
-    where: str = ""
-
-
-@dataclass
-class _Joint:
-    name: str
-    type: str
-    parent: str
-    child: str
-    xyz: np.ndarray
-    rpy: np.ndarray
-    axis: np.ndarray
-    limit: dict[str, float] | None
-    where: str
-    mimic: tuple[str, float, float] | None = None  # (joint, multiplier, offset)
-    damping: float = 0.0
-    friction: float = 0.0
-    via: list[str] = field(default_factory=list)  # fixed joints composed into this origin
 
 
 @dataclass
@@ -102,6 +80,8 @@ class UrdfImport:
     warnings: list[str]
     snapped: list[dict[str, Any]] = field(default_factory=list)
     dropped: list[Dropped] = field(default_factory=list)
+    #: a planar base's description (``urdf_planar``): mass, centre of mass, inertia, wheels, casters
+    planar_base: dict[str, Any] | None = None
 
 
 # ---- parsing --------------------------------------------------------------------------------------
@@ -149,7 +129,7 @@ def _origin(el: Any, where: str) -> tuple[np.ndarray, np.ndarray]:
     return _floats(o.get("xyz"), 3, f"{where}/origin/@xyz", [0, 0, 0]), _floats(o.get("rpy"), 3, f"{where}/origin/@rpy", [0, 0, 0])
 
 
-def _read_link(el: Any, where: str) -> _Link:
+def _read_link(el: Any, where: str) -> Link:
     name = el.get("name")
     if not name:
         raise _bad("A <link> needs a name.", f"{where}/@name")
@@ -167,7 +147,7 @@ def _read_link(el: Any, where: str) -> _Link:
             v = {k: _floats(it.get(k), 1, f"{where}/inertial/inertia/@{k}", [0.0])[0] for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
             I = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]], [v["ixz"], v["iyz"], v["izz"]]])
         inertial = Inertial(mass, xyz, rpy_matrix(rpy), I)
-    return _Link(name, inertial, _visuals(el, where), where)
+    return Link(name, inertial, _visuals(el, where), where)
 
 
 def _visuals(el: Any, where: str) -> list[dict[str, Any]]:
@@ -195,12 +175,13 @@ def _visuals(el: Any, where: str) -> list[dict[str, Any]]:
     return out
 
 
-def _read_joint(el: Any, where: str) -> _Joint:
+def _read_joint(el: Any, where: str) -> Joint:
     name, kind = el.get("name"), el.get("type")
     if not name:
         raise _bad("A <joint> needs a name.", f"{where}/@name")
-    if kind in ("floating", "planar"):
-        raise _bad(f"Joint '{name}' is {kind}; only revolute, continuous, prismatic and fixed joints are supported.",
+    if kind == "floating":
+        raise _bad(f"Joint '{name}' is floating (six degrees of freedom); only revolute, continuous, prismatic and fixed "
+                   "joints are supported, and a planar joint (axis 0 0 1) for a wheeled base on flat ground.",
                    f"{where}/@type", "unsupported_joint")
     if kind not in _JOINT_TYPES:
         raise _bad(f"Joint '{name}' has an unknown type {kind!r}.", f"{where}/@type")
@@ -221,8 +202,8 @@ def _read_joint(el: Any, where: str) -> _Joint:
                          if dyn is not None else (0.0, 0.0))
     if damping < 0:
         raise _bad(f"Joint '{name}' has a negative damping {damping:g}: it would add energy.", f"{where}/dynamics/@damping")
-    return _Joint(name, _JOINT_TYPES[kind], parent.get("link"), child.get("link"), xyz, rpy, axis / np.linalg.norm(axis) if np.linalg.norm(axis) else axis,
-                  limit, where, _mimic(el, name, where), damping, friction)
+    return Joint(name, _JOINT_TYPES[kind], parent.get("link"), child.get("link"), xyz, rpy, axis / np.linalg.norm(axis) if np.linalg.norm(axis) else axis,
+                  limit, where, _mimic(el, name, where), damping, friction, continuous=kind == "continuous")
 
 
 def _mimic(el: Any, name: str, where: str) -> tuple[str, float, float] | None:
@@ -237,20 +218,20 @@ def _mimic(el: Any, name: str, where: str) -> tuple[str, float, float] | None:
     return str(m.get("joint")), k, c
 
 
-def _read(root: Any) -> tuple[dict[str, _Link], list[_Joint], str]:
+def _read(root: Any) -> tuple[dict[str, Link], list[Joint], str]:
     link_els, joint_els = root.findall("link"), root.findall("joint")
     if not link_els:
         raise _bad("The URDF has no <link>.", "robot")
     if len(joint_els) > MAX_JOINTS or len(link_els) > MAX_JOINTS + 1:
         raise ModelError("too_large", f"The URDF has {len(joint_els)} joints and {len(link_els)} links; the limit is {MAX_JOINTS} joints.", "robot")
-    links: dict[str, _Link] = {}
+    links: dict[str, Link] = {}
     for k, el in enumerate(link_els):
         lk = _read_link(el, f"robot/link[{k + 1}]")
         if lk.name in links:
             raise _bad(f"Two links are named '{lk.name}'.", f"robot/link[{k + 1}]/@name")
         links[lk.name] = lk
     joints = [_read_joint(el, f"robot/joint[{k + 1}]") for k, el in enumerate(joint_els)]
-    children: dict[str, _Joint] = {}
+    children: dict[str, Joint] = {}
     for j in joints:
         for end in (j.parent, j.child):
             if end not in links:
@@ -270,7 +251,7 @@ def _read(root: Any) -> tuple[dict[str, _Link], list[_Joint], str]:
 
 # ---- conversion -----------------------------------------------------------------------------------
 
-def _merge_fixed(links: dict[str, _Link], joints: list[_Joint], warnings: list[str]) -> list[_Joint]:
+def _merge_fixed(links: dict[str, Link], joints: list[Joint], warnings: list[str]) -> list[Joint]:
     """Fold every link hanging on a fixed joint into its parent: masses add, the centre of mass
     is the mass-weighted mean, inertias move by the parallel-axis theorem,
     I = Σ (R_i I_i R_iᵀ + m_i (|d_i|² E − d_i d_iᵀ)). The child's children hang from the parent
@@ -300,7 +281,7 @@ def _moved(visual: dict[str, Any], T: np.ndarray) -> dict[str, Any]:
     return visual | {"origin": {"xyz": Tv[:3, 3].tolist(), "rpy": rpy_of(Tv[:3, :3]).tolist()}}
 
 
-def _inertial_warnings(links: dict[str, _Link], joints: list[_Joint], root: str) -> list[str]:
+def _inertial_warnings(links: dict[str, Link], joints: list[Joint], root: str) -> list[str]:
     """A warning for every link of the file whose inertia is missing, zero or no rigid body's,
     saying what it changes (nothing for the root, which never moves)."""
     by_child = {j.child: j for j in joints}
@@ -316,7 +297,7 @@ def _inertial_warnings(links: dict[str, _Link], joints: list[_Joint], root: str)
     return out
 
 
-def _inertial_json(lk: _Link, joint: str, ident: str, P: Params, warnings: list[str]) -> dict[str, Any] | None:
+def _inertial_json(lk: Link, joint: str, ident: str, P: Params, warnings: list[str]) -> dict[str, Any] | None:
     ine = lk.inertial
     if ine is None or ine.mass <= 0:
         warnings.append(f"Joint '{joint}' moves link '{lk.name}', which carries no mass (nor does anything fixed to it): "
@@ -332,7 +313,7 @@ def _inertial_json(lk: _Link, joint: str, ident: str, P: Params, warnings: list[
             "inertia": matrix}
 
 
-def _rpy_text(j: _Joint, snap: bool, snapped: list[dict[str, Any]], warnings: list[str]) -> list[str]:
+def _rpy_text(j: Joint, snap: bool, snapped: list[dict[str, Any]], warnings: list[str]) -> list[str]:
     """The joint origin's roll, pitch, yaw as text: snapped to quarter turns (each change over
     :data:`SNAP_SILENT` said and listed) or, without ``snap``, as the file wrote them."""
     if not snap:
@@ -351,7 +332,7 @@ def _rpy_text(j: _Joint, snap: bool, snapped: list[dict[str, Any]], warnings: li
     return out
 
 
-def _mimic_constraints(joints: list[_Joint], coords: list[str], all_joints: dict[str, _Joint], taken: set[str],
+def _mimic_constraints(joints: list[Joint], coords: list[str], all_joints: dict[str, Joint], taken: set[str],
                        warnings: list[str]) -> list[dict[str, Any]]:
     """Each mimic joint's holonomic constraint q − (k q_a + c) = 0, named by its multiplier."""
     coord_of = {j.name: c for j, c in zip(joints, coords)}
@@ -375,7 +356,7 @@ def _mimic_constraints(joints: list[_Joint], coords: list[str], all_joints: dict
     return out
 
 
-def _dissipation(joints: list[_Joint], coords: list[str], P: Params, warnings: list[str]) -> str | None:
+def _dissipation(joints: list[Joint], coords: list[str], P: Params, warnings: list[str]) -> str | None:
     """Rayleigh's D = ½ Σ d_j q̇_j² of the joints' damping (the generalized force −∂D/∂q̇_j = −d_j q̇_j)."""
     terms = [f"{P(j.damping, f'd_{c}')}*{c}_dot**2/2" for j, c in zip(joints, coords) if j.damping > 0]
     rubbing = [j for j in joints if j.friction != 0]
@@ -387,25 +368,46 @@ def _dissipation(joints: list[_Joint], coords: list[str], P: Params, warnings: l
     return " + ".join(terms) if terms else None
 
 
-def _fixed_notes(joints: list[_Joint], warnings: list[str]) -> None:
+def _fixed_notes(joints: list[Joint], warnings: list[str]) -> None:
     """What a fixed joint carries that has no meaning once its link is merged."""
     for j in joints:
         if j.type == "fixed" and (j.mimic is not None or j.damping or j.friction):
             warnings.append(f"Not imported: the <mimic> or <dynamics> of the fixed joint '{j.name}' (it does not move).")
 
 
-def read_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", snap: bool = True) -> UrdfImport:
+def _planar(root: Any, links: dict[str, Link], joints: list[Joint], root_name: str, parameters: str, gravity: str,
+            snap: bool, wheels: str) -> UrdfImport:
+    """A planar base's import (:mod:`.urdf_planar`), named after the robot."""
+    if gravity != "-z":
+        raise ModelError("bad_shape", "A planar base moves on flat ground: gravity must be along -z.", "gravity")
+    dropped = dropped_elements(root)
+    out = import_planar(links, joints, root_name, parameters, wheels, snap)
+    robot = root.get("name") or "robot"
+    model = out.model | {"name": identifier(robot, set(), "robot"), "title": f"{robot} (from URDF, planar base)",
+                         "summary": f"Imported from a URDF: a wheeled base on a planar joint, {len(links)} links."}
+    return UrdfImport(model, _inertial_warnings(links, joints, root_name) + out.warnings + dropped_warnings(dropped),
+                      out.snapped, dropped, out.planar_base)
+
+
+def read_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", snap: bool = True,
+              wheels: str | None = None) -> UrdfImport:
     """A tree model (the contract's ``links`` form), its warnings, the snapped angles and the
     elements not read, from URDF text.
 
     Raises :class:`~lagrangelab.core.errors.ModelError`: ``bad_urdf`` (``where`` like
     ``robot/joint[2]/axis``; a xacro file, named as such), ``unsupported_joint`` (floating,
-    planar, a loop), ``too_large``.
+    a loop, what a planar base cannot carry), ``too_large``. A planar joint makes the robot a
+    floating planar body (:mod:`.urdf_planar`; ``wheels``: ``"free"``, the default, or
+    ``"no_slip"``); ``wheels`` on a robot without one is ``bad_shape``.
     """
     if parameters not in ("symbolic", "numeric"):
         raise ModelError("bad_shape", "'parameters' must be 'symbolic' or 'numeric'.", "parameters")
     root = _parse(source)
     links, joints, root_name = _read(root)
+    if any(j.type == "planar" for j in joints):
+        return _planar(root, links, joints, root_name, parameters, gravity, snap, wheels or "free")
+    if wheels is not None:
+        raise ModelError("bad_shape", "'wheels' applies to a URDF whose base moves on a planar joint; this one has none.", "wheels")
     dropped = dropped_elements(root)
     warnings = _inertial_warnings(links, joints, root_name)
     _fixed_notes(joints, warnings)
@@ -457,7 +459,8 @@ def read_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", sn
     return UrdfImport(model, warnings + dropped_warnings(dropped), snapped, dropped)
 
 
-def import_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", snap: bool = True) -> tuple[dict[str, Any], list[str]]:
+def import_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", snap: bool = True,
+                wheels: str | None = None) -> tuple[dict[str, Any], list[str]]:
     """The model and the warnings of :func:`read_urdf`."""
-    out = read_urdf(source, parameters, gravity, snap)
+    out = read_urdf(source, parameters, gravity, snap, wheels)
     return out.model, out.warnings

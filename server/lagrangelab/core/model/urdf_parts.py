@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from lagrangelab.core.model.expressions import RESERVED_NAMES
 
-__all__ = ["Inertial", "SNAP_TOLERANCE", "SNAP_SILENT", "combine", "identifier", "number", "pose", "quarter_turn",
+__all__ = ["Inertial", "Joint", "Link", "SNAP_TOLERANCE", "SNAP_SILENT", "combine", "identifier", "number", "pose", "quarter_turn",
            "rpy_matrix", "rpy_of", "Params"]
 
 #: angles this close to a multiple of π/2 (rad) are made exact; changes below SNAP_SILENT are not listed
@@ -27,6 +28,8 @@ SNAP_SILENT = 1e-12
 
 @dataclass
 class Inertial:
+    """A link's ``<inertial>``: mass, centre of mass and the inertia about it (in axes R)."""
+
     mass: float
     xyz: np.ndarray  # centre of mass in the link frame
     R: np.ndarray  # the inertia's axes in the link frame
@@ -34,6 +37,36 @@ class Inertial:
 
     def in_link_axes(self) -> np.ndarray:
         return self.R @ self.I @ self.R.T
+
+
+@dataclass
+class Link:
+    """A ``<link>`` as read: its name, inertial, visuals and where it is in the file."""
+
+    name: str
+    inertial: Inertial | None
+    visuals: list[dict[str, Any]] = field(default_factory=list)
+    where: str = ""
+
+
+@dataclass
+class Joint:
+    """A ``<joint>`` as read: type (revolute, prismatic, fixed, planar), ends, origin, unit axis."""
+
+    name: str
+    type: str
+    parent: str
+    child: str
+    xyz: np.ndarray
+    rpy: np.ndarray
+    axis: np.ndarray
+    limit: dict[str, float] | None
+    where: str
+    mimic: tuple[str, float, float] | None = None  # (joint, multiplier, offset)
+    damping: float = 0.0
+    friction: float = 0.0
+    via: list[str] = field(default_factory=list)  # fixed joints composed into this origin
+    continuous: bool = False  # a URDF continuous joint (a revolute joint without limits)
 
 
 def rpy_matrix(rpy: np.ndarray) -> np.ndarray:
