@@ -117,7 +117,7 @@ def _import_urdf(args: argparse.Namespace) -> int:
     try:
         with open(args.file, encoding="utf-8") as fh:
             text = fh.read()
-        model, warnings = import_urdf(text, "numeric" if args.numeric else "symbolic", snap=not args.no_snap)
+        model, warnings = import_urdf(text, "numeric" if args.numeric else "symbolic", snap=not args.no_snap, wheels=args.wheels)
         load_model(model)
     except OSError as exc:
         print(f"lagrangelab: cannot read {args.file}: {exc.strerror}", file=sys.stderr)
@@ -310,6 +310,9 @@ def main(argv: list[str] | None = None) -> int:
     urdf.add_argument("file", help="path to a .urdf file")
     urdf.add_argument("--numeric", action="store_true", help="keep the file's numbers instead of named parameters")
     urdf.add_argument("--no-snap", action="store_true", help="keep angles near quarter turns as the file writes them (no snapping to multiples of pi/2)")
+    urdf.add_argument("--wheels", choices=("free", "no_slip"), default=None,
+                      help="a robot on a planar base joint: the free body driven by F_x, F_y, M_z (default) or the wheels' "
+                           "no-slip constraints and torques")
     urdf.set_defaults(func=_import_urdf)
     _add_class_commands(sub)
     args = parser.parse_args(argv)

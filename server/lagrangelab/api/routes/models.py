@@ -23,16 +23,21 @@ class ImportRequest(BaseModel):
                                         "(default the file's number); 'numeric': the file's numbers in the model.")
     snap: bool = Field(default=True, description="Make angles within 1e-4 of a quarter turn exact multiples of pi/2 "
                                                  "(each change listed in 'snapped'); false keeps the file's numbers as written.")
+    wheels: Literal["free", "no_slip"] | None = Field(
+        default=None, description="A robot on a planar base joint (a floating planar body): 'free' (the default) drives it "
+                                  "by F_x, F_y, M_z; 'no_slip' adds the wheels' no-slip constraints and their torques. "
+                                  "Only for a URDF with a planar joint.")
 
 
 @router.post("/models/import")
 async def create_import(body: ImportRequest, service: ServiceDep) -> dict:
     """A robot description as a kinematic-tree model, ready for every other endpoint; the model is
     validated (loaded) before it is returned, so what comes back derives."""
-    out = await run_in_threadpool(read_urdf, body.source, body.parameters, "-z", body.snap)
+    out = await run_in_threadpool(read_urdf, body.source, body.parameters, "-z", body.snap, body.wheels)
     await run_in_threadpool(service.load, out.model)
-    return {"model": out.model, "warnings": out.warnings, "snapped": out.snapped,
-            "dropped": [d.as_json() for d in out.dropped]}
+    answer = {"model": out.model, "warnings": out.warnings, "snapped": out.snapped,
+              "dropped": [d.as_json() for d in out.dropped]}
+    return answer | ({"planar_base": out.planar_base} if out.planar_base is not None else {})
 
 
 @router.get("/models")
