@@ -139,7 +139,8 @@ def test_it_moves_as_the_builtin_mobile_robot_with_the_same_numbers(client):
 
 def test_rolling_it_moves_as_the_builtin_differential_drive_with_the_same_numbers(client):
     start = {"nu0": [0.5, 0.0, 0.6], "pose0": [0.0, 0.1, -0.4]}
-    ours = _run(client, "diff_drive_urdf_rolling", inputs=["0.2*sin(t)", "0.1 + 0.05*t"], **start)  # left, right
+    assert builtin_data("diff_drive_urdf_rolling")["inputs"] == ["tau_wheel_right", "tau_wheel_left"]  # right first
+    ours = _run(client, "diff_drive_urdf_rolling", inputs=["0.1 + 0.05*t", "0.2*sin(t)"], **start)
     theirs = _run(client, "differential_drive", params=BY_HAND | {"b": 0.2, "rho": 0.05},
                   inputs=["0.1 + 0.05*t", "0.2*sin(t)"], **start)  # tau_R, tau_L
     for key in ("pose", "nu", "multipliers"):
@@ -155,9 +156,10 @@ def test_a_wheel_turning_about_minus_y_drives_the_other_way(client):
     assert flipped != URDF
     model = client.post("/api/models/import", json={"source": flipped, "wheels": "no_slip"}).json()["model"]
     start = {"nu0": [0.5, 0.0, 0.6], "pose0": [0.0, 0.1, -0.4], "t_final": 1.0}
-    ours = _run(client, model, inputs=["0.2", "-0.1"], **start)
-    same = _run(client, "diff_drive_urdf_rolling", inputs=["0.2", "0.1"], **start)
+    ours = _run(client, model, inputs=["-0.1", "0.2"], **start)  # right, left
+    same = _run(client, "diff_drive_urdf_rolling", inputs=["0.1", "0.2"], **start)
     np.testing.assert_allclose(ours["pose"], same["pose"], rtol=1e-10, atol=1e-12)
+    assert "scene" not in model  # the scene's wheel rates read a forward turn about +y_b
 
 
 # ---- pinocchio on the same file ------------------------------------------------------------------

@@ -319,8 +319,9 @@ class DifferentialDriveSession(_PlanarRobotSession):
         with gui.add_folder("Centre of mass and inertia"):
             self.param_sliders = self._param_sliders()
         with gui.add_folder("Wheel torques"):
-            self.tau_sliders = [gui.add_slider("tau_R (N·m)", min=-1.0, max=1.0, step=0.01, initial_value=0.3),
-                                gui.add_slider("tau_L (N·m)", min=-1.0, max=1.0, step=0.01, initial_value=0.2)]
+            names = [str(x) for x in self.motion.model.inputs][:2]  # the model's own names, right wheel first
+            self.tau_sliders = [gui.add_slider(f"{name} (N·m)", min=-1.0, max=1.0, step=0.01, initial_value=value)
+                                for name, value in zip(names, (0.3, 0.2))]
             self.damping_slider = gui.add_slider("motor damping c (N·m·s)", min=0.0, max=0.1, step=0.001, initial_value=0.02)
         self._add_nu_plot()
 

@@ -284,7 +284,7 @@ def _wheel_parts(wheels: list[Wheel], kept: list[Wheel], P: Params, base: str, w
     """The no-slip constraints, the wheel torques and the forces they apply (``wheels: "no_slip"``)."""
     taken = P.taken
     constraints, forces, inputs = [], [], []
-    for w in wheels:
+    for w in sorted(wheels, key=lambda w: float(w.centre[1])):  # right (body y < 0) to left, as a differential drive's inputs
         ident = identifier(w.link, set(), "wheel")
         x, y = P(float(w.centre[0]), f"x_{ident}"), P(float(w.centre[1]), f"y_{ident}")
         ax, ay = (number(float(c)) for c in w.axis)
@@ -306,8 +306,9 @@ def _wheel_parts(wheels: list[Wheel], kept: list[Wheel], P: Params, base: str, w
 
 
 def _scene_wheels(wheels: list[Wheel], parts: dict[str, Any]) -> dict[str, Any] | None:
-    """``scene.wheels`` for two equal wheels on one axle through B, mirrored about x_b."""
-    if len(wheels) != 2 or len(parts["forces"]) != 2:
+    """``scene.wheels`` for two equal wheels on one axle through B, mirrored about x_b, each turning
+    forward about +y_b (the scene's wheel rates and motor losses read them so)."""
+    if len(wheels) != 2 or len(parts["forces"]) != 2 or any(abs(w.axis[1] - 1) > 1e-9 for w in wheels):
         return None
     a, b = wheels
     if max(abs(a.centre[0]), abs(b.centre[0])) > 1e-9 or abs(a.centre[1] + b.centre[1]) > 1e-9 or a.radius != b.radius:
