@@ -109,6 +109,15 @@ def test_the_import_says_what_it_assumed():
     assert out.model["constraints"] == [{"pfaffian": ["-sin(psi)", "cos(psi)", "0"], "name": "lam_wheel_left"}]
 
 
+def test_without_snapping_the_files_rounded_quarter_turns_tilt_the_wheels_slightly():
+    out = read_urdf(URDF, "symbolic", snap=False, wheels="no_slip")
+    assert out.snapped == []
+    assert sum("rad off the horizontal" in w for w in out.warnings) == 2  # 1.5708 is not quite pi/2
+    for k, value in BY_HAND.items():
+        assert out.model["parameters"][k] == pytest.approx(value, rel=1e-9), k
+    assert out.model["constraints"][0]["pfaffian"] == ["-sin(psi)", "cos(psi)", "0"]
+
+
 # ---- the lecture's equations -----------------------------------------------------------------------
 
 @pytest.mark.parametrize("model_id", ["diff_drive_urdf", "diff_drive_urdf_rolling"])
@@ -252,3 +261,16 @@ def test_the_floating_message_points_to_the_planar_joint():
     with pytest.raises(ModelError) as err:
         read_urdf(_robot("", '<joint name="base" type="floating"><parent link="odom"/><child link="b"/></joint>'))
     assert "planar joint (axis 0 0 1)" in err.value.message
+
+
+def test_an_axle_ahead_of_b_forbids_sideways_motion_of_the_axle_not_of_b(client):
+    """Wheels at x = 0.05: the constraint is v + 0.05 r = 0 (the axle's sway), and the robot
+    derives and moves with it (B itself slips sideways by −0.05 r)."""
+    ahead = URDF.replace('xyz="0 0.2 0"', 'xyz="0.05 0.2 0"').replace('xyz="0 -0.2 0"', 'xyz="0.05 -0.2 0"')
+    model = client.post("/api/models/import", json={"source": ahead, "wheels": "no_slip", "parameters": "numeric"}).json()["model"]
+    assert model["constraints"][0]["pfaffian"] == ["-sin(psi)", "cos(psi)", "0.05"]
+    assert "body_frame" in client.post("/api/derive", json={"model": model}).json()
+    out = _run(client, model, nu0=[0.5, -0.025, 0.5], pose0=[0, 0, 0], inputs=["0.1", "0.2"], t_final=1.0)
+    nu = np.array(out["nu"])
+    np.testing.assert_allclose(nu[:, 1] + 0.05 * nu[:, 2], 0.0, atol=1e-9)
+    assert np.abs(nu[:, 1]).max() > 1e-3

@@ -39,6 +39,7 @@ Anything else on a planar base (a limited revolute or prismatic joint, an arm) i
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -62,8 +63,9 @@ __all__ = ["PlanarImport", "Wheel", "import_planar", "WHEEL_MODES"]
 
 #: what ``wheels`` may say: the free body driven by F_x, F_y, M_z, or the wheels' constraints and torques
 WHEEL_MODES = ("free", "no_slip")
-#: |a_z| below this: a horizontal axis (a wheel); above 1 − this: vertical (a caster's swivel)
-_AXIS_TOL = 1e-6
+#: |a_z| below this: a horizontal axis (a wheel); above 1 − this: vertical (a caster's swivel);
+#: a file's rounded quarter turns (1.5708) tilt an axis by about 4e-6, said in a warning
+_AXIS_TOL = 1e-3
 #: wheels whose lowest points differ by more than this (m) do not stand on one flat floor
 _FLOOR_TOL = 1e-3
 
@@ -166,14 +168,20 @@ def _walk(links: dict[str, Link], joints: list[Joint], base: str, snap: bool, sn
             child_carrier = carrier
             if j.type == "revolute" and carrier is None:
                 a = T[:3, :3] @ j.axis
-                if abs(a[2]) < _AXIS_TOL:
+                az = min(1.0, abs(float(a[2])))
+                if az < _AXIS_TOL:
                     g.wheel_joints.append((j, a))
                     g.wheel_links[j.name] = []
-                elif abs(a[2]) > 1 - _AXIS_TOL:
+                    tilt, plane = math.asin(az), "horizontal"
+                elif az > 1 - _AXIS_TOL:
                     g.casters.append(j.name)
+                    tilt, plane = math.acos(az), "vertical"
                 else:
                     raise _unsupported(f"Joint '{j.name}' turns about {np.round(a, 6).tolist()} in the base frame: neither "
                                        "horizontal (a wheel) nor vertical (a caster's swivel).", j.where + "/axis")
+                if tilt > SNAP_SILENT:
+                    warnings.append(f"Joint '{j.name}': its axis is {tilt:.3g} rad off the {plane} in the base frame; "
+                                    "taken as exactly so.")
                 child_carrier = j.name
             if child_carrier in g.wheel_links:
                 g.wheel_links[child_carrier].append(j.child)
