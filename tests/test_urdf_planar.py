@@ -13,6 +13,7 @@ References, none of which use the importer's merge or the engine's planar-body c
 
 from __future__ import annotations
 
+import json
 import math
 from importlib import resources
 
@@ -219,6 +220,13 @@ def _wheel(name: str, xyz: str, rpy: str = "-1.5708 0 0") -> str:
             f'<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="0 0 1"/></joint>')
 
 
+def test_a_wheels_damping_is_said_to_be_left_out():
+    damped = _wheel("l", "0 0.2 0").replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 1"/><dynamics damping="0.1"/>')
+    out = read_urdf(_robot(damped), "numeric")
+    assert any(w.startswith("Not imported: the <mimic> or <dynamics> of 'l_j'") for w in out.warnings)
+    assert "dissipation" not in out.model
+
+
 def test_wheels_on_crossed_axes_give_two_constraints_and_three_lock_the_body():
     two = read_urdf(_robot(_wheel("l", "0 0.2 0") + _wheel("r", "0 -0.2 0") + _wheel("f", "0.3 0 0", "-1.5708 0 1.5708")),
                     "numeric", wheels="no_slip")
@@ -274,3 +282,15 @@ def test_an_axle_ahead_of_b_forbids_sideways_motion_of_the_axle_not_of_b(client)
     nu = np.array(out["nu"])
     np.testing.assert_allclose(nu[:, 1] + 0.05 * nu[:, 2], 0.0, atol=1e-9)
     assert np.abs(nu[:, 1]).max() > 1e-3
+
+
+def test_the_cli_imports_the_planar_base_with_its_wheels(tmp_path, capsys):
+    from lagrangelab.cli import main
+
+    path = tmp_path / "diff_drive.urdf"
+    path.write_text(URDF)
+    assert main(["import-urdf", str(path), "--numeric", "--wheels", "no_slip"]) == 0
+    out = capsys.readouterr()
+    model = json.loads(out.out)
+    assert model["inputs"] == ["tau_wheel_right", "tau_wheel_left"] and len(model["constraints"]) == 1
+    assert "is planar" in out.err

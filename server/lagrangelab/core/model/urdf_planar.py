@@ -377,6 +377,10 @@ def import_planar(links: dict[str, Link], joints: list[Joint], root: str, parame
             f"(fixed joints, wheels and casters at their zero angle) are merged: m = {body.mass:.6g} kg, C at (x_bc, y_bc) = "
             f"({body.xyz[0]:.6g}, {body.xyz[1]:.6g}) m, I_z = {body.I[2, 2]:.6g} kg m^2 about C; the height of C "
             f"({body.xyz[2]:.6g} m) and the roll and pitch inertia do not enter motion on flat ground.")
+    ignored = [j for j in joints if j.type != "planar" and (j.mimic is not None or j.damping or j.friction)]
+    if ignored:
+        warnings.append("Not imported: the <mimic> or <dynamics> of " + ", ".join(repr(j.name) for j in ignored)
+                        + " (the wheels and casters are merged into the body at their zero angle; they have no coordinate).")
     casters = [f"Joint '{c}' turns about the vertical: a caster's swivel; the caster moves with the body (merged at its "
                "zero angle) and adds no constraint." for c in g.casters]
     described = {"joint": pj.name, "base": base, "mass": body.mass, "com": body.xyz.tolist(), "inertia_z": float(body.I[2, 2]),
