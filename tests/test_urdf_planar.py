@@ -294,3 +294,27 @@ def test_the_cli_imports_the_planar_base_with_its_wheels(tmp_path, capsys):
     model = json.loads(out.out)
     assert model["inputs"] == ["tau_wheel_right", "tau_wheel_left"] and len(model["constraints"]) == 1
     assert "is planar" in out.err
+
+
+def test_the_scenes_draw_the_base_box_and_c_off_b_by_the_merged_offset(service):
+    """The free body gets the mobile robot's scene, the rolling one the differential drive's
+    (wheels on the axle, torque sliders named by the model's inputs); C is drawn at (x_bc, y_bc)."""
+    import viser
+
+    from lagrangelab.scene.hub import SceneCatalog, create_session
+    from lagrangelab.scene.mobile_scene import DifferentialDriveSession, MobileRobotSession
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    cat = SceneCatalog(service)
+    try:
+        for model_id, kind in (("diff_drive_urdf", MobileRobotSession), ("diff_drive_urdf_rolling", DifferentialDriveSession)):
+            s = create_session(server, cat, model_id)
+            s.start()
+            assert s.ready.wait(60) and s.error is None, s.error
+            s.stop(timeout_s=60)
+            assert isinstance(s, kind)
+            assert s.size == (0.56, 0.34, 0.12)
+            np.testing.assert_allclose(s.c_node.position[:2], [BY_HAND["x_bc"], BY_HAND["y_bc"]], rtol=1e-9)
+        assert [sl.label for sl in s.tau_sliders] == ["tau_wheel_right (N·m)", "tau_wheel_left (N·m)"]
+    finally:
+        server.stop()
