@@ -74,7 +74,7 @@ def _unsupported(message: str, where: str) -> ModelError:
     return ModelError("unsupported_joint", message, where)
 
 
-@dataclass
+@dataclass(eq=False)
 class Wheel:
     """A wheel: its joint and link, unit horizontal axis (base frame), centre and radius."""
 
@@ -291,7 +291,7 @@ def _terms(pairs: list[tuple[str, str]]) -> str:
 def _wheel_parts(wheels: list[Wheel], kept: list[Wheel], P: Params, base: str, warnings: list[str]) -> dict[str, Any]:
     """The no-slip constraints, the wheel torques and the forces they apply (``wheels: "no_slip"``)."""
     taken = P.taken
-    constraints, forces, inputs = [], [], []
+    constraints, forces, inputs, texts = [], [], [], []
     for w in sorted(wheels, key=lambda w: float(w.centre[1])):  # right (body y < 0) to left, as a differential drive's inputs
         ident = identifier(w.link, set(), "wheel")
         x, y = P(float(w.centre[0]), f"x_{ident}"), P(float(w.centre[1]), f"y_{ident}")
@@ -304,13 +304,14 @@ def _wheel_parts(wheels: list[Wheel], kept: list[Wheel], P: Params, base: str, w
             continue
         rho, tau = P(w.radius, f"rho_{ident}"), identifier(f"tau_{ident}", taken, "tau")
         inputs.append(tau)
+        texts.append((y, rho))
         point = [f"X + {_terms([(x, 'cos(psi)'), (y, '-sin(psi)')])}".replace("+ -", "- ").removesuffix(" + 0"),
                  f"Y + {_terms([(x, 'sin(psi)'), (y, 'cos(psi)')])}".replace("+ -", "- ").removesuffix(" + 0"), "0"]
         push = [_terms([(ay, "cos(psi)"), (ax, "sin(psi)")]), _terms([(ay, "sin(psi)"), (ax, "-cos(psi)")])]
         forces.append({"body": base, "point": point, "force": [f"{tau}/{rho}*({push[0]})", f"{tau}/{rho}*({push[1]})", "0"]})
     warnings.append(f"Imported with wheels: 'no_slip': {len(constraints)} no-slip constraint{'s' if len(constraints) != 1 else ''} "
                     f"and the torques {', '.join(inputs) or '(none: no wheel has a radius)'} of the driven wheels.")
-    return {"constraints": constraints, "forces": forces, "inputs": inputs}
+    return {"constraints": constraints, "forces": forces, "inputs": inputs, "texts": texts}
 
 
 def _scene_wheels(wheels: list[Wheel], parts: dict[str, Any]) -> dict[str, Any] | None:
@@ -321,7 +322,8 @@ def _scene_wheels(wheels: list[Wheel], parts: dict[str, Any]) -> dict[str, Any] 
     a, b = wheels
     if max(abs(a.centre[0]), abs(b.centre[0])) > 1e-9 or abs(a.centre[1] + b.centre[1]) > 1e-9 or a.radius != b.radius:
         return None
-    return {"track": number(abs(float(a.centre[1] - b.centre[1]))), "radius": number(float(a.radius or 0))}
+    (y_right, rho), (y_left, _) = parts["texts"]  # the driven wheels' y and radius as model text, right first
+    return {"track": f"{y_left} - ({y_right})", "radius": rho}
 
 
 def _body_size(link: Link) -> list[float]:
