@@ -498,6 +498,27 @@ def test_worked_solution_opens_after_the_third_wrong_try(tab: Tab) -> None:
     assert tab.errors == [] and tab.foreign_requests() == []
 
 
+def test_workbench_imports_a_wheeled_robot_on_a_planar_base(tab: Tab) -> None:
+    """Issue 23: the differential drive's URDF, wheels rolling, becomes the lecture's planar body
+    with its no-slip constraint; its derivation has the body-frame step."""
+    from pathlib import Path
+
+    from playwright.sync_api import expect
+
+    page = tab.open("/workbench")
+    expect(page.locator("#model-form")).not_to_have_attribute("aria-busy", "true")
+    urdf = (Path(__file__).resolve().parents[2] / "server/lagrangelab/core/model/robots/diff_drive.urdf").read_text()
+    page.fill("#urdf", urdf)
+    page.check("#urdf-no-slip")
+    page.click("#import-urdf")
+    expect(page.locator("#urdf-message")).to_contain_text("Imported a planar base (X, Y, psi) with 2 wheels", timeout=TIMEOUT_MS)
+    model = json.loads(page.input_value("#json"))
+    assert model["speeds"]["names"] == ["u", "v", "r"] and len(model["constraints"]) == 1
+    page.click("#derive")
+    expect(page.locator('#derivation [data-step="body_frame"]')).to_be_visible(timeout=TIMEOUT_MS)
+    assert tab.errors == [] and tab.foreign_requests() == []
+
+
 def test_workbench_imports_a_urdf_and_derives_it(tab: Tab) -> None:
     """Issue 13: a URDF pasted into the workbench becomes a tree model; its derivation starts with
     the links' homogeneous transforms; a hostile file is refused with the error's place."""

@@ -255,12 +255,16 @@ async function importURDF() {
   }
   message($("urdf-message"), "Importing…", "info");
   try {
-    const out = await api("/api/models/import", { format: "urdf", source, parameters: $("urdf-parameters").value,
-                                                     snap: !$("urdf-literal").checked });
+    const request = { format: "urdf", source, parameters: $("urdf-parameters").value, snap: !$("urdf-literal").checked };
+    if ($("urdf-no-slip").checked) request.wheels = "no_slip";  // a planar base only: else the server says so
+    const out = await api("/api/models/import", request);
     model = out.model;
     changed({ rebuild: true });
     const notes = out.warnings.length ? ` Warnings: ${out.warnings.join(" ")}` : "";
-    message($("urdf-message"), `Imported ${model.coordinates.length} joints (${model.coordinates.join(", ")}).${notes}`, "ok");
+    const what = out.planar_base
+      ? `a planar base (${model.coordinates.join(", ")}) with ${out.planar_base.wheels.length} wheels`
+      : `${model.coordinates.length} joints (${model.coordinates.join(", ")})`;
+    message($("urdf-message"), `Imported ${what}.${notes}`, "ok");
   } catch (err) {
     const where = err instanceof ApiError && err.where ? ` (at ${err.where})` : "";
     message($("urdf-message"), `${describe(err)}${where}`, "error");
