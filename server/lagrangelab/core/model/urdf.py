@@ -33,7 +33,6 @@ from typing import Any
 import numpy as np
 
 from lagrangelab.core.errors import ModelError
-from lagrangelab.core.model.expressions import RESERVED_NAMES
 from lagrangelab.core.model.urdf_audit import (
     XACRO_MESSAGE,
     Dropped,
@@ -42,6 +41,22 @@ from lagrangelab.core.model.urdf_audit import (
     inertia_warning,
     is_xacro,
 )
+from lagrangelab.core.model.urdf_parts import (
+    SNAP_SILENT,
+    SNAP_TOLERANCE,
+    Inertial,
+    Joint,
+    Link,
+    Params,
+    combine,
+    identifier,
+    number,
+    pose,
+    quarter_turn,
+    rpy_matrix,
+    rpy_of,
+)
+from lagrangelab.core.model.urdf_planar import import_planar
 
 __all__ = ["import_urdf", "read_urdf", "UrdfImport", "MAX_BYTES", "MAX_JOINTS", "SNAP_TOLERANCE"]
 
@@ -50,51 +65,11 @@ MAX_BYTES = 1_000_000
 #: the most joints and links a URDF may have (the model limits apply after the conversion too)
 MAX_JOINTS = 64
 
-#: angles this close to a multiple of π/2 (rad) are made exact; changes below SNAP_SILENT are not listed
-SNAP_TOLERANCE = 1e-4
-SNAP_SILENT = 1e-12
-
-_JOINT_TYPES = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic", "fixed": "fixed"}
+_JOINT_TYPES = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic", "fixed": "fixed", "planar": "planar"}
 
 
 def _bad(message: str, where: str, code: str = "bad_urdf") -> ModelError:
     return ModelError(code, message, where)
-
-
-@dataclass
-class _Inertial:
-    mass: float
-    xyz: np.ndarray  # centre of mass in the link frame
-    R: np.ndarray  # the inertia's axes in the link frame
-    I: np.ndarray  # about the centre of mass, in those axes
-
-    def in_link_axes(self) -> np.ndarray:
-        return self.R @ self.I @ self.R.T
-
-
-@dataclass
-class _Link:
-    name: str
-    inertial: _Inertial | None
-    visuals: list[dict[str, Any]] = field(default_factory=list)
-    where: str = ""
-
-
-@dataclass
-class _Joint:
-    name: str
-    type: str
-    parent: str
-    child: str
-    xyz: np.ndarray
-    rpy: np.ndarray
-    axis: np.ndarray
-    limit: dict[str, float] | None
-    where: str
-    mimic: tuple[str, float, float] | None = None  # (joint, multiplier, offset)
-    damping: float = 0.0
-    friction: float = 0.0
-    via: list[str] = field(default_factory=list)  # fixed joints composed into this origin
 
 
 @dataclass
@@ -105,6 +80,8 @@ class UrdfImport:
     warnings: list[str]
     snapped: list[dict[str, Any]] = field(default_factory=list)
     dropped: list[Dropped] = field(default_factory=list)
+    #: a planar base's description (``urdf_planar``): mass, centre of mass, inertia, wheels, casters
+    planar_base: dict[str, Any] | None = None
 
 
 # ---- parsing --------------------------------------------------------------------------------------
@@ -152,15 +129,7 @@ def _origin(el: Any, where: str) -> tuple[np.ndarray, np.ndarray]:
     return _floats(o.get("xyz"), 3, f"{where}/origin/@xyz", [0, 0, 0]), _floats(o.get("rpy"), 3, f"{where}/origin/@rpy", [0, 0, 0])
 
 
-def _rpy(rpy: np.ndarray) -> np.ndarray:
-    r, p, y = rpy
-    Rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
-    Ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
-    Rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
-    return Rz @ Ry @ Rx
-
-
-def _read_link(el: Any, where: str) -> _Link:
+def _read_link(el: Any, where: str) -> Link:
     name = el.get("name")
     if not name:
         raise _bad("A <link> needs a name.", f"{where}/@name")
@@ -177,8 +146,8 @@ def _read_link(el: Any, where: str) -> _Link:
         if it is not None:
             v = {k: _floats(it.get(k), 1, f"{where}/inertial/inertia/@{k}", [0.0])[0] for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
             I = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]], [v["ixz"], v["iyz"], v["izz"]]])
-        inertial = _Inertial(mass, xyz, _rpy(rpy), I)
-    return _Link(name, inertial, _visuals(el, where), where)
+        inertial = Inertial(mass, xyz, rpy_matrix(rpy), I)
+    return Link(name, inertial, _visuals(el, where), where)
 
 
 def _visuals(el: Any, where: str) -> list[dict[str, Any]]:
@@ -206,12 +175,13 @@ def _visuals(el: Any, where: str) -> list[dict[str, Any]]:
     return out
 
 
-def _read_joint(el: Any, where: str) -> _Joint:
+def _read_joint(el: Any, where: str) -> Joint:
     name, kind = el.get("name"), el.get("type")
     if not name:
         raise _bad("A <joint> needs a name.", f"{where}/@name")
-    if kind in ("floating", "planar"):
-        raise _bad(f"Joint '{name}' is {kind}; only revolute, continuous, prismatic and fixed joints are supported.",
+    if kind == "floating":
+        raise _bad(f"Joint '{name}' is floating (six degrees of freedom); only revolute, continuous, prismatic and fixed "
+                   "joints are supported, and a planar joint (axis 0 0 1) for a wheeled base on flat ground.",
                    f"{where}/@type", "unsupported_joint")
     if kind not in _JOINT_TYPES:
         raise _bad(f"Joint '{name}' has an unknown type {kind!r}.", f"{where}/@type")
@@ -232,8 +202,8 @@ def _read_joint(el: Any, where: str) -> _Joint:
                          if dyn is not None else (0.0, 0.0))
     if damping < 0:
         raise _bad(f"Joint '{name}' has a negative damping {damping:g}: it would add energy.", f"{where}/dynamics/@damping")
-    return _Joint(name, _JOINT_TYPES[kind], parent.get("link"), child.get("link"), xyz, rpy, axis / np.linalg.norm(axis) if np.linalg.norm(axis) else axis,
-                  limit, where, _mimic(el, name, where), damping, friction)
+    return Joint(name, _JOINT_TYPES[kind], parent.get("link"), child.get("link"), xyz, rpy, axis / np.linalg.norm(axis) if np.linalg.norm(axis) else axis,
+                  limit, where, _mimic(el, name, where), damping, friction, continuous=kind == "continuous")
 
 
 def _mimic(el: Any, name: str, where: str) -> tuple[str, float, float] | None:
@@ -248,20 +218,20 @@ def _mimic(el: Any, name: str, where: str) -> tuple[str, float, float] | None:
     return str(m.get("joint")), k, c
 
 
-def _read(root: Any) -> tuple[dict[str, _Link], list[_Joint], str]:
+def _read(root: Any) -> tuple[dict[str, Link], list[Joint], str]:
     link_els, joint_els = root.findall("link"), root.findall("joint")
     if not link_els:
         raise _bad("The URDF has no <link>.", "robot")
     if len(joint_els) > MAX_JOINTS or len(link_els) > MAX_JOINTS + 1:
         raise ModelError("too_large", f"The URDF has {len(joint_els)} joints and {len(link_els)} links; the limit is {MAX_JOINTS} joints.", "robot")
-    links: dict[str, _Link] = {}
+    links: dict[str, Link] = {}
     for k, el in enumerate(link_els):
         lk = _read_link(el, f"robot/link[{k + 1}]")
         if lk.name in links:
             raise _bad(f"Two links are named '{lk.name}'.", f"robot/link[{k + 1}]/@name")
         links[lk.name] = lk
     joints = [_read_joint(el, f"robot/joint[{k + 1}]") for k, el in enumerate(joint_els)]
-    children: dict[str, _Joint] = {}
+    children: dict[str, Joint] = {}
     for j in joints:
         for end in (j.parent, j.child):
             if end not in links:
@@ -281,7 +251,7 @@ def _read(root: Any) -> tuple[dict[str, _Link], list[_Joint], str]:
 
 # ---- conversion -----------------------------------------------------------------------------------
 
-def _merge_fixed(links: dict[str, _Link], joints: list[_Joint], warnings: list[str]) -> list[_Joint]:
+def _merge_fixed(links: dict[str, Link], joints: list[Joint], warnings: list[str]) -> list[Joint]:
     """Fold every link hanging on a fixed joint into its parent: masses add, the centre of mass
     is the mass-weighted mean, inertias move by the parallel-axis theorem,
     I = Σ (R_i I_i R_iᵀ + m_i (|d_i|² E − d_i d_iᵀ)). The child's children hang from the parent
@@ -291,14 +261,14 @@ def _merge_fixed(links: dict[str, _Link], joints: list[_Joint], warnings: list[s
         fixed = next((j for j in joints if j.type == "fixed"), None)
         if fixed is None:
             return joints
-        T = _pose(fixed.xyz, fixed.rpy)
+        T = pose(fixed.xyz, fixed.rpy)
         parent, child = links[fixed.parent], links[fixed.child]
-        parent.inertial = _combine(parent.inertial, child.inertial, T)
+        parent.inertial = combine(parent.inertial, child.inertial, T)
         parent.visuals += [_moved(v, T) for v in child.visuals]
         for j in joints:
             if j.parent == child.name:
-                Tj = T @ _pose(j.xyz, j.rpy)
-                j.parent, j.xyz, j.rpy = parent.name, Tj[:3, 3], _rpy_of(Tj[:3, :3])
+                Tj = T @ pose(j.xyz, j.rpy)
+                j.parent, j.xyz, j.rpy = parent.name, Tj[:3, 3], rpy_of(Tj[:3, :3])
                 j.via = [*fixed.via, fixed.name, *j.via]
         joints = [j for j in joints if j is not fixed]
         del links[child.name]
@@ -306,96 +276,12 @@ def _merge_fixed(links: dict[str, _Link], joints: list[_Joint], warnings: list[s
         warnings.append(f"Link '{child.name}' is fixed to '{parent.name}' (joint '{fixed.name}'): merged into it.")
 
 
-def _pose(xyz: np.ndarray, rpy: np.ndarray) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = _rpy(rpy), xyz
-    return T
-
-
-def _rpy_of(R: np.ndarray) -> np.ndarray:
-    """roll, pitch, yaw of R = R_z(y) R_y(p) R_x(r)."""
-    p = math.asin(max(-1.0, min(1.0, -R[2, 0])))
-    if abs(math.cos(p)) > 1e-9:
-        return np.array([math.atan2(R[2, 1], R[2, 2]), p, math.atan2(R[1, 0], R[0, 0])])
-    return np.array([math.atan2(-R[1, 2], R[1, 1]), p, 0.0])
-
-
 def _moved(visual: dict[str, Any], T: np.ndarray) -> dict[str, Any]:
-    Tv = T @ _pose(np.array(visual["origin"]["xyz"]), np.array(visual["origin"]["rpy"]))
-    return visual | {"origin": {"xyz": Tv[:3, 3].tolist(), "rpy": _rpy_of(Tv[:3, :3]).tolist()}}
+    Tv = T @ pose(np.array(visual["origin"]["xyz"]), np.array(visual["origin"]["rpy"]))
+    return visual | {"origin": {"xyz": Tv[:3, 3].tolist(), "rpy": rpy_of(Tv[:3, :3]).tolist()}}
 
 
-def _combine(a: _Inertial | None, b: _Inertial | None, T: np.ndarray) -> _Inertial | None:
-    parts = []
-    if a is not None:
-        parts.append((a.mass, a.xyz, a.in_link_axes()))
-    if b is not None:
-        R, p = T[:3, :3], T[:3, 3]
-        parts.append((b.mass, p + R @ b.xyz, R @ b.in_link_axes() @ R.T))
-    if not parts:
-        return None
-    mass = sum(m for m, _, _ in parts)
-    c: np.ndarray = np.asarray(sum(m * x for m, x, _ in parts) / mass) if mass > 0 else parts[0][1]
-    I = np.zeros((3, 3))
-    for m, x, Ii in parts:
-        d = x - c
-        I += Ii + m * (d @ d * np.eye(3) - np.outer(d, d))
-    return _Inertial(mass, c, np.eye(3), I)
-
-
-def _quarter_turn(x: float) -> tuple[str, float] | None:
-    """The exact multiple of π/2 within :data:`SNAP_TOLERANCE` of ``x`` and the change, or None."""
-    k = round(x / (math.pi / 2))
-    if abs(x - k * math.pi / 2) < SNAP_TOLERANCE:
-        return {0: "0", 1: "pi/2", -1: "-pi/2", 2: "pi", -2: "-pi"}.get(k, f"{k}*pi/2"), k * math.pi / 2 - x
-    return None
-
-
-def _number(x: float, angle: bool = False, literal: bool = False) -> str:
-    """A number as expression text. Snapped: angles near k·π/2 to exact multiples of pi/2,
-    values within 1e-12 of 0 or ±1 to them, 12 digits. ``literal``: the shortest text that reads
-    back as the same double (a file's "1.5708" stays 1.5708)."""
-    if literal:
-        return next((str(int(e)) for e in (0.0, 1.0, -1.0) if x == e), repr(float(x)))
-    if angle:
-        snapped = _quarter_turn(x)
-        if snapped is not None:
-            return snapped[0]
-    for exact in (0.0, 1.0, -1.0):
-        if abs(x - exact) < 1e-12:
-            return repr(exact).replace(".0", "")
-    return f"{float(x):.12g}"
-
-
-def _identifier(name: str, taken: set[str], prefix: str) -> str:
-    base = re.sub(r"[^A-Za-z0-9_]", "_", name).strip("_") or prefix
-    if not base[0].isalpha():
-        base = f"{prefix}_{base}"
-    base = base[:28].rstrip("_")
-    out, k = base, 2
-    while out in taken or out in RESERVED_NAMES or out.endswith("_dot") or out.endswith("_ddot"):
-        out, k = f"{base}_{k}", k + 1
-    taken.add(out)
-    return out
-
-
-class _Params:
-    """Numbers as they go into the model: literal (numeric mode) or named parameters."""
-
-    def __init__(self, symbolic: bool, taken: set[str], literal: bool = False) -> None:
-        self.symbolic, self.taken, self.literal = symbolic, taken, literal
-        self.values: dict[str, float] = {}
-
-    def __call__(self, value: float, name: str, angle: bool = False) -> str:
-        text = _number(value, angle, self.literal)
-        if not self.symbolic or text == "0" or angle:  # a 1 kg mass or a 1 m offset is a parameter too
-            return text
-        pname = _identifier(name, self.taken, "p")
-        self.values[pname] = float(value)
-        return pname
-
-
-def _inertial_warnings(links: dict[str, _Link], joints: list[_Joint], root: str) -> list[str]:
+def _inertial_warnings(links: dict[str, Link], joints: list[Joint], root: str) -> list[str]:
     """A warning for every link of the file whose inertia is missing, zero or no rigid body's,
     saying what it changes (nothing for the root, which never moves)."""
     by_child = {j.child: j for j in joints}
@@ -411,7 +297,7 @@ def _inertial_warnings(links: dict[str, _Link], joints: list[_Joint], root: str)
     return out
 
 
-def _inertial_json(lk: _Link, joint: str, ident: str, P: _Params, warnings: list[str]) -> dict[str, Any] | None:
+def _inertial_json(lk: Link, joint: str, ident: str, P: Params, warnings: list[str]) -> dict[str, Any] | None:
     ine = lk.inertial
     if ine is None or ine.mass <= 0:
         warnings.append(f"Joint '{joint}' moves link '{lk.name}', which carries no mass (nor does anything fixed to it): "
@@ -427,15 +313,15 @@ def _inertial_json(lk: _Link, joint: str, ident: str, P: _Params, warnings: list
             "inertia": matrix}
 
 
-def _rpy_text(j: _Joint, snap: bool, snapped: list[dict[str, Any]], warnings: list[str]) -> list[str]:
+def _rpy_text(j: Joint, snap: bool, snapped: list[dict[str, Any]], warnings: list[str]) -> list[str]:
     """The joint origin's roll, pitch, yaw as text: snapped to quarter turns (each change over
     :data:`SNAP_SILENT` said and listed) or, without ``snap``, as the file wrote them."""
     if not snap:
-        return [_number(a, angle=True, literal=True) for a in j.rpy]
+        return [number(a, angle=True, literal=True) for a in j.rpy]
     out = []
     for a, part in zip(j.rpy, ("roll", "pitch", "yaw")):
-        quarter = _quarter_turn(float(a))
-        out.append(_number(a, angle=True))
+        quarter = quarter_turn(float(a))
+        out.append(number(a, angle=True))
         if quarter is None or abs(quarter[1]) <= SNAP_SILENT:
             continue
         via = f" (composed with the fixed joint{'s' if len(j.via) > 1 else ''} {', '.join(repr(v) for v in j.via)})" if j.via else ""
@@ -446,7 +332,7 @@ def _rpy_text(j: _Joint, snap: bool, snapped: list[dict[str, Any]], warnings: li
     return out
 
 
-def _mimic_constraints(joints: list[_Joint], coords: list[str], all_joints: dict[str, _Joint], taken: set[str],
+def _mimic_constraints(joints: list[Joint], coords: list[str], all_joints: dict[str, Joint], taken: set[str],
                        warnings: list[str]) -> list[dict[str, Any]]:
     """Each mimic joint's holonomic constraint q − (k q_a + c) = 0, named by its multiplier."""
     coord_of = {j.name: c for j, c in zip(joints, coords)}
@@ -461,16 +347,16 @@ def _mimic_constraints(joints: list[_Joint], coords: list[str], all_joints: dict
         if target not in coord_of:
             raise _bad(f"Joint '{j.name}' mimics '{target}', a fixed joint: it has no value to follow.", at)
         lead = coord_of[target]
-        term = lead if k == 1 else f"{_number(k)}*{lead}"
-        rhs = term if c == 0 else f"{term} + {_number(c)}" if c > 0 else f"{term} - {_number(-c)}"
-        name = _identifier(f"lambda_{coord}", taken, "lam")
+        term = lead if k == 1 else f"{number(k)}*{lead}"
+        rhs = term if c == 0 else f"{term} + {number(c)}" if c > 0 else f"{term} - {number(-c)}"
+        name = identifier(f"lambda_{coord}", taken, "lam")
         out.append({"holonomic": f"{coord} - ({rhs})" if rhs != lead else f"{coord} - {lead}", "name": name})
         warnings.append(f"Joint '{j.name}' mimics '{target}': imported as the holonomic constraint {coord} = {rhs} "
                         f"(its multiplier {name}); a simulation's q0 and qdot0 must satisfy it.")
     return out
 
 
-def _dissipation(joints: list[_Joint], coords: list[str], P: _Params, warnings: list[str]) -> str | None:
+def _dissipation(joints: list[Joint], coords: list[str], P: Params, warnings: list[str]) -> str | None:
     """Rayleigh's D = ½ Σ d_j q̇_j² of the joints' damping (the generalized force −∂D/∂q̇_j = −d_j q̇_j)."""
     terms = [f"{P(j.damping, f'd_{c}')}*{c}_dot**2/2" for j, c in zip(joints, coords) if j.damping > 0]
     rubbing = [j for j in joints if j.friction != 0]
@@ -482,25 +368,46 @@ def _dissipation(joints: list[_Joint], coords: list[str], P: _Params, warnings: 
     return " + ".join(terms) if terms else None
 
 
-def _fixed_notes(joints: list[_Joint], warnings: list[str]) -> None:
+def _fixed_notes(joints: list[Joint], warnings: list[str]) -> None:
     """What a fixed joint carries that has no meaning once its link is merged."""
     for j in joints:
         if j.type == "fixed" and (j.mimic is not None or j.damping or j.friction):
             warnings.append(f"Not imported: the <mimic> or <dynamics> of the fixed joint '{j.name}' (it does not move).")
 
 
-def read_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", snap: bool = True) -> UrdfImport:
+def _planar(root: Any, links: dict[str, Link], joints: list[Joint], root_name: str, parameters: str, gravity: str,
+            snap: bool, wheels: str) -> UrdfImport:
+    """A planar base's import (:mod:`.urdf_planar`), named after the robot."""
+    if gravity != "-z":
+        raise ModelError("bad_shape", "A planar base moves on flat ground: gravity must be along -z.", "gravity")
+    dropped = dropped_elements(root)
+    out = import_planar(links, joints, root_name, parameters, wheels, snap)
+    robot = root.get("name") or "robot"
+    model = out.model | {"name": identifier(robot, set(), "robot"), "title": f"{robot} (from URDF, planar base)",
+                         "summary": f"Imported from a URDF: a wheeled base on a planar joint, {len(links)} links."}
+    return UrdfImport(model, _inertial_warnings(links, joints, root_name) + out.warnings + dropped_warnings(dropped),
+                      out.snapped, dropped, out.planar_base)
+
+
+def read_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", snap: bool = True,
+              wheels: str | None = None) -> UrdfImport:
     """A tree model (the contract's ``links`` form), its warnings, the snapped angles and the
     elements not read, from URDF text.
 
     Raises :class:`~lagrangelab.core.errors.ModelError`: ``bad_urdf`` (``where`` like
     ``robot/joint[2]/axis``; a xacro file, named as such), ``unsupported_joint`` (floating,
-    planar, a loop), ``too_large``.
+    a loop, what a planar base cannot carry), ``too_large``. A planar joint makes the robot a
+    floating planar body (:mod:`.urdf_planar`; ``wheels``: ``"free"``, the default, or
+    ``"no_slip"``); ``wheels`` on a robot without one is ``bad_shape``.
     """
     if parameters not in ("symbolic", "numeric"):
         raise ModelError("bad_shape", "'parameters' must be 'symbolic' or 'numeric'.", "parameters")
     root = _parse(source)
     links, joints, root_name = _read(root)
+    if any(j.type == "planar" for j in joints):
+        return _planar(root, links, joints, root_name, parameters, gravity, snap, wheels or "free")
+    if wheels is not None:
+        raise ModelError("bad_shape", "'wheels' applies to a URDF whose base moves on a planar joint; this one has none.", "wheels")
     dropped = dropped_elements(root)
     warnings = _inertial_warnings(links, joints, root_name)
     _fixed_notes(joints, warnings)
@@ -509,10 +416,10 @@ def read_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", sn
     if not joints:
         raise _bad("The URDF has no movable joint: there is nothing to derive.", "robot")
     taken: set[str] = {"g", "t"}
-    coords = [_identifier(j.name, taken, "q") for j in joints]
-    P = _Params(parameters == "symbolic", taken, literal=not snap)
+    coords = [identifier(j.name, taken, "q") for j in joints]
+    P = Params(parameters == "symbolic", taken, literal=not snap)
     names_taken: set[str] = set()
-    ident = {name: _identifier(name, names_taken, "link") for name in links}
+    ident = {name: identifier(name, names_taken, "link") for name in links}
     by_child = {j.child: (j, c) for j, c in zip(joints, coords)}
     out_links: list[dict[str, Any]] = [{"name": ident[root_name]}]
     if links[root_name].visuals:
@@ -523,7 +430,7 @@ def read_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", sn
             continue
         j, coord = by_child[name]
         joint = {
-            "type": j.type, "coordinate": coord, "axis": [_number(a, literal=not snap) for a in j.axis],
+            "type": j.type, "coordinate": coord, "axis": [number(a, literal=not snap) for a in j.axis],
             "origin": {"xyz": [P(x, f"{coord}_{a}") for x, a in zip(j.xyz, "xyz")], "rpy": _rpy_text(j, snap, snapped, warnings)},
         }
         if j.limit:
@@ -538,7 +445,7 @@ def read_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", sn
     robot = root.get("name") or "robot"
     g = {"-z": ["0", "0", "-g"], "-y": ["0", "-g", "0"]}[gravity]
     model = {
-        "name": _identifier(robot, set(), "robot"), "title": f"{robot} (from URDF)",
+        "name": identifier(robot, set(), "robot"), "title": f"{robot} (from URDF)",
         "summary": f"Imported from a URDF: {len(coords)} joints, {len(out_links)} links.",
         "coordinates": coords, "parameters": {}, "links": out_links, "gravity": g,
     }
@@ -552,7 +459,8 @@ def read_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", sn
     return UrdfImport(model, warnings + dropped_warnings(dropped), snapped, dropped)
 
 
-def import_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", snap: bool = True) -> tuple[dict[str, Any], list[str]]:
+def import_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", snap: bool = True,
+                wheels: str | None = None) -> tuple[dict[str, Any], list[str]]:
     """The model and the warnings of :func:`read_urdf`."""
-    out = read_urdf(source, parameters, gravity, snap)
+    out = read_urdf(source, parameters, gravity, snap, wheels)
     return out.model, out.warnings
