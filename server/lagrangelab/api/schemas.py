@@ -16,6 +16,15 @@ ModelSpec = str | dict[str, Any]
 class DeriveRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     model: ModelSpec = Field(description="A built-in model id or a model in the model format.")
+    detail: Literal["full", "outline"] = Field(
+        default="full", description="full: every expression printed; outline: large expressions deferred "
+        "(size, summary and the path to fetch each from POST /api/derive/part).")
+
+
+class DerivePartRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    model: ModelSpec = Field(description="A built-in model id or a model in the model format.")
+    path: str = Field(max_length=300, description="A 'deferred' path of the outline, or steps/<id> for a whole step.")
 
 
 class EvaluateRequest(BaseModel):

@@ -38,21 +38,21 @@ def _event(name: str, data: Any) -> str:
     return f"event: {name}\ndata: {json.dumps(data)}\n\n"
 
 
-def stream_derivation(service: ModelService, spec: Any) -> Iterator[str]:
+def stream_derivation(service: ModelService, spec: Any, detail: str = "full") -> Iterator[str]:
     """Validate ``spec`` now (a bad model is a 4xx before any byte is sent), then return an
     iterator that derives it with ``service`` in the background and yields its steps as they
-    complete."""
+    complete (``detail``: ``full``, or ``outline`` for the steps and the answer as outlines)."""
     service.load(spec)
-    return _events(service, spec)
+    return _events(service, spec, detail)
 
 
-def _events(service: ModelService, spec: Any) -> Iterator[str]:
+def _events(service: ModelService, spec: Any, detail: str) -> Iterator[str]:
     events: queue.Queue = queue.Queue()
 
     def work() -> None:
         try:
-            service.ensure(spec, on_step_json=lambda sj: events.put(("step", sj)))
-            events.put(("done", service.derive_json(spec)))
+            service.ensure(spec, on_step_json=lambda sj: events.put(("step", sj)), detail=detail)
+            events.put(("done", service.derive_json(spec, detail)))
         except ModelError as err:
             events.put(("error", {"detail": err.as_dict()}))
         except Exception as exc:

@@ -11,8 +11,13 @@ answer and the pickle; the API gzips a cached answer once, ``api/compression.py`
 derivation only when something needs the object (a simulation, a scene) and sends the same
 pickle to a worker that checks answers.
 :attr:`ModelService.stats` counts each (``validated``, ``derivations`` run here or in a worker,
-``serialized``, ``encoded``, ``pickled``, ``unpickled``): work done, not time taken; a cache hit
-adds to none of them.
+``serialized``, ``encoded``, ``pickled``, ``unpickled``; ``outlined``: an outline printed,
+``parts``: a deferred part printed): work done, not time taken; a cache hit adds to none of them.
+
+An outline (``detail="outline"``, :mod:`lagrangelab.core.output.outline`) is printed where the
+derivation is, instead of the full answer; the full answer and each deferred part are printed
+later, when first asked for, where the derivation lives: the worker that keeps it (another is
+sent the pickle), or here without a pool. Each is kept, so nothing is printed twice.
 
 There is no shared instance: :func:`lagrangelab.app.composition.build_service` builds one for the
 app, the CLI and the standalone 3D scenes.
@@ -31,7 +36,7 @@ from typing import Any
 
 from lagrangelab.app.lru import LRU
 from lagrangelab.app.newton_euler import NewtonEulerAnswers
-from lagrangelab.app.workers import WorkerPool, check_job, derive_job
+from lagrangelab.app.workers import WorkerPool, check_job, derive_job, display_job
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.builtin import builtin_data, builtin_ids, workbench_model
 from lagrangelab.core.model.model import (
@@ -43,7 +48,8 @@ from lagrangelab.core.model.model import (
 )
 from lagrangelab.core.numeric.compiled import NumericModel, compile_numeric
 from lagrangelab.core.numeric.native import NativeCache, warm_numba
-from lagrangelab.core.output.serialize import Printers, derivation_json, derivation_text, step_json
+from lagrangelab.core.output.outline import Display
+from lagrangelab.core.output.serialize import Printers
 from lagrangelab.core.symbolic.check import CheckResult, check_answer
 from lagrangelab.core.symbolic.derivation import Derivation, Step, derive_equations
 from lagrangelab.core.symbolic.extensions import COORDINATES, simulator_forms
@@ -71,8 +77,13 @@ class ModelService:
         self._failures = LRU(cache_size)
         self._bytes = LRU(cache_size)
         self._blobs = LRU(cache_size)
+        self._outlines = LRU(cache_size)
+        self._parts = LRU(cache_size * 16)
+        #: without a pool, each derivation's display forms (with a pool, the workers keep them)
+        self._displays = LRU(cache_size)
         #: how often each piece of work was done (see the module's docstring)
-        self.stats = {"validated": 0, "derivations": 0, "serialized": 0, "encoded": 0, "pickled": 0, "unpickled": 0}
+        self.stats = {"validated": 0, "derivations": 0, "serialized": 0, "encoded": 0, "pickled": 0, "unpickled": 0,
+                      "outlined": 0, "parts": 0}
         #: seconds a worker may spend checking one answer
         self.check_timeout_s = 10.0
         #: seconds a worker may spend deriving a built-in (trusted files; None: the pool's limit,
@@ -119,11 +130,15 @@ class ModelService:
             return self._models.get(model_key(spec))
         return None
 
-    def cached_json_bytes(self, spec: Any) -> bytes | None:
-        """The derivation JSON of ``spec`` when it is already cached, else None (no work done):
-        lets the event loop answer the hot path without a thread hop."""
+    def cached_json_bytes(self, spec: Any, detail: str = "full") -> bytes | None:
+        """The derivation JSON of ``spec`` (``detail``: ``full`` or ``outline``) when it is
+        already cached, else None (no work done): lets the event loop answer the hot path
+        without a thread hop."""
         hit = self._loaded(spec)
-        return None if hit is None else self._bytes.get(hit[0])
+        return None if hit is None else self._texts(detail).get(hit[0])
+
+    def _texts(self, detail: str) -> LRU:
+        return self._outlines if detail == "outline" else self._bytes
 
     def cached_numeric(self, spec: Any, params: dict[str, float] | None = None) -> NumericModel | None:
         """The compiled numerics of ``spec`` at default parameters when already cached, else None."""
@@ -183,6 +198,7 @@ class ModelService:
         spec: Any,
         on_step: Callable[[Step], None] | None = None,
         on_step_json: Callable[[dict[str, Any]], None] | None = None,
+        detail: str = "full",
     ) -> str:
         """The content key of ``spec``, once its derivation is cached (derived now if it was not).
 
@@ -192,6 +208,8 @@ class ModelService:
         each completed step, ``on_step_json`` its JSON form, as they complete (all at once
         for a cached derivation, from its cached JSON: nothing is printed again). A model that
         exceeded a limit is refused again at once for a few minutes instead of being derived again.
+        ``detail`` (``full`` or ``outline``): which answer a cold derivation prints, and the
+        form of the streamed steps.
         """
         key, model = self.load(spec)
         if not self._has(key):
@@ -200,13 +218,13 @@ class ModelService:
                     self._refuse_recent_failure(key)
                     try:
                         limits = None if isinstance(spec, str) else self.limits
-                        self._compute(key, model, limits, on_step, on_step_json)
+                        self._compute(key, model, limits, on_step, on_step_json, detail)
                         return key
                     except ModelError as err:
                         if err.code in ("timeout", "too_large") and not getattr(err, "transient", False):
                             self._failures.put(key, (time.monotonic(), err))
                         raise
-        self._replay(key, on_step, on_step_json)
+        self._replay(key, on_step, on_step_json, detail)
         return key
 
     def _has(self, key: str) -> bool:
@@ -225,13 +243,14 @@ class ModelService:
         return d
 
     def _replay(self, key: str, on_step: Callable[[Step], None] | None,
-                on_step_json: Callable[[dict[str, Any]], None] | None) -> None:
+                on_step_json: Callable[[dict[str, Any]], None] | None, detail: str = "full") -> None:
         if on_step is not None:
             d = self._derivation(key)
             for s in d.steps if d is not None else []:
                 on_step(s)
         if on_step_json is not None:
-            for sj in self._json_of(key)["steps"]:
+            steps = self._json_of(key)["steps"] if detail == "full" else json.loads(self._text(key, detail))["steps"]
+            for sj in steps:
                 on_step_json(sj)
 
     def _refuse_recent_failure(self, key: str) -> None:
@@ -243,23 +262,23 @@ class ModelService:
             self._failures.pop(key, None)
 
     def _compute(self, key: str, model: Model, limits: ModelLimits | None, on_step: Callable[[Step], None] | None,
-                 on_step_json: Callable[[dict[str, Any]], None] | None) -> None:
+                 on_step_json: Callable[[dict[str, Any]], None] | None, detail: str = "full") -> None:
         self._count("derivations")
         pool = self.pool
         if pool is None:
-            printers = Printers.for_model(model)
+            display = Display(Printers.for_model(model))
 
             def both(step: Step) -> None:
                 if on_step is not None:
                     on_step(step)
                 if on_step_json is not None:
-                    on_step_json(step_json(step, printers))
+                    on_step_json(display.step(step, detail))
 
-            d = derive_equations(model, on_step=both if (on_step or on_step_json) else None)
-            if on_step_json is not None:  # its steps are printed: the rest now, with the same printers
-                self._bytes.put(key, derivation_text(d, printers))
-                self._count("serialized")
+            display.derivation = d = derive_equations(model, on_step=both if (on_step or on_step_json) else None)
             self._derivations.put(key, d)
+            self._displays.put(key, display)
+            if on_step_json is not None or detail != "full":  # its steps are printed: the rest now, with the same printers
+                self._text(key, detail)
             return
         stream = tuple(n for n, cb in (("step", on_step), ("step_json", on_step_json)) if cb is not None)
 
@@ -271,59 +290,103 @@ class ModelService:
 
         timeout_s = self.builtin_timeout_s if limits is None else None  # limits None: a built-in
         validated = pickle.dumps(model, protocol=pickle.HIGHEST_PROTOCOL)
-        text, blob, work = pool.run(derive_job, (key, validated, stream), timeout_s=timeout_s, on_message=forward)
+        text, blob, work = pool.run(derive_job, (key, validated, stream, detail), timeout_s=timeout_s, on_message=forward)
         for name, k in work.items():
             self._count(name, k)
-        self._bytes.put(key, text)
+        self._texts(detail).put(key, text)
         self._blobs.put(key, blob)
+
+    def _text(self, key: str, detail: str) -> bytes:
+        """The answer's text with ``detail`` of the derived ``key``: cached, or printed once
+        where the derivation is (:meth:`_display`)."""
+        cache = self._texts(detail)
+        hit = cache.get(key)
+        if hit is None:
+            hit = self._display(key, detail, None)
+            cache.put(key, hit)
+        return hit
+
+    def _display(self, key: str, detail: str, path: str | None) -> Any:
+        """A display form of the derived ``key`` (its text with ``detail``, or with ``path`` that
+        part), printed where the derivation lives: the worker that keeps it (another is sent its
+        pickle) or, without a pool, here. What was printed is counted."""
+        if self.pool is None:
+            display = self._displays.get(key)
+            if display is None:
+                d = self._derivation(key)
+                if d is None:
+                    raise KeyError(key)
+                display = Display.of(d)
+                self._displays.put(key, display)
+            before = dict(display.work)
+            result = display.text(detail) if path is None else display.part(path)
+            work = {k: v - before.get(k, 0) for k, v in display.work.items()}
+        else:
+            try:
+                result, work = self.pool.run(display_job, (key, None, detail, path))
+            except ModelError as err:
+                if getattr(err, "exception_name", "") != "KeyError":
+                    raise  # (a KeyError: this worker does not keep the derivation)
+                result, work = self.pool.run(display_job, (key, self._blob(key), detail, path))
+        for name, k in work.items():
+            if k:
+                self._count(name, k)
+        return result
+
+    def _blob(self, key: str) -> bytes:
+        """The pickled derivation of the derived ``key``: the worker's bytes, or pickled here once."""
+        blob = self._blobs.get(key)
+        if blob is None:
+            d = self._derivation(key)
+            if d is None:
+                raise KeyError(key)
+            blob = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
+            self._count("pickled")
+            self._blobs.put(key, blob)
+        return blob
 
     def _json_of(self, key: str, spec: Any = None) -> dict[str, Any]:
         """The derivation JSON of ``key`` (``spec`` derives it when it is not cached)."""
         hit = self._json.get(key)
         if hit is None:
-            text = self._bytes.get(key)
-            if text is None and spec is not None:
+            if spec is not None:
                 self.ensure(spec)
-                text = self._bytes.get(key)
-            if text is not None:
-                hit = json.loads(text)
-            else:
-                d = self._derivation(key) if spec is None else self.derive(spec)
-                if d is None:
-                    raise KeyError(key)
-                hit = derivation_json(d)
-                self._count("serialized")
+            hit = json.loads(self._text(key, "full"))
             self._json.put(key, hit)
         return hit
 
-    def derive_json(self, spec: Any) -> dict[str, Any]:
-        """The derivation of ``spec`` in the contract's JSON form (cached)."""
+    def derive_json(self, spec: Any, detail: str = "full") -> dict[str, Any]:
+        """The derivation of ``spec`` in the contract's JSON form (cached), in full or its outline."""
         key, _ = self.load(spec)
-        return self._json_of(key, spec)
+        if detail == "full":
+            return self._json_of(key, spec)
+        return json.loads(self.derive_json_bytes(spec, detail))
 
-    def derive_json_bytes(self, spec: Any) -> bytes:
+    def derive_json_bytes(self, spec: Any, detail: str = "full") -> bytes:
         """:meth:`derive_json` as UTF-8 JSON text, cached (what ``POST /api/derive`` sends)."""
         key, _ = self.load(spec)
-        hit = self._bytes.get(key)
+        hit = self._texts(detail).get(key)
         if hit is None:
-            self.ensure(spec)
-            hit = self._bytes.get(key)  # a worker's
-            if hit is None:
-                hit = json.dumps(self._json_of(key, spec), separators=(",", ":"), allow_nan=False).encode()
-                self._count("encoded")
-                self._bytes.put(key, hit)
+            self.ensure(spec, detail=detail)
+            hit = self._text(key, detail)
+        return hit
+
+    def derive_part(self, spec: Any, path: str) -> Any:
+        """One part of the derivation of ``spec`` in full (a ``deferred`` path of its outline, or
+        ``steps/<id>``), printed once and cached; a cold model is derived (its outline printed,
+        never its full answer). ``ModelError`` ``bad_shape`` at ``path`` for any other path."""
+        key, _ = self.load(spec)
+        hit = self._parts.get(f"{key}|{path}")
+        if hit is None:
+            self.ensure(spec, detail="outline")
+            hit = self._display(key, "outline", path)
+            self._parts.put(f"{key}|{path}", hit)
         return hit
 
     def derivation_blob(self, spec: Any) -> bytes:
         """The pickled derivation of ``spec`` (what a worker that needs the derivation is sent):
         the worker's own bytes, or pickled here once for a derivation made without a pool."""
-        key = self.ensure(spec)
-        blob = self._blobs.get(key)
-        if blob is None:
-            blob = pickle.dumps(self.derive(spec), protocol=pickle.HIGHEST_PROTOCOL)
-            self._count("pickled")
-            self._blobs.put(key, blob)
-        return blob
+        return self._blob(self.ensure(spec))
 
     # ---- checking answers ---------------------------------------------------------------------------
     def check_answer(self, spec: Any, target: Any, answer: Any, values: dict[str, float] | None = None) -> CheckResult:

@@ -39,18 +39,19 @@ import signal
 import sys
 import threading
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from lagrangelab.core.errors import ModelError
 
-__all__ = ["PRELOAD", "WorkerContext", "WorkerPool", "check_job", "derive_job"]
+__all__ = ["PRELOAD", "WorkerContext", "WorkerPool", "check_job", "derive_job", "display_job"]
 
 log = logging.getLogger("lagrangelab.app.workers")
 
 #: Modules the forkserver imports once, so that every forked worker starts warm.
-PRELOAD = ["lagrangelab.app.workers", "lagrangelab.core.symbolic.derivation", "lagrangelab.core.output.serialize",
+PRELOAD = ["lagrangelab.app.workers", "lagrangelab.core.symbolic.derivation", "lagrangelab.core.output.outline",
            "lagrangelab.core.symbolic.check", "lagrangelab.app.warmup"]
 
 #: Environment of the worker processes: one BLAS thread (less address space, no
@@ -89,7 +90,8 @@ _CHECK_CACHE_SIZE = 32
 
 class WorkerContext:
     """What a job gets inside a worker process: call it to send a progress message; it keeps the
-    derivations sent for checking answers, by model key (the most recent last, at most
+    derivations it derived or was sent, by model key, each with its display forms (a
+    :class:`~lagrangelab.core.output.outline.Display`: the most recent last, at most
     :data:`_CHECK_CACHE_SIZE`)."""
 
     def __init__(self, conn: Any) -> None:
@@ -100,12 +102,26 @@ class WorkerContext:
         """Forward ``(kind, data)`` to the caller's ``on_message``."""
         self._conn.send(("msg", kind, data))
 
-    def keep(self, key: str, derivation: Any) -> None:
-        """Remember ``derivation`` under ``key`` as the most recent; forget the oldest past the size."""
+    def keep(self, key: str, display: Any) -> None:
+        """Remember ``display`` (a derivation's Display) under ``key`` as the most recent; forget
+        the oldest past the size."""
         self.derivations.pop(key, None)
-        self.derivations[key] = derivation
+        self.derivations[key] = display
         while len(self.derivations) > _CHECK_CACHE_SIZE:
             self.derivations.pop(next(iter(self.derivations)))
+
+    def held(self, key: str, blob: bytes | None) -> Any:
+        """The Display of ``key``: kept, or made from ``blob`` (the pickled derivation) and kept;
+        ``KeyError`` when neither (the caller then sends the blob)."""
+        from lagrangelab.core.output.outline import Display
+
+        display = self.derivations.get(key)
+        if display is None:
+            if blob is None:
+                raise KeyError(key)
+            display = Display.of(pickle.loads(blob))
+        self.keep(key, display)
+        return display
 
 
 def _worker_main(conn: Any, memory_mb: int) -> None:
@@ -154,39 +170,55 @@ def _report_and_exit(conn: Any, message: tuple) -> None:
     os._exit(_EXIT_OUT_OF_MEMORY)
 
 
-def derive_job(worker: WorkerContext, key: str, model: bytes,
-               stream: tuple[str, ...]) -> tuple[bytes, bytes, dict[str, int]]:
+def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str, ...],
+               detail: str = "full") -> tuple[bytes, bytes, dict[str, int]]:
     """Derive a model in the worker: ``(answer, derivation, work)``.
 
     ``model`` is the pickled :class:`~lagrangelab.core.model.model.Model` the server has
     validated (it is not parsed or validated again here). ``answer`` is the derivation JSON as
-    ``POST /api/derive`` sends it (compact UTF-8 text, printed once, with the printers the
-    streamed steps used), ``derivation`` the pickled
+    ``POST /api/derive`` sends it with ``detail`` (``full`` or ``outline``: compact UTF-8 text,
+    printed once, with the printers the streamed steps used), ``derivation`` the pickled
     :class:`~lagrangelab.core.symbolic.records.Derivation` (pickled once: the server keeps the
     bytes, unpickles them only when it needs the object, and sends the same bytes to a worker
-    that checks answers); ``work`` counts what the job did (``serialized``, ``pickled``). The
-    worker keeps the derivation under ``key`` for checking answers (:meth:`WorkerContext.keep`).
+    that checks answers); ``work`` counts what the job did (``serialized`` or ``outlined``,
+    ``pickled``). The worker keeps the derivation and its display forms under ``key`` for
+    checking answers and printing the rest (:meth:`WorkerContext.keep`, :func:`display_job`).
 
     ``stream`` names the progress messages wanted: ``"step"`` sends each completed
-    :class:`~lagrangelab.core.symbolic.derivation.Step`, ``"step_json"`` its JSON form (for server-sent events).
+    :class:`~lagrangelab.core.symbolic.derivation.Step`, ``"step_json"`` its JSON form (for
+    server-sent events; in an outline, the step's outline).
     Everything a model's structure calls for (its speeds, a floating planar body's commentary)
     is part of the derivation itself, so nothing needs to travel with the job.
     """
-    from lagrangelab.core.output.serialize import Printers, derivation_text, step_json
+    from lagrangelab.core.output.outline import Display
+    from lagrangelab.core.output.serialize import Printers
     from lagrangelab.core.symbolic.derivation import derive_equations
 
     loaded = pickle.loads(model)
-    printers = Printers.for_model(loaded)  # what the streamed steps print, the JSON reuses
+    display = Display(Printers.for_model(loaded))  # what the streamed steps print, the JSON reuses
 
     def on_step(step: Any) -> None:
         if "step" in stream:
             worker("step", step)
         if "step_json" in stream:
-            worker("step_json", step_json(step, printers))
+            worker("step_json", display.step(step, detail))
 
-    d = derive_equations(loaded, on_step=on_step if stream else None)
-    worker.keep(key, d)
-    return derivation_text(d, printers), pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL), {"serialized": 1, "pickled": 1}
+    display.derivation = d = derive_equations(loaded, on_step=on_step if stream else None)
+    worker.keep(key, display)
+    text = display.text(detail)
+    return text, pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL), dict(display.work) | {"pickled": 1}
+
+
+def display_job(worker: WorkerContext, key: str, derivation: bytes | None, detail: str,
+                path: str | None = None) -> tuple[Any, dict[str, int]]:
+    """A display form of a derivation the worker keeps (or is sent, pickled, as for
+    :func:`check_job`): the answer's text with ``detail`` (``full``, ``outline``), or with
+    ``path`` the full JSON of that part. ``(result, work)``: ``work`` counts what was printed
+    now (nothing already printed is printed again)."""
+    display = worker.held(key, derivation)
+    before = Counter(display.work)
+    result = display.text(detail) if path is None else display.part(path)
+    return result, dict(display.work - before)
 
 
 def check_job(worker: WorkerContext, key: str, derivation: bytes | None, target: Any, answer: Any,
@@ -200,12 +232,7 @@ def check_job(worker: WorkerContext, key: str, derivation: bytes | None, target:
     """
     from lagrangelab.core.symbolic.check import check_answer
 
-    d = worker.derivations.get(key)
-    if d is None:
-        if derivation is None:
-            raise KeyError(key)
-        d = pickle.loads(derivation)
-    worker.keep(key, d)
+    d = worker.held(key, derivation).derivation
     return check_answer(d, target, answer, values)
 
 

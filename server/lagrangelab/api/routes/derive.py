@@ -1,6 +1,9 @@
-"""POST /api/derive: the step-by-step derivation (JSON, or server-sent events)."""
+"""POST /api/derive: the step-by-step derivation (JSON, or server-sent events), in full or as an
+outline; POST /api/derive/part: one deferred part of an outline in full."""
 
 from __future__ import annotations
+
+from typing import Any
 
 from fastapi import APIRouter, Query, Request
 from fastapi.concurrency import run_in_threadpool
@@ -8,15 +11,15 @@ from fastapi.responses import StreamingResponse
 
 from lagrangelab.api.compression import cached_response
 from lagrangelab.api.deps import ServiceDep
-from lagrangelab.api.schemas import DeriveRequest
+from lagrangelab.api.schemas import DerivePartRequest, DeriveRequest
 from lagrangelab.api.streaming import stream_derivation
 from lagrangelab.app.service import ModelService
 
 router = APIRouter(prefix="/api", tags=["derive"])
 
 
-def _stream(service: ModelService, spec: object) -> StreamingResponse:
-    return StreamingResponse(stream_derivation(service, spec), media_type="text/event-stream")
+def _stream(service: ModelService, spec: object, detail: str) -> StreamingResponse:
+    return StreamingResponse(stream_derivation(service, spec, detail), media_type="text/event-stream")
 
 
 @router.post("/derive")
@@ -26,12 +29,21 @@ async def create_derivation(request: Request, body: DeriveRequest, service: Serv
 
     A cached derivation is answered on the event loop (a dictionary lookup: the hot path when a
     class opens the same lesson at once), gzipped once per derivation; anything else runs in a
-    worker thread.
+    worker thread. ``"detail": "outline"`` sends large expressions by their size and summary,
+    each with the path ``POST /api/derive/part`` prints it from.
     """
     if stream:
-        return await run_in_threadpool(_stream, service, body.model)
-    hit = service.cached_json_bytes(body.model)
+        return await run_in_threadpool(_stream, service, body.model, body.detail)
+    hit = service.cached_json_bytes(body.model, body.detail)
     if hit is None:  # derived (and its first gzip made: 0.1 s for a 4.7 MB answer) off the event loop
-        hit = await run_in_threadpool(service.derive_json_bytes, body.model)
+        hit = await run_in_threadpool(service.derive_json_bytes, body.model, body.detail)
         return await run_in_threadpool(cached_response, request, hit, "application/json")
     return cached_response(request, hit, "application/json")
+
+
+@router.post("/derive/part")
+async def derivation_part(body: DerivePartRequest, service: ServiceDep) -> Any:
+    """One part of a derivation in full, as the full answer has it at that path: a ``deferred``
+    path of the outline (an expression, a matrix entry with its ``sympy`` text, an equation, a
+    christoffel item) or ``steps/<id>`` (a whole step). Printed once and cached."""
+    return await run_in_threadpool(service.derive_part, body.model, body.path)

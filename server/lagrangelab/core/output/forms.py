@@ -11,11 +11,19 @@ LaTeX is longer than :data:`SUMMARY_LATEX_CHARS`: its kind, number of terms, fun
 symbols, in one line and as fields), ``rounded`` (the LaTeX shows long exact fractions as
 decimals of :data:`ROUNDED_DIGITS` significant digits; the ``sympy`` text stays exact) and, for
 a big matrix or vector, ``entries`` (each entry's LaTeX, size and summary).
+
+Printers in outline mode (:meth:`Printers.outline`, ``POST /api/derive`` with ``"detail":
+"outline"``) print only the small expressions: one whose tree has more than :data:`DEFER_NODES`
+nodes (counted before anything is printed) is sent by what can be known without printing it
+(``size``, ``summary``) and ``"deferred"``: a :class:`Pending` that prints it in full when asked
+(:mod:`.outline` names each by its path in the answer).
 """
 
 from __future__ import annotations
 
+import copy
 import re
+from collections.abc import Callable
 from typing import Any
 
 import sympy as sp
@@ -25,7 +33,7 @@ from sympy.printing.str import StrPrinter
 from lagrangelab.core.output.term_order import TermOrder
 from lagrangelab.core.symbolic.records import Equation, Step
 
-__all__ = ["Printers", "expr_json", "equation_json", "step_json", "symbol_roles", "christoffel_json", "BIG_LATEX_CHARS",
+__all__ = ["DEFER_NODES", "Pending", "Printers", "expr_json", "equation_json", "step_json", "symbol_roles", "christoffel_json", "BIG_LATEX_CHARS",
            "SUMMARY_LATEX_CHARS", "ROUNDED_DIGITS"]
 
 #: an expression whose LaTeX is longer than this is ``big``: a page shows it collapsed, by its
@@ -34,6 +42,11 @@ BIG_LATEX_CHARS = 1000
 #: an expression or matrix entry whose LaTeX is longer than this carries a ``summary`` (in a big
 #: matrix, a page collapses these entries)
 SUMMARY_LATEX_CHARS = 160
+#: in an outline, an expression whose tree has more nodes than this (each occurrence of a
+#: subtree counted, as printing visits it; atoms count 1) is deferred, not printed. The largest
+#: expression of a planar three-link arm has 308 (1961 LaTeX characters), so its outline is its
+#: full answer; the six-axis arm's deferred entries have 5000 LaTeX characters and more.
+DEFER_NODES = 400
 #: significant digits of the decimals shown (in LaTeX) for exact fractions with long denominators
 ROUNDED_DIGITS = 6
 #: a fraction is shown rounded when its denominator exceeds this
@@ -158,6 +171,33 @@ class _Scan:
         self.symbols, self.functions, self.long = symbols, functions, long
 
 
+class Pending:
+    """A part of an outline not printed yet: ``make()`` gives its full JSON (or sympy text)."""
+
+    __slots__ = ("make",)
+
+    def __init__(self, make: Callable[[], Any]) -> None:
+        self.make = make
+
+
+def _tree_nodes(expr: sp.Basic, memo: dict[sp.Basic, int]) -> int:
+    """Nodes of ``expr``'s tree, each occurrence of a shared subtree counted (what printing
+    visits); each distinct subtree is counted once, remembered in ``memo``."""
+    stack: list[tuple[sp.Basic, bool]] = [(expr, False)]
+    while stack:
+        e, ready = stack.pop()
+        if e in memo:
+            continue
+        if not e.args:
+            memo[e] = 1
+        elif ready:
+            memo[e] = 1 + sum(memo[a] for a in e.args)
+        else:
+            stack.append((e, True))
+            stack.extend((a, False) for a in e.args if a not in memo)
+    return memo[expr]
+
+
 class Printers:
     """LaTeX (with the model's symbol names) and sympy-syntax printing, memoised for one derivation.
 
@@ -175,6 +215,31 @@ class Printers:
         self._scans: dict[sp.Basic, _Scan] = {}
         self._summaries: dict[sp.Basic, dict[str, Any]] = {}
         self._shown: dict[sp.Basic, tuple[sp.Basic, bool]] = {}
+        self._nodes: dict[sp.Basic, int] = {}
+        #: in outline mode, the node count past which an expression is deferred (None: print all)
+        self.defer_nodes: int | None = None
+        #: the full printers these share their memos with (themselves unless made by outline())
+        self.base = self
+
+    def outline(self) -> Printers:
+        """These printers in outline mode (:data:`DEFER_NODES`), sharing their memos: what the
+        outline prints, the full answer does not print again."""
+        out = copy.copy(self)
+        out.defer_nodes = DEFER_NODES
+        return out
+
+    def nodes(self, expr: sp.Basic) -> int:
+        return _tree_nodes(expr, self._nodes)
+
+    def deferred(self, value: Any) -> bool:
+        """Whether ``value`` is left out of an outline (never in full mode)."""
+        return self.defer_nodes is not None and isinstance(value, sp.Basic) and self.nodes(value) > self.defer_nodes
+
+    def sympy_text(self, value: Any) -> str | Pending:
+        """The sympy text of ``value``, or in an outline a :class:`Pending` one when it is large."""
+        if self.deferred(value):
+            return Pending(lambda: self.base.sympy(value))
+        return self.sympy(value)
 
     @classmethod
     def for_model(cls, model: Any) -> Printers:
@@ -296,6 +361,38 @@ def _size_json(pr: Printers, expr: Any, latex: str, sympy: str) -> dict[str, Any
     return out
 
 
+def _entry_json(pr: Printers, e: sp.Basic) -> dict[str, Any]:
+    """One entry of a big matrix: ``{"latex", "size", "big", "rounded", "summary"?}``."""
+    entry_latex = pr.latex(e)
+    return {"latex": entry_latex} | _size_json(pr, e, entry_latex, pr.sympy(e))
+
+
+def _deferred_json(pr: Printers, expr: sp.Basic, make: Callable[[], Any]) -> dict[str, Any]:
+    """A large expression in an outline: what is known without printing it (its terms, its
+    nodes, its summary, whether its LaTeX would round) and ``deferred``, its printed form."""
+    return {"size": {"terms": len(sp.Add.make_args(expr)), "nodes": pr.nodes(expr)}, "big": True,
+            "rounded": bool(pr.scan(expr).long), "summary": pr.summary(expr), "deferred": Pending(make)}
+
+
+def _matrix_outline(pr: Printers, value: sp.MatrixBase, vector: bool | None) -> dict[str, Any]:
+    """A matrix with large entries, by its structure: shape, nonzero count, every entry (the
+    small ones printed as in a big matrix's ``entries``, the large ones deferred); the whole
+    matrix's LaTeX and sympy text deferred."""
+    rows, cols = value.shape
+    full = pr.base
+
+    def whole(e: sp.Basic) -> Callable[[], dict[str, Any]]:
+        return lambda: _entry_json(full, e) | {"sympy": full.sympy(e)}
+
+    entries = [_deferred_json(pr, e, whole(e)) if pr.deferred(e) else _entry_json(pr, e) for e in value]
+    size = {"rows": rows, "cols": cols, "nonzero": sum(1 for e in value if e != 0),
+            "terms": sum(len(sp.Add.make_args(e)) for e in value if e != 0), "nodes": sum(pr.nodes(e) for e in value)}
+    is_vector = (cols == 1 if vector is None else vector) and cols == 1
+    return {"shape": [rows, cols], "size": size, "big": True, "rounded": any(en["rounded"] for en in entries),
+            "entries": entries if is_vector else [entries[i * cols:(i + 1) * cols] for i in range(rows)],
+            "deferred": Pending(lambda: expr_json(value, full, vector))}
+
+
 def _matrix_size_json(pr: Printers, value: sp.MatrixBase, latex: str, flat: list[str], vector: bool) -> dict[str, Any]:
     """``shape``, ``size``, ``big`` and ``rounded`` of a matrix; for a big one also its ``entries``
     (a list for a vector, else rows), each ``{"latex", "size", "big", "rounded", "summary"?}``."""
@@ -310,10 +407,7 @@ def _matrix_size_json(pr: Printers, value: sp.MatrixBase, latex: str, flat: list
     }
     out: dict[str, Any] = {"shape": [rows, cols], "size": size, "big": big, "rounded": pr.shown(value)[1]}
     if big:
-        entries: list[dict[str, Any]] = []
-        for e, text in zip(value, flat):
-            entry_latex = pr.latex(e)
-            entries.append({"latex": entry_latex} | _size_json(pr, e, entry_latex, text))
+        entries = [_entry_json(pr, e) for e in value]
         size["largest_entry_latex_chars"] = max(en["size"]["latex_chars"] for en in entries)
         out["entries"] = entries if vector else [entries[i * cols:(i + 1) * cols] for i in range(rows)]
     return out
@@ -324,6 +418,8 @@ def _printers(names: dict | Printers) -> Printers:
 
 
 def christoffel_json(c: sp.Expr, ijk: tuple[int, int, int], pr: Printers) -> dict[str, Any]:
+    if pr.deferred(c):
+        return {"ijk": list(ijk)} | _deferred_json(pr, c, lambda: christoffel_json(c, ijk, pr.base))
     latex, text = pr.latex(c), pr.sympy(c)
     return {"ijk": list(ijk), "latex": f"c_{{{''.join(map(str, ijk))}}} = " + latex} | _size_json(pr, c, latex, text)
 
@@ -334,6 +430,8 @@ def expr_json(value: Any, names: dict | Printers, vector: bool | None = None) ->
     ``big``, ``rounded``, ``summary`` (a long scalar) or ``shape`` and ``entries`` (a big matrix)."""
     pr = _printers(names)
     if isinstance(value, sp.MatrixBase):
+        if pr.defer_nodes is not None and any(pr.deferred(e) for e in value):
+            return _matrix_outline(pr, value, vector)
         rows, cols = value.shape
         if vector is None:
             vector = cols == 1
@@ -346,14 +444,24 @@ def expr_json(value: Any, names: dict | Printers, vector: bool | None = None) ->
             flat = [t for row in sympy for t in row]
         return {"latex": latex, "sympy": sympy} | _matrix_size_json(pr, value, latex, flat, vector and cols == 1)
     value = sp.sympify(value)
+    if pr.deferred(value):
+        return _deferred_json(pr, value, lambda: expr_json(value, pr.base))
     latex, text = pr.latex(value), pr.sympy(value)
     return {"latex": latex, "sympy": text} | _size_json(pr, value, latex, text)
 
 
 def equation_json(eq: Equation, names: dict | Printers) -> dict[str, Any]:
     """An equation ``lhs = rhs`` shown: its left-hand side's name and LaTeX, the whole equation's
-    LaTeX, the right-hand side's sympy text and what :func:`expr_json` says of its size."""
-    body = expr_json(eq.rhs, names)
+    LaTeX, the right-hand side's sympy text and what :func:`expr_json` says of its size (in an
+    outline, a large right-hand side: the equation deferred, without ``latex`` and ``sympy``)."""
+    pr = _printers(names)
+    body = expr_json(eq.rhs, pr)
+    if "deferred" in body:
+        out = {"lhs": eq.lhs, "lhs_latex": eq.lhs_latex} | body
+        out["deferred"] = Pending(lambda: equation_json(eq, pr.base))
+        if eq.note:
+            out["note"] = eq.note
+        return out
     out = {
         "lhs": eq.lhs,
         "lhs_latex": eq.lhs_latex,

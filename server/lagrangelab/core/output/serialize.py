@@ -31,12 +31,13 @@ __all__ = ["Printers", "expr_json", "equation_json", "step_json", "derivation_js
 
 def derivation_json(d: Derivation, printers: Printers | None = None) -> dict[str, Any]:
     """The whole derivation in the contract's form (``printers``: those its steps were
-    streamed with, so what they printed is not printed again)."""
+    streamed with, so what they printed is not printed again; printers in outline mode give
+    the outline, its large parts :class:`~.forms.Pending`, see :mod:`.outline`)."""
     m = d.model
     names = printers or Printers.for_model(m)
     if not names.roles:
         names.roles = symbol_roles(m)
-    sstr = names.sympy
+    sstr = names.sympy_text  # (the sympy text; in an outline, a Pending one when it is large)
     n = m.n
     props = d.properties
     reg = props.get("regressor", {})
@@ -98,7 +99,6 @@ def derivation_json(d: Derivation, printers: Printers | None = None) -> dict[str
         }
     out |= extension_sections(d, names)
     return out
-
 
 
 def derivation_text(d: Derivation, printers: Printers | None = None) -> bytes:
