@@ -37,7 +37,9 @@ Published arms (``--published`` for this table alone): ``tests/urdf_published.pu
 a prismatic joint) and the arbitrary-axis ``random_chain(0, 6)``, numeric parameters: wall and
 CPU seconds in process (the load average printed), M(q) and h(q, q̇) against pinocchio on the
 file as the importer read it (the rounded turns written back as the multiples of pi/2 they were
-snapped to) at 5 random states, and the cold HTTP total (import + derive on a new server).
+snapped to) at 5 random states, and the cold HTTP total (import + derive on a new server), in full
+and with ``"detail": "outline"`` (large expressions deferred; each on its own new server).
+``--no-pinocchio`` leaves out the in-process run (only the HTTP columns).
 """
 
 from __future__ import annotations
@@ -371,25 +373,29 @@ def job_published(text: str, pin_text: str) -> dict[str, Any]:
     return {"seconds": seconds, "cpu": cpu, "err_M": err_M, "err_h": err_h, "algebra": d.algebra}
 
 
-def bench_published(repeat: int, max_seconds: float, http: bool, only: str = "") -> None:
+def _cold_text(text: str, max_seconds: float, detail: str) -> str:
+    out = http_cold(text, "numeric", max_seconds, detail)
+    if isinstance(out, str):
+        return out
+    return f"{out[0] + out[1]:.1f}{'' if out[0] + out[1] < 30 else ' (over 30)'} ({out[2] / 1e6:.1f} MB)"
+
+
+def bench_published(repeat: int, max_seconds: float, http: bool, only: str = "", in_process: bool = True) -> None:
     """The "published arms" table: in-process seconds (wall and CPU, the machine's load printed),
-    pinocchio's agreement, and over HTTP cold when ``http``."""
+    pinocchio's agreement, and over HTTP cold when ``http`` (full, and the outline)."""
     load = " ".join(Path("/proc/loadavg").read_text().split()[:3]) if Path("/proc/loadavg").exists() else "?"
     print(f"\n== published arms (numeric parameters; load average {load}): import + load + all steps")
-    print(f"{'arm':<40} {'dof':>3} {'wall s':>8} {'cpu s':>8}  pinocchio (M, h) rel.  {'HTTP cold s':>11}")
+    print(f"{'arm':<40} {'dof':>3} {'wall s':>8} {'cpu s':>8}  pinocchio (M, h) rel.  HTTP cold s (answer): full; outline")
     for label, text, pin_text in [a for a in published_arms() if only in a[0]]:
-        o = timed(job_published, (text, pin_text), repeat, max_seconds)
         dof = len(import_urdf(text, parameters="numeric")[0]["coordinates"])
+        o = timed(job_published, (text, pin_text), repeat, max_seconds) if in_process else {}
         if o is None:
             print(f"{label:<40} {dof:>3} {'timeout':>8}", flush=True)
             continue
-        ok = "OK" if max(o["err_M"], o["err_h"]) < TOLERANCE else "DIFFERENT"
-        cold = "-"
-        if http:
-            out = http_cold(text, "numeric", max_seconds)
-            cold = out if isinstance(out, str) else f"{sum(out):.1f}{'' if sum(out) < 30 else ' (over 30)'}"
-        print(f"{label:<40} {dof:>3} {o['seconds']:8.2f} {o['cpu']:8.2f}  {o['err_M']:.0e}, {o['err_h']:.0e} {ok:<9} {cold:>11}",
-              flush=True)
+        here = (f"{o['seconds']:8.2f} {o['cpu']:8.2f}  {o['err_M']:.0e}, {o['err_h']:.0e} "
+                f"{'OK' if max(o['err_M'], o['err_h']) < TOLERANCE else 'DIFFERENT':<9}") if o else f"{'-':>8} {'-':>8}  {'-':<21}"
+        cold = f"{_cold_text(text, max_seconds, 'full')}; {_cold_text(text, max_seconds, 'outline')}" if http else "-"
+        print(f"{label:<40} {dof:>3} {here} {cold}", flush=True)
 
 
 # ---- over HTTP --------------------------------------------------------------------------------
@@ -424,8 +430,9 @@ class _Server:
         self._tmp.cleanup()
 
 
-def http_cold(text: str, parameters: str, max_seconds: float) -> tuple[float, float] | str:
-    """(import s, derive s) of a URDF on a new server, or the error the server answered."""
+def http_cold(text: str, parameters: str, max_seconds: float, detail: str = "full") -> tuple[float, float, int] | str:
+    """(import s, derive s, answer bytes) of a URDF on a new server (``detail``: the derive
+    request's), or the error the server answered."""
     import httpx
 
     with _Server(max_seconds) as base, httpx.Client(base_url=base, timeout=max_seconds + 60) as client:
@@ -434,7 +441,7 @@ def http_cold(text: str, parameters: str, max_seconds: float) -> tuple[float, fl
         t_import = time.perf_counter() - t0
         r.raise_for_status()
         t0 = time.perf_counter()
-        r = client.post("/api/derive", json={"model": r.json()["model"]})
+        r = client.post("/api/derive", json={"model": r.json()["model"], "detail": detail})
         t_derive = time.perf_counter() - t0
         if r.status_code != 200:
             try:
@@ -442,7 +449,7 @@ def http_cold(text: str, parameters: str, max_seconds: float) -> tuple[float, fl
             except (ValueError, KeyError, TypeError):
                 error = r.text[:80]
             return f"{r.status_code} {error} after {t_derive:.1f} s"
-        return t_import, t_derive
+        return t_import, t_derive, len(r.content)
 
 
 def bench_http(arms: list[tuple[str, str, str]], repeat: int, max_seconds: float, skip: set[tuple[str, str]]) -> None:
@@ -459,8 +466,8 @@ def bench_http(arms: list[tuple[str, str, str]], repeat: int, max_seconds: float
             if isinstance(out, str):
                 print(f"{label:<32} {parameters:<8} {out}", flush=True)
                 break
-            runs.append(out)
-            if sum(out) > LONG_S:
+            runs.append(out[:2])
+            if sum(out[:2]) > LONG_S:
                 break
         else:
             t_import = statistics.median(r[0] for r in runs)
@@ -495,13 +502,14 @@ def main() -> None:
     parser.add_argument("--no-http", action="store_true")
     parser.add_argument("--arms", default="", help="only the spatial arms whose label contains this")
     parser.add_argument("--published", action="store_true", help="only the published arms table (--arms filters it too)")
+    parser.add_argument("--no-pinocchio", action="store_true", help="published arms: the HTTP columns only")
     args = parser.parse_args()
     import subprocess
 
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     print(f"commit {commit or '?'}, sympy {sp.__version__}, {mp.cpu_count()} cores; --max-seconds {args.max_seconds:g}")
     if args.published:
-        bench_published(args.repeat, args.max_seconds, not args.no_http, args.arms)
+        bench_published(args.repeat, args.max_seconds, not args.no_http, args.arms, not args.no_pinocchio)
         return
     if not args.no_planar:
         bench_planar(args.max_n, args.repeat, args.max_seconds)

@@ -25,9 +25,9 @@ HANG_GUARD_S = 300.0
 
 
 def lookup(answer: Any, path: str) -> Any:
-    """The node of ``answer`` at ``path`` (list items by index, the steps by id)."""
+    """The node of ``answer`` at ``path`` (list items by index, the steps by id or index)."""
     parts = path.split("/")
-    if parts[0] == "steps":
+    if parts[0] == "steps" and len(parts) > 1 and not parts[1].isdigit():
         answer, parts = next(s for s in answer["steps"] if s["id"] == parts[1]), parts[2:]
     for p in parts:
         answer = answer[int(p)] if isinstance(answer, list) else answer[p]
@@ -54,8 +54,20 @@ def deferred_paths(node: Any) -> list[str]:
     return out
 
 
-def same_where_printed(outline: Any, full: Any, path: str = "") -> None:
-    """The outline has every key of the full answer; where it prints, it prints the same."""
+def entry_sympy(full: dict[str, Any], path: str) -> str:
+    """The sympy text of the matrix entry at ``path`` (``…/entries/i/j``): the full answer keeps
+    it in the matrix's ``sympy``."""
+    head, _, index = path.strip("/").partition("/entries/")
+    sympy = lookup(full, head)["sympy"]
+    for i in index.split("/"):
+        sympy = sympy[int(i)]
+    return sympy
+
+
+def same_where_printed(outline: Any, full: Any, path: str = "", root: Any = None) -> None:
+    """The outline has every key of the full answer; where it prints, it prints the same (a
+    printed entry of a deferred matrix also has its sympy text)."""
+    root = full if root is None else root
     if isinstance(outline, dict):
         assert isinstance(full, dict), path
         deferred = "deferred" in outline
@@ -64,12 +76,15 @@ def same_where_printed(outline: Any, full: Any, path: str = "") -> None:
         for k, v in outline.items():
             if deferred and k in ("size", "big", "deferred"):
                 continue
+            if k == "sympy" and "/entries/" in path:  # a printed entry of a deferred matrix
+                assert v == entry_sympy(root, path), path
+                continue
             assert k in full, (path, k)
-            same_where_printed(v, full[k], f"{path}/{k}")
+            same_where_printed(v, full[k], f"{path}/{k}", root)
     elif isinstance(outline, list):
         assert isinstance(full, list) and len(outline) == len(full), path
         for i, (a, b) in enumerate(zip(outline, full)):
-            same_where_printed(a, b, f"{path}/{i}")
+            same_where_printed(a, b, f"{path}/{i}", root)
     elif outline is not None or "/sympy" not in path:
         assert outline == full, path
 
@@ -82,11 +97,7 @@ def check_parts(post: Any, model: Any, outline: dict[str, Any], full: dict[str, 
         assert part.status_code == 200, part.text
         got, want = part.json(), lookup(full, path)
         if "/entries/" in path:
-            head, _, index = path.partition("/entries/")
-            sympy = lookup(full, head)["sympy"]
-            for i in index.split("/"):
-                sympy = sympy[int(i)]
-            assert got.pop("sympy") == sympy
+            assert got.pop("sympy") == entry_sympy(full, path)
         assert got == want, path
     return len(paths)
 

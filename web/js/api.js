@@ -79,27 +79,42 @@ export function derivation(model) {
 /** The derivation of a model streamed (POST /api/derive?stream=true): `onStep(step)` for each step
  * as soon as the server has it, then resolves to the whole derivation (the "done" event: what
  * derivation() answers, memoised with it); rejects with ApiError (an "error" event carries the
- * contract's error body). A derivation this page already has is replayed at once. */
-export async function derivationSteps(model, onStep) {
-  const key = typeof model === "string" ? model : JSON.stringify(model);
+ * contract's error body). A derivation this page already has is replayed at once. `detail`:
+ * "full" or "outline" (large expressions deferred: fetch each with derivationPart). */
+export async function derivationSteps(model, onStep, { detail = "full" } = {}) {
+  const plain = typeof model === "string" ? model : JSON.stringify(model);
+  const key = detail === "full" ? plain : `${detail}:${plain}`; // (a full one is derivation()'s too)
   if (derivations.has(key)) {
     const d = await derivations.get(key);
     for (const step of d.steps) onStep(step);
     return d;
   }
-  const promise = streamDerivation(model, onStep);
+  const promise = streamDerivation(model, onStep, detail);
   promise.catch(() => derivations.delete(key)); // a failure may be retried
   derivations.set(key, promise);
   return promise;
 }
 
-async function streamDerivation(model, onStep) {
+const parts = new Map();
+
+/** One part of a derivation an outline deferred (POST /api/derive/part), fetched once per page. */
+export function derivationPart(model, path) {
+  const key = `${path}@${typeof model === "string" ? model : JSON.stringify(model)}`;
+  if (!parts.has(key)) {
+    const promise = api("/api/derive/part", { model, path });
+    promise.catch(() => parts.delete(key)); // a failure may be retried
+    parts.set(key, promise);
+  }
+  return parts.get(key);
+}
+
+async function streamDerivation(model, onStep, detail) {
   let response;
   try {
     response = await fetch(url("/api/derive?stream=true"), {
       method: "POST",
       headers: { Accept: "text/event-stream", "Content-Type": "application/json" },
-      body: JSON.stringify({ model }),
+      body: JSON.stringify(detail === "full" ? { model } : { model, detail }),
     });
   } catch (_) {
     throw new ApiError(0, "network", "The server cannot be reached; is it still running?", "");

@@ -17,12 +17,13 @@ function noteHTML(note, tex) {
 }
 
 /** HTML of one derivation step: title, text and its equations (all, or the `only` lhs names);
- *  its formulas are `tex(source, display)`: typeset now (texHTML, the default) or later (texLater). */
-export function equationItems(step, only, tex = texHTML) {
+ *  its formulas are `tex(source, display)`: typeset now (texHTML, the default) or later (texLater);
+ *  `part(path)` fetches a part an outline deferred (see entries.js). */
+export function equationItems(step, only, tex = texHTML, part = null) {
   const eqs = only && only.length ? step.equations.filter((e) => only.includes(e.lhs)) : step.equations;
   return eqs.map((eq) => {
     const li = el("li", { class: "equation", "data-lhs": eq.lhs });
-    if (eq.big) li.append(equationNode(eq, tex)); // collapsed by its summary, opened on demand
+    if (eq.big) li.append(equationNode(eq, tex, part)); // collapsed by its summary, opened on demand
     else li.innerHTML = tex(eq.latex, true);
     if (eq.rounded && !eq.big) li.append(roundedTools(eq)); // the exact fractions one click away
     if (eq.note) li.append(el("div", { class: "equation-note" }, noteHTML(eq.note, tex)));
@@ -30,12 +31,12 @@ export function equationItems(step, only, tex = texHTML) {
   });
 }
 
-export function stepSection(step, { only, heading = "h3", tex = texHTML } = {}) {
+export function stepSection(step, { only, heading = "h3", tex = texHTML, part = null } = {}) {
   const section = el("section", { class: "step", "data-step": step.id });
   section.append(el(heading, { class: "step-title", text: step.title }));
   section.append(el("div", { class: "step-text" }, richText(step.text, tex)));
   const list = el("ol", { class: "equations" });
-  list.append(...equationItems(step, only, tex));
+  list.append(...equationItems(step, only, tex, part));
   section.append(list);
   return section;
 }

@@ -5,7 +5,9 @@
 // Nothing is dropped: every entry opens, and "Copy" gives the exact expression.
 //
 // The fields read are the derivation's (docs/contract.md): `big`, `size`, `summary`, `rounded`,
-// `shape`, `entries`.
+// `shape`, `entries`. In an outline (`"detail": "outline"`) a large expression, entry or matrix
+// has no `latex`/`sympy` but `deferred`, its path: opening it ("show") fetches it with
+// `part(path)` (POST /api/derive/part), once.
 
 import { texHTML } from "./math.js";
 
@@ -25,11 +27,24 @@ export function chars(n) {
   return n < 1000 ? String(n) : `${(n / 1000).toFixed(n < 10000 ? 1 : 0)}k`;
 }
 
-/** The size of one expression in words: "208 terms · 12.7k characters". */
+/** The size of one expression in words: "208 terms · 12.7k characters" (not printed yet: its nodes). */
 export function sizeText(size) {
   if (!size) return "";
   const terms = size.terms === 1 ? "1 term" : `${size.terms} terms`;
+  if (size.latex_chars === undefined) return `${terms} · ${chars(size.nodes)} nodes`;
   return `${terms} · ${chars(size.latex_chars)} characters`;
+}
+
+/** A "show" mark on a collapsed cell or summary whose expression is fetched when opened. */
+function showMark() {
+  return el("span", "show-deferred", "show");
+}
+
+/** `eq` itself, or (deferred) the full form fetched by `part` (memoised by the caller). */
+async function printed(eq, part) {
+  if (!eq.deferred) return eq;
+  if (!part) throw new Error("This expression was not sent; derive again to read it.");
+  return part(eq.deferred);
 }
 
 async function copyText(text) {
@@ -85,8 +100,9 @@ function renderOnce(node, tex) {
   node.dataset.rendered = "1";
 }
 
-/** A big scalar: `lhs =` and a <details> whose summary is the size and structure. */
-function bigScalar(eq, tex) {
+/** A big scalar: `lhs =` and a <details> whose summary is the size and structure (deferred:
+ *  fetched with `part` the first time it is opened). */
+function bigScalar(eq, tex, part) {
   const box = el("div", "big-equation");
   const lhs = el("div", "big-lhs");
   lhs.innerHTML = tex(`${eq.lhs_latex} =`, false);
@@ -94,13 +110,27 @@ function bigScalar(eq, tex) {
   const summary = el("summary", "entry-summary");
   summary.append(el("span", "entry-size", sizeText(eq.size)));
   if (eq.summary) summary.append(el("span", "entry-structure", eq.summary.text));
+  if (eq.deferred) summary.append(showMark());
   const body = el("div", "entry-body");
   const tools = el("div", "entry-tools");
-  tools.append(copyButton(eq.sympy));
-  if (eq.rounded) tools.append(roundedNote());
+  const addTools = (full) => {
+    tools.append(copyButton(full.sympy));
+    if (full.rounded) tools.append(roundedNote());
+  };
+  if (!eq.deferred) addTools(eq);
   details.append(summary, body);
-  details.addEventListener("toggle", () => {
-    if (details.open) renderOnce(body, eq.latex.slice(eq.lhs_latex.length + 3)); // the rhs of "lhs = rhs"
+  details.addEventListener("toggle", async () => {
+    if (!details.open || body.dataset.rendered || body.dataset.loading) return;
+    body.dataset.loading = "1";
+    try {
+      const full = await printed(eq, part);
+      renderOnce(body, full.latex.slice(full.lhs_latex.length + 3)); // the rhs of "lhs = rhs"
+      if (eq.deferred) addTools(full);
+    } catch (err) {
+      body.textContent = String((err && err.message) || err);
+    } finally {
+      delete body.dataset.loading;
+    }
   });
   const main = el("div", "big-main");
   main.append(details, tools);
@@ -111,6 +141,12 @@ function bigScalar(eq, tex) {
 function sympyOf(eq, i, j) {
   const s = eq.sympy;
   return Array.isArray(s[0]) ? s[i][j] : s[i];
+}
+
+/** Entry (i, j) with its LaTeX and sympy: as sent, or (deferred) fetched with `part`. */
+async function entryOf(eq, entry, i, j, part) {
+  if (entry.deferred) return printed(entry, part);
+  return { ...entry, sympy: entry.sympy !== undefined ? entry.sympy : sympyOf(eq, i, j) };
 }
 
 /** sympy's Matrix([...]) of the whole matrix, for the copy button under a grid. */
@@ -124,8 +160,9 @@ function entryName(eq, i, j, vector) {
   return `\\left[${eq.lhs_latex}\\right]_{${vector ? i + 1 : `${i + 1}${j + 1}`}}`;
 }
 
-/** A big matrix or vector: a grid of its entries, the long ones collapsed cells that open below. */
-function bigMatrix(eq, tex) {
+/** A big matrix or vector: a grid of its entries, the long ones collapsed cells that open below
+ *  (deferred ones fetched with `part` when first opened). */
+function bigMatrix(eq, tex, part) {
   const vector = !Array.isArray(eq.entries[0]);
   const rows = vector ? eq.entries.map((e) => [e]) : eq.entries;
   const box = el("div", "big-equation big-matrix");
@@ -150,12 +187,25 @@ function bigMatrix(eq, tex) {
         button.setAttribute("aria-controls", id);
         button.title = `${entry.summary.text} (${sizeText(entry.size)}). Open to read it.`;
         const where = vector ? `${i + 1}` : `${i + 1},${j + 1}`;
+        const cellSize = entry.size.latex_chars === undefined ? `${chars(entry.size.nodes)} nodes` : `${chars(entry.size.latex_chars)} chars`;
         button.append(el("span", "cell-index", where), el("span", "cell-terms", entry.size.terms === 1 ? "1 term" : `${entry.size.terms} terms`),
-          el("span", "cell-size", `${chars(entry.size.latex_chars)} chars`));
-        button.addEventListener("click", () => {
+          el("span", "cell-size", cellSize));
+        if (entry.deferred) button.append(showMark());
+        button.addEventListener("click", async () => {
           let panel = panels.get(id);
           if (!panel) {
-            panel = entryPanel(eq, entry, entryName(eq, i, j, vector), sympyOf(eq, i, j), id, where);
+            if (button.dataset.loading) return;
+            button.dataset.loading = "1";
+            let full;
+            try {
+              full = await entryOf(eq, entry, i, j, part);
+            } catch (err) {
+              button.title = String((err && err.message) || err);
+              return;
+            } finally {
+              delete button.dataset.loading;
+            }
+            panel = entryPanel(eq, full, entryName(eq, i, j, vector), full.sympy, id, where);
             panels.set(id, panel);
             // keep the opened entries in the grid's order
             const later = [...opened.children].find((p) => Number(p.dataset.order) > i * 1000 + j);
@@ -185,13 +235,31 @@ function bigMatrix(eq, tex) {
   const tools = el("div", "entry-tools");
   const collapsed = eq.entries.flat().filter((e) => e.summary).length;
   const folded = collapsed ? `; ${collapsed} long ${collapsed === 1 ? "entry" : "entries"} collapsed: open one to read it` : "";
-  tools.append(el("span", "grid-note", `${eq.shape[0]}×${eq.shape[1]}, ${eq.size.terms} terms in all, ${chars(eq.size.latex_chars)} characters${folded}.`));
-  tools.append(copyButton(matrixSympy(eq), "Copy exact sympy (whole matrix)"));
+  const measure = eq.size.latex_chars === undefined ? `${chars(eq.size.nodes)} nodes` : `${chars(eq.size.latex_chars)} characters`;
+  tools.append(el("span", "grid-note", `${eq.shape[0]}×${eq.shape[1]}, ${eq.size.terms} terms in all, ${measure}${folded}.`));
+  if (eq.sympy) tools.append(copyButton(matrixSympy(eq), "Copy exact sympy (whole matrix)"));
+  else if (part) tools.append(wholeMatrixButton(eq, part));
   if (eq.rounded) tools.append(roundedNote());
   box.append(lhs, wrap);
   const outer = el("div", "big-matrix-box");
   outer.append(box, tools, opened);
   return outer;
+}
+
+/** A deferred matrix's "Show exact sympy (whole matrix)": fetches it, then offers its copy button. */
+function wholeMatrixButton(eq, part) {
+  const button = el("button", "secondary small show-matrix-sympy", "Show exact sympy (whole matrix)");
+  button.type = "button";
+  button.addEventListener("click", async () => {
+    button.disabled = true;
+    try {
+      button.replaceWith(copyButton(matrixSympy(await part(eq.deferred)), "Copy exact sympy (whole matrix)"));
+    } catch (err) {
+      button.disabled = false;
+      button.title = String((err && err.message) || err);
+    }
+  });
+  return button;
 }
 
 /** The opened entry (i, j) of a big matrix: its summary, its LaTeX, its exact sympy. */
@@ -223,10 +291,10 @@ export function roundedTools(eq) {
 
 /** The display of one derivation equation: big ones collapsed, others as one formula; its
  *  formulas are `tex(source, display)`, typeset now (texHTML) or later (texLater). An entry
- *  opened on request is typeset at once. */
-export function equationNode(eq, tex = texHTML) {
-  if (eq.big && eq.entries) return bigMatrix(eq, tex);
-  if (eq.big && typeof eq.sympy === "string") return bigScalar(eq, tex);
+ *  opened on request is typeset at once; a deferred one is fetched first, by `part(path)`. */
+export function equationNode(eq, tex = texHTML, part = null) {
+  if (eq.big && eq.entries) return bigMatrix(eq, tex, part);
+  if (eq.big && (typeof eq.sympy === "string" || eq.deferred)) return bigScalar(eq, tex, part);
   const node = el("div", "equation-math");
   node.innerHTML = tex(eq.latex, true);
   return node;

@@ -1,6 +1,6 @@
 // The workbench: a model form and its JSON kept in sync; derive, simulate and export it.
 
-import { api, ApiError, derivationSteps, describe, url } from "./api.js";
+import { api, ApiError, derivationPart, derivationSteps, describe, url } from "./api.js";
 import { escapeHTML } from "./math.js";
 import { stepSection } from "./blocks.js";
 import { Chart, PhaseChart, inverseSeries, multiplierNames, simulationSeries } from "./plot.js";
@@ -388,12 +388,14 @@ async function derive() {
   let shown = 0;
   let d;
   try {
-    d = await derivationSteps(JSON.parse(JSON.stringify(model)), (step) => {
+    const posted = JSON.parse(JSON.stringify(model));
+    const part = (path) => derivationPart(posted, path); // a part the outline deferred, when opened
+    d = await derivationSteps(posted, (step) => {
       if (shown === 0) box.replaceChildren(h);
-      box.append(stepSection(step, { heading: "h4" }));
+      box.append(stepSection(step, { heading: "h4", part }));
       shown += 1;
       if (step.total) message($("run-message"), `Deriving… ${shown} of ${step.total} steps`, "info");
-    });
+    }, { detail: "outline" });
   } catch (err) {
     box.replaceChildren(...previous);
     throw err;

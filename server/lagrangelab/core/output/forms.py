@@ -376,15 +376,16 @@ def _deferred_json(pr: Printers, expr: sp.Basic, make: Callable[[], Any]) -> dic
 
 def _matrix_outline(pr: Printers, value: sp.MatrixBase, vector: bool | None) -> dict[str, Any]:
     """A matrix with large entries, by its structure: shape, nonzero count, every entry (the
-    small ones printed as in a big matrix's ``entries``, the large ones deferred); the whole
-    matrix's LaTeX and sympy text deferred."""
+    small ones printed as in a big matrix's ``entries`` and with their ``sympy`` text, the large
+    ones deferred); the whole matrix's LaTeX and sympy text deferred."""
     rows, cols = value.shape
     full = pr.base
 
     def whole(e: sp.Basic) -> Callable[[], dict[str, Any]]:
         return lambda: _entry_json(full, e) | {"sympy": full.sympy(e)}
 
-    entries = [_deferred_json(pr, e, whole(e)) if pr.deferred(e) else _entry_json(pr, e) for e in value]
+    entries = [_deferred_json(pr, e, whole(e)) if pr.deferred(e) else _entry_json(pr, e) | {"sympy": pr.sympy(e)}
+               for e in value]
     size = {"rows": rows, "cols": cols, "nonzero": sum(1 for e in value if e != 0),
             "terms": sum(len(sp.Add.make_args(e)) for e in value if e != 0), "nodes": sum(pr.nodes(e) for e in value)}
     is_vector = (cols == 1 if vector is None else vector) and cols == 1
