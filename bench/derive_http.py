@@ -12,11 +12,14 @@ built-in URDF robots (``double_pendulum``, ``pan_tilt``, ``elbow_arm``, ``six_ax
 * cold ``POST /api/derive?stream=true`` (what the workbench uses), on another new server: when
   the first step arrives, the last step, and the ``done`` event, each from the request's start;
 * the same ``POST /api/derive`` again, cached (median of 20);
+* cold ``POST /api/derive`` with ``"detail": "outline"`` (large expressions deferred), on another
+  new server: seconds, size raw, ratio to the in-process derivation; in process, ``+outline``:
+  what the outline costs to make (a fresh ``Display``, before the full answer is made);
 * the workbench (headless Chromium, the system's chromium) on another new server: the model put
   in its JSON editor, "Derive" pressed; when the first step is on the page and when the last is
   (the "Derived in" message), timed in the page from the click.
 
-    PYTHONPATH=server .venv/bin/python bench/derive_http.py [--max-n 6] [--repeat 1] [--only six] [--no-browser]
+    PYTHONPATH=server .venv/bin/python bench/derive_http.py [--max-n 6] [--repeat 1] [--only six] [--no-browser] [--no-stream]
 
 Ratios are HTTP / in process: the issue's target is at most 1.2 for the cold POST and for the
 stream's last step, and the first step in under 0.5 s.
@@ -55,6 +58,7 @@ def _in_process(case: str, out: Any) -> None:
 
     from lagrangelab.core import derive_equations, load_model, planar_arm
     from lagrangelab.core.model.builtin import builtin_data
+    from lagrangelab.core.output.outline import Display
     from lagrangelab.core.output.serialize import derivation_json
 
     derive_equations(load_model(planar_arm(1)))
@@ -65,9 +69,13 @@ def _in_process(case: str, out: Any) -> None:
     d = derive_equations(model)
     derive_s = time.perf_counter() - t0
     t0 = time.perf_counter()
+    outline = Display.of(d).text("outline")
+    outline_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
     text = json.dumps(derivation_json(d), separators=(",", ":"), allow_nan=False).encode()
     json_s = time.perf_counter() - t0
-    out.put({"derive_s": derive_s, "json_s": json_s, "bytes": len(text), "sympy": sp.__version__})
+    out.put({"derive_s": derive_s, "json_s": json_s, "bytes": len(text), "outline_s": outline_s,
+             "outline_bytes": len(outline), "sympy": sp.__version__})
 
 
 def in_process(case: str) -> dict[str, float]:
@@ -80,19 +88,19 @@ def in_process(case: str) -> dict[str, float]:
     return result
 
 
-def cold_post(case: str) -> dict[str, float]:
+def cold_post(case: str, detail: str = "full") -> dict[str, float]:
     import httpx
     from derive import _Server  # bench/derive.py: the app on uvicorn in a thread, a fresh data dir
 
     with _Server(300.0) as base, httpx.Client(base_url=base, timeout=900) as client:
         t0 = time.perf_counter()
-        r = client.post("/api/derive", json={"model": _model(case)})
+        r = client.post("/api/derive", json={"model": _model(case), "detail": detail})
         seconds = time.perf_counter() - t0
         r.raise_for_status()
         cached = []
         for _ in range(20):
             t1 = time.perf_counter()
-            client.post("/api/derive", json={"model": _model(case)}).raise_for_status()
+            client.post("/api/derive", json={"model": _model(case), "detail": detail}).raise_for_status()
             cached.append(time.perf_counter() - t1)
         return {"post_s": seconds, "raw": len(r.content), "sent": r.num_bytes_downloaded,
                 "gzip": r.headers.get("content-encoding") == "gzip", "cached_s": statistics.median(cached)}
@@ -175,6 +183,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1, help="runs per case (medians are printed)")
     parser.add_argument("--only", default="", help="only the cases whose name contains this")
     parser.add_argument("--no-browser", action="store_true", help="skip the workbench in Chromium")
+    parser.add_argument("--no-stream", action="store_true", help="skip the streamed derive (and the workbench)")
     args = parser.parse_args()
     import subprocess
 
@@ -186,30 +195,36 @@ def main() -> None:
     cases = [c for c in cases if args.only in c]
     print(f"{'model':<16} {'derive s':>8} {'+json s':>8} {'POST s':>8} {'POST/d':>7} {'raw kB':>8} {'sent kB':>8} "
           f"{'cached ms':>9} {'1st step s':>10} {'last s':>7} {'last/d':>7} {'done s':>7} {'wb 1st s':>8} {'wb last s':>9} "
-          f"{'wb/d':>6}")
+          f"{'wb/d':>6} {'+outline s':>10} {'outline POST s':>14} {'outl/d':>6} {'outline kB':>10}")
     ratios = []
     with contextlib.ExitStack() as stack:
         browser = None if args.no_browser else _browser(stack)
         for case in cases:
             local = [in_process(case) for _ in range(args.repeat)]
             post = [cold_post(case) for _ in range(args.repeat)]
-            stream = [cold_stream(case) for _ in range(args.repeat)]
-            bench = [workbench(case, browser) for _ in range(args.repeat)] if browser else []
+            outline = [cold_post(case, "outline") for _ in range(args.repeat)]
+            stream = [] if args.no_stream else [cold_stream(case) for _ in range(args.repeat)]
+            bench = [workbench(case, browser) for _ in range(args.repeat)] if browser and stream else []
             d = _median(local, "derive_s")
             p = _median(post, "post_s")
-            last = _median(stream, "last_s")
+            last = _median(stream, "last_s") if stream else float("nan")
+            o = _median(outline, "post_s")
             wb = (f"{_median(bench, 'wb_first_s'):8.2f} {_median(bench, 'wb_last_s'):9.2f} "
-                  f"{_median(bench, 'wb_last_s') / d:6.2f}") if bench else ""
-            ratios.append((case, p / d, last / d, _median(bench, "wb_last_s") / d if bench else None))
+                  f"{_median(bench, 'wb_last_s') / d:6.2f}") if bench else f"{'-':>8} {'-':>9} {'-':>6}"
+            ratios.append((case, p / d, last / d, _median(bench, "wb_last_s") / d if bench else None, o / d))
+            streamed = (f"{_median(stream, 'first_s'):10.2f} {last:7.2f} {last / d:7.2f} {_median(stream, 'done_s'):7.2f}"
+                        if stream else f"{'-':>10} {'-':>7} {'-':>7} {'-':>7}")
             print(f"{case:<16} {d:8.2f} {_median(local, 'json_s'):8.2f} {p:8.2f} {p / d:7.2f} "
                   f"{_median(post, 'raw') / 1000:8.0f} {_median(post, 'sent') / 1000:8.0f} "
-                  f"{_median(post, 'cached_s') * 1000:9.1f} {_median(stream, 'first_s'):10.2f} {last:7.2f} "
-                  f"{last / d:7.2f} {_median(stream, 'done_s'):7.2f} {wb}", flush=True)
+                  f"{_median(post, 'cached_s') * 1000:9.1f} {streamed} {wb} "
+                  f"{_median(local, 'outline_s'):10.2f} {o:14.2f} {o / d:6.2f} {_median(outline, 'raw') / 1000:10.0f}", flush=True)
     worst = max(ratios, key=lambda r: r[1])
     print(f"\nPOST / in process: median {statistics.median(r[1] for r in ratios):.2f}, worst {worst[1]:.2f} ({worst[0]}); "
           f"stream's last step / in process: median {statistics.median(r[2] for r in ratios):.2f}"
           + (f"; workbench's last step / in process: median {statistics.median(r[3] for r in ratios):.2f}"
-             if ratios and ratios[0][3] is not None else "") + " (target: at most 1.2 each)")
+             if ratios and ratios[0][3] is not None else "")
+          + f"; outline POST / in process: median {statistics.median(r[4] for r in ratios):.2f}, "
+          f"worst {max(r[4] for r in ratios):.2f} (target: at most 1.2 each)")
     load = os.getloadavg()
     print(f"load average at the end {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
 
