@@ -11,7 +11,8 @@ answer and the pickle; the API gzips a cached answer once, ``api/compression.py`
 derivation only when something needs the object (a simulation, a scene) and sends the same
 pickle to a worker that checks answers.
 :attr:`ModelService.stats` counts each (``validated``, ``derivations`` run here or in a worker,
-``serialized``, ``encoded``, ``pickled``, ``unpickled``; ``outlined``: an outline printed,
+``serialized``, ``encoded`` (an answer dumped again from its parsed form: no path does it
+since every answer is printed as its text), ``pickled``, ``unpickled``; ``outlined``: an outline printed,
 ``parts``: a deferred part printed): work done, not time taken; a cache hit adds to none of them.
 
 An outline (``detail="outline"``, :mod:`lagrangelab.core.output.outline`) is printed where the
