@@ -182,3 +182,21 @@ def test_an_outline_prints_no_full_answer_and_the_rest_is_printed_once(pooled) -
     assert done["serialized"] == 1 and done["derivations"] == 1 and done["pickled"] == 1
     assert done["parts"] == count  # the entry fetched first was not printed again
     assert full == json.loads(httpx.post(f"{url}/api/derive", json={"model": model}, timeout=HANG_GUARD_S).content)
+
+
+def test_a_display_that_forgot_its_memos_prints_the_same_parts() -> None:
+    """What a worker does to the displays it keeps past the most recent few: the parts printed
+    again with new printers are the same, and the outline is made again once."""
+    from lagrangelab.core import derive_equations, load_model
+    from lagrangelab.core.output.outline import Display
+
+    d = derive_equations(load_model(planar_arm(4)))
+    display = Display.of(d)
+    outline = display.text("outline")
+    path = "steps/coriolis/equations/1/entries/0"
+    first = display.part(path)
+    display.forget_memos()
+    assert display.part(path) is first  # printed parts are kept
+    assert display.part("steps/canonical_form/equations/0") == Display.of(d).part("steps/canonical_form/equations/0")
+    assert display.text("outline") == outline and display.work["outlined"] == 2
+    assert display.text("full") == Display.of(d).text("full")

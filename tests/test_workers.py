@@ -30,6 +30,7 @@ from lagrangelab.app.workers import WorkerContext, WorkerPool, check_job, derive
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.builtin import builtin_data, planar_arm
 from lagrangelab.core.model.model import DEFAULT_MODEL_LIMITS, load_model, model_key
+from lagrangelab.core.output.outline import Display
 from lagrangelab.core.symbolic.derivation import STEP_IDS
 from live_server import serve
 
@@ -176,7 +177,7 @@ def test_a_worker_keeps_the_derivations_it_was_sent_for_checking(service: ModelS
     with pytest.raises(KeyError):
         check_job(WorkerContext(Pipe()), key, None, target, right)
     for i in range(40):
-        worker.keep(f"other{i}", d)
+        worker.keep(f"other{i}", Display.of(d))
     assert len(worker.derivations) == 32 and key not in worker.derivations
     worker("note", 1)
     assert sent == [("msg", "note", 1)]

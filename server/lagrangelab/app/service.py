@@ -80,8 +80,9 @@ class ModelService:
         self._blobs = LRU(cache_size)
         self._outlines = LRU(cache_size)
         self._parts = LRU(cache_size * 16)
-        #: without a pool, each derivation's display forms (with a pool, the workers keep them)
-        self._displays = LRU(cache_size)
+        #: without a pool, the display forms (and printers' memos) of the last few derivations
+        #: (with a pool, the workers keep them)
+        self._displays = LRU(8)
         #: how often each piece of work was done (see the module's docstring)
         self.stats = {"validated": 0, "derivations": 0, "serialized": 0, "encoded": 0, "pickled": 0, "unpickled": 0,
                       "outlined": 0, "parts": 0}

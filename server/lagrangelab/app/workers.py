@@ -86,6 +86,8 @@ def _limit_memory(memory_mb: int) -> None:
 
 #: derivations a worker keeps for checking answers (most recent last)
 _CHECK_CACHE_SIZE = 32
+#: derivations a worker keeps with their printers' memos (the most recent ones)
+_MEMOS_KEPT = 4
 
 
 class WorkerContext:
@@ -104,11 +106,15 @@ class WorkerContext:
 
     def keep(self, key: str, display: Any) -> None:
         """Remember ``display`` (a derivation's Display) under ``key`` as the most recent; forget
-        the oldest past the size."""
+        the oldest past the size, and the printers' memos of all but the :data:`_MEMOS_KEPT`
+        most recent (a large derivation's memos hold every printed subexpression)."""
         self.derivations.pop(key, None)
         self.derivations[key] = display
         while len(self.derivations) > _CHECK_CACHE_SIZE:
             self.derivations.pop(next(iter(self.derivations)))
+        older = list(self.derivations.values())[:-_MEMOS_KEPT]
+        if older:
+            older[-1].forget_memos()  # (the ones before it were forgotten when they were here)
 
     def held(self, key: str, blob: bytes | None) -> Any:
         """The Display of ``key``: kept, or made from ``blob`` (the pickled derivation) and kept;

@@ -8,14 +8,17 @@
 their id). :meth:`Display.part` prints one part (or a whole step, ``steps/<id>``) in full.
 
 One :class:`Display` per derivation holds the printers (their memos shared by the outline and
-the full forms), the outline and full texts once made, and the parts already printed: nothing
-is printed twice. :attr:`Display.work` counts what was printed (``serialized``: the full answer,
+the full forms: the full answer after an outline prints only what the outline did not), the
+outline once made and the parts already printed: nothing is printed twice while it is kept.
+The memos of a large derivation are large (every printed subexpression): a holder that keeps
+many displays calls :meth:`Display.forget_memos` on the older ones. :attr:`Display.work` counts what was printed (``serialized``: the full answer,
 ``outlined``: the outline, ``parts``).
 """
 
 from __future__ import annotations
 
 import json
+import threading
 from collections import Counter
 from collections.abc import Callable
 from typing import Any
@@ -60,9 +63,18 @@ class Display:
         self.derivation = derivation
         self._outline_printers = printers.outline()
         self._parts: dict[str, Callable[[], Any]] = {}
-        self._texts: dict[str, bytes] = {}
+        self._outline: bytes | None = None
         self._made: dict[str, Any] = {}
+        self._lock = threading.RLock()
         self.work: Counter[str] = Counter()
+
+    def forget_memos(self) -> None:
+        """Let go of the printers' memos (and the makers of the parts, which hold them); the
+        parts already printed are kept. What is asked for later is printed with new printers."""
+        with self._lock:
+            self.printers = Printers(self.printers.names, self.printers.roles)
+            self._outline_printers = self.printers.outline()
+            self._parts, self._outline = {}, None
 
     @classmethod
     def of(cls, d: Derivation) -> Display:
@@ -75,14 +87,15 @@ class Display:
         return place(step_json(step, self._outline_printers), f"steps/{step.id}", self._parts)
 
     def text(self, detail: str) -> bytes:
-        """The answer of ``POST /api/derive`` as compact JSON text, made once per detail."""
-        hit = self._texts.get(detail)
-        if hit is None:
+        """The answer of ``POST /api/derive`` as compact JSON text: the outline made once (and
+        kept), the full answer made when asked (its holder keeps it; its printers' memos make
+        a second one cheap)."""
+        with self._lock:
             d = self._done()
             if detail == "full":
-                hit = derivation_text(d, self.printers)
                 self.work["serialized"] += 1
-            else:
+                return derivation_text(d, self.printers)
+            if self._outline is None:
                 out = derivation_json(d, self._outline_printers)
                 for key, value in out.items():
                     if key == "steps":
@@ -90,27 +103,31 @@ class Display:
                             place(s, f"steps/{s['id']}", self._parts)
                     else:
                         out[key] = place(value, key, self._parts)
-                hit = json.dumps(out, separators=(",", ":"), allow_nan=False).encode()
+                self._outline = json.dumps(out, separators=(",", ":"), allow_nan=False).encode()
                 self.work["outlined"] += 1
-            self._texts[detail] = hit
-        return hit
+            return self._outline
 
     def part(self, path: str) -> Any:
         """The full JSON of the part at ``path``: a ``deferred`` path of the outline, or a whole
         step, ``steps/<id>``. Printed once (and what it shares with others, once)."""
-        hit = self._made.get(path)
-        if hit is None:
-            self.text("outline")  # (its paths are known once it is made)
-            make = self._parts.get(path)
-            if make is None:
-                step = next((s for s in self._done().steps if f"steps/{s.id}" == path), None)
-                if step is None:
-                    raise ModelError("bad_shape", f"'{path}' is not a part of this derivation: give a 'deferred' path "
-                                     "of its outline, or steps/<id> for a whole step.", "path")
-                make = lambda: step_json(step, self.printers)  # noqa: E731
-            hit = self._made[path] = make()
-            self.work["parts"] += 1
-        return hit
+        with self._lock:
+            hit = self._made.get(path)
+            if hit is None:
+                self.text("outline")  # (its paths are known once it is made)
+                make = self._parts.get(path)
+                if make is None:
+                    make = self._step_maker(path)
+                hit = self._made[path] = make()
+                self.work["parts"] += 1
+            return hit
+
+    def _step_maker(self, path: str) -> Callable[[], Any]:
+        step = next((s for s in self._done().steps if f"steps/{s.id}" == path), None)
+        if step is None:
+            raise ModelError("bad_shape", f"'{path}' is not a part of this derivation: give a 'deferred' path "
+                             "of its outline, or steps/<id> for a whole step.", "path")
+        printers = self.printers
+        return lambda: step_json(step, printers)
 
     def _done(self) -> Derivation:
         assert self.derivation is not None, "the derivation is not done"
