@@ -178,7 +178,10 @@ def test_an_outline_prints_no_full_answer_and_the_rest_is_printed_once(pooled) -
         full = post("/api/derive", {"model": model}).json()
         count = check_parts(post, model, outline, full)
         post("/api/derive", {"model": model})
+        again = c.post("/api/derive", params={"stream": "true"}, json={"model": model, "detail": "outline"}).text
         done = {k: stats[k] - before[k] for k in stats}
+    replayed = [json.loads(b.split("data: ", 1)[1]) for b in again.split("\n\n") if b.startswith("event: ")]
+    assert replayed == events  # a cached outline streams its steps again, printing nothing
     assert done["serialized"] == 1 and done["derivations"] == 1 and done["pickled"] == 1
     assert done["parts"] == count  # the entry fetched first was not printed again
     assert full == json.loads(httpx.post(f"{url}/api/derive", json={"model": model}, timeout=HANG_GUARD_S).content)
