@@ -41,6 +41,7 @@ from lagrangelab.core.model.model import Model
 from lagrangelab.core.symbolic.kinematics import time_derivative
 from lagrangelab.core.symbolic.records import Derivation, Equation, Step
 from lagrangelab.core.symbolic.simplify import is_zero, tidy
+from lagrangelab.core.symbolic.trig_fractions import TrigFractions
 
 __all__ = ["SpeedsResult", "ReducedSpeeds", "derive_speeds", "speed_steps"]
 
@@ -127,9 +128,35 @@ def _christoffel_matrix(M: sp.Matrix, P: sp.Matrix, q: list[sp.Symbol], nu: list
     return _matrix(n, n, lambda k, j: tb(sp.Add(*[half * (DM[i][k, j] + DM[j][k, i] - DM[k][i, j]) * nu[i] for i in range(n)])))
 
 
-def _skew(N: sp.Matrix) -> bool:
+def _skew(N: sp.Matrix, zero: Any) -> bool:
     n = N.shape[0]
-    return all(is_zero(N[i, j] + N[j, i]) for i in range(n) for j in range(i, n))
+    return all(zero(N[i, j] + N[j, i]) for i in range(n) for j in range(i, n))
+
+
+def _algebra(d: Derivation) -> tuple[Any, Any]:
+    """(tb, zero): the tidy form and the exact zero test of the speed forms, in the fractions
+    N/D of sin q, cos q (:mod:`.trig_fractions`) where an expression is one, else on trees."""
+    m: Model = d.model
+    s = m.speeds
+    assert s is not None
+    masses = sorted(m.mass_symbols, key=str)
+    symbols: set[sp.Symbol] = set(m.qd) | set(m.qdd) | set(s.nu) | set(s.nu_dot) | set(s.inputs)
+    symbols |= set(m.inputs) | set(d.multipliers) | d.lagrangian.free_symbols
+    for mat in (s.map, d.mass_matrix, d.gravity_vector, d.external_forces, d.damping_vector):
+        symbols |= mat.free_symbols
+    if d.constraint_matrix is not None:
+        symbols |= d.constraint_matrix.free_symbols
+    fractions = TrigFractions(list(m.q), sorted(symbols - set(m.q), key=str))
+
+    def tb(e: Any) -> sp.Expr:
+        out = fractions.tidy(e, masses)
+        return tidy(e, masses) if out is None else out
+
+    def zero(e: Any) -> bool:
+        out = fractions.is_zero(e)
+        return is_zero(e) if out is None else out
+
+    return tb, zero
 
 
 def derive_speeds(d: Derivation) -> SpeedsResult:
@@ -141,11 +168,7 @@ def derive_speeds(d: Derivation) -> SpeedsResult:
     s = m.speeds
     assert s is not None
     n, q = m.n, list(m.q)
-    masses = sorted(m.mass_symbols, key=str)
-
-    def tb(e: Any) -> sp.Expr:
-        return tidy(e, masses)
-
+    tb, zero = _algebra(d)
     P, nu, nud = s.map, sp.Matrix(s.nu), sp.Matrix(s.nu_dot)
     det = tb(P.det())
     Q = (P.adjugate() / det).applyfunc(tb)
@@ -177,11 +200,11 @@ def derive_speeds(d: Derivation) -> SpeedsResult:
     reference = P.T * sp.Matrix([d.time_derivative[k] - d.partial_q[k] + d.damping_vector[k] for k in range(n)]).xreplace(sub)
     Mdot = sum((_directional(P, q, M_nu, a) * s.nu[a] for a in range(n)), sp.zeros(n, n))
     checks = {
-        "reproduces_equations": all(is_zero(e - r) for e, r in zip(equations, reference)),
-        "mdot_minus_2c_skew_symmetric": _skew(Mdot - 2 * C_nu),
-        "gyroscopic_skew_symmetric": _skew(gyro),
-        "mass_matrix_symmetric": all(is_zero(M_nu[i, j] - M_nu[j, i]) for i in range(n) for j in range(i, n)),
-        "naive_plus_missing": all(is_zero(a + b - t) for a, b, t in zip(naive, missing, equations)),
+        "reproduces_equations": all(zero(e - r) for e, r in zip(equations, reference)),
+        "mdot_minus_2c_skew_symmetric": _skew(Mdot - 2 * C_nu, zero),
+        "gyroscopic_skew_symmetric": _skew(gyro, zero),
+        "mass_matrix_symmetric": all(zero(M_nu[i, j] - M_nu[j, i]) for i in range(n) for j in range(i, n)),
+        "naive_plus_missing": all(zero(a + b - t) for a, b, t in zip(naive, missing, equations)),
     }
     result = SpeedsResult(
         nu=list(s.nu), nu_dot=list(s.nu_dot), inputs=list(s.inputs), map=P, inverse_map=Q, rates=rates,
@@ -190,7 +213,7 @@ def derive_speeds(d: Derivation) -> SpeedsResult:
         missing=missing, inputs_direct=d.inputs_direct, checks=checks,
     )
     if d.constraint_matrix is not None:
-        result.reduced = _reduce(d, result, tb)
+        result.reduced = _reduce(d, result, tb, zero)
     return result
 
 
@@ -212,7 +235,7 @@ def _dependent_speeds(B: sp.Matrix, q: list[sp.Symbol], tb: Any) -> list[int]:
     return best
 
 
-def _reduce(d: Any, r: SpeedsResult, tb: Any) -> ReducedSpeeds:
+def _reduce(d: Any, r: SpeedsResult, tb: Any, zero: Any) -> ReducedSpeeds:
     """ν = S η (η the independent speeds), Sᵀ(equations − applied) = 0 and λ from the rest."""
     m: Model = d.model
     q, n = list(m.q), m.n
@@ -246,10 +269,10 @@ def _reduce(d: Any, r: SpeedsResult, tb: Any) -> ReducedSpeeds:
     M_red = sp.Matrix([[tb(sp.diff(e, a)) for a in eta_dot] for e in inertial])
     bias = sp.Matrix([tb(e.xreplace({a: 0 for a in eta_dot})) for e in inertial])
     checks = {
-        "null_space_annihilates_constraint": all(is_zero(e) for e in B * S),
+        "null_space_annihilates_constraint": all(zero(e) for e in B * S),
         "projection_free_of_multiplier": not any(e.has(*lam) for e in projected) if lam else True,
-        "projection_agrees": all(is_zero(p - (a - b)) for p, a, b in zip(projected, inertial, driving)),
-        "reduced_form_agrees": all(is_zero(e) for e in (M_red * eta_dot + bias - sp.Matrix(inertial))),
+        "projection_agrees": all(zero(p - (a - b)) for p, a, b in zip(projected, inertial, driving)),
+        "reduced_form_agrees": all(zero(e) for e in (M_red * eta_dot + bias - sp.Matrix(inertial))),
     }
     return ReducedSpeeds(constraint=B, independent=ind, dependent=dep, null_space=S, inertial=inertial,
                          driving=driving, multipliers=lam_sol, mass_matrix=M_red, bias=bias, checks=checks)
