@@ -38,6 +38,9 @@ a prismatic joint) and the arbitrary-axis ``random_chain(0, 6)``, numeric parame
 CPU seconds in process (the load average printed), M(q) and h(q, q̇) against pinocchio on the
 file as the importer read it (the rounded turns written back as the multiples of pi/2 they were
 snapped to) at 5 random states, and the cold HTTP total (import + derive on a new server).
+
+sympy's rolling discs in Kane's speeds (``--discs`` for this table alone; ``bench/mechanics_discs.py``):
+in process and over HTTP cold on a server with the default 30 s limit, against KanesMethod.
 """
 
 from __future__ import annotations
@@ -66,6 +69,7 @@ sys.path[:0] = [str(ROOT / "server"), str(ROOT / "tests"), str(ROOT / "bench")]
 # without it they run whatever checkout the venv's editable install points to
 os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT / "server"), str(ROOT / "tests"), *filter(None, [os.environ.get("PYTHONPATH")])])
 from kane_urdf import kanes_method_urdf  # noqa: E402  (bench/kane_urdf.py)
+from mechanics_discs import bench_discs  # noqa: E402  (bench/mechanics_discs.py)
 
 from lagrangelab.core import derive_equations, load_model, planar_arm  # noqa: E402
 from lagrangelab.core.model.urdf import import_urdf  # noqa: E402
@@ -495,6 +499,7 @@ def main() -> None:
     parser.add_argument("--no-http", action="store_true")
     parser.add_argument("--arms", default="", help="only the spatial arms whose label contains this")
     parser.add_argument("--published", action="store_true", help="only the published arms table (--arms filters it too)")
+    parser.add_argument("--discs", action="store_true", help="only sympy's rolling discs (bench/mechanics_discs.py)")
     args = parser.parse_args()
     import subprocess
 
@@ -503,12 +508,16 @@ def main() -> None:
     if args.published:
         bench_published(args.repeat, args.max_seconds, not args.no_http, args.arms)
         return
+    if args.discs:
+        bench_discs(timed, _Server, args.repeat, args.max_seconds, not args.no_http)
+        return
     if not args.no_planar:
         bench_planar(args.max_n, args.repeat, args.max_seconds)
     arms = [a for a in spatial_arms(args.quick) if args.arms in a[0]]
     timeouts = set() if args.no_spatial else bench_spatial(arms, args.repeat, args.max_seconds)
     if not args.quick:
         bench_published(args.repeat, args.max_seconds, not args.no_http)
+    bench_discs(timed, _Server, args.repeat, args.max_seconds, not args.no_http)
     if not args.no_http:
         bench_http([a for a in arms if a[0].startswith(("random_chain", "six_axis"))], args.repeat, args.max_seconds, timeouts)
         print(f"\ncached POST /api/derive (two_link_arm, loopback HTTP): {http_cached() * 1000:.2f} ms median")
