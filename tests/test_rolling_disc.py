@@ -199,3 +199,30 @@ def test_rolling_disc_derives_over_http_within_the_default_limit(default_server)
     assert "speeds_reduced" in [s["id"] for s in body["steps"]]
     reduced = body["speeds"]["reduced"]
     assert reduced["dependent"] == ["u4", "u5"] and all(reduced["checks"].values())
+
+
+# ---- the fractions of sin q, cos q the speed forms are computed in --------------------------------
+
+
+def test_trig_fractions_keep_the_value_and_decide_zero_exactly():
+    """N/D equals the expression at random points (sympy's own evaluation, 30 digits); known
+    identities of tan, 1/cos and angle sums are zero, a perturbed one is not; floats and roots
+    are left to the trees (None)."""
+    from lagrangelab.core.symbolic.trig_fractions import TrigFractions
+
+    q1, q2, q3, m, r = (R(n) for n in ("q1", "q2", "q3", "m", "r"))
+    F = TrigFractions([q1, q2, q3], [m, r])
+    rng = random.Random(3)
+    exprs = [m * r ** 2 * (sp.tan(q2) ** 2 + sp.Rational(1, 4)) + sp.sin(q3) ** 3 / sp.cos(q2),
+             (sp.cos(q1 + q2) * sp.sin(q3) ** 2 - r) / (m * sp.cos(q2) ** 3) + sp.tan(q1) * sp.tan(q2),
+             (1 - sp.sin(q2) ** 2) / sp.cos(q2) + m / r]
+    for e in exprs:
+        t = F.tidy(e, [m])
+        for _ in range(3):
+            pt = {s: sp.Float(rng.uniform(0.2, 1.3), 30) for s in (q1, q2, q3, m, r)}
+            assert abs(sp.N(t.xreplace(pt) - e.xreplace(pt), 30)) < 1e-25
+    assert F.is_zero(sp.tan(q2) ** 2 + 1 - 1 / sp.cos(q2) ** 2)
+    assert F.is_zero(sp.cos(q1 + q2) - sp.cos(q1) * sp.cos(q2) + sp.sin(q1) * sp.sin(q2))
+    assert F.is_zero(sp.sin(q3) / (r * sp.cos(q3)) - sp.tan(q3) / r)
+    assert F.is_zero(sp.tan(q2) ** 2 + 1 - 1 / sp.cos(q2) ** 2 + m / 10 ** 30) is False
+    assert F.tidy(0.5 * m * sp.tan(q2)) is None and F.is_zero(sp.sqrt(m) - m) is None

@@ -12,6 +12,7 @@ N and D polynomials over ℚ in the sines, the cosines and the other symbols (ta
 common polynomial factor cancelled, each reduced by s_i² = 1 − c_i² (:class:`.trig_ring.TrigRing`).
 ℚ[s, c]/(s² + c² − 1) is an integral domain whose reduced forms are unique, so e ≡ 0 exactly when
 the reduced N is the zero polynomial: a zero test with no simplification and no sampling.
+Floating-point numbers stay outside (the field is over ℚ, and a float's digits are kept as given).
 
 >>> import sympy as sp
 >>> q2, m = sp.symbols("q2 m", real=True)
@@ -56,6 +57,8 @@ class TrigFractions:
     def form(self, e: Any) -> tuple[Any, Any] | None:
         """(N, D) reduced, gcd cancelled, D's leading coefficient 1; None outside the field."""
         e = sp.sympify(e)
+        if e.atoms(sp.Float):  # ℚ would turn 0.1 into 1/10: floats keep the trees' path
+            return None
         if e.has(sp.tan, sp.cot):
             e = e.xreplace(self._tan)
         trig = e.atoms(sp.sin, sp.cos)
