@@ -22,7 +22,8 @@ Constraints A(q) q̇ = 0 read B(q) ν = 0 with B = A P. Choosing dependent speed
 with B S = 0 gives the reduced equations Sᵀ(M_ν ν̇ + C_ν ν + g_ν − w_applied) = 0, from which
 the multipliers drop out, and the multipliers themselves from the dependent rows.
 
-Every identity is checked for the model at hand: the speed equations equal Pᵀ times the
+Each entry is computed as one fraction N/D of sin q, cos q (:mod:`.trig_fractions`; P of Euler-angle
+rates holds 1/cos q₂ and tan q₂), and every zero test is exact there. Every identity is checked for the model at hand: the speed equations equal Pᵀ times the
 Euler-Lagrange equations in q with q̇ = P ν substituted, Ṁ_ν − 2C_ν is skew, naive + missing is
 the true equation, the reduced equations are free of λ.
 """
