@@ -1,0 +1,97 @@
+"""Each response leaves in one write (api/http_protocol.py): the same bytes, cut once."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import socket
+
+import httpx
+
+from lagrangelab.api.app import create_app
+from lagrangelab.api.http_protocol import CoalescedWrites
+from lagrangelab.app.config import Settings
+from live_server import serve
+
+
+class FakeTransport:
+    def __init__(self) -> None:
+        self.writes: list[bytes] = []
+        self.closed = False
+        self.eof = False
+
+    def write(self, data: bytes) -> None:
+        assert not self.closed, "written after close"
+        self.writes.append(data)
+
+    def is_closing(self) -> bool:
+        return self.closed
+
+    def close(self) -> None:
+        self.closed = True
+
+    def write_eof(self) -> None:
+        self.eof = True
+
+    def get_write_buffer_size(self) -> int:
+        return 0
+
+    def get_extra_info(self, name: str, default: object = None) -> object:
+        return {"peername": ("127.0.0.1", 1)}.get(name, default)
+
+
+def test_writes_of_one_loop_turn_go_out_as_one_in_order() -> None:
+    async def run() -> FakeTransport:
+        raw = FakeTransport()
+        t = CoalescedWrites(raw, asyncio.get_running_loop())  # type: ignore[arg-type]
+        t.write(b"HTTP/1.1 200 OK\r\n\r\n")
+        t.write(b"")
+        t.writelines([b"{", b"}"])
+        assert raw.writes == [] and t.get_write_buffer_size() == 21
+        await asyncio.sleep(0)
+        assert raw.writes == [b"HTTP/1.1 200 OK\r\n\r\n{}"]
+        t.write(b"data: 1\n\n")  # a streamed chunk: its own write, one turn later
+        await asyncio.sleep(0)
+        t.write(b"last")
+        t.write_eof()  # sends what is kept first
+        assert raw.writes[1:] == [b"data: 1\n\n", b"last"] and raw.eof
+        t.write(b"bye")
+        t.close()  # the same for close
+        await asyncio.sleep(0)
+        assert raw.writes[-1] == b"bye" and raw.closed
+        assert t.get_extra_info("peername") == ("127.0.0.1", 1)  # the rest is the transport's
+        return raw
+
+    raw = asyncio.run(run())
+    assert len(raw.writes) == 4
+
+
+def test_a_served_response_arrives_whole_in_one_read(tmp_path) -> None:
+    """Over a real socket (``serve`` uses the protocol, as ``lagrangelab serve`` does): the
+    status line, the headers and the body of a JSON answer come in the first read; a second
+    request on the same connection too; the answers are what the app says."""
+    app = create_app(Settings(workers=0, data_dir=str(tmp_path / "data")))
+    with serve(app) as port:
+        with socket.create_connection(("127.0.0.1", port), timeout=20) as s:
+            for _ in range(2):
+                s.sendall(b"GET /api/health HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
+                data = _read_response(s)
+                head, _, body = data.partition(b"\r\n\r\n")
+                length = int(next(h.split(b":")[1] for h in head.split(b"\r\n") if h.lower().startswith(b"content-length")))
+                assert len(body) == length and json.loads(body)["status"] == "ok"
+                assert b"content-security-policy" in head.lower()
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=60) as c:
+            r = c.post("/api/simulate", json={"model": "pendulum", "q0": [0.5], "qdot0": [0.0], "t_final": 2.0, "dt": 0.01, "samples": 201})
+            assert r.status_code == 200 and r.headers["content-encoding"] == "gzip" and len(r.json()["t"]) == 201
+            bad = c.post("/api/simulate", content=b"{", headers={"content-type": "application/json"})
+            assert bad.status_code == 422 and bad.json()["detail"]["error"] == "parse_error"
+
+
+def _read_response(s: socket.socket) -> bytes:
+    """The first read of the socket, which must hold the whole (small) response."""
+    first = s.recv(65536)
+    head, sep, body = first.partition(b"\r\n\r\n")
+    assert sep, "the headers came without the body's blank line"
+    length = int(next(h.split(b":")[1] for h in head.split(b"\r\n") if h.lower().startswith(b"content-length")))
+    assert len(body) == length, f"the body came in another write ({len(body)} of {length} bytes with the headers)"
+    return first
