@@ -1,47 +1,73 @@
 """Simulation, inverse dynamics and an answer check over HTTP against the same call in process.
 
 Starts ``lagrangelab serve`` (bench/load.py's helpers: 127.0.0.1, a free port, a fresh data dir),
-waits until its start-up warming is done, then for a derived model (``--model``, default the
-two-link arm) times ``--repeat`` sequential requests of each kind and the same work in this
-process on a service of its own (``build_service``, no worker pool: the derivation, the numerics
-and the loop cache warmed first, as the server's are). Prints p50 of each, the ratio HTTP / in
-process and the targets: simulation and inverse dynamics within 1.2x, the check under 50 ms (p50).
+waits until its start-up warming is done, and builds a service of its own in this process
+(``build_service``, no worker pool: the derivation, the numerics and the loops warmed first, as
+the server's are). Then, ``--rounds`` times, it sends ``--repeat`` sequential requests of each
+call to the server and makes the same call as often in process, one call after the other
+(rounds interleaved, so both see the machine's load of the moment). Prints, per call, the p50
+wall time each way and their ratio, the server's CPU per request (psutil: what the request cost
+the server, whatever the machine's other load did to the wall time) against the in-process
+call's CPU, the load average, and the targets: simulation and inverse dynamics within 1.2x, the
+check under 50 ms (p50).
+
+The calls:
+
+* ``workbench simulate`` / ``workbench inverse``: what the workbench sends with its defaults
+  (``web/js/workbench.js``, ``web/workbench.html``): the model it opens with (the pendulum, as
+  model JSON from ``GET /api/models/pendulum``), q0 0.5, 5 s at dt 0.01, RK4, ``samples`` 800;
+  the inverse dynamics of its placeholder motion ``0.8*sin(2*t)`` with ``round_trip``;
+* ``simulate 2 s`` / ``inverse dynamics 2 s``: the two-link arm by id, 2000 RK4 steps, 201
+  samples (what the lessons' plots and bench/load.py's students run);
+* ``check``: an answer check of the two-link arm's M₁₁.
 
     .venv/bin/python bench/http_ratio.py
-    .venv/bin/python bench/http_ratio.py --model pendulum --repeat 50
+    .venv/bin/python bench/http_ratio.py --rounds 5 --repeat 40
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 import json
+import os
 import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from load import free_port, start_server, stop_server, wait_ready
+from load import cpu_s, free_port, start_server, stop_server, wait_ready
 
+ARM = "two_link_arm"
 SIMULATE = {"q0": [0.4, -0.3], "qdot0": [0.1, 0.0], "t_final": 2.0, "dt": 0.001, "integrator": "rk4", "samples": 201}
 INVERSE = {"trajectory": ["0.5*sin(2*t)", "0.3*cos(t)"], "t_final": 2.0, "dt": 0.001, "samples": 201}
 CHECK = {"target": "mass_matrix:1,1", "answer": "I1 + I2 + m1*lc1**2 + m2*(l1**2 + lc2**2 + 2*l1*lc2*cos(q2))"}
+#: the workbench's defaults (web/workbench.html: q0 0.5 per coordinate, 5 s, dt 0.01, rk4; workbench.js: samples 800)
+WORKBENCH = {"t_final": 5.0, "dt": 0.01, "integrator": "rk4", "samples": 800}
 
 
-def p50(times: list[float]) -> float:
-    return statistics.median(times) * 1e3
+def calls(workbench_model: dict[str, Any]) -> dict[str, tuple[str, dict[str, Any]]]:
+    """name → (path, body) of each call."""
+    return {
+        "workbench simulate": ("/api/simulate", {"model": workbench_model, "q0": [0.5], "qdot0": [0.0], **WORKBENCH}),
+        "workbench inverse": ("/api/inverse-dynamics", {"model": workbench_model, "trajectory": ["0.8*sin(2*t)"],
+                                                        **WORKBENCH, "round_trip": True}),
+        "simulate 2 s": ("/api/simulate", {"model": ARM, **SIMULATE}),
+        "inverse dynamics 2 s": ("/api/inverse-dynamics", {"model": ARM, **INVERSE}),
+        "check": ("/api/check", {"model": ARM, **CHECK}),
+    }
 
 
-def in_process(model: str, repeat: int) -> dict[str, float]:
-    """p50 ms of each call in this process, on a warmed service of its own."""
-    from lagrangelab.api.routes.simulate import (
-        InverseDynamicsRequest,
-        SimulateRequest,
-        _run_simulation,
-    )
+def in_process_calls(bodies: dict[str, tuple[str, dict[str, Any]]]) -> dict[str, Callable[[], None]]:
+    """The same work in this process, on a warmed service of its own: the route's own function
+    (validation included) and the answer's JSON text."""
+    from lagrangelab.api.routes.simulate import InverseDynamicsRequest, _run_simulation
     from lagrangelab.app.composition import build_service
     from lagrangelab.app.config import Settings
     from lagrangelab.core.numeric.native import warm_numba
@@ -49,76 +75,83 @@ def in_process(model: str, repeat: int) -> dict[str, float]:
 
     service = build_service(Settings(workers=0, jit_background=True))
     warm_numba()
-    service.derive_json_bytes(model)
 
-    def simulate() -> None:
-        json.dumps(_run_simulation(service, {"model": model, **SIMULATE}))
+    def simulate(body: dict[str, Any]) -> Callable[[], None]:
+        def call() -> None:
+            json.dumps(_run_simulation(service, body))
+        return call
 
-    def inverse() -> None:
-        body = InverseDynamicsRequest.model_validate({"model": model, **INVERSE})
-        num = service.numeric(body.model)
-        json.dumps(to_json(inverse_dynamics(num, body.trajectory, t_final=body.t_final, dt=body.dt, samples=body.samples)))
+    def inverse(payload: dict[str, Any]) -> Callable[[], None]:
+        def call() -> None:
+            body = InverseDynamicsRequest.model_validate(payload)
+            num = service.numeric(body.model, body.params)
+            json.dumps(to_json(inverse_dynamics(num, body.trajectory, t_final=body.t_final, dt=body.dt, round_trip=body.round_trip,
+                                                integrator=body.integrator, samples=body.samples)))
+        return call
 
-    def check() -> None:
-        service.check_answer(model, CHECK["target"], CHECK["answer"])
+    def check(body: dict[str, Any]) -> Callable[[], None]:
+        def call() -> None:
+            service.check_answer(body["model"], body["target"], body["answer"])
+        return call
 
-    SimulateRequest.model_validate({"model": model, **SIMULATE})
     out = {}
-    for name, call in (("simulate 2 s", simulate), ("inverse dynamics 2 s", inverse), ("check", check)):
-        for _ in range(max(3, repeat // 5)):  # warm: compiled kernels, the loop's rent (bench/load.py's server has them)
-            call()
-        times = []
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            call()
-            times.append(time.perf_counter() - t0)
-        out[name] = p50(times)
-    return out
-
-
-def over_http(base: str, model: str, repeat: int) -> dict[str, float]:
-    out = {}
-    with httpx.Client(base_url=base, timeout=120) as c:
-        for name, path, body in (("simulate 2 s", "/api/simulate", SIMULATE), ("inverse dynamics 2 s", "/api/inverse-dynamics", INVERSE),
-                                 ("check", "/api/check", CHECK)):
-            for _ in range(max(3, repeat // 5)):
-                r = c.post(path, json={"model": model, **body})
-                if r.status_code != 200:
-                    raise SystemExit(f"{path}: HTTP {r.status_code} {r.text[:200]}")
-            times = []
-            for _ in range(repeat):
-                t0 = time.perf_counter()
-                c.post(path, json={"model": model, **body}).raise_for_status()
-                times.append(time.perf_counter() - t0)
-            out[name] = p50(times)
+    for name, (path, body) in bodies.items():
+        service.derive_json_bytes(body["model"])
+        out[name] = simulate(body) if path == "/api/simulate" else inverse(body) if path == "/api/inverse-dynamics" else check(body)
     return out
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--model", default="two_link_arm")
-    parser.add_argument("--repeat", type=int, default=30)
+    parser.add_argument("--rounds", type=int, default=3, help="HTTP and in-process batches, interleaved")
+    parser.add_argument("--repeat", type=int, default=30, help="calls of each kind per batch")
     args = parser.parse_args()
     port = free_port()
     base = f"http://127.0.0.1:{port}"
     data_dir = tempfile.mkdtemp(prefix="lagrangelab-ratio-data-")
     log_path = Path(tempfile.gettempdir()) / f"lagrangelab-ratio-{port}.log"
     proc = start_server(port, log_path, ["--data-dir", data_dir])
+    wall: dict[tuple[str, str], list[float]] = {}
+    cpu: dict[tuple[str, str], float] = {}
+    loads = [os.getloadavg()[0]]
     try:
-        import asyncio
-
         warm_s = asyncio.run(wait_ready(base, timeout_s=120, warm_timeout_s=600))
-        http = over_http(base, args.model, args.repeat)
+        with httpx.Client(base_url=base, timeout=120) as c:
+            bodies = calls(c.get("/api/models/pendulum").raise_for_status().json())
+            local = in_process_calls(bodies)
+            for name, (path, body) in bodies.items():  # warm both: compiled kernels, loops, the loop's rent
+                for _ in range(max(3, args.repeat // 5)):
+                    c.post(path, json=body).raise_for_status()
+                    local[name]()
+            for _ in range(args.rounds):
+                for name, (path, body) in bodies.items():
+                    c0 = cpu_s(proc)
+                    for _ in range(args.repeat):
+                        t0 = time.perf_counter()
+                        c.post(path, json=body).raise_for_status()
+                        wall.setdefault((name, "http"), []).append(time.perf_counter() - t0)
+                    cpu[(name, "http")] = cpu.get((name, "http"), 0.0) + cpu_s(proc) - c0
+                    c0 = time.process_time()
+                    for _ in range(args.repeat):
+                        t0 = time.perf_counter()
+                        local[name]()
+                        wall.setdefault((name, "local"), []).append(time.perf_counter() - t0)
+                    cpu[(name, "local")] = cpu.get((name, "local"), 0.0) + time.process_time() - c0
+                loads.append(os.getloadavg()[0])
     finally:
         stop_server(proc, data_dir)
-    local = in_process(args.model, args.repeat)
-    print(f"{args.model}, {args.repeat} sequential requests each (server warm after {warm_s:.1f} s; log {log_path})")
-    print(f"{'call':<22} {'HTTP p50 ms':>12} {'in process':>11} {'ratio':>6}  target")
-    for name in http:
-        ratio = http[name] / local[name]
-        target = "p50 < 50 ms" if name == "check" else "ratio <= 1.2"
-        ok = http[name] < 50 if name == "check" else ratio <= 1.2
-        print(f"{name:<22} {http[name]:>12.1f} {local[name]:>11.1f} {ratio:>6.2f}  {target} {'yes' if ok else 'NO'}")
+    n = args.rounds * args.repeat
+    print(f"{n} sequential requests of each call, {args.rounds} rounds interleaved with the in-process calls "
+          f"(server warm after {warm_s:.1f} s; load average {min(loads):.1f}-{max(loads):.1f}; log {log_path})")
+    print(f"{'call':<22} {'HTTP p50 ms':>11} {'in process':>10} {'ratio':>6} {'server CPU ms':>13} {'in-process CPU':>14} {'ratio':>6}  target")
+    for name in bodies:
+        h, lo = statistics.median(wall[(name, "http")]) * 1e3, statistics.median(wall[(name, "local")]) * 1e3
+        hc, lc = cpu[(name, "http")] / n * 1e3, cpu[(name, "local")] / n * 1e3
+        if name == "check":
+            target, ok = "p50 < 50 ms", h < 50
+        else:
+            target, ok = "ratio <= 1.2", h / lo <= 1.2
+        print(f"{name:<22} {h:>11.2f} {lo:>10.2f} {h / lo:>6.2f} {hc:>13.2f} {lc:>14.2f} {hc / lc:>6.2f}  {target} {'yes' if ok else 'NO'}")
     return 0
 
 

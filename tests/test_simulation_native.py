@@ -258,3 +258,37 @@ def test_a_plain_run_with_its_loop_in_memory_is_answered_without_a_thread(tmp_pa
         assert len(hops) == 6
         bad = client.post("/api/simulate", json=plain | {"q0": [0.4]})  # a bad shape on the fast path: the same 422
         assert bad.status_code == 422 and bad.json()["detail"]["where"] == "q0"
+
+
+def test_the_workbench_run_on_its_python_loop_is_answered_without_a_thread(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The workbench's default simulation (its model posted as JSON, 5 s at dt 0.01, RK4): a
+    Python loop of about half a millisecond, which holds the GIL wherever it runs. Once that loop
+    is built (by the first run, in a thread) the same run is answered on the event loop, the same
+    numbers; a long one (30,000 steps: tens of ms of Python) still goes to a thread."""
+    from fastapi.testclient import TestClient
+
+    from lagrangelab.api.app import create_app
+    from lagrangelab.api.routes import simulate as route
+
+    hops: list[object] = []
+    real = route.run_in_threadpool
+
+    async def counted(fn, *args, **kw):
+        hops.append(fn)
+        return await real(fn, *args, **kw)
+
+    monkeypatch.setattr(route, "run_in_threadpool", counted)
+    app = create_app(Settings(workers=0, data_dir=str(tmp_path / "data"), jit_cache_dir=str(tmp_path / "jit")))
+    with TestClient(app) as client:
+        model = client.get("/api/models/pendulum").json()
+        model["parameters"]["m"] = 1.25  # a model no other test runs: nothing of it compiled in this process
+        run = {"model": model, "q0": [0.5], "qdot0": [0.0], "t_final": 5, "dt": 0.01, "integrator": "rk4", "samples": 800}
+        first = client.post("/api/simulate", json=run)
+        assert first.status_code == 200 and len(hops) == 1  # the Python loop is built in a thread
+        num = app.state.service.cached_numeric(model)
+        assert not num.core.compiled_batch, "a compiled loop was loaded: this tests the Python loop"
+        quick = client.post("/api/simulate", json=run)
+        assert quick.status_code == 200 and len(hops) == 1, "the short Python-loop run went to a thread"
+        assert quick.json() == first.json() and len(quick.json()["t"]) == 501
+        long = client.post("/api/simulate", json=run | {"t_final": 300, "samples": 11})
+        assert long.status_code == 200 and len(hops) == 2

@@ -26,9 +26,9 @@ from lagrangelab.core.errors import ModelError
 from lagrangelab.core.numeric.extension_adapters import start_reader
 from lagrangelab.core.numeric.integrators import INTEGRATORS, ROUND_TRIP
 from lagrangelab.core.numeric.simulation import (
-    compiled_loop_in_memory,
     inverse_dynamics,
     inverse_dynamics_csv,
+    quick_loop_in_memory,
     simulate,
     time_steps,
     to_csv,
@@ -197,9 +197,11 @@ _QUICK_FIELDS = frozenset({"model", "q0", "qdot0", "t_final", "dt", "integrator"
 
 def _quick(service: ModelService, payload: Any) -> bool:
     """Whether ``payload`` is a plain run (one state, no inputs, default parameters, JSON) of a
-    model in its coordinates whose numerics and compiled loop are in memory: then it is answered
-    on the event loop (well under a millisecond: a class running the lesson's simulation), since
-    on a busy server the hop to a worker thread and back cost several times the run itself."""
+    model in its coordinates whose numerics and loop are in memory and which is short (a
+    compiled loop, or a Python loop of at most a millisecond such as the workbench's pendulum:
+    ``loop_choice.quick_loop_in_memory``): then it is answered on the event loop (a class running
+    the lesson's simulation), since on a busy server the hop to a worker thread and back cost
+    several times the run itself, and a Python loop holds the GIL wherever it runs."""
     if not isinstance(payload, dict) or not payload.keys() <= _QUICK_FIELDS or payload.get("format", "json") != "json":
         return False
     q0, dt, t_final = payload.get("q0"), payload.get("dt"), payload.get("t_final")
@@ -214,7 +216,7 @@ def _quick(service: ModelService, payload: Any) -> bool:
         steps = time_steps(t_final, dt)
     except ModelError:
         return False  # (the worker thread's run reports it)
-    return compiled_loop_in_memory(num, str(payload.get("integrator", "rk4")), steps)
+    return quick_loop_in_memory(num, str(payload.get("integrator", "rk4")), steps)
 
 
 @router.post(

@@ -151,7 +151,7 @@ class NumericCore:
     n_constraints: int = 0
     #: the constraint functions h(q) of the holonomic rows (zeros for the Pfaffian ones)
     H: Callable | None = None
-    _kernels: dict[tuple[str, bool, bool], Kernel] = field(default_factory=dict)
+    _kernels: dict[tuple[str, bool, bool, bool], Kernel] = field(default_factory=dict)
     compiled: dict[Any, Any] = field(default_factory=dict)
     #: the numba batch loops, apart: each costs seconds to compile, so the cheap loops that a
     #: stream of new inputs or gains fills ``compiled`` with never push one out
@@ -249,6 +249,10 @@ class NumericCore:
         """
         sums = backend == "numpy" if sums is None else sums
         return self.once(self._kernels, (backend, extra, stabilized, sums), lambda: self._kernel(backend, extra, stabilized, sums))
+
+    def cached_kernel(self, backend: str = "math", extra: bool = False, stabilized: bool = False) -> Kernel | None:
+        """:meth:`kernel` when it is built already, else None (builds nothing)."""
+        return self._kernels.get((backend, extra, stabilized, backend == "numpy"))
 
     def _kernel(self, backend: str, extra: bool, stabilized: bool, sums: bool) -> Kernel:
         form, n, nq = self.form, len(self.form.v), self.n  # v̇ has n entries, q has nq

@@ -28,6 +28,7 @@ from lagrangelab.core.numeric.integrators import IntegrationFailure
 from lagrangelab.core.numeric.native import LoopSource, NativeCache, loop_source, numba_loaded
 from lagrangelab.core.numeric.rhs import (
     GeneralizedForce,
+    compiled_function_in_memory,
     energy_lines,
     runtime_count,
     runtime_values,
@@ -45,7 +46,9 @@ __all__ = [
     "single_run_loop",
     "run_batch_loop",
     "compiled_loop_in_memory",
+    "quick_loop_in_memory",
     "QUICK_STEPS_TIMES_N",
+    "QUICK_PYTHON_S",
 ]
 
 #: the numba stage uses the angle-sum recurrences for models of at most this many coordinates.
@@ -236,6 +239,31 @@ def compiled_loop_in_memory(num: NumericModel, method: str, steps: int) -> bool:
         return False
     zeros = [sp.Integer(0)] * len(num.form.inputs)
     return bool(num.core.compiled_batch.get(native_key(method, zeros, None, False)))
+
+
+#: a single run whose generated Python loop is expected to take at most this long (steps × lines
+#: × :attr:`LoopPolicy.python_step_s_per_line`; the workbench's pendulum, 500 RK4 steps of 10
+#: lines: 0.55 ms, measured 0.5-0.6 ms) is as short as a compiled one: it holds the GIL wherever
+#: it runs, so a worker thread would only add the hop (:func:`quick_loop_in_memory`)
+QUICK_PYTHON_S = 1e-3
+
+
+def quick_loop_in_memory(num: NumericModel, method: str, steps: int, policy: LoopPolicy = DEFAULT_POLICY) -> bool:
+    """Whether one plain run (one state, no inputs, no added force, no stabilization) of
+    ``steps`` steps of fixed-step ``method`` is short and its loop is in memory: the compiled one
+    (:func:`compiled_loop_in_memory`), or the generated Python loop when no compiled one is
+    loaded and its estimate is under :data:`QUICK_PYTHON_S`. Builds nothing."""
+    if compiled_loop_in_memory(num, method, steps):
+        return True
+    if num.form.rates is not None or num.n_constraints:
+        return False
+    zeros = [sp.Integer(0)] * len(num.form.inputs)
+    if num.core.compiled_batch.get(native_key(method, zeros, None, False)) is not None:
+        return False  # (compiled but too long, or refused by numba)
+    kernel = num.core.cached_kernel("math", extra=False, stabilized=False)
+    if kernel is None or compiled_function_in_memory(num, "loop", method, "math", zeros, None, False) is None:
+        return False
+    return steps * (len(kernel.pre) + len(kernel.lines)) * policy.python_step_s_per_line <= QUICK_PYTHON_S
 
 
 def run_batch_loop(num: NumericModel, loop: BatchLoop, Q0: np.ndarray, V0: np.ndarray, dt: float, steps: int,

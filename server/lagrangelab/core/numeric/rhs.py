@@ -26,6 +26,7 @@ from lagrangelab.core.numeric.loops import compile_source, fused_source, rhs_sou
 
 __all__ = [
     "GeneralizedForce",
+    "compiled_function_in_memory",
     "as_force",
     "vector_function",
     "generic_accel",
@@ -139,7 +140,7 @@ def compiled_function(num: NumericModel, kind: str, method: str, backend: str, u
                       f: GeneralizedForce | None, stab: bool = False) -> Any:
     """The generated Python loop of ``method`` (``kind="loop"``) or scipy right-hand side
     (``"rhs"``), cached on the core by method, inputs, added force and stabilisation."""
-    key = (kind, method, backend, tuple(map(sp.srepr, u_exprs)), None if f is None else f.cache_key(), stab)
+    key = _function_key(kind, method, backend, u_exprs, f, stab)
 
     def build() -> Any:
         pre, body, rates = stage_lines(num, u_exprs, f, backend, stab)
@@ -149,6 +150,16 @@ def compiled_function(num: NumericModel, kind: str, method: str, backend: str, u
         return compile_source(rhs_source(num.n, body, pre, k, rates, len(num.form.v)), "_rhs")
 
     return num.core.once(num._compiled, key, build)
+
+
+def compiled_function_in_memory(num: NumericModel, kind: str, method: str, backend: str, u_exprs: list[sp.Expr],
+                                f: GeneralizedForce | None, stab: bool = False) -> Any:
+    """:func:`compiled_function` when it is built already, else None (builds nothing)."""
+    return num._compiled.get(_function_key(kind, method, backend, u_exprs, f, stab))
+
+
+def _function_key(kind: str, method: str, backend: str, u_exprs: list[sp.Expr], f: GeneralizedForce | None, stab: bool) -> tuple:
+    return (kind, method, backend, tuple(map(sp.srepr, u_exprs)), None if f is None else f.cache_key(), stab)
 
 
 def energy_lines(num: NumericModel) -> list[str]:

@@ -44,6 +44,7 @@ from lagrangelab.core.numeric.loop_choice import (
     PYTHON_LOOP,
     LoopPolicy,
     compiled_loop_in_memory,
+    quick_loop_in_memory,
 )
 from lagrangelab.core.numeric.output import csv_text, inverse_dynamics_csv, to_csv, to_json
 from lagrangelab.core.numeric.requests import (
@@ -68,6 +69,7 @@ __all__ = [
     "DOP853_ATOL",
     "simulate",
     "compiled_loop_in_memory",
+    "quick_loop_in_memory",
     "inverse_dynamics",
     "time_steps",
     "sample_indices",
