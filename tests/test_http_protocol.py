@@ -95,3 +95,27 @@ def _read_response(s: socket.socket) -> bytes:
     length = int(next(h.split(b":")[1] for h in head.split(b"\r\n") if h.lower().startswith(b"content-length")))
     assert len(body) == length, f"the body came in another write ({len(body)} of {length} bytes with the headers)"
     return first
+
+
+def test_a_websocket_upgrade_still_talks_both_ways() -> None:
+    """The upgrade hands the websocket protocol the socket's own transport (the 3D scene's relay
+    is a websocket): frames go both ways, and the HTTP requests of the same server still answer."""
+    from starlette.applications import Starlette
+    from starlette.responses import PlainTextResponse
+    from starlette.routing import Route, WebSocketRoute
+    from starlette.websockets import WebSocket
+    from websockets.sync.client import connect
+
+    async def echo(ws: WebSocket) -> None:
+        await ws.accept()
+        for _ in range(3):
+            await ws.send_text("echo " + await ws.receive_text())
+        await ws.close()
+
+    app = Starlette(routes=[WebSocketRoute("/ws", echo), Route("/plain", lambda request: PlainTextResponse("x" * 2000))])
+    with serve(app) as port:
+        with connect(f"ws://127.0.0.1:{port}/ws", open_timeout=20) as ws:
+            for k in range(3):
+                ws.send(f"frame {k}")
+                assert ws.recv(timeout=20) == f"echo frame {k}"
+        assert httpx.get(f"http://127.0.0.1:{port}/plain", timeout=20).text == "x" * 2000
