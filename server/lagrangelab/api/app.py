@@ -50,6 +50,10 @@ from lagrangelab.classes.service import ClassService, build_class_service
 from lagrangelab.lessons.loader import LessonStore
 from lagrangelab.scene.hub import SceneCatalog, SceneHost
 
+#: the order of the groups on ``/docs`` (the routers are included in the order requests need them)
+DOCS_TAG_ORDER = ("health", "models", "derive", "evaluate", "check", "classes", "instructor", "control", "simulate",
+                  "identify", "scene", "lessons", "export")
+
 
 def create_app(settings: Settings | None = None, *, service: ModelService | None = None,
                lessons: LessonStore | None = None, classes: ClassService | None = None) -> FastAPI:
@@ -69,6 +73,7 @@ def create_app(settings: Settings | None = None, *, service: ModelService | None
         lifespan=lifespan,  # the worker pool and the 3D scenes' viser server (api/lifespan.py)
         docs_url=None,  # served below from the vendored Swagger UI: no CDN
         redoc_url=None,
+        openapi_tags=[{"name": t} for t in DOCS_TAG_ORDER],  # /docs groups in teaching order, whatever the routers' order
     )
     _build_state(app, s, service, lessons, classes)
     install_error_handlers(app)
@@ -106,9 +111,11 @@ def _include_routes(app: FastAPI) -> None:
         """Up; ``warm``: the start-up warming (every built-in and lesson model derived) is done."""
         return {"status": "ok", "version": __version__, "warm": request.app.state.warmed.is_set()}
 
-    for module in (models, derive, evaluate, check, class_routes, instructor, lqr):
+    # FastAPI tries the routers in this order: the routes every student's step asks for come first
+    # (measured in one process, alternating with the old order: a 2 s simulation's event-loop CPU
+    # 0.94 -> 0.89 ms, the workbench's 1.00 -> 0.93)
+    for module in (simulate_routes, derive, evaluate, check, models, class_routes, instructor, lqr):
         app.include_router(module.router)
-    app.include_router(simulate_routes.router)
     app.include_router(identify_routes.router)
     app.include_router(newton_euler_routes.router)
     app.include_router(scene_routes.router)
