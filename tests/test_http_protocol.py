@@ -40,21 +40,22 @@ class FakeTransport:
         return {"peername": ("127.0.0.1", 1)}.get(name, default)
 
 
-def test_writes_of_one_loop_turn_go_out_as_one_in_order() -> None:
+def test_a_write_is_held_until_the_next_and_sent_with_it_in_order() -> None:
     async def run() -> FakeTransport:
         raw = FakeTransport()
         t = CoalescedWrites(raw, asyncio.get_running_loop())  # type: ignore[arg-type]
-        t.write(b"HTTP/1.1 200 OK\r\n\r\n")
+        t.write(b"HTTP/1.1 200 OK\r\n\r\n")  # a response's start: held
         t.write(b"")
-        t.writelines([b"{", b"}"])
-        assert raw.writes == [] and t.get_write_buffer_size() == 21
+        assert raw.writes == [] and t.get_write_buffer_size() == 19
+        t.writelines([b"{", b"}"])  # its body: both at once, without waiting for the turn to end
+        assert raw.writes == [b"HTTP/1.1 200 OK\r\n\r\n{}"] and t.get_write_buffer_size() == 0
+        t.write(b"data: 1\n\n")  # a streamed chunk with nothing after it: alone, when the turn ends
+        assert len(raw.writes) == 1
         await asyncio.sleep(0)
-        assert raw.writes == [b"HTTP/1.1 200 OK\r\n\r\n{}"]
-        t.write(b"data: 1\n\n")  # a streamed chunk: its own write, one turn later
-        await asyncio.sleep(0)
+        assert raw.writes[1:] == [b"data: 1\n\n"]
         t.write(b"last")
-        t.write_eof()  # sends what is kept first
-        assert raw.writes[1:] == [b"data: 1\n\n", b"last"] and raw.eof
+        t.write_eof()  # sends what is held first
+        assert raw.writes[2:] == [b"last"] and raw.eof
         t.write(b"bye")
         t.close()  # the same for close
         await asyncio.sleep(0)

@@ -7,11 +7,12 @@ goes back to sleep and is woken again for the body. On the project's 2-core box 
 that second wake-up was most of what a small answer waited for (``GET /api/health``: 3.5 ms p50
 against 0.9 ms with one write, load 10; the request's own server time is 0.1 ms).
 
-:class:`CoalescedWrites` keeps what is written during one turn of the event loop and hands it to
-the socket's transport as one write at the end of that turn (``loop.call_soon``), so the start and
-the body of a response made at once go out together; a streamed response (an event stream, a
-chunked body) still leaves chunk by chunk, one turn later at most. ``close`` and ``write_eof``
-send what is kept first. The bytes on the wire are the same; only how they are cut changes.
+:class:`CoalescedWrites` holds a write back until the next one and sends the two as one, at once:
+the start (status line and headers) goes out with the body, and nothing waits for it (holding
+every write until the end of the event-loop turn would put each answer behind the other
+requests' work of that turn under a class's load). A write with nothing after it (a stream's
+chunk, a body sent in parts) goes out alone when the turn ends. ``close`` and ``write_eof``
+send what is held first. The bytes on the wire are the same; only how they are cut changes.
 :class:`CoalescingHTTPProtocol` is the protocol uvicorn would pick (``http="auto"``: httptools
 when installed, else h11) on such a transport; a websocket upgrade is handed the socket's own
 transport (the websocket protocol writes frames as it likes).
@@ -28,37 +29,46 @@ __all__ = ["CoalescedWrites", "CoalescingHTTPProtocol"]
 
 
 class CoalescedWrites:
-    """A transport that writes through ``transport`` once per event-loop turn: the bytes written
-    during a turn are joined and written together when the turn ends (in order). Anything else
-    (reading, ``get_extra_info``, ``is_closing``, ``abort``) is the wrapped transport's."""
+    """A transport that holds one write back until the next: a held write goes out joined to the
+    write that follows it (at once), or alone when the event-loop turn ends. So a response's
+    start (held) and its body leave in one write, with no wait; a lone write (a stream's chunk)
+    waits at most for the end of the turn. Anything else (reading, ``get_extra_info``,
+    ``is_closing``, ``abort``) is the wrapped transport's."""
 
     def __init__(self, transport: asyncio.Transport, loop: asyncio.AbstractEventLoop) -> None:
         self.transport = transport
         self._loop = loop
-        self._pending: list[bytes] = []
+        self._held: bytes | None = None
+        self._flush_due = False
 
     def write(self, data: bytes | bytearray | memoryview) -> None:
         if not data:
             return
-        if not self._pending:
-            self._loop.call_soon(self.flush)
-        self._pending.append(bytes(data))
+        if self._held is None:
+            self._held = bytes(data)
+            if not self._flush_due:
+                self._flush_due = True
+                self._loop.call_soon(self._end_of_turn)
+            return
+        held, self._held = self._held, None
+        if not self.transport.is_closing():
+            self.transport.write(held + data)
 
     def writelines(self, chunks: Any) -> None:
-        for chunk in chunks:
-            self.write(chunk)
+        self.write(b"".join(chunks))
+
+    def _end_of_turn(self) -> None:
+        self._flush_due = False
+        self.flush()
 
     def flush(self) -> None:
-        """Write what is kept now (one write); nothing if the transport is closing."""
-        if not self._pending:
-            return
-        data = self._pending[0] if len(self._pending) == 1 else b"".join(self._pending)
-        self._pending.clear()
-        if not self.transport.is_closing():
-            self.transport.write(data)
+        """Write the held bytes now, if any (nothing if the transport is closing)."""
+        held, self._held = self._held, None
+        if held is not None and not self.transport.is_closing():
+            self.transport.write(held)
 
     def get_write_buffer_size(self) -> int:
-        return self.transport.get_write_buffer_size() + sum(len(b) for b in self._pending)
+        return self.transport.get_write_buffer_size() + len(self._held or b"")
 
     def write_eof(self) -> None:
         self.flush()
