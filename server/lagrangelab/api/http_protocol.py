@@ -3,9 +3,10 @@
 uvicorn writes a response's status line and headers to the socket when the app sends
 ``http.response.start``, and its body when the app sends ``http.response.body``: two ``send``
 calls, two TCP segments (the socket has ``TCP_NODELAY``), and a client that reads the headers,
-goes back to sleep and is woken again for the body. On the project's 2-core box under load
-that second wake-up was most of what a small answer waited for (``GET /api/health``: 3.5 ms p50
-against 0.9 ms with one write, load 10; the request's own server time is 0.1 ms).
+goes back to sleep and is woken again for the body. Measured with two servers side by side, the
+requests alternating between them (load average 11-12 on the 2-core box, 200 each, p50): ``GET
+/api/health`` 2.36 → 2.00 ms with ``http.client``, 1.67 → 1.64 ms with httpx; the simulations
+and inverse dynamics moved less than the spread. A small gain, for a small answer.
 
 :class:`CoalescedWrites` holds a write back until the next one and sends the two as one, at once:
 the start (status line and headers) goes out with the body, and nothing waits for it (holding

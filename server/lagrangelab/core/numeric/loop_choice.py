@@ -252,7 +252,9 @@ def quick_loop_in_memory(num: NumericModel, method: str, steps: int, policy: Loo
     """Whether one plain run (one state, no inputs, no added force, no stabilization) of
     ``steps`` steps of fixed-step ``method`` is short and its loop is in memory: the compiled one
     (:func:`compiled_loop_in_memory`), or the generated Python loop when no compiled one is
-    loaded and its estimate is under :data:`QUICK_PYTHON_S`. Builds nothing."""
+    loaded and its estimate is under :data:`QUICK_PYTHON_S`. Builds nothing. (Such a run may still,
+    once per loop, load the compiled loop from the disk cache when the short runs have paid their
+    rent, tens of ms, or start its background compile: :func:`single_run_loop`.)"""
     if compiled_loop_in_memory(num, method, steps):
         return True
     if num.form.rates is not None or num.n_constraints:
