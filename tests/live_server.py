@@ -11,8 +11,6 @@ from typing import Any
 
 import uvicorn
 
-from lagrangelab.api.http_protocol import CoalescingHTTPProtocol
-
 
 def free_port() -> int:
     """A port nothing listens on now (the OS picks it)."""
@@ -23,10 +21,9 @@ def free_port() -> int:
 
 @contextmanager
 def serve(app: Any, timeout_s: float = 30.0) -> Iterator[int]:
-    """Run ``app`` until the block ends; yields the port. Raises if it does not start. (uvicorn with
-    the HTTP protocol ``lagrangelab serve`` uses: each response in one write.)"""
+    """Run ``app`` until the block ends; yields the port. Raises if it does not start."""
     port = free_port()
-    srv = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", http=CoalescingHTTPProtocol))
+    srv = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
     th = threading.Thread(target=srv.run, daemon=True)
     th.start()
     deadline = time.time() + timeout_s

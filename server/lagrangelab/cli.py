@@ -36,10 +36,9 @@ def _serve(args: argparse.Namespace) -> int:
         return 2
     logging.basicConfig(level=settings.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     from lagrangelab.api.app import create_app
-    from lagrangelab.api.http_protocol import CoalescingHTTPProtocol
 
-    uvicorn.run(  # each response in one write (api/http_protocol.py)
-        create_app(settings), host=settings.host, port=settings.port, log_level=settings.log_level, http=CoalescingHTTPProtocol,
+    uvicorn.run(
+        create_app(settings), host=settings.host, port=settings.port, log_level=settings.log_level,
         root_path=settings.root_path, access_log=not settings.log_requests,
         proxy_headers=True, forwarded_allow_ips=args.forwarded_allow_ips, timeout_graceful_shutdown=10,
     )
