@@ -43,6 +43,7 @@ from lagrangelab.core.model.model import (
 )
 from lagrangelab.core.numeric.compiled import NumericModel, compile_numeric
 from lagrangelab.core.numeric.native import NativeCache, warm_numba
+from lagrangelab.core.numeric.tree_path import warm_tree_kernels
 from lagrangelab.core.output.serialize import Printers, derivation_json, derivation_text, step_json
 from lagrangelab.core.symbolic.check import CheckResult, check_answer
 from lagrangelab.core.symbolic.derivation import Derivation, Step, derive_equations
@@ -380,10 +381,13 @@ class ModelService:
     def warm(self, model_ids: list[str] | None = None) -> dict[str, float]:
         """Derive the built-in models now (seconds each); failures are logged, not raised. With a
         compiled-loop cache, numba's first use (about 0.5 s) is done first, so that the first
-        long simulation loads its compiled loop instead of running the Python one."""
+        long simulation loads its compiled loop instead of running the Python one; the recursive
+        path's kernels (:mod:`.tree_path`) are loaded from numba's disk cache (compiled, the
+        first time on a machine), so that a tree model's first run is fast."""
         out: dict[str, float] = {}
         if self.native.directory is not None:
             out["numba"] = warm_numba()
+        out["tree_kernels"] = warm_tree_kernels()  # (the recursive path's kernels: loaded, or compiled once per machine)
         for mid in model_ids if model_ids is not None else builtin_ids():
             t0 = time.perf_counter()
             try:

@@ -46,6 +46,7 @@ from lagrangelab.core.numeric.rhs import (
     rates_function,
     runtime_values,
 )
+from lagrangelab.core.numeric.tree_path import tree_adaptive, tree_fixed_step, tree_plan
 
 __all__ = ["Run", "Budget", "integrate", "failure_error"]
 
@@ -99,6 +100,8 @@ class Run:
     budget: Budget
     fast: bool = True
     policy: LoopPolicy = DEFAULT_POLICY
+    #: what the run says of itself: ``path``, the path that integrated it (see :func:`integrate`)
+    notes: dict[str, str] = field(default_factory=dict)
 
     def keep(self) -> list[bool]:
         """Whether each state k = 0..N is recorded."""
@@ -108,17 +111,32 @@ class Run:
 
 
 def integrate(run: Run, method: Integrator) -> Result:
-    """The kept states of ``run`` integrated by ``method``."""
+    """The kept states of ``run`` integrated by ``method``; ``run.notes["path"]`` says on which
+    path: ``tree`` (the recursive algorithm of :mod:`.tree_path`, for a tree model whose
+    structure allows it), ``numba`` (the model's compiled loop), ``python`` (its generated Python
+    loop), ``numpy`` (the straightforward reference) or ``generated`` (an adaptive method's
+    generated right-hand side)."""
+    plan = tree_plan(run.num, run.u_exprs, run.force) if run.fast and run.policy.tree else None
+    if plan is not None:
+        run.notes["path"] = "tree"
+        if isinstance(method, FixedStep):
+            return tree_fixed_step(plan, method, run.Q0, run.V0, run.dt, run.steps, run.idx, run.keep(), run.budget.start)
+        assert isinstance(method, Adaptive)
+        return tree_adaptive(plan, method, run.Q0, run.V0, run.idx * run.dt, run.rtol, run.atol,
+                             lambda rhs: _timed(rhs, run.budget.start()))
     if isinstance(method, FixedStep):
         return _fixed_step(run, method)
     assert isinstance(method, Adaptive)
+    run.notes["path"] = "generated" if run.fast else "numpy"
     return _adaptive(run, method)
 
 
 def _fixed_step(run: Run, method: FixedStep) -> Result:
     if not run.fast:
+        run.notes["path"] = "numpy"
         return _numpy_loop(run, method)
     out = _numba_loop(run, method)
+    run.notes["path"] = "numba" if out is not None else "python"
     return out if out is not None else _python_loop(run, method)
 
 

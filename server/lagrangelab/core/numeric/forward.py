@@ -56,6 +56,7 @@ def simulate(
     generalized_force: list[sp.Expr] | GeneralizedForce | None = None,
     stabilization: float = 0.0,
     policy: LoopPolicy = DEFAULT_POLICY,
+    notes: dict[str, str] | None = None,
 ) -> dict[str, np.ndarray]:
     """Integrate :math:`M(q)\\ddot q = \\tau(u) + f - h(q, \\dot q, t, u)` from (q0, q̇0).
 
@@ -67,6 +68,8 @@ def simulate(
     ``constraint_residual`` (S, c), each constraint as stated (h(q), or a(q)·q̇ for a Pfaffian
     row), and ``constraint_rate_residual`` (S, c) = A(q) q̇: how far the motion has drifted.
     ``policy``: when the numba loop runs (:class:`.loop_choice.LoopPolicy`).
+    ``notes``: a dict that receives ``path``, the path that integrated the run
+    (:func:`.driver.integrate`: ``tree``, ``numba``, ``python``, ...); the answer is the same on every path.
     Returns numpy arrays ``t`` (S,), ``q`` and ``qdot`` (S, n), ``inputs`` (S, m), ``energy``
     (S,) = K + V, and ``multipliers`` (S, c) for a constrained model; with a batch of initial
     states every array gains a leading batch axis (``t`` included). Units are the model's
@@ -88,6 +91,9 @@ def simulate(
         Qs, Vs, KV = integrate(run, method)
     except IntegrationFailure as exc:
         raise failure_error(exc, limits, run.budget) from None
+    finally:
+        if notes is not None:
+            notes.update(run.notes)
     out = _answer(run, Qs, Vs, KV)
     return {k: v[0] for k, v in out.items()} if not batch else out
 

@@ -87,6 +87,9 @@ class LoopPolicy:
     compile_s_per_line: float = 7.5e-3
     #: numba's first use in a process (LLVM's set-up), which a load from the disk cache pays too
     numba_first_use_s: float = 0.5
+    #: a tree model whose structure allows it runs on the recursive path (:mod:`.tree_path`),
+    #: compiled once for every model (False: the model's own loops, as before)
+    tree: bool = True
 
     def compile_estimate(self, src: LoopSource) -> float:
         """Seconds numba is expected to take compiling ``src`` here (with its first use)."""
@@ -95,7 +98,7 @@ class LoopPolicy:
 
 DEFAULT_POLICY = LoopPolicy()
 #: every fixed-step run in the generated Python loop (the benchmark's and the tests' reference)
-PYTHON_LOOP = LoopPolicy(batch_min=2**62, single_runs=False)
+PYTHON_LOOP = LoopPolicy(batch_min=2**62, single_runs=False, tree=False)
 
 
 @dataclass(frozen=True)

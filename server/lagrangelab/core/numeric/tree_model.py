@@ -1,0 +1,235 @@
+"""A tree model as the arrays of :mod:`.tree_kernels`, when its structure allows the recursive path.
+
+A model qualifies by its structure alone (:func:`tree_arrays`): its bodies are a kinematic tree
+(``links``: revolute, prismatic and fixed joints), its equations are in its coordinates
+(no speeds, no constraints), its inputs act directly (τ = u, one per coordinate), it has no
+potential, kinetic energy, forces or torques of its own beyond the links' inertia and a constant
+gravity, and its dissipation is D = ½ q̇ᵀ B q̇ with a constant B (a URDF's joint damping). Then
+
+.. math:: M(q)\\,\\ddot q + C(q, \\dot q)\\,\\dot q + g(q) + B\\dot q = u
+
+is what the derivation's equations say, and the articulated-body algorithm computes q̈ from the
+tree directly. The links' entries must be numbers (a URDF imported with numeric parameters;
+gravity and the damping may be parameters): a model whose links carry named parameters keeps the
+symbolic path. The tree is evaluated with the same exact rotations the derivation composed
+(:func:`.tree.rpy_matrix`), then in floats. Fixed joints are merged: a link fixed to a moving
+body adds its spatial inertia to that body's; one fixed to the root adds a constant to V.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from lagrangelab.core.model.tree import Link, rpy_matrix
+from lagrangelab.core.numeric.compiled import NumericModel
+
+__all__ = ["TreeArrays", "tree_arrays", "why_not_tree", "build_tree"]
+
+JOINT_CODES = {"revolute": 1, "prismatic": 2}
+
+
+@dataclass(frozen=True, eq=False)
+class TreeArrays:
+    """The moving bodies parents first: ``parent`` (−1: the world), joint type (1 revolute,
+    2 prismatic), unit ``axis`` in the body frame, the fixed placement (``Rfix``, ``pfix``) of the
+    body frame at q = 0 in its parent body's frame, the 6×6 spatial ``inertia`` about the body
+    origin, ``mass`` and centre ``com`` (body frame), the coordinate index ``qidx``; ``gravity``
+    (inertial frame), the damping matrix B and the constant potential of links fixed to the world."""
+
+    parent: np.ndarray
+    jtype: np.ndarray
+    axis: np.ndarray
+    Rfix: np.ndarray
+    pfix: np.ndarray
+    inertia: np.ndarray
+    mass: np.ndarray
+    com: np.ndarray
+    gravity: np.ndarray
+    qidx: np.ndarray
+    damping: np.ndarray
+    v_fixed: float
+
+    @property
+    def n(self) -> int:
+        return int(self.parent.shape[0])
+
+    def dynamics(self) -> tuple:
+        """The arguments the kernels' dynamics take first: parent … inertia, gravity, qidx."""
+        return (self.parent, self.jtype, self.axis, self.Rfix, self.pfix, self.inertia, self.gravity, self.qidx)
+
+    def kinematics(self) -> tuple:
+        """parent … inertia, mass, com, gravity, qidx (what :func:`.tree_kernels.energies` takes)."""
+        return (self.parent, self.jtype, self.axis, self.Rfix, self.pfix, self.inertia, self.mass, self.com, self.gravity, self.qidx)
+
+
+def why_not_tree(num: NumericModel) -> str | None:
+    """Why ``num`` cannot take the recursive path (None: it can), from its structure."""
+    form, model = num.form, num.derivation.model
+    if model.tree is None:
+        return "its bodies are not a kinematic tree"
+    reasons = [
+        (form.rates is not None, "it is integrated in speeds"),
+        (bool(num.n_constraints) or bool(model.constraints), "it has constraints"),
+        (model.kinetic_energy is not None, "it gives its own kinetic energy"),
+        (model.potential != 0, "it has a potential beyond gravity"),
+        (bool(model.forces) or bool(model.torques), "it has applied forces or torques"),
+        (not num.derivation.inputs_direct or len(form.inputs) != num.n, "its inputs are not one torque per coordinate"),
+    ]
+    for cond, why in reasons:
+        if cond:
+            return why
+    if num.core.once(num.core.sources, ("tree-symbolic",), lambda: _link_parameters(model)):
+        return "its links' numbers are parameters (the symbolic path keeps them)"
+    if _cached_damping(num) is None:
+        return "its dissipation is not ½ q̇ᵀ B q̇ with a constant B"
+    return None
+
+
+def tree_arrays(num: NumericModel) -> TreeArrays | None:
+    """The tree of ``num`` at its parameter values, or None when the structure does not allow
+    the recursive path (:func:`why_not_tree`). Built once per core and parameter values."""
+    if num.derivation.model.tree is None:
+        return None
+
+    def build() -> TreeArrays | bool:
+        return (why_not_tree(num) is None and build_tree(num.derivation.model, num.params)) or False
+
+    return num.core.once(num.core.sources, ("tree-arrays", num.pvals), build) or None
+
+
+def _link_parameters(model: Any) -> bool:
+    """Whether a link's joint or inertial entries use a parameter (gravity and damping may)."""
+    params = set(model.parameters)
+    for link in model.tree:
+        parts = [link.mass, link.com, link.com_rpy, link.inertia]
+        if link.joint is not None:
+            parts += [link.joint.xyz, link.joint.rpy, link.joint.axis]
+        if any(p is not None and sp.sympify(p).free_symbols & params for p in parts):
+            return True
+    return False
+
+
+def _values(params: dict[sp.Symbol, float]) -> dict[sp.Symbol, sp.Expr]:
+    return {p: sp.Float(v, 17) for p, v in params.items()}
+
+
+def _number(expr: sp.Expr, subs: dict) -> float | None:
+    value = sp.sympify(expr).xreplace(subs)
+    return float(value) if value.is_number and value.is_real is not False else None
+
+
+def _matrix(m: sp.Matrix, subs: dict) -> np.ndarray | None:
+    out = np.empty(m.shape)
+    for i in range(m.shape[0]):
+        for j in range(m.shape[1]):
+            x = _number(m[i, j], subs)
+            if x is None:
+                return None
+            out[i, j] = x
+    return out
+
+
+def _cached_damping(num: NumericModel) -> np.ndarray | None:
+    hit = num.core.once(num.core.sources, ("tree-damping", num.pvals), lambda: _damping(num.derivation.model, num.params))
+    return hit if hit is not False else None
+
+
+def _damping(model: Any, params: dict[sp.Symbol, float]) -> np.ndarray | bool:
+    """B of D = ½ q̇ᵀ B q̇ (constant at the parameter values), or False for any other D."""
+    D = sp.sympify(model.dissipation).xreplace(_values(params))
+    qd = list(model.qd)
+    H = sp.hessian(D, qd) if D != 0 else sp.zeros(len(qd), len(qd))
+    B = _matrix(H, {})
+    ok = B is not None and sp.expand(D - sp.Rational(1, 2) * (sp.Matrix(qd).T * H * sp.Matrix(qd))[0]) == 0
+    return B if ok and B is not None else False
+
+
+def _link_inertia(link: Link, subs: dict) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """(m, c, I_c) of a link in its own frame (I_c about the centre, link axes), or None."""
+    mass = link.mass
+    if mass is None:
+        return 0.0, np.zeros(3), np.zeros((3, 3))
+    m = _number(mass, subs)
+    c = _matrix(link.com, subs)
+    Rc = _matrix(rpy_matrix(link.com_rpy), subs)
+    inertia = link.inertia
+    Ib = np.zeros((3, 3)) if inertia is None else _matrix(inertia, subs)
+    if m is None or c is None or Rc is None or Ib is None:
+        return None
+    return m, c.reshape(3), Rc @ Ib @ Rc.T
+
+
+def _spatial(m: float, c: np.ndarray, Ic: np.ndarray) -> np.ndarray:
+    """[[I_c + m [c]ₓ[c]ₓᵀ, m [c]ₓ], [m [c]ₓᵀ, m 1]] about the frame's origin."""
+    cx = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+    out = np.zeros((6, 6))
+    out[:3, :3] = Ic + m * cx @ cx.T
+    out[:3, 3:] = m * cx
+    out[3:, :3] = m * cx.T
+    out[3:, 3:] = m * np.eye(3)
+    return out
+
+
+def build_tree(model: Any, params: dict[sp.Symbol, float]) -> TreeArrays | None:
+    """The arrays of a tree ``model`` (its ``tree`` of links) at the parameter values ``params``;
+    None when an entry is not a number there or D is not ½ q̇ᵀ B q̇."""
+    subs = _values(params)
+    B = _damping(model, params)
+    if B is False:
+        return None
+    g = np.zeros(3) if model.gravity is None else _matrix(model.gravity, subs)
+    if g is None:
+        return None
+    g = g.reshape(3)
+    coord = {s: i for i, s in enumerate(model.q)}
+    # each link's body (index into the moving bodies, −1: the world) and its pose in that body
+    where: dict[str, tuple[int, np.ndarray, np.ndarray]] = {}
+    rows: list[dict] = []
+    v_fixed = 0.0
+    moments: dict[int, tuple[float, np.ndarray]] = {}
+    for link in model.tree:
+        if link.parent is None:
+            where[link.name] = (-1, np.eye(3), np.zeros(3))
+        else:
+            body, Rb, pb = where[link.parent]
+            j = link.joint
+            Rrpy, xyz = _matrix(rpy_matrix(j.rpy), subs), _matrix(j.xyz, subs)
+            if Rrpy is None or xyz is None:
+                return None
+            R, p = Rb @ Rrpy, pb + Rb @ xyz.reshape(3)
+            if j.type == "fixed":
+                where[link.name] = (body, R, p)
+            else:
+                axis = _matrix(j.axis, subs)
+                if axis is None or not np.isfinite(axis).all() or j.coordinate not in coord:
+                    return None
+                rows.append({"parent": body, "jtype": JOINT_CODES[j.type], "axis": axis.reshape(3), "Rfix": R, "pfix": p,
+                             "qidx": coord[j.coordinate], "inertia": np.zeros((6, 6))})
+                where[link.name] = (len(rows) - 1, np.eye(3), np.zeros(3))
+        inert = _link_inertia(link, subs)
+        if inert is None:
+            return None
+        m, c, Ic = inert
+        body, R, p = where[link.name]
+        cb = p + R @ c
+        if body < 0:
+            v_fixed -= m * float(g @ cb)
+        else:
+            rows[body]["inertia"] = rows[body]["inertia"] + _spatial(m, cb, R @ Ic @ R.T)
+            mm, first = moments.get(body, (0.0, np.zeros(3)))
+            moments[body] = (mm + m, first + m * cb)
+    mass = np.array([moments.get(i, (0.0, np.zeros(3)))[0] for i in range(len(rows))])
+    com = np.array([moments[i][1] / moments[i][0] if moments.get(i, (0.0,))[0] > 0 else np.zeros(3) for i in range(len(rows))])
+
+    def stack(name: str, dtype: type = float) -> np.ndarray:
+        return np.ascontiguousarray(np.array([r[name] for r in rows], dtype=dtype))
+
+    return TreeArrays(stack("parent", np.int64), stack("jtype", np.int64), stack("axis"), stack("Rfix"), stack("pfix"),
+                      stack("inertia"), np.ascontiguousarray(mass, dtype=float), np.ascontiguousarray(com.reshape(-1, 3), dtype=float),
+                      np.ascontiguousarray(g.reshape(3), dtype=float), stack("qidx", np.int64),
+                      np.ascontiguousarray(B, dtype=float), float(v_fixed))
+

@@ -1,0 +1,162 @@
+"""The recursive path of a simulation: a tree model integrated by :mod:`.tree_kernels`.
+
+When a model's structure allows it (:func:`.tree_model.tree_arrays`) and numba is there, a run
+needs no code of its own: the kernels are compiled once for every model and kept on disk, so the
+first run of a newly imported arm is as fast as its hundredth. Classical RK4 runs entirely in
+the compiled loop (:func:`.tree_kernels.rk4_loop`, the inputs by :mod:`.tree_inputs`); another
+fixed-step method runs its own step (:func:`.integrators.integrate_fixed`, with the time limit)
+and an adaptive one its own integration, both on the compiled acceleration; the energies K + V
+come from the tree too. Anything else (an added generalized force, inputs without a program)
+returns None, and the symbolic path runs.
+
+The compiled loop has no clock: like the numba loop of :mod:`.loop_choice`, its work is bounded by
+the request's step limit, and the time limit (which counts the integration) starts with it.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from typing import Any
+
+import numpy as np
+
+from lagrangelab.core.numeric.compiled import PIVOT_TOLERANCE, NumericModel
+from lagrangelab.core.numeric.integrators import (
+    RK4,
+    Adaptive,
+    FixedStep,
+    IntegrationFailure,
+    integrate_fixed,
+)
+from lagrangelab.core.numeric.tree_inputs import InputProgram, input_program
+from lagrangelab.core.numeric.tree_model import TreeArrays, tree_arrays
+
+__all__ = ["TreePlan", "tree_plan", "tree_fixed_step", "tree_adaptive", "tree_energies", "kernels", "warm_tree_kernels"]
+
+log = logging.getLogger(__name__)
+
+_lock = threading.Lock()
+_kernels: Any = None
+
+
+def kernels() -> Any:
+    """The module :mod:`.tree_kernels` (importing it imports numba), or None without numba."""
+    global _kernels
+    with _lock:
+        if _kernels is None:
+            try:
+                from lagrangelab.core.numeric import tree_kernels
+
+                _kernels = tree_kernels
+            except Exception as exc:  # noqa: BLE001 - no numba: the symbolic path runs
+                log.warning("the recursive tree path is off: %s", exc)
+                _kernels = False
+    return _kernels or None
+
+
+class TreePlan:
+    """What one run on the recursive path needs: the tree and the inputs' program."""
+
+    def __init__(self, arrays: TreeArrays, program: InputProgram) -> None:
+        self.arrays, self.program = arrays, program
+
+    def accel(self, T: float | np.ndarray, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+        """v̇ (B, n) of each state; IntegrationFailure("singular") at a singular one."""
+        k = kernels()
+        Q, V = np.ascontiguousarray(Q, dtype=float), np.ascontiguousarray(V, dtype=float)
+        T = np.ascontiguousarray(np.broadcast_to(np.asarray(T, dtype=float), (Q.shape[0],)))
+        A = np.empty_like(Q)
+        a = self.arrays
+        bad = k.accel_batch(*a.dynamics(), a.damping, *self.program, T, Q, V, A, PIVOT_TOLERANCE)
+        if bad >= 0:
+            raise IntegrationFailure("singular", float(T[bad]), 0.0)
+        return A
+
+
+def tree_plan(num: NumericModel, u_exprs: list, force: Any) -> TreePlan | None:
+    """The plan of a run of ``num`` with these inputs, or None (the symbolic path)."""
+    if force is not None or num.derivation.model.tree is None or kernels() is None:
+        return None
+    arrays = tree_arrays(num)
+    if arrays is None:
+        return None
+    form = num.form
+    key = ("tree-inputs", tuple(map(str, u_exprs)), num.pvals)
+    program = num.core.once(num.core.sources, key, lambda: input_program(u_exprs, list(form.q) + list(form.v) + [form.t], num.params) or False)
+    return TreePlan(arrays, program) if program else None
+
+
+def tree_energies(plan: TreePlan, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """(K, V) of each state (B, n) → (B, 2)."""
+    k, a = kernels(), plan.arrays
+    out = np.empty((Q.shape[0], 2))
+    ws = k.workspace(a.n)
+    for b in range(Q.shape[0]):
+        out[b] = k.energies(*a.kinematics(), np.ascontiguousarray(Q[b], dtype=float), np.ascontiguousarray(V[b], dtype=float), a.v_fixed, ws)
+    return out
+
+
+def tree_fixed_step(plan: TreePlan, method: FixedStep, Q0: np.ndarray, V0: np.ndarray, dt: float, steps: int,
+                    idx: np.ndarray, keep: list[bool], start: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kept states (B, S, n) twice and (K, V) (B, S, 2). ``start()`` starts the time limit's
+    clock and returns its deadline."""
+    B, n = Q0.shape
+    if type(method) is RK4:  # the classical formulas, compiled with the tree
+        k, a = kernels(), plan.arrays
+        Y0 = np.ascontiguousarray(np.concatenate([Q0, V0], axis=1), dtype=float)
+        out = np.empty((B, idx.size, 2 * n + 2))
+        status, tfail = np.zeros(B, dtype=np.int64), np.zeros(B)
+        start()
+        k.rk4_loop(*a.kinematics(), a.damping, a.v_fixed, *plan.program, Y0, float(dt), int(steps),
+                   np.asarray(idx, dtype=np.int64), out, status, tfail, PIVOT_TOLERANCE)
+        bad = np.flatnonzero(status)
+        if bad.size:
+            b = bad[np.argmin(tfail[bad])]
+            raise IntegrationFailure("singular" if status[b] == 2 else "diverged", tfail[b], 0.0)
+        return out[:, :, :n], out[:, :, n:2 * n], out[:, :, 2 * n:]
+    with np.errstate(all="ignore"):
+        Qs, Vs = integrate_fixed(method, plan.accel, Q0, V0, dt, steps, keep, start())
+    Qs, Vs = np.swapaxes(Qs, 0, 1), np.swapaxes(Vs, 0, 1)
+    KV = tree_energies(plan, Qs.reshape(-1, n), Vs.reshape(-1, n)).reshape(B, -1, 2)
+    return Qs, Vs, KV
+
+
+def tree_adaptive(plan: TreePlan, method: Adaptive, Q0: np.ndarray, V0: np.ndarray, t_eval: np.ndarray, rtol: float,
+                  atol: float, timed: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One adaptive run per state on the compiled acceleration; ``timed(rhs)``: the rhs under the
+    time limit."""
+    n = Q0.shape[1]
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        return np.concatenate([y[n:], plan.accel(np.array([t]), y[None, :n], y[None, n:])[0]])
+
+    f = timed(rhs)
+    Y = np.stack([method.integrate(f, np.concatenate([q, v]), t_eval, rtol, atol) for q, v in zip(Q0, V0)])
+    Qs, Vs = Y[:, :, :n], Y[:, :, n:]
+    KV = tree_energies(plan, Qs.reshape(-1, n), Vs.reshape(-1, n)).reshape(Y.shape[0], -1, 2)
+    return Qs, Vs, KV
+
+
+def warm_tree_kernels() -> float:
+    """Load (or, the first time on a machine, compile) the kernels on a two-link chain, ahead of
+    the requests; the seconds it took (0 without numba)."""
+    import time
+
+    t0 = time.perf_counter()
+    k = kernels()
+    if k is None:
+        return 0.0
+    z3, e = np.zeros(3), np.eye(3)
+    inertia = np.tile(np.eye(6), (2, 1, 1))
+    arrays = TreeArrays(np.array([-1, 0]), np.array([1, 2]), np.tile(np.array([0.0, 0.0, 1.0]), (2, 1)), np.stack([e, e]),
+                        np.stack([z3, z3]), inertia, np.ones(2), np.zeros((2, 3)), np.array([0.0, 0.0, -9.81]),
+                        np.array([0, 1]), np.zeros((2, 2)), 0.0)
+    plan = TreePlan(arrays, input_program([0, 0], [], {}) or (np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1)))
+    Q0 = np.zeros((1, 2))
+    tree_fixed_step(plan, RK4(), Q0, Q0, 1e-3, 2, np.array([0, 2]), [True, False, True], lambda: float("inf"))
+    plan.accel(np.zeros(1), Q0, Q0)
+    M = np.zeros((2, 2))
+    k.crba(arrays.parent, arrays.jtype, arrays.axis, arrays.Rfix, arrays.pfix, arrays.inertia, arrays.qidx, np.zeros(2), M)
+    k.rnea(*arrays.dynamics(), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
+    return time.perf_counter() - t0
