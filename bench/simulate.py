@@ -47,7 +47,6 @@ from lagrangelab.core.numeric.loop_choice import loop_source_for, native_key
 from lagrangelab.core.numeric.native import warm_numba
 from lagrangelab.core.numeric.simulation import (
     BATCH_JIT_MIN,
-    DEFAULT_POLICY,
     PYTHON_LOOP,
     LoopPolicy,
     SimulationLimits,
@@ -63,8 +62,15 @@ except ImportError:  # pragma: no cover - optional extra
 ROOT = Path(__file__).resolve().parents[1]
 ROBOTS = ROOT / "server" / "lagrangelab" / "core" / "model" / "robots"
 sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "bench"))
+from published_arms import published_arms  # noqa: E402 - the "published arms" table
+
+from urdf_published import published_arm  # noqa: E402 - the tests' published-style arms
 from urdf_random import random_chain  # noqa: E402 - the tests' generator of random chains
 
+#: the model's own loops (its numba loop or generated Python loop), not the recursive tree path:
+#: what the tables before the "published arms" one measure
+MODEL_LOOPS = LoopPolicy(tree=False)
 LIMITS = SimulationLimits(max_steps=10**7, max_batch=10**5, max_state_steps=10**9, max_values=10**9, max_seconds=3600)
 
 
@@ -189,7 +195,7 @@ def bench_model(service: ModelService, label: str, data: dict[str, Any], q0: lis
     v0 = [0.0] * n
     print(f"\n== {label} (n = {n}): derivation {t_derive:.2f} s")
 
-    def run(policy: LoopPolicy = DEFAULT_POLICY) -> dict[str, Any]:
+    def run(policy: LoopPolicy = MODEL_LOOPS) -> dict[str, Any]:
         return simulate(num, q0, v0, t_final=t_final, dt=dt, limits=LIMITS, policy=policy)
 
     t_today, _ = best_of(1, lambda: run(PYTHON_LOOP))  # the first request as it was: code generation and the Python loop
@@ -290,6 +296,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="two-link arm only")
     ap.add_argument("--planar", action="store_true", help="the planar arms only")
     ap.add_argument("--spatial", action="store_true", help="the URDF arms only")
+    ap.add_argument("--published", action="store_true", help="the published arms table only")
+    ap.add_argument("--no-python-loop", action="store_true", help="published arms: skip the generated Python loop (slow)")
     ap.add_argument("--t-final", type=float, default=10.0)
     ap.add_argument("--batch", type=int, default=1000, help="batch size (0: no batch comparison)")
     ap.add_argument("--batch-horizon", type=float, default=0.2)
@@ -305,6 +313,13 @@ def main() -> None:
     print(f"numba's import and first use in this process (once per server process): {t_numba:.2f} s")
     rows = []
     planar, spatial = not args.spatial or args.planar, not args.planar or args.spatial
+    if args.published or not (args.quick or args.planar or args.spatial):
+        arms = [("published_arm(0, 6)", published_arm(0, 6)), ("published_arm(0, 7)", published_arm(0, 7)),
+                ("published_arm(2, 7, prismatic=2)", published_arm(2, 7, prismatic=2))]
+        arms += [(name, (ROBOTS / name).read_text()) for name in ("double_pendulum.urdf", "pan_tilt.urdf", "elbow_arm.urdf", "six_axis_arm.urdf")]
+        published_arms(service, sys.modules[__name__], arms, args)
+        if args.published:
+            return
     if planar:
         data = builtin_data("two_link_arm")
         rows.append(bench_model(service, "two_link_arm", data, [-1.2, 0.4], pin and pinocchio_arm(data, 2), args, True))
