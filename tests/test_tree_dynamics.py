@@ -218,3 +218,27 @@ def test_body_models_and_symbolic_links_keep_the_symbolic_path(model_id):
     notes: dict[str, str] = {}
     simulate(num, [0.1] * num.n, [0.0] * num.n, t_final=0.01, dt=1e-3, notes=notes)
     assert notes["path"] != "tree"
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+def test_the_time_limit_counts_the_recursive_integration(arm3, integrator):
+    """The compiled loop reads the clock between its chunks: a limit of 0 s stops it with the
+    timeout error that names the integration."""
+    from lagrangelab.core.numeric.simulation import SimulationLimits
+
+    with pytest.raises(ModelError) as err:
+        simulate(arm3, [0.1, 0.0, 0.2], [0.0] * 3, t_final=2.0, dt=1e-3, integrator=integrator,
+                 limits=SimulationLimits(max_seconds=0.0))
+    assert err.value.code == "timeout" and "integration ran out of time" in err.value.message
+
+
+def test_chunks_give_the_unchunked_answer(arm3, monkeypatch):
+    """A run cut into chunks of one step equals the run in one chunk (the samples at the cuts
+    are written once per side, with the same state)."""
+    from lagrangelab.core.numeric import tree_path
+
+    kw = {"t_final": 0.05, "dt": 1e-3, "samples": 7}
+    whole = simulate(arm3, [0.1, 0.0, 0.2], [0.0] * 3, INPUTS, **kw)
+    monkeypatch.setattr(tree_path, "CHUNK_STATE_STEPS", 1)
+    cut = simulate(arm3, [0.1, 0.0, 0.2], [0.0] * 3, INPUTS, **kw)
+    assert all(np.array_equal(whole[k], cut[k]) for k in whole)

@@ -37,9 +37,11 @@ __all__ = ["aba", "rnea", "crba", "energies", "rk4_loop", "eval_inputs", "accel_
 
 #: compiled on first use and kept in numba's disk cache, so once per machine for every model
 _jit = njit(cache=True, nogil=True, error_model="numpy")
+#: the small helpers, inlined where they are called (no call, no reference counting of views)
+_inline = njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 
-@_jit
+@_inline
 def _transform(jtype, axis, Rfix, pfix, q, X, R, r):
     """X (6×6) of one body at its joint value q, from the parent's frame to the body's; R, r
     receive the body frame's rotation and offset in the parent's frame."""
@@ -75,7 +77,7 @@ def _transform(jtype, axis, Rfix, pfix, q, X, R, r):
         X[i + 3, 2] = -(e0 * r[1] - e1 * r[0])
 
 
-@_jit
+@_inline
 def _subspace(jtype, axis, S):
     for k in range(6):
         S[k] = 0.0
@@ -84,7 +86,7 @@ def _subspace(jtype, axis, S):
         S[off + k] = axis[k]
 
 
-@_jit
+@_inline
 def _crm(v, m, out):
     """out = v ×ₘ m: (ω × m_ω, ω × m_v + v_v × m_ω)."""
     w0, w1, w2, u0, u1, u2 = v[0], v[1], v[2], v[3], v[4], v[5]
@@ -96,7 +98,7 @@ def _crm(v, m, out):
     out[5] = w0 * m[4] - w1 * m[3] + u0 * m[1] - u1 * m[0]
 
 
-@_jit
+@_inline
 def _crf(v, f, out):
     """out = v ×* f: (ω × f_n + v_v × f_f, ω × f_f)."""
     w0, w1, w2, u0, u1, u2 = v[0], v[1], v[2], v[3], v[4], v[5]
@@ -108,7 +110,7 @@ def _crf(v, f, out):
     out[5] = w0 * f[4] - w1 * f[3]
 
 
-@_jit
+@_inline
 def _mv(A, x, out):
     for i in range(6):
         s = 0.0
@@ -117,31 +119,51 @@ def _mv(A, x, out):
         out[i] = s
 
 
-@_jit
-def _mtv(A, x, out):
-    """out = Aᵀ x."""
-    for i in range(6):
+@_inline
+def _xv(X, m, out):
+    """out = X m for a motion transform X (its upper-right block is zero)."""
+    for i in range(3):
+        out[i] = X[i, 0] * m[0] + X[i, 1] * m[1] + X[i, 2] * m[2]
+    for i in range(3, 6):
         s = 0.0
         for k in range(6):
-            s += A[k, i] * x[k]
+            s += X[i, k] * m[k]
         out[i] = s
 
 
-@_jit
+@_inline
+def _xtf(X, f, out):
+    """out = Xᵀ f (a force from the body's frame to its parent's)."""
+    for i in range(3):
+        s = 0.0
+        for k in range(6):
+            s += X[k, i] * f[k]
+        out[i] = s
+    for i in range(3, 6):
+        out[i] = X[3, i] * f[3] + X[4, i] * f[4] + X[5, i] * f[5]
+
+
+@_inline
 def _add_congruence(X, A, T, out):
-    """out += Xᵀ A X (T: a 6×6 scratch)."""
+    """out += Xᵀ A X for a motion transform X and a symmetric A (T: a 6×6 scratch); the zero
+    block of X skipped, the upper triangle computed and mirrored."""
     for i in range(6):
-        for j in range(6):
+        for j in range(3):
             s = 0.0
             for k in range(6):
                 s += A[i, k] * X[k, j]
             T[i, j] = s
+        for j in range(3, 6):
+            T[i, j] = A[i, 3] * X[3, j] + A[i, 4] * X[4, j] + A[i, 5] * X[5, j]
     for i in range(6):
-        for j in range(6):
+        lo = 0 if i < 3 else 3
+        for j in range(i, 6):
             s = 0.0
-            for k in range(6):
+            for k in range(lo, 6):
                 s += X[k, i] * T[k, j]
             out[i, j] += s
+            if j != i:
+                out[j, i] += s
 
 
 @_jit
@@ -168,7 +190,7 @@ def aba(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, tau, qdd
         _subspace(jtype[i], axis[i], S)
         p = parent[i]
         if p >= 0:
-            _mv(X, V6[nb + p], tmp)
+            _xv(X, V6[nb + p], tmp)
         else:
             for k in range(6):
                 tmp[k] = 0.0
@@ -187,16 +209,15 @@ def aba(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, tau, qdd
     for i in range(nb - 1, -1, -1):
         j = qidx[i]
         S, IA, pA, U = V6[i], M6[nb + i], V6[3 * nb + i], V6[4 * nb + i]
-        _mv(IA, S, U)
-        d = 0.0
-        sp_ = 0.0
-        for k in range(6):
-            d += S[k] * U[k]
-            sp_ += S[k] * pA[k]
-        _mv(inertia[i], S, tmp)
+        off = 0 if jtype[i] == 1 else 3
+        ax0, ax1, ax2 = axis[i, 0], axis[i, 1], axis[i, 2]
+        for k in range(6):  # U = I^A S, S = the axis in the angular (revolute) or linear part
+            U[k] = IA[k, off] * ax0 + IA[k, off + 1] * ax1 + IA[k, off + 2] * ax2
+        d = U[off] * ax0 + U[off + 1] * ax1 + U[off + 2] * ax2
+        sp_ = pA[off] * ax0 + pA[off + 1] * ax1 + pA[off + 2] * ax2
         own = 0.0
-        for k in range(6):
-            own += S[k] * tmp[k]
+        for k in range(3):
+            own += axis[i, k] * (inertia[i, off + k, off] * ax0 + inertia[i, off + k, off + 1] * ax1 + inertia[i, off + k, off + 2] * ax2)
         if not d > pivot * max(own, 1e-300):
             status = -1.0
             d = max(d, 1e-300)
@@ -210,7 +231,7 @@ def aba(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, tau, qdd
             _mv(Ia, V6[2 * nb + i], tmp)
             for k in range(6):
                 tmp[k] += pA[k] + U[k] * ui / d
-            _mtv(M6[i], tmp, tmp2)
+            _xtf(M6[i], tmp, tmp2)
             pP = V6[3 * nb + p]
             for k in range(6):
                 pP[k] += tmp2[k]
@@ -222,7 +243,7 @@ def aba(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, tau, qdd
         j = qidx[i]
         p = parent[i]
         a, S, U, c = V6[5 * nb + i], V6[i], V6[4 * nb + i], V6[2 * nb + i]
-        _mv(M6[i], V6[5 * nb + p] if p >= 0 else base, tmp)
+        _xv(M6[i], V6[5 * nb + p] if p >= 0 else base, tmp)
         s = 0.0
         for k in range(6):
             a[k] = tmp[k] + c[k]
@@ -249,12 +270,12 @@ def rnea(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, qdd, ta
         _subspace(jtype[i], axis[i], S)
         p = parent[i]
         if p >= 0:
-            _mv(X, V6[nb + p], v)
-            _mv(X, V6[2 * nb + p], a)
+            _xv(X, V6[nb + p], v)
+            _xv(X, V6[2 * nb + p], a)
         else:
             for k in range(6):
                 v[k] = 0.0
-            _mv(X, base, a)
+            _xv(X, base, a)
         for k in range(6):
             v[k] += S[k] * qd[j]
             tmp2[k] = S[k] * qd[j]
@@ -274,7 +295,7 @@ def rnea(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, qdd, ta
         tau[qidx[i]] = s
         p = parent[i]
         if p >= 0:
-            _mtv(M6[i], f, tmp)
+            _xtf(M6[i], f, tmp)
             for k in range(6):
                 V6[3 * nb + p, k] += tmp[k]
 
@@ -304,7 +325,7 @@ def crba(parent, jtype, axis, Rfix, pfix, inertia, qidx, q, M):
         M[qidx[i], qidx[i]] = s
         j = i
         while parent[j] >= 0:
-            _mtv(M6[j], F, tmp)
+            _xtf(M6[j], F, tmp)
             for k in range(6):
                 F[k] = tmp[k]
             j = parent[j]
@@ -330,7 +351,7 @@ def energies(parent, jtype, axis, Rfix, pfix, inertia, mass, com, gravity, qidx,
         _transform(jtype[i], axis[i], Rfix[i], pfix[i], q[j], X, R, r)
         p = parent[i]
         if p >= 0:
-            _mv(X, V6[nb + p], v)
+            _xv(X, V6[nb + p], v)
             for a in range(3):
                 p0[i, a] = p0[p, a] + R0[p, a, 0] * r[0] + R0[p, a, 1] * r[1] + R0[p, a, 2] * r[2]
                 for b in range(3):
@@ -447,9 +468,11 @@ def accel_batch(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping
 
 @_jit
 def rk4_loop(parent, jtype, axis, Rfix, pfix, inertia, mass, com, gravity, qidx, damping, v_fixed,
-             code, args, consts, Y0, dt, steps, keep, out, status, tfail, pivot):
-    """RK4 from each row of Y0 = (q, q̇) for ``steps`` steps; the states at the step indices
-    ``keep`` (ascending) into out[b, s, :2n] and (K, V) into out[b, s, 2n:]."""
+             code, args, consts, Y0, dt, k_from, k_to, keep, out, status, tfail, pivot):
+    """RK4 of each row of Y0 = (q, q̇) from step ``k_from`` to step ``k_to`` (Y0 then holds the
+    state at ``k_to``), rows whose ``status`` is not 0 left alone; the states at the step indices
+    ``keep`` (ascending) from ``k_from`` to ``k_to`` into out[b, s, :2n] and (K, V) into out[b, s, 2n:]. The caller
+    runs a long integration in chunks, reading its clock between them."""
     B = Y0.shape[0]
     n = Y0.shape[1] // 2
     u = np.empty(n)
@@ -466,12 +489,15 @@ def rk4_loop(parent, jtype, axis, Rfix, pfix, inertia, mass, com, gravity, qidx,
     h2 = dt / 2.0
     h6 = dt / 6.0
     ws = workspace(parent.shape[0])
+    first = np.searchsorted(keep, k_from)
     for b in range(B):
+        if status[b] != 0:
+            continue
         for i in range(n):
             q[i] = Y0[b, i]
             v[i] = Y0[b, n + i]
-        s = 0
-        for step in range(steps + 1):
+        s = first
+        for step in range(k_from, k_to + 1):
             if s < keep.shape[0] and keep[s] == step:
                 for i in range(n):
                     out[b, s, i] = q[i]
@@ -480,7 +506,7 @@ def rk4_loop(parent, jtype, axis, Rfix, pfix, inertia, mass, com, gravity, qidx,
                 out[b, s, 2 * n] = kv[0]
                 out[b, s, 2 * n + 1] = kv[1]
                 s += 1
-            if step == steps:
+            if step == k_to:
                 break
             t = step * dt
             ok = _stage(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping, code, args, consts, t, q, v, u, tau, stack, k1, pivot, ws)
@@ -513,3 +539,6 @@ def rk4_loop(parent, jtype, axis, Rfix, pfix, inertia, mass, com, gravity, qidx,
                 status[b] = 1
                 tfail[b] = (step + 1) * dt
                 break
+        for i in range(n):
+            Y0[b, i] = q[i]
+            Y0[b, n + i] = v[i]

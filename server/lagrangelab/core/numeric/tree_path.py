@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from typing import Any
 
 import numpy as np
@@ -35,6 +36,10 @@ from lagrangelab.core.numeric.tree_model import TreeArrays, tree_arrays
 __all__ = ["TreePlan", "tree_plan", "tree_fixed_step", "tree_adaptive", "tree_energies", "kernels", "warm_tree_kernels"]
 
 log = logging.getLogger(__name__)
+
+#: the compiled RK4 loop runs this many state-steps × coordinates between two looks at the
+#: clock (about 10-50 ms of a 7-joint arm): the time limit counts the integration
+CHUNK_STATE_STEPS = 50_000
 
 _lock = threading.Lock()
 _kernels: Any = None
@@ -107,9 +112,14 @@ def tree_fixed_step(plan: TreePlan, method: FixedStep, Q0: np.ndarray, V0: np.nd
         Y0 = np.ascontiguousarray(np.concatenate([Q0, V0], axis=1), dtype=float)
         out = np.empty((B, idx.size, 2 * n + 2))
         status, tfail = np.zeros(B, dtype=np.int64), np.zeros(B)
-        start()
-        k.rk4_loop(*a.kinematics(), a.damping, a.v_fixed, *plan.program, Y0, float(dt), int(steps),
-                   np.asarray(idx, dtype=np.int64), out, status, tfail, PIVOT_TOLERANCE)
+        keep_at = np.asarray(idx, dtype=np.int64)
+        chunk = max(1, CHUNK_STATE_STEPS // (B * n))
+        deadline = start()
+        for k0 in range(0, max(steps, 1), chunk):
+            if time.perf_counter() > deadline:
+                raise IntegrationFailure("timeout", k0 * dt)
+            k.rk4_loop(*a.kinematics(), a.damping, a.v_fixed, *plan.program, Y0, float(dt), k0, min(k0 + chunk, steps),
+                       keep_at, out, status, tfail, PIVOT_TOLERANCE)
         bad = np.flatnonzero(status)
         if bad.size:
             b = bad[np.argmin(tfail[bad])]
@@ -141,8 +151,6 @@ def tree_adaptive(plan: TreePlan, method: Adaptive, Q0: np.ndarray, V0: np.ndarr
 def warm_tree_kernels() -> float:
     """Load (or, the first time on a machine, compile) the kernels on a two-link chain, ahead of
     the requests; the seconds it took (0 without numba)."""
-    import time
-
     t0 = time.perf_counter()
     k = kernels()
     if k is None:
