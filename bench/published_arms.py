@@ -6,7 +6,8 @@ in the same RK4 formulas in a Python loop (``simulate.pinocchio_rk4``).
 * first run: the first :func:`simulate` of the model just derived, in a process whose recursive
   kernels are loaded (what a server has after its start-up, ``ModelService.warm``); the path it
   took (``notes["path"]``: ``tree`` is the recursive one);
-* warm run: the best of ``--repeats`` later runs;
+* warm run: the best of ``--repeats`` later runs, each followed by a pinocchio run (interleaved,
+  so that both see the same load on a busy machine; the best of each is reported);
 * before: the same first run on the model's own generated Python loop (``PYTHON_LOOP``), what a
   new model's first run cost while numba compiled its loop;
 * the kernels once per process (import numba, load the kernels from numba's disk cache) and once
@@ -73,13 +74,16 @@ def arm_row(service: Any, bench: Any, label: str, text: str, args: Any) -> dict[
     t0 = time.perf_counter()
     first = simulate(num, q0, v0, t_final=t_final, dt=dt, limits=bench.LIMITS, notes=notes)
     t_first = time.perf_counter() - t0
-    t_warm, _ = bench.best_of(args.repeats, lambda: simulate(num, q0, v0, t_final=t_final, dt=dt, limits=bench.LIMITS))
+    pin_model = bench.pinocchio_urdf(written_back(text))
+    t_warm = t_pin = float("inf")
+    for _ in range(args.repeats):  # interleaved, so that both sides see the same load on a busy machine
+        t, _ = bench.best_of(1, lambda: simulate(num, q0, v0, t_final=t_final, dt=dt, limits=bench.LIMITS))
+        tp, qpin = bench.best_of(1, lambda: bench.pinocchio_rk4(pin_model, np.array(q0), np.zeros(n), dt, steps))
+        t_warm, t_pin = min(t_warm, t), min(t_pin, tp)
     t_before, d_py = float("nan"), float("nan")
     if not args.no_python_loop:
         t_before, before = bench.best_of(1, lambda: simulate(num, q0, v0, t_final=t_final, dt=dt, limits=bench.LIMITS, policy=PYTHON_LOOP))
         d_py = float(np.abs(before["q"] - first["q"]).max())
-    pin_model = bench.pinocchio_urdf(written_back(text))
-    t_pin, qpin = bench.best_of(args.repeats, lambda: bench.pinocchio_rk4(pin_model, np.array(q0), np.zeros(n), dt, steps))
     return {"label": label, "n": n, "derive": t_derive, "path": notes.get("path", "?"), "first": t_first, "warm": t_warm,
             "before": t_before, "pin": t_pin, "d_pin": float(np.abs(qpin - first["q"]).max()), "d_py": d_py}
 

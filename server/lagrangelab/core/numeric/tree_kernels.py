@@ -225,12 +225,14 @@ def aba(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, tau, qdd
         ui = S1[nb + i] = tau[j] - sp_
         p = parent[i]
         if p >= 0:
+            inv = 1.0 / d
             for a in range(6):
+                w = U[a] * inv
                 for b in range(6):
-                    Ia[a, b] = IA[a, b] - U[a] * U[b] / d
+                    Ia[a, b] = IA[a, b] - w * U[b]
             _mv(Ia, V6[2 * nb + i], tmp)
             for k in range(6):
-                tmp[k] += pA[k] + U[k] * ui / d
+                tmp[k] += pA[k] + U[k] * ui * inv
             _xtf(M6[i], tmp, tmp2)
             pP = V6[3 * nb + p]
             for k in range(6):

@@ -46,18 +46,40 @@ _kernels: Any = None
 
 
 def kernels() -> Any:
-    """The module :mod:`.tree_kernels` (importing it imports numba), or None without numba."""
+    """The module :mod:`.tree_kernels` with every kernel loaded from numba's disk cache (or
+    compiled, the first time on a machine), or None without numba. The first call pays that,
+    before any run's clock starts (the time limit counts the integration)."""
     global _kernels
     with _lock:
         if _kernels is None:
             try:
                 from lagrangelab.core.numeric import tree_kernels
 
+                _touch(tree_kernels)
                 _kernels = tree_kernels
-            except Exception as exc:  # noqa: BLE001 - no numba: the symbolic path runs
+            except Exception as exc:  # noqa: BLE001 - no numba (or it refuses the kernels): the symbolic path runs
                 log.warning("the recursive tree path is off: %s", exc)
                 _kernels = False
     return _kernels or None
+
+
+def _touch(k: Any) -> None:
+    """Call every kernel once on a two-link chain (a revolute and a prismatic joint), with the
+    argument types of the runs, so that each is loaded or compiled now."""
+    z3, e = np.zeros(3), np.eye(3)
+    a = TreeArrays(np.array([-1, 0]), np.array([1, 2]), np.tile(np.array([0.0, 0.0, 1.0]), (2, 1)), np.stack([e, e]),
+                   np.stack([z3, z3]), np.tile(np.eye(6), (2, 1, 1)), np.ones(2), np.zeros((2, 3)), np.array([0.0, 0.0, -9.81]),
+                   np.array([0, 1]), np.zeros((2, 2)), 0.0)
+    program = input_program([0, 0], [], {})
+    assert program is not None
+    Z, ws = np.zeros((1, 2)), k.workspace(2)
+    k.accel_batch(*a.dynamics(), a.damping, *program, np.zeros(1), Z, Z, np.empty((1, 2)), PIVOT_TOLERANCE)
+    k.rk4_loop(*a.kinematics(), a.damping, a.v_fixed, *program, np.zeros((1, 4)), 1e-3, 0, 2, np.array([0, 2]),
+               np.empty((1, 2, 6)), np.zeros(1, dtype=np.int64), np.zeros(1), PIVOT_TOLERANCE)
+    k.energies(*a.kinematics(), np.zeros(2), np.zeros(2), a.v_fixed, ws)
+    k.aba(*a.dynamics(), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), PIVOT_TOLERANCE, ws)
+    k.crba(a.parent, a.jtype, a.axis, a.Rfix, a.pfix, a.inertia, a.qidx, np.zeros(2), np.zeros((2, 2)))
+    k.rnea(*a.dynamics(), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
 
 
 class TreePlan:
@@ -149,22 +171,8 @@ def tree_adaptive(plan: TreePlan, method: Adaptive, Q0: np.ndarray, V0: np.ndarr
 
 
 def warm_tree_kernels() -> float:
-    """Load (or, the first time on a machine, compile) the kernels on a two-link chain, ahead of
-    the requests; the seconds it took (0 without numba)."""
+    """Load (or, the first time on a machine, compile) the kernels ahead of the requests (a
+    server's start-up); the seconds it took (0 when done already or without numba)."""
     t0 = time.perf_counter()
-    k = kernels()
-    if k is None:
-        return 0.0
-    z3, e = np.zeros(3), np.eye(3)
-    inertia = np.tile(np.eye(6), (2, 1, 1))
-    arrays = TreeArrays(np.array([-1, 0]), np.array([1, 2]), np.tile(np.array([0.0, 0.0, 1.0]), (2, 1)), np.stack([e, e]),
-                        np.stack([z3, z3]), inertia, np.ones(2), np.zeros((2, 3)), np.array([0.0, 0.0, -9.81]),
-                        np.array([0, 1]), np.zeros((2, 2)), 0.0)
-    plan = TreePlan(arrays, input_program([0, 0], [], {}) or (np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1)))
-    Q0 = np.zeros((1, 2))
-    tree_fixed_step(plan, RK4(), Q0, Q0, 1e-3, 2, np.array([0, 2]), [True, False, True], lambda: float("inf"))
-    plan.accel(np.zeros(1), Q0, Q0)
-    M = np.zeros((2, 2))
-    k.crba(arrays.parent, arrays.jtype, arrays.axis, arrays.Rfix, arrays.pfix, arrays.inertia, arrays.qidx, np.zeros(2), M)
-    k.rnea(*arrays.dynamics(), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
+    kernels()
     return time.perf_counter() - t0
