@@ -242,3 +242,32 @@ def test_chunks_give_the_unchunked_answer(arm3, monkeypatch):
     monkeypatch.setattr(tree_path, "CHUNK_STATE_STEPS", 1)
     cut = simulate(arm3, [0.1, 0.0, 0.2], [0.0] * 3, INPUTS, **kw)
     assert all(np.array_equal(whole[k], cut[k]) for k in whole)
+
+
+def test_a_large_batch_of_a_small_arm_keeps_its_numba_loop(arm3):
+    """At least ``batch_min`` states of a model whose stage code numba compiles: the model's own
+    batch loop (faster per state once compiled), with the recursive path's answer."""
+    rng = np.random.default_rng(4)
+    Q0, V0 = rng.uniform(-0.3, 0.3, (32, 3)), rng.uniform(-0.3, 0.3, (32, 3))
+    notes: dict[str, str] = {}
+    batch = simulate(arm3, Q0.tolist(), V0.tolist(), t_final=0.02, dt=1e-3, samples=5, notes=notes)
+    assert notes["path"] == "numba"
+    few = simulate(arm3, Q0[:2].tolist(), V0[:2].tolist(), t_final=0.02, dt=1e-3, samples=5, notes=notes)
+    assert notes["path"] == "tree"
+    assert _relative(few["q"], batch["q"][:2]) < 1e-12 and _relative(few["energy"], batch["energy"][:2]) < 1e-12
+
+
+@pytest.mark.reference
+@pytest.mark.parametrize("case", [(0, 7, None), (2, 7, 2)], ids=["7dof", "7dof-prismatic"])
+def test_seven_joint_arm_simulation_equals_the_symbolic_path(case):
+    """A published-style 7-joint arm (its derivation takes a minute): 0.2 s with inputs on the
+    recursive path equals the generated Python loop to 1e-9."""
+    seed, n, prismatic = case
+    num = _numeric(published_arm(seed, n, prismatic=prismatic))
+    inputs = [f"-0.5*joint_{i + 1} - 0.05*joint_{i + 1}_dot + 0.01*sin(t)" for i in range(n)]
+    q0 = np.linspace(-0.3, 0.3, n).tolist()
+    notes: dict[str, str] = {}
+    tree = simulate(num, q0, [0.0] * n, inputs, t_final=0.2, dt=1e-3, notes=notes)
+    ref = simulate(num, q0, [0.0] * n, inputs, t_final=0.2, dt=1e-3, policy=PYTHON_LOOP)
+    assert notes["path"] == "tree"
+    assert all(_relative(tree[k], ref[k]) < 1e-9 for k in ("q", "qdot", "energy", "inputs"))
