@@ -32,6 +32,8 @@ pin = pytest.importorskip("pinocchio")
 ARMS = [("published-6", published_arm(0, 6)), ("published-7", published_arm(0, 7)),
         ("published-7-prismatic", published_arm(2, 7, prismatic=2)), ("published-3", published_arm(1, 3, prismatic=1)),
         ("random-5-any-axis", random_chain(5, 5, prismatic=2)), ("random-4-aligned", random_chain(3, 4, aligned=True))]
+ARMS += [(f"published-seed{s}-{n}{'-prismatic' if p is not None else ''}", published_arm(s, n, prismatic=p))
+         for s, n, p in [(3, 6, None), (4, 7, 0), (5, 7, 6), (6, 6, 3), (7, 7, None)]]
 
 
 def _relative(a: np.ndarray, b: np.ndarray) -> float:
