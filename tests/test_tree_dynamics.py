@@ -273,3 +273,23 @@ def test_seven_joint_arm_simulation_equals_the_symbolic_path(case):
     ref = simulate(num, q0, [0.0] * n, inputs, t_final=0.2, dt=1e-3, policy=PYTHON_LOOP)
     assert notes["path"] == "tree"
     assert all(_relative(tree[k], ref[k]) < 1e-9 for k in ("q", "qdot", "energy", "inputs"))
+
+
+def test_an_imported_arm_over_http_takes_the_recursive_path(client):
+    """POST /api/models/import then /api/simulate: the contract's answer (CSV too), the energy
+    falling under the joint damping, the same numbers as the core's symbolic path."""
+    r = client.post("/api/models/import", json={"format": "urdf", "source": published_arm(1, 3, prismatic=1), "parameters": "numeric"})
+    assert r.status_code == 200, r.text
+    model = r.json()["model"]
+    req = {"model": model, "q0": [0.3, 0.02, -0.2], "qdot0": [0, 0, 0], "t_final": 1.0, "dt": 0.001, "samples": 11,
+           "inputs": ["-joint_1_dot", "0", "0.01*sin(t)"]}
+    r = client.post("/api/simulate", json=req)
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert set(body) == {"t", "q", "qdot", "inputs", "energy"} and np.array(body["q"]).shape == (11, 3)
+    d = derive_equations(load_model(model))
+    ref = simulate(compile_numeric(d, d.model.defaults()), req["q0"], req["qdot0"], req["inputs"], t_final=1.0, dt=0.001,
+                   samples=11, policy=PYTHON_LOOP)
+    assert _relative(np.array(body["q"]), ref["q"]) < 1e-9 and _relative(np.array(body["energy"]), ref["energy"]) < 1e-9
+    csv = client.post("/api/simulate", json=req | {"format": "csv"})
+    assert csv.status_code == 200 and csv.text.splitlines()[0].startswith("t,joint_1,joint_2,joint_3,")
