@@ -255,8 +255,11 @@ def test_a_large_batch_of_a_small_arm_keeps_its_numba_loop(arm3):
     batch = simulate(arm3, Q0.tolist(), V0.tolist(), t_final=0.02, dt=1e-3, samples=5, notes=notes)
     assert notes["path"] == "numba"
     few = simulate(arm3, Q0[:2].tolist(), V0[:2].tolist(), t_final=0.02, dt=1e-3, samples=5, notes=notes)
-    assert notes["path"] == "tree"
+    assert notes["path"] == "numba"  # (compiled in this process now: the single runs take it too)
+    tree = simulate(arm3, Q0[:2].tolist(), V0[:2].tolist(), INPUTS, t_final=0.02, dt=1e-3, samples=5, notes=notes)
+    assert notes["path"] == "tree"  # (other inputs: a loop not compiled)
     assert _relative(few["q"], batch["q"][:2]) < 1e-12 and _relative(few["energy"], batch["energy"][:2]) < 1e-12
+    assert tree["q"].shape == few["q"].shape
 
 
 @pytest.mark.reference

@@ -35,6 +35,7 @@ from lagrangelab.core.numeric.loop_choice import (
     DEFAULT_POLICY,
     LoopPolicy,
     loop_source_for,
+    native_key,
     native_loop,
     run_batch_loop,
     single_run_loop,
@@ -114,12 +115,13 @@ class Run:
 def integrate(run: Run, method: Integrator) -> Result:
     """The kept states of ``run`` integrated by ``method``; ``run.notes["path"]`` says on which
     path: ``tree`` (the recursive algorithm of :mod:`.tree_path`, for a tree model whose
-    structure allows it, unless a large batch fits the model's own numba loop), ``numba`` (the model's compiled loop), ``python`` (its generated Python
+    structure allows it, unless the model's own numba loop is compiled here already or a large
+    batch fits it), ``numba`` (the model's compiled loop), ``python`` (its generated Python
     loop), ``numpy`` (the straightforward reference) or ``generated`` (an adaptive method's
     generated right-hand side)."""
     plan = tree_plan(run.num, run.u_exprs, run.force) if run.fast and run.policy.tree else None
-    if plan is not None and isinstance(method, FixedStep) and _batch_fits_numba(run, method):
-        plan = None  # (a large batch of a model small enough for its own numba loop: that loop is faster per state)
+    if plan is not None and isinstance(method, FixedStep) and _own_loop_preferred(run, method):
+        plan = None  # (the model's own numba loop: faster per state once compiled)
     if plan is not None:
         run.notes["path"] = "tree"
         if isinstance(method, FixedStep):
@@ -134,10 +136,15 @@ def integrate(run: Run, method: Integrator) -> Result:
     return _adaptive(run, method)
 
 
-def _batch_fits_numba(run: Run, method: FixedStep) -> bool:
-    """Whether ``run`` is a batch for the model's numba batch loop (at least ``batch_min`` states
-    and stage code short enough to compile, :func:`.loop_choice.loop_source_for`)."""
-    return len(run.Q0) >= run.policy.batch_min and loop_source_for(run.num, method.name, run.u_exprs, run.force, bool(run.stab)) is not None
+def _own_loop_preferred(run: Run, method: FixedStep) -> bool:
+    """Whether ``run`` should take the model's own numba loop rather than the recursive path:
+    that loop is compiled in this process already (a dictionary look-up), or ``run`` is a batch
+    of at least ``batch_min`` states whose stage code is short enough to compile
+    (:func:`.loop_choice.loop_source_for`)."""
+    stab = bool(run.stab)
+    if run.num.core.compiled_batch.get(native_key(method.name, run.u_exprs, run.force, stab)):
+        return True
+    return len(run.Q0) >= run.policy.batch_min and loop_source_for(run.num, method.name, run.u_exprs, run.force, stab) is not None
 
 
 def _fixed_step(run: Run, method: FixedStep) -> Result:
