@@ -96,7 +96,7 @@ def tree_arrays(num: NumericModel) -> TreeArrays | None:
         return None
 
     def build() -> TreeArrays | bool:
-        return (why_not_tree(num) is None and build_tree(num.derivation.model, num.params)) or False
+        return (why_not_tree(num) is None and build_tree(num.derivation.model, num.params, _cached_damping(num))) or False
 
     return num.core.once(num.core.sources, ("tree-arrays", num.pvals), build) or None
 
@@ -174,11 +174,12 @@ def _spatial(m: float, c: np.ndarray, Ic: np.ndarray) -> np.ndarray:
     return out
 
 
-def build_tree(model: Any, params: dict[sp.Symbol, float]) -> TreeArrays | None:
-    """The arrays of a tree ``model`` (its ``tree`` of links) at the parameter values ``params``;
-    None when an entry is not a number there or D is not ½ q̇ᵀ B q̇."""
+def build_tree(model: Any, params: dict[sp.Symbol, float], damping: np.ndarray | None = None) -> TreeArrays | None:
+    """The arrays of a tree ``model`` (its ``tree`` of links) at the parameter values ``params``
+    (``damping``: B, when known already); None when an entry is not a number there or D is not
+    ½ q̇ᵀ B q̇."""
     subs = _values(params)
-    B = _damping(model, params)
+    B = _damping(model, params) if damping is None else damping
     if B is False:
         return None
     g = np.zeros(3) if model.gravity is None else _matrix(model.gravity, subs)
