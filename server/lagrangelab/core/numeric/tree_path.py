@@ -21,6 +21,7 @@ import time
 from typing import Any
 
 import numpy as np
+import sympy as sp
 
 from lagrangelab.core.numeric.compiled import PIVOT_TOLERANCE, NumericModel
 from lagrangelab.core.numeric.integrators import (
@@ -109,7 +110,7 @@ def tree_plan(num: NumericModel, u_exprs: list, force: Any) -> TreePlan | None:
     if arrays is None:
         return None
     form = num.form
-    key = ("tree-inputs", tuple(map(str, u_exprs)), num.pvals)
+    key = ("tree-inputs", tuple(map(sp.srepr, u_exprs)), num.pvals)
     program = num.core.once(num.core.sources, key, lambda: input_program(u_exprs, list(form.q) + list(form.v) + [form.t], num.params) or False)
     return TreePlan(arrays, program) if program else None
 
