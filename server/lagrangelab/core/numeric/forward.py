@@ -114,7 +114,10 @@ def _answer(run: Run, Qs: np.ndarray, Vs: np.ndarray, KV: np.ndarray | None) -> 
     T = run.idx * run.dt
     Qf, Vf, Tf = Qs.reshape(B * S, n), Vs.reshape(B * S, -1), np.tile(T, B)
     with np.errstate(all="ignore"):
-        U = vector_function(num, run.u_exprs)(Tf, Qf, Vf)
+        if all(sp.sympify(e) == 0 for e in run.u_exprs):  # (no inputs: nothing to lambdify)
+            U = np.zeros((Qf.shape[0], len(run.u_exprs)))
+        else:
+            U = vector_function(num, run.u_exprs)(Tf, Qf, Vf)
         K, P = num.energies(Qf, Vf) if KV is None else (KV[:, :, 0].reshape(-1), KV[:, :, 1].reshape(-1))
     energy = K + P
     if not (np.all(np.isfinite(U)) and np.all(np.isfinite(energy))):

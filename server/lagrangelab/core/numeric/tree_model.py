@@ -139,13 +139,27 @@ def _cached_damping(num: NumericModel) -> np.ndarray | None:
 
 
 def _damping(model: Any, params: dict[sp.Symbol, float]) -> np.ndarray | bool:
-    """B of D = ½ q̇ᵀ B q̇ (constant at the parameter values), or False for any other D."""
-    D = sp.sympify(model.dissipation).xreplace(_values(params))
+    """B of D = ½ q̇ᵀ B q̇ (constant at the parameter values), or False for any other D: read off
+    D as a polynomial in the rates, every term of degree 2 with a number for its coefficient."""
     qd = list(model.qd)
-    H = sp.hessian(D, qd) if D != 0 else sp.zeros(len(qd), len(qd))
-    B = _matrix(H, {})
-    ok = B is not None and sp.expand(D - sp.Rational(1, 2) * (sp.Matrix(qd).T * H * sp.Matrix(qd))[0]) == 0
-    return B if ok and B is not None else False
+    n = len(qd)
+    D = sp.expand(sp.sympify(model.dissipation).xreplace(_values(params)))
+    B = np.zeros((n, n))
+    if D == 0:
+        return B
+    try:
+        terms = sp.Poly(D, *qd).terms()
+    except sp.PolynomialError:
+        return False
+    for powers, coeff in terms:
+        if sum(powers) != 2 or not coeff.is_number or coeff.is_real is False:
+            return False
+        i, j = [k for k, p in enumerate(powers) for _ in range(p)]
+        if i == j:
+            B[i, i] = 2.0 * float(coeff)
+        else:
+            B[i, j] = B[j, i] = float(coeff)
+    return B
 
 
 def _link_inertia(link: Link, subs: dict) -> tuple[float, np.ndarray, np.ndarray] | None:
