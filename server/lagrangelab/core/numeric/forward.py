@@ -56,6 +56,7 @@ def simulate(
     generalized_force: list[sp.Expr] | GeneralizedForce | None = None,
     stabilization: float = 0.0,
     policy: LoopPolicy = DEFAULT_POLICY,
+    notes: dict[str, str] | None = None,
 ) -> dict[str, np.ndarray]:
     """Integrate :math:`M(q)\\ddot q = \\tau(u) + f - h(q, \\dot q, t, u)` from (q0, q̇0).
 
@@ -67,6 +68,8 @@ def simulate(
     ``constraint_residual`` (S, c), each constraint as stated (h(q), or a(q)·q̇ for a Pfaffian
     row), and ``constraint_rate_residual`` (S, c) = A(q) q̇: how far the motion has drifted.
     ``policy``: when the numba loop runs (:class:`.loop_choice.LoopPolicy`).
+    ``notes``: a dict that receives ``path``, the path that integrated the run
+    (:func:`.driver.integrate`: ``tree``, ``numba``, ``python``, ...); the answer is the same on every path.
     Returns numpy arrays ``t`` (S,), ``q`` and ``qdot`` (S, n), ``inputs`` (S, m), ``energy``
     (S,) = K + V, and ``multipliers`` (S, c) for a constrained model; with a batch of initial
     states every array gains a leading batch axis (``t`` included). Units are the model's
@@ -88,6 +91,9 @@ def simulate(
         Qs, Vs, KV = integrate(run, method)
     except IntegrationFailure as exc:
         raise failure_error(exc, limits, run.budget) from None
+    finally:
+        if notes is not None:
+            notes.update(run.notes)
     out = _answer(run, Qs, Vs, KV)
     return {k: v[0] for k, v in out.items()} if not batch else out
 
@@ -108,7 +114,10 @@ def _answer(run: Run, Qs: np.ndarray, Vs: np.ndarray, KV: np.ndarray | None) -> 
     T = run.idx * run.dt
     Qf, Vf, Tf = Qs.reshape(B * S, n), Vs.reshape(B * S, -1), np.tile(T, B)
     with np.errstate(all="ignore"):
-        U = vector_function(num, run.u_exprs)(Tf, Qf, Vf)
+        if all(sp.sympify(e) == 0 for e in run.u_exprs):  # (no inputs: nothing to lambdify)
+            U = np.zeros((Qf.shape[0], len(run.u_exprs)))
+        else:
+            U = vector_function(num, run.u_exprs)(Tf, Qf, Vf)
         K, P = num.energies(Qf, Vf) if KV is None else (KV[:, :, 0].reshape(-1), KV[:, :, 1].reshape(-1))
     energy = K + P
     if not (np.all(np.isfinite(U)) and np.all(np.isfinite(energy))):
