@@ -97,10 +97,6 @@ def refusal(model: Model) -> ModelError | None:
     return None
 
 
-def _cross(a: sp.Matrix, b: sp.Matrix) -> sp.Matrix:
-    return sp.Matrix([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
 def _x(v: sp.Matrix) -> sp.Matrix:
     return v.applyfunc(lambda e: sp.expand(e))
 
@@ -151,15 +147,15 @@ def _outward(model: Model, fin: _Exact) -> list[LinkMotion]:
         R, r = fin.frame(lk)
         w_in = fin.vec(R.T * p.omega)
         alpha = R.T * p.alpha
-        accel = R.T * (p.accel + _cross(p.alpha, r) + _cross(p.omega, _cross(p.omega, r)))
+        accel = R.T * (p.accel + p.alpha.cross(r) + p.omega.cross(p.omega.cross(r)))
         omega = w_in
         if j.type == "revolute":
             qd, qdd = rate[j.coordinate], acc[j.coordinate]
             omega = w_in + j.axis * qd
-            alpha = alpha + _cross(w_in, j.axis * qd) + j.axis * qdd
+            alpha = alpha + w_in.cross(j.axis * qd) + j.axis * qdd
         elif j.type == "prismatic":
             qd, qdd = rate[j.coordinate], acc[j.coordinate]
-            accel = accel + 2 * _cross(w_in, j.axis * qd) + j.axis * qdd
+            accel = accel + 2 * w_in.cross(j.axis * qd) + j.axis * qdd
         lm = LinkMotion(lk, i, R, r, fin.vec(omega), fin.vec(alpha), fin.vec(accel))
         lm.parent_index = p.index
         _wrench_needed(lm, fin)
@@ -180,9 +176,9 @@ def _wrench_needed(lm: LinkMotion, fin: _Exact) -> None:
     """a_ci = a_i + ω̇ × c + ω × (ω × c), F = m a_ci, N = I ω̇ + ω × (I ω)."""
     m, inertia = link_inertia(lm.link)
     c = lm.link.com
-    lm.accel_com = fin.vec(lm.accel + _cross(lm.alpha, c) + _cross(lm.omega, _cross(lm.omega, c)))
+    lm.accel_com = fin.vec(lm.accel + lm.alpha.cross(c) + lm.omega.cross(lm.omega.cross(c)))
     lm.force = fin.vec(m * lm.accel_com)
-    lm.moment = fin.vec(inertia * lm.alpha + _cross(lm.omega, inertia * lm.omega))
+    lm.moment = fin.vec(inertia * lm.alpha + lm.omega.cross(inertia * lm.omega))
 
 
 def _inward(links: list[LinkMotion], fin: _Exact) -> None:
@@ -194,11 +190,11 @@ def _inward(links: list[LinkMotion], fin: _Exact) -> None:
     for lm in reversed(links):
         if lm.link.parent is None:
             continue  # the ground's reaction on the root: no joint torque to read from it
-        f, n = lm.force, lm.moment + _cross(lm.link.com, lm.force)
+        f, n = lm.force, lm.moment + lm.link.com.cross(lm.force)
         for ch in children.get(lm.link.name, []):
             fc = fin.vec(ch.R * ch.f)
             f = f + fc
-            n = n + ch.R * ch.n + _cross(ch.r, fc)
+            n = n + ch.R * ch.n + ch.r.cross(fc)
         lm.f, lm.n = fin.vec(f), fin.vec(n)
         j = lm.link.joint
         if j is not None and j.type in ("revolute", "prismatic"):
