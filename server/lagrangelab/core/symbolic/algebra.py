@@ -65,6 +65,8 @@ class ExprAlgebra:
     #: points (:meth:`evaluate`, a pass over the terms of a ring element); on trees they are checked
     #: from the sympy matrices at 30 digits instead (complex-safe, no per-term float conversion)
     evaluates = False
+    #: whether the elements' coefficients are floating point (:attr:`.rings.Ring.floating`)
+    floating = False
 
     def __init__(self, symbols: Iterable[sp.Symbol] = ()) -> None:
         #: every symbol the elements may contain (what :meth:`random_point` sets)
@@ -144,6 +146,7 @@ class RingAlgebra(ExprAlgebra):
         self.ring = ring
         self.name = ring.name
         self.exact_products = ring.exact_products
+        self.floating = ring.floating
         #: generators that are not symbols (sqrt(2), cos(alpha)): identities among them are not the ring's
         self.atoms = any(not g.is_Symbol for g in ring.coefficient_generators)
         self.zero = ring.zero
@@ -175,10 +178,10 @@ class RingAlgebra(ExprAlgebra):
     def is_zero(self, x: Any) -> bool:
         """Exact; when the ring has atoms such as sqrt(2) (whose relations, sqrt(2)² = 2, it does
         not know), a non-zero element is confirmed on expression trees."""
-        return not x or (self.atoms and is_zero(self.back(x)))
+        return self.ring.negligible(x) or (self.atoms and is_zero(self.back(x)))
 
     def equal(self, a: Any, b: Any) -> bool:
-        return a == b or (self.atoms and is_zero(self.back(a - b)))
+        return a == b or self.is_zero(a - b)
 
     def agrees(self, raw: sp.Expr, x: Any, shown: sp.Expr) -> bool:
         """``raw`` converted into the ring equals x."""
@@ -231,7 +234,7 @@ class RingAlgebra(ExprAlgebra):
     def regressor_reproduces(self, Y: sp.Matrix, theta: sp.Matrix, xs: Sequence[Any]) -> bool:
         """Σ_c Θ_c Y_ck = x_k identically, with Y's columns as the ring elements it was printed from."""
         cols = self._columns[1]
-        return all(self.sum(self.scale(col[k], mu) for mu, col in zip(theta, cols)) == x for k, x in enumerate(xs))
+        return all(self.equal(self.sum(self.scale(col[k], mu) for mu, col in zip(theta, cols)), x) for k, x in enumerate(xs))
 
     def base_parameters(self, Y: sp.Matrix, theta: sp.Matrix, report: dict | None = None) -> tuple[sp.Matrix, sp.Matrix]:
         """:func:`.regressor.base_parameters` with the samples evaluated on the ring's terms and
@@ -244,7 +247,7 @@ class RingAlgebra(ExprAlgebra):
         samples = np.array([np.concatenate([values(e) for e in col]) for col in cols])
 
         def combination(j: int, coeffs: dict[int, sp.Rational]) -> bool:
-            return all(a == self.sum(self.scale(cols[i][k], c) for i, c in coeffs.items()) for k, a in enumerate(cols[j]))
+            return all(self.equal(a, self.sum(self.scale(cols[i][k], c) for i, c in coeffs.items())) for k, a in enumerate(cols[j]))
 
         return base_parameters(Y, theta, samples, combination, report)
 
@@ -257,11 +260,13 @@ def tree_algebra(exprs: Iterable[sp.Expr], state: Sequence[sp.Symbol], extra: Se
     return ExprAlgebra(symbols)
 
 
-def algebra_for(exprs: Iterable[sp.Expr], state: Sequence[sp.Symbol], extra: Sequence[sp.Symbol], basis: str) -> ExprAlgebra:
-    """The ring algebra of ``basis`` when every expression is in it, else expression trees."""
+def algebra_for(exprs: Iterable[sp.Expr], state: Sequence[sp.Symbol], extra: Sequence[sp.Symbol], basis: str,
+                floating: bool = False) -> ExprAlgebra:
+    """The ring algebra of ``basis`` when every expression is in it, else expression trees;
+    ``floating`` (the polynomial basis only): its coefficients in double precision."""
     exprs = list(exprs)
     if basis == "polynomial":
-        ring = TrigRing.build(exprs, list(extra) + list(state))
+        ring = TrigRing.build(exprs, list(extra) + list(state), floating)
         if ring is not None:
             try:
                 for e in exprs:

@@ -28,12 +28,15 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import sympy as sp
+
 from lagrangelab.core.model.model import Model
 from lagrangelab.core.symbolic.extensions import EXTENSIONS, run_extension
 from lagrangelab.core.symbolic.fourier_ring import NotInRing
 from lagrangelab.core.symbolic.records import Derivation, DerivationChecks, Equation, Step
 from lagrangelab.core.symbolic.simplify import polynomial_basis, trig_basis
 from lagrangelab.core.symbolic.steps import COMPUTE_ORDER, Work
+from lagrangelab.core.symbolic.trig_ring import approximate_constants, single_angles
 
 __all__ = ["Derivation", "DerivationChecks", "Equation", "Step", "derive_equations", "STEP_IDS"]
 
@@ -117,7 +120,8 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
 def _derive(model: Model, on_step: Callable[[Step], None] | None, rings: bool) -> Derivation:
     d = Derivation(model=model)
     d.trig_basis = basis_of(model)
-    work = Work(d, sorted(model.mass_symbols, key=str), rings=rings)
+    floating = rings and d.trig_basis == "polynomial" and approximate_constants(_kinematics(model))
+    work = Work(d, sorted(model.mass_symbols, key=str), rings=rings, floating=floating)
     out = _InOrder(d, on_step)
     with trig_basis(d.trig_basis):
         for fn in COMPUTE_ORDER:
@@ -127,8 +131,17 @@ def _derive(model: Model, on_step: Callable[[Step], None] | None, rings: bool) -
     return d
 
 
+def _kinematics(model: Model) -> list:
+    return [e for b in model.bodies for e in [*b.com, *(b.rotation if b.rotation is not None else [])]]
+
+
 def basis_of(model: Model) -> str:
     """The trigonometric basis a model is derived in (:func:`.simplify.trig_basis`), by the
-    structure of its kinematics: "polynomial" for many single joint angles, else "fourier"."""
-    exprs = [e for b in model.bodies for e in [*b.com, *(b.rotation if b.rotation is not None else [])]]
-    return "polynomial" if polynomial_basis(exprs) else "fourier"
+    structure of its kinematics: "polynomial" for many single joint angles, or for single joint
+    angles with constants that are approximations (:func:`.trig_ring.approximate_constants`:
+    computed in floating point, which only the polynomial ring does), else "fourier"."""
+    exprs = _kinematics(model)
+    if polynomial_basis(exprs):
+        return "polynomial"
+    angles = single_angles(sp.Add(*exprs))
+    return "polynomial" if angles and approximate_constants(exprs) else "fourier"

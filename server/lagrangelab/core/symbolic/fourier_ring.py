@@ -151,6 +151,8 @@ class FourierRing:
     #: products of many elements stay small in this basis (D'Alembert's balance of the planar
     #: six-link arm, M of 721 terms, is checked identically in 0.03 s)
     exact_products = True
+    #: exact rational coefficients
+    floating = False
 
     def __init__(self, angles: Sequence[sp.Symbol], gens: Sequence[sp.Expr]) -> None:
         self.angles, self.gens = list(angles), list(gens)
@@ -479,6 +481,10 @@ class FourierRing:
     def scale(self, a: FourierPoly, r: sp.Rational) -> FourierPoly:
         """r · a for a rational r."""
         return a * r
+
+    def negligible(self, a: FourierPoly) -> bool:
+        """a = 0 (exact rationals: no term)."""
+        return not a
 
     def parts(self, a: FourierPoly, gens: Sequence[sp.Expr]) -> dict[sp.Expr, FourierPoly]:
         """:meth:`split` with the monomials as sympy expressions."""

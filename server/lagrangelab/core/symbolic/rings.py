@@ -33,6 +33,9 @@ class Ring(Protocol):
     exact_products: bool
     #: the coordinates inside sines and cosines
     angles: list[sp.Symbol]
+    #: whether coefficients are floating point (a model whose constants are approximations):
+    #: rounding residue dropped and identities decided to a tolerance (:meth:`negligible`)
+    floating: bool
 
     @property
     def zero(self) -> Any: ...
@@ -61,6 +64,10 @@ class Ring(Protocol):
         ...
 
     def diff(self, x: Any, symbol: sp.Symbol) -> Any: ...
+
+    def negligible(self, x: Any) -> bool:
+        """x = 0: no term when exact; to the ring's tolerance in floating point."""
+        ...
 
     def evaluate(self, x: Any, point: dict[sp.Expr, float]) -> tuple[float, float]:
         """(value, Σ |term|) with each generator and angle set to a float of ``point``."""

@@ -110,7 +110,7 @@ def _algebra(w: Work) -> ExprAlgebra:
     state = [*m.q, *m.qd, *m.qdd, m.t]
     if not w.rings:
         return tree_algebra(exprs, state, extra)
-    return algebra_for(exprs, state, extra, d.trig_basis)
+    return algebra_for(exprs, state, extra, d.trig_basis, w.floating)
 
 
 def generalized_forces(w: Work) -> list:

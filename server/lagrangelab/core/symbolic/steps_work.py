@@ -68,6 +68,9 @@ class Work:
     #: False: compute on expression trees even where a ring would do (the fallback of a model
     #: whose later expressions leave the ring)
     rings: bool = True
+    #: the model's constants are approximations (:func:`.trig_ring.approximate_constants`): the
+    #: ring computes in floating point
+    floating: bool = False
 
     @property
     def m(self) -> Model:

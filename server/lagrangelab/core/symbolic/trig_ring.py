@@ -18,16 +18,42 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from functools import lru_cache
+from functools import cmp_to_key, lru_cache
 from typing import Any
 
 import numpy as np
 import sympy as sp
-from sympy.polys.domains import QQ
+from sympy.polys.domains import QQ, RR
 from sympy.polys.polyerrors import CoercionFailed
 from sympy.polys.rings import PolyRing, ring
 
-__all__ = ["polynomial_form", "single_angles"]
+__all__ = ["polynomial_form", "single_angles", "approximate_constants"]
+
+#: the key Mul's flatten sorts a product's commutative factors by
+_compare_key = cmp_to_key(sp.Basic.compare)
+
+#: a model constant written with more digits than this is a rational stand-in for an irrational
+#: number (the cos and sin of an angle that is no multiple of pi/2, a normalised axis:
+#: :func:`..model.tree._cos_sin`, ``_unit``): its exact products grow to hundreds of digits while
+#: meaning no more than double precision does
+APPROXIMATE_DIGITS = 30
+#: floating point (:class:`TrigRing` with ``floating``): a term whose coefficient is below CHOP
+#: times the largest coefficient the derivation has met is rounding residue and is dropped
+CHOP = 1e-13
+#: ... and an identity holds when every coefficient of the difference is below CHECK times it
+CHECK = 1e-10
+
+
+def approximate_constants(exprs: Iterable[sp.Expr]) -> bool:
+    """Whether a rational number in ``exprs`` has a numerator or denominator of more than
+    :data:`APPROXIMATE_DIGITS` digits (the constants are approximations; exact arithmetic on them
+    buys nothing but digits)."""
+    limit = 10 ** APPROXIMATE_DIGITS
+    for e in exprs:
+        for a in sp.sympify(e).atoms(sp.Rational):
+            if abs(a.p) > limit or a.q > limit:
+                return True
+    return False
 
 
 def single_angles(expr: sp.Expr) -> list[sp.Symbol] | None:
@@ -39,8 +65,8 @@ def single_angles(expr: sp.Expr) -> list[sp.Symbol] | None:
 
 
 @lru_cache(maxsize=64)
-def _ring(names: tuple[str, ...]) -> tuple[PolyRing, tuple]:
-    R, *gens = ring(",".join(names), QQ)
+def _ring(names: tuple[str, ...], floating: bool = False) -> tuple[PolyRing, tuple]:
+    R, *gens = ring(",".join(names), RR if floating else QQ)
     return R, tuple(gens)
 
 
@@ -106,15 +132,23 @@ class TrigRing:
     """
 
     name = "polynomial ring"
+    floating = False
     #: the products J_iᵀ m_i a_i cost as much as M here (1.2 s for the six-axis arm): identities
     #: beyond M's are checked at random states
     exact_products = False
 
-    def __init__(self, angles: list[sp.Symbol], others: list[sp.Symbol]) -> None:
+    def __init__(self, angles: list[sp.Symbol], others: list[sp.Symbol], floating: bool = False) -> None:
         self.angles, self.others = angles, others
+        #: coefficients in double precision (sympy's RR), rounding residue dropped (:data:`CHOP`)
+        #: and identities decided to :data:`CHECK`, relative to :attr:`magnitude`
+        self.floating = floating
+        #: the largest |coefficient| of any element made so far (floating point only)
+        self.magnitude = 0.0
+        if floating:
+            self.name = "floating-point polynomial ring"
         n = len(angles)
         names = tuple(f"x{k}" for k in range(2 * n + len(others)))
-        self.R, gens = _ring(names)
+        self.R, gens = _ring(names, floating)
         self.sines, self.cosines = list(gens[:n]), list(gens[n:2 * n])
         self._placeholders = sp.symbols(names)
         self._to = dict(zip([*(sp.sin(a) for a in angles), *(sp.cos(a) for a in angles), *others], self._placeholders))
@@ -122,6 +156,8 @@ class TrigRing:
         self._gen_of = {s: g for s, g in zip(others, gens[2 * n:])}
         self.zero = self.R.zero
         self._meanings = self._gens_in_order()
+        self._factors: dict[tuple[int, int], sp.Expr] = {}
+        self._rank: dict[tuple[int, int], int] = {}
 
     @property
     def coefficient_generators(self) -> list[sp.Symbol]:
@@ -129,7 +165,7 @@ class TrigRing:
         return self.others
 
     @classmethod
-    def build(cls, exprs: list[sp.Expr], extra: Sequence[sp.Symbol] = ()) -> TrigRing | None:
+    def build(cls, exprs: list[sp.Expr], extra: Sequence[sp.Symbol] = (), floating: bool = False) -> TrigRing | None:
         angles: set[sp.Symbol] = set()
         symbols: set[sp.Symbol] = set(extra)
         for e in exprs:
@@ -140,14 +176,34 @@ class TrigRing:
             angles |= set(found)
             symbols |= e.free_symbols
         ordered = sorted(angles, key=str)
-        return cls(ordered, sorted(symbols - angles, key=str) + ordered)  # angles may appear bare too
+        return cls(ordered, sorted(symbols - angles, key=str) + ordered, floating)  # angles may appear bare too
 
     def to(self, expr: sp.Expr):
         """The reduced polynomial of ``expr`` (ValueError/CoercionFailed when it is none)."""
-        return _reduce(self.R.from_expr(sp.sympify(expr).xreplace(self._to)), self.sines, self.cosines)
+        return self.reduce(self.R.from_expr(sp.sympify(expr).xreplace(self._to)))
 
     def reduce(self, p):
-        return _reduce(p, self.sines, self.cosines)
+        return self._clean(_reduce(p, self.sines, self.cosines))
+
+    def _clean(self, p):
+        """In floating point: raise :attr:`magnitude` to p's largest |coefficient| and drop (in
+        place) the terms below CHOP times it, rounding residue of cancelled terms; exact: p."""
+        if not self.floating or not p:
+            return p
+        top = float(max(abs(c) for c in p.values()))
+        if top > self.magnitude:
+            self.magnitude = top
+        cut = CHOP * self.magnitude
+        for mon in [mon for mon, c in p.items() if abs(c) < cut]:
+            del p[mon]
+        return p
+
+    def negligible(self, p) -> bool:
+        """p = 0: exactly, or in floating point every coefficient below CHECK times
+        :attr:`magnitude`."""
+        if not p:
+            return True
+        return self.floating and all(abs(c) <= CHECK * self.magnitude for c in p.values())
 
     def diff(self, p, q: sp.Symbol):
         """∂p/∂q: for an angle, c ∂p/∂s − s ∂p/∂c (plus a bare q's own derivative), reduced;
@@ -167,7 +223,7 @@ class TrigRing:
         out = self.R.zero.copy()
         for x in xs:
             _accumulate(out, (x if isinstance(x, dict) else self.R(x)).items())
-        return out
+        return self._clean(out)
 
     def mul(self, a, b):
         """a · b, reduced."""
@@ -179,15 +235,32 @@ class TrigRing:
 
     def back(self, p) -> sp.Expr:
         """The expanded sympy sum of ``p``: Σ c · Π g^e built on the generators' sympy meanings
-        directly (the same canonical tree as ``p.as_expr().xreplace(...)``, without building the
-        placeholder tree and rebuilding every node of it)."""
-        gens, to_sympy = self._meanings, self.R.domain.to_sympy
+        directly, the same canonical tree as ``sp.Add(*(sp.Mul(c, *g^e)))``: each product's
+        factors are put in the order Mul's flatten would sort them (``Basic.compare``, ranked
+        once per factor, :meth:`_ranked`) and the product is made without flattening again
+        (flattening a product with a float coefficient derives its assumptions: 15x slower)."""
+        to_sympy, one = self.R.domain.to_sympy, sp.S.One
         terms = []
         for mon, coeff in p.terms():
-            factors = [to_sympy(coeff)]
-            factors += [g if e == 1 else g ** e for g, e in zip(gens, mon) if e]
-            terms.append(sp.Mul(*factors))
+            c = to_sympy(coeff)
+            factors = self._ranked([(i, e) for i, e in enumerate(mon) if e])
+            if c is not one:
+                factors.insert(0, c)
+            terms.append(one if not factors else factors[0] if len(factors) == 1 else sp.Mul._from_args(factors))
         return sp.Add(*terms)
+
+    def _ranked(self, keys: list[tuple[int, int]]) -> list[sp.Expr]:
+        """The factors g_i^e of ``keys`` (i, e) in sympy's canonical order of a product."""
+        factors, rank = self._factors, self._rank
+        if any(k not in rank for k in keys):
+            for i, e in keys:
+                g = self._meanings[i]
+                factors.setdefault((i, e), g if e == 1 else g ** e)
+            order = sorted(factors, key=lambda k: _compare_key(factors[k]))
+            rank.clear()
+            rank.update((k, r) for r, k in enumerate(order))
+        keys.sort(key=rank.__getitem__)
+        return [factors[k] for k in keys]
 
     def parts(self, p, gens: Sequence[sp.Expr]) -> dict[sp.Expr, Any]:
         """p = Σ_μ μ · p_μ with μ the monomials (sympy) in ``gens`` and p_μ free of them."""
