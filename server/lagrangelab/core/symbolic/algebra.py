@@ -54,6 +54,10 @@ from lagrangelab.core.symbolic.trig_ring import TrigRing
 
 __all__ = ["ExprAlgebra", "RingAlgebra", "algebra_for", "tree_algebra"]
 
+#: a tree equals a floating-point element at random states when they differ by less than this
+#: times the sum of the element's |terms| there
+AGREES_TOLERANCE = 1e-9
+
 class ExprAlgebra:
     """Expanded sympy sums (``trig_expand`` keeps them canonical in the Fourier basis)."""
 
@@ -184,8 +188,21 @@ class RingAlgebra(ExprAlgebra):
         return a == b or self.is_zero(a - b)
 
     def agrees(self, raw: sp.Expr, x: Any, shown: sp.Expr) -> bool:
-        """``raw`` converted into the ring equals x."""
-        return self.equal(self.to(raw), x)
+        """``raw`` converted into the ring equals x; in floating point (where expanding ``raw``
+        in the ring costs more than the rest of the step), ``raw`` evaluated at three random
+        states equals x there to 1e-9 of the size of x's terms (:data:`AGREES_TOLERANCE`)."""
+        if not self.floating:
+            return self.equal(self.to(raw), x)
+        for seed in range(3):
+            point = self.random_point(100 + seed)
+            value, size = self.evaluate(x, point)
+            try:
+                got = complex(raw.xreplace({s: sp.Float(v) for s, v in point.items()}))
+            except TypeError:  # a symbol the ring does not hold: decide it in the ring
+                return self.equal(self.to(raw), x)
+            if abs(got - value) > AGREES_TOLERANCE * max(size, 1e-300):
+                return False
+        return True
 
     def nterms(self, x: Any) -> int:
         return len(x)

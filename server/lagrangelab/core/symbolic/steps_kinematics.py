@@ -56,13 +56,17 @@ def virtual_displacements(w: Work) -> list:
     m, d = w.m, w.d
     dq = sp.Matrix([delta(s) for s in m.q])
     eqs = []
-    for b in m.bodies:
-        J = jacobian(b.com, m.q)
-        d.jacobians.append(J)
+    _angular_velocities(w)
+    if w.floating:  # the ring first, then J = ∂r/∂q in it (trees of long decimals differentiate slowly)
+        w.alg = _algebra(w)
+        d.jacobians = [_ring_jacobian(w.alg, b.com, m.q) for b in m.bodies]
+    else:
+        d.jacobians = [jacobian(b.com, m.q) for b in m.bodies]
+    for b, J in zip(m.bodies, d.jacobians):
         eqs.append(eq(f"J_{b.name}", rf"J_{{\mathrm{{{b.name}}}}}", J))
         eqs.append(eq(f"delta_r_{b.name}", rf"\delta r_{{\mathrm{{{b.name}}}}}", (J * dq).applyfunc(sp.expand), r"$\delta r = J\,\delta q$"))
-    _angular_velocities(w)
-    w.alg = _algebra(w)
+    if not w.floating:
+        w.alg = _algebra(w)
     d.algebra = w.alg.name
     return [new_step(
         "virtual_displacements", "Virtual displacements",
@@ -72,6 +76,12 @@ def virtual_displacements(w: Work) -> list:
         r"are independent even though the $\delta r_i$ are not.",
         eqs,
     )]
+
+
+def _ring_jacobian(A: ExprAlgebra, r: sp.Matrix, q: list[sp.Symbol]) -> sp.Matrix:
+    """J = ∂r/∂q computed in the algebra (its expanded form)."""
+    rows = [A.to(e) for e in r]
+    return sp.Matrix([[A.back(A.diff(x, qi)) for qi in q] for x in rows])
 
 
 def _angular_velocities(w: Work) -> None:
