@@ -348,24 +348,28 @@ def bench_spatial(arms: list[tuple[str, str, str]], repeat: int, max_seconds: fl
 
 # ---- published arms: the style of vendors' files, against pinocchio -------------------------------
 
-def published_arms() -> list[tuple[str, str, str]]:
-    """(label, URDF text as imported, the text pinocchio reads) of the published-style arms
-    (``tests/urdf_published.py``) and the arbitrary-axis 6-joint chain; pinocchio reads the
-    rounded quarter turns written back as the multiples of pi/2 the importer snapped them to."""
-    arms = [(f"published_arm({seed}, {n}{', prismatic 3' if p is not None else ''})", published_arm(seed, n, prismatic=p))
-            for seed, n, p in ((0, 6, None), (0, 7, None), (2, 7, 2))]
-    out = [(label, text, written_back(text)) for label, text in arms]
-    chain = random_chain(0, 6)
-    return [*out, ("random_chain(0, 6), arbitrary axes", chain, chain)]
+def published_arms() -> list[tuple[str, str, str, str]]:
+    """(label, URDF text as imported, the text pinocchio reads, parameters) of the published-style
+    arms (``tests/urdf_published.py``) and the arbitrary-axis chains (numeric 4 and 6 joints,
+    symbolic 4); pinocchio reads the rounded quarter turns written back as the multiples of pi/2
+    the importer snapped them to."""
+    arms = [(f"published_arm({seed}, {n}{', prismatic 3' if p is not None else ''})", published_arm(seed, n, prismatic=p), par)
+            for seed, n, p, par in ((0, 6, None, "numeric"), (0, 7, None, "numeric"), (2, 7, 2, "numeric"),
+                                    (0, 4, None, "symbolic"))]
+    out = [(label, text, written_back(text), par) for label, text, par in arms]
+    chains = [(f"random_chain(0, {n}), arbitrary axes", random_chain(0, n), par)
+              for n, par in ((4, "numeric"), (6, "numeric"), (4, "symbolic"))]
+    return [*out, *[(label, text, text, par) for label, text, par in chains]]
 
 
-def job_published(text: str, pin_text: str) -> dict[str, Any]:
-    """Wall and CPU seconds of import → load → derive (numeric parameters), and the agreement of
-    M(q) and h(q, q̇) with pinocchio on ``pin_text`` at 5 random states (relative)."""
-    ours_urdf(_WARM_URDF, "numeric")
+def job_published(text: str, pin_text: str, parameters: str = "numeric") -> dict[str, Any]:
+    """Wall and CPU seconds of import → load → derive, and the agreement of M(q) and h(q, q̇)
+    (symbolic parameters set to the file's numbers) with pinocchio on ``pin_text`` at 5 random
+    states (relative)."""
+    ours_urdf(_WARM_URDF, parameters)
     clear_cache()
     c0 = time.process_time()
-    seconds, _, d = ours_urdf(text, "numeric")
+    seconds, _, d = ours_urdf(text, parameters)
     cpu = time.process_time() - c0
     err_M, err_h = pinocchio_disagreement(pin_text, d)
     return {"seconds": seconds, "cpu": cpu, "err_M": err_M, "err_h": err_h, "algebra": d.algebra}
@@ -375,21 +379,21 @@ def bench_published(repeat: int, max_seconds: float, http: bool, only: str = "")
     """The "published arms" table: in-process seconds (wall and CPU, the machine's load printed),
     pinocchio's agreement, and over HTTP cold when ``http``."""
     load = " ".join(Path("/proc/loadavg").read_text().split()[:3]) if Path("/proc/loadavg").exists() else "?"
-    print(f"\n== published arms (numeric parameters; load average {load}): import + load + all steps")
-    print(f"{'arm':<40} {'dof':>3} {'wall s':>8} {'cpu s':>8}  pinocchio (M, h) rel.  {'HTTP cold s':>11}")
-    for label, text, pin_text in [a for a in published_arms() if only in a[0]]:
-        o = timed(job_published, (text, pin_text), repeat, max_seconds)
+    print(f"\n== published arms (load average {load}): import + load + all steps")
+    print(f"{'arm':<40} {'dof':>3} {'params':<8} {'wall s':>8} {'cpu s':>8}  pinocchio (M, h) rel.  {'HTTP cold s':>11}  algebra")
+    for label, text, pin_text, par in [a for a in published_arms() if only in a[0]]:
+        o = timed(job_published, (text, pin_text, par), repeat, max_seconds)
         dof = len(import_urdf(text, parameters="numeric")[0]["coordinates"])
         if o is None:
-            print(f"{label:<40} {dof:>3} {'timeout':>8}", flush=True)
+            print(f"{label:<40} {dof:>3} {par:<8} {'timeout':>8}", flush=True)
             continue
         ok = "OK" if max(o["err_M"], o["err_h"]) < TOLERANCE else "DIFFERENT"
         cold = "-"
         if http:
-            out = http_cold(text, "numeric", max_seconds)
+            out = http_cold(text, par, max_seconds)
             cold = out if isinstance(out, str) else f"{sum(out):.1f}{'' if sum(out) < 30 else ' (over 30)'}"
-        print(f"{label:<40} {dof:>3} {o['seconds']:8.2f} {o['cpu']:8.2f}  {o['err_M']:.0e}, {o['err_h']:.0e} {ok:<9} {cold:>11}",
-              flush=True)
+        print(f"{label:<40} {dof:>3} {par:<8} {o['seconds']:8.2f} {o['cpu']:8.2f}  {o['err_M']:.0e}, {o['err_h']:.0e} {ok:<9} {cold:>11}"
+              f"  {o['algebra']}", flush=True)
 
 
 # ---- over HTTP --------------------------------------------------------------------------------

@@ -36,6 +36,7 @@ from lagrangelab.core.symbolic.fourier_ring import NotInRing
 from lagrangelab.core.symbolic.records import Derivation, DerivationChecks, Equation, Step
 from lagrangelab.core.symbolic.simplify import polynomial_basis, trig_basis
 from lagrangelab.core.symbolic.steps import COMPUTE_ORDER, Work
+from lagrangelab.core.symbolic.steps_work import floating_point_note
 from lagrangelab.core.symbolic.trig_ring import approximate_constants, single_angles
 
 __all__ = ["Derivation", "DerivationChecks", "Equation", "Step", "derive_equations", "STEP_IDS"]
@@ -78,6 +79,8 @@ def _run(fn: Callable[..., list[Step]], arg: Any, out: _InOrder) -> None:
     """Run one step function and pass on its steps with the time it took."""
     t0 = time.perf_counter()
     steps = fn(arg)
+    if isinstance(arg, Work):
+        steps = [floating_point_note(arg, st) for st in steps]
     out.add(steps, time.perf_counter() - t0)
 
 

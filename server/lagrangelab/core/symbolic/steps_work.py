@@ -4,18 +4,20 @@ step's records."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
 import sympy as sp
 
 from lagrangelab.core.model.model import Model
-from lagrangelab.core.symbolic.algebra import ExprAlgebra
+from lagrangelab.core.symbolic.algebra import AGREES_TOLERANCE, ExprAlgebra
 from lagrangelab.core.symbolic.records import Derivation, Equation, Step
 from lagrangelab.core.symbolic.simplify import (
     display,
     textbook,
 )
+from lagrangelab.core.symbolic.trig_ring import APPROXIMATE_DIGITS, CHECK, CHOP
 
 #: an element of the derivation's algebra (a ring element, or an expanded sympy sum)
 El = Any
@@ -117,3 +119,26 @@ def tex_name(name: str) -> str:
 def delta(sym: sp.Symbol) -> sp.Symbol:
     """δq for a coordinate q (the virtual displacement's symbol)."""
     return sp.Symbol(f"delta_{sym}", real=True)
+
+
+def floating_point_note(w: Work, st: Step) -> Step:
+    """``st`` with what it computed in floating point said, when the derivation's algebra is the
+    floating-point ring (:attr:`.trig_ring.TrigRing.floating`): the first step that uses it says
+    why and to which tolerances, the later ones refer to it."""
+    if not w.alg.floating or st.id == "kinematics":
+        return st
+    if st.id == "virtual_displacements":
+        note = (
+            r" This model's constant rotations are approximations: the cosines and sines of its "
+            r"angles that are no multiple of $\pi/2$, and its axes of irrational length, are written "
+            rf"as rationals of more than {APPROXIMATE_DIGITS} digits, so the kinematics above is exact "
+            r"only for those stand-ins. From here on every step computes in double-precision floating "
+            r"point (polynomials in $\sin q_i$, $\cos q_i$ with float coefficients, $\sin^2 q_i$ "
+            rf"reduced to $1 - \cos^2 q_i$): a term below {CHOP:g} of the largest coefficient met is "
+            rf"dropped as rounding residue, each identity is checked to {CHECK:g} of it, and the "
+            rf"kinetic energy from the velocities is compared with $\tfrac12\dot q^\top M\dot q$ at "
+            rf"three random states to {AGREES_TOLERANCE:g} relative. Nothing is left unexpanded; the "
+            r"displayed numbers are rounded.")
+    else:
+        note = r" (Computed in floating point, as said under Virtual displacements.)"
+    return dataclasses.replace(st, text=st.text + note)
