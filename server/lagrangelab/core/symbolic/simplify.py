@@ -354,7 +354,10 @@ def rational_content(coeffs: Sequence[sp.Rational]) -> sp.Rational:
     """The number factored out of a sum with these coefficients, as ``factor_terms`` does:
     gcd of numerators over lcm of denominators, negative when every coefficient is; the
     denominator is left inside when that leaves some term an integer coefficient
-    (``-2*(x/3 + 2*y)``, but ``(x + 2*y)/3``)."""
+    (``-2*(x/3 + 2*y)``, but ``(x + 2*y)/3``). Floating-point coefficients have no content
+    but their common sign (1 or −1)."""
+    if not all(c.is_Rational for c in coeffs):
+        return sp.Integer(-1 if all(c < 0 for c in coeffs) else 1)
     nums = [abs(int(c.p)) for c in coeffs]
     dens = [int(c.q) for c in coeffs]
     g, lcm = math.gcd(*nums), math.lcm(*dens)
