@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 import sympy as sp
-from sympy.polys.domains import QQ, RR
+from sympy.polys.domains import QQ
+from sympy.polys.domains.realfield import RealField
 from sympy.polys.polyerrors import CoercionFailed
 from sympy.polys.rings import PolyRing, ring
 
@@ -64,9 +65,48 @@ def single_angles(expr: sp.Expr) -> list[sp.Symbol] | None:
     return sorted(args, key=str)
 
 
+class _Doubles(RealField):
+    """sympy's real field with Python floats (IEEE double) as its elements: its own elements are
+    mpmath numbers of the same precision, whose arithmetic is ten times slower."""
+
+    def __init__(self) -> None:
+        super().__init__(53)
+        self.dtype = float  # type: ignore[assignment]
+        self.zero, self.one = 0.0, 1.0  # type: ignore[assignment]
+
+    def new(self, x: Any) -> float:  # type: ignore[override]
+        return float(x)
+
+    __call__ = new  # type: ignore[assignment]
+
+    def from_sympy(self, e: Any) -> float:  # type: ignore[override]
+        return float(e)
+
+    def to_sympy(self, e: Any) -> sp.Float:  # type: ignore[override]
+        return sp.Float(e)
+
+    def convert(self, e: Any, base: Any = None) -> float:  # type: ignore[override]
+        return e if type(e) is float else float(e)
+
+    def of_type(self, e: Any) -> bool:  # type: ignore[override]
+        return type(e) is float
+
+    def is_zero(self, e: Any) -> bool:  # type: ignore[override]
+        return e == 0
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _Doubles)
+
+    def __hash__(self) -> int:
+        return hash("_Doubles")
+
+
+_DOUBLES = _Doubles()
+
+
 @lru_cache(maxsize=64)
 def _ring(names: tuple[str, ...], floating: bool = False) -> tuple[PolyRing, tuple]:
-    R, *gens = ring(",".join(names), RR if floating else QQ)
+    R, *gens = ring(",".join(names), _DOUBLES if floating else QQ)
     return R, tuple(gens)
 
 
@@ -139,7 +179,7 @@ class TrigRing:
 
     def __init__(self, angles: list[sp.Symbol], others: list[sp.Symbol], floating: bool = False) -> None:
         self.angles, self.others = angles, others
-        #: coefficients in double precision (sympy's RR), rounding residue dropped (:data:`CHOP`)
+        #: coefficients in double precision (Python floats), rounding residue dropped (:data:`CHOP`)
         #: and identities decided to :data:`CHECK`, relative to :attr:`magnitude`
         self.floating = floating
         #: the largest |coefficient| of any element made so far (floating point only)
