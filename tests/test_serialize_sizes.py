@@ -38,6 +38,11 @@ def _arm() -> tuple[object, dict]:
     return _ARM
 
 
+def _doubles(e: sp.Expr) -> sp.Expr:
+    """``e`` with each float read as the IEEE double it denotes (its text has 17 digits)."""
+    return e.xreplace({f: sp.Float(float(f)) for f in e.atoms(sp.Float)})
+
+
 def _expressions(js: dict) -> list[dict]:
     out = [js[k] for k in ("kinetic_energy", "potential_energy", "lagrangian", "mass_matrix", "coriolis_matrix", "gravity_vector")]
     out += js["equations"] + js["christoffel"]["latex"]
@@ -73,7 +78,8 @@ def test_a_spatial_arm_has_big_entries_summarised_and_nothing_dropped() -> None:
             entry = M["entries"][i][j]
             exact = d.mass_matrix[i, j]
             assert entry["latex"] == pr.latex(exact)  # the entry's own LaTeX, rounded for display
-            assert sp.sympify(M["sympy"][i][j], locals=names) == exact  # the exact value, fractions and all
+            # the exact value, fractions and all; a floating-point derivation's doubles as such
+            assert _doubles(sp.sympify(M["sympy"][i][j], locals=names)) == _doubles(exact)
             assert entry["size"]["terms"] == len(sp.Add.make_args(exact))
             assert entry["size"]["sympy_chars"] == len(M["sympy"][i][j])
             assert ("summary" in entry) == (entry["size"]["latex_chars"] > SUMMARY_LATEX_CHARS)

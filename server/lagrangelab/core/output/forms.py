@@ -141,7 +141,7 @@ class _Scan:
     def __init__(self, expr: sp.Basic) -> None:
         symbols: set[sp.Basic] = set()
         functions: dict[str, set[sp.Basic]] = {}
-        long: set[sp.Rational] = set()
+        long: set[sp.Number] = set()
         stack, seen = [expr], set()
         while stack:
             e = stack.pop()
@@ -150,6 +150,8 @@ class _Scan:
             elif e.is_Rational:
                 if e.q > _LONG_DENOMINATOR:
                     long.add(e)
+            elif e.is_Float:  # a floating-point derivation's coefficients (15 digits)
+                long.add(e)
             elif not e.is_Atom and e not in seen:
                 seen.add(e)
                 if isinstance(e, sp.Function):

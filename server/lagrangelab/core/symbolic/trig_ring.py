@@ -83,7 +83,8 @@ class _Doubles(RealField):
         return float(e)
 
     def to_sympy(self, e: Any) -> sp.Float:  # type: ignore[override]
-        return sp.Float(e)
+        """A sympy Float of 17 significant digits: its text reads back as the same double."""
+        return sp.Float(e, 17)
 
     def convert(self, e: Any, base: Any = None) -> float:  # type: ignore[override]
         return e if type(e) is float else float(e)
