@@ -76,6 +76,12 @@ class _MemoLatex(_Memo, LatexPrinter):
                 return terms
         return super()._as_ordered_terms(expr, order=order)
 
+    def _print_Float(self, expr: Any) -> str:
+        """A float to :data:`ROUNDED_DIGITS` significant digits: the decimals of long fractions
+        are made so (:meth:`Printers.shown`), a floating-point derivation's coefficients are
+        printed so (its sympy text keeps all their digits)."""
+        return super()._print_Float(sp.Float(expr, ROUNDED_DIGITS))
+
     def _print_Add(self, expr: Any, order: Any = None) -> str:
         """sympy's ``LatexPrinter._print_Add`` with the minus signs' work memoised."""
         tex = ""
@@ -136,12 +142,13 @@ class _Scan:
     symbols, the symbols in the arguments of each function, and the exact fractions too long
     to show."""
 
-    __slots__ = ("functions", "long", "symbols")
+    __slots__ = ("floats", "functions", "long", "symbols")
 
     def __init__(self, expr: sp.Basic) -> None:
         symbols: set[sp.Basic] = set()
         functions: dict[str, set[sp.Basic]] = {}
-        long: set[sp.Number] = set()
+        long: set[sp.Rational] = set()
+        floats = False
         stack, seen = [expr], set()
         while stack:
             e = stack.pop()
@@ -150,14 +157,14 @@ class _Scan:
             elif e.is_Rational:
                 if e.q > _LONG_DENOMINATOR:
                     long.add(e)
-            elif e.is_Float:  # a floating-point derivation's coefficients (15 digits)
-                long.add(e)
+            elif e.is_Float:  # a floating-point derivation's coefficients: printed rounded
+                floats = True
             elif not e.is_Atom and e not in seen:
                 seen.add(e)
                 if isinstance(e, sp.Function):
                     functions.setdefault(type(e).__name__, set()).update(e.free_symbols)
                 stack.extend(e.args)
-        self.symbols, self.functions, self.long = symbols, functions, long
+        self.symbols, self.functions, self.long, self.floats = symbols, functions, long, floats
 
 
 class Printers:
@@ -209,9 +216,10 @@ class Printers:
             return value, False
         hit = self._shown.get(value)
         if hit is None:
-            long = self.scan(value).long
+            scan = self.scan(value)
+            long = scan.long
             shown = _rounded(value, {r: sp.Float(r, ROUNDED_DIGITS) for r in long}) if long else value
-            hit = self._shown[value] = (shown, bool(long))
+            hit = self._shown[value] = (shown, bool(long) or scan.floats)
         return hit
 
     def role(self, name: str) -> str:
