@@ -15,7 +15,6 @@ minute loaded) against the server's 5 s, the two-link arm that must finish deriv
 
 from __future__ import annotations
 
-import contextlib
 import json
 import pickle
 import threading
@@ -332,10 +331,6 @@ def test_a_builtin_is_derived_under_its_own_time_limit() -> None:
         def run(self, fn, args=(), *, timeout_s=None, on_message=None):
             seen.append(timeout_s)
             return fn(WorkerContext(None), *args)  # a worker's context, no pipe (nothing is streamed)
-
-        @contextlib.contextmanager
-        def spare(self):
-            yield None  # (no second worker: the answer is printed where it is derived)
 
     svc = build_service(config.Settings(builtin_derive_timeout_s=123.0))
     svc.use_pool(RecordingPool())

@@ -37,7 +37,6 @@ from typing import Any
 
 from lagrangelab.app.lru import LRU
 from lagrangelab.app.newton_euler import NewtonEulerAnswers
-from lagrangelab.app.step_printing import derive_and_print
 from lagrangelab.app.workers import WorkerPool, check_job, derive_job, display_job
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.builtin import builtin_data, builtin_ids, planar_arm, workbench_model
@@ -303,16 +302,11 @@ class ModelService:
 
         timeout_s = self.builtin_timeout_s if limits is None else None  # limits None: a built-in
         validated = pickle.dumps(model, protocol=pickle.HIGHEST_PROTOCOL)
-        done = None if on_step_json is not None else derive_and_print(pool, derive_job, key, validated, detail, timeout_s, on_step)
-        if done is None:  # (streamed JSON: the deriving worker prints each step as it sends it)
-            done = pool.run(derive_job, (key, validated, stream, detail), timeout_s=timeout_s, on_message=forward)
-        text, blob, work = done
+        text, blob, work = pool.run(derive_job, (key, validated, stream, detail), timeout_s=timeout_s, on_message=forward)
         for name, k in work.items():
             self._count(name, k)
-        self._blobs.put(key, blob)
-        if text is None:  # the printing worker failed: printed where the derivation is
-            text = self._display(key, detail, None)
         self._texts(detail).put(key, text)
+        self._blobs.put(key, blob)
 
     def _text(self, key: str, detail: str) -> bytes:
         """The answer's text with ``detail`` of the derived ``key``: cached, or printed once

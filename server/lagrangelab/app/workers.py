@@ -40,7 +40,7 @@ import sys
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -52,7 +52,7 @@ log = logging.getLogger("lagrangelab.app.workers")
 
 #: Modules the forkserver imports once, so that every forked worker starts warm.
 PRELOAD = ["lagrangelab.app.workers", "lagrangelab.core.symbolic.derivation", "lagrangelab.core.output.outline",
-           "lagrangelab.core.symbolic.check", "lagrangelab.app.step_printing", "lagrangelab.app.warmup"]
+           "lagrangelab.core.symbolic.check", "lagrangelab.app.warmup"]
 
 #: Environment of the worker processes: one BLAS thread (less address space, no
 #: oversubscription of a small machine) and a fixed hash seed, so that every replica prints
@@ -177,7 +177,7 @@ def _report_and_exit(conn: Any, message: tuple) -> None:
 
 
 def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str, ...],
-               detail: str = "full", printed: bool = True) -> tuple[bytes, bytes, dict[str, int]]:
+               detail: str = "full") -> tuple[bytes, bytes, dict[str, int]]:
     """Derive a model in the worker: ``(answer, derivation, work)``.
 
     ``model`` is the pickled :class:`~lagrangelab.core.model.model.Model` the server has
@@ -195,8 +195,6 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
     server-sent events; in an outline, the step's outline).
     Everything a model's structure calls for (its speeds, a floating planar body's commentary)
     is part of the derivation itself, so nothing needs to travel with the job.
-    ``printed`` False: the answer is printed elsewhere (``app/step_printing.py``: another
-    worker, from the streamed steps); ``answer`` is then empty.
     """
     from lagrangelab.core.output.outline import Display
     from lagrangelab.core.output.serialize import Printers
@@ -213,7 +211,7 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
 
     display.derivation = d = derive_equations(loaded, on_step=on_step if stream else None)
     worker.keep(key, display)
-    text = display.text(detail) if printed else b""
+    text = display.text(detail)
     return text, pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL), dict(display.work) | {"pickled": 1}
 
 
@@ -364,23 +362,6 @@ class WorkerPool:
             raise error
         return result
 
-    @contextlib.contextmanager
-    def spare(self) -> Iterator[_Lease | None]:
-        """A worker of this pool for the caller's own sequence of jobs (:meth:`_Lease.run`), taken
-        only when another worker is idle too (the one a :meth:`run` of the caller gets); None when
-        not (nothing waits). Given back, or replaced if its last job broke it, on exit."""
-        self.start()
-        with self._cond:
-            worker = self._idle.pop() if len(self._idle) >= 2 and not self._closed else None
-        if worker is None:
-            yield None
-            return
-        lease = _Lease(self, worker)
-        try:
-            yield lease
-        finally:
-            self._release(worker, lease.healthy)
-
     def _acquire(self, deadline: float, limit: float) -> _Worker:
         with self._cond:
             if self._closed:
@@ -479,33 +460,6 @@ class WorkerPool:
             self._all.append(replacement)
             self._idle.append(replacement)
             self._cond.notify()
-
-
-class _Lease:
-    """One worker of a pool held for a sequence of jobs (:meth:`WorkerPool.spare`)."""
-
-    def __init__(self, pool: WorkerPool, worker: _Worker) -> None:
-        self._pool, self._worker = pool, worker
-        #: False once a job broke the worker (timed out, ran out of memory, died)
-        self.healthy = True
-
-    def run(self, fn: Callable[..., Any], args: tuple = ()) -> Any:
-        """:meth:`WorkerPool.run` on this worker (the pool's time limit); after a job broke it,
-        every later one is refused (``timeout``, transient)."""
-        if not self.healthy:
-            raise _transient(ModelError("timeout", "The helper worker stopped.", "model"))
-        limit = self._pool.timeout_s
-        self._pool.stats["jobs"] += 1
-        self._worker.jobs += 1
-        try:
-            self._worker.conn.send((fn, args))
-        except (OSError, ValueError):
-            self.healthy = False
-            raise _transient(ModelError("timeout", "The helper worker stopped.", "model")) from None
-        result, error, self.healthy = self._pool._wait(self._worker, time.monotonic() + limit, limit, None)
-        if error is not None:
-            raise error
-        return result
 
 
 def _await_ready(worker: _Worker, timeout_s: float) -> None:
