@@ -3,10 +3,13 @@
 Two kinds of body leave the app:
 
 * the same bytes over and over: a cached derivation (``POST /api/derive``), the rendered course
-  and lesson pages. :func:`cached_response` gzips such a body once (level 9: the smallest) and
-  keeps the result beside it (:class:`GzipOnce`), so the fiftieth student of a lesson costs a
+  and lesson pages. :func:`cached_response` gzips such a body once (level 6, :data:`ONCE_LEVEL`)
+  and keeps the result beside it (:class:`GzipOnce`), so the fiftieth student of a lesson costs a
   dictionary lookup instead of a compression (a two-link arm's derivation, 47 kB, took 1.1 ms to
-  gzip at level 5 on every request: more than the rest of its request);
+  gzip at level 5 on every request: more than the rest of its request). The first of them waits
+  for that compression: level 9 made the six-axis arm's 4.7 MB answer 180 kB in 91 ms, level 6
+  makes it 195 kB in 26 ms (planar n = 5, 1.4 MB: 66 kB in 27 ms, 73 kB in 9 ms), a tenth of
+  its cold derive spent on 8 % fewer bytes;
 * answers made for one request (a simulation, an evaluation): :class:`QuickGzip` compresses
   them at level 1 (a 25 kB simulation: 0.28 ms and 10.1 kB, where level 5 took 0.88 ms for 9.6 kB).
 
@@ -23,10 +26,12 @@ from starlette.middleware.gzip import GZipMiddleware
 from starlette.requests import Request
 from starlette.responses import Response
 
-__all__ = ["GZIP_MIN_BYTES", "GzipOnce", "QuickGzip", "accepts_gzip", "cached_response"]
+__all__ = ["GZIP_MIN_BYTES", "ONCE_LEVEL", "GzipOnce", "QuickGzip", "accepts_gzip", "cached_response"]
 
 #: bodies shorter than this are sent as they are (the gzip header and a round trip cost more)
 GZIP_MIN_BYTES = 1024
+#: the gzip level of the bodies compressed once (the first request waits for it: see above)
+ONCE_LEVEL = 6
 
 
 class GzipOnce:
@@ -44,7 +49,7 @@ class GzipOnce:
     def __call__(self, body: bytes) -> bytes:
         hit = self._cache.get(body)
         if hit is None:
-            hit = gzip.compress(body, compresslevel=9, mtime=0)
+            hit = gzip.compress(body, compresslevel=ONCE_LEVEL, mtime=0)
             with self._lock:
                 if len(self._cache) >= self.limit:
                     self._cache.clear()
