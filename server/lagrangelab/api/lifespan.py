@@ -2,9 +2,7 @@
 
 At start-up :func:`lifespan` migrates the class database (``app.state.classes``; a database it
 cannot reach stops the start), widens the thread pool the sync routes run in, starts the worker
-pool (``settings.workers`` processes; none for 0) and hands it to ``app.state.service``, validates
-a one-joint arm (:meth:`~lagrangelab.app.service.ModelService.warm_validation`: the first posted
-model does not wait for sympy's lazy imports), and,
+pool (``settings.workers`` processes; none for 0) and hands it to ``app.state.service``, and,
 when ``settings.warm_builtins`` is set, derives in one background thread (readiness does not wait
 for it) the built-ins and then every model a lesson block derives (its ``model``: a built-in id or
 a model file's data, such as lesson 8's ``box-zyx.json``), so that the first visitor of a lesson
@@ -49,7 +47,6 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     await asyncio.to_thread(app.state.classes.start)
     _widen_thread_pool(settings)
     pool = app.state.worker_pool = await _start_pool(settings, service)
-    await asyncio.to_thread(service.warm_validation)  # (the first posted model's lazy imports)
     if settings.warm_builtins:
         threading.Thread(target=_warm, args=(service, app.state.lessons, app.state.warmed), daemon=True,
                          name="lagrangelab-warm").start()

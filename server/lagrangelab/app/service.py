@@ -39,7 +39,7 @@ from lagrangelab.app.lru import LRU
 from lagrangelab.app.newton_euler import NewtonEulerAnswers
 from lagrangelab.app.workers import WorkerPool, check_job, derive_job, display_job
 from lagrangelab.core.errors import ModelError
-from lagrangelab.core.model.builtin import builtin_data, builtin_ids, planar_arm, workbench_model
+from lagrangelab.core.model.builtin import builtin_data, builtin_ids, workbench_model
 from lagrangelab.core.model.model import (
     DEFAULT_MODEL_LIMITS,
     Model,
@@ -123,16 +123,6 @@ class ModelService:
         assert raw_key is not None
         self._models.put(raw_key, out)
         return out
-
-    def warm_validation(self) -> float:
-        """Validate a one-joint arm (seconds taken), so that the first model posted to this
-        process does not pay the validation's first uses: sympy imports ``sympy.tensor`` (and
-        with it ``sympy.combinatorics``) at the first sum it flattens, 0.12 s of a two-link arm's
-        first validation, 0.15 s, where later ones take 2-6 ms. The workers do the same in their
-        fork server (``app/warmup.py``). Nothing is cached: the arm is not a built-in."""
-        t0 = time.perf_counter()
-        load_model(planar_arm(1), self.limits)
-        return time.perf_counter() - t0
 
     def _loaded(self, spec: Any) -> tuple[str, Model] | None:
         """The cached (key, model) of ``spec`` if it was loaded before; never parses anything."""
