@@ -1,0 +1,107 @@
+"""Benchmark: a cold ``POST /api/derive`` of two checkouts, interleaved, with its CPU.
+
+For each model (``bench/derive_http.py``'s cases: ``planar_<n>`` or a built-in id) and each
+round: the derivation in process (``derive_http.in_process``: a fresh process, a warm-up, sympy's
+cache cleared), then one cold POST on a new server of each checkout (``bench/derive.py``'s
+``_Server``, run from that checkout with its own ``PYTHONPATH``, so its workers run its code), the
+order of the two swapped every round. Printed per model: medians of the wall-clock seconds, the
+ratio to the in-process derivation, and the request's CPU seconds from ``/proc`` (the server
+process, all its threads, and the worker processes; 10 ms ticks). The connection is opened
+(``GET /api/health``) before the timed request.
+
+    .venv/bin/python bench/derive_ab.py BEFORE_TREE AFTER_TREE [--rounds 3] [--cases planar_2,planar_5,six_axis_arm]
+
+A tree is a checkout's root (``git worktree add`` or ``git archive REV | tar -x -C DIR``). On a
+loaded machine read the CPU columns, not the wall-clock ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+TICK = os.sysconf("SC_CLK_TCK")
+DEFAULT_CASES = "planar_2,planar_3,planar_4,planar_5,double_pendulum,pan_tilt,elbow_arm"
+
+
+def _cpu_s(pid: int | str = "self") -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / TICK
+
+
+def _one(tree: str, case: str, what: str) -> None:
+    """In a child process run from ``tree``: print one measurement as JSON."""
+    sys.path[:0] = [f"{tree}/server", f"{tree}/bench"]
+    import derive_http
+
+    if what == "in_process":
+        print(json.dumps(derive_http.in_process(case)))
+        return
+    import httpx
+    from derive import _Server
+
+    server = _Server(300.0)
+    with server as base, httpx.Client(base_url=base, timeout=900) as client:
+        client.get("/api/health").raise_for_status()
+        pids = server.server.config.app.state.worker_pool.pids
+        c0, w0, t0 = _cpu_s(), sum(_cpu_s(p) for p in pids), time.perf_counter()
+        r = client.post("/api/derive", json={"model": derive_http._model(case)})
+        wall = time.perf_counter() - t0
+        c1, w1 = _cpu_s(), sum(_cpu_s(p) for p in pids)
+        r.raise_for_status()
+    print(json.dumps({"post_s": wall, "server_cpu_s": c1 - c0, "worker_cpu_s": w1 - w0, "bytes": len(r.content)}))
+
+
+def _run(tree: str, case: str, what: str) -> dict[str, Any]:
+    env = dict(os.environ, PYTHONPATH=f"{tree}/server")
+    out = subprocess.run([sys.executable, __file__, "--one", tree, case, what], capture_output=True, text=True,
+                         env=env, cwd=tree, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("trees", nargs="*", help="two checkouts: before, after")
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--cases", default=DEFAULT_CASES)
+    parser.add_argument("--one", nargs=3, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.one:
+        _one(*args.one)
+        return
+    if len(args.trees) != 2:
+        parser.error("give two checkouts: before, after")
+    trees = [str(Path(t).resolve()) for t in args.trees]
+    cases = args.cases.split(",")
+    print(f"before {trees[0]}, after {trees[1]}; load average {os.getloadavg()[0]:.1f}", flush=True)
+    runs: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in range(args.rounds):
+        for case in cases:
+            runs.setdefault((case, "derive"), []).append(_run(trees[1], case, "in_process"))
+            for side in (("before", "after") if r % 2 == 0 else ("after", "before")):
+                tree = trees[0] if side == "before" else trees[1]
+                runs.setdefault((case, side), []).append(_run(tree, case, "post"))
+        print(f"round {r + 1} done, load average {os.getloadavg()[0]:.1f}", flush=True)
+    print(f"{'model':<16} {'derive s':>8} {'+json s':>8} {'POST s before/after':>20} {'POST/d before/after':>20} "
+          f"{'CPU s (server+workers) before/after':>36}")
+    for case in cases:
+        d = statistics.median(x["derive_s"] for x in runs[(case, "derive")])
+        j = statistics.median(x["json_s"] for x in runs[(case, "derive")])
+        post = {s: statistics.median(x["post_s"] for x in runs[(case, s)]) for s in ("before", "after")}
+        cpu = {s: (statistics.median(x["server_cpu_s"] for x in runs[(case, s)]),
+                   statistics.median(x["worker_cpu_s"] for x in runs[(case, s)])) for s in ("before", "after")}
+        print(f"{case:<16} {d:8.3f} {j:8.3f} {post['before']:9.3f} / {post['after']:<8.3f} "
+              f"{post['before'] / d:9.2f} / {post['after'] / d:<8.2f} "
+              f"{cpu['before'][0]:.2f} + {cpu['before'][1]:.2f} / {cpu['after'][0]:.2f} + {cpu['after'][1]:.2f}")
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
