@@ -11,7 +11,9 @@ from __future__ import annotations
 import json
 import re
 
+import anyio
 import httpx
+from starlette.staticfiles import StaticFiles
 
 from classroom import new_class, signed_in
 from lagrangelab.api.app import create_app
@@ -63,6 +65,40 @@ def test_a_lesson_page_names_hashed_assets_cached_for_a_year(client):
         r = client.get(url)
         assert r.status_code == 200, url
         assert r.headers["cache-control"] == IMMUTABLE, url
+
+
+def test_hashed_assets_come_from_memory_gzipped_once(client, monkeypatch):
+    """A current-version file is read and gzipped once (api/assets.py: AssetMemory), then sent
+    from memory: the same bytes as the file on disk, gzipped for a client that takes it, cached for
+    a year, a 304 for its ETag; fonts are sent as they are (woff2 is compressed already)."""
+    from lagrangelab.api import assets
+    from lagrangelab.app.resources import web_dir
+
+    loads: list[str] = []
+    load = assets._load
+    monkeypatch.setattr(assets, "_load", lambda full_path: loads.append(full_path) or load(full_path))
+    version = asset_version()
+    urls = {f"/static/v/{version}/js/lesson.js": "js/lesson.js",
+            f"/static/vendor/katex/katex.min.js?v={version}": "vendor/katex/katex.min.js",
+            f"/static/vendor/katex/fonts/KaTeX_Main-Regular.woff2?v={version}": "vendor/katex/fonts/KaTeX_Main-Regular.woff2"}
+    for url, file in urls.items():
+        on_disk = (web_dir() / file).read_bytes()
+        for _ in range(3):
+            r = client.get(url, headers=GZIP)
+            assert r.status_code == 200 and r.content == on_disk, url  # (httpx decodes the gzip)
+            assert r.headers["cache-control"] == IMMUTABLE, url
+            assert r.headers.get("content-encoding") == (None if file.endswith(".woff2") else "gzip"), url
+        plain = client.get(url, headers={"Accept-Encoding": "identity"})
+        assert plain.content == on_disk and "content-encoding" not in plain.headers, url
+        again = client.get(url, headers={"If-None-Match": plain.headers["etag"]})
+        assert again.status_code == 304, url
+    assert len(loads) == len(set(loads))  # each read at most once (the app may have sent it before)
+    memory, static = assets.AssetMemory(), StaticFiles(directory=web_dir())
+    for path in ("js/./lesson.js", "js/../js/lesson.js", "/etc/passwd", "../pyproject.toml", "js", "js/no-such.js"):
+        assert anyio.run(memory.get, static, path) is None, path  # StaticFiles answers these; none is kept
+    assert anyio.run(memory.get, static, "js/lesson.js").body == (web_dir() / "js/lesson.js").read_bytes()
+    assert client.get(f"/static/v/{version}/../pyproject.toml").status_code == 404
+    assert client.get(f"/static/v/{version}/js").status_code == 404  # a folder is no asset
 
 
 def test_plain_and_stale_static_urls_still_work_and_revalidate(client):

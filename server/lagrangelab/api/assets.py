@@ -12,22 +12,34 @@ A URL with the current version is answered with ``Cache-Control: public, max-age
 immutable`` (its content cannot change while the version stays); every other ``/static/…`` URL,
 including an old version's, is answered with ``no-cache`` and the ETag StaticFiles already sends,
 so a browser revalidates it. The un-hashed URLs keep working.
+
+A file asked for by a current-version URL is read once and kept in memory with its gzip made
+once (:class:`AssetMemory`): its content cannot change while the version stays, and a lesson
+page asks for twenty such files at once, each of which cost 7-10 ms through ``StaticFiles``
+(a file lookup and a read in worker threads, a level-1 gzip per request) on the shared box.
 """
 
 from __future__ import annotations
 
+import gzip
 import hashlib
+import posixpath
+import stat
+from dataclasses import dataclass
 from functools import cache
+from mimetypes import guess_type
 from pathlib import Path
 from urllib.parse import parse_qs
 
+import anyio.to_thread
+from starlette.datastructures import Headers
 from starlette.responses import Response
 from starlette.staticfiles import StaticFiles
 from starlette.types import Scope
 
 from lagrangelab.app.resources import web_dir
 
-__all__ = ["IMMUTABLE", "VersionedStatic", "asset_version", "versioned"]
+__all__ = ["IMMUTABLE", "AssetMemory", "VersionedStatic", "asset_version", "versioned"]
 
 IMMUTABLE = "public, max-age=31536000, immutable"
 REVALIDATE = "no-cache"
@@ -52,14 +64,73 @@ def versioned(root: str, path: str, *, folder: bool = False) -> str:
     return f"{root}/static/{path}?v={asset_version()}"
 
 
+#: media types worth gzipping (fonts and raster images are compressed already)
+_COMPRESSIBLE = ("text/", "image/svg+xml", "application/json", "application/javascript")
+_GZIP_MIN_BYTES = 1024  # as api/compression.py's GZIP_MIN_BYTES (not imported: no cycle)
+
+
+@dataclass(frozen=True)
+class _Asset:
+    body: bytes
+    gzipped: bytes | None  #: made once (level 9), when the type compresses and the body is 1 kB or more
+    media_type: str
+    etag: str
+
+    def response(self, scope: Scope) -> Response:
+        headers = {"cache-control": IMMUTABLE, "etag": self.etag}
+        if self.gzipped is not None:
+            headers["vary"] = "Accept-Encoding"
+        request = Headers(scope=scope)
+        if request.get("if-none-match") == self.etag:
+            return Response(status_code=304, headers=headers)
+        if self.gzipped is not None and "gzip" in request.get("accept-encoding", ""):
+            headers["content-encoding"] = "gzip"  # (QuickGzip passes it on as it is)
+            return Response(self.gzipped, media_type=self.media_type, headers=headers)
+        return Response(self.body, media_type=self.media_type, headers=headers)
+
+
+def _load(full_path: str) -> _Asset:
+    body = Path(full_path).read_bytes()
+    media_type = guess_type(full_path)[0] or "text/plain"
+    squeeze = len(body) >= _GZIP_MIN_BYTES and media_type.startswith(_COMPRESSIBLE)
+    return _Asset(body, gzip.compress(body, compresslevel=9, mtime=0) if squeeze else None, media_type,
+                  f'"{hashlib.sha256(body).hexdigest()[:16]}"')
+
+
+class AssetMemory:
+    """The files of ``web/`` asked for by current-version URLs, each read (and gzipped) once.
+
+    Only a file that exists is kept, under its normalised path, so the memory holds at most
+    ``web/`` itself (3 MB); a path that is not normalised (``js/./x.js``) is not kept."""
+
+    def __init__(self) -> None:
+        self._assets: dict[str, _Asset] = {}
+
+    async def get(self, static: StaticFiles, path: str) -> _Asset | None:
+        """The asset at ``path`` (relative to the static folder), or None if it is no file."""
+        asset = self._assets.get(path)
+        if asset is not None or posixpath.normpath(path) != path or path.startswith(("/", ".")):
+            return asset
+        try:
+            full_path, found = await anyio.to_thread.run_sync(static.lookup_path, path)
+        except (OSError, ValueError):
+            return None  # StaticFiles answers it (a 404, or a 401 for a file it may not read)
+        if found is None or not stat.S_ISREG(found.st_mode):
+            return None
+        asset = self._assets[path] = await anyio.to_thread.run_sync(_load, full_path)
+        return asset
+
+
 class VersionedStatic(StaticFiles):
     """``web/`` as static files with cache headers by version. With ``prefixed`` (mounted at
     ``/static/v``) the first path segment is the version and the rest the file; otherwise the
-    version is the ``v`` query parameter, if any."""
+    version is the ``v`` query parameter, if any. A current-version file is answered from
+    :class:`AssetMemory`."""
 
     def __init__(self, *, prefixed: bool = False, **kwargs) -> None:
         super().__init__(**kwargs)
         self.prefixed = prefixed
+        self.memory = AssetMemory()
 
     async def get_response(self, path: str, scope: Scope) -> Response:
         if self.prefixed:
@@ -67,6 +138,10 @@ class VersionedStatic(StaticFiles):
         else:
             query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
             version = (query.get("v") or [""])[0]
+        if version == asset_version() and scope["method"] in ("GET", "HEAD"):
+            asset = await self.memory.get(self, path)
+            if asset is not None:
+                return asset.response(scope)
         response = await super().get_response(path, scope)
         if response.status_code in (200, 304):
             response.headers["cache-control"] = IMMUTABLE if version == asset_version() else REVALIDATE
