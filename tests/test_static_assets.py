@@ -156,21 +156,3 @@ def test_health_says_when_the_start_up_warming_is_done(tmp_path, service, lesson
         assert client.get("/api/health").json() | {"version": None} == {"status": "ok", "version": None, "warm": True}
     with TestClient(create_app(Settings(workers=0, data_dir=str(tmp_path / "b")), service=service, lessons=lessons)) as client:
         assert client.get("/api/health").json()["warm"] is True  # no warming: warm at once
-
-
-def test_a_lesson_page_preloads_the_block_modules_it_uses_and_no_other(client):
-    """``web/js/blocks.js`` imports the plot, recursion and identification modules only for a page
-    that has such a block; the page names exactly those by ``modulepreload`` links."""
-    later = {"plot": "plot_block.js", "recursion": "recursion_block.js", "identify": "identify_block.js"}
-    seen = set()
-    for item in client.get("/api/lessons").json():
-        kinds = {b["kind"] for b in client.get(f"/api/lessons/{item['slug']}").json()["blocks"]}
-        page = client.get(f"/lessons/{item['slug']}").text
-        preloaded = set(re.findall(r'<link rel="modulepreload" href="[^"]*/js/([\w-]+\.js)">', page))
-        assert {"blocks.js", "api.js", "math.js"} <= preloaded, item["slug"]
-        for kind, module in later.items():
-            assert (module in preloaded) == (kind in kinds), (item["slug"], kind)
-        if "plot" in kinds:
-            assert {"plot.js", "control_plot.js"} <= preloaded, item["slug"]  # what plot_block.js imports
-        seen |= kinds & set(later)
-    assert seen == set(later)  # the lessons have every such kind somewhere

@@ -4,9 +4,12 @@ import { api, derivation, describe, url } from "./api.js";
 import { escapeHTML, renderMath, richText, texHTML, texLater } from "./math.js";
 import { typeset, typesetSoon, whenNear } from "./typeset.js";
 import { equationNode, roundedTools } from "./entries.js";
+import { buildPlot } from "./plot_block.js";
 import { el, kicker, nextId, status } from "./dom.js";
 import * as classroom from "./classroom.js";
 import * as progress from "./progress.js";
+import { buildRecursion } from "./recursion_block.js";
+import { buildIdentify } from "./identify_block.js";
 
 /** An equation's note: TeX when it looks like TeX (c_{jik}, \dot q) and has no $, else light Markdown. */
 function noteHTML(note, tex) {
@@ -542,36 +545,20 @@ function buildError(node, block) {
   );
 }
 
-const BUILDERS = { derive: buildDerive, exercise: buildExercise, scene: buildScene, note: buildNote, concept: buildConcept };
-
-// The kinds most lessons do not have come in modules of their own, imported when a page has such a
-// block: a page loads only what it uses. The lesson page names the modules of the kinds it has by
-// modulepreload links (api/routes/pages.py reads them from this table: one `kind: () =>
-// import("./module.js")` a line), so they travel with the rest and are ready when lesson.js runs.
-const LATER = {
-  plot: () => import("./plot_block.js").then((m) => m.buildPlot),
-  recursion: () => import("./recursion_block.js").then((m) => m.buildRecursion),
-  identify: () => import("./identify_block.js").then((m) => m.buildIdentify),
-};
+const BUILDERS = { derive: buildDerive, exercise: buildExercise, plot: buildPlot, scene: buildScene, note: buildNote, concept: buildConcept, recursion: buildRecursion, identify: buildIdentify };
 
 /** Build the block described by `block` into the placeholder `node`; its math is typeset by the
- *  caller (lesson.js: typeset(), once for the page, after every block is built). A kind of
- *  LATER is built once its module is loaded: then the promise returned settles (else undefined). */
+ *  caller (lesson.js: typeset(), once for the page, after every block is built). */
 export function buildBlock(node, block, slug) {
   node.classList.add("live-block", `live-${block.kind}`);
   node.replaceChildren();
-  const known = BUILDERS[block.kind] || LATER[block.kind];
-  if (block.error || !known) {
+  if (block.error || !BUILDERS[block.kind]) {
     buildError(node, block.error ? block : { ...block, error: `Unknown block kind '${block.kind}'.` });
-    if (!block.model || !known) return undefined;
+    if (!block.model || !BUILDERS[block.kind]) return;
   }
-  const build = (builder) => {
-    try {
-      builder(node, block, slug);
-    } catch (err) {
-      buildError(node, { ...block, error: describe(err) });
-    }
-  };
-  if (BUILDERS[block.kind]) return build(BUILDERS[block.kind]);
-  return LATER[block.kind]().then(build, (err) => buildError(node, { ...block, error: describe(err) }));
+  try {
+    BUILDERS[block.kind](node, block, slug);
+  } catch (err) {
+    buildError(node, { ...block, error: describe(err) });
+  }
 }

@@ -52,8 +52,7 @@ def render_page(name: str, **values: Any) -> str:
     """Fill ``web/<name>``: ``{{x}}`` gets ``values['x']`` escaped, ``{{x_html}}`` it as is.
 
     A page of :data:`PAGES` gets the shared ``head.html`` (with its script and, when needed,
-    ``vendor.html``) and ``header.html`` (``nav`` names the current section); ``preload`` names
-    modules the page imports later (:func:`later_modules`), preloaded with the script's own.
+    ``vendor.html``) and ``header.html`` (``nav`` names the current section).
     """
     path = web_dir() / name
     text = _template(name, path.stat().st_mtime_ns)
@@ -67,7 +66,7 @@ def render_page(name: str, **values: Any) -> str:
             title=f"{title} · Lagrange Lab" if title else "Lagrange Lab · Robot dynamics by the Euler–Lagrange method",
             description=values.get("summary") or DESCRIPTION,
             vendor_html=render_page("vendor.html", root=root) if vendor else "",
-            script_html=_script_html(root, script, values.get("preload", ())) if script else "",
+            script_html=_script_html(root, script) if script else "",
         ))
         values.setdefault("header_html", render_page("header.html", root=root,
                                                      **{f"nav_{values.get('nav', '')}": "page"}))
@@ -102,32 +101,11 @@ def module_graph(script: str) -> list[str]:
     return seen
 
 
-_LATER = re.compile(r'^\s*([a-z_]+): \(\) => import\("\./([\w-]+\.js)"\)', re.M)
-
-
-@cache
-def _later(mtime_ns: int) -> dict[str, str]:
-    return dict(_LATER.findall((web_dir() / "js" / "blocks.js").read_text(encoding="utf-8")))
-
-
-def later_modules(kinds: Any) -> list[str]:
-    """The modules ``web/js/blocks.js`` imports only for a page with a block of one of ``kinds``
-    (its ``LATER`` table, a ``kind: () => import("./module.js")`` a line), with what they import."""
-    path = web_dir() / "js" / "blocks.js"
-    table = _later(path.stat().st_mtime_ns)
-    modules: list[str] = []
-    for module in dict.fromkeys(table[k] for k in kinds if k in table):
-        modules.extend(m for m in [module, *module_graph(module)] if m not in modules)
-    return modules
-
-
-def _script_html(root: str, script: str, preload: Any = ()) -> str:
+def _script_html(root: str, script: str) -> str:
     """The page's module script by its hashed URL, and a ``modulepreload`` link for each module it
-    imports (and each of ``preload``), so that the browser fetches the whole graph at once instead
-    of level by level."""
-    graph = module_graph(script)
+    imports, so that the browser fetches the whole graph at once instead of level by level."""
     tags = [f'<link rel="modulepreload" href="{html.escape(versioned(root, "js/" + m, folder=True))}">'
-            for m in graph + [m for m in preload if m not in graph and m != script]]
+            for m in module_graph(script)]
     tags.append(f'<script type="module" src="{html.escape(versioned(root, "js/" + script, folder=True))}"></script>')
     return "\n".join(tags)
 
@@ -260,7 +238,6 @@ def _lesson_html(library: LessonLibrary, root: str, slug: str) -> str:
         reference_html=reference_html, prerequisites_html=prerequisites_html,
         goals_html=goals, body_html=body, prev_html=prev_html,
         next_html=next_html, data_html=_json_for_script({"slug": lesson.slug, "blocks": data["blocks"]}),
-        preload=later_modules(b["kind"] for b in data["blocks"]),
         problems_html=(f'<details class="problems" open><summary>Problems in {html.escape(lesson.file)}</summary>'
                        f"<ul>{problems}</ul></details>") if problems else "",
     )
