@@ -1,5 +1,6 @@
-// A lesson page: start the derive requests of its live derivations, build each live block, then
-// typeset the math on and near the screen (the rest as it comes near: typeset.js).
+// A lesson page: start the derive requests of its live derivations, wait (briefly) for their
+// answers, build each live block, then typeset the math on and near the screen (the rest as it
+// comes near: typeset.js).
 
 import { derivation } from "./api.js";
 import { buildBlock } from "./blocks.js";
@@ -12,12 +13,20 @@ const article = document.querySelector("article.lesson");
 const blocks = new Map(data.blocks.map((b) => [b.id, b]));
 const placed = [...article.querySelectorAll(".live[data-id]")].map((node) => [node, blocks.get(node.dataset.id)]);
 
-// The derivations travel while the page is built and typeset: api.js's derivation() memoises
-// each model's request, so the block built below gets this very promise. A gated block is not
+// The derivations are asked for first: api.js's derivation() memoises each model's request, so
+// the block built below gets this very promise. A gated block is not
 // fetched (it opens only after its exercise is attempted, then fetches itself).
+const open = [];
 for (const [, block] of placed) {
-  if (block && block.kind === "derive" && block.model && !block.gate && !block.error) derivation(block.model);
+  if (block && block.kind === "derive" && block.model && !block.gate && !block.error) open.push(derivation(block.model));
 }
+// A warm server answers a cached derivation in tens of ms, but an answer that arrives after the
+// blocks are built is shown only after the page's next frame (its style, layout and paint:
+// 100-400 ms on a heavy lesson), a frame later than the text. So the blocks wait for the
+// answers, at most WAIT_MS (a cold derivation takes seconds: the page is then built without it,
+// and it shows when it comes); the answers in by then are shown in the first frame.
+const WAIT_MS = 300;
+if (open.length) await Promise.race([Promise.allSettled(open), new Promise((done) => setTimeout(done, WAIT_MS))]);
 for (const [node, block] of placed) {
   if (block) buildBlock(node, block, data.slug);
 }
