@@ -90,8 +90,10 @@ def test_hashed_assets_come_from_memory_gzipped_once(client, monkeypatch):
             assert r.headers.get("content-encoding") == (None if file.endswith(".woff2") else "gzip"), url
         plain = client.get(url, headers={"Accept-Encoding": "identity"})
         assert plain.content == on_disk and "content-encoding" not in plain.headers, url
-        again = client.get(url, headers={"If-None-Match": plain.headers["etag"]})
-        assert again.status_code == 304, url
+        assert client.get(url, headers={"If-None-Match": plain.headers["etag"]}).status_code == 304, url
+        since = {"If-Modified-Since": plain.headers["last-modified"]}
+        assert client.get(url, headers=since).status_code == 304, url
+        assert client.get(url, headers={"If-None-Match": '"other"'}).status_code == 200, url
     assert len(loads) == len(set(loads))  # each read at most once (the app may have sent it before)
     memory, static = assets.AssetMemory(), StaticFiles(directory=web_dir())
     for path in ("js/./lesson.js", "js/../js/lesson.js", "/etc/passwd", "../pyproject.toml", "js", "js/no-such.js"):

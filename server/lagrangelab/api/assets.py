@@ -26,6 +26,7 @@ import hashlib
 import posixpath
 import stat
 from dataclasses import dataclass
+from email.utils import formatdate, parsedate
 from functools import cache
 from mimetypes import guess_type
 from pathlib import Path
@@ -75,13 +76,14 @@ class _Asset:
     gzipped: bytes | None  #: made once (level 9), when the type compresses and the body is 1 kB or more
     media_type: str
     etag: str
+    last_modified: str
 
     def response(self, scope: Scope) -> Response:
-        headers = {"cache-control": IMMUTABLE, "etag": self.etag}
+        headers = {"cache-control": IMMUTABLE, "etag": self.etag, "last-modified": self.last_modified}
         if self.gzipped is not None:
             headers["vary"] = "Accept-Encoding"
         request = Headers(scope=scope)
-        if request.get("if-none-match") == self.etag:
+        if self._not_modified(request):
             return Response(status_code=304, headers=headers)
         if self.gzipped is not None and "gzip" in request.get("accept-encoding", ""):
             headers["content-encoding"] = "gzip"  # (QuickGzip passes it on as it is)
@@ -89,12 +91,21 @@ class _Asset:
         return Response(self.body, media_type=self.media_type, headers=headers)
 
 
+    def _not_modified(self, request: Headers) -> bool:
+        """A conditional GET this asset answers with 304: its ETag, or not changed since the date."""
+        if "if-none-match" in request:
+            return self.etag in [tag.strip() for tag in request["if-none-match"].split(",")]
+        since = parsedate(request.get("if-modified-since", ""))
+        return since is not None and since >= (parsedate(self.last_modified) or since)
+
+
 def _load(full_path: str) -> _Asset:
-    body = Path(full_path).read_bytes()
+    path = Path(full_path)
+    body = path.read_bytes()
     media_type = guess_type(full_path)[0] or "text/plain"
     squeeze = len(body) >= _GZIP_MIN_BYTES and media_type.startswith(_COMPRESSIBLE)
     return _Asset(body, gzip.compress(body, compresslevel=9, mtime=0) if squeeze else None, media_type,
-                  f'"{hashlib.sha256(body).hexdigest()[:16]}"')
+                  f'"{hashlib.sha256(body).hexdigest()[:16]}"', formatdate(path.stat().st_mtime, usegmt=True))
 
 
 class AssetMemory:
