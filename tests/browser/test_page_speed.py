@@ -84,3 +84,22 @@ def test_derive_requests_start_before_typesetting_ends(chromium: Any, app_server
         assert (shown and all(n > 0 for n in shown)) or not models, (slug, shown)
         big = [(name, enc, dec) for name, enc, dec in timings["sizes"] if max(enc, dec) > MB]
         assert not big, f"{slug}: responses over 1 MB: {big}"
+
+
+def test_without_intersection_observer_every_formula_is_typeset(chromium: Any, app_server: str) -> None:
+    """A browser without IntersectionObserver cannot be told when a formula nears the screen, so
+    both typeset() and typesetSoon() (a derivation's answer) typeset everything at once."""
+    lessons = _lessons_with_derivations(app_server)
+    lesson = max(lessons, key=lambda l: sum(b["kind"] == "derive" for b in l["blocks"]))
+    tab = Tab(chromium, app_server)
+    try:
+        tab.page.add_init_script("delete window.IntersectionObserver")
+        page = tab.open(f"/lessons/{lesson['slug']}")
+        settle(page)
+        left = page.evaluate("() => document.querySelectorAll('.tex-later, .math:not([data-rendered])').length")
+        shown = page.eval_on_selector_all('.live-derive:not([data-gate="closed"]) ol.equations li', "ns => ns.length")
+    finally:
+        tab.close()
+    assert tab.errors == [], tab.errors
+    assert shown > 0, lesson["slug"]
+    assert left == 0, f"{lesson['slug']}: {left} formulas left as TeX without IntersectionObserver"

@@ -66,7 +66,8 @@ export function typesetSoon(root) {
       const roots = [...soon].filter((r) => r.isConnected);
       soon.clear();
       const pending = roots.flatMap(pendingUnder);
-      const near = pending.map((el) => everything || isNear(el.getBoundingClientRect()));
+      const all = everything || !("IntersectionObserver" in window); // as typeset(): nothing to watch with
+      const near = pending.map((el) => all || isNear(el.getBoundingClientRect()));
       pending.forEach((el, i) => (near[i] ? typesetElement(el) : watchMath(el)));
     });
   }
