@@ -9,8 +9,10 @@ file as the importer read it), Simulate (the coordinates' plot drawn), and open 
 canvas shows the robot's coloured links). No request answers an error: none went over a limit.
 
 Both are ``reference`` tests (not in the default run): on a loaded 2-core machine the 6-joint arm's
-test takes about a minute, and the 7-joint arm's cold derivation goes over the 30 s limit there
-(docs/performance.md, "Published arms": "pasted into the workbench").
+test takes about a minute, and the 7-joint arm's cold derivation (14 s CPU) goes over the 30 s
+limit there when the other processes leave it too little of the cores (two of four cold runs: see
+docs/performance.md, "Published arms", "pasted into the workbench"): then the test fails with the
+server's own message, "The derivation took longer than 30 s, this server's limit".
 """
 
 from __future__ import annotations
