@@ -1,0 +1,128 @@
+"""sympy's own equations for the systems of sympy's mechanics tests (issue 23), built the way
+sympy's tests build them (``KanesMethod``, ``LagrangesMethod``, ``JointsMethod`` and
+``sympy.physics.mechanics.models``), in plain real symbols: each builder returns ``(M, F)`` with
+M ẍ = F (F the forcing at ẍ = 0; for a holonomic constraint, ``LagrangesMethod.rhs()``'s
+accelerations instead, see :func:`disc_on_incline`). Nothing here imports the engine.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import sympy as sp
+from sympy.physics import mechanics as me
+from sympy.physics.mechanics import models
+
+from mechanics_reference import R
+
+t = me.dynamicsymbols._t
+
+
+def plain(expr, functions, rates: dict | None = None):
+    """q(t) → q, q'(t) → q_dot, q''(t) → q_ddot; ``rates`` maps a speed u(t) to its q's name."""
+    sub = {}
+    for f in functions:
+        sub[f.diff(t, 2)] = R(f"{f.name}_ddot")
+        sub[f.diff(t)] = R(f"{f.name}_dot")
+        sub[f] = R(f.name)
+    for u, name in (rates or {}).items():
+        sub[u.diff(t)] = R(f"{name}_ddot")
+        sub[u] = R(f"{name}_dot")
+    params = {s: R(s.name) for s in sp.Matrix(expr).free_symbols if isinstance(s, sp.Symbol) and s != t}
+    return me.msubs(sp.Matrix(expr), sub).xreplace(params)
+
+
+def multi_mass_spring_damper():
+    kane = models.multi_mass_spring_damper(3, apply_gravity=True, apply_external_forces=True)
+    x, v = me.dynamicsymbols("x:3"), me.dynamicsymbols("v:3")
+    f = me.dynamicsymbols("f:3")
+    rates = {vi: xi.name for vi, xi in zip(v, x)}
+    return plain(kane.mass_matrix, [*x, *f], rates), plain(kane.forcing, [*x, *f], rates)
+
+
+def n_link_pendulum_on_cart():
+    kane = models.n_link_pendulum_on_cart(2, cart_force=True, joint_torques=True)
+    q, u = me.dynamicsymbols("q:3"), me.dynamicsymbols("u:3")
+    inputs = me.dynamicsymbols("F T1 T2")
+    rates = {ui: qi.name for ui, qi in zip(u, q)}
+    return plain(kane.mass_matrix, [*q, *inputs], rates), plain(kane.forcing, [*q, *inputs], rates)
+
+
+def double_pendulum():
+    """test_lagrange.py's test_dub_pen: two particles, absolute angles, the potentials given."""
+    q1, q2 = me.dynamicsymbols("q1 q2")
+    l, m, g = sp.symbols("l m g")
+    N = me.ReferenceFrame("N")
+    A, B = N.orientnew("A", "Axis", [q1, N.z]), N.orientnew("B", "Axis", [q2, N.z])
+    O = me.Point("O")
+    O.set_vel(N, 0)
+    P = O.locatenew("P", l * A.x)
+    Rp = P.locatenew("R", l * B.x)
+    P.v2pt_theory(O, N, A)
+    Rp.v2pt_theory(P, N, B)
+    ParP, ParR = me.Particle("ParP", P, m), me.Particle("ParR", Rp, m)
+    ParP.potential_energy = -m * g * l * sp.cos(q1)
+    ParR.potential_energy = -m * g * l * sp.cos(q1) - m * g * l * sp.cos(q2)
+    lm = me.LagrangesMethod(me.Lagrangian(N, ParP, ParR), [q1, q2])
+    lm.form_lagranges_equations()
+    return plain(lm.mass_matrix, [q1, q2]), plain(lm.forcing, [q1, q2])
+
+
+def two_damped_springs():
+    """test_lagrange2.py's test_lagrange_2forces: two particles, springs as potentials, friction forces."""
+    q1, q2 = me.dynamicsymbols("q1 q2")
+    m, k, nu = sp.symbols("m k nu")
+    N, O = me.ReferenceFrame("N"), me.Point("O")
+    P1, P2 = O.locatenew("P1", q1 * N.x), O.locatenew("P2", q2 * N.x)
+    P1.set_vel(N, q1.diff() * N.x)
+    P2.set_vel(N, q2.diff() * N.x)
+    p1, p2 = me.Particle("p1", P1, m), me.Particle("p2", P2, m)
+    p1.potential_energy = k * q1 ** 2 / 2
+    p2.potential_energy = k * (q1 - q2) ** 2 / 2
+    forces = [(P1, -nu * q1.diff() * N.x), (P2, -nu * q2.diff() * N.x)]
+    lm = me.LagrangesMethod(me.Lagrangian(N, p1, p2), (q1, q2), forcelist=forces, frame=N)
+    lm.form_lagranges_equations()
+    return plain(lm.mass_matrix, [q1, q2]), plain(lm.forcing, [q1, q2])
+
+
+def chaos_pendulum():
+    """test_jointsmethod.py's test_chaos_pendulum: two pin joints, JointsMethod (speeds u = q̇)."""
+    mA, mB, lA, lB, IAxx, IBxx, IByy, IBzz, g = sp.symbols("mA mB lA lB IAxx IBxx IByy IBzz g")
+    theta, phi, omega, alpha = me.dynamicsymbols("theta phi omega alpha")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        A, B = me.ReferenceFrame("A"), me.ReferenceFrame("B")
+        rod = me.Body("rod", mass=mA, frame=A, central_inertia=me.inertia(A, IAxx, IAxx, 0))
+        plate = me.Body("plate", mass=mB, frame=B, central_inertia=me.inertia(B, IBxx, IByy, IBzz))
+        C = me.Body("C")
+        J1 = me.PinJoint("J1", C, rod, coordinates=theta, speeds=omega, child_point=-lA * rod.z, joint_axis=C.y)
+        J2 = me.PinJoint("J2", rod, plate, coordinates=phi, speeds=alpha, parent_point=(lB - lA) * rod.z,
+                         joint_axis=rod.z)
+        rod.apply_force(mA * g * C.z)
+        plate.apply_force(mB * g * C.z)
+        method = me.JointsMethod(C, J1, J2)
+        method.form_eoms()
+    rates = {omega: "theta", alpha: "phi"}
+    return plain(method.mass_matrix, [theta, phi], rates), plain(method.forcing, [theta, phi], rates)
+
+
+def disc_on_incline():
+    """test_lagrange.py's test_disc_on_an_incline_plane: LagrangesMethod with the holonomic
+    constraint y = R θ; returns (None, the accelerations (ÿ, θ̈) of ``rhs()``)."""
+    y, theta = me.dynamicsymbols("y theta")
+    m, g, Rr, l, alpha = sp.symbols("m g R l alpha")
+    N = me.ReferenceFrame("N")
+    A = N.orientnew("A", "Axis", [sp.pi / 2 - alpha, N.z])
+    B = A.orientnew("B", "Axis", [-theta, A.z])
+    Do = me.Point("Do")
+    Do.set_vel(N, y.diff() * A.x)
+    D = me.RigidBody("D", Do, B, m, (m * Rr ** 2 / 2 * (B.z | B.z), Do))
+    D.potential_energy = m * g * (l - y) * sp.sin(alpha)
+    lm = me.LagrangesMethod(me.Lagrangian(N, D), [y, theta], hol_coneqs=[y - Rr * theta])
+    lm.form_lagranges_equations()
+    return None, plain(lm.rhs()[2:4, 0], [y, theta])
+
+
+#: fixture name → its reference (fixtures/sympy_mechanics/<name>.json)
+BUILDERS = {f.__name__: f for f in (multi_mass_spring_damper, n_link_pendulum_on_cart, double_pendulum,
+                                    two_damped_springs, chaos_pendulum, disc_on_incline)}

@@ -1,0 +1,108 @@
+"""The systems of sympy's mechanics tests the model format expresses, against sympy (issue 23).
+
+Each fixture of ``fixtures/sympy_mechanics/`` named in ``sympy_mechanics_systems.BUILDERS`` is
+derived by the engine and compared with sympy's own equations built the way sympy's test builds
+them: the engine's residual r = equation − rhs (linear in q̈) gives M = ∂r/∂q̈ and F = −r(q̈ = 0),
+compared with the method's ``mass_matrix`` and ``forcing`` at 3 random exact states (q, q̇, the
+inputs and the parameters rational; 40 digits) to 1e-12 relative. For the holonomic disc on an
+incline, q̈ solved from r = 0 and the constraint's second derivative, against
+``LagrangesMethod.rhs()``. Then every one of them over HTTP, cold, on a default server (30 s limit).
+The rolling discs (Kane's speeds, no-slip constraints) are in ``test_rolling_disc.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+from functools import cache
+from pathlib import Path
+
+import httpx
+import pytest
+import sympy as sp
+
+from lagrangelab.app import config
+from lagrangelab.core.model.model import load_model
+from lagrangelab.core.symbolic.derivation import derive_equations
+from live_server import serve
+from mechanics_reference import R
+from sympy_mechanics_systems import BUILDERS
+
+FIXTURES = Path(__file__).resolve().parent / "fixtures" / "sympy_mechanics"
+
+
+def model_data(name: str) -> dict:
+    return json.loads((FIXTURES / f"{name}.json").read_text())
+
+
+@cache
+def derived(name: str):
+    return derive_equations(load_model(model_data(name)))
+
+
+def _residual(d, reference_symbols: set) -> sp.Matrix:
+    """equation − rhs per coordinate; inputs sympy's system does not have (the default τ) are 0."""
+    zero = {s: 0 for s in d.model.inputs if s not in reference_symbols}
+    return sp.Matrix([e - r for e, r in zip(d.equations, d.equations_rhs)]).xreplace(zero)
+
+
+def _random_state(symbols, rng: random.Random) -> dict:
+    return {s: sp.Rational(rng.randint(-1900, 1900) or 1, 1000) for s in symbols}
+
+
+def _relative(a: sp.Matrix, b: sp.Matrix) -> float:
+    scale = max(1.0, *(abs(float(x)) for x in b))
+    return max(abs(float(x - y)) for x, y in zip(a, b)) / scale
+
+
+UNCONSTRAINED = [n for n in BUILDERS if n != "disc_on_incline"]
+
+
+@pytest.mark.parametrize("name", UNCONSTRAINED)
+def test_mass_matrix_and_forcing_equal_sympys(name):
+    d = derived(name)
+    M_ref, F_ref = BUILDERS[name]()
+    r = _residual(d, M_ref.free_symbols | F_ref.free_symbols)
+    qdd = [R(f"{q}_ddot") for q in d.model.coordinate_names]
+    M, F = r.jacobian(qdd), -r.xreplace({s: 0 for s in qdd})
+    rng = random.Random(23)
+    free = sorted((M.free_symbols | F.free_symbols | M_ref.free_symbols | F_ref.free_symbols) - set(qdd), key=str)
+    for _ in range(3):
+        state = _random_state(free, rng)
+        assert _relative(M.xreplace(state).evalf(40), M_ref.xreplace(state).evalf(40)) < 1e-12, name
+        assert _relative(F.xreplace(state).evalf(40), F_ref.xreplace(state).evalf(40)) < 1e-12, name
+
+
+def test_disc_on_incline_accelerations_equal_lagranges_method():
+    """q̈ from r(q̈, λ) = 0 and A q̈ + (∂(A q̇)/∂q) q̇ = 0 equals ``LagrangesMethod.rhs()`` (ÿ = 2 g sin α / 3)."""
+    d = derived("disc_on_incline")
+    _, acc_ref = BUILDERS["disc_on_incline"]()
+    q = [R(n) for n in d.model.coordinate_names]
+    qd, qdd = sp.Matrix([R(f"{n}_dot") for n in d.model.coordinate_names]), [R(f"{n}_ddot") for n in d.model.coordinate_names]
+    A = d.constraint_matrix
+    rows = [*_residual(d, set()), *(A * sp.Matrix(qdd) + (A * qd).jacobian(q) * qd)]
+    sol = sp.solve(rows, [*qdd, *d.multipliers], dict=True)[0]
+    acc = sp.Matrix([sol[s] for s in qdd])
+    rng = random.Random(5)
+    free = sorted((acc.free_symbols | acc_ref.free_symbols), key=str)
+    for _ in range(3):
+        state = _random_state(free, rng)
+        assert _relative(acc.xreplace(state).evalf(40), acc_ref.xreplace(state).evalf(40)) < 1e-12
+
+
+@pytest.fixture(scope="module")
+def default_server():
+    """A server with the default limits (a derivation's 30 s) and its worker pool."""
+    from lagrangelab.api.app import create_app
+
+    app = create_app(config.Settings(log_requests=False))
+    with serve(app) as port:
+        yield f"http://127.0.0.1:{port}"
+
+
+def test_every_system_derives_over_http_within_the_default_limit(default_server):
+    """Cold (each a new model), on a server whose limit is the default: a 200 with every step."""
+    for name in BUILDERS:
+        r = httpx.post(f"{default_server}/api/derive", json={"model": model_data(name)}, timeout=120)
+        assert r.status_code == 200, (name, r.text[:300])
+        assert "mass_matrix" in [s["id"] for s in r.json()["steps"]], name
