@@ -123,6 +123,111 @@ def disc_on_incline():
     return None, plain(lm.rhs()[2:4, 0], [y, theta])
 
 
+def _kane(frame, q, u, bodies, loads, kd=None):
+    """KanesMethod with u = q̇ (or the kinematic equations ``kd``), in plain symbols."""
+    km = me.KanesMethod(frame, q, u, kd or [qi.diff() - ui for qi, ui in zip(q, u)])
+    km.kanes_equations(bodies, loads)
+    rates = {ui: qi.name for ui, qi in zip(u, q)}
+    specified = sorted(me.find_dynamicsymbols(km.forcing) - set(q) - set(u) - {x.diff() for x in [*q, *u]}, key=str)
+    return plain(km.mass_matrix, [*q, *specified], rates), plain(km.forcing, [*q, *specified], rates)
+
+
+def kane_two_dof():
+    """test_kane.py's test_two_dof: P2 moves with u1 + u2, springs and dampers as forces (kd q̇1/2 = u1/2, 2 q̇2 = 2 u2)."""
+    q1, q2, u1, u2 = me.dynamicsymbols("q1 q2 u1 u2")
+    m, c1, c2, k1, k2 = sp.symbols("m c1 c2 k1 k2")
+    N, P1, P2 = me.ReferenceFrame("N"), me.Point("P1"), me.Point("P2")
+    P1.set_vel(N, u1 * N.x)
+    P2.set_vel(N, (u1 + u2) * N.x)
+    loads = [(P1, (-k1 * q1 - c1 * u1 + k2 * q2 + c2 * u2) * N.x), (P2, (-k2 * q2 - c2 * u2) * N.x)]
+    kd = [q1.diff() / 2 - u1 / 2, 2 * q2.diff() - 2 * u2]
+    return _kane(N, [q1, q2], [u1, u2], [me.Particle("pa1", P1, m), me.Particle("pa2", P2, m)], loads, kd)
+
+
+def kane_pendulum():
+    """test_kane.py's test_pend: the particle's velocity given, gravity m g N.x."""
+    q, u = me.dynamicsymbols("q u")
+    m, l, g = sp.symbols("m l g")
+    N, P = me.ReferenceFrame("N"), me.Point("P")
+    P.set_vel(N, -l * u * sp.sin(q) * N.x + l * u * sp.cos(q) * N.y)
+    return _kane(N, [q], [u], [me.Particle("pa", P, m)], [(P, m * g * N.x)])
+
+
+def parallel_axis():
+    """test_kane.py's test_parallel_axis: the pendulum's inertia about the cart point C."""
+    g, k, ls, a, mA, mC = sp.symbols("g k ls a mA mC")
+    F = me.dynamicsymbols("F")
+    Ix, Iy, Iz = sp.symbols("Ix Iy Iz")
+    q1, q2, u1, u2 = me.dynamicsymbols("q1 q2 u1 u2")
+    N, A = me.ReferenceFrame("N"), me.ReferenceFrame("A")
+    A.orient(N, "Axis", [-q2, N.z])
+    A.set_ang_vel(N, -u2 * N.z)
+    O = me.Point("O")
+    C = O.locatenew("C", q1 * N.x)
+    Ao = C.locatenew("Ao", a * A.y)
+    O.set_vel(N, 0)
+    C.set_vel(N, u1 * N.x)
+    Ao.v2pt_theory(C, N, A)
+    bodies = [me.Particle("Cart", C, mC), me.RigidBody("Pendulum", Ao, A, mA, (me.inertia(A, Ix, Iy, Iz), C))]
+    loads = [(Ao, -N.y * g * mA), (C, -N.y * g * mC), (C, -N.x * k * (q1 - ls)), (C, N.x * F)]
+    return _kane(N, [q1, q2], [u1, u2], bodies, loads)
+
+
+def torsion_double_pendulum():
+    """test_kane4.py's test_replace_qdots_in_force: the torque σ q2 + δ q̇2 between the rods."""
+    q1, q2, u1, u2 = me.dynamicsymbols("q1 q2 u1 u2")
+    l, m, sig, delta = sp.symbols("l m sigma delta")
+    N = me.ReferenceFrame("N")
+    A = N.orientnew("A", "Axis", (q1, N.z))
+    B = A.orientnew("B", "Axis", (q2, N.z))
+    O = me.Point("O")
+    O.set_vel(N, 0)
+    P = O.locatenew("P", l * A.x)
+    P.v2pt_theory(O, N, A)
+    Q = P.locatenew("Q", l * B.x)
+    Q.v2pt_theory(P, N, B)
+    Ta = (sig * q2 + delta * q2.diff()) * N.z
+    return _kane(N, [q1, q2], [u1, u2], [me.Particle("Ap", P, m), me.Particle("Bp", Q, m)], [(A, Ta), (B, -Ta)])
+
+
+def cart_pendulum():
+    """test_system_class.py's test_cart_pendulum_kanes: System with a PrismaticJoint, a PinJoint,
+    gravity, the force F and a TorqueActuator k qp (before its holonomic constraint is added)."""
+    g, l, mc, mp, k = sp.symbols("g l mc mp k")
+    F, qp, qc, up, uc = me.dynamicsymbols("F qp qc up uc")
+    rail, cart, bob = me.RigidBody("rail"), me.RigidBody("cart", mass=mc), me.Particle("bob", mass=mp)
+    bob_frame = me.ReferenceFrame("bob_frame")
+    system = me.System.from_newtonian(rail)
+    slider = me.PrismaticJoint("slider", rail, cart, qc, uc, joint_axis=rail.x)
+    pin = me.PinJoint("pin", cart, bob, qp, up, joint_axis=cart.z, child_interframe=bob_frame,
+                      child_point=l * bob_frame.y)
+    system.add_joints(slider, pin)
+    system.apply_uniform_gravity(-g * system.y)
+    system.add_loads((cart.masscenter, F * rail.x))
+    system.add_actuators(me.TorqueActuator(k * qp, cart.z, bob_frame, cart))
+    system.form_eoms()
+    rates = {uc: "qc", up: "qp"}
+    return plain(system.mass_matrix, [qc, qp, F], rates), plain(system.forcing, [qc, qp, F], rates)
+
+
+def nonminimal_pendulum():
+    """test_lagrange.py's test_nonminimal_pendulum: LagrangesMethod with q1² + q2² = L², g = 9.8
+    (here 49/5, exact); returns (None, the accelerations of ``rhs()``)."""
+    q1, q2 = me.dynamicsymbols("q1:3")
+    L, m = sp.symbols("L m")
+    N, pN = me.ReferenceFrame("N"), me.Point("N*")
+    pN.set_vel(N, 0)
+    P = pN.locatenew("P1", q1 * N.x + q2 * N.y)
+    P.set_vel(N, P.pos_from(pN).dt(N))
+    pP = me.Particle("pP", P, m)
+    LM = me.LagrangesMethod(me.Lagrangian(N, pP), [q1, q2], hol_coneqs=sp.Matrix([q1 ** 2 + q2 ** 2 - L ** 2]),
+                            forcelist=[(P, m * sp.Rational(49, 5) * N.x)], frame=N)
+    LM.form_lagranges_equations()
+    return None, plain(LM.rhs()[2:4, 0], [q1, q2])
+
+
 #: fixture name → its reference (fixtures/sympy_mechanics/<name>.json)
 BUILDERS = {f.__name__: f for f in (multi_mass_spring_damper, n_link_pendulum_on_cart, double_pendulum,
-                                    two_damped_springs, chaos_pendulum, disc_on_incline)}
+                                    two_damped_springs, chaos_pendulum, disc_on_incline, kane_two_dof,
+                                    kane_pendulum, parallel_axis, torsion_double_pendulum, cart_pendulum,
+                                    nonminimal_pendulum)}

@@ -55,7 +55,8 @@ def _relative(a: sp.Matrix, b: sp.Matrix) -> float:
     return max(abs(float(x - y)) for x, y in zip(a, b)) / scale
 
 
-UNCONSTRAINED = [n for n in BUILDERS if n != "disc_on_incline"]
+CONSTRAINED = ["disc_on_incline", "nonminimal_pendulum"]
+UNCONSTRAINED = [n for n in BUILDERS if n not in CONSTRAINED]
 
 
 @pytest.mark.parametrize("name", UNCONSTRAINED)
@@ -73,10 +74,13 @@ def test_mass_matrix_and_forcing_equal_sympys(name):
         assert _relative(F.xreplace(state).evalf(40), F_ref.xreplace(state).evalf(40)) < 1e-12, name
 
 
-def test_disc_on_incline_accelerations_equal_lagranges_method():
-    """q̈ from r(q̈, λ) = 0 and A q̈ + (∂(A q̇)/∂q) q̇ = 0 equals ``LagrangesMethod.rhs()`` (ÿ = 2 g sin α / 3)."""
-    d = derived("disc_on_incline")
-    _, acc_ref = BUILDERS["disc_on_incline"]()
+@pytest.mark.parametrize("name", CONSTRAINED)
+def test_constrained_accelerations_equal_lagranges_method(name):
+    """q̈ from r(q̈, λ) = 0 and A q̈ + (∂(A q̇)/∂q) q̇ = 0 equals ``LagrangesMethod.rhs()`` (for the
+    disc ÿ = 2 g sin α / 3), at random states (the same linear system on both sides, so off the
+    constraint too)."""
+    d = derived(name)
+    _, acc_ref = BUILDERS[name]()
     q = [R(n) for n in d.model.coordinate_names]
     qd, qdd = sp.Matrix([R(f"{n}_dot") for n in d.model.coordinate_names]), [R(f"{n}_ddot") for n in d.model.coordinate_names]
     A = d.constraint_matrix
