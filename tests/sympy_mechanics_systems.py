@@ -226,8 +226,28 @@ def nonminimal_pendulum():
     return None, plain(LM.rhs()[2:4, 0], [q1, q2])
 
 
+def spherical_pendulum():
+    """test_kane.py's test_issue_24887: speeds the A-frame components of A's angular velocity
+    (body-fixed z-x-y angles), in the speeds' own symbols u1..u3 (its mass matrix is singular)."""
+    g, l, m = sp.symbols("g l m")
+    q1, q2, q3, u1, u2, u3 = me.dynamicsymbols("q1:4 u1:4")
+    N, A = me.ReferenceFrame("N"), me.ReferenceFrame("A")
+    A.orient_body_fixed(N, (q1, q2, q3), "zxy")
+    w = A.ang_vel_in(N)
+    kdes = [w.dot(A.x) - u1, w.dot(A.y) - u2, w.dot(A.z) - u3]
+    O = me.Point("O")
+    O.set_vel(N, 0)
+    Po = O.locatenew("Po", -l * A.y)
+    Po.set_vel(A, 0)
+    kane = me.KanesMethod(N, [q1, q2, q3], [u1, u2, u3], kdes, bodies=[me.Particle("P", Po, m)],
+                          forcelist=[(Po, -m * g * N.y)])
+    kane.kanes_equations()
+    functions = [q1, q2, q3, u1, u2, u3]
+    return plain(kane.mass_matrix, functions), plain(kane.forcing, functions)
+
+
 #: fixture name → its reference (fixtures/sympy_mechanics/<name>.json)
 BUILDERS = {f.__name__: f for f in (multi_mass_spring_damper, n_link_pendulum_on_cart, double_pendulum,
                                     two_damped_springs, chaos_pendulum, disc_on_incline, kane_two_dof,
                                     kane_pendulum, parallel_axis, torsion_double_pendulum, cart_pendulum,
-                                    nonminimal_pendulum)}
+                                    nonminimal_pendulum, spherical_pendulum)}

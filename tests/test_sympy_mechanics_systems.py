@@ -3,11 +3,13 @@
 Each fixture of ``fixtures/sympy_mechanics/`` named in ``sympy_mechanics_systems.BUILDERS`` is
 derived by the engine and compared with sympy's own equations built the way sympy's test builds
 them: the engine's residual r = equation − rhs (linear in q̈) gives M = ∂r/∂q̈ and F = −r(q̈ = 0),
-compared with the method's ``mass_matrix`` and ``forcing`` at 3 random exact states (q, q̇, the
-inputs and the parameters rational; 40 digits) to 1e-12 relative. For the holonomic disc on an
-incline, q̈ solved from r = 0 and the constraint's second derivative, against
-``LagrangesMethod.rhs()``. Then every one of them over HTTP, cold, on a default server (30 s limit).
-The rolling discs (Kane's speeds, no-slip constraints) are in ``test_rolling_disc.py``.
+compared with the method's ``mass_matrix`` and ``forcing`` at 3 random states (q, q̇, the inputs
+and the parameters rationals k/1000, evaluated in 45-digit floats) to 1e-12 relative. For the
+holonomic disc on an incline and the Cartesian pendulum, q̈ solved from r = 0 and the
+constraint's second derivative, against ``LagrangesMethod.rhs()``. A system in Kane's speeds (the
+spherical pendulum): M_ν and −(C_ν ν + g_ν) against ``KanesMethod``. Then every one of them over
+HTTP, cold, on a default server (30 s limit). The rolling discs (Kane's speeds, no-slip
+constraints) are in ``test_rolling_disc.py``.
 """
 
 from __future__ import annotations
@@ -47,7 +49,10 @@ def _residual(d, reference_symbols: set) -> sp.Matrix:
 
 
 def _random_state(symbols, rng: random.Random) -> dict:
-    return {s: sp.Rational(rng.randint(-1900, 1900) or 1, 1000) for s in symbols}
+    """Random rationals k/1000 (|k| ≤ 1900, k ≠ 0), as 45-digit floats: the trees evaluate as they
+    are substituted (evalf of a rational state on sympy's unsimplified 7000-operation forcing took
+    100 s, its precision loop re-evaluating every cancelling sum)."""
+    return {s: sp.Float(sp.Rational(rng.randint(-1900, 1900) or 1, 1000), 45) for s in symbols}
 
 
 def _relative(a: sp.Matrix, b: sp.Matrix) -> float:
@@ -56,7 +61,8 @@ def _relative(a: sp.Matrix, b: sp.Matrix) -> float:
 
 
 CONSTRAINED = ["disc_on_incline", "nonminimal_pendulum"]
-UNCONSTRAINED = [n for n in BUILDERS if n not in CONSTRAINED]
+IN_SPEEDS = ["spherical_pendulum"]
+UNCONSTRAINED = [n for n in BUILDERS if n not in CONSTRAINED + IN_SPEEDS]
 
 
 @pytest.mark.parametrize("name", UNCONSTRAINED)
@@ -92,6 +98,20 @@ def test_constrained_accelerations_equal_lagranges_method(name):
     for _ in range(3):
         state = _random_state(free, rng)
         assert _relative(acc.xreplace(state).evalf(40), acc_ref.xreplace(state).evalf(40)) < 1e-12
+
+
+@pytest.mark.parametrize("name", IN_SPEEDS)
+def test_speeds_mass_matrix_and_forcing_equal_kanes_method(name):
+    """M_ν and −(C_ν ν + g_ν) (the speed inputs 0) against KanesMethod's mass_matrix and forcing in the same speeds."""
+    r = derived(name).extensions["speeds"]
+    M_ref, F_ref = BUILDERS[name]()
+    M, F = r.mass_matrix, -(r.coriolis_matrix * sp.Matrix(r.nu) + r.gravity_vector)
+    rng = random.Random(7)
+    free = sorted(M.free_symbols | F.free_symbols | M_ref.free_symbols | F_ref.free_symbols, key=str)
+    for _ in range(3):
+        state = _random_state(free, rng)
+        assert _relative(M.xreplace(state).evalf(40), M_ref.xreplace(state).evalf(40)) < 1e-12, name
+        assert _relative(F.xreplace(state).evalf(40), F_ref.xreplace(state).evalf(40)) < 1e-12, name
 
 
 @pytest.fixture(scope="module")
