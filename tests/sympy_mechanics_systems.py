@@ -246,8 +246,29 @@ def spherical_pendulum():
     return plain(kane.mass_matrix, functions), plain(kane.forcing, functions)
 
 
+def lagrange_rolling_disc():
+    """test_lagrange.py's test_rolling_disc: the centre's velocity by v2pt from a contact point of
+    zero velocity, the potential −m g r cos q2 as the test writes it, LagrangesMethod on that L."""
+    q1, q2, q3 = me.dynamicsymbols("q1 q2 q3")
+    r, m, g = sp.symbols("r m g")
+    N = me.ReferenceFrame("N")
+    Y = N.orientnew("Y", "Axis", [q1, N.z])
+    L = Y.orientnew("L", "Axis", [q2, Y.x])
+    Rf = L.orientnew("R", "Axis", [q3, L.y])
+    C = me.Point("C")
+    C.set_vel(N, 0)
+    Dmc = C.locatenew("Dmc", r * L.z)
+    Dmc.v2pt_theory(C, N, Rf)
+    body = me.RigidBody("BodyD", Dmc, Rf, m, (me.inertia(L, m / 4 * r ** 2, m / 2 * r ** 2, m / 4 * r ** 2), Dmc))
+    body.potential_energy = -m * g * r * sp.cos(q2)
+    lm = me.LagrangesMethod(me.Lagrangian(N, body), [q1, q2, q3])
+    lm.form_lagranges_equations()
+    return plain(lm.mass_matrix, [q1, q2, q3]), plain(lm.forcing, [q1, q2, q3])
+
+
 #: fixture name → its reference (fixtures/sympy_mechanics/<name>.json)
 BUILDERS = {f.__name__: f for f in (multi_mass_spring_damper, n_link_pendulum_on_cart, double_pendulum,
                                     two_damped_springs, chaos_pendulum, disc_on_incline, kane_two_dof,
                                     kane_pendulum, parallel_axis, torsion_double_pendulum, cart_pendulum,
-                                    nonminimal_pendulum, spherical_pendulum)}
+                                    nonminimal_pendulum, spherical_pendulum,
+                                    lagrange_rolling_disc)}
