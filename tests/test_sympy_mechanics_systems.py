@@ -65,53 +65,63 @@ IN_SPEEDS = ["spherical_pendulum"]
 UNCONSTRAINED = [n for n in BUILDERS if n not in CONSTRAINED + IN_SPEEDS]
 
 
-@pytest.mark.parametrize("name", UNCONSTRAINED)
-def test_mass_matrix_and_forcing_equal_sympys(name):
-    d = derived(name)
+def _worst(pairs, seed: int) -> float:
+    """The largest relative disagreement of each (ours, sympy's) matrix pair at 3 random states."""
+    free = sorted(set().union(*(a.free_symbols | b.free_symbols for a, b in pairs)), key=str)
+    rng, worst = random.Random(seed), 0.0
+    for _ in range(3):
+        state = _random_state(free, rng)
+        worst = max(worst, *(_relative(a.xreplace(state).evalf(45), b.xreplace(state).evalf(45)) for a, b in pairs))
+    return worst
+
+
+def _in_coordinates(d, name: str) -> float:
+    """M = ∂r/∂q̈ and F = −r(q̈ = 0) against the method's mass_matrix and forcing."""
     M_ref, F_ref = BUILDERS[name]()
     r = _residual(d, M_ref.free_symbols | F_ref.free_symbols)
     qdd = [R(f"{q}_ddot") for q in d.model.coordinate_names]
-    M, F = r.jacobian(qdd), -r.xreplace({s: 0 for s in qdd})
-    rng = random.Random(23)
-    free = sorted((M.free_symbols | F.free_symbols | M_ref.free_symbols | F_ref.free_symbols) - set(qdd), key=str)
-    for _ in range(3):
-        state = _random_state(free, rng)
-        assert _relative(M.xreplace(state).evalf(40), M_ref.xreplace(state).evalf(40)) < 1e-12, name
-        assert _relative(F.xreplace(state).evalf(40), F_ref.xreplace(state).evalf(40)) < 1e-12, name
+    return _worst([(r.jacobian(qdd), M_ref), (-r.xreplace({s: 0 for s in qdd}), F_ref)], 23)
+
+
+def _constrained(d, name: str) -> float:
+    """q̈ from r(q̈, λ) = 0 and A q̈ + (∂(A q̇)/∂q) q̇ = 0 against ``LagrangesMethod.rhs()``."""
+    _, acc_ref = BUILDERS[name]()
+    names = d.model.coordinate_names
+    q, qd, qdd = [R(n) for n in names], sp.Matrix([R(f"{n}_dot") for n in names]), [R(f"{n}_ddot") for n in names]
+    A = d.constraint_matrix
+    rows = [*_residual(d, set()), *(A * sp.Matrix(qdd) + (A * qd).jacobian(q) * qd)]
+    sol = sp.solve(rows, [*qdd, *d.multipliers], dict=True)[0]
+    return _worst([(sp.Matrix([sol[s] for s in qdd]), acc_ref)], 5)
+
+
+def _in_speeds(d, name: str) -> float:
+    """M_ν and −(C_ν ν + g_ν) (the speed inputs 0) against KanesMethod's in the same speeds."""
+    r = d.extensions["speeds"]
+    M_ref, F_ref = BUILDERS[name]()
+    return _worst([(r.mass_matrix, M_ref), (-(r.coriolis_matrix * sp.Matrix(r.nu) + r.gravity_vector), F_ref)], 7)
+
+
+def disagreement(name: str, d=None) -> float:
+    """The largest relative disagreement of the engine's derivation of fixture ``name`` with sympy's."""
+    d = d if d is not None else derived(name)
+    how = _constrained if name in CONSTRAINED else _in_speeds if name in IN_SPEEDS else _in_coordinates
+    return how(d, name)
+
+
+@pytest.mark.parametrize("name", UNCONSTRAINED)
+def test_mass_matrix_and_forcing_equal_sympys(name):
+    assert disagreement(name) < 1e-12
 
 
 @pytest.mark.parametrize("name", CONSTRAINED)
 def test_constrained_accelerations_equal_lagranges_method(name):
-    """q̈ from r(q̈, λ) = 0 and A q̈ + (∂(A q̇)/∂q) q̇ = 0 equals ``LagrangesMethod.rhs()`` (for the
-    disc ÿ = 2 g sin α / 3), at random states (the same linear system on both sides, so off the
-    constraint too)."""
-    d = derived(name)
-    _, acc_ref = BUILDERS[name]()
-    q = [R(n) for n in d.model.coordinate_names]
-    qd, qdd = sp.Matrix([R(f"{n}_dot") for n in d.model.coordinate_names]), [R(f"{n}_ddot") for n in d.model.coordinate_names]
-    A = d.constraint_matrix
-    rows = [*_residual(d, set()), *(A * sp.Matrix(qdd) + (A * qd).jacobian(q) * qd)]
-    sol = sp.solve(rows, [*qdd, *d.multipliers], dict=True)[0]
-    acc = sp.Matrix([sol[s] for s in qdd])
-    rng = random.Random(5)
-    free = sorted((acc.free_symbols | acc_ref.free_symbols), key=str)
-    for _ in range(3):
-        state = _random_state(free, rng)
-        assert _relative(acc.xreplace(state).evalf(40), acc_ref.xreplace(state).evalf(40)) < 1e-12
+    """The same linear system on both sides (for the disc ÿ = 2 g sin α / 3), so off the constraint too."""
+    assert disagreement(name) < 1e-12
 
 
 @pytest.mark.parametrize("name", IN_SPEEDS)
 def test_speeds_mass_matrix_and_forcing_equal_kanes_method(name):
-    """M_ν and −(C_ν ν + g_ν) (the speed inputs 0) against KanesMethod's mass_matrix and forcing in the same speeds."""
-    r = derived(name).extensions["speeds"]
-    M_ref, F_ref = BUILDERS[name]()
-    M, F = r.mass_matrix, -(r.coriolis_matrix * sp.Matrix(r.nu) + r.gravity_vector)
-    rng = random.Random(7)
-    free = sorted(M.free_symbols | F.free_symbols | M_ref.free_symbols | F_ref.free_symbols, key=str)
-    for _ in range(3):
-        state = _random_state(free, rng)
-        assert _relative(M.xreplace(state).evalf(40), M_ref.xreplace(state).evalf(40)) < 1e-12, name
-        assert _relative(F.xreplace(state).evalf(40), F_ref.xreplace(state).evalf(40)) < 1e-12, name
+    assert disagreement(name) < 1e-12
 
 
 @pytest.fixture(scope="module")
