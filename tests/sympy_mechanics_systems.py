@@ -266,9 +266,35 @@ def lagrange_rolling_disc():
     return plain(lm.mass_matrix, [q1, q2, q3]), plain(lm.forcing, [q1, q2, q3])
 
 
+def four_bar_linkage():
+    """test_jointsmethod.py's four-bar linkage: three PinJoints, the loop's two rows as configuration
+    constraints, KanesMethod with q2, q3 (u2, u3) dependent; (mass_matrix, forcing): its rows
+    are the constraints' derivatives and the dynamic row, M u̇ = F in all three speeds."""
+    q1, q2, q3, u1, u2, u3 = me.dynamicsymbols("q1:4, u1:4")
+    l1, l2, l3, l4, rho = sp.symbols("l1:5, rho")
+    N = me.ReferenceFrame("N")
+    links = [me.RigidBody(f"Link{i + 1}", frame=N if i == 0 else None, mass=rho * li) for i, li in enumerate((l1, l2, l3, l4))]
+    for b, li in zip(links, (l1, l2, l3, l4)):
+        b.central_inertia = me.inertia(b.frame, 0, 0, rho * li ** 3 / 12)
+    joints = [me.PinJoint(f"J{i + 1}", links[i], links[i + 1], coordinates=q, speeds=u, joint_axis=links[i].z,
+                          parent_point=lp / 2 * links[i].x, child_point=-lc / 2 * links[i + 1].x)
+              for i, (q, u, lp, lc) in enumerate(zip((q1, q2, q3), (u1, u2, u3), (l1, l2, l3), (l2, l3, l4)))]
+    system = me.System.from_newtonian(links[0])
+    system.add_joints(*joints)
+    loop = links[3].masscenter.pos_from(links[0].masscenter) + l1 / 2 * links[0].x + l4 / 2 * links[3].x
+    fh = sp.Matrix([loop.dot(links[0].x), loop.dot(links[0].y)])
+    qdots = sp.solve(system.kdes, [q1.diff(t), q2.diff(t), q3.diff(t)])
+    kane = me.KanesMethod(N, q_ind=[q1], u_ind=[u1], q_dependent=[q2, q3], u_dependent=[u2, u3],
+                          kd_eqs=system.kdes, configuration_constraints=fh, velocity_constraints=fh.diff(t).subs(qdots),
+                          bodies=system.bodies)
+    kane.kanes_equations()
+    rates = {u1: "q1", u2: "q2", u3: "q3"}
+    return plain(kane.mass_matrix, [q1, q2, q3], rates), plain(kane.forcing, [q1, q2, q3], rates)
+
+
 #: fixture name → its reference (fixtures/sympy_mechanics/<name>.json)
 BUILDERS = {f.__name__: f for f in (multi_mass_spring_damper, n_link_pendulum_on_cart, double_pendulum,
                                     two_damped_springs, chaos_pendulum, disc_on_incline, kane_two_dof,
                                     kane_pendulum, parallel_axis, torsion_double_pendulum, cart_pendulum,
                                     nonminimal_pendulum, spherical_pendulum,
-                                    lagrange_rolling_disc)}
+                                    lagrange_rolling_disc, four_bar_linkage)}

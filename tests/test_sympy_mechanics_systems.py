@@ -5,8 +5,9 @@ derived by the engine and compared with sympy's own equations built the way symp
 them: the engine's residual r = equation − rhs (linear in q̈) gives M = ∂r/∂q̈ and F = −r(q̈ = 0),
 compared with the method's ``mass_matrix`` and ``forcing`` at 3 random states (q, q̇, the inputs
 and the parameters rationals k/1000, evaluated in 45-digit floats) to 1e-12 relative. For the
-holonomic disc on an incline and the Cartesian pendulum, q̈ solved from r = 0 and the
-constraint's second derivative, against ``LagrangesMethod.rhs()``. A system in Kane's speeds (the
+holonomic disc on an incline, the Cartesian pendulum and the four-bar linkage, q̈ solved from
+r = 0 and the constraints' second derivatives, against ``LagrangesMethod.rhs()`` or
+``KanesMethod``'s dependent-speed M u̇ = F. A system in Kane's speeds (the
 spherical pendulum): M_ν and −(C_ν ν + g_ν) against ``KanesMethod``. Then every one of them over
 HTTP, cold, on a default server (30 s limit). The rolling discs (Kane's speeds, no-slip
 constraints) are in ``test_rolling_disc.py``.
@@ -60,7 +61,7 @@ def _relative(a: sp.Matrix, b: sp.Matrix) -> float:
     return max(abs(float(x - y)) for x, y in zip(a, b)) / scale
 
 
-CONSTRAINED = ["disc_on_incline", "nonminimal_pendulum"]
+CONSTRAINED = ["disc_on_incline", "nonminimal_pendulum", "four_bar_linkage"]
 IN_SPEEDS = ["spherical_pendulum"]
 UNCONSTRAINED = [n for n in BUILDERS if n not in CONSTRAINED + IN_SPEEDS]
 
@@ -84,14 +85,24 @@ def _in_coordinates(d, name: str) -> float:
 
 
 def _constrained(d, name: str) -> float:
-    """q̈ from r(q̈, λ) = 0 and A q̈ + (∂(A q̇)/∂q) q̇ = 0 against ``LagrangesMethod.rhs()``."""
-    _, acc_ref = BUILDERS[name]()
+    """q̈ from r(q̈, λ) = 0 and A q̈ + (∂(A q̇)/∂q) q̇ = 0 against ``LagrangesMethod.rhs()``'s
+    accelerations, or KanesMethod's M u̇ = F solved (its rows the constraints' derivatives and the
+    dynamic rows), at random states: both the same linear system, so off the constraint too."""
+    M_ref, F_ref = BUILDERS[name]()
     names = d.model.coordinate_names
     q, qd, qdd = [R(n) for n in names], sp.Matrix([R(f"{n}_dot") for n in names]), [R(f"{n}_ddot") for n in names]
     A = d.constraint_matrix
-    rows = [*_residual(d, set()), *(A * sp.Matrix(qdd) + (A * qd).jacobian(q) * qd)]
-    sol = sp.solve(rows, [*qdd, *d.multipliers], dict=True)[0]
-    return _worst([(sp.Matrix([sol[s] for s in qdd]), acc_ref)], 5)
+    rows = sp.Matrix([*_residual(d, set()), *(A * sp.Matrix(qdd) + (A * qd).jacobian(q) * qd)])
+    free = sorted((rows.free_symbols | F_ref.free_symbols) - set(qdd) - set(d.multipliers), key=str)
+    rng, worst = random.Random(5), 0.0
+    for _ in range(3):
+        state = _random_state(free, rng)
+        K, b = sp.linear_eq_to_matrix(list(rows.xreplace(state).evalf(45)), [*qdd, *d.multipliers])
+        ours = K.LUsolve(b)[: len(qdd), 0]
+        ref = F_ref.xreplace(state).evalf(45) if M_ref is None else \
+            M_ref.xreplace(state).evalf(45).LUsolve(F_ref.xreplace(state).evalf(45))
+        worst = max(worst, _relative(ours, ref))
+    return worst
 
 
 def _in_speeds(d, name: str) -> float:
@@ -115,7 +126,7 @@ def test_mass_matrix_and_forcing_equal_sympys(name):
 
 @pytest.mark.parametrize("name", CONSTRAINED)
 def test_constrained_accelerations_equal_lagranges_method(name):
-    """The same linear system on both sides (for the disc ÿ = 2 g sin α / 3), so off the constraint too."""
+    """For the disc ÿ = 2 g sin α / 3; the four-bar linkage against KanesMethod with dependent speeds."""
     assert disagreement(name) < 1e-12
 
 
