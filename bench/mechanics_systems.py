@@ -47,8 +47,9 @@ CATALOGUE = [
      "coordinates with a dependent one (quaternion norm) and 6 speeds for 7 coordinates: the format's "
      "speed map P is square"),
     ("test_kane: test_issue_24887", "spherical pendulum, body-frame speeds (singular M)", "spherical_pendulum", ""),
-    ("test_kane2: test_non_central_inertia, test_sub_qdot", "disc on a turning plane with auxiliary speed",
-     None, "auxiliary speeds (u3, for a constraint force) and inertias about non-central points on 3 bodies"),
+    ("test_kane2: test_non_central_inertia, test_sub_qdot", "two-wheeled assembly on an inclined plane", None,
+     "a speed with no coordinate (u2, the point D's velocity along A.y: sympy never says where D is) "
+     "and an auxiliary speed (u3, for a constraint force)"),
     ("test_kane2: test_sub_qdot2", "rolling disc with dependent speeds", "rolling_disc", "the same disc"),
     ("test_kane3: test_bicycle", "Whipple bicycle", None,
      "speeds without coordinates (the wheels' spins) and a dependent coordinate (pitch) solved by a "
@@ -64,7 +65,7 @@ CATALOGUE = [
     ("test_lagrange: test_rolling_disc; test_linearize: rolling disc lagrange", "rolling disc, rolling in L",
      "lagrange_rolling_disc", "kinetic_energy given (sympy's Lagrangian)"),
     ("test_lagrange2", "two damped springs in series", "two_damped_springs", ""),
-    ("test_jointsmethod: test_two_dof_joints", "two prismatic joints, springs", "kane_two_dof", "the same chain"),
+    ("test_jointsmethod: test_two_dof_joints", "two prismatic joints, springs and dampers as reactions", "kane_two_dof", "the same chain"),
     ("test_jointsmethod: test_chaos_pendulum", "chaos pendulum", "chaos_pendulum", ""),
     ("test_jointsmethod: test_four_bar_linkage_with_manual_constraints", "four-bar linkage", "four_bar_linkage",
      "the loop as 2 holonomic constraints with multipliers (sympy: 2 dependent coordinates)"),
@@ -72,9 +73,10 @@ CATALOGUE = [
      "before its holonomic constraint is added"),
     ("test_system_class: test_box_on_ground", "box with Coulomb friction", None,
      "an auxiliary speed for the normal force N (the friction is mu N): the format has no auxiliary equations"),
-    ("test_linearize: test_linearize_rolling_disc_kane", "rolling disc with a dependent coordinate", None,
-     "a configuration constraint solved for a dependent coordinate in Kane's speeds (q6) with 3 dependent "
-     "speeds: the engine keeps coordinates independent, with multipliers"),
+    ("test_linearize: test_linearize_rolling_disc_kane", "rolling disc with its centre's height as q6", None,
+     "not written (left): sympy solves q6 from a configuration constraint and 3 dependent speeds, one of "
+     "them the height's derivative; as a model: a 6x6 speed map, the height as a holonomic constraint and "
+     "the 2 horizontal no-slip rows (a redundant third row would make A rank-deficient)"),
     ("test_models: multi_mass_spring_damper", "n masses in series", "multi_mass_spring_damper", "n = 3"),
     ("test_models: n_link_pendulum_on_cart", "n-link pendulum on a cart", "n_link_pendulum_on_cart", "n = 2"),
 ]
@@ -139,7 +141,7 @@ def main() -> None:
     args = parser.parse_args()
     print(f"== sympy's mechanics tests' systems (load average {load_average()})")
     for test, system, fixture, note in CATALOGUE:
-        print(f"- {test}: {system} -> {fixture or 'not expressible'}{'; ' + note if note else ''}")
+        print(f"- {test}: {system} -> {fixture or 'no fixture'}{'; ' + note if note else ''}")
     names = sorted({f for _, _, f, _ in CATALOGUE if f} - {"pivot_disc / rolling_disc"} | {"pivot_disc"})
     cold = http_cold(names) if not args.no_http else {}
     print(f"\n{'fixture':<26} {'wall s':>7} {'cpu s':>7}  {'slowest step':<30} {'sympy s':>7} {'rel. diff':>9} "
