@@ -73,10 +73,10 @@ CATALOGUE = [
      "before its holonomic constraint is added"),
     ("test_system_class: test_box_on_ground", "box with Coulomb friction", None,
      "an auxiliary speed for the normal force N (the friction is mu N): the format has no auxiliary equations"),
-    ("test_linearize: test_linearize_rolling_disc_kane", "rolling disc with its centre's height as q6", None,
-     "not written (left): sympy solves q6 from a configuration constraint and 3 dependent speeds, one of "
-     "them the height's derivative; as a model: a 6x6 speed map, the height as a holonomic constraint and "
-     "the 2 horizontal no-slip rows (a redundant third row would make A rank-deficient)"),
+    ("test_linearize: test_linearize_rolling_disc_kane", "rolling disc with its centre as coordinates",
+     "linearize_rolling_disc", "sympy solves q6 from a configuration constraint: here the height is a "
+     "holonomic constraint with a multiplier, the 2 horizontal no-slip rows Pfaffian (sympy's third velocity "
+     "row is the height's derivative)"),
     ("test_models: multi_mass_spring_damper", "n masses in series", "multi_mass_spring_damper", "n = 3"),
     ("test_models: n_link_pendulum_on_cart", "n-link pendulum on a cart", "n_link_pendulum_on_cart", "n = 2"),
 ]
@@ -105,8 +105,8 @@ def in_process(name: str) -> dict:
     slow = max(d.steps, key=lambda s: s.seconds)
     out["slowest"] = f"{slow.id} {slow.seconds:.2f} s"
     t0 = time.perf_counter()
-    if name in t.BUILDERS:
-        t.BUILDERS[name]()
+    if name in t.ALL:
+        t.BUILDERS.get(name, t.linearize_rolling_disc)()
         out["sympy_s"] = time.perf_counter() - t0
         out["err"] = t.disagreement(name, d)
     elif name == "rolling_disc":

@@ -292,6 +292,40 @@ def four_bar_linkage():
     return plain(kane.mass_matrix, [q1, q2, q3], rates), plain(kane.forcing, [q1, q2, q3], rates)
 
 
+def linearize_rolling_disc():
+    """test_linearize.py's test_linearize_rolling_disc_kane: KanesMethod with q6 dependent by the
+    configuration constraint and u4..u6 by the contact point's velocity; (mass_matrix, forcing,
+    A_rs): M u̇ = F in all six speeds, u_dep = A_rs u_ind."""
+    r, m, g = sp.symbols("r m g")
+    q = me.dynamicsymbols("q1:7")
+    u = me.dynamicsymbols("u1:7")
+    qd = [qi.diff(t) for qi in q]
+    N, NO = me.ReferenceFrame("N"), me.Point("NO")
+    A = N.orientnew("A", "Axis", [q[0], N.z])
+    B = A.orientnew("B", "Axis", [q[1], A.x])
+    C = B.orientnew("C", "Axis", [q[2], B.y])
+    CO = NO.locatenew("CO", q[3] * N.x + q[4] * N.y + q[5] * N.z)
+    w_c_n_qd, w_b_n_qd = C.ang_vel_in(N), B.ang_vel_in(N)
+    C.set_ang_vel(N, u[0] * B.x + u[1] * B.y + u[2] * B.z)
+    v_co_n_qd = CO.pos_from(NO).dt(N)
+    CO.set_vel(N, u[3] * C.x + u[4] * C.y + u[5] * C.z)
+    P = CO.locatenew("P", r * B.z)
+    P.v2pt_theory(CO, N, C)
+    f_c = sp.Matrix([q[5] - me.dot(CO.pos_from(P), N.z)])
+    f_v = sp.Matrix([me.dot(P.vel(N), uv) for uv in C])
+    kindiffs = sp.Matrix([me.dot(w_c_n_qd - C.ang_vel_in(N), uv) for uv in B]
+                         + [me.dot(v_co_n_qd - CO.vel(N), uv) for uv in N])
+    qdots = sp.solve(kindiffs, qd)
+    B.set_ang_vel(N, w_b_n_qd.subs(qdots))
+    C.set_ang_acc(N, C.ang_vel_in(N).dt(B) + me.cross(B.ang_vel_in(N), C.ang_vel_in(N)))
+    disc = me.RigidBody("Disc", CO, C, m, (me.inertia(C, m * r ** 2 / 4, m * r ** 2 / 2, m * r ** 2 / 4), CO))
+    km = me.KanesMethod(N, q[:5], u[:3], kd_eqs=kindiffs, q_dependent=[q[5]], configuration_constraints=f_c,
+                        u_dependent=u[3:], velocity_constraints=f_v)
+    km.kanes_equations([disc], [(CO, m * g * A.z)])
+    functions = [*q, *u]
+    return plain(km.mass_matrix, functions), plain(km.forcing, functions), plain(km._Ars, functions)
+
+
 #: fixture name → its reference (fixtures/sympy_mechanics/<name>.json)
 BUILDERS = {f.__name__: f for f in (multi_mass_spring_damper, n_link_pendulum_on_cart, double_pendulum,
                                     two_damped_springs, chaos_pendulum, disc_on_incline, kane_two_dof,

@@ -7,10 +7,11 @@ compared with the method's ``mass_matrix`` and ``forcing`` at 3 random states (q
 and the parameters rationals k/1000, evaluated in 45-digit floats) to 1e-12 relative. For the
 holonomic disc on an incline, the Cartesian pendulum and the four-bar linkage, q̈ solved from
 r = 0 and the constraints' second derivatives, against ``LagrangesMethod.rhs()`` or
-``KanesMethod``'s dependent-speed M u̇ = F. A system in Kane's speeds (the
-spherical pendulum): M_ν and −(C_ν ν + g_ν) against ``KanesMethod``. Then every one of them over
-HTTP, cold, on a default server (30 s limit). The rolling discs (Kane's speeds, no-slip
-constraints) are in ``test_rolling_disc.py``.
+``KanesMethod``'s dependent-speed M u̇ = F. A system in Kane's speeds (the spherical pendulum):
+M_ν and −(C_ν ν + g_ν) against ``KanesMethod``. test_linearize's rolling disc (speeds, a holonomic
+height and two no-slip rows): the reduced η̇ against ``KanesMethod``'s dependent speeds. Then every
+one of them over HTTP, cold, on a default server (30 s limit). The rolling discs of test_kane and
+test_kane5 are in ``test_rolling_disc.py``.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from lagrangelab.core.model.model import load_model
 from lagrangelab.core.symbolic.derivation import derive_equations
 from live_server import serve
 from mechanics_reference import R
-from sympy_mechanics_systems import BUILDERS
+from sympy_mechanics_systems import BUILDERS, linearize_rolling_disc
+from test_rolling_disc import _engine_accelerations
 
 FIXTURES = Path(__file__).resolve().parent / "fixtures" / "sympy_mechanics"
 
@@ -64,6 +66,8 @@ def _relative(a: sp.Matrix, b: sp.Matrix) -> float:
 CONSTRAINED = ["disc_on_incline", "nonminimal_pendulum", "four_bar_linkage"]
 IN_SPEEDS = ["spherical_pendulum"]
 UNCONSTRAINED = [n for n in BUILDERS if n not in CONSTRAINED + IN_SPEEDS]
+#: every fixture of this file (the rolling discs of test_rolling_disc.py aside)
+ALL = [*BUILDERS, "linearize_rolling_disc"]
 
 
 def _worst(pairs, seed: int) -> float:
@@ -112,9 +116,31 @@ def _in_speeds(d, name: str) -> float:
     return _worst([(r.mass_matrix, M_ref), (-(r.coriolis_matrix * sp.Matrix(r.nu) + r.gravity_vector), F_ref)], 7)
 
 
+def _kane_dependent_speeds(d, name: str) -> float:
+    """The engine's reduced η̇ (Kane's choice of dependent speeds, u4..u6 here as in sympy) against
+    KanesMethod's u̇_ind = (M⁻¹ F)[:3] at random states on the configuration constraint (q6 = −r cos q2),
+    the dependent speeds u_dep = A_rs u_ind."""
+    M_ref, F_ref, Ars = linearize_rolling_disc()
+    red = d.extensions["speeds"].reduced
+    assert [str(d.extensions["speeds"].nu[k]) for k in red.dependent] == ["u4", "u5", "u6"]
+    rng, worst = random.Random(11), 0.0
+    for _ in range(3):
+        state = _random_state([R(f"q{i}") for i in range(1, 6)] + [R("m"), R("r"), R("g")], rng)
+        state[R("q6")] = -state[R("r")] * sp.cos(state[R("q2")])
+        eta = _random_state([R(f"u{i}") for i in range(1, 4)], rng)
+        dep = Ars.xreplace(state) * sp.Matrix(list(eta.values()))
+        full = state | eta | {R(f"u{i}"): dep[i - 4] for i in range(4, 7)}
+        u_dot = M_ref.xreplace(full).evalf(45).LUsolve(F_ref.xreplace(full).evalf(45))
+        _, eta_dot = _engine_accelerations(d, state | eta)
+        worst = max(worst, _relative(eta_dot, u_dot[:3, 0]))
+    return worst
+
+
 def disagreement(name: str, d=None) -> float:
     """The largest relative disagreement of the engine's derivation of fixture ``name`` with sympy's."""
     d = d if d is not None else derived(name)
+    if name == "linearize_rolling_disc":
+        return _kane_dependent_speeds(d, name)
     how = _constrained if name in CONSTRAINED else _in_speeds if name in IN_SPEEDS else _in_coordinates
     return how(d, name)
 
@@ -135,6 +161,13 @@ def test_speeds_mass_matrix_and_forcing_equal_kanes_method(name):
     assert disagreement(name) < 1e-12
 
 
+def test_rolling_disc_with_a_holonomic_height_equals_kanes_dependent_speeds():
+    """test_linearize's disc: speeds, a holonomic constraint and two Pfaffian rows together."""
+    d = derived("linearize_rolling_disc")
+    assert all(d.extensions["speeds"].checks.values()) and all(d.extensions["speeds"].reduced.checks.values())
+    assert disagreement("linearize_rolling_disc") < 1e-12
+
+
 @pytest.fixture(scope="module")
 def default_server():
     """A server with the default limits (a derivation's 30 s) and its worker pool."""
@@ -147,7 +180,7 @@ def default_server():
 
 def test_every_system_derives_over_http_within_the_default_limit(default_server):
     """Cold (each a new model), on a server whose limit is the default: a 200 with every step."""
-    for name in BUILDERS:
+    for name in ALL:
         r = httpx.post(f"{default_server}/api/derive", json={"model": model_data(name)}, timeout=120)
         assert r.status_code == 200, (name, r.text[:300])
         assert "mass_matrix" in [s["id"] for s in r.json()["steps"]], name
