@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import re
+from concurrent.futures import ThreadPoolExecutor
 
 import anyio
 import httpx
@@ -22,6 +23,12 @@ from lagrangelab.api.cookies import INSTRUCTOR_COOKIE
 from lagrangelab.api.lifespan import lesson_models
 from lagrangelab.app.config import Settings
 from live_server import serve
+
+
+def _run(fn, *args):
+    """``anyio.run`` in a thread of its own: the suite may already run an event loop in this one."""
+    with ThreadPoolExecutor(1) as pool:
+        return pool.submit(anyio.run, fn, *args).result()
 
 GZIP = {"Accept-Encoding": "gzip"}
 
@@ -97,8 +104,8 @@ def test_hashed_assets_come_from_memory_gzipped_once(client, monkeypatch):
     assert len(loads) == len(set(loads))  # each read at most once (the app may have sent it before)
     memory, static = assets.AssetMemory(), StaticFiles(directory=web_dir())
     for path in ("js/./lesson.js", "js/../js/lesson.js", "/etc/passwd", "../pyproject.toml", "js", "js/no-such.js"):
-        assert anyio.run(memory.get, static, path) is None, path  # StaticFiles answers these; none is kept
-    assert anyio.run(memory.get, static, "js/lesson.js").body == (web_dir() / "js/lesson.js").read_bytes()
+        assert _run(memory.get, static, path) is None, path  # StaticFiles answers these; none is kept
+    assert _run(memory.get, static, "js/lesson.js").body == (web_dir() / "js/lesson.js").read_bytes()
     assert client.get(f"/static/v/{version}/../pyproject.toml").status_code == 404
     assert client.get(f"/static/v/{version}/js").status_code == 404  # a folder is no asset
 
