@@ -249,3 +249,37 @@ def test_constant_rotations_and_axes_are_exact():
         assert (a.T * a)[0, 0] == 1
         assert np.allclose(np.array(a, dtype=float).ravel(), np.array(axis) / np.linalg.norm(axis), atol=1e-11)
     assert _cos_sin(sp.pi / 2) == (0, 1) and _cos_sin(sp.Symbol("q")) == (sp.cos(sp.Symbol("q")), sp.sin(sp.Symbol("q")))
+
+
+def test_rounded_quarter_turns_and_near_axes_stay_within_the_contract():
+    """Angles and axes whose tangent or projection lies just off a simple rational: tan(-1.570796/2)
+    = -1 + 3.3e-7 has no rational with denominator below 9e6 nearer than -1 itself (a rotation
+    3.3e-7 off, issue 23), -3.1416 was 3.8e-12 off. Each exact factor is within 3e-13 of the
+    floats, still exactly on the unit circle and sphere; and the 7-joint published-style arm
+    imported with ``snap: false`` has every joint placement within 1e-12 of pinocchio's on the same
+    text (rotation and translation, entry by entry)."""
+    import math
+
+    from lagrangelab.core.model.tree import _cos_sin, _unit, rpy_matrix
+    from urdf_published import published_arm
+
+    for text in ("-1.570796", "1.5708", "-3.1416", "3.1416", "1.57079", "-0.785398", "0.7853982"):
+        angle = sp.Rational(text)
+        c, s = _cos_sin(angle)
+        assert c.is_Rational and s.is_Rational and c**2 + s**2 == 1
+        assert max(abs(float(c) - math.cos(float(angle))), abs(float(s) - math.sin(float(angle)))) <= 3e-13, text
+    for axis in ([1e-7, 0, 1], [0, -3e-7, -1], [0.7071068, 0, 0.7071068]):
+        a = _unit(sp.Matrix([sp.Rational(x) for x in axis]), "axis")
+        assert (a.T * a)[0, 0] == 1
+        assert np.abs(np.array(a, dtype=float).ravel() - np.array(axis) / np.linalg.norm(axis)).max() <= 3e-13, axis
+    text = published_arm(8, 7, prismatic=4)
+    data, _ = import_urdf(text, parameters="numeric", snap=False)
+    tree = load_model(data).tree
+    pm = pin.buildModelFromXML(text)
+    assert tree is not None and [lk.name for lk in tree[1:]] == [f"link_{k}" for k in range(1, 8)]
+    for k, lk in enumerate(tree[1:], start=1):
+        assert lk.joint is not None
+        R = np.array(rpy_matrix(lk.joint.rpy).evalf(30), dtype=float)
+        p = np.array(lk.joint.xyz.evalf(30), dtype=float).ravel()
+        assert np.abs(R - pm.jointPlacements[k].rotation).max() <= 1e-12, lk.name
+        assert np.abs(p - pm.jointPlacements[k].translation).max() <= 1e-12, lk.name

@@ -76,12 +76,26 @@ class Transform:
         return T
 
 
-#: constant angles and axes become rationals whose denominators stay below this (errors about 1e-12: a best rational approximation p/q is within 1/q² of the number; a URDF gives four to six digits)
+#: constant angles and axes become rationals whose denominators start below this (a best rational
+#: approximation p/q is within 1/q² of the number; a URDF gives four to six digits)
 RATIONAL_DENOMINATOR = 10**6
 
+#: how far each exact constant factor may be from the file's number: cos and sin of one angle, the
+#: components of one unit axis (three factors of R_z R_y R_x stay within 1e-12, the contract's figure)
+ROTATION_TOLERANCE = 3e-13
 
-def _near_rational(x: float) -> sp.Rational:
-    return sp.Rational(x).limit_denominator(RATIONAL_DENOMINATOR)
+
+def _near_rational(x: float, error: Callable[[sp.Rational], float]) -> sp.Rational:
+    """The best rational approximation of ``x`` with denominator up to 10⁶, or, when its
+    ``error`` exceeds :data:`ROTATION_TOLERANCE`, up to 10⁷, 10⁸, ...: the smallest of these bounds
+    that meets it. A bound alone does not: tan(−1.570796/2) = −1 + 3.3e−7 has no approximation
+    between −1 and −9180070/9180071, and −1 is 3.3e−7 off."""
+    bound = RATIONAL_DENOMINATOR
+    while True:
+        r = sp.Rational(x).limit_denominator(bound)
+        if error(r) <= ROTATION_TOLERANCE or bound >= 10**17:  # beyond 2⁵³ the double itself is reached
+            return r
+        bound *= 10
 
 
 def _cos_sin(angle: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
@@ -98,7 +112,12 @@ def _cos_sin(angle: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
     a, sign = float(angle), 1
     if abs(math.cos(a / 2)) < 0.5:  # |a| near π: t would be large; a ∓ π turns cos and sin by −1
         a, sign = a - math.copysign(math.pi, a), -1
-    t = _near_rational(math.tan(a / 2))
+    ca, sa = math.cos(a), math.sin(a)
+
+    def error(t: sp.Rational) -> float:
+        return max(abs(float((1 - t**2) / (1 + t**2)) - ca), abs(float(2 * t / (1 + t**2)) - sa))
+
+    t = _near_rational(math.tan(a / 2), error)
     return sign * (1 - t**2) / (1 + t**2), sign * 2 * t / (1 + t**2)
 
 
@@ -155,7 +174,12 @@ def _unit(axis: sp.Matrix, where: str) -> sp.Matrix:
         return axis / root
     x, y, z = (float(a) / float(root) for a in axis)
     flip = -1 if z < 0 else 1  # project from the pole opposite the axis (no division by ~0)
-    u, v = _near_rational(x / (1 + flip * z)), _near_rational(y / (1 + flip * z))
+
+    def projected(w: float) -> sp.Rational:
+        """u or v, which moves the axis by at most twice its own change: a quarter of the tolerance each."""
+        return _near_rational(w, lambda r: 4 * abs(float(r) - w))
+
+    u, v = projected(x / (1 + flip * z)), projected(y / (1 + flip * z))
     d = 1 + u**2 + v**2
     return sp.Matrix([2 * u / d, 2 * v / d, flip * (1 - u**2 - v**2) / d])
 
