@@ -39,6 +39,17 @@ def test_published_style_arm_agrees_with_pinocchio(case):
     assert err_M < 1e-9 and err_h < 1e-9, (err_M, err_h)
 
 
+@pytest.mark.reference
+def test_literal_file_arm_agrees_with_pinocchio():
+    """``snap: false`` keeps the file's rounded turns (-1.570796, 1.5708, 3.1416): the 7-joint arm
+    then agrees with pinocchio on the literal file to 1e-9 (issue 23: a rotation 3.3e-7 off, from a
+    rational tangent of denominator below 10⁶, made M differ by 1.3e-8)."""
+    text = published_arm(8, 7, prismatic=4)
+    data, warnings = import_urdf(text, parameters="numeric", snap=False)
+    assert not any("snapped" in w for w in warnings)
+    err_M, err_h = pinocchio_disagreement(text, derive_equations(load_model(data)))
+    assert err_M < 1e-9 and err_h < 1e-9, (err_M, err_h)
+
 def test_polynomial_ring_reduction_and_sums_equal_sympy():
     """High powers of sin reduced by s² = 1 − c² (binomially, term by term), products and sums of
     many elements: the ring's results equal sympy's expansion at random points."""
