@@ -8,6 +8,8 @@
   needs another app (other lessons, other settings) defines its own ``app`` fixture.
 * ``client`` (module): a ``TestClient`` of ``app`` inside its lifespan, which stops the 3D
   scenes' viser server when the module is done.
+* ``default_server`` (module): the URL of a real server (uvicorn on 127.0.0.1) with the default
+  limits (a derivation's 30 s) and its worker pool, for "within the limit over HTTP" tests.
 
 The compiled simulation loops: ``LAGRANGELAB_JIT_CACHE_DIR`` is set to a temporary folder for
 the session (unless set already), so numba's disk cache of the tests never lands in the user's.
@@ -41,6 +43,7 @@ from lagrangelab.api.app import create_app
 from lagrangelab.app.config import Settings
 from lagrangelab.app.service import ModelService
 from lagrangelab.lessons.loader import LessonStore
+from live_server import serve
 from postgres import Cluster, find_binaries
 from shared import shared_service
 
@@ -76,6 +79,13 @@ def client(app: FastAPI) -> Iterator[TestClient]:
     """A client of ``app``, its lifespan running for the module."""
     with TestClient(app) as c:
         yield c
+
+
+@pytest.fixture(scope="module")
+def default_server() -> Iterator[str]:
+    """A server with the default limits (a derivation's 30 s) and its worker pool."""
+    with serve(create_app(Settings(log_requests=False))) as port:
+        yield f"http://127.0.0.1:{port}"
 
 
 @pytest.fixture(scope="session")

@@ -30,10 +30,8 @@ import sympy as sp
 from sympy.physics.mechanics import KanesMethod, dynamicsymbols, msubs
 from sympy.physics.mechanics.tests.test_kane5 import _create_rolling_disc
 
-from lagrangelab.app import config
 from lagrangelab.core.model.model import load_model
 from lagrangelab.core.symbolic.derivation import derive_equations
-from live_server import serve
 from mechanics_reference import R, assert_identically_zero
 
 FIXTURES = Path(__file__).resolve().parent / "fixtures" / "sympy_mechanics"
@@ -179,16 +177,6 @@ def test_pivot_disc_equals_kanes_method():
         for j in range(3):
             assert_identically_zero(r.mass_matrix[i, j] - M[i, j], f"M_nu[{i},{j}]")
         assert_identically_zero((r.coriolis_matrix * nu + r.gravity_vector)[i] + F[i], f"forcing {i}")
-
-
-@pytest.fixture(scope="module")
-def default_server():
-    """A server with the default limits (a derivation's 30 s) and its worker pool."""
-    from lagrangelab.api.app import create_app
-
-    app = create_app(config.Settings(log_requests=False))
-    with serve(app) as port:
-        yield f"http://127.0.0.1:{port}"
 
 
 def test_rolling_disc_derives_over_http_within_the_default_limit(default_server):

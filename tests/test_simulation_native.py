@@ -16,6 +16,7 @@ import subprocess
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -66,6 +67,23 @@ def test_the_compiled_single_run_equals_the_python_loop(model, q0, inputs, metho
     compiled = simulation.simulate(num, q0, [0.2] * n, inputs, **kw)
     assert num.core.compiled_batch[_key(num, inputs, method)], "the compiled loop was not used"
     _same(compiled, _python_run(num, q0, [0.2] * n, inputs, **kw))
+
+
+def _app_counting_thread_hops(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[Any, list[object]]:
+    """An app of its own (no worker pool, its own compiled-loop cache) and the list of the
+    functions its simulate route has handed to a worker thread."""
+    from lagrangelab.api.app import create_app
+    from lagrangelab.api.routes import simulate as route
+
+    hops: list[object] = []
+    real = route.run_in_threadpool
+
+    async def counted(fn, *args, **kw):
+        hops.append(fn)
+        return await real(fn, *args, **kw)
+
+    monkeypatch.setattr(route, "run_in_threadpool", counted)
+    return create_app(Settings(workers=0, data_dir=str(tmp_path / "data"), jit_cache_dir=str(tmp_path / "jit"))), hops
 
 
 def test_the_loop_is_kept_in_the_cache_folder_and_a_new_process_loads_it(tmp_path: Path) -> None:
@@ -227,18 +245,7 @@ def test_a_plain_run_with_its_loop_in_memory_is_answered_without_a_thread(tmp_pa
     runs with zero inputs: the loaded loop stays in this process.)"""
     from fastapi.testclient import TestClient
 
-    from lagrangelab.api.app import create_app
-    from lagrangelab.api.routes import simulate as route
-
-    hops: list[object] = []
-    real = route.run_in_threadpool
-
-    async def counted(fn, *args, **kw):
-        hops.append(fn)
-        return await real(fn, *args, **kw)
-
-    monkeypatch.setattr(route, "run_in_threadpool", counted)
-    app = create_app(Settings(workers=0, data_dir=str(tmp_path / "data"), jit_cache_dir=str(tmp_path / "jit")))
+    app, hops = _app_counting_thread_hops(tmp_path, monkeypatch)
     plain = {"model": "two_link_point_masses", "q0": [0.4, -0.2], "qdot0": [0.1, 0.0], "t_final": 1.0, "dt": 0.001, "samples": 11}
     with TestClient(app) as client:
         first = client.post("/api/simulate", json=plain)
@@ -267,18 +274,7 @@ def test_the_workbench_run_on_its_python_loop_is_answered_without_a_thread(tmp_p
     numbers; a long one (30,000 steps: tens of ms of Python) still goes to a thread."""
     from fastapi.testclient import TestClient
 
-    from lagrangelab.api.app import create_app
-    from lagrangelab.api.routes import simulate as route
-
-    hops: list[object] = []
-    real = route.run_in_threadpool
-
-    async def counted(fn, *args, **kw):
-        hops.append(fn)
-        return await real(fn, *args, **kw)
-
-    monkeypatch.setattr(route, "run_in_threadpool", counted)
-    app = create_app(Settings(workers=0, data_dir=str(tmp_path / "data"), jit_cache_dir=str(tmp_path / "jit")))
+    app, hops = _app_counting_thread_hops(tmp_path, monkeypatch)
     with TestClient(app) as client:
         model = client.get("/api/models/pendulum").json()
         model["parameters"]["m"] = 1.25  # a model no other test runs: nothing of it compiled in this process

@@ -25,10 +25,8 @@ import httpx
 import pytest
 import sympy as sp
 
-from lagrangelab.app import config
 from lagrangelab.core.model.model import load_model
 from lagrangelab.core.symbolic.derivation import derive_equations
-from live_server import serve
 from mechanics_reference import R
 from sympy_mechanics_systems import BUILDERS, linearize_rolling_disc
 from test_rolling_disc import _engine_accelerations
@@ -166,16 +164,6 @@ def test_rolling_disc_with_a_holonomic_height_equals_kanes_dependent_speeds():
     d = derived("linearize_rolling_disc")
     assert all(d.extensions["speeds"].checks.values()) and all(d.extensions["speeds"].reduced.checks.values())
     assert disagreement("linearize_rolling_disc") < 1e-12
-
-
-@pytest.fixture(scope="module")
-def default_server():
-    """A server with the default limits (a derivation's 30 s) and its worker pool."""
-    from lagrangelab.api.app import create_app
-
-    app = create_app(config.Settings(log_requests=False))
-    with serve(app) as port:
-        yield f"http://127.0.0.1:{port}"
 
 
 def test_every_system_derives_over_http_within_the_default_limit(default_server):

@@ -18,7 +18,6 @@ server's own message, "The derivation took longer than 30 s, this server's limit
 from __future__ import annotations
 
 import io
-import threading
 import time
 from collections.abc import Iterator
 
@@ -26,10 +25,10 @@ import httpx
 import numpy as np
 import pytest
 import sympy as sp
-import uvicorn
 from PIL import Image
 
 from lagrangelab.api.app import create_app
+from live_server import serve
 from urdf_published import published_arm, written_back
 
 pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
@@ -41,18 +40,8 @@ HIDE_GUI = "body * {visibility: hidden !important} canvas {visibility: visible !
 def app_url() -> Iterator[tuple[object, str]]:
     """(app, base URL): the real app with its default limits, on a free port of 127.0.0.1."""
     app = create_app()
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))
-    th = threading.Thread(target=server.run, daemon=True, name="published-arm-test-server")
-    th.start()
-    deadline = time.monotonic() + 60
-    while not server.started and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert server.started
-    port = server.servers[0].sockets[0].getsockname()[1]
-    yield app, f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    th.join(timeout=30)
-    assert not th.is_alive()
+    with serve(app, timeout_s=60) as port:
+        yield app, f"http://127.0.0.1:{port}"
 
 
 def _wait(cond, timeout_s: float = 60.0) -> bool:
