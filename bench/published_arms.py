@@ -40,7 +40,6 @@ _KERNELS = """\
 import time
 t0 = time.perf_counter()
 from lagrangelab.core.numeric.tree_path import warm_tree_kernels
-from urdf_published import written_back  # (tests/ is on the path: bench/simulate.py puts it there)
 warm_tree_kernels()
 print(f"{time.perf_counter() - t0:.3f}")
 """

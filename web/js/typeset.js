@@ -46,7 +46,12 @@ function pendingUnder(root) {
 /** Typeset the formulas under `root` that are on or near the screen now; watch the others. All
  *  positions are read before anything is typeset (one layout, not one per formula). */
 export function typeset(root) {
-  const pending = pendingUnder(root);
+  typesetPending(pendingUnder(root));
+}
+
+/** Typeset the formulas that are near the screen, watch the others (all of them at once after
+ *  printing or a #hash jump, or where IntersectionObserver is missing: nothing to watch with). */
+function typesetPending(pending) {
   if (!pending.length) return;
   if (everything || !("IntersectionObserver" in window)) {
     pending.forEach(typesetElement);
@@ -65,10 +70,7 @@ export function typesetSoon(root) {
     requestAnimationFrame(() => {
       const roots = [...soon].filter((r) => r.isConnected);
       soon.clear();
-      const pending = roots.flatMap(pendingUnder);
-      const all = everything || !("IntersectionObserver" in window); // as typeset(): nothing to watch with
-      const near = pending.map((el) => all || isNear(el.getBoundingClientRect()));
-      pending.forEach((el, i) => (near[i] ? typesetElement(el) : watchMath(el)));
+      typesetPending(roots.flatMap(pendingUnder));
     });
   }
   soon.add(root);

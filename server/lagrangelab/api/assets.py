@@ -38,6 +38,7 @@ from starlette.responses import Response
 from starlette.staticfiles import StaticFiles
 from starlette.types import Scope
 
+from lagrangelab.api.compression import GZIP_MIN_BYTES
 from lagrangelab.app.resources import web_dir
 
 __all__ = ["IMMUTABLE", "AssetMemory", "VersionedStatic", "asset_version", "versioned"]
@@ -67,7 +68,6 @@ def versioned(root: str, path: str, *, folder: bool = False) -> str:
 
 #: media types worth gzipping (fonts and raster images are compressed already)
 _COMPRESSIBLE = ("text/", "image/svg+xml", "application/json", "application/javascript")
-_GZIP_MIN_BYTES = 1024  # as api/compression.py's GZIP_MIN_BYTES (not imported: no cycle)
 
 
 @dataclass(frozen=True)
@@ -103,7 +103,7 @@ def _load(full_path: str) -> _Asset:
     path = Path(full_path)
     body = path.read_bytes()
     media_type = guess_type(full_path)[0] or "text/plain"
-    squeeze = len(body) >= _GZIP_MIN_BYTES and media_type.startswith(_COMPRESSIBLE)
+    squeeze = len(body) >= GZIP_MIN_BYTES and media_type.startswith(_COMPRESSIBLE)
     return _Asset(body, gzip.compress(body, compresslevel=9, mtime=0) if squeeze else None, media_type,
                   f'"{hashlib.sha256(body).hexdigest()[:16]}"', formatdate(path.stat().st_mtime, usegmt=True))
 

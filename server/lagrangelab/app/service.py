@@ -252,8 +252,7 @@ class ModelService:
             for s in d.steps if d is not None else []:
                 on_step(s)
         if on_step_json is not None:
-            steps = self._json_of(key)["steps"] if detail == "full" else json.loads(self._text(key, detail))["steps"]
-            for sj in steps:
+            for sj in self._json_of(key, detail=detail)["steps"]:
                 on_step_json(sj)
 
     def _refuse_recent_failure(self, key: str) -> None:
@@ -348,22 +347,22 @@ class ModelService:
             self._blobs.put(key, blob)
         return blob
 
-    def _json_of(self, key: str, spec: Any = None) -> dict[str, Any]:
-        """The derivation JSON of ``key`` (``spec`` derives it when it is not cached)."""
-        hit = self._json.get(key)
+    def _json_of(self, key: str, spec: Any = None, detail: str = "full") -> dict[str, Any]:
+        """The derivation JSON of ``key``, in full or its outline, parsed once (``spec`` derives
+        it when it is not cached)."""
+        slot = key if detail == "full" else f"{key}#{detail}"
+        hit = self._json.get(slot)
         if hit is None:
             if spec is not None:
-                self.ensure(spec)
-            hit = json.loads(self._text(key, "full"))
-            self._json.put(key, hit)
+                self.ensure(spec, detail=detail)
+            hit = json.loads(self._text(key, detail))
+            self._json.put(slot, hit)
         return hit
 
     def derive_json(self, spec: Any, detail: str = "full") -> dict[str, Any]:
         """The derivation of ``spec`` in the contract's JSON form (cached), in full or its outline."""
         key, _ = self.load(spec)
-        if detail == "full":
-            return self._json_of(key, spec)
-        return json.loads(self.derive_json_bytes(spec, detail))
+        return self._json_of(key, spec, detail)
 
     def derive_json_bytes(self, spec: Any, detail: str = "full") -> bytes:
         """:meth:`derive_json` as UTF-8 JSON text, cached (what ``POST /api/derive`` sends)."""

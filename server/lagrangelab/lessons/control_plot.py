@@ -18,6 +18,8 @@ import re
 from collections.abc import Callable
 from typing import Any
 
+from lagrangelab.lessons.numbers import is_number
+
 __all__ = ["CONTROL_KEYS", "check_control", "check_quantities", "placeholders"]
 
 #: the keys a ``kind: control`` plot adds to a plot block
@@ -64,7 +66,7 @@ def _sliders(value: Any, key: str, report: Report, default: Callable[[str], floa
     out = []
     for name, rng in value.items():
         nums = isinstance(rng, list) and len(rng) in (2, 3) and all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) for x in rng)
+            is_number(x) for x in rng)
         if not nums or rng[0] >= rng[1]:
             report(key, f"'{key}.{name}' must be [min, max] or [min, max, value] with min < max.")
             continue

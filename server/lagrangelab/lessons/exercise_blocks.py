@@ -10,6 +10,7 @@ from typing import Any
 from lagrangelab.core.symbolic.check import TARGETS
 from lagrangelab.core.symbolic.derivation import STEP_IDS
 from lagrangelab.lessons.markdown import render_markdown
+from lagrangelab.lessons.numbers import is_number
 from lagrangelab.lessons.reader_base import BlockReader
 from lagrangelab.lessons.spec import ID_RE, suggest
 
@@ -105,7 +106,7 @@ class ExerciseBlocks(BlockReader):
                                  f"model{suggest(str(name), [*params, *coords])}.")
                 continue
             numbers = isinstance(span, list) and len(span) == 2 and all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in span)
+                is_number(v) and math.isfinite(v) for v in span)
             if not numbers or not span[0] < span[1]:
                 self.error(line, f"'variant.{name}' must be a range [lo, hi] of two numbers with lo < hi, got {span!r}.")
                 continue

@@ -13,7 +13,7 @@ from lagrangelab.core.model.builtin import builtin_data
 from lagrangelab.core.model.expressions import parse_expression
 from lagrangelab.core.numeric.integrators import INTEGRATORS, ROUND_TRIP
 from lagrangelab.lessons.control_plot import check_control, check_quantities
-from lagrangelab.lessons.numbers import bad_seconds
+from lagrangelab.lessons.numbers import bad_seconds, is_number
 from lagrangelab.lessons.reader_base import BlockReader
 from lagrangelab.lessons.spec import PLOT_KINDS, suggest
 
@@ -102,7 +102,7 @@ class PlotBlocks(BlockReader):
 
         def state(vec: Any) -> bool:
             return isinstance(vec, list) and (not n or len(vec) == n) and all(
-                isinstance(x, (int, float)) and not isinstance(x, bool) for x in vec)
+                is_number(x) for x in vec)
 
         for key in ("q0", "qdot0"):
             vec = data.get(key)
@@ -130,7 +130,7 @@ class PlotBlocks(BlockReader):
         for key in bad_seconds(data):
             self.error(self.at(key, line), f"'{key}' must be a positive number of seconds.")
         stab = data.get("stabilization")
-        if stab is not None and (isinstance(stab, bool) or not isinstance(stab, (int, float)) or not 0 <= stab <= 1e4):
+        if stab is not None and (not is_number(stab) or not 0 <= stab <= 1e4):
             self.error(self.at("stabilization", line), "'stabilization' must be a number from 0 to 10000 (Baumgarte's ω in 1/s).")
         elif stab and model and not info.get("constraints"):
             self.error(self.at("stabilization", line), f"'stabilization' applies to models with constraints; {model} has none.")
@@ -179,7 +179,7 @@ class PlotBlocks(BlockReader):
             return
         ranges = {"kp": [0.0, 100.0], "kd": [0.0, 20.0]}
         if isinstance(fb, dict) and set(fb) <= set(ranges) and all(
-                isinstance(r, list) and len(r) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in r)
+                isinstance(r, list) and len(r) == 2 and all(is_number(x) for x in r)
                 and 0 <= r[0] < r[1] for r in fb.values()):
             ranges |= {k: [float(x) for x in r] for k, r in fb.items()}
         elif fb is not True:

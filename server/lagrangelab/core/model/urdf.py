@@ -42,7 +42,6 @@ from lagrangelab.core.model.urdf_audit import (
     is_xacro,
 )
 from lagrangelab.core.model.urdf_parts import (
-    SNAP_SILENT,
     SNAP_TOLERANCE,
     Inertial,
     Joint,
@@ -55,6 +54,7 @@ from lagrangelab.core.model.urdf_parts import (
     quarter_turn,
     rpy_matrix,
     rpy_of,
+    say_snapped,
 )
 from lagrangelab.core.model.urdf_planar import import_planar
 
@@ -322,13 +322,8 @@ def _rpy_text(j: Joint, snap: bool, snapped: list[dict[str, Any]], warnings: lis
     for a, part in zip(j.rpy, ("roll", "pitch", "yaw")):
         quarter = quarter_turn(float(a))
         out.append(number(a, angle=True))
-        if quarter is None or abs(quarter[1]) <= SNAP_SILENT:
-            continue
-        via = f" (composed with the fixed joint{'s' if len(j.via) > 1 else ''} {', '.join(repr(v) for v in j.via)})" if j.via else ""
-        snapped.append({"joint": j.name, "where": f"{j.where}/origin/@rpy", "angle": part, "file": float(a),
-                        "model": quarter[0], "change": quarter[1]} | ({"via": list(j.via)} if j.via else {}))
-        warnings.append(f"Joint '{j.name}': the {part} {float(a):.12g} of its origin{via} was snapped to {quarter[0]}, "
-                        f"a change of {quarter[1]:.3g} rad (import with snap: false to keep the file's number).")
+        if quarter is not None:
+            say_snapped(j, part, a, quarter, snapped, warnings)
     return out
 
 

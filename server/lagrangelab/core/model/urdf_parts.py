@@ -19,7 +19,7 @@ import numpy as np
 from lagrangelab.core.model.expressions import RESERVED_NAMES
 
 __all__ = ["Inertial", "Joint", "Link", "SNAP_TOLERANCE", "SNAP_SILENT", "combine", "identifier", "number", "pose", "quarter_turn",
-           "rpy_matrix", "rpy_of", "Params"]
+           "rpy_matrix", "rpy_of", "Params", "say_snapped"]
 
 #: angles this close to a multiple of π/2 (rad) are made exact; changes below SNAP_SILENT are not listed
 SNAP_TOLERANCE = 1e-4
@@ -115,6 +115,20 @@ def quarter_turn(x: float) -> tuple[str, float] | None:
     if abs(x - k * math.pi / 2) < SNAP_TOLERANCE:
         return {0: "0", 1: "pi/2", -1: "-pi/2", 2: "pi", -2: "-pi"}.get(k, f"{k}*pi/2"), k * math.pi / 2 - x
     return None
+
+
+def say_snapped(j: Joint, part: str, a: float, quarter: tuple[str, float], snapped: list[dict[str, Any]],
+                warnings: list[str]) -> None:
+    """List and say the snap of the joint origin's ``part`` (roll, pitch, yaw) from the file's
+    ``a`` to the quarter turn ``quarter`` (its text, the change), when the change is over
+    :data:`SNAP_SILENT`."""
+    if abs(quarter[1]) <= SNAP_SILENT:
+        return
+    via = f" (composed with the fixed joint{'s' if len(j.via) > 1 else ''} {', '.join(repr(v) for v in j.via)})" if j.via else ""
+    snapped.append({"joint": j.name, "where": f"{j.where}/origin/@rpy", "angle": part, "file": float(a),
+                    "model": quarter[0], "change": quarter[1]} | ({"via": list(j.via)} if j.via else {}))
+    warnings.append(f"Joint '{j.name}': the {part} {float(a):.12g} of its origin{via} was snapped to {quarter[0]}, "
+                    f"a change of {quarter[1]:.3g} rad (import with snap: false to keep the file's number).")
 
 
 def number(x: float, angle: bool = False, literal: bool = False) -> str:

@@ -57,6 +57,7 @@ from lagrangelab.core.model.urdf_parts import (
     number,
     pose,
     quarter_turn,
+    say_snapped,
 )
 
 __all__ = ["PlanarImport", "Wheel", "import_planar", "WHEEL_MODES"]
@@ -125,11 +126,8 @@ def _snap_rpy(j: Joint, snap: bool, snapped: list[dict[str, Any]], warnings: lis
     for a, part in zip(j.rpy, ("roll", "pitch", "yaw")):
         q = quarter_turn(float(a))
         out.append(float(a) if q is None else float(a) + q[1])
-        if q is not None and abs(q[1]) > SNAP_SILENT:
-            snapped.append({"joint": j.name, "where": f"{j.where}/origin/@rpy", "angle": part, "file": float(a),
-                            "model": q[0], "change": q[1]})
-            warnings.append(f"Joint '{j.name}': the {part} {float(a):.12g} of its origin was snapped to {q[0]}, a change "
-                            f"of {q[1]:.3g} rad (import with snap: false to keep the file's number).")
+        if q is not None:
+            say_snapped(j, part, a, q, snapped, warnings)
     return np.array(out)
 
 

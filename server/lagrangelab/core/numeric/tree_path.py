@@ -65,8 +65,9 @@ def kernels() -> Any:
 
 
 def _touch(k: Any) -> None:
-    """Call every kernel once on a two-link chain (a revolute and a prismatic joint), with the
-    argument types of the runs, so that each is loaded or compiled now."""
+    """Call every kernel a run uses once on a two-link chain (a revolute and a prismatic joint),
+    with the argument types of the runs, so that each is loaded or compiled now (``crba`` and
+    ``rnea``, which only the tests call to check ``aba``, compile on their first call)."""
     z3, e = np.zeros(3), np.eye(3)
     a = TreeArrays(np.array([-1, 0]), np.array([1, 2]), np.tile(np.array([0.0, 0.0, 1.0]), (2, 1)), np.stack([e, e]),
                    np.stack([z3, z3]), np.tile(np.eye(6), (2, 1, 1)), np.ones(2), np.zeros((2, 3)), np.array([0.0, 0.0, -9.81]),
@@ -79,8 +80,6 @@ def _touch(k: Any) -> None:
                np.empty((1, 2, 6)), np.zeros(1, dtype=np.int64), np.zeros(1), PIVOT_TOLERANCE)
     k.energies(*a.kinematics(), np.zeros(2), np.zeros(2), a.v_fixed, ws)
     k.aba(*a.dynamics(), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), PIVOT_TOLERANCE, ws)
-    k.crba(a.parent, a.jtype, a.axis, a.Rfix, a.pfix, a.inertia, a.qidx, np.zeros(2), np.zeros((2, 2)))
-    k.rnea(*a.dynamics(), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
 
 
 class TreePlan:
