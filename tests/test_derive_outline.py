@@ -130,6 +130,19 @@ def test_the_outline_defers_large_parts_and_each_part_is_the_full_answers(client
     assert step.json() == lookup(full, "steps/mass_matrix")
 
 
+def test_a_floating_point_models_outline_says_rounded_as_its_full_answer(client: Any) -> None:
+    """A floating-point derivation (an arbitrary-axis chain) prints its floats rounded: a part
+    the outline defers says ``rounded`` exactly as the full answer's printed part does."""
+    from lagrangelab.core.model.urdf import import_urdf
+    from urdf_random import random_chain
+
+    model = import_urdf(random_chain(0, 4), parameters="numeric")[0] | {"name": "outline_floating"}
+    outline = client.post("/api/derive", json={"model": model, "detail": "outline"}).json()
+    full = client.post("/api/derive", json={"model": model}).json()
+    assert outline["steps"][0]["id"] == full["steps"][0]["id"] and deferred_paths(outline)
+    same_where_printed(outline, full)
+
+
 @pytest.mark.parametrize("path", ["", "mass_matrix/entries/9/9", "steps/no_such_step", "kinetic_energy/../x"])
 def test_an_unknown_path_is_a_422_naming_path(client: Any, path: str) -> None:
     r = client.post("/api/derive/part", json={"model": planar_arm(4) | {"name": "outline_four"}, "path": path})

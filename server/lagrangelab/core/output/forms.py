@@ -125,6 +125,12 @@ def _plain(e: sp.Basic) -> bool:
     return e.is_Symbol or (isinstance(e, sp.Function) and all(a.is_Symbol for a in e.args))
 
 
+def _shows_rounded(scan: Any) -> bool:
+    """Whether the LaTeX of a scanned expression shows rounded numbers: long fractions as
+    decimals, or floats (a floating-point derivation's) to :data:`ROUNDED_DIGITS` digits."""
+    return bool(scan.long) or bool(scan.floats)
+
+
 def _rounded(value: sp.Basic, sub: dict) -> sp.Basic:
     """``value.xreplace(sub)`` (each long fraction its decimal) for display only. An expanded
     sum of monomials c·Π f^e, as the entries of a numeric arm are (thousands of terms), has its
@@ -284,7 +290,7 @@ class Printers:
             scan = self.scan(value)
             long = scan.long
             shown = _rounded(value, {r: sp.Float(r, ROUNDED_DIGITS) for r in long}) if long else value
-            hit = self._shown[value] = (shown, bool(long) or scan.floats)
+            hit = self._shown[value] = (shown, _shows_rounded(scan))
         return hit
 
     def role(self, name: str) -> str:
@@ -381,7 +387,7 @@ def _deferred_json(pr: Printers, expr: sp.Basic, make: Callable[[], Any]) -> dic
     """A large expression in an outline: what is known without printing it (its terms, its
     nodes, its summary, whether its LaTeX would round) and ``deferred``, its printed form."""
     return {"size": {"terms": len(sp.Add.make_args(expr)), "nodes": pr.nodes(expr)}, "big": True,
-            "rounded": bool(pr.scan(expr).long), "summary": pr.summary(expr), "deferred": Pending(make)}
+            "rounded": _shows_rounded(pr.scan(expr)), "summary": pr.summary(expr), "deferred": Pending(make)}
 
 
 def _matrix_outline(pr: Printers, value: sp.MatrixBase, vector: bool | None) -> dict[str, Any]:
