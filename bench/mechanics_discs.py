@@ -18,7 +18,6 @@ disc in lean-frame speeds (``test_kane.py``'s), and a disc on a pivot in lean-fr
 from __future__ import annotations
 
 import json
-import random
 import time
 from pathlib import Path
 from typing import Any
@@ -36,26 +35,12 @@ def load_average() -> str:
 def _kane_agreement(d: Any) -> tuple[float, float]:
     """(seconds of KanesMethod on sympy's _create_rolling_disc, the largest relative
     disagreement of the reduced M and of u̇_ind with it at 3 random exact states)."""
-    import sympy as sp
-
     import test_rolling_disc as t  # tests/: the same comparison the test makes
 
     t0 = time.perf_counter()
-    k_d, Ars, MM, forcing = t.kane_disc()
+    t.kane_disc()
     seconds = time.perf_counter() - t0
-    M_kane = k_d[:, :3] + k_d[:, 3:] * Ars
-    red, rng, worst = d.extensions["speeds"].reduced, random.Random(5), 0.0
-    for _ in range(3):
-        state = {t.R(f"q{i}"): sp.Rational(rng.randint(-1400, 1400), 1000) for i in range(1, 6)}
-        state |= {t.R("g"): sp.Rational(981, 100), t.R("r"): sp.Rational(26, 100), t.R("m"): sp.Rational(343, 100)}
-        eta = {t.R(f"u{i}"): sp.Rational(rng.randint(-2000, 2000), 1000) for i in range(1, 4)}
-        dep = Ars.xreplace(state) * sp.Matrix(list(eta.values()))
-        full = state | eta | {t.R("u4"): dep[0], t.R("u5"): dep[1]}
-        u_dot = MM.xreplace(full).evalf(40).LUsolve(forcing.xreplace(full).evalf(40))
-        _, eta_dot = t._engine_accelerations(d, state | eta)
-        worst = max(worst, t._relative(red.mass_matrix.xreplace(state).evalf(40), M_kane.xreplace(state).evalf(40)),
-                    t._relative(eta_dot, u_dot[:3, 0]))
-    return seconds, worst
+    return seconds, t.kane_disagreement(d, 5)
 
 
 def job_disc(name: str) -> dict[str, Any]:

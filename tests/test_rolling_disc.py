@@ -30,6 +30,7 @@ import sympy as sp
 from sympy.physics.mechanics import KanesMethod, dynamicsymbols, msubs
 from sympy.physics.mechanics.tests.test_kane5 import _create_rolling_disc
 
+from dependent_speeds import engine_accelerations, eta_dot_disagreement, relative
 from lagrangelab.core.model.model import load_model
 from lagrangelab.core.symbolic.derivation import derive_equations
 from mechanics_reference import R, assert_identically_zero
@@ -61,24 +62,6 @@ def kane_disc() -> tuple[sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix]:
     return tuple(msubs(x, plain) for x in (kane._k_d, kane._Ars, kane.mass_matrix, kane.forcing))
 
 
-def _engine_accelerations(d, state: dict) -> tuple[sp.Matrix, sp.Matrix]:
-    """(q̇, η̇) of the engine's reduced equations M_red η̇ + bias = driving (inputs zero) at ``state``
-    (q, the independent speeds η and the parameters)."""
-    r = d.extensions["speeds"]
-    red = r.reduced
-    zero = {s: 0 for s in [*d.model.inputs, *r.inputs]}
-    rhs = (sp.Matrix(red.driving) - red.bias).xreplace(zero).xreplace(state)
-    eta_dot = red.mass_matrix.xreplace(state).evalf(40).LUsolve(rhs.evalf(40))
-    eta = sp.Matrix([r.nu[k] for k in red.independent])
-    qdot = (r.map * red.null_space * eta).xreplace(state).evalf(40)
-    return qdot, eta_dot
-
-
-def _relative(a: sp.Matrix, b: sp.Matrix) -> float:
-    scale = max(1.0, *(abs(float(x)) for x in b))
-    return max(abs(float(x - y)) for x, y in zip(a, b)) / scale
-
-
 def test_rolling_disc_chooses_kanes_dependent_speeds_and_every_check_holds():
     d = derived("rolling_disc")
     r = d.extensions["speeds"]
@@ -87,22 +70,24 @@ def test_rolling_disc_chooses_kanes_dependent_speeds_and_every_check_holds():
     assert all(r.reduced.checks.values()), r.reduced.checks
 
 
-def test_rolling_disc_equals_kanes_method_at_random_states():
-    d = derived("rolling_disc")
+def kane_disagreement(d, seed: int) -> float:
+    """The largest relative disagreement of the reduced mass matrix and of η̇ with KanesMethod's
+    (M_kane = the u̇_ind block of the dynamic rows, u̇ = M⁻¹ F) at 3 random exact states."""
     red = d.extensions["speeds"].reduced
     k_d, Ars, MM, forcing = kane_disc()
     M_kane = k_d[:, :3] + k_d[:, 3:] * Ars  # the dynamic rows with u̇_dep = A_rs u̇_ind + ...: the u̇_ind block
-    rng = random.Random(23)
+    rng, worst = random.Random(seed), 0.0
     for _ in range(3):
         state = {R(f"q{i}"): sp.Rational(rng.randint(-1400, 1400), 1000) for i in range(1, 6)}
         state |= {R("g"): sp.Rational(981, 100), R("r"): sp.Rational(26, 100), R("m"): sp.Rational(343, 100)}
-        assert _relative(red.mass_matrix.xreplace(state).evalf(40), M_kane.xreplace(state).evalf(40)) < 1e-12
         eta = {R(f"u{i}"): sp.Rational(rng.randint(-2000, 2000), 1000) for i in range(1, 4)}
-        dep = Ars.xreplace(state) * sp.Matrix(list(eta.values()))
-        full = state | eta | {R("u4"): dep[0], R("u5"): dep[1]}
-        u_dot = MM.xreplace(full).evalf(40).LUsolve(forcing.xreplace(full).evalf(40))
-        _, eta_dot = _engine_accelerations(d, state | eta)
-        assert _relative(eta_dot, u_dot[:3, 0]) < 1e-12
+        worst = max(worst, relative(red.mass_matrix.xreplace(state).evalf(40), M_kane.xreplace(state).evalf(40)),
+                    eta_dot_disagreement(d, (MM, forcing, Ars), state, eta, [R("u4"), R("u5")]))
+    return worst
+
+
+def test_rolling_disc_equals_kanes_method_at_random_states():
+    assert kane_disagreement(derived("rolling_disc"), 23) < 1e-12
 
 
 @pytest.mark.parametrize("q_vals, u_vals, expected", [
@@ -118,7 +103,7 @@ def test_rolling_disc_gives_the_numbers_sympys_test_asserts(q_vals, u_vals, expe
     state = {R(f"q{i}"): sp.Float(v, 30) for i, v in enumerate(q_vals, 1)}
     state |= {R(f"u{i}"): sp.Float(v, 30) for i, v in enumerate(u_vals, 1)}
     state |= {R("g"): sp.Float("9.81", 30), R("r"): sp.Float("0.26", 30), R("m"): sp.Float("3.43", 30)}
-    qdot, eta_dot = _engine_accelerations(derived("rolling_disc"), state)
+    qdot, eta_dot = engine_accelerations(derived("rolling_disc"), state)
     got = [float(x) for x in [*qdot, *eta_dot]]
     assert all(abs(a - b) < 1e-10 for a, b in zip(got, expected)), got
 

@@ -25,11 +25,11 @@ import httpx
 import pytest
 import sympy as sp
 
+from dependent_speeds import eta_dot_disagreement, relative
 from lagrangelab.core.model.model import load_model
 from lagrangelab.core.symbolic.derivation import derive_equations
 from mechanics_reference import R
 from sympy_mechanics_systems import BUILDERS, linearize_rolling_disc
-from test_rolling_disc import _engine_accelerations
 
 FIXTURES = Path(__file__).resolve().parent / "fixtures" / "sympy_mechanics"
 
@@ -56,11 +56,6 @@ def _random_state(symbols, rng: random.Random) -> dict:
     return {s: sp.Float(sp.Rational(rng.randint(-1900, 1900) or 1, 1000), 45) for s in symbols}
 
 
-def _relative(a: sp.Matrix, b: sp.Matrix) -> float:
-    scale = max(1.0, *(abs(float(x)) for x in b))
-    return max(abs(float(x - y)) for x, y in zip(a, b)) / scale
-
-
 CONSTRAINED = ["disc_on_incline", "nonminimal_pendulum", "four_bar_linkage"]
 IN_SPEEDS = ["spherical_pendulum"]
 UNCONSTRAINED = [n for n in BUILDERS if n not in CONSTRAINED + IN_SPEEDS]
@@ -74,7 +69,7 @@ def _worst(pairs, seed: int) -> float:
     rng, worst = random.Random(seed), 0.0
     for _ in range(3):
         state = _random_state(free, rng)
-        worst = max(worst, *(_relative(a.xreplace(state).evalf(45), b.xreplace(state).evalf(45)) for a, b in pairs))
+        worst = max(worst, *(relative(a.xreplace(state).evalf(45), b.xreplace(state).evalf(45)) for a, b in pairs))
     return worst
 
 
@@ -103,7 +98,7 @@ def _constrained(d, name: str) -> float:
         ours = K.LUsolve(b)[: len(qdd), 0]
         ref = F_ref.xreplace(state).evalf(45) if M_ref is None else \
             M_ref.xreplace(state).evalf(45).LUsolve(F_ref.xreplace(state).evalf(45))
-        worst = max(worst, _relative(ours, ref))
+        worst = max(worst, relative(ours, ref))
     return worst
 
 
@@ -126,11 +121,8 @@ def _kane_dependent_speeds(d, name: str) -> float:
         state = _random_state([R(f"q{i}") for i in range(1, 6)] + [R("m"), R("r"), R("g")], rng)
         state[R("q6")] = -state[R("r")] * sp.cos(state[R("q2")])
         eta = _random_state([R(f"u{i}") for i in range(1, 4)], rng)
-        dep = Ars.xreplace(state) * sp.Matrix(list(eta.values()))
-        full = state | eta | {R(f"u{i}"): dep[i - 4] for i in range(4, 7)}
-        u_dot = M_ref.xreplace(full).evalf(45).LUsolve(F_ref.xreplace(full).evalf(45))
-        _, eta_dot = _engine_accelerations(d, state | eta)
-        worst = max(worst, _relative(eta_dot, u_dot[:3, 0]))
+        dependent = [R(f"u{i}") for i in range(4, 7)]
+        worst = max(worst, eta_dot_disagreement(d, (M_ref, F_ref, Ars), state, eta, dependent, 45))
     return worst
 
 
