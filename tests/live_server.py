@@ -35,3 +35,13 @@ def serve(app: Any, timeout_s: float = 30.0) -> Iterator[int]:
     finally:
         srv.should_exit = True
         th.join(timeout=15)
+
+
+def wait_until(cond, timeout_s: float = 30.0) -> bool:
+    """Whether ``cond()`` becomes true within ``timeout_s``: a hang guard, never a timing."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(0.1)
+    return False

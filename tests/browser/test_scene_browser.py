@@ -8,19 +8,14 @@ stops its session thread.
 
 from __future__ import annotations
 
-import io
-import os
-import threading
 import time
-from pathlib import Path
 
-import numpy as np
 import pytest
-import uvicorn
-from PIL import Image
+from canvas_pixels import canvas_rgb, coloured
 
 from lagrangelab.api.app import create_app
 from lagrangelab.app.config import Settings
+from live_server import serve, wait_until
 from shared import fast_builtin_ids, shared_service
 
 pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
@@ -36,18 +31,8 @@ def app_url():
         # kept out of the default run (shared.SLOW_BUILTINS), is left to tests/test_scene.py's slow test
         app.state.service.derive(mid)
     print(f"derivations {time.perf_counter() - t0:.1f} s")
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))
-    th = threading.Thread(target=server.run, daemon=True, name="scene-test-server")
-    th.start()
-    deadline = time.time() + 30
-    while not server.started and time.time() < deadline:
-        time.sleep(0.05)
-    assert server.started
-    port = server.servers[0].sockets[0].getsockname()[1]  # port 0: the OS picked a free one
-    yield app, f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    th.join(timeout=15)
-    assert not th.is_alive()
+    with serve(app) as port:
+        yield app, f"http://127.0.0.1:{port}"
     assert app.state.scene_host.server is None  # the lifespan stopped the viser server
 
 
@@ -56,17 +41,9 @@ HANG_S = 120.0
 
 
 def _hub(app):
+    """The app's scene hub (the host makes its viser server and hub on first use)."""
+    app.state.scene_host.ensure()
     return app.state.scene_host.hub
-
-
-def _wait(cond, timeout_s: float = HANG_S) -> bool:
-    """Whether ``cond()`` becomes true within ``timeout_s``: a hang guard, never a timing."""
-    deadline = time.time() + timeout_s
-    while time.time() < deadline:
-        if cond():
-            return True
-        time.sleep(0.1)
-    return False
 
 
 def _canvas_stats(page, name: str) -> tuple[float, int]:
@@ -75,13 +52,8 @@ def _canvas_stats(page, name: str) -> tuple[float, int]:
     The background and the grid are grey; the bodies, links' centres of mass and arrows are
     coloured, so coloured pixels mean the model itself was drawn.
     """
-    png = page.locator("canvas").first.screenshot(timeout=HANG_S * 1000)
-    if os.environ.get("SCENE_SHOTS"):  # a folder to keep the canvases in, for a human to look at
-        Path(os.environ["SCENE_SHOTS"], f"{name}.png").write_bytes(png)
-    rgb = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
-    rgb[-90:, :90] = 255.0  # the coloured orientation gizmo in the lower-left corner
-    saturation = rgb.max(axis=2) - rgb.min(axis=2)
-    return float(rgb.mean(axis=2).std()), int((saturation > 50).sum())
+    rgb = canvas_rgb(page.locator("canvas").first.screenshot(timeout=HANG_S * 1000), name)
+    return float(rgb.mean(axis=2).std()), coloured(rgb)
 
 
 def test_every_builtin_scene_draws_through_the_app_port(app_url, chromium):
@@ -92,7 +64,7 @@ def test_every_builtin_scene_draws_through_the_app_port(app_url, chromium):
             page.goto(f"{url}/scene/{mid}")  # redirected to /scene/<id>/
             assert page.url.endswith(f"/scene/{mid}/")
             page.get_by_text("Connected").wait_for(timeout=HANG_S * 1000)
-            assert _wait(lambda: any(s.model_id == mid and s.ready.is_set() for s in _hub(app).sessions.values()))  # noqa: B023 - waited on at once
+            assert wait_until(lambda: any(s.model_id == mid and s.ready.is_set() for s in _hub(app).sessions.values()), HANG_S)  # noqa: B023 - waited on at once
             session = next(s for s in _hub(app).sessions.values() if s.model_id == mid)
             assert session.error is None
             # hide the GUI panel and labels: only the WebGL canvas is left to judge
@@ -113,14 +85,16 @@ def test_every_builtin_scene_draws_through_the_app_port(app_url, chromium):
 def test_two_tabs_are_independent_and_closing_one_stops_its_thread(app_url, chromium):
     app, url = app_url
     hub = _hub(app)
-    _wait(lambda: not hub.sessions, 10)  # leftovers of the test before (not asserted)
+    wait_until(lambda: not hub.sessions, 10)  # leftovers of the test before (not asserted)
     a = chromium.new_page(viewport={"width": 560, "height": 360})
+    a.set_default_timeout(HANG_S * 1000)  # the viser client answers late on a loaded machine
     a.goto(f"{url}/scene/two_link_arm/")
-    assert _wait(lambda: len(hub.sessions) == 1 and next(iter(hub.sessions.values())).ready.is_set())
+    assert wait_until(lambda: len(hub.sessions) == 1 and next(iter(hub.sessions.values())).ready.is_set(), HANG_S)
     id_a = next(iter(hub.sessions))
     b = chromium.new_page(viewport={"width": 560, "height": 360})
+    b.set_default_timeout(HANG_S * 1000)
     b.goto(f"{url}/scene/two_link_arm/")
-    assert _wait(lambda: len(hub.sessions) == 2 and all(s.ready.is_set() for s in hub.sessions.values()))
+    assert wait_until(lambda: len(hub.sessions) == 2 and all(s.ready.is_set() for s in hub.sessions.values()), HANG_S)
     id_b = next(k for k in hub.sessions if k != id_a)
     sa, sb = hub.sessions[id_a], hub.sessions[id_b]
     assert sa.thread is not sb.thread and sa.motion is not sb.motion
@@ -128,16 +102,16 @@ def test_two_tabs_are_independent_and_closing_one_stops_its_thread(app_url, chro
     slider = a.get_by_role("slider").first  # δq1 in the open "Virtual work" folder
     slider.focus()
     slider.press("End")
-    assert _wait(lambda: sa.dq_sliders[0].value == pytest.approx(0.5))
+    assert wait_until(lambda: sa.dq_sliders[0].value == pytest.approx(0.5), HANG_S)
     assert sb.dq_sliders[0].value == 0.0
     a.get_by_role("button", name="Pause").click()
-    assert _wait(lambda: not sa.playing)
+    assert wait_until(lambda: not sa.playing, HANG_S)
     assert sb.playing
     t_b = sb.motion.t
-    assert _wait(lambda: sb.motion.t > t_b + 0.2)  # B still runs
+    assert wait_until(lambda: sb.motion.t > t_b + 0.2, HANG_S)  # B still runs
 
     a.close()
-    assert _wait(lambda: id_a not in hub.sessions and not sa.alive)
+    assert wait_until(lambda: id_a not in hub.sessions and not sa.alive, HANG_S)
     assert sb.alive and id_b in hub.sessions
     b.close()
-    assert _wait(lambda: not sb.alive)
+    assert wait_until(lambda: not sb.alive, HANG_S)

@@ -8,21 +8,18 @@ with a joint slider (the session's q follows the slider, and the canvas changes 
 
 from __future__ import annotations
 
-import io
 import math
-import os
-import threading
 import time
 from pathlib import Path
 
 import httpx
 import numpy as np
 import pytest
-import uvicorn
-from PIL import Image
+from canvas_pixels import canvas_rgb, coloured
 
 from lagrangelab.api.app import create_app
 from lagrangelab.scene.tree_scene import TreeSession
+from live_server import serve, wait_until
 
 pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
 
@@ -33,27 +30,8 @@ HIDE_GUI = "body * {visibility: hidden !important} canvas {visibility: visible !
 @pytest.fixture(scope="module")
 def app_url():
     app = create_app()
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))
-    th = threading.Thread(target=server.run, daemon=True, name="tree-scene-test-server")
-    th.start()
-    deadline = time.time() + 30
-    while not server.started and time.time() < deadline:
-        time.sleep(0.05)
-    assert server.started
-    port = server.servers[0].sockets[0].getsockname()[1]
-    yield app, f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    th.join(timeout=15)
-    assert not th.is_alive()
-
-
-def _wait(cond, timeout_s: float = 30.0) -> bool:
-    deadline = time.time() + timeout_s
-    while time.time() < deadline:
-        if cond():
-            return True
-        time.sleep(0.1)
-    return False
+    with serve(app) as port:
+        yield app, f"http://127.0.0.1:{port}"
 
 
 def _canvas(page, name: str) -> np.ndarray:
@@ -63,15 +41,7 @@ def _canvas(page, name: str) -> np.ndarray:
         png = page.locator("canvas").first.screenshot(timeout=30_000)
     finally:
         style.evaluate("e => e.remove()")
-    if os.environ.get("SCENE_SHOTS"):
-        Path(os.environ["SCENE_SHOTS"], f"{name}.png").write_bytes(png)
-    rgb = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
-    rgb[-90:, :90] = 255.0  # the coloured orientation gizmo in the lower-left corner
-    return rgb
-
-
-def _coloured(rgb: np.ndarray) -> int:
-    return int(((rgb.max(axis=2) - rgb.min(axis=2)) > 50).sum())
+    return canvas_rgb(png, name)
 
 
 def _changed(a: np.ndarray, b: np.ndarray) -> int:
@@ -82,7 +52,7 @@ def _frame_after(page, name: str, cond, previous: np.ndarray | None = None) -> n
     """A canvas taken once ``cond()`` holds; with ``previous``, taken again until it differs from
     it (software WebGL may show a new state a frame or two late; a loaded machine, many more):
     polled against a hang guard, the caller's assertion judges the last one."""
-    assert _wait(cond), name
+    assert wait_until(cond), name
     rgb = _canvas(page, name)
     deadline = time.monotonic() + 30.0
     while previous is not None and _changed(rgb, previous) <= 150 and time.monotonic() < deadline:
@@ -104,13 +74,13 @@ def test_an_imported_elbow_arm_is_drawn_moves_and_is_posed_by_its_sliders(app_ur
         page.goto(url + scene["url"])
         page.get_by_text("Connected").wait_for(timeout=30_000)
         hub = app.state.scene_host.hub  # the app's viser server starts with the first scene page
-        assert _wait(lambda: any(s.model_id == scene["id"] and s.ready.is_set() for s in hub.sessions.values()), 60)
+        assert wait_until(lambda: any(s.model_id == scene["id"] and s.ready.is_set() for s in hub.sessions.values()), 60)
         session = next(s for s in hub.sessions.values() if s.model_id == scene["id"])
         assert isinstance(session, TreeSession) and session.error is None
 
         first = _frame_after(page, "elbow_arm_start", lambda: session.frames > 2)
         assert first.mean(axis=2).std() > 3.0, "blank canvas"
-        assert _coloured(first) > 200, "the links are not drawn"
+        assert coloured(first) > 200, "the links are not drawn"
 
         t1 = session.motion.t
         moved = _frame_after(page, "elbow_arm_moving", lambda: session.motion.t > t1 + 0.5, first)
@@ -118,19 +88,19 @@ def test_an_imported_elbow_arm_is_drawn_moves_and_is_posed_by_its_sliders(app_ur
         assert session.playing
 
         page.get_by_role("button", name="Pause").click()
-        assert _wait(lambda: not session.playing, 10)
+        assert wait_until(lambda: not session.playing, 10)
         t_paused, frame = session.motion.t, session.frames
-        assert _wait(lambda: session.frames > frame + 2, 10)  # the sliders show the paused state
+        assert wait_until(lambda: session.frames > frame + 2, 10)  # the sliders show the paused state
         # yaw stays exactly 0 without inputs (gravity has no moment about z), so End is a change
         # whatever the swing; the shoulder and elbow may be past their limits, shown at them
         yaw = page.get_by_role("slider").first  # yaw, shoulder, elbow in the open "Joints" folder
         yaw.focus()
         yaw.press("End")
-        assert _wait(lambda: session.motion.q[0] == pytest.approx(math.pi), 15)  # the arm turned round
+        assert wait_until(lambda: session.motion.q[0] == pytest.approx(math.pi), 15)  # the arm turned round
         assert session.motion.t == 0.0 and not session.playing and t_paused > 0  # posed: a new start, still
         posed = _frame_after(page, "elbow_arm_posed", lambda: session._drawn is not None, moved)
         assert _changed(posed, moved) > 150, "the slider does not pose the robot"
-        assert _coloured(posed) > 200
+        assert coloured(posed) > 200
     finally:
         page.close()
-    assert _wait(lambda: not hub.sessions, 15)  # closing the tab stops its session
+    assert wait_until(lambda: not hub.sessions, 15)  # closing the tab stops its session

@@ -17,18 +17,16 @@ server's own message, "The derivation took longer than 30 s, this server's limit
 
 from __future__ import annotations
 
-import io
-import time
 from collections.abc import Iterator
 
 import httpx
 import numpy as np
 import pytest
 import sympy as sp
-from PIL import Image
+from canvas_pixels import canvas_rgb, coloured
 
 from lagrangelab.api.app import create_app
-from live_server import serve
+from live_server import serve, wait_until
 from urdf_published import published_arm, written_back
 
 pytestmark = [pytest.mark.browser, pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")]
@@ -42,21 +40,6 @@ def app_url() -> Iterator[tuple[object, str]]:
     app = create_app()
     with serve(app, timeout_s=60) as port:
         yield app, f"http://127.0.0.1:{port}"
-
-
-def _wait(cond, timeout_s: float = 60.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.1)
-    return False
-
-
-def _coloured(png: bytes) -> int:
-    rgb = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
-    rgb[-90:, :90] = 255.0  # the coloured orientation gizmo in the lower-left corner
-    return int(((rgb.max(axis=2) - rgb.min(axis=2)) > 50).sum())
 
 
 def _entry_against_pinocchio(text: str, sympy_text: str, i: int, j: int, coordinates: list[str]) -> float:
@@ -136,15 +119,15 @@ def _paste_derive_simulate_draw(app, url: str, chromium, n: int) -> None:
         scene_page.goto(scene_url)
         scene_page.get_by_text("Connected").wait_for(timeout=60_000)
         hub = app.state.scene_host.hub
-        assert _wait(lambda: any(s.model_id in scene_url and s.ready.is_set() for s in hub.sessions.values()), 120)
+        assert wait_until(lambda: any(s.model_id in scene_url and s.ready.is_set() for s in hub.sessions.values()), 120)
         session = next(s for s in hub.sessions.values() if s.model_id in scene_url)
         assert session.error is None, session.error
         scene_page.get_by_text(f"{n} joints").first.wait_for(timeout=60_000)
-        assert _wait(lambda: session.frames > 2, 60)
+        assert wait_until(lambda: session.frames > 2, 60)
         style = scene_page.add_style_tag(content=HIDE_GUI)
         png = scene_page.locator("canvas").first.screenshot(timeout=60_000)
         style.evaluate("e => e.remove()")
-        assert _coloured(png) > 200, "the links are not drawn"
+        assert coloured(canvas_rgb(png)) > 200, "the links are not drawn"
         assert failed == [] and errors == []
     finally:
         if scene_page is not None:
