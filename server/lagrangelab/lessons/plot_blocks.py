@@ -48,20 +48,26 @@ class PlotBlocks(BlockReader):
         """``labels`` (series name: the text its legend shows) and ``dashed`` (series drawn dashed,
         so that one lying on another stays visible), both of names in ``series``."""
         labels, dashed = data.get("labels"), data.get("dashed")
-        named = set(series or [])
         if labels is not None:
-            if not isinstance(labels, dict) or not all(isinstance(k, str) and isinstance(v, str) and v.strip()
-                                                       for k, v in labels.items()):
-                self.error(self.at("labels", line), "'labels' must map series names to the text their legend shows.")
-            elif set(labels) - named:
-                self.error(self.at("labels", line), f"'labels' names {', '.join(sorted(set(labels) - named))}, "
-                                                    "not in 'series'.")
+            well_formed = isinstance(labels, dict) and all(isinstance(k, str) and isinstance(v, str) and v.strip()
+                                                           for k, v in labels.items())
+            self._names_in_series("labels", line, labels if well_formed else None, series,
+                                  "'labels' must map series names to the text their legend shows.")
         if dashed is not None:
-            if not isinstance(dashed, list) or not all(isinstance(n, str) for n in dashed):
-                self.error(self.at("dashed", line), "'dashed' must be a list of series names.")
-            elif set(dashed) - named:
-                self.error(self.at("dashed", line), f"'dashed' names {', '.join(sorted(set(dashed) - named))}, "
-                                                    "not in 'series'.")
+            well_formed = isinstance(dashed, list) and all(isinstance(n, str) for n in dashed)
+            self._names_in_series("dashed", line, dashed if well_formed else None, series,
+                                  "'dashed' must be a list of series names.")
+
+    def _names_in_series(self, key: str, line: int, names: Iterable[str] | None, series: list[str] | None,
+                         malformed: str) -> None:
+        """The error ``malformed`` when ``names`` is None (not of the key's shape), else one naming
+        every name not in ``series``."""
+        if names is None:
+            self.error(self.at(key, line), malformed)
+            return
+        unknown = set(names) - set(series or [])
+        if unknown:
+            self.error(self.at(key, line), f"'{key}' names {', '.join(sorted(unknown))}, not in 'series'.")
 
     def _plot_sliders(self, data: dict[str, Any], line: int, model: str | None,
                       info: dict[str, Any]) -> list[dict[str, Any]]:
