@@ -4,19 +4,11 @@
 // reference (dashed), the error q_d − q, and the controller's τ.
 
 import { api, describe, modelInfo } from "./api.js";
-import { Chart, column, debounce, formatNumber } from "./plot.js";
+import { Chart, checksum, column, debounce, formatNumber } from "./plot.js";
+import { el } from "./dom.js";
 import { whenNear } from "./typeset.js";
 
 let sliderCount = 0;
-
-function el(tag, attrs = {}) {
-  const node = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (k === "text") node.textContent = v;
-    else node.setAttribute(k, v);
-  }
-  return node;
-}
 
 /** The controller with every `{name}` place filled from `values`: a string that is exactly
  * `{name}` becomes the number, a longer one gets the number's text. */
@@ -125,7 +117,7 @@ export function buildControlPlot(node, block) {
       const tauNames = width === names.length ? names.map((c) => `τ ${c}`) : info.inputs || [];
       charts.tau.update(r.t, tauNames.map((c, k) => ({ name: c, values: column(r.tau, k), color: k })));
       node.dataset.updated = String(mine);
-      node.dataset.checksum = qs.map((s) => s.values.reduce((a, v) => a + (Number(v) || 0), 0).toPrecision(8)).join(",");
+      node.dataset.checksum = checksum(qs.map((s) => s.values));
       const parts = [];
       if ("switch_time" in r) {
         node.dataset.switchTime = String(r.switch_time);

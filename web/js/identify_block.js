@@ -7,23 +7,13 @@
 
 import { api, describe } from "./api.js";
 import { Chart, column, debounce, formatNumber } from "./plot.js";
+import { el } from "./dom.js";
 import { whenNear } from "./typeset.js";
 
 const EFFECT_LABELS = { viscous: "viscous friction", coulomb: "Coulomb friction", rotor: "rotor inertia" };
 
 let uid = 0;
 const nextId = (prefix) => `${prefix}-identify-${++uid}`;
-
-function el(tag, attrs = {}, text = "") {
-  const node = document.createElement(tag);
-  for (const [key, value] of Object.entries(attrs)) {
-    if (value === false || value == null) continue;
-    if (key === "class") node.className = value;
-    else node.setAttribute(key, value === true ? "" : value);
-  }
-  if (text) node.textContent = text;
-  return node;
-}
 
 /** The trajectory with each slider name replaced by its value (in parentheses). */
 export function substitute(trajectory, values) {
@@ -58,9 +48,9 @@ function sliderRow(box, s, label, into, onInput) {
   const id = nextId("slider");
   const wrap = el("div", { class: "slider" });
   const input = el("input", { id, type: "range", min: s.min, max: s.max, step: (s.max - s.min) / 100, value: s.value });
-  const out = el("output", { for: id }, formatNumber(s.value));
+  const out = el("output", { for: id, text: formatNumber(s.value) });
   input.dataset.name = s.name;
-  wrap.append(el("label", { for: id }, label), input, out);
+  wrap.append(el("label", { for: id, text: label }), input, out);
   box.append(wrap);
   into[s.name] = s.value;
   input.addEventListener("input", () => {
@@ -72,7 +62,7 @@ function sliderRow(box, s, label, into, onInput) {
 
 function switchGroup(legend, which, effects, on, onChange) {
   const group = el("fieldset", { class: "identify-switches", "data-switches": which });
-  group.append(el("legend", {}, legend));
+  group.append(el("legend", { text: legend }));
   for (const effect of effects) {
     const id = nextId(which);
     const box = el("input", { id, type: "checkbox", "data-effect": effect.name });
@@ -82,7 +72,7 @@ function switchGroup(legend, which, effects, on, onChange) {
       else on.delete(effect.name);
       onChange();
     });
-    const label = el("label", { for: id }, ` ${EFFECT_LABELS[effect.name] || effect.name}`);
+    const label = el("label", { for: id, text: ` ${EFFECT_LABELS[effect.name] || effect.name}` });
     label.prepend(box);
     label.style.whiteSpace = "nowrap"; // a switch and its words stay on one line
     label.style.display = "inline-block";
@@ -94,9 +84,9 @@ function switchGroup(legend, which, effects, on, onChange) {
 
 function resultTable(result, theta) {
   const table = el("table", { class: "identify-table" });
-  table.append(el("caption", {}, "Base parameters Θ_b: the simulated arm's true values, the estimate, its standard error"));
+  table.append(el("caption", { text: "Base parameters Θ_b: the simulated arm's true values, the estimate, its standard error" }));
   const head = el("tr");
-  for (const text of ["parameter", "true", "estimated", "± std", "|error| / std"]) head.append(el("th", { scope: "col" }, text));
+  for (const text of ["parameter", "true", "estimated", "± std", "|error| / std"]) head.append(el("th", { scope: "col", text }));
   const thead = el("thead");
   thead.append(head);
   table.append(thead);
@@ -106,9 +96,9 @@ function resultTable(result, theta) {
     const est = result.theta[name];
     const std = result.std[name];
     const row = el("tr", { "data-parameter": name });
-    row.append(el("th", { scope: "row" }, readable(name)));
+    row.append(el("th", { scope: "row", text: readable(name) }));
     const z = truth == null || !(std > 0) ? "—" : formatNumber(Math.abs(est - truth) / std);
-    for (const text of [truth == null ? "—" : Number(truth.toPrecision(4)).toString(), est.toPrecision(4), std.toPrecision(2), z]) row.append(el("td", {}, text));
+    for (const text of [truth == null ? "—" : Number(truth.toPrecision(4)).toString(), est.toPrecision(4), std.toPrecision(2), z]) row.append(el("td", { text }));
     body.append(row);
   }
   table.append(body);
@@ -131,8 +121,8 @@ function summary(result) {
 
 /** Build the identify block into its placeholder `node`. */
 export function buildIdentify(node, block) {
-  node.append(el("p", { class: "kicker" }, `Identification · ${block.model}`));
-  if (block.title) node.append(el("h3", { class: "step-title" }, block.title));
+  node.append(el("p", { class: "kicker", text: `Identification · ${block.model}` }));
+  if (block.title) node.append(el("h3", { class: "step-title", text: block.title }));
   const values = {};
   const noise = { sigma: block.noise.value };
   const arm = new Set(block.arm || []);

@@ -138,6 +138,12 @@ export class PhaseChart extends BaseChart {
 }
 
 /** Column k of rows (a row that is a number stands for itself). */
+/** A fingerprint of plotted numbers: each series' sum to 8 digits, comma-separated (the plots'
+ * `data-checksum`: tests and curious readers can see a plot change). */
+export function checksum(seriesValues) {
+  return seriesValues.map((values) => values.reduce((a, v) => a + (Number(v) || 0), 0).toPrecision(8)).join(",");
+}
+
 export function column(rows, k) {
   return rows.map((row) => (Array.isArray(row) ? row[k] : row));
 }

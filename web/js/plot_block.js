@@ -3,7 +3,7 @@
 
 import { api, describe, modelInfo } from "./api.js";
 import { buildControlPlot } from "./control_plot.js";
-import { Chart, PhaseChart, column, debounce, evaluateValue, formatNumber, inverseSeries, linspace, multiplierNames, simulationSeries } from "./plot.js";
+import { Chart, PhaseChart, checksum, column, debounce, evaluateValue, formatNumber, inverseSeries, linspace, multiplierNames, simulationSeries } from "./plot.js";
 import { el, kicker, nextId, status } from "./dom.js";
 import { whenNear } from "./typeset.js";
 
@@ -108,7 +108,7 @@ export function buildPlot(node, block) {
         node.dataset.maxError = String(result.round_trip.max_error);
         chart.update(x, series);
         node.dataset.updated = String(run);
-        node.dataset.checksum = series.map((s) => s.values.reduce((a, v) => a + (Number(v) || 0), 0).toPrecision(8)).join(",");
+        node.dataset.checksum = checksum(series.map((s) => s.values));
         status(note, `Largest tracking error |q − q*|: ${formatNumber(result.round_trip.max_error)}.`);
         return;
       } else if (kind === "phase") {
@@ -136,7 +136,7 @@ export function buildPlot(node, block) {
         chart.update(curves);
         node.dataset.updated = String(run);
         node.dataset.curves = String(curves.length);
-        node.dataset.checksum = curves.map((c) => c.y.reduce((a, v) => a + (Number(v) || 0), 0).toPrecision(8)).join(",");
+        node.dataset.checksum = checksum(curves.map((c) => c.y));
         status(note, "");
         return;
       } else {
@@ -172,7 +172,7 @@ export function buildPlot(node, block) {
       chart.update(x, series);
       node.dataset.updated = String(run);
       // a fingerprint of the plotted numbers (tests and curious readers can see it change)
-      node.dataset.checksum = series.map((s) => s.values.reduce((a, v) => a + (Number(v) || 0), 0).toPrecision(8)).join(",");
+      node.dataset.checksum = checksum(series.map((s) => s.values));
       status(note, "");
     } catch (err) {
       if (err && err.name === "AbortError") return;

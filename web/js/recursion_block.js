@@ -2,16 +2,10 @@
 // POST /api/derive/newton-euler (see docs/lessons-format.md, "The recursion block").
 
 import { api, describe } from "./api.js";
+import { el } from "./dom.js";
 import { texLater } from "./math.js";
 import { typesetSoon } from "./typeset.js";
 import { stepSection } from "./blocks.js";
-
-function el(tag, attrs = {}, text = "") {
-  const node = document.createElement(tag);
-  for (const [key, value] of Object.entries(attrs)) node.setAttribute(key, value);
-  if (text) node.textContent = text;
-  return node;
-}
 
 /** The verdict line: do the recursion's torques equal M q̈ + C q̇ + g, how checked, and the costs. */
 function verdict(answer) {
@@ -25,9 +19,9 @@ function verdict(answer) {
 
 /** Build a recursion block: a heading, then the chosen steps (all by default) and the verdict. */
 export function buildRecursion(node, block) {
-  node.append(el("p", { class: "kicker" }, `Live Newton-Euler recursion · ${block.model}`));
-  if (block.title) node.append(el("h3", { class: "step-title" }, block.title));
-  const status = el("p", { class: "status", role: "status" }, "Running the recursion…");
+  node.append(el("p", { class: "kicker", text: `Live Newton-Euler recursion · ${block.model}` }));
+  if (block.title) node.append(el("h3", { class: "step-title", text: block.title }));
+  const status = el("p", { class: "status", role: "status", text: "Running the recursion…" });
   status.dataset.kind = "info";
   node.append(status);
   node.setAttribute("aria-busy", "true"); // as the plots and the identify block: a test (or a reader) can wait for it
