@@ -195,6 +195,29 @@ def test_slider_reruns_the_simulation(tab: Tab, app_server: str) -> None:
     assert tab.errors == [] and tab.foreign_requests() == []
 
 
+def test_control_plot_gain_slider_reruns_the_controller(tab: Tab, app_server: str) -> None:
+    """A control plot's gain slider (the `{name}` places of its controller) runs it again: the
+    plotted q changes and the slider's output shows the new gain."""
+    from playwright.sync_api import expect
+
+    slug, block = next(((lesson["slug"], b) for lesson in get_json(app_server + "/api/lessons")
+                        for b in get_json(f"{app_server}/api/lessons/{lesson['slug']}")["blocks"]
+                        if b["kind"] == "plot" and b.get("plot_kind") == "control"), (None, None))
+    assert block is not None, "no lesson has a control plot (the control lesson has several)"
+    page = tab.open(f"/lessons/{slug}")
+    plot = page.locator(f'.live[data-id="{block["id"]}"]')
+    plot.scroll_into_view_if_needed()
+    expect(plot).to_have_attribute("data-checksum", re.compile(r"."))
+    before = plot.get_attribute("data-checksum")
+    slider = plot.locator(".slider-group input[type=range]").first
+    shown = plot.locator(".slider-group output").first.inner_text()
+    slider.focus()
+    slider.press("End")
+    expect(plot).not_to_have_attribute("data-checksum", before)
+    assert plot.locator(".slider-group output").first.inner_text() != shown
+    assert tab.errors == [] and tab.foreign_requests() == []
+
+
 def test_phase_portraits_draw_one_curve_per_initial_state(tab: Tab, app_server: str) -> None:
     from playwright.sync_api import expect
 

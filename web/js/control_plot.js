@@ -6,9 +6,8 @@
 import { api, describe, modelInfo } from "./api.js";
 import { Chart, checksum, column, debounce, formatNumber } from "./plot.js";
 import { el } from "./dom.js";
+import { sliderRow } from "./slider.js";
 import { whenNear } from "./typeset.js";
-
-let sliderCount = 0;
 
 /** The controller with every `{name}` place filled from `values`: a string that is exactly
  * `{name}` becomes the number, a longer one gets the number's text. */
@@ -29,18 +28,7 @@ function sliderGroup(title, list, into, onChange) {
   const box = el("div", { class: "sliders" });
   group.append(el("p", { class: "kicker", text: title }), box);
   for (const s of list) {
-    const id = `control-slider-${++sliderCount}`;
-    const wrap = el("div", { class: "slider" });
-    const input = el("input", { id, type: "range", min: s.min, max: s.max, step: (s.max - s.min) / 100, value: s.value });
-    const out = el("output", { for: id, text: formatNumber(s.value) });
-    wrap.append(el("label", { for: id, text: s.name }), input, out);
-    box.append(wrap);
-    into[s.name] = s.value;
-    input.addEventListener("input", () => {
-      into[s.name] = Number(input.value);
-      out.textContent = formatNumber(input.value);
-      onChange();
-    });
+    box.append(sliderRow(s, s.name, into, onChange).wrap);
   }
   return group;
 }

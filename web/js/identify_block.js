@@ -8,6 +8,7 @@
 import { api, describe } from "./api.js";
 import { Chart, column, debounce, formatNumber } from "./plot.js";
 import { el } from "./dom.js";
+import { sliderRow } from "./slider.js";
 import { whenNear } from "./typeset.js";
 
 const EFFECT_LABELS = { viscous: "viscous friction", coulomb: "Coulomb friction", rotor: "rotor inertia" };
@@ -42,22 +43,6 @@ export function trueValue(name, theta) {
   for (const [other, value] of Object.entries(theta)) if (withoutRotor(other) === bare && bare) return value;
   if (/^(viscous|coulomb|rotor)_/.test(name)) return 0;
   return null;
-}
-
-function sliderRow(box, s, label, into, onInput) {
-  const id = nextId("slider");
-  const wrap = el("div", { class: "slider" });
-  const input = el("input", { id, type: "range", min: s.min, max: s.max, step: (s.max - s.min) / 100, value: s.value });
-  const out = el("output", { for: id, text: formatNumber(s.value) });
-  input.dataset.name = s.name;
-  wrap.append(el("label", { for: id, text: label }), input, out);
-  box.append(wrap);
-  into[s.name] = s.value;
-  input.addEventListener("input", () => {
-    into[s.name] = Number(input.value);
-    out.textContent = formatNumber(input.value);
-    onInput();
-  });
 }
 
 function switchGroup(legend, which, effects, on, onChange) {
@@ -129,8 +114,8 @@ export function buildIdentify(node, block) {
   const fit = new Set(block.fit || []);
   const rerun = debounce(() => run(), 250);
   const sliders = el("div", { class: "sliders" });
-  for (const s of block.sliders || []) sliderRow(sliders, s, s.name, values, rerun);
-  sliderRow(sliders, { name: "sigma", ...block.noise }, "σ", noise, rerun);
+  for (const s of block.sliders || []) sliders.append(sliderRow(s, s.name, values, rerun).wrap);
+  sliders.append(sliderRow({ name: "sigma", ...block.noise }, "σ", noise, rerun).wrap);
   node.append(sliders);
   const effects = block.effects || [];
   if (effects.length) {

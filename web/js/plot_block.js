@@ -4,7 +4,8 @@
 import { api, describe, modelInfo } from "./api.js";
 import { buildControlPlot } from "./control_plot.js";
 import { Chart, PhaseChart, checksum, column, debounce, evaluateValue, formatNumber, inverseSeries, linspace, multiplierNames, simulationSeries } from "./plot.js";
-import { el, kicker, nextId, status } from "./dom.js";
+import { el, kicker, status } from "./dom.js";
+import { sliderRow } from "./slider.js";
 import { whenNear } from "./typeset.js";
 
 export function buildPlot(node, block) {
@@ -18,18 +19,8 @@ export function buildPlot(node, block) {
   const gains = {}; // an inverse plot's feedback gains kp, kd
   const inputs = [];
   const slider = (s, into, text) => {
-    const id = nextId("slider");
-    const wrap = el("div", { class: "slider" });
-    const input = el("input", { id, type: "range", min: s.min, max: s.max, step: (s.max - s.min) / 100, value: s.value });
-    const out = el("output", { for: id, text: formatNumber(s.value) });
-    wrap.append(el("label", { for: id, text }), input, out);
+    const { wrap, input } = sliderRow(s, text, into, () => rerun());
     sliders.append(wrap);
-    into[s.name] = s.value;
-    input.addEventListener("input", () => {
-      into[s.name] = Number(input.value);
-      out.textContent = formatNumber(input.value);
-      rerun();
-    });
     inputs.push(input);
   };
   const robotSliders = kind === "inverse" && block.vary !== "model";
