@@ -33,7 +33,7 @@ from lagrangelab.core.symbolic.records import Derivation
 from lagrangelab.core.symbolic.simplify import tidy
 from lagrangelab.core.symbolic.speeds import SpeedsResult
 
-__all__ = ["DynamicsForm", "coordinate_form", "speeds_form", "constraint_terms", "constraint_functions", "FORMS",
+__all__ = ["DynamicsForm", "coordinate_form", "declared_speeds", "speeds_form", "constraint_terms", "constraint_functions", "FORMS",
            "form_of"]
 
 
@@ -108,15 +108,21 @@ def coordinate_form(d: Derivation) -> DynamicsForm:
     )
 
 
+def declared_speeds(d: Derivation) -> SpeedsResult:
+    """The equations of ``d`` in its model's speeds ν (a ModelError when it declares none)."""
+    r: SpeedsResult | None = result_of(d, SpeedsExtension.name)
+    if r is None:
+        raise ModelError("bad_shape", "This model declares no speeds.", "model.speeds")
+    return r
+
+
 def speeds_form(d: Derivation) -> DynamicsForm:
     """The first-order form of ``d`` in its speeds, for the numeric engine (see
     :class:`~.form.DynamicsForm`): state (q, ν), q̇ = P(q) ν and M_ν ν̇ = w − h_ν with
     h_ν = C_ν ν + g_ν + damping − (applied − w). A constrained model runs in its independent
     speeds η instead (Kane): q̇ = P S η, Sᵀ M_ν S η̇ = driving − bias, with λ evaluated from the
     dependent rows, so the constraint holds exactly rather than to rounding."""
-    r: SpeedsResult | None = result_of(d, SpeedsExtension.name)
-    if r is None:
-        raise ModelError("bad_shape", "This model declares no speeds.", "model.speeds")
+    r = declared_speeds(d)
     m = d.model
     n = m.n
     K = tidy(sp.expand((sp.Matrix(r.nu).T * r.mass_matrix * sp.Matrix(r.nu))[0, 0] / 2))

@@ -15,10 +15,10 @@ import sympy as sp
 
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.numeric.compiled import NumericModel
+from lagrangelab.core.numeric.form import declared_speeds
 from lagrangelab.core.numeric.requests import read_states
 from lagrangelab.core.numeric.rhs import vector_function
 from lagrangelab.core.numeric.starts import CONSTRAINT_TOLERANCE
-from lagrangelab.core.symbolic.extensions import SpeedsExtension, result_of
 from lagrangelab.core.symbolic.speeds import SpeedsResult
 
 __all__ = ["speed_state", "speed_view", "speeds_of"]
@@ -26,10 +26,7 @@ __all__ = ["speed_state", "speed_view", "speeds_of"]
 
 def speeds_of(num: NumericModel) -> SpeedsResult:
     """The equations in the speeds of ``num``'s model (a ModelError when it declares none)."""
-    r: SpeedsResult | None = result_of(num.derivation, SpeedsExtension.name)
-    if r is None:
-        raise ModelError("bad_shape", "This model declares no speeds.", "model.speeds")
-    return r
+    return declared_speeds(num.derivation)
 
 
 def speed_state(num: NumericModel, q0: Any, nu0: Any = None, qdot0: Any = None) -> tuple[list, list]:
