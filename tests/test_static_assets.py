@@ -143,6 +143,43 @@ def test_start_up_warms_every_lesson_model_including_model_files(lessons):
     assert len({json.dumps(m, sort_keys=True) for m in models}) == len(models)
 
 
+def test_the_warming_collects_its_garbage_and_freezes_what_it_keeps(tmp_path, service, lessons, monkeypatch):
+    """Once the start-up warming is done, its garbage is collected (a reference cycle it left is
+    gone) and what it kept lives in the collector's permanent generation, out of every later full
+    collection (lifespan.freeze_warm_heap); no warming, no freeze."""
+    import gc
+    import time
+    import weakref
+
+    from fastapi.testclient import TestClient
+
+    from lagrangelab.api import lifespan
+
+    class Node:
+        pass
+
+    def warm(svc, store):
+        cycle = Node()
+        cycle.me = cycle  # garbage only a collection frees
+        left.append(weakref.ref(cycle))
+
+    left: list = []
+    monkeypatch.setattr(lifespan, "warm_all", warm)
+    gc.unfreeze()
+    try:
+        with TestClient(create_app(Settings(workers=0, data_dir=str(tmp_path / "b")), service=service, lessons=lessons)):
+            assert gc.get_freeze_count() == 0  # no warming, no freeze
+        app = create_app(Settings(workers=0, warm_builtins=True, data_dir=str(tmp_path)), service=service, lessons=lessons)
+        with TestClient(app) as client:
+            deadline = time.monotonic() + 60
+            while not client.get("/api/health").json()["warm"] and time.monotonic() < deadline:
+                app.state.warmed.wait(0.05)
+            assert left and left[0]() is None
+            assert gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()
+
+
 def test_health_says_when_the_start_up_warming_is_done(tmp_path, service, lessons, monkeypatch):
     """``GET /api/health`` answers ``"warm": false`` while the start-up derives the lesson models
     and true once it is done (bench/load.py starts its clock then)."""

@@ -7,7 +7,8 @@ when ``settings.warm_builtins`` is set, derives in one background thread (readin
 for it) the built-ins and then every model a lesson block derives (its ``model``: a built-in id or
 a model file's data, such as lesson 8's ``box-zyx.json``), so that the first visitor of a lesson
 gets cached derivations (``app.state.warmed`` is set when it is done: ``GET /api/health`` answers
-``"warm": true``). At shutdown, after
+``"warm": true``), and then freezes what the warming left alive out of the garbage collector's
+full passes (:func:`freeze_warm_heap`). At shutdown, after
 uvicorn's graceful shutdown has let running requests finish, it stops the 3D scene host
 (``app.state.scene_host``: its viser server and every tab's thread), takes the pool back from
 the service and closes it, and closes the database's connections.
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import json
 import logging
 import threading
@@ -31,7 +33,7 @@ from lagrangelab.app.service import ModelService
 from lagrangelab.app.workers import WorkerPool
 from lagrangelab.lessons.loader import LessonStore
 
-__all__ = ["lifespan", "lesson_models", "warm_all"]
+__all__ = ["freeze_warm_heap", "lesson_models", "lifespan", "warm_all"]
 
 log = logging.getLogger(__name__)
 
@@ -99,11 +101,27 @@ def lesson_models(lessons: LessonStore) -> list[Any]:
 
 
 def _warm(service: ModelService, lessons: LessonStore, done: threading.Event) -> None:
-    """:func:`warm_all`, then ``done`` set (``GET /api/health`` says ``"warm": true``)."""
+    """:func:`warm_all` and :func:`freeze_warm_heap`, then ``done`` set (``GET /api/health`` says
+    ``"warm": true``)."""
     try:
         warm_all(service, lessons)
+        freeze_warm_heap()
     finally:
         done.set()
+
+
+def freeze_warm_heap() -> None:
+    """Collect the warming's garbage once, then move every object still alive (the cached
+    derivations, their sympy trees and kernels: about 330 000 objects once every lesson model
+    is derived) to the collector's permanent generation (``gc.freeze``).
+
+    They stay alive for the server's life, yet each full collection walked all of them: 190 ms
+    of CPU, started on whatever request allocated the object that crossed the threshold (about
+    one workbench simulation in 200, whose 501 states are 1 500 new lists): 0.9 ms a request on
+    average, and a 190 ms stall for that one. After the freeze a full collection walks only what
+    was made since (a few ms)."""
+    gc.collect()
+    gc.freeze()
 
 
 def warm_all(service: ModelService, lessons: LessonStore) -> None:
