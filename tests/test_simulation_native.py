@@ -288,3 +288,37 @@ def test_the_workbench_run_on_its_python_loop_is_answered_without_a_thread(tmp_p
         assert quick.json() == first.json() and len(quick.json()["t"]) == 501
         long = client.post("/api/simulate", json=run | {"t_final": 300, "samples": 11})
         assert long.status_code == 200 and len(hops) == 2
+
+
+def test_a_short_inverse_dynamics_is_answered_without_a_thread_and_a_long_one_in_one(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A plain inverse dynamics (default parameters, JSON) whose last run was short (at most
+    ``quick_calls.QUICK_CALL_S`` of CPU; raised here so that the first run, which builds the
+    model's numerics, counts as short on a loaded machine) is answered on the event loop, the same
+    numbers as the first run in a thread; a call never seen and one with parameters go to a
+    thread, and at the real bound a long one (50,001 samples) goes to a thread every time."""
+    from fastapi.testclient import TestClient
+
+    from lagrangelab.api import quick_calls
+
+    app, hops = _app_counting_thread_hops(tmp_path, monkeypatch)
+    real_bound = quick_calls.QUICK_CALL_S
+    monkeypatch.setattr(quick_calls, "QUICK_CALL_S", 10.0)
+    with TestClient(app) as client:
+        model = client.get("/api/models/pendulum").json()
+        model["parameters"]["m"] = 1.75  # a model of its own: no other test's runs recorded
+        run = {"model": model, "trajectory": ["0.8*sin(2*t)"], "t_final": 2, "dt": 0.01, "samples": 201}
+        first = client.post("/api/inverse-dynamics", json=run)
+        assert first.status_code == 200 and len(hops) == 1  # never run: a thread
+        quick = client.post("/api/inverse-dynamics", json=run)
+        assert quick.status_code == 200 and len(hops) == 1, "the short inverse dynamics went to a thread"
+        assert quick.json() == first.json()
+        assert client.post("/api/inverse-dynamics", json=run | {"params": {"m": 2.0}}).status_code == 200
+        assert len(hops) == 2  # parameters: a thread
+        bad = client.post("/api/inverse-dynamics", json=run | {"trajectory": ["t", "t"]})
+        assert bad.status_code == 422 and bad.json()["detail"]["where"] == "trajectory" and len(hops) == 3
+        monkeypatch.setattr(quick_calls, "QUICK_CALL_S", real_bound)
+        long = run | {"t_final": 50, "dt": 0.001, "samples": None}
+        for _ in range(2):
+            r = client.post("/api/inverse-dynamics", json=long)
+            assert r.status_code == 200 and len(r.json()["t"]) == 50_001
+        assert len(hops) == 5, "the long inverse dynamics was answered on the event loop"

@@ -12,6 +12,8 @@
 * ``pages``: the rendered course and lesson pages (:class:`~lagrangelab.api.routes.pages.RenderedPages`);
 * ``gzip_once``: the gzipped form of the bodies sent again and again (cached derivations, pages:
   :class:`~lagrangelab.api.compression.GzipOnce`);
+* ``call_times``: what the last run of each plain inverse dynamics cost, which says whether the
+  next is answered on the event loop (:class:`~lagrangelab.api.quick_calls.CallTimes`);
 * ``worker_pool``: set by the lifespan (``api/lifespan.py``) while the app runs;
 * ``warmed``: an event the lifespan sets when the start-up warming is done (``GET /api/health``).
 
@@ -32,6 +34,7 @@ from lagrangelab.api.assets import VersionedStatic
 from lagrangelab.api.compression import GzipOnce, QuickGzip
 from lagrangelab.api.errors import install_error_handlers
 from lagrangelab.api.lifespan import lifespan
+from lagrangelab.api.quick_calls import CallTimes
 from lagrangelab.api.routes import check, derive, evaluate, instructor, lqr, models
 from lagrangelab.api.routes import classes as class_routes
 from lagrangelab.api.routes import export as export_routes
@@ -99,6 +102,7 @@ def _build_state(app: FastAPI, settings: Settings, service: ModelService | None,
     app.state.classes = classes if classes is not None else build_class_service(settings, svc, app.state.lessons)
     app.state.pages = page_routes.RenderedPages()
     app.state.gzip_once = GzipOnce()
+    app.state.call_times = CallTimes()
     app.state.worker_pool = None
     app.state.warmed = threading.Event()  # set by the lifespan when the start-up warming is done
 

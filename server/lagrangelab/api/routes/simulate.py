@@ -20,6 +20,7 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from lagrangelab.api.deps import ServiceDep
+from lagrangelab.api.quick_calls import CallTimes, timed
 from lagrangelab.api.schemas import ModelSpec
 from lagrangelab.app.service import ModelService
 from lagrangelab.core.errors import ModelError
@@ -128,11 +129,24 @@ def _start(body: SimulateRequest, form: str, num: Any) -> tuple[Any, Any]:
     return body.q0, body.qdot0
 
 
-def _run_simulation(service: ModelService, payload: Any) -> Any:
+def _validated(schema: type[BaseModel], payload: Any) -> Any:
+    """``payload`` read by ``schema``; its errors as FastAPI reports a body's (under ``body``)."""
     try:
-        body = SimulateRequest.model_validate(payload)
+        return schema.model_validate(payload)
     except ValidationError as exc:
         raise RequestValidationError([dict(e, loc=("body", *e["loc"])) for e in exc.errors()]) from None
+
+
+async def _payload(request: Request) -> Any:
+    """The request's JSON body (``parse_error`` when it is not JSON)."""
+    try:
+        return await request.json()
+    except ValueError:
+        raise ModelError("parse_error", "The request body is not valid JSON.", "") from None
+
+
+def _run_simulation(service: ModelService, payload: Any) -> Any:
+    body = _validated(SimulateRequest, payload)
     d = service.derive(body.model)
     form = simulator_form(d)
     num = service.numeric(body.model, body.params, form=form)
@@ -182,10 +196,7 @@ def _csv_download(text: str, num: Any, what: str) -> Response:
 )
 async def create_simulation(request: Request, service: ServiceDep) -> Any:
     """Integrate the forward dynamics from q0, q̇0 (one state or a batch); samples at t = k·dt."""
-    try:
-        payload = await request.json()
-    except ValueError:
-        raise ModelError("parse_error", "The request body is not valid JSON.", "") from None
+    payload = await _payload(request)
     if _quick(service, payload):
         return _run_simulation(service, payload)
     return await run_in_threadpool(_run_simulation, service, payload)
@@ -221,10 +232,48 @@ def _quick(service: ModelService, payload: Any) -> bool:
 
 @router.post(
     "/inverse-dynamics",
+    openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": InverseDynamicsRequest.model_json_schema()}}}},
     responses={200: {"content": {"text/csv": {}}, "description": "JSON arrays, or CSV when format is 'csv'."}},
 )
-def create_inverse_dynamics(body: InverseDynamicsRequest, service: ServiceDep) -> Any:
+async def create_inverse_dynamics(request: Request, service: ServiceDep) -> Any:
     """τ = M(q) q̈ + h(q, q̇, t) along a trajectory q*(t) given as expressions of t."""
+    payload = await _payload(request)
+    call = _plain_inverse(payload)
+    num = service.cached_numeric(payload.get("model")) if call is not None else None
+    times: CallTimes = request.app.state.call_times
+    if num is not None and times.quick(num, call):
+        answer, spent = timed(_run_inverse, service, payload)  # (api/quick_calls.py: why on the event loop)
+    else:
+        answer, spent = await run_in_threadpool(timed, _run_inverse, service, payload)
+        num = service.cached_numeric(payload.get("model")) if call is not None else None
+    if num is not None:
+        times.record(num, call, spent)
+    return answer
+
+
+#: the fields a plain inverse dynamics may have (:func:`_plain_inverse`)
+_PLAIN_INVERSE = frozenset({"model", "trajectory", "t_final", "dt", "samples", "round_trip", "integrator", "format"})
+
+
+def _plain_inverse(payload: Any) -> tuple | None:
+    """The call of a plain inverse dynamics (default parameters, no plant or feedback, JSON, a
+    trajectory of at most 1000 characters): what sets its work besides the model, the key of
+    :class:`~lagrangelab.api.quick_calls.CallTimes`; None for any other request (always a thread)."""
+    if not isinstance(payload, dict) or not payload.keys() <= _PLAIN_INVERSE or payload.get("format", "json") != "json":
+        return None
+    trajectory = payload.get("trajectory")
+    if not isinstance(trajectory, list) or not all(isinstance(e, (str, int, float)) for e in trajectory):
+        return None
+    if sum(len(str(e)) for e in trajectory) > 1000:
+        return None
+    rest = tuple(payload.get(k) for k in ("t_final", "dt", "samples", "round_trip", "integrator"))
+    if not all(v is None or isinstance(v, (str, int, float)) for v in rest):
+        return None
+    return tuple(map(str, trajectory)), tuple(map(repr, rest))
+
+
+def _run_inverse(service: ModelService, payload: Any) -> Any:
+    body = _validated(InverseDynamicsRequest, payload)
     num = service.numeric(body.model, body.params)
     result = inverse_dynamics(
         num, body.trajectory, t_final=body.t_final, dt=body.dt, round_trip=body.round_trip,
