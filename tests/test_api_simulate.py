@@ -130,6 +130,21 @@ def test_inverse_dynamics_errors(client):
     assert _error(client.post("/api/inverse-dynamics", json=base | {"integrator": "euler"}))["where"] == "integrator"
 
 
+def test_inverse_dynamics_reads_its_body_as_fastapi_did(client):
+    """The route reads its body itself (to answer a short run on the event loop): a body that is
+    not JSON, no object, not sent as JSON or empty is refused as when FastAPI read it."""
+    def post(content: bytes, content_type: str | None = "application/json") -> dict:
+        headers = {"content-type": content_type} if content_type else {}
+        return _error(client.post("/api/inverse-dynamics", content=content, headers=headers))
+
+    assert post(b"{not json")["error"] == "parse_error"
+    assert post(b"[1, 2]") == post(b'{"model": "pendulum"}', "text/plain") == post(b'{"model": "pendulum"}', None) == {
+        "error": "bad_shape", "message": "Input should be a valid dictionary or object to extract fields from", "where": ""}
+    assert post(b"") == {"error": "bad_shape", "message": "'body' is required.", "where": ""}
+    for content_type in ("application/json; charset=utf-8", "application/problem+json"):
+        assert post(b'{"model": "pendulum"}', content_type)["where"] == "trajectory"
+
+
 def test_inverse_dynamics_into_a_heavier_plant_with_and_without_feedback(client):
     body = {"model": "pendulum", "trajectory": ["0.8*sin(2*t)"], "t_final": 5.0, "dt": 0.005,
             "round_trip": True, "samples": 11, "plant_params": {"m": 1.5}}

@@ -129,20 +129,37 @@ def _start(body: SimulateRequest, form: str, num: Any) -> tuple[Any, Any]:
     return body.q0, body.qdot0
 
 
-def _validated(schema: type[BaseModel], payload: Any) -> Any:
-    """``payload`` read by ``schema``; its errors as FastAPI reports a body's (under ``body``)."""
+def _validated(schema: type[BaseModel], payload: Any, *, as_fastapi: bool = False) -> Any:
+    """``payload`` read by ``schema``; its errors as FastAPI reports a body's (under ``body``;
+    ``as_fastapi``: a body that is no object worded as FastAPI words it, "… or object to extract
+    fields from", as this route said when FastAPI read its body)."""
     try:
-        return schema.model_validate(payload)
+        return schema.model_validate(payload, from_attributes=as_fastapi or None)
     except ValidationError as exc:
         raise RequestValidationError([dict(e, loc=("body", *e["loc"])) for e in exc.errors()]) from None
 
 
-async def _payload(request: Request) -> Any:
-    """The request's JSON body (``parse_error`` when it is not JSON)."""
+async def _payload(request: Request, *, as_fastapi: bool = False) -> Any:
+    """The request's JSON body (``parse_error`` when it is not JSON); ``as_fastapi``: read as
+    FastAPI reads a body, as JSON only when the ``Content-Type`` names JSON, else its bytes
+    (which no schema accepts), and an empty body is a missing one."""
+    if as_fastapi:
+        if not await request.body():
+            raise RequestValidationError([{"type": "missing", "loc": ("body",), "msg": "Field required", "input": None}])
+        if not _names_json(request.headers.get("content-type")):
+            return await request.body()
     try:
         return await request.json()
     except ValueError:
         raise ModelError("parse_error", "The request body is not valid JSON.", "") from None
+
+
+def _names_json(content_type: str | None) -> bool:
+    """Whether a ``Content-Type`` names JSON (``application/json``, ``application/*+json``)."""
+    if content_type is None:
+        return False
+    kind = content_type.split(";", 1)[0].strip().lower()
+    return kind == "application/json" or (kind.startswith("application/") and kind.endswith("+json"))
 
 
 def _run_simulation(service: ModelService, payload: Any) -> Any:
@@ -237,7 +254,7 @@ def _quick(service: ModelService, payload: Any) -> bool:
 )
 async def create_inverse_dynamics(request: Request, service: ServiceDep) -> Any:
     """τ = M(q) q̈ + h(q, q̇, t) along a trajectory q*(t) given as expressions of t."""
-    payload = await _payload(request)
+    payload = await _payload(request, as_fastapi=True)
     call = _plain_inverse(payload)
     num = service.cached_numeric(payload.get("model")) if call is not None else None
     times: CallTimes = request.app.state.call_times
@@ -273,7 +290,7 @@ def _plain_inverse(payload: Any) -> tuple | None:
 
 
 def _run_inverse(service: ModelService, payload: Any) -> Any:
-    body = _validated(InverseDynamicsRequest, payload)
+    body = _validated(InverseDynamicsRequest, payload, as_fastapi=True)
     num = service.numeric(body.model, body.params)
     result = inverse_dynamics(
         num, body.trajectory, t_final=body.t_final, dt=body.dt, round_trip=body.round_trip,
