@@ -68,8 +68,10 @@ class _Lazy:
 
     __slots__ = ("_args", "_expr", "_f", "_lock")
 
-    def __init__(self, args: list, expr: Any) -> None:
-        self._args, self._expr = args, expr
+    def __init__(self, args: list, expr: Any = None, *, build: Callable[[], Any] | None = None) -> None:
+        """``expr``, or ``build()`` giving it on the first call (an expression the caller would
+        otherwise build for nothing: h, C of a run on the recursive path)."""
+        self._args, self._expr = args, (build if build is not None else (lambda: expr))
         self._f: Callable | None = None
         self._lock = threading.Lock()
 
@@ -83,7 +85,7 @@ class _Lazy:
             with self._lock:  # one thread builds it; the others wait for that one
                 f = self._f
                 if f is None:
-                    f = self._f = _lambdify(self._args, self._expr)
+                    f = self._f = _lambdify(self._args, self._expr())
         return f(*values)
 
 
@@ -557,7 +559,7 @@ def _build_core(d: Derivation, form: DynamicsForm) -> NumericCore:
     P = list(form.params)
     q, v = list(form.q), list(form.v)
     u = list(form.inputs)
-    M, h = form.mass_matrix, form.bias
+    M = form.mass_matrix
     A = Adq = H = None
     if form.constraint_matrix is not None:
         assert form.constraint_bias is not None and form.constraint_functions is not None
@@ -571,13 +573,13 @@ def _build_core(d: Derivation, form: DynamicsForm) -> NumericCore:
         n=form.n,
         params=P,
         M=_Lazy(q + P, M),
-        h=_Lazy(q + v + [form.t] + u + P, h),
-        C=_Lazy(q + qd + P, d.coriolis_matrix),
+        h=_Lazy(q + v + [form.t] + u + P, build=lambda: form.bias),
+        C=_Lazy(q + qd + P, build=lambda: d.coriolis_matrix),
         g=_Lazy(q + P, d.gravity_vector),
         K=_Lazy(q + v + P, form.kinetic_energy),
         V=_Lazy(q + P, form.potential_energy),
         Mflat=_Lazy(q + P, list(M)),
-        hflat=_Lazy(q + v + [form.t] + u + P, list(h)),
+        hflat=_Lazy(q + v + [form.t] + u + P, build=lambda: list(form.bias)),
         input_direct=form.input_direct,
         A=A,
         Adq=Adq,

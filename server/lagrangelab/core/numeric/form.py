@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import sympy as sp
 
@@ -48,7 +49,9 @@ class DynamicsForm:
     inputs: list[sp.Symbol]  #: what a simulation's input expressions give values to
     input_direct: bool  #: τ = u (else the inputs act inside h, through forces)
     mass_matrix: sp.Matrix
-    bias: sp.Matrix  #: h(q, v, t, u)
+    #: builds h(q, v, t, u) (read it as :attr:`bias`): a run on the recursive path never needs
+    #: it, and a 7-joint arm's C q̇ is seconds of sympy
+    bias_of: Callable[[], sp.Matrix]
     rates: sp.Matrix | None = None  #: q̇ = P(q) v; None when v = q̇
     constraint_matrix: sp.Matrix | None = None  #: A(q), rows on v
     constraint_bias: sp.Matrix | None = None  #: Ȧ v = ∂(A v)/∂q · q̇
@@ -62,6 +65,11 @@ class DynamicsForm:
     multipliers: sp.Matrix | None = None
     #: the symbols of v̇ that ``multipliers`` uses
     v_dot: list[sp.Symbol] | None = None
+
+    @cached_property
+    def bias(self) -> sp.Matrix:
+        """h(q, v, t, u), built on first use by :attr:`bias_of`."""
+        return self.bias_of()
 
     @property
     def n(self) -> int:
@@ -93,7 +101,7 @@ def constraint_functions(d: Derivation) -> sp.Matrix:
 
 def coordinate_form(d: Derivation) -> DynamicsForm:
     """The form of a derivation ``d`` in its coordinates: v = q̇, M(q) q̈ + h = τ + Aᵀλ with
-    h = C q̇ + g + ∂D/∂q̇ − Q (``Derivation.bias_vector``)."""
+    h = C q̇ + g + ∂D/∂q̇ − Q (``Derivation.bias_vector``, built when first read)."""
     m = d.model
     A = Adq = H = None
     if d.multipliers and d.constraint_matrix is not None:
@@ -101,7 +109,7 @@ def coordinate_form(d: Derivation) -> DynamicsForm:
         H = constraint_functions(d)
     return DynamicsForm(
         q=list(m.q), v=list(m.qd), t=m.t, params=list(m.parameters), inputs=list(m.inputs),
-        input_direct=d.inputs_direct, mass_matrix=d.mass_matrix, bias=d.bias_vector,
+        input_direct=d.inputs_direct, mass_matrix=d.mass_matrix, bias_of=lambda: d.bias_vector,
         constraint_matrix=A, constraint_bias=Adq, constraint_functions=H,
         holonomic=[c.kind == "holonomic" for c in m.constraints],
         kinetic_energy=d.kinetic_energy, potential_energy=d.potential_energy,
@@ -129,16 +137,19 @@ def speeds_form(d: Derivation) -> DynamicsForm:
         inputs = list(r.inputs) if r.inputs_direct else list(m.inputs)
         return DynamicsForm(
             v=eta, inputs=inputs, input_direct=False, mass_matrix=red.mass_matrix,
-            bias=red.bias - sp.Matrix(red.driving), rates=(r.map * nu_eta).applyfunc(tidy),
+            bias_of=lambda: red.bias - sp.Matrix(red.driving), rates=(r.map * nu_eta).applyfunc(tidy),
             kinetic_energy=tidy(K.xreplace(dict(zip(r.nu, nu_eta)))), speeds=nu_eta,
             multipliers=sp.Matrix(red.multipliers), v_dot=eta_dot, **common,
         )
     w = sp.Matrix(r.inputs) if r.inputs_direct else sp.zeros(n, 1)
     forced = r.applied - w
-    h = sp.Matrix(r.equations).xreplace({a: 0 for a in r.nu_dot}) - forced
+
+    def h() -> sp.Matrix:
+        return sp.Matrix(r.equations).xreplace({a: 0 for a in r.nu_dot}) - forced
+
     return DynamicsForm(
         v=list(r.nu), inputs=list(r.inputs) if r.inputs_direct else list(m.inputs), input_direct=r.inputs_direct,
-        mass_matrix=r.mass_matrix, bias=h, rates=r.rates, kinetic_energy=K, **common,
+        mass_matrix=r.mass_matrix, bias_of=h, rates=r.rates, kinetic_energy=K, **common,
     )
 
 

@@ -11,6 +11,8 @@ This module imports no other module of the derivation, so every step module can 
 
 from __future__ import annotations
 
+import pickle
+import threading
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,7 +21,19 @@ import sympy as sp
 from lagrangelab.core.model.expressions import latex_name
 from lagrangelab.core.model.model import Model
 
-__all__ = ["Derivation", "DerivationChecks", "Equation", "Step"]
+__all__ = ["Derivation", "DerivationChecks", "Equation", "Step", "DEFERRED_FIELDS"]
+
+#: the fields of a :class:`Derivation` that its pickle keeps as one inner pickle, unpickled on the
+#: first read of any of them: the steps and the intermediate results the display, the checks and
+#: the regressor read, which a simulation on the recursive path (the model, M, g, K, V) never
+#: does. sympy rebuilds each expression it unpickles (a 7-joint arm's steps: about 3 s of CPU)
+DEFERRED_FIELDS = ("steps", "jacobians", "body_rates", "omega_body", "lagrangian", "dissipation", "partial_qdot",
+                   "time_derivative", "partial_q", "christoffel", "coriolis_matrix", "equations", "equations_rhs",
+                   "properties", "regressor_Y", "regressor_theta", "base_Y", "base_theta",
+                   "gravity_generalized_force", "mass_matrix_jacobian")
+
+_DEFERRED = frozenset(DEFERRED_FIELDS)
+_UNPICKLING = threading.Lock()
 
 
 @dataclass(frozen=True)
@@ -108,8 +122,39 @@ class Derivation:
     compiled: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def __getstate__(self) -> dict[str, Any]:
-        """Pickle the results only: the compiled cores stay in the process that built them."""
-        return {k: (v if k != "compiled" else {}) for k, v in self.__dict__.items() if not k.startswith("_")}
+        """Pickle the results only (the compiled cores stay in the process that built them), the
+        :data:`DEFERRED_FIELDS` as one inner pickle that :meth:`__setstate__` keeps as bytes (still
+        bytes when this copy never read them: pickled again as they came)."""
+        state: dict[str, Any] = {k: (v if k != "compiled" else {}) for k, v in self.__dict__.items()
+                 if not k.startswith("_") and k not in _DEFERRED}
+        blob = self.__dict__.get("_deferred")
+        if blob is None:
+            blob = pickle.dumps({k: self.__dict__[k] for k in DEFERRED_FIELDS if k in self.__dict__},
+                                protocol=pickle.HIGHEST_PROTOCOL)
+        state["_deferred"] = blob
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """The pickled results; the :data:`DEFERRED_FIELDS` are unpickled when first read."""
+        self.__dict__.update(state)
+
+    def __getattr__(self, name: str) -> Any:
+        """A deferred field read for the first time: all of them unpickled, once (called only
+        for an attribute this object does not hold)."""
+        if name not in _DEFERRED or "_deferred" not in self.__dict__:
+            raise AttributeError(f"'Derivation' object has no attribute {name!r}")
+        with _UNPICKLING:
+            blob = self.__dict__.get("_deferred")
+            if blob is not None:
+                self.__dict__.update(pickle.loads(blob))
+                del self.__dict__["_deferred"]
+        return self.__dict__[name]
+
+    @property
+    def deferred_loaded(self) -> bool:
+        """Whether the :data:`DEFERRED_FIELDS` are objects here (False: still the bytes of a
+        pickle, not read since)."""
+        return "_deferred" not in self.__dict__
 
     @property
     def bias_vector(self) -> sp.Matrix:

@@ -1,0 +1,101 @@
+"""A simulation on the recursive path builds no symbolic form it does not use (issue 23).
+
+The server unpickles a derivation made in a worker, then simulates it. On the recursive path
+(``tree_path.py``: ABA over the tree's arrays) nothing symbolic is needed beyond the model, so:
+the bias vector h = C q̇ + g + ∂D/∂q̇ − Q is never built (counted by wrapping
+``Derivation.bias_vector``), and the derivation's steps and intermediate results
+(``records.DEFERRED_FIELDS``) stay the bytes of their pickle. The consumers that do need h (the
+symbolic path, inverse dynamics, LQR) build it when they ask, with the same answers as a
+derivation that never went through a pickle. Counted, never timed.
+"""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+from lagrangelab.core.model.model import load_model
+from lagrangelab.core.model.urdf import import_urdf
+from lagrangelab.core.numeric.compiled import compile_numeric
+from lagrangelab.core.numeric.lqr import lqr
+from lagrangelab.core.numeric.simulation import PYTHON_LOOP, inverse_dynamics, simulate
+from lagrangelab.core.numeric.tree_path import kernels
+from lagrangelab.core.symbolic.derivation import derive_equations
+from lagrangelab.core.symbolic.records import DEFERRED_FIELDS, Derivation
+from urdf_published import published_arm
+
+pytestmark = pytest.mark.skipif(kernels() is None, reason="numba is not installed: no recursive path")
+
+
+@pytest.fixture(scope="module")
+def derived() -> Derivation:
+    data, _ = import_urdf(published_arm(1, 3, prismatic=1), parameters="numeric")
+    return derive_equations(load_model(data))
+
+
+@pytest.fixture()
+def built(monkeypatch) -> list[int]:
+    """The ids of the derivations whose ``bias_vector`` was built, one entry per build."""
+    calls: list[int] = []
+    original = Derivation.bias_vector
+
+    def counted(self: Derivation):
+        calls.append(id(self))
+        return original.fget(self)
+
+    monkeypatch.setattr(Derivation, "bias_vector", property(counted))
+    return calls
+
+
+def _unpickled(d: Derivation) -> Derivation:
+    """The derivation as the server has it: the worker's pickle, unpickled."""
+    return pickle.loads(pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "euler", "dop853"])
+def test_simulating_a_numeric_tree_never_builds_the_bias_vector(derived, built, integrator):
+    d = _unpickled(derived)
+    num = compile_numeric(d, d.model.defaults())
+    notes: dict[str, str] = {}
+    q0, v0 = [0.3, -0.2, 0.05], [0.1, 0.0, -0.1]
+    u = ["0.1*sin(t)", "0", "0"]
+    out = simulate(num, q0, v0, u, t_final=0.5, dt=1e-3, integrator=integrator, notes=notes)
+    assert notes["path"] == "tree"
+    assert built == [] and not d.deferred_loaded  # neither h nor the steps were built or unpickled
+    # the symbolic path (generated from M and h) of another copy: the same motion
+    other = _unpickled(derived)
+    slow: dict[str, str] = {}
+    expected = simulate(compile_numeric(other, other.model.defaults()), q0, v0, u, t_final=0.5, dt=1e-3,
+                        integrator=integrator, policy=PYTHON_LOOP, notes=slow)
+    assert slow["path"] != "tree" and built == [id(other)]  # that path asks for h, once
+    assert np.abs(out["q"] - expected["q"]).max() < 1e-9 and np.abs(out["qdot"] - expected["qdot"]).max() < 1e-8
+
+
+def test_the_consumers_that_need_h_build_it_with_the_same_answers(derived, built):
+    d = _unpickled(derived)
+    num, ref = compile_numeric(d, d.model.defaults()), compile_numeric(derived, derived.model.defaults())
+    q, qd = np.array([0.4, 0.1, -0.3]), np.array([0.2, -0.5, 0.3])
+    assert np.array_equal(num.bias(q, qd), ref.bias(q, qd)) and id(d) in built
+    assert np.array_equal(num.coriolis_matrix(q, qd), ref.coriolis_matrix(q, qd)) and d.deferred_loaded
+    trajectory = ["0.2*sin(t)", "0.1*cos(2*t)", "0.05*t"]
+    a = inverse_dynamics(num, trajectory, t_final=0.2, dt=0.01)
+    b = inverse_dynamics(ref, trajectory, t_final=0.2, dt=0.01)
+    assert np.allclose(a["tau"], b["tau"], rtol=1e-12, atol=1e-12)
+    q_eq = [0.3, -0.4, 0.1]
+    u_eq = ref.gravity(np.array(q_eq)).tolist()  # gravity held: an equilibrium at rest
+    ka, kb = lqr(num, q_eq, 1.0, 1.0, u_eq), lqr(ref, q_eq, 1.0, 1.0, u_eq)
+    assert np.allclose(ka["K"], kb["K"], rtol=1e-9, atol=1e-12)
+
+
+def test_a_pickle_keeps_its_deferred_fields_as_they_came(derived):
+    blob = pickle.dumps(derived, protocol=pickle.HIGHEST_PROTOCOL)
+    d = pickle.loads(blob)
+    assert not d.deferred_loaded and all(k not in vars(d) for k in DEFERRED_FIELDS)
+    again = pickle.loads(pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL))  # re-sent to a worker unread
+    assert d.__getstate__()["_deferred"] == derived.__getstate__()["_deferred"]
+    assert [s.id for s in again.steps] == [s.id for s in derived.steps] and again.deferred_loaded
+    for name in DEFERRED_FIELDS:
+        assert getattr(again, name) == getattr(derived, name), name
+    assert again.mass_matrix == derived.mass_matrix and again.model.q == derived.model.q
