@@ -6,7 +6,8 @@ the bias vector h = C q̇ + g + ∂D/∂q̇ − Q is never built (counted by wra
 ``Derivation.bias_vector``), and the derivation's steps and intermediate results
 (``records.DEFERRED_FIELDS``) stay the bytes of their pickle. The consumers that do need h (the
 symbolic path, inverse dynamics, LQR) build it when they ask, with the same answers as a
-derivation that never went through a pickle. Counted, never timed.
+derivation that never went through a pickle. A 3D scene's real-time motion of such a tree runs
+on the articulated-body algorithm too (no M, h or K lambdified). Counted, never timed.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from lagrangelab.core.numeric.simulation import PYTHON_LOOP, inverse_dynamics, s
 from lagrangelab.core.numeric.tree_path import kernels
 from lagrangelab.core.symbolic.derivation import derive_equations
 from lagrangelab.core.symbolic.records import DEFERRED_FIELDS, Derivation
+from lagrangelab.scene.motion import MechanismMotion
 from urdf_published import published_arm
 
 pytestmark = pytest.mark.skipif(kernels() is None, reason="numba is not installed: no recursive path")
@@ -99,3 +101,40 @@ def test_a_pickle_keeps_its_deferred_fields_as_they_came(derived):
     for name in DEFERRED_FIELDS:
         assert getattr(again, name) == getattr(derived, name), name
     assert again.mass_matrix == derived.mass_matrix and again.model.q == derived.model.q
+
+
+class _Service:
+    """What a scene's motion asks of the service: the derivation (as the server has it) and its
+    numerics."""
+
+    def __init__(self, d: Derivation) -> None:
+        self.d = d
+
+    def derive(self, spec):
+        return self.d
+
+    def numeric(self, spec, params=None):
+        return compile_numeric(self.d, self.d.model.defaults({k: v for k, v in (params or {}).items()}))
+
+
+def test_a_scene_of_a_numeric_tree_moves_on_the_recursive_path(derived, built):
+    """The 3D scene's real-time motion (RK4 steps, the energy plot) builds no h, M or K, and
+    moves as the derivation's own M q̈ + h = u says."""
+    d = _unpickled(derived)
+    motion = MechanismMotion("arm", svc=_Service(d))
+    assert motion.tree is not None
+    motion.reset(np.array([0.3, -0.2, 0.05]), np.array([0.1, 0.0, -0.1]))
+    motion.u = np.array([0.2, -0.1, 0.05])
+    for _ in range(5):
+        motion.step()
+    K, V = motion.energies()
+    assert built == [] and not d.deferred_loaded and not motion.numeric.core.built("M") and not motion.numeric.core.built("K")
+    ref = compile_numeric(derived, derived.model.defaults())
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        q, qd, u = rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)
+        expected = ref.forward(q, qd, u)
+        assert np.abs(motion.tree.forward(q, qd, u) - expected).max() < 1e-10 * (1 + np.abs(expected).max())
+        k, v = motion.tree.energies(q, qd)
+        assert abs(k - ref.kinetic_energy(q, qd)) < 1e-12 and abs(v - ref.potential_energy(q)) < 1e-12
+    assert abs(K - ref.kinetic_energy(motion.q, motion.qd)) < 1e-12 and abs(V - ref.potential_energy(motion.q)) < 1e-12

@@ -2,7 +2,9 @@
 
 :class:`MechanismMotion` integrates any unconstrained model with the compiled forward dynamics
 of its derivation, q̈ = M(q)⁻¹(τ − h(q, q̇, t, u)) (``service.numeric(model, params).forward``),
-and reports the energies K(q, q̇), V(q).
+and reports the energies K(q, q̇), V(q); a tree whose structure allows the recursive path (a URDF
+arm with numbers, :func:`lagrangelab.core.numeric.tree_path.tree_state`) gets both from the
+articulated-body algorithm over its arrays instead, as ``POST /api/simulate`` does.
 
 :class:`SpeedsMotion` integrates a model with speeds in its speed form, the state (q, ν) with
 q̇ = P(q) ν and M_ν ν̇ = w − h_ν (or Kane's independent speeds of a constrained model), exactly
@@ -28,6 +30,7 @@ from lagrangelab.app.service import ModelService
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.expressions import to_sympy_string
 from lagrangelab.core.numeric.compiled import NumericModel
+from lagrangelab.core.numeric.tree_path import TreeState, tree_state
 from lagrangelab.core.symbolic.extensions import PlanarBodyExtension, SpeedsExtension, result_of
 from lagrangelab.core.symbolic.planar_body import BodyFrameCommentary
 from lagrangelab.core.symbolic.speeds import SpeedsResult
@@ -82,6 +85,9 @@ class MechanismMotion:
         merged = {str(k): float(v) for k, v in self.model.parameters.items()}
         merged.update({k: float(v) for k, v in values.items()})
         self.numeric = self.service.numeric(self.spec, merged)
+        #: the recursive path when the structure allows it (a URDF arm with numbers): its first
+        #: frame then lambdifies no M, h, K (seconds of sympy for a 7-joint arm)
+        self.tree: TreeState | None = tree_state(self.numeric)
         self.params = merged
 
     def reset(self, q0: np.ndarray | None = None, qd0: np.ndarray | None = None) -> None:
@@ -106,6 +112,8 @@ class MechanismMotion:
             if lam is not None:
                 self.multipliers = np.asarray(lam[0], np.float64)
             return np.asarray(qdd[0], float)
+        if self.tree is not None:
+            return self.tree.forward(q, qd, u)
         return self.numeric.forward(q, qd, u, t)
 
     def step(self, h: float = PHYSICS_DT_S) -> None:
@@ -115,6 +123,8 @@ class MechanismMotion:
 
     def energies(self) -> tuple[float, float]:
         """(K, V) at the current state, joules."""
+        if self.tree is not None:
+            return self.tree.energies(self.q, self.qd)
         return self.numeric.kinetic_energy(self.q, self.qd), self.numeric.potential_energy(self.q)
 
     def gravity_gradient(self) -> np.ndarray:

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from lagrangelab.core.errors import ModelError
 from lagrangelab.core.numeric.compiled import PIVOT_TOLERANCE, NumericModel
 from lagrangelab.core.numeric.integrators import (
     RK4,
@@ -34,7 +35,8 @@ from lagrangelab.core.numeric.integrators import (
 from lagrangelab.core.numeric.tree_inputs import InputProgram, input_program
 from lagrangelab.core.numeric.tree_model import TreeArrays, tree_arrays
 
-__all__ = ["TreePlan", "tree_plan", "tree_fixed_step", "tree_adaptive", "tree_energies", "kernels", "warm_tree_kernels"]
+__all__ = ["TreePlan", "tree_plan", "tree_fixed_step", "tree_adaptive", "tree_energies", "kernels", "warm_tree_kernels",
+           "TreeState", "tree_state"]
 
 log = logging.getLogger(__name__)
 
@@ -168,6 +170,42 @@ def tree_adaptive(plan: TreePlan, method: Adaptive, Q0: np.ndarray, V0: np.ndarr
     Qs, Vs = Y[:, :, :n], Y[:, :, n:]
     KV = tree_energies(plan, Qs.reshape(-1, n), Vs.reshape(-1, n)).reshape(Y.shape[0], -1, 2)
     return Qs, Vs, KV
+
+
+class TreeState:
+    """One state at a time on the recursive path (a 3D scene's real-time motion): q̈ by the
+    articulated-body algorithm with τ = u − B q̇, and (K, V), from the tree's arrays; no symbolic
+    M, h, K of the model is built or lambdified."""
+
+    def __init__(self, arrays: TreeArrays) -> None:
+        self.arrays, self._k = arrays, kernels()
+        self._ws = self._k.workspace(arrays.n)
+
+    def forward(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """q̈ = FD(q, q̇, u − B q̇); ModelError ``singular_mass_matrix`` at a singular state."""
+        a = self.arrays
+        q, qd = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float)
+        tau = np.asarray(u, dtype=float) - a.damping @ qd
+        qdd = np.empty_like(q)
+        if self._k.aba(*a.dynamics(), q, qd, tau, qdd, PIVOT_TOLERANCE, self._ws) < 0:
+            raise ModelError("singular_mass_matrix", "The mass matrix is singular at this configuration.", "q")
+        return qdd
+
+    def energies(self, q: np.ndarray, qd: np.ndarray) -> tuple[float, float]:
+        """(K, V) at one state."""
+        a = self.arrays
+        K, V = self._k.energies(*a.kinematics(), np.ascontiguousarray(q, dtype=float),
+                                np.ascontiguousarray(qd, dtype=float), a.v_fixed, self._ws)
+        return float(K), float(V)
+
+
+def tree_state(num: NumericModel) -> TreeState | None:
+    """The single-state recursive path of ``num``, or None (its structure does not allow it, or
+    no numba): then the caller evaluates the symbolic M, h."""
+    if num.derivation.model.tree is None or kernels() is None:
+        return None
+    arrays = tree_arrays(num)
+    return TreeState(arrays) if arrays is not None else None
 
 
 def warm_tree_kernels() -> float:
