@@ -154,8 +154,7 @@ def main() -> None:
             scene = step("scene (create)", lambda: post("/api/scenes", {"model": model}))
             if a.browser:
                 step("scene (page drawn)", lambda: scene_in_browser(base + scene["url"]))
-        print(f"published_arm(0, {a.joints}): simulate path {out.get('notes', {}).get('path')!r}; "
-              f"load average {psutil.getloadavg()[0]:.1f}")
+        print(f"published_arm(0, {a.joints}): {len(out['t'])} samples simulated; load average {psutil.getloadavg()[0]:.1f}")
         print(f"{'step':<44} {'server CPU s':>12} {'wall s':>8}")
         for name, cpu, wall in rows:
             print(f"{name:<44} {cpu:>12.2f} {wall:>8.2f}")

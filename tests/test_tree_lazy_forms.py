@@ -14,9 +14,12 @@ from __future__ import annotations
 
 import pickle
 
+import httpx
 import numpy as np
 import pytest
 
+from lagrangelab.api.app import create_app
+from lagrangelab.app import config
 from lagrangelab.core.model.model import load_model
 from lagrangelab.core.model.urdf import import_urdf
 from lagrangelab.core.numeric.compiled import compile_numeric
@@ -26,6 +29,7 @@ from lagrangelab.core.numeric.tree_path import kernels
 from lagrangelab.core.symbolic.derivation import derive_equations
 from lagrangelab.core.symbolic.records import DEFERRED_FIELDS, Derivation
 from lagrangelab.scene.motion import MechanismMotion
+from live_server import serve
 from urdf_published import published_arm
 
 pytestmark = pytest.mark.skipif(kernels() is None, reason="numba is not installed: no recursive path")
@@ -138,3 +142,24 @@ def test_a_scene_of_a_numeric_tree_moves_on_the_recursive_path(derived, built):
         k, v = motion.tree.energies(q, qd)
         assert abs(k - ref.kinetic_energy(q, qd)) < 1e-12 and abs(v - ref.potential_energy(q)) < 1e-12
     assert abs(K - ref.kinetic_energy(motion.q, motion.qd)) < 1e-12 and abs(V - ref.potential_energy(motion.q)) < 1e-12
+
+
+def test_a_server_simulates_a_derived_arm_without_unpickling_its_steps() -> None:
+    """Through a real server and its worker pool: the derivation made in the worker comes back
+    as its pickle; the first simulation (on the recursive path) unpickles the model and M, g, K, V,
+    never the steps nor h, and gives the answer."""
+    app = create_app(config.Settings(workers=1, derive_timeout_s=300.0, log_requests=False))
+    with serve(app) as port, httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=300) as c:
+        imported = c.post("/api/models/import", json={"format": "urdf", "source": published_arm(1, 3, prismatic=1),
+                                                      "parameters": "numeric"})
+        assert imported.status_code == 200, imported.text
+        model = imported.json()["model"]
+        assert c.post("/api/derive", json={"model": model, "detail": "outline"}).status_code == 200
+        r = c.post("/api/simulate", json={"model": model, "q0": [0.3, -0.2, 0.05], "qdot0": [0.0, 0.0, 0.0],
+                                          "t_final": 0.5, "dt": 0.01, "integrator": "rk4"})
+        assert r.status_code == 200, r.text
+        assert len(r.json()["t"]) == 51
+        service = app.state.service
+        assert service.stats["unpickled"] == 1
+        d = service.derive(model)
+        assert not d.deferred_loaded and "coordinates" in d.compiled and not d.compiled["coordinates"].built("h")
