@@ -14,7 +14,7 @@ from __future__ import annotations
 import pickle
 import threading
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import sympy as sp
 
@@ -138,17 +138,18 @@ class Derivation:
         """The pickled results; the :data:`DEFERRED_FIELDS` are unpickled when first read."""
         self.__dict__.update(state)
 
-    def __getattr__(self, name: str) -> Any:
-        """A deferred field read for the first time: all of them unpickled, once (called only
-        for an attribute this object does not hold)."""
-        if name not in _DEFERRED or "_deferred" not in self.__dict__:
-            raise AttributeError(f"'Derivation' object has no attribute {name!r}")
-        with _UNPICKLING:
-            blob = self.__dict__.get("_deferred")
-            if blob is not None:
-                self.__dict__.update(pickle.loads(blob))
-                del self.__dict__["_deferred"]
-        return self.__dict__[name]
+    if not TYPE_CHECKING:  # (hidden from mypy, which would otherwise accept any attribute name)
+        def __getattr__(self, name: str) -> Any:
+            """A deferred field read for the first time: all of them unpickled, once (called
+            only for an attribute this object does not hold)."""
+            if name not in _DEFERRED or "_deferred" not in self.__dict__:
+                raise AttributeError(f"'Derivation' object has no attribute {name!r}")
+            with _UNPICKLING:
+                blob = self.__dict__.get("_deferred")
+                if blob is not None:
+                    self.__dict__.update(pickle.loads(blob))
+                    del self.__dict__["_deferred"]
+            return self.__dict__[name]
 
     @property
     def deferred_loaded(self) -> bool:
