@@ -41,6 +41,11 @@ snapped to) at 5 random states, and the cold HTTP total (import + derive on a ne
 and with ``"detail": "outline"`` (large expressions deferred; each on its own new server).
 ``--no-pinocchio`` leaves out the in-process run (only the HTTP columns).
 
+Your own URDF files (``--urdf PATH...`` for this table alone; ``bench/urdf_files.py``): each
+imported with numeric parameters over HTTP cold, its warnings, the outline's and the full
+derivation's seconds and the first 10 s, 1 kHz simulation, on new servers whose derivation limit
+is ``--max-seconds``.
+
 sympy's rolling discs in Kane's speeds (``--discs`` for this table alone; ``bench/mechanics_discs.py``):
 in process and over HTTP cold on a server with the default 30 s limit, against KanesMethod.
 """
@@ -72,6 +77,7 @@ sys.path[:0] = [str(ROOT / "server"), str(ROOT / "tests"), str(ROOT / "bench")]
 os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT / "server"), str(ROOT / "tests"), *filter(None, [os.environ.get("PYTHONPATH")])])
 from kane_urdf import kanes_method_urdf  # noqa: E402  (bench/kane_urdf.py)
 from mechanics_discs import bench_discs  # noqa: E402  (bench/mechanics_discs.py)
+from urdf_files import bench_urdf_files  # noqa: E402  (bench/urdf_files.py)
 
 from lagrangelab.core import derive_equations, load_model, planar_arm  # noqa: E402
 from lagrangelab.core.model.urdf import import_urdf  # noqa: E402
@@ -512,6 +518,7 @@ def main() -> None:
     parser.add_argument("--published", action="store_true", help="only the published arms table (--arms filters it too)")
     parser.add_argument("--no-pinocchio", action="store_true", help="published arms: the HTTP columns only")
     parser.add_argument("--discs", action="store_true", help="only sympy's rolling discs (bench/mechanics_discs.py)")
+    parser.add_argument("--urdf", nargs="+", metavar="PATH", help="only these URDF files over HTTP cold (bench/urdf_files.py)")
     args = parser.parse_args()
     import subprocess
 
@@ -519,6 +526,9 @@ def main() -> None:
     print(f"commit {commit or '?'}, sympy {sp.__version__}, {mp.cpu_count()} cores; --max-seconds {args.max_seconds:g}")
     if args.published:
         bench_published(args.repeat, args.max_seconds, not args.no_http, args.arms, not args.no_pinocchio)
+        return
+    if args.urdf:
+        bench_urdf_files(_Server, args.urdf, args.max_seconds)
         return
     if args.discs:
         bench_discs(timed, _Server, args.repeat, args.max_seconds, not args.no_http)

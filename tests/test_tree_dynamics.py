@@ -183,6 +183,18 @@ def test_a_massless_tip_is_singular_on_the_recursive_path():
     assert err.value.code == "singular_mass_matrix"
 
 
+@pytest.mark.parametrize("integrator", ["rk4", "euler", "dop853"])
+def test_a_diverging_run_is_not_called_singular(arm3, integrator):
+    """A state that overflows inside a step (q̇0 = 1e306: the stages' q̇ become infinite, then
+    their q, whose pivots are undefined) is a diverged run, as on the symbolic path, not a
+    singular M (a published arm's stiff gripper damping at dt = 1e-3 was answered "singular")."""
+    assert why_not_tree(arm3) is None
+    with pytest.raises(ModelError) as err:
+        simulate(arm3, [0.1, 0.0, 0.2], [1e306, 0.0, 0.0], t_final=0.1, dt=1e-3, integrator=integrator)
+    assert err.value.code == "diverged"
+    assert "nan" not in str(err.value)
+
+
 def _tree_model(**extra):
     return {"name": "tree_pendulum", "coordinates": ["q1", "q2"], "parameters": {"g": 9.81, "k": 2.0},
             "links": [{"name": "base"},

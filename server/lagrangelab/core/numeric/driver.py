@@ -242,7 +242,7 @@ def failure_error(exc: IntegrationFailure, limits: SimulationLimits, budget: Bud
     """The contract's error for a stopped integration: ``timeout`` (saying that the integration
     ran out, and how long the code's preparation took, not counted), ``singular_mass_matrix`` or
     ``diverged``."""
-    t = f"t = {exc.t:.6g} s"
+    t = f"t = {exc.t:.6g} s" if np.isfinite(exc.t) else "an undefined time (the step size became undefined)"
     if exc.kind == "timeout":
         prepared = f", not counting the {budget.preparation():.3g} s spent generating and compiling its code" if budget is not None else ""
         return ModelError("timeout", f"The simulation's integration ran out of time: it took longer than {limits.max_seconds:g} s of "

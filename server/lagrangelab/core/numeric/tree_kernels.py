@@ -23,7 +23,8 @@ and then moved by its joint: revolute about the unit axis a_i (R_i R_a(q)), pris
   force −B q̇ added: τ = u − B q̇.
 
 A pivot D_i at or below ``pivot`` (a massless link at the tip) is reported as singular (status
-2), a non-finite state as diverged (status 1), with the time in ``tfail``.
+2), a non-finite state (the step's or one of its stages') as diverged (status 1), with the time in
+``tfail``.
 """
 
 from __future__ import annotations
@@ -443,7 +444,13 @@ def eval_inputs(code, args, consts, n, t, q, qd, u, stack):
 
 @_jit
 def _stage(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping, code, args, consts, t, q, qd, u, tau, stack, qdd, pivot, ws):
+    """τ = u(t, q, q̇) − B q̇ and q̈ = FD(q, q̇, τ) into ``qdd``: :func:`aba`'s status, or −2.0 (and
+    nothing computed) when the stage's state is not finite (a diverging run: the pivots of a
+    non-finite q are undefined, which is no singular M)."""
     n = q.shape[0]
+    for i in range(n):
+        if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
+            return -2.0
     eval_inputs(code, args, consts, n, t, q, qd, u, stack)
     for i in range(n):
         s = u[i]
@@ -525,7 +532,7 @@ def rk4_loop(parent, jtype, axis, Rfix, pfix, inertia, mass, com, gravity, qidx,
                 sv[i] = v[i] + dt * k3[i]
             ok = min(ok, _stage(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping, code, args, consts, t + dt, sq, sv, u, tau, stack, k4, pivot, ws))
             if ok < 0:
-                status[b] = 2
+                status[b] = 1 if ok < -1.5 else 2
                 tfail[b] = t
                 break
             finite = True

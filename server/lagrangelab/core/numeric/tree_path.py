@@ -89,15 +89,16 @@ class TreePlan:
         self.arrays, self.program = arrays, program
 
     def accel(self, T: float | np.ndarray, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
-        """v̇ (B, n) of each state; IntegrationFailure("singular") at a singular one."""
+        """v̇ (B, n) of each state; IntegrationFailure("singular") at a singular one (its
+        detail the state (t, q, q̇): not finite, the run diverged)."""
         k = kernels()
         Q, V = np.ascontiguousarray(Q, dtype=float), np.ascontiguousarray(V, dtype=float)
         T = np.ascontiguousarray(np.broadcast_to(np.asarray(T, dtype=float), (Q.shape[0],)))
         A = np.empty_like(Q)
         a = self.arrays
         bad = k.accel_batch(*a.dynamics(), a.damping, *self.program, T, Q, V, A, PIVOT_TOLERANCE)
-        if bad >= 0:
-            raise IntegrationFailure("singular", float(T[bad]), 0.0)
+        if bad >= 0:  # (the state as detail: a non-finite one is a diverged run, not a singular M)
+            raise IntegrationFailure("singular", float(T[bad]), np.concatenate([T[bad:bad + 1], Q[bad], V[bad]]))
         return A
 
 
