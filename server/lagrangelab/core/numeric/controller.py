@@ -120,14 +120,20 @@ def _check_model(num: NumericModel) -> None:
         raise ModelError("bad_shape", "A controller needs a model in its coordinates without constraints or speeds.", "controller")
 
 
+def check_kind(spec: dict[str, Any], kinds: tuple[str, ...]) -> str:
+    """``spec["kind"]``, refused with the list of ``kinds`` when it is not one of them."""
+    kind = spec.get("kind")
+    if kind not in kinds:
+        raise ModelError("bad_shape", f"'controller.kind' must be one of {', '.join(kinds)}.", "controller.kind")
+    return kind
+
+
 def plan_controller(num: NumericModel, spec: Any, controller_pvals: tuple[float, ...] | None = None) -> ControlPlan:
     """The :class:`ControlPlan` of the request's ``controller`` on the plant ``num``;
     ``controller_pvals``: the controller model's parameter values (default: the plant's)."""
     if not isinstance(spec, dict):
         raise ModelError("bad_shape", "'controller' must be an object with a 'kind'.", "controller")
-    kind = spec.get("kind")
-    if kind not in CONTROLLER_KINDS:
-        raise ModelError("bad_shape", f"'controller.kind' must be one of {', '.join(CONTROLLER_KINDS)}.", "controller.kind")
+    kind = check_kind(spec, CONTROLLER_KINDS)
     _check_model(num)
     allowed = {"pd_gravity": {"kp", "kd", "reference"}, "computed_torque": {"kp", "kd", "reference"},
                "expression": {"tau", "reference"}, "lqr": {"K", "x_eq", "u_eq", "actuated"}}[kind] | {"kind"}

@@ -25,6 +25,7 @@ from lagrangelab.core.numeric.compiled import NumericModel
 from lagrangelab.core.numeric.controller import (
     CONTROLLER_KINDS,
     ControlPlan,
+    check_kind,
     controller_columns,
     controller_symbols,
     plan_controller,
@@ -161,9 +162,6 @@ def simulate_switched(num: NumericModel, spec: dict[str, Any], q0: Any, qdot0: A
 def simulate_with_controller(num: NumericModel, spec: Any, q0: Any, qdot0: Any, inputs: Any = None,
                              controller_pvals: tuple[float, ...] | None = None, **options: Any) -> dict[str, Any]:
     """A run under any controller of the request: a switch, or one of :mod:`.controller`."""
-    if isinstance(spec, dict) and spec.get("kind") not in (*CONTROLLER_KINDS, "switch"):
-        kinds = ", ".join((*CONTROLLER_KINDS, "switch"))
-        raise ModelError("bad_shape", f"'controller.kind' must be one of {kinds}.", "controller.kind")
-    if isinstance(spec, dict) and spec.get("kind") == "switch":
+    if isinstance(spec, dict) and check_kind(spec, (*CONTROLLER_KINDS, "switch")) == "switch":
         return simulate_switched(num, spec, q0, qdot0, inputs, controller_pvals, **options)
     return simulate_controlled(num, spec, q0, qdot0, inputs, controller_pvals, **options)
