@@ -30,6 +30,13 @@ import sympy as sp
 from sympy.printing.latex import LatexPrinter
 from sympy.printing.str import StrPrinter
 
+from lagrangelab.core.output.direct_print import (
+    Shapes,
+    direct_latex_mul,
+    direct_str_add,
+    direct_str_mul,
+    negative,
+)
 from lagrangelab.core.output.term_order import TermOrder
 from lagrangelab.core.symbolic.records import Equation, Step
 
@@ -95,10 +102,30 @@ class _MemoLatex(_Memo, LatexPrinter):
         printed so (its sympy text keeps all their digits)."""
         return super()._print_Float(sp.Float(expr, ROUNDED_DIGITS))
 
+    def _shapes(self) -> Shapes:
+        shapes = self.__dict__.get("_shape_memo")
+        if shapes is None:
+            shapes = self.__dict__["_shape_memo"] = Shapes()
+        return shapes
+
+    def _print_Mul(self, expr: Any) -> str:
+        """sympy's ``LatexPrinter._print_Mul``; a product of plain factors written directly
+        (:func:`.direct_print.direct_latex_mul`, the same text)."""
+        tex = direct_latex_mul(self, self._shapes(), self._terms().sort_key, expr) if self.order is None else None
+        return super()._print_Mul(expr) if tex is None else tex
+
     def _print_Add(self, expr: Any, order: Any = None) -> str:
-        """sympy's ``LatexPrinter._print_Add`` with the minus signs' work memoised."""
+        """sympy's ``LatexPrinter._print_Add`` with the minus signs' work memoised: a later
+        term that is a plain product with a negative coefficient is written `` - `` and its
+        text without the leading ``- `` (what sympy writes for ``-term``); no brackets for a
+        plain term (``_needs_add_brackets``: no ``Mod``, relational or sum in it)."""
+        shapes = self._shapes()
         tex = ""
         for i, term in enumerate(self._as_ordered_terms(expr, order=order)):
+            if i and self.order is None and term.is_Mul and term.args[0].is_Number and shapes.split(term) is not None \
+                    and negative(term.args[0]):
+                tex += " - " + self._print(term)[2:]
+                continue
             if i:
                 negated = self._terms().negated(term)
                 if negated is not None:
@@ -107,14 +134,30 @@ class _MemoLatex(_Memo, LatexPrinter):
                 else:
                     tex += " + "
             term_tex = self._print(term)
-            if self._needs_add_brackets(term):
+            if not shapes.plain(term) and self._needs_add_brackets(term):
                 term_tex = r"\left(" + term_tex + r"\right)"
             tex += term_tex
         return tex
 
 
 class _MemoStr(_Memo, StrPrinter):
-    pass
+    def _shapes(self) -> Shapes:
+        shapes = self.__dict__.get("_shape_memo")
+        if shapes is None:
+            shapes = self.__dict__["_shape_memo"] = Shapes()
+        return shapes
+
+    def _print_Mul(self, expr: Any) -> str:
+        """sympy's ``StrPrinter._print_Mul``; a product of plain factors written directly
+        (:func:`.direct_print.direct_str_mul`, the same text)."""
+        text = direct_str_mul(self, self._shapes(), expr)
+        return super()._print_Mul(expr) if text is None else text
+
+    def _print_Add(self, expr: Any, order: Any = None) -> str:
+        """sympy's ``StrPrinter._print_Add``; a sum of plain terms written directly
+        (:func:`.direct_print.direct_str_add`, the same text)."""
+        text = direct_str_add(self, self._shapes(), expr) if order is None and self.order == "none" else None
+        return super()._print_Add(expr, order=order) if text is None else text
 
 
 def _plain(e: sp.Basic) -> bool:

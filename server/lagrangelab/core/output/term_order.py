@@ -23,6 +23,10 @@ from sympy.core.sorting import default_sort_key
 __all__ = ["TermOrder"]
 
 
+_EXPR_SORT_KEY = sp.Expr.sort_key
+_UNKNOWN = object()
+
+
 def _not_number(x: Any) -> bool:
     return not isinstance(x, (Number, NumberSymbol))
 
@@ -34,6 +38,8 @@ class TermOrder:
         self._complex: dict[sp.Basic, complex] = {}
         self._keys: dict[sp.Basic, Any] = {}
         self._negated: dict[sp.Basic, sp.Basic | None] = {}
+        self._ordered: dict[sp.Basic, Any] = {}
+        self._terms: dict[sp.Basic, Any] = {}
 
     def negated(self, term: sp.Basic) -> sp.Basic | None:
         """``-term`` when ``term.could_extract_minus_sign()``, else None."""
@@ -49,11 +55,43 @@ class TermOrder:
             hit = self._complex[number] = complex(number)
         return hit
 
-    def _sort_key(self, gen: sp.Basic) -> Any:
+    def sort_key(self, gen: sp.Basic) -> Any:
+        """``default_sort_key(gen)``, memoised."""
         hit = self._keys.get(gen)
         if hit is None:
-            hit = self._keys[gen] = default_sort_key(gen)
+            hit = self._keys[gen] = self._make_key(gen)
         return hit
+
+    def _make_key(self, e: sp.Basic) -> Any:
+        """``default_sort_key(e)``: sympy 1.14's ``Expr.sort_key`` (the class key, the sorted
+        arguments' keys, the exponent's key, the coefficient) with the keys of the arguments
+        and the order of a sum's terms taken from these memos (sympy's own cache holds a
+        thousand entries, fewer than a derivation's distinct subexpressions)."""
+        if not isinstance(e, sp.Expr) or type(e).sort_key is not _EXPR_SORT_KEY:
+            return default_sort_key(e)
+        coeff, expr = e.as_coeff_Mul()
+        exp: sp.Basic = sp.S.One
+        if expr.is_Pow:
+            base, exp = expr.as_base_exp()
+            if base is sp.S.Exp1:
+                return default_sort_key(e)
+            expr = base
+        if expr.is_Dummy:
+            args: tuple = (expr.sort_key(),)
+        elif expr.is_Atom:
+            args = (str(expr),)
+        else:
+            if expr.is_Add:
+                terms = self.ordered(expr)
+                parts = expr.as_ordered_terms() if terms is None else terms
+            elif expr.is_Mul:
+                parts, nc = expr.args_cnc()
+                parts.sort(key=self.sort_key)
+                parts += nc
+            else:
+                parts = list(expr.args)
+            args = tuple([self.sort_key(a) for a in parts])
+        return expr.class_key(), (len(args), args), self.sort_key(exp), coeff
 
     def ordered(self, expr: sp.Add) -> list[sp.Basic] | None:
         """``expr.as_ordered_terms()``; None for a sum this does not handle (an ``Order`` term or
@@ -64,36 +102,52 @@ class TermOrder:
             if (len(mul_args) == 2 and isinstance(mul_args[0], Number) and add_args[0].is_positive
                     and mul_args[0].is_negative):
                 return add_args
+        hit = self._ordered.get(expr, _UNKNOWN)
+        if hit is _UNKNOWN:
+            hit = self._ordered[expr] = self._order(expr)
+        return None if hit is None else list(hit)
+
+    def _order(self, expr: sp.Add) -> tuple[sp.Basic, ...] | None:
         gens: set[sp.Basic] = set()
-        terms: list[tuple[sp.Basic, complex, dict[sp.Basic, Any]]] = []
+        terms = []
         for term in sp.Add.make_args(expr):
-            if term.is_Order:
+            info = self._term(term)
+            if info is None:
                 return None
-            coeff, rest = term.as_coeff_Mul()
-            c = self._as_complex(coeff)
-            powers: dict[sp.Basic, Any] = {}
-            if rest is not sp.S.One:
-                for factor in sp.Mul.make_args(rest):
-                    if factor.is_number:
-                        try:
-                            c *= self._as_complex(factor)
-                        except (TypeError, ValueError):
-                            pass
-                        else:
-                            continue
-                    if not factor.is_commutative:
-                        return None
-                    base, exp = decompose_power(factor)
-                    powers[base] = exp
-                    gens.add(base)
-            terms.append((term, c, powers))
-        index = {g: i for i, g in enumerate(sorted(gens, key=self._sort_key))}
-        keyed = []
-        for term, c, powers in terms:
-            monom = [0] * len(index)
-            for base, exp in powers.items():
-                monom[index[base]] = exp
-            # sympy's key: the negated lex monomial, the (empty) noncommutative part, the coefficient
-            keyed.append(((tuple(-m for m in monom), (), ((bool(c.imag), c.imag), (c.real, c.imag))), term))
+            for base in info[1]:  # (one by one, as sympy adds them: keys that compare neither way, as
+                gens.add(base)    # S.One against Float(1.0) deep in two keys, keep the set's order)
+            terms.append((term, info))
+        order = sorted(gens, key=self.sort_key)
+        # sympy's key: the negated lex monomial, the (empty) noncommutative part, the coefficient
+        keyed = [((tuple([-powers.get(g, 0) for g in order]), (), ckey), term) for term, (ckey, powers) in terms]
         keyed.sort(key=lambda kt: kt[0])
-        return [t for _, t in keyed]
+        return tuple([t for _, t in keyed])
+
+    def _term(self, term: sp.Basic) -> tuple[Any, dict[sp.Basic, Any]] | None:
+        """A term's coefficient key and its powers (generator → exponent), as ``Expr.as_terms``
+        finds them; None for a term this does not handle. Memoised: sums share terms."""
+        hit = self._terms.get(term, _UNKNOWN)
+        if hit is _UNKNOWN:
+            hit = self._terms[term] = self._analyse(term)
+        return hit
+
+    def _analyse(self, term: sp.Basic) -> tuple[Any, dict[sp.Basic, Any]] | None:
+        if term.is_Order:
+            return None
+        coeff, rest = term.as_coeff_Mul()
+        c = self._as_complex(coeff)
+        powers: dict[sp.Basic, Any] = {}
+        if rest is not sp.S.One:
+            for factor in sp.Mul.make_args(rest):
+                if factor.is_number:
+                    try:
+                        c *= self._as_complex(factor)
+                    except (TypeError, ValueError):
+                        pass
+                    else:
+                        continue
+                if not factor.is_commutative:
+                    return None
+                base, exp = decompose_power(factor)
+                powers[base] = exp
+        return ((bool(c.imag), c.imag), (c.real, c.imag)), powers
