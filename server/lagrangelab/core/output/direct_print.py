@@ -34,6 +34,7 @@ __all__ = ["Shapes", "direct_latex_mul", "direct_str_mul", "direct_str_add", "ne
 _FUNCTIONS = (sp.sin, sp.cos, sp.tan)
 #: sympy's ``_between_two_numbers_p`` (``sympy.printing.latex``): two printed numbers side by
 #: side are separated by ``mul_symbol_latex_numbers``
+_UNKNOWN = object()
 _ENDS_IN_NUMBER = re.compile(r"[0-9][} ]*$")
 _STARTS_WITH_NUMBER = re.compile(r"(\d|\\frac{\d+}{\d+})")
 
@@ -57,6 +58,7 @@ class Shapes:
 
     def __init__(self) -> None:
         self._plain: dict[sp.Basic, bool] = {}
+        self._split: dict[sp.Basic, Any] = {}
 
     def plain(self, e: sp.Basic) -> bool:
         """Whether ``e`` is built only of finite numbers, symbols, sums, products, powers and
@@ -82,7 +84,14 @@ class Shapes:
 
     def split(self, expr: sp.Mul) -> tuple[Any, tuple[sp.Basic, ...]] | None:
         """A product ``c · f1 · f2 ...`` of plain factors as its coefficient (None when it has
-        none) and factors; None when it is not that shape (sympy prints it)."""
+        none) and factors; None when it is not that shape (sympy prints it). Memoised: both
+        printers and the sum around it ask."""
+        hit = self._split.get(expr, _UNKNOWN)
+        if hit is _UNKNOWN:
+            hit = self._split[expr] = self._split_product(expr)
+        return hit  # type: ignore[return-value]
+
+    def _split_product(self, expr: sp.Mul) -> tuple[Any, tuple[sp.Basic, ...]] | None:
         args = expr.args
         first = args[0]
         if first.is_Number:

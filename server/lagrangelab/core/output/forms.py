@@ -27,6 +27,7 @@ from collections.abc import Callable
 from typing import Any
 
 import sympy as sp
+from sympy.matrices.repmatrix import RepMatrix
 from sympy.printing.latex import LatexPrinter
 from sympy.printing.str import StrPrinter
 
@@ -96,11 +97,27 @@ class _MemoLatex(_Memo, LatexPrinter):
                 return terms
         return super()._as_ordered_terms(expr, order=order)
 
+    def _print_matrix_contents(self, expr: Any) -> str:
+        """sympy's ``LatexPrinter._print_matrix_contents`` with the rows cut from ``flat()``
+        (sympy extracts each row, ``expr[line, :]``, a new matrix)."""
+        if not isinstance(expr, RepMatrix) or self._settings["mat_str"] is not None or self._settings["mode"] == "inline":
+            return super()._print_matrix_contents(expr)
+        items, cols = _flat(expr), expr.cols
+        lines = [" & ".join([self._print(i) for i in items[r * cols:(r + 1) * cols]]) for r in range(expr.rows)]
+        if cols <= 10:
+            return r"\begin{matrix}" + r"\\".join(lines) + r"\end{matrix}"
+        return r"\begin{array}{" + "c" * cols + "}" + r"\\".join(lines) + r"\end{array}"
+
     def _print_Float(self, expr: Any) -> str:
         """A float to :data:`ROUNDED_DIGITS` significant digits: the decimals of long fractions
         are made so (:meth:`Printers.shown`), a floating-point derivation's coefficients are
         printed so (its sympy text keeps all their digits)."""
-        return super()._print_Float(sp.Float(expr, ROUNDED_DIGITS))
+        floats = self.__dict__.setdefault("_floats", {})
+        key = (expr._mpf_, expr._prec)
+        hit = floats.get(key)
+        if hit is None:
+            hit = floats[key] = super()._print_Float(sp.Float(expr, ROUNDED_DIGITS))
+        return hit
 
     def _shapes(self) -> Shapes:
         shapes = self.__dict__.get("_shape_memo")
@@ -158,6 +175,12 @@ class _MemoStr(_Memo, StrPrinter):
         (:func:`.direct_print.direct_str_add`, the same text)."""
         text = direct_str_add(self, self._shapes(), expr) if order is None and self.order == "none" else None
         return super()._print_Add(expr, order=order) if text is None else text
+
+
+def _flat(value: sp.MatrixBase) -> list[sp.Basic]:
+    """A matrix's entries, row by row (``flat()``: indexing a ``RepMatrix`` entry by entry costs
+    more than printing a small entry)."""
+    return value.flat() if isinstance(value, RepMatrix) else list(value)
 
 
 def _plain(e: sp.Basic) -> bool:
@@ -322,7 +345,7 @@ class Printers:
         become decimals of :data:`ROUNDED_DIGITS` significant digits. The sympy text keeps the
         exact value."""
         if isinstance(value, sp.MatrixBase):
-            entries = [self.shown(e) for e in value]
+            entries = [self.shown(e) for e in _flat(value)]
             if not any(r for _, r in entries):
                 return value, False
             return value.__class__(value.rows, value.cols, [e for e, _ in entries]), True
@@ -444,9 +467,9 @@ def _matrix_outline(pr: Printers, value: sp.MatrixBase, vector: bool | None) -> 
         return lambda: _entry_json(full, e) | {"sympy": full.sympy(e)}
 
     entries = [_deferred_json(pr, e, whole(e)) if pr.deferred(e) else _entry_json(pr, e) | {"sympy": pr.sympy(e)}
-               for e in value]
-    size = {"rows": rows, "cols": cols, "nonzero": sum(1 for e in value if e != 0),
-            "terms": sum(len(sp.Add.make_args(e)) for e in value if e != 0), "nodes": sum(pr.nodes(e) for e in value)}
+               for e in _flat(value)]
+    size = {"rows": rows, "cols": cols, "nonzero": sum(1 for e in _flat(value) if e != 0),
+            "terms": sum(len(sp.Add.make_args(e)) for e in _flat(value) if e != 0), "nodes": sum(pr.nodes(e) for e in _flat(value))}
     is_vector = (cols == 1 if vector is None else vector) and cols == 1
     return {"shape": [rows, cols], "size": size, "big": True, "rounded": any(en["rounded"] for en in entries),
             "entries": entries if is_vector else [entries[i * cols:(i + 1) * cols] for i in range(rows)],
@@ -460,14 +483,14 @@ def _matrix_size_json(pr: Printers, value: sp.MatrixBase, latex: str, flat: list
     big = len(latex) > BIG_LATEX_CHARS
     size = {
         "rows": rows, "cols": cols,
-        "nonzero": sum(1 for e in value if e != 0),
-        "terms": sum(len(sp.Add.make_args(e)) for e in value if e != 0),
+        "nonzero": sum(1 for e in _flat(value) if e != 0),
+        "terms": sum(len(sp.Add.make_args(e)) for e in _flat(value) if e != 0),
         "latex_chars": len(latex),
         "sympy_chars": sum(len(t) for t in flat),
     }
     out: dict[str, Any] = {"shape": [rows, cols], "size": size, "big": big, "rounded": pr.shown(value)[1]}
     if big:
-        entries = [_entry_json(pr, e) for e in value]
+        entries = [_entry_json(pr, e) for e in _flat(value)]
         size["largest_entry_latex_chars"] = max(en["size"]["latex_chars"] for en in entries)
         out["entries"] = entries if vector else [entries[i * cols:(i + 1) * cols] for i in range(rows)]
     return out
@@ -490,17 +513,18 @@ def expr_json(value: Any, names: dict | Printers, vector: bool | None = None) ->
     ``big``, ``rounded``, ``summary`` (a long scalar) or ``shape`` and ``entries`` (a big matrix)."""
     pr = _printers(names)
     if isinstance(value, sp.MatrixBase):
-        if pr.defer_nodes is not None and any(pr.deferred(e) for e in value):
+        if pr.defer_nodes is not None and any(pr.deferred(e) for e in _flat(value)):
             return _matrix_outline(pr, value, vector)
         rows, cols = value.shape
         if vector is None:
             vector = cols == 1
         latex = pr.latex(value)
         if vector and cols == 1:
-            sympy: list = [pr.sympy(e) for e in value]
+            sympy: list = [pr.sympy(e) for e in _flat(value)]
             flat = sympy
         else:
-            sympy = [[pr.sympy(value[i, j]) for j in range(cols)] for i in range(rows)]
+            items = _flat(value)
+            sympy = [[pr.sympy(items[i * cols + j]) for j in range(cols)] for i in range(rows)]
             flat = [t for row in sympy for t in row]
         return {"latex": latex, "sympy": sympy} | _matrix_size_json(pr, value, latex, flat, vector and cols == 1)
     value = sp.sympify(value)
