@@ -40,6 +40,7 @@ class TermOrder:
         self._negated: dict[sp.Basic, sp.Basic | None] = {}
         self._ordered: dict[sp.Basic, Any] = {}
         self._terms: dict[sp.Basic, Any] = {}
+        self._numbers: dict[sp.Basic, bool] = {}
 
     def negated(self, term: sp.Basic) -> sp.Basic | None:
         """``-term`` when ``term.could_extract_minus_sign()``, else None."""
@@ -48,6 +49,18 @@ class TermOrder:
         out = -term if term.could_extract_minus_sign() else None
         self._negated[term] = out
         return out
+
+    def _is_number(self, e: sp.Basic) -> bool:
+        """``e.is_number`` (a walk of the whole tree, not cached by sympy), memoised; a symbol
+        or a number is answered at once."""
+        if e.is_Symbol:
+            return False
+        if e.is_Number:
+            return True
+        hit = self._numbers.get(e)
+        if hit is None:
+            hit = self._numbers[e] = bool(e.is_number)
+        return hit
 
     def _as_complex(self, number: sp.Basic) -> complex:
         hit = self._complex.get(number)
@@ -139,7 +152,7 @@ class TermOrder:
         powers: dict[sp.Basic, Any] = {}
         if rest is not sp.S.One:
             for factor in sp.Mul.make_args(rest):
-                if factor.is_number:
+                if self._is_number(factor):
                     try:
                         c *= self._as_complex(factor)
                     except (TypeError, ValueError):
