@@ -109,18 +109,18 @@ class TermOrder:
     def ordered(self, expr: sp.Add) -> list[sp.Basic] | None:
         """``expr.as_ordered_terms()``; None for a sum this does not handle (an ``Order`` term or
         a noncommutative factor: the caller asks sympy)."""
+        hit = self._ordered.get(expr, _UNKNOWN)
+        if hit is _UNKNOWN:
+            hit = self._ordered[expr] = self._order(expr)
+        return None if hit is None else list(hit)
+
+    def _order(self, expr: sp.Add) -> tuple[sp.Basic, ...] | list[sp.Basic] | None:
         add_args = sorted(sp.Add.make_args(expr), key=_not_number)
         if len(add_args) == 2 and isinstance(add_args[0], (Number, NumberSymbol)) and isinstance(add_args[1], sp.Mul):
             mul_args = sorted(sp.Mul.make_args(add_args[1]), key=_not_number)
             if (len(mul_args) == 2 and isinstance(mul_args[0], Number) and add_args[0].is_positive
                     and mul_args[0].is_negative):
                 return add_args
-        hit = self._ordered.get(expr, _UNKNOWN)
-        if hit is _UNKNOWN:
-            hit = self._ordered[expr] = self._order(expr)
-        return None if hit is None else list(hit)
-
-    def _order(self, expr: sp.Add) -> tuple[sp.Basic, ...] | None:
         gens: set[sp.Basic] = set()
         terms = []
         for term in sp.Add.make_args(expr):
@@ -132,9 +132,28 @@ class TermOrder:
             terms.append((term, info))
         order = sorted(gens, key=self.sort_key)
         # sympy's key: the negated lex monomial, the (empty) noncommutative part, the coefficient
-        keyed = [((tuple([-powers.get(g, 0) for g in order]), (), ckey), term) for term, (ckey, powers) in terms]
+        if all(type(e) is int and e > 0 for _, (_, powers) in terms for e in powers.values()):
+            keyed = self._sparse_keyed(order, terms)
+        else:
+            keyed = [((tuple([-powers.get(g, 0) for g in order]), (), ckey), term) for term, (ckey, powers) in terms]
         keyed.sort(key=lambda kt: kt[0])
         return tuple([t for _, t in keyed])
+
+    @staticmethod
+    def _sparse_keyed(order: list[sp.Basic], terms: list) -> list:
+        """The terms keyed as sympy keys them, each negated lex monomial ``(-e_0, ..., -e_k)``
+        (a tuple over all the sum's generators) written by its nonzero entries ``(i, -e_i)`` in
+        order and ``(k + 1, 0)`` at the end, as long as a term's factors: with every exponent
+        positive the two compare alike (at the first index where two monomials differ, the one
+        holding the generator the other lacks is the smaller, and so is its entry's index)."""
+        index = {g: i for i, g in enumerate(order)}
+        end = (len(order), 0)
+        keyed = []
+        for term, (ckey, powers) in terms:
+            monom = sorted([(index[b], -e) for b, e in powers.items()])
+            monom.append(end)
+            keyed.append(((tuple(monom), (), ckey), term))
+        return keyed
 
     def _term(self, term: sp.Basic) -> tuple[Any, dict[sp.Basic, Any]] | None:
         """A term's coefficient key and its powers (generator → exponent), as ``Expr.as_terms``
