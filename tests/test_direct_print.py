@@ -57,13 +57,18 @@ def _first_difference(a: str, b: str) -> str:
     return f"at {i}: ours {a[max(0, i - 80):i + 80]!r}\n sympy's {b[max(0, i - 80):i + 80]!r}"
 
 
-@pytest.mark.parametrize("model_id", builtin_ids())
+#: the largest answers, checked in `pytest -m reference` (the default run keeps every printer shape)
+_LARGE = {"six_axis_arm"}
+
+
+@pytest.mark.parametrize("model_id", [pytest.param(m, marks=pytest.mark.reference) if m in _LARGE else m
+                                      for m in builtin_ids()])
 def test_every_builtin_answer_is_sympys_text(model_id: str, service: ModelService) -> None:
     ours, theirs = _both_ways(service.derive(model_id))
     assert ours == theirs, _first_difference(ours, theirs)
 
 
-@pytest.mark.parametrize("n", [2, 3, 4, 5])
+@pytest.mark.parametrize("n", [2, 3, 4, pytest.param(5, marks=pytest.mark.reference)])
 def test_planar_arm_answers_are_sympys_text(n: int) -> None:
     ours, theirs = _both_ways(derive_equations(load_model(planar_arm(n))))
     assert ours == theirs, _first_difference(ours, theirs)
