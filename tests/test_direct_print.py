@@ -68,6 +68,19 @@ def test_every_builtin_answer_is_sympys_text(model_id: str, service: ModelServic
     assert ours == theirs, _first_difference(ours, theirs)
 
 
+def test_under_another_sympy_everything_is_printed_by_sympy(monkeypatch) -> None:
+    """The direct printers copy sympy 1.14's rules: under another version nothing is plain, no
+    product is split, and the answer is sympy's own text."""
+    from lagrangelab.core.output import direct_print
+
+    monkeypatch.setattr(direct_print, "COPIED_SYMPY", False)
+    shapes = direct_print.Shapes()
+    q1 = sp.Symbol("q1", real=True)
+    assert not shapes.plain(q1) and shapes.split(3 * sp.sin(q1) * q1) is None
+    ours, theirs = _both_ways(derive_equations(load_model(planar_arm(2))))
+    assert ours == theirs, _first_difference(ours, theirs)
+
+
 @pytest.mark.parametrize("n", [2, 3, 4, pytest.param(5, marks=pytest.mark.reference)])
 def test_planar_arm_answers_are_sympys_text(n: int) -> None:
     ours, theirs = _both_ways(derive_equations(load_model(planar_arm(n))))

@@ -30,6 +30,9 @@ from mpmath.libmp import finf, fnan, fninf, fzero
 
 __all__ = ["Shapes", "direct_latex_mul", "direct_str_mul", "direct_str_add", "negative"]
 
+#: whether the installed sympy is the one whose printers these copy (1.14); under any other
+#: version nothing is plain and sympy prints everything itself
+COPIED_SYMPY = tuple(int(x) for x in sp.__version__.split(".")[:2]) == (1, 14)
 #: the functions whose applications count as plain factors
 _FUNCTIONS = (sp.sin, sp.cos, sp.tan)
 #: sympy's ``_between_two_numbers_p`` (``sympy.printing.latex``): two printed numbers side by
@@ -64,6 +67,8 @@ class Shapes:
         """Whether ``e`` is built only of finite numbers, symbols, sums, products, powers and
         :data:`_FUNCTIONS` (nothing for which sympy's brackets or fractions decide otherwise:
         no ``Mod``, integral, sum, product, piecewise or relational inside)."""
+        if not COPIED_SYMPY:
+            return False
         if e.is_Symbol:
             return bool(e.is_commutative)
         if e.is_Number:
@@ -86,6 +91,8 @@ class Shapes:
         """A product ``c · f1 · f2 ...`` of plain factors as its coefficient (None when it has
         none) and factors; None when it is not that shape (sympy prints it). Memoised: both
         printers and the sum around it ask."""
+        if not COPIED_SYMPY:
+            return None
         hit = self._split.get(expr, _UNKNOWN)
         if hit is _UNKNOWN:
             hit = self._split[expr] = self._split_product(expr)
