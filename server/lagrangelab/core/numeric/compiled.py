@@ -319,6 +319,8 @@ class NumericModel:
     #: where its numba-compiled loops are kept (a :class:`.native.NativeCache`; None: in memory)
     native: Any = None
     pvals: tuple[float, ...] = field(init=False)
+    #: facts of these parameter values that every run checks (:mod:`.starts`): found once
+    facts: dict[Any, Any] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
         c = self.core

@@ -14,7 +14,6 @@ import numpy as np
 import sympy as sp
 
 from lagrangelab.core.errors import ModelError
-from lagrangelab.core.model.expressions import parse_expression
 from lagrangelab.core.numeric.compiled import NumericModel
 from lagrangelab.core.numeric.extension_adapters import sample_views
 from lagrangelab.core.numeric.forward import simulate
@@ -27,6 +26,7 @@ from lagrangelab.core.numeric.requests import (
     time_steps,
 )
 from lagrangelab.core.numeric.rhs import GeneralizedForce
+from lagrangelab.core.numeric.trajectories import Trajectory, trajectory_of
 
 __all__ = ["inverse_dynamics"]
 
@@ -81,8 +81,8 @@ def inverse_dynamics(
         raise ModelError("bad_shape", f"'trajectory' must have {num.n} expressions of t, one per coordinate ({', '.join(m.coordinate_names)}).", "trajectory")
     steps = time_steps(t_final, dt, limits)
     T = sample_indices(steps, samples) * float(dt)
-    qs, vs, accs = _trajectory(num, trajectory)
-    Q, V, A = _sampled(num, qs + vs + accs, T)
+    traj = trajectory_of(num, trajectory)
+    Q, V, A = _sampled(num, traj, T)
     U0 = np.zeros((len(T), num.n_inputs))
     with np.errstate(all="ignore"):
         tau = np.einsum("bij,bj->bi", num.mass_matrices(Q), A) + num.biases(T, Q, V, U0)
@@ -93,7 +93,7 @@ def inverse_dynamics(
         raise ModelError("bad_shape", "'plant_params' and 'feedback' change the round trip; set 'round_trip': true.",
                          "plant_params" if plant is not None else "feedback")
     if round_trip:
-        out["round_trip"] = _round_trip(num, (qs, vs, accs), (Q, V, tau), t_final=t_final, dt=float(dt), integrator=integrator,
+        out["round_trip"] = _round_trip(num, traj, (Q, V, tau), t_final=t_final, dt=float(dt), integrator=integrator,
                                         samples=samples, limits=limits, plant=plant, feedback=feedback)
     out |= sample_views(num, Q, V, tau)  # what the extensions add (a model in speeds: ν, w)
     if round_trip:
@@ -102,23 +102,12 @@ def inverse_dynamics(
     return out
 
 
-def _trajectory(num: NumericModel, texts: Sequence[Any]) -> tuple[list[sp.Expr], list[sp.Expr], list[sp.Expr]]:
-    """q*(t) parsed at the model's parameter values, and its symbolic q̇*(t), q̈*(t)."""
-    m = num.derivation.model
-    t = m.t
-    symbols = {str(s): s for s in m.parameters} | {"t": t}
-    sub = {k: sp.Float(v) for k, v in num.params.items()}
-    qs = [parse_expression(text, symbols, f"trajectory[{i}]").xreplace(sub) for i, text in enumerate(texts)]
-    vs = [sp.diff(e, t) for e in qs]
-    return qs, vs, [sp.diff(e, t) for e in vs]
-
-
-def _sampled(num: NumericModel, exprs: list[sp.Expr], T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(Q, V, A) of the trajectory at the sample times; a non-finite value names its coordinate."""
+def _sampled(num: NumericModel, traj: Trajectory, T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Q, V, A) of the trajectory at the sample times; a non-finite value names its coordinate
+    (checked on every call: it depends on the times)."""
     n = num.n
-    f = sp.lambdify([num.derivation.model.t], exprs, modules="numpy", cse=True)
     with np.errstate(all="ignore"):
-        cols = [np.broadcast_to(np.asarray(c, dtype=float), T.shape) for c in f(T)]
+        cols = [np.broadcast_to(np.asarray(c, dtype=float), T.shape) for c in traj.f(T)]
     Y = np.stack(cols, axis=-1)
     if not np.all(np.isfinite(Y)):
         row, col = np.argwhere(~np.isfinite(Y))[0]
@@ -126,7 +115,7 @@ def _sampled(num: NumericModel, exprs: list[sp.Expr], T: np.ndarray) -> tuple[np
     return Y[:, :n], Y[:, n:2 * n], Y[:, 2 * n:]
 
 
-def _round_trip(num: NumericModel, exprs: tuple[list, list, list], wanted: tuple[np.ndarray, np.ndarray, np.ndarray], *,
+def _round_trip(num: NumericModel, traj: Trajectory, wanted: tuple[np.ndarray, np.ndarray, np.ndarray], *,
                 t_final: float, dt: float, integrator: str, samples: int | None, limits: SimulationLimits,
                 plant: NumericModel | None, feedback: Any) -> dict[str, Any]:
     """The replay of τ*(t) (plus the PD ``feedback``) on ``plant`` from q*(0), q̇*(0): its q, q̇,
@@ -136,24 +125,24 @@ def _round_trip(num: NumericModel, exprs: tuple[list, list, list], wanted: tuple
     if plant is not None and plant.core is not num.core:
         raise ModelError("bad_shape", "The plant must be the same model (other parameter values only).", "plant_params")
     Q, V, tau = wanted
-    force, gains = _replay_force(num, exprs, feedback)
+    force, gains = _replay_force(num, traj, feedback)
     sim = simulate(plant or num, Q[0].tolist(), V[0].tolist(), None, t_final=t_final, dt=dt, integrator=integrator,
                    samples=samples, limits=limits, generalized_force=force)
     applied = tau if gains is None else tau + gains[0] * (Q - sim["q"]) + gains[1] * (V - sim["qdot"])
     return {"q": sim["q"], "qdot": sim["qdot"], "tau": applied, "max_error": float(np.max(np.abs(sim["q"] - Q)))}
 
 
-def _replay_force(num: NumericModel, exprs: tuple[list, list, list], feedback: Any) -> tuple[GeneralizedForce, tuple[float, float] | None]:
+def _replay_force(num: NumericModel, traj: Trajectory, feedback: Any) -> tuple[GeneralizedForce, tuple[float, float] | None]:
     """τ*(t) as a generalized force, built once per trajectory and model values (the
     trajectory's expressions already hold those values); the gains are run-time values of the
     generated code, so neither a new plant nor new gains recompile anything."""
-    m, (qs, vs, accs) = num.derivation.model, exprs
-    wanted = ("round_trip", tuple(map(sp.srepr, qs)), num.pvals)
+    m, qs, vs, accs = num.derivation.model, traj.qs, traj.vs, traj.accs
+    wanted = ("round_trip", traj.key, num.pvals)
 
     def feed_forward() -> tuple[sp.Expr, ...]:
-        traj = {qi: e for qi, e in zip(m.q, qs)} | {vi: e for vi, e in zip(m.qd, vs)} | {ui: sp.Integer(0) for ui in m.inputs}
-        traj |= {k: sp.Float(v) for k, v in num.params.items()}
-        tau_sym = num.derivation.mass_matrix.xreplace(traj) * sp.Matrix(accs) + num.derivation.bias_vector.xreplace(traj)
+        along = {qi: e for qi, e in zip(m.q, qs)} | {vi: e for vi, e in zip(m.qd, vs)} | {ui: sp.Integer(0) for ui in m.inputs}
+        along |= {k: sp.Float(v) for k, v in num.params.items()}
+        tau_sym = num.derivation.mass_matrix.xreplace(along) * sp.Matrix(accs) + num.derivation.bias_vector.xreplace(along)
         return tuple(tau_sym)
 
     tau_t = num.core.once(num.core.feed_forward, wanted, feed_forward, limit=16)

@@ -47,8 +47,17 @@ def check_constant_mass_matrix(num: NumericModel) -> None:
     # (whether M depends on q is a fact of the model: looked up once, not per request)
     if num.core.once(num.core.sources, ("mass-matrix-varies",), lambda: bool(form.mass_matrix.free_symbols & set(form.q))):
         return
-    M = np.array(form.mass_matrix.xreplace({p: sp.Float(v) for p, v in zip(num.core.params, num.pvals)}).tolist(), dtype=float)
-    scale = max(1.0, float(np.abs(np.diag(M)).max())) if M.size else 1.0
-    if not (np.all(np.isfinite(M)) and np.linalg.eigvalsh(M).min() > 1e-12 * scale):
+    ok = num.facts.get("mass-matrix-ok")
+    if ok is None:  # (a fact of the model at these parameter values: found once per numeric model)
+        ok = num.facts["mass-matrix-ok"] = _positive_definite(form.mass_matrix, num)
+    if not ok:
         raise ModelError("singular_mass_matrix", "The mass matrix is constant and singular (or not positive definite) for these "
                          "parameters: check the masses and inertias (is an inertia zero?).", "params")
+
+
+def _positive_definite(mass_matrix: sp.Matrix, num: NumericModel) -> bool:
+    """Whether the constant M at ``num``'s parameters is finite with its smallest eigenvalue above
+    10⁻¹² max(1, max |M_ii|)."""
+    M = np.array(mass_matrix.xreplace({p: sp.Float(v) for p, v in zip(num.core.params, num.pvals)}).tolist(), dtype=float)
+    scale = max(1.0, float(np.abs(np.diag(M)).max())) if M.size else 1.0
+    return bool(np.all(np.isfinite(M)) and np.linalg.eigvalsh(M).min() > 1e-12 * scale)
