@@ -127,3 +127,13 @@ def test_the_trajectory_cache_is_bounded(client, monkeypatch):
         body = INVERSE | {"trajectory": [f"{k}*sin(t)/10", "0*t"], "round_trip": False}
         assert client.post("/api/inverse-dynamics", json=body).status_code == 200
     assert len(trajectories._CACHE) == 4
+
+
+def test_a_long_trajectory_is_built_every_time_not_kept(client, monkeypatch):
+    monkeypatch.setattr(trajectories, "_CACHE", LRU(4))
+    long = " + ".join(f"0.00123456789012345{k}*sin(1.23456789012345{k}*t)" for k in range(trajectories.TRAJECTORY_CACHE_CHARS // 40))
+    assert len(long) > trajectories.TRAJECTORY_CACHE_CHARS
+    body = INVERSE | {"trajectory": [long, "0*t"], "round_trip": False}
+    answers = [client.post("/api/inverse-dynamics", json=body) for _ in range(2)]
+    assert answers[0].status_code == 200, answers[0].text
+    assert answers[1].content == answers[0].content and len(trajectories._CACHE) == 0

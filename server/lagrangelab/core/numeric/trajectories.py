@@ -5,9 +5,10 @@
 taken symbolically at the model's parameter values, and lambdified into one numpy function of t.
 A student sends the same trajectory again and again while moving a slider of the plant or the
 gains; parsing and lambdifying it was most of such a call. So the result is kept in a bounded
-LRU (:data:`TRAJECTORY_CACHE_SIZE` entries) keyed by the content it depends on: the texts, the
-time symbol, the model's parameter symbols and their values (never a model's name). A text that
-does not parse raises before anything is stored, so a bad trajectory is refused every time.
+LRU (:data:`TRAJECTORY_CACHE_SIZE` entries, each of at most :data:`TRAJECTORY_CACHE_CHARS`
+characters of text) keyed by the content it depends on: the texts, the time symbol, the model's
+parameter symbols and their values (never a model's name). A text that does not parse raises
+before anything is stored, so a bad trajectory is refused every time.
 """
 
 from __future__ import annotations
@@ -22,10 +23,14 @@ from lagrangelab.core.lru import LRU
 from lagrangelab.core.model.expressions import parse_expression
 from lagrangelab.core.numeric.compiled import NumericModel
 
-__all__ = ["TRAJECTORY_CACHE_SIZE", "Trajectory", "trajectory_of"]
+__all__ = ["TRAJECTORY_CACHE_CHARS", "TRAJECTORY_CACHE_SIZE", "Trajectory", "trajectory_of"]
 
 #: how many parsed trajectories are kept (each a few sympy expressions and one small function)
 TRAJECTORY_CACHE_SIZE = 256
+
+#: the longest trajectory kept (its texts' characters in all): a workbench's motion is a few dozen;
+#: a long one (up to 64 texts of 4000) could make large derivatives, so it is built every time
+TRAJECTORY_CACHE_CHARS = 2000
 
 _CACHE = LRU(TRAJECTORY_CACHE_SIZE)
 
@@ -46,11 +51,14 @@ class Trajectory:
 def trajectory_of(num: NumericModel, texts: Sequence[Any]) -> Trajectory:
     """The parsed and compiled trajectory ``texts`` (one expression of t per coordinate) of
     ``num``'s model at ``num``'s parameter values; cached by content."""
-    try:
-        key: Any = (tuple((type(e), e) for e in texts), _model_key(num))
-        hit = _CACHE.get(key)
-    except TypeError:  # an unhashable entry: parse_expression refuses it below
-        key = hit = None
+    key: Any = None
+    hit = None
+    if sum(len(str(e)) for e in texts) <= TRAJECTORY_CACHE_CHARS:
+        try:
+            key = (tuple((type(e), e) for e in texts), _model_key(num))
+            hit = _CACHE.get(key)
+        except TypeError:  # an unhashable entry: parse_expression refuses it below
+            key = None
     if hit is not None:
         return hit
     out = _build(num, texts)
