@@ -2,7 +2,8 @@
 
     core.model  <-  core.symbolic  <-  core.numeric, core.output  <-  app  <-  lessons, scene  <-  classes  <-  api, cli
 
-(``classes`` reads the lessons' exercises and checks answers with the app's service; it never
+(``core.errors`` and ``core.lru``, which import nothing of the package, are below them all.
+``classes`` reads the lessons' exercises and checks answers with the app's service; it never
 imports ``api`` or ``scene``.)
 
 Every ``import`` of the package (at module level or inside a function) is read from the source
@@ -19,10 +20,11 @@ PKG = Path(__file__).resolve().parents[1] / "server" / "lagrangelab"
 #: layer -> the layers it may import (itself included)
 ALLOWED = {
     "core.errors": {"core.errors"},
-    "core.model": {"core.errors", "core.model"},
-    "core.symbolic": {"core.errors", "core.model", "core.symbolic"},
-    "core.numeric": {"core.errors", "core.model", "core.symbolic", "core.numeric"},
-    "core.output": {"core.errors", "core.model", "core.symbolic", "core.output"},
+    "core.lru": {"core.lru"},
+    "core.model": {"core.errors", "core.lru", "core.model"},
+    "core.symbolic": {"core.errors", "core.lru", "core.model", "core.symbolic"},
+    "core.numeric": {"core.errors", "core.lru", "core.model", "core.symbolic", "core.numeric"},
+    "core.output": {"core.errors", "core.lru", "core.model", "core.symbolic", "core.output"},
     "core": {"core.errors", "core.model", "core.symbolic", "core"},
     "app": {"core", "app"},
     "lessons": {"core", "app", "lessons"},
