@@ -16,8 +16,9 @@ built-in URDF robots (``double_pendulum``, ``pan_tilt``, ``elbow_arm``, ``six_ax
   new server: seconds, size raw, ratio to the in-process derivation; in process, ``+outline``:
   what the outline costs to make (a fresh ``Display``, before the full answer is made);
 * the workbench (headless Chromium, the system's chromium) on another new server: the model put
-  in its JSON editor, "Derive" pressed; when the first step is on the page and when the last is
-  (the "Derived in" message), timed in the page from the click.
+  in its JSON editor, the Derive button scrolled to the middle of the screen and pressed; when
+  the first step is on the page, when the last is (the "Derived in" message) and when the frame
+  that draws it is done (``wb drawn``), timed in the page from the click.
 
     PYTHONPATH=server .venv/bin/python bench/derive_http.py [--max-n 6] [--repeat 1] [--only six] [--no-browser] [--no-stream]
 
@@ -128,7 +129,11 @@ def cold_stream(case: str) -> dict[str, float]:
         return {"first_s": first, "last_s": last, "done_s": done, "steps": steps}
 
 
-#: times the workbench's derive in the page: from the click to the first step and to "Derived in"
+#: times the workbench's derive in the page, from the click: to the first step, to the last (the
+#: "Derived in" message, set as the last step's ``done`` arrives) and to the frame that draws it
+#: (the next animation frame's callback, then a task after that frame). The Derive button is
+#: scrolled to the middle of the screen first, as a person clicking it has it, so the steps
+#: arrive on the screen (and the page typesets what is on it).
 _WORKBENCH_JS = """() => new Promise((resolve) => {
   const box = document.getElementById("derivation"), msg = document.getElementById("run-message");
   let first = null, t0 = 0;
@@ -136,14 +141,24 @@ _WORKBENCH_JS = """() => new Promise((resolve) => {
     if (first === null && box.querySelector(".step")) first = performance.now() - t0;
     if (msg.dataset.kind === "ok" || msg.dataset.kind === "error") {
       obs.disconnect();
-      resolve({first, last: performance.now() - t0, kind: msg.dataset.kind, text: msg.textContent});
+      const last = performance.now() - t0;
+      requestAnimationFrame(() => {
+        const channel = new MessageChannel();
+        channel.port1.onmessage = () => resolve({first, last, drawn: performance.now() - t0, kind: msg.dataset.kind,
+                                                 text: msg.textContent});
+        channel.port2.postMessage(0);
+      });
     }
   };
   const obs = new MutationObserver(seen);
   obs.observe(box, {childList: true});
   obs.observe(msg, {attributes: true, childList: true, characterData: true});
-  t0 = performance.now();
-  document.getElementById("derive").click();
+  const button = document.getElementById("derive");
+  button.scrollIntoView({block: "center"});
+  requestAnimationFrame(() => setTimeout(() => {
+    t0 = performance.now();
+    button.click();
+  }, 0));
 })"""
 
 
@@ -170,7 +185,7 @@ def workbench(case: str, browser: Any) -> dict[str, float]:
             context.close()
     if out["kind"] != "ok":
         raise RuntimeError(f"{case}: the workbench said {out['text']}")
-    return {"wb_first_s": out["first"] / 1000, "wb_last_s": out["last"] / 1000}
+    return {"wb_first_s": out["first"] / 1000, "wb_last_s": out["last"] / 1000, "wb_drawn_s": out["drawn"] / 1000}
 
 
 def _median(runs: list[dict[str, Any]], key: str) -> float:
@@ -195,7 +210,7 @@ def main() -> None:
     cases = [c for c in cases if args.only in c]
     print(f"{'model':<16} {'derive s':>8} {'+json s':>8} {'POST s':>8} {'POST/d':>7} {'raw kB':>8} {'sent kB':>8} "
           f"{'cached ms':>9} {'1st step s':>10} {'last s':>7} {'last/d':>7} {'done s':>7} {'wb 1st s':>8} {'wb last s':>9} "
-          f"{'wb/d':>6} {'+outline s':>10} {'outline POST s':>14} {'outl/d':>6} {'outline kB':>10}")
+          f"{'wb/d':>6} {'wb drawn s':>10} {'+outline s':>10} {'outline POST s':>14} {'outl/d':>6} {'outline kB':>10}")
     ratios = []
     with contextlib.ExitStack() as stack:
         browser = None if args.no_browser else _browser(stack)
@@ -210,7 +225,8 @@ def main() -> None:
             last = _median(stream, "last_s") if stream else float("nan")
             o = _median(outline, "post_s")
             wb = (f"{_median(bench, 'wb_first_s'):8.2f} {_median(bench, 'wb_last_s'):9.2f} "
-                  f"{_median(bench, 'wb_last_s') / d:6.2f}") if bench else f"{'-':>8} {'-':>9} {'-':>6}"
+                  f"{_median(bench, 'wb_last_s') / d:6.2f} {_median(bench, 'wb_drawn_s'):10.2f}") if bench \
+                else f"{'-':>8} {'-':>9} {'-':>6} {'-':>10}"
             ratios.append((case, p / d, last / d, _median(bench, "wb_last_s") / d if bench else None, o / d))
             streamed = (f"{_median(stream, 'first_s'):10.2f} {last:7.2f} {last / d:7.2f} {_median(stream, 'done_s'):7.2f}"
                         if stream else f"{'-':>10} {'-':>7} {'-':>7} {'-':>7}")

@@ -282,7 +282,9 @@ def test_workbench_derives_a_model_edited_in_the_form(tab: Tab) -> None:
     # the steps were streamed: each shown as the server had it (issue 22)
     assert any(u.startswith(tab.base + "/api/derive?stream=true") for u in tab.requests), tab.requests
     # the step's equations (its text carries math too): the equation list's first entry
-    equation = page.locator('#derivation [data-step="euler_lagrange"] li.equation annotation').first.text_content()
+    step = page.locator('#derivation [data-step="euler_lagrange"]')
+    step.scroll_into_view_if_needed()  # typeset once on (or near) the screen
+    equation = step.locator("li.equation annotation").first.text_content()
     # tau = m l^2 theta'' + g l m sin(theta) + k theta: the spring term is there
     assert "k" in equation and "\\theta" in equation and "\\ddot" in equation, equation
     # the exports download as files generated from this model

@@ -20,6 +20,8 @@ pytestmark = pytest.mark.browser
 
 
 def test_big_entries_are_collapsed_with_their_summary_and_open_to_katex(app_server: str, chromium) -> None:
+    from playwright.sync_api import expect
+
     context = chromium.new_context(viewport={"width": 1280, "height": 900})
     context.grant_permissions(["clipboard-read", "clipboard-write"], origin=app_server)
     page = context.new_page()
@@ -49,7 +51,9 @@ def test_big_entries_are_collapsed_with_their_summary_and_open_to_katex(app_serv
         title = first.get_attribute("title")
         assert "terms" in title and "sin/cos of" in title and "characters" in title
         assert collapsed.locator(".katex").count() == 0  # nothing drawn until opened
-        assert step.locator(".entry-grid td.entry-cell:not(.collapsed) .katex").count() == 9 - collapsed.count()
+        step.scroll_into_view_if_needed()  # the short entries are typeset once on (or near) the screen
+        expect(step.locator(".entry-grid td.entry-cell:not(.collapsed) .katex")).to_have_count(9 - collapsed.count())
+        assert collapsed.locator(".katex").count() == 0
         assert "long entr" in step.locator(".grid-note").text_content()
 
         # opening a cell draws that entry below the grid, with its summary and its exact sympy

@@ -1,10 +1,11 @@
 // The workbench: a model form and its JSON kept in sync; derive, simulate and export it.
 
 import { api, ApiError, derivationPart, derivationSteps, describe, url } from "./api.js";
-import { escapeHTML } from "./math.js";
+import { escapeHTML, texLater } from "./math.js";
 import { stepSection } from "./blocks.js";
 import { Chart, PhaseChart, inverseSeries, multiplierNames, simulationSeries } from "./plot.js";
 import { watchScrollables } from "./scrollable.js";
+import { typesetForPrintAndLinks, typesetSoon } from "./typeset.js";
 
 const STORE = "lagrangelab:workbench";
 const $ = (id) => document.getElementById(id);
@@ -381,7 +382,10 @@ function propertyList(props) {
 
 // Each step is shown as soon as the server has it (the derivation streamed); the heading and the
 // properties once it is done. The previous derivation stays until the first new step arrives,
-// and comes back if this one fails.
+// and comes back if this one fails. A step's math is typeset as on a lesson page: what is on or
+// near the screen before the next frame (the steps that arrive together, in one go), the rest
+// as it comes near (typeset.js); typesetting all 18 steps of a derivation at once, and laying
+// them out, cost the page several times the derivation of a small model.
 async function derive() {
   message($("run-message"), "Deriving… (a large model can take a few seconds)", "info");
   const start = performance.now();
@@ -396,7 +400,9 @@ async function derive() {
     const part = (path) => derivationPart(posted, path); // a part the outline deferred, when opened
     d = await derivationSteps(posted, (step) => {
       if (shown === 0) box.replaceChildren(h);
-      box.append(stepSection(step, { heading: "h4", part }));
+      const section = stepSection(step, { heading: "h4", part, tex: texLater });
+      box.append(section);
+      typesetSoon(section);
       shown += 1;
       if (step.total) message($("run-message"), `Deriving… ${shown} of ${step.total} steps`, "info");
     }, { detail: "outline" });
@@ -580,6 +586,7 @@ async function start() {
   }
   const presets = initPresets();
   watchScrollables();
+  typesetForPrintAndLinks(); // a printed derivation is typeset in full
   try {
     model = JSON.parse(localStorage.getItem(STORE) || "null");
   } catch (_) {

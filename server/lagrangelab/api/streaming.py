@@ -38,7 +38,13 @@ def _event(name: str, data: Any) -> str:
     return f"event: {name}\ndata: {json.dumps(data)}\n\n"
 
 
-def stream_derivation(service: ModelService, spec: Any, detail: str = "full") -> Iterator[str]:
+def _done(text: bytes) -> bytes:
+    """The ``done`` event: the answer's cached text as it is (compact JSON, ASCII: one line), not
+    parsed and dumped again (the six-axis arm's outline is 1.3 MB)."""
+    return b"event: done\ndata: " + text + b"\n\n"
+
+
+def stream_derivation(service: ModelService, spec: Any, detail: str = "full") -> Iterator[str | bytes]:
     """Validate ``spec`` now (a bad model is a 4xx before any byte is sent), then return an
     iterator that derives it with ``service`` in the background and yields its steps as they
     complete (``detail``: ``full``, or ``outline`` for the steps and the answer as outlines)."""
@@ -46,13 +52,13 @@ def stream_derivation(service: ModelService, spec: Any, detail: str = "full") ->
     return _events(service, spec, detail)
 
 
-def _events(service: ModelService, spec: Any, detail: str) -> Iterator[str]:
+def _events(service: ModelService, spec: Any, detail: str) -> Iterator[str | bytes]:
     events: queue.Queue = queue.Queue()
 
     def work() -> None:
         try:
             service.ensure(spec, on_step_json=lambda sj: events.put(("step", sj)), detail=detail)
-            events.put(("done", service.derive_json(spec, detail)))
+            events.put(("done", service.derive_json_bytes(spec, detail)))
         except ModelError as err:
             events.put(("error", {"detail": err.as_dict()}))
         except Exception as exc:
@@ -71,6 +77,6 @@ def _events(service: ModelService, spec: Any, detail: str) -> Iterator[str]:
         if kind == "step":
             count += 1
             data = {"index": count, "total": max(total, count), **data}
-        yield _event(kind, data)
+        yield _done(data) if kind == "done" else _event(kind, data)
         if kind in ("done", "error"):
             return
