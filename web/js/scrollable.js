@@ -65,7 +65,7 @@ export function watchScrollables(root = document.body) {
   let width = 0;
   const records = [];
   const later = (changes) => {
-    if (Array.isArray(changes)) records.push(...changes);
+    if (Array.isArray(changes)) for (const record of changes) records.push(record); // (thousands when a step is typeset)
     else whole = true;
     if (pending) return;
     pending = true;
