@@ -181,6 +181,30 @@ function renderForm() {
   $("stabilization-field").hidden = !multiplierNames(model).length;
 }
 
+// The JSON editor is read 350 ms after its last keystroke; an action pressed before then reads it
+// first (busy), so it runs on the model the editor shows, not the one before the last edit.
+let jsonTimer = null;
+
+/** The editor's JSON as the model (the form follows it); its error message, or "" if it was read. */
+function readJSON() {
+  clearTimeout(jsonTimer);
+  jsonTimer = null;
+  try {
+    const parsed = JSON.parse(jsonBox.value);
+    if (!parsed || typeof parsed !== "object" || Array.isArray(parsed)) throw new Error("The JSON must be an object: {\"coordinates\": [...], ...}.");
+    model = parsed;
+    jsonBox.removeAttribute("aria-invalid");
+    message($("json-message"), "The form follows the JSON.", "ok");
+    renderForm();
+    save();
+    return "";
+  } catch (err) {
+    jsonBox.setAttribute("aria-invalid", "true");
+    message($("json-message"), `Not valid JSON yet: ${err.message}`, "error");
+    return err.message;
+  }
+}
+
 function bindStaticFields() {
   $("name").addEventListener("input", () => {
     model.name = $("name").value.trim();
@@ -224,23 +248,9 @@ function bindStaticFields() {
     changed({ rebuild: true });
     $("bodies").querySelector(".body-card:last-child input").focus();
   });
-  let timer = null;
   jsonBox.addEventListener("input", () => {
-    clearTimeout(timer);
-    timer = setTimeout(() => {
-      try {
-        const parsed = JSON.parse(jsonBox.value);
-        if (!parsed || typeof parsed !== "object" || Array.isArray(parsed)) throw new Error("The JSON must be an object: {\"coordinates\": [...], ...}.");
-        model = parsed;
-        jsonBox.removeAttribute("aria-invalid");
-        message($("json-message"), "The form follows the JSON.", "ok");
-        renderForm();
-        save();
-      } catch (err) {
-        jsonBox.setAttribute("aria-invalid", "true");
-        message($("json-message"), `Not valid JSON yet: ${err.message}`, "error");
-      }
-    }, 350);
+    clearTimeout(jsonTimer);
+    jsonTimer = setTimeout(readJSON, 350);
   });
   form.addEventListener("submit", (e) => e.preventDefault());
 }
@@ -350,6 +360,8 @@ async function busy(button, work) {
   clearInvalid();
   let failed = false;
   try {
+    const unread = jsonTimer !== null ? readJSON() : "";
+    if (unread && button.id !== "import-urdf") throw new Error(`The model JSON is not valid yet: ${unread}`);
     await work();
   } catch (err) {
     failed = true;
