@@ -1,10 +1,11 @@
 // The workbench: a model form and its JSON kept in sync; derive, simulate and export it.
 
 import { api, ApiError, derivationPart, derivationSteps, describe, url } from "./api.js";
-import { escapeHTML } from "./math.js";
+import { escapeHTML, texLater } from "./math.js";
 import { stepSection } from "./blocks.js";
 import { Chart, PhaseChart, inverseSeries, multiplierNames, simulationSeries } from "./plot.js";
 import { watchScrollables } from "./scrollable.js";
+import { typesetForPrintAndLinks, typesetSoon } from "./typeset.js";
 
 const STORE = "lagrangelab:workbench";
 const $ = (id) => document.getElementById(id);
@@ -180,6 +181,30 @@ function renderForm() {
   $("stabilization-field").hidden = !multiplierNames(model).length;
 }
 
+// The JSON editor is read 350 ms after its last keystroke; an action pressed before then reads it
+// first (busy), so it runs on the model the editor shows, not the one before the last edit.
+let jsonTimer = null;
+
+/** The editor's JSON as the model (the form follows it); its error message, or "" if it was read. */
+function readJSON() {
+  clearTimeout(jsonTimer);
+  jsonTimer = null;
+  try {
+    const parsed = JSON.parse(jsonBox.value);
+    if (!parsed || typeof parsed !== "object" || Array.isArray(parsed)) throw new Error("The JSON must be an object: {\"coordinates\": [...], ...}.");
+    model = parsed;
+    jsonBox.removeAttribute("aria-invalid");
+    message($("json-message"), "The form follows the JSON.", "ok");
+    renderForm();
+    save();
+    return "";
+  } catch (err) {
+    jsonBox.setAttribute("aria-invalid", "true");
+    message($("json-message"), `Not valid JSON yet: ${err.message}`, "error");
+    return err.message;
+  }
+}
+
 function bindStaticFields() {
   $("name").addEventListener("input", () => {
     model.name = $("name").value.trim();
@@ -223,23 +248,9 @@ function bindStaticFields() {
     changed({ rebuild: true });
     $("bodies").querySelector(".body-card:last-child input").focus();
   });
-  let timer = null;
   jsonBox.addEventListener("input", () => {
-    clearTimeout(timer);
-    timer = setTimeout(() => {
-      try {
-        const parsed = JSON.parse(jsonBox.value);
-        if (!parsed || typeof parsed !== "object" || Array.isArray(parsed)) throw new Error("The JSON must be an object: {\"coordinates\": [...], ...}.");
-        model = parsed;
-        jsonBox.removeAttribute("aria-invalid");
-        message($("json-message"), "The form follows the JSON.", "ok");
-        renderForm();
-        save();
-      } catch (err) {
-        jsonBox.setAttribute("aria-invalid", "true");
-        message($("json-message"), `Not valid JSON yet: ${err.message}`, "error");
-      }
-    }, 350);
+    clearTimeout(jsonTimer);
+    jsonTimer = setTimeout(readJSON, 350);
   });
   form.addEventListener("submit", (e) => e.preventDefault());
 }
@@ -349,6 +360,8 @@ async function busy(button, work) {
   clearInvalid();
   let failed = false;
   try {
+    const unread = jsonTimer !== null ? readJSON() : "";
+    if (unread && button.id !== "import-urdf") throw new Error(`The model JSON is not valid yet: ${unread}`);
     await work();
   } catch (err) {
     failed = true;
@@ -381,7 +394,10 @@ function propertyList(props) {
 
 // Each step is shown as soon as the server has it (the derivation streamed); the heading and the
 // properties once it is done. The previous derivation stays until the first new step arrives,
-// and comes back if this one fails.
+// and comes back if this one fails. A step's math is typeset as on a lesson page: what is on or
+// near the screen before the next frame (the steps that arrive together, in one go), the rest
+// as it comes near (typeset.js); typesetting all 18 steps of a derivation at once, and laying
+// them out, cost the page several times the derivation of a small model.
 async function derive() {
   message($("run-message"), "Deriving… (a large model can take a few seconds)", "info");
   const start = performance.now();
@@ -396,7 +412,9 @@ async function derive() {
     const part = (path) => derivationPart(posted, path); // a part the outline deferred, when opened
     d = await derivationSteps(posted, (step) => {
       if (shown === 0) box.replaceChildren(h);
-      box.append(stepSection(step, { heading: "h4", part }));
+      const section = stepSection(step, { heading: "h4", part, tex: texLater });
+      box.append(section);
+      typesetSoon(section);
       shown += 1;
       if (step.total) message($("run-message"), `Deriving… ${shown} of ${step.total} steps`, "info");
     }, { detail: "outline" });
@@ -580,6 +598,7 @@ async function start() {
   }
   const presets = initPresets();
   watchScrollables();
+  typesetForPrintAndLinks(); // a printed derivation is typeset in full
   try {
     model = JSON.parse(localStorage.getItem(STORE) || "null");
   } catch (_) {
