@@ -384,8 +384,7 @@ def test_pages(client: TestClient) -> None:
     assert course.text.index("The pendulum&#x27;s energy") < course.text.index("The two-link arm&#x27;s mass matrix")
     page = client.get("/lessons/pendulum-energy")
     assert page.status_code == 200
-    # typeset on the server (api/typeset.py), marked as the browser marks its own
-    assert '<span class="math inline" data-tex="q_1 * q_2 * q_3" data-rendered="1"><span class="katex">' in page.text
+    assert '<span class="math inline">q_1 * q_2 * q_3</span>' in page.text
     assert 'id="lesson-data"' in page.text and re.search(r"/static/(v/[0-9a-f]{12}/)?js/lesson\.js", page.text)
     data = re.search(r'<script type="application/json" id="lesson-data">(.*?)</script>', page.text, re.S).group(1)
     assert "<" not in data  # nothing in the JSON can close the script element

@@ -19,9 +19,7 @@ export function typesetElement(el) {
   }
   const tex = el.textContent;
   el.dataset.tex = tex;
-  // KaTeX's string builder, as texHTML and the server (api/typeset.py) use: one markup for a
-  // formula wherever it is typeset (katex.render's DOM builder differs from it in invisible ways)
-  el.innerHTML = texHTML(tex, el.classList.contains("display"));
+  katex().render(tex, el, { ...OPTIONS, displayMode: el.classList.contains("display") });
   el.dataset.rendered = "1";
   keepPunctuation(el);
 }

@@ -18,12 +18,10 @@ from typing import Any
 
 from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, Response
-from starlette.concurrency import run_in_threadpool
 
 from lagrangelab.api.assets import asset_version, versioned
 from lagrangelab.api.compression import cached_response
 from lagrangelab.api.deps import LessonsDep
-from lagrangelab.api.typeset import ServerMath
 from lagrangelab.app.resources import web_dir
 from lagrangelab.core.errors import ModelError
 from lagrangelab.lessons.loader import LessonLibrary
@@ -159,25 +157,15 @@ def _not_found(root: str, slug: str) -> HTMLResponse:
     return HTMLResponse(body, status_code=404)
 
 
-#: how many of a lesson text's formulas (from the top) the server typesets; None: all of them
-SERVER_TYPESET: int | None = None
-
-
 class RenderedPages:
     """One app's rendered pages (``app.state.pages``, made by ``create_app``) by (page, root path,
     slug), valid for one lesson library (re-read on change). The library itself is kept, not its
-    id, so that a new library can never pass for the old one. ``math`` typesets a lesson page's
-    formulas when it is rendered (``api/typeset.py``), so they are typeset once per lesson."""
+    id, so that a new library can never pass for the old one."""
 
     def __init__(self, limit: int = 256) -> None:
         self.limit = limit
         self.library: LessonLibrary | None = None
         self.pages: dict[tuple[str, str, str], bytes] = {}
-        self.math = ServerMath()
-
-    def cached(self, library: LessonLibrary, key: tuple[str, str, str]) -> bytes | None:
-        """The page already rendered for this library and key, if it is."""
-        return self.pages.get(key) if self.library is library else None
 
     def get(self, library: LessonLibrary, key: tuple[str, str, str], render: Any) -> bytes:
         """``render()`` once per lesson library and key, as UTF-8: pages are the same for every
@@ -217,11 +205,7 @@ async def read_lesson_page(slug: str, request: Request, lessons: LessonsDep) -> 
         library.get(slug)
     except ModelError:
         return _not_found(root, slug)
-    pages, key = _rendered(request), ("lesson", root, slug)
-    page = pages.cached(library, key)
-    if page is None:  # rendered and typeset once (a heavy lesson's KaTeX: 0.1-0.5 s), off the event loop
-        page = await run_in_threadpool(pages.get, library, key, lambda: pages.math.typeset_page(
-            _lesson_html(library, root, slug), SERVER_TYPESET))
+    page = _rendered(request).get(library, ("lesson", root, slug), lambda: _lesson_html(library, root, slug))
     return cached_response(request, page, HTML)
 
 
