@@ -18,10 +18,11 @@ Ready times are ``performance.now()`` (from navigation start) when the condition
 (checked at each animation frame; the first-screen test lays the page out, on both pages).
 Prints, per lesson, the medians and their ratio live / static (target: at most 1.0). The lessons
 measured are the four heaviest by default: the most bytes to fetch and typeset (the page's HTML
-plus the derive answers of its open derivations).
+as the twin has it, its formulas as TeX, plus the derive answers of its open derivations).
 
     PYTHONPATH=server .venv/bin/python bench/page.py --runs 7
     PYTHONPATH=server .venv/bin/python bench/page.py --lessons euler-lagrange acrobot
+    PYTHONPATH=server .venv/bin/python bench/page.py --bundle   # lesson.js's graph as one module
 """
 
 from __future__ import annotations
@@ -66,19 +67,34 @@ STATIC_READY = """() => {
 LIVE_READY = LIVE_READY.replace("FIRST_SCREEN", FIRST_SCREEN_TYPESET)
 
 
-def serve(port: int) -> None:
-    """The app with the static twin of each lesson page (``--serve``; runs until killed)."""
+def serve(port: int, bundled: bool) -> None:
+    """The app with the static twin of each lesson page (``--serve``; runs until killed); with
+    ``bundled``, the lesson pages load ``lesson.js``'s whole module graph as one module (made
+    once here by ``bench/module_bundle.py``) instead of 15 modules and their preload links."""
     import uvicorn
     from fastapi.responses import HTMLResponse, Response
 
     from lagrangelab.api.app import create_app
     from lagrangelab.api.assets import versioned
+    from lagrangelab.api.routes import pages as page_routes
     from lagrangelab.api.routes.pages import _lesson_html
+    from lagrangelab.app.resources import web_dir
 
     app = create_app()
 
     live = versioned("", "js/lesson.js", folder=True)
     script = STATIC_JS.replace("./math.js", live.replace("lesson.js", "math.js"))
+    if bundled:
+        from module_bundle import bundle
+
+        code, graph_html = bundle(web_dir() / "js", "lesson.js"), page_routes._script_html
+        live = "/bench/lesson.bundle.js"
+        page_routes._script_html = lambda root, name: (  # type: ignore[assignment]
+            f'<script type="module" src="{live}"></script>' if name == "lesson.js" else graph_html(root, name))
+
+        @app.get(live)
+        def lesson_bundle() -> Response:
+            return Response(code, media_type="text/javascript")
 
     @app.get("/bench/static.js")
     def static_twin_js() -> Response:
@@ -110,9 +126,9 @@ def post(url: str, body: Any) -> bytes:
         return r.read()
 
 
-def start(port: int) -> subprocess.Popen:
+def start(port: int, bundled: bool) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(ROOT / "server")}
-    proc = subprocess.Popen([sys.executable, __file__, "--serve", str(port)], env=env)
+    proc = subprocess.Popen([sys.executable, __file__, "--serve", str(port)] + ["--bundle"] * bundled, env=env)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         try:
@@ -135,7 +151,9 @@ def warm(base: str) -> dict[str, int]:
         open_keys = {json.dumps(b["model"], sort_keys=True) for b in lesson["blocks"]
                      if b["kind"] == "derive" and b.get("model") and not b.get("gate") and not b.get("error")}
         if open_keys:
-            weight[item["slug"]] = len(get(f"{base}/lessons/{item['slug']}")) + sum(sizes[k] for k in open_keys)
+            # the text's bytes as the twin has them (the live page's formulas come typeset from the
+            # server: its HTML is 3-10x the text's, which would change which lessons are heaviest)
+            weight[item["slug"]] = len(get(f"{base}/bench/static/{item['slug']}")) + sum(sizes[k] for k in open_keys)
     return weight
 
 
@@ -154,16 +172,18 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=5, help="fresh browser contexts per page (median)")
     parser.add_argument("--lessons", nargs="*", help="slugs (default: the four heaviest)")
+    parser.add_argument("--bundle", action="store_true",
+                        help="the live page loads lesson.js's module graph as one module (a probe)")
     parser.add_argument("--serve", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.serve:
-        serve(args.serve)
+        serve(args.serve, args.bundle)
         return 0
     from playwright.sync_api import sync_playwright
 
     port = free_port()
     base = f"http://127.0.0.1:{port}"
-    proc = start(port)
+    proc = start(port, args.bundle)
     try:
         weight = warm(base)
         slugs = args.lessons or sorted(weight, key=weight.get, reverse=True)[:4]
