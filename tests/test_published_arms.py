@@ -5,7 +5,8 @@ against pinocchio on the file as the importer read it (the rounded turns written
 multiples of pi/2 they were snapped to): M(q) and h(q, q̇) = C q̇ + g to 1e-9 relative.
 
 The 6- and 7-joint arms (the sizes that made published files slow) are in the reference set
-(``pytest -m reference``); the default run derives a 3-joint one. The polynomial ring's reduction
+(``pytest -m reference``); the default run derives a 3-joint one, and a 3-joint one with two
+gripper fingers (one a mimic of the other, the Panda's structure). The polynomial ring's reduction
 s² = 1 − c² and its sums, which made them slow, are checked here against sympy directly."""
 
 from __future__ import annotations
@@ -37,6 +38,27 @@ def test_published_style_arm_agrees_with_pinocchio(case):
     assert d.algebra.endswith("ring")
     err_M, err_h = pinocchio_disagreement(written_back(text), d)
     assert err_M < 1e-9 and err_h < 1e-9, (err_M, err_h)
+
+
+@pytest.mark.parametrize("case", [pytest.param((1, 3), id="seed1-3dof-fingers"),
+                                  pytest.param((0, 7), id="seed0-7dof-fingers", marks=[pytest.mark.reference])])
+def test_arm_with_mimic_fingers_agrees_with_pinocchio(case):
+    """A gripper on the tool (the Panda's structure): two prismatic fingers, leaves of the tree,
+    the second a ``<mimic>`` of the first, imported as the holonomic constraint q_f2 = q_f1.
+    M, h = C q̇ + g of all n + 2 coordinates (the constraint adds only Aᵀλ) against pinocchio,
+    which reads the mimic joint as a joint of its own; the constraint's row A = ∂h/∂q."""
+    seed, n = case
+    text = published_arm(seed, n, fingers=True)
+    data, warnings = import_urdf(text, parameters="numeric")
+    assert any("mimics 'finger_joint1'" in w for w in warnings)
+    d = derive_equations(load_model(data))
+    q = d.model.q
+    assert len(q) == n + 2 and d.constraint_matrix is not None
+    assert list(d.constraint_matrix) == [0] * n + [-1, 1] and d.checks.canonical_matches
+    err_M, err_h = pinocchio_disagreement(written_back(text), d)
+    assert err_M < 1e-9 and err_h < 1e-9, (err_M, err_h)
+    # each finger's rate enters only its own row and column and its ancestors' (no body moves with both)
+    assert d.mass_matrix[n, n + 1] == 0 and d.mass_matrix[n + 1, n] == 0
 
 
 @pytest.mark.reference

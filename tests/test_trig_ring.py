@@ -55,3 +55,27 @@ def test_the_basis_follows_the_kinematics():
         assert trig_expand(sp.sin(q1) ** 2 + sp.cos(q1) ** 2) == 1
         assert trig_expand(sp.cos(q1 + q2)) == sp.cos(q1 + q2)  # an angle sum: the Fourier path
     assert trig_expand(sp.sin(q1) * sp.cos(q1)) == sp.sin(2 * q1) / 2
+
+
+def test_back_is_the_tree_sympy_builds():
+    """The ring's sympy form is made without Add's and Mul's flattening (sorting whole trees by
+    ``Basic.compare`` was most of a 9-coordinate arm's derivation): it must be the very tree
+    ``sp.Add(*(sp.Mul(c, *g^e)))`` builds, arguments in the same order (so equal, of equal hash),
+    for exact and floating-point coefficients, constants, lone generators and powers."""
+    qs = sp.symbols("q1:5", real=True)
+    a, b = sp.symbols("a b", positive=True)
+    for floating in (False, True):
+        ring = TrigRing([*qs], [a, b, *qs], floating)
+        rng = random.Random(1)
+        for _ in range(150):
+            e = sp.Integer(0)
+            for _ in range(rng.randint(0, 25)):
+                t = sp.Float(rng.uniform(-3, 3)) if floating else sp.Rational(rng.randint(-50, 50), rng.randint(1, 9))
+                for _ in range(rng.randint(0, 4)):
+                    t *= rng.choice([sp.sin(rng.choice(qs)), sp.cos(rng.choice(qs)), a, b, rng.choice(qs)]) ** rng.randint(1, 3)
+                e += t
+            p = ring.to(e)
+            to_sympy = ring.R.domain.to_sympy
+            built = sp.Add(*(sp.Mul(to_sympy(c), *(ring._meanings[i] ** k for i, k in enumerate(mon) if k)) for mon, c in p.terms()))
+            got = ring.back(p)
+            assert type(got) is type(built) and got.args == built.args and got == built and hash(got) == hash(built)

@@ -43,9 +43,11 @@ def _rpy(rng: np.random.Generator) -> str:
     return " ".join(r)
 
 
-def published_arm(seed: int = 0, n: int = 7, prismatic: int | None = None, tool: bool = True) -> str:
+def published_arm(seed: int = 0, n: int = 7, prismatic: int | None = None, tool: bool = True, fingers: bool = False) -> str:
     """A serial arm of ``n`` joints in the published style (revolute about ±z of each joint frame,
-    joint ``prismatic`` sliding), a fixed flange link and a tool link at the tip when ``tool``."""
+    joint ``prismatic`` sliding), a fixed flange link and a tool link at the tip when ``tool``;
+    with ``fingers`` two light fingers sliding on the tool (gripper style: both prismatic, in
+    opposite directions, the second a ``<mimic>`` of the first), two leaves of the tree."""
     rng = np.random.default_rng(seed)
     lines = ['<?xml version="1.0"?>', f'<robot name="published_{seed}">',
              '<link name="base_link"><inertial><origin xyz="-0.000648 -0.000166 0.084487"/>'
@@ -75,8 +77,25 @@ def published_arm(seed: int = 0, n: int = 7, prismatic: int | None = None, tool:
                      f'<mass value="0.73"/>{_inertia(rng)}</inertial></link>')
         lines.append('<joint name="tool_joint" type="fixed"><parent link="flange"/><child link="tool"/>'
                      '<origin xyz="0 0 0" rpy="0 0 0"/></joint>')
+    if fingers:
+        lines += _fingers(rng, "tool" if tool else parent)
     lines.append("</robot>")
     return "\n".join(lines)
+
+
+def _fingers(rng: np.random.Generator, parent: str) -> list[str]:
+    """Two finger links on ``parent``, sliding along ±y from a common origin (the second joint
+    mimics the first), each with a small off-axis inertial."""
+    lines = []
+    for k, (axis, mimic) in enumerate((("0 1 0", ""), ("0 -1 0", '<mimic joint="finger_joint1"/>'))):
+        link = ("left", "right")[k] + "_finger"
+        com = " ".join(f"{x:.6f}" for x in rng.uniform(-0.02, 0.02, 3))
+        lines.append(f'<link name="{link}"><inertial><origin xyz="{com}" rpy="0 0 0"/>'
+                     f'<mass value="{rng.uniform(0.01, 0.05):.6f}"/>{_inertia(rng)}</inertial></link>')
+        lines.append(f'<joint name="finger_joint{k + 1}" type="prismatic"><parent link="{parent}"/><child link="{link}"/>'
+                     f'<origin xyz="0 0 0.0584" rpy="0 0 0"/><axis xyz="{axis}"/>'
+                     f'<limit lower="0.0" upper="0.04" effort="100" velocity="0.2"/>{mimic}</joint>')
+    return lines
 
 
 def written_back(text: str) -> str:

@@ -18,11 +18,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from functools import cmp_to_key, lru_cache
+from functools import cache, cmp_to_key, lru_cache
 from typing import Any
 
 import numpy as np
 import sympy as sp
+from sympy.core.basic import ordering_of_classes
 from sympy.polys.domains import QQ
 from sympy.polys.domains.realfield import RealField
 from sympy.polys.polyerrors import CoercionFailed
@@ -32,6 +33,23 @@ __all__ = ["polynomial_form", "single_angles", "approximate_constants"]
 
 #: the key Mul's flatten sorts a product's commutative factors by
 _compare_key = cmp_to_key(sp.Basic.compare)
+
+
+# Basic.compare orders two expressions by their classes' ranks (_class_rank), then by the number
+# of their arguments, then argument by argument. A term of a sum is a generator power (its key:
+# class rank and its rank among the factors, which compare itself sorted) or a product (the class
+# rank of Mul, its number of arguments, each argument's key: a number's class rank and the
+# _hashable_content compare reads, (p, q) or (mpf, precision); a factor's class rank and rank).
+# Numbers and factors never share a class, so the keys at one position compare like with like.
+@cache
+def _class_rank(name: str) -> tuple[int, str]:
+    """The key ``Basic.compare`` orders classes by first (``_cmp_name``, by the class's name):
+    its place in sympy's ``ordering_of_classes``, the classes not in it after those, by name."""
+    names = ordering_of_classes
+    return (names.index(name), "") if name in names else (len(names) + 1, name)
+
+
+_MUL_RANK = _class_rank("Mul")
 
 #: a model constant written with more digits than this is a rational stand-in for an irrational
 #: number (the cos and sin of an angle that is no multiple of pi/2, a normalised axis:
@@ -276,19 +294,41 @@ class TrigRing:
 
     def back(self, p) -> sp.Expr:
         """The expanded sympy sum of ``p``: Σ c · Π g^e built on the generators' sympy meanings
-        directly, the same canonical tree as ``sp.Add(*(sp.Mul(c, *g^e)))``: each product's
-        factors are put in the order Mul's flatten would sort them (``Basic.compare``, ranked
-        once per factor, :meth:`_ranked`) and the product is made without flattening again
-        (flattening a product with a float coefficient derives its assumptions: 15x slower)."""
+        directly, the same canonical tree as ``sp.Add(*(sp.Mul(c, *g^e)))`` (same arguments in
+        the same order, so equal and of equal hash): each product's factors are put in the
+        order Mul's flatten would sort them (``Basic.compare``, ranked once per factor,
+        :meth:`_ranked`) and the product is made without flattening again (flattening a product
+        with a float coefficient derives its assumptions: 15x slower); the terms are put in the
+        order Add's flatten would sort them (``Basic.compare`` read from the factors' ranks, see
+        ``_class_rank``: a 7-joint arm's sums took minutes of comparisons of whole trees),
+        the constant first, and the sum made without flattening again."""
         to_sympy, one = self.R.domain.to_sympy, sp.S.One
-        terms = []
-        for mon, coeff in p.terms():
+        keyed: list[tuple[Any, sp.Expr]] = []
+        constant = None
+        terms = [(coeff, [(i, e) for i, e in enumerate(mon) if e]) for mon, coeff in p.terms()]
+        self._ranked(list({k for _, keys in terms for k in keys}))  # every factor ranked before a key is read
+        for coeff, keys in terms:
             c = to_sympy(coeff)
-            factors = self._ranked([(i, e) for i, e in enumerate(mon) if e])
+            if not keys:
+                constant = c
+                continue
+            factors = self._ranked(keys)
+            ranks = [self._rank[k] for k in keys]
+            if c is one and len(factors) == 1:
+                keyed.append(((_class_rank(type(factors[0]).__name__), ranks[0]), factors[0]))
+                continue
+            args = factors if c is one else [c, *factors]
+            arg_keys = [(_class_rank(type(f).__name__), r) for f, r in zip(factors, ranks)]
             if c is not one:
-                factors.insert(0, c)
-            terms.append(one if not factors else factors[0] if len(factors) == 1 else sp.Mul._from_args(factors))
-        return sp.Add(*terms)
+                arg_keys.insert(0, (_class_rank(type(c).__name__), c._hashable_content()))
+            keyed.append(((_MUL_RANK, len(args), arg_keys), sp.Mul._from_args(args, True)))
+        keyed.sort(key=lambda kt: kt[0])
+        out = [t for _, t in keyed]
+        if constant is not None:
+            out.insert(0, constant)
+        if not out:
+            return sp.S.Zero
+        return out[0] if len(out) == 1 else sp.Add._from_args(out, True)
 
     def _ranked(self, keys: list[tuple[int, int]]) -> list[sp.Expr]:
         """The factors g_i^e of ``keys`` (i, e) in sympy's canonical order of a product."""
