@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Iterable, Sequence
+from collections.abc import Hashable, Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -154,6 +154,8 @@ class RingAlgebra(ExprAlgebra):
         #: generators that are not symbols (sqrt(2), cos(alpha)): identities among them are not the ring's
         self.atoms = any(not g.is_Symbol for g in ring.coefficient_generators)
         self.zero = ring.zero
+        #: the display form of each element shown, by its terms and the collecting symbols
+        self._shown: dict[tuple[Hashable, tuple], sp.Expr] = {}
 
     def to(self, e: Any) -> Any:
         return self.ring.to(e)
@@ -209,9 +211,16 @@ class RingAlgebra(ExprAlgebra):
 
     def display(self, x: Any, collect_by: Sequence[sp.Symbol]) -> sp.Expr:
         """Collected by the masses: read from the terms where the ring can
-        (:meth:`.rings.Ring.display_terms`), else :func:`.simplify.display` of the tree."""
-        out = self.ring.display_terms(x, collect_by)
-        return display(self.back(x), collect_by) if out is None else out
+        (:meth:`.rings.Ring.display_terms`), else :func:`.simplify.display` of the tree. Made
+        once per element: an element equal term for term to one shown before (the canonical
+        form's entries are the Euler-Lagrange equations' once checked equal, D'Alembert's
+        balance is their inertial part) gets the same form again, not a new expansion."""
+        key = (self.ring.content_key(x), tuple(collect_by))
+        shown = self._shown.get(key)
+        if shown is None:
+            shown = self.ring.display_terms(x, collect_by)
+            shown = self._shown[key] = display(self.back(x), collect_by) if shown is None else shown
+        return shown
 
     def factored(self, x: Any, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol]) -> sp.Expr:
         """The display form with each mass group's common state factor pulled out, read from the

@@ -508,6 +508,10 @@ class FourierRing:
                 parts += [mass * t for t in self.term_exprs(rest)]
         return sp.Add(*parts)
 
+    def content_key(self, a: FourierPoly) -> frozenset:
+        """The terms of a, each harmonic's monomials and coefficients, as nested frozensets."""
+        return frozenset((k, frozenset(v.items())) for k, v in a.terms.items())
+
     def display_terms(self, a: FourierPoly, collect_by: Sequence[sp.Symbol]) -> sp.Expr | None:
         """Collected by the masses straight from the terms (what :func:`.simplify.collect_linear`
         gives), or None where the tree makes it (:meth:`_on_trees`)."""

@@ -12,7 +12,7 @@ non-symbol generators such as sqrt(2), which the algebra confirms on expression 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Hashable, Iterable, Sequence
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -79,6 +79,11 @@ class Ring(Protocol):
 
     def parts(self, x: Any, gens: Sequence[sp.Expr]) -> dict[sp.Expr, Any]:
         """x = Σ_μ μ · x_μ with μ the monomials (sympy) in ``gens`` and x_μ free of them."""
+        ...
+
+    def content_key(self, x: Any) -> Hashable:
+        """A hashable value equal for two elements exactly when their terms are (what a display
+        form made once is looked up by)."""
         ...
 
     def display_terms(self, x: Any, collect_by: Sequence[sp.Symbol]) -> sp.Expr | None:

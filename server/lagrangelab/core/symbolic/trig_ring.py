@@ -217,6 +217,8 @@ class TrigRing:
         self._meanings = self._gens_in_order()
         self._factors: dict[tuple[int, int], sp.Expr] = {}
         self._rank: dict[tuple[int, int], int] = {}
+        #: each monomial met by :meth:`back`: its factors in order and their sort keys (:meth:`_monomial`)
+        self._monomials: dict[tuple[int, ...], tuple[tuple[sp.Expr, ...], tuple[Any, ...]]] = {}
 
     @property
     def coefficient_generators(self) -> list[sp.Symbol]:
@@ -303,25 +305,27 @@ class TrigRing:
         ``_class_rank``: a 7-joint arm's sums took minutes of comparisons of whole trees),
         the constant first, and the sum made without flattening again."""
         to_sympy, one = self.R.domain.to_sympy, sp.S.One
+        items = p.terms()
+        monomials = self._monomials
+        missing = [mon for mon, _ in items if mon not in monomials]
+        if missing:  # every factor ranked (which forgets the monomials' keys when it re-ranks) before a key is read
+            self._ranked(list({(i, e) for mon in missing for i, e in enumerate(mon) if e}))
+            for mon, _ in items:
+                if mon not in monomials:
+                    monomials[mon] = self._monomial(mon)
         keyed: list[tuple[Any, sp.Expr]] = []
         constant = None
-        terms = [(coeff, [(i, e) for i, e in enumerate(mon) if e]) for mon, coeff in p.terms()]
-        self._ranked(list({k for _, keys in terms for k in keys}))  # every factor ranked before a key is read
-        for coeff, keys in terms:
+        for mon, coeff in items:
+            factors, keys = monomials[mon]
             c = to_sympy(coeff)
-            if not keys:
+            if not factors:
                 constant = c
-                continue
-            factors = self._ranked(keys)
-            ranks = [self._rank[k] for k in keys]
-            if c is one and len(factors) == 1:
-                keyed.append(((_class_rank(type(factors[0]).__name__), ranks[0]), factors[0]))
-                continue
-            args = factors if c is one else [c, *factors]
-            arg_keys = [(_class_rank(type(f).__name__), r) for f, r in zip(factors, ranks)]
-            if c is not one:
-                arg_keys.insert(0, (_class_rank(type(c).__name__), c._hashable_content()))
-            keyed.append(((_MUL_RANK, len(args), arg_keys), sp.Mul._from_args(args, True)))
+            elif c is one:
+                keyed.append((keys[0] if len(factors) == 1 else (_MUL_RANK, len(factors), keys),
+                              factors[0] if len(factors) == 1 else sp.Mul._from_args(factors, True)))
+            else:
+                keyed.append(((_MUL_RANK, len(factors) + 1, ((_class_rank(type(c).__name__), c._hashable_content()), *keys)),
+                              sp.Mul._from_args((c, *factors), True)))
         keyed.sort(key=lambda kt: kt[0])
         out = [t for _, t in keyed]
         if constant is not None:
@@ -329,6 +333,13 @@ class TrigRing:
         if not out:
             return sp.S.Zero
         return out[0] if len(out) == 1 else sp.Add._from_args(out, True)
+
+    def _monomial(self, mon: tuple[int, ...]) -> tuple[tuple[sp.Expr, ...], tuple[Any, ...]]:
+        """A monomial's factors g_i^e in sympy's order of a product and each one's sort key
+        (class rank, rank among the factors), every factor already ranked."""
+        keys = [(i, e) for i, e in enumerate(mon) if e]
+        factors = self._ranked(keys)  # sorts keys in the factors' order
+        return tuple(factors), tuple((_class_rank(type(f).__name__), self._rank[k]) for f, k in zip(factors, keys))
 
     def _ranked(self, keys: list[tuple[int, int]]) -> list[sp.Expr]:
         """The factors g_i^e of ``keys`` (i, e) in sympy's canonical order of a product."""
@@ -338,6 +349,7 @@ class TrigRing:
                 g = self._meanings[i]
                 factors.setdefault((i, e), g if e == 1 else g ** e)
             order = sorted(factors, key=lambda k: _compare_key(factors[k]))
+            self._monomials.clear()  # their keys hold the old ranks
             rank.clear()
             rank.update((k, r) for r, k in enumerate(order))
         keys.sort(key=rank.__getitem__)
@@ -393,6 +405,10 @@ class TrigRing:
             return out
 
         return values
+
+    def content_key(self, p) -> frozenset:
+        """The terms of p as a frozenset (p's own hash is cached on a dict that is not frozen)."""
+        return frozenset(p.items())
 
     def display_terms(self, p, collect_by: Sequence[sp.Symbol]) -> None:
         """None: the display form is always made on the expression tree."""
