@@ -53,7 +53,12 @@ from lagrangelab.core.numeric.tree_path import warm_tree_kernels
 from lagrangelab.core.output.outline import Display
 from lagrangelab.core.output.serialize import Printers
 from lagrangelab.core.symbolic.check import CheckResult, check_answer
-from lagrangelab.core.symbolic.derivation import Derivation, Step, derive_equations
+from lagrangelab.core.symbolic.derivation import (
+    Derivation,
+    Step,
+    collector_paused,
+    derive_equations,
+)
 from lagrangelab.core.symbolic.extensions import COORDINATES, simulator_forms
 
 __all__ = ["ModelService"]
@@ -240,7 +245,8 @@ class ModelService:
             blob = self._blobs.get(key)
             if blob is None:
                 return None
-            d = pickle.loads(blob)
+            with collector_paused():  # unpickling rebuilds every node of the derivation
+                d = pickle.loads(blob)
             self._count("unpickled")
             self._derivations.put(key, d)
         return d

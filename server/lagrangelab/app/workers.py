@@ -120,12 +120,14 @@ class WorkerContext:
         """The Display of ``key``: kept, or made from ``blob`` (the pickled derivation) and kept;
         ``KeyError`` when neither (the caller then sends the blob)."""
         from lagrangelab.core.output.outline import Display
+        from lagrangelab.core.symbolic.derivation import collector_paused
 
         display = self.derivations.get(key)
         if display is None:
             if blob is None:
                 raise KeyError(key)
-            display = Display.of(pickle.loads(blob))
+            with collector_paused():  # unpickling rebuilds every node of the derivation
+                display = Display.of(pickle.loads(blob))
         self.keep(key, display)
         return display
 
@@ -198,7 +200,7 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
     """
     from lagrangelab.core.output.outline import Display
     from lagrangelab.core.output.serialize import Printers
-    from lagrangelab.core.symbolic.derivation import derive_equations
+    from lagrangelab.core.symbolic.derivation import collector_paused, derive_equations
 
     loaded = pickle.loads(model)
     display = Display(Printers.for_model(loaded))  # what the streamed steps print, the JSON reuses
@@ -209,10 +211,12 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
         if "step_json" in stream:
             worker("step_json", display.step(step, detail))
 
-    display.derivation = d = derive_equations(loaded, on_step=on_step if stream else None)
-    worker.keep(key, display)
-    text = display.text(detail)
-    return text, pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL), dict(display.work) | {"pickled": 1}
+    with collector_paused():  # printing and pickling the derivation allocate as much as deriving it
+        display.derivation = d = derive_equations(loaded, on_step=on_step if stream else None)
+        worker.keep(key, display)
+        text = display.text(detail)
+        pickled = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
+    return text, pickled, dict(display.work) | {"pickled": 1}
 
 
 def display_job(worker: WorkerContext, key: str, derivation: bytes | None, detail: str,

@@ -22,10 +22,12 @@ the steps of :mod:`.speeds`, a floating planar body those of :mod:`.planar_body`
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
+import gc
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import sympy as sp
@@ -39,7 +41,7 @@ from lagrangelab.core.symbolic.steps import COMPUTE_ORDER, Work
 from lagrangelab.core.symbolic.steps_work import floating_point_note
 from lagrangelab.core.symbolic.trig_ring import approximate_constants, single_angles
 
-__all__ = ["Derivation", "DerivationChecks", "Equation", "Step", "derive_equations", "STEP_IDS"]
+__all__ = ["Derivation", "DerivationChecks", "Equation", "Step", "collector_paused", "derive_equations", "STEP_IDS"]
 
 STEP_IDS = (
     "kinematics", "virtual_displacements", "generalized_forces", "dalembert", "kinetic_energy",
@@ -84,6 +86,26 @@ def _run(fn: Callable[..., list[Step]], arg: Any, out: _InOrder) -> None:
     out.add(steps, time.perf_counter() - t0)
 
 
+@contextlib.contextmanager
+def collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector paused for the block, as it was after.
+
+    A derivation allocates millions of sympy nodes, ring terms and tuples that live on, and
+    hardly any reference cycles; the collector, triggered by the count of allocations, walks
+    the growing heap again and again to find none. Measured on a 9-coordinate arm (the Panda:
+    7 joints and two fingers, 0.9 GB of expressions), in CPU seconds: 47 with the collector, 25
+    paused (the ring's conversion of a 50 000-term sum to sympy: 1.1 s against 0.2 s), and the
+    garbage it then found, 63 000 objects, is freed by the next collection after the block.
+    Nested blocks leave the collector paused until the outermost ends."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None) -> Derivation:
     """Derive the equations of motion of ``model`` step by step.
 
@@ -112,10 +134,11 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
             if on_step is not None:
                 on_step(st)
 
-    try:
-        d = _derive(model, once, rings=True)
-    except NotInRing:  # a later expression left the ring: start again on expression trees
-        d = _derive(model, once, rings=False)
+    with collector_paused():
+        try:
+            d = _derive(model, once, rings=True)
+        except NotInRing:  # a later expression left the ring: start again on expression trees
+            d = _derive(model, once, rings=False)
     d.seconds = time.perf_counter() - start
     return d
 

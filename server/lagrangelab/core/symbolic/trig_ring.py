@@ -50,6 +50,8 @@ def _class_rank(name: str) -> tuple[int, str]:
 
 
 _MUL_RANK = _class_rank("Mul")
+#: the class rank of each number type met as a coefficient
+_NUMBER_RANKS: dict[type, tuple[int, str]] = {}
 
 #: a model constant written with more digits than this is a rational stand-in for an irrational
 #: number (the cos and sin of an angle that is no multiple of pi/2, a normalised axis:
@@ -305,7 +307,7 @@ class TrigRing:
         ``_class_rank``: a 7-joint arm's sums took minutes of comparisons of whole trees),
         the constant first, and the sum made without flattening again."""
         to_sympy, one = self.R.domain.to_sympy, sp.S.One
-        items = p.terms()
+        items = list(p.items())  # unordered: the order is the sort's below (p.terms() sorts by the ring's order first)
         monomials = self._monomials
         missing = [mon for mon, _ in items if mon not in monomials]
         if missing:  # every factor ranked (which forgets the monomials' keys when it re-ranks) before a key is read
@@ -324,7 +326,8 @@ class TrigRing:
                 keyed.append((keys[0] if len(factors) == 1 else (_MUL_RANK, len(factors), keys),
                               factors[0] if len(factors) == 1 else sp.Mul._from_args(factors, True)))
             else:
-                keyed.append(((_MUL_RANK, len(factors) + 1, ((_class_rank(type(c).__name__), c._hashable_content()), *keys)),
+                number = _NUMBER_RANKS.get(type(c)) or _NUMBER_RANKS.setdefault(type(c), _class_rank(type(c).__name__))
+                keyed.append(((_MUL_RANK, len(factors) + 1, ((number, c._hashable_content()), *keys)),
                               sp.Mul._from_args((c, *factors), True)))
         keyed.sort(key=lambda kt: kt[0])
         out = [t for _, t in keyed]
