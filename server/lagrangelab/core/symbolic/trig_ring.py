@@ -18,11 +18,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from functools import cmp_to_key, lru_cache
+from functools import cache, cmp_to_key, lru_cache
 from typing import Any
 
 import numpy as np
 import sympy as sp
+from sympy.core.basic import ordering_of_classes
 from sympy.polys.domains import QQ
 from sympy.polys.domains.realfield import RealField
 from sympy.polys.polyerrors import CoercionFailed
@@ -32,6 +33,25 @@ __all__ = ["polynomial_form", "single_angles", "approximate_constants"]
 
 #: the key Mul's flatten sorts a product's commutative factors by
 _compare_key = cmp_to_key(sp.Basic.compare)
+
+
+# Basic.compare orders two expressions by their classes' ranks (_class_rank), then by the number
+# of their arguments, then argument by argument. A term of a sum is a generator power (its key:
+# class rank and its rank among the factors, which compare itself sorted) or a product (the class
+# rank of Mul, its number of arguments, each argument's key: a number's class rank and the
+# _hashable_content compare reads, (p, q) or (mpf, precision); a factor's class rank and rank).
+# Numbers and factors never share a class, so the keys at one position compare like with like.
+@cache
+def _class_rank(name: str) -> tuple[int, str]:
+    """The key ``Basic.compare`` orders classes by first (``_cmp_name``, by the class's name):
+    its place in sympy's ``ordering_of_classes``, the classes not in it after those, by name."""
+    names = ordering_of_classes
+    return (names.index(name), "") if name in names else (len(names) + 1, name)
+
+
+_MUL_RANK = _class_rank("Mul")
+#: the class rank of each number type met as a coefficient
+_NUMBER_RANKS: dict[type, tuple[int, str]] = {}
 
 #: a model constant written with more digits than this is a rational stand-in for an irrational
 #: number (the cos and sin of an angle that is no multiple of pi/2, a normalised axis:
@@ -199,6 +219,8 @@ class TrigRing:
         self._meanings = self._gens_in_order()
         self._factors: dict[tuple[int, int], sp.Expr] = {}
         self._rank: dict[tuple[int, int], int] = {}
+        #: each monomial met by :meth:`back`: its factors in order and their sort keys (:meth:`_monomial`)
+        self._monomials: dict[tuple[int, ...], tuple[tuple[sp.Expr, ...], tuple[Any, ...]]] = {}
 
     @property
     def coefficient_generators(self) -> list[sp.Symbol]:
@@ -276,19 +298,51 @@ class TrigRing:
 
     def back(self, p) -> sp.Expr:
         """The expanded sympy sum of ``p``: Σ c · Π g^e built on the generators' sympy meanings
-        directly, the same canonical tree as ``sp.Add(*(sp.Mul(c, *g^e)))``: each product's
-        factors are put in the order Mul's flatten would sort them (``Basic.compare``, ranked
-        once per factor, :meth:`_ranked`) and the product is made without flattening again
-        (flattening a product with a float coefficient derives its assumptions: 15x slower)."""
+        directly, the same canonical tree as ``sp.Add(*(sp.Mul(c, *g^e)))`` (same arguments in
+        the same order, so equal and of equal hash): each product's factors are put in the
+        order Mul's flatten would sort them (``Basic.compare``, ranked once per factor,
+        :meth:`_ranked`) and the product is made without flattening again (flattening a product
+        with a float coefficient derives its assumptions: 15x slower); the terms are put in the
+        order Add's flatten would sort them (``Basic.compare`` read from the factors' ranks, see
+        ``_class_rank``: a 7-joint arm's sums took minutes of comparisons of whole trees),
+        the constant first, and the sum made without flattening again."""
         to_sympy, one = self.R.domain.to_sympy, sp.S.One
-        terms = []
-        for mon, coeff in p.terms():
+        items = list(p.items())  # unordered: the order is the sort's below (p.terms() sorts by the ring's order first)
+        monomials = self._monomials
+        missing = [mon for mon, _ in items if mon not in monomials]
+        if missing:  # every factor ranked (which forgets the monomials' keys when it re-ranks) before a key is read
+            self._ranked(list({(i, e) for mon in missing for i, e in enumerate(mon) if e}))
+            for mon, _ in items:
+                if mon not in monomials:
+                    monomials[mon] = self._monomial(mon)
+        keyed: list[tuple[Any, sp.Expr]] = []
+        constant = None
+        for mon, coeff in items:
+            factors, keys = monomials[mon]
             c = to_sympy(coeff)
-            factors = self._ranked([(i, e) for i, e in enumerate(mon) if e])
-            if c is not one:
-                factors.insert(0, c)
-            terms.append(one if not factors else factors[0] if len(factors) == 1 else sp.Mul._from_args(factors))
-        return sp.Add(*terms)
+            if not factors:
+                constant = c
+            elif c is one:
+                keyed.append((keys[0] if len(factors) == 1 else (_MUL_RANK, len(factors), keys),
+                              factors[0] if len(factors) == 1 else sp.Mul._from_args(factors, True)))
+            else:
+                number = _NUMBER_RANKS.get(type(c)) or _NUMBER_RANKS.setdefault(type(c), _class_rank(type(c).__name__))
+                keyed.append(((_MUL_RANK, len(factors) + 1, ((number, c._hashable_content()), *keys)),
+                              sp.Mul._from_args((c, *factors), True)))
+        keyed.sort(key=lambda kt: kt[0])
+        out = [t for _, t in keyed]
+        if constant is not None:
+            out.insert(0, constant)
+        if not out:
+            return sp.S.Zero
+        return out[0] if len(out) == 1 else sp.Add._from_args(out, True)
+
+    def _monomial(self, mon: tuple[int, ...]) -> tuple[tuple[sp.Expr, ...], tuple[Any, ...]]:
+        """A monomial's factors g_i^e in sympy's order of a product and each one's sort key
+        (class rank, rank among the factors), every factor already ranked."""
+        keys = [(i, e) for i, e in enumerate(mon) if e]
+        factors = self._ranked(keys)  # sorts keys in the factors' order
+        return tuple(factors), tuple((_class_rank(type(f).__name__), self._rank[k]) for f, k in zip(factors, keys))
 
     def _ranked(self, keys: list[tuple[int, int]]) -> list[sp.Expr]:
         """The factors g_i^e of ``keys`` (i, e) in sympy's canonical order of a product."""
@@ -298,6 +352,7 @@ class TrigRing:
                 g = self._meanings[i]
                 factors.setdefault((i, e), g if e == 1 else g ** e)
             order = sorted(factors, key=lambda k: _compare_key(factors[k]))
+            self._monomials.clear()  # their keys hold the old ranks
             rank.clear()
             rank.update((k, r) for r, k in enumerate(order))
         keys.sort(key=rank.__getitem__)
@@ -353,6 +408,10 @@ class TrigRing:
             return out
 
         return values
+
+    def content_key(self, p) -> frozenset:
+        """The terms of p as a frozenset (p's own hash is cached on a dict that is not frozen)."""
+        return frozenset(p.items())
 
     def display_terms(self, p, collect_by: Sequence[sp.Symbol]) -> None:
         """None: the display form is always made on the expression tree."""
