@@ -28,11 +28,16 @@ from sympy.polys.domains.realfield import RealField
 from sympy.polys.polyerrors import CoercionFailed
 from sympy.polys.rings import PolyRing, ring
 
+from lagrangelab.core.symbolic.canonical_order import canonical_sum, class_key, sort_key
+
 __all__ = ["polynomial_form", "single_angles", "approximate_constants"]
 
 #: the key Mul's flatten sorts a product's commutative factors by
 _compare_key = cmp_to_key(sp.Basic.compare)
 
+#: the sort keys of 1 and of a product's class (:func:`.canonical_order.sort_key`)
+_ONE_KEY = sort_key(sp.S.One)
+_MUL_KEY = class_key(sp.Mul)
 #: a model constant written with more digits than this is a rational stand-in for an irrational
 #: number (the cos and sin of an angle that is no multiple of pi/2, a normalised axis:
 #: :func:`..model.tree._cos_sin`, ``_unit``): its exact products grow to hundreds of digits while
@@ -199,6 +204,8 @@ class TrigRing:
         self._meanings = self._gens_in_order()
         self._factors: dict[tuple[int, int], sp.Expr] = {}
         self._rank: dict[tuple[int, int], int] = {}
+        self._products: dict[tuple[int, ...], tuple[list[sp.Expr], tuple]] = {}
+        self._factor_keys: dict[tuple[int, int], tuple] = {}
 
     @property
     def coefficient_generators(self) -> list[sp.Symbol]:
@@ -279,16 +286,40 @@ class TrigRing:
         directly, the same canonical tree as ``sp.Add(*(sp.Mul(c, *g^e)))``: each product's
         factors are put in the order Mul's flatten would sort them (``Basic.compare``, ranked
         once per factor, :meth:`_ranked`) and the product is made without flattening again
-        (flattening a product with a float coefficient derives its assumptions: 15x slower)."""
-        to_sympy, one = self.R.domain.to_sympy, sp.S.One
-        terms = []
-        for mon, coeff in p.terms():
+        (flattening a product with a float coefficient derives its assumptions: 15x slower);
+        the sum's terms, already combined (one per monomial), are sorted by
+        :func:`.canonical_order.sort_key` (each monomial's factors and their keys made once per
+        ring, :meth:`_product`) and the sum is made without flattening
+        (:func:`.canonical_order.canonical_sum`)."""
+        to_sympy, one, mul = self.R.domain.to_sympy, sp.S.One, sp.Mul._from_args
+        terms, keys = [], []
+        for mon, coeff in p.items():
             c = to_sympy(coeff)
-            factors = self._ranked([(i, e) for i, e in enumerate(mon) if e])
-            if c is not one:
-                factors.insert(0, c)
-            terms.append(one if not factors else factors[0] if len(factors) == 1 else sp.Mul._from_args(factors))
-        return sp.Add(*terms)
+            factors, fkeys = self._product(mon)
+            if c is one:
+                term = one if not factors else factors[0] if len(factors) == 1 else mul(factors, True)
+                key = _ONE_KEY if not factors else fkeys[0] if len(factors) == 1 else (_MUL_KEY, len(fkeys), fkeys)
+            elif not factors:
+                term, key = c, sort_key(c)
+            else:
+                term, key = mul([c, *factors], True), (_MUL_KEY, len(fkeys) + 1, (sort_key(c), *fkeys))
+            terms.append(term)
+            keys.append(key)
+        return canonical_sum(terms, keys)
+
+    def _product(self, mon: tuple[int, ...]) -> tuple[list[sp.Expr], tuple]:
+        """The factors g_i^e of the monomial ``mon`` in a product's canonical order and their
+        :func:`.canonical_order.sort_key`\ s, made once per monomial."""
+        got = self._products.get(mon)
+        if got is None:
+            ks = [(i, e) for i, e in enumerate(mon) if e]
+            factors = self._ranked(ks)  # sorts ks
+            fkeys = self._factor_keys
+            for k, f in zip(ks, factors):
+                if k not in fkeys:
+                    fkeys[k] = sort_key(f)
+            got = self._products[mon] = (factors, tuple(fkeys[k] for k in ks))
+        return got
 
     def _ranked(self, keys: list[tuple[int, int]]) -> list[sp.Expr]:
         """The factors g_i^e of ``keys`` (i, e) in sympy's canonical order of a product."""
