@@ -14,7 +14,7 @@ import sympy as sp
 from lagrangelab.core.model.model import load_model
 from lagrangelab.core.model.urdf import import_urdf
 from lagrangelab.core.symbolic.canonical_order import canonical_sum, sort_key
-from lagrangelab.core.symbolic.trig_ring import TrigRing
+from lagrangelab.core.symbolic.trig_ring import TrigRing, expanded_jacobian
 from urdf_published import published_arm
 
 q1, q2, q3, l, m = sp.symbols("q1 q2 q3 l m", real=True)
@@ -78,3 +78,17 @@ def test_back_is_the_old_route_on_an_arms_mass_matrix():
             assert new == old
             if k % 5 == 0:
                 assert sp.srepr(new) == sp.srepr(old)
+
+
+def test_expanded_jacobian_is_sympys():
+    """J = ∂r/∂q read from the polynomials is the tree ``Matrix.jacobian`` gives (==, srepr):
+    a 7-joint arm with a prismatic joint, a symbolic 4-joint one; None off the polynomials."""
+    for text, parameters in ((published_arm(2, 7, prismatic=3), "numeric"), (published_arm(0, 4), "symbolic")):
+        data, _ = import_urdf(text, parameters=parameters)
+        model = load_model(data)
+        for b in model.bodies:
+            got, want = expanded_jacobian(list(b.com), model.q), sp.Matrix(b.com).jacobian(model.q)
+            assert got is not None and got == want and sp.srepr(got) == sp.srepr(want)
+    assert expanded_jacobian([sp.cos(q1 + q2)], [q1, q2]) is None  # an angle sum
+    assert expanded_jacobian([sp.Float(0.5) * sp.sin(q1)], [q1]) is None  # a float coefficient
+    assert expanded_jacobian([l * (sp.sin(q1) + 1)], [q1]) is None  # not expanded

@@ -23,13 +23,16 @@ from collections.abc import Sequence
 import sympy as sp
 
 from lagrangelab.core.symbolic.simplify import trig_expand
+from lagrangelab.core.symbolic.trig_ring import expanded_jacobian
 
 __all__ = ["jacobian", "time_derivative", "skew", "vee", "angular_velocity_body", "body_rate_matrix"]
 
 
 def jacobian(vec: sp.Matrix, q: Sequence[sp.Symbol]) -> sp.Matrix:
-    """J = ∂vec/∂q, one column per coordinate."""
-    return sp.Matrix(vec).jacobian(list(q))
+    """J = ∂vec/∂q, one column per coordinate (read from the polynomials when ``vec`` is an
+    expanded trigonometric polynomial: :func:`.trig_ring.expanded_jacobian`, the same tree)."""
+    J = expanded_jacobian(list(vec), list(q))
+    return J if J is not None else sp.Matrix(vec).jacobian(list(q))
 
 
 def time_derivative(

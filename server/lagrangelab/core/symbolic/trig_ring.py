@@ -30,7 +30,7 @@ from sympy.polys.rings import PolyRing, ring
 
 from lagrangelab.core.symbolic.canonical_order import canonical_sum, class_key, sort_key
 
-__all__ = ["polynomial_form", "single_angles", "approximate_constants"]
+__all__ = ["polynomial_form", "single_angles", "approximate_constants", "expanded_jacobian"]
 
 #: the key Mul's flatten sorts a product's commutative factors by
 _compare_key = cmp_to_key(sp.Basic.compare)
@@ -168,6 +168,27 @@ def polynomial_form(expr: sp.Expr) -> sp.Expr | None:
         return None
 
 
+def expanded_jacobian(vec: Sequence[sp.Expr], q: Sequence[sp.Symbol]) -> sp.Matrix | None:
+    """J = ∂vec/∂q, the very tree ``sp.Matrix(vec).jacobian(q)`` gives, when every entry of
+    ``vec`` is an expanded polynomial with rational coefficients in sines and cosines of single
+    angles and other symbols (it is what the exact ring gives back for it: checked), else None.
+
+    For such an entry sympy's ``diff`` is the chain rule term by term, like terms collected, no
+    other rewriting: the unreduced derivative of its polynomial (:meth:`TrigRing._chain_rule`)
+    read back (:meth:`TrigRing.back`), at a fraction of sympy's cost."""
+    vec = [sp.sympify(e) for e in vec]
+    ring = TrigRing.build(vec, list(q))
+    if ring is None:
+        return None
+    try:
+        rows = [ring.R.from_expr(e.xreplace(ring._to)) for e in vec]
+    except (ValueError, CoercionFailed):
+        return None
+    if any(ring.back(p) != e for p, e in zip(rows, vec)):  # not in expanded canonical form
+        return None
+    return sp.Matrix([[ring.back(ring._chain_rule(p, qi)) for qi in q] for p in rows])
+
+
 class TrigRing:
     """One ring for many expressions (a derivation's Jacobians, inertias, M): convert once,
     multiply, differentiate and reduce there, and come back for display.
@@ -262,6 +283,16 @@ class TrigRing:
             s, c = self.sines[k], self.cosines[k]
             out += c * p.diff(s) - s * p.diff(c)
         return self.reduce(out)
+
+    def _chain_rule(self, p, q: sp.Symbol):
+        """∂p/∂q as :meth:`diff` without the reduction s² → 1 − c²: the polynomial sympy's
+        ``diff`` gives on p's expanded tree (c ∂p/∂s − s ∂p/∂c for an angle)."""
+        out = p.diff(self._gen_of[q]) if q in self._gen_of else self.R.zero
+        if q in self.angles:
+            k = self.angles.index(q)
+            s, c = self.sines[k], self.cosines[k]
+            out += c * p.diff(s) - s * p.diff(c)
+        return out
 
     def gen(self, symbol: sp.Symbol):
         return self._gen_of[symbol]
