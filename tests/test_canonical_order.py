@@ -14,7 +14,7 @@ import sympy as sp
 from lagrangelab.core.model.model import load_model
 from lagrangelab.core.model.urdf import import_urdf
 from lagrangelab.core.symbolic.canonical_order import canonical_sum, sort_key
-from lagrangelab.core.symbolic.trig_ring import TrigRing, expanded_jacobian
+from lagrangelab.core.symbolic.trig_ring import TrigRing, expanded_jacobian, expanded_product
 from urdf_published import published_arm
 
 q1, q2, q3, l, m = sp.symbols("q1 q2 q3 l m", real=True)
@@ -92,3 +92,15 @@ def test_expanded_jacobian_is_sympys():
     assert expanded_jacobian([sp.cos(q1 + q2)], [q1, q2]) is None  # an angle sum
     assert expanded_jacobian([sp.Float(0.5) * sp.sin(q1)], [q1]) is None  # a float coefficient
     assert expanded_jacobian([l * (sp.sin(q1) + 1)], [q1]) is None  # not expanded
+
+
+def test_expanded_product_is_sympys():
+    """δr = J δq expanded, read from the polynomials, is ``(J * dq).applyfunc(sp.expand)``."""
+    data, _ = import_urdf(published_arm(2, 7, prismatic=3), parameters="numeric")
+    model = load_model(data)
+    dq = sp.Matrix(sp.symbols(f"dq1:{model.n + 1}", real=True))
+    for b in model.bodies[-3:]:
+        J = sp.Matrix(b.com).jacobian(model.q)
+        got, want = expanded_product(J, list(dq)), (J * dq).applyfunc(sp.expand)
+        assert got is not None and got == want and sp.srepr(got) == sp.srepr(want)
+    assert expanded_product(sp.Matrix([[q1, q2]]), [q1, q2]) is None  # v inside J

@@ -23,9 +23,9 @@ from collections.abc import Sequence
 import sympy as sp
 
 from lagrangelab.core.symbolic.simplify import trig_expand
-from lagrangelab.core.symbolic.trig_ring import expanded_jacobian
+from lagrangelab.core.symbolic.trig_ring import expanded_jacobian, expanded_product
 
-__all__ = ["jacobian", "time_derivative", "skew", "vee", "angular_velocity_body", "body_rate_matrix"]
+__all__ = ["jacobian", "virtual_displacement", "time_derivative", "skew", "vee", "angular_velocity_body", "body_rate_matrix"]
 
 
 def jacobian(vec: sp.Matrix, q: Sequence[sp.Symbol]) -> sp.Matrix:
@@ -33,6 +33,13 @@ def jacobian(vec: sp.Matrix, q: Sequence[sp.Symbol]) -> sp.Matrix:
     expanded trigonometric polynomial: :func:`.trig_ring.expanded_jacobian`, the same tree)."""
     J = expanded_jacobian(list(vec), list(q))
     return J if J is not None else sp.Matrix(vec).jacobian(list(q))
+
+
+def virtual_displacement(J: sp.Matrix, dq: sp.Matrix) -> sp.Matrix:
+    """δr = J δq, each entry expanded (read from the polynomials when J is an expanded
+    trigonometric polynomial: :func:`.trig_ring.expanded_product`, the same tree)."""
+    dr = expanded_product(J, list(dq))
+    return dr if dr is not None else (J * dq).applyfunc(sp.expand)
 
 
 def time_derivative(

@@ -12,6 +12,7 @@ from lagrangelab.core.symbolic.kinematics import (
     angular_velocity_body,
     body_rate_matrix,
     jacobian,
+    virtual_displacement,
 )
 from lagrangelab.core.symbolic.simplify import (
     textbook,
@@ -64,7 +65,7 @@ def virtual_displacements(w: Work) -> list:
         d.jacobians = [jacobian(b.com, m.q) for b in m.bodies]
     for b, J in zip(m.bodies, d.jacobians):
         eqs.append(eq(f"J_{b.name}", rf"J_{{\mathrm{{{b.name}}}}}", J))
-        eqs.append(eq(f"delta_r_{b.name}", rf"\delta r_{{\mathrm{{{b.name}}}}}", (J * dq).applyfunc(sp.expand), r"$\delta r = J\,\delta q$"))
+        eqs.append(eq(f"delta_r_{b.name}", rf"\delta r_{{\mathrm{{{b.name}}}}}", virtual_displacement(J, dq), r"$\delta r = J\,\delta q$"))
     if not w.floating:
         w.alg = _algebra(w)
     d.algebra = w.alg.name

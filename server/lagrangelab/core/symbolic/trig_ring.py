@@ -30,7 +30,7 @@ from sympy.polys.rings import PolyRing, ring
 
 from lagrangelab.core.symbolic.canonical_order import canonical_sum, class_key, sort_key
 
-__all__ = ["polynomial_form", "single_angles", "approximate_constants", "expanded_jacobian"]
+__all__ = ["polynomial_form", "single_angles", "approximate_constants", "expanded_jacobian", "expanded_product"]
 
 #: the key Mul's flatten sorts a product's commutative factors by
 _compare_key = cmp_to_key(sp.Basic.compare)
@@ -168,16 +168,10 @@ def polynomial_form(expr: sp.Expr) -> sp.Expr | None:
         return None
 
 
-def expanded_jacobian(vec: Sequence[sp.Expr], q: Sequence[sp.Symbol]) -> sp.Matrix | None:
-    """J = ∂vec/∂q, the very tree ``sp.Matrix(vec).jacobian(q)`` gives, when every entry of
-    ``vec`` is an expanded polynomial with rational coefficients in sines and cosines of single
-    angles and other symbols (it is what the exact ring gives back for it: checked), else None.
-
-    For such an entry sympy's ``diff`` is the chain rule term by term, like terms collected, no
-    other rewriting: the unreduced derivative of its polynomial (:meth:`TrigRing._chain_rule`)
-    read back (:meth:`TrigRing.back`), at a fraction of sympy's cost."""
-    vec = [sp.sympify(e) for e in vec]
-    ring = TrigRing.build(vec, list(q))
+def _expanded_rows(vec: list[sp.Expr], extra: Sequence[sp.Symbol]) -> tuple[TrigRing, list] | None:
+    """The exact ring of ``vec`` (and ``extra``) and the unreduced polynomial of each entry, when
+    every entry is an expanded polynomial the ring gives back as it is, else None."""
+    ring = TrigRing.build(vec, list(extra))
     if ring is None:
         return None
     try:
@@ -186,6 +180,34 @@ def expanded_jacobian(vec: Sequence[sp.Expr], q: Sequence[sp.Symbol]) -> sp.Matr
         return None
     if any(ring.back(p) != e for p, e in zip(rows, vec)):  # not in expanded canonical form
         return None
+    return ring, rows
+
+
+def expanded_product(J: sp.Matrix, v: Sequence[sp.Symbol]) -> sp.Matrix | None:
+    """``(J * v).applyfunc(sp.expand)``, the same tree, for symbols ``v`` not in J and entries
+    of J that are expanded trigonometric polynomials (:func:`expanded_jacobian`), else None:
+    Σ_k J_rk v_k distributed term by term (no two terms alike: each holds its own v_k)."""
+    got = _expanded_rows(list(J), v)
+    if got is None or set(v) & J.free_symbols:
+        return None
+    ring, rows = got
+    gens = [ring.gen(s) for s in v]
+    n = J.shape[1]
+    return sp.Matrix([[ring.back(sum((rows[r * n + k] * gens[k] for k in range(n)), ring.R.zero))] for r in range(J.shape[0])])
+
+
+def expanded_jacobian(vec: Sequence[sp.Expr], q: Sequence[sp.Symbol]) -> sp.Matrix | None:
+    """J = ∂vec/∂q, the very tree ``sp.Matrix(vec).jacobian(q)`` gives, when every entry of
+    ``vec`` is an expanded polynomial with rational coefficients in sines and cosines of single
+    angles and other symbols (it is what the exact ring gives back for it: checked), else None.
+
+    For such an entry sympy's ``diff`` is the chain rule term by term, like terms collected, no
+    other rewriting: the unreduced derivative of its polynomial (:meth:`TrigRing._chain_rule`)
+    read back (:meth:`TrigRing.back`), at a fraction of sympy's cost."""
+    got = _expanded_rows([sp.sympify(e) for e in vec], q)
+    if got is None:
+        return None
+    ring, rows = got
     return sp.Matrix([[ring.back(ring._chain_rule(p, qi)) for qi in q] for p in rows])
 
 
