@@ -7,7 +7,7 @@ import importlib
 
 import pytest
 
-MODULES = ["symbolic.derivation", "symbolic.regressor", "symbolic.simplify", "symbolic.kinematics",
+MODULES = ["symbolic.derivation", "symbolic.regressor", "symbolic.simplify", "symbolic.kinematics", "symbolic.canonical_order",
            "model.expressions", "numeric.simulation", "numeric.identification"]
 
 
