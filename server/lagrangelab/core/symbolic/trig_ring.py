@@ -18,41 +18,26 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from functools import cache, cmp_to_key, lru_cache
+from functools import cmp_to_key, lru_cache
 from typing import Any
 
 import numpy as np
 import sympy as sp
-from sympy.core.basic import ordering_of_classes
 from sympy.polys.domains import QQ
 from sympy.polys.domains.realfield import RealField
 from sympy.polys.polyerrors import CoercionFailed
 from sympy.polys.rings import PolyRing, ring
 
-__all__ = ["polynomial_form", "single_angles", "approximate_constants"]
+from lagrangelab.core.symbolic.canonical_order import canonical_sum, class_key, sort_key
+
+__all__ = ["polynomial_form", "single_angles", "approximate_constants", "expanded_jacobian", "expanded_product"]
 
 #: the key Mul's flatten sorts a product's commutative factors by
 _compare_key = cmp_to_key(sp.Basic.compare)
 
-
-# Basic.compare orders two expressions by their classes' ranks (_class_rank), then by the number
-# of their arguments, then argument by argument. A term of a sum is a generator power (its key:
-# class rank and its rank among the factors, which compare itself sorted) or a product (the class
-# rank of Mul, its number of arguments, each argument's key: a number's class rank and the
-# _hashable_content compare reads, (p, q) or (mpf, precision); a factor's class rank and rank).
-# Numbers and factors never share a class, so the keys at one position compare like with like.
-@cache
-def _class_rank(name: str) -> tuple[int, str]:
-    """The key ``Basic.compare`` orders classes by first (``_cmp_name``, by the class's name):
-    its place in sympy's ``ordering_of_classes``, the classes not in it after those, by name."""
-    names = ordering_of_classes
-    return (names.index(name), "") if name in names else (len(names) + 1, name)
-
-
-_MUL_RANK = _class_rank("Mul")
-#: the class rank of each number type met as a coefficient
-_NUMBER_RANKS: dict[type, tuple[int, str]] = {}
-
+#: the sort keys of 1 and of a product's class (:func:`.canonical_order.sort_key`)
+_ONE_KEY = sort_key(sp.S.One)
+_MUL_KEY = class_key(sp.Mul)
 #: a model constant written with more digits than this is a rational stand-in for an irrational
 #: number (the cos and sin of an angle that is no multiple of pi/2, a normalised axis:
 #: :func:`..model.tree._cos_sin`, ``_unit``): its exact products grow to hundreds of digits while
@@ -183,6 +168,49 @@ def polynomial_form(expr: sp.Expr) -> sp.Expr | None:
         return None
 
 
+def _expanded_rows(vec: list[sp.Expr], extra: Sequence[sp.Symbol]) -> tuple[TrigRing, list] | None:
+    """The exact ring of ``vec`` (and ``extra``) and the unreduced polynomial of each entry, when
+    every entry is an expanded polynomial the ring gives back as it is, else None."""
+    ring = TrigRing.build(vec, list(extra))
+    if ring is None:
+        return None
+    try:
+        rows = [ring.R.from_expr(e.xreplace(ring._to)) for e in vec]
+    except (ValueError, CoercionFailed):
+        return None
+    if any(ring.back(p) != e for p, e in zip(rows, vec)):  # not in expanded canonical form
+        return None
+    return ring, rows
+
+
+def expanded_product(J: sp.Matrix, v: Sequence[sp.Symbol]) -> sp.Matrix | None:
+    """``(J * v).applyfunc(sp.expand)``, the same tree, for symbols ``v`` not in J and entries
+    of J that are expanded trigonometric polynomials (:func:`expanded_jacobian`), else None:
+    Σ_k J_rk v_k distributed term by term (no two terms alike: each holds its own v_k)."""
+    got = _expanded_rows(list(J), v)
+    if got is None or set(v) & J.free_symbols:
+        return None
+    ring, rows = got
+    gens = [ring.gen(s) for s in v]
+    n = J.shape[1]
+    return sp.Matrix([[ring.back(sum((rows[r * n + k] * gens[k] for k in range(n)), ring.R.zero))] for r in range(J.shape[0])])
+
+
+def expanded_jacobian(vec: Sequence[sp.Expr], q: Sequence[sp.Symbol]) -> sp.Matrix | None:
+    """J = ∂vec/∂q, the very tree ``sp.Matrix(vec).jacobian(q)`` gives, when every entry of
+    ``vec`` is an expanded polynomial with rational coefficients in sines and cosines of single
+    angles and other symbols (it is what the exact ring gives back for it: checked), else None.
+
+    For such an entry sympy's ``diff`` is the chain rule term by term, like terms collected, no
+    other rewriting: the unreduced derivative of its polynomial (:meth:`TrigRing._chain_rule`)
+    read back (:meth:`TrigRing.back`), at a fraction of sympy's cost."""
+    got = _expanded_rows([sp.sympify(e) for e in vec], q)
+    if got is None:
+        return None
+    ring, rows = got
+    return sp.Matrix([[ring.back(ring._chain_rule(p, qi)) for qi in q] for p in rows])
+
+
 class TrigRing:
     """One ring for many expressions (a derivation's Jacobians, inertias, M): convert once,
     multiply, differentiate and reduce there, and come back for display.
@@ -219,8 +247,8 @@ class TrigRing:
         self._meanings = self._gens_in_order()
         self._factors: dict[tuple[int, int], sp.Expr] = {}
         self._rank: dict[tuple[int, int], int] = {}
-        #: each monomial met by :meth:`back`: its factors in order and their sort keys (:meth:`_monomial`)
-        self._monomials: dict[tuple[int, ...], tuple[tuple[sp.Expr, ...], tuple[Any, ...]]] = {}
+        self._products: dict[tuple[int, ...], tuple[list[sp.Expr], tuple]] = {}
+        self._factor_keys: dict[tuple[int, int], tuple] = {}
 
     @property
     def coefficient_generators(self) -> list[sp.Symbol]:
@@ -278,6 +306,16 @@ class TrigRing:
             out += c * p.diff(s) - s * p.diff(c)
         return self.reduce(out)
 
+    def _chain_rule(self, p, q: sp.Symbol):
+        """∂p/∂q as :meth:`diff` without the reduction s² → 1 − c²: the polynomial sympy's
+        ``diff`` gives on p's expanded tree (c ∂p/∂s − s ∂p/∂c for an angle)."""
+        out = p.diff(self._gen_of[q]) if q in self._gen_of else self.R.zero
+        if q in self.angles:
+            k = self.angles.index(q)
+            s, c = self.sines[k], self.cosines[k]
+            out += c * p.diff(s) - s * p.diff(c)
+        return out
+
     def gen(self, symbol: sp.Symbol):
         return self._gen_of[symbol]
 
@@ -298,51 +336,43 @@ class TrigRing:
 
     def back(self, p) -> sp.Expr:
         """The expanded sympy sum of ``p``: Σ c · Π g^e built on the generators' sympy meanings
-        directly, the same canonical tree as ``sp.Add(*(sp.Mul(c, *g^e)))`` (same arguments in
-        the same order, so equal and of equal hash): each product's factors are put in the
-        order Mul's flatten would sort them (``Basic.compare``, ranked once per factor,
-        :meth:`_ranked`) and the product is made without flattening again (flattening a product
-        with a float coefficient derives its assumptions: 15x slower); the terms are put in the
-        order Add's flatten would sort them (``Basic.compare`` read from the factors' ranks, see
-        ``_class_rank``: a 7-joint arm's sums took minutes of comparisons of whole trees),
-        the constant first, and the sum made without flattening again."""
-        to_sympy, one = self.R.domain.to_sympy, sp.S.One
-        items = list(p.items())  # unordered: the order is the sort's below (p.terms() sorts by the ring's order first)
-        monomials = self._monomials
-        missing = [mon for mon, _ in items if mon not in monomials]
-        if missing:  # every factor ranked (which forgets the monomials' keys when it re-ranks) before a key is read
-            self._ranked(list({(i, e) for mon in missing for i, e in enumerate(mon) if e}))
-            for mon, _ in items:
-                if mon not in monomials:
-                    monomials[mon] = self._monomial(mon)
-        keyed: list[tuple[Any, sp.Expr]] = []
-        constant = None
-        for mon, coeff in items:
-            factors, keys = monomials[mon]
+        directly, the same canonical tree as ``sp.Add(*(sp.Mul(c, *g^e)))``: each product's
+        factors are put in the order Mul's flatten would sort them (``Basic.compare``, ranked
+        once per factor, :meth:`_ranked`) and the product is made without flattening again
+        (flattening a product with a float coefficient derives its assumptions: 15x slower);
+        the sum's terms, already combined (one per monomial), are sorted by
+        :func:`.canonical_order.sort_key` (each monomial's factors and their keys made once per
+        ring, :meth:`_product`) and the sum is made without flattening
+        (:func:`.canonical_order.canonical_sum`)."""
+        to_sympy, one, mul = self.R.domain.to_sympy, sp.S.One, sp.Mul._from_args
+        terms, keys = [], []
+        for mon, coeff in p.items():
             c = to_sympy(coeff)
-            if not factors:
-                constant = c
-            elif c is one:
-                keyed.append((keys[0] if len(factors) == 1 else (_MUL_RANK, len(factors), keys),
-                              factors[0] if len(factors) == 1 else sp.Mul._from_args(factors, True)))
+            factors, fkeys = self._product(mon)
+            if c is one:
+                term = one if not factors else factors[0] if len(factors) == 1 else mul(factors, True)
+                key = _ONE_KEY if not factors else fkeys[0] if len(factors) == 1 else (_MUL_KEY, len(fkeys), fkeys)
+            elif not factors:
+                term, key = c, sort_key(c)
             else:
-                number = _NUMBER_RANKS.get(type(c)) or _NUMBER_RANKS.setdefault(type(c), _class_rank(type(c).__name__))
-                keyed.append(((_MUL_RANK, len(factors) + 1, ((number, c._hashable_content()), *keys)),
-                              sp.Mul._from_args((c, *factors), True)))
-        keyed.sort(key=lambda kt: kt[0])
-        out = [t for _, t in keyed]
-        if constant is not None:
-            out.insert(0, constant)
-        if not out:
-            return sp.S.Zero
-        return out[0] if len(out) == 1 else sp.Add._from_args(out, True)
+                term, key = mul([c, *factors], True), (_MUL_KEY, len(fkeys) + 1, (sort_key(c), *fkeys))
+            terms.append(term)
+            keys.append(key)
+        return canonical_sum(terms, keys)
 
-    def _monomial(self, mon: tuple[int, ...]) -> tuple[tuple[sp.Expr, ...], tuple[Any, ...]]:
-        """A monomial's factors g_i^e in sympy's order of a product and each one's sort key
-        (class rank, rank among the factors), every factor already ranked."""
-        keys = [(i, e) for i, e in enumerate(mon) if e]
-        factors = self._ranked(keys)  # sorts keys in the factors' order
-        return tuple(factors), tuple((_class_rank(type(f).__name__), self._rank[k]) for f, k in zip(factors, keys))
+    def _product(self, mon: tuple[int, ...]) -> tuple[list[sp.Expr], tuple]:
+        """The factors g_i^e of the monomial ``mon`` in a product's canonical order and their
+        :func:`.canonical_order.sort_key`\ s, made once per monomial."""
+        got = self._products.get(mon)
+        if got is None:
+            ks = [(i, e) for i, e in enumerate(mon) if e]
+            factors = self._ranked(ks)  # sorts ks
+            fkeys = self._factor_keys
+            for k, f in zip(ks, factors):
+                if k not in fkeys:
+                    fkeys[k] = sort_key(f)
+            got = self._products[mon] = (factors, tuple(fkeys[k] for k in ks))
+        return got
 
     def _ranked(self, keys: list[tuple[int, int]]) -> list[sp.Expr]:
         """The factors g_i^e of ``keys`` (i, e) in sympy's canonical order of a product."""
@@ -352,7 +382,6 @@ class TrigRing:
                 g = self._meanings[i]
                 factors.setdefault((i, e), g if e == 1 else g ** e)
             order = sorted(factors, key=lambda k: _compare_key(factors[k]))
-            self._monomials.clear()  # their keys hold the old ranks
             rank.clear()
             rank.update((k, r) for r, k in enumerate(order))
         keys.sort(key=rank.__getitem__)
