@@ -56,9 +56,10 @@ def test_repeated_simulation_checks_the_constant_mass_matrix_once(client, pendul
     assert eig == []  # the pendulum's M = m l² is constant: found positive once, at the first run
     assert all(r.content == first.content for r in again)
     heavier = body | {"params": {"m": 2.0}}
+    client.app.state.service.numeric(body["model"], heavier["params"]).facts.clear()  # an earlier test may have run it
     for _ in range(3):
         assert client.post("/api/simulate", json=heavier).status_code == 200
-    assert len(eig) == 1  # new parameter values: a new numeric model, checked once
+    assert len(eig) == 1  # other parameter values: another numeric model, checked once
 
 
 def test_a_singular_constant_mass_matrix_is_refused_every_time(client, monkeypatch):
