@@ -1,0 +1,181 @@
+"""sympy's Whipple bicycle (``test_kane3.py``, the Meijaard et al. 2007 benchmark) in the model
+format, against sympy.physics.mechanics (issue 23).
+
+The fixture ``fixtures/sympy_mechanics/whipple_bicycle.json`` writes test_kane3's bicycle as a model:
+8 coordinates (roll q2, rear spin q3, steer q5, yaw q1, pitch q4, front spin q6 and the rear
+contact point x, y), speeds their rates (u2, u3, u5, u1, u4, u6, ux, uy), the front contact's height
+as a holonomic constraint (a square root: the contact point lies along the wheel plane's downward
+direction), the rear wheel's two no-slip rows and the front wheel's two (its contact velocity along
+the horizontal directions e × k and e − (e·k) k, e the wheel's axis, k up, each times
+D = √(1 − (e·k)²)). Checked:
+
+* the engine chooses sympy's dependent speeds (u1, u4, u6 and the contact point's ux, uy) and every
+  check of its reduction holds;
+* its reduced equations' η̇ = (u̇2, u̇3, u̇5) against ``KanesMethod``'s at random states on the
+  constraints (q4 solved from sympy's configuration constraint, the dependent speeds from sympy's
+  velocity constraints), to 1e-10 relative;
+* the matrix test_kane3 asserts (the linearized lean and steer equations, ẋ = A x with
+  x = (q2, q5, u2, u5), at forward speeds v = 0..5), here from central differences of the engine's
+  η̇ on the constraints, to test_kane3's 1e-12 (its figures have 15 digits).
+"""
+
+from __future__ import annotations
+
+import json
+import random
+from functools import cache
+from pathlib import Path
+
+import pytest
+import sympy as sp
+
+from lagrangelab.core.model.model import load_model
+from lagrangelab.core.symbolic.derivation import derive_equations
+from mechanics_reference import R
+from whipple_bicycle_reference import BENCHMARK, SYMPY_A, bicycle_constraints, kane_bicycle
+
+FIXTURE = Path(__file__).resolve().parent / "fixtures" / "sympy_mechanics" / "whipple_bicycle.json"
+DIGITS = 40
+
+
+def model_data() -> dict:
+    return json.loads(FIXTURE.read_text())
+
+
+@cache
+def derived():
+    return derive_equations(load_model(model_data()))
+
+
+@cache
+def _engine_functions():
+    """(M_red, rhs, speeds) of the engine's reduced equations M_red η̇ = rhs (inputs zero) with the
+    benchmark's numbers, as mpmath functions of (q, η) in the model's coordinate order."""
+    d = derived()
+    r = d.extensions["speeds"]
+    red = r.reduced
+    zero = {s: 0 for s in [*d.model.inputs, *r.inputs]}
+    params = {R(k): sp.Float(v, DIGITS) for k, v in BENCHMARK.items()}
+    q = list(d.model.q)
+    eta = [r.nu[k] for k in red.independent]
+    rhs = (sp.Matrix(red.driving) - red.bias).xreplace(zero).xreplace(params)
+    M = red.mass_matrix.xreplace(params)
+    nu = (red.null_space * sp.Matrix(eta)).xreplace(params)
+    args = [*q, *eta]
+    return (sp.lambdify(args, M, "mpmath"), sp.lambdify(args, rhs, "mpmath"), sp.lambdify(args, nu, "mpmath"),
+            [str(s) for s in q], [str(s) for s in eta])
+
+
+def _engine_eta_dot(values: dict[str, object]):
+    import mpmath
+
+    M, rhs, _, q, eta = _engine_functions()
+    args = [values.get(n, 0) for n in [*q, *eta]]
+    return mpmath.lu_solve(M(*args), rhs(*args))
+
+
+def _pitch(q1, q2, q5):
+    """q4 on sympy's configuration constraint (the front contact on the ground), near upright."""
+    import mpmath
+
+    h = bicycle_constraints()["configuration_constraint"][0]
+    f = sp.lambdify([R("q4")], h.xreplace({R("q1"): q1, R("q2"): q2, R("q5"): q5}), "mpmath")
+    return mpmath.findroot(f, mpmath.mpf(0))
+
+
+def _state_on_sympys_constraints(rng: random.Random):
+    """(q, u) on sympy's configuration and velocity constraints: q1, q2, q5, u2, u3, u5 random, q4
+    and u1, u4, u6 solved; as plain-symbol maps."""
+    import mpmath
+
+    k = bicycle_constraints()
+    q1, q2, q5 = (mpmath.mpf(rng.randint(-400, 400)) / 1000 for _ in range(3))
+    qs = {R("q1"): q1, R("q2"): q2, R("q4"): _pitch(q1, q2, q5), R("q5"): q5}
+    ind = {R(n): mpmath.mpf(rng.randint(-2000, 2000)) / 1000 for n in ("u2", "u3", "u5")}
+    u_dep = [R(n) for n in ("u1", "u4", "u6")]
+    rows = k["velocity_constraints"].xreplace(qs | ind)  # linear in the dependent speeds
+    dep = rows.jacobian(u_dep).LUsolve(-rows.xreplace({u: 0 for u in u_dep}))
+    return qs, ind | dict(zip(u_dep, dep))
+
+
+def test_the_fixtures_constraints_hold_on_sympys():
+    """Cheap, no derivation: on states on sympy's constraints the fixture's h(q) is zero and its four
+    no-slip rows vanish with sympy's speeds (ẋ, ẏ the rear contact's rolling velocity), and on
+    states off sympy's velocity constraints the front rows do not."""
+    import mpmath
+
+    mpmath.mp.dps = DIGITS
+    model = load_model(model_data())
+    q = [str(s) for s in model.q]
+    params = {R(k): sp.Float(v, DIGITS) for k, v in BENCHMARK.items()}
+    rng = random.Random(7)
+    for _ in range(3):
+        qs, us = _state_on_sympys_constraints(rng)
+        at = {R(str(k)): v for k, v in qs.items()} | {R("q3"): 0.4, R("q6"): -0.9, R("x"): 1.2, R("y"): -0.3}
+        at |= params
+        rates = {f"q{i}": us[R(f"u{i}")] for i in range(1, 7)}
+        heading = mpmath.mpf(rates["q3"] + rates["q4"]) * BENCHMARK["WRrad"]
+        rates |= {"x": heading * mpmath.cos(qs[R("q1")]), "y": heading * mpmath.sin(qs[R("q1")])}
+        qdot = sp.Matrix([rates[n] for n in q])
+        heights = [c for c in model.constraints if c.kind == "holonomic"]
+        assert len(heights) == 1 and abs(sp.N(heights[0].expr.xreplace(at), DIGITS)) < 1e-30
+        rows = [c.row for c in model.constraints if c.kind == "pfaffian"]
+        assert len(rows) == 4
+        for row in rows:
+            assert abs(sp.N((row.xreplace(at) * qdot)[0], DIGITS)) < 1e-30
+        qdot[q.index("q6")] += 1  # the front wheel spun faster: its rolling row no longer holds
+        assert abs(sp.N((rows[2].xreplace(at) * qdot)[0], DIGITS)) > 1e-3
+
+
+@pytest.mark.reference
+def test_the_engine_chooses_sympys_dependent_speeds_and_every_check_holds():
+    r = derived().extensions["speeds"]
+    assert [str(r.nu[k]) for k in r.reduced.independent] == ["u2", "u3", "u5"]
+    assert sorted(str(r.nu[k]) for k in r.reduced.dependent) == ["u1", "u4", "u6", "ux", "uy"]
+    assert all(r.checks.values()), r.checks
+    assert all(r.reduced.checks.values()), r.reduced.checks
+
+
+@pytest.mark.reference
+def test_reduced_equations_equal_kanes_method_at_random_states_on_the_constraints():
+    import mpmath
+
+    mpmath.mp.dps = DIGITS
+    k = kane_bicycle()
+    rng = random.Random(48)
+    for _ in range(3):
+        qs, us = _state_on_sympys_constraints(rng)
+        full = qs | us
+        u_dot = k["mass_matrix"].xreplace(full).evalf(DIGITS).LUsolve(k["forcing"].xreplace(full).evalf(DIGITS))
+        kane = [u_dot[i] for i in (1, 2, 4)]  # sympy orders u1..u6: u2, u3, u5
+        values = {str(s): v for s, v in qs.items()} | {str(R(n)): us[R(n)] for n in ("u2", "u3", "u5")}
+        values |= {"q3": mpmath.mpf("0.7"), "q6": mpmath.mpf("-1.1"), "x": mpmath.mpf("0.3"), "y": mpmath.mpf("-0.2")}
+        got = _engine_eta_dot(values)
+        scale = max(1, *(abs(float(x)) for x in kane))
+        assert max(abs(float(got[i] - kane[i])) for i in range(3)) / scale < 1e-10, (list(got), kane)
+
+
+@pytest.mark.reference
+@pytest.mark.parametrize("v", range(6))
+def test_linearized_lean_and_steer_equal_sympys_figures(v):
+    """ẋ = A x, x = (q2, q5, u2, u5), rear spin u3 = v/0.3, the pitch q4 kept on the constraint:
+    A's rows 3, 4 from central differences of the engine's (u̇2, u̇5), to test_kane3's 1e-12."""
+    import mpmath
+
+    mpmath.mp.dps = DIGITS
+    h = mpmath.mpf(10) ** -12
+    base = {"q1": 0, "q2": 0, "q5": 0, "u2": 0, "u3": mpmath.mpf(v) / mpmath.mpf("0.3"), "u5": 0}
+
+    def f(values):
+        q4 = _pitch(values["q1"], values["q2"], values["q5"])
+        out = _engine_eta_dot(values | {"q4": q4})
+        return out[0], out[2]
+
+    A = sp.zeros(4, 4)
+    A[0, 2] = A[1, 3] = 1
+    for col, name in enumerate(("q2", "q5", "u2", "u5")):
+        plus, minus = f(base | {name: h}), f(base | {name: -h})
+        for row in range(2):
+            A[2 + row, col] = (plus[row] - minus[row]) / (2 * h)
+    expected = SYMPY_A.xreplace({R("v"): v})
+    assert max(abs(float(A[i, j] - expected[i, j])) for i in range(4) for j in range(4)) < 1e-12, A
