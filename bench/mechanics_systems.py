@@ -9,7 +9,9 @@ the format lacks. For each fixture (``tests/test_sympy_mechanics_systems.py`` an
 * in process: ``load_model`` + ``derive_equations`` (all steps and every check), wall and CPU
   seconds after a one-joint warm-up with sympy's cache cleared, the slowest step;
 * sympy: its method built the way its test builds it, seconds, and the largest relative
-  disagreement with ours at 3 random states (45 digits; the test's own comparison);
+  disagreement with ours at 3 random states (45 digits; the test's own comparison; the rolling disc
+  and the Whipple bicycle are compared in their own tests, test_rolling_disc.py and
+  test_whipple_bicycle.py);
 * over HTTP cold: one ``POST /api/derive`` per fixture on one new server with the default limits
   (30 s for a derivation), each model derived there for the first time: seconds and status.
 
@@ -51,10 +53,10 @@ CATALOGUE = [
      "a speed with no coordinate (u2, the point D's velocity along A.y: sympy never says where D is) "
      "and an auxiliary speed (u3, for a constraint force)"),
     ("test_kane2: test_sub_qdot2", "rolling disc with dependent speeds", "rolling_disc", "the same disc"),
-    ("test_kane3: test_bicycle", "Whipple bicycle", None,
-     "speeds without coordinates (the wheels' spins) and a dependent coordinate (pitch) solved by a "
-     "configuration constraint; as a model it needs 8 coordinates (adding the contact point and both spins), "
-     "a holonomic constraint with a square root and 4 no-slip rows: not written (left)"),
+    ("test_kane3: test_bicycle", "Whipple bicycle (Meijaard et al. 2007 benchmark)", "whipple_bicycle",
+     "8 coordinates (sympy's 4 with both wheels' spins and the rear contact point), the front contact's height "
+     "as a holonomic constraint with a square root (sympy: pitch a dependent coordinate), 4 no-slip rows with "
+     "multipliers (sympy: 3 dependent speeds); not in 30 s"),
     ("test_kane4: test_replace_qdots_in_force", "double pendulum, elbow spring-damper", "torsion_double_pendulum", ""),
     ("test_kane5: rolling disc", "rolling disc, disc-frame speeds", "rolling_disc", ""),
     ("test_lagrange: test_disc_on_an_incline_plane", "disc on an incline, y = R theta", "disc_on_incline", ""),
@@ -111,6 +113,11 @@ def in_process(name: str) -> dict:
         out["err"] = t.disagreement(name, d)
     elif name == "rolling_disc":
         disc.kane_disc()
+        out["sympy_s"] = time.perf_counter() - t0
+    elif name == "whipple_bicycle":
+        from whipple_bicycle_reference import kane_bicycle
+
+        kane_bicycle()
         out["sympy_s"] = time.perf_counter() - t0
     return out
 
