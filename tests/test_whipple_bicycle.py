@@ -180,7 +180,7 @@ def test_reduced_equations_equal_kanes_method_at_random_states_on_the_constraint
         qs, us = _state_on_sympys_constraints(rng)
         full = qs | us
         u_dot = k["mass_matrix"].xreplace(full).evalf(DIGITS).LUsolve(k["forcing"].xreplace(full).evalf(DIGITS))
-        kane = [u_dot[i] for i in (1, 2, 4)]  # sympy orders u1..u6: u2, u3, u5
+        kane = [u_dot[i] for i in range(3)]  # KanesMethod orders its speeds u_ind + u_dep: u2, u3, u5 first
         values = {str(s): v for s, v in qs.items()}
         values |= {"q3": mpmath.mpf("0.7"), "q6": mpmath.mpf("-1.1"), "x": mpmath.mpf("0.3"), "y": mpmath.mpf("-0.2")}
         rates = {f"q{i}": us[R(f"u{i}")] for i in range(1, 7)}
