@@ -35,9 +35,25 @@ def _error(r: Any, seconds: float) -> str:
     return f"{r.status_code} {error} after {seconds:.1f} s"
 
 
+class _NoAnswer:
+    """What a request that got no answer within the client's timeout prints."""
+
+    status_code = 0
+    content = b""
+    text = "no answer"
+
+    def json(self) -> Any:
+        return {"detail": {"error": "no answer (client timeout)"}}
+
+
 def _timed_post(client: Any, url: str, body: dict[str, Any]) -> tuple[float, Any]:
+    import httpx
+
     t0 = time.perf_counter()
-    r = client.post(url, json=body)
+    try:
+        r = client.post(url, json=body)
+    except httpx.TimeoutException:
+        r = _NoAnswer()
     return time.perf_counter() - t0, r
 
 
