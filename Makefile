@@ -36,14 +36,14 @@ test: $(STAMP) chromium postgresql
 	$(BIN)/ruff check .
 	$(BIN)/python -m mypy server/lagrangelab
 	status=0; \
-	$(BIN)/python -m pytest -q -m "not reference and not quiet_machine" || status=1; \
+	$(BIN)/python -m pytest -q -m "not reference" || status=1; \
 	$(BIN)/python -m pytest -q -m reference || status=1; \
 	exit $$status
 
 ## test-fast: lint, then the suite without the slow, browser and reference tests
 test-fast: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q -m "not slow and not browser and not reference and not quiet_machine"
+	$(BIN)/python -m pytest -q -m "not slow and not browser and not reference"
 
 ## bench: the benchmarks (ratios against baselines run in the same process)
 bench: $(STAMP)

@@ -141,12 +141,10 @@ def test_a_pasted_six_joint_published_arm_derives_simulates_and_draws(app_url, c
     _paste_derive_simulate_draw(app, url, chromium, 6)
 
 
-@pytest.mark.quiet_machine
+@pytest.mark.reference
 def test_a_pasted_seven_joint_published_arm_derives_simulates_and_draws(app_url, chromium) -> None:
-    """The flow costs the server about 13 s of CPU, 9 s of it the derivation of the outline
-    (``bench/pasted_arm.py``; the first simulate and the scene's first frame no longer build
-    symbolic forms, docs/performance.md, "The pasted arm's flow"): within the 30 s limit on a
-    quiet 2-core machine, refused by the limit's own message on a loaded one (load 21). Not part
-    of `make test` for that reason; run it with `pytest -m quiet_machine`."""
+    """The flow (``bench/pasted_arm.py``; docs/performance.md, "The pasted arm's flow") within the
+    server's default limits: 14 s on a quiet 2-core machine, 24-32 s beside two busy processes
+    (load 4, three runs); in `make test`'s reference run."""
     app, url = app_url
     _paste_derive_simulate_draw(app, url, chromium, 7)
