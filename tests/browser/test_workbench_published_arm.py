@@ -125,9 +125,14 @@ def _paste_derive_simulate_draw(app, url: str, chromium, n: int) -> None:
         scene_page.get_by_text(f"{n} joints").first.wait_for(timeout=60_000)
         assert wait_until(lambda: session.frames > 2, 60)
         style = scene_page.add_style_tag(content=HIDE_GUI)
-        png = scene_page.locator("canvas").first.screenshot(timeout=60_000)
+        drawn = []  # the client draws its first frames after the server's (SwiftShader): look again until then
+
+        def links_drawn() -> bool:
+            drawn.append(coloured(canvas_rgb(scene_page.locator("canvas").first.screenshot(timeout=60_000))))
+            return drawn[-1] > 200
+
+        assert wait_until(links_drawn, 60), f"the links are not drawn ({drawn[-1]} coloured pixels)"
         style.evaluate("e => e.remove()")
-        assert coloured(canvas_rgb(png)) > 200, "the links are not drawn"
         assert failed == [] and errors == []
     finally:
         if scene_page is not None:

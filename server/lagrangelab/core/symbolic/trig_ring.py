@@ -362,7 +362,7 @@ class TrigRing:
 
     def _product(self, mon: tuple[int, ...]) -> tuple[list[sp.Expr], tuple]:
         """The factors g_i^e of the monomial ``mon`` in a product's canonical order and their
-        :func:`.canonical_order.sort_key`\ s, made once per monomial."""
+        keys (:func:`.canonical_order.sort_key`), made once per monomial."""
         got = self._products.get(mon)
         if got is None:
             ks = [(i, e) for i, e in enumerate(mon) if e]
