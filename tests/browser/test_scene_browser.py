@@ -56,6 +56,7 @@ def _canvas_stats(page, name: str) -> tuple[float, int]:
     return float(rgb.mean(axis=2).std()), coloured(rgb)
 
 
+@pytest.mark.reference  # 77 s of the default run's 10 minutes; the tree scene and the two-tab tests stay in it
 def test_every_builtin_scene_draws_through_the_app_port(app_url, chromium):
     app, url = app_url
     page = chromium.new_page(viewport={"width": 480, "height": 320})  # SwiftShader cost ∝ pixels
