@@ -79,6 +79,13 @@ class _Memo:
             hit = memo[expr] = super()._print(expr)  # type: ignore[misc]
         return hit
 
+    def _shapes(self) -> Shapes:
+        """Which subexpressions have the plain shapes the direct printers write (one per printer)."""
+        shapes = self.__dict__.get("_shape_memo")
+        if shapes is None:
+            shapes = self.__dict__["_shape_memo"] = Shapes()
+        return shapes
+
 
 class _MemoLatex(_Memo, LatexPrinter):
     """LaTeX, memoised, with sympy's term order computed by :class:`.term_order.TermOrder`
@@ -119,12 +126,6 @@ class _MemoLatex(_Memo, LatexPrinter):
             hit = floats[key] = super()._print_Float(sp.Float(expr, ROUNDED_DIGITS))
         return hit
 
-    def _shapes(self) -> Shapes:
-        shapes = self.__dict__.get("_shape_memo")
-        if shapes is None:
-            shapes = self.__dict__["_shape_memo"] = Shapes()
-        return shapes
-
     def _print_Mul(self, expr: Any) -> str:
         """sympy's ``LatexPrinter._print_Mul``; a product of plain factors written directly
         (:func:`.direct_print.direct_latex_mul`, the same text)."""
@@ -158,12 +159,6 @@ class _MemoLatex(_Memo, LatexPrinter):
 
 
 class _MemoStr(_Memo, StrPrinter):
-    def _shapes(self) -> Shapes:
-        shapes = self.__dict__.get("_shape_memo")
-        if shapes is None:
-            shapes = self.__dict__["_shape_memo"] = Shapes()
-        return shapes
-
     def _print_Mul(self, expr: Any) -> str:
         """sympy's ``StrPrinter._print_Mul``; a product of plain factors written directly
         (:func:`.direct_print.direct_str_mul`, the same text)."""
