@@ -13,6 +13,7 @@ import json
 
 import httpx
 import pytest
+from workbench_page import open_workbench
 
 from urdf_random import random_chain
 
@@ -22,14 +23,7 @@ pytestmark = pytest.mark.browser
 def test_big_entries_are_collapsed_with_their_summary_and_open_to_katex(app_server: str, chromium) -> None:
     from playwright.sync_api import expect
 
-    context = chromium.new_context(viewport={"width": 1280, "height": 900})
-    context.grant_permissions(["clipboard-read", "clipboard-write"], origin=app_server)
-    page = context.new_page()
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    try:
-        page.goto(f"{app_server}/workbench")
-        page.wait_for_selector("html[data-ready='1']", state="attached")
+    with open_workbench(chromium, app_server, ["clipboard-read", "clipboard-write"]) as (page, errors):
         page.fill("#urdf", random_chain(4, 3, aligned=False))
         page.select_option("#urdf-parameters", "numeric")
         page.click("#import-urdf")
@@ -82,5 +76,3 @@ def test_big_entries_are_collapsed_with_their_summary_and_open_to_katex(app_serv
         tau.locator(".entry-body .katex").first.wait_for()
         assert tau.locator(".entry-body").get_attribute("data-rendered") == "1"
         assert errors == []
-    finally:
-        context.close()

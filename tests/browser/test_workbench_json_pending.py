@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from workbench_page import open_workbench
 
 from lagrangelab.core.model.builtin import planar_arm
 
@@ -27,14 +28,7 @@ def test_derive_right_after_a_json_edit_derives_the_edited_model(app_server: str
     from playwright.sync_api import expect
 
     model = planar_arm(2) | {"name": "edited_arm", "title": "The edited arm"}
-    context = chromium.new_context(viewport={"width": 1280, "height": 900})
-    page = context.new_page()
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    try:
-        page.goto(f"{app_server}/workbench")
-        page.wait_for_selector("html[data-ready='1']", state="attached")
-        expect(page.locator("#model-form")).not_to_have_attribute("aria-busy", "true", timeout=120_000)
+    with open_workbench(chromium, app_server) as (page, errors):
         page.evaluate(_EDIT_THEN, [json.dumps(model), "derive"])
         expect(page.locator("#run-message")).to_have_attribute("data-kind", "ok", timeout=180_000)
         assert page.locator("#derivation h3").first.text_content() == "Derivation of The edited arm"
@@ -45,5 +39,3 @@ def test_derive_right_after_a_json_edit_derives_the_edited_model(app_server: str
         assert "The model JSON is not valid yet" in page.text_content("#run-message")
         assert page.locator("#derivation h3").first.text_content() == "Derivation of The edited arm"
         assert errors == []
-    finally:
-        context.close()

@@ -12,6 +12,7 @@ import json
 
 import httpx
 import pytest
+from workbench_page import open_workbench
 
 from lagrangelab.core.model.builtin import planar_arm
 
@@ -22,16 +23,9 @@ def test_a_deferred_entry_and_equation_are_fetched_when_opened(app_server: str, 
     from playwright.sync_api import expect
 
     model = planar_arm(4) | {"name": "outline_arm"}
-    context = chromium.new_context(viewport={"width": 1280, "height": 900})
-    page = context.new_page()
-    errors: list[str] = []
     parts: list[dict] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.on("request", lambda r: parts.append(json.loads(r.post_data or "{}")) if r.url.endswith("/api/derive/part") else None)
-    try:
-        page.goto(f"{app_server}/workbench")
-        page.wait_for_selector("html[data-ready='1']", state="attached")
-        expect(page.locator("#model-form")).not_to_have_attribute("aria-busy", "true", timeout=120_000)
+    with open_workbench(chromium, app_server) as (page, errors):
+        page.on("request", lambda r: parts.append(json.loads(r.post_data or "{}")) if r.url.endswith("/api/derive/part") else None)
         page.fill("#json", json.dumps(model))
         expect(page.locator("#coordinates")).to_have_value("q1, q2, q3, q4", timeout=60_000)
         page.click("#derive")
@@ -62,5 +56,3 @@ def test_a_deferred_entry_and_equation_are_fetched_when_opened(app_server: str, 
         copy = page.locator("section.step[data-step='euler_lagrange'] li.equation").first.locator("button.copy-sympy")
         assert copy.get_attribute("data-sympy") == eq["sympy"]
         assert errors == []
-    finally:
-        context.close()

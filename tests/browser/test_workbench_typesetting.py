@@ -13,6 +13,7 @@ import json
 
 import httpx
 import pytest
+from workbench_page import open_workbench
 
 from lagrangelab.core.model.builtin import planar_arm
 
@@ -34,14 +35,7 @@ def test_a_derivation_is_typeset_as_it_comes_on_screen_and_before_printing(app_s
     from playwright.sync_api import expect
 
     model = planar_arm(3) | {"name": "typeset_arm"}
-    context = chromium.new_context(viewport={"width": 1280, "height": 900})
-    page = context.new_page()
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    try:
-        page.goto(f"{app_server}/workbench")
-        page.wait_for_selector("html[data-ready='1']", state="attached")
-        expect(page.locator("#model-form")).not_to_have_attribute("aria-busy", "true", timeout=120_000)
+    with open_workbench(chromium, app_server) as (page, errors):
         page.fill("#json", json.dumps(model))
         expect(page.locator("#coordinates")).to_have_value("q1, q2, q3", timeout=60_000)
         page.click("#derive")
@@ -84,5 +78,3 @@ def test_a_derivation_is_typeset_as_it_comes_on_screen_and_before_printing(app_s
         page.evaluate("() => window.dispatchEvent(new Event('beforeprint'))")
         assert page.locator("#derivation .tex-later").count() == 0
         assert errors == []
-    finally:
-        context.close()
