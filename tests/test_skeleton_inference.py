@@ -10,8 +10,6 @@ forward kinematics says.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import viser
 import viser.transforms as vtf
@@ -23,6 +21,7 @@ from lagrangelab.scene.geometry import kinematics_for, skeleton_of
 from lagrangelab.scene.hub import SceneCatalog, create_session
 from lagrangelab.scene.mechanism_scene import MechanismSession
 from lagrangelab.scene.tree_scene import TreeSession
+from live_server import wait_until
 
 RNG = np.random.default_rng(20)
 
@@ -99,16 +98,6 @@ def test_a_urdf_without_a_scene_gets_a_segment_per_jointed_link_at_its_forward_k
     assert np.allclose(segments[1], [elbow, elbow + _planar(0.2, q1 + q2)])
 
 
-def _wait(cond, guard_s: float = 60.0) -> bool:
-    """Whether ``cond()`` comes true before the hang guard (polled; never a timing)."""
-    deadline = time.monotonic() + guard_s
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.02)
-    return False
-
-
 def test_the_robot_scene_of_a_urdf_without_a_scene_draws_its_inferred_skeleton(service: ModelService):
     """Posed by its joint sliders at a random q, the tree scene's skeleton dots sit at the joints
     and each segment's cylinder spans shoulder → elbow and elbow → the second link's centre, as
@@ -127,8 +116,8 @@ def test_the_robot_scene_of_a_urdf_without_a_scene_draws_its_inferred_skeleton(s
             q = RNG.uniform(-np.pi, np.pi, 2)
             for slider, v in zip(s.joint_sliders, q):  # the motion pauses, the robot is posed at q
                 slider.value = float(v)
-            assert _wait(lambda: not s.playing and np.allclose(s.motion.q, q)
-                         and s._drawn == (s.motion.q.tobytes(), s.motion.numeric.pvals))
+            assert wait_until(lambda: not s.playing and np.allclose(s.motion.q, q)
+                              and s._drawn == (s.motion.q.tobytes(), s.motion.numeric.pvals), 60)
             q1, q2 = s.motion.q
             shoulder = np.array([0.0, 0.0, 0.1])
             elbow = shoulder + _planar(0.5, q1)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import doctest
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +26,7 @@ from lagrangelab.scene.hub import SceneCatalog, create_session, session_kind
 from lagrangelab.scene.link_poses import LinkPoses, TreeJoint
 from lagrangelab.scene.mechanism_scene import MechanismSession
 from lagrangelab.scene.tree_scene import TreeSession, joint_range, shown_value
+from live_server import wait_until
 
 pytestmark = pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")
 
@@ -130,15 +130,6 @@ def _node_pose(handle) -> np.ndarray:
     return T
 
 
-def _wait(cond, timeout_s: float = 20.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.02)
-    return False
-
-
 @pytest.fixture(scope="module")
 def viser_server():
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
@@ -159,11 +150,11 @@ def _session(server, service: ModelService, model: dict) -> TreeSession:
 def test_drawn_visuals_are_the_link_pose_times_the_visual_origin(viser_server, service: ModelService):
     s = _session(viser_server, service, _elbow_arm())
     try:
-        assert s.playing and _wait(lambda: s.motion.t > 0.05)  # it moves under gravity by itself
+        assert s.playing and wait_until(lambda: s.motion.t > 0.05)  # it moves under gravity by itself
         q = np.array([0.7, -0.9, 1.3])
         for slider, v in zip(s.joint_sliders, q):  # a student drags the joints: the motion pauses
             slider.value = float(v)
-        assert _wait(lambda: not s.playing and np.allclose(s.motion.q, q) and s._drawn == (s.motion.q.tobytes(), s.motion.numeric.pvals))
+        assert wait_until(lambda: not s.playing and np.allclose(s.motion.q, q) and s._drawn == (s.motion.q.tobytes(), s.motion.numeric.pvals))
         t_paused = s.motion.t
         assert _node_pose(viser_server.scene._handle_from_node_name[s.root]) == pytest.approx(np.eye(4))  # −g is +z already
         expected = elbow_arm_fk(q)
@@ -174,7 +165,7 @@ def test_drawn_visuals_are_the_link_pose_times_the_visual_origin(viser_server, s
             np.testing.assert_allclose(drawn, expected[name] @ ELBOW_VISUALS[name], atol=1e-5, err_msg=name)
         assert s.motion.t == t_paused  # posed, not moving
         s.playing = True  # Play: the motion starts from the pose
-        assert _wait(lambda: s.motion.t > 0.05 and not np.allclose(s.motion.q, q))
+        assert wait_until(lambda: s.motion.t > 0.05 and not np.allclose(s.motion.q, q))
     finally:
         s.stop()
     assert not s.alive
@@ -238,7 +229,7 @@ def test_posted_urdf_scenes_build_move_and_stop(client, viser_server):
         try:
             assert s.ready.wait(60) and s.error is None, s.error
             q0 = s.motion.q.copy()
-            assert _wait(lambda: s.motion.t > 0.2 and not np.allclose(s.motion.q, q0)), robot  # noqa: B023
+            assert wait_until(lambda: s.motion.t > 0.2 and not np.allclose(s.motion.q, q0)), robot  # noqa: B023
         finally:
             s.stop()
         assert not s.alive
@@ -248,7 +239,7 @@ def test_a_second_tab_lambdifies_nothing(viser_server, service: ModelService, mo
     model = _elbow_arm() | {"name": "elbow_twice"}
     first = _session(viser_server, service, model)  # the first tab compiles (the core's functions are lazy)
     try:
-        assert _wait(lambda: first.frames > 3 and first.motion.t > 0)
+        assert wait_until(lambda: first.frames > 3 and first.motion.t > 0)
     finally:
         first.stop()
     calls = []
@@ -256,7 +247,7 @@ def test_a_second_tab_lambdifies_nothing(viser_server, service: ModelService, mo
     monkeypatch.setattr(sympy, "lambdify", lambda *a, **k: calls.append(a) or real(*a, **k))
     s = _session(viser_server, service, model)
     try:
-        assert _wait(lambda: s.frames > 3 and s.motion.t > 0)
+        assert wait_until(lambda: s.frames > 3 and s.motion.t > 0)
     finally:
         s.stop()
     assert calls == []
