@@ -119,7 +119,7 @@ def integrate(run: Run, method: Integrator) -> Result:
     batch fits it), ``numba`` (the model's compiled loop), ``python`` (its generated Python
     loop), ``numpy`` (the straightforward reference) or ``generated`` (an adaptive method's
     generated right-hand side)."""
-    plan = tree_plan(run.num, run.u_exprs, run.force) if run.fast and run.policy.tree else None
+    plan = tree_plan(run.num, run.u_exprs, run.force, run.stab) if run.fast and run.policy.tree else None
     if plan is not None and isinstance(method, FixedStep) and _own_loop_preferred(run, method):
         plan = None  # (the model's own numba loop: faster per state once compiled)
     if plan is not None:

@@ -32,6 +32,7 @@ from lagrangelab.core.numeric.requests import (
 )
 from lagrangelab.core.numeric.rhs import GeneralizedForce, as_force, vector_function
 from lagrangelab.core.numeric.starts import check_constant_mass_matrix, check_initial_constraints
+from lagrangelab.core.numeric.tree_path import tree_constraint_columns, tree_plan
 
 __all__ = ["simulate", "DOP853_RTOL", "DOP853_ATOL"]
 
@@ -131,8 +132,12 @@ def _answer(run: Run, Qs: np.ndarray, Vs: np.ndarray, KV: np.ndarray | None) -> 
 
 
 def _constraint_columns(run: Run, Tf: np.ndarray, Qf: np.ndarray, Vf: np.ndarray, U: np.ndarray, B: int, S: int) -> dict[str, np.ndarray]:
-    """λ of M q̈ + h = τ + f + Aᵀλ at each sample, and the residuals h(q) (or a(q)·q̇) and A q̇."""
+    """λ of M q̈ + h = τ + f + Aᵀλ at each sample, and the residuals h(q) (or a(q)·q̇) and A q̇
+    (from the tree on the recursive path: no symbolic M, h is evaluated)."""
     num, force = run.num, run.force
+    plan = tree_plan(num, run.u_exprs, force, run.stab) if run.notes.get("path") == "tree" else None
+    if plan is not None:
+        return {k: v.reshape(B, S, -1) for k, v in tree_constraint_columns(plan, Tf, Qf, Vf).items()}
     F = vector_function(num, force.bound())(Tf, Qf, Vf) if force is not None else None
     lam = num.accelerations(Tf, Qf, Vf, U, F, run.stab)[1]
     assert lam is not None, "a constrained model has multipliers"

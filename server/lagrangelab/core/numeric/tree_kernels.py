@@ -18,13 +18,11 @@ and then moved by its joint: revolute about the unit axis a_i (R_i R_a(q)), pris
 * :func:`rnea`: τ = ID(q, q̇, q̈) by recursive Newton-Euler (h = ID(q, q̇, 0)).
 * :func:`crba`: M(q) by the composite-rigid-body algorithm.
 * :func:`energies`: K = ½ Σ vᵢᵀ Iᵢ vᵢ and V = −Σ mᵢ gᵀ r_ci (+ the part fixed to the world).
-* :func:`rk4_loop`: the classical RK4 over a batch of states with the inputs u(t, q, q̇)
-  evaluated by :func:`eval_inputs` from a postfix program (:mod:`.tree_inputs`), the damping
-  force −B q̇ added: τ = u − B q̇.
+* :func:`eval_inputs`: the inputs u(t, q, q̇) from a postfix program (:mod:`.tree_inputs`).
 
-A pivot D_i at or below ``pivot`` (a massless link at the tip) is reported as singular (status
-2), a non-finite state (the step's or one of its stages') as diverged (status 1), with the time in
-``tfail``.
+The loops over these (a stage's q̈, with constant-row constraints by CRBA, RNEA and the KKT
+solve; the batch acceleration; the RK4 loop) are in :mod:`.tree_loops`. ``rnea_ws`` and
+``crba_ws`` are :func:`rnea` and :func:`crba` in a loop's scratch, allocated once.
 """
 
 from __future__ import annotations
@@ -34,7 +32,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["aba", "rnea", "crba", "energies", "rk4_loop", "eval_inputs", "accel_batch"]
+__all__ = ["aba", "rnea", "crba", "rnea_ws", "crba_ws", "energies", "eval_inputs", "workspace"]
 
 #: compiled on first use and kept in numba's disk cache, so once per machine for every model
 _jit = njit(cache=True, nogil=True, error_model="numpy")
@@ -260,8 +258,14 @@ def aba(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, tau, qdd
 @_jit
 def rnea(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, qdd, tau):
     """τ = M(q) q̈ + C q̇ + g(q) into ``tau`` (recursive Newton-Euler; no damping)."""
+    rnea_ws(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, qdd, tau, workspace(parent.shape[0]))
+
+
+@_inline
+def rnea_ws(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, qdd, tau, ws):
+    """:func:`rnea` in the scratch ``ws`` of :func:`workspace` (a loop's, allocated once)."""
     nb = parent.shape[0]
-    M6, V6, _, R3, r3 = workspace(nb)
+    M6, V6, _, R3, r3 = ws
     tmp, tmp2, base = V6[6 * nb], V6[6 * nb + 1], V6[6 * nb + 2]
     for k in range(3):
         base[k] = 0.0
@@ -307,8 +311,14 @@ def rnea(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, qdd, ta
 def crba(parent, jtype, axis, Rfix, pfix, inertia, qidx, q, M):
     """M(q) into ``M`` (n×n) by the composite-rigid-body algorithm."""
     nb = parent.shape[0]
-    M6, V6, _, R3, r3 = workspace(nb)
-    Ic = np.empty((nb, 6, 6))
+    crba_ws(parent, jtype, axis, Rfix, pfix, inertia, qidx, q, M, workspace(nb), np.empty((nb, 6, 6)))
+
+
+@_inline
+def crba_ws(parent, jtype, axis, Rfix, pfix, inertia, qidx, q, M, ws, Ic):
+    """:func:`crba` in the scratch ``ws`` of :func:`workspace` and ``Ic`` (nb, 6, 6)."""
+    nb = parent.shape[0]
+    M6, V6, _, R3, r3 = ws
     F, tmp = V6[6 * nb], V6[6 * nb + 1]
     for i in range(nb):
         _transform(jtype[i], axis[i], Rfix[i], pfix[i], q[qidx[i]], M6[i], R3[nb], r3[nb])
@@ -440,114 +450,3 @@ def eval_inputs(code, args, consts, n, t, q, qd, u, stack):
             elif op == 22:
                 x = (x > 0.0) - (x < 0.0) if x == x else math.nan
             stack[sp_ - 1] = x
-
-
-@_jit
-def _stage(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping, code, args, consts, t, q, qd, u, tau, stack, qdd, pivot, ws):
-    """τ = u(t, q, q̇) − B q̇ and q̈ = FD(q, q̇, τ) into ``qdd``: :func:`aba`'s status, or −2.0 (and
-    nothing computed) when the stage's state is not finite (a diverging run: the pivots of a
-    non-finite q are undefined, which is no singular M)."""
-    n = q.shape[0]
-    for i in range(n):
-        if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
-            return -2.0
-    eval_inputs(code, args, consts, n, t, q, qd, u, stack)
-    for i in range(n):
-        s = u[i]
-        for j in range(n):
-            s -= damping[i, j] * qd[j]
-        tau[i] = s
-    return aba(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, tau, qdd, pivot, ws)
-
-
-@_jit
-def accel_batch(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping, code, args, consts, T, Q, V, A, pivot):
-    """v̇ of each row (B, n) into A; returns the index of a singular row, or −1."""
-    B, n = Q.shape
-    u = np.empty(n)
-    tau = np.empty(n)
-    stack = np.empty(64)
-    ws = workspace(parent.shape[0])
-    bad = -1
-    for b in range(B):
-        if _stage(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping, code, args, consts, T[b], Q[b], V[b], u, tau, stack, A[b], pivot, ws) < 0 and bad < 0:
-            bad = b
-    return bad
-
-
-@_jit
-def rk4_loop(parent, jtype, axis, Rfix, pfix, inertia, mass, com, gravity, qidx, damping, v_fixed,
-             code, args, consts, Y0, dt, k_from, k_to, keep, out, status, tfail, pivot):
-    """RK4 of each row of Y0 = (q, q̇) from step ``k_from`` to step ``k_to`` (Y0 then holds the
-    state at ``k_to``), rows whose ``status`` is not 0 left alone; the states at the step indices
-    ``keep`` (ascending) from ``k_from`` to ``k_to`` into out[b, s, :2n] and (K, V) into out[b, s, 2n:]. The caller
-    runs a long integration in chunks, reading its clock between them."""
-    B = Y0.shape[0]
-    n = Y0.shape[1] // 2
-    u = np.empty(n)
-    tau = np.empty(n)
-    stack = np.empty(64)
-    q = np.empty(n)
-    v = np.empty(n)
-    sq = np.empty(n)
-    sv = np.empty(n)
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    h2 = dt / 2.0
-    h6 = dt / 6.0
-    ws = workspace(parent.shape[0])
-    first = np.searchsorted(keep, k_from)
-    for b in range(B):
-        if status[b] != 0:
-            continue
-        for i in range(n):
-            q[i] = Y0[b, i]
-            v[i] = Y0[b, n + i]
-        s = first
-        for step in range(k_from, k_to + 1):
-            if s < keep.shape[0] and keep[s] == step:
-                for i in range(n):
-                    out[b, s, i] = q[i]
-                    out[b, s, n + i] = v[i]
-                kv = energies(parent, jtype, axis, Rfix, pfix, inertia, mass, com, gravity, qidx, q, v, v_fixed, ws)
-                out[b, s, 2 * n] = kv[0]
-                out[b, s, 2 * n + 1] = kv[1]
-                s += 1
-            if step == k_to:
-                break
-            t = step * dt
-            ok = _stage(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping, code, args, consts, t, q, v, u, tau, stack, k1, pivot, ws)
-            for i in range(n):
-                sq[i] = q[i] + h2 * v[i]
-                sv[i] = v[i] + h2 * k1[i]
-            ok = min(ok, _stage(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping, code, args, consts, t + h2, sq, sv, u, tau, stack, k2, pivot, ws))
-            for i in range(n):
-                sq[i] = q[i] + h2 * (v[i] + h2 * k1[i])
-                sv[i] = v[i] + h2 * k2[i]
-            ok = min(ok, _stage(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping, code, args, consts, t + h2, sq, sv, u, tau, stack, k3, pivot, ws))
-            for i in range(n):
-                sq[i] = q[i] + dt * (v[i] + h2 * k2[i])
-                sv[i] = v[i] + dt * k3[i]
-            ok = min(ok, _stage(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping, code, args, consts, t + dt, sq, sv, u, tau, stack, k4, pivot, ws))
-            if ok < 0:
-                status[b] = 1 if ok < -1.5 else 2
-                tfail[b] = t
-                break
-            finite = True
-            for i in range(n):
-                v2 = v[i] + h2 * k1[i]
-                v3 = v[i] + h2 * k2[i]
-                v4 = v[i] + dt * k3[i]
-                q[i] = q[i] + h6 * (v[i] + 2.0 * (v2 + v3) + v4)
-                v[i] = v[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-                if not (math.isfinite(q[i]) and math.isfinite(v[i])):
-                    finite = False
-            if not finite:
-                status[b] = 1
-                tfail[b] = (step + 1) * dt
-                break
-        for i in range(n):
-            Y0[b, i] = q[i]
-            Y0[b, n + i] = v[i]

@@ -2,14 +2,16 @@
 
 A model qualifies by its structure alone (:func:`tree_arrays`): its bodies are a kinematic tree
 (``links``: revolute, prismatic and fixed joints), its equations are in its coordinates
-(no speeds, no constraints), its inputs act directly (τ = u, one per coordinate), it has no
+(no speeds), its constraints (if any) are holonomic with constant rows, c(q) = A q + c₀ with A
+and c₀ numbers at the parameter values (a URDF's mimic joint, q_b − k q_a − c = 0: the
+structure decides, never a name), its inputs act directly (τ = u, one per coordinate), it has no
 potential, kinetic energy, forces or torques of its own beyond the links' inertia and a constant
 gravity, and its dissipation is D = ½ q̇ᵀ B q̇ with a constant B (a URDF's joint damping). Then
 
-.. math:: M(q)\\,\\ddot q + C(q, \\dot q)\\,\\dot q + g(q) + B\\dot q = u
+.. math:: M(q)\\,\\ddot q + C(q, \\dot q)\\,\\dot q + g(q) + B\\dot q = u + A^\\top\\lambda
 
 is what the derivation's equations say, and the articulated-body algorithm computes q̈ from the
-tree directly. The links' entries must be numbers (a URDF imported with numeric parameters;
+tree directly (with constraints, CRBA, RNEA and the KKT solve of :mod:`.tree_loops`). The links' entries must be numbers (a URDF imported with numeric parameters;
 gravity and the damping may be parameters): a model whose links carry named parameters keeps the
 symbolic path. The tree is evaluated with the same exact rotations the derivation composed
 (:func:`.tree.rpy_matrix`), then in floats. Fixed joints are merged: a link fixed to a moving
@@ -38,7 +40,8 @@ class TreeArrays:
     2 prismatic), unit ``axis`` in the body frame, the fixed placement (``Rfix``, ``pfix``) of the
     body frame at q = 0 in its parent body's frame, the 6×6 spatial ``inertia`` about the body
     origin, ``mass`` and centre ``com`` (body frame), the coordinate index ``qidx``; ``gravity``
-    (inertial frame), the damping matrix B and the constant potential of links fixed to the world."""
+    (inertial frame), the damping matrix B, the constant potential of links fixed to the world and
+    the constant rows of the constraints (``crow``: A, ``c0``: c₀ of c(q) = A q + c₀ = 0)."""
 
     parent: np.ndarray
     jtype: np.ndarray
@@ -52,6 +55,9 @@ class TreeArrays:
     qidx: np.ndarray
     damping: np.ndarray
     v_fixed: float
+    #: the constraints c(q) = A q + c₀ = 0: A (m×n, m = 0 without) and c₀ (m)
+    crow: np.ndarray
+    c0: np.ndarray
 
     @property
     def n(self) -> int:
@@ -60,6 +66,10 @@ class TreeArrays:
     def dynamics(self) -> tuple:
         """The arguments the kernels' dynamics take first: parent … inertia, gravity, qidx."""
         return (self.parent, self.jtype, self.axis, self.Rfix, self.pfix, self.inertia, self.gravity, self.qidx)
+
+    def constraints(self, stab: float) -> tuple:
+        """A, c₀, 2ω, ω² (what the loops take after the damping) for Baumgarte's ω ``stab``."""
+        return (self.crow, self.c0, 2.0 * stab, stab * stab)
 
     def kinematics(self) -> tuple:
         """parent … inertia, mass, com, gravity, qidx (what :func:`.tree_kernels.energies` takes)."""
@@ -73,7 +83,7 @@ def why_not_tree(num: NumericModel) -> str | None:
         return "its bodies are not a kinematic tree"
     reasons = [
         (form.rates is not None, "it is integrated in speeds"),
-        (bool(num.n_constraints) or bool(model.constraints), "it has constraints"),
+        (bool(model.constraints) and _cached_rows(num) is None, "it has constraints whose rows are not constant (only c(q) = A q + c₀ is served)"),
         (model.kinetic_energy is not None, "it gives its own kinetic energy"),
         (model.potential != 0, "it has a potential beyond gravity"),
         (bool(model.forces) or bool(model.torques), "it has applied forces or torques"),
@@ -131,6 +141,32 @@ def _matrix(m: sp.Matrix, subs: dict) -> np.ndarray | None:
                 return None
             out[i, j] = x
     return out
+
+
+def _cached_rows(num: NumericModel) -> tuple[np.ndarray, np.ndarray] | None:
+    hit = num.core.once(num.core.sources, ("tree-rows", num.pvals), lambda: _constant_rows(num.derivation.model, num.params))
+    return hit if hit is not False else None
+
+
+def _constant_rows(model: Any, params: dict[sp.Symbol, float]) -> tuple[np.ndarray, np.ndarray] | bool:
+    """(A, c₀) of constraints c_k(q) = A_k q + c₀_k, every one holonomic, a function of the
+    coordinates and parameters alone with numbers for ∂c_k/∂q and c_k(0) at the parameter values
+    (then c_k is affine in q); False for any other constraint (a Pfaffian row, a row of q)."""
+    subs, q = _values(params), list(model.q)
+    rows, c0 = [], []
+    for c in model.constraints:
+        if c.kind != "holonomic":
+            return False
+        expr = sp.sympify(c.expr).xreplace(subs)
+        if not expr.free_symbols <= set(q):
+            return False
+        row = [_number(sp.diff(expr, s), {}) for s in q]
+        at0 = _number(expr.xreplace({s: 0 for s in q}), {})
+        if at0 is None or any(x is None for x in row):
+            return False
+        rows.append(row)
+        c0.append(at0)
+    return np.array(rows, dtype=float).reshape(len(rows), len(q)), np.array(c0, dtype=float)
 
 
 def _cached_damping(num: NumericModel) -> np.ndarray | None:
@@ -191,10 +227,11 @@ def _spatial(m: float, c: np.ndarray, Ic: np.ndarray) -> np.ndarray:
 def build_tree(model: Any, params: dict[sp.Symbol, float], damping: np.ndarray | None = None) -> TreeArrays | None:
     """The arrays of a tree ``model`` (its ``tree`` of links) at the parameter values ``params``
     (``damping``: B, when known already); None when an entry is not a number there or D is not
-    ½ q̇ᵀ B q̇."""
+    ½ q̇ᵀ B q̇ or a constraint's rows are not constant."""
     subs = _values(params)
     B = _damping(model, params) if damping is None else damping
-    if B is False:
+    constraint_rows = _constant_rows(model, params)
+    if B is False or isinstance(constraint_rows, bool):
         return None
     g = np.zeros(3) if model.gravity is None else _matrix(model.gravity, subs)
     if g is None:
@@ -246,5 +283,6 @@ def build_tree(model: Any, params: dict[sp.Symbol, float], damping: np.ndarray |
     return TreeArrays(stack("parent", np.int64), stack("jtype", np.int64), stack("axis"), stack("Rfix"), stack("pfix"),
                       stack("inertia"), np.ascontiguousarray(mass, dtype=float), np.ascontiguousarray(com.reshape(-1, 3), dtype=float),
                       np.ascontiguousarray(g.reshape(3), dtype=float), stack("qidx", np.int64),
-                      np.ascontiguousarray(B, dtype=float), float(v_fixed))
+                      np.ascontiguousarray(B, dtype=float), float(v_fixed), np.ascontiguousarray(constraint_rows[0]),
+                      np.ascontiguousarray(constraint_rows[1]))
 

@@ -1,12 +1,15 @@
-"""The recursive path of a simulation: a tree model integrated by :mod:`.tree_kernels`.
+"""The recursive path of a simulation: a tree model integrated by :mod:`.tree_kernels` and :mod:`.tree_loops`.
 
 When a model's structure allows it (:func:`.tree_model.tree_arrays`) and numba is there, a run
 needs no code of its own: the kernels are compiled once for every model and kept on disk, so the
 first run of a newly imported arm is as fast as its hundredth. Classical RK4 runs entirely in
-the compiled loop (:func:`.tree_kernels.rk4_loop`, the inputs by :mod:`.tree_inputs`); another
+the compiled loop (:func:`.tree_loops.rk4_loop`, the inputs by :mod:`.tree_inputs`); another
 fixed-step method runs its own step (:func:`.integrators.integrate_fixed`, with the time limit)
 and an adaptive one its own integration, both on the compiled acceleration; the energies K + V
-come from the tree too. Anything else (an added generalized force, inputs without a program)
+come from the tree too. Constraints with constant rows (c(q) = A q + c₀: a mimic joint) are
+solved as the symbolic path solves them (KKT with M by CRBA and h by RNEA, Baumgarte's terms
+when asked), and their multipliers λ and residuals come from the tree (:func:`tree_constraint_columns`).
+Anything else (an added generalized force, inputs without a program)
 returns None, and the symbolic path runs.
 
 The compiled loop has no clock: like the numba loop of :mod:`.loop_choice`, its work is bounded by
@@ -36,7 +39,7 @@ from lagrangelab.core.numeric.tree_inputs import InputProgram, input_program
 from lagrangelab.core.numeric.tree_model import TreeArrays, tree_arrays
 
 __all__ = ["TreePlan", "tree_plan", "tree_fixed_step", "tree_adaptive", "tree_energies", "kernels", "warm_tree_kernels",
-           "TreeState", "tree_state"]
+           "TreeState", "tree_state", "tree_constraint_columns"]
 
 log = logging.getLogger(__name__)
 
@@ -49,17 +52,17 @@ _kernels: Any = None
 
 
 def kernels() -> Any:
-    """The module :mod:`.tree_kernels` with every kernel loaded from numba's disk cache (or
+    """The module :mod:`.tree_loops` (the kernels of :mod:`.tree_kernels` with it) with every kernel loaded from numba's disk cache (or
     compiled, the first time on a machine), or None without numba. The first call pays that,
     before any run's clock starts (the time limit counts the integration)."""
     global _kernels
     with _lock:
         if _kernels is None:
             try:
-                from lagrangelab.core.numeric import tree_kernels
+                from lagrangelab.core.numeric import tree_loops
 
-                _touch(tree_kernels)
-                _kernels = tree_kernels
+                _touch(tree_loops)
+                _kernels = tree_loops
             except Exception as exc:  # noqa: BLE001 - no numba (or it refuses the kernels): the symbolic path runs
                 log.warning("the recursive tree path is off: %s", exc)
                 _kernels = False
@@ -68,44 +71,65 @@ def kernels() -> Any:
 
 def _touch(k: Any) -> None:
     """Call every kernel a run uses once on a two-link chain (a revolute and a prismatic joint),
-    with the argument types of the runs, so that each is loaded or compiled now (``crba`` and
-    ``rnea``, which only the tests call to check ``aba``, compile on their first call)."""
+    with the argument types of the runs, so that each is loaded or compiled now, without and with
+    a constraint row (the same types: one compile); ``crba`` and ``rnea``, which only the tests
+    call to check ``aba``, compile on their first call."""
     z3, e = np.zeros(3), np.eye(3)
-    a = TreeArrays(np.array([-1, 0]), np.array([1, 2]), np.tile(np.array([0.0, 0.0, 1.0]), (2, 1)), np.stack([e, e]),
-                   np.stack([z3, z3]), np.tile(np.eye(6), (2, 1, 1)), np.ones(2), np.zeros((2, 3)), np.array([0.0, 0.0, -9.81]),
-                   np.array([0, 1]), np.zeros((2, 2)), 0.0)
     program = input_program([0, 0], [], {})
     assert program is not None
-    Z, ws = np.zeros((1, 2)), k.workspace(2)
-    k.accel_batch(*a.dynamics(), a.damping, *program, np.zeros(1), Z, Z, np.empty((1, 2)), PIVOT_TOLERANCE)
-    k.rk4_loop(*a.kinematics(), a.damping, a.v_fixed, *program, np.zeros((1, 4)), 1e-3, 0, 2, np.array([0, 2]),
-               np.empty((1, 2, 6)), np.zeros(1, dtype=np.int64), np.zeros(1), PIVOT_TOLERANCE)
-    k.energies(*a.kinematics(), np.zeros(2), np.zeros(2), a.v_fixed, ws)
+    for m in (0, 1):
+        a = TreeArrays(np.array([-1, 0]), np.array([1, 2]), np.tile(np.array([0.0, 0.0, 1.0]), (2, 1)), np.stack([e, e]),
+                       np.stack([z3, z3]), np.tile(np.eye(6), (2, 1, 1)), np.ones(2), np.zeros((2, 3)), np.array([0.0, 0.0, -9.81]),
+                       np.array([0, 1]), np.zeros((2, 2)), 0.0, np.ones((m, 2)), np.zeros(m))
+        Z, ws, cws = np.zeros((1, 2)), k.workspace(2), k.constraint_workspace(2, 2, m)
+        k.accel_batch(*a.dynamics(), a.damping, *a.constraints(0.0), *program, np.zeros(1), Z, Z, np.empty((1, 2)), np.empty((1, m)),
+                      PIVOT_TOLERANCE)
+        k.rk4_loop(*a.kinematics(), a.damping, a.v_fixed, *a.constraints(0.0), *program, np.zeros((1, 4)), 1e-3, 0, 2, np.array([0, 2]),
+                   np.empty((1, 2, 6)), np.zeros(1, dtype=np.int64), np.zeros(1), PIVOT_TOLERANCE)
+        k.energies(*a.kinematics(), np.zeros(2), np.zeros(2), a.v_fixed, ws)
+        k.forward_dynamics(*a.dynamics(), *a.constraints(0.0), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(max(m, 1)),
+                           PIVOT_TOLERANCE, ws, cws)
     k.aba(*a.dynamics(), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), PIVOT_TOLERANCE, ws)
 
 
 class TreePlan:
-    """What one run on the recursive path needs: the tree and the inputs' program."""
+    """What one run on the recursive path needs: the tree, the inputs' program and Baumgarte's ω
+    of its constraints (``stab``, 0 for none)."""
 
-    def __init__(self, arrays: TreeArrays, program: InputProgram) -> None:
-        self.arrays, self.program = arrays, program
+    def __init__(self, arrays: TreeArrays, program: InputProgram, stab: float = 0.0) -> None:
+        self.arrays, self.program, self.stab = arrays, program, float(stab)
+        self.rows = arrays.constraints(self.stab)
 
     def accel(self, T: float | np.ndarray, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
         """v̇ (B, n) of each state; IntegrationFailure("singular") at a singular one (its
         detail the state (t, q, q̇): not finite, the run diverged)."""
+        return self.accel_and_multipliers(T, Q, V)[0]
+
+    def accel_and_multipliers(self, T: float | np.ndarray, Q: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(v̇ (B, n), λ (B, m)) of each state, as :meth:`accel`."""
         k = kernels()
         Q, V = np.ascontiguousarray(Q, dtype=float), np.ascontiguousarray(V, dtype=float)
         T = np.ascontiguousarray(np.broadcast_to(np.asarray(T, dtype=float), (Q.shape[0],)))
-        A = np.empty_like(Q)
+        A, L = np.empty_like(Q), np.empty((Q.shape[0], self.arrays.crow.shape[0]))
         a = self.arrays
-        bad = k.accel_batch(*a.dynamics(), a.damping, *self.program, T, Q, V, A, PIVOT_TOLERANCE)
+        bad = k.accel_batch(*a.dynamics(), a.damping, *self.rows, *self.program, T, Q, V, A, L, PIVOT_TOLERANCE)
         if bad >= 0:  # (the state as detail: a non-finite one is a diverged run, not a singular M)
             raise IntegrationFailure("singular", float(T[bad]), np.concatenate([T[bad:bad + 1], Q[bad], V[bad]]))
-        return A
+        return A, L
 
 
-def tree_plan(num: NumericModel, u_exprs: list, force: Any) -> TreePlan | None:
-    """The plan of a run of ``num`` with these inputs, or None (the symbolic path)."""
+def tree_constraint_columns(plan: TreePlan, T: np.ndarray, Q: np.ndarray, V: np.ndarray) -> dict[str, np.ndarray]:
+    """λ of M q̈ + h = τ + Aᵀλ at each state (B, n) (with the run's Baumgarte terms, as the
+    symbolic path), the residual c(q) = A q + c₀ and the rate residual A q̇: (B, m) each."""
+    with np.errstate(all="ignore"):
+        lam = plan.accel_and_multipliers(T, Q, V)[1]
+    a = plan.arrays
+    return {"multipliers": lam, "constraint_residual": Q @ a.crow.T + a.c0, "constraint_rate_residual": V @ a.crow.T}
+
+
+def tree_plan(num: NumericModel, u_exprs: list, force: Any, stab: float = 0.0) -> TreePlan | None:
+    """The plan of a run of ``num`` with these inputs (and Baumgarte's ω ``stab`` of its
+    constraints), or None (the symbolic path)."""
     if force is not None or num.derivation.model.tree is None or kernels() is None:
         return None
     arrays = tree_arrays(num)
@@ -114,7 +138,7 @@ def tree_plan(num: NumericModel, u_exprs: list, force: Any) -> TreePlan | None:
     form = num.form
     key = ("tree-inputs", tuple(map(sp.srepr, u_exprs)), num.pvals)
     program = num.core.once(num.core.sources, key, lambda: input_program(u_exprs, list(form.q) + list(form.v) + [form.t], num.params) or False)
-    return TreePlan(arrays, program) if program else None
+    return TreePlan(arrays, program, stab) if program else None
 
 
 def tree_energies(plan: TreePlan, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
@@ -143,7 +167,7 @@ def tree_fixed_step(plan: TreePlan, method: FixedStep, Q0: np.ndarray, V0: np.nd
         for k0 in range(0, max(steps, 1), chunk):
             if time.perf_counter() > deadline:
                 raise IntegrationFailure("timeout", k0 * dt)
-            k.rk4_loop(*a.kinematics(), a.damping, a.v_fixed, *plan.program, Y0, float(dt), k0, min(k0 + chunk, steps),
+            k.rk4_loop(*a.kinematics(), a.damping, a.v_fixed, *plan.rows, *plan.program, Y0, float(dt), k0, min(k0 + chunk, steps),
                        keep_at, out, status, tfail, PIVOT_TOLERANCE)
         bad = np.flatnonzero(status)
         if bad.size:
@@ -181,14 +205,16 @@ class TreeState:
     def __init__(self, arrays: TreeArrays) -> None:
         self.arrays, self._k = arrays, kernels()
         self._ws = self._k.workspace(arrays.n)
+        self._cws = self._k.constraint_workspace(arrays.n, arrays.n, arrays.crow.shape[0])
 
     def forward(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """q̈ = FD(q, q̇, u − B q̇); ModelError ``singular_mass_matrix`` at a singular state."""
+        """q̈ = FD(q, q̇, u − B q̇) (under the constraints' constant rows, unstabilized);
+        ModelError ``singular_mass_matrix`` at a singular state."""
         a = self.arrays
         q, qd = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float)
         tau = np.asarray(u, dtype=float) - a.damping @ qd
-        qdd = np.empty_like(q)
-        if self._k.aba(*a.dynamics(), q, qd, tau, qdd, PIVOT_TOLERANCE, self._ws) < 0:
+        qdd, lam = np.empty_like(q), np.empty(max(a.crow.shape[0], 1))
+        if self._k.forward_dynamics(*a.dynamics(), *a.constraints(0.0), q, qd, tau, qdd, lam, PIVOT_TOLERANCE, self._ws, self._cws) < 0:
             raise ModelError("singular_mass_matrix", "The mass matrix is singular at this configuration.", "q")
         return qdd
 
