@@ -6,7 +6,7 @@ arms (``urdf_published.py``: rounded quarter turns written back, full tensors, a
 tool, a prismatic joint) and random chains with arbitrary axes (``urdf_random.py``), to 1e-9
 relative; the derivation's own M, h (damping included) and energies; and whole simulations
 against the symbolic path's generated Python loop, with inputs of t, q and the rates. Models the
-recursive path does not serve (constraints, a potential, links with symbolic parameters, a
+recursive path does not serve (constraints whose rows depend on q, a potential, links with symbolic parameters, a
 body model) run on the symbolic path, and the answer says which path ran.
 """
 
@@ -208,12 +208,14 @@ def _tree_model(**extra):
 @pytest.mark.parametrize("extra, reason", [
     ({}, None),
     ({"potential": "k*q1**2/2"}, "potential"),
-    ({"constraints": [{"holonomic": "q2 - q1", "name": "lambda_q2"}]}, "constraints"),
+    ({"constraints": [{"holonomic": "q2 - q1", "name": "lambda_q2"}]}, None),
+    ({"constraints": [{"holonomic": "q2 - q1**2", "name": "lambda_q2"}]}, "constraints"),
     ({"dissipation": "q1**2*q1_dot**2"}, "dissipation"),
 ])
 def test_the_path_follows_the_structure(extra, reason):
-    """A tree with numeric links takes the recursive path; a potential, a constraint (a URDF's
-    mimic joint) or a dissipation other than ½ q̇ᵀ B q̇ keep the symbolic path, and say why."""
+    """A tree with numeric links takes the recursive path, also under a constraint of constant
+    rows (a URDF's mimic joint); a potential, a constraint whose row depends on q or a dissipation
+    other than ½ q̇ᵀ B q̇ keep the symbolic path, and say why."""
     d = derive_equations(load_model(_tree_model(**extra)))
     num = compile_numeric(d, d.model.defaults())
     why = why_not_tree(num)
