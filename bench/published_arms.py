@@ -13,6 +13,13 @@ in the same RK4 formulas in a Python loop (``simulate.pinocchio_rk4``).
 * the kernels once per process (import numba, load the kernels from numba's disk cache) and once
   per machine (an empty cache: numba compiles them), each in a fresh process.
 
+An arm with a ``<mimic>`` joint (the Panda's fingers; ``published_arm(0, 7, fingers=True)``) runs
+on the recursive path with its constraint (CRBA, RNEA and the KKT solve). pinocchio's ABA refuses
+mimic joints, so its speed reference is its ABA with the mimic read as a joint of its own (the
+same tree, one more free coordinate); the agreement column compares with pinocchio's model of
+the mimic (``mimic=True``: the reduced coordinates) integrated by the same RK4 with its ``crba``
+and ``rnea`` (q̈_r = M_r⁻¹(τ_r − h_r)), timed too. The start is projected onto the constraint.
+
 The arms' joint damping (``<dynamics damping>``) is taken out of the text, so that both sides
 integrate the same undamped equations with zero torque (the damped case is checked against the
 derivation by ``tests/test_tree_dynamics.py``). The start is 0.1 rad from the arm's hanging rest
@@ -33,6 +40,7 @@ import numpy as np
 
 from lagrangelab.core.model.urdf import import_urdf
 from lagrangelab.core.numeric.simulation import PYTHON_LOOP, simulate
+from lagrangelab.core.numeric.tree_model import tree_arrays
 from lagrangelab.core.numeric.tree_path import warm_tree_kernels
 from urdf_published import written_back  # (tests/ is on the path: bench/simulate.py puts it there)
 
@@ -66,25 +74,75 @@ def arm_row(service: Any, bench: Any, label: str, text: str, args: Any) -> dict[
     t0 = time.perf_counter()
     num = service.numeric(model)
     t_derive = time.perf_counter() - t0
-    q0 = bench.hanging_state(service, model)
+    q0 = on_the_constraints(num, bench.hanging_state(service, model))
     n = len(q0)
     v0 = [0.0] * n
     notes: dict[str, str] = {}
     t0 = time.perf_counter()
     first = simulate(num, q0, v0, t_final=t_final, dt=dt, limits=bench.LIMITS, notes=notes)
     t_first = time.perf_counter() - t0
-    pin_model = bench.pinocchio_urdf(written_back(text))
+    pin_model = bench.pinocchio_urdf(re.sub(r"<mimic[^>]*/>", "", written_back(text)))  # (ABA: the mimic as a joint of its own)
     t_warm = t_pin = float("inf")
     for _ in range(args.repeats):  # interleaved, so that both sides see the same load on a busy machine
         t, _ = bench.best_of(1, lambda: simulate(num, q0, v0, t_final=t_final, dt=dt, limits=bench.LIMITS))
         tp, qpin = bench.best_of(1, lambda: bench.pinocchio_rk4(pin_model, np.array(q0), np.zeros(n), dt, steps))
         t_warm, t_pin = min(t_warm, t), min(t_pin, tp)
+    d_pin = float(np.abs(qpin - first["q"]).max())
+    t_reduced = float("nan")
+    if "<mimic" in text:  # the agreement: pinocchio's reduced model of the mimic, CRBA + RNEA
+        d_pin, t_reduced = mimic_disagreement(text, model["coordinates"], first["q"], dt, steps)
     t_before, d_py = float("nan"), float("nan")
     if not args.no_python_loop:
         t_before, before = bench.best_of(1, lambda: simulate(num, q0, v0, t_final=t_final, dt=dt, limits=bench.LIMITS, policy=PYTHON_LOOP))
         d_py = float(np.abs(before["q"] - first["q"]).max())
     return {"label": label, "n": n, "derive": t_derive, "path": notes.get("path", "?"), "first": t_first, "warm": t_warm,
-            "before": t_before, "pin": t_pin, "d_pin": float(np.abs(qpin - first["q"]).max()), "d_py": d_py}
+            "before": t_before, "pin": t_pin, "d_pin": d_pin, "d_py": d_py, "reduced": t_reduced}
+
+
+def reduced_note(row: dict[str, Any]) -> str:
+    """What a mimic arm adds to its line: pinocchio's reduced loop (CRBA + RNEA), timed."""
+    t = row["reduced"]
+    return "" if np.isnan(t) else f" (against pinocchio's mimic model, its CRBA + RNEA loop {t:.3f} s)"
+
+
+def on_the_constraints(num: Any, q0: list[float]) -> list[float]:
+    """q0 moved the least onto constant-row constraints A q + c₀ = 0 (a mimic joint), if any."""
+    a = tree_arrays(num)
+    if a is None or not a.crow.size:
+        return q0
+    A, q = a.crow, np.array(q0)
+    return (q - A.T @ np.linalg.solve(A @ A.T, A @ q + a.c0)).tolist()
+
+
+def mimic_disagreement(text: str, coordinates: list[str], q_ours: np.ndarray, dt: float, steps: int) -> tuple[float, float]:
+    """max |q − q_pin| over the coordinates pinocchio keeps, with pinocchio's mimic model
+    (``mimic=True``) integrated by RK4 on q̈ = M⁻¹(τ − h) from its crba and rnea; and its seconds."""
+    import pinocchio as pin
+
+    pm = pin.buildModelFromXML(written_back(text).replace('type="continuous">', 'type="revolute"><limit lower="-1e3" upper="1e3" effort="1" velocity="1"/>'),
+                               mimic=True)
+    pm.gravity.linear = np.array([0.0, 0.0, -9.81])
+    pd = pm.createData()
+    names = [str(pm.names[j]) for j in range(pm.njoints)]
+    keep = [(i, pm.idx_qs[names.index(c)]) for i, c in enumerate(coordinates) if c in names and pm.nqs[names.index(c)] == 1]
+    ours, theirs = [i for i, _ in keep], [j for _, j in keep]
+    tau = np.zeros(pm.nv)
+
+    def acc(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return np.linalg.solve(pin.crba(pm, pd, q), tau - pin.rnea(pm, pd, q, v, tau))
+
+    q, v = np.zeros(pm.nq), np.zeros(pm.nv)
+    q[theirs] = q_ours[0, ours]
+    worst, h2, h6 = 0.0, dt / 2, dt / 6
+    t0 = time.perf_counter()
+    for k in range(steps):
+        k1 = acc(q, v)
+        k2 = acc(q + h2 * v, v + h2 * k1)
+        k3 = acc(q + h2 * (v + h2 * k1), v + h2 * k2)
+        k4 = acc(q + dt * (v + h2 * k2), v + dt * k3)
+        q, v = q + h6 * (v + 2 * (v + h2 * k1 + v + h2 * k2) + v + dt * k3), v + h6 * (k1 + 2 * (k2 + k3) + k4)
+        worst = max(worst, float(np.abs(q[theirs] - q_ours[k + 1, ours]).max()))
+    return worst, time.perf_counter() - t0
 
 
 def published_arms(service: Any, bench: Any, arms: list[tuple[str, str]], args: Any) -> list[dict[str, Any]]:
@@ -104,7 +162,7 @@ def published_arms(service: Any, bench: Any, arms: list[tuple[str, str]], args: 
         print(f"{label} (n = {row['n']}): derived {row['derive']:.1f} s; first run {row['first']:.3f} s on the {row['path']} path, "
               f"warm {row['warm']:.3f} s; generated Python loop {row['before']:.2f} s; pinocchio {row['pin']:.3f} s -> "
               f"first/pinocchio {row['first'] / row['pin']:.2f}, warm/pinocchio {row['warm'] / row['pin']:.2f}; "
-              f"max |q - q_pin| = {row['d_pin']:.1e}, |q - q_python| = {row['d_py']:.1e}", flush=True)
+              f"max |q - q_pin| = {row['d_pin']:.1e}, |q - q_python| = {row['d_py']:.1e}{reduced_note(row)}", flush=True)
     print("\n| arm | n | derivation | path | first run | warm run | pinocchio ABA, Python RK4 | first / pinocchio | warm / pinocchio "
           "| before: generated Python loop | max abs(q − q_pin) |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")

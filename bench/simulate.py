@@ -298,6 +298,7 @@ def main() -> None:
     ap.add_argument("--spatial", action="store_true", help="the URDF arms only")
     ap.add_argument("--published", action="store_true", help="the published arms table only")
     ap.add_argument("--no-python-loop", action="store_true", help="published arms: skip the generated Python loop (slow)")
+    ap.add_argument("--urdf", nargs="+", default=[], help="published arms: these URDF files instead of the built-in list (e.g. the Panda's)")
     ap.add_argument("--t-final", type=float, default=10.0)
     ap.add_argument("--batch", type=int, default=1000, help="batch size (0: no batch comparison)")
     ap.add_argument("--batch-horizon", type=float, default=0.2)
@@ -315,8 +316,11 @@ def main() -> None:
     planar, spatial = not args.spatial or args.planar, not args.planar or args.spatial
     if args.published or not (args.quick or args.planar or args.spatial):
         arms = [("published_arm(0, 6)", published_arm(0, 6)), ("published_arm(0, 7)", published_arm(0, 7)),
-                ("published_arm(2, 7, prismatic=2)", published_arm(2, 7, prismatic=2))]
+                ("published_arm(2, 7, prismatic=2)", published_arm(2, 7, prismatic=2)),
+                ("published_arm(0, 7, fingers=True) (a mimic finger)", published_arm(0, 7, fingers=True))]
         arms += [(name, (ROBOTS / name).read_text()) for name in ("double_pendulum.urdf", "pan_tilt.urdf", "elbow_arm.urdf", "six_axis_arm.urdf")]
+        if args.urdf:
+            arms = [(Path(f).name, Path(f).read_text()) for f in args.urdf]
         published_arms(service, sys.modules[__name__], arms, args)
         if args.published:
             return
