@@ -18,11 +18,14 @@ and then moved by its joint: revolute about the unit axis a_i (R_i R_a(q)), pris
 * :func:`rnea`: τ = ID(q, q̇, q̈) by recursive Newton-Euler (h = ID(q, q̇, 0)).
 * :func:`crba`: M(q) by the composite-rigid-body algorithm.
 * :func:`energies`: K = ½ Σ vᵢᵀ Iᵢ vᵢ and V = −Σ mᵢ gᵀ r_ci (+ the part fixed to the world).
+* :func:`aba_solve`: x = M⁻¹ b after an :func:`aba` call, from the articulated inertias it left
+  in its workspace (I^A_i, U_i, D_i do not depend on q̇ or τ): ABA's passes with q̇ = 0, g = 0,
+  τ = b, u_i = b_i − Sᵀ p^A_i, p^A_λ += Xᵀ(p^A_i + U_i u_i/D_i); a_i = X a_λ,
+  x_i = (u_i − U_iᵀ a_i)/D_i, a_i += S x_i (O(n), a fraction of one ABA).
 * :func:`eval_inputs`: the inputs u(t, q, q̇) from a postfix program (:mod:`.tree_inputs`).
 
-The loops over these (a stage's q̈, with constant-row constraints by CRBA, RNEA and the KKT
-solve; the batch acceleration; the RK4 loop) are in :mod:`.tree_loops`. ``rnea_ws`` and
-``crba_ws`` are :func:`rnea` and :func:`crba` in a loop's scratch, allocated once.
+The loops over these (a stage's q̈, under constant-row constraints with the KKT solve; the batch
+acceleration; the RK4 loop) are in :mod:`.tree_loops`.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["aba", "rnea", "crba", "rnea_ws", "crba_ws", "energies", "eval_inputs", "workspace"]
+__all__ = ["aba", "aba_solve", "rnea", "crba", "energies", "eval_inputs", "workspace"]
 
 #: compiled on first use and kept in numba's disk cache, so once per machine for every model
 _jit = njit(cache=True, nogil=True, error_model="numpy")
@@ -256,16 +259,49 @@ def aba(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, tau, qdd
 
 
 @_jit
+def aba_solve(parent, jtype, axis, qidx, b, x, ws):
+    """x = M(q)⁻¹ b into ``x`` (indexed like q), for the q of the last :func:`aba` call on ``ws``
+    (its X_i, U_i and pivots D_i; its v, c and u rows are reused as scratch)."""
+    M6, V6, S1, _, _ = ws
+    nb = parent.shape[0]
+    tmp, tmp2 = V6[6 * nb], V6[6 * nb + 1]
+    for i in range(nb):
+        for k in range(6):
+            V6[nb + i, k] = 0.0  # p^A of the force-only pass
+    for i in range(nb - 1, -1, -1):
+        off = 0 if jtype[i] == 1 else 3
+        pA, U = V6[nb + i], V6[4 * nb + i]
+        ui = S1[nb + i] = b[qidx[i]] - (pA[off] * axis[i, 0] + pA[off + 1] * axis[i, 1] + pA[off + 2] * axis[i, 2])
+        p = parent[i]
+        if p >= 0:
+            w = ui / S1[i]
+            for k in range(6):
+                tmp[k] = pA[k] + U[k] * w
+            _xtf(M6[i], tmp, tmp2)
+            for k in range(6):
+                V6[nb + p, k] += tmp2[k]
+    for i in range(nb):
+        p = parent[i]
+        a, U = V6[2 * nb + i], V6[4 * nb + i]
+        if p >= 0:
+            _xv(M6[i], V6[2 * nb + p], a)
+        else:
+            for k in range(6):
+                a[k] = 0.0
+        s = 0.0
+        for k in range(6):
+            s += U[k] * a[k]
+        xi = x[qidx[i]] = (S1[nb + i] - s) / S1[i]
+        off = 0 if jtype[i] == 1 else 3
+        for k in range(3):
+            a[off + k] += axis[i, k] * xi
+
+
+@_jit
 def rnea(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, qdd, tau):
     """τ = M(q) q̈ + C q̇ + g(q) into ``tau`` (recursive Newton-Euler; no damping)."""
-    rnea_ws(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, qdd, tau, workspace(parent.shape[0]))
-
-
-@_inline
-def rnea_ws(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, qdd, tau, ws):
-    """:func:`rnea` in the scratch ``ws`` of :func:`workspace` (a loop's, allocated once)."""
     nb = parent.shape[0]
-    M6, V6, _, R3, r3 = ws
+    M6, V6, _, R3, r3 = workspace(nb)
     tmp, tmp2, base = V6[6 * nb], V6[6 * nb + 1], V6[6 * nb + 2]
     for k in range(3):
         base[k] = 0.0
@@ -311,14 +347,8 @@ def rnea_ws(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, qdd,
 def crba(parent, jtype, axis, Rfix, pfix, inertia, qidx, q, M):
     """M(q) into ``M`` (n×n) by the composite-rigid-body algorithm."""
     nb = parent.shape[0]
-    crba_ws(parent, jtype, axis, Rfix, pfix, inertia, qidx, q, M, workspace(nb), np.empty((nb, 6, 6)))
-
-
-@_inline
-def crba_ws(parent, jtype, axis, Rfix, pfix, inertia, qidx, q, M, ws, Ic):
-    """:func:`crba` in the scratch ``ws`` of :func:`workspace` and ``Ic`` (nb, 6, 6)."""
-    nb = parent.shape[0]
-    M6, V6, _, R3, r3 = ws
+    M6, V6, _, R3, r3 = workspace(nb)
+    Ic = np.empty((nb, 6, 6))
     F, tmp = V6[6 * nb], V6[6 * nb + 1]
     for i in range(nb):
         _transform(jtype[i], axis[i], Rfix[i], pfix[i], q[qidx[i]], M6[i], R3[nb], r3[nb])

@@ -2,15 +2,15 @@
 
 A stage's accelerations (:func:`forward_dynamics`): without constraints the articulated-body
 algorithm, q̈ = FD(q, q̇, τ). With m holonomic constraints whose rows are constant,
-c(q) = A q + c₀ = 0 (a URDF's mimic joint: q_b − k q_a − c), the mass matrix by CRBA, the bias
-h = RNEA(q, q̇, 0) and the KKT system the symbolic path solves
-(:meth:`.compiled.NumericModel.accelerations`, with Ȧ = 0):
+c(q) = A q + c₀ = 0 (a URDF's mimic joint: q_b − k q_a − c), the KKT system the symbolic path
+solves (:meth:`.compiled.NumericModel.accelerations`, with Ȧ = 0)
 
 .. math:: M\\ddot q + h = \\tau + A^\\top\\lambda, \\qquad A\\ddot q = -2\\omega A\\dot q - \\omega^2 c(q)
 
-(ω: Baumgarte's, 0 for none), by Cholesky: y = M⁻¹(τ − h), X = M⁻¹Aᵀ, (A X) λ = −2ω A q̇ −
-ω² c(q) − A y, q̈ = y + X λ. A Cholesky pivot of M (or of A X: dependent rows) at or below
-``pivot`` times its diagonal entry is singular, like the articulated-body pivot.
+(ω: Baumgarte's, 0 for none), without forming M: y = M⁻¹(τ − h) by ABA, X = M⁻¹Aᵀ by one
+force-only pass per row over ABA's articulated inertias (:func:`.tree_kernels.aba_solve`), then
+(A X) λ = −2ω A q̇ − ω² c(q) − A y by Cholesky and q̈ = y + X λ. A pivot of ABA (or of A X:
+dependent rows) at or below ``pivot`` times its own scale is singular.
 
 * :func:`accel_batch`: v̇ (and λ) of each state of a batch, τ = u(t, q, q̇) − B q̇;
 * :func:`rk4_loop`: the classical RK4 over a batch of states with the inputs u(t, q, q̇)
@@ -32,26 +32,24 @@ from lagrangelab.core.numeric.tree_kernels import (
     _inline,
     _jit,
     aba,
+    aba_solve,
     crba,
-    crba_ws,
     energies,
     eval_inputs,
     rnea,
-    rnea_ws,
     workspace,
 )
 
-__all__ = ["aba", "rnea", "crba", "energies", "eval_inputs", "workspace", "constraint_workspace", "forward_dynamics",
+__all__ = ["aba", "aba_solve", "rnea", "crba", "energies", "eval_inputs", "workspace", "constraint_workspace", "forward_dynamics",
            "accel_batch", "rk4_loop"]
 
 
 @_jit
-def constraint_workspace(nb, n, m):
-    """The KKT scratch of ``m`` constraint rows on ``n`` coordinates and ``nb`` bodies: M and its
-    Cholesky factor (n×n), h and y (n), Xᵀ (m×n), A X and its factor (m×m), the composite inertias."""
+def constraint_workspace(m, n):
+    """The KKT scratch of ``m`` constraint rows on ``n`` coordinates: Xᵀ = (M⁻¹Aᵀ)ᵀ (m×n), A X
+    and its Cholesky factor (m×m)."""
     k = max(m, 1)
-    return (np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty(n), np.empty((k, n)), np.empty((k, k)),
-            np.empty((k, k)), np.empty((nb, 6, 6)))
+    return np.empty((k, n)), np.empty((k, k)), np.empty((k, k))
 
 
 @_inline
@@ -91,48 +89,35 @@ def _solve(L, n, b):
 @_jit
 def forward_dynamics(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, crow, c0, w2, ww, q, qd, tau, qdd, lam, pivot, ws, cws):
     """q̈ into ``qdd`` (and λ into ``lam``) under the constant rows ``crow`` (A, m×n) and ``c0``
-    of c(q) = A q + c₀ (m = 0: :func:`.tree_kernels.aba`); ``w2``, ``ww``: 2ω and ω². Returns
-    1.0, or −1.0 at a singular pivot (then q̈ = 0 for a constrained model)."""
+    of c(q) = A q + c₀ (m = 0: :func:`.tree_kernels.aba` alone); ``w2``, ``ww``: 2ω and ω².
+    The unconstrained y = M⁻¹(τ − h) by ABA, X = M⁻¹Aᵀ by :func:`.tree_kernels.aba_solve`
+    from its articulated inertias, then (A X) λ = −2ω A q̇ − ω² c(q) − A y and q̈ = y + X λ.
+    Returns 1.0, or −1.0 at a singular pivot (of ABA, or of A X: dependent rows; λ = nan)."""
+    status = aba(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, tau, qdd, pivot, ws)
     m = crow.shape[0]
     if m == 0:
-        return aba(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, tau, qdd, pivot, ws)
+        return status
     n = q.shape[0]
-    M, L, h, y, Xt, S, LS, Ic = cws
-    for i in range(n):
-        y[i] = 0.0
-        for j in range(n):
-            M[i, j] = 0.0  # (CRBA writes the pairs of a branch only: two fingers' entry is 0)
-    crba_ws(parent, jtype, axis, Rfix, pfix, inertia, qidx, q, M, ws, Ic)
-    rnea_ws(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, q, qd, y, h, ws)
-    ok = _cholesky(M, L, n, pivot)
-    if ok:
+    Xt, S, LS = cws
+    for k in range(m):
+        aba_solve(parent, jtype, axis, qidx, crow[k], Xt[k], ws)
+    for a in range(m):
+        e = -ww * c0[a]
         for i in range(n):
-            y[i] = tau[i] - h[i]
-        _solve(L, n, y)
-        for k in range(m):
+            e -= crow[a, i] * (qdd[i] + w2 * qd[i] + ww * q[i])
+        lam[a] = e
+        for b in range(m):
+            s = 0.0
             for i in range(n):
-                Xt[k, i] = crow[k, i]
-            _solve(L, n, Xt[k])
-        for a in range(m):
-            e = -ww * c0[a]
-            for i in range(n):
-                e -= crow[a, i] * (y[i] + w2 * qd[i] + ww * q[i])
-            lam[a] = e
-            for b in range(m):
-                s = 0.0
-                for i in range(n):
-                    s += crow[a, i] * Xt[b, i]
-                S[a, b] = s
-        ok = _cholesky(S, LS, m, pivot)
-    if not ok:
-        for i in range(n):
-            qdd[i] = 0.0
+                s += crow[a, i] * Xt[b, i]
+            S[a, b] = s
+    if status < 0 or not _cholesky(S, LS, m, pivot):
         for a in range(m):
             lam[a] = math.nan
         return -1.0
     _solve(LS, m, lam)
     for i in range(n):
-        s = y[i]
+        s = qdd[i]
         for k in range(m):
             s += Xt[k, i] * lam[k]
         qdd[i] = s
@@ -167,7 +152,7 @@ def accel_batch(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping
     tau = np.empty(n)
     stack = np.empty(64)
     ws = workspace(parent.shape[0])
-    cws = constraint_workspace(parent.shape[0], n, crow.shape[0])
+    cws = constraint_workspace(crow.shape[0], n)
     bad = -1
     for b in range(B):
         if _stage(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping, crow, c0, w2, ww, code, args, consts, T[b], Q[b], V[b],
@@ -201,7 +186,7 @@ def rk4_loop(parent, jtype, axis, Rfix, pfix, inertia, mass, com, gravity, qidx,
     h2 = dt / 2.0
     h6 = dt / 6.0
     ws = workspace(parent.shape[0])
-    cws = constraint_workspace(parent.shape[0], n, crow.shape[0])
+    cws = constraint_workspace(crow.shape[0], n)
     first = np.searchsorted(keep, k_from)
     for b in range(B):
         if status[b] != 0:

@@ -7,8 +7,8 @@ the compiled loop (:func:`.tree_loops.rk4_loop`, the inputs by :mod:`.tree_input
 fixed-step method runs its own step (:func:`.integrators.integrate_fixed`, with the time limit)
 and an adaptive one its own integration, both on the compiled acceleration; the energies K + V
 come from the tree too. Constraints with constant rows (c(q) = A q + c₀: a mimic joint) are
-solved as the symbolic path solves them (KKT with M by CRBA and h by RNEA, Baumgarte's terms
-when asked), and their multipliers λ and residuals come from the tree (:func:`tree_constraint_columns`).
+solved as the symbolic path solves them (the KKT system, Baumgarte's terms when asked: ABA and
+one force-only pass per row, :func:`.tree_loops.forward_dynamics`), and their multipliers λ and residuals come from the tree (:func:`tree_constraint_columns`).
 Anything else (an added generalized force, inputs without a program)
 returns None, and the symbolic path runs.
 
@@ -81,7 +81,7 @@ def _touch(k: Any) -> None:
         a = TreeArrays(np.array([-1, 0]), np.array([1, 2]), np.tile(np.array([0.0, 0.0, 1.0]), (2, 1)), np.stack([e, e]),
                        np.stack([z3, z3]), np.tile(np.eye(6), (2, 1, 1)), np.ones(2), np.zeros((2, 3)), np.array([0.0, 0.0, -9.81]),
                        np.array([0, 1]), np.zeros((2, 2)), 0.0, np.ones((m, 2)), np.zeros(m))
-        Z, ws, cws = np.zeros((1, 2)), k.workspace(2), k.constraint_workspace(2, 2, m)
+        Z, ws, cws = np.zeros((1, 2)), k.workspace(2), k.constraint_workspace(m, 2)
         k.accel_batch(*a.dynamics(), a.damping, *a.constraints(0.0), *program, np.zeros(1), Z, Z, np.empty((1, 2)), np.empty((1, m)),
                       PIVOT_TOLERANCE)
         k.rk4_loop(*a.kinematics(), a.damping, a.v_fixed, *a.constraints(0.0), *program, np.zeros((1, 4)), 1e-3, 0, 2, np.array([0, 2]),
@@ -205,7 +205,7 @@ class TreeState:
     def __init__(self, arrays: TreeArrays) -> None:
         self.arrays, self._k = arrays, kernels()
         self._ws = self._k.workspace(arrays.n)
-        self._cws = self._k.constraint_workspace(arrays.n, arrays.n, arrays.crow.shape[0])
+        self._cws = self._k.constraint_workspace(arrays.crow.shape[0], arrays.n)
 
     def forward(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
         """q̈ = FD(q, q̇, u − B q̇) (under the constraints' constant rows, unstabilized);
