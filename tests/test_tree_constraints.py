@@ -149,3 +149,15 @@ def test_a_mimic_run_evaluates_no_symbolic_dynamics(monkeypatch):
     out = simulate(num, [0.2, -0.3, 0.4, 0.02, 0.02], [0.0] * 5, t_final=0.2, dt=1e-3, notes=notes)
     assert notes["path"] == "tree" and {"multipliers", "constraint_residual", "constraint_rate_residual"} <= set(out)
     assert calls == [] and not any(num.core.built(f) for f in ("Mflat", "hflat", "K", "V"))
+
+
+def test_a_start_off_the_mimic_is_refused_as_on_the_symbolic_path(mimic3):
+    """The start's check reads the constant rows from the tree: h(q0) ≠ 0 or A q̇0 ≠ 0 without
+    stabilization is the same bad_shape error, naming the constraint and the field."""
+    from lagrangelab.core.errors import ModelError
+
+    _, num = mimic3
+    for q0, v0, where in (([0.3, -0.5, 0.7, 0.01, 0.02], [0.0] * 5, "q0"), ([0.3, -0.5, 0.7, 0.01, 0.01], [0, 0, 0, 0.1, 0], "qdot0")):
+        with pytest.raises(ModelError) as err:
+            simulate(num, q0, v0, t_final=0.01, dt=1e-3)
+        assert err.value.code == "bad_shape" and err.value.where == where and "lambda_finger_joint2" in str(err.value)

@@ -11,6 +11,7 @@ import sympy as sp
 
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.numeric.compiled import NumericModel
+from lagrangelab.core.numeric.tree_model import tree_arrays
 
 __all__ = ["CONSTRAINT_TOLERANCE", "check_initial_constraints", "check_constant_mass_matrix"]
 
@@ -20,10 +21,16 @@ CONSTRAINT_TOLERANCE = 1e-6
 
 def check_initial_constraints(num: NumericModel, Q0: np.ndarray, V0: np.ndarray, batch: bool) -> None:
     """A constrained motion must start on the constraints: the solver keeps ḧ = 0, so a start
-    with h(q0) ≠ 0 (or A q̇0 ≠ 0) would keep that error for ever and follow another system."""
+    with h(q0) ≠ 0 (or A q̇0 ≠ 0) would keep that error for ever and follow another system.
+    Constant rows of a tree (:func:`.tree_model.tree_arrays`) are read from its arrays."""
+    rows = tree_arrays(num) if num.derivation.model.tree is not None else None
     with np.errstate(all="ignore"):
-        residual, rate = num.constraint_residuals(Q0, V0)
-        scale = 1.0 + np.linalg.norm(num.constraint_matrices(Q0), axis=(1, 2)) * np.linalg.norm(V0, axis=1)
+        if rows is not None and rows.crow.shape[0] == num.n_constraints:  # constant rows: c(q) = A q + c₀, nothing lambdified
+            residual, rate = Q0 @ rows.crow.T + rows.c0, V0 @ rows.crow.T
+            scale = 1.0 + np.linalg.norm(rows.crow) * np.linalg.norm(V0, axis=1)
+        else:
+            residual, rate = num.constraint_residuals(Q0, V0)
+            scale = 1.0 + np.linalg.norm(num.constraint_matrices(Q0), axis=(1, 2)) * np.linalg.norm(V0, axis=1)
     constraints = num.derivation.model.constraints
     names = [c.name or f"constraint {k + 1}" for k, c in enumerate(constraints)]
     holonomic = [c.kind == "holonomic" for c in constraints]
