@@ -84,7 +84,7 @@ def simulate(
     _check_size(num, len(Q0), steps, len(idx), limits)
     if num.n_constraints and not stab:
         check_initial_constraints(num, Q0, V0, batch)
-    check_constant_mass_matrix(num)
+    check_constant_mass_matrix(num, Q0)
     run = Run(num, Q0, V0, float(dt), steps, idx, parse_inputs(num, inputs), as_force(generalized_force), stab,
               DOP853_RTOL if rtol is None else float(rtol), DOP853_ATOL if atol is None else float(atol),
               Budget(limits.max_seconds), fast, policy)

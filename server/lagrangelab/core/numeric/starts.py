@@ -12,6 +12,7 @@ import sympy as sp
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.numeric.compiled import NumericModel
 from lagrangelab.core.numeric.tree_model import tree_arrays
+from lagrangelab.core.numeric.tree_path import tree_state
 
 __all__ = ["CONSTRAINT_TOLERANCE", "check_initial_constraints", "check_constant_mass_matrix"]
 
@@ -46,10 +47,14 @@ def check_initial_constraints(num: NumericModel, Q0: np.ndarray, V0: np.ndarray,
                                  "qdot0" if num.form.rates is None else "nu0")
 
 
-def check_constant_mass_matrix(num: NumericModel) -> None:
+def check_constant_mass_matrix(num: NumericModel, Q0: np.ndarray | None = None) -> None:
     """A mass matrix that depends on no coordinate (the mobile robot's M_RB) and is singular at
     these parameters is the parameters' fault (a zero inertia where the speeds need one): say so
-    before integrating. A configuration-dependent M is checked by the solver, step by step."""
+    before integrating. A configuration-dependent M is checked by the solver, step by step.
+    On the recursive path, M regular at the first start (its ABA pivots, :class:`.tree_path.TreeState`)
+    settles it without reading the symbolic M (a 9-coordinate arm's took seconds to scan for q)."""
+    if Q0 is not None and len(Q0) and _regular_on_the_tree(num, Q0[0]):
+        return
     form = num.form
     # (whether M depends on q is a fact of the model: looked up once, not per request)
     if num.core.once(num.core.sources, ("mass-matrix-varies",), lambda: bool(form.mass_matrix.free_symbols & set(form.q))):
@@ -60,6 +65,19 @@ def check_constant_mass_matrix(num: NumericModel) -> None:
     if not ok:
         raise ModelError("singular_mass_matrix", "The mass matrix is constant and singular (or not positive definite) for these "
                          "parameters: check the masses and inertias (is an inertia zero?).", "params")
+
+
+def _regular_on_the_tree(num: NumericModel, q0: np.ndarray) -> bool:
+    """Whether ``num`` is on the recursive path and its M is regular at ``q0`` (so a constant M,
+    if it is one, is regular everywhere)."""
+    state = tree_state(num)
+    if state is None:
+        return False
+    try:
+        state.forward(q0, np.zeros_like(q0), np.zeros_like(q0))
+    except ModelError:
+        return False
+    return True
 
 
 def _positive_definite(mass_matrix: sp.Matrix, num: NumericModel) -> bool:
