@@ -161,3 +161,37 @@ def test_a_start_off_the_mimic_is_refused_as_on_the_symbolic_path(mimic3):
         with pytest.raises(ModelError) as err:
             simulate(num, q0, v0, t_final=0.01, dt=1e-3)
         assert err.value.code == "bad_shape" and err.value.where == where and "lambda_finger_joint2" in str(err.value)
+
+
+@pytest.mark.reference
+def test_a_panda_size_mimic_arm_follows_pinocchios_mimic_model():
+    """A 7-joint arm with the Panda's gripper (9 coordinates, one mimic): 0.5 s of RK4 on the
+    recursive path equals pinocchio's own model of the mimic (``mimic=True``: 8 coordinates,
+    q̈ = M⁻¹(τ − h) from its crba and rnea) in the same RK4 formulas, step by step, to 1e-9."""
+    pin = pytest.importorskip("pinocchio")
+    text = re.sub(r"<dynamics[^>]*/>", "", published_arm(0, 7, fingers=True))
+    data, _ = import_urdf(text, parameters="numeric")
+    d = derive_equations(load_model(data))
+    num = compile_numeric(d, d.model.defaults())
+    n, dt, steps = num.n, 1e-3, 500
+    q0 = np.array([0.2, -0.3, 0.4, -0.5, 0.3, 0.2, -0.1, 0.01, 0.01])
+    notes: dict[str, str] = {}
+    ours = simulate(num, q0, np.zeros(n), t_final=steps * dt, dt=dt, notes=notes)["q"]
+    assert notes["path"] == "tree"
+    pm = pin.buildModelFromXML(written_back(text), mimic=True)
+    pm.gravity.linear = np.array([0.0, 0.0, -9.81])
+    pd = pm.createData()
+    assert pm.nq == n - 1
+    zero = np.zeros(pm.nv)
+
+    def acc(q, v):
+        return np.linalg.solve(pin.crba(pm, pd, q), -pin.rnea(pm, pd, q, v, zero))
+
+    q, v, h2, h6 = q0[:n - 1].copy(), np.zeros(n - 1), dt / 2, dt / 6
+    for k in range(steps):
+        k1 = acc(q, v)
+        k2 = acc(q + h2 * v, v + h2 * k1)
+        k3 = acc(q + h2 * (v + h2 * k1), v + h2 * k2)
+        k4 = acc(q + dt * (v + h2 * k2), v + dt * k3)
+        q, v = q + h6 * (v + 2 * (v + h2 * k1 + v + h2 * k2) + v + dt * k3), v + h6 * (k1 + 2 * (k2 + k3) + k4)
+        assert np.abs(ours[k + 1, :n - 1] - q).max() < 1e-9 and abs(ours[k + 1, n - 1] - ours[k + 1, n - 2]) < 1e-12
