@@ -198,21 +198,29 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
     Everything a model's structure calls for (its speeds, a floating planar body's commentary)
     is part of the derivation itself, so nothing needs to travel with the job.
     """
+    from lagrangelab.app.print_ahead import PrintAhead
     from lagrangelab.core.output.outline import Display
     from lagrangelab.core.output.serialize import Printers
     from lagrangelab.core.symbolic.derivation import collector_paused, derive_equations
 
     loaded = pickle.loads(model)
     display = Display(Printers.for_model(loaded))  # what the streamed steps print, the JSON reuses
+    # the full answer's steps printed in a fork while the next ones are derived (not when each
+    # step's JSON is streamed: those are printed here, as they come)
+    ahead = PrintAhead(display.printers) if detail == "full" and "step_json" not in stream else None
 
     def on_step(step: Any) -> None:
         if "step" in stream:
             worker("step", step)
         if "step_json" in stream:
             worker("step_json", display.step(step, detail))
+        if ahead is not None:
+            ahead.add(step)
 
     with collector_paused():  # printing and pickling the derivation allocate as much as deriving it
-        display.derivation = d = derive_equations(loaded, on_step=on_step if stream else None)
+        display.derivation = d = derive_equations(loaded, on_step=on_step if stream or ahead else None)
+        if ahead is not None:
+            display.printed = ahead.finish(d.steps)
         worker.keep(key, display)
         text = display.text(detail)
         pickled = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)

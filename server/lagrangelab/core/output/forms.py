@@ -296,6 +296,11 @@ class Printers:
         self.defer_nodes: int | None = None
         #: the full printers these share their memos with (themselves unless made by outline())
         self.base = self
+        #: texts printed elsewhere (:mod:`.printed_steps`: a forked process) of objects these
+        #: printers' derivation holds, by ``id``, with the objects kept alive beside them
+        self._adopted_latex: dict[int, str] = {}
+        self._adopted_sympy: dict[int, str] = {}
+        self._adopted: list[Any] = []
 
     def outline(self) -> Printers:
         """These printers in outline mode (:data:`DEFER_NODES`), sharing their memos: what the
@@ -323,10 +328,20 @@ class Printers:
         return cls(model.latex_names, symbol_roles(model))
 
     def latex(self, value: Any) -> str:
-        return self._latex.doprint(self.shown(value)[0])
+        hit = self._adopted_latex.get(id(value))
+        return hit if hit is not None else self._latex.doprint(self.shown(value)[0])
 
     def sympy(self, value: Any) -> str:
-        return self._str.doprint(value)
+        hit = self._adopted_sympy.get(id(value))
+        return hit if hit is not None else self._str.doprint(value)
+
+    def adopt(self, values: list[Any], latex: list[str | None], sympy: list[str | None]) -> None:
+        """Take ``latex[i]`` and ``sympy[i]`` as the texts of ``values[i]`` (None: not given),
+        printed by printers like these of the same objects elsewhere (a fork of this process);
+        keyed by identity, the objects kept alive here so that no other takes their ``id``."""
+        self._adopted.extend(values)
+        self._adopted_latex.update((id(v), t) for v, t in zip(values, latex, strict=True) if t is not None)
+        self._adopted_sympy.update((id(v), t) for v, t in zip(values, sympy, strict=True) if t is not None)
 
     def scan(self, expr: sp.Basic) -> _Scan:
         hit = self._scans.get(expr)

@@ -67,6 +67,8 @@ class Display:
         self._made: dict[str, Any] = {}
         self._lock = threading.RLock()
         self.work: Counter[str] = Counter()
+        #: steps printed elsewhere (:mod:`.printed_steps`): their JSON texts in the full answer
+        self.printed: dict[str, bytes] = {}
 
     def forget_memos(self) -> None:
         """Let go of the printers' memos (and the makers of the parts, which hold them); the
@@ -94,7 +96,7 @@ class Display:
             d = self._done()
             if detail == "full":
                 self.work["serialized"] += 1
-                return derivation_text(d, self.printers)
+                return derivation_text(d, self.printers, self.printed)
             if self._outline is None:
                 out = derivation_json(d, self._outline_printers)
                 for key, value in out.items():

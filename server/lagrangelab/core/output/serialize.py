@@ -29,10 +29,12 @@ __all__ = ["Printers", "expr_json", "equation_json", "step_json", "derivation_js
            "SUMMARY_LATEX_CHARS", "ROUNDED_DIGITS"]
 
 
-def derivation_json(d: Derivation, printers: Printers | None = None) -> dict[str, Any]:
+def derivation_json(d: Derivation, printers: Printers | None = None,
+                    printed: dict[str, bytes] | None = None) -> dict[str, Any]:
     """The whole derivation in the contract's form (``printers``: those its steps were
     streamed with, so what they printed is not printed again; printers in outline mode give
-    the outline, its large parts :class:`~.forms.Pending`, see :mod:`.outline`)."""
+    the outline, its large parts :class:`~.forms.Pending`, see :mod:`.outline`). A step whose
+    id is in ``printed`` is that JSON text (printed elsewhere: :mod:`.printed_steps`), as bytes."""
     m = d.model
     names = printers or Printers.for_model(m)
     if not names.roles:
@@ -86,7 +88,7 @@ def derivation_json(d: Derivation, printers: Printers | None = None) -> dict[str
             "mass_matrix_constructions_agree": d.checks.mass_matrix_constructions_agree,
             "canonical_matches": d.checks.canonical_matches,
         },
-        "steps": [step_json(s, names) for s in d.steps],
+        "steps": [printed[s.id] if printed and s.id in printed else step_json(s, names) for s in d.steps],
         "seconds": round(d.seconds, 4),
         "trig_basis": d.trig_basis,
         "display": {"big_latex_chars": BIG_LATEX_CHARS, "summary_latex_chars": SUMMARY_LATEX_CHARS,
@@ -101,6 +103,19 @@ def derivation_json(d: Derivation, printers: Printers | None = None) -> dict[str
     return out
 
 
-def derivation_text(d: Derivation, printers: Printers | None = None) -> bytes:
-    """:func:`derivation_json` as the compact UTF-8 JSON text ``POST /api/derive`` sends."""
-    return json.dumps(derivation_json(d, printers), separators=(",", ":"), allow_nan=False).encode()
+def derivation_text(d: Derivation, printers: Printers | None = None,
+                    printed: dict[str, bytes] | None = None) -> bytes:
+    """:func:`derivation_json` as the compact UTF-8 JSON text ``POST /api/derive`` sends; the
+    steps in ``printed`` (their JSON texts, by id) written in as they are."""
+    out = derivation_json(d, printers, printed)
+    if not printed:
+        return _dump(out)
+    keys = list(out)
+    at = keys.index("steps")  # (never first: "model" is)
+    head, tail = _dump({k: out[k] for k in keys[:at]}), _dump({k: out[k] for k in keys[at + 1:]})
+    steps = b",".join(s if isinstance(s, bytes) else _dump(s) for s in out["steps"])
+    return head[:-1] + b',"steps":[' + steps + b"]" + (b"," + tail[1:] if len(tail) > 2 else b"}")
+
+
+def _dump(value: Any) -> bytes:
+    return json.dumps(value, separators=(",", ":"), allow_nan=False).encode()

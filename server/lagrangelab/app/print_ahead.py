@@ -1,0 +1,156 @@
+"""Printing a derivation's completed steps in a fork of the deriving process, while it derives on.
+
+A cold ``POST /api/derive`` is the derivation and then the printing of its answer (the LaTeX
+and sympy text of every expression of every step): 0.2-0.7x the derivation on one core. On a
+machine with a second core free, the steps already derived can be printed beside the steps
+still to come. A fork of the deriving worker holds the steps as they are (nothing is pickled to
+get them there: the fork shares the process's memory, copied on write), prints them with
+printers like the worker's, writes what it printed to a file and exits; the worker takes the
+steps' JSON texts and the texts of what they hold (:mod:`lagrangelab.core.output.printed_steps`)
+and prints only the rest. One fork runs at a time; steps completed meanwhile wait for the next
+one, or, at the end, are printed by the worker while the last fork finishes.
+
+A fork costs the worker about 1.5 ms to make and then 5-25 ms of page faults (every page of the
+heap it writes to again, a reference count, is copied: 1,300-3,000 pages a fork), so a fork is
+made only once the steps waiting for one took :data:`MIN_STEP_SECONDS` of CPU to derive (a
+two-link arm's whole derivation takes 25 ms, its printing 10: it makes none). Where ``os.fork`` is missing, or a fork fails or dies,
+the worker prints those steps itself: the answer is the same bytes either way.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import pickle
+import tempfile
+import time
+from typing import IO
+
+from lagrangelab.core.output.forms import Printers
+from lagrangelab.core.output.printed_steps import PrintedSteps, adopt, print_steps, step_text
+from lagrangelab.core.symbolic.records import Step
+
+__all__ = ["MIN_STEP_SECONDS", "PrintAhead"]
+
+log = logging.getLogger("lagrangelab.app.print_ahead")
+
+#: a fork is made once the completed steps waiting for one took this much CPU to derive (CPU,
+#: not the clock, so that a loaded machine does not make more forks)
+MIN_STEP_SECONDS = 0.05
+
+
+class _Fork:
+    """One forked process printing ``steps``, its answer in ``out``."""
+
+    def __init__(self, pid: int, steps: list[Step], out: IO[bytes]) -> None:
+        self.pid, self.steps, self.out = pid, steps, out
+
+
+class PrintAhead:
+    """Feed it each completed step (:meth:`add`); :meth:`finish` gives the steps' JSON texts by
+    id once the derivation is done, ``printers`` having adopted the texts of what they hold."""
+
+    def __init__(self, printers: Printers, min_step_seconds: float | None = None) -> None:
+        self.printers = printers
+        self.min_step_seconds = MIN_STEP_SECONDS if min_step_seconds is None else min_step_seconds
+        self.printed: dict[str, bytes] = {}
+        self._steps: dict[str, Step] = {}  # (the step each text is of)
+        self.forks = 0  #: how many forks were made (the tests count them)
+        self._waiting: list[Step] = []
+        self._fork: _Fork | None = None
+        self._can_fork = hasattr(os, "fork")
+        self._since = time.process_time()  # (when the waiting steps began: this process's CPU)
+
+    def add(self, step: Step) -> None:
+        """A step has been derived: print it (with those waiting) in a fork when it pays."""
+        self._waiting.append(step)
+        if self._fork is not None and not self._collect(block=False):
+            return
+        now = time.process_time()
+        if self._can_fork and now - self._since >= self.min_step_seconds:
+            self._start(self._waiting)
+            self._waiting, self._since = [], now
+
+    def finish(self, steps: list[Step]) -> dict[str, bytes]:
+        """The derivation is done (``steps``: its steps): print here the steps no fork took
+        (while the last fork runs), take the fork's, and give the JSON text of each of ``steps``
+        printed, by id (a step the derivation made again, on trees after a ring failed, is not
+        the one printed: it is left out)."""
+        for step in self._waiting:
+            self._done(step, step_text(step, self.printers))
+        self._waiting = []
+        if self._fork is not None:
+            self._collect(block=True)
+        return {s.id: self.printed[s.id] for s in steps if self._steps.get(s.id) is s}
+
+    def _done(self, step: Step, text: bytes) -> None:
+        self.printed[step.id] = text
+        self._steps[step.id] = step
+
+    # ---- the fork ---------------------------------------------------------------------------
+    def _start(self, steps: list[Step]) -> None:
+        out = tempfile.TemporaryFile()  # noqa: SIM115 - closed when the fork is collected
+        parent = os.getpid()
+        try:
+            pid = os.fork()
+        except OSError as exc:  # (out of processes or memory: print here)
+            log.warning("could not fork to print steps: %s", exc)
+            out.close()
+            self._can_fork = False
+            self._waiting = steps + self._waiting
+            return
+        if pid == 0:  # pragma: no cover - the fork (its coverage is not collected)
+            _print_and_exit(steps, self.printers, out, parent)
+        self.forks += 1
+        self._fork = _Fork(pid, steps, out)
+
+    def _collect(self, block: bool) -> bool:
+        """Take the running fork's texts if it is done (``block``: wait for it); whether it is."""
+        fork = self._fork
+        assert fork is not None
+        pid, status = os.waitpid(fork.pid, 0 if block else os.WNOHANG)
+        if pid == 0:
+            return False
+        self._fork = None
+        printed: PrintedSteps | None = None
+        with fork.out:
+            if os.waitstatus_to_exitcode(status) == 0:
+                fork.out.seek(0)
+                with contextlib.suppress(Exception):
+                    printed = pickle.loads(fork.out.read())
+        if printed is None:  # (the fork failed: its steps are printed here, at the end)
+            log.warning("a fork printing steps failed (status %s)", status)
+            self._waiting = fork.steps + self._waiting
+            return True
+        texts = adopt(self.printers, fork.steps, printed)
+        for step in fork.steps:
+            self._done(step, texts[step.id])
+        return True
+
+
+def _print_and_exit(steps: list[Step], printers: Printers, out: IO[bytes], parent: int) -> None:  # pragma: no cover - runs in the fork
+    """In the fork: print ``steps``, write the result to ``out`` and exit (0 when written),
+    never returning into the worker's code."""
+    code = 1
+    try:
+        _die_with_parent()
+        if os.getppid() != parent:  # (it died before that)
+            return
+        out.write(pickle.dumps(print_steps(steps, printers), protocol=pickle.HIGHEST_PROTOCOL))
+        out.flush()
+        code = 0
+    except BaseException:  # noqa: BLE001 - the worker prints the steps itself
+        pass
+    finally:
+        os._exit(code)
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the fork
+    """Ask Linux to kill this fork when the worker dies (a worker past its time limit is
+    killed, and its fork must not print on); elsewhere the fork ends when it has printed."""
+    with contextlib.suppress(Exception):
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG

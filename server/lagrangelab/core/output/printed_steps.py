@@ -1,0 +1,75 @@
+"""Steps printed by another process, and taken back by the one that serialises the derivation.
+
+A derivation's completed steps can be printed while its later steps are still being derived, by
+a fork of the deriving process (:mod:`lagrangelab.app.print_ahead`). What comes back is, for
+each step, its compact JSON text (exactly what :func:`.serialize.derivation_text` writes for it)
+and the texts of what the steps hold (:func:`held_values`: every equation's right-hand side and,
+of a matrix, its entries), so that the rest of the answer, which shows the same objects again
+(``mass_matrix`` is the mass-matrix step's matrix, ``christoffel`` the Christoffel step's
+symbols, ...), takes their LaTeX and sympy text instead of printing them again
+(:meth:`.forms.Printers.adopt`). The fork holds the very objects the deriving process holds, so
+the two agree on each value's position in :func:`held_values`; the texts are the ones the same
+printers write, character for character. No process is started here.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+import sympy as sp
+
+from lagrangelab.core.output.forms import Printers, step_json
+from lagrangelab.core.symbolic.records import Step
+
+__all__ = ["PrintedSteps", "adopt", "held_values", "print_steps", "step_text"]
+
+
+@dataclass
+class PrintedSteps:
+    """What printing ``steps`` elsewhere gives back: each step's JSON text by its id, and the
+    LaTeX and sympy text of each of :func:`held_values` of those steps (None: not printed, a
+    matrix's sympy text, which the answer never shows as one)."""
+
+    texts: dict[str, bytes]
+    latex: list[str | None]
+    sympy: list[str | None]
+
+
+def held_values(steps: Iterable[Step]) -> list[Any]:
+    """The expressions ``steps`` show, in order: each equation's right-hand side (a sympy
+    expression or matrix) and, after a matrix, its entries."""
+    out: list[Any] = []
+    for step in steps:
+        for eq in step.equations:
+            value = eq.rhs
+            if isinstance(value, sp.MatrixBase):
+                out.append(value)
+                out.extend(value.flat())
+            elif isinstance(value, sp.Basic):
+                out.append(value)
+    return out
+
+
+def step_text(step: Step, printers: Printers) -> bytes:
+    """One step's JSON as :func:`.serialize.derivation_text` writes it inside the answer."""
+    return json.dumps(step_json(step, printers), separators=(",", ":"), allow_nan=False).encode()
+
+
+def print_steps(steps: list[Step], printers: Printers) -> PrintedSteps:
+    """Print ``steps`` with ``printers`` (their memos shared), then the texts of what they hold
+    (found in those memos: little is printed again)."""
+    texts = {s.id: step_text(s, printers) for s in steps}
+    values = held_values(steps)
+    latex: list[str | None] = [printers.latex(v) for v in values]
+    sympy: list[str | None] = [None if isinstance(v, sp.MatrixBase) else printers.sympy(v) for v in values]
+    return PrintedSteps(texts, latex, sympy)
+
+
+def adopt(printers: Printers, steps: list[Step], printed: PrintedSteps) -> dict[str, bytes]:
+    """Give ``printers`` the texts ``printed`` has of ``steps``' values (``steps``: the objects of
+    this process that were printed elsewhere); the steps' JSON texts, by id."""
+    printers.adopt(held_values(steps), printed.latex, printed.sympy)
+    return printed.texts

@@ -1,0 +1,90 @@
+"""A derivation's steps printed in forks of the deriving worker give the same answer, byte for byte.
+
+``derive_job`` (what a worker runs for a cold ``POST /api/derive``) prints the completed steps
+in a fork while it derives the next ones (:mod:`lagrangelab.app.print_ahead`) and takes their
+texts back. Here a fork is made after every step (no CPU threshold), and the answer is compared
+with the derivation printed in one go in this process (``derivation_text``), the steps'
+``seconds`` blanked: they are timings. A fork that fails leaves its steps to the worker; a step
+made again (a ring's derivation retried on trees) is not taken from a fork that printed another.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import re
+
+import pytest
+
+from lagrangelab.app import print_ahead
+from lagrangelab.app.print_ahead import PrintAhead
+from lagrangelab.app.workers import derive_job
+from lagrangelab.core.model.builtin import builtin_data, planar_arm
+from lagrangelab.core.model.model import load_model
+from lagrangelab.core.output.forms import Printers
+from lagrangelab.core.output.serialize import derivation_text
+from lagrangelab.core.symbolic.derivation import derive_equations
+from lagrangelab.core.symbolic.records import Equation, Step
+
+pytestmark = pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="no os.fork here")
+
+
+class _Worker:
+    """What derive_job needs of a WorkerContext: nothing is kept or sent."""
+
+    def keep(self, key: str, display: object) -> None:
+        self.display = display
+
+    def __call__(self, kind: str, data: object) -> None:
+        pass
+
+
+def _timeless(text: bytes) -> bytes:
+    return re.sub(rb'"seconds":[-0-9.e]+', b'"seconds":0', text)
+
+
+def _answer(data: dict, monkeypatch: pytest.MonkeyPatch) -> tuple[bytes, bytes, int]:
+    forks = []
+    made = PrintAhead.__init__
+
+    def counted(self: PrintAhead, *args: object, **kwargs: object) -> None:
+        made(self, *args, **kwargs)
+        forks.append(self)
+
+    monkeypatch.setattr(print_ahead, "MIN_STEP_SECONDS", 0.0)
+    monkeypatch.setattr(PrintAhead, "__init__", counted)
+    text, _, _ = derive_job(_Worker(), "key", pickle.dumps(load_model(data)), ())
+    reference = derivation_text(derive_equations(load_model(data)))
+    return text, reference, sum(a.forks for a in forks)
+
+
+@pytest.mark.parametrize("name", ["planar_3", "cart_pole", "elbow_arm", "mobile_robot"])
+def test_an_answer_printed_in_forks_is_the_answer_printed_here(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    data = planar_arm(3) if name == "planar_3" else builtin_data(name)
+    text, reference, forks = _answer(data, monkeypatch)
+    assert forks >= 2
+    assert _timeless(text) == _timeless(reference)
+    assert json.loads(text)["model"] == json.loads(reference)["model"]
+
+
+def test_a_fork_that_fails_leaves_its_steps_to_the_worker(monkeypatch: pytest.MonkeyPatch) -> None:
+    def broken(*_: object) -> None:
+        raise RuntimeError("the fork could not print")
+
+    monkeypatch.setattr(print_ahead, "print_steps", broken)
+    text, reference, forks = _answer(planar_arm(2), monkeypatch)
+    assert forks >= 2
+    assert _timeless(text) == _timeless(reference)
+
+
+def test_a_step_made_again_is_not_taken_from_the_fork() -> None:
+    import sympy as sp
+
+    x = sp.Symbol("x")
+    first = Step("kinematics", "Kinematics", "", [Equation.named("r", sp.sin(x))])
+    again = Step("kinematics", "Kinematics", "", [Equation.named("r", sp.cos(x))])
+    ahead = PrintAhead(Printers({}), min_step_seconds=0.0)
+    ahead.add(first)
+    assert ahead.forks == 1
+    assert ahead.finish([again]) == {}
+    assert set(ahead.finish([first])) == {"kinematics"}
