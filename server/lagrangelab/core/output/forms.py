@@ -300,6 +300,8 @@ class Printers:
         #: printers' derivation holds, by ``id``, with the objects kept alive beside them
         self._adopted_latex: dict[int, str] = {}
         self._adopted_sympy: dict[int, str] = {}
+        self._adopted_sizes: dict[int, dict[str, Any]] = {}
+        self._adopted_plain: set[int] = set()  # (shown as they are: nothing rounded)
         self._adopted: list[Any] = []
 
     def outline(self) -> Printers:
@@ -335,13 +337,26 @@ class Printers:
         hit = self._adopted_sympy.get(id(value))
         return hit if hit is not None else self._str.doprint(value)
 
-    def adopt(self, values: list[Any], latex: list[str | None], sympy: list[str | None]) -> None:
-        """Take ``latex[i]`` and ``sympy[i]`` as the texts of ``values[i]`` (None: not given),
-        printed by printers like these of the same objects elsewhere (a fork of this process);
-        keyed by identity, the objects kept alive here so that no other takes their ``id``."""
+    def adopt(self, values: list[Any], latex: list[str | None], sympy: list[str | None],
+              sizes: list[dict[str, Any] | None]) -> None:
+        """Take ``latex[i]``, ``sympy[i]`` and ``sizes[i]`` (what :func:`expr_json` says of its
+        size) as those of ``values[i]`` (None: not given), made by printers like these of the
+        same objects elsewhere (a fork of this process); keyed by identity, the objects kept
+        alive here so that no other takes their ``id``."""
         self._adopted.extend(values)
-        self._adopted_latex.update((id(v), t) for v, t in zip(values, latex, strict=True) if t is not None)
-        self._adopted_sympy.update((id(v), t) for v, t in zip(values, sympy, strict=True) if t is not None)
+        for v, la, sy, size in zip(values, latex, sympy, sizes, strict=True):
+            if la is not None:
+                self._adopted_latex[id(v)] = la
+            if sy is not None:
+                self._adopted_sympy[id(v)] = sy
+            if size is not None:
+                self._adopted_sizes[id(v)] = size
+                if not size["rounded"]:
+                    self._adopted_plain.add(id(v))
+
+    def size_json(self, expr: Any) -> dict[str, Any] | None:
+        """What :func:`expr_json` says of the size of ``expr`` (a scalar), or None."""
+        return _size_json(self, expr, self.latex(expr), self.sympy(expr)) if isinstance(expr, sp.Basic) else None
 
     def scan(self, expr: sp.Basic) -> _Scan:
         hit = self._scans.get(expr)
@@ -359,7 +374,7 @@ class Printers:
             if not any(r for _, r in entries):
                 return value, False
             return value.__class__(value.rows, value.cols, [e for e, _ in entries]), True
-        if not isinstance(value, sp.Basic) or (value.is_Atom and not value.is_Rational):
+        if not isinstance(value, sp.Basic) or (value.is_Atom and not value.is_Rational) or id(value) in self._adopted_plain:
             return value, False
         hit = self._shown.get(value)
         if hit is None:
@@ -443,6 +458,9 @@ def _names_text(names: list[str], most: int = 6) -> str:
 def _size_json(pr: Printers, expr: Any, latex: str, sympy: str) -> dict[str, Any]:
     """``size``, ``big``, ``rounded`` and (past :data:`SUMMARY_LATEX_CHARS`) ``summary`` of one
     scalar expression."""
+    adopted = pr._adopted_sizes.get(id(expr))
+    if adopted is not None:
+        return dict(adopted)
     out: dict[str, Any] = {
         "size": {"terms": len(sp.Add.make_args(expr)), "latex_chars": len(latex), "sympy_chars": len(sympy)},
         "big": len(latex) > BIG_LATEX_CHARS,

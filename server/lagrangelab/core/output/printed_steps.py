@@ -30,12 +30,14 @@ __all__ = ["PrintedSteps", "adopt", "held_values", "print_steps", "step_text"]
 @dataclass
 class PrintedSteps:
     """What printing ``steps`` elsewhere gives back: each step's JSON text by its id, and the
-    LaTeX and sympy text of each of :func:`held_values` of those steps (None: not printed, a
-    matrix's sympy text, which the answer never shows as one)."""
+    LaTeX and sympy text of each of :func:`held_values` of those steps and what
+    :func:`.forms.expr_json` says of its size (None: not made, a matrix's sympy text, which
+    the answer never shows as one, and its size, which depends on how it is shown)."""
 
     texts: dict[str, bytes]
     latex: list[str | None]
     sympy: list[str | None]
+    sizes: list[dict[str, Any] | None]
 
 
 def held_values(steps: Iterable[Step]) -> list[Any]:
@@ -65,11 +67,11 @@ def print_steps(steps: list[Step], printers: Printers) -> PrintedSteps:
     values = held_values(steps)
     latex: list[str | None] = [printers.latex(v) for v in values]
     sympy: list[str | None] = [None if isinstance(v, sp.MatrixBase) else printers.sympy(v) for v in values]
-    return PrintedSteps(texts, latex, sympy)
+    return PrintedSteps(texts, latex, sympy, [printers.size_json(v) for v in values])
 
 
 def adopt(printers: Printers, steps: list[Step], printed: PrintedSteps) -> dict[str, bytes]:
     """Give ``printers`` the texts ``printed`` has of ``steps``' values (``steps``: the objects of
     this process that were printed elsewhere); the steps' JSON texts, by id."""
-    printers.adopt(held_values(steps), printed.latex, printed.sympy)
+    printers.adopt(held_values(steps), printed.latex, printed.sympy, printed.sizes)
     return printed.texts
