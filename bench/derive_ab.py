@@ -6,7 +6,8 @@ cache cleared), then one cold POST on a new server of each checkout (``bench/der
 ``_Server``, run from that checkout with its own ``PYTHONPATH``, so its workers run its code), the
 order of the two swapped every round. Printed per model: medians of the wall-clock seconds, the
 ratio to the in-process derivation, and the request's CPU seconds from ``/proc`` (the server
-process, all its threads, and the worker processes; 10 ms ticks). The connection is opened
+process, all its threads, and the worker processes; 10 ms ticks; apart, the CPU of the forks a
+worker printed steps in, ``app/print_ahead.py``, counted once the worker has waited for them). The connection is opened
 (``GET /api/health``) before the timed request.
 
     .venv/bin/python bench/derive_ab.py BEFORE_TREE AFTER_TREE [--rounds 3] [--cases planar_2,planar_5,six_axis_arm]
@@ -31,9 +32,12 @@ TICK = os.sysconf("SC_CLK_TCK")
 DEFAULT_CASES = "planar_2,planar_3,planar_4,planar_5,double_pendulum,pan_tilt,elbow_arm"
 
 
-def _cpu_s(pid: int | str = "self") -> float:
+def _cpu_s(pid: int | str = "self", children: bool = False) -> float:
+    """CPU seconds of ``pid`` (``children``: of its children it has waited for, the forks a
+    worker prints steps in)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / TICK
+    at = 13 if children else 11
+    return (int(fields[at]) + int(fields[at + 1])) / TICK
 
 
 def _one(tree: str, case: str, what: str) -> None:
@@ -52,11 +56,14 @@ def _one(tree: str, case: str, what: str) -> None:
         client.get("/api/health").raise_for_status()
         pids = server.server.config.app.state.worker_pool.pids
         c0, w0, t0 = _cpu_s(), sum(_cpu_s(p) for p in pids), time.perf_counter()
+        f0 = sum(_cpu_s(p, children=True) for p in pids)
         r = client.post("/api/derive", json={"model": derive_http._model(case)})
         wall = time.perf_counter() - t0
         c1, w1 = _cpu_s(), sum(_cpu_s(p) for p in pids)
+        f1 = sum(_cpu_s(p, children=True) for p in pids)
         r.raise_for_status()
-    print(json.dumps({"post_s": wall, "server_cpu_s": c1 - c0, "worker_cpu_s": w1 - w0, "bytes": len(r.content)}))
+    print(json.dumps({"post_s": wall, "server_cpu_s": c1 - c0, "worker_cpu_s": w1 - w0, "fork_cpu_s": f1 - f0,
+                      "bytes": len(r.content)}))
 
 
 def _run(tree: str, case: str, what: str) -> dict[str, Any]:
@@ -90,7 +97,7 @@ def main() -> None:
                 runs.setdefault((case, side), []).append(_run(tree, case, "post"))
         print(f"round {r + 1} done, load average {os.getloadavg()[0]:.1f}", flush=True)
     print(f"{'model':<16} {'derive s':>8} {'+json s':>8} {'POST s before/after':>20} {'POST/d before/after':>20} "
-          f"{'CPU s (server+workers) before/after':>36}")
+          f"{'CPU s (server+workers) before/after':>36} {'forks CPU s after':>17}")
     for case in cases:
         d = statistics.median(x["derive_s"] for x in runs[(case, "derive")])
         j = statistics.median(x["json_s"] for x in runs[(case, "derive")])
@@ -99,7 +106,8 @@ def main() -> None:
                    statistics.median(x["worker_cpu_s"] for x in runs[(case, s)])) for s in ("before", "after")}
         print(f"{case:<16} {d:8.3f} {j:8.3f} {post['before']:9.3f} / {post['after']:<8.3f} "
               f"{post['before'] / d:9.2f} / {post['after'] / d:<8.2f} "
-              f"{cpu['before'][0]:.2f} + {cpu['before'][1]:.2f} / {cpu['after'][0]:.2f} + {cpu['after'][1]:.2f}")
+              f"{cpu['before'][0]:.2f} + {cpu['before'][1]:.2f} / {cpu['after'][0]:.2f} + {cpu['after'][1]:.2f} "
+              f"{statistics.median(x.get('fork_cpu_s', 0.0) for x in runs[(case, 'after')]):17.2f}")
     print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
 

@@ -3,9 +3,16 @@
 For planar n-link arms (``planar_arm(n)``, n = 2..6, as ``bench/derive.py`` builds them) and the
 built-in URDF robots (``double_pendulum``, ``pan_tilt``, ``elbow_arm``, ``six_axis_arm``), in one run:
 
-* in process: ``derive_equations`` alone (a fresh ``spawn`` process, a warm-up on a one-joint
-  arm, sympy's cache cleared: ``bench/derive.py``'s protocol), and, in the same process after
-  it, what it costs to make the answer (``derivation_json`` and the JSON text);
+* in process (a fresh ``spawn`` process, a warm-up on a one-joint arm, sympy's cache cleared:
+  ``bench/derive.py``'s protocol): ``load s``, the model read and validated (``load_model``, as
+  the server's ``ModelService.load`` does once per posted model); ``derive s``,
+  ``derive_equations`` alone, the figure every ratio ``/d`` divides by (the issue's target is
+  against the derivation alone); then, in the same process, ``+outline s`` (a fresh
+  ``Display``'s outline) and ``+json s``, the full answer printed with its own printers
+  (``derivation_json`` and its compact JSON text: what a worker prints after the derivation,
+  or, with print-ahead, beside it). ``POST/work`` is the cold POST over ``load + derive +
+  json``, the same work in one process on one core: what HTTP, the worker pool, pickling and
+  gzip add (below 1 only where printing overlaps the derivation on a second core);
 * cold ``POST /api/derive`` on a new server each time (uvicorn on 127.0.0.1, the app's default
   worker pool, nothing derived before; the client accepts gzip): seconds, the answer's size raw
   and as sent (gzipped), and the ratio to the in-process derivation;
@@ -65,7 +72,9 @@ def _in_process(case: str, out: Any) -> None:
     derive_equations(load_model(planar_arm(1)))
     clear_cache()
     spec = _model(case)
+    t0 = time.perf_counter()
     model = load_model(builtin_data(spec) if isinstance(spec, str) else spec)
+    load_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     d = derive_equations(model)
     derive_s = time.perf_counter() - t0
@@ -75,7 +84,7 @@ def _in_process(case: str, out: Any) -> None:
     t0 = time.perf_counter()
     text = json.dumps(derivation_json(d), separators=(",", ":"), allow_nan=False).encode()
     json_s = time.perf_counter() - t0
-    out.put({"derive_s": derive_s, "json_s": json_s, "bytes": len(text), "outline_s": outline_s,
+    out.put({"derive_s": derive_s, "json_s": json_s, "load_s": load_s, "bytes": len(text), "outline_s": outline_s,
              "outline_bytes": len(outline), "sympy": sp.__version__})
 
 
@@ -208,7 +217,8 @@ def main() -> None:
     print(f"commit {commit or '?'}, {mp.cpu_count()} cores, load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
     cases = [f"planar_{n}" for n in range(2, args.max_n + 1)] + URDF_ROBOTS
     cases = [c for c in cases if args.only in c]
-    print(f"{'model':<16} {'derive s':>8} {'+json s':>8} {'POST s':>8} {'POST/d':>7} {'raw kB':>8} {'sent kB':>8} "
+    print(f"{'model':<16} {'load s':>7} {'derive s':>8} {'+json s':>8} {'POST s':>8} {'POST/d':>7} {'POST/work':>9} "
+          f"{'raw kB':>8} {'sent kB':>8} "
           f"{'cached ms':>9} {'1st step s':>10} {'last s':>7} {'last/d':>7} {'done s':>7} {'wb 1st s':>8} {'wb last s':>9} "
           f"{'wb/d':>6} {'wb drawn s':>10} {'+outline s':>10} {'outline POST s':>14} {'outl/d':>6} {'outline kB':>10}")
     ratios = []
@@ -230,7 +240,9 @@ def main() -> None:
             ratios.append((case, p / d, last / d, _median(bench, "wb_last_s") / d if bench else None, o / d))
             streamed = (f"{_median(stream, 'first_s'):10.2f} {last:7.2f} {last / d:7.2f} {_median(stream, 'done_s'):7.2f}"
                         if stream else f"{'-':>10} {'-':>7} {'-':>7} {'-':>7}")
-            print(f"{case:<16} {d:8.2f} {_median(local, 'json_s'):8.2f} {p:8.2f} {p / d:7.2f} "
+            work = _median(local, "load_s") + d + _median(local, "json_s")
+            print(f"{case:<16} {_median(local, 'load_s'):7.3f} {d:8.2f} {_median(local, 'json_s'):8.2f} {p:8.2f} {p / d:7.2f} "
+                  f"{p / work:9.2f} "
                   f"{_median(post, 'raw') / 1000:8.0f} {_median(post, 'sent') / 1000:8.0f} "
                   f"{_median(post, 'cached_s') * 1000:9.1f} {streamed} {wb} "
                   f"{_median(local, 'outline_s'):10.2f} {o:14.2f} {o / d:6.2f} {_median(outline, 'raw') / 1000:10.0f}", flush=True)

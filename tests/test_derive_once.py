@@ -96,7 +96,7 @@ class _HeldPool:
             def send(message: tuple) -> None:
                 _, kind, data = message
                 on_message(kind, data)
-                if kind == "step_json" and not pool.release.is_set():
+                if kind in ("step_json", "step_text") and not pool.release.is_set():  # (a step's JSON, or its text)
                     released = pool.release.wait(HANG_GUARD_S)
                     pool.order.append("first step read" if released else "never read")
 

@@ -22,6 +22,7 @@ from lagrangelab.app.workers import derive_job
 from lagrangelab.core.model.builtin import builtin_data, planar_arm
 from lagrangelab.core.model.model import load_model
 from lagrangelab.core.output.forms import Printers
+from lagrangelab.core.output.printed_steps import step_text
 from lagrangelab.core.output.serialize import derivation_text
 from lagrangelab.core.symbolic.derivation import derive_equations
 from lagrangelab.core.symbolic.records import Equation, Step
@@ -30,13 +31,16 @@ pytestmark = pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="n
 
 
 class _Worker:
-    """What derive_job needs of a WorkerContext: nothing is kept or sent."""
+    """What derive_job needs of a WorkerContext: the messages it sends are kept."""
+
+    def __init__(self) -> None:
+        self.sent: list[tuple[str, object]] = []
 
     def keep(self, key: str, display: object) -> None:
         self.display = display
 
     def __call__(self, kind: str, data: object) -> None:
-        pass
+        self.sent.append((kind, data))
 
 
 def _timeless(text: bytes) -> bytes:
@@ -88,3 +92,34 @@ def test_a_step_made_again_is_not_taken_from_the_fork() -> None:
     assert ahead.forks == 1
     assert ahead.finish([again]) == {}
     assert set(ahead.finish([first])) == {"kinematics"}
+
+
+
+def test_a_streamed_derivation_sends_each_step_printed_ahead_in_order(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``?stream=true``: each step's event carries the text a fork printed, in the derivation's
+    order, the first one printed at once (before any fork); the answer is the same."""
+    made: list[PrintAhead] = []
+    init = PrintAhead.__init__
+
+    def counted(self: PrintAhead, *args: object, **kwargs: object) -> None:
+        init(self, *args, **kwargs)
+        made.append(self)
+
+    class Recorder(_Worker):
+        forks_at_first = -1
+
+        def __call__(self, kind: str, data: object) -> None:
+            if not self.sent:
+                self.forks_at_first = made[0].forks
+            super().__call__(kind, data)
+
+    monkeypatch.setattr(print_ahead, "MIN_STEP_SECONDS", 0.0)
+    monkeypatch.setattr(PrintAhead, "__init__", counted)
+    worker = Recorder()
+    text, _, _ = derive_job(worker, "key", pickle.dumps(load_model(planar_arm(3))), ("step_json",))
+    d = derive_equations(load_model(planar_arm(3)))
+    printers = Printers.for_model(d.model)
+    assert [kind for kind, _ in worker.sent] == ["step_text"] * len(d.steps)
+    assert [_timeless(t) for _, t in worker.sent] == [_timeless(step_text(s, printers)) for s in d.steps]  # type: ignore[arg-type]
+    assert worker.forks_at_first == 0 and made[0].forks >= 2
+    assert _timeless(text) == _timeless(derivation_text(d))

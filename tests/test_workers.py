@@ -119,8 +119,9 @@ def test_progress_messages_arrive_before_the_result(pool):
     got: list[tuple[str, object]] = []
     model = load_model(builtin_data("pendulum"), DEFAULT_MODEL_LIMITS)  # the server validates it, once
     text, blob, work = pool.run(derive_job, (model_key(model.data), pickle.dumps(model), ("step_json",)),
-                                on_message=lambda kind, data: got.append((kind, data)))
+                                on_message=lambda kind, data: got.append((kind, json.loads(data) if kind == "step_text" else data)))
     d, js = pickle.loads(blob), json.loads(text)
+    assert {kind for kind, _ in got} == {"step_text"}  # (each step's JSON text, as printed)
     assert work == {"serialized": 1, "pickled": 1}
     assert [s["id"] for s in js["steps"]] == [data["id"] for _, data in got]  # streamed as sent
     assert [data["id"] for _, data in got] == [s.id for s in d.steps]

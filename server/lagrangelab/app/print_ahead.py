@@ -25,6 +25,7 @@ import os
 import pickle
 import tempfile
 import time
+from collections.abc import Callable
 from typing import IO
 
 from lagrangelab.core.output.forms import Printers
@@ -51,11 +52,17 @@ class PrintAhead:
     """Feed it each completed step (:meth:`add`); :meth:`finish` gives the steps' JSON texts by
     id once the derivation is done, ``printers`` having adopted the texts of what they hold."""
 
-    def __init__(self, printers: Printers, min_step_seconds: float | None = None) -> None:
+    def __init__(self, printers: Printers, min_step_seconds: float | None = None,
+                 on_printed: Callable[[bytes], None] | None = None) -> None:
         self.printers = printers
         self.min_step_seconds = MIN_STEP_SECONDS if min_step_seconds is None else min_step_seconds
+        #: called with each step's JSON text as soon as it and every step before it are printed
+        #: (a stream's events); the first step is printed here at once, not held for a fork
+        self.on_printed = on_printed
         self.printed: dict[str, bytes] = {}
         self._steps: dict[str, Step] = {}  # (the step each text is of)
+        self._order: list[Step] = []  # (every step added, in order)
+        self._sent = 0  # (how many of them went to on_printed)
         self.forks = 0  #: how many forks were made (the tests count them)
         self._waiting: list[Step] = []
         self._fork: _Fork | None = None
@@ -64,6 +71,11 @@ class PrintAhead:
 
     def add(self, step: Step) -> None:
         """A step has been derived: print it (with those waiting) in a fork when it pays."""
+        self._order.append(step)
+        if self.on_printed is not None and len(self._order) == 1:
+            self._done(step, step_text(step, self.printers))
+            self._send()
+            return
         self._waiting.append(step)
         if self._fork is not None and not self._collect(block=False):
             return
@@ -77,16 +89,29 @@ class PrintAhead:
         (while the last fork runs), take the fork's, and give the JSON text of each of ``steps``
         printed, by id (a step the derivation made again, on trees after a ring failed, is not
         the one printed: it is left out)."""
-        for step in self._waiting:
-            self._done(step, step_text(step, self.printers))
+        here = [(step, step_text(step, self.printers)) for step in self._waiting]
         self._waiting = []
         if self._fork is not None:
             self._collect(block=True)
+            for step in self._waiting:  # (a fork that failed: its steps come before those above)
+                self._done(step, step_text(step, self.printers))
+            self._waiting = []
+        for step, text in here:
+            self._done(step, text)
+        self._send()
         return {s.id: self.printed[s.id] for s in steps if self._steps.get(s.id) is s}
 
     def _done(self, step: Step, text: bytes) -> None:
         self.printed[step.id] = text
         self._steps[step.id] = step
+
+    def _send(self) -> None:
+        """Give on_printed the steps printed since, in order, up to the first not printed yet."""
+        if self.on_printed is None:
+            return
+        while self._sent < len(self._order) and self._steps.get(self._order[self._sent].id) is self._order[self._sent]:
+            self.on_printed(self.printed[self._order[self._sent].id])
+            self._sent += 1
 
     # ---- the fork ---------------------------------------------------------------------------
     def _start(self, steps: list[Step]) -> None:
@@ -126,6 +151,7 @@ class PrintAhead:
         texts = adopt(self.printers, fork.steps, printed)
         for step in fork.steps:
             self._done(step, texts[step.id])
+        self._send()
         return True
 
 

@@ -295,6 +295,8 @@ class ModelService:
                 on_step(data)
             elif kind == "step_json" and on_step_json is not None:
                 on_step_json(data)
+            elif kind == "step_text" and on_step_json is not None:  # (a step printed ahead, as its text)
+                on_step_json(json.loads(data))
 
         timeout_s = self.builtin_timeout_s if limits is None else None  # limits None: a built-in
         validated = pickle.dumps(model, protocol=pickle.HIGHEST_PROTOCOL)
