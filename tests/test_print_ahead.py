@@ -123,3 +123,30 @@ def test_a_streamed_derivation_sends_each_step_printed_ahead_in_order(monkeypatc
     assert [_timeless(t) for _, t in worker.sent] == [_timeless(step_text(s, printers)) for s in d.steps]  # type: ignore[arg-type]
     assert worker.forks_at_first == 0 and made[0].forks >= 2
     assert _timeless(text) == _timeless(derivation_text(d))
+
+
+def _deferred_paths(node: object) -> list[str]:
+    if isinstance(node, dict):
+        own = [node["deferred"]] if isinstance(node.get("deferred"), str) else []
+        return own + [p for v in node.values() for p in _deferred_paths(v)]
+    if isinstance(node, list):
+        return [p for v in node for p in _deferred_paths(v)]
+    return []
+
+
+def test_an_outline_printed_in_forks_is_the_outline_printed_here(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``"detail": "outline"``: the same outline, and a part of a step a fork printed is the same
+    part (its maker made again where the derivation is, when it is asked for)."""
+    from lagrangelab.core.output.outline import Display
+
+    monkeypatch.setattr(print_ahead, "MIN_STEP_SECONDS", 0.0)
+    worker = _Worker()
+    text, _, _ = derive_job(worker, "key", pickle.dumps(load_model(planar_arm(4))), (), "outline")
+    reference = Display.of(derive_equations(load_model(planar_arm(4))))
+    assert _timeless(text) == _timeless(reference.text("outline"))
+    outline = json.loads(text)
+    in_steps = [p for s in outline["steps"] for p in _deferred_paths(s)]
+    elsewhere = [p for k, v in outline.items() if k != "steps" for p in _deferred_paths(v)]
+    assert in_steps and elsewhere
+    for path in (in_steps[0], in_steps[-1], elsewhere[0]):
+        assert worker.display.part(path) == reference.part(path)  # type: ignore[attr-defined]

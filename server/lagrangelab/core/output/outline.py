@@ -17,7 +17,6 @@ many displays calls :meth:`Display.forget_memos` on the older ones. :attr:`Displ
 
 from __future__ import annotations
 
-import json
 import threading
 from collections import Counter
 from collections.abc import Callable
@@ -25,7 +24,7 @@ from typing import Any
 
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.output.forms import Pending, Printers, step_json
-from lagrangelab.core.output.serialize import derivation_json, derivation_text
+from lagrangelab.core.output.serialize import answer_text, derivation_json, derivation_text
 from lagrangelab.core.symbolic.records import Derivation, Step
 
 __all__ = ["DETAILS", "Display", "place"]
@@ -67,8 +66,9 @@ class Display:
         self._made: dict[str, Any] = {}
         self._lock = threading.RLock()
         self.work: Counter[str] = Counter()
-        #: steps printed elsewhere (:mod:`.printed_steps`): their JSON texts in the full answer
-        self.printed: dict[str, bytes] = {}
+        #: steps printed elsewhere (:mod:`.printed_steps`): their JSON texts by id, in the
+        #: answer with each detail (``full``, ``outline``)
+        self.printed: dict[str, dict[str, bytes]] = {}
 
     def forget_memos(self) -> None:
         """Let go of the printers' memos (and the makers of the parts, which hold them); the
@@ -77,6 +77,11 @@ class Display:
             self.printers = Printers(self.printers.names, self.printers.roles)
             self._outline_printers = self.printers.outline()
             self._parts, self._outline = {}, None
+
+    def printers_for(self, detail: str) -> Printers:
+        """The printers of the answer with ``detail`` (``outline``: in outline mode, sharing
+        the full printers' memos)."""
+        return self.printers if detail == "full" else self._outline_printers
 
     @classmethod
     def of(cls, d: Derivation) -> Display:
@@ -96,16 +101,17 @@ class Display:
             d = self._done()
             if detail == "full":
                 self.work["serialized"] += 1
-                return derivation_text(d, self.printers, self.printed)
+                return derivation_text(d, self.printers, self.printed.get("full"))
             if self._outline is None:
-                out = derivation_json(d, self._outline_printers)
+                out = derivation_json(d, self._outline_printers, self.printed.get("outline"))
                 for key, value in out.items():
                     if key == "steps":
                         for s in value:
-                            place(s, f"steps/{s['id']}", self._parts)
+                            if not isinstance(s, bytes):  # (a step printed elsewhere: its parts are found when asked for)
+                                place(s, f"steps/{s['id']}", self._parts)
                     else:
                         out[key] = place(value, key, self._parts)
-                self._outline = json.dumps(out, separators=(",", ":"), allow_nan=False).encode()
+                self._outline = answer_text(out)
                 self.work["outlined"] += 1
             return self._outline
 
@@ -117,11 +123,19 @@ class Display:
             if hit is None:
                 self.text("outline")  # (its paths are known once it is made)
                 make = self._parts.get(path)
+                if make is None and self._printed_step(path) is not None:  # its parts' makers, made here now
+                    self.step(self._printed_step(path), "outline")  # type: ignore[arg-type]
+                    make = self._parts.get(path)
                 if make is None:
                     make = self._step_maker(path)
                 hit = self._made[path] = make()
                 self.work["parts"] += 1
             return hit
+
+    def _printed_step(self, path: str) -> Step | None:
+        """The step a part's ``path`` is in when the outline has that step's text from elsewhere."""
+        printed = self.printed.get("outline", {})
+        return next((s for s in self._done().steps if s.id in printed and path.startswith(f"steps/{s.id}/")), None)
 
     def _step_maker(self, path: str) -> Callable[[], Any]:
         step = next((s for s in self._done().steps if f"steps/{s.id}" == path), None)

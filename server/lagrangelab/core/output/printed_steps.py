@@ -22,6 +22,7 @@ from typing import Any
 import sympy as sp
 
 from lagrangelab.core.output.forms import Printers, step_json
+from lagrangelab.core.output.outline import place
 from lagrangelab.core.symbolic.records import Step
 
 __all__ = ["PrintedSteps", "adopt", "held_values", "print_steps", "step_text"]
@@ -56,8 +57,12 @@ def held_values(steps: Iterable[Step]) -> list[Any]:
 
 
 def step_text(step: Step, printers: Printers) -> bytes:
-    """One step's JSON as :func:`.serialize.derivation_text` writes it inside the answer."""
-    return json.dumps(step_json(step, printers), separators=(",", ":"), allow_nan=False).encode()
+    """One step's JSON as :func:`.serialize.derivation_text` writes it inside the answer (with
+    printers in outline mode, as the outline has it: each large part by its path)."""
+    out = step_json(step, printers)
+    if printers.defer_nodes is not None:
+        out = place(out, f"steps/{step.id}", {})
+    return json.dumps(out, separators=(",", ":"), allow_nan=False).encode()
 
 
 def print_steps(steps: list[Step], printers: Printers) -> PrintedSteps:
@@ -65,9 +70,19 @@ def print_steps(steps: list[Step], printers: Printers) -> PrintedSteps:
     (found in those memos: little is printed again)."""
     texts = {s.id: step_text(s, printers) for s in steps}
     values = held_values(steps)
-    latex: list[str | None] = [printers.latex(v) for v in values]
-    sympy: list[str | None] = [None if isinstance(v, sp.MatrixBase) else printers.sympy(v) for v in values]
-    return PrintedSteps(texts, latex, sympy, [printers.size_json(v) for v in values])
+    shown = [not _deferred(printers, v) for v in values]  # (an outline does not print its large parts)
+    latex: list[str | None] = [printers.latex(v) if ok else None for v, ok in zip(values, shown, strict=True)]
+    sympy: list[str | None] = [printers.sympy(v) if ok and not isinstance(v, sp.MatrixBase) else None
+                               for v, ok in zip(values, shown, strict=True)]
+    sizes = [printers.size_json(v) if ok else None for v, ok in zip(values, shown, strict=True)]
+    return PrintedSteps(texts, latex, sympy, sizes)
+
+
+def _deferred(printers: Printers, value: Any) -> bool:
+    """Whether an outline leaves ``value`` (or, of a matrix, one of its entries) unprinted."""
+    if isinstance(value, sp.MatrixBase):
+        return any(printers.deferred(e) for e in value.flat())
+    return printers.deferred(value)
 
 
 def adopt(printers: Printers, steps: list[Step], printed: PrintedSteps) -> dict[str, bytes]:

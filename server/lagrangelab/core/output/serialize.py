@@ -24,7 +24,7 @@ from lagrangelab.core.output.forms import (
 from lagrangelab.core.output.sections import extension_sections
 from lagrangelab.core.symbolic.records import Derivation
 
-__all__ = ["Printers", "expr_json", "equation_json", "step_json", "derivation_json", "derivation_text",
+__all__ = ["Printers", "expr_json", "equation_json", "step_json", "derivation_json", "derivation_text", "answer_text",
            "BIG_LATEX_CHARS",
            "SUMMARY_LATEX_CHARS", "ROUNDED_DIGITS"]
 
@@ -107,8 +107,13 @@ def derivation_text(d: Derivation, printers: Printers | None = None,
                     printed: dict[str, bytes] | None = None) -> bytes:
     """:func:`derivation_json` as the compact UTF-8 JSON text ``POST /api/derive`` sends; the
     steps in ``printed`` (their JSON texts, by id) written in as they are."""
-    out = derivation_json(d, printers, printed)
-    if not printed:
+    return answer_text(derivation_json(d, printers, printed))
+
+
+def answer_text(out: dict[str, Any]) -> bytes:
+    """An answer (:func:`derivation_json`'s dict) as its compact JSON text, the steps that are
+    texts already (bytes: printed elsewhere) written in as they are."""
+    if not any(isinstance(s, bytes) for s in out["steps"]):
         return _dump(out)
     keys = list(out)
     at = keys.index("steps")  # (never first: "model" is)
