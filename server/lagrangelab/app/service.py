@@ -293,9 +293,7 @@ class ModelService:
         def forward(kind: str, data: Any) -> None:
             if kind == "step" and on_step is not None:
                 on_step(data)
-            elif kind == "step_json" and on_step_json is not None:
-                on_step_json(data)
-            elif kind == "step_text" and on_step_json is not None:  # (a step printed ahead, as its text)
+            elif kind == "step_text" and on_step_json is not None:  # (a step's JSON text, printed ahead)
                 on_step_json(json.loads(data))
 
         timeout_s = self.builtin_timeout_s if limits is None else None  # limits None: a built-in
