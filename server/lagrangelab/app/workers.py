@@ -194,25 +194,32 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
 
     ``stream`` names the progress messages wanted: ``"step"`` sends each completed
     :class:`~lagrangelab.core.symbolic.derivation.Step`, ``"step_json"`` its JSON form (for
-    server-sent events; in an outline, the step's outline).
+    server-sent events), as ``("step_text", <its JSON text>)`` (in an outline, the step's
+    outline) once printed: in a fork (:mod:`lagrangelab.app.print_ahead`) while the next
+    steps are derived.
     Everything a model's structure calls for (its speeds, a floating planar body's commentary)
     is part of the derivation itself, so nothing needs to travel with the job.
     """
+    from lagrangelab.app.print_ahead import PrintAhead
     from lagrangelab.core.output.outline import Display
     from lagrangelab.core.output.serialize import Printers
     from lagrangelab.core.symbolic.derivation import collector_paused, derive_equations
 
     loaded = pickle.loads(model)
     display = Display(Printers.for_model(loaded))  # what the streamed steps print, the JSON reuses
+    # the steps printed in a fork while the next ones are derived (streamed as their texts,
+    # "step_text", once printed)
+    texts = (lambda text: worker("step_text", text)) if "step_json" in stream else None
+    ahead = PrintAhead(display.printers_for(detail), on_printed=texts)
 
     def on_step(step: Any) -> None:
         if "step" in stream:
             worker("step", step)
-        if "step_json" in stream:
-            worker("step_json", display.step(step, detail))
+        ahead.add(step)
 
     with collector_paused():  # printing and pickling the derivation allocate as much as deriving it
-        display.derivation = d = derive_equations(loaded, on_step=on_step if stream else None)
+        display.derivation = d = derive_equations(loaded, on_step=on_step)
+        display.printed[detail] = ahead.finish(d.steps)
         worker.keep(key, display)
         text = display.text(detail)
         pickled = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)

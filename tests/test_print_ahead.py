@@ -1,0 +1,152 @@
+"""A derivation's steps printed in forks of the deriving worker give the same answer, byte for byte.
+
+``derive_job`` (what a worker runs for a cold ``POST /api/derive``) prints the completed steps
+in a fork while it derives the next ones (:mod:`lagrangelab.app.print_ahead`) and takes their
+texts back. Here a fork is made after every step (no CPU threshold), and the answer is compared
+with the derivation printed in one go in this process (``derivation_text``), the steps'
+``seconds`` blanked: they are timings. A fork that fails leaves its steps to the worker; a step
+made again (a ring's derivation retried on trees) is not taken from a fork that printed another.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import re
+
+import pytest
+
+from lagrangelab.app import print_ahead
+from lagrangelab.app.print_ahead import PrintAhead
+from lagrangelab.app.workers import derive_job
+from lagrangelab.core.model.builtin import builtin_data, planar_arm
+from lagrangelab.core.model.model import load_model
+from lagrangelab.core.output.forms import Printers
+from lagrangelab.core.output.printed_steps import step_text
+from lagrangelab.core.output.serialize import derivation_text
+from lagrangelab.core.symbolic.derivation import derive_equations
+from lagrangelab.core.symbolic.records import Equation, Step
+
+pytestmark = pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="no os.fork here")
+
+
+class _Worker:
+    """What derive_job needs of a WorkerContext: the messages it sends are kept."""
+
+    def __init__(self) -> None:
+        self.sent: list[tuple[str, object]] = []
+
+    def keep(self, key: str, display: object) -> None:
+        self.display = display
+
+    def __call__(self, kind: str, data: object) -> None:
+        self.sent.append((kind, data))
+
+
+def _timeless(text: bytes) -> bytes:
+    return re.sub(rb'"seconds":[-0-9.e]+', b'"seconds":0', text)
+
+
+def _answer(data: dict, monkeypatch: pytest.MonkeyPatch) -> tuple[bytes, bytes, int]:
+    forks = []
+    made = PrintAhead.__init__
+
+    def counted(self: PrintAhead, *args: object, **kwargs: object) -> None:
+        made(self, *args, **kwargs)
+        forks.append(self)
+
+    monkeypatch.setattr(print_ahead, "MIN_STEP_SECONDS", 0.0)
+    monkeypatch.setattr(PrintAhead, "__init__", counted)
+    text, _, _ = derive_job(_Worker(), "key", pickle.dumps(load_model(data)), ())
+    reference = derivation_text(derive_equations(load_model(data)))
+    return text, reference, sum(a.forks for a in forks)
+
+
+@pytest.mark.parametrize("name", ["planar_3", "cart_pole", "elbow_arm", "mobile_robot"])
+def test_an_answer_printed_in_forks_is_the_answer_printed_here(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    data = planar_arm(3) if name == "planar_3" else builtin_data(name)
+    text, reference, forks = _answer(data, monkeypatch)
+    assert forks >= 2
+    assert _timeless(text) == _timeless(reference)
+    assert json.loads(text)["model"] == json.loads(reference)["model"]
+
+
+def test_a_fork_that_fails_leaves_its_steps_to_the_worker(monkeypatch: pytest.MonkeyPatch) -> None:
+    def broken(*_: object) -> None:
+        raise RuntimeError("the fork could not print")
+
+    monkeypatch.setattr(print_ahead, "print_steps", broken)
+    text, reference, forks = _answer(planar_arm(2), monkeypatch)
+    assert forks >= 2
+    assert _timeless(text) == _timeless(reference)
+
+
+def test_a_step_made_again_is_not_taken_from_the_fork() -> None:
+    import sympy as sp
+
+    x = sp.Symbol("x")
+    first = Step("kinematics", "Kinematics", "", [Equation.named("r", sp.sin(x))])
+    again = Step("kinematics", "Kinematics", "", [Equation.named("r", sp.cos(x))])
+    ahead = PrintAhead(Printers({}), min_step_seconds=0.0)
+    ahead.add(first)
+    assert ahead.forks == 1
+    assert ahead.finish([again]) == {}
+    assert set(ahead.finish([first])) == {"kinematics"}
+
+
+
+def test_a_streamed_derivation_sends_each_step_printed_ahead_in_order(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``?stream=true``: each step's event carries the text a fork printed, in the derivation's
+    order, the first one printed at once (before any fork); the answer is the same."""
+    made: list[PrintAhead] = []
+    init = PrintAhead.__init__
+
+    def counted(self: PrintAhead, *args: object, **kwargs: object) -> None:
+        init(self, *args, **kwargs)
+        made.append(self)
+
+    class Recorder(_Worker):
+        forks_at_first = -1
+
+        def __call__(self, kind: str, data: object) -> None:
+            if not self.sent:
+                self.forks_at_first = made[0].forks
+            super().__call__(kind, data)
+
+    monkeypatch.setattr(print_ahead, "MIN_STEP_SECONDS", 0.0)
+    monkeypatch.setattr(PrintAhead, "__init__", counted)
+    worker = Recorder()
+    text, _, _ = derive_job(worker, "key", pickle.dumps(load_model(planar_arm(3))), ("step_json",))
+    d = derive_equations(load_model(planar_arm(3)))
+    printers = Printers.for_model(d.model)
+    assert [kind for kind, _ in worker.sent] == ["step_text"] * len(d.steps)
+    assert [_timeless(t) for _, t in worker.sent] == [_timeless(step_text(s, printers)) for s in d.steps]  # type: ignore[arg-type]
+    assert worker.forks_at_first == 0 and made[0].forks >= 2
+    assert _timeless(text) == _timeless(derivation_text(d))
+
+
+def _deferred_paths(node: object) -> list[str]:
+    if isinstance(node, dict):
+        own = [node["deferred"]] if isinstance(node.get("deferred"), str) else []
+        return own + [p for v in node.values() for p in _deferred_paths(v)]
+    if isinstance(node, list):
+        return [p for v in node for p in _deferred_paths(v)]
+    return []
+
+
+def test_an_outline_printed_in_forks_is_the_outline_printed_here(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``"detail": "outline"``: the same outline, and a part of a step a fork printed is the same
+    part (its maker made again where the derivation is, when it is asked for)."""
+    from lagrangelab.core.output.outline import Display
+
+    monkeypatch.setattr(print_ahead, "MIN_STEP_SECONDS", 0.0)
+    worker = _Worker()
+    text, _, _ = derive_job(worker, "key", pickle.dumps(load_model(planar_arm(4))), (), "outline")
+    reference = Display.of(derive_equations(load_model(planar_arm(4))))
+    assert _timeless(text) == _timeless(reference.text("outline"))
+    outline = json.loads(text)
+    in_steps = [p for s in outline["steps"] for p in _deferred_paths(s)]
+    elsewhere = [p for k, v in outline.items() if k != "steps" for p in _deferred_paths(v)]
+    assert in_steps and elsewhere
+    for path in (in_steps[0], in_steps[-1], elsewhere[0]):
+        assert worker.display.part(path) == reference.part(path)  # type: ignore[attr-defined]
