@@ -33,6 +33,7 @@ from typing import Any
 import sympy as sp
 
 from lagrangelab.core.model.model import Model
+from lagrangelab.core.symbolic.angle_offsets import offsets_expanded
 from lagrangelab.core.symbolic.extensions import EXTENSIONS, run_extension
 from lagrangelab.core.symbolic.fourier_ring import NotInRing
 from lagrangelab.core.symbolic.records import Derivation, DerivationChecks, Equation, Step
@@ -144,10 +145,14 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
 
 
 def _derive(model: Model, on_step: Callable[[Step], None] | None, rings: bool) -> Derivation:
+    rewritten = offsets_expanded(model)
+    offsets: list[sp.Expr] = []
+    if rewritten is not None:  # constant angles by the addition formulas: the polynomial basis
+        model, offsets = rewritten
     d = Derivation(model=model)
     d.trig_basis = basis_of(model)
     floating = rings and d.trig_basis == "polynomial" and approximate_constants(_kinematics(model))
-    work = Work(d, sorted(model.mass_symbols, key=str), rings=rings, floating=floating)
+    work = Work(d, sorted(model.mass_symbols, key=str), rings=rings, floating=floating, angle_offsets=offsets)
     out = _InOrder(d, on_step)
     with trig_basis(d.trig_basis):
         for fn in COMPUTE_ORDER:

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 
 import sympy as sp
 
-from lagrangelab.core.symbolic.simplify import trig_expand
+from lagrangelab.core.symbolic.simplify import polynomial_basis_active, trig_expand
 from lagrangelab.core.symbolic.trig_ring import expanded_jacobian, expanded_product
 
 __all__ = ["jacobian", "virtual_displacement", "time_derivative", "skew", "vee", "angular_velocity_body", "body_rate_matrix"]
@@ -78,7 +78,12 @@ def vee(S: sp.Matrix) -> sp.Matrix:
 
 
 def _simplify_rate(e: sp.Expr) -> sp.Expr:
+    """ω's entry expanded; in the Fourier basis then ``trigsimp`` (short entries). In the polynomial
+    basis the reduced polynomial in sin q_i, cos q_i is already canonical (and ``trigsimp`` would
+    write angle sums back, which the ring does not hold: a bicycle's front wheel, 11 s)."""
     e = trig_expand(e)
+    if polynomial_basis_active():
+        return e
     if e.has(sp.sin, sp.cos) and sp.count_ops(e) < 300:
         e = sp.trigsimp(e)
     return e

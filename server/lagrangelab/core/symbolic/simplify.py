@@ -29,7 +29,7 @@ from sympy.simplify.fu import TR8
 
 from lagrangelab.core.symbolic.trig_ring import polynomial_form
 
-__all__ = ["trig_basis", "polynomial_basis", "textbook", "textbook_matrix", "is_zero", "trig_expand", "collect_linear", "numerically_zero", "scale", "display", "product_to_sum", "expand_poly", "tidy", "factor_groups", "common_factor", "rational_content"]
+__all__ = ["trig_basis", "polynomial_basis_active", "polynomial_basis", "textbook", "textbook_matrix", "is_zero", "trig_expand", "collect_linear", "numerically_zero", "scale", "display", "product_to_sum", "expand_poly", "tidy", "factor_groups", "common_factor", "rational_content"]
 
 
 def _has_multiple_angles(expr: sp.Expr) -> bool:
@@ -151,6 +151,11 @@ def polynomial_basis(exprs: Iterable[sp.Expr]) -> bool:
                 return False
             angles.add(f.args[0])
     return len(angles) >= POLYNOMIAL_BASIS_MIN_ANGLES
+
+
+def polynomial_basis_active() -> bool:
+    """Whether :func:`trig_expand` computes in the polynomial basis here (:func:`trig_basis`)."""
+    return _BASIS.get() == "polynomial"
 
 
 def trig_expand(expr: sp.Expr) -> sp.Expr:

@@ -203,13 +203,29 @@ def gravity(w: Work) -> list:
 
 
 def _constraints(w: Work) -> None:
-    """A(q): ∂h/∂q of each holonomic constraint or the Pfaffian row; one multiplier each."""
+    """A(q): ∂h/∂q of each holonomic constraint or the Pfaffian row; one multiplier each.
+
+    When the constraints are outside the algebra (:attr:`.steps_work.Work.constraints_apart`: a
+    square root of the state), an entry of A holding a root is kept as differentiated (expanding
+    it would multiply out the root's products, and λ only multiplies it) and Aᵀλ stays a tree."""
     m, d = w.m, w.d
     A = None
     if m.constraints:
         rows = [sp.Matrix([[sp.diff(c.expr, qi) for qi in m.q]]) if c.kind == "holonomic" else c.row for c in m.constraints]
-        A = d.constraint_matrix = sp.Matrix.vstack(*rows).applyfunc(textbook)
+        tidy = _unless_root(set(m.q)) if w.constraints_apart else textbook
+        A = d.constraint_matrix = sp.Matrix.vstack(*rows).applyfunc(tidy)
         d.multipliers = [m.symbols[c.name] for c in m.constraints]
     force = (A.T * sp.Matrix(d.multipliers)) if A is not None else sp.zeros(m.n, 1)
     w.x.constraint_force = force
-    w.x.cfx = [w.alg.to(e) for e in force]
+    w.x.cfx = [w.alg.zero] * m.n if w.constraints_apart else [w.alg.to(e) for e in force]
+
+
+def has_root(e: sp.Expr, state: set[sp.Symbol]) -> bool:
+    """Whether ``e`` holds a non-integer power (a root) of an expression of the state."""
+    return any(not p.exp.is_Integer and p.base.free_symbols & state for p in sp.sympify(e).atoms(sp.Pow))
+
+
+def _unless_root(state: set[sp.Symbol]) -> Any:
+    def tidy(e: sp.Expr) -> sp.Expr:
+        return e if has_root(e, state) else textbook(e)
+    return tidy

@@ -7,7 +7,8 @@ from __future__ import annotations
 import sympy as sp
 
 from lagrangelab.core.errors import ModelError
-from lagrangelab.core.symbolic.algebra import ExprAlgebra, algebra_for, tree_algebra
+from lagrangelab.core.symbolic.algebra import ExprAlgebra, RingAlgebra, algebra_for, tree_algebra
+from lagrangelab.core.symbolic.angle_offsets import offset_note
 from lagrangelab.core.symbolic.kinematics import (
     angular_velocity_body,
     body_rate_matrix,
@@ -49,6 +50,8 @@ def kinematics(w: Work) -> list:
         text += ", and the orientation of each body as an angle about z or a rotation matrix R(q)."
     else:
         text += "; this model gives its kinetic energy directly, so there are no bodies to place."
+    if w.angle_offsets:
+        text += offset_note(w.angle_offsets)
     return [new_step("kinematics", "Configuration and forward kinematics", text, eqs)]
 
 
@@ -114,14 +117,22 @@ def _algebra(w: Work) -> ExprAlgebra:
         exprs += [b.mass, *b.com, *(b.inertia if b.inertia is not None else []), *(b.rotation if b.rotation is not None else [])]
     exprs += [*(m.gravity if m.gravity is not None else []), m.potential, m.dissipation]
     exprs += [e for f in m.forces for e in [*f.point, *f.force]] + [e for tq in m.torques for e in tq.torque]
-    exprs += [e for c in m.constraints for e in ([c.expr] if c.kind == "holonomic" else list(c.row if c.row is not None else []))]
     if m.kinetic_energy is not None:
         exprs.append(m.kinetic_energy)
+    constraints = [e for c in m.constraints for e in ([c.expr] if c.kind == "holonomic" else list(c.row if c.row is not None else []))]
     extra = [*m.parameters, *m.inputs, *(m.symbols[c.name] for c in m.constraints), *m.qd, *m.qdd]
     state = [*m.q, *m.qd, *m.qdd, m.t]
     if not w.rings:
-        return tree_algebra(exprs, state, extra)
-    return algebra_for(exprs, state, extra, d.trig_basis, w.floating)
+        return tree_algebra(exprs + constraints, state, extra)
+    alg = algebra_for(exprs + constraints, state, extra, d.trig_basis, w.floating)
+    if constraints and not isinstance(alg, RingAlgebra):
+        # the constraints alone leave the ring (a square root): the rest computes in it, the
+        # constraint force Aᵀλ stays a tree (it only multiplies the multipliers)
+        apart = algebra_for(exprs, state, extra, d.trig_basis, w.floating)
+        if isinstance(apart, RingAlgebra):
+            w.constraints_apart = True
+            return apart
+    return alg
 
 
 def generalized_forces(w: Work) -> list:

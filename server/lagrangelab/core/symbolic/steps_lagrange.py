@@ -83,7 +83,7 @@ def euler_lagrange(w: Work) -> list:
     """τ_k = d/dt ∂L/∂q̇_k − ∂L/∂q_k + ∂D/∂q̇_k − Q_k − (Aᵀλ)_k."""
     m, d, n, x = w.m, w.d, w.m.n, w.x
     el_x = x.el_x = [x.tdv_x[k] - x.pq_x[k] + x.damp_x[k] - x.Qx[k] - x.cfx[k] for k in range(n)]
-    d.equations = [w.show(e) for e in el_x]
+    d.equations = [w.show(e) - _apart(w, k) for k, e in enumerate(el_x)]
     d.equations_rhs = list(m.inputs[:n]) if d.inputs_direct else [sp.Integer(0)] * n
     eqs = [eq(str(m.inputs[k]) if d.inputs_direct else "0", latex_name(str(m.inputs[k])) if d.inputs_direct else "0", d.equations[k])
            for k in range(n)]
@@ -100,7 +100,14 @@ def euler_lagrange(w: Work) -> list:
         text += (r" The coordinates here are not independent: the constraints $A(q)\dot q = 0$ restrict the "
                  r"admissible $\delta q$, so their forces appear as $A^\top\lambda$, with one multiplier "
                  r"$\lambda$ per constraint. They do no work on any admissible motion, since $A\,\delta q = 0$.")
+        if w.constraints_apart:
+            text += r" ($A^\top\lambda$ holds square roots of the state: it is written as differentiated, unexpanded.)"
     return [new_step("euler_lagrange", "The Euler-Lagrange equations", text, eqs)]
+
+
+def _apart(w: Work, k: int) -> sp.Expr:
+    """(Aᵀλ)_k as a tree when the constraints are outside the algebra (then not in its elements)."""
+    return w.x.constraint_force[k] if w.constraints_apart else sp.Integer(0)
 
 
 # ---- the canonical form and its properties -------------------------------------------------------
@@ -114,7 +121,7 @@ def canonical_form(w: Work) -> list:
         + x.gx[k] + x.damp_x[k] - x.Qx[k] - x.cfx[k]
         for k in range(n)
     ]
-    canonical = sp.Matrix([w.show(e) for e in canonical_x])
+    canonical = sp.Matrix([w.show(e) - _apart(w, k) for k, e in enumerate(canonical_x)])
     el_x = x.el_x
     ok = d.checks.canonical_matches = all(w.alg.equal(canonical_x[k], el_x[k]) for k in range(n))
     extra = [t for t, on in ((r"$\partial D/\partial\dot q$", d.dissipation != 0), (r"$-Q$", bool(m.forces or m.torques)),
@@ -124,5 +131,7 @@ def canonical_form(w: Work) -> list:
         r"the canonical form $M\ddot q + C\dot q + g = \tau$"
         + (f" (with {', '.join(extra)})" if extra else "")
         + (". It reproduces the Euler-Lagrange equations term by term (checked)." if ok else ". It does NOT reproduce the equations (check failed).")
+        + (r" The constraint force $A^\top\lambda$ holds square roots of the state, which the polynomials do not: "
+           r"it is carried as written, unexpanded, the same on both sides of the check." if w.constraints_apart else "")
     )
     return [new_step("canonical_form", "The canonical form", text, [eq("canonical", r"M(q)\ddot q + C(q,\dot q)\dot q + g(q)", canonical)])]

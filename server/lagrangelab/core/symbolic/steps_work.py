@@ -73,6 +73,12 @@ class Work:
     #: the model's constants are approximations (:func:`.trig_ring.approximate_constants`): the
     #: ring computes in floating point
     floating: bool = False
+    #: the constraints' expressions are outside the algebra's ring (a square root): the constraint
+    #: force Aᵀλ stays a sympy tree, unexpanded, and is added to the equations' display forms
+    constraints_apart: bool = False
+    #: the sines and cosines of constant angles the derivation wrote by the addition formulas
+    #: (:func:`.angle_offsets.offsets_expanded`), for the kinematics step to say so
+    angle_offsets: list[sp.Expr] = field(default_factory=list)
 
     @property
     def m(self) -> Model:
