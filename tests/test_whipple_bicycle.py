@@ -18,8 +18,11 @@ D = √(1 − (e·k)²), which keeps every row within the format's 600 parts). C
   x = (q2, q5, u2, u5), at forward speeds v = 0..5), here from central differences of the engine's
   q̈ on its own constraints (q4 from its h, the dependent rates from its A), to test_kane3's 1e-12.
 
-The engine's Kane reduction (a ``speeds`` block with P = I, Kane's dependent speeds) is not used:
-it did not finish (see docs/performance.md); the multiplier form carries the same dynamics.
+* (reference) the same over HTTP: a cold ``POST /api/derive`` on a server with the default limits
+  answers 200 within its 30 s, and the answer's M, C, g and A, parsed back, give Kane's accelerations.
+
+The engine's Kane reduction (a ``speeds`` block with P = I, Kane's dependent speeds) is not used
+(see docs/performance.md); the multiplier form carries the same dynamics.
 """
 
 from __future__ import annotations
@@ -30,9 +33,11 @@ import random
 from functools import cache
 from pathlib import Path
 
+import httpx
 import pytest
 import sympy as sp
 
+from lagrangelab.core.model.expressions import ExpressionLimits, parse_expression
 from lagrangelab.core.model.model import load_model
 from lagrangelab.core.symbolic.derivation import derive_equations
 from mechanics_reference import R
@@ -56,23 +61,27 @@ def _engine():
     """The engine's M(q), −(C(q, q̇) q̇ + g(q)), A(q), Ȧ(q, q̇) q̇ and h(q) with the benchmark's numbers,
     as mpmath functions of (q, q̇) in the model's coordinate order, and the coordinates' names."""
     d = derived()
-    q, qd = list(d.model.q), list(d.model.qd)
+    h = next(c.expr for c in d.model.constraints if c.kind == "holonomic")
+    return _functions(d.mass_matrix, d.coriolis_matrix, d.gravity_vector, d.constraint_matrix, h, list(d.model.q), list(d.model.qd))
+
+
+def _functions(M, C, g, A, h, q, qd):
     params = {R(k): sp.Float(v, DIGITS) for k, v in BENCHMARK.items()}
-    A = d.constraint_matrix.xreplace(params)
+    A = A.xreplace(params)
     qdv = sp.Matrix(qd)
     Adot_qd = sum((A.diff(qj) * qdv * qdj for qj, qdj in zip(q, qd)), sp.zeros(A.shape[0], 1))
-    rhs = -(d.coriolis_matrix * qdv + d.gravity_vector).xreplace(params)
-    h = next(c.expr for c in d.model.constraints if c.kind == "holonomic").xreplace(params)
+    rhs = -(C * qdv + g).xreplace(params)
     args = [*q, *qd]
-    fns = [sp.lambdify(args, x, "mpmath") for x in (d.mass_matrix.xreplace(params), rhs, A, Adot_qd)]
-    return (*fns, sp.lambdify(q, h, "mpmath"), [str(x) for x in q])
+    fns = [sp.lambdify(args, x, "mpmath") for x in (M.xreplace(params), rhs, A, Adot_qd)]
+    return (*fns, sp.lambdify(q, h.xreplace(params), "mpmath"), [str(x) for x in q])
 
 
-def _engine_qddot(values: dict[str, object], rates: dict[str, object]):
-    """q̈ of the engine's equations M q̈ + C q̇ + g = Aᵀλ with A q̈ + Ȧ q̇ = 0 (inputs zero), by name."""
+def _engine_qddot(values: dict[str, object], rates: dict[str, object], engine=None):
+    """q̈ of the engine's equations M q̈ + C q̇ + g = Aᵀλ with A q̈ + Ȧ q̇ = 0 (inputs zero), by name
+    (``engine``: :func:`_functions` of another source of the equations, default the in-process derivation)."""
     import mpmath
 
-    M, rhs, A, Adot_qd, _, q = _engine()
+    M, rhs, A, Adot_qd, _, q = engine or _engine()
     args = [values.get(n, 0) for n in q] + [rates.get(n, 0) for n in q]
     Mv, Av = M(*args), A(*args)
     n, c = Mv.rows, Av.rows
@@ -169,14 +178,16 @@ def test_the_engine_derives_the_bicycle_and_every_check_holds():
     assert all(v is not False for v in checks.values()), checks
 
 
-@pytest.mark.reference
-def test_reduced_equations_equal_kanes_method_at_random_states_on_the_constraints():
+def _kane_agreement(engine=None, states: int = 3) -> float:
+    """The largest relative disagreement of the engine's (q̈2, q̈3, q̈5) with KanesMethod's (u̇2, u̇3,
+    u̇5) at random states on sympy's constraints."""
     import mpmath
 
     mpmath.mp.dps = DIGITS
     k = kane_bicycle()
     rng = random.Random(48)
-    for _ in range(3):
+    worst = 0.0
+    for _ in range(states):
         qs, us = _state_on_sympys_constraints(rng)
         full = qs | us
         u_dot = k["mass_matrix"].xreplace(full).evalf(DIGITS).LUsolve(k["forcing"].xreplace(full).evalf(DIGITS))
@@ -186,10 +197,42 @@ def test_reduced_equations_equal_kanes_method_at_random_states_on_the_constraint
         rates = {f"q{i}": us[R(f"u{i}")] for i in range(1, 7)}
         rolling = (rates["q3"] + rates["q4"]) * BENCHMARK["WRrad"]
         rates |= {"x": rolling * mpmath.cos(qs[R("q1")]), "y": rolling * mpmath.sin(qs[R("q1")])}
-        acc = _engine_qddot(values, rates)
+        acc = _engine_qddot(values, rates, engine)
         got = [acc[n] for n in ("q2", "q3", "q5")]
         scale = max(1, *(abs(float(x)) for x in kane))
-        assert max(abs(float(got[i] - kane[i])) for i in range(3)) / scale < 1e-10, (got, kane)
+        worst = max(worst, max(abs(float(got[i] - kane[i])) for i in range(3)) / scale)
+    return worst
+
+
+@pytest.mark.reference
+def test_reduced_equations_equal_kanes_method_at_random_states_on_the_constraints():
+    assert _kane_agreement() < 1e-10
+
+
+@pytest.mark.reference
+def test_the_bicycle_derives_over_http_on_a_default_server(default_server):
+    """Cold, on a server with the default limits (30 s for a derivation): a 200 with every step,
+    and the answer's own M, C, g and A (parsed back from its text) give KanesMethod's accelerations."""
+    r = httpx.post(f"{default_server}/api/derive", json={"model": model_data()}, timeout=300)
+    assert r.status_code == 200, r.text[:300]
+    body = r.json()
+    assert [s["id"] for s in body["steps"]][:2] == ["kinematics", "virtual_displacements"]
+    assert "regressor" in [s["id"] for s in body["steps"]] and all(v is not False for v in body["checks"].values())
+    names = body["coordinates"] + body["velocities"] + list(body["parameters"]) + body["constraints"]["multipliers"]
+    syms = {n: R(n) for n in names}
+    limits = ExpressionLimits(max_length=10**7, max_depth=400, max_nodes=10**7)
+
+    def matrix(value):
+        rows = value["sympy"]
+        if rows and isinstance(rows[0], list):
+            return sp.Matrix([[parse_expression(e, syms, limits=limits) for e in row] for row in rows])
+        return sp.Matrix([parse_expression(e, syms, limits=limits) for e in rows])
+
+    h = next(c.expr for c in load_model(model_data()).constraints if c.kind == "holonomic")
+    q, qd = [R(n) for n in body["coordinates"]], [R(n) for n in body["velocities"]]
+    engine = _functions(matrix(body["mass_matrix"]), matrix(body["coriolis_matrix"]), matrix(body["gravity_vector"]),
+                        matrix(body["constraints"]["A"]), h, q, qd)
+    assert _kane_agreement(engine, states=1) < 1e-10
 
 
 @pytest.mark.reference

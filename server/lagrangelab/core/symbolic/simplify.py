@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import functools
 import math
 import random
 from collections.abc import Iterable, Iterator, Sequence
@@ -33,13 +34,17 @@ __all__ = ["trig_basis", "polynomial_basis_active", "polynomial_basis", "textboo
 
 
 def _has_multiple_angles(expr: sp.Expr) -> bool:
-    for f in expr.atoms(sp.sin, sp.cos):
-        arg = f.args[0]
-        terms = sp.Add.make_args(sp.expand(arg))
-        for term in terms:
-            coeff, _ = term.as_coeff_Mul()
-            if coeff.is_Rational and abs(coeff) != 1:
-                return True
+    return any(_multiple_angle(f.args[0]) for f in expr.atoms(sp.sin, sp.cos))
+
+
+@functools.lru_cache(maxsize=4096)
+def _multiple_angle(arg: sp.Expr) -> bool:
+    """Whether a term of the expanded ``arg`` has a coefficient other than ±1 (2 q1, q1/2),
+    once per argument (a derivation's entries share a few dozen)."""
+    for term in sp.Add.make_args(sp.expand(arg)):
+        coeff, _ = term.as_coeff_Mul()
+        if coeff.is_Rational and abs(coeff) != 1:
+            return True
     return False
 
 
@@ -190,7 +195,7 @@ def collect_linear(expr: sp.Expr, symbols: Sequence[sp.Symbol]) -> sp.Expr:
         powered = [f for f in factors if f.is_Pow and f.base in targets]
         if len(hits) == 1 and not powered:
             sym = hits[0]
-            groups.setdefault(sym, []).append(term / sym)
+            groups.setdefault(sym, []).append(_without(factors, sym))
         else:
             rest.append(term)
     out = list(rest)
@@ -200,6 +205,20 @@ def collect_linear(expr: sp.Expr, symbols: Sequence[sp.Symbol]) -> sp.Expr:
         else:
             out.append(sym * sp.Add(*terms))
     return sp.Add(*out)
+
+
+def _without(factors: tuple[sp.Expr, ...], sym: sp.Symbol) -> sp.Expr:
+    """term / sym for a canonical product ``term`` with the factors ``factors`` holding ``sym``
+    once: the other factors, already in Mul's order, so no flattening (the same tree as the
+    division, which cost 30 s of the Whipple bicycle's display forms)."""
+    rest = [f for f in factors if f != sym]
+    if not rest:
+        return sp.Integer(1)
+    if len(rest) == 1:
+        return rest[0]
+    if len(rest) == 2 and rest[0].is_Number:  # Mul distributes a number over a sum: 2*(a + b)
+        return sp.Mul(*rest)
+    return sp.Mul._from_args(rest)
 
 
 def textbook(expr: sp.Expr, collect_by: Sequence[sp.Symbol] = ()) -> sp.Expr:
