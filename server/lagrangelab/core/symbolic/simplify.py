@@ -34,11 +34,11 @@ __all__ = ["trig_basis", "polynomial_basis_active", "polynomial_basis", "textboo
 
 
 def _has_multiple_angles(expr: sp.Expr) -> bool:
-    return any(_multiple_angle(f.args[0]) for f in expr.atoms(sp.sin, sp.cos))
+    return any(_rational_multiple(f.args[0]) for f in expr.atoms(sp.sin, sp.cos))
 
 
 @functools.lru_cache(maxsize=4096)
-def _multiple_angle(arg: sp.Expr) -> bool:
+def _rational_multiple(arg: sp.Expr) -> bool:
     """Whether a term of the expanded ``arg`` has a coefficient other than ±1 (2 q1, q1/2),
     once per argument (a derivation's entries share a few dozen)."""
     for term in sp.Add.make_args(sp.expand(arg)):
