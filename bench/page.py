@@ -14,8 +14,9 @@ times each in a fresh headless Chromium context (an empty cache, the system's ch
   (``web/js/math.js``): the same text, CSS, KaTeX and fonts, served by the same app; ready
   when that module has run and (the same test as live) no formula on the first screen is TeX.
 
-Ready times are ``performance.now()`` (from navigation start) when the condition first holds
-(checked at each animation frame; the first-screen test lays the page out, on both pages).
+Ready times are ``performance.now()`` (from navigation start) once the frame in which the
+condition first holds (checked at each animation frame) has been laid out and painted: the same
+criterion, and the same frame work, on both pages (``AFTER_FRAME``).
 Prints, per lesson, the medians and their ratio live / static (target: at most 1.0). The lessons
 measured are the four heaviest by default: the most bytes to fetch and typeset (the page's HTML
 as the twin has it, its formulas as TeX, plus the derive answers of its open derivations).
@@ -53,18 +54,24 @@ FIRST_SCREEN_TYPESET = """(() => ![...document.querySelectorAll('.tex-later, .ma
     const r = e.getBoundingClientRect();
     return (r.width || r.height) && r.bottom > 0 && r.top < innerHeight;
   }))()"""
-LIVE_READY = """() => {
-  const ready = document.documentElement.dataset.ready &&
-    !document.querySelector('.live-derive .status[data-kind="info"]:not([hidden])') && FIRST_SCREEN;
-  if (ready && window.__readyAt === undefined) window.__readyAt = performance.now();
-  return ready;
+#: When the page's own condition first holds (checked at each animation frame), the time is taken
+#: after that frame: a message posted from the frame's callback is handled once the frame's style,
+#: layout and paint are done, on both pages alike. (Timed in the callback itself, a condition that
+#: needs no layout, as the twin's once no formula is left as TeX, was timed before its page was
+#: laid out, the live page's after: it finds formulas left for later and measures them.)
+AFTER_FRAME = """() => {
+  if (window.__readyAt === undefined && window.__frameAt === undefined && (CONDITION)) {
+    window.__frameAt = performance.now();
+    const channel = new MessageChannel();
+    channel.port1.onmessage = () => { window.__readyAt = performance.now(); };
+    channel.port2.postMessage(0);
+  }
+  return window.__readyAt !== undefined;
 }"""
-STATIC_READY = """() => {
-  const ready = Boolean(document.documentElement.dataset.ready) && FIRST_SCREEN;
-  if (ready && window.__readyAt === undefined) window.__readyAt = performance.now();
-  return ready;
-}""".replace("FIRST_SCREEN", FIRST_SCREEN_TYPESET)
-LIVE_READY = LIVE_READY.replace("FIRST_SCREEN", FIRST_SCREEN_TYPESET)
+LIVE_READY = AFTER_FRAME.replace("CONDITION", """document.documentElement.dataset.ready &&
+    !document.querySelector('.live-derive .status[data-kind="info"]:not([hidden])') && FIRST_SCREEN""")
+STATIC_READY = AFTER_FRAME.replace("CONDITION", "document.documentElement.dataset.ready && FIRST_SCREEN")
+LIVE_READY, STATIC_READY = (c.replace("FIRST_SCREEN", FIRST_SCREEN_TYPESET) for c in (LIVE_READY, STATIC_READY))
 
 
 def serve(port: int, bundled: bool) -> None:
