@@ -9,7 +9,8 @@ times each in a fresh headless Chromium context (an empty cache, the system's ch
   derivation still says it is deriving (every open derivation's answer arrived and shown) and
   no formula on the first screen is left as TeX (the page typesets the rest, and starts its
   plots' simulations, as they come near the screen: ``web/js/typeset.js``);
-* static: ``/bench/static/{slug}``, the same rendered page with the live blocks left empty and
+* static: ``/bench/static/{slug}``, the same rendered page with the live blocks left empty (and
+  no early derive requests: ``early_derivations.js`` and its list removed) and
   ``lesson.js`` (and the ``modulepreload`` links of its modules) replaced by a module that only typesets the text with the app's KaTeX
   (``web/js/math.js``): the same text, CSS, KaTeX and fonts, served by the same app; ready
   when that module has run and (the same test as live) no formula on the first screen is TeX.
@@ -111,6 +112,8 @@ def serve(port: int, bundled: bool) -> None:
     def static_twin(slug: str) -> HTMLResponse:
         page = _lesson_html(app.state.lessons.library(), "", slug)
         page = re.sub(r'<link rel="modulepreload"[^>]*>\n?', "", page)  # the live page's modules
+        page = re.sub(r'<script type="application/json" id="lesson-derivations">.*?</script>\n?', "", page)
+        page = re.sub(r'<script async fetchpriority="high" src="[^"]*early_derivations\.js"></script>\n?', "", page)
         return HTMLResponse(page.replace(live, "/bench/static.js"))
 
     uvicorn.run(app, host="127.0.0.1", port=port, log_level="warning")

@@ -41,9 +41,14 @@ export async function api(path, body, { signal, raw, method } = {}) {
     init.headers["Content-Type"] = "application/json";
     init.body = JSON.stringify(body);
   }
+  return answer(fetch(url(path), init), raw);
+}
+
+/** What api() resolves to for the response promise of one fetch. */
+async function answer(fetched, raw) {
   let response;
   try {
-    response = await fetch(url(path), init);
+    response = await fetched;
   } catch (err) {
     if (err && err.name === "AbortError") throw err;
     throw new ApiError(0, "network", "The server cannot be reached; is it still running?", "");
@@ -65,11 +70,24 @@ export function modelInfo(id) {
 
 const derivations = new Map();
 
-/** The derivation of a model (an id or a model object), fetched once per page (memoised). */
+// The requests early_derivations.js made as the lesson page's head was read (an empty map when
+// it has not run: then it never will post them, and derivation() asks itself).
+const early = window.lagrangelabEarlyDerivations || (window.lagrangelabEarlyDerivations = new Map());
+
+/** The response promise of the early request for the model of this key, once (or undefined). */
+function takeEarly(key) {
+  const response = early.get(key);
+  early.delete(key);
+  return response;
+}
+
+/** The derivation of a model (an id or a model object), fetched once per page (memoised); on a
+ *  lesson page, the request early_derivations.js made for it as the page's head was read. */
 export function derivation(model) {
   const key = typeof model === "string" ? model : JSON.stringify(model);
   if (!derivations.has(key)) {
-    const promise = api("/api/derive", { model });
+    const early = takeEarly(key);
+    const promise = early ? answer(early) : api("/api/derive", { model });
     promise.catch(() => derivations.delete(key)); // a failure may be retried
     derivations.set(key, promise);
   }

@@ -65,6 +65,7 @@ def render_page(name: str, **values: Any) -> str:
             "head.html", root=root,
             title=f"{title} · Lagrange Lab" if title else "Lagrange Lab · Robot dynamics by the Euler–Lagrange method",
             description=values.get("summary") or DESCRIPTION,
+            early_html=values.get("early_html", ""),
             vendor_html=render_page("vendor.html", root=root) if vendor else "",
             script_html=_script_html(root, script) if script else "",
         ))
@@ -238,9 +239,23 @@ def _lesson_html(library: LessonLibrary, root: str, slug: str) -> str:
         reference_html=reference_html, prerequisites_html=prerequisites_html,
         goals_html=goals, body_html=body, prev_html=prev_html,
         next_html=next_html, data_html=_json_for_script({"slug": lesson.slug, "blocks": data["blocks"]}),
+        early_html=_early_html(root, data["blocks"]),
         problems_html=(f'<details class="problems" open><summary>Problems in {html.escape(lesson.file)}</summary>'
                        f"<ul>{problems}</ul></details>") if problems else "",
     )
+
+
+def _early_html(root: str, blocks: list[dict]) -> str:
+    """The models of the open (ungated) derive blocks, and ``early_derivations.js`` as an async
+    module right after them: it posts them to ``/api/derive`` while the page's other scripts load
+    (``lesson.js`` then takes those requests instead of making its own). Empty without any."""
+    models = [b["model"] for b in blocks if b["kind"] == "derive" and b.get("model")
+              and not b.get("gate") and not b.get("error")]
+    if not models:
+        return ""
+    src = html.escape(versioned(root, "js/early_derivations.js", folder=True))
+    return (f'<script type="application/json" id="lesson-derivations">{_json_for_script(models)}</script>\n'
+            f'<script async fetchpriority="high" src="{src}"></script>\n')
 
 
 @router.get("/workbench", response_class=HTMLResponse)
