@@ -18,8 +18,8 @@ import numpy as np
 
 from lagrangelab.core.model.expressions import RESERVED_NAMES
 
-__all__ = ["Inertial", "Joint", "Link", "SNAP_TOLERANCE", "SNAP_SILENT", "combine", "identifier", "number", "pose", "quarter_turn",
-           "rpy_matrix", "rpy_of", "Params", "say_snapped"]
+__all__ = ["Inertial", "Joint", "Link", "SNAP_TOLERANCE", "SNAP_SILENT", "combine", "identifier", "number", "parallel_axis", "pose",
+           "quarter_turn", "rpy_matrix", "rpy_of", "Params", "say_snapped"]
 
 #: angles this close to a multiple of π/2 (rad) are made exact; changes below SNAP_SILENT are not listed
 SNAP_TOLERANCE = 1e-4
@@ -91,6 +91,12 @@ def rpy_of(R: np.ndarray) -> np.ndarray:
     return np.array([math.atan2(-R[1, 2], R[1, 1]), p, 0.0])
 
 
+def parallel_axis(I: np.ndarray, mass: float, d: np.ndarray) -> np.ndarray:
+    """The inertia I of a mass m about its centre C, moved to a point P with d = C − P by the
+    parallel-axis theorem: I_P = I + m (|d|² E − d dᵀ)."""
+    return I + mass * (d @ d * np.eye(3) - np.outer(d, d))
+
+
 def combine(a: Inertial | None, b: Inertial | None, T: np.ndarray) -> Inertial | None:
     parts = []
     if a is not None:
@@ -105,7 +111,7 @@ def combine(a: Inertial | None, b: Inertial | None, T: np.ndarray) -> Inertial |
     I = np.zeros((3, 3))
     for m, x, Ii in parts:
         d = x - c
-        I += Ii + m * (d @ d * np.eye(3) - np.outer(d, d))
+        I += parallel_axis(Ii, m, d)
     return Inertial(mass, c, np.eye(3), I)
 
 

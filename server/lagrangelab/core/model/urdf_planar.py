@@ -55,6 +55,7 @@ from lagrangelab.core.model.urdf_parts import (
     combine,
     identifier,
     number,
+    parallel_axis,
     pose,
     quarter_turn,
     say_snapped,
@@ -216,7 +217,7 @@ def _wheels(links: dict[str, Link], g: _Groups, warnings: list[str]) -> list[Whe
         spin = 0.0
         if part is not None and part.mass > 0:
             d = part.xyz - centre
-            spin = float(a @ (part.I + part.mass * (d @ d * np.eye(3) - np.outer(d, d))) @ a)
+            spin = float(a @ parallel_axis(part.I, part.mass, d) @ a)
         axis = a[:2] / np.linalg.norm(a[:2])
         wheel = Wheel(j.name, j.child, np.where(np.abs(axis) < 1e-12, 0.0, axis), centre, radius, spin, j.where)
         extra = (f" It is left out: rolling, it would add I_a/rho^2 = {spin / radius**2:.4g} kg along its rolling direction."
@@ -286,6 +287,16 @@ def _terms(pairs: list[tuple[str, str]]) -> str:
     return " + ".join(parts).replace("+ -", "- ") or "0"
 
 
+def _rotated(x: str, y: str) -> list[str]:
+    """R(ψ) (x, y) as text: x cos ψ − y sin ψ, x sin ψ + y cos ψ."""
+    return [_terms([(x, "cos(psi)"), (y, "-sin(psi)")]), _terms([(x, "sin(psi)"), (y, "cos(psi)")])]
+
+
+def _on_ground(x: str, y: str) -> list[str]:
+    """The point (x, y) of the base frame in the ground's frame as text: (X, Y) + R(ψ) (x, y), height 0."""
+    return [f"{origin} + {part}".replace("+ -", "- ").removesuffix(" + 0") for origin, part in zip(("X", "Y"), _rotated(x, y))] + ["0"]
+
+
 def _wheel_parts(wheels: list[Wheel], kept: list[Wheel], P: Params, base: str, warnings: list[str]) -> dict[str, Any]:
     """The no-slip constraints, the wheel torques and the forces they apply (``wheels: "no_slip"``)."""
     taken = P.taken
@@ -296,15 +307,13 @@ def _wheel_parts(wheels: list[Wheel], kept: list[Wheel], P: Params, base: str, w
         ax, ay = (number(float(c)) for c in w.axis)
         if w in kept:
             moment = _terms([(ay, x), (ax, f"-{y}")])
-            constraints.append({"pfaffian": [_terms([(ax, "cos(psi)"), (ay, "-sin(psi)")]), _terms([(ax, "sin(psi)"), (ay, "cos(psi)")]),
-                                             moment], "name": identifier(f"lam_{ident}", taken, "lam")})
+            constraints.append({"pfaffian": [*_rotated(ax, ay), moment], "name": identifier(f"lam_{ident}", taken, "lam")})
         if w.radius is None:
             continue
         rho, tau = P(w.radius, f"rho_{ident}"), identifier(f"tau_{ident}", taken, "tau")
         inputs.append(tau)
         texts.append((y, rho))
-        point = [f"X + {_terms([(x, 'cos(psi)'), (y, '-sin(psi)')])}".replace("+ -", "- ").removesuffix(" + 0"),
-                 f"Y + {_terms([(x, 'sin(psi)'), (y, 'cos(psi)')])}".replace("+ -", "- ").removesuffix(" + 0"), "0"]
+        point = _on_ground(x, y)
         push = [_terms([(ay, "cos(psi)"), (ax, "sin(psi)")]), _terms([(ay, "sin(psi)"), (ax, "-cos(psi)")])]
         forces.append({"body": base, "point": point, "force": [f"{tau}/{rho}*({push[0]})", f"{tau}/{rho}*({push[1]})", "0"]})
     warnings.append(f"Imported with wheels: 'no_slip': {len(constraints)} no-slip constraint{'s' if len(constraints) != 1 else ''} "
@@ -351,11 +360,10 @@ def import_planar(links: dict[str, Link], joints: list[Joint], root: str, parame
     wheels = _wheels(links, g, warnings)
     kept = _offer(wheels, warnings)
     base_name = identifier(base, set(), "base")
-    com = [f"X + {_terms([(x_bc, 'cos(psi)'), (y_bc, '-sin(psi)')])}", f"Y + {_terms([(x_bc, 'sin(psi)'), (y_bc, 'cos(psi)')])}", "0"]
     model: dict[str, Any] = {
         "name": "robot", "title": "", "summary": "",
         "coordinates": ["X", "Y", "psi"], "parameters": {},
-        "bodies": [{"name": base_name, "mass": m, "com": [c.replace("+ -", "- ").removesuffix(" + 0") for c in com], "rotation_z": "psi",
+        "bodies": [{"name": base_name, "mass": m, "com": _on_ground(x_bc, y_bc), "rotation_z": "psi",
                     "inertia": I_z, "shape": "box", "size": _body_size(links[base])}],
         "speeds": {"names": ["u", "v", "r"],
                    "map": [["cos(psi)", "-sin(psi)", "0"], ["sin(psi)", "cos(psi)", "0"], ["0", "0", "1"]],
