@@ -150,8 +150,8 @@ def _derive(model: Model, on_step: Callable[[Step], None] | None, rings: bool) -
     if rewritten is not None:  # constant angles by the addition formulas: the polynomial basis
         model, offsets = rewritten
     d = Derivation(model=model)
-    d.trig_basis = basis_of(model)
-    floating = rings and d.trig_basis == "polynomial" and approximate_constants(_kinematics(model))
+    d.trig_basis, approximate = _basis_and_constants(model)
+    floating = rings and d.trig_basis == "polynomial" and approximate
     work = Work(d, sorted(model.mass_symbols, key=str), rings=rings, floating=floating, angle_offsets=offsets)
     out = _InOrder(d, on_step)
     with trig_basis(d.trig_basis):
@@ -171,8 +171,13 @@ def basis_of(model: Model) -> str:
     structure of its kinematics: "polynomial" for many single joint angles, or for single joint
     angles with constants that are approximations (:func:`.trig_ring.approximate_constants`:
     computed in floating point, which only the polynomial ring does), else "fourier"."""
+    return _basis_and_constants(model)[0]
+
+
+def _basis_and_constants(model: Model) -> tuple[str, bool]:
+    """:func:`basis_of` and whether the model's constants are approximations (the polynomial
+    ring then computes in floating point), each decided once from the kinematics."""
     exprs = _kinematics(model)
-    if polynomial_basis(exprs):
-        return "polynomial"
-    angles = single_angles(sp.Add(*exprs))
-    return "polynomial" if angles and approximate_constants(exprs) else "fourier"
+    approximate = approximate_constants(exprs)
+    polynomial = polynomial_basis(exprs) or (approximate and bool(single_angles(sp.Add(*exprs))))
+    return "polynomial" if polynomial else "fourier", approximate
