@@ -68,7 +68,7 @@ def test_a_posted_model_is_validated_serialized_and_pickled_once(app) -> None:
     # M11 of a two-link arm is positive (M is positive definite): 0 is a wrong answer
     assert check.status_code == 200 and check.json()["correct"] is False
     done = {k: stats[k] - before[k] for k in stats}
-    assert done == {"validated": 1, "derivations": 1, "serialized": 1, "encoded": 0, "pickled": 1, "unpickled": 0,
+    assert done == {"validated": 1, "derivations": 1, "serialized": 1, "pickled": 1, "unpickled": 0,
                     "outlined": 0, "parts": 0}
 
 

@@ -11,8 +11,8 @@ answer and the pickle; the API gzips a cached answer once, ``api/compression.py`
 derivation only when something needs the object (a simulation, a scene) and sends the same
 pickle to a worker that checks answers.
 :attr:`ModelService.stats` counts each (``validated``, ``derivations`` run here or in a worker,
-``serialized``, ``encoded`` (an answer dumped again from its parsed form: no path does it
-since every answer is printed as its text), ``pickled``, ``unpickled``; ``outlined``: an outline printed,
+``serialized`` (an answer printed as its text, never dumped again from a parsed form), ``pickled``,
+``unpickled``; ``outlined``: an outline printed,
 ``parts``: a deferred part printed): work done, not time taken; a cache hit adds to none of them.
 
 An outline (``detail="outline"``, :mod:`lagrangelab.core.output.outline`) is printed where the
@@ -90,7 +90,7 @@ class ModelService:
         #: (with a pool, the workers keep them)
         self._displays = LRU(8)
         #: how often each piece of work was done (see the module's docstring)
-        self.stats = {"validated": 0, "derivations": 0, "serialized": 0, "encoded": 0, "pickled": 0, "unpickled": 0,
+        self.stats = {"validated": 0, "derivations": 0, "serialized": 0, "pickled": 0, "unpickled": 0,
                       "outlined": 0, "parts": 0}
         #: seconds a worker may spend checking one answer
         self.check_timeout_s = 10.0
