@@ -110,6 +110,24 @@ def test_hashed_assets_come_from_memory_gzipped_once(client, monkeypatch):
     assert client.get(f"/static/v/{version}/js").status_code == 404  # a folder is no asset
 
 
+def test_a_hashed_asset_answers_conditional_requests_as_static_files_do(client):
+    """Memory and StaticFiles follow one set of rules for a 304: a matching (or weak, or ``*``)
+    If-None-Match, else an If-Modified-Since not before the file's date; an If-None-Match
+    that does not match is a 200 whatever the date says."""
+    old_date = "Thu, 01 Jan 1970 00:00:00 GMT"
+
+    def answers(url: str) -> list[int]:
+        r = client.get(url)
+        etag, date = r.headers["etag"], r.headers["last-modified"]
+        asks = [{"If-None-Match": etag}, {"If-None-Match": f'"x", W/{etag}'}, {"If-None-Match": "*"},
+                {"If-None-Match": '"other"', "If-Modified-Since": date}, {"If-Modified-Since": date},
+                {"If-Modified-Since": old_date}, {}]
+        return [client.get(url, headers=h).status_code for h in asks]
+
+    expected = [304, 304, 304, 200, 304, 200, 200]
+    assert answers(f"/static/v/{asset_version()}/js/lesson.js") == answers("/static/js/lesson.js") == expected
+
+
 def test_plain_and_stale_static_urls_still_work_and_revalidate(client):
     for url in ("/static/js/lesson.js", "/static/v/0123456789ab/js/lesson.js", "/static/css/site.css?v=old"):
         r = client.get(url)

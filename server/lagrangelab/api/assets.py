@@ -26,7 +26,7 @@ import hashlib
 import posixpath
 import stat
 from dataclasses import dataclass
-from email.utils import formatdate, parsedate
+from email.utils import formatdate
 from functools import cache
 from mimetypes import guess_type
 from pathlib import Path
@@ -78,25 +78,19 @@ class _Asset:
     etag: str
     last_modified: str
 
-    def response(self, scope: Scope) -> Response:
+    def response(self, scope: Scope, static: StaticFiles) -> Response:
+        """The asset's answer to ``scope``: a 304 to a conditional GET it satisfies (the ETag, or
+        not changed since the date: the rules of ``static``'s own responses), else its body."""
         headers = {"cache-control": IMMUTABLE, "etag": self.etag, "last-modified": self.last_modified}
         if self.gzipped is not None:
             headers["vary"] = "Accept-Encoding"
         request = Headers(scope=scope)
-        if self._not_modified(request):
+        if static.is_not_modified(Headers(headers), request):
             return Response(status_code=304, headers=headers)
         if self.gzipped is not None and "gzip" in request.get("accept-encoding", ""):
             headers["content-encoding"] = "gzip"  # (QuickGzip passes it on as it is)
             return Response(self.gzipped, media_type=self.media_type, headers=headers)
         return Response(self.body, media_type=self.media_type, headers=headers)
-
-
-    def _not_modified(self, request: Headers) -> bool:
-        """A conditional GET this asset answers with 304: its ETag, or not changed since the date."""
-        if "if-none-match" in request:
-            return self.etag in [tag.strip() for tag in request["if-none-match"].split(",")]
-        since = parsedate(request.get("if-modified-since", ""))
-        return since is not None and since >= (parsedate(self.last_modified) or since)
 
 
 def _load(full_path: str) -> _Asset:
@@ -152,7 +146,7 @@ class VersionedStatic(StaticFiles):
         if version == asset_version() and scope["method"] in ("GET", "HEAD"):
             asset = await self.memory.get(self, path)
             if asset is not None:
-                return asset.response(scope)
+                return asset.response(scope, self)
         response = await super().get_response(path, scope)
         if response.status_code in (200, 304):
             response.headers["cache-control"] = IMMUTABLE if version == asset_version() else REVALIDATE
