@@ -11,8 +11,8 @@ from __future__ import annotations
 import os
 import stat
 import subprocess
-import sys
 import threading
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -22,6 +22,7 @@ from fastapi.testclient import TestClient
 from sqlalchemy import func, inspect, select
 
 from classroom import PASSWORD, add_instructor, client, error
+from cli_process import CliProcess
 from lagrangelab.api.app import create_app
 from lagrangelab.app.config import DEFAULT_DATA_DIR, Settings
 from lagrangelab.classes.database import SQLITE_FILE, Database, database_url
@@ -171,29 +172,32 @@ def test_an_unreachable_database_is_a_503_in_the_contract_shape(tmp_path, servic
 
 # ---- the CLI ----------------------------------------------------------------------------------
 
-def _cli(*args: str, stdin: str = "", env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "lagrangelab.cli", *args], input=stdin, capture_output=True,
-                          text=True, timeout=120, cwd=ROOT, env=os.environ | (env or {}))
+@pytest.fixture(scope="module")
+def cli() -> Iterator[Callable[..., subprocess.CompletedProcess]]:
+    """``cli(*args, stdin=, env=)``: ``lagrangelab *args`` as a process of its own (forked from
+    one that has imported the CLI once: tests/cli_process.py), its code and output."""
+    with CliProcess(ROOT) as runner:
+        yield runner.run
 
 
 @pytest.mark.slow
-def test_the_cli_sets_up_a_class(database_url, tmp_path, service, lessons):
+def test_the_cli_sets_up_a_class(cli, database_url, tmp_path, service, lessons):
     where = ["--data-dir", str(tmp_path)] if database_url.startswith("sqlite") else ["--database-url", database_url]
     if database_url.startswith("sqlite"):
         database_url = f"sqlite:///{tmp_path / SQLITE_FILE}"
-    r = _cli("db", "upgrade", *where)
+    r = cli("db", "upgrade", *where)
     assert r.returncode == 0, r.stderr
     assert "revision 0002" in r.stdout
-    r = _cli("instructor", "add", "Prof@Example.edu", "--password-stdin", *where, stdin="too short\n")
+    r = cli("instructor", "add", "Prof@Example.edu", "--password-stdin", *where, stdin="too short\n")
     assert r.returncode == 1 and "at least 10 characters" in r.stderr
-    r = _cli("instructor", "add", "Prof@Example.edu", "--password-stdin", *where, stdin=PASSWORD + "\n")
+    r = cli("instructor", "add", "Prof@Example.edu", "--password-stdin", *where, stdin=PASSWORD + "\n")
     assert r.returncode == 0, r.stderr
     assert "database: " in r.stderr and "password" not in r.stderr.split("database: ")[1]  # no secret echoed
-    r = _cli("instructor", "add", "prof@example.edu", "--password-stdin", *where, stdin=PASSWORD + "\n")
+    r = cli("instructor", "add", "prof@example.edu", "--password-stdin", *where, stdin=PASSWORD + "\n")
     assert r.returncode == 1 and "already" in r.stderr
-    r = _cli("class", "create", "Robot <b>dynamics</b>", "--instructor", "nobody@example.edu", *where)
+    r = cli("class", "create", "Robot <b>dynamics</b>", "--instructor", "nobody@example.edu", *where)
     assert r.returncode == 1 and "no instructor" in r.stderr
-    r = _cli("class", "create", "Robot <b>dynamics</b>", "--instructor", "PROF@example.edu", *where)
+    r = cli("class", "create", "Robot <b>dynamics</b>", "--instructor", "PROF@example.edu", *where)
     assert r.returncode == 0, r.stderr
     code = r.stdout.strip().splitlines()[-1]
     assert len(code) == 8 and code.isalnum() and code.isupper()
@@ -204,20 +208,20 @@ def test_the_cli_sets_up_a_class(database_url, tmp_path, service, lessons):
         assert c.post("/api/instructor/login", json={"email": "prof@example.edu", "password": PASSWORD}).status_code == 200
         assert [(k["code"], k["title"]) for k in c.get("/api/instructor/classes").json()] == [(code, "Robot <b>dynamics</b>")]
         assert c.post("/api/class/join", json={"code": code, "name": "Ada"}).status_code == 200
-        r = _cli("class", "list", "--instructor", "prof@example.edu", *where)
+        r = cli("class", "list", "--instructor", "prof@example.edu", *where)
         assert r.returncode == 0 and code in r.stdout and "1 students" in r.stdout
         # a new password from the CLI ends the instructor's sessions
-        r = _cli("instructor", "set-password", "prof@example.edu", "--password-stdin", *where, stdin="another long password\n")
+        r = cli("instructor", "set-password", "prof@example.edu", "--password-stdin", *where, stdin="another long password\n")
         assert r.returncode == 0, r.stderr
         assert error(c.get("/api/instructor/classes")) == (401, "not_signed_in")
         assert c.post("/api/instructor/login", json={"email": "prof@example.edu", "password": "another long password"}).status_code == 200
 
 
-def test_cli_flags_fall_back_to_the_environment(tmp_path):
-    r = _cli("db", "upgrade", env={"LAGRANGELAB_DATA_DIR": str(tmp_path / "from-env")})
+def test_cli_flags_fall_back_to_the_environment(cli, tmp_path):
+    r = cli("db", "upgrade", env={"LAGRANGELAB_DATA_DIR": str(tmp_path / "from-env")})
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "from-env" / SQLITE_FILE).exists()
-    r = _cli("instructor", "add", "a@example.edu", "--data-dir", str(tmp_path))
+    r = cli("instructor", "add", "a@example.edu", "--data-dir", str(tmp_path))
     assert r.returncode == 2 and "--password-stdin" in r.stderr
 
 
@@ -227,11 +231,11 @@ def test_an_instructor_added_in_code_can_sign_in(class_app):
 
 
 @pytest.mark.slow
-def test_db_copy_moves_a_class_from_sqlite_to_postgresql(tmp_path, postgres, service, lessons):
+def test_db_copy_moves_a_class_from_sqlite_to_postgresql(cli, tmp_path, postgres, service, lessons):
     source_dir = tmp_path / "sqlite"
-    r = _cli("instructor", "add", "prof@example.edu", "--password-stdin", "--data-dir", str(source_dir), stdin=PASSWORD + "\n")
+    r = cli("instructor", "add", "prof@example.edu", "--password-stdin", "--data-dir", str(source_dir), stdin=PASSWORD + "\n")
     assert r.returncode == 0, r.stderr
-    code = _cli("class", "create", "Moving", "--instructor", "prof@example.edu", "--data-dir", str(source_dir)).stdout.split()[-1]
+    code = cli("class", "create", "Moving", "--instructor", "prof@example.edu", "--data-dir", str(source_dir)).stdout.split()[-1]
     db = Database(database_url(Settings(data_dir=str(source_dir))))
     roster, progress = Roster(db), Progress(db)
     ada = roster.join(code, "Ada", None)[1]
@@ -240,10 +244,10 @@ def test_db_copy_moves_a_class_from_sqlite_to_postgresql(tmp_path, postgres, ser
     db.dispose()
 
     url = postgres.new_database()
-    r = _cli("db", "copy", "--to", url, "--data-dir", str(source_dir))
+    r = cli("db", "copy", "--to", url, "--data-dir", str(source_dir))
     assert r.returncode == 0, r.stderr
     assert "1 instructors, 1 classes, 0 assignments, 0 class_instructors, 1 students, 3 attempts, 0 reveals copied" in r.stdout
-    r = _cli("db", "copy", "--to", url, "--data-dir", str(source_dir))
+    r = cli("db", "copy", "--to", url, "--data-dir", str(source_dir))
     assert r.returncode == 2 and "empty database" in r.stderr  # never into one that has data
     app = create_app(Settings(workers=0, database_url=url, data_dir=str(tmp_path / "pg")), service=service, lessons=lessons)
     with TestClient(app) as c:
