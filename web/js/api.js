@@ -32,10 +32,10 @@ async function errorOf(response) {
   return new ApiError(response.status, response.status === 404 ? "not_found" : "server_error", message, "");
 }
 
-/** GET (no body) or POST (body; or `method`, e.g. PATCH) JSON; resolves to the parsed answer,
- * rejects with ApiError. */
-export async function api(path, body, { signal, raw, method } = {}) {
-  const init = { signal, headers: { Accept: raw ? "*/*" : "application/json" } };
+/** GET (no body) or POST (body; or `method`, e.g. PATCH) JSON; resolves to the parsed answer
+ * (`raw`: the Response itself, `accept` its type), rejects with ApiError. */
+export async function api(path, body, { signal, raw, method, accept } = {}) {
+  const init = { signal, headers: { Accept: accept || (raw ? "*/*" : "application/json") } };
   if (body !== undefined) {
     init.method = method || "POST";
     init.headers["Content-Type"] = "application/json";
@@ -57,15 +57,21 @@ async function answer(fetched, raw) {
   return raw ? response : response.json();
 }
 
-const models = new Map();
-/** GET /api/models/{id}, once per page and model (a failure may be retried). */
-export function modelInfo(id) {
-  if (!models.has(id)) {
-    const promise = api(`/api/models/${encodeURIComponent(id)}`);
-    promise.catch(() => models.delete(id));
-    models.set(id, promise);
+/** The promise `cache` keeps under `key`, or `ask()`'s, kept there until it fails (a failure may
+ * be retried): each answer fetched once per page. */
+function once(cache, key, ask) {
+  if (!cache.has(key)) {
+    const promise = ask();
+    promise.catch(() => cache.delete(key));
+    cache.set(key, promise);
   }
-  return models.get(id);
+  return cache.get(key);
+}
+
+const models = new Map();
+/** GET /api/models/{id}, once per page and model. */
+export function modelInfo(id) {
+  return once(models, id, () => api(`/api/models/${encodeURIComponent(id)}`));
 }
 
 const derivations = new Map();
@@ -85,13 +91,10 @@ function takeEarly(key) {
  *  lesson page, the request early_derivations.js made for it as the page's head was read. */
 export function derivation(model) {
   const key = typeof model === "string" ? model : JSON.stringify(model);
-  if (!derivations.has(key)) {
-    const early = takeEarly(key);
-    const promise = early ? answer(early) : api("/api/derive", { model });
-    promise.catch(() => derivations.delete(key)); // a failure may be retried
-    derivations.set(key, promise);
-  }
-  return derivations.get(key);
+  return once(derivations, key, () => {
+    const asked = takeEarly(key);
+    return asked ? answer(asked) : api("/api/derive", { model });
+  });
 }
 
 /** The derivation of a model streamed (POST /api/derive?stream=true): `onStep(step)` for each step
@@ -107,10 +110,7 @@ export async function derivationSteps(model, onStep, { detail = "full" } = {}) {
     for (const step of d.steps) onStep(step);
     return d;
   }
-  const promise = streamDerivation(model, onStep, detail);
-  promise.catch(() => derivations.delete(key)); // a failure may be retried
-  derivations.set(key, promise);
-  return promise;
+  return once(derivations, key, () => streamDerivation(model, onStep, detail));
 }
 
 const parts = new Map();
@@ -118,26 +118,12 @@ const parts = new Map();
 /** One part of a derivation an outline deferred (POST /api/derive/part), fetched once per page. */
 export function derivationPart(model, path) {
   const key = `${path}@${typeof model === "string" ? model : JSON.stringify(model)}`;
-  if (!parts.has(key)) {
-    const promise = api("/api/derive/part", { model, path });
-    promise.catch(() => parts.delete(key)); // a failure may be retried
-    parts.set(key, promise);
-  }
-  return parts.get(key);
+  return once(parts, key, () => api("/api/derive/part", { model, path }));
 }
 
 async function streamDerivation(model, onStep, detail) {
-  let response;
-  try {
-    response = await fetch(url("/api/derive?stream=true"), {
-      method: "POST",
-      headers: { Accept: "text/event-stream", "Content-Type": "application/json" },
-      body: JSON.stringify(detail === "full" ? { model } : { model, detail }),
-    });
-  } catch (_) {
-    throw new ApiError(0, "network", "The server cannot be reached; is it still running?", "");
-  }
-  if (!response.ok) throw await errorOf(response);
+  const body = detail === "full" ? { model } : { model, detail };
+  const response = await api("/api/derive?stream=true", body, { raw: true, accept: "text/event-stream" });
   const reader = response.body.getReader();
   const decoder = new TextDecoder();
   let buffer = "";

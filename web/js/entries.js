@@ -27,12 +27,21 @@ export function chars(n) {
   return n < 1000 ? String(n) : `${(n / 1000).toFixed(n < 10000 ? 1 : 0)}k`;
 }
 
+/** "1 term", "208 terms". */
+function termsText(n) {
+  return n === 1 ? "1 term" : `${n} terms`;
+}
+
+/** How long an expression is: "12.7k characters" of LaTeX (`unit`: the word for them), or its
+ * nodes ("3.4k nodes") when it is not printed yet. */
+function lengthText(size, unit = "characters") {
+  return size.latex_chars === undefined ? `${chars(size.nodes)} nodes` : `${chars(size.latex_chars)} ${unit}`;
+}
+
 /** The size of one expression in words: "208 terms · 12.7k characters" (not printed yet: its nodes). */
 export function sizeText(size) {
   if (!size) return "";
-  const terms = size.terms === 1 ? "1 term" : `${size.terms} terms`;
-  if (size.latex_chars === undefined) return `${terms} · ${chars(size.nodes)} nodes`;
-  return `${terms} · ${chars(size.latex_chars)} characters`;
+  return `${termsText(size.terms)} · ${lengthText(size)}`;
 }
 
 /** A "show" mark on a collapsed cell or summary whose expression is fetched when opened. */
@@ -187,9 +196,8 @@ function bigMatrix(eq, tex, part) {
         button.setAttribute("aria-controls", id);
         button.title = `${entry.summary.text} (${sizeText(entry.size)}). Open to read it.`;
         const where = vector ? `${i + 1}` : `${i + 1},${j + 1}`;
-        const cellSize = entry.size.latex_chars === undefined ? `${chars(entry.size.nodes)} nodes` : `${chars(entry.size.latex_chars)} chars`;
-        button.append(el("span", "cell-index", where), el("span", "cell-terms", entry.size.terms === 1 ? "1 term" : `${entry.size.terms} terms`),
-          el("span", "cell-size", cellSize));
+        button.append(el("span", "cell-index", where), el("span", "cell-terms", termsText(entry.size.terms)),
+          el("span", "cell-size", lengthText(entry.size, "chars")));
         if (entry.deferred) button.append(showMark());
         button.addEventListener("click", async () => {
           let panel = panels.get(id);
@@ -235,8 +243,7 @@ function bigMatrix(eq, tex, part) {
   const tools = el("div", "entry-tools");
   const collapsed = eq.entries.flat().filter((e) => e.summary).length;
   const folded = collapsed ? `; ${collapsed} long ${collapsed === 1 ? "entry" : "entries"} collapsed: open one to read it` : "";
-  const measure = eq.size.latex_chars === undefined ? `${chars(eq.size.nodes)} nodes` : `${chars(eq.size.latex_chars)} characters`;
-  tools.append(el("span", "grid-note", `${eq.shape[0]}×${eq.shape[1]}, ${eq.size.terms} terms in all, ${measure}${folded}.`));
+  tools.append(el("span", "grid-note", `${eq.shape[0]}×${eq.shape[1]}, ${eq.size.terms} terms in all, ${lengthText(eq.size)}${folded}.`));
   if (eq.sympy) tools.append(copyButton(matrixSympy(eq), "Copy exact sympy (whole matrix)"));
   else if (part) tools.append(wholeMatrixButton(eq, part));
   if (eq.rounded) tools.append(roundedNote());
