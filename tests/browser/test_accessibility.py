@@ -17,6 +17,12 @@ from test_pages import Tab, get_json, read_through
 pytestmark = pytest.mark.browser
 
 SEVERE = {"serious", "critical"}
+#: a 3D scene's frame, answered here by an empty page. axe checks the top document only (it does not
+#: enter a frame it was not injected into: such frames are "frame-tested", incomplete), so a scene's
+#: content is never judged here, while a live scene (its viser session on the server, its client
+#: drawing WebGL in SwiftShader on the lesson's own renderer thread) made reading and checking its
+#: lesson several times slower. The <iframe> itself (its title) is still checked.
+SCENE_STUB = "<!doctype html><html lang=en><title>3D scene</title></html>"
 
 
 def severe_violations(page: Any) -> list[str]:
@@ -30,6 +36,7 @@ def severe_violations(page: Any) -> list[str]:
 
 def test_no_serious_accessibility_violation_on_lessons(chromium: Any, app_server: str) -> None:
     tab = Tab(chromium, app_server, width=390)
+    tab.context.route("**/scene/**", lambda route: route.fulfill(content_type="text/html", body=SCENE_STUB))
     try:
         problems: dict[str, list[str]] = {}
         for path in ["/", "/workbench", *(f"/lessons/{lesson['slug']}" for lesson in get_json(app_server + "/api/lessons"))]:
