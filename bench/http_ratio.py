@@ -19,7 +19,22 @@ The calls:
   the inverse dynamics of its placeholder motion ``0.8*sin(2*t)`` with ``round_trip``;
 * ``simulate 2 s`` / ``inverse dynamics 2 s``: the two-link arm by id, 2000 RK4 steps, 201
   samples (what the lessons' plots and bench/load.py's students run);
-* ``check``: an answer check of the two-link arm's M₁₁.
+* ``check``: an answer check of the two-link arm's M₁₁;
+* ``health (floor)``: ``GET /api/health`` over HTTP, the fixed cost of a request that does
+  nothing (uvicorn's parser, the middlewares, routing, the answer), with nothing in process.
+
+What the columns hold (per call, p50 of ``--rounds`` × ``--repeat``):
+
+* ``HTTP p50 ms``: one sequential ``httpx`` request on a kept-alive connection, wall time: the
+  client's encoding of the body and its reading (and gunzipping, not parsing) of the answer,
+  the socket both ways, and on the server uvicorn's HTTP parsing, every middleware, routing and
+  dependencies, the body's JSON and validation, the call, the answer's JSON and its gzip;
+* ``in process``: the route's own work in this process: the body's validation, the call and
+  the answer's JSON bytes by the server's own encoder (pydantic's, as FastAPI encodes a route's
+  answer; until branch h57 ``json.dumps``, 0.4-0.5 ms for a 23 kB simulation where the
+  server's encoder takes 0.03-0.06 ms, which made the in-process figure about twice the call);
+* ``server CPU ms``: the server process's CPU (user + system, psutil) per request;
+* ``in-process CPU``: this process's CPU per in-process call.
 
     .venv/bin/python bench/http_ratio.py
     .venv/bin/python bench/http_ratio.py --rounds 5 --repeat 40
@@ -29,7 +44,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import json
 import os
 import statistics
 import sys
@@ -43,6 +57,7 @@ import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from load import cpu_s, free_port, start_server, stop_server, wait_ready
+from pydantic import TypeAdapter
 
 ARM = "two_link_arm"
 SIMULATE = {"q0": [0.4, -0.3], "qdot0": [0.1, 0.0], "t_final": 2.0, "dt": 0.001, "integrator": "rk4", "samples": 201}
@@ -50,6 +65,8 @@ INVERSE = {"trajectory": ["0.5*sin(2*t)", "0.3*cos(t)"], "t_final": 2.0, "dt": 0
 CHECK = {"target": "mass_matrix:1,1", "answer": "I1 + I2 + m1*lc1**2 + m2*(l1**2 + lc2**2 + 2*l1*lc2*cos(q2))"}
 #: the workbench's defaults (web/workbench.html: q0 0.5 per coordinate, 5 s, dt 0.01, rk4; workbench.js: samples 800)
 WORKBENCH = {"t_final": 5.0, "dt": 0.01, "integrator": "rk4", "samples": 800}
+#: the row of a request that does nothing (HTTP only)
+FLOOR = "health (floor)"
 
 
 def calls(workbench_model: dict[str, Any]) -> dict[str, tuple[str, dict[str, Any]]]:
@@ -64,29 +81,29 @@ def calls(workbench_model: dict[str, Any]) -> dict[str, tuple[str, dict[str, Any
     }
 
 
+#: what FastAPI encodes a route's answer with (a route annotated ``-> Any``: ``TypeAdapter(Any).dump_json``)
+ANSWER_JSON = TypeAdapter(Any).dump_json
+
+
 def in_process_calls(bodies: dict[str, tuple[str, dict[str, Any]]]) -> dict[str, Callable[[], None]]:
     """The same work in this process, on a warmed service of its own: the route's own function
-    (validation included) and the answer's JSON text."""
-    from lagrangelab.api.routes.simulate import InverseDynamicsRequest, _run_simulation
+    (validation included) and the answer's JSON bytes by the server's encoder."""
+    from lagrangelab.api.routes.simulate import _run_inverse, _run_simulation
     from lagrangelab.app.composition import build_service
     from lagrangelab.app.config import Settings
     from lagrangelab.core.numeric.native import warm_numba
-    from lagrangelab.core.numeric.simulation import inverse_dynamics, to_json
 
     service = build_service(Settings(workers=0, jit_background=True))
     warm_numba()
 
     def simulate(body: dict[str, Any]) -> Callable[[], None]:
         def call() -> None:
-            json.dumps(_run_simulation(service, body))
+            ANSWER_JSON(_run_simulation(service, body))
         return call
 
-    def inverse(payload: dict[str, Any]) -> Callable[[], None]:
+    def inverse(body: dict[str, Any]) -> Callable[[], None]:
         def call() -> None:
-            body = InverseDynamicsRequest.model_validate(payload)
-            num = service.numeric(body.model, body.params)
-            json.dumps(to_json(inverse_dynamics(num, body.trajectory, t_final=body.t_final, dt=body.dt, round_trip=body.round_trip,
-                                                integrator=body.integrator, samples=body.samples)))
+            ANSWER_JSON(_run_inverse(service, body))
         return call
 
     def check(body: dict[str, Any]) -> Callable[[], None]:
@@ -124,6 +141,12 @@ def main() -> int:
                     c.post(path, json=body).raise_for_status()
                     local[name]()
             for _ in range(args.rounds):
+                c0 = cpu_s(proc)
+                for _ in range(args.repeat):  # the floor: a request that does nothing
+                    t0 = time.perf_counter()
+                    c.get("/api/health").raise_for_status()
+                    wall.setdefault((FLOOR, "http"), []).append(time.perf_counter() - t0)
+                cpu[(FLOOR, "http")] = cpu.get((FLOOR, "http"), 0.0) + cpu_s(proc) - c0
                 for name, (path, body) in bodies.items():
                     c0 = cpu_s(proc)
                     for _ in range(args.repeat):
@@ -144,6 +167,8 @@ def main() -> int:
     print(f"{n} sequential requests of each call, {args.rounds} rounds interleaved with the in-process calls "
           f"(server warm after {warm_s:.1f} s; load average {min(loads):.1f}-{max(loads):.1f}; log {log_path})")
     print(f"{'call':<22} {'HTTP p50 ms':>11} {'in process':>10} {'ratio':>6} {'server CPU ms':>13} {'in-process CPU':>14} {'ratio':>6}  target")
+    h, hc = statistics.median(wall[(FLOOR, "http")]) * 1e3, cpu[(FLOOR, "http")] / n * 1e3
+    print(f"{FLOOR:<22} {h:>11.2f} {'':>10} {'':>6} {hc:>13.2f}")
     for name in bodies:
         h, lo = statistics.median(wall[(name, "http")]) * 1e3, statistics.median(wall[(name, "local")]) * 1e3
         hc, lc = cpu[(name, "http")] / n * 1e3, cpu[(name, "local")] / n * 1e3
