@@ -35,6 +35,7 @@ from lagrangelab.api.compression import GzipOnce, QuickGzip
 from lagrangelab.api.errors import install_error_handlers
 from lagrangelab.api.lifespan import lifespan
 from lagrangelab.api.quick_calls import CallTimes
+from lagrangelab.api.quick_lane import QuickLane
 from lagrangelab.api.routes import check, derive, evaluate, instructor, lqr, models
 from lagrangelab.api.routes import classes as class_routes
 from lagrangelab.api.routes import export as export_routes
@@ -80,6 +81,8 @@ def create_app(settings: Settings | None = None, *, service: ModelService | None
     )
     _build_state(app, s, service, lessons, classes)
     install_error_handlers(app)
+    # innermost: a plain short simulation answered before the router, inside every middleware below
+    app.add_middleware(QuickLane)  # (api/quick_lane.py)
     security.install(app, s)  # limits, security headers, request log (api/security.py)
     # outermost: compresses what a browser may take gzipped (katex.min.js 273 kB → 77 kB) at level
     # 1; cached derivations and pages come gzipped once already (api/compression.py); never an
