@@ -18,7 +18,8 @@ from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.expressions import RESERVED_NAMES, is_valid_name, parse_expression
 from lagrangelab.core.model.physical import invertible, symmetric
 from lagrangelab.core.model.records import Body, Constraint, Force, ModelLimits, Speeds, Torque
-from lagrangelab.core.model.tree import compose, read_links, rpy_matrix
+from lagrangelab.core.model.tree import read_links
+from lagrangelab.core.model.tree_frames import frames_and_poses
 
 #: the fields a model may have
 MODEL_FIELDS = frozenset({
@@ -277,19 +278,15 @@ def read_tree(data: dict[str, Any], scope: Scope, has_bodies: bool) -> tuple[lis
     links = read_links(raw, where, {str(s): s for s in scope.q},
                        lambda v, at: scope.vector(v, at, params), lambda v, at: scope.matrix3(v, at, params),
                        lambda v, at: scope.expr(v, at, params), scope.limits.max_bodies)
-    frames = compose(links, scope.q, scope.qd)
+    frames, poses = frames_and_poses(links, scope.q, scope.qd)
     bodies = []
     for lk in links:
         if lk.mass is None:
             continue
-        f = frames[lk.name]
-        Rc = rpy_matrix(lk.com_rpy)
-        com = (f.p + f.R * lk.com).applyfunc(sp.expand)
-        rotation = (f.R * Rc).applyfunc(sp.expand)
+        com, rotation, omega = poses[lk.name]
         inertia = lk.inertia if lk.inertia is not None else sp.zeros(3, 3)
         require(symmetric(inertia, scope.parameters), "bad_parameter", "The inertia tensor must be symmetric.",
                 f"{where}[{next(i for i, item in enumerate(raw) if item.get('name') == lk.name)}].inertial.inertia")
-        omega = (Rc.T * f.omega_local).applyfunc(sp.expand)
         bodies.append(Body(lk.name, lk.mass, com, rotation, inertia, None, source={"link": lk.name}, omega=omega))
     return links, frames, bodies
 
