@@ -135,14 +135,18 @@ class _MemoLatex(_Memo, LatexPrinter):
     def _print_Add(self, expr: Any, order: Any = None) -> str:
         """sympy's ``LatexPrinter._print_Add`` with the minus signs' work memoised: a later
         term that is a plain product with a negative coefficient is written `` - `` and its
-        text without the leading ``- `` (what sympy writes for ``-term``); no brackets for a
-        plain term (``_needs_add_brackets``: no ``Mod``, relational or sum in it)."""
+        text without the leading ``- `` (what sympy writes for ``-term``), any other plain
+        product `` + `` and its text (``could_extract_minus_sign`` is False for it: its first
+        factor is a positive number or no number); no brackets for a plain term
+        (``_needs_add_brackets``: no ``Mod``, relational or sum in it)."""
         shapes = self._shapes()
         tex = ""
         for i, term in enumerate(self._as_ordered_terms(expr, order=order)):
-            if i and self.order is None and term.is_Mul and term.args[0].is_Number and shapes.split(term) is not None \
-                    and negative(term.args[0]):
-                tex += " - " + self._print(term)[2:]
+            if i and self.order is None and term.is_Mul and shapes.split(term) is not None:
+                if term.args[0].is_Number and negative(term.args[0]):
+                    tex += " - " + self._print(term)[2:]
+                else:  # (no minus sign to extract: sympy builds -term to find out)
+                    tex += " + " + self._print(term)
                 continue
             if i:
                 negated = self._terms().negated(term)

@@ -16,6 +16,7 @@ from __future__ import annotations
 from typing import Any
 
 import sympy as sp
+from mpmath.libmp import finf, fnan, fninf
 from sympy.core.exprtools import decompose_power
 from sympy.core.numbers import Number, NumberSymbol
 from sympy.core.sorting import default_sort_key
@@ -25,6 +26,7 @@ __all__ = ["TermOrder"]
 
 _EXPR_SORT_KEY = sp.Expr.sort_key
 _UNKNOWN = object()
+_NOT_FINITE = (finf, fninf, fnan)
 
 
 def _not_number(x: Any) -> bool:
@@ -63,6 +65,12 @@ class TermOrder:
         return hit
 
     def _as_complex(self, number: sp.Basic) -> complex:
+        """``complex(number)``, memoised; a finite float's is ``float(number)`` (both round its
+        mantissa to the nearest double: ``complex`` goes through ``evalf`` and builds a new
+        float with its assumptions, which a floating-point derivation's thousands of distinct
+        coefficients made a tenth of the printing)."""
+        if number.is_Float and number._mpf_ not in _NOT_FINITE:
+            return complex(float(number))
         hit = self._complex.get(number)
         if hit is None:
             hit = self._complex[number] = complex(number)
