@@ -72,7 +72,7 @@ def test_the_three_algebras_agree_on_the_ring_operations(name):
     assert A.equal(pythagoras, A.to(sp.Integer(1)))
     assert A.is_zero(A.sum([a, A.scale(a, -1)])) and not A.is_zero(a)
     assert not A.equal(a, b)
-    assert A.agrees(sp.expand(E1 * E2), A.mul(a, b), A.back(A.mul(a, b)))
+    assert A.agrees(lambda: sp.expand(E1 * E2), A.mul(a, b), A.back(A.mul(a, b)))
 
 
 def _attributes(path: Path) -> set[str]:

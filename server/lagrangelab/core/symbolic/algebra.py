@@ -29,9 +29,10 @@ elements already computed into trees is no cheaper than starting again.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import random
-from collections.abc import Hashable, Iterable, Sequence
+from collections.abc import Callable, Hashable, Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -104,10 +105,12 @@ class ExprAlgebra:
     def equal(self, a: sp.Expr, b: sp.Expr) -> bool:
         return sp.Add(a, -b) == 0 or is_zero(a - b)
 
-    def agrees(self, raw: sp.Expr, x: sp.Expr, shown: sp.Expr) -> bool:
-        """``raw`` (a tree built another way) equals x, whose display form is ``shown``: at
-        random states, since expanding ``raw`` is what the algebra avoids."""
-        return numerically_zero(raw - shown, trials=3)
+    def agrees(self, raw: Callable[[], sp.Expr], x: sp.Expr, shown: sp.Expr,
+               raw_at: Callable[[dict[sp.Expr, float]], complex] | None = None) -> bool:
+        """``raw()`` (a tree built another way) equals x, whose display form is ``shown``: at
+        random states, since expanding ``raw`` is what the algebra avoids. (``raw_at``: raw's
+        value at a point without building it, which floating point uses.)"""
+        return numerically_zero(raw() - shown, trials=3)
 
     def nterms(self, x: sp.Expr) -> int:
         return len(sp.Add.make_args(x)) if x != 0 else 0
@@ -189,19 +192,28 @@ class RingAlgebra(ExprAlgebra):
     def equal(self, a: Any, b: Any) -> bool:
         return a == b or self.is_zero(a - b)
 
-    def agrees(self, raw: sp.Expr, x: Any, shown: sp.Expr) -> bool:
-        """``raw`` converted into the ring equals x; in floating point (where expanding ``raw``
-        in the ring costs more than the rest of the step), ``raw`` evaluated at three random
-        states equals x there to 1e-9 of the size of x's terms (:data:`AGREES_TOLERANCE`)."""
+    def agrees(self, raw: Callable[[], sp.Expr], x: Any, shown: sp.Expr,
+               raw_at: Callable[[dict[sp.Expr, float]], complex] | None = None) -> bool:
+        """``raw()`` converted into the ring equals x; in floating point (where expanding
+        ``raw`` in the ring costs more than the rest of the step, and building its tree about
+        as much), raw's value at three random states (``raw_at(point)``, else the tree's)
+        equals x's there to 1e-9 of the size of x's terms (:data:`AGREES_TOLERANCE`)."""
         if not self.floating:
-            return self.equal(self.to(raw), x)
+            return self.equal(self.to(raw()), x)
+        tree = None
         for seed in range(3):
             point = self.random_point(100 + seed)
             value, size = self.evaluate(x, point)
             try:
-                got = complex(raw.xreplace({s: sp.Float(v) for s, v in point.items()}))
-            except TypeError:  # a symbol the ring does not hold: decide it in the ring
-                return self.equal(self.to(raw), x)
+                got = None
+                if raw_at is not None:
+                    with contextlib.suppress(ArithmeticError, ValueError):  # (a double overflowed: sympy's do not)
+                        got = raw_at(point)
+                if got is None:
+                    tree = raw() if tree is None else tree
+                    got = complex(tree.xreplace({s: sp.Float(v) for s, v in point.items()}))
+            except (TypeError, KeyError):  # a symbol the ring does not hold: decide it in the ring
+                return self.equal(self.to(raw()), x)
             if abs(got - value) > AGREES_TOLERANCE * max(size, 1e-300):
                 return False
         return True

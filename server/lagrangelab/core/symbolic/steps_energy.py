@@ -15,6 +15,7 @@ from lagrangelab.core.symbolic.simplify import (
     textbook_matrix,
 )
 from lagrangelab.core.symbolic.steps_work import BodyElements, Work, eq, new_step
+from lagrangelab.core.symbolic.tree_values import tree_value
 
 
 def kinetic_energy(w: Work) -> list:
@@ -70,20 +71,46 @@ def _body_kinetic_energy(w: Work) -> list:
     Kx = w.x.K = A.sum(K_terms)
     K = w.show(Kx)
     eqs.append(eq("K", "K", K))
-    qdvec = sp.Matrix(qd)
-    raw_K = sp.Integer(0)
-    for b, J, om in zip(m.bodies, d.jacobians, d.omega_body):
-        v = J * qdvec
-        raw_K += b.mass * (v.T * v)[0, 0] / 2
-        if om is not None and b.inertia is not None:
-            raw_K += (om.T * b.inertia * om)[0, 0] / 2
-    ke_ok = A.agrees(raw_K, Kx, K)
+    ke_ok = A.agrees(lambda: _velocities_kinetic_energy(w), Kx, K, lambda point: _velocities_kinetic_energy_at(w, point))
     d.checks.kinetic_energy_matches_velocities = ke_ok
     d.checks.mass_matrix_constructions_agree = ke_ok
     d.kinetic_energy = K
     d.mass_matrix = d.mass_matrix_jacobian = sp.Matrix([[w.show(e) for e in row] for row in Mx])
     w.x.Mx = Mx
     return eqs
+
+
+def _velocities_kinetic_energy(w: Work) -> sp.Expr:
+    """K = Σ ½ m_i v_iᵀ v_i + ½ ω_bᵀ I_b ω_b with v_i = J_i q̇, as a tree (not expanded)."""
+    m, d = w.m, w.d
+    qdvec = sp.Matrix(m.qd)
+    raw_K = sp.Integer(0)
+    for b, J, om in zip(m.bodies, d.jacobians, d.omega_body):
+        v = J * qdvec
+        raw_K += b.mass * (v.T * v)[0, 0] / 2
+        if om is not None and b.inertia is not None:
+            raw_K += (om.T * b.inertia * om)[0, 0] / 2
+    return raw_K
+
+
+def _velocities_kinetic_energy_at(w: Work, point: dict[sp.Expr, float]) -> complex:
+    """The value of :func:`_velocities_kinetic_energy` at ``point``, from the values of J_i,
+    ω_b, m_i and I_b there (:func:`.tree_values.tree_value`; no tree of K built)."""
+    m, d = w.m, w.d
+    memo: dict[sp.Basic, complex] = {}
+
+    def at(e: sp.Expr) -> complex:
+        return tree_value(e, point, memo)
+
+    qd = [at(s) for s in m.qd]
+    total = 0j
+    for b, J, om in zip(m.bodies, d.jacobians, d.omega_body):
+        v = [sum((at(J[r, c]) * qd[c] for c in range(J.cols)), 0j) for r in range(J.rows)]
+        total += at(b.mass) * sum(x * x for x in v) / 2
+        if om is not None and b.inertia is not None:
+            w_b = [at(x) for x in om]
+            total += sum(w_b[r] * at(b.inertia[r, c]) * w_b[c] for r in range(3) for c in range(3)) / 2
+    return total
 
 
 def body_elements(w: Work, i: int) -> BodyElements:
