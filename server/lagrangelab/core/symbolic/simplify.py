@@ -185,7 +185,7 @@ def collect_linear(expr: sp.Expr, symbols: Sequence[sp.Symbol]) -> sp.Expr:
         powered = [f for f in factors if f.is_Pow and f.base in targets]
         if len(hits) == 1 and not powered:
             sym = hits[0]
-            groups.setdefault(sym, []).append(term / sym)
+            groups.setdefault(sym, []).append(_without(term, factors, sym))
         else:
             rest.append(term)
     out = list(rest)
@@ -195,6 +195,19 @@ def collect_linear(expr: sp.Expr, symbols: Sequence[sp.Symbol]) -> sp.Expr:
         else:
             out.append(sym * sp.Add(*terms))
     return sp.Add(*out)
+
+
+def _without(term: sp.Expr, factors: tuple[sp.Expr, ...], sym: sp.Symbol) -> sp.Expr:
+    """``term / sym`` for a product holding ``sym`` once as a factor: the other factors as they
+    stand, already in canonical order (dividing flattens the product again and, with a float
+    coefficient, derives the new product's assumptions: most of a floating-point derivation's
+    display forms). A number times a sum is left to sympy (it distributes)."""
+    rest = [f for f in factors if f != sym]
+    if (len(rest) == 2 and rest[0].is_Number and rest[1].is_Add) or not term.is_Mul:
+        return term / sym
+    if not rest:
+        return sp.S.One
+    return rest[0] if len(rest) == 1 else sp.Mul._from_args(rest, True)
 
 
 def textbook(expr: sp.Expr, collect_by: Sequence[sp.Symbol] = ()) -> sp.Expr:
