@@ -18,14 +18,16 @@ For a planar body R = R_z(θ(q)), so ω_b = (0, 0, θ̇) and W = [0; 0; ∂θ/�
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import bisect
+from collections.abc import Callable, Sequence
 
 import sympy as sp
 
+from lagrangelab.core.symbolic.canonical_order import canonical_sum, sort_key
 from lagrangelab.core.symbolic.simplify import trig_expand
 from lagrangelab.core.symbolic.trig_ring import expanded_jacobian, expanded_product
 
-__all__ = ["jacobian", "virtual_displacement", "time_derivative", "skew", "vee", "angular_velocity_body", "body_rate_matrix"]
+__all__ = ["jacobian", "virtual_displacement", "distributed_product", "time_derivative", "skew", "vee", "angular_velocity_body", "body_rate_matrix"]
 
 
 def jacobian(vec: sp.Matrix, q: Sequence[sp.Symbol]) -> sp.Matrix:
@@ -37,9 +39,67 @@ def jacobian(vec: sp.Matrix, q: Sequence[sp.Symbol]) -> sp.Matrix:
 
 def virtual_displacement(J: sp.Matrix, dq: sp.Matrix) -> sp.Matrix:
     """δr = J δq, each entry expanded (read from the polynomials when J is an expanded
-    trigonometric polynomial: :func:`.trig_ring.expanded_product`, the same tree)."""
+    trigonometric polynomial: :func:`.trig_ring.expanded_product`, the same tree; with float
+    coefficients distributed term by term, :func:`distributed_product`, the same tree)."""
     dr = expanded_product(J, list(dq))
+    if dr is None:
+        dr = distributed_product(J, list(dq))
     return dr if dr is not None else (J * dq).applyfunc(sp.expand)
+
+
+def _monomial(t: sp.Expr) -> bool:
+    """A number, or a product of a number and powers (integer exponents) of symbols and of
+    functions of single symbols: a term ``expand`` leaves as it is."""
+    for f in (t.args if t.is_Mul else (t,)):
+        if f.is_Pow:
+            if not f.exp.is_Integer:
+                return False
+            f = f.base
+        if not (f.is_Rational or f.is_Float or f.is_Symbol or (isinstance(f, sp.Function) and all(a.is_Symbol for a in f.args))):
+            return False
+    return True
+
+
+def distributed_product(J: sp.Matrix, v: Sequence[sp.Symbol]) -> sp.Matrix | None:
+    """``(J * v).applyfunc(sp.expand)`` for symbols ``v`` not in J and entries of J that are
+    expanded sums of monomials (:func:`_monomial`), else None: Σ_k J_rk v_k written term by
+    term, each product t·v_k with v_k put among t's factors where Mul's canonical order
+    (``Basic.compare``, :func:`.canonical_order.sort_key`) puts it, and the sum built in its
+    canonical order (:func:`.canonical_order.canonical_sum`): no two terms alike, each holds
+    its own v_k, so nothing combines."""
+    if set(v) & J.free_symbols or J.shape[1] != len(v):
+        return None
+    keys: dict[sp.Basic, tuple] = {}
+
+    def key(e: sp.Basic) -> tuple:
+        got = keys.get(e)
+        if got is None:
+            got = keys[e] = sort_key(e)
+        return got
+
+    rows = []
+    for r in range(J.shape[0]):
+        terms = []
+        for k, vk in enumerate(v):
+            for t in sp.Add.make_args(J[r, k]):
+                if t == 0:
+                    continue
+                if not _monomial(t):
+                    return None
+                terms.append(_times(t, vk, key))
+        rows.append([canonical_sum(terms)])
+    return sp.Matrix(rows)
+
+
+def _times(t: sp.Expr, s: sp.Symbol, key: Callable[[sp.Basic], tuple]) -> sp.Expr:
+    """t·s for a monomial t and a symbol s not in it, made in Mul's canonical order."""
+    if t is sp.S.One:
+        return s
+    factors = list(t.args) if t.is_Mul else [t]
+    coeff = [factors.pop(0)] if factors[0].is_Number else []
+    ks = [key(f) for f in factors]
+    factors.insert(bisect.bisect(ks, key(s)), s)
+    return sp.Mul._from_args([*coeff, *factors], True)
 
 
 def time_derivative(
