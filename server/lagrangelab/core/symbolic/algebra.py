@@ -53,7 +53,7 @@ from lagrangelab.core.symbolic.simplify import (
 )
 from lagrangelab.core.symbolic.trig_ring import TrigRing
 
-__all__ = ["ExprAlgebra", "RingAlgebra", "algebra_for", "tree_algebra"]
+__all__ = ["ExprAlgebra", "RingAlgebra", "algebra_for", "algebra_apart", "tree_algebra"]
 
 #: a tree equals a floating-point element at random states when they differ by less than this
 #: times the sum of the element's |terms| there
@@ -315,3 +315,16 @@ def algebra_for(exprs: Iterable[sp.Expr], state: Sequence[sp.Symbol], extra: Seq
         return tree_algebra(exprs, state, extra)
     fr = FourierRing.build(exprs, state, extra)
     return RingAlgebra(fr) if fr is not None else tree_algebra(exprs, state, extra)
+
+
+def algebra_apart(exprs: Sequence[sp.Expr], constraints: Sequence[sp.Expr], state: Sequence[sp.Symbol],
+                  extra: Sequence[sp.Symbol], basis: str, floating: bool = False) -> tuple[ExprAlgebra, bool]:
+    """:func:`algebra_for` of the model's expressions and its constraints' (h(q) or the rows of
+    A), and whether the constraints are kept apart: True when they alone leave the ring (a square
+    root) and the rest is in it; then the rest computes in the ring and the constraint force
+    Aᵀλ stays an expression tree (it only multiplies the multipliers)."""
+    alg = algebra_for([*exprs, *constraints], state, extra, basis, floating)
+    if not constraints or isinstance(alg, RingAlgebra):
+        return alg, False
+    apart = algebra_for(exprs, state, extra, basis, floating)
+    return (apart, True) if isinstance(apart, RingAlgebra) else (alg, False)

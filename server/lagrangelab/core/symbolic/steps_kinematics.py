@@ -7,7 +7,7 @@ from __future__ import annotations
 import sympy as sp
 
 from lagrangelab.core.errors import ModelError
-from lagrangelab.core.symbolic.algebra import ExprAlgebra, RingAlgebra, algebra_for, tree_algebra
+from lagrangelab.core.symbolic.algebra import ExprAlgebra, algebra_apart, tree_algebra
 from lagrangelab.core.symbolic.angle_offsets import offset_note
 from lagrangelab.core.symbolic.kinematics import (
     angular_velocity_body,
@@ -124,14 +124,7 @@ def _algebra(w: Work) -> ExprAlgebra:
     state = [*m.q, *m.qd, *m.qdd, m.t]
     if not w.rings:
         return tree_algebra(exprs + constraints, state, extra)
-    alg = algebra_for(exprs + constraints, state, extra, d.trig_basis, w.floating)
-    if constraints and not isinstance(alg, RingAlgebra):
-        # the constraints alone leave the ring (a square root): the rest computes in it, the
-        # constraint force Aᵀλ stays a tree (it only multiplies the multipliers)
-        apart = algebra_for(exprs, state, extra, d.trig_basis, w.floating)
-        if isinstance(apart, RingAlgebra):
-            w.constraints_apart = True
-            return apart
+    alg, w.constraints_apart = algebra_apart(exprs, constraints, state, extra, d.trig_basis, w.floating)
     return alg
 
 
