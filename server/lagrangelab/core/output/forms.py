@@ -220,7 +220,13 @@ def _rounded(value: sp.Basic, sub: dict) -> sp.Basic:
 class _Scan:
     """What one pass over an expression tree finds (each shared subtree visited once): its
     symbols, the symbols in the arguments of each function, and the exact fractions too long
-    to show."""
+    to show.
+
+    Subtrees are told apart by identity, not by sympy's ``==``: a derivation's trees share
+    their subtrees as objects, and a set of sympy expressions hashes each node in Python and
+    compares equal but distinct ones node by node (the Panda's outline: 30 million
+    ``Basic.__hash__`` calls). An equal subtree met as another object is walked again, which
+    finds the same things."""
 
     __slots__ = ("floats", "functions", "long", "symbols")
 
@@ -239,8 +245,8 @@ class _Scan:
                     long.add(e)
             elif e.is_Float:  # a floating-point derivation's coefficients: printed rounded
                 floats = True
-            elif not e.is_Atom and e not in seen:
-                seen.add(e)
+            elif not e.is_Atom and id(e) not in seen:
+                seen.add(id(e))
                 if isinstance(e, sp.Function):
                     functions.setdefault(type(e).__name__, set()).update(e.free_symbols)
                 stack.extend(e.args)
@@ -256,22 +262,26 @@ class Pending:
         self.make = make
 
 
-def _tree_nodes(expr: sp.Basic, memo: dict[sp.Basic, int]) -> int:
+def _tree_nodes(expr: sp.Basic, memo: dict[int, tuple[sp.Basic, int]]) -> int:
     """Nodes of ``expr``'s tree, each occurrence of a shared subtree counted (what printing
-    visits); each distinct subtree is counted once, remembered in ``memo``."""
+    visits); each distinct subtree object is counted once, remembered in ``memo`` by its
+    identity (with the object, which keeps the identity its own; see :class:`_Scan` for why
+    not by sympy's ``==``: equal trees have equal counts, so the count is the same)."""
     stack: list[tuple[sp.Basic, bool]] = [(expr, False)]
     while stack:
         e, ready = stack.pop()
-        if e in memo:
+        key = id(e)
+        if key in memo:
             continue
-        if not e.args:
-            memo[e] = 1
+        args = e.args
+        if not args:
+            memo[key] = (e, 1)
         elif ready:
-            memo[e] = 1 + sum(memo[a] for a in e.args)
+            memo[key] = (e, 1 + sum(memo[id(a)][1] for a in args))
         else:
             stack.append((e, True))
-            stack.extend((a, False) for a in e.args if a not in memo)
-    return memo[expr]
+            stack.extend((a, False) for a in args if id(a) not in memo)
+    return memo[id(expr)][1]
 
 
 class Printers:
@@ -291,7 +301,7 @@ class Printers:
         self._scans: dict[sp.Basic, _Scan] = {}
         self._summaries: dict[sp.Basic, dict[str, Any]] = {}
         self._shown: dict[sp.Basic, tuple[sp.Basic, bool]] = {}
-        self._nodes: dict[sp.Basic, int] = {}
+        self._nodes: dict[int, tuple[sp.Basic, int]] = {}
         #: in outline mode, the node count past which an expression is deferred (None: print all)
         self.defer_nodes: int | None = None
         #: the full printers these share their memos with (themselves unless made by outline())
