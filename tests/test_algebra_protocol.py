@@ -73,6 +73,9 @@ def test_the_three_algebras_agree_on_the_ring_operations(name):
     assert A.is_zero(A.sum([a, A.scale(a, -1)])) and not A.is_zero(a)
     assert not A.equal(a, b)
     assert A.agrees(sp.expand(E1 * E2), A.mul(a, b), A.back(A.mul(a, b)))
+    for exact in (True, False):  # expanded in the ring, or at random states (a large M's K)
+        assert A.agrees(E1 * E2, A.mul(a, b), A.back(A.mul(a, b)), exact=exact)
+        assert not A.agrees(E1 * E2 + sp.Rational(1, 10**6) * E1, A.mul(a, b), A.back(A.mul(a, b)), exact=exact)
 
 
 def _attributes(path: Path) -> set[str]:

@@ -104,9 +104,9 @@ class ExprAlgebra:
     def equal(self, a: sp.Expr, b: sp.Expr) -> bool:
         return sp.Add(a, -b) == 0 or is_zero(a - b)
 
-    def agrees(self, raw: sp.Expr, x: sp.Expr, shown: sp.Expr) -> bool:
+    def agrees(self, raw: sp.Expr, x: sp.Expr, shown: sp.Expr, exact: bool | None = None) -> bool:
         """``raw`` (a tree built another way) equals x, whose display form is ``shown``: at
-        random states, since expanding ``raw`` is what the algebra avoids."""
+        random states, since expanding ``raw`` is what the algebra avoids (``exact``: ignored)."""
         return numerically_zero(raw - shown, trials=3)
 
     def nterms(self, x: sp.Expr) -> int:
@@ -189,11 +189,12 @@ class RingAlgebra(ExprAlgebra):
     def equal(self, a: Any, b: Any) -> bool:
         return a == b or self.is_zero(a - b)
 
-    def agrees(self, raw: sp.Expr, x: Any, shown: sp.Expr) -> bool:
+    def agrees(self, raw: sp.Expr, x: Any, shown: sp.Expr, exact: bool | None = None) -> bool:
         """``raw`` converted into the ring equals x; in floating point (where expanding ``raw``
-        in the ring costs more than the rest of the step), ``raw`` evaluated at three random
-        states equals x there to 1e-9 of the size of x's terms (:data:`AGREES_TOLERANCE`)."""
-        if not self.floating:
+        in the ring costs more than the rest of the step) or when ``exact`` is False, ``raw``
+        evaluated at three random states equals x there to 1e-9 of the size of x's terms
+        (:data:`AGREES_TOLERANCE`)."""
+        if (not self.floating) if exact is None else exact:
             return self.equal(self.to(raw), x)
         for seed in range(3):
             point = self.random_point(100 + seed)

@@ -8,13 +8,18 @@ from typing import Any
 import sympy as sp
 
 from lagrangelab.core.errors import ModelError
-from lagrangelab.core.symbolic.algebra import ExprAlgebra
+from lagrangelab.core.symbolic.algebra import AGREES_TOLERANCE, ExprAlgebra
 from lagrangelab.core.symbolic.simplify import (
     is_zero,
     textbook,
     textbook_matrix,
 )
 from lagrangelab.core.symbolic.steps_work import BodyElements, Work, eq, new_step
+
+#: past this many terms in M (its n² entries in the ring), K from the velocities is compared with
+#: ½ q̇ᵀ M q̇ at three random states, not expanded in the ring again: the expansion repeats the
+#: products of M itself (the Panda, 9 coordinates, about 20 000 terms: 1.3 s CPU of 21)
+KINETIC_EXACT_MAX_TERMS = 8000
 
 
 def kinetic_energy(w: Work) -> list:
@@ -77,7 +82,10 @@ def _body_kinetic_energy(w: Work) -> list:
         raw_K += b.mass * (v.T * v)[0, 0] / 2
         if om is not None and b.inertia is not None:
             raw_K += (om.T * b.inertia * om)[0, 0] / 2
-    ke_ok = A.agrees(raw_K, Kx, K)
+    terms = sum(A.nterms(e) for row in Mx for e in row)
+    exact = None if terms <= KINETIC_EXACT_MAX_TERMS else False
+    ke_ok = A.agrees(raw_K, Kx, K, exact=exact)
+    w.x.ke_sampled = exact is False and A.exact_products and not w.floating
     d.checks.kinetic_energy_matches_velocities = ke_ok
     d.checks.mass_matrix_constructions_agree = ke_ok
     d.kinetic_energy = K
@@ -131,7 +139,10 @@ def mass_matrix(w: Work) -> list:
         r"Jacobians: $M = \sum_i J_i^\top m_i J_i + W_i^\top I_i W_i$"
     )
     if d.mass_matrix_jacobian is not None:
-        text += " — both constructions agree here." if d.checks.mass_matrix_constructions_agree else " — the two constructions DISAGREE."
+        text += " — both constructions agree here" if d.checks.mass_matrix_constructions_agree else " — the two constructions DISAGREE"
+        text += (f" (K from the velocities against ½ q̇ᵀ M q̇ at three random states, to {AGREES_TOLERANCE:g} of the size of "
+                 f"the terms: M has over {KINETIC_EXACT_MAX_TERMS} terms, and expanding K again would repeat its products)."
+                 if w.x.ke_sampled else ".")
     else:
         text += "; this model gives K directly, so only the Hessian construction applies."
     return [new_step("mass_matrix", "The mass matrix M(q)", text, eqs)]

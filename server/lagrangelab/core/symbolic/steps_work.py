@@ -57,6 +57,7 @@ class Elements:
     pq_x: list[El] = field(default_factory=list)  #: ∂L/∂q (partial_q)
     el_x: list[El] = field(default_factory=list)  #: the Euler-Lagrange left-hand sides (euler_lagrange)
     skew_ok: bool = False  #: N + Nᵀ = 0 (skew_symmetry)
+    ke_sampled: bool = False  #: K checked at random states in an exact ring (kinetic_energy, M too large)
 
 
 @dataclass
