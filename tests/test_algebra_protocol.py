@@ -106,3 +106,20 @@ def test_the_steps_hand_on_a_typed_record():
     with pytest.raises(AttributeError):
         _ = x.mass_matrix  # type: ignore[attr-defined]
     assert not hasattr(x, "__dict__")
+
+
+@pytest.mark.parametrize("builtin", ["two_link_arm", "three_link_arm"])
+def test_a_large_mass_matrix_checks_its_kinetic_energy_at_random_states_and_says_so(builtin, monkeypatch):
+    """Past KINETIC_EXACT_MAX_TERMS (here lowered to 0), K from the velocities is compared with
+    ½ q̇ᵀ M q̇ at random states: the check still holds, and the mass-matrix step says how it was made."""
+    from lagrangelab.core.model.builtin import load_builtin
+    from lagrangelab.core.symbolic import steps_energy
+    from lagrangelab.core.symbolic.derivation import derive_equations
+
+    exact = derive_equations(load_builtin(builtin))
+    monkeypatch.setattr(steps_energy, "KINETIC_EXACT_MAX_TERMS", 0)
+    sampled = derive_equations(load_builtin(builtin))
+    exact_text, sampled_text = (next(s.text for s in d.steps if s.id == "mass_matrix") for d in (exact, sampled))
+    assert sampled.checks.kinetic_energy_matches_velocities and exact.checks.kinetic_energy_matches_velocities
+    assert "random states" in sampled_text and "random states" not in exact_text
+    assert sampled.mass_matrix == exact.mass_matrix

@@ -91,10 +91,12 @@ DALEMBERT_EXACT_MAX_TERMS = 2000
 
 def _dalembert_numeric(w: Work, canonical_inertial: list[Any], trials: int = 2) -> bool:
     """The balance of :func:`_dalembert_exact` at random states, in floats (no symbolic products)."""
-    return all(_dalembert_at(w, canonical_inertial, w.alg.random_point(200 + trial)) for trial in range(trials))
+    partials: dict[tuple[int, sp.Symbol], Any] = {}  # ∂x/∂s of the ring's elements, made once for every trial
+    return all(_dalembert_at(w, canonical_inertial, w.alg.random_point(200 + trial), partials) for trial in range(trials))
 
 
-def _dalembert_at(w: Work, canonical_inertial: list[Any], pt: dict[sp.Expr, float]) -> bool:
+def _dalembert_at(w: Work, canonical_inertial: list[Any], pt: dict[sp.Expr, float],
+                  partials: dict[tuple[int, sp.Symbol], Any]) -> bool:
     """J_i, W_i, ω_i and their partial derivatives evaluated from the ring at ``pt``;
     a_i = J_i q̈ + Σ_j (∂J_i/∂q_j q̇_j) q̇ and ω̇_i = Σ_j ∂ω_i/∂q_j q̇_j + ∂ω_i/∂q̇_j q̈_j combined
     numerically; equal to M q̈ + C q̇ to 1e-9 of the terms' magnitude."""
@@ -103,8 +105,15 @@ def _dalembert_at(w: Work, canonical_inertial: list[Any], pt: dict[sp.Expr, floa
     def val(x: Any) -> float:
         return A.evaluate(x, pt)[0]
 
+    def partial(x: Any, s: sp.Symbol) -> Any:
+        key = (id(x), s)  # (the elements are the body's, kept by body_elements: their ids stay theirs)
+        hit = partials.get(key)
+        if hit is None:
+            hit = partials[key] = A.diff(x, s)
+        return hit
+
     def rates(x: Any, syms: list) -> np.ndarray:
-        return np.array([val(A.diff(x, s)) for s in syms])
+        return np.array([val(partial(x, s)) for s in syms])
 
     qd, qdd = np.array([pt[s] for s in m.qd]), np.array([pt[s] for s in m.qdd])
     total, size = np.zeros(n), np.zeros(n)

@@ -85,7 +85,7 @@ def _body_kinetic_energy(w: Work) -> list:
     terms = sum(A.nterms(e) for row in Mx for e in row)
     exact = None if terms <= KINETIC_EXACT_MAX_TERMS else False
     ke_ok = A.agrees(raw_K, Kx, K, exact=exact)
-    w.x.ke_sampled = exact is False and A.exact_products and not w.floating
+    w.x.ke_sampled = exact is False and A.evaluates and not w.floating
     d.checks.kinetic_energy_matches_velocities = ke_ok
     d.checks.mass_matrix_constructions_agree = ke_ok
     d.kinetic_energy = K
