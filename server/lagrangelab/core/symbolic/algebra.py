@@ -106,10 +106,10 @@ class ExprAlgebra:
         return sp.Add(a, -b) == 0 or is_zero(a - b)
 
     def agrees(self, raw: Callable[[], sp.Expr], x: sp.Expr, shown: sp.Expr,
-               raw_at: Callable[[dict[sp.Expr, float]], complex] | None = None) -> bool:
+               raw_at: Callable[[dict[sp.Expr, float]], complex] | None = None, exact: bool | None = None) -> bool:
         """``raw()`` (a tree built another way) equals x, whose display form is ``shown``: at
         random states, since expanding ``raw`` is what the algebra avoids. (``raw_at``: raw's
-        value at a point without building it, which floating point uses.)"""
+        value at a point without building it, which floating point uses; ``exact``: ignored.)"""
         return numerically_zero(raw() - shown, trials=3)
 
     def nterms(self, x: sp.Expr) -> int:
@@ -193,12 +193,12 @@ class RingAlgebra(ExprAlgebra):
         return a == b or self.is_zero(a - b)
 
     def agrees(self, raw: Callable[[], sp.Expr], x: Any, shown: sp.Expr,
-               raw_at: Callable[[dict[sp.Expr, float]], complex] | None = None) -> bool:
+               raw_at: Callable[[dict[sp.Expr, float]], complex] | None = None, exact: bool | None = None) -> bool:
         """``raw()`` converted into the ring equals x; in floating point (where expanding
         ``raw`` in the ring costs more than the rest of the step, and building its tree about
-        as much), raw's value at three random states (``raw_at(point)``, else the tree's)
-        equals x's there to 1e-9 of the size of x's terms (:data:`AGREES_TOLERANCE`)."""
-        if not self.floating:
+        as much) or when ``exact`` is False, raw's value at three random states (``raw_at(point)``,
+        else the tree's) equals x's there to 1e-9 of the size of x's terms (:data:`AGREES_TOLERANCE`)."""
+        if (not self.floating) if exact is None else exact:
             return self.equal(self.to(raw()), x)
         tree = None
         for seed in range(3):

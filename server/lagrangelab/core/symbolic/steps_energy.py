@@ -8,7 +8,7 @@ from typing import Any
 import sympy as sp
 
 from lagrangelab.core.errors import ModelError
-from lagrangelab.core.symbolic.algebra import ExprAlgebra
+from lagrangelab.core.symbolic.algebra import AGREES_TOLERANCE, ExprAlgebra
 from lagrangelab.core.symbolic.simplify import (
     is_zero,
     textbook,
@@ -16,6 +16,11 @@ from lagrangelab.core.symbolic.simplify import (
 )
 from lagrangelab.core.symbolic.steps_work import BodyElements, Work, eq, new_step
 from lagrangelab.core.symbolic.tree_values import tree_value
+
+#: past this many terms in M (its n² entries in the ring), K from the velocities is compared with
+#: ½ q̇ᵀ M q̇ at three random states, not expanded in the ring again: the expansion repeats the
+#: products of M itself (the Panda, 9 coordinates, about 20 000 terms: 1.3 s CPU of 21)
+KINETIC_EXACT_MAX_TERMS = 8000
 
 
 def kinetic_energy(w: Work) -> list:
@@ -71,7 +76,10 @@ def _body_kinetic_energy(w: Work) -> list:
     Kx = w.x.K = A.sum(K_terms)
     K = w.show(Kx)
     eqs.append(eq("K", "K", K))
-    ke_ok = A.agrees(lambda: _velocities_kinetic_energy(w), Kx, K, lambda point: _velocities_kinetic_energy_at(w, point))
+    terms = sum(A.nterms(e) for row in Mx for e in row)
+    exact = None if terms <= KINETIC_EXACT_MAX_TERMS else False
+    ke_ok = A.agrees(lambda: _velocities_kinetic_energy(w), Kx, K, lambda point: _velocities_kinetic_energy_at(w, point), exact=exact)
+    w.x.ke_sampled = exact is False and A.evaluates and not w.floating
     d.checks.kinetic_energy_matches_velocities = ke_ok
     d.checks.mass_matrix_constructions_agree = ke_ok
     d.kinetic_energy = K
@@ -158,7 +166,10 @@ def mass_matrix(w: Work) -> list:
         r"Jacobians: $M = \sum_i J_i^\top m_i J_i + W_i^\top I_i W_i$"
     )
     if d.mass_matrix_jacobian is not None:
-        text += " — both constructions agree here." if d.checks.mass_matrix_constructions_agree else " — the two constructions DISAGREE."
+        text += " — both constructions agree here" if d.checks.mass_matrix_constructions_agree else " — the two constructions DISAGREE"
+        text += (f" (K from the velocities against ½ q̇ᵀ M q̇ at three random states, to {AGREES_TOLERANCE:g} of the size of "
+                 f"the terms: M has over {KINETIC_EXACT_MAX_TERMS} terms, and expanding K again would repeat its products)."
+                 if w.x.ke_sampled else ".")
     else:
         text += "; this model gives K directly, so only the Hessian construction applies."
     return [new_step("mass_matrix", "The mass matrix M(q)", text, eqs)]
