@@ -55,8 +55,14 @@ def _answer(data: dict, monkeypatch: pytest.MonkeyPatch) -> tuple[bytes, bytes, 
         made(self, *args, **kwargs)
         forks.append(self)
 
+    collect = PrintAhead._collect
+
+    def waited(self: PrintAhead, block: bool) -> bool:  # (each step waits for the running fork: a
+        return collect(self, True)  # new fork after every step however loaded the machine is)
+
     monkeypatch.setattr(print_ahead, "MIN_STEP_SECONDS", 0.0)
     monkeypatch.setattr(PrintAhead, "__init__", counted)
+    monkeypatch.setattr(PrintAhead, "_collect", waited)
     text, _, _ = derive_job(_Worker(), "key", pickle.dumps(load_model(data)), ())
     reference = derivation_text(derive_equations(load_model(data)))
     return text, reference, sum(a.forks for a in forks)
@@ -113,8 +119,14 @@ def test_a_streamed_derivation_sends_each_step_printed_ahead_in_order(monkeypatc
                 self.forks_at_first = made[0].forks
             super().__call__(kind, data)
 
+    collect = PrintAhead._collect
+
+    def waited(self: PrintAhead, block: bool) -> bool:  # (each step waits for the running fork: a
+        return collect(self, True)  # new fork after every step however loaded the machine is)
+
     monkeypatch.setattr(print_ahead, "MIN_STEP_SECONDS", 0.0)
     monkeypatch.setattr(PrintAhead, "__init__", counted)
+    monkeypatch.setattr(PrintAhead, "_collect", waited)
     worker = Recorder()
     text, _, _ = derive_job(worker, "key", pickle.dumps(load_model(planar_arm(3))), ("step_json",))
     d = derive_equations(load_model(planar_arm(3)))
