@@ -47,6 +47,7 @@ def severe_violations(page: Any) -> list[str]:
             for v in found if v["impact"] in SEVERE]
 
 
+@pytest.mark.reference  # 79-94 s of the default run (over its 10 minutes with this session's tests); axe over every lesson
 def test_no_serious_accessibility_violation_on_lessons(chromium: Any, app_server: str) -> None:
     """Two tabs take turns: while axe checks one page (most of the time, in that page's renderer),
     the next page is loaded and read through in the other. The scenes' frames are empty pages

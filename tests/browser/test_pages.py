@@ -98,6 +98,7 @@ def read_through(page: Any) -> None:
     settle(page)
 
 
+@pytest.mark.reference  # 35-58 s of the default run; every lesson page, its math and its requests
 def test_every_lesson_loads_with_math_and_nothing_from_elsewhere(tab: Tab, app_server: str) -> None:
     lessons = get_json(app_server + "/api/lessons")
     assert lessons, "no lessons are served"
