@@ -56,7 +56,7 @@ def _canvas_stats(page, name: str) -> tuple[float, int]:
     return float(rgb.mean(axis=2).std()), coloured(rgb)
 
 
-@pytest.mark.reference  # 77 s of the default run's 10 minutes; the tree scene and the two-tab tests stay in it
+@pytest.mark.reference  # 77 s of the default run's 10 minutes; the tree-scene test stays in it
 def test_every_builtin_scene_draws_through_the_app_port(app_url, chromium):
     app, url = app_url
     page = chromium.new_page(viewport={"width": 480, "height": 320})  # SwiftShader cost ∝ pixels
@@ -83,6 +83,7 @@ def test_every_builtin_scene_draws_through_the_app_port(app_url, chromium):
         page.close()
 
 
+@pytest.mark.reference  # 15-21 s; the default run of a fresh clone reached 9:57 of its 10 minutes
 def test_two_tabs_are_independent_and_closing_one_stops_its_thread(app_url, chromium):
     app, url = app_url
     hub = _hub(app)
