@@ -42,6 +42,7 @@ from lagrangelab.core.model.urdf import import_urdf
 from lagrangelab.core.numeric.simulation import PYTHON_LOOP, simulate
 from lagrangelab.core.numeric.tree_model import tree_arrays
 from lagrangelab.core.numeric.tree_path import warm_tree_kernels
+from rk4_reference import rk4_step  # (tests/ is on the path, as below)
 from urdf_published import written_back  # (tests/ is on the path: bench/simulate.py puts it there)
 
 _KERNELS = """\
@@ -133,14 +134,10 @@ def mimic_disagreement(text: str, coordinates: list[str], q_ours: np.ndarray, dt
 
     q, v = np.zeros(pm.nq), np.zeros(pm.nv)
     q[theirs] = q_ours[0, ours]
-    worst, h2, h6 = 0.0, dt / 2, dt / 6
+    worst = 0.0
     t0 = time.perf_counter()
     for k in range(steps):
-        k1 = acc(q, v)
-        k2 = acc(q + h2 * v, v + h2 * k1)
-        k3 = acc(q + h2 * (v + h2 * k1), v + h2 * k2)
-        k4 = acc(q + dt * (v + h2 * k2), v + dt * k3)
-        q, v = q + h6 * (v + 2 * (v + h2 * k1 + v + h2 * k2) + v + dt * k3), v + h6 * (k1 + 2 * (k2 + k3) + k4)
+        q, v = rk4_step(acc, q, v, dt)
         worst = max(worst, float(np.abs(q[theirs] - q_ours[k + 1, ours]).max()))
     return worst, time.perf_counter() - t0
 

@@ -6,31 +6,14 @@ from __future__ import annotations
 
 import random
 
+import pytest
 import sympy as sp
 
+from lagrangelab.core.symbolic import simplify
 from lagrangelab.core.symbolic.simplify import collect_linear
 
 
-def _dividing(expr: sp.Expr, symbols: list[sp.Symbol]) -> sp.Expr:
-    """collect_linear as it was: ``term / sym`` for each grouped term."""
-    targets = set(symbols)
-    groups: dict[sp.Symbol, list[sp.Expr]] = {}
-    rest: list[sp.Expr] = []
-    for term in sp.Add.make_args(expr):
-        factors = sp.Mul.make_args(term)
-        hits = [f for f in factors if f in targets]
-        powered = [f for f in factors if f.is_Pow and f.base in targets]
-        if len(hits) == 1 and not powered:
-            groups.setdefault(hits[0], []).append(term / hits[0])
-        else:
-            rest.append(term)
-    out = list(rest)
-    for sym, terms in groups.items():
-        out.append(sym * terms[0] if len(terms) == 1 else sym * sp.Add(*terms))
-    return sp.Add(*out)
-
-
-def test_collect_linear_is_the_dividing_route():
+def test_collect_linear_is_the_dividing_route(monkeypatch: pytest.MonkeyPatch) -> None:
     rng = random.Random(11)
     q = sp.symbols("q1:4", real=True)
     m = sp.symbols("m1:4", positive=True)
@@ -48,5 +31,8 @@ def test_collect_linear_is_the_dividing_route():
                 t = rng.choice(m) * (x + l)
             terms.append(t)
         e = sp.Add(*terms)
-        got, want = collect_linear(e, m), _dividing(e, m)
+        got = collect_linear(e, m)
+        with monkeypatch.context() as patched:  # collect_linear as it was: each grouped term divided
+            patched.setattr(simplify, "_without", lambda term, factors, sym: term / sym)
+            want = collect_linear(e, m)
         assert got == want and sp.srepr(got) == sp.srepr(want), e

@@ -47,22 +47,27 @@ def _timeless(text: bytes) -> bytes:
     return re.sub(rb'"seconds":[-0-9.e]+', b'"seconds":0', text)
 
 
-def _answer(data: dict, monkeypatch: pytest.MonkeyPatch) -> tuple[bytes, bytes, int]:
-    forks = []
-    made = PrintAhead.__init__
+def _fork_after_every_step(monkeypatch: pytest.MonkeyPatch) -> list[PrintAhead]:
+    """Every PrintAhead made from now on forks after every step (no CPU threshold; each step
+    waits for the running fork, however loaded the machine is); the list of them, as made."""
+    made: list[PrintAhead] = []
+    init, collect = PrintAhead.__init__, PrintAhead._collect
 
     def counted(self: PrintAhead, *args: object, **kwargs: object) -> None:
-        made(self, *args, **kwargs)
-        forks.append(self)
+        init(self, *args, **kwargs)
+        made.append(self)
 
-    collect = PrintAhead._collect
-
-    def waited(self: PrintAhead, block: bool) -> bool:  # (each step waits for the running fork: a
-        return collect(self, True)  # new fork after every step however loaded the machine is)
+    def waited(self: PrintAhead, block: bool) -> bool:
+        return collect(self, True)
 
     monkeypatch.setattr(print_ahead, "MIN_STEP_SECONDS", 0.0)
     monkeypatch.setattr(PrintAhead, "__init__", counted)
     monkeypatch.setattr(PrintAhead, "_collect", waited)
+    return made
+
+
+def _answer(data: dict, monkeypatch: pytest.MonkeyPatch) -> tuple[bytes, bytes, int]:
+    forks = _fork_after_every_step(monkeypatch)
     text, _, _ = derive_job(_Worker(), "key", pickle.dumps(load_model(data)), ())
     reference = derivation_text(derive_equations(load_model(data)))
     return text, reference, sum(a.forks for a in forks)
@@ -104,12 +109,7 @@ def test_a_step_made_again_is_not_taken_from_the_fork() -> None:
 def test_a_streamed_derivation_sends_each_step_printed_ahead_in_order(monkeypatch: pytest.MonkeyPatch) -> None:
     """``?stream=true``: each step's event carries the text a fork printed, in the derivation's
     order, the first one printed at once (before any fork); the answer is the same."""
-    made: list[PrintAhead] = []
-    init = PrintAhead.__init__
-
-    def counted(self: PrintAhead, *args: object, **kwargs: object) -> None:
-        init(self, *args, **kwargs)
-        made.append(self)
+    made = _fork_after_every_step(monkeypatch)
 
     class Recorder(_Worker):
         forks_at_first = -1
@@ -119,14 +119,6 @@ def test_a_streamed_derivation_sends_each_step_printed_ahead_in_order(monkeypatc
                 self.forks_at_first = made[0].forks
             super().__call__(kind, data)
 
-    collect = PrintAhead._collect
-
-    def waited(self: PrintAhead, block: bool) -> bool:  # (each step waits for the running fork: a
-        return collect(self, True)  # new fork after every step however loaded the machine is)
-
-    monkeypatch.setattr(print_ahead, "MIN_STEP_SECONDS", 0.0)
-    monkeypatch.setattr(PrintAhead, "__init__", counted)
-    monkeypatch.setattr(PrintAhead, "_collect", waited)
     worker = Recorder()
     text, _, _ = derive_job(worker, "key", pickle.dumps(load_model(planar_arm(3))), ("step_json",))
     d = derive_equations(load_model(planar_arm(3)))

@@ -24,6 +24,7 @@ from lagrangelab.core.numeric.simulation import PYTHON_LOOP, simulate
 from lagrangelab.core.numeric.tree_model import tree_arrays, why_not_tree
 from lagrangelab.core.numeric.tree_path import tree_plan
 from lagrangelab.core.symbolic.derivation import derive_equations
+from rk4_reference import rk4_step
 from urdf_published import published_arm, written_back
 
 INPUTS = ["sin(t)", "0.1*joint_1", "-0.2*joint_2_dot", "0.5", "0"]
@@ -187,11 +188,7 @@ def test_a_panda_size_mimic_arm_follows_pinocchios_mimic_model():
     def acc(q, v):
         return np.linalg.solve(pin.crba(pm, pd, q), -pin.rnea(pm, pd, q, v, zero))
 
-    q, v, h2, h6 = q0[:n - 1].copy(), np.zeros(n - 1), dt / 2, dt / 6
+    q, v = q0[:n - 1].copy(), np.zeros(n - 1)
     for k in range(steps):
-        k1 = acc(q, v)
-        k2 = acc(q + h2 * v, v + h2 * k1)
-        k3 = acc(q + h2 * (v + h2 * k1), v + h2 * k2)
-        k4 = acc(q + dt * (v + h2 * k2), v + dt * k3)
-        q, v = q + h6 * (v + 2 * (v + h2 * k1 + v + h2 * k2) + v + dt * k3), v + h6 * (k1 + 2 * (k2 + k3) + k4)
+        q, v = rk4_step(acc, q, v, dt)
         assert np.abs(ours[k + 1, :n - 1] - q).max() < 1e-9 and abs(ours[k + 1, n - 1] - ours[k + 1, n - 2]) < 1e-12

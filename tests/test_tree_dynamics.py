@@ -24,6 +24,7 @@ from lagrangelab.core.numeric.simulation import PYTHON_LOOP, simulate
 from lagrangelab.core.numeric.tree_model import build_tree, tree_arrays, why_not_tree
 from lagrangelab.core.numeric.tree_path import kernels
 from lagrangelab.core.symbolic.derivation import derive_equations
+from rk4_reference import rk4_step
 from urdf_published import published_arm, written_back
 from urdf_random import random_chain
 
@@ -159,15 +160,12 @@ def test_pinocchio_rk4_agrees_on_a_seven_joint_arm():
                                lambda: float("inf"))
     pm, pd = _pinocchio(written_back(text))
     q, v = q0.copy(), np.zeros(n)
+
+    def f(q, v):
+        return pin.aba(pm, pd, q, v, -0.1 * v).copy()
+
     for _ in range(steps):
-        def f(q, v):
-            return pin.aba(pm, pd, q, v, -0.1 * v).copy()
-        k1 = f(q, v)
-        k2 = f(q + dt / 2 * v, v + dt / 2 * k1)
-        k3 = f(q + dt / 2 * (v + dt / 2 * k1), v + dt / 2 * k2)
-        k4 = f(q + dt * (v + dt / 2 * k2), v + dt * k3)
-        q, v = (q + dt / 6 * (v + 2 * ((v + dt / 2 * k1) + (v + dt / 2 * k2)) + (v + dt * k3)),
-                v + dt / 6 * (k1 + 2 * (k2 + k3) + k4))
+        q, v = rk4_step(f, q, v, dt)
     assert k is not None and np.abs(Qs[0, -1] - q).max() < 1e-9
 
 

@@ -22,21 +22,15 @@ from __future__ import annotations
 import gzip
 import threading
 import zlib
-from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any
 
 from starlette.concurrency import run_in_threadpool
 from starlette.middleware.gzip import DEFAULT_EXCLUDED_CONTENT_TYPES
 from starlette.requests import Request
 from starlette.responses import Response
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 __all__ = ["GZIP_MIN_BYTES", "ONCE_LEVEL", "GzipOnce", "QuickGzip", "accepts_gzip", "cached_response"]
-
-Scope = MutableMapping[str, Any]
-Message = MutableMapping[str, Any]
-Receive = Callable[[], Awaitable[Message]]
-Send = Callable[[Message], Awaitable[None]]
-ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 
 #: bodies shorter than this are sent as they are (the gzip header and a round trip cost more)
 GZIP_MIN_BYTES = 1024

@@ -23,10 +23,11 @@ test that overrides ``get_service`` (``app.dependency_overrides``) gets the rout
 from __future__ import annotations
 
 import json
-from collections.abc import Awaitable, Callable, MutableMapping
+from collections.abc import Callable
 from typing import Any
 
 from pydantic import TypeAdapter
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from lagrangelab.api.deps import get_service
 from lagrangelab.api.quick_calls import CallTimes, timed
@@ -39,12 +40,6 @@ from lagrangelab.api.routes.simulate import (
 )
 
 __all__ = ["QUICK_PATHS", "QuickLane"]
-
-Scope = MutableMapping[str, Any]
-Message = MutableMapping[str, Any]
-Receive = Callable[[], Awaitable[Message]]
-Send = Callable[[Message], Awaitable[None]]
-ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 
 #: how FastAPI encodes the answer of a route annotated ``-> Any``
 _ANSWER_JSON = TypeAdapter(Any).dump_json

@@ -30,21 +30,16 @@ import json
 import logging
 import re
 import time
-from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any
 from urllib.parse import urlsplit
+
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from lagrangelab.app.config import Settings, get_settings
 
 __all__ = ["CSP_APP", "CSP_DOCS", "CSP_SCENE", "SCENE_PREFIXES", "CsrfGuard", "install"]
 
 log = logging.getLogger("lagrangelab.requests")
-
-Scope = MutableMapping[str, Any]
-Message = MutableMapping[str, Any]
-Receive = Callable[[], Awaitable[Message]]
-Send = Callable[[Message], Awaitable[None]]
-ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 
 _COMMON = "base-uri 'self'; form-action 'self'; object-src 'none'; frame-ancestors 'self'"
 #: Lesson pages and the API: own origin only. Inline ``style`` attributes are allowed because
