@@ -11,7 +11,7 @@ gravity, and its dissipation is D = ½ q̇ᵀ B q̇ with a constant B (a URDF's 
 .. math:: M(q)\\,\\ddot q + C(q, \\dot q)\\,\\dot q + g(q) + B\\dot q = u + A^\\top\\lambda
 
 is what the derivation's equations say, and the articulated-body algorithm computes q̈ from the
-tree directly (with constraints, CRBA, RNEA and the KKT solve of :mod:`.tree_loops`). The links' entries must be numbers (a URDF imported with numeric parameters;
+tree directly (with constraints, ABA, one solve with its articulated inertias per row and the KKT system of :mod:`.tree_loops`). The links' entries must be numbers (a URDF imported with numeric parameters;
 gravity and the damping may be parameters): a model whose links carry named parameters keeps the
 symbolic path. The tree is evaluated with the same exact rotations the derivation composed
 (:func:`.tree.rpy_matrix`), then in floats. Fixed joints are merged: a link fixed to a moving

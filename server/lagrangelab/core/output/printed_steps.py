@@ -14,7 +14,6 @@ printers write, character for character. No process is started here.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -23,6 +22,7 @@ import sympy as sp
 
 from lagrangelab.core.output.forms import Printers, step_json
 from lagrangelab.core.output.outline import place
+from lagrangelab.core.output.serialize import compact_json
 from lagrangelab.core.symbolic.records import Step
 
 __all__ = ["PrintedSteps", "adopt", "held_values", "print_steps", "step_text"]
@@ -62,7 +62,7 @@ def step_text(step: Step, printers: Printers) -> bytes:
     out = step_json(step, printers)
     if printers.defer_nodes is not None:
         out = place(out, f"steps/{step.id}", {})
-    return json.dumps(out, separators=(",", ":"), allow_nan=False).encode()
+    return compact_json(out)
 
 
 def print_steps(steps: list[Step], printers: Printers) -> PrintedSteps:

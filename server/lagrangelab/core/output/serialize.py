@@ -24,7 +24,7 @@ from lagrangelab.core.output.forms import (
 from lagrangelab.core.output.sections import extension_sections
 from lagrangelab.core.symbolic.records import Derivation
 
-__all__ = ["Printers", "expr_json", "equation_json", "step_json", "derivation_json", "derivation_text", "answer_text",
+__all__ = ["Printers", "expr_json", "equation_json", "step_json", "derivation_json", "derivation_text", "answer_text", "compact_json",
            "BIG_LATEX_CHARS",
            "SUMMARY_LATEX_CHARS", "ROUNDED_DIGITS"]
 
@@ -114,13 +114,14 @@ def answer_text(out: dict[str, Any]) -> bytes:
     """An answer (:func:`derivation_json`'s dict) as its compact JSON text, the steps that are
     texts already (bytes: printed elsewhere) written in as they are."""
     if not any(isinstance(s, bytes) for s in out["steps"]):
-        return _dump(out)
+        return compact_json(out)
     keys = list(out)
     at = keys.index("steps")  # (never first: "model" is)
-    head, tail = _dump({k: out[k] for k in keys[:at]}), _dump({k: out[k] for k in keys[at + 1:]})
-    steps = b",".join(s if isinstance(s, bytes) else _dump(s) for s in out["steps"])
+    head, tail = compact_json({k: out[k] for k in keys[:at]}), compact_json({k: out[k] for k in keys[at + 1:]})
+    steps = b",".join(s if isinstance(s, bytes) else compact_json(s) for s in out["steps"])
     return head[:-1] + b',"steps":[' + steps + b"]" + (b"," + tail[1:] if len(tail) > 2 else b"}")
 
 
-def _dump(value: Any) -> bytes:
+def compact_json(value: Any) -> bytes:
+    """``value`` as the compact UTF-8 JSON text the answers are (no spaces, no NaN)."""
     return json.dumps(value, separators=(",", ":"), allow_nan=False).encode()
