@@ -7,6 +7,7 @@ Every module of ``lagrangelab.core`` is imported in a fresh interpreter in which
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -64,3 +65,27 @@ def test_the_class_layer_imports_without_web() -> None:
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     assert "lagrangelab.classes.service" in r.stdout and "lagrangelab.classes.sessions" in r.stdout
+
+
+CLASS_COMMAND = textwrap.dedent(
+    """
+    import sys, tempfile
+    from lagrangelab.cli import main
+    with tempfile.TemporaryDirectory() as d:
+        code = main(["class", "list", "--data-dir", d, "--instructor", "nobody@school.edu"])
+    engine = sorted(m for m in sys.modules if m.split(".")[0] in ("sympy", "numpy", "scipy", "numba"))
+    assert not engine, engine[:5]
+    print("exit", code)
+    """
+)
+
+
+def test_class_database_commands_do_not_import_the_engine() -> None:
+    """An instructor's class command reads the settings and the database only: the settings take
+    their limits from ``core.model.limits`` and the numba folder from ``core.numeric.cache_dir``,
+    and ``lagrangelab.core`` imports its names on first use (sympy and scipy cost 0.4-0.6 s a
+    command)."""
+    r = subprocess.run([sys.executable, "-c", CLASS_COMMAND], capture_output=True, text=True, timeout=120, cwd=ROOT,
+                       env={**os.environ, "PYTHONPATH": str(ROOT / "server")})
+    assert r.returncode == 0, r.stderr
+    assert "exit 1" in r.stdout, r.stdout  # no such instructor: refused, after opening the database

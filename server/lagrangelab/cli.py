@@ -140,7 +140,7 @@ def _class_settings(args: argparse.Namespace):
 
 def _open_database(args: argparse.Namespace):
     """The class database of the flags, migrated; its location goes to standard error."""
-    from lagrangelab.classes.service import open_database
+    from lagrangelab.classes.database import open_database
 
     db = open_database(_class_settings(args))
     db.ready()
@@ -237,7 +237,7 @@ def _class_list(args: argparse.Namespace) -> int:
 @_class_command
 def _db_upgrade(args: argparse.Namespace) -> int:
     """``lagrangelab db upgrade``: migrate the class database to the newest schema."""
-    from lagrangelab.classes.service import open_database
+    from lagrangelab.classes.database import open_database
 
     db = open_database(_class_settings(args))
     revision = db.upgrade()

@@ -20,9 +20,8 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-from lagrangelab.core.model.expressions import ExpressionLimits
-from lagrangelab.core.model.model import ModelLimits
-from lagrangelab.core.numeric.native import default_cache_dir
+from lagrangelab.core.model.limits import ExpressionLimits, ModelLimits
+from lagrangelab.core.numeric.cache_dir import default_cache_dir
 
 __all__ = ["DEFAULT_DATA_DIR", "ENV_PREFIX", "Settings", "get_settings"]
 

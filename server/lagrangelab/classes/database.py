@@ -43,7 +43,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from lagrangelab.app.config import Settings
 from lagrangelab.classes.errors import ClassError
 
-__all__ = ["BUSY_TIMEOUT_S", "MIGRATIONS", "SQLITE_FILE", "Database", "database_url"]
+__all__ = ["BUSY_TIMEOUT_S", "MIGRATIONS", "SQLITE_FILE", "Database", "database_url", "open_database"]
 
 log = logging.getLogger("lagrangelab.classes")
 
@@ -67,6 +67,11 @@ def database_url(settings: Settings) -> str:
     if not path.exists():
         os.close(os.open(path, os.O_WRONLY | os.O_CREAT, 0o600))  # an empty file is an empty database
     return URL.create("sqlite", database=str(path)).render_as_string()
+
+
+def open_database(settings: Settings) -> Database:
+    """The class database of ``settings`` (not yet migrated: :meth:`Database.ready` does it)."""
+    return Database(database_url(settings))
 
 
 class Database:

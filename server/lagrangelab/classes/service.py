@@ -20,7 +20,7 @@ from typing import Any
 from lagrangelab.app.config import Settings
 from lagrangelab.app.service import ModelService
 from lagrangelab.classes.accounts import Accounts
-from lagrangelab.classes.database import Database, database_url
+from lagrangelab.classes.database import Database, open_database
 from lagrangelab.classes.errors import ClassError
 from lagrangelab.classes.exercises import Exercise, ExerciseCatalog
 from lagrangelab.classes.identity import Joined
@@ -37,11 +37,6 @@ from lagrangelab.lessons.loader import LessonStore
 __all__ = ["ClassService", "build_class_service", "open_database"]
 
 log = logging.getLogger("lagrangelab.classes")
-
-
-def open_database(settings: Settings) -> Database:
-    """The class database of ``settings`` (not yet migrated: :meth:`Database.ready` does it)."""
-    return Database(database_url(settings))
 
 
 def build_class_service(settings: Settings, checker: ModelService, lessons: LessonStore) -> ClassService:

@@ -24,11 +24,11 @@ import ast
 import keyword
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass
 
 import sympy as sp
 
 from lagrangelab.core.errors import ModelError
+from lagrangelab.core.model.limits import DEFAULT_LIMITS, ExpressionLimits
 
 __all__ = [
     "FUNCTIONS",
@@ -74,20 +74,6 @@ def is_valid_name(name: object) -> bool:
     return isinstance(name, str) and bool(_NAME_RE.match(name)) and not name.endswith("_")
 
 
-@dataclass(frozen=True)
-class ExpressionLimits:
-    """Bounds on one expression string; past them the parser answers ``too_large``."""
-
-    max_length: int = 4000
-    max_depth: int = 40
-    max_nodes: int = 600
-    max_exponent: int = 64
-    max_integer_digits: int = 30
-    #: most decimal digits of a number produced by a power of numbers (``7**64`` has 55)
-    max_power_digits: int = 200
-
-
-DEFAULT_LIMITS = ExpressionLimits()
 
 _BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
 _CHAINS = {ast.Add: (ast.Add, ast.Sub), ast.Sub: (ast.Add, ast.Sub), ast.Mult: (ast.Mult, ast.Div), ast.Div: (ast.Mult, ast.Div)}

@@ -15,26 +15,13 @@ from typing import Any
 import sympy as sp
 
 from lagrangelab.core.errors import ModelError
-from lagrangelab.core.model.expressions import ExpressionLimits, latex_name
+from lagrangelab.core.model.expressions import latex_name
+from lagrangelab.core.model.limits import DEFAULT_MODEL_LIMITS, ModelLimits
 from lagrangelab.core.model.physical import check_physical
 
 __all__ = ["Body", "Force", "Torque", "Constraint", "Speeds", "Model", "ModelLimits", "DEFAULT_MODEL_LIMITS"]
 
 
-@dataclass(frozen=True)
-class ModelLimits:
-    """Size limits for one model (a class server may lower them)."""
-
-    max_coordinates: int = 12
-    max_bodies: int = 12
-    max_parameters: int = 64
-    max_inputs: int = 12
-    max_forces: int = 24
-    max_constraints: int = 6
-    expression: ExpressionLimits = ExpressionLimits()
-
-
-DEFAULT_MODEL_LIMITS = ModelLimits()
 
 
 @dataclass

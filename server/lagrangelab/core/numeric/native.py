@@ -39,6 +39,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from lagrangelab.core.numeric.cache_dir import default_cache_dir
 from lagrangelab.core.numeric.loops import batch_source, energy_source, stage_source
 
 __all__ = ["NativeCache", "LoopSource", "loop_source", "default_cache_dir", "numba_loaded", "warm_numba"]
@@ -51,12 +52,6 @@ FORMAT = 1
 _LOADED: dict[str, types.ModuleType | None] = {}
 _IMPORTING: dict[str, threading.Lock] = {}
 _LOADED_GUARD = threading.Lock()
-
-
-def default_cache_dir() -> Path:
-    """``$XDG_CACHE_HOME/lagrangelab/numba``, else ``~/.cache/lagrangelab/numba``."""
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base).expanduser() / "lagrangelab" / "numba"
 
 
 def numba_loaded() -> bool:
