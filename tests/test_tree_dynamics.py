@@ -258,20 +258,30 @@ def test_chunks_give_the_unchunked_answer(arm3, monkeypatch):
     assert all(np.array_equal(whole[k], cut[k]) for k in whole)
 
 
-def test_a_large_batch_of_a_small_arm_keeps_its_numba_loop(arm3):
-    """At least ``batch_min`` states of a model whose stage code numba compiles: the model's own
-    batch loop (faster per state once compiled), with the recursive path's answer."""
+def test_a_large_batch_takes_the_recursive_path_until_the_own_loop_is_compiled(arm3):
+    """At least ``batch_min`` states: the recursive path (its loop over the batch, compiled for
+    every model), not a compile of the model's own loop; once that loop is compiled in this
+    process (here by hand, as a background compile would), the batch and the single runs of the
+    same inputs take it, with the recursive path's answer."""
+    from lagrangelab.core.numeric.loop_choice import native_loop
+    from lagrangelab.core.numeric.simulation import parse_inputs
+
     rng = np.random.default_rng(4)
     Q0, V0 = rng.uniform(-0.3, 0.3, (32, 3)), rng.uniform(-0.3, 0.3, (32, 3))
+    kw = {"t_final": 0.02, "dt": 1e-3, "samples": 5}
     notes: dict[str, str] = {}
-    batch = simulate(arm3, Q0.tolist(), V0.tolist(), t_final=0.02, dt=1e-3, samples=5, notes=notes)
+    tree = simulate(arm3, Q0.tolist(), V0.tolist(), notes=notes, **kw)
+    assert notes["path"] == "tree"
+    assert native_loop(arm3, "rk4", parse_inputs(arm3, ["0"] * 3), None, False, compile_now=True) is not None
+    batch = simulate(arm3, Q0.tolist(), V0.tolist(), notes=notes, **kw)
     assert notes["path"] == "numba"
-    few = simulate(arm3, Q0[:2].tolist(), V0[:2].tolist(), t_final=0.02, dt=1e-3, samples=5, notes=notes)
+    few = simulate(arm3, Q0[:2].tolist(), V0[:2].tolist(), notes=notes, **kw)
     assert notes["path"] == "numba"  # (compiled in this process now: the single runs take it too)
-    tree = simulate(arm3, Q0[:2].tolist(), V0[:2].tolist(), INPUTS, t_final=0.02, dt=1e-3, samples=5, notes=notes)
+    other = simulate(arm3, Q0[:2].tolist(), V0[:2].tolist(), INPUTS, notes=notes, **kw)
     assert notes["path"] == "tree"  # (other inputs: a loop not compiled)
+    assert _relative(batch["q"], tree["q"]) < 1e-9 and _relative(batch["energy"], tree["energy"]) < 1e-9
     assert _relative(few["q"], batch["q"][:2]) < 1e-12 and _relative(few["energy"], batch["energy"][:2]) < 1e-12
-    assert tree["q"].shape == few["q"].shape
+    assert other["q"].shape == few["q"].shape
 
 
 @pytest.mark.reference

@@ -4,7 +4,8 @@
 of its derivation, q̈ = M(q)⁻¹(τ − h(q, q̇, t, u)) (``service.numeric(model, params).forward``),
 and reports the energies K(q, q̇), V(q); a tree whose structure allows the recursive path (a URDF
 arm with numbers, :func:`lagrangelab.core.numeric.tree_path.tree_state`) gets both from the
-articulated-body algorithm over its arrays instead, as ``POST /api/simulate`` does.
+articulated-body algorithm over its arrays instead, as ``POST /api/simulate`` does, its
+constraints of constant rows (a mimic joint) and their multipliers included.
 
 :class:`SpeedsMotion` integrates a model with speeds in its speed form, the state (q, ν) with
 q̇ = P(q) ν and M_ν ν̇ = w − h_ν (or Kane's independent speeds of a constrained model), exactly
@@ -101,11 +102,19 @@ class MechanismMotion:
         """q̈ from the compiled forward dynamics at the current inputs ``self.u``.
 
         A constrained model solves M q̈ + h = τ + Aᵀλ with A q̈ + Ȧ q̇ = 0 (the engine's KKT
-        solve) and keeps λ in :attr:`multipliers`.
+        solve, with Baumgarte's terms of :attr:`stabilization`) and keeps λ in :attr:`multipliers`;
+        a tree on the recursive path (its constraints, if any, of constant rows c(q) = A q + c₀:
+        a mimic joint) solves the same system from its arrays (:meth:`.tree_path.TreeState.solve`:
+        ABA and one solve per row), evaluating no symbolic M or h.
         """
         return self._accel_with(q, qd, self.u, t)
 
     def _accel_with(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray, t: float) -> np.ndarray:
+        if self.tree is not None:  # (constraints of constant rows too: the same KKT and Baumgarte terms)
+            qdd_tree, lam_tree = self.tree.solve(q, qd, u, self.stabilization)
+            if self.constrained:
+                self.multipliers = lam_tree
+            return qdd_tree
         if self.constrained:
             qdd, lam = self.numeric.accelerations(t, q[None, :], qd[None, :], np.asarray(u, np.float64)[None, :],
                                                   stabilization=self.stabilization)

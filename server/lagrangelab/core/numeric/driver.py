@@ -34,7 +34,6 @@ from lagrangelab.core.numeric.integrators import (
 from lagrangelab.core.numeric.loop_choice import (
     DEFAULT_POLICY,
     LoopPolicy,
-    loop_source_for,
     native_key,
     native_loop,
     run_batch_loop,
@@ -115,8 +114,8 @@ class Run:
 def integrate(run: Run, method: Integrator) -> Result:
     """The kept states of ``run`` integrated by ``method``; ``run.notes["path"]`` says on which
     path: ``tree`` (the recursive algorithm of :mod:`.tree_path`, for a tree model whose
-    structure allows it, unless the model's own numba loop is compiled here already or a large
-    batch fits it), ``numba`` (the model's compiled loop), ``python`` (its generated Python
+    structure allows it, a single run or a batch of any size, unless the model's own numba loop
+    is compiled here already), ``numba`` (the model's compiled loop), ``python`` (its generated Python
     loop), ``numpy`` (the straightforward reference) or ``generated`` (an adaptive method's
     generated right-hand side)."""
     plan = tree_plan(run.num, run.u_exprs, run.force, run.stab) if run.fast and run.policy.tree else None
@@ -138,13 +137,11 @@ def integrate(run: Run, method: Integrator) -> Result:
 
 def _own_loop_preferred(run: Run, method: FixedStep) -> bool:
     """Whether ``run`` should take the model's own numba loop rather than the recursive path:
-    that loop is compiled in this process already (a dictionary look-up), or ``run`` is a batch
-    of at least ``batch_min`` states whose stage code is short enough to compile
-    (:func:`.loop_choice.loop_source_for`)."""
-    stab = bool(run.stab)
-    if run.num.core.compiled_batch.get(native_key(method.name, run.u_exprs, run.force, stab)):
-        return True
-    return len(run.Q0) >= run.policy.batch_min and loop_source_for(run.num, method.name, run.u_exprs, run.force, stab) is not None
+    only when that loop is compiled in this process already (a dictionary look-up), whatever the
+    batch's size. Finding out whether it could be compiled would print its stage code, the
+    symbolic M, h cse'd (minutes for a 7-joint arm); the recursive path's :func:`.tree_loops.rk4_loop`
+    is itself one compiled loop over the batch's states, compiled once for every model."""
+    return bool(run.num.core.compiled_batch.get(native_key(method.name, run.u_exprs, run.force, bool(run.stab))))
 
 
 def _fixed_step(run: Run, method: FixedStep) -> Result:

@@ -210,13 +210,22 @@ class TreeState:
     def forward(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
         """q̈ = FD(q, q̇, u − B q̇) (under the constraints' constant rows, unstabilized);
         ModelError ``singular_mass_matrix`` at a singular state."""
+        return self.solve(q, qd, u)[0]
+
+    def solve(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray, stab: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(q̈, λ) of M q̈ + h = u − B q̇ + Aᵀλ with A q̈ = −2ω A q̇ − ω² c(q), Baumgarte's ω
+        ``stab`` (0: A q̈ = 0; λ has m entries, none without constraints), as
+        :meth:`.compiled.NumericModel.accelerations` solves it with Ȧ = 0; ModelError
+        ``singular_mass_matrix`` at a singular state (or dependent rows)."""
         a = self.arrays
         q, qd = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float)
         tau = np.asarray(u, dtype=float) - a.damping @ qd
-        qdd, lam = np.empty_like(q), np.empty(max(a.crow.shape[0], 1))
-        if self._k.forward_dynamics(*a.dynamics(), *a.constraints(0.0), q, qd, tau, qdd, lam, PIVOT_TOLERANCE, self._ws, self._cws) < 0:
-            raise ModelError("singular_mass_matrix", "The mass matrix is singular at this configuration.", "q")
-        return qdd
+        m = a.crow.shape[0]
+        qdd, lam = np.empty_like(q), np.empty(max(m, 1))
+        if self._k.forward_dynamics(*a.dynamics(), *a.constraints(stab), q, qd, tau, qdd, lam, PIVOT_TOLERANCE, self._ws, self._cws) < 0:
+            rows = " (or the constraint rows are dependent)" if m else ""
+            raise ModelError("singular_mass_matrix", f"The mass matrix is singular at this configuration{rows}.", "q")
+        return qdd, lam[:m]
 
     def energies(self, q: np.ndarray, qd: np.ndarray) -> tuple[float, float]:
         """(K, V) at one state."""
