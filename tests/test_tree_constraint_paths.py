@@ -98,3 +98,4 @@ def test_a_batch_of_a_mimic_arm_takes_the_recursive_path(derived, stab, finger, 
     assert set(ours) == set(ref) and {"multipliers", "constraint_residual", "constraint_rate_residual"} <= set(ours)
     for key in ref:
         assert _close(ours[key], ref[key]), key
+

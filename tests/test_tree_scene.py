@@ -27,6 +27,7 @@ from lagrangelab.scene.link_poses import LinkPoses, TreeJoint
 from lagrangelab.scene.mechanism_scene import MechanismSession
 from lagrangelab.scene.tree_scene import TreeSession, joint_range, shown_value
 from live_server import wait_until
+from urdf_published import published_arm
 
 pytestmark = pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection")
 
@@ -145,6 +146,24 @@ def _session(server, service: ModelService, model: dict) -> TreeSession:
     assert session.ready.wait(60), session.error
     assert session.error is None
     return session
+
+
+def test_a_mimic_arm_scene_builds_draws_and_moves_on_the_tree(viser_server, service: ModelService):
+    """The robot scene of a mimic arm (a URDF's gripper, imported as q_f2 − q_f1 = 0): it builds,
+    draws and moves in real time with the fingers held on the mimic and λ shown in the motion,
+    on the recursive path (no symbolic M, h, K, V built: ``tests/test_tree_constraint_paths.py``
+    holds that motion to the symbolic one)."""
+    data, _ = import_urdf(published_arm(0, 3, fingers=True), parameters="numeric")
+    s = _session(viser_server, service, data | {"name": "mimic_scene"})
+    try:
+        assert wait_until(lambda: s.frames > 3 and s.motion.t > 0.2)
+        mo = s.motion
+        assert mo.tree is not None and mo.multipliers.shape == (1,) and np.isfinite(mo.multipliers).all()
+        assert abs(mo.q[4] - mo.q[3]) < 1e-9 and np.isfinite(mo.energies()).all()
+        assert not any(mo.numeric.core.built(f) for f in ("Mflat", "hflat", "K", "V"))
+    finally:
+        s.stop()
+    assert not s.alive
 
 
 def test_drawn_visuals_are_the_link_pose_times_the_visual_origin(viser_server, service: ModelService):

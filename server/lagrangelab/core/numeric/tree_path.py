@@ -199,7 +199,8 @@ def tree_adaptive(plan: TreePlan, method: Adaptive, Q0: np.ndarray, V0: np.ndarr
 
 class TreeState:
     """One state at a time on the recursive path (a 3D scene's real-time motion): q̈ by the
-    articulated-body algorithm with τ = u − B q̇, and (K, V), from the tree's arrays; no symbolic
+    articulated-body algorithm with τ = u − B q̇ (and λ under constraints of constant rows, with
+    Baumgarte's terms when asked: :meth:`solve`), and (K, V), from the tree's arrays; no symbolic
     M, h, K of the model is built or lambdified."""
 
     def __init__(self, arrays: TreeArrays) -> None:
