@@ -258,22 +258,27 @@ def test_chunks_give_the_unchunked_answer(arm3, monkeypatch):
     assert all(np.array_equal(whole[k], cut[k]) for k in whole)
 
 
-def test_a_large_batch_takes_the_recursive_path_until_the_own_loop_is_compiled(arm3):
-    """At least ``batch_min`` states: the recursive path (its loop over the batch, compiled for
-    every model), not a compile of the model's own loop; once that loop is compiled in this
-    process (here by hand, as a background compile would), the batch and the single runs of the
-    same inputs take it, with the recursive path's answer."""
-    from lagrangelab.core.numeric.loop_choice import native_loop
-    from lagrangelab.core.numeric.simulation import parse_inputs
+def test_a_large_batch_of_a_small_arm_takes_its_own_loop_when_the_work_pays(arm3):
+    """At least ``batch_min`` states of a small tree: the recursive path while the batch's
+    state-steps are fewer than ``tree_own_batch_min_state_steps`` (no stage code printed), the
+    model's own numba loop (printed and compiled now) once they are at least that many; then the
+    single runs of the same inputs take it too (in memory), all with the recursive path's answer.
+    A tree of more coordinates than ``tree_own_batch_max_n`` keeps the recursive path
+    (``tests/test_tree_constraint_paths.py``)."""
+    from dataclasses import replace
+
+    from lagrangelab.core.numeric.loop_choice import native_key
+    from lagrangelab.core.numeric.simulation import DEFAULT_POLICY, parse_inputs
 
     rng = np.random.default_rng(4)
     Q0, V0 = rng.uniform(-0.3, 0.3, (32, 3)), rng.uniform(-0.3, 0.3, (32, 3))
     kw = {"t_final": 0.02, "dt": 1e-3, "samples": 5}
     notes: dict[str, str] = {}
+    assert 32 * 20 < DEFAULT_POLICY.tree_own_batch_min_state_steps and arm3.n <= DEFAULT_POLICY.tree_own_batch_max_n
     tree = simulate(arm3, Q0.tolist(), V0.tolist(), notes=notes, **kw)
-    assert notes["path"] == "tree"
-    assert native_loop(arm3, "rk4", parse_inputs(arm3, ["0"] * 3), None, False, compile_now=True) is not None
-    batch = simulate(arm3, Q0.tolist(), V0.tolist(), notes=notes, **kw)
+    assert notes["path"] == "tree" and native_key("rk4", parse_inputs(arm3, ["0"] * 3), None, False) not in arm3.core.sources
+    pays = replace(DEFAULT_POLICY, tree_own_batch_min_state_steps=32 * 20)
+    batch = simulate(arm3, Q0.tolist(), V0.tolist(), notes=notes, policy=pays, **kw)
     assert notes["path"] == "numba"
     few = simulate(arm3, Q0[:2].tolist(), V0[:2].tolist(), notes=notes, **kw)
     assert notes["path"] == "numba"  # (compiled in this process now: the single runs take it too)

@@ -34,6 +34,7 @@ from lagrangelab.core.numeric.integrators import (
 from lagrangelab.core.numeric.loop_choice import (
     DEFAULT_POLICY,
     LoopPolicy,
+    loop_source_for,
     native_key,
     native_loop,
     run_batch_loop,
@@ -114,9 +115,9 @@ class Run:
 def integrate(run: Run, method: Integrator) -> Result:
     """The kept states of ``run`` integrated by ``method``; ``run.notes["path"]`` says on which
     path: ``tree`` (the recursive algorithm of :mod:`.tree_path`, for a tree model whose
-    structure allows it, a single run or a batch of any size, unless the model's own numba loop
-    is compiled here already), ``numba`` (the model's compiled loop), ``python`` (its generated Python
-    loop), ``numpy`` (the straightforward reference) or ``generated`` (an adaptive method's
+    structure allows it, unless the model's own numba loop is compiled here already or a large
+    batch of a small tree pays its compile: :func:`_own_loop_preferred`), ``numba`` (the model's
+    compiled loop), ``python`` (its generated Python loop), ``numpy`` (the straightforward reference) or ``generated`` (an adaptive method's
     generated right-hand side)."""
     plan = tree_plan(run.num, run.u_exprs, run.force, run.stab) if run.fast and run.policy.tree else None
     if plan is not None and isinstance(method, FixedStep) and _own_loop_preferred(run, method):
@@ -137,11 +138,18 @@ def integrate(run: Run, method: Integrator) -> Result:
 
 def _own_loop_preferred(run: Run, method: FixedStep) -> bool:
     """Whether ``run`` should take the model's own numba loop rather than the recursive path:
-    only when that loop is compiled in this process already (a dictionary look-up), whatever the
-    batch's size. Finding out whether it could be compiled would print its stage code, the
-    symbolic M, h cse'd (minutes for a 7-joint arm); the recursive path's :func:`.tree_loops.rk4_loop`
-    is itself one compiled loop over the batch's states, compiled once for every model."""
-    return bool(run.num.core.compiled_batch.get(native_key(method.name, run.u_exprs, run.force, bool(run.stab))))
+    that loop is compiled in this process already (a dictionary look-up), or ``run`` is a batch
+    of a small tree (:attr:`.LoopPolicy.tree_own_batch_max_n` coordinates) with enough work to pay
+    the loop's printing and compile (:attr:`.LoopPolicy.tree_own_batch_min_state_steps`) and stage
+    code short enough to compile (:func:`.loop_choice.loop_source_for`). A larger tree's batch
+    takes the recursive path (:func:`.tree_loops.rk4_loop`, one compiled loop over the states):
+    printing its stage code, the symbolic M and h cse'd, took minutes for a 7-joint arm."""
+    stab, policy = bool(run.stab), run.policy
+    if run.num.core.compiled_batch.get(native_key(method.name, run.u_exprs, run.force, stab)):
+        return True
+    return (len(run.Q0) >= policy.batch_min and run.num.n <= policy.tree_own_batch_max_n
+            and len(run.Q0) * run.steps >= policy.tree_own_batch_min_state_steps
+            and loop_source_for(run.num, method.name, run.u_exprs, run.force, stab) is not None)
 
 
 def _fixed_step(run: Run, method: FixedStep) -> Result:

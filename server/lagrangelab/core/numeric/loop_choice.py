@@ -93,6 +93,14 @@ class LoopPolicy:
     #: a tree model whose structure allows it runs on the recursive path (:mod:`.tree_path`),
     #: compiled once for every model (False: the model's own loops, as before)
     tree: bool = True
+    #: ... except a batch of at least ``batch_min`` states and this many state-steps of a tree of
+    #: at most ``tree_own_batch_max_n`` coordinates: its own numba loop, printed and compiled now.
+    #: Printing its stage code is what deciding costs: 1.7 s (two joints) to 3.9 s (four) with the
+    #: compile, 29 s at six, minutes for the Panda, which is refused as too long after all; once
+    #: compiled it runs 70-180x faster than the recursive path (0.08-0.76 µs per RK4 state-step
+    #: against 15-20 µs; 1000 states x 1000 steps, loaded 2-core box, docs/performance.md "Branch h63")
+    tree_own_batch_max_n: int = 4
+    tree_own_batch_min_state_steps: int = 200_000
 
     def compile_estimate(self, src: LoopSource) -> float:
         """Seconds numba is expected to take compiling ``src`` here (with its first use)."""
