@@ -67,6 +67,7 @@ def _derive(args: argparse.Namespace) -> int:
     from lagrangelab.core.errors import ModelError
 
     service = build_service()
+    service.max_answer_bytes = None  # (a local user: the server's limit on one answer's size is not theirs)
     spec: object = args.model
     if args.model.endswith(".json"):
         try:

@@ -20,7 +20,8 @@ __all__ = ["build_service"]
 def build_service(settings: Settings | None = None) -> ModelService:
     """A new service: posted models are held to ``settings.model_limits()``, one answer check to
     ``settings.check_timeout_s``, a built-in's derivation in a worker to
-    ``settings.builtin_derive_timeout_s`` (a posted model's to the pool's ``derive_timeout_s``);
+    ``settings.builtin_derive_timeout_s`` (a posted model's to the pool's ``derive_timeout_s``),
+    a full answer to ``settings.max_answer_mb``;
     its numba-compiled simulation loops are kept in ``settings.jit_cache_path()`` (and compiled
     in a background process if ``jit_background``).
 
@@ -33,5 +34,6 @@ def build_service(settings: Settings | None = None) -> ModelService:
     svc.set_limits(s.model_limits())
     svc.check_timeout_s = s.check_timeout_s
     svc.builtin_timeout_s = s.builtin_derive_timeout_s
+    svc.max_answer_bytes = s.max_answer_bytes()
     svc.native = NativeCache(s.jit_cache_path(), background=s.jit_background)
     return svc

@@ -48,6 +48,7 @@ class Settings:
     worker_memory_mb: int = field(default=2048, metadata={"help": "address-space limit of a worker process, MB (0: none)"})
     max_queued: int = field(default=32, metadata={"help": "derivations waiting for a worker before new ones are refused"})
     warm_builtins: bool = field(default=False, metadata={"help": "derive the built-in models at start-up (on by default for `serve`)"})
+    max_answer_mb: float = field(default=256.0, metadata={"help": "largest full derivation answer sent, MB of JSON, estimated before it is printed (past it 422 too_large naming \"detail\": \"outline\", which is never refused); 0: no limit"})
     max_body_bytes: int = field(default=1_000_000, metadata={"help": "largest request body accepted, bytes"})
     max_bodies: int = field(default=ModelLimits.max_bodies, metadata={"help": "most bodies in a posted model"})
     max_coordinates: int = field(default=ModelLimits.max_coordinates, metadata={"help": "most coordinates in a posted model"})
@@ -86,6 +87,8 @@ class Settings:
                      "max_expression_nodes", "max_body_bytes"):
             if getattr(self, name) < 1:
                 problems.append(f"{name} must be >= 1")
+        if not self.max_answer_mb >= 0:
+            problems.append("max answer must be >= 0 MB (0: no limit)")
         if self.root_path and not self.root_path.startswith("/"):
             problems.append("root path must start with '/'")
         if problems:
@@ -106,6 +109,10 @@ class Settings:
         if chosen.strip().lower() in ("off", "none", "0"):
             return None
         return Path(chosen).expanduser().resolve() if chosen else default_cache_dir()
+
+    def max_answer_bytes(self) -> int | None:
+        """The limit on one full derivation answer in bytes (1 MB = 10**6 bytes); None for none."""
+        return int(self.max_answer_mb * 1e6) if self.max_answer_mb > 0 else None
 
     def model_limits(self) -> ModelLimits:
         """The limits a posted model is validated against."""

@@ -23,6 +23,7 @@ import contextlib
 import logging
 import os
 import pickle
+import signal
 import tempfile
 import time
 from collections.abc import Callable
@@ -68,9 +69,12 @@ class PrintAhead:
         self._fork: _Fork | None = None
         self._can_fork = hasattr(os, "fork")
         self._since = time.process_time()  # (when the waiting steps began: this process's CPU)
+        self._stopped = False
 
     def add(self, step: Step) -> None:
         """A step has been derived: print it (with those waiting) in a fork when it pays."""
+        if self._stopped:
+            return
         self._order.append(step)
         if self.on_printed is not None and len(self._order) == 1:
             self._done(step, step_text(step, self.printers))
@@ -100,6 +104,21 @@ class PrintAhead:
             self._done(step, text)
         self._send()
         return {s.id: self.printed[s.id] for s in steps if self._steps.get(s.id) is s}
+
+    def stop(self) -> None:
+        """Print nothing more (the answer the steps were for will not be made: its size is past
+        the server's limit): the running fork is killed and reaped, the waiting steps dropped,
+        and :meth:`add` does nothing from now on."""
+        self._stopped = True
+        self._waiting = []
+        fork, self._fork = self._fork, None
+        if fork is None:
+            return
+        with contextlib.suppress(OSError):
+            os.kill(fork.pid, signal.SIGKILL)
+        with contextlib.suppress(ChildProcessError):
+            os.waitpid(fork.pid, 0)
+        fork.out.close()
 
     def _done(self, step: Step, text: bytes) -> None:
         self.printed[step.id] = text

@@ -50,6 +50,7 @@ from lagrangelab.core.model.model import (
 from lagrangelab.core.numeric.compiled import NumericModel, compile_numeric
 from lagrangelab.core.numeric.native import NativeCache, warm_numba
 from lagrangelab.core.numeric.tree_path import warm_tree_kernels
+from lagrangelab.core.output.answer_size import AnswerLimit, AnswerTooLarge
 from lagrangelab.core.output.outline import Display
 from lagrangelab.core.output.serialize import Printers
 from lagrangelab.core.symbolic.check import CheckResult, check_answer
@@ -65,6 +66,13 @@ __all__ = ["ModelService"]
 
 log = logging.getLogger("lagrangelab")
 
+
+
+def _megabytes(n: int) -> str:
+    """``n`` bytes as a message says it (1 MB = 10**6 bytes): ``927 MB``, ``2.5 MB``, ``50 kB``."""
+    if n >= 10**7:
+        return f"{n / 1e6:.0f} MB"
+    return f"{n / 1e6:.1f} MB" if n >= 10**6 else f"{n / 1e3:.0f} kB"
 
 
 class ModelService:
@@ -86,6 +94,9 @@ class ModelService:
         self._blobs = LRU(cache_size)
         self._outlines = LRU(cache_size)
         self._parts = LRU(cache_size * 16)
+        #: by model key and limit (_check_slot), the full answer's check against
+        #: max_answer_bytes once made: False (within it) or the AnswerTooLarge refusal
+        self._answer_checks = LRU(cache_size)
         #: without a pool, the display forms (and printers' memos) of the last few derivations
         #: (with a pool, the workers keep them)
         self._displays = LRU(8)
@@ -103,6 +114,10 @@ class ModelService:
         self.pool: WorkerPool | None = None
         #: limits for posted models (see set_limits)
         self.limits: ModelLimits = DEFAULT_MODEL_LIMITS
+        #: the largest full answer (``detail`` ``full``) printed, bytes as estimated from the
+        #: derivation's structure before printing (None: no limit; build_service sets the
+        #: settings' ``max_answer_mb``); past it ``too_large``, the outline never refused
+        self.max_answer_bytes: int | None = None
         #: where the numba-compiled simulation loops are kept (build_service sets the settings')
         self.native = NativeCache(None)
 
@@ -275,18 +290,21 @@ class ModelService:
         pool = self.pool
         if pool is None:
             display = Display(Printers.for_model(model))
+            limit = self._answer_limit(model, detail)
 
             def both(step: Step) -> None:
                 if on_step is not None:
                     on_step(step)
-                if on_step_json is not None:
+                if on_step_json is not None and (limit is None or limit.step(step)):  # (none past the limit)
                     on_step_json(display.step(step, detail))
 
             display.derivation = d = derive_equations(model, on_step=both if (on_step or on_step_json) else None)
             self._derivations.put(key, d)
             self._displays.put(key, display)
-            if on_step_json is not None or detail != "full":  # its steps are printed: the rest now, with the same printers
-                self._text(key, detail)
+            if limit is not None:
+                self._answer_checks.put(self._check_slot(key), limit.check(d) or False)
+            if (on_step_json is not None or detail != "full") and not self._answer_checks.get(self._check_slot(key)):
+                self._text(key, detail)  # its steps are printed: the rest now, with the same printers
             return
         stream = tuple(n for n, cb in (("step", on_step), ("step_json", on_step_json)) if cb is not None)
 
@@ -298,11 +316,40 @@ class ModelService:
 
         timeout_s = self.builtin_timeout_s if limits is None else None  # limits None: a built-in
         validated = pickle.dumps(model, protocol=pickle.HIGHEST_PROTOCOL)
-        text, blob, work = pool.run(derive_job, (key, validated, stream, detail), timeout_s=timeout_s, on_message=forward)
+        most = self.max_answer_bytes if detail == "full" else None
+        answer, blob, work = pool.run(derive_job, (key, validated, stream, detail, most), timeout_s=timeout_s,
+                                      on_message=forward)
         for name, k in work.items():
             self._count(name, k)
-        self._texts(detail).put(key, text)
+        if isinstance(answer, AnswerTooLarge):
+            self._answer_checks.put(self._check_slot(key), answer)
+        else:
+            self._texts(detail).put(key, answer)
+            if most is not None:
+                self._answer_checks.put(self._check_slot(key), False)
         self._blobs.put(key, blob)
+
+    def _answer_limit(self, model: Model, detail: str) -> AnswerLimit | None:
+        """The limit on ``model``'s full answer (None for an outline, or without a limit)."""
+        return AnswerLimit(model, self.max_answer_bytes) if detail == "full" and self.max_answer_bytes else None
+
+    def _check_slot(self, key: str) -> str:
+        """Where the check of ``key``'s full answer against the current limit is kept."""
+        return f"{key}|{self.max_answer_bytes}"
+
+    def _refuse_large_answer(self, key: str) -> None:
+        """``ModelError`` ``too_large`` when the full answer of the derived ``key`` was found past
+        :attr:`max_answer_bytes` (its derivation stays cached: the outline is printed from it)."""
+        refused = self._answer_checks.get(self._check_slot(key))
+        if refused:
+            raise ModelError(
+                "too_large",
+                f"The full answer of this derivation would be about {_megabytes(refused.estimated_bytes)} of JSON, "
+                f"over this server's limit of {_megabytes(refused.limit_bytes)} for one answer; ask for "
+                "\"detail\": \"outline\": every step, each large expression by its size and summary, "
+                "printed on demand by POST /api/derive/part.",
+                "detail",
+            )
 
     def _text(self, key: str, detail: str) -> bytes:
         """The answer's text with ``detail`` of the derived ``key``: cached, or printed once
@@ -310,7 +357,12 @@ class ModelService:
         cache = self._texts(detail)
         hit = cache.get(key)
         if hit is None:
+            if detail == "full":
+                self._refuse_large_answer(key)
             hit = self._display(key, detail, None)
+            if isinstance(hit, AnswerTooLarge):
+                self._answer_checks.put(self._check_slot(key), hit)
+                self._refuse_large_answer(key)
             cache.put(key, hit)
         return hit
 
@@ -326,16 +378,24 @@ class ModelService:
                     raise KeyError(key)
                 display = Display.of(d)
                 self._displays.put(key, display)
+            done = display.derivation
+            limit = self._answer_limit(done.model, detail) if done is not None and path is None else None
+            if limit is not None and done is not None and self._answer_checks.get(self._check_slot(key)) is None:
+                refused = limit.check(done)  # (estimated before anything is printed)
+                if refused is not None:
+                    return refused
             before = dict(display.work)
             result = display.text(detail) if path is None else display.part(path)
             work = {k: v - before.get(k, 0) for k, v in display.work.items()}
         else:
+            unchecked = detail == "full" and path is None and self._answer_checks.get(self._check_slot(key)) is None
+            most = self.max_answer_bytes if unchecked else None
             try:
-                result, work = self.pool.run(display_job, (key, None, detail, path))
+                result, work = self.pool.run(display_job, (key, None, detail, path, most))
             except ModelError as err:
                 if getattr(err, "exception_name", "") != "KeyError":
                     raise  # (a KeyError: this worker does not keep the derivation)
-                result, work = self.pool.run(display_job, (key, self._blob(key), detail, path))
+                result, work = self.pool.run(display_job, (key, self._blob(key), detail, path, most))
         for name, k in work.items():
             if k:
                 self._count(name, k)

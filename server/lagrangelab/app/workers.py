@@ -179,7 +179,7 @@ def _report_and_exit(conn: Any, message: tuple) -> None:
 
 
 def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str, ...],
-               detail: str = "full") -> tuple[bytes, bytes, dict[str, int]]:
+               detail: str = "full", max_answer_bytes: int | None = None) -> tuple[Any, bytes, dict[str, int]]:
     """Derive a model in the worker: ``(answer, derivation, work)``.
 
     ``model`` is the pickled :class:`~lagrangelab.core.model.model.Model` the server has
@@ -192,6 +192,12 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
     ``pickled``). The worker keeps the derivation and its display forms under ``key`` for
     checking answers and printing the rest (:meth:`WorkerContext.keep`, :func:`display_job`).
 
+    ``max_answer_bytes`` (with ``detail`` ``full``): the full answer's estimated size
+    (:class:`~lagrangelab.core.output.answer_size.AnswerLimit`) past which it is not printed:
+    ``answer`` is then an :class:`~lagrangelab.core.output.answer_size.AnswerTooLarge`, and the
+    derivation is kept and returned as always (an outline asked for next is printed from it).
+    Once the steps alone are past the limit, no more of them are printed (nor streamed).
+
     ``stream`` names the progress messages wanted: ``"step"`` sends each completed
     :class:`~lagrangelab.core.symbolic.derivation.Step`, ``"step_json"`` its JSON form (for
     server-sent events), as ``("step_text", <its JSON text>)`` (in an outline, the step's
@@ -201,6 +207,7 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
     is part of the derivation itself, so nothing needs to travel with the job.
     """
     from lagrangelab.app.print_ahead import PrintAhead
+    from lagrangelab.core.output.answer_size import AnswerLimit
     from lagrangelab.core.output.outline import Display
     from lagrangelab.core.output.serialize import Printers
     from lagrangelab.core.symbolic.derivation import collector_paused, derive_equations
@@ -211,28 +218,44 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
     # "step_text", once printed)
     texts = (lambda text: worker("step_text", text)) if "step_json" in stream else None
     ahead = PrintAhead(display.printers_for(detail), on_printed=texts)
+    limit = AnswerLimit(loaded, max_answer_bytes) if detail == "full" and max_answer_bytes else None
 
     def on_step(step: Any) -> None:
         if "step" in stream:
             worker("step", step)
-        ahead.add(step)
+        if limit is None or limit.step(step):
+            ahead.add(step)
+        else:  # (the answer will not be printed: neither will its steps)
+            ahead.stop()
 
     with collector_paused():  # printing and pickling the derivation allocate as much as deriving it
         display.derivation = d = derive_equations(loaded, on_step=on_step)
-        display.printed[detail] = ahead.finish(d.steps)
+        refused = limit.check(d) if limit is not None else None
+        if refused is None:
+            display.printed[detail] = ahead.finish(d.steps)
+        else:
+            ahead.stop()
         worker.keep(key, display)
-        text = display.text(detail)
+        answer = refused if refused is not None else display.text(detail)
         pickled = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
-    return text, pickled, dict(display.work) | {"pickled": 1}
+    return answer, pickled, dict(display.work) | {"pickled": 1}
 
 
 def display_job(worker: WorkerContext, key: str, derivation: bytes | None, detail: str,
-                path: str | None = None) -> tuple[Any, dict[str, int]]:
+                path: str | None = None, max_answer_bytes: int | None = None) -> tuple[Any, dict[str, int]]:
     """A display form of a derivation the worker keeps (or is sent, pickled, as for
     :func:`check_job`): the answer's text with ``detail`` (``full``, ``outline``), or with
     ``path`` the full JSON of that part. ``(result, work)``: ``work`` counts what was printed
-    now (nothing already printed is printed again)."""
+    now (nothing already printed is printed again). The full answer is first estimated against
+    ``max_answer_bytes`` (when given): past it, ``result`` is an
+    :class:`~lagrangelab.core.output.answer_size.AnswerTooLarge` and nothing is printed."""
+    from lagrangelab.core.output.answer_size import AnswerLimit
+
     display = worker.held(key, derivation)
+    if detail == "full" and path is None and max_answer_bytes:
+        refused = AnswerLimit(display.derivation.model, max_answer_bytes).check(display.derivation)
+        if refused is not None:
+            return refused, {}
     before = Counter(display.work)
     result = display.text(detail) if path is None else display.part(path)
     return result, dict(display.work - before)

@@ -1,0 +1,299 @@
+"""The size of a derivation's full answer, estimated from its structure before anything is printed.
+
+The full answer (:func:`.serialize.derivation_text`) shows every expression as its LaTeX and its
+sympy text, some more than once (a matrix as a whole and entry by entry, the equations in three
+steps); a published 7-joint arm's is about 1 GB of JSON and 80 s of CPU to print. A server that
+will not send so much asks first how much it would be: :class:`AnswerSize` writes the answer's
+JSON as it would be written (the same :func:`.serialize.derivation_json`, so every key, list and
+decision that depends on a length is the answer's own) with printers that print nothing: each
+expression's text is a short placeholder carrying an estimate of its length, made in one pass
+over the expression's tree (each distinct subtree object once, shared across the whole
+derivation), and the estimate is the skeleton's length with each placeholder counted at its
+estimated length:
+
+.. math::
+
+    \\text{bytes} \\approx |\\text{skeleton}| + \\sum_{\\text{placeholders } p} (\\hat{\\ell}_p - |p|)
+
+where the estimate :math:`\\hat{\\ell}` of an expression is the sum over its tree of what the
+printers write at each node (a symbol's name, an integer's digits, ``" + "`` between a sum's terms,
+``\\sin{\\left( … \\right)}`` around a sine's argument; JSON's doubled backslashes counted).
+Measured against the printed answers (``bench/answer_size.py``, docs/performance.md "Branch h62").
+
+>>> from lagrangelab.core.model.builtin import builtin_data
+>>> from lagrangelab.core.model.model import load_model
+>>> from lagrangelab.core.symbolic.derivation import derive_equations
+>>> from lagrangelab.core.output.serialize import derivation_text
+>>> d = derive_equations(load_model(builtin_data("double_pendulum")))
+>>> 0.8 < AnswerSize(d.model).answer_bytes(d) / len(derivation_text(d)) < 1.3
+True
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Any
+
+import sympy as sp
+
+from lagrangelab.core.output.forms import Printers, step_json, symbol_roles
+from lagrangelab.core.output.serialize import compact_json, derivation_json
+from lagrangelab.core.symbolic.records import Derivation, Step
+
+__all__ = ["AnswerLimit", "AnswerSize", "AnswerTooLarge"]
+
+#: a fraction whose denominator exceeds this is shown (in LaTeX) as a rounded decimal
+#: (:data:`.forms._LONG_DENOMINATOR`), about this many characters long
+_LONG_DENOMINATOR = 10**4
+_ROUNDED_CHARS = 10
+#: a placeholder in the skeleton, as compact JSON writes it
+_PLACEHOLDER = re.compile(rb"\\u0001(\d+)\\u0002")
+
+
+@dataclass(frozen=True)
+class AnswerTooLarge:
+    """A full answer not printed because its estimated size is past the server's limit."""
+
+    estimated_bytes: int
+    limit_bytes: int
+
+
+class _Text(str):
+    """A placeholder for a printed text: its ``len`` is the estimated length of the text."""
+
+    chars: int
+
+    def __len__(self) -> int:
+        return self.chars
+
+
+@dataclass
+class _FakeScan:
+    """What :class:`.forms._Scan` finds, made from the symbol sets of the estimate's pass."""
+
+    symbols: set[sp.Basic]
+    functions: dict[str, set[sp.Basic]]
+    long: set[sp.Rational]
+    floats: bool
+
+
+class AnswerSize:
+    """Estimates of the full answer's size (in bytes of compact JSON) for one model's derivation;
+    the pass over each subtree is remembered, so estimating the steps as they are derived and
+    then the whole answer walks each tree once."""
+
+    def __init__(self, model: Any) -> None:
+        self._names: dict[sp.Basic, str] = dict(model.latex_names)
+        symbols = list(model.latex_names) + [s for s in symbol_roles_symbols(model) if s not in model.latex_names]
+        self._symbols: list[sp.Basic] = symbols
+        self._bit = {s: 1 << i for i, s in enumerate(symbols)}
+        self._width = len(symbols)
+        #: id of a subtree -> (the subtree, LaTeX chars, backslashes in them, sympy chars, symbol bits)
+        self._memo: dict[int, tuple[Any, int, int, int, int]] = {}
+        self._atoms: dict[sp.Basic, tuple[Any, int, int, int, int]] = {}
+        self._printers = _EstimatingPrinters(self, model)
+        self._lengths: list[int] = []  # (a placeholder's estimated length in the JSON, by number)
+
+    # ---- what the printers would write ----------------------------------------------------------
+    def answer_bytes(self, d: Derivation) -> int:
+        """The estimated length of ``derivation_text(d)``."""
+        return self._measure(derivation_json(d, self._printers))
+
+    def step_bytes(self, step: Step) -> int:
+        """The estimated length of one step's JSON in the full answer."""
+        return self._measure(step_json(step, self._printers))
+
+    def _measure(self, out: Any) -> int:
+        text = compact_json(out)
+        total = len(text)
+        for m in _PLACEHOLDER.finditer(text):
+            total += self._lengths[int(m.group(1))] - (m.end() - m.start())
+        return total
+
+    def _placeholder(self, latex_chars: int, json_chars: int) -> _Text:
+        t = _Text(f"\x01{len(self._lengths)}\x02")
+        t.chars = latex_chars
+        self._lengths.append(json_chars)
+        return t
+
+    def latex(self, value: Any) -> _Text:
+        """A placeholder for the LaTeX of ``value`` (an expression or a matrix)."""
+        if isinstance(value, sp.MatrixBase):
+            entries = [self._node(e) for e in value]
+            raw = 40 + sum(e[1] + 3 for e in entries) + 4 * value.rows
+            backslashes = 6 + sum(e[2] for e in entries) + 2 * value.rows
+        else:
+            _, raw, backslashes, _, _ = self._node(sp.sympify(value))
+        return self._placeholder(raw, raw + backslashes)
+
+    def sympy(self, value: Any) -> _Text:
+        """A placeholder for the sympy text of ``value``."""
+        if isinstance(value, sp.MatrixBase):
+            chars = 8 + sum(self._node(e)[3] + 2 for e in value)
+        else:
+            chars = self._node(sp.sympify(value))[3]
+        return self._placeholder(chars, chars)
+
+    def scan(self, expr: sp.Basic) -> _FakeScan:
+        """The symbols and the symbols in sines and cosines of ``expr``, from the pass's bits."""
+        bits = self._node(expr)[4]
+        w = self._width
+
+        def of(mask: int) -> set[sp.Basic]:
+            return {s for i, s in enumerate(self._symbols) if mask >> i & 1}
+
+        full = (1 << w) - 1
+        functions = {name: of(bits >> (w * k) & full) for k, name in ((1, "sin"), (2, "cos")) if bits >> (w * k) & full}
+        return _FakeScan(of(bits & full), functions, set(), False)
+
+    # ---- the pass over a tree -------------------------------------------------------------------
+    def _node(self, expr: sp.Basic) -> tuple[Any, int, int, int, int]:
+        """(expr, LaTeX chars, backslashes, sympy chars, symbol bits) of ``expr``: each distinct
+        subtree object estimated once, its arguments first. Recursive, as the printers are (one
+        frame a level where they take several: a tree printing can take, this can)."""
+        memo = self._memo
+        hit = memo.get(id(expr))
+        if hit is not None:
+            return hit
+        args = expr.args
+        if not args:
+            out = self._atom(expr)
+        else:
+            latex = backslashes = text = bits = sums = 0
+            for a in args:
+                h = memo.get(id(a))
+                if h is None:
+                    h = self._node(a)
+                latex += h[1]
+                backslashes += h[2]
+                text += h[3]
+                bits |= h[4]
+                if a.is_Add:
+                    sums += 1
+            out = self._compound(expr, latex, backslashes, text, bits, sums)
+        memo[id(expr)] = out
+        return out
+
+    def _atom(self, e: sp.Basic) -> tuple[Any, int, int, int, int]:
+        hit = self._atoms.get(e)  # (atoms hash cheaply; equal ones print alike)
+        if hit is None:
+            hit = self._atoms[e] = self._atom_estimate(e)
+        return hit
+
+    def _atom_estimate(self, e: sp.Basic) -> tuple[Any, int, int, int, int]:
+        if e.is_Symbol:
+            name = self._names.get(e)
+            latex = name if name is not None else e.name
+            return e, len(latex), latex.count("\\"), len(e.name), self._bit.get(e, 0)
+        if e.is_Integer:
+            n = len(str(e.p))
+            return e, n, 0, n, 0
+        if e.is_Rational:
+            p, q = len(str(e.p)), len(str(e.q))
+            if e.q > _LONG_DENOMINATOR:  # shown rounded
+                return e, _ROUNDED_CHARS, 0, p + q + 1, 0
+            return e, p + q + 9, 1, p + q + 1, 0
+        if e.is_Float:
+            return e, _ROUNDED_CHARS, 0, len(str(e)), 0
+        text = str(e)
+        return e, len(text) + 2, 1, len(text), 0
+
+    def _compound(self, e: sp.Basic, latex: int, backslashes: int, text: int, bits: int,
+                  sums: int) -> tuple[Any, int, int, int, int]:
+        """The estimate of ``e`` from the sums over its arguments (``sums`` of them are sums)."""
+        k = len(e.args)
+        if e.is_Add:
+            latex, text = latex + 3 * (k - 1), text + 3 * (k - 1)
+        elif e.is_Mul:
+            # (a sum in a product is in parentheses)
+            latex, backslashes, text = latex + (k - 1) + 13 * sums, backslashes + 2 * sums, text + (k - 1) + 2 * sums
+            c = e.args[0]  # (a product's number comes first)
+            if c.is_Rational and not c.is_Integer and c.q <= _LONG_DENOMINATOR:
+                latex -= 1  # (\frac{p rest}{q}: the fraction's braces hold the product)
+        elif e.is_Pow:
+            base, exp = e.args
+            if exp == -1:
+                latex, backslashes, text = latex + 7, backslashes + 1, text + 1
+            elif exp == sp.S.Half:
+                latex, backslashes, text = latex + 3, backslashes + 1, text + 4
+            else:
+                latex, text = latex + 3, text + 2
+            if base.is_Add or base.is_Mul:
+                latex, backslashes, text = latex + 13, backslashes + 2, text + 2
+        elif isinstance(e, sp.Function):
+            name = type(e).__name__
+            latex, backslashes = latex + len(name) + 17 + 2 * (k - 1), backslashes + 3
+            text += len(name) + 2 + 2 * (k - 1)
+            w = self._width
+            if name == "sin":
+                bits |= (bits & ((1 << w) - 1)) << w
+            elif name == "cos":
+                bits |= (bits & ((1 << w) - 1)) << (2 * w)
+        else:  # (a relation, a derivative, ...: its arguments and a little)
+            latex, backslashes, text = latex + 12 + 2 * k, backslashes + 1, text + len(type(e).__name__) + 2 + 2 * k
+        return e, latex, backslashes, text, bits
+
+
+def symbol_roles_symbols(model: Any) -> list[sp.Basic]:
+    """The model's symbols named in :func:`.forms.symbol_roles` (coordinates, rates, inputs, ...)."""
+    out: list[sp.Basic] = [*model.parameters, *model.inputs, *model.q, *model.qd, *model.qdd, model.t]
+    speeds = getattr(model, "speeds", None)
+    if speeds is not None:
+        out += [*speeds.inputs, *speeds.nu, *speeds.nu_dot]
+    return list(dict.fromkeys(out))
+
+
+class _EstimatingPrinters(Printers):
+    """Printers that print nothing: each text is a placeholder carrying its estimated length
+    (:class:`AnswerSize`), nothing is shown rounded, a summary is made from the pass's symbols."""
+
+    def __init__(self, size: AnswerSize, model: Any) -> None:
+        super().__init__(model.latex_names, symbol_roles(model))
+        self._size = size
+        self._by_id: dict[int, tuple[Any, dict[str, Any]]] = {}
+
+    def latex(self, value: Any) -> str:
+        return self._size.latex(value)
+
+    def sympy(self, value: Any) -> str:
+        return self._size.sympy(value)
+
+    def shown(self, value: Any) -> tuple[Any, bool]:
+        return value, False
+
+    def scan(self, expr: sp.Basic) -> Any:
+        return self._size.scan(expr)
+
+    def summary(self, expr: sp.Basic) -> dict[str, Any]:
+        hit = self._by_id.get(id(expr))
+        if hit is None:
+            hit = self._by_id[id(expr)] = (expr, self._summarise(expr))
+        return hit[1]
+
+
+class AnswerLimit:
+    """A limit on the size of a derivation's full answer, applied as the derivation goes: each
+    step's estimated size is added as it is derived (:meth:`step`: once its steps alone are past
+    the limit, nothing more need be printed), and the whole answer's is estimated once it is done
+    (:meth:`check`), before anything else is printed."""
+
+    def __init__(self, model: Any, limit_bytes: int) -> None:
+        self.size = AnswerSize(model)
+        self.limit_bytes = limit_bytes
+        self._steps = 0
+        #: the steps' estimate once it is past the limit
+        self.over: AnswerTooLarge | None = None
+
+    def step(self, step: Step) -> bool:
+        """Add ``step``; whether the answer may still be within the limit."""
+        if self.over is None:
+            self._steps += self.size.step_bytes(step)
+            if self._steps > self.limit_bytes:
+                self.over = AnswerTooLarge(self._steps, self.limit_bytes)
+        return self.over is None
+
+    def check(self, d: Derivation) -> AnswerTooLarge | None:
+        """The refusal of ``d``'s full answer (its estimated size), or None within the limit."""
+        estimate = self.size.answer_bytes(d)
+        return AnswerTooLarge(estimate, self.limit_bytes) if estimate > self.limit_bytes else None
