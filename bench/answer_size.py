@@ -9,6 +9,10 @@ against the derivation.
     .venv/bin/python bench/answer_size.py [--urdf PATH ...] [--no-print LABEL ...] [--quick]
 
 ``--no-print LABEL``: estimate only (the Panda's printing takes 80 s of CPU and GBs).
+
+``--http PATH...``: each URDF over HTTP on a new default server (the 30 s derivation limit, the
+default ``--max-answer-mb``): import, the full ``POST /api/derive`` (its wall seconds, and its
+refusal's message when refused), then on the same server the outline (from the cached derivation).
 """
 
 from __future__ import annotations
@@ -41,14 +45,36 @@ def models(urdfs: list[str], quick: bool) -> list[tuple[str, dict]]:
     return out
 
 
+def over_http(path: str) -> None:
+    """Import ``path``, ask for its full answer and then its outline on one new default server."""
+    import httpx
+    from derive import _Server  # (bench/derive.py: uvicorn on 127.0.0.1, a fresh data dir)
+
+    with _Server(30.0) as base, httpx.Client(base_url=base, timeout=600) as client:
+        r = client.post("/api/models/import", json={"source": Path(path).read_text(), "parameters": "numeric"})
+        r.raise_for_status()
+        model = r.json()["model"]
+        for detail in ("full", "outline"):
+            t0 = time.perf_counter()
+            r = client.post("/api/derive", json={"model": model, "detail": detail})
+            seconds = time.perf_counter() - t0
+            what = f"{len(r.content) / 1e6:.1f} MB" if r.status_code == 200 else f"{r.status_code} {r.json()['detail']}"
+            print(f"{Path(path).stem} {detail}: {seconds:.1f} s, {what}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--urdf", nargs="*", default=[])
     parser.add_argument("--no-print", nargs="*", default=[])
     parser.add_argument("--quick", action="store_true", help="no random_chain(0, 6)")
+    parser.add_argument("--http", nargs="*", default=[], help="URDF files to ask a default server for (only these)")
     args = parser.parse_args()
     load = " ".join(Path("/proc/loadavg").read_text().split()[:3])
     print(f"load average {load}")
+    if args.http:
+        for path in args.http:
+            over_http(path)
+        return
     print(f"{'model':<22} {'derive cpu s':>12} {'estimate cpu s':>14} {'estimate MB':>11} {'print cpu s':>11} {'answer MB':>9} {'est / real':>10}")
     for label, data in models(args.urdf, args.quick):
         model = load_model(data)
