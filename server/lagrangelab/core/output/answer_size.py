@@ -91,7 +91,7 @@ class AnswerSize:
         self._width = len(symbols)
         #: id of a subtree -> (the subtree, LaTeX chars, backslashes in them, sympy chars, symbol bits)
         self._memo: dict[int, tuple[Any, int, int, int, int]] = {}
-        self._atoms: dict[sp.Basic, tuple[Any, int, int, int, int]] = {}
+        self._atoms: dict[Any, tuple[Any, int, int, int, int]] = {}
         self._printers = _EstimatingPrinters(self, model)
         self._lengths: list[int] = []  # (a placeholder's estimated length in the JSON, by number)
 
@@ -176,9 +176,12 @@ class AnswerSize:
         return out
 
     def _atom(self, e: sp.Basic) -> tuple[Any, int, int, int, int]:
-        hit = self._atoms.get(e)  # (atoms hash cheaply; equal ones print alike)
+        # equal atoms print alike: a number keyed by its value's parts (sympy hashes a Float in
+        # Python, slowly), anything else by itself
+        key: Any = ("f", e._mpf_, e._prec) if e.is_Float else (e.p, e.q) if e.is_Rational else e
+        hit = self._atoms.get(key)
         if hit is None:
-            hit = self._atoms[e] = self._atom_estimate(e)
+            hit = self._atoms[key] = self._atom_estimate(e)
         return hit
 
     def _atom_estimate(self, e: sp.Basic) -> tuple[Any, int, int, int, int]:
