@@ -10,8 +10,8 @@ against the derivation.
 
 ``--no-print LABEL``: estimate only (the Panda's printing takes 80 s of CPU and GBs).
 
-``--http PATH...``: each URDF over HTTP on a new default server (the 30 s derivation limit, the
-default ``--max-answer-mb``): import, the full ``POST /api/derive`` (its wall seconds, and its
+``--http PATH...``: each URDF over HTTP on a new default server (the 30 s derivation limit or
+``--max-seconds``, the default ``--max-answer-mb``): import, the full ``POST /api/derive`` (its wall seconds, and its
 refusal's message when refused), then on the same server the outline (from the cached derivation).
 """
 
@@ -45,12 +45,13 @@ def models(urdfs: list[str], quick: bool) -> list[tuple[str, dict]]:
     return out
 
 
-def over_http(path: str) -> None:
-    """Import ``path``, ask for its full answer and then its outline on one new default server."""
+def over_http(path: str, max_seconds: float = 30.0) -> None:
+    """Import ``path``, ask for its full answer and then its outline on one new default server
+    (its derivation limit ``max_seconds``)."""
     import httpx
     from derive import _Server  # (bench/derive.py: uvicorn on 127.0.0.1, a fresh data dir)
 
-    with _Server(30.0) as base, httpx.Client(base_url=base, timeout=600) as client:
+    with _Server(max_seconds) as base, httpx.Client(base_url=base, timeout=600) as client:
         r = client.post("/api/models/import", json={"source": Path(path).read_text(), "parameters": "numeric"})
         r.raise_for_status()
         model = r.json()["model"]
@@ -68,12 +69,13 @@ def main() -> None:
     parser.add_argument("--no-print", nargs="*", default=[])
     parser.add_argument("--quick", action="store_true", help="no random_chain(0, 6)")
     parser.add_argument("--http", nargs="*", default=[], help="URDF files to ask a default server for (only these)")
+    parser.add_argument("--max-seconds", type=float, default=30.0, help="the HTTP server's derivation limit")
     args = parser.parse_args()
     load = " ".join(Path("/proc/loadavg").read_text().split()[:3])
     print(f"load average {load}")
     if args.http:
         for path in args.http:
-            over_http(path)
+            over_http(path, args.max_seconds)
         return
     print(f"{'model':<22} {'derive cpu s':>12} {'estimate cpu s':>14} {'estimate MB':>11} {'print cpu s':>11} {'answer MB':>9} {'est / real':>10}")
     for label, data in models(args.urdf, args.quick):

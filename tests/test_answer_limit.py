@@ -90,6 +90,11 @@ def test_without_a_pool_the_full_answer_is_refused_and_the_outline_answers() -> 
         r = client.post("/api/derive", json={"model": model, "detail": "outline"})
         assert r.status_code == 200 and r.json()["coordinates"] == ["q1", "q2", "q3"]
         assert service.stats["derivations"] == 1 and service.stats["serialized"] == 0
+        events = _events(client.post("/api/derive?stream=true", json={"model": _posted(3, "answer_limit_in_process_stream")}).text)
+        kinds = [kind for kind, _ in events]
+        assert kinds[-1] == "error" and "done" not in kinds and 1 <= kinds.count("step") < 18
+        _refusal(events[-1][1])
+        assert service.stats["derivations"] == 2 and service.stats["serialized"] == 0
         small = {"name": "answer_limit_small", "coordinates": ["x"], "parameters": {"m": 1.0},
                  "bodies": [{"mass": "m", "com": ["x", "0", "0"]}]}
         assert client.post("/api/derive", json={"model": small}).status_code == 200  # within the limit

@@ -290,7 +290,8 @@ class ModelService:
         pool = self.pool
         if pool is None:
             display = Display(Printers.for_model(model))
-            limit = self._answer_limit(model, detail)
+            # (a streamed full answer is printed now, its steps first: estimated as they come)
+            limit = self._answer_limit(model, detail) if on_step_json is not None else None
 
             def both(step: Step) -> None:
                 if on_step is not None:
