@@ -51,16 +51,30 @@ def over_http(path: str, max_seconds: float = 30.0) -> None:
     import httpx
     from derive import _Server  # (bench/derive.py: uvicorn on 127.0.0.1, a fresh data dir)
 
-    with _Server(max_seconds) as base, httpx.Client(base_url=base, timeout=600) as client:
+    server = _Server(max_seconds)
+    with server as base, httpx.Client(base_url=base, timeout=900) as client:
         r = client.post("/api/models/import", json={"source": Path(path).read_text(), "parameters": "numeric"})
         r.raise_for_status()
         model = r.json()["model"]
+        pool = server.server.config.app.state.worker_pool
         for detail in ("full", "outline"):
-            t0 = time.perf_counter()
+            c0, t0 = _cpu(pool.pids), time.perf_counter()
             r = client.post("/api/derive", json={"model": model, "detail": detail})
-            seconds = time.perf_counter() - t0
+            seconds, cpu = time.perf_counter() - t0, _cpu(pool.pids) - c0
             what = f"{len(r.content) / 1e6:.1f} MB" if r.status_code == 200 else f"{r.status_code} {r.json()['detail']}"
-            print(f"{Path(path).stem} {detail}: {seconds:.1f} s, {what}", flush=True)
+            print(f"{Path(path).stem} {detail}: {seconds:.1f} s wall, {cpu:.1f} s CPU in the workers (and their forks), {what}",
+                  flush=True)
+
+
+def _cpu(pids: list[int]) -> float:
+    """CPU seconds of the processes ``pids`` and their reaped children (Linux: /proc/<pid>/stat)."""
+    import os
+
+    total = 0
+    for pid in pids:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        total += sum(int(f) for f in fields[11:15])  # (utime, stime, cutime, cstime)
+    return total / os.sysconf("SC_CLK_TCK")
 
 
 def main() -> None:

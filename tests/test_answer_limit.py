@@ -157,3 +157,27 @@ def test_a_service_without_a_limit_prints_everything() -> None:
     with pytest.raises(ModelError) as err:
         service.derive_json_bytes(_posted(3, "answer_limit_none_2"))
     assert err.value.code == "too_large"
+
+
+def test_printing_ahead_stops_at_once() -> None:
+    """Past the limit the worker stops printing steps: the running fork is killed and reaped, and
+    no step added afterwards is printed or forked for."""
+    import os
+
+    from lagrangelab.app.print_ahead import PrintAhead
+    from lagrangelab.core.output.serialize import Printers
+
+    model = load_model(planar_arm(3))
+    printed: list[bytes] = []
+    ahead = PrintAhead(Printers.for_model(model), min_step_seconds=0.0, on_printed=printed.append)
+    d = derive_equations(model, on_step=ahead.add)
+    forks, fork = ahead.forks, ahead._fork
+    assert forks >= 1
+    ahead.stop()
+    assert ahead._fork is None
+    if fork is not None:  # (reaped: no such child any more)
+        with pytest.raises(ChildProcessError):
+            os.waitpid(fork.pid, os.WNOHANG)
+    sent = len(printed)
+    ahead.add(d.steps[-1])
+    assert (ahead.forks, len(printed)) == (forks, sent)
