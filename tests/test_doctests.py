@@ -8,7 +8,7 @@ import importlib
 import pytest
 
 MODULES = ["symbolic.derivation", "symbolic.regressor", "symbolic.simplify", "symbolic.kinematics", "symbolic.canonical_order",
-           "model.expressions", "numeric.simulation", "numeric.identification"]
+           "model.expressions", "numeric.simulation", "numeric.identification", "output.answer_size"]
 
 
 @pytest.mark.parametrize("name", MODULES)
