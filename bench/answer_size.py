@@ -60,21 +60,24 @@ def over_http(path: str, max_seconds: float = 30.0) -> None:
         for detail in ("full", "outline"):
             c0, t0 = _cpu(pool.pids), time.perf_counter()
             r = client.post("/api/derive", json={"model": model, "detail": detail})
-            seconds, cpu = time.perf_counter() - t0, _cpu(pool.pids) - c0
+            seconds, c1 = time.perf_counter() - t0, _cpu(pool.pids)
             what = f"{len(r.content) / 1e6:.1f} MB" if r.status_code == 200 else f"{r.status_code} {r.json()['detail']}"
-            print(f"{Path(path).stem} {detail}: {seconds:.1f} s wall, {cpu:.1f} s CPU in the workers (and their forks), {what}",
-                  flush=True)
+            print(f"{Path(path).stem} {detail}: {seconds:.1f} s wall, CPU s in the workers {c1[0] - c0[0]:.1f} and their "
+                  f"forks {c1[1] - c0[1]:.1f}, {what}", flush=True)
 
 
-def _cpu(pids: list[int]) -> float:
-    """CPU seconds of the processes ``pids`` and their reaped children (Linux: /proc/<pid>/stat)."""
+def _cpu(pids: list[int]) -> tuple[float, float]:
+    """CPU seconds of the processes ``pids`` and of their reaped children, the forks that print
+    ahead (Linux: /proc/<pid>/stat)."""
     import os
 
-    total = 0
+    own = children = 0
     for pid in pids:
         fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        total += sum(int(f) for f in fields[11:15])  # (utime, stime, cutime, cstime)
-    return total / os.sysconf("SC_CLK_TCK")
+        own += int(fields[11]) + int(fields[12])  # (utime, stime)
+        children += int(fields[13]) + int(fields[14])  # (cutime, cstime)
+    tick = os.sysconf("SC_CLK_TCK")
+    return own / tick, children / tick
 
 
 def main() -> None:
