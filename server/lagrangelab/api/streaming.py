@@ -5,7 +5,9 @@ time limit when the app has started its pool); the steps travel back over the wo
 JSON and are relayed here as they arrive (the first as soon as the worker has it, long before the
 derivation is done). A cached derivation replays its steps, as cached, at once. Past
 the time limit the stream ends with an ``error`` event carrying the contract's error body
-(``timeout``), since the 200 status has already been sent.
+(``timeout``), since the 200 status has already been sent; a full answer past the server's
+size limit (``--max-answer-mb``) likewise, ``too_large``, after the steps printed before its
+estimate passed the limit.
 
 Events::
 
