@@ -250,14 +250,18 @@ def display_job(worker: WorkerContext, key: str, derivation: bytes | None, detai
     ``max_answer_bytes`` (when given): past it, ``result`` is an
     :class:`~lagrangelab.core.output.answer_size.AnswerTooLarge` and nothing is printed."""
     from lagrangelab.core.output.answer_size import AnswerLimit
+    from lagrangelab.core.symbolic.derivation import collector_paused
 
     display = worker.held(key, derivation)
-    if detail == "full" and path is None and max_answer_bytes:
-        refused = AnswerLimit(display.derivation.model, max_answer_bytes).check(display.derivation)
-        if refused is not None:
-            return refused, {}
-    before = Counter(display.work)
-    result = display.text(detail) if path is None else display.part(path)
+    # (printing allocates as much as deriving: with the collector running, the outline of the
+    # Panda after its full answer was refused took 17.8 s of CPU, 6.8 paused)
+    with collector_paused():
+        if detail == "full" and path is None and max_answer_bytes:
+            refused = AnswerLimit(display.derivation.model, max_answer_bytes).check(display.derivation)
+            if refused is not None:
+                return refused, {}
+        before = Counter(display.work)
+        result = display.text(detail) if path is None else display.part(path)
     return result, dict(display.work - before)
 
 
