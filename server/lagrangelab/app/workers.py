@@ -254,7 +254,7 @@ def display_job(worker: WorkerContext, key: str, derivation: bytes | None, detai
 
     display = worker.held(key, derivation)
     # (printing allocates as much as deriving: with the collector running, the outline of the
-    # Panda after its full answer was refused took 17.8 s of CPU, 6.8 paused)
+    # Panda after its full answer was refused took 17.8 s of the worker's CPU, paused 8.1)
     with collector_paused():
         if detail == "full" and path is None and max_answer_bytes:
             refused = AnswerLimit(display.derivation.model, max_answer_bytes).check(display.derivation)
