@@ -181,3 +181,18 @@ def test_printing_ahead_stops_at_once() -> None:
     sent = len(printed)
     ahead.add(d.steps[-1])
     assert (ahead.forks, len(printed)) == (forks, sent)
+
+
+def test_the_estimate_prints_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The estimate writes the answer's skeleton with printers that print nothing: no LaTeX or
+    sympy text is made (a printing path that bypassed them would print the whole answer)."""
+    from lagrangelab.core.output import memo_printers
+
+    d = derive_equations(load_model(planar_arm(3)))
+
+    def refuse(*args: Any, **kwargs: Any) -> str:
+        raise AssertionError("the estimate printed an expression")
+
+    monkeypatch.setattr(memo_printers.MemoLatex, "doprint", refuse)
+    monkeypatch.setattr(memo_printers.MemoStr, "doprint", refuse)
+    assert AnswerSize(d.model).answer_bytes(d) > 100_000

@@ -381,12 +381,13 @@ class ModelService:
                 self._displays.put(key, display)
             done = display.derivation
             limit = self._answer_limit(done.model, detail) if done is not None and path is None else None
-            if limit is not None and done is not None and self._answer_checks.get(self._check_slot(key)) is None:
-                refused = limit.check(done)  # (estimated before anything is printed)
-                if refused is not None:
-                    return refused
-            before = dict(display.work)
-            result = display.text(detail) if path is None else display.part(path)
+            with collector_paused():  # (printing allocates as much as deriving, as in a worker)
+                if limit is not None and done is not None and self._answer_checks.get(self._check_slot(key)) is None:
+                    refused = limit.check(done)  # (estimated before anything is printed)
+                    if refused is not None:
+                        return refused
+                before = dict(display.work)
+                result = display.text(detail) if path is None else display.part(path)
             work = {k: v - before.get(k, 0) for k, v in display.work.items()}
         else:
             unchecked = detail == "full" and path is None and self._answer_checks.get(self._check_slot(key)) is None
