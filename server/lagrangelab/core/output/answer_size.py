@@ -85,7 +85,7 @@ class AnswerSize:
 
     def __init__(self, model: Any) -> None:
         self._names: dict[sp.Basic, str] = dict(model.latex_names)
-        symbols = list(model.latex_names) + [s for s in symbol_roles_symbols(model) if s not in model.latex_names]
+        symbols = list(model.latex_names) + [s for s in _model_symbols(model) if s not in model.latex_names]
         self._symbols: list[sp.Basic] = symbols
         self._bit = {s: 1 << i for i, s in enumerate(symbols)}
         self._width = len(symbols)
@@ -238,7 +238,7 @@ class AnswerSize:
         return e, latex, backslashes, text, bits
 
 
-def symbol_roles_symbols(model: Any) -> list[sp.Basic]:
+def _model_symbols(model: Any) -> list[sp.Basic]:
     """The model's symbols named in :func:`.forms.symbol_roles` (coordinates, rates, inputs, ...)."""
     out: list[sp.Basic] = [*model.parameters, *model.inputs, *model.q, *model.qd, *model.qdd, model.t]
     speeds = getattr(model, "speeds", None)
