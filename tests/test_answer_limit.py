@@ -196,3 +196,30 @@ def test_the_estimate_prints_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(memo_printers.MemoLatex, "doprint", refuse)
     monkeypatch.setattr(memo_printers.MemoStr, "doprint", refuse)
     assert AnswerSize(d.model).answer_bytes(d) > 100_000
+
+
+def test_a_small_answer_is_not_estimated_past_dalembert(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Under the default limit a planar arm's answer is found far below it at D'Alembert's step:
+    neither the later steps nor the whole answer are estimated (the estimate costs 10-15 % of a
+    small derivation); with a limit its steps up to there could reach, everything is estimated."""
+    from lagrangelab.core.output import answer_size
+    from lagrangelab.core.output.answer_size import GATE_FACTOR, GATE_STEP, AnswerLimit
+
+    d = derive_equations(load_model(planar_arm(3)))
+    estimated: list[str] = []
+    original = answer_size.AnswerSize.step_bytes
+    monkeypatch.setattr(answer_size.AnswerSize, "step_bytes",
+                        lambda self, step: estimated.append(step.id) or original(self, step))
+    monkeypatch.setattr(answer_size.AnswerSize, "answer_bytes", lambda self, d: pytest.fail("estimated the whole answer"))
+    limit = AnswerLimit(d.model, 256 * 10**6)
+    assert all(limit.step(s) for s in d.steps) and limit.check(d) is None
+    assert estimated == [s.id for s in d.steps][: [s.id for s in d.steps].index(GATE_STEP) + 1]
+    # a derivation made before (the full answer asked after an outline): the same gate
+    estimated.clear()
+    assert AnswerLimit(d.model, 256 * 10**6).check(d) is None and estimated[-1] == GATE_STEP
+    # a limit the steps up to D'Alembert's, times the factor, are over: estimated to the end
+    steps_so_far = sum(original(answer_size.AnswerSize(d.model), s) for s in d.steps[: len(estimated)])
+    monkeypatch.undo()
+    tight = AnswerLimit(d.model, steps_so_far * GATE_FACTOR - 1)
+    assert all(tight.step(s) for s in d.steps) and not tight.small
+    assert tight.check(d) is None  # (the answer, 0.19 MB, is under it all the same)

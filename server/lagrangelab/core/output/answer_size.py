@@ -275,11 +275,25 @@ class _EstimatingPrinters(Printers):
         return hit[1]
 
 
+#: the step after which a small answer stops being estimated: D'Alembert's balance holds the
+#: equations of motion, which the full answer shows in three steps and at its top level, so the
+#: steps up to it are a steady share of every full answer measured (1/13 to 1/24 for that step
+#: alone: planar arms n = 3..6, the six-axis arm, the mobile robot, the cart-pole, the Z1, the Panda)
+GATE_STEP = "dalembert"
+#: past :data:`GATE_STEP`, an answer is taken to be at most this many times its steps so far
+#: (2.5 times the largest share measured): below the limit then, nothing more is estimated
+GATE_FACTOR = 60
+
+
 class AnswerLimit:
     """A limit on the size of a derivation's full answer, applied as the derivation goes: each
     step's estimated size is added as it is derived (:meth:`step`: once its steps alone are past
     the limit, nothing more need be printed), and the whole answer's is estimated once it is done
-    (:meth:`check`), before anything else is printed."""
+    (:meth:`check`), before anything else is printed.
+
+    An answer far below the limit is not estimated past :data:`GATE_STEP` (the estimate costs
+    10-15 % of a small derivation's CPU, on the request's path): once the steps up to it, times
+    :data:`GATE_FACTOR`, are under the limit, :meth:`step` and :meth:`check` estimate nothing."""
 
     def __init__(self, model: Any, limit_bytes: int) -> None:
         self.size = AnswerSize(model)
@@ -287,16 +301,28 @@ class AnswerLimit:
         self._steps = 0
         #: the steps' estimate once it is past the limit
         self.over: AnswerTooLarge | None = None
+        #: whether the answer was found far below the limit (nothing more is estimated)
+        self.small = False
+        self._fed = False
 
     def step(self, step: Step) -> bool:
         """Add ``step``; whether the answer may still be within the limit."""
-        if self.over is None:
+        self._fed = True
+        if self.over is None and not self.small:
             self._steps += self.size.step_bytes(step)
             if self._steps > self.limit_bytes:
                 self.over = AnswerTooLarge(self._steps, self.limit_bytes)
+            elif step.id == GATE_STEP and self._steps * GATE_FACTOR < self.limit_bytes:
+                self.small = True
         return self.over is None
 
     def check(self, d: Derivation) -> AnswerTooLarge | None:
         """The refusal of ``d``'s full answer (its estimated size), or None within the limit."""
+        if not self._fed:  # (a derivation made before: its steps first, as if derived now)
+            for step in d.steps:
+                if not self.step(step) or self.small:
+                    break
+        if self.small:
+            return None
         estimate = self.size.answer_bytes(d)
         return AnswerTooLarge(estimate, self.limit_bytes) if estimate > self.limit_bytes else None
