@@ -104,6 +104,9 @@ class Run:
     policy: LoopPolicy = DEFAULT_POLICY
     #: what the run says of itself: ``path``, the path that integrated it (see :func:`integrate`)
     notes: dict[str, str] = field(default_factory=dict)
+    #: columns of the answer the integration computed on its way (the recursive RK4 loop's
+    #: ``multipliers`` at the kept states), so that the answer does not evaluate them again
+    columns: dict[str, np.ndarray] = field(default_factory=dict)
 
     def keep(self) -> list[bool]:
         """Whether each state k = 0..N is recorded."""
@@ -125,7 +128,7 @@ def integrate(run: Run, method: Integrator) -> Result:
     if plan is not None:
         run.notes["path"] = "tree"
         if isinstance(method, FixedStep):
-            return tree_fixed_step(plan, method, run.Q0, run.V0, run.dt, run.steps, run.idx, run.keep(), run.budget.start)
+            return tree_fixed_step(plan, method, run.Q0, run.V0, run.dt, run.steps, run.idx, run.keep(), run.budget.start, run.columns)
         assert isinstance(method, Adaptive)
         return tree_adaptive(plan, method, run.Q0, run.V0, run.idx * run.dt, run.rtol, run.atol,
                              lambda rhs: _timed(rhs, run.budget.start()))

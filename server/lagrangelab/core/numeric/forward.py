@@ -137,7 +137,9 @@ def _constraint_columns(run: Run, Tf: np.ndarray, Qf: np.ndarray, Vf: np.ndarray
     num, force = run.num, run.force
     plan = tree_plan(num, run.u_exprs, force, run.stab) if run.notes.get("path") == "tree" else None
     if plan is not None:
-        return {k: v.reshape(B, S, -1) for k, v in tree_constraint_columns(plan, Tf, Qf, Vf).items()}
+        lam = run.columns.get("multipliers")
+        lam = lam.reshape(B * S, -1) if lam is not None else None
+        return {k: v.reshape(B, S, -1) for k, v in tree_constraint_columns(plan, Tf, Qf, Vf, lam).items()}
     F = vector_function(num, force.bound())(Tf, Qf, Vf) if force is not None else None
     lam = num.accelerations(Tf, Qf, Vf, U, F, run.stab)[1]
     assert lam is not None, "a constrained model has multipliers"

@@ -100,7 +100,7 @@ def forward_dynamics(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, cr
     n = q.shape[0]
     Xt, S, LS = cws
     for k in range(m):
-        aba_solve(parent, jtype, axis, qidx, crow[k], Xt[k], ws)
+        aba_solve(parent, jtype, axis, qidx, crow, k, Xt, k, ws)
     for a in range(m):
         e = -ww * c0[a]
         for i in range(n):
@@ -166,11 +166,14 @@ def rk4_loop(parent, jtype, axis, Rfix, pfix, inertia, mass, com, gravity, qidx,
              code, args, consts, Y0, dt, k_from, k_to, keep, out, status, tfail, pivot):
     """RK4 of each row of Y0 = (q, q̇) from step ``k_from`` to step ``k_to`` (Y0 then holds the
     state at ``k_to``), rows whose ``status`` is not 0 left alone; the states at the step indices
-    ``keep`` (ascending) from ``k_from`` to ``k_to`` into out[b, s, :2n] and (K, V) into out[b, s, 2n:]. The caller
-    runs a long integration in chunks, reading its clock between them. (A constant row's c(q) and
-    A q̇ are linear invariants, which every Runge-Kutta step keeps to rounding.)"""
+    ``keep`` (ascending) from ``k_from`` to ``k_to`` into out[b, s, :2n], (K, V) into
+    out[b, s, 2n:2n+2] and the multipliers λ of the m constraint rows into out[b, s, 2n+2:] (the
+    first stage of a step is at the kept state: its λ, no evaluation more; at ``k_to``, one). The
+    caller runs a long integration in chunks, reading its clock between them. (A constant row's
+    c(q) and A q̇ are linear invariants, which every Runge-Kutta step keeps to rounding.)"""
     B = Y0.shape[0]
     n = Y0.shape[1] // 2
+    m = crow.shape[0]
     u = np.empty(n)
     tau = np.empty(n)
     lam = np.empty(max(crow.shape[0], 1))
@@ -204,11 +207,19 @@ def rk4_loop(parent, jtype, axis, Rfix, pfix, inertia, mass, com, gravity, qidx,
                 out[b, s, 2 * n] = kv[0]
                 out[b, s, 2 * n + 1] = kv[1]
                 s += 1
+                if m and step == k_to:  # (no step from here: λ of its own)
+                    _stage(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping, crow, c0, w2, ww, code, args, consts,
+                           step * dt, q, v, u, tau, stack, k1, lam, pivot, ws, cws)
+                    for a in range(m):
+                        out[b, s - 1, 2 * n + 2 + a] = lam[a]
             if step == k_to:
                 break
             t = step * dt
             ok = _stage(parent, jtype, axis, Rfix, pfix, inertia, gravity, qidx, damping, crow, c0, w2, ww, code, args, consts, t, q, v,
                         u, tau, stack, k1, lam, pivot, ws, cws)
+            if m and s > first and keep[s - 1] == step:
+                for a in range(m):
+                    out[b, s - 1, 2 * n + 2 + a] = lam[a]
             for i in range(n):
                 sq[i] = q[i] + h2 * v[i]
                 sv[i] = v[i] + h2 * k1[i]

@@ -85,7 +85,7 @@ def _touch(k: Any) -> None:
         k.accel_batch(*a.dynamics(), a.damping, *a.constraints(0.0), *program, np.zeros(1), Z, Z, np.empty((1, 2)), np.empty((1, m)),
                       PIVOT_TOLERANCE)
         k.rk4_loop(*a.kinematics(), a.damping, a.v_fixed, *a.constraints(0.0), *program, np.zeros((1, 4)), 1e-3, 0, 2, np.array([0, 2]),
-                   np.empty((1, 2, 6)), np.zeros(1, dtype=np.int64), np.zeros(1), PIVOT_TOLERANCE)
+                   np.empty((1, 2, 6 + m)), np.zeros(1, dtype=np.int64), np.zeros(1), PIVOT_TOLERANCE)
         k.energies(*a.kinematics(), np.zeros(2), np.zeros(2), a.v_fixed, ws)
         k.forward_dynamics(*a.dynamics(), *a.constraints(0.0), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(max(m, 1)),
                            PIVOT_TOLERANCE, ws, cws)
@@ -109,7 +109,7 @@ class TreePlan:
         """(v̇ (B, n), λ (B, m)) of each state, as :meth:`accel`."""
         k = kernels()
         Q, V = np.ascontiguousarray(Q, dtype=float), np.ascontiguousarray(V, dtype=float)
-        T = np.ascontiguousarray(np.broadcast_to(np.asarray(T, dtype=float), (Q.shape[0],)))
+        T = np.array(np.broadcast_to(np.asarray(T, dtype=float), (Q.shape[0],)))  # (a writable copy: the kernels' one signature)
         A, L = np.empty_like(Q), np.empty((Q.shape[0], self.arrays.crow.shape[0]))
         a = self.arrays
         bad = k.accel_batch(*a.dynamics(), a.damping, *self.rows, *self.program, T, Q, V, A, L, PIVOT_TOLERANCE)
@@ -118,11 +118,14 @@ class TreePlan:
         return A, L
 
 
-def tree_constraint_columns(plan: TreePlan, T: np.ndarray, Q: np.ndarray, V: np.ndarray) -> dict[str, np.ndarray]:
+def tree_constraint_columns(plan: TreePlan, T: np.ndarray, Q: np.ndarray, V: np.ndarray,
+                            lam: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """λ of M q̈ + h = τ + Aᵀλ at each state (B, n) (with the run's Baumgarte terms, as the
-    symbolic path), the residual c(q) = A q + c₀ and the rate residual A q̇: (B, m) each."""
-    with np.errstate(all="ignore"):
-        lam = plan.accel_and_multipliers(T, Q, V)[1]
+    symbolic path; ``lam`` when the integration computed them already, :func:`tree_fixed_step`),
+    the residual c(q) = A q + c₀ and the rate residual A q̇: (B, m) each."""
+    if lam is None:
+        with np.errstate(all="ignore"):
+            lam = plan.accel_and_multipliers(T, Q, V)[1]
     a = plan.arrays
     return {"multipliers": lam, "constraint_residual": Q @ a.crow.T + a.c0, "constraint_rate_residual": V @ a.crow.T}
 
@@ -152,14 +155,17 @@ def tree_energies(plan: TreePlan, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
 
 
 def tree_fixed_step(plan: TreePlan, method: FixedStep, Q0: np.ndarray, V0: np.ndarray, dt: float, steps: int,
-                    idx: np.ndarray, keep: list[bool], start: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    idx: np.ndarray, keep: list[bool], start: Any,
+                    columns: dict[str, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The kept states (B, S, n) twice and (K, V) (B, S, 2). ``start()`` starts the time limit's
-    clock and returns its deadline."""
+    clock and returns its deadline. Classical RK4 also puts the multipliers λ (B, S, m) of a
+    constrained tree into ``columns["multipliers"]`` (its loop has them at the kept states)."""
     B, n = Q0.shape
     if type(method) is RK4:  # the classical formulas, compiled with the tree
         k, a = kernels(), plan.arrays
         Y0 = np.ascontiguousarray(np.concatenate([Q0, V0], axis=1), dtype=float)
-        out = np.empty((B, idx.size, 2 * n + 2))
+        m = a.crow.shape[0]
+        out = np.empty((B, idx.size, 2 * n + 2 + m))
         status, tfail = np.zeros(B, dtype=np.int64), np.zeros(B)
         keep_at = np.asarray(idx, dtype=np.int64)
         chunk = max(1, CHUNK_STATE_STEPS // (B * n))
@@ -173,7 +179,9 @@ def tree_fixed_step(plan: TreePlan, method: FixedStep, Q0: np.ndarray, V0: np.nd
         if bad.size:
             b = bad[np.argmin(tfail[bad])]
             raise IntegrationFailure("singular" if status[b] == 2 else "diverged", tfail[b], 0.0)
-        return out[:, :, :n], out[:, :, n:2 * n], out[:, :, 2 * n:]
+        if m and columns is not None:
+            columns["multipliers"] = out[:, :, 2 * n + 2:]
+        return out[:, :, :n], out[:, :, n:2 * n], out[:, :, 2 * n:2 * n + 2]
     with np.errstate(all="ignore"):
         Qs, Vs = integrate_fixed(method, plan.accel, Q0, V0, dt, steps, keep, start())
     Qs, Vs = np.swapaxes(Qs, 0, 1), np.swapaxes(Vs, 0, 1)
