@@ -20,7 +20,7 @@ import sympy as sp
 from lagrangelab.core.model.model import load_model
 from lagrangelab.core.model.urdf import import_urdf
 from lagrangelab.core.numeric.compiled import compile_numeric
-from lagrangelab.core.numeric.simulation import PYTHON_LOOP, simulate
+from lagrangelab.core.numeric.simulation import PYTHON_LOOP, parse_inputs, simulate
 from lagrangelab.core.numeric.tree_model import tree_arrays, why_not_tree
 from lagrangelab.core.numeric.tree_path import tree_plan
 from lagrangelab.core.symbolic.derivation import derive_equations
@@ -77,6 +77,25 @@ def test_the_recursive_path_equals_the_symbolic_one(mimic3, stab, q0, integrator
         assert np.abs(tree["constraint_residual"]).max() < 1e-12 and np.abs(tree["constraint_rate_residual"]).max() < 1e-12
     else:  # the start off the constraint is pulled onto it
         assert abs(tree["constraint_residual"][-1, 0]) < 0.1 * abs(tree["constraint_residual"][0, 0])
+
+
+@pytest.mark.parametrize("stab, q0", [(0.0, [0.3, -0.5, 0.7, 0.01, 0.01]), (10.0, [0.3, -0.5, 0.7, 0.01, 0.013])],
+                         ids=["on-the-constraint", "stabilized-from-off-it"])
+def test_the_rk4_loops_multipliers_are_those_of_the_samples(mimic3, stab, q0):
+    """Under RK4 the compiled loop keeps λ of its first stage at each kept state (no second
+    evaluation): the same numbers, bit for bit, as evaluating the answer's states again, at every
+    sample (a batch of two, every step kept across the loop's chunks, the last sample included)."""
+    _, num = mimic3
+    Q0 = np.array([q0, [-x for x in q0]])
+    notes: dict = {}
+    out = simulate(num, Q0.tolist(), np.zeros_like(Q0).tolist(), INPUTS, t_final=12.0, dt=1e-3, samples=12001,
+                   stabilization=stab, notes=notes)
+    assert notes["path"] == "tree"
+    plan = tree_plan(num, parse_inputs(num, INPUTS), None, stab)
+    B, S, n = out["q"].shape
+    T = np.tile(out["t"][0], B)
+    _, lam = plan.accel_and_multipliers(T, out["q"].reshape(-1, n), out["qdot"].reshape(-1, n))
+    assert np.array_equal(out["multipliers"].reshape(B * S, -1), lam)
 
 
 def test_the_constrained_kernels_equal_pinocchio_reduced_by_hand(mimic3):

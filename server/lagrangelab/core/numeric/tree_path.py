@@ -8,7 +8,8 @@ fixed-step method runs its own step (:func:`.integrators.integrate_fixed`, with 
 and an adaptive one its own integration, both on the compiled acceleration; the energies K + V
 come from the tree too. Constraints with constant rows (c(q) = A q + c₀: a mimic joint) are
 solved as the symbolic path solves them (the KKT system, Baumgarte's terms when asked: ABA and
-one force-only pass per row, :func:`.tree_loops.forward_dynamics`), and their multipliers λ and residuals come from the tree (:func:`tree_constraint_columns`).
+one force-only pass per row, :func:`.tree_loops.forward_dynamics`), and their multipliers λ and residuals come from the tree
+(:func:`tree_constraint_columns`; under RK4, λ from the loop's first stage at each kept state).
 Anything else (an added generalized force, inputs without a program)
 returns None, and the symbolic path runs.
 
