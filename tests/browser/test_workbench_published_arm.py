@@ -57,10 +57,13 @@ def _entry_against_pinocchio(text: str, sympy_text: str, i: int, j: int, coordin
     return abs(ours - Mp[i, j]) / float(np.abs(Mp).max())
 
 
-def _paste_derive_simulate_draw(app, url: str, chromium, n: int) -> None:
+def _paste_derive_simulate_draw(app, url: str, chromium, n: int, fingers: bool = False) -> None:
+    """The flow on ``published_arm(0, n, fingers=fingers)``; with ``fingers`` its gripper's second
+    finger is a ``<mimic>`` of the first: the import says so, the page's start (q = 0.5 for every
+    coordinate) satisfies the constraint, and the simulation keeps to it (the drift in the message)."""
     from playwright.sync_api import expect
 
-    text = published_arm(0, n)
+    text = published_arm(0, n, fingers=fingers)
     context = chromium.new_context(viewport={"width": 1280, "height": 900})
     page = context.new_page()
     errors: list[str] = []
@@ -77,7 +80,10 @@ def _paste_derive_simulate_draw(app, url: str, chromium, n: int) -> None:
         page.click("#import-urdf")
         page.wait_for_selector("#urdf-message[data-kind='ok'], #urdf-message[data-kind='error']", timeout=120_000)
         assert page.get_attribute("#urdf-message", "data-kind") == "ok", page.text_content("#urdf-message")
-        coordinates = [f"joint_{k + 1}" for k in range(n)]
+        coordinates = [f"joint_{k + 1}" for k in range(n)] + (["finger_joint1", "finger_joint2"] if fingers else [])
+        if fingers:  # the mimic, said: imported as the constraint q_f2 = 1·q_f1 and its multiplier
+            assert ("'finger_joint2' mimics 'finger_joint1': imported as the holonomic constraint "
+                    "finger_joint2 = finger_joint1") in page.text_content("#urdf-message")
         expect(page.locator("#coordinates")).to_have_value(", ".join(coordinates), timeout=60_000)
 
         # Derive: every step of the outline shown (a limit hit would be an error message here)
@@ -91,7 +97,7 @@ def _paste_derive_simulate_draw(app, url: str, chromium, n: int) -> None:
 
         # a deferred entry of the mass matrix, opened: fetched, typeset, right
         step = page.locator("section.step[data-step='mass_matrix'] li.equation[data-lhs='M']")
-        assert step.locator(".entry-grid td.entry-cell").count() == n * n
+        assert step.locator(".entry-grid td.entry-cell").count() == len(coordinates) ** 2
         cell = step.locator(".entry-grid td.entry-cell.collapsed").first
         assert cell.locator(".show-deferred").text_content() == "show" and cell.locator(".katex").count() == 0
         cell.locator("button.cell-button").click()
@@ -102,12 +108,19 @@ def _paste_derive_simulate_draw(app, url: str, chromium, n: int) -> None:
         assert _entry_against_pinocchio(text, sympy_text, i, j, coordinates) < 1e-9
 
         # Simulate (the page's duration and step): the coordinates' plot drawn
-        page.click("#simulate")
+        with page.expect_response(lambda r: "/api/simulate" in r.url) as simulated:
+            page.click("#simulate")
         page.wait_for_selector("#run-message[data-kind='ok']:has-text('Simulated'), #run-message[data-kind='error']",
                                timeout=300_000)
         message = page.text_content("#run-message")
         assert page.get_attribute("#run-message", "data-kind") == "ok" and message.startswith("Simulated"), message
         assert page.locator("#simulation").is_visible()
+        if fingers:  # the fingers stay on the mimic: its drift and multiplier are shown
+            answer = simulated.value.json()
+            drift = np.abs(np.asarray(answer["constraint_residual"], float)).max()
+            assert drift < 1e-9 and "largest constraint drift" in message, (drift, message)
+            assert np.isfinite(np.asarray(answer["multipliers"], float)).all()
+            assert page.locator("#constraint-charts").is_visible()
         assert page.locator("#chart-q canvas").count() >= 1 and page.locator("#chart-q canvas").first.bounding_box()["height"] > 50
 
         # the 3D scene: its tab draws the robot's links
@@ -122,7 +135,7 @@ def _paste_derive_simulate_draw(app, url: str, chromium, n: int) -> None:
         assert wait_until(lambda: any(s.model_id in scene_url and s.ready.is_set() for s in hub.sessions.values()), 120)
         session = next(s for s in hub.sessions.values() if s.model_id in scene_url)
         assert session.error is None, session.error
-        scene_page.get_by_text(f"{n} joints").first.wait_for(timeout=60_000)
+        scene_page.get_by_text(f"{len(coordinates)} joints").first.wait_for(timeout=60_000)
         assert wait_until(lambda: session.frames > 2, 60)
         style = scene_page.add_style_tag(content=HIDE_GUI)
         drawn = []  # the client draws its first frames after the server's (SwiftShader): look again until then
@@ -153,3 +166,13 @@ def test_a_pasted_seven_joint_published_arm_derives_simulates_and_draws(app_url,
     (load 4, three runs); in `make test`'s reference run."""
     app, url = app_url
     _paste_derive_simulate_draw(app, url, chromium, 7)
+
+
+@pytest.mark.reference
+def test_a_pasted_arm_with_mimic_fingers_derives_simulates_and_draws(app_url, chromium) -> None:
+    """The Panda's structure (a gripper of two prismatic fingers, the second a ``<mimic>``) on a
+    5-joint arm: 7 coordinates and one constraint (its derivation 4.5 s CPU; at 4 joints no entry
+    of M is long enough to be deferred), within the default limits on this machine (the Panda's
+    own 9 coordinates are not: docs/performance.md, "Branch h64")."""
+    app, url = app_url
+    _paste_derive_simulate_draw(app, url, chromium, 5, fingers=True)
