@@ -109,6 +109,67 @@ function renderOnce(node, tex) {
   node.dataset.rendered = "1";
 }
 
+// LaTeX drawn at once when an entry is opened; past it, its leading terms and "draw all". KaTeX and
+// the layout of one formula take the page's thread about 0.2 ms per character on a loaded machine:
+// the Panda's M₁₁ (a 300k-character sum) froze the page for about a minute before it appeared.
+export const DRAW_AT_ONCE = 20000;
+
+/** The top-level terms of a LaTeX sum: `tex` cut at each " + " and " - " outside braces and
+ * \left…\right pairs (a sympy sum's signs; those inside a fraction or a bracket are not cuts). */
+export function topLevelTerms(tex) {
+  const cuts = [];
+  let depth = 0;
+  for (let k = 0; k < tex.length; k++) {
+    const c = tex[k];
+    if (c === "{") depth++;
+    else if (c === "}") depth--;
+    else if (c === "\\") {
+      if (tex.startsWith("\\left", k) && !/[a-zA-Z]/.test(tex[k + 5] || "")) depth++;
+      else if (tex.startsWith("\\right", k) && !/[a-zA-Z]/.test(tex[k + 6] || "")) depth--;
+      k++; // an escaped brace "\{" is not a group
+    } else if (depth === 0 && (c === "+" || c === "-") && tex[k - 1] === " " && tex[k + 1] === " ") cuts.push(k - 1);
+  }
+  const terms = [];
+  let start = 0;
+  for (const cut of cuts) {
+    terms.push(tex.slice(start, cut));
+    start = cut;
+  }
+  terms.push(tex.slice(start));
+  return terms;
+}
+
+/** Draw `prefix` `rhs` (prefix "M_{11} = " or none) into `body`: at once when short; else its leading terms up to
+ * {@link DRAW_AT_ONCE} characters, "+ ⋯", and a button that draws it all (nothing is dropped: the
+ * exact sympy stays one click away). */
+function renderEntry(body, prefix, rhs) {
+  const terms = rhs.length > DRAW_AT_ONCE ? topLevelTerms(rhs) : [rhs];
+  let shown = 0;
+  let length = 0;
+  while (shown < terms.length && (shown === 0 || length + terms[shown].length <= DRAW_AT_ONCE)) length += terms[shown++].length;
+  if (shown === terms.length) {
+    renderOnce(body, `${prefix}${rhs}`);
+    return;
+  }
+  const head = el("div", "entry-head");
+  renderOnce(head, `${prefix}${terms.slice(0, shown).join("")} + \\cdots`);
+  const more = el("button", "secondary small draw-all", `Draw all ${terms.length} terms (${chars(rhs.length)} characters of LaTeX; slow)`);
+  more.type = "button";
+  const note = el("p", "entry-note muted", `The first ${shown} of ${terms.length} terms are drawn.`);
+  note.append(" ", more);
+  more.addEventListener("click", () => {
+    more.disabled = true;
+    more.textContent = "Drawing…";
+    setTimeout(() => {  // let the button say so before the page's thread is busy
+      body.replaceChildren();
+      delete body.dataset.rendered;
+      renderOnce(body, `${prefix}${rhs}`);
+    }, 30);
+  });
+  body.replaceChildren(head, note);
+  body.dataset.rendered = "1";
+}
+
 /** A big scalar: `lhs =` and a <details> whose summary is the size and structure (deferred:
  *  fetched with `part` the first time it is opened). */
 function bigScalar(eq, tex, part) {
@@ -133,7 +194,7 @@ function bigScalar(eq, tex, part) {
     body.dataset.loading = "1";
     try {
       const full = await printed(eq, part);
-      renderOnce(body, full.latex.slice(full.lhs_latex.length + 3)); // the rhs of "lhs = rhs"
+      renderEntry(body, "", full.latex.slice(full.lhs_latex.length + 3)); // the rhs of "lhs = rhs"
       if (eq.deferred) addTools(full);
     } catch (err) {
       body.textContent = String((err && err.message) || err);
@@ -280,7 +341,7 @@ function entryPanel(eq, entry, name, sympy, id, where) {
   close.type = "button";
   head.append(close);
   const body = el("div", "entry-body");
-  renderOnce(body, `${name} = ${entry.latex}`);
+  renderEntry(body, `${name} = `, entry.latex);
   const tools = el("div", "entry-tools");
   tools.append(copyButton(sympy));
   if (entry.rounded) tools.append(roundedNote());
