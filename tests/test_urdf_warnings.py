@@ -259,3 +259,17 @@ def test_twelve_joints_and_thirteen_links_are_accepted():
     with pytest.raises(ModelError) as err:  # a 13th joint is over the limit, and said in joints
         load_model(model | {"links": [*model["links"], {"name": "extra", "parent": "l12", "joint": {"type": "fixed"}}]})
     assert err.value.code == "too_large" and "13 joints" in err.value.message and "limit is 12 joints" in err.value.message
+
+
+def test_position_limits_are_said_to_be_kept_but_not_enforced():
+    """The Panda's fingers have <limit lower="0" upper="0.04">; a simulation has no joint stops,
+    and from a bent pose they slid 17 m out of the hand in 10 s: the import says so, once."""
+    from urdf_published import published_arm
+
+    model, warnings = import_urdf(published_arm(0, 2, fingers=True), "numeric")
+    said = [w for w in warnings if "not enforced" in w]
+    assert len(said) == 1 and "the position limits of 4 joints" in said[0] and "robot/joint[1]/limit" in said[0]
+    assert model["links"][-1]["joint"]["limit"] == {"lower": 0.0, "upper": 0.04, "effort": 100.0, "velocity": 0.2}
+    free, warnings = import_urdf(published_arm(0, 2, fingers=True).replace('type="revolute"', 'type="continuous"')
+                                 .replace('<limit lower="0.0" upper="0.04" effort="100" velocity="0.2"/>', ""), "numeric")
+    assert not any("not enforced" in w for w in warnings) and "limit" not in free["links"][1]["joint"]

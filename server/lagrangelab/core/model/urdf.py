@@ -363,6 +363,18 @@ def _dissipation(joints: list[Joint], coords: list[str], P: Params, warnings: li
     return " + ".join(terms) if terms else None
 
 
+def _limit_note(joints: list[Joint], warnings: list[str]) -> None:
+    """That the position limits are kept (the scene's sliders) but are no part of the equations:
+    M q̈ + h = τ + Aᵀλ has no joint stops, so a simulation moves a joint past them (the Panda's
+    fingers, pushed apart by their rotation, slid 17 m out of the hand in 10 s)."""
+    bounded = [j for j in joints if j.type != "fixed" and j.limit and "lower" in j.limit and "upper" in j.limit]
+    if bounded:
+        many = f"{len(bounded)} joints" if len(bounded) > 1 else "1 joint"
+        warnings.append(f"Kept but not enforced: the position limits of {many} (<limit lower upper>, the first at "
+                        f"{bounded[0].where}/limit): the 3D scene's sliders keep to them, the equations have no joint "
+                        "stops, so a simulation may move a joint past them.")
+
+
 def _fixed_notes(joints: list[Joint], warnings: list[str]) -> None:
     """What a fixed joint carries that has no meaning once its link is merged."""
     for j in joints:
@@ -445,6 +457,7 @@ def read_urdf(source: Any, parameters: str = "symbolic", gravity: str = "-z", sn
         "coordinates": coords, "parameters": {}, "links": out_links, "gravity": g,
     }
     constraints = _mimic_constraints(joints, coords, all_joints, taken, warnings)
+    _limit_note(joints, warnings)
     dissipation = _dissipation(joints, coords, P, warnings)
     model["parameters"] = P.values | {"g": 9.81}
     if constraints:
