@@ -115,6 +115,20 @@ def test_a_crashing_worker_is_replaced(pool):
     assert pool.run(sleep_job, (0,)) == "woke"
 
 
+def warm_state_job(worker) -> tuple[bool, int, bool]:
+    import sys
+
+    from lagrangelab.app.warmup import warmed_here
+
+    return warmed_here(), len(worker.derivations), "lagrangelab.app.print_ahead" in sys.modules
+
+
+def test_a_started_worker_warmed_up_in_its_own_process_and_kept_nothing_of_it(pool):
+    """The warm-up (a derivation job) ran after the worker's fork, so its first job finds the
+    job's code imported and its pages its own; nothing of the warm-up is kept."""
+    assert pool.run(warm_state_job) == (True, 0, True)
+
+
 def test_progress_messages_arrive_before_the_result(pool):
     got: list[tuple[str, object]] = []
     model = load_model(builtin_data("pendulum"), DEFAULT_MODEL_LIMITS)  # the server validates it, once

@@ -90,6 +90,7 @@ def create_app(settings: Settings | None = None, *, service: ModelService | None
     app.add_middleware(QuickGzip)
     _include_routes(app)
     app.state.lessons.library()  # read the lessons now: their problems are logged at start-up
+    prepare_routes(app)
     return app
 
 
@@ -143,3 +144,16 @@ def _include_routes(app: FastAPI) -> None:
             swagger_css_url=f"{root}/static/vendor/swagger-ui/swagger-ui.css",
             swagger_favicon_url=f"{root}/static/favicon.svg",
         )
+
+
+def prepare_routes(app: FastAPI) -> None:
+    """Have the router build what it builds on the first request that reaches each route.
+
+    FastAPI makes an included router's routes ready (their dependencies analysed, their body
+    models' validators made) the first time a request is matched against them: 3-4 ms of the
+    event loop's CPU on a fresh server's first ``POST /api/derive``, on top of its work.
+    Matching a path no route has, once, at start-up walks every router, so no request pays it."""
+    scope = {"type": "http", "method": "GET", "path": "/\x00no-route", "root_path": "", "headers": [],
+             "query_string": b""}
+    for route in app.router.routes:
+        route.matches(dict(scope))

@@ -1,36 +1,71 @@
-"""Run once in every derivation worker (the last module of ``workers.PRELOAD``): derive and
-print a one-joint arm, so that the first model a worker is sent finds the derivation's and the
-printers' code paths (their lazy imports, sympy's first uses) already taken.
+"""Warming a derivation worker: the first model it is sent finds the code paths of a job
+already taken (their lazy imports, sympy's first uses, the process's pages its own).
 
-Under the ``forkserver`` start method this runs in the fork server, once, and every worker is a
-fork of a warm process; under ``spawn`` it runs in each worker as it starts. sympy's cache is
-cleared afterwards, so no expression of the warm-up is kept. Best effort: a failure is logged
-and the worker starts cold.
+:func:`warm_up` runs a derivation job (:func:`lagrangelab.app.jobs.derive_job`: the model
+unpickled, derived, its steps printed as they complete, the answer printed and the derivation
+pickled) on a one-joint arm, in full and as a streamed outline, and then forgets it and clears
+sympy's cache, so no expression of the warm-up is kept. It runs at this module's import (the
+last of ``workers.PRELOAD``: under the ``forkserver`` start method, once in the fork server) and
+again in every worker before it says it is ready (:func:`warm_worker`): a fork shares the fork
+server's memory until it writes to it, and a cold worker's first job wrote to ~500 pages of it
+(a reference count is a write), each fault a copy, and used fresh memory: 3-6 ms more CPU for a
+two-link arm's first derivation than for its second. Best effort: a failure is logged and the
+worker starts cold.
 """
 
 from __future__ import annotations
 
 import logging
+import os
+import pickle
+from typing import Any
 
-__all__ = ["warm_up"]
+__all__ = ["warm_up", "warm_worker", "warmed_here"]
 
 log = logging.getLogger("lagrangelab.app.warmup")
 
+_warmed_in: int | None = None  # (the process the last warm-up ran in)
+
 
 def warm_up() -> None:
-    """Derive ``planar_arm(1)`` and print its derivation JSON, then clear sympy's cache."""
+    """Run a derivation job on ``planar_arm(1)`` (full; outline, streamed), forget it, then
+    clear sympy's cache."""
+    global _warmed_in
     try:
         from sympy.core.cache import clear_cache
 
+        from lagrangelab.app.jobs import WorkerContext, derive_job
         from lagrangelab.core.model.builtin import planar_arm
         from lagrangelab.core.model.model import load_model
-        from lagrangelab.core.output.serialize import derivation_text
-        from lagrangelab.core.symbolic.derivation import derive_equations
 
-        derivation_text(derive_equations(load_model(planar_arm(1))))
+        model = pickle.dumps(load_model(planar_arm(1)), protocol=pickle.HIGHEST_PROTOCOL)
+        worker = WorkerContext(_Dropped())
+        derive_job(worker, "warm-up", model, ())
+        derive_job(worker, "warm-up-outline", model, ("step_json",), "outline")
+        worker.derivations.clear()
         clear_cache()
     except Exception as exc:  # noqa: BLE001 - warming is best effort
         log.warning("the worker warm-up failed: %s", exc)
+    _warmed_in = os.getpid()
+
+
+def warm_worker() -> None:
+    """:func:`warm_up` in this worker process, unless it already ran here (``spawn``: at the
+    import)."""
+    if not warmed_here():
+        warm_up()
+
+
+def warmed_here() -> bool:
+    """Whether the last warm-up ran in this process (a worker: after its fork)."""
+    return _warmed_in == os.getpid()
+
+
+class _Dropped:
+    """A connection that drops what the job sends (its progress messages)."""
+
+    def send(self, message: Any) -> None:
+        """Drop ``message``."""
 
 
 warm_up()

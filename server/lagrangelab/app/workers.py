@@ -22,7 +22,7 @@ A pipe per worker, rather than one shared queue, is deliberate: killing a proces
 writes to a shared ``multiprocessing.Queue`` can leave the queue's lock held forever, while a
 killed worker's pipe simply reads as closed.
 
-Jobs are module-level functions ``fn(worker, *args)`` (pickled by reference). ``worker`` is the
+Jobs (:mod:`lagrangelab.app.jobs`) are module-level functions ``fn(worker, *args)`` (pickled by reference). ``worker`` is the
 process's :class:`WorkerContext`: ``worker(kind, data)`` forwards a progress message to the caller's
 ``on_message``, and it holds what the process keeps between jobs (the derivations sent for
 checking answers); the worker loop builds it, no module does. No web imports here.
@@ -39,11 +39,11 @@ import signal
 import sys
 import threading
 import time
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from lagrangelab.app.jobs import WorkerContext, check_job, derive_job, display_job
 from lagrangelab.core.errors import ModelError
 
 __all__ = ["PRELOAD", "WorkerContext", "WorkerPool", "check_job", "derive_job", "display_job"]
@@ -51,7 +51,7 @@ __all__ = ["PRELOAD", "WorkerContext", "WorkerPool", "check_job", "derive_job", 
 log = logging.getLogger("lagrangelab.app.workers")
 
 #: Modules the forkserver imports once, so that every forked worker starts warm.
-PRELOAD = ["lagrangelab.app.workers", "lagrangelab.core.symbolic.derivation", "lagrangelab.core.output.outline",
+PRELOAD = ["lagrangelab.app.workers", "lagrangelab.app.jobs", "lagrangelab.core.symbolic.derivation", "lagrangelab.core.output.outline",
            "lagrangelab.core.symbolic.check", "lagrangelab.app.warmup"]
 
 #: Environment of the worker processes: one BLAS thread (less address space, no
@@ -84,60 +84,15 @@ def _limit_memory(memory_mb: int) -> None:
         print(f"lagrangelab worker: no memory limit ({exc})", file=sys.stderr)
 
 
-#: derivations a worker keeps for checking answers (most recent last)
-_CHECK_CACHE_SIZE = 32
-#: derivations a worker keeps with their printers' memos (the most recent ones)
-_MEMOS_KEPT = 4
-
-
-class WorkerContext:
-    """What a job gets inside a worker process: call it to send a progress message; it keeps the
-    derivations it derived or was sent, by model key, each with its display forms (a
-    :class:`~lagrangelab.core.output.outline.Display`: the most recent last, at most
-    :data:`_CHECK_CACHE_SIZE`)."""
-
-    def __init__(self, conn: Any) -> None:
-        self._conn = conn
-        self.derivations: dict[str, Any] = {}
-
-    def __call__(self, kind: str, data: Any) -> None:
-        """Forward ``(kind, data)`` to the caller's ``on_message``."""
-        self._conn.send(("msg", kind, data))
-
-    def keep(self, key: str, display: Any) -> None:
-        """Remember ``display`` (a derivation's Display) under ``key`` as the most recent; forget
-        the oldest past the size, and the printers' memos of all but the :data:`_MEMOS_KEPT`
-        most recent (a large derivation's memos hold every printed subexpression)."""
-        self.derivations.pop(key, None)
-        self.derivations[key] = display
-        while len(self.derivations) > _CHECK_CACHE_SIZE:
-            self.derivations.pop(next(iter(self.derivations)))
-        older = list(self.derivations.values())[:-_MEMOS_KEPT]
-        if older:
-            older[-1].forget_memos()  # (the ones before it were forgotten when they were here)
-
-    def held(self, key: str, blob: bytes | None) -> Any:
-        """The Display of ``key``: kept, or made from ``blob`` (the pickled derivation) and kept;
-        ``KeyError`` when neither (the caller then sends the blob)."""
-        from lagrangelab.core.output.outline import Display
-        from lagrangelab.core.symbolic.derivation import collector_paused
-
-        display = self.derivations.get(key)
-        if display is None:
-            if blob is None:
-                raise KeyError(key)
-            with collector_paused():  # unpickling rebuilds every node of the derivation
-                display = Display.of(pickle.loads(blob))
-        self.keep(key, display)
-        return display
-
-
 def _worker_main(conn: Any, memory_mb: int) -> None:
     """Serve jobs from ``conn`` until it closes or a ``None`` job arrives."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the server, which stops us
     _limit_memory(memory_mb)
     for name in PRELOAD:
         __import__(name)
+    from lagrangelab.app.warmup import warm_worker
+
+    warm_worker()  # (a fork's own pages and memory for a job's code paths, before it is ready)
     worker = WorkerContext(conn)
     try:
         conn.send_bytes(pickle.dumps(("ready",)))
@@ -176,81 +131,6 @@ def _report_and_exit(conn: Any, message: tuple) -> None:
     with contextlib.suppress(BaseException):  # out of memory: the exit code tells the server
         conn.send_bytes(pickle.dumps(message))
     os._exit(_EXIT_OUT_OF_MEMORY)
-
-
-def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str, ...],
-               detail: str = "full") -> tuple[bytes, bytes, dict[str, int]]:
-    """Derive a model in the worker: ``(answer, derivation, work)``.
-
-    ``model`` is the pickled :class:`~lagrangelab.core.model.model.Model` the server has
-    validated (it is not parsed or validated again here). ``answer`` is the derivation JSON as
-    ``POST /api/derive`` sends it with ``detail`` (``full`` or ``outline``: compact UTF-8 text,
-    printed once, with the printers the streamed steps used), ``derivation`` the pickled
-    :class:`~lagrangelab.core.symbolic.records.Derivation` (pickled once: the server keeps the
-    bytes, unpickles them only when it needs the object, and sends the same bytes to a worker
-    that checks answers); ``work`` counts what the job did (``serialized`` or ``outlined``,
-    ``pickled``). The worker keeps the derivation and its display forms under ``key`` for
-    checking answers and printing the rest (:meth:`WorkerContext.keep`, :func:`display_job`).
-
-    ``stream`` names the progress messages wanted: ``"step"`` sends each completed
-    :class:`~lagrangelab.core.symbolic.derivation.Step`, ``"step_json"`` its JSON form (for
-    server-sent events), as ``("step_text", <its JSON text>)`` (in an outline, the step's
-    outline) once printed: in a fork (:mod:`lagrangelab.app.print_ahead`) while the next
-    steps are derived.
-    Everything a model's structure calls for (its speeds, a floating planar body's commentary)
-    is part of the derivation itself, so nothing needs to travel with the job.
-    """
-    from lagrangelab.app.print_ahead import PrintAhead
-    from lagrangelab.core.output.outline import Display
-    from lagrangelab.core.output.serialize import Printers
-    from lagrangelab.core.symbolic.derivation import collector_paused, derive_equations
-
-    loaded = pickle.loads(model)
-    display = Display(Printers.for_model(loaded))  # what the streamed steps print, the JSON reuses
-    # the steps printed in a fork while the next ones are derived (streamed as their texts,
-    # "step_text", once printed)
-    texts = (lambda text: worker("step_text", text)) if "step_json" in stream else None
-    ahead = PrintAhead(display.printers_for(detail), on_printed=texts)
-
-    def on_step(step: Any) -> None:
-        if "step" in stream:
-            worker("step", step)
-        ahead.add(step)
-
-    with collector_paused():  # printing and pickling the derivation allocate as much as deriving it
-        display.derivation = d = derive_equations(loaded, on_step=on_step)
-        display.printed[detail] = ahead.finish(d.steps)
-        worker.keep(key, display)
-        text = display.text(detail)
-        pickled = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
-    return text, pickled, dict(display.work) | {"pickled": 1}
-
-
-def display_job(worker: WorkerContext, key: str, derivation: bytes | None, detail: str,
-                path: str | None = None) -> tuple[Any, dict[str, int]]:
-    """A display form of a derivation the worker keeps (or is sent, pickled, as for
-    :func:`check_job`): the answer's text with ``detail`` (``full``, ``outline``), or with
-    ``path`` the full JSON of that part. ``(result, work)``: ``work`` counts what was printed
-    now (nothing already printed is printed again)."""
-    display = worker.held(key, derivation)
-    before = Counter(display.work)
-    result = display.text(detail) if path is None else display.part(path)
-    return result, dict(display.work - before)
-
-
-def check_job(worker: WorkerContext, key: str, derivation: bytes | None, target: Any, answer: Any,
-              values: dict[str, float] | None = None) -> Any:
-    """Check a student's answer against a derivation in the worker (``CheckResult``).
-
-    Comparing an answer such as ``(q1 + q2 + m1 + ...)**64`` with the derived expression can
-    expand for minutes; here the pool's time limit ends it. ``derivation`` is the pickled
-    derivation, or None when this worker should already hold ``key`` (then ``KeyError`` asks
-    the caller to send it); the worker keeps it (:meth:`WorkerContext.keep`).
-    """
-    from lagrangelab.core.symbolic.check import check_answer
-
-    d = worker.held(key, derivation).derivation
-    return check_answer(d, target, answer, values)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,0 +1,134 @@
+"""What a derivation worker runs (:mod:`lagrangelab.app.workers`): its context, which keeps
+the derivations it derived or was sent, and the jobs, module-level functions ``fn(worker, *args)``
+pickled by reference. No web imports here.
+"""
+
+from __future__ import annotations
+
+import pickle
+from collections import Counter
+from typing import Any
+
+__all__ = ["WorkerContext", "check_job", "derive_job", "display_job"]
+
+#: derivations a worker keeps for checking answers (most recent last)
+_CHECK_CACHE_SIZE = 32
+#: derivations a worker keeps with their printers' memos (the most recent ones)
+_MEMOS_KEPT = 4
+
+
+class WorkerContext:
+    """What a job gets inside a worker process: call it to send a progress message; it keeps the
+    derivations it derived or was sent, by model key, each with its display forms (a
+    :class:`~lagrangelab.core.output.outline.Display`: the most recent last, at most
+    :data:`_CHECK_CACHE_SIZE`)."""
+
+    def __init__(self, conn: Any) -> None:
+        self._conn = conn
+        self.derivations: dict[str, Any] = {}
+
+    def __call__(self, kind: str, data: Any) -> None:
+        """Forward ``(kind, data)`` to the caller's ``on_message``."""
+        self._conn.send(("msg", kind, data))
+
+    def keep(self, key: str, display: Any) -> None:
+        """Remember ``display`` (a derivation's Display) under ``key`` as the most recent; forget
+        the oldest past the size, and the printers' memos of all but the :data:`_MEMOS_KEPT`
+        most recent (a large derivation's memos hold every printed subexpression)."""
+        self.derivations.pop(key, None)
+        self.derivations[key] = display
+        while len(self.derivations) > _CHECK_CACHE_SIZE:
+            self.derivations.pop(next(iter(self.derivations)))
+        older = list(self.derivations.values())[:-_MEMOS_KEPT]
+        if older:
+            older[-1].forget_memos()  # (the ones before it were forgotten when they were here)
+
+    def held(self, key: str, blob: bytes | None) -> Any:
+        """The Display of ``key``: kept, or made from ``blob`` (the pickled derivation) and kept;
+        ``KeyError`` when neither (the caller then sends the blob)."""
+        from lagrangelab.core.output.outline import Display
+        from lagrangelab.core.symbolic.derivation import collector_paused
+
+        display = self.derivations.get(key)
+        if display is None:
+            if blob is None:
+                raise KeyError(key)
+            with collector_paused():  # unpickling rebuilds every node of the derivation
+                display = Display.of(pickle.loads(blob))
+        self.keep(key, display)
+        return display
+
+
+def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str, ...],
+               detail: str = "full") -> tuple[bytes, bytes, dict[str, int]]:
+    """Derive a model in the worker: ``(answer, derivation, work)``.
+
+    ``model`` is the pickled :class:`~lagrangelab.core.model.model.Model` the server has
+    validated (it is not parsed or validated again here). ``answer`` is the derivation JSON as
+    ``POST /api/derive`` sends it with ``detail`` (``full`` or ``outline``: compact UTF-8 text,
+    printed once, with the printers the streamed steps used), ``derivation`` the pickled
+    :class:`~lagrangelab.core.symbolic.records.Derivation` (pickled once: the server keeps the
+    bytes, unpickles them only when it needs the object, and sends the same bytes to a worker
+    that checks answers); ``work`` counts what the job did (``serialized`` or ``outlined``,
+    ``pickled``). The worker keeps the derivation and its display forms under ``key`` for
+    checking answers and printing the rest (:meth:`WorkerContext.keep`, :func:`display_job`).
+
+    ``stream`` names the progress messages wanted: ``"step"`` sends each completed
+    :class:`~lagrangelab.core.symbolic.derivation.Step`, ``"step_json"`` its JSON form (for
+    server-sent events), as ``("step_text", <its JSON text>)`` (in an outline, the step's
+    outline) once printed: in a fork (:mod:`lagrangelab.app.print_ahead`) while the next
+    steps are derived.
+    Everything a model's structure calls for (its speeds, a floating planar body's commentary)
+    is part of the derivation itself, so nothing needs to travel with the job.
+    """
+    from lagrangelab.app.print_ahead import PrintAhead
+    from lagrangelab.core.output.outline import Display
+    from lagrangelab.core.output.serialize import Printers
+    from lagrangelab.core.symbolic.derivation import collector_paused, derive_equations
+
+    loaded = pickle.loads(model)
+    display = Display(Printers.for_model(loaded))  # what the streamed steps print, the JSON reuses
+    # the steps printed in a fork while the next ones are derived (streamed as their texts,
+    # "step_text", once printed)
+    texts = (lambda text: worker("step_text", text)) if "step_json" in stream else None
+    ahead = PrintAhead(display.printers_for(detail), on_printed=texts)
+
+    def on_step(step: Any) -> None:
+        if "step" in stream:
+            worker("step", step)
+        ahead.add(step)
+
+    with collector_paused():  # printing and pickling the derivation allocate as much as deriving it
+        display.derivation = d = derive_equations(loaded, on_step=on_step)
+        display.printed[detail] = ahead.finish(d.steps)
+        worker.keep(key, display)
+        text = display.text(detail)
+        pickled = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
+    return text, pickled, dict(display.work) | {"pickled": 1}
+
+
+def display_job(worker: WorkerContext, key: str, derivation: bytes | None, detail: str,
+                path: str | None = None) -> tuple[Any, dict[str, int]]:
+    """A display form of a derivation the worker keeps (or is sent, pickled, as for
+    :func:`check_job`): the answer's text with ``detail`` (``full``, ``outline``), or with
+    ``path`` the full JSON of that part. ``(result, work)``: ``work`` counts what was printed
+    now (nothing already printed is printed again)."""
+    display = worker.held(key, derivation)
+    before = Counter(display.work)
+    result = display.text(detail) if path is None else display.part(path)
+    return result, dict(display.work - before)
+
+
+def check_job(worker: WorkerContext, key: str, derivation: bytes | None, target: Any, answer: Any,
+              values: dict[str, float] | None = None) -> Any:
+    """Check a student's answer against a derivation in the worker (``CheckResult``).
+
+    Comparing an answer such as ``(q1 + q2 + m1 + ...)**64`` with the derived expression can
+    expand for minutes; here the pool's time limit ends it. ``derivation`` is the pickled
+    derivation, or None when this worker should already hold ``key`` (then ``KeyError`` asks
+    the caller to send it); the worker keeps it (:meth:`WorkerContext.keep`).
+    """
+    from lagrangelab.core.symbolic.check import check_answer
+
+    d = worker.held(key, derivation).derivation
+    return check_answer(d, target, answer, values)
