@@ -7,7 +7,7 @@ from typing import Any
 
 from fastapi import APIRouter, Query, Request
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import StreamingResponse
+from fastapi.responses import Response, StreamingResponse
 
 from lagrangelab.api.compression import cached_response
 from lagrangelab.api.deps import ServiceDep
@@ -35,10 +35,14 @@ async def create_derivation(request: Request, body: DeriveRequest, service: Serv
     if stream:
         return await run_in_threadpool(_stream, service, body.model, body.detail)
     hit = service.cached_json_bytes(body.model, body.detail)
-    if hit is None:  # derived (and its first gzip made: 0.1 s for a 4.7 MB answer) off the event loop
-        hit = await run_in_threadpool(service.derive_json_bytes, body.model, body.detail)
-        return await run_in_threadpool(cached_response, request, hit, "application/json")
+    if hit is None:  # derived and its first gzip made (0.1 s for a 4.7 MB answer) off the event loop, in one thread hop
+        return await run_in_threadpool(_derived, request, service, body.model, body.detail)
     return cached_response(request, hit, "application/json")
+
+
+def _derived(request: Request, service: ModelService, spec: object, detail: str) -> Response:
+    """The answer of a derivation not cached yet (in a worker thread: it waits for the pool)."""
+    return cached_response(request, service.derive_json_bytes(spec, detail), "application/json")
 
 
 @router.post("/derive/part")
