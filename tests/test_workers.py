@@ -129,6 +129,22 @@ def test_a_started_worker_warmed_up_in_its_own_process_and_kept_nothing_of_it(po
     assert pool.run(warm_state_job) == (True, 0, True)
 
 
+def gc_state_job(send, allocate: int) -> tuple[bool, int]:
+    import gc
+
+    kept = [[] for _ in range(allocate)]  # (young objects alive when the job returns)
+    return gc.isenabled(), gc.get_count()[0] - len(kept) + allocate
+
+
+def test_a_job_runs_with_the_collector_paused_and_its_objects_are_collected_after_the_answer(pool):
+    """The collection a job's objects call for comes after its answer is sent, not in the
+    job's return or at the next job's start."""
+    paused, young = pool.run(gc_state_job, (50_000,))
+    assert not paused and young >= 50_000
+    paused, young = pool.run(gc_state_job, (0,))
+    assert not paused and young < 1_000  # (collected between the two jobs)
+
+
 def test_progress_messages_arrive_before_the_result(pool):
     got: list[tuple[str, object]] = []
     model = load_model(builtin_data("pendulum"), DEFAULT_MODEL_LIMITS)  # the server validates it, once

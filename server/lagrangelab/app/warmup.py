@@ -9,12 +9,15 @@ last of ``workers.PRELOAD``: under the ``forkserver`` start method, once in the 
 again in every worker before it says it is ready (:func:`warm_worker`): a fork shares the fork
 server's memory until it writes to it, and a cold worker's first job wrote to ~500 pages of it
 (a reference count is a write), each fault a copy, and used fresh memory: 3-6 ms more CPU for a
-two-link arm's first derivation than for its second. Best effort: a failure is logged and the
+two-link arm's first derivation than for its second. It ends with a collection, so that a job
+does not start with one due, and ``gc.freeze()``: the modules and what they hold are left out
+of every later collection (and a fork's collections do not write to their pages). Best effort: a failure is logged and the
 worker starts cold.
 """
 
 from __future__ import annotations
 
+import gc
 import logging
 import os
 import pickle
@@ -44,6 +47,8 @@ def warm_up() -> None:
         derive_job(worker, "warm-up-outline", model, ("step_json",), "outline")
         worker.derivations.clear()
         clear_cache()
+        gc.collect()
+        gc.freeze()  # (what is alive now lives as long as the process: no collection walks it again)
     except Exception as exc:  # noqa: BLE001 - warming is best effort
         log.warning("the worker warm-up failed: %s", exc)
     _warmed_in = os.getpid()

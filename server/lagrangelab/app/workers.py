@@ -31,6 +31,7 @@ checking answers); the worker loop builds it, no module does. No web imports her
 from __future__ import annotations
 
 import contextlib
+import gc
 import logging
 import multiprocessing as mp
 import os
@@ -105,26 +106,51 @@ def _worker_main(conn: Any, memory_mb: int) -> None:
             return
         if job is None:
             return
+        gc.disable()  # (until the answer is sent: see _collect_after_job)
         try:
-            fn, args = job
-            result = fn(worker, *args)
-            payload = pickle.dumps(("ok", result), protocol=pickle.HIGHEST_PROTOCOL)
-        except ModelError as err:
-            payload = pickle.dumps(("model_error", err.code, err.message, err.where))
-        except MemoryError:
-            _report_and_exit(conn, ("model_error", "too_large", _OOM_PREFIX + " than this server allows a model.", "model"))
-            return
-        except RecursionError:
-            payload = pickle.dumps(("model_error", "too_large", "The expressions are nested too deeply to process.", "model"))
-        except Exception as exc:  # noqa: BLE001 - reported to the caller as a 422
-            payload = pickle.dumps(("error", type(exc).__name__, str(exc)[:300]))
-        try:
-            conn.send_bytes(payload)
-        except MemoryError:
-            _report_and_exit(conn, ("model_error", "too_large", _OOM_PREFIX + " for its result than this server allows.", "model"))
-            return
-        except (OSError, EOFError):
-            return
+            if not _serve_one(conn, worker, job):
+                return
+        finally:
+            gc.enable()
+        _collect_after_job()
+
+
+def _serve_one(conn: Any, worker: WorkerContext, job: Any) -> bool:
+    """Run ``job`` and send its answer (or its error); False when the worker must stop."""
+    try:
+        fn, args = job
+        result = fn(worker, *args)
+        payload = pickle.dumps(("ok", result), protocol=pickle.HIGHEST_PROTOCOL)
+    except ModelError as err:
+        payload = pickle.dumps(("model_error", err.code, err.message, err.where))
+    except MemoryError:
+        _report_and_exit(conn, ("model_error", "too_large", _OOM_PREFIX + " than this server allows a model.", "model"))
+        return False
+    except RecursionError:
+        payload = pickle.dumps(("model_error", "too_large", "The expressions are nested too deeply to process.", "model"))
+    except Exception as exc:  # noqa: BLE001 - reported to the caller as a 422
+        payload = pickle.dumps(("error", type(exc).__name__, str(exc)[:300]))
+    try:
+        conn.send_bytes(payload)
+    except MemoryError:
+        _report_and_exit(conn, ("model_error", "too_large", _OOM_PREFIX + " for its result than this server allows.", "model"))
+        return False
+    except (OSError, EOFError):
+        return False
+    return True
+
+
+def _collect_after_job() -> None:
+    """Collect the garbage of the job just answered, now that the caller has its answer.
+
+    A derivation runs with the collector paused (``collector_paused``); its objects, all of them
+    still young, were walked by the first collection after it, which the first allocation after
+    the pause set off: on the request's path, in the job's return or the next job's start
+    (planar n = 5: 10-33 ms of the worker's CPU; n = 2: 2-5 ms). Here the young generations
+    are walked once the answer is sent, and every ``gc.get_threshold()[2]``-th time the whole
+    heap, the collector's own cadence."""
+    full = gc.get_count()[2] >= gc.get_threshold()[2]
+    gc.collect(2 if full else 1)
 
 
 def _report_and_exit(conn: Any, message: tuple) -> None:
