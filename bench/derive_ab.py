@@ -6,7 +6,7 @@ cache cleared), then one cold POST on a new server of each checkout (``bench/der
 ``_Server``, run from that checkout with its own ``PYTHONPATH``, so its workers run its code), the
 order of the two swapped every round. Printed per model: medians of the wall-clock seconds, the
 ratio to the in-process derivation, and the request's CPU seconds from ``/proc`` (the server
-process, all its threads, and the worker processes; 10 ms ticks; apart, the CPU of the forks a
+process, all its threads, and the worker processes, to the nanosecond from ``schedstat``; apart, the CPU of the forks a
 worker printed steps in, ``app/print_ahead.py``, counted once the worker has waited for them). The connection is opened
 (``GET /api/health``) before the timed request.
 
@@ -19,6 +19,7 @@ loaded machine read the CPU columns, not the wall-clock ones.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
@@ -33,8 +34,13 @@ DEFAULT_CASES = "planar_2,planar_3,planar_4,planar_5,double_pendulum,pan_tilt,el
 
 
 def _cpu_s(pid: int | str = "self", children: bool = False) -> float:
-    """CPU seconds of ``pid`` (``children``: of its children it has waited for, the forks a
-    worker prints steps in)."""
+    """CPU seconds of ``pid``, all its threads, to the nanosecond (``/proc/<pid>/task/*/schedstat``;
+    the 10 ms ticks of ``stat`` where there is none); ``children``: of its children it has
+    waited for, the forks a worker prints steps in (ticks)."""
+    if not children:
+        with contextlib.suppress(OSError, ValueError):
+            tasks = list(Path(f"/proc/{pid}/task").iterdir())
+            return sum(int((t / "schedstat").read_text().split()[0]) for t in tasks) / 1e9
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     at = 13 if children else 11
     return (int(fields[at]) + int(fields[at + 1])) / TICK
@@ -106,7 +112,7 @@ def main() -> None:
                    statistics.median(x["worker_cpu_s"] for x in runs[(case, s)])) for s in ("before", "after")}
         print(f"{case:<16} {d:8.3f} {j:8.3f} {post['before']:9.3f} / {post['after']:<8.3f} "
               f"{post['before'] / d:9.2f} / {post['after'] / d:<8.2f} "
-              f"{cpu['before'][0]:.2f} + {cpu['before'][1]:.2f} / {cpu['after'][0]:.2f} + {cpu['after'][1]:.2f} "
+              f"{cpu['before'][0]:.3f} + {cpu['before'][1]:.3f} / {cpu['after'][0]:.3f} + {cpu['after'][1]:.3f} "
               f"{statistics.median(x.get('fork_cpu_s', 0.0) for x in runs[(case, 'after')]):17.2f}")
     print(f"load average at the end {os.getloadavg()[0]:.1f}")
 

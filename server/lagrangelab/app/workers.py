@@ -13,10 +13,13 @@ runs in a separate process:
 * the server side waits with :meth:`Connection.poll` (which releases the GIL) until the job's
   deadline; past it the worker is killed (SIGKILL) and replaced, and the caller gets a
   :class:`~lagrangelab.core.errors.ModelError` ``timeout``;
-* a worker says ``("ready",)`` once it has imported :data:`PRELOAD` (the last of which derives
-  and prints a one-joint model, so the first real derivation finds sympy's and the printers'
-  code paths warm); :meth:`WorkerPool.start` waits for it, so a started pool answers its first
-  job at once instead of making it wait for the imports.
+* a worker says ``("ready",)`` once it has imported :data:`PRELOAD` (the last of which runs a
+  derivation job on a one-joint model, :mod:`lagrangelab.app.warmup`) and run that warm-up
+  again in its own process, so the first real job finds sympy's and the printers' code paths
+  warm and the pages they write to its own; :meth:`WorkerPool.start` waits for it, so a started
+  pool answers its first job at once instead of making it wait for the imports;
+* a job runs with the cyclic garbage collector paused until its answer is sent; the worker
+  collects after that, off the request's path.
 
 A pipe per worker, rather than one shared queue, is deliberate: killing a process while it
 writes to a shared ``multiprocessing.Queue`` can leave the queue's lock held forever, while a
