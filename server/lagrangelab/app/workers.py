@@ -149,11 +149,14 @@ def _collect_after_job() -> None:
     A derivation runs with the collector paused (``collector_paused``); its objects, all of them
     still young, were walked by the first collection after it, which the first allocation after
     the pause set off: on the request's path, in the job's return or the next job's start
-    (planar n = 5: 10-33 ms of the worker's CPU; n = 2: 2-5 ms). Here the young generations
-    are walked once the answer is sent, and every ``gc.get_threshold()[2]``-th time the whole
-    heap, the collector's own cadence."""
-    full = gc.get_count()[2] >= gc.get_threshold()[2]
-    gc.collect(2 if full else 1)
+    (planar n = 5: 10-33 ms of the worker's CPU; n = 2: 2-5 ms). Here, when a collection is
+    due (more new objects than the collector's first threshold: a small job, an answer check,
+    leaves it for a later one), the young generations are walked once the answer is sent, and
+    every ``gc.get_threshold()[2]``-th time the whole heap."""
+    young, _, old = gc.get_count()
+    first, _, third = gc.get_threshold()
+    if young > first:
+        gc.collect(2 if old >= third else 1)
 
 
 def _report_and_exit(conn: Any, message: tuple) -> None:
