@@ -13,16 +13,19 @@ runs in a separate process:
 * the server side waits with :meth:`Connection.poll` (which releases the GIL) until the job's
   deadline; past it the worker is killed (SIGKILL) and replaced, and the caller gets a
   :class:`~lagrangelab.core.errors.ModelError` ``timeout``;
-* a worker says ``("ready",)`` once it has imported :data:`PRELOAD` (the last of which derives
-  and prints a one-joint model, so the first real derivation finds sympy's and the printers'
-  code paths warm); :meth:`WorkerPool.start` waits for it, so a started pool answers its first
-  job at once instead of making it wait for the imports.
+* a worker says ``("ready",)`` once it has imported :data:`PRELOAD` (the last of which runs a
+  derivation job on a one-joint model, :mod:`lagrangelab.app.warmup`) and run that warm-up
+  again in its own process, so the first real job finds sympy's and the printers' code paths
+  warm and the pages they write to its own; :meth:`WorkerPool.start` waits for it, so a started
+  pool answers its first job at once instead of making it wait for the imports;
+* a job runs with the cyclic garbage collector paused until its answer is sent; the worker
+  collects after that, off the request's path.
 
 A pipe per worker, rather than one shared queue, is deliberate: killing a process while it
 writes to a shared ``multiprocessing.Queue`` can leave the queue's lock held forever, while a
 killed worker's pipe simply reads as closed.
 
-Jobs are module-level functions ``fn(worker, *args)`` (pickled by reference). ``worker`` is the
+Jobs (:mod:`lagrangelab.app.jobs`) are module-level functions ``fn(worker, *args)`` (pickled by reference). ``worker`` is the
 process's :class:`WorkerContext`: ``worker(kind, data)`` forwards a progress message to the caller's
 ``on_message``, and it holds what the process keeps between jobs (the derivations sent for
 checking answers); the worker loop builds it, no module does. No web imports here.
@@ -31,6 +34,7 @@ checking answers); the worker loop builds it, no module does. No web imports her
 from __future__ import annotations
 
 import contextlib
+import gc
 import logging
 import multiprocessing as mp
 import os
@@ -39,11 +43,11 @@ import signal
 import sys
 import threading
 import time
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from lagrangelab.app.jobs import WorkerContext, check_job, derive_job, display_job
 from lagrangelab.core.errors import ModelError
 
 __all__ = ["PRELOAD", "WorkerContext", "WorkerPool", "check_job", "derive_job", "display_job"]
@@ -51,7 +55,7 @@ __all__ = ["PRELOAD", "WorkerContext", "WorkerPool", "check_job", "derive_job", 
 log = logging.getLogger("lagrangelab.app.workers")
 
 #: Modules the forkserver imports once, so that every forked worker starts warm.
-PRELOAD = ["lagrangelab.app.workers", "lagrangelab.core.symbolic.derivation", "lagrangelab.core.output.outline",
+PRELOAD = ["lagrangelab.app.workers", "lagrangelab.app.jobs", "lagrangelab.core.symbolic.derivation", "lagrangelab.core.output.outline",
            "lagrangelab.core.symbolic.check", "lagrangelab.app.warmup"]
 
 #: Environment of the worker processes: one BLAS thread (less address space, no
@@ -84,60 +88,15 @@ def _limit_memory(memory_mb: int) -> None:
         print(f"lagrangelab worker: no memory limit ({exc})", file=sys.stderr)
 
 
-#: derivations a worker keeps for checking answers (most recent last)
-_CHECK_CACHE_SIZE = 32
-#: derivations a worker keeps with their printers' memos (the most recent ones)
-_MEMOS_KEPT = 4
-
-
-class WorkerContext:
-    """What a job gets inside a worker process: call it to send a progress message; it keeps the
-    derivations it derived or was sent, by model key, each with its display forms (a
-    :class:`~lagrangelab.core.output.outline.Display`: the most recent last, at most
-    :data:`_CHECK_CACHE_SIZE`)."""
-
-    def __init__(self, conn: Any) -> None:
-        self._conn = conn
-        self.derivations: dict[str, Any] = {}
-
-    def __call__(self, kind: str, data: Any) -> None:
-        """Forward ``(kind, data)`` to the caller's ``on_message``."""
-        self._conn.send(("msg", kind, data))
-
-    def keep(self, key: str, display: Any) -> None:
-        """Remember ``display`` (a derivation's Display) under ``key`` as the most recent; forget
-        the oldest past the size, and the printers' memos of all but the :data:`_MEMOS_KEPT`
-        most recent (a large derivation's memos hold every printed subexpression)."""
-        self.derivations.pop(key, None)
-        self.derivations[key] = display
-        while len(self.derivations) > _CHECK_CACHE_SIZE:
-            self.derivations.pop(next(iter(self.derivations)))
-        older = list(self.derivations.values())[:-_MEMOS_KEPT]
-        if older:
-            older[-1].forget_memos()  # (the ones before it were forgotten when they were here)
-
-    def held(self, key: str, blob: bytes | None) -> Any:
-        """The Display of ``key``: kept, or made from ``blob`` (the pickled derivation) and kept;
-        ``KeyError`` when neither (the caller then sends the blob)."""
-        from lagrangelab.core.output.outline import Display
-        from lagrangelab.core.symbolic.derivation import collector_paused
-
-        display = self.derivations.get(key)
-        if display is None:
-            if blob is None:
-                raise KeyError(key)
-            with collector_paused():  # unpickling rebuilds every node of the derivation
-                display = Display.of(pickle.loads(blob))
-        self.keep(key, display)
-        return display
-
-
 def _worker_main(conn: Any, memory_mb: int) -> None:
     """Serve jobs from ``conn`` until it closes or a ``None`` job arrives."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the server, which stops us
     _limit_memory(memory_mb)
     for name in PRELOAD:
         __import__(name)
+    from lagrangelab.app.warmup import warm_worker
+
+    warm_worker()  # (a fork's own pages and memory for a job's code paths, before it is ready)
     worker = WorkerContext(conn)
     try:
         conn.send_bytes(pickle.dumps(("ready",)))
@@ -150,134 +109,60 @@ def _worker_main(conn: Any, memory_mb: int) -> None:
             return
         if job is None:
             return
+        gc.disable()  # (until the answer is sent: see _collect_after_job)
         try:
-            fn, args = job
-            result = fn(worker, *args)
-            payload = pickle.dumps(("ok", result), protocol=pickle.HIGHEST_PROTOCOL)
-        except ModelError as err:
-            payload = pickle.dumps(("model_error", err.code, err.message, err.where))
-        except MemoryError:
-            _report_and_exit(conn, ("model_error", "too_large", _OOM_PREFIX + " than this server allows a model.", "model"))
-            return
-        except RecursionError:
-            payload = pickle.dumps(("model_error", "too_large", "The expressions are nested too deeply to process.", "model"))
-        except Exception as exc:  # noqa: BLE001 - reported to the caller as a 422
-            payload = pickle.dumps(("error", type(exc).__name__, str(exc)[:300]))
-        try:
-            conn.send_bytes(payload)
-        except MemoryError:
-            _report_and_exit(conn, ("model_error", "too_large", _OOM_PREFIX + " for its result than this server allows.", "model"))
-            return
-        except (OSError, EOFError):
-            return
+            if not _serve_one(conn, worker, job):
+                return
+        finally:
+            gc.enable()
+        _collect_after_job()
+
+
+def _serve_one(conn: Any, worker: WorkerContext, job: Any) -> bool:
+    """Run ``job`` and send its answer (or its error); False when the worker must stop."""
+    try:
+        fn, args = job
+        result = fn(worker, *args)
+        payload = pickle.dumps(("ok", result), protocol=pickle.HIGHEST_PROTOCOL)
+    except ModelError as err:
+        payload = pickle.dumps(("model_error", err.code, err.message, err.where))
+    except MemoryError:
+        _report_and_exit(conn, ("model_error", "too_large", _OOM_PREFIX + " than this server allows a model.", "model"))
+        return False
+    except RecursionError:
+        payload = pickle.dumps(("model_error", "too_large", "The expressions are nested too deeply to process.", "model"))
+    except Exception as exc:  # noqa: BLE001 - reported to the caller as a 422
+        payload = pickle.dumps(("error", type(exc).__name__, str(exc)[:300]))
+    try:
+        conn.send_bytes(payload)
+    except MemoryError:
+        _report_and_exit(conn, ("model_error", "too_large", _OOM_PREFIX + " for its result than this server allows.", "model"))
+        return False
+    except (OSError, EOFError):
+        return False
+    return True
+
+
+def _collect_after_job() -> None:
+    """Collect the garbage of the job just answered, now that the caller has its answer.
+
+    A derivation runs with the collector paused (``collector_paused``); its objects, all of them
+    still young, were walked by the first collection after it, which the first allocation after
+    the pause set off: on the request's path, in the job's return or the next job's start
+    (planar n = 5: 10-33 ms of the worker's CPU; n = 2: 2-5 ms). Here, when a collection is
+    due (more new objects than the collector's first threshold: a small job, an answer check,
+    leaves it for a later one), the young generations are walked once the answer is sent, and
+    every ``gc.get_threshold()[2]``-th time the whole heap."""
+    young, _, old = gc.get_count()
+    first, _, third = gc.get_threshold()
+    if young > first:
+        gc.collect(2 if old >= third else 1)
 
 
 def _report_and_exit(conn: Any, message: tuple) -> None:
     with contextlib.suppress(BaseException):  # out of memory: the exit code tells the server
         conn.send_bytes(pickle.dumps(message))
     os._exit(_EXIT_OUT_OF_MEMORY)
-
-
-def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str, ...],
-               detail: str = "full", max_answer_bytes: int | None = None) -> tuple[Any, bytes, dict[str, int]]:
-    """Derive a model in the worker: ``(answer, derivation, work)``.
-
-    ``model`` is the pickled :class:`~lagrangelab.core.model.model.Model` the server has
-    validated (it is not parsed or validated again here). ``answer`` is the derivation JSON as
-    ``POST /api/derive`` sends it with ``detail`` (``full`` or ``outline``: compact UTF-8 text,
-    printed once, with the printers the streamed steps used), ``derivation`` the pickled
-    :class:`~lagrangelab.core.symbolic.records.Derivation` (pickled once: the server keeps the
-    bytes, unpickles them only when it needs the object, and sends the same bytes to a worker
-    that checks answers); ``work`` counts what the job did (``serialized`` or ``outlined``,
-    ``pickled``). The worker keeps the derivation and its display forms under ``key`` for
-    checking answers and printing the rest (:meth:`WorkerContext.keep`, :func:`display_job`).
-
-    ``max_answer_bytes`` (with ``detail`` ``full``): the full answer's estimated size
-    (:class:`~lagrangelab.core.output.answer_size.AnswerLimit`) past which it is not printed:
-    ``answer`` is then an :class:`~lagrangelab.core.output.answer_size.AnswerTooLarge`, and the
-    derivation is kept and returned as always (an outline asked for next is printed from it).
-    Once the steps alone are past the limit, no more of them are printed (nor streamed).
-
-    ``stream`` names the progress messages wanted: ``"step"`` sends each completed
-    :class:`~lagrangelab.core.symbolic.derivation.Step`, ``"step_json"`` its JSON form (for
-    server-sent events), as ``("step_text", <its JSON text>)`` (in an outline, the step's
-    outline) once printed: in a fork (:mod:`lagrangelab.app.print_ahead`) while the next
-    steps are derived.
-    Everything a model's structure calls for (its speeds, a floating planar body's commentary)
-    is part of the derivation itself, so nothing needs to travel with the job.
-    """
-    from lagrangelab.app.print_ahead import PrintAhead
-    from lagrangelab.core.output.answer_size import AnswerLimit
-    from lagrangelab.core.output.outline import Display
-    from lagrangelab.core.output.serialize import Printers
-    from lagrangelab.core.symbolic.derivation import collector_paused, derive_equations
-
-    loaded = pickle.loads(model)
-    display = Display(Printers.for_model(loaded))  # what the streamed steps print, the JSON reuses
-    # the steps printed in a fork while the next ones are derived (streamed as their texts,
-    # "step_text", once printed)
-    texts = (lambda text: worker("step_text", text)) if "step_json" in stream else None
-    ahead = PrintAhead(display.printers_for(detail), on_printed=texts)
-    limit = AnswerLimit(loaded, max_answer_bytes) if detail == "full" and max_answer_bytes else None
-
-    def on_step(step: Any) -> None:
-        if "step" in stream:
-            worker("step", step)
-        if limit is None or limit.step(step):
-            ahead.add(step)
-        else:  # (the answer will not be printed: neither will its steps)
-            ahead.stop()
-
-    with collector_paused():  # printing and pickling the derivation allocate as much as deriving it
-        display.derivation = d = derive_equations(loaded, on_step=on_step)
-        refused = limit.check(d) if limit is not None else None
-        if refused is None:
-            display.printed[detail] = ahead.finish(d.steps)
-        else:
-            ahead.stop()
-        worker.keep(key, display)
-        answer = refused if refused is not None else display.text(detail)
-        pickled = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
-    return answer, pickled, dict(display.work) | {"pickled": 1}
-
-
-def display_job(worker: WorkerContext, key: str, derivation: bytes | None, detail: str,
-                path: str | None = None, max_answer_bytes: int | None = None) -> tuple[Any, dict[str, int]]:
-    """A display form of a derivation the worker keeps (or is sent, pickled, as for
-    :func:`check_job`): the answer's text with ``detail`` (``full``, ``outline``), or with
-    ``path`` the full JSON of that part. ``(result, work)``: ``work`` counts what was printed
-    now (nothing already printed is printed again). The full answer is first estimated against
-    ``max_answer_bytes`` (when given): past it, ``result`` is an
-    :class:`~lagrangelab.core.output.answer_size.AnswerTooLarge` and nothing is printed."""
-    from lagrangelab.core.output.answer_size import AnswerLimit
-    from lagrangelab.core.symbolic.derivation import collector_paused
-
-    display = worker.held(key, derivation)
-    # (printing allocates as much as deriving: with the collector running, the outline of the
-    # Panda after its full answer was refused took 17.8 s of the worker's CPU, paused 8.1)
-    with collector_paused():
-        if detail == "full" and path is None and max_answer_bytes:
-            refused = AnswerLimit(display.derivation.model, max_answer_bytes).check(display.derivation)
-            if refused is not None:
-                return refused, {}
-        before = Counter(display.work)
-        result = display.text(detail) if path is None else display.part(path)
-    return result, dict(display.work - before)
-
-
-def check_job(worker: WorkerContext, key: str, derivation: bytes | None, target: Any, answer: Any,
-              values: dict[str, float] | None = None) -> Any:
-    """Check a student's answer against a derivation in the worker (``CheckResult``).
-
-    Comparing an answer such as ``(q1 + q2 + m1 + ...)**64`` with the derived expression can
-    expand for minutes; here the pool's time limit ends it. ``derivation`` is the pickled
-    derivation, or None when this worker should already hold ``key`` (then ``KeyError`` asks
-    the caller to send it); the worker keeps it (:meth:`WorkerContext.keep`).
-    """
-    from lagrangelab.core.symbolic.check import check_answer
-
-    d = worker.held(key, derivation).derivation
-    return check_answer(d, target, answer, values)
 
 
 # ---------------------------------------------------------------------------------------------
