@@ -88,7 +88,7 @@ class _HeldPool:
         self.release = threading.Event()
         self.order: list[str] = []
 
-    def run(self, fn, args=(), *, timeout_s=None, on_message=None):
+    def run(self, fn, args=(), *, timeout_s=None, on_message=None, key=None):
         pool = self
 
         class Pipe:

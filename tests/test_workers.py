@@ -359,7 +359,7 @@ def test_a_builtin_is_derived_under_its_own_time_limit() -> None:
     seen: list[float | None] = []
 
     class RecordingPool:
-        def run(self, fn, args=(), *, timeout_s=None, on_message=None):
+        def run(self, fn, args=(), *, timeout_s=None, on_message=None, key=None):
             seen.append(timeout_s)
             return fn(WorkerContext(None), *args)  # a worker's context, no pipe (nothing is streamed)
 
@@ -368,3 +368,37 @@ def test_a_builtin_is_derived_under_its_own_time_limit() -> None:
     svc.derive("pendulum")
     svc.derive(builtin_data("pendulum") | {"name": "my_pendulum"})
     assert seen == [123.0, None]
+
+
+def test_a_job_on_a_derivation_goes_to_the_worker_that_holds_it() -> None:
+    """With two workers, every part and answer check of a derived model runs in the worker that
+    derived it (never KeyError, so its derivation is never sent and unpickled again), while it is
+    idle; a worker that does not hold it answers KeyError and then holds it once sent."""
+    from lagrangelab.app.workers import display_job
+
+    p = WorkerPool(size=2, timeout_s=HANG_GUARD_S, memory_mb=1024)
+    try:
+        p.start()
+        model = load_model(builtin_data("pendulum"), DEFAULT_MODEL_LIMITS)
+        key = model_key(model.data)
+        _, blob, _ = p.run(derive_job, (key, pickle.dumps(model), ()), key=key)
+        for _ in range(6):  # (without the key, the other worker is taken about every other time)
+            text, _ = p.run(display_job, (key, None, "outline"), key=key)
+            assert json.loads(text)["coordinates"] == ["theta"]
+        # the holder busy in another thread: the idle one does not hold it, and says so
+        started, done = threading.Event(), threading.Event()
+        thread = threading.Thread(target=lambda: (p.run(sleep_job, (1,), key=key, on_message=lambda *_: started.set()),
+                                                  done.set()))
+        thread.start()
+        try:
+            assert started.wait(HANG_GUARD_S)  # (the holder is busy: its job has begun)
+            with pytest.raises(ModelError) as err:
+                p.run(display_job, (key, None, "outline"), key=key)
+            assert getattr(err.value, "exception_name", "") == "KeyError"
+        finally:
+            thread.join()
+        assert done.is_set()
+        text, _ = p.run(display_job, (key, blob, "outline"), key=key)  # (sent: now both hold it)
+        assert json.loads(text)["coordinates"] == ["theta"]
+    finally:
+        p.close()

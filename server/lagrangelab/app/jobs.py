@@ -12,7 +12,7 @@ from typing import Any
 __all__ = ["WorkerContext", "check_job", "derive_job", "display_job"]
 
 #: derivations a worker keeps for checking answers (most recent last)
-_CHECK_CACHE_SIZE = 32
+KEPT_DERIVATIONS = 32
 #: derivations a worker keeps with their printers' memos (the most recent ones)
 _MEMOS_KEPT = 4
 
@@ -21,7 +21,7 @@ class WorkerContext:
     """What a job gets inside a worker process: call it to send a progress message; it keeps the
     derivations it derived or was sent, by model key, each with its display forms (a
     :class:`~lagrangelab.core.output.outline.Display`: the most recent last, at most
-    :data:`_CHECK_CACHE_SIZE`)."""
+    :data:`KEPT_DERIVATIONS`)."""
 
     def __init__(self, conn: Any) -> None:
         self._conn = conn
@@ -37,7 +37,7 @@ class WorkerContext:
         most recent (a large derivation's memos hold every printed subexpression)."""
         self.derivations.pop(key, None)
         self.derivations[key] = display
-        while len(self.derivations) > _CHECK_CACHE_SIZE:
+        while len(self.derivations) > KEPT_DERIVATIONS:
             self.derivations.pop(next(iter(self.derivations)))
         older = list(self.derivations.values())[:-_MEMOS_KEPT]
         if older:

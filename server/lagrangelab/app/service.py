@@ -319,7 +319,7 @@ class ModelService:
         validated = pickle.dumps(model, protocol=pickle.HIGHEST_PROTOCOL)
         most = self.max_answer_bytes if detail == "full" else None
         answer, blob, work = pool.run(derive_job, (key, validated, stream, detail, most), timeout_s=timeout_s,
-                                      on_message=forward)
+                                      on_message=forward, key=key)
         for name, k in work.items():
             self._count(name, k)
         if isinstance(answer, AnswerTooLarge):
@@ -393,11 +393,11 @@ class ModelService:
             unchecked = detail == "full" and path is None and self._answer_checks.get(self._check_slot(key)) is None
             most = self.max_answer_bytes if unchecked else None
             try:
-                result, work = self.pool.run(display_job, (key, None, detail, path, most))
+                result, work = self.pool.run(display_job, (key, None, detail, path, most), key=key)
             except ModelError as err:
                 if getattr(err, "exception_name", "") != "KeyError":
                     raise  # (a KeyError: this worker does not keep the derivation)
-                result, work = self.pool.run(display_job, (key, self._blob(key), detail, path, most))
+                result, work = self.pool.run(display_job, (key, self._blob(key), detail, path, most), key=key)
         for name, k in work.items():
             if k:
                 self._count(name, k)
@@ -489,12 +489,14 @@ class ModelService:
                    "write it in a simpler (factored) form.")
         try:
             try:
-                return self.pool.run(check_job, (key, None, target, answer, values), timeout_s=self.check_timeout_s)
+                return self.pool.run(check_job, (key, None, target, answer, values), timeout_s=self.check_timeout_s,
+                                     key=key)
             except ModelError as err:
                 if getattr(err, "exception_name", "") != "KeyError":
                     raise  # (a KeyError: this worker has not seen the derivation yet)
             blob = self.derivation_blob(spec)
-            return self.pool.run(check_job, (key, blob, target, answer, values), timeout_s=self.check_timeout_s)
+            return self.pool.run(check_job, (key, blob, target, answer, values), timeout_s=self.check_timeout_s,
+                                 key=key)
         except ModelError as err:
             if err.code == "timeout" and not getattr(err, "transient", False):
                 raise ModelError("timeout", message, "answer") from None

@@ -44,10 +44,10 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
-from lagrangelab.app.jobs import WorkerContext, check_job, derive_job, display_job
+from lagrangelab.app.jobs import KEPT_DERIVATIONS, WorkerContext, check_job, derive_job, display_job
 from lagrangelab.core.errors import ModelError
 
 __all__ = ["PRELOAD", "WorkerContext", "WorkerPool", "check_job", "derive_job", "display_job"]
@@ -174,6 +174,15 @@ class _Worker:
     proc: Any
     conn: Any
     jobs: int = 0
+    #: the derivation keys this worker made or was sent, most recent last (it keeps as many:
+    #: :data:`~lagrangelab.app.jobs.KEPT_DERIVATIONS`; one it has forgotten since answers KeyError)
+    holds: dict[str, None] = field(default_factory=dict)
+
+    def held(self, key: str) -> None:
+        self.holds.pop(key, None)
+        self.holds[key] = None
+        while len(self.holds) > KEPT_DERIVATIONS:
+            self.holds.pop(next(iter(self.holds)))
 
 
 class WorkerPool:
@@ -261,17 +270,21 @@ class WorkerPool:
 
     # ---- running a job ------------------------------------------------------------------------
     def run(self, fn: Callable[..., Any], args: tuple = (), *, timeout_s: float | None = None,
-            on_message: Callable[[str, Any], None] | None = None) -> Any:
+            on_message: Callable[[str, Any], None] | None = None, key: str | None = None) -> Any:
         """Run ``fn(send, *args)`` in a worker and return its result.
 
         Raises the job's :class:`ModelError`; ``timeout`` past ``timeout_s`` (the worker is
         killed and replaced) or when no worker frees up in that time; ``too_large`` when the
         worker runs out of memory or dies; ``bad_shape`` for another exception in the job.
+        ``key``: the derivation the job makes or reads; an idle worker that holds it is taken
+        first (a part or an answer check of the Panda sent to the other worker waited seconds
+        for its 36 MB derivation to be sent and unpickled), and a worker that ran the job
+        without error holds it after.
         """
         limit = self.timeout_s if timeout_s is None else timeout_s
         self.start()
         deadline = time.monotonic() + limit
-        worker = self._acquire(deadline, limit)
+        worker = self._acquire(deadline, limit, key)
         deadline = time.monotonic() + limit  # the job's own time starts now
         healthy = False
         try:
@@ -279,13 +292,18 @@ class WorkerPool:
             worker.jobs += 1
             worker.conn.send((fn, args))
             result, error, healthy = self._wait(worker, deadline, limit, on_message)
+            if key is not None:
+                if error is None:
+                    worker.held(key)
+                else:
+                    worker.holds.pop(key, None)
         finally:
             self._release(worker, healthy)
         if error is not None:
             raise error
         return result
 
-    def _acquire(self, deadline: float, limit: float) -> _Worker:
+    def _acquire(self, deadline: float, limit: float, key: str | None = None) -> _Worker:
         with self._cond:
             if self._closed:
                 raise _transient(ModelError("timeout", "The server is shutting down; try again shortly.", "model"))
@@ -304,6 +322,10 @@ class WorkerPool:
                             "model",
                         ))
                     self._cond.wait(remaining)
+                holder = next((w for w in reversed(self._idle) if key in w.holds), None) if key else None
+                if holder is not None:
+                    self._idle.remove(holder)
+                    return holder
                 return self._idle.pop()
             finally:
                 self._waiting -= 1
