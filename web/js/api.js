@@ -87,26 +87,14 @@ function takeEarly(key) {
   return response;
 }
 
-// The derivations whose answers are in, by the same key: what derivationIn() gives at once.
-const arrived = new Map();
-
 /** The derivation of a model (an id or a model object), fetched once per page (memoised); on a
  *  lesson page, the request early_derivations.js made for it as the page's head was read. */
 export function derivation(model) {
   const key = typeof model === "string" ? model : JSON.stringify(model);
   return once(derivations, key, () => {
     const asked = takeEarly(key);
-    const promise = asked ? answer(asked) : api("/api/derive", { model });
-    promise.then((d) => arrived.set(key, d), () => {});
-    return promise;
+    return asked ? answer(asked) : api("/api/derive", { model });
   });
-}
-
-/** The derivation of a model if derivation() has its answer already (else undefined): a block
- *  built after the answer arrived shows it in the same task, with the page's other math, instead
- *  of a microtask later and typeset in a frame of its own. */
-export function derivationIn(model) {
-  return arrived.get(typeof model === "string" ? model : JSON.stringify(model));
 }
 
 /** The derivation of a model streamed (POST /api/derive?stream=true): `onStep(step)` for each step

@@ -1,6 +1,6 @@
 // The live blocks of a lesson page: derive, exercise, plot, scene, note, concept (see docs/lessons-format.md).
 
-import { api, derivation, derivationIn, describe, url } from "./api.js";
+import { api, derivation, describe, url } from "./api.js";
 import { escapeHTML, renderMath, richText, texHTML, texLater } from "./math.js";
 import { typeset, typesetSoon, whenNear } from "./typeset.js";
 import { equationNode, roundedTools } from "./entries.js";
@@ -149,63 +149,50 @@ function openDerive(node, block) {
   const note = el("p", { class: "status", role: "status" });
   node.append(title, text, list, controls, note);
   status(note, "Deriving the equations…");
-  const show = (d, now) => {
-    const step = d.steps.find((s) => s.id === block.step);
-    if (!step) {
-      const ids = d.steps.map((s) => s.id).join(", ");
-      throw new Error(`This lesson asks for step '${block.step}', which the derivation of ${block.model} does not have (it has: ${ids}).`);
-    }
-    if (!block.title) title.textContent = step.title;
-    text.innerHTML = richText(step.text, texLater); // typeset below when on or near the screen
-    const items = equationItems(step, block.equations, texLater);
-    if (block.equations && items.length < block.equations.length) {
-      const missing = block.equations.filter((lhs) => !items.some((li) => li.dataset.lhs === lhs));
-      status(note, `Not shown by this step: ${missing.join(", ")}.`, "error");
-    } else {
-      status(note, "");
-    }
-    list.append(...items);
-    if (block.reveal && items.length > 1) {
-      items.forEach((li, i) => (li.hidden = i > 0));
-      let shown = 1;
-      const next = el("button", { type: "button", class: "button", text: `Next equation (1 of ${items.length})` });
-      const all = el("button", { type: "button", class: "button secondary", text: "Show all" });
-      const update = () => {
-        items.forEach((li, i) => (li.hidden = i >= shown));
-        next.textContent = `Next equation (${shown} of ${items.length})`;
-        next.disabled = all.disabled = shown >= items.length;
-      };
-      next.addEventListener("click", () => {
-        shown += 1;
-        update(); // the list is aria-live: the new equation is announced; focus stays on the button
-        if (shown >= items.length) {
-          items[shown - 1].setAttribute("tabindex", "-1");
-          items[shown - 1].focus();
-        }
-      });
-      all.addEventListener("click", () => {
-        shown = items.length;
-        update();
-      });
-      controls.append(next, all);
-      node.classList.add("revealing");
-    }
-    // An answer shown as the block is built is typeset by the builder's caller (lesson.js's
-    // typeset(article), buildGated's typeset(node)) with the rest; one arriving later, before
-    // the next frame: a derivation on the screen never shows its TeX.
-    if (!now) typesetSoon(node);
-  };
-  const known = derivationIn(block.model);
-  if (known) {
-    try {
-      show(known, true);
-    } catch (err) {
-      status(note, describe(err), "error");
-    }
-    return;
-  }
   derivation(block.model)
-    .then((d) => show(d, false))
+    .then((d) => {
+      const step = d.steps.find((s) => s.id === block.step);
+      if (!step) {
+        const ids = d.steps.map((s) => s.id).join(", ");
+        throw new Error(`This lesson asks for step '${block.step}', which the derivation of ${block.model} does not have (it has: ${ids}).`);
+      }
+      if (!block.title) title.textContent = step.title;
+      text.innerHTML = richText(step.text, texLater); // typeset below when on or near the screen
+      const items = equationItems(step, block.equations, texLater);
+      if (block.equations && items.length < block.equations.length) {
+        const missing = block.equations.filter((lhs) => !items.some((li) => li.dataset.lhs === lhs));
+        status(note, `Not shown by this step: ${missing.join(", ")}.`, "error");
+      } else {
+        status(note, "");
+      }
+      list.append(...items);
+      if (block.reveal && items.length > 1) {
+        items.forEach((li, i) => (li.hidden = i > 0));
+        let shown = 1;
+        const next = el("button", { type: "button", class: "button", text: `Next equation (1 of ${items.length})` });
+        const all = el("button", { type: "button", class: "button secondary", text: "Show all" });
+        const update = () => {
+          items.forEach((li, i) => (li.hidden = i >= shown));
+          next.textContent = `Next equation (${shown} of ${items.length})`;
+          next.disabled = all.disabled = shown >= items.length;
+        };
+        next.addEventListener("click", () => {
+          shown += 1;
+          update(); // the list is aria-live: the new equation is announced; focus stays on the button
+          if (shown >= items.length) {
+            items[shown - 1].setAttribute("tabindex", "-1");
+            items[shown - 1].focus();
+          }
+        });
+        all.addEventListener("click", () => {
+          shown = items.length;
+          update();
+        });
+        controls.append(next, all);
+        node.classList.add("revealing");
+      }
+      typesetSoon(node); // before the next frame: a derivation on the screen never shows its TeX
+    })
     .catch((err) => status(note, describe(err), "error"));
 }
 
