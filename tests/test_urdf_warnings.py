@@ -132,7 +132,7 @@ def _two_links(second: str) -> str:
 
 @pytest.mark.parametrize(("inertial", "said"), [
     ("", "Link 'arm' has no inertial"),
-    ('<inertial><mass value="0"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>', "'arm' has a mass of 0: it has no mass"),
+    ('<inertial><mass value="0"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>', "Link 'arm' has a mass of 0."),
     ('<inertial><mass value="1"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>', "'arm' has a zero inertia tensor"),
     ('<inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.3"/></inertial>',
      "break the triangle inequality I1 + I2 >= I3 (by 0.1, 0.33 of I3)"),
@@ -143,6 +143,19 @@ def test_links_whose_inertia_no_body_has_are_warned_about(inertial, said):
     warnings = read_urdf(_two_links(f'<link name="arm">{inertial}</link>'), "numeric").warnings
     assert any(said in w for w in warnings), warnings
     assert any("'base' has no inertial" in w and "root link" in w for w in warnings)
+
+
+def test_a_massless_fixed_frame_is_said_once():
+    """A tool frame without mass, fixed to the last link: one sentence says it has no mass and is
+    merged (it was two: its inertia's and its merge's)."""
+    text = (_two_links('<link name="arm"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" '
+                       'iyz="0" izz="0.1"/></inertial></link>')
+            .replace("</robot>", '<link name="tool"><inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" '
+                     'iyz="0" izz="0"/></inertial></link><joint name="t" type="fixed"><parent link="arm"/>'
+                     '<child link="tool"/></joint></robot>'))
+    said = [w for w in read_urdf(text, "numeric").warnings if "'tool'" in w]
+    assert said == ["Link 'tool' has no mass and is fixed to 'arm' (joint 't'): merged into it (a frame: the dynamics "
+                    "are the same)."], said
 
 
 def test_a_valid_inertia_and_a_thin_rod_are_not_warned_about():

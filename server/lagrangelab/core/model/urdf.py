@@ -263,6 +263,7 @@ def _merge_fixed(links: dict[str, Link], joints: list[Joint], warnings: list[str
             return joints
         T = pose(fixed.xyz, fixed.rpy)
         parent, child = links[fixed.parent], links[fixed.child]
+        massless = child.inertial is None or child.inertial.mass == 0
         parent.inertial = combine(parent.inertial, child.inertial, T)
         parent.visuals += [_moved(v, T) for v in child.visuals]
         for j in joints:
@@ -273,7 +274,9 @@ def _merge_fixed(links: dict[str, Link], joints: list[Joint], warnings: list[str
         joints = [j for j in joints if j is not fixed]
         del links[child.name]
         by_child.pop(child.name, None)
-        warnings.append(f"Link '{child.name}' is fixed to '{parent.name}' (joint '{fixed.name}'): merged into it.")
+        warnings.append(f"Link '{child.name}' has no mass and is fixed to '{parent.name}' (joint '{fixed.name}'): "
+                        "merged into it (a frame: the dynamics are the same)." if massless else
+                        f"Link '{child.name}' is fixed to '{parent.name}' (joint '{fixed.name}'): merged into it.")
 
 
 def _moved(visual: dict[str, Any], T: np.ndarray) -> dict[str, Any]:
@@ -291,6 +294,8 @@ def _inertial_warnings(links: dict[str, Link], joints: list[Joint], root: str) -
         role = ("; it is the root link, which does not move: nothing changes" if j is None
                 else f"; it is fixed to '{j.parent}' and merged into it" if j.type == "fixed" else "")
         ine = lk.inertial
+        if j is not None and j.type == "fixed" and (ine is None or ine.mass == 0):
+            continue  # (a massless frame: its merge says so)
         warning = inertia_warning(name, None if ine is None else ine.mass, None if ine is None else ine.in_link_axes(), role)
         if warning is not None:
             out.append(warning)

@@ -107,7 +107,7 @@ def inertia_warning(link: str, mass: float | None, inertia: np.ndarray | None, r
     if mass < 0:
         return f"Link '{link}' has a negative mass ({mass:g}), which no body has{role}."
     if mass == 0:
-        return f"Link '{link}' has a mass of 0: it has no mass{role}."
+        return f"Link '{link}' has a mass of 0{role}."
     if inertia is None or not np.any(inertia):
         return f"Link '{link}' has a zero inertia tensor: it is treated as a point mass{role}."
     moments = np.sort(np.linalg.eigvalsh(inertia))
