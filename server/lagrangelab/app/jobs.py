@@ -99,7 +99,7 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
     # "step_text", once printed)
     texts = (lambda text: worker("step_text", text)) if "step_json" in stream else None
     ahead = PrintAhead(display.printers_for(detail), on_printed=texts)
-    limit = AnswerLimit(loaded, max_answer_bytes) if detail == "full" and max_answer_bytes else None
+    limit = AnswerLimit.of(loaded, detail, max_answer_bytes)
 
     def on_step(step: Any) -> None:
         if "step" in stream:
@@ -134,10 +134,10 @@ def display_job(worker: WorkerContext, key: str, derivation: bytes | None, detai
     from lagrangelab.core.output.answer_size import AnswerLimit
 
     display = worker.held(key, derivation)
-    if detail == "full" and path is None and max_answer_bytes:
-        refused = AnswerLimit(display.derivation.model, max_answer_bytes).check(display.derivation)
-        if refused is not None:
-            return refused, {}
+    limit = AnswerLimit.of(display.derivation.model, detail, max_answer_bytes) if path is None else None
+    refused = limit.check(display.derivation) if limit is not None else None
+    if refused is not None:
+        return refused, {}
     before = Counter(display.work)
     result = display.text(detail) if path is None else display.part(path)
     return result, dict(display.work - before)

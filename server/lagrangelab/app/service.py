@@ -291,7 +291,7 @@ class ModelService:
         if pool is None:
             display = Display(Printers.for_model(model))
             # (a streamed full answer is printed now, its steps first: estimated as they come)
-            limit = self._answer_limit(model, detail) if on_step_json is not None else None
+            limit = AnswerLimit.of(model, detail, self.max_answer_bytes) if on_step_json is not None else None
 
             def both(step: Step) -> None:
                 if on_step is not None:
@@ -329,10 +329,6 @@ class ModelService:
             if most is not None:
                 self._answer_checks.put(self._check_slot(key), False)
         self._blobs.put(key, blob)
-
-    def _answer_limit(self, model: Model, detail: str) -> AnswerLimit | None:
-        """The limit on ``model``'s full answer (None for an outline, or without a limit)."""
-        return AnswerLimit(model, self.max_answer_bytes) if detail == "full" and self.max_answer_bytes else None
 
     def _check_slot(self, key: str) -> str:
         """Where the check of ``key``'s full answer against the current limit is kept."""
@@ -380,9 +376,10 @@ class ModelService:
                 display = Display.of(d)
                 self._displays.put(key, display)
             done = display.derivation
-            limit = self._answer_limit(done.model, detail) if done is not None and path is None else None
+            unchecked = done is not None and path is None and self._answer_checks.get(self._check_slot(key)) is None
+            limit = AnswerLimit.of(done.model, detail, self.max_answer_bytes) if unchecked else None
             with collector_paused():  # (printing allocates as much as deriving, as in a worker)
-                if limit is not None and done is not None and self._answer_checks.get(self._check_slot(key)) is None:
+                if limit is not None:
                     refused = limit.check(done)  # (estimated before anything is printed)
                     if refused is not None:
                         return refused

@@ -178,7 +178,8 @@ class _Worker:
     #: :data:`~lagrangelab.app.jobs.KEPT_DERIVATIONS`; one it has forgotten since answers KeyError)
     holds: dict[str, None] = field(default_factory=dict)
 
-    def held(self, key: str) -> None:
+    def hold(self, key: str) -> None:
+        """``key`` as the most recent of :attr:`holds` (the oldest past the worker's own count dropped)."""
         self.holds.pop(key, None)
         self.holds[key] = None
         while len(self.holds) > KEPT_DERIVATIONS:
@@ -294,8 +295,8 @@ class WorkerPool:
             result, error, healthy = self._wait(worker, deadline, limit, on_message)
             if key is not None:
                 if error is None:
-                    worker.held(key)
-                else:
+                    worker.hold(key)
+                elif getattr(error, "exception_name", "") == "KeyError":  # (it has forgotten it since)
                     worker.holds.pop(key, None)
         finally:
             self._release(worker, healthy)

@@ -121,8 +121,6 @@ class MechanismMotion:
             if lam is not None:
                 self.multipliers = np.asarray(lam[0], np.float64)
             return np.asarray(qdd[0], float)
-        if self.tree is not None:
-            return self.tree.forward(q, qd, u)
         return self.numeric.forward(q, qd, u, t)
 
     def step(self, h: float = PHYSICS_DT_S) -> None:

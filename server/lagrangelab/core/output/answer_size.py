@@ -295,6 +295,12 @@ class AnswerLimit:
     10-15 % of a small derivation's CPU, on the request's path): once the steps up to it, times
     :data:`GATE_FACTOR`, are under the limit, :meth:`step` and :meth:`check` estimate nothing."""
 
+    @classmethod
+    def of(cls, model: Any, detail: str, limit_bytes: int | None) -> AnswerLimit | None:
+        """The limit on ``model``'s answer with ``detail``: None for an outline (never refused)
+        or without a limit."""
+        return cls(model, limit_bytes) if detail == "full" and limit_bytes else None
+
     def __init__(self, model: Any, limit_bytes: int) -> None:
         self.size = AnswerSize(model)
         self.limit_bytes = limit_bytes
