@@ -36,7 +36,7 @@ def test_a_lesson_page_lists_its_open_derivations_in_its_head(client):
         head = page[:page.index("</head>")]
         # in the head, before KaTeX and the page's modules, so its requests go out first
         assert found.group(0) in head and script in head, item["slug"]
-        assert head.index(script) < head.index("katex.min.js") < head.index("js/lesson.js"), item["slug"]
+        assert head.index(script) < head.index("katex.min.js") < head.index("js/lesson.bundle-"), item["slug"]
     assert listed_some and gated_some  # the course has both kinds; a gated one is never listed
 
 

@@ -14,6 +14,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import anyio
 import httpx
+from fastapi.testclient import TestClient
 from starlette.staticfiles import StaticFiles
 
 from classroom import new_class, signed_in
@@ -65,13 +66,57 @@ def test_a_lesson_page_names_hashed_assets_cached_for_a_year(client):
     urls = re.findall(r'(?:src|href)="(/static/[^"]+)"', page)
     version = asset_version()
     hashed = [u for u in urls if f"v={version}" in u or f"/static/v/{version}/" in u]
-    assert any(u.endswith("/js/lesson.js") for u in hashed)
+    assert any(re.search(r"/js/lesson\.bundle-[0-9a-f]{12}\.js$", u) for u in hashed)
     assert any("katex.min.js" in u for u in hashed) and any("site.css" in u for u in hashed)
-    assert any('rel="modulepreload"' in page and u.endswith("/js/blocks.js") for u in hashed)
+    assert "modulepreload" not in page  # one module: the graph is in it
     for url in hashed:
         r = client.get(url)
         assert r.status_code == 200, url
         assert r.headers["cache-control"] == IMMUTABLE, url
+
+
+def test_each_page_loads_its_module_graph_as_one_hashed_bundle(client):
+    """The course, a lesson, the workbench and the instructor's page each load one module, made by
+    the app from their script's whole graph (``api/module_bundle.py``), at a URL carrying its own
+    hash: the bundle's bytes, gzipped once, cached for a year; another hash is a 404."""
+    from lagrangelab.api.module_bundle import bundle
+    from lagrangelab.app.resources import web_dir
+
+    for url, script in (("/", "course.js"), ("/lessons/acrobot", "lesson.js"), ("/workbench", "workbench.js"),
+                        ("/instructor", "instructor.js")):
+        page = client.get(url).text
+        modules = re.findall(r'<script type="module" src="([^"]+)"></script>', page)
+        assert len(modules) == 1 and "modulepreload" not in page, url
+        stem = script.removesuffix(".js")
+        assert re.fullmatch(rf"/static/v/{asset_version()}/js/{stem}\.bundle-[0-9a-f]{{12}}\.js", modules[0]), url
+        for _ in range(2):
+            r = client.get(modules[0], headers=GZIP)
+            assert r.status_code == 200 and r.headers["cache-control"] == IMMUTABLE, url
+            assert r.headers["content-encoding"] == "gzip" and r.headers["content-type"].startswith("text/javascript")
+            assert r.text == bundle(web_dir() / "js", script), url
+        assert client.get(modules[0], headers={"If-None-Match": r.headers["etag"]}).status_code == 304
+        other = modules[0][:-15] + "0123456789ab.js"
+        assert client.get(other).status_code == 404, other
+    version = asset_version()
+    for path in ("js/nosuch.bundle-0123456789ab.js", "js/../lesson.bundle-0123456789ab.js", "js/lesson.bundle-x.js"):
+        assert client.get(f"/static/v/{version}/{path}").status_code == 404, path
+
+
+def test_unbundled_pages_load_each_module_with_preload_links(service):
+    """With ``bundle_modules`` off (for development) a page loads its script's own file and a
+    ``modulepreload`` link for every module it imports, each at its hashed URL, as before."""
+    from lagrangelab.api.routes.pages import module_graph
+
+    app = create_app(Settings(workers=0, bundle_modules=False, log_requests=False), service=service)
+    with TestClient(app) as c:
+        for url, script in (("/lessons/acrobot", "lesson.js"), ("/workbench", "workbench.js")):
+            page = c.get(url).text
+            base = f"/static/v/{asset_version()}/js/"
+            assert f'<script type="module" src="{base}{script}"></script>' in page and ".bundle-" not in page, url
+            preloaded = re.findall(r'<link rel="modulepreload" href="([^"]+)">', page)
+            assert preloaded == [base + m for m in module_graph(script)] and len(preloaded) >= 10, url
+            for href in preloaded[:3]:
+                assert c.get(href).headers["cache-control"] == IMMUTABLE, href
 
 
 def test_hashed_assets_come_from_memory_gzipped_once(client, monkeypatch):

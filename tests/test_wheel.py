@@ -11,6 +11,7 @@ checkout; and an editable install of the copy still serves the copy's own files.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -139,7 +140,10 @@ def _assert_serves(url: str) -> None:
         course = c.get("/")
         assert course.status_code == 200 and f'href="/lessons/{slug}"' in course.text, course.text[:500]
         page = c.get(f"/lessons/{slug}")
-        assert page.status_code == 200 and "<h1" in page.text and "lesson.js" in page.text
+        assert page.status_code == 200 and "<h1" in page.text
+        # the page's one module, made by the installed app from the modules the wheel holds
+        bundled = c.get(re.search(r'<script type="module" src="([^"]+/js/lesson\.bundle-[0-9a-f]{12}\.js)"', page.text)[1])
+        assert bundled.status_code == 200 and "// ---- lesson.js" in bundled.text and "// ---- blocks.js" in bundled.text
         lesson = c.get(f"/api/lessons/{slug}")
         assert lesson.status_code == 200 and lesson.json()["slug"] == slug and lesson.json()["title"]
         script = c.get("/static/js/lesson.js")

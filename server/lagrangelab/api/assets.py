@@ -13,6 +13,11 @@ immutable`` (its content cannot change while the version stays); every other ``/
 including an old version's, is answered with ``no-cache`` and the ETag StaticFiles already sends,
 so a browser revalidates it. The un-hashed URLs keep working.
 
+A page's module script comes, by default, as one bundled module made from its whole module
+graph (``api/module_bundle.py``) at ``/static/v/<version>/js/lesson.bundle-<hash>.js``, where
+``<hash>`` is that bundle's own (:func:`bundle_url`; made once per process and script, the first
+time a page names it, and kept in memory as a file is; a bundle URL of any other hash is a 404).
+
 A file asked for by a current-version URL is read once and kept in memory with its gzip made
 once (:class:`AssetMemory`): its content cannot change while the version stays, and a lesson
 page asks for twenty such files at once, each of which cost 7-10 ms through ``StaticFiles``
@@ -24,7 +29,9 @@ from __future__ import annotations
 import gzip
 import hashlib
 import posixpath
+import re
 import stat
+import threading
 from dataclasses import dataclass
 from email.utils import formatdate
 from functools import cache
@@ -39,9 +46,10 @@ from starlette.staticfiles import StaticFiles
 from starlette.types import Scope
 
 from lagrangelab.api.compression import GZIP_MIN_BYTES
+from lagrangelab.api.module_bundle import BundleError, bundle
 from lagrangelab.app.resources import web_dir
 
-__all__ = ["IMMUTABLE", "AssetMemory", "VersionedStatic", "asset_version", "versioned"]
+__all__ = ["IMMUTABLE", "AssetMemory", "VersionedStatic", "asset_version", "bundle_url", "versioned"]
 
 IMMUTABLE = "public, max-age=31536000, immutable"
 REVALIDATE = "no-cache"
@@ -95,11 +103,53 @@ class _Asset:
 
 def _load(full_path: str) -> _Asset:
     path = Path(full_path)
-    body = path.read_bytes()
-    media_type = guess_type(full_path)[0] or "text/plain"
+    return _asset(path.read_bytes(), guess_type(full_path)[0] or "text/plain", path.stat().st_mtime)
+
+
+def _asset(body: bytes, media_type: str, mtime: float) -> _Asset:
     squeeze = len(body) >= GZIP_MIN_BYTES and media_type.startswith(_COMPRESSIBLE)
     return _Asset(body, gzip.compress(body, compresslevel=9, mtime=0) if squeeze else None, media_type,
-                  f'"{hashlib.sha256(body).hexdigest()[:16]}"', formatdate(path.stat().st_mtime, usegmt=True))
+                  f'"{hashlib.sha256(body).hexdigest()[:16]}"', formatdate(mtime, usegmt=True))
+
+
+_BUNDLE_PATH = re.compile(r"^js/([\w-]+)\.bundle-[0-9a-f]{12}\.js$")
+_bundles: dict[tuple[str, str], tuple[str, _Asset]] = {}
+_bundles_lock = threading.Lock()
+
+
+def _bundle(script: str) -> tuple[str, _Asset]:
+    """The bundle of ``web/js/<script>``'s module graph: its path under the versioned folder (with
+    its own hash) and its asset, made once per process (and ``web/`` version) under a lock."""
+    key = (script, asset_version())
+    made = _bundles.get(key)
+    if made is None:
+        with _bundles_lock:
+            made = _bundles.get(key)
+            if made is None:
+                folder = web_dir() / "js"
+                body = bundle(folder, script).encode()
+                newest = max(p.stat().st_mtime for p in folder.glob("*.js"))
+                path = f"js/{script.removesuffix('.js')}.bundle-{hashlib.sha256(body).hexdigest()[:12]}.js"
+                made = _bundles[key] = (path, _asset(body, "text/javascript", newest))
+    return made
+
+
+def bundle_url(root: str, script: str) -> str:
+    """The hashed URL of the one module that holds ``web/js/<script>`` and every module it imports."""
+    return f"{root}/static/v/{asset_version()}/{_bundle(script)[0]}"
+
+
+def _bundle_at(path: str) -> _Asset | None:
+    """The bundle whose path is ``path`` (``js/lesson.bundle-<hash>.js``), or None: no such
+    script, not bundled, or another hash."""
+    match = _BUNDLE_PATH.match(path)
+    if not match or not (web_dir() / "js" / f"{match.group(1)}.js").is_file():
+        return None
+    try:
+        made_path, asset = _bundle(f"{match.group(1)}.js")
+    except BundleError:
+        return None
+    return asset if made_path == path else None
 
 
 class AssetMemory:
@@ -144,7 +194,7 @@ class VersionedStatic(StaticFiles):
             query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
             version = (query.get("v") or [""])[0]
         if version == asset_version() and scope["method"] in ("GET", "HEAD"):
-            asset = await self.memory.get(self, path)
+            asset = _bundle_at(path) if self.prefixed and ".bundle-" in path else await self.memory.get(self, path)
             if asset is not None:
                 return asset.response(scope, self)
         response = await super().get_response(path, scope)

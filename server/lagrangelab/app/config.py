@@ -59,6 +59,7 @@ class Settings:
     database_url: str = field(default="", repr=False, metadata={"help": "SQLAlchemy URL of the class database, e.g. postgresql+psycopg://user:pw@host/db (default: SQLite in the data dir)"})
     jit_cache_dir: str = field(default="", metadata={"help": "folder of the numba-compiled simulation loops, so a restarted server loads them instead of compiling (default $XDG_CACHE_HOME/lagrangelab/numba or ~/.cache/lagrangelab/numba; 'off' for none)"})
     jit_background: bool = field(default=False, metadata={"help": "compile the numba loop of a long simulation in a background process while the request runs the Python loop (on by default for `serve`)"})
+    bundle_modules: bool = field(default=True, metadata={"help": "serve each page's module scripts as one bundled module (off: every module of web/js on its own, with modulepreload links, for development)"})
     secret_key: str = field(default="", repr=False, metadata={"help": "key that signs the session cookies (default: generated once into the data dir); replicas must share it"})
 
     # ---- construction ---------------------------------------------------------------------

@@ -19,7 +19,7 @@ from typing import Any
 from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, Response
 
-from lagrangelab.api.assets import asset_version, versioned
+from lagrangelab.api.assets import asset_version, bundle_url, versioned
 from lagrangelab.api.compression import cached_response
 from lagrangelab.api.deps import LessonsDep
 from lagrangelab.app.resources import web_dir
@@ -52,7 +52,9 @@ def render_page(name: str, **values: Any) -> str:
     """Fill ``web/<name>``: ``{{x}}`` gets ``values['x']`` escaped, ``{{x_html}}`` it as is.
 
     A page of :data:`PAGES` gets the shared ``head.html`` (with its script and, when needed,
-    ``vendor.html``) and ``header.html`` (``nav`` names the current section).
+    ``vendor.html``) and ``header.html`` (``nav`` names the current section). Its script is one
+    bundled module unless ``bundled`` is false (the setting ``bundle_modules``: see
+    :func:`_script_html`).
     """
     path = web_dir() / name
     text = _template(name, path.stat().st_mtime_ns)
@@ -67,7 +69,7 @@ def render_page(name: str, **values: Any) -> str:
             description=values.get("summary") or DESCRIPTION,
             early_html=values.get("early_html", ""),
             vendor_html=render_page("vendor.html", root=root) if vendor else "",
-            script_html=_script_html(root, script) if script else "",
+            script_html=_script_html(root, script, bundled=values.get("bundled", True)) if script else "",
         ))
         values.setdefault("header_html", render_page("header.html", root=root,
                                                      **{f"nav_{values.get('nav', '')}": "page"}))
@@ -102,9 +104,13 @@ def module_graph(script: str) -> list[str]:
     return seen
 
 
-def _script_html(root: str, script: str) -> str:
-    """The page's module script by its hashed URL, and a ``modulepreload`` link for each module it
-    imports, so that the browser fetches the whole graph at once instead of level by level."""
+def _script_html(root: str, script: str, *, bundled: bool = True) -> str:
+    """The page's module script: ``bundled``, the one module made of its whole module graph
+    (``api/module_bundle.py``) by its hashed URL; else the script by its hashed URL and a
+    ``modulepreload`` link for each module it imports, so that the browser fetches the whole
+    graph at once instead of level by level (for development: each module is its own file)."""
+    if bundled:
+        return f'<script type="module" src="{html.escape(bundle_url(root, script))}"></script>'
     tags = [f'<link rel="modulepreload" href="{html.escape(versioned(root, "js/" + m, folder=True))}">'
             for m in module_graph(script)]
     tags.append(f'<script type="module" src="{html.escape(versioned(root, "js/" + script, folder=True))}"></script>')
@@ -118,6 +124,11 @@ def _json_for_script(data: Any) -> str:
 
 def _root(request: Request) -> str:
     return (request.scope.get("root_path") or "").rstrip("/")
+
+
+def _bundled(request: Request) -> bool:
+    """Whether the app's pages load their module graph as one bundle (``bundle_modules``)."""
+    return request.app.state.settings.bundle_modules
 
 
 def _course_html(library: LessonLibrary, root: str) -> str:
@@ -193,7 +204,7 @@ async def read_course(request: Request, lessons: LessonsDep) -> Response:
     root = _root(request)
     library = lessons.library()
     return cached_response(request, _rendered(request).get(library, ("course", root, ""), lambda: render_page(
-        "index.html", root=root, nav="course", lessons_html=_course_html(library, root),
+        "index.html", root=root, nav="course", bundled=_bundled(request), lessons_html=_course_html(library, root),
         problems_html=_problems_html(library))), HTML)
 
 
@@ -206,11 +217,11 @@ async def read_lesson_page(slug: str, request: Request, lessons: LessonsDep) -> 
         library.get(slug)
     except ModelError:
         return _not_found(root, slug)
-    page = _rendered(request).get(library, ("lesson", root, slug), lambda: _lesson_html(library, root, slug))
+    page = _rendered(request).get(library, ("lesson", root, slug), lambda: _lesson_html(library, root, slug, bundled=_bundled(request)))
     return cached_response(request, page, HTML)
 
 
-def _lesson_html(library: LessonLibrary, root: str, slug: str) -> str:
+def _lesson_html(library: LessonLibrary, root: str, slug: str, *, bundled: bool = True) -> str:
     lesson = library.get(slug)
     ordered = library.ordered()
     i = ordered.index(lesson)
@@ -234,7 +245,7 @@ def _lesson_html(library: LessonLibrary, root: str, slug: str) -> str:
                           "<ul>" + "".join(f"<li>{p}</li>" for p in lesson.prerequisites_html) + "</ul></section>")
     body = lesson.html.replace('src="/static/', f'src="{root}/static/').replace('href="/static/', f'href="{root}/static/')
     return render_page(
-        "lesson.html", root=root, nav="course", title=lesson.title, summary=lesson.summary, kicker=kicker,
+        "lesson.html", root=root, nav="course", bundled=bundled, title=lesson.title, summary=lesson.summary, kicker=kicker,
         goals_title="After this lesson you can" if lesson.kind == "lesson" else "On this page you can",
         reference_html=reference_html, prerequisites_html=prerequisites_html,
         goals_html=goals, body_html=body, prev_html=prev_html,
@@ -261,12 +272,14 @@ def _early_html(root: str, blocks: list[dict]) -> str:
 @router.get("/workbench", response_class=HTMLResponse)
 def read_workbench(request: Request) -> HTMLResponse:
     """The workbench: define a model, derive it step by step, simulate it, export it."""
-    return HTMLResponse(render_page("workbench.html", root=_root(request), nav="workbench", title="Workbench"))
+    return HTMLResponse(render_page("workbench.html", root=_root(request), nav="workbench", title="Workbench",
+                                    bundled=_bundled(request)))
 
 
 @router.get("/instructor", response_class=HTMLResponse)
 def read_instructor_page(request: Request) -> HTMLResponse:
     """The instructor's page: sign in, classes, the live grid, grades and wrong answers
     (everything it shows comes from ``/api/instructor/…``; the page itself is the same for all)."""
-    return HTMLResponse(render_page("instructor.html", root=_root(request), nav="instructor", title="Instructor"),
+    return HTMLResponse(render_page("instructor.html", root=_root(request), nav="instructor", title="Instructor",
+                                    bundled=_bundled(request)),
                         headers={"cache-control": "no-store"})
