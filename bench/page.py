@@ -11,7 +11,8 @@ times each in a fresh headless Chromium context (an empty cache, the system's ch
   plots' simulations, as they come near the screen: ``web/js/typeset.js``);
 * static: ``/bench/static/{slug}``, the same rendered page with the live blocks left empty (and
   no early derive requests: ``early_derivations.js`` and its list removed) and
-  ``lesson.js`` (and the ``modulepreload`` links of its modules) replaced by a module that only typesets the text with the app's KaTeX
+  the page's module (the bundle of ``lesson.js``'s graph the app serves, or with ``--unbundled``
+  ``lesson.js`` and the ``modulepreload`` links of its modules) replaced by a module that only typesets the text with the app's KaTeX
   (``web/js/math.js``): the same text, CSS, KaTeX and fonts, served by the same app; ready
   when that module has run and (the same test as live) no formula on the first screen is TeX.
 
@@ -24,7 +25,13 @@ as the twin has it, its formulas as TeX, plus the derive answers of its open der
 
     PYTHONPATH=server .venv/bin/python bench/page.py --runs 7
     PYTHONPATH=server .venv/bin/python bench/page.py --lessons euler-lagrange acrobot
-    PYTHONPATH=server .venv/bin/python bench/page.py --bundle   # lesson.js's graph as one module
+    PYTHONPATH=server .venv/bin/python bench/page.py --unbundled   # the 15 modules, bundle_modules off
+
+The live page is what the app serves: by default ``lesson.js``'s module graph as one bundled
+module (``api/module_bundle.py``); ``--unbundled`` serves it with the setting ``bundle_modules``
+off (``lesson.js``, its 14 modules and their ``modulepreload`` links). Each row also gives the
+live page's requests and kB transferred until it was ready (Resource Timing: the page itself,
+its assets and its derive answers, gzipped as sent), medians over the runs.
 """
 
 from __future__ import annotations
@@ -77,32 +84,20 @@ LIVE_READY, STATIC_READY = (c.replace("FIRST_SCREEN", FIRST_SCREEN_TYPESET) for 
 
 def serve(port: int, bundled: bool) -> None:
     """The app with the static twin of each lesson page (``--serve``; runs until killed); with
-    ``bundled``, the lesson pages load ``lesson.js``'s whole module graph as one module (made
-    once here by ``bench/module_bundle.py``) instead of 15 modules and their preload links."""
+    ``bundled`` (the app's default), the lesson pages load ``lesson.js``'s whole module graph as
+    one bundled module, else 15 modules and their preload links (``bundle_modules`` off)."""
     import uvicorn
     from fastapi.responses import HTMLResponse, Response
 
     from lagrangelab.api.app import create_app
-    from lagrangelab.api.assets import versioned
-    from lagrangelab.api.routes import pages as page_routes
+    from lagrangelab.api.assets import bundle_url, versioned
     from lagrangelab.api.routes.pages import _lesson_html
-    from lagrangelab.app.resources import web_dir
+    from lagrangelab.app.config import Settings
 
-    app = create_app()
+    app = create_app(Settings.from_env(bundle_modules=bundled))
 
-    live = versioned("", "js/lesson.js", folder=True)
-    script = STATIC_JS.replace("./math.js", live.replace("lesson.js", "math.js"))
-    if bundled:
-        from module_bundle import bundle
-
-        code, graph_html = bundle(web_dir() / "js", "lesson.js"), page_routes._script_html
-        live = "/bench/lesson.bundle.js"
-        page_routes._script_html = lambda root, name: (  # type: ignore[assignment]
-            f'<script type="module" src="{live}"></script>' if name == "lesson.js" else graph_html(root, name))
-
-        @app.get(live)
-        def lesson_bundle() -> Response:
-            return Response(code, media_type="text/javascript")
+    live = bundle_url("", "lesson.js") if bundled else versioned("", "js/lesson.js", folder=True)
+    script = STATIC_JS.replace("./math.js", versioned("", "js/math.js", folder=True))
 
     @app.get("/bench/static.js")
     def static_twin_js() -> Response:
@@ -110,7 +105,7 @@ def serve(port: int, bundled: bool) -> None:
 
     @app.get("/bench/static/{slug:path}", response_class=HTMLResponse)
     def static_twin(slug: str) -> HTMLResponse:
-        page = _lesson_html(app.state.lessons.library(), "", slug)
+        page = _lesson_html(app.state.lessons.library(), "", slug, bundled=bundled)
         page = re.sub(r'<link rel="modulepreload"[^>]*>\n?', "", page)  # the live page's modules
         page = re.sub(r'<script type="application/json" id="lesson-derivations">.*?</script>\n?', "", page)
         page = re.sub(r'<script async fetchpriority="high" src="[^"]*early_derivations\.js"></script>\n?', "", page)
@@ -138,7 +133,7 @@ def post(url: str, body: Any) -> bytes:
 
 def start(port: int, bundled: bool) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(ROOT / "server")}
-    proc = subprocess.Popen([sys.executable, __file__, "--serve", str(port)] + ["--bundle"] * bundled, env=env)
+    proc = subprocess.Popen([sys.executable, __file__, "--serve", str(port)] + ["--unbundled"] * (not bundled), env=env)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         try:
@@ -167,13 +162,23 @@ def warm(base: str) -> dict[str, int]:
     return weight
 
 
-def ready_ms(browser: Any, url: str, condition: str) -> float:
+#: the ready time, and the requests and bytes transferred until then (the page, its resources)
+TAKEN = """() => {
+  const nav = performance.getEntriesByType("navigation")[0];
+  const got = performance.getEntriesByType("resource").filter((e) => e.startTime <= window.__readyAt);
+  return [window.__readyAt, got.length + 1, got.reduce((sum, e) => sum + e.transferSize, nav.transferSize)];
+}"""
+
+
+def ready_ms(browser: Any, url: str, condition: str) -> tuple[float, int, int]:
+    """Milliseconds from navigation until ready, and the requests and bytes until then."""
     context = browser.new_context(viewport={"width": 1280, "height": 900})
     try:
         page = context.new_page()
         page.goto(url, wait_until="commit", timeout=120_000)
         page.wait_for_function(condition, polling="raf", timeout=120_000)
-        return float(page.evaluate("() => window.__readyAt"))
+        ms, requests, size = page.evaluate(TAKEN)
+        return float(ms), int(requests), int(size)
     finally:
         context.close()
 
@@ -182,35 +187,38 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=5, help="fresh browser contexts per page (median)")
     parser.add_argument("--lessons", nargs="*", help="slugs (default: the four heaviest)")
-    parser.add_argument("--bundle", action="store_true",
-                        help="the live page loads lesson.js's module graph as one module (a probe)")
+    parser.add_argument("--unbundled", action="store_true",
+                        help="the live page loads lesson.js and its 14 modules (the setting bundle_modules off)")
     parser.add_argument("--serve", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.serve:
-        serve(args.serve, args.bundle)
+        serve(args.serve, not args.unbundled)
         return 0
     from playwright.sync_api import sync_playwright
 
     port = free_port()
     base = f"http://127.0.0.1:{port}"
-    proc = start(port, args.bundle)
+    proc = start(port, not args.unbundled)
     try:
         weight = warm(base)
         slugs = args.lessons or sorted(weight, key=weight.get, reverse=True)[:4]
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=shutil.which("chromium"), args=ARGS)
             ready_ms(browser, f"{base}/lessons/{slugs[0]}", LIVE_READY)  # the browser's own first start
-            print("| lesson | kB to fetch and typeset | live ms | static ms | live / static |")
-            print("| --- | --- | --- | --- | --- |")
+            print("| lesson | kB to fetch and typeset | live ms | static ms | live / static "
+                  "| live requests | live kB sent | static requests | static kB sent |")
+            print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
             ratios = []
             for slug in slugs:
                 live, static = [], []
                 for _ in range(args.runs):  # interleaved: a load change hits both alike
                     live.append(ready_ms(browser, f"{base}/lessons/{slug}", LIVE_READY))
                     static.append(ready_ms(browser, f"{base}/bench/static/{slug}", STATIC_READY))
-                lm, sm = statistics.median(live), statistics.median(static)
+                (lm, ln, lb), (sm, sn, sb) = ([statistics.median(r[i] for r in runs) for i in range(3)]
+                                              for runs in (live, static))
                 ratios.append(lm / sm)
-                print(f"| {slug} | {weight.get(slug, 0) / 1000:.0f} | {lm:.0f} | {sm:.0f} | {lm / sm:.2f} |", flush=True)
+                print(f"| {slug} | {weight.get(slug, 0) / 1000:.0f} | {lm:.0f} | {sm:.0f} | {lm / sm:.2f} "
+                      f"| {ln:.0f} | {lb / 1000:.0f} | {sn:.0f} | {sb / 1000:.0f} |", flush=True)
             browser.close()
         print(f"median ratio {statistics.median(ratios):.2f}, worst {max(ratios):.2f} (target ≤ 1.0)")
     finally:
