@@ -7,6 +7,7 @@ file and line. The node checks are skipped where node is not installed."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -14,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from lagrangelab.api.module_bundle import BundleError, _names, _read, bundle
+from lagrangelab.api.routes.pages import module_graph
 from lagrangelab.app.resources import web_dir
 
 JS = web_dir() / "js"
@@ -50,7 +52,10 @@ def _node(*args: str, cwd: Path | None = None) -> str:
 @pytest.mark.parametrize("entry", MODULES)
 def test_every_module_of_web_js_goes_through_the_bundler(entry: str, tmp_path: Path) -> None:
     code = bundle(JS, entry)
-    assert "import " not in "\n".join(line for line in code.splitlines() if line.lstrip().startswith("import"))
+    assert not re.search(r"^\s*import[\s{*\"']", code, re.M), entry  # every import bound from __bundle
+    # each module of the graph (as the unbundled page preloads it) once, and nothing else
+    held = re.findall(r"^// ---- (\S+)$", code, re.M)
+    assert sorted(held) == sorted({entry, *module_graph(entry)}), entry
     if NODE is not None:  # it parses as a module (a module's own `await` would not, inside its function)
         (tmp_path / "bundle.mjs").write_text(code, encoding="utf-8")
         _node("--check", str(tmp_path / "bundle.mjs"))
@@ -76,7 +81,7 @@ FORMS = {
                   'export class Box { constructor(w) { this.w = w; } }\n'
                   'export const counter = { runs: 0 };\ncounter.runs += 1;\n'),
     "expr.js": 'import { say } from "./log.js";\nsay("expr");\nexport default { kind: "expression" };\n',
-    "side.js": "import { say } from './log.js';\nsay('side');\n",
+    "side.js": "import { say } from './log.js';\nimport {} from './log.js'; // (only runs it)\nsay('side');\n",
     "again.js": ('import { counter } from "./shapes.js";\nimport * as shapes from "./shapes.js";\nimport "./side.js";\n'
                  'export { counter as sameCounter };\nexport const viaNamespace = () => shapes.counter;\n'),
     "forward.js": ('export { area as surface, default as plusOne } from "./shapes.js";\nexport * from "./again.js";\n'

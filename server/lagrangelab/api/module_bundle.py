@@ -145,7 +145,7 @@ def _rewrite(m: _Module, late: set[str], *, entry: bool) -> str:
         if clause.endswith("from"):
             clause = clause[:-4]
         parts = _CLAUSE.match(clause)
-        if not parts or not any(parts.groups()):
+        if not parts or all(g is None for g in parts.groups()):
             raise m.fail(match.start(), f"cannot bundle the import clause {clause!r}")
         pairs = ([("default", parts.group("default"))] if parts.group("default") else []) + (
             _pairs(m, match.start(), parts.group("names")) if parts.group("names") is not None else [])
@@ -165,8 +165,8 @@ def _rewrite(m: _Module, late: set[str], *, entry: bool) -> str:
         text = _EXPORT_DEFAULT.sub(lambda x: re.sub(r"export\s+default\s+", "", x.group(0), count=1) if x.group("decl")
                                    else f"const {DEFAULT_LOCAL} = ", text)
         text = _EXPORT_DECL.sub(lambda x: x.group(0).replace("export", "", 1).lstrip(), text)
-    elif _EXPORT_FROM.search(text):
-        raise m.fail(_EXPORT_FROM.search(text).start(), "the page's entry script re-exports: not bundled")  # type: ignore[union-attr]
+    elif forwards := _EXPORT_FROM.search(text):
+        raise m.fail(forwards.start(), "the page's entry script re-exports: not bundled")
     left = _LEFT.search(_EXPORT_DECL.sub("", _EXPORT_LIST.sub("", _EXPORT_DEFAULT.sub("", text))) if entry else text)
     if left:
         raise m.fail(left.start(), "an import/export statement the bundler does not handle")
