@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: serve test test-fast bench install chromium postgresql clean
+.PHONY: serve test test-fast bench install chromium nodejs postgresql clean
 
 $(STAMP): pyproject.toml
 	test -d $(VENV) || $(PY) -m venv $(VENV)
@@ -24,6 +24,11 @@ serve: $(STAMP)
 chromium:
 	@command -v chromium >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq chromium)
 
+## nodejs: Debian's node, the independent reference of the module bundle's ES semantics
+## (tests/test_module_bundle.py; needs root/apt)
+nodejs:
+	@command -v node >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq nodejs)
+
 ## postgresql: Debian's PostgreSQL server binaries for the class-database tests (needs root/apt);
 ## the tests start a throw-away cluster of their own, never the system's
 postgresql:
@@ -32,7 +37,7 @@ postgresql:
 
 ## test: set up, lint (ruff), type-check (mypy), then the default run (browser and PostgreSQL tests
 ## included), then the slow numeric references (marker `reference`); both run, and it fails if either fails
-test: $(STAMP) chromium postgresql
+test: $(STAMP) chromium nodejs postgresql
 	$(BIN)/ruff check .
 	$(BIN)/python -m mypy server/lagrangelab
 	status=0; \
