@@ -31,6 +31,7 @@ import sympy as sp
 from lagrangelab.core.output.memo_printers import ROUNDED_DIGITS, MemoLatex, MemoStr
 from lagrangelab.core.output.memo_printers import flat as _flat
 from lagrangelab.core.symbolic.records import Equation, Step
+from lagrangelab.core.symbolic.shown import LONG_DENOMINATOR, PlainStats, Shown, ShownMatrix, made
 
 __all__ = ["DEFER_NODES", "Pending", "Printers", "expr_json", "equation_json", "step_json", "symbol_roles", "christoffel_json", "BIG_LATEX_CHARS",
            "SUMMARY_LATEX_CHARS", "ROUNDED_DIGITS"]
@@ -47,7 +48,7 @@ SUMMARY_LATEX_CHARS = 160
 #: full answer; the six-axis arm's deferred entries have 5000 LaTeX characters and more.
 DEFER_NODES = 400
 #: a fraction is shown rounded when its denominator exceeds this
-_LONG_DENOMINATOR = 10**4
+_LONG_DENOMINATOR = LONG_DENOMINATOR
 #: the symbol roles of a summary in their order, with their names in its text
 _ROLES = {"coordinate": "coordinates", "rate": "rates", "acceleration": "accelerations",
           "parameter": "parameters", "input": "inputs", "time": "time", "other": "symbols"}
@@ -284,6 +285,10 @@ class Printers:
             hit = self._summaries[expr] = self._summarise(expr)
         return hit
 
+    def plain_summary(self, stats: PlainStats) -> dict[str, Any]:
+        """The :meth:`summary` of a display form not made (a sum: :meth:`.shown.Shown.plain`)."""
+        return self._summary("sum", f"sum of {stats.terms} terms", stats.terms, stats.functions, stats.symbols)
+
     def _summarise(self, expr: sp.Basic) -> dict[str, Any]:
         scan = self.scan(expr)
         count = len(expr.args) if expr.is_Add or expr.is_Mul else 1
@@ -300,14 +305,19 @@ class Printers:
             kind, text = "function", f"{type(expr).__name__} of a sum" if expr.args[0].is_Add else type(expr).__name__
         else:
             kind, text = "expression", "expression"
-        functions = {f: _sorted_names(syms) for f, syms in sorted(scan.functions.items())}
+        return self._summary(kind, text, count, scan.functions, scan.symbols)
+
+    def _summary(self, kind: str, text: str, count: int, found: dict[str, Any], found_symbols: Any) -> dict[str, Any]:
+        """A summary from its ``kind``, first words and count, the functions with the symbols
+        in their arguments and the symbols found."""
+        functions = {f: _sorted_names(syms) for f, syms in sorted(found.items())}
         trig = [f for f in _TRIG if f in functions]
         groups = [("/".join(trig), _sorted_names({s for f in trig for s in functions[f]}))] if trig else []
         groups += [(f, args) for f, args in functions.items() if f not in _TRIG]
         if groups:
             text += " in " + ", ".join(f"{f} of {_names_text(args)}" if args else f for f, args in groups)
         by_role: dict[str, list[str]] = {}
-        for name in _sorted_names(scan.symbols):
+        for name in _sorted_names(found_symbols):
             by_role.setdefault(self.role(name), []).append(name)
         symbols = {role: by_role[role] for role in _ROLES if role in by_role}
         if symbols:
@@ -370,24 +380,50 @@ def _deferred_json(pr: Printers, expr: sp.Basic, make: Callable[[], Any]) -> dic
             "rounded": _shows_rounded(pr.scan(expr)), "summary": pr.summary(expr), "deferred": Pending(make)}
 
 
-def _matrix_outline(pr: Printers, value: sp.MatrixBase, vector: bool | None) -> dict[str, Any]:
+def _plain_deferred(pr: Printers, value: Any) -> PlainStats | None:
+    """The :class:`.shown.PlainStats` of a display form not made yet (:class:`.shown.Shown`)
+    that an outline defers, read without making it; None: anything else (made when printed)."""
+    if pr.defer_nodes is None or not isinstance(value, Shown):
+        return None
+    stats = value.plain()
+    return stats if stats is not None and stats.nodes > pr.defer_nodes else None
+
+
+def _plain_json(pr: Printers, stats: PlainStats, make: Callable[[], Any]) -> dict[str, Any]:
+    """:func:`_deferred_json` of a display form not made, from its :class:`.shown.PlainStats`:
+    the same fields and values as of the form made."""
+    return {"size": {"terms": stats.terms, "nodes": stats.nodes}, "big": True, "rounded": stats.rounded,
+            "summary": pr.plain_summary(stats), "deferred": Pending(make)}
+
+
+def _matrix_outline(pr: Printers, value: Any, vector: bool | None) -> dict[str, Any]:
     """A matrix with large entries, by its structure: shape, nonzero count, every entry (the
     small ones printed as in a big matrix's ``entries`` and with their ``sympy`` text, the large
-    ones deferred); the whole matrix's LaTeX and sympy text deferred."""
+    ones deferred); the whole matrix's LaTeX and sympy text deferred. (``value``: a sympy matrix
+    or a :class:`.shown.ShownMatrix`, whose deferred entries are not made.)"""
     rows, cols = value.shape
     full = pr.base
 
-    def whole(e: sp.Basic) -> Callable[[], dict[str, Any]]:
-        return lambda: _entry_json(full, e) | {"sympy": full.sympy(e)}
+    def whole(e: Any) -> Callable[[], dict[str, Any]]:
+        return lambda: _entry_json(full, made(e)) | {"sympy": full.sympy(made(e))}
 
-    entries = [_deferred_json(pr, e, whole(e)) if pr.deferred(e) else _entry_json(pr, e) | {"sympy": pr.sympy(e)}
-               for e in _flat(value)]
-    size = {"rows": rows, "cols": cols, "nonzero": sum(1 for e in _flat(value) if e != 0),
-            "terms": sum(len(sp.Add.make_args(e)) for e in _flat(value) if e != 0), "nodes": sum(pr.nodes(e) for e in _flat(value))}
+    entries, nonzero, terms, nodes = [], 0, 0, 0
+    for e in (value.entries if isinstance(value, ShownMatrix) else _flat(value)):
+        stats = _plain_deferred(pr, e)
+        if stats is not None:
+            entries.append(_plain_json(pr, stats, whole(e)))
+            nonzero, terms, nodes = nonzero + 1, terms + stats.terms, nodes + stats.nodes
+            continue
+        e = made(e)
+        entries.append(_deferred_json(pr, e, whole(e)) if pr.deferred(e) else _entry_json(pr, e) | {"sympy": pr.sympy(e)})
+        if e != 0:
+            nonzero, terms = nonzero + 1, terms + len(sp.Add.make_args(e))
+        nodes += pr.nodes(e)
+    size = {"rows": rows, "cols": cols, "nonzero": nonzero, "terms": terms, "nodes": nodes}
     is_vector = (cols == 1 if vector is None else vector) and cols == 1
     return {"shape": [rows, cols], "size": size, "big": True, "rounded": any(en["rounded"] for en in entries),
             "entries": entries if is_vector else [entries[i * cols:(i + 1) * cols] for i in range(rows)],
-            "deferred": Pending(lambda: expr_json(value, full, vector))}
+            "deferred": Pending(lambda: expr_json(made(value), full, vector))}
 
 
 def _matrix_size_json(pr: Printers, value: sp.MatrixBase, latex: str, flat: list[str], vector: bool) -> dict[str, Any]:
@@ -426,6 +462,15 @@ def expr_json(value: Any, names: dict | Printers, vector: bool | None = None) ->
     names, or the :class:`Printers` of the derivation being serialised), with its ``size``,
     ``big``, ``rounded``, ``summary`` (a long scalar) or ``shape`` and ``entries`` (a big matrix)."""
     pr = _printers(names)
+    if isinstance(value, ShownMatrix):
+        if any(_plain_deferred(pr, e) is not None for e in value.entries):
+            return _matrix_outline(pr, value, vector)
+        value = value.value
+    elif isinstance(value, Shown):
+        stats = _plain_deferred(pr, value)
+        if stats is not None:
+            return _plain_json(pr, stats, lambda: expr_json(value.value, pr.base))
+        value = value.value
     if isinstance(value, sp.MatrixBase):
         if pr.defer_nodes is not None and any(pr.deferred(e) for e in _flat(value)):
             return _matrix_outline(pr, value, vector)
@@ -453,7 +498,7 @@ def equation_json(eq: Equation, names: dict | Printers) -> dict[str, Any]:
     LaTeX, the right-hand side's sympy text and what :func:`expr_json` says of its size (in an
     outline, a large right-hand side: the equation deferred, without ``latex`` and ``sympy``)."""
     pr = _printers(names)
-    body = expr_json(eq.rhs, pr)
+    body = expr_json(eq.form, pr)  # (a display form not made yet: made here unless the outline defers it)
     if "deferred" in body:
         out = {"lhs": eq.lhs, "lhs_latex": eq.lhs_latex} | body
         out["deferred"] = Pending(lambda: equation_json(eq, pr.base))

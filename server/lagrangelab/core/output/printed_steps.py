@@ -24,6 +24,7 @@ from lagrangelab.core.output.forms import Printers, step_json
 from lagrangelab.core.output.outline import place
 from lagrangelab.core.output.serialize import compact_json
 from lagrangelab.core.symbolic.records import Step
+from lagrangelab.core.symbolic.shown import Shown, ShownMatrix, made
 
 __all__ = ["PrintedSteps", "adopt", "held_values", "print_steps", "step_text"]
 
@@ -43,15 +44,19 @@ class PrintedSteps:
 
 def held_values(steps: Iterable[Step]) -> list[Any]:
     """The expressions ``steps`` show, in order: each equation's right-hand side (a sympy
-    expression or matrix) and, after a matrix, its entries."""
+    expression or matrix, or a display form not made yet: :class:`.shown.Shown`, not made
+    here) and, after a matrix, its entries."""
     out: list[Any] = []
     for step in steps:
         for eq in step.equations:
-            value = eq.rhs
+            value = eq.form
             if isinstance(value, sp.MatrixBase):
                 out.append(value)
                 out.extend(value.flat())
-            elif isinstance(value, sp.Basic):
+            elif isinstance(value, ShownMatrix):
+                out.append(value)
+                out.extend(value.entries)
+            elif isinstance(value, (sp.Basic, Shown)):
                 out.append(value)
     return out
 
@@ -71,6 +76,7 @@ def print_steps(steps: list[Step], printers: Printers) -> PrintedSteps:
     texts = {s.id: step_text(s, printers) for s in steps}
     values = held_values(steps)
     shown = [not _deferred(printers, v) for v in values]  # (an outline does not print its large parts)
+    values = [made(v) if ok else v for v, ok in zip(values, shown, strict=True)]
     latex: list[str | None] = [printers.latex(v) if ok else None for v, ok in zip(values, shown, strict=True)]
     sympy: list[str | None] = [printers.sympy(v) if ok and not isinstance(v, sp.MatrixBase) else None
                                for v, ok in zip(values, shown, strict=True)]
@@ -79,7 +85,15 @@ def print_steps(steps: list[Step], printers: Printers) -> PrintedSteps:
 
 
 def _deferred(printers: Printers, value: Any) -> bool:
-    """Whether an outline leaves ``value`` (or, of a matrix, one of its entries) unprinted."""
+    """Whether an outline leaves ``value`` (or, of a matrix, one of its entries) unprinted (a
+    display form not made yet is not made to know it, when its ring element tells)."""
+    if isinstance(value, ShownMatrix):
+        return any(_deferred(printers, e) for e in value.entries)
+    if isinstance(value, Shown):
+        if printers.defer_nodes is None:
+            return False
+        stats = value.plain()
+        return stats.nodes > printers.defer_nodes if stats is not None else printers.deferred(value.value)
     if isinstance(value, sp.MatrixBase):
         return any(printers.deferred(e) for e in value.flat())
     return printers.deferred(value)

@@ -6,7 +6,8 @@ time is set by making a copy). :class:`Derivation` is filled field by field by t
 the floating planar body's commentary) lives in :attr:`Derivation.extensions`, keyed by the name
 of the :mod:`.extensions` entry that made it.
 
-This module imports no other module of the derivation, so every step module can import it.
+This module imports no other module of the derivation but :mod:`.shown` (which imports none at
+its top), so every step module can import it.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import sympy as sp
 
 from lagrangelab.core.model.expressions import latex_name
 from lagrangelab.core.model.model import Model
+from lagrangelab.core.symbolic.shown import made
 
 __all__ = ["Derivation", "DerivationChecks", "Equation", "Step", "DEFERRED_FIELDS"]
 
@@ -38,12 +40,20 @@ _UNPICKLING = threading.Lock()
 
 @dataclass(frozen=True)
 class Equation:
-    """One displayed equation ``lhs = rhs``; ``rhs`` is an expression or a matrix."""
+    """One displayed equation ``lhs = rhs``; ``rhs`` is an expression or a matrix. ``form`` is
+    what the equation holds: that expression or matrix, or its display form not made yet
+    (:class:`.shown.Shown`, :class:`.shown.ShownMatrix`), which reading ``rhs`` makes."""
 
     lhs: str
     lhs_latex: str
-    rhs: Any
+    form: Any
     note: str = ""
+
+    @property
+    def rhs(self) -> Any:
+        """The right-hand side as a sympy expression or matrix (a display form made now if it
+        was not yet)."""
+        return made(self.form)
 
     @classmethod
     def named(cls, lhs: str, rhs: Any, note: str = "", lhs_latex: str | None = None) -> Equation:

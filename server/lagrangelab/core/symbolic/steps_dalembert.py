@@ -157,7 +157,7 @@ def dalembert(w: Work) -> list:
     else:
         ok = dalembert_check(m, d, sp.Matrix([A.back(e) for e in ci]))
     d.checks.dalembert_matches = ok
-    balance = sp.Matrix([w.show(e) for e in ci])
+    balance = [w.shown(e) for e in ci]
     eqs = [eq("dalembert", r"\sum_i \left(F_i - \frac{d}{dt}(m_i v_i)\right)^{\top} \delta r_i + \sum_i \left(T_i - \frac{d}{dt}(I_i\omega_i)\right)^{\top}\delta\theta_i", sp.Integer(0))]
     Qg = d.gravity_generalized_force if d.gravity_generalized_force is not None else sp.zeros(n, 1)  # set by generalized_forces
     for k in range(n):

@@ -72,7 +72,7 @@ def _body_kinetic_energy(w: Work) -> list:
                 Mx[j][i] = Mx[i][j]
         Kb = A.sum([A.scale(Mi[i][j], qd[i] * qd[j] * (1 if i == j else 2) / 2) for i in range(n) for j in range(i, n)])
         K_terms.append(Kb)
-        eqs.append(eq(f"K_{b.name}", rf"K_{{\mathrm{{{b.name}}}}}", w.show(Kb)))
+        eqs.append(eq(f"K_{b.name}", rf"K_{{\mathrm{{{b.name}}}}}", w.shown(Kb)))
     Kx = w.x.K = A.sum(K_terms)
     K = w.show(Kx)
     eqs.append(eq("K", "K", K))
@@ -212,7 +212,7 @@ def coriolis(w: Work) -> list:
     Cx = w.x.Cx = [[A.sum(A.scale(cx[i][j][k], qd[i]) for i in range(n)) for j in range(n)] for k in range(n)]
     params = set(m.parameters)
     C = d.coriolis_matrix = sp.Matrix([[A.factored(e, w.collect_by, params) for e in row] for row in Cx])
-    Cqd = sp.Matrix([w.show(A.sum(A.scale(Cx[k][j], qd[j]) for j in range(n))) for k in range(n)])
+    Cqd = w.shown_matrix([[A.sum(A.scale(Cx[k][j], qd[j]) for j in range(n))] for k in range(n)])
     return [new_step(
         "coriolis", "Coriolis and centrifugal matrix",
         r"$C_{kj} = \sum_i c_{ijk}\,\dot q_i$. Terms in $\dot q_i^2$ are centrifugal, terms in "

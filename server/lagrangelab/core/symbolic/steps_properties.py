@@ -31,7 +31,7 @@ def skew_symmetry(w: Work) -> list:
         r"and the energy changes only by the applied power, $\dot E = \dot q^\top\tau$. "
         + (r"Checked for this model: $N + N^\top = 0$." if ok else "For this model the check FAILED.")
         + " " + _definiteness_sentence(w.d.properties["mass_matrix_positive_definite_evidence"]),
-        [eq("N", r"\dot M - 2C", sp.Matrix([[w.show(e) for e in row] for row in Nx]))],
+        [eq("N", r"\dot M - 2C", w.shown_matrix(Nx))],
     )]
 
 

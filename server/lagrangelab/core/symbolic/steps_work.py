@@ -11,13 +11,14 @@ from typing import Any
 import sympy as sp
 
 from lagrangelab.core.model.model import Model
-from lagrangelab.core.symbolic.algebra import AGREES_TOLERANCE, ExprAlgebra
+from lagrangelab.core.symbolic.algebra import AGREES_TOLERANCE, ExprAlgebra, RingAlgebra
 from lagrangelab.core.symbolic.records import Derivation, Equation, Step
+from lagrangelab.core.symbolic.shown import Shown, ShownMatrix
 from lagrangelab.core.symbolic.simplify import (
     display,
     textbook,
 )
-from lagrangelab.core.symbolic.trig_ring import APPROXIMATE_DIGITS, CHECK, CHOP
+from lagrangelab.core.symbolic.trig_ring import APPROXIMATE_DIGITS, CHECK, CHOP, TrigRing
 
 #: an element of the derivation's algebra (a ring element, or an expanded sympy sum)
 El = Any
@@ -94,6 +95,22 @@ class Work:
     def show(self, x: Any) -> sp.Expr:
         """The display form of an element of the algebra."""
         return self.alg.display(x, self.collect_by)
+
+    def shown(self, x: Any) -> Any:
+        """The display form of an element that only the printed answer reads (a step's
+        equation, no record): made when first read (:class:`.shown.Shown`) where the algebra
+        is the polynomial ring, else now."""
+        if isinstance(self.alg, RingAlgebra) and isinstance(self.alg.ring, TrigRing):
+            return Shown(self.alg, x, self.collect_by)
+        return self.show(x)
+
+    def shown_matrix(self, rows: list[list[Any]]) -> Any:
+        """A matrix of :meth:`shown` entries: made when first read (:class:`.shown.ShownMatrix`)
+        where they are, else a sympy matrix now."""
+        entries = [[self.shown(x) for x in row] for row in rows]
+        if any(isinstance(e, Shown) for row in entries for e in row):
+            return ShownMatrix(entries)
+        return sp.Matrix(entries)
 
     def sum(self, terms: Any) -> Any:
         return self.alg.sum(terms)

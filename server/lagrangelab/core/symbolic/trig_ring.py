@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from functools import cmp_to_key, lru_cache
 from typing import Any
 
@@ -450,6 +451,50 @@ class TrigRing:
         """None: the factored form is always made on the expression tree."""
         return None
 
+    def __reduce__(self) -> tuple[Any, tuple]:
+        """Pickled as its generators (and :attr:`magnitude`), without its caches: the
+        elements of a display form not made yet (:class:`.shown.Shown`) travel with it."""
+        return (_unpickled_ring, (self.angles, self.others, self.floating, self.magnitude))
+
+    def generator_scans(self) -> list[GeneratorScan]:
+        """What each generator's sympy meaning is made of (in the generators' order), made once."""
+        got = self.__dict__.get("_scans")
+        if got is None:
+            got = self.__dict__["_scans"] = [GeneratorScan.of(g) for g in self._meanings]
+        return got
+
     def _gens_in_order(self) -> list[sp.Expr]:
         """The sympy meaning of each generator: sin a_i, cos a_i, then the other symbols."""
         return [*(sp.sin(a) for a in self.angles), *(sp.cos(a) for a in self.angles), *self.others]
+
+
+@dataclass(frozen=True)
+class GeneratorScan:
+    """A generator's meaning (sin a, cos a, a symbol) as a tree: its ``nodes`` (atoms 1), its
+    ``symbols``, its ``functions`` (name → the symbols in their arguments) and whether it holds
+    a float or a long fraction (``rounded``)."""
+
+    nodes: int
+    symbols: frozenset
+    functions: dict[str, frozenset]
+    rounded: bool
+
+    @classmethod
+    def of(cls, e: sp.Expr) -> GeneratorScan:
+        nodes, symbols, rounded = 0, set(), False
+        functions: dict[str, set] = {}
+        for node in sp.preorder_traversal(e):
+            nodes += 1
+            if node.is_Symbol:
+                symbols.add(node)
+            elif node.is_Float or (node.is_Rational and node.q > 10**4):
+                rounded = True
+            elif isinstance(node, sp.Function):
+                functions.setdefault(type(node).__name__, set()).update(node.free_symbols)
+        return cls(nodes, frozenset(symbols), {k: frozenset(v) for k, v in functions.items()}, rounded)
+
+
+def _unpickled_ring(angles: list[sp.Symbol], others: list[sp.Symbol], floating: bool, magnitude: float) -> TrigRing:
+    ring = TrigRing(angles, others, floating)
+    ring.magnitude = magnitude
+    return ring

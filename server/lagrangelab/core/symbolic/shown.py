@@ -1,0 +1,220 @@
+"""Display forms made when first read: a step's equation holds the ring element it shows, and
+its readable sympy form is made the first time something reads it (a printer, a check, a test),
+once.
+
+A 9-coordinate arm's derivation spent about a third of its CPU making the display forms of
+C q̇, N = Ṁ − 2C, D'Alembert's balance, … — entries of thousands of terms that an outline then
+sends by their size and summary only, unprinted. :class:`Shown` holds the element of a
+:class:`~.algebra.RingAlgebra` over a :class:`~.trig_ring.TrigRing` and the symbols it is
+collected by; :meth:`Shown.plain` says what an outline needs of it (its terms, its nodes, its
+symbols and functions, whether it shows rounded numbers) read from the element's monomials,
+without making it, when its display form is the ring's own sum Σ c · Π g^e (nothing collected:
+a model with numeric parameters, whose display form is exactly :meth:`.TrigRing.back`).
+
+A :class:`Shown` pickles as its made form, or (not made yet) as the element's terms and the
+ring's generators (:meth:`.TrigRing.__reduce__`: no caches), so a kept derivation is pickled
+without making its forms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+__all__ = ["PlainStats", "Shown", "ShownMatrix", "made"]
+
+#: a fraction shows rounded past this denominator (:data:`.forms._LONG_DENOMINATOR`, which
+#: imports this value)
+LONG_DENOMINATOR = 10**4
+
+
+@dataclass(frozen=True)
+class PlainStats:
+    """What an outline says of an expression it does not print, read from a ring element:
+    ``terms`` (of its sum), ``nodes`` (of its tree, each occurrence counted, atoms 1),
+    ``symbols``, ``functions`` (name → the symbols in their arguments), ``rounded`` (it holds
+    a float or a fraction of a denominator over :data:`LONG_DENOMINATOR`)."""
+
+    terms: int
+    nodes: int
+    symbols: frozenset
+    functions: dict[str, frozenset]
+    rounded: bool
+
+
+class Shown:
+    """The display form of one ring element, made on first read of :attr:`value`."""
+
+    __slots__ = ("_alg", "_collect_by", "_stats", "_value", "_x")
+
+    def __init__(self, alg: Any, x: Any, collect_by: Any) -> None:
+        self._alg, self._x, self._collect_by = alg, x, tuple(collect_by)
+        self._value: sp.Expr | None = None
+        self._stats: PlainStats | None = None
+
+    @property
+    def value(self) -> sp.Expr:
+        """The display form (:meth:`.algebra.RingAlgebra.display`), made once."""
+        if self._value is None:
+            self._value = self._alg.display(self._x, self._collect_by)
+            self._alg = self._x = None  # (the element is no longer needed)
+        return self._value
+
+    @property
+    def made(self) -> bool:
+        return self._value is not None
+
+    def plain(self) -> PlainStats | None:
+        """What an outline needs of the display form, read from the element when that form is
+        the ring's plain sum of two or more terms (nothing to collect by); else None."""
+        if self._stats is None and self._value is None and not self._collect_by and len(self._x) > 1:
+            self._stats = _plain_stats(self._alg.ring, self._x)
+        return self._stats
+
+    def __reduce__(self) -> tuple[Any, tuple]:
+        if self._value is not None:
+            return (_made, (self._value,))
+        before = self._alg.shown_before(self._x, self._collect_by)  # (made for an equal element: that tree, shared)
+        if before is not None:
+            return (_made, (before,))
+        ring = self._alg.ring
+        return (_unpickled, (ring, _packed(ring, self._x), self._collect_by))
+
+    def __eq__(self, other: object) -> bool:
+        return made(other) == self.value
+
+    def __hash__(self) -> int:
+        return hash(self.value)
+
+    def __repr__(self) -> str:
+        return f"Shown({self.value!r})" if self.made else f"Shown(<{len(self._x)} terms, not made>)"
+
+
+class ShownMatrix:
+    """A matrix of :class:`Shown` entries (or sympy expressions), made into a sympy matrix on
+    first read of :attr:`value`."""
+
+    __slots__ = ("_value", "cols", "entries", "rows")
+
+    def __init__(self, rows: list[list[Any]]) -> None:
+        self.rows, self.cols = len(rows), len(rows[0]) if rows else 0
+        self.entries: list[Any] = [e for row in rows for e in row]
+        self._value: sp.Matrix | None = None
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.rows, self.cols
+
+    @property
+    def value(self) -> sp.Matrix:
+        if self._value is None:
+            self._value = sp.Matrix(self.rows, self.cols, [made(e) for e in self.entries])
+        return self._value
+
+    def __reduce__(self) -> tuple[Any, tuple]:
+        if self._value is not None:
+            return (_made, (self._value,))
+        return (_matrix, (self.rows, self.cols, self.entries))
+
+    def __eq__(self, other: object) -> bool:
+        return made(other) == self.value
+
+    def __hash__(self) -> int:
+        return hash(self.value)
+
+
+def made(value: Any) -> Any:
+    """``value`` as a sympy object: a :class:`Shown` or :class:`ShownMatrix` made, anything
+    else as it is."""
+    return value.value if isinstance(value, (Shown, ShownMatrix)) else value
+
+
+def _made(value: Any) -> Any:
+    return value
+
+
+def _matrix(rows: int, cols: int, entries: list[Any]) -> ShownMatrix:
+    out = ShownMatrix([])
+    out.rows, out.cols, out.entries = rows, cols, entries
+    return out
+
+
+def _packed(ring: Any, x: Any) -> tuple[tuple[int, int], str, bytes, Any]:
+    """The terms of the ring element ``x`` for a pickle: its exponents as one array's bytes, its
+    coefficients as the bytes of an array of doubles (floating point) or, exact, each
+    fraction's own binary form (gmpy2's; pickling the objects costs six times more)."""
+    monomials = np.array(list(x.keys()), dtype=np.int16)
+    if monomials.size and int(monomials.max()) < 128:
+        monomials = monomials.astype(np.int8)
+    values = list(x.values())
+    if ring.floating:
+        return monomials.shape, monomials.dtype.str, monomials.tobytes(), np.array(values, dtype=np.float64).tobytes()
+    gmpy2 = _gmpy2()
+    if gmpy2 is not None and values and all(type(c) is type(values[0]) for c in values) and type(values[0]) is type(gmpy2.mpq()):
+        return monomials.shape, monomials.dtype.str, monomials.tobytes(), ("gmpy2", [gmpy2.to_binary(c) for c in values])
+    return monomials.shape, monomials.dtype.str, monomials.tobytes(), values
+
+
+def _unpacked(ring: Any, shape: tuple[int, int], dtype: str, monomials: bytes, coefficients: Any) -> Any:
+    """The ring element of :func:`_packed`'s terms."""
+    keys = [tuple(m) for m in np.frombuffer(monomials, dtype=np.dtype(dtype)).reshape(shape).tolist()]
+    if isinstance(coefficients, bytes):
+        values: Any = np.frombuffer(coefficients, dtype=np.float64).tolist()
+    elif isinstance(coefficients, tuple):
+        from_binary = _gmpy2().from_binary
+        values = [from_binary(c) for c in coefficients[1]]
+    else:
+        values = coefficients
+    return ring.R.from_dict(dict(zip(keys, values, strict=True)))
+
+
+def _gmpy2() -> Any:
+    try:
+        import gmpy2
+    except ImportError:  # (sympy's own fractions then)
+        return None
+    return gmpy2
+
+
+def _unpickled(ring: Any, packed: tuple, collect_by: tuple) -> Shown:
+    """A :class:`Shown` not made yet, in the process that unpickled it (one algebra per ring)."""
+    # (imported here: records imports this module, and nothing of the derivation at its top)
+    from lagrangelab.core.symbolic.algebra import RingAlgebra
+
+    alg = ring.__dict__.get("_algebra")
+    if alg is None:
+        alg = ring.__dict__["_algebra"] = RingAlgebra(ring)
+    return Shown(alg, _unpacked(ring, *packed), collect_by)
+
+
+def _plain_stats(ring: Any, x: Any) -> PlainStats:
+    """The :class:`PlainStats` of ``ring.back(x)``, Σ c · Π g^e (terms ``Mul(c, g₁^e₁, …)``, a
+    coefficient 1 left out, a lone factor bare, a power ``Pow(g, e)``), from x's monomials: the
+    nodes of each generator's meaning counted once (:meth:`.TrigRing.generator_scans`)."""
+    gens = ring.generator_scans()
+    monomials = np.array(list(x.keys()), dtype=np.int64)
+    present = monomials > 0
+    factor_nodes = present @ np.array([g.nodes for g in gens], dtype=np.int64) + 2 * (monomials > 1).sum(axis=1)
+    factors = present.sum(axis=1)
+    if ring.floating:
+        coeff = np.ones(len(monomials), dtype=np.int64)  # (a float coefficient, 1.0 too, is printed)
+        rounded = True
+    else:
+        values = list(x.values())
+        coeff = np.array([c != 1 for c in values], dtype=np.int64)
+        rounded = any(c.denominator > LONG_DENOMINATOR for c in values)
+    term_nodes = np.where(factors == 0, 1, np.where((coeff == 0) & (factors == 1), factor_nodes, 1 + coeff + factor_nodes))
+    on: list[bool] = np.asarray(present.any(axis=0)).tolist()  # type: ignore[assignment]
+    used = [g for g, g_on in zip(gens, on) if g_on]
+    symbols: set = set()
+    functions: dict[str, set] = {}
+    for g in used:
+        symbols |= g.symbols
+        for name, args in g.functions.items():
+            functions.setdefault(name, set()).update(args)
+        rounded = rounded or g.rounded
+    return PlainStats(len(monomials), 1 + int(term_nodes.sum()), frozenset(symbols),
+                      {k: frozenset(v) for k, v in functions.items()}, rounded)
