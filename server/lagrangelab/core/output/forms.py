@@ -202,14 +202,20 @@ class Printers:
         return _tree_nodes(expr, self._nodes)
 
     def deferred(self, value: Any) -> bool:
-        """Whether ``value`` is left out of an outline (never in full mode)."""
-        return self.defer_nodes is not None and isinstance(value, sp.Basic) and self.nodes(value) > self.defer_nodes
+        """Whether ``value`` is left out of an outline (never in full mode); a display form not
+        made (:class:`.shown.Shown`) is not made to know it when its element tells."""
+        if self.defer_nodes is None:
+            return False
+        if isinstance(value, Shown):
+            stats = value.plain()
+            return stats.nodes > self.defer_nodes if stats is not None else self.deferred(value.value)
+        return isinstance(value, sp.Basic) and self.nodes(value) > self.defer_nodes
 
     def sympy_text(self, value: Any) -> str | Pending:
         """The sympy text of ``value``, or in an outline a :class:`Pending` one when it is large."""
         if self.deferred(value):
-            return Pending(lambda: self.base.sympy(value))
-        return self.sympy(value)
+            return Pending(lambda: self.base.sympy(made(value)))
+        return self.sympy(made(value))
 
     @classmethod
     def for_model(cls, model: Any) -> Printers:
@@ -450,7 +456,12 @@ def _printers(names: dict | Printers) -> Printers:
     return names if isinstance(names, Printers) else Printers(names)
 
 
-def christoffel_json(c: sp.Expr, ijk: tuple[int, int, int], pr: Printers) -> dict[str, Any]:
+def christoffel_json(c: Any, ijk: tuple[int, int, int], pr: Printers) -> dict[str, Any]:
+    """One Christoffel symbol ``c`` (an expression, or its display form not made yet)."""
+    stats = _plain_deferred(pr, c)
+    if stats is not None:
+        return {"ijk": list(ijk)} | _plain_json(pr, stats, lambda: christoffel_json(c, ijk, pr.base))
+    c = made(c)
     if pr.deferred(c):
         return {"ijk": list(ijk)} | _deferred_json(pr, c, lambda: christoffel_json(c, ijk, pr.base))
     latex, text = pr.latex(c), pr.sympy(c)

@@ -23,6 +23,7 @@ from lagrangelab.core.output.forms import (
 )
 from lagrangelab.core.output.sections import extension_sections
 from lagrangelab.core.symbolic.records import Derivation
+from lagrangelab.core.symbolic.shown import is_zero_form
 
 __all__ = ["Printers", "expr_json", "equation_json", "step_json", "derivation_json", "derivation_text", "answer_text", "compact_json",
            "BIG_LATEX_CHARS",
@@ -42,6 +43,7 @@ def derivation_json(d: Derivation, printers: Printers | None = None,
     sstr = names.sympy_text  # (the sympy text; in an outline, a Pending one when it is large)
     n = m.n
     props = d.properties
+    c = d.form("christoffel")  # (the display forms as held: made here only where printed)
     reg = props.get("regressor", {})
     base = props.get("base_regressor", {})
     out: dict[str, Any] = {
@@ -57,15 +59,15 @@ def derivation_json(d: Derivation, printers: Printers | None = None,
         "potential_energy": expr_json(d.potential_energy, names),
         "lagrangian": expr_json(d.lagrangian, names),
         "dissipation": expr_json(d.dissipation, names),
-        "equations": [expr_json(e, names) for e in d.equations],
+        "equations": [expr_json(e, names) for e in d.form("equations")],
         "equations_rhs": [sstr(e) for e in d.equations_rhs],
         "mass_matrix": expr_json(d.mass_matrix, names, vector=False),
-        "coriolis_matrix": expr_json(d.coriolis_matrix, names, vector=False),
+        "coriolis_matrix": expr_json(d.form("coriolis_matrix"), names, vector=False),
         "gravity_vector": expr_json(d.gravity_vector, names, vector=True),
         "christoffel": {
-            "sympy": [[[sstr(d.christoffel[i][j][k]) for k in range(n)] for j in range(n)] for i in range(n)],
-            "latex": [christoffel_json(d.christoffel[i][j][k], (i + 1, j + 1, k + 1), names)
-                      for i in range(n) for j in range(n) for k in range(n) if d.christoffel[i][j][k] != 0],
+            "sympy": [[[sstr(c[i][j][k]) for k in range(n)] for j in range(n)] for i in range(n)],
+            "latex": [christoffel_json(c[i][j][k], (i + 1, j + 1, k + 1), names)
+                      for i in range(n) for j in range(n) for k in range(n) if not is_zero_form(c[i][j][k])],
         },
         "properties": {
             "mass_matrix_symmetric": props.get("mass_matrix_symmetric"),

@@ -43,6 +43,7 @@ from lagrangelab.core.symbolic.fourier_ring import FourierRing
 from lagrangelab.core.symbolic.regressor import base_parameters
 from lagrangelab.core.symbolic.regressor import regressor as expr_regressor
 from lagrangelab.core.symbolic.rings import Ring
+from lagrangelab.core.symbolic.shown import Shown
 from lagrangelab.core.symbolic.simplify import (
     display,
     factor_groups,
@@ -131,6 +132,11 @@ class ExprAlgebra:
     def factored(self, x: sp.Expr, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol]) -> sp.Expr:
         """The display form with each mass group's common state factor pulled out."""
         return factor_groups(self.display(x, collect_by), keep)
+
+    def shown(self, x: Any, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol] | None = None) -> Any:
+        """The display form of ``x`` (``keep``: :meth:`factored`) for the printed answer: here
+        made now; in a ring whose elements pickle, made when first read (:class:`.shown.Shown`)."""
+        return self.display(x, collect_by) if keep is None else self.factored(x, collect_by, keep)
 
     def regressor(self, xs: Sequence[sp.Expr], params: Sequence[sp.Symbol]) -> tuple[sp.Matrix, sp.Matrix]:
         return expr_regressor([self.back(x) for x in xs], params)
@@ -243,6 +249,22 @@ class RingAlgebra(ExprAlgebra):
         terms where the ring can (:meth:`.rings.Ring.factored_terms`)."""
         out = self.ring.factored_terms(x, collect_by, keep)
         return factor_groups(self.display(x, collect_by), keep) if out is None else out
+
+    def shown(self, x: Any, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol] | None = None) -> Any:
+        """The display form of ``x`` made when first read (:class:`.shown.Shown`) where the
+        ring's elements pickle (:attr:`.trig_ring.TrigRing.packs`), else now."""
+        if getattr(self.ring, "packs", False):
+            return Shown(self, x, collect_by, keep)
+        return super().shown(x, collect_by, keep)
+
+    @classmethod
+    def unpickled_shown(cls, ring: Ring, packed: Any, collect_by: Sequence[sp.Symbol], keep: Any) -> Shown:
+        """A :class:`.shown.Shown` not made yet, unpickled (one algebra per unpickled ring, held
+        by the ring)."""
+        alg = ring.__dict__.get("_algebra")
+        if alg is None:
+            alg = ring.__dict__["_algebra"] = cls(ring)
+        return Shown(alg, ring.unpack(*packed), collect_by, keep)  # type: ignore[attr-defined]
 
     def split(self, x: Any, gens: Sequence[sp.Symbol]) -> dict[sp.Expr, Any]:
         """x = Σ_μ μ · x_μ with μ the monomials (sympy) in ``gens`` and x_μ free of them."""

@@ -21,7 +21,7 @@ import sympy as sp
 
 from lagrangelab.core.model.expressions import latex_name
 from lagrangelab.core.model.model import Model
-from lagrangelab.core.symbolic.shown import made
+from lagrangelab.core.symbolic.shown import held, made, made_all
 
 __all__ = ["Derivation", "DerivationChecks", "Equation", "Step", "DEFERRED_FIELDS"]
 
@@ -135,11 +135,13 @@ class Derivation:
         """Pickle the results only (the compiled cores stay in the process that built them), the
         :data:`DEFERRED_FIELDS` as one inner pickle that :meth:`__setstate__` keeps as bytes (still
         bytes when this copy never read them: pickled again as they came)."""
-        state: dict[str, Any] = {k: (v if k != "compiled" else {}) for k, v in self.__dict__.items()
+        forms = self.__dict__.get("_held", {})  # (display forms not read yet: pickled as they are)
+        fields = self.__dict__ | forms
+        state: dict[str, Any] = {k: (v if k != "compiled" else {}) for k, v in fields.items()
                  if not k.startswith("_") and k not in _DEFERRED}
         blob = self.__dict__.get("_deferred")
         if blob is None:
-            blob = pickle.dumps({k: self.__dict__[k] for k in DEFERRED_FIELDS if k in self.__dict__},
+            blob = pickle.dumps({k: fields[k] for k in DEFERRED_FIELDS if k in fields},
                                 protocol=pickle.HIGHEST_PROTOCOL)
         state["_deferred"] = blob
         return state
@@ -147,19 +149,50 @@ class Derivation:
     def __setstate__(self, state: dict[str, Any]) -> None:
         """The pickled results; the :data:`DEFERRED_FIELDS` are unpickled when first read."""
         self.__dict__.update(state)
+        self._hold_forms()
+
+    def hold(self, name: str, form: Any) -> None:
+        """Field ``name`` as display forms made when first read (:mod:`.shown`: a ``Shown``, a
+        ``ShownMatrix`` or lists of them): reading ``d.name`` makes them (once), the printers
+        read them unmade through :meth:`form`."""
+        self.__dict__.pop(name, None)
+        self.__dict__.setdefault("_held", {})[name] = form
+
+    def form(self, name: str) -> Any:
+        """Field ``name`` as held: its display forms, made or not (the printers make only what
+        they print), or its value when it holds none."""
+        if name not in self.__dict__ and name in _DEFERRED:
+            self._load_deferred()
+        forms = self.__dict__.get("_held", {})
+        return forms[name] if name in forms else getattr(self, name)
+
+    def _hold_forms(self) -> None:
+        """The fields just unpickled that are display forms: held (:meth:`hold`), not values."""
+        for k in [k for k, v in self.__dict__.items() if not k.startswith("_") and held(v)]:
+            self.hold(k, self.__dict__[k])
+
+    def _load_deferred(self) -> None:
+        """The :data:`DEFERRED_FIELDS` unpickled (once), their display forms held."""
+        with _UNPICKLING:
+            blob = self.__dict__.get("_deferred")
+            if blob is not None:
+                self.__dict__.update(pickle.loads(blob))
+                del self.__dict__["_deferred"]
+                self._hold_forms()
 
     if not TYPE_CHECKING:  # (hidden from mypy, which would otherwise accept any attribute name)
         def __getattr__(self, name: str) -> Any:
-            """A deferred field read for the first time: all of them unpickled, once (called
-            only for an attribute this object does not hold)."""
+            """A deferred field read for the first time: all of them unpickled, once; a held
+            field (:meth:`hold`) read for the first time: its display forms made (called only
+            for an attribute this object does not hold)."""
+            forms = self.__dict__.get("_held", {})
+            if name in forms:
+                value = self.__dict__[name] = made_all(forms.pop(name))
+                return value
             if name not in _DEFERRED or "_deferred" not in self.__dict__:
                 raise AttributeError(f"'Derivation' object has no attribute {name!r}")
-            with _UNPICKLING:
-                blob = self.__dict__.get("_deferred")
-                if blob is not None:
-                    self.__dict__.update(pickle.loads(blob))
-                    del self.__dict__["_deferred"]
-            return self.__dict__[name]
+            self._load_deferred()
+            return getattr(self, name)
 
     @property
     def deferred_loaded(self) -> bool:

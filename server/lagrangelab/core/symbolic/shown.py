@@ -11,9 +11,11 @@ symbols and functions, whether it shows rounded numbers) read from the element's
 without making it, when its display form is the ring's own sum Σ c · Π g^e (nothing collected:
 a model with numeric parameters, whose display form is exactly :meth:`.TrigRing.back`).
 
-A :class:`Shown` pickles as its made form, or (not made yet) as the element's terms and the
-ring's generators (:meth:`.TrigRing.__reduce__`: no caches), so a kept derivation is pickled
-without making its forms.
+A :class:`Shown` pickles as its made form, or (not made yet) as the element's packed terms
+(:meth:`.TrigRing.pack`) and the ring's generators (:meth:`.TrigRing.__reduce__`: no caches),
+so a kept derivation is pickled without making its forms; it is unpickled by its algebra
+(:meth:`.algebra.RingAlgebra.unpickled_shown`). Only the algebras make them
+(:meth:`.algebra.ExprAlgebra.shown`): the steps never ask which ring they have.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-__all__ = ["PlainStats", "Shown", "ShownMatrix", "made"]
+__all__ = ["PlainStats", "Shown", "ShownMatrix", "held", "is_zero_form", "made", "made_all"]
 
 #: a fraction shows rounded past this denominator (:data:`.forms._LONG_DENOMINATOR`, which
 #: imports this value)
@@ -46,22 +48,32 @@ class PlainStats:
 
 
 class Shown:
-    """The display form of one ring element, made on first read of :attr:`value`."""
+    """The display form of one ring element, made on first read of :attr:`value` (``keep``
+    given: its factored form, :meth:`.algebra.RingAlgebra.factored`, which for a plain sum is
+    the sum itself: no term of it is a product holding a sum)."""
 
-    __slots__ = ("_alg", "_collect_by", "_stats", "_value", "_x")
+    __slots__ = ("_alg", "_collect_by", "_keep", "_stats", "_value", "_x")
 
-    def __init__(self, alg: Any, x: Any, collect_by: Any) -> None:
+    def __init__(self, alg: Any, x: Any, collect_by: Any, keep: Any = None) -> None:
         self._alg, self._x, self._collect_by = alg, x, tuple(collect_by)
+        self._keep = None if keep is None else frozenset(keep)
         self._value: sp.Expr | None = None
         self._stats: PlainStats | None = None
 
     @property
     def value(self) -> sp.Expr:
-        """The display form (:meth:`.algebra.RingAlgebra.display`), made once."""
+        """The display form (:meth:`.algebra.RingAlgebra.display` or ``factored``), made once."""
         if self._value is None:
-            self._value = self._alg.display(self._x, self._collect_by)
+            if self._keep is None:
+                self._value = self._alg.display(self._x, self._collect_by)
+            else:
+                self._value = self._alg.factored(self._x, self._collect_by, set(self._keep))
             self._alg = self._x = None  # (the element is no longer needed)
         return self._value
+
+    def is_zero(self) -> bool:
+        """Whether the form is 0, without making it."""
+        return self._value == 0 if self._value is not None else len(self._x) == 0
 
     @property
     def made(self) -> bool:
@@ -77,11 +89,11 @@ class Shown:
     def __reduce__(self) -> tuple[Any, tuple]:
         if self._value is not None:
             return (_made, (self._value,))
-        before = self._alg.shown_before(self._x, self._collect_by)  # (made for an equal element: that tree, shared)
-        if before is not None:
+        before = None if self._keep is not None else self._alg.shown_before(self._x, self._collect_by)
+        if before is not None:  # (made for an equal element: that tree, shared in the pickle)
             return (_made, (before,))
         ring = self._alg.ring
-        return (_unpickled, (ring, _packed(ring, self._x), self._collect_by))
+        return (type(self._alg).unpickled_shown, (ring, ring.pack(self._x), self._collect_by, self._keep))
 
     def __eq__(self, other: object) -> bool:
         return made(other) == self.value
@@ -132,6 +144,23 @@ def made(value: Any) -> Any:
     return value.value if isinstance(value, (Shown, ShownMatrix)) else value
 
 
+def made_all(value: Any) -> Any:
+    """:func:`made` of ``value`` or, in (nested) lists, of each item."""
+    return [made_all(v) for v in value] if isinstance(value, list) else made(value)
+
+
+def held(value: Any) -> bool:
+    """Whether ``value`` is, or (nested) lists hold, a display form (made or not)."""
+    if isinstance(value, list):
+        return any(held(v) for v in value)
+    return isinstance(value, (Shown, ShownMatrix))
+
+
+def is_zero_form(value: Any) -> bool:
+    """``value == 0``, a :class:`Shown` not made to know it."""
+    return value.is_zero() if isinstance(value, Shown) else value == 0
+
+
 def _made(value: Any) -> Any:
     return value
 
@@ -140,54 +169,6 @@ def _matrix(rows: int, cols: int, entries: list[Any]) -> ShownMatrix:
     out = ShownMatrix([])
     out.rows, out.cols, out.entries = rows, cols, entries
     return out
-
-
-def _packed(ring: Any, x: Any) -> tuple[tuple[int, int], str, bytes, Any]:
-    """The terms of the ring element ``x`` for a pickle: its exponents as one array's bytes, its
-    coefficients as the bytes of an array of doubles (floating point) or, exact, each
-    fraction's own binary form (gmpy2's; pickling the objects costs six times more)."""
-    monomials = np.array(list(x.keys()), dtype=np.int16)
-    if monomials.size and int(monomials.max()) < 128:
-        monomials = monomials.astype(np.int8)
-    values = list(x.values())
-    if ring.floating:
-        return monomials.shape, monomials.dtype.str, monomials.tobytes(), np.array(values, dtype=np.float64).tobytes()
-    gmpy2 = _gmpy2()
-    if gmpy2 is not None and values and all(type(c) is type(values[0]) for c in values) and type(values[0]) is type(gmpy2.mpq()):
-        return monomials.shape, monomials.dtype.str, monomials.tobytes(), ("gmpy2", [gmpy2.to_binary(c) for c in values])
-    return monomials.shape, monomials.dtype.str, monomials.tobytes(), values
-
-
-def _unpacked(ring: Any, shape: tuple[int, int], dtype: str, monomials: bytes, coefficients: Any) -> Any:
-    """The ring element of :func:`_packed`'s terms."""
-    keys = [tuple(m) for m in np.frombuffer(monomials, dtype=np.dtype(dtype)).reshape(shape).tolist()]
-    if isinstance(coefficients, bytes):
-        values: Any = np.frombuffer(coefficients, dtype=np.float64).tolist()
-    elif isinstance(coefficients, tuple):
-        from_binary = _gmpy2().from_binary
-        values = [from_binary(c) for c in coefficients[1]]
-    else:
-        values = coefficients
-    return ring.R.from_dict(dict(zip(keys, values, strict=True)))
-
-
-def _gmpy2() -> Any:
-    try:
-        import gmpy2
-    except ImportError:  # (sympy's own fractions then)
-        return None
-    return gmpy2
-
-
-def _unpickled(ring: Any, packed: tuple, collect_by: tuple) -> Shown:
-    """A :class:`Shown` not made yet, in the process that unpickled it (one algebra per ring)."""
-    # (imported here: records imports this module, and nothing of the derivation at its top)
-    from lagrangelab.core.symbolic.algebra import RingAlgebra
-
-    alg = ring.__dict__.get("_algebra")
-    if alg is None:
-        alg = ring.__dict__["_algebra"] = RingAlgebra(ring)
-    return Shown(alg, _unpacked(ring, *packed), collect_by)
 
 
 def _plain_stats(ring: Any, x: Any) -> PlainStats:

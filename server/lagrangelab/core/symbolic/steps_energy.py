@@ -9,6 +9,7 @@ import sympy as sp
 
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.symbolic.algebra import AGREES_TOLERANCE, ExprAlgebra
+from lagrangelab.core.symbolic.shown import is_zero_form
 from lagrangelab.core.symbolic.simplify import (
     is_zero,
     textbook,
@@ -177,7 +178,7 @@ def mass_matrix(w: Work) -> list:
 
 def christoffel(w: Work) -> list:
     """c_ijk = ½(∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k)."""
-    m, d, n, A = w.m, w.d, w.m.n, w.alg
+    m, n, A = w.m, w.m.n, w.alg
     Mx = w.x.Mx
     half = sp.Rational(1, 2)
     dM = w.x.dM = []
@@ -192,10 +193,10 @@ def christoffel(w: Work) -> list:
         for j in range(i, n):
             for k in range(n):
                 cx[i][j][k] = cx[j][i][k] = A.scale(dM[i][k][j] + dM[j][k][i] - dM[k][i][j], half)
-    shown = [[[w.show(cx[i][j][k]) if j >= i else None for k in range(n)] for j in range(n)] for i in range(n)]
-    c = d.christoffel = [[[shown[min(i, j)][max(i, j)][k] for k in range(n)] for j in range(n)] for i in range(n)]
+    shown = [[[w.shown(cx[i][j][k]) if j >= i else None for k in range(n)] for j in range(n)] for i in range(n)]
+    c = w.hold("christoffel", [[[shown[min(i, j)][max(i, j)][k] for k in range(n)] for j in range(n)] for i in range(n)])
     eqs = [eq(f"c_{i + 1}{j + 1}{k + 1}", f"c_{{{i + 1}{j + 1}{k + 1}}}", c[i][j][k], f"$= c_{{{j + 1}{i + 1}{k + 1}}}$" if i != j else "")
-           for i in range(n) for j in range(i, n) for k in range(n) if c[i][j][k] != 0]
+           for i in range(n) for j in range(i, n) for k in range(n) if not is_zero_form(c[i][j][k])]
     text = (
         r"Christoffel symbols of the first kind, $c_{ijk} = \tfrac12\left(\frac{\partial M_{kj}}{\partial q_i} "
         r"+ \frac{\partial M_{ki}}{\partial q_j} - \frac{\partial M_{ij}}{\partial q_k}\right)$, "
@@ -207,11 +208,11 @@ def christoffel(w: Work) -> list:
 
 def coriolis(w: Work) -> list:
     """C_kj = Σ_i c_ijk q̇_i (the choice that makes Ṁ − 2C skew-symmetric)."""
-    m, d, n, A = w.m, w.d, w.m.n, w.alg
+    m, n, A = w.m, w.m.n, w.alg
     cx, qd = w.x.cx, m.qd
     Cx = w.x.Cx = [[A.sum(A.scale(cx[i][j][k], qd[i]) for i in range(n)) for j in range(n)] for k in range(n)]
     params = set(m.parameters)
-    C = d.coriolis_matrix = sp.Matrix([[A.factored(e, w.collect_by, params) for e in row] for row in Cx])
+    C = w.hold("coriolis_matrix", w.shown_matrix(Cx, params))
     Cqd = w.shown_matrix([[A.sum(A.scale(Cx[k][j], qd[j]) for j in range(n))] for k in range(n)])
     return [new_step(
         "coriolis", "Coriolis and centrifugal matrix",

@@ -45,37 +45,37 @@ def partial_qdot(w: Work) -> list:
 
 def time_derivative_step(w: Work) -> list:
     """d/dt ∂L/∂q̇ = M q̈ + Ṁ q̇ along the motion."""
-    m, d, n = w.m, w.d, w.m.n
+    m, n = w.m, w.m.n
     Mx, dM, qd, qdd = w.x.Mx, w.x.dM, m.qd, m.qdd
     tdv_x = w.x.tdv_x = [
         w.sum([*(w.scale(Mx[k][j], qdd[j]) for j in range(n)), *(w.scale(dM[i][k][j], qd[i] * qd[j]) for i in range(n) for j in range(n))])
         for k in range(n)
     ]
-    d.time_derivative = [w.show(e) for e in tdv_x]
+    shown = w.hold("time_derivative", [w.shown(e) for e in tdv_x])
     return [new_step(
         "time_derivative", "d/dt ∂L/∂q̇",
         r"Take the total time derivative along the motion: every $q_i$ and $\dot q_i$ depends on "
         r"$t$, so $\frac{df}{dt} = \sum_i \frac{\partial f}{\partial q_i}\dot q_i + "
         r"\sum_i \frac{\partial f}{\partial \dot q_i}\ddot q_i$. This is $M\ddot q + \dot M\dot q$.",
-        [eq(f"ddt_dL_d{qd[k]}", _rate_name(qd[k], "ddt"), d.time_derivative[k]) for k in range(n)],
+        [eq(f"ddt_dL_d{qd[k]}", _rate_name(qd[k], "ddt"), shown[k]) for k in range(n)],
     )]
 
 
 def partial_q(w: Work) -> list:
     """∂L/∂q_k = ½ q̇ᵀ (∂M/∂q_k) q̇ − ∂V/∂q_k (from M: exact and cheaper than differentiating L)."""
-    m, d, n = w.m, w.d, w.m.n
+    m, n = w.m, w.m.n
     dM, qd, half = w.x.dM, m.qd, sp.Rational(1, 2)
     pq_x = w.x.pq_x = [
         w.sum(w.scale(dM[k][i][j], half * qd[i] * qd[j] * (1 if i == j else 2)) for i in range(n) for j in range(i, n)) - w.x.gx[k]
         for k in range(n)
     ]
-    d.partial_q = [w.show(e) for e in pq_x]
+    shown = w.hold("partial_q", [w.shown(e) for e in pq_x])
     return [new_step(
         "partial_q", "∂L/∂q",
         "Differentiate L with respect to each coordinate, holding the rates fixed: the velocity "
         r"dependence of $M(q)$ gives $\tfrac12\dot q^\top (\partial M/\partial q_k)\,\dot q$, and the "
         r"potential gives $-\partial V/\partial q_k$.",
-        [eq(f"dL_d{m.q[k]}", rf"\frac{{\partial L}}{{\partial {latex_name(str(m.q[k]))}}}", d.partial_q[k]) for k in range(n)],
+        [eq(f"dL_d{m.q[k]}", rf"\frac{{\partial L}}{{\partial {latex_name(str(m.q[k]))}}}", shown[k]) for k in range(n)],
     )]
 
 
@@ -83,9 +83,9 @@ def euler_lagrange(w: Work) -> list:
     """τ_k = d/dt ∂L/∂q̇_k − ∂L/∂q_k + ∂D/∂q̇_k − Q_k − (Aᵀλ)_k."""
     m, d, n, x = w.m, w.d, w.m.n, w.x
     el_x = x.el_x = [x.tdv_x[k] - x.pq_x[k] + x.damp_x[k] - x.Qx[k] - x.cfx[k] for k in range(n)]
-    d.equations = [w.show(e) - _apart(w, k) for k, e in enumerate(el_x)]
+    shown = w.hold("equations", [w.show(e) - _apart(w, k) if w.constraints_apart else w.shown(e) for k, e in enumerate(el_x)])
     d.equations_rhs = list(m.inputs[:n]) if d.inputs_direct else [sp.Integer(0)] * n
-    eqs = [eq(str(m.inputs[k]) if d.inputs_direct else "0", latex_name(str(m.inputs[k])) if d.inputs_direct else "0", d.equations[k])
+    eqs = [eq(str(m.inputs[k]) if d.inputs_direct else "0", latex_name(str(m.inputs[k])) if d.inputs_direct else "0", shown[k])
            for k in range(n)]
     text = (r"The Euler-Lagrange equation $\tau_k = \frac{d}{dt}\frac{\partial L}{\partial \dot q_k} - "
             r"\frac{\partial L}{\partial q_k}$ collects the three parts.")
@@ -121,7 +121,8 @@ def canonical_form(w: Work) -> list:
         + x.gx[k] + x.damp_x[k] - x.Qx[k] - x.cfx[k]
         for k in range(n)
     ]
-    canonical = sp.Matrix([w.show(e) - _apart(w, k) for k, e in enumerate(canonical_x)])
+    canonical = (sp.Matrix([w.show(e) - _apart(w, k) for k, e in enumerate(canonical_x)]) if w.constraints_apart
+                 else w.shown_matrix([[e] for e in canonical_x]))
     el_x = x.el_x
     ok = d.checks.canonical_matches = all(w.alg.equal(canonical_x[k], el_x[k]) for k in range(n))
     extra = [t for t, on in ((r"$\partial D/\partial\dot q$", d.dissipation != 0), (r"$-Q$", bool(m.forces or m.torques)),

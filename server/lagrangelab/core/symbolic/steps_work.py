@@ -11,14 +11,14 @@ from typing import Any
 import sympy as sp
 
 from lagrangelab.core.model.model import Model
-from lagrangelab.core.symbolic.algebra import AGREES_TOLERANCE, ExprAlgebra, RingAlgebra
+from lagrangelab.core.symbolic.algebra import AGREES_TOLERANCE, ExprAlgebra
 from lagrangelab.core.symbolic.records import Derivation, Equation, Step
-from lagrangelab.core.symbolic.shown import Shown, ShownMatrix
+from lagrangelab.core.symbolic.shown import ShownMatrix, held
 from lagrangelab.core.symbolic.simplify import (
     display,
     textbook,
 )
-from lagrangelab.core.symbolic.trig_ring import APPROXIMATE_DIGITS, CHECK, CHOP, TrigRing
+from lagrangelab.core.symbolic.trig_ring import APPROXIMATE_DIGITS, CHECK, CHOP
 
 #: an element of the derivation's algebra (a ring element, or an expanded sympy sum)
 El = Any
@@ -96,21 +96,29 @@ class Work:
         """The display form of an element of the algebra."""
         return self.alg.display(x, self.collect_by)
 
-    def shown(self, x: Any) -> Any:
-        """The display form of an element that only the printed answer reads (a step's
-        equation, no record): made when first read (:class:`.shown.Shown`) where the algebra
-        is the polynomial ring, else now."""
-        if isinstance(self.alg, RingAlgebra) and isinstance(self.alg.ring, TrigRing):
-            return Shown(self.alg, x, self.collect_by)
-        return self.show(x)
+    def shown(self, x: Any, keep: set[sp.Symbol] | None = None) -> Any:
+        """The display form of an element (``keep``: factored, :meth:`.algebra.RingAlgebra.factored`)
+        for the printed answer: made when first read (:class:`.shown.Shown`) where the algebra's
+        elements pickle, else now (:meth:`.algebra.ExprAlgebra.shown`). A record that holds it
+        is set by :meth:`hold`."""
+        return self.alg.shown(x, self.collect_by, keep)
 
-    def shown_matrix(self, rows: list[list[Any]]) -> Any:
+    def shown_matrix(self, rows: list[list[Any]], keep: set[sp.Symbol] | None = None) -> Any:
         """A matrix of :meth:`shown` entries: made when first read (:class:`.shown.ShownMatrix`)
         where they are, else a sympy matrix now."""
-        entries = [[self.shown(x) for x in row] for row in rows]
-        if any(isinstance(e, Shown) for row in entries for e in row):
+        entries = [[self.shown(x, keep) for x in row] for row in rows]
+        if held(entries):
             return ShownMatrix(entries)
         return sp.Matrix(entries)
+
+    def hold(self, name: str, forms: Any) -> Any:
+        """Set the record ``name`` to ``forms`` (:meth:`shown`'s): held unmade
+        (:meth:`.records.Derivation.hold`) where they are display forms; ``forms`` returned."""
+        if held(forms):
+            self.d.hold(name, forms)
+        else:
+            setattr(self.d, name, forms)
+        return forms
 
     def sum(self, terms: Any) -> Any:
         return self.alg.sum(terms)

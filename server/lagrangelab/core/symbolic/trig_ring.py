@@ -223,6 +223,9 @@ class TrigRing:
 
     name = "polynomial ring"
     floating = False
+    #: its elements pickle (:meth:`pack`): display forms of them can wait to be made
+    #: (:meth:`.algebra.ExprAlgebra.shown`)
+    packs = True
     #: the products J_iᵀ m_i a_i cost as much as M here (1.2 s for the six-axis arm): identities
     #: beyond M's are checked at random states
     exact_products = False
@@ -456,6 +459,34 @@ class TrigRing:
         elements of a display form not made yet (:class:`.shown.Shown`) travel with it."""
         return (_unpickled_ring, (self.angles, self.others, self.floating, self.magnitude))
 
+    def pack(self, p) -> tuple[tuple[int, ...], str, bytes, Any]:
+        """The terms of ``p`` for a pickle (:meth:`unpack`): its exponents as one array's bytes,
+        its coefficients as the bytes of an array of doubles (floating point) or, exact, each
+        fraction's own binary form (gmpy2's; pickling the objects costs six times more)."""
+        monomials = np.array(list(p.keys()), dtype=np.int16)
+        if monomials.size and int(monomials.max()) < 128:
+            monomials = monomials.astype(np.int8)
+        head = (monomials.shape, monomials.dtype.str, monomials.tobytes())
+        values = list(p.values())
+        if self.floating:
+            return (*head, np.array(values, dtype=np.float64).tobytes())
+        gmpy2 = _gmpy2()
+        if gmpy2 is not None and values and all(type(c) is type(gmpy2.mpq()) for c in values):
+            return (*head, ("gmpy2", [gmpy2.to_binary(c) for c in values]))
+        return (*head, values)
+
+    def unpack(self, shape: tuple[int, ...], dtype: str, monomials: bytes, coefficients: Any):
+        """The element :meth:`pack` packed."""
+        keys = [tuple(m) for m in np.frombuffer(monomials, dtype=np.dtype(dtype)).reshape(shape).tolist()]
+        if isinstance(coefficients, bytes):
+            values: Any = np.frombuffer(coefficients, dtype=np.float64).tolist()
+        elif isinstance(coefficients, tuple):
+            from_binary = _gmpy2().from_binary
+            values = [from_binary(c) for c in coefficients[1]]
+        else:
+            values = coefficients
+        return self.R.from_dict(dict(zip(keys, values, strict=True)))
+
     def generator_scans(self) -> list[GeneratorScan]:
         """What each generator's sympy meaning is made of (in the generators' order), made once."""
         got = self.__dict__.get("_scans")
@@ -492,6 +523,15 @@ class GeneratorScan:
             elif isinstance(node, sp.Function):
                 functions.setdefault(type(node).__name__, set()).update(node.free_symbols)
         return cls(nodes, frozenset(symbols), {k: frozenset(v) for k, v in functions.items()}, rounded)
+
+
+def _gmpy2() -> Any:
+    """gmpy2, whose fractions sympy's QQ holds when it is installed (None: sympy's own)."""
+    try:
+        import gmpy2
+    except ImportError:
+        return None
+    return gmpy2
 
 
 def _unpickled_ring(angles: list[sp.Symbol], others: list[sp.Symbol], floating: bool, magnitude: float) -> TrigRing:
