@@ -101,8 +101,7 @@ def test_a_form_not_made_pickles_as_its_element_and_is_made_the_same_after(name)
     assert not any(f.made for f in _forms(d))  # (pickling made nothing)
     back = pickle.loads(blob)
     again = _forms(back)
-    # (a form whose element equals one made already, eagerly, is pickled as that tree, shared)
-    assert len(again) >= len(_forms(d)) * 0.9 and not any(f.made for f in again)
+    assert len(again) == len(_forms(d)) and not any(f.made for f in again)
     for a, b in zip(d.steps, back.steps, strict=True):
         for x, y in zip(a.equations, b.equations, strict=True):
             assert x.rhs == y.rhs  # the same tree, made in each
@@ -126,3 +125,21 @@ def test_a_model_collected_by_its_masses_makes_its_forms_when_printed():
         assert f.value is not None
     assert _without_seconds(Display.of(d).text("outline")) == _without_seconds(Display.of(eager).text("outline"))
     assert all(f.made for f in lazy)
+
+
+def test_a_held_record_is_made_on_first_read_and_is_the_steps_form():
+    d = _derived("six_axis_arm")
+    held = d.form("coriolis_matrix")
+    assert isinstance(held, ShownMatrix) and not any(f.made for f in held.entries)
+    step_c = d.step("coriolis").equations[0]
+    assert step_c.form is held  # (the step and the record hold the same forms: made once for both)
+    C = d.coriolis_matrix
+    assert isinstance(C, sp.MatrixBase) and C.shape == (6, 6) and C is held.value
+    assert all(f.made for f in held.entries)
+    # C q̇ + g + ... agrees with the equations' form at a random state (both made from the ring)
+    m = d.model
+    point = {s: sp.Rational(k + 3, 7) for k, s in enumerate([*m.q, *m.qd, *m.qdd])}
+    lhs = (d.mass_matrix * sp.Matrix(m.qdd) + d.bias_vector).xreplace(point)
+    rhs = sp.Matrix(d.equations).xreplace(point)
+    assert all(abs(float(a - b)) < 1e-9 for a, b in zip(lhs, rhs, strict=True))
+    assert d.christoffel[0][1][2] == d.christoffel[1][0][2]

@@ -240,10 +240,6 @@ class RingAlgebra(ExprAlgebra):
             shown = self._shown[key] = display(self.back(x), collect_by) if shown is None else shown
         return shown
 
-    def shown_before(self, x: Any, collect_by: Sequence[sp.Symbol]) -> sp.Expr | None:
-        """The display form :meth:`display` made of an element equal to ``x``, or None."""
-        return self._shown.get((self.ring.content_key(x), tuple(collect_by)))
-
     def factored(self, x: Any, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol]) -> sp.Expr:
         """The display form with each mass group's common state factor pulled out, read from the
         terms where the ring can (:meth:`.rings.Ring.factored_terms`)."""

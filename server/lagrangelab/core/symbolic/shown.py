@@ -89,9 +89,6 @@ class Shown:
     def __reduce__(self) -> tuple[Any, tuple]:
         if self._value is not None:
             return (_made, (self._value,))
-        before = None if self._keep is not None else self._alg.shown_before(self._x, self._collect_by)
-        if before is not None:  # (made for an equal element: that tree, shared in the pickle)
-            return (_made, (before,))
         ring = self._alg.ring
         return (type(self._alg).unpickled_shown, (ring, ring.pack(self._x), self._collect_by, self._keep))
 
