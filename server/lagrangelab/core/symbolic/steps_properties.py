@@ -95,7 +95,9 @@ def regressor_step(w: Work) -> list:
                f"Y's rank at random states is {rank}, so {thb.shape[0] - rank} more combinations exist whose exact coefficients were not found. ")
     d.base_Y, d.base_theta = Yb, thb
     d.properties["regressor"] = {"Y": Y, "theta": theta}
-    d.properties["regressor_reproduces_equations"] = bool(reproduces and not (Y.free_symbols & m.mass_symbols))
+    # (no mass symbols, numeric parameters: nothing to find in Y, whose symbols a 9-coordinate
+    # arm's entries take 0.7 s to collect)
+    d.properties["regressor_reproduces_equations"] = bool(reproduces and not (m.mass_symbols and Y.free_symbols & m.mass_symbols))
     d.properties["base_regressor"] = {"Y": Yb, "theta": thb}
     return [new_step(
         "regressor", "Linearity in the parameters",
