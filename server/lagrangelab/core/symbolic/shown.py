@@ -20,6 +20,7 @@ so a kept derivation is pickled without making its forms; it is unpickled by its
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,6 +29,9 @@ import sympy as sp
 
 __all__ = ["PlainStats", "Shown", "ShownMatrix", "held", "is_zero_form", "made", "made_all"]
 
+#: held while a form is made, or its element read (made forms let their elements go): threads
+#: that share a derivation (the server's) see a form either unmade with its element or made
+_MAKING = threading.RLock()
 #: a fraction shows rounded past this denominator (:data:`.forms._LONG_DENOMINATOR`, which
 #: imports this value)
 LONG_DENOMINATOR = 10**4
@@ -62,18 +66,22 @@ class Shown:
 
     @property
     def value(self) -> sp.Expr:
-        """The display form (:meth:`.algebra.RingAlgebra.display` or ``factored``), made once."""
+        """The display form (:meth:`.algebra.RingAlgebra.display` or ``factored``), made once
+        (under :data:`_MAKING`: the element is let go once it is made)."""
         if self._value is None:
-            if self._keep is None:
-                self._value = self._alg.display(self._x, self._collect_by)
-            else:
-                self._value = self._alg.factored(self._x, self._collect_by, set(self._keep))
-            self._alg = self._x = None  # (the element is no longer needed)
+            with _MAKING:
+                if self._value is None:
+                    if self._keep is None:
+                        self._value = self._alg.display(self._x, self._collect_by)
+                    else:
+                        self._value = self._alg.factored(self._x, self._collect_by, set(self._keep))
+                    self._alg = self._x = None
         return self._value
 
     def is_zero(self) -> bool:
         """Whether the form is 0, without making it."""
-        return self._value == 0 if self._value is not None else len(self._x) == 0
+        with _MAKING:
+            return self._value == 0 if self._value is not None else len(self._x) == 0
 
     @property
     def made(self) -> bool:
@@ -82,15 +90,18 @@ class Shown:
     def plain(self) -> PlainStats | None:
         """What an outline needs of the display form, read from the element when that form is
         the ring's plain sum of two or more terms (nothing to collect by); else None."""
-        if self._stats is None and self._value is None and not self._collect_by and len(self._x) > 1:
-            self._stats = _plain_stats(self._alg.ring, self._x)
+        if self._stats is None and self._value is None and not self._collect_by:
+            with _MAKING:
+                if self._stats is None and self._value is None and len(self._x) > 1:
+                    self._stats = _plain_stats(self._alg.ring, self._x)
         return self._stats
 
     def __reduce__(self) -> tuple[Any, tuple]:
-        if self._value is not None:
-            return (_made, (self._value,))
-        ring = self._alg.ring
-        return (type(self._alg).unpickled_shown, (ring, ring.pack(self._x), self._collect_by, self._keep))
+        with _MAKING:
+            if self._value is not None:
+                return (_made, (self._value,))
+            ring = self._alg.ring
+            return (type(self._alg).unpickled_shown, (ring, ring.pack(self._x), self._collect_by, self._keep))
 
     def __eq__(self, other: object) -> bool:
         return made(other) == self.value
@@ -99,7 +110,8 @@ class Shown:
         return hash(self.value)
 
     def __repr__(self) -> str:
-        return f"Shown({self.value!r})" if self.made else f"Shown(<{len(self._x)} terms, not made>)"
+        with _MAKING:
+            return f"Shown({self._value!r})" if self._value is not None else f"Shown(<{len(self._x)} terms, not made>)"
 
 
 class ShownMatrix:
