@@ -16,8 +16,11 @@ the first power. Two trigonometric polynomials are equal iff their reduced forms
 
 from __future__ import annotations
 
+import itertools
 import math
+import zlib
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from functools import cmp_to_key, lru_cache
 from typing import Any
 
@@ -222,6 +225,9 @@ class TrigRing:
 
     name = "polynomial ring"
     floating = False
+    #: its elements pickle (:meth:`pack`): display forms of them can wait to be made
+    #: (:meth:`.algebra.ExprAlgebra.shown`)
+    packs = True
     #: the products J_iᵀ m_i a_i cost as much as M here (1.2 s for the six-axis arm): identities
     #: beyond M's are checked at random states
     exact_products = False
@@ -450,6 +456,89 @@ class TrigRing:
         """None: the factored form is always made on the expression tree."""
         return None
 
+    def __reduce__(self) -> tuple[Any, tuple]:
+        """Pickled as its generators (and :attr:`magnitude`), without its caches: the
+        elements of a display form not made yet (:class:`.shown.Shown`) travel with it."""
+        return (_unpickled_ring, (self.angles, self.others, self.floating, self.magnitude))
+
+    def pack(self, p) -> tuple[tuple[int, ...], str, bytes, Any]:
+        """The terms of ``p`` for a pickle (:meth:`unpack`): its exponents as one array's bytes,
+        compressed (mostly zeros: a 7-joint arm's, 10 MB, become 1.3 MB in 0.05 s), its
+        coefficients as the bytes of an array of doubles (floating point) or, exact, each
+        fraction's own binary form (gmpy2's; pickling the objects costs six times more)."""
+        width = len(self._meanings)
+        monomials = np.fromiter(itertools.chain.from_iterable(p.keys()), dtype=np.int16, count=len(p) * width)
+        if monomials.size and int(monomials.max()) < 128:
+            monomials = monomials.astype(np.int8)
+        head = ((len(p), width), monomials.dtype.str, zlib.compress(monomials.tobytes(), 1))
+        values = list(p.values())
+        if self.floating:
+            return (*head, np.array(values, dtype=np.float64).tobytes())
+        gmpy2 = _gmpy2()
+        if gmpy2 is not None and values and all(type(c) is type(gmpy2.mpq()) for c in values):
+            return (*head, ("gmpy2", [gmpy2.to_binary(c) for c in values]))
+        return (*head, values)
+
+    def unpack(self, shape: tuple[int, ...], dtype: str, monomials: bytes, coefficients: Any):
+        """The element :meth:`pack` packed."""
+        keys = [tuple(m) for m in np.frombuffer(zlib.decompress(monomials), dtype=np.dtype(dtype)).reshape(shape).tolist()]
+        if isinstance(coefficients, bytes):
+            values: Any = np.frombuffer(coefficients, dtype=np.float64).tolist()
+        elif isinstance(coefficients, tuple):
+            from_binary = _gmpy2().from_binary
+            values = [from_binary(c) for c in coefficients[1]]
+        else:
+            values = coefficients
+        return self.R.from_dict(dict(zip(keys, values, strict=True)))
+
+    def generator_scans(self) -> list[GeneratorScan]:
+        """What each generator's sympy meaning is made of (in the generators' order), made once."""
+        got = self.__dict__.get("_scans")
+        if got is None:
+            got = self.__dict__["_scans"] = [GeneratorScan.of(g) for g in self._meanings]
+        return got
+
     def _gens_in_order(self) -> list[sp.Expr]:
         """The sympy meaning of each generator: sin a_i, cos a_i, then the other symbols."""
         return [*(sp.sin(a) for a in self.angles), *(sp.cos(a) for a in self.angles), *self.others]
+
+
+@dataclass(frozen=True)
+class GeneratorScan:
+    """A generator's meaning (sin a, cos a, a symbol) as a tree: its ``nodes`` (atoms 1), its
+    ``symbols``, its ``functions`` (name → the symbols in their arguments) and whether it holds
+    a float or a long fraction (``rounded``)."""
+
+    nodes: int
+    symbols: frozenset
+    functions: dict[str, frozenset]
+    rounded: bool
+
+    @classmethod
+    def of(cls, e: sp.Expr) -> GeneratorScan:
+        nodes, symbols, rounded = 0, set(), False
+        functions: dict[str, set] = {}
+        for node in sp.preorder_traversal(e):
+            nodes += 1
+            if node.is_Symbol:
+                symbols.add(node)
+            elif node.is_Float or (node.is_Rational and node.q > 10**4):
+                rounded = True
+            elif isinstance(node, sp.Function):
+                functions.setdefault(type(node).__name__, set()).update(node.free_symbols)
+        return cls(nodes, frozenset(symbols), {k: frozenset(v) for k, v in functions.items()}, rounded)
+
+
+def _gmpy2() -> Any:
+    """gmpy2, whose fractions sympy's QQ holds when it is installed (None: sympy's own)."""
+    try:
+        import gmpy2
+    except ImportError:
+        return None
+    return gmpy2
+
+
+def _unpickled_ring(angles: list[sp.Symbol], others: list[sp.Symbol], floating: bool, magnitude: float) -> TrigRing:
+    ring = TrigRing(angles, others, floating)
+    ring.magnitude = magnitude
+    return ring
