@@ -68,29 +68,41 @@ def _shows_rounded(scan: Any) -> bool:
     return bool(scan.long) or bool(scan.floats)
 
 
-def _rounded(value: sp.Basic, sub: dict) -> sp.Basic:
+def _rounded(value: sp.Basic, sub: dict, terms_memo: dict[sp.Basic, sp.Basic]) -> sp.Basic:
     """``value.xreplace(sub)`` (each long fraction its decimal) for display only. An expanded
     sum of monomials c·Π f^e, as the entries of a numeric arm are (thousands of terms), has its
     coefficients replaced term by term, each term and the sum assembled from their parts as they
     stand (the coefficient stays a Mul's first argument; the LaTeX printer orders a sum's terms
     itself): rebuilding the whole tree with every sum re-sorted and every product re-flattened
-    took seconds there. Anything else: ``xreplace``."""
+    took seconds there. Anything else: ``xreplace``.
+
+    A term's display form depends on the term alone (``sub`` holds every long fraction of
+    ``value``, so each of the term's, and nothing else can match them), so it is remembered in
+    ``terms_memo`` across the expressions of a derivation, which share terms (the Z1's
+    entries: 216,000 terms, 92,000 distinct): each is rounded once, and every expression shows
+    the same object for it, which the printers' memos then meet by identity."""
     if not value.is_Add:
         return value.xreplace(sub)
     terms = []
     for t in value.args:
-        if t.is_Rational:
-            terms.append(sub.get(t, t))
-            continue
-        c, rest = t.as_coeff_Mul()
-        factors = rest.args if rest.is_Mul else (rest,)
-        if not all(_plain(f) for f in factors):
-            terms.append(t.xreplace(sub))
-        elif c in sub:
-            terms.append(sp.Mul._from_args((sub[c], *factors)))
-        else:
-            terms.append(t)
+        shown = terms_memo.get(t)
+        if shown is None:
+            shown = terms_memo[t] = _rounded_term(t, sub)
+        terms.append(shown)
     return sp.Add._from_args(terms)
+
+
+def _rounded_term(t: sp.Basic, sub: dict) -> sp.Basic:
+    """One term of :func:`_rounded`'s sum, its long fractions replaced by ``sub``."""
+    if t.is_Rational:
+        return sub.get(t, t)  # type: ignore[no-any-return]
+    c, rest = t.as_coeff_Mul()
+    factors = rest.args if rest.is_Mul else (rest,)
+    if not all(_plain(f) for f in factors):
+        return t.xreplace(sub)
+    if c in sub:
+        return sp.Mul._from_args((sub[c], *factors))
+    return t
 
 
 class _Scan:
@@ -177,6 +189,8 @@ class Printers:
         self._scans: dict[sp.Basic, _Scan] = {}
         self._summaries: dict[sp.Basic, dict[str, Any]] = {}
         self._shown: dict[sp.Basic, tuple[sp.Basic, bool]] = {}
+        self._shown_terms: dict[sp.Basic, sp.Basic] = {}  # (:func:`_rounded`'s memo)
+        self._decimals: dict[sp.Rational, sp.Float] = {}  # (a long fraction's decimal shown)
         self._nodes: dict[int, tuple[sp.Basic, int]] = {}
         #: in outline mode, the node count past which an expression is deferred (None: print all)
         self.defer_nodes: int | None = None
@@ -266,8 +280,16 @@ class Printers:
         if hit is None:
             scan = self.scan(value)
             long = scan.long
-            shown = _rounded(value, {r: sp.Float(r, ROUNDED_DIGITS) for r in long}) if long else value
+            shown = _rounded(value, {r: self._decimal(r) for r in long}, self._shown_terms) if long else value
             hit = self._shown[value] = (shown, _shows_rounded(scan))
+        return hit
+
+    def _decimal(self, r: sp.Rational) -> sp.Float:
+        """``Float(r, ROUNDED_DIGITS)``, made once per fraction (the same coefficients recur in
+        many entries)."""
+        hit = self._decimals.get(r)
+        if hit is None:
+            hit = self._decimals[r] = sp.Float(r, ROUNDED_DIGITS)
         return hit
 
     def role(self, name: str) -> str:
