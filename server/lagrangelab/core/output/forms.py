@@ -186,6 +186,7 @@ class Printers:
         self.roles = dict(roles or {})
         self._latex = MemoLatex({"symbol_names": names})
         self._str = MemoStr({"order": "none"})
+        self._str.share_shapes(self._latex)
         self._scans: dict[sp.Basic, _Scan] = {}
         self._summaries: dict[sp.Basic, dict[str, Any]] = {}
         self._shown: dict[sp.Basic, tuple[sp.Basic, bool]] = {}

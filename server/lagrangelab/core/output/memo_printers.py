@@ -41,11 +41,18 @@ class _Memo:
         return hit
 
     def _shapes(self) -> Shapes:
-        """Which subexpressions have the plain shapes the direct printers write (one per printer)."""
+        """Which subexpressions have the plain shapes the direct printers write (one per printer
+        unless :meth:`share_shapes` gave it another's)."""
         shapes = self.__dict__.get("_shape_memo")
         if shapes is None:
             shapes = self.__dict__["_shape_memo"] = Shapes()
         return shapes
+
+    def share_shapes(self, other: Any) -> None:
+        """Take ``other``'s :class:`.direct_print.Shapes` (whether a subtree is plain does not
+        depend on the printer: the LaTeX and the sympy text of a derivation ask of the same
+        trees, and each is then looked at once)."""
+        self.__dict__["_shape_memo"] = other._shapes()
 
 
 class MemoLatex(_Memo, LatexPrinter):
@@ -101,26 +108,26 @@ class MemoLatex(_Memo, LatexPrinter):
         factor is a positive number or no number); no brackets for a plain term
         (``_needs_add_brackets``: no ``Mod``, relational or sum in it)."""
         shapes = self._shapes()
-        tex = ""
+        parts: list[str] = []  # (joined once: a sum of thousands of long terms is megabytes)
         for i, term in enumerate(self._as_ordered_terms(expr, order=order)):
             if i and self.order is None and term.is_Mul and shapes.split(term) is not None:
                 if term.args[0].is_Number and negative(term.args[0]):
-                    tex += " - " + self._print(term)[2:]
+                    parts += (" - ", self._print(term)[2:])
                 else:  # (no minus sign to extract: sympy builds -term to find out)
-                    tex += " + " + self._print(term)
+                    parts += (" + ", self._print(term))
                 continue
             if i:
                 negated = self._terms().negated(term)
                 if negated is not None:
-                    tex += " - "
+                    parts.append(" - ")
                     term = negated
                 else:
-                    tex += " + "
+                    parts.append(" + ")
             term_tex = self._print(term)
             if not shapes.plain(term) and self._needs_add_brackets(term):
                 term_tex = r"\left(" + term_tex + r"\right)"
-            tex += term_tex
-        return tex
+            parts.append(term_tex)
+        return "".join(parts)
 
 
 class MemoStr(_Memo, StrPrinter):
