@@ -353,8 +353,9 @@ def symbol_roles(model: Any) -> dict[str, str]:
 
 
 def _sorted_names(symbols: Any) -> list[str]:
-    """Names in natural order (j2 before j10)."""
-    return sorted((str(s) for s in symbols), key=lambda n: [(0, int(p), "") if p.isdigit() else (1, 0, p)
+    """Names in natural order (j2 before j10); a symbol's is its ``name`` (what ``str`` prints
+    of a ``Symbol``, without making a printer for it)."""
+    return sorted((s.name if type(s) is sp.Symbol else str(s) for s in symbols), key=lambda n: [(0, int(p), "") if p.isdigit() else (1, 0, p)
                                                             for p in re.split(r"(\d+)", n)])
 
 

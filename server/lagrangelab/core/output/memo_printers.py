@@ -26,12 +26,27 @@ __all__ = ["MemoLatex", "MemoStr", "ROUNDED_DIGITS", "flat"]
 ROUNDED_DIGITS = 6
 
 
+#: the atoms whose text is remembered too (by value: equal ones print alike), by exact type: a
+#: derivation prints its symbols tens of thousands of times, and sympy's dispatch (the class's
+#: ``__mro__`` searched for a ``_print_`` method) costs more than the printing
+_REMEMBERED_ATOMS = frozenset({sp.Symbol, sp.Integer, type(sp.S.Zero), type(sp.S.One), type(sp.S.NegativeOne)})
+
+
 class _Memo:
     """A printer that remembers what it printed: a derivation shows the same subexpressions
     (entries of M inside C, the canonical form, the regressor; the Lagrangian inside its
     partials) again and again, and printing a large sum is slow (sympy orders its terms)."""
 
     def _print(self, expr: Any, **kwargs: Any) -> str:
+        cls = type(expr)
+        if cls in _REMEMBERED_ATOMS and not kwargs:
+            atoms = self.__dict__.setdefault("_atoms", {})
+            text = atoms.get(expr)
+            if text is None:
+                text = atoms[expr] = super()._print(expr)  # type: ignore[misc]
+            return text  # type: ignore[no-any-return]
+        if cls is int and not kwargs:  # (a number of the printers' own: str(), in both)
+            return str(expr)
         if kwargs or not isinstance(expr, sp.Basic) or expr.is_Atom:
             return super()._print(expr, **kwargs)  # type: ignore[misc]
         memo = self.__dict__.setdefault("_memo", {})
