@@ -13,6 +13,7 @@ every kind, powers, nested sums) and compares each expression's two texts.
 from __future__ import annotations
 
 import json
+from itertools import pairwise
 from typing import Any
 
 import pytest
@@ -141,4 +142,44 @@ def test_shapes_left_to_sympy_still_print_as_sympy() -> None:
     printers = Printers({})
     for expr in others:
         assert printers.latex(expr) == sp.latex(expr), expr
+        assert printers.sympy(expr) == to_sympy_string(expr), expr
+
+
+#: fractions with denominators past 10**4 (a URDF's decimals multiplied out): the LaTeX shows them
+#: as decimals of six digits, the sympy text exactly
+LONG = st.sampled_from([sp.Rational(16000000000000000267, 10**19), sp.Rational(-7, 123457), sp.Rational(31415927, 10**7),
+                        sp.Rational(-2718281828459, 10**12), sp.Rational(1, 65537)])
+LONG_TERMS = st.tuples(st.one_of(LONG, NUMBERS), st.lists(ATOMS, min_size=1, max_size=3)).map(lambda t: sp.Mul(t[0], *t[1]))
+#: sums of monomials with long coefficients (the expanded entries of a numeric arm), products of such
+#: a sum, and sums with a bracketed sum among their terms (a term that is not a plain monomial)
+LONG_EXPRESSIONS = st.one_of(st.lists(st.one_of(LONG_TERMS, LONG), min_size=1, max_size=6).map(lambda ts: sp.Add(*ts)),
+                             st.tuples(LONG, _sums(LONG_TERMS)).map(lambda t: sp.Mul(t[0], t[1], evaluate=False)),
+                             st.tuples(_sums(LONG_TERMS), LONG_TERMS, ATOMS).map(lambda t: t[1] + t[2] * t[0]))
+
+
+def _decimals_shown(expr: sp.Basic) -> sp.Basic:
+    """``expr`` with each fraction of denominator past 10**4 a decimal of six digits, rebuilt by
+    sympy (``xreplace``) term by term, the sum of the terms left unevaluated (what an answer
+    shows: its terms as they stand, two decimals among them not added up): the reference for
+    what the LaTeX shows."""
+    sub = {r: sp.Float(r, ROUNDED_DIGITS) for r in expr.atoms(sp.Rational) if r.q > 10**4}
+    if expr.is_Add:
+        return sp.Add(*[t.xreplace(sub) for t in expr.args], evaluate=False)
+    return expr.xreplace(sub)
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
+@given(st.lists(LONG_EXPRESSIONS, min_size=2, max_size=5))
+def test_long_fractions_are_shown_as_sympy_prints_their_decimals(exprs: list[sp.Basic]) -> None:
+    """One set of printers for expressions that share terms (each rounded term made once and
+    shown again in the later ones): each LaTeX is sympy's of the expression with its long
+    fractions as decimals, each sympy text sympy's exact one. (Not drawn: a sum with a term
+    ``r·(a + b)``, ``r`` long, which ``xreplace`` makes a sum inside the sum; the answer writes
+    it without brackets where sympy would bracket it. The expanded sums of a derivation have
+    no such term.)"""
+    printers = Printers(NAMES)
+    sums = [e for e in exprs if e.is_Add]
+    shared = [sp.Add(*a.args, *b.args) for a, b in pairwise(sums)]  # (the terms of both, as objects and equal ones)
+    for expr in exprs + shared + [-e for e in exprs]:
+        assert printers.latex(expr) == _SympyLatex({"symbol_names": NAMES}).doprint(_decimals_shown(expr)), expr
         assert printers.sympy(expr) == to_sympy_string(expr), expr
