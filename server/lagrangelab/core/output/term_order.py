@@ -43,10 +43,6 @@ class TermOrder:
         self._ordered: dict[sp.Basic, Any] = {}
         self._terms: dict[sp.Basic, Any] = {}
         self._numbers: dict[sp.Basic, bool] = {}
-        #: each distinct base of a term's powers, once: every term holds that object (so a sum's
-        #: set of generators and its index meet each base by identity, never comparing trees) and
-        #: its number, which keys the term's powers in a sum's index (ints: no tree hashed)
-        self._bases: dict[sp.Basic, tuple[sp.Basic, int]] = {}
 
     def negated(self, term: sp.Basic) -> sp.Basic | None:
         """``-term`` when ``term.could_extract_minus_sign()``, else None."""
@@ -144,41 +140,38 @@ class TermOrder:
             terms.append((term, info))
         order = sorted(gens, key=self.sort_key)
         # sympy's key: the negated lex monomial, the (empty) noncommutative part, the coefficient
-        if all(type(e) is int and e > 0 for _, (_, powers, _) in terms for e in powers.values()):
+        if all(type(e) is int and e > 0 for _, (_, powers) in terms for e in powers.values()):
             keyed = self._sparse_keyed(order, terms)
         else:
-            keyed = [((tuple([-powers.get(g, 0) for g in order]), (), ckey), term) for term, (ckey, powers, _) in terms]
+            keyed = [((tuple([-powers.get(g, 0) for g in order]), (), ckey), term) for term, (ckey, powers) in terms]
         keyed.sort(key=lambda kt: kt[0])
         return tuple([t for _, t in keyed])
 
-    def _sparse_keyed(self, order: list[sp.Basic], terms: list) -> list:
+    @staticmethod
+    def _sparse_keyed(order: list[sp.Basic], terms: list) -> list:
         """The terms keyed as sympy keys them, each negated lex monomial ``(-e_0, ..., -e_k)``
         (a tuple over all the sum's generators) written by its nonzero entries ``(i, -e_i)`` in
         order and ``(k + 1, 0)`` at the end, as long as a term's factors: with every exponent
         positive the two compare alike (at the first index where two monomials differ, the one
-        holding the generator the other lacks is the smaller, and so is its entry's index). The
-        pairs are written one after the other in one flat tuple (pairs of equal length compare
-        as their concatenations do), which compares faster than a tuple of pairs."""
-        bases = self._bases
-        index = {bases[g][1]: i for i, g in enumerate(order)}
+        holding the generator the other lacks is the smaller, and so is its entry's index)."""
+        index = {g: i for i, g in enumerate(order)}
         end = (len(order), 0)
         keyed = []
-        for term, (ckey, _, numbered) in terms:
-            monom = sorted([(index[b], -e) for b, e in numbered])
+        for term, (ckey, powers) in terms:
+            monom = sorted([(index[b], -e) for b, e in powers.items()])
             monom.append(end)
-            keyed.append(((sum(monom, ()), (), ckey), term))
+            keyed.append(((tuple(monom), (), ckey), term))
         return keyed
 
-    def _term(self, term: sp.Basic) -> tuple[Any, dict[sp.Basic, Any], tuple[tuple[int, Any], ...]] | None:
+    def _term(self, term: sp.Basic) -> tuple[Any, dict[sp.Basic, Any]] | None:
         """A term's coefficient key and its powers (generator → exponent), as ``Expr.as_terms``
-        finds them, with the bases numbered (:attr:`_bases`); None for a term this does not
-        handle. Memoised: sums share terms."""
+        finds them; None for a term this does not handle. Memoised: sums share terms."""
         hit = self._terms.get(term, _UNKNOWN)
         if hit is _UNKNOWN:
             hit = self._terms[term] = self._analyse(term)
         return hit
 
-    def _analyse(self, term: sp.Basic) -> tuple[Any, dict[sp.Basic, Any], tuple[tuple[int, Any], ...]] | None:
+    def _analyse(self, term: sp.Basic) -> tuple[Any, dict[sp.Basic, Any]] | None:
         if term.is_Order:
             return None
         coeff, rest = term.as_coeff_Mul()
@@ -196,9 +189,5 @@ class TermOrder:
                 if not factor.is_commutative:
                     return None
                 base, exp = decompose_power(factor)
-                known = self._bases.get(base)
-                if known is None:
-                    known = self._bases[base] = (base, len(self._bases))
-                powers[known[0]] = exp
-        numbered = tuple([(self._bases[b][1], e) for b, e in powers.items()])
-        return ((bool(c.imag), c.imag), (c.real, c.imag)), powers, numbered
+                powers[base] = exp
+        return ((bool(c.imag), c.imag), (c.real, c.imag)), powers
