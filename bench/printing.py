@@ -1,11 +1,13 @@
 """Benchmark: what printing a derivation's full answer costs, in CPU seconds, against the derivation.
 
 For each model (``bench/derive_http.py``'s cases: ``planar_<n>``, a built-in id, or
-``published_<n>``, ``tests/urdf_published.published_arm(0, n)`` with numeric parameters), in a
+``published_<n>``, ``tests/urdf_published.published_arm(0, n)`` with numeric parameters, or
+``urdf:<path>``, a URDF file imported with numeric parameters), in a
 fresh process run from ``--tree`` (default: this checkout): a warm-up on a one-joint arm, sympy's
 cache cleared, ``derive_equations``, then a fresh ``Display``'s full answer (``text("full")``, what
-a cold ``POST /api/derive`` prints in the worker), all timed by ``time.process_time`` (CPU, so a
-loaded machine changes the figures less than the wall clock). Printed: both CPU times, their
+a cold ``POST /api/derive`` prints in the worker, with Python's collector paused as there), all
+timed by ``time.process_time`` (CPU, so a loaded machine changes the figures less than the wall
+clock). Printed: both CPU times, their
 ratio, the answer's size and the sha256 of its text with the timings blanked, so that two trees
 can be checked to give the same bytes.
 
@@ -34,6 +36,7 @@ def _one(case: str) -> dict[str, object]:
     from lagrangelab.core import derive_equations, load_model, planar_arm
     from lagrangelab.core.model.builtin import builtin_data
     from lagrangelab.core.output.outline import Display
+    from lagrangelab.core.symbolic.derivation import collector_paused
 
     derive_equations(load_model(planar_arm(1)))
     clear_cache()
@@ -44,14 +47,19 @@ def _one(case: str) -> dict[str, object]:
         from urdf_published import published_arm
 
         model = load_model(import_urdf(published_arm(0, int(case[len("published_"):])), parameters="numeric")[0])
+    elif case.startswith("urdf:"):  # (a URDF file of one's own, read where it is, numeric parameters)
+        from lagrangelab.core.model.urdf import import_urdf
+
+        model = load_model(import_urdf(Path(case[len("urdf:"):]).read_text(), parameters="numeric")[0])
     else:
         model = load_model(builtin_data(case))
     t0 = time.process_time()
     d = derive_equations(model)
     derive_s = time.process_time() - t0
-    t0 = time.process_time()
-    text = Display.of(d).text("full")
-    print_s = time.process_time() - t0
+    with collector_paused():  # (as a worker prints: ``workers`` runs each job with the collector paused)
+        t0 = time.process_time()
+        text = Display.of(d).text("full")
+        print_s = time.process_time() - t0
     blanked = re.sub(rb'"seconds":[0-9.e-]+', b'"seconds":0', text)
     return {"derive_s": derive_s, "print_s": print_s, "bytes": len(text), "sha256": hashlib.sha256(blanked).hexdigest()[:16]}
 
