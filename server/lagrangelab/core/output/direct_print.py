@@ -83,8 +83,8 @@ class Shapes:
         """A plain factor of a product in the numerator: a symbol, a function, a sum, or a power
         with a positive rational exponent (never a number)."""
         if e.is_Pow:
-            exp = e.exp
-            return bool(exp.is_Rational and exp > 0 and e.base is not sp.S.Exp1) and self.plain(e)
+            exp = e.exp  # (a fraction's sign is its numerator's: ``exp > 0`` sympifies the 0)
+            return bool(exp.is_Rational and exp.p > 0 and e.base is not sp.S.Exp1) and self.plain(e)
         return bool(e.is_Symbol or e.is_Add or isinstance(e, _FUNCTIONS)) and self.plain(e)
 
     def split(self, expr: sp.Mul) -> tuple[Any, tuple[sp.Basic, ...]] | None:
