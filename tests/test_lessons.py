@@ -385,13 +385,13 @@ def test_pages(client: TestClient) -> None:
     page = client.get("/lessons/pendulum-energy")
     assert page.status_code == 200
     assert '<span class="math inline">q_1 * q_2 * q_3</span>' in page.text
-    assert 'id="lesson-data"' in page.text and re.search(r"/static/(v/[0-9a-f]{12}/)?js/lesson\.js", page.text)
+    assert 'id="lesson-data"' in page.text and re.search(r"/static/(v/[0-9a-f]{12}/)?js/lesson(\.bundle-[0-9a-f]{12})?\.js", page.text)
     data = re.search(r'<script type="application/json" id="lesson-data">(.*?)</script>', page.text, re.S).group(1)
     assert "<" not in data  # nothing in the JSON can close the script element
     missing = client.get("/lessons/nope")
     assert missing.status_code == 404 and "Lesson not found" in missing.text
     bench = client.get("/workbench")
-    assert bench.status_code == 200 and re.search(r"/static/(v/[0-9a-f]{12}/)?js/workbench\.js", bench.text)
+    assert bench.status_code == 200 and re.search(r"/static/(v/[0-9a-f]{12}/)?js/workbench(\.bundle-[0-9a-f]{12})?\.js", bench.text)
 
 
 def test_pages_reference_only_local_files(client: TestClient) -> None:
@@ -501,7 +501,7 @@ def test_pages_follow_the_root_path(client: TestClient) -> None:
     proxied = TestClient(client.app, root_path="/dynamics")
     text = proxied.get("/lessons/pendulum-energy").text
     assert '<meta name="lagrangelab-root" content="/dynamics">' in text
-    assert re.search(r'src="/dynamics/static/(v/[0-9a-f]{12}/)?js/lesson\.js"', text) and 'href="/static/' not in text
+    assert re.search(r'src="/dynamics/static/(v/[0-9a-f]{12}/)?js/lesson(\.bundle-[0-9a-f]{12})?\.js"', text) and 'href="/static/' not in text
 
 
 def test_phase_plot_blocks_are_checked(tmp_path: Path) -> None:
