@@ -223,3 +223,31 @@ def test_a_small_answer_is_not_estimated_past_dalembert(monkeypatch: pytest.Monk
     tight = AnswerLimit(d.model, steps_so_far * GATE_FACTOR - 1)
     assert all(tight.step(s) for s in d.steps) and not tight.small
     assert tight.check(d) is None  # (the answer, 0.19 MB, is under it all the same)
+
+
+def test_a_refused_answer_makes_no_display_form_and_its_estimate_is_close() -> None:
+    """The six-axis arm computes in the polynomial ring with numeric parameters: its display forms
+    are held unmade (``core/symbolic/shown.py``), and the estimate reads their lengths from
+    their ring elements. Refused under a limit below its answer (4.7 MB), it has made none; the
+    estimate is within a few % of the answer printed afterwards."""
+    from lagrangelab.core.output.answer_size import AnswerLimit
+    from lagrangelab.core.symbolic.shown import Shown, ShownMatrix
+
+    d = derive_equations(load_model(builtin_data("six_axis_arm")))
+    forms: list[Shown] = []
+    for step in d.steps:
+        for eq in step.equations:
+            if isinstance(eq.form, ShownMatrix):
+                forms += [e for e in eq.form.entries if isinstance(e, Shown)]
+            elif isinstance(eq.form, Shown):
+                forms.append(eq.form)
+    assert len(forms) > 100 and not any(f.made for f in forms)
+    limit = AnswerLimit(d.model, 1_000_000)
+    for step in d.steps:
+        if not limit.step(step):
+            break
+    refusal = limit.check(d)
+    assert refusal is not None and refusal.estimated_bytes > 1_000_000
+    assert not any(f.made for f in forms)
+    real = len(derivation_text(d))
+    assert 0.97 * real <= refusal.estimated_bytes <= 1.03 * real, (refusal.estimated_bytes, real)

@@ -143,3 +143,24 @@ def test_a_held_record_is_made_on_first_read_and_is_the_steps_form():
     rhs = sp.Matrix(d.equations).xreplace(point)
     assert all(abs(float(a - b)) < 1e-9 for a, b in zip(lhs, rhs, strict=True))
     assert d.christoffel[0][1][2] == d.christoffel[1][0][2]
+
+
+@pytest.mark.parametrize("name", ["six_axis_arm", "random_chain(0, 4)"])
+def test_the_estimate_of_a_form_not_made_is_that_of_its_made_tree(name):
+    """:meth:`.answer_size.AnswerSize.held` reads from a form's element (exact, and floating
+    point) what the estimate's pass finds on the tree ``ring.back(x)`` it would be made as."""
+    from lagrangelab.core.output.answer_size import AnswerSize
+
+    d = _derived(name)
+    size = AnswerSize(d.model)
+    checked = 0
+    for f in _forms(d):
+        ring, x = f.plain_element()
+        est = size.held(f)
+        assert not f.made
+        tree = ring.back(x)
+        assert est[:3] == size._node(tree)[1:4]
+        assert est[3] == len(x)
+        assert tree == f.value  # (the form made is that tree)
+        checked += 1
+    assert checked > 50

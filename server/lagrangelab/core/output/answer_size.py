@@ -35,11 +35,19 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import sympy as sp
 
-from lagrangelab.core.output.forms import Printers, step_json, symbol_roles
+from lagrangelab.core.output.forms import (
+    BIG_LATEX_CHARS,
+    SUMMARY_LATEX_CHARS,
+    Printers,
+    step_json,
+    symbol_roles,
+)
 from lagrangelab.core.output.serialize import compact_json, derivation_json
 from lagrangelab.core.symbolic.records import Derivation, Step
+from lagrangelab.core.symbolic.shown import Shown, ShownMatrix
 
 __all__ = ["AnswerLimit", "AnswerSize", "AnswerTooLarge"]
 
@@ -92,6 +100,12 @@ class AnswerSize:
         #: id of a subtree -> (the subtree, LaTeX chars, backslashes in them, sympy chars, symbol bits)
         self._memo: dict[int, tuple[Any, int, int, int, int]] = {}
         self._atoms: dict[Any, tuple[Any, int, int, int, int]] = {}
+        #: id of a display form not made -> (the form, (LaTeX chars, backslashes, sympy chars, terms))
+        self._held: dict[int, tuple[Any, tuple[int, int, int, int]]] = {}
+        #: id of a ring -> (the ring, its generators' (LaTeX, backslashes, sympy) chars as arrays)
+        self._generators: dict[int, tuple[Any, np.ndarray]] = {}
+        #: an exact coefficient -> (shown: 0 or 1, LaTeX, backslashes, sympy chars, a fraction's -1)
+        self._coefficients: dict[Any, tuple[int, int, int, int, int]] = {}
         self._printers = _EstimatingPrinters(self, model)
         self._lengths: list[int] = []  # (a placeholder's estimated length in the JSON, by number)
 
@@ -146,6 +160,70 @@ class AnswerSize:
         full = (1 << w) - 1
         functions = {name: of(bits >> (w * k) & full) for k, name in ((1, "sin"), (2, "cos")) if bits >> (w * k) & full}
         return _FakeScan(of(bits & full), functions, set(), False)
+
+    # ---- a display form not made, from its ring element ----------------------------------------
+    def held(self, value: Shown) -> tuple[int, int, int, int] | None:
+        """(LaTeX chars, backslashes, sympy chars, terms) of the display form ``value`` not made
+        yet, when that form is exactly ``ring.back(x)`` (:meth:`.shown.Shown.plain_element`):
+        what :meth:`_node` would find on the tree Σ c · Π g^e, read from x's monomials without
+        making it; None: made (it is, or something collects it)."""
+        hit = self._held.get(id(value))
+        if hit is not None:
+            return hit[1]
+        got = value.plain_element()
+        if got is None:
+            return None
+        out = self._element(*got)
+        self._held[id(value)] = (value, out)
+        return out
+
+    def _element(self, ring: Any, x: Any) -> tuple[int, int, int, int]:
+        """The estimate of ``ring.back(x)``: each term Mul(c, g₁^e₁, …) (:meth:`_compound`'s
+        arithmetic: the factors' chars, k − 1 between k factors, a power's exponent digits and
+        3 (``^{}``) or 2 (``**``) characters, a coefficient exactly 1 left out, a lone factor bare,
+        a fraction's product 1 char shorter), 3 chars between terms; Σ over the terms."""
+        if len(x) == 0:
+            return 1, 0, 1, 0
+        gens = self._generator_chars(ring)
+        mon = np.array(list(x.keys()), dtype=np.int64)
+        coeff = np.array(self._coefficient_chars(ring, list(x.values())), dtype=np.int64)
+        has_c, c_chars, fraction = coeff[:, 0], coeff[:, 1:4], coeff[:, 4]
+        present, power = mon > 0, mon > 1
+        digits = np.where(mon >= 100, 3, np.where(mon >= 10, 2, 1)) * power
+        factors = present @ gens  # (terms × 3: LaTeX, backslashes, sympy chars)
+        factors[:, 0] += (digits + 3 * power).sum(axis=1)
+        factors[:, 2] += (digits + 2 * power).sum(axis=1)
+        k = present.sum(axis=1) + has_c
+        chars = factors + has_c[:, None] * c_chars
+        between = np.maximum(k - 1, 0)
+        chars[:, 0] += between - fraction * (k >= 2)
+        chars[:, 2] += between
+        chars[k == 0] = (1, 0, 1)  # (the term 1)
+        latex, backslashes, text = (int(v) for v in chars.sum(axis=0))
+        t = len(mon)
+        return latex + 3 * (t - 1), backslashes, text + 3 * (t - 1), t
+
+    def _generator_chars(self, ring: Any) -> np.ndarray:
+        hit = self._generators.get(id(ring))
+        if hit is None:
+            rows = [self._node(g)[1:4] for g in ring.meanings]
+            hit = self._generators[id(ring)] = (ring, np.array(rows, dtype=np.int64).reshape(len(rows), 3))
+        return hit[1]
+
+    def _coefficient_chars(self, ring: Any, values: list[Any]) -> list[tuple[int, int, int, int, int]]:
+        """Per coefficient: (shown, LaTeX, backslashes, sympy chars, 1 for a short fraction): an
+        exact 1 is not shown (:meth:`.TrigRing.back`), a float always is (1.0 too)."""
+        if ring.floating:
+            to_sympy = ring.R.domain.to_sympy
+            return [(1, *self._atom(to_sympy(v))[1:4], 0) for v in values]
+        memo = self._coefficients
+        out = []
+        for v in values:
+            hit = memo.get(v)
+            if hit is None:
+                hit = memo[v] = _exact_chars(int(v.numerator), int(v.denominator))
+            out.append(hit)
+        return out
 
     # ---- the pass over a tree -------------------------------------------------------------------
     def _node(self, expr: sp.Basic) -> tuple[Any, int, int, int, int]:
@@ -247,6 +325,20 @@ def _model_symbols(model: Any) -> list[sp.Basic]:
     return list(dict.fromkeys(out))
 
 
+def _exact_chars(p: int, q: int) -> tuple[int, int, int, int, int]:
+    """:meth:`AnswerSize._atom_estimate` of the coefficient p/q in a product: (shown, LaTeX,
+    backslashes, sympy chars, 1 for a fraction written as the product's ``\\frac``)."""
+    if p == 1 and q == 1:
+        return 0, 0, 0, 0, 0
+    n = len(str(p))
+    if q == 1:
+        return 1, n, 0, n, 0
+    d = len(str(q))
+    if q > _LONG_DENOMINATOR:
+        return 1, _ROUNDED_CHARS, 0, n + d + 1, 0
+    return 1, n + d + 9, 1, n + d + 1, 1
+
+
 class _EstimatingPrinters(Printers):
     """Printers that print nothing: each text is a placeholder carrying its estimated length
     (:class:`AnswerSize`), nothing is shown rounded, a summary is made from the pass's symbols."""
@@ -267,6 +359,67 @@ class _EstimatingPrinters(Printers):
 
     def scan(self, expr: sp.Basic) -> Any:
         return self._size.scan(expr)
+
+    def held_json(self, value: Any, vector: bool | None) -> dict[str, Any] | None:
+        """What :func:`.forms.expr_json` writes of a display form not made, its texts as
+        placeholders of the lengths read from its element (:meth:`AnswerSize.held`), the form
+        not made; None where an entry is not so read (it is made, as before)."""
+        if isinstance(value, Shown):
+            entry = self._entry(value)
+            return None if entry is None else {"latex": entry[0], "sympy": entry[1]} | entry[2]
+        if not isinstance(value, ShownMatrix):
+            return None
+        entries = [self._entry(e) for e in value.entries]
+        if any(e is None for e in entries):
+            return None
+        return self._matrix_json(value, vector, entries)  # type: ignore[arg-type]
+
+    def _entry(self, e: Any) -> tuple[str, str, dict[str, Any], int, int, int] | None:
+        """(LaTeX placeholder, sympy placeholder, the size fields, LaTeX chars, backslashes, terms)
+        of one entry (a display form not made, or an expression)."""
+        size = self._size
+        if isinstance(e, Shown):
+            est = size.held(e)
+            if est is None:
+                return None
+            latex, backslashes, text, terms = est
+            stats = e.plain() if latex > SUMMARY_LATEX_CHARS else None
+            if latex > SUMMARY_LATEX_CHARS and stats is None:  # (one term: its summary needs the made form)
+                return None
+            nonzero = terms
+        else:
+            e, stats = sp.sympify(e), None
+            _, latex, backslashes, text, _ = size._node(e)
+            terms, nonzero = len(sp.Add.make_args(e)), int(e != 0)
+        fields: dict[str, Any] = {"size": {"terms": max(terms, 1), "latex_chars": latex, "sympy_chars": text},
+                                  "big": latex > BIG_LATEX_CHARS, "rounded": False}
+        if latex > SUMMARY_LATEX_CHARS:
+            fields["summary"] = self.plain_summary(stats) if stats is not None else self.summary(e)
+        return (size._placeholder(latex, latex + backslashes), size._placeholder(text, text), fields,
+                latex, backslashes, nonzero)
+
+    def _matrix_json(self, value: ShownMatrix, vector: bool | None, entries: list[tuple]) -> dict[str, Any]:
+        """:func:`.forms.expr_json` of a matrix (:func:`.forms._matrix_size_json`) from its entries'
+        estimates (:meth:`AnswerSize.latex`'s arithmetic for the matrix's LaTeX)."""
+        rows, cols = value.shape
+        if vector is None:
+            vector = cols == 1
+        size = self._size
+        raw = 40 + sum(e[3] + 3 for e in entries) + 4 * rows
+        latex = size._placeholder(raw, raw + 6 + sum(e[4] for e in entries) + 2 * rows)
+        flat = [e[1] for e in entries]
+        column = vector and cols == 1
+        sympy: list = flat if column else [flat[i * cols:(i + 1) * cols] for i in range(rows)]
+        nonzero = [e for e in entries if e[5]]
+        shape = {"rows": rows, "cols": cols, "nonzero": len(nonzero), "terms": sum(e[2]["size"]["terms"] for e in nonzero),
+                 "latex_chars": raw, "sympy_chars": sum(len(t) for t in flat)}
+        out: dict[str, Any] = {"latex": latex, "sympy": sympy, "shape": [rows, cols], "size": shape,
+                               "big": raw > BIG_LATEX_CHARS, "rounded": False}
+        if out["big"]:
+            items = [{"latex": size._placeholder(e[3], e[3] + e[4])} | e[2] for e in entries]
+            shape["largest_entry_latex_chars"] = max(e[3] for e in entries)
+            out["entries"] = items if column else [items[i * cols:(i + 1) * cols] for i in range(rows)]
+        return out
 
     def summary(self, expr: sp.Basic) -> dict[str, Any]:
         hit = self._by_id.get(id(expr))

@@ -215,7 +215,8 @@ class Printers:
         """The sympy text of ``value``, or in an outline a :class:`Pending` one when it is large."""
         if self.deferred(value):
             return Pending(lambda: self.base.sympy(made(value)))
-        return self.sympy(made(value))
+        held = self.held_json(value, None) if isinstance(value, Shown) else None
+        return held["sympy"] if held is not None else self.sympy(made(value))
 
     @classmethod
     def for_model(cls, model: Any) -> Printers:
@@ -246,6 +247,12 @@ class Printers:
                 self._adopted_sizes[id(v)] = size
                 if not size["rounded"]:
                     self._adopted_plain.add(id(v))
+
+    def held_json(self, value: Any, vector: bool | None) -> dict[str, Any] | None:
+        """What :func:`expr_json` says of a display form not made yet (a :class:`.shown.Shown`
+        or :class:`.shown.ShownMatrix`) without making it, or None: made and printed (these
+        printers always; an estimate's, :mod:`.answer_size`, reads the form's element)."""
+        return None
 
     def size_json(self, expr: Any) -> dict[str, Any] | None:
         """What :func:`expr_json` says of the size of ``expr`` (a scalar), or None."""
@@ -461,6 +468,10 @@ def christoffel_json(c: Any, ijk: tuple[int, int, int], pr: Printers) -> dict[st
     stats = _plain_deferred(pr, c)
     if stats is not None:
         return {"ijk": list(ijk)} | _plain_json(pr, stats, lambda: christoffel_json(c, ijk, pr.base))
+    held = pr.held_json(c, None) if isinstance(c, Shown) else None
+    if held is not None:
+        return {"ijk": list(ijk), "latex": f"c_{{{''.join(map(str, ijk))}}} = " + held["latex"]} | {
+            k: v for k, v in held.items() if k not in ("latex", "sympy")}
     c = made(c)
     if pr.deferred(c):
         return {"ijk": list(ijk)} | _deferred_json(pr, c, lambda: christoffel_json(c, ijk, pr.base))
@@ -476,11 +487,17 @@ def expr_json(value: Any, names: dict | Printers, vector: bool | None = None) ->
     if isinstance(value, ShownMatrix):
         if any(_plain_deferred(pr, e) is not None for e in value.entries):
             return _matrix_outline(pr, value, vector)
+        held = pr.held_json(value, vector)
+        if held is not None:
+            return held
         value = value.value
     elif isinstance(value, Shown):
         stats = _plain_deferred(pr, value)
         if stats is not None:
             return _plain_json(pr, stats, lambda: expr_json(value.value, pr.base))
+        held = pr.held_json(value, vector)
+        if held is not None:
+            return held
         value = value.value
     if isinstance(value, sp.MatrixBase):
         if pr.defer_nodes is not None and any(pr.deferred(e) for e in _flat(value)):

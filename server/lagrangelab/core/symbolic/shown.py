@@ -96,6 +96,16 @@ class Shown:
                     self._stats = _plain_stats(self._alg.ring, self._x)
         return self._stats
 
+    def plain_element(self) -> tuple[Any, Any] | None:
+        """(ring, x) when the display form, not made yet, is exactly ``ring.back(x)`` (nothing to
+        collect by: the condition of :meth:`plain`), for what reads its figures without making
+        it (:class:`.answer_size.AnswerSize`: the printed lengths); else None. (``x`` is not
+        changed by anyone: it may be read outside the lock.)"""
+        with _MAKING:
+            if self._value is None and not self._collect_by:
+                return self._alg.ring, self._x
+        return None
+
     def __reduce__(self) -> tuple[Any, tuple]:
         with _MAKING:
             if self._value is not None:

@@ -491,6 +491,12 @@ class TrigRing:
             values = coefficients
         return self.R.from_dict(dict(zip(keys, values, strict=True)))
 
+    @property
+    def meanings(self) -> list[sp.Expr]:
+        """The sympy meaning of each generator in the exponents' order (sin a_i, cos a_i, then
+        the other symbols): :meth:`back` writes the monomial (e_1, e_2, …) as Π meaning_i^e_i."""
+        return self._meanings
+
     def generator_scans(self) -> list[GeneratorScan]:
         """What each generator's sympy meaning is made of (in the generators' order), made once."""
         got = self.__dict__.get("_scans")
