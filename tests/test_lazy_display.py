@@ -164,3 +164,19 @@ def test_the_estimate_of_a_form_not_made_is_that_of_its_made_tree(name):
         assert tree == f.value  # (the form made is that tree)
         checked += 1
     assert checked > 50
+
+
+def test_a_form_pickled_keeps_its_packed_terms_and_reads_the_same():
+    """Pickling a derivation packs each form not made (:meth:`.TrigRing.pack`); the form then
+    holds the packed terms, not the element (what a worker keeping the derivation holds), and
+    its figures, its estimate and its made tree are those read from the element before."""
+    from lagrangelab.core.output.answer_size import AnswerSize
+
+    d, fresh = _derived("six_axis_arm"), _derived("six_axis_arm")
+    before = [(f.plain(), f.is_zero(), AnswerSize(d.model).held(f)) for f in _forms(d)]
+    pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
+    forms = _forms(d)
+    assert all(f._x is None and f._packed is not None for f in forms)
+    assert [(f.plain(), f.is_zero(), AnswerSize(d.model).held(f)) for f in forms] == before
+    assert not any(f.made for f in forms)
+    assert [f.value for f in forms] == [f.value for f in _forms(fresh)]

@@ -260,7 +260,7 @@ class RingAlgebra(ExprAlgebra):
         alg = ring.__dict__.get("_algebra")
         if alg is None:
             alg = ring.__dict__["_algebra"] = cls(ring)
-        return Shown(alg, ring.unpack(*packed), collect_by, keep)  # type: ignore[attr-defined]
+        return Shown(alg, None, collect_by, keep, packed)  # (unpacked when read)
 
     def split(self, x: Any, gens: Sequence[sp.Symbol]) -> dict[sp.Expr, Any]:
         """x = Σ_μ μ · x_μ with μ the monomials (sympy) in ``gens`` and x_μ free of them."""

@@ -14,7 +14,9 @@ a model with numeric parameters, whose display form is exactly :meth:`.TrigRing.
 A :class:`Shown` pickles as its made form, or (not made yet) as the element's packed terms
 (:meth:`.TrigRing.pack`) and the ring's generators (:meth:`.TrigRing.__reduce__`: no caches),
 so a kept derivation is pickled without making its forms; it is unpickled by its algebra
-(:meth:`.algebra.RingAlgebra.unpickled_shown`). Only the algebras make them
+(:meth:`.algebra.RingAlgebra.unpickled_shown`). Once packed (pickled, or unpickled) a form not
+made holds its packed terms instead of its element (the Panda's 849 000 terms: about 260 MB as
+an element, a tenth of it packed), and unpacks them when read. Only the algebras make them
 (:meth:`.algebra.ExprAlgebra.shown`): the steps never ask which ring they have.
 """
 
@@ -56,13 +58,24 @@ class Shown:
     given: its factored form, :meth:`.algebra.RingAlgebra.factored`, which for a plain sum is
     the sum itself: no term of it is a product holding a sum)."""
 
-    __slots__ = ("_alg", "_collect_by", "_keep", "_stats", "_value", "_x")
+    __slots__ = ("_alg", "_collect_by", "_keep", "_packed", "_stats", "_value", "_x")
 
-    def __init__(self, alg: Any, x: Any, collect_by: Any, keep: Any = None) -> None:
+    def __init__(self, alg: Any, x: Any, collect_by: Any, keep: Any = None, packed: Any = None) -> None:
         self._alg, self._x, self._collect_by = alg, x, tuple(collect_by)
         self._keep = None if keep is None else frozenset(keep)
         self._value: sp.Expr | None = None
         self._stats: PlainStats | None = None
+        #: the element's terms packed (:meth:`.TrigRing.pack`) once pickled, or unpickled: then
+        #: held instead of the element (a tenth of its memory), unpacked when read
+        self._packed = packed
+
+    def _element(self) -> Any:
+        """The ring element (under :data:`_MAKING`, not made yet): held, or unpacked now."""
+        return self._x if self._x is not None else self._alg.ring.unpack(*self._packed)
+
+    def _terms(self) -> int:
+        """The element's number of terms (under :data:`_MAKING`, not made yet)."""
+        return len(self._x) if self._x is not None else self._packed[0][0]
 
     @property
     def value(self) -> sp.Expr:
@@ -71,17 +84,18 @@ class Shown:
         if self._value is None:
             with _MAKING:
                 if self._value is None:
+                    x = self._element()
                     if self._keep is None:
-                        self._value = self._alg.display(self._x, self._collect_by)
+                        self._value = self._alg.display(x, self._collect_by)
                     else:
-                        self._value = self._alg.factored(self._x, self._collect_by, set(self._keep))
-                    self._alg = self._x = None
+                        self._value = self._alg.factored(x, self._collect_by, set(self._keep))
+                    self._alg = self._x = self._packed = None
         return self._value
 
     def is_zero(self) -> bool:
         """Whether the form is 0, without making it."""
         with _MAKING:
-            return self._value == 0 if self._value is not None else len(self._x) == 0
+            return self._value == 0 if self._value is not None else self._terms() == 0
 
     @property
     def made(self) -> bool:
@@ -92,18 +106,18 @@ class Shown:
         the ring's plain sum of two or more terms (nothing to collect by); else None."""
         if self._stats is None and self._value is None and not self._collect_by:
             with _MAKING:
-                if self._stats is None and self._value is None and len(self._x) > 1:
-                    self._stats = _plain_stats(self._alg.ring, self._x)
+                if self._stats is None and self._value is None and self._terms() > 1:
+                    self._stats = _plain_stats(self._alg.ring, self._element())
         return self._stats
 
     def plain_element(self) -> tuple[Any, Any] | None:
         """(ring, x) when the display form, not made yet, is exactly ``ring.back(x)`` (nothing to
         collect by: the condition of :meth:`plain`), for what reads its figures without making
         it (:class:`.answer_size.AnswerSize`: the printed lengths); else None. (``x`` is not
-        changed by anyone: it may be read outside the lock.)"""
+        changed by anyone: it may be read outside the lock; unpacked now when packed.)"""
         with _MAKING:
             if self._value is None and not self._collect_by:
-                return self._alg.ring, self._x
+                return self._alg.ring, self._element()
         return None
 
     def __reduce__(self) -> tuple[Any, tuple]:
@@ -111,7 +125,9 @@ class Shown:
             if self._value is not None:
                 return (_made, (self._value,))
             ring = self._alg.ring
-            return (type(self._alg).unpickled_shown, (ring, ring.pack(self._x), self._collect_by, self._keep))
+            if self._packed is None:  # (packed once: kept packed, the element let go)
+                self._packed, self._x = ring.pack(self._x), None
+            return (type(self._alg).unpickled_shown, (ring, self._packed, self._collect_by, self._keep))
 
     def __eq__(self, other: object) -> bool:
         return made(other) == self.value
@@ -121,7 +137,7 @@ class Shown:
 
     def __repr__(self) -> str:
         with _MAKING:
-            return f"Shown({self._value!r})" if self._value is not None else f"Shown(<{len(self._x)} terms, not made>)"
+            return f"Shown({self._value!r})" if self._value is not None else f"Shown(<{self._terms()} terms, not made>)"
 
 
 class ShownMatrix:
