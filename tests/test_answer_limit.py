@@ -26,9 +26,10 @@ from lagrangelab.cli import main as cli_main
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.builtin import builtin_data, planar_arm
 from lagrangelab.core.model.model import load_model
-from lagrangelab.core.output.answer_size import AnswerSize
+from lagrangelab.core.output.answer_size import AnswerLimit, AnswerSize
 from lagrangelab.core.output.serialize import derivation_text
 from lagrangelab.core.symbolic.derivation import derive_equations
+from lagrangelab.core.symbolic.shown import Shown, ShownMatrix
 from live_server import serve
 
 #: a limit (MB) that the planar three- and four-link arms' full answers (188 kB, 557 kB) are past
@@ -230,9 +231,6 @@ def test_a_refused_answer_makes_no_display_form_and_its_estimate_is_close() -> N
     are held unmade (``core/symbolic/shown.py``), and the estimate reads their lengths from
     their ring elements. Refused under a limit below its answer (4.7 MB), it has made none; the
     estimate is within a few % of the answer printed afterwards."""
-    from lagrangelab.core.output.answer_size import AnswerLimit
-    from lagrangelab.core.symbolic.shown import Shown, ShownMatrix
-
     d = derive_equations(load_model(builtin_data("six_axis_arm")))
     forms: list[Shown] = []
     for step in d.steps:

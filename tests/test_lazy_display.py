@@ -14,6 +14,7 @@ import sympy as sp
 from lagrangelab.core.model.builtin import builtin_data
 from lagrangelab.core.model.model import load_model
 from lagrangelab.core.model.urdf import import_urdf
+from lagrangelab.core.output.answer_size import AnswerSize
 from lagrangelab.core.output.forms import DEFER_NODES, Printers, _Scan, _tree_nodes
 from lagrangelab.core.output.outline import Display
 from lagrangelab.core.output.printed_steps import print_steps
@@ -149,8 +150,6 @@ def test_a_held_record_is_made_on_first_read_and_is_the_steps_form():
 def test_the_estimate_of_a_form_not_made_is_that_of_its_made_tree(name):
     """:meth:`.answer_size.AnswerSize.held` reads from a form's element (exact, and floating
     point) what the estimate's pass finds on the tree ``ring.back(x)`` it would be made as."""
-    from lagrangelab.core.output.answer_size import AnswerSize
-
     d = _derived(name)
     size = AnswerSize(d.model)
     checked = 0
@@ -170,8 +169,6 @@ def test_a_form_pickled_keeps_its_packed_terms_and_reads_the_same():
     """Pickling a derivation packs each form not made (:meth:`.TrigRing.pack`); the form then
     holds the packed terms, not the element (what a worker keeping the derivation holds), and
     its figures, its estimate and its made tree are those read from the element before."""
-    from lagrangelab.core.output.answer_size import AnswerSize
-
     d, fresh = _derived("six_axis_arm"), _derived("six_axis_arm")
     before = [(f.plain(), f.is_zero(), AnswerSize(d.model).held(f)) for f in _forms(d)]
     pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
