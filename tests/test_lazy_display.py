@@ -14,6 +14,7 @@ import sympy as sp
 from lagrangelab.core.model.builtin import builtin_data
 from lagrangelab.core.model.model import load_model
 from lagrangelab.core.model.urdf import import_urdf
+from lagrangelab.core.output.answer_size import AnswerSize
 from lagrangelab.core.output.forms import DEFER_NODES, Printers, _Scan, _tree_nodes
 from lagrangelab.core.output.outline import Display
 from lagrangelab.core.output.printed_steps import print_steps
@@ -143,3 +144,36 @@ def test_a_held_record_is_made_on_first_read_and_is_the_steps_form():
     rhs = sp.Matrix(d.equations).xreplace(point)
     assert all(abs(float(a - b)) < 1e-9 for a, b in zip(lhs, rhs, strict=True))
     assert d.christoffel[0][1][2] == d.christoffel[1][0][2]
+
+
+@pytest.mark.parametrize("name", ["six_axis_arm", "random_chain(0, 4)"])
+def test_the_estimate_of_a_form_not_made_is_that_of_its_made_tree(name):
+    """:meth:`.answer_size.AnswerSize.held` reads from a form's element (exact, and floating
+    point) what the estimate's pass finds on the tree ``ring.back(x)`` it would be made as."""
+    d = _derived(name)
+    size = AnswerSize(d.model)
+    checked = 0
+    for f in _forms(d):
+        ring, x = f.plain_element()
+        est = size.held(f)
+        assert not f.made
+        tree = ring.back(x)
+        assert est[:3] == size._node(tree)[1:4]
+        assert est[3] == len(x)
+        assert tree == f.value  # (the form made is that tree)
+        checked += 1
+    assert checked > 50
+
+
+def test_a_form_pickled_keeps_its_packed_terms_and_reads_the_same():
+    """Pickling a derivation packs each form not made (:meth:`.TrigRing.pack`); the form then
+    holds the packed terms, not the element (what a worker keeping the derivation holds), and
+    its figures, its estimate and its made tree are those read from the element before."""
+    d, fresh = _derived("six_axis_arm"), _derived("six_axis_arm")
+    before = [(f.plain(), f.is_zero(), AnswerSize(d.model).held(f)) for f in _forms(d)]
+    pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
+    forms = _forms(d)
+    assert all(f._x is None and f._packed is not None for f in forms)
+    assert [(f.plain(), f.is_zero(), AnswerSize(d.model).held(f)) for f in forms] == before
+    assert not any(f.made for f in forms)
+    assert [f.value for f in forms] == [f.value for f in _forms(fresh)]
