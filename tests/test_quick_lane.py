@@ -14,7 +14,7 @@ import json
 import pytest
 from fastapi.testclient import TestClient
 
-from lagrangelab.api import quick_lane
+from lagrangelab.api import quick_calls, quick_lane
 from lagrangelab.api.app import create_app
 from lagrangelab.api.deps import get_service
 from lagrangelab.app.config import Settings
@@ -25,6 +25,15 @@ INVERSE = {"model": "pendulum", "trajectory": ["0.8*sin(2*t)"], "t_final": 5.0, 
 
 @pytest.fixture(scope="module")
 def pair(service):
+    # a plain inverse dynamics comes from the lane when its last run took at most
+    # QUICK_CALL_S of CPU; these tests are about the lane's answer, not the box's speed (a loaded
+    # or slow machine can take more than 5 ms for the 2 s run), so any recorded run counts as quick
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(quick_calls, "QUICK_CALL_S", 10.0)
+        yield from _pair(service)
+
+
+def _pair(service):
     lane = create_app(Settings(workers=0), service=service)
     route = create_app(Settings(workers=0), service=service)
 
