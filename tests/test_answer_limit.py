@@ -27,9 +27,10 @@ from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.builtin import builtin_data, planar_arm
 from lagrangelab.core.model.model import load_model
 from lagrangelab.core.output.answer_size import AnswerLimit, AnswerSize
+from lagrangelab.core.output.printed_steps import held_values
 from lagrangelab.core.output.serialize import derivation_text
 from lagrangelab.core.symbolic.derivation import derive_equations
-from lagrangelab.core.symbolic.shown import Shown, ShownMatrix
+from lagrangelab.core.symbolic.shown import Shown
 from live_server import serve
 
 #: a limit (MB) that the planar three- and four-link arms' full answers (188 kB, 557 kB) are past
@@ -232,13 +233,7 @@ def test_a_refused_answer_makes_no_display_form_and_its_estimate_is_close() -> N
     their ring elements. Refused under a limit below its answer (4.7 MB), it has made none; the
     estimate is within a few % of the answer printed afterwards."""
     d = derive_equations(load_model(builtin_data("six_axis_arm")))
-    forms: list[Shown] = []
-    for step in d.steps:
-        for eq in step.equations:
-            if isinstance(eq.form, ShownMatrix):
-                forms += [e for e in eq.form.entries if isinstance(e, Shown)]
-            elif isinstance(eq.form, Shown):
-                forms.append(eq.form)
+    forms = [v for v in held_values(d.steps) if isinstance(v, Shown)]
     assert len(forms) > 100 and not any(f.made for f in forms)
     limit = AnswerLimit(d.model, 1_000_000)
     for step in d.steps:

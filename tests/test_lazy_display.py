@@ -17,7 +17,7 @@ from lagrangelab.core.model.urdf import import_urdf
 from lagrangelab.core.output.answer_size import AnswerSize
 from lagrangelab.core.output.forms import DEFER_NODES, Printers, _Scan, _tree_nodes
 from lagrangelab.core.output.outline import Display
-from lagrangelab.core.output.printed_steps import print_steps
+from lagrangelab.core.output.printed_steps import held_values, print_steps
 from lagrangelab.core.symbolic.derivation import derive_equations
 from lagrangelab.core.symbolic.shown import Shown, ShownMatrix
 from urdf_random import random_chain
@@ -36,14 +36,8 @@ def _derived(name: str):
 
 
 def _forms(d) -> list[Shown]:
-    out = []
-    for st in d.steps:
-        for e in st.equations:
-            if isinstance(e.form, ShownMatrix):
-                out += [x for x in e.form.entries if isinstance(x, Shown)]
-            elif isinstance(e.form, Shown):
-                out.append(e.form)
-    return out
+    """The display forms the steps hold (each entry of a held matrix too)."""
+    return [v for v in held_values(d.steps) if isinstance(v, Shown)]
 
 
 def _without_seconds(text: bytes) -> bytes:

@@ -47,13 +47,13 @@ from lagrangelab.core.output.forms import (
 )
 from lagrangelab.core.output.serialize import compact_json, derivation_json
 from lagrangelab.core.symbolic.records import Derivation, Step
+from lagrangelab.core.symbolic.shown import LONG_DENOMINATOR as _LONG_DENOMINATOR
 from lagrangelab.core.symbolic.shown import Shown, ShownMatrix
 
 __all__ = ["AnswerLimit", "AnswerSize", "AnswerTooLarge"]
 
-#: a fraction whose denominator exceeds this is shown (in LaTeX) as a rounded decimal
-#: (:data:`.forms._LONG_DENOMINATOR`), about this many characters long
-_LONG_DENOMINATOR = 10**4
+#: a fraction whose denominator exceeds :data:`.shown.LONG_DENOMINATOR` is shown (in LaTeX) as a
+#: rounded decimal, about this many characters long
 _ROUNDED_CHARS = 10
 #: a placeholder in the skeleton, as compact JSON writes it
 _PLACEHOLDER = re.compile(rb"\\u0001(\d+)\\u0002")

@@ -89,11 +89,6 @@ def _deferred(printers: Printers, value: Any) -> bool:
     display form not made yet is not made to know it, when its ring element tells)."""
     if isinstance(value, ShownMatrix):
         return any(_deferred(printers, e) for e in value.entries)
-    if isinstance(value, Shown):
-        if printers.defer_nodes is None:
-            return False
-        stats = value.plain()
-        return stats.nodes > printers.defer_nodes if stats is not None else printers.deferred(value.value)
     if isinstance(value, sp.MatrixBase):
         return any(printers.deferred(e) for e in value.flat())
     return printers.deferred(value)

@@ -249,7 +249,7 @@ class RingAlgebra(ExprAlgebra):
     def shown(self, x: Any, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol] | None = None) -> Any:
         """The display form of ``x`` made when first read (:class:`.shown.Shown`) where the
         ring's elements pickle (:attr:`.trig_ring.TrigRing.packs`), else now."""
-        if getattr(self.ring, "packs", False):
+        if self.ring.packs:
             return Shown(self, x, collect_by, keep)
         return super().shown(x, collect_by, keep)
 

@@ -153,6 +153,8 @@ class FourierRing:
     exact_products = True
     #: exact rational coefficients
     floating = False
+    #: its display forms are made at once (:meth:`.algebra.RingAlgebra.shown`)
+    packs = False
 
     def __init__(self, angles: Sequence[sp.Symbol], gens: Sequence[sp.Expr]) -> None:
         self.angles, self.gens = list(angles), list(gens)

@@ -36,6 +36,9 @@ class Ring(Protocol):
     #: whether coefficients are floating point (a model whose constants are approximations):
     #: rounding residue dropped and identities decided to a tolerance (:meth:`negligible`)
     floating: bool
+    #: whether its elements pickle as packed terms (:meth:`.trig_ring.TrigRing.pack`): display
+    #: forms of them can wait to be made (:meth:`.algebra.RingAlgebra.shown`)
+    packs: bool
 
     @property
     def zero(self) -> Any: ...

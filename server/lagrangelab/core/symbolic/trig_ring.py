@@ -32,6 +32,7 @@ from sympy.polys.polyerrors import CoercionFailed
 from sympy.polys.rings import PolyRing, ring
 
 from lagrangelab.core.symbolic.canonical_order import canonical_sum, class_key, sort_key
+from lagrangelab.core.symbolic.shown import LONG_DENOMINATOR
 
 __all__ = ["polynomial_form", "single_angles", "approximate_constants", "expanded_jacobian", "expanded_product"]
 
@@ -528,7 +529,7 @@ class GeneratorScan:
             nodes += 1
             if node.is_Symbol:
                 symbols.add(node)
-            elif node.is_Float or (node.is_Rational and node.q > 10**4):
+            elif node.is_Float or (node.is_Rational and node.q > LONG_DENOMINATOR):
                 rounded = True
             elif isinstance(node, sp.Function):
                 functions.setdefault(type(node).__name__, set()).update(node.free_symbols)
