@@ -11,6 +11,16 @@ the server, whatever the machine's other load did to the wall time) against the 
 call's CPU, the load average, and the targets: simulation and inverse dynamics within 1.2x, the
 check under 50 ms (p50).
 
+Beside the ratio it prints ``vs +floor``: HTTP over (in process + the floor), and judges the
+target that way too (``<= 1.2 of in+floor``). Why: issue 22's "within 1.2x the in-process call"
+cannot hold for a call cheaper than a request that does nothing: the 2 s simulation took
+0.32-0.39 ms in process where ``GET /api/health`` over the loopback took 0.50 ms (uvicorn's HTTP
+parsing and framing, the event loop's wake-ups, the client's own work: branch h57's table in
+docs/performance.md), so a server that added nothing to the call itself would be at 2.3-2.6x.
+What the server and the protocol add *to the call* (its body read and checked, its answer
+encoded, compressed, sent and read) is what a user can be spared, and that is HTTP against the
+call plus the floor: 1.0 means HTTP adds to the call nothing beyond the cost of any request.
+
 The calls:
 
 * ``workbench simulate`` / ``workbench inverse``: what the workbench sends with its defaults
@@ -33,11 +43,17 @@ What the columns hold (per call, p50 of ``--rounds`` × ``--repeat``):
   the answer's JSON bytes by the server's own encoder (pydantic's, as FastAPI encodes a route's
   answer; until branch h57 ``json.dumps``, 0.4-0.5 ms for a 23 kB simulation where the
   server's encoder takes 0.03-0.06 ms, which made the in-process figure about twice the call);
+* ``vs +floor``: ``HTTP p50`` over (``in process`` + the floor's ``HTTP p50``);
 * ``server CPU ms``: the server process's CPU (user + system, psutil) per request;
 * ``in-process CPU``: this process's CPU per in-process call.
 
+The client asks for what httpx asks for (``gzip, deflate, zstd`` with ``zstandard`` installed:
+the server answers zstd, as it answers Chromium) unless ``--accept-encoding`` says otherwise
+(``gzip``: a client without zstd; ``identity``: nothing compressed).
+
     .venv/bin/python bench/http_ratio.py
     .venv/bin/python bench/http_ratio.py --rounds 5 --repeat 40
+    .venv/bin/python bench/http_ratio.py --accept-encoding gzip
 """
 
 from __future__ import annotations
@@ -122,6 +138,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=3, help="HTTP and in-process batches, interleaved")
     parser.add_argument("--repeat", type=int, default=30, help="calls of each kind per batch")
+    parser.add_argument("--accept-encoding", default=None, help="the client's Accept-Encoding (default: httpx's own)")
     args = parser.parse_args()
     port = free_port()
     base = f"http://127.0.0.1:{port}"
@@ -133,7 +150,9 @@ def main() -> int:
     loads = [os.getloadavg()[0]]
     try:
         warm_s = asyncio.run(wait_ready(base, timeout_s=120, warm_timeout_s=600))
-        with httpx.Client(base_url=base, timeout=120) as c:
+        headers = {} if args.accept_encoding is None else {"Accept-Encoding": args.accept_encoding}
+        with httpx.Client(base_url=base, timeout=120, headers=headers) as c:
+            accept = c.headers.get("accept-encoding", "")
             bodies = calls(c.get("/api/models/pendulum").raise_for_status().json())
             local = in_process_calls(bodies)
             for name, (path, body) in bodies.items():  # warm both: compiled kernels, loops, the loop's rent
@@ -165,18 +184,22 @@ def main() -> int:
         stop_server(proc, data_dir)
     n = args.rounds * args.repeat
     print(f"{n} sequential requests of each call, {args.rounds} rounds interleaved with the in-process calls "
-          f"(server warm after {warm_s:.1f} s; load average {min(loads):.1f}-{max(loads):.1f}; log {log_path})")
-    print(f"{'call':<22} {'HTTP p50 ms':>11} {'in process':>10} {'ratio':>6} {'server CPU ms':>13} {'in-process CPU':>14} {'ratio':>6}  target")
-    h, hc = statistics.median(wall[(FLOOR, "http")]) * 1e3, cpu[(FLOOR, "http")] / n * 1e3
-    print(f"{FLOOR:<22} {h:>11.2f} {'':>10} {'':>6} {hc:>13.2f}")
+          f"(server warm after {warm_s:.1f} s; load average {min(loads):.1f}-{max(loads):.1f}; "
+          f"Accept-Encoding {accept!r}; log {log_path})")
+    print(f"{'call':<22} {'HTTP p50 ms':>11} {'in process':>10} {'ratio':>6} {'vs +floor':>9} {'server CPU ms':>13} "
+          f"{'in-process CPU':>14} {'ratio':>6}  target")
+    floor, hc = statistics.median(wall[(FLOOR, "http")]) * 1e3, cpu[(FLOOR, "http")] / n * 1e3
+    print(f"{FLOOR:<22} {floor:>11.2f} {'':>10} {'':>6} {'':>9} {hc:>13.2f}")
     for name in bodies:
         h, lo = statistics.median(wall[(name, "http")]) * 1e3, statistics.median(wall[(name, "local")]) * 1e3
         hc, lc = cpu[(name, "http")] / n * 1e3, cpu[(name, "local")] / n * 1e3
         if name == "check":
-            target, ok = "p50 < 50 ms", h < 50
+            target = f"p50 < 50 ms {'yes' if h < 50 else 'NO'}"
         else:
-            target, ok = "ratio <= 1.2", h / lo <= 1.2
-        print(f"{name:<22} {h:>11.2f} {lo:>10.2f} {h / lo:>6.2f} {hc:>13.2f} {lc:>14.2f} {hc / lc:>6.2f}  {target} {'yes' if ok else 'NO'}")
+            target = (f"ratio <= 1.2 {'yes' if h / lo <= 1.2 else 'NO'}; "
+                      f"<= 1.2 of in+floor {'yes' if h / (lo + floor) <= 1.2 else 'NO'}")
+        print(f"{name:<22} {h:>11.2f} {lo:>10.2f} {h / lo:>6.2f} {h / (lo + floor):>9.2f} {hc:>13.2f} {lc:>14.2f} "
+              f"{hc / lc:>6.2f}  {target}")
     return 0
 
 

@@ -31,7 +31,7 @@ from fastapi.responses import HTMLResponse
 from lagrangelab import __version__
 from lagrangelab.api import security
 from lagrangelab.api.assets import VersionedStatic
-from lagrangelab.api.compression import GzipOnce, QuickGzip
+from lagrangelab.api.compression import GzipOnce, QuickCompression
 from lagrangelab.api.errors import install_error_handlers
 from lagrangelab.api.lifespan import lifespan
 from lagrangelab.api.quick_calls import CallTimes
@@ -84,10 +84,10 @@ def create_app(settings: Settings | None = None, *, service: ModelService | None
     # innermost: a plain short simulation answered before the router, inside every middleware below
     app.add_middleware(QuickLane)  # (api/quick_lane.py)
     security.install(app, s)  # limits, security headers, request log (api/security.py)
-    # outermost: compresses what a browser may take gzipped (katex.min.js 273 kB → 77 kB) at level
-    # 1; cached derivations and pages come gzipped once already (api/compression.py); never an
-    # event stream (text/event-stream is in Starlette's excluded types)
-    app.add_middleware(QuickGzip)
+    # outermost: compresses the answers made per request at level 1, with zstd for a client that
+    # takes it, else gzip; cached derivations, pages and static files come gzipped once already
+    # (api/compression.py, api/assets.py); never an event stream (Starlette's excluded types)
+    app.add_middleware(QuickCompression)
     _include_routes(app)
     app.state.lessons.library()  # read the lessons now: their problems are logged at start-up
     prepare_routes(app)

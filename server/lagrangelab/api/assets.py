@@ -96,7 +96,7 @@ class _Asset:
         if static.is_not_modified(Headers(headers), request):
             return Response(status_code=304, headers=headers)
         if self.gzipped is not None and "gzip" in request.get("accept-encoding", ""):
-            headers["content-encoding"] = "gzip"  # (QuickGzip passes it on as it is)
+            headers["content-encoding"] = "gzip"  # (QuickCompression passes it on as it is)
             return Response(self.gzipped, media_type=self.media_type, headers=headers)
         return Response(self.body, media_type=self.media_type, headers=headers)
 

@@ -10,10 +10,17 @@ Two kinds of body leave the app:
   for that compression: level 9 made the six-axis arm's 4.7 MB answer 180 kB in 91 ms, level 6
   makes it 195 kB in 26 ms (planar n = 5, 1.4 MB: 66 kB in 27 ms, 73 kB in 9 ms), a tenth of
   its cold derive spent on 8 % fewer bytes;
-* answers made for one request (a simulation, an evaluation): :class:`QuickGzip` compresses
-  them at level 1 (a 25 kB simulation: 0.28 ms and 10.1 kB, where level 5 took 0.88 ms for 9.6 kB).
+* answers made for one request (a simulation, an evaluation): :class:`QuickCompression`
+  compresses them with zstd at level 1 for a client that names ``zstd`` in ``Accept-Encoding``
+  (Chromium, Firefox, httpx with ``zstandard``), else with gzip at level 1 (a 25 kB simulation:
+  0.28 ms and 10.1 kB, where level 5 took 0.88 ms for 9.6 kB). zstd at level 1 makes the two-link
+  arm's 2 s simulation (23.4 kB) 8.6 kB in 0.05-0.06 ms where gzip makes 9.8 kB in 0.12 ms, and
+  its inverse dynamics (34.6 kB) 13.6 kB in 0.08 ms for gzip's 16.5 kB in 0.25 ms; the client
+  unpacks it in a third of gzip's time (branch h69, docs/performance.md). On the loopback or a
+  fast LAN, where the bytes saved cost next to nothing to send, that compression was the largest
+  part of what HTTP added to a quick call.
 
-A response that names its ``Content-Encoding`` already passes :class:`QuickGzip` untouched.
+A response that names its ``Content-Encoding`` already passes :class:`QuickCompression` untouched.
 """
 
 from __future__ import annotations
@@ -21,17 +28,22 @@ from __future__ import annotations
 import gzip
 import threading
 
-from starlette.middleware.gzip import GZipMiddleware
+import anyio.to_thread
+import zstandard
+from starlette.middleware.gzip import GZipMiddleware, IdentityResponder
 from starlette.requests import Request
 from starlette.responses import Response
-from starlette.types import ASGIApp
+from starlette.types import ASGIApp, Receive, Scope, Send
 
-__all__ = ["GZIP_MIN_BYTES", "ONCE_LEVEL", "GzipOnce", "QuickGzip", "accepts_gzip", "cached_response"]
+__all__ = ["GZIP_MIN_BYTES", "ONCE_LEVEL", "QUICK_LEVEL", "GzipOnce", "QuickCompression", "accepts_gzip",
+           "accepts_zstd", "cached_response"]
 
 #: bodies shorter than this are sent as they are (the gzip header and a round trip cost more)
 GZIP_MIN_BYTES = 1024
 #: the gzip level of the bodies compressed once (the first request waits for it: see above)
 ONCE_LEVEL = 6
+#: the gzip and the zstd level of the answers made per request (:class:`QuickCompression`)
+QUICK_LEVEL = 1
 
 
 class GzipOnce:
@@ -69,13 +81,70 @@ def cached_response(request: Request, body: bytes, media_type: str) -> Response:
     if len(body) >= GZIP_MIN_BYTES and accepts_gzip(request):
         squeeze: GzipOnce = request.app.state.gzip_once
         return Response(squeeze(body), media_type=media_type, headers={"Content-Encoding": "gzip", "Vary": "Accept-Encoding"})
-    return Response(body, media_type=media_type)  # (QuickGzip adds the Vary header)
+    return Response(body, media_type=media_type)  # (QuickCompression adds the Vary header)
 
 
-class QuickGzip(GZipMiddleware):
-    """Starlette's gzip middleware at level 1 for the answers made per request (never an event
-    stream; a response with its own ``Content-Encoding``, such as :func:`cached_response`'s, is
-    passed on as it is)."""
+def accepts_zstd(scope: Scope) -> bool:
+    """Whether the request's ``Accept-Encoding`` names ``zstd`` with a weight above zero
+    (``zstd;q=0`` refuses it)."""
+    for key, value in scope["headers"]:
+        if key != b"accept-encoding":
+            continue
+        for item in value.decode("latin-1").split(","):
+            name, _, params = item.partition(";")
+            if name.strip().lower() != "zstd":
+                continue
+            weight = params.strip().lower()
+            if not weight.startswith("q="):
+                return True
+            try:
+                return float(weight[2:]) > 0
+            except ValueError:
+                return False
+    return False
+
+
+class QuickCompression(GZipMiddleware):
+    """The answers made per request compressed at :data:`QUICK_LEVEL`: zstd for a client that
+    takes it (:func:`accepts_zstd`), else Starlette's gzip middleware (gzip when the client takes
+    it). Under :data:`GZIP_MIN_BYTES`, an event stream, an excluded type, a 206 or a response with
+    its own ``Content-Encoding`` (:func:`cached_response`'s) pass as they are, by Starlette's
+    rules, which both encodings share (its ``IdentityResponder``)."""
 
     def __init__(self, app: ASGIApp) -> None:
-        super().__init__(app, minimum_size=GZIP_MIN_BYTES, compresslevel=1)
+        super().__init__(app, minimum_size=GZIP_MIN_BYTES, compresslevel=QUICK_LEVEL)
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "http" and accepts_zstd(scope):
+            responder = ZstdResponder(self.app, self.minimum_size, thread_minimum_size=self.thread_minimum_size,
+                                      exclude_content_types=self.exclude_content_types)
+            await responder(scope, receive, send)
+            return
+        await super().__call__(scope, receive, send)
+
+
+class ZstdResponder(IdentityResponder):
+    """Starlette's responder with zstd (a whole body as one frame that names its size; a stream
+    as one frame, each chunk flushed as a block); bodies of ``thread_minimum_size`` or more are
+    compressed in a worker thread, as Starlette compresses gzip."""
+
+    content_encoding = "zstd"
+
+    def __init__(self, app: ASGIApp, minimum_size: int, *, thread_minimum_size: int,
+                 exclude_content_types: tuple[str, ...]) -> None:
+        super().__init__(app, minimum_size, exclude_content_types=exclude_content_types)
+        self.thread_minimum_size = thread_minimum_size
+        self._stream: zstandard.ZstdCompressionObj | None = None
+
+    async def apply_compression(self, body: bytes, *, more_body: bool) -> bytes:
+        if len(body) >= self.thread_minimum_size:
+            return await anyio.to_thread.run_sync(self._compress, body, more_body)
+        return self._compress(body, more_body)
+
+    def _compress(self, body: bytes, more_body: bool) -> bytes:
+        if self._stream is None and not more_body:
+            return zstandard.ZstdCompressor(level=QUICK_LEVEL).compress(body)
+        if self._stream is None:
+            self._stream = zstandard.ZstdCompressor(level=QUICK_LEVEL).compressobj()
+        flush = zstandard.COMPRESSOBJ_FLUSH_BLOCK if more_body else zstandard.COMPRESSOBJ_FLUSH_FINISH
+        return self._stream.compress(body) + self._stream.flush(flush)

@@ -1,0 +1,101 @@
+"""The answers made per request come zstd-compressed to a client that takes zstd, gzipped to one
+that takes only gzip, as they are to one that takes neither (api/compression.py: QuickCompression).
+
+The reference for the bytes is the answer sent as it is (``Accept-Encoding: identity``): the zstd
+and the gzip bodies, unpacked independently (``zstandard``, ``gzip``), must be those bytes.
+"""
+
+from __future__ import annotations
+
+import gzip
+from concurrent.futures import ThreadPoolExecutor
+
+import anyio
+import pytest
+import zstandard
+
+from lagrangelab.api.compression import GZIP_MIN_BYTES, QuickCompression, accepts_zstd
+
+SIMULATION = {"model": "pendulum", "q0": [0.5], "qdot0": [0.0], "t_final": 5.0, "dt": 0.01, "samples": 800}
+CHROMIUM = "gzip, deflate, br, zstd"
+
+
+def _raw(client, accept: str, path: str = "/api/simulate", body: dict | None = None):
+    """(status, headers, the body as sent, not unpacked)."""
+    with client.stream("POST", path, json=body or SIMULATION, headers={"Accept-Encoding": accept}) as r:
+        return r.status_code, r.headers, b"".join(r.iter_raw())
+
+
+@pytest.mark.parametrize("accept", [CHROMIUM, "zstd", "ZSTD;q=0.5, gzip"])
+def test_a_simulation_comes_zstd_compressed_to_a_client_that_takes_it(client, accept) -> None:
+    status, plain_headers, plain = _raw(client, "identity")
+    assert status == 200 and "content-encoding" not in plain_headers and len(plain) > GZIP_MIN_BYTES
+    status, headers, packed = _raw(client, accept)
+    assert status == 200 and headers["content-encoding"] == "zstd" and headers["vary"] == "Accept-Encoding"
+    assert int(headers["content-length"]) == len(packed) < len(plain)
+    assert zstandard.ZstdDecompressor().decompress(packed) == plain
+    assert headers["content-type"] == plain_headers["content-type"] == "application/json"
+    assert "default-src 'self'" in headers["content-security-policy"]
+
+
+@pytest.mark.parametrize("accept", ["gzip", "gzip, deflate", "zstd;q=0, gzip", "zstd;q=0.0, gzip"])
+def test_a_client_that_does_not_take_zstd_gets_gzip(client, accept) -> None:
+    _, _, plain = _raw(client, "identity")
+    status, headers, packed = _raw(client, accept)
+    assert status == 200 and headers["content-encoding"] == "gzip" and headers["vary"] == "Accept-Encoding"
+    assert gzip.decompress(packed) == plain
+
+
+def test_small_answers_and_cached_derivations_keep_their_encoding(client) -> None:
+    health = client.get("/api/health", headers={"Accept-Encoding": CHROMIUM})
+    assert health.status_code == 200 and "content-encoding" not in health.headers  # (under GZIP_MIN_BYTES)
+    status, headers, packed = _raw(client, CHROMIUM, "/api/derive", {"model": "two_link_arm"})
+    assert status == 200 and headers["content-encoding"] == "gzip"  # gzipped once, as before
+    _, _, plain = _raw(client, "identity", "/api/derive", {"model": "two_link_arm"})
+    assert gzip.decompress(packed) == plain
+
+
+def test_the_weight_of_zstd_is_read() -> None:
+    def scope(value: bytes) -> dict:
+        return {"headers": [(b"accept-encoding", value)]}
+
+    assert accepts_zstd(scope(b"gzip, zstd"))
+    assert accepts_zstd(scope(b"zstd;q=0.001"))
+    assert not accepts_zstd(scope(b"zstd;q=0"))
+    assert not accepts_zstd(scope(b"zstd;q=nonsense"))
+    assert not accepts_zstd(scope(b"gzip, br"))
+    assert not accepts_zstd({"headers": []})
+
+
+@pytest.mark.parametrize("chunks", [[b"x" * 3000], [b'{"a": 1, ' * 400, b'"b": 2, ' * 400, b"}"],
+                                    [bytes(range(256)) * 600]])  # (one body; a stream; 150 kB: a worker thread)
+def test_streams_and_large_bodies_unpack_to_what_was_sent(chunks) -> None:
+    async def app(scope, receive, send):
+        headers = [(b"content-type", b"text/plain")]
+        if len(chunks) == 1:
+            headers.append((b"content-length", str(len(chunks[0])).encode()))
+        await send({"type": "http.response.start", "status": 200, "headers": headers})
+        for i, chunk in enumerate(chunks):
+            await send({"type": "http.response.body", "body": chunk, "more_body": i < len(chunks) - 1})
+
+    sent: list[dict] = []
+
+    async def send(message):
+        sent.append(message)
+
+    async def receive():
+        return {"type": "http.request", "body": b""}
+
+    scope = {"type": "http", "headers": [(b"accept-encoding", b"zstd")]}
+    with ThreadPoolExecutor(1) as pool:  # (anyio.run in a thread: the suite may run an event loop in this one)
+        pool.submit(anyio.run, QuickCompression(app), scope, receive, send).result()
+    start, *bodies = sent
+    headers = dict(start["headers"])
+    assert headers[b"content-encoding"] == b"zstd"
+    packed = b"".join(m.get("body", b"") for m in bodies)
+    reader = zstandard.ZstdDecompressor().decompressobj()
+    assert reader.decompress(packed) == b"".join(chunks)
+    if len(chunks) == 1:
+        assert int(headers[b"content-length"]) == len(packed)
+    else:
+        assert b"content-length" not in headers
