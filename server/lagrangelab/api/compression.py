@@ -12,7 +12,8 @@ Two kinds of body leave the app:
   its cold derive spent on 8 % fewer bytes;
 * answers made for one request (a simulation, an evaluation): :class:`QuickCompression`
   compresses them with zstd at level 1 for a client that names ``zstd`` in ``Accept-Encoding``
-  (Chromium, Firefox, httpx with ``zstandard``), else with gzip at level 1 (a 25 kB simulation:
+  (a browser on HTTPS or on localhost: Chromium 123+, Firefox 126+; httpx with ``zstandard``;
+  Chromium names only gzip and deflate over plain HTTP to another host), else with gzip at level 1 (a 25 kB simulation:
   0.28 ms and 10.1 kB, where level 5 took 0.88 ms for 9.6 kB). zstd at level 1 makes the two-link
   arm's 2 s simulation (23.4 kB) 8.6 kB in 0.05-0.06 ms where gzip makes 9.8 kB in 0.12 ms, and
   its inverse dynamics (34.6 kB) 13.6 kB in 0.08 ms for gzip's 16.5 kB in 0.25 ms; the client
