@@ -126,8 +126,8 @@ class QuickCompression(GZipMiddleware):
 
 class ZstdResponder(IdentityResponder):
     """Starlette's responder with zstd (a whole body as one frame that names its size; a stream
-    as one frame, each chunk flushed as a block); bodies of ``thread_minimum_size`` or more are
-    compressed in a worker thread, as Starlette compresses gzip."""
+    as one frame, each chunk flushed as a block); a chunk of ``thread_minimum_size`` or more is
+    compressed in a worker thread (anyio's default limiter), as Starlette compresses gzip."""
 
     content_encoding = "zstd"
 
