@@ -154,3 +154,74 @@ def test_an_outline_printed_in_forks_is_the_outline_printed_here(monkeypatch: py
     assert in_steps and elsewhere
     for path in (in_steps[0], in_steps[-1], elsewhere[0]):
         assert worker.display.part(path) == reference.part(path)  # type: ignore[attr-defined]
+
+
+def test_the_worker_and_the_last_fork_share_its_steps(tmp_path: object, monkeypatch: pytest.MonkeyPatch) -> None:
+    """At the end the worker prints the last fork's steps from the last back while the fork
+    prints them from the first on, each step claimed once; the texts are the same as printed
+    here. (The fork waits until the worker has claimed one, the worker until the fork has:
+    both print some, however loaded the machine is.)"""
+    import time
+    from pathlib import Path
+
+    stole, forked = Path(str(tmp_path)) / "stole", Path(str(tmp_path)) / "forked"
+
+    def wait_for(path: Path) -> None:
+        deadline = time.monotonic() + 120
+        while not path.exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+
+    real_print_steps, real_step_text = print_ahead.print_steps, print_ahead.step_text
+
+    def fork_prints(steps: list, printers: Printers, take: object) -> object:  # (runs in the fork)
+        wait_for(stole)
+
+        def took(i: int) -> bool:
+            ok = take(i)  # type: ignore[operator]
+            if i == 0 and ok:
+                forked.touch()
+            return ok
+
+        return real_print_steps(steps, printers, took)
+
+    here: list[str] = []
+
+    def worker_prints(step: Step, printers: Printers) -> bytes:
+        here.append(step.id)
+        if len(here) == 1:
+            stole.touch()
+            wait_for(forked)
+        return real_step_text(step, printers)
+
+    d = derive_equations(load_model(planar_arm(3)))
+    printers = Printers.for_model(d.model)
+    ahead = PrintAhead(printers, min_step_seconds=float("inf"))
+    for step in d.steps:
+        ahead.add(step)
+    monkeypatch.setattr(print_ahead, "print_steps", fork_prints)
+    monkeypatch.setattr(print_ahead, "step_text", worker_prints)
+    ahead._start(ahead._waiting)  # (one fork holds every step, as the last one often does)
+    ahead._waiting = []
+    texts = ahead.finish(d.steps)
+    assert forked.exists() and 1 <= len(here) <= len(d.steps) - 1
+    assert [i for i, s in enumerate(d.steps) if s.id in here] == list(range(len(d.steps) - len(here), len(d.steps)))
+    reference = Printers.for_model(d.model)
+    assert {k: _timeless(v) for k, v in texts.items()} == {s.id: _timeless(step_text(s, reference)) for s in d.steps}
+
+
+def test_the_answer_takes_what_forks_printed_without_making_display_forms(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every step printed in a fork (a spatial arm, whose display forms are held unmade): the answer's top level (the equations, C, the Christoffel
+    symbols: the same display forms the steps show) takes the forks' texts, and the worker makes
+    none of its display forms, which only the forks made to print them."""
+    from lagrangelab.core.output.printed_steps import held_values
+    from lagrangelab.core.symbolic.shown import Shown, ShownMatrix
+
+    _fork_after_every_step(monkeypatch)
+    worker = _Worker()
+    text, _, _ = derive_job(worker, "key", pickle.dumps(load_model(builtin_data("six_axis_arm"))), ())
+    d = worker.display.derivation  # type: ignore[attr-defined]
+    forms = [v for v in held_values(d.steps) if isinstance(v, Shown)]
+    matrices = [v for v in held_values(d.steps) if isinstance(v, ShownMatrix)]
+    assert len(forms) >= 10 and matrices
+    assert not any(f.made for f in forms)
+    assert _timeless(text) == _timeless(derivation_text(derive_equations(load_model(builtin_data("six_axis_arm")))))

@@ -10,6 +10,13 @@ steps' JSON texts and the texts of what they hold (:mod:`lagrangelab.core.output
 and prints only the rest. One fork runs at a time; steps completed meanwhile wait for the next
 one, or, at the end, are printed by the worker while the last fork finishes.
 
+At the end the two also share the last fork's steps: the fork prints them from the first on,
+the worker from the last back, each claiming a step in a byte of memory both map (0 free, 1 the
+fork's, 2 the worker's) before printing it, until they meet. (The derivation's last steps come
+in a burst: the six-axis arm's fourteen last steps within 120 ms of its 720, then printed by one
+fork for 475 ms while the worker waited.) A step both claim at once is printed twice, to the
+same text: either is taken.
+
 A fork costs the worker about 1.5 ms to make and then 5-25 ms of page faults (every page of the
 heap it writes to again, a reference count, is copied: 1,300-3,000 pages a fork), so a fork is
 made only once the steps waiting for one took :data:`MIN_STEP_SECONDS` of CPU to derive (a
@@ -21,6 +28,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import mmap
 import os
 import pickle
 import signal
@@ -42,11 +50,20 @@ log = logging.getLogger("lagrangelab.app.print_ahead")
 MIN_STEP_SECONDS = 0.05
 
 
-class _Fork:
-    """One forked process printing ``steps``, its answer in ``out``."""
+#: a step's claim (a byte of a fork's ``claims``): free, the fork's, the worker's
+_FREE, _FORKS, _WORKERS = 0, 1, 2
 
-    def __init__(self, pid: int, steps: list[Step], out: IO[bytes]) -> None:
-        self.pid, self.steps, self.out = pid, steps, out
+
+class _Fork:
+    """One forked process printing ``steps``, its answer in ``out``; ``claims``, shared with it,
+    says which of them each process took (:data:`_FORKS`, :data:`_WORKERS`)."""
+
+    def __init__(self, pid: int, steps: list[Step], out: IO[bytes], claims: mmap.mmap) -> None:
+        self.pid, self.steps, self.out, self.claims = pid, steps, out, claims
+
+    def close(self) -> None:
+        self.out.close()
+        self.claims.close()
 
 
 class PrintAhead:
@@ -96,6 +113,7 @@ class PrintAhead:
         here = [(step, step_text(step, self.printers)) for step in self._waiting]
         self._waiting = []
         if self._fork is not None:
+            here += self._share_last_fork()
             self._collect(block=True)
             for step in self._waiting:  # (a fork that failed: its steps come before those above)
                 self._done(step, step_text(step, self.printers))
@@ -118,7 +136,7 @@ class PrintAhead:
             os.kill(fork.pid, signal.SIGKILL)
         with contextlib.suppress(ChildProcessError):
             os.waitpid(fork.pid, 0)
-        fork.out.close()
+        fork.close()
 
     def _done(self, step: Step, text: bytes) -> None:
         self.printed[step.id] = text
@@ -135,19 +153,34 @@ class PrintAhead:
     # ---- the fork ---------------------------------------------------------------------------
     def _start(self, steps: list[Step]) -> None:
         out = tempfile.TemporaryFile()  # noqa: SIM115 - closed when the fork is collected
+        claims = mmap.mmap(-1, len(steps))  # (anonymous and shared: the fork writes to the same bytes)
         parent = os.getpid()
         try:
             pid = os.fork()
         except OSError as exc:  # (out of processes or memory: print here)
             log.warning("could not fork to print steps: %s", exc)
             out.close()
+            claims.close()
             self._can_fork = False
             self._waiting = steps + self._waiting
             return
         if pid == 0:  # pragma: no cover - the fork (its coverage is not collected)
-            _print_and_exit(steps, self.printers, out, parent)
+            _print_and_exit(steps, self.printers, out, parent, claims)
         self.forks += 1
-        self._fork = _Fork(pid, steps, out)
+        self._fork = _Fork(pid, steps, out, claims)
+
+    def _share_last_fork(self) -> list[tuple[Step, bytes]]:
+        """Print the running fork's steps from the last back, each claimed first, until one the
+        fork has claimed (it prints from the first on): the steps printed here, in order."""
+        fork = self._fork
+        assert fork is not None
+        done: list[tuple[Step, bytes]] = []
+        for i in range(len(fork.steps) - 1, -1, -1):
+            if fork.claims[i] != _FREE:
+                break
+            fork.claims[i] = _WORKERS
+            done.append((fork.steps[i], step_text(fork.steps[i], self.printers)))
+        return done[::-1]
 
     def _collect(self, block: bool) -> bool:
         """Take the running fork's texts if it is done (``block``: wait for it); whether it is."""
@@ -158,31 +191,44 @@ class PrintAhead:
             return False
         self._fork = None
         printed: PrintedSteps | None = None
-        with fork.out:
-            if os.waitstatus_to_exitcode(status) == 0:
-                fork.out.seek(0)
-                with contextlib.suppress(Exception):
-                    printed = pickle.loads(fork.out.read())
-        if printed is None:  # (the fork failed: its steps are printed here, at the end)
+        if os.waitstatus_to_exitcode(status) == 0:
+            fork.out.seek(0)
+            with contextlib.suppress(Exception):
+                printed = pickle.loads(fork.out.read())
+        # (the steps claimed here are printed by finish; the others, when the fork failed, too)
+        left = [s for i, s in enumerate(fork.steps) if fork.claims[i] != _WORKERS
+                and (printed is None or s.id not in printed.texts)]
+        fork.close()
+        if printed is None:
             log.warning("a fork printing steps failed (status %s)", status)
-            self._waiting = fork.steps + self._waiting
-            return True
-        texts = adopt(self.printers, fork.steps, printed)
-        for step in fork.steps:
-            self._done(step, texts[step.id])
+        else:
+            taken = [s for s in fork.steps if s.id in printed.texts]
+            texts = adopt(self.printers, taken, printed)
+            for step in taken:
+                self._done(step, texts[step.id])
+        self._waiting = left + self._waiting
         self._send()
         return True
 
 
-def _print_and_exit(steps: list[Step], printers: Printers, out: IO[bytes], parent: int) -> None:  # pragma: no cover - runs in the fork
-    """In the fork: print ``steps``, write the result to ``out`` and exit (0 when written),
-    never returning into the worker's code."""
+def _print_and_exit(steps: list[Step], printers: Printers, out: IO[bytes], parent: int,  # pragma: no cover - runs in the fork
+                    claims: mmap.mmap) -> None:
+    """In the fork: print ``steps`` from the first on, each claimed in ``claims`` first, up to
+    one the worker has claimed; write the result to ``out`` and exit (0 when written), never
+    returning into the worker's code."""
     code = 1
+
+    def take(i: int) -> bool:
+        if claims[i] != _FREE:
+            return False
+        claims[i] = _FORKS
+        return True
+
     try:
         _die_with_parent()
         if os.getppid() != parent:  # (it died before that)
             return
-        out.write(pickle.dumps(print_steps(steps, printers), protocol=pickle.HIGHEST_PROTOCOL))
+        out.write(pickle.dumps(print_steps(steps, printers, take), protocol=pickle.HIGHEST_PROTOCOL))
         out.flush()
         code = 0
     except BaseException:  # noqa: BLE001 - the worker prints the steps itself

@@ -28,6 +28,7 @@ from typing import Any
 
 import sympy as sp
 
+from lagrangelab.core.output.adopted import Adopted
 from lagrangelab.core.output.memo_printers import ROUNDED_DIGITS, MemoLatex, MemoStr
 from lagrangelab.core.output.memo_printers import flat as _flat
 from lagrangelab.core.symbolic.records import Equation, Step
@@ -199,12 +200,8 @@ class Printers:
         #: the full printers these share their memos with (themselves unless made by outline())
         self.base = self
         #: texts printed elsewhere (:mod:`.printed_steps`: a forked process) of objects these
-        #: printers' derivation holds, by ``id``, with the objects kept alive beside them
-        self._adopted_latex: dict[int, str] = {}
-        self._adopted_sympy: dict[int, str] = {}
-        self._adopted_sizes: dict[int, dict[str, Any]] = {}
-        self._adopted_plain: set[int] = set()  # (shown as they are: nothing rounded)
-        self._adopted: list[Any] = []
+        #: printers' derivation holds, by ``id``
+        self.adopted = Adopted()
 
     def outline(self) -> Printers:
         """These printers in outline mode (:data:`DEFER_NODES`), sharing their memos: what the
@@ -239,11 +236,11 @@ class Printers:
         return cls(model.latex_names, symbol_roles(model))
 
     def latex(self, value: Any) -> str:
-        hit = self._adopted_latex.get(id(value))
+        hit = self.adopted.latex.get(id(value))
         return hit if hit is not None else self._latex.doprint(self.shown(value)[0])
 
     def sympy(self, value: Any) -> str:
-        hit = self._adopted_sympy.get(id(value))
+        hit = self.adopted.sympy.get(id(value))
         return hit if hit is not None else self._str.doprint(value)
 
     def adopt(self, values: list[Any], latex: list[str | None], sympy: list[str | None],
@@ -252,22 +249,14 @@ class Printers:
         size) as those of ``values[i]`` (None: not given), made by printers like these of the
         same objects elsewhere (a fork of this process); keyed by identity, the objects kept
         alive here so that no other takes their ``id``."""
-        self._adopted.extend(values)
-        for v, la, sy, size in zip(values, latex, sympy, sizes, strict=True):
-            if la is not None:
-                self._adopted_latex[id(v)] = la
-            if sy is not None:
-                self._adopted_sympy[id(v)] = sy
-            if size is not None:
-                self._adopted_sizes[id(v)] = size
-                if not size["rounded"]:
-                    self._adopted_plain.add(id(v))
+        self.adopted.take(values, latex, sympy, sizes)
 
     def held_json(self, value: Any, vector: bool | None) -> dict[str, Any] | None:
         """What :func:`expr_json` says of a display form not made yet (a :class:`.shown.Shown`
         or :class:`.shown.ShownMatrix`) without making it, or None: made and printed (these
-        printers always; an estimate's, :mod:`.answer_size`, reads the form's element)."""
-        return None
+        printers: unless its texts were adopted, printed by a fork; an estimate's,
+        :mod:`.answer_size`, reads the form's element)."""
+        return self.adopted.json(value, vector, BIG_LATEX_CHARS)
 
     def size_json(self, expr: Any) -> dict[str, Any] | None:
         """What :func:`expr_json` says of the size of ``expr`` (a scalar), or None."""
@@ -289,7 +278,7 @@ class Printers:
             if not any(r for _, r in entries):
                 return value, False
             return value.__class__(value.rows, value.cols, [e for e, _ in entries]), True
-        if not isinstance(value, sp.Basic) or (value.is_Atom and not value.is_Rational) or id(value) in self._adopted_plain:
+        if not isinstance(value, sp.Basic) or (value.is_Atom and not value.is_Rational) or id(value) in self.adopted.plain:
             return value, False
         hit = self._shown.get(value)
         if hit is None:
@@ -391,7 +380,7 @@ def _names_text(names: list[str], most: int = 6) -> str:
 def _size_json(pr: Printers, expr: Any, latex: str, sympy: str) -> dict[str, Any]:
     """``size``, ``big``, ``rounded`` and (past :data:`SUMMARY_LATEX_CHARS`) ``summary`` of one
     scalar expression."""
-    adopted = pr._adopted_sizes.get(id(expr))
+    adopted = pr.adopted.sizes.get(id(expr))
     if adopted is not None:
         return dict(adopted)
     out: dict[str, Any] = {

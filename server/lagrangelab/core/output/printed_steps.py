@@ -14,7 +14,7 @@ printers write, character for character. No process is started here.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -70,10 +70,17 @@ def step_text(step: Step, printers: Printers) -> bytes:
     return compact_json(out)
 
 
-def print_steps(steps: list[Step], printers: Printers) -> PrintedSteps:
+def print_steps(steps: list[Step], printers: Printers, take: Callable[[int], bool] | None = None) -> PrintedSteps:
     """Print ``steps`` with ``printers`` (their memos shared), then the texts of what they hold
-    (found in those memos: little is printed again)."""
-    texts = {s.id: step_text(s, printers) for s in steps}
+    (found in those memos: little is printed again). ``take(i)``, asked before the i-th step,
+    says whether to print it: at the first False the rest are left (another process prints
+    them), and what comes back is of the steps printed."""
+    texts: dict[str, bytes] = {}
+    for i, s in enumerate(steps):
+        if take is not None and not take(i):
+            steps = steps[:i]
+            break
+        texts[s.id] = step_text(s, printers)
     values = held_values(steps)
     shown = [not _deferred(printers, v) for v in values]  # (an outline does not print its large parts)
     values = [made(v) if ok else v for v, ok in zip(values, shown, strict=True)]
