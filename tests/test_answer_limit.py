@@ -161,12 +161,15 @@ def test_a_service_without_a_limit_prints_everything() -> None:
     assert err.value.code == "too_large"
 
 
-def test_printing_ahead_stops_at_once() -> None:
+def test_printing_ahead_stops_at_once(monkeypatch: pytest.MonkeyPatch) -> None:
     """Past the limit the worker stops printing steps: the running fork is killed and reaped, and
     no step added afterwards is printed or forked for."""
     import os
 
+    from lagrangelab.app import print_ahead
     from lagrangelab.app.print_ahead import PrintAhead
+
+    monkeypatch.setattr(print_ahead, "core_free", lambda: True)  # (forks however busy the machine is)
     from lagrangelab.core.output.serialize import Printers
 
     model = load_model(planar_arm(3))

@@ -61,6 +61,7 @@ def _fork_after_every_step(monkeypatch: pytest.MonkeyPatch) -> list[PrintAhead]:
         return collect(self, True)
 
     monkeypatch.setattr(print_ahead, "MIN_STEP_SECONDS", 0.0)
+    monkeypatch.setattr(print_ahead, "core_free", lambda: True)  # (however busy the machine is)
     monkeypatch.setattr(PrintAhead, "__init__", counted)
     monkeypatch.setattr(PrintAhead, "_collect", waited)
     return made
@@ -92,8 +93,49 @@ def test_a_fork_that_fails_leaves_its_steps_to_the_worker(monkeypatch: pytest.Mo
     assert _timeless(text) == _timeless(reference)
 
 
-def test_a_step_made_again_is_not_taken_from_the_fork() -> None:
+def test_no_fork_is_made_while_every_core_is_busy(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A fork that would share the worker's core is not made: the worker prints every step
+    itself, the same answer."""
+    made = _fork_after_every_step(monkeypatch)
+    monkeypatch.setattr(print_ahead, "core_free", lambda: False)
+    text, _, _ = derive_job(_Worker(), "key", pickle.dumps(load_model(planar_arm(3))), ())
+    assert made and sum(a.forks for a in made) == 0
+    assert _timeless(text) == _timeless(derivation_text(derive_equations(load_model(planar_arm(3)))))
+
+
+def test_a_core_is_free_when_fewer_tasks_run_than_cores(tmp_path: object, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``/proc/loadavg``'s fourth field, the tasks running now (this one among them), against
+    the cores this process may use; where it cannot be read, a core is taken to be free."""
+    import builtins
+    import io
+    import os
+
+    if not hasattr(os, "sched_getaffinity"):
+        pytest.skip("no sched_getaffinity here")
+    cores = len(os.sched_getaffinity(0))
+    real_open = builtins.open
+
+    def loadavg(running: int | None) -> None:
+        def fake(path: object, *args: object, **kwargs: object) -> object:
+            if path != "/proc/loadavg":
+                return real_open(path, *args, **kwargs)  # type: ignore[call-overload]
+            if running is None:
+                raise FileNotFoundError(path)
+            return io.BytesIO(f"0.50 0.40 0.30 {running}/300 4242\n".encode())
+        monkeypatch.setattr(builtins, "open", fake)
+
+    loadavg(cores - 1)
+    assert print_ahead.core_free()
+    loadavg(cores)
+    assert not print_ahead.core_free()
+    loadavg(None)
+    assert print_ahead.core_free()
+
+
+def test_a_step_made_again_is_not_taken_from_the_fork(monkeypatch: pytest.MonkeyPatch) -> None:
     import sympy as sp
+
+    monkeypatch.setattr(print_ahead, "core_free", lambda: True)
 
     x = sp.Symbol("x")
     first = Step("kinematics", "Kinematics", "", [Equation.named("r", sp.sin(x))])
@@ -144,6 +186,7 @@ def test_an_outline_printed_in_forks_is_the_outline_printed_here(monkeypatch: py
     from lagrangelab.core.output.outline import Display
 
     monkeypatch.setattr(print_ahead, "MIN_STEP_SECONDS", 0.0)
+    monkeypatch.setattr(print_ahead, "core_free", lambda: True)
     worker = _Worker()
     text, _, _ = derive_job(worker, "key", pickle.dumps(load_model(planar_arm(4))), (), "outline")
     reference = Display.of(derive_equations(load_model(planar_arm(4))))

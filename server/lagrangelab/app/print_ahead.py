@@ -20,7 +20,11 @@ same text: either is taken.
 A fork costs the worker about 1.5 ms to make and then 5-25 ms of page faults (every page of the
 heap it writes to again, a reference count, is copied: 1,300-3,000 pages a fork), so a fork is
 made only once the steps waiting for one took :data:`MIN_STEP_SECONDS` of CPU to derive (a
-two-link arm's whole derivation takes 25 ms, its printing 10: it makes none). Where ``os.fork`` is missing, or a fork fails or dies,
+two-link arm's whole derivation takes 25 ms, its printing 10: it makes none), and only while a
+core is free (:func:`core_free`): a fork that has to share the worker's core slows the
+derivation by as much as it prints (measured on the 2-core box at load 2-2.6, cold POSTs on two
+servers in turn: the derivation in the worker took 0.85 s with forks against 0.67 s without for
+planar n = 6, 0.76 against 0.56 s for the six-axis arm). Where ``os.fork`` is missing, or a fork fails or dies,
 the worker prints those steps itself: the answer is the same bytes either way.
 """
 
@@ -41,7 +45,7 @@ from lagrangelab.core.output.forms import Printers
 from lagrangelab.core.output.printed_steps import PrintedSteps, adopt, print_steps, step_text
 from lagrangelab.core.symbolic.records import Step
 
-__all__ = ["MIN_STEP_SECONDS", "PrintAhead"]
+__all__ = ["MIN_STEP_SECONDS", "PrintAhead", "core_free"]
 
 log = logging.getLogger("lagrangelab.app.print_ahead")
 
@@ -101,7 +105,7 @@ class PrintAhead:
         if self._fork is not None and not self._collect(block=False):
             return
         now = time.process_time()
-        if self._can_fork and now - self._since >= self.min_step_seconds:
+        if self._can_fork and now - self._since >= self.min_step_seconds and core_free():
             self._start(self._waiting)
             self._waiting, self._since = [], now
 
@@ -209,6 +213,19 @@ class PrintAhead:
         self._waiting = left + self._waiting
         self._send()
         return True
+
+
+def core_free() -> bool:
+    """Whether a core is free for a fork now: fewer tasks running than this process may use
+    (Linux's ``/proc/loadavg``, whose fourth field counts the tasks running at this instant,
+    this one among them); True where that cannot be read."""
+    try:
+        with open("/proc/loadavg", "rb") as f:
+            running = int(f.read().split()[3].split(b"/")[0])
+        cores = len(os.sched_getaffinity(0))
+    except (OSError, ValueError, IndexError, AttributeError):
+        return True
+    return running < cores
 
 
 def _print_and_exit(steps: list[Step], printers: Printers, out: IO[bytes], parent: int,  # pragma: no cover - runs in the fork
