@@ -268,3 +268,54 @@ def test_the_answer_takes_what_forks_printed_without_making_display_forms(monkey
     assert len(forms) >= 10 and matrices
     assert not any(f.made for f in forms)
     assert _timeless(text) == _timeless(derivation_text(derive_equations(load_model(builtin_data("six_axis_arm")))))
+
+
+def test_a_step_computed_before_those_shown_ahead_of_it_is_ready_then() -> None:
+    """The derivation computes K, M, the Christoffel symbols, C and g before D'Alembert's step
+    (whose check uses M and C) but shows them after it: each is handed to ``on_ready`` when it
+    is computed, before D'Alembert's step is shown, and is the object ``on_step`` gets later."""
+    events: list[tuple[str, str, int]] = []
+    d = derive_equations(load_model(planar_arm(3)), on_step=lambda s: events.append(("step", s.id, id(s))),
+                         on_ready=lambda s: events.append(("ready", s.id, id(s))))
+    ready = [(i, sid, oid) for i, (kind, sid, oid) in enumerate(events) if kind == "ready"]
+    shown_at = {sid: (i, oid) for i, (kind, sid, oid) in enumerate(events) if kind == "step"}
+    assert [sid for _, sid, _ in ready] == ["kinetic_energy", "mass_matrix", "christoffel", "coriolis", "gravity"]
+    assert all(i < shown_at["dalembert"][0] and shown_at[sid][1] == oid for i, sid, oid in ready)
+    assert [s.id for s in d.steps] == [sid for kind, sid, _ in events if kind == "step"]
+
+
+def test_steps_ready_early_are_printed_while_dalembert_is_derived(monkeypatch: pytest.MonkeyPatch) -> None:
+    """In a worker, the steps ready before D'Alembert's are printed in forks while it is derived
+    (here each fork waited for): by the time it is shown they are printed, once each."""
+    made = _fork_after_every_step(monkeypatch)
+    printed_by_then: list[set[str]] = []
+    add = PrintAhead.add
+
+    def recorded(self: PrintAhead, step: Step) -> None:
+        if step.id == "dalembert":
+            printed_by_then.append(set(self.printed))
+        add(self, step)
+
+    monkeypatch.setattr(PrintAhead, "add", recorded)
+    text, _, _ = derive_job(_Worker(), "key", pickle.dumps(load_model(planar_arm(3))), ())
+    assert printed_by_then and {"kinetic_energy", "mass_matrix", "coriolis"} <= printed_by_then[0]
+    assert len(made[0]._queued) == len({id(s) for s in made[0]._queued}) == len(json.loads(text)["steps"])
+    assert _timeless(text) == _timeless(derivation_text(derive_equations(load_model(planar_arm(3)))))
+
+
+def test_a_step_ready_from_a_derivation_given_up_is_not_printed() -> None:
+    """A step ready before the ring's derivation was given up (derived again on trees) is
+    neither printed at the end nor taken for the step of its id derived again."""
+    import sympy as sp
+
+    x = sp.Symbol("x")
+    first = Step("mass_matrix", "Mass matrix", "", [Equation.named("M", sp.sin(x))])
+    again = Step("mass_matrix", "Mass matrix", "", [Equation.named("M", sp.cos(x))])
+    ahead = PrintAhead(Printers({}), min_step_seconds=float("inf"))
+    ahead.ready(first)
+    assert ahead.finish([]) == {} and "mass_matrix" not in ahead.printed
+    ahead = PrintAhead(Printers({}), min_step_seconds=float("inf"))
+    ahead.ready(first)
+    ahead.ready(again)
+    ahead.add(again)
+    assert ahead.finish([again]) == {"mass_matrix": step_text(again, Printers({}))}

@@ -109,8 +109,10 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
         else:  # (the answer will not be printed: neither will its steps)
             ahead.stop()
 
+    # (a step computed before those shown ahead of it is printed then; past the limit, the
+    # fork printing it is stopped with the rest)
     with collector_paused():  # printing and pickling the derivation allocate as much as deriving it
-        display.derivation = d = derive_equations(loaded, on_step=on_step)
+        display.derivation = d = derive_equations(loaded, on_step=on_step, on_ready=ahead.ready)
         refused = limit.check(d) if limit is not None else None
         if refused is None:
             display.printed[detail] = ahead.finish(d.steps)

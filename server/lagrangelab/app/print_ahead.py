@@ -71,8 +71,10 @@ class _Fork:
 
 
 class PrintAhead:
-    """Feed it each completed step (:meth:`add`); :meth:`finish` gives the steps' JSON texts by
-    id once the derivation is done, ``printers`` having adopted the texts of what they hold."""
+    """Feed it each completed step in the derivation's order (:meth:`add`), and each step as soon
+    as it is computed, before the steps shown ahead of it (:meth:`ready`: printed then, in a fork,
+    while those are derived); :meth:`finish` gives the steps' JSON texts by id once the derivation
+    is done, ``printers`` having adopted the texts of what they hold."""
 
     def __init__(self, printers: Printers, min_step_seconds: float | None = None,
                  on_printed: Callable[[bytes], None] | None = None) -> None:
@@ -87,25 +89,49 @@ class PrintAhead:
         self._sent = 0  # (how many of them went to on_printed)
         self.forks = 0  #: how many forks were made (the tests count them)
         self._waiting: list[Step] = []
+        self._queued: list[Step] = []  # (every step queued for printing: added or ready)
         self._fork: _Fork | None = None
         self._can_fork = hasattr(os, "fork")
         self._since = time.process_time()  # (when the waiting steps began: this process's CPU)
         self._stopped = False
 
     def add(self, step: Step) -> None:
-        """A step has been derived: print it (with those waiting) in a fork when it pays."""
+        """A step has been derived, in order: print it (with those waiting) in a fork when it pays
+        (a step :meth:`ready` had is not queued again)."""
         if self._stopped:
             return
         self._order.append(step)
-        if self.on_printed is not None and len(self._order) == 1:
+        if self.on_printed is not None and len(self._order) == 1 and not self._had(step):
+            self._queued.append(step)
             self._done(step, step_text(step, self.printers))
             self._send()
             return
-        self._waiting.append(step)
+        if self._had(step):
+            self._send()  # (it may have been printed already)
+        else:
+            self._queue(step)
+        self._fork_when_it_pays()
+
+    def ready(self, step: Step) -> None:
+        """A step has been computed before a step shown ahead of it: print it (with those
+        waiting) in a fork when it pays; :meth:`add` hands it on in its turn."""
+        if not self._stopped and not self._had(step):
+            self._queue(step)
+            self._fork_when_it_pays()
+
+    def _had(self, step: Step) -> bool:
+        return any(s is step for s in self._queued)
+
+    def _queue(self, step: Step) -> None:
+        """Wait for a fork (a step made again replaces the one of its id waiting)."""
+        self._queued.append(step)
+        self._waiting = [s for s in self._waiting if s.id != step.id] + [step]
+
+    def _fork_when_it_pays(self) -> None:
         if self._fork is not None and not self._collect(block=False):
             return
         now = time.process_time()
-        if self._can_fork and now - self._since >= self.min_step_seconds and core_free():
+        if self._waiting and self._can_fork and now - self._since >= self.min_step_seconds and core_free():
             self._start(self._waiting)
             self._waiting, self._since = [], now
 
@@ -114,13 +140,15 @@ class PrintAhead:
         (while the last fork runs), take the fork's, and give the JSON text of each of ``steps``
         printed, by id (a step the derivation made again, on trees after a ring failed, is not
         the one printed: it is left out)."""
-        here = [(step, step_text(step, self.printers)) for step in self._waiting]
+        shown = {id(s) for s in steps}  # (a step ready from a derivation given up is not printed)
+        here = [(step, step_text(step, self.printers)) for step in self._waiting if id(step) in shown]
         self._waiting = []
         if self._fork is not None:
             here += self._share_last_fork()
             self._collect(block=True)
             for step in self._waiting:  # (a fork that failed: its steps come before those above)
-                self._done(step, step_text(step, self.printers))
+                if id(step) in shown:
+                    self._done(step, step_text(step, self.printers))
             self._waiting = []
         for step, text in here:
             self._done(step, text)

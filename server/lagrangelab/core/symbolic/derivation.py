@@ -54,16 +54,18 @@ STEP_IDS = (
 
 class _InOrder:
     """Hands completed steps on in the contract's order (STEP_IDS), whatever order they were
-    computed in, each with the seconds its computation took."""
+    computed in, each with the seconds its computation took; ``on_ready`` gets each step held
+    back for one shown before it, as soon as it is computed."""
 
-    def __init__(self, d: Derivation, on_step: Callable[[Step], None] | None) -> None:
-        self.d, self.on_step = d, on_step
+    def __init__(self, d: Derivation, on_step: Callable[[Step], None] | None,
+                 on_ready: Callable[[Step], None] | None = None) -> None:
+        self.d, self.on_step, self.on_ready = d, on_step, on_ready
         self.pending: dict[str, Step] = {}
         self.next = 0
 
     def add(self, steps: list[Step], seconds: float) -> None:
-        for st in steps:
-            st = dataclasses.replace(st, seconds=seconds / len(steps))
+        made = [dataclasses.replace(st, seconds=seconds / len(steps)) for st in steps]
+        for st in made:
             if st.id in STEP_IDS:
                 self.pending[st.id] = st
             else:
@@ -71,6 +73,9 @@ class _InOrder:
         while self.next < len(STEP_IDS) and STEP_IDS[self.next] in self.pending:
             self._emit(self.pending.pop(STEP_IDS[self.next]))
             self.next += 1
+        for st in made:
+            if self.on_ready is not None and self.pending.get(st.id) is st:
+                self.on_ready(st)
 
     def _emit(self, st: Step) -> None:
         self.d.steps.append(st)
@@ -107,7 +112,8 @@ def collector_paused() -> Iterator[None]:
             gc.enable()
 
 
-def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None) -> Derivation:
+def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None,
+                     on_ready: Callable[[Step], None] | None = None) -> Derivation:
     """Derive the equations of motion of ``model`` step by step.
 
     The k-th entry of ``equations`` is the expression that equals the k-th input:
@@ -119,7 +125,10 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
     the inputs, the right-hand side is 0 instead and the inputs enter through Q).
 
     ``on_step`` is called with each completed :class:`Step`, in the contract's order (for
-    progress streaming).
+    progress streaming); ``on_ready`` with each step computed before a step shown ahead of it,
+    as soon as it is computed (the same object ``on_step`` gets in its turn: its printing may
+    start early). A step of a derivation given up (a ring failed: derived again on trees) may
+    have been ready and is then never handed to ``on_step``.
 
     >>> from lagrangelab.core.model.builtin import load_builtin
     >>> d = derive_equations(load_builtin("pendulum"))
@@ -137,14 +146,15 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
 
     with collector_paused():
         try:
-            d = _derive(model, once, rings=True)
+            d = _derive(model, once, on_ready, rings=True)
         except NotInRing:  # a later expression left the ring: start again on expression trees
-            d = _derive(model, once, rings=False)
+            d = _derive(model, once, on_ready, rings=False)
     d.seconds = time.perf_counter() - start
     return d
 
 
-def _derive(model: Model, on_step: Callable[[Step], None] | None, rings: bool) -> Derivation:
+def _derive(model: Model, on_step: Callable[[Step], None] | None, on_ready: Callable[[Step], None] | None,
+            rings: bool) -> Derivation:
     rewritten = offsets_expanded(model)
     offsets: list[sp.Expr] = []
     if rewritten is not None:  # constant angles by the addition formulas: the polynomial basis
@@ -153,7 +163,7 @@ def _derive(model: Model, on_step: Callable[[Step], None] | None, rings: bool) -
     d.trig_basis, approximate = _basis_and_constants(model)
     floating = rings and d.trig_basis == "polynomial" and approximate
     work = Work(d, sorted(model.mass_symbols, key=str), rings=rings, floating=floating, angle_offsets=offsets)
-    out = _InOrder(d, on_step)
+    out = _InOrder(d, on_step, on_ready)
     with trig_basis(d.trig_basis):
         for fn in COMPUTE_ORDER:
             _run(fn, work, out)
