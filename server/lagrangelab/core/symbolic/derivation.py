@@ -146,15 +146,15 @@ def derive_equations(model: Model, on_step: Callable[[Step], None] | None = None
 
     with collector_paused():
         try:
-            d = _derive(model, once, on_ready, rings=True)
+            d = _derive(model, once, rings=True, on_ready=on_ready)
         except NotInRing:  # a later expression left the ring: start again on expression trees
-            d = _derive(model, once, on_ready, rings=False)
+            d = _derive(model, once, rings=False, on_ready=on_ready)
     d.seconds = time.perf_counter() - start
     return d
 
 
-def _derive(model: Model, on_step: Callable[[Step], None] | None, on_ready: Callable[[Step], None] | None,
-            rings: bool) -> Derivation:
+def _derive(model: Model, on_step: Callable[[Step], None] | None, rings: bool,
+            on_ready: Callable[[Step], None] | None = None) -> Derivation:
     rewritten = offsets_expanded(model)
     offsets: list[sp.Expr] = []
     if rewritten is not None:  # constant angles by the addition formulas: the polynomial basis
