@@ -46,13 +46,29 @@ def test_a_client_that_does_not_take_zstd_gets_gzip(client, accept) -> None:
     assert gzip.decompress(packed) == plain
 
 
-def test_small_answers_and_cached_derivations_keep_their_encoding(client) -> None:
+def test_small_answers_are_sent_as_they_are(client) -> None:
     health = client.get("/api/health", headers={"Accept-Encoding": CHROMIUM})
     assert health.status_code == 200 and "content-encoding" not in health.headers  # (under GZIP_MIN_BYTES)
-    status, headers, packed = _raw(client, CHROMIUM, "/api/derive", {"model": "two_link_arm"})
-    assert status == 200 and headers["content-encoding"] == "gzip"  # gzipped once, as before
-    _, _, plain = _raw(client, "identity", "/api/derive", {"model": "two_link_arm"})
-    assert gzip.decompress(packed) == plain
+
+
+def test_cached_derivations_and_pages_are_zstd_once_for_a_client_that_takes_it(client) -> None:
+    """A client naming zstd gets a cached derivation and a page zstd'ed, compressed once for
+    all its requests (api/compression.py: ZstdOnce), unpacked to the very bytes sent plain; one
+    naming only gzip (or refusing zstd) still gets them gzipped once."""
+    zstd_once = client.app.state.zstd_once
+    for path, body in (("/api/derive", {"model": "two_link_arm"}), ("/lessons/acrobot", None)):
+        method = "POST" if body else "GET"
+        plain = client.request(method, path, json=body, headers={"Accept-Encoding": "identity"}).content
+        before = zstd_once.compressions
+        for _ in range(3):
+            with client.stream(method, path, json=body, headers={"Accept-Encoding": CHROMIUM}) as r:
+                packed = b"".join(r.iter_raw())
+            assert r.headers["content-encoding"] == "zstd" and r.headers["vary"] == "Accept-Encoding", path
+            assert zstandard.ZstdDecompressor().decompress(packed) == plain, path
+        assert zstd_once.compressions - before <= 1, path
+        with client.stream(method, path, json=body, headers={"Accept-Encoding": "gzip, zstd;q=0"}) as r:
+            packed = b"".join(r.iter_raw())
+        assert r.headers["content-encoding"] == "gzip" and gzip.decompress(packed) == plain, path
 
 
 def test_the_weight_of_zstd_is_read() -> None:
@@ -99,3 +115,4 @@ def test_streams_and_large_bodies_unpack_to_what_was_sent(chunks) -> None:
         assert int(headers[b"content-length"]) == len(packed)
     else:
         assert b"content-length" not in headers
+

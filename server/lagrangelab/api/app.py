@@ -10,8 +10,8 @@
 * ``classes``: the :class:`~lagrangelab.classes.service.ClassService` (the class database, the
   session secret, the service as checker, the lessons' exercises);
 * ``pages``: the rendered course and lesson pages (:class:`~lagrangelab.api.routes.pages.RenderedPages`);
-* ``gzip_once``: the gzipped form of the bodies sent again and again (cached derivations, pages:
-  :class:`~lagrangelab.api.compression.GzipOnce`);
+* ``gzip_once``, ``zstd_once``: the gzipped and the zstd'ed form of the bodies sent again and
+  again (cached derivations, pages: :class:`~lagrangelab.api.compression.GzipOnce`, ``ZstdOnce``);
 * ``call_times``: what the last run of each plain inverse dynamics cost, which says whether the
   next is answered on the event loop (:class:`~lagrangelab.api.quick_calls.CallTimes`);
 * ``worker_pool``: set by the lifespan (``api/lifespan.py``) while the app runs;
@@ -31,7 +31,7 @@ from fastapi.responses import HTMLResponse
 from lagrangelab import __version__
 from lagrangelab.api import security
 from lagrangelab.api.assets import VersionedStatic
-from lagrangelab.api.compression import GzipOnce, QuickCompression
+from lagrangelab.api.compression import GzipOnce, QuickCompression, ZstdOnce
 from lagrangelab.api.errors import install_error_handlers
 from lagrangelab.api.lifespan import lifespan
 from lagrangelab.api.quick_calls import CallTimes
@@ -106,6 +106,7 @@ def _build_state(app: FastAPI, settings: Settings, service: ModelService | None,
     app.state.classes = classes if classes is not None else build_class_service(settings, svc, app.state.lessons)
     app.state.pages = page_routes.RenderedPages()
     app.state.gzip_once = GzipOnce()
+    app.state.zstd_once = ZstdOnce()
     app.state.call_times = CallTimes()
     app.state.worker_pool = None
     app.state.warmed = threading.Event()  # set by the lifespan when the start-up warming is done

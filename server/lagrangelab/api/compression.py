@@ -1,4 +1,4 @@
-"""Compressed answers: what the app sends again and again is gzipped once, the rest quickly.
+"""Compressed answers: what the app sends again and again is compressed once, the rest quickly.
 
 Two kinds of body leave the app:
 
@@ -9,7 +9,8 @@ Two kinds of body leave the app:
   gzip at level 5 on every request: more than the rest of its request). The first of them waits
   for that compression: level 9 made the six-axis arm's 4.7 MB answer 180 kB in 91 ms, level 6
   makes it 195 kB in 26 ms (planar n = 5, 1.4 MB: 66 kB in 27 ms, 73 kB in 9 ms), a tenth of
-  its cold derive spent on 8 % fewer bytes;
+  its cold derive spent on 8 % fewer bytes. A client that takes zstd gets it zstd'ed once
+  (:class:`ZstdOnce`, :data:`ZSTD_ONCE_LEVEL`): smaller still, in a third of the time;
 * answers made for one request (a simulation, an evaluation): :class:`QuickCompression`
   compresses them with zstd at level 1 for a client that names ``zstd`` in ``Accept-Encoding``
   (a browser on HTTPS or on localhost: Chromium 123+, Firefox 126+; httpx with ``zstandard``;
@@ -36,13 +37,18 @@ from starlette.requests import Request
 from starlette.responses import Response
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-__all__ = ["GZIP_MIN_BYTES", "ONCE_LEVEL", "QUICK_LEVEL", "GzipOnce", "QuickCompression", "accepts_gzip",
-           "accepts_zstd", "cached_response"]
+__all__ = ["GZIP_MIN_BYTES", "ONCE_LEVEL", "QUICK_LEVEL", "ZSTD_ONCE_LEVEL", "GzipOnce", "QuickCompression", "ZstdOnce",
+           "accepts_gzip", "accepts_zstd", "cached_response"]
 
 #: bodies shorter than this are sent as they are (the gzip header and a round trip cost more)
 GZIP_MIN_BYTES = 1024
 #: the gzip level of the bodies compressed once (the first request waits for it: see above)
 ONCE_LEVEL = 6
+#: the zstd level of the bodies compressed once for a client that takes zstd: smaller and
+#: faster than gzip's :data:`ONCE_LEVEL` (the six-axis arm's 4.6 MB answer: 113 kB in 12.5 ms,
+#: where gzip 6 makes 190 kB in 37 ms; planar n = 5's 1.4 MB: 46 kB in 4.4 ms against 70 kB in
+#: 11.9 ms; level 3 is faster still but makes 216 kB of the six-axis arm)
+ZSTD_ONCE_LEVEL = 6
 #: the gzip and the zstd level of the answers made per request (:class:`QuickCompression`)
 QUICK_LEVEL = 1
 
@@ -53,6 +59,9 @@ class GzipOnce:
     Keyed by the body itself: a cached body is the same ``bytes`` object on every request, whose
     hash Python keeps, so a hit costs a lookup."""
 
+    #: the ``Content-Encoding`` of what it makes
+    encoding = "gzip"
+
     def __init__(self, limit: int = 512) -> None:
         self.limit = limit
         self.compressions = 0  #: how many bodies were compressed (the tests count them)
@@ -62,13 +71,25 @@ class GzipOnce:
     def __call__(self, body: bytes) -> bytes:
         hit = self._cache.get(body)
         if hit is None:
-            hit = gzip.compress(body, compresslevel=ONCE_LEVEL, mtime=0)
+            hit = self.compress(body)
             with self._lock:
                 if len(self._cache) >= self.limit:
                     self._cache.clear()
                 self._cache[body] = hit
                 self.compressions += 1
         return hit
+
+    def compress(self, body: bytes) -> bytes:
+        return gzip.compress(body, compresslevel=ONCE_LEVEL, mtime=0)
+
+
+class ZstdOnce(GzipOnce):
+    """:class:`GzipOnce` with zstd at :data:`ZSTD_ONCE_LEVEL`, for a client that takes it."""
+
+    encoding = "zstd"
+
+    def compress(self, body: bytes) -> bytes:
+        return zstandard.ZstdCompressor(level=ZSTD_ONCE_LEVEL).compress(body)
 
 
 def accepts_gzip(request: Request) -> bool:
@@ -77,11 +98,15 @@ def accepts_gzip(request: Request) -> bool:
 
 
 def cached_response(request: Request, body: bytes, media_type: str) -> Response:
-    """``body`` (the same bytes on every request) as a response: gzipped once and for all when
-    the client takes gzip and it is long enough, else as it is."""
-    if len(body) >= GZIP_MIN_BYTES and accepts_gzip(request):
-        squeeze: GzipOnce = request.app.state.gzip_once
-        return Response(squeeze(body), media_type=media_type, headers={"Content-Encoding": "gzip", "Vary": "Accept-Encoding"})
+    """``body`` (the same bytes on every request) as a response: compressed once and for all
+    when it is long enough, with zstd when the client takes it (:func:`accepts_zstd`), else
+    with gzip when it takes that; else as it is."""
+    if len(body) >= GZIP_MIN_BYTES:
+        squeeze: GzipOnce | None = (request.app.state.zstd_once if accepts_zstd(request.scope) else
+                                    request.app.state.gzip_once if accepts_gzip(request) else None)
+        if squeeze is not None:
+            return Response(squeeze(body), media_type=media_type,
+                            headers={"Content-Encoding": squeeze.encoding, "Vary": "Accept-Encoding"})
     return Response(body, media_type=media_type)  # (QuickCompression adds the Vary header)
 
 
