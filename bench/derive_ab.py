@@ -11,9 +11,16 @@ worker printed steps in, ``app/print_ahead.py``, counted once the worker has wai
 (``GET /api/health``) before the timed request.
 
     .venv/bin/python bench/derive_ab.py BEFORE_TREE AFTER_TREE [--rounds 3] [--cases planar_2,planar_5,six_axis_arm]
+    .venv/bin/python bench/derive_ab.py BEFORE_TREE AFTER_TREE --renamed 8 [--cases ...]
 
 A tree is a checkout's root (``git worktree add`` or ``git archive REV | tar -x -C DIR``). On a
 loaded machine read the CPU columns, not the wall-clock ones.
+
+``--renamed N``: many cold samples a minute instead of one a round. One server per checkout
+(``lagrangelab serve``, its own ``PYTHONPATH``, both running at once), and N cold POSTs of each
+model to each, alternating, each of a copy of the model under a new title (a new key: cold, the
+same derivation). Printed per model: medians of the POST's seconds and of the answer's own
+``seconds`` (the derivation in the worker), and of their ratio.
 """
 
 from __future__ import annotations
@@ -79,11 +86,69 @@ def _run(tree: str, case: str, what: str) -> dict[str, Any]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _renamed(trees: list[str], cases: list[str], n: int) -> None:
+    """``--renamed``: N cold POSTs of renamed copies of each model, on one server per tree."""
+    import socket
+    import tempfile
+
+    import httpx
+
+    sys.path[:0] = [f"{trees[1]}/server"]
+    from lagrangelab.core.model.builtin import builtin_data, planar_arm
+
+    servers = []
+    for tree in trees:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        proc = subprocess.Popen([sys.executable, "-m", "lagrangelab.cli", "serve", "--port", str(port), "--no-warm-builtins",
+                                 "--log-level", "warning", "--no-log-requests", "--data-dir", tempfile.mkdtemp()],
+                                env=dict(os.environ, PYTHONPATH=f"{tree}/server"), cwd=tree)
+        servers.append((proc, f"http://127.0.0.1:{port}"))
+    runs: dict[tuple[str, int], list[tuple[float, float]]] = {}
+    try:
+        with httpx.Client(timeout=900) as client:
+            for _, base in servers:
+                _wait_for(client, base)
+            for i in range(n):
+                for case in cases:
+                    data = planar_arm(int(case[len("planar_"):])) if case.startswith("planar_") else builtin_data(case)
+                    data = dict(data, title=f"{data.get('title', case)} (copy {i})")
+                    for side in ((0, 1) if i % 2 == 0 else (1, 0)):
+                        t0 = time.perf_counter()
+                        r = client.post(f"{servers[side][1]}/api/derive", json={"model": data})
+                        r.raise_for_status()
+                        runs.setdefault((case, side), []).append((time.perf_counter() - t0, r.json()["seconds"]))
+    finally:
+        for proc, _ in servers:
+            proc.terminate()
+            proc.wait(30)
+    print(f"{'model':<16} {'POST s before/after':>20} {'derivation in the worker s':>27} {'POST / it':>12}")
+    for case in cases:
+        post, seconds, ratio = ({side: statistics.median(f(x) for x in runs[(case, side)]) for side in (0, 1)}
+                                for f in (lambda x: x[0], lambda x: x[1], lambda x: x[0] / x[1]))
+        print(f"{case:<16} {post[0]:9.3f} / {post[1]:<8.3f} {seconds[0]:13.3f} / {seconds[1]:<11.3f} "
+              f"{ratio[0]:5.2f} / {ratio[1]:<5.2f}")
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
+
+
+def _wait_for(client: Any, base: str) -> None:
+    """Until the server at ``base`` answers its health check (it starts its workers first)."""
+    for _ in range(1200):
+        with contextlib.suppress(Exception):
+            if client.get(f"{base}/api/health", timeout=2).status_code == 200:
+                return
+        time.sleep(0.1)
+    raise RuntimeError(f"{base} did not start")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("trees", nargs="*", help="two checkouts: before, after")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--cases", default=DEFAULT_CASES)
+    parser.add_argument("--renamed", type=int, default=0, metavar="N",
+                        help="N cold POSTs of renamed copies of each model on one server per checkout")
     parser.add_argument("--one", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
@@ -94,6 +159,9 @@ def main() -> None:
     trees = [str(Path(t).resolve()) for t in args.trees]
     cases = args.cases.split(",")
     print(f"before {trees[0]}, after {trees[1]}; load average {os.getloadavg()[0]:.1f}", flush=True)
+    if args.renamed:
+        _renamed(trees, cases, args.renamed)
+        return
     runs: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in range(args.rounds):
         for case in cases:
