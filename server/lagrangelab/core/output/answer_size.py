@@ -42,6 +42,7 @@ from lagrangelab.core.output.forms import (
     BIG_LATEX_CHARS,
     SUMMARY_LATEX_CHARS,
     Printers,
+    matrix_json,
     step_json,
     symbol_roles,
 )
@@ -399,27 +400,15 @@ class _EstimatingPrinters(Printers):
                 latex, backslashes, nonzero)
 
     def _matrix_json(self, value: ShownMatrix, vector: bool | None, entries: list[tuple]) -> dict[str, Any]:
-        """:func:`.forms.expr_json` of a matrix (:func:`.forms._matrix_size_json`) from its entries'
+        """:func:`.forms.expr_json` of a matrix (:func:`.forms.matrix_json`) from its entries'
         estimates (:meth:`AnswerSize.latex`'s arithmetic for the matrix's LaTeX)."""
         rows, cols = value.shape
-        if vector is None:
-            vector = cols == 1
         size = self._size
         raw = 40 + sum(e[3] + 3 for e in entries) + 4 * rows
         latex = size._placeholder(raw, raw + 6 + sum(e[4] for e in entries) + 2 * rows)
-        flat = [e[1] for e in entries]
-        column = vector and cols == 1
-        sympy: list = flat if column else [flat[i * cols:(i + 1) * cols] for i in range(rows)]
-        nonzero = [e for e in entries if e[5]]
-        shape = {"rows": rows, "cols": cols, "nonzero": len(nonzero), "terms": sum(e[2]["size"]["terms"] for e in nonzero),
-                 "latex_chars": raw, "sympy_chars": sum(len(t) for t in flat)}
-        out: dict[str, Any] = {"latex": latex, "sympy": sympy, "shape": [rows, cols], "size": shape,
-                               "big": raw > BIG_LATEX_CHARS, "rounded": False}
-        if out["big"]:
-            items = [{"latex": size._placeholder(e[3], e[3] + e[4])} | e[2] for e in entries]
-            shape["largest_entry_latex_chars"] = max(e[3] for e in entries)
-            out["entries"] = items if column else [items[i * cols:(i + 1) * cols] for i in range(rows)]
-        return out
+        return matrix_json(latex, raw, [e[1] for e in entries], (rows, cols), (cols == 1 if vector is None else vector) and cols == 1,
+                           [bool(e[5]) for e in entries], [e[2]["size"]["terms"] for e in entries], False,
+                           lambda: [{"latex": size._placeholder(e[3], e[3] + e[4])} | e[2] for e in entries])
 
     def summary(self, expr: sp.Basic) -> dict[str, Any]:
         hit = self._by_id.get(id(expr))

@@ -32,9 +32,16 @@ from lagrangelab.core.output.adopted import Adopted
 from lagrangelab.core.output.memo_printers import ROUNDED_DIGITS, MemoLatex, MemoStr
 from lagrangelab.core.output.memo_printers import flat as _flat
 from lagrangelab.core.symbolic.records import Equation, Step
-from lagrangelab.core.symbolic.shown import LONG_DENOMINATOR, PlainStats, Shown, ShownMatrix, made
+from lagrangelab.core.symbolic.shown import (
+    LONG_DENOMINATOR,
+    PlainStats,
+    Shown,
+    ShownMatrix,
+    is_zero_form,
+    made,
+)
 
-__all__ = ["DEFER_NODES", "Pending", "Printers", "expr_json", "equation_json", "step_json", "symbol_roles", "christoffel_json", "BIG_LATEX_CHARS",
+__all__ = ["DEFER_NODES", "Pending", "Printers", "expr_json", "equation_json", "matrix_json", "step_json", "symbol_roles", "christoffel_json", "BIG_LATEX_CHARS",
            "SUMMARY_LATEX_CHARS", "ROUNDED_DIGITS"]
 
 #: an expression whose LaTeX is longer than this is ``big``: a page shows it collapsed, by its
@@ -256,7 +263,15 @@ class Printers:
         or :class:`.shown.ShownMatrix`) without making it, or None: made and printed (these
         printers: unless its texts were adopted, printed by a fork; an estimate's,
         :mod:`.answer_size`, reads the form's element)."""
-        return self.adopted.json(value, vector, BIG_LATEX_CHARS)
+        if isinstance(value, Shown):
+            return self.adopted.scalar(value)
+        taken = self.adopted.matrix(value) if isinstance(value, ShownMatrix) else None
+        if taken is None:
+            return None
+        latex, texts, sizes, entries = taken
+        return matrix_json(latex, len(latex), texts, value.shape, (value.cols == 1 if vector is None else vector) and value.cols == 1,
+                           [not is_zero_form(e) for e in value.entries], [z["size"]["terms"] for z in sizes],
+                           any(z["rounded"] for z in sizes), lambda: [{"latex": t} | z for t, z in zip(entries, sizes, strict=True)])
 
     def size_json(self, expr: Any) -> dict[str, Any] | None:
         """What :func:`expr_json` says of the size of ``expr`` (a scalar), or None."""
@@ -452,23 +467,25 @@ def _matrix_outline(pr: Printers, value: Any, vector: bool | None) -> dict[str, 
             "deferred": Pending(lambda: expr_json(made(value), full, vector))}
 
 
-def _matrix_size_json(pr: Printers, value: sp.MatrixBase, latex: str, flat: list[str], vector: bool) -> dict[str, Any]:
-    """``shape``, ``size``, ``big`` and ``rounded`` of a matrix; for a big one also its ``entries``
-    (a list for a vector, else rows), each ``{"latex", "size", "big", "rounded", "summary"?}``."""
-    rows, cols = value.shape
-    big = len(latex) > BIG_LATEX_CHARS
-    size = {
-        "rows": rows, "cols": cols,
-        "nonzero": sum(1 for e in _flat(value) if e != 0),
-        "terms": sum(len(sp.Add.make_args(e)) for e in _flat(value) if e != 0),
-        "latex_chars": len(latex),
-        "sympy_chars": sum(len(t) for t in flat),
-    }
-    out: dict[str, Any] = {"shape": [rows, cols], "size": size, "big": big, "rounded": pr.shown(value)[1]}
+def matrix_json(latex: str, latex_chars: int, texts: list[str], shape: tuple[int, int], column: bool,
+                nonzero: list[bool], terms: list[int], rounded: bool,
+                entries: Callable[[], list[dict[str, Any]]]) -> dict[str, Any]:
+    """:func:`expr_json` of a matrix from its LaTeX (``latex_chars`` long), its entries' sympy
+    texts, which are nonzero and their terms: ``sympy`` a list for a ``column`` vector, else
+    rows; ``shape``, ``size``, ``big``, ``rounded``; for a big one also ``entries()``, each
+    ``{"latex", "size", "big", "rounded", "summary"?}``. (The printed matrix here, and the forms
+    a fork printed, :meth:`Printers.held_json`, and the size estimate, :mod:`.answer_size`.)"""
+    rows, cols = shape
+    size = {"rows": rows, "cols": cols, "nonzero": sum(nonzero),
+            "terms": sum(t for t, nz in zip(terms, nonzero, strict=True) if nz),
+            "latex_chars": latex_chars, "sympy_chars": sum(len(t) for t in texts)}
+    big = latex_chars > BIG_LATEX_CHARS
+    out: dict[str, Any] = {"latex": latex, "sympy": texts if column else [texts[i * cols:(i + 1) * cols] for i in range(rows)],
+                           "shape": [rows, cols], "size": size, "big": big, "rounded": rounded}
     if big:
-        entries = [_entry_json(pr, e) for e in _flat(value)]
-        size["largest_entry_latex_chars"] = max(en["size"]["latex_chars"] for en in entries)
-        out["entries"] = entries if vector else [entries[i * cols:(i + 1) * cols] for i in range(rows)]
+        shown = entries()
+        size["largest_entry_latex_chars"] = max(en["size"]["latex_chars"] for en in shown)
+        out["entries"] = shown if column else [shown[i * cols:(i + 1) * cols] for i in range(rows)]
     return out
 
 
@@ -515,18 +532,12 @@ def expr_json(value: Any, names: dict | Printers, vector: bool | None = None) ->
     if isinstance(value, sp.MatrixBase):
         if pr.defer_nodes is not None and any(pr.deferred(e) for e in _flat(value)):
             return _matrix_outline(pr, value, vector)
-        rows, cols = value.shape
-        if vector is None:
-            vector = cols == 1
+        items = _flat(value)
         latex = pr.latex(value)
-        if vector and cols == 1:
-            sympy: list = [pr.sympy(e) for e in _flat(value)]
-            flat = sympy
-        else:
-            items = _flat(value)
-            sympy = [[pr.sympy(items[i * cols + j]) for j in range(cols)] for i in range(rows)]
-            flat = [t for row in sympy for t in row]
-        return {"latex": latex, "sympy": sympy} | _matrix_size_json(pr, value, latex, flat, vector and cols == 1)
+        return matrix_json(latex, len(latex), [pr.sympy(e) for e in items], value.shape,
+                           (value.cols == 1 if vector is None else vector) and value.cols == 1,
+                           [e != 0 for e in items], [len(sp.Add.make_args(e)) for e in items], pr.shown(value)[1],
+                           lambda: [_entry_json(pr, e) for e in items])
     value = sp.sympify(value)
     if pr.deferred(value):
         return _deferred_json(pr, value, lambda: expr_json(value, pr.base))
