@@ -116,3 +116,35 @@ def test_streams_and_large_bodies_unpack_to_what_was_sent(chunks) -> None:
     else:
         assert b"content-length" not in headers
 
+
+
+def test_a_cached_derivation_is_compressed_off_the_event_loop(client, monkeypatch) -> None:
+    """A derivation cached and sent plain, then asked for by a zstd client and a gzip client:
+    each first compression runs in a worker thread, never on the event loop (a 4.6 MB answer
+    takes 12-37 ms to compress: every other request would wait for it); the bodies unpack to
+    the plain bytes."""
+    import asyncio
+
+    from lagrangelab.api.compression import GzipOnce
+
+    on_loop: list[bool] = []
+    real = GzipOnce.__call__
+
+    def recorded(self, body: bytes) -> bytes:
+        if not self.holds(body):
+            try:
+                asyncio.get_running_loop()
+                on_loop.append(True)
+            except RuntimeError:
+                on_loop.append(False)
+        return real(self, body)
+
+    monkeypatch.setattr(GzipOnce, "__call__", recorded)
+    body = {"model": "three_link_arm"}
+    plain = client.post("/api/derive", json=body, headers={"Accept-Encoding": "identity"}).content
+    status, headers, packed = _raw(client, CHROMIUM, "/api/derive", body)
+    assert status == 200 and headers["content-encoding"] == "zstd"
+    assert zstandard.ZstdDecompressor().decompress(packed) == plain
+    status, headers, packed = _raw(client, "gzip", "/api/derive", body)
+    assert status == 200 and headers["content-encoding"] == "gzip" and gzip.decompress(packed) == plain
+    assert on_loop == [False, False]

@@ -38,7 +38,7 @@ from starlette.responses import Response
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 __all__ = ["GZIP_MIN_BYTES", "ONCE_LEVEL", "QUICK_LEVEL", "ZSTD_ONCE_LEVEL", "GzipOnce", "QuickCompression", "ZstdOnce",
-           "accepts_gzip", "accepts_zstd", "cached_response"]
+           "accepts_gzip", "accepts_zstd", "cached_response", "compressed_already"]
 
 #: bodies shorter than this are sent as they are (the gzip header and a round trip cost more)
 GZIP_MIN_BYTES = 1024
@@ -79,6 +79,10 @@ class GzipOnce:
                 self.compressions += 1
         return hit
 
+    def holds(self, body: bytes) -> bool:
+        """Whether the compressed form of ``body`` is made already."""
+        return body in self._cache
+
     def compress(self, body: bytes) -> bytes:
         return gzip.compress(body, compresslevel=ONCE_LEVEL, mtime=0)
 
@@ -101,13 +105,28 @@ def cached_response(request: Request, body: bytes, media_type: str) -> Response:
     """``body`` (the same bytes on every request) as a response: compressed once and for all
     when it is long enough, with zstd when the client takes it (:func:`accepts_zstd`), else
     with gzip when it takes that; else as it is."""
-    if len(body) >= GZIP_MIN_BYTES:
-        squeeze: GzipOnce | None = (request.app.state.zstd_once if accepts_zstd(request.scope) else
-                                    request.app.state.gzip_once if accepts_gzip(request) else None)
-        if squeeze is not None:
-            return Response(squeeze(body), media_type=media_type,
-                            headers={"Content-Encoding": squeeze.encoding, "Vary": "Accept-Encoding"})
+    squeeze = _squeezer(request, body)
+    if squeeze is not None:
+        return Response(squeeze(body), media_type=media_type,
+                        headers={"Content-Encoding": squeeze.encoding, "Vary": "Accept-Encoding"})
     return Response(body, media_type=media_type)  # (QuickCompression adds the Vary header)
+
+
+def compressed_already(request: Request, body: bytes) -> bool:
+    """Whether :func:`cached_response` of ``body`` has nothing to compress (its compressed form
+    for this client made, or none wanted): on the event loop it answers at once; else the
+    caller compresses in a thread (a 4.6 MB derivation: 12-37 ms)."""
+    squeeze = _squeezer(request, body)
+    return squeeze is None or squeeze.holds(body)
+
+
+def _squeezer(request: Request, body: bytes) -> GzipOnce | None:
+    """What compresses ``body`` once for this client (None: sent as it is)."""
+    if len(body) < GZIP_MIN_BYTES:
+        return None
+    if accepts_zstd(request.scope):
+        return request.app.state.zstd_once  # type: ignore[no-any-return]
+    return request.app.state.gzip_once if accepts_gzip(request) else None
 
 
 def accepts_zstd(scope: Scope) -> bool:

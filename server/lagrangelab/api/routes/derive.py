@@ -9,7 +9,7 @@ from fastapi import APIRouter, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response, StreamingResponse
 
-from lagrangelab.api.compression import cached_response
+from lagrangelab.api.compression import cached_response, compressed_already
 from lagrangelab.api.deps import ServiceDep
 from lagrangelab.api.schemas import DerivePartRequest, DeriveRequest
 from lagrangelab.api.streaming import stream_derivation
@@ -28,8 +28,8 @@ async def create_derivation(request: Request, body: DeriveRequest, service: Serv
     """Derive the model's equations of motion, step by step (cached by model content).
 
     A cached derivation is answered on the event loop (a dictionary lookup: the hot path when a
-    class opens the same lesson at once), gzipped once per derivation; anything else runs in a
-    worker thread. ``"detail": "outline"`` sends large expressions by their size and summary,
+    class opens the same lesson at once), compressed once per derivation and encoding (the first
+    of each in a worker thread); anything else runs in a worker thread. ``"detail": "outline"`` sends large expressions by their size and summary,
     each with the path ``POST /api/derive/part`` prints it from.
     """
     if stream:
@@ -37,6 +37,8 @@ async def create_derivation(request: Request, body: DeriveRequest, service: Serv
     hit = service.cached_json_bytes(body.model, body.detail)
     if hit is None:  # derived and its first gzip made (0.1 s for a 4.7 MB answer) off the event loop, in one thread hop
         return await run_in_threadpool(_derived, request, service, body.model, body.detail)
+    if not compressed_already(request, hit):  # (the first client of its encoding: compressed in a thread)
+        return await run_in_threadpool(cached_response, request, hit, "application/json")
     return cached_response(request, hit, "application/json")
 
 
