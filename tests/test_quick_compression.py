@@ -139,8 +139,10 @@ def test_a_cached_derivation_is_compressed_off_the_event_loop(client, monkeypatc
                 on_loop.append(False)
         return real(self, body)
 
+    from lagrangelab.core.model.builtin import planar_arm
+
     monkeypatch.setattr(GzipOnce, "__call__", recorded)
-    body = {"model": "three_link_arm"}
+    body = {"model": dict(planar_arm(3), title="compressed off the event loop")}  # (a model no other test derives)
     plain = client.post("/api/derive", json=body, headers={"Accept-Encoding": "identity"}).content
     status, headers, packed = _raw(client, CHROMIUM, "/api/derive", body)
     assert status == 200 and headers["content-encoding"] == "zstd"
