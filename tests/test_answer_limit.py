@@ -162,30 +162,36 @@ def test_a_service_without_a_limit_prints_everything() -> None:
 
 
 def test_printing_ahead_stops_at_once(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Past the limit the worker stops printing steps: the running fork is killed and reaped, and
-    no step added afterwards is printed or forked for."""
+    """Past the limit the worker stops printing steps: the printer still printing for it is
+    killed and reaped, and no step added afterwards is printed or sent. (The printer here never
+    finishes a batch, so that it is busy when the limit is met.)"""
     import os
+    import time
 
-    from lagrangelab.app import print_ahead
+    from lagrangelab.app import print_ahead, step_printer
     from lagrangelab.app.print_ahead import PrintAhead
-
-    monkeypatch.setattr(print_ahead, "core_free", lambda: True)  # (forks however busy the machine is)
+    from lagrangelab.app.step_printer import StepPrinter
     from lagrangelab.core.output.serialize import Printers
 
-    model = load_model(planar_arm(3))
-    printed: list[bytes] = []
-    ahead = PrintAhead(Printers.for_model(model), min_step_seconds=0.0, on_printed=printed.append)
-    d = derive_equations(model, on_step=ahead.add)
-    forks, fork = ahead.forks, ahead._fork
-    assert forks >= 1
-    ahead.stop()
-    assert ahead._fork is None
-    if fork is not None:  # (reaped: no such child any more)
-        with pytest.raises(ChildProcessError):
-            os.waitpid(fork.pid, os.WNOHANG)
-    sent = len(printed)
-    ahead.add(d.steps[-1])
-    assert (ahead.forks, len(printed)) == (forks, sent)
+    monkeypatch.setattr(print_ahead, "core_free", lambda mine=False: True)  # (however busy the machine is)
+    monkeypatch.setattr(step_printer, "print_steps", lambda *_: time.sleep(3600))  # (in the printer, forked below)
+    printer = StepPrinter()
+    try:
+        model = load_model(planar_arm(3))
+        printed: list[bytes] = []
+        ahead = PrintAhead(Printers.for_model(model), printer, min_step_seconds=0.0, on_printed=printed.append)
+        d = derive_equations(model, on_step=ahead.add)
+        batches, pid = ahead.batches, printer.pid
+        assert batches >= 1 and pid is not None
+        ahead.stop()
+        assert printer.pid is None
+        with pytest.raises(ChildProcessError):  # (reaped: no such child any more)
+            os.waitpid(pid, os.WNOHANG)
+        sent = len(printed)
+        ahead.add(d.steps[-1])
+        assert (ahead.batches, len(printed)) == (batches, sent)
+    finally:
+        printer.kill()
 
 
 def test_the_estimate_prints_nothing(monkeypatch: pytest.MonkeyPatch) -> None:

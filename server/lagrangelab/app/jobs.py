@@ -5,6 +5,7 @@ pickled by reference. No web imports here.
 
 from __future__ import annotations
 
+import contextlib
 import pickle
 from collections import Counter
 from typing import Any
@@ -23,9 +24,12 @@ class WorkerContext:
     :class:`~lagrangelab.core.output.outline.Display`: the most recent last, at most
     :data:`KEPT_DERIVATIONS`)."""
 
-    def __init__(self, conn: Any) -> None:
+    def __init__(self, conn: Any, printer: Any = None) -> None:
         self._conn = conn
         self.derivations: dict[str, Any] = {}
+        #: the worker's :class:`~lagrangelab.app.step_printer.StepPrinter` (None: the job prints
+        #: every step itself)
+        self.printer = printer
 
     def __call__(self, kind: str, data: Any) -> None:
         """Forward ``(kind, data)`` to the caller's ``on_message``."""
@@ -82,7 +86,7 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
     ``stream`` names the progress messages wanted: ``"step"`` sends each completed
     :class:`~lagrangelab.core.symbolic.derivation.Step`, ``"step_json"`` its JSON form (for
     server-sent events), as ``("step_text", <its JSON text>)`` (in an outline, the step's
-    outline) once printed: in a fork (:mod:`lagrangelab.app.print_ahead`) while the next
+    outline) once printed: by the worker's printer process (:mod:`lagrangelab.app.print_ahead`) while the next
     steps are derived.
     Everything a model's structure calls for (its speeds, a floating planar body's commentary)
     is part of the derivation itself, so nothing needs to travel with the job.
@@ -91,14 +95,15 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
     from lagrangelab.core.output.answer_size import AnswerLimit
     from lagrangelab.core.output.outline import Display
     from lagrangelab.core.output.serialize import Printers
+    from lagrangelab.core.symbolic import tree_pickle
     from lagrangelab.core.symbolic.derivation import collector_paused, derive_equations
 
     loaded = pickle.loads(model)
     display = Display(Printers.for_model(loaded))  # what the streamed steps print, the JSON reuses
-    # the steps printed in a fork while the next ones are derived (streamed as their texts,
+    # the steps printed by the printer process while the next ones are derived (streamed as their texts,
     # "step_text", once printed)
     texts = (lambda text: worker("step_text", text)) if "step_json" in stream else None
-    ahead = PrintAhead(display.printers_for(detail), on_printed=texts)
+    ahead = PrintAhead(display.printers_for(detail), worker.printer, on_printed=texts)
     limit = AnswerLimit.of(loaded, detail, max_answer_bytes)
 
     def on_step(step: Any) -> None:
@@ -111,7 +116,7 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
 
     # (a step computed before those shown ahead of it is printed then; past the limit, the
     # fork printing it is stopped with the rest)
-    with collector_paused():  # printing and pickling the derivation allocate as much as deriving it
+    with collector_paused(), contextlib.closing(ahead):  # printing and pickling the derivation allocate as much as deriving it
         display.derivation = d = derive_equations(loaded, on_step=on_step, on_ready=ahead.ready)
         refused = limit.check(d) if limit is not None else None
         if refused is None:
@@ -120,7 +125,7 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
             ahead.stop()
         worker.keep(key, display)
         answer = refused if refused is not None else display.text(detail)
-        pickled = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
+        pickled = tree_pickle.dumps(d)
     return answer, pickled, dict(display.work) | {"pickled": 1}
 
 

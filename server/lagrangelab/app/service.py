@@ -53,6 +53,7 @@ from lagrangelab.core.numeric.tree_path import warm_tree_kernels
 from lagrangelab.core.output.answer_size import AnswerLimit, AnswerTooLarge
 from lagrangelab.core.output.outline import Display
 from lagrangelab.core.output.serialize import Printers
+from lagrangelab.core.symbolic import tree_pickle
 from lagrangelab.core.symbolic.check import CheckResult, check_answer
 from lagrangelab.core.symbolic.derivation import (
     Derivation,
@@ -316,7 +317,7 @@ class ModelService:
                 on_step_json(json.loads(data))
 
         timeout_s = self.builtin_timeout_s if limits is None else None  # limits None: a built-in
-        validated = pickle.dumps(model, protocol=pickle.HIGHEST_PROTOCOL)
+        validated = tree_pickle.dumps(model)
         most = self.max_answer_bytes if detail == "full" else None
         answer, blob, work = pool.run(derive_job, (key, validated, stream, detail, most), timeout_s=timeout_s,
                                       on_message=forward, key=key)
@@ -407,7 +408,7 @@ class ModelService:
             d = self._derivation(key)
             if d is None:
                 raise KeyError(key)
-            blob = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
+            blob = tree_pickle.dumps(d)
             self._count("pickled")
             self._blobs.put(key, blob)
         return blob

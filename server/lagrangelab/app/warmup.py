@@ -23,7 +23,7 @@ import os
 import pickle
 from typing import Any
 
-__all__ = ["warm_up", "warm_worker", "warmed_here"]
+__all__ = ["warm_printer", "warm_up", "warm_worker", "warmed_here"]
 
 log = logging.getLogger("lagrangelab.app.warmup")
 
@@ -52,6 +52,29 @@ def warm_up() -> None:
     except Exception as exc:  # noqa: BLE001 - warming is best effort
         log.warning("the worker warm-up failed: %s", exc)
     _warmed_in = os.getpid()
+
+
+def warm_printer(printer: Any) -> None:
+    """Fork the worker's step printer (:class:`lagrangelab.app.step_printer.StepPrinter`) and
+    run a derivation job on ``planar_arm(2)`` with it: after the fork every page of the worker's
+    heap is copy-on-write, and the pages a job writes to are made its own here, once, not in its
+    first job. Best effort."""
+    try:
+        from sympy.core.cache import clear_cache
+
+        from lagrangelab.app.jobs import WorkerContext, derive_job
+        from lagrangelab.core.model.builtin import planar_arm
+        from lagrangelab.core.model.model import load_model
+
+        if not printer.start():
+            return
+        worker = WorkerContext(_Dropped(), printer)
+        derive_job(worker, "warm-up-printer", pickle.dumps(load_model(planar_arm(2)), protocol=pickle.HIGHEST_PROTOCOL), ())
+        worker.derivations.clear()
+        clear_cache()
+        gc.collect()
+    except Exception as exc:  # noqa: BLE001 - warming is best effort
+        log.warning("warming the step printer failed: %s", exc)
 
 
 def warm_worker() -> None:

@@ -94,10 +94,12 @@ def _worker_main(conn: Any, memory_mb: int) -> None:
     _limit_memory(memory_mb)
     for name in PRELOAD:
         __import__(name)
-    from lagrangelab.app.warmup import warm_worker
+    from lagrangelab.app.step_printer import StepPrinter
+    from lagrangelab.app.warmup import warm_printer, warm_worker
 
     warm_worker()  # (a fork's own pages and memory for a job's code paths, before it is ready)
-    worker = WorkerContext(conn)
+    worker = WorkerContext(conn, StepPrinter())
+    warm_printer(worker.printer)
     try:
         conn.send_bytes(pickle.dumps(("ready",)))
     except (OSError, EOFError):

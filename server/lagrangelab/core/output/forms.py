@@ -210,11 +210,25 @@ class Printers:
         #: printers' derivation holds, by ``id``
         self.adopted = Adopted()
 
+    def recipe(self) -> tuple[dict, dict[str, str], int | None]:
+        """What printers like these are made of (their memos aside), for another process:
+        :meth:`from_recipe` makes them."""
+        return self.names, self.roles, self.defer_nodes
+
+    @classmethod
+    def from_recipe(cls, recipe: tuple[dict, dict[str, str], int | None]) -> Printers:
+        names, roles, defer_nodes = recipe
+        out = cls(names, roles)
+        return out if defer_nodes is None else out.outline_at(defer_nodes)
+
     def outline(self) -> Printers:
         """These printers in outline mode (:data:`DEFER_NODES`), sharing their memos: what the
         outline prints, the full answer does not print again."""
+        return self.outline_at(DEFER_NODES)
+
+    def outline_at(self, defer_nodes: int) -> Printers:
         out = copy.copy(self)
-        out.defer_nodes = DEFER_NODES
+        out.defer_nodes = defer_nodes
         return out
 
     def nodes(self, expr: sp.Basic) -> int:

@@ -21,6 +21,7 @@ import sympy as sp
 
 from lagrangelab.core.model.expressions import latex_name
 from lagrangelab.core.model.model import Model
+from lagrangelab.core.symbolic import tree_pickle
 from lagrangelab.core.symbolic.shown import held, made, made_all
 
 __all__ = ["Derivation", "DerivationChecks", "Equation", "Step", "DEFERRED_FIELDS"]
@@ -141,8 +142,7 @@ class Derivation:
                  if not k.startswith("_") and k not in _DEFERRED}
         blob = self.__dict__.get("_deferred")
         if blob is None:
-            blob = pickle.dumps({k: fields[k] for k in DEFERRED_FIELDS if k in fields},
-                                protocol=pickle.HIGHEST_PROTOCOL)
+            blob = tree_pickle.dumps({k: fields[k] for k in DEFERRED_FIELDS if k in fields})
         state["_deferred"] = blob
         return state
 
