@@ -6,8 +6,9 @@ cache cleared), then one cold POST on a new server of each checkout (``bench/der
 ``_Server``, run from that checkout with its own ``PYTHONPATH``, so its workers run its code), the
 order of the two swapped every round. Printed per model: medians of the wall-clock seconds, the
 ratio to the in-process derivation, and the request's CPU seconds from ``/proc`` (the server
-process, all its threads, and the worker processes, to the nanosecond from ``schedstat``; apart, the CPU of the forks a
-worker printed steps in, ``app/print_ahead.py``, counted once the worker has waited for them). The connection is opened
+process, all its threads, and the worker processes, to the nanosecond from ``schedstat``; apart, the CPU spent printing
+steps beside a worker, ``app/print_ahead.py``: its printer process, ``app/step_printer.py``, and on older trees the forks
+it printed in, counted once the worker has waited for them). The connection is opened
 (``GET /api/health``) before the timed request.
 
     .venv/bin/python bench/derive_ab.py BEFORE_TREE AFTER_TREE [--rounds 3] [--cases planar_2,planar_5,six_axis_arm]
@@ -53,6 +54,15 @@ def _cpu_s(pid: int | str = "self", children: bool = False) -> float:
     return (int(fields[at]) + int(fields[at + 1])) / TICK
 
 
+def _printing_cpu_s(worker: int) -> float:
+    """CPU seconds spent printing beside ``worker``: its live children (its step printer) and the
+    children it has waited for (the forks of older trees)."""
+    live = []
+    with contextlib.suppress(OSError):
+        live = [int(c) for t in Path(f"/proc/{worker}/task").iterdir() for c in (t / "children").read_text().split()]
+    return _cpu_s(worker, children=True) + sum(_cpu_s(c) for c in live)
+
+
 def _one(tree: str, case: str, what: str) -> None:
     """In a child process run from ``tree``: print one measurement as JSON."""
     sys.path[:0] = [f"{tree}/server", f"{tree}/bench"]
@@ -69,11 +79,11 @@ def _one(tree: str, case: str, what: str) -> None:
         client.get("/api/health").raise_for_status()
         pids = server.server.config.app.state.worker_pool.pids
         c0, w0, t0 = _cpu_s(), sum(_cpu_s(p) for p in pids), time.perf_counter()
-        f0 = sum(_cpu_s(p, children=True) for p in pids)
+        f0 = sum(_printing_cpu_s(p) for p in pids)
         r = client.post("/api/derive", json={"model": derive_http._model(case)})
         wall = time.perf_counter() - t0
         c1, w1 = _cpu_s(), sum(_cpu_s(p) for p in pids)
-        f1 = sum(_cpu_s(p, children=True) for p in pids)
+        f1 = sum(_printing_cpu_s(p) for p in pids)
         r.raise_for_status()
     print(json.dumps({"post_s": wall, "server_cpu_s": c1 - c0, "worker_cpu_s": w1 - w0, "fork_cpu_s": f1 - f0,
                       "bytes": len(r.content)}))
@@ -171,7 +181,7 @@ def main() -> None:
                 runs.setdefault((case, side), []).append(_run(tree, case, "post"))
         print(f"round {r + 1} done, load average {os.getloadavg()[0]:.1f}", flush=True)
     print(f"{'model':<16} {'derive s':>8} {'+json s':>8} {'POST s before/after':>20} {'POST/d before/after':>20} "
-          f"{'CPU s (server+workers) before/after':>36} {'forks CPU s after':>17}")
+          f"{'CPU s (server+workers) before/after':>36} {'printing CPU s after':>20}")
     for case in cases:
         d = statistics.median(x["derive_s"] for x in runs[(case, "derive")])
         j = statistics.median(x["json_s"] for x in runs[(case, "derive")])
@@ -181,7 +191,7 @@ def main() -> None:
         print(f"{case:<16} {d:8.3f} {j:8.3f} {post['before']:9.3f} / {post['after']:<8.3f} "
               f"{post['before'] / d:9.2f} / {post['after'] / d:<8.2f} "
               f"{cpu['before'][0]:.3f} + {cpu['before'][1]:.3f} / {cpu['after'][0]:.3f} + {cpu['after'][1]:.3f} "
-              f"{statistics.median(x.get('fork_cpu_s', 0.0) for x in runs[(case, 'after')]):17.2f}")
+              f"{statistics.median(x.get('fork_cpu_s', 0.0) for x in runs[(case, 'after')]):20.2f}")
     print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
 

@@ -8,7 +8,10 @@ from __future__ import annotations
 import contextlib
 import pickle
 from collections import Counter
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from lagrangelab.app.step_printer import StepPrinter
 
 __all__ = ["WorkerContext", "check_job", "derive_job", "display_job"]
 
@@ -24,7 +27,7 @@ class WorkerContext:
     :class:`~lagrangelab.core.output.outline.Display`: the most recent last, at most
     :data:`KEPT_DERIVATIONS`)."""
 
-    def __init__(self, conn: Any, printer: Any = None) -> None:
+    def __init__(self, conn: Any, printer: StepPrinter | None = None) -> None:
         self._conn = conn
         self.derivations: dict[str, Any] = {}
         #: the worker's :class:`~lagrangelab.app.step_printer.StepPrinter` (None: the job prints
@@ -86,8 +89,8 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
     ``stream`` names the progress messages wanted: ``"step"`` sends each completed
     :class:`~lagrangelab.core.symbolic.derivation.Step`, ``"step_json"`` its JSON form (for
     server-sent events), as ``("step_text", <its JSON text>)`` (in an outline, the step's
-    outline) once printed: by the worker's printer process (:mod:`lagrangelab.app.print_ahead`) while the next
-    steps are derived.
+    outline) once printed: by the worker's printer process (:mod:`lagrangelab.app.print_ahead`)
+    while the next steps are derived.
     Everything a model's structure calls for (its speeds, a floating planar body's commentary)
     is part of the derivation itself, so nothing needs to travel with the job.
     """
@@ -100,8 +103,8 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
 
     loaded = pickle.loads(model)
     display = Display(Printers.for_model(loaded))  # what the streamed steps print, the JSON reuses
-    # the steps printed by the printer process while the next ones are derived (streamed as their texts,
-    # "step_text", once printed)
+    # the steps printed by the printer process while the next ones are derived (streamed as
+    # their texts, "step_text", once printed)
     texts = (lambda text: worker("step_text", text)) if "step_json" in stream else None
     ahead = PrintAhead(display.printers_for(detail), worker.printer, on_printed=texts)
     limit = AnswerLimit.of(loaded, detail, max_answer_bytes)
@@ -114,8 +117,8 @@ def derive_job(worker: WorkerContext, key: str, model: bytes, stream: tuple[str,
         else:  # (the answer will not be printed: neither will its steps)
             ahead.stop()
 
-    # (a step computed before those shown ahead of it is printed then; past the limit, the
-    # fork printing it is stopped with the rest)
+    # (a step computed before those shown ahead of it is printed then; past the limit, or when
+    # the derivation fails, the printer's work for it is stopped)
     with collector_paused(), contextlib.closing(ahead):  # printing and pickling the derivation allocate as much as deriving it
         display.derivation = d = derive_equations(loaded, on_step=on_step, on_ready=ahead.ready)
         refused = limit.check(d) if limit is not None else None

@@ -68,17 +68,14 @@ class StepPrinter:
         self.pid: int | None = None
         self.claims = mmap.mmap(-1, MAX_STEPS)  # (anonymous and shared: the fork maps the same bytes)
         self._socket: socket.socket | None = None
-        self._jobs = 0
         self.started = 0  #: how many printer processes were forked (the tests count them)
 
     def job(self, printers: Printers) -> PrinterJob | None:
         """A new job printing with printers like ``printers``; None when no printer can run."""
         if not self.start():
             return None
-        self._jobs += 1
-        self.claims[0:MAX_STEPS] = bytes(MAX_STEPS)
-        job = PrinterJob(self, self._jobs)
-        return job if self._post(b"%d job" % job.id, pickle.dumps(printers.recipe(), protocol=pickle.HIGHEST_PROTOCOL)) else None
+        self.claims[0:MAX_STEPS] = bytes(MAX_STEPS)  # (no job runs: the last one ended answered, or killed it)
+        return PrinterJob(self) if self._post(b"job", pickle.dumps(printers.recipe(), protocol=pickle.HIGHEST_PROTOCOL)) else None
 
     def start(self) -> bool:
         """Fork the printer unless it runs; whether it does."""
@@ -128,11 +125,11 @@ class StepPrinter:
             return False
         return True
 
-    def _answers(self, block: bool) -> list[tuple[int, int, PrintedSteps | None]] | None:
-        """The answers that have come, ``(job, first step, printed or None: failed)``; with
-        ``block`` at least one is waited for. None when the printer is gone."""
+    def _answers(self, block: bool) -> list[tuple[int, PrintedSteps | None]] | None:
+        """The answers that have come, ``(first step, printed or None: failed)``; with ``block``
+        at least one is waited for. None when the printer is gone."""
         assert self._socket is not None
-        out: list[tuple[int, int, PrintedSteps | None]] = []
+        out: list[tuple[int, PrintedSteps | None]] = []
         while True:
             try:
                 got = _receive(self._socket)
@@ -146,9 +143,8 @@ class StepPrinter:
             if got is None:
                 self.kill()
                 return None
-            header, data = got
-            job, first = header.split(b" ")
-            out.append((int(job), int(first), pickle.loads(data) if data else None))
+            first, data = got
+            out.append((int(first), pickle.loads(data) if data else None))
 
 
 def _send(sock: socket.socket, header: bytes, payload: bytes) -> None:
@@ -167,14 +163,11 @@ def _receive(sock: socket.socket) -> tuple[bytes, bytes] | None:
     """One header and its payload (empty when none came); None at the end (the other side
     closed). Raises BlockingIOError on a non-blocking socket when nothing has come."""
     header, fds, _, _ = socket.recv_fds(sock, 256, 1)
-    if not header and not fds:
+    if not fds:  # (every message carries one: none is the end)
         return None
-    data = b""
-    for fd in fds:
-        with os.fdopen(fd, "rb") as f:
-            f.seek(0)
-            data = f.read()
-    return header, data
+    with os.fdopen(fds[0], "rb") as f:
+        f.seek(0)
+        return header, f.read()
 
 
 def _unlinked_file() -> int:
@@ -185,27 +178,27 @@ def _unlinked_file() -> int:
 
 @dataclass
 class PrinterJob:
-    """One derivation's steps sent to a :class:`StepPrinter`; ``sent[i]`` is the step of claim ``i``."""
+    """One derivation's steps sent to a :class:`StepPrinter` (one job at a time: a job ends
+    with every batch answered, or with the printer killed); ``sent[i]`` is the step of claim ``i``."""
 
     printer: StepPrinter
-    id: int
     sent: list[Step] = field(default_factory=list)
     #: the batches not answered yet: first step → how many
     waiting: dict[int, int] = field(default_factory=dict)
     _buffer: io.BytesIO = field(default_factory=io.BytesIO)
-    _pickler: pickle.Pickler | None = None
+
+    def __post_init__(self) -> None:
+        self._pickler = tree_pickle.pickler(self._buffer)  # (its memo kept: what an earlier batch held is not sent again)
 
     def send(self, steps: list[Step]) -> bool:
         """Send ``steps`` to be printed (after those sent before); False when they were not."""
         first = len(self.sent)
         if self.printer.pid is None or first + len(steps) > MAX_STEPS:
             return False
-        if self._pickler is None:
-            self._pickler = tree_pickle.pickler(self._buffer)
         self._buffer.seek(0)
         self._buffer.truncate()
-        self._pickler.dump(steps)  # (its memo kept: what an earlier batch held is not sent again)
-        if not self.printer._post(b"%d %d" % (self.id, first), self._buffer.getvalue()):
+        self._pickler.dump(steps)
+        if not self.printer._post(b"%d" % first, self._buffer.getvalue()):
             return False
         self.sent += steps
         self.waiting[first] = len(steps)
@@ -221,9 +214,9 @@ class PrinterJob:
                 out += [(self.sent[f:f + n], None) for f, n in self.waiting.items()]
                 self.waiting.clear()
                 break
-            for job, first, printed in got:
-                n = self.waiting.pop(first, None) if job == self.id else None
-                if n is not None:
+            for first, printed in got:
+                n = self.waiting.pop(first, None)
+                if n is not None:  # (every answer is of this job's batches: one job at a time)
                     out.append((self.sent[first:first + n], printed))
             if not block:
                 break
@@ -275,17 +268,15 @@ def _serve(sock: socket.socket, claims: mmap.mmap, parent: int) -> None:  # prag
 
         printers: Printers | None = None
         feed: _Feed | None = None
-        job = -1
         with collector_paused():
             while (got := _receive(sock)) is not None:
                 header, data = got
-                number, kind = header.split(b" ")
-                if kind == b"job":
-                    job, printers, feed = int(number), Printers.from_recipe(pickle.loads(data)), _Feed()
+                if header == b"job":
+                    printers, feed = Printers.from_recipe(pickle.loads(data)), _Feed()
                     continue
                 answer = b""
-                if int(number) == job and printers is not None and feed is not None:
-                    answer = _print_batch(feed, data, printers, claims, int(kind))
+                if printers is not None and feed is not None:
+                    answer = _print_batch(feed, data, printers, claims, int(header))
                     if not answer:
                         feed = None  # (its stream is broken: the job's later batches fail too)
                 _send(sock, header, answer)

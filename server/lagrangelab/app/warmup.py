@@ -21,7 +21,10 @@ import gc
 import logging
 import os
 import pickle
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from lagrangelab.app.step_printer import StepPrinter
 
 __all__ = ["warm_printer", "warm_up", "warm_worker", "warmed_here"]
 
@@ -35,46 +38,42 @@ def warm_up() -> None:
     clear sympy's cache."""
     global _warmed_in
     try:
-        from sympy.core.cache import clear_cache
-
-        from lagrangelab.app.jobs import WorkerContext, derive_job
-        from lagrangelab.core.model.builtin import planar_arm
-        from lagrangelab.core.model.model import load_model
-
-        model = pickle.dumps(load_model(planar_arm(1)), protocol=pickle.HIGHEST_PROTOCOL)
-        worker = WorkerContext(_Dropped())
-        derive_job(worker, "warm-up", model, ())
-        derive_job(worker, "warm-up-outline", model, ("step_json",), "outline")
-        worker.derivations.clear()
-        clear_cache()
-        gc.collect()
+        _derive_and_forget(None, 1, outline=True)
         gc.freeze()  # (what is alive now lives as long as the process: no collection walks it again)
     except Exception as exc:  # noqa: BLE001 - warming is best effort
         log.warning("the worker warm-up failed: %s", exc)
     _warmed_in = os.getpid()
 
 
-def warm_printer(printer: Any) -> None:
-    """Fork the worker's step printer (:class:`lagrangelab.app.step_printer.StepPrinter`) and
-    run a derivation job on ``planar_arm(2)`` with it: after the fork every page of the worker's
-    heap is copy-on-write, and the pages a job writes to are made its own here, once, not in its
-    first job. Best effort."""
+def warm_printer(printer: StepPrinter) -> None:
+    """Fork the worker's step printer and run a derivation job on ``planar_arm(2)`` with it:
+    after the fork every page of the worker's heap is copy-on-write, and the pages a job writes
+    to are made its own here, once, not in its first job. Best effort."""
     try:
-        from sympy.core.cache import clear_cache
-
-        from lagrangelab.app.jobs import WorkerContext, derive_job
-        from lagrangelab.core.model.builtin import planar_arm
-        from lagrangelab.core.model.model import load_model
-
-        if not printer.start():
-            return
-        worker = WorkerContext(_Dropped(), printer)
-        derive_job(worker, "warm-up-printer", pickle.dumps(load_model(planar_arm(2)), protocol=pickle.HIGHEST_PROTOCOL), ())
-        worker.derivations.clear()
-        clear_cache()
-        gc.collect()
+        if printer.start():
+            _derive_and_forget(printer, 2, outline=False)
     except Exception as exc:  # noqa: BLE001 - warming is best effort
         log.warning("warming the step printer failed: %s", exc)
+
+
+def _derive_and_forget(printer: StepPrinter | None, links: int, outline: bool) -> None:
+    """A derivation job on ``planar_arm(links)`` in full (and with ``outline`` as a streamed
+    outline) with ``printer``; then the derivation forgotten, sympy's cache cleared and the
+    garbage collected."""
+    from sympy.core.cache import clear_cache
+
+    from lagrangelab.app.jobs import WorkerContext, derive_job
+    from lagrangelab.core.model.builtin import planar_arm
+    from lagrangelab.core.model.model import load_model
+
+    model = pickle.dumps(load_model(planar_arm(links)), protocol=pickle.HIGHEST_PROTOCOL)
+    worker = WorkerContext(_Dropped(), printer)
+    derive_job(worker, "warm-up", model, ())
+    if outline:
+        derive_job(worker, "warm-up-outline", model, ("step_json",), "outline")
+    worker.derivations.clear()
+    clear_cache()
+    gc.collect()
 
 
 def warm_worker() -> None:

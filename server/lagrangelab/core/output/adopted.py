@@ -1,12 +1,12 @@
 """Texts printed elsewhere of the objects a derivation holds, taken by identity.
 
-A fork of the deriving worker prints completed steps (:mod:`lagrangelab.app.print_ahead`) and
+The deriving worker's printer process prints completed steps (:mod:`lagrangelab.app.print_ahead`) and
 sends back, besides each step's JSON text, the LaTeX, the sympy text and what
 :func:`.forms.expr_json` says of the size of every value the steps show (:func:`.printed_steps.held_values`).
 The worker's printers keep them here, by ``id`` of the worker's own objects (kept alive here, so
 that no other object takes their ``id``): the rest of the answer shows the same objects again
 (``mass_matrix``, ``coriolis_matrix``, ``equations``, the Christoffel symbols), and a display form
-the fork made to print it (:class:`.shown.Shown`, :class:`.shown.ShownMatrix`) is written from
+the printer made (on its copy) to print it (:class:`.shown.Shown`, :class:`.shown.ShownMatrix`) is written from
 those texts here without being made (:meth:`.forms.Printers.held_json`).
 """
 

@@ -206,7 +206,7 @@ class Printers:
         self.defer_nodes: int | None = None
         #: the full printers these share their memos with (themselves unless made by outline())
         self.base = self
-        #: texts printed elsewhere (:mod:`.printed_steps`: a forked process) of objects these
+        #: texts printed elsewhere (:mod:`.printed_steps`: the worker's printer process) of objects these
         #: printers' derivation holds, by ``id``
         self.adopted = Adopted()
 
@@ -268,14 +268,14 @@ class Printers:
               sizes: list[dict[str, Any] | None]) -> None:
         """Take ``latex[i]``, ``sympy[i]`` and ``sizes[i]`` (what :func:`expr_json` says of its
         size) as those of ``values[i]`` (None: not given), made by printers like these of the
-        same objects elsewhere (a fork of this process); keyed by identity, the objects kept
+        same objects elsewhere (copies of them, in the worker's printer process); keyed by identity, the objects kept
         alive here so that no other takes their ``id``."""
         self.adopted.take(values, latex, sympy, sizes)
 
     def held_json(self, value: Any, vector: bool | None) -> dict[str, Any] | None:
         """What :func:`expr_json` says of a display form not made yet (a :class:`.shown.Shown`
         or :class:`.shown.ShownMatrix`) without making it, or None: made and printed (these
-        printers: unless its texts were adopted, printed by a fork; an estimate's,
+        printers: unless its texts were adopted, printed by the printer process; an estimate's,
         :mod:`.answer_size`, reads the form's element)."""
         if isinstance(value, Shown):
             return self.adopted.scalar(value)
@@ -488,7 +488,7 @@ def matrix_json(latex: str, latex_chars: int, texts: list[str], shape: tuple[int
     texts, which are nonzero and their terms: ``sympy`` a list for a ``column`` vector, else
     rows; ``shape``, ``size``, ``big``, ``rounded``; for a big one also ``entries()``, each
     ``{"latex", "size", "big", "rounded", "summary"?}``. (The printed matrix here, and the forms
-    a fork printed, :meth:`Printers.held_json`, and the size estimate, :mod:`.answer_size`.)"""
+    the printer process printed, :meth:`Printers.held_json`, and the size estimate, :mod:`.answer_size`.)"""
     rows, cols = shape
     size = {"rows": rows, "cols": cols, "nonzero": sum(nonzero),
             "terms": sum(t for t, nz in zip(terms, nonzero, strict=True) if nz),

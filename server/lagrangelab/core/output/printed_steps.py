@@ -1,15 +1,16 @@
 """Steps printed by another process, and taken back by the one that serialises the derivation.
 
 A derivation's completed steps can be printed while its later steps are still being derived, by
-a fork of the deriving process (:mod:`lagrangelab.app.print_ahead`). What comes back is, for
+the worker's printer process (:mod:`lagrangelab.app.print_ahead`, :mod:`lagrangelab.app.step_printer`). What comes back is, for
 each step, its compact JSON text (exactly what :func:`.serialize.derivation_text` writes for it)
 and the texts of what the steps hold (:func:`held_values`: every equation's right-hand side and,
 of a matrix, its entries), so that the rest of the answer, which shows the same objects again
 (``mass_matrix`` is the mass-matrix step's matrix, ``christoffel`` the Christoffel step's
 symbols, ...), takes their LaTeX and sympy text instead of printing them again
-(:meth:`.forms.Printers.adopt`). The fork holds the very objects the deriving process holds, so
-the two agree on each value's position in :func:`held_values`; the texts are the ones the same
-printers write, character for character. No process is started here.
+(:meth:`.forms.Printers.adopt`). The printer holds copies of the steps, unpickled as they stand
+(:mod:`lagrangelab.core.symbolic.tree_pickle`), so the two agree on each value's position in
+:func:`held_values`; the texts are the ones the same printers write, character for character. No
+process is started here.
 """
 
 from __future__ import annotations
