@@ -98,8 +98,9 @@ def _worker_main(conn: Any, memory_mb: int) -> None:
     from lagrangelab.app.warmup import warm_printer, warm_worker
 
     warm_worker()  # (a fork's own pages and memory for a job's code paths, before it is ready)
-    worker = WorkerContext(conn, StepPrinter())
-    warm_printer(worker.printer)
+    printer = StepPrinter()
+    worker = WorkerContext(conn, printer)
+    warm_printer(printer)
     try:
         conn.send_bytes(pickle.dumps(("ready",)))
     except (OSError, EOFError):
