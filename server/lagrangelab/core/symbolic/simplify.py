@@ -20,7 +20,6 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import functools
-import math
 import random
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
@@ -28,6 +27,7 @@ from typing import Any
 import sympy as sp
 from sympy.simplify.fu import TR8
 
+from lagrangelab.core.symbolic.content import rational_content
 from lagrangelab.core.symbolic.trig_ring import polynomial_form
 
 __all__ = ["trig_basis", "polynomial_basis_active", "polynomial_basis", "textbook", "textbook_matrix", "is_zero", "trig_expand", "collect_linear", "numerically_zero", "scale", "display", "product_to_sum", "expand_poly", "tidy", "factor_groups", "common_factor", "rational_content"]
@@ -371,23 +371,6 @@ def common_factor(expr: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
     content = number * sp.Mul(*[b ** e for b, e in low.items()])
     primitive = sp.Add(*[(c / number) * sp.Mul(*[b ** (e - low.get(b, 0)) for b, e in p.items()]) for c, p in zip(coeffs, powers)])
     return content, primitive
-
-
-def rational_content(coeffs: Sequence[sp.Rational]) -> sp.Rational:
-    """The number factored out of a sum with these coefficients, as ``factor_terms`` does:
-    gcd of numerators over lcm of denominators, negative when every coefficient is; the
-    denominator is left inside when that leaves some term an integer coefficient
-    (``-2*(x/3 + 2*y)``, but ``(x + 2*y)/3``). Floating-point coefficients have no content
-    but their common sign (1 or −1)."""
-    if not all(c.is_Rational for c in coeffs):
-        return sp.Integer(-1 if all(c < 0 for c in coeffs) else 1)
-    nums = [abs(int(c.p)) for c in coeffs]
-    dens = [int(c.q) for c in coeffs]
-    g, lcm = math.gcd(*nums), math.lcm(*dens)
-    sign = -1 if all(c < 0 for c in coeffs) else 1
-    if lcm > 1 and any((c * lcm / g).is_Integer and (c / g).is_Integer for c in coeffs):
-        return sp.Integer(sign * g)
-    return sp.Rational(sign * g, lcm)
 
 
 def textbook_matrix(mat: sp.Matrix, collect_by: Sequence[sp.Symbol] = ()) -> sp.Matrix:

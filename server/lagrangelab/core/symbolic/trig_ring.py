@@ -250,6 +250,7 @@ class TrigRing:
         self._to = dict(zip([*(sp.sin(a) for a in angles), *(sp.cos(a) for a in angles), *others], self._placeholders))
         self._back = dict(zip(self._placeholders, [*(sp.sin(a) for a in angles), *(sp.cos(a) for a in angles), *others]))
         self._gen_of = {s: g for s, g in zip(others, gens[2 * n:])}
+        self._index = {s: 2 * n + i for i, s in enumerate(others)}
         self.zero = self.R.zero
         self._meanings = self._gens_in_order()
         self._factors: dict[tuple[int, int], sp.Expr] = {}
@@ -351,10 +352,16 @@ class TrigRing:
         :func:`.canonical_order.sort_key` (each monomial's factors and their keys made once per
         ring, :meth:`_product`) and the sum is made without flattening
         (:func:`.canonical_order.canonical_sum`)."""
-        to_sympy, one, mul = self.R.domain.to_sympy, sp.S.One, sp.Mul._from_args
+        to_sympy = self.R.domain.to_sympy
+        return canonical_sum(*self.term_trees([(mon, to_sympy(coeff)) for mon, coeff in p.items()]))
+
+    def term_trees(self, items: Iterable[tuple[tuple[int, ...], sp.Expr]]) -> tuple[list[sp.Expr], list[tuple]]:
+        """The canonical trees c · Π g^e of ``(monomial, c)`` pairs (``c`` a sympy number, not
+        zero) and their sort keys (:func:`.canonical_order.sort_key`), for :func:`canonical_sum`
+        (:meth:`back`, and the display forms read from the terms, :mod:`.trig_display`)."""
+        one, mul = sp.S.One, sp.Mul._from_args
         terms, keys = [], []
-        for mon, coeff in p.items():
-            c = to_sympy(coeff)
+        for mon, c in items:
             factors, fkeys = self._product(mon)
             if c is one:
                 term = one if not factors else factors[0] if len(factors) == 1 else mul(factors, True)
@@ -365,7 +372,7 @@ class TrigRing:
                 term, key = mul([c, *factors], True), (_MUL_KEY, len(fkeys) + 1, (sort_key(c), *fkeys))
             terms.append(term)
             keys.append(key)
-        return canonical_sum(terms, keys)
+        return terms, keys
 
     def _product(self, mon: tuple[int, ...]) -> tuple[list[sp.Expr], tuple]:
         """The factors g_i^e of the monomial ``mon`` in a product's canonical order and their
@@ -449,13 +456,27 @@ class TrigRing:
         """The terms of p as a frozenset (p's own hash is cached on a dict that is not frozen)."""
         return frozenset(p.items())
 
-    def display_terms(self, p, collect_by: Sequence[sp.Symbol]) -> None:
-        """None: the display form is always made on the expression tree."""
-        return None
+    def display_terms(self, p, collect_by: Sequence[sp.Symbol]) -> sp.Expr:
+        """Collected by the masses straight from the terms: the tree :func:`.simplify.display`
+        makes of :meth:`back` (:func:`.trig_display.collected`)."""
+        from lagrangelab.core.symbolic.trig_display import collected
 
-    def factored_terms(self, p, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol]) -> None:
-        """None: the factored form is always made on the expression tree."""
-        return None
+        return collected(self, p, collect_by)
+
+    def factored_terms(self, p, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol]) -> sp.Expr:
+        """:func:`.simplify.factor_groups` of the display form, read from the terms
+        (:func:`.trig_display.factored`)."""
+        from lagrangelab.core.symbolic.trig_display import factored
+
+        return factored(self, p, collect_by, keep)
+
+    def meaning(self, i: int) -> sp.Expr:
+        """The sympy meaning of the ``i``-th generator (sin a, cos a, or a symbol)."""
+        return self._meanings[i]
+
+    def index_of(self, symbol: sp.Symbol) -> int | None:
+        """The position of ``symbol`` among the generators (None: not one of them)."""
+        return self._index.get(symbol)
 
     def __reduce__(self) -> tuple[Any, tuple]:
         """Pickled as its generators (and :attr:`magnitude`), without its caches: the
