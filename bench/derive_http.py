@@ -14,15 +14,21 @@ built-in URDF robots (``double_pendulum``, ``pan_tilt``, ``elbow_arm``, ``six_ax
   json``, the same work in one process on one core: what HTTP, the worker pool, pickling and
   gzip add (below 1 only where printing overlaps the derivation on a second core);
 * cold ``POST /api/derive`` on a new server each time (uvicorn on 127.0.0.1, the app's default
-  worker pool, nothing derived before; the client accepts gzip): seconds, the answer's size raw
-  and as sent (gzipped), and the ratio to the in-process derivation;
-* cold ``POST /api/derive?stream=true`` (what the workbench uses), on another new server: when
+  worker pool; the client accepts zstd and gzip), once the server has done its start-up warming
+  (``GET /api/health`` says ``"warm": true``: what a class or a script meets once the server is
+  up), of a copy of the model under a new title (a new content key: nothing derived before):
+  seconds, the answer's size raw and as sent, and the ratio to the in-process derivation; and
+  ``POST@start``, another renamed copy posted as soon as the server answers ``/api/health``,
+  while it still derives the built-ins and lesson models at start-up;
+* cold ``POST /api/derive?stream=true`` (what the workbench uses), on another new server once
+  warm, of a renamed copy: when
   the first step arrives, the last step, and the ``done`` event, each from the request's start;
 * the same ``POST /api/derive`` again, cached (median of 20);
 * cold ``POST /api/derive`` with ``"detail": "outline"`` (large expressions deferred), on another
-  new server: seconds, size raw, ratio to the in-process derivation; in process, ``+outline``:
+  new server once warm, of a renamed copy: seconds, size raw, ratio to the in-process derivation; in process, ``+outline``:
   what the outline costs to make (a fresh ``Display``, before the full answer is made);
-* the workbench (headless Chromium, the system's chromium) on another new server: the model put
+* the workbench (headless Chromium, the system's chromium) on another new server once warm: a
+  renamed copy of the model put
   in its JSON editor, the Derive button scrolled to the middle of the screen and pressed; when
   the first step is on the page, when the last is (the "Derived in" message) and when the frame
   that draws it is done (``wb drawn``), timed in the page from the click.
@@ -98,22 +104,41 @@ def in_process(case: str) -> dict[str, float]:
     return result
 
 
+def _renamed(client: Any, case: str, tag: str) -> dict[str, Any]:
+    """The model's data under a new title (a new content key: derived cold), a built-in's as
+    ``GET /api/models/<id>`` gives it."""
+    spec = _model(case)
+    data = client.get(f"/api/models/{spec}").raise_for_status().json() if isinstance(spec, str) else dict(spec)
+    return data | {"title": f"{data.get('title', case)} ({tag})"}
+
+
+def _warmed(client: Any) -> None:
+    """Wait until the server has derived what it derives at start-up (``"warm": true``)."""
+    while not client.get("/api/health").json().get("warm"):
+        time.sleep(0.1)
+    time.sleep(1.0)  # (its garbage collected and frozen: the last thing the warming does)
+
+
+def _post_s(client: Any, model: Any, detail: str) -> tuple[float, Any]:
+    t0 = time.perf_counter()
+    r = client.post("/api/derive", json={"model": model, "detail": detail})
+    seconds = time.perf_counter() - t0
+    r.raise_for_status()
+    return seconds, r
+
+
 def cold_post(case: str, detail: str = "full") -> dict[str, float]:
     import httpx
     from derive import _Server  # bench/derive.py: the app on uvicorn in a thread, a fresh data dir
 
     with _Server(300.0) as base, httpx.Client(base_url=base, timeout=900) as client:
-        t0 = time.perf_counter()
-        r = client.post("/api/derive", json={"model": _model(case), "detail": detail})
-        seconds = time.perf_counter() - t0
-        r.raise_for_status()
-        cached = []
-        for _ in range(20):
-            t1 = time.perf_counter()
-            client.post("/api/derive", json={"model": _model(case), "detail": detail}).raise_for_status()
-            cached.append(time.perf_counter() - t1)
-        return {"post_s": seconds, "raw": len(r.content), "sent": r.num_bytes_downloaded,
-                "gzip": r.headers.get("content-encoding") == "gzip", "cached_s": statistics.median(cached)}
+        at_start, _ = _post_s(client, _renamed(client, case, "at start"), detail)
+        _warmed(client)
+        model = _renamed(client, case, "cold")
+        seconds, r = _post_s(client, model, detail)
+        cached = [_post_s(client, model, detail)[0] for _ in range(20)]
+        return {"post_s": seconds, "start_s": at_start, "raw": len(r.content), "sent": r.num_bytes_downloaded,
+                "cached_s": statistics.median(cached)}
 
 
 def cold_stream(case: str) -> dict[str, float]:
@@ -121,10 +146,12 @@ def cold_stream(case: str) -> dict[str, float]:
     from derive import _Server
 
     with _Server(300.0) as base, httpx.Client(base_url=base, timeout=900) as client:
+        _warmed(client)
+        model = _renamed(client, case, "streamed")
         t0 = time.perf_counter()
         first = last = done = None
         steps = 0
-        with client.stream("POST", "/api/derive", params={"stream": "true"}, json={"model": _model(case)}) as r:
+        with client.stream("POST", "/api/derive", params={"stream": "true"}, json={"model": model}) as r:
             r.raise_for_status()
             for line in r.iter_lines():
                 if line == "event: step":
@@ -175,9 +202,9 @@ def workbench(case: str, browser: Any) -> dict[str, float]:
     import httpx
     from derive import _Server
 
-    with _Server(300.0) as base:
-        spec = _model(case)
-        data = httpx.get(f"{base}/api/models/{spec}", timeout=60).json() if isinstance(spec, str) else spec
+    with _Server(300.0) as base, httpx.Client(base_url=base, timeout=900) as client:
+        _warmed(client)
+        data = _renamed(client, case, "workbench")
         context = browser.new_context(viewport={"width": 1280, "height": 900})
         try:
             page = context.new_page()
@@ -218,6 +245,7 @@ def main() -> None:
     cases = [f"planar_{n}" for n in range(2, args.max_n + 1)] + URDF_ROBOTS
     cases = [c for c in cases if args.only in c]
     print(f"{'model':<16} {'load s':>7} {'derive s':>8} {'+json s':>8} {'POST s':>8} {'POST/d':>7} {'POST/work':>9} "
+          f"{'POST@start s':>12} "
           f"{'raw kB':>8} {'sent kB':>8} "
           f"{'cached ms':>9} {'1st step s':>10} {'last s':>7} {'last/d':>7} {'done s':>7} {'wb 1st s':>8} {'wb last s':>9} "
           f"{'wb/d':>6} {'wb drawn s':>10} {'+outline s':>10} {'outline POST s':>14} {'outl/d':>6} {'outline kB':>10}")
@@ -237,12 +265,13 @@ def main() -> None:
             wb = (f"{_median(bench, 'wb_first_s'):8.2f} {_median(bench, 'wb_last_s'):9.2f} "
                   f"{_median(bench, 'wb_last_s') / d:6.2f} {_median(bench, 'wb_drawn_s'):10.2f}") if bench \
                 else f"{'-':>8} {'-':>9} {'-':>6} {'-':>10}"
-            ratios.append((case, p / d, last / d, _median(bench, "wb_last_s") / d if bench else None, o / d))
+            ratios.append((case, p / d, last / d, _median(bench, "wb_last_s") / d if bench else None, o / d,
+                           _median(post, "start_s") / d))
             streamed = (f"{_median(stream, 'first_s'):10.2f} {last:7.2f} {last / d:7.2f} {_median(stream, 'done_s'):7.2f}"
                         if stream else f"{'-':>10} {'-':>7} {'-':>7} {'-':>7}")
             work = _median(local, "load_s") + d + _median(local, "json_s")
             print(f"{case:<16} {_median(local, 'load_s'):7.3f} {d:8.2f} {_median(local, 'json_s'):8.2f} {p:8.2f} {p / d:7.2f} "
-                  f"{p / work:9.2f} "
+                  f"{p / work:9.2f} {_median(post, 'start_s'):12.2f} "
                   f"{_median(post, 'raw') / 1000:8.0f} {_median(post, 'sent') / 1000:8.0f} "
                   f"{_median(post, 'cached_s') * 1000:9.1f} {streamed} {wb} "
                   f"{_median(local, 'outline_s'):10.2f} {o:14.2f} {o / d:6.2f} {_median(outline, 'raw') / 1000:10.0f}", flush=True)
@@ -252,7 +281,8 @@ def main() -> None:
           + (f"; workbench's last step / in process: median {statistics.median(r[3] for r in ratios):.2f}"
              if ratios and ratios[0][3] is not None else "")
           + f"; outline POST / in process: median {statistics.median(r[4] for r in ratios):.2f}, "
-          f"worst {max(r[4] for r in ratios):.2f} (target: at most 1.2 each)")
+          f"worst {max(r[4] for r in ratios):.2f} (target: at most 1.2 each); "
+          f"POST@start / in process: median {statistics.median(r[5] for r in ratios):.2f}")
     load = os.getloadavg()
     print(f"load average at the end {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
 

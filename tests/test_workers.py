@@ -313,6 +313,9 @@ def test_stream_of_a_custom_model_reports_each_step_from_the_worker(server):
     assert [s["id"] for s in steps] == [i for i in STEP_IDS if i in {s["id"] for s in steps}]
     done = events[-1][1]
     assert done["parameters"]["m2"] == 2.5 and len(done["steps"]) == len(steps)
+    # each event is the step as the answer holds it (the worker's text, written in unparsed)
+    assert [{k: v for k, v in s.items() if k not in ("index", "total")} for s in steps] == done["steps"]
+    assert {s["total"] for s in steps} == {len(STEP_IDS)}
     # the JSON route now answers from the cache with the same derivation
     with httpx.Client(base_url=server, timeout=10) as c:
         assert c.post("/api/derive", json={"model": model}).json()["mass_matrix"] == done["mass_matrix"]

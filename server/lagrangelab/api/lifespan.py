@@ -126,10 +126,12 @@ def freeze_warm_heap() -> None:
 
 def warm_all(service: ModelService, lessons: LessonStore) -> None:
     """Derive the built-ins, then every lesson model, into the service's caches (JSON bytes too:
-    what ``POST /api/derive`` sends). Best effort: a model that fails is logged and skipped."""
+    what ``POST /api/derive`` sends), as background work: each derivation waits while a request's
+    runs (:meth:`ModelService.background`). Best effort: a model that fails is logged and skipped."""
     service.warm()
-    for model in lesson_models(lessons):
-        try:
-            service.derive_json_bytes(model)
-        except Exception as exc:  # noqa: BLE001 - warming is best effort
-            log.warning("could not warm a lesson model %s: %s", str(model)[:60], exc)
+    with service.background():
+        for model in lesson_models(lessons):
+            try:
+                service.derive_json_bytes(model)
+            except Exception as exc:  # noqa: BLE001 - warming is best effort
+                log.warning("could not warm a lesson model %s: %s", str(model)[:60], exc)

@@ -40,6 +40,15 @@ def _event(name: str, data: Any) -> str:
     return f"event: {name}\ndata: {json.dumps(data)}\n\n"
 
 
+def _step(index: int, total: int, step: dict[str, Any] | bytes) -> str | bytes:
+    """A ``step`` event: the step's JSON (a dict, or the compact JSON text a worker printed,
+    written in as it is after the index and total: a large step is not parsed and dumped
+    again here) with its index and the number of steps."""
+    if isinstance(step, bytes):
+        return b'event: step\ndata: {"index":%d,"total":%d,' % (index, total) + step[1:] + b"\n\n"
+    return _event("step", {"index": index, "total": total, **step})
+
+
 def _done(text: bytes) -> bytes:
     """The ``done`` event: the answer's cached text as it is (compact JSON, ASCII: one line), not
     parsed and dumped again (the six-axis arm's outline is 1.3 MB)."""
@@ -78,7 +87,8 @@ def _events(service: ModelService, spec: Any, detail: str) -> Iterator[str | byt
             continue
         if kind == "step":
             count += 1
-            data = {"index": count, "total": max(total, count), **data}
+            yield _step(count, max(total, count), data)
+            continue
         yield _done(data) if kind == "done" else _event(kind, data)
         if kind in ("done", "error"):
             return

@@ -37,6 +37,7 @@ from typing import Any
 
 from lagrangelab.app.lru import LRU
 from lagrangelab.app.newton_euler import NewtonEulerAnswers
+from lagrangelab.app.priority import Priority
 from lagrangelab.app.workers import WorkerPool, check_job, derive_job, display_job
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.model.builtin import builtin_data, builtin_ids, workbench_model
@@ -89,6 +90,8 @@ class ModelService:
         self.newton_euler = NewtonEulerAnswers(self)
         self._locks: dict[str, threading.Lock] = {}
         self._guard = threading.Lock()
+        #: requests' derivations before the warming's (:meth:`warm`, :meth:`background`)
+        self.priority = Priority()
         self._models = LRU(cache_size)
         self._failures = LRU(cache_size)
         self._bytes = LRU(cache_size)
@@ -207,7 +210,7 @@ class ModelService:
         self,
         spec: Any,
         on_step: Callable[[Step], None] | None = None,
-        on_step_json: Callable[[dict[str, Any]], None] | None = None,
+        on_step_json: Callable[[dict[str, Any] | bytes], None] | None = None,
     ) -> Derivation:
         """The derivation of ``spec``, computed once per model content (see :meth:`ensure`)."""
         key = self.ensure(spec, on_step, on_step_json)
@@ -221,7 +224,7 @@ class ModelService:
         self,
         spec: Any,
         on_step: Callable[[Step], None] | None = None,
-        on_step_json: Callable[[dict[str, Any]], None] | None = None,
+        on_step_json: Callable[[dict[str, Any] | bytes], None] | None = None,
         detail: str = "full",
     ) -> str:
         """The content key of ``spec``, once its derivation is cached (derived now if it was not).
@@ -229,20 +232,23 @@ class ModelService:
         With a worker pool (:meth:`use_pool`, started by the app) the work runs in a worker
         process under the pool's time and memory limits (``ModelError`` ``timeout`` or
         ``too_large`` past them); without one it runs in the calling thread. ``on_step`` gets
-        each completed step, ``on_step_json`` its JSON form, as they complete (all at once
-        for a cached derivation, from its cached JSON: nothing is printed again). A model that
+        each completed step, ``on_step_json`` its JSON form, as they complete: a dict, or the
+        compact JSON text (bytes) a worker printed it as (all at once for a cached derivation,
+        from its cached JSON: nothing is printed again). A model that
         exceeded a limit is refused again at once for a few minutes instead of being derived again.
         ``detail`` (``full`` or ``outline``): which answer a cold derivation prints, and the
         form of the streamed steps.
         """
         key, model = self.load(spec)
         if not self._has(key):
+            self.priority.turn()  # (background work waits while a request derives)
             with self._lock(key):
                 if not self._has(key):
                     self._refuse_recent_failure(key)
                     try:
                         limits = None if isinstance(spec, str) else self.limits
-                        self._compute(key, model, limits, on_step, on_step_json, detail)
+                        with self.priority.deriving():
+                            self._compute(key, model, limits, on_step, on_step_json, detail)
                         return key
                     except ModelError as err:
                         if err.code in ("timeout", "too_large") and not getattr(err, "transient", False):
@@ -268,7 +274,7 @@ class ModelService:
         return d
 
     def _replay(self, key: str, on_step: Callable[[Step], None] | None,
-                on_step_json: Callable[[dict[str, Any]], None] | None, detail: str = "full") -> None:
+                on_step_json: Callable[[dict[str, Any] | bytes], None] | None, detail: str = "full") -> None:
         if on_step is not None:
             d = self._derivation(key)
             for s in d.steps if d is not None else []:
@@ -286,7 +292,7 @@ class ModelService:
             self._failures.pop(key, None)
 
     def _compute(self, key: str, model: Model, limits: ModelLimits | None, on_step: Callable[[Step], None] | None,
-                 on_step_json: Callable[[dict[str, Any]], None] | None, detail: str = "full") -> None:
+                 on_step_json: Callable[[dict[str, Any] | bytes], None] | None, detail: str = "full") -> None:
         self._count("derivations")
         pool = self.pool
         if pool is None:
@@ -314,7 +320,7 @@ class ModelService:
             if kind == "step" and on_step is not None:
                 on_step(data)
             elif kind == "step_text" and on_step_json is not None:  # (a step's JSON text, printed ahead)
-                on_step_json(json.loads(data))
+                on_step_json(data)  # (as it is: not parsed here to be dumped again by the stream)
 
         timeout_s = self.builtin_timeout_s if limits is None else None  # limits None: a built-in
         validated = tree_pickle.dumps(model)
@@ -510,8 +516,14 @@ class ModelService:
         self.limits = limits
         self._models.clear()
 
+    def background(self) -> Any:
+        """A context in which this thread's derivations are background work: each starts only
+        when no request's derivation is running (:class:`~lagrangelab.app.priority.Priority`)."""
+        return self.priority.background()
+
     def warm(self, model_ids: list[str] | None = None) -> dict[str, float]:
-        """Derive the built-in models now (seconds each); failures are logged, not raised. With a
+        """Derive the built-in models now (seconds each), as background work (:meth:`background`:
+        each waits while a request derives); failures are logged, not raised. With a
         compiled-loop cache, numba's first use (about 0.5 s) is done first, so that the first
         long simulation loads its compiled loop instead of running the Python one; the recursive
         path's kernels (:mod:`.tree_path`) are loaded from numba's disk cache (compiled, the
@@ -520,13 +532,14 @@ class ModelService:
         if self.native.directory is not None:
             out["numba"] = warm_numba()
         out["tree_kernels"] = warm_tree_kernels()  # (the recursive path's kernels: loaded, or compiled once per machine)
-        for mid in model_ids if model_ids is not None else builtin_ids():
-            t0 = time.perf_counter()
-            try:
-                self.derive_json_bytes(mid)
-                out[mid] = time.perf_counter() - t0
-            except Exception as exc:  # noqa: BLE001 - warming is best effort
-                log.warning("could not warm %s: %s", mid, exc)
+        with self.background():
+            for mid in model_ids if model_ids is not None else builtin_ids():
+                t0 = time.perf_counter()
+                try:
+                    self.derive_json_bytes(mid)
+                    out[mid] = time.perf_counter() - t0
+                except Exception as exc:  # noqa: BLE001 - warming is best effort
+                    log.warning("could not warm %s: %s", mid, exc)
         return out
 
     # ---- numerics --------------------------------------------------------------------------------
