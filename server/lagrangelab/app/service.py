@@ -529,10 +529,12 @@ class ModelService:
         path's kernels (:mod:`.tree_path`) are loaded from numba's disk cache (compiled, the
         first time on a machine), so that a tree model's first run is fast."""
         out: dict[str, float] = {}
-        if self.native.directory is not None:
-            out["numba"] = warm_numba()
-        out["tree_kernels"] = warm_tree_kernels()  # (the recursive path's kernels: loaded, or compiled once per machine)
-        with self.background():
+        with self.background():  # (the kernels too wait their turn: they take this process's GIL and a core)
+            if self.native.directory is not None:
+                self.priority.turn()
+                out["numba"] = warm_numba()
+            self.priority.turn()
+            out["tree_kernels"] = warm_tree_kernels()  # (the recursive path's kernels: loaded, or compiled once per machine)
             for mid in model_ids if model_ids is not None else builtin_ids():
                 t0 = time.perf_counter()
                 try:
