@@ -13,8 +13,8 @@ built-in URDF robots (``double_pendulum``, ``pan_tilt``, ``elbow_arm``, ``six_ax
   or, with print-ahead, beside it). ``POST/work`` is the cold POST over ``load + derive +
   json``, the same work in one process on one core: what HTTP, the worker pool, pickling and
   gzip add (below 1 only where printing overlaps the derivation on a second core);
-* cold ``POST /api/derive`` on a new server each time (uvicorn on 127.0.0.1, the app's default
-  worker pool; the client accepts zstd and gzip), once the server has done its start-up warming
+* cold ``POST /api/derive`` on a new server each time (``lagrangelab serve`` in a process of
+  its own on 127.0.0.1, the app's default worker pool; the client accepts zstd and gzip), once the server has done its start-up warming
   (``GET /api/health`` says ``"warm": true``: what a class or a script meets once the server is
   up), of a copy of the model under a new title (a new content key: nothing derived before):
   seconds, the answer's size raw and as sent, and the ratio to the in-process derivation; and
@@ -104,6 +104,51 @@ def in_process(case: str) -> dict[str, float]:
     return result
 
 
+class _Server:
+    """``lagrangelab serve`` in a process of its own (as a user's server runs: a client in the
+    same process would share its GIL), on 127.0.0.1 and a free port, with a fresh data dir; its
+    URL once ``GET /api/health`` answers."""
+
+    def __init__(self, derive_timeout_s: float) -> None:
+        import socket
+        import subprocess
+        import tempfile
+
+        self._tmp = tempfile.TemporaryDirectory(prefix="lagrangelab-bench-")
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            self.port = s.getsockname()[1]
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "lagrangelab.cli", "serve", "--host", "127.0.0.1", "--port", str(self.port),
+             "--data-dir", self._tmp.name, "--derive-timeout", str(derive_timeout_s), "--log-level", "warning",
+             "--no-log-requests"],
+            env=dict(os.environ, PYTHONPATH=str(ROOT / "server")), cwd=str(ROOT),
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def __enter__(self) -> str:
+        import httpx
+
+        base = f"http://127.0.0.1:{self.port}"
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"the server exited with {self.proc.returncode}")
+            with contextlib.suppress(httpx.HTTPError):
+                if httpx.get(f"{base}/api/health", timeout=5).status_code == 200:
+                    return base
+            time.sleep(0.05)
+        raise RuntimeError("the server did not start")
+
+    def __exit__(self, *exc: object) -> None:
+        self.proc.terminate()
+        try:
+            self.proc.wait(timeout=30)
+        except Exception:  # noqa: BLE001 - a server that does not stop is killed
+            self.proc.kill()
+            self.proc.wait()
+        self._tmp.cleanup()
+
+
 def _renamed(client: Any, case: str, tag: str) -> dict[str, Any]:
     """The model's data under a new title (a new content key: derived cold), a built-in's as
     ``GET /api/models/<id>`` gives it."""
@@ -129,7 +174,6 @@ def _post_s(client: Any, model: Any, detail: str) -> tuple[float, Any]:
 
 def cold_post(case: str, detail: str = "full") -> dict[str, float]:
     import httpx
-    from derive import _Server  # bench/derive.py: the app on uvicorn in a thread, a fresh data dir
 
     with _Server(300.0) as base, httpx.Client(base_url=base, timeout=900) as client:
         at_start, _ = _post_s(client, _renamed(client, case, "at start"), detail)
@@ -143,7 +187,6 @@ def cold_post(case: str, detail: str = "full") -> dict[str, float]:
 
 def cold_stream(case: str) -> dict[str, float]:
     import httpx
-    from derive import _Server
 
     with _Server(300.0) as base, httpx.Client(base_url=base, timeout=900) as client:
         _warmed(client)
@@ -200,7 +243,6 @@ _WORKBENCH_JS = """() => new Promise((resolve) => {
 
 def workbench(case: str, browser: Any) -> dict[str, float]:
     import httpx
-    from derive import _Server
 
     with _Server(300.0) as base, httpx.Client(base_url=base, timeout=900) as client:
         _warmed(client)
