@@ -106,24 +106,23 @@ def in_process(case: str) -> dict[str, float]:
 
 class _Server:
     """``lagrangelab serve`` in a process of its own (as a user's server runs: a client in the
-    same process would share its GIL), on 127.0.0.1 and a free port, with a fresh data dir; its
-    URL once ``GET /api/health`` answers."""
+    same process would share its GIL; ``bench/load.py``'s ``start_server``), on 127.0.0.1 and a
+    free port, with a fresh data dir; its URL once ``GET /api/health`` answers."""
 
     def __init__(self, derive_timeout_s: float) -> None:
         import socket
-        import subprocess
         import tempfile
 
-        self._tmp = tempfile.TemporaryDirectory(prefix="lagrangelab-bench-")
+        from load import start_server
+
+        self._tmp = tempfile.mkdtemp(prefix="lagrangelab-bench-")
         with socket.socket() as s:
             s.bind(("127.0.0.1", 0))
             self.port = s.getsockname()[1]
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "lagrangelab.cli", "serve", "--host", "127.0.0.1", "--port", str(self.port),
-             "--data-dir", self._tmp.name, "--derive-timeout", str(derive_timeout_s), "--log-level", "warning",
-             "--no-log-requests"],
-            env=dict(os.environ, PYTHONPATH=str(ROOT / "server")), cwd=str(ROOT),
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        self.proc = start_server(self.port, Path(self._tmp) / "server.log",
+                                 ["--data-dir", self._tmp, "--derive-timeout", str(derive_timeout_s),
+                                  "--log-level", "warning", "--no-log-requests"],
+                                 env={"PYTHONPATH": str(ROOT / "server")})
 
     def __enter__(self) -> str:
         import httpx
@@ -140,13 +139,9 @@ class _Server:
         raise RuntimeError("the server did not start")
 
     def __exit__(self, *exc: object) -> None:
-        self.proc.terminate()
-        try:
-            self.proc.wait(timeout=30)
-        except Exception:  # noqa: BLE001 - a server that does not stop is killed
-            self.proc.kill()
-            self.proc.wait()
-        self._tmp.cleanup()
+        from load import stop_server
+
+        stop_server(self.proc, self._tmp)
 
 
 def _renamed(client: Any, case: str, tag: str) -> dict[str, Any]:

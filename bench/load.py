@@ -83,10 +83,12 @@ def make_class(data_dir: str) -> str:
     return cli("class", "create", "Load test", "--instructor", "load@example.edu", "--data-dir", data_dir).split()[-1]
 
 
-def start_server(port: int, log_path: Path, extra: list[str]) -> subprocess.Popen:
+def start_server(port: int, log_path: Path, extra: list[str], env: dict[str, str] | None = None) -> subprocess.Popen:
+    """``lagrangelab serve`` on 127.0.0.1 and ``port`` with ``extra`` flags, its output in
+    ``log_path`` (``env``: variables set over this process's)."""
     cmd = [sys.executable, "-m", "lagrangelab.cli", "serve", "--host", "127.0.0.1", "--port", str(port), *extra]
     log = open(log_path, "w")  # noqa: SIM115 - closed with the process
-    return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=os.environ | {"PYTHONUNBUFFERED": "1"})
+    return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=os.environ | {"PYTHONUNBUFFERED": "1"} | (env or {}))
 
 
 def stop_server(proc: subprocess.Popen, data_dir: str) -> None:

@@ -135,7 +135,7 @@ class PrintAhead:
                 if id(job.sent[i]) in shown:
                     here.append((job.sent[i], step_text(job.sent[i], self.printers)))
             self._take(job.answers(block=True), shown, mine)
-            job.close()
+            self.close()
         for step, text in here:
             self._done(step, text)
         self._send()

@@ -12,7 +12,7 @@ printing its 30 MB answer cost.
 In the ring the same decisions are read from the exponent vectors. A term c · Π g^e belongs to
 the group of mass m when m is the one collected symbol with a nonzero exponent and that
 exponent is 1; the group's sum is the terms with m's exponent set to 0; a group's common factor
-is the number :func:`.simplify.rational_content` gives and each generator to its least exponent
+is the number :func:`.content.rational_content` gives and each generator to its least exponent
 over the group's terms. The sums are built in sympy's canonical order directly
 (:meth:`.trig_ring.TrigRing.term_trees`, :func:`.canonical_order.canonical_sum`): the trees are
 those of the tree route, node for node (``tests/test_trig_display.py`` compares their ``srepr``
@@ -23,7 +23,7 @@ angles and plain symbols, so no double angle is ever left to read back as powers
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import sympy as sp
@@ -41,23 +41,29 @@ Items = list[tuple[tuple[int, ...], sp.Expr]]
 
 def collected(ring: Any, p: Any, collect_by: Sequence[sp.Symbol]) -> sp.Expr:
     """``display(ring.back(p), collect_by)``: the terms grouped by the masses."""
-    loose, groups = _grouped(ring, p, collect_by)
-    terms, keys = ring.term_trees(loose)
-    for sym, items in groups:
-        term, key = _group(ring, sym, items)
-        terms.append(term)
-        keys.append(key)
-    return canonical_sum(terms, keys)
+    return _assembled(ring, p, collect_by, lambda sym, items: _group(ring, sym, items))
 
 
 def factored(ring: Any, p: Any, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol]) -> sp.Expr:
     """``factor_groups(display(ring.back(p), collect_by), keep)``: each mass group's common
     factor pulled out when it involves a symbol outside ``keep`` (the state)."""
+    state = [bool(g.free_symbols - keep) for g in ring.meanings]
+
+    def group(sym: sp.Symbol, items: Items) -> tuple[sp.Expr, tuple]:
+        pulled = _pulled(ring, sym, items, state) if sym in keep else None
+        return _group(ring, sym, items) if pulled is None else pulled
+
+    return _assembled(ring, p, collect_by, group)
+
+
+def _assembled(ring: Any, p: Any, collect_by: Sequence[sp.Symbol],
+               group: Callable[[sp.Symbol, Items], tuple[sp.Expr, tuple]]) -> sp.Expr:
+    """The sum of ``p``'s loose terms and of ``group(mass, items)`` for each mass group (a
+    term and its sort key), in sympy's canonical order."""
     loose, groups = _grouped(ring, p, collect_by)
     terms, keys = ring.term_trees(loose)
     for sym, items in groups:
-        got = _pulled(ring, sym, items, keep) if sym in keep else None
-        term, key = _group(ring, sym, items) if got is None else got
+        term, key = group(sym, items)
         terms.append(term)
         keys.append(key)
     return canonical_sum(terms, keys)
@@ -109,18 +115,18 @@ def _sum(ring: Any, items: Items) -> tuple[sp.Expr, tuple]:
     return total, (_ADD_KEY, len(total.args), tuple(of[id(a)] for a in total.args))
 
 
-def _pulled(ring: Any, sym: sp.Symbol, items: Items, keep: set[sp.Symbol]) -> tuple[sp.Expr, tuple] | None:
-    """``sym · content · primitive`` (and its sort key) for a group whose common factor (:func:`.simplify.common_factor`:
-    the number, each generator to its least exponent) involves the state; None when the group
-    or its content involves none (the group stays as it is)."""
-    width = len(items[0][0])
-    state = [bool(ring.meaning(i).free_symbols - keep) for i in range(width)]
+def _pulled(ring: Any, sym: sp.Symbol, items: Items, state: list[bool]) -> tuple[sp.Expr, tuple] | None:
+    """``sym · content · primitive`` (and its sort key) for a group whose common factor
+    (:func:`.simplify.common_factor`: the number, each generator to its least exponent) involves
+    the state (``state[i]``: whether generator ``i`` does); None when the group or its content
+    involves none (the group stays as it is)."""
+    width = len(state)
     if not any(state[i] for mon, _ in items for i in range(width) if mon[i]):
         return None
     low = [min(mon[i] for mon, _ in items) for i in range(width)]
     if not any(state[i] for i in range(width) if low[i]):
         return None
     number = rational_content([c for _, c in items])
-    content = number * sp.Mul(*[ring.meaning(i) ** e for i, e in enumerate(low) if e])
+    content = number * sp.Mul(*[g ** e for g, e in zip(ring.meanings, low) if e])
     primitive, key = _sum(ring, [(tuple(e - d for e, d in zip(mon, low)), c / number) for mon, c in items])
     return _product_key(sym * content * primitive, key)

@@ -33,6 +33,7 @@ from sympy.polys.rings import PolyRing, ring
 
 from lagrangelab.core.symbolic.canonical_order import canonical_sum, class_key, sort_key
 from lagrangelab.core.symbolic.shown import LONG_DENOMINATOR
+from lagrangelab.core.symbolic.trig_display import collected, factored
 
 __all__ = ["polynomial_form", "single_angles", "approximate_constants", "expanded_jacobian", "expanded_product"]
 
@@ -459,20 +460,12 @@ class TrigRing:
     def display_terms(self, p, collect_by: Sequence[sp.Symbol]) -> sp.Expr:
         """Collected by the masses straight from the terms: the tree :func:`.simplify.display`
         makes of :meth:`back` (:func:`.trig_display.collected`)."""
-        from lagrangelab.core.symbolic.trig_display import collected
-
         return collected(self, p, collect_by)
 
     def factored_terms(self, p, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol]) -> sp.Expr:
         """:func:`.simplify.factor_groups` of the display form, read from the terms
         (:func:`.trig_display.factored`)."""
-        from lagrangelab.core.symbolic.trig_display import factored
-
         return factored(self, p, collect_by, keep)
-
-    def meaning(self, i: int) -> sp.Expr:
-        """The sympy meaning of the ``i``-th generator (sin a, cos a, or a symbol)."""
-        return self._meanings[i]
 
     def index_of(self, symbol: sp.Symbol) -> int | None:
         """The position of ``symbol`` among the generators (None: not one of them)."""
