@@ -137,3 +137,26 @@ def test_the_ring_reads_its_display_forms_from_the_terms() -> None:
     p = ring.to(m1 * l * sp.cos(q1) + m1 * l ** 2)
     assert ring.display_terms(p, (m1,)) == m1 * (l * sp.cos(q1) + l ** 2)
     assert trig_ring.TrigRing.factored_terms(ring, p, (m1,), {m1, l}) is not None
+
+
+def test_equal_elements_share_their_display_trees() -> None:
+    """An element shown twice (the canonical form's entries are the Euler-Lagrange equations',
+    the regressor's the dynamics') gets the same tree, factored or not, and one term in two
+    elements is one object: the printers' memos then find them by identity, not by comparing
+    equal trees node by node. The forms are those of the tree route all the same."""
+    from lagrangelab.core.symbolic.algebra import RingAlgebra
+
+    q1, q2, m1, m2, l = sp.symbols("q1 q2 m1 m2 l")
+    ring = TrigRing([q1, q2], [m1, m2, l, q1, q2])
+    alg = RingAlgebra(ring)
+    e = m1 * l * sp.cos(q1) * sp.sin(q2) + m1 * l ** 2 + m2 * l * sp.cos(q1) * sp.sin(q2)
+    a, b = ring.to(e), ring.to(sp.expand(e))  # (two elements, equal term for term)
+    assert a is not b
+    keep = {m1, m2, l}
+    assert alg.factored(a, (m1, m2), keep) is alg.factored(b, (m1, m2), keep)
+    assert _same(alg.factored(a, (m1, m2), keep), factor_groups(display(ring.back(a), (m1, m2)), keep))
+    assert alg.display(a, (m1, m2)) is alg.display(b, (m1, m2))
+    assert alg.factored(a, (m1,), keep) is not alg.factored(a, (m1, m2), keep)  # (another collecting)
+    other = ring.to(m1 * l * sp.cos(q1) * sp.sin(q2) - q1 * l)
+    shared = {id(t) for t in sp.Add.make_args(ring.back(a))} & {id(t) for t in sp.Add.make_args(ring.back(other))}
+    assert len(shared) == 1  # m1*l*cos(q1)*sin(q2), made once

@@ -165,6 +165,8 @@ class RingAlgebra(ExprAlgebra):
         self.zero = ring.zero
         #: the display form of each element shown, by its terms and the collecting symbols
         self._shown: dict[tuple[Hashable, tuple], sp.Expr] = {}
+        #: the factored form of each element shown, by its terms, the collecting symbols and those kept
+        self._factored: dict[tuple[Hashable, tuple, frozenset], sp.Expr] = {}
 
     def to(self, e: Any) -> Any:
         return self.ring.to(e)
@@ -242,9 +244,14 @@ class RingAlgebra(ExprAlgebra):
 
     def factored(self, x: Any, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol]) -> sp.Expr:
         """The display form with each mass group's common state factor pulled out, read from the
-        terms where the ring can (:meth:`.rings.Ring.factored_terms`)."""
-        out = self.ring.factored_terms(x, collect_by, keep)
-        return factor_groups(self.display(x, collect_by), keep) if out is None else out
+        terms where the ring can (:meth:`.rings.Ring.factored_terms`). Made once per element,
+        as :meth:`display` is: the same form shown again is the same tree."""
+        key = (self.ring.content_key(x), tuple(collect_by), frozenset(keep))
+        out = self._factored.get(key)
+        if out is None:
+            out = self.ring.factored_terms(x, collect_by, keep)
+            out = self._factored[key] = factor_groups(self.display(x, collect_by), keep) if out is None else out
+        return out
 
     def shown(self, x: Any, collect_by: Sequence[sp.Symbol], keep: set[sp.Symbol] | None = None) -> Any:
         """The display form of ``x`` made when first read (:class:`.shown.Shown`) where the

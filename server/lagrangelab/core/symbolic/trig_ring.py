@@ -258,6 +258,8 @@ class TrigRing:
         self._rank: dict[tuple[int, int], int] = {}
         self._products: dict[tuple[int, ...], tuple[list[sp.Expr], tuple]] = {}
         self._factor_keys: dict[tuple[int, int], tuple] = {}
+        #: every term tree made (:meth:`term_trees`), by monomial and coefficient
+        self._terms: dict[tuple, tuple[sp.Expr, tuple]] = {}
 
     @property
     def coefficient_generators(self) -> list[sp.Symbol]:
@@ -359,21 +361,34 @@ class TrigRing:
     def term_trees(self, items: Iterable[tuple[tuple[int, ...], sp.Expr]]) -> tuple[list[sp.Expr], list[tuple]]:
         """The canonical trees c · Π g^e of ``(monomial, c)`` pairs (``c`` a sympy number, not
         zero) and their sort keys (:func:`.canonical_order.sort_key`), for :func:`canonical_sum`
-        (:meth:`back`, and the display forms read from the terms, :mod:`.trig_display`)."""
-        one, mul = sp.S.One, sp.Mul._from_args
-        terms, keys = [], []
+        (:meth:`back`, and the display forms read from the terms, :mod:`.trig_display`).
+
+        Each term is made once per ring and shared: the same term in two elements (an entry of M
+        inside C, the canonical form, the regressor) is the same object, so that the printers'
+        memos, keyed by the trees, find it by identity instead of comparing equal trees node by
+        node (``Basic.__eq__`` was a sixth of a UR5's printing)."""
+        made, terms, keys = self._terms, [], []
         for mon, c in items:
-            factors, fkeys = self._product(mon)
-            if c is one:
-                term = one if not factors else factors[0] if len(factors) == 1 else mul(factors, True)
-                key = _ONE_KEY if not factors else fkeys[0] if len(factors) == 1 else (_MUL_KEY, len(fkeys), fkeys)
-            elif not factors:
-                term, key = c, sort_key(c)
-            else:
-                term, key = mul([c, *factors], True), (_MUL_KEY, len(fkeys) + 1, (sort_key(c), *fkeys))
-            terms.append(term)
-            keys.append(key)
+            slot = (mon, type(c), c)  # (the type: a float 2.0 and the integer 2 hash alike)
+            got = made.get(slot)
+            if got is None:
+                got = made[slot] = self._term_tree(mon, c)
+            terms.append(got[0])
+            keys.append(got[1])
         return terms, keys
+
+    def _term_tree(self, mon: tuple[int, ...], c: sp.Expr) -> tuple[sp.Expr, tuple]:
+        """The tree c · Π g^e of one term and its sort key."""
+        factors, fkeys = self._product(mon)
+        if c is sp.S.One:
+            if not factors:
+                return sp.S.One, _ONE_KEY
+            if len(factors) == 1:
+                return factors[0], fkeys[0]
+            return sp.Mul._from_args(factors, True), (_MUL_KEY, len(fkeys), fkeys)
+        if not factors:
+            return c, sort_key(c)
+        return sp.Mul._from_args([c, *factors], True), (_MUL_KEY, len(fkeys) + 1, (sort_key(c), *fkeys))
 
     def _product(self, mon: tuple[int, ...]) -> tuple[list[sp.Expr], tuple]:
         """The factors g_i^e of the monomial ``mon`` in a product's canonical order and their
