@@ -40,11 +40,11 @@ import pickle
 import select
 import signal
 import socket
-import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+from lagrangelab.app.result_transfer import anonymous_file
 from lagrangelab.core.output.forms import Printers
 from lagrangelab.core.output.printed_steps import PrintedSteps, print_steps
 from lagrangelab.core.symbolic import tree_pickle
@@ -149,11 +149,8 @@ class StepPrinter:
 
 def _send(sock: socket.socket, header: bytes, payload: bytes) -> None:
     """``header`` and, as the descriptor of an anonymous file holding it, ``payload``."""
-    fd = os.memfd_create("lagrangelab-steps") if hasattr(os, "memfd_create") else _unlinked_file()
+    fd = anonymous_file("lagrangelab-steps", [payload])
     try:
-        view = memoryview(payload)
-        while view:
-            view = view[os.write(fd, view):]
         socket.send_fds(sock, [header], [fd])
     finally:
         os.close(fd)
@@ -168,12 +165,6 @@ def _receive(sock: socket.socket) -> tuple[bytes, bytes] | None:
     with os.fdopen(fds[0], "rb") as f:
         f.seek(0)
         return header, f.read()
-
-
-def _unlinked_file() -> int:
-    fd, path = tempfile.mkstemp(prefix="lagrangelab-steps-")
-    os.unlink(path)
-    return fd
 
 
 @dataclass

@@ -7,7 +7,8 @@ runs in a separate process:
 * each worker is a ``multiprocessing`` process (``forkserver`` context, so a replacement is a
   fork of a process that has already imported sympy; ``spawn`` where there is no forkserver),
   talking to the server over its own :func:`multiprocessing.Pipe`: the job goes in, progress
-  messages (``("step", ...)``) and the pickled result come out;
+  messages (``("step", ...)``) and the pickled result come out (its large bytes beside the
+  pickle, in an anonymous file whose descriptor goes over the pipe: :mod:`.result_transfer`);
 * the worker sets ``RLIMIT_AS`` (address space) on itself, so an allocation past the limit
   raises :class:`MemoryError` in the worker and the server answers ``too_large``;
 * the server side waits with :meth:`Connection.poll` (which releases the GIL) until the job's
@@ -47,6 +48,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from lagrangelab.app import result_transfer
 from lagrangelab.app.jobs import KEPT_DERIVATIONS, WorkerContext, check_job, derive_job, display_job
 from lagrangelab.core.errors import ModelError
 
@@ -123,10 +125,11 @@ def _worker_main(conn: Any, memory_mb: int) -> None:
 
 def _serve_one(conn: Any, worker: WorkerContext, job: Any) -> bool:
     """Run ``job`` and send its answer (or its error); False when the worker must stop."""
+    buffers: list = []  # (a result's large bytes, sent beside its pickle: result_transfer)
     try:
         fn, args = job
         result = fn(worker, *args)
-        payload = pickle.dumps(("ok", result), protocol=pickle.HIGHEST_PROTOCOL)
+        payload, buffers = result_transfer.dumps(("ok", result))
     except ModelError as err:
         payload = pickle.dumps(("model_error", err.code, err.message, err.where))
     except MemoryError:
@@ -137,7 +140,7 @@ def _serve_one(conn: Any, worker: WorkerContext, job: Any) -> bool:
     except Exception as exc:  # noqa: BLE001 - reported to the caller as a 422
         payload = pickle.dumps(("error", type(exc).__name__, str(exc)[:300]))
     try:
-        conn.send_bytes(payload)
+        result_transfer.send(conn, payload, buffers)
     except MemoryError:
         _report_and_exit(conn, ("model_error", "too_large", _OOM_PREFIX + " for its result than this server allows.", "model"))
         return False
@@ -355,6 +358,8 @@ class WorkerPool:
                         raise EOFError
                     continue
                 message = pickle.loads(conn.recv_bytes())
+                if message[0] == "out_of_band":  # (the result's large bytes in a file: result_transfer)
+                    message = result_transfer.receive(conn, message[1])
             except (EOFError, OSError):
                 worker.proc.join(1.0)
                 code = worker.proc.exitcode
