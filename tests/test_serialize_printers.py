@@ -36,3 +36,16 @@ def test_equal_subexpressions_in_different_contexts_keep_their_parentheses() -> 
     for expr in (inner, 2 * inner, inner**2, sp.sin(inner), -inner, inner / (x - y), sp.sin(inner)**2):
         assert printers.latex(expr) == sp.latex(expr)
         assert printers.sympy(expr) == to_sympy_string(expr)
+
+
+@pytest.mark.parametrize("after", [{}, {"seconds": 0.5, "display": {"a": [1, 2]}}])
+@pytest.mark.parametrize("n_steps", [0, 1, 3])
+def test_an_answer_with_steps_printed_elsewhere_is_the_json_of_the_whole(after: dict, n_steps: int) -> None:
+    """``answer_text`` writes steps that are JSON texts already (printed by the step printer) in
+    as they are: the bytes ``compact_json`` makes of the same answer with those steps as values."""
+    from lagrangelab.core.output.serialize import answer_text, compact_json
+
+    steps = [{"id": f"s{i}", "equations": [{"latex": "\\frac{1}{2}", "note": "é"}]} for i in range(n_steps)]
+    whole = {"model": "m", "title": "T", "steps": steps} | after
+    mixed = whole | {"steps": [compact_json(s) if i % 2 == 0 else s for i, s in enumerate(steps)]}
+    assert answer_text(mixed) == compact_json(whole)

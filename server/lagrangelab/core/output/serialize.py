@@ -120,8 +120,11 @@ def answer_text(out: dict[str, Any]) -> bytes:
     keys = list(out)
     at = keys.index("steps")  # (never first: "model" is)
     head, tail = compact_json({k: out[k] for k in keys[:at]}), compact_json({k: out[k] for k in keys[at + 1:]})
-    steps = b",".join(s if isinstance(s, bytes) else compact_json(s) for s in out["steps"])
-    return head[:-1] + b',"steps":[' + steps + b"]" + (b"," + tail[1:] if len(tail) > 2 else b"}")
+    parts = [memoryview(head)[:-1], b',"steps":[']
+    for i, s in enumerate(out["steps"]):
+        parts += [b","] * bool(i) + [s if isinstance(s, bytes) else compact_json(s)]
+    parts += [b"],", memoryview(tail)[1:]] if len(tail) > 2 else [b"]}"]
+    return b"".join(parts)  # (one copy of a 31 MB answer, not one per piece added)
 
 
 def compact_json(value: Any) -> bytes:
