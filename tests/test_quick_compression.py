@@ -150,3 +150,21 @@ def test_a_cached_derivation_is_compressed_off_the_event_loop(client, monkeypatc
     status, headers, packed = _raw(client, "gzip", "/api/derive", body)
     assert status == 200 and headers["content-encoding"] == "gzip" and gzip.decompress(packed) == plain
     assert on_loop == [False, False]
+
+
+def test_a_large_body_compressed_once_by_every_core_unpacks_to_itself() -> None:
+    """A body past ``ZSTD_THREADED_BYTES`` (a published arm's answer) is zstd'ed by one thread
+    per core: still one frame a client unpacks to the very bytes."""
+    import os
+
+    import zstandard
+
+    from lagrangelab.api.compression import ZSTD_THREADED_BYTES, ZstdOnce
+
+    body = (os.urandom(4096).hex().encode() * (ZSTD_THREADED_BYTES // 8192 + 3))
+    assert len(body) >= ZSTD_THREADED_BYTES
+    once = ZstdOnce()
+    packed = once(body)
+    assert once(body) is packed and once.compressions == 1
+    assert zstandard.ZstdDecompressor().decompress(packed, max_output_size=len(body)) == body
+    assert len(packed) < len(body) // 2

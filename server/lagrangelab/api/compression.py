@@ -37,7 +37,7 @@ from starlette.requests import Request
 from starlette.responses import Response
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-__all__ = ["GZIP_MIN_BYTES", "ONCE_LEVEL", "QUICK_LEVEL", "ZSTD_ONCE_LEVEL", "GzipOnce", "QuickCompression", "ZstdOnce",
+__all__ = ["GZIP_MIN_BYTES", "ONCE_LEVEL", "QUICK_LEVEL", "ZSTD_ONCE_LEVEL", "ZSTD_THREADED_BYTES", "GzipOnce", "QuickCompression", "ZstdOnce",
            "accepts_gzip", "accepts_zstd", "cached_response", "compressed_already"]
 
 #: bodies shorter than this are sent as they are (the gzip header and a round trip cost more)
@@ -49,6 +49,11 @@ ONCE_LEVEL = 6
 #: where gzip 6 makes 190 kB in 37 ms; planar n = 5's 1.4 MB: 46 kB in 4.4 ms against 70 kB in
 #: 11.9 ms; level 3 is faster still but makes 216 kB of the six-axis arm)
 ZSTD_ONCE_LEVEL = 6
+#: the size from which a body compressed once is compressed by one thread per core: a UR5's
+#: 31 MB answer 0.68 MB in 51 ms where one thread makes 0.65 MB in 102 ms (the request waits for
+#: it; the derivation's worker is idle by then); a 4.7 MB body gains nothing (zstd's jobs are
+#: several MB each at this level)
+ZSTD_THREADED_BYTES = 8 << 20
 #: the gzip and the zstd level of the answers made per request (:class:`QuickCompression`)
 QUICK_LEVEL = 1
 
@@ -93,7 +98,8 @@ class ZstdOnce(GzipOnce):
     encoding = "zstd"
 
     def compress(self, body: bytes) -> bytes:
-        return zstandard.ZstdCompressor(level=ZSTD_ONCE_LEVEL).compress(body)
+        threads = -1 if len(body) >= ZSTD_THREADED_BYTES else 0  # (-1: one per core)
+        return zstandard.ZstdCompressor(level=ZSTD_ONCE_LEVEL, threads=threads).compress(body)
 
 
 def accepts_gzip(request: Request) -> bool:
