@@ -120,7 +120,7 @@ def answer_text(out: dict[str, Any]) -> bytes:
     keys = list(out)
     at = keys.index("steps")  # (never first: "model" is)
     head, tail = compact_json({k: out[k] for k in keys[:at]}), compact_json({k: out[k] for k in keys[at + 1:]})
-    parts = [memoryview(head)[:-1], b',"steps":[']
+    parts: list[bytes | memoryview] = [memoryview(head)[:-1], b',"steps":[']
     for i, s in enumerate(out["steps"]):
         parts += [b","] * bool(i) + [s if isinstance(s, bytes) else compact_json(s)]
     parts += [b"],", memoryview(tail)[1:]] if len(tail) > 2 else [b"]}"]
