@@ -79,3 +79,19 @@ def test_back_is_the_tree_sympy_builds():
             built = sp.Add(*(sp.Mul(to_sympy(c), *(ring._meanings[i] ** k for i, k in enumerate(mon) if k)) for mon, c in p.terms()))
             got = ring.back(p)
             assert type(got) is type(built) and got.args == built.args and got == built and hash(got) == hash(built)
+
+
+def test_packed_elements_unpack_to_themselves() -> None:
+    """``pack`` / ``unpack`` (how a display form not made yet travels to the step printer and in
+    a kept derivation's pickle) give back the element, term for term: exponents of a byte each,
+    exponents past 255 (16 bits), no terms, exact and floating-point coefficients."""
+    for floating in (False, True):
+        ring = TrigRing([q1, q2], [x, l], floating)
+        cases = [_random_trig_polynomial(seed) for seed in range(6)]
+        cases += [sp.Integer(0), sp.Integer(7), x ** 200 * sp.cos(q2) ** 3 - l, x ** 300 + sp.sin(q1) ** 256 * l]
+        for e in cases:
+            p = ring.to(sp.Float(1.5) * e if floating else e)
+            packed = ring.pack(p)
+            assert packed[1] == ("|u1" if all(max(m, default=0) < 256 for m in p) else "<i2")
+            back = ring.unpack(*packed)
+            assert dict(back.items()) == dict(p.items()) and back == p, e

@@ -495,12 +495,15 @@ class TrigRing:
         """The terms of ``p`` for a pickle (:meth:`unpack`): its exponents as one array's bytes,
         compressed (mostly zeros: a 7-joint arm's, 10 MB, become 1.3 MB in 0.05 s), its
         coefficients as the bytes of an array of doubles (floating point) or, exact, each
-        fraction's own binary form (gmpy2's; pickling the objects costs six times more)."""
+        fraction's own binary form (gmpy2's; pickling the objects costs six times more).
+        Exponents of 0-255 are a byte each, written by ``bytes`` (2.4x numpy's ``fromiter``);
+        others are 16-bit integers."""
         width = len(self._meanings)
-        monomials = np.fromiter(itertools.chain.from_iterable(p.keys()), dtype=np.int16, count=len(p) * width)
-        if monomials.size and int(monomials.max()) < 128:
-            monomials = monomials.astype(np.int8)
-        head = ((len(p), width), monomials.dtype.str, zlib.compress(monomials.tobytes(), 1))
+        try:
+            head = ((len(p), width), "|u1", zlib.compress(b"".join(map(bytes, p.keys())), 1))
+        except ValueError:  # (an exponent past 255)
+            monomials = np.fromiter(itertools.chain.from_iterable(p.keys()), dtype=np.int16, count=len(p) * width)
+            head = ((len(p), width), monomials.dtype.str, zlib.compress(monomials.tobytes(), 1))
         values = list(p.values())
         if self.floating:
             return (*head, np.array(values, dtype=np.float64).tobytes())
@@ -511,7 +514,11 @@ class TrigRing:
 
     def unpack(self, shape: tuple[int, ...], dtype: str, monomials: bytes, coefficients: Any):
         """The element :meth:`pack` packed."""
-        keys = [tuple(m) for m in np.frombuffer(zlib.decompress(monomials), dtype=np.dtype(dtype)).reshape(shape).tolist()]
+        raw = zlib.decompress(monomials)
+        if dtype == "|u1":  # (a byte each: grouped by zip, without numpy)
+            keys: list = list(zip(*[iter(raw)] * shape[1])) if shape[1] else [()] * shape[0]
+        else:
+            keys = [tuple(m) for m in np.frombuffer(raw, dtype=np.dtype(dtype)).reshape(shape).tolist()]
         if isinstance(coefficients, bytes):
             values: Any = np.frombuffer(coefficients, dtype=np.float64).tolist()
         elif isinstance(coefficients, tuple):
