@@ -122,7 +122,10 @@ def _cos_sin(angle: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
 
 
 def rpy_matrix(rpy: sp.Matrix) -> sp.Matrix:
-    """R = R_z(yaw) R_y(pitch) R_x(roll): URDF's roll, pitch, yaw about the fixed axes."""
+    """R = R_z(yaw) R_y(pitch) R_x(roll): URDF's roll, pitch, yaw about the fixed axes (the
+    identity, not a product of three, when all three are 0: most origins of a file)."""
+    if all(a == 0 for a in rpy):
+        return sp.eye(3)
     (cr, sr), (cp, s_p), (cy, sy) = (_cos_sin(a) for a in rpy)
     Rx = sp.Matrix([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
     Ry = sp.Matrix([[cp, 0, s_p], [0, 1, 0], [-s_p, 0, cp]])

@@ -80,6 +80,7 @@ class _Field:
         self.meanings = gens
         self._to = dict(zip(gens, sp.symbols(names)))
         self._gen = dict(zip(gens, self.R.gens))
+        self._powers: dict[tuple[int, int], sp.Expr] = {}
 
     @classmethod
     def build(cls, constants: list[sp.Matrix], q: list[sp.Symbol], qd: list[sp.Symbol]) -> _Field | None:
@@ -100,7 +101,9 @@ class _Field:
         return cls(gens)
 
     def matrix(self, M: sp.Matrix) -> _Mat:
-        return M.rows, M.cols, [self.R(0) if e == 0 else self.R.from_expr(e.xreplace(self._to)) for e in M]
+        """``M`` in the ring (a number, most entries of a frame's constants, made directly)."""
+        ground, number = self.R.ground_new, QQ.from_sympy
+        return M.rows, M.cols, [ground(number(e)) if e.is_Rational else self.R.from_expr(e.xreplace(self._to)) for e in M]
 
     def back(self, M: _Mat) -> sp.Matrix:
         """The sympy matrix of ``M``, each entry the tree ``sp.expand`` gives."""
@@ -108,9 +111,16 @@ class _Field:
         return sp.Matrix(rows, cols, [self._expr(p) for p in items])
 
     def _expr(self, p: PolyElement) -> sp.Expr:
-        gens = self.meanings
-        return sp.Add(*[sp.Mul(sp.Rational(c.numerator, c.denominator), *[gens[i] ** e for i, e in enumerate(mon) if e])
+        power = self._power
+        return sp.Add(*[sp.Mul(sp.Rational(c.numerator, c.denominator), *[power(i, e) for i, e in enumerate(mon) if e])
                         for mon, c in p.items()])
+
+    def _power(self, i: int, e: int) -> sp.Expr:
+        """g_i^e, made once (a frame's entries repeat their generators' powers thousands of times)."""
+        hit = self._powers.get((i, e))
+        if hit is None:
+            hit = self._powers[i, e] = self.meanings[i] if e == 1 else self.meanings[i] ** e
+        return hit
 
     def compose(self, links: list[Link], q: list[sp.Symbol], qd: list[sp.Symbol]) -> tuple[dict[str, Transform], dict[str, Pose]]:
         """:func:`.tree.compose` and the bodies' poses, every product in the ring."""
