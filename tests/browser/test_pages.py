@@ -42,11 +42,33 @@ class Tab:
         self.requests: list[str] = []
         self.page.on("console", lambda m: self.errors.append(f"console: {m.text}") if m.type == "error" else None)
         self.page.on("pageerror", lambda e: self.errors.append(f"page error: {e}"))
-        self.context.on("request", lambda r: self.requests.append(r.url))
-        self.context.on("requestfailed", lambda r: self.errors.append(f"request failed: {r.url} {r.failure}"))
+        #: how many times this tab navigated, and when each request started (by that count): a
+        #: request the tab's own navigation cut short (a live block's simulation still running
+        #: when the test reloads or leaves the page) is no error of the page
+        self._navigations = 0
+        self._started: dict[Any, int] = {}
+        self.context.on("request", self._request)
+        self.context.on("requestfailed", self._failed)
+
+    def _request(self, request: Any) -> None:
+        self.requests.append(request.url)
+        self._started[request] = self._navigations
+
+    def _failed(self, request: Any) -> None:
+        if request.failure == "net::ERR_ABORTED" and self._started.get(request, self._navigations) < self._navigations:
+            return  # (cut short by this tab's navigation since it started)
+        self.errors.append(f"request failed: {request.url} {request.failure}")
 
     def open(self, path: str) -> Any:
+        self._navigations += 1
         self.page.goto(self.base + path, wait_until="load")
+        self.page.wait_for_selector("html[data-ready]")
+        return self.page
+
+    def reload(self) -> Any:
+        """The page loaded again (its requests still running cut short: not errors)."""
+        self._navigations += 1
+        self.page.reload()
         self.page.wait_for_selector("html[data-ready]")
         return self.page
 
@@ -152,8 +174,7 @@ def test_exercise_round_trip_keeps_progress(tab: Tab) -> None:
     answer_box.press("Enter")  # the keyboard works as well as the button
     expect(feedback).to_have_attribute("data-kind", "correct")
     expect(block.locator(".badge")).to_be_visible()
-    page.reload()
-    page.wait_for_selector("html[data-ready]")
+    page = tab.reload()
     block = page.locator(f'.live[data-id="{exercise["id"]}"]')
     expect(block).to_have_class(re.compile(r"\bsolved\b"))
     assert block.locator("input.answer").input_value() == str(exercise["answer"])
@@ -470,8 +491,7 @@ def test_concept_check_explains_the_chosen_answer_and_keeps_it(tab: Tab) -> None
     expect(feedback).to_contain_text(plain_words(concept["choices"][right]["explain"]))
     expect(block).to_have_class(re.compile(r"\banswered-right\b"))
     assert feedback.locator(".katex").count() > 0 and feedback.locator(".math:not([data-rendered])").count() == 0
-    page.reload()
-    page.wait_for_selector("html[data-ready]")
+    page = tab.reload()
     block = page.locator(f'.live[data-id="{concept["id"]}"]')
     expect(block.locator("input[type=radio]").nth(right)).to_be_checked()
     expect(block.locator(".feedback")).to_have_attribute("data-kind", "correct")
@@ -513,8 +533,7 @@ def test_worked_solution_opens_after_the_third_wrong_try(tab: Tab) -> None:
     expect(solution.locator(".solution-text")).to_contain_text(words)
     assert solution.locator(".katex").count() > 0  # the math is rendered
     expect(tries).to_be_hidden()
-    page.reload()
-    page.wait_for_selector("html[data-ready]")
+    page = tab.reload()
     block = page.locator(f'.live[data-id="{exercise["id"]}"]')
     expect(block.locator(".solution")).to_be_visible()  # kept, folded, after a reload
     block.locator(".solution summary").click()
