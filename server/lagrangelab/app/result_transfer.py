@@ -71,28 +71,12 @@ def receive(conn: Any, sizes: list[int]) -> Any:
         fd = reduction.recv_handle(conn)
     except (RuntimeError, OSError) as exc:  # (no descriptor came: the worker died sending it)
         raise EOFError(str(exc)) from exc
-    try:
-        buffers, at = [], 0
-        for n in sizes:
-            buffers.append(_read(fd, n, at))
-            at += n
-    finally:
-        os.close(fd)
+    with os.fdopen(fd, "rb") as f:  # (as the step printer reads its files: buffered reads of n bytes each)
+        f.seek(0)  # (the descriptor shares the worker's offset, at the file's end)
+        buffers = [f.read(n) for n in sizes]
+    if any(len(b) != n for b, n in zip(buffers, sizes, strict=True)):
+        raise EOFError("the worker's result file is short")
     return pickle.loads(conn.recv_bytes(), buffers=buffers)
-
-
-def _read(fd: int, n: int, at: int) -> bytes:
-    """``n`` bytes of the file ``fd`` from ``at`` (one read, unless the system gives fewer)."""
-    first = os.pread(fd, n, at)
-    if len(first) == n:
-        return first
-    pieces = [first]
-    while (got := sum(map(len, pieces))) < n:
-        piece = os.pread(fd, n - got, at + got)
-        if not piece:
-            raise EOFError("the worker's result file is short")
-        pieces.append(piece)
-    return b"".join(pieces)
 
 
 def anonymous_file(name: str, buffers: Sequence[Any]) -> int:

@@ -125,7 +125,7 @@ def _worker_main(conn: Any, memory_mb: int) -> None:
 
 def _serve_one(conn: Any, worker: WorkerContext, job: Any) -> bool:
     """Run ``job`` and send its answer (or its error); False when the worker must stop."""
-    buffers: list = []  # (a result's large bytes, sent beside its pickle: result_transfer)
+    buffers: list[pickle.PickleBuffer] = []  # (a result's large bytes, sent beside its pickle: result_transfer)
     try:
         fn, args = job
         result = fn(worker, *args)
