@@ -313,6 +313,28 @@ def test_the_worker_and_the_printer_share_the_last_steps(tmp_path: object, monke
     assert {k: _timeless(v) for k, v in texts.items()} == {s.id: _timeless(step_text(s, reference)) for s in d.steps}
 
 
+@pytest.mark.parametrize("free", [True, False])
+def test_the_steps_left_at_the_end_go_to_the_printer_as_a_last_batch(free: bool, monkeypatch: pytest.MonkeyPatch,
+                                                                       printer: StepPrinter) -> None:
+    """A small model's steps come faster than a batch pays (none sent while it derives): at the
+    end they are sent as one batch, which the printer prints from the first on while the worker
+    prints from the last back, when a core is free for it; otherwise the worker prints them all.
+    The texts are the same either way; a single step left is printed here."""
+    monkeypatch.setattr(print_ahead, "core_free", lambda mine=False: free)
+    d = derive_equations(load_model(planar_arm(2)))
+    ahead = PrintAhead(Printers.for_model(d.model), printer, min_step_seconds=float("inf"))
+    for step in d.steps:
+        ahead.add(step)
+    assert ahead.batches == 0
+    texts = ahead.finish(d.steps)
+    assert ahead.batches == int(free) and printer.started == int(free)
+    reference = Printers.for_model(d.model)
+    assert {k: _timeless(v) for k, v in texts.items()} == {s.id: _timeless(step_text(s, reference)) for s in d.steps}
+    one = PrintAhead(Printers.for_model(d.model), printer, min_step_seconds=float("inf"))
+    one.add(d.steps[0])
+    assert set(one.finish(d.steps[:1])) == {d.steps[0].id} and one.batches == 0
+
+
 def test_the_answer_takes_what_the_printer_printed_without_making_display_forms(monkeypatch: pytest.MonkeyPatch,
                                                                                 printer: StepPrinter) -> None:
     """Every step printed by the printer (a spatial arm, whose display forms are held unmade):

@@ -119,14 +119,15 @@ class PrintAhead:
             self.printer = None
 
     def finish(self, steps: list[Step]) -> dict[str, bytes]:
-        """The derivation is done (``steps``: its steps): print here the steps not sent, and of
-        those sent and not printed yet the last ones (while the printer prints the first), take
+        """The derivation is done (``steps``: its steps): send the steps not sent yet as a last
+        batch (:meth:`_shared`; or print them here), print here the last ones of those sent and
+        not printed yet (while the printer prints the first), take
         the printer's, and give the JSON text of each of ``steps`` printed, by id (a step the
         derivation made again, on trees after a ring failed, is not the one printed: it is left
         out)."""
         shown = {id(s) for s in steps}  # (a step ready from a derivation given up is not printed)
-        here = [(step, step_text(step, self.printers)) for step in self._waiting if id(step) in shown]
-        self._waiting = []
+        waiting, self._waiting = [step for step in self._waiting if id(step) in shown], []
+        here = [] if self._shared(waiting) else [(step, step_text(step, self.printers)) for step in waiting]
         job = self._job
         if job is not None:
             mine: set[int] = set()
@@ -140,6 +141,23 @@ class PrintAhead:
             self._done(step, text)
         self._send()
         return {s.id: self.printed[s.id] for s in steps if self._steps.get(s.id) is s}
+
+    def _shared(self, steps: list[Step]) -> bool:
+        """Send the steps left at the end to the printer as one last batch, so that the two
+        print them together (it from the first on, the worker from the last back) instead of
+        the worker alone while the printer has nothing to do; whether they were sent. Sent when
+        there are two or more and a core is free for the printer (a small model's last steps
+        come in a burst shorter than :data:`MIN_STEP_SECONDS`: planar n = 2's last fourteen in
+        8 ms)."""
+        if len(steps) < 2 or self.printer is None or not core_free(mine=self._job is not None and bool(self._job.waiting)):
+            return False
+        if self._job is None:
+            self._job = self.printer.job(self.printers)
+        if self._job is not None and self._job.send(steps):
+            self.batches += 1
+            return True
+        self.printer = None
+        return False
 
     def stop(self) -> None:
         """Print nothing more (the answer the steps were for will not be made: its size is past
