@@ -278,7 +278,8 @@ def test_the_exercise_comes_from_the_apps_lesson_store(tmp_path, service):
     (folder / "index.yaml").write_text("lessons:\n  - only-lesson\n")
     lesson = folder / "01-only.md"
     lesson.write_text(LESSON.format(target="kinetic_energy"))
-    app = create_app(Settings(workers=0, data_dir=str(tmp_path / "data")), service=service, lessons=LessonStore(folder))
+    app = create_app(Settings(workers=0, data_dir=str(tmp_path / "data")), service=service,
+                     lessons=LessonStore(folder, recheck_s=0))  # (the edit below is read at once)
     code = new_class(app)
     c = joined(app, code, "Ada")
     r = c.post("/api/check", json={"exercise": "the-exercise", "answer": RIGHT["l03-pendulum-kinetic"]})

@@ -323,7 +323,7 @@ step: lagrangian
 
 def test_store_reloads_when_a_file_changes(tmp_path: Path) -> None:
     write_course(tmp_path, {"01-a.md": GOOD.format(slug="a")}, ["a"])
-    store = LessonStore(tmp_path)
+    store = LessonStore(tmp_path, recheck_s=0)
     first = store.library()
     assert store.library() is first
     path = tmp_path / "01-a.md"
@@ -331,6 +331,30 @@ def test_store_reloads_when_a_file_changes(tmp_path: Path) -> None:
     import os
     os.utime(path, ns=(path.stat().st_atime_ns, path.stat().st_mtime_ns + 10_000_000))
     assert store.library().get("a").title == "Renamed lesson"
+
+
+def test_store_looks_at_its_files_at_most_once_a_recheck(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The files are stat'ed at most once every ``recheck_s`` seconds (every page and recorded
+    answer asks for the library): an edit is seen by the first call after that, not before."""
+    from lagrangelab.lessons import loader
+
+    clock = [100.0]
+    monkeypatch.setattr(loader.time, "monotonic", lambda: clock[0])
+    write_course(tmp_path, {"01-a.md": GOOD.format(slug="a")}, ["a"])
+    store = LessonStore(tmp_path, recheck_s=5.0)
+    looks = []
+    stat = store._stat
+    monkeypatch.setattr(store, "_stat", lambda: looks.append(clock[0]) or stat())
+    first = store.library()
+    path = tmp_path / "01-a.md"
+    path.write_text(path.read_text().replace("title: A lesson", "title: Renamed lesson"))
+    import os
+    os.utime(path, ns=(path.stat().st_atime_ns, path.stat().st_mtime_ns + 10_000_000))
+    clock[0] += 4.9
+    assert store.library() is first and looks == [100.0]
+    clock[0] += 0.2
+    assert store.library().get("a").title == "Renamed lesson" and len(looks) == 2
+    assert store.library() is store.library() and len(looks) == 2
 
 
 # ---- API and pages ------------------------------------------------------------------------------

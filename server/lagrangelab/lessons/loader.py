@@ -31,10 +31,12 @@ No web imports here: the API, the pages and ``python -m lagrangelab.lessons.load
 from __future__ import annotations
 
 import logging
+import math
 import os
 import re
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
@@ -168,15 +170,27 @@ def load_lessons(folder: str | Path | None = None, models: Iterable[str] | None 
     return LessonLibrary(folder, lessons, errors, deferred)
 
 
-class LessonStore:
-    """A library that reloads itself when a file of its folder changes (no restart needed)."""
+#: how often, at most, :meth:`LessonStore.library` looks at the files again, in seconds
+RECHECK_S = 1.0
 
-    def __init__(self, folder: str | Path | None = None, models: Callable[[], Iterable[str]] = builtin_ids) -> None:
+
+class LessonStore:
+    """A library that reloads itself when a file of its folder changes (no restart needed).
+
+    The files are looked at (a stat each) at most once every ``recheck_s`` seconds, not at every
+    call: every page, recorded answer and progress read asks for the library, and the 31 stats
+    of the course's files were 9 % of the server's CPU under ``bench/load.py``'s class load. An
+    edit is seen by the first request after that (0 looks at every call)."""
+
+    def __init__(self, folder: str | Path | None = None, models: Callable[[], Iterable[str]] = builtin_ids,
+                 recheck_s: float = RECHECK_S) -> None:
         self.folder = Path(folder or os.environ.get("LAGRANGELAB_LESSONS") or DEFAULT_FOLDER).resolve()
         self.models = models
+        self.recheck_s = recheck_s
         self._lock = threading.Lock()
         self._library: LessonLibrary | None = None
         self._signature: tuple = ()
+        self._looked = -math.inf  # (time.monotonic() of the last look at the files)
 
     def _stat(self) -> tuple:
         """(name, mtime, size) of each lesson, index and model file: compared at every page
@@ -198,8 +212,13 @@ class LessonStore:
         return tuple(sorted(out))
 
     def library(self) -> LessonLibrary:
-        """The current library (re-read when a lesson file or the index changed)."""
+        """The current library (re-read when a lesson file or the index changed, as seen at
+        most ``recheck_s`` seconds ago)."""
+        now = time.monotonic()
+        if self._library is not None and now - self._looked < self.recheck_s:
+            return self._library
         signature = self._stat()
+        self._looked = now
         with self._lock:
             if self._library is None or signature != self._signature:
                 self._library = load_lessons(self.folder, self.models())
