@@ -179,7 +179,7 @@ class LessonStore:
 
     The files are looked at (a stat each) at most once every ``recheck_s`` seconds, not at every
     call: every page, recorded answer and progress read asks for the library, and the 31 stats
-    of the course's files were 9 % of the server's CPU under ``bench/load.py``'s class load. An
+    of the course's files were 9 % of the server's samples under ``bench/load.py``'s class load. An
     edit is seen by the first request after that (0 looks at every call)."""
 
     def __init__(self, folder: str | Path | None = None, models: Callable[[], Iterable[str]] = builtin_ids,
@@ -193,8 +193,8 @@ class LessonStore:
         self._looked = -math.inf  # (time.monotonic() of the last look at the files)
 
     def _stat(self) -> tuple:
-        """(name, mtime, size) of each lesson, index and model file: compared at every page
-        request, so read with ``os.scandir`` (a stat per file, no path objects)."""
+        """(name, mtime, size) of each lesson, index and model file: compared at most once a
+        ``recheck_s``, and read with ``os.scandir`` (a stat per file, no path objects)."""
         out: list[tuple[str, int, int]] = []
         for folder, suffixes in ((self.folder, (".md", ".yaml", ".json")), (self.folder / "models", (".json",))):
             try:
