@@ -106,17 +106,22 @@ class PrintAhead:
         if self._job is not None:
             self._take(self._job.answers(block=False), None)
         now = time.process_time()
-        if not self._waiting or self.printer is None or now - self._since < self.min_step_seconds:
-            return
-        if not core_free(mine=self._job is not None and bool(self._job.waiting)):
-            return
+        if self._waiting and now - self._since >= self.min_step_seconds and self._batch(self._waiting):
+            self._waiting, self._since = [], now
+
+    def _batch(self, steps: list[Step]) -> bool:
+        """Send ``steps`` to the printer as a batch if a core is free for it (its own counted
+        as free while it is busy with this job's steps); whether they were sent. A printer that
+        cannot take them is not asked again: every step is printed here from then on."""
+        if self.printer is None or not core_free(mine=self._job is not None and bool(self._job.waiting)):
+            return False
         if self._job is None:
             self._job = self.printer.job(self.printers)
-        if self._job is not None and self._job.send(self._waiting):
+        if self._job is not None and self._job.send(steps):
             self.batches += 1
-            self._waiting, self._since = [], now
-        else:  # (no printer: every step is printed here)
-            self.printer = None
+            return True
+        self.printer = None
+        return False
 
     def finish(self, steps: list[Step]) -> dict[str, bytes]:
         """The derivation is done (``steps``: its steps): send the steps not sent yet as a last
@@ -149,15 +154,7 @@ class PrintAhead:
         there are two or more and a core is free for the printer (a small model's last steps
         come in a burst shorter than :data:`MIN_STEP_SECONDS`: planar n = 2's last fourteen in
         8 ms)."""
-        if len(steps) < 2 or self.printer is None or not core_free(mine=self._job is not None and bool(self._job.waiting)):
-            return False
-        if self._job is None:
-            self._job = self.printer.job(self.printers)
-        if self._job is not None and self._job.send(steps):
-            self.batches += 1
-            return True
-        self.printer = None
-        return False
+        return len(steps) >= 2 and self._batch(steps)
 
     def stop(self) -> None:
         """Print nothing more (the answer the steps were for will not be made: its size is past
