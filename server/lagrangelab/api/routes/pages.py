@@ -269,11 +269,26 @@ def _early_html(root: str, blocks: list[dict]) -> str:
             f'<script async fetchpriority="high" src="{src}"></script>\n')
 
 
+#: the KaTeX fonts of a derivation's first formulas (its upright text and italic letters)
+FIRST_FONTS = ("KaTeX_Main-Regular.woff2", "KaTeX_Math-Italic.woff2")
+
+
+def _font_preloads(root: str) -> str:
+    """``<link rel="preload">`` of :data:`FIRST_FONTS`, for a page that typesets nothing until a
+    derivation arrives (the workbench): without it the browser asks for the fonts only when the
+    first steps are typeset, lays the steps out in a fallback font, and again once the fonts
+    come (issue 22: asked at 81 ms after the click, there at 154 ms, the worker and its printer
+    holding both cores). The URLs are the ones ``katex.min.css`` names (no version)."""
+    return "".join(f'<link rel="preload" as="font" type="font/woff2" crossorigin '
+                   f'href="{html.escape(root)}/static/vendor/katex/fonts/{name}">\n' for name in FIRST_FONTS)
+
+
 @router.get("/workbench", response_class=HTMLResponse)
 def read_workbench(request: Request) -> HTMLResponse:
     """The workbench: define a model, derive it step by step, simulate it, export it."""
-    return HTMLResponse(render_page("workbench.html", root=_root(request), nav="workbench", title="Workbench",
-                                    bundled=_bundled(request)))
+    root = _root(request)
+    return HTMLResponse(render_page("workbench.html", root=root, nav="workbench", title="Workbench",
+                                    bundled=_bundled(request), early_html=_font_preloads(root)))
 
 
 @router.get("/instructor", response_class=HTMLResponse)
