@@ -8,16 +8,19 @@
 
 The functions are ``async`` so that FastAPI calls them on the event loop: a plain ``def``
 dependency would send every request through the thread pool first, the cached hot paths
-(``POST /api/derive`` of a cached model, ``POST /api/evaluate``) included. :func:`get_student`
-answers None on the event loop for a request without the student cookie and reads the class
-database in the thread pool only for one with it; :func:`get_instructor` is a plain ``def``
-(its routes need the cookie anyway): it runs in the thread pool, as the class routes do.
+(``POST /api/derive`` of a cached model, ``POST /api/evaluate``) included.
 
-Who asks: ``StudentDep`` is the joined student of the student cookie (a
-:class:`~lagrangelab.classes.identity.Joined`, or ``None`` for anyone else: a visitor, a bad or
-closed cookie, a removed student); ``InstructorDep`` is the instructor id of the instructor
-cookie, and a request without a valid one is 401 ``not_signed_in`` before its route runs. The
-class services take these identities; no service method reads a cookie.
+Who asks: ``StudentDep`` is the request's :class:`StudentCookie`, whose :meth:`~StudentCookie.joined`
+is the joined student (a :class:`~lagrangelab.classes.identity.Joined`, or ``None`` for anyone
+else: a visitor, a bad or closed cookie, a removed student); ``InstructorDep`` is its
+:class:`InstructorCookie`, whose :meth:`~InstructorCookie.id` is the instructor id, or 401
+``not_signed_in``. A request without the cookie, or with one this server did not sign, is known
+on the event loop (no thread, no database: the instructor's is 401 before its route runs); the
+session and the student are read when the route asks, in the route's own thread. (Read in a
+dependency of their own they took a thread hop of their own: under ``bench/load.py``'s class
+load, each hop between the saturated event loop and the thread pool waited about 18 ms p50
+each way, twice more per request.) The class services take these identities; no service method
+reads a cookie.
 """
 
 from __future__ import annotations
@@ -25,7 +28,6 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import Depends, Request
-from fastapi.concurrency import run_in_threadpool
 from starlette.requests import HTTPConnection
 
 from lagrangelab.api.cookies import INSTRUCTOR_COOKIE, STUDENT_COOKIE
@@ -37,9 +39,9 @@ from lagrangelab.classes.teaching import Teaching, not_signed_in
 from lagrangelab.lessons.loader import LessonStore
 from lagrangelab.scene.hub import SceneHost
 
-__all__ = ["AddressDep", "ClassesDep", "InstructorDep", "LessonsDep", "SceneHostDep", "ServiceDep", "StudentDep",
-           "TeachingDep", "get_address", "get_classes", "get_instructor", "get_lessons", "get_scene_host",
-           "get_service", "get_student", "get_teaching"]
+__all__ = ["AddressDep", "ClassesDep", "InstructorCookie", "InstructorDep", "LessonsDep", "SceneHostDep", "ServiceDep",
+           "StudentCookie", "StudentDep", "TeachingDep", "get_address", "get_classes", "get_instructor",
+           "get_instructor_cookie", "get_lessons", "get_scene_host", "get_service", "get_student", "get_teaching"]
 
 
 async def get_service(request: Request) -> ModelService:
@@ -73,25 +75,60 @@ async def get_address(request: Request) -> str:
     return request.client.host if request.client else "unknown"
 
 
-async def get_student(request: Request) -> Joined | None:
-    """The joined student of the request's student cookie, or None (never an error). Without
-    the cookie (a visitor: most requests) that is known on the event loop, with no thread and
-    no database; with one, the session and the student are read in the thread pool."""
+class StudentCookie:
+    """A request's student cookie, resolved to its joined student when the route asks (in the
+    route's own thread: the session, then the student and class, are read then, once)."""
+
+    def __init__(self, classes: ClassService | None, cookie: str | None) -> None:
+        self._classes, self._cookie = classes, cookie
+        self._found: tuple[Joined | None] | None = None  #: (the answer,) once read
+
+    def joined(self) -> Joined | None:
+        """The joined student of the cookie, or None (never an error of the cookie's)."""
+        if self._found is None:
+            classes, cookie = self._classes, self._cookie
+            self._found = (classes.joined(classes.sessions.subject(STUDENT, cookie)) if classes and cookie else None,)
+        return self._found[0]
+
+
+class InstructorCookie:
+    """A request's instructor cookie, signed by this server; its instructor id when the route
+    asks (in the route's own thread: the session is read then, once)."""
+
+    def __init__(self, classes: ClassService, cookie: str) -> None:
+        self._classes, self._cookie = classes, cookie
+        self._id: InstructorId | None = None
+
+    def id(self) -> InstructorId:
+        """The signed-in instructor's id; 401 ``not_signed_in`` for a closed or expired session."""
+        if self._id is None:
+            subject = self._classes.sessions.subject(INSTRUCTOR, self._cookie)
+            if subject is None:
+                raise not_signed_in()
+            self._id = int(subject)
+        return self._id
+
+
+async def get_student(request: Request) -> StudentCookie:
+    """The request's :class:`StudentCookie` (without the cookie: one that is no one)."""
     cookie = request.cookies.get(STUDENT_COOKIE)
-    if not cookie:
-        return None
+    return StudentCookie(request.app.state.classes if cookie else None, cookie)
+
+
+async def get_instructor_cookie(request: Request) -> InstructorCookie:
+    """The request's :class:`InstructorCookie`; 401 ``not_signed_in`` at once without one this
+    server signed (no thread, no database)."""
     classes: ClassService = request.app.state.classes
-    return await run_in_threadpool(lambda: classes.joined(classes.sessions.subject(STUDENT, cookie)))
+    cookie = request.cookies.get(INSTRUCTOR_COOKIE)
+    if cookie is None or not classes.sessions.signed(INSTRUCTOR, cookie):
+        raise not_signed_in()
+    return InstructorCookie(classes, cookie)
 
 
 def get_instructor(request: Request) -> InstructorId:
-    """The instructor id of the request's instructor cookie; 401 ``not_signed_in`` without one.
-    (The grid's event stream calls it again at each poll: a session closed meanwhile ends it.)"""
-    classes: ClassService = request.app.state.classes
-    subject = classes.sessions.subject(INSTRUCTOR, request.cookies.get(INSTRUCTOR_COOKIE))
-    if subject is None:
-        raise not_signed_in()
-    return int(subject)
+    """The instructor id of the request's instructor cookie; 401 ``not_signed_in`` without one
+    (the grid's event stream calls it at each poll: a session closed meanwhile ends it)."""
+    return InstructorCookie(request.app.state.classes, request.cookies.get(INSTRUCTOR_COOKIE) or "").id()
 
 
 ServiceDep = Annotated[ModelService, Depends(get_service)]
@@ -100,5 +137,5 @@ SceneHostDep = Annotated[SceneHost, Depends(get_scene_host)]
 ClassesDep = Annotated[ClassService, Depends(get_classes)]
 TeachingDep = Annotated[Teaching, Depends(get_teaching)]
 AddressDep = Annotated[str, Depends(get_address)]
-StudentDep = Annotated[Joined | None, Depends(get_student)]
-InstructorDep = Annotated[InstructorId, Depends(get_instructor)]
+StudentDep = Annotated[StudentCookie, Depends(get_student)]
+InstructorDep = Annotated[InstructorCookie, Depends(get_instructor_cookie)]

@@ -111,6 +111,11 @@ class Sessions:
                              expires_at=now + timedelta(seconds=LIFETIME_S[kind])))
         return self._signers[kind].dumps(token)
 
+    def signed(self, kind: str, cookie: str | None) -> bool:
+        """Whether ``cookie`` carries this server's signature for ``kind``, unexpired (no
+        database read: a cookie that does not may be refused at once)."""
+        return self._token(kind, cookie) is not None
+
     def subject(self, kind: str, cookie: str | None) -> str | None:
         """Whom ``cookie`` signs in (None: no cookie, a bad signature, closed or expired)."""
         token = self._token(kind, cookie)

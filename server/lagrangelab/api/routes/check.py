@@ -12,19 +12,20 @@ settings, or for a visitor who has not joined the wrong tries proven by the sign
 from fastapi import APIRouter
 
 from lagrangelab.api.deps import ClassesDep, StudentDep
+from lagrangelab.api.one_hop import OneHopRoute
 from lagrangelab.api.schemas import CheckRequest, HintRequest
 
-router = APIRouter(prefix="/api", tags=["check"])
+router = APIRouter(prefix="/api", tags=["check"], route_class=OneHopRoute)
 
 
 @router.post("/check")
 def create_check(body: CheckRequest, classes: ClassesDep, student: StudentDep) -> dict:
     """Check ``answer`` against ``target``; the feedback names the kind of difference."""
-    return classes.check(student, body.answer, body.exercise, body.model, body.target,
+    return classes.check(student.joined(), body.answer, body.exercise, body.model, body.target,
                          tries_token=body.tries_token)
 
 
 @router.post("/hint")
 def create_hint(body: HintRequest, classes: ClassesDep, student: StudentDep) -> dict:
     """The hint of ``exercise`` (HTML) once earned; 403 ``not_yet`` with how many more attempts."""
-    return classes.hint(student, body.exercise, body.tries_token)
+    return classes.hint(student.joined(), body.exercise, body.tries_token)

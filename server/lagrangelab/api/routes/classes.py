@@ -8,10 +8,11 @@ from fastapi import APIRouter, Request, Response
 
 from lagrangelab.api.cookies import close_session, open_session
 from lagrangelab.api.deps import AddressDep, ClassesDep, StudentDep
+from lagrangelab.api.one_hop import OneHopRoute
 from lagrangelab.api.schemas import JoinRequest
 from lagrangelab.classes.sessions import STUDENT
 
-router = APIRouter(prefix="/api", tags=["classes"])
+router = APIRouter(prefix="/api", tags=["classes"], route_class=OneHopRoute)
 
 
 @router.post("/class/join")
@@ -29,7 +30,7 @@ def create_membership(body: JoinRequest, request: Request, response: Response, c
 def read_me(response: Response, classes: ClassesDep, student: StudentDep) -> dict[str, Any]:
     """The joined student's class and own progress (401 ``not_joined`` otherwise)."""
     response.headers["cache-control"] = "no-store"
-    return classes.me(student)
+    return classes.me(student.joined())
 
 
 @router.post("/class/leave")

@@ -11,11 +11,12 @@ from fastapi.responses import Response, StreamingResponse
 
 from lagrangelab.api.compression import cached_response, compressed_already
 from lagrangelab.api.deps import ServiceDep
+from lagrangelab.api.one_hop import OneHopRoute
 from lagrangelab.api.schemas import DerivePartRequest, DeriveRequest
 from lagrangelab.api.streaming import stream_derivation
 from lagrangelab.app.service import ModelService
 
-router = APIRouter(prefix="/api", tags=["derive"])
+router = APIRouter(prefix="/api", tags=["derive"], route_class=OneHopRoute)
 
 
 def _stream(service: ModelService, spec: object, detail: str) -> StreamingResponse:

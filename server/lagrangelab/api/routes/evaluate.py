@@ -7,10 +7,11 @@ from fastapi import APIRouter
 from fastapi.concurrency import run_in_threadpool
 
 from lagrangelab.api.deps import ServiceDep
+from lagrangelab.api.one_hop import OneHopRoute
 from lagrangelab.api.schemas import EvaluateRequest
 from lagrangelab.core.errors import ModelError
 
-router = APIRouter(prefix="/api", tags=["evaluate"])
+router = APIRouter(prefix="/api", tags=["evaluate"], route_class=OneHopRoute)
 
 
 def _vector(values: list[float] | None, n: int, name: str) -> np.ndarray:

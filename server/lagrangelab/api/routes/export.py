@@ -14,10 +14,11 @@ from fastapi import APIRouter
 from fastapi.responses import Response
 
 from lagrangelab.api.deps import ServiceDep
+from lagrangelab.api.one_hop import OneHopRoute
 from lagrangelab.api.schemas import DeriveRequest
 from lagrangelab.core.output.export import latex_document, python_module
 
-router = APIRouter(prefix="/api/export", tags=["export"])
+router = APIRouter(prefix="/api/export", tags=["export"], route_class=OneHopRoute)
 
 
 def _download(text: str, name: str, suffix: str, media_type: str) -> Response:

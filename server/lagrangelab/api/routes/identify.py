@@ -11,12 +11,13 @@ from typing import Any
 from fastapi import APIRouter
 
 from lagrangelab.api.deps import ServiceDep
+from lagrangelab.api.one_hop import OneHopRoute
 from lagrangelab.api.schemas import ExciteRequest, IdentifyRequest
 from lagrangelab.core.errors import ModelError
 from lagrangelab.core.numeric.excitation import excite
 from lagrangelab.core.numeric.identification import Friction, identify, samples_from_csv
 
-router = APIRouter(prefix="/api", tags=["identify"])
+router = APIRouter(prefix="/api", tags=["identify"], route_class=OneHopRoute)
 
 
 @router.post("/identify")

@@ -18,10 +18,11 @@ from typing import Any
 from fastapi import APIRouter
 
 from lagrangelab.api.deps import ClassesDep, LessonsDep, ServiceDep, StudentDep
+from lagrangelab.api.one_hop import OneHopRoute
 from lagrangelab.api.schemas import ConceptCheckRequest
 from lagrangelab.app.service import ModelService
 
-router = APIRouter(prefix="/api", tags=["lessons"])
+router = APIRouter(prefix="/api", tags=["lessons"], route_class=OneHopRoute)
 
 
 def steps_shown(service: ModelService, model: str) -> dict[str, list[str]]:
@@ -67,4 +68,4 @@ def create_concept_check(body: ConceptCheckRequest, classes: ClassesDep, student
     """Is ``choice`` the right answer of concept check ``id``? The explanation of that choice
     (HTML, TeX left for KaTeX) comes back either way; a joined student's answer is recorded
     first (``"recorded": true``; ``"first_correct"``: a concept check scores its first choice)."""
-    return classes.answer_concept(student, body.id, body.choice)
+    return classes.answer_concept(student.joined(), body.id, body.choice)

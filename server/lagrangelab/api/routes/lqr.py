@@ -8,12 +8,13 @@ from fastapi import APIRouter
 from fastapi.concurrency import run_in_threadpool
 
 from lagrangelab.api.deps import ServiceDep
+from lagrangelab.api.one_hop import OneHopRoute
 from lagrangelab.api.schemas import LqrRequest
 from lagrangelab.core.numeric.lqr import lqr
 from lagrangelab.core.numeric.output import to_json
 from lagrangelab.core.symbolic.extensions import simulator_form
 
-router = APIRouter(prefix="/api", tags=["control"])
+router = APIRouter(prefix="/api", tags=["control"], route_class=OneHopRoute)
 
 
 @router.post("/lqr")

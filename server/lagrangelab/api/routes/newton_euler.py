@@ -15,9 +15,10 @@ from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field
 
 from lagrangelab.api.deps import ServiceDep
+from lagrangelab.api.one_hop import OneHopRoute
 from lagrangelab.api.schemas import ModelSpec
 
-router = APIRouter(prefix="/api", tags=["derive"])
+router = APIRouter(prefix="/api", tags=["derive"], route_class=OneHopRoute)
 
 
 class NewtonEulerRequest(BaseModel):

@@ -22,11 +22,12 @@ from fastapi.responses import HTMLResponse, Response
 from lagrangelab.api.assets import asset_version, bundle_url, versioned
 from lagrangelab.api.compression import cached_response
 from lagrangelab.api.deps import LessonsDep
+from lagrangelab.api.one_hop import OneHopRoute
 from lagrangelab.app.resources import web_dir
 from lagrangelab.core.errors import ModelError
 from lagrangelab.lessons.loader import LessonLibrary
 
-router = APIRouter(include_in_schema=False)
+router = APIRouter(include_in_schema=False, route_class=OneHopRoute)
 
 HTML = "text/html; charset=utf-8"
 _PLACEHOLDER = re.compile(r"\{\{\s*([a-z_]+)\s*\}\}")

@@ -15,8 +15,9 @@ from fastapi import APIRouter
 from pydantic import BaseModel, ConfigDict, Field
 
 from lagrangelab.api.deps import ClassesDep, StudentDep
+from lagrangelab.api.one_hop import OneHopRoute
 
-router = APIRouter(prefix="/api", tags=["lessons"])
+router = APIRouter(prefix="/api", tags=["lessons"], route_class=OneHopRoute)
 
 
 class RevealRequest(BaseModel):
@@ -28,4 +29,4 @@ class RevealRequest(BaseModel):
 def create_reveal(body: RevealRequest, classes: ClassesDep, student: StudentDep) -> dict[str, Any]:
     """Open the derivation gated by ``exercise``: ``{"recorded": true}`` for a joined student
     (stored before the answer), ``{"recorded": false}`` otherwise."""
-    return {"exercise": body.exercise, "recorded": classes.reveal(student, body.exercise)}
+    return {"exercise": body.exercise, "recorded": classes.reveal(student.joined(), body.exercise)}

@@ -27,9 +27,10 @@ from fastapi.responses import FileResponse, RedirectResponse
 from pydantic import BaseModel, Field
 
 from lagrangelab.api.deps import SceneHostDep
+from lagrangelab.api.one_hop import OneHopRoute
 from lagrangelab.scene.hub import SCENE_PREFIX
 
-router = APIRouter(tags=["scene"])
+router = APIRouter(tags=["scene"], route_class=OneHopRoute)
 
 VISER_INDEX = Path(viser.__file__).parent / "client" / "build" / "index.html"
 

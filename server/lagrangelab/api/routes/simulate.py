@@ -20,6 +20,7 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from lagrangelab.api.deps import ServiceDep
+from lagrangelab.api.one_hop import OneHopRoute
 from lagrangelab.api.quick_calls import CallTimes, timed
 from lagrangelab.api.schemas import ModelSpec
 from lagrangelab.app.service import ModelService
@@ -39,7 +40,7 @@ from lagrangelab.core.numeric.state_names import evaluate_quantities
 from lagrangelab.core.numeric.switch import simulate_with_controller
 from lagrangelab.core.symbolic.extensions import COORDINATES, output_aliases, simulator_form
 
-router = APIRouter(prefix="/api", tags=["simulate"])
+router = APIRouter(prefix="/api", tags=["simulate"], route_class=OneHopRoute)
 
 Number = Annotated[float, Field(allow_inf_nan=False)]
 State = (Annotated[list[Number], Field(max_length=64)]
