@@ -13,14 +13,17 @@ from lagrangelab.api.compression import cached_response, compressed_already
 from lagrangelab.api.deps import ServiceDep
 from lagrangelab.api.one_hop import OneHopRoute
 from lagrangelab.api.schemas import DerivePartRequest, DeriveRequest
+from lagrangelab.api.stream_compression import compressed_events
 from lagrangelab.api.streaming import stream_derivation
 from lagrangelab.app.service import ModelService
 
 router = APIRouter(prefix="/api", tags=["derive"], route_class=OneHopRoute)
 
 
-def _stream(service: ModelService, spec: object, detail: str) -> StreamingResponse:
-    return StreamingResponse(stream_derivation(service, spec, detail), media_type="text/event-stream")
+def _stream(request: Request, service: ModelService, spec: object, detail: str) -> StreamingResponse:
+    """The derivation's events, each compressed and flushed as it comes (``api/stream_compression.py``)."""
+    body, headers = compressed_events(request, stream_derivation(service, spec, detail))
+    return StreamingResponse(body, media_type="text/event-stream", headers=headers)
 
 
 @router.post("/derive")
@@ -34,7 +37,7 @@ async def create_derivation(request: Request, body: DeriveRequest, service: Serv
     each with the path ``POST /api/derive/part`` prints it from.
     """
     if stream:
-        return await run_in_threadpool(_stream, service, body.model, body.detail)
+        return await run_in_threadpool(_stream, request, service, body.model, body.detail)
     hit = service.cached_json_bytes(body.model, body.detail)
     if hit is None:  # derived and its first gzip made (0.1 s for a 4.7 MB answer) off the event loop, in one thread hop
         return await run_in_threadpool(_derived, request, service, body.model, body.detail)

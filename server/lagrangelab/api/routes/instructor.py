@@ -31,6 +31,7 @@ from lagrangelab.api.schemas import (
     NewClassRequest,
     StudentEditRequest,
 )
+from lagrangelab.api.stream_compression import compressed_events
 from lagrangelab.classes.errors import ClassError
 from lagrangelab.classes.sessions import INSTRUCTOR
 
@@ -191,8 +192,9 @@ async def read_class_events(code: str, request: Request, teaching: TeachingDep) 
         return teaching.grid(get_instructor(request), code, cursor)
 
     first = await run_in_threadpool(grid)  # 401/404 before the stream starts
-    return StreamingResponse(_grid_events(grid, first), media_type="text/event-stream",
-                             headers={"x-accel-buffering": "no", **NO_STORE})
+    body, headers = compressed_events(request, _grid_events(grid, first))  # (each event flushed whole)
+    return StreamingResponse(body, media_type="text/event-stream",
+                             headers={"x-accel-buffering": "no", **NO_STORE, **headers})
 
 
 async def _grid_events(grid: Callable[[str | None], dict[str, Any]], first: dict[str, Any]) -> AsyncIterator[str]:
