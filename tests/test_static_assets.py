@@ -3,7 +3,7 @@
 The pages name their scripts and style sheets by URLs that carry the hash of ``web/``
 (``api/assets.py``); those answer ``Cache-Control: public, max-age=31536000, immutable``, while
 the plain URLs keep working with an ETag and ``no-cache``. What a browser may take gzipped comes
-gzipped, except an event stream: the instructor's grid events still arrive one by one.
+gzipped; an event stream event by event: the instructor's grid events still arrive one by one.
 """
 
 from __future__ import annotations
@@ -184,8 +184,9 @@ def test_plain_and_stale_static_urls_still_work_and_revalidate(client):
     assert client.get(f"/static/v/{asset_version()}/../../pyproject.toml").status_code == 404
 
 
-def test_the_grid_events_still_stream_uncompressed(tmp_path, service, lessons):
-    """A client that accepts gzip gets the event stream as is, each grid as it happens."""
+def test_the_grid_events_stream_compressed_each_as_it_happens(tmp_path, service, lessons):
+    """A client that accepts gzip gets the event stream gzipped event by event, each grid as it
+    happens: the first decodes while the stream is still open (a real socket)."""
     app = create_app(Settings(workers=0, data_dir=str(tmp_path)), service=service, lessons=lessons)
     code = new_class(app)
     cookie = signed_in(app).cookies[INSTRUCTOR_COOKIE]
@@ -193,7 +194,7 @@ def test_the_grid_events_still_stream_uncompressed(tmp_path, service, lessons):
                                           cookies={INSTRUCTOR_COOKIE: cookie}) as teacher, \
             teacher.stream("GET", f"/api/instructor/classes/{code}/events") as events:
         assert events.headers["content-type"].startswith("text/event-stream")
-        assert "content-encoding" not in events.headers
+        assert events.headers["content-encoding"] == "gzip"
         first = next(json.loads(line[6:]) for line in events.iter_lines() if line.startswith("data: "))
         assert first["students"] == []  # the first grid arrived while the stream is still open
 
