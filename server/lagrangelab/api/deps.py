@@ -79,16 +79,17 @@ class StudentCookie:
     """A request's student cookie, resolved to its joined student when the route asks (in the
     route's own thread: the session, then the student and class, are read then, once)."""
 
-    def __init__(self, classes: ClassService | None, cookie: str | None) -> None:
+    def __init__(self, classes: ClassService, cookie: str | None) -> None:
         self._classes, self._cookie = classes, cookie
-        self._found: tuple[Joined | None] | None = None  #: (the answer,) once read
+        self._read = not cookie  # (no cookie: no one, known without reading)
+        self._joined: Joined | None = None
 
     def joined(self) -> Joined | None:
         """The joined student of the cookie, or None (never an error of the cookie's)."""
-        if self._found is None:
-            classes, cookie = self._classes, self._cookie
-            self._found = (classes.joined(classes.sessions.subject(STUDENT, cookie)) if classes and cookie else None,)
-        return self._found[0]
+        if not self._read:
+            self._joined = self._classes.joined(self._classes.sessions.subject(STUDENT, self._cookie))
+            self._read = True
+        return self._joined
 
 
 class InstructorCookie:
@@ -111,8 +112,7 @@ class InstructorCookie:
 
 async def get_student(request: Request) -> StudentCookie:
     """The request's :class:`StudentCookie` (without the cookie: one that is no one)."""
-    cookie = request.cookies.get(STUDENT_COOKIE)
-    return StudentCookie(request.app.state.classes if cookie else None, cookie)
+    return StudentCookie(request.app.state.classes, request.cookies.get(STUDENT_COOKIE))
 
 
 async def get_instructor_cookie(request: Request) -> InstructorCookie:
