@@ -17,7 +17,10 @@ built-in URDF robots (``double_pendulum``, ``pan_tilt``, ``elbow_arm``, ``six_ax
   its own on 127.0.0.1, the app's default worker pool; the client accepts zstd and gzip), once the server has done its start-up warming
   (``GET /api/health`` says ``"warm": true``: what a class or a script meets once the server is
   up), of a copy of the model under a new title (a new content key: nothing derived before):
-  seconds, the answer's size raw and as sent, and the ratio to the in-process derivation; and
+  seconds, the answer's size raw and as sent, and the ratio to the in-process derivation
+  (``POST/d``); ``POST/wk``, the POST over the derivation's own ``seconds`` in the answer (the
+  worker's derivation, timed inside the same request: what HTTP, validation, pickling and the
+  printing left after the derivation add, free of the box's drift between minutes); and
   ``POST@start``, another renamed copy posted as soon as the server answers ``/api/health``,
   while it still derives the built-ins and lesson models at start-up;
 * cold ``POST /api/derive?stream=true`` (what the workbench uses), on another new server once
@@ -34,6 +37,11 @@ built-in URDF robots (``double_pendulum``, ``pan_tilt``, ``elbow_arm``, ``six_ax
   that draws it is done (``wb drawn``), timed in the page from the click.
 
     PYTHONPATH=server .venv/bin/python bench/derive_http.py [--max-n 6] [--repeat 1] [--only six] [--no-browser] [--no-stream]
+
+Each ``--repeat`` round measures every figure of a model once, the in-process derivation first,
+and each ratio is the median over the rounds of that round's HTTP figure over that round's
+in-process derivation (the worst model's rounds are printed in the summary): on this box the
+speed drifts between minutes by more than the targets' margin.
 
 Ratios are HTTP / in process: the issue's target is at most 1.2 for the cold POST and for the
 stream's last step, and the first step in under 0.5 s.
@@ -175,9 +183,10 @@ def cold_post(case: str, detail: str = "full") -> dict[str, float]:
         _warmed(client)
         model = _renamed(client, case, "cold")
         seconds, r = _post_s(client, model, detail)
+        worker_s = r.json().get("seconds", float("nan"))
         cached = [_post_s(client, model, detail)[0] for _ in range(20)]
         return {"post_s": seconds, "start_s": at_start, "raw": len(r.content), "sent": r.num_bytes_downloaded,
-                "cached_s": statistics.median(cached)}
+                "cached_s": statistics.median(cached), "worker_s": worker_s}
 
 
 def cold_stream(case: str) -> dict[str, float]:
@@ -265,6 +274,28 @@ def _median(runs: list[dict[str, Any]], key: str) -> float:
     return statistics.median(r[key] for r in runs)
 
 
+class _RoundRatios:
+    """Ratios to the in-process derivation taken round by round: each round's HTTP figure over
+    the derivation measured in process in the same round, minutes apart at most. This box's
+    speed drifts by up to 40 % between minutes (the six-axis arm derived in 0.91 s and 0.51 s in
+    process, one fresh process after another, with the same hash seed), more than the targets'
+    margin, so a median of HTTP figures over a median of in-process ones from other minutes
+    measured the drift as much as the server."""
+
+    def __init__(self, local: list[dict[str, Any]]) -> None:
+        self.derive_s = [r["derive_s"] for r in local]
+
+    def _each(self, runs: list[dict[str, Any]], key: str) -> list[float]:
+        return [r[key] / d for r, d in zip(runs, self.derive_s)]
+
+    def of(self, runs: list[dict[str, Any]], key: str) -> float:
+        return statistics.median(self._each(runs, key))
+
+    def spread(self, runs: list[dict[str, Any]], key: str) -> str:
+        each = self._each(runs, key)
+        return f"{min(each):.2f}-{max(each):.2f}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--max-n", type=int, default=6, help="largest planar arm")
@@ -281,7 +312,7 @@ def main() -> None:
     print(f"commit {commit or '?'}, {mp.cpu_count()} cores, load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
     cases = [f"planar_{n}" for n in range(2, args.max_n + 1)] + URDF_ROBOTS
     cases = [c for c in cases if args.only in c]
-    print(f"{'model':<16} {'load s':>7} {'derive s':>8} {'+json s':>8} {'POST s':>8} {'POST/d':>7} {'POST/work':>9} "
+    print(f"{'model':<16} {'load s':>7} {'derive s':>8} {'+json s':>8} {'POST s':>8} {'POST/d':>7} {'POST/wk':>7} {'POST/work':>9} "
           f"{'POST@start s':>12} "
           f"{'raw kB':>8} {'sent kB':>8} "
           f"{'cached ms':>9} {'1st step s':>10} {'last s':>7} {'last/d':>7} {'done s':>7} {'wb 1st s':>8} {'wb last s':>9} "
@@ -290,30 +321,40 @@ def main() -> None:
     with contextlib.ExitStack() as stack:
         browser = None if args.no_browser else _browser(stack)
         for case in cases:
-            local = [in_process(case) for _ in range(args.repeat)]
-            post = [cold_post(case) for _ in range(args.repeat)]
-            outline = [cold_post(case, "outline") for _ in range(args.repeat)]
-            stream = [] if args.no_stream else [cold_stream(case) for _ in range(args.repeat)]
-            bench = [workbench(case, browser) for _ in range(args.repeat)] if browser and stream else []
+            local, post, outline, stream, bench = [], [], [], [], []
+            for _ in range(args.repeat):  # (each round's HTTP figures against its own in-process one)
+                local.append(in_process(case))
+                post.append(cold_post(case))
+                outline.append(cold_post(case, "outline"))
+                if not args.no_stream:
+                    stream.append(cold_stream(case))
+                    if browser:
+                        bench.append(workbench(case, browser))
             d = _median(local, "derive_s")
             p = _median(post, "post_s")
             last = _median(stream, "last_s") if stream else float("nan")
             o = _median(outline, "post_s")
+            per = _RoundRatios(local)
             wb = (f"{_median(bench, 'wb_first_s'):8.2f} {_median(bench, 'wb_last_s'):9.2f} "
-                  f"{_median(bench, 'wb_last_s') / d:6.2f} {_median(bench, 'wb_drawn_s'):10.2f}") if bench \
+                  f"{per.of(bench, 'wb_last_s'):6.2f} {_median(bench, 'wb_drawn_s'):10.2f}") if bench \
                 else f"{'-':>8} {'-':>9} {'-':>6} {'-':>10}"
-            ratios.append((case, p / d, last / d, _median(bench, "wb_last_s") / d if bench else None, o / d,
-                           _median(post, "start_s") / d))
-            streamed = (f"{_median(stream, 'first_s'):10.2f} {last:7.2f} {last / d:7.2f} {_median(stream, 'done_s'):7.2f}"
-                        if stream else f"{'-':>10} {'-':>7} {'-':>7} {'-':>7}")
-            work = _median(local, "load_s") + d + _median(local, "json_s")
-            print(f"{case:<16} {_median(local, 'load_s'):7.3f} {d:8.2f} {_median(local, 'json_s'):8.2f} {p:8.2f} {p / d:7.2f} "
+            ratios.append((case, per.of(post, "post_s"), per.of(stream, "last_s") if stream else float("nan"),
+                           per.of(bench, "wb_last_s") if bench else None, per.of(outline, "post_s"),
+                           per.of(post, "start_s"), per.spread(post, "post_s")))
+            streamed = (f"{_median(stream, 'first_s'):10.2f} {last:7.2f} {per.of(stream, 'last_s'):7.2f} "
+                        f"{_median(stream, 'done_s'):7.2f}" if stream else f"{'-':>10} {'-':>7} {'-':>7} {'-':>7}")
+            work = statistics.median(r["load_s"] + r["derive_s"] + r["json_s"] for r in local)
+            in_worker = statistics.median(r["post_s"] / r["worker_s"] for r in post)
+            print(f"{case:<16} {_median(local, 'load_s'):7.3f} {d:8.2f} {_median(local, 'json_s'):8.2f} {p:8.2f} "
+                  f"{per.of(post, 'post_s'):7.2f} {in_worker:7.2f} "
                   f"{p / work:9.2f} {_median(post, 'start_s'):12.2f} "
                   f"{_median(post, 'raw') / 1000:8.0f} {_median(post, 'sent') / 1000:8.0f} "
                   f"{_median(post, 'cached_s') * 1000:9.1f} {streamed} {wb} "
-                  f"{_median(local, 'outline_s'):10.2f} {o:14.2f} {o / d:6.2f} {_median(outline, 'raw') / 1000:10.0f}", flush=True)
+                  f"{_median(local, 'outline_s'):10.2f} {o:14.2f} {per.of(outline, 'post_s'):6.2f} "
+                  f"{_median(outline, 'raw') / 1000:10.0f}", flush=True)
     worst = max(ratios, key=lambda r: r[1])
-    print(f"\nPOST / in process: median {statistics.median(r[1] for r in ratios):.2f}, worst {worst[1]:.2f} ({worst[0]}); "
+    print(f"\nPOST / in process: median {statistics.median(r[1] for r in ratios):.2f}, worst {worst[1]:.2f} ({worst[0]}, "
+          f"its rounds {worst[6]}); "
           f"stream's last step / in process: median {statistics.median(r[2] for r in ratios):.2f}"
           + (f"; workbench's last step / in process: median {statistics.median(r[3] for r in ratios):.2f}"
              if ratios and ratios[0][3] is not None else "")
