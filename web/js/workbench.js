@@ -394,10 +394,11 @@ function propertyList(props) {
 
 // Each step is shown as soon as the server has it (the derivation streamed); the heading and the
 // properties once it is done. The previous derivation stays until the first new step arrives,
-// and comes back if this one fails. A step's math is typeset as on a lesson page: what is on or
-// near the screen before the next frame (the steps that arrive together, in one go), the rest
-// as it comes near (typeset.js); typesetting all 18 steps of a derivation at once, and laying
-// them out, cost the page several times the derivation of a small model.
+// and comes back if this one fails. A step's math is typeset as on a lesson page: what is within
+// half a screen before the next frame (the steps that arrive together, in one go), the rest of
+// the next screen in idle time, between the steps that arrive, and the rest as it comes near
+// (typeset.js); typesetting all 18 steps of a derivation at once, and laying them out, cost the
+// page several times the derivation of a small model.
 async function derive() {
   message($("run-message"), "Deriving… (a large model can take a few seconds)", "info");
   const start = performance.now();
