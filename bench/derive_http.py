@@ -277,8 +277,8 @@ def _median(runs: list[dict[str, Any]], key: str) -> float:
 class _RoundRatios:
     """Ratios to the in-process derivation taken round by round: each round's HTTP figure over
     the derivation measured in process in the same round, minutes apart at most. This box's
-    speed drifts by up to 40 % between minutes (the six-axis arm derived in 0.91 s and 0.51 s in
-    process, one fresh process after another, with the same hash seed), more than the targets'
+    speed drifts by up to 40 % between minutes (the six-axis arm derived in 0.91 s in a fresh
+    process and, six fresh processes later, in 0.51 s, with the same hash seed), more than the targets'
     margin, so a median of HTTP figures over a median of in-process ones from other minutes
     measured the drift as much as the server."""
 
