@@ -38,14 +38,20 @@ def _template(name: str, mtime_ns: int) -> str:
     return (web_dir() / name).read_text(encoding="utf-8")
 
 
-#: page template → its module script in web/js/ and whether it needs KaTeX and uPlot.
-PAGES: dict[str, tuple[str | None, bool]] = {
-    "index.html": ("course.js", False),
-    "lesson.html": ("lesson.js", True),
-    "workbench.html": ("workbench.js", True),
-    "instructor.html": ("instructor.js", False),
-    "page.html": (None, False),
+#: page template → its module script in web/js/, whether it needs KaTeX (``vendor.html``) and
+#: whether it draws charts (uPlot, ``vendor_charts.html``; a lesson page: when its blocks do,
+#: :data:`CHART_KINDS`).
+PAGES: dict[str, tuple[str | None, bool, bool]] = {
+    "index.html": ("course.js", False, False),
+    "lesson.html": ("lesson.js", True, False),
+    "workbench.html": ("workbench.js", True, True),
+    "instructor.html": ("instructor.js", False, False),
+    "page.html": (None, False, False),
 }
+#: the lesson blocks that draw charts (web/js/plot_block.js, a control plot included, and
+#: identify_block.js): a lesson without one is sent without uPlot, whose 50 kB a page evaluated
+#: before its own module ran
+CHART_KINDS = frozenset({"plot", "identify"})
 DESCRIPTION = "Robot dynamics by the Euler-Lagrange method, with live derivations, exercises and simulations."
 
 
@@ -53,23 +59,25 @@ def render_page(name: str, **values: Any) -> str:
     """Fill ``web/<name>``: ``{{x}}`` gets ``values['x']`` escaped, ``{{x_html}}`` it as is.
 
     A page of :data:`PAGES` gets the shared ``head.html`` (with its script and, when needed,
-    ``vendor.html``) and ``header.html`` (``nav`` names the current section). Its script is one
-    bundled module unless ``bundled`` is false (the setting ``bundle_modules``: see
-    :func:`_script_html`).
+    ``vendor.html`` and ``vendor_charts.html``: ``charts`` in ``values`` says so for a lesson)
+    and ``header.html`` (``nav`` names the current section). Its script is one bundled module
+    unless ``bundled`` is false (the setting ``bundle_modules``: see :func:`_script_html`).
     """
     path = web_dir() / name
     text = _template(name, path.stat().st_mtime_ns)
     root = values.get("root", "")
     values.setdefault("v", asset_version())
     if name in PAGES:
-        script, vendor = PAGES[name]
+        script, katex, charts = PAGES[name]
+        vendor = (render_page("vendor.html", root=root) if katex else "") + (
+            render_page("vendor_charts.html", root=root) if values.get("charts", charts) else "")
         title = values.get("title")
         values.setdefault("head_html", render_page(
             "head.html", root=root,
             title=f"{title} · Lagrange Lab" if title else "Lagrange Lab · Robot dynamics by the Euler–Lagrange method",
             description=values.get("summary") or DESCRIPTION,
             early_html=values.get("early_html", ""),
-            vendor_html=render_page("vendor.html", root=root) if vendor else "",
+            vendor_html=vendor,
             script_html=_script_html(root, script, bundled=values.get("bundled", True)) if script else "",
         ))
         values.setdefault("header_html", render_page("header.html", root=root,
@@ -251,6 +259,7 @@ def _lesson_html(library: LessonLibrary, root: str, slug: str, *, bundled: bool 
         reference_html=reference_html, prerequisites_html=prerequisites_html,
         goals_html=goals, body_html=body, prev_html=prev_html,
         next_html=next_html, data_html=_json_for_script({"slug": lesson.slug, "blocks": data["blocks"]}),
+        charts=any(b["kind"] in CHART_KINDS for b in data["blocks"]),
         early_html=_early_html(root, data["blocks"]),
         problems_html=(f'<details class="problems" open><summary>Problems in {html.escape(lesson.file)}</summary>'
                        f"<ul>{problems}</ul></details>") if problems else "",
