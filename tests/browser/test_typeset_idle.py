@@ -49,9 +49,10 @@ BANDS_JS = """() => {
 }"""
 
 
-def _open(chromium: Any, base: str) -> Tab:
+def _open(chromium: Any, base: str, init_script: str = HOLD_IDLE) -> Tab:
+    """The lesson in a fresh tab, ``init_script`` run before the page's own, its blocks settled."""
     tab = Tab(chromium, base)
-    tab.page.add_init_script(HOLD_IDLE)
+    tab.page.add_init_script(init_script)
     settle(tab.open(f"/lessons/{LESSON}"))
     return tab
 
@@ -89,11 +90,9 @@ def test_a_formula_waiting_for_idle_time_is_typeset_at_once_when_scrolled_close(
 
 def test_without_idle_callbacks_the_next_screen_is_typeset_in_a_task_of_its_own(chromium: Any, app_server: str) -> None:
     """A browser without ``requestIdleCallback`` (Safari) gets its slices as timer tasks."""
-    tab = Tab(chromium, app_server)
+    tab = _open(chromium, app_server, "delete window.requestIdleCallback")
     try:
-        tab.page.add_init_script("delete window.requestIdleCallback")
-        page = tab.open(f"/lessons/{LESSON}")
-        settle(page)
+        page = tab.page
         assert page.evaluate("() => 'requestIdleCallback' in window") is False
         page.wait_for_function(f"() => ({BANDS_JS})().next[1] === 0")
         bands = page.evaluate(BANDS_JS)
